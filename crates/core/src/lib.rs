@@ -1,0 +1,85 @@
+//! Shared vocabulary of the eyeforge pipeline.
+//!
+//! Every stage (image I/O, level set, contours, geometry, model, meshes) imports its
+//! scalar aliases and its pixel grid from here, so that the crates agree on one
+//! convention:
+//!
+//! * **Image space** is pixels, `x` to the right, `y` down; the centre of the pixel in
+//!   column `i` and row `j` is the point `(i, j)`.
+//! * [`Grid2`] stores pixels row-major and is indexed `(row, col)` = `(y, x)`.
+//! * Geometry uses `f64` ([`Point2`], [`Vector2`]); pixel numerics use `f32` grids.
+
+#![deny(missing_docs)]
+
+mod grid;
+pub mod raster;
+
+pub use grid::Grid2;
+
+/// Scalar used for geometry (points, polylines, measurements).
+pub type Real = f64;
+/// A point in the plane: in image space `(x, y)` pixels, in the model frame `(r, z)` mm.
+pub type Point2 = nalgebra::Point2<Real>;
+/// A vector in the plane.
+pub type Vector2 = nalgebra::Vector2<Real>;
+/// A point in space.
+pub type Point3 = nalgebra::Point3<Real>;
+/// A vector in space.
+pub type Vector3 = nalgebra::Vector3<Real>;
+
+/// Signed area of a closed polygon by the shoelace formula.
+///
+/// Positive when the vertices run counter-clockwise in the `(x, y)` frame of the points.
+/// In image space (`y` down) a positive polygon therefore appears clockwise on screen.
+/// The closing edge from the last vertex back to the first is implied.
+pub fn signed_area(points: &[Point2]) -> Real {
+    let n = points.len();
+    if n < 3 {
+        return 0.0;
+    }
+    let mut acc = 0.0;
+    for i in 0..n {
+        let p = points[i];
+        let q = points[(i + 1) % n];
+        acc += p.x * q.y - q.x * p.y;
+    }
+    0.5 * acc
+}
+
+/// Whether `p` lies inside the closed polygon `poly` (even-odd rule).
+pub fn point_in_polygon(p: Point2, poly: &[Point2]) -> bool {
+    let n = poly.len();
+    let mut inside = false;
+    let mut j = n.wrapping_sub(1);
+    for i in 0..n {
+        let (a, b) = (poly[i], poly[j]);
+        if (a.y > p.y) != (b.y > p.y) {
+            let x = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
+            if p.x < x {
+                inside = !inside;
+            }
+        }
+        j = i;
+    }
+    inside
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_square_area_and_orientation() {
+        let sq = [
+            Point2::new(0.0, 0.0),
+            Point2::new(1.0, 0.0),
+            Point2::new(1.0, 1.0),
+            Point2::new(0.0, 1.0),
+        ];
+        assert_eq!(signed_area(&sq), 1.0);
+        let rev: Vec<_> = sq.iter().rev().copied().collect();
+        assert_eq!(signed_area(&rev), -1.0);
+        assert!(point_in_polygon(Point2::new(0.5, 0.5), &sq));
+        assert!(!point_in_polygon(Point2::new(1.5, 0.5), &sq));
+    }
+}

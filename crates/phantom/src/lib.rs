@@ -1,0 +1,2 @@
+//! Realistic synthetic meridional eye-slice photographs with exact ground truth.
+#![deny(missing_docs)]

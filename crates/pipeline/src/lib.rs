@@ -1,0 +1,2 @@
+//! The one API over the eyeforge stages.
+#![deny(missing_docs)]
