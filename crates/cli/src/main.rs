@@ -1,1 +1,70 @@
-fn main() {}
+//! `eyeforge`: the command-line shell over `eyeforge-pipeline`.
+//!
+//! This binary is glue: it parses flags, drives progress bars, and maps errors to exit codes
+//! (0 success, 1 failure, 2 bad input or usage). All work happens in the library.
+
+mod cmd;
+mod progress;
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// Finite-element-ready 3D eye models from a photograph of a meridional tissue slice.
+#[derive(Parser, Debug)]
+#[command(name = "eyeforge", version, about, long_about = None, propagate_version = true)]
+struct Cli {
+    /// Print nothing but errors (no progress bars, no summaries).
+    #[arg(long, short, global = true)]
+    quiet: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Generate a realistic synthetic slice photograph with exact ground truth.
+    Phantom(cmd::phantom::Args),
+    /// Segment the structures of a slice image as a spec.toml describes (DRLSE level sets).
+    Segment(cmd::segment::Args),
+    /// Run the whole pipeline on a generated phantom and score it against its truth.
+    Demo(cmd::demo::Args),
+    /// Benchmarks: level-set throughput and a full large-image segmentation.
+    Bench(cmd::bench::Args),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            eprintln!("eyeforge: --threads must be at least 1");
+            return ExitCode::from(2);
+        }
+        let _ = rayon_init(n);
+    }
+    let result = match cli.command {
+        Command::Phantom(a) => cmd::phantom::execute(a, cli.quiet),
+        Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
+        Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
+        Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let code = match e.downcast_ref::<eyeforge_pipeline::Error>() {
+                Some(pe) if !pe.is_bad_input() => 1,
+                Some(_) => 2,
+                None => 1,
+            };
+            eprintln!("eyeforge: {e:#}");
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn rayon_init(n: usize) -> Result<(), String> {
+    eyeforge_pipeline::set_threads(n).map_err(|e| e.to_string())
+}

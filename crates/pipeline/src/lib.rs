@@ -1,2 +1,32 @@
 //! The one API over the eyeforge stages.
+//!
+//! eyeforge turns a photograph of a meridional eye-tissue slice into a 3D eye model
+//! (Dai et al., Int J Biomed Imaging 2010). This crate is the facade that the CLI, the
+//! workbench and the end-to-end tests share, so the three cannot disagree:
+//!
+//! * [`spec`] — the segmentation spec as typed (`spec.toml`), validated without I/O;
+//! * [`segment`] — the spec resolved against its image ([`segment::SegmentPlan`]) and run;
+//! * [`phantom`] — synthetic slices with exact truth, their spec, and accuracy scoring;
+//! * [`output`] — output directories that appear whole or not at all, overlays, φ dumps;
+//! * [`demo`] — the whole chain on an embedded default.
+//!
+//! Data flows one way: image → level set → contours (→ model → meshes in later stages).
+
 #![deny(missing_docs)]
+
+pub mod demo;
+pub mod error;
+pub mod output;
+pub mod phantom;
+pub mod segment;
+pub mod spec;
+
+pub use error::{Error, Result};
+pub use eyeforge_imageio as imageio;
+pub use eyeforge_levelset as levelset;
+pub use eyeforge_phantom as phantom_gen;
+
+/// Sets the number of worker threads of the global pool (call once, before any work).
+pub fn set_threads(n: usize) -> std::result::Result<(), rayon::ThreadPoolBuildError> {
+    rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
+}

@@ -1,0 +1,224 @@
+//! `eyeforge bench`: speed and accuracy tables (never timed tests).
+//!
+//! * `bench segment` — a full production-mode segmentation of a large phantom (default
+//!   4096×4096) with all structures: median wall time over runs and peak memory. The phantom is
+//!   generated first; each timed run happens in a fresh child process so that its peak
+//!   resident memory (VmHWM) counts the segmentation alone.
+//! * `bench accuracy` — segment phantoms over many seeds, both styles, poses, noise and damage
+//!   with their own spec.toml, and print Dice / boundary distances per structure.
+
+use std::path::PathBuf;
+use std::process::Command;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use eyeforge_pipeline::levelset::Control;
+use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::phantom_gen::{Damage, PhantomParams, Style};
+use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
+
+/// `eyeforge bench` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(subcommand)]
+    what: What,
+}
+
+#[derive(clap::Subcommand, Debug)]
+enum What {
+    /// Full segmentation of a large phantom: wall time and peak memory.
+    Segment {
+        /// Image side in pixels.
+        #[arg(long, default_value_t = 4096)]
+        size: u32,
+        /// Phantom scale, px/mm.
+        #[arg(long, default_value_t = 60.0)]
+        px_per_mm: f64,
+        /// Timed runs (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Where to keep the phantom (default: a temporary directory).
+        #[arg(long)]
+        keep: Option<PathBuf>,
+    },
+    /// Segmentation accuracy over many phantoms.
+    Accuracy {
+        /// Number of seeds (each alternates style, pose, damage).
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Phantom scale, px/mm.
+        #[arg(long, default_value_t = 20.0)]
+        px_per_mm: f64,
+        /// Write the per-phantom rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
+    #[command(hide = true)]
+    RunSpec {
+        /// The spec.
+        spec: PathBuf,
+    },
+}
+
+/// Runs `eyeforge bench`.
+pub fn execute(a: Args, quiet: bool) -> Result<()> {
+    match a.what {
+        What::Segment { size, px_per_mm, runs, keep } => bench_segment(size, px_per_mm, runs.max(1), keep, quiet),
+        What::Accuracy { seeds, px_per_mm, json } => bench_accuracy(seeds, px_per_mm, json),
+        What::RunSpec { spec } => run_spec(&spec),
+    }
+}
+
+fn peak_rss_bytes() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+fn run_spec(spec: &std::path::Path) -> Result<()> {
+    let t0 = Instant::now();
+    let plan = plan_file(spec, None)?;
+    let t_load = t0.elapsed().as_secs_f64();
+    let seg = run(&plan, &RunOptions::default(), &mut |_| Control::Continue)?;
+    let total = t0.elapsed().as_secs_f64();
+    let per: Vec<String> = seg
+        .structures
+        .iter()
+        .map(|s| format!("{{\"name\":\"{}\",\"seconds\":{:.4},\"iterations\":{}}}", s.name, s.seconds, s.iterations))
+        .collect();
+    println!(
+        "{{\"load_seconds\":{t_load:.4},\"total_seconds\":{total:.4},\"peak_rss\":{},\"pixels\":{},\"structures\":[{}]}}",
+        peak_rss_bytes().unwrap_or(0),
+        plan.image.pixel_count(),
+        per.join(",")
+    );
+    Ok(())
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn bench_segment(size: u32, px_per_mm: f64, runs: usize, keep: Option<PathBuf>, quiet: bool) -> Result<()> {
+    let tmp = tempfile::tempdir()?;
+    let dir_path = keep.unwrap_or_else(|| tmp.path().join("phantom"));
+    let params = PhantomParams { seed: 7, size: Some((size, size)), px_per_mm, ..PhantomParams::default() };
+    let t0 = Instant::now();
+    let ph = eyeforge_pipeline::phantom::generate(&params)?;
+    let t_gen = t0.elapsed().as_secs_f64();
+    let dir = OutputDir::create(&dir_path)?;
+    eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
+    let dir_path = dir.commit()?;
+    drop(ph);
+    if !quiet {
+        eprintln!("phantom {size}×{size} at {px_per_mm} px/mm generated in {t_gen:.2} s; timing {runs} run(s)…");
+    }
+    let exe = std::env::current_exe()?;
+    let mut totals = Vec::new();
+    let mut loads = Vec::new();
+    let mut rss = Vec::new();
+    let mut last = serde_json::Value::Null;
+    for _ in 0..runs {
+        let out = Command::new(&exe)
+            .args(["bench", "run-spec"])
+            .arg(dir_path.join("spec.toml"))
+            .output()
+            .context("running the timed child process")?;
+        if !out.status.success() {
+            bail!("timed run failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+        }
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the child's report")?;
+        totals.push(v["total_seconds"].as_f64().unwrap_or(f64::NAN));
+        loads.push(v["load_seconds"].as_f64().unwrap_or(f64::NAN));
+        rss.push(v["peak_rss"].as_f64().unwrap_or(f64::NAN));
+        last = v;
+    }
+    let px = last["pixels"].as_f64().unwrap_or(1.0);
+    let rss_med = median(&mut rss);
+    println!("| quantity | value |");
+    println!("|---|---|");
+    println!("| image | {size}×{size} px, {px_per_mm} px/mm, {} structures |", last["structures"].as_array().map_or(0, |a| a.len()));
+    println!("| runs | {runs} (median reported) |");
+    println!("| wall time, load + segment all structures | {:.3} s |", median(&mut totals));
+    println!("| of which image load + plan | {:.3} s |", median(&mut loads));
+    println!("| peak resident memory | {:.0} MiB = {:.1} bytes/pixel |", rss_med / 1048576.0, rss_med / px);
+    if let Some(arr) = last["structures"].as_array() {
+        for s in arr {
+            println!(
+                "| structure {} (last run) | {:.3} s, {} it |",
+                s["name"].as_str().unwrap_or("?"),
+                s["seconds"].as_f64().unwrap_or(0.0),
+                s["iterations"]
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The phantom of accuracy-benchmark row `seed`: styles alternate, every third has damage.
+pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
+    PhantomParams {
+        seed,
+        px_per_mm,
+        style: if seed % 2 == 0 { Style::Histology } else { Style::Cryosection },
+        damage: Damage {
+            wall_deformation: seed % 3 == 0,
+            lens_tilt: seed % 3 == 1,
+            lens_cracks: seed % 5 == 2,
+            retina_fold: seed % 4 == 3,
+        },
+        jpeg_quality: (seed % 4 == 1).then_some(85),
+        ..PhantomParams::default()
+    }
+}
+
+fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
+    let mut rows = Vec::new();
+    for seed in 1..=seeds {
+        let params = accuracy_params(seed, px_per_mm);
+        let t0 = Instant::now();
+        let (_, acc) = eyeforge_pipeline::phantom::segment_phantom(&params)?;
+        rows.push((seed, params.style, t0.elapsed().as_secs_f64(), acc));
+    }
+    let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+    println!("| structure | phantoms | Dice min | Dice median | mean boundary max (px) | mean boundary median (px) | Hausdorff max (px) | Hausdorff median (px) |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for name in names {
+        let mut dice = Vec::new();
+        let mut mbd = Vec::new();
+        let mut hd = Vec::new();
+        for (_, _, _, acc) in &rows {
+            if let Some(a) = acc.iter().find(|a| a.name == name) {
+                dice.push(a.dice);
+                mbd.push(a.mean_boundary_px);
+                hd.push(a.hausdorff_px);
+            }
+        }
+        if dice.is_empty() {
+            continue;
+        }
+        let min = dice.iter().copied().fold(f64::INFINITY, f64::min);
+        let mmax = mbd.iter().copied().fold(0.0, f64::max);
+        let hmax = hd.iter().copied().fold(0.0, f64::max);
+        println!(
+            "| {name} | {} | {min:.4} | {:.4} | {mmax:.3} | {:.3} | {hmax:.2} | {:.2} |",
+            dice.len(),
+            median(&mut dice),
+            median(&mut mbd),
+            median(&mut hd)
+        );
+    }
+    let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
+    println!("\nmedian time per phantom (generate + segment all structures): {:.2} s", median(&mut secs));
+    if let Some(path) = json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|(seed, style, s, acc)| serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s, "structures": acc}))
+            .collect();
+        std::fs::write(&path, serde_json::to_string_pretty(&v)?).with_context(|| path.display().to_string())?;
+    }
+    Ok(())
+}

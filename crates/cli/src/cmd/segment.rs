@@ -1,0 +1,55 @@
+//! `eyeforge segment SPEC.toml --out DIR`.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use eyeforge_pipeline::output::{write_segmentation, OutputDir};
+use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
+
+use crate::progress::SegmentProgress;
+
+/// `eyeforge segment` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The segmentation spec (TOML; keys in docs/spec.md).
+    spec: PathBuf,
+    /// Output directory (contours.json, overlay.png, phi/ with --save-phi).
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the final level-set function of every structure as phi/NAME.npy.
+    #[arg(long)]
+    save_phi: bool,
+    /// Refuse images above this many pixels (default 200 million, or the spec's max_pixels).
+    #[arg(long)]
+    max_pixels: Option<u64>,
+}
+
+/// Runs `eyeforge segment`.
+pub fn execute(a: Args, quiet: bool) -> Result<()> {
+    let plan = plan_file(&a.spec, a.max_pixels)?;
+    let dir = OutputDir::create(&a.out)?;
+    let mut progress = SegmentProgress::new(quiet);
+    let seg = run(&plan, &RunOptions { keep_phi: a.save_phi }, &mut |ev| progress.on_event(ev))?;
+    let rgb = plan.image.to_rgb8();
+    write_segmentation(&dir, "", &rgb, &seg)?;
+    let out = dir.commit()?;
+    if !quiet {
+        for s in &seg.structures {
+            println!(
+                "{:<14} {:>9.0} px  {:>5} it  {:?}  {} contour(s)",
+                s.name,
+                s.area_px,
+                s.iterations,
+                s.stopped_by,
+                s.contours.len()
+            );
+        }
+        println!("written to {}", out.display());
+    }
+    for s in &seg.structures {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    Ok(())
+}

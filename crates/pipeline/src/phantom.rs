@@ -1,0 +1,169 @@
+//! Phantom slices on disk: `slice.png`, `labels.png`, `truth.json` and a ready `spec.toml`,
+//! and the accuracy of a segmentation against the phantom's truth.
+
+use eyeforge_contour::metrics;
+use eyeforge_core::Point2;
+use eyeforge_imageio::Channel;
+use eyeforge_phantom::{Evolve as PEvolve, InitShape as PShape, Phantom, PhantomParams};
+use serde::{Deserialize, Serialize};
+
+use crate::error::Result;
+use crate::output::OutputDir;
+use crate::segment::Segmentation;
+use crate::spec::{Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec};
+
+/// Generates a phantom; errors name the parameter out of range.
+pub fn generate(p: &PhantomParams) -> Result<Phantom> {
+    Ok(eyeforge_phantom::generate(p)?)
+}
+
+/// File name of the slice image for these parameters (`slice.jpg` when JPEG artefacts were asked for).
+pub fn slice_file_name(p: &PhantomParams) -> &'static str {
+    if p.jpeg_quality.is_some() {
+        "slice.jpg"
+    } else {
+        "slice.png"
+    }
+}
+
+/// Per-structure DRLSE parameters for phantoms, in millimetres where that matters, tuned on
+/// phantoms of both styles (see `docs/segmentation.md`).
+fn phantom_params(name: &str) -> Params {
+    let mut p = Params { sigma_mm: Some(0.04), ..Params::default() };
+    match name {
+        "globe_outer" | "globe_inner" => p.alpha = Some(1.5),
+        "lens" => p.alpha = Some(1.5),
+        _ => p.alpha = Some(1.0),
+    }
+    p
+}
+
+/// The segmentation spec that segments `ph` (its suggested initial regions, tuned parameters).
+pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
+    let structures = ph
+        .suggested_inits()
+        .into_iter()
+        .map(|s| {
+            let mut params = phantom_params(&s.name);
+            params.channel = s.channel.parse::<Channel>().ok();
+            StructureSpec {
+                init: OneOrMany::Many(
+                    s.shapes
+                        .into_iter()
+                        .map(|sh| match sh {
+                            PShape::Rect(r) => InitShape::Rect(r),
+                            PShape::Circle(c) => InitShape::Circle(c),
+                            PShape::Polygon(p) => InitShape::Polygon(p),
+                        })
+                        .collect(),
+                ),
+                evolve: match s.evolve {
+                    PEvolve::Shrink => Evolve::Shrink,
+                    PEvolve::Grow => Evolve::Grow,
+                },
+                name: s.name,
+                params,
+            }
+        })
+        .collect();
+    SegmentSpec {
+        image: image.into(),
+        px_per_mm: Some(ph.truth.px_per_mm),
+        max_pixels: None,
+        defaults: Params::default(),
+        structures,
+    }
+}
+
+/// Writes `slice.png` (or `.jpg`), `labels.png`, `truth.json` and `spec.toml` into `out`
+/// under `prefix` (`""` or `"phantom/"`). Returns the spec written.
+pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<SegmentSpec> {
+    let name = slice_file_name(&ph.truth.params);
+    let (w, h) = (ph.width, ph.height);
+    if let Some(q) = ph.truth.params.jpeg_quality {
+        out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_jpeg_rgb8(f, w, h, &ph.rgb, q))?;
+    } else {
+        out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb))?;
+    }
+    out.write_with(&format!("{prefix}labels.png"), |f| {
+        eyeforge_imageio::write_png_gray8(f, w, h, ph.labels.as_slice())
+    })?;
+    out.write_json(&format!("{prefix}truth.json"), &ph.truth)?;
+    let spec = spec_for(ph, name);
+    let text = format!(
+        "# Segmentation spec for this phantom (eyeforge phantom, seed {}). Run: eyeforge segment spec.toml --out seg\n{}",
+        ph.truth.params.seed,
+        spec.to_toml_string()
+    );
+    out.write(&format!("{prefix}spec.toml"), text.as_bytes())?;
+    Ok(spec)
+}
+
+/// Accuracy of one segmented structure against the phantom's truth.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StructureAccuracy {
+    /// Structure name.
+    pub name: String,
+    /// Dice coefficient of the φ < 0 pixels against the truth mask.
+    pub dice: f64,
+    /// Symmetric mean boundary distance, pixels.
+    pub mean_boundary_px: f64,
+    /// Symmetric Hausdorff distance, pixels.
+    pub hausdorff_px: f64,
+    /// Iterations run.
+    pub iterations: usize,
+    /// Warnings raised while segmenting.
+    pub warnings: Vec<String>,
+}
+
+/// Compares a segmentation with the truth of the phantom it was run on.
+///
+/// Dice uses the pixel masks (segmentation: pixels inside the zero contours; truth: the
+/// structure's label set); distances use the sub-pixel contours and truth polygons.
+pub fn accuracy(ph: &Phantom, seg: &Segmentation) -> Vec<StructureAccuracy> {
+    let (rows, cols) = ph.labels.shape();
+    seg.structures
+        .iter()
+        .filter_map(|s| {
+            let truth_mask = ph.structure_mask(&s.name)?;
+            let truth_polys: Vec<Vec<Point2>> = ph
+                .truth
+                .structures
+                .iter()
+                .find(|r| r.name == s.name)?
+                .polygons
+                .iter()
+                .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())
+                .collect();
+            let seg_mask = eyeforge_contour::inside_mask(rows, cols, &s.contours);
+            let seg_polys: Vec<Vec<Point2>> = s.contours.iter().map(|c| c.points.clone()).collect();
+            let d = metrics::boundary_distance(&seg_polys, &truth_polys);
+            Some(StructureAccuracy {
+                name: s.name.clone(),
+                dice: metrics::dice(&seg_mask, &truth_mask),
+                mean_boundary_px: d.mean,
+                hausdorff_px: d.hausdorff,
+                iterations: s.iterations,
+                warnings: s.warnings.clone(),
+            })
+        })
+        .collect()
+}
+
+/// Generates the phantom of `params`, segments it with its own spec (in memory, the same
+/// spec `eyeforge phantom` writes), and scores the result against its truth.
+pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<StructureAccuracy>)> {
+    let ph = generate(params)?;
+    let name = slice_file_name(params);
+    let spec = spec_for(&ph, name);
+    let image = eyeforge_imageio::Image {
+        width: ph.width,
+        height: ph.height,
+        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+    };
+    let here = std::path::Path::new(".");
+    let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
+    let seg = crate::segment::run(&plan, &Default::default(), &mut |_| eyeforge_levelset::Control::Continue)?;
+    let acc = accuracy(&ph, &seg);
+    Ok((seg, acc))
+}

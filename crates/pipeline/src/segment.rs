@@ -1,0 +1,422 @@
+//! Segmentation: a [`SegmentSpec`] resolved into a [`SegmentPlan`] (image loaded, initial
+//! regions rasterized, parameters in pixels), then run structure by structure.
+//!
+//! The spec is "as typed"; the plan is "resolved" — once a plan exists, nothing in the run
+//! depends on the file system, so the CLI, the workbench and the tests run the same thing.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use eyeforge_contour::Contour;
+use eyeforge_core::{Grid2, Point2};
+use eyeforge_imageio::{Channel, Image, LoadOptions};
+use eyeforge_levelset as ls;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::spec::{Evolve, InitShape, Mode, Params, SegmentSpec};
+
+/// Default parameters of production mode, in pixels, before a spec overrides them.
+///
+/// τ = 5, μ = 0.2/τ (the reference demos' rule), λ = 5, |α| = 1.5, ε = 1.5, c0 = 2, σ = 1.5,
+/// double-well potential, as in the reference twocells demo.
+pub fn default_params() -> Params {
+    Params {
+        mode: Some(Mode::Production),
+        channel: Some(Channel::Gray),
+        timestep: Some(5.0),
+        lambda: Some(5.0),
+        alpha: Some(1.5),
+        epsilon: Some(1.5),
+        sigma: Some(1.5),
+        c0: Some(2.0),
+        potential: Some(ls::Potential::DoubleWell),
+        max_iterations: Some(3000),
+        check_every: Some(10),
+        narrow_band: Some(true),
+        coarse_to_fine: Some(0),
+        padding: Some(ls::Padding::Replicate),
+        inner_iterations: Some(5),
+        ..Params::default()
+    }
+}
+
+/// How one structure will be evolved.
+#[derive(Clone, Debug)]
+pub enum Method {
+    /// Production mode with its parameters (pixels).
+    Production(ls::ProductionParams),
+    /// Reference mode: `outer` calls of `inner` iterations, then `inner` more with α = 0.
+    Reference {
+        /// DRLSE parameters.
+        params: ls::DrlseParams,
+        /// The demos' `iter_inner`.
+        inner: usize,
+        /// The demos' `iter_outer`.
+        outer: usize,
+    },
+}
+
+impl Method {
+    /// The DRLSE parameters of either mode.
+    pub fn drlse(&self) -> &ls::DrlseParams {
+        match self {
+            Method::Production(p) => &p.drlse,
+            Method::Reference { params, .. } => params,
+        }
+    }
+
+    /// The number of iterations the run may take.
+    pub fn max_iterations(&self) -> usize {
+        match self {
+            Method::Production(p) => p.max_iterations,
+            Method::Reference { inner, outer, .. } => inner * (outer + 1),
+        }
+    }
+}
+
+/// One structure, resolved.
+#[derive(Clone, Debug)]
+pub struct StructurePlan {
+    /// Its name.
+    pub name: String,
+    /// Shrink or grow.
+    pub evolve: Evolve,
+    /// Image channel.
+    pub channel: Channel,
+    /// The initial region, true inside.
+    pub init: Grid2<bool>,
+    /// Mode and parameters, in pixels.
+    pub method: Method,
+}
+
+/// A spec resolved against its image.
+#[derive(Debug)]
+pub struct SegmentPlan {
+    /// The spec file (for messages), or a label for in-memory specs.
+    pub spec_path: PathBuf,
+    /// The image file.
+    pub image_path: PathBuf,
+    /// The image.
+    pub image: Image,
+    /// Pixels per millimetre when the spec gives it.
+    pub px_per_mm: Option<f64>,
+    /// The structures, in spec order.
+    pub structures: Vec<StructurePlan>,
+}
+
+/// Reads, validates and resolves the spec file at `spec_path`.
+pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<SegmentPlan> {
+    let text = std::fs::read_to_string(spec_path).map_err(|e| Error::read(spec_path, e))?;
+    let spec = SegmentSpec::from_toml_str(&text)
+        .map_err(|source| Error::Spec { path: spec_path.to_path_buf(), source })?;
+    let base = spec_path.parent().unwrap_or(Path::new("."));
+    let image_path = base.join(&spec.image);
+    let opts = LoadOptions { max_pixels: max_pixels.or(spec.max_pixels).unwrap_or(LoadOptions::default().max_pixels) };
+    let image = eyeforge_imageio::load(&image_path, &opts)?;
+    plan(&spec, spec_path, base, image_path, image)
+}
+
+/// Resolves a validated spec against an already loaded image. `base` is where relative
+/// mask paths are found; `spec_path` names the spec in messages.
+pub fn plan(spec: &SegmentSpec, spec_path: &Path, base: &Path, image_path: PathBuf, image: Image) -> Result<SegmentPlan> {
+    spec.validate().map_err(|source| Error::Spec { path: spec_path.to_path_buf(), source })?;
+    let (w, h) = (image.width as usize, image.height as usize);
+    let defaults = spec.defaults.or(&default_params());
+    let mut structures = Vec::with_capacity(spec.structures.len());
+    for s in &spec.structures {
+        let fail = |why: String| Error::Structure { path: spec_path.to_path_buf(), structure: s.name.clone(), why };
+        let p = s.params.or(&defaults);
+        let mut init = Grid2::new(h, w, false);
+        for shape in s.init.as_slice() {
+            let m = rasterize_shape(shape, base, w, h, &fail)?;
+            for (a, b) in init.as_mut_slice().iter_mut().zip(m.as_slice()) {
+                *a |= *b;
+            }
+        }
+        if init.as_slice().iter().all(|&v| v) && s.evolve == Evolve::Shrink {
+            return Err(fail("the initial region covers the whole image, so there is no contour to shrink; draw it inside the frame".into()));
+        }
+        let method = resolve_method(&p, s.evolve, spec.px_per_mm).map_err(fail)?;
+        structures.push(StructurePlan {
+            name: s.name.clone(),
+            evolve: s.evolve,
+            channel: p.channel.unwrap_or(Channel::Gray),
+            init,
+            method,
+        });
+    }
+    Ok(SegmentPlan { spec_path: spec_path.to_path_buf(), image_path, image, px_per_mm: spec.px_per_mm, structures })
+}
+
+fn rasterize_shape(
+    shape: &InitShape,
+    base: &Path,
+    w: usize,
+    h: usize,
+    fail: &dyn Fn(String) -> Error,
+) -> Result<Grid2<bool>> {
+    let m = match shape {
+        InitShape::Rect([x0, y0, x1, y1]) => {
+            // Corners inclusive: the pixel centres with x0 ≤ x ≤ x1 and y0 ≤ y ≤ y1.
+            let mut m = Grid2::new(h, w, false);
+            let (c0, r0) = (x0.ceil().max(0.0), y0.ceil().max(0.0));
+            let (c1, r1) = (x1.floor().min(w as f64 - 1.0), y1.floor().min(h as f64 - 1.0));
+            if c1 >= c0 && r1 >= r0 {
+                for r in r0 as usize..=r1 as usize {
+                    m.row_mut(r)[c0 as usize..=c1 as usize].fill(true);
+                }
+            }
+            m
+        }
+        InitShape::Circle([cx, cy, r]) => {
+            let n = ((std::f64::consts::TAU * r).ceil() as usize).clamp(16, 4096);
+            let poly: Vec<Point2> = (0..n)
+                .map(|k| {
+                    let t = std::f64::consts::TAU * k as f64 / n as f64;
+                    Point2::new(cx + r * t.cos(), cy + r * t.sin())
+                })
+                .collect();
+            eyeforge_core::raster::fill_polygons(h, w, &[poly])
+        }
+        InitShape::Polygon(pts) => {
+            let poly = pts.iter().map(|p| Point2::new(p[0], p[1])).collect();
+            eyeforge_core::raster::fill_polygons(h, w, &[poly])
+        }
+        InitShape::Mask(rel) => {
+            let path = base.join(rel);
+            let img = eyeforge_imageio::load(&path, &LoadOptions::default())?;
+            if (img.width as usize, img.height as usize) != (w, h) {
+                return Err(fail(format!(
+                    "mask {} is {}×{} but the image is {w}×{h}",
+                    path.display(),
+                    img.width,
+                    img.height
+                )));
+            }
+            img.channel(Channel::Gray).map(|&v| v > 0.0)
+        }
+    };
+    if m.as_slice().iter().all(|&v| !v) {
+        return Err(fail(format!("initial shape {} has no pixel inside the {w}×{h} image", describe(shape))));
+    }
+    Ok(m)
+}
+
+fn describe(shape: &InitShape) -> String {
+    match shape {
+        InitShape::Rect(r) => format!("rect {r:?}"),
+        InitShape::Circle(c) => format!("circle {c:?}"),
+        InitShape::Polygon(p) => format!("polygon of {} vertices", p.len()),
+        InitShape::Mask(m) => format!("mask {}", m.display()),
+    }
+}
+
+/// Turns merged parameters into a level-set method, converting millimetres to pixels.
+fn resolve_method(p: &Params, evolve: Evolve, px_per_mm: Option<f64>) -> std::result::Result<Method, String> {
+    let mm = |v: Option<f64>| v.zip(px_per_mm).map(|(v, s)| v * s);
+    let timestep = p.timestep.unwrap_or(5.0);
+    let alpha = p.alpha.unwrap_or(1.5).abs();
+    let drlse = ls::DrlseParams {
+        timestep,
+        mu: p.mu.unwrap_or(0.2 / timestep),
+        lambda: p.lambda.unwrap_or(5.0),
+        alpha: match evolve {
+            Evolve::Shrink => alpha,
+            Evolve::Grow => -alpha,
+        },
+        epsilon: mm(p.epsilon_mm).or(p.epsilon).unwrap_or(1.5),
+        sigma: mm(p.sigma_mm).or(p.sigma).unwrap_or(1.5),
+        c0: p.c0.unwrap_or(2.0),
+        potential: p.potential.unwrap_or(ls::Potential::DoubleWell),
+    };
+    drlse.validate().map_err(|e| e.to_string())?;
+    match p.mode.unwrap_or_default() {
+        Mode::Reference => {
+            let inner = p.inner_iterations.unwrap_or(5);
+            let outer = p.outer_iterations.unwrap_or_else(|| p.max_iterations.unwrap_or(200) / inner);
+            Ok(Method::Reference { params: drlse, inner, outer })
+        }
+        Mode::Production => {
+            let base = ls::ProductionParams::default();
+            let max_area_px = p.max_area_mm2.zip(px_per_mm).map(|(a, s)| a * s * s).or(p.max_area_px);
+            Ok(Method::Production(ls::ProductionParams {
+                drlse,
+                max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
+                check_every: p.check_every.unwrap_or(base.check_every),
+                area_tolerance: p.area_tolerance.unwrap_or(base.area_tolerance),
+                narrow_band: p.narrow_band.unwrap_or(base.narrow_band),
+                coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
+                max_area_px,
+                padding: p.padding.unwrap_or(base.padding),
+            }))
+        }
+    }
+}
+
+/// What the segmentation of one structure produced.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct StructureResult {
+    /// The structure's name.
+    pub name: String,
+    /// Shrink or grow.
+    pub evolve: Evolve,
+    /// `production` or `reference`.
+    pub mode: Mode,
+    /// The image channel used.
+    pub channel: Channel,
+    /// Zero-level contours in pixels: closed, outer boundaries counter-clockwise in (x, y), holes clockwise.
+    pub contours: Vec<Contour>,
+    /// Number of pixels with φ < 0.
+    pub area_px: f64,
+    /// Area enclosed by the contours (outer minus holes), pixels².
+    pub enclosed_area_px: f64,
+    /// Iterations run (at full resolution; coarse levels included in the count).
+    pub iterations: usize,
+    /// Why the evolution stopped.
+    pub stopped_by: ls::StopReason,
+    /// Leak and other warnings, as sentences naming the structure.
+    pub warnings: Vec<String>,
+    /// Wall time of this structure, seconds.
+    pub seconds: f64,
+    /// The final level-set function (kept only when asked).
+    #[serde(skip)]
+    pub phi: Option<Grid2<f32>>,
+}
+
+/// The result of a whole segmentation run (`contours.json`).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Segmentation {
+    /// The image file, as the spec names it.
+    pub image: PathBuf,
+    /// Image width in pixels.
+    pub width: u32,
+    /// Image height in pixels.
+    pub height: u32,
+    /// Pixels per millimetre when known.
+    pub px_per_mm: Option<f64>,
+    /// Coordinate convention of every point in this file.
+    pub coordinates: String,
+    /// One entry per structure, in spec order.
+    pub structures: Vec<StructureResult>,
+}
+
+impl Segmentation {
+    /// The structure named `name`.
+    pub fn structure(&self, name: &str) -> Option<&StructureResult> {
+        self.structures.iter().find(|s| s.name == name)
+    }
+}
+
+/// What a run reports while it works.
+pub enum Event<'a> {
+    /// A structure starts.
+    Started {
+        /// Its index in the plan.
+        index: usize,
+        /// Number of structures.
+        total: usize,
+        /// Its name.
+        name: &'a str,
+        /// Iteration budget.
+        max_iterations: usize,
+    },
+    /// Periodic progress of the current structure (the level set's convergence checks).
+    Progress {
+        /// Index of the structure.
+        index: usize,
+        /// The level set's progress record (iteration, area, φ).
+        progress: &'a ls::Progress<'a>,
+    },
+    /// A structure is done.
+    Finished {
+        /// Index of the structure.
+        index: usize,
+        /// Its result.
+        result: &'a StructureResult,
+    },
+}
+
+/// Options of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Keep the final φ of every structure in the result.
+    pub keep_phi: bool,
+}
+
+/// Runs every structure of `plan` in order; channels and edge maps are computed once per
+/// (channel, σ, padding, levels) and shared between structures.
+pub fn run(
+    plan: &SegmentPlan,
+    opts: &RunOptions,
+    observer: &mut dyn FnMut(Event<'_>) -> ls::Control,
+) -> Result<Segmentation> {
+    let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
+    let mut pyramids: HashMap<(Channel, u32, u8, usize), ls::EdgePyramid> = HashMap::new();
+    let total = plan.structures.len();
+    let mut results = Vec::with_capacity(total);
+    for (index, s) in plan.structures.iter().enumerate() {
+        let t0 = Instant::now();
+        if observer(Event::Started { index, total, name: &s.name, max_iterations: s.method.max_iterations() })
+            == ls::Control::Stop
+        {
+            return Err(Error::Cancelled);
+        }
+        let chan = channels.entry(s.channel).or_insert_with(|| plan.image.channel(s.channel));
+        let (phi, iterations, stop, warnings) = match &s.method {
+            Method::Reference { params, inner, outer } => {
+                let img = chan.map(|&v| v as f64);
+                let phi = ls::reference::run_demo(&img, &s.init, params, *inner, *outer);
+                let phi = phi.map(|&v| v as f32);
+                (phi, inner * (outer + 1), ls::StopReason::MaxIterations, Vec::new())
+            }
+            Method::Production(p) => {
+                let key = (s.channel, (p.drlse.sigma as f32).to_bits(), p.padding as u8, p.coarse_to_fine);
+                let pyr = pyramids.entry(key).or_insert_with(|| {
+                    ls::EdgePyramid::new(chan, p.drlse.sigma as f32, p.coarse_to_fine, p.padding)
+                });
+                let mut cb = |pr: &ls::Progress<'_>| observer(Event::Progress { index, progress: pr });
+                let ev = ls::evolve(pyr, &s.init, p, &mut cb).map_err(|e| Error::Structure {
+                    path: plan.spec_path.clone(),
+                    structure: s.name.clone(),
+                    why: e.to_string(),
+                })?;
+                if ev.stop == ls::StopReason::Cancelled {
+                    return Err(Error::Cancelled);
+                }
+                let warnings = ev.warnings.iter().map(|w| format!("{}: {w}", s.name)).collect();
+                (ev.phi, ev.iterations, ev.stop, warnings)
+            }
+        };
+        let contours = eyeforge_contour::zero_contours(&phi);
+        let area_px = phi.as_slice().iter().filter(|&&v| v < 0.0).count() as f64;
+        let result = StructureResult {
+            name: s.name.clone(),
+            evolve: s.evolve,
+            mode: match s.method {
+                Method::Production(_) => Mode::Production,
+                Method::Reference { .. } => Mode::Reference,
+            },
+            channel: s.channel,
+            enclosed_area_px: eyeforge_contour::enclosed_area(&contours),
+            contours,
+            area_px,
+            iterations,
+            stopped_by: stop,
+            warnings,
+            seconds: t0.elapsed().as_secs_f64(),
+            phi: opts.keep_phi.then_some(phi),
+        };
+        observer(Event::Finished { index, result: &result });
+        results.push(result);
+    }
+    Ok(Segmentation {
+        image: plan.image_path.clone(),
+        width: plan.image.width,
+        height: plan.image.height,
+        px_per_mm: plan.px_per_mm,
+        coordinates: "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
+        structures: results,
+    })
+}

@@ -1,0 +1,461 @@
+//! The segmentation spec, "as typed": what a `spec.toml` says, validated without I/O.
+//!
+//! A spec names the image and the structures to segment. Every key is documented in
+//! `docs/spec.md`; unknown keys are an error. Parsing gives a [`SegmentSpec`]; resolving it
+//! against the loaded image (paths, pixel units, masks) happens in [`crate::plan`].
+//!
+//! ```
+//! let spec = eyeforge_pipeline::spec::SegmentSpec::from_toml_str(r#"
+//! image = "slice.png"
+//! [[structure]]
+//! name = "lens"
+//! init = { circle = [120.0, 80.0, 15.0] }
+//! evolve = "grow"
+//! "#).unwrap();
+//! assert_eq!(spec.structures[0].name, "lens");
+//! ```
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SpecError;
+
+/// Names of the structures that the model stage understands; others are carried through.
+pub const KNOWN_STRUCTURES: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+
+/// A whole segmentation spec (`spec.toml`).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SegmentSpec {
+    /// The slice image, relative to the spec file.
+    pub image: PathBuf,
+    /// Image scale when known; enables the `*_mm` parameters.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub px_per_mm: Option<f64>,
+    /// Refuse images with more pixels than this (default 200 million).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_pixels: Option<u64>,
+    /// Parameters shared by every structure; each structure may override them.
+    #[serde(default)]
+    pub defaults: Params,
+    /// The structures to segment, in order.
+    #[serde(rename = "structure", default)]
+    pub structures: Vec<StructureSpec>,
+}
+
+/// One structure to segment.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct StructureSpec {
+    /// Structure name (see [`KNOWN_STRUCTURES`]).
+    pub name: String,
+    /// The initial region: one shape or a list of shapes (their union).
+    pub init: OneOrMany<InitShape>,
+    /// `shrink` (initial contour outside the object) or `grow` (inside).
+    pub evolve: Evolve,
+    /// Per-structure parameter overrides.
+    #[serde(flatten)]
+    pub params: Params,
+}
+
+/// One value or a list of values.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(untagged)]
+pub enum OneOrMany<T> {
+    /// A single value.
+    One(T),
+    /// A list.
+    Many(Vec<T>),
+}
+
+impl<T> OneOrMany<T> {
+    /// The values as a slice.
+    pub fn as_slice(&self) -> &[T] {
+        match self {
+            OneOrMany::One(t) => std::slice::from_ref(t),
+            OneOrMany::Many(v) => v,
+        }
+    }
+}
+
+/// An initial-region shape, in image pixels (x right, y down, pixel centres at integers).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum InitShape {
+    /// Axis-aligned rectangle `[x0, y0, x1, y1]`, corners inclusive.
+    Rect([f64; 4]),
+    /// Circle `[cx, cy, r]`.
+    Circle([f64; 3]),
+    /// Closed polygon `[[x, y], ...]`, at least 3 vertices.
+    Polygon(Vec<[f64; 2]>),
+    /// A mask image (relative to the spec): non-zero pixels are inside.
+    Mask(PathBuf),
+}
+
+/// Direction of the balloon force.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Evolve {
+    /// The initial contour lies outside the object and contracts (α > 0).
+    Shrink,
+    /// The initial contour lies inside the object and expands (α < 0).
+    Grow,
+}
+
+/// Which implementation of DRLSE runs.
+#[derive(Clone, Copy, Debug, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// f32, replicate padding, narrow band, convergence test (the default).
+    #[default]
+    Production,
+    /// The reference MATLAB implementation's semantics, f64, dense, fixed iterations.
+    Reference,
+}
+
+/// DRLSE and run parameters; every field optional so that structures override defaults.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Params {
+    /// `production` or `reference`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<Mode>,
+    /// Image channel to segment on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub channel: Option<eyeforge_imageio::Channel>,
+    /// Gaussian pre-smoothing σ in pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma: Option<f64>,
+    /// Gaussian pre-smoothing σ in millimetres (needs `px_per_mm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sigma_mm: Option<f64>,
+    /// Time step τ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timestep: Option<f64>,
+    /// Distance-regularization weight μ (default 0.2/τ).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mu: Option<f64>,
+    /// Weighted-length weight λ.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    /// Magnitude of the balloon weight α; its sign comes from `evolve`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    /// Width ε of the smoothed Dirac function, pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon: Option<f64>,
+    /// Width ε of the smoothed Dirac function in millimetres (needs `px_per_mm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub epsilon_mm: Option<f64>,
+    /// Height of the initial binary step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub c0: Option<f64>,
+    /// `single-well` or `double-well`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub potential: Option<eyeforge_levelset::Potential>,
+    /// Iteration cap (production mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_iterations: Option<usize>,
+    /// Convergence check period in iterations (production mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub check_every: Option<usize>,
+    /// Convergence tolerance (production mode; see the level-set crate for the rule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub area_tolerance: Option<f64>,
+    /// Update only a narrow band around the front (production mode).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub narrow_band: Option<bool>,
+    /// Extra coarse pyramid levels to evolve on first (production mode, 0 = off).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub coarse_to_fine: Option<usize>,
+    /// Leak limit: stop and warn when the region exceeds this many pixels.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_area_px: Option<f64>,
+    /// Leak limit in mm² (needs `px_per_mm`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_area_mm2: Option<f64>,
+    /// Image padding for the Gaussian and gradients: `replicate` or `reflect` (production).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub padding: Option<eyeforge_levelset::Padding>,
+    /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub inner_iterations: Option<usize>,
+    /// Reference mode: number of outer calls (the demos' `iter_outer`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub outer_iterations: Option<usize>,
+}
+
+impl Params {
+    /// `self` with every unset field taken from `base`.
+    pub fn or(&self, base: &Params) -> Params {
+        macro_rules! pick {
+            ($($f:ident),*) => { Params { $($f: self.$f.clone().or_else(|| base.$f.clone()),)* } };
+        }
+        pick!(
+            mode,
+            channel,
+            sigma,
+            sigma_mm,
+            timestep,
+            mu,
+            lambda,
+            alpha,
+            epsilon,
+            epsilon_mm,
+            c0,
+            potential,
+            max_iterations,
+            check_every,
+            area_tolerance,
+            narrow_band,
+            coarse_to_fine,
+            max_area_px,
+            max_area_mm2,
+            padding,
+            inner_iterations,
+            outer_iterations
+        )
+    }
+}
+
+impl SegmentSpec {
+    /// Parses and validates a spec from TOML text.
+    ///
+    /// Errors carry the line and the key at fault, on one line.
+    pub fn from_toml_str(text: &str) -> Result<Self, SpecError> {
+        let spec: SegmentSpec = toml::from_str(text).map_err(|e| {
+            let line = e.span().map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
+            SpecError::Syntax { line, message: e.message().trim().replace('\n', " ") }
+        })?;
+        spec.validate()?;
+        Ok(spec)
+    }
+
+    /// Serializes the spec back to TOML.
+    pub fn to_toml_string(&self) -> String {
+        toml::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Checks everything that can be checked without the image.
+    pub fn validate(&self) -> Result<(), SpecError> {
+        let invalid = |key: String, why: String| Err(SpecError::Invalid { key, why });
+        if self.structures.is_empty() {
+            return invalid("structure".into(), "the spec names no [[structure]] to segment".into());
+        }
+        if let Some(s) = self.px_per_mm {
+            if !(s.is_finite() && s > 0.0) {
+                return invalid("px_per_mm".into(), format!("must be a positive number, got {s}"));
+            }
+        }
+        if self.max_pixels == Some(0) {
+            return invalid("max_pixels".into(), "must be at least 1".into());
+        }
+        check_params("defaults", &self.defaults, self.px_per_mm)?;
+        let mut seen = std::collections::HashSet::new();
+        for (i, s) in self.structures.iter().enumerate() {
+            let at = format!("structure[{i}]");
+            if s.name.trim().is_empty() {
+                return invalid(format!("{at}.name"), "must not be empty".into());
+            }
+            if !s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+                return invalid(
+                    format!("{at}.name"),
+                    format!("{:?} may use only letters, digits, '_' and '-'", s.name),
+                );
+            }
+            if !seen.insert(s.name.as_str()) {
+                return invalid(format!("{at}.name"), format!("structure {:?} appears twice", s.name));
+            }
+            let at = format!("structure {:?}", s.name);
+            if s.init.as_slice().is_empty() {
+                return invalid(format!("{at}.init"), "the list of initial shapes is empty".into());
+            }
+            for shape in s.init.as_slice() {
+                check_shape(&at, shape)?;
+            }
+            check_params(&at, &s.params, self.px_per_mm)?;
+        }
+        Ok(())
+    }
+}
+
+fn finite_pos(at: &str, key: &str, v: Option<f64>, allow_zero: bool) -> Result<(), SpecError> {
+    if let Some(v) = v {
+        let ok = v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0));
+        if !ok {
+            let need = if allow_zero { "a number ≥ 0" } else { "a positive number" };
+            return Err(SpecError::Invalid { key: format!("{at}.{key}"), why: format!("must be {need}, got {v}") });
+        }
+    }
+    Ok(())
+}
+
+fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), SpecError> {
+    finite_pos(at, "sigma", p.sigma, true)?;
+    finite_pos(at, "sigma_mm", p.sigma_mm, true)?;
+    finite_pos(at, "timestep", p.timestep, false)?;
+    finite_pos(at, "mu", p.mu, true)?;
+    finite_pos(at, "lambda", p.lambda, true)?;
+    finite_pos(at, "alpha", p.alpha, true)?;
+    finite_pos(at, "epsilon", p.epsilon, false)?;
+    finite_pos(at, "epsilon_mm", p.epsilon_mm, false)?;
+    finite_pos(at, "c0", p.c0, false)?;
+    finite_pos(at, "area_tolerance", p.area_tolerance, true)?;
+    finite_pos(at, "max_area_px", p.max_area_px, false)?;
+    finite_pos(at, "max_area_mm2", p.max_area_mm2, false)?;
+    let both = |a: &str, b: &str| {
+        Err(SpecError::Invalid { key: format!("{at}.{a}"), why: format!("give either {a} or {b}, not both") })
+    };
+    if p.sigma.is_some() && p.sigma_mm.is_some() {
+        return both("sigma", "sigma_mm");
+    }
+    if p.epsilon.is_some() && p.epsilon_mm.is_some() {
+        return both("epsilon", "epsilon_mm");
+    }
+    if p.max_area_px.is_some() && p.max_area_mm2.is_some() {
+        return both("max_area_px", "max_area_mm2");
+    }
+    if px_per_mm.is_none() {
+        for (key, set) in [
+            ("sigma_mm", p.sigma_mm.is_some()),
+            ("epsilon_mm", p.epsilon_mm.is_some()),
+            ("max_area_mm2", p.max_area_mm2.is_some()),
+        ] {
+            if set {
+                return Err(SpecError::Invalid {
+                    key: format!("{at}.{key}"),
+                    why: "millimetre parameters need `px_per_mm` at the top of the spec".into(),
+                });
+            }
+        }
+    }
+    for (key, v) in [
+        ("max_iterations", p.max_iterations),
+        ("check_every", p.check_every),
+        ("inner_iterations", p.inner_iterations),
+    ] {
+        if v == Some(0) {
+            return Err(SpecError::Invalid { key: format!("{at}.{key}"), why: "must be at least 1".into() });
+        }
+    }
+    if let (Some(t), Some(m)) = (p.timestep, p.mu) {
+        if t * m >= 0.25 {
+            return Err(SpecError::Invalid {
+                key: format!("{at}.timestep"),
+                why: format!("unstable parameters: timestep*mu = {} must be below 0.25", t * m),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn check_shape(at: &str, shape: &InitShape) -> Result<(), SpecError> {
+    let bad = |why: String| Err(SpecError::Invalid { key: format!("{at}.init"), why });
+    match shape {
+        InitShape::Rect(r) => {
+            if r.iter().any(|v| !v.is_finite()) {
+                return bad(format!("rect {r:?} has a non-finite coordinate"));
+            }
+            if r[2] < r[0] || r[3] < r[1] {
+                return bad(format!("rect {r:?} must be [x0, y0, x1, y1] with x1 ≥ x0 and y1 ≥ y0"));
+            }
+        }
+        InitShape::Circle(c) => {
+            if c.iter().any(|v| !v.is_finite()) || c[2] <= 0.0 {
+                return bad(format!("circle {c:?} must be [cx, cy, r] with finite values and r > 0"));
+            }
+        }
+        InitShape::Polygon(p) => {
+            if p.len() < 3 {
+                return bad(format!("a polygon needs at least 3 vertices, got {}", p.len()));
+            }
+            if p.iter().flatten().any(|v| !v.is_finite()) {
+                return bad("polygon has a non-finite coordinate".into());
+            }
+        }
+        InitShape::Mask(path) => {
+            if path.as_os_str().is_empty() {
+                return bad("mask path is empty".into());
+            }
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+image = "slice.png"
+px_per_mm = 20.0
+[defaults]
+mode = "production"
+sigma_mm = 0.05
+[[structure]]
+name = "globe_outer"
+init = { rect = [1.0, 2.0, 300.0, 400.0] }
+evolve = "shrink"
+[[structure]]
+name = "iris"
+init = [{ circle = [10.0, 10.0, 5.0] }, { polygon = [[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]] }]
+evolve = "grow"
+channel = "saturation"
+alpha = 2.0
+"#;
+
+    #[test]
+    fn parses_a_full_spec() {
+        let s = SegmentSpec::from_toml_str(OK).unwrap();
+        assert_eq!(s.structures.len(), 2);
+        assert_eq!(s.structures[1].init.as_slice().len(), 2);
+        assert_eq!(s.structures[1].params.channel, Some(eyeforge_imageio::Channel::Saturation));
+        let merged = s.structures[1].params.or(&s.defaults);
+        assert_eq!(merged.sigma_mm, Some(0.05));
+        assert_eq!(merged.alpha, Some(2.0));
+        let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(again, s);
+    }
+
+    fn err(text: &str) -> String {
+        SegmentSpec::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn unknown_keys_are_errors_naming_the_key() {
+        let e = err(&OK.replace("evolve = \"shrink\"", "evolve = \"shrink\"\nbogus = 1"));
+        assert!(e.contains("bogus"), "{e}");
+        assert!(!e.contains('\n'));
+        let e = err(&OK.replace("[defaults]", "[defaults]\nsgima = 1.0"));
+        assert!(e.contains("sgima"), "{e}");
+    }
+
+    #[test]
+    fn missing_fields_and_bad_values() {
+        assert!(err("[[structure]]\nname='a'\ninit={circle=[1.0,1.0,1.0]}\nevolve='grow'").contains("image"));
+        assert!(err(&OK.replace("evolve = \"grow\"", "")).contains("evolve"));
+        assert!(err(&OK.replace("evolve = \"grow\"", "evolve = \"sideways\"")).contains("sideways"));
+        assert!(err(&OK.replace("alpha = 2.0", "alpha = -2.0")).contains("alpha"));
+        assert!(err(&OK.replace("alpha = 2.0", "timestep = 5.0\nmu = 0.1")).contains("timestep*mu"));
+        assert!(err(&OK.replace("px_per_mm = 20.0", "")).contains("px_per_mm"));
+        assert!(err(&OK.replace("[1.0, 2.0, 300.0, 400.0]", "[10.0, 2.0, 3.0, 400.0]")).contains("rect"));
+        assert!(err("image = 'a.png'").contains("structure"));
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn parser_never_panics(text in "\\PC{0,300}") {
+            let _ = SegmentSpec::from_toml_str(&text);
+        }
+
+        #[test]
+        fn parser_never_panics_on_mutated_specs(pos in 0usize..OK.len(), byte in proptest::prelude::any::<u8>()) {
+            let mut bytes = OK.as_bytes().to_vec();
+            bytes[pos] = byte;
+            if let Ok(text) = String::from_utf8(bytes) {
+                let _ = SegmentSpec::from_toml_str(&text);
+            }
+        }
+    }
+}
