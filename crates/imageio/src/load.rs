@@ -1,0 +1,247 @@
+//! Decoding files and byte buffers into [`Image`]s.
+
+use std::fs::File;
+use std::io::{BufRead, BufReader, Cursor, Seek};
+use std::path::Path;
+
+use image::{DynamicImage, ImageReader, Limits};
+
+use crate::error::{one_line, ImageError};
+use crate::{Image, LoadOptions, Pixels};
+
+/// Extra decoder allocation budget on top of the output buffer (compression windows,
+/// row buffers, metadata).
+const ALLOC_SLACK: u64 = 64 << 20;
+
+/// Loads an image file. The format is recognised from the content, not the extension.
+///
+/// Errors carry the path; see [`ImageError`]. Nothing is decoded before the header's
+/// dimensions have passed the [`LoadOptions::max_pixels`] check.
+pub fn load(path: &Path, opts: &LoadOptions) -> Result<Image, ImageError> {
+    let open = || -> Result<BufReader<File>, ImageError> {
+        File::open(path)
+            .map(BufReader::new)
+            .map_err(|source| ImageError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+    };
+    // Reading a directory fails only on the first read; report it as an i/o error too.
+    if let Ok(meta) = std::fs::metadata(path) {
+        if meta.is_dir() {
+            return Err(ImageError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::other("is a directory"),
+            });
+        }
+        if meta.len() == 0 {
+            return Err(empty().with_path(path));
+        }
+    }
+    decode_with(open, opts).map_err(|e| e.with_path(path))
+}
+
+/// Decodes an image held in memory (an upload, a fuzzing input); same rules as [`load`].
+pub fn decode(bytes: &[u8], opts: &LoadOptions) -> Result<Image, ImageError> {
+    if bytes.is_empty() {
+        return Err(empty());
+    }
+    decode_with(|| Ok(Cursor::new(bytes)), opts)
+}
+
+fn empty() -> ImageError {
+    ImageError::Decode {
+        path: None,
+        detail: "no data (the file is empty)".into(),
+    }
+}
+
+/// Opens the source twice: once to read the header, once to decode.
+fn decode_with<R: BufRead + Seek>(
+    open: impl Fn() -> Result<R, ImageError>,
+    opts: &LoadOptions,
+) -> Result<Image, ImageError> {
+    let max_pixels = opts.max_pixels;
+    // RGBA16 is the widest intermediate: 8 bytes per pixel.
+    let alloc = max_pixels.saturating_mul(8).saturating_add(ALLOC_SLACK);
+
+    let mut header_limits = Limits::default();
+    header_limits.max_alloc = Some(alloc);
+    let mut probe = reader(open()?)?;
+    probe.limits(header_limits);
+    let (width, height) = probe.into_dimensions().map_err(from_image)?;
+    if width < 2 || height < 2 {
+        return Err(ImageError::TooSmall {
+            path: None,
+            width,
+            height,
+        });
+    }
+    if u64::from(width) * u64::from(height) > max_pixels {
+        return Err(ImageError::TooLarge {
+            path: None,
+            width,
+            height,
+            limit: max_pixels,
+        });
+    }
+
+    // Both sides are at least 2, so neither can exceed max_pixels / 2.
+    let max_side = u32::try_from(max_pixels / 2).unwrap_or(u32::MAX);
+    let mut limits = Limits::default();
+    limits.max_image_width = Some(max_side);
+    limits.max_image_height = Some(max_side);
+    limits.max_alloc = Some(alloc);
+    let mut full = reader(open()?)?;
+    full.limits(limits);
+    let img = full.decode().map_err(from_image)?;
+    if (img.width(), img.height()) != (width, height) {
+        return Err(ImageError::Decode {
+            path: None,
+            detail: format!(
+                "header says {width}×{height} but {}×{} pixels were decoded",
+                img.width(),
+                img.height()
+            ),
+        });
+    }
+    Ok(convert(img))
+}
+
+fn reader<R: BufRead + Seek>(r: R) -> Result<ImageReader<R>, ImageError> {
+    let reader = ImageReader::new(r)
+        .with_guessed_format()
+        .map_err(|e| ImageError::Decode {
+            path: None,
+            detail: format!("cannot read data: {}", one_line(e)),
+        })?;
+    if reader.format().is_none() {
+        return Err(ImageError::UnsupportedFormat {
+            path: None,
+            detail: "not a png, jpeg, tiff or bmp image".into(),
+        });
+    }
+    Ok(reader)
+}
+
+fn from_image(e: image::ImageError) -> ImageError {
+    use image::ImageError as E;
+    match e {
+        E::Unsupported(u) => ImageError::UnsupportedFormat {
+            path: None,
+            detail: one_line(u),
+        },
+        E::IoError(io) if io.kind() == std::io::ErrorKind::UnexpectedEof => ImageError::Decode {
+            path: None,
+            detail: format!("data is truncated ({})", one_line(io)),
+        },
+        E::Limits(l) => ImageError::Decode {
+            path: None,
+            detail: format!("decoder limit exceeded: {}", one_line(l)),
+        },
+        other => ImageError::Decode {
+            path: None,
+            detail: one_line(other),
+        },
+    }
+}
+
+/// Composites over white (`max`): `v·a/max + max·(1 − a/max)`, rounded.
+fn over_white8(v: u8, a: u8) -> u8 {
+    let (v, a) = (u32::from(v), u32::from(a));
+    ((v * a + 255 * (255 - a) + 127) / 255) as u8
+}
+
+fn over_white16(v: u16, a: u16) -> u16 {
+    let (v, a) = (u64::from(v), u64::from(a));
+    ((v * a + 65535 * (65535 - a) + 32767) / 65535) as u16
+}
+
+/// Converts a decoded image into our representation (alpha over white; neutral → grey).
+fn convert(img: DynamicImage) -> Image {
+    let (width, height) = (img.width(), img.height());
+    let pixels = match img {
+        DynamicImage::ImageLuma8(b) => Pixels::Gray8(b.into_raw()),
+        DynamicImage::ImageLuma16(b) => Pixels::Gray16(b.into_raw()),
+        DynamicImage::ImageLumaA8(b) => Pixels::Gray8(
+            b.into_raw()
+                .chunks_exact(2)
+                .map(|p| over_white8(p[0], p[1]))
+                .collect(),
+        ),
+        DynamicImage::ImageLumaA16(b) => Pixels::Gray16(
+            b.into_raw()
+                .chunks_exact(2)
+                .map(|p| over_white16(p[0], p[1]))
+                .collect(),
+        ),
+        DynamicImage::ImageRgb8(b) => grey_if_neutral8(b.into_raw()),
+        DynamicImage::ImageRgb16(b) => grey_if_neutral16(b.into_raw()),
+        DynamicImage::ImageRgba8(b) => {
+            grey_if_neutral8(rgba_over_white(&b.into_raw(), over_white8))
+        }
+        DynamicImage::ImageRgba16(b) => {
+            grey_if_neutral16(rgba_over_white(&b.into_raw(), over_white16))
+        }
+        // Float (and any future) layouts: through 16-bit RGBA.
+        other => grey_if_neutral16(rgba_over_white(&other.to_rgba16().into_raw(), over_white16)),
+    };
+    Image {
+        width,
+        height,
+        pixels,
+    }
+}
+
+fn rgba_over_white<T: Copy>(v: &[T], f: impl Fn(T, T) -> T) -> Vec<T> {
+    v.chunks_exact(4)
+        .flat_map(|p| [f(p[0], p[3]), f(p[1], p[3]), f(p[2], p[3])])
+        .collect()
+}
+
+fn is_neutral<T: PartialEq>(v: &[T]) -> bool {
+    v.chunks_exact(3).all(|p| p[0] == p[1] && p[1] == p[2])
+}
+
+fn grey_if_neutral8(v: Vec<u8>) -> Pixels {
+    if is_neutral(&v) {
+        Pixels::Gray8(v.into_iter().step_by(3).collect())
+    } else {
+        Pixels::Rgb8(v)
+    }
+}
+
+fn grey_if_neutral16(v: Vec<u16>) -> Pixels {
+    if is_neutral(&v) {
+        Pixels::Gray16(v.into_iter().step_by(3).collect())
+    } else {
+        Pixels::Rgb16(v)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compositing_over_white() {
+        assert_eq!(over_white8(0, 255), 0);
+        assert_eq!(over_white8(0, 0), 255);
+        assert_eq!(over_white8(0, 128), 127);
+        assert_eq!(over_white8(100, 255), 100);
+        assert_eq!(over_white16(0, 0), 65535);
+        assert_eq!(over_white16(1234, 65535), 1234);
+    }
+
+    #[test]
+    fn neutral_rgb_becomes_grey() {
+        assert_eq!(
+            grey_if_neutral8(vec![5, 5, 5, 9, 9, 9]),
+            Pixels::Gray8(vec![5, 9])
+        );
+        assert_eq!(
+            grey_if_neutral8(vec![5, 5, 5, 9, 9, 8]),
+            Pixels::Rgb8(vec![5, 5, 5, 9, 9, 8])
+        );
+    }
+}
