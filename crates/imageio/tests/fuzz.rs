@@ -106,6 +106,21 @@ proptest! {
     fn mutated_jpeg(bytes in mutated(valid_jpeg())) { check(&bytes); }
 }
 
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    /// With the default 200 Mpx limit a forged header may pass the size check: decoding must
+    /// still fail cleanly (and quickly) on the missing data.
+    #[test]
+    fn default_limits_on_mutated_headers(bytes in mutated(valid_png()), bmp in mutated(valid_bmp())) {
+        for b in [&bytes, &bmp] {
+            if let Err(e) = decode(b, &LoadOptions::default()) {
+                prop_assert!(!e.to_string().contains('\n'));
+            }
+        }
+    }
+}
+
 #[test]
 fn unmutated_inputs_decode() {
     for b in [valid_png(), valid_bmp(), valid_tiff(), valid_jpeg()] {

@@ -558,6 +558,22 @@ fn forged_header_is_rejected_before_allocation() {
         matches!(e, ImageError::TooLarge { .. } | ImageError::Decode { .. }),
         "{e:?}"
     );
+    // The same for BMP: a 30000×30000 header on a 3×2 file.
+    let mut bmp = paletted_bmp();
+    bmp[18..22].copy_from_slice(&30000i32.to_le_bytes());
+    bmp[22..26].copy_from_slice(&30000i32.to_le_bytes());
+    let e = decode(&bmp, &opts()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ImageError::TooLarge {
+                width: 30000,
+                height: 30000,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
     // Under the limit but with no data: a decode error, not a hang or a panic.
     let e = decode(&forged_png_header(3000, 2000), &opts()).unwrap_err();
     assert!(matches!(e, ImageError::Decode { .. }), "{e:?}");
