@@ -1,0 +1,267 @@
+//! Production edge indicator g (Li et al. 2010, Eq. (23)) in `f32` and its coarse-to-fine pyramid.
+
+use eyeforge_core::Grid2;
+use rayon::prelude::*;
+
+use crate::params::Padding;
+
+/// The edge indicator g of Li et al. 2010, Eq. (23), and its gradient (v_x, v_y) = ∇g, in `f32`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EdgeMap {
+    /// g = 1 / (1 + |∇(G_σ * I)|²), in (0, 1].
+    pub g: Grid2<f32>,
+    /// ∂g/∂x (along columns).
+    pub vx: Grid2<f32>,
+    /// ∂g/∂y (along rows).
+    pub vy: Grid2<f32>,
+}
+
+impl EdgeMap {
+    /// `(rows, cols)` of the maps.
+    pub fn shape(&self) -> (usize, usize) {
+        self.g.shape()
+    }
+}
+
+/// Maps the index `i` (possibly outside `0..n`) into `0..n` according to `padding`;
+/// `None` for [`Padding::Zero`] outside the grid. `n` must be positive.
+pub(crate) fn pad_index(i: isize, n: usize, padding: Padding) -> Option<usize> {
+    let n_i = n as isize;
+    if (0..n_i).contains(&i) {
+        return Some(i as usize);
+    }
+    match padding {
+        Padding::Zero => None,
+        Padding::Replicate => Some(i.clamp(0, n_i - 1) as usize),
+        Padding::Reflect => Some(reflect101(i, n)),
+    }
+}
+
+/// Mirror about the end samples without repeating them (`cb|abc|ba`), for any `i`.
+pub(crate) fn reflect101(i: isize, n: usize) -> usize {
+    if n == 1 {
+        return 0;
+    }
+    let period = 2 * (n as isize - 1);
+    let m = i.rem_euclid(period);
+    (if m < n as isize { m } else { period - m }) as usize
+}
+
+/// Normalised 1D Gaussian taps exp(−x²/(2σ²)), x = −R..R with R = ⌈3σ⌉ (capped at `max_radius`).
+/// σ ≤ 0 or non-finite gives the identity kernel `[1]`.
+pub fn gaussian_taps(sigma: f32, max_radius: usize) -> Vec<f32> {
+    if !(sigma.is_finite() && sigma > 0.0) {
+        return vec![1.0];
+    }
+    let r = ((3.0 * sigma as f64).ceil() as usize).min(max_radius);
+    let s2 = 2.0 * (sigma as f64) * (sigma as f64);
+    let w: Vec<f64> = (-(r as isize)..=r as isize).map(|x| (-((x * x) as f64) / s2).exp()).collect();
+    let sum: f64 = w.iter().sum();
+    w.iter().map(|v| (v / sum) as f32).collect()
+}
+
+/// Separable Gaussian smoothing G_σ * I with the given border `padding` (rows in parallel).
+pub fn gaussian_smooth(image: &Grid2<f32>, sigma: f32, padding: Padding) -> Grid2<f32> {
+    let (rows, cols) = image.shape();
+    if rows == 0 || cols == 0 {
+        return image.clone();
+    }
+    // A radius beyond the image size adds nothing but cost (all taps hit padding).
+    let taps = gaussian_taps(sigma, rows.max(cols) + 1);
+    if taps.len() == 1 {
+        return image.clone();
+    }
+    let r = taps.len() / 2;
+    // Horizontal pass.
+    let mut tmp = Grid2::new(rows, cols, 0.0f32);
+    tmp.as_mut_slice().par_chunks_mut(cols).enumerate().for_each_init(
+        || vec![0.0f32; cols + 2 * r],
+        |buf, (row, out)| {
+            let src = image.row(row);
+            for (k, b) in buf.iter_mut().enumerate() {
+                let i = k as isize - r as isize;
+                *b = pad_index(i, cols, padding).map_or(0.0, |i| src[i]);
+            }
+            for (c, o) in out.iter_mut().enumerate() {
+                let win = &buf[c..c + taps.len()];
+                *o = win.iter().zip(&taps).map(|(a, w)| a * w).sum();
+            }
+        },
+    );
+    // Vertical pass.
+    let mut out = Grid2::new(rows, cols, 0.0f32);
+    out.as_mut_slice().par_chunks_mut(cols).enumerate().for_each(|(row, o)| {
+        for (k, &w) in taps.iter().enumerate() {
+            let i = row as isize + k as isize - r as isize;
+            if let Some(i) = pad_index(i, rows, padding) {
+                for (a, b) in o.iter_mut().zip(tmp.row(i)) {
+                    *a += w * b;
+                }
+            }
+        }
+    });
+    out
+}
+
+/// Image gradient, MATLAB `gradient` style: central differences inside, one-sided at the
+/// border, zero along a dimension of length 1. Returns (∂/∂x, ∂/∂y).
+pub fn gradient(f: &Grid2<f32>) -> (Grid2<f32>, Grid2<f32>) {
+    let (rows, cols) = f.shape();
+    let mut gx = Grid2::new(rows, cols, 0.0f32);
+    let mut gy = Grid2::new(rows, cols, 0.0f32);
+    if rows == 0 || cols == 0 {
+        return (gx, gy);
+    }
+    gx.as_mut_slice().par_chunks_mut(cols).zip(gy.as_mut_slice().par_chunks_mut(cols)).enumerate().for_each(
+        |(r, (ox, oy))| {
+            let s = f.row(r);
+            if cols > 1 {
+                ox[0] = s[1] - s[0];
+                ox[cols - 1] = s[cols - 1] - s[cols - 2];
+                for c in 1..cols - 1 {
+                    ox[c] = 0.5 * (s[c + 1] - s[c - 1]);
+                }
+            }
+            if rows > 1 {
+                let (a, b, h) = if r == 0 {
+                    (f.row(0), f.row(1), 1.0)
+                } else if r == rows - 1 {
+                    (f.row(rows - 2), f.row(rows - 1), 1.0)
+                } else {
+                    (f.row(r - 1), f.row(r + 1), 0.5)
+                };
+                for ((o, &p), &q) in oy.iter_mut().zip(a).zip(b) {
+                    *o = h * (q - p);
+                }
+            }
+        },
+    );
+    (gx, gy)
+}
+
+/// Production edge indicator g = 1/(1 + |∇(G_σ * I)|²), Li et al. 2010, Eq. (23), with
+/// (v_x, v_y) = ∇g.
+///
+/// G_σ is a separable Gaussian of radius ⌈3σ⌉ applied with `padding` at the border; ∇ is
+/// [`gradient`] (central differences, one-sided at the border). σ ≤ 0 or non-finite means no
+/// smoothing. `image` is in its raw units: g depends on the absolute intensity scale (the demos
+/// use 0..255). Rows are processed in parallel with rayon; the result does not depend on the
+/// number of threads.
+pub fn edge_indicator(image: &Grid2<f32>, sigma: f32, padding: Padding) -> EdgeMap {
+    let smooth = gaussian_smooth(image, sigma, padding);
+    let (ix, iy) = gradient(&smooth);
+    let mut g = Grid2::new(image.rows(), image.cols(), 0.0f32);
+    g.as_mut_slice().par_iter_mut().zip(ix.as_slice().par_iter().zip(iy.as_slice())).for_each(|(g, (x, y))| {
+        *g = 1.0 / (1.0 + (x * x + y * y));
+    });
+    let (vx, vy) = gradient(&g);
+    EdgeMap { g, vx, vy }
+}
+
+/// Halves each dimension (rounding up) by averaging 2×2 blocks; blocks cut by the border
+/// average the pixels they hold.
+pub(crate) fn box_half(image: &Grid2<f32>) -> Grid2<f32> {
+    let (rows, cols) = image.shape();
+    let (hr, hc) = (rows.div_ceil(2), cols.div_ceil(2));
+    Grid2::from_fn(hr, hc, |r, c| {
+        let mut sum = 0.0f32;
+        let mut n = 0.0f32;
+        for rr in 2 * r..(2 * r + 2).min(rows) {
+            for cc in 2 * c..(2 * c + 2).min(cols) {
+                sum += image[(rr, cc)];
+                n += 1.0;
+            }
+        }
+        sum / n
+    })
+}
+
+/// Smallest side a coarse pyramid level may have; coarser levels are not built.
+pub const MIN_LEVEL_SIDE: usize = 8;
+
+/// Edge maps for a coarse-to-fine pyramid: level 0 is the full resolution; level k is the image
+/// box-averaged by 2^k (2×2 averaging repeated k times, sizes rounded up) with σ scaled by 2^−k,
+/// so that the smoothing is the same in full-resolution pixels.
+#[derive(Clone, Debug)]
+pub struct EdgePyramid {
+    levels: Vec<EdgeMap>,
+}
+
+impl EdgePyramid {
+    /// Builds level 0 and up to `coarse_levels` coarser levels (so `coarse_levels = 0` is just the
+    /// full-resolution map, and [`ProductionParams::coarse_to_fine`](crate::ProductionParams)
+    /// can be passed directly). A coarse level is only built while both of its sides stay at
+    /// least [`MIN_LEVEL_SIDE`] pixels, so [`levels`](Self::levels) may be smaller than
+    /// `coarse_levels + 1`.
+    pub fn new(image: &Grid2<f32>, sigma: f32, coarse_levels: usize, padding: Padding) -> Self {
+        let mut levels = vec![edge_indicator(image, sigma, padding)];
+        let mut img = image.clone();
+        let mut s = sigma;
+        for _ in 0..coarse_levels {
+            let (r, c) = img.shape();
+            if r.div_ceil(2) < MIN_LEVEL_SIDE || c.div_ceil(2) < MIN_LEVEL_SIDE {
+                break;
+            }
+            img = box_half(&img);
+            s *= 0.5;
+            levels.push(edge_indicator(&img, s, padding));
+        }
+        Self { levels }
+    }
+
+    /// A pyramid of one level made from an existing edge map.
+    pub fn from_edge_map(map: EdgeMap) -> Self {
+        Self { levels: vec![map] }
+    }
+
+    /// Level `k` (0 = full resolution).
+    ///
+    /// # Panics
+    /// If `k >= self.levels()`.
+    pub fn level(&self, k: usize) -> &EdgeMap {
+        &self.levels[k]
+    }
+
+    /// Number of levels, at least 1 (level 0).
+    pub fn levels(&self) -> usize {
+        self.levels.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reflect_and_replicate() {
+        assert_eq!(reflect101(-1, 4), 1);
+        assert_eq!(reflect101(-2, 4), 2);
+        assert_eq!(reflect101(4, 4), 2);
+        assert_eq!(reflect101(5, 4), 1);
+        assert_eq!(reflect101(-100, 4), reflect101(-100 + 6, 4));
+        assert_eq!(pad_index(-3, 4, Padding::Replicate), Some(0));
+        assert_eq!(pad_index(7, 4, Padding::Zero), None);
+    }
+
+    #[test]
+    fn smoothing_preserves_constants_with_replicate() {
+        let img = Grid2::new(20, 13, 7.0f32);
+        for pad in [Padding::Replicate, Padding::Reflect] {
+            let s = gaussian_smooth(&img, 2.0, pad);
+            assert!(s.as_slice().iter().all(|v| (v - 7.0).abs() < 1e-4));
+            let e = edge_indicator(&img, 2.0, pad);
+            assert!(e.g.as_slice().iter().all(|&v| (v - 1.0).abs() < 1e-6));
+        }
+        let z = gaussian_smooth(&img, 2.0, Padding::Zero);
+        assert!(z[(0, 0)] < 4.0);
+    }
+
+    #[test]
+    fn pyramid_sizes() {
+        let img = Grid2::new(100, 37, 1.0f32);
+        let p = EdgePyramid::new(&img, 1.0, 5, Padding::Replicate);
+        assert_eq!(p.levels(), 3);
+        assert_eq!(p.level(1).shape(), (50, 19));
+        assert_eq!(p.level(2).shape(), (25, 10));
+    }
+}

@@ -1,0 +1,689 @@
+//! Production mode: `f32`, mirrored (Neumann) ghost cells, fused multi-threaded kernel,
+//! narrow band, convergence test, leak warnings and coarse-to-fine evolution.
+
+use std::fmt;
+
+use eyeforge_core::Grid2;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::edge::{EdgeMap, EdgePyramid};
+use crate::kernel::{update_rect, Coeffs, Scratch};
+use crate::params::{DrlseParams, Padding};
+use crate::LevelSetError;
+
+/// Rows per tile of the narrow band.
+pub const BAND_TILE_ROWS: usize = 8;
+/// Columns per tile of the narrow band.
+pub const BAND_TILE_COLS: usize = 16;
+/// Rows per parallel work item of the dense update.
+const DENSE_STRIP_ROWS: usize = 16;
+
+/// Parameters of [`evolve`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ProductionParams {
+    /// The DRLSE model parameters (pixels of the full-resolution image).
+    pub drlse: DrlseParams,
+    /// Iteration cap of the full-resolution level (and of the coarsest level when
+    /// coarse-to-fine is on; intermediate and full-resolution levels then get
+    /// `max(check_every, max_iterations / 4)`).
+    pub max_iterations: usize,
+    /// Convergence check period in iterations (≥ 1). The observer is called at every check.
+    pub check_every: usize,
+    /// Convergence tolerance, in pixels of mean front displacement per check period:
+    /// converged when |Ã − Ã_prev| ≤ `area_tolerance` × L between two consecutive checks,
+    /// where Ã = Σ clamp(½ − φ, 0, 1) is the sub-pixel area (φ is close to a signed distance
+    /// at the front) and L the number of boundary pixels (inside pixels with a 4-neighbour
+    /// outside), both at the current level. Since ΔÃ/L is the mean normal displacement of the
+    /// front, the rule does not depend on the image size. The sub-pixel area matters: a front
+    /// creeping at a fraction of a pixel per period often leaves the pixel count unchanged.
+    pub area_tolerance: f64,
+    /// Update only a narrow band of tiles around the front (default `true`).
+    pub narrow_band: bool,
+    /// Number of coarse pyramid levels to evolve on before the full resolution (0 = off).
+    /// Limited to the levels the [`EdgePyramid`] holds.
+    pub coarse_to_fine: usize,
+    /// Leak limit: when the region holds more than this many (full-resolution) pixels, the
+    /// evolution stops with [`StopReason::AreaLimit`] and [`Warning::AreaLimit`].
+    pub max_area_px: Option<f64>,
+    /// Border padding of the edge map's Gaussian (default [`Padding::Replicate`]); the evolution
+    /// itself always uses mirrored ghost cells (∂φ/∂n = 0).
+    pub padding: Padding,
+}
+
+impl Default for ProductionParams {
+    fn default() -> Self {
+        Self {
+            drlse: DrlseParams::default(),
+            max_iterations: 3000,
+            check_every: 10,
+            area_tolerance: 0.02,
+            narrow_band: true,
+            coarse_to_fine: 0,
+            max_area_px: None,
+            padding: Padding::Replicate,
+        }
+    }
+}
+
+impl ProductionParams {
+    /// Validates the DRLSE parameters, `check_every ≥ 1`, `area_tolerance` finite and ≥ 0, and
+    /// `max_area_px` finite and positive when set.
+    pub fn validate(&self) -> Result<(), LevelSetError> {
+        self.drlse.validate()?;
+        if self.check_every == 0 {
+            return Err(LevelSetError::InvalidSetting {
+                name: "check_every",
+                value: "0".into(),
+                requirement: "at least 1",
+            });
+        }
+        if !(self.area_tolerance.is_finite() && self.area_tolerance >= 0.0) {
+            return Err(LevelSetError::InvalidSetting {
+                name: "area_tolerance",
+                value: self.area_tolerance.to_string(),
+                requirement: "finite and non-negative",
+            });
+        }
+        if let Some(a) = self.max_area_px {
+            if !(a.is_finite() && a > 0.0) {
+                return Err(LevelSetError::InvalidSetting {
+                    name: "max_area_px",
+                    value: a.to_string(),
+                    requirement: "finite and positive",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What the observer tells [`evolve`] to do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Control {
+    /// Keep going.
+    Continue,
+    /// Stop now ([`StopReason::Cancelled`]).
+    Stop,
+}
+
+/// The state of an evolution at a convergence check.
+#[derive(Debug)]
+pub struct Progress<'a> {
+    /// Pyramid level being evolved (0 = full resolution).
+    pub level: usize,
+    /// Iterations done at this level.
+    pub iteration: usize,
+    /// Iteration cap of this level.
+    pub max_iterations: usize,
+    /// Pixels with φ < 0, in full-resolution pixels (level pixels × 4^level).
+    pub area_px: f64,
+    /// Sub-pixel area Σ clamp(½ − φ, 0, 1), in full-resolution pixels.
+    pub area_subpx: f64,
+    /// φ at this level.
+    pub phi: &'a Grid2<f32>,
+}
+
+/// Why an evolution stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The enclosed area stopped changing (see [`ProductionParams::area_tolerance`]).
+    Converged,
+    /// The iteration cap was reached.
+    MaxIterations,
+    /// The observer returned [`Control::Stop`].
+    Cancelled,
+    /// The region grew past [`ProductionParams::max_area_px`].
+    AreaLimit,
+    /// No pixel is inside any more.
+    Vanished,
+}
+
+/// Something the caller should know about the result.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Warning {
+    /// The region reached the image frame outside the initial region (a likely leak).
+    ReachedBorder,
+    /// The region grew past the area limit.
+    AreaLimit {
+        /// The area reached, full-resolution pixels.
+        area_px: f64,
+        /// The limit, full-resolution pixels.
+        limit_px: f64,
+    },
+    /// The region shrank to nothing.
+    Vanished,
+}
+
+impl fmt::Display for Warning {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Warning::ReachedBorder => {
+                write!(f, "the contour reached the image border, so the region has probably leaked out of the object")
+            }
+            Warning::AreaLimit { area_px, limit_px } => write!(
+                f,
+                "the region grew to {area_px:.0} pixels, past the limit of {limit_px:.0} pixels, so the evolution was stopped as a likely leak"
+            ),
+            Warning::Vanished => write!(f, "the region shrank to nothing: no pixel is inside the contour any more"),
+        }
+    }
+}
+
+/// The result of [`evolve`].
+#[derive(Clone, Debug)]
+pub struct Evolution {
+    /// Final φ at full resolution (φ < 0 inside). When the evolution stopped at a coarse level,
+    /// this is the c0-step of the upsampled region.
+    pub phi: Grid2<f32>,
+    /// Iterations run, all levels together.
+    pub iterations: usize,
+    /// Why it stopped.
+    pub stop: StopReason,
+    /// Warnings, each at most once.
+    pub warnings: Vec<Warning>,
+    /// Number of full-resolution pixels with φ < 0.
+    pub area_px: f64,
+    /// Sub-pixel area Σ clamp(½ − φ, 0, 1) of the final φ (exact for a signed-distance φ
+    /// across a straight front).
+    pub area_subpx: f64,
+}
+
+/// Evolves the DRLSE edge model (Li et al. 2010, Eq. (30)) from the region `init` (true inside,
+/// the shape of the pyramid's level 0) until convergence, the iteration cap, a leak stop or
+/// cancellation by `observer`, which is called at every check (every `check_every` iterations).
+///
+/// With `coarse_to_fine = K > 0` the evolution starts on level K with `init` box-downsampled
+/// (a coarse pixel is inside when at least half of it is); at the end of each level φ is
+/// bilinearly upsampled, thresholded at 0, and re-initialized as the c0-step of Li et al. 2010,
+/// Eq. (32), on the next finer level.
+///
+/// The result is bit-identical whatever the number of rayon threads.
+pub fn evolve(
+    edges: &EdgePyramid,
+    init: &Grid2<bool>,
+    p: &ProductionParams,
+    observer: &mut dyn FnMut(&Progress) -> Control,
+) -> Result<Evolution, LevelSetError> {
+    p.validate()?;
+    let base = edges.level(0);
+    for got in [base.vx.shape(), base.vy.shape()] {
+        if got != base.shape() {
+            return Err(LevelSetError::ShapeMismatch { expected: base.shape(), found: got });
+        }
+    }
+    if init.shape() != base.shape() {
+        return Err(LevelSetError::ShapeMismatch { expected: base.shape(), found: init.shape() });
+    }
+    let (rows, cols) = base.shape();
+    if rows < 3 || cols < 3 {
+        return Err(LevelSetError::TooSmall { rows, cols });
+    }
+    if !init.as_slice().iter().any(|&v| v) {
+        return Err(LevelSetError::EmptyInit);
+    }
+    let top = p.coarse_to_fine.min(edges.levels() - 1);
+    let coeffs = Coeffs::new(&p.drlse);
+    let c0 = p.drlse.c0 as f32;
+    let mut warnings = Vec::new();
+    let mut total = 0usize;
+    let mut mask = downsample_mask(init, edges, top);
+    let mut outcome = None;
+    for k in (0..=top).rev() {
+        let edge = edges.level(k);
+        if mask.shape() != edge.shape() {
+            return Err(LevelSetError::ShapeMismatch { expected: edge.shape(), found: mask.shape() });
+        }
+        let cap = if k == top { p.max_iterations } else { p.check_every.max(p.max_iterations / 4) };
+        let init_k = if k == 0 { init.clone() } else { downsample_mask(init, edges, k) };
+        let mut lv = Level::new(edge, &mask, &coeffs, c0, p.narrow_band);
+        let (stop, iters) = lv.run(k, cap, p, &init_k, &mut warnings, observer);
+        total += iters;
+        let phi = lv.into_phi();
+        let terminal = matches!(stop, StopReason::Cancelled | StopReason::AreaLimit | StopReason::Vanished);
+        if k == 0 {
+            outcome = Some((phi, stop));
+            break;
+        }
+        let finer = if terminal { 0 } else { k - 1 };
+        let shape = edges.level(finer).shape();
+        mask = upsample_sign(&phi, shape, k - finer);
+        if terminal {
+            let phi = step(&mask, c0);
+            outcome = Some((phi, stop));
+            break;
+        }
+    }
+    let (phi, stop) = outcome.expect("level 0 is always evolved or an earlier level stops");
+    let area_px = phi.as_slice().par_iter().filter(|&&v| v < 0.0).count() as f64;
+    let frac: u64 = phi.as_slice().par_iter().map(|&v| ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64).sum();
+    let area_subpx = frac as f64 / SUBPIXEL_ONE as f64;
+    Ok(Evolution { phi, iterations: total, stop, warnings, area_px, area_subpx })
+}
+
+/// The c0-step φ of Li et al. 2010, Eq. (32): −c0 inside, +c0 outside.
+pub fn step(inside: &Grid2<bool>, c0: f32) -> Grid2<f32> {
+    inside.map(|&v| if v { -c0 } else { c0 })
+}
+
+/// `init` at pyramid level `k`: a coarse pixel is inside when at least half of the
+/// full-resolution pixels it covers are; when that leaves nothing inside, when any is.
+fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<bool> {
+    if k == 0 {
+        return init.clone();
+    }
+    let (rows, cols) = init.shape();
+    let (cr, cc) = edges.level(k).shape();
+    let f = 1usize << k;
+    let mut count = Grid2::new(cr, cc, 0u32);
+    let mut area = Grid2::new(cr, cc, 0u32);
+    for r in 0..rows {
+        for c in 0..cols {
+            let (i, j) = ((r / f).min(cr - 1), (c / f).min(cc - 1));
+            area[(i, j)] += 1;
+            if init[(r, c)] {
+                count[(i, j)] += 1;
+            }
+        }
+    }
+    let major = Grid2::from_fn(cr, cc, |i, j| 2 * count[(i, j)] >= area[(i, j)] && count[(i, j)] > 0);
+    if major.as_slice().iter().any(|&v| v) {
+        major
+    } else {
+        count.map(|&n| n > 0)
+    }
+}
+
+/// The region φ < 0 of a level, bilinearly upsampled by 2^`factor_log2` to `shape`.
+fn upsample_sign(phi: &Grid2<f32>, shape: (usize, usize), factor_log2: usize) -> Grid2<bool> {
+    let (cr, cc) = phi.shape();
+    let f = (1usize << factor_log2) as f32;
+    let mut out = Grid2::new(shape.0, shape.1, false);
+    out.as_mut_slice().par_chunks_mut(shape.1.max(1)).enumerate().for_each(|(r, row)| {
+        let y = ((r as f32 + 0.5) / f - 0.5).clamp(0.0, (cr - 1) as f32);
+        let y0 = (y.floor() as usize).min(cr - 1);
+        let y1 = (y0 + 1).min(cr - 1);
+        let wy = y - y0 as f32;
+        for (c, o) in row.iter_mut().enumerate() {
+            let x = ((c as f32 + 0.5) / f - 0.5).clamp(0.0, (cc - 1) as f32);
+            let x0 = (x.floor() as usize).min(cc - 1);
+            let x1 = (x0 + 1).min(cc - 1);
+            let wx = x - x0 as f32;
+            let top = phi[(y0, x0)] * (1.0 - wx) + phi[(y0, x1)] * wx;
+            let bot = phi[(y1, x0)] * (1.0 - wx) + phi[(y1, x1)] * wx;
+            *o = top * (1.0 - wy) + bot * wy < 0.0;
+        }
+    });
+    out
+}
+
+/// Per-tile bookkeeping of the narrow band.
+struct Band {
+    trows: usize,
+    tcols: usize,
+    /// Tiles updated in the current iteration: the front tiles dilated by one tile.
+    active: Vec<bool>,
+    /// Iteration at which each tile was last active (−∞ as `i64::MIN / 2`).
+    last_active: Vec<i64>,
+    /// Pixels with φ < 0 per tile.
+    neg: Vec<u32>,
+    /// Boundary pixels per tile.
+    boundary: Vec<u32>,
+    /// Fixed-point sub-pixel area per tile.
+    frac: Vec<u64>,
+}
+
+struct Level<'a> {
+    edge: &'a EdgeMap,
+    coeffs: Coeffs,
+    c0: f32,
+    cur: Grid2<f32>,
+    next: Grid2<f32>,
+    band: Option<Band>,
+    iter: i64,
+}
+
+/// Statistics of one tile: pixels with φ < 0, boundary pixels, whether it is a front tile, and
+/// the fixed-point sub-pixel area.
+///
+/// A boundary pixel is inside with a 4-neighbour outside. A front tile holds a pixel whose
+/// 4-neighbour has the other sign, or a pixel in the Dirac support (|φ| ≤ ε, and |φ| < c0 so
+/// that clamped far-field pixels never count).
+fn tile_stats(phi: &Grid2<f32>, r0: usize, r1: usize, c0: usize, c1: usize, eps: f32, cap: f32) -> TileStats {
+    let (rows, cols) = phi.shape();
+    let mut neg = 0u32;
+    let mut boundary = 0u32;
+    let mut front = false;
+    let mut frac = 0u64;
+    for r in r0..r1 {
+        let row = phi.row(r);
+        let up = (r > 0).then(|| phi.row(r - 1));
+        let down = (r + 1 < rows).then(|| phi.row(r + 1));
+        for c in c0..c1 {
+            let v = row[c];
+            let inside = v < 0.0;
+            let differs = |w: f32| (w < 0.0) != inside;
+            let cross = (c > 0 && differs(row[c - 1]))
+                || (c + 1 < cols && differs(row[c + 1]))
+                || up.is_some_and(|u| differs(u[c]))
+                || down.is_some_and(|d| differs(d[c]));
+            neg += inside as u32;
+            frac += ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64;
+            boundary += (inside && cross) as u32;
+            front |= cross || (v.abs() <= eps && v.abs() < cap);
+        }
+    }
+    TileStats { neg, boundary, front, frac }
+}
+
+/// Fixed-point unit of the sub-pixel area (integer sums are exact, so the area does not depend
+/// on the order of summation or on the number of threads).
+const SUBPIXEL_ONE: u64 = 1 << 16;
+
+#[derive(Clone, Copy, Debug, Default)]
+struct TileStats {
+    neg: u32,
+    boundary: u32,
+    front: bool,
+    /// Σ clamp(½ − φ, 0, 1) in units of 1/SUBPIXEL_ONE.
+    frac: u64,
+}
+
+/// Area measures of a level.
+#[derive(Clone, Copy, Debug)]
+struct Measure {
+    /// Pixels with φ < 0.
+    area: u64,
+    /// Inside pixels with a 4-neighbour outside.
+    boundary: u64,
+    /// Sub-pixel area Σ clamp(½ − φ, 0, 1), exact for a signed distance φ and a straight front.
+    subpixel: f64,
+}
+
+impl<'a> Level<'a> {
+    fn new(edge: &'a EdgeMap, mask: &Grid2<bool>, coeffs: &Coeffs, c0: f32, narrow_band: bool) -> Self {
+        let cur = step(mask, c0);
+        let next = cur.clone();
+        let (rows, cols) = cur.shape();
+        let band = narrow_band.then(|| {
+            let trows = rows.div_ceil(BAND_TILE_ROWS);
+            let tcols = cols.div_ceil(BAND_TILE_COLS);
+            let n = trows * tcols;
+            Band {
+                trows,
+                tcols,
+                active: vec![false; n],
+                last_active: vec![i64::MIN / 2; n],
+                neg: vec![0; n],
+                boundary: vec![0; n],
+                frac: vec![0; n],
+            }
+        });
+        let mut lv = Self { edge, coeffs: *coeffs, c0, cur, next, band, iter: 0 };
+        if let Some(band) = lv.band.as_mut() {
+            let all = vec![true; band.active.len()];
+            let front = Self::refresh_stats(&lv.cur, band, &all, lv.coeffs.eps, c0);
+            band.active = dilate(&front, band.trows, band.tcols);
+        }
+        lv
+    }
+
+    /// Recomputes the statistics of the tiles selected by `which`; returns the front flags
+    /// (false for tiles not recomputed: their pixels did not change, and a new sign change next
+    /// to them is seen by the recomputed neighbour).
+    fn refresh_stats(phi: &Grid2<f32>, band: &mut Band, which: &[bool], eps: f32, c0: f32) -> Vec<bool> {
+        let (rows, cols) = phi.shape();
+        let tcols = band.tcols;
+        let stats: Vec<Vec<Option<TileStats>>> = (0..band.trows)
+            .into_par_iter()
+            .map(|ti| {
+                let r0 = ti * BAND_TILE_ROWS;
+                let r1 = (r0 + BAND_TILE_ROWS).min(rows);
+                (0..tcols)
+                    .map(|tj| {
+                        which[ti * tcols + tj].then(|| {
+                            let c0_ = tj * BAND_TILE_COLS;
+                            tile_stats(phi, r0, r1, c0_, (c0_ + BAND_TILE_COLS).min(cols), eps, c0)
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        let mut front = vec![false; band.active.len()];
+        for (t, s) in stats.into_iter().flatten().enumerate() {
+            if let Some(s) = s {
+                band.neg[t] = s.neg;
+                band.boundary[t] = s.boundary;
+                band.frac[t] = s.frac;
+                front[t] = s.front;
+            }
+        }
+        front
+    }
+
+    fn iterate(&mut self) {
+        let (rows, cols) = self.cur.shape();
+        let (cur, edge, co) = (&self.cur, self.edge, &self.coeffs);
+        match &mut self.band {
+            None => {
+                self.next.as_mut_slice().par_chunks_mut(DENSE_STRIP_ROWS * cols).enumerate().for_each_init(
+                    Scratch::default,
+                    |sc, (i, strip)| {
+                        let r0 = i * DENSE_STRIP_ROWS;
+                        let r1 = (r0 + DENSE_STRIP_ROWS).min(rows);
+                        update_rect(cur, edge, co, r0, r1, 0, cols, strip, sc);
+                    },
+                );
+                std::mem::swap(&mut self.cur, &mut self.next);
+            }
+            Some(band) => {
+                let it = self.iter;
+                let c0 = self.c0;
+                let tcols = band.tcols;
+                let (active, last) = (&band.active, &band.last_active);
+                self.next.as_mut_slice().par_chunks_mut(BAND_TILE_ROWS * cols).enumerate().for_each_init(
+                    Scratch::default,
+                    |sc, (ti, strip)| {
+                        let r0 = ti * BAND_TILE_ROWS;
+                        let r1 = (r0 + BAND_TILE_ROWS).min(rows);
+                        let mut tj = 0;
+                        while tj < tcols {
+                            let t = ti * tcols + tj;
+                            if active[t] {
+                                let start = tj;
+                                while tj < tcols && active[ti * tcols + tj] {
+                                    tj += 1;
+                                }
+                                let c1 = (tj * BAND_TILE_COLS).min(cols);
+                                update_rect(cur, edge, co, r0, r1, start * BAND_TILE_COLS, c1, strip, sc);
+                            } else {
+                                if it - last[t] <= 2 {
+                                    // Left the band in the last two iterations: clamp to the flat
+                                    // far-field value ±c0 and bring this buffer up to date.
+                                    let a = tj * BAND_TILE_COLS;
+                                    let b = (a + BAND_TILE_COLS).min(cols);
+                                    for r in r0..r1 {
+                                        let o = (r - r0) * cols;
+                                        for (d, &s) in strip[o + a..o + b].iter_mut().zip(&cur.row(r)[a..b]) {
+                                            *d = if s < 0.0 { -c0 } else { c0 };
+                                        }
+                                    }
+                                }
+                                tj += 1;
+                            }
+                        }
+                    },
+                );
+                std::mem::swap(&mut self.cur, &mut self.next);
+                let changed: Vec<bool> =
+                    band.active.iter().zip(&band.last_active).map(|(&a, &l)| a || it - l == 1).collect();
+                for (l, &a) in band.last_active.iter_mut().zip(&band.active) {
+                    if a {
+                        *l = it;
+                    }
+                }
+                let front = Self::refresh_stats(&self.cur, band, &changed, co.eps, c0);
+                band.active = dilate(&front, band.trows, band.tcols);
+            }
+        }
+        self.iter += 1;
+    }
+
+    /// Area measures at this level (integer sums: independent of the thread count).
+    fn measure(&self) -> Measure {
+        let (area, boundary, frac) = match &self.band {
+            Some(b) => (
+                b.neg.iter().map(|&v| v as u64).sum(),
+                b.boundary.iter().map(|&v| v as u64).sum(),
+                b.frac.iter().sum(),
+            ),
+            None => {
+                let (rows, cols) = self.cur.shape();
+                let phi = &self.cur;
+                (0..rows)
+                    .into_par_iter()
+                    .map(|r| {
+                        let s = tile_stats(phi, r, r + 1, 0, cols, 0.0, 0.0);
+                        (s.neg as u64, s.boundary as u64, s.frac)
+                    })
+                    .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
+            }
+        };
+        Measure { area, boundary, subpixel: frac as f64 / SUBPIXEL_ONE as f64 }
+    }
+
+    /// Whether a frame pixel is inside but was outside the initial region.
+    fn touches_border(&self, init: &Grid2<bool>) -> bool {
+        let (rows, cols) = self.cur.shape();
+        let hit = |r: usize, c: usize| self.cur[(r, c)] < 0.0 && !init[(r, c)];
+        (0..cols).any(|c| hit(0, c) || hit(rows - 1, c)) || (0..rows).any(|r| hit(r, 0) || hit(r, cols - 1))
+    }
+
+    fn run(
+        &mut self,
+        level: usize,
+        cap: usize,
+        p: &ProductionParams,
+        init: &Grid2<bool>,
+        warnings: &mut Vec<Warning>,
+        observer: &mut dyn FnMut(&Progress) -> Control,
+    ) -> (StopReason, usize) {
+        let scale = (1u64 << (2 * level)) as f64;
+        let mut done = 0usize;
+        let mut prev: Option<f64> = None;
+        loop {
+            if done >= cap {
+                return (StopReason::MaxIterations, done);
+            }
+            let n = p.check_every.min(cap - done);
+            for _ in 0..n {
+                self.iterate();
+            }
+            done += n;
+            let Measure { area, boundary, subpixel } = self.measure();
+            let area_px = area as f64 * scale;
+            if !warnings.contains(&Warning::ReachedBorder) && self.touches_border(init) {
+                warnings.push(Warning::ReachedBorder);
+            }
+            let progress = Progress {
+                level,
+                iteration: done,
+                max_iterations: cap,
+                area_px,
+                area_subpx: subpixel * scale,
+                phi: &self.cur,
+            };
+            if observer(&progress) == Control::Stop {
+                return (StopReason::Cancelled, done);
+            }
+            if area == 0 {
+                warnings.push(Warning::Vanished);
+                return (StopReason::Vanished, done);
+            }
+            if let Some(limit_px) = p.max_area_px {
+                if area_px > limit_px {
+                    warnings.push(Warning::AreaLimit { area_px, limit_px });
+                    return (StopReason::AreaLimit, done);
+                }
+            }
+            if let Some(prev) = prev {
+                if (subpixel - prev).abs() <= p.area_tolerance * boundary.max(1) as f64 {
+                    return (StopReason::Converged, done);
+                }
+            }
+            prev = Some(subpixel);
+        }
+    }
+
+    fn into_phi(self) -> Grid2<f32> {
+        self.cur
+    }
+}
+
+/// A single-level DRLSE stepper without stopping rules, for benchmarks, previews and
+/// custom drivers: the same kernel and narrow band as [`evolve`].
+pub struct Evolver<'a> {
+    level: Level<'a>,
+}
+
+impl<'a> Evolver<'a> {
+    /// φ₀ = the c0-step of `init` (Li et al. 2010, Eq. (32)) on the grid of `edge`.
+    pub fn new(edge: &'a EdgeMap, init: &Grid2<bool>, p: &DrlseParams, narrow_band: bool) -> Result<Self, LevelSetError> {
+        p.validate()?;
+        for got in [edge.vx.shape(), edge.vy.shape(), init.shape()] {
+            if got != edge.shape() {
+                return Err(LevelSetError::ShapeMismatch { expected: edge.shape(), found: got });
+            }
+        }
+        let (rows, cols) = edge.shape();
+        if rows < 3 || cols < 3 {
+            return Err(LevelSetError::TooSmall { rows, cols });
+        }
+        Ok(Self { level: Level::new(edge, init, &Coeffs::new(p), p.c0 as f32, narrow_band) })
+    }
+
+    /// Runs `n` iterations of Li et al. 2010, Eq. (30).
+    pub fn step(&mut self, n: usize) {
+        for _ in 0..n {
+            self.level.iterate();
+        }
+    }
+
+    /// The current φ.
+    pub fn phi(&self) -> &Grid2<f32> {
+        &self.level.cur
+    }
+
+    /// Pixels with φ < 0.
+    pub fn area_px(&self) -> f64 {
+        self.level.measure().area as f64
+    }
+
+    /// Pixels updated by the last iteration's band (all pixels when dense).
+    pub fn band_px(&self) -> usize {
+        let (rows, cols) = self.level.cur.shape();
+        match &self.level.band {
+            None => rows * cols,
+            Some(b) => b.active.iter().filter(|&&a| a).count() * BAND_TILE_ROWS * BAND_TILE_COLS,
+        }
+    }
+}
+
+/// Tiles within one tile (8-neighbourhood) of a set tile.
+fn dilate(front: &[bool], trows: usize, tcols: usize) -> Vec<bool> {
+    let mut out = vec![false; front.len()];
+    for ti in 0..trows {
+        for tj in 0..tcols {
+            if front[ti * tcols + tj] {
+                for a in ti.saturating_sub(1)..(ti + 2).min(trows) {
+                    for b in tj.saturating_sub(1)..(tj + 2).min(tcols) {
+                        out[a * tcols + b] = true;
+                    }
+                }
+            }
+        }
+    }
+    out
+}
