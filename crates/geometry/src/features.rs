@@ -422,10 +422,7 @@ mod tests {
             (Point2::new(3.0, 1.5), false)
         );
         // The closing segment (10,10)–(0,0) only counts for a closed polyline.
-        assert_eq!(
-            snap_to_polyline(Point2::new(4.0, 5.0), &poly, false, 1.0).1,
-            false
-        );
+        assert!(!snap_to_polyline(Point2::new(4.0, 5.0), &poly, false, 1.0).1);
         let (q, ok) = snap_to_polyline(Point2::new(4.0, 5.0), &poly, true, 1.0);
         assert!(ok && (q - Point2::new(4.5, 4.5)).norm() < 1e-12);
         assert!(!snap_to_polyline(Point2::new(f64::NAN, 0.0), &poly, true, 1.0).1);

@@ -65,6 +65,8 @@
 //! [doi:10.1155/2010/921469]: https://doi.org/10.1155/2010/921469
 
 #![deny(missing_docs)]
+// `!(x > y)` is used on purpose: it is true for NaN, which is how inputs are rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod axis;
 mod error;

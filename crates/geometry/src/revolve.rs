@@ -108,7 +108,7 @@ pub fn segments_for(max_edge: f64, max_radius: f64) -> usize {
 /// `(cos θₖ, sin θₖ)` for `θₖ = 2πk / segments`, exact at multiples of a quarter turn.
 fn angle(k: usize, segments: usize) -> (f64, f64) {
     let k = k % segments.max(1);
-    if (4 * k) % segments == 0 {
+    if (4 * k).checked_rem(segments) == Some(0) {
         return [(1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)][4 * k / segments];
     }
     let (s, c) = (std::f64::consts::TAU * k as f64 / segments as f64).sin_cos();

@@ -314,9 +314,10 @@ impl TryFrom<Spline2Data> for CubicSpline2 {
                 got: d.coef_x.len().min(d.coef_y.len()),
             });
         }
-        if !all_finite(&d.coef_x)
-            || !all_finite(&d.coef_y)
-            || !(d.end.x.is_finite() && d.end.y.is_finite())
+        if !(all_finite(&d.coef_x)
+            && all_finite(&d.coef_y)
+            && d.end.x.is_finite()
+            && d.end.y.is_finite())
         {
             return Err(GeometryError::NonFinitePoint { index: 0 });
         }
