@@ -88,6 +88,6 @@ pub use mesh::{MeshTopology, TriMesh};
 pub use nearest::{nearest_on_polyline, NearestPoint};
 pub use revolve::{
     pappus_area, pappus_volume, polygon_area_centroid, revolve_region, revolve_region_with_rings,
-    ring_vertex, segments_for, ProfileRing, MAX_REVOLVE_VERTICES,
+    ring_vertex, segments_for, ProfileRing, MAX_COORDINATE, MAX_REVOLVE_VERTICES,
 };
 pub use spline::{CubicSpline1, CubicSpline2, EndCondition};

@@ -137,6 +137,10 @@ pub enum ProfileRing {
     Unused,
 }
 
+/// Largest coordinate magnitude [`revolve_region`] accepts (1e100), so that volumes (cubes of
+/// lengths) stay finite.
+pub const MAX_COORDINATE: f64 = 1e100;
+
 /// Largest number of mesh vertices [`revolve_region`] builds (2²⁸).
 pub const MAX_REVOLVE_VERTICES: usize = 1 << 28;
 
@@ -151,7 +155,8 @@ pub const MAX_REVOLVE_VERTICES: usize = 1 << 28;
 /// # Errors
 /// Fewer than 3 vertices, fewer than 3 segments, a non-finite coordinate, `r < 0`, consecutive
 /// duplicate vertices, a self-intersecting boundary, zero area, an axis vertex between two off-axis
-/// neighbours ([`GeometryError::PinchedPole`]), or more than [`MAX_REVOLVE_VERTICES`] vertices.
+/// neighbours ([`GeometryError::PinchedPole`]), a coordinate beyond [`MAX_COORDINATE`]
+/// ([`GeometryError::Overflow`]), or more than [`MAX_REVOLVE_VERTICES`] vertices.
 pub fn revolve_region(region: &[Point2], segments: usize) -> Result<TriMesh, GeometryError> {
     revolve_region_with_rings(region, segments).map(|(m, _)| m)
 }
@@ -249,6 +254,9 @@ fn validate_region(region: &[Point2]) -> Result<(), GeometryError> {
         }
         if p.x < 0.0 {
             return Err(GeometryError::NegativeRadius { index, r: p.x });
+        }
+        if p.x.abs().max(p.y.abs()) > MAX_COORDINATE {
+            return Err(GeometryError::Overflow);
         }
     }
     for i in 0..n {
