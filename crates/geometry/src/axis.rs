@@ -156,6 +156,73 @@ impl Axis {
     }
 }
 
+/// The one conversion between image space (pixels) and the model frame (millimetres).
+///
+/// The model frame has its origin at the anterior corneal apex, `+z` along the axis toward the
+/// posterior pole, and the meridional radius `r ≥ 0`. A point `p` of the section plane has axial
+/// coordinates `(t, s)` about `axis` ([`Axis::to_axial`]); then `z = (t − t_apex) / px_per_mm`
+/// and the signed lateral coordinate is `s / px_per_mm` (`r = |s| / px_per_mm`). `axis.direction`
+/// must point posterior (see [`Axis::oriented_toward`]).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelFrame {
+    /// The symmetry axis, re-anchored at the foot of the apex (so `t_apex = 0`).
+    pub axis: Axis,
+    /// Scale in pixels per millimetre.
+    pub px_per_mm: f64,
+}
+
+impl ModelFrame {
+    /// The frame with origin at the foot of `apex` on `axis` and scale `px_per_mm`.
+    ///
+    /// # Errors
+    /// [`GeometryError::NonFinitePoint`] for a non-finite apex, [`GeometryError::BadDirection`]
+    /// for a zero or non-finite axis direction, [`GeometryError::BadScale`] for a scale
+    /// that is not finite and positive.
+    pub fn new(axis: &Axis, apex: Point2, px_per_mm: f64) -> Result<Self, GeometryError> {
+        if !(apex.x.is_finite() && apex.y.is_finite()) {
+            return Err(GeometryError::NonFinitePoint { index: 0 });
+        }
+        let axis = Axis::new(axis.point, axis.direction)?;
+        if !(px_per_mm.is_finite() && px_per_mm > 0.0) {
+            return Err(GeometryError::BadParameter { index: 0 });
+        }
+        Ok(Self {
+            axis: axis.reanchored(apex),
+            px_per_mm,
+        })
+    }
+
+    /// Scale from a measured length, as Dai et al. (2010) scale by the equatorial circumference:
+    /// `px_per_mm = length_px / length_mm` (their example: 881.4 px / 74.5 mm = 11.8 px/mm).
+    /// NaN unless both are finite and positive.
+    pub fn scale_from_length(length_px: f64, length_mm: f64) -> f64 {
+        if length_px.is_finite() && length_mm.is_finite() && length_px > 0.0 && length_mm > 0.0 {
+            length_px / length_mm
+        } else {
+            f64::NAN
+        }
+    }
+
+    /// `(s, z)` in millimetres: signed lateral coordinate and axial depth from the apex.
+    pub fn to_model_signed(&self, p: Point2) -> (f64, f64) {
+        let (t, s) = self.axis.to_axial(p);
+        (s / self.px_per_mm, t / self.px_per_mm)
+    }
+
+    /// `(r, z)` in millimetres as a [`Point2`], `r = |s| ≥ 0` (the meridional half-plane; both
+    /// halves of the section fold onto it).
+    pub fn to_model(&self, p: Point2) -> Point2 {
+        let (s, z) = self.to_model_signed(p);
+        Point2::new(s.abs(), z)
+    }
+
+    /// The image point of the model-frame point with signed lateral coordinate `s` and depth `z`
+    /// (millimetres): the inverse of [`ModelFrame::to_model_signed`].
+    pub fn to_image(&self, s: f64, z: f64) -> Point2 {
+        self.axis.from_axial(z * self.px_per_mm, s * self.px_per_mm)
+    }
+}
+
 /// Result of [`pca_axis`]: weighted centroid and principal directions of a point set.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PcaAxis {
@@ -623,6 +690,28 @@ mod tests {
             Vector2::new(1.0, 1.0).normalize(),
             epsilon = 1e-12
         );
+    }
+
+    #[test]
+    fn model_frame_round_trip_and_paper_scale() {
+        let k = ModelFrame::scale_from_length(881.4, 74.5);
+        assert!((k - 11.83).abs() < 0.01);
+        assert!(ModelFrame::scale_from_length(0.0, 74.5).is_nan());
+        let axis = Axis::new(Point2::new(100.0, 80.0), Vector2::new(0.0, 1.0)).unwrap();
+        let frame = ModelFrame::new(&axis, Point2::new(103.0, 20.0), k).unwrap();
+        // Apex foot (100, 20) is the origin; straight down the image is +z.
+        assert_relative_eq!(
+            frame.to_model(Point2::new(100.0, 20.0)),
+            Point2::new(0.0, 0.0),
+            epsilon = 1e-12
+        );
+        let p = Point2::new(100.0 - 2.0 * k, 20.0 + 5.0 * k);
+        let (s, z) = frame.to_model_signed(p);
+        assert_relative_eq!(z, 5.0, epsilon = 1e-12);
+        // n = (−1, 0) for d = (0, 1): the point left of the axis has s > 0.
+        assert_relative_eq!(s, 2.0, epsilon = 1e-12);
+        assert_relative_eq!(frame.to_image(s, z), p, epsilon = 1e-9);
+        assert!(ModelFrame::new(&axis, Point2::origin(), -1.0).is_err());
     }
 
     #[test]

@@ -138,6 +138,9 @@ pub enum GeometryError {
     /// An intermediate value overflowed (coordinates of enormous magnitude).
     #[error("the computation overflowed; rescale the input coordinates")]
     Overflow,
+    /// A scale (pixels per millimetre) is not finite and positive.
+    #[error("scale {0} px/mm is not finite and positive; measure a reference length first")]
+    BadScale(f64),
     /// A vertex is not used by any triangle.
     #[error("vertex {0} is not used by any triangle; remove unused vertices")]
     UnusedVertex(u32),

@@ -4,7 +4,6 @@
 //! axis) and triangles are counter-clockwise seen from outside (outward normals by the
 //! right-hand rule), as [`revolve_region`](crate::revolve_region) builds them.
 
-use std::collections::HashMap;
 use std::io::{self, Write};
 
 use eyeforge_core::{Point3, Vector3};
@@ -79,8 +78,6 @@ impl TriMesh {
     /// The first violation found, in triangle order.
     pub fn check_closed_manifold(&self) -> Result<MeshTopology, GeometryError> {
         let nv = self.vertices.len();
-        let mut directed: HashMap<(u32, u32), usize> =
-            HashMap::with_capacity(self.triangles.len() * 3);
         for (k, t) in self.triangles.iter().enumerate() {
             for &v in t {
                 if v as usize >= nv {
@@ -94,47 +91,75 @@ impl TriMesh {
             if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
                 return Err(GeometryError::DegenerateTriangle(k));
             }
+        }
+        // Directed edges as sorted u64 keys (a << 32 | b); counts by binary search.
+        let key = |a: u32, b: u32| (a as u64) << 32 | b as u64;
+        let mut directed: Vec<u64> = Vec::with_capacity(self.triangles.len() * 3);
+        for t in &self.triangles {
             for e in 0..3 {
-                *directed.entry((t[e], t[(e + 1) % 3])).or_insert(0) += 1;
+                directed.push(key(t[e], t[(e + 1) % 3]));
             }
         }
+        directed.sort_unstable();
+        let count = |k: u64| {
+            let lo = directed.partition_point(|&x| x < k);
+            directed[lo..].iter().take_while(|&&x| x == k).count()
+        };
+        let has_repeat = directed.windows(2).any(|w| w[0] == w[1]);
         for t in &self.triangles {
             for e in 0..3 {
                 let (a, b) = (t[e], t[(e + 1) % 3]);
-                let count = directed[&(a, b)];
-                let reverse = directed.get(&(b, a)).copied().unwrap_or(0);
-                if count != 1 || reverse != 1 {
+                let (c, r) = if has_repeat {
+                    (count(key(a, b)), count(key(b, a)))
+                } else {
+                    (1, count(key(b, a)))
+                };
+                if c != 1 || r != 1 {
                     return Err(GeometryError::NonManifoldEdge {
                         a,
                         b,
-                        count,
-                        reverse,
+                        count: c,
+                        reverse: r,
                     });
                 }
             }
         }
         // Fans: for vertex v, triangle (v, a, b) maps a -> b; the map must be one cycle.
-        let mut fan: Vec<Vec<(u32, u32)>> = vec![Vec::new(); nv];
+        // CSR lists of (a, b) per vertex, each sorted by a.
+        let mut start = vec![0usize; nv + 1];
         for t in &self.triangles {
-            for e in 0..3 {
-                fan[t[e] as usize].push((t[(e + 1) % 3], t[(e + 2) % 3]));
+            for &v in t {
+                start[v as usize + 1] += 1;
             }
         }
-        for (v, list) in fan.iter_mut().enumerate() {
+        for v in 0..nv {
+            start[v + 1] += start[v];
+        }
+        let mut fill = start.clone();
+        let mut fan = vec![(0u32, 0u32); start[nv]];
+        for t in &self.triangles {
+            for e in 0..3 {
+                let v = t[e] as usize;
+                fan[fill[v]] = (t[(e + 1) % 3], t[(e + 2) % 3]);
+                fill[v] += 1;
+            }
+        }
+        for v in 0..nv {
+            let list = &mut fan[start[v]..start[v + 1]];
             if list.is_empty() {
                 return Err(GeometryError::UnusedVertex(v as u32));
             }
             list.sort_unstable();
-            let (start, mut cur) = list[0];
+            let (first, mut cur) = list[0];
             let mut steps = 1;
-            while cur != start && steps <= list.len() {
+            while cur != first && steps <= list.len() {
                 match list.binary_search_by_key(&cur, |&(a, _)| a) {
                     Ok(i) => cur = list[i].1,
                     Err(_) => break,
                 }
                 steps += 1;
             }
-            if cur != start || steps != list.len() {
+            if cur != first || steps != list.len() {
                 return Err(GeometryError::NonManifoldVertex(v as u32));
             }
         }
