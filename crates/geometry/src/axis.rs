@@ -42,7 +42,9 @@ use crate::GeometryError;
 /// An oriented line in image space: the symmetry axis of the slice.
 ///
 /// `direction` is a unit vector; by convention it points toward the posterior pole. Build one
-/// with [`Axis::new`] (which normalises and validates) or from a [`PcaAxis`].
+/// with [`Axis::new`] (which normalises and validates) or from a [`PcaAxis`]. The fields are
+/// public and serde does not re-validate: every method assumes a unit `direction`, so pass a
+/// hand-built or deserialized axis through [`Axis::new`] if its origin is untrusted.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Axis {
     /// A point on the line (the origin of the axial coordinate `t`).
