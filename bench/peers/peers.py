@@ -43,13 +43,13 @@ def dice(a, b):
 
 
 def background_colour(rgb):
-    """Per-channel median of a frame of border pixels (the rule of eyeforge-imageio)."""
+    """The rule of eyeforge-imageio: per-channel median of each side of a border frame
+    max(1, min(h, w) // 50) pixels wide, then the mean of the middle two of the four sides."""
     h, w, _ = rgb.shape
     k = max(1, min(h, w) // 50)
-    frame = np.concatenate(
-        [rgb[:k].reshape(-1, 3), rgb[-k:].reshape(-1, 3), rgb[:, :k].reshape(-1, 3), rgb[:, -k:].reshape(-1, 3)]
-    )
-    return np.median(frame, axis=0)
+    sides = [rgb[:k], rgb[-k:], rgb[:, :k], rgb[:, -k:]]
+    meds = np.sort(np.array([np.median(s.reshape(-1, 3), axis=0) for s in sides]), axis=0)
+    return 0.5 * (meds[1] + meds[2])
 
 
 def channel(rgb, name):
