@@ -1,0 +1,159 @@
+//! Parameters of a phantom.
+
+use std::fmt;
+use std::str::FromStr;
+
+use serde::{Deserialize, Serialize};
+
+use crate::anatomy::Anatomy;
+use crate::PhantomError;
+
+/// Photographic style of the slice.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Style {
+    /// H&E-stained section on a light, unevenly lit background: pink/purple tissues.
+    #[default]
+    Histology,
+    /// Fresh or frozen section in natural colours: white sclera, brown uvea, amber lens.
+    Cryosection,
+}
+
+impl fmt::Display for Style {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Style::Histology => "histology",
+            Style::Cryosection => "cryosection",
+        })
+    }
+}
+
+impl FromStr for Style {
+    type Err = PhantomError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "histology" => Ok(Style::Histology),
+            "cryosection" => Ok(Style::Cryosection),
+            other => Err(PhantomError::Param(format!("style \"{other}\" is not one of histology, cryosection"))),
+        }
+    }
+}
+
+/// Sectioning damage to simulate; each flag is off by default and the seed drives the details.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Damage {
+    /// A smooth dent or bulge of the wall (both wall surfaces move together), 3–6 mm of arc,
+    /// 0.2–0.6 mm deep, somewhere on the posterior/equatorial wall of one side.
+    pub wall_deformation: bool,
+    /// The lens rotated 2–6° about its centre (moved back if needed to clear the iris).
+    pub lens_tilt: bool,
+    /// 1–3 thin cracks inside the lens that do not reach its surface (label stays lens).
+    pub lens_cracks: bool,
+    /// The retina lifted off the choroid over 2–4 mm of arc by up to 0.4 mm. The subretinal gap
+    /// is background-coloured but counts as wall (label choroid_retina); `globe_inner`
+    /// follows the retina's inner surface.
+    pub retina_fold: bool,
+}
+
+/// Everything that defines a phantom. `None` fields are drawn from the seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct PhantomParams {
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Photographic style.
+    pub style: Style,
+    /// Scale, pixels per millimetre, in `[8, 60]`.
+    pub px_per_mm: f64,
+    /// Image size `(width, height)` in `[32, 8192]`; `None`: fits the globe, the extraocular
+    /// tissue and a margin (at most 4096 × 4096).
+    pub size: Option<(u32, u32)>,
+    /// Angle of the posterior-pointing axis in the image, degrees from `+x` toward `+y`
+    /// (any finite value); `None`: drawn from the seed.
+    pub axis_angle_deg: Option<f64>,
+    /// Position of the anterior corneal apex, px; `None`: drawn so that the globe and the
+    /// extraocular tissue stay ≥ 1.5 mm inside the image.
+    pub apex_px: Option<[f64; 2]>,
+    /// Draw individual anatomy from the seed (ignored when `anatomy` is given).
+    pub vary_anatomy: bool,
+    /// Use these dimensions exactly (default: the schematic eye, or a sample of it).
+    pub anatomy: Option<Anatomy>,
+    /// Add an optic nerve stub, fat lobules and a muscle fragment.
+    pub extraocular: bool,
+    /// Sectioning damage.
+    pub damage: Damage,
+    /// Gaussian blur σ in pixels, `[0, 10]`; `None`: 0.6–1.0 from the seed.
+    pub blur_px: Option<f64>,
+    /// Sensor noise σ in 8-bit units, `[0, 50]`; `None`: 2.5–3.5 from the seed.
+    pub noise: Option<f64>,
+    /// JPEG round trip at this quality, `[10, 100]`; `None`: no JPEG artefacts.
+    pub jpeg_quality: Option<u8>,
+    /// Dust specks and fibres on the background (never touching the tissue).
+    pub dust: bool,
+}
+
+impl Default for PhantomParams {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            style: Style::Histology,
+            px_per_mm: 20.0,
+            size: None,
+            axis_angle_deg: None,
+            apex_px: None,
+            vary_anatomy: true,
+            anatomy: None,
+            extraocular: true,
+            damage: Damage::default(),
+            blur_px: None,
+            noise: None,
+            jpeg_quality: None,
+            dust: true,
+        }
+    }
+}
+
+impl PhantomParams {
+    /// Checks every parameter; the error names the parameter and its allowed range.
+    pub fn validate(&self) -> Result<(), PhantomError> {
+        let err = |m: String| Err(PhantomError::Param(m));
+        if !(self.px_per_mm.is_finite() && (8.0..=60.0).contains(&self.px_per_mm)) {
+            return err(format!("px_per_mm = {} is outside [8, 60]", self.px_per_mm));
+        }
+        if let Some((w, h)) = self.size {
+            if !(32..=8192).contains(&w) || !(32..=8192).contains(&h) {
+                return err(format!("size = {w}×{h} is outside [32, 8192] per side"));
+            }
+        }
+        if let Some(a) = self.axis_angle_deg {
+            if !a.is_finite() || a.abs() > 1e6 {
+                return err(format!("axis_angle_deg = {a} must be a finite angle within ±1e6 degrees"));
+            }
+        }
+        if let Some([x, y]) = self.apex_px {
+            if !(x.is_finite() && y.is_finite() && x.abs() <= 1e5 && y.abs() <= 1e5) {
+                return err(format!("apex_px = [{x}, {y}] must be finite, within ±100000 px"));
+            }
+        }
+        if let Some(b) = self.blur_px {
+            if !(b.is_finite() && (0.0..=10.0).contains(&b)) {
+                return err(format!("blur_px = {b} is outside [0, 10]"));
+            }
+        }
+        if let Some(n) = self.noise {
+            if !(n.is_finite() && (0.0..=50.0).contains(&n)) {
+                return err(format!("noise = {n} is outside [0, 50]"));
+            }
+        }
+        if let Some(q) = self.jpeg_quality {
+            if !(10..=100).contains(&q) {
+                return err(format!("jpeg_quality = {q} is outside [10, 100]"));
+            }
+        }
+        if let Some(a) = &self.anatomy {
+            a.validate()?;
+        }
+        Ok(())
+    }
+}

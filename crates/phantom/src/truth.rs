@@ -1,0 +1,181 @@
+//! Ground truth of a phantom (`truth.json`) and the measurements taken from its geometry.
+
+use serde::{Deserialize, Serialize};
+
+use crate::anatomy::Anatomy;
+use crate::eye::Section;
+use crate::geom::*;
+use crate::params::PhantomParams;
+
+/// Labels of the `labels` image, with their names.
+pub const LEGEND: [(u8, &str); 10] = [
+    (0, "background"),
+    (1, "cornea"),
+    (2, "sclera"),
+    (3, "choroid_retina"),
+    (4, "iris"),
+    (5, "ciliary_body"),
+    (6, "lens"),
+    (7, "aqueous"),
+    (8, "vitreous"),
+    (9, "extraocular"),
+];
+
+/// The symmetry axis in the image.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AxisTruth {
+    /// A point of the axis: the anterior corneal apex, px.
+    pub point: [f64; 2],
+    /// Unit direction toward the posterior pole (image `x` right, `y` down).
+    pub direction: [f64; 2],
+    /// Angle of `direction` from `+x` toward `+y`, degrees, in `[0, 360)`.
+    pub angle_deg: f64,
+}
+
+/// One entry of the label legend.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LegendEntry {
+    /// Label value in the labels image.
+    pub label: u8,
+    /// Tissue name.
+    pub name: String,
+}
+
+/// A named region given by closed polygons in pixels (even-odd rule, pixel centres).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Region {
+    /// Name (`cornea`, …, or a structure name such as `globe_outer`).
+    pub name: String,
+    /// Label of the tissue; 0 for composite structures.
+    pub label: u8,
+    /// Closed polygons `[[x, y], …]`, px; the closing edge is implied.
+    pub polygons: Vec<Vec<[f64; 2]>>,
+}
+
+/// Dimensions measured on the generated geometry (after damage), mm. "Along the axis" means
+/// on the line through the anterior apex in the axis direction, between the crossings of the
+/// named surfaces.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Measurements {
+    /// Anterior corneal apex to the posterior outer scleral surface, along the axis.
+    pub axial_length: f64,
+    /// Largest extent of the globe outer surface perpendicular to the axis.
+    pub equatorial_diameter: f64,
+    /// Anterior to posterior corneal surface, along the axis.
+    pub central_corneal_thickness: f64,
+    /// Posterior corneal surface to the lens anterior surface, along the axis.
+    pub anterior_chamber_depth: f64,
+    /// Lens anterior to posterior surface, along the axis.
+    pub lens_thickness: f64,
+    /// Distance between the two lens equator points (invariant under lens tilt).
+    pub lens_diameter: f64,
+    /// Lens posterior surface to the inner surface of the lining (retina), along the axis.
+    pub vitreous_depth: f64,
+    /// Sum of the distances from the axis of the two pupil margins (innermost iris points).
+    pub pupil_diameter: f64,
+    /// Distance from the outer equator point (largest `|s|`) to the inner scleral surface,
+    /// mean of both sides.
+    pub sclera_thickness_equator: f64,
+    /// Outer to inner scleral surface at the posterior pole, along the axis.
+    pub sclera_thickness_posterior: f64,
+    /// Apex radius of the anterior corneal surface: `1/(2 c₂)` of a least-squares fit
+    /// `z = c₀ + c₁s + c₂s² + c₄s⁴` to its vertices with `|s| ≤ 1.5`.
+    pub cornea_anterior_radius: f64,
+    /// Apex radius of the posterior corneal surface (same fit).
+    pub cornea_posterior_radius: f64,
+    /// Apex radius of the lens anterior surface (same fit; positive = centre posterior).
+    pub lens_anterior_radius: f64,
+    /// Apex radius of the lens posterior surface (same fit; negative = centre anterior).
+    pub lens_posterior_radius: f64,
+}
+
+/// Everything known about a phantom; serialized as `truth.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Truth {
+    /// Scale, pixels per millimetre.
+    pub px_per_mm: f64,
+    /// The symmetry axis.
+    pub axis: AxisTruth,
+    /// Anterior corneal apex, px.
+    pub anterior_apex_px: [f64; 2],
+    /// Posterior pole on the outer sclera, px.
+    pub posterior_pole_px: [f64; 2],
+    /// Label legend.
+    pub legend: Vec<LegendEntry>,
+    /// Every tissue (labels 1–9) with its boundary polygons, px; filling them at pixel centres
+    /// gives exactly the labels image.
+    pub tissues: Vec<Region>,
+    /// Segmentation targets: `globe_outer` (labels 1–8), `globe_inner` (labels 4–8), `lens`,
+    /// `iris` (two polygons), `ciliary_body` (two polygons).
+    pub structures: Vec<Region>,
+    /// Dimensions actually used, mm.
+    pub anatomy: Anatomy,
+    /// Dimensions measured on the generated geometry, mm.
+    pub measurements: Measurements,
+    /// Effective parameters, with every seed-drawn default filled in, so that
+    /// `generate(&truth.params)` reproduces the phantom.
+    pub params: PhantomParams,
+}
+
+fn pair_gap(zs: &[f64], i: usize, j: usize) -> f64 {
+    match (zs.get(i), zs.get(j)) {
+        (Some(a), Some(b)) => b - a,
+        _ => f64::NAN,
+    }
+}
+
+/// Measures the section (mm).
+pub(crate) fn measure(sec: &Section) -> Measurements {
+    let t = sec.tissues();
+    let outer = sec.globe_outer();
+    let inner = sec.globe_inner();
+    let zo = axis_crossings(&outer);
+    let zi = axis_crossings(&inner);
+    let zc = axis_crossings(&t[0][0]);
+    let zs = axis_crossings(&t[1][0]);
+    let zl = axis_crossings(&t[5][0]);
+    let axial = pair_gap(&zo, 0, zo.len().saturating_sub(1));
+    let cct = pair_gap(&zc, 0, 1);
+    let acd = match (zc.get(1), zl.first()) {
+        (Some(a), Some(b)) => b - a,
+        _ => f64::NAN,
+    };
+    let lt = pair_gap(&zl, 0, zl.len().saturating_sub(1));
+    let vd = match (zl.last(), zi.last()) {
+        (Some(a), Some(b)) => b - a,
+        _ => f64::NAN,
+    };
+    let n = zs.len();
+    let stp = if n >= 2 { zs[n - 1] - zs[n - 2] } else { f64::NAN };
+    let smax = outer.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
+    let smin = outer.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+    let eq_thick = |sign: f64, h: &crate::eye::Half| {
+        let p = outer.iter().copied().max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x))).unwrap();
+        let chain: Vec<V2> = h.scl_in_front.iter().chain(&h.scl_in_cb).chain(&h.scl_in_back).copied().collect();
+        poly_dist(p, &chain, false)
+    };
+    let ste = 0.5 * (eq_thick(1.0, &sec.right) + eq_thick(-1.0, &sec.left));
+    let pupil = [&t[3][0], &t[3][1]]
+        .iter()
+        .map(|p| p.iter().map(|q| q.x.abs()).fold(f64::INFINITY, f64::min))
+        .sum();
+    let both = |a: &[V2], b: &[V2]| -> Vec<V2> { a.iter().chain(b).copied().collect() };
+    let shift = |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
+    let radius = |pts: Vec<V2>| apex_radius(&pts, 1.5);
+    Measurements {
+        axial_length: axial,
+        equatorial_diameter: smax - smin,
+        central_corneal_thickness: cct,
+        anterior_chamber_depth: acd,
+        lens_thickness: lt,
+        lens_diameter: sec.right.equator.dist(sec.left.equator),
+        vitreous_depth: vd,
+        pupil_diameter: pupil,
+        sclera_thickness_equator: ste,
+        sclera_thickness_posterior: stp,
+        cornea_anterior_radius: radius(both(&sec.right.cor_ant, &sec.left.cor_ant)),
+        cornea_posterior_radius: radius(shift(both(&sec.right.cor_post, &sec.left.cor_post), cct)),
+        lens_anterior_radius: radius(both(&sec.right.lens_ant, &sec.left.lens_ant)),
+        lens_posterior_radius: radius(both(&sec.right.lens_post, &sec.left.lens_post)),
+    }
+}
