@@ -26,15 +26,36 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let runs = 7;
+    // LEVELSET_BENCH_QUICK=1: production modes only, 4 Mpx, both potentials.
+    let quick = std::env::var_os("LEVELSET_BENCH_QUICK").is_some();
     let p = DrlseParams::default();
     println!("threads: {}", rayon::current_num_threads());
     println!();
     println!("| mode | image | median ms / iteration | Mpx-updates/s | pixels updated / iteration |");
     println!("|---|---|---:|---:|---:|");
-    for n in [1024usize, 2048] {
+    let sizes: &[usize] = if quick { &[2048] } else { &[1024, 2048] };
+    for &n in sizes {
         let (img, init) = scene(n);
         let px = (n * n) as f64;
         let label = format!("{n}×{n} ({:.0} Mpx)", px / 1e6);
+        if quick {
+            let edge = edge_indicator(&img, p.sigma as f32, Padding::Replicate);
+            for pot in [eyeforge_levelset::Potential::DoubleWell, eyeforge_levelset::Potential::SingleWell] {
+                let q = DrlseParams { potential: pot, ..p.clone() };
+                let mut ev = Evolver::new(&edge, &init, &q, false).unwrap();
+                ev.step(5);
+                let t: Vec<f64> = (0..runs)
+                    .map(|_| {
+                        let t0 = Instant::now();
+                        ev.step(10);
+                        t0.elapsed().as_secs_f64() / 10.0
+                    })
+                    .collect();
+                let m = median(t);
+                println!("| production dense {pot:?} | {label} | {:.2} | {:.0} | {} |", m * 1e3, px / m / 1e6, n * n);
+            }
+            continue;
+        }
 
         // Reference f64, dense: one iteration per run (it is slow).
         let img64 = img.map(|&v| v as f64);

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::edge::{EdgeMap, EdgePyramid};
-use crate::kernel::{update_rect, Coeffs, Scratch};
+use crate::kernel::{grad_matches, update_rect, Coeffs, Scratch};
 use crate::params::{DrlseParams, Padding};
 use crate::LevelSetError;
 
@@ -17,7 +17,11 @@ pub const BAND_TILE_ROWS: usize = 8;
 /// Columns per tile of the narrow band.
 pub const BAND_TILE_COLS: usize = 16;
 /// Rows per parallel work item of the dense update.
-const DENSE_STRIP_ROWS: usize = 16;
+const DENSE_STRIP_ROWS: usize = 64;
+/// Columns per block of the dense update (the kernel's row rings then stay in L1).
+const DENSE_BLOCK_COLS: usize = 512;
+/// Width of the dense update's blocks along the left and right borders.
+const DENSE_BORDER_COLS: usize = 8;
 
 /// Parameters of [`evolve`].
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -26,7 +30,7 @@ pub struct ProductionParams {
     pub drlse: DrlseParams,
     /// Iteration cap of the full-resolution level (and of the coarsest level when
     /// coarse-to-fine is on; intermediate and full-resolution levels then get
-    /// `max(check_every, max_iterations / 4)`).
+    /// `min(max_iterations, max(check_every, max_iterations / 4))`).
     pub max_iterations: usize,
     /// Convergence check period in iterations (≥ 1). The observer is called at every check.
     pub check_every: usize,
@@ -236,7 +240,7 @@ pub fn evolve(
         if mask.shape() != edge.shape() {
             return Err(LevelSetError::ShapeMismatch { expected: edge.shape(), found: mask.shape() });
         }
-        let cap = if k == top { p.max_iterations } else { p.check_every.max(p.max_iterations / 4) };
+        let cap = if k == top { p.max_iterations } else { p.check_every.max(p.max_iterations / 4).min(p.max_iterations) };
         let init_k = if k == 0 { init.clone() } else { downsample_mask(init, edges, k) };
         let mut lv = Level::new(edge, &mask, &coeffs, c0, p.narrow_band);
         let (stop, iters) = lv.run(k, cap, p, &init_k, &mut warnings, observer);
@@ -343,6 +347,8 @@ struct Level<'a> {
     next: Grid2<f32>,
     band: Option<Band>,
     iter: i64,
+    /// ∇g is recomputed from g in the kernel (saves streaming v_x, v_y from memory).
+    grad_from_g: bool,
 }
 
 /// Statistics of one tile: pixels with φ < 0, boundary pixels, whether it is a front tile, and
@@ -421,7 +427,8 @@ impl<'a> Level<'a> {
                 frac: vec![0; n],
             }
         });
-        let mut lv = Self { edge, coeffs: *coeffs, c0, cur, next, band, iter: 0 };
+        let grad_from_g = grad_matches(edge);
+        let mut lv = Self { edge, coeffs: *coeffs, c0, cur, next, band, iter: 0, grad_from_g };
         if let Some(band) = lv.band.as_mut() {
             let all = vec![true; band.active.len()];
             let front = Self::refresh_stats(&lv.cur, band, &all, lv.coeffs.eps, c0);
@@ -465,7 +472,7 @@ impl<'a> Level<'a> {
 
     fn iterate(&mut self) {
         let (rows, cols) = self.cur.shape();
-        let (cur, edge, co) = (&self.cur, self.edge, &self.coeffs);
+        let (cur, edge, co, grad) = (&self.cur, self.edge, &self.coeffs, self.grad_from_g);
         match &mut self.band {
             None => {
                 self.next.as_mut_slice().par_chunks_mut(DENSE_STRIP_ROWS * cols).enumerate().for_each_init(
@@ -473,7 +480,18 @@ impl<'a> Level<'a> {
                     |sc, (i, strip)| {
                         let r0 = i * DENSE_STRIP_ROWS;
                         let r1 = (r0 + DENSE_STRIP_ROWS).min(rows);
-                        update_rect(cur, edge, co, r0, r1, 0, cols, strip, sc);
+                        // Column blocks keep the row rings in L1; narrow blocks along the left
+                        // and right borders take the mirrored ghost columns.
+                        let edge_w = DENSE_BORDER_COLS.min(cols);
+                        update_rect(cur, edge, co, r0, r1, 0, edge_w, strip, sc, grad);
+                        let last = cols.saturating_sub(DENSE_BORDER_COLS).max(edge_w);
+                        let mut a = edge_w;
+                        while a < last {
+                            let b = (a + DENSE_BLOCK_COLS).min(last);
+                            update_rect(cur, edge, co, r0, r1, a, b, strip, sc, grad);
+                            a = b;
+                        }
+                        update_rect(cur, edge, co, r0, r1, last, cols, strip, sc, grad);
                     },
                 );
                 std::mem::swap(&mut self.cur, &mut self.next);
@@ -497,7 +515,7 @@ impl<'a> Level<'a> {
                                     tj += 1;
                                 }
                                 let c1 = (tj * BAND_TILE_COLS).min(cols);
-                                update_rect(cur, edge, co, r0, r1, start * BAND_TILE_COLS, c1, strip, sc);
+                                update_rect(cur, edge, co, r0, r1, start * BAND_TILE_COLS, c1, strip, sc, grad);
                             } else {
                                 if it - last[t] <= 2 {
                                     // Left the band in the last two iterations: clamp to the flat
