@@ -15,7 +15,9 @@ fn scene(n: usize) -> (Grid2<f32>, Grid2<bool>) {
         let d = ((r as f64 - c).powi(2) + (col as f64 - c).powi(2)).sqrt() - 0.3 * n as f64;
         (20.0 + 90.0 * (1.0 - d.tanh())) as f32
     });
-    let init = Grid2::from_fn(n, n, |r, col| ((r as f64 - c).powi(2) + (col as f64 - c).powi(2)).sqrt() <= 0.4 * n as f64);
+    let init = Grid2::from_fn(n, n, |r, col| {
+        ((r as f64 - c).powi(2) + (col as f64 - c).powi(2)).sqrt() <= 0.4 * n as f64
+    });
     (img, init)
 }
 
@@ -31,7 +33,9 @@ fn main() {
     let p = DrlseParams::default();
     println!("threads: {}", rayon::current_num_threads());
     println!();
-    println!("| mode | image | median ms / iteration | Mpx-updates/s | pixels updated / iteration |");
+    println!(
+        "| mode | image | median ms / iteration | Mpx-updates/s | pixels updated / iteration |"
+    );
     println!("|---|---|---:|---:|---:|");
     let sizes: &[usize] = if quick { &[2048] } else { &[1024, 2048] };
     for &n in sizes {
@@ -40,8 +44,14 @@ fn main() {
         let label = format!("{n}×{n} ({:.0} Mpx)", px / 1e6);
         if quick {
             let edge = edge_indicator(&img, p.sigma as f32, Padding::Replicate);
-            for pot in [eyeforge_levelset::Potential::DoubleWell, eyeforge_levelset::Potential::SingleWell] {
-                let q = DrlseParams { potential: pot, ..p.clone() };
+            for pot in [
+                eyeforge_levelset::Potential::DoubleWell,
+                eyeforge_levelset::Potential::SingleWell,
+            ] {
+                let q = DrlseParams {
+                    potential: pot,
+                    ..p.clone()
+                };
                 let mut ev = Evolver::new(&edge, &init, &q, false).unwrap();
                 ev.step(5);
                 let t: Vec<f64> = (0..runs)
@@ -52,7 +62,12 @@ fn main() {
                     })
                     .collect();
                 let m = median(t);
-                println!("| production dense {pot:?} | {label} | {:.2} | {:.0} | {} |", m * 1e3, px / m / 1e6, n * n);
+                println!(
+                    "| production dense {pot:?} | {label} | {:.2} | {:.0} | {} |",
+                    m * 1e3,
+                    px / m / 1e6,
+                    n * n
+                );
             }
             continue;
         }
@@ -70,10 +85,18 @@ fn main() {
             })
             .collect();
         let m = median(t);
-        println!("| reference f64 dense | {label} | {:.1} | {:.1} | {} |", m * 1e3, px / m / 1e6, n * n);
+        println!(
+            "| reference f64 dense | {label} | {:.1} | {:.1} | {} |",
+            m * 1e3,
+            px / m / 1e6,
+            n * n
+        );
 
         let edge = edge_indicator(&img, p.sigma as f32, Padding::Replicate);
-        for (name, nb) in [("production dense", false), ("production narrow band", true)] {
+        for (name, nb) in [
+            ("production dense", false),
+            ("production narrow band", true),
+        ] {
             let mut ev = Evolver::new(&edge, &init, &p, nb).unwrap();
             ev.step(20); // warm-up, and a front that is no longer a binary step
             let iters = if nb { 50 } else { 10 };
@@ -87,7 +110,12 @@ fn main() {
                 })
                 .collect();
             let m = median(t);
-            println!("| {name} | {label} | {:.2} | {:.0} | {} |", m * 1e3, px / m / 1e6, band);
+            println!(
+                "| {name} | {label} | {:.2} | {:.0} | {} |",
+                m * 1e3,
+                px / m / 1e6,
+                band
+            );
         }
     }
     println!();

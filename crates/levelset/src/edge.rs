@@ -55,7 +55,9 @@ pub fn gaussian_taps(sigma: f32, max_radius: usize) -> Vec<f32> {
     }
     let r = ((3.0 * sigma as f64).ceil() as usize).min(max_radius);
     let s2 = 2.0 * (sigma as f64) * (sigma as f64);
-    let w: Vec<f64> = (-(r as isize)..=r as isize).map(|x| (-((x * x) as f64) / s2).exp()).collect();
+    let w: Vec<f64> = (-(r as isize)..=r as isize)
+        .map(|x| (-((x * x) as f64) / s2).exp())
+        .collect();
     let sum: f64 = w.iter().sum();
     w.iter().map(|v| (v / sum) as f32).collect()
 }
@@ -74,32 +76,38 @@ pub fn gaussian_smooth(image: &Grid2<f32>, sigma: f32, padding: Padding) -> Grid
     let r = taps.len() / 2;
     // Horizontal pass.
     let mut tmp = Grid2::new(rows, cols, 0.0f32);
-    tmp.as_mut_slice().par_chunks_mut(cols).enumerate().for_each_init(
-        || vec![0.0f32; cols + 2 * r],
-        |buf, (row, out)| {
-            let src = image.row(row);
-            for (k, b) in buf.iter_mut().enumerate() {
-                let i = k as isize - r as isize;
-                *b = pad_index(i, cols, padding).map_or(0.0, |i| src[i]);
-            }
-            for (c, o) in out.iter_mut().enumerate() {
-                let win = &buf[c..c + taps.len()];
-                *o = win.iter().zip(&taps).map(|(a, w)| a * w).sum();
-            }
-        },
-    );
+    tmp.as_mut_slice()
+        .par_chunks_mut(cols)
+        .enumerate()
+        .for_each_init(
+            || vec![0.0f32; cols + 2 * r],
+            |buf, (row, out)| {
+                let src = image.row(row);
+                for (k, b) in buf.iter_mut().enumerate() {
+                    let i = k as isize - r as isize;
+                    *b = pad_index(i, cols, padding).map_or(0.0, |i| src[i]);
+                }
+                for (c, o) in out.iter_mut().enumerate() {
+                    let win = &buf[c..c + taps.len()];
+                    *o = win.iter().zip(&taps).map(|(a, w)| a * w).sum();
+                }
+            },
+        );
     // Vertical pass.
     let mut out = Grid2::new(rows, cols, 0.0f32);
-    out.as_mut_slice().par_chunks_mut(cols).enumerate().for_each(|(row, o)| {
-        for (k, &w) in taps.iter().enumerate() {
-            let i = row as isize + k as isize - r as isize;
-            if let Some(i) = pad_index(i, rows, padding) {
-                for (a, b) in o.iter_mut().zip(tmp.row(i)) {
-                    *a += w * b;
+    out.as_mut_slice()
+        .par_chunks_mut(cols)
+        .enumerate()
+        .for_each(|(row, o)| {
+            for (k, &w) in taps.iter().enumerate() {
+                let i = row as isize + k as isize - r as isize;
+                if let Some(i) = pad_index(i, rows, padding) {
+                    for (a, b) in o.iter_mut().zip(tmp.row(i)) {
+                        *a += w * b;
+                    }
                 }
             }
-        }
-    });
+        });
     out
 }
 
@@ -112,8 +120,11 @@ pub fn gradient(f: &Grid2<f32>) -> (Grid2<f32>, Grid2<f32>) {
     if rows == 0 || cols == 0 {
         return (gx, gy);
     }
-    gx.as_mut_slice().par_chunks_mut(cols).zip(gy.as_mut_slice().par_chunks_mut(cols)).enumerate().for_each(
-        |(r, (ox, oy))| {
+    gx.as_mut_slice()
+        .par_chunks_mut(cols)
+        .zip(gy.as_mut_slice().par_chunks_mut(cols))
+        .enumerate()
+        .for_each(|(r, (ox, oy))| {
             let s = f.row(r);
             if cols > 1 {
                 ox[0] = s[1] - s[0];
@@ -134,8 +145,7 @@ pub fn gradient(f: &Grid2<f32>) -> (Grid2<f32>, Grid2<f32>) {
                     *o = h * (q - p);
                 }
             }
-        },
-    );
+        });
     (gx, gy)
 }
 
@@ -151,9 +161,12 @@ pub fn edge_indicator(image: &Grid2<f32>, sigma: f32, padding: Padding) -> EdgeM
     let smooth = gaussian_smooth(image, sigma, padding);
     let (ix, iy) = gradient(&smooth);
     let mut g = Grid2::new(image.rows(), image.cols(), 0.0f32);
-    g.as_mut_slice().par_iter_mut().zip(ix.as_slice().par_iter().zip(iy.as_slice())).for_each(|(g, (x, y))| {
-        *g = 1.0 / (1.0 + (x * x + y * y));
-    });
+    g.as_mut_slice()
+        .par_iter_mut()
+        .zip(ix.as_slice().par_iter().zip(iy.as_slice()))
+        .for_each(|(g, (x, y))| {
+            *g = 1.0 / (1.0 + (x * x + y * y));
+        });
     let (vx, vy) = gradient(&g);
     EdgeMap { g, vx, vy }
 }

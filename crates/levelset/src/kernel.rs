@@ -57,7 +57,7 @@ impl Coeffs {
 fn sin_pi_half_over_2pi(y: f32) -> f32 {
     use std::f64::consts::PI;
     const C: [f32; 5] = [
-        (0.5) as f32,
+        0.5_f32,
         (-PI * PI / 6.0 / 2.0) as f32,
         (PI * PI * PI * PI / 120.0 / 2.0) as f32,
         (-PI * PI * PI * PI * PI * PI / 5040.0 / 2.0) as f32,
@@ -249,7 +249,11 @@ fn output_row<const DW: bool>(
         // κ = div N by central differences.
         let curv = 0.5 * ((nx_r[j] - nx_l[j]) + (ny_d[j] - ny_u[j]));
         // R_p: div((d_p − 1)∇φ) + Δφ (double well; the stored flux is 2(d_p − 1)∇φ), or Δφ − κ.
-        let reg = if DW { 0.25 * ((fx_r[j] - fx_l[j]) + (fy_d[j] - fy_u[j])) + lap } else { lap - curv };
+        let reg = if DW {
+            0.25 * ((fx_r[j] - fx_l[j]) + (fy_d[j] - fy_u[j])) + lap
+        } else {
+            lap - curv
+        };
         let d = dirac(f, c);
         let gg = g[j];
         // λ δ div(g N) = λ δ (∇g·N + g κ); α g δ.
@@ -320,7 +324,10 @@ fn update_rect_impl<const DW: bool>(
             output_row::<DW>(sc, r, w, g, &vx, &vy, c, &mut dst[o..o + w]);
             (sc.vx, sc.vy) = (vx, vy);
         } else {
-            let (vx, vy) = (&edge.vx.as_slice()[at..at + w], &edge.vy.as_slice()[at..at + w]);
+            let (vx, vy) = (
+                &edge.vx.as_slice()[at..at + w],
+                &edge.vy.as_slice()[at..at + w],
+            );
             output_row::<DW>(sc, r, w, g, vx, vy, c, &mut dst[o..o + w]);
         }
     }

@@ -81,11 +81,13 @@ mod params;
 mod production;
 pub mod reference;
 
-pub use edge::{edge_indicator, gaussian_smooth, gaussian_taps, gradient, EdgeMap, EdgePyramid, MIN_LEVEL_SIDE};
+pub use edge::{
+    edge_indicator, gaussian_smooth, gaussian_taps, gradient, EdgeMap, EdgePyramid, MIN_LEVEL_SIDE,
+};
 pub use params::{DrlseParams, Padding, ParamError, Potential};
 pub use production::{
-    evolve, step, Control, Evolution, Evolver, ProductionParams, Progress, StopReason, Warning, BAND_TILE_COLS,
-    BAND_TILE_ROWS,
+    evolve, step, Control, Evolution, Evolver, ProductionParams, Progress, StopReason, Warning,
+    BAND_TILE_COLS, BAND_TILE_ROWS,
 };
 
 use thiserror::Error;

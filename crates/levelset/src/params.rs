@@ -129,12 +129,20 @@ impl DrlseParams {
         ];
         for (name, value, ok, requirement) in ranges {
             if !ok {
-                return Err(ParamError::OutOfRange { name, value, requirement });
+                return Err(ParamError::OutOfRange {
+                    name,
+                    value,
+                    requirement,
+                });
             }
         }
         let product = self.timestep * self.mu;
         if product >= 0.25 {
-            return Err(ParamError::Unstable { product, timestep: self.timestep, mu: self.mu });
+            return Err(ParamError::Unstable {
+                product,
+                timestep: self.timestep,
+                mu: self.mu,
+            });
         }
         Ok(())
     }
@@ -154,8 +162,16 @@ mod tests {
 
     #[test]
     fn cfl_message() {
-        let p = DrlseParams { timestep: 1.0, mu: 0.3, ..DrlseParams::default() };
+        let p = DrlseParams {
+            timestep: 1.0,
+            mu: 0.3,
+            ..DrlseParams::default()
+        };
         let e = p.validate().unwrap_err();
-        assert!(e.to_string().starts_with("unstable parameters: timestep*mu = 0.3 must be below 0.25"), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with("unstable parameters: timestep*mu = 0.3 must be below 0.25"),
+            "{e}"
+        );
     }
 }

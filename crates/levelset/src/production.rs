@@ -215,11 +215,17 @@ pub fn evolve(
     let base = edges.level(0);
     for got in [base.vx.shape(), base.vy.shape()] {
         if got != base.shape() {
-            return Err(LevelSetError::ShapeMismatch { expected: base.shape(), found: got });
+            return Err(LevelSetError::ShapeMismatch {
+                expected: base.shape(),
+                found: got,
+            });
         }
     }
     if init.shape() != base.shape() {
-        return Err(LevelSetError::ShapeMismatch { expected: base.shape(), found: init.shape() });
+        return Err(LevelSetError::ShapeMismatch {
+            expected: base.shape(),
+            found: init.shape(),
+        });
     }
     let (rows, cols) = base.shape();
     if rows < 3 || cols < 3 {
@@ -238,15 +244,31 @@ pub fn evolve(
     for k in (0..=top).rev() {
         let edge = edges.level(k);
         if mask.shape() != edge.shape() {
-            return Err(LevelSetError::ShapeMismatch { expected: edge.shape(), found: mask.shape() });
+            return Err(LevelSetError::ShapeMismatch {
+                expected: edge.shape(),
+                found: mask.shape(),
+            });
         }
-        let cap = if k == top { p.max_iterations } else { p.check_every.max(p.max_iterations / 4).min(p.max_iterations) };
-        let init_k = if k == 0 { init.clone() } else { downsample_mask(init, edges, k) };
+        let cap = if k == top {
+            p.max_iterations
+        } else {
+            p.check_every
+                .max(p.max_iterations / 4)
+                .min(p.max_iterations)
+        };
+        let init_k = if k == 0 {
+            init.clone()
+        } else {
+            downsample_mask(init, edges, k)
+        };
         let mut lv = Level::new(edge, &mask, &coeffs, c0, p.narrow_band);
         let (stop, iters) = lv.run(k, cap, p, &init_k, &mut warnings, observer);
         total += iters;
         let phi = lv.into_phi();
-        let terminal = matches!(stop, StopReason::Cancelled | StopReason::AreaLimit | StopReason::Vanished);
+        let terminal = matches!(
+            stop,
+            StopReason::Cancelled | StopReason::AreaLimit | StopReason::Vanished
+        );
         if k == 0 {
             outcome = Some((phi, stop));
             break;
@@ -262,9 +284,20 @@ pub fn evolve(
     }
     let (phi, stop) = outcome.expect("level 0 is always evolved or an earlier level stops");
     let area_px = phi.as_slice().par_iter().filter(|&&v| v < 0.0).count() as f64;
-    let frac: u64 = phi.as_slice().par_iter().map(|&v| ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64).sum();
+    let frac: u64 = phi
+        .as_slice()
+        .par_iter()
+        .map(|&v| ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64)
+        .sum();
     let area_subpx = frac as f64 / SUBPIXEL_ONE as f64;
-    Ok(Evolution { phi, iterations: total, stop, warnings, area_px, area_subpx })
+    Ok(Evolution {
+        phi,
+        iterations: total,
+        stop,
+        warnings,
+        area_px,
+        area_subpx,
+    })
 }
 
 /// The c0-step φ of Li et al. 2010, Eq. (32): −c0 inside, +c0 outside.
@@ -292,7 +325,9 @@ fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<b
             }
         }
     }
-    let major = Grid2::from_fn(cr, cc, |i, j| 2 * count[(i, j)] >= area[(i, j)] && count[(i, j)] > 0);
+    let major = Grid2::from_fn(cr, cc, |i, j| {
+        2 * count[(i, j)] >= area[(i, j)] && count[(i, j)] > 0
+    });
     if major.as_slice().iter().any(|&v| v) {
         major
     } else {
@@ -305,21 +340,24 @@ fn upsample_sign(phi: &Grid2<f32>, shape: (usize, usize), factor_log2: usize) ->
     let (cr, cc) = phi.shape();
     let f = (1usize << factor_log2) as f32;
     let mut out = Grid2::new(shape.0, shape.1, false);
-    out.as_mut_slice().par_chunks_mut(shape.1.max(1)).enumerate().for_each(|(r, row)| {
-        let y = ((r as f32 + 0.5) / f - 0.5).clamp(0.0, (cr - 1) as f32);
-        let y0 = (y.floor() as usize).min(cr - 1);
-        let y1 = (y0 + 1).min(cr - 1);
-        let wy = y - y0 as f32;
-        for (c, o) in row.iter_mut().enumerate() {
-            let x = ((c as f32 + 0.5) / f - 0.5).clamp(0.0, (cc - 1) as f32);
-            let x0 = (x.floor() as usize).min(cc - 1);
-            let x1 = (x0 + 1).min(cc - 1);
-            let wx = x - x0 as f32;
-            let top = phi[(y0, x0)] * (1.0 - wx) + phi[(y0, x1)] * wx;
-            let bot = phi[(y1, x0)] * (1.0 - wx) + phi[(y1, x1)] * wx;
-            *o = top * (1.0 - wy) + bot * wy < 0.0;
-        }
-    });
+    out.as_mut_slice()
+        .par_chunks_mut(shape.1.max(1))
+        .enumerate()
+        .for_each(|(r, row)| {
+            let y = ((r as f32 + 0.5) / f - 0.5).clamp(0.0, (cr - 1) as f32);
+            let y0 = (y.floor() as usize).min(cr - 1);
+            let y1 = (y0 + 1).min(cr - 1);
+            let wy = y - y0 as f32;
+            for (c, o) in row.iter_mut().enumerate() {
+                let x = ((c as f32 + 0.5) / f - 0.5).clamp(0.0, (cc - 1) as f32);
+                let x0 = (x.floor() as usize).min(cc - 1);
+                let x1 = (x0 + 1).min(cc - 1);
+                let wx = x - x0 as f32;
+                let top = phi[(y0, x0)] * (1.0 - wx) + phi[(y0, x1)] * wx;
+                let bot = phi[(y1, x0)] * (1.0 - wx) + phi[(y1, x1)] * wx;
+                *o = top * (1.0 - wy) + bot * wy < 0.0;
+            }
+        });
     out
 }
 
@@ -357,7 +395,15 @@ struct Level<'a> {
 /// A boundary pixel is inside with a 4-neighbour outside. A front tile holds a pixel whose
 /// 4-neighbour has the other sign, or a pixel in the Dirac support (|φ| ≤ ε, and |φ| < c0 so
 /// that clamped far-field pixels never count).
-fn tile_stats(phi: &Grid2<f32>, r0: usize, r1: usize, c0: usize, c1: usize, eps: f32, cap: f32) -> TileStats {
+fn tile_stats(
+    phi: &Grid2<f32>,
+    r0: usize,
+    r1: usize,
+    c0: usize,
+    c1: usize,
+    eps: f32,
+    cap: f32,
+) -> TileStats {
     let (rows, cols) = phi.shape();
     let mut neg = 0u32;
     let mut boundary = 0u32;
@@ -381,7 +427,12 @@ fn tile_stats(phi: &Grid2<f32>, r0: usize, r1: usize, c0: usize, c1: usize, eps:
             front |= cross || (v.abs() <= eps && v.abs() < cap);
         }
     }
-    TileStats { neg, boundary, front, frac }
+    TileStats {
+        neg,
+        boundary,
+        front,
+        frac,
+    }
 }
 
 /// Fixed-point unit of the sub-pixel area (integer sums are exact, so the area does not depend
@@ -409,7 +460,13 @@ struct Measure {
 }
 
 impl<'a> Level<'a> {
-    fn new(edge: &'a EdgeMap, mask: &Grid2<bool>, coeffs: &Coeffs, c0: f32, narrow_band: bool) -> Self {
+    fn new(
+        edge: &'a EdgeMap,
+        mask: &Grid2<bool>,
+        coeffs: &Coeffs,
+        c0: f32,
+        narrow_band: bool,
+    ) -> Self {
         let cur = step(mask, c0);
         let next = cur.clone();
         let (rows, cols) = cur.shape();
@@ -428,7 +485,16 @@ impl<'a> Level<'a> {
             }
         });
         let grad_from_g = grad_matches(edge);
-        let mut lv = Self { edge, coeffs: *coeffs, c0, cur, next, band, iter: 0, grad_from_g };
+        let mut lv = Self {
+            edge,
+            coeffs: *coeffs,
+            c0,
+            cur,
+            next,
+            band,
+            iter: 0,
+            grad_from_g,
+        };
         if let Some(band) = lv.band.as_mut() {
             let all = vec![true; band.active.len()];
             let front = Self::refresh_stats(&lv.cur, band, &all, lv.coeffs.eps, c0);
@@ -440,7 +506,13 @@ impl<'a> Level<'a> {
     /// Recomputes the statistics of the tiles selected by `which`; returns the front flags
     /// (false for tiles not recomputed: their pixels did not change, and a new sign change next
     /// to them is seen by the recomputed neighbour).
-    fn refresh_stats(phi: &Grid2<f32>, band: &mut Band, which: &[bool], eps: f32, c0: f32) -> Vec<bool> {
+    fn refresh_stats(
+        phi: &Grid2<f32>,
+        band: &mut Band,
+        which: &[bool],
+        eps: f32,
+        c0: f32,
+    ) -> Vec<bool> {
         let (rows, cols) = phi.shape();
         let tcols = band.tcols;
         let stats: Vec<Vec<Option<TileStats>>> = (0..band.trows)
@@ -475,9 +547,11 @@ impl<'a> Level<'a> {
         let (cur, edge, co, grad) = (&self.cur, self.edge, &self.coeffs, self.grad_from_g);
         match &mut self.band {
             None => {
-                self.next.as_mut_slice().par_chunks_mut(DENSE_STRIP_ROWS * cols).enumerate().for_each_init(
-                    Scratch::default,
-                    |sc, (i, strip)| {
+                self.next
+                    .as_mut_slice()
+                    .par_chunks_mut(DENSE_STRIP_ROWS * cols)
+                    .enumerate()
+                    .for_each_init(Scratch::default, |sc, (i, strip)| {
                         let r0 = i * DENSE_STRIP_ROWS;
                         let r1 = (r0 + DENSE_STRIP_ROWS).min(rows);
                         // Column blocks keep the row rings in L1; narrow blocks along the left
@@ -492,8 +566,7 @@ impl<'a> Level<'a> {
                             a = b;
                         }
                         update_rect(cur, edge, co, r0, r1, last, cols, strip, sc, grad);
-                    },
-                );
+                    });
                 std::mem::swap(&mut self.cur, &mut self.next);
             }
             Some(band) => {
@@ -501,9 +574,11 @@ impl<'a> Level<'a> {
                 let c0 = self.c0;
                 let tcols = band.tcols;
                 let (active, last) = (&band.active, &band.last_active);
-                self.next.as_mut_slice().par_chunks_mut(BAND_TILE_ROWS * cols).enumerate().for_each_init(
-                    Scratch::default,
-                    |sc, (ti, strip)| {
+                self.next
+                    .as_mut_slice()
+                    .par_chunks_mut(BAND_TILE_ROWS * cols)
+                    .enumerate()
+                    .for_each_init(Scratch::default, |sc, (ti, strip)| {
                         let r0 = ti * BAND_TILE_ROWS;
                         let r1 = (r0 + BAND_TILE_ROWS).min(rows);
                         let mut tj = 0;
@@ -515,7 +590,18 @@ impl<'a> Level<'a> {
                                     tj += 1;
                                 }
                                 let c1 = (tj * BAND_TILE_COLS).min(cols);
-                                update_rect(cur, edge, co, r0, r1, start * BAND_TILE_COLS, c1, strip, sc, grad);
+                                update_rect(
+                                    cur,
+                                    edge,
+                                    co,
+                                    r0,
+                                    r1,
+                                    start * BAND_TILE_COLS,
+                                    c1,
+                                    strip,
+                                    sc,
+                                    grad,
+                                );
                             } else {
                                 if it - last[t] <= 2 {
                                     // Left the band in the last two iterations: clamp to the flat
@@ -524,7 +610,9 @@ impl<'a> Level<'a> {
                                     let b = (a + BAND_TILE_COLS).min(cols);
                                     for r in r0..r1 {
                                         let o = (r - r0) * cols;
-                                        for (d, &s) in strip[o + a..o + b].iter_mut().zip(&cur.row(r)[a..b]) {
+                                        for (d, &s) in
+                                            strip[o + a..o + b].iter_mut().zip(&cur.row(r)[a..b])
+                                        {
                                             *d = if s < 0.0 { -c0 } else { c0 };
                                         }
                                     }
@@ -532,11 +620,14 @@ impl<'a> Level<'a> {
                                 tj += 1;
                             }
                         }
-                    },
-                );
+                    });
                 std::mem::swap(&mut self.cur, &mut self.next);
-                let changed: Vec<bool> =
-                    band.active.iter().zip(&band.last_active).map(|(&a, &l)| a || it - l == 1).collect();
+                let changed: Vec<bool> = band
+                    .active
+                    .iter()
+                    .zip(&band.last_active)
+                    .map(|(&a, &l)| a || it - l == 1)
+                    .collect();
                 for (l, &a) in band.last_active.iter_mut().zip(&band.active) {
                     if a {
                         *l = it;
@@ -569,14 +660,19 @@ impl<'a> Level<'a> {
                     .reduce(|| (0, 0, 0), |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2))
             }
         };
-        Measure { area, boundary, subpixel: frac as f64 / SUBPIXEL_ONE as f64 }
+        Measure {
+            area,
+            boundary,
+            subpixel: frac as f64 / SUBPIXEL_ONE as f64,
+        }
     }
 
     /// Whether a frame pixel is inside but was outside the initial region.
     fn touches_border(&self, init: &Grid2<bool>) -> bool {
         let (rows, cols) = self.cur.shape();
         let hit = |r: usize, c: usize| self.cur[(r, c)] < 0.0 && !init[(r, c)];
-        (0..cols).any(|c| hit(0, c) || hit(rows - 1, c)) || (0..rows).any(|r| hit(r, 0) || hit(r, cols - 1))
+        (0..cols).any(|c| hit(0, c) || hit(rows - 1, c))
+            || (0..rows).any(|r| hit(r, 0) || hit(r, cols - 1))
     }
 
     fn run(
@@ -600,7 +696,11 @@ impl<'a> Level<'a> {
                 self.iterate();
             }
             done += n;
-            let Measure { area, boundary, subpixel } = self.measure();
+            let Measure {
+                area,
+                boundary,
+                subpixel,
+            } = self.measure();
             let area_px = area as f64 * scale;
             if !warnings.contains(&Warning::ReachedBorder) && self.touches_border(init) {
                 warnings.push(Warning::ReachedBorder);
@@ -648,18 +748,28 @@ pub struct Evolver<'a> {
 
 impl<'a> Evolver<'a> {
     /// φ₀ = the c0-step of `init` (Li et al. 2010, Eq. (32)) on the grid of `edge`.
-    pub fn new(edge: &'a EdgeMap, init: &Grid2<bool>, p: &DrlseParams, narrow_band: bool) -> Result<Self, LevelSetError> {
+    pub fn new(
+        edge: &'a EdgeMap,
+        init: &Grid2<bool>,
+        p: &DrlseParams,
+        narrow_band: bool,
+    ) -> Result<Self, LevelSetError> {
         p.validate()?;
         for got in [edge.vx.shape(), edge.vy.shape(), init.shape()] {
             if got != edge.shape() {
-                return Err(LevelSetError::ShapeMismatch { expected: edge.shape(), found: got });
+                return Err(LevelSetError::ShapeMismatch {
+                    expected: edge.shape(),
+                    found: got,
+                });
             }
         }
         let (rows, cols) = edge.shape();
         if rows < 3 || cols < 3 {
             return Err(LevelSetError::TooSmall { rows, cols });
         }
-        Ok(Self { level: Level::new(edge, init, &Coeffs::new(p), p.c0 as f32, narrow_band) })
+        Ok(Self {
+            level: Level::new(edge, init, &Coeffs::new(p), p.c0 as f32, narrow_band),
+        })
     }
 
     /// Runs `n` iterations of Li et al. 2010, Eq. (30).

@@ -37,7 +37,11 @@ pub fn fspecial_gaussian(n: usize, sigma: f64) -> Grid2<f64> {
         let arg = -(x * x + y * y) / (2.0 * sigma * sigma);
         arg.exp()
     });
-    let max = h.as_slice().iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let max = h
+        .as_slice()
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
     let cut = f64::EPSILON * max;
     for v in h.as_mut_slice() {
         if *v < cut {
@@ -214,7 +218,11 @@ pub fn neumann_bound_cond(f: &mut Grid2<f64>) {
 /// (Li et al. 2010, Eq. (31)), written as MATLAB's `Dirac`.
 pub fn dirac(x: f64, epsilon: f64) -> f64 {
     let f = (1.0 / 2.0 / epsilon) * (1.0 + (std::f64::consts::PI * x / epsilon).cos());
-    let b = if x <= epsilon && x >= -epsilon { 1.0 } else { 0.0 };
+    let b = if x <= epsilon && x >= -epsilon {
+        1.0
+    } else {
+        0.0
+    };
     f * b
 }
 
@@ -269,11 +277,17 @@ fn check_shapes(phi: &Grid2<f64>, edge: &EdgeMap64) -> Result<(), LevelSetError>
     let want = phi.shape();
     for got in [edge.g.shape(), edge.vx.shape(), edge.vy.shape()] {
         if got != want {
-            return Err(LevelSetError::ShapeMismatch { expected: want, found: got });
+            return Err(LevelSetError::ShapeMismatch {
+                expected: want,
+                found: got,
+            });
         }
     }
     if want.0 < 3 || want.1 < 3 {
-        return Err(LevelSetError::TooSmall { rows: want.0, cols: want.1 });
+        return Err(LevelSetError::TooSmall {
+            rows: want.0,
+            cols: want.1,
+        });
     }
     Ok(())
 }
@@ -339,8 +353,10 @@ fn step_n(phi: &mut Grid2<f64>, edge: &EdgeMap64, p: &DrlseParams, iterations: u
             let d = dirac(ph[i], p.epsilon);
             let area = d * g[i];
             let k = curvature.as_slice()[i];
-            let edge_term = d * (vx[i] * nx.as_slice()[i] + vy[i] * ny.as_slice()[i]) + d * g[i] * k;
-            ph[i] += p.timestep * (p.mu * dist_reg.as_slice()[i] + p.lambda * edge_term + p.alpha * area);
+            let edge_term =
+                d * (vx[i] * nx.as_slice()[i] + vy[i] * ny.as_slice()[i]) + d * g[i] * k;
+            ph[i] += p.timestep
+                * (p.mu * dist_reg.as_slice()[i] + p.lambda * edge_term + p.alpha * area);
         }
     }
 }
@@ -353,7 +369,13 @@ fn step_n(phi: &mut Grid2<f64>, edge: &EdgeMap64, p: &DrlseParams, iterations: u
 /// # Panics
 /// When `image` and `inside` differ in shape or have fewer than 3 rows or columns; use
 /// [`try_run_demo`] to get an error instead.
-pub fn run_demo(image: &Grid2<f64>, inside: &Grid2<bool>, p: &DrlseParams, inner: usize, outer: usize) -> Grid2<f64> {
+pub fn run_demo(
+    image: &Grid2<f64>,
+    inside: &Grid2<bool>,
+    p: &DrlseParams,
+    inner: usize,
+    outer: usize,
+) -> Grid2<f64> {
     match demo(image, inside, p, inner, outer, false) {
         Ok(phi) => phi,
         Err(e) => panic!("run_demo: {e}"),
@@ -383,17 +405,26 @@ fn demo(
         p.validate().map_err(LevelSetError::Params)?;
     }
     if inside.shape() != image.shape() {
-        return Err(LevelSetError::ShapeMismatch { expected: image.shape(), found: inside.shape() });
+        return Err(LevelSetError::ShapeMismatch {
+            expected: image.shape(),
+            found: inside.shape(),
+        });
     }
     if image.rows() < 3 || image.cols() < 3 {
-        return Err(LevelSetError::TooSmall { rows: image.rows(), cols: image.cols() });
+        return Err(LevelSetError::TooSmall {
+            rows: image.rows(),
+            cols: image.cols(),
+        });
     }
     let edge = edge_indicator(image, p.sigma);
     let mut phi = initial_phi(inside, p.c0);
     for _ in 0..outer {
         step_n(&mut phi, &edge, p, inner);
     }
-    let refine = DrlseParams { alpha: 0.0, ..p.clone() };
+    let refine = DrlseParams {
+        alpha: 0.0,
+        ..p.clone()
+    };
     step_n(&mut phi, &edge, &refine, inner);
     Ok(phi)
 }

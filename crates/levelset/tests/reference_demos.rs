@@ -5,16 +5,30 @@ use eyeforge_levelset::reference::{self, run_demo};
 use eyeforge_levelset::{DrlseParams, Potential};
 
 fn load(name: &str) -> Grid2<f64> {
-    let path = format!(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/data/drlse-demo/{}"), name);
-    let img = image::open(&path).unwrap_or_else(|e| panic!("{path}: {e}")).to_rgb8();
+    let path = format!(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../../shared/data/drlse-demo/{}"
+        ),
+        name
+    );
+    let img = image::open(&path)
+        .unwrap_or_else(|e| panic!("{path}: {e}"))
+        .to_rgb8();
     let (w, h) = img.dimensions();
-    Grid2::from_fn(h as usize, w as usize, |r, c| img.get_pixel(c as u32, r as u32)[0] as f64)
+    Grid2::from_fn(h as usize, w as usize, |r, c| {
+        img.get_pixel(c as u32, r as u32)[0] as f64
+    })
 }
 
-/// 1-based inclusive MATLAB ranges to a mask.
-fn rects(shape: (usize, usize), rs: &[((usize, usize), (usize, usize))]) -> Grid2<bool> {
+/// An inclusive 1-based MATLAB range `a:b`.
+type Range1 = (usize, usize);
+
+/// 1-based inclusive MATLAB (rows, cols) ranges to a mask.
+fn rects(shape: (usize, usize), rs: &[(Range1, Range1)]) -> Grid2<bool> {
     Grid2::from_fn(shape.0, shape.1, |r, c| {
-        rs.iter().any(|&((r0, r1), (c0, c1))| (r0 - 1..r1).contains(&r) && (c0 - 1..c1).contains(&c))
+        rs.iter()
+            .any(|&((r0, r1), (c0, c1))| (r0 - 1..r1).contains(&r) && (c0 - 1..c1).contains(&c))
     })
 }
 
@@ -73,7 +87,10 @@ fn try_variants_validate() {
     let img = load("gourd.bmp");
     let init = Grid2::new(3, 3, false);
     assert!(reference::try_run_demo(&img, &init, &gourd_params(), 5, 1).is_err());
-    let bad = DrlseParams { mu: 0.3, ..gourd_params() };
+    let bad = DrlseParams {
+        mu: 0.3,
+        ..gourd_params()
+    };
     let init = Grid2::new(img.rows(), img.cols(), false);
     assert!(reference::try_run_demo(&img, &init, &bad, 5, 1).is_err());
 }
