@@ -176,10 +176,18 @@ impl Anatomy {
     pub fn validate(&self) -> Result<(), PhantomError> {
         for ((name, lo, hi), v) in RANGES.iter().zip(self.values()) {
             if !(v.is_finite() && v >= *lo && v <= *hi) {
-                return Err(PhantomError::Anatomy(format!("anatomy.{name} = {v} is outside [{lo}, {hi}] mm")));
+                return Err(PhantomError::Anatomy(format!(
+                    "anatomy.{name} = {v} is outside [{lo}, {hi}] mm"
+                )));
             }
         }
-        let rule = |ok: bool, msg: &str| if ok { Ok(()) } else { Err(PhantomError::Anatomy(msg.to_string())) };
+        let rule = |ok: bool, msg: &str| {
+            if ok {
+                Ok(())
+            } else {
+                Err(PhantomError::Anatomy(msg.to_string()))
+            }
+        };
         rule(
             self.limbal_corneal_thickness >= self.central_corneal_thickness,
             "anatomy.limbal_corneal_thickness must be at least anatomy.central_corneal_thickness",
@@ -204,8 +212,10 @@ impl Anatomy {
             self.ciliary_thickness > self.lining_thickness + 0.2,
             "anatomy.ciliary_thickness must exceed anatomy.lining_thickness by 0.2 mm",
         )?;
-        let posterior = self.central_corneal_thickness + self.anterior_chamber_depth + self.lens_thickness;
-        let inner_pole = self.axial_length - self.sclera_thickness_posterior - self.lining_thickness;
+        let posterior =
+            self.central_corneal_thickness + self.anterior_chamber_depth + self.lens_thickness;
+        let inner_pole =
+            self.axial_length - self.sclera_thickness_posterior - self.lining_thickness;
         rule(
             posterior + 8.0 < inner_pole,
             "anatomy.axial_length is too short for the anterior segment (vitreous depth below 8 mm)",
@@ -227,9 +237,11 @@ impl Anatomy {
             a.axial_length = al;
             a.equatorial_diameter = (24.2 + 0.35 * (al - 24.0)) * g(1.0, 0.02);
             a.cornea_anterior_radius = g(d.cornea_anterior_radius, 0.04);
-            a.cornea_anterior_asphericity = d.cornea_anterior_asphericity + 0.15 * (g(1.0, 1.0) - 1.0);
+            a.cornea_anterior_asphericity =
+                d.cornea_anterior_asphericity + 0.15 * (g(1.0, 1.0) - 1.0);
             a.cornea_posterior_radius = a.cornea_anterior_radius * (6.5 / 7.8) * g(1.0, 0.03);
-            a.cornea_posterior_asphericity = d.cornea_posterior_asphericity + 0.2 * (g(1.0, 1.0) - 1.0);
+            a.cornea_posterior_asphericity =
+                d.cornea_posterior_asphericity + 0.2 * (g(1.0, 1.0) - 1.0);
             a.central_corneal_thickness = g(0.54, 0.06);
             a.limbal_corneal_thickness = a.central_corneal_thickness + g(0.15, 0.3);
             a.corneal_diameter = g(d.corneal_diameter, 0.035);
@@ -283,8 +295,14 @@ mod tests {
 
     #[test]
     fn out_of_range_is_named() {
-        let a = Anatomy { lens_thickness: 9.0, ..Anatomy::default() };
+        let a = Anatomy {
+            lens_thickness: 9.0,
+            ..Anatomy::default()
+        };
         let e = a.validate().unwrap_err().to_string();
-        assert!(e.contains("lens_thickness") && e.contains("[3, 5.5]"), "{e}");
+        assert!(
+            e.contains("lens_thickness") && e.contains("[3, 5.5]"),
+            "{e}"
+        );
     }
 }

@@ -40,8 +40,18 @@ pub(crate) fn wall_deformation<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) 
     let outer = sec.globe_outer();
     let inner = sec.globe_inner();
     let in_arc = |p: &&V2| (polar_angle(c, **p) - phi0).abs() <= hw * 1.2;
-    let rho_b = outer.iter().filter(in_arc).map(|p| p.dist(c)).fold(0.0, f64::max) + 0.3;
-    let rho_a = inner.iter().filter(in_arc).map(|p| p.dist(c)).fold(f64::INFINITY, f64::min) - 0.3;
+    let rho_b = outer
+        .iter()
+        .filter(in_arc)
+        .map(|p| p.dist(c))
+        .fold(0.0, f64::max)
+        + 0.3;
+    let rho_a = inner
+        .iter()
+        .filter(in_arc)
+        .map(|p| p.dist(c))
+        .fold(f64::INFINITY, f64::min)
+        - 0.3;
     let field = move |p: V2| {
         let d = p - c;
         let rho = d.norm();
@@ -68,7 +78,10 @@ pub(crate) fn wall_deformation<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) 
 
 /// Rotates the lens by 2–6° about its centre; moves it back along the axis until it clears
 /// the iris and the ciliary body by ≥ 0.03 mm. Returns an error if it cannot.
-pub(crate) fn lens_tilt<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) -> Result<(), PhantomError> {
+pub(crate) fn lens_tilt<R: Rng + ?Sized>(
+    sec: &mut Section,
+    rng: &mut R,
+) -> Result<(), PhantomError> {
     let ang = sign(rng) * uni(rng, 2.0, 6.0).to_radians();
     let orig = sec.clone();
     let c = sec.lens_centre;
@@ -95,7 +108,9 @@ pub(crate) fn lens_tilt<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) -> Resu
             return Ok(());
         }
     }
-    Err(PhantomError::Anatomy("damage.lens_tilt: the tilted lens does not fit between iris and vitreous".into()))
+    Err(PhantomError::Anatomy(
+        "damage.lens_tilt: the tilted lens does not fit between iris and vitreous".into(),
+    ))
 }
 
 /// Lifts the retina off the choroid over 2–4 mm of arc by 0.15–0.4 mm on one side. Returns
@@ -107,7 +122,8 @@ pub(crate) fn retina_fold<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) -> Ve
     let lift = uni(rng, 0.15, 0.4);
     let skew = uni(rng, -0.3, 0.3);
     let hw = 0.5 * arc / 11.0;
-    let phi0 = uni(rng, 25f64.to_radians() + hw, 100f64.to_radians() - hw) * if right { 1.0 } else { -1.0 };
+    let phi0 = uni(rng, 25f64.to_radians() + hw, 100f64.to_radians() - hw)
+        * if right { 1.0 } else { -1.0 };
     let h = if right { &mut sec.right } else { &mut sec.left };
     let nrm = normals(&h.lin_in, false);
     let mut idx = Vec::new();
@@ -137,7 +153,11 @@ pub(crate) fn retina_fold<R: Rng + ?Sized>(sec: &mut Section, rng: &mut R) -> Ve
 /// 1–3 thin cracks inside the lens, staying ≥ 30 % of the lens thickness away from its
 /// surface (so they lie inside the suggested lens init). `width` mm. Returns the crack
 /// ribbons and, per crack, whether it is background-coloured (else dark).
-pub(crate) fn lens_cracks<R: Rng + ?Sized>(sec: &Section, rng: &mut R, width: f64) -> Vec<(Vec<V2>, bool)> {
+pub(crate) fn lens_cracks<R: Rng + ?Sized>(
+    sec: &Section,
+    rng: &mut R,
+    width: f64,
+) -> Vec<(Vec<V2>, bool)> {
     let lens = sec.lens();
     let thick = sec.lens_half[1] + sec.lens_half[2];
     let min_d = 0.3 * thick;
@@ -148,7 +168,11 @@ pub(crate) fn lens_cracks<R: Rng + ?Sized>(sec: &Section, rng: &mut R, width: f6
     let mut tries = 0;
     while out.len() < n && tries < 200 {
         tries += 1;
-        let start = c + v2(uni(rng, -0.6, 0.6) * sec.lens_half[0], uni(rng, -0.2, 0.2) * thick).rotate(rot);
+        let start = c + v2(
+            uni(rng, -0.6, 0.6) * sec.lens_half[0],
+            uni(rng, -0.2, 0.2) * thick,
+        )
+        .rotate(rot);
         if !ok(start) {
             continue;
         }

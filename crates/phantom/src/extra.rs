@@ -93,9 +93,15 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
         // Sides: sample from inside the globe outward; keep from the first outside point.
         let side_curve = |sgn: f64| -> (usize, Vec<V2>) {
             let n = ((len + 2.0) / h).ceil() as usize;
-            let pts: Vec<V2> =
-                (0..=n).map(|k| -2.0 + (len + 2.0) * k as f64 / n as f64).map(|t| q0 + u * t + v * (sgn * hw(t))).collect();
-            let last_in = pts.iter().rposition(|p| inside(*p, &outer_poly)).map(|i| i + 1).unwrap_or(0);
+            let pts: Vec<V2> = (0..=n)
+                .map(|k| -2.0 + (len + 2.0) * k as f64 / n as f64)
+                .map(|t| q0 + u * t + v * (sgn * hw(t)))
+                .collect();
+            let last_in = pts
+                .iter()
+                .rposition(|p| inside(*p, &outer_poly))
+                .map(|i| i + 1)
+                .unwrap_or(0);
             let kept: Vec<V2> = pts[last_in.min(pts.len() - 1)..].to_vec();
             let first = kept[0];
             let attach = (0..scl.len())
@@ -106,7 +112,11 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
         let (ia, sa) = side_curve(1.0);
         let (ib, sb) = side_curve(-1.0);
         // The chain runs from +s to −s over the pole; the side with the smaller index starts.
-        let ((i_lo, s_lo), (i_hi, s_hi)) = if ia <= ib { ((ia, sa), (ib, sb)) } else { ((ib, sb), (ia, sa)) };
+        let ((i_lo, s_lo), (i_hi, s_hi)) = if ia <= ib {
+            ((ia, sa), (ib, sb))
+        } else {
+            ((ib, sb), (ia, sa))
+        };
         if i_hi > i_lo + 2 {
             let mut poly: Vec<V2> = scl[i_lo..=i_hi].to_vec();
             // out along the side attached at i_hi, across the cut end, back along the other side
@@ -135,24 +145,37 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
             let t1 = len - 0.12;
             let core = (t0 < t1 - 0.5).then(|| {
                 let n = (((t1 - t0) / h).ceil() as usize).max(2);
-                let mut c: Vec<V2> = (0..=n).map(|k| q0 + u * (t0 + (t1 - t0) * k as f64 / n as f64) + v * rn).collect();
+                let mut c: Vec<V2> = (0..=n)
+                    .map(|k| q0 + u * (t0 + (t1 - t0) * k as f64 / n as f64) + v * rn)
+                    .collect();
                 let mc = 12;
                 for k in 1..mc {
                     let x = rn - 2.0 * rn * k as f64 / mc as f64;
                     c.push(q0 + u * (t1 + wob(x)) + v * x);
                 }
-                c.extend((0..=n).rev().map(|k| q0 + u * (t0 + (t1 - t0) * k as f64 / n as f64) - v * rn));
+                c.extend(
+                    (0..=n)
+                        .rev()
+                        .map(|k| q0 + u * (t0 + (t1 - t0) * k as f64 / n as f64) - v * rn),
+                );
                 c
             });
-            items.push(ExtraItem { kind: ExtraKind::Nerve, poly, core, origin: q0, dir: u });
+            items.push(ExtraItem {
+                kind: ExtraKind::Nerve,
+                poly,
+                core,
+                origin: q0,
+                dir: u,
+            });
         }
     }
 
     // --- fat lobules and a muscle fragment ------------------------------------------------
     let phis: Vec<f64> = scl.iter().map(|p| polar_angle(c, *p)).collect();
     let n_fat = rng.random_range(2..=4);
-    let plan: Vec<ExtraKind> =
-        std::iter::once(ExtraKind::Muscle).chain(std::iter::repeat_n(ExtraKind::Fat, n_fat)).collect();
+    let plan: Vec<ExtraKind> = std::iter::once(ExtraKind::Muscle)
+        .chain(std::iter::repeat_n(ExtraKind::Fat, n_fat))
+        .collect();
     for kind in plan {
         for _attempt in 0..30 {
             let side = if rng.random::<bool>() { 1.0 } else { -1.0 };
@@ -162,7 +185,9 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
             };
             let hwa = 0.5 * arc / 12.0;
             let phi0 = side * uni(rng, lo.to_radians() + hwa, hi.to_radians() - hwa);
-            let idx: Vec<usize> = (0..scl.len()).filter(|&i| (phis[i] - phi0).abs() <= hwa).collect();
+            let idx: Vec<usize> = (0..scl.len())
+                .filter(|&i| (phis[i] - phi0).abs() <= hwa)
+                .collect();
             if idx.len() < 8 {
                 continue;
             }
@@ -178,7 +203,8 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
                     }
                     _ => {
                         let e = (std::f64::consts::PI * t).sin().max(0.0).powf(0.6);
-                        let l = 1.0 + 0.28 * crate::noise::value(t * (3.0 + 3.0 * lob), 2.0, seed) as f64;
+                        let l = 1.0
+                            + 0.28 * crate::noise::value(t * (3.0 + 3.0 * lob), 2.0, seed) as f64;
                         thick * e * l
                     }
                 }
@@ -194,7 +220,13 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
             }
             // Muscle fibres run along the wall: use the tangent as the texture direction.
             let dir = (scl[idx[m - 1]] - scl[idx[0]]).unit();
-            items.push(ExtraItem { kind, poly, core: None, origin: scl[idx[m / 2]], dir });
+            items.push(ExtraItem {
+                kind,
+                poly,
+                core: None,
+                origin: scl[idx[m / 2]],
+                dir,
+            });
             break;
         }
     }

@@ -22,7 +22,7 @@
 //!   serrata to the pole; the choroid is its outer `choroid_fraction`.
 //! * Ciliary body: in the frame (arc length `σ'` along the inner sclera from the scleral spur,
 //!   height along the inner normal), a profile rising to `ciliary_thickness` at `σ'_pk ≈ 0.17 L`
-//!   (the processes, with shallow valleys between them), then a Gaussian taper to the
+//!   (four rounded processes, the first being the tip), then a Gaussian taper to the
 //!   lining thickness at `σ' = L` (pars plana → ora serrata), where it abuts the lining.
 //!   Its anterior face is a straight line from the spur; the iris root sits on that face.
 //!   The process tip (the point at `σ'_pk`) is joined to the lens equator by the line
@@ -184,7 +184,11 @@ pub(crate) struct Section {
 pub(crate) fn join(parts: &[(&[V2], bool)]) -> Vec<V2> {
     let mut out: Vec<V2> = Vec::new();
     for (c, rev) in parts {
-        let it: Box<dyn Iterator<Item = &V2>> = if *rev { Box::new(c.iter().rev()) } else { Box::new(c.iter()) };
+        let it: Box<dyn Iterator<Item = &V2>> = if *rev {
+            Box::new(c.iter().rev())
+        } else {
+            Box::new(c.iter())
+        };
         for p in it {
             if out.last() != Some(p) {
                 out.push(*p);
@@ -245,7 +249,12 @@ impl Section {
                 (&h.cb_face1, R),
             ])
         };
-        let lens = join(&[(&r.lens_ant, F), (&r.lens_post, F), (&l.lens_post, R), (&l.lens_ant, R)]);
+        let lens = join(&[
+            (&r.lens_ant, F),
+            (&r.lens_post, F),
+            (&l.lens_post, R),
+            (&l.lens_ant, R),
+        ]);
         let aqueous = join(&[
             (&r.cor_post, R),
             (&l.cor_post, F),
@@ -289,7 +298,12 @@ impl Section {
     /// Outer surface of cornea + sclera.
     pub fn globe_outer(&self) -> Vec<V2> {
         let (r, l) = (&self.right, &self.left);
-        join(&[(&r.cor_ant, R), (&l.cor_ant, F), (&l.scl_out, F), (&r.scl_out, R)])
+        join(&[
+            (&r.cor_ant, R),
+            (&l.cor_ant, F),
+            (&l.scl_out, F),
+            (&r.scl_out, R),
+        ])
     }
 
     /// Inner surface of the wall (cornea posterior, sclera inner at the angle and the ciliary
@@ -333,7 +347,12 @@ impl Section {
     /// Lens outline.
     pub fn lens(&self) -> Vec<V2> {
         let (r, l) = (&self.right, &self.left);
-        join(&[(&r.lens_ant, F), (&r.lens_post, F), (&l.lens_post, R), (&l.lens_ant, R)])
+        join(&[
+            (&r.lens_ant, F),
+            (&r.lens_post, F),
+            (&l.lens_post, R),
+            (&l.lens_ant, R),
+        ])
     }
 
     /// Checks that no two boundary chains cross; `what` names the cause in the error.
@@ -352,7 +371,13 @@ impl Section {
         ]
         .iter()
         .map(|(a, b)| {
-            let pick = |c: &Vec<V2>| if c[0].x.abs() < c[c.len() - 1].x.abs() { c[0] } else { c[c.len() - 1] };
+            let pick = |c: &Vec<V2>| {
+                if c[0].x.abs() < c[c.len() - 1].x.abs() {
+                    c[0]
+                } else {
+                    c[c.len() - 1]
+                }
+            };
             [pick(a), pick(b)]
         })
         .collect();
@@ -401,7 +426,9 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let (rp, qp) = (a.cornea_posterior_radius, a.cornea_posterior_asphericity);
     let rl = 0.5 * a.corneal_diameter;
     if rl > 0.97 * conic_rmax(ra, qa) {
-        return Err(bad("anatomy.corneal_diameter is too large for the anterior corneal radius/asphericity"));
+        return Err(bad(
+            "anatomy.corneal_diameter is too large for the anterior corneal radius/asphericity",
+        ));
     }
     let sag_a = |r: f64| conic_sag(r, ra, qa).unwrap_or(f64::NAN);
     let lo = v2(rl, sag_a(rl));
@@ -413,7 +440,9 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let pci = lo + n_in * a.limbal_corneal_thickness;
     let rci = pci.x;
     if rci > 0.97 * conic_rmax(rp, qp) {
-        return Err(bad("anatomy.cornea_posterior_radius/asphericity do not reach the limbus"));
+        return Err(bad(
+            "anatomy.cornea_posterior_radius/asphericity do not reach the limbus",
+        ));
     }
     let sag_p = |r: f64| conic_sag(r, rp, qp).unwrap_or(f64::NAN);
     let cct = a.central_corneal_thickness;
@@ -433,7 +462,9 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     };
     for p in &cor_post {
         if p.y - sag_a(p.x) < 0.5 * cct {
-            return Err(bad("anatomy: the posterior corneal surface comes too close to the anterior one"));
+            return Err(bad(
+                "anatomy: the posterior corneal surface comes too close to the anterior one",
+            ));
         }
     }
     let limbus_cut = segment(lo, pci, h);
@@ -447,7 +478,11 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let tl = (-k).acos();
     let outer = move |t: f64| v2(ar * t.sin(), zc + az * t.cos());
     let nout = move |t: f64| v2(t.sin() / ar, t.cos() / az).unit();
-    let (te, tp, tlim) = (a.sclera_thickness_equator, a.sclera_thickness_posterior, a.sclera_thickness_limbus);
+    let (te, tp, tlim) = (
+        a.sclera_thickness_equator,
+        a.sclera_thickness_posterior,
+        a.sclera_thickness_limbus,
+    );
     let qb = ((tlim - te) + k * (tp - te)) / (k * k + k);
     let qa_ = tp - te - qb;
     let th = move |t: f64| {
@@ -478,7 +513,11 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     for i in 0..=nf {
         let t = tl * (1.0 - i as f64 / nf as f64);
         let p = inner(t);
-        let s = if i == 0 { 0.0 } else { sig[i - 1] + p.dist(prev) };
+        let s = if i == 0 {
+            0.0
+        } else {
+            sig[i - 1] + p.dist(prev)
+        };
         ts.push(t);
         sig.push(s);
         prev = p;
@@ -497,7 +536,9 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let nrm = |s: f64| {
         let t = t_of(s);
         let e = 1e-6;
-        (inner((t - e).max(0.0)) - inner((t + e).min(tl))).unit().perp()
+        (inner((t - e).max(0.0)) - inner((t + e).min(tl)))
+            .unit()
+            .perp()
     };
     let sig_s = 0.6;
     let lcb = a.ciliary_length;
@@ -524,10 +565,15 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     // Lining inner surface and choroid interface sampled at the same σ.
     let lin_params: Vec<f64> = {
         let n = (((sig_total - sig_o) * 1.02 / h).ceil() as usize).max(2);
-        (0..n).map(|i| sig_o + (sig_total - sig_o) * i as f64 / n as f64).collect()
+        (0..n)
+            .map(|i| sig_o + (sig_total - sig_o) * i as f64 / n as f64)
+            .collect()
     };
     let mut lin_in: Vec<V2> = lin_params.iter().map(|&s| at(s) + nrm(s) * lt).collect();
-    let mut lin_mid: Vec<V2> = lin_params.iter().map(|&s| at(s) + nrm(s) * (lt * a.choroid_fraction)).collect();
+    let mut lin_mid: Vec<V2> = lin_params
+        .iter()
+        .map(|&s| at(s) + nrm(s) * (lt * a.choroid_fraction))
+        .collect();
     lin_in[0] = ora_i;
     lin_mid[0] = ora_m;
     while lin_in.last().is_some_and(|p| p.x <= 1e-9) {
@@ -539,18 +585,24 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let hmax = a.ciliary_thickness;
     let spk = (0.17 * lcb).clamp(0.6, 1.2);
     let w = 0.33 * (lcb - spk);
+    // Smooth body peaking at 0.85·hmax at σ'_pk; four rounded processes (the first, at σ'_pk,
+    // reaching hmax: the tip) pointing inward toward the lens equator.
+    let hb = 0.85 * hmax;
     let hsmooth = move |sp: f64| -> f64 {
         if sp <= spk {
-            hmax * (1.0 - 0.3 * ((spk - sp) / spk).powi(2))
+            hb * (1.0 - 0.3 * ((spk - sp) / spk).powi(2))
         } else {
             let fade = 1.0 - smoother((sp - (lcb - 0.6)) / 0.6);
-            lt + (hmax - lt) * (-((sp - spk) / w).powi(2)).exp() * fade
+            lt + (hb - lt) * (-((sp - spk) / w).powi(2)).exp() * fade
         }
     };
     let hcb = move |sp: f64| -> f64 {
-        let win = smoother((sp - (spk - 0.35)) / 0.15) * (1.0 - smoother((sp - (spk + 1.1)) / 0.3));
-        let ripple = 0.06 * hmax * (1.0 - (std::f64::consts::TAU * (sp - spk) / 0.45).cos()) * win;
-        (hsmooth(sp) - ripple).max(lt)
+        let mut bump = 0.0;
+        for k in 0..4 {
+            let c = spk + 0.42 * k as f64;
+            bump += (hmax - hb) * (1.0 - 0.22 * k as f64) * (-((sp - c) / 0.13).powi(2)).exp();
+        }
+        hsmooth(sp) + bump
     };
     let cbp = |sp: f64, hh: f64| at(sig_s + sp) + nrm(sig_s + sp) * hh;
     let spf = 0.12;
@@ -571,7 +623,9 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let cb_pig = {
         let pc = |sp: f64| (0.04 + 0.035 * (-((sp - spk) / 1.0).powi(2)).exp()).min(0.4 * hcb(sp));
         let n = ((lcb - spf) / hh).ceil() as usize;
-        let sps: Vec<f64> = (0..=n).map(|i| spf + (lcb - spf) * i as f64 / n as f64).collect();
+        let sps: Vec<f64> = (0..=n)
+            .map(|i| spf + (lcb - spf) * i as f64 / n as f64)
+            .collect();
         let mut v: Vec<V2> = sps.iter().map(|&s| cb_in(s)).collect();
         v.extend(sps.iter().rev().map(|&s| cbp(s, hcb(s) - pc(s))));
         v
@@ -579,9 +633,15 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let cb_init = {
         let (s0, s1) = (spf + 0.3 * hcb(spf) + 0.1, lcb - 0.4);
         let n = 17;
-        let sps: Vec<f64> = (0..=n).map(|i| s0 + (s1 - s0) * i as f64 / n as f64).collect();
+        let sps: Vec<f64> = (0..=n)
+            .map(|i| s0 + (s1 - s0) * i as f64 / n as f64)
+            .collect();
         let mut v: Vec<V2> = sps.iter().map(|&s| cbp(s, 0.3 * hsmooth(s))).collect();
-        v.extend(sps.iter().rev().map(|&s| cbp(s, (0.65 * hsmooth(s)).min(hcb(s) - 0.3 * hsmooth(s)))));
+        v.extend(
+            sps.iter()
+                .rev()
+                .map(|&s| cbp(s, (0.65 * hsmooth(s)).min(hcb(s) - 0.3 * hsmooth(s)))),
+        );
         v
     };
 
@@ -589,12 +649,18 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let za = cct + a.anterior_chamber_depth;
     let zp = za + a.lens_thickness;
     let req = 0.5 * a.lens_diameter;
-    let (lra, lqa, lrp, lqp) =
-        (a.lens_anterior_radius, a.lens_anterior_asphericity, a.lens_posterior_radius, a.lens_posterior_asphericity);
+    let (lra, lqa, lrp, lqp) = (
+        a.lens_anterior_radius,
+        a.lens_anterior_asphericity,
+        a.lens_posterior_radius,
+        a.lens_posterior_asphericity,
+    );
     let la = move |r: f64| za + conic_sag(r, lra, lqa).unwrap_or(f64::NAN);
     let lp = move |r: f64| zp + conic_sag(r, lrp, lqp).unwrap_or(f64::NAN);
     if req > 0.98 * conic_rmax(lra, lqa).min(conic_rmax(lrp, lqp)) {
-        return Err(bad("anatomy: lens radii/asphericities are undefined out to the lens equator"));
+        return Err(bad(
+            "anatomy: lens radii/asphericities are undefined out to the lens equator",
+        ));
     }
     // Equatorial plane at 41 % of the thickness (anterior/posterior ratio 0.7, Rosen et al.).
     let cz = za + 0.41 * a.lens_thickness;
@@ -619,7 +685,12 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
         c
     };
     let lens_post = {
-        let mut c = drop_axis(sample_curve(&|u| post_t(std::f64::consts::FRAC_PI_2 - u), 0.0, std::f64::consts::FRAC_PI_2, h));
+        let mut c = drop_axis(sample_curve(
+            &|u| post_t(std::f64::consts::FRAC_PI_2 - u),
+            0.0,
+            std::f64::consts::FRAC_PI_2,
+            h,
+        ));
         c[0] = equator;
         c
     };
@@ -637,10 +708,15 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
     let mr = a0.lerp(p0, 0.5);
     let mc = {
         let d = (m1 - mr).unit();
-        let pp = if d.perp().y < 0.0 { d.perp() } else { -d.perp() };
+        let pp = if d.perp().y < 0.0 {
+            d.perp()
+        } else {
+            -d.perp()
+        };
         mr.lerp(m1, 0.5) + pp * 0.12
     };
-    let mid = move |u: f64| mr * ((1.0 - u) * (1.0 - u)) + mc * (2.0 * u * (1.0 - u)) + m1 * (u * u);
+    let mid =
+        move |u: f64| mr * ((1.0 - u) * (1.0 - u)) + mc * (2.0 * u * (1.0 - u)) + m1 * (u * u);
     let tan = move |u: f64| ((mc - mr) * (2.0 * (1.0 - u)) + (m1 - mc) * (2.0 * u)).unit();
     let thick = move |u: f64| {
         if u <= 0.6 {
@@ -682,10 +758,15 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
             v.push(cap(th_));
         }
         for i in 0..=m {
-            let th_ = std::f64::consts::FRAC_PI_2 + std::f64::consts::FRAC_PI_2 * i as f64 / m as f64;
+            let th_ =
+                std::f64::consts::FRAC_PI_2 + std::f64::consts::FRAC_PI_2 * i as f64 / m as f64;
             v.push(m1 + (na1 * th_.cos() + t1 * th_.sin()) * (0.5 * tm - pig));
         }
-        v.extend(us.iter().rev().map(|&u| post(u) + (ant(u) - post(u)).unit() * pig));
+        v.extend(
+            us.iter()
+                .rev()
+                .map(|&u| post(u) + (ant(u) - post(u)).unit() * pig),
+        );
         v
     };
     let iris_init = {
@@ -726,7 +807,15 @@ pub(crate) fn build(a: &Anatomy, h: f64) -> Result<Section, PhantomError> {
         equator,
     };
     let left = right.map(V2::mirror);
-    let sec = Section { right, left, centre: v2(0.0, zc), lens_centre, lens_rot: 0.0, lens_half, h };
+    let sec = Section {
+        right,
+        left,
+        centre: v2(0.0, zc),
+        lens_centre,
+        lens_rot: 0.0,
+        lens_half,
+        h,
+    };
     sec.check("anatomy")?;
     Ok(sec)
 }

@@ -196,7 +196,11 @@ pub(crate) fn normals(poly: &[V2], closed: bool) -> Vec<V2> {
 
 /// Offsets every vertex along its normal by `d` (positive = along `perp` of the tangent).
 pub(crate) fn offset(poly: &[V2], d: f64, closed: bool) -> Vec<V2> {
-    normals(poly, closed).iter().zip(poly).map(|(n, p)| *p + *n * d).collect()
+    normals(poly, closed)
+        .iter()
+        .zip(poly)
+        .map(|(n, p)| *p + *n * d)
+        .collect()
 }
 
 #[allow(dead_code)]
@@ -232,7 +236,11 @@ pub(crate) fn inside(p: V2, poly: &[V2]) -> bool {
 pub(crate) fn seg_dist(p: V2, a: V2, b: V2) -> f64 {
     let ab = b - a;
     let l2 = ab.dot(ab);
-    let t = if l2 > 0.0 { ((p - a).dot(ab) / l2).clamp(0.0, 1.0) } else { 0.0 };
+    let t = if l2 > 0.0 {
+        ((p - a).dot(ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     p.dist(a + ab * t)
 }
 
@@ -243,7 +251,9 @@ pub(crate) fn poly_dist(p: V2, poly: &[V2], closed: bool) -> f64 {
         return p.dist(poly[0]);
     }
     let m = if closed { n } else { n - 1 };
-    (0..m).map(|i| seg_dist(p, poly[i], poly[(i + 1) % n])).fold(f64::INFINITY, f64::min)
+    (0..m)
+        .map(|i| seg_dist(p, poly[i], poly[(i + 1) % n]))
+        .fold(f64::INFINITY, f64::min)
 }
 
 /// Parameters `t ≥ 0` at which the ray `c + t·dir` (`dir` unit) crosses the closed polygon.
@@ -291,7 +301,9 @@ pub(crate) fn segs_cross(a: V2, b: V2, c: V2, d: V2) -> bool {
     let o2 = (b - a).cross(d - a);
     let o3 = (d - c).cross(a - c);
     let o4 = (d - c).cross(b - c);
-    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0)) && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0)) {
+    if ((o1 > 0.0 && o2 < 0.0) || (o1 < 0.0 && o2 > 0.0))
+        && ((o3 > 0.0 && o4 < 0.0) || (o3 < 0.0 && o4 > 0.0))
+    {
         return true;
     }
     let on = |p: V2, q: V2, r: V2| {
@@ -319,7 +331,9 @@ pub(crate) fn find_crossing(chains: &[&[V2]], cell: f64) -> Option<(usize, usize
             let y1 = (a.y.max(b.y) / cell).floor() as i64;
             for gx in x0..=x1 {
                 for gy in y0..=y1 {
-                    grid.entry((gx, gy)).or_default().push((ci as u32, si as u32));
+                    grid.entry((gx, gy))
+                        .or_default()
+                        .push((ci as u32, si as u32));
                 }
             }
         }
@@ -366,20 +380,23 @@ pub(crate) fn apex_radius(points: &[V2], w: f64) -> f64 {
     }
     // Gaussian elimination with partial pivoting.
     for col in 0..4 {
-        let piv = (col..4).max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs())).unwrap();
+        let piv = (col..4)
+            .max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
+            .unwrap();
         m.swap(col, piv);
         let d = m[col][col];
         if d.abs() < 1e-300 {
             return f64::NAN;
         }
-        for j in col..5 {
-            m[col][j] /= d;
+        for v in &mut m[col][col..] {
+            *v /= d;
         }
-        for r in 0..4 {
+        let pivot_row = m[col];
+        for (r, row) in m.iter_mut().enumerate() {
             if r != col {
-                let f = m[r][col];
-                for j in col..5 {
-                    m[r][j] -= f * m[col][j];
+                let f = row[col];
+                for (v, pv) in row[col..].iter_mut().zip(&pivot_row[col..]) {
+                    *v -= f * pv;
                 }
             }
         }
@@ -406,7 +423,10 @@ mod tests {
     #[test]
     fn apex_radius_of_circle() {
         let r: f64 = 7.8;
-        let pts: Vec<V2> = (-60..=60).map(|k| k as f64 * 0.025).map(|s| v2(s, r - (r * r - s * s).sqrt())).collect();
+        let pts: Vec<V2> = (-60..=60)
+            .map(|k| k as f64 * 0.025)
+            .map(|s| v2(s, r - (r * r - s * s).sqrt()))
+            .collect();
         assert!((apex_radius(&pts, 1.5) - r).abs() < 1e-3);
     }
 

@@ -111,7 +111,12 @@ impl Phantom {
     /// `ciliary_body`) or tissue (`cornea`, …, `extraocular`): its truth polygons filled at
     /// pixel centres. `None` for an unknown name.
     pub fn structure_mask(&self, name: &str) -> Option<Grid2<bool>> {
-        let r = self.truth.structures.iter().chain(&self.truth.tissues).find(|r| r.name == name)?;
+        let r = self
+            .truth
+            .structures
+            .iter()
+            .chain(&self.truth.tissues)
+            .find(|r| r.name == name)?;
         let (rows, cols) = self.labels.shape();
         let t = EdgeTable::new(&r.polygons, rows);
         Some(scan::fill_mask(&t, rows, cols))
@@ -176,7 +181,9 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
             }
         }
         if !ok {
-            return Err(PhantomError::Anatomy("damage.wall_deformation: no valid deformation found".into()));
+            return Err(PhantomError::Anatomy(
+                "damage.wall_deformation: no valid deformation found".into(),
+            ));
         }
     }
     if p.damage.lens_tilt {
@@ -218,8 +225,16 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     let n = d.perp();
     let to_px0 = |q: V2| d * (q.y * ppm) + n * (q.x * ppm);
     let outer_mm = sec.globe_outer();
-    let (mut bx0, mut by0, mut bx1, mut by1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
-    for q in outer_mm.iter().chain(extra.iter().flat_map(|e| e.poly.iter())) {
+    let (mut bx0, mut by0, mut bx1, mut by1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for q in outer_mm
+        .iter()
+        .chain(extra.iter().flat_map(|e| e.poly.iter()))
+    {
         let v = to_px0(*q);
         bx0 = bx0.min(v.x);
         by0 = by0.min(v.y);
@@ -270,14 +285,27 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
             let v = apex + to_px0(*q) + nudge;
             [v.x, v.y]
         };
-        let mp = |polys: &[Vec<V2>]| -> Vec<Vec<[f64; 2]>> { polys.iter().map(|pl| pl.iter().map(to_px).collect()).collect() };
+        let mp = |polys: &[Vec<V2>]| -> Vec<Vec<[f64; 2]>> {
+            polys
+                .iter()
+                .map(|pl| pl.iter().map(to_px).collect())
+                .collect()
+        };
         let mut tpx: Vec<Vec<Vec<[f64; 2]>>> = tissues_mm.iter().map(|t| mp(t)).collect();
         tpx.push(mp(&extra_polys));
         let opx = mp(std::slice::from_ref(&outer_mm));
         let ipx = mp(std::slice::from_ref(&inner_mm));
-        let tables: Vec<(u8, EdgeTable)> = tpx.iter().enumerate().map(|(i, t)| (i as u8 + 1, EdgeTable::new(t, hgt))).collect();
+        let tables: Vec<(u8, EdgeTable)> = tpx
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (i as u8 + 1, EdgeTable::new(t, hgt)))
+            .collect();
         let (labels, conflicts) = scan::paint_labels(&tables, hgt, w);
-        let bad_o = scan::mismatch(&EdgeTable::new(&opx, hgt), &labels, &[1, 2, 3, 4, 5, 6, 7, 8]);
+        let bad_o = scan::mismatch(
+            &EdgeTable::new(&opx, hgt),
+            &labels,
+            &[1, 2, 3, 4, 5, 6, 7, 8],
+        );
         let bad_i = scan::mismatch(&EdgeTable::new(&ipx, hgt), &labels, &[4, 5, 6, 7, 8]);
         attempt += 1;
         if (conflicts == 0 && bad_o == 0 && bad_i == 0) || attempt >= 8 {
@@ -290,7 +318,12 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         let v = apex + to_px0(*q) + nudge;
         [v.x, v.y]
     };
-    let mp = |polys: &[Vec<V2>]| -> Vec<Vec<[f64; 2]>> { polys.iter().map(|pl| pl.iter().map(to_px).collect()).collect() };
+    let mp = |polys: &[Vec<V2>]| -> Vec<Vec<[f64; 2]>> {
+        polys
+            .iter()
+            .map(|pl| pl.iter().map(to_px).collect())
+            .collect()
+    };
 
     // --- dust -----------------------------------------------------------------------------------
     let centre = sec.centre;
@@ -308,16 +341,22 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
             if dq.norm() < outer_tab.max_near(phi, 0.05) + 0.8 {
                 return false;
             }
-            extra_polys.iter().all(|e| !inside(q, e) && e.iter().step_by(3).all(|v| v.dist(q) > 0.6))
+            extra_polys
+                .iter()
+                .all(|e| !inside(q, e) && e.iter().step_by(3).all(|v| v.dist(q) > 0.6))
         };
         let area_mm2 = (w * hgt) as f64 / (ppm * ppm);
-        let n_specks = ((rng.random_range(10.0..30.0) * (area_mm2 / 1500.0).clamp(0.5, 2.0)) as usize).max(3);
+        let n_specks =
+            ((rng.random_range(10.0..30.0) * (area_mm2 / 1500.0).clamp(0.5, 2.0)) as usize).max(3);
         let n_fibres = rng.random_range(1..=4);
         let mut tries = 0;
         while dust_px.len() < n_specks + n_fibres && tries < 2000 {
             tries += 1;
             let fibre = dust_px.len() >= n_specks;
-            let (x, y) = (rng.random::<f64>() * w as f64, rng.random::<f64>() * hgt as f64);
+            let (x, y) = (
+                rng.random::<f64>() * w as f64,
+                rng.random::<f64>() * hgt as f64,
+            );
             let shape: Vec<[f64; 2]> = if !fibre {
                 let r = (rng.random_range(0.015..0.09) * ppm).max(0.7);
                 let m = 9;
@@ -363,8 +402,16 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         (Cls::Aqueous, tissues_px[6].clone()),
         (Cls::Vitreous, tissues_px[7].clone()),
     ];
-    for kind in [extra::ExtraKind::Nerve, extra::ExtraKind::Fat, extra::ExtraKind::Muscle] {
-        let polys: Vec<Vec<V2>> = extra.iter().filter(|e| e.kind == kind).map(|e| e.poly.clone()).collect();
+    for kind in [
+        extra::ExtraKind::Nerve,
+        extra::ExtraKind::Fat,
+        extra::ExtraKind::Muscle,
+    ] {
+        let polys: Vec<Vec<V2>> = extra
+            .iter()
+            .filter(|e| e.kind == kind)
+            .map(|e| e.poly.clone())
+            .collect();
         let cls = match kind {
             extra::ExtraKind::Nerve => Cls::Nerve,
             extra::ExtraKind::Fat => Cls::Fat,
@@ -372,8 +419,18 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         };
         layers.push((cls, mp(&polys)));
     }
-    let epi = join(&[(&l.cor_ant, true), (&r.cor_ant, false), (&r.cor_epi, true), (&l.cor_epi, false)]);
-    let choroid = join(&[(&r.scl_in_back, false), (&l.scl_in_back, true), (&l.lin_mid, false), (&r.lin_mid, true)]);
+    let epi = join(&[
+        (&l.cor_ant, true),
+        (&r.cor_ant, false),
+        (&r.cor_epi, true),
+        (&l.cor_epi, false),
+    ]);
+    let choroid = join(&[
+        (&r.scl_in_back, false),
+        (&l.scl_in_back, true),
+        (&l.lin_mid, false),
+        (&r.lin_mid, true),
+    ]);
     layers.push((Cls::Epi, mp(&[epi])));
     layers.push((Cls::Choroid, mp(&[choroid])));
     if let Some(g) = &gap_poly {
@@ -381,7 +438,11 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     }
     layers.push((Cls::IrisPig, mp(&[r.iris_pig.clone(), l.iris_pig.clone()])));
     layers.push((Cls::CbPig, mp(&[r.cb_pig.clone(), l.cb_pig.clone()])));
-    let dark: Vec<Vec<V2>> = cracks.iter().filter(|c| !c.1).map(|c| c.0.clone()).collect();
+    let dark: Vec<Vec<V2>> = cracks
+        .iter()
+        .filter(|c| !c.1)
+        .map(|c| c.0.clone())
+        .collect();
     let bgc: Vec<Vec<V2>> = cracks.iter().filter(|c| c.1).map(|c| c.0.clone()).collect();
     if !dark.is_empty() {
         layers.push((Cls::CrackDark, mp(&dark)));
@@ -396,8 +457,11 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     if !dust_px.is_empty() {
         layers.push((Cls::Dust, dust_px));
     }
-    let layers: Vec<(Cls, EdgeTable)> =
-        layers.into_iter().filter(|(_, pl)| !pl.is_empty()).map(|(c, pl)| (c, EdgeTable::new(&pl, hgt))).collect();
+    let layers: Vec<(Cls, EdgeTable)> = layers
+        .into_iter()
+        .filter(|(_, pl)| !pl.is_empty())
+        .map(|(c, pl)| (c, EdgeTable::new(&pl, hgt)))
+        .collect();
 
     let mut rng = sub_rng(p.seed, 6);
     // Always draw, so that giving a value does not shift the later draws.
@@ -411,7 +475,10 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         rng.random_range(0.01..0.03),
     ];
     let tex_seed = rng.random::<u32>();
-    let nerve = extra.iter().find(|e| e.kind == extra::ExtraKind::Nerve).map(|e| (e.origin, e.dir));
+    let nerve = extra
+        .iter()
+        .find(|e| e.kind == extra::ExtraKind::Nerve)
+        .map(|e| (e.origin, e.dir));
     let scene = Scene {
         width: w,
         height: hgt,
@@ -422,7 +489,7 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         d,
         layers,
         centre,
-        outer: Polar::new(centre, &outer_mm),
+        outer: outer_tab,
         scl_inner: Polar::new(centre, &sec.sclera_inner()),
         cavity: Polar::new(centre, &inner_mm),
         lens_c: sec.lens_centre,
@@ -445,14 +512,41 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     let measurements = truth::measure(&sec);
     let lt = measurements.lens_thickness.max(1.0);
     let name = |i: usize| LEGEND[i].1.to_string();
-    let tissues: Vec<Region> =
-        tissues_px.iter().enumerate().map(|(i, pl)| Region { name: name(i + 1), label: i as u8 + 1, polygons: pl.clone() }).collect();
+    let tissues: Vec<Region> = tissues_px
+        .iter()
+        .enumerate()
+        .map(|(i, pl)| Region {
+            name: name(i + 1),
+            label: i as u8 + 1,
+            polygons: pl.clone(),
+        })
+        .collect();
     let structures = vec![
-        Region { name: "globe_outer".into(), label: 0, polygons: outer_px },
-        Region { name: "globe_inner".into(), label: 0, polygons: inner_px },
-        Region { name: "lens".into(), label: 6, polygons: tissues_px[5].clone() },
-        Region { name: "iris".into(), label: 4, polygons: tissues_px[3].clone() },
-        Region { name: "ciliary_body".into(), label: 5, polygons: tissues_px[4].clone() },
+        Region {
+            name: "globe_outer".into(),
+            label: 0,
+            polygons: outer_px,
+        },
+        Region {
+            name: "globe_inner".into(),
+            label: 0,
+            polygons: inner_px,
+        },
+        Region {
+            name: "lens".into(),
+            label: 6,
+            polygons: tissues_px[5].clone(),
+        },
+        Region {
+            name: "iris".into(),
+            label: 4,
+            polygons: tissues_px[3].clone(),
+        },
+        Region {
+            name: "ciliary_body".into(),
+            label: 5,
+            polygons: tissues_px[4].clone(),
+        },
     ];
     let angle_deg = angle.rem_euclid(360.0);
     let pole = apex + d * (measurements.axial_length * ppm);
@@ -465,13 +559,27 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     params.noise = Some(noise_sigma);
     let truth = Truth {
         px_per_mm: ppm,
-        axis: AxisTruth { point: [apex.x, apex.y], direction: [d.x, d.y], angle_deg },
+        axis: AxisTruth {
+            point: [apex.x, apex.y],
+            direction: [d.x, d.y],
+            angle_deg,
+        },
         anterior_apex_px: [apex.x, apex.y],
         posterior_pole_px: [pole.x, pole.y],
-        legend: LEGEND.iter().map(|(l, n)| LegendEntry { label: *l, name: n.to_string() }).collect(),
+        legend: LEGEND
+            .iter()
+            .map(|(l, n)| LegendEntry {
+                label: *l,
+                name: n.to_string(),
+            })
+            .collect(),
         tissues: {
             let mut t = tissues;
-            t.push(Region { name: name(9), label: 9, polygons: tissues_px[8].clone() });
+            t.push(Region {
+                name: name(9),
+                label: 9,
+                polygons: tissues_px[8].clone(),
+            });
             t
         },
         structures,
@@ -481,26 +589,67 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     };
 
     // --- suggested inits ------------------------------------------------------------------------
-    let clamp = |v: V2| [v.x.clamp(0.0, width as f64 - 1.0), v.y.clamp(0.0, height as f64 - 1.0)];
-    let poly_px = |v: &[V2]| -> Vec<[f64; 2]> { v.iter().map(|q| clamp(apex + to_px0(*q))).collect() };
-    let cavity_tab = Polar::new(centre, &inner_mm);
+    let clamp = |v: V2| {
+        [
+            v.x.clamp(0.0, width as f64 - 1.0),
+            v.y.clamp(0.0, height as f64 - 1.0),
+        ]
+    };
+    let poly_px =
+        |v: &[V2]| -> Vec<[f64; 2]> { v.iter().map(|q| clamp(apex + to_px0(*q))).collect() };
     let lens_mm = sec.lens();
     let lens_tab = Polar::new(sec.lens_centre, &lens_mm);
     let mk = |name: &str, shapes: Vec<Vec<V2>>, evolve: Evolve| StructureInit {
         name: name.into(),
-        shapes: shapes.iter().map(|s| InitShape::Polygon(poly_px(s))).collect(),
+        shapes: shapes
+            .iter()
+            .map(|s| InitShape::Polygon(poly_px(s)))
+            .collect(),
         evolve,
         channel: inits::channel(name, p.style).into(),
     };
     let inits = vec![
-        mk("globe_outer", vec![inits::star(centre, &outer_tab, 40, 1.25, true)], Evolve::Shrink),
-        mk("globe_inner", vec![inits::star(centre, &cavity_tab, 40, -0.5, false)], Evolve::Grow),
-        mk("lens", vec![inits::star(sec.lens_centre, &lens_tab, 36, -0.15 * lt, false)], Evolve::Grow),
-        mk("iris", vec![r.iris_init.clone(), l.iris_init.clone()], Evolve::Grow),
-        mk("ciliary_body", vec![r.cb_init.clone(), l.cb_init.clone()], Evolve::Grow),
+        mk(
+            "globe_outer",
+            vec![inits::star(centre, &scene.outer, 40, 1.25, true)],
+            Evolve::Shrink,
+        ),
+        mk(
+            "globe_inner",
+            vec![inits::star(centre, &scene.cavity, 40, -0.5, false)],
+            Evolve::Grow,
+        ),
+        mk(
+            "lens",
+            vec![inits::star(
+                sec.lens_centre,
+                &lens_tab,
+                36,
+                -0.15 * lt,
+                false,
+            )],
+            Evolve::Grow,
+        ),
+        mk(
+            "iris",
+            vec![r.iris_init.clone(), l.iris_init.clone()],
+            Evolve::Grow,
+        ),
+        mk(
+            "ciliary_body",
+            vec![r.cb_init.clone(), l.cb_init.clone()],
+            Evolve::Grow,
+        ),
     ];
 
-    Ok(Phantom { width, height, rgb, labels, truth, inits })
+    Ok(Phantom {
+        width,
+        height,
+        rgb,
+        labels,
+        truth,
+        inits,
+    })
 }
 
 fn jpeg_round_trip(rgb: &[u8], w: u32, h: u32, q: u8) -> Result<Vec<u8>, PhantomError> {

@@ -4,7 +4,9 @@
 /// 32-bit integer hash of a lattice point and a seed (lowbias32-style mixing).
 #[inline]
 pub(crate) fn hash(x: i32, y: i32, seed: u32) -> u32 {
-    let mut h = (x as u32).wrapping_mul(0x8da6_b343) ^ (y as u32).wrapping_mul(0xd816_3841) ^ seed.wrapping_mul(0xcb1a_b31f);
+    let mut h = (x as u32).wrapping_mul(0x8da6_b343)
+        ^ (y as u32).wrapping_mul(0xd816_3841)
+        ^ seed.wrapping_mul(0xcb1a_b31f);
     h ^= h >> 16;
     h = h.wrapping_mul(0x7feb_352d);
     h ^= h >> 15;
@@ -89,7 +91,11 @@ pub(crate) fn cells(x: f64, y: f64, seed: u32) -> (f32, f32) {
 #[inline]
 pub(crate) fn gauss(i: u32, j: u32, c: u32, seed: u32) -> f32 {
     let h1 = hash(i as i32, j as i32, seed ^ c.wrapping_mul(0x68e3_1da4));
-    let h2 = hash(j as i32, i as i32, seed.wrapping_add(0x1b56_c4e9) ^ c.wrapping_mul(0x0b4b_6c2d));
+    let h2 = hash(
+        j as i32,
+        i as i32,
+        seed.wrapping_add(0x1b56_c4e9) ^ c.wrapping_mul(0x0b4b_6c2d),
+    );
     let u1 = (u01(h1) + 1.0 / 33_554_432.0).min(1.0);
     let u2 = u01(h2);
     (-2.0 * u1.ln()).sqrt() * (std::f32::consts::TAU * u2).cos()
@@ -113,7 +119,10 @@ mod tests {
         }
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.05 && (var - 1.0).abs() < 0.08, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.05 && (var - 1.0).abs() < 0.08,
+            "{mean} {var}"
+        );
         assert_eq!(fbm(1.3, 2.7, 5, 4, 100.0), fbm(1.3, 2.7, 5, 4, 100.0));
         let (a, b) = cells(3.3, 4.4, 1);
         assert!(a <= b);

@@ -34,7 +34,9 @@ impl FromStr for Style {
         match s.trim().to_ascii_lowercase().as_str() {
             "histology" => Ok(Style::Histology),
             "cryosection" => Ok(Style::Cryosection),
-            other => Err(PhantomError::Param(format!("style \"{other}\" is not one of histology, cryosection"))),
+            other => Err(PhantomError::Param(format!(
+                "style \"{other}\" is not one of histology, cryosection"
+            ))),
         }
     }
 }
@@ -128,12 +130,16 @@ impl PhantomParams {
         }
         if let Some(a) = self.axis_angle_deg {
             if !a.is_finite() || a.abs() > 1e6 {
-                return err(format!("axis_angle_deg = {a} must be a finite angle within ±1e6 degrees"));
+                return err(format!(
+                    "axis_angle_deg = {a} must be a finite angle within ±1e6 degrees"
+                ));
             }
         }
         if let Some([x, y]) = self.apex_px {
             if !(x.is_finite() && y.is_finite() && x.abs() <= 1e5 && y.abs() <= 1e5) {
-                return err(format!("apex_px = [{x}, {y}] must be finite, within ±100000 px"));
+                return err(format!(
+                    "apex_px = [{x}, {y}] must be finite, within ±100000 px"
+                ));
             }
         }
         if let Some(b) = self.blur_px {

@@ -142,7 +142,11 @@ pub(crate) fn palette(style: Style) -> Palette {
 
 #[inline]
 fn mix(a: Rgb, b: Rgb, t: f32) -> Rgb {
-    [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t]
+    [
+        a[0] + (b[0] - a[0]) * t,
+        a[1] + (b[1] - a[1]) * t,
+        a[2] + (b[2] - a[2]) * t,
+    ]
 }
 
 #[inline]
@@ -167,14 +171,15 @@ const NPOLAR: usize = 4096;
 impl Polar {
     /// Ray-casts the closed polygon from `c` (largest hit per ray).
     pub fn new(c: V2, poly: &[V2]) -> Polar {
-        let mut hits = Vec::new();
-        let mut rho = vec![0.0f32; NPOLAR];
-        for (k, r) in rho.iter_mut().enumerate() {
-            let phi = -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / NPOLAR as f64;
-            let dir = v2(phi.sin(), phi.cos());
-            ray_hits(c, dir, poly, &mut hits);
-            *r = hits.iter().copied().fold(0.0, f64::max) as f32;
-        }
+        let rho = (0..NPOLAR)
+            .into_par_iter()
+            .map_init(Vec::new, |hits, k| {
+                let phi = -std::f64::consts::PI + std::f64::consts::TAU * k as f64 / NPOLAR as f64;
+                let dir = v2(phi.sin(), phi.cos());
+                ray_hits(c, dir, poly, hits);
+                hits.iter().copied().fold(0.0, f64::max) as f32
+            })
+            .collect();
         Polar { rho }
     }
     #[inline]
@@ -195,8 +200,12 @@ impl Polar {
         self.window(phi, half).fold(0.0, f64::max)
     }
     fn window(&self, phi: f64, half: f64) -> impl Iterator<Item = f64> + '_ {
-        let k0 = ((phi - half + std::f64::consts::PI) / std::f64::consts::TAU * NPOLAR as f64).floor() as i64 - 1;
-        let k1 = ((phi + half + std::f64::consts::PI) / std::f64::consts::TAU * NPOLAR as f64).ceil() as i64 + 1;
+        let k0 = ((phi - half + std::f64::consts::PI) / std::f64::consts::TAU * NPOLAR as f64)
+            .floor() as i64
+            - 1;
+        let k1 = ((phi + half + std::f64::consts::PI) / std::f64::consts::TAU * NPOLAR as f64)
+            .ceil() as i64
+            + 1;
         (k0..=k1).map(move |k| self.rho[k.rem_euclid(NPOLAR as i64) as usize] as f64)
     }
 }
@@ -273,7 +282,8 @@ impl Scene {
                 match cls {
                     Cls::Cornea => {
                         let f = self.fibres(u * 0.7, dep, 38.0, seed ^ 0x101);
-                        let cleft = aa(30.0) * sstep(0.55, 0.8, value(u * 0.9, dep * 30.0, seed ^ 0x102));
+                        let cleft =
+                            aa(30.0) * sstep(0.55, 0.8, value(u * 0.9, dep * 30.0, seed ^ 0x102));
                         let base = scale(p.cornea, 1.0 + 0.05 * f);
                         let k = if hist { 0.55 } else { 0.25 };
                         mix(base, p.bg, k * cleft)
@@ -281,12 +291,17 @@ impl Scene {
                     Cls::Sclera => {
                         let f = self.fibres(u, dep, 20.0, seed ^ 0x201);
                         let blot = fbm(s * 1.5, z * 1.5, seed ^ 0x203, 2, 4.0);
-                        let cleft = aa(26.0) * sstep(0.6, 0.85, value(u * 0.6, dep * 26.0, seed ^ 0x202));
+                        let cleft =
+                            aa(26.0) * sstep(0.6, 0.85, value(u * 0.6, dep * 26.0, seed ^ 0x202));
                         let ri = self.scl_inner.at(phi) as f64;
                         let frac = (dep / (ro - ri).max(0.05)).clamp(0.0, 1.0) as f32;
                         let mut c = scale(p.sclera, 1.0 + 0.10 * f + 0.04 * blot);
                         if hist {
-                            c = mix(c, p.bg, 0.25 * cleft + 0.12 * (1.0 - sstep(0.0, 0.12, frac)));
+                            c = mix(
+                                c,
+                                p.bg,
+                                0.25 * cleft + 0.12 * (1.0 - sstep(0.0, 0.12, frac)),
+                            );
                         } else {
                             c = mix(c, [222.0, 214.0, 190.0], 0.35 * cleft);
                             // faint brown lamina fusca on the inner face
@@ -296,15 +311,20 @@ impl Scene {
                     }
                     Cls::Muscle => {
                         let f = self.fibres(u * 0.8, dep, 30.0, seed ^ 0x301);
-                        let gaps = aa(14.0) * sstep(0.6, 0.8, value(u * 0.5, dep * 14.0, seed ^ 0x302));
-                        let cross = aa(60.0) * 0.04 * (u * 60.0 * std::f64::consts::TAU).sin() as f32;
+                        let gaps =
+                            aa(14.0) * sstep(0.6, 0.8, value(u * 0.5, dep * 14.0, seed ^ 0x302));
+                        let cross =
+                            aa(60.0) * 0.04 * (u * 60.0 * std::f64::consts::TAU).sin() as f32;
                         mix(scale(p.muscle, 1.0 + 0.12 * f + cross), p.bg, 0.35 * gaps)
                     }
                     _ => {
                         // ciliary body: smooth muscle bundles along the wall, vessels
                         let f = self.fibres(u, dep, 16.0, seed ^ 0x401);
                         let (d1, d2) = cells(s * 6.0, z * 6.0, seed ^ 0x402);
-                        let vessel = aa(12.0) * (1.0 - sstep(0.0, 0.12, d1)) * 0.5 * sstep(0.2, 0.5, d2 - d1);
+                        let vessel = aa(12.0)
+                            * (1.0 - sstep(0.0, 0.12, d1))
+                            * 0.5
+                            * sstep(0.2, 0.5, d2 - d1);
                         let c = scale(p.cb, 1.0 + 0.10 * f);
                         if hist {
                             mix(c, [226.0, 150.0, 190.0], vessel)
@@ -323,7 +343,8 @@ impl Scene {
                 let (phi, rho) = px.polar(self.centre);
                 let rc = self.cavity.at(phi) as f64;
                 let f = ((rho - rc) / self.retina_t.max(0.02)).clamp(0.0, 1.2) as f32;
-                let nuc = sstep(0.28, 0.36, f) * (1.0 - sstep(0.46, 0.52, f)) + sstep(0.56, 0.62, f) * (1.0 - sstep(0.78, 0.86, f));
+                let nuc = sstep(0.28, 0.36, f) * (1.0 - sstep(0.46, 0.52, f))
+                    + sstep(0.56, 0.62, f) * (1.0 - sstep(0.78, 0.86, f));
                 let grain = aa(120.0) * value(s * 120.0, z * 120.0, seed ^ 0x601);
                 let c = mix(p.retina, p.retina_nuc, 0.85 * nuc);
                 scale(c, 1.0 + 0.08 * grain)
@@ -341,11 +362,18 @@ impl Scene {
             }
             Cls::Gap | Cls::CrackBg => p.bg,
             Cls::Iris => {
-                let fib = aa(22.0) * fbm(s.abs() * 2.5, z * 22.0, seed ^ 0x801, 3, 0.45 * self.ppm / 22.0);
-                let spots = aa(20.0) * sstep(0.45, 0.75, value(s * 20.0, z * 20.0, seed ^ 0x802));
-                let crypt = aa(8.0) * sstep(0.55, 0.8, value(s * 8.0, z * 8.0, seed ^ 0x803));
-                let c = mix(scale(p.iris, 1.0 + 0.08 * fib), p.iris_dark, 0.6 * spots);
-                mix(c, p.bg, 0.35 * crypt)
+                let fib = aa(22.0)
+                    * fbm(
+                        s.abs() * 2.5,
+                        z * 22.0,
+                        seed ^ 0x801,
+                        3,
+                        0.45 * self.ppm / 22.0,
+                    );
+                let spots = aa(12.0) * sstep(0.5, 0.85, value(s * 12.0, z * 12.0, seed ^ 0x802));
+                let crypt = aa(6.0) * sstep(0.6, 0.85, value(s * 6.0, z * 6.0, seed ^ 0x803));
+                let c = mix(scale(p.iris, 1.0 + 0.08 * fib), p.iris_dark, 0.3 * spots);
+                mix(c, p.bg, 0.2 * crypt)
             }
             Cls::IrisPig | Cls::CbPig => {
                 let n = aa(60.0) * value(s * 60.0, z * 60.0, seed ^ 0x901);
@@ -357,8 +385,10 @@ impl Scene {
                 let [req, ha, hp] = self.lens_half;
                 let hv = if q.y < 0.0 { ha } else { hp };
                 let e = ((q.x / req).powi(2) + (q.y / hv).powi(2)).sqrt();
-                let grain = aa(70.0) * fbm(s * 70.0, z * 70.0, seed ^ 0xa01, 2, 0.45 * self.ppm / 70.0);
-                let rings = aa(40.0) * (e * 40.0 + 0.8 * value(s * 2.0, z * 2.0, seed ^ 0xa02) as f64).sin() as f32;
+                let grain =
+                    aa(70.0) * fbm(s * 70.0, z * 70.0, seed ^ 0xa01, 2, 0.45 * self.ppm / 70.0);
+                let rings = aa(40.0)
+                    * (e * 40.0 + 0.8 * value(s * 2.0, z * 2.0, seed ^ 0xa02) as f64).sin() as f32;
                 let nuc = 1.0 - sstep(0.45, 0.8, e as f32);
                 let c = mix(p.lens, p.lens_nuc, if hist { 0.6 * nuc } else { nuc });
                 scale(c, 1.0 + 0.03 * grain + 0.012 * rings)
@@ -372,9 +402,11 @@ impl Scene {
                 let (phi, rho) = px.polar(self.centre);
                 let dd = (self.cavity.at(phi) as f64 - rho).max(0.0);
                 let wisp = fbm(s * 2.2, z * 2.2, seed ^ 0xc01, 3, 0.45 * self.ppm / 2.2);
-                let strand = aa(6.0) * (1.0 - sstep(0.0, 0.12, (value(s * 6.0, z * 1.5, seed ^ 0xc02)).abs()));
+                let strand = aa(6.0)
+                    * (1.0 - sstep(0.0, 0.12, (value(s * 6.0, z * 1.5, seed ^ 0xc02)).abs()));
                 let edge = (-(dd / 0.55)).exp() as f32;
-                let a = (if hist { 0.45 } else { 0.3 }) * edge * (0.55 + 0.45 * wisp) + 0.05 * strand * edge.sqrt();
+                let a = (if hist { 0.45 } else { 0.3 }) * edge * (0.55 + 0.45 * wisp)
+                    + 0.05 * strand * edge.sqrt();
                 mix(p.bg, p.haze, a.clamp(0.0, 1.0))
             }
             Cls::Fat => {
@@ -430,13 +462,22 @@ impl Scene {
         let base_idx: Vec<Option<usize>> = self
             .layers
             .iter()
-            .map(|(c, _)| c.base().and_then(|b| self.layers.iter().position(|(k, _)| *k == b)))
+            .map(|(c, _)| {
+                c.base()
+                    .and_then(|b| self.layers.iter().position(|(k, _)| *k == b))
+            })
             .collect();
         let mut out = vec![0.0f32; w * h * 3];
         let inv = 1.0 / self.ppm;
         let n = self.d.perp();
         out.par_chunks_mut(w * 3).enumerate().for_each_init(
-            || (vec![0.0f32; nl * w], vec![None::<(usize, usize)>; nl], Vec::new()),
+            || {
+                (
+                    vec![0.0f32; nl * w],
+                    vec![None::<(usize, usize)>; nl],
+                    Vec::new(),
+                )
+            },
             |(cov, ranges, xs), (j, row)| {
                 for (k, (_, t)) in self.layers.iter().enumerate() {
                     let c = &mut cov[k * w..(k + 1) * w];
@@ -451,7 +492,11 @@ impl Scene {
                 }
                 for i in 0..w {
                     let q = v2(i as f64, j as f64) - self.apex;
-                    let mut px = Px { s: q.dot(n) * inv, z: q.dot(self.d) * inv, polar: None };
+                    let mut px = Px {
+                        s: q.dot(n) * inv,
+                        z: q.dot(self.d) * inv,
+                        polar: None,
+                    };
                     let mut col = [0.0f32; 3];
                     let mut base_sum = 0.0f32;
                     let mut bg_over = 0.0f32;
@@ -525,16 +570,19 @@ impl Scene {
         let sigma = self.noise as f32;
         let seed = self.seed ^ 0x00be_ef11;
         let mut out = vec![0u8; w * h * 3];
-        out.par_chunks_mut(w * 3).zip(img.par_chunks(w * 3)).enumerate().for_each(|(j, (o, src))| {
-            for i in 0..w {
-                let gl = gauss(i as u32, j as u32, 0, seed);
-                for ch in 0..3 {
-                    let g = gauss(i as u32, j as u32, 1 + ch as u32, seed);
-                    let v = src[3 * i + ch] + sigma * (0.8 * g + 0.6 * gl);
-                    o[3 * i + ch] = v.round().clamp(0.0, 255.0) as u8;
+        out.par_chunks_mut(w * 3)
+            .zip(img.par_chunks(w * 3))
+            .enumerate()
+            .for_each(|(j, (o, src))| {
+                for i in 0..w {
+                    let gl = gauss(i as u32, j as u32, 0, seed);
+                    for ch in 0..3 {
+                        let g = gauss(i as u32, j as u32, 1 + ch as u32, seed);
+                        let v = src[3 * i + ch] + sigma * (0.8 * g + 0.6 * gl);
+                        o[3 * i + ch] = v.round().clamp(0.0, 255.0) as u8;
+                    }
                 }
-            }
-        });
+            });
         out
     }
 }
@@ -546,24 +594,28 @@ fn vec_small() -> [f32; 32] {
 /// Separable Gaussian blur of an interleaved RGB float image (clamped edges).
 fn blur(img: &[f32], w: usize, h: usize, sigma: f64) -> Vec<f32> {
     let r = (3.0 * sigma).ceil() as isize;
-    let mut k: Vec<f32> = (-r..=r).map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32).collect();
+    let mut k: Vec<f32> = (-r..=r)
+        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+        .collect();
     let sum: f32 = k.iter().sum();
     for v in &mut k {
         *v /= sum;
     }
     let mut tmp = vec![0.0f32; img.len()];
-    tmp.par_chunks_mut(w * 3).zip(img.par_chunks(w * 3)).for_each(|(o, src)| {
-        for i in 0..w as isize {
-            let mut acc = [0.0f32; 3];
-            for (t, kv) in k.iter().enumerate() {
-                let x = (i + t as isize - r).clamp(0, w as isize - 1) as usize;
-                for ch in 0..3 {
-                    acc[ch] += kv * src[3 * x + ch];
+    tmp.par_chunks_mut(w * 3)
+        .zip(img.par_chunks(w * 3))
+        .for_each(|(o, src)| {
+            for i in 0..w as isize {
+                let mut acc = [0.0f32; 3];
+                for (t, kv) in k.iter().enumerate() {
+                    let x = (i + t as isize - r).clamp(0, w as isize - 1) as usize;
+                    for ch in 0..3 {
+                        acc[ch] += kv * src[3 * x + ch];
+                    }
                 }
+                o[3 * i as usize..3 * i as usize + 3].copy_from_slice(&acc);
             }
-            o[3 * i as usize..3 * i as usize + 3].copy_from_slice(&acc);
-        }
-    });
+        });
     let mut out = vec![0.0f32; img.len()];
     out.par_chunks_mut(w * 3).enumerate().for_each(|(j, o)| {
         for (t, kv) in k.iter().enumerate() {

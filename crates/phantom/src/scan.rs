@@ -59,7 +59,12 @@ impl EdgeTable {
                 }
             }
         }
-        Self { edges, start, idx, rows }
+        Self {
+            edges,
+            start,
+            idx,
+            rows,
+        }
     }
 
     /// Sorted crossings of the line `y` (which must lie in the band of `row`).
@@ -81,7 +86,13 @@ impl EdgeTable {
     /// Calls `f(c0, c1)` for each filled span of row `row` at pixel centres, as
     /// `fill_polygons` does.
     #[inline]
-    pub fn fill_row(&self, row: usize, cols: usize, xs: &mut Vec<f64>, mut f: impl FnMut(usize, usize)) {
+    pub fn fill_row(
+        &self,
+        row: usize,
+        cols: usize,
+        xs: &mut Vec<f64>,
+        mut f: impl FnMut(usize, usize),
+    ) {
         self.crossings(row, row as f64, xs);
         for pair in xs.chunks_exact(2) {
             let c0 = pair[0].ceil().max(0.0);
@@ -95,7 +106,14 @@ impl EdgeTable {
     /// Adds `w ×` the horizontal coverage of the spans on the line `y` to `cov` (one value per
     /// pixel `i`, extent `[i − ½, i + ½]`); returns the touched column range.
     #[inline]
-    pub fn add_coverage(&self, row: usize, y: f64, w: f32, cov: &mut [f32], xs: &mut Vec<f64>) -> Option<(usize, usize)> {
+    pub fn add_coverage(
+        &self,
+        row: usize,
+        y: f64,
+        w: f32,
+        cov: &mut [f32],
+        xs: &mut Vec<f64>,
+    ) -> Option<(usize, usize)> {
         self.crossings(row, y, xs);
         let cols = cov.len();
         let mut touched: Option<(usize, usize)> = None;
@@ -125,7 +143,11 @@ impl EdgeTable {
 
 /// Paints `labels` from per-tissue tables; returns the grid and the number of pixels that two
 /// tissues both claimed (0 for a valid partition).
-pub(crate) fn paint_labels(tables: &[(u8, EdgeTable)], rows: usize, cols: usize) -> (Grid2<u8>, usize) {
+pub(crate) fn paint_labels(
+    tables: &[(u8, EdgeTable)],
+    rows: usize,
+    cols: usize,
+) -> (Grid2<u8>, usize) {
     let mut data = vec![0u8; rows * cols];
     let conflicts: usize = data
         .par_chunks_mut(cols.max(1))
@@ -151,9 +173,11 @@ pub(crate) fn paint_labels(tables: &[(u8, EdgeTable)], rows: usize, cols: usize)
 /// The filled mask of one table (identical to `fill_polygons`).
 pub(crate) fn fill_mask(t: &EdgeTable, rows: usize, cols: usize) -> Grid2<bool> {
     let mut data = vec![false; rows * cols];
-    data.par_chunks_mut(cols.max(1)).enumerate().for_each_init(Vec::new, |xs, (j, row)| {
-        t.fill_row(j, cols, xs, |c0, c1| row[c0..=c1].fill(true));
-    });
+    data.par_chunks_mut(cols.max(1))
+        .enumerate()
+        .for_each_init(Vec::new, |xs, (j, row)| {
+            t.fill_row(j, cols, xs, |c0, c1| row[c0..=c1].fill(true));
+        });
     Grid2::from_vec(rows, cols, data).expect("size")
 }
 
@@ -167,7 +191,12 @@ pub(crate) fn mismatch(t: &EdgeTable, labels: &Grid2<u8>, set: &[u8]) -> usize {
             |(xs, m), j| {
                 m.fill(false);
                 t.fill_row(j, cols, xs, |c0, c1| m[c0..=c1].fill(true));
-                labels.row(j).iter().zip(m.iter()).filter(|(l, f)| set.contains(l) != **f).count()
+                labels
+                    .row(j)
+                    .iter()
+                    .zip(m.iter())
+                    .filter(|(l, f)| set.contains(l) != **f)
+                    .count()
             },
         )
         .sum()
@@ -191,7 +220,10 @@ mod tests {
         let polys = vec![poly, hole];
         let t = EdgeTable::new(&polys, 70);
         let ours = fill_mask(&t, 70, 80);
-        let pp: Vec<Vec<Point2>> = polys.iter().map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect()).collect();
+        let pp: Vec<Vec<Point2>> = polys
+            .iter()
+            .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())
+            .collect();
         assert_eq!(ours, fill_polygons(70, 80, &pp));
     }
 

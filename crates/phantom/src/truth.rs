@@ -146,12 +146,26 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
         _ => f64::NAN,
     };
     let n = zs.len();
-    let stp = if n >= 2 { zs[n - 1] - zs[n - 2] } else { f64::NAN };
+    let stp = if n >= 2 {
+        zs[n - 1] - zs[n - 2]
+    } else {
+        f64::NAN
+    };
     let smax = outer.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
     let smin = outer.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
     let eq_thick = |sign: f64, h: &crate::eye::Half| {
-        let p = outer.iter().copied().max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x))).unwrap();
-        let chain: Vec<V2> = h.scl_in_front.iter().chain(&h.scl_in_cb).chain(&h.scl_in_back).copied().collect();
+        let p = outer
+            .iter()
+            .copied()
+            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))
+            .unwrap();
+        let chain: Vec<V2> = h
+            .scl_in_front
+            .iter()
+            .chain(&h.scl_in_cb)
+            .chain(&h.scl_in_back)
+            .copied()
+            .collect();
         poly_dist(p, &chain, false)
     };
     let ste = 0.5 * (eq_thick(1.0, &sec.right) + eq_thick(-1.0, &sec.left));
@@ -160,7 +174,8 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
         .map(|p| p.iter().map(|q| q.x.abs()).fold(f64::INFINITY, f64::min))
         .sum();
     let both = |a: &[V2], b: &[V2]| -> Vec<V2> { a.iter().chain(b).copied().collect() };
-    let shift = |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
+    let shift =
+        |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
     let radius = |pts: Vec<V2>| apex_radius(&pts, 1.5);
     Measurements {
         axial_length: axial,

@@ -5,11 +5,17 @@ use eyeforge_core::{raster::fill_polygons, Grid2, Point2};
 use eyeforge_phantom::*;
 
 fn polys(r: &Region) -> Vec<Vec<Point2>> {
-    r.polygons.iter().map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect()).collect()
+    r.polygons
+        .iter()
+        .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())
+        .collect()
 }
 
 fn fill(ph: &Phantom, pl: &[Vec<[f64; 2]>]) -> Grid2<bool> {
-    let pp: Vec<Vec<Point2>> = pl.iter().map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect()).collect();
+    let pp: Vec<Vec<Point2>> = pl
+        .iter()
+        .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())
+        .collect();
     fill_polygons(ph.height as usize, ph.width as usize, &pp)
 }
 
@@ -18,21 +24,49 @@ fn check_truth_exact(ph: &Phantom) {
     assert_eq!((rows, cols), (ph.height as usize, ph.width as usize));
     for t in &ph.truth.tissues {
         let m = fill_polygons(rows, cols, &polys(t));
-        let bad = m.as_slice().iter().zip(ph.labels.as_slice()).filter(|(m, l)| **m != (**l == t.label)).count();
+        let bad = m
+            .as_slice()
+            .iter()
+            .zip(ph.labels.as_slice())
+            .filter(|(m, l)| **m != (**l == t.label))
+            .count();
         assert_eq!(bad, 0, "tissue {} differs from labels in {bad} px", t.name);
     }
     let outer = ph.structure_mask("globe_outer").unwrap();
     let inner = ph.structure_mask("globe_inner").unwrap();
-    let core_outer =
-        fill_polygons(rows, cols, &polys(ph.truth.structures.iter().find(|r| r.name == "globe_outer").unwrap()));
+    let core_outer = fill_polygons(
+        rows,
+        cols,
+        &polys(
+            ph.truth
+                .structures
+                .iter()
+                .find(|r| r.name == "globe_outer")
+                .unwrap(),
+        ),
+    );
     assert_eq!(outer, core_outer);
     for (i, l) in ph.labels.as_slice().iter().enumerate() {
-        assert_eq!(outer.as_slice()[i], (1..=8).contains(l), "globe_outer at {i}");
-        assert_eq!(inner.as_slice()[i], (4..=8).contains(l), "globe_inner at {i}");
+        assert_eq!(
+            outer.as_slice()[i],
+            (1..=8).contains(l),
+            "globe_outer at {i}"
+        );
+        assert_eq!(
+            inner.as_slice()[i],
+            (4..=8).contains(l),
+            "globe_inner at {i}"
+        );
     }
     for (name, label) in [("lens", 6u8), ("iris", 4), ("ciliary_body", 5)] {
         let m = ph.structure_mask(name).unwrap();
-        assert!(m.as_slice().iter().zip(ph.labels.as_slice()).all(|(m, l)| *m == (*l == label)), "{name}");
+        assert!(
+            m.as_slice()
+                .iter()
+                .zip(ph.labels.as_slice())
+                .all(|(m, l)| *m == (*l == label)),
+            "{name}"
+        );
     }
     // every label present
     for l in 1..=9u8 {
@@ -54,7 +88,12 @@ fn truth_polygons_rasterize_to_labels() {
         apex_px: Some([60.0, 300.0]),
         size: Some((600, 600)),
         vary_anatomy: false,
-        damage: Damage { wall_deformation: true, lens_tilt: true, lens_cracks: true, retina_fold: true },
+        damage: Damage {
+            wall_deformation: true,
+            lens_tilt: true,
+            lens_cracks: true,
+            retina_fold: true,
+        },
         ..Default::default()
     };
     check_truth_exact(&generate(&p).unwrap());
@@ -62,20 +101,50 @@ fn truth_polygons_rasterize_to_labels() {
 
 #[test]
 fn default_anatomy_measurements_match() {
-    let p = PhantomParams { vary_anatomy: false, ..Default::default() };
+    let p = PhantomParams {
+        vary_anatomy: false,
+        ..Default::default()
+    };
     let ph = generate(&p).unwrap();
     let m = &ph.truth.measurements;
     let a = Anatomy::default();
-    let near = |v: f64, want: f64, tol: f64, what: &str| assert!((v - want).abs() <= tol, "{what}: {v} vs {want}");
+    let near = |v: f64, want: f64, tol: f64, what: &str| {
+        assert!((v - want).abs() <= tol, "{what}: {v} vs {want}")
+    };
     near(m.axial_length, a.axial_length, 0.01, "axial_length");
-    near(m.equatorial_diameter, a.equatorial_diameter, 0.01, "equatorial_diameter");
-    near(m.central_corneal_thickness, a.central_corneal_thickness, 0.005, "cct");
-    near(m.anterior_chamber_depth, a.anterior_chamber_depth, 0.01, "acd");
+    near(
+        m.equatorial_diameter,
+        a.equatorial_diameter,
+        0.01,
+        "equatorial_diameter",
+    );
+    near(
+        m.central_corneal_thickness,
+        a.central_corneal_thickness,
+        0.005,
+        "cct",
+    );
+    near(
+        m.anterior_chamber_depth,
+        a.anterior_chamber_depth,
+        0.01,
+        "acd",
+    );
     near(m.lens_thickness, a.lens_thickness, 0.01, "lens_thickness");
     near(m.lens_diameter, a.lens_diameter, 0.01, "lens_diameter");
     near(m.pupil_diameter, a.pupil_diameter, 0.01, "pupil");
-    near(m.sclera_thickness_equator, a.sclera_thickness_equator, 0.01, "sclera eq");
-    near(m.sclera_thickness_posterior, a.sclera_thickness_posterior, 0.01, "sclera post");
+    near(
+        m.sclera_thickness_equator,
+        a.sclera_thickness_equator,
+        0.01,
+        "sclera eq",
+    );
+    near(
+        m.sclera_thickness_posterior,
+        a.sclera_thickness_posterior,
+        0.01,
+        "sclera post",
+    );
     let vd = a.axial_length - a.sclera_thickness_posterior - a.lining_thickness - 0.55 - 3.05 - 4.0;
     near(m.vitreous_depth, vd, 0.01, "vitreous depth");
     near(m.cornea_anterior_radius, 7.8, 0.04, "cornea R ant");
@@ -87,9 +156,22 @@ fn default_anatomy_measurements_match() {
 
 #[test]
 fn pose_is_honoured() {
-    let base = PhantomParams { seed: 9, size: Some((800, 800)), apex_px: Some([400.25, 130.5]), ..Default::default() };
-    let a = generate(&PhantomParams { axis_angle_deg: Some(90.0), ..base.clone() }).unwrap();
-    let b = generate(&PhantomParams { axis_angle_deg: Some(180.0), ..base.clone() }).unwrap();
+    let base = PhantomParams {
+        seed: 9,
+        size: Some((800, 800)),
+        apex_px: Some([400.25, 130.5]),
+        ..Default::default()
+    };
+    let a = generate(&PhantomParams {
+        axis_angle_deg: Some(90.0),
+        ..base.clone()
+    })
+    .unwrap();
+    let b = generate(&PhantomParams {
+        axis_angle_deg: Some(180.0),
+        ..base.clone()
+    })
+    .unwrap();
     let da = a.truth.axis.direction;
     let db = b.truth.axis.direction;
     assert!(da[0].abs() < 1e-12 && (da[1] - 1.0).abs() < 1e-12, "{da:?}");
@@ -99,31 +181,62 @@ fn pose_is_honoured() {
     assert_eq!(a.truth.anterior_apex_px, [400.25, 130.5]);
     // the apex lies on the outer polygon, the posterior pole too
     let outer = &a.truth.structures[0].polygons[0];
-    let dmin = |p: [f64; 2]| outer.iter().map(|q| (q[0] - p[0]).hypot(q[1] - p[1])).fold(f64::INFINITY, f64::min);
+    let dmin = |p: [f64; 2]| {
+        outer
+            .iter()
+            .map(|q| (q[0] - p[0]).hypot(q[1] - p[1]))
+            .fold(f64::INFINITY, f64::min)
+    };
     assert!(dmin(a.truth.anterior_apex_px) < 1.0);
     assert!(dmin(a.truth.posterior_pole_px) < 1.0);
     let pp = a.truth.posterior_pole_px;
-    assert!((pp[1] - 130.5 - a.truth.measurements.axial_length * 20.0).abs() < 1e-6 && (pp[0] - 400.25).abs() < 1e-9);
+    assert!(
+        (pp[1] - 130.5 - a.truth.measurements.axial_length * 20.0).abs() < 1e-6
+            && (pp[0] - 400.25).abs() < 1e-9
+    );
     // auto pose keeps everything inside with a margin
-    let c = generate(&PhantomParams { seed: 11, ..Default::default() }).unwrap();
+    let c = generate(&PhantomParams {
+        seed: 11,
+        ..Default::default()
+    })
+    .unwrap();
     let m = 1.5 * c.truth.px_per_mm;
     for r in c.truth.tissues.iter().filter(|r| r.label >= 1) {
         for q in r.polygons.iter().flatten() {
-            assert!(q[0] >= m - 1e-6 && q[1] >= m - 1e-6 && q[0] <= c.width as f64 - 1.0 - m && q[1] <= c.height as f64 - 1.0 - m);
+            assert!(
+                q[0] >= m - 1e-6
+                    && q[1] >= m - 1e-6
+                    && q[0] <= c.width as f64 - 1.0 - m
+                    && q[1] <= c.height as f64 - 1.0 - m
+            );
         }
     }
 }
 
 #[test]
 fn deterministic_across_threads_and_seeds() {
-    let p = PhantomParams { seed: 42, damage: Damage { lens_cracks: true, ..Default::default() }, ..Default::default() };
+    let p = PhantomParams {
+        seed: 42,
+        damage: Damage {
+            lens_cracks: true,
+            ..Default::default()
+        },
+        ..Default::default()
+    };
     let a = generate(&p).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let b = pool.install(|| generate(&p).unwrap());
     assert_eq!(a.rgb, b.rgb);
     assert_eq!(a.labels, b.labels);
     assert_eq!(a.truth, b.truth);
-    let c = generate(&PhantomParams { seed: 43, ..p.clone() }).unwrap();
+    let c = generate(&PhantomParams {
+        seed: 43,
+        ..p.clone()
+    })
+    .unwrap();
     assert_ne!(a.rgb, c.rgb);
     // the effective parameters reproduce the phantom
     let d = generate(&a.truth.params).unwrap();
@@ -132,10 +245,21 @@ fn deterministic_across_threads_and_seeds() {
 
 #[test]
 fn damage_and_styles_at_all_scales() {
-    let all = Damage { wall_deformation: true, lens_tilt: true, lens_cracks: true, retina_fold: true };
+    let all = Damage {
+        wall_deformation: true,
+        lens_tilt: true,
+        lens_cracks: true,
+        retina_fold: true,
+    };
     for ppm in [8.0, 20.0, 60.0] {
         for style in [Style::Histology, Style::Cryosection] {
-            let p = PhantomParams { seed: ppm as u64, style, px_per_mm: ppm, damage: all, ..Default::default() };
+            let p = PhantomParams {
+                seed: ppm as u64,
+                style,
+                px_per_mm: ppm,
+                damage: all,
+                ..Default::default()
+            };
             let ph = generate(&p).unwrap_or_else(|e| panic!("{ppm} {style}: {e}"));
             assert_eq!(ph.rgb.len(), (ph.width * ph.height * 3) as usize);
             if ppm == 8.0 {
@@ -144,43 +268,140 @@ fn damage_and_styles_at_all_scales() {
         }
     }
     let singles = [
-        Damage { wall_deformation: true, ..Default::default() },
-        Damage { lens_tilt: true, ..Default::default() },
-        Damage { lens_cracks: true, ..Default::default() },
-        Damage { retina_fold: true, ..Default::default() },
+        Damage {
+            wall_deformation: true,
+            ..Default::default()
+        },
+        Damage {
+            lens_tilt: true,
+            ..Default::default()
+        },
+        Damage {
+            lens_cracks: true,
+            ..Default::default()
+        },
+        Damage {
+            retina_fold: true,
+            ..Default::default()
+        },
     ];
     for (i, d) in singles.into_iter().enumerate() {
-        let ph = generate(&PhantomParams { seed: 100 + i as u64, damage: d, ..Default::default() }).unwrap();
+        let ph = generate(&PhantomParams {
+            seed: 100 + i as u64,
+            damage: d,
+            ..Default::default()
+        })
+        .unwrap();
         check_truth_exact(&ph);
     }
-    let j = generate(&PhantomParams { jpeg_quality: Some(85), px_per_mm: 8.0, ..Default::default() }).unwrap();
+    let j = generate(&PhantomParams {
+        jpeg_quality: Some(85),
+        px_per_mm: 8.0,
+        ..Default::default()
+    })
+    .unwrap();
     assert_eq!(j.rgb.len(), (j.width * j.height * 3) as usize);
 }
 
 #[test]
 fn out_of_range_parameters_are_errors() {
     let bad = [
-        (PhantomParams { px_per_mm: 5.0, ..Default::default() }, "px_per_mm"),
-        (PhantomParams { px_per_mm: f64::NAN, ..Default::default() }, "px_per_mm"),
-        (PhantomParams { size: Some((10, 500)), ..Default::default() }, "size"),
-        (PhantomParams { size: Some((9000, 500)), ..Default::default() }, "size"),
-        (PhantomParams { size: Some((200, 200)), ..Default::default() }, "size"),
-        (PhantomParams { blur_px: Some(-1.0), ..Default::default() }, "blur_px"),
-        (PhantomParams { noise: Some(99.0), ..Default::default() }, "noise"),
-        (PhantomParams { jpeg_quality: Some(0), ..Default::default() }, "jpeg_quality"),
-        (PhantomParams { axis_angle_deg: Some(f64::INFINITY), ..Default::default() }, "axis_angle_deg"),
-        (PhantomParams { apex_px: Some([f64::NAN, 0.0]), ..Default::default() }, "apex_px"),
         (
-            PhantomParams { anatomy: Some(Anatomy { lens_thickness: 9.0, ..Anatomy::default() }), ..Default::default() },
+            PhantomParams {
+                px_per_mm: 5.0,
+                ..Default::default()
+            },
+            "px_per_mm",
+        ),
+        (
+            PhantomParams {
+                px_per_mm: f64::NAN,
+                ..Default::default()
+            },
+            "px_per_mm",
+        ),
+        (
+            PhantomParams {
+                size: Some((10, 500)),
+                ..Default::default()
+            },
+            "size",
+        ),
+        (
+            PhantomParams {
+                size: Some((9000, 500)),
+                ..Default::default()
+            },
+            "size",
+        ),
+        (
+            PhantomParams {
+                size: Some((200, 200)),
+                ..Default::default()
+            },
+            "size",
+        ),
+        (
+            PhantomParams {
+                blur_px: Some(-1.0),
+                ..Default::default()
+            },
+            "blur_px",
+        ),
+        (
+            PhantomParams {
+                noise: Some(99.0),
+                ..Default::default()
+            },
+            "noise",
+        ),
+        (
+            PhantomParams {
+                jpeg_quality: Some(0),
+                ..Default::default()
+            },
+            "jpeg_quality",
+        ),
+        (
+            PhantomParams {
+                axis_angle_deg: Some(f64::INFINITY),
+                ..Default::default()
+            },
+            "axis_angle_deg",
+        ),
+        (
+            PhantomParams {
+                apex_px: Some([f64::NAN, 0.0]),
+                ..Default::default()
+            },
+            "apex_px",
+        ),
+        (
+            PhantomParams {
+                anatomy: Some(Anatomy {
+                    lens_thickness: 9.0,
+                    ..Anatomy::default()
+                }),
+                ..Default::default()
+            },
             "lens_thickness",
         ),
         (
-            PhantomParams { anatomy: Some(Anatomy { pupil_diameter: 8.5, ..Anatomy::default() }), ..Default::default() },
+            PhantomParams {
+                anatomy: Some(Anatomy {
+                    pupil_diameter: 8.5,
+                    ..Anatomy::default()
+                }),
+                ..Default::default()
+            },
             "pupil_diameter",
         ),
     ];
     for (p, what) in bad {
-        let e = generate(&p).err().unwrap_or_else(|| panic!("{what} accepted")).to_string();
+        let e = generate(&p)
+            .err()
+            .unwrap_or_else(|| panic!("{what} accepted"))
+            .to_string();
         assert!(e.contains(what), "{what}: {e}");
         assert!(!e.contains('\n'));
     }
@@ -192,20 +413,57 @@ fn out_of_range_parameters_are_errors() {
 fn suggested_inits_lie_where_they_should() {
     for (seed, style, damage) in [
         (1, Style::Histology, Damage::default()),
-        (2, Style::Cryosection, Damage { lens_tilt: true, lens_cracks: true, retina_fold: true, wall_deformation: true }),
-        (3, Style::Histology, Damage { lens_cracks: true, ..Default::default() }),
+        (
+            2,
+            Style::Cryosection,
+            Damage {
+                lens_tilt: true,
+                lens_cracks: true,
+                retina_fold: true,
+                wall_deformation: true,
+            },
+        ),
+        (
+            3,
+            Style::Histology,
+            Damage {
+                lens_cracks: true,
+                ..Default::default()
+            },
+        ),
     ] {
-        let ph = generate(&PhantomParams { seed, style, damage, ..Default::default() }).unwrap();
+        let ph = generate(&PhantomParams {
+            seed,
+            style,
+            damage,
+            ..Default::default()
+        })
+        .unwrap();
         let inits = ph.suggested_inits();
         let names: Vec<&str> = inits.iter().map(|s| s.name.as_str()).collect();
-        assert_eq!(names, ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"]);
+        assert_eq!(
+            names,
+            ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"]
+        );
         for s in &inits {
             let mut shapes = Vec::new();
             for sh in &s.shapes {
-                let InitShape::Polygon(p) = sh else { panic!("polygon expected") };
-                assert!(p.len() >= 3 && p.len() <= 40, "{} has {} vertices", s.name, p.len());
+                let InitShape::Polygon(p) = sh else {
+                    panic!("polygon expected")
+                };
+                assert!(
+                    p.len() >= 3 && p.len() <= 40,
+                    "{} has {} vertices",
+                    s.name,
+                    p.len()
+                );
                 for q in p {
-                    assert!(q[0] >= 0.0 && q[1] >= 0.0 && q[0] <= ph.width as f64 - 1.0 && q[1] <= ph.height as f64 - 1.0);
+                    assert!(
+                        q[0] >= 0.0
+                            && q[1] >= 0.0
+                            && q[0] <= ph.width as f64 - 1.0
+                            && q[1] <= ph.height as f64 - 1.0
+                    );
                 }
                 shapes.push(p.clone());
             }
@@ -215,20 +473,37 @@ fn suggested_inits_lie_where_they_should() {
             assert!(n_init > 0, "{} init empty", s.name);
             match s.evolve {
                 Evolve::Grow => {
-                    let out = init.as_slice().iter().zip(truth.as_slice()).filter(|(i, t)| **i && !**t).count();
-                    assert_eq!(out, 0, "{} grow init leaves its structure ({out} px)", s.name);
+                    let out = init
+                        .as_slice()
+                        .iter()
+                        .zip(truth.as_slice())
+                        .filter(|(i, t)| **i && !**t)
+                        .count();
+                    assert_eq!(
+                        out, 0,
+                        "{} grow init leaves its structure ({out} px)",
+                        s.name
+                    );
                 }
                 Evolve::Shrink => {
-                    let miss = init.as_slice().iter().zip(truth.as_slice()).filter(|(i, t)| !**i && **t).count();
+                    let miss = init
+                        .as_slice()
+                        .iter()
+                        .zip(truth.as_slice())
+                        .filter(|(i, t)| !**i && **t)
+                        .count();
                     assert_eq!(miss, 0, "{} shrink init misses {miss} px", s.name);
                 }
             }
         }
         // lens init covers the cracks region: it must cover most of the lens
-        let lens_init = fill(&ph, &[match &inits[2].shapes[0] {
-            InitShape::Polygon(p) => p.clone(),
-            _ => unreachable!(),
-        }]);
+        let lens_init = fill(
+            &ph,
+            &[match &inits[2].shapes[0] {
+                InitShape::Polygon(p) => p.clone(),
+                _ => unreachable!(),
+            }],
+        );
         let lens = ph.structure_mask("lens").unwrap();
         let a = lens_init.as_slice().iter().filter(|v| **v).count() as f64;
         let b = lens.as_slice().iter().filter(|v| **v).count() as f64;
@@ -238,7 +513,11 @@ fn suggested_inits_lie_where_they_should() {
 
 #[test]
 fn truth_round_trips_through_json() {
-    let ph = generate(&PhantomParams { px_per_mm: 8.0, ..Default::default() }).unwrap();
+    let ph = generate(&PhantomParams {
+        px_per_mm: 8.0,
+        ..Default::default()
+    })
+    .unwrap();
     let s = serde_json::to_string(&ph.truth).unwrap();
     let t: Truth = serde_json::from_str(&s).unwrap();
     assert_eq!(t, ph.truth);
