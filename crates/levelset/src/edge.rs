@@ -227,12 +227,15 @@ impl EdgePyramid {
         Self { levels: vec![map] }
     }
 
-    /// Level `k` (0 = full resolution).
-    ///
-    /// # Panics
-    /// If `k >= self.levels()`.
+    /// Level `k` (0 = full resolution); `k` beyond the coarsest level gives the coarsest level
+    /// (see [`get`](Self::get) for a checked access).
     pub fn level(&self, k: usize) -> &EdgeMap {
-        &self.levels[k]
+        &self.levels[k.min(self.levels.len() - 1)]
+    }
+
+    /// Level `k`, or `None` when the pyramid has no such level.
+    pub fn get(&self, k: usize) -> Option<&EdgeMap> {
+        self.levels.get(k)
     }
 
     /// Number of levels, at least 1 (level 0).
