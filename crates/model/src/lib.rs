@@ -1,0 +1,278 @@
+//! The model stage of eyeforge: segmented contours (pixels) to a model of every eye tissue in
+//! millimetres, following Dai, Wang, Bao & Ju (2010) and going beyond it where noted.
+//!
+//! | step | paper | here |
+//! | --- | --- | --- |
+//! | symmetry axis | PCA through the centroid (Eq. 10) | [`frame`]: weighted PCA, robust AP choice, orientation, mirror-symmetry refinement |
+//! | scale | equatorial circumference (Eq. 15–16) | [`ScaleMethod`]: circumference, axial length, diameter or given |
+//! | half profiles | one half | [`profile`]: `upper`, `lower` or `mean` of both |
+//! | feature points, foot on the axis | interactive, Eq. 11–13 | automatic ([`eyeforge_geometry::feature_points`]) or manual ([`Features`]) |
+//! | splines | Eq. 14 | one spline per shared boundary chain ([`region`]) |
+//! | tissues | cornea, sclera, iris, ciliary body, lens, vitreous | plus aqueous; regions share boundaries exactly ([`region`]) |
+//! | missing tissues | solid modelling | [`schematic`] eyes and `[tissue.X] source = "navarro"` |
+//!
+//! [`build`] is the entry point for image models, [`schematic()`] for schematic eyes; both
+//! return a [`Model`] (serialized: `model.json`), from which [`Model::surfaces`] revolves
+//! conforming triangle surfaces. This crate is pure: values in, values out, typed
+//! [`ModelError`]s; files, flags and figures are the pipeline's.
+//!
+//! # Frame
+//!
+//! Millimetres, origin at the anterior corneal apex, `+z` along the symmetry axis toward the
+//! posterior pole, `r ≥ 0`; one [`eyeforge_geometry::ModelFrame`] converts between image pixels
+//! and the model.
+//!
+//! # Example
+//!
+//! ```
+//! use eyeforge_model::{schematic, SchematicEye};
+//! let m = schematic(SchematicEye::Gullstrand, None).unwrap();
+//! let lens = m.tissue("lens").unwrap();
+//! assert!(lens.volume_mm3 > 100.0);
+//! let surfaces = m.surfaces(0.5).unwrap();
+//! assert_eq!(surfaces.len(), m.tissues.len());
+//! ```
+//!
+//! # References
+//!
+//! Dai, Wang, Bao, Ju, "Constructing a Computer Model of the Human Eye Based on Tissue Slice
+//! Images", Int. J. Biomed. Imaging 2010, 921469, [doi:10.1155/2010/921469].
+//!
+//! [doi:10.1155/2010/921469]: https://doi.org/10.1155/2010/921469
+
+#![deny(missing_docs)]
+
+mod error;
+mod fit;
+pub mod frame;
+mod model;
+pub mod profile;
+pub mod region;
+pub mod schematic;
+mod spec;
+
+use std::collections::BTreeMap;
+
+use eyeforge_core::Point2;
+use eyeforge_geometry::snap_to_polyline;
+
+pub use error::ModelError;
+pub use frame::ScaleInfo;
+pub use model::{
+    Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, Tissue,
+};
+pub use region::TISSUES;
+pub use schematic::{conic_sag, schematic, SchematicEye, SchematicParams};
+pub use spec::{
+    AnteriorHint, AxisSpec, Features, HalfChoice, LimbusSpec, ModelOptions, ModelSpec, Placement,
+    ScaleMethod, ScaleSpec, TissueSpec, Weighting, STRUCTURES,
+};
+
+use frame::{estimate_frame, usable};
+use model::{make_tissue, measure, CONVENTION};
+use profile::{axial_profile, blob_profile, self_intersection};
+use region::{assemble, LimbusChoice, RegionOptions, Section, Target};
+
+/// Builds the model of a slice from its contours (pixels, per structure name: closed
+/// polygons, the closing edge implied) and the spec.
+///
+/// Required: `globe_outer` and `globe_inner`; optional: `lens`, `iris`, `ciliary_body` (a
+/// missing one is absent from the model, and so are the measurements that need it). Other
+/// names are ignored with a warning.
+///
+/// # Errors
+/// The spec is invalid ([`ModelSpec::validate`]); a required structure is missing or empty; a
+/// contour has a non-finite point or intersects itself; too few points for the axis; a
+/// structure does not reach the axis where it must; impossible configurations (lens outside
+/// the globe, no cavity); tissues that cannot be assembled. Each error names the structure or
+/// tissue and what to fix.
+pub fn build(
+    contours: &BTreeMap<String, Vec<Vec<Point2>>>,
+    spec: &ModelSpec,
+) -> Result<Model, ModelError> {
+    spec.validate()?;
+    let mut warnings = Vec::new();
+    for (name, polys) in contours {
+        if !STRUCTURES.contains(&name.as_str()) {
+            warnings.push(format!("structure `{name}` is not used by the model and was ignored"));
+            continue;
+        }
+        for (c, p) in polys.iter().enumerate() {
+            if let Some(index) = p.iter().position(|q| !(q.x.is_finite() && q.y.is_finite())) {
+                return Err(ModelError::NonFinite {
+                    name: name.clone(),
+                    contour: c,
+                    index,
+                });
+            }
+            if p.len() >= 4 {
+                if let Some((i, j)) = self_intersection(p) {
+                    return Err(ModelError::BadProfile {
+                        name: name.clone(),
+                        message: format!(
+                            "contour {c} intersects itself (edges {i} and {j}); clean or re-segment it"
+                        ),
+                    });
+                }
+            }
+        }
+    }
+    for name in ["globe_outer", "globe_inner"] {
+        if !contours.contains_key(name) {
+            return Err(ModelError::MissingStructure {
+                name: name.into(),
+                hint: "the model needs the outer and inner wall surfaces; segment it".into(),
+            });
+        }
+        if usable(contours, name).is_empty() {
+            return Err(ModelError::EmptyStructure { name: name.into() });
+        }
+    }
+    for name in ["lens", "iris", "ciliary_body"] {
+        if contours.contains_key(name) && usable(contours, name).is_empty() {
+            return Err(ModelError::EmptyStructure { name: name.into() });
+        }
+    }
+    let est = estimate_frame(contours, spec, &mut warnings)?;
+    let frame = est.frame;
+    let ppm = frame.px_per_mm;
+    let half = spec.model.half;
+    let largest = |name: &str| {
+        usable(contours, name).into_iter().max_by(|a, b| {
+            eyeforge_core::signed_area(a)
+                .abs()
+                .total_cmp(&eyeforge_core::signed_area(b).abs())
+        })
+    };
+    let outer = axial_profile("globe_outer", largest("globe_outer").unwrap(), &frame, half, &mut warnings)?;
+    let inner = axial_profile("globe_inner", largest("globe_inner").unwrap(), &frame, half, &mut warnings)?;
+    let mut lens = match largest("lens") {
+        Some(p) => Some(axial_profile("lens", p, &frame, half, &mut warnings)?),
+        None => None,
+    };
+    let mut iris = blob_profile("iris", &usable(contours, "iris"), &frame, half, &mut warnings)?;
+    let mut ciliary =
+        blob_profile("ciliary_body", &usable(contours, "ciliary_body"), &frame, half, &mut warnings)?;
+    // Schematic replacements.
+    let mut sources: BTreeMap<&str, String> = BTreeMap::new();
+    for (name, t) in &spec.tissue {
+        if t.source == "image" {
+            continue;
+        }
+        let eye: SchematicEye = t.source.parse()?;
+        let sec = schematic::section(eye, None)?;
+        let k = match t.placement {
+            Placement::Apex => 1.0,
+            Placement::AxialLength => {
+                outer.last().unwrap().y / sec.outer.last().unwrap().y
+            }
+        };
+        let scale = |v: &Option<Vec<Point2>>| {
+            v.as_ref().map(|p| p.iter().map(|q| Point2::new(q.x * k, q.y * k)).collect::<Vec<_>>())
+        };
+        match name.as_str() {
+            "lens" => lens = scale(&sec.lens),
+            "iris" => iris = scale(&sec.iris),
+            _ => ciliary = scale(&sec.ciliary),
+        }
+        sources.insert(
+            match name.as_str() {
+                "lens" => "lens",
+                "iris" => "iris",
+                _ => "ciliary_body",
+            },
+            eye.name().to_string(),
+        );
+        warnings.push(format!(
+            "{name}: taken from the {} schematic eye (placement {:?}, scale {k:.4})",
+            eye.name(),
+            t.placement
+        ));
+    }
+    // Manual features: snap in pixels (Dai's rule), then fold into (r, z).
+    let mut manual = Vec::new();
+    for (name, pts) in &spec.features.0 {
+        let polys = usable(contours, name);
+        for p in pts {
+            let p = Point2::new(p[0], p[1]);
+            let mut best = (p, f64::INFINITY);
+            for poly in &polys {
+                let (q, snapped) = snap_to_polyline(p, poly, true, spec.model.snap_radius_px);
+                let d = (q - p).norm();
+                if snapped && d < best.1 {
+                    best = (q, d);
+                }
+            }
+            let q = best.0;
+            let (s, z) = frame.to_model_signed(q);
+            let r = if s.abs() * ppm <= spec.model.axis_snap_px { 0.0 } else { s.abs() };
+            let rz = Point2::new(r, z);
+            match name.as_str() {
+                "globe_outer" => manual.push((Target::Outer, rz)),
+                "globe_inner" => manual.push((Target::Inner, rz)),
+                "lens" => manual.push((Target::Lens, rz)),
+                "iris" => manual.push((Target::Iris, rz)),
+                _ => manual.push((Target::Ciliary, rz)),
+            }
+        }
+    }
+    let limbus = match &spec.model.limbus {
+        None => LimbusChoice::Auto,
+        Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
+        Some(LimbusSpec { point_px: Some(p), .. }) => {
+            LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1])))
+        }
+        Some(_) => LimbusChoice::Auto,
+    };
+    let sec = Section {
+        outer,
+        inner,
+        lens,
+        iris,
+        ciliary,
+        limbus,
+        manual,
+    };
+    let opt = RegionOptions {
+        raster_mm: spec.model.raster_mm,
+        sample_mm: spec.model.sample_mm,
+        tol_mm: spec.model.feature_tolerance_mm,
+        axis_snap_mm: spec.model.axis_snap_px / ppm,
+    };
+    let (asm, limbus, zonule) = assemble(&sec, &opt, &mut warnings)?;
+    let tissues: Vec<Tissue> = asm
+        .tissues
+        .into_iter()
+        .map(|(n, poly, refs)| {
+            let src = sources.get(n.as_str()).cloned().unwrap_or_else(|| "image".into());
+            make_tissue(&n, &src, poly, refs)
+        })
+        .collect();
+    let measurements = measure(&tissues, &asm.chains);
+    let ax = frame.axis;
+    Ok(Model {
+        units: "mm".into(),
+        source: "image".into(),
+        frame: Frame {
+            convention: CONVENTION.into(),
+            axis: Some(ImageAxis {
+                point: [ax.point.x, ax.point.y],
+                direction: [ax.direction.x, ax.direction.y],
+                angle_deg: ax.angle_deg(),
+                method: est.method,
+            }),
+            apex_px: Some([ax.point.x, ax.point.y]),
+            posterior_pole_px: Some([est.pole_px.x, est.pole_px.y]),
+            px_per_mm: Some(ppm),
+            scale: Some(est.scale),
+            half,
+        },
+        tissues,
+        chains: asm.chains,
+        measurements,
+        asymmetry_mm: est.residual_px.is_finite().then(|| est.residual_px / ppm),
+        limbus,
+        zonule,
+        warnings,
+    })
+}

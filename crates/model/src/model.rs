@@ -1,0 +1,468 @@
+//! The model value (`model.json`): frame, tissues, chains, measurements.
+
+use std::collections::BTreeMap;
+
+use eyeforge_core::Point2;
+use eyeforge_geometry::{
+    pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, CubicSpline2,
+    TriMesh,
+};
+use serde::{Deserialize, Serialize};
+
+use crate::fit::apex_radius;
+use crate::frame::ScaleInfo;
+use crate::schematic::SchematicEye;
+use crate::spec::HalfChoice;
+use crate::ModelError;
+
+/// How a chain's geometry is represented.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ChainKind {
+    /// A parametric cubic spline through the feature points (Dai et al. 2010, Eq. 14).
+    Spline,
+    /// A straight segment on the axis (`r = 0`).
+    Axis,
+    /// The straight polyline through the feature points (fallback when the spline boundary of
+    /// a tissue was not simple).
+    Polyline,
+}
+
+/// A boundary between two tissues (or a tissue and the outside or the axis), shared by both.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Chain {
+    /// Index in [`Model::chains`].
+    pub id: usize,
+    /// Tissue on the left walking from the first to the last sample (`outside`, `axis` or a
+    /// tissue name). Left in `(r, z)` with `r` to the right and `z` up.
+    pub left: String,
+    /// Tissue on the right.
+    pub right: String,
+    /// Representation.
+    pub kind: ChainKind,
+    /// Feature points (the spline's knots), `(r, z)` mm; the first and last are the chain's
+    /// junctions.
+    pub features: Vec<Point2>,
+    /// The spline (knots, per-segment coefficients), for `kind = spline`.
+    pub spline: Option<CubicSpline2>,
+    /// The sampled boundary, `(r, z)` mm, first and last point the junctions.
+    pub samples: Vec<Point2>,
+}
+
+/// A chain used by a tissue's region, in the direction that leaves the tissue on the left.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ChainRef {
+    /// Index in [`Model::chains`].
+    pub chain: usize,
+    /// Whether the chain's samples are walked backwards.
+    pub reversed: bool,
+}
+
+/// One tissue: a closed region of the meridional half-plane.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Tissue {
+    /// Tissue name (`cornea`, `sclera`, `iris`, `ciliary_body`, `lens`, `aqueous`, `vitreous`).
+    pub name: String,
+    /// `image`, or the schematic eye it was taken from.
+    pub source: String,
+    /// The closed region boundary, `(r, z)` mm, counter-clockwise, `r ≥ 0`; the closing edge is
+    /// implied. The concatenation of its chains' samples (each chain's last point dropped).
+    pub region: Vec<Point2>,
+    /// The chains of the boundary, in order.
+    pub chains: Vec<ChainRef>,
+    /// Area of the region, mm².
+    pub area_mm2: f64,
+    /// Volume of the solid of revolution, mm³ (Pappus: `2π A r̄`).
+    pub volume_mm3: f64,
+    /// Area of the revolved boundary surface, mm² (Pappus: `2π ∮ r ds`; axis edges add 0).
+    pub surface_area_mm2: f64,
+}
+
+/// The axis in the image.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImageAxis {
+    /// A point of the axis: the anterior corneal apex, px.
+    pub point: [f64; 2],
+    /// Unit direction toward the posterior pole (image `x` right, `y` down).
+    pub direction: [f64; 2],
+    /// Angle of `direction` from `+x` toward `+y`, degrees, `(−180, 180]`.
+    pub angle_deg: f64,
+    /// How it was found (`pca (Dai Eq. 10) + symmetry refinement`, `points`, …).
+    pub method: String,
+}
+
+/// The model frame and its relation to the image.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Frame {
+    /// The convention, in words.
+    pub convention: String,
+    /// The axis in image pixels (absent for schematic eyes).
+    pub axis: Option<ImageAxis>,
+    /// Anterior corneal apex, px.
+    pub apex_px: Option<[f64; 2]>,
+    /// Posterior pole (outer surface), px.
+    pub posterior_pole_px: Option<[f64; 2]>,
+    /// Scale, px/mm.
+    pub px_per_mm: Option<f64>,
+    /// How the scale was obtained.
+    pub scale: Option<ScaleInfo>,
+    /// Which half of the section the profiles come from.
+    pub half: HalfChoice,
+}
+
+pub(crate) const CONVENTION: &str = "millimetres; origin at the anterior corneal apex; +z along the symmetry axis toward the posterior pole; r >= 0 the distance from the axis; regions are (r, z) polygons, counter-clockwise; image pixels x right, y down, pixel (col i, row j) centred at (i, j)";
+
+/// Dimensions of the model, mm. Each is absent when a tissue it needs is missing. "On the
+/// axis" means at `r = 0`, where every tissue touching the axis has an exact straight edge.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Measurements {
+    /// Anterior corneal apex (`z = 0`) to the posterior outer scleral surface, on the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub axial_length: Option<f64>,
+    /// Twice the largest distance of the outer globe surface from the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub equatorial_diameter: Option<f64>,
+    /// `π × equatorial_diameter` (the circumference of the revolved equator; Dai et al. Eq. 15).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub equatorial_circumference: Option<f64>,
+    /// Anterior to posterior corneal surface, on the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub central_corneal_thickness: Option<f64>,
+    /// Posterior corneal surface to the anterior lens surface, on the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub anterior_chamber_depth: Option<f64>,
+    /// Anterior to posterior lens surface, on the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lens_thickness: Option<f64>,
+    /// Twice the largest distance of the lens from the axis (the equator).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lens_diameter: Option<f64>,
+    /// Posterior lens surface to the inner wall surface (retina, `globe_inner`), on the axis.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vitreous_depth: Option<f64>,
+    /// Twice the smallest distance of the iris from the axis (the pupil margin).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pupil_diameter: Option<f64>,
+    /// Apex radius of the anterior corneal surface (cornea/outside boundary): least squares
+    /// `z = c₀ + c₂ r² + c₄ r⁴` over the central 3 mm (`r ≤ 1.5`), `R = 1/(2 c₂)`; positive
+    /// when the centre of curvature is posterior.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cornea_anterior_radius: Option<f64>,
+    /// Apex radius of the posterior corneal surface (cornea/aqueous boundary), same fit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cornea_posterior_radius: Option<f64>,
+    /// Apex radius of the anterior lens surface (lens/aqueous boundary), same fit.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lens_anterior_radius: Option<f64>,
+    /// Apex radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub lens_posterior_radius: Option<f64>,
+    /// Wall thickness at the equator: from the outer equator point (largest `r` of the
+    /// sclera/outside boundary) to the nearest point of the inner wall surface. The wall is
+    /// `globe_outer` − `globe_inner`, so it includes the choroid/retina lining when that is not
+    /// segmented separately.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sclera_thickness_equator: Option<f64>,
+    /// Wall thickness at the posterior pole: outer to inner wall surface on the axis (sclera
+    /// plus lining, as above).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sclera_thickness_posterior: Option<f64>,
+}
+
+impl Measurements {
+    /// `(name, value)` of every measurement, in declaration order.
+    pub fn entries(&self) -> Vec<(&'static str, Option<f64>)> {
+        vec![
+            ("axial_length", self.axial_length),
+            ("equatorial_diameter", self.equatorial_diameter),
+            ("equatorial_circumference", self.equatorial_circumference),
+            ("central_corneal_thickness", self.central_corneal_thickness),
+            ("anterior_chamber_depth", self.anterior_chamber_depth),
+            ("lens_thickness", self.lens_thickness),
+            ("lens_diameter", self.lens_diameter),
+            ("vitreous_depth", self.vitreous_depth),
+            ("pupil_diameter", self.pupil_diameter),
+            ("cornea_anterior_radius", self.cornea_anterior_radius),
+            ("cornea_posterior_radius", self.cornea_posterior_radius),
+            ("lens_anterior_radius", self.lens_anterior_radius),
+            ("lens_posterior_radius", self.lens_posterior_radius),
+            ("sclera_thickness_equator", self.sclera_thickness_equator),
+            ("sclera_thickness_posterior", self.sclera_thickness_posterior),
+        ]
+    }
+}
+
+/// One row of [`Model::norms_comparison`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct NormRow {
+    /// Measurement name.
+    pub quantity: String,
+    /// The model's value, mm.
+    pub value: Option<f64>,
+    /// Published values `(source, mm)`: the schematic eyes and anatomical references of
+    /// shared/reference/eye-anatomy.md.
+    pub norms: Vec<(String, f64)>,
+    /// Normal anatomical range, mm, when one is published.
+    pub range: Option<[f64; 2]>,
+    /// Whether `value` lies within `range`.
+    pub within_range: Option<bool>,
+}
+
+/// A model of every eye tissue in millimetres; serialized, this is `model.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Model {
+    /// Always `mm`.
+    pub units: String,
+    /// `image`, or the schematic eye's name.
+    pub source: String,
+    /// The frame.
+    pub frame: Frame,
+    /// The tissues, in the order cornea, sclera, iris, ciliary_body, lens, aqueous, vitreous
+    /// (absent ones skipped).
+    pub tissues: Vec<Tissue>,
+    /// Every boundary chain; tissues refer to them by index.
+    pub chains: Vec<Chain>,
+    /// Dimensions.
+    pub measurements: Measurements,
+    /// Mirror residual of the contours about the final axis, mm (absent for schematic eyes).
+    pub asymmetry_mm: Option<f64>,
+    /// The corneoscleral segment used, `[outer limbus, inner limbus]`, `(r, z)` mm.
+    pub limbus: [Point2; 2],
+    /// The aqueous/vitreous segment used, `[ciliary tip, lens equator]`, `(r, z)` mm.
+    pub zonule: Option<[Point2; 2]>,
+    /// What was repaired or assumed on the way.
+    pub warnings: Vec<String>,
+}
+
+pub(crate) fn make_tissue(name: &str, source: &str, region: Vec<Point2>, chains: Vec<ChainRef>) -> Tissue {
+    let mut closed = region.clone();
+    closed.push(region[0]);
+    Tissue {
+        name: name.into(),
+        source: source.into(),
+        area_mm2: polygon_area_centroid(&region).map_or(0.0, |a| a.0.abs()),
+        volume_mm3: pappus_volume(&region).abs(),
+        surface_area_mm2: pappus_area(&closed),
+        region,
+        chains,
+    }
+}
+
+/// Splits edges longer than `max_edge`, interpolating from the lexicographically smaller end so
+/// that two tissues sharing an edge get bit-identical points.
+fn subdivide(region: &[Point2], max_edge: f64) -> Vec<Point2> {
+    let n = region.len();
+    let mut out = Vec::with_capacity(n);
+    for i in 0..n {
+        let (a, b) = (region[i], region[(i + 1) % n]);
+        out.push(a);
+        if a.x == 0.0 && b.x == 0.0 {
+            continue;
+        }
+        let len = (b - a).norm();
+        let k = (len / max_edge).ceil() as usize;
+        if k <= 1 {
+            continue;
+        }
+        let swap = (b.x, b.y) < (a.x, a.y);
+        let (p, q) = if swap { (b, a) } else { (a, b) };
+        let mut mid: Vec<Point2> = (1..k).map(|m| p + (q - p) * (m as f64 / k as f64)).collect();
+        if swap {
+            mid.reverse();
+        }
+        out.extend(mid);
+    }
+    out
+}
+
+impl Model {
+    /// The tissue called `name`.
+    pub fn tissue(&self, name: &str) -> Option<&Tissue> {
+        self.tissues.iter().find(|t| t.name == name)
+    }
+
+    /// Samples of the chains between tissues `a` and `b` (`outside`, `axis` allowed).
+    pub fn interface(&self, a: &str, b: &str) -> Vec<Point2> {
+        self.chains
+            .iter()
+            .filter(|c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
+            .flat_map(|c| c.samples.iter().copied())
+            .collect()
+    }
+
+    /// Surfaces of revolution of every tissue (Pappus-consistent, via
+    /// [`eyeforge_geometry::revolve_region`]): closed, manifold, outward oriented. All tissues
+    /// use the same angular segments (chosen so that the arc edge at the largest radius is at
+    /// most `max_edge_mm`) and the same subdivided profile vertices, so adjacent tissues share
+    /// their interface vertices bit for bit.
+    ///
+    /// # Errors
+    /// A non-positive `max_edge_mm`, or a region [`revolve_region`] rejects.
+    pub fn surfaces(&self, max_edge_mm: f64) -> Result<Vec<(String, TriMesh)>, ModelError> {
+        if !(max_edge_mm.is_finite() && max_edge_mm > 0.0) {
+            return Err(ModelError::BadSpec {
+                field: "max_edge_mm".into(),
+                message: format!("{max_edge_mm} must be finite and > 0"),
+            });
+        }
+        let rmax = self
+            .tissues
+            .iter()
+            .flat_map(|t| t.region.iter().map(|p| p.x))
+            .fold(0.0, f64::max);
+        let n = segments_for(max_edge_mm, rmax);
+        self.tissues
+            .iter()
+            .map(|t| {
+                let reg = subdivide(&t.region, max_edge_mm);
+                revolve_region(&reg, n)
+                    .map(|m| (t.name.clone(), m))
+                    .map_err(|e| ModelError::geometry(format!("surface of {}", t.name), e))
+            })
+            .collect()
+    }
+
+    /// The measurements next to the schematic-eye values and anatomical norms of
+    /// shared/reference/eye-anatomy.md.
+    pub fn norms_comparison(&self) -> Vec<NormRow> {
+        let eyes = SchematicEye::ALL;
+        let published = |q: &str| -> Vec<(String, f64)> {
+            eyes.iter()
+                .filter_map(|e| {
+                    let p = e.params();
+                    let v = match q {
+                        "central_corneal_thickness" => Some(p.cct),
+                        "anterior_chamber_depth" => Some(p.acd),
+                        "lens_thickness" => Some(p.lt),
+                        "vitreous_depth" => Some(p.vd),
+                        "cornea_anterior_radius" => Some(p.cornea_ant.0),
+                        "cornea_posterior_radius" => Some(p.cornea_post.0),
+                        "lens_anterior_radius" => Some(p.lens_ant.0),
+                        "lens_posterior_radius" => Some(p.lens_post.0),
+                        _ => None,
+                    };
+                    v.map(|v| (e.name().to_string(), v))
+                })
+                .collect()
+        };
+        let anat = |q: &str| -> (Vec<(String, f64)>, Option<[f64; 2]>) {
+            match q {
+                "axial_length" => (vec![("Bekerman 2014 (CT)".into(), 23.4)], Some([22.0, 24.8])),
+                "equatorial_diameter" => (vec![("Bekerman 2014 transverse".into(), 24.2)], Some([23.0, 25.5])),
+                "equatorial_circumference" => (vec![("Dai et al. 2010".into(), 74.5)], None),
+                "central_corneal_thickness" => (vec![], Some([0.52, 0.54])),
+                "pupil_diameter" => (vec![], Some([3.0, 4.7])),
+                "lens_diameter" => (vec![("Rosen 2006".into(), 9.5)], Some([9.0, 10.0])),
+                "sclera_thickness_equator" => (vec![("Vurgese 2012 sclera".into(), 0.42)], Some([0.27, 0.57])),
+                "sclera_thickness_posterior" => (vec![("Vurgese 2012 sclera".into(), 0.94)], Some([0.76, 1.12])),
+                _ => (vec![], None),
+            }
+        };
+        self.measurements
+            .entries()
+            .into_iter()
+            .map(|(q, v)| {
+                let mut norms = published(q);
+                let (extra, range) = anat(q);
+                norms.extend(extra);
+                NormRow {
+                    quantity: q.into(),
+                    value: v,
+                    norms,
+                    range,
+                    within_range: match (v, range) {
+                        (Some(x), Some([lo, hi])) => Some(x >= lo && x <= hi),
+                        _ => None,
+                    },
+                }
+            })
+            .collect()
+    }
+}
+
+/// Axis interval `(z_min, z_max)` of a region (its vertices with `r == 0`).
+fn axis_interval(t: &Tissue) -> Option<(f64, f64)> {
+    let zs: Vec<f64> = t.region.iter().filter(|p| p.x == 0.0).map(|p| p.y).collect();
+    if zs.len() < 2 {
+        return None;
+    }
+    Some((
+        zs.iter().copied().fold(f64::INFINITY, f64::min),
+        zs.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    ))
+}
+
+/// Computes the measurements of the tissues (definitions on [`Measurements`]).
+pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
+    let by: BTreeMap<&str, &Tissue> = tissues.iter().map(|t| (t.name.as_str(), t)).collect();
+    let iv = |n: &str| by.get(n).and_then(|t| axis_interval(t));
+    let iface = |a: &str, b: &str| -> Vec<Point2> {
+        chains
+            .iter()
+            .filter(|c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
+            .flat_map(|c| c.samples.iter().copied())
+            .collect()
+    };
+    let radius = |pts: Vec<Point2>| -> Option<f64> {
+        let central: Vec<Point2> = pts.into_iter().filter(|p| p.x <= 1.5).collect();
+        if central.iter().all(|p| p.x > 0.0) {
+            return None; // the surface must reach the axis
+        }
+        apex_radius(&central)
+    };
+    let cornea = iv("cornea");
+    let lens = iv("lens");
+    let outer_all: Vec<Point2> = ["cornea", "sclera"].iter().flat_map(|t| iface(t, "outside")).collect();
+    let eq = outer_all.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x));
+    let axial = tissues
+        .iter()
+        .filter_map(axis_interval)
+        .map(|x| x.1)
+        .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |v| v.max(z))));
+    let inner_wall: Vec<Vec<Point2>> = ["aqueous", "vitreous", "ciliary_body", "iris", "lens"]
+        .iter()
+        .flat_map(|t| {
+            chains
+                .iter()
+                .filter(move |c| {
+                    (c.left == "sclera" && c.right == *t) || (c.right == "sclera" && c.left == *t)
+                })
+                .map(|c| c.samples.clone())
+        })
+        .collect();
+    let ste = eq.and_then(|p| {
+        inner_wall
+            .iter()
+            .filter_map(|c| eyeforge_geometry::nearest_on_polyline(p, c, false))
+            .map(|n| n.distance)
+            .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |v| v.min(d))))
+    });
+    let d = eq.map(|p| 2.0 * p.x);
+    Measurements {
+        axial_length: axial,
+        equatorial_diameter: d,
+        equatorial_circumference: d.map(|d| std::f64::consts::PI * d),
+        central_corneal_thickness: cornea.map(|c| c.1 - c.0),
+        anterior_chamber_depth: match (cornea, lens, by.contains_key("aqueous")) {
+            (Some(c), Some(l), true) => Some(l.0 - c.1),
+            _ => None,
+        },
+        lens_thickness: lens.map(|l| l.1 - l.0),
+        lens_diameter: by
+            .get("lens")
+            .map(|t| 2.0 * t.region.iter().map(|p| p.x).fold(0.0, f64::max)),
+        vitreous_depth: match (lens, iv("vitreous")) {
+            (Some(_), Some(v)) => Some(v.1 - v.0),
+            _ => None,
+        },
+        pupil_diameter: by
+            .get("iris")
+            .map(|t| 2.0 * t.region.iter().map(|p| p.x).fold(f64::INFINITY, f64::min)),
+        cornea_anterior_radius: radius(iface("cornea", "outside")),
+        cornea_posterior_radius: radius(iface("cornea", "aqueous")),
+        lens_anterior_radius: radius(iface("lens", "aqueous")),
+        lens_posterior_radius: radius(iface("lens", "vitreous")),
+        sclera_thickness_equator: ste,
+        sclera_thickness_posterior: iv("sclera").map(|s| s.1 - s.0),
+    }
+}

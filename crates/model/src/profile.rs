@@ -1,0 +1,326 @@
+//! Half profiles: each structure's contour mapped to the model frame and folded onto the
+//! meridional half-plane `r ≥ 0`.
+//!
+//! A contour in pixels is mapped to signed model coordinates `(s, z)` mm through the
+//! [`ModelFrame`]. Two kinds of structures:
+//!
+//! * **Axial** (`globe_outer`, `globe_inner`, `lens`): the closed contour crosses the axis. It is
+//!   cut at its most anterior and most posterior axis crossings (computed on the edges, so they
+//!   lie exactly on `r = 0`) into two arcs from the anterior to the posterior crossing; the arc
+//!   with the larger mean `s` is the upper half. A half profile is an open curve from `(0, z_a)`
+//!   to `(0, z_p)` with `r = max(±s, 0)`; closing it along the axis gives its region.
+//! * **Blobs** (`iris`, `ciliary_body`): one closed polygon per side of the axis (the side of its
+//!   mean `s`; the largest polygon per side), mirrored onto `r = |s|` and oriented
+//!   counter-clockwise in `(r, z)`.
+//!
+//! With `half = "mean"` both halves are averaged: axial halves are resampled at the same
+//! arc-length fractions (they share their end points, so the mean does too); blobs are resampled
+//! at equal arc length and paired with the cyclic shift that minimises the summed squared
+//! distance, then averaged point by point. When one side is missing the other is used and a
+//! warning is recorded.
+
+use eyeforge_core::{signed_area, Point2};
+use eyeforge_geometry::{revolve_region, GeometryError, ModelFrame};
+
+use crate::spec::HalfChoice;
+use crate::ModelError;
+
+/// Spacing of the resampled mean profiles, mm.
+const MEAN_STEP_MM: f64 = 0.005;
+
+fn dedupe(mut v: Vec<Point2>, closed: bool) -> Vec<Point2> {
+    v.dedup();
+    if closed {
+        while v.len() > 1 && v.first() == v.last() {
+            v.pop();
+        }
+    }
+    v
+}
+
+/// The first pair of intersecting edges of the closed polygon, if any (any coordinates).
+pub(crate) fn self_intersection(poly: &[Point2]) -> Option<(usize, usize)> {
+    let p = dedupe(poly.to_vec(), true);
+    if p.len() < 4 {
+        return None;
+    }
+    let minx = p.iter().map(|q| q.x).fold(f64::INFINITY, f64::min);
+    let shifted: Vec<Point2> = p.iter().map(|q| Point2::new(q.x - minx + 1.0, q.y)).collect();
+    match revolve_region(&shifted, 3) {
+        Err(GeometryError::SelfIntersection { first, second }) => Some((first, second)),
+        _ => None,
+    }
+}
+
+fn polyline_length(p: &[Point2], closed: bool) -> f64 {
+    let mut l: f64 = p.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    if closed && p.len() > 1 {
+        l += (p[0] - p[p.len() - 1]).norm();
+    }
+    l
+}
+
+/// `n` points at equal arc length along the open polyline, both ends included.
+pub(crate) fn resample_open(p: &[Point2], n: usize) -> Vec<Point2> {
+    let n = n.max(2);
+    let mut cum = vec![0.0];
+    for w in p.windows(2) {
+        cum.push(cum.last().unwrap() + (w[1] - w[0]).norm());
+    }
+    let total = *cum.last().unwrap();
+    let mut out = Vec::with_capacity(n);
+    let mut j = 0;
+    for k in 0..n {
+        let s = total * k as f64 / (n - 1) as f64;
+        while j + 2 < cum.len() && cum[j + 1] < s {
+            j += 1;
+        }
+        let seg = (cum[j + 1] - cum[j]).max(1e-300);
+        let f = ((s - cum[j]) / seg).clamp(0.0, 1.0);
+        out.push(p[j] + (p[j + 1] - p[j]) * f);
+    }
+    out[0] = p[0];
+    out[n - 1] = p[p.len() - 1];
+    out
+}
+
+/// `n` points at equal arc length around the closed polygon, starting at vertex 0.
+fn resample_closed(p: &[Point2], n: usize) -> Vec<Point2> {
+    let mut q = p.to_vec();
+    q.push(p[0]);
+    let mut r = resample_open(&q, n + 1);
+    r.pop();
+    r
+}
+
+/// Folds the axial structure `poly` (pixels) onto the half-plane; see the module doc.
+pub(crate) fn axial_profile(
+    name: &str,
+    poly: &[Point2],
+    frame: &ModelFrame,
+    half: HalfChoice,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Point2>, ModelError> {
+    let sz: Vec<(f64, f64)> = poly.iter().map(|p| frame.to_model_signed(*p)).collect();
+    axial_profile_sz(name, &sz, half, warnings)
+}
+
+/// [`axial_profile`] on signed model coordinates `(s, z)`.
+pub(crate) fn axial_profile_sz(
+    name: &str,
+    sz: &[(f64, f64)],
+    half: HalfChoice,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<Point2>, ModelError> {
+    let n = sz.len();
+    let mut cross: Vec<(usize, f64)> = Vec::new(); // (edge, z)
+    for i in 0..n {
+        let (s0, z0) = sz[i];
+        let (s1, z1) = sz[(i + 1) % n];
+        if (s0 <= 0.0 && s1 > 0.0) || (s0 > 0.0 && s1 <= 0.0) {
+            let f = s0 / (s0 - s1);
+            cross.push((i, z0 + f * (z1 - z0)));
+        }
+    }
+    if cross.len() < 2 {
+        return Err(ModelError::BadProfile {
+            name: name.into(),
+            message: "does not cross the symmetry axis; check the contour and the axis".into(),
+        });
+    }
+    let a = *cross.iter().min_by(|x, y| x.1.total_cmp(&y.1)).unwrap();
+    let b = *cross.iter().max_by(|x, y| x.1.total_cmp(&y.1)).unwrap();
+    if cross.len() > 2 {
+        warnings.push(format!(
+            "{name}: crosses the axis {} times; the most anterior and posterior crossings are used",
+            cross.len()
+        ));
+    }
+    // Arc 1: a → b going forward; arc 2: b → a going forward (reversed afterwards).
+    let walk = |from: (usize, f64), to: (usize, f64)| -> Vec<(f64, f64)> {
+        let mut v = vec![(0.0, from.1)];
+        let mut k = (from.0 + 1) % n;
+        loop {
+            v.push(sz[k]);
+            if k == to.0 {
+                break;
+            }
+            k = (k + 1) % n;
+        }
+        v.push((0.0, to.1));
+        v
+    };
+    let arc1 = walk(a, b);
+    let mut arc2 = walk(b, a);
+    arc2.reverse();
+    let mean_s =
+        |v: &[(f64, f64)]| v.iter().map(|p| p.0).sum::<f64>() / v.len().max(1) as f64;
+    let (up, lo) = if mean_s(&arc1) >= mean_s(&arc2) {
+        (arc1, arc2)
+    } else {
+        (arc2, arc1)
+    };
+    let fold = |v: &[(f64, f64)], sign: f64| -> Vec<Point2> {
+        let last = v.len() - 1;
+        let mut out: Vec<Point2> = Vec::with_capacity(v.len());
+        for (k, &(s, z)) in v.iter().enumerate() {
+            let r = (sign * s).max(0.0);
+            if k == 0 || k == last {
+                out.push(Point2::new(0.0, z));
+            } else if r > 0.0 {
+                out.push(Point2::new(r, z));
+            }
+        }
+        dedupe(out, false)
+    };
+    let (u, l) = (fold(&up, 1.0), fold(&lo, -1.0));
+    let prof = match half {
+        HalfChoice::Upper => u,
+        HalfChoice::Lower => l,
+        HalfChoice::Mean => {
+            let len = polyline_length(&u, false).max(polyline_length(&l, false));
+            let m = ((len / MEAN_STEP_MM).ceil() as usize + 1).clamp(64, 40000);
+            let (ru, rl) = (resample_open(&u, m), resample_open(&l, m));
+            let mut v: Vec<Point2> = ru
+                .iter()
+                .zip(&rl)
+                .map(|(p, q)| Point2::from((p.coords + q.coords) * 0.5))
+                .collect();
+            v[0] = Point2::new(0.0, a.1);
+            v[m - 1] = Point2::new(0.0, b.1);
+            let last = v.len() - 1;
+            let v: Vec<Point2> = v
+                .into_iter()
+                .enumerate()
+                .filter(|(k, p)| *k == 0 || *k == last || p.x > 0.0)
+                .map(|(_, p)| p)
+                .collect();
+            dedupe(v, false)
+        }
+    };
+    if prof.len() < 3 {
+        return Err(ModelError::BadProfile {
+            name: name.into(),
+            message: "its half profile has fewer than 3 points off the axis; segment it again".into(),
+        });
+    }
+    if let Some((i, j)) = self_intersection(&prof) {
+        return Err(ModelError::BadProfile {
+            name: name.into(),
+            message: format!("its half profile intersects itself (edges {i} and {j}); clean the contour"),
+        });
+    }
+    Ok(prof)
+}
+
+/// Folds a two-sided structure (one polygon per side, pixels) onto the half-plane; `None`
+/// when it has no polygon.
+pub(crate) fn blob_profile(
+    name: &str,
+    polys: &[&Vec<Point2>],
+    frame: &ModelFrame,
+    half: HalfChoice,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Vec<Point2>>, ModelError> {
+    let sz: Vec<Vec<(f64, f64)>> = polys
+        .iter()
+        .map(|p| p.iter().map(|q| frame.to_model_signed(*q)).collect())
+        .collect();
+    blob_profile_sz(name, &sz, half, warnings)
+}
+
+/// [`blob_profile`] on signed model coordinates.
+pub(crate) fn blob_profile_sz(
+    name: &str,
+    polys: &[Vec<(f64, f64)>],
+    half: HalfChoice,
+    warnings: &mut Vec<String>,
+) -> Result<Option<Vec<Point2>>, ModelError> {
+    let mut best: [Option<(f64, Vec<Point2>)>; 2] = [None, None];
+    let mut extra = 0;
+    for p in polys {
+        let ms = p.iter().map(|q| q.0).sum::<f64>() / p.len().max(1) as f64;
+        let side = usize::from(ms < 0.0);
+        if p.iter().any(|q| (q.0 < 0.0) != (ms < 0.0) && q.0 != 0.0) {
+            warnings.push(format!(
+                "{name}: a contour crosses the axis; its points are folded onto r = |s|"
+            ));
+        }
+        let mut v: Vec<Point2> = p.iter().map(|q| Point2::new(q.0.abs(), q.1)).collect();
+        v = dedupe(v, true);
+        if v.len() < 3 {
+            continue;
+        }
+        if signed_area(&v) < 0.0 {
+            v.reverse();
+        }
+        let a = signed_area(&v);
+        if best[side].as_ref().is_none_or(|b| a > b.0) {
+            if best[side].is_some() {
+                extra += 1;
+            }
+            best[side] = Some((a, v));
+        } else {
+            extra += 1;
+        }
+    }
+    if extra > 0 {
+        warnings.push(format!(
+            "{name}: {extra} smaller contour(s) ignored (one per side of the axis is used)"
+        ));
+    }
+    let [u, l] = best;
+    let (u, l) = (u.map(|x| x.1), l.map(|x| x.1));
+    let pick = |x: Option<Vec<Point2>>, y: Option<Vec<Point2>>, which: &str, warnings: &mut Vec<String>| {
+        match (x, y) {
+            (Some(a), _) => Some(a),
+            (None, Some(b)) => {
+                warnings.push(format!("{name}: no contour on the {which} half; the other half is used"));
+                Some(b)
+            }
+            (None, None) => None,
+        }
+    };
+    let prof = match half {
+        HalfChoice::Upper => pick(u, l, "upper", warnings),
+        HalfChoice::Lower => pick(l, u, "lower", warnings),
+        HalfChoice::Mean => match (u, l) {
+            (Some(a), Some(b)) => Some(mean_blob(&a, &b)),
+            (a, b) => pick(a, b, "other", warnings),
+        },
+    };
+    if let Some(p) = &prof {
+        if let Some((i, j)) = self_intersection(p) {
+            return Err(ModelError::BadProfile {
+                name: name.into(),
+                message: format!("its half profile intersects itself (edges {i} and {j}); clean the contour"),
+            });
+        }
+    }
+    Ok(prof)
+}
+
+/// Average of two closed counter-clockwise polygons (module doc).
+fn mean_blob(a: &[Point2], b: &[Point2]) -> Vec<Point2> {
+    let len = polyline_length(a, true).max(polyline_length(b, true));
+    let n = ((len / MEAN_STEP_MM).ceil() as usize).clamp(64, 2000);
+    let (ra, rb) = (resample_closed(a, n), resample_closed(b, n));
+    let mut best = (f64::INFINITY, 0);
+    for k in 0..n {
+        let mut s = 0.0;
+        for i in 0..n {
+            s += (ra[i] - rb[(i + k) % n]).norm_squared();
+            if s >= best.0 {
+                break;
+            }
+        }
+        if s < best.0 {
+            best = (s, k);
+        }
+    }
+    let k = best.1;
+    let v: Vec<Point2> = (0..n)
+        .map(|i| Point2::from((ra[i].coords + rb[(i + k) % n].coords) * 0.5))
+        .collect();
+    dedupe(v, true)
+}

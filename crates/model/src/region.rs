@@ -1,0 +1,1205 @@
+//! Tissue regions of the half-plane that share their boundaries exactly.
+//!
+//! # Algorithm
+//!
+//! 1. **Paint** the half profiles (mm) by priority on a raster of the `(r, z)` half-plane with
+//!    square cells of `raster_mm` (pixel-centre rule of [`eyeforge_core::raster`]): cavity
+//!    (inside `globe_inner`) < ciliary body < iris < lens < wall (inside `globe_outer`, outside
+//!    `globe_inner`) < outside (outside `globe_outer`). A later layer wins, so segmentation
+//!    overlaps resolve as: wall over everything inside it, lens over iris and ciliary body, iris
+//!    over ciliary body. Overlap areas are reported as warnings; a lens that lies more than 5 %
+//!    outside `globe_inner`, a `globe_inner` more than 1 % outside `globe_outer`, or no cavity
+//!    at all is an [`ModelError::Impossible`] error.
+//! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
+//!    label they border most.
+//! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
+//!    vitreous, each by a barrier and a flood fill. The corneoscleral boundary is the segment
+//!    from the outer limbus along the inward normal of the outer surface to `globe_inner`; the
+//!    outer limbus is where `globe_outer` changes from the corneal to the scleral curvature
+//!    (the split of its first 15 mm of arc into two arcs that minimises the summed squared
+//!    residuals of a circle fitted to each, the corneal one centred on the axis; fallback and
+//!    override: the spec's `limbus`). The aqueous/vitreous boundary is the segment from the
+//!    lens equator (the lens point farthest from the axis) to the ciliary body's point nearest
+//!    to it (the inner tip of the ciliary processes, bridged by the zonule), the barrier
+//!    continuing through the ciliary body to the wall. The aqueous is what the flood fill
+//!    reaches from just behind the cornea on the axis (anterior and posterior chamber, through
+//!    the pupil); the rest of the cavity is vitreous. Without a lens the whole cavity is
+//!    vitreous (warned).
+//! 4. **Chains**: the boundary between two labels (the axis counting as a label) is traced on
+//!    the cell edges as chains between junctions (grid vertices where three or more labels
+//!    meet, which includes every point where a boundary reaches the axis). Diagonal
+//!    (checkerboard) contacts are removed first, in favour of the higher-priority label, so
+//!    every region is a simple polygon.
+//! 5. **Geometry**: each chain vertex is moved to the nearest point of the curve that defines
+//!    that boundary (the higher-priority tissue's half profile, the limbus or the
+//!    aqueous/vitreous segment) when within 3 cells; junctions go to the intersection of their
+//!    curves (alternating projections), and points on the axis to the profile's exact axis
+//!    crossing, with `r = 0` exactly. Vertices within `axis_snap` of the axis are replaced by
+//!    the chain's end on the axis (their perpendicular foot, Dai et al. 2010, Eq. 11–13).
+//! 6. **Splines**: one parametric cubic spline per chain (Dai et al. 2010, Eq. 14, chord-length
+//!    parameter) through its feature points ([`eyeforge_geometry::feature_points`], or the
+//!    manual ones), clamped with a tangent perpendicular to the axis where it meets the axis
+//!    (smooth revolved poles); chains on the axis are straight. The spline is sampled at
+//!    `sample_mm`, knots included bit for bit.
+//! 7. **Regions**: each tissue's polygon is the cycle of its chains' samples, oriented
+//!    counter-clockwise in `(r, z)`, so two tissues sharing a chain share its vertices exactly.
+//!    A tissue whose polygon is not simple falls back to the straight feature polylines of its
+//!    chains (warned); if still not simple, or split, or with a hole, it is an
+//!    [`ModelError::Assembly`] error.
+
+use std::collections::HashMap;
+
+use eyeforge_core::raster::fill_polygons;
+use eyeforge_core::{Point2, Vector2};
+use eyeforge_geometry::{
+    feature_points, nearest_on_polyline, revolve_region, CubicSpline2, EndCondition,
+};
+
+use crate::fit::{circle_sse, fit_circle};
+use crate::model::{Chain, ChainKind, ChainRef};
+use crate::profile::resample_open;
+use crate::ModelError;
+
+/// Tissue names, in label order (label = index + 1).
+pub const TISSUES: [&str; 7] = [
+    "cornea",
+    "sclera",
+    "iris",
+    "ciliary_body",
+    "lens",
+    "aqueous",
+    "vitreous",
+];
+
+const OUT: u8 = 0;
+const CORNEA: u8 = 1;
+const SCLERA: u8 = 2;
+const IRIS: u8 = 3;
+const CIL: u8 = 4;
+const LENS: u8 = 5;
+const AQ: u8 = 6;
+const VIT: u8 = 7;
+const WALL: u8 = 8;
+const CAV: u8 = 9;
+const AXIS: u8 = 255;
+
+fn label_name(l: u8) -> &'static str {
+    match l {
+        OUT => "outside",
+        AXIS => "axis",
+        WALL => "wall",
+        CAV => "cavity",
+        l => TISSUES[(l - 1) as usize],
+    }
+}
+
+/// Priority rank (smaller wins).
+fn rank(l: u8) -> u8 {
+    match l {
+        CORNEA | SCLERA | WALL => 0,
+        LENS => 1,
+        IRIS => 2,
+        CIL => 3,
+        AQ | VIT | CAV => 4,
+        OUT => 5,
+        _ => 6,
+    }
+}
+
+fn is_void(l: u8) -> bool {
+    l == OUT || l == AXIS
+}
+
+/// Where the limbus comes from.
+#[derive(Clone, Debug)]
+pub(crate) enum LimbusChoice {
+    /// Curvature change of the outer profile.
+    Auto,
+    /// The outer limbus at this distance from the axis, mm.
+    Radius(f64),
+    /// The outer limbus nearest to this `(r, z)` point.
+    Near(Point2),
+    /// A given corneoscleral segment (outer point, inner point).
+    Segment([Point2; 2]),
+}
+
+/// Which curve a manual feature point belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) enum Target {
+    Outer,
+    Inner,
+    Lens,
+    Iris,
+    Ciliary,
+}
+
+/// The half profiles of one section (mm), the input of [`assemble`].
+#[derive(Clone, Debug)]
+pub(crate) struct Section {
+    pub outer: Vec<Point2>,
+    pub inner: Vec<Point2>,
+    pub lens: Option<Vec<Point2>>,
+    pub iris: Option<Vec<Point2>>,
+    pub ciliary: Option<Vec<Point2>>,
+    pub limbus: LimbusChoice,
+    /// Manual feature points, `(r, z)` mm.
+    pub manual: Vec<(Target, Point2)>,
+}
+
+/// Resolution parameters of [`assemble`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RegionOptions {
+    pub raster_mm: f64,
+    pub sample_mm: f64,
+    pub tol_mm: f64,
+    pub axis_snap_mm: f64,
+}
+
+/// The assembled tissues.
+#[derive(Clone, Debug)]
+pub(crate) struct Assembled {
+    /// `(name, polygon, chains)` per tissue, in [`TISSUES`] order.
+    pub tissues: Vec<(String, Vec<Point2>, Vec<ChainRef>)>,
+    pub chains: Vec<Chain>,
+}
+
+struct Raster {
+    nr: usize,
+    nz: usize,
+    h: f64,
+    z0: f64,
+    lab: Vec<u8>,
+}
+
+impl Raster {
+    fn get(&self, i: isize, j: isize) -> u8 {
+        if i < 0 {
+            AXIS
+        } else if i as usize >= self.nr || j < 0 || j as usize >= self.nz {
+            OUT
+        } else {
+            self.lab[j as usize * self.nr + i as usize]
+        }
+    }
+    fn fill(&self, poly: &[Point2]) -> Vec<bool> {
+        let p: Vec<Point2> = poly
+            .iter()
+            .map(|q| Point2::new(q.x / self.h - 0.5, (q.y - self.z0) / self.h - 0.5))
+            .collect();
+        fill_polygons(self.nz, self.nr, &[p]).into_vec()
+    }
+    fn cell(&self, p: Point2) -> Option<usize> {
+        let i = (p.x / self.h).floor();
+        let j = ((p.y - self.z0) / self.h).floor();
+        (i >= 0.0 && j >= 0.0 && (i as usize) < self.nr && (j as usize) < self.nz)
+            .then(|| j as usize * self.nr + i as usize)
+    }
+    fn centre(&self, k: usize) -> Point2 {
+        let (i, j) = (k % self.nr, k / self.nr);
+        Point2::new((i as f64 + 0.5) * self.h, self.z0 + (j as f64 + 0.5) * self.h)
+    }
+    fn vertex(&self, i: usize, j: usize) -> Point2 {
+        Point2::new(i as f64 * self.h, self.z0 + j as f64 * self.h)
+    }
+    fn neighbours(&self, k: usize) -> impl Iterator<Item = usize> + '_ {
+        let (i, j) = (k % self.nr, k / self.nr);
+        let nr = self.nr;
+        [
+            (i > 0).then(|| k - 1),
+            (i + 1 < nr).then(|| k + 1),
+            (j > 0).then(|| k - nr),
+            (j + 1 < self.nz).then(|| k + nr),
+        ]
+        .into_iter()
+        .flatten()
+    }
+
+    /// Keeps the largest 4-connected component of every label; returns the cells changed.
+    fn clean(&mut self) -> usize {
+        let mut total = 0;
+        for _ in 0..6 {
+            let n = self.lab.len();
+            let mut comp = vec![u32::MAX; n];
+            let mut sizes: Vec<usize> = Vec::new();
+            let mut comp_label: Vec<u8> = Vec::new();
+            let mut stack = Vec::new();
+            for s in 0..n {
+                if comp[s] != u32::MAX {
+                    continue;
+                }
+                let c = sizes.len() as u32;
+                let l = self.lab[s];
+                comp[s] = c;
+                stack.push(s);
+                let mut size = 0;
+                while let Some(k) = stack.pop() {
+                    size += 1;
+                    for q in self.neighbours(k) {
+                        if comp[q] == u32::MAX && self.lab[q] == l {
+                            comp[q] = c;
+                            stack.push(q);
+                        }
+                    }
+                }
+                sizes.push(size);
+                comp_label.push(l);
+            }
+            let mut largest: HashMap<u8, u32> = HashMap::new();
+            for (c, (&s, &l)) in sizes.iter().zip(&comp_label).enumerate() {
+                let e = largest.entry(l).or_insert(c as u32);
+                if sizes[*e as usize] < s {
+                    *e = c as u32;
+                }
+            }
+            // Neighbour-label votes of the small components.
+            let mut votes: HashMap<u32, HashMap<u8, usize>> = HashMap::new();
+            for k in 0..n {
+                let c = comp[k];
+                if largest[&self.lab[k]] == c {
+                    continue;
+                }
+                for q in self.neighbours(k) {
+                    if comp[q] != c {
+                        *votes.entry(c).or_default().entry(self.lab[q]).or_default() += 1;
+                    }
+                }
+            }
+            let mut changed = 0;
+            for k in 0..n {
+                let c = comp[k];
+                if let Some(v) = votes.get(&c) {
+                    if let Some((&l, _)) = v.iter().max_by_key(|(l, n)| (**n, 255 - rank(**l))) {
+                        self.lab[k] = l;
+                        changed += 1;
+                    }
+                }
+            }
+            total += changed;
+            if changed == 0 {
+                break;
+            }
+        }
+        total
+    }
+
+    /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
+    fn fix_diagonals(&mut self) {
+        let nr = self.nr;
+        for _ in 0..50 {
+            let mut changed = false;
+            for j in 1..self.nz {
+                for i in 1..nr {
+                    let (sw, se, nw, ne) = (
+                        (j - 1) * nr + i - 1,
+                        (j - 1) * nr + i,
+                        j * nr + i - 1,
+                        j * nr + i,
+                    );
+                    let l = &self.lab;
+                    let d1 = l[sw] == l[ne] && l[se] != l[sw] && l[nw] != l[sw];
+                    let d2 = l[se] == l[nw] && l[sw] != l[se] && l[ne] != l[se];
+                    if !(d1 || d2) {
+                        continue;
+                    }
+                    let take1 = if d1 && d2 { rank(l[sw]) <= rank(l[se]) } else { d1 };
+                    let (winner, a, b) = if take1 { (l[sw], se, nw) } else { (l[se], sw, ne) };
+                    let k = if rank(l[a]) >= rank(l[b]) { a } else { b };
+                    self.lab[k] = winner;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+    }
+
+    /// Splits the cells labelled `from` into `first` (reachable from `seed` without crossing the
+    /// barrier) and `second`; barrier cells go to the side of `a → b` that `side_ref` is on.
+    #[allow(clippy::too_many_arguments)]
+    fn split(
+        &mut self,
+        from: u8,
+        barrier: &[usize],
+        seed: Option<usize>,
+        a: Point2,
+        b: Point2,
+        side_ref: Point2,
+        first: u8,
+        second: u8,
+    ) -> (usize, usize) {
+        let n = self.lab.len();
+        let mut block = vec![false; n];
+        for &k in barrier {
+            if self.lab[k] == from {
+                block[k] = true;
+            }
+        }
+        let mut reached = vec![false; n];
+        if let Some(s) = seed {
+            let mut stack = vec![s];
+            reached[s] = true;
+            while let Some(k) = stack.pop() {
+                for q in self.neighbours(k) {
+                    if !reached[q] && !block[q] && self.lab[q] == from {
+                        reached[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
+        }
+        let side = |p: Point2| (b - a).perp(&(p - a)) >= 0.0;
+        let ref_side = side(side_ref);
+        let (mut c1, mut c2) = (0, 0);
+        for k in 0..n {
+            if self.lab[k] != from {
+                continue;
+            }
+            let to_first = if block[k] {
+                side(self.centre(k)) == ref_side
+            } else {
+                reached[k]
+            };
+            self.lab[k] = if to_first { first } else { second };
+            if to_first {
+                c1 += 1;
+            } else {
+                c2 += 1;
+            }
+        }
+        (c1, c2)
+    }
+
+    /// The cell of label `l` in column 0 with the smallest `z` that is not blocked.
+    fn axis_seed(&self, l: u8, barrier: &[usize]) -> Option<usize> {
+        (0..self.nz)
+            .map(|j| j * self.nr)
+            .find(|k| self.lab[*k] == l && !barrier.contains(k))
+    }
+
+    /// Cells along `a → b` (sampled every h/4).
+    fn segment_cells(&self, a: Point2, b: Point2) -> Vec<usize> {
+        let len = (b - a).norm();
+        let m = ((len / (0.25 * self.h)).ceil() as usize).max(1);
+        let mut v: Vec<usize> = (0..=m)
+            .filter_map(|k| self.cell(a + (b - a) * (k as f64 / m as f64)))
+            .collect();
+        v.dedup();
+        v
+    }
+}
+
+/// Uniform-bucket index of the segments of a few polylines, for nearest-point queries within
+/// a fixed radius.
+struct Projector {
+    segs: Vec<(Point2, Point2)>,
+    buckets: HashMap<(i64, i64), Vec<u32>>,
+    cs: f64,
+    radius: f64,
+    /// Vertices on the axis (`r == 0`), the exact axis crossings of the profiles.
+    axis_points: Vec<Point2>,
+}
+
+impl Projector {
+    fn new(curves: &[(&[Point2], bool)], radius: f64) -> Self {
+        let cs = (4.0 * radius).max(1e-6);
+        let mut segs = Vec::new();
+        let mut axis_points = Vec::new();
+        for (c, closed) in curves {
+            let n = c.len();
+            for (k, p) in c.iter().enumerate() {
+                if p.x == 0.0 {
+                    axis_points.push(*p);
+                }
+                if k + 1 < n {
+                    segs.push((*p, c[k + 1]));
+                } else if *closed && n > 2 {
+                    segs.push((*p, c[0]));
+                }
+            }
+            if n == 1 {
+                segs.push((c[0], c[0]));
+            }
+        }
+        let mut buckets: HashMap<(i64, i64), Vec<u32>> = HashMap::new();
+        for (id, (a, b)) in segs.iter().enumerate() {
+            let (x0, x1) = (a.x.min(b.x) - radius, a.x.max(b.x) + radius);
+            let (y0, y1) = (a.y.min(b.y) - radius, a.y.max(b.y) + radius);
+            for bx in (x0 / cs).floor() as i64..=(x1 / cs).floor() as i64 {
+                for by in (y0 / cs).floor() as i64..=(y1 / cs).floor() as i64 {
+                    buckets.entry((bx, by)).or_default().push(id as u32);
+                }
+            }
+        }
+        Self {
+            segs,
+            buckets,
+            cs,
+            radius,
+            axis_points,
+        }
+    }
+
+    /// Nearest point within the radius.
+    fn nearest(&self, p: Point2) -> Option<(Point2, f64)> {
+        let key = ((p.x / self.cs).floor() as i64, (p.y / self.cs).floor() as i64);
+        let mut best: Option<(Point2, f64)> = None;
+        for &id in self.buckets.get(&key)? {
+            let (a, b) = self.segs[id as usize];
+            let ab = b - a;
+            let l2 = ab.norm_squared();
+            let t = if l2 > 0.0 {
+                ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            let q = a + ab * t;
+            let d = (p - q).norm();
+            if d <= self.radius && best.is_none_or(|x| d < x.1) {
+                best = Some((q, d));
+            }
+        }
+        best
+    }
+}
+
+/// Outer limbus point and the inward normal there; see the module doc.
+fn auto_limbus(outer: &[Point2], warnings: &mut Vec<String>) -> (Point2, Vector2) {
+    let step = 0.05;
+    let len: f64 = outer.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let m = ((len / step).ceil() as usize).max(3);
+    let q = resample_open(outer, m + 1);
+    let step = len / m as f64;
+    let kmax_arc = 15.0f64.min(0.6 * len);
+    let kend = ((kmax_arc / step) as usize).min(q.len() - 1);
+    let (k0, k1) = ((2.5 / step) as usize, ((kmax_arc - 4.0) / step) as usize);
+    let mut best: Option<(f64, usize)> = None;
+    for k in k0..k1.min(kend) {
+        let mut left: Vec<Point2> = q[..=k].to_vec();
+        left.extend(q[1..=k].iter().map(|p| Point2::new(-p.x, p.y)));
+        let right = &q[k..=kend];
+        let (Some((cl, rl)), Some((cr, rr))) = (fit_circle(&left), fit_circle(right)) else {
+            continue;
+        };
+        if rl >= rr {
+            continue;
+        }
+        let cost = circle_sse(&left, cl, rl) * 0.5 + circle_sse(right, cr, rr);
+        if best.is_none_or(|b| cost < b.0) {
+            best = Some((cost, k));
+        }
+    }
+    let k = match best {
+        Some((_, k)) => k,
+        None => {
+            warnings.push(
+                "limbus: no change from corneal to scleral curvature found; placed at r = 5.85 mm (corneal diameter 11.7 mm, Rüfer et al. 2005)"
+                    .into(),
+            );
+            return limbus_at_radius(outer, 5.85);
+        }
+    };
+    (q[k], inward_normal(&q, k, step))
+}
+
+fn inward_normal(q: &[Point2], k: usize, step: f64) -> Vector2 {
+    let back = ((0.3 / step).ceil() as usize).max(1);
+    let a = q[k.saturating_sub(back)];
+    let b = q[k];
+    let t = if (b - a).norm() > 0.0 { (b - a).normalize() } else { Vector2::new(1.0, 0.0) };
+    // The outer profile runs counter-clockwise around the globe region: the interior is left.
+    Vector2::new(-t.y, t.x)
+}
+
+fn limbus_at_radius(outer: &[Point2], r: f64) -> (Point2, Vector2) {
+    for k in 0..outer.len() - 1 {
+        let (a, b) = (outer[k], outer[k + 1]);
+        if a.x <= r && b.x > r {
+            let f = (r - a.x) / (b.x - a.x);
+            let p = a + (b - a) * f;
+            let t = (b - a).normalize();
+            return (p, Vector2::new(-t.y, t.x));
+        }
+    }
+    let k = outer.len() / 4;
+    (outer[k], inward_normal(outer, k, 0.05))
+}
+
+/// The first intersection of the ray `p + u d`, `0 < u ≤ umax`, with the polyline.
+fn ray_hit(p: Point2, d: Vector2, poly: &[Point2], umax: f64) -> Option<Point2> {
+    let mut best: Option<f64> = None;
+    for w in poly.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let e = b - a;
+        let den = d.perp(&e);
+        if den.abs() < 1e-300 {
+            continue;
+        }
+        let u = (a - p).perp(&e) / den;
+        let v = (a - p).perp(&d) / den;
+        if u > 0.0 && u <= umax && (0.0..=1.0).contains(&v) && best.is_none_or(|x| u < x) {
+            best = Some(u);
+        }
+    }
+    best.map(|u| p + d * u)
+}
+
+/// The corneoscleral segment `[outer limbus, inner limbus]`.
+pub(crate) fn limbus_segment(
+    outer: &[Point2],
+    inner: &[Point2],
+    choice: &LimbusChoice,
+    warnings: &mut Vec<String>,
+) -> [Point2; 2] {
+    let (lo, n) = match choice {
+        LimbusChoice::Segment(s) => return *s,
+        LimbusChoice::Auto => auto_limbus(outer, warnings),
+        LimbusChoice::Radius(r) => limbus_at_radius(outer, *r),
+        LimbusChoice::Near(p) => {
+            let np = nearest_on_polyline(*p, outer, false).expect("non-empty profile");
+            let k = np.segment;
+            let t = (outer[k + 1] - outer[k]).normalize();
+            (np.point, Vector2::new(-t.y, t.x))
+        }
+    };
+    let pci = ray_hit(lo, n, inner, 3.0).unwrap_or_else(|| {
+        warnings.push("limbus: the inward normal misses globe_inner; the nearest inner point is used".into());
+        nearest_on_polyline(lo, inner, false).map_or(lo, |q| q.point)
+    });
+    [lo, pci]
+}
+
+/// Builds the tissue regions of a section (module documentation).
+pub(crate) fn assemble(
+    sec: &Section,
+    opt: &RegionOptions,
+    warnings: &mut Vec<String>,
+) -> Result<(Assembled, [Point2; 2], Option<[Point2; 2]>), ModelError> {
+    let h = opt.raster_mm;
+    let rmax = sec.outer.iter().map(|p| p.x).fold(0.0, f64::max) + 4.0 * h;
+    let zmin = sec.outer.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 4.0 * h;
+    let zmax = sec.outer.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max) + 4.0 * h;
+    let nr = (rmax / h).ceil() as usize;
+    let nz = ((zmax - zmin) / h).ceil() as usize;
+    if nr * nz > 200_000_000 {
+        return Err(ModelError::BadSpec {
+            field: "[model] raster_mm".into(),
+            message: format!("{h} mm gives {nr} × {nz} cells; use a coarser raster"),
+        });
+    }
+    let mut r = Raster {
+        nr,
+        nz,
+        h,
+        z0: zmin,
+        lab: vec![OUT; nr * nz],
+    };
+    let area = |c: usize| c as f64 * h * h;
+    let mo = r.fill(&sec.outer);
+    let mi = r.fill(&sec.inner);
+    let ml = sec.lens.as_ref().map(|p| r.fill(p));
+    let mir = sec.iris.as_ref().map(|p| r.fill(p));
+    let mc = sec.ciliary.as_ref().map(|p| r.fill(p));
+    let (mut lens_out, mut lens_n, mut over_li, mut over_lc, mut over_ic, mut inner_out) =
+        (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
+    let mut inner_n = 0usize;
+    let mut uvea_out = 0usize;
+    for k in 0..nr * nz {
+        let mut l = OUT;
+        if mi[k] {
+            l = CAV;
+            inner_n += 1;
+        }
+        if mc.as_ref().is_some_and(|m| m[k]) {
+            l = CIL;
+            uvea_out += usize::from(!mi[k]);
+        }
+        if mir.as_ref().is_some_and(|m| m[k]) {
+            over_ic += usize::from(l == CIL);
+            uvea_out += usize::from(!mi[k]);
+            l = IRIS;
+        }
+        if ml.as_ref().is_some_and(|m| m[k]) {
+            lens_n += 1;
+            over_li += usize::from(l == IRIS);
+            over_lc += usize::from(l == CIL);
+            lens_out += usize::from(!mi[k]);
+            l = LENS;
+        }
+        if mo[k] && !mi[k] {
+            l = WALL;
+        }
+        if !mo[k] {
+            inner_out += usize::from(mi[k]);
+            l = OUT;
+        }
+        r.lab[k] = l;
+    }
+    if lens_n > 0 && lens_out as f64 > 0.05 * lens_n as f64 {
+        return Err(ModelError::Impossible(format!(
+            "{:.2} mm² of the lens ({:.0} %) lies outside globe_inner; check the lens contour and the axis",
+            area(lens_out),
+            100.0 * lens_out as f64 / lens_n as f64
+        )));
+    }
+    if inner_n > 0 && inner_out as f64 > 0.01 * inner_n as f64 {
+        return Err(ModelError::Impossible(format!(
+            "{:.2} mm² of globe_inner lies outside globe_outer; the inner contour must lie inside the outer one",
+            area(inner_out)
+        )));
+    }
+    for (n, what) in [
+        (over_li, "lens over iris"),
+        (over_lc, "lens over ciliary_body"),
+        (over_ic, "iris over ciliary_body"),
+        (lens_out + uvea_out, "wall over lens/iris/ciliary_body outside globe_inner"),
+    ] {
+        if n > 0 {
+            warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
+        }
+    }
+    let cleaned = r.clean();
+    if cleaned > 0 {
+        warnings.push(format!(
+            "{:.4} mm² of detached fragments merged into their neighbours",
+            area(cleaned)
+        ));
+    }
+    if !r.lab.contains(&CAV) {
+        return Err(ModelError::Impossible(
+            "no cavity: nothing of globe_inner is left inside the wall; check globe_inner".into(),
+        ));
+    }
+    // --- cornea / sclera ------------------------------------------------------------------
+    let limbus = limbus_segment(&sec.outer, &sec.inner, &sec.limbus, warnings);
+    let d = (limbus[1] - limbus[0]).normalize();
+    let cells = r.segment_cells(limbus[0] - d * (3.0 * h), limbus[1] + d * (3.0 * h));
+    let seed = r.axis_seed(WALL, &cells);
+    let apex = sec.outer[0];
+    let (nc, ns) = r.split(WALL, &cells, seed, limbus[0], limbus[1], apex, CORNEA, SCLERA);
+    if nc == 0 || ns == 0 {
+        return Err(ModelError::Assembly {
+            tissue: if nc == 0 { "cornea" } else { "sclera" }.into(),
+            message: "the limbus does not divide the wall into cornea and sclera; give [model] limbus".into(),
+        });
+    }
+    // --- aqueous / vitreous -----------------------------------------------------------------
+    let mut divider = None;
+    match &sec.lens {
+        None => {
+            warnings.push("no lens: the whole cavity is vitreous".into());
+            for l in r.lab.iter_mut() {
+                if *l == CAV {
+                    *l = VIT;
+                }
+            }
+        }
+        Some(lens) => {
+            let e = *lens.iter().max_by(|a, b| a.x.total_cmp(&b.x)).unwrap();
+            let t = match &sec.ciliary {
+                Some(c) => *c
+                    .iter()
+                    .min_by(|a, b| (*a - e).norm().total_cmp(&(*b - e).norm()))
+                    .unwrap(),
+                None => {
+                    warnings.push("no ciliary body: aqueous and vitreous are divided by the lens equatorial plane".into());
+                    let hit = ray_hit(e, Vector2::new(1.0, 0.0), &sec.inner, 30.0);
+                    hit.unwrap_or(Point2::new(rmax, e.y))
+                }
+            };
+            let dir = if (t - e).norm() > 0.0 { (t - e).normalize() } else { Vector2::new(1.0, 0.0) };
+            let mut cells = Vec::new();
+            let tlen = (t - e).norm();
+            let mut u = -3.0 * h;
+            while u < tlen + 30.0 {
+                let p = e + dir * u;
+                match r.cell(p) {
+                    Some(k) => {
+                        let l = r.lab[k];
+                        if u > tlen && matches!(l, CORNEA | SCLERA | OUT) {
+                            break;
+                        }
+                        if cells.last() != Some(&k) {
+                            cells.push(k);
+                        }
+                    }
+                    None => break,
+                }
+                u += 0.25 * h;
+            }
+            let seed = r.axis_seed(CAV, &cells);
+            let aq_ref = sec.inner[0];
+            let (na, nv) = r.split(CAV, &cells, seed, e, t, aq_ref, AQ, VIT);
+            if na == 0 || nv == 0 {
+                return Err(ModelError::Assembly {
+                    tissue: if na == 0 { "aqueous" } else { "vitreous" }.into(),
+                    message: "the line from the lens equator to the ciliary body does not divide the cavity; check that the ciliary body touches globe_inner and the lens lies behind the iris".into(),
+                });
+            }
+            divider = Some([t, e]);
+        }
+    }
+    r.clean();
+    r.fix_diagonals();
+    let asm = trace_and_build(&r, sec, &limbus, divider.as_ref(), opt, warnings)?;
+    Ok((asm, limbus, divider))
+}
+
+struct RawChain {
+    verts: Vec<(usize, usize)>,
+    left: u8,
+    right: u8,
+}
+
+const DI: [isize; 4] = [0, 1, 0, -1];
+const DJ: [isize; 4] = [1, 0, -1, 0];
+
+fn edge_labels(r: &Raster, i: usize, j: usize, dir: usize) -> (u8, u8) {
+    let (i, j) = (i as isize, j as isize);
+    match dir {
+        0 => (r.get(i - 1, j), r.get(i, j)),
+        1 => (r.get(i, j), r.get(i, j - 1)),
+        2 => (r.get(i, j - 1), r.get(i - 1, j - 1)),
+        _ => (r.get(i - 1, j - 1), r.get(i - 1, j)),
+    }
+}
+
+fn is_edge(l: (u8, u8)) -> bool {
+    l.0 != l.1 && !(is_void(l.0) && is_void(l.1))
+}
+
+fn edge_id(nr: usize, i: usize, j: usize, dir: usize) -> usize {
+    let v = |i: usize, j: usize| j * (nr + 1) + i;
+    match dir {
+        0 => 2 * v(i, j),
+        1 => 2 * v(i, j) + 1,
+        2 => 2 * v(i, j - 1),
+        _ => 2 * v(i - 1, j) + 1,
+    }
+}
+
+fn is_junction(r: &Raster, i: usize, j: usize) -> bool {
+    let (i, j) = (i as isize, j as isize);
+    let c = [
+        r.get(i - 1, j - 1),
+        r.get(i, j - 1),
+        r.get(i - 1, j),
+        r.get(i, j),
+    ];
+    let mut d: Vec<u8> = c.to_vec();
+    d.sort_unstable();
+    d.dedup();
+    d.len() >= 3
+}
+
+fn trace(r: &Raster, visited: &mut [bool], start: (usize, usize), dir: usize, loop_ok: bool) -> RawChain {
+    let (left, right) = edge_labels(r, start.0, start.1, dir);
+    let mut verts = vec![start];
+    let (mut cur, mut d) = (start, dir);
+    loop {
+        visited[edge_id(r.nr, cur.0, cur.1, d)] = true;
+        let nxt = (
+            (cur.0 as isize + DI[d]) as usize,
+            (cur.1 as isize + DJ[d]) as usize,
+        );
+        verts.push(nxt);
+        if nxt == start || (!loop_ok && is_junction(r, nxt.0, nxt.1)) {
+            break;
+        }
+        let back = (d + 2) % 4;
+        let next = (0..4).find(|&d2| {
+            d2 != back
+                && !(nxt.0 == 0 && d2 == 3)
+                && !(nxt.1 == 0 && d2 == 2)
+                && edge_labels(r, nxt.0, nxt.1, d2) == (left, right)
+                && !visited[edge_id(r.nr, nxt.0, nxt.1, d2)]
+        });
+        match next {
+            Some(d2) => {
+                cur = nxt;
+                d = d2;
+            }
+            None => break,
+        }
+    }
+    RawChain { verts, left, right }
+}
+
+fn pair_source(l: u8, r: u8) -> Option<usize> {
+    if l == AXIS || r == AXIS {
+        return None;
+    }
+    let (a, b) = (l.min(r), l.max(r));
+    if (a, b) == (CORNEA, SCLERA) {
+        return Some(4);
+    }
+    if (a, b) == (AQ, VIT) {
+        return Some(5);
+    }
+    let hi = if rank(l) <= rank(r) { l } else { r };
+    Some(match hi {
+        LENS => 1,
+        IRIS => 2,
+        CIL => 3,
+        _ => 0,
+    })
+}
+
+fn trace_and_build(
+    r: &Raster,
+    sec: &Section,
+    limbus: &[Point2; 2],
+    divider: Option<&[Point2; 2]>,
+    opt: &RegionOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Assembled, ModelError> {
+    let (nr, nz, h) = (r.nr, r.nz, r.h);
+    let mut visited = vec![false; 2 * (nr + 1) * (nz + 1)];
+    let mut raw: Vec<RawChain> = Vec::new();
+    for j in 0..=nz {
+        for i in 0..=nr {
+            if !is_junction(r, i, j) {
+                continue;
+            }
+            for dir in 0..4 {
+                if (i == 0 && dir == 3) || (j == 0 && dir == 2) {
+                    continue;
+                }
+                if is_edge(edge_labels(r, i, j, dir)) && !visited[edge_id(nr, i, j, dir)] {
+                    raw.push(trace(r, &mut visited, (i, j), dir, false));
+                }
+            }
+        }
+    }
+    let mut loops = Vec::new();
+    for j in 0..=nz {
+        for i in 0..=nr {
+            for dir in 0..2 {
+                if is_edge(edge_labels(r, i, j, dir)) && !visited[edge_id(nr, i, j, dir)] {
+                    let c = trace(r, &mut visited, (i, j), dir, true);
+                    loops.push((c.left, c.right));
+                    raw.push(c);
+                }
+            }
+        }
+    }
+    if let Some(&(a, b)) = loops.first() {
+        let (inside, around) = if rank(a) < rank(b) { (a, b) } else { (b, a) };
+        return Err(ModelError::Assembly {
+            tissue: label_name(around).into(),
+            message: format!(
+                "{} lies entirely inside it (a hole); the {} contour must touch its neighbours (wall, ciliary body or axis)",
+                label_name(inside),
+                label_name(inside)
+            ),
+        });
+    }
+    // Projectors: 0 wall, 1 lens, 2 iris, 3 ciliary, 4 limbus, 5 divider.
+    let rad = 5.0 * h;
+    let empty: Vec<Point2> = Vec::new();
+    let lens = sec.lens.as_ref().unwrap_or(&empty);
+    let iris = sec.iris.as_ref().unwrap_or(&empty);
+    let cil = sec.ciliary.as_ref().unwrap_or(&empty);
+    let div: Vec<Point2> = divider.map(|d| d.to_vec()).unwrap_or_default();
+    let proj = [
+        Projector::new(&[(&sec.outer, false), (&sec.inner, false)], rad),
+        Projector::new(&[(lens, false)], rad),
+        Projector::new(&[(iris, true)], rad),
+        Projector::new(&[(cil, true)], rad),
+        Projector::new(&[(&limbus[..], false)], rad),
+        Projector::new(&[(&div, false)], rad),
+    ];
+    // Junction positions.
+    let mut jpos: HashMap<(usize, usize), Point2> = HashMap::new();
+    let mut incident: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    for c in &raw {
+        if let Some(s) = pair_source(c.left, c.right) {
+            for v in [c.verts[0], *c.verts.last().unwrap()] {
+                let e = incident.entry(v).or_default();
+                if !e.contains(&s) {
+                    e.push(s);
+                }
+            }
+        } else {
+            for v in [c.verts[0], *c.verts.last().unwrap()] {
+                incident.entry(v).or_default();
+            }
+        }
+    }
+    for (v, srcs) in &incident {
+        let raster = r.vertex(v.0, v.1);
+        let p = if v.0 == 0 {
+            let cand = srcs
+                .iter()
+                .flat_map(|&s| proj[s].axis_points.iter().copied())
+                .filter(|q| (q - raster).norm() <= 3.0 * h)
+                .min_by(|a, b| (a - raster).norm().total_cmp(&(b - raster).norm()));
+            match cand {
+                Some(q) => q,
+                None => srcs
+                    .iter()
+                    .find_map(|&s| proj[s].nearest(raster))
+                    .map_or(raster, |(q, _)| Point2::new(0.0, q.y)),
+            }
+        } else if srcs.is_empty() {
+            raster
+        } else {
+            let mut p = raster;
+            let mut ok = true;
+            for _ in 0..60 {
+                let before = p;
+                for &s in srcs {
+                    match proj[s].nearest(p) {
+                        Some((q, _)) => p = q,
+                        None => ok = false,
+                    }
+                }
+                if !ok || (p - before).norm() < 1e-13 {
+                    break;
+                }
+            }
+            if ok && (p - raster).norm() <= 4.0 * h {
+                p
+            } else {
+                raster
+            }
+        };
+        jpos.insert(*v, p);
+    }
+    // Chain geometry.
+    let tol = opt.tol_mm;
+    let mut chains: Vec<Chain> = Vec::with_capacity(raw.len());
+    let target_of = |c: &RawChain| -> Option<Target> {
+        match pair_source(c.left, c.right)? {
+            0 => Some(if c.left == OUT || c.right == OUT { Target::Outer } else { Target::Inner }),
+            1 => Some(Target::Lens),
+            2 => Some(Target::Iris),
+            3 => Some(Target::Ciliary),
+            _ => None,
+        }
+    };
+    let mut pts_of: Vec<Vec<Point2>> = Vec::with_capacity(raw.len());
+    for c in &raw {
+        let a = jpos[&c.verts[0]];
+        let b = jpos[c.verts.last().unwrap()];
+        let mut pts = vec![a];
+        if let Some(s) = pair_source(c.left, c.right) {
+            let axis_end = a.x == 0.0 || b.x == 0.0;
+            for v in &c.verts[1..c.verts.len() - 1] {
+                let p0 = r.vertex(v.0, v.1);
+                let q = match proj[s].nearest(p0) {
+                    Some((q, d)) if d <= 3.0 * h => q,
+                    _ => p0,
+                };
+                let last = *pts.last().unwrap();
+                let keep_r = if axis_end { q.x >= opt.axis_snap_mm.max(1e-9) } else { q.x > 0.0 };
+                if keep_r && (q - last).norm() > 0.25 * h && (q - b).norm() > 0.25 * h {
+                    pts.push(q);
+                }
+            }
+        }
+        pts.push(b);
+        pts_of.push(pts);
+    }
+    // Manual features per chain.
+    let mut manual: Vec<Vec<(f64, Point2)>> = vec![Vec::new(); raw.len()];
+    for &(t, p) in &sec.manual {
+        if p.x < opt.axis_snap_mm {
+            continue; // its foot on the axis is the chain's end (Dai Eq. 11–13)
+        }
+        let best = raw
+            .iter()
+            .enumerate()
+            .filter(|(_, c)| target_of(c) == Some(t))
+            .filter_map(|(k, _)| nearest_on_polyline(p, &pts_of[k], false).map(|n| (k, n)))
+            .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance));
+        if let Some((k, n)) = best {
+            let pts = &pts_of[k];
+            let mut arc: f64 = pts[..=n.segment].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            arc += n.fraction * (pts[n.segment + 1] - pts[n.segment]).norm();
+            manual[k].push((arc, p));
+        }
+    }
+    for (k, c) in raw.iter().enumerate() {
+        let pts = &pts_of[k];
+        let (a, b) = (pts[0], *pts.last().unwrap());
+        let on_axis = c.left == AXIS || c.right == AXIS;
+        let (kind, features, spline, samples) = if on_axis || pts.len() < 2 {
+            (ChainKind::Axis, vec![a, b], None, vec![a, b])
+        } else {
+            let mut knots: Vec<Point2> = if manual[k].is_empty() {
+                feature_points(pts, false, tol).into_iter().map(|i| pts[i]).collect()
+            } else {
+                let mut m = manual[k].clone();
+                m.sort_by(|x, y| x.0.total_cmp(&y.0));
+                let mut v = vec![a];
+                v.extend(
+                    m.into_iter()
+                        .map(|x| x.1)
+                        .filter(|q| (q - a).norm() > h && (q - b).norm() > h),
+                );
+                v.push(b);
+                v
+            };
+            knots.dedup();
+            let start = if a.x == 0.0 {
+                EndCondition::unit_tangent(Vector2::new(1.0, 0.0))
+            } else {
+                EndCondition::Natural
+            };
+            let end = if b.x == 0.0 {
+                EndCondition::unit_tangent(Vector2::new(-1.0, 0.0))
+            } else {
+                EndCondition::Natural
+            };
+            match CubicSpline2::interpolate(&knots, start, end) {
+                Ok(s) => {
+                    let mut smp = s.sample(opt.sample_mm);
+                    let last = smp.len() - 1;
+                    let sm: Vec<Point2> = smp
+                        .drain(..)
+                        .enumerate()
+                        .filter(|(i, p)| *i == 0 || *i == last || p.x > 0.0)
+                        .map(|(_, p)| p)
+                        .collect();
+                    (ChainKind::Spline, knots, Some(s), sm)
+                }
+                Err(_) => (ChainKind::Polyline, knots.clone(), None, knots),
+            }
+        };
+        chains.push(Chain {
+            id: k,
+            left: label_name(c.left).into(),
+            right: label_name(c.right).into(),
+            kind,
+            features,
+            spline,
+            samples,
+        });
+    }
+    // Regions.
+    let mut tissues = Vec::new();
+    let mut linear_tried = vec![false; 8];
+    let mut l = 1u8;
+    while l <= 7 {
+        let refs = cycle_of(&raw, l)?;
+        if refs.is_empty() {
+            l += 1;
+            continue;
+        }
+        let poly = polygon_of(&chains, &refs);
+        match revolve_region(&poly, 3) {
+            Ok(_) => {
+                tissues.push((label_name(l).to_string(), poly, refs));
+                l += 1;
+            }
+            Err(e) if !linear_tried[l as usize] => {
+                linear_tried[l as usize] = true;
+                warnings.push(format!(
+                    "{}: spline boundary not simple ({e}); straight feature polylines used for its chains",
+                    label_name(l)
+                ));
+                for cr in &refs {
+                    let c = &mut chains[cr.chain];
+                    if c.kind == ChainKind::Spline {
+                        c.kind = ChainKind::Polyline;
+                        c.samples = c.features.clone();
+                    }
+                }
+                // Restart: earlier tissues may share the changed chains.
+                tissues.clear();
+                l = 1;
+            }
+            Err(e) => {
+                return Err(ModelError::Assembly {
+                    tissue: label_name(l).into(),
+                    message: format!("its boundary is not a simple polygon ({e}); check the contours near it"),
+                })
+            }
+        }
+    }
+    Ok(Assembled { tissues, chains })
+}
+
+fn cycle_of(raw: &[RawChain], l: u8) -> Result<Vec<ChainRef>, ModelError> {
+    let mut cand: Vec<(usize, bool)> = Vec::new();
+    for (k, c) in raw.iter().enumerate() {
+        if c.left == l {
+            cand.push((k, false));
+        } else if c.right == l {
+            cand.push((k, true));
+        }
+    }
+    if cand.is_empty() {
+        return Ok(Vec::new());
+    }
+    let ends = |(k, rev): (usize, bool)| {
+        let v = &raw[k].verts;
+        if rev {
+            (*v.last().unwrap(), v[0])
+        } else {
+            (v[0], *v.last().unwrap())
+        }
+    };
+    let mut by_start: HashMap<(usize, usize), Vec<usize>> = HashMap::new();
+    for (idx, c) in cand.iter().enumerate() {
+        by_start.entry(ends(*c).0).or_default().push(idx);
+    }
+    let mut used = vec![false; cand.len()];
+    let mut cycles: Vec<Vec<ChainRef>> = Vec::new();
+    for s in 0..cand.len() {
+        if used[s] {
+            continue;
+        }
+        let mut cyc = Vec::new();
+        let start = ends(cand[s]).0;
+        let mut cur = s;
+        loop {
+            used[cur] = true;
+            cyc.push(ChainRef {
+                chain: cand[cur].0,
+                reversed: cand[cur].1,
+            });
+            let e = ends(cand[cur]).1;
+            if e == start {
+                break;
+            }
+            let next = by_start
+                .get(&e)
+                .and_then(|v| v.iter().copied().find(|&i| !used[i]));
+            match next {
+                Some(n) => cur = n,
+                None => {
+                    return Err(ModelError::Assembly {
+                        tissue: label_name(l).into(),
+                        message: "its boundary does not close".into(),
+                    })
+                }
+            }
+        }
+        cycles.push(cyc);
+    }
+    if cycles.len() > 1 {
+        return Err(ModelError::Assembly {
+            tissue: label_name(l).into(),
+            message: format!(
+                "it has {} separate boundaries (split into pieces or with a hole); check the contours around it",
+                cycles.len()
+            ),
+        });
+    }
+    Ok(cycles.pop().unwrap_or_default())
+}
+
+fn polygon_of(chains: &[Chain], refs: &[ChainRef]) -> Vec<Point2> {
+    let mut out = Vec::new();
+    for cr in refs {
+        let s = &chains[cr.chain].samples;
+        if cr.reversed {
+            out.extend(s.iter().rev().take(s.len() - 1).copied());
+        } else {
+            out.extend(s.iter().take(s.len() - 1).copied());
+        }
+    }
+    out
+}
