@@ -54,13 +54,17 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            let code = match e.downcast_ref::<eyeforge_pipeline::Error>() {
-                Some(pe) if !pe.is_bad_input() => 1,
-                Some(_) => 2,
-                None => 1,
-            };
-            eprintln!("eyeforge: {e:#}");
-            ExitCode::from(code)
+            // Pipeline errors already name the file and the cause on one line.
+            match e.downcast_ref::<eyeforge_pipeline::Error>() {
+                Some(pe) => {
+                    eprintln!("eyeforge: {pe}");
+                    ExitCode::from(if pe.is_bad_input() { 2 } else { 1 })
+                }
+                None => {
+                    eprintln!("eyeforge: {e:#}");
+                    ExitCode::from(1)
+                }
+            }
         }
     }
 }

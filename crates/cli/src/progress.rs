@@ -15,7 +15,10 @@ pub struct SegmentProgress {
 impl SegmentProgress {
     /// Bars are drawn only when `!quiet` and stderr is a terminal.
     pub fn new(quiet: bool) -> Self {
-        Self { bar: None, enabled: !quiet && std::io::stderr().is_terminal() }
+        Self {
+            bar: None,
+            enabled: !quiet && std::io::stderr().is_terminal(),
+        }
     }
 
     /// Handles one event; never cancels.
@@ -24,7 +27,12 @@ impl SegmentProgress {
             return Control::Continue;
         }
         match ev {
-            Event::Started { index, total, name, max_iterations } => {
+            Event::Started {
+                index,
+                total,
+                name,
+                max_iterations,
+            } => {
                 let bar = ProgressBar::new(max_iterations as u64);
                 bar.set_style(
                     ProgressStyle::with_template("{prefix:>18} [{bar:30}] {pos}/{len} it  {msg}")
@@ -43,7 +51,10 @@ impl SegmentProgress {
             }
             Event::Finished { result, .. } => {
                 if let Some(b) = self.bar.take() {
-                    b.finish_with_message(format!("{:?} after {} it", result.stopped_by, result.iterations));
+                    b.finish_with_message(format!(
+                        "{:?} after {} it",
+                        result.stopped_by, result.iterations
+                    ));
                 }
             }
         }

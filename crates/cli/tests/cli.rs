@@ -4,11 +4,17 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn eyeforge(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eyeforge")).args(args).current_dir(cwd).output().expect("run eyeforge")
+    Command::new(env!("CARGO_BIN_EXE_eyeforge"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run eyeforge")
 }
 
 fn demo_image(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/drlse-demo").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data/drlse-demo")
+        .join(name)
 }
 
 fn stderr(o: &Output) -> String {
@@ -31,14 +37,23 @@ fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
     let parent = out.parent().unwrap();
     for entry in std::fs::read_dir(parent).unwrap() {
         let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp-"), "temporary directory left behind: {name}");
+        assert!(
+            !name.contains(".tmp-"),
+            "temporary directory left behind: {name}"
+        );
     }
 }
 
 #[test]
 fn every_subcommand_has_help() {
     let dir = tempfile::tempdir().unwrap();
-    for sub in [&["--help"][..], &["phantom", "--help"], &["segment", "--help"], &["demo", "--help"], &["bench", "--help"]] {
+    for sub in [
+        &["--help"][..],
+        &["phantom", "--help"],
+        &["segment", "--help"],
+        &["demo", "--help"],
+        &["bench", "--help"],
+    ] {
         let o = eyeforge(sub, dir.path());
         assert!(o.status.success(), "{sub:?}");
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
@@ -76,9 +91,15 @@ outer_iterations = 20
         demo_image("gourd.bmp").display()
     );
     std::fs::write(dir.path().join("gourd.toml"), gourd).unwrap();
-    let o = eyeforge(&["segment", "gourd.toml", "--out", "g", "--quiet"], dir.path());
+    let o = eyeforge(
+        &["segment", "gourd.toml", "--out", "g", "--quiet"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(contours(&dir.path().join("g"))["structures"][0]["area_px"], 1153.0);
+    assert_eq!(
+        contours(&dir.path().join("g"))["structures"][0]["area_px"],
+        1153.0
+    );
 
     let twocells = format!(
         r#"image = "{}"
@@ -100,7 +121,10 @@ outer_iterations = 40
         demo_image("twocells.bmp").display()
     );
     std::fs::write(dir.path().join("cells.toml"), twocells).unwrap();
-    let o = eyeforge(&["segment", "cells.toml", "--out", "c", "--quiet"], dir.path());
+    let o = eyeforge(
+        &["segment", "cells.toml", "--out", "c", "--quiet"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let c = contours(&dir.path().join("c"));
     assert_eq!(c["structures"][0]["area_px"], 1067.0);
@@ -110,15 +134,42 @@ outer_iterations = 40
 #[test]
 fn phantom_then_segment_its_spec() {
     let dir = tempfile::tempdir().unwrap();
-    let o = eyeforge(&["phantom", "--seed", "3", "--px-per-mm", "10", "--out", "p", "--quiet"], dir.path());
+    let o = eyeforge(
+        &[
+            "phantom",
+            "--seed",
+            "3",
+            "--px-per-mm",
+            "10",
+            "--out",
+            "p",
+            "--quiet",
+        ],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     for f in ["slice.png", "labels.png", "truth.json", "spec.toml"] {
         assert!(dir.path().join("p").join(f).is_file(), "{f}");
     }
-    let o = eyeforge(&["segment", "p/spec.toml", "--out", "s", "--save-phi", "--quiet"], dir.path());
+    let o = eyeforge(
+        &[
+            "segment",
+            "p/spec.toml",
+            "--out",
+            "s",
+            "--save-phi",
+            "--quiet",
+        ],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let c = contours(&dir.path().join("s"));
-    let names: Vec<_> = c["structures"].as_array().unwrap().iter().map(|s| s["name"].as_str().unwrap()).collect();
+    let names: Vec<_> = c["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
     for n in ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"] {
         assert!(names.contains(&n), "{n} missing in {names:?}");
         assert!(dir.path().join(format!("s/phi/{n}.npy")).is_file());
@@ -129,8 +180,11 @@ fn phantom_then_segment_its_spec() {
 fn sixteen_bit_and_paletted_images_segment() {
     let dir = tempfile::tempdir().unwrap();
     let (w, h) = (96u32, 80u32);
-    let disk = |x: u32, y: u32| ((x as f64 - 48.0).powi(2) + (y as f64 - 40.0).powi(2)).sqrt() < 20.0;
-    let img16 = image::ImageBuffer::from_fn(w, h, |x, y| image::Luma([if disk(x, y) { 60000u16 } else { 3000 }]));
+    let disk =
+        |x: u32, y: u32| ((x as f64 - 48.0).powi(2) + (y as f64 - 40.0).powi(2)).sqrt() < 20.0;
+    let img16 = image::ImageBuffer::from_fn(w, h, |x, y| {
+        image::Luma([if disk(x, y) { 60000u16 } else { 3000 }])
+    });
     img16.save(dir.path().join("disk16.png")).unwrap();
     let spec = r#"image = "disk16.png"
 [[structure]]
@@ -139,20 +193,34 @@ init = { rect = [10.0, 5.0, 85.0, 75.0] }
 evolve = "shrink"
 "#;
     std::fs::write(dir.path().join("s16.toml"), spec).unwrap();
-    let o = eyeforge(&["segment", "s16.toml", "--out", "o16", "--quiet"], dir.path());
+    let o = eyeforge(
+        &["segment", "s16.toml", "--out", "o16", "--quiet"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
-    let area = contours(&dir.path().join("o16"))["structures"][0]["area_px"].as_f64().unwrap();
+    let area = contours(&dir.path().join("o16"))["structures"][0]["area_px"]
+        .as_f64()
+        .unwrap();
     let exact = std::f64::consts::PI * 400.0;
-    assert!((area - exact).abs() / exact < 0.05, "area {area} vs {exact}");
+    assert!(
+        (area - exact).abs() / exact < 0.05,
+        "area {area} vs {exact}"
+    );
 
-    let o = eyeforge(&["segment", "gourd.toml", "--out", "og", "--quiet"], dir.path());
+    let o = eyeforge(
+        &["segment", "gourd.toml", "--out", "og", "--quiet"],
+        dir.path(),
+    );
     assert_eq!(o.status.code(), Some(2)); // missing spec file
     let spec = format!(
         "image = \"{}\"\n[[structure]]\nname = \"g\"\ninit = {{ rect = [19.0, 24.0, 49.0, 34.0] }}\nevolve = \"grow\"\n",
         demo_image("gourd.bmp").display()
     );
     std::fs::write(dir.path().join("pal.toml"), spec).unwrap();
-    let o = eyeforge(&["segment", "pal.toml", "--out", "op", "--quiet"], dir.path());
+    let o = eyeforge(
+        &["segment", "pal.toml", "--out", "op", "--quiet"],
+        dir.path(),
+    );
     assert!(o.status.success(), "{}", stderr(&o));
 }
 
@@ -162,21 +230,51 @@ fn bad_inputs_exit_2_with_one_line_and_no_output() {
     let d = dir.path();
     let out = d.join("out");
     let png = d.join("ok.png");
-    image::ImageBuffer::from_fn(40, 30, |x, _| image::Luma([(x * 6) as u8])).save(&png).unwrap();
+    image::ImageBuffer::from_fn(40, 30, |x, _| image::Luma([(x * 6) as u8]))
+        .save(&png)
+        .unwrap();
     let good = "image = \"ok.png\"\n[[structure]]\nname = \"a\"\ninit = { rect = [2.0, 2.0, 30.0, 20.0] }\nevolve = \"shrink\"\n";
     let cases: Vec<(&str, String, Vec<&str>)> = vec![
-        ("unknown key", good.replace("evolve", "colour = 1\nevolve"), vec!["spec.toml", "colour"]),
-        ("missing field", good.replace("evolve = \"shrink\"\n", ""), vec!["spec.toml", "evolve"]),
-        ("bad enum", good.replace("shrink", "inflate"), vec!["spec.toml", "inflate"]),
-        ("missing image", good.replace("ok.png", "nope.png"), vec!["nope.png"]),
+        (
+            "unknown key",
+            good.replace("evolve", "colour = 1\nevolve"),
+            vec!["spec.toml", "colour"],
+        ),
+        (
+            "missing field",
+            good.replace("evolve = \"shrink\"\n", ""),
+            vec!["spec.toml", "evolve"],
+        ),
+        (
+            "bad enum",
+            good.replace("shrink", "inflate"),
+            vec!["spec.toml", "inflate"],
+        ),
+        (
+            "missing image",
+            good.replace("ok.png", "nope.png"),
+            vec!["nope.png"],
+        ),
         (
             "init outside",
             good.replace("[2.0, 2.0, 30.0, 20.0]", "[200.0, 200.0, 300.0, 300.0]"),
             vec!["spec.toml", "\"a\"", "outside"],
         ),
-        ("unstable", good.replace("evolve", "timestep = 10.0\nmu = 0.1\nevolve"), vec!["spec.toml", "timestep*mu"]),
-        ("not toml", "image = [".to_string(), vec!["spec.toml", "line 1"]),
-        ("no structures", "image = \"ok.png\"\n".to_string(), vec!["spec.toml", "structure"]),
+        (
+            "unstable",
+            good.replace("evolve", "timestep = 10.0\nmu = 0.1\nevolve"),
+            vec!["spec.toml", "timestep*mu"],
+        ),
+        (
+            "not toml",
+            "image = [".to_string(),
+            vec!["spec.toml", "line 1"],
+        ),
+        (
+            "no structures",
+            "image = \"ok.png\"\n".to_string(),
+            vec!["spec.toml", "structure"],
+        ),
     ];
     for (what, text, needles) in cases {
         std::fs::write(d.join("spec.toml"), text).unwrap();
@@ -187,17 +285,41 @@ fn bad_inputs_exit_2_with_one_line_and_no_output() {
     // Images that do not decode or are too large.
     std::fs::write(d.join("spec.toml"), good.replace("ok.png", "bad.png")).unwrap();
     std::fs::write(d.join("bad.png"), b"\x89PNG\r\n\x1a\nnot really").unwrap();
-    assert_bad_input(&eyeforge(&["segment", "spec.toml", "--out", "out"], d), &out, &["bad.png"]);
+    assert_bad_input(
+        &eyeforge(&["segment", "spec.toml", "--out", "out"], d),
+        &out,
+        &["bad.png"],
+    );
     let bytes = std::fs::read(&png).unwrap();
     std::fs::write(d.join("bad.png"), &bytes[..bytes.len() / 2]).unwrap();
-    assert_bad_input(&eyeforge(&["segment", "spec.toml", "--out", "out"], d), &out, &["bad.png"]);
+    assert_bad_input(
+        &eyeforge(&["segment", "spec.toml", "--out", "out"], d),
+        &out,
+        &["bad.png"],
+    );
     std::fs::write(d.join("spec.toml"), good).unwrap();
-    let o = eyeforge(&["segment", "spec.toml", "--out", "out", "--max-pixels", "100"], d);
+    let o = eyeforge(
+        &[
+            "segment",
+            "spec.toml",
+            "--out",
+            "out",
+            "--max-pixels",
+            "100",
+        ],
+        d,
+    );
     assert_bad_input(&o, &out, &["ok.png", "limit"]);
     std::fs::write(d.join("one.png"), []).unwrap();
-    image::ImageBuffer::from_pixel(1, 1, image::Luma([9u8])).save(d.join("one.png")).unwrap();
+    image::ImageBuffer::from_pixel(1, 1, image::Luma([9u8]))
+        .save(d.join("one.png"))
+        .unwrap();
     std::fs::write(d.join("spec.toml"), good.replace("ok.png", "one.png")).unwrap();
-    assert_bad_input(&eyeforge(&["segment", "spec.toml", "--out", "out"], d), &out, &["one.png"]);
+    assert_bad_input(
+        &eyeforge(&["segment", "spec.toml", "--out", "out"], d),
+        &out,
+        &["one.png"],
+    );
     // Phantom parameters out of range.
     let o = eyeforge(&["phantom", "--px-per-mm", "500", "--out", "out"], d);
     assert_bad_input(&o, &out, &["px_per_mm"]);

@@ -31,15 +31,28 @@ pub fn run_demo(
     let dir = OutputDir::create(out)?;
     let ph = crate::phantom::generate(params)?;
     let spec = write_phantom(&dir, "phantom/", &ph)?;
-    let image = Image { width: ph.width, height: ph.height, pixels: Pixels::Rgb8(ph.rgb.clone()) };
+    let image = Image {
+        width: ph.width,
+        height: ph.height,
+        pixels: Pixels::Rgb8(ph.rgb.clone()),
+    };
     let spec_path = out.join("phantom/spec.toml");
     let image_path = out.join("phantom").join(slice_file_name(params));
-    let plan = plan(&spec, &spec_path, &dir.path().join("phantom"), image_path, image)?;
+    let plan = plan(
+        &spec,
+        &spec_path,
+        &dir.path().join("phantom"),
+        image_path,
+        image,
+    )?;
     let mut seg = run(&plan, &RunOptions::default(), observer)?;
     seg.image = Path::new("../phantom").join(slice_file_name(params));
     write_segmentation(&dir, "segmentation/", &ph.rgb, &seg)?;
     let acc = accuracy(&ph, &seg);
     dir.write_json("accuracy.json", &acc)?;
     dir.commit()?;
-    Ok(DemoReport { segmentation: seg, accuracy: acc })
+    Ok(DemoReport {
+        segmentation: seg,
+        accuracy: acc,
+    })
 }

@@ -28,5 +28,7 @@ pub use eyeforge_phantom as phantom_gen;
 
 /// Sets the number of worker threads of the global pool (call once, before any work).
 pub fn set_threads(n: usize) -> std::result::Result<(), rayon::ThreadPoolBuildError> {
-    rayon::ThreadPoolBuilder::new().num_threads(n).build_global()
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(n)
+        .build_global()
 }

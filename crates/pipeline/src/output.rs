@@ -30,7 +30,10 @@ impl OutputDir {
             return Err(Error::Usage("the output directory name is empty".into()));
         }
         if target.exists() && !target.is_dir() {
-            return Err(Error::Usage(format!("{}: exists and is not a directory", target.display())));
+            return Err(Error::Usage(format!(
+                "{}: exists and is not a directory",
+                target.display()
+            )));
         }
         let parent = match target.parent() {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
@@ -39,11 +42,18 @@ impl OutputDir {
         if !parent.is_dir() {
             std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         }
-        let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "out".into());
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".into());
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let tmp = parent.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
         std::fs::create_dir(&tmp).map_err(|e| Error::io(&tmp, e))?;
-        Ok(Self { target: target.to_path_buf(), tmp, committed: false })
+        Ok(Self {
+            target: target.to_path_buf(),
+            tmp,
+            committed: false,
+        })
     }
 
     /// The directory being written (temporary until committed).
@@ -80,7 +90,8 @@ impl OutputDir {
         let p = self.file(name)?;
         let file = std::fs::File::create(&p).map_err(|e| Error::io(self.target.join(name), e))?;
         let mut w = std::io::BufWriter::new(file);
-        f(&mut w).map_err(|e| Error::io(self.target.join(name), std::io::Error::other(e.to_string())))?;
+        f(&mut w)
+            .map_err(|e| Error::io(self.target.join(name), std::io::Error::other(e.to_string())))?;
         w.flush().map_err(|e| Error::io(self.target.join(name), e))
     }
 
@@ -129,8 +140,14 @@ pub fn structure_colour(name: &str, index: usize) -> [u8; 3] {
         "iris" => [255, 0, 200],
         "ciliary_body" => [255, 235, 0],
         _ => {
-            const PALETTE: [[u8; 3]; 6] =
-                [[230, 25, 75], [60, 180, 75], [0, 130, 200], [245, 130, 48], [145, 30, 180], [70, 240, 240]];
+            const PALETTE: [[u8; 3]; 6] = [
+                [230, 25, 75],
+                [60, 180, 75],
+                [0, 130, 200],
+                [245, 130, 48],
+                [145, 30, 180],
+                [70, 240, 240],
+            ];
             PALETTE[index % PALETTE.len()]
         }
     }
@@ -150,7 +167,10 @@ pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u
         let mut paint = tiny_skia::Paint::default();
         paint.set_color_rgba8(r, g, b, 255);
         paint.anti_alias = true;
-        let stroke = tiny_skia::Stroke { width: stroke_w, ..Default::default() };
+        let stroke = tiny_skia::Stroke {
+            width: stroke_w,
+            ..Default::default()
+        };
         for c in &s.contours {
             let mut pb = tiny_skia::PathBuilder::new();
             for (k, p) in c.points.iter().enumerate() {
@@ -164,16 +184,29 @@ pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u
             }
             pb.close();
             if let Some(path) = pb.finish() {
-                pm.stroke_path(&path, &paint, &stroke, tiny_skia::Transform::identity(), None);
+                pm.stroke_path(
+                    &path,
+                    &paint,
+                    &stroke,
+                    tiny_skia::Transform::identity(),
+                    None,
+                );
             }
         }
     }
-    pm.data().chunks_exact(4).flat_map(|p| [p[0], p[1], p[2]]).collect()
+    pm.data()
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect()
 }
 
 /// Writes a grid of f32 as a NumPy `.npy` file (little-endian, C order), readable by `numpy.load`.
 pub fn write_npy_f32(w: &mut impl Write, g: &Grid2<f32>) -> std::io::Result<()> {
-    let mut header = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}), }}", g.rows(), g.cols());
+    let mut header = format!(
+        "{{'descr': '<f4', 'fortran_order': False, 'shape': ({}, {}), }}",
+        g.rows(),
+        g.cols()
+    );
     let total = 10 + header.len() + 1;
     header.push_str(&" ".repeat((64 - total % 64) % 64));
     header.push('\n');
@@ -189,7 +222,12 @@ pub fn write_npy_f32(w: &mut impl Write, g: &Grid2<f32>) -> std::io::Result<()> 
 
 /// Writes the outputs of `eyeforge segment` into `out` under `prefix` (`""` or `"sub/"`):
 /// `contours.json`, `overlay.png`, and `phi/<structure>.npy` for every structure whose φ was kept.
-pub fn write_segmentation(out: &OutputDir, prefix: &str, rgb: &[u8], seg: &Segmentation) -> Result<()> {
+pub fn write_segmentation(
+    out: &OutputDir,
+    prefix: &str,
+    rgb: &[u8],
+    seg: &Segmentation,
+) -> Result<()> {
     out.write_json(&format!("{prefix}contours.json"), seg)?;
     let ov = overlay(rgb, seg.width, seg.height, seg);
     out.write_with(&format!("{prefix}overlay.png"), |w| {
@@ -197,7 +235,9 @@ pub fn write_segmentation(out: &OutputDir, prefix: &str, rgb: &[u8], seg: &Segme
     })?;
     for s in &seg.structures {
         if let Some(phi) = &s.phi {
-            out.write_with(&format!("{prefix}phi/{}.npy", s.name), |w| write_npy_f32(w, phi))?;
+            out.write_with(&format!("{prefix}phi/{}.npy", s.name), |w| {
+                write_npy_f32(w, phi)
+            })?;
         }
     }
     Ok(())

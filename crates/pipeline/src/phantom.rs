@@ -29,7 +29,10 @@ pub fn slice_file_name(p: &PhantomParams) -> &'static str {
 /// Per-structure DRLSE parameters for phantoms, in millimetres where that matters, tuned on
 /// phantoms of both styles (see `docs/segmentation.md`).
 fn phantom_params(name: &str) -> Params {
-    let mut p = Params { sigma_mm: Some(0.04), ..Params::default() };
+    let mut p = Params {
+        sigma_mm: Some(0.04),
+        ..Params::default()
+    };
     match name {
         "globe_outer" | "globe_inner" => p.alpha = Some(1.5),
         "lens" => p.alpha = Some(1.5),
@@ -81,9 +84,13 @@ pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<Segm
     let name = slice_file_name(&ph.truth.params);
     let (w, h) = (ph.width, ph.height);
     if let Some(q) = ph.truth.params.jpeg_quality {
-        out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_jpeg_rgb8(f, w, h, &ph.rgb, q))?;
+        out.write_with(&format!("{prefix}{name}"), |f| {
+            eyeforge_imageio::write_jpeg_rgb8(f, w, h, &ph.rgb, q)
+        })?;
     } else {
-        out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb))?;
+        out.write_with(&format!("{prefix}{name}"), |f| {
+            eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb)
+        })?;
     }
     out.write_with(&format!("{prefix}labels.png"), |f| {
         eyeforge_imageio::write_png_gray8(f, w, h, ph.labels.as_slice())
@@ -163,7 +170,9 @@ pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<Stru
     };
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
-    let seg = crate::segment::run(&plan, &Default::default(), &mut |_| eyeforge_levelset::Control::Continue)?;
+    let seg = crate::segment::run(&plan, &Default::default(), &mut |_| {
+        eyeforge_levelset::Control::Continue
+    })?;
     let acc = accuracy(&ph, &seg);
     Ok((seg, acc))
 }

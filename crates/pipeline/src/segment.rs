@@ -109,24 +109,43 @@ pub struct SegmentPlan {
 /// Reads, validates and resolves the spec file at `spec_path`.
 pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<SegmentPlan> {
     let text = std::fs::read_to_string(spec_path).map_err(|e| Error::read(spec_path, e))?;
-    let spec = SegmentSpec::from_toml_str(&text)
-        .map_err(|source| Error::Spec { path: spec_path.to_path_buf(), source })?;
+    let spec = SegmentSpec::from_toml_str(&text).map_err(|source| Error::Spec {
+        path: spec_path.to_path_buf(),
+        source,
+    })?;
     let base = spec_path.parent().unwrap_or(Path::new("."));
     let image_path = base.join(&spec.image);
-    let opts = LoadOptions { max_pixels: max_pixels.or(spec.max_pixels).unwrap_or(LoadOptions::default().max_pixels) };
+    let opts = LoadOptions {
+        max_pixels: max_pixels
+            .or(spec.max_pixels)
+            .unwrap_or(LoadOptions::default().max_pixels),
+    };
     let image = eyeforge_imageio::load(&image_path, &opts)?;
     plan(&spec, spec_path, base, image_path, image)
 }
 
 /// Resolves a validated spec against an already loaded image. `base` is where relative
 /// mask paths are found; `spec_path` names the spec in messages.
-pub fn plan(spec: &SegmentSpec, spec_path: &Path, base: &Path, image_path: PathBuf, image: Image) -> Result<SegmentPlan> {
-    spec.validate().map_err(|source| Error::Spec { path: spec_path.to_path_buf(), source })?;
+pub fn plan(
+    spec: &SegmentSpec,
+    spec_path: &Path,
+    base: &Path,
+    image_path: PathBuf,
+    image: Image,
+) -> Result<SegmentPlan> {
+    spec.validate().map_err(|source| Error::Spec {
+        path: spec_path.to_path_buf(),
+        source,
+    })?;
     let (w, h) = (image.width as usize, image.height as usize);
     let defaults = spec.defaults.or(&default_params());
     let mut structures = Vec::with_capacity(spec.structures.len());
     for s in &spec.structures {
-        let fail = |why: String| Error::Structure { path: spec_path.to_path_buf(), structure: s.name.clone(), why };
+        let fail = |why: String| Error::Structure {
+            path: spec_path.to_path_buf(),
+            structure: s.name.clone(),
+            why,
+        };
         let p = s.params.or(&defaults);
         let mut init = Grid2::new(h, w, false);
         for shape in s.init.as_slice() {
@@ -147,7 +166,13 @@ pub fn plan(spec: &SegmentSpec, spec_path: &Path, base: &Path, image_path: PathB
             method,
         });
     }
-    Ok(SegmentPlan { spec_path: spec_path.to_path_buf(), image_path, image, px_per_mm: spec.px_per_mm, structures })
+    Ok(SegmentPlan {
+        spec_path: spec_path.to_path_buf(),
+        image_path,
+        image,
+        px_per_mm: spec.px_per_mm,
+        structures,
+    })
 }
 
 fn rasterize_shape(
@@ -162,7 +187,10 @@ fn rasterize_shape(
             // Corners inclusive: the pixel centres with x0 ≤ x ≤ x1 and y0 ≤ y ≤ y1.
             let mut m = Grid2::new(h, w, false);
             let (c0, r0) = (x0.ceil().max(0.0), y0.ceil().max(0.0));
-            let (c1, r1) = (x1.floor().min(w as f64 - 1.0), y1.floor().min(h as f64 - 1.0));
+            let (c1, r1) = (
+                x1.floor().min(w as f64 - 1.0),
+                y1.floor().min(h as f64 - 1.0),
+            );
             if c1 >= c0 && r1 >= r0 {
                 for r in r0 as usize..=r1 as usize {
                     m.row_mut(r)[c0 as usize..=c1 as usize].fill(true);
@@ -199,7 +227,10 @@ fn rasterize_shape(
         }
     };
     if m.as_slice().iter().all(|&v| !v) {
-        return Err(fail(format!("initial shape {} has no pixel inside the {w}×{h} image", describe(shape))));
+        return Err(fail(format!(
+            "initial shape {} lies outside the {w}×{h} image (no pixel inside)",
+            describe(shape)
+        )));
     }
     Ok(m)
 }
@@ -214,7 +245,11 @@ fn describe(shape: &InitShape) -> String {
 }
 
 /// Turns merged parameters into a level-set method, converting millimetres to pixels.
-fn resolve_method(p: &Params, evolve: Evolve, px_per_mm: Option<f64>) -> std::result::Result<Method, String> {
+fn resolve_method(
+    p: &Params,
+    evolve: Evolve,
+    px_per_mm: Option<f64>,
+) -> std::result::Result<Method, String> {
     let mm = |v: Option<f64>| v.zip(px_per_mm).map(|(v, s)| v * s);
     let timestep = p.timestep.unwrap_or(5.0);
     let alpha = p.alpha.unwrap_or(1.5).abs();
@@ -235,12 +270,22 @@ fn resolve_method(p: &Params, evolve: Evolve, px_per_mm: Option<f64>) -> std::re
     match p.mode.unwrap_or_default() {
         Mode::Reference => {
             let inner = p.inner_iterations.unwrap_or(5);
-            let outer = p.outer_iterations.unwrap_or_else(|| p.max_iterations.unwrap_or(200) / inner);
-            Ok(Method::Reference { params: drlse, inner, outer })
+            let outer = p
+                .outer_iterations
+                .unwrap_or_else(|| p.max_iterations.unwrap_or(200) / inner);
+            Ok(Method::Reference {
+                params: drlse,
+                inner,
+                outer,
+            })
         }
         Mode::Production => {
             let base = ls::ProductionParams::default();
-            let max_area_px = p.max_area_mm2.zip(px_per_mm).map(|(a, s)| a * s * s).or(p.max_area_px);
+            let max_area_px = p
+                .max_area_mm2
+                .zip(px_per_mm)
+                .map(|(a, s)| a * s * s)
+                .or(p.max_area_px);
             Ok(Method::Production(ls::ProductionParams {
                 drlse,
                 max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
@@ -358,25 +403,50 @@ pub fn run(
     let mut results = Vec::with_capacity(total);
     for (index, s) in plan.structures.iter().enumerate() {
         let t0 = Instant::now();
-        if observer(Event::Started { index, total, name: &s.name, max_iterations: s.method.max_iterations() })
-            == ls::Control::Stop
+        if observer(Event::Started {
+            index,
+            total,
+            name: &s.name,
+            max_iterations: s.method.max_iterations(),
+        }) == ls::Control::Stop
         {
             return Err(Error::Cancelled);
         }
-        let chan = channels.entry(s.channel).or_insert_with(|| plan.image.channel(s.channel));
+        let chan = channels
+            .entry(s.channel)
+            .or_insert_with(|| plan.image.channel(s.channel));
         let (phi, iterations, stop, warnings) = match &s.method {
-            Method::Reference { params, inner, outer } => {
+            Method::Reference {
+                params,
+                inner,
+                outer,
+            } => {
                 let img = chan.map(|&v| v as f64);
                 let phi = ls::reference::run_demo(&img, &s.init, params, *inner, *outer);
                 let phi = phi.map(|&v| v as f32);
-                (phi, inner * (outer + 1), ls::StopReason::MaxIterations, Vec::new())
+                (
+                    phi,
+                    inner * (outer + 1),
+                    ls::StopReason::MaxIterations,
+                    Vec::new(),
+                )
             }
             Method::Production(p) => {
-                let key = (s.channel, (p.drlse.sigma as f32).to_bits(), p.padding as u8, p.coarse_to_fine);
+                let key = (
+                    s.channel,
+                    (p.drlse.sigma as f32).to_bits(),
+                    p.padding as u8,
+                    p.coarse_to_fine,
+                );
                 let pyr = pyramids.entry(key).or_insert_with(|| {
                     ls::EdgePyramid::new(chan, p.drlse.sigma as f32, p.coarse_to_fine, p.padding)
                 });
-                let mut cb = |pr: &ls::Progress<'_>| observer(Event::Progress { index, progress: pr });
+                let mut cb = |pr: &ls::Progress<'_>| {
+                    observer(Event::Progress {
+                        index,
+                        progress: pr,
+                    })
+                };
                 let ev = ls::evolve(pyr, &s.init, p, &mut cb).map_err(|e| Error::Structure {
                     path: plan.spec_path.clone(),
                     structure: s.name.clone(),
@@ -385,7 +455,11 @@ pub fn run(
                 if ev.stop == ls::StopReason::Cancelled {
                     return Err(Error::Cancelled);
                 }
-                let warnings = ev.warnings.iter().map(|w| format!("{}: {w}", s.name)).collect();
+                let warnings = ev
+                    .warnings
+                    .iter()
+                    .map(|w| format!("{}: {w}", s.name))
+                    .collect();
                 (ev.phi, ev.iterations, ev.stop, warnings)
             }
         };
@@ -408,7 +482,10 @@ pub fn run(
             seconds: t0.elapsed().as_secs_f64(),
             phi: opts.keep_phi.then_some(phi),
         };
-        observer(Event::Finished { index, result: &result });
+        observer(Event::Finished {
+            index,
+            result: &result,
+        });
         results.push(result);
     }
     Ok(Segmentation {
@@ -416,7 +493,8 @@ pub fn run(
         width: plan.image.width,
         height: plan.image.height,
         px_per_mm: plan.px_per_mm,
-        coordinates: "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
+        coordinates:
+            "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
         structures: results,
     })
 }

@@ -22,7 +22,8 @@ use serde::{Deserialize, Serialize};
 use crate::error::SpecError;
 
 /// Names of the structures that the model stage understands; others are carried through.
-pub const KNOWN_STRUCTURES: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+pub const KNOWN_STRUCTURES: [&str; 5] =
+    ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
 
 /// A whole segmentation spec (`spec.toml`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
@@ -59,14 +60,20 @@ pub struct StructureSpec {
     pub params: Params,
 }
 
-/// One value or a list of values.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+/// One value or a list of values (equal when their lists are equal).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(untagged)]
 pub enum OneOrMany<T> {
     /// A single value.
     One(T),
     /// A list.
     Many(Vec<T>),
+}
+
+impl<T: PartialEq> PartialEq for OneOrMany<T> {
+    fn eq(&self, other: &Self) -> bool {
+        self.as_slice() == other.as_slice()
+    }
 }
 
 impl<T> OneOrMany<T> {
@@ -225,27 +232,72 @@ impl SegmentSpec {
     /// Errors carry the line and the key at fault, on one line.
     pub fn from_toml_str(text: &str) -> Result<Self, SpecError> {
         let spec: SegmentSpec = toml::from_str(text).map_err(|e| {
-            let line = e.span().map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
-            SpecError::Syntax { line, message: e.message().trim().replace('\n', " ") }
+            let line = e
+                .span()
+                .map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
+            SpecError::Syntax {
+                line,
+                message: e.message().trim().replace('\n', " "),
+            }
         })?;
         spec.validate()?;
         Ok(spec)
     }
 
-    /// Serializes the spec back to TOML.
+    /// Serializes the spec back to TOML (1.0, readable by any TOML parser): one
+    /// `[[structure]]` table per structure, initial shapes as one-line inline tables with
+    /// coordinates rounded to 0.01 px.
     pub fn to_toml_string(&self) -> String {
-        toml::to_string_pretty(self).unwrap_or_default()
+        let mut out = String::new();
+        let val = |v: toml::Value| v.to_string();
+        out += &format!(
+            "image = {}\n",
+            val(toml::Value::String(
+                self.image.to_string_lossy().into_owned()
+            ))
+        );
+        if let Some(s) = self.px_per_mm {
+            out += &format!("px_per_mm = {}\n", val(toml::Value::Float(s)));
+        }
+        if let Some(m) = self.max_pixels {
+            out += &format!("max_pixels = {m}\n");
+        }
+        let params = |p: &Params| toml::to_string(p).unwrap_or_default();
+        if self.defaults != Params::default() {
+            out += &format!("\n[defaults]\n{}", params(&self.defaults));
+        }
+        for st in &self.structures {
+            out += "\n[[structure]]\n";
+            out += &format!("name = {}\n", val(toml::Value::String(st.name.clone())));
+            out += &format!(
+                "evolve = \"{}\"\n",
+                match st.evolve {
+                    Evolve::Shrink => "shrink",
+                    Evolve::Grow => "grow",
+                }
+            );
+            out += &params(&st.params);
+            let shapes: Vec<String> = st.init.as_slice().iter().map(shape_inline).collect();
+            out += &format!("init = [\n  {},\n]\n", shapes.join(",\n  "));
+        }
+        out
     }
 
     /// Checks everything that can be checked without the image.
     pub fn validate(&self) -> Result<(), SpecError> {
         let invalid = |key: String, why: String| Err(SpecError::Invalid { key, why });
         if self.structures.is_empty() {
-            return invalid("structure".into(), "the spec names no [[structure]] to segment".into());
+            return invalid(
+                "structure".into(),
+                "the spec names no [[structure]] to segment".into(),
+            );
         }
         if let Some(s) = self.px_per_mm {
             if !(s.is_finite() && s > 0.0) {
-                return invalid("px_per_mm".into(), format!("must be a positive number, got {s}"));
+                return invalid(
+                    "px_per_mm".into(),
+                    format!("must be a positive number, got {s}"),
+                );
             }
         }
         if self.max_pixels == Some(0) {
@@ -258,18 +310,28 @@ impl SegmentSpec {
             if s.name.trim().is_empty() {
                 return invalid(format!("{at}.name"), "must not be empty".into());
             }
-            if !s.name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            if !s
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            {
                 return invalid(
                     format!("{at}.name"),
                     format!("{:?} may use only letters, digits, '_' and '-'", s.name),
                 );
             }
             if !seen.insert(s.name.as_str()) {
-                return invalid(format!("{at}.name"), format!("structure {:?} appears twice", s.name));
+                return invalid(
+                    format!("{at}.name"),
+                    format!("structure {:?} appears twice", s.name),
+                );
             }
             let at = format!("structure {:?}", s.name);
             if s.init.as_slice().is_empty() {
-                return invalid(format!("{at}.init"), "the list of initial shapes is empty".into());
+                return invalid(
+                    format!("{at}.init"),
+                    "the list of initial shapes is empty".into(),
+                );
             }
             for shape in s.init.as_slice() {
                 check_shape(&at, shape)?;
@@ -280,12 +342,38 @@ impl SegmentSpec {
     }
 }
 
+fn shape_inline(shape: &InitShape) -> String {
+    let f = |v: f64| format!("{:.2}", v);
+    match shape {
+        InitShape::Rect(r) => format!("{{ rect = [{}] }}", r.map(f).join(", ")),
+        InitShape::Circle(c) => format!("{{ circle = [{}] }}", c.map(f).join(", ")),
+        InitShape::Polygon(p) => {
+            let pts: Vec<String> = p
+                .iter()
+                .map(|q| format!("[{}, {}]", f(q[0]), f(q[1])))
+                .collect();
+            format!("{{ polygon = [{}] }}", pts.join(", "))
+        }
+        InitShape::Mask(m) => format!(
+            "{{ mask = {} }}",
+            toml::Value::String(m.to_string_lossy().into_owned())
+        ),
+    }
+}
+
 fn finite_pos(at: &str, key: &str, v: Option<f64>, allow_zero: bool) -> Result<(), SpecError> {
     if let Some(v) = v {
         let ok = v.is_finite() && (v > 0.0 || (allow_zero && v == 0.0));
         if !ok {
-            let need = if allow_zero { "a number ≥ 0" } else { "a positive number" };
-            return Err(SpecError::Invalid { key: format!("{at}.{key}"), why: format!("must be {need}, got {v}") });
+            let need = if allow_zero {
+                "a number ≥ 0"
+            } else {
+                "a positive number"
+            };
+            return Err(SpecError::Invalid {
+                key: format!("{at}.{key}"),
+                why: format!("must be {need}, got {v}"),
+            });
         }
     }
     Ok(())
@@ -305,7 +393,10 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
     finite_pos(at, "max_area_px", p.max_area_px, false)?;
     finite_pos(at, "max_area_mm2", p.max_area_mm2, false)?;
     let both = |a: &str, b: &str| {
-        Err(SpecError::Invalid { key: format!("{at}.{a}"), why: format!("give either {a} or {b}, not both") })
+        Err(SpecError::Invalid {
+            key: format!("{at}.{a}"),
+            why: format!("give either {a} or {b}, not both"),
+        })
     };
     if p.sigma.is_some() && p.sigma_mm.is_some() {
         return both("sigma", "sigma_mm");
@@ -336,14 +427,20 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
         ("inner_iterations", p.inner_iterations),
     ] {
         if v == Some(0) {
-            return Err(SpecError::Invalid { key: format!("{at}.{key}"), why: "must be at least 1".into() });
+            return Err(SpecError::Invalid {
+                key: format!("{at}.{key}"),
+                why: "must be at least 1".into(),
+            });
         }
     }
     if let (Some(t), Some(m)) = (p.timestep, p.mu) {
         if t * m >= 0.25 {
             return Err(SpecError::Invalid {
                 key: format!("{at}.timestep"),
-                why: format!("unstable parameters: timestep*mu = {} must be below 0.25", t * m),
+                why: format!(
+                    "unstable parameters: timestep*mu = {} must be below 0.25",
+                    t * m
+                ),
             });
         }
     }
@@ -351,24 +448,36 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
 }
 
 fn check_shape(at: &str, shape: &InitShape) -> Result<(), SpecError> {
-    let bad = |why: String| Err(SpecError::Invalid { key: format!("{at}.init"), why });
+    let bad = |why: String| {
+        Err(SpecError::Invalid {
+            key: format!("{at}.init"),
+            why,
+        })
+    };
     match shape {
         InitShape::Rect(r) => {
             if r.iter().any(|v| !v.is_finite()) {
                 return bad(format!("rect {r:?} has a non-finite coordinate"));
             }
             if r[2] < r[0] || r[3] < r[1] {
-                return bad(format!("rect {r:?} must be [x0, y0, x1, y1] with x1 ≥ x0 and y1 ≥ y0"));
+                return bad(format!(
+                    "rect {r:?} must be [x0, y0, x1, y1] with x1 ≥ x0 and y1 ≥ y0"
+                ));
             }
         }
         InitShape::Circle(c) => {
             if c.iter().any(|v| !v.is_finite()) || c[2] <= 0.0 {
-                return bad(format!("circle {c:?} must be [cx, cy, r] with finite values and r > 0"));
+                return bad(format!(
+                    "circle {c:?} must be [cx, cy, r] with finite values and r > 0"
+                ));
             }
         }
         InitShape::Polygon(p) => {
             if p.len() < 3 {
-                return bad(format!("a polygon needs at least 3 vertices, got {}", p.len()));
+                return bad(format!(
+                    "a polygon needs at least 3 vertices, got {}",
+                    p.len()
+                ));
             }
             if p.iter().flatten().any(|v| !v.is_finite()) {
                 return bad("polygon has a non-finite coordinate".into());
@@ -410,7 +519,10 @@ alpha = 2.0
         let s = SegmentSpec::from_toml_str(OK).unwrap();
         assert_eq!(s.structures.len(), 2);
         assert_eq!(s.structures[1].init.as_slice().len(), 2);
-        assert_eq!(s.structures[1].params.channel, Some(eyeforge_imageio::Channel::Saturation));
+        assert_eq!(
+            s.structures[1].params.channel,
+            Some(eyeforge_imageio::Channel::Saturation)
+        );
         let merged = s.structures[1].params.or(&s.defaults);
         assert_eq!(merged.sigma_mm, Some(0.05));
         assert_eq!(merged.alpha, Some(2.0));
@@ -433,13 +545,21 @@ alpha = 2.0
 
     #[test]
     fn missing_fields_and_bad_values() {
-        assert!(err("[[structure]]\nname='a'\ninit={circle=[1.0,1.0,1.0]}\nevolve='grow'").contains("image"));
+        assert!(
+            err("[[structure]]\nname='a'\ninit={circle=[1.0,1.0,1.0]}\nevolve='grow'")
+                .contains("image")
+        );
         assert!(err(&OK.replace("evolve = \"grow\"", "")).contains("evolve"));
-        assert!(err(&OK.replace("evolve = \"grow\"", "evolve = \"sideways\"")).contains("sideways"));
+        assert!(
+            err(&OK.replace("evolve = \"grow\"", "evolve = \"sideways\"")).contains("sideways")
+        );
         assert!(err(&OK.replace("alpha = 2.0", "alpha = -2.0")).contains("alpha"));
         assert!(err(&OK.replace("alpha = 2.0", "timestep = 5.0\nmu = 0.1")).contains("timestep*mu"));
         assert!(err(&OK.replace("px_per_mm = 20.0", "")).contains("px_per_mm"));
-        assert!(err(&OK.replace("[1.0, 2.0, 300.0, 400.0]", "[10.0, 2.0, 3.0, 400.0]")).contains("rect"));
+        assert!(
+            err(&OK.replace("[1.0, 2.0, 300.0, 400.0]", "[10.0, 2.0, 3.0, 400.0]"))
+                .contains("rect")
+        );
         assert!(err("image = 'a.png'").contains("structure"));
     }
 

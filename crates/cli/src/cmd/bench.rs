@@ -64,8 +64,17 @@ enum What {
 /// Runs `eyeforge bench`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     match a.what {
-        What::Segment { size, px_per_mm, runs, keep } => bench_segment(size, px_per_mm, runs.max(1), keep, quiet),
-        What::Accuracy { seeds, px_per_mm, json } => bench_accuracy(seeds, px_per_mm, json),
+        What::Segment {
+            size,
+            px_per_mm,
+            runs,
+            keep,
+        } => bench_segment(size, px_per_mm, runs.max(1), keep, quiet),
+        What::Accuracy {
+            seeds,
+            px_per_mm,
+            json,
+        } => bench_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
     }
 }
@@ -86,7 +95,12 @@ fn run_spec(spec: &std::path::Path) -> Result<()> {
     let per: Vec<String> = seg
         .structures
         .iter()
-        .map(|s| format!("{{\"name\":\"{}\",\"seconds\":{:.4},\"iterations\":{}}}", s.name, s.seconds, s.iterations))
+        .map(|s| {
+            format!(
+                "{{\"name\":\"{}\",\"seconds\":{:.4},\"iterations\":{}}}",
+                s.name, s.seconds, s.iterations
+            )
+        })
         .collect();
     println!(
         "{{\"load_seconds\":{t_load:.4},\"total_seconds\":{total:.4},\"peak_rss\":{},\"pixels\":{},\"structures\":[{}]}}",
@@ -102,10 +116,21 @@ fn median(v: &mut [f64]) -> f64 {
     v[v.len() / 2]
 }
 
-fn bench_segment(size: u32, px_per_mm: f64, runs: usize, keep: Option<PathBuf>, quiet: bool) -> Result<()> {
+fn bench_segment(
+    size: u32,
+    px_per_mm: f64,
+    runs: usize,
+    keep: Option<PathBuf>,
+    quiet: bool,
+) -> Result<()> {
     let tmp = tempfile::tempdir()?;
     let dir_path = keep.unwrap_or_else(|| tmp.path().join("phantom"));
-    let params = PhantomParams { seed: 7, size: Some((size, size)), px_per_mm, ..PhantomParams::default() };
+    let params = PhantomParams {
+        seed: 7,
+        size: Some((size, size)),
+        px_per_mm,
+        ..PhantomParams::default()
+    };
     let t0 = Instant::now();
     let ph = eyeforge_pipeline::phantom::generate(&params)?;
     let t_gen = t0.elapsed().as_secs_f64();
@@ -128,9 +153,13 @@ fn bench_segment(size: u32, px_per_mm: f64, runs: usize, keep: Option<PathBuf>, 
             .output()
             .context("running the timed child process")?;
         if !out.status.success() {
-            bail!("timed run failed: {}", String::from_utf8_lossy(&out.stderr).trim());
+            bail!(
+                "timed run failed: {}",
+                String::from_utf8_lossy(&out.stderr).trim()
+            );
         }
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).context("reading the child's report")?;
+        let v: serde_json::Value =
+            serde_json::from_slice(&out.stdout).context("reading the child's report")?;
         totals.push(v["total_seconds"].as_f64().unwrap_or(f64::NAN));
         loads.push(v["load_seconds"].as_f64().unwrap_or(f64::NAN));
         rss.push(v["peak_rss"].as_f64().unwrap_or(f64::NAN));
@@ -140,11 +169,24 @@ fn bench_segment(size: u32, px_per_mm: f64, runs: usize, keep: Option<PathBuf>, 
     let rss_med = median(&mut rss);
     println!("| quantity | value |");
     println!("|---|---|");
-    println!("| image | {size}×{size} px, {px_per_mm} px/mm, {} structures |", last["structures"].as_array().map_or(0, |a| a.len()));
+    println!(
+        "| image | {size}×{size} px, {px_per_mm} px/mm, {} structures |",
+        last["structures"].as_array().map_or(0, |a| a.len())
+    );
     println!("| runs | {runs} (median reported) |");
-    println!("| wall time, load + segment all structures | {:.3} s |", median(&mut totals));
-    println!("| of which image load + plan | {:.3} s |", median(&mut loads));
-    println!("| peak resident memory | {:.0} MiB = {:.1} bytes/pixel |", rss_med / 1048576.0, rss_med / px);
+    println!(
+        "| wall time, load + segment all structures | {:.3} s |",
+        median(&mut totals)
+    );
+    println!(
+        "| of which image load + plan | {:.3} s |",
+        median(&mut loads)
+    );
+    println!(
+        "| peak resident memory | {:.0} MiB = {:.1} bytes/pixel |",
+        rss_med / 1048576.0,
+        rss_med / px
+    );
     if let Some(arr) = last["structures"].as_array() {
         for s in arr {
             println!(
@@ -163,7 +205,11 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     PhantomParams {
         seed,
         px_per_mm,
-        style: if seed % 2 == 0 { Style::Histology } else { Style::Cryosection },
+        style: if seed % 2 == 0 {
+            Style::Histology
+        } else {
+            Style::Cryosection
+        },
         damage: Damage {
             wall_deformation: seed % 3 == 0,
             lens_tilt: seed % 3 == 1,
@@ -212,13 +258,17 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
         );
     }
     let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
-    println!("\nmedian time per phantom (generate + segment all structures): {:.2} s", median(&mut secs));
+    println!(
+        "\nmedian time per phantom (generate + segment all structures): {:.2} s",
+        median(&mut secs)
+    );
     if let Some(path) = json {
         let v: Vec<_> = rows
             .iter()
             .map(|(seed, style, s, acc)| serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s, "structures": acc}))
             .collect();
-        std::fs::write(&path, serde_json::to_string_pretty(&v)?).with_context(|| path.display().to_string())?;
+        std::fs::write(&path, serde_json::to_string_pretty(&v)?)
+            .with_context(|| path.display().to_string())?;
     }
     Ok(())
 }

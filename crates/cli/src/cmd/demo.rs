@@ -20,8 +20,9 @@ pub struct Args {
 /// Runs `eyeforge demo`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let mut progress = SegmentProgress::new(quiet);
-    let report =
-        eyeforge_pipeline::demo::run_demo(&a.phantom.params(), &a.out, &mut |ev| progress.on_event(ev))?;
+    let report = eyeforge_pipeline::demo::run_demo(&a.phantom.params(), &a.out, &mut |ev| {
+        progress.on_event(ev)
+    })?;
     if !quiet {
         println!("| structure | Dice | mean boundary (px) | Hausdorff (px) | iterations |");
         println!("|---|---|---|---|---|");

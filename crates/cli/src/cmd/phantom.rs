@@ -63,20 +63,30 @@ pub struct PhantomOpts {
 }
 
 fn parse_style(s: &str) -> std::result::Result<Style, String> {
-    s.parse::<Style>().map_err(|_| format!("unknown style {s:?}; use histology or cryosection"))
+    s.parse::<Style>()
+        .map_err(|_| format!("unknown style {s:?}; use histology or cryosection"))
 }
 
 fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
-    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("size {s:?} must look like 1024x768"))?;
-    let w = w.trim().parse::<u32>().map_err(|_| format!("size {s:?}: bad width"))?;
-    let h = h.trim().parse::<u32>().map_err(|_| format!("size {s:?}: bad height"))?;
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("size {s:?} must look like 1024x768"))?;
+    let w = w
+        .trim()
+        .parse::<u32>()
+        .map_err(|_| format!("size {s:?}: bad width"))?;
+    let h = h
+        .trim()
+        .parse::<u32>()
+        .map_err(|_| format!("size {s:?}: bad height"))?;
     Ok((w, h))
 }
 
 impl PhantomOpts {
     /// The phantom parameters these options describe.
     pub fn params(&self) -> PhantomParams {
-        let has = |k: DamageKind| self.damage.contains(&k) || self.damage.contains(&DamageKind::All);
+        let has =
+            |k: DamageKind| self.damage.contains(&k) || self.damage.contains(&DamageKind::All);
         PhantomParams {
             seed: self.seed,
             style: self.style,

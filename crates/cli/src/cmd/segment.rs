@@ -29,7 +29,13 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let plan = plan_file(&a.spec, a.max_pixels)?;
     let dir = OutputDir::create(&a.out)?;
     let mut progress = SegmentProgress::new(quiet);
-    let seg = run(&plan, &RunOptions { keep_phi: a.save_phi }, &mut |ev| progress.on_event(ev))?;
+    let seg = run(
+        &plan,
+        &RunOptions {
+            keep_phi: a.save_phi,
+        },
+        &mut |ev| progress.on_event(ev),
+    )?;
     let rgb = plan.image.to_rgb8();
     write_segmentation(&dir, "", &rgb, &seg)?;
     let out = dir.commit()?;
