@@ -12,10 +12,19 @@ use crate::PhantomError;
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Style {
-    /// H&E-stained section on a light, unevenly lit background: pink/purple tissues.
+    /// H&E-stained section on a near-white, unevenly lit background: deep-pink fibrous
+    /// sclera and lighter cornea (lamellae and clefts along the wall) with a thin purple
+    /// epithelium, a black-brown choroid line and a layered purple retina, pink-purple iris
+    /// stroma with a black posterior pigment layer, a darker purple ciliary body with dark
+    /// inner pigment, a uniformly pink finely grained lens, empty (background) chambers with a
+    /// faint gel haze at the vitreous edge; pale yellow lobular fat, red-pink striated muscle,
+    /// a pale lavender nerve in a pink dural sheath.
     #[default]
     Histology,
-    /// Fresh or frozen section in natural colours: white sclera, brown uvea, amber lens.
+    /// Fresh/frozen section in natural colours on pale grey-blue: ivory fibrous sclera,
+    /// translucent grey-white cornea, brown-black choroid and ciliary body, brown iris with a
+    /// black pigment layer, amber lens with a darker nucleus, pale pink-grey retina, clear
+    /// vitreous; yellow fat, dark red muscle, cream nerve.
     Cryosection,
 }
 
