@@ -1,0 +1,56 @@
+//! Schematic eyes reproduce their published dimensions; surfaces are conforming.
+
+use eyeforge_model::{schematic, SchematicEye};
+
+#[test]
+fn schematic_eyes_reproduce_published_dimensions() {
+    eprintln!(
+        "{:<13} {:>9} {:>9} {:>9} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8}",
+        "eye", "CCT", "ACD", "LT", "VD", "AL-wall", "Rca", "Rcp", "Rla", "Rlp"
+    );
+    for eye in SchematicEye::ALL {
+        let m = schematic(eye, None).unwrap_or_else(|e| panic!("{}: {e}", eye.name()));
+        let p = eye.params();
+        let ms = &m.measurements;
+        let g = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        let al_retina = g(ms.axial_length) - g(ms.sclera_thickness_posterior);
+        eprintln!(
+            "{:<13} {:>9.6} {:>9.6} {:>9.6} {:>9.5} {:>9.5} {:>8.4} {:>8.4} {:>8.4} {:>8.4}",
+            eye.name(),
+            g(ms.central_corneal_thickness),
+            g(ms.anterior_chamber_depth),
+            g(ms.lens_thickness),
+            g(ms.vitreous_depth),
+            al_retina,
+            g(ms.cornea_anterior_radius),
+            g(ms.cornea_posterior_radius),
+            g(ms.lens_anterior_radius),
+            g(ms.lens_posterior_radius),
+        );
+        for w in &m.warnings {
+            eprintln!("   warning: {w}");
+        }
+        let exact = [
+            (ms.central_corneal_thickness, p.cct, "cct"),
+            (ms.anterior_chamber_depth, p.acd, "acd"),
+            (ms.lens_thickness, p.lt, "lt"),
+            (ms.vitreous_depth, p.vd, "vd"),
+            (Some(al_retina), p.axial_length_to_retina(), "axial length to retina"),
+        ];
+        for (v, want, what) in exact {
+            let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
+            assert!((v - want).abs() < 1e-9, "{}: {what} {v} vs {want}", eye.name());
+        }
+        let radii = [
+            (ms.cornea_anterior_radius, p.cornea_ant.0, "cornea anterior R"),
+            (ms.cornea_posterior_radius, p.cornea_post.0, "cornea posterior R"),
+            (ms.lens_anterior_radius, p.lens_ant.0, "lens anterior R"),
+            (ms.lens_posterior_radius, p.lens_post.0, "lens posterior R"),
+        ];
+        for (v, want, what) in radii {
+            let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
+            assert!((v - want).abs() < 0.005 * want.abs(), "{}: {what} {v} vs {want}", eye.name());
+        }
+        assert_eq!(m.tissues.len(), 7, "{}", eye.name());
+    }
+}
