@@ -94,7 +94,9 @@ pub enum ModelError {
     #[error("unknown schematic eye `{0}`; use one of gullstrand, navarro, liou-brennan, atchison, arizona")]
     UnknownSchematic(String),
     /// features.json does not parse.
-    #[error("features.json does not parse: {0}; expected {{\"structure\": [[x, y], …], …}} in pixels")]
+    #[error(
+        "features.json does not parse: {0}; expected {{\"structure\": [[x, y], …], …}} in pixels"
+    )]
     FeaturesParse(String),
 }
 

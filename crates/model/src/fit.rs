@@ -14,8 +14,9 @@ pub(crate) fn solve3(mut a: [[f64; 3]; 3], mut b: [f64; 3]) -> Option<[f64; 3]> 
         b.swap(c, p);
         for r in c + 1..3 {
             let f = a[r][c] / a[c][c];
-            for k in c..3 {
-                a[r][k] -= f * a[c][k];
+            let pivot_row = a[c];
+            for (x, y) in a[r].iter_mut().zip(pivot_row).skip(c) {
+                *x -= f * y;
             }
             b[r] -= f * b[c];
         }
@@ -39,7 +40,9 @@ pub(crate) fn fit_circle(points: &[Point2]) -> Option<(Point2, f64)> {
         return None;
     }
     let n = points.len() as f64;
-    let c = points.iter().fold(Point2::origin(), |acc, p| acc + p.coords / n);
+    let c = points
+        .iter()
+        .fold(Point2::origin(), |acc, p| acc + p.coords / n);
     let mut a = [[0.0; 3]; 3];
     let mut b = [0.0; 3];
     for p in points {
@@ -112,6 +115,10 @@ mod tests {
             .collect();
         let r = apex_radius(&sph).unwrap();
         assert!((r - 7.8).abs() < 2e-3, "{r}");
-        assert!(solve3([[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]], [1.0; 3]).is_none());
+        assert!(solve3(
+            [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]],
+            [1.0; 3]
+        )
+        .is_none());
     }
 }

@@ -184,10 +184,14 @@ pub(crate) fn estimate_frame(
         let pca = pca_axis(&pts, Some(&wts)).map_err(geo("PCA axis (Dai Eq. 10)"))?;
         let mut axis = if let Some(deg) = a.angle_deg {
             let r = deg.to_radians();
-            Axis::new(pca.centroid, Vector2::new(r.cos(), r.sin())).map_err(geo("[axis] angle_deg"))?
+            Axis::new(pca.centroid, Vector2::new(r.cos(), r.sin()))
+                .map_err(geo("[axis] angle_deg"))?
         } else {
             let (maj, min) = (pca.major_axis(), pca.minor_axis());
-            let (rm, rn) = (mirror_residual(&maj, &curves), mirror_residual(&min, &curves));
+            let (rm, rn) = (
+                mirror_residual(&maj, &curves),
+                mirror_residual(&min, &curves),
+            );
             if rn < rm {
                 min
             } else {
@@ -234,7 +238,9 @@ pub(crate) fn estimate_frame(
     if ts.len() < 2 {
         return Err(ModelError::BadProfile {
             name: "globe_outer".into(),
-            message: "does not cross the symmetry axis twice; check the contour or give [axis] points".into(),
+            message:
+                "does not cross the symmetry axis twice; check the contour or give [axis] points"
+                    .into(),
         });
     }
     let t0 = ts.iter().copied().fold(f64::INFINITY, f64::min);
@@ -279,10 +285,12 @@ pub(crate) fn estimate_frame(
 
 /// `(min s, max s − min s)` of the polygon about the axis.
 pub(crate) fn lateral_extent(axis: &Axis, poly: &[Point2]) -> (f64, f64) {
-    let (lo, hi) = poly.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
-        let s = axis.to_axial(*p).1;
-        (lo.min(s), hi.max(s))
-    });
+    let (lo, hi) = poly
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            let s = axis.to_axial(*p).1;
+            (lo.min(s), hi.max(s))
+        });
     (lo, hi - lo)
 }
 

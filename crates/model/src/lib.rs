@@ -41,6 +41,8 @@
 //! [doi:10.1155/2010/921469]: https://doi.org/10.1155/2010/921469
 
 #![deny(missing_docs)]
+// `!(x > y)` is used on purpose: it is true for NaN, which is how inputs are rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod error;
 mod fit;
@@ -62,7 +64,9 @@ pub use model::{
     Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, Tissue,
 };
 pub use region::TISSUES;
-pub use schematic::{conic_sag, schematic, SchematicEye, SchematicParams};
+pub use schematic::{
+    conic_sag, schematic, schematic_profiles, HalfProfiles, SchematicEye, SchematicParams,
+};
 pub use spec::{
     AnteriorHint, AxisSpec, Features, HalfChoice, LimbusSpec, ModelOptions, ModelSpec, Placement,
     ScaleMethod, ScaleSpec, TissueSpec, Weighting, STRUCTURES,
@@ -94,7 +98,9 @@ pub fn build(
     let mut warnings = Vec::new();
     for (name, polys) in contours {
         if !STRUCTURES.contains(&name.as_str()) {
-            warnings.push(format!("structure `{name}` is not used by the model and was ignored"));
+            warnings.push(format!(
+                "structure `{name}` is not used by the model and was ignored"
+            ));
             continue;
         }
         for (c, p) in polys.iter().enumerate() {
@@ -144,15 +150,38 @@ pub fn build(
                 .total_cmp(&eyeforge_core::signed_area(b).abs())
         })
     };
-    let outer = axial_profile("globe_outer", largest("globe_outer").unwrap(), &frame, half, &mut warnings)?;
-    let inner = axial_profile("globe_inner", largest("globe_inner").unwrap(), &frame, half, &mut warnings)?;
+    let outer = axial_profile(
+        "globe_outer",
+        largest("globe_outer").unwrap(),
+        &frame,
+        half,
+        &mut warnings,
+    )?;
+    let inner = axial_profile(
+        "globe_inner",
+        largest("globe_inner").unwrap(),
+        &frame,
+        half,
+        &mut warnings,
+    )?;
     let mut lens = match largest("lens") {
         Some(p) => Some(axial_profile("lens", p, &frame, half, &mut warnings)?),
         None => None,
     };
-    let mut iris = blob_profile("iris", &usable(contours, "iris"), &frame, half, &mut warnings)?;
-    let mut ciliary =
-        blob_profile("ciliary_body", &usable(contours, "ciliary_body"), &frame, half, &mut warnings)?;
+    let mut iris = blob_profile(
+        "iris",
+        &usable(contours, "iris"),
+        &frame,
+        half,
+        &mut warnings,
+    )?;
+    let mut ciliary = blob_profile(
+        "ciliary_body",
+        &usable(contours, "ciliary_body"),
+        &frame,
+        half,
+        &mut warnings,
+    )?;
     // Schematic replacements.
     let mut sources: BTreeMap<&str, String> = BTreeMap::new();
     for (name, t) in &spec.tissue {
@@ -163,12 +192,14 @@ pub fn build(
         let sec = schematic::section(eye, None)?;
         let k = match t.placement {
             Placement::Apex => 1.0,
-            Placement::AxialLength => {
-                outer.last().unwrap().y / sec.outer.last().unwrap().y
-            }
+            Placement::AxialLength => outer.last().unwrap().y / sec.outer.last().unwrap().y,
         };
         let scale = |v: &Option<Vec<Point2>>| {
-            v.as_ref().map(|p| p.iter().map(|q| Point2::new(q.x * k, q.y * k)).collect::<Vec<_>>())
+            v.as_ref().map(|p| {
+                p.iter()
+                    .map(|q| Point2::new(q.x * k, q.y * k))
+                    .collect::<Vec<_>>()
+            })
         };
         match name.as_str() {
             "lens" => lens = scale(&sec.lens),
@@ -205,7 +236,11 @@ pub fn build(
             }
             let q = best.0;
             let (s, z) = frame.to_model_signed(q);
-            let r = if s.abs() * ppm <= spec.model.axis_snap_px { 0.0 } else { s.abs() };
+            let r = if s.abs() * ppm <= spec.model.axis_snap_px {
+                0.0
+            } else {
+                s.abs()
+            };
             let rz = Point2::new(r, z);
             match name.as_str() {
                 "globe_outer" => manual.push((Target::Outer, rz)),
@@ -219,9 +254,9 @@ pub fn build(
     let limbus = match &spec.model.limbus {
         None => LimbusChoice::Auto,
         Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
-        Some(LimbusSpec { point_px: Some(p), .. }) => {
-            LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1])))
-        }
+        Some(LimbusSpec {
+            point_px: Some(p), ..
+        }) => LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1]))),
         Some(_) => LimbusChoice::Auto,
     };
     let sec = Section {
@@ -244,7 +279,10 @@ pub fn build(
         .tissues
         .into_iter()
         .map(|(n, poly, refs)| {
-            let src = sources.get(n.as_str()).cloned().unwrap_or_else(|| "image".into());
+            let src = sources
+                .get(n.as_str())
+                .cloned()
+                .unwrap_or_else(|| "image".into());
             make_tissue(&n, &src, poly, refs)
         })
         .collect();

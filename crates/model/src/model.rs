@@ -187,7 +187,10 @@ impl Measurements {
             ("lens_anterior_radius", self.lens_anterior_radius),
             ("lens_posterior_radius", self.lens_posterior_radius),
             ("sclera_thickness_equator", self.sclera_thickness_equator),
-            ("sclera_thickness_posterior", self.sclera_thickness_posterior),
+            (
+                "sclera_thickness_posterior",
+                self.sclera_thickness_posterior,
+            ),
         ]
     }
 }
@@ -234,7 +237,12 @@ pub struct Model {
     pub warnings: Vec<String>,
 }
 
-pub(crate) fn make_tissue(name: &str, source: &str, region: Vec<Point2>, chains: Vec<ChainRef>) -> Tissue {
+pub(crate) fn make_tissue(
+    name: &str,
+    source: &str,
+    region: Vec<Point2>,
+    chains: Vec<ChainRef>,
+) -> Tissue {
     let mut closed = region.clone();
     closed.push(region[0]);
     Tissue {
@@ -266,7 +274,9 @@ fn subdivide(region: &[Point2], max_edge: f64) -> Vec<Point2> {
         }
         let swap = (b.x, b.y) < (a.x, a.y);
         let (p, q) = if swap { (b, a) } else { (a, b) };
-        let mut mid: Vec<Point2> = (1..k).map(|m| p + (q - p) * (m as f64 / k as f64)).collect();
+        let mut mid: Vec<Point2> = (1..k)
+            .map(|m| p + (q - p) * (m as f64 / k as f64))
+            .collect();
         if swap {
             mid.reverse();
         }
@@ -347,14 +357,26 @@ impl Model {
         };
         let anat = |q: &str| -> (Vec<(String, f64)>, Option<[f64; 2]>) {
             match q {
-                "axial_length" => (vec![("Bekerman 2014 (CT)".into(), 23.4)], Some([22.0, 24.8])),
-                "equatorial_diameter" => (vec![("Bekerman 2014 transverse".into(), 24.2)], Some([23.0, 25.5])),
+                "axial_length" => (
+                    vec![("Bekerman 2014 (CT)".into(), 23.4)],
+                    Some([22.0, 24.8]),
+                ),
+                "equatorial_diameter" => (
+                    vec![("Bekerman 2014 transverse".into(), 24.2)],
+                    Some([23.0, 25.5]),
+                ),
                 "equatorial_circumference" => (vec![("Dai et al. 2010".into(), 74.5)], None),
                 "central_corneal_thickness" => (vec![], Some([0.52, 0.54])),
                 "pupil_diameter" => (vec![], Some([3.0, 4.7])),
                 "lens_diameter" => (vec![("Rosen 2006".into(), 9.5)], Some([9.0, 10.0])),
-                "sclera_thickness_equator" => (vec![("Vurgese 2012 sclera".into(), 0.42)], Some([0.27, 0.57])),
-                "sclera_thickness_posterior" => (vec![("Vurgese 2012 sclera".into(), 0.94)], Some([0.76, 1.12])),
+                "sclera_thickness_equator" => (
+                    vec![("Vurgese 2012 sclera".into(), 0.42)],
+                    Some([0.27, 0.57]),
+                ),
+                "sclera_thickness_posterior" => (
+                    vec![("Vurgese 2012 sclera".into(), 0.94)],
+                    Some([0.76, 1.12]),
+                ),
                 _ => (vec![], None),
             }
         };
@@ -382,7 +404,12 @@ impl Model {
 
 /// Axis interval `(z_min, z_max)` of a region (its vertices with `r == 0`).
 fn axis_interval(t: &Tissue) -> Option<(f64, f64)> {
-    let zs: Vec<f64> = t.region.iter().filter(|p| p.x == 0.0).map(|p| p.y).collect();
+    let zs: Vec<f64> = t
+        .region
+        .iter()
+        .filter(|p| p.x == 0.0)
+        .map(|p| p.y)
+        .collect();
     if zs.len() < 2 {
         return None;
     }
@@ -412,7 +439,10 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
     };
     let cornea = iv("cornea");
     let lens = iv("lens");
-    let outer_all: Vec<Point2> = ["cornea", "sclera"].iter().flat_map(|t| iface(t, "outside")).collect();
+    let outer_all: Vec<Point2> = ["cornea", "sclera"]
+        .iter()
+        .flat_map(|t| iface(t, "outside"))
+        .collect();
     let eq = outer_all.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x));
     let axial = tissues
         .iter()

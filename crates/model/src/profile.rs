@@ -45,7 +45,10 @@ pub(crate) fn self_intersection(poly: &[Point2]) -> Option<(usize, usize)> {
         return None;
     }
     let minx = p.iter().map(|q| q.x).fold(f64::INFINITY, f64::min);
-    let shifted: Vec<Point2> = p.iter().map(|q| Point2::new(q.x - minx + 1.0, q.y)).collect();
+    let shifted: Vec<Point2> = p
+        .iter()
+        .map(|q| Point2::new(q.x - minx + 1.0, q.y))
+        .collect();
     match revolve_region(&shifted, 3) {
         Err(GeometryError::SelfIntersection { first, second }) => Some((first, second)),
         _ => None,
@@ -153,8 +156,7 @@ pub(crate) fn axial_profile_sz(
     let arc1 = walk(a, b);
     let mut arc2 = walk(b, a);
     arc2.reverse();
-    let mean_s =
-        |v: &[(f64, f64)]| v.iter().map(|p| p.0).sum::<f64>() / v.len().max(1) as f64;
+    let mean_s = |v: &[(f64, f64)]| v.iter().map(|p| p.0).sum::<f64>() / v.len().max(1) as f64;
     let (up, lo) = if mean_s(&arc1) >= mean_s(&arc2) {
         (arc1, arc2)
     } else {
@@ -201,13 +203,16 @@ pub(crate) fn axial_profile_sz(
     if prof.len() < 3 {
         return Err(ModelError::BadProfile {
             name: name.into(),
-            message: "its half profile has fewer than 3 points off the axis; segment it again".into(),
+            message: "its half profile has fewer than 3 points off the axis; segment it again"
+                .into(),
         });
     }
     if let Some((i, j)) = self_intersection(&prof) {
         return Err(ModelError::BadProfile {
             name: name.into(),
-            message: format!("its half profile intersects itself (edges {i} and {j}); clean the contour"),
+            message: format!(
+                "its half profile intersects itself (edges {i} and {j}); clean the contour"
+            ),
         });
     }
     Ok(prof)
@@ -271,11 +276,16 @@ pub(crate) fn blob_profile_sz(
     }
     let [u, l] = best;
     let (u, l) = (u.map(|x| x.1), l.map(|x| x.1));
-    let pick = |x: Option<Vec<Point2>>, y: Option<Vec<Point2>>, which: &str, warnings: &mut Vec<String>| {
+    let pick = |x: Option<Vec<Point2>>,
+                y: Option<Vec<Point2>>,
+                which: &str,
+                warnings: &mut Vec<String>| {
         match (x, y) {
             (Some(a), _) => Some(a),
             (None, Some(b)) => {
-                warnings.push(format!("{name}: no contour on the {which} half; the other half is used"));
+                warnings.push(format!(
+                    "{name}: no contour on the {which} half; the other half is used"
+                ));
                 Some(b)
             }
             (None, None) => None,
@@ -293,7 +303,9 @@ pub(crate) fn blob_profile_sz(
         if let Some((i, j)) = self_intersection(p) {
             return Err(ModelError::BadProfile {
                 name: name.into(),
-                message: format!("its half profile intersects itself (edges {i} and {j}); clean the contour"),
+                message: format!(
+                    "its half profile intersects itself (edges {i} and {j}); clean the contour"
+                ),
             });
         }
     }

@@ -196,7 +196,10 @@ impl Raster {
     }
     fn centre(&self, k: usize) -> Point2 {
         let (i, j) = (k % self.nr, k / self.nr);
-        Point2::new((i as f64 + 0.5) * self.h, self.z0 + (j as f64 + 0.5) * self.h)
+        Point2::new(
+            (i as f64 + 0.5) * self.h,
+            self.z0 + (j as f64 + 0.5) * self.h,
+        )
     }
     fn vertex(&self, i: usize, j: usize) -> Point2 {
         Point2::new(i as f64 * self.h, self.z0 + j as f64 * self.h)
@@ -265,9 +268,8 @@ impl Raster {
                 }
             }
             let mut changed = 0;
-            for k in 0..n {
-                let c = comp[k];
-                if let Some(v) = votes.get(&c) {
+            for (k, c) in comp.iter().enumerate() {
+                if let Some(v) = votes.get(c) {
                     if let Some((&l, _)) = v.iter().max_by_key(|(l, n)| (**n, 255 - rank(**l))) {
                         self.lab[k] = l;
                         changed += 1;
@@ -301,8 +303,16 @@ impl Raster {
                     if !(d1 || d2) {
                         continue;
                     }
-                    let take1 = if d1 && d2 { rank(l[sw]) <= rank(l[se]) } else { d1 };
-                    let (winner, a, b) = if take1 { (l[sw], se, nw) } else { (l[se], sw, ne) };
+                    let take1 = if d1 && d2 {
+                        rank(l[sw]) <= rank(l[se])
+                    } else {
+                        d1
+                    };
+                    let (winner, a, b) = if take1 {
+                        (l[sw], se, nw)
+                    } else {
+                        (l[se], sw, ne)
+                    };
                     let k = if rank(l[a]) >= rank(l[b]) { a } else { b };
                     self.lab[k] = winner;
                     changed = true;
@@ -442,7 +452,10 @@ impl Projector {
 
     /// Nearest point within the radius.
     fn nearest(&self, p: Point2) -> Option<(Point2, f64)> {
-        let key = ((p.x / self.cs).floor() as i64, (p.y / self.cs).floor() as i64);
+        let key = (
+            (p.x / self.cs).floor() as i64,
+            (p.y / self.cs).floor() as i64,
+        );
         let mut best: Option<(Point2, f64)> = None;
         for &id in self.buckets.get(&key)? {
             let (a, b) = self.segs[id as usize];
@@ -506,7 +519,11 @@ fn inward_normal(q: &[Point2], k: usize, step: f64) -> Vector2 {
     let back = ((0.3 / step).ceil() as usize).max(1);
     let a = q[k.saturating_sub(back)];
     let b = q[k];
-    let t = if (b - a).norm() > 0.0 { (b - a).normalize() } else { Vector2::new(1.0, 0.0) };
+    let t = if (b - a).norm() > 0.0 {
+        (b - a).normalize()
+    } else {
+        Vector2::new(1.0, 0.0)
+    };
     // The outer profile runs counter-clockwise around the globe region: the interior is left.
     Vector2::new(-t.y, t.x)
 }
@@ -563,22 +580,32 @@ pub(crate) fn limbus_segment(
         }
     };
     let pci = ray_hit(lo, n, inner, 3.0).unwrap_or_else(|| {
-        warnings.push("limbus: the inward normal misses globe_inner; the nearest inner point is used".into());
+        warnings.push(
+            "limbus: the inward normal misses globe_inner; the nearest inner point is used".into(),
+        );
         nearest_on_polyline(lo, inner, false).map_or(lo, |q| q.point)
     });
     [lo, pci]
 }
+
+/// The assembled regions, the corneoscleral segment and the aqueous/vitreous segment.
+pub(crate) type AssembledSection = (Assembled, [Point2; 2], Option<[Point2; 2]>);
 
 /// Builds the tissue regions of a section (module documentation).
 pub(crate) fn assemble(
     sec: &Section,
     opt: &RegionOptions,
     warnings: &mut Vec<String>,
-) -> Result<(Assembled, [Point2; 2], Option<[Point2; 2]>), ModelError> {
+) -> Result<AssembledSection, ModelError> {
     let h = opt.raster_mm;
     let rmax = sec.outer.iter().map(|p| p.x).fold(0.0, f64::max) + 4.0 * h;
     let zmin = sec.outer.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 4.0 * h;
-    let zmax = sec.outer.iter().map(|p| p.y).fold(f64::NEG_INFINITY, f64::max) + 4.0 * h;
+    let zmax = sec
+        .outer
+        .iter()
+        .map(|p| p.y)
+        .fold(f64::NEG_INFINITY, f64::max)
+        + 4.0 * h;
     let nr = (rmax / h).ceil() as usize;
     let nz = ((zmax - zmin) / h).ceil() as usize;
     if nr * nz > 200_000_000 {
@@ -635,12 +662,16 @@ pub(crate) fn assemble(
         }
         r.lab[k] = l;
     }
-    if lens_n > 0 && lens_out as f64 > 0.05 * lens_n as f64 {
-        return Err(ModelError::Impossible(format!(
-            "{:.2} mm² of the lens ({:.0} %) lies outside globe_inner; check the lens contour and the axis",
-            area(lens_out),
-            100.0 * lens_out as f64 / lens_n as f64
-        )));
+    if let Some(lp) = &sec.lens {
+        let lens_area = eyeforge_core::signed_area(lp).abs();
+        let inside = area(lens_n - lens_out);
+        if inside < 0.95 * lens_area {
+            return Err(ModelError::Impossible(format!(
+                "{:.2} mm² of the lens ({:.0} %) lies outside globe_inner; check the lens contour and the axis",
+                lens_area - inside,
+                100.0 * (1.0 - inside / lens_area.max(1e-300))
+            )));
+        }
     }
     if inner_n > 0 && inner_out as f64 > 0.01 * inner_n as f64 {
         return Err(ModelError::Impossible(format!(
@@ -652,7 +683,10 @@ pub(crate) fn assemble(
         (over_li, "lens over iris"),
         (over_lc, "lens over ciliary_body"),
         (over_ic, "iris over ciliary_body"),
-        (lens_out + uvea_out, "wall over lens/iris/ciliary_body outside globe_inner"),
+        (
+            lens_out + uvea_out,
+            "wall over lens/iris/ciliary_body outside globe_inner",
+        ),
     ] {
         if n > 0 {
             warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
@@ -676,11 +710,15 @@ pub(crate) fn assemble(
     let cells = r.segment_cells(limbus[0] - d * (3.0 * h), limbus[1] + d * (3.0 * h));
     let seed = r.axis_seed(WALL, &cells);
     let apex = sec.outer[0];
-    let (nc, ns) = r.split(WALL, &cells, seed, limbus[0], limbus[1], apex, CORNEA, SCLERA);
+    let (nc, ns) = r.split(
+        WALL, &cells, seed, limbus[0], limbus[1], apex, CORNEA, SCLERA,
+    );
     if nc == 0 || ns == 0 {
         return Err(ModelError::Assembly {
             tissue: if nc == 0 { "cornea" } else { "sclera" }.into(),
-            message: "the limbus does not divide the wall into cornea and sclera; give [model] limbus".into(),
+            message:
+                "the limbus does not divide the wall into cornea and sclera; give [model] limbus"
+                    .into(),
         });
     }
     // --- aqueous / vitreous -----------------------------------------------------------------
@@ -707,7 +745,11 @@ pub(crate) fn assemble(
                     hit.unwrap_or(Point2::new(rmax, e.y))
                 }
             };
-            let dir = if (t - e).norm() > 0.0 { (t - e).normalize() } else { Vector2::new(1.0, 0.0) };
+            let dir = if (t - e).norm() > 0.0 {
+                (t - e).normalize()
+            } else {
+                Vector2::new(1.0, 0.0)
+            };
             let mut cells = Vec::new();
             let tlen = (t - e).norm();
             let mut u = -3.0 * h;
@@ -792,7 +834,13 @@ fn is_junction(r: &Raster, i: usize, j: usize) -> bool {
     d.len() >= 3
 }
 
-fn trace(r: &Raster, visited: &mut [bool], start: (usize, usize), dir: usize, loop_ok: bool) -> RawChain {
+fn trace(
+    r: &Raster,
+    visited: &mut [bool],
+    start: (usize, usize),
+    dir: usize,
+    loop_ok: bool,
+) -> RawChain {
     let (left, right) = edge_labels(r, start.0, start.1, dir);
     let mut verts = vec![start];
     let (mut cur, mut d) = (start, dir);
@@ -971,7 +1019,11 @@ fn trace_and_build(
     let mut chains: Vec<Chain> = Vec::with_capacity(raw.len());
     let target_of = |c: &RawChain| -> Option<Target> {
         match pair_source(c.left, c.right)? {
-            0 => Some(if c.left == OUT || c.right == OUT { Target::Outer } else { Target::Inner }),
+            0 => Some(if c.left == OUT || c.right == OUT {
+                Target::Outer
+            } else {
+                Target::Inner
+            }),
             1 => Some(Target::Lens),
             2 => Some(Target::Iris),
             3 => Some(Target::Ciliary),
@@ -992,7 +1044,11 @@ fn trace_and_build(
                     _ => p0,
                 };
                 let last = *pts.last().unwrap();
-                let keep_r = if axis_end { q.x >= opt.axis_snap_mm.max(1e-9) } else { q.x > 0.0 };
+                let keep_r = if axis_end {
+                    q.x >= opt.axis_snap_mm.max(1e-9)
+                } else {
+                    q.x > 0.0
+                };
                 if keep_r && (q - last).norm() > 0.25 * h && (q - b).norm() > 0.25 * h {
                     pts.push(q);
                 }
@@ -1015,7 +1071,10 @@ fn trace_and_build(
             .min_by(|a, b| a.1.distance.total_cmp(&b.1.distance));
         if let Some((k, n)) = best {
             let pts = &pts_of[k];
-            let mut arc: f64 = pts[..=n.segment].windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            let mut arc: f64 = pts[..=n.segment]
+                .windows(2)
+                .map(|w| (w[1] - w[0]).norm())
+                .sum();
             arc += n.fraction * (pts[n.segment + 1] - pts[n.segment]).norm();
             manual[k].push((arc, p));
         }
@@ -1028,7 +1087,10 @@ fn trace_and_build(
             (ChainKind::Axis, vec![a, b], None, vec![a, b])
         } else {
             let mut knots: Vec<Point2> = if manual[k].is_empty() {
-                feature_points(pts, false, tol).into_iter().map(|i| pts[i]).collect()
+                feature_points(pts, false, tol)
+                    .into_iter()
+                    .map(|i| pts[i])
+                    .collect()
             } else {
                 let mut m = manual[k].clone();
                 m.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -1079,7 +1141,7 @@ fn trace_and_build(
     }
     // Regions.
     let mut tissues = Vec::new();
-    let mut linear_tried = vec![false; 8];
+    let mut linear_tried = [false; 8];
     let mut l = 1u8;
     while l <= 7 {
         let refs = cycle_of(&raw, l)?;
@@ -1113,7 +1175,9 @@ fn trace_and_build(
             Err(e) => {
                 return Err(ModelError::Assembly {
                     tissue: label_name(l).into(),
-                    message: format!("its boundary is not a simple polygon ({e}); check the contours near it"),
+                    message: format!(
+                        "its boundary is not a simple polygon ({e}); check the contours near it"
+                    ),
                 })
             }
         }

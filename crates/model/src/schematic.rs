@@ -27,7 +27,7 @@
 //!   0.7). This is the construction of the eyeforge phantom.
 //! * **Ciliary body**: along the inner wall from the scleral spur (0.6 mm behind the inner
 //!   limbus) over 5.5 mm (Duane's 4.6–6.3), up to 1.0 thick at 17 % of its length (the
-//!   processes, whose tip bounds the aqueous), tapering to the wall at its posterior end.
+//!   processes, whose tip bounds the aqueous), tapering to 0.05 mm at its posterior end.
 //! * **Iris**: 0.5 thick (0.35 at root and margin), from the middle of the ciliary body's
 //!   anterior face to a pupil of 3.5 (Sanchis-Gimeno 2012: 3.0–4.7), bowed 0.12 anteriorly,
 //!   its margin 0.05 in front of the lens.
@@ -128,11 +128,56 @@ impl SchematicEye {
             vd,
         };
         match self {
-            SchematicEye::Gullstrand => p((7.8, 0.0), (6.5, 0.0), 0.55, 3.05, (10.2, 0.0), (-6.0, 0.0), 4.0, 16.59655),
-            SchematicEye::Navarro => p((7.72, -0.26), (6.50, 0.0), 0.55, 3.05, (10.2, -3.1316), (-6.0, -1.0), 4.0, 16.3203),
-            SchematicEye::LiouBrennan => p((7.77, -0.18), (6.40, -0.60), 0.50, 3.16, (12.40, -0.94), (-8.10, 0.96), 4.02, 16.27),
-            SchematicEye::Atchison => p((7.77, -0.15), (6.40, -0.275), 0.55, 3.15, (11.48, -5.0), (-5.90, -2.0), 3.60, 16.28),
-            SchematicEye::Arizona => p((7.8, -0.25), (6.5, -0.25), 0.55, 2.97, (12.0, -7.518749), (-5.224557, -1.353971), 3.767, 16.713),
+            SchematicEye::Gullstrand => p(
+                (7.8, 0.0),
+                (6.5, 0.0),
+                0.55,
+                3.05,
+                (10.2, 0.0),
+                (-6.0, 0.0),
+                4.0,
+                16.59655,
+            ),
+            SchematicEye::Navarro => p(
+                (7.72, -0.26),
+                (6.50, 0.0),
+                0.55,
+                3.05,
+                (10.2, -3.1316),
+                (-6.0, -1.0),
+                4.0,
+                16.3203,
+            ),
+            SchematicEye::LiouBrennan => p(
+                (7.77, -0.18),
+                (6.40, -0.60),
+                0.50,
+                3.16,
+                (12.40, -0.94),
+                (-8.10, 0.96),
+                4.02,
+                16.27,
+            ),
+            SchematicEye::Atchison => p(
+                (7.77, -0.15),
+                (6.40, -0.275),
+                0.55,
+                3.15,
+                (11.48, -5.0),
+                (-5.90, -2.0),
+                3.60,
+                16.28,
+            ),
+            SchematicEye::Arizona => p(
+                (7.8, -0.25),
+                (6.5, -0.25),
+                0.55,
+                2.97,
+                (12.0, -7.518749),
+                (-5.224557, -1.353971),
+                3.767,
+                16.713,
+            ),
         }
     }
 }
@@ -143,7 +188,11 @@ impl FromStr for SchematicEye {
         let t = s.trim().to_ascii_lowercase();
         SchematicEye::ALL
             .into_iter()
-            .find(|e| e.name() == t || (t == "gullstrand-le-grand" && *e == SchematicEye::Gullstrand) || (t == "liou_brennan" && *e == SchematicEye::LiouBrennan))
+            .find(|e| {
+                e.name() == t
+                    || (t == "gullstrand-le-grand" && *e == SchematicEye::Gullstrand)
+                    || (t == "liou_brennan" && *e == SchematicEye::LiouBrennan)
+            })
             .ok_or(ModelError::UnknownSchematic(s.to_string()))
     }
 }
@@ -195,7 +244,9 @@ fn sample(f: &dyn Fn(f64) -> Point2, a: f64, b: f64, step: f64) -> Vec<Point2> {
         len += (f(t1) - f(t0)).norm();
     }
     let n = ((len / step).ceil() as usize).max(4) * 2;
-    (0..=n).map(|k| f(a + (b - a) * k as f64 / n as f64)).collect()
+    (0..=n)
+        .map(|k| f(a + (b - a) * k as f64 / n as f64))
+        .collect()
 }
 
 fn push_all(v: &mut Vec<Point2>, w: impl IntoIterator<Item = Point2>) {
@@ -245,7 +296,10 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
     };
     let (mut u0, mut u1) = (0.0, 3.0);
     if !(g(u0) < 0.0 && g(u1) > 0.0) {
-        return Err(ModelError::Impossible(format!("{}: the posterior cornea does not meet the limbus", eye.name())));
+        return Err(ModelError::Impossible(format!(
+            "{}: the posterior cornea does not meet the limbus",
+            eye.name()
+        )));
     }
     for _ in 0..100 {
         let m = 0.5 * (u0 + u1);
@@ -267,7 +321,11 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
     let tl = (-k).acos();
     let outer = move |t: f64| Point2::new(ar * t.sin(), zc + az * t.cos());
     let nout = move |t: f64| Vector2::new(t.sin() / ar, t.cos() / az).normalize();
-    let (te, tp, tlim) = (SCLERA_EQUATOR + LINING, SCLERA_POSTERIOR + LINING, SCLERA_LIMBUS);
+    let (te, tp, tlim) = (
+        SCLERA_EQUATOR + LINING,
+        SCLERA_POSTERIOR + LINING,
+        SCLERA_LIMBUS,
+    );
     let qb = ((tlim - te) + k * (tp - te)) / (k * k + k);
     let qa_ = tp - te - qb;
     let th = move |t: f64| {
@@ -300,7 +358,11 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
         let j = tab.partition_point(|x| x.0 < s).clamp(1, tab.len() - 1);
         let (s0, p0) = tab[j - 1];
         let (s1, p1) = tab[j];
-        let f = if s1 > s0 { ((s - s0) / (s1 - s0)).clamp(0.0, 1.0) } else { 0.0 };
+        let f = if s1 > s0 {
+            ((s - s0) / (s1 - s0)).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
         p0 + (p1 - p0) * f
     };
     let nrm = |s: f64| {
@@ -322,7 +384,10 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
     let la = move |r: f64| za + conic_sag(r, lra, lqa);
     let lp = move |r: f64| zp + conic_sag(r, lrp, lqp);
     if !(la(req).is_finite() && lp(req).is_finite()) {
-        return Err(ModelError::Impossible(format!("{}: lens conics undefined at the equator", eye.name())));
+        return Err(ModelError::Impossible(format!(
+            "{}: lens conics undefined at the equator",
+            eye.name()
+        )));
     }
     let cz = za + 0.41 * p.lt;
     let (ba, bp) = (cz - za, zp - cz);
@@ -354,13 +419,15 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
         if sp <= spk {
             hmax * (1.0 - 0.3 * ((spk - sp) / spk).powi(2))
         } else {
-            hmax * (-((sp - spk) / w).powi(2)).exp() * (1.0 - smoother((sp - (lcb - 1.0)) / 1.0))
+            let hmin = 0.05;
+            hmin + (hmax - hmin)
+                * (-((sp - spk) / w).powi(2)).exp()
+                * (1.0 - smoother((sp - (lcb - 1.0)) / 1.0))
         }
     };
     let cbp = |sp: f64| at(sig_s + sp) + nrm(sig_s + sp) * hcb(sp);
     let mut cil: Vec<Point2> = sample(&|sp| at(sig_s + sp), 0.0, lcb, h);
     let mut face: Vec<Point2> = sample(&cbp, 0.0, lcb, h);
-    face.pop(); // its end is the wall point at σ' = L
     face.reverse();
     push_all(&mut cil, face);
     cil.dedup();
@@ -386,7 +453,13 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
         let pp = if pp.y < 0.0 { pp } else { -pp };
         mr + (m1 - mr) * 0.5 + pp * 0.12
     };
-    let mid = move |u: f64| Point2::from(mr.coords * ((1.0 - u) * (1.0 - u)) + mc.coords * (2.0 * u * (1.0 - u)) + m1.coords * (u * u));
+    let mid = move |u: f64| {
+        Point2::from(
+            mr.coords * ((1.0 - u) * (1.0 - u))
+                + mc.coords * (2.0 * u * (1.0 - u))
+                + m1.coords * (u * u),
+        )
+    };
     let tan = move |u: f64| ((mc - mr) * (2.0 * (1.0 - u)) + (m1 - mc) * (2.0 * u)).normalize();
     let thick = move |u: f64| {
         if u <= 0.6 {
@@ -479,5 +552,41 @@ pub fn schematic(eye: SchematicEye, axial_length: Option<f64>) -> Result<Model, 
         limbus,
         zonule,
         warnings,
+    })
+}
+
+/// The half profiles of a section in the model frame (mm): axial curves from `(0, z_a)` to
+/// `(0, z_p)` (`outer`, `inner`, `lens`), closed counter-clockwise polygons (`iris`,
+/// `ciliary`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct HalfProfiles {
+    /// `globe_outer`, apex to posterior pole.
+    pub outer: Vec<Point2>,
+    /// `globe_inner`, posterior corneal apex to the inner posterior pole.
+    pub inner: Vec<Point2>,
+    /// The lens, anterior to posterior pole.
+    pub lens: Option<Vec<Point2>>,
+    /// The iris.
+    pub iris: Option<Vec<Point2>>,
+    /// The ciliary body.
+    pub ciliary: Option<Vec<Point2>>,
+}
+
+/// The half profiles a schematic model is built from (module documentation), e.g. to draw
+/// them or to synthesize contours.
+///
+/// # Errors
+/// As [`schematic`].
+pub fn schematic_profiles(
+    eye: SchematicEye,
+    axial_length: Option<f64>,
+) -> Result<HalfProfiles, ModelError> {
+    let s = section(eye, axial_length)?;
+    Ok(HalfProfiles {
+        outer: s.outer,
+        inner: s.inner,
+        lens: s.lens,
+        iris: s.iris,
+        ciliary: s.ciliary,
     })
 }

@@ -114,7 +114,7 @@ pub struct ModelOptions {
     /// Which half of the section the profiles come from (default `mean`).
     pub half: HalfChoice,
     /// Tolerance of the automatic feature points: the polyline through them stays within this
-    /// distance of the boundary (mm, default 0.01).
+    /// distance of the boundary (mm, default 0.004).
     pub feature_tolerance_mm: f64,
     /// A manual feature within this distance of its contour snaps onto it (px, default 5).
     pub snap_radius_px: f64,
@@ -133,7 +133,7 @@ impl Default for ModelOptions {
     fn default() -> Self {
         Self {
             half: HalfChoice::Mean,
-            feature_tolerance_mm: 0.01,
+            feature_tolerance_mm: 0.004,
             snap_radius_px: 5.0,
             axis_snap_px: 1.0,
             raster_mm: 0.01,
@@ -254,7 +254,10 @@ impl Features {
             if !STRUCTURES.contains(&name.as_str()) {
                 return Err(unknown("features.json", "structure", name, &STRUCTURES));
             }
-            if let Some(i) = pts.iter().position(|p| !(p[0].is_finite() && p[1].is_finite())) {
+            if let Some(i) = pts
+                .iter()
+                .position(|p| !(p[0].is_finite() && p[1].is_finite()))
+            {
                 return Err(ModelError::BadSpec {
                     field: format!("features.json {name}[{i}]"),
                     message: "point is not finite; give [x, y] in pixels".into(),

@@ -51,7 +51,11 @@ const H: f64 = 0.01;
 fn raster(polys: &[Vec<Point2>], z0: f64, nr: usize, nz: usize) -> Vec<bool> {
     let p: Vec<Vec<Point2>> = polys
         .iter()
-        .map(|p| p.iter().map(|q| Point2::new(q.x / H - 0.5, (q.y - z0) / H - 0.5)).collect())
+        .map(|p| {
+            p.iter()
+                .map(|q| Point2::new(q.x / H - 0.5, (q.y - z0) / H - 0.5))
+                .collect()
+        })
         .collect();
     fill_polygons(nz, nr, &p).into_vec()
 }
@@ -80,18 +84,30 @@ struct Outcome {
 fn truth_wall(t: &Truth) -> (f64, f64) {
     let m = &t.measurements;
     let post = m.axial_length
-        - (m.central_corneal_thickness + m.anterior_chamber_depth + m.lens_thickness + m.vitreous_depth);
+        - (m.central_corneal_thickness
+            + m.anterior_chamber_depth
+            + m.lens_thickness
+            + m.vitreous_depth);
     let tf = TruthFrame::new(t);
     let poly = |name: &str| -> Vec<Point2> {
-        t.structures.iter().find(|r| r.name == name).unwrap().polygons[0]
+        t.structures
+            .iter()
+            .find(|r| r.name == name)
+            .unwrap()
+            .polygons[0]
             .iter()
             .map(|q| tf.sz(*q))
             .collect()
     };
     let (o, i) = (poly("globe_outer"), poly("globe_inner"));
     let side = |sign: f64| {
-        let p = *o.iter().max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x))).unwrap();
-        eyeforge_geometry::nearest_on_polyline(p, &i, true).unwrap().distance
+        let p = *o
+            .iter()
+            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))
+            .unwrap();
+        eyeforge_geometry::nearest_on_polyline(p, &i, true)
+            .unwrap()
+            .distance
     };
     (0.5 * (side(1.0) + side(-1.0)), post)
 }
@@ -131,20 +147,90 @@ fn check(seed: u64, style: Style, angle: f64) -> Outcome {
     let ms = &model.measurements;
     let g = |v: Option<f64>| v.unwrap_or(f64::NAN);
     let meas = vec![
-        ("axial_length", g(ms.axial_length), tm.axial_length, tol(tm.axial_length, 0.01)),
-        ("equatorial_diameter", g(ms.equatorial_diameter), tm.equatorial_diameter, tol(tm.equatorial_diameter, 0.01)),
-        ("central_corneal_thickness", g(ms.central_corneal_thickness), tm.central_corneal_thickness, tol(tm.central_corneal_thickness, 0.02)),
-        ("anterior_chamber_depth", g(ms.anterior_chamber_depth), tm.anterior_chamber_depth, tol(tm.anterior_chamber_depth, 0.02)),
-        ("lens_thickness", g(ms.lens_thickness), tm.lens_thickness, tol(tm.lens_thickness, 0.02)),
-        ("lens_diameter", g(ms.lens_diameter), tm.lens_diameter, tol(tm.lens_diameter, 0.02)),
-        ("vitreous_depth", g(ms.vitreous_depth), tm.vitreous_depth, tol(tm.vitreous_depth, 0.02)),
-        ("pupil_diameter", g(ms.pupil_diameter), tm.pupil_diameter, tol(tm.pupil_diameter, 0.02)),
-        ("cornea_anterior_radius", g(ms.cornea_anterior_radius), tm.cornea_anterior_radius, tol(tm.cornea_anterior_radius, 0.02)),
-        ("cornea_posterior_radius", g(ms.cornea_posterior_radius), tm.cornea_posterior_radius, tol(tm.cornea_posterior_radius, 0.02)),
-        ("lens_anterior_radius", g(ms.lens_anterior_radius), tm.lens_anterior_radius, tol(tm.lens_anterior_radius, 0.02)),
-        ("lens_posterior_radius", g(ms.lens_posterior_radius), tm.lens_posterior_radius, tol(tm.lens_posterior_radius, 0.02)),
-        ("wall_thickness_equator*", g(ms.sclera_thickness_equator), wall_eq, tol(wall_eq, 0.02)),
-        ("wall_thickness_posterior*", g(ms.sclera_thickness_posterior), wall_post, tol(wall_post, 0.02)),
+        (
+            "axial_length",
+            g(ms.axial_length),
+            tm.axial_length,
+            tol(tm.axial_length, 0.01),
+        ),
+        (
+            "equatorial_diameter",
+            g(ms.equatorial_diameter),
+            tm.equatorial_diameter,
+            tol(tm.equatorial_diameter, 0.01),
+        ),
+        (
+            "central_corneal_thickness",
+            g(ms.central_corneal_thickness),
+            tm.central_corneal_thickness,
+            tol(tm.central_corneal_thickness, 0.02),
+        ),
+        (
+            "anterior_chamber_depth",
+            g(ms.anterior_chamber_depth),
+            tm.anterior_chamber_depth,
+            tol(tm.anterior_chamber_depth, 0.02),
+        ),
+        (
+            "lens_thickness",
+            g(ms.lens_thickness),
+            tm.lens_thickness,
+            tol(tm.lens_thickness, 0.02),
+        ),
+        (
+            "lens_diameter",
+            g(ms.lens_diameter),
+            tm.lens_diameter,
+            tol(tm.lens_diameter, 0.02),
+        ),
+        (
+            "vitreous_depth",
+            g(ms.vitreous_depth),
+            tm.vitreous_depth,
+            tol(tm.vitreous_depth, 0.02),
+        ),
+        (
+            "pupil_diameter",
+            g(ms.pupil_diameter),
+            tm.pupil_diameter,
+            tol(tm.pupil_diameter, 0.02),
+        ),
+        (
+            "cornea_anterior_radius",
+            g(ms.cornea_anterior_radius),
+            tm.cornea_anterior_radius,
+            tol(tm.cornea_anterior_radius, 0.02),
+        ),
+        (
+            "cornea_posterior_radius",
+            g(ms.cornea_posterior_radius),
+            tm.cornea_posterior_radius,
+            tol(tm.cornea_posterior_radius, 0.02),
+        ),
+        (
+            "lens_anterior_radius",
+            g(ms.lens_anterior_radius),
+            tm.lens_anterior_radius,
+            tol(tm.lens_anterior_radius, 0.02),
+        ),
+        (
+            "lens_posterior_radius",
+            g(ms.lens_posterior_radius),
+            tm.lens_posterior_radius,
+            tol(tm.lens_posterior_radius, 0.02),
+        ),
+        (
+            "wall_thickness_equator*",
+            g(ms.sclera_thickness_equator),
+            wall_eq,
+            tol(wall_eq, 0.02),
+        ),
+        (
+            "wall_thickness_posterior*",
+            g(ms.sclera_thickness_posterior),
+            wall_post,
+            tol(wall_post, 0.02),
+        ),
     ];
     // Dice on a common (r, z) grid.
     let tf = TruthFrame::new(t);
@@ -155,7 +241,11 @@ fn check(seed: u64, style: Style, angle: f64) -> Outcome {
         t.tissues
             .iter()
             .filter(|r| names.contains(&r.name.as_str()))
-            .flat_map(|r| r.polygons.iter().map(|p| p.iter().map(|q| tf.sz(*q)).collect::<Vec<_>>()))
+            .flat_map(|r| {
+                r.polygons
+                    .iter()
+                    .map(|p| p.iter().map(|q| tf.sz(*q)).collect::<Vec<_>>())
+            })
             .collect()
     };
     let mut dice_rows = Vec::new();
@@ -171,7 +261,7 @@ fn check(seed: u64, style: Style, angle: f64) -> Outcome {
         let a = raster(&truth_polys(truth_names), z0, nr, nz);
         let b = model
             .tissue(tissue)
-            .map(|x| raster(&[x.region.clone()], z0, nr, nz))
+            .map(|x| raster(std::slice::from_ref(&x.region), z0, nr, nz))
             .unwrap_or_else(|| vec![false; nr * nz]);
         dice_rows.push((tissue, dice(&a, &b), need));
     }
@@ -193,9 +283,15 @@ fn surfaces_volume_error(model: &Model) -> f64 {
     let surfaces = model.surfaces(0.2).unwrap();
     let mut worst: f64 = 0.0;
     for (name, mesh) in &surfaces {
-        let topo = mesh.check_closed_manifold().unwrap_or_else(|e| panic!("{name}: {e}"));
+        let topo = mesh
+            .check_closed_manifold()
+            .unwrap_or_else(|e| panic!("{name}: {e}"));
         let genus0 = !matches!(name.as_str(), "iris" | "ciliary_body");
-        assert_eq!(topo.euler_characteristic, if genus0 { 2 } else { 0 }, "{name}");
+        assert_eq!(
+            topo.euler_characteristic,
+            if genus0 { 2 } else { 0 },
+            "{name}"
+        );
         let t = model.tissue(name).unwrap();
         worst = worst.max((mesh.volume() - t.volume_mm3).abs() / t.volume_mm3);
     }
@@ -215,21 +311,35 @@ fn phantom_accuracy() {
     let outcomes: Vec<Outcome> = cases.iter().map(|&(s, st, a)| check(s, st, a)).collect();
     let mut failures = Vec::new();
     eprintln!("\naxis, scale, surfaces (px_per_mm 20; limits: angle 0.5°, offset 1 px, scale 1 %, volume 0.5 %)");
-    eprintln!("{:<26} {:>10} {:>10} {:>10} {:>11} {:>7}", "phantom", "angle °", "offset px", "scale %", "mesh vol %", "time s");
+    eprintln!(
+        "{:<26} {:>10} {:>10} {:>10} {:>11} {:>7}",
+        "phantom", "angle °", "offset px", "scale %", "mesh vol %", "time s"
+    );
     for o in &outcomes {
         eprintln!(
             "{:<26} {:>10.4} {:>10.4} {:>10.4} {:>11.5} {:>7.2}",
-            o.label, o.angle_err, o.offset_px, 100.0 * o.ppm_err, 100.0 * o.volume_err, o.secs
+            o.label,
+            o.angle_err,
+            o.offset_px,
+            100.0 * o.ppm_err,
+            100.0 * o.volume_err,
+            o.secs
         );
         if o.angle_err > 0.5 || o.offset_px > 1.0 || o.ppm_err > 0.01 || o.volume_err > 0.005 {
             failures.push(format!("{}: axis/scale/volume", o.label));
         }
     }
     eprintln!("\nmeasurements: worst |error| over the phantoms, mm (tolerance: 2 % or 0.5 px, 1 % for axial length and equatorial diameter)");
-    eprintln!("{:<28} {:>10} {:>10} {:>10} {:>8}", "measurement", "max err", "mean err", "tolerance", "max/tol");
+    eprintln!(
+        "{:<28} {:>10} {:>10} {:>10} {:>8}",
+        "measurement", "max err", "mean err", "tolerance", "max/tol"
+    );
     for k in 0..outcomes[0].meas.len() {
         let name = outcomes[0].meas[k].0;
-        let errs: Vec<(f64, f64)> = outcomes.iter().map(|o| ((o.meas[k].1 - o.meas[k].2).abs(), o.meas[k].3)).collect();
+        let errs: Vec<(f64, f64)> = outcomes
+            .iter()
+            .map(|o| ((o.meas[k].1 - o.meas[k].2).abs(), o.meas[k].3))
+            .collect();
         let max = errs.iter().map(|e| e.0).fold(0.0, f64::max);
         let mean = errs.iter().map(|e| e.0).sum::<f64>() / errs.len() as f64;
         let ratio = errs.iter().map(|e| e.0 / e.1).fold(0.0, f64::max);
@@ -237,19 +347,30 @@ fn phantom_accuracy() {
         eprintln!("{name:<28} {max:>10.5} {mean:>10.5} {tol:>10.5} {ratio:>8.3}");
         for o in &outcomes {
             let (_, v, t, tl) = o.meas[k];
-            if !((v - t).abs() <= tl) {
-                failures.push(format!("{}: {name} = {v:.5}, truth {t:.5}, tol {tl:.5}", o.label));
+            if (v - t).abs() > tl || v.is_nan() {
+                failures.push(format!(
+                    "{}: {name} = {v:.5}, truth {t:.5}, tol {tl:.5}",
+                    o.label
+                ));
             }
         }
     }
-    eprintln!("\nregion Dice against the truth tissues (sclera includes the choroid/retina lining)");
-    eprintln!("{:<14} {:>8} {:>8} {:>8}", "tissue", "min", "mean", "needed");
+    eprintln!(
+        "\nregion Dice against the truth tissues (sclera includes the choroid/retina lining)"
+    );
+    eprintln!(
+        "{:<14} {:>8} {:>8} {:>8}",
+        "tissue", "min", "mean", "needed"
+    );
     for k in 0..outcomes[0].dice.len() {
         let name = outcomes[0].dice[k].0;
         let ds: Vec<f64> = outcomes.iter().map(|o| o.dice[k].1).collect();
         let min = ds.iter().copied().fold(1.0, f64::min);
         let mean = ds.iter().sum::<f64>() / ds.len() as f64;
-        eprintln!("{name:<14} {min:>8.4} {mean:>8.4} {:>8.2}", outcomes[0].dice[k].2);
+        eprintln!(
+            "{name:<14} {min:>8.4} {mean:>8.4} {:>8.2}",
+            outcomes[0].dice[k].2
+        );
         for o in &outcomes {
             if o.dice[k].1 < o.dice[k].2 {
                 failures.push(format!("{}: Dice {name} {:.4}", o.label, o.dice[k].1));

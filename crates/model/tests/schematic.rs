@@ -35,21 +35,41 @@ fn schematic_eyes_reproduce_published_dimensions() {
             (ms.anterior_chamber_depth, p.acd, "acd"),
             (ms.lens_thickness, p.lt, "lt"),
             (ms.vitreous_depth, p.vd, "vd"),
-            (Some(al_retina), p.axial_length_to_retina(), "axial length to retina"),
+            (
+                Some(al_retina),
+                p.axial_length_to_retina(),
+                "axial length to retina",
+            ),
         ];
         for (v, want, what) in exact {
             let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
-            assert!((v - want).abs() < 1e-9, "{}: {what} {v} vs {want}", eye.name());
+            assert!(
+                (v - want).abs() < 1e-9,
+                "{}: {what} {v} vs {want}",
+                eye.name()
+            );
         }
         let radii = [
-            (ms.cornea_anterior_radius, p.cornea_ant.0, "cornea anterior R"),
-            (ms.cornea_posterior_radius, p.cornea_post.0, "cornea posterior R"),
+            (
+                ms.cornea_anterior_radius,
+                p.cornea_ant.0,
+                "cornea anterior R",
+            ),
+            (
+                ms.cornea_posterior_radius,
+                p.cornea_post.0,
+                "cornea posterior R",
+            ),
             (ms.lens_anterior_radius, p.lens_ant.0, "lens anterior R"),
             (ms.lens_posterior_radius, p.lens_post.0, "lens posterior R"),
         ];
         for (v, want, what) in radii {
             let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
-            assert!((v - want).abs() < 0.005 * want.abs(), "{}: {what} {v} vs {want}", eye.name());
+            assert!(
+                (v - want).abs() < 0.005 * want.abs(),
+                "{}: {what} {v} vs {want}",
+                eye.name()
+            );
         }
         assert_eq!(m.tissues.len(), 7, "{}", eye.name());
     }

@@ -1,0 +1,354 @@
+//! The paper's formulas through the public API, synthetic round trips, and bad inputs.
+
+use std::collections::BTreeMap;
+
+use eyeforge_core::{Point2, Vector2};
+use eyeforge_model::{
+    build, schematic, schematic_profiles, Features, HalfProfiles, ModelError, ModelSpec,
+    ScaleMethod, SchematicEye,
+};
+
+type Contours = BTreeMap<String, Vec<Vec<Point2>>>;
+
+/// Image contours of half profiles (mm), with the posterior axis at `angle_deg`, `ppm` px/mm,
+/// apex at `apex`; `scale` multiplies the mm geometry first.
+fn synth(hp: &HalfProfiles, angle_deg: f64, ppm: f64, apex: Point2, scale: f64) -> Contours {
+    let a = angle_deg.to_radians();
+    let d = Vector2::new(a.cos(), a.sin());
+    let n = Vector2::new(-d.y, d.x);
+    let px = |s: f64, z: f64| apex + d * (z * scale * ppm) + n * (s * scale * ppm);
+    let axial = |p: &[Point2]| -> Vec<Point2> {
+        let mut v: Vec<Point2> = p.iter().map(|q| px(q.x, q.y)).collect();
+        v.extend(p[1..p.len() - 1].iter().rev().map(|q| px(-q.x, q.y)));
+        v
+    };
+    let blob = |p: &[Point2]| -> Vec<Vec<Point2>> {
+        vec![
+            p.iter().map(|q| px(q.x, q.y)).collect(),
+            p.iter().map(|q| px(-q.x, q.y)).collect(),
+        ]
+    };
+    let mut c = Contours::new();
+    c.insert("globe_outer".into(), vec![axial(&hp.outer)]);
+    c.insert("globe_inner".into(), vec![axial(&hp.inner)]);
+    if let Some(l) = &hp.lens {
+        c.insert("lens".into(), vec![axial(l)]);
+    }
+    if let Some(i) = &hp.iris {
+        c.insert("iris".into(), blob(i));
+    }
+    if let Some(ci) = &hp.ciliary {
+        c.insert("ciliary_body".into(), blob(ci));
+    }
+    c
+}
+
+fn navarro() -> HalfProfiles {
+    schematic_profiles(SchematicEye::Navarro, None).unwrap()
+}
+
+#[test]
+fn paper_scale_example_881_px_is_11_8_px_per_mm() {
+    // Dai et al. Eq. 15–16: 881.4 px / 74.5 mm = 11.83 px/mm. A globe whose equatorial
+    // circumference (π × diameter) is 881.4 px at that scale.
+    let hp = navarro();
+    let d_mm = 2.0 * hp.outer.iter().map(|p| p.x).fold(0.0, f64::max);
+    let ppm = 881.4 / 74.5;
+    let scale = 74.5 / std::f64::consts::PI / d_mm;
+    let c = synth(&hp, 37.0, ppm, Point2::new(400.0, 300.0), scale);
+    let m = build(&c, &ModelSpec::default()).unwrap();
+    let s = m.frame.scale.as_ref().unwrap();
+    assert!(
+        (s.measured_px.unwrap() - 881.4).abs() < 0.05,
+        "{:?}",
+        s.measured_px
+    );
+    assert!((s.px_per_mm - 11.83).abs() < 0.005, "{}", s.px_per_mm);
+    assert!((m.measurements.equatorial_circumference.unwrap() - 74.5).abs() < 0.01);
+}
+
+#[test]
+fn round_trip_of_a_schematic_eye_through_pixels() {
+    let hp = navarro();
+    let reference = schematic(SchematicEye::Navarro, None).unwrap();
+    for (angle, ppm) in [(37.0, 11.8), (-100.0, 20.0), (181.0, 30.0)] {
+        let c = synth(&hp, angle, ppm, Point2::new(500.0, 450.0), 1.0);
+        let mut spec = ModelSpec::default();
+        spec.scale.method = ScaleMethod::PxPerMm;
+        spec.scale.px_per_mm = Some(ppm);
+        let m = build(&c, &spec).unwrap();
+        let ax = m.frame.axis.as_ref().unwrap();
+        let want = angle.to_radians();
+        let got = ax.direction[1].atan2(ax.direction[0]);
+        let err = (got - want).sin().abs().to_degrees();
+        assert!(
+            err < 1e-6 && (got - want).cos() > 0.0,
+            "angle {angle}: {}",
+            ax.angle_deg
+        );
+        for ((name, a), (_, b)) in m
+            .measurements
+            .entries()
+            .into_iter()
+            .zip(reference.measurements.entries())
+        {
+            let (a, b) = (a.unwrap(), b.unwrap());
+            let tol = if name.contains("radius") {
+                0.01 * b.abs()
+            } else {
+                0.5 / ppm
+            };
+            assert!((a - b).abs() <= tol, "{angle}: {name} {a} vs {b}");
+        }
+        assert!(m.asymmetry_mm.unwrap() < 1e-6);
+    }
+}
+
+#[test]
+fn splines_interpolate_features_and_meet_the_axis_perpendicularly() {
+    let m = schematic(SchematicEye::Gullstrand, None).unwrap();
+    for c in &m.chains {
+        if let Some(s) = &c.spline {
+            // Eq. 14: the spline passes through every feature point, exactly.
+            for (k, p) in s.knots().iter().zip(&c.features) {
+                assert_eq!(s.eval(*k), *p);
+            }
+            let (t0, t1) = s.t_range();
+            if c.features[0].x == 0.0 {
+                let d = s.derivative(t0);
+                assert!(
+                    d.y.abs() < 1e-9 && d.x > 0.0,
+                    "chain {} start tangent {d}",
+                    c.id
+                );
+            }
+            if c.features.last().unwrap().x == 0.0 {
+                let d = s.derivative(t1);
+                assert!(
+                    d.y.abs() < 1e-9 && d.x < 0.0,
+                    "chain {} end tangent {d}",
+                    c.id
+                );
+            }
+        }
+    }
+    // Every tissue that touches the axis does so with exact r = 0 vertices.
+    for name in ["cornea", "sclera", "lens", "aqueous", "vitreous"] {
+        let t = m.tissue(name).unwrap();
+        assert!(
+            t.region.iter().filter(|p| p.x == 0.0).count() >= 2,
+            "{name}"
+        );
+        assert!(t.region.iter().all(|p| p.x >= 0.0));
+    }
+}
+
+#[test]
+fn manual_features_near_the_axis_become_its_foot() {
+    // Dai Eq. 11–13: a picked point within axis_snap_px of the axis is replaced by its foot,
+    // which is the chain's end on the axis; picks snap onto the contour within snap_radius_px.
+    let hp = navarro();
+    let ppm = 20.0;
+    let apex = Point2::new(300.0, 300.0);
+    let c = synth(&hp, 0.0, ppm, apex, 1.0);
+    let mut spec = ModelSpec::default();
+    spec.scale.method = ScaleMethod::PxPerMm;
+    spec.scale.px_per_mm = Some(ppm);
+    spec.model.half = eyeforge_model::HalfChoice::Upper;
+    // Axis along +x: the lens anterior pole is at x = apex.x + 3.6 ppm; s = y - apex.y.
+    let za = 0.55 + 3.05;
+    let lens = hp.lens.as_ref().unwrap();
+    let on = |r: f64| {
+        let z = lens
+            .iter()
+            .min_by(|a, b| (a.x - r).abs().total_cmp(&(b.x - r).abs()))
+            .unwrap()
+            .y;
+        [apex.x + z * ppm, apex.y + r * ppm + 1.5] // 1.5 px off the contour: snaps back
+    };
+    let mut f = BTreeMap::new();
+    f.insert(
+        "lens".to_string(),
+        vec![
+            [apex.x + za * ppm, apex.y + 0.4],
+            on(1.0),
+            on(2.0),
+            on(3.0),
+            on(4.0),
+            on(4.6),
+        ],
+    );
+    spec.features = Features(f);
+    let m = build(&c, &spec).unwrap();
+    let ch = m
+        .chains
+        .iter()
+        .find(|c| {
+            (c.left == "lens" && c.right == "aqueous") || (c.left == "aqueous" && c.right == "lens")
+        })
+        .unwrap();
+    let n_axis = ch.features.iter().filter(|p| p.x == 0.0).count();
+    assert_eq!(n_axis, 1, "{:?}", ch.features);
+    assert!(ch.features.iter().all(|p| p.x == 0.0 || p.x > 0.05));
+    assert!(
+        ch.features.len() >= 5 && ch.features.len() <= 8,
+        "{:?}",
+        ch.features
+    );
+    let lt = m.measurements.lens_thickness.unwrap();
+    assert!((lt - 4.0).abs() < 1e-6, "{lt}");
+}
+
+#[test]
+fn lens_from_a_schematic_eye_replaces_the_image_lens() {
+    let hp = navarro();
+    let mut c = synth(&hp, 10.0, 15.0, Point2::new(300.0, 300.0), 1.0);
+    c.remove("lens");
+    let mut spec = ModelSpec::default();
+    spec.scale.method = ScaleMethod::PxPerMm;
+    spec.scale.px_per_mm = Some(15.0);
+    spec.tissue.insert(
+        "lens".into(),
+        eyeforge_model::TissueSpec {
+            source: "gullstrand".into(),
+            ..Default::default()
+        },
+    );
+    let m = build(&c, &spec).unwrap();
+    assert_eq!(m.tissue("lens").unwrap().source, "gullstrand");
+    assert!((m.measurements.lens_thickness.unwrap() - 4.0).abs() < 1e-6);
+    assert!(m.tissue("aqueous").is_some() && m.tissue("vitreous").is_some());
+}
+
+#[test]
+fn surfaces_share_interface_vertices() {
+    let m = schematic(SchematicEye::Arizona, None).unwrap();
+    let s = m.surfaces(0.3).unwrap();
+    let key = |p: &eyeforge_core::Point3| (p.x.to_bits(), p.y.to_bits(), p.z.to_bits());
+    let lens = &s.iter().find(|x| x.0 == "lens").unwrap().1;
+    let aq = &s.iter().find(|x| x.0 == "aqueous").unwrap().1;
+    let set: std::collections::HashSet<_> = aq.vertices.iter().map(key).collect();
+    let shared = lens
+        .vertices
+        .iter()
+        .filter(|v| set.contains(&key(v)))
+        .count();
+    assert!(shared > 100, "{shared}");
+    for (name, mesh) in &s {
+        let t = m.tissue(name).unwrap();
+        let topo = mesh.check_closed_manifold().unwrap();
+        assert_eq!(topo.components, 1, "{name}");
+        assert!(
+            (mesh.volume() - t.volume_mm3).abs() < 0.005 * t.volume_mm3,
+            "{name}"
+        );
+    }
+    let json = serde_json::to_string(&m).unwrap();
+    let back: eyeforge_model::Model = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.tissues.len(), m.tissues.len());
+}
+
+#[test]
+fn bad_inputs_give_named_errors() {
+    let hp = navarro();
+    let good = synth(&hp, 0.0, 20.0, Point2::new(300.0, 300.0), 1.0);
+    let spec = ModelSpec::default();
+
+    let mut c = good.clone();
+    c.remove("globe_inner");
+    assert!(
+        matches!(build(&c, &spec), Err(ModelError::MissingStructure { name, .. }) if name == "globe_inner")
+    );
+
+    let mut c = good.clone();
+    c.insert(
+        "lens".into(),
+        vec![vec![Point2::new(1.0, 1.0), Point2::new(2.0, 2.0)]],
+    );
+    assert!(matches!(build(&c, &spec), Err(ModelError::EmptyStructure { name }) if name == "lens"));
+
+    let mut c = good.clone();
+    c.remove("lens");
+    let mut s = spec.clone();
+    s.axis.structures = vec!["lens".into()];
+    assert!(matches!(
+        build(&c, &s),
+        Err(ModelError::TooFewPoints { .. })
+    ));
+
+    let mut s = spec.clone();
+    s.features = Features(BTreeMap::from([("retina".to_string(), vec![[1.0, 2.0]])]));
+    let e = build(&good, &s).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::UnknownName { name, .. } if name == "retina"),
+        "{e}"
+    );
+    assert!(matches!(
+        Features::from_json("{\"lens\": [1, 2]}"),
+        Err(ModelError::FeaturesParse(_))
+    ));
+
+    let mut c = good.clone();
+    let bow = vec![
+        Point2::new(0.0, 0.0),
+        Point2::new(10.0, 10.0),
+        Point2::new(10.0, 0.0),
+        Point2::new(0.0, 10.0),
+    ];
+    c.insert("iris".into(), vec![bow]);
+    let e = build(&c, &spec).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::BadProfile { name, .. } if name == "iris"),
+        "{e}"
+    );
+
+    // Lens moved 30 mm behind the globe along the axis.
+    let mut c = good.clone();
+    let moved: Vec<Vec<Point2>> = c["lens"]
+        .iter()
+        .map(|p| p.iter().map(|q| Point2::new(q.x + 600.0, q.y)).collect())
+        .collect();
+    c.insert("lens".into(), moved);
+    let mut s = spec.clone();
+    s.axis.structures = vec!["globe_outer".into(), "globe_inner".into()];
+    s.axis.anterior = Some(eyeforge_model::AnteriorHint::MinusX);
+    let e = build(&c, &s).unwrap_err();
+    assert!(
+        matches!(&e, ModelError::Impossible(m) if m.contains("lens")),
+        "{e}"
+    );
+
+    // globe_inner larger than globe_outer.
+    let mut c = good.clone();
+    let big: Vec<Vec<Point2>> = c["globe_outer"]
+        .iter()
+        .map(|p| {
+            p.iter()
+                .map(|q| Point2::new(300.0 + 1.2 * (q.x - 300.0), 300.0 + 1.2 * (q.y - 300.0)))
+                .collect()
+        })
+        .collect();
+    c.insert("globe_inner".into(), big);
+    let e = build(&c, &s).unwrap_err();
+    assert!(matches!(&e, ModelError::Impossible(_)), "{e}");
+
+    let mut s = spec.clone();
+    s.scale.method = ScaleMethod::PxPerMm;
+    assert!(
+        matches!(build(&good, &s), Err(ModelError::BadSpec { field, .. }) if field.contains("px_per_mm"))
+    );
+    assert!(serde_json::from_str::<ModelSpec>(r#"{"model": {"halves": "upper"}}"#).is_err());
+    assert!(matches!(
+        "helmholtz".parse::<SchematicEye>(),
+        Err(ModelError::UnknownSchematic(_))
+    ));
+    let mut s = spec.clone();
+    s.tissue.insert(
+        "sclera".into(),
+        eyeforge_model::TissueSpec {
+            source: "navarro".into(),
+            ..Default::default()
+        },
+    );
+    assert!(matches!(s.validate(), Err(ModelError::BadSpec { .. })));
+}
