@@ -151,7 +151,7 @@ pub(crate) fn estimate_frame(
         let mut w_s: Vec<f64> = Vec::new();
         let start = pts.len();
         for p in &polys {
-            curves.push((*p).clone());
+            curves.push(decimate(p));
             pts.extend(p.iter().copied());
             match a.weighting {
                 Weighting::Points => w_s.extend(std::iter::repeat_n(1.0, p.len())),
@@ -281,6 +281,23 @@ pub(crate) fn estimate_frame(
             reference_mm: reference,
         },
     })
+}
+
+/// The closed polygon with vertices at least `max(0.5 px, perimeter / 2000)` apart (greedy), so
+/// that the mirror residual and its refinement cost O(2000) per contour however densely a
+/// contour is sampled; the residual is measured to segments, so this changes it by well under
+/// a pixel.
+fn decimate(poly: &[Point2]) -> Vec<Point2> {
+    let n = poly.len();
+    let per: f64 = (0..n).map(|i| (poly[(i + 1) % n] - poly[i]).norm()).sum();
+    let step = (per / 2000.0).max(0.5);
+    let mut out = vec![poly[0]];
+    for p in &poly[1..] {
+        if (p - out.last().unwrap()).norm() >= step {
+            out.push(*p);
+        }
+    }
+    out
 }
 
 /// `(min s, max s − min s)` of the polygon about the axis.
