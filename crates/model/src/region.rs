@@ -1037,7 +1037,9 @@ fn trace_and_build(
         let mut pts = vec![a];
         if let Some(s) = pair_source(c.left, c.right) {
             let axis_end = a.x == 0.0 || b.x == 0.0;
-            for v in &c.verts[1..c.verts.len() - 1] {
+            let nv = c.verts.len();
+            for k in 1..nv - 1 {
+                let v = c.verts[k];
                 let p0 = r.vertex(v.0, v.1);
                 let q = match proj[s].nearest(p0) {
                     Some((q, d)) if d <= 3.0 * h => q,
@@ -1049,7 +1051,14 @@ fn trace_and_build(
                 } else {
                     q.x > 0.0
                 };
-                if keep_r && (q - last).norm() > 0.25 * h && (q - b).norm() > 0.25 * h {
+                // Progress along the chain: the projection onto a noisy source must not step
+                // backwards relative to the local direction of the raster boundary (which is
+                // simple), or the chain could fold onto itself.
+                let (u0, u1) = (c.verts[k.saturating_sub(4)], c.verts[(k + 4).min(nv - 1)]);
+                let dir = r.vertex(u1.0, u1.1) - r.vertex(u0.0, u0.1);
+                let ahead = (q - last).dot(&dir) > 0.0
+                    && ((q - b).norm() > 3.0 * h || (b - q).dot(&dir) > 0.0);
+                if keep_r && ahead && (q - last).norm() > 0.25 * h && (q - b).norm() > 0.25 * h {
                     pts.push(q);
                 }
             }
