@@ -2,10 +2,10 @@
 //! posterior pole, fat lobules and a rectus muscle fragment along the posterior/equatorial
 //! sclera.
 //!
-//! The nerve sheath merges with the sclera: its polygon shares the outer scleral vertices
-//! between its two attachment points. Fat and muscle are separated from the sclera by a pale
-//! gap (Tenon's capsule / loose fascia) of `max(0.12 mm, 2.5 px)`, so the globe boundary stays
-//! visible. Items never overlap each other (rejection sampling, ≥ 0.25 mm apart).
+//! The nerve sheath, fat and muscle are separated from the sclera by a pale gap (Tenon's
+//! capsule / loose fascia; for the nerve the plane where the stub was cut free) of
+//! `max(0.12 mm, 2.5 px)`, so the globe boundary stays visible; the nerve's base follows the
+//! outer sclera at that distance. Items never overlap each other (rejection sampling, ≥ 0.25 mm apart).
 
 use rand::Rng;
 
@@ -99,7 +99,7 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
                 .collect();
             let last_in = pts
                 .iter()
-                .rposition(|p| inside(*p, &outer_poly))
+                .rposition(|p| inside(*p, &outer_poly) || poly_dist(*p, &outer_poly, true) < gap)
                 .map(|i| i + 1)
                 .unwrap_or(0);
             let kept: Vec<V2> = pts[last_in.min(pts.len() - 1)..].to_vec();
@@ -118,7 +118,9 @@ pub(crate) fn build<R: Rng + ?Sized>(sec: &Section, rng: &mut R, gap: f64) -> Ve
             ((ib, sb), (ia, sa))
         };
         if i_hi > i_lo + 2 {
-            let mut poly: Vec<V2> = scl[i_lo..=i_hi].to_vec();
+            // The dura fuses with the sclera, but the nerve stub left on a slice is cut free
+            // of it by the same thin pale plane as the other items, so the globe stays visible.
+            let mut poly: Vec<V2> = (i_lo..=i_hi).map(|i| scl[i] + nrm[i] * gap).collect();
             // out along the side attached at i_hi, across the cut end, back along the other side
             poly.extend(s_hi.iter().copied());
             let e0 = *s_hi.last().unwrap();

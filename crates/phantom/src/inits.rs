@@ -2,12 +2,14 @@
 //!
 //! Each init is what a user would draw: a coarse polygon (≤ 40 vertices), not the truth.
 //!
-//! * `globe_outer` — **shrink** from a star polygon around the globe centre whose radius on
-//!   every ray is the largest outer radius within ±1 step plus 1.25 mm: it contains the globe
-//!   and cuts through the extraocular tissue, which the front crosses before stopping at the
-//!   sclera (behind the pale fascia gap).
-//! * `globe_inner` — **grow** from the cavity outline eroded radially by 0.5 mm (smallest
-//!   inner radius within ±1 step): it covers lens, iris and most of the ciliary body.
+//! * `globe_outer` — **grow** from the outer outline moved inward by
+//!   [`OUTER_INSET_MM`] (inside the corneoscleral wall, which is ≥ 0.42 mm thick) and
+//!   simplified to 1 px: the front only has to cross the outer half of the wall, and the
+//!   extraocular tissue, which a shrinking front would wrap, stays outside. (A shrink init
+//!   1.25 mm outside the globe was tried first: the fronts stopped on the fat lobules and the
+//!   nerve, Hausdorff 20–30 px.)
+//! * `globe_inner` — **grow** from the cavity outline moved inward by [`INNER_INSET_MM`]: it
+//!   covers lens, iris and the ciliary body (which would otherwise block the front).
 //! * `lens` — **grow** from the lens outline eroded radially (from the lens centre) by 15 %
 //!   of the lens thickness; cracks stay ≥ 30 % of the thickness inside, i.e. inside the init.
 //! * `iris`, `ciliary_body` — **grow** from one band per side: the middle 40 % of the local
@@ -65,6 +67,38 @@ pub enum Evolve {
     Shrink,
     /// Start inside the object and expand to its edges.
     Grow,
+}
+
+/// Inset of the globe_outer init, mm.
+pub const OUTER_INSET_MM: f64 = 0.2;
+/// Inset of the globe_inner init, mm.
+pub const INNER_INSET_MM: f64 = 0.25;
+
+/// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
+/// and simplified (Douglas–Peucker) to 1 px, as a user would click a polygon just inside an
+/// outline.
+pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64; 2]>> {
+    use eyeforge_core::{Point2, Vector2};
+    let Some(r) = truth.structures.iter().find(|r| r.name == name) else {
+        return Vec::new();
+    };
+    r.polygons
+        .iter()
+        .map(|poly| {
+            let pts: Vec<Point2> = poly.iter().map(|p| Point2::new(p[0], p[1])).collect();
+            let n = pts.len();
+            let sign = if eyeforge_core::signed_area(&pts) > 0.0 { 1.0 } else { -1.0 };
+            let moved: Vec<Point2> = (0..n)
+                .map(|i| {
+                    let t = pts[(i + 1) % n] - pts[(i + n - 1) % n];
+                    let len = t.norm().max(1e-12);
+                    // For positive signed area the interior lies left of the travel direction.
+                    pts[i] + Vector2::new(-t.y, t.x) * (sign * d / len)
+                })
+                .collect();
+            eyeforge_contour::simplify(&moved, 1.0).iter().map(|p| [p.x, p.y]).collect()
+        })
+        .collect()
 }
 
 /// Star polygon with `n` vertices around `c`: radius = extreme of `table` within one step,

@@ -608,15 +608,24 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         evolve,
         channel: inits::channel(name, p.style).into(),
     };
+    let mk_px = |name: &str, shapes: Vec<Vec<[f64; 2]>>, evolve: Evolve| StructureInit {
+        name: name.into(),
+        shapes: shapes
+            .into_iter()
+            .map(|s| InitShape::Polygon(s.into_iter().map(|q| clamp(v2(q[0], q[1]))).collect()))
+            .collect(),
+        evolve,
+        channel: inits::channel(name, p.style).into(),
+    };
     let inits = vec![
-        mk(
+        mk_px(
             "globe_outer",
-            vec![inits::star(centre, &scene.outer, 40, 1.25, true)],
-            Evolve::Shrink,
+            inits::inset_px(&truth, "globe_outer", inits::OUTER_INSET_MM * ppm),
+            Evolve::Grow,
         ),
-        mk(
+        mk_px(
             "globe_inner",
-            vec![inits::star(centre, &scene.cavity, 40, -0.5, false)],
+            inits::inset_px(&truth, "globe_inner", inits::INNER_INSET_MM * ppm),
             Evolve::Grow,
         ),
         mk(

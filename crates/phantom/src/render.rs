@@ -116,12 +116,12 @@ pub(crate) fn palette(style: Style) -> Palette {
         },
         Style::Cryosection => Palette {
             bg: [200.0, 211.0, 223.0],
-            cornea: [230.0, 232.0, 228.0],
+            cornea: [242.0, 238.0, 222.0],
             epi: [214.0, 216.0, 214.0],
             sclera: [243.0, 235.0, 208.0],
             choroid: [50.0, 33.0, 27.0],
-            retina: [220.0, 192.0, 190.0],
-            retina_nuc: [204.0, 170.0, 172.0],
+            retina: [228.0, 176.0, 172.0],
+            retina_nuc: [212.0, 156.0, 156.0],
             iris: [146.0, 96.0, 62.0],
             iris_dark: [104.0, 64.0, 40.0],
             pig: [28.0, 20.0, 16.0],
@@ -285,7 +285,7 @@ impl Scene {
                         let cleft =
                             aa(30.0) * sstep(0.55, 0.8, value(u * 0.9, dep * 30.0, seed ^ 0x102));
                         let base = scale(p.cornea, 1.0 + 0.05 * f);
-                        let k = if hist { 0.55 } else { 0.25 };
+                        let k = if hist { 0.55 } else { 0.1 };
                         mix(base, p.bg, k * cleft)
                     }
                     Cls::Sclera => {

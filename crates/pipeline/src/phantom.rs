@@ -4,7 +4,7 @@
 use eyeforge_contour::metrics;
 use eyeforge_core::Point2;
 use eyeforge_imageio::Channel;
-use eyeforge_phantom::{Evolve as PEvolve, InitShape as PShape, Phantom, PhantomParams};
+use eyeforge_phantom::{Evolve as PEvolve, InitShape as PShape, Phantom, PhantomParams, Style};
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
@@ -17,28 +17,31 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom> {
     Ok(eyeforge_phantom::generate(p)?)
 }
 
-/// File name of the slice image for these parameters (`slice.jpg` when JPEG artefacts were asked for).
-pub fn slice_file_name(p: &PhantomParams) -> &'static str {
-    if p.jpeg_quality.is_some() {
-        "slice.jpg"
-    } else {
-        "slice.png"
-    }
+/// File name of the slice image. Always a lossless PNG: with `jpeg_quality` the phantom's
+/// pixels have already been through a JPEG round trip, so its artefacts are in the PNG and a
+/// second lossy encoding is avoided.
+pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
+    "slice.png"
 }
 
-/// Per-structure DRLSE parameters for phantoms, in millimetres where that matters, tuned on
-/// phantoms of both styles (see `docs/segmentation.md`).
-fn phantom_params(name: &str) -> Params {
-    let mut p = Params {
-        sigma_mm: Some(0.04),
-        ..Params::default()
+/// Per-structure DRLSE parameters for phantoms, tuned on phantoms of both styles with the
+/// phantom's own initial regions (`eyeforge bench accuracy` measures the result): σ = 0.04 mm,
+/// the defaults otherwise, and a balloon weight |α| per structure and style — strong enough to
+/// carry the front across texture and pigment layers inside a tissue, weak enough not to leak
+/// through its outer edge.
+fn phantom_params(name: &str, style: Style) -> Params {
+    let alpha = match (name, style) {
+        ("globe_outer", _) => 4.0,
+        ("globe_inner", _) => 3.0,
+        ("ciliary_body", Style::Cryosection) => 3.0,
+        _ => 5.0,
     };
-    match name {
-        "globe_outer" | "globe_inner" => p.alpha = Some(1.5),
-        "lens" => p.alpha = Some(1.5),
-        _ => p.alpha = Some(1.0),
-    }
-    p
+    let channel = match (name, style) {
+        ("iris", Style::Histology) => Some(Channel::Saturation),
+        ("iris", Style::Cryosection) => Some(Channel::G),
+        _ => None,
+    };
+    Params { sigma_mm: Some(0.04), alpha: Some(alpha), channel, ..Params::default() }
 }
 
 /// The segmentation spec that segments `ph` (its suggested initial regions, tuned parameters).
@@ -47,8 +50,10 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
         .suggested_inits()
         .into_iter()
         .map(|s| {
-            let mut params = phantom_params(&s.name);
-            params.channel = s.channel.parse::<Channel>().ok();
+            let mut params = phantom_params(&s.name, ph.truth.params.style);
+            if params.channel.is_none() {
+                params.channel = s.channel.parse::<Channel>().ok();
+            }
             StructureSpec {
                 init: OneOrMany::Many(
                     s.shapes
@@ -78,20 +83,12 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
     }
 }
 
-/// Writes `slice.png` (or `.jpg`), `labels.png`, `truth.json` and `spec.toml` into `out`
+/// Writes `slice.png`, `labels.png`, `truth.json` and `spec.toml` into `out`
 /// under `prefix` (`""` or `"phantom/"`). Returns the spec written.
 pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<SegmentSpec> {
     let name = slice_file_name(&ph.truth.params);
     let (w, h) = (ph.width, ph.height);
-    if let Some(q) = ph.truth.params.jpeg_quality {
-        out.write_with(&format!("{prefix}{name}"), |f| {
-            eyeforge_imageio::write_jpeg_rgb8(f, w, h, &ph.rgb, q)
-        })?;
-    } else {
-        out.write_with(&format!("{prefix}{name}"), |f| {
-            eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb)
-        })?;
-    }
+    out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb))?;
     out.write_with(&format!("{prefix}labels.png"), |f| {
         eyeforge_imageio::write_png_gray8(f, w, h, ph.labels.as_slice())
     })?;

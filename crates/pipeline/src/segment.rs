@@ -45,8 +45,13 @@ pub fn default_params() -> Params {
 /// How one structure will be evolved.
 #[derive(Clone, Debug)]
 pub enum Method {
-    /// Production mode with its parameters (pixels).
-    Production(ls::ProductionParams),
+    /// Production mode with its parameters (pixels), then `refine` iterations with α = 0.
+    Production {
+        /// Balloon-phase parameters.
+        params: ls::ProductionParams,
+        /// Refinement iterations with α = 0.
+        refine: usize,
+    },
     /// Reference mode: `outer` calls of `inner` iterations, then `inner` more with α = 0.
     Reference {
         /// DRLSE parameters.
@@ -62,7 +67,7 @@ impl Method {
     /// The DRLSE parameters of either mode.
     pub fn drlse(&self) -> &ls::DrlseParams {
         match self {
-            Method::Production(p) => &p.drlse,
+            Method::Production { params, .. } => &params.drlse,
             Method::Reference { params, .. } => params,
         }
     }
@@ -70,7 +75,7 @@ impl Method {
     /// The number of iterations the run may take.
     pub fn max_iterations(&self) -> usize {
         match self {
-            Method::Production(p) => p.max_iterations,
+            Method::Production { params, refine } => params.max_iterations + refine,
             Method::Reference { inner, outer, .. } => inner * (outer + 1),
         }
     }
@@ -85,6 +90,8 @@ pub struct StructurePlan {
     pub evolve: Evolve,
     /// Image channel.
     pub channel: Channel,
+    /// Edge contrast k (the channel is divided by k before the edge indicator).
+    pub edge_contrast: f64,
     /// The initial region, true inside.
     pub init: Grid2<bool>,
     /// Mode and parameters, in pixels.
@@ -162,6 +169,7 @@ pub fn plan(
             name: s.name.clone(),
             evolve: s.evolve,
             channel: p.channel.unwrap_or(Channel::Gray),
+            edge_contrast: p.edge_contrast.unwrap_or(1.0),
             init,
             method,
         });
@@ -286,7 +294,10 @@ fn resolve_method(
                 .zip(px_per_mm)
                 .map(|(a, s)| a * s * s)
                 .or(p.max_area_px);
-            Ok(Method::Production(ls::ProductionParams {
+            let refine = p.refine_iterations.unwrap_or(0);
+            Ok(Method::Production {
+                refine,
+                params: ls::ProductionParams {
                 drlse,
                 max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
                 check_every: p.check_every.unwrap_or(base.check_every),
@@ -295,7 +306,8 @@ fn resolve_method(
                 coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
                 max_area_px,
                 padding: p.padding.unwrap_or(base.padding),
-            }))
+            },
+            })
         }
     }
 }
@@ -398,7 +410,7 @@ pub fn run(
     observer: &mut dyn FnMut(Event<'_>) -> ls::Control,
 ) -> Result<Segmentation> {
     let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
-    let mut pyramids: HashMap<(Channel, u32, u8, usize), ls::EdgePyramid> = HashMap::new();
+    let mut pyramids: HashMap<(Channel, u64, u32, u8, usize), ls::EdgePyramid> = HashMap::new();
     let total = plan.structures.len();
     let mut results = Vec::with_capacity(total);
     for (index, s) in plan.structures.iter().enumerate() {
@@ -421,7 +433,8 @@ pub fn run(
                 inner,
                 outer,
             } => {
-                let img = chan.map(|&v| v as f64);
+                let k = s.edge_contrast;
+                let img = chan.map(|&v| v as f64 / k);
                 let phi = ls::reference::run_demo(&img, &s.init, params, *inner, *outer);
                 let phi = phi.map(|&v| v as f32);
                 (
@@ -431,15 +444,17 @@ pub fn run(
                     Vec::new(),
                 )
             }
-            Method::Production(p) => {
-                let key = (
-                    s.channel,
-                    (p.drlse.sigma as f32).to_bits(),
-                    p.padding as u8,
-                    p.coarse_to_fine,
-                );
+            Method::Production { params: p, refine } => {
+                let k = s.edge_contrast;
+                let sigma = p.drlse.sigma as f32;
+                let key = (s.channel, k.to_bits(), sigma.to_bits(), p.padding as u8, p.coarse_to_fine);
                 let pyr = pyramids.entry(key).or_insert_with(|| {
-                    ls::EdgePyramid::new(chan, p.drlse.sigma as f32, p.coarse_to_fine, p.padding)
+                    if k == 1.0 {
+                        ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
+                    } else {
+                        let scaled = chan.map(|&v| v / k as f32);
+                        ls::EdgePyramid::new(&scaled, sigma, p.coarse_to_fine, p.padding)
+                    }
                 });
                 let mut cb = |pr: &ls::Progress<'_>| {
                     observer(Event::Progress {
@@ -447,13 +462,31 @@ pub fn run(
                         progress: pr,
                     })
                 };
-                let ev = ls::evolve(pyr, &s.init, p, &mut cb).map_err(|e| Error::Structure {
+                let fail = |e: ls::LevelSetError| Error::Structure {
                     path: plan.spec_path.clone(),
                     structure: s.name.clone(),
                     why: e.to_string(),
-                })?;
+                };
+                let mut ev = ls::evolve(pyr, &s.init, p, &mut cb).map_err(fail)?;
                 if ev.stop == ls::StopReason::Cancelled {
                     return Err(Error::Cancelled);
+                }
+                let settled = matches!(ev.stop, ls::StopReason::Converged | ls::StopReason::MaxIterations);
+                if *refine > 0 && settled {
+                    // Li et al. 2010's demos end with α = 0: the edge term alone moves the front
+                    // onto the minimum of g, i.e. the middle of the blurred edge.
+                    let inside = ev.phi.map(|&v| v < 0.0);
+                    let mut q = p.clone();
+                    q.drlse.alpha = 0.0;
+                    q.max_iterations = *refine;
+                    q.check_every = *refine;
+                    q.coarse_to_fine = 0;
+                    q.max_area_px = None;
+                    if inside.as_slice().iter().any(|&v| v) {
+                        let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue).map_err(fail)?;
+                        ev.phi = r.phi;
+                        ev.iterations += r.iterations;
+                    }
                 }
                 let warnings = ev
                     .warnings
@@ -469,7 +502,7 @@ pub fn run(
             name: s.name.clone(),
             evolve: s.evolve,
             mode: match s.method {
-                Method::Production(_) => Mode::Production,
+                Method::Production { .. } => Mode::Production,
                 Method::Reference { .. } => Mode::Reference,
             },
             channel: s.channel,

@@ -137,6 +137,11 @@ pub struct Params {
     /// Gaussian pre-smoothing σ in millimetres (needs `px_per_mm`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma_mm: Option<f64>,
+    /// Edge contrast k: g = 1/(1 + |∇(G_σ ∗ I)|²/k²), i.e. the channel divided by k before the
+    /// edge indicator. 1 gives the paper's g; larger values let the front pass edges weaker
+    /// than about k intensity units per pixel.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_contrast: Option<f64>,
     /// Time step τ.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub timestep: Option<f64>,
@@ -185,6 +190,10 @@ pub struct Params {
     /// Image padding for the Gaussian and gradients: `replicate` or `reflect` (production).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub padding: Option<eyeforge_levelset::Padding>,
+    /// Production mode: iterations with α = 0 after the balloon phase, which let the edge term
+    /// settle the front on the edge (the reference demos' final refinement call).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refine_iterations: Option<usize>,
     /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inner_iterations: Option<usize>,
@@ -204,6 +213,7 @@ impl Params {
             channel,
             sigma,
             sigma_mm,
+            edge_contrast,
             timestep,
             mu,
             lambda,
@@ -220,6 +230,7 @@ impl Params {
             max_area_px,
             max_area_mm2,
             padding,
+            refine_iterations,
             inner_iterations,
             outer_iterations
         )
@@ -383,6 +394,7 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
     finite_pos(at, "sigma", p.sigma, true)?;
     finite_pos(at, "sigma_mm", p.sigma_mm, true)?;
     finite_pos(at, "timestep", p.timestep, false)?;
+    finite_pos(at, "edge_contrast", p.edge_contrast, false)?;
     finite_pos(at, "mu", p.mu, true)?;
     finite_pos(at, "lambda", p.lambda, true)?;
     finite_pos(at, "alpha", p.alpha, true)?;

@@ -53,6 +53,15 @@ enum What {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Score a segmentation (contours.json) against the truth of the phantom it was run on.
+    Score {
+        /// Directory of `eyeforge phantom` (truth.json).
+        #[arg(long)]
+        phantom: PathBuf,
+        /// Directory of `eyeforge segment` (contours.json).
+        #[arg(long)]
+        seg: PathBuf,
+    },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
     RunSpec {
@@ -76,6 +85,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             json,
         } => bench_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
+        What::Score { phantom, seg } => score(&phantom, &seg),
     }
 }
 
@@ -108,6 +118,19 @@ fn run_spec(spec: &std::path::Path) -> Result<()> {
         plan.image.pixel_count(),
         per.join(",")
     );
+    Ok(())
+}
+
+fn score(phantom: &std::path::Path, seg: &std::path::Path) -> Result<()> {
+    let read = |p: PathBuf| std::fs::read(&p).with_context(|| p.display().to_string());
+    let truth: eyeforge_pipeline::phantom_gen::Truth = serde_json::from_slice(&read(phantom.join("truth.json"))?)?;
+    let seg: eyeforge_pipeline::segment::Segmentation = serde_json::from_slice(&read(seg.join("contours.json"))?)?;
+    let ph = eyeforge_pipeline::phantom::generate(&truth.params)?;
+    println!("| structure | Dice | mean boundary (px) | Hausdorff (px) | iterations |");
+    println!("|---|---|---|---|---|");
+    for a in eyeforge_pipeline::phantom::accuracy(&ph, &seg) {
+        println!("| {} | {:.4} | {:.3} | {:.2} | {} |", a.name, a.dice, a.mean_boundary_px, a.hausdorff_px, a.iterations);
+    }
     Ok(())
 }
 
