@@ -34,6 +34,7 @@ fn phantom_params(name: &str, style: Style) -> Params {
         ("globe_outer", _) => 4.0,
         ("globe_inner", _) => 3.0,
         ("ciliary_body", Style::Cryosection) => 3.0,
+        ("ciliary_body", Style::Histology) => 4.0,
         _ => 5.0,
     };
     let channel = match (name, style) {
