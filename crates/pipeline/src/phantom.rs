@@ -45,6 +45,12 @@ fn phantom_params(name: &str, style: Style) -> Params {
     Params { sigma_mm: Some(0.04), alpha: Some(alpha), channel, ..Params::default() }
 }
 
+/// Coarse-to-fine levels for a phantom at `px_per_mm`: enough halvings that the coarsest level
+/// is at most about 20 px/mm, where the tuned parameters converge in a few hundred iterations.
+fn pyramid_levels(px_per_mm: f64) -> usize {
+    (px_per_mm / 20.0).log2().ceil().max(0.0) as usize
+}
+
 /// The segmentation spec that segments `ph` (its suggested initial regions, tuned parameters).
 pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
     let structures = ph
@@ -52,6 +58,10 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
         .into_iter()
         .map(|s| {
             let mut params = phantom_params(&s.name, ph.truth.params.style);
+            let levels = pyramid_levels(ph.truth.px_per_mm);
+            if levels > 0 {
+                params.coarse_to_fine = Some(levels);
+            }
             if params.channel.is_none() {
                 params.channel = s.channel.parse::<Channel>().ok();
             }

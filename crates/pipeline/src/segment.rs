@@ -395,6 +395,22 @@ pub enum Event<'a> {
     },
 }
 
+/// What makes two structures' edge maps identical: channel, contrast, σ, padding, levels.
+type PyramidKey = (Channel, u64, u32, u8, usize);
+
+fn pyramid_key(s: &StructurePlan) -> Option<PyramidKey> {
+    match &s.method {
+        Method::Production { params: p, .. } => Some((
+            s.channel,
+            s.edge_contrast.to_bits(),
+            (p.drlse.sigma as f32).to_bits(),
+            p.padding as u8,
+            p.coarse_to_fine,
+        )),
+        Method::Reference { .. } => None,
+    }
+}
+
 /// Options of a run.
 #[derive(Clone, Debug, Default)]
 pub struct RunOptions {
@@ -410,7 +426,16 @@ pub fn run(
     observer: &mut dyn FnMut(Event<'_>) -> ls::Control,
 ) -> Result<Segmentation> {
     let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
-    let mut pyramids: HashMap<(Channel, u64, u32, u8, usize), ls::EdgePyramid> = HashMap::new();
+    let mut pyramids: HashMap<PyramidKey, ls::EdgePyramid> = HashMap::new();
+    // Channels and edge maps are dropped after their last use to bound peak memory.
+    let mut last_channel: HashMap<Channel, usize> = HashMap::new();
+    let mut last_pyramid: HashMap<PyramidKey, usize> = HashMap::new();
+    for (i, s) in plan.structures.iter().enumerate() {
+        last_channel.insert(s.channel, i);
+        if let Some(k) = pyramid_key(s) {
+            last_pyramid.insert(k, i);
+        }
+    }
     let total = plan.structures.len();
     let mut results = Vec::with_capacity(total);
     for (index, s) in plan.structures.iter().enumerate() {
@@ -447,7 +472,7 @@ pub fn run(
             Method::Production { params: p, refine } => {
                 let k = s.edge_contrast;
                 let sigma = p.drlse.sigma as f32;
-                let key = (s.channel, k.to_bits(), sigma.to_bits(), p.padding as u8, p.coarse_to_fine);
+                let key = pyramid_key(s).expect("production structures have a pyramid");
                 let pyr = pyramids.entry(key).or_insert_with(|| {
                     if k == 1.0 {
                         ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
@@ -496,6 +521,14 @@ pub fn run(
                 (ev.phi, ev.iterations, ev.stop, warnings)
             }
         };
+        if last_channel.get(&s.channel) == Some(&index) {
+            channels.remove(&s.channel);
+        }
+        if let Some(k) = pyramid_key(s) {
+            if last_pyramid.get(&k) == Some(&index) {
+                pyramids.remove(&k);
+            }
+        }
         let contours = eyeforge_contour::zero_contours(&phi);
         let area_px = phi.as_slice().iter().filter(|&&v| v < 0.0).count() as f64;
         let result = StructureResult {
