@@ -28,9 +28,8 @@ const DENSE_BORDER_COLS: usize = 8;
 pub struct ProductionParams {
     /// The DRLSE model parameters (pixels of the full-resolution image).
     pub drlse: DrlseParams,
-    /// Iteration cap of the full-resolution level (and of the coarsest level when
-    /// coarse-to-fine is on; intermediate and full-resolution levels then get
-    /// `min(max_iterations, max(check_every, max_iterations / 4))`).
+    /// Iteration cap of the full-resolution level, or of the coarsest level when coarse-to-fine
+    /// is on (finer levels then get [`ProductionParams::fine_iterations`]).
     pub max_iterations: usize,
     /// Convergence check period in iterations (≥ 1). The observer is called at every check.
     pub check_every: usize,
@@ -53,6 +52,15 @@ pub struct ProductionParams {
     /// Border padding of the edge map's Gaussian (default [`Padding::Replicate`]); the evolution
     /// itself always uses mirrored ghost cells (∂φ/∂n = 0).
     pub padding: Padding,
+    /// Coarse-to-fine: iteration cap of every level finer than the coarsest (default 60, at
+    /// most `max_iterations`). The
+    /// coarsest level does the travelling; finer levels only settle the upsampled front
+    /// (about 2 px from its edge) onto the finer edge map.
+    pub fine_iterations: usize,
+    /// Coarse-to-fine: the balloon weight at levels finer than the coarsest, as a fraction of α
+    /// (default 0: the edge term alone settles the front, as in the α = 0 refinement of
+    /// Li et al.'s demos; a balloon tuned at the coarse scale leaks at the fine one).
+    pub fine_alpha: f64,
 }
 
 impl Default for ProductionParams {
@@ -66,6 +74,8 @@ impl Default for ProductionParams {
             coarse_to_fine: 0,
             max_area_px: None,
             padding: Padding::Replicate,
+            fine_iterations: 60,
+            fine_alpha: 0.0,
         }
     }
 }
@@ -75,6 +85,13 @@ impl ProductionParams {
     /// `max_area_px` finite and positive when set.
     pub fn validate(&self) -> Result<(), LevelSetError> {
         self.drlse.validate()?;
+        if !(self.fine_alpha.is_finite() && self.fine_alpha >= 0.0) {
+            return Err(LevelSetError::InvalidSetting {
+                name: "fine_alpha",
+                value: self.fine_alpha.to_string(),
+                requirement: "finite and ≥ 0",
+            });
+        }
         if self.check_every == 0 {
             return Err(LevelSetError::InvalidSetting {
                 name: "check_every",
@@ -252,16 +269,23 @@ pub fn evolve(
         let cap = if k == top {
             p.max_iterations
         } else {
-            p.check_every
-                .max(p.max_iterations / 4)
-                .min(p.max_iterations)
+            p.fine_iterations.clamp(1, p.max_iterations)
         };
         let init_k = if k == 0 {
             init.clone()
         } else {
             downsample_mask(init, edges, k)
         };
-        let mut lv = Level::new(edge, &mask, &coeffs, c0, p.narrow_band);
+        let fine_coeffs;
+        let coeffs_k = if k == top {
+            &coeffs
+        } else {
+            let mut d = p.drlse.clone();
+            d.alpha *= p.fine_alpha;
+            fine_coeffs = Coeffs::new(&d);
+            &fine_coeffs
+        };
+        let mut lv = Level::new(edge, &mask, coeffs_k, c0, p.narrow_band);
         let (stop, iters) = lv.run(k, cap, p, &init_k, &mut warnings, observer);
         total += iters;
         let phi = lv.into_phi();

@@ -401,6 +401,7 @@ fn arb_params() -> impl Strategy<Value = ProductionParams> {
                 coarse_to_fine: c2f,
                 max_area_px: None,
                 padding,
+                ..ProductionParams::default()
             },
         )
 }

@@ -306,6 +306,8 @@ fn resolve_method(
                 coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
                 max_area_px,
                 padding: p.padding.unwrap_or(base.padding),
+                fine_iterations: p.fine_iterations.unwrap_or(base.fine_iterations),
+                fine_alpha: p.fine_alpha.unwrap_or(base.fine_alpha),
             },
             })
         }

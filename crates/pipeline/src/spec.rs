@@ -187,6 +187,12 @@ pub struct Params {
     /// Leak limit in mm² (needs `px_per_mm`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_area_mm2: Option<f64>,
+    /// Coarse-to-fine: iteration cap of the finer levels (production).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fine_iterations: Option<usize>,
+    /// Coarse-to-fine: balloon weight at the finer levels as a fraction of α (production).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fine_alpha: Option<f64>,
     /// Image padding for the Gaussian and gradients: `replicate` or `reflect` (production).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub padding: Option<eyeforge_levelset::Padding>,
@@ -227,6 +233,8 @@ impl Params {
             area_tolerance,
             narrow_band,
             coarse_to_fine,
+            fine_iterations,
+            fine_alpha,
             max_area_px,
             max_area_mm2,
             padding,
@@ -402,6 +410,7 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
     finite_pos(at, "epsilon_mm", p.epsilon_mm, false)?;
     finite_pos(at, "c0", p.c0, false)?;
     finite_pos(at, "area_tolerance", p.area_tolerance, true)?;
+    finite_pos(at, "fine_alpha", p.fine_alpha, true)?;
     finite_pos(at, "max_area_px", p.max_area_px, false)?;
     finite_pos(at, "max_area_mm2", p.max_area_mm2, false)?;
     let both = |a: &str, b: &str| {
