@@ -1,10 +1,10 @@
 //! Suggested initial regions for segmenting each structure with DRLSE.
 //!
-//! Each init is what a user would draw: a coarse polygon (≤ 40 vertices), not the truth.
+//! Each init is what a user would draw: a coarse polygon (≤ 64 vertices), not the truth.
 //!
 //! * `globe_outer` — **grow** from the outer outline moved inward by
 //!   [`OUTER_INSET_MM`] (inside the corneoscleral wall, which is ≥ 0.42 mm thick) and
-//!   simplified to 1 px: the front only has to cross the outer half of the wall, and the
+//!   simplified: the front only has to cross the outer half of the wall, and the
 //!   extraocular tissue, which a shrinking front would wrap, stays outside. (A shrink init
 //!   1.25 mm outside the globe was tried first: the fronts stopped on the fat lobules and the
 //!   nerve, Hausdorff 20–30 px.)
@@ -75,8 +75,8 @@ pub const OUTER_INSET_MM: f64 = 0.2;
 pub const INNER_INSET_MM: f64 = 0.25;
 
 /// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
-/// and simplified (Douglas–Peucker) to 1 px, as a user would click a polygon just inside an
-/// outline.
+/// and simplified (Douglas–Peucker, tolerance 0.35 `d`), as a user would click a polygon just
+/// inside an outline (typically 30–60 vertices).
 pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64; 2]>> {
     use eyeforge_core::{Point2, Vector2};
     let Some(r) = truth.structures.iter().find(|r| r.name == name) else {
@@ -87,7 +87,11 @@ pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64
         .map(|poly| {
             let pts: Vec<Point2> = poly.iter().map(|p| Point2::new(p[0], p[1])).collect();
             let n = pts.len();
-            let sign = if eyeforge_core::signed_area(&pts) > 0.0 { 1.0 } else { -1.0 };
+            let sign = if eyeforge_core::signed_area(&pts) > 0.0 {
+                1.0
+            } else {
+                -1.0
+            };
             let moved: Vec<Point2> = (0..n)
                 .map(|i| {
                     let t = pts[(i + 1) % n] - pts[(i + n - 1) % n];
@@ -96,7 +100,11 @@ pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64
                     pts[i] + Vector2::new(-t.y, t.x) * (sign * d / len)
                 })
                 .collect();
-            eyeforge_contour::simplify(&moved, 1.0).iter().map(|p| [p.x, p.y]).collect()
+            // Deviation ≤ 0.35 d keeps the polygon at least 0.65 d inside the outline.
+            eyeforge_contour::simplify(&moved, (0.35 * d).max(0.5))
+                .iter()
+                .map(|p| [p.x, p.y])
+                .collect()
         })
         .collect()
 }

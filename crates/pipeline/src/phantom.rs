@@ -42,7 +42,12 @@ fn phantom_params(name: &str, style: Style) -> Params {
         ("iris", Style::Cryosection) => Some(Channel::G),
         _ => None,
     };
-    Params { sigma_mm: Some(0.04), alpha: Some(alpha), channel, ..Params::default() }
+    Params {
+        sigma_mm: Some(0.04),
+        alpha: Some(alpha),
+        channel,
+        ..Params::default()
+    }
 }
 
 /// Coarse-to-fine levels for a phantom at `px_per_mm`: enough halvings that the coarsest level
@@ -99,7 +104,9 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
 pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<SegmentSpec> {
     let name = slice_file_name(&ph.truth.params);
     let (w, h) = (ph.width, ph.height);
-    out.write_with(&format!("{prefix}{name}"), |f| eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb))?;
+    out.write_with(&format!("{prefix}{name}"), |f| {
+        eyeforge_imageio::write_png_rgb8(f, w, h, &ph.rgb)
+    })?;
     out.write_with(&format!("{prefix}labels.png"), |f| {
         eyeforge_imageio::write_png_gray8(f, w, h, ph.labels.as_slice())
     })?;

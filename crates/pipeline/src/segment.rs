@@ -92,8 +92,8 @@ pub struct StructurePlan {
     pub channel: Channel,
     /// Edge contrast k (the channel is divided by k before the edge indicator).
     pub edge_contrast: f64,
-    /// The initial region, true inside.
-    pub init: Grid2<bool>,
+    /// The initial region.
+    pub init: InitRegion,
     /// Mode and parameters, in pixels.
     pub method: Method,
 }
@@ -154,14 +154,18 @@ pub fn plan(
             why,
         };
         let p = s.params.or(&defaults);
-        let mut init = Grid2::new(h, w, false);
-        for shape in s.init.as_slice() {
-            let m = rasterize_shape(shape, base, w, h, &fail)?;
-            for (a, b) in init.as_mut_slice().iter_mut().zip(m.as_slice()) {
-                *a |= *b;
-            }
-        }
-        if init.as_slice().iter().all(|&v| v) && s.evolve == Evolve::Shrink {
+        let parts = s
+            .init
+            .as_slice()
+            .iter()
+            .map(|shape| resolve_shape(shape, base, w, h, &fail))
+            .collect::<Result<Vec<_>>>()?;
+        let init = InitRegion {
+            rows: h,
+            cols: w,
+            parts,
+        };
+        if s.evolve == Evolve::Shrink && init.mask().as_slice().iter().all(|&v| v) {
             return Err(fail("the initial region covers the whole image, so there is no contour to shrink; draw it inside the frame".into()));
         }
         let method = resolve_method(&p, s.evolve, spec.px_per_mm).map_err(fail)?;
@@ -183,42 +187,97 @@ pub fn plan(
     })
 }
 
-fn rasterize_shape(
+/// One resolved initial shape, pixels.
+#[derive(Clone, Debug)]
+pub enum InitPart {
+    /// Rectangle `[x0, y0, x1, y1]`, corners inclusive.
+    Rect([f64; 4]),
+    /// Closed polygon (circles are resolved to polygons).
+    Polygon(Vec<Point2>),
+    /// A loaded mask image, true inside.
+    Mask(Grid2<bool>),
+}
+
+impl InitPart {
+    /// Sets the pixels whose centres lie inside this shape.
+    fn fill_into(&self, m: &mut Grid2<bool>) {
+        let (h, w) = m.shape();
+        match self {
+            InitPart::Rect([x0, y0, x1, y1]) => {
+                // Corners inclusive: the pixel centres with x0 ≤ x ≤ x1 and y0 ≤ y ≤ y1.
+                let (c0, r0) = (x0.ceil().max(0.0), y0.ceil().max(0.0));
+                let (c1, r1) = (
+                    x1.floor().min(w as f64 - 1.0),
+                    y1.floor().min(h as f64 - 1.0),
+                );
+                if c1 >= c0 && r1 >= r0 {
+                    for r in r0 as usize..=r1 as usize {
+                        m.row_mut(r)[c0 as usize..=c1 as usize].fill(true);
+                    }
+                }
+            }
+            InitPart::Polygon(poly) => {
+                let f = eyeforge_core::raster::fill_polygons(h, w, std::slice::from_ref(poly));
+                for (a, b) in m.as_mut_slice().iter_mut().zip(f.as_slice()) {
+                    *a |= *b;
+                }
+            }
+            InitPart::Mask(g) => {
+                for (a, b) in m.as_mut_slice().iter_mut().zip(g.as_slice()) {
+                    *a |= *b;
+                }
+            }
+        }
+    }
+}
+
+/// A structure's initial region: the union of its shapes. Kept as shapes and rasterized when
+/// the structure runs, so that a plan holds at most one full-size mask at a time.
+#[derive(Clone, Debug)]
+pub struct InitRegion {
+    rows: usize,
+    cols: usize,
+    parts: Vec<InitPart>,
+}
+
+impl InitRegion {
+    /// The region as a mask, true inside.
+    pub fn mask(&self) -> Grid2<bool> {
+        let mut m = Grid2::new(self.rows, self.cols, false);
+        for p in &self.parts {
+            p.fill_into(&mut m);
+        }
+        m
+    }
+
+    /// The resolved shapes.
+    pub fn parts(&self) -> &[InitPart] {
+        &self.parts
+    }
+}
+
+fn resolve_shape(
     shape: &InitShape,
     base: &Path,
     w: usize,
     h: usize,
     fail: &dyn Fn(String) -> Error,
-) -> Result<Grid2<bool>> {
-    let m = match shape {
-        InitShape::Rect([x0, y0, x1, y1]) => {
-            // Corners inclusive: the pixel centres with x0 ≤ x ≤ x1 and y0 ≤ y ≤ y1.
-            let mut m = Grid2::new(h, w, false);
-            let (c0, r0) = (x0.ceil().max(0.0), y0.ceil().max(0.0));
-            let (c1, r1) = (
-                x1.floor().min(w as f64 - 1.0),
-                y1.floor().min(h as f64 - 1.0),
-            );
-            if c1 >= c0 && r1 >= r0 {
-                for r in r0 as usize..=r1 as usize {
-                    m.row_mut(r)[c0 as usize..=c1 as usize].fill(true);
-                }
-            }
-            m
-        }
+) -> Result<InitPart> {
+    let part = match shape {
+        InitShape::Rect(r) => InitPart::Rect(*r),
         InitShape::Circle([cx, cy, r]) => {
             let n = ((std::f64::consts::TAU * r).ceil() as usize).clamp(16, 4096);
-            let poly: Vec<Point2> = (0..n)
-                .map(|k| {
-                    let t = std::f64::consts::TAU * k as f64 / n as f64;
-                    Point2::new(cx + r * t.cos(), cy + r * t.sin())
-                })
-                .collect();
-            eyeforge_core::raster::fill_polygons(h, w, &[poly])
+            InitPart::Polygon(
+                (0..n)
+                    .map(|k| {
+                        let t = std::f64::consts::TAU * k as f64 / n as f64;
+                        Point2::new(cx + r * t.cos(), cy + r * t.sin())
+                    })
+                    .collect(),
+            )
         }
         InitShape::Polygon(pts) => {
-            let poly = pts.iter().map(|p| Point2::new(p[0], p[1])).collect();
-            eyeforge_core::raster::fill_polygons(h, w, &[poly])
+            InitPart::Polygon(pts.iter().map(|p| Point2::new(p[0], p[1])).collect())
         }
         InitShape::Mask(rel) => {
             let path = base.join(rel);
@@ -231,16 +290,18 @@ fn rasterize_shape(
                     img.height
                 )));
             }
-            img.channel(Channel::Gray).map(|&v| v > 0.0)
+            InitPart::Mask(img.channel(Channel::Gray).map(|&v| v > 0.0))
         }
     };
+    let mut m = Grid2::new(h, w, false);
+    part.fill_into(&mut m);
     if m.as_slice().iter().all(|&v| !v) {
         return Err(fail(format!(
             "initial shape {} lies outside the {w}×{h} image (no pixel inside)",
             describe(shape)
         )));
     }
-    Ok(m)
+    Ok(part)
 }
 
 fn describe(shape: &InitShape) -> String {
@@ -298,17 +359,17 @@ fn resolve_method(
             Ok(Method::Production {
                 refine,
                 params: ls::ProductionParams {
-                drlse,
-                max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
-                check_every: p.check_every.unwrap_or(base.check_every),
-                area_tolerance: p.area_tolerance.unwrap_or(base.area_tolerance),
-                narrow_band: p.narrow_band.unwrap_or(base.narrow_band),
-                coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
-                max_area_px,
-                padding: p.padding.unwrap_or(base.padding),
-                fine_iterations: p.fine_iterations.unwrap_or(base.fine_iterations),
-                fine_alpha: p.fine_alpha.unwrap_or(base.fine_alpha),
-            },
+                    drlse,
+                    max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
+                    check_every: p.check_every.unwrap_or(base.check_every),
+                    area_tolerance: p.area_tolerance.unwrap_or(base.area_tolerance),
+                    narrow_band: p.narrow_band.unwrap_or(base.narrow_band),
+                    coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
+                    max_area_px,
+                    padding: p.padding.unwrap_or(base.padding),
+                    fine_iterations: p.fine_iterations.unwrap_or(base.fine_iterations),
+                    fine_alpha: p.fine_alpha.unwrap_or(base.fine_alpha),
+                },
             })
         }
     }
@@ -462,7 +523,7 @@ pub fn run(
             } => {
                 let k = s.edge_contrast;
                 let img = chan.map(|&v| v as f64 / k);
-                let phi = ls::reference::run_demo(&img, &s.init, params, *inner, *outer);
+                let phi = ls::reference::run_demo(&img, &s.init.mask(), params, *inner, *outer);
                 let phi = phi.map(|&v| v as f32);
                 (
                     phi,
@@ -494,11 +555,14 @@ pub fn run(
                     structure: s.name.clone(),
                     why: e.to_string(),
                 };
-                let mut ev = ls::evolve(pyr, &s.init, p, &mut cb).map_err(fail)?;
+                let mut ev = ls::evolve(pyr, &s.init.mask(), p, &mut cb).map_err(fail)?;
                 if ev.stop == ls::StopReason::Cancelled {
                     return Err(Error::Cancelled);
                 }
-                let settled = matches!(ev.stop, ls::StopReason::Converged | ls::StopReason::MaxIterations);
+                let settled = matches!(
+                    ev.stop,
+                    ls::StopReason::Converged | ls::StopReason::MaxIterations
+                );
                 if *refine > 0 && settled {
                     // Li et al. 2010's demos end with α = 0: the edge term alone moves the front
                     // onto the minimum of g, i.e. the middle of the blurred edge.
@@ -510,7 +574,9 @@ pub fn run(
                     q.coarse_to_fine = 0;
                     q.max_area_px = None;
                     if inside.as_slice().iter().any(|&v| v) {
-                        let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue).map_err(fail)?;
+                        ev.phi = Grid2::new(0, 0, 0.0); // free it before the new buffers exist
+                        let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue)
+                            .map_err(fail)?;
                         ev.phi = r.phi;
                         ev.iterations += r.iterations;
                     }
