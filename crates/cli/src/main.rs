@@ -30,6 +30,10 @@ enum Command {
     Phantom(cmd::phantom::Args),
     /// Segment the structures of a slice image as a spec.toml describes (DRLSE level sets).
     Segment(cmd::segment::Args),
+    /// Segment a slice and build its 3D eye model: model.json, surfaces, figures, report.
+    Build(cmd::build::Args),
+    /// Write the model of a published schematic eye (model.json, surfaces, section, report).
+    Schematic(cmd::schematic::Args),
     /// Run the whole pipeline on a generated phantom and score it against its truth.
     Demo(cmd::demo::Args),
     /// Benchmarks: level-set throughput and a full large-image segmentation.
@@ -48,6 +52,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Phantom(a) => cmd::phantom::execute(a, cli.quiet),
         Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
+        Command::Build(a) => cmd::build::execute(a, cli.quiet),
+        Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
         Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
     };

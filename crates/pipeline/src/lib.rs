@@ -8,14 +8,21 @@
 //! * [`segment`] — the spec resolved against its image ([`segment::SegmentPlan`]) and run;
 //! * [`phantom`] — synthetic slices with exact truth, their spec, and accuracy scoring;
 //! * [`output`] — output directories that appear whole or not at all, overlays, φ dumps;
+//! * [`build`] — a build spec (segmentation spec plus model tables) → segmentation → model
+//!   ([`eyeforge_model`]) → model.json, surfaces, figures and report; schematic eyes;
+//! * [`figures`] — the build's figures (axis, feature points, section) and `report.html`;
+//! * [`model_accuracy`] — a phantom's model measurements against its truth;
 //! * [`demo`] — the whole chain on an embedded default.
 //!
 //! Data flows one way: image → level set → contours (→ model → meshes in later stages).
 
 #![deny(missing_docs)]
 
+pub mod build;
 pub mod demo;
 pub mod error;
+pub mod figures;
+pub mod model_accuracy;
 pub mod output;
 pub mod phantom;
 pub mod segment;
@@ -24,6 +31,7 @@ pub mod spec;
 pub use error::{Error, Result};
 pub use eyeforge_imageio as imageio;
 pub use eyeforge_levelset as levelset;
+pub use eyeforge_model as model;
 pub use eyeforge_phantom as phantom_gen;
 
 /// Sets the number of worker threads of the global pool (call once, before any work).

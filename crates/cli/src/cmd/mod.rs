@@ -1,6 +1,8 @@
 //! One module per subcommand: `Args` (clap) and `execute`.
 
 pub mod bench;
+pub mod build;
 pub mod demo;
 pub mod phantom;
+pub mod schematic;
 pub mod segment;

@@ -1,0 +1,87 @@
+//! `eyeforge build SPEC.toml --out DIR`: segmentation, then the model, surfaces, figures and
+//! report, into one output directory.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use eyeforge_pipeline::build::{plan_file, run, write_build};
+use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::segment::RunOptions;
+
+use crate::progress::SegmentProgress;
+
+/// `eyeforge build` arguments.
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The build spec: a segmentation spec plus [model], [axis], [scale], [tissue.X],
+    /// features and [surfaces] (keys in docs/spec.md).
+    spec: PathBuf,
+    /// Output directory (segmentation/, model.json, surfaces/, figures, report.html).
+    #[arg(long)]
+    out: PathBuf,
+    /// Longest surface triangle edge in mm (default: the spec's [surfaces] max_edge_mm, 0.2).
+    #[arg(long, value_name = "MM")]
+    max_edge_mm: Option<f64>,
+    /// Also write the final level-set function of every structure as segmentation/phi/NAME.npy.
+    #[arg(long)]
+    save_phi: bool,
+    /// Refuse images above this many pixels (default 200 million, or the spec's max_pixels).
+    #[arg(long)]
+    max_pixels: Option<u64>,
+}
+
+/// Runs `eyeforge build`.
+pub fn execute(a: Args, quiet: bool) -> Result<()> {
+    if let Some(e) = a.max_edge_mm {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(eyeforge_pipeline::Error::Usage(format!(
+                "--max-edge-mm {e}: must be a positive number of millimetres"
+            ))
+            .into());
+        }
+    }
+    let mut plan = plan_file(&a.spec, a.max_pixels)?;
+    if let Some(e) = a.max_edge_mm {
+        plan.surfaces.max_edge_mm = e;
+    }
+    let dir = OutputDir::create(&a.out)?;
+    let mut progress = SegmentProgress::new(quiet);
+    let built = run(
+        &plan,
+        &RunOptions {
+            keep_phi: a.save_phi,
+        },
+        &mut |ev| progress.on_event(ev),
+    )?;
+    let rgb = plan.segment.image.to_rgb8();
+    let title = format!("eyeforge build of {}", a.spec.display());
+    let files = write_build(&dir, "", &rgb, &built, &plan.surfaces, &title)?;
+    let out = dir.commit()?;
+    if !quiet {
+        let m = &built.model;
+        if let Some(s) = &m.frame.scale {
+            println!("scale {:.4} px/mm ({:?})", s.px_per_mm, s.method);
+        }
+        for (name, v) in m.measurements.entries() {
+            if let Some(v) = v {
+                println!("{name:<28} {v:>9.4} mm");
+            }
+        }
+        let tri: usize = files.iter().map(|f| f.triangles).sum();
+        println!(
+            "{} tissues, {} surface triangles; written to {}",
+            m.tissues.len(),
+            tri,
+            out.display()
+        );
+    }
+    for s in &built.segmentation.structures {
+        for w in &s.warnings {
+            eprintln!("warning: {w}");
+        }
+    }
+    for w in &built.model.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}

@@ -1,0 +1,736 @@
+//! Figures and the HTML report of a build, drawn with tiny-skia (after Dai et al. 2010):
+//!
+//! * [`axis_figure`] — the symmetry axis on the image (Fig. 6);
+//! * [`features_figure`] — feature points and spline profiles on the image (Fig. 7);
+//! * [`section_figure`] — a sectional view of the revolved model, tissues in colour (Fig. 8f);
+//! * [`report_html`] — one self-contained page (figures embedded as base64 PNG) with the
+//!   frame, the measurements beside the schematic-eye norms ([`Model::norms_comparison`]),
+//!   tissue areas and volumes, surfaces and warnings.
+//!
+//! Figures of large images are downscaled so that their longer side is at most
+//! [`MAX_FIGURE_SIDE`] pixels.
+
+use eyeforge_core::{Point2, Vector2};
+use eyeforge_geometry::{Axis, ModelFrame};
+use eyeforge_model::{ChainKind, HalfChoice, Model, SchematicEye};
+use serde::{Deserialize, Serialize};
+use tiny_skia::{FillRule, Paint, PathBuilder, Pixmap, Stroke, StrokeDash, Transform};
+
+use crate::build::SurfaceFile;
+use crate::output::structure_colour;
+use crate::segment::Segmentation;
+
+/// Longest side of a figure drawn on the image, pixels.
+pub const MAX_FIGURE_SIDE: u32 = 1600;
+
+/// An RGB8 image to draw on.
+#[derive(Clone, Copy, Debug)]
+pub struct ImageView<'a> {
+    /// Interleaved RGB, `3 × width × height` bytes.
+    pub rgb: &'a [u8],
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+}
+
+/// A rendered figure (RGB8).
+#[derive(Clone, Debug)]
+pub struct Figure {
+    /// Width, px.
+    pub width: u32,
+    /// Height, px.
+    pub height: u32,
+    /// Interleaved RGB.
+    pub rgb: Vec<u8>,
+}
+
+impl Figure {
+    /// PNG bytes.
+    pub fn png(&self) -> Result<Vec<u8>, eyeforge_imageio::ImageError> {
+        let mut v = Vec::new();
+        eyeforge_imageio::write_png_rgb8(&mut v, self.width, self.height, &self.rgb)?;
+        Ok(v)
+    }
+
+    fn from_pixmap(pm: &Pixmap) -> Self {
+        Self {
+            width: pm.width(),
+            height: pm.height(),
+            rgb: pm
+                .data()
+                .chunks_exact(4)
+                .flat_map(|p| [p[0], p[1], p[2]])
+                .collect(),
+        }
+    }
+}
+
+/// Fill colour of a tissue in [`section_figure`] and the report.
+pub fn tissue_colour(name: &str) -> [u8; 3] {
+    match name {
+        "cornea" => [110, 170, 225],
+        "sclera" => [225, 215, 190],
+        "iris" => [135, 80, 40],
+        "ciliary_body" => [200, 85, 70],
+        "lens" => [240, 200, 60],
+        "aqueous" => [185, 235, 245],
+        "vitreous" => [210, 225, 250],
+        _ => [160, 160, 160],
+    }
+}
+
+/// The image downscaled by an integer factor `k` (box filter) so that its longer side is at
+/// most [`MAX_FIGURE_SIDE`], as a pixmap, with `k`.
+fn background(img: &ImageView<'_>) -> Option<(Pixmap, f32)> {
+    let (w, h) = (img.width as usize, img.height as usize);
+    if img.rgb.len() != 3 * w * h || w == 0 || h == 0 {
+        return None;
+    }
+    let k = (img.width.max(img.height)).div_ceil(MAX_FIGURE_SIDE).max(1) as usize;
+    let (fw, fh) = (w.div_ceil(k), h.div_ceil(k));
+    let mut pm = Pixmap::new(fw as u32, fh as u32)?;
+    let data = pm.data_mut();
+    for fy in 0..fh {
+        for fx in 0..fw {
+            let mut sum = [0u32; 3];
+            let mut n = 0u32;
+            for y in fy * k..((fy + 1) * k).min(h) {
+                for x in fx * k..((fx + 1) * k).min(w) {
+                    let i = 3 * (y * w + x);
+                    for (acc, &v) in sum.iter_mut().zip(&img.rgb[i..i + 3]) {
+                        *acc += u32::from(v);
+                    }
+                    n += 1;
+                }
+            }
+            let o = 4 * (fy * fw + fx);
+            for (d, acc) in data[o..o + 3].iter_mut().zip(sum) {
+                *d = ((acc + n / 2) / n.max(1)) as u8;
+            }
+            data[o + 3] = 255;
+        }
+    }
+    Some((pm, k as f32))
+}
+
+fn paint(c: [u8; 3], alpha: u8) -> Paint<'static> {
+    let mut p = Paint::default();
+    p.set_color_rgba8(c[0], c[1], c[2], alpha);
+    p.anti_alias = true;
+    p
+}
+
+fn polyline(pts: &[(f32, f32)], closed: bool) -> Option<tiny_skia::Path> {
+    let mut pb = PathBuilder::new();
+    for (i, &(x, y)) in pts.iter().enumerate() {
+        if !(x.is_finite() && y.is_finite()) {
+            return None;
+        }
+        if i == 0 {
+            pb.move_to(x, y);
+        } else {
+            pb.line_to(x, y);
+        }
+    }
+    if closed {
+        pb.close();
+    }
+    pb.finish()
+}
+
+fn stroke(pm: &mut Pixmap, pts: &[(f32, f32)], closed: bool, c: [u8; 3], width: f32) {
+    if let Some(path) = polyline(pts, closed) {
+        let s = Stroke {
+            width,
+            ..Default::default()
+        };
+        pm.stroke_path(&path, &paint(c, 255), &s, Transform::identity(), None);
+    }
+}
+
+fn dashed(pm: &mut Pixmap, a: (f32, f32), b: (f32, f32), c: [u8; 3], width: f32) {
+    if let Some(path) = polyline(&[a, b], false) {
+        let s = Stroke {
+            width,
+            dash: StrokeDash::new(vec![4.0 * width, 3.0 * width], 0.0),
+            ..Default::default()
+        };
+        pm.stroke_path(&path, &paint(c, 255), &s, Transform::identity(), None);
+    }
+}
+
+fn dot(pm: &mut Pixmap, (x, y): (f32, f32), r: f32, fill: [u8; 3], ring: [u8; 3]) {
+    if let Some(path) = PathBuilder::from_circle(x, y, r) {
+        pm.fill_path(
+            &path,
+            &paint(fill, 255),
+            FillRule::Winding,
+            Transform::identity(),
+            None,
+        );
+        let s = Stroke {
+            width: (r / 3.0).max(1.0),
+            ..Default::default()
+        };
+        pm.stroke_path(&path, &paint(ring, 255), &s, Transform::identity(), None);
+    }
+}
+
+/// The model frame of an image model (None for schematic eyes or a degenerate axis).
+fn image_frame(model: &Model) -> Option<ModelFrame> {
+    let ax = model.frame.axis.as_ref()?;
+    let ppm = model.frame.px_per_mm?;
+    let p = Point2::new(ax.point[0], ax.point[1]);
+    let axis = Axis::new(p, Vector2::new(ax.direction[0], ax.direction[1])).ok()?;
+    ModelFrame::new(&axis, p, ppm).ok()
+}
+
+/// The symmetry axis on the image (Dai et al. 2010, Fig. 6): the segmented contours, the
+/// axis across the image (dashed white), the anterior corneal apex (green), the posterior
+/// pole (red) and the equatorial diameter of the outer surface (orange). None for models
+/// without an image axis or an image that does not match its size.
+pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Option<Figure> {
+    let frame = image_frame(model)?;
+    let (mut pm, k) = background(img)?;
+    let to = |p: Point2| ((p.x as f32 + 0.5) / k, (p.y as f32 + 0.5) / k);
+    let lw = (pm.width().max(pm.height()) as f32 / 600.0).clamp(1.0, 4.0);
+    for (i, s) in seg.structures.iter().enumerate() {
+        let c = structure_colour(&s.name, i);
+        for ct in &s.contours {
+            let pts: Vec<_> = ct.points.iter().map(|&p| to(p)).collect();
+            stroke(&mut pm, &pts, true, c, lw);
+        }
+    }
+    // The axis across the whole image.
+    let a = frame.axis;
+    let (w, h) = (img.width as f64, img.height as f64);
+    let ts: Vec<f64> = [(0.0, 0.0), (w, 0.0), (0.0, h), (w, h)]
+        .iter()
+        .map(|&(x, y)| a.to_axial(Point2::new(x, y)).0)
+        .collect();
+    let t0 = ts.iter().copied().fold(f64::INFINITY, f64::min);
+    let t1 = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    dashed(
+        &mut pm,
+        to(a.from_axial(t0, 0.0)),
+        to(a.from_axial(t1, 0.0)),
+        [255, 255, 255],
+        lw * 1.5,
+    );
+    // The equatorial diameter (largest r of the outer surface).
+    let eq = ["cornea", "sclera"]
+        .iter()
+        .flat_map(|t| model.interface(t, "outside"))
+        .max_by(|p, q| p.x.total_cmp(&q.x));
+    if let Some(e) = eq {
+        let pts = [to(frame.to_image(-e.x, e.y)), to(frame.to_image(e.x, e.y))];
+        stroke(&mut pm, &pts, false, [255, 140, 0], lw);
+    }
+    let r = 3.0 * lw;
+    dot(&mut pm, to(a.point), r, [0, 220, 0], [0, 0, 0]);
+    if let Some(p) = model.frame.posterior_pole_px {
+        dot(
+            &mut pm,
+            to(Point2::new(p[0], p[1])),
+            r,
+            [230, 0, 0],
+            [0, 0, 0],
+        );
+    }
+    Some(Figure::from_pixmap(&pm))
+}
+
+/// Feature points and spline profiles on the image (Dai et al. 2010, Fig. 7): every boundary
+/// chain's samples mapped back through the model frame, on the half the profiles come from
+/// (both halves for `mean`), its feature points as red dots. None for models without an
+/// image axis.
+pub fn features_figure(img: &ImageView<'_>, model: &Model) -> Option<Figure> {
+    let frame = image_frame(model)?;
+    let (mut pm, k) = background(img)?;
+    let to = |p: Point2| ((p.x as f32 + 0.5) / k, (p.y as f32 + 0.5) / k);
+    let lw = (pm.width().max(pm.height()) as f32 / 700.0).clamp(1.0, 3.0);
+    let sides: &[f64] = match model.frame.half {
+        HalfChoice::Upper => &[1.0],
+        HalfChoice::Lower => &[-1.0],
+        HalfChoice::Mean => &[1.0, -1.0],
+    };
+    let ends: Vec<f64> = model
+        .tissues
+        .iter()
+        .flat_map(|t| t.region.iter().map(|p| p.y))
+        .collect();
+    let z0 = ends.iter().copied().fold(0.0, f64::min) - 1.0;
+    let z1 = ends.iter().copied().fold(0.0, f64::max) + 1.0;
+    dashed(
+        &mut pm,
+        to(frame.to_image(0.0, z0)),
+        to(frame.to_image(0.0, z1)),
+        [255, 255, 255],
+        lw,
+    );
+    for c in &model.chains {
+        if c.kind == ChainKind::Axis {
+            continue;
+        }
+        let tissue = if c.left == "outside" || c.left == "axis" {
+            &c.right
+        } else {
+            &c.left
+        };
+        let col = tissue_colour(tissue);
+        let bright = [
+            col[0].saturating_add(20),
+            col[1].saturating_add(20),
+            col[2].saturating_add(20),
+        ];
+        for &s in sides {
+            let pts: Vec<_> = c
+                .samples
+                .iter()
+                .map(|p| to(frame.to_image(s * p.x, p.y)))
+                .collect();
+            stroke(&mut pm, &pts, false, [0, 0, 0], lw * 2.2);
+            stroke(&mut pm, &pts, false, bright, lw);
+        }
+    }
+    let r = 1.8 * lw;
+    for c in &model.chains {
+        if c.kind == ChainKind::Axis {
+            continue;
+        }
+        for &s in sides {
+            for p in &c.features {
+                dot(
+                    &mut pm,
+                    to(frame.to_image(s * p.x, p.y)),
+                    r,
+                    [230, 20, 20],
+                    [255, 255, 255],
+                );
+            }
+        }
+    }
+    Some(Figure::from_pixmap(&pm))
+}
+
+/// A sectional view of the revolved model (Dai et al. 2010, Fig. 8f): every tissue's `(r, z)`
+/// region and its mirror image filled in [`tissue_colour`], boundaries dark, the axis dashed,
+/// anterior to the left, with a 5 mm scale bar (1 mm ticks) under the section.
+pub fn section_figure(model: &Model) -> Figure {
+    let pts = model.tissues.iter().flat_map(|t| t.region.iter());
+    let (mut rmax, mut zmin, mut zmax) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
+    for p in pts {
+        rmax = rmax.max(p.x);
+        zmin = zmin.min(p.y);
+        zmax = zmax.max(p.y);
+    }
+    if !(zmax > zmin && rmax > 0.0) {
+        (rmax, zmin, zmax) = (1.0, 0.0, 1.0);
+    }
+    let k = (1400.0 / (zmax - zmin)).min(1000.0 / (2.0 * rmax));
+    let m = 40.0;
+    let w = ((zmax - zmin) * k + 2.0 * m).ceil() as u32;
+    let h = (2.0 * rmax * k + 2.0 * m + 40.0).ceil() as u32;
+    let Some(mut pm) = Pixmap::new(w, h) else {
+        return Figure {
+            width: 1,
+            height: 1,
+            rgb: vec![255; 3],
+        };
+    };
+    pm.fill(tiny_skia::Color::WHITE);
+    let to = |s: f64, z: f64| ((m + (z - zmin) * k) as f32, (m + (rmax - s) * k) as f32);
+    for t in &model.tissues {
+        for side in [1.0, -1.0] {
+            let poly: Vec<_> = t.region.iter().map(|p| to(side * p.x, p.y)).collect();
+            if let Some(path) = polyline(&poly, true) {
+                pm.fill_path(
+                    &path,
+                    &paint(tissue_colour(&t.name), 255),
+                    FillRule::EvenOdd,
+                    Transform::identity(),
+                    None,
+                );
+                let s = Stroke {
+                    width: 1.0,
+                    ..Default::default()
+                };
+                pm.stroke_path(
+                    &path,
+                    &paint([50, 50, 50], 255),
+                    &s,
+                    Transform::identity(),
+                    None,
+                );
+            }
+        }
+    }
+    dashed(
+        &mut pm,
+        to(0.0, zmin - 0.5),
+        to(0.0, zmax + 0.5),
+        [90, 90, 90],
+        1.0,
+    );
+    // Scale bar: 5 mm, ticks every millimetre.
+    let y = (m + 2.0 * rmax * k + 20.0) as f32;
+    let x0 = m as f32;
+    let mm = k as f32;
+    stroke(
+        &mut pm,
+        &[(x0, y), (x0 + 5.0 * mm, y)],
+        false,
+        [0, 0, 0],
+        3.0,
+    );
+    for i in 0..=5 {
+        let x = x0 + i as f32 * mm;
+        stroke(
+            &mut pm,
+            &[(x, y - 6.0), (x, y + 6.0)],
+            false,
+            [0, 0, 0],
+            1.5,
+        );
+    }
+    Figure::from_pixmap(&pm)
+}
+
+/// Standard base64 (RFC 4648, with padding).
+pub fn base64(bytes: &[u8]) -> String {
+    const A: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let b = [c[0], *c.get(1).unwrap_or(&0), *c.get(2).unwrap_or(&0)];
+        let n = (u32::from(b[0]) << 16) | (u32::from(b[1]) << 8) | u32::from(b[2]);
+        for i in 0..4 {
+            if i <= c.len() {
+                out.push(A[((n >> (18 - 6 * i)) & 63) as usize] as char);
+            } else {
+                out.push('=');
+            }
+        }
+    }
+    out
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// A known true value of a measurement (phantoms), shown in the report.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TruthRow {
+    /// Measurement name (as in [`eyeforge_model::Measurements::entries`]).
+    pub quantity: String,
+    /// True value, mm.
+    pub value: f64,
+}
+
+/// A figure embedded in the report.
+#[derive(Clone, Debug)]
+pub struct Embedded {
+    /// File name next to the report.
+    pub file: String,
+    /// Caption.
+    pub caption: String,
+    /// PNG bytes.
+    pub png: Vec<u8>,
+}
+
+/// What [`report_html`] shows.
+pub struct Report<'a> {
+    /// Title.
+    pub title: &'a str,
+    /// The model.
+    pub model: &'a Model,
+    /// Surface files written.
+    pub surfaces: &'a [SurfaceFile],
+    /// Figures.
+    pub figures: &'a [Embedded],
+    /// The segmentation, for image models.
+    pub segmentation: Option<&'a Segmentation>,
+    /// True values (phantoms).
+    pub truth: Option<&'a [TruthRow]>,
+}
+
+/// Short definitions of the measurements (from which surface to which), after
+/// [`eyeforge_model::Measurements`].
+pub fn measurement_definition(q: &str) -> &'static str {
+    match q {
+        "axial_length" => {
+            "anterior corneal apex to the posterior outer scleral surface, on the axis"
+        }
+        "equatorial_diameter" => {
+            "twice the largest distance of the outer globe surface from the axis"
+        }
+        "equatorial_circumference" => "π × equatorial diameter (Dai et al. Eq. 15)",
+        "central_corneal_thickness" => "anterior to posterior corneal surface, on the axis",
+        "anterior_chamber_depth" => {
+            "posterior corneal surface to the anterior lens surface, on the axis"
+        }
+        "lens_thickness" => "anterior to posterior lens surface, on the axis",
+        "lens_diameter" => "twice the largest distance of the lens from the axis",
+        "vitreous_depth" => "posterior lens surface to the inner wall surface, on the axis",
+        "pupil_diameter" => "twice the smallest distance of the iris from the axis",
+        "cornea_anterior_radius" => "apex radius, fit z = c₀ + c₂r² + c₄r⁴ over r ≤ 1.5 mm",
+        "cornea_posterior_radius" => "apex radius of the cornea/aqueous boundary, same fit",
+        "lens_anterior_radius" => "apex radius of the lens/aqueous boundary, same fit",
+        "lens_posterior_radius" => "apex radius of the lens/vitreous boundary, same fit (negative)",
+        "sclera_thickness_equator" => {
+            "wall (sclera + lining) from the outer equator point to the nearest inner wall point"
+        }
+        "sclera_thickness_posterior" => "wall (sclera + lining) at the posterior pole, on the axis",
+        _ => "",
+    }
+}
+
+fn num(v: Option<f64>, digits: usize) -> String {
+    match v {
+        Some(x) if x.is_finite() => format!("{x:.digits$}"),
+        _ => "—".into(),
+    }
+}
+
+/// The report: one self-contained HTML page (figures as base64 `data:` URLs).
+pub fn report_html(r: &Report<'_>) -> String {
+    let m = r.model;
+    let mut h = String::new();
+    h += "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">";
+    h += &format!("<title>{}</title>", esc(r.title));
+    h += "<style>body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}\
+table{border-collapse:collapse;margin:1em 0;font-size:0.9em}td,th{border:1px solid #ccc;padding:0.25em 0.5em;text-align:right}\
+th{background:#f2f2f2}td.l,th.l{text-align:left}figure{margin:1.5em 0}img{max-width:100%;border:1px solid #ddd}\
+.sw{display:inline-block;width:1em;height:1em;vertical-align:middle;border:1px solid #555;margin-right:0.3em}\
+.out{color:#b00}</style></head><body>\n";
+    h += &format!("<h1>{}</h1>\n", esc(r.title));
+    h += &format!(
+        "<p>eyeforge model report (Dai et al., Int J Biomed Imaging 2010). Source: <b>{}</b>. Units: {}. Frame: {}.</p>\n",
+        esc(&m.source),
+        esc(&m.units),
+        esc(&m.frame.convention)
+    );
+    // Frame.
+    h += "<h2>Frame and scale</h2>\n<table>";
+    let row =
+        |k: &str, v: String| format!("<tr><th class=\"l\">{k}</th><td class=\"l\">{v}</td></tr>");
+    if let Some(ax) = &m.frame.axis {
+        h += &row(
+            "symmetry axis",
+            format!(
+                "through ({:.2}, {:.2}) px, direction ({:.5}, {:.5}), angle {:.3}°; {}",
+                ax.point[0],
+                ax.point[1],
+                ax.direction[0],
+                ax.direction[1],
+                ax.angle_deg,
+                esc(&ax.method)
+            ),
+        );
+    }
+    if let Some(p) = m.frame.posterior_pole_px {
+        h += &row("posterior pole", format!("({:.2}, {:.2}) px", p[0], p[1]));
+    }
+    if let Some(s) = &m.frame.scale {
+        h += &row(
+            "scale",
+            format!(
+                "{:.4} px/mm, method {:?}{}{}",
+                s.px_per_mm,
+                s.method,
+                s.measured_px
+                    .map(|v| format!(", measured {v:.1} px"))
+                    .unwrap_or_default(),
+                s.reference_mm
+                    .map(|v| format!(" / {v:.3} mm"))
+                    .unwrap_or_default()
+            ),
+        );
+    }
+    h += &row(
+        "half profiles",
+        format!("{:?}", m.frame.half).to_lowercase(),
+    );
+    if let Some(a) = m.asymmetry_mm {
+        h += &row("mirror residual (asymmetry)", format!("{a:.4} mm"));
+    }
+    h += &row(
+        "limbus (outer, inner)",
+        format!(
+            "({:.3}, {:.3}), ({:.3}, {:.3}) mm",
+            m.limbus[0].x, m.limbus[0].y, m.limbus[1].x, m.limbus[1].y
+        ),
+    );
+    h += "</table>\n";
+    // Measurements.
+    let eyes: Vec<&str> = SchematicEye::ALL.iter().map(|e| e.name()).collect();
+    h += "<h2>Measurements (mm)</h2>\n<table><tr><th class=\"l\">quantity</th><th>model</th>";
+    if r.truth.is_some() {
+        h += "<th>truth</th><th>error</th>";
+    }
+    for e in &eyes {
+        h += &format!("<th>{e}</th>");
+    }
+    h += "<th class=\"l\">other references</th><th>normal range</th><th class=\"l\">definition</th></tr>\n";
+    for n in m.norms_comparison() {
+        let cls = if n.within_range == Some(false) {
+            " class=\"out\""
+        } else {
+            ""
+        };
+        h += &format!(
+            "<tr><td class=\"l\">{}</td><td{cls}>{}</td>",
+            esc(&n.quantity),
+            num(n.value, 3)
+        );
+        if let Some(t) = r.truth {
+            let tv = t.iter().find(|x| x.quantity == n.quantity).map(|x| x.value);
+            let err = n.value.zip(tv).map(|(a, b)| a - b);
+            h += &format!("<td>{}</td><td>{}</td>", num(tv, 3), num(err, 3));
+        }
+        for e in &eyes {
+            let v = n.norms.iter().find(|x| x.0 == *e).map(|x| x.1);
+            h += &format!("<td>{}</td>", num(v, 3));
+        }
+        let others: Vec<String> = n
+            .norms
+            .iter()
+            .filter(|x| !eyes.contains(&x.0.as_str()))
+            .map(|x| format!("{} {}", esc(&x.0), x.1))
+            .collect();
+        h += &format!(
+            "<td class=\"l\">{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
+            others.join("; "),
+            n.range
+                .map(|[a, b]| format!("{a}–{b}"))
+                .unwrap_or_else(|| "—".into()),
+            esc(measurement_definition(&n.quantity))
+        );
+    }
+    h += "</table>\n<p>A value outside the normal anatomical range is shown in red. A dash: the tissues the measurement needs are missing.</p>\n";
+    // Tissues.
+    h += "<h2>Tissues</h2>\n<table><tr><th class=\"l\">tissue</th><th class=\"l\">source</th><th>area (mm²)</th><th>volume (mm³)</th><th>surface area (mm²)</th><th>triangles</th><th>mesh volume (mm³)</th><th class=\"l\">files</th></tr>\n";
+    for t in &m.tissues {
+        let c = tissue_colour(&t.name);
+        let s = r.surfaces.iter().find(|s| s.tissue == t.name);
+        h += &format!(
+            "<tr><td class=\"l\"><span class=\"sw\" style=\"background:rgb({},{},{})\"></span>{}</td><td class=\"l\">{}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{}</td><td>{}</td><td class=\"l\">{}</td></tr>\n",
+            c[0],
+            c[1],
+            c[2],
+            esc(&t.name),
+            esc(&t.source),
+            t.area_mm2,
+            t.volume_mm3,
+            t.surface_area_mm2,
+            s.map(|s| s.triangles.to_string()).unwrap_or_else(|| "—".into()),
+            num(s.map(|s| s.mesh_volume_mm3), 3),
+            s.map(|s| {
+                s.files
+                    .iter()
+                    .map(|f| format!("<a href=\"{0}\">{0}</a>", esc(f)))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            })
+            .unwrap_or_default()
+        );
+    }
+    h += "</table>\n<p>Volumes and surface areas by Pappus's theorems on the (r, z) regions; the mesh volume is that of the written surface.</p>\n";
+    // Figures.
+    h += "<h2>Figures</h2>\n";
+    for f in r.figures {
+        h += &format!(
+            "<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption><b>{0}</b>: {2}</figcaption></figure>\n",
+            esc(&f.file),
+            base64(&f.png),
+            esc(&f.caption)
+        );
+    }
+    // Segmentation.
+    if let Some(seg) = r.segmentation {
+        h += "<h2>Segmentation</h2>\n<p>Contours in <a href=\"segmentation/contours.json\">segmentation/contours.json</a>, overlay in <a href=\"segmentation/overlay.png\">segmentation/overlay.png</a>.</p>\n<table><tr><th class=\"l\">structure</th><th>area (px)</th><th>contours</th><th>iterations</th><th class=\"l\">stopped by</th><th>seconds</th></tr>\n";
+        for s in &seg.structures {
+            h += &format!(
+                "<tr><td class=\"l\">{}</td><td>{:.0}</td><td>{}</td><td>{}</td><td class=\"l\">{:?}</td><td>{:.2}</td></tr>\n",
+                esc(&s.name),
+                s.area_px,
+                s.contours.len(),
+                s.iterations,
+                s.stopped_by,
+                s.seconds
+            );
+        }
+        h += "</table>\n";
+    }
+    // Warnings.
+    let mut warnings: Vec<&str> = m.warnings.iter().map(String::as_str).collect();
+    if let Some(seg) = r.segmentation {
+        warnings.extend(
+            seg.structures
+                .iter()
+                .flat_map(|s| s.warnings.iter().map(String::as_str)),
+        );
+    }
+    h += "<h2>Warnings</h2>\n";
+    if warnings.is_empty() {
+        h += "<p>None.</p>\n";
+    } else {
+        h += "<ul>\n";
+        for w in warnings {
+            h += &format!("<li>{}</li>\n", esc(w));
+        }
+        h += "</ul>\n";
+    }
+    h += "</body></html>\n";
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn base64_matches_rfc4648() {
+        for (a, b) in [
+            ("", ""),
+            ("f", "Zg=="),
+            ("fo", "Zm8="),
+            ("foo", "Zm9v"),
+            ("foob", "Zm9vYg=="),
+            ("fooba", "Zm9vYmE="),
+            ("foobar", "Zm9vYmFy"),
+        ] {
+            assert_eq!(base64(a.as_bytes()), b);
+        }
+    }
+
+    #[test]
+    fn section_of_a_schematic_eye_has_every_tissue_colour() {
+        let m = eyeforge_model::schematic(SchematicEye::Navarro, None).unwrap();
+        let f = section_figure(&m);
+        assert!(f.width > 1000 && f.height > 500);
+        for t in &m.tissues {
+            let c = tissue_colour(&t.name);
+            assert!(
+                f.rgb.chunks_exact(3).any(|p| p == c),
+                "{} not drawn",
+                t.name
+            );
+        }
+        let html = report_html(&Report {
+            title: "navarro <test>",
+            model: &m,
+            surfaces: &[],
+            figures: &[],
+            segmentation: None,
+            truth: None,
+        });
+        assert!(html.contains("navarro &lt;test&gt;"));
+        assert!(html.contains("anterior_chamber_depth"));
+        assert!(html.contains("3.050"));
+    }
+}

@@ -1,0 +1,212 @@
+//! The model of a phantom against the phantom's truth (`model_accuracy.json` of the demo).
+//!
+//! Measurements are compared with `truth.measurements` under the definitions of
+//! [`eyeforge_model::Measurements`], with one adjustment: the model's wall is `globe_outer` −
+//! `globe_inner`, i.e. sclera plus the choroid/retina lining, so its
+//! `sclera_thickness_equator` and `sclera_thickness_posterior` are compared with the true
+//! *wall* thickness computed from the truth polygons the same way (outer equator point to the
+//! nearest point of the inner wall, mean of both sides; and axial length minus
+//! CCT + ACD + LT + VD at the pole); truth.json's sclera-only values are given in the note.
+//! Tolerances are those of issue 3 §8: 2 % or half a pixel, whichever is larger (1 % for the
+//! axial length, the equatorial diameter and circumference).
+
+use eyeforge_core::{Point2, Vector2};
+use eyeforge_geometry::{nearest_on_polyline, Axis, ModelFrame};
+use eyeforge_model::Model;
+use eyeforge_phantom::Truth;
+use serde::{Deserialize, Serialize};
+
+use crate::figures::TruthRow;
+
+/// One measurement against its true value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeasurementAccuracy {
+    /// Measurement name.
+    pub name: String,
+    /// The model's value, mm (absent when the model could not measure it).
+    pub model: Option<f64>,
+    /// The true value, mm.
+    pub truth: f64,
+    /// `model − truth`, mm.
+    pub error_mm: Option<f64>,
+    /// `(model − truth) / |truth|`.
+    pub relative_error: Option<f64>,
+    /// Allowed |error|, mm.
+    pub tolerance_mm: f64,
+    /// Whether |error| ≤ tolerance.
+    pub within_tolerance: bool,
+    /// How the true value was obtained, when not copied from truth.json.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
+}
+
+/// Axis, scale and measurements of a phantom's model against its truth.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ModelAccuracy {
+    /// The model's scale, px/mm.
+    pub px_per_mm: Option<f64>,
+    /// The phantom's scale, px/mm.
+    pub truth_px_per_mm: f64,
+    /// `(model − truth) / truth` of the scale.
+    pub px_per_mm_relative_error: Option<f64>,
+    /// Angle between the model's and the true axis direction, degrees.
+    pub axis_angle_error_deg: Option<f64>,
+    /// Largest distance of the true apex and posterior pole from the model's axis line, px.
+    pub axis_offset_px: Option<f64>,
+    /// Per measurement.
+    pub measurements: Vec<MeasurementAccuracy>,
+    /// How many measurements are within tolerance.
+    pub within_tolerance: usize,
+}
+
+/// True wall thickness at the equator and at the posterior pole (module documentation), mm.
+fn truth_wall(t: &Truth) -> Option<(f64, f64)> {
+    let m = &t.measurements;
+    let post = m.axial_length
+        - (m.central_corneal_thickness
+            + m.anterior_chamber_depth
+            + m.lens_thickness
+            + m.vitreous_depth);
+    let apex = Point2::new(t.axis.point[0], t.axis.point[1]);
+    let axis = Axis::new(apex, Vector2::new(t.axis.direction[0], t.axis.direction[1])).ok()?;
+    let frame = ModelFrame::new(&axis, apex, t.px_per_mm).ok()?;
+    let poly = |name: &str| -> Option<Vec<Point2>> {
+        let r = t.structures.iter().find(|r| r.name == name)?;
+        let p = r.polygons.first()?;
+        Some(
+            p.iter()
+                .map(|q| {
+                    let (s, z) = frame.to_model_signed(Point2::new(q[0], q[1]));
+                    Point2::new(s, z)
+                })
+                .collect(),
+        )
+    };
+    let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
+    let side = |sign: f64| -> Option<f64> {
+        let p = *o
+            .iter()
+            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))?;
+        Some(nearest_on_polyline(p, &i, true)?.distance)
+    };
+    Some((0.5 * (side(1.0)? + side(-1.0)?), post))
+}
+
+/// The true values of the model's measurements (wall thicknesses as in the module
+/// documentation), with notes where they are not truth.json's values.
+fn truth_values(t: &Truth) -> Vec<(&'static str, f64, Option<String>)> {
+    let m = &t.measurements;
+    let wall = truth_wall(t);
+    let mut v = vec![
+        ("axial_length", m.axial_length, None),
+        ("equatorial_diameter", m.equatorial_diameter, None),
+        (
+            "equatorial_circumference",
+            std::f64::consts::PI * m.equatorial_diameter,
+            Some("π × truth equatorial_diameter".to_string()),
+        ),
+        (
+            "central_corneal_thickness",
+            m.central_corneal_thickness,
+            None,
+        ),
+        ("anterior_chamber_depth", m.anterior_chamber_depth, None),
+        ("lens_thickness", m.lens_thickness, None),
+        ("lens_diameter", m.lens_diameter, None),
+        ("vitreous_depth", m.vitreous_depth, None),
+        ("pupil_diameter", m.pupil_diameter, None),
+        ("cornea_anterior_radius", m.cornea_anterior_radius, None),
+        ("cornea_posterior_radius", m.cornea_posterior_radius, None),
+        ("lens_anterior_radius", m.lens_anterior_radius, None),
+        ("lens_posterior_radius", m.lens_posterior_radius, None),
+    ];
+    if let Some((eq, post)) = wall {
+        v.push((
+            "sclera_thickness_equator",
+            eq,
+            Some(format!(
+                "true wall (sclera + lining) thickness from the truth polygons; truth.json's sclera-only value is {:.4}",
+                m.sclera_thickness_equator
+            )),
+        ));
+        v.push((
+            "sclera_thickness_posterior",
+            post,
+            Some(format!(
+                "true wall (sclera + lining) thickness: axial length − (CCT + ACD + LT + VD); truth.json's sclera-only value is {:.4}",
+                m.sclera_thickness_posterior
+            )),
+        ));
+    }
+    v
+}
+
+/// The true values as report rows.
+pub fn truth_rows(t: &Truth) -> Vec<TruthRow> {
+    truth_values(t)
+        .into_iter()
+        .filter(|x| x.1.is_finite())
+        .map(|(q, v, _)| TruthRow {
+            quantity: q.into(),
+            value: v,
+        })
+        .collect()
+}
+
+/// Compares `model` with the truth of the phantom it was built from.
+pub fn model_accuracy(t: &Truth, model: &Model) -> ModelAccuracy {
+    let half_px = 0.5 / t.px_per_mm;
+    let entries = model.measurements.entries();
+    let measurements: Vec<MeasurementAccuracy> = truth_values(t)
+        .into_iter()
+        .filter(|x| x.1.is_finite())
+        .map(|(name, truth, note)| {
+            let value = entries.iter().find(|e| e.0 == name).and_then(|e| e.1);
+            let rel = if matches!(
+                name,
+                "axial_length" | "equatorial_diameter" | "equatorial_circumference"
+            ) {
+                0.01
+            } else {
+                0.02
+            };
+            let tol = (rel * truth.abs()).max(half_px);
+            let err = value.map(|v| v - truth);
+            MeasurementAccuracy {
+                name: name.into(),
+                model: value,
+                truth,
+                error_mm: err,
+                relative_error: err.map(|e| e / truth.abs()),
+                tolerance_mm: tol,
+                within_tolerance: err.is_some_and(|e| e.abs() <= tol),
+                note,
+            }
+        })
+        .collect();
+    let (angle, offset) = match &model.frame.axis {
+        Some(ax) => {
+            let d = Vector2::new(ax.direction[0], ax.direction[1]);
+            let td = Vector2::new(t.axis.direction[0], t.axis.direction[1]);
+            let angle = d.perp(&td).atan2(d.dot(&td)).abs().to_degrees();
+            let p0 = Point2::new(ax.point[0], ax.point[1]);
+            let n = Vector2::new(-d.y, d.x);
+            let off = |q: [f64; 2]| (Point2::new(q[0], q[1]) - p0).dot(&n).abs();
+            (
+                Some(angle),
+                Some(off(t.anterior_apex_px).max(off(t.posterior_pole_px))),
+            )
+        }
+        None => (None, None),
+    };
+    let ppm = model.frame.px_per_mm;
+    ModelAccuracy {
+        px_per_mm: ppm,
+        truth_px_per_mm: t.px_per_mm,
+        px_per_mm_relative_error: ppm.map(|p| (p - t.px_per_mm) / t.px_per_mm),
+        axis_angle_error_deg: angle,
+        axis_offset_px: offset,
+        within_tolerance: measurements.iter().filter(|m| m.within_tolerance).count(),
+        measurements,
+    }
+}
