@@ -1,13 +1,27 @@
 //! `eyeforge demo`: the whole pipeline on an embedded default — a generated phantom slice,
-//! segmented with its own spec, scored against its truth.
+//! segmented with its own spec, scored against its truth, then built into a model
+//! ([`crate::build`]) whose measurements are compared with the phantom's
+//! (`model_accuracy.json`).
+//!
+//! The model's scale uses the paper's circumference method (Dai et al. 2010, Eq. 15–16) with
+//! `circumference_mm = π × truth.measurements.equatorial_diameter` ([`phantom_model_spec`]),
+//! not the phantom's known `px_per_mm`: the scale is then *estimated from the image*, as for
+//! a real slice, so its error (and the segmentation's effect on it) shows in
+//! `model_accuracy.json`, while the individual phantom's true circumference replaces the
+//! population constant 74.5 mm, which would otherwise bias every length by the individual's
+//! deviation from it.
 
 use std::path::Path;
 
 use eyeforge_imageio::{Image, Pixels};
 use eyeforge_levelset::Control;
-use eyeforge_phantom::PhantomParams;
+use eyeforge_model::{Model, ModelSpec, ScaleMethod};
+use eyeforge_phantom::{PhantomParams, Truth};
 
+use crate::build::{build_model, write_model_outputs, ReportContext, SurfaceFile, SurfaceSpec};
 use crate::error::Result;
+use crate::figures::ImageView;
+use crate::model_accuracy::{model_accuracy, truth_rows, ModelAccuracy};
 use crate::output::{write_segmentation, OutputDir};
 use crate::phantom::{accuracy, slice_file_name, write_phantom, StructureAccuracy};
 use crate::segment::{plan, run, Event, RunOptions, Segmentation};
@@ -19,15 +33,52 @@ pub struct DemoReport {
     pub segmentation: Segmentation,
     /// Its accuracy against the phantom's truth.
     pub accuracy: Vec<StructureAccuracy>,
+    /// The model built from the segmentation.
+    pub model: Model,
+    /// The model's surfaces.
+    pub surfaces: Vec<SurfaceFile>,
+    /// The model against the phantom's truth.
+    pub model_accuracy: ModelAccuracy,
 }
 
-/// Runs the demo into `out`: `phantom/` (slice, labels, truth, spec), `segmentation/`
-/// (contours.json, overlay.png) and `accuracy.json`.
+/// Options of [`run_demo_with`].
+#[derive(Clone, Debug, Default)]
+pub struct DemoOptions {
+    /// How the model's surfaces are written.
+    pub surfaces: SurfaceSpec,
+}
+
+/// The model spec of the demo for a phantom: defaults, with the circumference scale and
+/// `circumference_mm = π × truth equatorial diameter` (module documentation).
+pub fn phantom_model_spec(truth: &Truth) -> ModelSpec {
+    let mut spec = ModelSpec::default();
+    spec.scale.method = ScaleMethod::Circumference;
+    spec.scale.circumference_mm = std::f64::consts::PI * truth.measurements.equatorial_diameter;
+    spec
+}
+
+/// Runs the demo into `out` with the default options: `phantom/` (slice, labels, truth,
+/// spec), `segmentation/` (contours.json, overlay.png), `accuracy.json`, and the model:
+/// `model.json`, `surfaces/`, `axis.png`, `features.png`, `section.png`, `report.html`,
+/// `model_accuracy.json`.
 pub fn run_demo(
     params: &PhantomParams,
     out: &Path,
     observer: &mut dyn FnMut(Event<'_>) -> Control,
 ) -> Result<DemoReport> {
+    run_demo_with(params, out, &DemoOptions::default(), observer)
+}
+
+/// [`run_demo`] with options.
+pub fn run_demo_with(
+    params: &PhantomParams,
+    out: &Path,
+    opts: &DemoOptions,
+    observer: &mut dyn FnMut(Event<'_>) -> Control,
+) -> Result<DemoReport> {
+    opts.surfaces
+        .validate()
+        .map_err(|e| crate::Error::Usage(e.to_string()))?;
     let dir = OutputDir::create(out)?;
     let ph = crate::phantom::generate(params)?;
     let spec = write_phantom(&dir, "phantom/", &ph)?;
@@ -50,9 +101,37 @@ pub fn run_demo(
     write_segmentation(&dir, "segmentation/", &ph.rgb, &seg)?;
     let acc = accuracy(&ph, &seg);
     dir.write_json("accuracy.json", &acc)?;
+    let model = build_model(&seg, &phantom_model_spec(&ph.truth), &spec_path)?;
+    let rows = truth_rows(&ph.truth);
+    let surfaces = write_model_outputs(
+        &dir,
+        "",
+        &model,
+        &opts.surfaces,
+        &ReportContext {
+            title: format!(
+                "eyeforge demo: phantom seed {} ({:?})",
+                ph.truth.params.seed, ph.truth.params.style
+            ),
+            image: Some((
+                ImageView {
+                    rgb: &ph.rgb,
+                    width: ph.width,
+                    height: ph.height,
+                },
+                &seg,
+            )),
+            truth: Some(&rows),
+        },
+    )?;
+    let macc = model_accuracy(&ph.truth, &model);
+    dir.write_json("model_accuracy.json", &macc)?;
     dir.commit()?;
     Ok(DemoReport {
         segmentation: seg,
         accuracy: acc,
+        model,
+        surfaces,
+        model_accuracy: macc,
     })
 }

@@ -7,8 +7,8 @@
 //!   frame, the measurements beside the schematic-eye norms ([`Model::norms_comparison`]),
 //!   tissue areas and volumes, surfaces and warnings.
 //!
-//! Figures of large images are downscaled so that their longer side is at most
-//! [`MAX_FIGURE_SIDE`] pixels.
+//! Figures on the image are scaled by an integer factor so that their longer side lies
+//! between [`MIN_FIGURE_SIDE`] and [`MAX_FIGURE_SIDE`] pixels where possible.
 
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{Axis, ModelFrame};
@@ -20,8 +20,11 @@ use crate::build::SurfaceFile;
 use crate::output::structure_colour;
 use crate::segment::Segmentation;
 
-/// Longest side of a figure drawn on the image, pixels.
+/// Longest side of a figure drawn on the image, pixels (larger images are shrunk).
 pub const MAX_FIGURE_SIDE: u32 = 1600;
+
+/// Smaller images are enlarged by pixel replication until their longer side reaches this.
+pub const MIN_FIGURE_SIDE: u32 = 1000;
 
 /// An RGB8 image to draw on.
 #[derive(Clone, Copy, Debug)]
@@ -80,14 +83,32 @@ pub fn tissue_colour(name: &str) -> [u8; 3] {
     }
 }
 
-/// The image downscaled by an integer factor `k` (box filter) so that its longer side is at
-/// most [`MAX_FIGURE_SIDE`], as a pixmap, with `k`.
+/// The image as a pixmap scaled by an integer factor so that its longer side is at most
+/// [`MAX_FIGURE_SIDE`] (box filter when shrinking) and, for small images, at least
+/// [`MIN_FIGURE_SIDE`] (pixel replication when enlarging), with the scale (figure pixels per
+/// image pixel).
 fn background(img: &ImageView<'_>) -> Option<(Pixmap, f32)> {
     let (w, h) = (img.width as usize, img.height as usize);
     if img.rgb.len() != 3 * w * h || w == 0 || h == 0 {
         return None;
     }
-    let k = (img.width.max(img.height)).div_ceil(MAX_FIGURE_SIDE).max(1) as usize;
+    let side = img.width.max(img.height);
+    if side < MIN_FIGURE_SIDE {
+        let u = MIN_FIGURE_SIDE.div_ceil(side) as usize;
+        let (fw, fh) = (w * u, h * u);
+        let mut pm = Pixmap::new(fw as u32, fh as u32)?;
+        let data = pm.data_mut();
+        for fy in 0..fh {
+            for fx in 0..fw {
+                let i = 3 * ((fy / u) * w + fx / u);
+                let o = 4 * (fy * fw + fx);
+                data[o..o + 3].copy_from_slice(&img.rgb[i..i + 3]);
+                data[o + 3] = 255;
+            }
+        }
+        return Some((pm, u as f32));
+    }
+    let k = side.div_ceil(MAX_FIGURE_SIDE).max(1) as usize;
     let (fw, fh) = (w.div_ceil(k), h.div_ceil(k));
     let mut pm = Pixmap::new(fw as u32, fh as u32)?;
     let data = pm.data_mut();
@@ -111,7 +132,7 @@ fn background(img: &ImageView<'_>) -> Option<(Pixmap, f32)> {
             data[o + 3] = 255;
         }
     }
-    Some((pm, k as f32))
+    Some((pm, 1.0 / k as f32))
 }
 
 fn paint(c: [u8; 3], alpha: u8) -> Paint<'static> {
@@ -193,7 +214,7 @@ fn image_frame(model: &Model) -> Option<ModelFrame> {
 pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Option<Figure> {
     let frame = image_frame(model)?;
     let (mut pm, k) = background(img)?;
-    let to = |p: Point2| ((p.x as f32 + 0.5) / k, (p.y as f32 + 0.5) / k);
+    let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
     let lw = (pm.width().max(pm.height()) as f32 / 600.0).clamp(1.0, 4.0);
     for (i, s) in seg.structures.iter().enumerate() {
         let c = structure_colour(&s.name, i);
@@ -248,7 +269,7 @@ pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Op
 pub fn features_figure(img: &ImageView<'_>, model: &Model) -> Option<Figure> {
     let frame = image_frame(model)?;
     let (mut pm, k) = background(img)?;
-    let to = |p: Point2| ((p.x as f32 + 0.5) / k, (p.y as f32 + 0.5) / k);
+    let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
     let lw = (pm.width().max(pm.height()) as f32 / 700.0).clamp(1.0, 3.0);
     let sides: &[f64] = match model.frame.half {
         HalfChoice::Upper => &[1.0],

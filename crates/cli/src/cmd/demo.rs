@@ -3,6 +3,8 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
+use eyeforge_pipeline::build::SurfaceSpec;
+use eyeforge_pipeline::demo::DemoOptions;
 
 use super::phantom::PhantomOpts;
 use crate::progress::SegmentProgress;
@@ -13,6 +15,9 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
+    /// Longest surface triangle edge of the model's surfaces, mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.2)]
+    max_edge_mm: f64,
     #[command(flatten)]
     phantom: PhantomOpts,
 }
@@ -20,9 +25,16 @@ pub struct Args {
 /// Runs `eyeforge demo`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let mut progress = SegmentProgress::new(quiet);
-    let report = eyeforge_pipeline::demo::run_demo(&a.phantom.params(), &a.out, &mut |ev| {
-        progress.on_event(ev)
-    })?;
+    let opts = DemoOptions {
+        surfaces: SurfaceSpec {
+            max_edge_mm: a.max_edge_mm,
+            ..SurfaceSpec::default()
+        },
+    };
+    let report =
+        eyeforge_pipeline::demo::run_demo_with(&a.phantom.params(), &a.out, &opts, &mut |ev| {
+            progress.on_event(ev)
+        })?;
     if !quiet {
         println!("| structure | Dice | mean boundary (px) | Hausdorff (px) | iterations |");
         println!("|---|---|---|---|---|");
@@ -32,7 +44,42 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                 s.name, s.dice, s.mean_boundary_px, s.hausdorff_px, s.iterations
             );
         }
-        println!("written to {}", a.out.display());
+        let m = &report.model_accuracy;
+        println!();
+        println!(
+            "model: scale {} px/mm (truth {}, error {}), axis angle error {}°, offset {} px",
+            fmt(m.px_per_mm, 4),
+            m.truth_px_per_mm,
+            pct(m.px_per_mm_relative_error),
+            fmt(m.axis_angle_error_deg, 3),
+            fmt(m.axis_offset_px, 2)
+        );
+        println!("| measurement | model (mm) | truth (mm) | error | within tolerance |");
+        println!("|---|---|---|---|---|");
+        for r in &m.measurements {
+            println!(
+                "| {} | {} | {:.4} | {} | {} |",
+                r.name,
+                fmt(r.model, 4),
+                r.truth,
+                pct(r.relative_error),
+                if r.within_tolerance { "yes" } else { "no" }
+            );
+        }
+        println!(
+            "{} of {} measurements within tolerance; written to {}",
+            m.within_tolerance,
+            m.measurements.len(),
+            a.out.display()
+        );
     }
     Ok(())
+}
+
+fn fmt(v: Option<f64>, digits: usize) -> String {
+    v.map_or_else(|| "—".into(), |x| format!("{x:.digits$}"))
+}
+
+fn pct(v: Option<f64>) -> String {
+    v.map_or_else(|| "—".into(), |x| format!("{:+.2} %", 100.0 * x))
 }
