@@ -338,17 +338,39 @@ fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<b
     let (rows, cols) = init.shape();
     let (cr, cc) = edges.level(k).shape();
     let f = 1usize << k;
-    let mut count = Grid2::new(cr, cc, 0u32);
-    let mut area = Grid2::new(cr, cc, 0u32);
-    for r in 0..rows {
-        for c in 0..cols {
-            let (i, j) = ((r / f).min(cr - 1), (c / f).min(cc - 1));
-            area[(i, j)] += 1;
-            if init[(r, c)] {
-                count[(i, j)] += 1;
+    // Coarse cell (i, j) covers fine rows and columns [i f, (i + 1) f), the last ones also
+    // the remainder; counted row by row in parallel.
+    let span =
+        |i: usize, n: usize, cn: usize| (i * f, if i + 1 == cn { n } else { ((i + 1) * f).min(n) });
+    let sums: Vec<(Vec<u32>, Vec<u32>)> = (0..cr)
+        .into_par_iter()
+        .map(|i| {
+            let (r0, r1) = span(i, rows, cr);
+            let mut cnt = vec![0u32; cc];
+            let mut ar = vec![0u32; cc];
+            for r in r0..r1 {
+                let row = init.row(r);
+                for (j, (cn, a)) in cnt.iter_mut().zip(ar.iter_mut()).enumerate() {
+                    let (c0, c1) = span(j, cols, cc);
+                    *cn += row[c0..c1].iter().filter(|&&v| v).count() as u32;
+                    *a += (c1 - c0) as u32;
+                }
             }
-        }
-    }
+            (cnt, ar)
+        })
+        .collect();
+    let count = Grid2::from_vec(
+        cr,
+        cc,
+        sums.iter().flat_map(|s| s.0.iter().copied()).collect(),
+    )
+    .expect("cr × cc counts");
+    let area = Grid2::from_vec(
+        cr,
+        cc,
+        sums.iter().flat_map(|s| s.1.iter().copied()).collect(),
+    )
+    .expect("cr × cc areas");
     let major = Grid2::from_fn(cr, cc, |i, j| {
         2 * count[(i, j)] >= area[(i, j)] && count[(i, j)] > 0
     });
@@ -363,23 +385,33 @@ fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<b
 fn upsample_sign(phi: &Grid2<f32>, shape: (usize, usize), factor_log2: usize) -> Grid2<bool> {
     let (cr, cc) = phi.shape();
     let f = (1usize << factor_log2) as f32;
+    // Column weights are the same on every row: tabulate them once.
+    let xs: Vec<(usize, usize, f32)> = (0..shape.1)
+        .map(|c| {
+            let x = ((c as f32 + 0.5) / f - 0.5).clamp(0.0, (cc - 1) as f32);
+            let x0 = (x.floor() as usize).min(cc - 1);
+            (x0, (x0 + 1).min(cc - 1), x - x0 as f32)
+        })
+        .collect();
     let mut out = Grid2::new(shape.0, shape.1, false);
     out.as_mut_slice()
         .par_chunks_mut(shape.1.max(1))
         .enumerate()
-        .for_each(|(r, row)| {
+        .for_each_init(Vec::new, |v: &mut Vec<f32>, (r, row)| {
             let y = ((r as f32 + 0.5) / f - 0.5).clamp(0.0, (cr - 1) as f32);
             let y0 = (y.floor() as usize).min(cr - 1);
             let y1 = (y0 + 1).min(cr - 1);
             let wy = y - y0 as f32;
-            for (c, o) in row.iter_mut().enumerate() {
-                let x = ((c as f32 + 0.5) / f - 0.5).clamp(0.0, (cc - 1) as f32);
-                let x0 = (x.floor() as usize).min(cc - 1);
-                let x1 = (x0 + 1).min(cc - 1);
-                let wx = x - x0 as f32;
-                let top = phi[(y0, x0)] * (1.0 - wx) + phi[(y0, x1)] * wx;
-                let bot = phi[(y1, x0)] * (1.0 - wx) + phi[(y1, x1)] * wx;
-                *o = top * (1.0 - wy) + bot * wy < 0.0;
+            // Interpolate between the two coarse rows first, then along the row.
+            v.clear();
+            v.extend(
+                phi.row(y0)
+                    .iter()
+                    .zip(phi.row(y1))
+                    .map(|(a, b)| a * (1.0 - wy) + b * wy),
+            );
+            for (o, &(x0, x1, wx)) in row.iter_mut().zip(&xs) {
+                *o = v[x0] * (1.0 - wx) + v[x1] * wx < 0.0;
             }
         });
     out
