@@ -15,7 +15,11 @@ pub struct Grid2<T> {
 impl<T: Clone> Grid2<T> {
     /// A `rows × cols` grid filled with `fill`.
     pub fn new(rows: usize, cols: usize, fill: T) -> Self {
-        Self { rows, cols, data: vec![fill; rows * cols] }
+        Self {
+            rows,
+            cols,
+            data: vec![fill; rows * cols],
+        }
     }
 }
 
@@ -93,7 +97,11 @@ impl<T> Grid2<T> {
 
     /// A new grid with `f` applied to every cell.
     pub fn map<U>(&self, f: impl FnMut(&T) -> U) -> Grid2<U> {
-        Grid2 { rows: self.rows, cols: self.cols, data: self.data.iter().map(f).collect() }
+        Grid2 {
+            rows: self.rows,
+            cols: self.cols,
+            data: self.data.iter().map(f).collect(),
+        }
     }
 }
 

@@ -15,7 +15,9 @@ pub fn fill_polygons(rows: usize, cols: usize, polys: &[Vec<Point2>]) -> Grid2<b
     let (ymin, ymax) = polys
         .iter()
         .flatten()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.y), hi.max(p.y)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| {
+            (lo.min(p.y), hi.max(p.y))
+        });
     if !ymin.is_finite() || rows == 0 || cols == 0 {
         return out;
     }
@@ -75,7 +77,11 @@ mod tests {
 
     #[test]
     fn nested_polygon_is_a_hole() {
-        let m = fill_polygons(100, 100, &[circle(50.0, 50.0, 40.0, 360), circle(50.0, 50.0, 20.0, 360)]);
+        let m = fill_polygons(
+            100,
+            100,
+            &[circle(50.0, 50.0, 40.0, 360), circle(50.0, 50.0, 20.0, 360)],
+        );
         assert!(!m[(50, 50)]);
         assert!(m[(50, 20)]);
         assert!(!m[(50, 5)]);

@@ -23,8 +23,18 @@ fn check(params: PhantomParams) {
             other => panic!("unexpected structure {other}"),
         };
         assert!(a.dice >= dice, "{}: Dice {} < {dice}", a.name, a.dice);
-        assert!(a.mean_boundary_px <= mean, "{}: mean boundary {} > {mean}", a.name, a.mean_boundary_px);
-        assert!(a.hausdorff_px <= haus, "{}: Hausdorff {} > {haus}", a.name, a.hausdorff_px);
+        assert!(
+            a.mean_boundary_px <= mean,
+            "{}: mean boundary {} > {mean}",
+            a.name,
+            a.mean_boundary_px
+        );
+        assert!(
+            a.hausdorff_px <= haus,
+            "{}: Hausdorff {} > {haus}",
+            a.name,
+            a.hausdorff_px
+        );
     }
 }
 
@@ -33,7 +43,11 @@ fn histology_phantom_with_damage() {
     check(PhantomParams {
         seed: 4,
         style: Style::Histology,
-        damage: Damage { wall_deformation: true, lens_cracks: true, ..Damage::default() },
+        damage: Damage {
+            wall_deformation: true,
+            lens_cracks: true,
+            ..Damage::default()
+        },
         ..PhantomParams::default()
     });
 }
@@ -43,7 +57,11 @@ fn cryosection_phantom_with_jpeg_and_damage() {
     check(PhantomParams {
         seed: 5,
         style: Style::Cryosection,
-        damage: Damage { lens_tilt: true, retina_fold: true, ..Damage::default() },
+        damage: Damage {
+            lens_tilt: true,
+            retina_fold: true,
+            ..Damage::default()
+        },
         jpeg_quality: Some(85),
         ..PhantomParams::default()
     });

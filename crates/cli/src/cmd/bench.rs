@@ -123,13 +123,18 @@ fn run_spec(spec: &std::path::Path) -> Result<()> {
 
 fn score(phantom: &std::path::Path, seg: &std::path::Path) -> Result<()> {
     let read = |p: PathBuf| std::fs::read(&p).with_context(|| p.display().to_string());
-    let truth: eyeforge_pipeline::phantom_gen::Truth = serde_json::from_slice(&read(phantom.join("truth.json"))?)?;
-    let seg: eyeforge_pipeline::segment::Segmentation = serde_json::from_slice(&read(seg.join("contours.json"))?)?;
+    let truth: eyeforge_pipeline::phantom_gen::Truth =
+        serde_json::from_slice(&read(phantom.join("truth.json"))?)?;
+    let seg: eyeforge_pipeline::segment::Segmentation =
+        serde_json::from_slice(&read(seg.join("contours.json"))?)?;
     let ph = eyeforge_pipeline::phantom::generate(&truth.params)?;
     println!("| structure | Dice | mean boundary (px) | Hausdorff (px) | iterations |");
     println!("|---|---|---|---|---|");
     for a in eyeforge_pipeline::phantom::accuracy(&ph, &seg) {
-        println!("| {} | {:.4} | {:.3} | {:.2} | {} |", a.name, a.dice, a.mean_boundary_px, a.hausdorff_px, a.iterations);
+        println!(
+            "| {} | {:.4} | {:.3} | {:.2} | {} |",
+            a.name, a.dice, a.mean_boundary_px, a.hausdorff_px, a.iterations
+        );
     }
     Ok(())
 }
