@@ -31,7 +31,8 @@ pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
 /// through its outer edge.
 fn phantom_params(name: &str, style: Style) -> Params {
     let alpha = match (name, style) {
-        ("globe_outer", _) => 4.0,
+        ("globe_outer", Style::Histology) => 4.0,
+        ("globe_outer", Style::Cryosection) => 3.0,
         ("globe_inner", _) => 3.0,
         ("ciliary_body", Style::Cryosection) => 3.0,
         ("ciliary_body", Style::Histology) => 4.0,
@@ -42,10 +43,19 @@ fn phantom_params(name: &str, style: Style) -> Params {
         ("iris", Style::Cryosection) => Some(Channel::G),
         _ => None,
     };
+    // The outer wall is found from inside the sclera, whose fibre clefts make weak edges
+    // parallel to the front: a contrast scale lets the front cross them (the paler
+    // cryosection sclera has a weaker outer edge, so less there).
+    let edge_contrast = match (name, style) {
+        ("globe_outer", Style::Histology) => Some(2.0),
+        ("globe_outer", Style::Cryosection) => Some(1.5),
+        _ => None,
+    };
     Params {
         sigma_mm: Some(0.04),
         alpha: Some(alpha),
         channel,
+        edge_contrast,
         ..Params::default()
     }
 }
