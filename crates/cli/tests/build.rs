@@ -1,0 +1,362 @@
+//! End-to-end tests of `eyeforge build` and `eyeforge schematic`: a phantom built into a
+//! model, the Navarro eye's published dimensions, and bad build input.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn eyeforge(args: &[&str], cwd: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_eyeforge"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("run eyeforge")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{path:?}: {e}")))
+        .unwrap()
+}
+
+/// Asserts exit code 2, a one-line message containing every `needle`, and no output directory.
+fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line expected: {e}");
+    for n in needles {
+        assert!(e.contains(n), "{n:?} missing from: {e}");
+    }
+    assert!(!out.exists(), "partial output left at {}", out.display());
+    for entry in std::fs::read_dir(out.parent().unwrap()).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "temporary directory left: {name}");
+    }
+}
+
+/// Writes a phantom into `dir/p` and returns its truth.
+fn phantom(dir: &Path, seed: &str, px_per_mm: &str) -> serde_json::Value {
+    let o = eyeforge(
+        &[
+            "phantom",
+            "--seed",
+            seed,
+            "--px-per-mm",
+            px_per_mm,
+            "--out",
+            "p",
+            "--quiet",
+        ],
+        dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    json(&dir.join("p/truth.json"))
+}
+
+/// The phantom's spec.toml plus model tables: the circumference scale with the phantom's true
+/// circumference, coarse sampling and STL only, so that the test stays fast.
+fn build_spec(dir: &Path, truth: &serde_json::Value, extra: &str) -> String {
+    let seg = std::fs::read_to_string(dir.join("p/spec.toml")).unwrap();
+    let d = truth["measurements"]["equatorial_diameter"]
+        .as_f64()
+        .unwrap();
+    format!(
+        "{seg}\n[model]\nsample_mm = 0.1\n\n[scale]\nmethod = \"circumference\"\ncircumference_mm = {}\n\n[surfaces]\nmax_edge_mm = 0.8\nformats = [\"stl\"]\n{extra}",
+        std::f64::consts::PI * d
+    )
+}
+
+const LOST_LENS: &str =
+    "name = \"lens\"\nevolve = \"shrink\"\ninit = [{ circle = [6.0, 6.0, 4.0] }]\n";
+
+/// The spec text with the `[[structure]]` named `name` replaced by `with` (or removed); the
+/// tables after the last structure are kept.
+fn replace_structure(text: &str, name: &str, with: Option<&str>) -> String {
+    let mut blocks: Vec<String> = text
+        .split("\n[[structure]]\n")
+        .map(str::to_string)
+        .collect();
+    let i = blocks
+        .iter()
+        .position(|b| b.contains(&format!("name = \"{name}\"")))
+        .expect("structure in the spec");
+    let tail = blocks[i]
+        .find("\n[model]")
+        .map(|k| blocks[i][k..].to_string())
+        .unwrap_or_default();
+    match with {
+        Some(w) => blocks[i] = format!("{w}{tail}"),
+        None => {
+            blocks.remove(i);
+            if let Some(last) = blocks.last_mut() {
+                if !last.contains("\n[model]") {
+                    last.push_str(&tail);
+                }
+            }
+        }
+    }
+    blocks.join("\n[[structure]]\n")
+}
+
+#[test]
+fn build_and_schematic_have_help() {
+    let tmp = tempfile::tempdir().unwrap();
+    for sub in [["build", "--help"], ["schematic", "--help"]] {
+        let o = eyeforge(&sub, tmp.path());
+        assert!(o.status.success(), "{sub:?}");
+        assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
+    }
+}
+
+#[test]
+fn phantom_then_build() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let truth = phantom(dir, "2", "14");
+    std::fs::write(dir.join("p/build.toml"), build_spec(dir, &truth, "")).unwrap();
+    let o = eyeforge(&["build", "p/build.toml", "--out", "b", "--quiet"], dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let b = dir.join("b");
+    for f in [
+        "segmentation/contours.json",
+        "segmentation/overlay.png",
+        "model.json",
+        "axis.png",
+        "features.png",
+        "section.png",
+        "report.html",
+    ] {
+        assert!(b.join(f).is_file(), "{f} missing");
+    }
+    let model = json(&b.join("model.json"));
+    assert_eq!(model["units"], "mm");
+    let tissues: Vec<&str> = model["tissues"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| t["name"].as_str().unwrap())
+        .collect();
+    for t in [
+        "cornea",
+        "sclera",
+        "iris",
+        "ciliary_body",
+        "lens",
+        "aqueous",
+        "vitreous",
+    ] {
+        assert!(tissues.contains(&t), "{t} missing from {tissues:?}");
+        // Binary STL: 80-byte header, triangle count, 50 bytes per triangle.
+        let stl = std::fs::read(b.join(format!("surfaces/{t}.stl"))).unwrap();
+        let n = u32::from_le_bytes(stl[80..84].try_into().unwrap()) as usize;
+        assert!(n > 100, "{t}: {n} triangles");
+        assert_eq!(stl.len(), 84 + 50 * n, "{t}");
+        assert!(!b.join(format!("surfaces/{t}.obj")).exists());
+    }
+    // Measurements within a generous tolerance of the truth: 5 % or 1.5 px for lengths on the
+    // axis and diameters; the apex radii (fits over the central 3 mm, where a tenth of a pixel
+    // of flattening at the apex changes the radius by tens of per cent at 14 px/mm) only
+    // within 50 % and with the right sign.
+    let ppm = truth["px_per_mm"].as_f64().unwrap();
+    let scale = model["frame"]["px_per_mm"].as_f64().unwrap();
+    assert!((scale - ppm).abs() < 0.01 * ppm, "scale {scale} vs {ppm}");
+    let m = &model["measurements"];
+    let t = &truth["measurements"];
+    for (q, rel) in [
+        ("axial_length", 0.05),
+        ("equatorial_diameter", 0.05),
+        ("central_corneal_thickness", 0.05),
+        ("anterior_chamber_depth", 0.05),
+        ("lens_thickness", 0.05),
+        ("lens_diameter", 0.05),
+        ("vitreous_depth", 0.05),
+        ("pupil_diameter", 0.05),
+        ("cornea_anterior_radius", 0.5),
+        ("cornea_posterior_radius", 0.5),
+        ("lens_anterior_radius", 0.5),
+        ("lens_posterior_radius", 0.5),
+    ] {
+        let (v, tv) = (m[q].as_f64().unwrap(), t[q].as_f64().unwrap());
+        let tol = (rel * tv.abs()).max(1.5 / ppm);
+        assert!(
+            (v - tv).abs() <= tol,
+            "{q}: model {v}, truth {tv}, tol {tol}"
+        );
+    }
+    let html = std::fs::read_to_string(b.join("report.html")).unwrap();
+    for needle in [
+        "axial_length",
+        "anterior_chamber_depth",
+        "lens_thickness",
+        "navarro",
+        "data:image/png;base64,",
+        "vitreous",
+    ] {
+        assert!(html.contains(needle), "report lacks {needle}");
+    }
+}
+
+#[test]
+fn schematic_navarro_reproduces_its_published_dimensions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let o = eyeforge(
+        &[
+            "schematic",
+            "--model",
+            "navarro",
+            "--max-edge-mm",
+            "1.0",
+            "--out",
+            "n",
+            "--quiet",
+        ],
+        dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let n = dir.join("n");
+    for f in [
+        "model.json",
+        "section.png",
+        "report.html",
+        "surfaces/lens.stl",
+    ] {
+        assert!(n.join(f).is_file(), "{f} missing");
+    }
+    let model = json(&n.join("model.json"));
+    assert_eq!(model["source"], "navarro");
+    let m = &model["measurements"];
+    let g = |q: &str| m[q].as_f64().unwrap_or_else(|| panic!("{q} missing"));
+    // Navarro 1985 / Escudero-Sanz 1999 (unaccommodated): thicknesses exact; apex radii of the
+    // conic surfaces from the model's least-squares fit over the central 3 mm.
+    for (q, v, tol) in [
+        ("central_corneal_thickness", 0.55, 1e-6),
+        ("anterior_chamber_depth", 3.05, 1e-6),
+        ("lens_thickness", 4.0, 1e-6),
+        ("vitreous_depth", 16.3203, 1e-6),
+        ("axial_length", 0.55 + 3.05 + 4.0 + 16.3203 + 1.24, 1e-6),
+        ("equatorial_diameter", 24.2, 1e-4),
+        ("lens_diameter", 9.5, 1e-3),
+        ("cornea_anterior_radius", 7.72, 0.01),
+        ("cornea_posterior_radius", 6.50, 0.01),
+        ("lens_anterior_radius", 10.2, 0.01),
+        ("lens_posterior_radius", -6.0, 0.01),
+    ] {
+        assert!((g(q) - v).abs() <= tol, "{q}: {} vs {v}", g(q));
+    }
+    let stl = std::fs::read(n.join("surfaces/cornea.stl")).unwrap();
+    let f = u32::from_le_bytes(stl[80..84].try_into().unwrap()) as usize;
+    assert_eq!(stl.len(), 84 + 50 * f);
+    let html = std::fs::read_to_string(n.join("report.html")).unwrap();
+    assert!(html.contains("anterior_chamber_depth") && html.contains("3.050"));
+
+    // A longer eye: the vitreous chamber takes the difference.
+    let o = eyeforge(
+        &[
+            "schematic",
+            "--model",
+            "navarro",
+            "--axial-length",
+            "26",
+            "--max-edge-mm",
+            "2",
+            "--out",
+            "n26",
+            "--quiet",
+        ],
+        dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m26 = json(&dir.join("n26/model.json"))["measurements"].clone();
+    assert!((m26["axial_length"].as_f64().unwrap() - 26.0).abs() < 1e-6);
+    assert!((m26["anterior_chamber_depth"].as_f64().unwrap() - 3.05).abs() < 1e-6);
+
+    let o = eyeforge(
+        &[
+            "schematic",
+            "--model",
+            "navarro",
+            "--axial-length",
+            "10",
+            "--out",
+            "bad",
+        ],
+        dir,
+    );
+    assert_bad_input(&o, &dir.join("bad"), &["--axial-length"]);
+    let o = eyeforge(&["schematic", "--model", "emsley", "--out", "bad"], dir);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(!dir.join("bad").exists());
+}
+
+#[test]
+fn bad_build_input_exits_2_and_writes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let truth = phantom(dir, "4", "12");
+    let spec = |name: &str, extra: &str| {
+        std::fs::write(dir.join("p").join(name), build_spec(dir, &truth, extra)).unwrap();
+        format!("p/{name}")
+    };
+    let out = dir.join("out");
+
+    // features.json naming an unknown structure.
+    std::fs::write(dir.join("p/feat.json"), r#"{"lenz": [[10.0, 20.0]]}"#).unwrap();
+    let top = |extra: &str| {
+        // `features` is a top-level key: put it before the first table.
+        let text = build_spec(dir, &truth, "");
+        format!("{extra}\n{text}")
+    };
+    std::fs::write(dir.join("p/a.toml"), top("features = \"feat.json\"")).unwrap();
+    let o = eyeforge(&["build", "p/a.toml", "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["feat.json", "lenz"]);
+
+    // features.json that does not parse.
+    std::fs::write(dir.join("p/feat.json"), "{\"lens\": [[1.0, 2.0],, }").unwrap();
+    let o = eyeforge(&["build", "p/a.toml", "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["feat.json", "does not parse"]);
+
+    // A features file that is missing.
+    std::fs::write(dir.join("p/b.toml"), top("features = \"nope.json\"")).unwrap();
+    let o = eyeforge(&["build", "p/b.toml", "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["nope.json"]);
+
+    // A model table with an unknown key: the spec, the line and the key.
+    let s = spec("c.toml", "[axis]\nrefine = false\n");
+    let o = eyeforge(&["build", &s, "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["c.toml", "line", "refine"]);
+
+    // A model value out of range, checked before any segmentation.
+    let s = spec("d.toml", "[tissue.lens]\nsource = \"emsley\"\n");
+    let o = eyeforge(&["build", &s, "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["d.toml", "emsley"]);
+
+    // A structure that fails to segment: the lens's initial circle lies in the background and
+    // shrinks away. The model stage names the structure and the fix.
+    let text = replace_structure(&build_spec(dir, &truth, ""), "lens", Some(LOST_LENS));
+    std::fs::write(dir.join("p/f.toml"), text).unwrap();
+    let o = eyeforge(&["build", "p/f.toml", "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["f.toml", "lens", "failed to segment"]);
+
+    // Features for a structure the spec does not segment.
+    let text = replace_structure(&build_spec(dir, &truth, ""), "ciliary_body", None);
+    std::fs::write(
+        dir.join("p/g.toml"),
+        format!("features = \"feat.json\"\n{text}"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("p/feat.json"),
+        r#"{"ciliary_body": [[10.0, 20.0]]}"#,
+    )
+    .unwrap();
+    let o = eyeforge(&["build", "p/g.toml", "--out", "out"], dir);
+    assert_bad_input(&o, &out, &["feat.json", "ciliary_body", "does not segment"]);
+
+    // A bad --max-edge-mm.
+    let s = spec("e.toml", "");
+    let o = eyeforge(&["build", &s, "--out", "out", "--max-edge-mm", "0"], dir);
+    assert_bad_input(&o, &out, &["--max-edge-mm"]);
+}
