@@ -3,7 +3,7 @@
 //! Each init is what a user would draw: a coarse polygon (≤ 64 vertices), not the truth.
 //!
 //! * `globe_outer` — **grow** from the outer outline moved inward by
-//!   [`OUTER_INSET_MM`] (inside the corneoscleral wall, which is ≥ 0.42 mm thick) and
+//!   [`OUTER_INSET_MM`] (inside the corneoscleral wall, 0.3–0.6 mm thick at the equator) and
 //!   simplified: the front only has to cross the outer half of the wall, and the
 //!   extraocular tissue, which a shrinking front would wrap, stays outside. (A shrink init
 //!   1.25 mm outside the globe was tried first: the fronts stopped on the fat lobules and the
@@ -70,12 +70,12 @@ pub enum Evolve {
 }
 
 /// Inset of the globe_outer init, mm.
-pub const OUTER_INSET_MM: f64 = 0.2;
+pub const OUTER_INSET_MM: f64 = 0.12;
 /// Inset of the globe_inner init, mm.
 pub const INNER_INSET_MM: f64 = 0.25;
 
 /// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
-/// and simplified (Douglas–Peucker, tolerance 0.35 `d`), as a user would click a polygon just
+/// and simplified (Douglas–Peucker, tolerance 0.3 `d`), as a user would click a polygon just
 /// inside an outline (typically 30–60 vertices).
 pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64; 2]>> {
     use eyeforge_core::{Point2, Vector2};
@@ -100,8 +100,8 @@ pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64
                     pts[i] + Vector2::new(-t.y, t.x) * (sign * d / len)
                 })
                 .collect();
-            // Deviation ≤ 0.35 d keeps the polygon at least 0.65 d inside the outline.
-            eyeforge_contour::simplify(&moved, (0.35 * d).max(0.5))
+            // Deviation ≤ 0.3 d keeps the polygon at least 0.7 d inside the outline.
+            eyeforge_contour::simplify(&moved, (0.3 * d).max(0.5))
                 .iter()
                 .map(|p| [p.x, p.y])
                 .collect()
