@@ -14,7 +14,7 @@ fn check(params: PhantomParams) {
             params.style, params.seed, a.name, a.dice, a.mean_boundary_px, a.hausdorff_px
         );
         let (dice, mean, haus) = match a.name.as_str() {
-            "globe_outer" => (0.97, 0.75, 7.0),
+            "globe_outer" => (0.97, 0.75, 5.0),
             "lens" => (0.97, 0.75, 5.0),
             // Known shortfall: on cryosections the inner wall is found 1.5–2.5 px off on
             // average (target 0.75 px); see the closing note.
