@@ -748,9 +748,7 @@ evolve = "grow"
         assert!(e.contains("bogus") && e.starts_with("line 1"), "{e}");
         let e = err(&SEG.replace("evolve = \"grow\"", "evolve = \"grow\"\nsgima = 1"));
         assert!(e.contains("sgima"), "{e}");
-        for e in [&e] {
-            assert!(!e.contains('\n'));
-        }
+        assert!(!e.contains('\n'));
     }
 
     #[test]
