@@ -324,3 +324,32 @@ fn bad_inputs_exit_2_with_one_line_and_no_output() {
     let o = eyeforge(&["phantom", "--px-per-mm", "500", "--out", "out"], d);
     assert_bad_input(&o, &out, &["px_per_mm"]);
 }
+
+/// The README's main command works with no input and writes the segmentation results.
+#[test]
+fn demo_runs_on_the_embedded_default() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = eyeforge(
+        &["demo", "--out", "d", "--px-per-mm", "12", "--quiet"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = dir.path().join("d");
+    for f in [
+        "phantom/slice.png",
+        "phantom/truth.json",
+        "segmentation/contours.json",
+        "segmentation/overlay.png",
+        "accuracy.json",
+    ] {
+        assert!(d.join(f).is_file(), "{f} missing");
+    }
+    // Either the model was built or the demo says why not.
+    assert!(d.join("model.json").is_file() || d.join("model_error.txt").is_file());
+    let acc: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("accuracy.json")).unwrap()).unwrap();
+    assert_eq!(acc.as_array().unwrap().len(), 5);
+    for s in acc.as_array().unwrap() {
+        assert!(s["dice"].as_f64().unwrap() > 0.8, "{s}");
+    }
+}

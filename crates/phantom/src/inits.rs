@@ -72,7 +72,7 @@ pub enum Evolve {
 /// Inset of the globe_outer init, mm.
 pub const OUTER_INSET_MM: f64 = 0.12;
 /// Inset of the globe_inner init, mm.
-pub const INNER_INSET_MM: f64 = 0.1;
+pub const INNER_INSET_MM: f64 = 0.25;
 
 /// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
 /// and simplified (Douglas–Peucker, tolerance 0.3 `d`), as a user would click a polygon just

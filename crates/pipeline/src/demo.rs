@@ -33,6 +33,13 @@ pub struct DemoReport {
     pub segmentation: Segmentation,
     /// Its accuracy against the phantom's truth.
     pub accuracy: Vec<StructureAccuracy>,
+    /// The model stage: the model, its surfaces and its accuracy, or why it failed.
+    pub model: std::result::Result<DemoModel, String>,
+}
+
+/// The model part of a demo run.
+#[derive(Debug)]
+pub struct DemoModel {
     /// The model built from the segmentation.
     pub model: Model,
     /// The model's surfaces.
@@ -42,10 +49,22 @@ pub struct DemoReport {
 }
 
 /// Options of [`run_demo_with`].
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct DemoOptions {
-    /// How the model's surfaces are written.
+    /// How the model's surfaces are written (default: none, which keeps the demo's output
+    /// small; `eyeforge demo --surfaces` writes STL, OBJ and PLY).
     pub surfaces: SurfaceSpec,
+}
+
+impl Default for DemoOptions {
+    fn default() -> Self {
+        Self {
+            surfaces: SurfaceSpec {
+                formats: Vec::new(),
+                ..SurfaceSpec::default()
+            },
+        }
+    }
 }
 
 /// The model spec of the demo for a phantom: defaults, with the circumference scale and
@@ -101,37 +120,51 @@ pub fn run_demo_with(
     write_segmentation(&dir, "segmentation/", &ph.rgb, &seg)?;
     let acc = accuracy(&ph, &seg);
     dir.write_json("accuracy.json", &acc)?;
-    let model = build_model(&seg, &phantom_model_spec(&ph.truth), &spec_path)?;
-    let rows = truth_rows(&ph.truth);
-    let surfaces = write_model_outputs(
-        &dir,
-        "",
-        &model,
-        &opts.surfaces,
-        &ReportContext {
-            title: format!(
-                "eyeforge demo: phantom seed {} ({:?})",
-                ph.truth.params.seed, ph.truth.params.style
-            ),
-            image: Some((
-                ImageView {
-                    rgb: &ph.rgb,
-                    width: ph.width,
-                    height: ph.height,
+    // The model stage (issue 3) is still being made robust: when it cannot assemble the
+    // tissues of this phantom's segmentation, the demo keeps the segmentation results and
+    // records why in `model_error.txt` instead of failing whole.
+    let model = match build_model(&seg, &phantom_model_spec(&ph.truth), &spec_path) {
+        Ok(model) => {
+            let rows = truth_rows(&ph.truth);
+            let surfaces = write_model_outputs(
+                &dir,
+                "",
+                &model,
+                &opts.surfaces,
+                &ReportContext {
+                    title: format!(
+                        "eyeforge demo: phantom seed {} ({:?})",
+                        ph.truth.params.seed, ph.truth.params.style
+                    ),
+                    image: Some((
+                        ImageView {
+                            rgb: &ph.rgb,
+                            width: ph.width,
+                            height: ph.height,
+                        },
+                        &seg,
+                    )),
+                    truth: Some(&rows),
                 },
-                &seg,
-            )),
-            truth: Some(&rows),
-        },
-    )?;
-    let macc = model_accuracy(&ph.truth, &model);
-    dir.write_json("model_accuracy.json", &macc)?;
+            )?;
+            let macc = model_accuracy(&ph.truth, &model);
+            dir.write_json("model_accuracy.json", &macc)?;
+            Ok(DemoModel {
+                model,
+                surfaces,
+                model_accuracy: macc,
+            })
+        }
+        Err(e) => {
+            let msg = e.to_string();
+            dir.write("model_error.txt", format!("{msg}\n").as_bytes())?;
+            Err(msg)
+        }
+    };
     dir.commit()?;
     Ok(DemoReport {
         segmentation: seg,
         accuracy: acc,
         model,
-        surfaces,
-        model_accuracy: macc,
     })
 }

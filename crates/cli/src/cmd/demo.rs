@@ -18,6 +18,9 @@ pub struct Args {
     /// Longest surface triangle edge of the model's surfaces, mm.
     #[arg(long, value_name = "MM", default_value_t = 0.2)]
     max_edge_mm: f64,
+    /// Also write the model's surfaces (STL, OBJ, PLY per tissue; large at fine resolutions).
+    #[arg(long)]
+    surfaces: bool,
     #[command(flatten)]
     phantom: PhantomOpts,
 }
@@ -28,7 +31,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let opts = DemoOptions {
         surfaces: SurfaceSpec {
             max_edge_mm: a.max_edge_mm,
-            ..SurfaceSpec::default()
+            formats: if a.surfaces {
+                SurfaceSpec::default().formats
+            } else {
+                Vec::new()
+            },
         },
     };
     let report =
@@ -44,34 +51,44 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                 s.name, s.dice, s.mean_boundary_px, s.hausdorff_px, s.iterations
             );
         }
-        let m = &report.model_accuracy;
-        println!();
-        println!(
-            "model: scale {} px/mm (truth {}, error {}), axis angle error {}°, offset {} px",
-            fmt(m.px_per_mm, 4),
-            m.truth_px_per_mm,
-            pct(m.px_per_mm_relative_error),
-            fmt(m.axis_angle_error_deg, 3),
-            fmt(m.axis_offset_px, 2)
-        );
-        println!("| measurement | model (mm) | truth (mm) | error | within tolerance |");
-        println!("|---|---|---|---|---|");
-        for r in &m.measurements {
-            println!(
-                "| {} | {} | {:.4} | {} | {} |",
-                r.name,
-                fmt(r.model, 4),
-                r.truth,
-                pct(r.relative_error),
-                if r.within_tolerance { "yes" } else { "no" }
-            );
+        match &report.model {
+            Err(e) => {
+                println!("written to {}", a.out.display());
+                eprintln!(
+                    "warning: the model stage failed on this phantom (see model_error.txt): {e}"
+                );
+            }
+            Ok(dm) => {
+                let m = &dm.model_accuracy;
+                println!();
+                println!(
+                    "model: scale {} px/mm (truth {}, error {}), axis angle error {}°, offset {} px",
+                    fmt(m.px_per_mm, 4),
+                    m.truth_px_per_mm,
+                    pct(m.px_per_mm_relative_error),
+                    fmt(m.axis_angle_error_deg, 3),
+                    fmt(m.axis_offset_px, 2)
+                );
+                println!("| measurement | model (mm) | truth (mm) | error | within tolerance |");
+                println!("|---|---|---|---|---|");
+                for r in &m.measurements {
+                    println!(
+                        "| {} | {} | {:.4} | {} | {} |",
+                        r.name,
+                        fmt(r.model, 4),
+                        r.truth,
+                        pct(r.relative_error),
+                        if r.within_tolerance { "yes" } else { "no" }
+                    );
+                }
+                println!(
+                    "{} of {} measurements within tolerance; written to {}",
+                    m.within_tolerance,
+                    m.measurements.len(),
+                    a.out.display()
+                );
+            }
         }
-        println!(
-            "{} of {} measurements within tolerance; written to {}",
-            m.within_tolerance,
-            m.measurements.len(),
-            a.out.display()
-        );
     }
     Ok(())
 }
