@@ -465,23 +465,32 @@ fn tile_stats(
     let mut boundary = 0u32;
     let mut front = false;
     let mut frac = 0u64;
+    let one = SUBPIXEL_ONE as f32;
     for r in r0..r1 {
         let row = phi.row(r);
-        let up = (r > 0).then(|| phi.row(r - 1));
-        let down = (r + 1 < rows).then(|| phi.row(r + 1));
+        // A missing neighbour (outside the grid) never differs: use the pixel's own row.
+        let up = if r > 0 { phi.row(r - 1) } else { row };
+        let down = if r + 1 < rows { phi.row(r + 1) } else { row };
+        // Branch-free over the tile's columns so the loop vectorizes; u32 sums per row
+        // (≤ BAND_TILE_COLS × 2^16 fits).
+        let mut fr = 0u32;
+        let mut fnt = false;
         for c in c0..c1 {
             let v = row[c];
             let inside = v < 0.0;
-            let differs = |w: f32| (w < 0.0) != inside;
-            let cross = (c > 0 && differs(row[c - 1]))
-                || (c + 1 < cols && differs(row[c + 1]))
-                || up.is_some_and(|u| differs(u[c]))
-                || down.is_some_and(|d| differs(d[c]));
+            let l = row[c.saturating_sub(1)] < 0.0;
+            let rt = row[(c + 1).min(cols - 1)] < 0.0;
+            let cross = (l != inside)
+                | (rt != inside)
+                | ((up[c] < 0.0) != inside)
+                | ((down[c] < 0.0) != inside);
             neg += inside as u32;
-            frac += ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64;
-            boundary += (inside && cross) as u32;
-            front |= cross || (v.abs() <= eps && v.abs() < cap);
+            fr += ((0.5 - v).clamp(0.0, 1.0) * one) as u32;
+            boundary += (inside & cross) as u32;
+            fnt |= cross | ((v.abs() <= eps) & (v.abs() < cap));
         }
+        frac += fr as u64;
+        front |= fnt;
     }
     TileStats {
         neg,
