@@ -1,6 +1,6 @@
 //! Suggested initial regions for segmenting each structure with DRLSE.
 //!
-//! Each init is what a user would draw: a coarse polygon (≤ 64 vertices), not the truth.
+//! Each init is what a user would draw: a coarse polygon (≤ 100 vertices), not the truth.
 //!
 //! * `globe_outer` — **grow** from the outer outline moved inward by
 //!   [`OUTER_INSET_MM`] (inside the corneoscleral wall, 0.3–0.6 mm thick at the equator) and
@@ -76,7 +76,7 @@ pub const INNER_INSET_MM: f64 = 0.25;
 
 /// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
 /// and simplified (Douglas–Peucker, tolerance 0.3 `d`), as a user would click a polygon just
-/// inside an outline (typically 30–60 vertices).
+/// inside an outline (typically 40–70 vertices).
 pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64; 2]>> {
     use eyeforge_core::{Point2, Vector2};
     let Some(r) = truth.structures.iter().find(|r| r.name == name) else {

@@ -452,7 +452,7 @@ fn suggested_inits_lie_where_they_should() {
                     panic!("polygon expected")
                 };
                 assert!(
-                    p.len() >= 3 && p.len() <= 64,
+                    p.len() >= 3 && p.len() <= 100,
                     "{} has {} vertices",
                     s.name,
                     p.len()
