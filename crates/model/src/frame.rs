@@ -16,12 +16,28 @@
 //! 3. The anterior end is the side of the lens centroid seen from the globe centroid; without a
 //!    lens (or when the two centroids project within 1 % of the globe diameter), the end where
 //!    `globe_outer` is more curved (the cornea: smaller fitted circle at the axis crossing).
-//! 4. Optionally ([`crate::AxisSpec::refine_symmetry`]) the axis is refined by minimising the
-//!    mirror residual ([`eyeforge_geometry::refine_axis_by_symmetry`]); the final residual is
-//!    reported as `asymmetry_mm`.
+//! 4. With [`crate::AxisSpec::refine_symmetry`] (the default) the axis is then found by its
+//!    mirror symmetry, because the PCA direction is ill-conditioned: a globe is nearly round,
+//!    so on segmented contours a little noise or a poorly segmented iris/ciliary blob turns the
+//!    PCA direction by several degrees (1–23° on eyeforge's segmented phantoms, whatever the
+//!    weighting), far outside any local refinement. A **global scan** evaluates the mirror
+//!    residual of lines through the arc-length centroid of `globe_outer` (on the axis of any
+//!    mirror-symmetric globe) every 2° over 180°, each shifted laterally by 0, ±2 % and ±4 %
+//!    of the globe's diameter, plus the PCA line itself (on curves decimated to 400 vertices);
+//!    the best line is kept when its residual is smaller than the PCA line's. The cornea and the
+//!    lens make the reflection about the equatorial line clearly worse, so the scan does not
+//!    confuse the two directions. Then the **local refinement**
+//!    ([`eyeforge_geometry::refine_axis_by_symmetry`], within `refine_max_angle_deg` and
+//!    `refine_max_shift_px` of the scan's line) polishes it; its result is checked and accepted
+//!    only when its residual is smaller and its rotation and shift lie within the bounds, so
+//!    the refinement never worsens the residual. The final residual is `asymmetry_mm`. The
+//!    residual is an arc-length-weighted mean over all curves of the `[axis] structures`, so
+//!    the long, well-segmented globe contours dominate it. On the 20 segmented phantoms of
+//!    seeds 1–10 × both styles this gives ≤ 0.03° and ≤ 0.2 px. With `refine_symmetry = false`
+//!    the axis is the paper's PCA alone (steps 1–3).
 //!
 //! Overrides: `points` fixes the line and its orientation; `angle_deg` fixes the posterior
-//! direction (the line passes through the centroid; the refinement then only shifts it);
+//! direction (the line passes through the centroid; no scan, the refinement only shifts it);
 //! `anterior` fixes only the orientation.
 //!
 //! # Apex and scale (Dai et al. 2010, Eq. 15–16)
@@ -182,7 +198,7 @@ pub(crate) fn estimate_frame(
             });
         }
         let pca = pca_axis(&pts, Some(&wts)).map_err(geo("PCA axis (Dai Eq. 10)"))?;
-        let mut axis = if let Some(deg) = a.angle_deg {
+        let pca_line = if let Some(deg) = a.angle_deg {
             let r = deg.to_radians();
             Axis::new(pca.centroid, Vector2::new(r.cos(), r.sin()))
                 .map_err(geo("[axis] angle_deg"))?
@@ -198,6 +214,27 @@ pub(crate) fn estimate_frame(
                 maj
             }
         };
+        let (_, diam) = lateral_extent(&pca_line, outer_main);
+        let mut method = if a.angle_deg.is_some() {
+            "pca centroid, angle_deg"
+        } else {
+            "pca (Dai Eq. 10)"
+        }
+        .to_string();
+        let mut axis = pca_line;
+        if a.refine_symmetry && a.angle_deg.is_none() {
+            let pivot = centroid_of(&[outer_main]).unwrap_or(pca.centroid);
+            let found = symmetry_scan(
+                &[pca_line, pca_line.reanchored(pivot)],
+                pivot,
+                &curves,
+                diam,
+            );
+            if found.1 < mirror_residual(&axis, &curves) {
+                axis = found.0;
+                method = "symmetry scan (pca start)".to_string();
+            }
+        }
         if a.angle_deg.is_none() {
             if let Some(h) = a.anterior {
                 let v = match h {
@@ -213,23 +250,17 @@ pub(crate) fn estimate_frame(
                 axis = orient_posterior(&axis, contours, outer_main, warnings);
             }
         }
-        let mut method = if a.angle_deg.is_some() {
-            "pca centroid, angle_deg"
-        } else {
-            "pca (Dai Eq. 10)"
-        }
-        .to_string();
         if a.refine_symmetry {
-            let (_, s) = lateral_extent(&axis, outer_main);
-            let shift = a.refine_max_shift_px.unwrap_or(0.02 * s);
+            let shift = a.refine_max_shift_px.unwrap_or(0.02 * diam);
             let ang = if a.angle_deg.is_some() {
                 0.0
             } else {
                 a.refine_max_angle_deg
             };
-            let (refined, _) = refine_axis_by_symmetry(&axis, &curves, ang, shift);
-            axis = refined;
-            method.push_str(" + symmetry refinement");
+            if let Some(refined) = refine_checked(&axis, &curves, ang, shift) {
+                axis = refined;
+                method.push_str(" + symmetry refinement");
+            }
         }
         (axis, method)
     };
@@ -288,9 +319,14 @@ pub(crate) fn estimate_frame(
 /// contour is sampled; the residual is measured to segments, so this changes it by well under
 /// a pixel.
 fn decimate(poly: &[Point2]) -> Vec<Point2> {
+    decimate_to(poly, 2000)
+}
+
+/// [`decimate`] to at most about `m` vertices (spacing `max(0.5 px, perimeter / m)`).
+fn decimate_to(poly: &[Point2], m: usize) -> Vec<Point2> {
     let n = poly.len();
     let per: f64 = (0..n).map(|i| (poly[(i + 1) % n] - poly[i]).norm()).sum();
-    let step = (per / 2000.0).max(0.5);
+    let step = (per / m as f64).max(0.5);
     let mut out = vec![poly[0]];
     for p in &poly[1..] {
         if (p - out.last().unwrap()).norm() >= step {
@@ -298,6 +334,67 @@ fn decimate(poly: &[Point2]) -> Vec<Point2> {
         }
     }
     out
+}
+
+/// Directions of the symmetry scan, degrees apart (module documentation, step 4).
+const SCAN_STEP_DEG: f64 = 2.0;
+/// Lateral shifts of the symmetry scan, fractions of the globe's diameter.
+const SCAN_SHIFTS: [f64; 5] = [-0.04, -0.02, 0.0, 0.02, 0.04];
+
+/// The global symmetry scan (module documentation, step 4): the line of smallest mirror
+/// residual among `starts` and the lines through `pivot` every [`SCAN_STEP_DEG`] over 180°,
+/// each shifted laterally by [`SCAN_SHIFTS`] × `diam`. The residuals are those of coarser
+/// curves (at most 400 vertices each), so the scan costs about 450 coarse residuals; the
+/// returned residual is that of `curves`.
+fn symmetry_scan(starts: &[Axis], pivot: Point2, curves: &[Vec<Point2>], diam: f64) -> (Axis, f64) {
+    let coarse: Vec<Vec<Point2>> = curves.iter().map(|c| decimate_to(c, 400)).collect();
+    let mut cands: Vec<Axis> = starts.to_vec();
+    let n = (180.0 / SCAN_STEP_DEG).round() as usize;
+    for k in 0..n {
+        let th = (k as f64 * SCAN_STEP_DEG).to_radians();
+        let d = Vector2::new(th.cos(), th.sin());
+        for f in SCAN_SHIFTS {
+            let nrm = Vector2::new(-d.y, d.x);
+            cands.push(Axis {
+                point: pivot + nrm * (f * diam),
+                direction: d,
+            });
+        }
+    }
+    let best = cands
+        .iter()
+        .map(|c| (*c, mirror_residual(c, &coarse)))
+        .filter(|x| x.1.is_finite())
+        .min_by(|x, y| x.1.total_cmp(&y.1))
+        .map_or(starts[0], |x| x.0);
+    (best, mirror_residual(&best, curves))
+}
+
+/// [`refine_axis_by_symmetry`] with its result checked: the refined axis is returned only when
+/// its mirror residual (recomputed) is smaller than the input's and its rotation and lateral
+/// shift stay within the bounds; otherwise `None` (the input is kept).
+fn refine_checked(
+    axis: &Axis,
+    curves: &[Vec<Point2>],
+    max_angle_deg: f64,
+    max_shift: f64,
+) -> Option<Axis> {
+    let (refined, _) = refine_axis_by_symmetry(axis, curves, max_angle_deg, max_shift);
+    let (r0, r1) = (
+        mirror_residual(axis, curves),
+        mirror_residual(&refined, curves),
+    );
+    let rot = axis
+        .direction
+        .perp(&refined.direction)
+        .atan2(axis.direction.dot(&refined.direction))
+        .abs()
+        .to_degrees();
+    let shift = (refined.point - axis.point).dot(&axis.normal()).abs();
+    let ok = r1 < r0
+        && rot <= max_angle_deg.abs() + 1e-9
+        && shift <= max_shift.abs() * (1.0 + 1e-9) + 1e-9;
+    ok.then_some(refined)
 }
 
 /// `(min s, max s − min s)` of the polygon about the axis.

@@ -18,6 +18,10 @@
 //! at equal arc length and paired with the cyclic shift that minimises the summed squared
 //! distance, then averaged point by point. When one side is missing the other is used and a
 //! warning is recorded.
+//!
+//! An axial half profile that folds into small loops (noisy contours, or the mean of two
+//! slightly different halves near a thin feature) has each loop shorter than 1 mm cut off at
+//! its crossing (warned); a larger self-intersection is an error.
 
 use eyeforge_core::{signed_area, Point2};
 use eyeforge_geometry::{revolve_region, GeometryError, ModelFrame};
@@ -207,6 +211,12 @@ pub(crate) fn axial_profile_sz(
                 .into(),
         });
     }
+    let (prof, removed) = remove_small_loops(prof, LOOP_MAX_MM);
+    if removed > 0 {
+        warnings.push(format!(
+            "{name}: {removed} small self-intersection loop(s) of its half profile cut off (each shorter than {LOOP_MAX_MM} mm)"
+        ));
+    }
     if let Some((i, j)) = self_intersection(&prof) {
         return Err(ModelError::BadProfile {
             name: name.into(),
@@ -216,6 +226,49 @@ pub(crate) fn axial_profile_sz(
         });
     }
     Ok(prof)
+}
+
+/// Longest loop of a half profile that [`remove_small_loops`] cuts off, mm.
+const LOOP_MAX_MM: f64 = 1.0;
+
+/// Cuts the small loops off an open half profile (implicitly closed along the axis): while
+/// two of its edges `i < j` intersect and the path between them (vertices `i + 1 ..= j`) is
+/// shorter than `max_len`, those vertices are replaced by the intersection point. Noisy
+/// contours and the `mean` of two slightly different halves fold like this near thin
+/// features. Returns the profile and the number of loops removed; a larger crossing is left
+/// for the caller to report.
+pub(crate) fn remove_small_loops(mut p: Vec<Point2>, max_len: f64) -> (Vec<Point2>, usize) {
+    let mut removed = 0;
+    for _ in 0..200 {
+        p = dedupe(p, false);
+        let n = p.len();
+        let Some((i, j)) = self_intersection(&p) else {
+            break;
+        };
+        let (i, j) = (i.min(j), i.max(j));
+        if j + 1 >= n || i + 1 > j {
+            break; // the closing edge along the axis: not a small loop
+        }
+        let len: f64 = p[i + 1..=j + 1]
+            .windows(2)
+            .map(|w| (w[1] - w[0]).norm())
+            .sum::<f64>()
+            + (p[i + 1] - p[i]).norm();
+        if len > max_len {
+            break;
+        }
+        let (a, b, c, d) = (p[i], p[i + 1], p[j], p[j + 1]);
+        let (e, f) = (b - a, d - c);
+        let den = e.perp(&f);
+        let x = if den.abs() > 1e-300 {
+            a + e * ((c - a).perp(&f) / den).clamp(0.0, 1.0)
+        } else {
+            Point2::from((b.coords + c.coords) * 0.5)
+        };
+        p.splice(i + 1..=j, [x]);
+        removed += 1;
+    }
+    (p, removed)
 }
 
 /// Folds a two-sided structure (one polygon per side, pixels) onto the half-plane; `None`

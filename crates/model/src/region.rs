@@ -10,6 +10,12 @@
 //!    over ciliary body. Overlap areas are reported as warnings; a lens that lies more than 5 %
 //!    outside `globe_inner`, a `globe_inner` more than 1 % outside `globe_outer`, or no cavity
 //!    at all is an [`ModelError::Impossible`] error.
+//!    **Reconnect** the cavity: on segmented contours the iris often touches the lens (or the
+//!    ciliary body the iris), which cuts the anterior chamber off from the rest of the cavity;
+//!    the clean step would then merge the whole chamber into the wall. While a cavity
+//!    component other than the largest has at least 0.01 mm², the cheapest path from it to
+//!    the largest one through iris or ciliary-body cells (lens cells cost three times as much;
+//!    never through the wall) is opened into the cavity, 3 cells wide (warned).
 //! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
 //!    label they border most.
 //! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
@@ -32,7 +38,9 @@
 //!    every region is a simple polygon.
 //! 5. **Geometry**: each chain vertex is moved to the nearest point of the curve that defines
 //!    that boundary (the higher-priority tissue's half profile, the limbus or the
-//!    aqueous/vitreous segment) when within 3 cells; junctions go to the intersection of their
+//!    aqueous/vitreous segment) when within 3 cells and still in a cell of one of the chain's
+//!    two labels (where source curves overlap, the nearest curve point can lie in a third
+//!    tissue; the raster vertex is kept then); junctions go to the intersection of their
 //!    curves (alternating projections), and points on the axis to the profile's exact axis
 //!    crossing, with `r = 0` exactly. Vertices within `axis_snap` of the axis are replaced by
 //!    the chain's end on the axis (their perpendicular foot, Dai et al. 2010, Eq. 11–13).
@@ -194,6 +202,18 @@ impl Raster {
         (i >= 0.0 && j >= 0.0 && (i as usize) < self.nr && (j as usize) < self.nz)
             .then(|| j as usize * self.nr + i as usize)
     }
+    /// Whether the cell containing `p` has label `ls.0` or `ls.1` (outside the raster counts
+    /// as `OUT`, left of the axis as `AXIS`).
+    fn label_at(&self, p: Point2, ls: (u8, u8)) -> bool {
+        let i = (p.x / self.h).floor();
+        let j = ((p.y - self.z0) / self.h).floor();
+        let l = if i < 0.0 {
+            AXIS
+        } else {
+            self.get(i as isize, j as isize)
+        };
+        l == ls.0 || l == ls.1
+    }
     fn centre(&self, k: usize) -> Point2 {
         let (i, j) = (k % self.nr, k / self.nr);
         Point2::new(
@@ -282,6 +302,120 @@ impl Raster {
             }
         }
         total
+    }
+
+    /// 4-connected components of the cells labelled `l`: `(component id per cell or
+    /// u32::MAX, sizes)`.
+    fn components(&self, l: u8) -> (Vec<u32>, Vec<usize>) {
+        let n = self.lab.len();
+        let mut comp = vec![u32::MAX; n];
+        let mut sizes = Vec::new();
+        let mut stack = Vec::new();
+        for s in 0..n {
+            if self.lab[s] != l || comp[s] != u32::MAX {
+                continue;
+            }
+            let c = sizes.len() as u32;
+            comp[s] = c;
+            stack.push(s);
+            let mut size = 0;
+            while let Some(k) = stack.pop() {
+                size += 1;
+                for q in self.neighbours(k) {
+                    if comp[q] == u32::MAX && self.lab[q] == l {
+                        comp[q] = c;
+                        stack.push(q);
+                    }
+                }
+            }
+            sizes.push(size);
+        }
+        (comp, sizes)
+    }
+
+    /// Reconnects the cavity (step 1b of the module doc): while a component of `CAV` other
+    /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
+    /// to the largest component through iris and ciliary-body cells (cost 1 per cell) or lens
+    /// cells (cost 3), never through the wall, is carved into the cavity, 3 cells wide.
+    /// Returns the number of cells carved.
+    fn reconnect_cavity(&mut self, min_cells: usize) -> usize {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        let cost = |l: u8| match l {
+            CAV => Some(0u32),
+            IRIS | CIL => Some(1),
+            LENS => Some(3),
+            _ => None,
+        };
+        let mut carved = 0;
+        for _ in 0..8 {
+            let (comp, sizes) = self.components(CAV);
+            let Some(main) = (0..sizes.len()).max_by_key(|&c| sizes[c]) else {
+                return carved;
+            };
+            let Some(other) = (0..sizes.len())
+                .filter(|&c| c != main && sizes[c] >= min_cells)
+                .max_by_key(|&c| sizes[c])
+            else {
+                return carved;
+            };
+            let n = self.lab.len();
+            let mut dist = vec![u32::MAX; n];
+            let mut parent = vec![usize::MAX; n];
+            let mut heap = BinaryHeap::new();
+            for k in 0..n {
+                if comp[k] == other as u32 {
+                    dist[k] = 0;
+                    heap.push(Reverse((0u32, k)));
+                }
+            }
+            let mut hit = None;
+            while let Some(Reverse((d, k))) = heap.pop() {
+                if d > dist[k] {
+                    continue;
+                }
+                if comp[k] == main as u32 {
+                    hit = Some(k);
+                    break;
+                }
+                for q in self.neighbours(k) {
+                    if let Some(c) = cost(self.lab[q]) {
+                        let nd = d + c;
+                        if nd < dist[q] {
+                            dist[q] = nd;
+                            parent[q] = k;
+                            heap.push(Reverse((nd, q)));
+                        }
+                    }
+                }
+            }
+            let Some(mut k) = hit else {
+                return carved;
+            };
+            let mut path = Vec::new();
+            while parent[k] != usize::MAX {
+                path.push(k);
+                k = parent[k];
+            }
+            let (nr, nz) = (self.nr as isize, self.nz as isize);
+            for &k in &path {
+                let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
+                for dj in -1..=1 {
+                    for di in -1..=1 {
+                        let (a, b) = (i + di, j + dj);
+                        if a < 0 || b < 0 || a >= nr || b >= nz {
+                            continue;
+                        }
+                        let q = (b * nr + a) as usize;
+                        if matches!(self.lab[q], IRIS | CIL | LENS) {
+                            self.lab[q] = CAV;
+                            carved += 1;
+                        }
+                    }
+                }
+            }
+        }
+        carved
     }
 
     /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
@@ -692,6 +826,13 @@ pub(crate) fn assemble(
             warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
         }
     }
+    let carved = r.reconnect_cavity(((0.01 / (h * h)).ceil() as usize).max(20));
+    if carved > 0 {
+        warnings.push(format!(
+            "the cavity was cut in two (iris or ciliary body touching the lens or the wall); a channel of {:.4} mm² was opened through them",
+            area(carved)
+        ));
+    }
     let cleaned = r.clean();
     if cleaned > 0 {
         warnings.push(format!(
@@ -1041,8 +1182,11 @@ fn trace_and_build(
             for k in 1..nv - 1 {
                 let v = c.verts[k];
                 let p0 = r.vertex(v.0, v.1);
+                // The projection must stay in a cell of one of the chain's two labels: where
+                // two source curves overlap (segmentation overlaps, carved channels), the
+                // nearest curve point can lie inside a third tissue.
                 let q = match proj[s].nearest(p0) {
-                    Some((q, d)) if d <= 3.0 * h => q,
+                    Some((q, d)) if d <= 3.0 * h && r.label_at(q, (c.left, c.right)) => q,
                     _ => p0,
                 };
                 let last = *pts.last().unwrap();

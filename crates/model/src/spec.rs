@@ -147,9 +147,11 @@ impl Default for ModelOptions {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AxisSpec {
-    /// Structures whose contour points enter the PCA (default all five).
+    /// Structures whose contour points enter the PCA and the mirror residual (default all
+    /// five).
     pub structures: Vec<String>,
-    /// Point weighting (default `equal_structures`).
+    /// Point weighting of the PCA (default `equal_structures`). The mirror residual of the
+    /// symmetry search always weights by arc length.
     pub weighting: Weighting,
     /// Fixed angle of the posterior-pointing axis direction in image degrees (from `+x` toward
     /// `+y`); the line passes through the weighted centroid.
@@ -158,7 +160,11 @@ pub struct AxisSpec {
     pub anterior: Option<AnteriorHint>,
     /// Two image points on the axis, `[anterior, posterior]` (px): fixes the axis completely.
     pub points: Option<[[f64; 2]; 2]>,
-    /// Refine the axis by minimising the mirror residual (default true; not with `points`).
+    /// Find the axis by its mirror symmetry: a global scan of directions and shifts, then a
+    /// bounded local refinement that is accepted only when it lowers the mirror residual
+    /// ([`crate::frame`], step 4); default true; not with `points`. With `false`, the axis
+    /// is the paper's PCA alone, which is ill-conditioned for a nearly round globe (use
+    /// `structures = ["lens", "iris"]` then).
     pub refine_symmetry: bool,
     /// Largest rotation of the refinement, degrees (default 3).
     pub refine_max_angle_deg: f64,

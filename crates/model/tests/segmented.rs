@@ -1,0 +1,97 @@
+//! The model stage on *segmented* contours (eyeforge's own DRLSE output on phantoms), saved as
+//! small golden files in `tests/data/` (polylines simplified to 0.1 px and rounded to 0.1 px),
+//! with the phantom's true axis.
+//!
+//! Each of these failed before the robustness fixes of the model stage:
+//! - `segmented_cryosection_10`: the iris touches the lens, so the anterior chamber was cut
+//!   off from the cavity, merged into the wall as a "detached fragment", and the limbus could
+//!   not split the wall ("sclera lies entirely inside it (a hole)"); the PCA axis was 2° off.
+//! - `segmented_histology_4`: the `mean` half profile of `globe_inner` folded into a small
+//!   loop ("half profile intersects itself"); the PCA axis was 1.2° off.
+
+use std::collections::BTreeMap;
+
+use eyeforge_core::{Point2, Vector2};
+use eyeforge_model::{build, ModelSpec};
+use serde_json::Value;
+
+struct Case {
+    contours: BTreeMap<String, Vec<Vec<Point2>>>,
+    axis_point: Point2,
+    axis_dir: Vector2,
+    apex: Point2,
+    pole: Point2,
+}
+
+fn load(name: &str) -> Case {
+    let path = format!("{}/tests/data/{name}.json", env!("CARGO_MANIFEST_DIR"));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let pt = |q: &Value| Point2::new(q[0].as_f64().unwrap(), q[1].as_f64().unwrap());
+    let contours = v["contours"]
+        .as_object()
+        .unwrap()
+        .iter()
+        .map(|(k, polys)| {
+            let polys = polys
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|p| p.as_array().unwrap().iter().map(pt).collect())
+                .collect();
+            (k.clone(), polys)
+        })
+        .collect();
+    let ax = &v["truth_axis"];
+    Case {
+        contours,
+        axis_point: pt(&ax["point"]),
+        axis_dir: {
+            let d = pt(&ax["direction"]);
+            Vector2::new(d.x, d.y)
+        },
+        apex: pt(&v["truth_anterior_apex_px"]),
+        pole: pt(&v["truth_posterior_pole_px"]),
+    }
+}
+
+fn check(name: &str) {
+    let c = load(name);
+    let m = build(&c.contours, &ModelSpec::default())
+        .unwrap_or_else(|e| panic!("{name}: the model stage failed: {e}"));
+    let names: Vec<&str> = m.tissues.iter().map(|t| t.name.as_str()).collect();
+    assert_eq!(
+        names,
+        eyeforge_model::TISSUES.to_vec(),
+        "{name}: every tissue is assembled"
+    );
+    let ax = m.frame.axis.as_ref().unwrap();
+    let d = Vector2::new(ax.direction[0], ax.direction[1]);
+    let angle = d
+        .perp(&c.axis_dir)
+        .atan2(d.dot(&c.axis_dir))
+        .abs()
+        .to_degrees();
+    let p0 = Point2::new(ax.point[0], ax.point[1]);
+    let n = Vector2::new(-d.y, d.x);
+    let off = ((c.apex - p0).dot(&n).abs()).max((c.pole - p0).dot(&n).abs());
+    let _ = c.axis_point;
+    println!(
+        "{name}: axis {angle:.4}° off, offset {off:.3} px, asymmetry {:?} mm; warnings: {:#?}",
+        m.asymmetry_mm, m.warnings
+    );
+    assert!(angle <= 0.5, "{name}: axis angle error {angle}° > 0.5°");
+    assert!(off <= 1.0, "{name}: axis offset {off} px > 1 px");
+    for t in &m.tissues {
+        assert!(t.volume_mm3 > 0.0, "{name}: {} has a volume", t.name);
+    }
+}
+
+#[test]
+fn segmented_cryosection_10_assembles_with_the_right_axis() {
+    check("segmented_cryosection_10");
+}
+
+#[test]
+fn segmented_histology_4_assembles_with_the_right_axis() {
+    check("segmented_histology_4");
+}
