@@ -77,12 +77,17 @@ use model::{make_tissue, measure, CONVENTION};
 use profile::{axial_profile, blob_profile, self_intersection};
 use region::{assemble, LimbusChoice, RegionOptions, Section, Target};
 
+/// Contours smaller than this fraction of their structure's largest contour (by area) are
+/// ignored as segmentation specks by [`build`].
+const SPECK_FRACTION: f64 = 0.01;
+
 /// Builds the model of a slice from its contours (pixels, per structure name: closed
 /// polygons, the closing edge implied) and the spec.
 ///
 /// Required: `globe_outer` and `globe_inner`; optional: `lens`, `iris`, `ciliary_body` (a
 /// missing one is absent from the model, and so are the measurements that need it). Other
-/// names are ignored with a warning.
+/// names are ignored with a warning, and so are specks (contours smaller than 1 % of their
+/// structure's largest).
 ///
 /// # Errors
 /// The spec is invalid ([`ModelSpec::validate`]); a required structure is missing or empty; a
@@ -96,6 +101,33 @@ pub fn build(
 ) -> Result<Model, ModelError> {
     spec.validate()?;
     let mut warnings = Vec::new();
+    // Specks: contours much smaller than their structure's largest are segmentation debris
+    // (never used: the model takes the largest contour, or the largest per side for the iris
+    // and ciliary body); they are dropped before any check.
+    let mut kept: BTreeMap<String, Vec<Vec<Point2>>> = BTreeMap::new();
+    for (name, polys) in contours {
+        let area = |p: &Vec<Point2>| {
+            if p.iter().all(|q| q.x.is_finite() && q.y.is_finite()) {
+                eyeforge_core::signed_area(p).abs()
+            } else {
+                f64::INFINITY // kept, so that the non-finite check below reports it
+            }
+        };
+        let largest = polys.iter().map(area).fold(0.0, f64::max);
+        let (big, small): (Vec<_>, Vec<_>) = polys
+            .iter()
+            .cloned()
+            .partition(|p| !(area(p) < SPECK_FRACTION * largest));
+        if !small.is_empty() && STRUCTURES.contains(&name.as_str()) {
+            warnings.push(format!(
+                "{name}: {} speck contour(s) smaller than {} % of its largest ignored",
+                small.len(),
+                100.0 * SPECK_FRACTION
+            ));
+        }
+        kept.insert(name.clone(), big);
+    }
+    let contours = &kept;
     for (name, polys) in contours {
         if !STRUCTURES.contains(&name.as_str()) {
             warnings.push(format!(

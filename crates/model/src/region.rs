@@ -15,7 +15,7 @@
 //!    the clean step would then merge the whole chamber into the wall. While a cavity
 //!    component other than the largest has at least 0.01 mm², the cheapest path from it to
 //!    the largest one through iris or ciliary-body cells (lens cells cost three times as much;
-//!    never through the wall) is opened into the cavity, 3 cells wide (warned).
+//!    never through the wall) is opened into the cavity, 7 cells wide (warned).
 //! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
 //!    label they border most.
 //! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
@@ -52,7 +52,8 @@
 //! 7. **Regions**: each tissue's polygon is the cycle of its chains' samples, oriented
 //!    counter-clockwise in `(r, z)`, so two tissues sharing a chain share its vertices exactly.
 //!    A tissue whose polygon is not simple falls back to the straight feature polylines of its
-//!    chains (warned); if still not simple, or split, or with a hole, it is an
+//!    chains (warned), then to the raster boundary of its chains (cell edges between the
+//!    junction positions, warned); if still not simple, or split, or with a hole, it is an
 //!    [`ModelError::Assembly`] error.
 
 use std::collections::HashMap;
@@ -170,6 +171,10 @@ pub(crate) struct Assembled {
     pub tissues: Vec<(String, Vec<Point2>, Vec<ChainRef>)>,
     pub chains: Vec<Chain>,
 }
+
+/// Half the width of a channel opened by [`Raster::reconnect_cavity`], cells: wider than the
+/// two 3-cell projections of its boundary chains together, so they cannot cross.
+const CHANNEL_HALF_WIDTH: isize = 3;
 
 struct Raster {
     nr: usize,
@@ -336,7 +341,8 @@ impl Raster {
     /// Reconnects the cavity (step 1b of the module doc): while a component of `CAV` other
     /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
     /// to the largest component through iris and ciliary-body cells (cost 1 per cell) or lens
-    /// cells (cost 3), never through the wall, is carved into the cavity, 3 cells wide.
+    /// cells (cost 3), never through the wall, is carved into the cavity,
+    /// `2 CHANNEL_HALF_WIDTH + 1` cells wide.
     /// Returns the number of cells carved.
     fn reconnect_cavity(&mut self, min_cells: usize) -> usize {
         use std::cmp::Reverse;
@@ -400,8 +406,8 @@ impl Raster {
             let (nr, nz) = (self.nr as isize, self.nz as isize);
             for &k in &path {
                 let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
-                for dj in -1..=1 {
-                    for di in -1..=1 {
+                for dj in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
+                    for di in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
                         let (a, b) = (i + di, j + dj);
                         if a < 0 || b < 0 || a >= nr || b >= nz {
                             continue;
@@ -1295,6 +1301,26 @@ fn trace_and_build(
     // Regions.
     let mut tissues = Vec::new();
     let mut linear_tried = [false; 8];
+    let mut raster_tried = [false; 8];
+    // Last resort per tissue: the raster boundary itself (simple by construction), between
+    // the chain's junction positions, vertices within half a cell of an end dropped.
+    let raster_pts: Vec<Vec<Point2>> = raw
+        .iter()
+        .zip(&pts_of)
+        .map(|(c, pts)| {
+            let (a, b) = (pts[0], *pts.last().unwrap());
+            let mut v = vec![a];
+            let nv = c.verts.len();
+            for &(i, j) in &c.verts[1..nv - 1] {
+                let p = r.vertex(i, j);
+                if (p - a).norm() > 0.5 * h && (p - b).norm() > 0.5 * h {
+                    v.push(p);
+                }
+            }
+            v.push(b);
+            v
+        })
+        .collect();
     let mut l = 1u8;
     while l <= 7 {
         let refs = cycle_of(&raw, l)?;
@@ -1322,6 +1348,23 @@ fn trace_and_build(
                     }
                 }
                 // Restart: earlier tissues may share the changed chains.
+                tissues.clear();
+                l = 1;
+            }
+            Err(e) if !raster_tried[l as usize] => {
+                raster_tried[l as usize] = true;
+                warnings.push(format!(
+                    "{}: feature polyline boundary not simple ({e}); the raster boundary is used for its chains",
+                    label_name(l)
+                ));
+                for cr in &refs {
+                    let c = &mut chains[cr.chain];
+                    if c.kind != ChainKind::Axis {
+                        c.kind = ChainKind::Polyline;
+                        c.features = raster_pts[cr.chain].clone();
+                        c.samples = raster_pts[cr.chain].clone();
+                    }
+                }
                 tissues.clear();
                 l = 1;
             }

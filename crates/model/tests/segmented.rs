@@ -6,6 +6,13 @@
 //! - `segmented_cryosection_10`: the iris touches the lens, so the anterior chamber was cut
 //!   off from the cavity, merged into the wall as a "detached fragment", and the limbus could
 //!   not split the wall ("sclera lies entirely inside it (a hole)"); the PCA axis was 2° off.
+//! - `segmented_cryosection_2`: the same cut; once reconnected, the aqueous boundary folded
+//!   where the lens and iris curves overlap ("aqueous … not a simple polygon").
+//! - `segmented_histology_2` (simplified to 0.02 px only): `globe_inner` has a 4-point speck
+//!   contour besides the wall, which intersects itself once rounded ("contour 1 intersects
+//!   itself"; specks are ignored now). On the full-precision demo contours the inner sclera
+//!   boundary also folded near the ciliary body even as a feature polyline (fixed by the
+//!   raster-boundary fallback); this rounded golden does not reproduce that fold.
 //! - `segmented_histology_4`: the `mean` half profile of `globe_inner` folded into a small
 //!   loop ("half profile intersects itself"); the PCA axis was 1.2° off.
 
@@ -94,4 +101,14 @@ fn segmented_cryosection_10_assembles_with_the_right_axis() {
 #[test]
 fn segmented_histology_4_assembles_with_the_right_axis() {
     check("segmented_histology_4");
+}
+
+#[test]
+fn segmented_cryosection_2_assembles_with_the_right_axis() {
+    check("segmented_cryosection_2");
+}
+
+#[test]
+fn segmented_histology_2_assembles_with_the_right_axis() {
+    check("segmented_histology_2");
 }
