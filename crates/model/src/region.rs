@@ -52,8 +52,8 @@
 //! 7. **Regions**: each tissue's polygon is the cycle of its chains' samples, oriented
 //!    counter-clockwise in `(r, z)`, so two tissues sharing a chain share its vertices exactly.
 //!    A tissue whose polygon is not simple falls back to the straight feature polylines of its
-//!    chains (warned), then to the raster boundary of its chains (cell edges between the
-//!    junction positions, warned); if still not simple, or split, or with a hole, it is an
+//!    chains (warned), then to the raster boundary of its chains (cell edges, its junctions
+//!    back on their grid vertices in every chain that ends there, warned); if still not simple, or split, or with a hole, it is an
 //!    [`ModelError::Assembly`] error.
 
 use std::collections::HashMap;
@@ -1302,24 +1302,10 @@ fn trace_and_build(
     let mut tissues = Vec::new();
     let mut linear_tried = [false; 8];
     let mut raster_tried = [false; 8];
-    // Last resort per tissue: the raster boundary itself (simple by construction), between
-    // the chain's junction positions, vertices within half a cell of an end dropped.
+    // Last resort per tissue: the raster boundary itself (simple by construction).
     let raster_pts: Vec<Vec<Point2>> = raw
         .iter()
-        .zip(&pts_of)
-        .map(|(c, pts)| {
-            let (a, b) = (pts[0], *pts.last().unwrap());
-            let mut v = vec![a];
-            let nv = c.verts.len();
-            for &(i, j) in &c.verts[1..nv - 1] {
-                let p = r.vertex(i, j);
-                if (p - a).norm() > 0.5 * h && (p - b).norm() > 0.5 * h {
-                    v.push(p);
-                }
-            }
-            v.push(b);
-            v
-        })
+        .map(|c| c.verts.iter().map(|&(i, j)| r.vertex(i, j)).collect())
         .collect();
     let mut l = 1u8;
     while l <= 7 {
@@ -1357,12 +1343,40 @@ fn trace_and_build(
                     "{}: feature polyline boundary not simple ({e}); the raster boundary is used for its chains",
                     label_name(l)
                 ));
+                // Its junctions go back to their raster vertices, in every chain that ends
+                // there (a chain of another tissue keeps its sampled shape as a polyline).
+                let mut ends: HashMap<(usize, usize), Point2> = HashMap::new();
                 for cr in &refs {
-                    let c = &mut chains[cr.chain];
-                    if c.kind != ChainKind::Axis {
+                    let v = &raw[cr.chain].verts;
+                    for e in [v[0], *v.last().unwrap()] {
+                        ends.insert(e, r.vertex(e.0, e.1));
+                    }
+                }
+                for (k, c) in chains.iter_mut().enumerate() {
+                    if refs.iter().any(|cr| cr.chain == k) {
+                        if c.kind != ChainKind::Axis {
+                            c.kind = ChainKind::Polyline;
+                            c.spline = None;
+                            c.samples = raster_pts[k].clone();
+                        }
+                    } else if c.kind == ChainKind::Spline {
+                        let v = &raw[k].verts;
+                        if !(ends.contains_key(&v[0]) || ends.contains_key(v.last().unwrap())) {
+                            continue;
+                        }
                         c.kind = ChainKind::Polyline;
-                        c.features = raster_pts[cr.chain].clone();
-                        c.samples = raster_pts[cr.chain].clone();
+                        c.spline = None;
+                    }
+                    let v = &raw[k].verts;
+                    let n = c.samples.len();
+                    if let Some(p) = ends.get(&v[0]) {
+                        c.samples[0] = *p;
+                    }
+                    if let Some(p) = ends.get(v.last().unwrap()) {
+                        c.samples[n - 1] = *p;
+                    }
+                    if c.kind == ChainKind::Polyline {
+                        c.features = c.samples.clone();
                     }
                 }
                 tissues.clear();

@@ -23,6 +23,7 @@ use eyeforge_model::{build, ModelSpec};
 use serde_json::Value;
 
 struct Case {
+    circumference_mm: Option<f64>,
     contours: BTreeMap<String, Vec<Vec<Point2>>>,
     axis_point: Point2,
     axis_dir: Vector2,
@@ -50,6 +51,7 @@ fn load(name: &str) -> Case {
         .collect();
     let ax = &v["truth_axis"];
     Case {
+        circumference_mm: v["circumference_mm"].as_f64(),
         contours,
         axis_point: pt(&ax["point"]),
         axis_dir: {
@@ -63,8 +65,12 @@ fn load(name: &str) -> Case {
 
 fn check(name: &str) {
     let c = load(name);
-    let m = build(&c.contours, &ModelSpec::default())
-        .unwrap_or_else(|e| panic!("{name}: the model stage failed: {e}"));
+    let mut spec = ModelSpec::default();
+    if let Some(cm) = c.circumference_mm {
+        spec.scale.circumference_mm = cm; // as the demo: π × the phantom's equatorial diameter
+    }
+    let m =
+        build(&c.contours, &spec).unwrap_or_else(|e| panic!("{name}: the model stage failed: {e}"));
     let names: Vec<&str> = m.tissues.iter().map(|t| t.name.as_str()).collect();
     assert_eq!(
         names,
