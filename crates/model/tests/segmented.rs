@@ -118,3 +118,46 @@ fn segmented_cryosection_2_assembles_with_the_right_axis() {
 fn segmented_histology_2_assembles_with_the_right_axis() {
     check("segmented_histology_2");
 }
+
+/// The symmetry search never ends with a larger mirror residual than the paper's PCA axis,
+/// and the `[axis]` options still work on segmented contours.
+#[test]
+fn symmetry_search_never_worsens_the_residual_and_axis_options_work() {
+    use eyeforge_model::Weighting;
+    let c = load("segmented_histology_4");
+    let angle = |m: &eyeforge_model::Model| {
+        let ax = m.frame.axis.as_ref().unwrap();
+        let d = Vector2::new(ax.direction[0], ax.direction[1]);
+        d.perp(&c.axis_dir)
+            .atan2(d.dot(&c.axis_dir))
+            .abs()
+            .to_degrees()
+    };
+    let default = build(&c.contours, &ModelSpec::default()).unwrap();
+    for w in [
+        Weighting::EqualStructures,
+        Weighting::ArcLength,
+        Weighting::Points,
+    ] {
+        let mut spec = ModelSpec::default();
+        spec.axis.weighting = w;
+        let searched = build(&c.contours, &spec).unwrap();
+        spec.axis.refine_symmetry = false;
+        let pca = build(&c.contours, &spec).unwrap();
+        assert!(
+            searched.asymmetry_mm.unwrap() <= pca.asymmetry_mm.unwrap() + 1e-12,
+            "{w:?}: symmetry search residual {:?} > PCA {:?}",
+            searched.asymmetry_mm,
+            pca.asymmetry_mm
+        );
+        assert!(angle(&searched) <= 0.5, "{w:?}: {}°", angle(&searched));
+        assert!(!pca.frame.axis.as_ref().unwrap().method.contains("symmetry"));
+    }
+    // The PCA alone on the anisotropic structures (the documented advice without the search).
+    let mut spec = ModelSpec::default();
+    spec.axis.refine_symmetry = false;
+    spec.axis.structures = vec!["lens".into(), "iris".into()];
+    let m = build(&c.contours, &spec).unwrap();
+    assert!(angle(&m) <= 0.5, "lens + iris PCA: {}°", angle(&m));
+    assert!(angle(&default) <= 0.05, "default: {}°", angle(&default));
+}
