@@ -2,19 +2,10 @@
 //! model, the Navarro eye's published dimensions, and bad build input.
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn eyeforge(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eyeforge"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run eyeforge")
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{eyeforge, stderr};
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{path:?}: {e}")))

@@ -1,24 +1,15 @@
 //! End-to-end tests of the `eyeforge` binary: the reference demos, phantoms, bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn eyeforge(args: &[&str], cwd: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_eyeforge"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("run eyeforge")
-}
+mod common;
+use common::{eyeforge, stderr};
 
 fn demo_image(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/data/drlse-demo")
         .join(name)
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 fn contours(dir: &Path) -> serde_json::Value {
