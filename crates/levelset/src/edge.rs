@@ -149,6 +149,45 @@ pub fn gradient(f: &Grid2<f32>) -> (Grid2<f32>, Grid2<f32>) {
     (gx, gy)
 }
 
+/// g = 1/(1 + |∇f|²) with ∇ as in [`gradient`], row by row without materialising ∇f
+/// (bit for bit the same values as computing [`gradient`] first).
+fn indicator_of(f: &Grid2<f32>) -> Grid2<f32> {
+    let (rows, cols) = f.shape();
+    let mut g = Grid2::new(rows, cols, 0.0f32);
+    if rows == 0 || cols == 0 {
+        return g;
+    }
+    g.as_mut_slice()
+        .par_chunks_mut(cols)
+        .enumerate()
+        .for_each_init(Vec::new, |gx: &mut Vec<f32>, (r, out)| {
+            let s = f.row(r);
+            gx.clear();
+            gx.resize(cols, 0.0);
+            if cols > 1 {
+                gx[0] = s[1] - s[0];
+                gx[cols - 1] = s[cols - 1] - s[cols - 2];
+                for c in 1..cols - 1 {
+                    gx[c] = 0.5 * (s[c + 1] - s[c - 1]);
+                }
+            }
+            let (a, b, h) = if rows == 1 {
+                (s, s, 0.0)
+            } else if r == 0 {
+                (f.row(0), f.row(1), 1.0)
+            } else if r == rows - 1 {
+                (f.row(rows - 2), f.row(rows - 1), 1.0)
+            } else {
+                (f.row(r - 1), f.row(r + 1), 0.5)
+            };
+            for (((o, &x), &p), &q) in out.iter_mut().zip(gx.iter()).zip(a).zip(b) {
+                let y = h * (q - p);
+                *o = 1.0 / (1.0 + (x * x + y * y));
+            }
+        });
+    g
+}
+
 /// Production edge indicator g = 1/(1 + |∇(G_σ * I)|²), Li et al. 2010, Eq. (23), with
 /// (v_x, v_y) = ∇g.
 ///
@@ -159,14 +198,7 @@ pub fn gradient(f: &Grid2<f32>) -> (Grid2<f32>, Grid2<f32>) {
 /// number of threads.
 pub fn edge_indicator(image: &Grid2<f32>, sigma: f32, padding: Padding) -> EdgeMap {
     let smooth = gaussian_smooth(image, sigma, padding);
-    let (ix, iy) = gradient(&smooth);
-    let mut g = Grid2::new(image.rows(), image.cols(), 0.0f32);
-    g.as_mut_slice()
-        .par_iter_mut()
-        .zip(ix.as_slice().par_iter().zip(iy.as_slice()))
-        .for_each(|(g, (x, y))| {
-            *g = 1.0 / (1.0 + (x * x + y * y));
-        });
+    let g = indicator_of(&smooth);
     let (vx, vy) = gradient(&g);
     EdgeMap { g, vx, vy }
 }
@@ -247,6 +279,20 @@ impl EdgePyramid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn fused_indicator_equals_gradient_then_g() {
+        for (rows, cols) in [(1, 1), (1, 7), (6, 1), (2, 2), (23, 31)] {
+            let f = Grid2::from_fn(rows, cols, |r, c| {
+                ((r * 37 + c * 11) % 17) as f32 * 7.3 - 20.0
+            });
+            let (ix, iy) = gradient(&f);
+            let g = indicator_of(&f);
+            for ((g, x), y) in g.as_slice().iter().zip(ix.as_slice()).zip(iy.as_slice()) {
+                assert_eq!(g.to_bits(), (1.0 / (1.0 + (x * x + y * y))).to_bits());
+            }
+        }
+    }
 
     #[test]
     fn reflect_and_replicate() {
