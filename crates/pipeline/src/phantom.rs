@@ -26,7 +26,8 @@ pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
 
 /// Per-structure DRLSE parameters for phantoms, tuned on phantoms of both styles with the
 /// phantom's own initial regions (`eyeforge bench accuracy` measures the result): σ = 0.04 mm
-/// (0.015 mm for the inner wall), the defaults otherwise, and a balloon weight |α| per structure and style — strong enough to
+/// (0.015 mm for the inner wall, 0.025 mm for the iris and the ciliary body), the defaults
+/// otherwise, and a balloon weight |α| per structure and style — strong enough to
 /// carry the front across texture and pigment layers inside a tissue, weak enough not to leak
 /// through its outer edge.
 fn phantom_params(name: &str, style: Style) -> Params {
@@ -53,7 +54,12 @@ fn phantom_params(name: &str, style: Style) -> Params {
     };
     // The inner wall's retina is a thin pale band over the dark choroid: less smoothing keeps
     // the two edges apart so the front can stop at the first.
-    let sigma_mm = if name == "globe_inner" { 0.015 } else { 0.04 };
+    // The thin iris and ciliary body are also found more exactly with less smoothing.
+    let sigma_mm = match name {
+        "globe_inner" => 0.015,
+        "iris" | "ciliary_body" => 0.025,
+        _ => 0.04,
+    };
     Params {
         sigma_mm: Some(sigma_mm),
         alpha: Some(alpha),
