@@ -1,8 +1,9 @@
 //! Agreement between two segmentations: region overlap and boundary distances.
 
+use eyeforge_core::nearest::SegmentGrid;
 use eyeforge_core::{Grid2, Point2};
 
-use crate::polyline::{point_segment_distance, resample_closed};
+use crate::polyline::resample_closed;
 
 /// Sørensen–Dice coefficient `2 |A ∩ B| / (|A| + |B|)` of two masks; 1.0 when both are empty.
 ///
@@ -80,8 +81,15 @@ pub fn boundary_distance(a: &[Vec<Point2>], b: &[Vec<Point2>]) -> BoundaryDistan
         }
         (false, false) => {}
     }
-    let (mean_ab, max_ab) = directed(&samples(&a), &SegmentGrid::new(&b));
-    let (mean_ba, max_ba) = directed(&samples(&b), &SegmentGrid::new(&a));
+    let (Some(grid_a), Some(grid_b)) = (SegmentGrid::new(&a, true), SegmentGrid::new(&b, true))
+    else {
+        return BoundaryDistance {
+            mean: f64::INFINITY,
+            hausdorff: f64::INFINITY,
+        };
+    };
+    let (mean_ab, max_ab) = directed(&samples(&a), &grid_b);
+    let (mean_ba, max_ba) = directed(&samples(&b), &grid_a);
     BoundaryDistance {
         mean: 0.5 * (mean_ab + mean_ba),
         hausdorff: max_ab.max(max_ba),
@@ -98,158 +106,11 @@ fn samples(set: &[Vec<Point2>]) -> Vec<Point2> {
 fn directed(pts: &[Point2], grid: &SegmentGrid) -> (f64, f64) {
     let (mut sum, mut max) = (0.0, 0.0f64);
     for &p in pts {
-        let d = grid.nearest(p);
+        let d = grid.distance(p);
         sum += d;
         max = max.max(d);
     }
     (sum / pts.len().max(1) as f64, max)
-}
-
-/// The segments (closing edges included) of a set of closed polylines, bucketed in a
-/// uniform grid. Row-major buckets in CSR layout: bucket `k` holds
-/// `items[start[k]..start[k + 1]]`.
-struct SegmentGrid {
-    segs: Vec<(Point2, Point2)>,
-    origin: Point2,
-    cell: f64,
-    nx: usize,
-    ny: usize,
-    start: Vec<usize>,
-    items: Vec<u32>,
-}
-
-impl SegmentGrid {
-    fn new(set: &[Vec<Point2>]) -> Self {
-        let mut segs = Vec::new();
-        for p in set {
-            let n = p.len();
-            for i in 0..n {
-                segs.push((p[i], p[(i + 1) % n]));
-            }
-        }
-        let m = segs.len().max(1) as f64;
-        let (mut lo, mut hi) = (
-            Point2::new(f64::INFINITY, f64::INFINITY),
-            Point2::new(f64::NEG_INFINITY, f64::NEG_INFINITY),
-        );
-        let mut total = 0.0;
-        for &(p, q) in &segs {
-            for r in [p, q] {
-                lo = Point2::new(lo.x.min(r.x), lo.y.min(r.y));
-                hi = Point2::new(hi.x.max(r.x), hi.y.max(r.y));
-            }
-            total += (q - p).norm();
-        }
-        let (w, h) = (hi.x - lo.x, hi.y - lo.y);
-        // About one bucket per segment, never thinner than the mean segment, never more
-        // buckets along a side than segments.
-        let mut cell = (total / m).max((w * h / m).sqrt()).max(w.max(h) / m);
-        let (nx, ny) = if cell > 0.0 && cell.is_finite() && w.is_finite() && h.is_finite() {
-            ((w / cell) as usize + 1, (h / cell) as usize + 1)
-        } else {
-            // Degenerate (all points equal) or overflowing extents: one bucket.
-            cell = f64::INFINITY;
-            (1, 1)
-        };
-        let mut grid = SegmentGrid {
-            segs,
-            origin: lo,
-            cell,
-            nx,
-            ny,
-            start: Vec::new(),
-            items: Vec::new(),
-        };
-        let mut pairs: Vec<(usize, u32)> = Vec::new();
-        let max_pieces = 2.0 * (nx + ny) as f64;
-        for (k, &(p, q)) in grid.segs.iter().enumerate() {
-            // Pieces of at most half a bucket touch at most 2×2 buckets each.
-            let pieces = ((q - p).norm() / (0.5 * cell))
-                .ceil()
-                .clamp(1.0, max_pieces) as usize;
-            for i in 0..pieces {
-                let a = p + (q - p) * (i as f64 / pieces as f64);
-                let b = p + (q - p) * ((i + 1) as f64 / pieces as f64);
-                let (ax, ay) = grid.bucket(a);
-                let (bx, by) = grid.bucket(b);
-                for y in ay.min(by)..=ay.max(by) {
-                    for x in ax.min(bx)..=ax.max(bx) {
-                        pairs.push((y * nx + x, k as u32));
-                    }
-                }
-            }
-        }
-        pairs.sort_unstable();
-        pairs.dedup();
-        let mut start = vec![0usize; nx * ny + 1];
-        for &(c, _) in &pairs {
-            start[c + 1] += 1;
-        }
-        for c in 0..nx * ny {
-            start[c + 1] += start[c];
-        }
-        grid.items = pairs.into_iter().map(|(_, s)| s).collect();
-        grid.start = start;
-        grid
-    }
-
-    /// The bucket of `p`, clamped into the grid.
-    fn bucket(&self, p: Point2) -> (usize, usize) {
-        let f = |v: f64, o: f64, n: usize| {
-            let i = ((v - o) / self.cell).floor();
-            if i > 0.0 {
-                (i as usize).min(n - 1)
-            } else {
-                0
-            }
-        };
-        (
-            f(p.x, self.origin.x, self.nx),
-            f(p.y, self.origin.y, self.ny),
-        )
-    }
-
-    /// Distance from `p` to the nearest segment.
-    ///
-    /// Rings of buckets at Chebyshev distance `k` from `p`'s (clamped) bucket are searched in
-    /// turn. Every point of a bucket in ring `k + 1` is at least `k · cell` from `p` (also
-    /// when `p` lies outside the grid: projecting onto the grid's box only shortens
-    /// distances), so the search stops once the best distance is within that bound.
-    fn nearest(&self, p: Point2) -> f64 {
-        let (cx, cy) = self.bucket(p);
-        let (cx, cy) = (cx as isize, cy as isize);
-        let (nx, ny) = (self.nx as isize, self.ny as isize);
-        let mut best = f64::INFINITY;
-        let visit = |x: isize, y: isize, best: &mut f64| {
-            if x < 0 || y < 0 || x >= nx || y >= ny {
-                return;
-            }
-            let c = y as usize * self.nx + x as usize;
-            for &s in &self.items[self.start[c]..self.start[c + 1]] {
-                let (a, b) = self.segs[s as usize];
-                *best = best.min(point_segment_distance(p, a, b));
-            }
-        };
-        let last = nx.max(ny);
-        for k in 0..=last {
-            if k == 0 {
-                visit(cx, cy, &mut best);
-            } else {
-                for x in cx - k..=cx + k {
-                    visit(x, cy - k, &mut best);
-                    visit(x, cy + k, &mut best);
-                }
-                for y in cy - k + 1..=cy + k - 1 {
-                    visit(cx - k, y, &mut best);
-                    visit(cx + k, y, &mut best);
-                }
-            }
-            if best <= k as f64 * self.cell {
-                break;
-            }
-        }
-        best
-    }
 }
 
 #[cfg(test)]
@@ -269,7 +130,7 @@ mod tests {
     fn brute(p: Point2, set: &[Vec<Point2>]) -> f64 {
         set.iter()
             .flat_map(|q| (0..q.len()).map(move |i| (q[i], q[(i + 1) % q.len()])))
-            .map(|(a, b)| point_segment_distance(p, a, b))
+            .map(|(a, b)| eyeforge_core::nearest::segment_distance(p, a, b))
             .fold(f64::INFINITY, f64::min)
     }
 
@@ -280,11 +141,11 @@ mod tests {
             circle(60.0, 5.0, 3.0, 7),
             vec![Point2::new(-40.0, 90.0)],
         ];
-        let grid = SegmentGrid::new(&set);
+        let grid = SegmentGrid::new(&set, true).unwrap();
         for k in 0..500 {
             let t = k as f64;
             let p = Point2::new((t * 7.31).sin() * 120.0, (t * 3.17).cos() * 130.0);
-            let (d, e) = (grid.nearest(p), brute(p, &set));
+            let (d, e) = (grid.distance(p), brute(p, &set));
             assert!((d - e).abs() < 1e-9, "{p:?}: {d} vs {e}");
         }
     }

@@ -6,17 +6,7 @@ use eyeforge_core::Point2;
 /// larger than requested (2^24 points is 4 200 km of boundary at 0.25 px).
 pub const MAX_RESAMPLE_POINTS: usize = 1 << 24;
 
-/// Distance from `p` to the segment `a–b` (to `a` when the segment is a point).
-pub(crate) fn point_segment_distance(p: Point2, a: Point2, b: Point2) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    let t = if len2 > 0.0 {
-        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    (p - (a + ab * t)).norm()
-}
+pub(crate) use eyeforge_core::nearest::segment_distance as point_segment_distance;
 
 /// Douglas–Peucker simplification of a closed polyline (closing edge implied).
 ///

@@ -12,6 +12,7 @@
 #![deny(missing_docs)]
 
 mod grid;
+pub mod nearest;
 pub mod raster;
 
 pub use grid::Grid2;
