@@ -31,11 +31,13 @@
 
 #![deny(missing_docs)]
 
+pub mod edges;
 pub mod metrics;
 mod polyline;
 
 use std::collections::HashMap;
 
+pub use edges::{refine_to_edges, EdgeRefine, EdgeRefineStats};
 pub use eyeforge_core::{signed_area, Grid2, Point2};
 pub use polyline::{resample_closed, simplify, MAX_RESAMPLE_POINTS};
 

@@ -11,6 +11,7 @@
 
 #![deny(missing_docs)]
 
+pub mod fit;
 mod grid;
 pub mod nearest;
 pub mod raster;

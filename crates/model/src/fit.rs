@@ -66,38 +66,12 @@ pub(crate) fn circle_sse(points: &[Point2], c: Point2, r: f64) -> f64 {
     points.iter().map(|p| ((p - c).norm() - r).powi(2)).sum()
 }
 
-/// Apex radius of curvature of a surface of revolution crossing the axis: least squares of
-/// `z = c₀ + c₂ r² + c₄ r⁴` over the `(r, z)` points, `R = 1 / (2 c₂)` (positive when the
-/// centre of curvature is posterior, the schematic-eye sign convention). This is the radius of
-/// the osculating circle at the apex (for a conic `z = c r² / (1 + √(1 − (1+Q) c² r²))` the
-/// expansion is `r²/(2R) + (1+Q) r⁴/(8R³) + …`), the same definition as the phantom's truth.
-/// `None` for fewer than 4 points or a degenerate fit.
-pub(crate) fn apex_radius(points: &[Point2]) -> Option<f64> {
-    if points.len() < 4 {
-        return None;
-    }
-    let mut a = [[0.0; 3]; 3];
-    let mut b = [0.0; 3];
-    for p in points {
-        let r2 = p.x * p.x;
-        let row = [1.0, r2, r2 * r2];
-        for i in 0..3 {
-            for j in 0..3 {
-                a[i][j] += row[i] * row[j];
-            }
-            b[i] += row[i] * p.y;
-        }
-    }
-    let [_, c2, _] = solve3(a, b)?;
-    (c2.abs() > 1e-12).then(|| 0.5 / c2)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn circle_and_apex_fits_are_exact_on_exact_data() {
+    fn circle_fit_is_exact_on_exact_data() {
         let pts: Vec<Point2> = (0..50)
             .map(|k| {
                 let t = 0.1 + 0.05 * k as f64;
@@ -106,15 +80,6 @@ mod tests {
             .collect();
         let (c, r) = fit_circle(&pts).unwrap();
         assert!((c - Point2::new(3.0, -2.0)).norm() < 1e-9 && (r - 7.0).abs() < 1e-9);
-        // sphere of radius 7.8: z = R - sqrt(R² - r²)
-        let sph: Vec<Point2> = (0..=30)
-            .map(|k| {
-                let r = 1.5 * k as f64 / 30.0;
-                Point2::new(r, 7.8 - (7.8f64 * 7.8 - r * r).sqrt())
-            })
-            .collect();
-        let r = apex_radius(&sph).unwrap();
-        assert!((r - 7.8).abs() < 2e-3, "{r}");
         assert!(solve3(
             [[1.0, 2.0, 3.0], [2.0, 4.0, 6.0], [0.0, 0.0, 1.0]],
             [1.0; 3]

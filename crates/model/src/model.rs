@@ -9,7 +9,6 @@ use eyeforge_geometry::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::fit::apex_radius;
 use crate::frame::ScaleInfo;
 use crate::schematic::SchematicEye;
 use crate::spec::HalfChoice;
@@ -143,18 +142,19 @@ pub struct Measurements {
     /// Twice the smallest distance of the iris from the axis (the pupil margin).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pupil_diameter: Option<f64>,
-    /// Apex radius of the anterior corneal surface (cornea/outside boundary): least squares
-    /// `z = c₀ + c₂ r² + c₄ r⁴` over the central 3 mm (`r ≤ 1.5`), `R = 1/(2 c₂)`; positive
+    /// Radius of the anterior corneal surface (cornea/outside boundary): the best-fit sphere,
+    /// centred on the axis, over the central 3 mm (`r ≤ 1.5`), outliers trimmed
+    /// ([`eyeforge_core::fit::axial_sphere_radius`], the keratometric definition); positive
     /// when the centre of curvature is posterior.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cornea_anterior_radius: Option<f64>,
-    /// Apex radius of the posterior corneal surface (cornea/aqueous boundary), same fit.
+    /// Radius of the posterior corneal surface (cornea/aqueous boundary), same fit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cornea_posterior_radius: Option<f64>,
-    /// Apex radius of the anterior lens surface (lens/aqueous boundary), same fit.
+    /// Radius of the anterior lens surface (lens/aqueous boundary), same fit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens_anterior_radius: Option<f64>,
-    /// Apex radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
+    /// Radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens_posterior_radius: Option<f64>,
     /// Wall thickness at the equator: from the outer equator point (largest `r` of the
@@ -435,7 +435,7 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         if central.iter().all(|p| p.x > 0.0) {
             return None; // the surface must reach the axis
         }
-        apex_radius(&central)
+        eyeforge_core::fit::axial_sphere_radius(&central)
     };
     let cornea = iv("cornea");
     let lens = iv("lens");

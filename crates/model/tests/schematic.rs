@@ -1,6 +1,6 @@
 //! Schematic eyes reproduce their published dimensions; surfaces are conforming.
 
-use eyeforge_model::{schematic, SchematicEye};
+use eyeforge_model::{conic_sag, schematic, SchematicEye};
 
 #[test]
 fn schematic_eyes_reproduce_published_dimensions() {
@@ -63,10 +63,31 @@ fn schematic_eyes_reproduce_published_dimensions() {
             (ms.lens_anterior_radius, p.lens_ant.0, "lens anterior R"),
             (ms.lens_posterior_radius, p.lens_post.0, "lens posterior R"),
         ];
+        // The measurement is the best-fit sphere over the central 3 mm; for an aspheric
+        // surface it differs from the apex radius (by 1.4 % for Navarro's lens, Q = −3.13), so
+        // the expected value is that same fit on the exact conic.
+        let best_fit = |(r, q): (f64, f64)| {
+            let pts: Vec<eyeforge_core::Point2> = (0..=300)
+                .map(|k| {
+                    let x = 1.5 * k as f64 / 300.0;
+                    eyeforge_core::Point2::new(x, conic_sag(x, r, q))
+                })
+                .collect();
+            eyeforge_core::fit::axial_sphere_radius(&pts).unwrap()
+        };
+        let radii = radii.map(|(v, _, what)| {
+            let rq = match what {
+                "cornea anterior R" => p.cornea_ant,
+                "cornea posterior R" => p.cornea_post,
+                "lens anterior R" => p.lens_ant,
+                _ => p.lens_post,
+            };
+            (v, best_fit(rq), what)
+        });
         for (v, want, what) in radii {
             let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
             assert!(
-                (v - want).abs() < 0.005 * want.abs(),
+                (v - want).abs() < 0.002 * want.abs(),
                 "{}: {what} {v} vs {want}",
                 eye.name()
             );

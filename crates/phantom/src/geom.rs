@@ -362,49 +362,6 @@ pub(crate) fn find_crossing(chains: &[&[V2]], cell: f64) -> Option<(usize, usize
     None
 }
 
-/// Least-squares fit `z = c0 + c1 s + c2 s² + c4 s⁴` to the points with `|s| ≤ w`; returns the
-/// apex radius of curvature `1 / (2 c2)`.
-pub(crate) fn apex_radius(points: &[V2], w: f64) -> f64 {
-    let pts: Vec<V2> = points.iter().copied().filter(|p| p.x.abs() <= w).collect();
-    // Normal equations for 4 unknowns.
-    let mut m = [[0.0f64; 5]; 4];
-    for p in &pts {
-        let s = p.x / w;
-        let phi = [1.0, s, s * s, s * s * s * s];
-        for i in 0..4 {
-            for j in 0..4 {
-                m[i][j] += phi[i] * phi[j];
-            }
-            m[i][4] += phi[i] * p.y;
-        }
-    }
-    // Gaussian elimination with partial pivoting.
-    for col in 0..4 {
-        let piv = (col..4)
-            .max_by(|&a, &b| m[a][col].abs().total_cmp(&m[b][col].abs()))
-            .unwrap();
-        m.swap(col, piv);
-        let d = m[col][col];
-        if d.abs() < 1e-300 {
-            return f64::NAN;
-        }
-        for v in &mut m[col][col..] {
-            *v /= d;
-        }
-        let pivot_row = m[col];
-        for (r, row) in m.iter_mut().enumerate() {
-            if r != col {
-                let f = row[col];
-                for (v, pv) in row[col..].iter_mut().zip(&pivot_row[col..]) {
-                    *v -= f * pv;
-                }
-            }
-        }
-    }
-    let c2 = m[2][4] / (w * w);
-    1.0 / (2.0 * c2)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -418,16 +375,6 @@ mod tests {
         for w in v.windows(2) {
             assert!(w[0].dist(w[1]) <= 0.0501);
         }
-    }
-
-    #[test]
-    fn apex_radius_of_circle() {
-        let r: f64 = 7.8;
-        let pts: Vec<V2> = (-60..=60)
-            .map(|k| k as f64 * 0.025)
-            .map(|s| v2(s, r - (r * r - s * s).sqrt()))
-            .collect();
-        assert!((apex_radius(&pts, 1.5) - r).abs() < 1e-3);
     }
 
     #[test]

@@ -78,14 +78,15 @@ pub struct Measurements {
     pub sclera_thickness_equator: f64,
     /// Outer to inner scleral surface at the posterior pole, along the axis.
     pub sclera_thickness_posterior: f64,
-    /// Apex radius of the anterior corneal surface: `1/(2 c₂)` of a least-squares fit
-    /// `z = c₀ + c₁s + c₂s² + c₄s⁴` to its vertices with `|s| ≤ 1.5`.
+    /// Radius of the best-fit sphere (centre on the axis) to the anterior corneal surface over
+    /// the central 3 mm (`|s| ≤ 1.5`), [`eyeforge_core::fit::axial_sphere_radius`]: the same
+    /// definition as the model's measurement.
     pub cornea_anterior_radius: f64,
-    /// Apex radius of the posterior corneal surface (same fit).
+    /// Best-fit sphere radius of the posterior corneal surface (same fit).
     pub cornea_posterior_radius: f64,
-    /// Apex radius of the lens anterior surface (same fit; positive = centre posterior).
+    /// Best-fit sphere radius of the lens anterior surface (same fit; positive = centre posterior).
     pub lens_anterior_radius: f64,
-    /// Apex radius of the lens posterior surface (same fit; negative = centre anterior).
+    /// Best-fit sphere radius of the lens posterior surface (same fit; negative = centre anterior).
     pub lens_posterior_radius: f64,
 }
 
@@ -176,7 +177,14 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
     let both = |a: &[V2], b: &[V2]| -> Vec<V2> { a.iter().chain(b).copied().collect() };
     let shift =
         |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
-    let radius = |pts: Vec<V2>| apex_radius(&pts, 1.5);
+    let radius = |pts: Vec<V2>| {
+        let central: Vec<eyeforge_core::Point2> = pts
+            .iter()
+            .filter(|p| p.x.abs() <= 1.5)
+            .map(|p| eyeforge_core::Point2::new(p.x, p.y))
+            .collect();
+        eyeforge_core::fit::axial_sphere_radius(&central).unwrap_or(f64::NAN)
+    };
     Measurements {
         axial_length: axial,
         equatorial_diameter: smax - smin,

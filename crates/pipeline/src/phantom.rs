@@ -60,11 +60,16 @@ fn phantom_params(name: &str, style: Style) -> Params {
         "iris" | "ciliary_body" => 0.025,
         _ => 0.04,
     };
+    // Sub-pixel edge localisation helps the thin, strongly bounded iris and ciliary body
+    // (`bench accuracy --seeds 20`: ciliary Dice min 0.936 -> 0.952, mean boundary max
+    // 0.66 -> 0.51 px) but not the walls, whose texture skews the edge profile.
+    let edge_refine_px = matches!(name, "iris" | "ciliary_body").then_some(1.0);
     Params {
         sigma_mm: Some(sigma_mm),
         alpha: Some(alpha),
         channel,
         edge_contrast,
+        edge_refine_px,
         ..Params::default()
     }
 }

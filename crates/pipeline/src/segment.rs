@@ -51,6 +51,9 @@ pub enum Method {
         params: ls::ProductionParams,
         /// Refinement iterations with α = 0.
         refine: usize,
+        /// Largest sub-pixel edge-localisation shift of the final contour, pixels (0 = off;
+        /// [`eyeforge_contour::refine_to_edges`]).
+        edge_refine_px: f64,
     },
     /// Reference mode: `outer` calls of `inner` iterations, then `inner` more with α = 0.
     Reference {
@@ -75,7 +78,7 @@ impl Method {
     /// The number of iterations the run may take.
     pub fn max_iterations(&self) -> usize {
         match self {
-            Method::Production { params, refine } => params.max_iterations + refine,
+            Method::Production { params, refine, .. } => params.max_iterations + refine,
             Method::Reference { inner, outer, .. } => inner * (outer + 1),
         }
     }
@@ -356,8 +359,15 @@ fn resolve_method(
                 .map(|(a, s)| a * s * s)
                 .or(p.max_area_px);
             let refine = p.refine_iterations.unwrap_or(0);
+            let edge_refine_px = p.edge_refine_px.unwrap_or(0.0);
+            if !(edge_refine_px.is_finite() && (0.0..=5.0).contains(&edge_refine_px)) {
+                return Err(format!(
+                    "edge_refine_px = {edge_refine_px}: must be between 0 and 5 pixels"
+                ));
+            }
             Ok(Method::Production {
                 refine,
+                edge_refine_px,
                 params: ls::ProductionParams {
                     drlse,
                     max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
@@ -532,7 +542,9 @@ pub fn run(
                     Vec::new(),
                 )
             }
-            Method::Production { params: p, refine } => {
+            Method::Production {
+                params: p, refine, ..
+            } => {
                 let k = s.edge_contrast;
                 let sigma = p.drlse.sigma as f32;
                 let key = pyramid_key(s).expect("production structures have a pyramid");
@@ -589,6 +601,18 @@ pub fn run(
                 (ev.phi, ev.iterations, ev.stop, warnings)
             }
         };
+        let mut contours = eyeforge_contour::zero_contours(&phi);
+        if let Method::Production { edge_refine_px, .. } = s.method {
+            if edge_refine_px > 0.0 {
+                if let Some(chan) = channels.get(&s.channel) {
+                    let er = eyeforge_contour::EdgeRefine {
+                        max_shift_px: edge_refine_px,
+                        ..eyeforge_contour::EdgeRefine::default()
+                    };
+                    eyeforge_contour::refine_to_edges(&mut contours, chan, &er);
+                }
+            }
+        }
         if last_channel.get(&s.channel) == Some(&index) {
             channels.remove(&s.channel);
         }
@@ -597,7 +621,6 @@ pub fn run(
                 pyramids.remove(&k);
             }
         }
-        let contours = eyeforge_contour::zero_contours(&phi);
         let area_px = phi.as_slice().iter().filter(|&&v| v < 0.0).count() as f64;
         let result = StructureResult {
             name: s.name.clone(),

@@ -200,6 +200,11 @@ pub struct Params {
     /// settle the front on the edge (the reference demos' final refinement call).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub refine_iterations: Option<usize>,
+    /// Production mode: after convergence each contour vertex moves along its normal onto the
+    /// nearest image edge (maximum of the smoothed directional derivative) by at most this many
+    /// pixels; 0 (the default) turns it off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_refine_px: Option<f64>,
     /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inner_iterations: Option<usize>,
@@ -239,6 +244,7 @@ impl Params {
             max_area_mm2,
             padding,
             refine_iterations,
+            edge_refine_px,
             inner_iterations,
             outer_iterations
         )

@@ -1,0 +1,395 @@
+//! Sub-pixel edge localisation of a converged contour.
+//!
+//! A DRLSE front settles where its forces balance, not exactly on the image edge: the balloon
+//! term α g pushes it past the edge by a fraction of a pixel, and the weighted-length term
+//! λ δ(φ) div(g ∇φ/|∇φ|) pulls it toward the centre of curvature (Li et al., IEEE TIP 2010,
+//! Eq. 30). For measurements at the 0.5 px level (corneal thickness, scleral thickness, radii
+//! over a 3 mm zone) that bias matters, so the contour is moved, vertex by vertex, onto the
+//! nearest edge along its normal, located as the maximum of the directional derivative of the
+//! Gaussian-smoothed image (Canny 1986's edge criterion: the zero crossing of the second
+//! derivative along the gradient), with a parabolic fit through the three samples around the
+//! maximum for sub-sample precision. The shifts are then median-filtered along the contour so
+//! one noisy profile cannot make a spike, and bounded by `max_shift_px`: the level set decides
+//! *which* edge, this step only *where exactly*.
+
+use eyeforge_core::{Grid2, Point2, Vector2};
+
+use crate::Contour;
+
+/// Parameters of [`refine_to_edges`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgeRefine {
+    /// Largest displacement of a vertex along its normal, pixels (> 0).
+    pub max_shift_px: f64,
+    /// Gaussian σ of the profile smoothing across the edge, pixels.
+    pub sigma_px: f64,
+    /// Half-width, in vertices, of the median filter of the shifts along the contour.
+    pub median_half_window: usize,
+}
+
+impl Default for EdgeRefine {
+    fn default() -> Self {
+        Self {
+            max_shift_px: 1.0,
+            sigma_px: 0.5,
+            median_half_window: 4,
+        }
+    }
+}
+
+/// What [`refine_to_edges`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct EdgeRefineStats {
+    /// Vertices considered.
+    pub vertices: usize,
+    /// Vertices whose profile had an edge of the contour's polarity within the shift bound.
+    pub located: usize,
+    /// Median of the applied shifts, pixels (positive = along the outward normal).
+    pub median_shift_px: f64,
+}
+
+/// Bilinear sample of `img` at `(x, y)` (pixel centres at integers), clamped to the border.
+fn bilinear(img: &Grid2<f32>, x: f64, y: f64) -> f64 {
+    let (rows, cols) = (img.rows(), img.cols());
+    if rows == 0 || cols == 0 {
+        return 0.0;
+    }
+    let x = x.clamp(0.0, (cols - 1) as f64);
+    let y = y.clamp(0.0, (rows - 1) as f64);
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(cols - 1), (y0 + 1).min(rows - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let g = |r: usize, c: usize| f64::from(img[(r, c)]);
+    let top = g(y0, x0) * (1.0 - fx) + g(y0, x1) * fx;
+    let bot = g(y1, x0) * (1.0 - fx) + g(y1, x1) * fx;
+    top * (1.0 - fy) + bot * fy
+}
+
+/// Outward unit normal at vertex `i` of a closed polyline whose interior lies to the left of
+/// its direction of travel in `(x, y)` (positive signed area; holes are traversed the other
+/// way, so "outward" is away from the region either way).
+fn normal(pts: &[Point2], i: usize) -> Option<Vector2> {
+    let n = pts.len();
+    let t = pts[(i + 1) % n] - pts[(i + n - 1) % n];
+    let len = t.norm();
+    (len > 1e-12).then(|| Vector2::new(t.y, -t.x) / len)
+}
+
+/// Moves every vertex of `contours` onto the nearest image edge along its normal (see the
+/// module documentation), in place. `image` is the channel the level set ran on. The edge
+/// polarity (whether the image gets brighter or darker going outward) is taken from the
+/// majority of the vertices of each contour, and only edges of that polarity are accepted.
+pub fn refine_to_edges(
+    contours: &mut [Contour],
+    image: &Grid2<f32>,
+    p: &EdgeRefine,
+) -> EdgeRefineStats {
+    let mut stats = EdgeRefineStats::default();
+    if !(p.max_shift_px > 0.0 && p.sigma_px > 0.0) || image.rows() < 2 || image.cols() < 2 {
+        return stats;
+    }
+    let h = 0.25; // sample step along the normal, px
+    let reach = p.max_shift_px + 3.0 * p.sigma_px + 2.0 * h;
+    let m = (reach / h).ceil() as isize;
+    let len = (2 * m + 1) as usize;
+    let sig = p.sigma_px / h;
+    let kr = (3.0 * sig).ceil() as isize;
+    let kernel: Vec<f64> = (-kr..=kr)
+        .map(|k| (-0.5 * (k as f64 / sig).powi(2)).exp())
+        .collect();
+    let ksum: f64 = kernel.iter().sum();
+    let lim = (p.max_shift_px / h).floor() as isize;
+    let mut all_shifts = Vec::new();
+    for c in contours.iter_mut() {
+        let n = c.points.len();
+        if n < 3 {
+            continue;
+        }
+        stats.vertices += n;
+        // (position of the derivative peak in px, signed peak derivative) per vertex.
+        let mut found: Vec<Option<(f64, f64)>> = vec![None; n];
+        let mut prof = vec![0.0; len];
+        let mut smooth = vec![0.0; len];
+        for i in 0..n {
+            let Some(nv) = normal(&c.points, i) else {
+                continue;
+            };
+            let tv = Vector2::new(-nv.y, nv.x);
+            let p0 = c.points[i];
+            for (k, v) in prof.iter_mut().enumerate() {
+                let t = (k as isize - m) as f64 * h;
+                let q = p0 + nv * t;
+                *v = (bilinear(image, q.x - tv.x, q.y - tv.y)
+                    + bilinear(image, q.x, q.y)
+                    + bilinear(image, q.x + tv.x, q.y + tv.y))
+                    / 3.0;
+            }
+            for (k, s) in smooth.iter_mut().enumerate() {
+                let mut acc = 0.0;
+                for (j, w) in kernel.iter().enumerate() {
+                    let idx = (k as isize + j as isize - kr).clamp(0, len as isize - 1);
+                    acc += w * prof[idx as usize];
+                }
+                *s = acc / ksum;
+            }
+            let d = |k: isize| -> f64 {
+                let (a, b) = ((m + k - 1) as usize, (m + k + 1) as usize);
+                (smooth[b] - smooth[a]) / (2.0 * h)
+            };
+            // Strongest derivative peak within the shift bound.
+            let mut best: Option<(isize, f64)> = None;
+            for k in -lim..=lim {
+                let v = d(k).abs();
+                if v >= d(k - 1).abs() && v > d(k + 1).abs() && best.is_none_or(|b| v > b.1) {
+                    best = Some((k, v));
+                }
+            }
+            if let Some((k, _)) = best {
+                let (a, b, cc) = (d(k - 1).abs(), d(k).abs(), d(k + 1).abs());
+                let den = a - 2.0 * b + cc;
+                let off = if den < 0.0 { 0.5 * (a - cc) / den } else { 0.0 };
+                found[i] = Some(((k as f64 + off.clamp(-0.5, 0.5)) * h, d(k)));
+            }
+        }
+        let pos = found.iter().flatten().filter(|f| f.1 > 0.0).count();
+        let neg = found.iter().flatten().filter(|f| f.1 < 0.0).count();
+        let polarity = if pos >= neg { 1.0 } else { -1.0 };
+        let raw: Vec<Option<f64>> = found
+            .iter()
+            .map(|f| f.and_then(|(t, dv)| (dv * polarity > 0.0).then_some(t)))
+            .collect();
+        stats.located += raw.iter().flatten().count();
+        let w = p.median_half_window.min((n - 1) / 2);
+        let mut shifted = c.points.clone();
+        for i in 0..n {
+            let mut win: Vec<f64> = (0..=2 * w)
+                .filter_map(|j| raw[(i + n + j - w) % n])
+                .collect();
+            if win.len() <= w {
+                continue; // most of the neighbourhood has no edge: leave the vertex
+            }
+            win.sort_by(f64::total_cmp);
+            let s = win[win.len() / 2].clamp(-p.max_shift_px, p.max_shift_px);
+            if let Some(nv) = normal(&c.points, i) {
+                shifted[i] = c.points[i] + nv * s;
+                all_shifts.push(s);
+            }
+        }
+        // Shifts along crossing normals (a sharp tip, a layer thinner than two shifts) can fold
+        // the polygon: undo the shifts around every crossing until it is simple again.
+        for _ in 0..6 {
+            let bad = crossing_edges(&shifted);
+            if bad.is_empty() {
+                break;
+            }
+            for e in bad {
+                for j in 0..6 {
+                    let v = (e + n + j - 2) % n;
+                    shifted[v] = c.points[v];
+                }
+            }
+        }
+        if crossing_edges(&shifted).is_empty() {
+            c.points = shifted;
+        }
+    }
+    if !all_shifts.is_empty() {
+        all_shifts.sort_by(f64::total_cmp);
+        stats.median_shift_px = all_shifts[all_shifts.len() / 2];
+    }
+    stats
+}
+
+/// Whether segments `ab` and `cd` intersect (touching counts).
+fn segments_cross(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
+    let orient = |p: Point2, q: Point2, r: Point2| (q - p).perp(&(r - p));
+    let (d1, d2) = (orient(c, d, a), orient(c, d, b));
+    let (d3, d4) = (orient(a, b, c), orient(a, b, d));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    let on = |p: Point2, q: Point2, r: Point2, o: f64| {
+        o == 0.0
+            && r.x >= p.x.min(q.x)
+            && r.x <= p.x.max(q.x)
+            && r.y >= p.y.min(q.y)
+            && r.y <= p.y.max(q.y)
+    };
+    on(c, d, a, d1) || on(c, d, b, d2) || on(a, b, c, d3) || on(a, b, d, d4)
+}
+
+/// First edges (index of their first vertex) of every pair of non-adjacent edges of the closed
+/// polygon that intersect, found with a uniform bucket grid (linear time for a contour whose
+/// edges are about a pixel long).
+pub(crate) fn crossing_edges(p: &[Point2]) -> Vec<usize> {
+    let n = p.len();
+    if n < 4 {
+        return Vec::new();
+    }
+    let (mut lo, mut hi) = (p[0], p[0]);
+    let mut total = 0.0;
+    for i in 0..n {
+        let q = p[i];
+        lo = Point2::new(lo.x.min(q.x), lo.y.min(q.y));
+        hi = Point2::new(hi.x.max(q.x), hi.y.max(q.y));
+        total += (p[(i + 1) % n] - q).norm();
+    }
+    let cell = (2.0 * total / n as f64).max(1e-9);
+    let nx = (((hi.x - lo.x) / cell) as usize + 1).min(4096);
+    let ny = (((hi.y - lo.y) / cell) as usize + 1).min(4096);
+    let cx = |x: f64| (((x - lo.x) / cell) as usize).min(nx - 1);
+    let cy = |y: f64| (((y - lo.y) / cell) as usize).min(ny - 1);
+    let mut buckets: std::collections::HashMap<(usize, usize), Vec<usize>> =
+        std::collections::HashMap::new();
+    for i in 0..n {
+        let (a, b) = (p[i], p[(i + 1) % n]);
+        for gx in cx(a.x.min(b.x))..=cx(a.x.max(b.x)) {
+            for gy in cy(a.y.min(b.y))..=cy(a.y.max(b.y)) {
+                buckets.entry((gx, gy)).or_default().push(i);
+            }
+        }
+    }
+    let mut bad = std::collections::BTreeSet::new();
+    for edges in buckets.values() {
+        for (k, &i) in edges.iter().enumerate() {
+            for &j in &edges[k + 1..] {
+                let adjacent = (i + 1) % n == j || (j + 1) % n == i || i == j;
+                if !adjacent && segments_cross(p[i], p[(i + 1) % n], p[j], p[(j + 1) % n]) {
+                    bad.insert(i);
+                    bad.insert(j);
+                }
+            }
+        }
+    }
+    bad.into_iter().collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A disk of radius `r` centred at `c`, rendered with exact area coverage (16× supersampled)
+    /// and blurred by nothing: its edge is the circle itself.
+    fn disk(size: usize, c: Point2, r: f64, inside: f32, outside: f32) -> Grid2<f32> {
+        let mut g = Grid2::new(size, size, outside);
+        for row in 0..size {
+            for col in 0..size {
+                let mut cov = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let x = col as f64 - 0.375 + 0.25 * sx as f64;
+                        let y = row as f64 - 0.375 + 0.25 * sy as f64;
+                        if (Point2::new(x, y) - c).norm() <= r {
+                            cov += 1.0 / 16.0;
+                        }
+                    }
+                }
+                g[(row, col)] = outside + (inside - outside) * cov as f32;
+            }
+        }
+        g
+    }
+
+    fn circle(c: Point2, r: f64, n: usize) -> Contour {
+        Contour {
+            points: (0..n)
+                .map(|k| {
+                    let t = std::f64::consts::TAU * k as f64 / n as f64;
+                    c + Vector2::new(r * t.cos(), r * t.sin())
+                })
+                .collect(),
+            hole: false,
+        }
+    }
+
+    fn mean_radius(c: &Contour, centre: Point2) -> f64 {
+        c.points.iter().map(|p| (p - centre).norm()).sum::<f64>() / c.points.len() as f64
+    }
+
+    #[test]
+    fn an_offset_circle_moves_onto_the_disk_edge() {
+        let centre = Point2::new(40.3, 39.6);
+        let img = disk(80, centre, 25.0, 200.0, 20.0);
+        for start in [24.4, 25.6] {
+            let mut cs = vec![circle(centre, start, 200)];
+            let st = refine_to_edges(&mut cs, &img, &EdgeRefine::default());
+            let r = mean_radius(&cs[0], centre);
+            assert!((r - 25.0).abs() < 0.05, "start {start}: radius {r}");
+            assert_eq!(st.located, 200);
+            // and the reverse polarity (dark disk on a light ground) works the same
+            let inv = img.map(|&v| 220.0 - v);
+            let mut cs = vec![circle(centre, start, 200)];
+            refine_to_edges(&mut cs, &inv, &EdgeRefine::default());
+            let r = mean_radius(&cs[0], centre);
+            assert!(
+                (r - 25.0).abs() < 0.05,
+                "inverse, start {start}: radius {r}"
+            );
+        }
+    }
+
+    #[test]
+    fn crossings_are_found_and_simple_polygons_pass() {
+        let square = [(0.0, 0.0), (4.0, 0.0), (4.0, 4.0), (0.0, 4.0)];
+        let sq: Vec<Point2> = square.iter().map(|&(x, y)| Point2::new(x, y)).collect();
+        assert!(crossing_edges(&sq).is_empty());
+        let bow: Vec<Point2> = [(0.0, 0.0), (4.0, 4.0), (4.0, 0.0), (0.0, 4.0)]
+            .iter()
+            .map(|&(x, y)| Point2::new(x, y))
+            .collect();
+        assert_eq!(crossing_edges(&bow), vec![0, 2]);
+        let c = circle(Point2::new(10.0, 10.0), 5.0, 300);
+        assert!(crossing_edges(&c.points).is_empty());
+    }
+
+    #[test]
+    fn a_thin_sliver_is_not_folded() {
+        // A 1.2 px wide bar: the edges of its two long sides pull the vertices toward each
+        // other's side; whatever moves, the result stays a simple polygon.
+        let mut img = Grid2::new(40, 60, 0.0f32);
+        for r in 19..=20 {
+            for c in 10..50 {
+                img[(r, c)] = 255.0;
+            }
+        }
+        let mut pts = Vec::new();
+        for k in 0..=40 {
+            pts.push(Point2::new(10.0 + k as f64, 18.4));
+        }
+        for k in (0..=40).rev() {
+            pts.push(Point2::new(10.0 + k as f64, 21.6));
+        }
+        pts.reverse();
+        let mut cs = vec![Contour {
+            points: pts,
+            hole: false,
+        }];
+        refine_to_edges(
+            &mut cs,
+            &img,
+            &EdgeRefine {
+                max_shift_px: 2.0,
+                ..EdgeRefine::default()
+            },
+        );
+        assert!(crossing_edges(&cs[0].points).is_empty());
+    }
+
+    #[test]
+    fn shifts_are_bounded_and_a_flat_image_changes_nothing() {
+        let centre = Point2::new(40.0, 40.0);
+        let img = disk(80, centre, 25.0, 200.0, 20.0);
+        let mut cs = vec![circle(centre, 22.0, 100)];
+        refine_to_edges(&mut cs, &img, &EdgeRefine::default());
+        let r = mean_radius(&cs[0], centre);
+        assert!((22.0..=23.0 + 1e-9).contains(&r), "{r}");
+        let flat = Grid2::new(80, 80, 7.0f32);
+        let mut cs = vec![circle(centre, 22.0, 100)];
+        let before = cs[0].clone();
+        let st = refine_to_edges(&mut cs, &flat, &EdgeRefine::default());
+        assert_eq!(cs[0], before);
+        assert_eq!(st.located, 0);
+    }
+}

@@ -1,0 +1,179 @@
+//! The best-fit sphere of a surface of revolution near its apex, the one definition of the
+//! corneal and lens radii used by the model's measurements and by the phantom's truth.
+
+use crate::Point2;
+
+/// Radius of the best-fit sphere, centred on the axis, to meridional points `(r, z)` of a
+/// surface of revolution (`r` may be signed: only `r²` enters), in the units of the points.
+///
+/// This is the keratometric "best-fit sphere over the central zone" (the caller selects the
+/// zone, e.g. `|r| ≤ 1.5 mm` for the central 3 mm): the circle `r² + (z − z_c)² = R²` with its
+/// centre `(0, z_c)` on the axis that minimises the geometric residuals `√(r² + (z − z_c)²) − R`.
+/// It starts from the algebraic (Kåsa 1976) solution of `r² + z² = 2 z_c z + (R² − z_c²)`,
+/// refines it by Gauss–Newton on the geometric residuals (the algebraic fit is biased on short,
+/// noisy arcs), and then trims outliers: points whose residual exceeds
+/// `max(3 × 1.4826 × MAD, 1e-9 × R)` are dropped and the fit repeated (up to 3 rounds), so a
+/// local bump of a segmented contour does not bend the radius.
+///
+/// The result is signed like the schematic-eye radii: positive when the centre of curvature
+/// lies at larger `z` than the surface (posterior, for `z` toward the posterior pole), negative
+/// otherwise. `None` for fewer than 4 points, a degenerate fit or a non-finite result.
+pub fn axial_sphere_radius(points: &[Point2]) -> Option<f64> {
+    let mut pts: Vec<Point2> = points
+        .iter()
+        .copied()
+        .filter(|p| p.x.is_finite() && p.y.is_finite())
+        .collect();
+    let mut fit = None;
+    for _ in 0..4 {
+        if pts.len() < 4 {
+            return None;
+        }
+        let (zc, r) = sphere_fit(&pts)?;
+        let res: Vec<f64> = pts
+            .iter()
+            .map(|p| (p.x * p.x + (p.y - zc).powi(2)).sqrt() - r)
+            .collect();
+        fit = Some((zc, r, mean_z(&pts)));
+        let mut abs: Vec<f64> = res.iter().map(|x| x.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let mad = abs[abs.len() / 2];
+        let cut = (3.0 * 1.4826 * mad).max(1e-9 * r);
+        let kept: Vec<Point2> = pts
+            .iter()
+            .zip(&res)
+            .filter(|(_, e)| e.abs() <= cut)
+            .map(|(p, _)| *p)
+            .collect();
+        if kept.len() == pts.len() {
+            break;
+        }
+        pts = kept;
+    }
+    let (zc, r, zm) = fit?;
+    let signed = if zc > zm { r } else { -r };
+    signed.is_finite().then_some(signed)
+}
+
+fn mean_z(pts: &[Point2]) -> f64 {
+    pts.iter().map(|p| p.y).sum::<f64>() / pts.len() as f64
+}
+
+/// Geometric circle fit with the centre on the axis: `(z_c, R)`.
+fn sphere_fit(pts: &[Point2]) -> Option<(f64, f64)> {
+    let zm = mean_z(pts);
+    // Algebraic start, in z relative to its mean: r² + w² = 2 a w + K, w = z − zm.
+    let (mut sww, mut sw, mut n, mut sq, mut sqw) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    for p in pts {
+        let w = p.y - zm;
+        let q = p.x * p.x + w * w;
+        sww += w * w;
+        sw += w;
+        n += 1.0;
+        sq += q;
+        sqw += q * w;
+    }
+    // [2 sww, sw; 2 sw, n] [a; K] = [sqw; sq]
+    let det = 2.0 * sww * n - 2.0 * sw * sw;
+    if !(det.abs() > 1e-300) {
+        return None;
+    }
+    let a = (sqw * n - sw * sq) / det;
+    let k = (2.0 * sww * sq - 2.0 * sw * sqw) / det;
+    let r2 = k + a * a;
+    if !(r2 > 0.0) {
+        return None;
+    }
+    let (mut c, mut r) = (a, r2.sqrt());
+    // Gauss–Newton on e_i = d_i − R, d_i = √(r_i² + (w_i − c)²).
+    for _ in 0..20 {
+        let (mut jtj, mut jte) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+        for p in pts {
+            let w = p.y - zm;
+            let d = (p.x * p.x + (w - c).powi(2)).sqrt();
+            if d < 1e-300 {
+                continue;
+            }
+            let e = d - r;
+            let j = [-(w - c) / d, -1.0];
+            for u in 0..2 {
+                for v in 0..2 {
+                    jtj[u][v] += j[u] * j[v];
+                }
+                jte[u] += j[u] * e;
+            }
+        }
+        let det = jtj[0][0] * jtj[1][1] - jtj[0][1] * jtj[1][0];
+        if !(det.abs() > 1e-300) {
+            break;
+        }
+        let dc = -(jtj[1][1] * jte[0] - jtj[0][1] * jte[1]) / det;
+        let dr = -(jtj[0][0] * jte[1] - jtj[1][0] * jte[0]) / det;
+        c += dc;
+        r += dr;
+        if dc.abs() + dr.abs() < 1e-13 * r.abs().max(1.0) {
+            break;
+        }
+    }
+    (r.is_finite() && r > 0.0 && c.is_finite()).then_some((c + zm, r))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cap(radius: f64, z0: f64, zone: f64, n: usize) -> Vec<Point2> {
+        (0..=n)
+            .map(|k| {
+                let r = -zone + 2.0 * zone * k as f64 / n as f64;
+                let sag = radius.signum() * (radius.abs() - (radius * radius - r * r).sqrt());
+                Point2::new(r, z0 + sag)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn exact_on_spherical_caps_of_either_sign() {
+        for (radius, z0) in [(7.8, 0.0), (10.2, 3.6), (-6.0, 7.4), (-6.5, 0.5)] {
+            let got = axial_sphere_radius(&cap(radius, z0, 1.5, 60)).unwrap();
+            assert!((got - radius).abs() < 1e-9, "{radius}: {got}");
+        }
+    }
+
+    #[test]
+    fn a_local_bump_is_trimmed() {
+        let mut pts = cap(7.8, 0.0, 1.5, 120);
+        for p in pts.iter_mut().skip(20).take(8) {
+            p.y -= 0.03; // a 0.6 px dent at 20 px/mm
+        }
+        let got = axial_sphere_radius(&pts).unwrap();
+        assert!((got - 7.8).abs() < 1e-6, "{got}");
+    }
+
+    #[test]
+    fn conic_gives_a_radius_between_apex_and_zone_edge() {
+        // A prolate conic (Q = −0.26) flattens away from the apex, so the best-fit sphere over
+        // the zone is slightly larger than the apex radius, by well under 1 %.
+        let (rad, q) = (7.8f64, -0.26f64);
+        let pts: Vec<Point2> = (0..=60)
+            .map(|k| {
+                let r = -1.5 + 0.05 * k as f64;
+                let c = 1.0 / rad;
+                Point2::new(
+                    r,
+                    c * r * r / (1.0 + (1.0 - (1.0 + q) * c * c * r * r).sqrt()),
+                )
+            })
+            .collect();
+        let got = axial_sphere_radius(&pts).unwrap();
+        assert!(got > rad && got < rad * 1.01, "{got}");
+    }
+
+    #[test]
+    fn degenerate_inputs_give_none() {
+        assert!(axial_sphere_radius(&[]).is_none());
+        assert!(axial_sphere_radius(&cap(7.8, 0.0, 1.5, 2)).is_none());
+        let flat: Vec<Point2> = (0..10).map(|k| Point2::new(k as f64, 1.0)).collect();
+        assert!(axial_sphere_radius(&flat).map_or(true, |r| r.abs() > 1e6));
+    }
+}
