@@ -6,8 +6,10 @@
 //!    square cells of `raster_mm` (pixel-centre rule of [`eyeforge_core::raster`]): cavity
 //!    (inside `globe_inner`) < ciliary body < iris < lens < wall (inside `globe_outer`, outside
 //!    `globe_inner`) < outside (outside `globe_outer`). A later layer wins, so segmentation
-//!    overlaps resolve as: wall over everything inside it, lens over iris and ciliary body, iris
-//!    over ciliary body. Overlap areas are reported as warnings; a lens that lies more than 5 %
+//!    overlaps resolve as: wall over the lens and iris, lens over iris and ciliary body, iris
+//!    over ciliary body; but the ciliary body over the wall, because it lies on the sclera's
+//!    inner face (a cavity contour stops at its surface, which leaves it inside the wall), and
+//!    the boundary they share is then the ciliary body's profile. Overlap areas are reported as warnings; a lens that lies more than 5 %
 //!    outside `globe_inner`, a `globe_inner` more than 1 % outside `globe_outer`, or no cavity
 //!    at all is an [`ModelError::Impossible`] error.
 //!    **Reconnect** the cavity: on segmented contours the iris often touches the lens (or the
@@ -15,7 +17,9 @@
 //!    the clean step would then merge the whole chamber into the wall. While a cavity
 //!    component other than the largest has at least 0.01 mm², the cheapest path from it to
 //!    the largest one through iris or ciliary-body cells (lens cells cost three times as much;
-//!    never through the wall) is opened into the cavity, 7 cells wide (warned).
+//!    never through the wall) is opened into the cavity, 7 cells wide (warned). Only chamber
+//!    pieces (components bordering the iris or the lens) are reconnected; a sliver between the
+//!    ciliary body and the wall is merged by the clean step instead.
 //! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
 //!    label they border most.
 //! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
@@ -359,8 +363,23 @@ impl Raster {
             let Some(main) = (0..sizes.len()).max_by_key(|&c| sizes[c]) else {
                 return carved;
             };
+            // Only pieces of the chambers (bordered by the iris or the lens) are reconnected; a
+            // sliver between the ciliary body and the wall is left to the clean step, which
+            // merges it into its neighbours instead of carving through the ciliary body.
+            let mut chamber = vec![false; sizes.len()];
+            for k in 0..self.lab.len() {
+                let c = comp[k];
+                if c != u32::MAX
+                    && !chamber[c as usize]
+                    && self
+                        .neighbours(k)
+                        .any(|q| matches!(self.lab[q], IRIS | LENS))
+                {
+                    chamber[c as usize] = true;
+                }
+            }
             let Some(other) = (0..sizes.len())
-                .filter(|&c| c != main && sizes[c] >= min_cells)
+                .filter(|&c| c != main && sizes[c] >= min_cells && chamber[c])
                 .max_by_key(|&c| sizes[c])
             else {
                 return carved;
@@ -771,6 +790,7 @@ pub(crate) fn assemble(
         (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     let mut inner_n = 0usize;
     let mut uvea_out = 0usize;
+    let mut cil_in_wall = 0usize;
     for k in 0..nr * nz {
         let mut l = OUT;
         if mi[k] {
@@ -779,7 +799,6 @@ pub(crate) fn assemble(
         }
         if mc.as_ref().is_some_and(|m| m[k]) {
             l = CIL;
-            uvea_out += usize::from(!mi[k]);
         }
         if mir.as_ref().is_some_and(|m| m[k]) {
             over_ic += usize::from(l == CIL);
@@ -794,7 +813,15 @@ pub(crate) fn assemble(
             l = LENS;
         }
         if mo[k] && !mi[k] {
-            l = WALL;
+            // The ciliary body lies on the inner face of the sclera (it continues the choroid
+            // forward of the ora serrata), so a cavity contour that stops at its surface puts
+            // it inside the wall: there the ciliary body wins over the wall.
+            if mc.as_ref().is_some_and(|m| m[k]) {
+                cil_in_wall += 1;
+                l = CIL;
+            } else {
+                l = WALL;
+            }
         }
         if !mo[k] {
             inner_out += usize::from(mi[k]);
@@ -825,8 +852,9 @@ pub(crate) fn assemble(
         (over_ic, "iris over ciliary_body"),
         (
             lens_out + uvea_out,
-            "wall over lens/iris/ciliary_body outside globe_inner",
+            "wall over lens/iris outside globe_inner",
         ),
+        (cil_in_wall, "ciliary_body over the wall"),
     ] {
         if n > 0 {
             warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
@@ -1030,6 +1058,11 @@ fn pair_source(l: u8, r: u8) -> Option<usize> {
     }
     if (a, b) == (AQ, VIT) {
         return Some(5);
+    }
+    // The ciliary body wins over the wall where they overlap, so their common boundary is the
+    // ciliary body's profile.
+    if (l == CIL && rank(r) == 0) || (r == CIL && rank(l) == 0) {
+        return Some(3);
     }
     let hi = if rank(l) <= rank(r) { l } else { r };
     Some(match hi {

@@ -9,7 +9,15 @@
 //! CCT + ACD + LT + VD at the pole); truth.json's sclera-only values are given in the note.
 //! Tolerances are those of issue 3 §8: 2 % or half a pixel, whichever is larger (1 % for the
 //! axial length, the equatorial diameter and circumference).
+//!
+//! Region Dice: each truth tissue polygon (pixels) is mapped into the true meridional frame
+//! (true axis, true apex, true scale) and split into its two halves, each folded onto
+//! `r ≥ 0`; the model's region (its own frame) and each true half are rasterized on a common
+//! 0.01 mm grid of the half-plane, and the tissue's Dice is the mean over the two halves. The
+//! model's wall lining is part of its sclera, so the truth's `choroid_retina` counts as sclera.
+//! Required (issue 3 §8): 0.95, or 0.85 for the cornea, iris and ciliary body.
 
+use eyeforge_core::raster::fill_polygons;
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{nearest_on_polyline, Axis, ModelFrame};
 use eyeforge_model::Model;
@@ -57,6 +65,111 @@ pub struct ModelAccuracy {
     pub measurements: Vec<MeasurementAccuracy>,
     /// How many measurements are within tolerance.
     pub within_tolerance: usize,
+    /// Region Dice per tissue.
+    pub region_dice: Vec<RegionDice>,
+}
+
+/// Dice of one tissue's model region against the truth (see the module documentation).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RegionDice {
+    /// Tissue name.
+    pub tissue: String,
+    /// Dice against the truth half with `s > 0` (left of the posterior-pointing axis in the
+    /// image, `y` down) folded onto `r ≥ 0`.
+    pub dice_half_a: f64,
+    /// Dice against the other truth half.
+    pub dice_half_b: f64,
+    /// Mean of the two.
+    pub dice: f64,
+    /// The required value.
+    pub required: f64,
+    /// `dice ≥ required`.
+    pub passed: bool,
+}
+
+/// Grid step of the region Dice, mm.
+const DICE_STEP_MM: f64 = 0.01;
+
+/// Region Dice of every tissue of `model` against the truth tissues of `t`.
+pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
+    let apex = Point2::new(t.anterior_apex_px[0], t.anterior_apex_px[1]);
+    let d = Vector2::new(t.axis.direction[0], t.axis.direction[1]);
+    let n = Vector2::new(-d.y, d.x);
+    let ppm = t.px_per_mm;
+    let sz = |q: &[f64; 2]| {
+        let v = Point2::new(q[0], q[1]) - apex;
+        Point2::new(v.dot(&n) / ppm, v.dot(&d) / ppm)
+    };
+    let tm = &t.measurements;
+    let h = DICE_STEP_MM;
+    let rmax = 0.5 * tm.equatorial_diameter + 1.0;
+    let (z0, z1) = (-1.0, tm.axial_length + 1.0);
+    let (nr, nz) = ((rmax / h).ceil() as usize, ((z1 - z0) / h).ceil() as usize);
+    let raster = |polys: &[Vec<Point2>]| -> Vec<bool> {
+        let p: Vec<Vec<Point2>> = polys
+            .iter()
+            .map(|p| {
+                p.iter()
+                    .map(|q| Point2::new(q.x / h - 0.5, (q.y - z0) / h - 0.5))
+                    .collect()
+            })
+            .collect();
+        fill_polygons(nz, nr, &p).into_vec()
+    };
+    let dice = |a: &[bool], b: &[bool]| {
+        let (mut i, mut na, mut nb) = (0usize, 0usize, 0usize);
+        for (x, y) in a.iter().zip(b) {
+            i += usize::from(*x && *y);
+            na += usize::from(*x);
+            nb += usize::from(*y);
+        }
+        2.0 * i as f64 / (na + nb).max(1) as f64
+    };
+    let truth_half = |names: &[&str], sign: f64| -> Vec<Vec<Point2>> {
+        t.tissues
+            .iter()
+            .filter(|r| names.contains(&r.name.as_str()))
+            .flat_map(|r| {
+                r.polygons.iter().map(move |p| {
+                    p.iter()
+                        .map(|q| {
+                            let a = sz(q);
+                            Point2::new(sign * a.x, a.y)
+                        })
+                        .collect::<Vec<_>>()
+                })
+            })
+            .collect()
+    };
+    let mut out = Vec::new();
+    for (tissue, names, required) in [
+        ("cornea", &["cornea"][..], 0.85),
+        ("sclera", &["sclera", "choroid_retina"][..], 0.95),
+        ("iris", &["iris"][..], 0.85),
+        ("ciliary_body", &["ciliary_body"][..], 0.85),
+        ("lens", &["lens"][..], 0.95),
+        ("aqueous", &["aqueous"][..], 0.95),
+        ("vitreous", &["vitreous"][..], 0.95),
+    ] {
+        let Some(m) = model.tissue(tissue) else {
+            continue;
+        };
+        // Model regions are in the model's own (r, z) frame, which is the true frame up to the
+        // model's axis and scale errors: that is what the Dice measures.
+        let b = raster(std::slice::from_ref(&m.region));
+        let da = dice(&raster(&truth_half(names, 1.0)), &b);
+        let db = dice(&raster(&truth_half(names, -1.0)), &b);
+        let dm = 0.5 * (da + db);
+        out.push(RegionDice {
+            tissue: tissue.into(),
+            dice_half_a: da,
+            dice_half_b: db,
+            dice: dm,
+            required,
+            passed: dm >= required,
+        });
+    }
+    out
 }
 
 /// True wall thickness at the equator and at the posterior pole (module documentation), mm.
@@ -208,5 +321,6 @@ pub fn model_accuracy(t: &Truth, model: &Model) -> ModelAccuracy {
         axis_offset_px: offset,
         within_tolerance: measurements.iter().filter(|m| m.within_tolerance).count(),
         measurements,
+        region_dice: region_dice(t, model),
     }
 }

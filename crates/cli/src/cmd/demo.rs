@@ -81,6 +81,19 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                         if r.within_tolerance { "yes" } else { "no" }
                     );
                 }
+                println!("| tissue | region Dice | half A | half B | required |");
+                println!("|---|---|---|---|---|");
+                for r in &m.region_dice {
+                    println!(
+                        "| {} | {:.4} | {:.4} | {:.4} | {}{} |",
+                        r.tissue,
+                        r.dice,
+                        r.dice_half_a,
+                        r.dice_half_b,
+                        r.required,
+                        if r.passed { "" } else { " (not met)" }
+                    );
+                }
                 println!(
                     "{} of {} measurements within tolerance; written to {}",
                     m.within_tolerance,
