@@ -34,7 +34,8 @@ fn phantom_params(name: &str, style: Style) -> Params {
     let alpha = match (name, style) {
         ("globe_outer", Style::Histology) => 4.0,
         ("globe_outer", Style::Cryosection) => 3.0,
-        ("globe_inner", _) => 3.0,
+        ("globe_inner", Style::Histology) => 3.0,
+        ("globe_inner", Style::Cryosection) => 5.0,
         ("ciliary_body", Style::Cryosection) => 3.0,
         ("ciliary_body", Style::Histology) => 4.0,
         _ => 5.0,
@@ -50,6 +51,9 @@ fn phantom_params(name: &str, style: Style) -> Params {
     let edge_contrast = match (name, style) {
         ("globe_outer", Style::Histology) => Some(2.0),
         ("globe_outer", Style::Cryosection) => Some(1.5),
+        // The cryosection retina is a faint pale band on the grey vitreous: a stronger edge
+        // (k < 1) and balloon carry the front past noise onto its inner surface.
+        ("globe_inner", Style::Cryosection) => Some(0.3),
         _ => None,
     };
     // The inner wall's retina is a thin pale band over the dark choroid: less smoothing keeps
