@@ -220,8 +220,10 @@ fn schematic_navarro_reproduces_its_published_dimensions() {
     assert_eq!(model["source"], "navarro");
     let m = &model["measurements"];
     let g = |q: &str| m[q].as_f64().unwrap_or_else(|| panic!("{q} missing"));
-    // Navarro 1985 / Escudero-Sanz 1999 (unaccommodated): thicknesses exact; apex radii of the
-    // conic surfaces from the model's least-squares fit over the central 3 mm.
+    // Navarro 1985 / Escudero-Sanz 1999 (unaccommodated): thicknesses exact; the radii are the
+    // best-fit spheres over the central 3 mm of its conic surfaces (apex radii 7.72, 6.50, 10.2,
+    // -6.0 with Q = -0.26, 0, -3.1316, -1), computed independently with scipy's least_squares
+    // on 301 samples of each exact conic.
     for (q, v, tol) in [
         ("central_corneal_thickness", 0.55, 1e-6),
         ("anterior_chamber_depth", 3.05, 1e-6),
@@ -230,10 +232,10 @@ fn schematic_navarro_reproduces_its_published_dimensions() {
         ("axial_length", 0.55 + 3.05 + 4.0 + 16.3203 + 1.24, 1e-6),
         ("equatorial_diameter", 24.2, 1e-4),
         ("lens_diameter", 9.5, 1e-3),
-        ("cornea_anterior_radius", 7.72, 0.01),
+        ("cornea_anterior_radius", 7.7364, 0.01),
         ("cornea_posterior_radius", 6.50, 0.01),
-        ("lens_anterior_radius", 10.2, 0.01),
-        ("lens_posterior_radius", -6.0, 0.01),
+        ("lens_anterior_radius", 10.3470, 0.01),
+        ("lens_posterior_radius", -6.0804, 0.01),
     ] {
         assert!((g(q) - v).abs() <= tol, "{q}: {} vs {v}", g(q));
     }

@@ -256,32 +256,78 @@ pub(crate) fn make_tissue(
     }
 }
 
-/// Splits edges longer than `max_edge`, interpolating from the lexicographically smaller end so
-/// that two tissues sharing an edge get bit-identical points.
-fn subdivide(region: &[Point2], max_edge: f64) -> Vec<Point2> {
-    let n = region.len();
-    let mut out = Vec::with_capacity(n);
-    for i in 0..n {
-        let (a, b) = (region[i], region[(i + 1) % n]);
-        out.push(a);
-        if a.x == 0.0 && b.x == 0.0 {
-            continue;
-        }
-        let len = (b - a).norm();
-        let k = (len / max_edge).ceil() as usize;
-        if k <= 1 {
-            continue;
-        }
-        let swap = (b.x, b.y) < (a.x, a.y);
-        let (p, q) = if swap { (b, a) } else { (a, b) };
-        let mut mid: Vec<Point2> = (1..k)
-            .map(|m| p + (q - p) * (m as f64 / k as f64))
-            .collect();
-        if swap {
-            mid.reverse();
-        }
-        out.extend(mid);
+/// `n + 1` points at equal arc length along the open polyline `p`, both ends exact.
+fn resample_equal(p: &[Point2], n: usize) -> Vec<Point2> {
+    let mut cum = Vec::with_capacity(p.len());
+    cum.push(0.0);
+    for w in p.windows(2) {
+        cum.push(cum.last().copied().unwrap_or(0.0) + (w[1] - w[0]).norm());
     }
+    let total = cum.last().copied().unwrap_or(0.0);
+    let mut out = Vec::with_capacity(n + 1);
+    out.push(p[0]);
+    let mut j = 0;
+    for k in 1..n {
+        let s = total * k as f64 / n as f64;
+        while j + 2 < cum.len() && cum[j + 1] < s {
+            j += 1;
+        }
+        let seg = (cum[j + 1] - cum[j]).max(1e-300);
+        let f = ((s - cum[j]) / seg).clamp(0.0, 1.0);
+        out.push(p[j] + (p[j + 1] - p[j]) * f);
+    }
+    out.push(p[p.len() - 1]);
+    out
+}
+
+/// Indices of the Ramer–Douglas–Peucker simplification of the open polyline `p` under `tol`
+/// (Douglas & Peucker 1973), iterative, ends always kept.
+fn rdp(p: &[Point2], tol: f64) -> Vec<usize> {
+    let mut keep = vec![false; p.len()];
+    keep[0] = true;
+    keep[p.len() - 1] = true;
+    let mut stack = vec![(0usize, p.len() - 1)];
+    while let Some((a, b)) = stack.pop() {
+        if b <= a + 1 {
+            continue;
+        }
+        let (mut far, mut dmax) = (a, 0.0);
+        for (i, q) in p.iter().enumerate().take(b).skip(a + 1) {
+            let d = eyeforge_core::nearest::segment_distance(*q, p[a], p[b]);
+            if d > dmax {
+                (far, dmax) = (i, d);
+            }
+        }
+        if dmax > tol {
+            keep[far] = true;
+            stack.push((a, far));
+            stack.push((far, b));
+        }
+    }
+    (0..p.len()).filter(|&i| keep[i]).collect()
+}
+
+/// A chain's samples at the surface resolution: the chain simplified under a chord tolerance of
+/// `min(max_edge / 100, 0.002 mm)` (so curved, sharp and thin parts keep their vertices and the
+/// mesh volume stays within about 0.1 % of Pappus), then every edge longer than
+/// `max_edge` split evenly along the original samples. The junctions are kept exactly; axis
+/// chains keep only their ends. Computed from the chain alone, so the two tissues that share
+/// it get bit-identical points.
+fn coarse_chain(c: &Chain, max_edge: f64) -> Vec<Point2> {
+    let p = &c.samples;
+    if p.len() < 2 || c.kind == ChainKind::Axis {
+        return p.iter().copied().take(1).chain(p.last().copied()).collect();
+    }
+    let idx = rdp(p, (0.01 * max_edge).min(0.002));
+    let mut out = Vec::new();
+    for w in idx.windows(2) {
+        let piece = &p[w[0]..=w[1]];
+        let len: f64 = piece.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
+        let n = ((len / max_edge).ceil() as usize).max(1);
+        let pts = resample_equal(piece, n);
+        out.extend(pts.iter().take(n));
+    }
+    out.push(p[p.len() - 1]);
     out
 }
 
@@ -300,11 +346,13 @@ impl Model {
             .collect()
     }
 
-    /// Surfaces of revolution of every tissue (Pappus-consistent, via
-    /// [`eyeforge_geometry::revolve_region`]): closed, manifold, outward oriented. All tissues
-    /// use the same angular segments (chosen so that the arc edge at the largest radius is at
-    /// most `max_edge_mm`) and the same subdivided profile vertices, so adjacent tissues share
-    /// their interface vertices bit for bit.
+    /// Surfaces of revolution of every tissue (via [`eyeforge_geometry::revolve_region`]):
+    /// closed, manifold, outward oriented. Each boundary chain is resampled at equal arc
+    /// length with steps of at most `max_edge_mm` between its junctions, and all tissues use
+    /// the same angular segments (the arc edge at the largest radius at most `max_edge_mm`),
+    /// so the resolution is set in millimetres and adjacent tissues share their interface
+    /// vertices bit for bit. A tissue whose coarse profile is not a simple polygon (a feature
+    /// thinner than `max_edge_mm`) falls back to its full region polygon.
     ///
     /// # Errors
     /// A non-positive `max_edge_mm`, or a region [`revolve_region`] rejects.
@@ -321,15 +369,41 @@ impl Model {
             .flat_map(|t| t.region.iter().map(|p| p.x))
             .fold(0.0, f64::max);
         let n = segments_for(max_edge_mm, rmax);
+        let coarse: Vec<Vec<Point2>> = self
+            .chains
+            .iter()
+            .map(|c| coarse_chain(c, max_edge_mm))
+            .collect();
         self.tissues
             .iter()
             .map(|t| {
-                let reg = subdivide(&t.region, max_edge_mm);
-                revolve_region(&reg, n)
-                    .map(|m| (t.name.clone(), m))
+                let reg = self.coarse_region(t, &coarse);
+                let mesh = match reg.as_ref().map(|r| revolve_region(r, n)) {
+                    Some(Ok(m)) => Ok(m),
+                    _ => revolve_region(&t.region, n),
+                };
+                mesh.map(|m| (t.name.clone(), m))
                     .map_err(|e| ModelError::geometry(format!("surface of {}", t.name), e))
             })
             .collect()
+    }
+
+    /// The region of `t` from its chains' coarse samples (each chain's last point dropped), or
+    /// `None` when its chain references are unusable.
+    fn coarse_region(&self, t: &Tissue, coarse: &[Vec<Point2>]) -> Option<Vec<Point2>> {
+        if t.chains.is_empty() {
+            return None;
+        }
+        let mut out = Vec::new();
+        for cr in &t.chains {
+            let pts = coarse.get(cr.chain)?;
+            if cr.reversed {
+                out.extend(pts.iter().rev().take(pts.len().saturating_sub(1)));
+            } else {
+                out.extend(pts.iter().take(pts.len().saturating_sub(1)));
+            }
+        }
+        (out.len() >= 3).then_some(out)
     }
 
     /// The measurements next to the schematic-eye values and anatomical norms of

@@ -255,6 +255,35 @@ fn surfaces_share_interface_vertices() {
 }
 
 #[test]
+fn surface_resolution_is_set_in_millimetres() {
+    // Halving the edge length at least doubles the triangles (the angular step follows
+    // max_edge_mm; the profile step too, except where the 0.002 mm chord tolerance already
+    // asks for more), no edge is much longer than asked, and every resolution keeps the
+    // Pappus volume to 0.5 %.
+    let m = schematic(SchematicEye::Navarro, None).unwrap();
+    let count = |e: f64| -> usize {
+        let s = m.surfaces(e).unwrap();
+        for (name, mesh) in &s {
+            let t = m.tissue(name).unwrap();
+            let err = (mesh.volume() - t.volume_mm3).abs() / t.volume_mm3;
+            assert!(err < 0.005, "{name} at {e} mm: {err}");
+            let longest = mesh
+                .triangles
+                .iter()
+                .flat_map(|t| (0..3).map(move |k| (t[k] as usize, t[(k + 1) % 3] as usize)))
+                .map(|(a, b)| (mesh.vertices[a] - mesh.vertices[b]).norm())
+                .fold(0.0, f64::max);
+            assert!(longest <= 1.5 * e, "{name} at {e} mm: edge {longest}");
+        }
+        s.iter().map(|x| x.1.triangles.len()).sum()
+    };
+    let (a, b) = (count(1.0), count(0.5));
+    let ratio = b as f64 / a as f64;
+    assert!((1.8..5.0).contains(&ratio), "{a} -> {b}: {ratio}");
+    assert!(b < 300_000, "{b} triangles at 0.5 mm");
+}
+
+#[test]
 fn bad_inputs_give_named_errors() {
     let hp = navarro();
     let good = synth(&hp, 0.0, 20.0, Point2::new(300.0, 300.0), 1.0);

@@ -479,17 +479,15 @@ pub fn estimate_triangles(model: &Model, max_edge_mm: f64) -> f64 {
         .flat_map(|t| t.region.iter().map(|p| p.x))
         .fold(0.0, f64::max);
     let n = eyeforge_geometry::segments_for(max_edge_mm, rmax) as f64;
+    // Profile vertices: every chain is resampled with steps of at most max_edge_mm.
     let vertices: f64 = model
         .tissues
         .iter()
-        .map(|t| {
-            let k = t.region.len();
-            (0..k)
-                .map(|i| {
-                    let len = (t.region[(i + 1) % k] - t.region[i]).norm();
-                    (len / max_edge_mm).ceil().max(1.0)
-                })
-                .sum::<f64>()
+        .flat_map(|t| t.chains.iter())
+        .filter_map(|cr| model.chains.get(cr.chain))
+        .map(|c| {
+            let len: f64 = c.samples.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+            (len / max_edge_mm).ceil().max(1.0)
         })
         .sum();
     2.0 * n * vertices

@@ -16,11 +16,11 @@ pub struct Args {
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
     /// Longest surface triangle edge of the model's surfaces, mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.2)]
+    #[arg(long, value_name = "MM", default_value_t = 0.5)]
     max_edge_mm: f64,
-    /// Also write the model's surfaces (STL, OBJ, PLY per tissue; large at fine resolutions).
+    /// Leave out the model's surfaces (STL, OBJ, PLY per tissue under surfaces/).
     #[arg(long)]
-    surfaces: bool,
+    no_surfaces: bool,
     #[command(flatten)]
     phantom: PhantomOpts,
 }
@@ -31,7 +31,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let opts = DemoOptions {
         surfaces: SurfaceSpec {
             max_edge_mm: a.max_edge_mm,
-            formats: if a.surfaces {
+            formats: if !a.no_surfaces {
                 SurfaceSpec::default().formats
             } else {
                 Vec::new()
