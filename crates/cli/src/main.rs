@@ -36,6 +36,8 @@ enum Command {
     Schematic(cmd::schematic::Args),
     /// Run the whole pipeline on a generated phantom and score it against its truth.
     Demo(cmd::demo::Args),
+    /// The workbench: a local web application for building a model from a slice, end to end.
+    Serve(cmd::serve::Args),
     /// Benchmarks: level-set throughput and a full large-image segmentation.
     Bench(cmd::bench::Args),
 }
@@ -56,6 +58,7 @@ fn main() -> ExitCode {
         Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
         Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
+        Command::Serve(a) => cmd::serve::execute(a, cli.quiet),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,3 +6,4 @@ pub mod demo;
 pub mod phantom;
 pub mod schematic;
 pub mod segment;
+pub mod serve;

@@ -1,0 +1,919 @@
+//! The HTTP and WebSocket API (documented in `assets/openapi.json`, served at
+//! `/api/openapi.json`).
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use axum::body::Bytes;
+use axum::extract::rejection::{BytesRejection, JsonRejection, QueryRejection};
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::{DefaultBodyLimit, FromRequest, Path, Query, Request, State};
+use axum::http::{header, HeaderValue, StatusCode, Uri};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post, put};
+use axum::{Json, Router};
+use eyeforge_model::{ModelSpec, SchematicEye};
+use eyeforge_phantom::{PhantomParams, Style};
+use eyeforge_pipeline::spec::Params;
+use rand::TryRngCore;
+use serde::de::DeserializeOwned;
+use serde::Deserialize;
+use serde_json::{json, Value};
+
+use crate::assets::Assets;
+use crate::error::{ApiError, ApiResult};
+use crate::paths::Root;
+use crate::session::{self, ImageData, Origin, Session, StructureInput};
+use crate::ServeOptions;
+
+/// A shared session.
+pub type SessionRef = Arc<Mutex<Session>>;
+
+/// State shared by every request.
+pub struct AppState {
+    /// The working directory.
+    pub root: Root,
+    /// Limits.
+    pub opts: ServeOptions,
+    sessions: Mutex<HashMap<String, SessionRef>>,
+}
+
+impl AppState {
+    /// State over `root` with `opts`.
+    pub fn new(root: Root, opts: ServeOptions) -> Self {
+        Self {
+            root,
+            opts,
+            sessions: Mutex::new(HashMap::new()),
+        }
+    }
+
+    fn get(&self, id: &str) -> ApiResult<SessionRef> {
+        let map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
+        map.get(id).cloned().ok_or_else(|| {
+            ApiError::not_found(format!(
+                "unknown session {:?}; create one with POST /api/sessions",
+                id.chars().take(64).collect::<String>()
+            ))
+        })
+    }
+
+    fn insert(&self, s: Session) -> ApiResult<String> {
+        let mut bytes = [0u8; 16];
+        rand::rngs::OsRng
+            .try_fill_bytes(&mut bytes)
+            .map_err(|e| ApiError::internal(format!("no randomness for a session id: {e}")))?;
+        let id: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        let mut map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
+        while map.len() >= self.opts.max_sessions.max(1) {
+            // Evict the least recently used idle session.
+            let victim = map
+                .iter()
+                .filter_map(|(k, v)| {
+                    v.try_lock()
+                        .ok()
+                        .map(|s| (k.clone(), s.last_used, s.running()))
+                })
+                .filter(|x| !x.2)
+                .min_by_key(|x| x.1)
+                .map(|x| x.0);
+            match victim {
+                Some(k) => {
+                    map.remove(&k);
+                }
+                None => {
+                    return Err(ApiError::new(
+                        StatusCode::SERVICE_UNAVAILABLE,
+                        "too many sessions are busy; try again later",
+                    ))
+                }
+            }
+        }
+        map.insert(id.clone(), Arc::new(Mutex::new(s)));
+        Ok(id)
+    }
+
+    fn remove(&self, id: &str) -> ApiResult<()> {
+        let mut map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
+        match map.remove(id) {
+            Some(s) => {
+                s.lock().unwrap_or_else(|e| e.into_inner()).stop();
+                Ok(())
+            }
+            None => Err(ApiError::not_found(format!("unknown session {id:?}"))),
+        }
+    }
+}
+
+type St = State<Arc<AppState>>;
+
+/// JSON body extractor whose rejections are JSON errors.
+pub struct ApiJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+    async fn from_request(req: Request, state: &S) -> Result<Self, Self::Rejection> {
+        match Json::<T>::from_request(req, state).await {
+            Ok(Json(v)) => Ok(ApiJson(v)),
+            Err(e) => Err(json_rejection(e)),
+        }
+    }
+}
+
+fn json_rejection(e: JsonRejection) -> ApiError {
+    let status = match &e {
+        JsonRejection::MissingJsonContentType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+        JsonRejection::JsonSyntaxError(_) => StatusCode::BAD_REQUEST,
+        JsonRejection::JsonDataError(_) => StatusCode::UNPROCESSABLE_ENTITY,
+        other => other.status(),
+    };
+    ApiError::new(status, format!("request body: {}", e.body_text()))
+}
+
+/// Runs `f` on the session in a blocking thread (the library calls are CPU work).
+async fn with<T: Send + 'static>(
+    st: &AppState,
+    id: &str,
+    f: impl FnOnce(&mut Session, &SessionRef) -> ApiResult<T> + Send + 'static,
+) -> ApiResult<T> {
+    let sref = st.get(id)?;
+    tokio::task::spawn_blocking(move || {
+        let mut g = sref.lock().unwrap_or_else(|e| e.into_inner());
+        g.last_used = Instant::now();
+        f(&mut g, &sref)
+    })
+    .await
+    .map_err(|_| {
+        ApiError::internal("internal error while handling the request (the server keeps running)")
+    })?
+}
+
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> ApiResult<T> + Send + 'static,
+) -> ApiResult<T> {
+    tokio::task::spawn_blocking(f).await.map_err(|_| {
+        ApiError::internal("internal error while handling the request (the server keeps running)")
+    })?
+}
+
+/// The router of the whole application (API, WebSocket, embedded front end).
+pub fn router(state: Arc<AppState>) -> Router {
+    let upload_limit = state.opts.max_upload_bytes;
+    let api = Router::new()
+        .route(
+            "/health",
+            get(|| async { Json(json!({"ok": true, "version": env!("CARGO_PKG_VERSION")})) }),
+        )
+        .route("/openapi.json", get(openapi))
+        .route("/files", get(files))
+        .route(
+            "/parameters",
+            get(|| async { Json(session::parameter_docs()) }),
+        )
+        .route(
+            "/schematic-eyes",
+            get(|| async {
+                Json(
+                    SchematicEye::ALL
+                        .iter()
+                        .map(|e| e.name())
+                        .collect::<Vec<_>>(),
+                )
+            }),
+        )
+        .route("/sessions", post(create_session))
+        .route(
+            "/sessions/upload",
+            post(upload).layer(DefaultBodyLimit::max(upload_limit)),
+        )
+        .route("/sessions/{id}", get(session_state).delete(delete_session))
+        .route("/sessions/{id}/image", get(image))
+        .route("/sessions/{id}/spec", get(spec))
+        .route("/sessions/{id}/spec.toml", get(spec_toml))
+        .route("/sessions/{id}/features.json", get(features_json))
+        .route(
+            "/sessions/{id}/structures/{name}",
+            put(put_structure).delete(delete_structure),
+        )
+        .route("/sessions/{id}/defaults", put(put_defaults))
+        .route("/sessions/{id}/model-spec", put(put_model_spec))
+        .route("/sessions/{id}/segment", post(start_segment))
+        .route("/sessions/{id}/segment/stop", post(stop_segment))
+        .route("/sessions/{id}/segmentation", get(segmentation))
+        .route("/sessions/{id}/ws", get(ws))
+        .route("/sessions/{id}/overlay", get(overlay))
+        .route("/sessions/{id}/axis", put(put_axis).delete(delete_axis))
+        .route("/sessions/{id}/features", post(add_feature).get(overlay))
+        .route(
+            "/sessions/{id}/features/{structure}/{index}",
+            put(move_feature).delete(delete_feature),
+        )
+        .route("/sessions/{id}/measurements", get(measurements))
+        .route("/sessions/{id}/surfaces", get(surfaces))
+        .route("/sessions/{id}/model.json", get(model_json))
+        .route("/sessions/{id}/report.html", get(report))
+        .route("/sessions/{id}/save", post(save))
+        .fallback(|| async { ApiError::not_found("no such API endpoint; see /api/openapi.json") })
+        .layer(DefaultBodyLimit::max(2 * 1024 * 1024));
+    Router::new()
+        .nest("/api", api)
+        .fallback(get(static_asset))
+        .layer(tower_http::catch_panic::CatchPanicLayer::custom(
+            |_e: Box<dyn std::any::Any + Send>| {
+                ApiError::internal(
+                    "internal error while handling the request (the server keeps running)",
+                )
+                .into_response()
+            },
+        ))
+        .with_state(state)
+}
+
+async fn static_asset(uri: Uri) -> Response {
+    let path = uri.path().trim_start_matches('/');
+    let path = if path.is_empty() { "index.html" } else { path };
+    match Assets::get(path) {
+        Some(f) => {
+            let mime = f.metadata.mimetype().to_string();
+            let mut r = Response::new(axum::body::Body::from(f.data.into_owned()));
+            if let Ok(v) = HeaderValue::from_str(&mime) {
+                r.headers_mut().insert(header::CONTENT_TYPE, v);
+            }
+            r.headers_mut()
+                .insert(header::CACHE_CONTROL, HeaderValue::from_static("no-cache"));
+            r
+        }
+        None => ApiError::not_found(format!("{path}: not found")).into_response(),
+    }
+}
+
+async fn openapi() -> Response {
+    match Assets::get("openapi.json") {
+        Some(f) => (
+            [(header::CONTENT_TYPE, "application/json")],
+            f.data.into_owned(),
+        )
+            .into_response(),
+        None => ApiError::internal("openapi.json is missing from the build").into_response(),
+    }
+}
+
+async fn files(State(st): St) -> ApiResult<Json<Value>> {
+    let st2 = st.clone();
+    let list = blocking(move || Ok(st2.root.list(4, 500))).await?;
+    let items: Vec<Value> = list
+        .into_iter()
+        .map(|(p, k)| json!({"path": p, "kind": k}))
+        .collect();
+    Ok(Json(json!({ "files": items })))
+}
+
+/// Body of `POST /api/sessions`.
+#[derive(Debug, Deserialize)]
+#[serde(tag = "source", rename_all = "snake_case", deny_unknown_fields)]
+enum NewSession {
+    File {
+        path: String,
+    },
+    Spec {
+        path: String,
+    },
+    Phantom {
+        #[serde(default = "one")]
+        seed: u64,
+        #[serde(default)]
+        style: Style,
+        #[serde(default = "twenty")]
+        px_per_mm: f64,
+    },
+    Schematic {
+        eye: String,
+        #[serde(default)]
+        axial_length: Option<f64>,
+    },
+}
+
+fn one() -> u64 {
+    1
+}
+fn twenty() -> f64 {
+    20.0
+}
+
+async fn create_session(State(st): St, ApiJson(req): ApiJson<NewSession>) -> ApiResult<Response> {
+    let st2 = st.clone();
+    let s = blocking(move || {
+        let maxp = st2.opts.max_pixels;
+        match req {
+            NewSession::File { path } => {
+                let p = st2.root.existing_file(&path)?;
+                let meta =
+                    std::fs::metadata(&p).map_err(|e| ApiError::bad(format!("{path}: {e}")))?;
+                if meta.len() > st2.opts.max_upload_bytes as u64 {
+                    return Err(ApiError::new(
+                        StatusCode::PAYLOAD_TOO_LARGE,
+                        format!(
+                            "{path}: {} bytes is above the limit of {} bytes",
+                            meta.len(),
+                            st2.opts.max_upload_bytes
+                        ),
+                    ));
+                }
+                let bytes = std::fs::read(&p).map_err(|e| ApiError::bad(format!("{path}: {e}")))?;
+                let name = p
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_else(|| "slice.png".into());
+                let img = ImageData::decode(&name, bytes, maxp).map_err(|e| e.prefixed(&path))?;
+                Ok(Session::new(Origin::File { path }, Some(img)))
+            }
+            NewSession::Spec { path } => session::spec_session(&st2.root, &path, maxp),
+            NewSession::Phantom {
+                seed,
+                style,
+                px_per_mm,
+            } => {
+                let params = PhantomParams {
+                    seed,
+                    style,
+                    px_per_mm,
+                    ..PhantomParams::default()
+                };
+                session::phantom_session(&params, maxp)
+            }
+            NewSession::Schematic { eye, axial_length } => {
+                let e: SchematicEye = eye
+                    .parse()
+                    .map_err(|e: eyeforge_model::ModelError| ApiError::bad(e.to_string()))?;
+                let m = eyeforge_pipeline::build::schematic_model(e, axial_length)?;
+                let mut s = Session::new(
+                    Origin::Schematic {
+                        eye: e,
+                        axial_length,
+                    },
+                    None,
+                );
+                s.model = Some(Arc::new(m));
+                Ok(s)
+            }
+        }
+    })
+    .await?;
+    created(&st, s)
+}
+
+fn created(st: &AppState, s: Session) -> ApiResult<Response> {
+    let summary = summary(&s);
+    let id = st.insert(s)?;
+    let mut body = summary;
+    body["id"] = json!(id);
+    Ok((StatusCode::CREATED, Json(body)).into_response())
+}
+
+#[derive(Deserialize)]
+struct UploadQuery {
+    name: Option<String>,
+}
+
+async fn upload(
+    State(st): St,
+    q: Result<Query<UploadQuery>, QueryRejection>,
+    body: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let q = q.map_err(|e| ApiError::bad(e.body_text()))?;
+    let body = body.map_err(|e| {
+        let status = e.status();
+        if status == StatusCode::PAYLOAD_TOO_LARGE {
+            ApiError::new(
+                status,
+                format!(
+                    "upload is larger than the limit of {} bytes",
+                    st.opts.max_upload_bytes
+                ),
+            )
+        } else {
+            ApiError::new(status, e.body_text())
+        }
+    })?;
+    let name = q.0.name.unwrap_or_else(|| "upload.png".into());
+    let name = sanitize_name(&name)?;
+    let st2 = st.clone();
+    let s = blocking(move || {
+        if body.is_empty() {
+            return Err(ApiError::bad(
+                "the upload is empty; send the image file as the request body",
+            ));
+        }
+        let img = ImageData::decode(&name, body.to_vec(), st2.opts.max_pixels)?;
+        Ok(Session::new(Origin::Upload { name }, Some(img)))
+    })
+    .await?;
+    created(&st, s)
+}
+
+/// A plain file name for an upload (no directories), with a known image extension.
+fn sanitize_name(name: &str) -> ApiResult<String> {
+    let ok = !name.is_empty()
+        && name.len() <= 128
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
+        && !name.starts_with('.');
+    let ext = name.rsplit('.').next().unwrap_or("").to_ascii_lowercase();
+    if !ok || !["png", "jpg", "jpeg", "tif", "tiff", "bmp"].contains(&ext.as_str()) {
+        return Err(ApiError::bad(format!(
+            "upload name {name:?}: use a plain file name (letters, digits, '.', '_', '-') ending in .png, .jpg, .tif or .bmp"
+        )));
+    }
+    Ok(name.to_string())
+}
+
+fn summary(s: &Session) -> Value {
+    let structures: Vec<Value> = s
+        .segment
+        .as_ref()
+        .map(|sp| sp.structures.iter().map(|st| json!({"name": st.name, "evolve": st.evolve, "init": st.init.as_slice(), "params": st.params})).collect())
+        .unwrap_or_default();
+    json!({
+        "origin": s.origin,
+        "image": s.image.as_ref().map(|i| json!({"name": i.name, "width": i.image.width, "height": i.image.height})),
+        "px_per_mm": s.segment.as_ref().and_then(|x| x.px_per_mm),
+        "structures": structures,
+        "running": s.running(),
+        "segmented": s.segmentation.is_some(),
+        "model": s.model.is_some(),
+        "model_error": s.model_error,
+        "features": s.features.0.values().map(Vec::len).sum::<usize>(),
+    })
+}
+
+async fn session_state(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| Ok(Json(summary(s)))).await
+}
+
+async fn delete_session(State(st): St, Path(id): Path<String>) -> ApiResult<StatusCode> {
+    st.remove(&id)?;
+    Ok(StatusCode::NO_CONTENT)
+}
+
+async fn image(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    let png = with(&st, &id, |s, _| {
+        s.image
+            .as_ref()
+            .map(|i| i.png.clone())
+            .ok_or_else(|| ApiError::conflict("this session has no image"))
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "image/png")], png.to_vec()).into_response())
+}
+
+async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| {
+        Ok(Json(json!({
+            "toml": s.spec_toml().ok(),
+            "segment": s.segment,
+            "model_spec": s.model_spec,
+            "surfaces": s.surfaces,
+            "features": s.features,
+        })))
+    })
+    .await
+}
+
+fn attachment(bytes: Vec<u8>, mime: &'static str, name: &str) -> Response {
+    let disp = format!("attachment; filename=\"{name}\"");
+    let mut r = ([(header::CONTENT_TYPE, mime)], bytes).into_response();
+    if let Ok(v) = HeaderValue::from_str(&disp) {
+        r.headers_mut().insert(header::CONTENT_DISPOSITION, v);
+    }
+    r
+}
+
+async fn spec_toml(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    let t = with(&st, &id, |s, _| s.spec_toml()).await?;
+    Ok(attachment(
+        t.into_bytes(),
+        "application/toml",
+        session::SPEC_NAME,
+    ))
+}
+
+async fn features_json(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    let t = with(&st, &id, |s, _| Ok(s.features_json())).await?;
+    Ok(attachment(
+        t.into_bytes(),
+        "application/json",
+        session::FEATURES_NAME,
+    ))
+}
+
+fn check_structure_name(name: &str) -> ApiResult<()> {
+    if name.is_empty()
+        || name.len() > 64
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
+        return Err(ApiError::bad(format!(
+            "structure name {name:?}: use letters, digits, '_' and '-'"
+        )));
+    }
+    Ok(())
+}
+
+async fn put_structure(
+    State(st): St,
+    Path((id, name)): Path<(String, String)>,
+    ApiJson(input): ApiJson<StructureInput>,
+) -> ApiResult<Json<Value>> {
+    check_structure_name(&name)?;
+    with(&st, &id, move |s, _| {
+        s.set_structure(&name, input)?;
+        Ok(Json(summary(s)))
+    })
+    .await
+}
+
+async fn delete_structure(
+    State(st): St,
+    Path((id, name)): Path<(String, String)>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        s.remove_structure(&name)?;
+        Ok(Json(summary(s)))
+    })
+    .await
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct DefaultsInput {
+    #[serde(default)]
+    px_per_mm: Option<f64>,
+    #[serde(default)]
+    params: Params,
+}
+
+async fn put_defaults(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(d): ApiJson<DefaultsInput>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        s.set_defaults(d.params, d.px_per_mm)?;
+        Ok(Json(summary(s)))
+    })
+    .await
+}
+
+async fn put_model_spec(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(m): ApiJson<ModelSpec>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        s.set_model_spec(m)?;
+        Ok(Json(json!({"overlay": s.overlay()})))
+    })
+    .await
+}
+
+async fn start_segment(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    with(&st, &id, |s, me| {
+        s.start_segmentation(me.clone())?;
+        Ok((StatusCode::ACCEPTED, Json(json!({"started": true}))).into_response())
+    })
+    .await
+}
+
+async fn stop_segment(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    // Not through `with`: the lock is held only briefly by the running job.
+    let sref = st.get(&id)?;
+    let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
+    Ok(Json(json!({"stopping": was})))
+}
+
+async fn segmentation(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| {
+        let seg = s
+            .segmentation
+            .as_ref()
+            .ok_or_else(|| ApiError::conflict("not segmented yet; POST …/segment"))?;
+        Ok(Json(session::segmentation_json(seg)))
+    })
+    .await
+}
+
+async fn ws(State(st): St, Path(id): Path<String>, up: WebSocketUpgrade) -> ApiResult<Response> {
+    let sref = st.get(&id)?;
+    let (rx, running) = {
+        let s = sref.lock().unwrap_or_else(|e| e.into_inner());
+        (s.events.subscribe(), s.running())
+    };
+    Ok(up.on_upgrade(move |socket| ws_loop(socket, rx, sref, running)))
+}
+
+async fn ws_loop(
+    mut socket: WebSocket,
+    mut rx: tokio::sync::broadcast::Receiver<Arc<str>>,
+    sref: SessionRef,
+    running: bool,
+) {
+    let hello = json!({"type": "hello", "running": running}).to_string();
+    if socket.send(Message::Text(hello.into())).await.is_err() {
+        return;
+    }
+    loop {
+        tokio::select! {
+            ev = rx.recv() => match ev {
+                Ok(text) => {
+                    if socket.send(Message::Text(text.to_string().into())).await.is_err() {
+                        return;
+                    }
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
+                    let t = json!({"type": "lagged", "skipped": n}).to_string();
+                    if socket.send(Message::Text(t.into())).await.is_err() { return; }
+                }
+                Err(_) => return,
+            },
+            msg = socket.recv() => match msg {
+                Some(Ok(Message::Text(t))) => {
+                    let v: Value = serde_json::from_str(t.as_str()).unwrap_or(Value::Null);
+                    let reply = if v["type"] == "stop" {
+                        let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
+                        json!({"type": "stopping", "stopping": was})
+                    } else {
+                        json!({"type": "error", "error": "unknown message; send {\"type\": \"stop\"}"})
+                    };
+                    if socket.send(Message::Text(reply.to_string().into())).await.is_err() { return; }
+                }
+                Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
+                Some(Ok(_)) => {}
+            }
+        }
+    }
+}
+
+async fn overlay(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| Ok(Json(json!({"overlay": s.overlay()})))).await
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxisInput {
+    apex: [f64; 2],
+    pole: [f64; 2],
+}
+
+async fn put_axis(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(a): ApiJson<AxisInput>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.set_axis(Some([a.apex, a.pole]))?;
+        Ok(Json(edit_reply(s, None, t0)))
+    })
+    .await
+}
+
+async fn delete_axis(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.set_axis(None)?;
+        Ok(Json(edit_reply(s, None, t0)))
+    })
+    .await
+}
+
+fn edit_reply(s: &Session, point: Option<(String, usize)>, t0: Instant) -> Value {
+    let ov = s.overlay();
+    let point = point.and_then(|(n, i)| {
+        ov.manual
+            .iter()
+            .find(|p| p.structure == n && p.index == i)
+            .cloned()
+    });
+    json!({
+        "point": point,
+        "overlay": ov,
+        "measurements": s.model.as_ref().map(|m| session::measurements_json(m)),
+        "server_ms": t0.elapsed().as_secs_f64() * 1e3,
+    })
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PointInput {
+    structure: String,
+    x: f64,
+    y: f64,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MoveInput {
+    x: f64,
+    y: f64,
+}
+
+async fn add_feature(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(p): ApiJson<PointInput>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        need_segmentation(s)?;
+        let i = s.add_feature(&p.structure, [p.x, p.y])?;
+        Ok(Json(edit_reply(s, Some((p.structure, i)), t0)))
+    })
+    .await
+}
+
+fn need_segmentation(s: &Session) -> ApiResult<()> {
+    if s.segmentation.is_none() {
+        return Err(ApiError::conflict(
+            "segment first: feature points snap to the contours",
+        ));
+    }
+    Ok(())
+}
+
+async fn move_feature(
+    State(st): St,
+    Path((id, structure, index)): Path<(String, String, usize)>,
+    ApiJson(p): ApiJson<MoveInput>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.move_feature(&structure, index, [p.x, p.y])?;
+        Ok(Json(edit_reply(s, Some((structure, index)), t0)))
+    })
+    .await
+}
+
+async fn delete_feature(
+    State(st): St,
+    Path((id, structure, index)): Path<(String, String, usize)>,
+) -> ApiResult<Json<Value>> {
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.delete_feature(&structure, index)?;
+        Ok(Json(edit_reply(s, None, t0)))
+    })
+    .await
+}
+
+fn need_model(s: &Session) -> ApiResult<Arc<eyeforge_model::Model>> {
+    s.model.clone().ok_or_else(|| match &s.model_error {
+        Some(e) => ApiError::conflict(format!("no model: {e}")),
+        None => ApiError::conflict("no model yet: segment the image first"),
+    })
+}
+
+async fn measurements(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| {
+        Ok(Json(session::measurements_json(&*need_model(s)?)))
+    })
+    .await
+}
+
+#[derive(Deserialize)]
+struct SurfaceQuery {
+    format: Option<String>,
+    max_edge_mm: Option<f64>,
+}
+
+async fn surfaces(
+    State(st): St,
+    Path(id): Path<String>,
+    q: Result<Query<SurfaceQuery>, QueryRejection>,
+) -> ApiResult<Response> {
+    let Query(q) = q.map_err(|e| ApiError::bad(e.body_text()))?;
+    let edge = q.max_edge_mm.unwrap_or(0.5);
+    let format = q.format.unwrap_or_else(|| "bin".into());
+    if format != "bin" && format != "json" {
+        return Err(ApiError::bad(format!("format {format:?}: use bin or json")));
+    }
+    if !(edge.is_finite() && (0.05..=10.0).contains(&edge)) {
+        return Err(ApiError::bad(format!(
+            "max_edge_mm {edge}: use a value in [0.05, 10] mm"
+        )));
+    }
+    let model = with(&st, &id, |s, _| need_model(s)).await?;
+    blocking(move || {
+        let est = eyeforge_pipeline::build::estimate_triangles(&model, edge);
+        if est > 4.0e6 {
+            return Err(ApiError::bad(format!("max_edge_mm {edge} would make about {:.1} million triangles; use a larger value", est / 1e6)));
+        }
+        let meshes = model.surfaces(edge).map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        if format == "json" {
+            let v: Vec<Value> = meshes
+                .iter()
+                .map(|(n, m)| json!({
+                    "tissue": n,
+                    "vertices": m.vertices.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect::<Vec<_>>(),
+                    "triangles": m.triangles,
+                }))
+                .collect();
+            return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
+        }
+        Ok(([(header::CONTENT_TYPE, "application/octet-stream")], surfaces_binary(&meshes)).into_response())
+    })
+    .await
+}
+
+/// The binary surface format (little endian): `"EFS1"`, u32 tissue count; per tissue: u32
+/// name length, the name (UTF-8) padded with zeros to 4 bytes, u32 vertex count `V`, u32
+/// triangle count `T`, `3V` f32 positions (mm), `3T` u32 indices.
+pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)]) -> Vec<u8> {
+    let mut out = Vec::new();
+    out.extend_from_slice(b"EFS1");
+    out.extend_from_slice(&(meshes.len() as u32).to_le_bytes());
+    for (name, m) in meshes {
+        let nb = name.as_bytes();
+        out.extend_from_slice(&(nb.len() as u32).to_le_bytes());
+        out.extend_from_slice(nb);
+        while out.len() % 4 != 0 {
+            out.push(0);
+        }
+        out.extend_from_slice(&(m.vertices.len() as u32).to_le_bytes());
+        out.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
+        for p in &m.vertices {
+            for v in [p.x, p.y, p.z] {
+                out.extend_from_slice(&(v as f32).to_le_bytes());
+            }
+        }
+        for t in &m.triangles {
+            for v in t {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    out
+}
+
+async fn model_json(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    let m = with(&st, &id, |s, _| need_model(s)).await?;
+    // As OutputDir::write_json writes model.json.
+    let text = serde_json::to_string_pretty(&*m).map_err(|e| ApiError::internal(e.to_string()))?;
+    Ok(attachment(
+        text.into_bytes(),
+        "application/json",
+        "model.json",
+    ))
+}
+
+async fn report(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
+    let html = with(&st, &id, |s, _| crate::report::report_html(s)).await?;
+    Ok(([(header::CONTENT_TYPE, "text/html; charset=utf-8")], html).into_response())
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SaveInput {
+    dir: String,
+}
+
+async fn save(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(inp): ApiJson<SaveInput>,
+) -> ApiResult<Json<Value>> {
+    let st2 = st.clone();
+    with(&st, &id, move |s, _| {
+        let files = session::saved_files(s)?;
+        let target = st2.root.dir_for_write(&inp.dir)?;
+        if target.exists() {
+            if !target.is_dir() {
+                return Err(ApiError::conflict(format!(
+                    "{}: exists and is not a directory",
+                    inp.dir
+                )));
+            }
+            if !target.join(session::SPEC_NAME).is_file() {
+                return Err(ApiError::conflict(format!(
+                    "{}: exists and is not a saved session (no spec.toml); choose another name",
+                    inp.dir
+                )));
+            }
+        }
+        let out = eyeforge_pipeline::output::OutputDir::create(&target)?;
+        for (name, bytes) in &files {
+            out.write(name, bytes)?;
+        }
+        out.commit()?;
+        let spec = format!("{}/{}", inp.dir.trim_end_matches('/'), session::SPEC_NAME);
+        Ok(Json(json!({
+            "dir": inp.dir,
+            "spec": spec,
+            "files": files.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
+            "reproduce": format!("eyeforge build {spec} --out build"),
+        })))
+    })
+    .await
+}

@@ -1,0 +1,123 @@
+//! `eyeforge serve`: the workbench, a local web application over [`eyeforge_pipeline`].
+//!
+//! One binary serves everything: a JSON HTTP API (documented in OpenAPI 3 at
+//! `/api/openapi.json`), a WebSocket per session that streams a running segmentation
+//! (contours and progress) and takes a stop, and the browser front end (plain HTML, JS and
+//! CSS embedded at compile time with rust-embed, a small WebGL renderer of its own).
+//!
+//! The browser holds no model logic: snapping ([`eyeforge_geometry::snap_to_polyline`], as
+//! [`eyeforge_model::build`] applies it), splines, measurements, surfaces and the report come
+//! from the library through the API, so the CLI and the workbench cannot disagree; a session
+//! saved as `spec.toml` + `features.json` is rebuilt by `eyeforge build` into the same
+//! `model.json` ([`session`] explains how).
+//!
+//! Safety rails: binds to 127.0.0.1 unless told otherwise ([`check_bind`]); reads and writes
+//! only inside the working directory ([`paths`]); limits upload size and image pixels
+//! ([`ServeOptions`]); every error is a JSON `{"error": …}` with a status code, and a panic in
+//! a handler becomes a 500 without stopping the server.
+
+#![deny(missing_docs)]
+
+pub mod api;
+pub mod assets;
+pub mod error;
+pub mod paths;
+pub mod report;
+pub mod session;
+
+use std::net::{IpAddr, SocketAddr};
+use std::path::Path;
+use std::sync::Arc;
+
+pub use api::{router, AppState};
+pub use error::{ApiError, ApiResult};
+
+/// Limits of a server.
+#[derive(Clone, Debug)]
+pub struct ServeOptions {
+    /// Largest upload (and largest image file opened from the directory), bytes.
+    pub max_upload_bytes: usize,
+    /// Largest image, pixels (width × height).
+    pub max_pixels: u64,
+    /// Sessions kept at once (the least recently used idle one is dropped beyond this).
+    pub max_sessions: usize,
+}
+
+impl Default for ServeOptions {
+    fn default() -> Self {
+        Self {
+            max_upload_bytes: 256 * 1024 * 1024,
+            max_pixels: 100_000_000,
+            max_sessions: 32,
+        }
+    }
+}
+
+/// The application over the working directory `dir`.
+///
+/// # Errors
+/// `dir` does not exist or is not a directory.
+pub fn app(dir: &Path, opts: ServeOptions) -> std::io::Result<axum::Router> {
+    let root = paths::Root::new(dir)?;
+    Ok(router(Arc::new(AppState::new(root, opts))))
+}
+
+/// Checks a bind address: loopback always; anything else only with `allow_remote`, and then
+/// the warning to print is returned.
+///
+/// # Errors
+/// A non-loopback address without `allow_remote`.
+pub fn check_bind(addr: IpAddr, allow_remote: bool) -> Result<Option<String>, String> {
+    if addr.is_loopback() {
+        return Ok(None);
+    }
+    if !allow_remote {
+        return Err(format!(
+            "--bind {addr}: not a loopback address; the workbench has no authentication, so binding to {addr} exposes the working directory to the network. Add --allow-remote to do it anyway"
+        ));
+    }
+    Ok(Some(format!(
+        "warning: serving on {addr}, reachable from other machines; anyone who can connect can read images and write sessions in the working directory"
+    )))
+}
+
+/// Serves `app` on `listener` until Ctrl-C.
+///
+/// # Errors
+/// The server fails.
+pub async fn serve(listener: tokio::net::TcpListener, app: axum::Router) -> std::io::Result<()> {
+    axum::serve(listener, app)
+        .with_graceful_shutdown(async {
+            let _ = tokio::signal::ctrl_c().await;
+        })
+        .await
+}
+
+/// Binds `addr` and serves the working directory `dir` until Ctrl-C (what `eyeforge serve`
+/// runs). `on_ready` gets the bound address (e.g. to print the URL).
+///
+/// # Errors
+/// The directory is missing, the address cannot be bound, or the server fails; one line.
+pub fn run(
+    dir: &Path,
+    addr: SocketAddr,
+    opts: ServeOptions,
+    on_ready: impl FnOnce(SocketAddr),
+) -> Result<(), String> {
+    let app = app(dir, opts).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| format!("cannot start the runtime: {e}"))?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .map_err(|e| format!("cannot listen on {addr}: {e}"))?;
+        let local = listener.local_addr().map_err(|e| e.to_string())?;
+        on_ready(local);
+        serve(listener, app)
+            .await
+            .map_err(|e| format!("server: {e}"))
+    })
+}
