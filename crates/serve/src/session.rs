@@ -1114,7 +1114,8 @@ pub fn measurements_json(m: &Model) -> serde_json::Value {
             (
                 t.name.as_str(),
                 serde_json::json!({
-                    "source": t.source, "area_mm2": t.area_mm2, "volume_mm3": t.volume_mm3,
+                    "source": t.source, "colour": eyeforge_pipeline::figures::tissue_colour(&t.name),
+                "area_mm2": t.area_mm2, "volume_mm3": t.volume_mm3,
                     "surface_area_mm2": t.surface_area_mm2,
                 }),
             )

@@ -1,0 +1,405 @@
+// The workbench front end. It draws and sends edits; everything it shows (contours, snapping,
+// splines, axis, measurements, surfaces) comes from the server, which calls the library.
+"use strict";
+
+const $ = id => document.getElementById(id);
+const COLOURS = { globe_outer: "#ffd54f", globe_inner: "#4fc3f7", lens: "#ff8a65", iris: "#ba68c8", ciliary_body: "#81c784" };
+const colourOf = name => COLOURS[name] || "#e0e0e0";
+
+const S = {
+  id: null, info: null, img: null, view: { s: 1, x: 0, y: 0 },
+  contours: {}, live: null, overlay: null, drag: null, poly: [], preview: null,
+  frames: 0, firstFrameAt: null, lastDone: null, viewer: null, tissueColours: {},
+  lastEdit: null, ws: null, running: false,
+};
+window.__wb = S; // for the end-to-end test
+
+function msg(text, cls) {
+  const d = document.createElement("div"); d.textContent = text; if (cls) d.className = cls;
+  $("messages").prepend(d);
+  while ($("messages").children.length > 8) $("messages").lastChild.remove();
+}
+
+async function api(method, path, body, opts = {}) {
+  const init = { method, headers: {} };
+  if (body !== undefined) { init.headers["content-type"] = "application/json"; init.body = JSON.stringify(body); }
+  const r = await fetch(path, init);
+  if (!r.ok) {
+    let m = r.status + " " + r.statusText;
+    try { m = (await r.json()).error || m; } catch (_) { }
+    msg(m, "err"); throw new Error(m);
+  }
+  if (opts.raw) return r;
+  const t = r.headers.get("content-type") || "";
+  return t.includes("json") ? r.json() : r.text();
+}
+const sp = p => `/api/sessions/${S.id}${p}`;
+
+// ---------- sessions ----------
+async function openSession(body) {
+  const info = await api("POST", "/api/sessions", body);
+  await adopt(info);
+}
+async function adopt(info) {
+  if (S.ws) { S.ws.close(); S.ws = null; }
+  Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null });
+  $("session-label").textContent = `session ${info.id.slice(0, 8)}… ${describeOrigin(info.origin)}`;
+  for (const [a, f] of [["dl-model", "model.json"], ["dl-report", "report.html"], ["dl-spec", "spec.toml"], ["dl-features", "features.json"]]) $(a).href = sp("/" + f);
+  refreshStructures();
+  if (info.image) {
+    const im = new Image();
+    im.src = sp("/image");
+    await im.decode();
+    S.img = im; fit();
+    connectWs();
+  } else { S.img = null; draw(); }
+  if (info.model) await refreshModel();
+  else { $("measurements").querySelector("tbody").innerHTML = ""; S.viewer && S.viewer.setSurfaces([], {}); }
+}
+function describeOrigin(o) {
+  if (!o) return "";
+  if (o.kind === "phantom") return `phantom seed ${o.seed} (${o.style}, ${o.px_per_mm} px/mm)`;
+  if (o.kind === "schematic") return `${o.eye} schematic eye`;
+  return o.path || o.name || o.kind;
+}
+async function refreshInfo() { S.info = await api("GET", sp("")); S.info.id = S.id; refreshStructures(); }
+
+function refreshStructures() {
+  const sel = $("structure"), cur = sel.value;
+  sel.innerHTML = "";
+  for (const st of (S.info.structures || [])) {
+    const o = document.createElement("option"); o.value = o.textContent = st.name; sel.appendChild(o);
+  }
+  if ([...sel.options].some(o => o.value === cur)) sel.value = cur;
+  syncStructureForm(); draw();
+}
+function currentStructure() { return (S.info.structures || []).find(s => s.name === $("structure").value); }
+function syncStructureForm() {
+  const st = currentStructure();
+  if (st) document.querySelector(`input[name=evolve][value=${st.evolve}]`).checked = true;
+  renderParams(st ? st.params : {});
+}
+
+let PARAMS = [];
+function renderParams(values) {
+  const box = $("params"); box.innerHTML = "";
+  for (const p of PARAMS) {
+    const l = document.createElement("label");
+    const v = values[p.key];
+    l.innerHTML = `<span title="${p.doc}">${p.key}</span><input data-key="${p.key}" placeholder="${p.default ?? ""}" value="${v ?? ""}"><span class="muted">${p.unit}</span>`;
+    box.appendChild(l);
+  }
+}
+function readParams() {
+  const out = {};
+  for (const inp of $("params").querySelectorAll("input")) {
+    const v = inp.value.trim(); if (!v) continue;
+    const k = inp.dataset.key;
+    out[k] = (k === "channel") ? v : Number(v);
+  }
+  return out;
+}
+
+async function putStructure(name, init, evolve, params) {
+  S.info = Object.assign(await api("PUT", sp(`/structures/${encodeURIComponent(name)}`), { init, evolve, params }), { id: S.id });
+  refreshStructures(); $("structure").value = name; syncStructureForm(); draw();
+}
+async function addShape(shape) {
+  let name = $("new-structure").value.trim() || $("structure").value;
+  if (!name) { msg("name the structure first (e.g. globe_outer)", "err"); return; }
+  const evolve = document.querySelector("input[name=evolve]:checked").value;
+  const st = (S.info.structures || []).find(s => s.name === name);
+  const init = ($("union").checked && st) ? st.init.concat([shape]) : [shape];
+  await putStructure(name, init, evolve, st ? st.params : {});
+  $("new-structure").value = "";
+}
+
+// ---------- segmentation stream ----------
+function connectWs() {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  const ws = new WebSocket(`${proto}://${location.host}${sp("/ws")}`);
+  S.ws = ws;
+  ws.onmessage = ev => onEvent(JSON.parse(ev.data));
+}
+function setRunning(r) { S.running = r; $("btn-segment").disabled = r; $("btn-stop").disabled = !r; }
+function onEvent(e) {
+  if (e.type === "started") {
+    S.live = { structure: e.structure, contours: [] };
+    S.total = e.total; S.index = e.index;
+    progress(e.index / e.total, `${e.structure}: started`);
+  } else if (e.type === "frame") {
+    S.frames++; if (!S.firstFrameAt) S.firstFrameAt = performance.now();
+    S.live = { structure: e.structure, contours: e.contours };
+    const f = (e.index + Math.min(1, e.iteration / Math.max(1, e.max_iterations))) / (S.total || 1);
+    progress(f, `${e.structure}: level ${e.level}, iteration ${e.iteration}/${e.max_iterations}`);
+    draw();
+  } else if (e.type === "finished") {
+    S.contours[e.structure] = e.contours; S.live = null;
+    progress((e.index + 1) / (S.total || 1), `${e.structure}: ${e.iterations} iterations, ${e.stopped_by}`);
+    for (const w of e.warnings || []) msg(w, "warn");
+    draw();
+  } else if (e.type === "done") {
+    S.lastDone = e; setRunning(false);
+    progress(1, `done in ${e.seconds.toFixed(2)} s, ${e.frames} frames (${e.frames_per_second.toFixed(1)}/s)`);
+    if (e.model_error) msg(e.model_error, "err");
+    refreshInfo().then(() => e.model && refreshModel());
+  } else if (e.type === "stopped") {
+    setRunning(false); progress(0, "stopped"); S.live = null; draw();
+  } else if (e.type === "error") {
+    setRunning(false); msg(e.error, "err"); progress(0, "failed");
+  }
+}
+function progress(f, text) { $("progress").style.width = (100 * f).toFixed(1) + "%"; $("progress-text").textContent = text; }
+
+async function segment() {
+  S.frames = 0; S.firstFrameAt = null; S.lastDone = null; S.contours = {};
+  if (!S.ws || S.ws.readyState !== 1) { connectWs(); await new Promise(r => S.ws.addEventListener("open", r, { once: true })); }
+  setRunning(true);
+  try { await api("POST", sp("/segment")); } catch (_) { setRunning(false); }
+}
+
+// ---------- model ----------
+async function refreshModel() {
+  const [ov, meas] = await Promise.all([api("GET", sp("/overlay")), api("GET", sp("/measurements"))]);
+  S.overlay = ov.overlay;
+  if (S.info.segmented && !Object.keys(S.contours).length) {
+    const seg = await api("GET", sp("/segmentation"));
+    for (const st of seg.structures) S.contours[st.name] = st.contours;
+  }
+  showMeasurements(meas);
+  await refreshSurfaces();
+  draw();
+}
+function showMeasurements(m) {
+  const tb = $("measurements").querySelector("tbody"); tb.innerHTML = "";
+  for (const r of m.measurements) {
+    const tr = document.createElement("tr");
+    const norms = r.norms.map(n => `${n[0]} ${n[1].toFixed(2)}`).join("; ");
+    const range = r.range_mm ? `${r.range_mm[0]}–${r.range_mm[1]}` : "";
+    const ok = r.within_range === null ? "" : (r.within_range ? "✓" : "✗");
+    tr.innerHTML = `<td class="l" title="${r.definition}">${r.quantity}</td><td>${r.value_mm == null ? "—" : r.value_mm.toFixed(3)}</td><td class="small">${norms}</td><td>${range}</td><td class="${r.within_range === false ? "out" : "in"}">${ok}</td>`;
+    tb.appendChild(tr);
+  }
+  S.tissueColours = {};
+  for (const [n, t] of Object.entries(m.tissues)) S.tissueColours[n] = t.colour;
+}
+async function refreshSurfaces() {
+  if (!S.viewer) return;
+  const r = await api("GET", sp("/surfaces?format=bin&max_edge_mm=0.5"), undefined, { raw: true });
+  const list = EyeGL.parseSurfaces(await r.arrayBuffer());
+  S.viewer.setSurfaces(list, S.tissueColours);
+  renderTissueToggles();
+}
+function renderTissueToggles() {
+  const box = $("tissues"); box.innerHTML = "";
+  for (const m of S.viewer.meshes) {
+    const l = document.createElement("label");
+    const hex = "#" + m.colour.map(v => Math.round(v * 255).toString(16).padStart(2, "0")).join("");
+    l.innerHTML = `<input type="checkbox" ${m.visible ? "checked" : ""}><input type="color" value="${hex}">${m.name}`;
+    const [cb, col] = l.querySelectorAll("input");
+    cb.onchange = () => { m.visible = cb.checked; S.viewer.draw(); };
+    col.oninput = () => { const v = col.value; m.colour = [1, 3, 5].map(i => parseInt(v.substr(i, 2), 16) / 255); S.viewer.draw(); };
+    box.appendChild(l);
+  }
+}
+
+// An edit's reply carries the new overlay and measurements; then the 3D surfaces follow.
+async function applyEdit(reply, t0) {
+  S.overlay = reply.overlay;
+  if (reply.measurements) showMeasurements(reply.measurements);
+  draw();
+  const t1 = performance.now();
+  await refreshSurfaces();
+  const t2 = performance.now();
+  S.lastEdit = { point: reply.point, server_ms: reply.server_ms, overlay_ms: t1 - t0, total_ms: t2 - t0 };
+  const p = reply.point;
+  $("edit-text").textContent = (p ? `${p.structure}#${p.index}: ${p.snapped ? "snapped to the contour" : "kept as a correction point"}${p.distance_px != null ? ` (${p.distance_px.toFixed(1)} px from it)` : ""}; ` : "")
+    + `model ${reply.server_ms.toFixed(0)} ms on the server, spline ${(t1 - t0).toFixed(0)} ms, 3D ${(t2 - t0).toFixed(0)} ms`;
+}
+async function addPoint(x, y) {
+  const t0 = performance.now();
+  const r = await api("POST", sp("/features"), { structure: $("feature-structure").value, x, y });
+  await applyEdit(r, t0);
+}
+async function movePoint(p, x, y) {
+  const t0 = performance.now();
+  const r = await api("PUT", sp(`/features/${p.structure}/${p.index}`), { x, y });
+  await applyEdit(r, t0);
+}
+async function deletePoint(p) {
+  const t0 = performance.now();
+  const r = await api("DELETE", sp(`/features/${p.structure}/${p.index}`));
+  await applyEdit(r, t0);
+}
+async function setAxis(apex, pole) {
+  const t0 = performance.now();
+  await applyEdit(await api("PUT", sp("/axis"), { apex, pole }), t0);
+}
+
+// ---------- 2D canvas ----------
+const cv = $("image-canvas"), cx = cv.getContext("2d");
+function toImg(e) { const r = cv.getBoundingClientRect(); const v = S.view; return [(e.clientX - r.left - v.x) / v.s - 0.5, (e.clientY - r.top - v.y) / v.s - 0.5]; }
+function toScr(p) { const v = S.view; return [(p[0] + 0.5) * v.s + v.x, (p[1] + 0.5) * v.s + v.y]; }
+function fit() {
+  if (!S.img) return;
+  const w = cv.clientWidth, h = cv.clientHeight;
+  const s = Math.min(w / S.img.width, h / S.img.height) * 0.95;
+  S.view = { s, x: (w - S.img.width * s) / 2, y: (h - S.img.height * s) / 2 }; draw();
+}
+function path(pts, close) {
+  cx.beginPath();
+  pts.forEach((p, i) => { const q = toScr(p); i ? cx.lineTo(q[0], q[1]) : cx.moveTo(q[0], q[1]); });
+  if (close) cx.closePath();
+}
+function shapeOutline(sh) {
+  if (sh.rect) { const [a, b, c, d] = sh.rect; return [[a, b], [c, b], [c, d], [a, d]]; }
+  if (sh.circle) { const [x, y, r] = sh.circle; return Array.from({ length: 64 }, (_, k) => [x + r * Math.cos(k * Math.PI / 32), y + r * Math.sin(k * Math.PI / 32)]); }
+  if (sh.polygon) return sh.polygon;
+  return [];
+}
+function draw() {
+  const w = cv.clientWidth, h = cv.clientHeight;
+  if (cv.width !== w || cv.height !== h) { cv.width = w; cv.height = h; }
+  cx.setTransform(1, 0, 0, 1, 0, 0); cx.fillStyle = "#333"; cx.fillRect(0, 0, w, h);
+  if (!S.img) return;
+  const v = S.view;
+  cx.imageSmoothingEnabled = v.s < 4;
+  cx.drawImage(S.img, v.x, v.y, S.img.width * v.s, S.img.height * v.s);
+  // init regions
+  cx.setLineDash([6, 4]); cx.lineWidth = 1.5;
+  for (const st of (S.info.structures || [])) {
+    cx.strokeStyle = colourOf(st.name);
+    for (const sh of st.init) { path(shapeOutline(sh), true); cx.stroke(); }
+  }
+  cx.setLineDash([]);
+  // contours (final and live)
+  cx.lineWidth = 1.5;
+  for (const [name, cs] of Object.entries(S.contours)) { cx.strokeStyle = colourOf(name); for (const c of cs) { path(c.points, true); cx.stroke(); } }
+  if (S.live) { cx.strokeStyle = "#fff"; cx.lineWidth = 2; for (const c of S.live.contours) { path(c.points, true); cx.stroke(); } }
+  const ov = S.overlay;
+  if (ov) {
+    cx.strokeStyle = "rgba(255,255,255,0.9)"; cx.lineWidth = 1.2;
+    for (const c of ov.chains) for (const side of c.sides) { path(side, false); cx.stroke(); }
+    cx.fillStyle = "#ff1744";
+    for (const c of ov.chains) for (const side of c.knots) for (const p of side) { const q = toScr(p); cx.fillRect(q[0] - 2, q[1] - 2, 4, 4); }
+    if (ov.axis) {
+      const a = ov.axis, d = a.direction, L = Math.max(S.img.width, S.img.height);
+      cx.setLineDash([8, 5]); cx.strokeStyle = ov.axis.manual ? "#ffea00" : "#fff"; cx.lineWidth = 1.5;
+      path([[a.apex[0] - d[0] * L * 0.1, a.apex[1] - d[1] * L * 0.1], [a.pole[0] + d[0] * L * 0.1, a.pole[1] + d[1] * L * 0.1]], false); cx.stroke();
+      cx.setLineDash([]);
+      for (const [p, col] of [[a.apex, "#00e676"], [a.pole, "#ff1744"]]) { const q = toScr(p); cx.fillStyle = col; cx.beginPath(); cx.arc(q[0], q[1], 6, 0, 7); cx.fill(); }
+    }
+    for (const p of ov.manual) {
+      const q = toScr(p.position);
+      if (p.snapped) { cx.fillStyle = "#00e676"; cx.strokeStyle = "#003d1a"; cx.beginPath(); cx.arc(q[0], q[1], 5, 0, 7); cx.fill(); cx.stroke(); }
+      else { cx.strokeStyle = "#ff9100"; cx.lineWidth = 2.5; cx.beginPath(); cx.moveTo(q[0], q[1] - 7); cx.lineTo(q[0] + 7, q[1]); cx.lineTo(q[0], q[1] + 7); cx.lineTo(q[0] - 7, q[1]); cx.closePath(); cx.stroke(); }
+    }
+  }
+  if (S.preview) { cx.strokeStyle = "#fff"; cx.setLineDash([3, 3]); path(shapeOutline(S.preview), true); cx.stroke(); cx.setLineDash([]); }
+  if (S.poly.length) { cx.strokeStyle = "#fff"; path(S.poly, false); cx.stroke(); }
+}
+const tool = () => document.querySelector("input[name=tool]:checked").value;
+function nearestManual(p, px = 10) {
+  if (!S.overlay) return null;
+  let best = null, bd = px / S.view.s;
+  for (const m of S.overlay.manual) { const d = Math.hypot(m.position[0] - p[0], m.position[1] - p[1]); if (d < bd) { bd = d; best = m; } }
+  return best;
+}
+function nearAxisHandle(p) {
+  const a = S.overlay && S.overlay.axis; if (!a) return null;
+  const r = 10 / S.view.s;
+  if (Math.hypot(a.apex[0] - p[0], a.apex[1] - p[1]) < r) return "apex";
+  if (Math.hypot(a.pole[0] - p[0], a.pole[1] - p[1]) < r) return "pole";
+  return null;
+}
+cv.addEventListener("contextmenu", e => e.preventDefault());
+cv.addEventListener("wheel", e => {
+  e.preventDefault();
+  const r = cv.getBoundingClientRect(), mx = e.clientX - r.left, my = e.clientY - r.top;
+  const k = Math.exp(-e.deltaY * 0.0015), v = S.view;
+  const s = Math.max(0.05, Math.min(64, v.s * k)), f = s / v.s;
+  S.view = { s, x: mx - (mx - v.x) * f, y: my - (my - v.y) * f }; draw();
+}, { passive: false });
+cv.addEventListener("mousedown", e => {
+  if (!S.img) return;
+  const p = toImg(e), t = tool();
+  if (e.button === 1 || t === "pan") { S.drag = { kind: "pan", sx: e.clientX, sy: e.clientY, v: { ...S.view } }; return; }
+  if (t === "rect" || t === "circle") { S.drag = { kind: t, p0: p }; return; }
+  if (t === "polygon") {
+    if (e.detail >= 2 && S.poly.length >= 3) { const poly = S.poly.slice(); S.poly = []; addShape({ polygon: poly }); draw(); return; }
+    S.poly.push(p); draw(); return;
+  }
+  if (t === "point") {
+    const m = nearestManual(p);
+    if (e.button === 2) { if (m) deletePoint(m); return; }
+    if (m) { S.drag = { kind: "point", m, p }; return; }
+    addPoint(p[0], p[1]); return;
+  }
+  if (t === "axis") { const h = nearAxisHandle(p); if (h) S.drag = { kind: "axis", h, p }; }
+});
+window.addEventListener("mousemove", e => {
+  if (S.img && e.target === cv) { const p = toImg(e); $("cursor").textContent = `x ${p[0].toFixed(1)}, y ${p[1].toFixed(1)} px; zoom ${S.view.s.toFixed(2)}×`; }
+  const d = S.drag; if (!d) return;
+  if (d.kind === "pan") { S.view = { ...d.v, x: d.v.x + e.clientX - d.sx, y: d.v.y + e.clientY - d.sy }; draw(); return; }
+  const p = toImg(e);
+  if (d.kind === "rect") S.preview = { rect: [Math.min(d.p0[0], p[0]), Math.min(d.p0[1], p[1]), Math.max(d.p0[0], p[0]), Math.max(d.p0[1], p[1])] };
+  if (d.kind === "circle") S.preview = { circle: [d.p0[0], d.p0[1], Math.hypot(p[0] - d.p0[0], p[1] - d.p0[1])] };
+  if (d.kind === "point") { d.p = p; d.m.position = p; d.m.snapped = false; }
+  if (d.kind === "axis") { d.p = p; S.overlay.axis[d.h] = p; }
+  draw();
+});
+window.addEventListener("mouseup", () => {
+  const d = S.drag; S.drag = null; if (!d) return;
+  if ((d.kind === "rect" || d.kind === "circle") && S.preview) {
+    const sh = S.preview; S.preview = null;
+    if ((sh.rect && sh.rect[2] - sh.rect[0] > 2) || (sh.circle && sh.circle[2] > 2)) addShape(sh); else draw();
+  }
+  if (d.kind === "point") movePoint(d.m, d.p[0], d.p[1]);
+  if (d.kind === "axis") { const a = S.overlay.axis; setAxis(a.apex, a.pole); }
+});
+window.addEventListener("resize", () => { draw(); S.viewer && S.viewer.draw(); });
+
+// ---------- controls ----------
+$("btn-phantom").onclick = () => openSession({ source: "phantom", seed: Number($("ph-seed").value), style: $("ph-style").value, px_per_mm: Number($("ph-ppm").value) });
+$("btn-open").onclick = () => {
+  const v = $("file-list").value; if (!v) return;
+  const kind = $("file-list").selectedOptions[0].dataset.kind;
+  openSession({ source: kind === "spec" ? "spec" : "file", path: v });
+};
+$("upload").onchange = async () => {
+  const f = $("upload").files[0]; if (!f) return;
+  const name = f.name.replace(/[^A-Za-z0-9._-]/g, "_");
+  const r = await fetch(`/api/sessions/upload?name=${encodeURIComponent(name)}`, { method: "POST", body: f });
+  const j = await r.json(); if (!r.ok) { msg(j.error, "err"); return; }
+  await adopt(j);
+};
+$("btn-schematic").onclick = () => openSession({ source: "schematic", eye: $("schematic-eye").value });
+$("structure").onchange = syncStructureForm;
+$("btn-delete-structure").onclick = async () => { const st = currentStructure(); if (st) { await api("DELETE", sp(`/structures/${st.name}`)); await refreshInfo(); } };
+for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
+$("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
+$("btn-segment").onclick = segment;
+$("btn-stop").onclick = () => { if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify({ type: "stop" })); else api("POST", sp("/segment/stop")); };
+$("btn-reset-axis").onclick = async () => { const t0 = performance.now(); await applyEdit(await api("DELETE", sp("/axis")), t0); };
+$("btn-save").onclick = async () => {
+  const r = await api("POST", sp("/save"), { dir: $("save-dir").value });
+  $("save-text").textContent = `saved ${r.files.join(", ")} in ${r.dir}/; reproduce: ${r.reproduce}`;
+  loadFiles();
+};
+$("btn-fit").onclick = fit;
+$("cutaway").onchange = () => { if (S.viewer) { S.viewer.cutaway = $("cutaway").checked; S.viewer.draw(); } };
+$("btn-view-reset").onclick = () => S.viewer && S.viewer.resetView();
+
+async function loadFiles() {
+  const { files } = await api("GET", "/api/files");
+  const sel = $("file-list"); sel.length = 1;
+  for (const f of files) { const o = document.createElement("option"); o.value = f.path; o.dataset.kind = f.kind; o.textContent = `${f.path}${f.kind === "spec" ? " (session)" : ""}`; sel.appendChild(o); }
+}
+(async function init() {
+  try { S.viewer = new EyeGL.Viewer($("gl-canvas")); } catch (e) { msg("3D view: " + e.message, "err"); }
+  PARAMS = await api("GET", "/api/parameters");
+  for (const e of await api("GET", "/api/schematic-eyes")) { const o = document.createElement("option"); o.value = o.textContent = e; $("schematic-eye").appendChild(o); }
+  await loadFiles();
+  renderParams({});
+  document.body.dataset.ready = "1";
+})();

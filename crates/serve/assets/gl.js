@@ -1,0 +1,170 @@
+// A small WebGL 1 renderer for the model's surfaces of revolution: orbit camera, Lambert
+// shading, per-tissue colour and visibility, and a cut-away (half-space clip through the axis,
+// with the inside faces drawn darker) like Dai et al. 2010, Fig. 8f.
+// It only draws: the surfaces come from the server (Model::surfaces).
+"use strict";
+
+const EyeGL = (() => {
+  const VS = `
+attribute vec3 pos; attribute vec3 nrm;
+uniform mat4 mvp; varying vec3 vN; varying vec3 vP;
+void main() { vN = nrm; vP = pos; gl_Position = mvp * vec4(pos, 1.0); }`;
+  const FS = `
+precision mediump float;
+varying vec3 vN; varying vec3 vP;
+uniform vec3 colour; uniform vec3 light; uniform float cut; uniform vec3 cutN;
+void main() {
+  if (cut > 0.5 && dot(vP, cutN) > 0.0) discard;
+  vec3 n = normalize(vN);
+  if (!gl_FrontFacing) n = -n;
+  float d = max(dot(n, normalize(light)), 0.0);
+  vec3 c = colour * (0.35 + 0.65 * d);
+  if (!gl_FrontFacing) c = colour * 0.55;
+  gl_FragColor = vec4(c, 1.0);
+}`;
+
+  function mat4mul(a, b) {
+    const o = new Float32Array(16);
+    for (let i = 0; i < 4; i++) for (let j = 0; j < 4; j++) {
+      let s = 0; for (let k = 0; k < 4; k++) s += a[k * 4 + j] * b[i * 4 + k];
+      o[i * 4 + j] = s;
+    }
+    return o;
+  }
+  function perspective(fovy, aspect, near, far) {
+    const f = 1 / Math.tan(fovy / 2), nf = 1 / (near - far);
+    return new Float32Array([f / aspect, 0, 0, 0, 0, f, 0, 0, 0, 0, (far + near) * nf, -1, 0, 0, 2 * far * near * nf, 0]);
+  }
+  function lookAt(eye, c, up) {
+    let z = [eye[0] - c[0], eye[1] - c[1], eye[2] - c[2]];
+    let l = Math.hypot(...z); z = z.map(v => v / l);
+    let x = [up[1] * z[2] - up[2] * z[1], up[2] * z[0] - up[0] * z[2], up[0] * z[1] - up[1] * z[0]];
+    l = Math.hypot(...x); x = x.map(v => v / l);
+    const y = [z[1] * x[2] - z[2] * x[1], z[2] * x[0] - z[0] * x[2], z[0] * x[1] - z[1] * x[0]];
+    return new Float32Array([x[0], y[0], z[0], 0, x[1], y[1], z[1], 0, x[2], y[2], z[2], 0,
+      -(x[0] * eye[0] + x[1] * eye[1] + x[2] * eye[2]), -(y[0] * eye[0] + y[1] * eye[1] + y[2] * eye[2]),
+      -(z[0] * eye[0] + z[1] * eye[1] + z[2] * eye[2]), 1]);
+  }
+
+  // Parses the server's binary surface format ("EFS1", see the OpenAPI document).
+  function parseSurfaces(buf) {
+    const dv = new DataView(buf);
+    const magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
+    if (magic !== "EFS1") throw new Error("not an EFS1 surface stream");
+    let o = 4; const n = dv.getUint32(o, true); o += 4;
+    const out = [];
+    for (let t = 0; t < n; t++) {
+      const len = dv.getUint32(o, true); o += 4;
+      const name = new TextDecoder().decode(new Uint8Array(buf, o, len)); o += len; o = (o + 3) & ~3;
+      const nv = dv.getUint32(o, true); o += 4; const nt = dv.getUint32(o, true); o += 4;
+      const pos = new Float32Array(buf.slice(o, o + nv * 12)); o += nv * 12;
+      const idx = new Uint32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
+      out.push({ name, pos, idx });
+    }
+    return out;
+  }
+
+  function normals(pos, idx) {
+    const n = new Float32Array(pos.length);
+    for (let t = 0; t < idx.length; t += 3) {
+      const a = idx[t] * 3, b = idx[t + 1] * 3, c = idx[t + 2] * 3;
+      const ux = pos[b] - pos[a], uy = pos[b + 1] - pos[a + 1], uz = pos[b + 2] - pos[a + 2];
+      const vx = pos[c] - pos[a], vy = pos[c + 1] - pos[a + 1], vz = pos[c + 2] - pos[a + 2];
+      const nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+      for (const k of [a, b, c]) { n[k] += nx; n[k + 1] += ny; n[k + 2] += nz; }
+    }
+    return n;
+  }
+
+  class Viewer {
+    constructor(canvas) {
+      this.canvas = canvas;
+      const gl = canvas.getContext("webgl", { preserveDrawingBuffer: true, antialias: true });
+      if (!gl) throw new Error("WebGL is not available");
+      this.gl = gl;
+      this.ext32 = gl.getExtension("OES_element_index_uint");
+      const sh = (type, src) => {
+        const s = gl.createShader(type); gl.shaderSource(s, src); gl.compileShader(s);
+        if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
+        return s;
+      };
+      const p = gl.createProgram();
+      gl.attachShader(p, sh(gl.VERTEX_SHADER, VS)); gl.attachShader(p, sh(gl.FRAGMENT_SHADER, FS));
+      gl.linkProgram(p); this.prog = p;
+      this.loc = {
+        pos: gl.getAttribLocation(p, "pos"), nrm: gl.getAttribLocation(p, "nrm"),
+        mvp: gl.getUniformLocation(p, "mvp"), colour: gl.getUniformLocation(p, "colour"),
+        light: gl.getUniformLocation(p, "light"), cut: gl.getUniformLocation(p, "cut"), cutN: gl.getUniformLocation(p, "cutN"),
+      };
+      this.meshes = []; this.cutaway = true;
+      this.resetView();
+      this.attach();
+    }
+    resetView() { this.yaw = -0.9; this.pitch = 0.35; this.dist = null; this.draw(); }
+    attach() {
+      let drag = null;
+      this.canvas.addEventListener("mousedown", e => { drag = [e.clientX, e.clientY]; });
+      window.addEventListener("mouseup", () => { drag = null; });
+      window.addEventListener("mousemove", e => {
+        if (!drag) return;
+        this.yaw += (e.clientX - drag[0]) * 0.01; this.pitch += (e.clientY - drag[1]) * 0.01;
+        this.pitch = Math.max(-1.5, Math.min(1.5, this.pitch)); drag = [e.clientX, e.clientY]; this.draw();
+      });
+      this.canvas.addEventListener("wheel", e => {
+        e.preventDefault(); if (this.dist) { this.dist *= Math.exp(e.deltaY * 0.001); this.draw(); }
+      }, { passive: false });
+    }
+    setSurfaces(list, colours) {
+      const gl = this.gl;
+      for (const m of this.meshes) { gl.deleteBuffer(m.vb); gl.deleteBuffer(m.nb); gl.deleteBuffer(m.ib); }
+      const old = new Map(this.meshes.map(m => [m.name, m]));
+      this.meshes = []; let lo = [1e9, 1e9, 1e9], hi = [-1e9, -1e9, -1e9];
+      for (const s of list) {
+        for (let i = 0; i < s.pos.length; i += 3) for (let k = 0; k < 3; k++) {
+          lo[k] = Math.min(lo[k], s.pos[i + k]); hi[k] = Math.max(hi[k], s.pos[i + k]);
+        }
+        const vb = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, vb); gl.bufferData(gl.ARRAY_BUFFER, s.pos, gl.STATIC_DRAW);
+        const nb = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, nb); gl.bufferData(gl.ARRAY_BUFFER, normals(s.pos, s.idx), gl.STATIC_DRAW);
+        const ib = gl.createBuffer(); gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ib);
+        const idx = this.ext32 ? s.idx : new Uint16Array(s.idx);
+        gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
+        const prev = old.get(s.name);
+        this.meshes.push({ name: s.name, vb, nb, ib, count: s.idx.length,
+          visible: prev ? prev.visible : true,
+          colour: prev ? prev.colour : (colours[s.name] || [200, 200, 200]).map(v => v / 255) });
+      }
+      this.centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
+      this.radius = Math.max(1, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);
+      if (!this.dist) this.dist = this.radius * 2.6;
+      this.draw();
+    }
+    draw() {
+      const gl = this.gl, c = this.canvas;
+      const w = c.clientWidth | 0, h = c.clientHeight | 0;
+      if (c.width !== w || c.height !== h) { c.width = w; c.height = h; }
+      gl.viewport(0, 0, c.width, c.height);
+      gl.clearColor(0.11, 0.14, 0.15, 1); gl.clear(gl.COLOR_BUFFER_BIT | gl.DEPTH_BUFFER_BIT);
+      if (!this.meshes.length || !this.centre) return;
+      gl.enable(gl.DEPTH_TEST); gl.disable(gl.CULL_FACE);
+      gl.useProgram(this.prog);
+      // The model's z axis is the eye's symmetry axis; view it lying horizontally.
+      const ce = this.centre, d = this.dist;
+      const eye = [ce[0] + d * Math.cos(this.pitch) * Math.sin(this.yaw), ce[1] + d * Math.sin(this.pitch), ce[2] + d * Math.cos(this.pitch) * Math.cos(this.yaw)];
+      const view = lookAt(eye, ce, [0, 1, 0]);
+      const proj = perspective(0.7, c.width / Math.max(1, c.height), d * 0.05, d * 10);
+      gl.uniformMatrix4fv(this.loc.mvp, false, mat4mul(proj, view));
+      gl.uniform3f(this.loc.light, eye[0] - ce[0] + 3, eye[1] - ce[1] + 8, eye[2] - ce[2]);
+      gl.uniform1f(this.loc.cut, this.cutaway ? 1 : 0);
+      gl.uniform3f(this.loc.cutN, Math.sin(this.yaw), 0, Math.cos(this.yaw));
+      for (const m of this.meshes) {
+        if (!m.visible) continue;
+        gl.uniform3fv(this.loc.colour, m.colour);
+        gl.bindBuffer(gl.ARRAY_BUFFER, m.vb); gl.enableVertexAttribArray(this.loc.pos); gl.vertexAttribPointer(this.loc.pos, 3, gl.FLOAT, false, 0, 0);
+        gl.bindBuffer(gl.ARRAY_BUFFER, m.nb); gl.enableVertexAttribArray(this.loc.nrm); gl.vertexAttribPointer(this.loc.nrm, 3, gl.FLOAT, false, 0, 0);
+        gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, m.ib);
+        gl.drawElements(gl.TRIANGLES, m.count, this.ext32 ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT, 0);
+      }
+    }
+  }
+  return { Viewer, parseSurfaces };
+})();

@@ -1,0 +1,938 @@
+//! API tests: every endpoint, the bad inputs, the WebSocket stream, and the round trip
+//! session → save → `eyeforge build` (the library's build) → the same model.json.
+
+use std::path::Path;
+use std::time::Duration;
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use axum::Router;
+use eyeforge_serve::{app, ServeOptions};
+use http_body_util::BodyExt;
+use serde_json::{json, Value};
+use tower::ServiceExt;
+
+struct Resp {
+    status: StatusCode,
+    ctype: String,
+    body: Vec<u8>,
+}
+
+impl Resp {
+    fn json(&self) -> Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&self.body)))
+    }
+}
+
+async fn send(app: &Router, req: Request<Body>) -> Resp {
+    let r = app.clone().oneshot(req).await.unwrap();
+    let status = r.status();
+    let ctype = r
+        .headers()
+        .get("content-type")
+        .map(|v| v.to_str().unwrap().to_string())
+        .unwrap_or_default();
+    let body = r.into_body().collect().await.unwrap().to_bytes().to_vec();
+    Resp {
+        status,
+        ctype,
+        body,
+    }
+}
+
+async fn call(app: &Router, method: &str, uri: &str, body: Option<Value>) -> Resp {
+    let b = Request::builder().method(method).uri(uri);
+    let req = match body {
+        Some(v) => b
+            .header("content-type", "application/json")
+            .body(Body::from(v.to_string()))
+            .unwrap(),
+        None => b.body(Body::empty()).unwrap(),
+    };
+    send(app, req).await
+}
+
+/// Every error is JSON with the status in it.
+fn assert_err(r: &Resp, status: StatusCode) -> String {
+    assert_eq!(r.status, status, "{}", String::from_utf8_lossy(&r.body));
+    assert!(r.ctype.starts_with("application/json"), "{}", r.ctype);
+    let v = r.json();
+    assert_eq!(v["status"], status.as_u16());
+    let m = v["error"].as_str().unwrap().to_string();
+    assert!(!m.is_empty() && !m.contains('\n'));
+    m
+}
+
+fn workdir() -> tempfile::TempDir {
+    tempfile::tempdir().unwrap()
+}
+
+fn png(w: u32, h: u32) -> Vec<u8> {
+    let img = image::RgbImage::from_fn(w, h, |x, y| {
+        image::Rgb([(x % 256) as u8, (y % 256) as u8, 90])
+    });
+    let mut out = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png).unwrap();
+    out.into_inner()
+}
+
+async fn phantom(app: &Router) -> String {
+    let r = call(
+        app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "phantom", "seed": 1})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    assert_eq!(v["structures"].as_array().unwrap().len(), 5);
+    v["id"].as_str().unwrap().to_string()
+}
+
+async fn segment_and_wait(app: &Router, id: &str) {
+    let r = call(app, "POST", &format!("/api/sessions/{id}/segment"), None).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED);
+    for _ in 0..600 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let s = call(app, "GET", &format!("/api/sessions/{id}"), None)
+            .await
+            .json();
+        if s["running"] == false {
+            assert_eq!(s["segmented"], true, "{s}");
+            assert_eq!(s["model"], true, "{s}");
+            return;
+        }
+    }
+    panic!("segmentation did not finish");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn static_assets_health_and_openapi() {
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let r = call(&app, "GET", "/", None).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert!(r.ctype.starts_with("text/html"));
+    assert!(String::from_utf8_lossy(&r.body).contains("eyeforge workbench"));
+    for f in ["/app.js", "/gl.js", "/style.css"] {
+        assert_eq!(
+            call(&app, "GET", f, None).await.status,
+            StatusCode::OK,
+            "{f}"
+        );
+    }
+    assert_eq!(
+        call(&app, "GET", "/api/health", None).await.json()["ok"],
+        true
+    );
+    let doc = call(&app, "GET", "/api/openapi.json", None).await.json();
+    assert_eq!(doc["openapi"], "3.0.3");
+    let paths = doc["paths"].as_object().unwrap();
+    for p in [
+        "/api/sessions",
+        "/api/sessions/upload",
+        "/api/sessions/{id}/ws",
+        "/api/sessions/{id}/features/{structure}/{index}",
+        "/api/sessions/{id}/save",
+        "/api/sessions/{id}/surfaces",
+    ] {
+        assert!(paths.contains_key(p), "{p}");
+    }
+    let params = call(&app, "GET", "/api/parameters", None).await.json();
+    assert!(params
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|p| p["key"] == "sigma" && p["unit"] == "px"));
+    let eyes = call(&app, "GET", "/api/schematic-eyes", None).await.json();
+    assert!(eyes.as_array().unwrap().contains(&json!("navarro")));
+    // Unknown API paths and static files: JSON 404, traversal in the URL finds nothing.
+    assert_err(
+        &call(&app, "GET", "/api/nope", None).await,
+        StatusCode::NOT_FOUND,
+    );
+    for u in [
+        "/nope.js",
+        "/%2e%2e/%2e%2e/etc/passwd",
+        "/../Cargo.toml",
+        "/..%2fCargo.toml",
+    ] {
+        let r = call(&app, "GET", u, None).await;
+        assert_eq!(r.status, StatusCode::NOT_FOUND, "{u}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_requests_are_json_errors() {
+    let dir = workdir();
+    std::fs::write(
+        dir.path().join("broken.png"),
+        b"\x89PNG\r\n\x1a\nthis is not a png",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("big.png"), png(300, 300)).unwrap();
+    std::fs::write(dir.path().join("ok.png"), png(40, 30)).unwrap();
+    let outside = workdir();
+    std::fs::write(outside.path().join("secret.png"), png(8, 8)).unwrap();
+    std::os::unix::fs::symlink(outside.path(), dir.path().join("escape")).unwrap();
+    let opts = ServeOptions {
+        max_upload_bytes: 64 * 1024,
+        max_pixels: 200 * 200,
+        max_sessions: 4,
+    };
+    let app = app(dir.path(), opts).unwrap();
+    // Malformed JSON, wrong type, unknown field, no content type.
+    let r = send(
+        &app,
+        Request::post("/api/sessions")
+            .header("content-type", "application/json")
+            .body(Body::from("{not json"))
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::BAD_REQUEST);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "phantom", "seed": "x"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "file", "path": "ok.png", "extra": 1})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    let r = send(
+        &app,
+        Request::post("/api/sessions")
+            .body(Body::from("{}"))
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNSUPPORTED_MEDIA_TYPE);
+    // Unknown session on every kind of route.
+    for (m, u) in [
+        ("GET", "/api/sessions/0123456789abcdef0123456789abcdef"),
+        ("GET", "/api/sessions/nope/overlay"),
+        ("POST", "/api/sessions/nope/segment"),
+        ("GET", "/api/sessions/nope/model.json"),
+        ("DELETE", "/api/sessions/nope"),
+        ("GET", "/api/sessions/nope/ws"),
+    ] {
+        let r = call(&app, m, u, None).await;
+        if u.ends_with("/ws") {
+            // Without upgrade headers axum rejects before the handler; still no success.
+            assert!(r.status.is_client_error(), "{u}: {}", r.status);
+        } else {
+            assert_err(&r, StatusCode::NOT_FOUND);
+        }
+    }
+    // Path traversal in every form, and a symlink escape.
+    for p in [
+        "../x.png",
+        "a/../../x.png",
+        "/etc/passwd",
+        "%2e%2e%2fx.png",
+        "..%2fx.png",
+        "escape/secret.png",
+        "..\\x.png",
+    ] {
+        let r = call(
+            &app,
+            "POST",
+            "/api/sessions",
+            Some(json!({"source": "file", "path": p})),
+        )
+        .await;
+        let m = assert_err(&r, StatusCode::FORBIDDEN);
+        assert!(
+            m.contains("working directory") || m.contains("refused"),
+            "{p}: {m}"
+        );
+    }
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "spec", "path": "../spec.toml"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::FORBIDDEN);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "file", "path": "missing.png"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::NOT_FOUND);
+    // An image that does not decode, from the directory and by upload.
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "file", "path": "broken.png"})),
+    )
+    .await;
+    let m = assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(m.contains("broken.png"), "{m}");
+    let r = send(
+        &app,
+        Request::post("/api/sessions/upload?name=x.png")
+            .body(Body::from("GIF89a-garbage"))
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    // Too many pixels (300 × 300 > 200 × 200) and too many bytes.
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "file", "path": "big.png"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::PAYLOAD_TOO_LARGE);
+    let r = send(
+        &app,
+        Request::post("/api/sessions/upload?name=big.png")
+            .body(Body::from(vec![0u8; 100 * 1024]))
+            .unwrap(),
+    )
+    .await;
+    let m = assert_err(&r, StatusCode::PAYLOAD_TOO_LARGE);
+    assert!(m.contains("limit"), "{m}");
+    // Bad upload names.
+    for n in ["../x.png", "x.exe", ".hidden.png", "a%2fb.png"] {
+        let r = send(
+            &app,
+            Request::post(format!("/api/sessions/upload?name={n}"))
+                .body(Body::from(png(8, 8)))
+                .unwrap(),
+        )
+        .await;
+        assert_err(&r, StatusCode::BAD_REQUEST);
+    }
+    // A good upload, then bad edits on it.
+    let r = send(
+        &app,
+        Request::post("/api/sessions/upload?name=ok.png")
+            .body(Body::from(png(40, 30)))
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::CREATED);
+    let id = r.json()["id"].as_str().unwrap().to_string();
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    let r = call(
+        &app,
+        "PUT",
+        &u("/structures/lens"),
+        Some(json!({"init": [{"circle": [500, 500, 3]}], "evolve": "grow"})),
+    )
+    .await;
+    let m = assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(m.contains("outside"), "{m}");
+    let r = call(
+        &app,
+        "PUT",
+        &u("/structures/lens"),
+        Some(json!({"init": [{"circle": [20, 15, 5]}], "evolve": "grow", "params": {"sigma": -1}})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    let r = call(
+        &app,
+        "PUT",
+        &u("/structures/bad%20name"),
+        Some(json!({"init": [{"circle": [20, 15, 5]}], "evolve": "grow"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::BAD_REQUEST);
+    let r = call(
+        &app,
+        "POST",
+        &u("/features"),
+        Some(json!({"structure": "lens", "x": 1, "y": 1})),
+    )
+    .await;
+    assert_err(&r, StatusCode::CONFLICT);
+    assert_err(
+        &call(&app, "GET", &u("/model.json"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "GET", &u("/surfaces"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "GET", &u("/segmentation"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "POST", &u("/segment"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "POST", &u("/save"), Some(json!({"dir": "s"}))).await,
+        StatusCode::CONFLICT,
+    );
+    let r = call(
+        &app,
+        "PUT",
+        &u("/structures/lens"),
+        Some(json!({"init": [{"circle": [20, 15, 5]}], "evolve": "grow"})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    assert_err(
+        &call(&app, "DELETE", &u("/structures/iris"), None).await,
+        StatusCode::NOT_FOUND,
+    );
+    assert_err(
+        &call(&app, "GET", &u("/surfaces?max_edge_mm=abc"), None).await,
+        StatusCode::BAD_REQUEST,
+    );
+    // The server is still fine.
+    assert_eq!(
+        call(&app, "GET", "/api/health", None).await.status,
+        StatusCode::OK
+    );
+    // Session limit: the least recently used idle session is dropped, never an error.
+    for _ in 0..6 {
+        let r = send(
+            &app,
+            Request::post("/api/sessions/upload?name=ok.png")
+                .body(Body::from(png(40, 30)))
+                .unwrap(),
+        )
+        .await;
+        assert_eq!(r.status, StatusCode::CREATED);
+    }
+    assert_err(
+        &call(&app, "GET", &u(""), None).await,
+        StatusCode::NOT_FOUND,
+    );
+}
+
+/// The whole session on a phantom through the API, and `eyeforge build` (the library call
+/// the CLI makes) on the saved session gives the same model.json.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn phantom_session_end_to_end_and_build_reproduces_it() {
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let id = phantom(&app).await;
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    let r = call(&app, "GET", &u("/image"), None).await;
+    assert_eq!(r.ctype, "image/png");
+    assert!(r.body.starts_with(b"\x89PNG"));
+    let spec = call(&app, "GET", &u("/spec"), None).await.json();
+    assert!(spec["toml"]
+        .as_str()
+        .unwrap()
+        .contains("features = \"features.json\""));
+    segment_and_wait(&app, &id).await;
+    let seg = call(&app, "GET", &u("/segmentation"), None).await.json();
+    let lens = seg["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "lens")
+        .unwrap();
+    let pts = lens["contours"][0]["points"].as_array().unwrap();
+    let on = &pts[pts.len() / 3];
+    let (x, y) = (on[0].as_f64().unwrap(), on[1].as_f64().unwrap());
+    // A point 2 px off the lens contour snaps; the lens centre (far from it) does not.
+    let r = call(
+        &app,
+        "POST",
+        &u("/features"),
+        Some(json!({"structure": "lens", "x": x + 2.0, "y": y})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    assert_eq!(v["point"]["snapped"], true, "{}", v["point"]);
+    let d = v["point"]["distance_px"].as_f64().unwrap();
+    assert!(d <= 2.0 + 1e-9, "{d}");
+    let pos = &v["point"]["position"];
+    assert!(
+        (pos[0].as_f64().unwrap() - (x + 2.0)).abs() + (pos[1].as_f64().unwrap() - y).abs() > 0.0
+    );
+    assert!(v["server_ms"].as_f64().unwrap() > 0.0);
+    assert!(!v["overlay"]["chains"].as_array().unwrap().is_empty());
+    assert!(v["measurements"]["measurements"].as_array().unwrap().len() >= 10);
+    let (cxs, cys): (Vec<f64>, Vec<f64>) = pts
+        .iter()
+        .map(|p| (p[0].as_f64().unwrap(), p[1].as_f64().unwrap()))
+        .unzip();
+    let cx = cxs.iter().sum::<f64>() / cxs.len() as f64;
+    let cy = cys.iter().sum::<f64>() / cys.len() as f64;
+    let r = call(
+        &app,
+        "POST",
+        &u("/features"),
+        Some(json!({"structure": "lens", "x": cx, "y": cy})),
+    )
+    .await;
+    let v = r.json();
+    assert_eq!(v["point"]["snapped"], false, "{}", v["point"]);
+    assert_eq!(v["point"]["index"], 1);
+    // Move the correction point next to the contour: it snaps now. Then delete it.
+    let r = call(
+        &app,
+        "PUT",
+        &u("/features/lens/1"),
+        Some(json!({"x": x + 1.0, "y": y + 1.0})),
+    )
+    .await;
+    assert_eq!(r.json()["point"]["snapped"], true);
+    let r = call(&app, "DELETE", &u("/features/lens/1"), None).await;
+    assert_eq!(r.status, StatusCode::OK);
+    assert_eq!(r.json()["overlay"]["manual"].as_array().unwrap().len(), 1);
+    assert_err(
+        &call(&app, "DELETE", &u("/features/lens/5"), None).await,
+        StatusCode::NOT_FOUND,
+    );
+    assert_err(
+        &call(
+            &app,
+            "POST",
+            &u("/features"),
+            Some(json!({"structure": "lenz", "x": 1, "y": 1})),
+        )
+        .await,
+        StatusCode::BAD_REQUEST,
+    );
+    assert_err(
+        &call(
+            &app,
+            "POST",
+            &u("/features"),
+            Some(json!({"structure": "lens", "x": -50, "y": 1})),
+        )
+        .await,
+        StatusCode::BAD_REQUEST,
+    );
+    // Axis: the automatic one, a manual one, reset.
+    let ov = call(&app, "GET", &u("/overlay"), None).await.json()["overlay"].clone();
+    let ax = ov["axis"].clone();
+    assert_eq!(ax["manual"], false);
+    let apex = [
+        ax["apex"][0].as_f64().unwrap(),
+        ax["apex"][1].as_f64().unwrap(),
+    ];
+    let pole = [
+        ax["pole"][0].as_f64().unwrap() + 1.5,
+        ax["pole"][1].as_f64().unwrap(),
+    ];
+    let r = call(
+        &app,
+        "PUT",
+        &u("/axis"),
+        Some(json!({"apex": apex, "pole": pole})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    assert_eq!(v["overlay"]["axis"]["manual"], true);
+    assert_ne!(v["overlay"]["axis"]["angle_deg"], ax["angle_deg"]);
+    let r = call(
+        &app,
+        "PUT",
+        &u("/axis"),
+        Some(json!({"apex": apex, "pole": apex})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    let r = call(&app, "DELETE", &u("/axis"), None).await;
+    assert_eq!(r.json()["overlay"]["axis"]["angle_deg"], ax["angle_deg"]);
+    // Measurements with norms; surfaces in both formats; report.
+    let m = call(&app, "GET", &u("/measurements"), None).await.json();
+    let al = m["measurements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["quantity"] == "axial_length")
+        .unwrap()
+        .clone();
+    assert!(
+        (al["value_mm"].as_f64().unwrap() - 24.7).abs() < 0.5,
+        "{al}"
+    );
+    assert!(!al["norms"].as_array().unwrap().is_empty());
+    let r = call(
+        &app,
+        "GET",
+        &u("/surfaces?format=bin&max_edge_mm=1.0"),
+        None,
+    )
+    .await;
+    assert_eq!(&r.body[..4], b"EFS1");
+    let n = u32::from_le_bytes(r.body[4..8].try_into().unwrap());
+    let j = call(
+        &app,
+        "GET",
+        &u("/surfaces?format=json&max_edge_mm=1.0"),
+        None,
+    )
+    .await
+    .json();
+    let surfaces = j["surfaces"].as_array().unwrap();
+    assert_eq!(surfaces.len() as u32, n);
+    assert!(n >= 6);
+    let vcount: usize = surfaces
+        .iter()
+        .map(|s| s["vertices"].as_array().unwrap().len())
+        .sum();
+    let tcount: usize = surfaces
+        .iter()
+        .map(|s| s["triangles"].as_array().unwrap().len())
+        .sum();
+    let name_bytes: usize = surfaces
+        .iter()
+        .map(|s| (s["tissue"].as_str().unwrap().len() + 3) / 4 * 4)
+        .sum();
+    assert_eq!(
+        r.body.len(),
+        8 + surfaces.len() * 12 + name_bytes + 12 * vcount + 12 * tcount
+    );
+    assert_err(
+        &call(&app, "GET", &u("/surfaces?format=stl"), None).await,
+        StatusCode::BAD_REQUEST,
+    );
+    assert_err(
+        &call(&app, "GET", &u("/surfaces?max_edge_mm=0.001"), None).await,
+        StatusCode::BAD_REQUEST,
+    );
+    let r = call(&app, "GET", &u("/report.html"), None).await;
+    assert!(r.ctype.starts_with("text/html"));
+    assert!(String::from_utf8_lossy(&r.body).contains("<table"));
+    // Save: traversal refused, a foreign directory kept, then saved.
+    for d in ["../out", "/tmp/out", "%2e%2e", "a/../../b"] {
+        assert_err(
+            &call(&app, "POST", &u("/save"), Some(json!({"dir": d}))).await,
+            StatusCode::FORBIDDEN,
+        );
+    }
+    std::fs::create_dir(dir.path().join("mine")).unwrap();
+    std::fs::write(dir.path().join("mine/keep.txt"), b"x").unwrap();
+    assert_err(
+        &call(&app, "POST", &u("/save"), Some(json!({"dir": "mine"}))).await,
+        StatusCode::CONFLICT,
+    );
+    assert!(dir.path().join("mine/keep.txt").is_file());
+    let r = call(&app, "POST", &u("/save"), Some(json!({"dir": "saved/s1"}))).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let model_json = call(&app, "GET", &u("/model.json"), None).await;
+    assert_eq!(model_json.status, StatusCode::OK);
+    // The CLI's path: plan_file + run + the model.json writer.
+    let spec_path = dir.path().join("saved/s1/spec.toml");
+    let plan = eyeforge_pipeline::build::plan_file(&spec_path, None).unwrap();
+    assert_eq!(plan.model.features.0["lens"].len(), 1);
+    let built = tokio::task::spawn_blocking(move || {
+        eyeforge_pipeline::build::run(&plan, &Default::default(), &mut |_| {
+            eyeforge_levelset::Control::Continue
+        })
+        .unwrap()
+    })
+    .await
+    .unwrap();
+    let cli = serde_json::to_string_pretty(&built.model).unwrap();
+    assert!(
+        cli == String::from_utf8(model_json.body.clone()).unwrap(),
+        "model.json differs from eyeforge build's"
+    );
+    // Downloads of the spec and features equal the saved files.
+    let t = call(&app, "GET", &u("/spec.toml"), None).await;
+    assert_eq!(t.body, std::fs::read(&spec_path).unwrap());
+    let f = call(&app, "GET", &u("/features.json"), None).await;
+    assert_eq!(
+        f.body,
+        std::fs::read(dir.path().join("saved/s1/features.json")).unwrap()
+    );
+    // Reopen it: same spec and features.
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "spec", "path": "saved/s1/spec.toml"})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let id2 = r.json()["id"].as_str().unwrap().to_string();
+    assert_ne!(id2, id);
+    let t2 = call(&app, "GET", &format!("/api/sessions/{id2}/spec.toml"), None).await;
+    assert_eq!(t2.body, t.body);
+    let f2 = call(
+        &app,
+        "GET",
+        &format!("/api/sessions/{id2}/features.json"),
+        None,
+    )
+    .await;
+    assert_eq!(f2.body, f.body);
+    // Saving again over a saved session replaces it; the files list shows both.
+    let r = call(&app, "POST", &u("/save"), Some(json!({"dir": "saved/s1"}))).await;
+    assert_eq!(r.status, StatusCode::OK);
+    let files = call(&app, "GET", "/api/files", None).await.json();
+    assert!(files["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f["path"] == "saved/s1/spec.toml" && f["kind"] == "spec"));
+    // Sessions are separate: the reopened one has no model until it is segmented.
+    assert_err(
+        &call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{id2}/model.json"),
+            None,
+        )
+        .await,
+        StatusCode::CONFLICT,
+    );
+    assert_eq!(
+        call(&app, "DELETE", &u(""), None).await.status,
+        StatusCode::NO_CONTENT
+    );
+    assert_err(
+        &call(&app, "GET", &u(""), None).await,
+        StatusCode::NOT_FOUND,
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn schematic_session_has_a_model_and_no_image() {
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "schematic", "eye": "navarro"})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::CREATED);
+    let id = r.json()["id"].as_str().unwrap().to_string();
+    let m = call(
+        &app,
+        "GET",
+        &format!("/api/sessions/{id}/measurements"),
+        None,
+    )
+    .await
+    .json();
+    let acd = m["measurements"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["quantity"] == "anterior_chamber_depth")
+        .unwrap()
+        .clone();
+    assert!(
+        (acd["value_mm"].as_f64().unwrap() - 3.05).abs() < 0.01,
+        "{acd}"
+    );
+    let j = call(&app, "GET", &format!("/api/sessions/{id}/model.json"), None).await;
+    let want = serde_json::to_string_pretty(
+        &eyeforge_pipeline::build::schematic_model(eyeforge_model::SchematicEye::Navarro, None)
+            .unwrap(),
+    )
+    .unwrap();
+    assert!(
+        j.body == want.as_bytes(),
+        "model.json differs from eyeforge schematic's"
+    );
+    assert_err(
+        &call(&app, "GET", &format!("/api/sessions/{id}/image"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "POST", &format!("/api/sessions/{id}/segment"), None).await,
+        StatusCode::CONFLICT,
+    );
+    let r = call(
+        &app,
+        "GET",
+        &format!("/api/sessions/{id}/report.html"),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::OK);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "schematic", "eye": "nope"})),
+    )
+    .await;
+    assert_err(&r, StatusCode::BAD_REQUEST);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "schematic", "eye": "navarro", "axial_length": 3.0})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "phantom", "px_per_mm": 500.0})),
+    )
+    .await;
+    assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+}
+
+/// The WebSocket streams frames at ≥ 10/s while a segmentation runs, and stops it on request.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn websocket_streams_frames_and_stops() {
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::Message;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(eyeforge_serve::serve(listener, app.clone()));
+    let id = phantom(&app).await;
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/sessions/{id}/ws"))
+        .await
+        .unwrap();
+    let first: Value =
+        serde_json::from_str(ws.next().await.unwrap().unwrap().to_text().unwrap()).unwrap();
+    assert_eq!(first["type"], "hello");
+    assert_eq!(
+        call(&app, "POST", &format!("/api/sessions/{id}/segment"), None)
+            .await
+            .status,
+        StatusCode::ACCEPTED
+    );
+    // A second start while running is a conflict.
+    assert_err(
+        &call(&app, "POST", &format!("/api/sessions/{id}/segment"), None).await,
+        StatusCode::CONFLICT,
+    );
+    let (mut frames, mut finished, mut done) = (0, 0, None);
+    while let Some(Ok(m)) = tokio::time::timeout(Duration::from_secs(120), ws.next())
+        .await
+        .unwrap()
+    {
+        let Message::Text(t) = m else { continue };
+        let v: Value = serde_json::from_str(t.as_str()).unwrap();
+        match v["type"].as_str().unwrap() {
+            "frame" => {
+                frames += 1;
+                assert!(!v["contours"].as_array().unwrap().is_empty());
+            }
+            "finished" => finished += 1,
+            "done" => {
+                done = Some(v);
+                break;
+            }
+            "error" => panic!("{v}"),
+            _ => {}
+        }
+    }
+    let done = done.unwrap();
+    assert_eq!(finished, 5);
+    assert_eq!(done["frames"], frames);
+    let fps = done["frames_per_second"].as_f64().unwrap();
+    eprintln!(
+        "segmentation streamed {frames} frames in {:.2} s: {fps:.1} frames/s",
+        done["seconds"].as_f64().unwrap()
+    );
+    assert!(fps >= 10.0, "{fps} frames/s");
+    assert_eq!(done["model"], true);
+    // Again, and stop it at the first frame.
+    assert_eq!(
+        call(&app, "POST", &format!("/api/sessions/{id}/segment"), None)
+            .await
+            .status,
+        StatusCode::ACCEPTED
+    );
+    let mut stopped = false;
+    while let Some(Ok(m)) = tokio::time::timeout(Duration::from_secs(120), ws.next())
+        .await
+        .unwrap()
+    {
+        let Message::Text(t) = m else { continue };
+        let v: Value = serde_json::from_str(t.as_str()).unwrap();
+        match v["type"].as_str().unwrap() {
+            "frame" => ws
+                .send(Message::Text(json!({"type": "stop"}).to_string().into()))
+                .await
+                .unwrap(),
+            "stopped" => {
+                stopped = true;
+                break;
+            }
+            "done" => panic!("not stopped"),
+            _ => {}
+        }
+    }
+    assert!(stopped);
+    let s = call(&app, "GET", &format!("/api/sessions/{id}"), None)
+        .await
+        .json();
+    assert_eq!(s["running"], false);
+    // The earlier results are kept.
+    assert_eq!(s["model"], true);
+}
+
+/// `EYEFORGE_REQUIRE_E2E=1` runs the browser test (crates/serve/e2e/run.sh); otherwise it is
+/// skipped with a message.
+#[test]
+fn browser_end_to_end() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("e2e/run.sh");
+    if std::env::var("EYEFORGE_REQUIRE_E2E").as_deref() != Ok("1") {
+        eprintln!(
+            "skipped: browser end-to-end test (set EYEFORGE_REQUIRE_E2E=1 to run {})",
+            script.display()
+        );
+        return;
+    }
+    let st = std::process::Command::new("bash")
+        .arg(&script)
+        .status()
+        .unwrap();
+    assert!(st.success(), "{} failed", script.display());
+}
