@@ -212,6 +212,7 @@ async function applyEdit(reply, t0) {
   await refreshSurfaces();
   const t2 = performance.now();
   S.lastEdit = { point: reply.point, server_ms: reply.server_ms, overlay_ms: t1 - t0, total_ms: t2 - t0 };
+  S.edits = (S.edits || 0) + 1;
   const p = reply.point;
   $("edit-text").textContent = (p ? `${p.structure}#${p.index}: ${p.snapped ? "snapped to the contour" : "kept as a correction point"}${p.distance_px != null ? ` (${p.distance_px.toFixed(1)} px from it)` : ""}; ` : "")
     + `model ${reply.server_ms.toFixed(0)} ms on the server, spline ${(t1 - t0).toFixed(0)} ms, 3D ${(t2 - t0).toFixed(0)} ms`;
@@ -280,8 +281,8 @@ function draw() {
   if (ov) {
     cx.strokeStyle = "rgba(255,255,255,0.9)"; cx.lineWidth = 1.2;
     for (const c of ov.chains) for (const side of c.sides) { path(side, false); cx.stroke(); }
-    cx.fillStyle = "#ff1744";
-    for (const c of ov.chains) for (const side of c.knots) for (const p of side) { const q = toScr(p); cx.fillRect(q[0] - 2, q[1] - 2, 4, 4); }
+    cx.fillStyle = "rgba(255,23,68,0.8)";
+    for (const c of ov.chains) for (const side of c.knots) for (const p of side) { const q = toScr(p); cx.fillRect(q[0] - 1.5, q[1] - 1.5, 3, 3); }
     if (ov.axis) {
       const a = ov.axis, d = a.direction, L = Math.max(S.img.width, S.img.height);
       cx.setLineDash([8, 5]); cx.strokeStyle = ov.axis.manual ? "#ffea00" : "#fff"; cx.lineWidth = 1.5;
@@ -358,6 +359,8 @@ window.addEventListener("mouseup", () => {
   if (d.kind === "axis") { const a = S.overlay.axis; setAxis(a.apex, a.pole); }
 });
 window.addEventListener("resize", () => { draw(); S.viewer && S.viewer.draw(); });
+
+S.draw = draw;
 
 // ---------- controls ----------
 $("btn-phantom").onclick = () => openSession({ source: "phantom", seed: Number($("ph-seed").value), style: $("ph-style").value, px_per_mm: Number($("ph-ppm").value) });

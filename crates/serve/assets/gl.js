@@ -100,7 +100,7 @@ void main() {
       this.resetView();
       this.attach();
     }
-    resetView() { this.yaw = -0.9; this.pitch = 0.35; this.dist = null; this.draw(); }
+    resetView() { this.yaw = -1.25; this.pitch = 0.3; this.dist = null; if (this.radius) this.dist = this.radius * 2.1; this.draw(); }
     attach() {
       let drag = null;
       this.canvas.addEventListener("mousedown", e => { drag = [e.clientX, e.clientY]; });
@@ -119,6 +119,7 @@ void main() {
       for (const m of this.meshes) { gl.deleteBuffer(m.vb); gl.deleteBuffer(m.nb); gl.deleteBuffer(m.ib); }
       const old = new Map(this.meshes.map(m => [m.name, m]));
       this.meshes = []; let lo = [1e9, 1e9, 1e9], hi = [-1e9, -1e9, -1e9];
+      if (!list.length) { this.centre = null; this.dist = null; this.draw(); return; }
       for (const s of list) {
         for (let i = 0; i < s.pos.length; i += 3) for (let k = 0; k < 3; k++) {
           lo[k] = Math.min(lo[k], s.pos[i + k]); hi[k] = Math.max(hi[k], s.pos[i + k]);
@@ -135,7 +136,7 @@ void main() {
       }
       this.centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
       this.radius = Math.max(1, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);
-      if (!this.dist) this.dist = this.radius * 2.6;
+      if (!this.dist) this.dist = this.radius * 2.1;
       this.draw();
     }
     draw() {
@@ -155,15 +156,21 @@ void main() {
       gl.uniformMatrix4fv(this.loc.mvp, false, mat4mul(proj, view));
       gl.uniform3f(this.loc.light, eye[0] - ce[0] + 3, eye[1] - ce[1] + 8, eye[2] - ce[2]);
       gl.uniform1f(this.loc.cut, this.cutaway ? 1 : 0);
-      gl.uniform3f(this.loc.cutN, Math.sin(this.yaw), 0, Math.cos(this.yaw));
-      for (const m of this.meshes) {
-        if (!m.visible) continue;
+      // The cut plane contains the symmetry axis (model z) and faces the camera.
+      const nx = eye[0] - ce[0], ny = eye[1] - ce[1], nl = Math.hypot(nx, ny) || 1;
+      gl.uniform3f(this.loc.cutN, nx / nl, ny / nl, 0);
+      // Neighbouring tissues share their interface surfaces: a per-tissue depth offset
+      // decides which colour shows there instead of z-fighting.
+      gl.enable(gl.POLYGON_OFFSET_FILL);
+      this.meshes.forEach((m, i) => {
+        if (!m.visible) return;
+        gl.polygonOffset(1, 4 * (this.meshes.length - i));
         gl.uniform3fv(this.loc.colour, m.colour);
         gl.bindBuffer(gl.ARRAY_BUFFER, m.vb); gl.enableVertexAttribArray(this.loc.pos); gl.vertexAttribPointer(this.loc.pos, 3, gl.FLOAT, false, 0, 0);
         gl.bindBuffer(gl.ARRAY_BUFFER, m.nb); gl.enableVertexAttribArray(this.loc.nrm); gl.vertexAttribPointer(this.loc.nrm, 3, gl.FLOAT, false, 0, 0);
         gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, m.ib);
         gl.drawElements(gl.TRIANGLES, m.count, this.ext32 ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT, 0);
-      }
+      });
     }
   }
   return { Viewer, parseSurfaces };

@@ -1,0 +1,202 @@
+// Browser end-to-end test of the workbench: a whole session on a phantom in headless
+// Chromium (Debian's /usr/bin/chromium, driven by playwright-core).
+//
+//   node e2e.mjs            (env: EYEFORGE_BIN = the eyeforge binary, CHROMIUM = the browser,
+//                            EYEFORGE_SCREENSHOTS = directory for the PNG screenshots)
+//
+// Places a region, segments (frames streamed over the WebSocket), adds and drags a feature
+// point and checks it snapped, checks the 3D canvas has drawn pixels, downloads model.json and
+// compares it byte for byte with what `eyeforge build` writes for the saved spec + features.
+// Prints the timing table of the edits (median of several) and the frame rate.
+import { spawn, execFileSync } from "node:child_process";
+import fs from "node:fs";
+import os from "node:os";
+import path from "node:path";
+import { chromium } from "playwright-core";
+
+const here = path.dirname(new URL(import.meta.url).pathname);
+const bin = process.env.EYEFORGE_BIN || path.resolve(here, "../../../target/release/eyeforge");
+const browserPath = process.env.CHROMIUM || "/usr/bin/chromium";
+const shots = process.env.EYEFORGE_SCREENSHOTS || "";
+const work = fs.mkdtempSync(path.join(os.tmpdir(), "eyeforge-e2e-"));
+const profile = fs.mkdtempSync(path.join(os.tmpdir(), "eyeforge-e2e-profile-"));
+
+function fail(msg) { console.error("e2e FAILED: " + msg); cleanup(); process.exit(1); }
+function check(cond, msg) { if (!cond) fail(msg); console.log("ok   " + msg); }
+const median = xs => { const s = [...xs].sort((a, b) => a - b); return s.length ? (s.length % 2 ? s[(s.length - 1) / 2] : (s[s.length / 2 - 1] + s[s.length / 2]) / 2) : NaN; };
+
+let server = null, browser = null;
+
+// A screenshot scaled by `scale` in the page (smaller PNG files for the docs).
+async function shot(page, target, file, scale) {
+  const buf = await target.screenshot();
+  const data = await page.evaluate(async ([b64, k]) => {
+    const im = new Image(); im.src = "data:image/png;base64," + b64; await im.decode();
+    const c = document.createElement("canvas"); c.width = Math.round(im.width * k); c.height = Math.round(im.height * k);
+    const g = c.getContext("2d"); g.imageSmoothingQuality = "high"; g.drawImage(im, 0, 0, c.width, c.height);
+    return c.toDataURL("image/png").split(",")[1];
+  }, [buf.toString("base64"), scale]);
+  fs.writeFileSync(path.join(shots, file), Buffer.from(data, "base64"));
+}
+function cleanup() {
+  try { if (browser) browser.close(); } catch (_) { }
+  if (server) server.kill("SIGINT");
+  try { fs.rmSync(profile, { recursive: true, force: true }); } catch (_) { }
+}
+
+async function startServer() {
+  server = spawn(bin, ["serve", "--port", "0", work], { stdio: ["ignore", "pipe", "pipe"] });
+  return await new Promise((resolve, reject) => {
+    let err = "";
+    const t = setTimeout(() => reject(new Error("server did not start: " + err)), 30000);
+    server.stderr.on("data", d => {
+      err += d;
+      const m = /listening on (http:\/\/[0-9.:]+)\//.exec(err);
+      if (m) { clearTimeout(t); resolve(m[1]); }
+    });
+    server.on("exit", c => reject(new Error(`server exited ${c}: ${err}`)));
+  });
+}
+
+async function main() {
+  const base = await startServer();
+  console.log(`server ${base}, working directory ${work}`);
+  // A fresh profile directory (the --user-data-dir of the launch).
+  const ctx = await chromium.launchPersistentContext(profile, {
+    executablePath: browserPath, headless: true,
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--disable-background-networking",
+      "--disable-component-update", "--disable-sync", "--no-first-run",
+      "--use-angle=swiftshader", "--enable-unsafe-swiftshader"],
+    viewport: { width: 1280, height: 760 }, acceptDownloads: true,
+  });
+  browser = ctx;
+  const page = ctx.pages()[0] || await ctx.newPage();
+  const errors = [];
+  page.on("pageerror", e => errors.push(String(e)));
+  page.on("console", m => { if (m.type() === "error") errors.push(m.text()); });
+  await page.goto(base + "/");
+  await page.waitForSelector("body[data-ready='1']", { timeout: 20000 });
+
+  // 1. A phantom session.
+  await page.click("#btn-phantom");
+  await page.waitForFunction(() => window.__wb.img && document.querySelectorAll("#structure option").length === 5, null, { timeout: 60000 });
+  check(true, "phantom session opened with its 5 structures");
+
+  // 2. Place a region: the lens init replaced by a circle drawn with the mouse.
+  const lensInit = await page.evaluate(() => {
+    const st = window.__wb.info.structures.find(s => s.name === "lens");
+    const pts = st.init.flatMap(sh => sh.polygon || []);
+    const cx = pts.reduce((a, p) => a + p[0], 0) / pts.length, cy = pts.reduce((a, p) => a + p[1], 0) / pts.length;
+    const r = Math.min(...pts.map(p => Math.hypot(p[0] - cx, p[1] - cy))) * 0.7;
+    return { cx, cy, r };
+  });
+  await page.selectOption("#structure", "lens");
+  await page.check("input[name=evolve][value=grow]");
+  await page.check("input[name=tool][value=circle]");
+  const scr = async p => page.evaluate(([x, y]) => {
+    const r = document.getElementById("image-canvas").getBoundingClientRect(), v = window.__wb.view;
+    return [r.left + (x + 0.5) * v.s + v.x, r.top + (y + 0.5) * v.s + v.y];
+  }, p);
+  let a = await scr([lensInit.cx, lensInit.cy]), b = await scr([lensInit.cx + lensInit.r, lensInit.cy]);
+  await page.mouse.move(a[0], a[1]); await page.mouse.down(); await page.mouse.move(b[0], b[1], { steps: 5 }); await page.mouse.up();
+  await page.waitForFunction(() => { const st = window.__wb.info.structures.find(s => s.name === "lens"); return st.init.length === 1 && st.init[0].circle; }, null, { timeout: 10000 });
+  check(true, "lens init region drawn as a circle (server accepted it)");
+
+  // 3. Segment, watch the frames.
+  await page.click("#btn-segment");
+  await page.waitForFunction(() => window.__wb.lastDone, null, { timeout: 180000 });
+  const done = await page.evaluate(() => window.__wb.lastDone);
+  const framesSeen = await page.evaluate(() => window.__wb.frames);
+  check(done.model === true, `segmented and model built (${done.seconds.toFixed(2)} s)`);
+  check(framesSeen >= 5 && done.frames_per_second >= 10, `frames streamed: ${framesSeen} received, ${done.frames_per_second.toFixed(1)} frames/s on the server`);
+  await page.waitForFunction(() => window.__wb.overlay && window.__wb.viewer && window.__wb.viewer.meshes.length >= 6, null, { timeout: 30000 });
+  if (shots) await shot(page, page, "workbench-segmented.png", 0.5);
+
+  // 4. Feature points: one near the lens contour (snaps), one far (correction), drag.
+  await page.selectOption("#feature-structure", "lens");
+  await page.check("input[name=tool][value=point]");
+  const contour = await page.evaluate(() => window.__wb.contours.lens[0].points);
+  const edits = [];
+  const waitEdit = async n => { await page.waitForFunction(k => window.__wb.edits >= k, n, { timeout: 20000 }); return page.evaluate(() => window.__wb.lastEdit); };
+  await page.evaluate(() => { window.__wb.edits = 0; });
+  const near = contour[Math.floor(contour.length / 4)];
+  a = await scr([near[0] + 2, near[1]]);
+  await page.mouse.click(a[0], a[1]);
+  let e = await waitEdit(1); edits.push(e);
+  check(e.point && e.point.snapped === true && e.point.index === 0, `point 2 px from the contour snapped (moved ${e.point.distance_px.toFixed(2)} px onto it)`);
+  a = await scr([lensInit.cx, lensInit.cy]);
+  await page.mouse.click(a[0], a[1]);
+  e = await waitEdit(2); edits.push(e);
+  check(e.point && e.point.snapped === false, "point at the lens centre kept as a correction point");
+  // Drag the correction point next to another contour point: it snaps.
+  const other = contour[Math.floor(contour.length / 2)];
+  b = await scr([other[0] + 1, other[1] - 1]);
+  await page.mouse.move(a[0], a[1]); await page.mouse.down(); await page.mouse.move(b[0], b[1], { steps: 8 }); await page.mouse.up();
+  e = await waitEdit(3); edits.push(e);
+  check(e.point && e.point.snapped === true && e.point.index === 1, "dragged point snapped onto the contour");
+  const drawn = await page.evaluate(() => window.__wb.overlay.manual.map(p => p.snapped));
+  check(drawn.length === 2 && drawn.every(x => x), "overlay shows both points as snapped");
+  // More edits for the timing table: move point 0 back and forth.
+  for (let i = 0; i < 6; i++) {
+    const q = contour[Math.floor(contour.length / 4) + (i % 2 ? 3 : 0)];
+    const p0 = await page.evaluate(() => window.__wb.overlay.manual[0].position);
+    const s0 = await scr(p0), s1 = await scr([q[0] + 1.5, q[1]]);
+    await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 3 }); await page.mouse.up();
+    edits.push(await waitEdit(4 + i));
+  }
+  if (shots) {
+    // Zoom on the lens with the points.
+    await page.evaluate(([x, y]) => {
+      const c = document.getElementById("image-canvas"), S = window.__wb, s = 3;
+      S.view = { s, x: c.clientWidth / 2 - (x + 0.5) * s, y: c.clientHeight / 2 - (y + 0.5) * s }; S.draw ? S.draw() : null;
+      c.dispatchEvent(new WheelEvent("wheel", { deltaY: 0, clientX: c.getBoundingClientRect().left + c.clientWidth / 2, clientY: c.getBoundingClientRect().top + c.clientHeight / 2 }));
+    }, [near[0], near[1]]);
+    await shot(page, page.locator("#center"), "workbench-features.png", 0.6);
+  }
+
+  // 5. The 3D canvas has drawn pixels (not the clear colour).
+  const lit = await page.evaluate(() => {
+    const v = window.__wb.viewer; v.draw();
+    const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+    const d = new Uint8Array(w * h * 4); gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, d); let n = 0;
+    for (let i = 0; i < d.length; i += 4) if (Math.abs(d[i] - 28) + Math.abs(d[i + 1] - 36) + Math.abs(d[i + 2] - 38) > 30) n++;
+    return { n, total: w * h };
+  });
+  check(lit.n > 0.05 * lit.total, `3D canvas drawn: ${lit.n} of ${lit.total} pixels differ from the background`);
+  if (shots) await shot(page, page.locator("#right"), "workbench-3d.png", 0.8);
+  check((await page.locator("#measurements tbody tr").count()) >= 10, "measurements table filled");
+
+  // 6. Save, download model.json, compare with `eyeforge build`.
+  await page.fill("#save-dir", "session");
+  await page.click("#btn-save");
+  await page.waitForFunction(() => document.getElementById("save-text").textContent.includes("saved"), null, { timeout: 20000 });
+  const [dl] = await Promise.all([page.waitForEvent("download"), page.click("#dl-model")]);
+  const got = path.join(work, "downloaded-model.json");
+  await dl.saveAs(got);
+  execFileSync(bin, ["build", path.join(work, "session/spec.toml"), "--out", path.join(work, "build"), "--quiet"], { stdio: "inherit" });
+  const want = fs.readFileSync(path.join(work, "build/model.json"));
+  check(Buffer.compare(fs.readFileSync(got), want) === 0, `downloaded model.json equals eyeforge build's (${want.length} bytes)`);
+
+  // 7. Reopen the saved session in a second tab (a separate session).
+  const page2 = await ctx.newPage();
+  await page2.goto(base + "/");
+  await page2.waitForSelector("body[data-ready='1']");
+  await page2.selectOption("#file-list", "session/spec.toml");
+  await page2.click("#btn-open");
+  await page2.waitForFunction(() => window.__wb.img && window.__wb.info.features === 2, null, { timeout: 30000 });
+  const ids = [await page.evaluate(() => window.__wb.id), await page2.evaluate(() => window.__wb.id)];
+  check(ids[0] !== ids[1], "second tab reopened the saved session as a separate session with its 2 feature points");
+
+  check(errors.length === 0, "no JavaScript errors" + (errors.length ? ": " + errors.join("; ") : ""));
+  const col = k => edits.map(x => x[k]);
+  console.log("\nfeature-point edits (n = " + edits.length + "), milliseconds, median [min, max]:");
+  console.log("| step | median | min | max |\n|---|---|---|---|");
+  for (const [k, label] of [["server_ms", "server: snap + model rebuild + overlay"], ["overlay_ms", "round trip until the spline overlay is drawn"], ["total_ms", "round trip until the 3D surfaces are redrawn"]]) {
+    const xs = col(k);
+    console.log(`| ${label} | ${median(xs).toFixed(1)} | ${Math.min(...xs).toFixed(1)} | ${Math.max(...xs).toFixed(1)} |`);
+  }
+  console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
+  console.log("\ne2e PASSED");
+}
+
+main().then(() => { cleanup(); process.exit(0); }, e => fail(e.stack || String(e)));
