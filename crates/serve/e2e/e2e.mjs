@@ -110,7 +110,7 @@ async function main() {
   check(done.model === true, `segmented and model built (${done.seconds.toFixed(2)} s)`);
   check(framesSeen >= 5 && done.frames_per_second >= 10, `frames streamed: ${framesSeen} received, ${done.frames_per_second.toFixed(1)} frames/s on the server`);
   await page.waitForFunction(() => window.__wb.overlay && window.__wb.viewer && window.__wb.viewer.meshes.length >= 6, null, { timeout: 30000 });
-  if (shots) await shot(page, page, "workbench-segmented.png", 0.5);
+  if (shots) await shot(page, page, "workbench-segmented.png", 0.42);
 
   // 4. Feature points: one near the lens contour (snaps), one far (correction), drag.
   await page.selectOption("#feature-structure", "lens");
@@ -151,7 +151,7 @@ async function main() {
       S.view = { s, x: c.clientWidth / 2 - (x + 0.5) * s, y: c.clientHeight / 2 - (y + 0.5) * s }; S.draw ? S.draw() : null;
       c.dispatchEvent(new WheelEvent("wheel", { deltaY: 0, clientX: c.getBoundingClientRect().left + c.clientWidth / 2, clientY: c.getBoundingClientRect().top + c.clientHeight / 2 }));
     }, [near[0], near[1]]);
-    await shot(page, page.locator("#center"), "workbench-features.png", 0.6);
+    await shot(page, page.locator("#center"), "workbench-features.png", 0.45);
   }
 
   // 5. The 3D canvas has drawn pixels (not the clear colour).
