@@ -152,7 +152,9 @@ void main() {
       const ce = this.centre, d = this.dist;
       const eye = [ce[0] + d * Math.cos(this.pitch) * Math.sin(this.yaw), ce[1] + d * Math.sin(this.pitch), ce[2] + d * Math.cos(this.pitch) * Math.cos(this.yaw)];
       const view = lookAt(eye, ce, [0, 1, 0]);
-      const proj = perspective(0.7, c.width / Math.max(1, c.height), d * 0.05, d * 10);
+      // Near and far planes hug the model: depth precision matters where tissues share surfaces.
+      const rr = this.radius * 1.2, near = Math.max(d * 0.02, d - rr), far = d + rr;
+      const proj = perspective(0.7, c.width / Math.max(1, c.height), near, far);
       gl.uniformMatrix4fv(this.loc.mvp, false, mat4mul(proj, view));
       gl.uniform3f(this.loc.light, eye[0] - ce[0] + 3, eye[1] - ce[1] + 8, eye[2] - ce[2]);
       gl.uniform1f(this.loc.cut, this.cutaway ? 1 : 0);

@@ -1,0 +1,133 @@
+//! The workbench's interactive cost: one feature-point edit = snapping + the model rebuild
+//! ([`eyeforge_pipeline::build::build_model`], the same call `eyeforge build` makes) + the
+//! overlay and measurements of the reply + the surfaces for the 3D view, on the demo
+//! phantom (seed 1, 20 px/mm). Also the model rebuild with coarser model options, to show
+//! where the time goes. Prints a table of medians over several runs.
+//!
+//! `cargo bench -p eyeforge-serve --bench edit`
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use eyeforge_pipeline::build::build_model;
+use eyeforge_serve::session::{phantom_session, Session};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        (v[n / 2 - 1] + v[n / 2]) / 2.0
+    }
+}
+
+fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, f64, f64) {
+    let ms: Vec<f64> = (0..runs)
+        .map(|_| {
+            let t = Instant::now();
+            std::hint::black_box(f());
+            t.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    let lo = ms.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = ms.iter().copied().fold(0.0, f64::max);
+    (median(ms), lo, hi)
+}
+
+fn main() {
+    let runs = 7;
+    let params = eyeforge_phantom::PhantomParams::default();
+    let mut s: Session = phantom_session(&params, 100_000_000).expect("phantom");
+    let spec = s.segment.clone().unwrap();
+    let img = s.image.clone().unwrap();
+    let plan = eyeforge_pipeline::segment::plan(
+        &spec,
+        Path::new("spec.toml"),
+        Path::new("."),
+        img.name.clone().into(),
+        (*img.image).clone(),
+    )
+    .unwrap();
+    let t0 = Instant::now();
+    let seg = eyeforge_pipeline::segment::run(&plan, &Default::default(), &mut |_| {
+        eyeforge_levelset::Control::Continue
+    })
+    .unwrap();
+    println!(
+        "segmentation of the demo phantom: {:.0} ms",
+        t0.elapsed().as_secs_f64() * 1e3
+    );
+    s.segmentation = Some(Arc::new(seg));
+    s.rebuild();
+    let lens = s
+        .segmentation
+        .as_ref()
+        .unwrap()
+        .structure("lens")
+        .unwrap()
+        .contours[0]
+        .points[40];
+    println!(
+        "\n| step (demo phantom, median of {runs}) | median ms | min | max |\n|---|---|---|---|"
+    );
+    let mut row = |name: &str, t: (f64, f64, f64)| {
+        println!("| {name} | {:.1} | {:.1} | {:.1} |", t.0, t.1, t.2)
+    };
+    row(
+        "snap one point (Session::snap)",
+        time(runs, || s.snap("lens", [lens.x + 2.0, lens.y])),
+    );
+    let seg = s.segmentation.clone().unwrap();
+    let spec = s.model_spec_with_features();
+    row(
+        "model rebuild (build_model, as eyeforge build)",
+        time(runs, || {
+            build_model(&seg, &spec, Path::new("spec.toml")).unwrap()
+        }),
+    );
+    let mut fixed = spec.clone();
+    let m = s.model.clone().unwrap();
+    fixed.axis.points = Some([m.frame.apex_px.unwrap(), m.frame.posterior_pole_px.unwrap()]);
+    row(
+        "  same with the axis fixed ([axis] points)",
+        time(runs, || {
+            build_model(&seg, &fixed, Path::new("spec.toml")).unwrap()
+        }),
+    );
+    for r in [0.02, 0.05] {
+        let mut c = spec.clone();
+        c.model.raster_mm = r;
+        row(
+            &format!("  same with [model] raster_mm = {r}"),
+            time(runs, || {
+                build_model(&seg, &c, Path::new("spec.toml")).unwrap()
+            }),
+        );
+    }
+    row(
+        "overlay of the reply (Session::overlay)",
+        time(runs, || s.overlay()),
+    );
+    row(
+        "measurements of the reply",
+        time(runs, || eyeforge_serve::session::measurements_json(&m)),
+    );
+    row(
+        "surfaces for the 3D view (max_edge 0.5 mm) + binary",
+        time(runs, || {
+            eyeforge_serve::api::surfaces_binary(&m.surfaces(0.5).unwrap())
+        }),
+    );
+    let p = [lens.x + 2.0, lens.y];
+    row(
+        "whole edit (Session::move_feature: rebuild included)",
+        time(runs, || {
+            if s.features.0.is_empty() {
+                s.add_feature("lens", p).unwrap();
+            }
+            s.move_feature("lens", 0, p).unwrap();
+        }),
+    );
+}
