@@ -166,7 +166,7 @@ void main() {
       gl.enable(gl.POLYGON_OFFSET_FILL);
       this.meshes.forEach((m, i) => {
         if (!m.visible) return;
-        gl.polygonOffset(1, 4 * (this.meshes.length - i));
+        gl.polygonOffset(2 * (this.meshes.length - i), 16 * (this.meshes.length - i));
         gl.uniform3fv(this.loc.colour, m.colour);
         gl.bindBuffer(gl.ARRAY_BUFFER, m.vb); gl.enableVertexAttribArray(this.loc.pos); gl.vertexAttribPointer(this.loc.pos, 3, gl.FLOAT, false, 0, 0);
         gl.bindBuffer(gl.ARRAY_BUFFER, m.nb); gl.enableVertexAttribArray(this.loc.nrm); gl.vertexAttribPointer(this.loc.nrm, 3, gl.FLOAT, false, 0, 0);
