@@ -44,6 +44,7 @@ fn every_subcommand_has_help() {
         &["segment", "--help"],
         &["demo", "--help"],
         &["bench", "--help"],
+        &["serve", "--help"],
     ] {
         let o = eyeforge(sub, dir.path());
         assert!(o.status.success(), "{sub:?}");

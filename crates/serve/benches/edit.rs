@@ -36,7 +36,45 @@ fn time<T>(runs: usize, mut f: impl FnMut() -> T) -> (f64, f64, f64) {
     (median(ms), lo, hi)
 }
 
+/// Runs a session's segmentation as the server does and reads its event stream: frames
+/// received, seconds, frames per second.
+fn stream_rate(px_per_mm: f64) -> (usize, f64, f64) {
+    let params = eyeforge_phantom::PhantomParams {
+        px_per_mm,
+        ..Default::default()
+    };
+    let s = phantom_session(&params, 100_000_000).expect("phantom");
+    let me = Arc::new(std::sync::Mutex::new(s));
+    let mut rx = me.lock().unwrap().events.subscribe();
+    me.lock().unwrap().start_segmentation(me.clone()).unwrap();
+    let mut frames = 0;
+    loop {
+        let t = rx.blocking_recv().expect("event stream");
+        let v: serde_json::Value = serde_json::from_str(&t).unwrap();
+        match v["type"].as_str().unwrap() {
+            "frame" => frames += 1,
+            "done" => {
+                return (
+                    frames,
+                    v["seconds"].as_f64().unwrap(),
+                    v["frames_per_second"].as_f64().unwrap(),
+                )
+            }
+            "error" => panic!("{v}"),
+            _ => {}
+        }
+    }
+}
+
 fn main() {
+    println!(
+        "| segmentation stream (phantom seed 1) | frames | seconds | frames/s |\n|---|---|---|---|"
+    );
+    for ppm in [20.0, 40.0] {
+        let (f, sec, fps) = stream_rate(ppm);
+        println!("| {ppm} px/mm | {f} | {sec:.2} | {fps:.1} |");
+    }
+    println!();
     let runs = 7;
     let params = eyeforge_phantom::PhantomParams::default();
     let mut s: Session = phantom_session(&params, 100_000_000).expect("phantom");
@@ -72,7 +110,7 @@ fn main() {
     println!(
         "\n| step (demo phantom, median of {runs}) | median ms | min | max |\n|---|---|---|---|"
     );
-    let mut row = |name: &str, t: (f64, f64, f64)| {
+    let row = |name: &str, t: (f64, f64, f64)| {
         println!("| {name} | {:.1} | {:.1} | {:.1} |", t.0, t.1, t.2)
     };
     row(

@@ -917,3 +917,30 @@ async fn save(
     })
     .await
 }
+
+#[cfg(test)]
+mod tests {
+    use super::sanitize_name;
+    use proptest::prelude::*;
+
+    #[test]
+    fn upload_names() {
+        assert_eq!(sanitize_name("slice_1.PNG").unwrap(), "slice_1.PNG");
+        for bad in [
+            "", "../a.png", "a/b.png", ".a.png", "a.gif", "a b.png", "a%2f.png",
+        ] {
+            assert!(sanitize_name(bad).is_err(), "{bad}");
+        }
+    }
+
+    proptest! {
+        /// An accepted upload name is a plain file name: it can never name a directory.
+        #[test]
+        fn accepted_names_are_plain(s in "[a-zA-Z0-9./%_ -]{0,20}") {
+            if let Ok(n) = sanitize_name(&s) {
+                prop_assert!(!n.contains('/') && !n.starts_with('.') && !n.contains('%'));
+                prop_assert_eq!(std::path::Path::new(&n).components().count(), 1);
+            }
+        }
+    }
+}
