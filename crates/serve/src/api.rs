@@ -216,9 +216,23 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/sessions/{id}/save", post(save))
         .fallback(|| async { ApiError::not_found("no such API endpoint; see /api/openapi.json") })
         .layer(DefaultBodyLimit::max(2 * 1024 * 1024));
+    let guard_state = state.clone();
     Router::new()
         .nest("/api", api)
         .fallback(get(static_asset))
+        .layer(axum::middleware::from_fn(
+            move |req: Request, next: axum::middleware::Next| {
+                let allow = guard_state.opts.allow_any_host;
+                async move {
+                    if !allow {
+                        if let Err(e) = loopback_only(&req) {
+                            return e.into_response();
+                        }
+                    }
+                    next.run(req).await
+                }
+            },
+        ))
         .layer(tower_http::catch_panic::CatchPanicLayer::custom(
             |_e: Box<dyn std::any::Any + Send>| {
                 ApiError::internal(
@@ -228,6 +242,51 @@ pub fn router(state: Arc<AppState>) -> Router {
             },
         ))
         .with_state(state)
+}
+
+/// Whether `host` (a `Host` header value or the host of an `Origin`) names this machine:
+/// `localhost`, `127.x.x.x` or `[::1]`, with any port.
+pub fn is_loopback_host(host: &str) -> bool {
+    let h = if let Some(rest) = host.strip_prefix('[') {
+        rest.split(']').next().unwrap_or("")
+    } else {
+        host.rsplit_once(':').map_or(host, |(h, p)| {
+            if p.chars().all(|c| c.is_ascii_digit()) {
+                h
+            } else {
+                host
+            }
+        })
+    };
+    h.eq_ignore_ascii_case("localhost")
+        || h.parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+fn loopback_only(req: &Request) -> ApiResult<()> {
+    if let Some(h) = req.headers().get(header::HOST) {
+        let h = h.to_str().unwrap_or("");
+        if !is_loopback_host(h) {
+            return Err(ApiError::forbidden(format!(
+                "Host {h:?} is not a loopback name; the workbench answers only on localhost (start it with --allow-remote otherwise)"
+            )));
+        }
+    }
+    if let Some(o) = req.headers().get(header::ORIGIN) {
+        let o = o.to_str().unwrap_or("");
+        let host = o
+            .split_once("://")
+            .map_or("", |x| x.1)
+            .split('/')
+            .next()
+            .unwrap_or("");
+        if o == "null" || !is_loopback_host(host) {
+            return Err(ApiError::forbidden(format!(
+                "requests from origin {o:?} are refused"
+            )));
+        }
+    }
+    Ok(())
 }
 
 async fn static_asset(uri: Uri) -> Response {
@@ -922,6 +981,33 @@ async fn save(
 mod tests {
     use super::sanitize_name;
     use proptest::prelude::*;
+
+    #[test]
+    fn loopback_hosts() {
+        use super::is_loopback_host as l;
+        for h in [
+            "localhost",
+            "localhost:8765",
+            "127.0.0.1:1",
+            "127.1.2.3",
+            "[::1]:80",
+            "[::1]",
+            "LOCALHOST:9",
+        ] {
+            assert!(l(h), "{h}");
+        }
+        for h in [
+            "evil.example",
+            "evil.example:8765",
+            "10.0.0.1:80",
+            "localhost.evil.example",
+            "[::2]:1",
+            "",
+            "127.0.0.1.nip.io",
+        ] {
+            assert!(!l(h), "{h}");
+        }
+    }
 
     #[test]
     fn upload_names() {

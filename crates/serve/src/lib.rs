@@ -41,6 +41,10 @@ pub struct ServeOptions {
     pub max_pixels: u64,
     /// Sessions kept at once (the least recently used idle one is dropped beyond this).
     pub max_sessions: usize,
+    /// Accept requests whose `Host` or `Origin` is not a loopback name (`--allow-remote`).
+    /// Off by default, which stops DNS-rebinding and cross-site pages (including WebSocket
+    /// connections, which browsers do not guard with CORS) from reaching the API.
+    pub allow_any_host: bool,
 }
 
 impl Default for ServeOptions {
@@ -49,6 +53,7 @@ impl Default for ServeOptions {
             max_upload_bytes: 256 * 1024 * 1024,
             max_pixels: 100_000_000,
             max_sessions: 32,
+            allow_any_host: false,
         }
     }
 }

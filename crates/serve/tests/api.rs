@@ -186,6 +186,7 @@ async fn bad_requests_are_json_errors() {
         max_upload_bytes: 64 * 1024,
         max_pixels: 200 * 200,
         max_sessions: 4,
+        allow_any_host: false,
     };
     let app = app(dir.path(), opts).unwrap();
     // Malformed JSON, wrong type, unknown field, no content type.
@@ -410,6 +411,36 @@ async fn bad_requests_are_json_errors() {
         &call(&app, "GET", &u("/surfaces?max_edge_mm=abc"), None).await,
         StatusCode::BAD_REQUEST,
     );
+    // DNS rebinding and cross-site requests: a foreign Host or Origin is refused.
+    let r = send(
+        &app,
+        Request::get("/api/files")
+            .header("host", "evil.example:8765")
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::FORBIDDEN);
+    let r = send(
+        &app,
+        Request::get("/api/files")
+            .header("host", "127.0.0.1:8765")
+            .header("origin", "http://evil.example")
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::FORBIDDEN);
+    let r = send(
+        &app,
+        Request::get("/api/files")
+            .header("host", "localhost:8765")
+            .header("origin", "http://localhost:8765")
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::OK);
     // The server is still fine.
     assert_eq!(
         call(&app, "GET", "/api/health", None).await.status,

@@ -48,6 +48,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let opts = ServeOptions {
         max_upload_bytes: a.max_upload_mib.saturating_mul(1024 * 1024),
         max_pixels: a.max_pixels,
+        allow_any_host: a.allow_remote,
         ..ServeOptions::default()
     };
     let dir = a.dir.clone();
