@@ -144,6 +144,20 @@ async function main() {
     await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 3 }); await page.mouse.up();
     edits.push(await waitEdit(4 + i));
   }
+  // Axis: drag the posterior pole handle, then reset to the automatic axis.
+  await page.check("input[name=tool][value=axis]");
+  const ax = await page.evaluate(() => window.__wb.overlay.axis);
+  let s0 = await scr(ax.pole), s1 = await scr([ax.pole[0] + 12, ax.pole[1] + 12]);
+  const nEdits = await page.evaluate(() => window.__wb.edits);
+  await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 4 }); await page.mouse.up();
+  await waitEdit(nEdits + 1);
+  const ax2 = await page.evaluate(() => window.__wb.overlay.axis);
+  check(ax2.manual === true && Math.abs(ax2.angle_deg - ax.angle_deg) > 0.1, `axis dragged: ${ax.angle_deg.toFixed(2)}° -> ${ax2.angle_deg.toFixed(2)}° (set by the user)`);
+  await page.click("#btn-reset-axis");
+  await waitEdit(nEdits + 2);
+  const ax3 = await page.evaluate(() => window.__wb.overlay.axis);
+  check(ax3.manual === false && Math.abs(ax3.angle_deg - ax.angle_deg) < 1e-9, "axis reset to the automatic one");
+  await page.check("input[name=tool][value=point]");
   if (shots) {
     // Zoom on the lens with the points.
     await page.evaluate(([x, y]) => {
