@@ -39,7 +39,11 @@ fn start(args: &[&str]) -> (std::process::Child, String, Vec<String>) {
     let mut r = BufReader::new(child.stderr.take().unwrap());
     loop {
         let mut l = String::new();
-        assert!(r.read_line(&mut l).unwrap() > 0, "server ended: {lines:?}");
+        if r.read_line(&mut l).unwrap_or(0) == 0 {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("server ended: {lines:?}");
+        }
         if let Some(rest) = l.trim().strip_prefix("listening on http://") {
             let addr = rest.trim_end_matches('/').to_string();
             lines.push(l);
