@@ -28,6 +28,8 @@ fn serve_refuses_remote_binds_and_bad_dirs() {
     assert!(o.status.success());
 }
 
+// The caller kills and waits for the returned child.
+#[allow(clippy::zombie_processes)]
 fn start(args: &[&str]) -> (std::process::Child, String, Vec<String>) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_eyeforge"))
         .args(args)
