@@ -201,6 +201,11 @@ async function main() {
   const ids = [await page.evaluate(() => window.__wb.id), await page2.evaluate(() => window.__wb.id)];
   check(ids[0] !== ids[1], "second tab reopened the saved session as a separate session with its 2 feature points");
 
+  // 8. Upload an image in the second tab: a new session with no structures yet.
+  await page2.setInputFiles("#upload", path.join(work, "session/slice.png"));
+  await page2.waitForFunction(() => window.__wb.info && window.__wb.info.origin.kind === "upload" && window.__wb.img, null, { timeout: 30000 });
+  check((await page2.evaluate(() => window.__wb.info.structures.length)) === 0, "uploaded image opened as a new session");
+
   check(errors.length === 0, "no JavaScript errors" + (errors.length ? ": " + errors.join("; ") : ""));
   const col = k => edits.map(x => x[k]);
   console.log("\nfeature-point edits (n = " + edits.length + "), milliseconds, median [min, max]:");
