@@ -34,6 +34,9 @@ enum Command {
     Build(cmd::build::Args),
     /// Write the model of a published schematic eye (model.json, surfaces, section, report).
     Schematic(cmd::schematic::Args),
+    /// Finite-element meshes of a model.json: 2D axisymmetric or 3D by revolution, with a
+    /// quality report (msh, vtu, inp, feb).
+    Mesh(cmd::mesh::Args),
     /// Run the whole pipeline on a generated phantom and score it against its truth.
     Demo(cmd::demo::Args),
     /// Benchmarks: level-set throughput and a full large-image segmentation.
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Build(a) => cmd::build::execute(a, cli.quiet),
         Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
+        Command::Mesh(a) => cmd::mesh::execute(a, cli.quiet),
         Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
     };
     match result {

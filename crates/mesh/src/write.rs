@@ -1,1 +1,603 @@
-//! todo
+//! Mesh writers: Gmsh MSH 4.1 and 2.2, VTK XML unstructured grid (`.vtu`), Abaqus `.inp`,
+//! FEBio `.feb` (format 4.0). Node ordering per format:
+//!
+//! | element | eyeforge ([`CellKind`]) | Gmsh | VTK | Abaqus | FEBio |
+//! | --- | --- | --- | --- | --- | --- |
+//! | 3-node triangle | ccw | same (type 2) | same (5) | CAX3 same | — |
+//! | 6-node triangle | corners, (01)(12)(20) | same (9) | same (22) | CAX6 same | — |
+//! | 4-node tet | `det(p1−p0,p2−p0,p3−p0) > 0` | same (4) | same (10) | C3D4 same | tet4 same |
+//! | 10-node tet | mids (01)(12)(02)(03)(13)(23) | mids 8, 9 swapped (11) | same (24) | C3D10 same | tet10 same |
+//! | wedge | (012) normal toward (345) | same (6) | (0,2,1,3,5,4) (13) | C3D6 same | penta6 same |
+//!
+//! Boundary faces are written with outward normals from the owning tissue
+//! ([`CellKind::face_outward`]); Abaqus surfaces by element side (`S1`…).
+
+use std::io::{self, Write};
+
+use crate::materials::material;
+use crate::types::{CellKind, Mesh};
+
+fn gmsh_type(kind: CellKind) -> u32 {
+    match kind {
+        CellKind::Tri3 => 2,
+        CellKind::Tri6 => 9,
+        CellKind::Tet4 => 4,
+        CellKind::Tet10 => 11,
+        CellKind::Wedge6 => 6,
+    }
+}
+
+/// Gmsh type of a face with `n` nodes in a mesh of dimension `dim`.
+fn gmsh_face_type(dim: usize, n: usize) -> u32 {
+    match (dim, n) {
+        (2, 2) => 1,
+        (2, 3) => 8,
+        (3, 3) => 2,
+        (3, 4) => 3,
+        (3, 6) => 9,
+        _ => 0,
+    }
+}
+
+/// Element nodes in Gmsh order.
+fn gmsh_nodes(kind: CellKind, el: &[u32]) -> Vec<u32> {
+    match kind {
+        CellKind::Tet10 => {
+            let mut v = el.to_vec();
+            v.swap(8, 9);
+            v
+        }
+        _ => el.to_vec(),
+    }
+}
+
+fn bbox(mesh: &Mesh) -> [f64; 6] {
+    let mut b = [f64::MAX, f64::MAX, f64::MAX, f64::MIN, f64::MIN, f64::MIN];
+    for p in &mesh.nodes {
+        for k in 0..3 {
+            b[k] = b[k].min(p[k]);
+            b[k + 3] = b[k + 3].max(p[k]);
+        }
+    }
+    b
+}
+
+/// Faces of boundary `b` grouped by their node count: `(node count, faces' node lists)`.
+fn boundary_face_groups(mesh: &Mesh, b: usize) -> Vec<(usize, Vec<Vec<u32>>)> {
+    let mut groups: Vec<(usize, Vec<Vec<u32>>)> = Vec::new();
+    for f in &mesh.boundaries[b].faces {
+        let n = mesh.face_nodes(*f);
+        match groups.iter_mut().find(|g| g.0 == n.len()) {
+            Some(g) => g.1.push(n),
+            None => groups.push((n.len(), vec![n])),
+        }
+    }
+    groups
+}
+
+/// Writes Gmsh MSH 4.1 (ASCII): one entity and physical group per tissue (dimension of the
+/// mesh, tags 1…) and per boundary with faces (one dimension lower, tags after the tissues),
+/// boundary faces as lower-dimensional elements.
+pub fn write_msh41(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let d = mesh.dim;
+    let nt = mesh.tissues.len();
+    let bnd: Vec<usize> = (0..mesh.boundaries.len())
+        .filter(|&b| !mesh.boundaries[b].faces.is_empty())
+        .collect();
+    writeln!(w, "$MeshFormat\n4.1 0 8\n$EndMeshFormat")?;
+    writeln!(w, "$PhysicalNames\n{}", nt + bnd.len())?;
+    for (t, name) in mesh.tissues.iter().enumerate() {
+        writeln!(w, "{d} {} \"{name}\"", t + 1)?;
+    }
+    for (i, &b) in bnd.iter().enumerate() {
+        writeln!(
+            w,
+            "{} {} \"{}\"",
+            d - 1,
+            nt + 1 + i,
+            mesh.boundaries[b].name
+        )?;
+    }
+    writeln!(w, "$EndPhysicalNames")?;
+    let bb = bbox(mesh);
+    let bbs = format!(
+        "{} {} {} {} {} {}",
+        bb[0], bb[1], bb[2], bb[3], bb[4], bb[5]
+    );
+    writeln!(w, "$Entities")?;
+    if d == 3 {
+        writeln!(w, "0 0 {} {}", bnd.len(), nt)?;
+    } else {
+        writeln!(w, "0 {} {} 0", bnd.len(), nt)?;
+    }
+    for (i, _) in bnd.iter().enumerate() {
+        writeln!(w, "{} {bbs} 1 {} 0", nt + 1 + i, nt + 1 + i)?;
+    }
+    for t in 0..nt {
+        writeln!(w, "{} {bbs} 1 {} 0", t + 1, t + 1)?;
+    }
+    writeln!(w, "$EndEntities")?;
+    let nn = mesh.nodes.len();
+    writeln!(w, "$Nodes\n1 {nn} 1 {nn}\n{d} 1 0 {nn}")?;
+    for i in 1..=nn {
+        writeln!(w, "{i}")?;
+    }
+    for p in &mesh.nodes {
+        writeln!(w, "{} {} {}", p[0], p[1], p[2])?;
+    }
+    writeln!(w, "$EndNodes")?;
+    // Element blocks: per (tissue, kind), then per (boundary, face type).
+    let mut blocks: Vec<(usize, usize, u32, Vec<Vec<u32>>)> = Vec::new();
+    for t in 0..nt {
+        for blk in &mesh.blocks {
+            let kind = blk.kind();
+            let els: Vec<Vec<u32>> = (0..blk.len())
+                .filter(|&e| blk.tissue[e] as usize == t)
+                .map(|e| gmsh_nodes(kind, blk.element(e)))
+                .collect();
+            if !els.is_empty() {
+                blocks.push((d, t + 1, gmsh_type(kind), els));
+            }
+        }
+    }
+    for (i, &b) in bnd.iter().enumerate() {
+        for (n, faces) in boundary_face_groups(mesh, b) {
+            blocks.push((d - 1, nt + 1 + i, gmsh_face_type(d, n), faces));
+        }
+    }
+    let total: usize = blocks.iter().map(|b| b.3.len()).sum();
+    writeln!(w, "$Elements\n{} {total} 1 {total}", blocks.len())?;
+    let mut id = 1usize;
+    for (dim, tag, ty, els) in &blocks {
+        writeln!(w, "{dim} {tag} {ty} {}", els.len())?;
+        for el in els {
+            write!(w, "{id}")?;
+            for n in el {
+                write!(w, " {}", n + 1)?;
+            }
+            writeln!(w)?;
+            id += 1;
+        }
+    }
+    writeln!(w, "$EndElements")
+}
+
+/// Writes Gmsh MSH 2.2 (ASCII) with the same physical groups as [`write_msh41`].
+pub fn write_msh22(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let d = mesh.dim;
+    let nt = mesh.tissues.len();
+    let bnd: Vec<usize> = (0..mesh.boundaries.len())
+        .filter(|&b| !mesh.boundaries[b].faces.is_empty())
+        .collect();
+    writeln!(w, "$MeshFormat\n2.2 0 8\n$EndMeshFormat")?;
+    writeln!(w, "$PhysicalNames\n{}", nt + bnd.len())?;
+    for (t, name) in mesh.tissues.iter().enumerate() {
+        writeln!(w, "{d} {} \"{name}\"", t + 1)?;
+    }
+    for (i, &b) in bnd.iter().enumerate() {
+        writeln!(
+            w,
+            "{} {} \"{}\"",
+            d - 1,
+            nt + 1 + i,
+            mesh.boundaries[b].name
+        )?;
+    }
+    writeln!(w, "$EndPhysicalNames")?;
+    writeln!(w, "$Nodes\n{}", mesh.nodes.len())?;
+    for (i, p) in mesh.nodes.iter().enumerate() {
+        writeln!(w, "{} {} {} {}", i + 1, p[0], p[1], p[2])?;
+    }
+    writeln!(w, "$EndNodes")?;
+    let nbf: usize = bnd.iter().map(|&b| mesh.boundaries[b].faces.len()).sum();
+    writeln!(w, "$Elements\n{}", mesh.num_elements() + nbf)?;
+    let mut id = 1usize;
+    for blk in &mesh.blocks {
+        let kind = blk.kind();
+        let ty = gmsh_type(kind);
+        for e in 0..blk.len() {
+            let tag = blk.tissue[e] as usize + 1;
+            write!(w, "{id} {ty} 2 {tag} {tag}")?;
+            for n in gmsh_nodes(kind, blk.element(e)) {
+                write!(w, " {}", n + 1)?;
+            }
+            writeln!(w)?;
+            id += 1;
+        }
+    }
+    for (i, &b) in bnd.iter().enumerate() {
+        let tag = nt + 1 + i;
+        for f in &mesh.boundaries[b].faces {
+            let n = mesh.face_nodes(*f);
+            write!(w, "{id} {} 2 {tag} {tag}", gmsh_face_type(d, n.len()))?;
+            for x in n {
+                write!(w, " {}", x + 1)?;
+            }
+            writeln!(w)?;
+            id += 1;
+        }
+    }
+    writeln!(w, "$EndElements")
+}
+
+fn vtk_type(kind: CellKind) -> u8 {
+    match kind {
+        CellKind::Tri3 => 5,
+        CellKind::Tri6 => 22,
+        CellKind::Tet4 => 10,
+        CellKind::Tet10 => 24,
+        CellKind::Wedge6 => 13,
+    }
+}
+
+/// Writes a VTK XML unstructured grid (ASCII): the elements (no boundary faces) with the cell
+/// arrays `tissue` (index into the tissue names, listed in a comment and in the field data
+/// array `tissue_names`) and `element_id`.
+pub fn write_vtu(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    let ne = mesh.num_elements();
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(
+        w,
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+    )?;
+    let names: Vec<String> = mesh
+        .tissues
+        .iter()
+        .enumerate()
+        .map(|(i, n)| format!("{i}={n}"))
+        .collect();
+    writeln!(w, "<!-- tissue: {} -->", names.join(" "))?;
+    writeln!(w, "<UnstructuredGrid>")?;
+    writeln!(
+        w,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{ne}\">",
+        mesh.nodes.len()
+    )?;
+    writeln!(
+        w,
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">"
+    )?;
+    for p in &mesh.nodes {
+        writeln!(w, "{} {} {}", p[0], p[1], p[2])?;
+    }
+    writeln!(w, "</DataArray>\n</Points>\n<Cells>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+    )?;
+    for blk in &mesh.blocks {
+        let kind = blk.kind();
+        for e in 0..blk.len() {
+            let el = blk.element(e);
+            let el: Vec<u32> = if kind == CellKind::Wedge6 {
+                vec![el[0], el[2], el[1], el[3], el[5], el[4]]
+            } else {
+                el.to_vec()
+            };
+            let s: Vec<String> = el.iter().map(|n| n.to_string()).collect();
+            writeln!(w, "{}", s.join(" "))?;
+        }
+    }
+    writeln!(w, "</DataArray>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
+    )?;
+    let mut off = 0usize;
+    for blk in &mesh.blocks {
+        let n = blk.kind().nodes();
+        for _ in 0..blk.len() {
+            off += n;
+            writeln!(w, "{off}")?;
+        }
+    }
+    writeln!(w, "</DataArray>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
+    )?;
+    for blk in &mesh.blocks {
+        let t = vtk_type(blk.kind());
+        for _ in 0..blk.len() {
+            writeln!(w, "{t}")?;
+        }
+    }
+    writeln!(w, "</DataArray>\n</Cells>\n<CellData Scalars=\"tissue\">")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int32\" Name=\"tissue\" format=\"ascii\">"
+    )?;
+    for blk in &mesh.blocks {
+        for t in &blk.tissue {
+            writeln!(w, "{t}")?;
+        }
+    }
+    writeln!(w, "</DataArray>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int64\" Name=\"element_id\" format=\"ascii\">"
+    )?;
+    for e in 1..=ne {
+        writeln!(w, "{e}")?;
+    }
+    writeln!(
+        w,
+        "</DataArray>\n</CellData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>"
+    )
+}
+
+fn abaqus_type(kind: CellKind) -> &'static str {
+    match kind {
+        CellKind::Tri3 => "CAX3",
+        CellKind::Tri6 => "CAX6",
+        CellKind::Tet4 => "C3D4",
+        CellKind::Tet10 => "C3D10",
+        CellKind::Wedge6 => "C3D6",
+    }
+}
+
+fn feb_type(kind: CellKind) -> &'static str {
+    match kind {
+        CellKind::Tri3 => "tri3",
+        CellKind::Tri6 => "tri6",
+        CellKind::Tet4 => "tet4",
+        CellKind::Tet10 => "tet10",
+        CellKind::Wedge6 => "penta6",
+    }
+}
+
+/// Element sets: `(set name, tissue, block)`; a tissue with elements of several kinds gets one
+/// set per kind (`<tissue>_<type>`), otherwise the tissue's name.
+fn element_sets(
+    mesh: &Mesh,
+    type_name: fn(CellKind) -> &'static str,
+) -> Vec<(String, usize, usize)> {
+    let mut out = Vec::new();
+    for t in 0..mesh.tissues.len() {
+        let present: Vec<usize> = (0..mesh.blocks.len())
+            .filter(|&b| mesh.blocks[b].tissue.iter().any(|&x| x as usize == t))
+            .collect();
+        for &b in &present {
+            let name = if present.len() == 1 {
+                mesh.tissues[t].clone()
+            } else {
+                format!(
+                    "{}_{}",
+                    mesh.tissues[t],
+                    type_name(mesh.blocks[b].kind()).to_lowercase()
+                )
+            };
+            out.push((name, t, b));
+        }
+    }
+    out
+}
+
+fn write_id_lines(w: &mut impl Write, ids: impl Iterator<Item = usize>) -> io::Result<()> {
+    let mut k = 0;
+    for id in ids {
+        if k > 0 {
+            write!(w, ", ")?;
+        }
+        write!(w, "{id}")?;
+        k += 1;
+        if k == 16 {
+            writeln!(w)?;
+            k = 0;
+        }
+    }
+    if k > 0 {
+        writeln!(w)?;
+    }
+    Ok(())
+}
+
+/// Writes an Abaqus input file (also read by CalculiX and ANSYS): nodes, elements per tissue
+/// (C3D4/C3D10/C3D6, or CAX3/CAX6 for the axisymmetric mesh with `(r, z)` coordinates), an
+/// ELSET per tissue, an NSET and an element-based SURFACE per boundary, and a *MATERIAL with
+/// a *SOLID SECTION per tissue ([`crate::materials`]). Units mm, MPa, tonne/mm³.
+pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    writeln!(w, "*HEADING")?;
+    writeln!(
+        w,
+        "eyeforge mesh: {} nodes, {} elements; units mm, N, MPa, tonne/mm3, s",
+        mesh.nodes.len(),
+        mesh.num_elements()
+    )?;
+    writeln!(w, "*NODE")?;
+    for (i, p) in mesh.nodes.iter().enumerate() {
+        if mesh.dim == 2 {
+            writeln!(w, "{}, {}, {}", i + 1, p[0], p[1])?;
+        } else {
+            writeln!(w, "{}, {}, {}, {}", i + 1, p[0], p[1], p[2])?;
+        }
+    }
+    let offsets = mesh.block_offsets();
+    let sets = element_sets(mesh, abaqus_type);
+    for (name, t, b) in &sets {
+        let blk = &mesh.blocks[*b];
+        writeln!(
+            w,
+            "*ELEMENT, TYPE={}, ELSET={name}",
+            abaqus_type(blk.kind())
+        )?;
+        for e in 0..blk.len() {
+            if blk.tissue[e] as usize != *t {
+                continue;
+            }
+            write!(w, "{}", offsets[*b] + e + 1)?;
+            for n in blk.element(e) {
+                write!(w, ", {}", n + 1)?;
+            }
+            writeln!(w)?;
+        }
+    }
+    for t in 0..mesh.tissues.len() {
+        let parts: Vec<&str> = sets
+            .iter()
+            .filter(|s| s.1 == t)
+            .map(|s| s.0.as_str())
+            .collect();
+        if parts.len() > 1 {
+            writeln!(w, "*ELSET, ELSET={}", mesh.tissues[t])?;
+            writeln!(w, "{}", parts.join(", "))?;
+        }
+    }
+    for b in &mesh.boundaries {
+        writeln!(w, "*NSET, NSET={}", b.name)?;
+        write_id_lines(w, b.nodes.iter().map(|&n| n as usize + 1))?;
+        if !b.faces.is_empty() {
+            writeln!(w, "*SURFACE, TYPE=ELEMENT, NAME={}", b.name)?;
+            for f in &b.faces {
+                writeln!(w, "{}, S{}", f.element + 1, f.side + 1)?;
+            }
+        }
+    }
+    for t in &mesh.tissues {
+        let m = material(t);
+        writeln!(w, "** {t}: {}", m.source)?;
+        writeln!(w, "*MATERIAL, NAME={t}")?;
+        match m.ogden {
+            Some([m1, a1, m2, a2]) => {
+                // Nearly incompressible: D = 2 / K with K = 1000 μ₀.
+                let mu0 = (m1 * a1 + m2 * a2) / 2.0;
+                let d = 2.0 / (1000.0 * mu0);
+                writeln!(w, "*HYPERELASTIC, OGDEN, N=2")?;
+                writeln!(w, "{m1}, {a1}, {m2}, {a2}, {d:e}, 0.")?;
+            }
+            None => {
+                writeln!(w, "*ELASTIC")?;
+                writeln!(w, "{}, {}", m.e_mpa, m.nu)?;
+            }
+        }
+        writeln!(w, "*DENSITY\n{:e}", m.density)?;
+        writeln!(w, "*CONDUCTIVITY\n{}", m.conductivity)?;
+        writeln!(w, "*SOLID SECTION, ELSET={t}, MATERIAL={t}")?;
+    }
+    Ok(())
+}
+
+/// Writes an FEBio input file, format 4.0 (3D meshes): materials per tissue (neo-Hookean
+/// from E and ν, Ogden for the iris and ciliary body), Nodes, Elements per tissue (and kind),
+/// a Surface (outward facets) and a NodeSet per boundary, and a SolidDomain per element set.
+///
+/// # Errors
+/// An [`io::ErrorKind::InvalidInput`] error for a 2D mesh (FEBio meshes are 3D).
+pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
+    if mesh.dim != 3 {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "FEBio meshes are 3D; write the 3D mesh (--dim 3)",
+        ));
+    }
+    writeln!(w, "<?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>")?;
+    writeln!(w, "<febio_spec version=\"4.0\">")?;
+    writeln!(w, "\t<Module type=\"solid\"/>")?;
+    writeln!(w, "\t<Material>")?;
+    for (i, t) in mesh.tissues.iter().enumerate() {
+        let m = material(t);
+        writeln!(w, "\t\t<!-- {} -->", m.source)?;
+        match m.ogden {
+            Some([m1, a1, m2, a2]) => {
+                // FEBio's uncoupled Ogden W = Σ cᵢ/mᵢ² (λ̃^mᵢ … − 3): cᵢ = 2 μᵢ.
+                let mu0 = (m1 * a1 + m2 * a2) / 2.0;
+                writeln!(
+                    w,
+                    "\t\t<material id=\"{}\" name=\"{t}\" type=\"Ogden\">",
+                    i + 1
+                )?;
+                writeln!(w, "\t\t\t<density>{:e}</density>", m.density)?;
+                writeln!(w, "\t\t\t<k>{}</k>", 1000.0 * mu0)?;
+                writeln!(w, "\t\t\t<c1>{}</c1>\n\t\t\t<m1>{a1}</m1>", 2.0 * m1)?;
+                writeln!(w, "\t\t\t<c2>{}</c2>\n\t\t\t<m2>{a2}</m2>", 2.0 * m2)?;
+            }
+            None => {
+                writeln!(
+                    w,
+                    "\t\t<material id=\"{}\" name=\"{t}\" type=\"neo-Hookean\">",
+                    i + 1
+                )?;
+                writeln!(w, "\t\t\t<density>{:e}</density>", m.density)?;
+                writeln!(w, "\t\t\t<E>{}</E>\n\t\t\t<v>{}</v>", m.e_mpa, m.nu)?;
+            }
+        }
+        writeln!(w, "\t\t</material>")?;
+    }
+    writeln!(w, "\t</Material>")?;
+    writeln!(w, "\t<Mesh>")?;
+    writeln!(w, "\t\t<Nodes name=\"eye\">")?;
+    for (i, p) in mesh.nodes.iter().enumerate() {
+        writeln!(
+            w,
+            "\t\t\t<node id=\"{}\">{},{},{}</node>",
+            i + 1,
+            p[0],
+            p[1],
+            p[2]
+        )?;
+    }
+    writeln!(w, "\t\t</Nodes>")?;
+    let offsets = mesh.block_offsets();
+    let sets = element_sets(mesh, feb_type);
+    for (name, t, b) in &sets {
+        let blk = &mesh.blocks[*b];
+        writeln!(
+            w,
+            "\t\t<Elements type=\"{}\" name=\"{name}\">",
+            feb_type(blk.kind())
+        )?;
+        for e in 0..blk.len() {
+            if blk.tissue[e] as usize != *t {
+                continue;
+            }
+            let s: Vec<String> = blk.element(e).iter().map(|n| (n + 1).to_string()).collect();
+            writeln!(
+                w,
+                "\t\t\t<elem id=\"{}\">{}</elem>",
+                offsets[*b] + e + 1,
+                s.join(",")
+            )?;
+        }
+        writeln!(w, "\t\t</Elements>")?;
+    }
+    for (bi, b) in mesh.boundaries.iter().enumerate() {
+        let mut ns: Vec<String> = b.nodes.iter().map(|n| (n + 1).to_string()).collect();
+        if !ns.is_empty() {
+            writeln!(w, "\t\t<NodeSet name=\"{}\">", b.name)?;
+            for chunk in ns.chunks_mut(16) {
+                writeln!(w, "\t\t\t{}", chunk.join(","))?;
+            }
+            writeln!(w, "\t\t</NodeSet>")?;
+        }
+        if b.faces.is_empty() {
+            continue;
+        }
+        writeln!(w, "\t\t<Surface name=\"{}\">", b.name)?;
+        let mut id = 1;
+        for (_, faces) in boundary_face_groups(mesh, bi) {
+            for f in faces {
+                let tag = match f.len() {
+                    3 => "tri3",
+                    4 => "quad4",
+                    6 => "tri6",
+                    _ => "quad8",
+                };
+                let s: Vec<String> = f.iter().map(|n| (n + 1).to_string()).collect();
+                writeln!(w, "\t\t\t<{tag} id=\"{id}\">{}</{tag}>", s.join(","))?;
+                id += 1;
+            }
+        }
+        writeln!(w, "\t\t</Surface>")?;
+    }
+    writeln!(w, "\t</Mesh>")?;
+    writeln!(w, "\t<MeshDomains>")?;
+    for (name, t, _) in &sets {
+        writeln!(
+            w,
+            "\t\t<SolidDomain name=\"{name}\" mat=\"{}\"/>",
+            mesh.tissues[*t]
+        )?;
+    }
+    writeln!(w, "\t</MeshDomains>")?;
+    writeln!(w, "</febio_spec>")
+}

@@ -22,6 +22,7 @@ pub mod build;
 pub mod demo;
 pub mod error;
 pub mod figures;
+pub mod mesh;
 pub mod model_accuracy;
 pub mod output;
 pub mod phantom;

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod build;
 pub mod demo;
+pub mod mesh;
 pub mod phantom;
 pub mod schematic;
 pub mod segment;

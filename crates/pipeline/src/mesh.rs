@@ -1,0 +1,479 @@
+//! `eyeforge mesh`: a `model.json` to finite-element meshes ([`eyeforge_mesh`]) and their
+//! quality report, written into one output directory that appears whole or not at all.
+//!
+//! [`MeshSpec`] holds the options (validated without I/O), [`mesh_model`] meshes a model
+//! value (pure), [`run_file`] reads the model file and writes `mesh.msh`, `mesh.vtu`,
+//! `mesh.inp`, `mesh.feb` (as requested) and `quality.json`. [`bench_case`] times one mesh
+//! for `eyeforge bench mesh`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use eyeforge_mesh::domain::Domain;
+use eyeforge_mesh::mesh2::{self, Mesh2Options};
+use eyeforge_mesh::mesh3::{self, Elements, Mesh3Options};
+use eyeforge_mesh::quality::{quality, QualityReport};
+use eyeforge_mesh::{write, Mesh, MeshError};
+use eyeforge_model::Model;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
+use crate::output::OutputDir;
+
+/// A mesh file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MeshFormat {
+    /// Gmsh MSH (4.1 or 2.2).
+    Msh,
+    /// VTK XML unstructured grid.
+    Vtu,
+    /// Abaqus input file.
+    Inp,
+    /// FEBio 4.0 input file (3D only).
+    Feb,
+}
+
+impl MeshFormat {
+    /// Every format.
+    pub const ALL: [MeshFormat; 4] = [
+        MeshFormat::Msh,
+        MeshFormat::Vtu,
+        MeshFormat::Inp,
+        MeshFormat::Feb,
+    ];
+
+    /// File extension.
+    pub fn extension(self) -> &'static str {
+        match self {
+            MeshFormat::Msh => "msh",
+            MeshFormat::Vtu => "vtu",
+            MeshFormat::Inp => "inp",
+            MeshFormat::Feb => "feb",
+        }
+    }
+}
+
+impl std::str::FromStr for MeshFormat {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "msh" => Ok(MeshFormat::Msh),
+            "vtu" => Ok(MeshFormat::Vtu),
+            "inp" => Ok(MeshFormat::Inp),
+            "feb" => Ok(MeshFormat::Feb),
+            other => Err(format!(
+                "unknown mesh format `{other}` (known: msh, vtu, inp, feb)"
+            )),
+        }
+    }
+}
+
+/// Options of `eyeforge mesh`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MeshSpec {
+    /// Global element size, mm.
+    pub size: f64,
+    /// Per-tissue sizes, mm.
+    pub tissue_size: Vec<(String, f64)>,
+    /// Minimum triangle angle of the 2D refinement, degrees.
+    pub min_angle_deg: f64,
+    /// Elements through thin layers (cornea, sclera, iris).
+    pub layers: usize,
+    /// 1 or 2.
+    pub order: usize,
+    /// 2 (axisymmetric section) or 3 (revolved).
+    pub dim: usize,
+    /// `tet` or `wedge` (3D).
+    pub wedges: bool,
+    /// Angular segments (3D), from the size when absent.
+    pub segments: Option<usize>,
+    /// Revolved angle, degrees (3D).
+    pub sector_deg: f64,
+    /// Formats to write (None: all that apply to `dim`).
+    pub formats: Option<Vec<MeshFormat>>,
+    /// MSH version: `"4.1"` or `"2.2"`.
+    pub msh_version: String,
+    /// Element limit, checked on an estimate before meshing.
+    pub max_elements: usize,
+}
+
+impl Default for MeshSpec {
+    fn default() -> Self {
+        Self {
+            size: 0.5,
+            tissue_size: Vec::new(),
+            min_angle_deg: 25.0,
+            layers: 3,
+            order: 1,
+            dim: 3,
+            wedges: false,
+            segments: None,
+            sector_deg: 360.0,
+            formats: None,
+            msh_version: "4.1".into(),
+            max_elements: 20_000_000,
+        }
+    }
+}
+
+impl MeshSpec {
+    fn opt2(&self) -> Mesh2Options {
+        Mesh2Options {
+            size: self.size,
+            tissue_size: self.tissue_size.clone(),
+            min_angle_deg: self.min_angle_deg,
+            layers: self.layers,
+            order: self.order,
+            max_elements: self.max_elements,
+            ..Default::default()
+        }
+    }
+
+    fn opt3(&self) -> Mesh3Options {
+        Mesh3Options {
+            segments: self.segments,
+            size: self.size,
+            sector_deg: self.sector_deg,
+            elements: if self.wedges {
+                Elements::Wedge
+            } else {
+                Elements::Tet
+            },
+            order: self.order,
+            max_elements: self.max_elements,
+        }
+    }
+
+    /// The formats to write.
+    pub fn formats(&self) -> Vec<MeshFormat> {
+        match &self.formats {
+            Some(f) => f.clone(),
+            None if self.dim == 2 => vec![MeshFormat::Msh, MeshFormat::Vtu, MeshFormat::Inp],
+            None => MeshFormat::ALL.to_vec(),
+        }
+    }
+
+    /// Checks the options (no I/O).
+    ///
+    /// # Errors
+    /// [`Error::Usage`] naming the option.
+    pub fn validate(&self) -> Result<()> {
+        let usage = |m: String| Err(Error::Usage(m));
+        if self.dim != 2 && self.dim != 3 {
+            return usage(format!("--dim: {} must be 2 or 3", self.dim));
+        }
+        if self.msh_version != "4.1" && self.msh_version != "2.2" {
+            return usage(format!(
+                "--msh-version: {} must be 4.1 or 2.2",
+                self.msh_version
+            ));
+        }
+        if self.dim == 2 && self.formats().contains(&MeshFormat::Feb) {
+            return usage(
+                "--formats: feb needs a 3D mesh (FEBio has no axisymmetric elements); use --dim 3"
+                    .into(),
+            );
+        }
+        if self.formats().is_empty() {
+            return usage("--formats: give at least one of msh, vtu, inp, feb".into());
+        }
+        self.opt2()
+            .validate(None)
+            .map_err(|e| Error::Usage(e.to_string()))?;
+        if self.dim == 3 {
+            self.opt3()
+                .validate()
+                .map_err(|e| Error::Usage(e.to_string()))?;
+        }
+        Ok(())
+    }
+}
+
+/// A mesh with its report and timings.
+#[derive(Clone, Debug)]
+pub struct MeshResult {
+    /// The mesh (2D or 3D as asked).
+    pub mesh: Mesh,
+    /// Its quality report, against the model's Pappus volumes.
+    pub report: QualityReport,
+    /// Seconds spent on the 2D mesh.
+    pub seconds_2d: f64,
+    /// Seconds spent revolving (0 for 2D).
+    pub seconds_3d: f64,
+}
+
+/// Reference volume per tissue for a mesh of `spec` (the sector's share in 3D).
+pub fn reference_volumes(model: &Model, spec: &MeshSpec) -> BTreeMap<String, f64> {
+    let f = if spec.dim == 3 {
+        spec.sector_deg / 360.0
+    } else {
+        1.0
+    };
+    model
+        .tissues
+        .iter()
+        .map(|t| (t.name.clone(), t.volume_mm3 * f))
+        .collect()
+}
+
+/// Meshes `model` as `spec` says; the element limit is checked on an estimate before the
+/// triangulation and exactly before the revolution.
+///
+/// # Errors
+/// [`MeshError`] for a bad model or options, or a mesh over the limit.
+pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshResult, MeshError> {
+    let domain = Domain::from_model(model)?;
+    let mut o2 = spec.opt2();
+    let o3 = spec.opt3();
+    if spec.dim == 3 {
+        // Estimate before meshing: 2D triangles × segments × elements per prism.
+        let n = o3.segments_for(domain.max_radius()) as f64;
+        let per = o3.per_segment()[0] as f64;
+        o2.max_elements = ((spec.max_elements as f64) / (n * per)).floor().max(1.0) as usize;
+        let disc = mesh2::discretise(&domain, &o2);
+        let est = mesh2::estimate_triangles(&domain, &disc, &o2) * n * per;
+        if est > spec.max_elements as f64 {
+            return Err(MeshError::TooLarge {
+                estimate: est as u64,
+                limit: spec.max_elements as u64,
+            });
+        }
+        o2.max_elements = usize::MAX;
+    }
+    let t0 = Instant::now();
+    let m2 = mesh2::mesh2(&domain, &o2)?;
+    let seconds_2d = t0.elapsed().as_secs_f64();
+    let (mesh, seconds_3d) = if spec.dim == 3 {
+        let t1 = Instant::now();
+        let m3 = mesh3::revolve(&m2, &o3)?;
+        (m3, t1.elapsed().as_secs_f64())
+    } else {
+        (m2.mesh, 0.0)
+    };
+    let report = quality(&mesh, Some(&reference_volumes(model, spec)));
+    Ok(MeshResult {
+        mesh,
+        report,
+        seconds_2d,
+        seconds_3d,
+    })
+}
+
+/// Reads and parses a `model.json`.
+///
+/// # Errors
+/// [`Error::Read`] when the file cannot be read, [`Error::Usage`] naming the file when it is
+/// not a model.
+pub fn read_model(path: &Path) -> Result<Model> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+    parse_model(&text).map_err(|e| Error::Usage(format!("{}: {e}", path.display())))
+}
+
+/// Parses the text of a `model.json` (a one-line message on failure).
+pub fn parse_model(text: &str) -> std::result::Result<Model, String> {
+    serde_json::from_str::<Model>(text).map_err(|e| format!("not a valid model.json: {e}"))
+}
+
+fn mesh_error(path: &Path, e: MeshError) -> Error {
+    if e.is_bad_input() {
+        Error::Usage(format!("{}: {e}", path.display()))
+    } else {
+        Error::io(path, std::io::Error::other(e.to_string()))
+    }
+}
+
+/// What `eyeforge mesh` wrote.
+#[derive(Clone, Debug)]
+pub struct MeshOutput {
+    /// The final directory.
+    pub dir: PathBuf,
+    /// Files written, relative to `dir`.
+    pub files: Vec<String>,
+    /// The result.
+    pub result: MeshResult,
+}
+
+/// The `quality.json` document.
+#[derive(Serialize)]
+struct QualityFile<'a> {
+    model: String,
+    spec: &'a MeshSpec,
+    report: &'a QualityReport,
+    boundaries: Vec<BoundaryRow>,
+    seconds_2d: f64,
+    seconds_3d: f64,
+    warnings: &'a [String],
+}
+
+#[derive(Serialize)]
+struct BoundaryRow {
+    name: String,
+    owner: String,
+    other: String,
+    faces: usize,
+    nodes: usize,
+}
+
+/// Writes the requested mesh files of `result` and `quality.json` into `out`.
+///
+/// # Errors
+/// I/O errors.
+pub fn write_mesh_files(
+    out: &OutputDir,
+    model_path: &Path,
+    spec: &MeshSpec,
+    result: &MeshResult,
+) -> Result<Vec<String>> {
+    let mut files = Vec::new();
+    let mesh = &result.mesh;
+    for f in spec.formats() {
+        let name = format!("mesh.{}", f.extension());
+        match f {
+            MeshFormat::Msh if spec.msh_version == "2.2" => {
+                out.write_with(&name, |w| write::write_msh22(mesh, w))?
+            }
+            MeshFormat::Msh => out.write_with(&name, |w| write::write_msh41(mesh, w))?,
+            MeshFormat::Vtu => out.write_with(&name, |w| write::write_vtu(mesh, w))?,
+            MeshFormat::Inp => out.write_with(&name, |w| write::write_inp(mesh, w))?,
+            MeshFormat::Feb => out.write_with(&name, |w| write::write_feb(mesh, w))?,
+        }
+        files.push(name);
+    }
+    let q = QualityFile {
+        model: model_path.display().to_string(),
+        spec,
+        report: &result.report,
+        boundaries: mesh
+            .boundaries
+            .iter()
+            .map(|b| BoundaryRow {
+                name: b.name.clone(),
+                owner: b.owner.clone(),
+                other: b.other.clone(),
+                faces: b.faces.len(),
+                nodes: b.nodes.len(),
+            })
+            .collect(),
+        seconds_2d: result.seconds_2d,
+        seconds_3d: result.seconds_3d,
+        warnings: &mesh.warnings,
+    };
+    out.write_json("quality.json", &q)?;
+    files.push("quality.json".into());
+    Ok(files)
+}
+
+/// `eyeforge mesh MODEL --out DIR`: reads the model, meshes it, writes everything into `DIR`
+/// (whole or not at all).
+///
+/// # Errors
+/// Bad options or model ([`Error::Usage`], naming the file), unreadable file, I/O.
+pub fn run_file(model_path: &Path, out_dir: &Path, spec: &MeshSpec) -> Result<MeshOutput> {
+    spec.validate()?;
+    let model = read_model(model_path)?;
+    let result = mesh_model(&model, spec).map_err(|e| mesh_error(model_path, e))?;
+    let out = OutputDir::create(out_dir)?;
+    let files = write_mesh_files(&out, model_path, spec, &result)?;
+    let dir = out.commit()?;
+    Ok(MeshOutput { dir, files, result })
+}
+
+/// One row of `eyeforge bench mesh`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BenchRow {
+    /// Case label (model name).
+    pub case: String,
+    /// Global size, mm.
+    pub size: f64,
+    /// Seconds for the 2D mesh.
+    pub seconds_2d: f64,
+    /// Seconds for the revolution.
+    pub seconds_3d: f64,
+    /// 3D elements.
+    pub elements: usize,
+    /// Nodes.
+    pub nodes: usize,
+    /// Revolution throughput, elements per second.
+    pub elements_per_second_3d: f64,
+    /// Smallest dihedral angle, degrees.
+    pub min_dihedral_deg: f64,
+    /// Worst aspect ratio.
+    pub worst_aspect_ratio: f64,
+    /// Largest |volume error| over tissues.
+    pub worst_volume_error: f64,
+    /// Peak resident memory of the process that meshed, bytes (filled by the caller that
+    /// runs the case in a child process; 0 when unknown).
+    pub peak_rss_bytes: u64,
+}
+
+/// Meshes `model` at `spec` once and returns its timing row (the hook for a side-by-side
+/// table with other meshers: run it in a fresh process to read its peak memory).
+///
+/// # Errors
+/// As [`mesh_model`].
+pub fn bench_case(
+    case: &str,
+    model: &Model,
+    spec: &MeshSpec,
+) -> std::result::Result<BenchRow, MeshError> {
+    let r = mesh_model(model, spec)?;
+    Ok(BenchRow {
+        case: case.to_string(),
+        size: spec.size,
+        seconds_2d: r.seconds_2d,
+        seconds_3d: r.seconds_3d,
+        elements: r.mesh.num_elements(),
+        nodes: r.mesh.nodes.len(),
+        elements_per_second_3d: if r.seconds_3d > 0.0 {
+            r.mesh.num_elements() as f64 / r.seconds_3d
+        } else {
+            0.0
+        },
+        min_dihedral_deg: r.report.total.min_angle_deg,
+        worst_aspect_ratio: r.report.total.worst_aspect_ratio,
+        worst_volume_error: r
+            .report
+            .tissues
+            .iter()
+            .filter_map(|t| t.volume_error)
+            .fold(0.0, |a: f64, b| a.max(b.abs())),
+        peak_rss_bytes: 0,
+    })
+}
+
+/// Formats bench rows as a table.
+pub fn bench_table(rows: &[BenchRow]) -> String {
+    let mut s = format!(
+        "{:<10} {:>6} {:>9} {:>9} {:>11} {:>10} {:>10} {:>9} {:>8} {:>9} {:>9}\n",
+        "case",
+        "size",
+        "2D s",
+        "3D s",
+        "elements",
+        "nodes",
+        "Mel/s 3D",
+        "min dih",
+        "aspect",
+        "vol err%",
+        "peak MB"
+    );
+    for r in rows {
+        s.push_str(&format!(
+            "{:<10} {:>6} {:>9.3} {:>9.3} {:>11} {:>10} {:>10.2} {:>9.2} {:>8.2} {:>9.4} {:>9.1}\n",
+            r.case,
+            r.size,
+            r.seconds_2d,
+            r.seconds_3d,
+            r.elements,
+            r.nodes,
+            r.elements_per_second_3d / 1e6,
+            r.min_dihedral_deg,
+            r.worst_aspect_ratio,
+            100.0 * r.worst_volume_error,
+            r.peak_rss_bytes as f64 / 1e6
+        ));
+    }
+    s
+}
