@@ -23,13 +23,21 @@ use crate::MeshError;
 /// The interpolant is the cubic Hermite curve through the samples with the chord-length
 /// parameter and three-point (Bessel) tangents (de Boor, *A Practical Guide to Splines*,
 /// ch. IV), so points placed on it lie on a smooth curve through every sample, not on the
-/// polygon's chords; two samples give the straight segment.
+/// polygon's chords; two samples give the straight segment. A sample where the polyline turns
+/// by more than [`CORNER_DEG`] is a corner: each side takes its own chord direction there, so
+/// corners stay sharp and straight pieces stay straight.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
     points: Vec<Point2>,
     cum: Vec<f64>,
-    tangents: Vec<Point2>,
+    /// Tangent arriving at / leaving each sample.
+    t_in: Vec<Point2>,
+    t_out: Vec<Point2>,
+    corners: Vec<bool>,
 }
+
+/// Turn angle above which a chain sample is a corner, degrees.
+pub const CORNER_DEG: f64 = 20.0;
 
 impl Curve {
     /// The curve through `points` (at least 2, consecutive points distinct).
@@ -44,6 +52,12 @@ impl Curve {
             (points[i + 1] - points[i]) / h
         };
         let mut tangents = vec![Point2::origin(); n];
+        let corner = |i: usize| {
+            i > 0 && i < n - 1 && {
+                let (a, b) = (d(i - 1), d(i));
+                a.perp(&b).atan2(a.dot(&b)).abs() > CORNER_DEG.to_radians()
+            }
+        };
         if n >= 3 {
             for (i, t) in tangents.iter_mut().enumerate() {
                 let v = if i == 0 {
@@ -60,11 +74,45 @@ impl Curve {
                 *t = Point2::new(v.x, v.y);
             }
         }
+        let corners: Vec<bool> = (0..n).map(corner).collect();
+        let mut t_in = tangents.clone();
+        let mut t_out = tangents;
+        if n >= 3 {
+            let is_corner = &corners;
+            for i in 0..n - 1 {
+                // A segment next to a corner uses chord directions at its corner ends (and a
+                // segment between two corners is straight).
+                let c = d(i);
+                if is_corner[i] || (i == 0 && is_corner[1] && n == 3) {
+                    t_out[i] = Point2::new(c.x, c.y);
+                }
+                if is_corner[i + 1] || (i + 1 == n - 1 && is_corner[i] && n == 3) {
+                    t_in[i + 1] = Point2::new(c.x, c.y);
+                }
+            }
+            // Ends next to a corner: one-sided parabolas through a corner would bend the end
+            // segment, use the chord there too.
+            if is_corner[1] {
+                let c = d(0);
+                t_out[0] = Point2::new(c.x, c.y);
+            }
+            if is_corner[n - 2] {
+                let c = d(n - 2);
+                t_in[n - 1] = Point2::new(c.x, c.y);
+            }
+        }
         Self {
             points,
             cum,
-            tangents,
+            t_in,
+            t_out,
+            corners,
         }
+    }
+
+    /// Whether sample `i` is a corner (see the type documentation).
+    pub fn is_corner(&self, i: usize) -> bool {
+        self.corners.get(i).copied().unwrap_or(false)
     }
 
     /// Length of the polyline, mm.
@@ -105,7 +153,7 @@ impl Curve {
         let p = if n < 3 {
             p0 + (p1 - p0) * u
         } else {
-            let (m0, m1) = (self.tangents[i].coords * h, self.tangents[i + 1].coords * h);
+            let (m0, m1) = (self.t_out[i].coords * h, self.t_in[i + 1].coords * h);
             let (u2, u3) = (u * u, u * u * u);
             let h00 = 2.0 * u3 - 3.0 * u2 + 1.0;
             let h10 = u3 - 2.0 * u2 + u;

@@ -223,6 +223,21 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
             }
         }
         let th = loop_thickness(&pts);
+        // Chains that cross the layer (its axis edge, the limbus, the iris root) are about as
+        // long as the layer is thick: they get `layers` elements along them.
+        let mut finite: Vec<f64> = th.iter().copied().filter(|t| t.is_finite()).collect();
+        finite.sort_by(|a, b| a.total_cmp(b));
+        if let Some(&median) = finite.get(finite.len() / 2) {
+            for &(c, _) in &t.chains {
+                let len = domain.chains[c].curve.length();
+                if len < 2.0 * median {
+                    let h = (len / layers as f64).max(floor);
+                    for x in target[c].iter_mut() {
+                        *x = x.min(h);
+                    }
+                }
+            }
+        }
         for (i, &(c, k)) in owner.iter().enumerate() {
             if th[i].is_finite() {
                 let h = (th[i] / layers as f64).max(floor);
@@ -268,27 +283,34 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
             for i in 1..m {
                 w[i] = w[i - 1] + 0.5 * (cum[i] - cum[i - 1]) * (1.0 / h[i - 1] + 1.0 / h[i]);
             }
-            let total = w[m - 1];
-            let n = (total.round() as usize).max(1);
-            let mut out = Vec::with_capacity(n + 1);
+            // Corners of the chain are nodes: equidistribute between consecutive corners.
+            let mut breaks = vec![0usize];
+            breaks.extend((1..m - 1).filter(|&i| ch.curve.is_corner(i)));
+            breaks.push(m - 1);
+            let mut out = Vec::new();
             out.push((0.0, p[0]));
-            let mut j = 0;
-            for k in 1..n {
-                let target = total * k as f64 / n as f64;
-                while w[j + 1] < target {
-                    j += 1;
+            for pair in breaks.windows(2) {
+                let (i0, i1) = (pair[0], pair[1]);
+                let total = w[i1] - w[i0];
+                let n = (total.round() as usize).max(1);
+                let mut j = i0;
+                for k in 1..n {
+                    let target = w[i0] + total * k as f64 / n as f64;
+                    while w[j + 1] < target {
+                        j += 1;
+                    }
+                    let f = (target - w[j]) / (w[j + 1] - w[j]);
+                    let s = cum[j] + f * (cum[j + 1] - cum[j]);
+                    let q = ch.curve.eval(s);
+                    let q = if ch.on_axis() {
+                        Point2::new(0.0, q.y)
+                    } else {
+                        q
+                    };
+                    out.push((s, q));
                 }
-                let f = (target - w[j]) / (w[j + 1] - w[j]);
-                let s = cum[j] + f * (cum[j + 1] - cum[j]);
-                let q = ch.curve.eval(s);
-                let q = if ch.on_axis() {
-                    Point2::new(0.0, q.y)
-                } else {
-                    q
-                };
-                out.push((s, q));
+                out.push((cum[i1], p[i1]));
             }
-            out.push((ch.curve.length(), p[m - 1]));
             out
         })
         .collect();

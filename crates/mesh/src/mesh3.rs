@@ -8,7 +8,8 @@
 //! gives, by how many of its vertices lie on the axis:
 //!
 //! * none — a prism: kept as a wedge, or split into three tetrahedra;
-//! * one — a pyramid (apex on the axis) split into two tetrahedra;
+//! * one — a pyramid (apex on the axis): kept as a pyramid next to wedges (so the
+//!   quadrilateral face it shares with a wedge stays whole), or split into two tetrahedra;
 //! * two — one tetrahedron.
 //!
 //! Quadrilateral faces are split along the diagonal from their smallest global node index,
@@ -35,7 +36,8 @@ use crate::MeshError;
 pub enum Elements {
     /// Tetrahedra only.
     Tet,
-    /// Wedges, with tetrahedra where a triangle touches the axis.
+    /// Wedges, with pyramids (one vertex on the axis) and tetrahedra (an edge on the axis)
+    /// where a triangle touches the axis, so that every quadrilateral face stays whole.
     Wedge,
 }
 
@@ -142,7 +144,7 @@ impl Mesh3Options {
     pub fn per_segment(&self) -> [usize; 3] {
         match self.elements {
             Elements::Tet => [3, 2, 1],
-            Elements::Wedge => [1, 2, 1],
+            Elements::Wedge => [1, 1, 1],
         }
     }
 }
@@ -358,28 +360,28 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     } else {
         CellKind::Tet4
     };
-    let mut wedge_block = CellBlock::new(CellKind::Wedge6);
-    let mut tet_block = CellBlock::new(tet_kind);
-    // (class, block is wedge, element offset in block) per class.
+    // Blocks: 0 wedges, 1 pyramids, 2 tetrahedra (empty ones dropped at the end).
     let wedge_mode = opt.elements == Elements::Wedge;
-    let mut offsets = [(false, 0usize); 3];
+    let kinds = [CellKind::Wedge6, CellKind::Pyr5, tet_kind];
+    let mut bl: Vec<CellBlock> = kinds.iter().map(|&k| CellBlock::new(k)).collect();
+    // Per class: (block, element offset in block).
+    let mut offsets = [(0usize, 0usize); 3];
     {
-        let mut tet_at = 0usize;
-        let mut wedge_at = 0usize;
+        let mut at = [0usize; 3];
         for m in 0..3 {
             let n = class[m].len() * per[m] * nseg;
-            if wedge_mode && m == 0 {
-                offsets[m] = (true, wedge_at);
-                wedge_at += n;
-            } else {
-                offsets[m] = (false, tet_at);
-                tet_at += n;
-            }
+            let b = match (wedge_mode, m) {
+                (true, 0) => 0,
+                (true, 1) => 1,
+                _ => 2,
+            };
+            offsets[m] = (b, at[b]);
+            at[b] += n;
         }
-        wedge_block.conn = vec![0; wedge_at * 6];
-        wedge_block.tissue = vec![0; wedge_at];
-        tet_block.conn = vec![0; tet_at * tet_kind.nodes()];
-        tet_block.tissue = vec![0; tet_at];
+        for b in 0..3 {
+            bl[b].conn = vec![0; at[b] * kinds[b].nodes()];
+            bl[b].tissue = vec![0; at[b]];
+        }
     }
     let coords = |c: Corner| -> [f64; 3] { nodes[lay.node(c.v, c.k) as usize] };
     let tri_edges = &m2.tri_edges;
@@ -429,21 +431,19 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
         }
     };
     let tissue2 = &blk2.tissue;
-    let tn = tet_kind.nodes();
     for m in 0..3 {
-        let (is_wedge, off) = offsets[m];
+        let (bidx, off) = offsets[m];
+        let is_wedge = bidx == 0;
+        let is_pyr = bidx == 1;
         let cnt = per[m] * nseg;
         let tris = &class[m];
         if tris.is_empty() {
             continue;
         }
-        let (conn, tis, nper) = if is_wedge {
-            (&mut wedge_block.conn, &mut wedge_block.tissue, 6)
-        } else {
-            (&mut tet_block.conn, &mut tet_block.tissue, tn)
-        };
-        let conn = &mut conn[off * nper..(off + tris.len() * cnt) * nper];
-        let tis = &mut tis[off..off + tris.len() * cnt];
+        let nper = kinds[bidx].nodes();
+        let blk = &mut bl[bidx];
+        let conn = &mut blk.conn[off * nper..(off + tris.len() * cnt) * nper];
+        let tis = &mut blk.tissue[off..off + tris.len() * cnt];
         conn.par_chunks_mut(cnt * nper)
             .zip(tis.par_chunks_mut(cnt))
             .zip(tris.par_iter())
@@ -460,8 +460,6 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
                 let (a, b, cc) = (c[rot % 3], c[(rot + 1) % 3], c[(rot + 2) % 3]);
                 for s in 0..nseg {
                     let o = &mut out[s * per[m] * nper..(s + 1) * per[m] * nper];
-                    let k0 = Corner { v: a, k: s };
-                    let _ = k0;
                     match m {
                         0 => {
                             // Positive wedge: bottom (a, c, b) at ring s, top at s + 1.
@@ -518,6 +516,22 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
                                 Corner { v: cc, k: s + 1 },
                                 Corner { v: b, k: s + 1 },
                             ];
+                            if is_pyr {
+                                // Base with its right-hand normal toward the apex:
+                                // tet (q0, q1, q2, apex) positive.
+                                let mut cs = [q[0], q[1], q[2], apex];
+                                orient_tet(&mut cs);
+                                let base = if cs[3].v == apex.v {
+                                    q
+                                } else {
+                                    [q[0], q[3], q[2], q[1]]
+                                };
+                                for i in 0..4 {
+                                    o[i] = lay.node(base[i].v, base[i].k);
+                                }
+                                o[4] = lay.node(apex.v, apex.k);
+                                continue;
+                            }
                             let ids: Vec<u32> = q.iter().map(|x| lay.node(x.v, x.k)).collect();
                             let mn = (0..4).min_by_key(|&i| ids[i]).unwrap();
                             let tets = if mn % 2 == 0 {
@@ -545,13 +559,14 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
                 }
             });
     }
+    // Drop empty blocks, remembering where the others went.
+    let mut block_pos = [usize::MAX; 3];
     let mut blocks = Vec::new();
-    let wedge_first = !wedge_block.is_empty();
-    if wedge_first {
-        blocks.push(wedge_block);
-    }
-    if !tet_block.is_empty() {
-        blocks.push(tet_block);
+    for (b, blk) in bl.into_iter().enumerate() {
+        if !blk.is_empty() {
+            block_pos[b] = blocks.len();
+            blocks.push(blk);
+        }
     }
     let mut mesh = Mesh {
         dim: 3,
@@ -572,9 +587,8 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     let global_of = |t: usize, s: usize| -> (usize, usize) {
         let (m, i) = tri_slot[t];
         let m = m as usize;
-        let (is_wedge, off) = offsets[m];
-        let bidx = if is_wedge || !wedge_first { 0 } else { 1 };
-        let first = block_off[bidx] + off + (i as usize * nseg + s) * per[m];
+        let (b, off) = offsets[m];
+        let first = block_off[block_pos[b]] + off + (i as usize * nseg + s) * per[m];
         (first, per[m])
     };
     let find_face = |mesh: &Mesh, t: usize, s: usize, corners: &[u32]| -> Option<Face> {
@@ -635,7 +649,7 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
                     tri.sort_unstable();
                     tri.dedup();
                     wanted.push(tri);
-                } else if offsets[0].0 {
+                } else if wedge_mode {
                     wanted.push(quad.to_vec());
                 } else {
                     let mn = (0..4).min_by_key(|&i| quad[i]).unwrap();

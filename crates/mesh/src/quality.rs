@@ -8,7 +8,8 @@
 //!   faces (planar face normals; a wedge's quadrilateral face uses the normal of its
 //!   diagonals' cross product);
 //! * **aspect ratio** — triangles `R / (2 r)`, tetrahedra `R / (3 r)` (circumradius over
-//!   inradius, normalised so the equilateral element is 1); wedges longest over shortest edge;
+//!   inradius, normalised so the equilateral element is 1); wedges and pyramids longest over
+//!   shortest edge;
 //! * **scaled Jacobian** — the smallest corner value `det(e₁, e₂, e₃) / (|e₁||e₂||e₃|)` (2D:
 //!   `sin` of the corner angle), divided by its value for the regular element (tetrahedron
 //!   `1/√2`, triangle and right equilateral wedge `sin 60°`) and capped at 1; negative means
@@ -281,6 +282,75 @@ fn wedge_quality(p: [P; 6]) -> ElemQ {
     }
 }
 
+fn pyramid_quality(p: [P; 5]) -> ElemQ {
+    let t = |i: usize, j: usize, k: usize, l: usize| {
+        det3(sub(p[j], p[i]), sub(p[k], p[i]), sub(p[l], p[i])) / 6.0
+    };
+    let vol = t(0, 1, 2, 4) + t(0, 2, 3, 4);
+    // Outward faces: base reversed, triangles reversed.
+    let fs: [&[usize]; 5] = [
+        &[0, 3, 2, 1],
+        &[0, 1, 4],
+        &[1, 2, 4],
+        &[2, 3, 4],
+        &[3, 0, 4],
+    ];
+    let normal = |f: &[usize]| -> P {
+        if f.len() == 3 {
+            cross(sub(p[f[1]], p[f[0]]), sub(p[f[2]], p[f[0]]))
+        } else {
+            cross(sub(p[f[2]], p[f[0]]), sub(p[f[3]], p[f[1]]))
+        }
+    };
+    let ns: Vec<P> = fs.iter().map(|f| normal(f)).collect();
+    let pairs = [
+        (0, 1),
+        (0, 2),
+        (0, 3),
+        (0, 4),
+        (1, 2),
+        (2, 3),
+        (3, 4),
+        (4, 1),
+    ];
+    let mut min_a = f64::INFINITY;
+    let mut max_a: f64 = 0.0;
+    for (i, j) in pairs {
+        let d = dihedral(ns[i], ns[j]);
+        min_a = min_a.min(d);
+        max_a = max_a.max(d);
+    }
+    let edges = [
+        (0, 1),
+        (1, 2),
+        (2, 3),
+        (3, 0),
+        (0, 4),
+        (1, 4),
+        (2, 4),
+        (3, 4),
+    ];
+    let lens: Vec<f64> = edges.iter().map(|&(i, j)| norm(sub(p[i], p[j]))).collect();
+    let aspect = lens.iter().copied().fold(0.0, f64::max)
+        / lens.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut sj = f64::INFINITY;
+    for (o, x, y) in [(0, 1, 3), (1, 2, 0), (2, 3, 1), (3, 0, 2)] {
+        let (e1, e2, e3) = (sub(p[x], p[o]), sub(p[y], p[o]), sub(p[4], p[o]));
+        let s = det3(e1, e2, e3) / (norm(e1) * norm(e2) * norm(e3));
+        // Regular square pyramid corner: 1/√2.
+        sj = sj.min(s * std::f64::consts::SQRT_2);
+    }
+    ElemQ {
+        min_angle: min_a,
+        max_angle: max_a,
+        aspect,
+        sj: sj.min(1.0),
+        inverted: sj <= 0.0,
+        area: 0.0,
+        volume: vol,
+    }
+}
+
 /// Whether the quadratic element's Jacobian is positive at its corners and centroid.
 fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
     match kind {
@@ -372,6 +442,7 @@ fn element_quality(kind: CellKind, p: &[P]) -> ElemQ {
         CellKind::Tri3 | CellKind::Tri6 => tri_quality([p[0], p[1], p[2]]),
         CellKind::Tet4 | CellKind::Tet10 => tet_quality([p[0], p[1], p[2], p[3]]),
         CellKind::Wedge6 => wedge_quality([p[0], p[1], p[2], p[3], p[4], p[5]]),
+        CellKind::Pyr5 => pyramid_quality([p[0], p[1], p[2], p[3], p[4]]),
     };
     if kind.quadratic() && !quadratic_positive(kind, p) {
         q.inverted = true;

@@ -22,6 +22,9 @@ pub enum CellKind {
     Tet10,
     /// 6-node wedge (prism).
     Wedge6,
+    /// 5-node pyramid: base quadrilateral (0,1,2,3) whose right-hand normal points toward the
+    /// apex 4 (the wedge mode's elements at the axis).
+    Pyr5,
 }
 
 impl CellKind {
@@ -33,6 +36,7 @@ impl CellKind {
             CellKind::Tet4 => 4,
             CellKind::Tet10 => 10,
             CellKind::Wedge6 => 6,
+            CellKind::Pyr5 => 5,
         }
     }
 
@@ -42,6 +46,7 @@ impl CellKind {
             CellKind::Tri3 | CellKind::Tri6 => 3,
             CellKind::Tet4 | CellKind::Tet10 => 4,
             CellKind::Wedge6 => 6,
+            CellKind::Pyr5 => 5,
         }
     }
 
@@ -65,6 +70,7 @@ impl CellKind {
     ///
     /// Tri: S1 (0,1), S2 (1,2), S3 (2,0). Tet: S1 (0,1,2), S2 (0,3,1), S3 (1,3,2),
     /// S4 (2,3,0). Wedge: S1 (0,1,2), S2 (3,5,4), S3 (0,3,4,1), S4 (1,4,5,2), S5 (2,5,3,0).
+    /// Pyramid: S1 (0,1,2,3), S2 (0,4,1), S3 (1,4,2), S4 (2,4,3), S5 (3,4,0).
     pub fn face(self, side: usize) -> Vec<usize> {
         match self {
             CellKind::Tri3 => [[0, 1], [1, 2], [2, 0]][side].to_vec(),
@@ -77,6 +83,13 @@ impl CellKind {
                 [2, 3, 0, 9, 7, 6],
             ][side]
                 .to_vec(),
+            CellKind::Pyr5 => match side {
+                0 => vec![0, 1, 2, 3],
+                1 => vec![0, 4, 1],
+                2 => vec![1, 4, 2],
+                3 => vec![2, 4, 3],
+                _ => vec![3, 4, 0],
+            },
             CellKind::Wedge6 => match side {
                 0 => vec![0, 1, 2],
                 1 => vec![3, 5, 4],
@@ -92,7 +105,7 @@ impl CellKind {
         match self {
             CellKind::Tri3 | CellKind::Tri6 => 3,
             CellKind::Tet4 | CellKind::Tet10 => 4,
-            CellKind::Wedge6 => 5,
+            CellKind::Wedge6 | CellKind::Pyr5 => 5,
         }
     }
 

@@ -8,6 +8,7 @@
 //! | 4-node tet | `det(p1−p0,p2−p0,p3−p0) > 0` | same (4) | same (10) | C3D4 same | tet4 same |
 //! | 10-node tet | mids (01)(12)(02)(03)(13)(23) | mids 8, 9 swapped (11) | same (24) | C3D10 same | tet10 same |
 //! | wedge | (012) normal toward (345) | same (6) | (0,2,1,3,5,4) (13) | C3D6 same | penta6 same |
+//! | pyramid | base (0123) normal toward apex 4 | same (7) | same (14) | C3D8 (0,1,2,3,4,4,4,4) | pyra5 same |
 //!
 //! Boundary faces are written with outward normals from the owning tissue
 //! ([`CellKind::face_outward`]); Abaqus surfaces by element side (`S1`…).
@@ -24,6 +25,7 @@ fn gmsh_type(kind: CellKind) -> u32 {
         CellKind::Tet4 => 4,
         CellKind::Tet10 => 11,
         CellKind::Wedge6 => 6,
+        CellKind::Pyr5 => 7,
     }
 }
 
@@ -227,6 +229,7 @@ fn vtk_type(kind: CellKind) -> u8 {
         CellKind::Tet4 => 10,
         CellKind::Tet10 => 24,
         CellKind::Wedge6 => 13,
+        CellKind::Pyr5 => 14,
     }
 }
 
@@ -333,6 +336,8 @@ fn abaqus_type(kind: CellKind) -> &'static str {
         CellKind::Tet4 => "C3D4",
         CellKind::Tet10 => "C3D10",
         CellKind::Wedge6 => "C3D6",
+        // Abaqus/Standard has no pyramid: a C3D8 with the top face collapsed onto the apex.
+        CellKind::Pyr5 => "C3D8",
     }
 }
 
@@ -343,6 +348,7 @@ fn feb_type(kind: CellKind) -> &'static str {
         CellKind::Tet4 => "tet4",
         CellKind::Tet10 => "tet10",
         CellKind::Wedge6 => "penta6",
+        CellKind::Pyr5 => "pyra5",
     }
 }
 
@@ -426,7 +432,13 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
                 continue;
             }
             write!(w, "{}", offsets[*b] + e + 1)?;
-            for n in blk.element(e) {
+            let el = blk.element(e);
+            let nodes: Vec<u32> = if blk.kind() == CellKind::Pyr5 {
+                vec![el[0], el[1], el[2], el[3], el[4], el[4], el[4], el[4]]
+            } else {
+                el.to_vec()
+            };
+            for n in nodes {
                 write!(w, ", {}", n + 1)?;
             }
             writeln!(w)?;
@@ -439,8 +451,17 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
             .map(|s| s.0.as_str())
             .collect();
         if parts.len() > 1 {
+            // Element ids (not the sub-set names), which every reader expands.
             writeln!(w, "*ELSET, ELSET={}", mesh.tissues[t])?;
-            writeln!(w, "{}", parts.join(", "))?;
+            let ids = mesh.blocks.iter().enumerate().flat_map(|(b, blk)| {
+                let off = offsets[b];
+                blk.tissue
+                    .iter()
+                    .enumerate()
+                    .filter(move |(_, &x)| x as usize == t)
+                    .map(move |(e, _)| off + e + 1)
+            });
+            write_id_lines(w, ids)?;
         }
     }
     for b in &mesh.boundaries {
@@ -449,7 +470,13 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         if !b.faces.is_empty() {
             writeln!(w, "*SURFACE, TYPE=ELEMENT, NAME={}", b.name)?;
             for f in &b.faces {
-                writeln!(w, "{}, S{}", f.element + 1, f.side + 1)?;
+                // Collapsed C3D8 pyramids: base S1, triangles S3..S6 (S2 is the apex).
+                let (blk, _) = mesh.locate(f.element as usize);
+                let side = match (mesh.blocks[blk].kind(), f.side) {
+                    (CellKind::Pyr5, s) if s > 0 => s + 2,
+                    (_, s) => s + 1,
+                };
+                writeln!(w, "{}, S{side}", f.element + 1)?;
             }
         }
     }
