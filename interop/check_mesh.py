@@ -41,6 +41,10 @@ def volumes(p, ctype, c):
         return tet_volumes(p, c)
     if ctype == "wedge":
         return wedge_volumes(p, c)
+    if ctype == "pyramid":
+        return tet_volumes(p, c[:, [0, 1, 2, 4]]) + tet_volumes(p, c[:, [0, 2, 3, 4]])
+    if ctype == "hexahedron":  # Abaqus collapsed C3D8 pyramids (top face on the apex)
+        return tet_volumes(p, c[:, [0, 1, 2, 4]]) + tet_volumes(p, c[:, [0, 2, 3, 4]])
     if ctype.startswith("triangle"):
         return tri_area(p, c)
     return None
@@ -54,7 +58,7 @@ import meshio.abaqus._abaqus as _abq
 _abq.abaqus_to_meshio_type.setdefault("CAX3", "triangle")
 _abq.abaqus_to_meshio_type.setdefault("CAX6", "triangle6")
 
-cell_dim = {"triangle": 2, "triangle6": 2, "tetra": 3, "tetra10": 3, "wedge": 3}
+cell_dim = {"triangle": 2, "triangle6": 2, "tetra": 3, "tetra10": 3, "wedge": 3, "pyramid": 3, "hexahedron": 3}
 for fmt in ["msh", "vtu", "inp"]:
     path = os.path.join(d, "mesh." + fmt)
     if not os.path.exists(path):
