@@ -477,3 +477,62 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
     }
     s
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eyeforge_model::{schematic, SchematicEye};
+    use proptest::prelude::*;
+    use std::sync::OnceLock;
+
+    fn navarro_json() -> &'static String {
+        static J: OnceLock<String> = OnceLock::new();
+        J.get_or_init(|| {
+            serde_json::to_string(&schematic(SchematicEye::Navarro, None).unwrap()).unwrap()
+        })
+    }
+
+    fn mesh_quietly(text: &str) {
+        // Never panics: every stage either accepts or returns an error.
+        if let Ok(model) = parse_model(text) {
+            let spec = MeshSpec {
+                size: 2.0,
+                dim: 2,
+                ..Default::default()
+            };
+            let _ = mesh_model(&model, &spec);
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+        #[test]
+        fn truncated_or_corrupted_model_json_never_panics(cut in 0.0f64..1.0, pos in 0.0f64..1.0, byte in 32u8..127) {
+            let j = navarro_json();
+            let n = (cut * j.len() as f64) as usize;
+            mesh_quietly(&j[..n]);
+            let mut b = j.clone().into_bytes();
+            let k = ((pos * b.len() as f64) as usize).min(b.len() - 1);
+            b[k] = byte;
+            if let Ok(s) = String::from_utf8(b) {
+                mesh_quietly(&s);
+            }
+        }
+
+        #[test]
+        fn perturbed_samples_are_meshed_or_rejected(chain in 0usize..64, at in 0.0f64..1.0, dr in -2.0f64..2.0, dz in -2.0f64..2.0) {
+            let mut m = parse_model(navarro_json()).unwrap();
+            let c = chain % m.chains.len();
+            let s = &mut m.chains[c].samples;
+            let k = ((at * s.len() as f64) as usize).min(s.len() - 1);
+            s[k].x += dr;
+            s[k].y += dz;
+            let spec = MeshSpec { size: 2.0, dim: 2, ..Default::default() };
+            match mesh_model(&m, &spec) {
+                Ok(r) => prop_assert_eq!(r.report.total.inverted, 0),
+                Err(e) => prop_assert!(e.is_bad_input(), "{}", e),
+            }
+        }
+    }
+}
