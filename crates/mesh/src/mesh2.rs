@@ -284,8 +284,18 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
                 w[i] = w[i - 1] + 0.5 * (cum[i] - cum[i - 1]) * (1.0 / h[i - 1] + 1.0 / h[i]);
             }
             // Corners of the chain are nodes: equidistribute between consecutive corners.
+            // A corner closer than half the local spacing to the previous node or the chain's
+            // end is not kept (the chain's curve stays sharp there, the nodes round it off).
             let mut breaks = vec![0usize];
-            breaks.extend((1..m - 1).filter(|&i| ch.curve.is_corner(i)));
+            for i in 1..m - 1 {
+                let last = *breaks.last().unwrap();
+                if ch.curve.is_corner(i)
+                    && cum[i] - cum[last] >= 0.5 * h[i]
+                    && cum[m - 1] - cum[i] >= 0.5 * h[i]
+                {
+                    breaks.push(i);
+                }
+            }
             breaks.push(m - 1);
             let mut out = Vec::new();
             out.push((0.0, p[0]));

@@ -4,6 +4,9 @@
 //!   4096×4096) with all structures: median wall time over runs and peak memory. The phantom is
 //!   generated first; each timed run happens in a fresh child process so that its peak
 //!   resident memory (VmHWM) counts the segmentation alone.
+//! * `bench mesh` — the 2D mesh and 3D revolution of the Navarro schematic eye (or any
+//!   model.json) at several sizes: median times, elements, minimum dihedral angle, worst
+//!   aspect ratio, volume error and peak memory (VmHWM of a fresh child per run).
 //! * `bench accuracy` — segment phantoms over many seeds, both styles, poses, noise and damage
 //!   with their own spec.toml, and print Dice / boundary distances per structure.
 
@@ -62,6 +65,44 @@ enum What {
         #[arg(long)]
         seg: PathBuf,
     },
+    /// Meshing: the 2D CDT and the 3D revolution of a model at several sizes (time, elements,
+    /// quality, peak memory of a fresh child process per run).
+    Mesh {
+        /// Global sizes, mm.
+        #[arg(long, value_delimiter = ',', default_values_t = [1.0, 0.5, 0.25])]
+        sizes: Vec<f64>,
+        /// Model: `navarro` (the schematic eye) or a model.json path (e.g. the demo's).
+        #[arg(long, default_value = "navarro")]
+        model: String,
+        /// Timed runs per size (medians reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// 3D element type.
+        #[arg(long, default_value = "tet", value_parser = clap::builder::PossibleValuesParser::new(["tet", "wedge"]))]
+        elements: String,
+        /// Polynomial order.
+        #[arg(long, default_value_t = 1)]
+        order: usize,
+        /// Write the rows as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
+    /// (internal) Mesh one case in this process and print its bench row as JSON.
+    #[command(hide = true)]
+    RunMesh {
+        /// `navarro` or a model.json path.
+        #[arg(long)]
+        model: String,
+        /// Global size, mm.
+        #[arg(long)]
+        size: f64,
+        /// Wedges instead of tetrahedra.
+        #[arg(long)]
+        wedges: bool,
+        /// Polynomial order.
+        #[arg(long, default_value_t = 1)]
+        order: usize,
+    },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
     RunSpec {
@@ -85,6 +126,27 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             json,
         } => bench_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
+        What::Mesh {
+            sizes,
+            model,
+            runs,
+            elements,
+            order,
+            json,
+        } => bench_mesh(
+            &sizes,
+            &model,
+            runs.max(1),
+            elements == "wedge",
+            order,
+            json,
+        ),
+        What::RunMesh {
+            model,
+            size,
+            wedges,
+            order,
+        } => run_mesh(&model, size, wedges, order),
         What::Score { phantom, seg } => score(&phantom, &seg),
     }
 }
@@ -94,6 +156,93 @@ fn peak_rss_bytes() -> Option<u64> {
     let line = s.lines().find(|l| l.starts_with("VmHWM:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
     Some(kb * 1024)
+}
+
+fn bench_model(model: &str) -> Result<(String, eyeforge_pipeline::model::Model)> {
+    if model == "navarro" {
+        let m = eyeforge_pipeline::model::schematic(
+            eyeforge_pipeline::model::SchematicEye::Navarro,
+            None,
+        )?;
+        return Ok(("navarro".into(), m));
+    }
+    let path = std::path::Path::new(model);
+    let m = eyeforge_pipeline::mesh::read_model(path)?;
+    let name = path
+        .parent()
+        .and_then(|p| p.file_name())
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "model".into());
+    Ok((name, m))
+}
+
+fn run_mesh(model: &str, size: f64, wedges: bool, order: usize) -> Result<()> {
+    let (case, m) = bench_model(model)?;
+    let spec = eyeforge_pipeline::mesh::MeshSpec {
+        size,
+        wedges,
+        order,
+        ..Default::default()
+    };
+    let mut row = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
+        .map_err(|e| eyeforge_pipeline::Error::Usage(format!("{model}: {e}")))?;
+    row.peak_rss_bytes = peak_rss_bytes().unwrap_or(0);
+    println!("{}", serde_json::to_string(&row)?);
+    Ok(())
+}
+
+fn bench_mesh(
+    sizes: &[f64],
+    model: &str,
+    runs: usize,
+    wedges: bool,
+    order: usize,
+    json: Option<PathBuf>,
+) -> Result<()> {
+    use eyeforge_pipeline::mesh::{bench_table, BenchRow};
+    let exe = std::env::current_exe()?;
+    let mut rows = Vec::new();
+    for &size in sizes {
+        let mut got: Vec<BenchRow> = Vec::new();
+        for _ in 0..runs {
+            let mut cmd = Command::new(&exe);
+            cmd.args(["bench", "run-mesh", "--model", model, "--size"])
+                .arg(size.to_string())
+                .args(["--order", &order.to_string()]);
+            if wedges {
+                cmd.arg("--wedges");
+            }
+            let out = cmd.output().context("running the timed child process")?;
+            if !out.status.success() {
+                bail!(
+                    "timed run failed: {}",
+                    String::from_utf8_lossy(&out.stderr).trim()
+                );
+            }
+            got.push(serde_json::from_slice(&out.stdout).context("reading the child's row")?);
+        }
+        let med = |f: &dyn Fn(&BenchRow) -> f64| {
+            let mut v: Vec<f64> = got.iter().map(f).collect();
+            median(&mut v)
+        };
+        let mut row = got[0].clone();
+        row.seconds_2d = med(&|r| r.seconds_2d);
+        row.seconds_3d = med(&|r| r.seconds_3d);
+        row.elements_per_second_3d = row.elements as f64 / row.seconds_3d.max(1e-12);
+        row.peak_rss_bytes = med(&|r| r.peak_rss_bytes as f64) as u64;
+        rows.push(row);
+    }
+    println!(
+        "eyeforge mesh benchmark ({} {}, order {order}; median of {runs} runs, each in a fresh process):",
+        model,
+        if wedges { "wedges" } else { "tetrahedra" }
+    );
+    print!("{}", bench_table(&rows));
+    if let Some(p) = json {
+        std::fs::write(&p, serde_json::to_vec_pretty(&rows)?)
+            .with_context(|| p.display().to_string())?;
+    }
+    Ok(())
 }
 
 fn run_spec(spec: &std::path::Path) -> Result<()> {
