@@ -23,6 +23,11 @@
 //! assert_eq!(q.tissues.len(), model.tissues.len());
 //! ```
 
+// `!(x > y)` is used on purpose: it is true for NaN, which is how inputs are rejected.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over parallel arrays (2D node, ring, class) read better than zipped iterators.
+#![allow(clippy::needless_range_loop)]
+
 pub mod domain;
 pub mod materials;
 pub mod mesh2;

@@ -7,7 +7,8 @@
 //! 1. **Size on the boundary.** Every chain sample gets a target spacing
 //!    `h = min(global size, size of the tissues on both sides, t / N)` where `t` is the local
 //!    thickness of a thin tissue (cornea, sclera, iris by default) on either side and `N` the
-//!    number of layers. The thickness at a boundary point `p` of a tissue is the distance to
+//!    number of layers, and at most `√(8 ε / κ)` where the chain's curvature is `κ` (chord error
+//!    `ε`, 1 % of the size by default). The thickness at a boundary point `p` of a tissue is the distance to
 //!    the nearest point `q` of the same tissue's boundary that is "across" it: one whose
 //!    distance along the boundary exceeds `1.6 |p − q|` (a convex corner of angle ≥ 90°
 //!    gives at most `√2`, so neighbours around corners are never taken for the opposite
@@ -57,6 +58,9 @@ pub struct Mesh2Options {
     pub thin_tissues: Vec<String>,
     /// Largest growth of the spacing per unit length along a chain.
     pub grading: f64,
+    /// Largest chord error (sagitta) of a boundary edge, as a fraction of `size`: the spacing
+    /// at a sample of curvature `κ` is at most `√(8 ε / κ)`.
+    pub chord_tolerance: f64,
     /// Polynomial order, 1 or 2.
     pub order: usize,
     /// Element limit (checked on an estimate before triangulating).
@@ -72,6 +76,7 @@ impl Default for Mesh2Options {
             layers: 3,
             thin_tissues: vec!["cornea".into(), "sclera".into(), "iris".into()],
             grading: 0.3,
+            chord_tolerance: 0.01,
             order: 1,
             max_elements: 20_000_000,
         }
@@ -125,6 +130,12 @@ impl Mesh2Options {
         }
         if self.layers == 0 || self.layers > 100 {
             return Err(opt("layers", format!("{} must be 1..=100", self.layers)));
+        }
+        if !(self.chord_tolerance.is_finite() && self.chord_tolerance > 0.0) {
+            return Err(opt(
+                "chord-tolerance",
+                format!("{} must be > 0", self.chord_tolerance),
+            ));
         }
         if !(self.grading.is_finite() && self.grading > 0.0) {
             return Err(opt("grading", format!("{} must be > 0", self.grading)));
@@ -199,14 +210,30 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
                     h = h.min(opt.tissue_h(side));
                 }
             }
-            vec![h; c.curve.points().len()]
+            // Chord error: h ≤ √(8 ε / κ) with κ the turning angle over the mean adjacent
+            // segment length (corners excluded: they are nodes).
+            let p = c.curve.points();
+            let eps = opt.chord_tolerance * opt.size;
+            let mut t = vec![h; p.len()];
+            for i in 1..p.len().saturating_sub(1) {
+                if c.curve.is_corner(i) {
+                    continue;
+                }
+                let (a, b) = (p[i] - p[i - 1], p[i + 1] - p[i]);
+                let turn = a.perp(&b).atan2(a.dot(&b)).abs();
+                let kappa = turn / (0.5 * (a.norm() + b.norm()));
+                if kappa > 0.0 {
+                    t[i] = t[i].min((8.0 * eps / kappa).sqrt());
+                }
+            }
+            t
         })
         .collect();
     let floor = opt.size.min(1.0) * 1e-3;
     for t in &domain.tissues {
         // Thin tissues get `layers` elements through their thickness, every other tissue at
         // least one (so narrow gaps such as the chamber angle are not spanned by one sliver).
-        let layers = if opt.thin_tissues.iter().any(|n| *n == t.name) {
+        let layers = if opt.thin_tissues.contains(&t.name) {
             opt.layers
         } else {
             1
@@ -630,7 +657,13 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
         let bi = match bnames.iter().position(|b| b.0 == name) {
             Some(i) => i,
             None => {
-                bnames.push((name, first.clone(), second));
+                // The axis set gathers the axis edges of every tissue that touches it.
+                let owner = if second == "axis" {
+                    "*".to_string()
+                } else {
+                    first.clone()
+                };
+                bnames.push((name, owner, second));
                 bedges.push(Vec::new());
                 bnames.len() - 1
             }

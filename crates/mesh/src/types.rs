@@ -184,7 +184,8 @@ pub struct Face {
 pub struct Boundary {
     /// Name (`anterior_cornea`, `outer_sclera`, `cornea_aqueous`, `axis`, `sector_start`…).
     pub name: String,
-    /// The tissue whose elements own the faces.
+    /// The tissue whose elements own the faces (`*` for the axis and sector cuts, whose faces
+    /// belong to every tissue there).
     pub owner: String,
     /// What is on the other side (a tissue, `outside`, `axis`, `cut`).
     pub other: String,

@@ -195,10 +195,7 @@ fn meshio_and_gmsh_read_every_export() {
                     Some(b.faces.len() as u64)
                 );
             }
-            assert_eq!(
-                feb["domains"].as_array().unwrap().len() >= model.tissues.len(),
-                true
-            );
+            assert!(feb["domains"].as_array().unwrap().len() >= model.tissues.len());
         }
         if spec.dim == 3 && spec.order == 1 {
             // Volumes as the readers compute them, against the model's Pappus volumes.

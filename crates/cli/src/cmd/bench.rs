@@ -182,6 +182,8 @@ fn run_mesh(model: &str, size: f64, wedges: bool, order: usize) -> Result<()> {
         size,
         wedges,
         order,
+        // The estimate before meshing is conservative; the bench measures, not guards.
+        max_elements: 60_000_000,
         ..Default::default()
     };
     let mut row = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
