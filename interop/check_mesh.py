@@ -148,8 +148,11 @@ if os.path.exists(path):
             els[e.get("name")] = len(e.findall("elem"))
         doms = [s.get("name") for s in root.find("MeshDomains").findall("SolidDomain")]
         surfaces = {s.get("name"): len(list(s)) for s in mesh.findall("Surface")}
+        nodesets = {s.get("name"): len([x for x in s.text.replace("\n", "").split(",") if x.strip()])
+                    for s in mesh.findall("NodeSet")}
         out["feb_xml"] = {"version": root.get("version"), "nodes": nodes, "elements": sum(els.values()),
-                          "element_sets": els, "domains": doms, "surfaces": surfaces}
+                          "element_sets": els, "domains": doms, "surfaces": surfaces,
+                          "nodesets": nodesets}
     except Exception as e:
         out["feb_xml"] = {"error": str(e)}
 

@@ -591,9 +591,9 @@ pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         let mut ns: Vec<String> = b.nodes.iter().map(|n| (n + 1).to_string()).collect();
         if !ns.is_empty() {
             writeln!(w, "\t\t<NodeSet name=\"{}\">", b.name)?;
-            for chunk in ns.chunks_mut(16) {
-                writeln!(w, "\t\t\t{}", chunk.join(","))?;
-            }
+            // One comma-separated list (FEBio 4.0), wrapped after a comma every 16 ids.
+            let lines: Vec<String> = ns.chunks_mut(16).map(|c| c.join(",")).collect();
+            writeln!(w, "\t\t\t{}", lines.join(",\n\t\t\t"))?;
             writeln!(w, "\t\t</NodeSet>")?;
         }
         if b.faces.is_empty() {

@@ -196,6 +196,14 @@ fn meshio_and_gmsh_read_every_export() {
                 );
             }
             assert!(feb["domains"].as_array().unwrap().len() >= model.tissues.len());
+            for b in &mesh.boundaries {
+                assert_eq!(
+                    feb["nodesets"][&b.name].as_u64(),
+                    Some(b.nodes.len() as u64),
+                    "{name}: feb NodeSet {}",
+                    b.name
+                );
+            }
         }
         if spec.dim == 3 && spec.order == 1 {
             // Volumes as the readers compute them, against the model's Pappus volumes.
