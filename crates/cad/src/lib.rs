@@ -1,0 +1,20 @@
+//! CAD and Gmsh exports of an eyeforge model (`model.json`, [`eyeforge_model::Model`]).
+//!
+//! | function | output | reference |
+//! | --- | --- | --- |
+//! | [`write_step`] | STEP (ISO 10303-21, AP214): one solid of revolution per tissue, exact B-spline profiles | [`step`] |
+//!
+//! The profiles of every tissue are first converted exactly into B-spline curves
+//! ([`profile`]); every export starts from those, so the STEP solids, the .geo script and the
+//! exact volumes ([`profile::TissueProfile::volume_mm3`]) describe the same geometry.
+//!
+//! This crate is pure except for [`gmsh`], which runs the external `gmsh` program.
+
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+mod error;
+pub mod profile;
+pub mod step;
+
+pub use error::CadError;
+pub use step::{write_step, write_step_filtered, write_step_tissue};

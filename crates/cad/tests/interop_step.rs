@@ -1,0 +1,70 @@
+//! The STEP export read by a real CAD kernel: gmsh's OpenCASCADE importer
+//! (interop/step_volumes.py) finds one named volume per tissue, each within 0.5 % of the
+//! tissue's Pappus volume (model.json) and within 1e-4 of the exact volume of the B-spline
+//! profile.
+
+mod common;
+
+use eyeforge_cad::profile::tissue_profiles;
+use eyeforge_model::{schematic, SchematicEye};
+
+fn check(eye: SchematicEye) {
+    let Some(py) = common::interop_python("STEP import by gmsh/OpenCASCADE") else {
+        return;
+    };
+    let m = schematic(eye, None).unwrap();
+    let exact: Vec<f64> = tissue_profiles(&m)
+        .unwrap()
+        .iter()
+        .map(|p| p.volume_mm3())
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("eye.step");
+    let mut f = std::fs::File::create(&path).unwrap();
+    eyeforge_cad::write_step(&m, &mut f).unwrap();
+    drop(f);
+    let out = common::run_script(&py, "step_volumes.py", &[path.as_os_str()]);
+    let vols = out["volumes"].as_array().unwrap();
+    assert_eq!(vols.len(), m.tissues.len(), "{out}");
+    assert!(out["log_errors"].as_array().unwrap().is_empty(), "{out}");
+    println!(
+        "{}: tissue, gmsh/OCC volume, Pappus, rel. error, exact spline volume, occ getMass",
+        eye.name()
+    );
+    for (t, want) in m.tissues.iter().zip(&exact) {
+        let v = vols
+            .iter()
+            .find(|v| v["name"].as_str().unwrap().rsplit('/').next() == Some(&t.name))
+            .unwrap_or_else(|| panic!("no volume named {} in {out}", t.name));
+        let got = v["volume"].as_f64().unwrap();
+        let rel = (got - t.volume_mm3) / t.volume_mm3;
+        println!(
+            "  {:13} {got:12.5} {:12.5} {rel:+.2e} {want:12.5} {:12.5}",
+            t.name,
+            t.volume_mm3,
+            v["occ_mass"].as_f64().unwrap()
+        );
+        assert!(
+            rel.abs() < 5e-3,
+            "{}: {got} vs Pappus {}",
+            t.name,
+            t.volume_mm3
+        );
+        assert!(
+            ((got - want) / want).abs() < 1e-4,
+            "{}: {got} vs exact {want}",
+            t.name
+        );
+        assert!(v["volume_spread"].as_f64().unwrap() < 1e-4, "{v}");
+    }
+}
+
+#[test]
+fn navarro_step_volumes_in_opencascade() {
+    check(SchematicEye::Navarro);
+}
+
+#[test]
+fn gullstrand_step_volumes_in_opencascade() {
+    check(SchematicEye::Gullstrand);
+}

@@ -1,0 +1,87 @@
+"""Imports a STEP file with gmsh's OpenCASCADE kernel and reports the volumes it finds.
+
+Usage: python step_volumes.py FILE.step
+Prints one JSON object:
+  {"gmsh": version, "volumes": [{"tag", "name", "faces", "volume", "volume_spread",
+   "occ_mass"}], "log_warnings": [...], "log_errors": [...]}
+
+`volume` is the divergence theorem V = ∮ z n_z dA over the imported faces, integrated on each
+face's parameter rectangle (as reported by gmsh) with composite Gauss-Legendre quadrature
+(24 x 384 panels of 4 x 4 points) from the derivatives gmsh evaluates on the OpenCASCADE
+surfaces. `volume_spread` is the largest relative difference between the x, y and z forms of
+the same theorem (a consistency check: near 0 when the face domains are what the quadrature
+assumes). `occ_mass` is gmsh.model.occ.getMass, OpenCASCADE's non-adaptive Gauss integration
+(BRepGProp::VolumeProperties), which is known to be inaccurate on long multi-span B-spline
+surfaces; it is reported, not used for checks.
+"""
+import json
+import sys
+
+import gmsh
+import numpy as np
+
+
+def gauss(a, b, panels, order=4):
+    x, w = np.polynomial.legendre.leggauss(order)
+    edges = np.linspace(a, b, panels + 1)
+    h = 0.5 * (edges[1:] - edges[:-1])
+    c = 0.5 * (edges[1:] + edges[:-1])
+    pts = (c[:, None] + h[:, None] * x[None, :]).ravel()
+    wts = (h[:, None] * w[None, :]).ravel()
+    return pts, wts
+
+
+def face_flux(tag):
+    """(∫ x n_x, ∫ y n_y, ∫ z n_z) over the face, with gmsh's oriented normal."""
+    (u0, v0), (u1, v1) = gmsh.model.getParametrizationBounds(2, tag)
+    us, wu = gauss(u0, u1, 24)
+    vs, wv = gauss(v0, v1, 384)
+    uu, vv = np.meshgrid(us, vs, indexing="ij")
+    ww = np.outer(wu, wv).ravel()
+    par = np.c_[uu.ravel(), vv.ravel()].ravel()
+    xyz = np.array(gmsh.model.getValue(2, tag, par)).reshape(-1, 3)
+    der = np.array(gmsh.model.getDerivative(2, tag, par)).reshape(-1, 6)
+    n = np.cross(der[:, :3], der[:, 3:])
+    # Orientation of the face relative to its surface: compare with gmsh's unit normal.
+    unit = np.array(gmsh.model.getNormal(tag, par)).reshape(-1, 3)
+    s = np.sign(np.sum(np.einsum("ij,ij->i", n, unit) * ww))
+    return s * np.array([np.sum(xyz[:, k] * n[:, k] * ww) for k in range(3)])
+
+
+def main(path):
+    gmsh.initialize(["-noenv"], readConfigFiles=False)
+    gmsh.option.setNumber("General.Terminal", 0)
+    gmsh.logger.start()
+    try:
+        gmsh.model.occ.importShapes(path)
+        gmsh.model.occ.synchronize()
+        vols = []
+        for dim, tag in gmsh.model.getEntities(3):
+            faces = gmsh.model.getBoundary([(dim, tag)], oriented=True)
+            flux = np.zeros(3)
+            for _, f in faces:
+                flux += np.sign(f) * face_flux(abs(f))
+            v = float(flux[2])
+            vols.append({
+                "tag": tag,
+                "name": gmsh.model.getEntityName(dim, tag),
+                "faces": len(faces),
+                "volume": v,
+                "volume_spread": float((flux.max() - flux.min()) / abs(v)) if v else None,
+                "occ_mass": gmsh.model.occ.getMass(dim, tag),
+            })
+        log = gmsh.logger.get()
+        out = {
+            "gmsh": gmsh.__version__,
+            "volumes": vols,
+            "log_warnings": [l for l in log if l.startswith("Warning")],
+            "log_errors": [l for l in log if l.startswith("Error")],
+        }
+    finally:
+        gmsh.logger.stop()
+        gmsh.finalize()
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main(sys.argv[1])
