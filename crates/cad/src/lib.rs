@@ -13,6 +13,7 @@
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod bench;
 mod error;
 pub mod geo;
 pub mod gmsh;
