@@ -22,6 +22,8 @@ pub struct GmshBenchRow {
     pub wall_s: f64,
     /// All wall times, s.
     pub wall_all_s: Vec<f64>,
+    /// Median CPU time gmsh reports for itself, s (less sensitive to a busy machine).
+    pub cpu_s: f64,
     /// Nodes.
     pub nodes: usize,
     /// Tetrahedra.
@@ -64,12 +66,16 @@ pub fn bench_gmsh(
             ..Default::default()
         };
         let mut walls = Vec::new();
+        let mut cpus = Vec::new();
         let mut last = None;
         for _ in 0..repeats.max(1) {
             let (mesh, r) = mesh_with_gmsh(model, &opt, cmd, run, dir)?;
             walls.push(r.wall_s);
+            cpus.push(r.reported_times().map_or(f64::NAN, |t| t.1));
             last = Some(mesh);
         }
+        cpus.sort_by(f64::total_cmp);
+        let cpu_s = cpus[cpus.len() / 2];
         let mesh = last.expect("at least one run");
         let mut sorted = walls.clone();
         sorted.sort_by(f64::total_cmp);
@@ -96,6 +102,7 @@ pub fn bench_gmsh(
             order,
             wall_s,
             wall_all_s: walls,
+            cpu_s,
             nodes: mesh.nodes.len(),
             tets: mesh.tets.len(),
             tets_per_s: mesh.tets.len() as f64 / wall_s,
@@ -113,14 +120,15 @@ pub fn bench_gmsh(
 /// The rows as a Markdown table.
 pub fn bench_table(rows: &[GmshBenchRow]) -> String {
     let mut s = String::from(
-        "| size mm | order | gmsh wall s (median) | nodes | tets | tets/s | min dihedral ° | max dihedral ° | worst aspect | max vol. err |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| size mm | order | gmsh wall s (median) | gmsh CPU s | nodes | tets | tets/s (wall) | min dihedral ° | max dihedral ° | worst aspect | max vol. err |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         s.push_str(&format!(
-            "| {} | {} | {:.2} | {} | {} | {:.0} | {:.2} | {:.1} | {:.2} | {:.2e} |\n",
+            "| {} | {} | {:.2} | {:.2} | {} | {} | {:.0} | {:.2} | {:.1} | {:.2} | {:.2e} |\n",
             r.size_mm,
             r.order,
             r.wall_s,
+            r.cpu_s,
             r.nodes,
             r.tets,
             r.tets_per_s,

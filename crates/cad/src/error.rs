@@ -45,7 +45,17 @@ pub enum CadError {
         /// The last lines of its log (errors first).
         last_lines: String,
     },
-    /// A MSH file could not be parsed.
+    /// A MSH file could not be parsed ([`crate::read_msh41_file`] adds the file).
+    #[error("{}:{line}: {message}", file.display())]
+    MshFile {
+        /// The file.
+        file: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// MSH text could not be parsed.
     #[error("msh line {line}: {message}")]
     Msh {
         /// 1-based line number.
@@ -61,7 +71,10 @@ impl CadError {
     pub fn is_bad_input(&self) -> bool {
         matches!(
             self,
-            CadError::BadModel { .. } | CadError::BadOption { .. } | CadError::Msh { .. }
+            CadError::BadModel { .. }
+                | CadError::BadOption { .. }
+                | CadError::Msh { .. }
+                | CadError::MshFile { .. }
         )
     }
 

@@ -16,7 +16,7 @@ use std::time::{Duration, Instant};
 use eyeforge_model::Model;
 
 use crate::geo::{write_geo, GeoOptions};
-use crate::msh::{read_msh41, MshMesh};
+use crate::msh::{read_msh41_file, MshMesh};
 use crate::CadError;
 
 /// How to start gmsh.
@@ -136,6 +136,25 @@ pub struct GmshRun {
     pub wall_s: f64,
 }
 
+impl GmshRun {
+    /// gmsh's own `(wall, CPU)` seconds from its last log line
+    /// (`Stopped on … (From start: Wall 19.6s, CPU 7.6s)`), when present.
+    pub fn reported_times(&self) -> Option<(f64, f64)> {
+        let l = self
+            .log
+            .lines()
+            .rev()
+            .find(|l| l.contains("From start: Wall"))?;
+        let num = |key: &str| -> Option<f64> {
+            let i = l.find(key)? + key.len();
+            let rest = &l[i..];
+            let end = rest.find('s')?;
+            rest[..end].trim().parse().ok()
+        };
+        Some((num("Wall ")?, num("CPU ")?))
+    }
+}
+
 fn last_lines(log: &str) -> String {
     let errors: Vec<&str> = log.lines().filter(|l| l.starts_with("Error")).collect();
     let pick: Vec<&str> = if errors.is_empty() {
@@ -245,7 +264,7 @@ pub fn run_gmsh(
 /// the mesh back.
 ///
 /// # Errors
-/// As [`write_geo`], [`run_gmsh`] and [`read_msh41`].
+/// As [`write_geo`], [`run_gmsh`] and [`read_msh41_file`].
 pub fn mesh_with_gmsh(
     model: &Model,
     geo_opt: &GeoOptions,
@@ -259,8 +278,7 @@ pub fn mesh_with_gmsh(
     write_geo(model, geo_opt, &mut buf)?;
     std::fs::write(&geo, buf)?;
     let run = run_gmsh(cmd, &geo, &msh, run_opt)?;
-    let text = std::fs::read_to_string(&msh)?;
-    let mesh = read_msh41(&text)?;
+    let mesh = read_msh41_file(&msh)?;
     Ok((mesh, run))
 }
 

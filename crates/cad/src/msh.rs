@@ -415,6 +415,22 @@ pub fn read_msh41(text: &str) -> Result<MshMesh, CadError> {
     Ok(mesh)
 }
 
+/// Reads the MSH 4.1 ASCII file at `path` ([`read_msh41`]); errors name the file and line.
+///
+/// # Errors
+/// The file cannot be read (I/O), or [`CadError::MshFile`].
+pub fn read_msh41_file(path: &std::path::Path) -> Result<MshMesh, CadError> {
+    let text = std::fs::read_to_string(path)?;
+    read_msh41(&text).map_err(|e| match e {
+        CadError::Msh { line, message } => CadError::MshFile {
+            file: path.to_path_buf(),
+            line,
+            message,
+        },
+        other => other,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -460,6 +476,18 @@ $Elements
 3 1 2 4 5
 $EndElements
 ";
+
+    #[test]
+    fn file_errors_name_the_file() {
+        let dir = std::env::temp_dir().join(format!("eyeforge-msh-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("bad.msh");
+        std::fs::write(&p, SMALL.replace("3 1 2 4 5", "3 1 2 4 9")).unwrap();
+        let e = read_msh41_file(&p).unwrap_err().to_string();
+        assert!(e.starts_with(&format!("{}:38: ", p.display())), "{e}");
+        assert!(e.contains("unknown node 9"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn reads_a_small_file() {

@@ -9,10 +9,15 @@ use eyeforge_cad::profile::tissue_profiles;
 use eyeforge_model::{schematic, SchematicEye};
 
 fn check(eye: SchematicEye) {
+    check_model(schematic(eye, None).unwrap(), 5e-3);
+}
+
+/// `pappus_tol`: allowed relative difference from the model's Pappus volumes (of the sampled
+/// regions).
+fn check_model(m: eyeforge_model::Model, pappus_tol: f64) {
     let Some(py) = common::interop_python("STEP import by gmsh/OpenCASCADE") else {
         return;
     };
-    let m = schematic(eye, None).unwrap();
     let exact: Vec<f64> = tissue_profiles(&m)
         .unwrap()
         .iter()
@@ -67,4 +72,21 @@ fn navarro_step_volumes_in_opencascade() {
 #[test]
 fn gullstrand_step_volumes_in_opencascade() {
     check(SchematicEye::Gullstrand);
+}
+
+#[test]
+fn polyline_chains_export_as_straight_faces() {
+    // The fallback representation of image models: a chain kept as the polyline through its
+    // feature points (one degree-1 B-spline face per segment).
+    let mut m = schematic(SchematicEye::Navarro, None).unwrap();
+    for c in m
+        .chains
+        .iter_mut()
+        .filter(|c| c.left == "iris" || c.right == "iris")
+    {
+        c.kind = eyeforge_model::ChainKind::Polyline;
+        c.spline = None;
+    }
+    // The regions still hold the spline samples, so only the exact profile volume is tight.
+    check_model(m, 2e-2);
 }
