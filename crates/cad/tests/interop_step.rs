@@ -34,7 +34,7 @@ fn check_model(m: eyeforge_model::Model, pappus_tol: f64) {
     assert!(out["log_errors"].as_array().unwrap().is_empty(), "{out}");
     println!(
         "{}: tissue, gmsh/OCC volume, Pappus, rel. error, exact spline volume, occ getMass",
-        eye.name()
+        m.source
     );
     for (t, want) in m.tissues.iter().zip(&exact) {
         let v = vols
@@ -50,7 +50,7 @@ fn check_model(m: eyeforge_model::Model, pappus_tol: f64) {
             v["occ_mass"].as_f64().unwrap()
         );
         assert!(
-            rel.abs() < 5e-3,
+            rel.abs() < pappus_tol,
             "{}: {got} vs Pappus {}",
             t.name,
             t.volume_mm3
