@@ -10,11 +10,15 @@ use eyeforge_cad::quality::{tet_quality, volumes_by_group};
 use eyeforge_cad::{mesh_with_gmsh, GeoOptions, GmshCommand, RunOptions};
 use eyeforge_model::{schematic, SchematicEye};
 
-/// gmsh from EYEFORGE_GMSH, else the interop venv's, else PATH; `None` (skipped) when absent
+/// gmsh from EYEFORGE_GMSH, else the `gmsh` next to the interop python, else PATH; `None` (skipped) when absent
 /// unless EYEFORGE_REQUIRE_INTEROP=1.
 fn gmsh() -> Option<GmshCommand> {
     if std::env::var_os("EYEFORGE_GMSH").is_none() {
-        let venv = common::workspace().join("interop/.venv/bin/gmsh");
+        // The pip gmsh next to the interop python (EYEFORGE_INTEROP_PYTHON or the venv's).
+        let py = std::env::var_os("EYEFORGE_INTEROP_PYTHON")
+            .map(PathBuf::from)
+            .unwrap_or_else(|| common::workspace().join("interop/.venv/bin/python"));
+        let venv = py.with_file_name("gmsh");
         if venv.is_file() {
             return GmshCommand::at(&venv).ok();
         }
