@@ -598,6 +598,35 @@ mod tests {
         }
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(200))]
+        /// Any interpolating spline (random points, natural or clamped ends) is reproduced by
+        /// its B-spline to 1e-9 of its size, forwards and reversed.
+        #[test]
+        fn bspline_equals_spline_for_random_points(
+            raw in proptest::collection::vec((-10.0f64..10.0, -10.0f64..10.0), 2..30),
+            clamped in proptest::bool::ANY,
+        ) {
+            let pts: Vec<Point2> = raw.iter().map(|&(x, y)| Point2::new(x, y)).collect();
+            let end = if clamped {
+                EndCondition::unit_tangent(Vector2::new(1.0, 0.5))
+            } else {
+                EndCondition::Natural
+            };
+            let Ok(s) = CubicSpline2::interpolate(&pts, end, end) else { return Ok(()) };
+            let b = BSpline2::from_cubic_spline(&s).unwrap();
+            let (t0, t1) = s.t_range();
+            let scale = pts.iter().map(|p| p.coords.norm()).fold(1.0, f64::max);
+            let rev = b.reversed();
+            for k in 0..=200 {
+                let t = t0 + (t1 - t0) * k as f64 / 200.0;
+                let want = s.eval(t);
+                proptest::prop_assert!((b.eval(t) - want).norm() <= 1e-9 * scale * (1.0 + (t1 - t0)));
+                proptest::prop_assert!((rev.eval(t0 + t1 - t) - want).norm() <= 1e-9 * scale * (1.0 + (t1 - t0)));
+            }
+        }
+    }
+
     #[test]
     fn broken_models_are_refused() {
         let mut m = schematic(SchematicEye::Navarro, None).unwrap();
