@@ -1,6 +1,7 @@
 """Imports a STEP file with gmsh's OpenCASCADE kernel and reports the volumes it finds.
 
-Usage: python step_volumes.py FILE.step
+Usage: python step_volumes.py FILE.step   (or FILE.geo: the script's geometry is built, not
+meshed, and volumes are named by their physical group)
 Prints one JSON object:
   {"gmsh": version, "volumes": [{"tag", "name", "faces", "volume", "volume_spread",
    "occ_mass"}], "log_warnings": [...], "log_errors": [...]}
@@ -8,7 +9,8 @@ Prints one JSON object:
 `volume` is the divergence theorem V = ∮ z n_z dA over the imported faces, integrated on each
 face's parameter rectangle (as reported by gmsh) with composite Gauss-Legendre quadrature
 (24 x 384 panels of 4 x 4 points) from the derivatives gmsh evaluates on the OpenCASCADE
-surfaces. `volume_spread` is the largest relative difference between the x, y and z forms of
+surfaces; each face's normal σ_u × σ_v is oriented out of the volume by probing
+gmsh.model.isInside on both sides of a point of the face. `volume_spread` is the largest relative difference between the x, y and z forms of
 the same theorem (a consistency check: near 0 when the face domains are what the quadrature
 assumes). `occ_mass` is gmsh.model.occ.getMass, OpenCASCADE's non-adaptive Gauss integration
 (BRepGProp::VolumeProperties), which is known to be inaccurate on long multi-span B-spline
@@ -32,7 +34,8 @@ def gauss(a, b, panels, order=4):
 
 
 def face_flux(tag):
-    """(∫ x n_x, ∫ y n_y, ∫ z n_z) over the face, with gmsh's oriented normal."""
+    """(∫ x n_x, ∫ y n_y, ∫ z n_z) over the face with the surface's own normal σ_u × σ_v, and a
+    point of the face with that normal there."""
     (u0, v0), (u1, v1) = gmsh.model.getParametrizationBounds(2, tag)
     us, wu = gauss(u0, u1, 24)
     vs, wv = gauss(v0, v1, 384)
@@ -42,10 +45,34 @@ def face_flux(tag):
     xyz = np.array(gmsh.model.getValue(2, tag, par)).reshape(-1, 3)
     der = np.array(gmsh.model.getDerivative(2, tag, par)).reshape(-1, 6)
     n = np.cross(der[:, :3], der[:, 3:])
-    # Orientation of the face relative to its surface: compare with gmsh's unit normal.
-    unit = np.array(gmsh.model.getNormal(tag, par)).reshape(-1, 3)
-    s = np.sign(np.sum(np.einsum("ij,ij->i", n, unit) * ww))
-    return s * np.array([np.sum(xyz[:, k] * n[:, k] * ww) for k in range(3)])
+    flux = np.array([np.sum(xyz[:, k] * n[:, k] * ww) for k in range(3)])
+    # A probe inside the face (nearest the middle of its parameter rectangle) where the
+    # normal is well defined.
+    nn = np.einsum("ij,ij->i", n, n)
+    mid = (uu.ravel() - 0.5 * (u0 + u1)) ** 2 / (u1 - u0) ** 2 + (vv.ravel() - 0.5 * (v0 + v1)) ** 2 / (v1 - v0) ** 2
+    mid[nn < 0.01 * nn.max()] = np.inf
+    i = int(np.argmin(mid))
+    return flux, xyz[i], n[i] / np.linalg.norm(n[i])
+
+
+def outward_sign(vol, point, normal):
+    """+1 when `normal` at `point` (on the boundary of volume `vol`) points out of it."""
+    bb = gmsh.model.getBoundingBox(3, vol)
+    eps = 1e-6 * max(bb[3] - bb[0], bb[4] - bb[1], bb[5] - bb[2])
+    out = gmsh.model.isInside(3, vol, list(point + eps * normal))
+    inn = gmsh.model.isInside(3, vol, list(point - eps * normal))
+    if out == inn:
+        return 0.0
+    return 1.0 if inn else -1.0
+
+
+def entity_name(dim, tag):
+    name = gmsh.model.getEntityName(dim, tag)
+    if not name:
+        groups = gmsh.model.getPhysicalGroupsForEntity(dim, tag)
+        if len(groups):
+            name = gmsh.model.getPhysicalName(dim, int(groups[0]))
+    return name
 
 
 def main(path):
@@ -53,22 +80,30 @@ def main(path):
     gmsh.option.setNumber("General.Terminal", 0)
     gmsh.logger.start()
     try:
-        gmsh.model.occ.importShapes(path)
-        gmsh.model.occ.synchronize()
+        if path.endswith(".geo"):
+            gmsh.open(path)
+        else:
+            gmsh.model.occ.importShapes(path)
+            gmsh.model.occ.synchronize()
         vols = []
         for dim, tag in gmsh.model.getEntities(3):
-            faces = gmsh.model.getBoundary([(dim, tag)], oriented=True)
+            faces = gmsh.model.getBoundary([(dim, tag)], oriented=False)
             flux = np.zeros(3)
+            unsure = 0
             for _, f in faces:
-                flux += np.sign(f) * face_flux(abs(f))
+                fl, p, n = face_flux(abs(f))
+                sign = outward_sign(tag, p, n)
+                unsure += sign == 0.0
+                flux += sign * fl
             v = float(flux[2])
             vols.append({
                 "tag": tag,
-                "name": gmsh.model.getEntityName(dim, tag),
+                "name": entity_name(dim, tag),
                 "faces": len(faces),
                 "volume": v,
                 "volume_spread": float((flux.max() - flux.min()) / abs(v)) if v else None,
                 "occ_mass": gmsh.model.occ.getMass(dim, tag),
+                "faces_without_orientation": int(unsure),
             })
         log = gmsh.logger.get()
         out = {

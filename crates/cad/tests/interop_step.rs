@@ -1,7 +1,7 @@
 //! The STEP export read by a real CAD kernel: gmsh's OpenCASCADE importer
 //! (interop/step_volumes.py) finds one named volume per tissue, each within 0.5 % of the
-//! tissue's Pappus volume (model.json) and within 1e-4 of the exact volume of the B-spline
-//! profile.
+//! tissue's Pappus volume (model.json) and within 2e-5 of the exact volume of the B-spline
+//! profile; the geometry of the .geo script (built by gmsh, not meshed) gives the same.
 
 mod common;
 
@@ -56,11 +56,12 @@ fn check_model(m: eyeforge_model::Model, pappus_tol: f64) {
             t.volume_mm3
         );
         assert!(
-            ((got - want) / want).abs() < 1e-4,
+            ((got - want) / want).abs() < 2e-5,
             "{}: {got} vs exact {want}",
             t.name
         );
         assert!(v["volume_spread"].as_f64().unwrap() < 1e-4, "{v}");
+        assert_eq!(v["faces_without_orientation"].as_u64(), Some(0), "{v}");
     }
 }
 
@@ -89,4 +90,38 @@ fn polyline_chains_export_as_straight_faces() {
     }
     // The regions still hold the spline samples, so only the exact profile volume is tight.
     check_model(m, 2e-2);
+}
+
+#[test]
+fn geo_geometry_is_the_exact_profiles() {
+    // gmsh builds the .geo's OpenCASCADE geometry (Nurbs profiles with the spline knots,
+    // revolution, fragments): every physical volume's exact volume equals the B-spline
+    // profile's, as for the STEP file.
+    let Some(py) = common::interop_python("gmsh geometry of the .geo") else {
+        return;
+    };
+    let m = schematic(SchematicEye::Navarro, None).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("eye.geo");
+    let mut buf = Vec::new();
+    eyeforge_cad::write_geo(&m, &eyeforge_cad::GeoOptions::default(), &mut buf).unwrap();
+    std::fs::write(&path, buf).unwrap();
+    let out = common::run_script(&py, "step_volumes.py", &[path.as_os_str()]);
+    let vols = out["volumes"].as_array().unwrap();
+    assert_eq!(vols.len(), m.tissues.len(), "{out}");
+    for p in tissue_profiles(&m).unwrap() {
+        let v = vols
+            .iter()
+            .find(|v| v["name"].as_str() == Some(&p.name))
+            .unwrap_or_else(|| panic!("no physical volume {} in {out}", p.name));
+        let got = v["volume"].as_f64().unwrap();
+        let want = p.volume_mm3();
+        println!("  {:13} .geo geometry {got:12.5} exact {want:12.5}", p.name);
+        assert!(
+            ((got - want) / want).abs() < 2e-5,
+            "{}: {got} vs {want}",
+            p.name
+        );
+        assert_eq!(v["faces_without_orientation"].as_u64(), Some(0), "{v}");
+    }
 }
