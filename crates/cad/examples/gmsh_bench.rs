@@ -49,11 +49,10 @@ fn main() {
     match rows {
         Ok(rows) => {
             print!("{}", eyeforge_cad::bench::bench_table(&rows));
+            println!();
+            print!("{}", eyeforge_cad::bench::bench_tissue_table(&rows));
             for r in &rows {
-                println!(
-                    "size {}: wall times {:?} s; tets per tissue {:?}",
-                    r.size_mm, r.wall_all_s, r.tets_per_tissue
-                );
+                println!("size {}: wall times {:?} s", r.size_mm, r.wall_all_s);
             }
         }
         Err(e) => {

@@ -42,6 +42,23 @@ pub struct GmshBenchRow {
     pub max_volume_error: f64,
     /// Tetrahedra per tissue, in the model's order.
     pub tets_per_tissue: Vec<(String, usize)>,
+    /// Per tissue: (name, tets, relative volume error, min dihedral °, worst aspect).
+    pub per_tissue: Vec<TissueRow>,
+}
+
+/// Per-tissue figures of a [`GmshBenchRow`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct TissueRow {
+    /// Tissue name.
+    pub name: String,
+    /// Tetrahedra.
+    pub tets: usize,
+    /// (mesh volume − Pappus volume) / Pappus volume.
+    pub volume_error: f64,
+    /// Smallest dihedral angle, degrees.
+    pub min_dihedral_deg: f64,
+    /// Worst aspect ratio.
+    pub worst_aspect: f64,
 }
 
 /// Meshes `model` with gmsh at each size (`repeats` runs each, the last one's mesh kept for
@@ -85,6 +102,7 @@ pub fn bench_gmsh(
         let per = mesh.tets_per_volume();
         let mut max_err: f64 = 0.0;
         let mut tets_per_tissue = Vec::new();
+        let mut per_tissue = Vec::new();
         for t in &model.tissues {
             let g = mesh
                 .volume_names
@@ -94,8 +112,17 @@ pub fn bench_gmsh(
                     line: 0,
                     message: format!("no physical volume {}", t.name),
                 })?;
-            max_err = max_err.max((vols[g] - t.volume_mm3).abs() / t.volume_mm3);
+            let rel = (vols[g] - t.volume_mm3) / t.volume_mm3;
+            max_err = max_err.max(rel.abs());
             tets_per_tissue.push((t.name.clone(), per[g]));
+            let tq = tet_quality(&mesh, |i| mesh.tet_volume[i] == Some(g));
+            per_tissue.push(TissueRow {
+                name: t.name.clone(),
+                tets: per[g],
+                volume_error: rel,
+                min_dihedral_deg: tq.min_dihedral_deg,
+                worst_aspect: tq.worst_aspect,
+            });
         }
         rows.push(GmshBenchRow {
             size_mm,
@@ -112,9 +139,26 @@ pub fn bench_gmsh(
             min_tet_volume: q.min_volume,
             max_volume_error: max_err,
             tets_per_tissue,
+            per_tissue,
         });
     }
     Ok(rows)
+}
+
+/// Per-tissue figures of the rows as a Markdown table.
+pub fn bench_tissue_table(rows: &[GmshBenchRow]) -> String {
+    let mut s = String::from(
+        "| size mm | tissue | tets | vol. err | min dihedral ° | worst aspect |\n|---|---|---|---|---|---|\n",
+    );
+    for r in rows {
+        for t in &r.per_tissue {
+            s.push_str(&format!(
+                "| {} | {} | {} | {:+.2e} | {:.2} | {:.2} |\n",
+                r.size_mm, t.name, t.tets, t.volume_error, t.min_dihedral_deg, t.worst_aspect
+            ));
+        }
+    }
+    s
 }
 
 /// The rows as a Markdown table.
