@@ -8,7 +8,7 @@ Prints one JSON object:
 
 `volume` is the divergence theorem V = ∮ z n_z dA over the imported faces, integrated on each
 face's parameter rectangle (as reported by gmsh) with composite Gauss-Legendre quadrature
-(24 x 384 panels of 4 x 4 points) from the derivatives gmsh evaluates on the OpenCASCADE
+(24 u panels x 256-8192 v panels, doubled until converged, of 4 x 4 points) from the derivatives gmsh evaluates on the OpenCASCADE
 surfaces; each face's normal σ_u × σ_v is oriented out of the volume by probing
 gmsh.model.isInside on both sides of a point of the face. `volume_spread` is the largest relative difference between the x, y and z forms of
 the same theorem (a consistency check: near 0 when the face domains are what the quadrature
@@ -35,17 +35,28 @@ def gauss(a, b, panels, order=4):
 
 def face_flux(tag):
     """(∫ x n_x, ∫ y n_y, ∫ z n_z) over the face with the surface's own normal σ_u × σ_v, and a
-    point of the face with that normal there."""
+    point of the face with that normal there. The v panels are doubled (from 256, up to 8192)
+    until the flux changes by less than 1e-7 of its size: profile splines may have knot
+    spans far shorter than a panel."""
     (u0, v0), (u1, v1) = gmsh.model.getParametrizationBounds(2, tag)
     us, wu = gauss(u0, u1, 24)
-    vs, wv = gauss(v0, v1, 384)
-    uu, vv = np.meshgrid(us, vs, indexing="ij")
-    ww = np.outer(wu, wv).ravel()
-    par = np.c_[uu.ravel(), vv.ravel()].ravel()
-    xyz = np.array(gmsh.model.getValue(2, tag, par)).reshape(-1, 3)
-    der = np.array(gmsh.model.getDerivative(2, tag, par)).reshape(-1, 6)
-    n = np.cross(der[:, :3], der[:, 3:])
-    flux = np.array([np.sum(xyz[:, k] * n[:, k] * ww) for k in range(3)])
+    prev = None
+    panels = 256
+    while True:
+        vs, wv = gauss(v0, v1, panels)
+        uu, vv = np.meshgrid(us, vs, indexing="ij")
+        ww = np.outer(wu, wv).ravel()
+        par = np.c_[uu.ravel(), vv.ravel()].ravel()
+        xyz = np.array(gmsh.model.getValue(2, tag, par)).reshape(-1, 3)
+        der = np.array(gmsh.model.getDerivative(2, tag, par)).reshape(-1, 6)
+        n = np.cross(der[:, :3], der[:, 3:])
+        flux = np.array([np.sum(xyz[:, k] * n[:, k] * ww) for k in range(3)])
+        if prev is not None and np.abs(flux - prev).max() <= 1e-7 * max(np.abs(flux).max(), 1e-300):
+            break
+        if panels >= 8192:
+            break
+        prev = flux
+        panels *= 2
     # A probe inside the face (nearest the middle of its parameter rectangle) where the
     # normal is well defined.
     nn = np.einsum("ij,ij->i", n, n)
