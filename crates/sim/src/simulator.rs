@@ -1,0 +1,714 @@
+//! Time integration: symplectic Euler, velocity Verlet, linearised backward Euler (Baraff &
+//! Witkin 1998) and a static solve, behind one steppable [`Simulator`].
+//!
+//! * **Symplectic Euler** (semi-implicit): `v ← v + h M⁻¹ f(x, v, t)`, then `x ← x + h v`.
+//! * **Velocity Verlet**: `x ← x + h v + ½ h² a`, `a' = M⁻¹ f(x', v + h a, t + h)` (the velocity
+//!   for the dashpots is predicted), `v ← v + ½ h (a + a')`. Symplectic and second order for
+//!   the undamped system, so it conserves energy to `O(h²)` with no drift.
+//! * **Implicit**: one Newton step of backward Euler, `(M + h C + h² K) Δv = h (f₀ − h K v₀)`
+//!   (Baraff & Witkin, "Large Steps in Cloth Simulation", SIGGRAPH 1998, Eq. 6 and 18), solved by
+//!   their modified preconditioned conjugate gradients (§5.3: constrained vertices are filtered
+//!   out of the search directions and get their velocity change prescribed), block-Jacobi
+//!   preconditioner; `K` and `C` as assembled by the crate's linear system (positive definite).
+//!   Unconditionally stable, numerically damped.
+//! * **Static**: Newton's method on `f_int(x) + f_ext(x, t) = 0` with the same `K` (plus
+//!   `μ M`, `μ = 1e−9 λ_max`, so that unconstrained rigid modes do not make it singular), CG for
+//!   each Newton step, backtracking on the residual norm. Each step solves the equilibrium for
+//!   the loads at the step's end time, starting from the previous one (load continuation).
+//!
+//! Constrained vertices (fixed, dragged, or set live with [`Simulator::set_prescribed`]) move
+//! kinematically: at the end of each step they are at their target and their velocity is the
+//! target's displacement over the step.
+//!
+//! **Stability** of the explicit integrators: `h ≤ 0.9 × 2/ω_max × (√(1 + ζ²) − ζ)` (the
+//! central-difference limit for a mode of frequency `ω` and damping ratio `ζ`), `ω_max² ≈ λ_max`
+//! of `M⁻¹ K` at rest by power iteration (150 iterations, M-inner product, Rayleigh
+//! quotient), `ζ = max(spring damping ratio, α / 2ω_max)`. A step beyond that is refused, or
+//! divided into `⌈dt / h_stable⌉` sub-steps when asked.
+
+use nalgebra::Matrix3;
+
+use crate::loads::{IntegratorKind, Loads};
+use crate::system::{Energies, LinearSystem, SpringSystem, V3};
+use crate::SimError;
+
+/// Integration settings.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SimOptions {
+    /// The integrator.
+    pub integrator: IntegratorKind,
+    /// Time step, ms.
+    pub dt_ms: f64,
+    /// Sub-step explicit integrators beyond their stable step instead of refusing.
+    pub substep: bool,
+    /// Relative residual of the conjugate gradients (`‖r‖ ≤ tol ‖b‖` in the preconditioner's
+    /// norm).
+    pub cg_tolerance: f64,
+    /// Iteration limit of one conjugate-gradient solve.
+    pub cg_max_iterations: usize,
+    /// Damping ratio of the dashpots (for the stability estimate; taken from the material).
+    pub damping_ratio: f64,
+    /// Mass-proportional particle damping, 1/ms (for the stability estimate).
+    pub particle_damping_per_ms: f64,
+}
+
+impl Default for SimOptions {
+    fn default() -> Self {
+        Self {
+            integrator: IntegratorKind::Verlet,
+            dt_ms: 0.1,
+            substep: false,
+            cg_tolerance: 1e-6,
+            cg_max_iterations: 5000,
+            damping_ratio: 0.0,
+            particle_damping_per_ms: 0.0,
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Constraint {
+    Free,
+    Fixed,
+    Drag(usize),
+    Live(V3),
+}
+
+/// Statistics of the last step.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct StepStats {
+    /// Conjugate-gradient iterations (implicit, static: summed over Newton iterations).
+    pub cg_iterations: usize,
+    /// Newton iterations (static).
+    pub newton_iterations: usize,
+}
+
+/// A steppable simulation: a [`SpringSystem`], its [`Loads`], a state and an integrator.
+#[derive(Clone, Debug)]
+pub struct Simulator {
+    sys: SpringSystem,
+    loads: Loads,
+    opts: SimOptions,
+    x: Vec<V3>,
+    v: Vec<V3>,
+    acc: Vec<V3>,
+    acc_valid: bool,
+    t: f64,
+    steps: u64,
+    cons: Vec<Constraint>,
+    free: Vec<u32>,
+    constrained: Vec<u32>,
+    h: f64,
+    substeps: usize,
+    stable: Option<f64>,
+    lambda_max: f64,
+    f: Vec<V3>,
+    grad: Vec<V3>,
+    lin: LinearSystem,
+    cg: CgWork,
+    last: StepStats,
+}
+
+#[derive(Clone, Debug, Default)]
+struct CgWork {
+    r: Vec<V3>,
+    c: Vec<V3>,
+    q: Vec<V3>,
+    s: Vec<V3>,
+    b: Vec<V3>,
+    z: Vec<V3>,
+    pre: Vec<Matrix3<f64>>,
+    mask: Vec<bool>,
+}
+
+fn dot(a: &[V3], b: &[V3]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x.dot(y)).sum()
+}
+
+impl Simulator {
+    /// A simulator at rest at `t = 0`.
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] for a non-finite or non-positive time step or bad solver
+    /// settings; [`SimError::Unstable`] for an explicit step beyond the stability limit
+    /// without `substep`; [`SimError::Invalid`] for an invalid system.
+    pub fn new(sys: SpringSystem, loads: Loads, opts: SimOptions) -> Result<Self, SimError> {
+        sys.validate()?;
+        if !(opts.dt_ms.is_finite() && opts.dt_ms > 0.0) {
+            return Err(SimError::invalid(
+                "dt_ms",
+                format!("{} must be a finite number of milliseconds > 0", opts.dt_ms),
+            ));
+        }
+        if !(opts.cg_tolerance > 0.0 && opts.cg_tolerance < 1.0) || opts.cg_max_iterations == 0 {
+            return Err(SimError::invalid(
+                "cg",
+                "tolerance must be in (0, 1) and the iteration limit > 0",
+            ));
+        }
+        let n = sys.len();
+        let mut cons = vec![Constraint::Free; n];
+        for &i in &loads.fixed {
+            cons[i as usize] = Constraint::Fixed;
+        }
+        for (k, d) in loads.drags.iter().enumerate() {
+            for &i in &d.vertices {
+                cons[i as usize] = Constraint::Drag(k);
+            }
+        }
+        let mut s = Self {
+            x: sys.rest.clone(),
+            v: vec![V3::zeros(); n],
+            acc: vec![V3::zeros(); n],
+            acc_valid: false,
+            t: 0.0,
+            steps: 0,
+            cons,
+            free: Vec::new(),
+            constrained: Vec::new(),
+            h: opts.dt_ms,
+            substeps: 1,
+            stable: None,
+            lambda_max: 0.0,
+            f: vec![V3::zeros(); n],
+            grad: Vec::new(),
+            lin: LinearSystem::default(),
+            cg: CgWork::default(),
+            last: StepStats::default(),
+            sys,
+            loads,
+            opts,
+        };
+        s.refresh_sets();
+        s.lambda_max = s.power_iteration();
+        if s.opts.integrator.is_explicit() {
+            let w = s.lambda_max.sqrt();
+            let zeta = s
+                .opts
+                .damping_ratio
+                .max(s.opts.particle_damping_per_ms / (2.0 * w.max(f64::MIN_POSITIVE)));
+            let stable = if w > 0.0 {
+                0.9 * 2.0 / w * ((1.0 + zeta * zeta).sqrt() - zeta)
+            } else {
+                f64::INFINITY
+            };
+            s.stable = Some(stable);
+            if s.opts.dt_ms > stable {
+                if !s.opts.substep {
+                    return Err(SimError::Unstable {
+                        integrator: s.opts.integrator.name().into(),
+                        dt_ms: s.opts.dt_ms,
+                        stable_ms: stable,
+                    });
+                }
+                s.substeps = (s.opts.dt_ms / stable).ceil() as usize;
+                s.h = s.opts.dt_ms / s.substeps as f64;
+            }
+        }
+        Ok(s)
+    }
+
+    fn refresh_sets(&mut self) {
+        self.free.clear();
+        self.constrained.clear();
+        for (i, c) in self.cons.iter().enumerate() {
+            if *c == Constraint::Free {
+                self.free.push(i as u32);
+            } else {
+                self.constrained.push(i as u32);
+            }
+        }
+        self.cg.mask = self.cons.iter().map(|c| *c == Constraint::Free).collect();
+        self.acc_valid = false;
+    }
+
+    /// `λ_max` of `M⁻¹ K` at rest (power iteration in the M-inner product).
+    fn power_iteration(&mut self) -> f64 {
+        let n = self.sys.len();
+        if n == 0 || (self.sys.springs.is_empty() && self.sys.volume.is_none()) {
+            return 0.0;
+        }
+        let rest = self.sys.rest.clone();
+        self.lin.assemble(&self.sys, &rest, 0.0, 0.0, 1.0);
+        // Deterministic pseudo-random start (a Weyl sequence).
+        let mut p: Vec<V3> = (0..n)
+            .map(|i| {
+                let g = |k: f64| ((i as f64 * 0.618_033_988_749 + k) * 12.9898).sin();
+                V3::new(g(0.1), g(0.37), g(0.73))
+            })
+            .collect();
+        let mut y = vec![V3::zeros(); n];
+        let mut lambda = 0.0;
+        let mnorm = |p: &[V3], m: &[f64]| -> f64 {
+            p.iter()
+                .zip(m)
+                .map(|(p, m)| m * p.norm_squared())
+                .sum::<f64>()
+                .sqrt()
+        };
+        for _ in 0..150 {
+            let nm = mnorm(&p, &self.sys.mass);
+            if !(nm > 0.0) {
+                return 0.0;
+            }
+            for q in p.iter_mut() {
+                *q /= nm;
+            }
+            self.lin.apply(&self.sys, &p, &mut y);
+            // Rayleigh quotient pᵀKp / pᵀMp with pᵀMp = 1.
+            lambda = dot(&p, &y);
+            for ((q, yi), m) in p.iter_mut().zip(&y).zip(&self.sys.mass) {
+                *q = yi / *m;
+            }
+        }
+        lambda.max(0.0)
+    }
+
+    /// The system.
+    pub fn system(&self) -> &SpringSystem {
+        &self.sys
+    }
+
+    /// The loads.
+    pub fn loads(&self) -> &Loads {
+        &self.loads
+    }
+
+    /// The settings.
+    pub fn options(&self) -> &SimOptions {
+        &self.opts
+    }
+
+    /// Current positions, mm.
+    pub fn positions(&self) -> &[V3] {
+        &self.x
+    }
+
+    /// Current velocities, mm/ms.
+    pub fn velocities(&self) -> &[V3] {
+        &self.v
+    }
+
+    /// Current time, ms.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Steps taken.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Stable step estimate of an explicit integrator, ms.
+    pub fn stable_dt(&self) -> Option<f64> {
+        self.stable
+    }
+
+    /// `ω_max = √λ_max(M⁻¹K)` at rest, rad/ms.
+    pub fn omega_max(&self) -> f64 {
+        self.lambda_max.sqrt()
+    }
+
+    /// Sub-steps per step (1 unless sub-stepping).
+    pub fn substeps(&self) -> usize {
+        self.substeps
+    }
+
+    /// Statistics of the last step.
+    pub fn last_stats(&self) -> StepStats {
+        self.last
+    }
+
+    /// Sets positions and velocities (e.g. an initial perturbation); constrained vertices keep
+    /// their targets at the next step.
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] for wrong lengths or non-finite values.
+    pub fn set_state(&mut self, x: Vec<V3>, v: Vec<V3>) -> Result<(), SimError> {
+        let n = self.sys.len();
+        if x.len() != n || v.len() != n {
+            return Err(SimError::invalid(
+                "state",
+                format!("need {n} positions and velocities"),
+            ));
+        }
+        if x.iter().chain(&v).any(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(SimError::invalid("state", "non-finite value"));
+        }
+        self.x = x;
+        self.v = v;
+        self.acc_valid = false;
+        Ok(())
+    }
+
+    /// Prescribes the position of `vertex` from the next step on (a tool holding it); it moves
+    /// there during the next step and stays until [`Simulator::release`].
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] for an id out of range or a non-finite position.
+    pub fn set_prescribed(&mut self, vertex: usize, position: V3) -> Result<(), SimError> {
+        if vertex >= self.sys.len() {
+            return Err(SimError::invalid(
+                "vertex",
+                format!("{vertex} out of range (0..{})", self.sys.len()),
+            ));
+        }
+        if !position.iter().all(|c| c.is_finite()) {
+            return Err(SimError::invalid("position", "non-finite"));
+        }
+        let was_free = self.cons[vertex] == Constraint::Free;
+        self.cons[vertex] = Constraint::Live(position);
+        if was_free {
+            self.refresh_sets();
+        }
+        Ok(())
+    }
+
+    /// Releases a vertex set with [`Simulator::set_prescribed`] (fixed and dragged vertices of
+    /// the loads are not affected). Returns whether it was held.
+    pub fn release(&mut self, vertex: usize) -> bool {
+        if matches!(self.cons.get(vertex), Some(Constraint::Live(_))) {
+            self.cons[vertex] = Constraint::Free;
+            self.refresh_sets();
+            true
+        } else {
+            false
+        }
+    }
+
+    fn target(&self, i: usize, t: f64) -> V3 {
+        match self.cons[i] {
+            Constraint::Free | Constraint::Fixed => self.sys.rest[i],
+            Constraint::Drag(k) => {
+                let d = &self.loads.drags[k];
+                self.sys.rest[i] + d.displacement * d.ramp.at(t)
+            }
+            Constraint::Live(p) => p,
+        }
+    }
+
+    /// Total force at `(x, v, t)` into `self.f`.
+    fn total_force(&mut self, t: f64) -> (f64, f64) {
+        let e = self
+            .sys
+            .internal_forces(&self.x, &self.v, &mut self.f, &mut self.grad);
+        let p = self.loads.add_forces(&self.sys, &self.x, t, &mut self.f);
+        (e, p)
+    }
+
+    fn place_constrained(&mut self, t1: f64, h: f64) {
+        for k in 0..self.constrained.len() {
+            let i = self.constrained[k] as usize;
+            let p = self.target(i, t1);
+            self.v[i] = (p - self.x[i]) / h;
+            self.x[i] = p;
+        }
+    }
+
+    fn check_finite(&self) -> Result<(), SimError> {
+        let s: f64 = self.x.iter().map(|p| p.x + p.y + p.z).sum();
+        if s.is_finite() {
+            return Ok(());
+        }
+        let vertex = self
+            .x
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+            .unwrap_or(0);
+        Err(SimError::Diverged {
+            step: self.steps,
+            time_ms: self.t,
+            vertex,
+        })
+    }
+
+    /// Advances one step of `dt_ms` (explicit integrators possibly in sub-steps; the static
+    /// integrator solves the equilibrium at the new time).
+    ///
+    /// # Errors
+    /// [`SimError::Diverged`] when a position becomes non-finite (the state is then invalid);
+    /// [`SimError::Solver`] when CG or Newton fail.
+    pub fn step(&mut self) -> Result<(), SimError> {
+        self.last = StepStats::default();
+        match self.opts.integrator {
+            IntegratorKind::Symplectic => {
+                for _ in 0..self.substeps {
+                    self.symplectic(self.h);
+                }
+            }
+            IntegratorKind::Verlet => {
+                for _ in 0..self.substeps {
+                    self.verlet(self.h);
+                }
+            }
+            IntegratorKind::Implicit => self.implicit(self.opts.dt_ms)?,
+            IntegratorKind::Static => self.static_step(self.opts.dt_ms)?,
+        }
+        self.steps += 1;
+        self.check_finite()
+    }
+
+    fn symplectic(&mut self, h: f64) {
+        let t1 = self.t + h;
+        self.total_force(self.t);
+        for &i in &self.free {
+            let i = i as usize;
+            self.v[i] += self.f[i] * (h / self.sys.mass[i]);
+            self.x[i] += self.v[i] * h;
+        }
+        self.place_constrained(t1, h);
+        self.t = t1;
+    }
+
+    fn verlet(&mut self, h: f64) {
+        let t1 = self.t + h;
+        if !self.acc_valid {
+            self.total_force(self.t);
+            for i in 0..self.x.len() {
+                self.acc[i] = self.f[i] / self.sys.mass[i];
+            }
+            self.acc_valid = true;
+        }
+        for &i in &self.free {
+            let i = i as usize;
+            self.x[i] += self.v[i] * h + self.acc[i] * (0.5 * h * h);
+            self.v[i] += self.acc[i] * h; // predicted, for the dashpots
+        }
+        self.place_constrained(t1, h);
+        self.total_force(t1);
+        for &i in &self.free {
+            let i = i as usize;
+            let a1 = self.f[i] / self.sys.mass[i];
+            // v was advanced by h a₀ above; the Verlet update is v₀ + h (a₀ + a₁)/2.
+            self.v[i] += (a1 - self.acc[i]) * (0.5 * h);
+            self.acc[i] = a1;
+        }
+        self.t = t1;
+    }
+
+    /// Modified PCG (Baraff & Witkin 1998, §5.3) for `A y = b`, `y = z` on constrained
+    /// vertices. `self.lin` holds `A`; `b` in `cg.b`, `z` in `cg.z`; the solution in `y`.
+    fn pcg(&mut self, y: &mut Vec<V3>) -> Result<usize, SimError> {
+        let n = self.sys.len();
+        let CgWork {
+            r,
+            c,
+            q,
+            s,
+            b,
+            z,
+            pre,
+            mask,
+        } = &mut self.cg;
+        r.resize(n, V3::zeros());
+        c.resize(n, V3::zeros());
+        q.resize(n, V3::zeros());
+        s.resize(n, V3::zeros());
+        self.lin.block_jacobi(&self.sys, pre);
+        y.clear();
+        y.extend_from_slice(z);
+        let filter = |v: &mut [V3]| {
+            for (x, &m) in v.iter_mut().zip(mask.iter()) {
+                if !m {
+                    *x = V3::zeros();
+                }
+            }
+        };
+        // δ₀ from the filtered right-hand side.
+        for i in 0..n {
+            s[i] = if mask[i] { pre[i] * b[i] } else { V3::zeros() };
+        }
+        let fb: f64 = (0..n).filter(|&i| mask[i]).map(|i| b[i].dot(&s[i])).sum();
+        self.lin.apply(&self.sys, y, q);
+        for i in 0..n {
+            r[i] = b[i] - q[i];
+        }
+        filter(r);
+        for i in 0..n {
+            c[i] = pre[i] * r[i];
+        }
+        filter(c);
+        let mut delta = dot(r, c);
+        let eps2 = self.opts.cg_tolerance * self.opts.cg_tolerance;
+        let stop = eps2 * fb;
+        let mut it = 0;
+        while delta > stop && delta > 0.0 {
+            if it >= self.opts.cg_max_iterations {
+                return Err(SimError::Solver(format!(
+                    "conjugate gradients did not converge in {it} iterations (relative residual {:.3e}, tolerance {:.1e})",
+                    (delta / fb).sqrt(),
+                    self.opts.cg_tolerance
+                )));
+            }
+            self.lin.apply(&self.sys, c, q);
+            filter(q);
+            let cq = dot(c, q);
+            if !(cq > 0.0) {
+                break; // search direction lost positive curvature (round-off): stop here
+            }
+            let alpha = delta / cq;
+            for i in 0..n {
+                y[i] += c[i] * alpha;
+                r[i] -= q[i] * alpha;
+            }
+            for i in 0..n {
+                s[i] = pre[i] * r[i];
+            }
+            filter(s);
+            let dnew = dot(r, s);
+            let beta = dnew / delta;
+            delta = dnew;
+            for i in 0..n {
+                c[i] = s[i] + c[i] * beta;
+            }
+            it += 1;
+        }
+        Ok(it)
+    }
+
+    fn implicit(&mut self, h: f64) -> Result<(), SimError> {
+        let n = self.sys.len();
+        let t1 = self.t + h;
+        self.total_force(t1);
+        let x0 = std::mem::take(&mut self.x);
+        self.lin.assemble(&self.sys, &x0, 1.0, h, h * h);
+        // b = h f₀ − h² K v₀ (the assembled stiffness part already carries h²).
+        let mut kv = vec![V3::zeros(); n];
+        self.lin.apply_stiffness(&self.sys, &self.v, &mut kv);
+        self.cg.b.clear();
+        self.cg.b.extend((0..n).map(|i| self.f[i] * h - kv[i]));
+        self.cg.z.clear();
+        self.cg.z.resize(n, V3::zeros());
+        self.x = x0;
+        for k in 0..self.constrained.len() {
+            let i = self.constrained[k] as usize;
+            let p = self.target(i, t1);
+            self.cg.z[i] = (p - self.x[i]) / h - self.v[i];
+        }
+        let mut dv = Vec::with_capacity(n);
+        let it = self.pcg(&mut dv)?;
+        self.last.cg_iterations = it;
+        for i in 0..n {
+            self.v[i] += dv[i];
+            self.x[i] += self.v[i] * h;
+        }
+        for k in 0..self.constrained.len() {
+            let i = self.constrained[k] as usize;
+            self.x[i] = self.target(i, t1);
+        }
+        self.t = t1;
+        Ok(())
+    }
+
+    /// Residual `f_int(x, 0) + f_ext(x, t)` (filtered) into `self.f`; returns its norm.
+    fn residual(&mut self, t: f64, zero: &[V3]) -> f64 {
+        let v = std::mem::replace(&mut self.v, zero.to_vec());
+        self.total_force(t);
+        self.v = v;
+        let mut s = 0.0;
+        for i in 0..self.f.len() {
+            if self.cons[i] == Constraint::Free {
+                s += self.f[i].norm_squared();
+            } else {
+                self.f[i] = V3::zeros();
+            }
+        }
+        s.sqrt()
+    }
+
+    fn static_step(&mut self, h: f64) -> Result<(), SimError> {
+        let n = self.sys.len();
+        let t1 = self.t + h;
+        for k in 0..self.constrained.len() {
+            let i = self.constrained[k] as usize;
+            self.x[i] = self.target(i, t1);
+        }
+        let zero = vec![V3::zeros(); n];
+        // Force scale for the tolerance: external loads, or springs at 1e-3 strain.
+        let mut fext = vec![V3::zeros(); n];
+        self.loads.add_forces(&self.sys, &self.x, t1, &mut fext);
+        let fscale = dot(&fext, &fext).sqrt().max(
+            1e-3 * self
+                .sys
+                .springs
+                .iter()
+                .map(|s| s.k * s.rest)
+                .fold(0.0, f64::max),
+        );
+        let tol = 1e-9 * fscale.max(f64::MIN_POSITIVE);
+        let mu = 1e-9 * self.lambda_max;
+        let mut res = self.residual(t1, &zero);
+        let mut newton = 0;
+        let mut cg_total = 0;
+        while res > tol {
+            if newton >= 100 {
+                return Err(SimError::Solver(format!(
+                    "static solve: Newton did not converge in 100 iterations at t = {t1} ms (residual {res:.3e} N, tolerance {tol:.1e} N); is the body held (fix or drag a region)?"
+                )));
+            }
+            let x0 = self.x.clone();
+            self.lin.assemble(&self.sys, &x0, mu, 0.0, 1.0);
+            self.cg.b.clear();
+            self.cg.b.extend_from_slice(&self.f);
+            self.cg.z.clear();
+            self.cg.z.resize(n, V3::zeros());
+            let mut dx = Vec::with_capacity(n);
+            cg_total += self.pcg(&mut dx)?;
+            let mut alpha = 1.0;
+            let mut accepted = false;
+            for _ in 0..30 {
+                for i in 0..n {
+                    self.x[i] = x0[i] + dx[i] * alpha;
+                }
+                let r = self.residual(t1, &zero);
+                if r.is_finite() && r < res {
+                    res = r;
+                    accepted = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if !accepted {
+                self.x = x0;
+                self.residual(t1, &zero);
+                return Err(SimError::Solver(format!(
+                    "static solve: line search failed at t = {t1} ms (residual {res:.3e} N); is the body held (fix or drag a region)?"
+                )));
+            }
+            newton += 1;
+        }
+        self.v.iter_mut().for_each(|v| *v = V3::zeros());
+        self.last = StepStats {
+            cg_iterations: cg_total,
+            newton_iterations: newton,
+        };
+        self.acc_valid = false;
+        self.t = t1;
+        Ok(())
+    }
+
+    /// Energies of the current state, mJ.
+    pub fn energies(&self) -> Energies {
+        let mut f = vec![V3::zeros(); self.sys.len()];
+        let external = self.loads.add_forces(&self.sys, &self.x, self.t, &mut f);
+        Energies {
+            kinetic: self.sys.kinetic_energy(&self.v),
+            elastic: self.sys.elastic_energy(&self.x),
+            external,
+        }
+    }
+
+    /// Largest displacement from the rest positions, mm.
+    pub fn max_displacement(&self) -> f64 {
+        self.x
+            .iter()
+            .zip(&self.sys.rest)
+            .map(|(x, r)| (x - r).norm())
+            .fold(0.0, f64::max)
+    }
+
+    /// Linear momentum, g·mm/ms.
+    pub fn momentum(&self) -> V3 {
+        self.sys.momentum(&self.v)
+    }
+}

@@ -1,0 +1,865 @@
+//! The mass-spring model of Dai et al. (2010), Eq. 17:
+//! `m_i a_i = Σ_j g_ij − d_i v_i + f_ext,i`, with the surface vertices as particles and the
+//! surface edges as linear viscous springs.
+//!
+//! # Units
+//!
+//! Millimetres, grams and milliseconds throughout. Then force is g·mm/ms² = **1 N**, stiffness
+//! N/mm, pressure and Young's modulus N/mm² = **MPa** (1 kPa = 1e−3), energy N·mm = **mJ**,
+//! density g/mm³ (1.1 g/cm³ = 1.1e−3 g/mm³), damping g/ms = N·ms/mm, acceleration mm/ms²
+//! (1 m/s² = 1e−3 mm/ms²; gravity 9.81e−3).
+//!
+//! # Terms
+//!
+//! * **Structural springs** on every edge `(i, j)`: `g_ij = −[k_ij (L − L₀) + c_ij (v_i − v_j)·u] u`
+//!   with `u = (x_i − x_j)/L`, rest length `L₀` from the undeformed surface, and a dashpot `c_ij`
+//!   acting along the spring (internal: it conserves momentum).
+//! * **Bending springs** (optional) between the two vertices opposite each edge, stiffness
+//!   `bending_ratio × k_ij` of that edge: they resist folding about the edge.
+//! * **Volume term** (optional, closed surfaces): `E_V = ½ K (V − V₀)² / V₀` with `K` a bulk
+//!   modulus, force `−K (V − V₀)/V₀ ∂V/∂x_i` (∂V/∂x_a = (x_b × x_c)/6 summed over the triangles
+//!   `(a, b, c)` at `a`); a closed spring network otherwise has no resistance to volume change.
+//! * **Particle damping** `d_i = α m_i` (mass-proportional, `α` in 1/ms).
+//!
+//! # From material constants
+//!
+//! [`Material`] derives the parameters from a density and a Young's modulus by the rule of
+//! shared/reference/eye-anatomy.md, `k_edge = Σ E V_e / L²` over the volume elements `e`
+//! sharing the edge (a heuristic, not an equivalence). For a closed surface the elements are the
+//! tetrahedra obtained by **coning each triangle to the centroid of the vertices**, so each edge
+//! collects the two tetrahedra of its two triangles; for an open surface with a thickness `t`
+//! they are the prisms `t × area` of its triangles. Masses: density × element volume, each
+//! element's volume split equally among its three surface vertices (the cone apex is not a
+//! particle), so the total mass is `ρ V` (closed) or `ρ A t` (open); if coning gives a vertex a
+//! non-positive share (a surface far from star-shaped about its centroid) the closed-surface
+//! mass is distributed by vertex area share instead. Spring damping `c_ij = 2 ζ √(k_ij m_ij)`
+//! with the reduced mass `m_ij = m_i m_j / (m_i + m_j)` and a damping ratio `ζ`.
+
+use eyeforge_geometry::TriMesh;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::SimError;
+
+pub(crate) type V3 = Vector3<f64>;
+
+/// Density of the lens, g/cm³ (shared/reference/eye-anatomy.md).
+pub const LENS_DENSITY_G_CM3: f64 = 1.1;
+
+/// A linear viscous spring.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Spring {
+    /// First particle.
+    pub i: u32,
+    /// Second particle.
+    pub j: u32,
+    /// Stiffness, N/mm.
+    pub k: f64,
+    /// Rest length, mm.
+    pub rest: f64,
+    /// Dashpot along the spring, N·ms/mm.
+    pub c: f64,
+}
+
+/// How spring stiffness is chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum Stiffness {
+    /// From a Young's modulus in kPa by `k_edge = Σ E V_e / L²` (see the module docs).
+    YoungsModulusKpa(f64),
+    /// The same stiffness for every structural spring, N/mm.
+    SpringNPerMm(f64),
+}
+
+/// Material constants of a simulated tissue surface (units in the field names).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Material {
+    /// Density, g/cm³ (lens 1.1).
+    pub density_g_cm3: f64,
+    /// Structural spring stiffness.
+    pub stiffness: Stiffness,
+    /// Bending springs across every edge with `bending_ratio × k_edge` (0: none).
+    pub bending_ratio: f64,
+    /// Bulk modulus of the volume term, kPa (0: no volume term). Default: `E / (3 (1 − 2ν))`
+    /// with `ν = 0.45` for a Young's modulus, i.e. 3.33 E.
+    pub bulk_modulus_kpa: Option<f64>,
+    /// Shell thickness, mm, for an open surface (masses `ρ A t`, prisms in the stiffness rule).
+    pub thickness_mm: Option<f64>,
+    /// Mass-proportional particle damping `α`, 1/ms (`d_i = α m_i`).
+    pub particle_damping_per_ms: f64,
+    /// Damping ratio `ζ` of each spring's dashpot (`c = 2 ζ √(k m_red)`).
+    pub spring_damping_ratio: f64,
+}
+
+impl Default for Material {
+    /// The lens: 1.1 g/cm³, `E = 1 kPa` (young lens substance, 0.5–3 kPa in
+    /// eye-anatomy.md), volume term with `ν = 0.45`, no bending springs, spring damping ratio
+    /// 0.05, particle damping 0.
+    fn default() -> Self {
+        Self {
+            density_g_cm3: LENS_DENSITY_G_CM3,
+            stiffness: Stiffness::YoungsModulusKpa(1.0),
+            bending_ratio: 0.0,
+            bulk_modulus_kpa: None,
+            thickness_mm: None,
+            particle_damping_per_ms: 0.0,
+            spring_damping_ratio: 0.05,
+        }
+    }
+}
+
+fn nonneg(key: &str, v: f64) -> Result<(), SimError> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            key,
+            format!("{v} must be finite and >= 0"),
+        ))
+    }
+}
+
+fn positive(key: &str, v: f64) -> Result<(), SimError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            key,
+            format!("{v} must be finite and > 0"),
+        ))
+    }
+}
+
+impl Material {
+    /// Checks every constant (finite, positive where needed).
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] naming the field.
+    pub fn validate(&self) -> Result<(), SimError> {
+        positive("material.density_g_cm3", self.density_g_cm3)?;
+        match self.stiffness {
+            Stiffness::YoungsModulusKpa(e) => positive("material.stiffness.youngs_modulus_kpa", e)?,
+            Stiffness::SpringNPerMm(k) => positive("material.stiffness.spring_n_per_mm", k)?,
+        }
+        nonneg("material.bending_ratio", self.bending_ratio)?;
+        if let Some(k) = self.bulk_modulus_kpa {
+            nonneg("material.bulk_modulus_kpa", k)?;
+        }
+        if let Some(t) = self.thickness_mm {
+            positive("material.thickness_mm", t)?;
+        }
+        nonneg(
+            "material.particle_damping_per_ms",
+            self.particle_damping_per_ms,
+        )?;
+        nonneg("material.spring_damping_ratio", self.spring_damping_ratio)?;
+        Ok(())
+    }
+
+    /// The bulk modulus in MPa that applies (explicit, or 3.33 E by default; 0 for given
+    /// spring stiffness without an explicit value).
+    pub fn bulk_modulus_mpa(&self) -> f64 {
+        match (self.bulk_modulus_kpa, self.stiffness) {
+            (Some(k), _) => k * 1e-3,
+            (None, Stiffness::YoungsModulusKpa(e)) => e * 1e-3 / (3.0 * (1.0 - 2.0 * 0.45)),
+            (None, Stiffness::SpringNPerMm(_)) => 0.0,
+        }
+    }
+}
+
+/// The volume-preserving term `E_V = ½ K (V − V₀)² / V₀`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct VolumeTerm {
+    /// Bulk modulus `K`, MPa.
+    pub bulk_modulus: f64,
+    /// Rest volume `V₀`, mm³.
+    pub rest_volume: f64,
+}
+
+/// Energies of a state, mJ.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct Energies {
+    /// `½ Σ m v²`.
+    pub kinetic: f64,
+    /// Springs (structural and bending) and the volume term.
+    pub elastic: f64,
+    /// Potential of the conservative external loads (gravity, pull forces at their current
+    /// value): `−Σ f·(x − x₀)`. Pressure (a follower load) has none.
+    pub external: f64,
+}
+
+impl Energies {
+    /// `kinetic + elastic + external`.
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic + self.external
+    }
+}
+
+/// A particle system: rest positions, masses, springs, optional volume term and damping.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpringSystem {
+    /// Undeformed positions, mm.
+    pub rest: Vec<V3>,
+    /// Lumped masses, g.
+    pub mass: Vec<f64>,
+    /// Particle damping `d_i`, g/ms.
+    pub damping: Vec<f64>,
+    /// Structural then bending springs.
+    pub springs: Vec<Spring>,
+    /// How many of `springs` are structural (the rest are bending springs).
+    pub structural: usize,
+    /// Triangles of the surface (for the volume term, pressure loads and output).
+    pub triangles: Vec<[u32; 3]>,
+    /// The volume term, if any (needs a closed surface).
+    pub volume: Option<VolumeTerm>,
+}
+
+/// Signed volume `Σ x_a·(x_b × x_c)/6` of a closed, outward-oriented surface.
+pub(crate) fn volume_of(x: &[V3], tris: &[[u32; 3]]) -> f64 {
+    let mut acc = 0.0;
+    for t in tris {
+        let (a, b, c) = (x[t[0] as usize], x[t[1] as usize], x[t[2] as usize]);
+        acc += a.dot(&b.cross(&c));
+    }
+    acc / 6.0
+}
+
+/// Unique undirected edges of a triangle list, with the one or two triangles on each.
+pub(crate) fn edges_of(tris: &[[u32; 3]]) -> Vec<((u32, u32), [u32; 2], u8)> {
+    let mut half: Vec<(u32, u32, u32)> = Vec::with_capacity(tris.len() * 3);
+    for (k, t) in tris.iter().enumerate() {
+        for e in 0..3 {
+            let (a, b) = (t[e], t[(e + 1) % 3]);
+            half.push((a.min(b), a.max(b), k as u32));
+        }
+    }
+    half.sort_unstable();
+    let mut out: Vec<((u32, u32), [u32; 2], u8)> = Vec::with_capacity(half.len() / 2 + 1);
+    for (a, b, k) in half {
+        match out.last_mut() {
+            Some(((x, y), ts, n)) if *x == a && *y == b => {
+                if (*n as usize) < 2 {
+                    ts[*n as usize] = k;
+                }
+                *n = n.saturating_add(1);
+            }
+            _ => out.push(((a, b), [k, u32::MAX], 1)),
+        }
+    }
+    out
+}
+
+impl SpringSystem {
+    /// A system from its parts (for tests and custom networks). No triangles, no volume term.
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] for a non-finite position, a non-positive mass, a negative
+    /// damping, a spring with an out-of-range or repeated end, a negative or non-finite
+    /// stiffness, rest length or dashpot.
+    pub fn from_parts(
+        rest: Vec<V3>,
+        mass: Vec<f64>,
+        damping: Vec<f64>,
+        springs: Vec<Spring>,
+    ) -> Result<Self, SimError> {
+        let n = rest.len();
+        let structural = springs.len();
+        let s = Self {
+            rest,
+            mass,
+            damping,
+            springs,
+            structural,
+            triangles: Vec::new(),
+            volume: None,
+        };
+        if s.mass.len() != n || s.damping.len() != n {
+            return Err(SimError::invalid(
+                "mass",
+                format!("need one mass and one damping per particle ({n})"),
+            ));
+        }
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Checks positions, masses, damping, springs and the volume term.
+    ///
+    /// # Errors
+    /// See [`SpringSystem::from_parts`].
+    pub fn validate(&self) -> Result<(), SimError> {
+        let n = self.rest.len();
+        for (i, p) in self.rest.iter().enumerate() {
+            if !p.iter().all(|x| x.is_finite()) {
+                return Err(SimError::invalid(
+                    format!("vertex {i}"),
+                    "non-finite position",
+                ));
+            }
+        }
+        for (i, &m) in self.mass.iter().enumerate() {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(SimError::invalid(
+                    format!("mass of vertex {i}"),
+                    format!("{m} g: masses must be finite and > 0"),
+                ));
+            }
+        }
+        for (i, &d) in self.damping.iter().enumerate() {
+            nonneg(&format!("damping of vertex {i}"), d)?;
+        }
+        for (k, s) in self.springs.iter().enumerate() {
+            if s.i as usize >= n || s.j as usize >= n || s.i == s.j {
+                return Err(SimError::invalid(
+                    format!("spring {k}"),
+                    format!("ends {} and {} must be distinct vertices < {n}", s.i, s.j),
+                ));
+            }
+            nonneg(&format!("spring {k} stiffness"), s.k)?;
+            nonneg(&format!("spring {k} rest length"), s.rest)?;
+            nonneg(&format!("spring {k} damping"), s.c)?;
+        }
+        if let Some(v) = self.volume {
+            nonneg("bulk modulus", v.bulk_modulus)?;
+            positive("rest volume", v.rest_volume)?;
+        }
+        Ok(())
+    }
+
+    /// The system of a tissue surface with the constants of `material` (see the module
+    /// documentation for every rule).
+    ///
+    /// # Errors
+    /// [`SimError::Mesh`] when the surface is not a closed manifold and no thickness is given
+    /// (or a volume term is asked for), has non-finite or degenerate geometry (an edge of zero
+    /// length, a non-positive volume); [`SimError::Invalid`] for bad constants.
+    pub fn from_surface(mesh: &TriMesh, material: &Material) -> Result<Self, SimError> {
+        material.validate()?;
+        let n = mesh.vertices.len();
+        if n < 3 || mesh.triangles.is_empty() {
+            return Err(SimError::Mesh(
+                "fewer than 3 vertices or no triangles".into(),
+            ));
+        }
+        let x: Vec<V3> = mesh.vertices.iter().map(|p| p.coords).collect();
+        if let Some(i) = x.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(SimError::Mesh(format!(
+                "vertex {i} has a non-finite coordinate"
+            )));
+        }
+        let closed = mesh.check_closed_manifold();
+        let bulk = material.bulk_modulus_mpa();
+        let shell = material.thickness_mm;
+        match (&closed, shell) {
+            (Err(e), None) => {
+                return Err(SimError::Mesh(format!(
+                    "a closed manifold surface is needed (or give material.thickness_mm for an open shell): {e}"
+                )))
+            }
+            (Err(e), Some(_)) if bulk > 0.0 && material.bulk_modulus_kpa.is_some() => {
+                return Err(SimError::Mesh(format!(
+                    "the volume term needs a closed manifold surface: {e}"
+                )))
+            }
+            (Err(_), Some(_)) => {
+                // An open shell: check indices at least.
+                for (k, t) in mesh.triangles.iter().enumerate() {
+                    if t.iter().any(|&i| i as usize >= n) || t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
+                        return Err(SimError::Mesh(format!(
+                            "triangle {k} has an out-of-range or repeated vertex"
+                        )));
+                    }
+                }
+            }
+            _ => {}
+        }
+        let is_closed = closed.is_ok() && shell.is_none();
+        let rho = material.density_g_cm3 * 1e-3;
+        let tris = mesh.triangles.clone();
+        // Element volumes per triangle: coned tetrahedra or prisms.
+        let centroid = x.iter().sum::<V3>() / n as f64;
+        let elem: Vec<f64> = tris
+            .iter()
+            .map(|t| {
+                let (a, b, c) = (x[t[0] as usize], x[t[1] as usize], x[t[2] as usize]);
+                match shell {
+                    None => (a - centroid).dot(&(b - centroid).cross(&(c - centroid))) / 6.0,
+                    Some(th) => 0.5 * (b - a).cross(&(c - a)).norm() * th,
+                }
+            })
+            .collect();
+        let mut mass = vec![0.0; n];
+        for (t, v) in tris.iter().zip(&elem) {
+            for &i in t {
+                mass[i as usize] += rho * v / 3.0;
+            }
+        }
+        if mass.iter().any(|&m| !(m > 0.0)) {
+            if !is_closed {
+                return Err(SimError::Mesh(
+                    "a vertex has no positive area (unused vertex or degenerate triangles)".into(),
+                ));
+            }
+            let total = rho * volume_of(&x, &tris);
+            if !(total > 0.0) {
+                return Err(SimError::Mesh(format!(
+                    "enclosed volume {:.6e} mm³ is not positive (inward-oriented triangles?)",
+                    total / rho
+                )));
+            }
+            let mut area = vec![0.0; n];
+            for t in &tris {
+                let (a, b, c) = (x[t[0] as usize], x[t[1] as usize], x[t[2] as usize]);
+                let ar = 0.5 * (b - a).cross(&(c - a)).norm();
+                for &i in t {
+                    area[i as usize] += ar / 3.0;
+                }
+            }
+            let atot: f64 = area.iter().sum();
+            for i in 0..n {
+                mass[i] = total * area[i] / atot;
+            }
+            if let Some(i) = mass.iter().position(|&m| !(m > 0.0)) {
+                return Err(SimError::Mesh(format!("vertex {i} has zero area")));
+            }
+        }
+        let edges = edges_of(&tris);
+        let mut springs = Vec::with_capacity(edges.len() * 2);
+        let zeta = material.spring_damping_ratio;
+        let dashpot = |k: f64, i: usize, j: usize| {
+            let mr = mass[i] * mass[j] / (mass[i] + mass[j]);
+            2.0 * zeta * (k * mr).sqrt()
+        };
+        for &((a, b), ts, cnt) in &edges {
+            let l = (x[a as usize] - x[b as usize]).norm();
+            if !(l > 0.0) {
+                return Err(SimError::Mesh(format!(
+                    "edge {a}-{b} has zero length (coincident vertices)"
+                )));
+            }
+            let k = match material.stiffness {
+                Stiffness::SpringNPerMm(k) => k,
+                Stiffness::YoungsModulusKpa(e) => {
+                    let ev: f64 = ts[..(cnt.min(2) as usize)]
+                        .iter()
+                        .map(|&t| elem[t as usize].abs())
+                        .sum();
+                    e * 1e-3 * ev / (l * l)
+                }
+            };
+            springs.push(Spring {
+                i: a,
+                j: b,
+                k,
+                rest: l,
+                c: dashpot(k, a as usize, b as usize),
+            });
+        }
+        let structural = springs.len();
+        if material.bending_ratio > 0.0 {
+            for (e, &((a, b), ts, cnt)) in edges.iter().enumerate() {
+                if cnt != 2 {
+                    continue;
+                }
+                let opp = |t: u32| {
+                    tris[t as usize]
+                        .iter()
+                        .copied()
+                        .find(|&w| w != a && w != b)
+                        .unwrap_or(a)
+                };
+                let (p, q) = (opp(ts[0]), opp(ts[1]));
+                let l = (x[p as usize] - x[q as usize]).norm();
+                if p == q || !(l > 0.0) {
+                    continue;
+                }
+                let k = material.bending_ratio * springs[e].k;
+                springs.push(Spring {
+                    i: p.min(q),
+                    j: p.max(q),
+                    k,
+                    rest: l,
+                    c: dashpot(k, p as usize, q as usize),
+                });
+            }
+        }
+        let volume = if is_closed && bulk > 0.0 {
+            let v0 = volume_of(&x, &tris);
+            if !(v0 > 0.0) {
+                return Err(SimError::Mesh(format!(
+                    "enclosed volume {v0:.6e} mm³ is not positive (inward-oriented triangles?)"
+                )));
+            }
+            Some(VolumeTerm {
+                bulk_modulus: bulk,
+                rest_volume: v0,
+            })
+        } else {
+            None
+        };
+        let damping = mass
+            .iter()
+            .map(|m| material.particle_damping_per_ms * m)
+            .collect();
+        let s = Self {
+            rest: x,
+            mass,
+            damping,
+            springs,
+            structural,
+            triangles: tris,
+            volume,
+        };
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.rest.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.rest.is_empty()
+    }
+
+    /// Total mass, g.
+    pub fn total_mass(&self) -> f64 {
+        self.mass.iter().sum()
+    }
+
+    /// Internal forces (springs, dashpots, volume term, particle damping) at positions `x` and
+    /// velocities `v`, written into `f` (overwritten); returns the elastic energy.
+    pub fn internal_forces(&self, x: &[V3], v: &[V3], f: &mut [V3], grad: &mut Vec<V3>) -> f64 {
+        for (fi, (vi, d)) in f.iter_mut().zip(v.iter().zip(&self.damping)) {
+            *fi = -vi * *d;
+        }
+        let mut e = 0.0;
+        for s in &self.springs {
+            let (i, j) = (s.i as usize, s.j as usize);
+            let d = x[i] - x[j];
+            let l = d.norm();
+            if !(l > 0.0) {
+                continue;
+            }
+            let u = d / l;
+            let stretch = l - s.rest;
+            e += 0.5 * s.k * stretch * stretch;
+            let mag = s.k * stretch + s.c * (v[i] - v[j]).dot(&u);
+            let fv = u * mag;
+            f[i] -= fv;
+            f[j] += fv;
+        }
+        if let Some(vt) = self.volume {
+            let vol = self.volume_gradient(x, grad);
+            let dv = vol - vt.rest_volume;
+            e += 0.5 * vt.bulk_modulus * dv * dv / vt.rest_volume;
+            let p = vt.bulk_modulus * dv / vt.rest_volume;
+            for (fi, g) in f.iter_mut().zip(grad.iter()) {
+                *fi -= g * p;
+            }
+        }
+        e
+    }
+
+    /// Elastic energy at `x` (springs and volume term).
+    pub fn elastic_energy(&self, x: &[V3]) -> f64 {
+        let mut e: f64 = self
+            .springs
+            .iter()
+            .map(|s| {
+                let st = (x[s.i as usize] - x[s.j as usize]).norm() - s.rest;
+                0.5 * s.k * st * st
+            })
+            .sum();
+        if let Some(vt) = self.volume {
+            let dv = volume_of(x, &self.triangles) - vt.rest_volume;
+            e += 0.5 * vt.bulk_modulus * dv * dv / vt.rest_volume;
+        }
+        e
+    }
+
+    /// `∂V/∂x` into `grad` (resized), returns `V`.
+    pub(crate) fn volume_gradient(&self, x: &[V3], grad: &mut Vec<V3>) -> f64 {
+        grad.clear();
+        grad.resize(x.len(), V3::zeros());
+        let mut vol = 0.0;
+        for t in &self.triangles {
+            let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
+            let (a, b, c) = (x[ia], x[ib], x[ic]);
+            let bc = b.cross(&c);
+            vol += a.dot(&bc);
+            grad[ia] += bc;
+            grad[ib] += c.cross(&a);
+            grad[ic] += a.cross(&b);
+        }
+        for g in grad.iter_mut() {
+            *g /= 6.0;
+        }
+        vol / 6.0
+    }
+
+    /// Kinetic energy `½ Σ m v²`.
+    pub fn kinetic_energy(&self, v: &[V3]) -> f64 {
+        0.5 * v
+            .iter()
+            .zip(&self.mass)
+            .map(|(v, m)| m * v.norm_squared())
+            .sum::<f64>()
+    }
+
+    /// Linear momentum `Σ m v`, g·mm/ms.
+    pub fn momentum(&self, v: &[V3]) -> V3 {
+        v.iter().zip(&self.mass).map(|(v, m)| v * *m).sum()
+    }
+}
+
+/// The linearised system `A = M + h (D + C) + h² K` of a Baraff–Witkin step (or `K + μ M` for
+/// the static solve), assembled per spring as `B_e = a_e I + b_e u_e u_eᵀ` plus the rank-one
+/// volume term `h² (K_V / V₀) g gᵀ`.
+///
+/// `K_e = k [u uᵀ + max(0, 1 − L₀/L)(I − u uᵀ)]` is the spring's stiffness matrix with the
+/// negative transverse part of a compressed spring dropped (so `A` stays positive definite,
+/// Baraff & Witkin 1998 §5 / Choi & Ko 2002), and the volume term keeps only its Gauss–Newton
+/// part (the `(V − V₀) ∂²V` curvature term is dropped). Follower (pressure) loads are not
+/// linearised.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct LinearSystem {
+    pub diag: Vec<f64>,
+    pub a: Vec<f64>,
+    pub bk: Vec<f64>,
+    pub bc: Vec<f64>,
+    pub u: Vec<V3>,
+    pub vol_coef: f64,
+    pub vol_grad: Vec<V3>,
+}
+
+impl LinearSystem {
+    /// Assembles `diag_coef_m·M + diag_coef_d·D + h2·K + h·C` at positions `x`.
+    pub fn assemble(&mut self, sys: &SpringSystem, x: &[V3], mass_coef: f64, h: f64, h2: f64) {
+        let n = sys.len();
+        self.diag.clear();
+        self.diag.extend(
+            sys.mass
+                .iter()
+                .zip(&sys.damping)
+                .map(|(m, d)| mass_coef * m + h * d),
+        );
+        self.a.resize(sys.springs.len(), 0.0);
+        self.bk.resize(sys.springs.len(), 0.0);
+        self.bc.resize(sys.springs.len(), 0.0);
+        self.u.resize(sys.springs.len(), V3::zeros());
+        for (k, s) in sys.springs.iter().enumerate() {
+            let d = x[s.i as usize] - x[s.j as usize];
+            let l = d.norm();
+            let (u, alpha) = if l > 0.0 {
+                (d / l, (1.0 - s.rest / l).max(0.0))
+            } else {
+                (V3::zeros(), 0.0)
+            };
+            self.a[k] = h2 * s.k * alpha;
+            self.bk[k] = h2 * s.k * (1.0 - alpha);
+            self.bc[k] = h * s.c;
+            self.u[k] = u;
+        }
+        match sys.volume {
+            Some(vt) => {
+                sys.volume_gradient(x, &mut self.vol_grad);
+                self.vol_coef = h2 * vt.bulk_modulus / vt.rest_volume;
+            }
+            None => {
+                self.vol_coef = 0.0;
+                self.vol_grad.clear();
+            }
+        }
+        debug_assert_eq!(self.diag.len(), n);
+    }
+
+    /// `y = A p`.
+    pub fn apply(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
+        for ((yi, pi), d) in y.iter_mut().zip(p).zip(&self.diag) {
+            *yi = pi * *d;
+        }
+        for (k, s) in sys.springs.iter().enumerate() {
+            let (i, j) = (s.i as usize, s.j as usize);
+            let dp = p[i] - p[j];
+            let u = self.u[k];
+            let w = dp * self.a[k] + u * ((self.bk[k] + self.bc[k]) * u.dot(&dp));
+            y[i] += w;
+            y[j] -= w;
+        }
+        self.apply_volume(p, y);
+    }
+
+    /// `y = h² K p` (the stiffness part alone).
+    pub fn apply_stiffness(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
+        y.iter_mut().for_each(|v| *v = V3::zeros());
+        for (k, s) in sys.springs.iter().enumerate() {
+            let (i, j) = (s.i as usize, s.j as usize);
+            let dp = p[i] - p[j];
+            let u = self.u[k];
+            let w = dp * self.a[k] + u * (self.bk[k] * u.dot(&dp));
+            y[i] += w;
+            y[j] -= w;
+        }
+        self.apply_volume(p, y);
+    }
+
+    fn apply_volume(&self, p: &[V3], y: &mut [V3]) {
+        if self.vol_coef > 0.0 {
+            let gp: f64 = self.vol_grad.iter().zip(p).map(|(g, p)| g.dot(p)).sum();
+            let c = self.vol_coef * gp;
+            for (yi, g) in y.iter_mut().zip(&self.vol_grad) {
+                *yi += g * c;
+            }
+        }
+    }
+
+    /// The 3×3 diagonal blocks of `A`, inverted (block-Jacobi preconditioner).
+    pub fn block_jacobi(&self, sys: &SpringSystem, out: &mut Vec<nalgebra::Matrix3<f64>>) {
+        out.clear();
+        out.extend(self.diag.iter().map(|d| nalgebra::Matrix3::identity() * *d));
+        for (k, s) in sys.springs.iter().enumerate() {
+            let u = self.u[k];
+            let blk = nalgebra::Matrix3::identity() * self.a[k]
+                + u * u.transpose() * (self.bk[k] + self.bc[k]);
+            out[s.i as usize] += blk;
+            out[s.j as usize] += blk;
+        }
+        if self.vol_coef > 0.0 {
+            for (o, g) in out.iter_mut().zip(&self.vol_grad) {
+                *o += g * g.transpose() * self.vol_coef;
+            }
+        }
+        for m in out.iter_mut() {
+            *m = m.try_inverse().unwrap_or_else(|| {
+                let d = m.diagonal();
+                nalgebra::Matrix3::from_diagonal(&d.map(|x| if x > 0.0 { 1.0 / x } else { 0.0 }))
+            });
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eyeforge_core::Point2;
+    use eyeforge_geometry::revolve_region;
+
+    fn sphere(r: f64) -> TriMesh {
+        let n = 24;
+        let region: Vec<Point2> = (0..=n)
+            .map(|k| {
+                let phi = std::f64::consts::PI * k as f64 / n as f64;
+                Point2::new(
+                    if k == 0 || k == n { 0.0 } else { r * phi.sin() },
+                    -r * phi.cos(),
+                )
+            })
+            .collect();
+        revolve_region(&region, 32).unwrap()
+    }
+
+    #[test]
+    fn masses_sum_to_density_times_volume_and_forces_vanish_at_rest() {
+        let m = sphere(2.0);
+        let s = SpringSystem::from_surface(&m, &Material::default()).unwrap();
+        let expect = 1.1e-3 * m.volume();
+        assert!((s.total_mass() - expect).abs() / expect < 1e-12);
+        let zero = vec![V3::zeros(); s.len()];
+        let mut f = zero.clone();
+        let e = s.internal_forces(&s.rest, &zero, &mut f, &mut Vec::new());
+        assert!(e.abs() < 1e-20);
+        assert!(f.iter().all(|f| f.norm() < 1e-15));
+        assert_eq!(s.structural, 3 * s.len() - 6);
+    }
+
+    #[test]
+    fn forces_are_minus_the_energy_gradient() {
+        let m = sphere(2.0);
+        let mat = Material {
+            bending_ratio: 0.3,
+            ..Material::default()
+        };
+        let s = SpringSystem::from_surface(&m, &mat).unwrap();
+        let x: Vec<V3> = s
+            .rest
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p * 1.02 + V3::new((i as f64).sin(), (i as f64 * 0.7).cos(), 0.3) * 0.05)
+            .collect();
+        let zero = vec![V3::zeros(); s.len()];
+        let mut f = zero.clone();
+        s.internal_forces(&x, &zero, &mut f, &mut Vec::new());
+        for i in [0usize, 7, 100] {
+            for a in 0..3 {
+                let h = 1e-6;
+                let mut xp = x.clone();
+                xp[i][a] += h;
+                let mut xm = x.clone();
+                xm[i][a] -= h;
+                let g = (s.elastic_energy(&xp) - s.elastic_energy(&xm)) / (2.0 * h);
+                assert!(
+                    (f[i][a] + g).abs() < 1e-6 * (1.0 + g.abs()) + 1e-12,
+                    "{} {}",
+                    f[i][a],
+                    g
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn bad_constants_and_surfaces_are_refused() {
+        let m = sphere(1.0);
+        let bad = Material {
+            density_g_cm3: -1.0,
+            ..Material::default()
+        };
+        assert!(matches!(
+            SpringSystem::from_surface(&m, &bad),
+            Err(SimError::Invalid { .. })
+        ));
+        let bad = Material {
+            stiffness: Stiffness::SpringNPerMm(f64::NAN),
+            ..Material::default()
+        };
+        assert!(SpringSystem::from_surface(&m, &bad).is_err());
+        let mut open = m.clone();
+        open.triangles.pop();
+        assert!(matches!(
+            SpringSystem::from_surface(&open, &Material::default()),
+            Err(SimError::Mesh(_))
+        ));
+        let shell = Material {
+            thickness_mm: Some(0.1),
+            ..Material::default()
+        };
+        let s = SpringSystem::from_surface(&open, &shell).unwrap();
+        assert!(s.volume.is_none());
+        let e = SpringSystem::from_parts(
+            vec![V3::zeros(), V3::x()],
+            vec![1.0, -1.0],
+            vec![0.0, 0.0],
+            vec![],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("mass of vertex 1"), "{e}");
+        let e = SpringSystem::from_parts(
+            vec![V3::zeros(), V3::x()],
+            vec![1.0, 1.0],
+            vec![0.0, 0.0],
+            vec![Spring {
+                i: 0,
+                j: 5,
+                k: 1.0,
+                rest: 1.0,
+                c: 0.0,
+            }],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("spring 0"), "{e}");
+    }
+}
