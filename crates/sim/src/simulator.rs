@@ -11,9 +11,11 @@
 //!   out of the search directions and get their velocity change prescribed), block-Jacobi
 //!   preconditioner; `K` and `C` as assembled by the crate's linear system (positive definite).
 //!   Unconditionally stable, numerically damped.
-//! * **Static**: Newton's method on `f_int(x) + f_ext(x, t) = 0` with the same `K` (plus
-//!   `μ M`, `μ = 1e−9 λ_max`, so that unconstrained rigid modes do not make it singular), CG for
-//!   each Newton step, backtracking on the residual norm. Each step solves the equilibrium for
+//! * **Static**: Newton's method on `f_int(x) + f_ext(x, t) = 0` with the full stiffness
+//!   matrix (falling back to the projected `K` when CG meets negative curvature), plus `μ M`,
+//!   `μ = 1e−9 λ_max`, so that unconstrained rigid modes do not make it singular; CG for each
+//!   Newton step, backtracking on the residual norm, converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or
+//!   springs at 1e−3 strain when unloaded). Follower pressure is not linearised. Each step solves the equilibrium for
 //!   the loads at the step's end time, starting from the previous one (load continuation).
 //!
 //! Constrained vertices (fixed, dragged, or set live with [`Simulator::set_prescribed`]) move
@@ -544,6 +546,9 @@ impl Simulator {
             filter(q);
             let cq = dot(c, q);
             if !(cq > 0.0) {
+                if self.lin.vol_curv != 0.0 || self.lin.a.iter().any(|&a| a < 0.0) {
+                    return Err(SimError::Solver("negative curvature".into()));
+                }
                 break; // search direction lost positive curvature (round-off): stop here
             }
             let alpha = delta / cq;
@@ -635,7 +640,7 @@ impl Simulator {
                 .map(|s| s.k * s.rest)
                 .fold(0.0, f64::max),
         );
-        let tol = 1e-9 * fscale.max(f64::MIN_POSITIVE);
+        let tol = 1e-8 * fscale.max(f64::MIN_POSITIVE);
         let mu = 1e-9 * self.lambda_max;
         let mut res = self.residual(t1, &zero);
         let mut newton = 0;
@@ -647,13 +652,27 @@ impl Simulator {
                 )));
             }
             let x0 = self.x.clone();
-            self.lin.assemble(&self.sys, &x0, mu, 0.0, 1.0);
-            self.cg.b.clear();
-            self.cg.b.extend_from_slice(&self.f);
-            self.cg.z.clear();
-            self.cg.z.resize(n, V3::zeros());
+            // Full Hessian first (quadratic convergence near a stable equilibrium); the
+            // projected one when CG meets negative curvature.
             let mut dx = Vec::with_capacity(n);
-            cg_total += self.pcg(&mut dx)?;
+            let mut solved = false;
+            for exact in [true, false] {
+                self.lin.assemble_with(&self.sys, &x0, mu, 0.0, 1.0, exact);
+                self.cg.b.clear();
+                self.cg.b.extend_from_slice(&self.f);
+                self.cg.z.clear();
+                self.cg.z.resize(n, V3::zeros());
+                match self.pcg(&mut dx) {
+                    Ok(it) => {
+                        cg_total += it;
+                        solved = true;
+                        break;
+                    }
+                    Err(_) if exact => continue,
+                    Err(e) => return Err(e),
+                }
+            }
+            debug_assert!(solved);
             let mut alpha = 1.0;
             let mut accepted = false;
             for _ in 0..30 {

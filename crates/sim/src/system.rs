@@ -634,11 +634,30 @@ pub(crate) struct LinearSystem {
     pub u: Vec<V3>,
     pub vol_coef: f64,
     pub vol_grad: Vec<V3>,
+    /// `h² K (V − V₀)/V₀ / 6` for the curvature part of the volume term (exact Hessians only).
+    pub vol_curv: f64,
+    pub vol_x: Vec<V3>,
 }
 
 impl LinearSystem {
-    /// Assembles `diag_coef_m·M + diag_coef_d·D + h2·K + h·C` at positions `x`.
+    /// Assembles `mass_coef·M + h (D + C) + h2·K` at positions `x` (the projected,
+    /// positive semi-definite `K`).
     pub fn assemble(&mut self, sys: &SpringSystem, x: &[V3], mass_coef: f64, h: f64, h2: f64) {
+        self.assemble_with(sys, x, mass_coef, h, h2, false);
+    }
+
+    /// As [`LinearSystem::assemble`]; with `exact`, the full stiffness matrix (compressed
+    /// springs' negative transverse stiffness and the volume term's curvature kept), which may
+    /// be indefinite away from a stable equilibrium.
+    pub fn assemble_with(
+        &mut self,
+        sys: &SpringSystem,
+        x: &[V3],
+        mass_coef: f64,
+        h: f64,
+        h2: f64,
+        exact: bool,
+    ) {
         let n = sys.len();
         self.diag.clear();
         self.diag.extend(
@@ -655,7 +674,8 @@ impl LinearSystem {
             let d = x[s.i as usize] - x[s.j as usize];
             let l = d.norm();
             let (u, alpha) = if l > 0.0 {
-                (d / l, (1.0 - s.rest / l).max(0.0))
+                let a = 1.0 - s.rest / l;
+                (d / l, if exact { a } else { a.max(0.0) })
             } else {
                 (V3::zeros(), 0.0)
             };
@@ -664,10 +684,17 @@ impl LinearSystem {
             self.bc[k] = h * s.c;
             self.u[k] = u;
         }
+        self.vol_curv = 0.0;
+        self.vol_x.clear();
         match sys.volume {
             Some(vt) => {
-                sys.volume_gradient(x, &mut self.vol_grad);
+                let vol = sys.volume_gradient(x, &mut self.vol_grad);
                 self.vol_coef = h2 * vt.bulk_modulus / vt.rest_volume;
+                if exact {
+                    self.vol_curv =
+                        h2 * vt.bulk_modulus * (vol - vt.rest_volume) / vt.rest_volume / 6.0;
+                    self.vol_x.extend_from_slice(x);
+                }
             }
             None => {
                 self.vol_coef = 0.0;
@@ -690,7 +717,7 @@ impl LinearSystem {
             y[i] += w;
             y[j] -= w;
         }
-        self.apply_volume(p, y);
+        self.apply_volume(sys, p, y);
     }
 
     /// `y = h² K p` (the stiffness part alone).
@@ -704,10 +731,22 @@ impl LinearSystem {
             y[i] += w;
             y[j] -= w;
         }
-        self.apply_volume(p, y);
+        self.apply_volume(sys, p, y);
     }
 
-    fn apply_volume(&self, p: &[V3], y: &mut [V3]) {
+    fn apply_volume(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
+        if self.vol_curv != 0.0 {
+            let s = self.vol_curv;
+            let x = &self.vol_x;
+            for t in &sys.triangles {
+                let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
+                let (a, b, c) = (x[ia], x[ib], x[ic]);
+                let (da, db, dc) = (p[ia], p[ib], p[ic]);
+                y[ia] += (db.cross(&c) + b.cross(&dc)) * s;
+                y[ib] += (dc.cross(&a) + c.cross(&da)) * s;
+                y[ic] += (da.cross(&b) + a.cross(&db)) * s;
+            }
+        }
         if self.vol_coef > 0.0 {
             let gp: f64 = self.vol_grad.iter().zip(p).map(|(g, p)| g.dot(p)).sum();
             let c = self.vol_coef * gp;
@@ -723,7 +762,7 @@ impl LinearSystem {
         out.extend(self.diag.iter().map(|d| nalgebra::Matrix3::identity() * *d));
         for (k, s) in sys.springs.iter().enumerate() {
             let u = self.u[k];
-            let blk = nalgebra::Matrix3::identity() * self.a[k]
+            let blk = nalgebra::Matrix3::identity() * self.a[k].max(0.0)
                 + u * u.transpose() * (self.bk[k] + self.bc[k]);
             out[s.i as usize] += blk;
             out[s.j as usize] += blk;
@@ -808,6 +847,47 @@ mod tests {
                     g
                 );
             }
+        }
+    }
+
+    #[test]
+    fn exact_hessian_matches_finite_differences_of_the_forces() {
+        let m = sphere(2.0);
+        let s = SpringSystem::from_surface(&m, &Material::default()).unwrap();
+        let x: Vec<V3> = s
+            .rest
+            .iter()
+            .enumerate()
+            .map(|(i, p)| p * 0.97 + V3::new((i as f64).sin(), (i as f64 * 0.3).cos(), 0.1) * 0.05)
+            .collect();
+        let p: Vec<V3> = (0..s.len())
+            .map(|i| V3::new((i as f64 * 1.7).cos(), (i as f64 * 0.9).sin(), 0.5))
+            .collect();
+        let mut lin = LinearSystem::default();
+        lin.assemble_with(&s, &x, 0.0, 0.0, 1.0, true);
+        let mut kp = vec![V3::zeros(); s.len()];
+        lin.apply(&s, &p, &mut kp);
+        let zero = vec![V3::zeros(); s.len()];
+        let eps = 1e-6;
+        let force = |sign: f64| {
+            let xe: Vec<V3> = x
+                .iter()
+                .zip(&p)
+                .map(|(a, b)| a + b * (sign * eps))
+                .collect();
+            let mut f = zero.clone();
+            s.internal_forces(&xe, &zero, &mut f, &mut Vec::new());
+            f
+        };
+        let (fp, fm) = (force(1.0), force(-1.0));
+        let scale = kp.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        for i in 0..s.len() {
+            let fd = -(fp[i] - fm[i]) / (2.0 * eps);
+            assert!(
+                (fd - kp[i]).norm() < 1e-5 * scale,
+                "{i}: {fd:?} vs {:?}",
+                kp[i]
+            );
         }
     }
 

@@ -1,0 +1,417 @@
+//! Correctness of the simulator against analytic solutions and conservation laws.
+
+use std::f64::consts::PI;
+
+use eyeforge_geometry::TriMesh;
+use eyeforge_model::{schematic, SchematicEye};
+use eyeforge_sim::{
+    distance::hausdorff, simplify, IntegratorKind, LoadSpec, Loads, Material, Region, SimOptions,
+    Simulator, Spring, SpringSystem,
+};
+use nalgebra::Vector3;
+
+type V3 = Vector3<f64>;
+
+fn navarro_lens(max_edge: f64) -> TriMesh {
+    let m = schematic(SchematicEye::Navarro, None).unwrap();
+    m.surfaces(max_edge)
+        .unwrap()
+        .into_iter()
+        .find(|(n, _)| n == "lens")
+        .unwrap()
+        .1
+}
+
+fn lens420() -> TriMesh {
+    simplify(&navarro_lens(0.15), 420).unwrap().0
+}
+
+fn opts(integrator: IntegratorKind, dt_ms: f64) -> SimOptions {
+    SimOptions {
+        integrator,
+        dt_ms,
+        ..SimOptions::default()
+    }
+}
+
+#[test]
+fn simplified_lens_hits_the_target_and_stays_closed() {
+    let fine = navarro_lens(0.15);
+    let (s, r) = simplify(&fine, 420).unwrap();
+    assert_eq!((s.vertices.len(), r.vertices), (420, 420));
+    assert_eq!(s.triangles.len(), 836);
+    let topo = s.check_closed_manifold().unwrap();
+    assert_eq!((topo.euler_characteristic, topo.components), (2, 1));
+    let dv = (s.volume() - fine.volume()).abs() / fine.volume();
+    assert!(dv < 0.01, "volume change {dv}");
+    let h = hausdorff(&fine, &s, 0.02);
+    assert!(h < 0.1, "Hausdorff {h} mm");
+    // No flipped triangle: every outward normal points away from the lens centre direction
+    // on average (positive volume already), and no triangle is degenerate.
+    for t in &s.triangles {
+        let [a, b, c] = t.map(|i| s.vertices[i as usize].coords);
+        assert!((b - a).cross(&(c - a)).norm() > 1e-8);
+    }
+}
+
+fn perturbed(sim: &Simulator, amp: f64) -> (Vec<V3>, Vec<V3>) {
+    let x: Vec<V3> = sim
+        .positions()
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let g = |k: f64| ((i as f64 + k) * 12.9898).sin();
+            p + V3::new(g(0.1), g(0.5), g(0.9)) * amp
+        })
+        .collect();
+    let v: Vec<V3> = (0..x.len())
+        .map(|i| {
+            let g = |k: f64| ((i as f64 + k) * 78.233).sin();
+            V3::new(g(0.2), g(0.6), g(0.3)) * amp * 0.01
+        })
+        .collect();
+    (x, v)
+}
+
+#[test]
+fn verlet_conserves_energy_undamped_unloaded() {
+    let mat = Material {
+        spring_damping_ratio: 0.0,
+        bending_ratio: 0.2,
+        ..Material::default()
+    };
+    let sys = SpringSystem::from_surface(&lens420(), &mat).unwrap();
+    // Find the stable step, then run at half of it.
+    let probe = Simulator::new(
+        sys.clone(),
+        Loads::default(),
+        opts(IntegratorKind::Verlet, 1e-6),
+    )
+    .unwrap();
+    let dt = 0.05 * probe.stable_dt().unwrap();
+    let mut sim = Simulator::new(sys, Loads::default(), opts(IntegratorKind::Verlet, dt)).unwrap();
+    let (x, v) = perturbed(&sim, 0.05);
+    sim.set_state(x, v).unwrap();
+    let e0 = sim.energies().total();
+    assert!(e0 > 0.0);
+    let mut worst: f64 = 0.0;
+    for k in 0..10_000 {
+        sim.step().unwrap();
+        if k % 10 == 0 {
+            worst = worst.max((sim.energies().total() - e0).abs() / e0);
+        }
+    }
+    assert!(worst < 1e-3, "relative energy error {worst}");
+    // The elastic energy did exchange with kinetic energy (the test is not trivial).
+    assert!(sim.energies().kinetic > 0.01 * e0);
+}
+
+#[test]
+fn momentum_is_conserved_without_external_force() {
+    // Spring dashpots are internal forces: momentum stays, energy decays.
+    let mat = Material {
+        spring_damping_ratio: 0.3,
+        ..Material::default()
+    };
+    let sys = SpringSystem::from_surface(&lens420(), &mat).unwrap();
+    for integ in [IntegratorKind::Symplectic, IntegratorKind::Verlet] {
+        let probe = Simulator::new(sys.clone(), Loads::default(), {
+            let mut o = opts(integ, 1e-6);
+            o.damping_ratio = 0.3;
+            o
+        })
+        .unwrap();
+        let dt = 0.8 * probe.stable_dt().unwrap();
+        let mut sim = Simulator::new(sys.clone(), Loads::default(), opts(integ, dt)).unwrap();
+        let (x, mut v) = perturbed(&sim, 0.05);
+        for vi in v.iter_mut() {
+            *vi += V3::new(0.01, -0.02, 0.005);
+        }
+        sim.set_state(x, v).unwrap();
+        let p0 = sim.momentum();
+        let e0 = sim.energies().total();
+        for _ in 0..2000 {
+            sim.step().unwrap();
+        }
+        let p1 = sim.momentum();
+        assert!(
+            (p1 - p0).norm() < 1e-12 * p0.norm(),
+            "{integ:?}: {p0:?} -> {p1:?}"
+        );
+        assert!(sim.energies().total() < e0);
+    }
+}
+
+/// A vertical chain of `n` springs hanging from vertex 0 (fixed), masses `m`, stiffness `k`.
+fn chain(n: usize, m: f64, k: f64, l0: f64) -> SpringSystem {
+    let rest: Vec<V3> = (0..=n).map(|i| V3::new(0.0, 0.0, i as f64 * l0)).collect();
+    let springs = (0..n)
+        .map(|i| Spring {
+            i: i as u32,
+            j: i as u32 + 1,
+            k,
+            rest: l0,
+            c: 0.0,
+        })
+        .collect();
+    SpringSystem::from_parts(rest, vec![m; n + 1], vec![0.0; n + 1], springs).unwrap()
+}
+
+fn fixed_top(sys: &SpringSystem, extra: Vec<LoadSpec>) -> Loads {
+    let mut specs = vec![LoadSpec::Fix {
+        region: Region {
+            vertices: Some(vec![0]),
+            ..Region::default()
+        },
+    }];
+    specs.extend(extra);
+    Loads::resolve(&specs, sys).unwrap()
+}
+
+/// Period from the upward zero crossings of `s(t)`, linear interpolation, averaged.
+fn period(sim: &mut Simulator, s: impl Fn(&Simulator) -> f64, steps: usize) -> f64 {
+    let mut crossings = Vec::new();
+    let mut prev = (sim.time(), s(sim));
+    for _ in 0..steps {
+        sim.step().unwrap();
+        let cur = (sim.time(), s(sim));
+        if prev.1 < 0.0 && cur.1 >= 0.0 {
+            crossings.push(prev.0 + (cur.0 - prev.0) * (-prev.1) / (cur.1 - prev.1));
+        }
+        prev = cur;
+    }
+    assert!(crossings.len() >= 3, "{crossings:?}");
+    (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64
+}
+
+#[test]
+fn single_spring_period_and_static_elongation() {
+    let (m, k, l0): (f64, f64, f64) = (2e-3, 0.05, 1.0);
+    let t_exact = 2.0 * PI * (m / k).sqrt();
+    for integ in [IntegratorKind::Verlet, IntegratorKind::Symplectic] {
+        let sys = chain(1, m, k, l0);
+        let loads = fixed_top(&sys, vec![]);
+        let mut sim = Simulator::new(sys, loads, opts(integ, t_exact / 2000.0)).unwrap();
+        let x = vec![V3::zeros(), V3::new(0.0, 0.0, l0 + 0.1)];
+        sim.set_state(x, vec![V3::zeros(); 2]).unwrap();
+        let t = period(&mut sim, |s| s.positions()[1].z - l0, 12_000);
+        assert!(
+            (t - t_exact).abs() / t_exact < 1e-3,
+            "{integ:?}: {t} vs {t_exact}"
+        );
+    }
+    // Static elongation under an end force F: F / k.
+    let f = 2e-3;
+    let pull = LoadSpec::Pull {
+        region: Region {
+            vertices: Some(vec![1]),
+            ..Region::default()
+        },
+        force_n: [0.0, 0.0, f],
+        start_ms: 0.0,
+        ramp_ms: 0.0,
+    };
+    let sys = chain(1, m, k, l0);
+    let loads = fixed_top(&sys, vec![pull]);
+    let mut sim = Simulator::new(sys, loads, opts(IntegratorKind::Static, 1.0)).unwrap();
+    sim.step().unwrap();
+    let e = sim.positions()[1].z - l0;
+    assert!((e - f / k).abs() / (f / k) < 1e-3, "{e}");
+}
+
+#[test]
+fn chain_period_and_static_elongation_under_gravity() {
+    let (n, m, k, l0): (usize, f64, f64, f64) = (6, 1e-3, 0.02, 0.5);
+    // Fixed–free chain: ω_r = 2 √(k/m) sin((2r − 1) π / (2 (2n + 1))).
+    let w1 = 2.0 * (k / m).sqrt() * (PI / (2.0 * (2 * n + 1) as f64)).sin();
+    let t_exact = 2.0 * PI / w1;
+    let sys = chain(n, m, k, l0);
+    let loads = fixed_top(&sys, vec![]);
+    let mut sim = Simulator::new(
+        sys.clone(),
+        loads,
+        opts(IntegratorKind::Verlet, t_exact / 4000.0),
+    )
+    .unwrap();
+    // Excite the first mode: u_j = a sin((2r − 1) π j / (2n + 1)), r = 1.
+    let x: Vec<V3> = (0..=n)
+        .map(|j| {
+            let u = 0.02 * (PI * j as f64 / (2 * n + 1) as f64).sin();
+            V3::new(0.0, 0.0, j as f64 * l0 + u)
+        })
+        .collect();
+    sim.set_state(x, vec![V3::zeros(); n + 1]).unwrap();
+    let t = period(&mut sim, |s| s.positions()[n].z - n as f64 * l0, 20_000);
+    assert!((t - t_exact).abs() / t_exact < 1e-3, "{t} vs {t_exact}");
+
+    // Hanging under gravity along +z: spring s (1-based from the top) carries (n − s + 1) m g,
+    // the total elongation is m g n (n + 1) / (2 k).
+    let g = 9.81e-3;
+    let grav = LoadSpec::Gravity {
+        acceleration_m_s2: [0.0, 0.0, 9.81],
+        start_ms: 0.0,
+        ramp_ms: 0.0,
+    };
+    let exact = m * g * (n * (n + 1)) as f64 / (2.0 * k);
+    let loads = fixed_top(&sys, vec![grav.clone()]);
+    let mut st = Simulator::new(sys.clone(), loads, opts(IntegratorKind::Static, 1.0)).unwrap();
+    st.step().unwrap();
+    let e = st.positions()[n].z - n as f64 * l0;
+    assert!((e - exact).abs() / exact < 1e-3, "static {e} vs {exact}");
+    for s in 1..=n {
+        let dl = st.positions()[s].z - st.positions()[s - 1].z - l0;
+        let ex = (n - s + 1) as f64 * m * g / k;
+        assert!((dl - ex).abs() / ex < 1e-3);
+    }
+    // Implicit Euler, run to rest, agrees.
+    let loads = fixed_top(&sys, vec![grav]);
+    let mut im = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 2.0)).unwrap();
+    for _ in 0..3000 {
+        im.step().unwrap();
+    }
+    let e = im.positions()[n].z - n as f64 * l0;
+    assert!((e - exact).abs() / exact < 1e-3, "implicit {e} vs {exact}");
+}
+
+#[test]
+fn implicit_to_rest_agrees_with_static_on_a_loaded_lens() {
+    let mat = Material {
+        particle_damping_per_ms: 0.05,
+        ..Material::default()
+    };
+    let sys = SpringSystem::from_surface(&lens420(), &mat).unwrap();
+    let specs = vec![
+        LoadSpec::Fix {
+            region: Region {
+                equator_band_mm: Some(0.2),
+                ..Region::default()
+            },
+        },
+        LoadSpec::Pull {
+            region: Region {
+                anterior_cap_mm: Some(0.3),
+                ..Region::default()
+            },
+            force_n: [0.0, 0.0, -2e-4],
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+        LoadSpec::Pressure {
+            region: Region {
+                posterior_cap_mm: Some(0.8),
+                ..Region::default()
+            },
+            pressure_kpa: 0.2,
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+    ];
+    let loads = Loads::resolve(&specs, &sys).unwrap();
+    let mut st = Simulator::new(
+        sys.clone(),
+        loads.clone(),
+        opts(IntegratorKind::Static, 100.0),
+    )
+    .unwrap();
+    if let Err(e) = st.step() {
+        panic!("{e}")
+    }
+    let dmax = st.max_displacement();
+    assert!(dmax > 0.05, "the load deforms the lens: {dmax} mm");
+    let mut im = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 1.0)).unwrap();
+    for _ in 0..2000 {
+        im.step().unwrap();
+    }
+    let diff = im
+        .positions()
+        .iter()
+        .zip(st.positions())
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    assert!(diff < 1e-3 * dmax, "max difference {diff} mm of {dmax} mm");
+}
+
+#[test]
+fn explicit_steps_beyond_the_limit_are_refused_or_substepped() {
+    let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
+    let e = Simulator::new(
+        sys.clone(),
+        Loads::default(),
+        opts(IntegratorKind::Verlet, 50.0),
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("exceeds the stable step"), "{e}");
+    let mut o = opts(IntegratorKind::Verlet, 50.0);
+    o.substep = true;
+    let sim = Simulator::new(sys.clone(), Loads::default(), o).unwrap();
+    assert!(sim.substeps() > 1);
+    assert!(50.0 / sim.substeps() as f64 <= sim.stable_dt().unwrap());
+    let e = Simulator::new(
+        sys,
+        Loads::default(),
+        opts(IntegratorKind::Implicit, f64::NAN),
+    )
+    .unwrap_err();
+    assert!(e.to_string().starts_with("dt_ms: "), "{e}");
+}
+
+#[test]
+fn divergence_names_the_step() {
+    // Run symplectic Euler far beyond its limit by faking the options through sub-stepping off
+    // and a tiny mass on a stiff spring found only after construction: use set_state to blow up.
+    let (m, k): (f64, f64) = (1e-3, 1.0);
+    let sys = chain(1, m, k, 1.0);
+    let loads = fixed_top(&sys, vec![]);
+    let w = (k / m).sqrt();
+    let mut o = opts(IntegratorKind::Symplectic, 1.0 / w);
+    o.substep = false;
+    let mut sim = Simulator::new(sys, loads, o).unwrap();
+    // Huge initial velocity: stays finite for a while, then a deliberate NaN appears.
+    sim.set_state(
+        vec![V3::zeros(), V3::new(0.0, 0.0, 1.0)],
+        vec![V3::zeros(), V3::new(0.0, 0.0, f64::MAX / 1e10)],
+    )
+    .unwrap();
+    let mut err = None;
+    for _ in 0..100 {
+        if let Err(e) = sim.step() {
+            err = Some(e);
+            break;
+        }
+    }
+    let e = err.expect("diverges").to_string();
+    assert!(e.starts_with("simulation diverged at step "), "{e}");
+    assert!(e.contains("vertex 1"), "{e}");
+}
+
+#[test]
+fn live_prescribed_vertex_drags_the_surface() {
+    let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
+    let specs = vec![LoadSpec::Fix {
+        region: Region {
+            equator_band_mm: Some(0.2),
+            ..Region::default()
+        },
+    }];
+    let loads = Loads::resolve(&specs, &sys).unwrap();
+    let pole = (0..sys.len())
+        .min_by(|&a, &b| sys.rest[a].z.total_cmp(&sys.rest[b].z))
+        .unwrap();
+    let mut sim = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 1.0)).unwrap();
+    let target = sim.positions()[pole] + V3::new(0.0, 0.0, -0.3);
+    sim.set_prescribed(pole, target).unwrap();
+    for _ in 0..50 {
+        sim.step().unwrap();
+    }
+    assert_eq!(sim.positions()[pole], target);
+    // Neighbours follow.
+    let moved = sim
+        .positions()
+        .iter()
+        .zip(&sim.system().rest)
+        .filter(|(x, r)| (*x - *r).norm() > 0.01)
+        .count();
+    assert!(moved > 5, "{moved}");
+    assert!(sim.release(pole));
+    assert!(sim.set_prescribed(10_000, target).is_err());
+}
