@@ -34,6 +34,8 @@ enum Command {
     Build(cmd::build::Args),
     /// Write the model of a published schematic eye (model.json, surfaces, section, report).
     Schematic(cmd::schematic::Args),
+    /// Deform a tissue surface with the mass-spring model (virtual surgery): VTK, PLY, energies, plots.
+    Simulate(cmd::simulate::Args),
     /// Run the whole pipeline on a generated phantom and score it against its truth.
     Demo(cmd::demo::Args),
     /// Benchmarks: level-set throughput and a full large-image segmentation.
@@ -54,6 +56,7 @@ fn main() -> ExitCode {
         Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
         Command::Build(a) => cmd::build::execute(a, cli.quiet),
         Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),
+        Command::Simulate(a) => cmd::simulate::execute(a, cli.quiet),
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
         Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
     };

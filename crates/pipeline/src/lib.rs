@@ -12,7 +12,9 @@
 //!   ([`eyeforge_model`]) → model.json, surfaces, figures and report; schematic eyes;
 //! * [`figures`] — the build's figures (axis, feature points, section) and `report.html`;
 //! * [`model_accuracy`] — a phantom's model measurements against its truth;
-//! * [`demo`] — the whole chain on an embedded default.
+//! * [`demo`] — the whole chain on an embedded default;
+//! * [`simulate`] — mass-spring deformation of a tissue surface ([`eyeforge_sim`]): VTK, PLY,
+//!   energy CSV and plots.
 //!
 //! Data flows one way: image → level set → contours (→ model → meshes in later stages).
 
@@ -26,6 +28,7 @@ pub mod model_accuracy;
 pub mod output;
 pub mod phantom;
 pub mod segment;
+pub mod simulate;
 pub mod spec;
 
 pub use error::{Error, Result};
@@ -33,6 +36,7 @@ pub use eyeforge_imageio as imageio;
 pub use eyeforge_levelset as levelset;
 pub use eyeforge_model as model;
 pub use eyeforge_phantom as phantom_gen;
+pub use eyeforge_sim as sim;
 
 /// Sets the number of worker threads of the global pool (call once, before any work).
 pub fn set_threads(n: usize) -> std::result::Result<(), rayon::ThreadPoolBuildError> {

@@ -490,7 +490,7 @@ impl Simulator {
 
     /// Modified PCG (Baraff & Witkin 1998, §5.3) for `A y = b`, `y = z` on constrained
     /// vertices. `self.lin` holds `A`; `b` in `cg.b`, `z` in `cg.z`; the solution in `y`.
-    fn pcg(&mut self, y: &mut Vec<V3>) -> Result<usize, SimError> {
+    fn pcg(&mut self, y: &mut Vec<V3>, tol: f64) -> Result<usize, SimError> {
         let n = self.sys.len();
         let CgWork {
             r,
@@ -531,7 +531,7 @@ impl Simulator {
         }
         filter(c);
         let mut delta = dot(r, c);
-        let eps2 = self.opts.cg_tolerance * self.opts.cg_tolerance;
+        let eps2 = tol * tol;
         let stop = eps2 * fb;
         let mut it = 0;
         while delta > stop && delta > 0.0 {
@@ -539,7 +539,7 @@ impl Simulator {
                 return Err(SimError::Solver(format!(
                     "conjugate gradients did not converge in {it} iterations (relative residual {:.3e}, tolerance {:.1e})",
                     (delta / fb).sqrt(),
-                    self.opts.cg_tolerance
+                    tol
                 )));
             }
             self.lin.apply(&self.sys, c, q);
@@ -591,7 +591,7 @@ impl Simulator {
             self.cg.z[i] = (p - self.x[i]) / h - self.v[i];
         }
         let mut dv = Vec::with_capacity(n);
-        let it = self.pcg(&mut dv)?;
+        let it = self.pcg(&mut dv, self.opts.cg_tolerance)?;
         self.last.cg_iterations = it;
         for i in 0..n {
             self.v[i] += dv[i];
@@ -662,7 +662,10 @@ impl Simulator {
                 self.cg.b.extend_from_slice(&self.f);
                 self.cg.z.clear();
                 self.cg.z.resize(n, V3::zeros());
-                match self.pcg(&mut dx) {
+                // Inexact Newton (Eisenstat & Walker 1996, choice 2 flavour): a loose linear
+                // tolerance far from equilibrium, tight near it.
+                let eta = (res / fscale).clamp(self.opts.cg_tolerance, 1e-2);
+                match self.pcg(&mut dx, eta) {
                     Ok(it) => {
                         cg_total += it;
                         solved = true;

@@ -536,32 +536,73 @@ impl SpringSystem {
         for (fi, (vi, d)) in f.iter_mut().zip(v.iter().zip(&self.damping)) {
             *fi = -vi * *d;
         }
-        let mut e = 0.0;
-        for s in &self.springs {
-            let (i, j) = (s.i as usize, s.j as usize);
-            let d = x[i] - x[j];
-            let l = d.norm();
-            if !(l > 0.0) {
-                continue;
-            }
-            let u = d / l;
-            let stretch = l - s.rest;
-            e += 0.5 * s.k * stretch * stretch;
-            let mag = s.k * stretch + s.c * (v[i] - v[j]).dot(&u);
-            let fv = u * mag;
-            f[i] -= fv;
-            f[j] += fv;
-        }
+        let dashpots = self.springs.iter().any(|s| s.c != 0.0);
+        let mut e = if dashpots {
+            self.spring_forces::<true>(x, v, f)
+        } else {
+            self.spring_forces::<false>(x, v, f)
+        };
         if let Some(vt) = self.volume {
-            let vol = self.volume_gradient(x, grad);
-            let dv = vol - vt.rest_volume;
+            // One pass for V and 6 ∂V/∂x, one for the forces.
+            grad.clear();
+            grad.resize(x.len(), V3::zeros());
+            let mut vol6 = 0.0;
+            for t in &self.triangles {
+                let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
+                let (a, b, c) = (x[ia], x[ib], x[ic]);
+                let bc = b.cross(&c);
+                vol6 += a.dot(&bc);
+                grad[ia] += bc;
+                grad[ib] += c.cross(&a);
+                grad[ic] += a.cross(&b);
+            }
+            let dv = vol6 / 6.0 - vt.rest_volume;
             e += 0.5 * vt.bulk_modulus * dv * dv / vt.rest_volume;
-            let p = vt.bulk_modulus * dv / vt.rest_volume;
+            let p = vt.bulk_modulus * dv / vt.rest_volume / 6.0;
             for (fi, g) in f.iter_mut().zip(grad.iter()) {
                 *fi -= g * p;
             }
         }
         e
+    }
+
+    /// Spring and dashpot forces added to `f`; returns the spring energy. Consecutive springs
+    /// that share their first end (the edge list is sorted) accumulate that end's force in a
+    /// register rather than through memory.
+    #[inline]
+    fn spring_forces<const DASHPOTS: bool>(&self, x: &[V3], v: &[V3], f: &mut [V3]) -> f64 {
+        let mut e = 0.0;
+        let Some(first) = self.springs.first() else {
+            return 0.0;
+        };
+        let mut cur = first.i as usize;
+        let mut acc = V3::zeros();
+        for s in &self.springs {
+            let (i, j) = (s.i as usize, s.j as usize);
+            if i != cur {
+                f[cur] += acc;
+                acc = V3::zeros();
+                cur = i;
+            }
+            let d = x[i] - x[j];
+            let l2 = d.norm_squared();
+            if !(l2 > 0.0) {
+                continue;
+            }
+            let l = l2.sqrt();
+            let inv = 1.0 / l;
+            let stretch = l - s.rest;
+            e += s.k * stretch * stretch;
+            let mut mag = s.k * stretch;
+            if DASHPOTS {
+                mag += s.c * (v[i] - v[j]).dot(&d) * inv;
+            }
+            let fv = d * (mag * inv);
+            acc -= fv;
+            f[j] += fv;
+        }
+        f[cur] += acc;
+        0.5 * e
     }
 
     /// Elastic energy at `x` (springs and volume term).

@@ -62,6 +62,16 @@ enum What {
         #[arg(long)]
         seg: PathBuf,
     },
+    /// Mass-spring simulation: steps/s and real-time factor per integrator (420-vertex lens and
+    /// a large lens surface, 1 ms step).
+    Simulate {
+        /// Timed runs (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Vertices of the large surface (0: skip it).
+        #[arg(long, default_value_t = 100_000)]
+        big: usize,
+    },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
     RunSpec {
@@ -85,6 +95,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             json,
         } => bench_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
+        What::Simulate { runs, big } => super::bench_sim::bench_simulate(runs.max(1), big, quiet),
         What::Score { phantom, seg } => score(&phantom, &seg),
     }
 }

@@ -1,8 +1,10 @@
 //! One module per subcommand: `Args` (clap) and `execute`.
 
 pub mod bench;
+pub mod bench_sim;
 pub mod build;
 pub mod demo;
 pub mod phantom;
 pub mod schematic;
 pub mod segment;
+pub mod simulate;

@@ -1,0 +1,274 @@
+//! `eyeforge bench simulate`: steps per second and real-time factor of every integrator on the
+//! 420-vertex Navarro lens and on a 100 000-vertex lens surface, at a 1 ms step.
+//!
+//! Each surface carries the default loads of `eyeforge simulate` (equator fixed, anterior press,
+//! posterior pull, ramped over 20 ms) and the default lens material. Each row is timed over
+//! `runs` repetitions (median reported) of a batch of steps started after a warm-up. Explicit
+//! integrators beyond their stable step are sub-stepped, and their 1 ms step costs all its
+//! sub-steps. The static row times one equilibrium solve (Newton + CG) from rest.
+
+use std::time::Instant;
+
+use anyhow::Result;
+use eyeforge_pipeline::model::{schematic, SchematicEye};
+use eyeforge_pipeline::sim::{
+    simplify, IntegratorKind, Loads, Material, SimOptions, Simulator, SpringSystem,
+};
+use eyeforge_pipeline::simulate::default_loads;
+
+/// CPU time of this thread, s (`/proc/thread-self/schedstat`, ns on the CPU), so that the
+/// numbers mean the cost of the work on a machine shared with other jobs.
+fn cpu_s() -> f64 {
+    std::fs::read_to_string("/proc/thread-self/schedstat")
+        .ok()
+        .and_then(|s| {
+            s.split_whitespace()
+                .next()
+                .and_then(|t| t.parse::<u64>().ok())
+        })
+        .map_or(f64::NAN, |ns| ns as f64 * 1e-9)
+}
+
+/// Wall and CPU seconds since creation.
+struct Clock(Instant, f64);
+
+impl Clock {
+    fn start() -> Self {
+        Clock(Instant::now(), cpu_s())
+    }
+    fn stop(&self) -> (f64, f64) {
+        (self.0.elapsed().as_secs_f64(), cpu_s() - self.1)
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+struct Timing {
+    substeps: usize,
+    sub_wall_s: f64,
+    step_wall_s: f64,
+    step_cpu_s: f64,
+    cg: f64,
+}
+
+struct Row {
+    surface: String,
+    vertices: usize,
+    integrator: &'static str,
+    t: Timing,
+}
+
+fn time_integrator(
+    sys: &SpringSystem,
+    loads: &Loads,
+    integ: IntegratorKind,
+    runs: usize,
+    budget_s: f64,
+) -> Result<Timing> {
+    let opts = SimOptions {
+        integrator: integ,
+        dt_ms: 1.0,
+        substep: true,
+        ..SimOptions::default()
+    };
+    let proto = Simulator::new(sys.clone(), loads.clone(), opts.clone())?;
+    let substeps = proto.substeps();
+    if integ == IntegratorKind::Static {
+        let mut times = Vec::new();
+        let mut cpus = Vec::new();
+        let mut cg = Vec::new();
+        for _ in 0..runs {
+            let mut s = Simulator::new(
+                sys.clone(),
+                loads.clone(),
+                SimOptions {
+                    dt_ms: 30.0,
+                    ..opts.clone()
+                },
+            )?;
+            let c = Clock::start();
+            s.step()?;
+            let (w, u) = c.stop();
+            times.push(w);
+            cpus.push(u);
+            cg.push(s.last_stats().cg_iterations as f64);
+        }
+        let t = median(times);
+        return Ok(Timing {
+            substeps: 1,
+            sub_wall_s: t,
+            step_wall_s: t,
+            step_cpu_s: median(cpus),
+            cg: median(cg),
+        });
+    }
+    // Warm up into the loaded regime (5 steps), estimate the cost of one sub-step.
+    let mut sim = proto;
+    for _ in 0..5 {
+        sim.step()?;
+    }
+    let t0 = Instant::now();
+    sim.step()?;
+    let one = t0.elapsed().as_secs_f64();
+    // Batch: as many whole steps as fit the budget (at least 1); for very long sub-stepped
+    // steps, time a batch of sub-steps through a 1-sub-step simulator at the same h.
+    let mut times = Vec::new();
+    let mut cg = Vec::new();
+    if one * runs as f64 <= 4.0 * budget_s || substeps == 1 {
+        let batch = ((budget_s / runs as f64 / one.max(1e-9)) as usize).clamp(1, 200_000);
+        let mut cpus = Vec::new();
+        for _ in 0..runs {
+            let c = Clock::start();
+            let mut it = 0;
+            for _ in 0..batch {
+                sim.step()?;
+                it += sim.last_stats().cg_iterations;
+            }
+            let (w, u) = c.stop();
+            times.push(w / batch as f64);
+            cpus.push(u / batch as f64);
+            cg.push(it as f64 / batch as f64);
+        }
+        let step = median(times);
+        Ok(Timing {
+            substeps,
+            sub_wall_s: step / substeps as f64,
+            step_wall_s: step,
+            step_cpu_s: median(cpus),
+            cg: median(cg),
+        })
+    } else {
+        let h = 1.0 / substeps as f64;
+        let mut sub = Simulator::new(
+            sys.clone(),
+            loads.clone(),
+            SimOptions {
+                dt_ms: h,
+                substep: false,
+                ..opts
+            },
+        )?;
+        for _ in 0..5 {
+            sub.step()?;
+        }
+        let t0 = Instant::now();
+        sub.step()?;
+        let one = t0.elapsed().as_secs_f64();
+        let batch = ((budget_s / runs as f64 / one.max(1e-9)) as usize).clamp(1, 200_000);
+        let mut cpus = Vec::new();
+        for _ in 0..runs {
+            let c = Clock::start();
+            for _ in 0..batch {
+                sub.step()?;
+            }
+            let (w, u) = c.stop();
+            times.push(w / batch as f64);
+            cpus.push(u / batch as f64);
+        }
+        let t = median(times);
+        let k = substeps as f64;
+        Ok(Timing {
+            substeps,
+            sub_wall_s: t,
+            step_wall_s: t * k,
+            step_cpu_s: median(cpus) * k,
+            cg: 0.0,
+        })
+    }
+}
+
+/// Runs the benchmark and prints the table.
+pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
+    let model = schematic(SchematicEye::Navarro, None)?;
+    let lens = |edge: f64| -> Result<_> {
+        Ok(model
+            .surfaces(edge)?
+            .into_iter()
+            .find(|(n, _)| n == "lens")
+            .map(|(_, m)| m)
+            .expect("the Navarro eye has a lens"))
+    };
+    let fine = lens(0.15)?;
+    let (l420, _) = simplify(&fine, 420)?;
+    let mut surfaces = vec![("Navarro lens".to_string(), l420)];
+    if big > 0 {
+        // Finer revolution until it has more than `big` vertices, then simplify to exactly `big`.
+        let mut edge = 0.15;
+        let mut m = fine.clone();
+        while m.vertices.len() <= big {
+            edge *= 0.8;
+            m = lens(edge)?;
+        }
+        let (mb, _) = simplify(&m, big)?;
+        surfaces.push((format!("Navarro lens (revolved at {edge:.3} mm)"), mb));
+    }
+    let mut rows = Vec::new();
+    for (name, mesh) in &surfaces {
+        let sys = SpringSystem::from_surface(mesh, &Material::default())?;
+        let loads = Loads::resolve(&default_loads(), &sys)?;
+        for integ in [
+            IntegratorKind::Symplectic,
+            IntegratorKind::Verlet,
+            IntegratorKind::Implicit,
+            IntegratorKind::Static,
+        ] {
+            if !quiet {
+                eprintln!(
+                    "timing {} on {name} ({} vertices)...",
+                    integ.name(),
+                    sys.len()
+                );
+            }
+            let budget = if sys.len() > 10_000 { 3.0 } else { 1.0 };
+            let t = time_integrator(&sys, &loads, integ, runs, budget)?;
+            rows.push(Row {
+                surface: name.clone(),
+                vertices: sys.len(),
+                integrator: integ.name(),
+                t,
+            });
+        }
+    }
+    println!("median of {runs} runs; dt = 1 ms; default loads and lens material of `eyeforge simulate`; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
+    println!();
+    println!("| surface | vertices | integrator | sub-steps per 1 ms | wall per sub-step (us) | wall per 1 ms step (ms) | cpu per 1 ms step (ms) | steps/s (wall) | real-time factor (wall) | real-time factor (cpu) | CG iterations per step |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    for r in &rows {
+        let t = &r.t;
+        let (rate, rtf, rtf_cpu) = if r.integrator == "static" {
+            (
+                "n/a (one equilibrium solve)".to_string(),
+                "n/a".to_string(),
+                "n/a".to_string(),
+            )
+        } else {
+            (
+                format!("{:.0}", 1.0 / t.step_wall_s),
+                format!("{:.1}x", 1e-3 / t.step_wall_s),
+                format!("{:.1}x", 1e-3 / t.step_cpu_s),
+            )
+        };
+        println!(
+            "| {} | {} | {} | {} | {:.2} | {:.4} | {:.4} | {} | {} | {} | {} |",
+            r.surface,
+            r.vertices,
+            r.integrator,
+            t.substeps,
+            t.sub_wall_s * 1e6,
+            t.step_wall_s * 1e3,
+            t.step_cpu_s * 1e3,
+            rate,
+            rtf,
+            rtf_cpu,
+            if t.cg > 0.0 {
+                format!("{:.0}", t.cg)
+            } else {
+                "-".into()
+            }
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,915 @@
+//! `eyeforge simulate`: a tissue surface (from a model.json or an STL / OBJ / PLY file),
+//! simplified to a vertex count, deformed by the mass-spring model of [`eyeforge_sim`] under
+//! the loads of a scenario, written as a VTK time series, PLY frames, an energy CSV and plots.
+//!
+//! # Output directory
+//!
+//! | file | content |
+//! | --- | --- |
+//! | `simulation.pvd` | VTK collection of the frames (open in ParaView) |
+//! | `frames/frame_NNNN.vtu` | the surface at each frame (triangles), point data `displacement` (mm), `velocity` (mm/ms), `constrained` |
+//! | `frames/frame_NNNN.ply` | the same surfaces as binary PLY |
+//! | `energy.csv` | one row per frame: time, kinetic, elastic, external, total energy (mJ), max displacement (mm) |
+//! | `energy.png` | energies and maximum displacement over time (every step, at most 2000 samples) |
+//! | `section.png` | the meridional section (`y = 0` plane) of the undeformed and the last frame's surface (Dai et al. 2010, Figure 9) |
+//! | `surface.ply` | the simplified, undeformed surface |
+//! | `summary.json` | simplification (counts, Hausdorff distance), system, stability, run statistics |
+//!
+//! Bad input is refused before anything is written (exit code 2, no output). A run that
+//! diverges or whose solver fails stops at that step: the frames written so far, the CSV, the
+//! plots and `simulation.pvd` listing exactly those frames are committed, and the error names
+//! the step.
+
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+use std::time::Instant;
+
+use eyeforge_geometry::TriMesh;
+use eyeforge_model::Model;
+use eyeforge_sim::io::{read_surface, SurfaceFormat};
+use eyeforge_sim::{
+    distance::hausdorff, parse_inline_load, simplify, IntegratorKind, LoadSpec, Loads, Material,
+    Region, Scenario, SimError, SimOptions, SimplifyReport, Simulator, SpringSystem,
+};
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::output::OutputDir;
+
+type V3 = Vector3<f64>;
+
+/// Default target vertex count (the paper's 420).
+pub const DEFAULT_TARGET_VERTICES: usize = 420;
+/// Default longest edge when revolving a model's surfaces before simplification, mm.
+pub const DEFAULT_MAX_EDGE_MM: f64 = 0.15;
+/// Most frames one run may write.
+pub const MAX_FRAMES: usize = 10_000;
+/// Most steps one run may take.
+pub const MAX_STEPS: u64 = 100_000_000;
+
+/// What to simulate; `None` fields fall back to the scenario's value, then to the default.
+#[derive(Clone, Debug, Default)]
+pub struct SimulateRequest {
+    /// A model.json or a surface file (`.stl`, `.obj`, `.ply`).
+    pub input: PathBuf,
+    /// Tissue of a model.json (default `lens`).
+    pub tissue: Option<String>,
+    /// Target vertex count (default 420; 0: no simplification).
+    pub target_vertices: Option<usize>,
+    /// Longest edge when revolving a model's surfaces, mm (default 0.15).
+    pub max_edge_mm: Option<f64>,
+    /// Integrator (default `verlet`).
+    pub integrator: Option<IntegratorKind>,
+    /// Time step, ms (default 0.1; for `static`, the duration divided by the frames).
+    pub dt_ms: Option<f64>,
+    /// Simulated time, ms (default 100).
+    pub duration_ms: Option<f64>,
+    /// Output frames after the initial one (default 50).
+    pub frames: Option<usize>,
+    /// A scenario TOML file.
+    pub scenario: Option<PathBuf>,
+    /// Inline loads (`--load`), TOML tables.
+    pub loads: Vec<String>,
+    /// Sub-step explicit integrators beyond their stable step.
+    pub substep: bool,
+    /// Output directory.
+    pub out: PathBuf,
+}
+
+/// The default loads when neither a scenario nor `--load` gives any: the lens equator held
+/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.1 kPa on the
+/// 1 mm anterior cap) and the posterior pole pulled back (0.1 mN along +z), both ramped over
+/// 20 ms: the paper's press and pull.
+pub fn default_loads() -> Vec<LoadSpec> {
+    vec![
+        LoadSpec::Fix {
+            region: Region {
+                equator_band_mm: Some(0.15),
+                ..Region::default()
+            },
+        },
+        LoadSpec::Pressure {
+            region: Region {
+                anterior_cap_mm: Some(1.0),
+                ..Region::default()
+            },
+            pressure_kpa: 0.1,
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+        LoadSpec::Pull {
+            region: Region {
+                posterior_pole: Some(true),
+                ..Region::default()
+            },
+            force_n: [0.0, 0.0, 1e-4],
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+    ]
+}
+
+/// The simplification part of the summary.
+#[derive(Clone, Debug, Serialize)]
+pub struct SimplifySummary {
+    /// Counts before and after.
+    #[serde(flatten)]
+    pub report: SimplifyReport,
+    /// Sampled symmetric Hausdorff distance to the input surface, mm.
+    pub hausdorff_mm: f64,
+    /// Sample spacing of that distance (its error bound), mm.
+    pub hausdorff_spacing_mm: f64,
+    /// Enclosed volume before and after, mm³.
+    pub volume_before_mm3: f64,
+    /// After.
+    pub volume_mm3: f64,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, Serialize)]
+pub struct SimulateSummary {
+    /// The input file.
+    pub input: String,
+    /// The tissue (model.json input).
+    pub tissue: Option<String>,
+    /// Simplification, when done.
+    pub simplification: Option<SimplifySummary>,
+    /// Simulated vertices.
+    pub vertices: usize,
+    /// Simulated triangles.
+    pub triangles: usize,
+    /// Structural springs.
+    pub structural_springs: usize,
+    /// Bending springs.
+    pub bending_springs: usize,
+    /// Total mass, g.
+    pub mass_g: f64,
+    /// Spring stiffness range, N/mm.
+    pub stiffness_n_per_mm: [f64; 2],
+    /// Bulk modulus of the volume term, MPa (absent: no volume term).
+    pub bulk_modulus_mpa: Option<f64>,
+    /// The material.
+    pub material: Material,
+    /// Integrator.
+    pub integrator: String,
+    /// Time step, ms.
+    pub dt_ms: f64,
+    /// Sub-steps per step (explicit integrators).
+    pub substeps: usize,
+    /// `ω_max` at rest, rad/ms.
+    pub omega_max_per_ms: f64,
+    /// Stable explicit step estimate, ms.
+    pub stable_dt_ms: Option<f64>,
+    /// Steps taken.
+    pub steps: u64,
+    /// Simulated time, ms.
+    pub simulated_ms: f64,
+    /// Frames written (including frame 0).
+    pub frames_written: usize,
+    /// Wall time of the stepping alone, s.
+    pub stepping_seconds: f64,
+    /// Simulated time over wall time of the stepping.
+    pub real_time_factor: f64,
+    /// Largest displacement at the last frame, mm.
+    pub final_max_displacement_mm: f64,
+    /// Vertices fixed or dragged.
+    pub constrained_vertices: usize,
+    /// The error that stopped the run early, if any.
+    pub stopped: Option<String>,
+}
+
+fn sim_err(label: &str, e: SimError) -> Error {
+    match e {
+        SimError::Parse { .. } => Error::Usage(e.to_string()),
+        other => Error::Usage(format!("{label}: {other}")),
+    }
+}
+
+/// Reads the surface of `input`: a model.json's `tissue` revolved at `max_edge_mm`, or a
+/// surface file by its extension. Returns the surface and the tissue name (model input).
+///
+/// # Errors
+/// Unreadable files, unknown extensions, malformed content, a missing tissue.
+pub fn load_surface(
+    input: &Path,
+    tissue: Option<&str>,
+    max_edge_mm: f64,
+) -> Result<(TriMesh, Option<String>)> {
+    let label = input.display().to_string();
+    let bytes = std::fs::read(input).map_err(|e| Error::read(input, e))?;
+    if let Some(f) = SurfaceFormat::from_path(input) {
+        if tissue.is_some() {
+            return Err(Error::Usage(format!(
+                "{label}: --tissue applies to a model.json input, not a surface file"
+            )));
+        }
+        let m = read_surface(&label, &bytes, f).map_err(|e| sim_err(&label, e))?;
+        return Ok((m, None));
+    }
+    let is_json = input
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+    if !is_json {
+        return Err(Error::Usage(format!(
+            "{label}: unknown input type (expected a model .json or a .stl, .obj or .ply surface)"
+        )));
+    }
+    let model: Model = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::Usage(format!("{label}: line {}: not a model.json: {e}", e.line())))?;
+    if !(max_edge_mm.is_finite() && max_edge_mm > 0.0) {
+        return Err(Error::Usage(format!(
+            "--max-edge-mm {max_edge_mm}: must be a positive number of millimetres"
+        )));
+    }
+    let name = tissue.unwrap_or("lens");
+    let t = model.tissue(name).ok_or_else(|| {
+        let names: Vec<&str> = model.tissues.iter().map(|t| t.name.as_str()).collect();
+        Error::Usage(format!(
+            "{label}: no tissue {name:?} (has {})",
+            names.join(", ")
+        ))
+    })?;
+    let rmax = t.region.iter().map(|p| p.x).fold(0.0, f64::max);
+    let est = crate::build::estimate_triangles(&model, max_edge_mm);
+    if est > 2e7 || rmax / max_edge_mm > 1e5 {
+        return Err(Error::Usage(format!(
+            "--max-edge-mm {max_edge_mm}: far too fine for this model (about {:.0} million triangles)",
+            est / 1e6
+        )));
+    }
+    let surfaces = model
+        .surfaces(max_edge_mm)
+        .map_err(|e| Error::Usage(format!("{label}: surfaces: {e}")))?;
+    let mesh = surfaces
+        .into_iter()
+        .find(|(n, _)| n == name)
+        .map(|(_, m)| m)
+        .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))?;
+    Ok((mesh, Some(name.to_string())))
+}
+
+/// Everything resolved and validated, before any output.
+struct Prepared {
+    summary: SimulateSummary,
+    sim: Simulator,
+    steps: u64,
+    frames: usize,
+    mesh: TriMesh,
+}
+
+fn prepare(req: &SimulateRequest) -> Result<Prepared> {
+    let scenario = match &req.scenario {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| Error::read(p, e))?;
+            Scenario::from_toml(&p.display().to_string(), &text)
+                .map_err(|e| Error::Usage(e.to_string()))?
+        }
+        None => Scenario::default(),
+    };
+    let scen_label = req
+        .scenario
+        .as_ref()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|| "--load".into());
+    let tissue = req.tissue.clone().or(scenario.surface.tissue.clone());
+    let max_edge = req
+        .max_edge_mm
+        .or(scenario.surface.max_edge_mm)
+        .unwrap_or(DEFAULT_MAX_EDGE_MM);
+    let target = req
+        .target_vertices
+        .or(scenario.surface.target_vertices)
+        .unwrap_or(DEFAULT_TARGET_VERTICES);
+    let integrator = req
+        .integrator
+        .or(scenario.run.integrator)
+        .unwrap_or(IntegratorKind::Verlet);
+    let duration = req
+        .duration_ms
+        .or(scenario.run.duration_ms)
+        .unwrap_or(100.0);
+    let frames = req.frames.or(scenario.run.frames).unwrap_or(50);
+    if !(duration.is_finite() && duration > 0.0) {
+        return Err(Error::Usage(format!(
+            "duration {duration} ms: must be a finite number of milliseconds > 0"
+        )));
+    }
+    if frames == 0 || frames > MAX_FRAMES {
+        return Err(Error::Usage(format!(
+            "frames {frames}: must be between 1 and {MAX_FRAMES}"
+        )));
+    }
+    let dt = req
+        .dt_ms
+        .or(scenario.run.dt_ms)
+        .unwrap_or(match integrator {
+            IntegratorKind::Static => duration / frames as f64,
+            _ => 0.1,
+        });
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(Error::Usage(format!(
+            "dt {dt} ms: must be a finite number of milliseconds > 0"
+        )));
+    }
+    let steps_f = (duration / dt - 1e-9).ceil().max(1.0);
+    if steps_f > MAX_STEPS as f64 {
+        return Err(Error::Usage(format!(
+            "duration {duration} ms at dt {dt} ms is {steps_f:.0} steps (limit {MAX_STEPS})"
+        )));
+    }
+    let steps = steps_f as u64;
+    let frames = frames.min(steps as usize);
+    let substep = req.substep || scenario.run.substep.unwrap_or(false);
+    let material = scenario.material.clone().unwrap_or_default();
+    material.validate().map_err(|e| sim_err(&scen_label, e))?;
+    let mut specs = scenario.loads.clone();
+    for l in &req.loads {
+        specs.push(parse_inline_load(l).map_err(|e| Error::Usage(e.to_string()))?);
+    }
+    if specs.is_empty() {
+        specs = default_loads();
+    }
+
+    let input_label = req.input.display().to_string();
+    let (fine, tissue) = load_surface(&req.input, tissue.as_deref(), max_edge)?;
+    let (mesh, simplification) = if target > 0 && fine.vertices.len() > target {
+        let (m, report) = simplify(&fine, target).map_err(|e| sim_err(&input_label, e))?;
+        let (lo, hi) = bbox(&fine);
+        let spacing = (hi - lo).norm() / 200.0;
+        let h = hausdorff(&fine, &m, spacing);
+        let s = SimplifySummary {
+            report,
+            hausdorff_mm: h,
+            hausdorff_spacing_mm: spacing,
+            volume_before_mm3: fine.volume(),
+            volume_mm3: m.volume(),
+        };
+        (m, Some(s))
+    } else {
+        (fine, None)
+    };
+    let sys = SpringSystem::from_surface(&mesh, &material).map_err(|e| sim_err(&input_label, e))?;
+    let loads = Loads::resolve(&specs, &sys).map_err(|e| sim_err(&scen_label, e))?;
+    let opts = SimOptions {
+        integrator,
+        dt_ms: dt,
+        substep,
+        damping_ratio: material.spring_damping_ratio,
+        particle_damping_per_ms: material.particle_damping_per_ms,
+        ..SimOptions::default()
+    };
+    let kmin = sys
+        .springs
+        .iter()
+        .map(|s| s.k)
+        .fold(f64::INFINITY, f64::min);
+    let kmax = sys.springs.iter().map(|s| s.k).fold(0.0, f64::max);
+    let constrained =
+        loads.fixed.len() + loads.drags.iter().map(|d| d.vertices.len()).sum::<usize>();
+    let summary_base = SimulateSummary {
+        input: input_label.clone(),
+        tissue,
+        simplification,
+        vertices: sys.len(),
+        triangles: sys.triangles.len(),
+        structural_springs: sys.structural,
+        bending_springs: sys.springs.len() - sys.structural,
+        mass_g: sys.total_mass(),
+        stiffness_n_per_mm: [kmin, kmax],
+        bulk_modulus_mpa: sys.volume.map(|v| v.bulk_modulus),
+        material,
+        integrator: integrator.name().into(),
+        dt_ms: dt,
+        substeps: 1,
+        omega_max_per_ms: 0.0,
+        stable_dt_ms: None,
+        steps: 0,
+        simulated_ms: 0.0,
+        frames_written: 0,
+        stepping_seconds: 0.0,
+        real_time_factor: 0.0,
+        final_max_displacement_mm: 0.0,
+        constrained_vertices: constrained,
+        stopped: None,
+    };
+    let sim = Simulator::new(sys, loads, opts).map_err(|e| match e {
+        SimError::Unstable { .. } => Error::Usage(e.to_string()),
+        e => sim_err(&input_label, e),
+    })?;
+    let summary = SimulateSummary {
+        substeps: sim.substeps(),
+        omega_max_per_ms: sim.omega_max(),
+        stable_dt_ms: sim.stable_dt(),
+        ..summary_base
+    };
+    Ok(Prepared {
+        summary,
+        sim,
+        steps,
+        frames,
+        mesh,
+    })
+}
+
+fn bbox(m: &TriMesh) -> (V3, V3) {
+    let mut lo = V3::repeat(f64::INFINITY);
+    let mut hi = V3::repeat(f64::NEG_INFINITY);
+    for p in &m.vertices {
+        lo = lo.inf(&p.coords);
+        hi = hi.sup(&p.coords);
+    }
+    (lo, hi)
+}
+
+/// One row of `energy.csv`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct FrameRow {
+    /// Frame index.
+    pub frame: usize,
+    /// Time, ms.
+    pub time_ms: f64,
+    /// Kinetic energy, mJ.
+    pub kinetic_mj: f64,
+    /// Elastic energy, mJ.
+    pub elastic_mj: f64,
+    /// External-load potential, mJ.
+    pub external_mj: f64,
+    /// Total, mJ.
+    pub total_mj: f64,
+    /// Largest displacement, mm.
+    pub max_displacement_mm: f64,
+}
+
+fn row(sim: &Simulator, frame: usize) -> FrameRow {
+    let e = sim.energies();
+    FrameRow {
+        frame,
+        time_ms: sim.time(),
+        kinetic_mj: e.kinetic,
+        elastic_mj: e.elastic,
+        external_mj: e.external,
+        total_mj: e.total(),
+        max_displacement_mm: sim.max_displacement(),
+    }
+}
+
+/// A surface with its per-vertex fields as VTK XML UnstructuredGrid (`.vtu`, ASCII,
+/// triangles = cell type 5), readable by ParaView and meshio.
+pub fn write_vtu(
+    w: &mut impl std::io::Write,
+    x: &[V3],
+    tris: &[[u32; 3]],
+    rest: &[V3],
+    vel: &[V3],
+    constrained: &[bool],
+) -> std::io::Result<()> {
+    writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(
+        w,
+        "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
+    )?;
+    writeln!(w, "<UnstructuredGrid>")?;
+    writeln!(
+        w,
+        "<Piece NumberOfPoints=\"{}\" NumberOfCells=\"{}\">",
+        x.len(),
+        tris.len()
+    )?;
+    writeln!(w, "<PointData Vectors=\"displacement\">")?;
+    let vec3 = |w: &mut dyn std::io::Write, name: &str, v: &mut dyn Iterator<Item = V3>| {
+        writeln!(
+            w,
+            "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">"
+        )?;
+        for p in v {
+            writeln!(w, "{} {} {}", p.x, p.y, p.z)?;
+        }
+        writeln!(w, "</DataArray>")
+    };
+    vec3(
+        w,
+        "displacement",
+        &mut x.iter().zip(rest).map(|(a, b)| a - b),
+    )?;
+    vec3(w, "velocity", &mut vel.iter().copied())?;
+    writeln!(
+        w,
+        "<DataArray type=\"UInt8\" Name=\"constrained\" format=\"ascii\">"
+    )?;
+    for c in constrained {
+        write!(w, "{} ", u8::from(*c))?;
+    }
+    writeln!(w, "\n</DataArray>")?;
+    writeln!(w, "</PointData>")?;
+    writeln!(w, "<Points>")?;
+    vec3(w, "Points", &mut x.iter().copied())?;
+    writeln!(w, "</Points>")?;
+    writeln!(w, "<Cells>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">"
+    )?;
+    for t in tris {
+        writeln!(w, "{} {} {}", t[0], t[1], t[2])?;
+    }
+    writeln!(w, "</DataArray>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">"
+    )?;
+    for k in 0..tris.len() {
+        write!(w, "{} ", 3 * (k + 1))?;
+    }
+    writeln!(w, "\n</DataArray>")?;
+    writeln!(
+        w,
+        "<DataArray type=\"UInt8\" Name=\"types\" format=\"ascii\">"
+    )?;
+    for _ in tris {
+        write!(w, "5 ")?;
+    }
+    writeln!(w, "\n</DataArray>")?;
+    writeln!(w, "</Cells>")?;
+    writeln!(w, "</Piece>")?;
+    writeln!(w, "</UnstructuredGrid>")?;
+    writeln!(w, "</VTKFile>")
+}
+
+/// A VTK `.pvd` collection of `(time, file)` frames.
+pub fn pvd(frames: &[(f64, String)]) -> String {
+    let mut s = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n<Collection>\n",
+    );
+    for (t, f) in frames {
+        s.push_str(&format!(
+            "<DataSet timestep=\"{t}\" group=\"\" part=\"0\" file=\"{f}\"/>\n"
+        ));
+    }
+    s.push_str("</Collection>\n</VTKFile>\n");
+    s
+}
+
+/// Segments `((x₀, z₀), (x₁, z₁))` of the cut of a surface with the plane `y = 0`.
+pub fn section_segments(x: &[V3], tris: &[[u32; 3]]) -> Vec<[(f64, f64); 2]> {
+    let mut out = Vec::new();
+    for t in tris {
+        let p = t.map(|i| x[i as usize]);
+        let mut pts = Vec::with_capacity(2);
+        for e in 0..3 {
+            let (a, b) = (p[e], p[(e + 1) % 3]);
+            if (a.y < 0.0) != (b.y < 0.0) {
+                let s = a.y / (a.y - b.y);
+                let q = a + (b - a) * s;
+                pts.push((q.x, q.z));
+            }
+        }
+        if pts.len() == 2 {
+            out.push([pts[0], pts[1]]);
+        }
+    }
+    out
+}
+
+static FONT: Once = Once::new();
+
+fn register_font() {
+    FONT.call_once(|| {
+        let _ = plotters::style::register_font(
+            "sans-serif",
+            plotters::style::FontStyle::Normal,
+            dejavu::sans::regular(),
+        );
+    });
+}
+
+fn plot_err(e: impl std::fmt::Display) -> std::io::Error {
+    std::io::Error::other(format!("plot: {e}"))
+}
+
+/// Energies and maximum displacement over time, as an RGB8 image.
+pub fn energy_plot(samples: &[FrameRow], w: u32, h: u32) -> std::io::Result<Vec<u8>> {
+    use plotters::prelude::*;
+    register_font();
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let (top, bottom) = root.split_vertically(h * 3 / 5);
+        let t1 = samples.last().map_or(1.0, |r| r.time_ms).max(1e-9);
+        let emax = samples
+            .iter()
+            .flat_map(|r| [r.kinetic_mj, r.elastic_mj, r.total_mj, r.external_mj])
+            .fold(0.0f64, |a, b| a.max(b.abs()))
+            .max(1e-30);
+        let emin = samples
+            .iter()
+            .flat_map(|r| [r.kinetic_mj, r.elastic_mj, r.total_mj, r.external_mj])
+            .fold(0.0f64, f64::min);
+        let mut c = ChartBuilder::on(&top)
+            .caption("energies", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t1, (emin * 1.05)..(emax * 1.05))
+            .map_err(plot_err)?;
+        c.configure_mesh()
+            .x_desc("t (ms)")
+            .y_desc("energy (mJ)")
+            .y_label_formatter(&|v| format!("{v:.2e}"))
+            .draw()
+            .map_err(plot_err)?;
+        let series: [(&str, RGBColor, fn(&FrameRow) -> f64); 4] = [
+            ("kinetic", RGBColor(220, 50, 50), |r| r.kinetic_mj),
+            ("elastic", RGBColor(40, 90, 220), |r| r.elastic_mj),
+            ("external", RGBColor(40, 160, 60), |r| r.external_mj),
+            ("total", BLACK, |r| r.total_mj),
+        ];
+        for (name, col, f) in series {
+            c.draw_series(LineSeries::new(
+                samples.iter().map(|r| (r.time_ms, f(r))),
+                col.stroke_width(2),
+            ))
+            .map_err(plot_err)?
+            .label(name)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], col));
+        }
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        let dmax = samples
+            .iter()
+            .map(|r| r.max_displacement_mm)
+            .fold(0.0, f64::max)
+            .max(1e-12);
+        let mut c = ChartBuilder::on(&bottom)
+            .caption("maximum displacement", ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(30)
+            .y_label_area_size(70)
+            .build_cartesian_2d(0.0..t1, 0.0..dmax * 1.05)
+            .map_err(plot_err)?;
+        c.configure_mesh()
+            .x_desc("t (ms)")
+            .y_desc("mm")
+            .draw()
+            .map_err(plot_err)?;
+        c.draw_series(LineSeries::new(
+            samples.iter().map(|r| (r.time_ms, r.max_displacement_mm)),
+            RGBColor(120, 60, 160).stroke_width(2),
+        ))
+        .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(buf)
+}
+
+/// The meridional section (`y = 0`) of the undeformed (grey) and deformed (red) surface, `z`
+/// (the axis, anterior left) across and `x` up, equal scales (Dai et al. 2010, Figure 9).
+pub fn section_plot(
+    rest: &[V3],
+    deformed: &[V3],
+    tris: &[[u32; 3]],
+    title: &str,
+    w: u32,
+    h: u32,
+) -> std::io::Result<Vec<u8>> {
+    use plotters::prelude::*;
+    register_font();
+    let a = section_segments(rest, tris);
+    let b = section_segments(deformed, tris);
+    let (mut zlo, mut zhi, mut xlo, mut xhi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in a.iter().chain(&b) {
+        for &(x, z) in s {
+            zlo = zlo.min(z);
+            zhi = zhi.max(z);
+            xlo = xlo.min(x);
+            xhi = xhi.max(x);
+        }
+    }
+    if !(zlo < zhi && xlo < xhi) {
+        (zlo, zhi, xlo, xhi) = (-1.0, 1.0, -1.0, 1.0);
+    }
+    // Equal scales: widen the shorter range to the plot's aspect.
+    let (pw, ph) = ((w - 100) as f64, (h - 80) as f64);
+    let (cz, cx) = ((zlo + zhi) / 2.0, (xlo + xhi) / 2.0);
+    let scale = ((zhi - zlo) / pw).max((xhi - xlo) / ph) * 1.1;
+    let (zr, xr) = (scale * pw / 2.0, scale * ph / 2.0);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(plot_err)?;
+        let mut c = ChartBuilder::on(&root)
+            .caption(title, ("sans-serif", 18))
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d((cz - zr)..(cz + zr), (cx - xr)..(cx + xr))
+            .map_err(plot_err)?;
+        c.configure_mesh()
+            .x_desc("z (mm, along the axis)")
+            .y_desc("x (mm)")
+            .draw()
+            .map_err(plot_err)?;
+        let grey = RGBColor(150, 150, 150);
+        let red = RGBColor(220, 30, 30);
+        c.draw_series(a.iter().map(|s| {
+            PathElement::new(
+                vec![(s[0].1, s[0].0), (s[1].1, s[1].0)],
+                grey.stroke_width(2),
+            )
+        }))
+        .map_err(plot_err)?
+        .label("undeformed")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
+        c.draw_series(b.iter().map(|s| {
+            PathElement::new(
+                vec![(s[0].1, s[0].0), (s[1].1, s[1].0)],
+                red.stroke_width(2),
+            )
+        }))
+        .map_err(plot_err)?
+        .label("deformed")
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+        c.configure_series_labels()
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        root.present().map_err(plot_err)?;
+    }
+    Ok(buf)
+}
+
+struct Writer<'a> {
+    out: &'a OutputDir,
+    frames: Vec<(f64, String)>,
+    rows: Vec<FrameRow>,
+    samples: Vec<FrameRow>,
+    constrained: Vec<bool>,
+    last_x: Vec<V3>,
+}
+
+impl Writer<'_> {
+    fn frame(&mut self, sim: &Simulator) -> Result<()> {
+        let k = self.frames.len();
+        let name = format!("frames/frame_{k:04}");
+        let sys = sim.system();
+        let x = sim.positions();
+        self.out.write_with(&format!("{name}.vtu"), |w| {
+            write_vtu(
+                w,
+                x,
+                &sys.triangles,
+                &sys.rest,
+                sim.velocities(),
+                &self.constrained,
+            )
+        })?;
+        let mesh = TriMesh {
+            vertices: x.iter().map(|p| eyeforge_core::Point3::from(*p)).collect(),
+            triangles: sys.triangles.clone(),
+        };
+        self.out
+            .write_with(&format!("{name}.ply"), |w| mesh.write_ply_binary(w))?;
+        self.frames.push((sim.time(), format!("{name}.vtu")));
+        self.rows.push(row(sim, k));
+        self.last_x.clear();
+        self.last_x.extend_from_slice(x);
+        Ok(())
+    }
+
+    fn finish(&self, sys: &SpringSystem, title: &str) -> Result<()> {
+        self.out
+            .write("simulation.pvd", pvd(&self.frames).as_bytes())?;
+        let mut csv = String::from(
+            "frame,time_ms,kinetic_mJ,elastic_mJ,external_mJ,total_mJ,max_displacement_mm\n",
+        );
+        for r in &self.rows {
+            csv.push_str(&format!(
+                "{},{},{:e},{:e},{:e},{:e},{:e}\n",
+                r.frame,
+                r.time_ms,
+                r.kinetic_mj,
+                r.elastic_mj,
+                r.external_mj,
+                r.total_mj,
+                r.max_displacement_mm
+            ));
+        }
+        self.out.write("energy.csv", csv.as_bytes())?;
+        let (w, h) = (900, 700);
+        let img = energy_plot(&self.samples, w, h)
+            .map_err(|e| Error::io(self.out.target().join("energy.png"), e))?;
+        self.out.write_with("energy.png", |f| {
+            eyeforge_imageio::write_png_rgb8(f, w, h, &img)
+        })?;
+        let (w, h) = (900, 600);
+        let img = section_plot(&sys.rest, &self.last_x, &sys.triangles, title, w, h)
+            .map_err(|e| Error::io(self.out.target().join("section.png"), e))?;
+        self.out.write_with("section.png", |f| {
+            eyeforge_imageio::write_png_rgb8(f, w, h, &img)
+        })
+    }
+}
+
+/// Runs `eyeforge simulate`; `progress(step, steps)` is called now and then.
+///
+/// # Errors
+/// Bad input before any output ([`Error::is_bad_input`]); a run stopped by divergence or a
+/// solver failure returns [`Error::Usage`] naming the step *after* committing the frames so
+/// far.
+pub fn simulate(
+    req: &SimulateRequest,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<SimulateSummary> {
+    let Prepared {
+        mut summary,
+        mut sim,
+        steps,
+        frames,
+        mesh,
+    } = prepare(req)?;
+    let out = OutputDir::create(&req.out)?;
+    out.write_with("surface.ply", |w| mesh.write_ply_binary(w))?;
+    let n = sim.system().len();
+    let mut constrained = vec![false; n];
+    for &i in &sim.loads().fixed {
+        constrained[i as usize] = true;
+    }
+    for d in &sim.loads().drags {
+        for &i in &d.vertices {
+            constrained[i as usize] = true;
+        }
+    }
+    let mut wr = Writer {
+        out: &out,
+        frames: Vec::new(),
+        rows: Vec::new(),
+        samples: Vec::new(),
+        constrained,
+        last_x: Vec::new(),
+    };
+    wr.frame(&sim)?;
+    wr.samples.push(wr.rows[0]);
+    let sample_every = (steps / 2000).max(1);
+    let mut next_frame = 1usize;
+    let frame_step = |k: usize| ((k as u128 * steps as u128) / frames as u128) as u64;
+    let mut stepping = 0.0f64;
+    let mut stopped = None;
+    for s in 1..=steps {
+        let t0 = Instant::now();
+        let r = sim.step();
+        stepping += t0.elapsed().as_secs_f64();
+        if let Err(e) = r {
+            stopped = Some(e);
+            break;
+        }
+        if s % sample_every == 0 {
+            wr.samples.push(row(&sim, 0));
+        }
+        if next_frame <= frames && s == frame_step(next_frame) {
+            wr.frame(&sim)?;
+            next_frame += 1;
+        }
+        if s % 1000 == 0 || s == steps {
+            progress(s, steps);
+        }
+    }
+    let title = format!(
+        "section y = 0: undeformed and at t = {:.1} ms",
+        wr.frames.last().map_or(0.0, |f| f.0)
+    );
+    summary.stopped = stopped.as_ref().map(|e| e.to_string());
+    summary.steps = sim.steps();
+    summary.simulated_ms = sim.time();
+    summary.frames_written = wr.frames.len();
+    summary.stepping_seconds = stepping;
+    summary.real_time_factor = if stepping > 0.0 {
+        summary.simulated_ms * 1e-3 / stepping
+    } else {
+        f64::INFINITY
+    };
+    summary.final_max_displacement_mm = wr.rows.last().map_or(0.0, |r| r.max_displacement_mm);
+    // Samples past a failure may be non-finite; the plots show what was valid.
+    wr.samples.retain(|r| r.total_mj.is_finite());
+    wr.finish(sim.system(), &title)?;
+    out.write_json("summary.json", &summary)?;
+    let dir = out.commit()?;
+    if let Some(e) = stopped {
+        return Err(Error::Usage(format!(
+            "{e}; the {} frames before it are in {}",
+            summary.frames_written,
+            dir.display()
+        )));
+    }
+    Ok(summary)
+}
