@@ -78,8 +78,8 @@ pub struct SimulateRequest {
 }
 
 /// The default loads when neither a scenario nor `--load` gives any: the lens equator held
-/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.1 kPa on the
-/// 1 mm anterior cap) and the posterior pole pulled back (0.1 mN along +z), both ramped over
+/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.01 kPa on the
+/// 1 mm anterior cap) and the posterior pole pulled back (10 µN along +z), both ramped over
 /// 20 ms: the paper's press and pull.
 pub fn default_loads() -> Vec<LoadSpec> {
     vec![
@@ -94,7 +94,7 @@ pub fn default_loads() -> Vec<LoadSpec> {
                 anterior_cap_mm: Some(1.0),
                 ..Region::default()
             },
-            pressure_kpa: 0.1,
+            pressure_kpa: 0.01,
             start_ms: 0.0,
             ramp_ms: 20.0,
         },
@@ -103,7 +103,7 @@ pub fn default_loads() -> Vec<LoadSpec> {
                 posterior_pole: Some(true),
                 ..Region::default()
             },
-            force_n: [0.0, 0.0, 1e-4],
+            force_n: [0.0, 0.0, 1e-5],
             start_ms: 0.0,
             ramp_ms: 20.0,
         },

@@ -96,6 +96,7 @@ pub struct Simulator {
     acc: Vec<V3>,
     acc_valid: bool,
     t: f64,
+    t0: f64,
     steps: u64,
     cons: Vec<Constraint>,
     free: Vec<u32>,
@@ -164,6 +165,7 @@ impl Simulator {
             acc: vec![V3::zeros(); n],
             acc_valid: false,
             t: 0.0,
+            t0: 0.0,
             steps: 0,
             cons,
             free: Vec::new(),
@@ -408,14 +410,18 @@ impl Simulator {
     }
 
     fn check_finite(&self) -> Result<(), SimError> {
-        let s: f64 = self.x.iter().map(|p| p.x + p.y + p.z).sum();
+        let s: f64 = self
+            .x
+            .iter()
+            .zip(&self.v)
+            .map(|(p, v)| p.x + p.y + p.z + v.x + v.y + v.z)
+            .sum();
         if s.is_finite() {
             return Ok(());
         }
-        let vertex = self
-            .x
-            .iter()
-            .position(|p| !p.iter().all(|c| c.is_finite()))
+        let bad = |p: &V3| !p.iter().all(|c| c.is_finite());
+        let vertex = (0..self.x.len())
+            .find(|&i| bad(&self.x[i]) || bad(&self.v[i]))
             .unwrap_or(0);
         Err(SimError::Diverged {
             step: self.steps,
@@ -447,6 +453,8 @@ impl Simulator {
             IntegratorKind::Static => self.static_step(self.opts.dt_ms)?,
         }
         self.steps += 1;
+        // Whole steps land on exact multiples of dt (no drift from summing sub-steps).
+        self.t = self.t0 + self.steps as f64 * self.opts.dt_ms;
         self.check_finite()
     }
 
@@ -668,6 +676,11 @@ impl Simulator {
                 match self.pcg(&mut dx, eta) {
                     Ok(it) => {
                         cg_total += it;
+                        // The full Hessian may give an ascent direction away from a stable
+                        // equilibrium: then use the projected one.
+                        if exact && !(dot(&self.f, &dx) > 0.0) {
+                            continue;
+                        }
                         solved = true;
                         break;
                     }
@@ -676,14 +689,22 @@ impl Simulator {
                 }
             }
             debug_assert!(solved);
+            // Line search: Armijo on the potential Π = E_elastic − f_ext·(x − x₀) when every
+            // load is conservative (the projected-K direction is a descent direction for Π),
+            // else (and also) any decrease of the residual norm.
+            let conservative = self.loads.pressures.is_empty();
+            let slope = dot(&self.f, &dx);
+            let pi0 = self.potential(t1);
             let mut alpha = 1.0;
             let mut accepted = false;
-            for _ in 0..30 {
+            for _ in 0..40 {
                 for i in 0..n {
                     self.x[i] = x0[i] + dx[i] * alpha;
                 }
                 let r = self.residual(t1, &zero);
-                if r.is_finite() && r < res {
+                let armijo =
+                    conservative && slope > 0.0 && self.potential(t1) <= pi0 - 1e-4 * alpha * slope;
+                if r.is_finite() && (r < res || armijo) {
                     res = r;
                     accepted = true;
                     break;
@@ -692,7 +713,10 @@ impl Simulator {
             }
             if !accepted {
                 self.x = x0;
-                self.residual(t1, &zero);
+                res = self.residual(t1, &zero);
+                if res <= 1e-6 * fscale {
+                    break; // stagnated at round-off level, close enough
+                }
                 return Err(SimError::Solver(format!(
                     "static solve: line search failed at t = {t1} ms (residual {res:.3e} N); is the body held (fix or drag a region)?"
                 )));
@@ -707,6 +731,12 @@ impl Simulator {
         self.acc_valid = false;
         self.t = t1;
         Ok(())
+    }
+
+    /// `E_elastic + potential of the conservative loads` at the current positions and `t`.
+    fn potential(&self, t: f64) -> f64 {
+        let mut f = vec![V3::zeros(); self.sys.len()];
+        self.sys.elastic_energy(&self.x) + self.loads.add_forces(&self.sys, &self.x, t, &mut f)
     }
 
     /// Energies of the current state, mJ.

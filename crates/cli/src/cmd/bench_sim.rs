@@ -205,7 +205,10 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
         let (mb, _) = simplify(&m, big)?;
         surfaces.push((format!("Navarro lens (revolved at {edge:.3} mm)"), mb));
     }
-    let mut rows = Vec::new();
+    println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
+    println!();
+    println!("| surface | vertices | integrator | sub-steps per 1 ms | wall per sub-step (us) | wall per 1 ms step (ms) | cpu per 1 ms step (ms) | steps/s (wall) | real-time factor (wall) | real-time factor (cpu) | CG iterations per step |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for (name, mesh) in &surfaces {
         let sys = SpringSystem::from_surface(mesh, &Material::default())?;
         let loads = Loads::resolve(&default_loads(), &sys)?;
@@ -223,8 +226,13 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
                 );
             }
             let budget = if sys.len() > 10_000 { 3.0 } else { 1.0 };
-            let t = time_integrator(&sys, &loads, integ, runs, budget)?;
-            rows.push(Row {
+            let r = if integ == IntegratorKind::Static && sys.len() > 10_000 {
+                1
+            } else {
+                runs
+            };
+            let t = time_integrator(&sys, &loads, integ, r, budget)?;
+            print_row(&Row {
                 surface: name.clone(),
                 vertices: sys.len(),
                 integrator: integ.name(),
@@ -232,43 +240,42 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
             });
         }
     }
-    println!("median of {runs} runs; dt = 1 ms; default loads and lens material of `eyeforge simulate`; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
-    println!();
-    println!("| surface | vertices | integrator | sub-steps per 1 ms | wall per sub-step (us) | wall per 1 ms step (ms) | cpu per 1 ms step (ms) | steps/s (wall) | real-time factor (wall) | real-time factor (cpu) | CG iterations per step |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    for r in &rows {
-        let t = &r.t;
-        let (rate, rtf, rtf_cpu) = if r.integrator == "static" {
-            (
-                "n/a (one equilibrium solve)".to_string(),
-                "n/a".to_string(),
-                "n/a".to_string(),
-            )
-        } else {
-            (
-                format!("{:.0}", 1.0 / t.step_wall_s),
-                format!("{:.1}x", 1e-3 / t.step_wall_s),
-                format!("{:.1}x", 1e-3 / t.step_cpu_s),
-            )
-        };
-        println!(
-            "| {} | {} | {} | {} | {:.2} | {:.4} | {:.4} | {} | {} | {} | {} |",
-            r.surface,
-            r.vertices,
-            r.integrator,
-            t.substeps,
-            t.sub_wall_s * 1e6,
-            t.step_wall_s * 1e3,
-            t.step_cpu_s * 1e3,
-            rate,
-            rtf,
-            rtf_cpu,
-            if t.cg > 0.0 {
-                format!("{:.0}", t.cg)
-            } else {
-                "-".into()
-            }
-        );
-    }
     Ok(())
+}
+
+fn print_row(r: &Row) {
+    use std::io::Write;
+    let t = &r.t;
+    let (rate, rtf, rtf_cpu) = if r.integrator == "static" {
+        (
+            "n/a (one equilibrium solve)".to_string(),
+            "n/a".to_string(),
+            "n/a".to_string(),
+        )
+    } else {
+        (
+            format!("{:.0}", 1.0 / t.step_wall_s),
+            format!("{:.1}x", 1e-3 / t.step_wall_s),
+            format!("{:.1}x", 1e-3 / t.step_cpu_s),
+        )
+    };
+    println!(
+        "| {} | {} | {} | {} | {:.2} | {:.4} | {:.4} | {} | {} | {} | {} |",
+        r.surface,
+        r.vertices,
+        r.integrator,
+        t.substeps,
+        t.sub_wall_s * 1e6,
+        t.step_wall_s * 1e3,
+        t.step_cpu_s * 1e3,
+        rate,
+        rtf,
+        rtf_cpu,
+        if t.cg > 0.0 {
+            format!("{:.0}", t.cg)
+        } else {
+            "-".into()
+        }
+    );
+    let _ = std::io::stdout().flush();
 }

@@ -42,7 +42,7 @@ pub struct Args {
     /// A load as an inline TOML table, repeatable, e.g.
     /// '{kind = "pull", region = {anterior_pole = true}, force_n = [0, 0, -1e-4], ramp_ms = 20}'.
     /// Kinds: fix, pull, pressure, drag, gravity. Without any load (here or in the scenario):
-    /// equator fixed, anterior cap pressed with 0.1 kPa, posterior pole pulled with 0.1 mN.
+    /// equator fixed, anterior cap pressed with 0.01 kPa, posterior pole pulled with 10 uN.
     #[arg(long = "load", value_name = "TOML")]
     loads: Vec<String>,
     /// Sub-step the explicit integrators when --dt exceeds their stable step (otherwise refused).
@@ -117,7 +117,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             );
         }
         println!(
-            "{}: {} steps, {} ms simulated in {:.3} s ({:.0}x real time); max displacement {:.4} mm; {} frames written to {}",
+            "{}: {} steps, {:.3} ms simulated in {:.3} s ({:.0}x real time); max displacement {:.4} mm; {} frames written to {}",
             s.integrator,
             s.steps,
             s.simulated_ms,

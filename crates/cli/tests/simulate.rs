@@ -1,0 +1,357 @@
+//! End-to-end tests of `eyeforge simulate`: outputs, surface inputs, bad input, divergence.
+
+use std::path::Path;
+use std::process::Output;
+
+mod common;
+use common::{eyeforge, stderr};
+
+fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
+    let e = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "one line expected: {e}");
+    for n in needles {
+        assert!(e.contains(n), "{n:?} missing from: {e}");
+    }
+    assert!(!out.exists(), "partial output left at {}", out.display());
+    for entry in std::fs::read_dir(out.parent().unwrap()).unwrap() {
+        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.contains(".tmp-"), "temporary directory left: {name}");
+    }
+}
+
+fn pvd_frames(dir: &Path) -> usize {
+    std::fs::read_to_string(dir.join("simulation.pvd"))
+        .unwrap()
+        .matches("<DataSet ")
+        .count()
+}
+
+fn schematic(dir: &Path) {
+    let o = eyeforge(&["schematic", "--model", "navarro", "--out", "nav"], dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn simulate_a_model_lens_and_a_surface_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    schematic(d);
+    let o = eyeforge(
+        &[
+            "simulate",
+            "nav/model.json",
+            "--duration",
+            "4",
+            "--dt",
+            "0.1",
+            "--frames",
+            "4",
+            "--out",
+            "run",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = d.join("run");
+    for f in [
+        "simulation.pvd",
+        "energy.csv",
+        "energy.png",
+        "section.png",
+        "surface.ply",
+        "summary.json",
+        "frames/frame_0000.vtu",
+        "frames/frame_0004.vtu",
+        "frames/frame_0004.ply",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    assert_eq!(pvd_frames(&out), 5);
+    let csv = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 6);
+    let last: Vec<f64> = csv
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|x| x.parse().unwrap())
+        .collect();
+    assert_eq!(last[1], 4.0);
+    assert!(last[6] > 0.0, "the default loads move the lens");
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["vertices"], 420);
+    assert_eq!(s["triangles"], 836);
+    assert_eq!(s["simplification"]["vertices"], 420);
+    assert!(s["simplification"]["hausdorff_mm"].as_f64().unwrap() < 0.1);
+
+    // The simplified surface back in as a PLY, implicit integrator, a drag and gravity.
+    let o = eyeforge(
+        &[
+            "simulate",
+            "run/surface.ply",
+            "--integrator",
+            "implicit",
+            "--dt",
+            "1",
+            "--duration",
+            "10",
+            "--frames",
+            "2",
+            "--load",
+            "{kind = \"fix\", region = {equator_band_mm = 0.2}}",
+            "--load",
+            "{kind = \"drag\", region = {anterior_pole = true}, displacement_mm = [0, 0, 0.2], ramp_ms = 5}",
+            "--load",
+            "{kind = \"gravity\"}",
+            "--out",
+            "run2",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(pvd_frames(&d.join("run2")), 3);
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("run2/summary.json")).unwrap()).unwrap();
+    assert!(s["simplification"].is_null());
+    // The dragged pole moved by its 0.2 mm (gravity adds its sag elsewhere).
+    assert!(s["final_max_displacement_mm"].as_f64().unwrap() >= 0.2 - 1e-9);
+
+    // A scenario file, static solve.
+    std::fs::write(
+        d.join("s.toml"),
+        "[run]\nintegrator = \"static\"\nduration_ms = 10\nframes = 2\n[[load]]\nkind = \"fix\"\nregion = { equator_band_mm = 0.2 }\n[[load]]\nkind = \"pull\"\nregion = { posterior_pole = true }\nforce_n = [0, 0, 1e-5]\n",
+    )
+    .unwrap();
+    let o = eyeforge(
+        &[
+            "simulate",
+            "run/surface.ply",
+            "--scenario",
+            "s.toml",
+            "--out",
+            "run3",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(pvd_frames(&d.join("run3")), 3);
+}
+
+#[test]
+fn bad_input_exits_2_without_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // An open surface: a tetrahedron with one face missing.
+    std::fs::write(
+        d.join("open.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\n",
+    )
+    .unwrap();
+    let out = d.join("o");
+    let o = eyeforge(&["simulate", "open.obj", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["open.obj", "closed manifold"]);
+    std::fs::write(
+        d.join("tet.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n",
+    )
+    .unwrap();
+    std::fs::write(d.join("bad.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 x\n").unwrap();
+    let o = eyeforge(&["simulate", "bad.obj", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["bad.obj: line 4"]);
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["--load", "{kind = \"fix\", region = {vertices = [7]}}"],
+            vec!["vertex id 7 out of range"],
+        ),
+        (vec!["--dt", "nan"], vec!["dt NaN ms"]),
+        (vec!["--dt", "-1"], vec!["dt -1 ms"]),
+        (
+            vec!["--dt", "1000", "--duration", "1000"],
+            vec!["exceeds the stable step"],
+        ),
+        (
+            vec!["--load", "{kind = \"twist\"}"],
+            vec!["--load", "twist"],
+        ),
+        (
+            vec![
+                "--load",
+                "{kind = \"pull\", region = {anterior_pole = true}, force_n = [0, 0]}",
+            ],
+            vec!["--load"],
+        ),
+        (vec!["--frames", "0"], vec!["frames 0"]),
+        (vec!["--scenario", "missing.toml"], vec!["missing.toml"]),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec!["simulate", "tet.obj", "--target-vertices", "0"];
+        args.extend(extra.iter());
+        args.extend(["--out", "o"]);
+        let o = eyeforge(&args, d);
+        assert_bad_input(&o, &out, &needles);
+    }
+    std::fs::write(d.join("neg.toml"), "[material]\ndensity_g_cm3 = -1.1\n").unwrap();
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--scenario",
+            "neg.toml",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    assert_bad_input(&o, &out, &["density_g_cm3", "-1.1"]);
+    std::fs::write(d.join("typo.toml"), "[run]\ndt_ms = 0.1\n\n[materiel]\n").unwrap();
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--scenario",
+            "typo.toml",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    assert_bad_input(&o, &out, &["typo.toml: line 4", "materiel"]);
+    std::fs::write(
+        d.join("spring.toml"),
+        "[material]\nstiffness = { spring_n_per_mm = -2.0 }\n",
+    )
+    .unwrap();
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--scenario",
+            "spring.toml",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    assert_bad_input(&o, &out, &["spring_n_per_mm", "-2"]);
+    let o = eyeforge(&["simulate", "nothing.stl", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["nothing.stl"]);
+}
+
+#[test]
+fn divergence_names_the_step_and_keeps_the_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("tet.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n",
+    )
+    .unwrap();
+    // A force of 1e300 N from t = 0.5 ms overflows the positions within a few steps.
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--dt",
+            "0.1",
+            "--duration",
+            "3",
+            "--frames",
+            "30",
+            "--load",
+            "{kind = \"pull\", region = {vertices = [3]}, force_n = [0, 0, 1e300], start_ms = 0.5}",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("simulation diverged at step "), "{e}");
+    let out = d.join("o");
+    let frames = pvd_frames(&out);
+    assert!((5..30).contains(&frames), "{frames} frames kept");
+    let csv = std::fs::read_to_string(out.join("energy.csv")).unwrap();
+    assert_eq!(csv.lines().count(), frames + 1);
+    for k in 0..frames {
+        let f = out.join(format!("frames/frame_{k:04}.vtu"));
+        let text = std::fs::read_to_string(&f).unwrap();
+        assert!(text.trim_end().ends_with("</VTKFile>"));
+        assert!(
+            !text.contains("NaN") && !text.contains("inf"),
+            "{}",
+            f.display()
+        );
+    }
+    assert!(!out.join(format!("frames/frame_{frames:04}.vtu")).exists());
+    assert!(out.join("section.png").is_file() && out.join("summary.json").is_file());
+}
+
+/// meshio (an FE client) reads the frames back with the same points, when available.
+#[test]
+fn meshio_reads_the_frames() {
+    let python = std::env::var("EYEFORGE_INTEROP_PYTHON").unwrap_or_else(|_| {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../interop/.venv/bin/python")
+            .display()
+            .to_string()
+    });
+    if !Path::new(&python).exists() {
+        if std::env::var("EYEFORGE_REQUIRE_INTEROP").as_deref() == Ok("1") {
+            panic!("interop python {python} missing");
+        }
+        eprintln!("skipped: no interop python at {python}");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("tet.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n",
+    )
+    .unwrap();
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--integrator",
+            "implicit",
+            "--dt",
+            "1",
+            "--duration",
+            "3",
+            "--frames",
+            "3",
+            "--load",
+            "{kind = \"gravity\"}",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let script = r#"
+import sys, meshio, numpy as np
+m = meshio.read(sys.argv[1])
+p = meshio.read(sys.argv[2])
+assert m.points.shape == (4, 3), m.points.shape
+assert m.cells_dict["triangle"].shape == (4, 3)
+d = m.point_data["displacement"]
+assert np.allclose(m.points[:, :2], p.points[:, :2])
+assert np.allclose(m.points, p.points)
+print(float(np.abs(d[:, 2]).max()))
+"#;
+    let r = std::process::Command::new(&python)
+        .args([
+            "-c",
+            script,
+            d.join("o/frames/frame_0003.vtu").to_str().unwrap(),
+            d.join("o/frames/frame_0003.ply").to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let dz: f64 = String::from_utf8_lossy(&r.stdout).trim().parse().unwrap();
+    assert!(dz > 0.0, "gravity moved the surface along z");
+}
