@@ -637,6 +637,35 @@ impl Loads {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(400))]
+        #[test]
+        fn scenario_parsing_never_panics(text in "(\\[run\\]|\\[\\[load\\]\\]|kind = \"(fix|pull|drag|pressure|gravity)\"|region = \\{ ?(vertices = \\[[0-9, -]*\\]|equator_band_mm = -?[0-9.e]+|nearest = \\[1, 2\\]) ?\\}|force_n = \\[[0-9., e-]*\\]|dt_ms = [0-9.a-z-]*|[a-z_]+ = [0-9\"]+|\n|#.*){0,12}") {
+            match Scenario::from_toml("s.toml", &text) {
+                Ok(sc) => {
+                    // Resolving against a small system must not panic either.
+                    let sys = SpringSystem::from_parts(
+                        (0..5).map(|i| V3::new(i as f64, (i * i) as f64, 0.5 * i as f64)).collect(),
+                        vec![1.0; 5],
+                        vec![0.0; 5],
+                        vec![],
+                    )
+                    .unwrap();
+                    let _ = Loads::resolve(&sc.loads, &sys);
+                }
+                Err(e) => prop_assert!(e.to_string().starts_with("s.toml: "), "{e}"),
+            }
+        }
+
+        #[test]
+        fn inline_loads_never_panic(text in "\\PC{0,80}") {
+            if let Err(e) = parse_inline_load(&text) {
+                prop_assert!(e.to_string().starts_with("--load "));
+            }
+        }
+    }
 
     #[test]
     fn scenario_parses_and_names_bad_lines() {

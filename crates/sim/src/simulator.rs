@@ -689,27 +689,48 @@ impl Simulator {
                 }
             }
             debug_assert!(solved);
-            // Line search: Armijo on the potential Π = E_elastic − f_ext·(x − x₀) when every
-            // load is conservative (the projected-K direction is a descent direction for Π),
-            // else (and also) any decrease of the residual norm.
-            let conservative = self.loads.pressures.is_empty();
+            // Line search: Armijo on Π(x) = E_elastic(x) − f_ext(x₀)·(x − x₀), the potential
+            // with the external loads frozen at x₀ (exact for the dead loads; for follower
+            // pressure a Picard linearisation). The direction solves a positive-definite system
+            // with right-hand side −∇Π(x₀), so it descends Π. Any decrease of the residual norm
+            // is accepted too.
             let slope = dot(&self.f, &dx);
-            let pi0 = self.potential(t1);
+            let mut fext0 = vec![V3::zeros(); n];
+            self.loads.add_forces(&self.sys, &x0, t1, &mut fext0);
+            let frozen = |x: &[V3], sys: &SpringSystem| {
+                sys.elastic_energy(x) - (0..n).map(|i| fext0[i].dot(&(x[i] - x0[i]))).sum::<f64>()
+            };
+            let pi0 = frozen(&x0, &self.sys);
+            // First choice: the longest step (halving from 1) that lowers the residual norm;
+            // otherwise the longest that satisfies Armijo on the frozen potential.
             let mut alpha = 1.0;
             let mut accepted = false;
+            let mut armijo_alpha = None;
             for _ in 0..40 {
                 for i in 0..n {
                     self.x[i] = x0[i] + dx[i] * alpha;
                 }
                 let r = self.residual(t1, &zero);
-                let armijo =
-                    conservative && slope > 0.0 && self.potential(t1) <= pi0 - 1e-4 * alpha * slope;
-                if r.is_finite() && (r < res || armijo) {
+                if r.is_finite() && r < res {
                     res = r;
                     accepted = true;
                     break;
                 }
+                if armijo_alpha.is_none()
+                    && r.is_finite()
+                    && slope > 0.0
+                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * alpha * slope
+                {
+                    armijo_alpha = Some(alpha);
+                }
                 alpha *= 0.5;
+            }
+            if let (false, Some(a)) = (accepted, armijo_alpha) {
+                for i in 0..n {
+                    self.x[i] = x0[i] + dx[i] * a;
+                }
+                res = self.residual(t1, &zero);
+                accepted = true;
             }
             if !accepted {
                 self.x = x0;
@@ -731,12 +752,6 @@ impl Simulator {
         self.acc_valid = false;
         self.t = t1;
         Ok(())
-    }
-
-    /// `E_elastic + potential of the conservative loads` at the current positions and `t`.
-    fn potential(&self, t: f64) -> f64 {
-        let mut f = vec![V3::zeros(); self.sys.len()];
-        self.sys.elastic_energy(&self.x) + self.loads.add_forces(&self.sys, &self.x, t, &mut f)
     }
 
     /// Energies of the current state, mJ.

@@ -231,7 +231,19 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
             } else {
                 runs
             };
-            let t = time_integrator(&sys, &loads, integ, r, budget)?;
+            let c = Clock::start();
+            let t = match time_integrator(&sys, &loads, integ, r, budget) {
+                Ok(t) => t,
+                Err(e) => {
+                    let (w, u) = c.stop();
+                    println!(
+                        "| {name} | {} | {} | failed after {w:.1} s wall, {u:.1} s cpu: {e} |",
+                        sys.len(),
+                        integ.name()
+                    );
+                    continue;
+                }
+            };
             print_row(&Row {
                 surface: name.clone(),
                 vertices: sys.len(),
