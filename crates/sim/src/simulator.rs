@@ -701,8 +701,10 @@ impl Simulator {
                 sys.elastic_energy(x) - (0..n).map(|i| fext0[i].dot(&(x[i] - x0[i]))).sum::<f64>()
             };
             let pi0 = frozen(&x0, &self.sys);
-            // First choice: the longest step (halving from 1) that lowers the residual norm;
-            // otherwise the longest that satisfies Armijo on the frozen potential.
+            // Dead loads only (a true potential): the longest step (halving from 1) that
+            // satisfies Armijo on Π. With follower pressure: the longest that lowers the
+            // residual norm, else the longest satisfying Armijo on the frozen-load Π.
+            let conservative = self.loads.pressures.is_empty();
             let mut alpha = 1.0;
             let mut accepted = false;
             let mut armijo_alpha = None;
@@ -711,16 +713,15 @@ impl Simulator {
                     self.x[i] = x0[i] + dx[i] * alpha;
                 }
                 let r = self.residual(t1, &zero);
-                if r.is_finite() && r < res {
+                let armijo = r.is_finite()
+                    && slope > 0.0
+                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * alpha * slope;
+                if r.is_finite() && ((conservative && armijo) || (!conservative && r < res)) {
                     res = r;
                     accepted = true;
                     break;
                 }
-                if armijo_alpha.is_none()
-                    && r.is_finite()
-                    && slope > 0.0
-                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * alpha * slope
-                {
+                if armijo_alpha.is_none() && armijo {
                     armijo_alpha = Some(alpha);
                 }
                 alpha *= 0.5;
