@@ -60,7 +60,7 @@ impl Default for SimOptions {
             integrator: IntegratorKind::Verlet,
             dt_ms: 0.1,
             substep: false,
-            cg_tolerance: 1e-6,
+            cg_tolerance: 1e-4,
             cg_max_iterations: 5000,
             damping_ratio: 0.0,
             particle_damping_per_ms: 0.0,
@@ -110,6 +110,7 @@ pub struct Simulator {
     lin: LinearSystem,
     cg: CgWork,
     last: StepStats,
+    dv_prev: Vec<V3>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -179,6 +180,7 @@ impl Simulator {
             lin: LinearSystem::default(),
             cg: CgWork::default(),
             last: StepStats::default(),
+            dv_prev: Vec::new(),
             sys,
             loads,
             opts,
@@ -515,8 +517,16 @@ impl Simulator {
         q.resize(n, V3::zeros());
         s.resize(n, V3::zeros());
         self.lin.block_jacobi(&self.sys, pre);
-        y.clear();
-        y.extend_from_slice(z);
+        // Initial guess: the caller's `y` on free vertices (warm start), `z` on constrained ones.
+        if y.len() != n {
+            y.clear();
+            y.resize(n, V3::zeros());
+        }
+        for i in 0..n {
+            if !mask[i] {
+                y[i] = z[i];
+            }
+        }
         let filter = |v: &mut [V3]| {
             for (x, &m) in v.iter_mut().zip(mask.iter()) {
                 if !m {
@@ -551,24 +561,27 @@ impl Simulator {
                 )));
             }
             self.lin.apply(&self.sys, c, q);
-            filter(q);
+            // `c` is zero on constrained vertices, so `c·q` needs no filtered `q`.
             let cq = dot(c, q);
             if !(cq > 0.0) {
-                if self.lin.vol_curv != 0.0 || self.lin.a.iter().any(|&a| a < 0.0) {
+                if self.lin.vol_curv != 0.0 || self.lin.has_negative() {
                     return Err(SimError::Solver("negative curvature".into()));
                 }
                 break; // search direction lost positive curvature (round-off): stop here
             }
             let alpha = delta / cq;
+            // One fused pass: update y and r on free vertices, precondition, r·s.
+            let mut dnew = 0.0;
             for i in 0..n {
-                y[i] += c[i] * alpha;
-                r[i] -= q[i] * alpha;
+                if mask[i] {
+                    y[i] += c[i] * alpha;
+                    r[i] -= q[i] * alpha;
+                    s[i] = pre[i] * r[i];
+                    dnew += r[i].dot(&s[i]);
+                } else {
+                    s[i] = V3::zeros();
+                }
             }
-            for i in 0..n {
-                s[i] = pre[i] * r[i];
-            }
-            filter(s);
-            let dnew = dot(r, s);
             let beta = dnew / delta;
             delta = dnew;
             for i in 0..n {
@@ -598,7 +611,8 @@ impl Simulator {
             let p = self.target(i, t1);
             self.cg.z[i] = (p - self.x[i]) / h - self.v[i];
         }
-        let mut dv = Vec::with_capacity(n);
+        // Warm start from the previous step's velocity change (smooth motion changes it little).
+        let mut dv = std::mem::take(&mut self.dv_prev);
         let it = self.pcg(&mut dv, self.opts.cg_tolerance)?;
         self.last.cg_iterations = it;
         for i in 0..n {
@@ -609,6 +623,7 @@ impl Simulator {
             let i = self.constrained[k] as usize;
             self.x[i] = self.target(i, t1);
         }
+        self.dv_prev = dv;
         self.t = t1;
         Ok(())
     }
@@ -662,7 +677,7 @@ impl Simulator {
             let x0 = self.x.clone();
             // Full Hessian first (quadratic convergence near a stable equilibrium); the
             // projected one when CG meets negative curvature.
-            let mut dx = Vec::with_capacity(n);
+            let mut dx = vec![V3::zeros(); n];
             let mut solved = false;
             for exact in [true, false] {
                 self.lin.assemble_with(&self.sys, &x0, mu, 0.0, 1.0, exact);
@@ -673,6 +688,7 @@ impl Simulator {
                 // Inexact Newton (Eisenstat & Walker 1996, choice 2 flavour): a loose linear
                 // tolerance far from equilibrium, tight near it.
                 let eta = (res / fscale).clamp(self.opts.cg_tolerance, 1e-2);
+                dx.iter_mut().for_each(|v| *v = V3::zeros());
                 match self.pcg(&mut dx, eta) {
                     Ok(it) => {
                         cg_total += it;

@@ -669,10 +669,8 @@ impl SpringSystem {
 #[derive(Clone, Debug, Default)]
 pub(crate) struct LinearSystem {
     pub diag: Vec<f64>,
-    pub a: Vec<f64>,
-    pub bk: Vec<f64>,
-    pub bc: Vec<f64>,
-    pub u: Vec<V3>,
+    /// One packed block per spring (32 bytes: the matrix–vector product is memory-bound).
+    pub blk: Vec<Block>,
     pub vol_coef: f64,
     pub vol_grad: Vec<V3>,
     /// `h² K (V − V₀)/V₀ / 6` for the curvature part of the volume term (exact Hessians only).
@@ -680,7 +678,31 @@ pub(crate) struct LinearSystem {
     pub vol_x: Vec<V3>,
 }
 
+/// A spring's block `B = a I + (bk + bc) u uᵀ` (stiffness part `a I + bk u uᵀ`), stored in
+/// `f32` (the operator stays exactly symmetric; CG and Newton residuals are in `f64`).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Block {
+    pub i: u32,
+    pub j: u32,
+    pub a: f32,
+    pub bk: f32,
+    pub bc: f32,
+    pub u: [f32; 3],
+}
+
+impl Block {
+    #[inline]
+    fn u(&self) -> V3 {
+        V3::new(self.u[0] as f64, self.u[1] as f64, self.u[2] as f64)
+    }
+}
+
 impl LinearSystem {
+    /// Whether some spring block has a negative isotropic part (exact Hessian, compressed).
+    pub fn has_negative(&self) -> bool {
+        self.blk.iter().any(|b| b.a < 0.0)
+    }
+
     /// Assembles `mass_coef·M + h (D + C) + h2·K` at positions `x` (the projected,
     /// positive semi-definite `K`).
     pub fn assemble(&mut self, sys: &SpringSystem, x: &[V3], mass_coef: f64, h: f64, h2: f64) {
@@ -707,10 +729,7 @@ impl LinearSystem {
                 .zip(&sys.damping)
                 .map(|(m, d)| mass_coef * m + h * d),
         );
-        self.a.resize(sys.springs.len(), 0.0);
-        self.bk.resize(sys.springs.len(), 0.0);
-        self.bc.resize(sys.springs.len(), 0.0);
-        self.u.resize(sys.springs.len(), V3::zeros());
+        self.blk.resize(sys.springs.len(), Block::default());
         for (k, s) in sys.springs.iter().enumerate() {
             let d = x[s.i as usize] - x[s.j as usize];
             let l = d.norm();
@@ -720,10 +739,14 @@ impl LinearSystem {
             } else {
                 (V3::zeros(), 0.0)
             };
-            self.a[k] = h2 * s.k * alpha;
-            self.bk[k] = h2 * s.k * (1.0 - alpha);
-            self.bc[k] = h * s.c;
-            self.u[k] = u;
+            self.blk[k] = Block {
+                i: s.i,
+                j: s.j,
+                a: (h2 * s.k * alpha) as f32,
+                bk: (h2 * s.k * (1.0 - alpha)) as f32,
+                bc: (h * s.c) as f32,
+                u: [u.x as f32, u.y as f32, u.z as f32],
+            };
         }
         self.vol_curv = 0.0;
         self.vol_x.clear();
@@ -750,11 +773,11 @@ impl LinearSystem {
         for ((yi, pi), d) in y.iter_mut().zip(p).zip(&self.diag) {
             *yi = pi * *d;
         }
-        for (k, s) in sys.springs.iter().enumerate() {
-            let (i, j) = (s.i as usize, s.j as usize);
+        for b in &self.blk {
+            let (i, j) = (b.i as usize, b.j as usize);
             let dp = p[i] - p[j];
-            let u = self.u[k];
-            let w = dp * self.a[k] + u * ((self.bk[k] + self.bc[k]) * u.dot(&dp));
+            let u = b.u();
+            let w = dp * b.a as f64 + u * ((b.bk + b.bc) as f64 * u.dot(&dp));
             y[i] += w;
             y[j] -= w;
         }
@@ -764,11 +787,11 @@ impl LinearSystem {
     /// `y = h² K p` (the stiffness part alone).
     pub fn apply_stiffness(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
         y.iter_mut().for_each(|v| *v = V3::zeros());
-        for (k, s) in sys.springs.iter().enumerate() {
-            let (i, j) = (s.i as usize, s.j as usize);
+        for b in &self.blk {
+            let (i, j) = (b.i as usize, b.j as usize);
             let dp = p[i] - p[j];
-            let u = self.u[k];
-            let w = dp * self.a[k] + u * (self.bk[k] * u.dot(&dp));
+            let u = b.u();
+            let w = dp * b.a as f64 + u * (b.bk as f64 * u.dot(&dp));
             y[i] += w;
             y[j] -= w;
         }
@@ -798,15 +821,15 @@ impl LinearSystem {
     }
 
     /// The 3×3 diagonal blocks of `A`, inverted (block-Jacobi preconditioner).
-    pub fn block_jacobi(&self, sys: &SpringSystem, out: &mut Vec<nalgebra::Matrix3<f64>>) {
+    pub fn block_jacobi(&self, _sys: &SpringSystem, out: &mut Vec<nalgebra::Matrix3<f64>>) {
         out.clear();
         out.extend(self.diag.iter().map(|d| nalgebra::Matrix3::identity() * *d));
-        for (k, s) in sys.springs.iter().enumerate() {
-            let u = self.u[k];
-            let blk = nalgebra::Matrix3::identity() * self.a[k].max(0.0)
-                + u * u.transpose() * (self.bk[k] + self.bc[k]);
-            out[s.i as usize] += blk;
-            out[s.j as usize] += blk;
+        for b in &self.blk {
+            let u = b.u();
+            let blk = nalgebra::Matrix3::identity() * (b.a as f64).max(0.0)
+                + u * u.transpose() * (b.bk + b.bc) as f64;
+            out[b.i as usize] += blk;
+            out[b.j as usize] += blk;
         }
         if self.vol_coef > 0.0 {
             for (o, g) in out.iter_mut().zip(&self.vol_grad) {

@@ -71,6 +71,15 @@ enum What {
         /// Vertices of the large surface (0: skip it).
         #[arg(long, default_value_t = 100_000)]
         big: usize,
+        /// Time only these integrators (comma-separated; default all).
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// Skip the 420-vertex lens.
+        #[arg(long)]
+        big_only: bool,
+        /// Relative CG tolerance of the implicit and static solvers.
+        #[arg(long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
+        cg_tolerance: f64,
     },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
@@ -95,7 +104,15 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             json,
         } => bench_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
-        What::Simulate { runs, big } => super::bench_sim::bench_simulate(runs.max(1), big, quiet),
+        What::Simulate {
+            runs,
+            big,
+            only,
+            big_only,
+            cg_tolerance,
+        } => {
+            super::bench_sim::bench_simulate(runs.max(1), big, &only, big_only, cg_tolerance, quiet)
+        }
         What::Score { phantom, seg } => score(&phantom, &seg),
     }
 }

@@ -67,11 +67,13 @@ fn time_integrator(
     integ: IntegratorKind,
     runs: usize,
     budget_s: f64,
+    cg_tolerance: f64,
 ) -> Result<Timing> {
     let opts = SimOptions {
         integrator: integ,
         dt_ms: 1.0,
         substep: true,
+        cg_tolerance,
         ..SimOptions::default()
     };
     let proto = Simulator::new(sys.clone(), loads.clone(), opts.clone())?;
@@ -181,7 +183,14 @@ fn time_integrator(
 }
 
 /// Runs the benchmark and prints the table.
-pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
+pub fn bench_simulate(
+    runs: usize,
+    big: usize,
+    only: &[String],
+    big_only: bool,
+    cg_tolerance: f64,
+    quiet: bool,
+) -> Result<()> {
     let model = schematic(SchematicEye::Navarro, None)?;
     let lens = |edge: f64| -> Result<_> {
         Ok(model
@@ -193,7 +202,10 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
     };
     let fine = lens(0.15)?;
     let (l420, _) = simplify(&fine, 420)?;
-    let mut surfaces = vec![("Navarro lens".to_string(), l420)];
+    let mut surfaces = Vec::new();
+    if !big_only {
+        surfaces.push(("Navarro lens".to_string(), l420));
+    }
     if big > 0 {
         // Finer revolution until it has more than `big` vertices, then simplify to exactly `big`.
         let mut edge = 0.15;
@@ -205,7 +217,7 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
         let (mb, _) = simplify(&m, big)?;
         surfaces.push((format!("Navarro lens (revolved at {edge:.3} mm)"), mb));
     }
-    println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
+    println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; CG tolerance {cg_tolerance:e}; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
     println!();
     println!("| surface | vertices | integrator | sub-steps per 1 ms | wall per sub-step (us) | wall per 1 ms step (ms) | cpu per 1 ms step (ms) | steps/s (wall) | real-time factor (wall) | real-time factor (cpu) | CG iterations per step |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
@@ -218,6 +230,9 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
             IntegratorKind::Implicit,
             IntegratorKind::Static,
         ] {
+            if !only.is_empty() && !only.iter().any(|o| o == integ.name()) {
+                continue;
+            }
             if !quiet {
                 eprintln!(
                     "timing {} on {name} ({} vertices)...",
@@ -232,7 +247,7 @@ pub fn bench_simulate(runs: usize, big: usize, quiet: bool) -> Result<()> {
                 runs
             };
             let c = Clock::start();
-            let t = match time_integrator(&sys, &loads, integ, r, budget) {
+            let t = match time_integrator(&sys, &loads, integ, r, budget, cg_tolerance) {
                 Ok(t) => t,
                 Err(e) => {
                     let (w, u) = c.stop();
