@@ -37,6 +37,8 @@ enum Command {
     /// Finite-element meshes of a model.json: 2D axisymmetric or 3D by revolution, with a
     /// quality report (msh, vtu, inp, feb).
     Mesh(cmd::mesh::Args),
+    /// Deform a tissue surface with the mass-spring model (virtual surgery): VTK, PLY, energies, plots.
+    Simulate(cmd::simulate::Args),
     /// Run the whole pipeline on a generated phantom and score it against its truth.
     Demo(cmd::demo::Args),
     /// The workbench: a local web application for building a model from a slice, end to end.
@@ -59,6 +61,7 @@ fn main() -> ExitCode {
         Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
         Command::Build(a) => cmd::build::execute(a, cli.quiet),
         Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),
+        Command::Simulate(a) => cmd::simulate::execute(a, cli.quiet),
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
         Command::Mesh(a) => cmd::mesh::execute(a, cli.quiet),
         Command::Bench(a) => cmd::bench::execute(a, cli.quiet),

@@ -103,6 +103,25 @@ enum What {
         #[arg(long, default_value_t = 1)]
         order: usize,
     },
+    /// Mass-spring simulation: steps/s and real-time factor per integrator (420-vertex lens and
+    /// a large lens surface, 1 ms step).
+    Simulate {
+        /// Timed runs (the median is reported).
+        #[arg(long, default_value_t = 5)]
+        runs: usize,
+        /// Vertices of the large surface (0: skip it).
+        #[arg(long, default_value_t = 100_000)]
+        big: usize,
+        /// Time only these integrators (comma-separated; default all).
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
+        /// Skip the 420-vertex lens.
+        #[arg(long)]
+        big_only: bool,
+        /// Relative CG tolerance of the implicit and static solvers.
+        #[arg(long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
+        cg_tolerance: f64,
+    },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
     RunSpec {
@@ -147,6 +166,15 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             wedges,
             order,
         } => run_mesh(&model, size, wedges, order),
+        What::Simulate {
+            runs,
+            big,
+            only,
+            big_only,
+            cg_tolerance,
+        } => {
+            super::bench_sim::bench_simulate(runs.max(1), big, &only, big_only, cg_tolerance, quiet)
+        }
         What::Score { phantom, seg } => score(&phantom, &seg),
     }
 }

@@ -1,6 +1,7 @@
 //! One module per subcommand: `Args` (clap) and `execute`.
 
 pub mod bench;
+pub mod bench_sim;
 pub mod build;
 pub mod demo;
 pub mod mesh;
@@ -8,3 +9,4 @@ pub mod phantom;
 pub mod schematic;
 pub mod segment;
 pub mod serve;
+pub mod simulate;
