@@ -26,6 +26,11 @@ fn main() {
     }
     let exact = eyeforge_cad::profile::tissue_profiles(&m).expect("profiles");
     for (t, p) in m.tissues.iter().zip(&exact) {
-        println!("{} pappus {} exact {}", t.name, t.volume_mm3, p.volume_mm3());
+        println!(
+            "{} pappus {} exact {}",
+            t.name,
+            t.volume_mm3,
+            p.volume_mm3()
+        );
     }
 }

@@ -245,4 +245,89 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
         &out,
         &["--min-angle"],
     );
+    // Gmsh: not installed (a clear message saying how to install it), and options it
+    // cannot honour.
+    assert_bad_input(
+        &run(&[
+            "nav/model.json",
+            "--out",
+            "out",
+            "--mesher",
+            "gmsh",
+            "--gmsh",
+            "/nonexistent/gmsh",
+        ]),
+        &out,
+        &["gmsh", "pip install gmsh", "apt install gmsh"],
+    );
+    assert_bad_input(
+        &run(&[
+            "nav/model.json",
+            "--out",
+            "out",
+            "--mesher",
+            "gmsh",
+            "--dim",
+            "2",
+        ]),
+        &out,
+        &["--mesher gmsh"],
+    );
+    assert_bad_input(
+        &run(&["nav/model.json", "--out", "out", "--gmsh-timeout", "0"]),
+        &out,
+        &["--gmsh-timeout"],
+    );
+}
+
+/// The STEP export of the mesh command: one solid per tissue, named, exact B-spline
+/// surfaces of revolution (the volumes are checked in OpenCASCADE by the interop tests).
+#[test]
+fn mesh_writes_the_step_model_and_the_geo_script() {
+    let dir = tempfile::tempdir().unwrap();
+    model(dir.path());
+    let o = eyeforge(
+        &[
+            "mesh",
+            "nav/model.json",
+            "--out",
+            "s",
+            "--size",
+            "2",
+            "--formats",
+            "step,geo",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let step = std::fs::read_to_string(dir.path().join("s/model.step")).unwrap();
+    assert!(step.starts_with("ISO-10303-21;"));
+    assert!(
+        step.contains("AUTOMOTIVE_DESIGN") || step.contains("AP214"),
+        "schema"
+    );
+    assert_eq!(step.matches("MANIFOLD_SOLID_BREP").count(), 7);
+    assert!(step.contains("B_SPLINE_CURVE_WITH_KNOTS"));
+    for t in [
+        "cornea",
+        "sclera",
+        "iris",
+        "ciliary_body",
+        "lens",
+        "aqueous",
+        "vitreous",
+    ] {
+        assert!(
+            step.contains(&format!("'{t}'")),
+            "{t} not named in the STEP file"
+        );
+    }
+    let geo = std::fs::read_to_string(dir.path().join("s/mesh.geo")).unwrap();
+    assert!(geo.contains("SetFactory(\"OpenCASCADE\")") && geo.contains("BooleanFragments"));
+    assert!(
+        geo.contains("Physical Volume(\"lens\""),
+        "{}",
+        &geo[..geo.len().min(400)]
+    );
+    assert!(!dir.path().join("s/mesh.msh").exists());
 }

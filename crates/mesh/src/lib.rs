@@ -9,6 +9,7 @@
 //!   thin-layer sizing, linear or quadratic triangles);
 //! * [`mesh3`] — the 3D mesh by revolution (wedges or tetrahedra by consistent prism
 //!   splitting, linear or quadratic tetrahedra, 360° or a sector);
+//! * [`adjacency`] — named boundary sets of any mesh (e.g. Gmsh's) from element adjacency;
 //! * [`quality`] — per-tissue quality and volume report of any [`Mesh`];
 //! * [`write`] — Gmsh MSH 4.1/2.2, VTK `.vtu`, Abaqus `.inp`, FEBio `.feb` 4.0.
 //!
@@ -28,6 +29,7 @@
 // Index loops over parallel arrays (2D node, ring, class) read better than zipped iterators.
 #![allow(clippy::needless_range_loop)]
 
+pub mod adjacency;
 pub mod domain;
 pub mod materials;
 pub mod mesh2;

@@ -21,6 +21,7 @@ use eyeforge_phantom::{PhantomParams, Truth};
 use crate::build::{build_model, write_model_outputs, ReportContext, SurfaceFile, SurfaceSpec};
 use crate::error::Result;
 use crate::figures::ImageView;
+use crate::mesh::{mesh_model, write_mesh_files, MeshResult, MeshSpec};
 use crate::model_accuracy::{model_accuracy, truth_rows, ModelAccuracy};
 use crate::output::{write_segmentation, OutputDir};
 use crate::phantom::{accuracy, slice_file_name, write_phantom, StructureAccuracy};
@@ -46,6 +47,8 @@ pub struct DemoModel {
     pub surfaces: Vec<SurfaceFile>,
     /// The model against the phantom's truth.
     pub model_accuracy: ModelAccuracy,
+    /// The finite-element mesh under `mesh/` (when asked for): its result, or why it failed.
+    pub mesh: Option<std::result::Result<MeshResult, String>>,
 }
 
 /// Options of [`run_demo_with`].
@@ -54,6 +57,8 @@ pub struct DemoOptions {
     /// How the model's surfaces are written (default: none, which keeps the demo's output
     /// small; `eyeforge demo --surfaces` writes STL, OBJ and PLY).
     pub surfaces: SurfaceSpec,
+    /// The finite-element mesh of the model written under `mesh/` (`None`: no mesh).
+    pub mesh: Option<MeshSpec>,
 }
 
 impl Default for DemoOptions {
@@ -63,6 +68,7 @@ impl Default for DemoOptions {
                 formats: Vec::new(),
                 ..SurfaceSpec::default()
             },
+            mesh: None,
         }
     }
 }
@@ -79,7 +85,8 @@ pub fn phantom_model_spec(truth: &Truth) -> ModelSpec {
 /// Runs the demo into `out` with the default options: `phantom/` (slice, labels, truth,
 /// spec), `segmentation/` (contours.json, overlay.png), `accuracy.json`, and the model:
 /// `model.json`, `surfaces/`, `axis.png`, `features.png`, `section.png`, `report.html`,
-/// `model_accuracy.json`.
+/// `model_accuracy.json`, and with [`DemoOptions::mesh`] the finite-element meshes and their
+/// `quality.json` under `mesh/`.
 pub fn run_demo(
     params: &PhantomParams,
     out: &Path,
@@ -149,10 +156,34 @@ pub fn run_demo_with(
             )?;
             let macc = model_accuracy(&ph.truth, &model);
             dir.write_json("model_accuracy.json", &macc)?;
+            // Like the model, a mesh that cannot be made leaves the rest of the demo standing
+            // and says why in `mesh/mesh_error.txt`.
+            let mesh = match &opts.mesh {
+                None => None,
+                Some(spec) => Some(match mesh_model(&model, spec) {
+                    Ok(r) => {
+                        write_mesh_files(
+                            &dir,
+                            "mesh/",
+                            &model,
+                            Path::new("../model.json"),
+                            spec,
+                            &r,
+                        )?;
+                        Ok(r)
+                    }
+                    Err(e) => {
+                        let msg = e.to_string();
+                        dir.write("mesh/mesh_error.txt", format!("{msg}\n").as_bytes())?;
+                        Err(msg)
+                    }
+                }),
+            };
             Ok(DemoModel {
                 model,
                 surfaces,
                 model_accuracy: macc,
+                mesh,
             })
         }
         Err(e) => {

@@ -24,6 +24,7 @@ pub mod build;
 pub mod demo;
 pub mod error;
 pub mod figures;
+pub mod gmsh;
 pub mod mesh;
 pub mod model_accuracy;
 pub mod output;

@@ -33,16 +33,47 @@ pub enum MeshFormat {
     Inp,
     /// FEBio 4.0 input file (3D only).
     Feb,
+    /// STEP AP214 of the model itself: one B-rep solid of revolution per tissue with its
+    /// exact B-spline profile (`model.step`; independent of the mesh).
+    Step,
+    /// The Gmsh .geo script of the model (`mesh.geo`: spline profiles, revolution, boolean
+    /// fragments, physical groups, the sizes of this run), to mesh it with Gmsh yourself.
+    Geo,
 }
 
 impl MeshFormat {
     /// Every format.
-    pub const ALL: [MeshFormat; 4] = [
+    pub const ALL: [MeshFormat; 6] = [
         MeshFormat::Msh,
         MeshFormat::Vtu,
         MeshFormat::Inp,
         MeshFormat::Feb,
+        MeshFormat::Step,
+        MeshFormat::Geo,
     ];
+
+    /// The formats written when none are asked for: every mesh format that applies to
+    /// `dim` (FEBio has no axisymmetric elements) and the STEP model.
+    pub fn defaults(dim: usize) -> Vec<MeshFormat> {
+        let mut v = vec![MeshFormat::Msh, MeshFormat::Vtu, MeshFormat::Inp];
+        if dim == 3 {
+            v.push(MeshFormat::Feb);
+        }
+        v.push(MeshFormat::Step);
+        v
+    }
+
+    /// The file this format is written to.
+    pub fn file_name(self) -> &'static str {
+        match self {
+            MeshFormat::Msh => "mesh.msh",
+            MeshFormat::Vtu => "mesh.vtu",
+            MeshFormat::Inp => "mesh.inp",
+            MeshFormat::Feb => "mesh.feb",
+            MeshFormat::Step => "model.step",
+            MeshFormat::Geo => "mesh.geo",
+        }
+    }
 
     /// File extension.
     pub fn extension(self) -> &'static str {
@@ -51,6 +82,8 @@ impl MeshFormat {
             MeshFormat::Vtu => "vtu",
             MeshFormat::Inp => "inp",
             MeshFormat::Feb => "feb",
+            MeshFormat::Step => "step",
+            MeshFormat::Geo => "geo",
         }
     }
 }
@@ -63,9 +96,33 @@ impl std::str::FromStr for MeshFormat {
             "vtu" => Ok(MeshFormat::Vtu),
             "inp" => Ok(MeshFormat::Inp),
             "feb" => Ok(MeshFormat::Feb),
+            "step" | "stp" => Ok(MeshFormat::Step),
+            "geo" => Ok(MeshFormat::Geo),
             other => Err(format!(
-                "unknown mesh format `{other}` (known: msh, vtu, inp, feb)"
+                "unknown mesh format `{other}` (known: msh, vtu, inp, feb, step, geo)"
             )),
+        }
+    }
+}
+
+/// Which program makes the 3D mesh.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Mesher {
+    /// eyeforge's own: the 2D constrained Delaunay mesh revolved ([`eyeforge_mesh`]).
+    #[default]
+    Eyeforge,
+    /// Unstructured tetrahedra by the external Gmsh program ([`crate::gmsh`]).
+    Gmsh,
+}
+
+impl std::str::FromStr for Mesher {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "eyeforge" => Ok(Mesher::Eyeforge),
+            "gmsh" => Ok(Mesher::Gmsh),
+            other => Err(format!("unknown mesher `{other}` (known: eyeforge, gmsh)")),
         }
     }
 }
@@ -97,6 +154,19 @@ pub struct MeshSpec {
     pub msh_version: String,
     /// Element limit, checked on an estimate before meshing.
     pub max_elements: usize,
+    /// Who meshes in 3D.
+    #[serde(default)]
+    pub mesher: Mesher,
+    /// Gmsh is stopped after this many seconds.
+    #[serde(default = "default_gmsh_timeout")]
+    pub gmsh_timeout_s: f64,
+    /// The gmsh executable or pip script (default: `EYEFORGE_GMSH`, else `gmsh` on `PATH`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gmsh: Option<PathBuf>,
+}
+
+fn default_gmsh_timeout() -> f64 {
+    600.0
 }
 
 impl Default for MeshSpec {
@@ -114,6 +184,9 @@ impl Default for MeshSpec {
             formats: None,
             msh_version: "4.1".into(),
             max_elements: 20_000_000,
+            mesher: Mesher::Eyeforge,
+            gmsh_timeout_s: default_gmsh_timeout(),
+            gmsh: None,
         }
     }
 }
@@ -150,8 +223,7 @@ impl MeshSpec {
     pub fn formats(&self) -> Vec<MeshFormat> {
         match &self.formats {
             Some(f) => f.clone(),
-            None if self.dim == 2 => vec![MeshFormat::Msh, MeshFormat::Vtu, MeshFormat::Inp],
-            None => MeshFormat::ALL.to_vec(),
+            None => MeshFormat::defaults(self.dim),
         }
     }
 
@@ -177,7 +249,19 @@ impl MeshSpec {
             );
         }
         if self.formats().is_empty() {
-            return usage("--formats: give at least one of msh, vtu, inp, feb".into());
+            return usage("--formats: give at least one of msh, vtu, inp, feb, step, geo".into());
+        }
+        if self.mesher == Mesher::Gmsh && (self.dim != 3 || self.wedges || self.sector_deg != 360.0)
+        {
+            return usage(
+                "--mesher gmsh makes full 3D tetrahedral meshes: use it without --dim 2, --elements wedge or --sector".into(),
+            );
+        }
+        if !(self.gmsh_timeout_s.is_finite() && self.gmsh_timeout_s > 0.0) {
+            return usage(format!(
+                "--gmsh-timeout: {} must be finite and > 0 s",
+                self.gmsh_timeout_s
+            ));
         }
         self.opt2()
             .validate(None)
@@ -316,12 +400,15 @@ struct BoundaryRow {
     nodes: usize,
 }
 
-/// Writes the requested mesh files of `result` and `quality.json` into `out`.
+/// Writes the requested mesh files of `result` and `quality.json` into `out`, each name
+/// prefixed with `prefix` (e.g. `mesh/`).
 ///
 /// # Errors
 /// I/O errors.
 pub fn write_mesh_files(
     out: &OutputDir,
+    prefix: &str,
+    model: &Model,
     model_path: &Path,
     spec: &MeshSpec,
     result: &MeshResult,
@@ -329,8 +416,30 @@ pub fn write_mesh_files(
     let mut files = Vec::new();
     let mesh = &result.mesh;
     for f in spec.formats() {
-        let name = format!("mesh.{}", f.extension());
+        let name = format!("{prefix}{}", f.file_name());
         match f {
+            MeshFormat::Step => {
+                let mut buf = Vec::new();
+                eyeforge_cad::write_step(model, &mut buf).map_err(|e| {
+                    Error::io(
+                        out.target().join(&name),
+                        std::io::Error::other(e.to_string()),
+                    )
+                })?;
+                out.write(&name, &buf)?;
+            }
+            MeshFormat::Geo if out.path().join(&name).is_file() => {} // written by the gmsh run
+            MeshFormat::Geo => {
+                let (opt, _) = crate::gmsh::geo_options(model, spec);
+                let mut buf = Vec::new();
+                eyeforge_cad::write_geo(model, &opt, &mut buf).map_err(|e| {
+                    Error::io(
+                        out.target().join(&name),
+                        std::io::Error::other(e.to_string()),
+                    )
+                })?;
+                out.write(&name, &buf)?;
+            }
             MeshFormat::Msh if spec.msh_version == "2.2" => {
                 out.write_with(&name, |w| write::write_msh22(mesh, w))?
             }
@@ -360,8 +469,9 @@ pub fn write_mesh_files(
         seconds_3d: result.seconds_3d,
         warnings: &mesh.warnings,
     };
-    out.write_json("quality.json", &q)?;
-    files.push("quality.json".into());
+    let name = format!("{prefix}quality.json");
+    out.write_json(&name, &q)?;
+    files.push(name);
     Ok(files)
 }
 
@@ -373,9 +483,33 @@ pub fn write_mesh_files(
 pub fn run_file(model_path: &Path, out_dir: &Path, spec: &MeshSpec) -> Result<MeshOutput> {
     spec.validate()?;
     let model = read_model(model_path)?;
-    let result = mesh_model(&model, spec).map_err(|e| mesh_error(model_path, e))?;
-    let out = OutputDir::create(out_dir)?;
-    let files = write_mesh_files(&out, model_path, spec, &result)?;
+    // Check that the model can be exported before meshing (the STEP and .geo need exact
+    // profiles), so a bad model fails fast and says so.
+    if spec.formats().contains(&MeshFormat::Step) || spec.mesher == Mesher::Gmsh {
+        eyeforge_cad::profile::tissue_profiles(&model)
+            .map_err(|e| Error::Usage(format!("{}: {e}", model_path.display())))?;
+    }
+    let (out, result) = match spec.mesher {
+        Mesher::Eyeforge => {
+            let result = mesh_model(&model, spec).map_err(|e| mesh_error(model_path, e))?;
+            (OutputDir::create(out_dir)?, result)
+        }
+        Mesher::Gmsh => {
+            let out = OutputDir::create(out_dir)?;
+            let result = crate::gmsh::mesh_with_gmsh(
+                &model,
+                model_path,
+                spec,
+                out.path(),
+                std::time::Duration::from_secs_f64(spec.gmsh_timeout_s),
+            )?;
+            if !spec.formats().contains(&MeshFormat::Geo) {
+                let _ = std::fs::remove_file(out.path().join(MeshFormat::Geo.file_name()));
+            }
+            (out, result)
+        }
+    };
+    let files = write_mesh_files(&out, "", &model, model_path, spec, &result)?;
     let dir = out.commit()?;
     Ok(MeshOutput { dir, files, result })
 }
@@ -385,6 +519,9 @@ pub fn run_file(model_path: &Path, out_dir: &Path, spec: &MeshSpec) -> Result<Me
 pub struct BenchRow {
     /// Case label (model name).
     pub case: String,
+    /// `eyeforge` or `gmsh`.
+    #[serde(default)]
+    pub mesher: String,
     /// Global size, mm.
     pub size: f64,
     /// Seconds for the 2D mesh.
@@ -419,8 +556,14 @@ pub fn bench_case(
     spec: &MeshSpec,
 ) -> std::result::Result<BenchRow, MeshError> {
     let r = mesh_model(model, spec)?;
-    Ok(BenchRow {
+    Ok(bench_row(case, "eyeforge", spec, &r))
+}
+
+/// The bench row of a mesh result (from either mesher).
+pub fn bench_row(case: &str, mesher: &str, spec: &MeshSpec, r: &MeshResult) -> BenchRow {
+    BenchRow {
         case: case.to_string(),
+        mesher: mesher.to_string(),
         size: spec.size,
         seconds_2d: r.seconds_2d,
         seconds_3d: r.seconds_3d,
@@ -440,40 +583,61 @@ pub fn bench_case(
             .filter_map(|t| t.volume_error)
             .fold(0.0, |a: f64, b| a.max(b.abs())),
         peak_rss_bytes: 0,
-    })
+    }
 }
 
-/// Formats bench rows as a table.
+/// Formats bench rows as a Markdown table (one row per mesher and size; `total s` is 2D + 3D
+/// for eyeforge and the wall time of the Gmsh process for Gmsh), followed by the ratio of
+/// Gmsh's time to eyeforge's at each size where both ran.
 pub fn bench_table(rows: &[BenchRow]) -> String {
-    let mut s = format!(
-        "{:<10} {:>6} {:>9} {:>9} {:>11} {:>10} {:>10} {:>9} {:>8} {:>9} {:>9}\n",
-        "case",
-        "size",
-        "2D s",
-        "3D s",
-        "elements",
-        "nodes",
-        "Mel/s 3D",
-        "min dih",
-        "aspect",
-        "vol err%",
-        "peak MB"
+    let mut s = String::from(
+        "| case | mesher | size mm | 2D s | 3D s | total s | elements | nodes | Mel/s 3D | min dihedral ° | worst aspect | max vol. err % | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
+        let mb = if r.peak_rss_bytes > 0 {
+            format!("{:.0}", r.peak_rss_bytes as f64 / 1e6)
+        } else {
+            "n/a".into()
+        };
         s.push_str(&format!(
-            "{:<10} {:>6} {:>9.3} {:>9.3} {:>11} {:>10} {:>10.2} {:>9.2} {:>8.2} {:>9.4} {:>9.1}\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {} |\n",
             r.case,
+            if r.mesher.is_empty() { "eyeforge" } else { &r.mesher },
             r.size,
             r.seconds_2d,
             r.seconds_3d,
+            r.seconds_2d + r.seconds_3d,
             r.elements,
             r.nodes,
             r.elements_per_second_3d / 1e6,
             r.min_dihedral_deg,
             r.worst_aspect_ratio,
             100.0 * r.worst_volume_error,
-            r.peak_rss_bytes as f64 / 1e6
+            mb
         ));
+    }
+    let mut ratios = Vec::new();
+    for e in rows.iter().filter(|r| r.mesher != "gmsh") {
+        if let Some(g) = rows
+            .iter()
+            .find(|g| g.mesher == "gmsh" && g.size == e.size && g.case == e.case)
+        {
+            let te = e.seconds_2d + e.seconds_3d;
+            let tg = g.seconds_2d + g.seconds_3d;
+            ratios.push(format!(
+                "size {} mm: gmsh / eyeforge time {:.1}x, elements per second {:.1}x",
+                e.size,
+                tg / te.max(1e-12),
+                (e.elements as f64 / te.max(1e-12)) / (g.elements as f64 / tg.max(1e-12))
+            ));
+        }
+    }
+    if !ratios.is_empty() {
+        s.push('\n');
+        for r in ratios {
+            s.push_str(&r);
+            s.push('\n');
+        }
     }
     s
 }

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use eyeforge_pipeline::mesh::{run_file, MeshSpec};
+use eyeforge_pipeline::mesh::{run_file, MeshSpec, Mesher};
 use eyeforge_pipeline::model::{schematic, SchematicEye};
 use serde_json::Value;
 
@@ -106,6 +106,24 @@ fn meshio_and_gmsh_read_every_export() {
             },
         ),
     ];
+    // The same checks on Gmsh's unstructured tetrahedra read back by eyeforge (the pip gmsh
+    // of the interop venv), one thin layer so that the run stays short.
+    let gmsh = py.with_file_name("gmsh");
+    let mut cases = cases.to_vec();
+    if gmsh.is_file() {
+        cases.push((
+            "gmsh",
+            MeshSpec {
+                size: 1.5,
+                layers: 1,
+                mesher: Mesher::Gmsh,
+                gmsh: Some(gmsh),
+                ..Default::default()
+            },
+        ));
+    } else if std::env::var("EYEFORGE_REQUIRE_INTEROP").as_deref() == Ok("1") {
+        panic!("no gmsh next to {}", py.display());
+    }
     for (name, spec) in cases {
         let dir = tmp.path().join(name);
         let out = run_file(&model_path, &dir, &spec).unwrap();
@@ -210,6 +228,19 @@ fn meshio_and_gmsh_read_every_export() {
             for r in ["meshio_msh", "meshio_vtu"] {
                 for t in &model.tissues {
                     let got = v[r]["tissue_measure"][&t.name].as_f64().unwrap();
+                    if spec.mesher == Mesher::Gmsh {
+                        // Gmsh's own sizing decides how close it gets to the Pappus volume
+                        // (the bench reports it); here the readers must see the volumes
+                        // eyeforge's report gives for the mesh it read back.
+                        let want = report.tissues.iter().find(|q| q.name == t.name).unwrap();
+                        assert!(
+                            ((got - want.volume_mm3) / want.volume_mm3).abs() < 1e-6,
+                            "{name} {r} {}: {got} vs {}",
+                            t.name,
+                            want.volume_mm3
+                        );
+                        continue;
+                    }
                     let want = t.volume_mm3 * spec.sector_deg / 360.0;
                     assert!(
                         ((got - want) / want).abs() < 0.01,

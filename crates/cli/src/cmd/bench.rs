@@ -71,12 +71,20 @@ enum What {
         /// Global sizes, mm.
         #[arg(long, value_delimiter = ',', default_values_t = [1.0, 0.5, 0.25])]
         sizes: Vec<f64>,
-        /// Model: `navarro` (the schematic eye) or a model.json path (e.g. the demo's).
-        #[arg(long, default_value = "navarro")]
+        /// Model: `demo` (the model the demo builds from its default phantom), `navarro` (the
+        /// schematic eye) or a model.json path.
+        #[arg(long, default_value = "demo")]
         model: String,
         /// Timed runs per size (medians reported).
         #[arg(long, default_value_t = 3)]
         runs: usize,
+        /// Also mesh with Gmsh (same .geo sizes, thin-layer rule included) side by side:
+        /// `auto` when gmsh is found (EYEFORGE_GMSH or PATH), `on`, `off`.
+        #[arg(long, default_value = "auto", value_parser = clap::builder::PossibleValuesParser::new(["auto", "on", "off"]))]
+        gmsh: String,
+        /// Timed Gmsh runs per size (medians reported).
+        #[arg(long, default_value_t = 1)]
+        gmsh_runs: usize,
         /// 3D element type.
         #[arg(long, default_value = "tet", value_parser = clap::builder::PossibleValuesParser::new(["tet", "wedge"]))]
         elements: String,
@@ -102,6 +110,9 @@ enum What {
         /// Polynomial order.
         #[arg(long, default_value_t = 1)]
         order: usize,
+        /// `eyeforge` or `gmsh`.
+        #[arg(long, default_value = "eyeforge")]
+        mesher: String,
     },
     /// Mass-spring simulation: steps/s and real-time factor per integrator (420-vertex lens and
     /// a large lens surface, 1 ms step).
@@ -149,13 +160,16 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             sizes,
             model,
             runs,
+            gmsh,
+            gmsh_runs,
             elements,
             order,
             json,
         } => bench_mesh(
             &sizes,
             &model,
-            runs.max(1),
+            (runs.max(1), gmsh_runs.max(1)),
+            &gmsh,
             elements == "wedge",
             order,
             json,
@@ -165,7 +179,8 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             size,
             wedges,
             order,
-        } => run_mesh(&model, size, wedges, order),
+            mesher,
+        } => run_mesh(&model, size, wedges, order, &mesher),
         What::Simulate {
             runs,
             big,
@@ -204,19 +219,40 @@ fn bench_model(model: &str) -> Result<(String, eyeforge_pipeline::model::Model)>
     Ok((name, m))
 }
 
-fn run_mesh(model: &str, size: f64, wedges: bool, order: usize) -> Result<()> {
+fn run_mesh(model: &str, size: f64, wedges: bool, order: usize, mesher: &str) -> Result<()> {
     let (case, m) = bench_model(model)?;
+    let mesher: eyeforge_pipeline::mesh::Mesher =
+        mesher.parse().map_err(eyeforge_pipeline::Error::Usage)?;
     let spec = eyeforge_pipeline::mesh::MeshSpec {
         size,
         wedges,
         order,
         // The estimate before meshing is conservative; the bench measures, not guards.
         max_elements: 60_000_000,
+        mesher,
         ..Default::default()
     };
-    let mut row = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
-        .map_err(|e| eyeforge_pipeline::Error::Usage(format!("{model}: {e}")))?;
-    row.peak_rss_bytes = peak_rss_bytes().unwrap_or(0);
+    let mut row = match mesher {
+        eyeforge_pipeline::mesh::Mesher::Eyeforge => {
+            let mut r = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
+                .map_err(|e| eyeforge_pipeline::Error::Usage(format!("{model}: {e}")))?;
+            r.peak_rss_bytes = peak_rss_bytes().unwrap_or(0);
+            r
+        }
+        eyeforge_pipeline::mesh::Mesher::Gmsh => {
+            let dir = tempfile::tempdir()?;
+            let r = eyeforge_pipeline::gmsh::mesh_with_gmsh(
+                &m,
+                std::path::Path::new(model),
+                &spec,
+                dir.path(),
+                std::time::Duration::from_secs(3600),
+            )?;
+            // Gmsh's memory is that of its own process, not ours: not measured here.
+            eyeforge_pipeline::mesh::bench_row(&case, "gmsh", &spec, &r)
+        }
+    };
+    row.mesher = format!("{mesher:?}").to_lowercase();
     println!("{}", serde_json::to_string(&row)?);
     Ok(())
 }
@@ -224,46 +260,96 @@ fn run_mesh(model: &str, size: f64, wedges: bool, order: usize) -> Result<()> {
 fn bench_mesh(
     sizes: &[f64],
     model: &str,
-    runs: usize,
+    (runs, gmsh_runs): (usize, usize),
+    gmsh: &str,
     wedges: bool,
     order: usize,
     json: Option<PathBuf>,
 ) -> Result<()> {
     use eyeforge_pipeline::mesh::{bench_table, BenchRow};
     let exe = std::env::current_exe()?;
+    // The demo's model is built once, here, and handed to every timed child as a file.
+    let demo_dir = tempfile::tempdir()?;
+    let model_arg = if model == "demo" {
+        let out = demo_dir.path().join("demo");
+        eyeforge_pipeline::demo::run_demo(
+            &eyeforge_pipeline::phantom_gen::PhantomParams::default(),
+            &out,
+            &mut |_| eyeforge_pipeline::levelset::Control::Continue,
+        )?;
+        let p = out.join("model.json");
+        if !p.is_file() {
+            bail!("the demo built no model (see {})", out.display());
+        }
+        p.display().to_string()
+    } else {
+        model.to_string()
+    };
+    let with_gmsh = match gmsh {
+        "off" => false,
+        "on" => {
+            eyeforge_pipeline::gmsh::find_gmsh(None)?;
+            true
+        }
+        _ => match eyeforge_pipeline::gmsh::find_gmsh(None) {
+            Ok(_) => true,
+            Err(e) => {
+                eprintln!("note: no side-by-side Gmsh rows: {e}");
+                false
+            }
+        },
+    };
     let mut rows = Vec::new();
     for &size in sizes {
-        let mut got: Vec<BenchRow> = Vec::new();
-        for _ in 0..runs {
-            let mut cmd = Command::new(&exe);
-            cmd.args(["bench", "run-mesh", "--model", model, "--size"])
-                .arg(size.to_string())
-                .args(["--order", &order.to_string()]);
-            if wedges {
-                cmd.arg("--wedges");
-            }
-            let out = cmd.output().context("running the timed child process")?;
-            if !out.status.success() {
-                bail!(
-                    "timed run failed: {}",
-                    String::from_utf8_lossy(&out.stderr).trim()
-                );
-            }
-            got.push(serde_json::from_slice(&out.stdout).context("reading the child's row")?);
-        }
-        let med = |f: &dyn Fn(&BenchRow) -> f64| {
-            let mut v: Vec<f64> = got.iter().map(f).collect();
-            median(&mut v)
+        let meshers: &[(&str, usize)] = if with_gmsh && !wedges {
+            &[("eyeforge", 0), ("gmsh", 1)]
+        } else {
+            &[("eyeforge", 0)]
         };
-        let mut row = got[0].clone();
-        row.seconds_2d = med(&|r| r.seconds_2d);
-        row.seconds_3d = med(&|r| r.seconds_3d);
-        row.elements_per_second_3d = row.elements as f64 / row.seconds_3d.max(1e-12);
-        row.peak_rss_bytes = med(&|r| r.peak_rss_bytes as f64) as u64;
-        rows.push(row);
+        for &(mesher, which) in meshers {
+            let n = if which == 0 { runs } else { gmsh_runs };
+            let mut got: Vec<BenchRow> = Vec::new();
+            for _ in 0..n {
+                let mut cmd = Command::new(&exe);
+                cmd.args(["bench", "run-mesh", "--model", &model_arg, "--size"])
+                    .arg(size.to_string())
+                    .args(["--order", &order.to_string(), "--mesher", mesher]);
+                if wedges {
+                    cmd.arg("--wedges");
+                }
+                let out = cmd.output().context("running the timed child process")?;
+                if !out.status.success() {
+                    bail!(
+                        "timed {mesher} run failed: {}",
+                        String::from_utf8_lossy(&out.stderr).trim()
+                    );
+                }
+                got.push(serde_json::from_slice(&out.stdout).context("reading the child's row")?);
+            }
+            let med = |f: &dyn Fn(&BenchRow) -> f64| {
+                let mut v: Vec<f64> = got.iter().map(f).collect();
+                median(&mut v)
+            };
+            let mut row = got[0].clone();
+            row.case = if model == "demo" {
+                "demo".into()
+            } else {
+                row.case
+            };
+            row.seconds_2d = med(&|r| r.seconds_2d);
+            row.seconds_3d = med(&|r| r.seconds_3d);
+            row.elements_per_second_3d = row.elements as f64 / row.seconds_3d.max(1e-12);
+            row.peak_rss_bytes = med(&|r| r.peak_rss_bytes as f64) as u64;
+            eprintln!(
+                "{mesher} {size} mm: {} elements, {:.3} s",
+                row.elements,
+                row.seconds_2d + row.seconds_3d
+            );
+            rows.push(row);
+        }
     }
     println!(
-        "eyeforge mesh benchmark ({} {}, order {order}; median of {runs} runs, each in a fresh process):",
+        "eyeforge mesh benchmark ({} {}, order {order}; eyeforge: median of {runs} runs, gmsh: median of {gmsh_runs}, each in a fresh process):",
         model,
         if wedges { "wedges" } else { "tetrahedra" }
     );

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use eyeforge_pipeline::build::{plan_file, run, write_build};
+use eyeforge_pipeline::mesh::{mesh_model, write_mesh_files, MeshSpec};
 use eyeforge_pipeline::output::OutputDir;
 use eyeforge_pipeline::segment::RunOptions;
 
@@ -28,6 +29,11 @@ pub struct Args {
     /// Refuse images above this many pixels (default 200 million, or the spec's max_pixels).
     #[arg(long)]
     max_pixels: Option<u64>,
+    /// Also mesh the model for finite-element analysis at this global element size (mm):
+    /// mesh/ gets mesh.msh, .vtu, .inp, .feb, model.step and quality.json (the options of
+    /// `eyeforge mesh` at their defaults; use `eyeforge mesh model.json` for the others).
+    #[arg(long, value_name = "MM")]
+    mesh_size: Option<f64>,
 }
 
 /// Runs `eyeforge build`.
@@ -39,6 +45,15 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             ))
             .into());
         }
+    }
+    let mesh_spec = a.mesh_size.map(|size| MeshSpec {
+        size,
+        ..MeshSpec::default()
+    });
+    if let Some(m) = &mesh_spec {
+        m.validate().map_err(|e| {
+            eyeforge_pipeline::Error::Usage(e.to_string().replace("--size", "--mesh-size"))
+        })?;
     }
     let mut plan = plan_file(&a.spec, a.max_pixels)?;
     if let Some(e) = a.max_edge_mm {
@@ -56,6 +71,33 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let rgb = plan.segment.image.to_rgb8();
     let title = format!("eyeforge build of {}", a.spec.display());
     let files = write_build(&dir, "", &rgb, &built, &plan.surfaces, &title)?;
+    let mesh = match &mesh_spec {
+        Some(spec) => {
+            let r = mesh_model(&built.model, spec).map_err(|e| {
+                if e.is_bad_input() {
+                    eyeforge_pipeline::Error::Usage(format!(
+                        "{}: the model cannot be meshed: {e}",
+                        a.spec.display()
+                    ))
+                } else {
+                    eyeforge_pipeline::Error::Io {
+                        path: a.out.join("mesh"),
+                        source: std::io::Error::other(e.to_string()),
+                    }
+                }
+            })?;
+            write_mesh_files(
+                &dir,
+                "mesh/",
+                &built.model,
+                std::path::Path::new("../model.json"),
+                spec,
+                &r,
+            )?;
+            Some(r)
+        }
+        None => None,
+    };
     let out = dir.commit()?;
     if !quiet {
         let m = &built.model;
@@ -66,6 +108,14 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             if let Some(v) = v {
                 println!("{name:<28} {v:>9.4} mm");
             }
+        }
+        if let Some(r) = &mesh {
+            print!("{}", r.report.table());
+            println!(
+                "mesh (mesh/): {} elements, {} nodes",
+                r.mesh.num_elements(),
+                r.mesh.nodes.len()
+            );
         }
         let tri: usize = files.iter().map(|f| f.triangles).sum();
         println!(

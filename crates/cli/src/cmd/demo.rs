@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use eyeforge_pipeline::build::SurfaceSpec;
 use eyeforge_pipeline::demo::DemoOptions;
+use eyeforge_pipeline::mesh::MeshSpec;
 
 use super::phantom::PhantomOpts;
 use crate::progress::SegmentProgress;
@@ -21,6 +22,12 @@ pub struct Args {
     /// Leave out the model's surfaces (STL, OBJ, PLY per tissue under surfaces/).
     #[arg(long)]
     no_surfaces: bool,
+    /// Global element size of the model's finite-element mesh (under mesh/), mm.
+    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    mesh_size: f64,
+    /// Leave out the finite-element mesh (mesh/: msh, vtu, inp, feb, STEP, quality.json).
+    #[arg(long)]
+    no_mesh: bool,
     #[command(flatten)]
     phantom: PhantomOpts,
 }
@@ -37,7 +44,16 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                 Vec::new()
             },
         },
+        mesh: (!a.no_mesh).then(|| MeshSpec {
+            size: a.mesh_size,
+            ..MeshSpec::default()
+        }),
     };
+    if let Some(m) = &opts.mesh {
+        m.validate().map_err(|e| {
+            eyeforge_pipeline::Error::Usage(e.to_string().replace("--size", "--mesh-size"))
+        })?;
+    }
     let report =
         eyeforge_pipeline::demo::run_demo_with(&a.phantom.params(), &a.out, &opts, &mut |ev| {
             progress.on_event(ev)
@@ -93,6 +109,22 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                         r.required,
                         if r.passed { "" } else { " (not met)" }
                     );
+                }
+                match &dm.mesh {
+                    None => {}
+                    Some(Ok(r)) => {
+                        println!();
+                        println!(
+                            "mesh (mesh/): {} elements, {} nodes, {:.2} s",
+                            r.mesh.num_elements(),
+                            r.mesh.nodes.len(),
+                            r.seconds_2d + r.seconds_3d
+                        );
+                        print!("{}", r.report.table());
+                    }
+                    Some(Err(e)) => eprintln!(
+                        "warning: the mesh could not be made (see mesh/mesh_error.txt): {e}"
+                    ),
                 }
                 println!(
                     "{} of {} measurements within tolerance; written to {}",

@@ -1,6 +1,7 @@
 //! `eyeforge mesh MODEL.json --out DIR [options]`: finite-element meshes of a model
-//! (2D axisymmetric or 3D by revolution) in Gmsh, VTK, Abaqus and FEBio formats, with a
-//! per-tissue quality report (printed and written as quality.json).
+//! (2D axisymmetric or 3D by revolution, or unstructured tetrahedra by an installed Gmsh) in
+//! Gmsh, VTK, Abaqus and FEBio formats, the model as STEP solids, with a per-tissue quality
+//! report (printed and written as quality.json).
 
 use std::path::PathBuf;
 
@@ -13,7 +14,7 @@ use eyeforge_pipeline::Error;
 pub struct Args {
     /// The model (model.json of `eyeforge build` or `eyeforge schematic`).
     model: PathBuf,
-    /// Output directory (mesh.msh, mesh.vtu, mesh.inp, mesh.feb, quality.json).
+    /// Output directory (mesh.msh, mesh.vtu, mesh.inp, mesh.feb, model.step, quality.json).
     #[arg(long)]
     out: PathBuf,
     /// Global element size, mm.
@@ -43,7 +44,8 @@ pub struct Args {
     /// Revolved angle, degrees (360: full eye; less: a sector for cyclic symmetry).
     #[arg(long, value_name = "DEG", default_value_t = 360.0)]
     sector: f64,
-    /// Formats, comma separated (default: msh,vtu,inp,feb; without feb in 2D).
+    /// Formats, comma separated: msh, vtu, inp, feb, step (the model's B-rep solids), geo (the
+    /// Gmsh script). Default: msh,vtu,inp,feb,step; without feb in 2D.
     #[arg(long, value_delimiter = ',')]
     formats: Option<Vec<String>>,
     /// Gmsh MSH version.
@@ -52,6 +54,17 @@ pub struct Args {
     /// Largest number of elements (estimated before meshing).
     #[arg(long, value_name = "N", default_value_t = 20_000_000)]
     max_elements: usize,
+    /// Who makes the 3D mesh: `eyeforge` (the 2D mesh revolved) or `gmsh` (unstructured
+    /// tetrahedra by the external Gmsh on eyeforge's .geo; found as EYEFORGE_GMSH or `gmsh`
+    /// on PATH).
+    #[arg(long, default_value = "eyeforge", value_parser = clap::builder::PossibleValuesParser::new(["eyeforge", "gmsh"]))]
+    mesher: String,
+    /// Stop Gmsh after this many seconds.
+    #[arg(long, value_name = "S", default_value_t = 600.0)]
+    gmsh_timeout: f64,
+    /// The gmsh executable or pip `gmsh` script (default: EYEFORGE_GMSH, else PATH).
+    #[arg(long, value_name = "PATH")]
+    gmsh: Option<PathBuf>,
 }
 
 /// Runs `eyeforge mesh`.
@@ -91,6 +104,9 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         formats,
         msh_version: a.msh_version.clone(),
         max_elements: a.max_elements,
+        mesher: a.mesher.parse().map_err(Error::Usage)?,
+        gmsh_timeout_s: a.gmsh_timeout,
+        gmsh: a.gmsh.clone(),
     };
     let out = run_file(&a.model, &a.out, &spec)?;
     if !quiet {
