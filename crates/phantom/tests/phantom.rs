@@ -147,10 +147,34 @@ fn default_anatomy_measurements_match() {
     );
     let vd = a.axial_length - a.sclera_thickness_posterior - a.lining_thickness - 0.55 - 3.05 - 4.0;
     near(m.vitreous_depth, vd, 0.01, "vitreous depth");
-    near(m.cornea_anterior_radius, 7.8, 0.04, "cornea R ant");
-    near(m.cornea_posterior_radius, 6.5, 0.04, "cornea R post");
-    near(m.lens_anterior_radius, 10.2, 0.06, "lens R ant");
-    near(m.lens_posterior_radius, -6.0, 0.04, "lens R post");
+    // The radii are the best-fit sphere over the central 3 mm (the keratometric definition,
+    // eyeforge_core::fit): for the aspheric surfaces that is the same fit on the exact conic
+    // `z = r² / (R (1 + √(1 − (1 + Q) r²/R²)))`, not the apex radius.
+    let conic_fit = |radius: f64, q: f64| {
+        let pts: Vec<eyeforge_core::Point2> = (0..=60)
+            .map(|i| {
+                let r = -1.5 + 3.0 * i as f64 / 60.0;
+                let sag = r * r
+                    / (radius.abs() * (1.0 + (1.0 - (1.0 + q) * r * r / (radius * radius)).sqrt()));
+                eyeforge_core::Point2::new(r, sag * radius.signum())
+            })
+            .collect();
+        eyeforge_core::fit::axial_sphere_radius(&pts).unwrap()
+    };
+    let ca = conic_fit(a.cornea_anterior_radius, a.cornea_anterior_asphericity);
+    let cp = conic_fit(a.cornea_posterior_radius, a.cornea_posterior_asphericity);
+    let la = conic_fit(a.lens_anterior_radius, a.lens_anterior_asphericity);
+    let lp = conic_fit(a.lens_posterior_radius, a.lens_posterior_asphericity);
+    // The fit of the sampled surfaces stays near the apex radius...
+    assert!(
+        (la - 10.2).abs() < 0.3 && (lp + 6.0).abs() < 0.2,
+        "{la} {lp}"
+    );
+    // ...and the truth equals the fit of the exact conic.
+    near(m.cornea_anterior_radius, ca, 0.04, "cornea R ant");
+    near(m.cornea_posterior_radius, cp, 0.04, "cornea R post");
+    near(m.lens_anterior_radius, la, 0.06, "lens R ant");
+    near(m.lens_posterior_radius, lp, 0.04, "lens R post");
     assert_eq!(ph.truth.anatomy, a);
 }
 

@@ -85,6 +85,10 @@ enum What {
         /// Timed Gmsh runs per size (medians reported).
         #[arg(long, default_value_t = 1)]
         gmsh_runs: usize,
+        /// Sizes meshed by Gmsh too (default: all of --sizes; Gmsh takes minutes per size on
+        /// the demo model).
+        #[arg(long, value_delimiter = ',')]
+        gmsh_sizes: Option<Vec<f64>>,
         /// 3D element type.
         #[arg(long, default_value = "tet", value_parser = clap::builder::PossibleValuesParser::new(["tet", "wedge"]))]
         elements: String,
@@ -162,11 +166,13 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             runs,
             gmsh,
             gmsh_runs,
+            gmsh_sizes,
             elements,
             order,
             json,
         } => bench_mesh(
             &sizes,
+            gmsh_sizes.as_deref(),
             &model,
             (runs.max(1), gmsh_runs.max(1)),
             &gmsh,
@@ -259,6 +265,7 @@ fn run_mesh(model: &str, size: f64, wedges: bool, order: usize, mesher: &str) ->
 
 fn bench_mesh(
     sizes: &[f64],
+    gmsh_sizes: Option<&[f64]>,
     model: &str,
     (runs, gmsh_runs): (usize, usize),
     gmsh: &str,
@@ -301,7 +308,8 @@ fn bench_mesh(
     };
     let mut rows = Vec::new();
     for &size in sizes {
-        let meshers: &[(&str, usize)] = if with_gmsh && !wedges {
+        let gmsh_here = gmsh_sizes.is_none_or(|g| g.contains(&size));
+        let meshers: &[(&str, usize)] = if with_gmsh && gmsh_here && !wedges {
             &[("eyeforge", 0), ("gmsh", 1)]
         } else {
             &[("eyeforge", 0)]

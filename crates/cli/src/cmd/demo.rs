@@ -22,8 +22,10 @@ pub struct Args {
     /// Leave out the model's surfaces (STL, OBJ, PLY per tissue under surfaces/).
     #[arg(long)]
     no_surfaces: bool,
-    /// Global element size of the model's finite-element mesh (under mesh/), mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    /// Global element size of the model's finite-element mesh (under mesh/), mm (thin layers
+    /// get 3 elements through their thickness whatever the size: about 0.6 M tetrahedra and
+    /// 140 MB of mesh files at 1 mm).
+    #[arg(long, value_name = "MM", default_value_t = 1.0)]
     mesh_size: f64,
     /// Leave out the finite-element mesh (mesh/: msh, vtu, inp, feb, STEP, quality.json).
     #[arg(long)]
