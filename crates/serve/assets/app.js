@@ -10,7 +10,7 @@ const S = {
   id: null, info: null, img: null, view: { s: 1, x: 0, y: 0 },
   contours: {}, live: null, overlay: null, drag: null, poly: [], preview: null,
   frames: 0, firstFrameAt: null, lastDone: null, viewer: null, tissueColours: {},
-  lastEdit: null, ws: null, running: false,
+  lastEdit: null, ws: null, running: false, mesh: null, sim: null, simViewer: null, simDrag: null,
 };
 window.__wb = S; // for the end-to-end test
 
@@ -43,6 +43,7 @@ async function openSession(body) {
 async function adopt(info) {
   if (S.ws) { S.ws.close(); S.ws = null; }
   Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null });
+  clearMesh(""); stopSimView();
   $("session-label").textContent = `session ${info.id.slice(0, 8)}… ${describeOrigin(info.origin)}`;
   for (const [a, f] of [["dl-model", "model.json"], ["dl-report", "report.html"], ["dl-spec", "spec.toml"], ["dl-features", "features.json"]]) $(a).href = sp("/" + f);
   refreshStructures();
@@ -116,13 +117,18 @@ async function addShape(shape) {
 
 // ---------- segmentation stream ----------
 function connectWs() {
+  if (S.ws && S.ws.readyState <= 1) return wsOpen(S.ws);
   const proto = location.protocol === "https:" ? "wss" : "ws";
   const ws = new WebSocket(`${proto}://${location.host}${sp("/ws")}`);
   S.ws = ws;
   ws.onmessage = ev => onEvent(JSON.parse(ev.data));
+  return wsOpen(ws);
 }
+function wsOpen(ws) { return ws.readyState === 1 ? Promise.resolve() : new Promise(r => ws.addEventListener("open", r, { once: true })); }
 function setRunning(r) { S.running = r; $("btn-segment").disabled = r; $("btn-stop").disabled = !r; }
 function onEvent(e) {
+  if (e.type === "sim_frame") { simFrame(e); return; }
+  if (e.type === "sim_error") { msg(e.error, "err"); return; }
   if (e.type === "started") {
     S.live = { structure: e.structure, contours: [] };
     S.total = e.total; S.index = e.index;
@@ -153,7 +159,7 @@ function progress(f, text) { $("progress").style.width = (100 * f).toFixed(1) + 
 
 async function segment() {
   S.frames = 0; S.firstFrameAt = null; S.lastDone = null; S.contours = {};
-  if (!S.ws || S.ws.readyState !== 1) { connectWs(); await new Promise(r => S.ws.addEventListener("open", r, { once: true })); }
+  await connectWs();
   setRunning(true);
   try { await api("POST", sp("/segment")); } catch (_) { setRunning(false); }
 }
@@ -167,6 +173,7 @@ async function refreshModel() {
     for (const st of seg.structures) S.contours[st.name] = st.contours;
   }
   showMeasurements(meas);
+  clearMesh(S.mesh ? "the model changed: mesh it again" : "");
   await refreshSurfaces();
   draw();
 }
@@ -206,6 +213,7 @@ function renderTissueToggles() {
 // An edit's reply carries the new overlay and measurements; then the 3D surfaces follow.
 async function applyEdit(reply, t0) {
   S.overlay = reply.overlay;
+  if (S.mesh) clearMesh("the model changed: mesh it again");
   if (reply.measurements) showMeasurements(reply.measurements);
   draw();
   const t1 = performance.now();
@@ -235,6 +243,102 @@ async function deletePoint(p) {
 async function setAxis(apex, pole) {
   const t0 = performance.now();
   await applyEdit(await api("PUT", sp("/axis"), { apex, pole }), t0);
+}
+
+// ---------- mesh (eyeforge mesh on the server) ----------
+function clearMesh(text) {
+  S.mesh = null;
+  $("mesh-quality").querySelector("tbody").innerHTML = ""; $("mesh-files").innerHTML = "";
+  $("mesh-text").textContent = text;
+}
+async function mesh() {
+  const body = { size: Number($("mesh-size").value), order: Number($("mesh-order").value), dim: Number($("mesh-dim").value) };
+  $("btn-mesh").disabled = true; $("mesh-text").textContent = "meshing…";
+  const t0 = performance.now();
+  try { showMesh(await api("POST", sp("/mesh"), body), performance.now() - t0); }
+  catch (e) { clearMesh("not meshed: " + e.message); }
+  finally { $("btn-mesh").disabled = false; }
+}
+const fmt = (v, d) => v == null ? "—" : Number(v).toFixed(d);
+function showMesh(r, ms) {
+  clearMesh("");
+  S.mesh = r;
+  const q = r.report;
+  $("mesh-text").textContent = `${q.elements} elements (${q.kinds.join(", ")}), ${q.nodes} nodes, ${q.dim}D, size ${r.spec.size} mm; meshed in ${(r.seconds_2d + r.seconds_3d).toFixed(2)} s (${(ms / 1000).toFixed(2)} s round trip)`
+    + (r.warnings.length ? "; " + r.warnings.join("; ") : "");
+  const tb = $("mesh-quality").querySelector("tbody");
+  for (const t of q.tissues.concat([q.total])) {
+    const tr = document.createElement("tr");
+    if (t === q.total) tr.className = "total";
+    const ve = t.volume_error == null ? "—" : (100 * t.volume_error).toFixed(2) + " %";
+    tr.innerHTML = `<td class="l">${t.name}</td><td>${t.elements}</td><td>${fmt(t.min_angle_deg, 1)}</td><td>${fmt(t.max_angle_deg, 1)}</td><td>${fmt(t.worst_aspect_ratio, 2)}</td><td>${fmt(t.worst_scaled_jacobian, 3)}</td><td class="${t.inverted ? "out" : ""}">${t.inverted}</td><td>${ve}</td>`;
+    tb.appendChild(tr);
+  }
+  const box = $("mesh-files");
+  for (const f of r.files) {
+    const a = document.createElement("a"); a.href = f.url; a.download = f.name;
+    a.textContent = `${f.name} (${f.bytes < 1e6 ? (f.bytes / 1024).toFixed(0) + " KiB" : (f.bytes / 1048576).toFixed(1) + " MiB"})`;
+    box.appendChild(a);
+  }
+}
+
+// ---------- live lens (the mass-spring simulation runs on the server) ----------
+function stopSimView() {
+  S.sim = null; S.simDrag = null;
+  if (S.simViewer) { S.simViewer.marker = null; S.simViewer.setSurfaces([], {}); }
+  $("btn-sim-reset").disabled = true; $("sim-text").textContent = "";
+}
+async function startSim() {
+  $("btn-sim").disabled = true; $("sim-text").textContent = "simplifying the lens and setting up the springs…";
+  try {
+    await connectWs();
+    const r = await api("POST", sp("/sim"), {});
+    S.sim = { info: r.info, rest: r.rest, fixed: new Set(r.fixed), frames: 0, last: r.state, sent: 0 };
+    const idx = Uint32Array.from(r.triangles.flat());
+    S.simViewer.setSurfaces([{ name: r.info.tissue, pos: Float32Array.from(r.state.positions), idx }], S.tissueColours);
+    S.simViewer.marker = null; S.simViewer.draw();
+    $("btn-sim-reset").disabled = false;
+    $("sim-text").textContent = `${r.info.vertices} vertices, ${r.info.triangles} triangles (from ${r.info.simplified_from ?? r.info.vertices}), equator held (${r.info.fixed} vertices); implicit Euler, ${r.info.dt_ms} ms steps`;
+  } catch (e) { $("sim-text").textContent = "no simulation: " + e.message; }
+  finally { $("btn-sim").disabled = false; }
+}
+function simFrame(e) {
+  if (!S.sim || !S.simViewer) return;
+  S.sim.frames++; S.sim.last = e;
+  S.simViewer.updatePositions(S.sim.info.tissue, Float32Array.from(e.positions));
+  if (e.error) msg(e.error, "err");
+  $("sim-text").textContent = `t = ${e.t_ms.toFixed(0)} ms, ${e.held == null ? "nothing held" : "holding vertex " + e.held}, max displacement ${e.max_displacement_mm.toFixed(3)} mm`
+    + (e.resting ? ", at rest" : `, ${e.frames_per_second.toFixed(0)} frames/s, ${e.real_time_factor.toFixed(2)}× real time`);
+}
+function simSend(m) {
+  if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify(m));
+  else api("POST", sp("/sim/command"), m).catch(() => { });
+}
+function simDown(e) {
+  if (!S.sim || e.button !== 0) return false;
+  const r = $("sim-canvas").getBoundingClientRect();
+  const i = S.simViewer.pick(S.sim.info.tissue, e.clientX - r.left, e.clientY - r.top, 12);
+  if (i == null || S.sim.fixed.has(i)) return false;
+  const pos = S.simViewer.meshes[0].pos;
+  S.simDrag = { i, p0: [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]], sx: e.clientX, sy: e.clientY, at: 0 };
+  S.simViewer.marker = { name: S.sim.info.tissue, index: i }; S.simViewer.draw();
+  simSend({ type: "drag", vertex: i, target: S.simDrag.p0 });
+  return true;
+}
+function simMove(e) {
+  const d = S.simDrag; if (!d) return;
+  const now = performance.now(); if (now - d.at < 15) return; d.at = now;
+  let t = S.simViewer.dragTarget(d.p0, e.clientX - d.sx, e.clientY - d.sy);
+  // Keep within the server's limit around the rest position.
+  const r0 = S.sim.rest.slice(3 * d.i, 3 * d.i + 3), lim = 0.98 * S.sim.info.max_drag_mm;
+  const off = t.map((v, k) => v - r0[k]), len = Math.hypot(...off);
+  if (len > lim) t = r0.map((v, k) => v + off[k] * lim / len);
+  d.target = t; S.sim.sent++;
+  simSend({ type: "drag", vertex: d.i, target: t });
+}
+function simUp() {
+  if (!S.simDrag) return;
+  S.simDrag = null; simSend({ type: "release" });
 }
 
 // ---------- 2D canvas ----------
@@ -358,7 +462,7 @@ window.addEventListener("mouseup", () => {
   if (d.kind === "point") movePoint(d.m, d.p[0], d.p[1]);
   if (d.kind === "axis") { const a = S.overlay.axis; setAxis(a.apex, a.pole); }
 });
-window.addEventListener("resize", () => { draw(); S.viewer && S.viewer.draw(); });
+window.addEventListener("resize", () => { draw(); S.viewer && S.viewer.draw(); S.simViewer && S.simViewer.draw(); });
 
 S.draw = draw;
 
@@ -392,6 +496,11 @@ $("btn-save").onclick = async () => {
 $("btn-fit").onclick = fit;
 $("cutaway").onchange = () => { if (S.viewer) { S.viewer.cutaway = $("cutaway").checked; S.viewer.draw(); } };
 $("btn-view-reset").onclick = () => S.viewer && S.viewer.resetView();
+$("btn-mesh").onclick = mesh;
+$("btn-sim").onclick = startSim;
+$("btn-sim-reset").onclick = () => simSend({ type: "reset" });
+window.addEventListener("mousemove", simMove);
+window.addEventListener("mouseup", simUp);
 
 async function loadFiles() {
   const { files } = await api("GET", "/api/files");
@@ -400,6 +509,7 @@ async function loadFiles() {
 }
 (async function init() {
   try { S.viewer = new EyeGL.Viewer($("gl-canvas")); } catch (e) { msg("3D view: " + e.message, "err"); }
+  try { S.simViewer = new EyeGL.Viewer($("sim-canvas"), { cutaway: false, onDown: simDown }); } catch (e) { msg("simulation view: " + e.message, "err"); }
   PARAMS = await api("GET", "/api/parameters");
   for (const e of await api("GET", "/api/schematic-eyes")) { const o = document.createElement("option"); o.value = o.textContent = e; $("schematic-eye").appendChild(o); }
   await loadFiles();

@@ -1,19 +1,22 @@
 // A small WebGL 1 renderer for the model's surfaces of revolution: orbit camera, Lambert
 // shading, per-tissue colour and visibility, and a cut-away (half-space clip through the axis,
 // with the inside faces drawn darker) like Dai et al. 2010, Fig. 8f.
-// It only draws: the surfaces come from the server (Model::surfaces).
+// It only draws: the surfaces come from the server (Model::surfaces, or the live simulation's
+// streamed vertex positions). For the live simulation it also maps the mouse to a vertex and a
+// drag to a point in the plane facing the camera (pick, dragTarget).
 "use strict";
 
 const EyeGL = (() => {
   const VS = `
 attribute vec3 pos; attribute vec3 nrm;
-uniform mat4 mvp; varying vec3 vN; varying vec3 vP;
-void main() { vN = nrm; vP = pos; gl_Position = mvp * vec4(pos, 1.0); }`;
+uniform mat4 mvp; uniform float psize; varying vec3 vN; varying vec3 vP;
+void main() { vN = nrm; vP = pos; gl_Position = mvp * vec4(pos, 1.0); gl_PointSize = psize; }`;
   const FS = `
 precision mediump float;
 varying vec3 vN; varying vec3 vP;
-uniform vec3 colour; uniform vec3 light; uniform float cut; uniform vec3 cutN;
+uniform vec3 colour; uniform vec3 light; uniform float cut; uniform vec3 cutN; uniform float flat;
 void main() {
+  if (flat > 0.5) { gl_FragColor = vec4(colour, 1.0); return; }
   if (cut > 0.5 && dot(vP, cutN) > 0.0) discard;
   vec3 n = normalize(vN);
   if (!gl_FrontFacing) n = -n;
@@ -77,7 +80,7 @@ void main() {
   }
 
   class Viewer {
-    constructor(canvas) {
+    constructor(canvas, opts = {}) {
       this.canvas = canvas;
       const gl = canvas.getContext("webgl", { preserveDrawingBuffer: true, antialias: true });
       if (!gl) throw new Error("WebGL is not available");
@@ -95,15 +98,23 @@ void main() {
         pos: gl.getAttribLocation(p, "pos"), nrm: gl.getAttribLocation(p, "nrm"),
         mvp: gl.getUniformLocation(p, "mvp"), colour: gl.getUniformLocation(p, "colour"),
         light: gl.getUniformLocation(p, "light"), cut: gl.getUniformLocation(p, "cut"), cutN: gl.getUniformLocation(p, "cutN"),
+        psize: gl.getUniformLocation(p, "psize"), flat: gl.getUniformLocation(p, "flat"),
       };
-      this.meshes = []; this.cutaway = true;
+      this.meshes = []; this.cutaway = opts.cutaway !== undefined ? opts.cutaway : true;
+      // onDown(event) returning true takes the mouse (e.g. a vertex drag) instead of rotating.
+      this.onDown = opts.onDown || null;
+      // A highlighted vertex: { name, index } drawn as a point.
+      this.marker = null;
       this.resetView();
       this.attach();
     }
     resetView() { this.yaw = -1.25; this.pitch = 0.3; this.dist = null; if (this.radius) this.dist = this.radius * 2.1; this.draw(); }
     attach() {
       let drag = null;
-      this.canvas.addEventListener("mousedown", e => { drag = [e.clientX, e.clientY]; });
+      this.canvas.addEventListener("mousedown", e => {
+        if (this.onDown && this.onDown(e)) return;
+        drag = [e.clientX, e.clientY];
+      });
       window.addEventListener("mouseup", () => { drag = null; });
       window.addEventListener("mousemove", e => {
         if (!drag) return;
@@ -130,7 +141,7 @@ void main() {
         const idx = this.ext32 ? s.idx : new Uint16Array(s.idx);
         gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
         const prev = old.get(s.name);
-        this.meshes.push({ name: s.name, vb, nb, ib, count: s.idx.length,
+        this.meshes.push({ name: s.name, vb, nb, ib, count: s.idx.length, pos: s.pos, idx: s.idx,
           visible: prev ? prev.visible : true,
           colour: prev ? prev.colour : (colours[s.name] || [200, 200, 200]).map(v => v / 255) });
       }
@@ -138,6 +149,39 @@ void main() {
       this.radius = Math.max(1, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);
       if (!this.dist) this.dist = this.radius * 2.1;
       this.draw();
+    }
+    // New vertex positions of mesh `name` (same vertices and triangles), e.g. a simulation frame.
+    updatePositions(name, pos) {
+      const m = this.meshes.find(x => x.name === name); if (!m) return;
+      const gl = this.gl;
+      m.pos = pos;
+      gl.bindBuffer(gl.ARRAY_BUFFER, m.vb); gl.bufferData(gl.ARRAY_BUFFER, pos, gl.DYNAMIC_DRAW);
+      gl.bindBuffer(gl.ARRAY_BUFFER, m.nb); gl.bufferData(gl.ARRAY_BUFFER, normals(pos, m.idx), gl.DYNAMIC_DRAW);
+      this.draw();
+    }
+    // Screen position (CSS pixels in the canvas) and camera depth of a model point.
+    project(p) {
+      const m = this.mvp; if (!m) return null;
+      const x = m[0] * p[0] + m[4] * p[1] + m[8] * p[2] + m[12], y = m[1] * p[0] + m[5] * p[1] + m[9] * p[2] + m[13];
+      const w = m[3] * p[0] + m[7] * p[1] + m[11] * p[2] + m[15];
+      const c = this.canvas;
+      return [(x / w + 1) / 2 * c.clientWidth, (1 - y / w) / 2 * c.clientHeight, w];
+    }
+    // The vertex of mesh `name` nearest the camera among those within `px` pixels of (sx, sy).
+    pick(name, sx, sy, px) {
+      const m = this.meshes.find(x => x.name === name); if (!m || !this.mvp) return null;
+      let best = null, bw = Infinity;
+      for (let i = 0; i < m.pos.length / 3; i++) {
+        const q = this.project([m.pos[3 * i], m.pos[3 * i + 1], m.pos[3 * i + 2]]);
+        if (Math.hypot(q[0] - sx, q[1] - sy) <= px && q[2] < bw) { bw = q[2]; best = i; }
+      }
+      return best;
+    }
+    // The point `p` moved by (dx, dy) screen pixels in the plane through it facing the camera.
+    dragTarget(p, dx, dy) {
+      const cam = this.cam, q = this.project(p); if (!cam || !q) return p;
+      const k = q[2] * 2 * Math.tan(cam.fovy / 2) / Math.max(1, this.canvas.clientHeight);
+      return [0, 1, 2].map(i => p[i] + k * (dx * cam.right[i] - dy * cam.up[i]));
     }
     draw() {
       const gl = this.gl, c = this.canvas;
@@ -155,7 +199,10 @@ void main() {
       // Near and far planes hug the model: depth precision matters where tissues share surfaces.
       const rr = this.radius * 1.2, near = Math.max(d * 0.02, d - rr), far = d + rr;
       const proj = perspective(0.7, c.width / Math.max(1, c.height), near, far);
-      gl.uniformMatrix4fv(this.loc.mvp, false, mat4mul(proj, view));
+      this.mvp = mat4mul(proj, view);
+      this.cam = { fovy: 0.7, right: [view[0], view[4], view[8]], up: [view[1], view[5], view[9]] };
+      gl.uniformMatrix4fv(this.loc.mvp, false, this.mvp);
+      gl.uniform1f(this.loc.flat, 0); gl.uniform1f(this.loc.psize, 1);
       gl.uniform3f(this.loc.light, eye[0] - ce[0] + 3, eye[1] - ce[1] + 8, eye[2] - ce[2]);
       gl.uniform1f(this.loc.cut, this.cutaway ? 1 : 0);
       // The cut plane contains the symmetry axis (model z) and faces the camera.
@@ -173,6 +220,16 @@ void main() {
         gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, m.ib);
         gl.drawElements(gl.TRIANGLES, m.count, this.ext32 ? gl.UNSIGNED_INT : gl.UNSIGNED_SHORT, 0);
       });
+      gl.disable(gl.POLYGON_OFFSET_FILL);
+      const mk = this.marker && this.meshes.find(x => x.name === this.marker.name);
+      if (mk) {
+        gl.disable(gl.DEPTH_TEST);
+        gl.uniform1f(this.loc.flat, 1); gl.uniform1f(this.loc.psize, 9); gl.uniform1f(this.loc.cut, 0);
+        gl.uniform3fv(this.loc.colour, [1, 0.09, 0.27]);
+        gl.bindBuffer(gl.ARRAY_BUFFER, mk.vb); gl.vertexAttribPointer(this.loc.pos, 3, gl.FLOAT, false, 0, 0);
+        gl.disableVertexAttribArray(this.loc.nrm); gl.vertexAttrib3f(this.loc.nrm, 0, 0, 1);
+        gl.drawArrays(gl.POINTS, this.marker.index, 1);
+      }
     }
   }
   return { Viewer, parseSurfaces };

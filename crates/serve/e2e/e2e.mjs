@@ -6,7 +6,8 @@
 //
 // Places a region, segments (frames streamed over the WebSocket), adds and drags a feature
 // point and checks it snapped, checks the 3D canvas has drawn pixels, downloads model.json and
-// compares it byte for byte with what `eyeforge build` writes for the saved spec + features.
+// compares it byte for byte with what `eyeforge build` writes for the saved spec + features;
+// meshes the model and downloads the report and a mesh; drags a vertex of the live lens.
 // Prints the timing table of the edits (median of several) and the frame rate.
 import { spawn, execFileSync } from "node:child_process";
 import fs from "node:fs";
@@ -180,6 +181,69 @@ async function main() {
   if (shots) await shot(page, page.locator("#right"), "workbench-3d.png", 0.8);
   check((await page.locator("#measurements tbody tr").count()) >= 10, "measurements table filled");
 
+  // 5b. Mesh the model (coarse), see the per-tissue quality table, download files.
+  await page.fill("#mesh-size", "1.0");
+  await page.selectOption("#mesh-dim", "3");
+  await page.click("#btn-mesh");
+  await page.waitForFunction(() => window.__wb.mesh, null, { timeout: 120000 });
+  const meshInfo = await page.evaluate(() => ({ n: window.__wb.mesh.report.tissues.length, elements: window.__wb.mesh.report.elements,
+    rows: [...document.querySelectorAll("#mesh-quality tbody tr")].map(tr => tr.cells[0].textContent),
+    links: [...document.querySelectorAll("#mesh-files a")].map(a => a.download) }));
+  check(meshInfo.n === 7 && meshInfo.rows.length === 8 && meshInfo.rows[7] === "all", `meshed: ${meshInfo.elements} elements, quality table shows ${meshInfo.n} tissues and the total`);
+  check(["mesh.msh", "mesh.vtu", "mesh.inp", "mesh.feb", "quality.json"].every(f => meshInfo.links.includes(f)), "download links for mesh.msh, .vtu, .inp, .feb and quality.json");
+  const [qdl] = await Promise.all([page.waitForEvent("download"), page.click("#mesh-files a[download='quality.json']")]);
+  const qpath = path.join(work, "quality.json"); await qdl.saveAs(qpath);
+  const qual = JSON.parse(fs.readFileSync(qpath, "utf8"));
+  check(qual.report.tissues.length === 7 && qual.report.elements === meshInfo.elements, "downloaded quality.json is the report shown");
+  const [mdl] = await Promise.all([page.waitForEvent("download"), page.click("#mesh-files a[download='mesh.msh']")]);
+  const mpath = path.join(work, "mesh.msh"); await mdl.saveAs(mpath);
+  check(fs.readFileSync(mpath, "utf8").startsWith("$MeshFormat\n4.1"), "downloaded mesh.msh is a Gmsh 4.1 file");
+
+  // 5c. The live lens: start the simulation, drag a vertex with the mouse, release.
+  await page.locator("#sim-canvas").scrollIntoViewIfNeeded();
+  await page.click("#btn-sim");
+  await page.waitForFunction(() => window.__wb.sim && window.__wb.simViewer.meshes.length === 1, null, { timeout: 60000 });
+  const simPixels = () => page.evaluate(() => {
+    const v = window.__wb.simViewer; v.draw();
+    const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
+    const d = new Uint8Array(w * h * 4); gl.readPixels(0, 0, w, h, gl.RGBA, gl.UNSIGNED_BYTE, d);
+    return Array.from(d.filter((_, i) => i % 4 !== 3));
+  });
+  const before = await simPixels();
+  // The free vertex nearest the camera, near the middle of the view.
+  const grab = await page.evaluate(() => {
+    const S = window.__wb, v = S.simViewer, m = v.meshes[0], c = document.getElementById("sim-canvas"), r = c.getBoundingClientRect();
+    let best = null;
+    for (let i = 0; i < m.pos.length / 3; i++) {
+      if (S.sim.fixed.has(i)) continue;
+      const q = v.project([m.pos[3 * i], m.pos[3 * i + 1], m.pos[3 * i + 2]]);
+      if (q[0] < 40 || q[1] < 40 || q[0] > c.clientWidth - 40 || q[1] > c.clientHeight - 40) continue;
+      if (!best || q[2] < best.w) best = { i, x: r.left + q[0], y: r.top + q[1], w: q[2] };
+    }
+    return best;
+  });
+  check(grab !== null, `picked lens vertex ${grab && grab.i} under the mouse`);
+  const f0 = await page.evaluate(() => window.__wb.sim.frames);
+  await page.mouse.move(grab.x, grab.y); await page.mouse.down();
+  const tDrag = Date.now();
+  for (let k = 1; k <= 10; k++) { await page.mouse.move(grab.x + 4 * k, grab.y - 3 * k); await page.waitForTimeout(30); }
+  await page.waitForFunction(i => { const l = window.__wb.sim.last; return l && l.held === i && l.max_displacement_mm > 0.2; }, grab.i, { timeout: 30000 });
+  await page.waitForTimeout(500);
+  const held = await page.evaluate(() => ({ last: window.__wb.sim.last, frames: window.__wb.sim.frames, target: window.__wb.simDrag && window.__wb.simDrag.target }));
+  const simFps = (held.frames - f0) / ((Date.now() - tDrag) / 1000);
+  const heldPos = held.last.positions.slice(3 * grab.i, 3 * grab.i + 3);
+  check(Math.hypot(...heldPos.map((v, k) => v - held.target[k])) < 1e-3, `dragged vertex follows the mouse (${held.last.max_displacement_mm.toFixed(3)} mm from rest)`);
+  const moved = await page.evaluate(() => { const S = window.__wb, p = S.sim.last.positions, r = S.sim.rest; let n = 0; for (let i = 0; i < r.length / 3; i++) if (Math.hypot(p[3 * i] - r[3 * i], p[3 * i + 1] - r[3 * i + 1], p[3 * i + 2] - r[3 * i + 2]) > 0.01) n++; return n; });
+  check(moved > 5, `${moved} vertices of the surface follow it`);
+  const after = await simPixels();
+  let changed = 0; for (let k = 0; k < before.length; k += 3) if (Math.abs(before[k] - after[k]) + Math.abs(before[k + 1] - after[k + 1]) + Math.abs(before[k + 2] - after[k + 2]) > 30) changed++;
+  check(changed > 100, `simulation canvas changed under the drag (${changed} pixels), ${simFps.toFixed(1)} frames/s received, server ${held.last.frames_per_second.toFixed(1)} frames/s at ${held.last.real_time_factor.toFixed(2)}x real time`);
+  if (shots) await shot(page, page.locator("#right"), "workbench-mesh-sim.png", 0.8);
+  await page.mouse.up();
+  await page.waitForFunction(() => { const l = window.__wb.sim.last; return l.held === null && l.resting; }, null, { timeout: 60000 });
+  const rested = await page.evaluate(() => window.__wb.sim.last);
+  check(rested.max_displacement_mm < 0.25 * held.last.max_displacement_mm, `released: the lens relaxed to ${rested.max_displacement_mm.toFixed(4)} mm and the stream paused`);
+
   // 6. Save, download model.json, compare with `eyeforge build`.
   await page.fill("#save-dir", "session");
   await page.click("#btn-save");
@@ -215,6 +279,7 @@ async function main() {
     console.log(`| ${label} | ${median(xs).toFixed(1)} | ${Math.min(...xs).toFixed(1)} | ${Math.max(...xs).toFixed(1)} |`);
   }
   console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
+  console.log(`live drag: ${simFps.toFixed(1)} frames/s received in the browser; server ${held.last.frames_per_second.toFixed(1)} frames/s, ${held.last.real_time_factor.toFixed(2)}x real time`);
   console.log("\ne2e PASSED");
 }
 

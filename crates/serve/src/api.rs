@@ -24,7 +24,7 @@ use serde_json::{json, Value};
 use crate::assets::Assets;
 use crate::error::{ApiError, ApiResult};
 use crate::paths::Root;
-use crate::session::{self, ImageData, Origin, Session, StructureInput};
+use crate::session::{self, ImageData, LiveSlot, Origin, Session, StructureInput};
 use crate::ServeOptions;
 
 /// A shared session.
@@ -37,6 +37,8 @@ pub struct AppState {
     /// Limits.
     pub opts: ServeOptions,
     sessions: Mutex<HashMap<String, SessionRef>>,
+    /// One mesh at a time (meshing is the heaviest request; others wait their turn).
+    mesh_permit: tokio::sync::Semaphore,
 }
 
 impl AppState {
@@ -46,6 +48,7 @@ impl AppState {
             root,
             opts,
             sessions: Mutex::new(HashMap::new()),
+            mesh_permit: tokio::sync::Semaphore::new(1),
         }
     }
 
@@ -214,6 +217,13 @@ pub fn router(state: Arc<AppState>) -> Router {
         .route("/sessions/{id}/model.json", get(model_json))
         .route("/sessions/{id}/report.html", get(report))
         .route("/sessions/{id}/save", post(save))
+        .route("/sessions/{id}/mesh", post(post_mesh).get(get_mesh))
+        .route("/sessions/{id}/mesh/{file}", get(mesh_file))
+        .route(
+            "/sessions/{id}/sim",
+            post(post_sim).get(get_sim).delete(delete_sim),
+        )
+        .route("/sessions/{id}/sim/command", post(sim_command))
         .fallback(|| async { ApiError::not_found("no such API endpoint; see /api/openapi.json") })
         .layer(DefaultBodyLimit::max(2 * 1024 * 1024));
     let guard_state = state.clone();
@@ -666,17 +676,31 @@ async fn segmentation(State(st): St, Path(id): Path<String>) -> ApiResult<Json<V
 
 async fn ws(State(st): St, Path(id): Path<String>, up: WebSocketUpgrade) -> ApiResult<Response> {
     let sref = st.get(&id)?;
-    let (rx, running) = {
+    let (rx, running, live) = {
         let s = sref.lock().unwrap_or_else(|e| e.into_inner());
-        (s.events.subscribe(), s.running())
+        (s.events.subscribe(), s.running(), s.live.clone())
     };
-    Ok(up.on_upgrade(move |socket| ws_loop(socket, rx, sref, running)))
+    Ok(up.on_upgrade(move |socket| ws_loop(socket, rx, sref, live, running)))
+}
+
+/// Applies a live-simulation message (`drag`, `release`, `reset`) to the session's simulation.
+fn sim_message(live: &LiveSlot, v: &Value) -> ApiResult<()> {
+    let sim = live
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone()
+        .ok_or_else(|| {
+            ApiError::conflict("no live simulation; start one with POST /api/sessions/{id}/sim")
+        })?;
+    let c = sim.parse(v)?;
+    sim.send(c)
 }
 
 async fn ws_loop(
     mut socket: WebSocket,
     mut rx: tokio::sync::broadcast::Receiver<Arc<str>>,
     sref: SessionRef,
+    live: LiveSlot,
     running: bool,
 ) {
     let hello = json!({"type": "hello", "running": running}).to_string();
@@ -700,13 +724,20 @@ async fn ws_loop(
             msg = socket.recv() => match msg {
                 Some(Ok(Message::Text(t))) => {
                     let v: Value = serde_json::from_str(t.as_str()).unwrap_or(Value::Null);
-                    let reply = if v["type"] == "stop" {
-                        let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
-                        json!({"type": "stopping", "stopping": was})
-                    } else {
-                        json!({"type": "error", "error": "unknown message; send {\"type\": \"stop\"}"})
+                    let reply = match v["type"].as_str() {
+                        Some("stop") => {
+                            let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
+                            Some(json!({"type": "stopping", "stopping": was}))
+                        }
+                        // Simulation commands are answered by the frames; only errors reply.
+                        Some("drag" | "release" | "reset") => sim_message(&live, &v)
+                            .err()
+                            .map(|e| json!({"type": "sim_error", "error": e.message, "status": e.status.as_u16()})),
+                        _ => Some(json!({"type": "error", "error": "unknown message; send {\"type\": \"stop\"} or a simulation message (drag, release, reset)"})),
                     };
-                    if socket.send(Message::Text(reply.to_string().into())).await.is_err() { return; }
+                    if let Some(reply) = reply {
+                        if socket.send(Message::Text(reply.to_string().into())).await.is_err() { return; }
+                    }
                 }
                 Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
                 Some(Ok(_)) => {}
@@ -975,6 +1006,118 @@ async fn save(
         })))
     })
     .await
+}
+
+/// A JSON body that may be left empty (then `T::default()`).
+async fn optional_json<T: DeserializeOwned + Default>(req: Request) -> ApiResult<T> {
+    let bytes = axum::body::to_bytes(req.into_body(), 64 * 1024)
+        .await
+        .map_err(|e| ApiError::bad(format!("request body: {e}")))?;
+    if bytes.iter().all(|b| b.is_ascii_whitespace()) {
+        return Ok(T::default());
+    }
+    serde_json::from_slice(&bytes).map_err(|e| {
+        let status = if e.is_data() {
+            StatusCode::UNPROCESSABLE_ENTITY
+        } else {
+            StatusCode::BAD_REQUEST
+        };
+        ApiError::new(status, format!("request body: {e}"))
+    })
+}
+
+async fn post_mesh(State(st): St, Path(id): Path<String>, req: Request) -> ApiResult<Json<Value>> {
+    let input: crate::mesh::MeshInput = optional_json(req).await?;
+    let spec = input.spec()?;
+    let model = with(&st, &id, |s, _| need_model(s)).await?;
+    let _permit = st
+        .mesh_permit
+        .acquire()
+        .await
+        .map_err(|_| ApiError::internal("the mesher is shut down"))?;
+    let m = model.clone();
+    let art = Arc::new(blocking(move || crate::mesh::run(m, spec)).await?);
+    let id2 = id.clone();
+    with(&st, &id, move |s, _| {
+        if !s.model.as_ref().is_some_and(|cur| Arc::ptr_eq(cur, &model)) {
+            return Err(ApiError::conflict(
+                "the model changed while it was being meshed; mesh it again",
+            ));
+        }
+        s.mesh = Some(art.clone());
+        Ok(Json(art.json(&id2)))
+    })
+    .await
+}
+
+async fn get_mesh(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    let id2 = id.clone();
+    with(&st, &id, move |s, _| {
+        let m = s.mesh.as_ref().ok_or_else(|| {
+            ApiError::conflict("no mesh of the current model yet; POST …/mesh first")
+        })?;
+        Ok(Json(m.json(&id2)))
+    })
+    .await
+}
+
+async fn mesh_file(State(st): St, Path((id, file)): Path<(String, String)>) -> ApiResult<Response> {
+    let (name, bytes) = with(&st, &id, move |s, _| {
+        s.mesh
+            .as_ref()
+            .ok_or_else(|| {
+                ApiError::conflict("no mesh of the current model yet; POST …/mesh first")
+            })?
+            .file(&file)
+    })
+    .await?;
+    Ok(attachment(bytes.to_vec(), crate::mesh::mime(&name), &name))
+}
+
+async fn post_sim(State(st): St, Path(id): Path<String>, req: Request) -> ApiResult<Json<Value>> {
+    let input: crate::live::LiveInput = optional_json(req).await?;
+    let (model, events, slot) = with(&st, &id, |s, _| {
+        Ok((need_model(s)?, s.events.clone(), s.live.clone()))
+    })
+    .await?;
+    let sim = blocking(move || crate::live::LiveSim::start(&model, &input, events)).await?;
+    let sim = Arc::new(sim);
+    let body = sim.json();
+    // Replacing the old simulation drops it, which ends its thread.
+    *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(sim);
+    Ok(Json(body))
+}
+
+fn live_sim(s: &Session) -> ApiResult<Arc<crate::live::LiveSim>> {
+    s.live
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .clone()
+        .ok_or_else(|| ApiError::conflict("no live simulation; start one with POST …/sim"))
+}
+
+async fn get_sim(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    let sim = with(&st, &id, |s, _| live_sim(s)).await?;
+    Ok(Json(sim.json()))
+}
+
+async fn delete_sim(State(st): St, Path(id): Path<String>) -> ApiResult<StatusCode> {
+    with(&st, &id, |s, _| {
+        live_sim(s)?;
+        *s.live.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        Ok(StatusCode::NO_CONTENT)
+    })
+    .await
+}
+
+async fn sim_command(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(v): ApiJson<Value>,
+) -> ApiResult<Json<Value>> {
+    let slot = with(&st, &id, |s, _| Ok(s.live.clone())).await?;
+    sim_message(&slot, &v)?;
+    Ok(Json(json!({"accepted": true})))
 }
 
 #[cfg(test)]

@@ -21,6 +21,8 @@
 pub mod api;
 pub mod assets;
 pub mod error;
+pub mod live;
+pub mod mesh;
 pub mod paths;
 pub mod report;
 pub mod session;

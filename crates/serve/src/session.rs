@@ -154,7 +154,15 @@ pub struct Session {
     pub last_used: Instant,
     /// Time of the last model build, ms.
     pub last_build_ms: Option<f64>,
+    /// The last mesh of the current model (dropped when the model changes).
+    pub mesh: Option<Arc<crate::mesh::MeshArtifacts>>,
+    /// The live simulation, if one was started. The slot itself is shared with the session's
+    /// WebSockets, which send it drag commands without waiting for the session's lock.
+    pub live: LiveSlot,
 }
+
+/// Where a session keeps its live simulation.
+pub type LiveSlot = Arc<std::sync::Mutex<Option<Arc<crate::live::LiveSim>>>>;
 
 /// Rounds to 0.001 px: such values survive the JSON text round trip exactly.
 fn round3(v: f64) -> f64 {
@@ -288,6 +296,8 @@ impl Session {
             events,
             last_used: Instant::now(),
             last_build_ms: None,
+            mesh: None,
+            live: LiveSlot::default(),
         }
     }
 
@@ -526,6 +536,7 @@ impl Session {
             return;
         };
         let t0 = Instant::now();
+        self.mesh = None;
         match build_model(&seg, &self.model_spec_with_features(), Path::new(SPEC_NAME)) {
             Ok(m) => {
                 self.model = Some(Arc::new(m));
@@ -901,6 +912,7 @@ fn run_job(
     match result {
         Ok(Ok(seg)) => {
             s.segmentation = Some(Arc::new(seg));
+            s.mesh = None;
             if is_build {
                 // Same call as `eyeforge build`: build_model on the segmentation.
                 let t1 = Instant::now();

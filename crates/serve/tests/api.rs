@@ -142,6 +142,10 @@ async fn static_assets_health_and_openapi() {
         "/api/sessions/{id}/features/{structure}/{index}",
         "/api/sessions/{id}/save",
         "/api/sessions/{id}/surfaces",
+        "/api/sessions/{id}/mesh",
+        "/api/sessions/{id}/mesh/{file}",
+        "/api/sessions/{id}/sim",
+        "/api/sessions/{id}/sim/command",
     ] {
         assert!(paths.contains_key(p), "{p}");
     }
@@ -490,6 +494,21 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     let pts = lens["contours"][0]["points"].as_array().unwrap();
     let on = &pts[pts.len() / 3];
     let (x, y) = (on[0].as_f64().unwrap(), on[1].as_f64().unwrap());
+    // The segmented model meshes; the mesh belongs to that model and goes when it changes.
+    let r = call(
+        &app,
+        "POST",
+        &u("/mesh"),
+        Some(json!({"size": 1.0, "dim": 2})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    assert_eq!(r.json()["report"]["tissues"].as_array().unwrap().len(), 7);
     // A point 2 px off the lens contour snaps; the lens centre (far from it) does not.
     let r = call(
         &app,
@@ -513,6 +532,10 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         (pos[0].as_f64().unwrap() - (x + 2.0)).abs() + (pos[1].as_f64().unwrap() - y).abs() > 0.0
     );
     assert!(v["server_ms"].as_f64().unwrap() > 0.0);
+    assert_err(
+        &call(&app, "GET", &u("/mesh"), None).await,
+        StatusCode::CONFLICT,
+    );
     assert!(!v["overlay"]["chains"].as_array().unwrap().is_empty());
     assert!(v["measurements"]["measurements"].as_array().unwrap().len() >= 10);
     let (cxs, cys): (Vec<f64>, Vec<f64>) = pts
@@ -949,6 +972,455 @@ async fn websocket_streams_frames_and_stops() {
     assert_eq!(s["running"], false);
     // The earlier results are kept.
     assert_eq!(s["model"], true);
+}
+
+async fn schematic(app: &Router) -> String {
+    let r = call(
+        app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "schematic", "eye": "navarro"})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::CREATED);
+    r.json()["id"].as_str().unwrap().to_string()
+}
+
+/// Meshing in the workbench: the quality report per tissue, the files for download, and the
+/// bad inputs (4xx with a one-line error, the server keeps answering).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mesh_reports_quality_and_serves_the_files() {
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let id = schematic(&app).await;
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    assert_err(
+        &call(&app, "GET", &u("/mesh"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(&app, "GET", &u("/mesh/mesh.msh"), None).await,
+        StatusCode::CONFLICT,
+    );
+    // Bad options: each a 400 naming the field.
+    for (body, want) in [
+        (json!({"size": 0}), "size"),
+        (json!({"size": -1.0}), "size"),
+        (json!({"dim": 4}), "dim 4"),
+        (json!({"order": 3}), "order 3"),
+        (json!({"elements": "hex"}), "elements"),
+        (json!({"max_elements": 10_000_000}), "max_elements"),
+        (json!({"dim": 2, "formats": ["feb"]}), "feb"),
+        // Too many elements: refused on the estimate, before any meshing.
+        (json!({"size": 0.01}), "elements"),
+        (json!({"size": 0.3, "max_elements": 1000}), "limit of 1000"),
+    ] {
+        let m = assert_err(
+            &call(&app, "POST", &u("/mesh"), Some(body.clone())).await,
+            StatusCode::BAD_REQUEST,
+        );
+        assert!(m.contains(want), "{body}: {m}");
+        assert!(!m.contains("--"), "{body}: {m}");
+    }
+    let r = send(
+        &app,
+        Request::post(u("/mesh"))
+            .header("content-type", "application/json")
+            .body(Body::from("{\"size\": "))
+            .unwrap(),
+    )
+    .await;
+    assert_err(&r, StatusCode::BAD_REQUEST);
+    assert_err(
+        &call(&app, "POST", &u("/mesh"), Some(json!({"bogus": 1}))).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert_err(
+        &call(&app, "POST", "/api/sessions/nope/mesh", Some(json!({}))).await,
+        StatusCode::NOT_FOUND,
+    );
+    assert_eq!(
+        call(&app, "GET", "/api/health", None).await.status,
+        StatusCode::OK
+    );
+    // A coarse 3D mesh: every tissue of the model meshed, none inverted, volumes close.
+    let r = call(&app, "POST", &u("/mesh"), Some(json!({"size": 1.0}))).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let m = r.json();
+    let model = call(&app, "GET", &u("/model.json"), None).await.json();
+    let tissues = m["report"]["tissues"].as_array().unwrap();
+    assert_eq!(tissues.len(), model["tissues"].as_array().unwrap().len());
+    assert_eq!(tissues.len(), 7);
+    for t in tissues {
+        assert!(t["elements"].as_u64().unwrap() > 0, "{t}");
+        assert_eq!(t["inverted"], 0, "{t}");
+        assert!(t["volume_error"].as_f64().unwrap().abs() < 0.1, "{t}");
+    }
+    assert_eq!(m["report"]["dim"], 3);
+    assert_eq!(m["report"]["kinds"], json!(["tet4"]));
+    assert!(m["table"].as_str().unwrap().contains("lens"));
+    let names: Vec<&str> = m["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|f| f["name"].as_str().unwrap())
+        .collect();
+    assert_eq!(
+        names,
+        [
+            "mesh.msh",
+            "mesh.vtu",
+            "mesh.inp",
+            "mesh.feb",
+            "quality.json"
+        ]
+    );
+    // The files: what was listed, with the listed sizes.
+    for f in m["files"].as_array().unwrap() {
+        let r = call(&app, "GET", f["url"].as_str().unwrap(), None).await;
+        assert_eq!(r.status, StatusCode::OK, "{f}");
+        assert_eq!(r.body.len() as u64, f["bytes"].as_u64().unwrap(), "{f}");
+    }
+    let msh = call(&app, "GET", &u("/mesh/mesh.msh"), None).await;
+    assert!(msh.body.starts_with(b"$MeshFormat\n4.1"));
+    let q = call(&app, "GET", &u("/mesh/quality.json"), None)
+        .await
+        .json();
+    assert_eq!(q["report"], m["report"]);
+    assert_eq!(
+        call(&app, "GET", &u("/mesh"), None).await.json()["report"],
+        m["report"]
+    );
+    for bad in [
+        "nope.msh",
+        "..%2fspec.toml",
+        "%2e%2e%2fmodel.json",
+        "mesh.step",
+    ] {
+        assert_err(
+            &call(&app, "GET", &u(&format!("/mesh/{bad}")), None).await,
+            StatusCode::NOT_FOUND,
+        );
+    }
+    // 2D, quadratic: triangles of 6 nodes, no FEBio file.
+    let r = call(
+        &app,
+        "POST",
+        &u("/mesh"),
+        Some(json!({"size": 1.0, "dim": 2, "order": 2})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let m2 = r.json();
+    assert_eq!(m2["report"]["kinds"], json!(["tri6"]));
+    assert!(!m2["files"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f["name"] == "mesh.feb"));
+    assert_err(
+        &call(&app, "GET", &u("/mesh/mesh.feb"), None).await,
+        StatusCode::NOT_FOUND,
+    );
+    // The same as the library gives for the same model and options.
+    let lib = eyeforge_pipeline::mesh::mesh_model(
+        &eyeforge_pipeline::build::schematic_model(eyeforge_model::SchematicEye::Navarro, None)
+            .unwrap(),
+        &eyeforge_pipeline::mesh::MeshSpec {
+            size: 1.0,
+            dim: 2,
+            order: 2,
+            max_elements: eyeforge_serve::mesh::MAX_ELEMENTS,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(m2["report"], serde_json::to_value(&lib.report).unwrap());
+}
+
+fn frame_pos(f: &Value, i: usize) -> [f64; 3] {
+    let p = f["positions"].as_array().unwrap();
+    [0, 1, 2].map(|k| p[3 * i + k].as_f64().unwrap())
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+}
+
+/// The live simulation: a dragged vertex goes to its target and its neighbours follow;
+/// released, the surface relaxes back toward its rest shape; bad messages are refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn live_simulation_drag_and_release() {
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::Message;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(eyeforge_serve::serve(listener, app.clone()));
+    let id = schematic(&app).await;
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    assert_err(
+        &call(&app, "GET", &u("/sim"), None).await,
+        StatusCode::CONFLICT,
+    );
+    assert_err(
+        &call(
+            &app,
+            "POST",
+            &u("/sim/command"),
+            Some(json!({"type": "release"})),
+        )
+        .await,
+        StatusCode::CONFLICT,
+    );
+    let m = assert_err(
+        &call(&app, "POST", &u("/sim"), Some(json!({"vertices": 3}))).await,
+        StatusCode::BAD_REQUEST,
+    );
+    assert!(m.contains("vertices 3"), "{m}");
+    let m = assert_err(
+        &call(&app, "POST", &u("/sim"), Some(json!({"tissue": "nope"}))).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("lens"), "{m}");
+    let r = call(&app, "POST", &u("/sim"), None).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let s = r.json();
+    assert_eq!(s["info"]["vertices"], 420);
+    assert_eq!(s["info"]["triangles"], 836);
+    let rest: Vec<f64> = s["rest"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(rest.len(), 3 * 420);
+    let restp = |i: usize| [rest[3 * i], rest[3 * i + 1], rest[3 * i + 2]];
+    let fixed: Vec<u64> = s["fixed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert!(!fixed.is_empty());
+    // The anterior pole, pulled 0.3 mm forward.
+    let pole = (0..420)
+        .min_by(|&a, &b| restp(a)[2].total_cmp(&restp(b)[2]))
+        .unwrap();
+    let r0 = restp(pole);
+    let target = [r0[0], r0[1], r0[2] - 0.3];
+
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/sessions/{id}/ws"))
+        .await
+        .unwrap();
+    let hello: Value =
+        serde_json::from_str(ws.next().await.unwrap().unwrap().to_text().unwrap()).unwrap();
+    assert_eq!(hello["type"], "hello");
+    let say = |v: Value| Message::Text(v.to_string().into());
+    // Refused messages: one sim_error each, nothing moves.
+    for (bad, want) in [
+        (
+            json!({"type": "drag", "vertex": 99999, "target": target}),
+            "out of range",
+        ),
+        (
+            json!({"type": "drag", "vertex": pole, "target": "here"}),
+            "target",
+        ),
+        (
+            json!({"type": "drag", "vertex": pole, "target": [0, 0, 1e300]}),
+            "at most",
+        ),
+        (
+            json!({"type": "drag", "vertex": fixed[0], "target": restp(fixed[0] as usize)}),
+            "equator",
+        ),
+        (json!({"type": "drag", "target": target}), "vertex"),
+    ] {
+        ws.send(say(bad.clone())).await.unwrap();
+        let v: Value = loop {
+            let m = tokio::time::timeout(Duration::from_secs(10), ws.next())
+                .await
+                .unwrap()
+                .unwrap()
+                .unwrap();
+            let v: Value = serde_json::from_str(m.to_text().unwrap()).unwrap();
+            if v["type"] != "sim_frame" {
+                break v;
+            }
+        };
+        assert_eq!(v["type"], "sim_error", "{bad}: {v}");
+        assert_eq!(v["status"], 400);
+        let e = v["error"].as_str().unwrap();
+        assert!(e.contains(want) && !e.contains('\n'), "{bad}: {e}");
+    }
+    ws.send(say(json!({"type": "nope"}))).await.unwrap();
+    ws.send(say(
+        json!({"type": "drag", "vertex": pole, "target": target}),
+    ))
+    .await
+    .unwrap();
+    // Held for 300 ms of simulated time.
+    let t0 = std::time::Instant::now();
+    let (mut frames, mut held_frame) = (0usize, None);
+    let mut unknown_reply = false;
+    while t0.elapsed() < Duration::from_secs(60) {
+        let m = tokio::time::timeout(Duration::from_secs(10), ws.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        let v: Value = serde_json::from_str(m.to_text().unwrap()).unwrap();
+        if v["type"] == "error" {
+            unknown_reply = true;
+            continue;
+        }
+        assert_eq!(v["type"], "sim_frame", "{v}");
+        assert!(v["error"].is_null(), "{v}");
+        frames += 1;
+        if v["held"] == pole && v["t_ms"].as_f64().unwrap() >= 300.0 {
+            held_frame = Some(v);
+            break;
+        }
+    }
+    let wall = t0.elapsed().as_secs_f64();
+    assert!(
+        unknown_reply,
+        "an unknown message is answered with an error"
+    );
+    let f = held_frame.expect("frames while holding the vertex");
+    eprintln!(
+        "live drag: {frames} frames in {wall:.2} s ({:.1} frames/s received), server {:.1} frames/s, {:.2}x real time",
+        frames as f64 / wall,
+        f["frames_per_second"].as_f64().unwrap(),
+        f["real_time_factor"].as_f64().unwrap()
+    );
+    // The dragged vertex is at its target (positions are streamed to 0.1 µm, as f32).
+    assert!(
+        dist(frame_pos(&f, pole), target) < 1e-3,
+        "{:?}",
+        frame_pos(&f, pole)
+    );
+    // Its neighbours follow; the held equator does not move.
+    let disp: Vec<f64> = (0..420).map(|i| dist(frame_pos(&f, i), restp(i))).collect();
+    let moved = disp.iter().filter(|d| **d > 0.01).count();
+    assert!(moved > 5 && moved < 420, "{moved} vertices moved");
+    for &i in &fixed {
+        assert!(
+            disp[i as usize] < 1e-3,
+            "fixed vertex {i} moved {}",
+            disp[i as usize]
+        );
+    }
+    let held_max = f["max_displacement_mm"].as_f64().unwrap();
+    assert!((held_max - 0.3).abs() < 0.05, "{held_max}");
+    // Released: it relaxes back toward the rest shape and the stream pauses at rest.
+    ws.send(say(json!({"type": "release"}))).await.unwrap();
+    let mut last = None;
+    while t0.elapsed() < Duration::from_secs(120) {
+        let m = tokio::time::timeout(Duration::from_secs(30), ws.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        let v: Value = serde_json::from_str(m.to_text().unwrap()).unwrap();
+        if v["type"] != "sim_frame" || !v["held"].is_null() {
+            continue;
+        }
+        if v["resting"] == true {
+            last = Some(v);
+            break;
+        }
+    }
+    let rested = last.expect("the surface comes to rest after the release");
+    let after = dist(frame_pos(&rested, pole), r0);
+    assert!(after < 0.25 * 0.3, "the pole is still {after} mm from rest");
+    assert!(rested["max_displacement_mm"].as_f64().unwrap() < 0.25 * held_max);
+    let st = call(&app, "GET", &u("/sim"), None).await.json();
+    assert_eq!(st["state"]["resting"], true);
+    assert_eq!(st["state"]["frame"], rested["frame"]);
+    // Over HTTP: drag, then reset to the rest shape exactly.
+    let r = call(
+        &app,
+        "POST",
+        &u("/sim/command"),
+        Some(json!({"type": "drag", "vertex": pole, "target": target})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::OK);
+    let m = assert_err(
+        &call(
+            &app,
+            "POST",
+            &u("/sim/command"),
+            Some(json!({"type": "drag", "vertex": pole, "target": [1, 2]})),
+        )
+        .await,
+        StatusCode::BAD_REQUEST,
+    );
+    assert!(m.contains("target"), "{m}");
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert_eq!(
+        call(
+            &app,
+            "POST",
+            &u("/sim/command"),
+            Some(json!({"type": "reset"}))
+        )
+        .await
+        .status,
+        StatusCode::OK
+    );
+    let mut reset = None;
+    for _ in 0..100 {
+        tokio::time::sleep(Duration::from_millis(50)).await;
+        let st = call(&app, "GET", &u("/sim"), None).await.json();
+        if st["state"]["t_ms"] == 0.0 {
+            reset = Some(st);
+            break;
+        }
+    }
+    let st = reset.expect("reset to t = 0");
+    assert_eq!(st["state"]["max_displacement_mm"], 0.0);
+    assert!(st["state"]["held"].is_null());
+    assert_eq!(
+        call(&app, "DELETE", &u("/sim"), None).await.status,
+        StatusCode::NO_CONTENT
+    );
+    assert_err(
+        &call(&app, "GET", &u("/sim"), None).await,
+        StatusCode::CONFLICT,
+    );
+    ws.send(say(json!({"type": "release"}))).await.unwrap();
+    let v: Value = loop {
+        let m = tokio::time::timeout(Duration::from_secs(10), ws.next())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        let v: Value = serde_json::from_str(m.to_text().unwrap()).unwrap();
+        if v["type"] != "sim_frame" {
+            break v;
+        }
+    };
+    assert_eq!(v["type"], "sim_error");
+    assert_eq!(v["status"], 409);
 }
 
 /// `EYEFORGE_REQUIRE_E2E=1` runs the browser test (crates/serve/e2e/run.sh); otherwise it is
