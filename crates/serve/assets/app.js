@@ -253,6 +253,8 @@ function clearMesh(text) {
 }
 async function mesh() {
   const body = { size: Number($("mesh-size").value), order: Number($("mesh-order").value), dim: Number($("mesh-dim").value) };
+  const seg = $("mesh-segments").value.trim();
+  if (body.dim === 3 && seg) body.segments = Number(seg);
   $("btn-mesh").disabled = true; $("mesh-text").textContent = "meshing…";
   const t0 = performance.now();
   try { showMesh(await api("POST", sp("/mesh"), body), performance.now() - t0); }

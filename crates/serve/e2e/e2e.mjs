@@ -183,6 +183,7 @@ async function main() {
 
   // 5b. Mesh the model (coarse), see the per-tissue quality table, download files.
   await page.fill("#mesh-size", "1.0");
+  await page.fill("#mesh-segments", "16");
   await page.selectOption("#mesh-dim", "3");
   await page.click("#btn-mesh");
   await page.waitForFunction(() => window.__wb.mesh, null, { timeout: 120000 });

@@ -19,7 +19,7 @@ use serde_json::{json, Value};
 use crate::error::{ApiError, ApiResult};
 
 /// Most elements of a workbench mesh (the default limit and the largest one a request may ask).
-pub const MAX_ELEMENTS: usize = 500_000;
+pub const MAX_ELEMENTS: usize = 1_000_000;
 
 /// Name of the model the report refers to.
 const MODEL_NAME: &str = "model.json";
@@ -40,6 +40,8 @@ pub struct MeshInput {
     pub max_elements: Option<usize>,
     /// Revolved angle, degrees (3D; default 360).
     pub sector_deg: Option<f64>,
+    /// Angular segments of the revolution (3D; default from the size at the largest radius).
+    pub segments: Option<usize>,
     /// Formats to write (default: all that apply to `dim`).
     pub formats: Option<Vec<MeshFormat>>,
 }
@@ -96,6 +98,7 @@ impl MeshInput {
             dim,
             wedges,
             sector_deg: self.sector_deg.unwrap_or(d.sector_deg),
+            segments: self.segments,
             formats: self.formats.clone(),
             max_elements,
             ..MeshSpec::default()
@@ -265,6 +268,13 @@ mod tests {
                 ..Default::default()
             },
             "max_elements",
+        );
+        bad(
+            MeshInput {
+                segments: Some(2),
+                ..Default::default()
+            },
+            "segments",
         );
         bad(
             MeshInput {

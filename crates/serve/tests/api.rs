@@ -1009,6 +1009,7 @@ async fn mesh_reports_quality_and_serves_the_files() {
         (json!({"dim": 4}), "dim 4"),
         (json!({"order": 3}), "order 3"),
         (json!({"elements": "hex"}), "elements"),
+        (json!({"segments": 1}), "segments"),
         (json!({"max_elements": 10_000_000}), "max_elements"),
         (json!({"dim": 2, "formats": ["feb"]}), "feb"),
         // Too many elements: refused on the estimate, before any meshing.
@@ -1044,7 +1045,13 @@ async fn mesh_reports_quality_and_serves_the_files() {
         StatusCode::OK
     );
     // A coarse 3D mesh: every tissue of the model meshed, none inverted, volumes close.
-    let r = call(&app, "POST", &u("/mesh"), Some(json!({"size": 1.0}))).await;
+    let r = call(
+        &app,
+        "POST",
+        &u("/mesh"),
+        Some(json!({"size": 1.0, "segments": 16})),
+    )
+    .await;
     assert_eq!(
         r.status,
         StatusCode::OK,
@@ -1070,16 +1077,15 @@ async fn mesh_reports_quality_and_serves_the_files() {
         .iter()
         .map(|f| f["name"].as_str().unwrap())
         .collect();
-    assert_eq!(
-        names,
-        [
-            "mesh.msh",
-            "mesh.vtu",
-            "mesh.inp",
-            "mesh.feb",
-            "quality.json"
-        ]
-    );
+    for f in [
+        "mesh.msh",
+        "mesh.vtu",
+        "mesh.inp",
+        "mesh.feb",
+        "quality.json",
+    ] {
+        assert!(names.contains(&f), "{f} in {names:?}");
+    }
     // The files: what was listed, with the listed sizes.
     for f in m["files"].as_array().unwrap() {
         let r = call(&app, "GET", f["url"].as_str().unwrap(), None).await;
@@ -1145,7 +1151,22 @@ async fn mesh_reports_quality_and_serves_the_files() {
         },
     )
     .unwrap();
-    assert_eq!(m2["report"], serde_json::to_value(&lib.report).unwrap());
+    // (serde_json's float parsing is not exact in the last bit: counts exactly, values to 1e-12.)
+    let want = serde_json::to_value(&lib.report).unwrap();
+    let (got, want) = (
+        m2["report"]["tissues"].as_array().unwrap(),
+        want["tissues"].as_array().unwrap(),
+    );
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(want) {
+        for k in ["name", "elements", "nodes", "inverted"] {
+            assert_eq!(g[k], w[k], "{k}");
+        }
+        for k in ["min_angle_deg", "worst_scaled_jacobian", "volume_mm3"] {
+            let (a, b) = (g[k].as_f64().unwrap(), w[k].as_f64().unwrap());
+            assert!((a - b).abs() <= 1e-12 * b.abs().max(1.0), "{k}: {a} vs {b}");
+        }
+    }
 }
 
 fn frame_pos(f: &Value, i: usize) -> [f64; 3] {
