@@ -14,9 +14,9 @@ void main() { vN = nrm; vP = pos; gl_Position = mvp * vec4(pos, 1.0); gl_PointSi
   const FS = `
 precision mediump float;
 varying vec3 vN; varying vec3 vP;
-uniform vec3 colour; uniform vec3 light; uniform float cut; uniform vec3 cutN; uniform float flat;
+uniform vec3 colour; uniform vec3 light; uniform float cut; uniform vec3 cutN; uniform float solid;
 void main() {
-  if (flat > 0.5) { gl_FragColor = vec4(colour, 1.0); return; }
+  if (solid > 0.5) { gl_FragColor = vec4(colour, 1.0); return; }
   if (cut > 0.5 && dot(vP, cutN) > 0.0) discard;
   vec3 n = normalize(vN);
   if (!gl_FrontFacing) n = -n;
@@ -98,7 +98,7 @@ void main() {
         pos: gl.getAttribLocation(p, "pos"), nrm: gl.getAttribLocation(p, "nrm"),
         mvp: gl.getUniformLocation(p, "mvp"), colour: gl.getUniformLocation(p, "colour"),
         light: gl.getUniformLocation(p, "light"), cut: gl.getUniformLocation(p, "cut"), cutN: gl.getUniformLocation(p, "cutN"),
-        psize: gl.getUniformLocation(p, "psize"), flat: gl.getUniformLocation(p, "flat"),
+        psize: gl.getUniformLocation(p, "psize"), solid: gl.getUniformLocation(p, "solid"),
       };
       this.meshes = []; this.cutaway = opts.cutaway !== undefined ? opts.cutaway : true;
       // onDown(event) returning true takes the mouse (e.g. a vertex drag) instead of rotating.
@@ -202,7 +202,7 @@ void main() {
       this.mvp = mat4mul(proj, view);
       this.cam = { fovy: 0.7, right: [view[0], view[4], view[8]], up: [view[1], view[5], view[9]] };
       gl.uniformMatrix4fv(this.loc.mvp, false, this.mvp);
-      gl.uniform1f(this.loc.flat, 0); gl.uniform1f(this.loc.psize, 1);
+      gl.uniform1f(this.loc.solid, 0); gl.uniform1f(this.loc.psize, 1);
       gl.uniform3f(this.loc.light, eye[0] - ce[0] + 3, eye[1] - ce[1] + 8, eye[2] - ce[2]);
       gl.uniform1f(this.loc.cut, this.cutaway ? 1 : 0);
       // The cut plane contains the symmetry axis (model z) and faces the camera.
@@ -224,7 +224,7 @@ void main() {
       const mk = this.marker && this.meshes.find(x => x.name === this.marker.name);
       if (mk) {
         gl.disable(gl.DEPTH_TEST);
-        gl.uniform1f(this.loc.flat, 1); gl.uniform1f(this.loc.psize, 9); gl.uniform1f(this.loc.cut, 0);
+        gl.uniform1f(this.loc.solid, 1); gl.uniform1f(this.loc.psize, 9); gl.uniform1f(this.loc.cut, 0);
         gl.uniform3fv(this.loc.colour, [1, 0.09, 0.27]);
         gl.bindBuffer(gl.ARRAY_BUFFER, mk.vb); gl.vertexAttribPointer(this.loc.pos, 3, gl.FLOAT, false, 0, 0);
         gl.disableVertexAttribArray(this.loc.nrm); gl.vertexAttrib3f(this.loc.nrm, 0, 0, 1);

@@ -22,7 +22,8 @@ const shots = process.env.EYEFORGE_SCREENSHOTS || "";
 const work = fs.mkdtempSync(path.join(os.tmpdir(), "eyeforge-e2e-"));
 const profile = fs.mkdtempSync(path.join(os.tmpdir(), "eyeforge-e2e-profile-"));
 
-function fail(msg) { console.error("e2e FAILED: " + msg); cleanup(); process.exit(1); }
+const errors = [];
+function fail(msg) { console.error("e2e FAILED: " + msg + (errors.length ? "\nbrowser errors: " + errors.join("; ") : "")); cleanup(); process.exit(1); }
 function check(cond, msg) { if (!cond) fail(msg); console.log("ok   " + msg); }
 const median = xs => { const s = [...xs].sort((a, b) => a - b); return s.length ? (s.length % 2 ? s[(s.length - 1) / 2] : (s[s.length / 2 - 1] + s[s.length / 2]) / 2) : NaN; };
 
@@ -72,7 +73,6 @@ async function main() {
   });
   browser = ctx;
   const page = ctx.pages()[0] || await ctx.newPage();
-  const errors = [];
   page.on("pageerror", e => errors.push(String(e)));
   page.on("console", m => { if (m.type() === "error") errors.push(m.text()); });
   await page.goto(base + "/");
@@ -227,7 +227,9 @@ async function main() {
   const f0 = await page.evaluate(() => window.__wb.sim.frames);
   await page.mouse.move(grab.x, grab.y); await page.mouse.down();
   const tDrag = Date.now();
-  for (let k = 1; k <= 10; k++) { await page.mouse.move(grab.x + 4 * k, grab.y - 3 * k); await page.waitForTimeout(30); }
+  // About half a millimetre (a large drag can snap the spring surface into another
+  // equilibrium, which Reset undoes; a moderate one relaxes back).
+  for (let k = 1; k <= 6; k++) { await page.mouse.move(grab.x + 2.5 * k, grab.y - 1.5 * k); await page.waitForTimeout(30); }
   await page.waitForFunction(i => { const l = window.__wb.sim.last; return l && l.held === i && l.max_displacement_mm > 0.2; }, grab.i, { timeout: 30000 });
   await page.waitForTimeout(500);
   const held = await page.evaluate(() => ({ last: window.__wb.sim.last, frames: window.__wb.sim.frames, target: window.__wb.simDrag && window.__wb.simDrag.target }));

@@ -5,7 +5,8 @@
 //!
 //! The surface is set up as `eyeforge simulate` sets up a model.json tissue (the tissue's
 //! surface of revolution at [`eyeforge_pipeline::simulate::DEFAULT_MAX_EDGE_MM`], simplified
-//! to 420 vertices, [`SpringSystem::from_surface`] with the default lens material), with the
+//! to 420 vertices, [`SpringSystem::from_surface`] with the default lens material plus bending
+//! springs, [`BENDING_RATIO`]), with the
 //! equator held (where the zonules attach) and the dragged vertex prescribed through
 //! [`Simulator::set_prescribed`] / [`Simulator::release`]: the "live drag" of the simulator's
 //! correctness tests. When nothing moves any more the thread sleeps until the next command.
@@ -37,10 +38,12 @@ pub const DT_MS: f64 = 1.0;
 pub const MAX_DRAG_MM: f64 = 3.0;
 /// Width of the held equator band, mm.
 pub const EQUATOR_BAND_MM: f64 = 0.2;
+/// Bending springs across every edge, as a fraction of the edge's stiffness.
+pub const BENDING_RATIO: f64 = 0.3;
 /// Vertex counts a request may ask.
 pub const VERTICES: std::ops::RangeInclusive<usize> = 50..=2000;
 /// Below this speed everywhere (mm/ms) for [`REST_FRAMES`] frames the simulation pauses.
-pub const REST_SPEED: f64 = 1e-4;
+pub const REST_SPEED: f64 = 2e-5;
 /// Frames of rest before pausing.
 pub const REST_FRAMES: usize = 5;
 
@@ -153,7 +156,13 @@ impl LiveSim {
         } else {
             (fine, None)
         };
-        let material = Material::default();
+        // The lens material of `eyeforge simulate`, with bending springs: without them a
+        // spring surface pushed in can stay dented (a second equilibrium with nearly the same
+        // edge lengths); with them it springs back when released.
+        let material = Material {
+            bending_ratio: BENDING_RATIO,
+            ..Material::default()
+        };
         let sys = SpringSystem::from_surface(&mesh, &material).map_err(sim_err)?;
         let specs = [LoadSpec::Fix {
             region: Region {
