@@ -319,8 +319,9 @@ function simSend(m) {
 function simDown(e) {
   if (!S.sim || e.button !== 0) return false;
   const r = $("sim-canvas").getBoundingClientRect();
-  const i = S.simViewer.pick(S.sim.info.tissue, e.clientX - r.left, e.clientY - r.top, 12);
-  if (i == null || S.sim.fixed.has(i)) return false;
+  // The held equator cannot move: pick among the free vertices.
+  const i = S.simViewer.pick(S.sim.info.tissue, e.clientX - r.left, e.clientY - r.top, 12, k => S.sim.fixed.has(k));
+  if (i == null) return false;
   const pos = S.simViewer.meshes[0].pos;
   S.simDrag = { i, p0: [pos[3 * i], pos[3 * i + 1], pos[3 * i + 2]], sx: e.clientX, sy: e.clientY, at: 0 };
   S.simViewer.marker = { name: S.sim.info.tissue, index: i }; S.simViewer.draw();

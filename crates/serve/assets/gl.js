@@ -167,13 +167,14 @@ void main() {
       const c = this.canvas;
       return [(x / w + 1) / 2 * c.clientWidth, (1 - y / w) / 2 * c.clientHeight, w];
     }
-    // The vertex of mesh `name` nearest the camera among those within `px` pixels of (sx, sy).
-    pick(name, sx, sy, px) {
+    // The vertex of mesh `name` nearest the camera among those within `px` pixels of (sx, sy)
+    // (and not refused by `skip(i)`).
+    pick(name, sx, sy, px, skip) {
       const m = this.meshes.find(x => x.name === name); if (!m || !this.mvp) return null;
       let best = null, bw = Infinity;
       for (let i = 0; i < m.pos.length / 3; i++) {
         const q = this.project([m.pos[3 * i], m.pos[3 * i + 1], m.pos[3 * i + 2]]);
-        if (Math.hypot(q[0] - sx, q[1] - sy) <= px && q[2] < bw) { bw = q[2]; best = i; }
+        if (Math.hypot(q[0] - sx, q[1] - sy) <= px && q[2] < bw && !(skip && skip(i))) { bw = q[2]; best = i; }
       }
       return best;
     }
