@@ -83,7 +83,9 @@ impl AppState {
                 .map(|x| x.0);
             match victim {
                 Some(k) => {
-                    map.remove(&k);
+                    if let Some(old) = map.remove(&k) {
+                        end_session(&old);
+                    }
                 }
                 None => {
                     return Err(ApiError::new(
@@ -101,12 +103,20 @@ impl AppState {
         let mut map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
         match map.remove(id) {
             Some(s) => {
-                s.lock().unwrap_or_else(|e| e.into_inner()).stop();
+                end_session(&s);
                 Ok(())
             }
             None => Err(ApiError::not_found(format!("unknown session {id:?}"))),
         }
     }
+}
+
+/// Stops what a dropped session runs: its segmentation and its live simulation (whose slot
+/// a connected WebSocket may still hold).
+fn end_session(s: &SessionRef) {
+    let g = s.lock().unwrap_or_else(|e| e.into_inner());
+    g.stop();
+    *g.live.lock().unwrap_or_else(|e| e.into_inner()) = None;
 }
 
 type St = State<Arc<AppState>>;

@@ -434,8 +434,10 @@ fn run(
             frames_per_second: window.len() as f64 / span,
             error: error.clone(),
         };
-        let _ = events.send(Arc::from(frame_json(&p).to_string()));
+        // The state first: a client that got the frame and asks GET …/sim sees it.
+        let text: Arc<str> = Arc::from(frame_json(&p).to_string());
         *state.lock().unwrap_or_else(|e| e.into_inner()) = p;
+        let _ = events.send(text);
         if resting {
             active = false;
             window.clear();
