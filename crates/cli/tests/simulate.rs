@@ -84,6 +84,10 @@ fn simulate_a_model_lens_and_a_surface_file() {
     assert_eq!(s["vertices"], 420);
     assert_eq!(s["triangles"], 836);
     assert_eq!(s["simplification"]["vertices"], 420);
+    // Verlet reports its stable step estimate; 0.1 ms is within it (one sub-step).
+    let stable = s["stable_dt_ms"].as_f64().unwrap();
+    assert!(stable > 0.1, "{stable}");
+    assert_eq!(s["substeps"], 1);
     assert!(s["simplification"]["hausdorff_mm"].as_f64().unwrap() < 0.1);
 
     // The simplified surface back in as a PLY, implicit integrator, a drag and gravity.
@@ -183,6 +187,29 @@ fn bad_input_exits_2_without_output() {
             vec!["--load"],
         ),
         (vec!["--frames", "0"], vec!["frames 0"]),
+        (vec!["--dt", "inf"], vec!["dt inf ms"]),
+        (vec!["--duration", "nan"], vec!["duration NaN ms"]),
+        (
+            vec![
+                "--load",
+                "{kind = \"drag\", region = {vertices = [-1]}, displacement_mm = [0, 0, 1]}",
+            ],
+            vec!["vertex id -1 out of range"],
+        ),
+        (
+            vec![
+                "--load",
+                "{kind = \"pressure\", region = {vertices = [0]}, pressure_kpa = 1}",
+            ],
+            vec!["no whole triangle"],
+        ),
+        (
+            vec![
+                "--load",
+                "{kind = \"gravity\", acceleration_m_s2 = [0, 0, nan]}",
+            ],
+            vec!["acceleration_m_s2", "finite"],
+        ),
         (vec!["--scenario", "missing.toml"], vec!["missing.toml"]),
     ];
     for (extra, needles) in cases {
@@ -237,6 +264,37 @@ fn bad_input_exits_2_without_output() {
     assert_bad_input(&o, &out, &["spring_n_per_mm", "-2"]);
     let o = eyeforge(&["simulate", "nothing.stl", "--out", "o"], d);
     assert_bad_input(&o, &out, &["nothing.stl"]);
+    // Non-manifold: two closed tetrahedra sharing the edge 1-2 (four triangles on it).
+    std::fs::write(
+        d.join("twin.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nv 1 1 0\nv 1 1 1\n\
+         f 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n\
+         f 1 2 5\nf 1 6 2\nf 2 6 5\nf 1 5 6\n",
+    )
+    .unwrap();
+    let o = eyeforge(&["simulate", "twin.obj", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["twin.obj", "closed manifold"]);
+    // A face naming a vertex the file does not have.
+    std::fs::write(d.join("range.obj"), "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n").unwrap();
+    let o = eyeforge(&["simulate", "range.obj", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["range.obj: line 4"]);
+    // A model.json that is not one, and a tissue it does not have.
+    std::fs::write(d.join("model.json"), "{\"tissues\": 3}").unwrap();
+    let o = eyeforge(&["simulate", "model.json", "--out", "o"], d);
+    assert_bad_input(&o, &out, &["model.json"]);
+    // Simplification below a tetrahedron.
+    let o = eyeforge(
+        &[
+            "simulate",
+            "tet.obj",
+            "--target-vertices",
+            "3",
+            "--out",
+            "o",
+        ],
+        d,
+    );
+    assert_bad_input(&o, &out, &["tet.obj", "at least 4"]);
 }
 
 #[test]
@@ -354,4 +412,51 @@ print(float(np.abs(d[:, 2]).max()))
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let dz: f64 = String::from_utf8_lossy(&r.stdout).trim().parse().unwrap();
     assert!(dz > 0.0, "gravity moved the surface along z");
+}
+
+#[test]
+fn substep_runs_what_is_otherwise_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("tet.obj"),
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 2 3 4\nf 1 4 3\n",
+    )
+    .unwrap();
+    let args = [
+        "simulate",
+        "tet.obj",
+        "--integrator",
+        "symplectic",
+        "--dt",
+        "50",
+        "--duration",
+        "500",
+        "--frames",
+        "2",
+        "--load",
+        "{kind = \"fix\", region = {vertices = [0, 1, 2]}}",
+        "--load",
+        "{kind = \"pull\", region = {vertices = [3]}, force_n = [0, 0, 1e-5], ramp_ms = 100}",
+    ];
+    let mut refused = args.to_vec();
+    refused.extend(["--out", "o1"]);
+    let o = eyeforge(&refused, d);
+    assert_bad_input(&o, &d.join("o1"), &["exceeds the stable step", "--substep"]);
+    let mut ok = args.to_vec();
+    ok.extend(["--substep", "--out", "o2"]);
+    let o = eyeforge(&ok, d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(d.join("o2/summary.json")).unwrap()).unwrap();
+    let (stable, n) = (
+        s["stable_dt_ms"].as_f64().unwrap(),
+        s["substeps"].as_u64().unwrap(),
+    );
+    assert!(
+        n > 1 && 50.0 / n as f64 <= stable,
+        "{n} sub-steps, stable {stable}"
+    );
+    let disp = s["final_max_displacement_mm"].as_f64().unwrap();
+    assert!(disp.is_finite() && disp > 0.0 && disp < 1.0, "{disp}");
 }

@@ -11,7 +11,7 @@
 //! | `frames/frame_NNNN.ply` | the same surfaces as binary PLY |
 //! | `energy.csv` | one row per frame: time, kinetic, elastic, external, total energy (mJ), max displacement (mm) |
 //! | `energy.png` | energies and maximum displacement over time (every step, at most 2000 samples) |
-//! | `section.png` | the meridional section (`y = 0` plane) of the undeformed and the last frame's surface (Dai et al. 2010, Figure 9) |
+//! | `section.png` | undeformed versus last frame's surface (Dai et al. 2010, Figure 9): the meridional section (`y = 0` plane) and both wireframes seen 60° from the axis |
 //! | `surface.ply` | the simplified, undeformed surface |
 //! | `summary.json` | simplification (counts, Hausdorff distance), system, stability, run statistics |
 //!
@@ -667,8 +667,63 @@ pub fn energy_plot(samples: &[FrameRow], w: u32, h: u32) -> std::io::Result<Vec<
     Ok(buf)
 }
 
-/// The meridional section (`y = 0`) of the undeformed (grey) and deformed (red) surface, `z`
-/// (the axis, anterior left) across and `x` up, equal scales (Dai et al. 2010, Figure 9).
+/// The edges of a surface seen along an oblique direction: each vertex rotated by `β` about
+/// the `z` axis, then tilted by `α` about the screen's horizontal axis, and projected
+/// orthographically to (screen x, screen y). `α = 0` looks along the `z` axis (the lens from
+/// the front), `α = 90°` from the side.
+pub fn view_segments(
+    x: &[V3],
+    tris: &[[u32; 3]],
+    alpha_deg: f64,
+    beta_deg: f64,
+) -> Vec<[(f64, f64); 2]> {
+    let (sa, ca) = alpha_deg.to_radians().sin_cos();
+    let (sb, cb) = beta_deg.to_radians().sin_cos();
+    let proj = |p: &V3| {
+        let (px, py) = (cb * p.x - sb * p.y, sb * p.x + cb * p.y);
+        (px, ca * py - sa * p.z)
+    };
+    let mut edges: Vec<(u32, u32)> = tris
+        .iter()
+        .flat_map(|t| (0..3).map(move |e| (t[e].min(t[(e + 1) % 3]), t[e].max(t[(e + 1) % 3]))))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    edges
+        .iter()
+        .map(|&(a, b)| [proj(&x[a as usize]), proj(&x[b as usize])])
+        .collect()
+}
+
+/// Bounds `(ulo, uhi, vlo, vhi)` of segment end points, or a unit box when empty.
+fn seg_bounds<'a>(segs: impl Iterator<Item = &'a [(f64, f64); 2]>) -> (f64, f64, f64, f64) {
+    let (mut ulo, mut uhi, mut vlo, mut vhi) = (
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    );
+    for s in segs {
+        for &(u, v) in s {
+            if u.is_finite() && v.is_finite() {
+                ulo = ulo.min(u);
+                uhi = uhi.max(u);
+                vlo = vlo.min(v);
+                vhi = vhi.max(v);
+            }
+        }
+    }
+    if ulo < uhi && vlo < vhi {
+        (ulo, uhi, vlo, vhi)
+    } else {
+        (-1.0, 1.0, -1.0, 1.0)
+    }
+}
+
+/// Undeformed (grey) and deformed (red) surface, after Dai et al. 2010, Figure 9, as an RGB8
+/// image of `w × h`: on the left the meridional section (`y = 0` plane) with `z` (the axis,
+/// anterior up) and `x` across, on the right the wireframe of both surfaces seen obliquely
+/// ([`view_segments`], 60° from the axis); equal scales in each panel.
 pub fn section_plot(
     rest: &[V3],
     deformed: &[V3],
@@ -679,74 +734,110 @@ pub fn section_plot(
 ) -> std::io::Result<Vec<u8>> {
     use plotters::prelude::*;
     register_font();
-    let a = section_segments(rest, tris);
-    let b = section_segments(deformed, tris);
-    let (mut zlo, mut zhi, mut xlo, mut xhi) = (
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for s in a.iter().chain(&b) {
-        for &(x, z) in s {
-            zlo = zlo.min(z);
-            zhi = zhi.max(z);
-            xlo = xlo.min(x);
-            xhi = xhi.max(x);
-        }
-    }
-    if !(zlo < zhi && xlo < xhi) {
-        (zlo, zhi, xlo, xhi) = (-1.0, 1.0, -1.0, 1.0);
-    }
-    // Equal scales: widen the shorter range to the plot's aspect.
-    let (pw, ph) = ((w - 100) as f64, (h - 80) as f64);
-    let (cz, cx) = ((zlo + zhi) / 2.0, (xlo + xhi) / 2.0);
-    let scale = ((zhi - zlo) / pw).max((xhi - xlo) / ph) * 1.1;
-    let (zr, xr) = (scale * pw / 2.0, scale * ph / 2.0);
+    // Section: (x, z) pairs; drawn as (x across, −z up) so the anterior (smaller z) is on top.
+    let flip = |v: Vec<[(f64, f64); 2]>| -> Vec<[(f64, f64); 2]> {
+        v.into_iter().map(|s| s.map(|(x, z)| (x, -z))).collect()
+    };
+    let sec = [
+        flip(section_segments(rest, tris)),
+        flip(section_segments(deformed, tris)),
+    ];
+    let view = [
+        view_segments(rest, tris, 60.0, 20.0),
+        view_segments(deformed, tris, 60.0, 20.0),
+    ];
+    let grey = RGBColor(150, 150, 150);
+    let red = RGBColor(220, 30, 30);
     let mut buf = vec![255u8; (w * h * 3) as usize];
     {
         let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(plot_err)?;
-        let mut c = ChartBuilder::on(&root)
-            .caption(title, ("sans-serif", 18))
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d((cz - zr)..(cz + zr), (cx - xr)..(cx + xr))
-            .map_err(plot_err)?;
-        c.configure_mesh()
-            .x_desc("z (mm, along the axis)")
-            .y_desc("x (mm)")
-            .draw()
-            .map_err(plot_err)?;
-        let grey = RGBColor(150, 150, 150);
-        let red = RGBColor(220, 30, 30);
-        c.draw_series(a.iter().map(|s| {
-            PathElement::new(
-                vec![(s[0].1, s[0].0), (s[1].1, s[1].0)],
-                grey.stroke_width(2),
+        let root = root.titled(title, ("sans-serif", 18)).map_err(plot_err)?;
+        let (rw, rh) = root.dim_in_pixel();
+        let (left, right) = root.split_horizontally(rw * 2 / 5);
+        let panels: [(_, &[Vec<[(f64, f64); 2]>; 2], &str, &str, &str, u32); 2] = [
+            (
+                left,
+                &sec,
+                "section y = 0",
+                "x (mm)",
+                "z (mm), anterior up",
+                rw * 2 / 5,
+            ),
+            (
+                right,
+                &view,
+                "surfaces, 60 deg from the axis",
+                "",
+                "",
+                rw - rw * 2 / 5,
+            ),
+        ];
+        for (area, segs, caption, xd, yd, pw) in panels {
+            let (ulo, uhi, vlo, vhi) = seg_bounds(segs.iter().flatten());
+            // Equal scales: widen the shorter range to the panel's plotting area.
+            let (aw, ah) = ((pw as f64 - 80.0).max(10.0), (rh as f64 - 90.0).max(10.0));
+            let (cu, cv) = ((ulo + uhi) / 2.0, (vlo + vhi) / 2.0);
+            let scale = ((uhi - ulo) / aw).max((vhi - vlo) / ah) * 1.08;
+            let (ur, vr) = (scale * aw / 2.0, scale * ah / 2.0);
+            let mut c = ChartBuilder::on(&area)
+                .caption(caption, ("sans-serif", 15))
+                .margin(8)
+                .x_label_area_size(if xd.is_empty() { 0 } else { 35 })
+                .y_label_area_size(if yd.is_empty() { 0 } else { 45 })
+                .build_cartesian_2d((cu - ur)..(cu + ur), (cv - vr)..(cv + vr))
+                .map_err(plot_err)?;
+            if !xd.is_empty() {
+                c.configure_mesh()
+                    .x_desc(xd)
+                    .y_desc(yd)
+                    .y_label_formatter(&|v| format!("{:.1}", -v + 0.0))
+                    .light_line_style(WHITE)
+                    .draw()
+                    .map_err(plot_err)?;
+            }
+            let (wr, wd) = if xd.is_empty() { (1, 1) } else { (2, 2) };
+            c.draw_series(
+                segs[0]
+                    .iter()
+                    .map(|s| PathElement::new(vec![s[0], s[1]], grey.stroke_width(wr))),
             )
-        }))
-        .map_err(plot_err)?
-        .label("undeformed")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
-        c.draw_series(b.iter().map(|s| {
-            PathElement::new(
-                vec![(s[0].1, s[0].0), (s[1].1, s[1].0)],
-                red.stroke_width(2),
+            .map_err(plot_err)?
+            .label("undeformed")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], grey));
+            c.draw_series(
+                segs[1]
+                    .iter()
+                    .map(|s| PathElement::new(vec![s[0], s[1]], red.stroke_width(wd))),
             )
-        }))
-        .map_err(plot_err)?
-        .label("deformed")
-        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
-        c.configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
+            .map_err(plot_err)?
+            .label("deformed")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], red));
+            if xd.is_empty() {
+                c.configure_series_labels()
+                    .position(SeriesLabelPosition::LowerRight)
+                    .background_style(WHITE.mix(0.8))
+                    .border_style(BLACK)
+                    .draw()
+                    .map_err(plot_err)?;
+            }
+        }
         root.present().map_err(plot_err)?;
     }
     Ok(buf)
+}
+
+/// RGB8 as PNG at the best compression (line plots: a few hundred KB at the default level,
+/// a third of that here; they are small, so the time does not matter).
+fn png_best(f: &mut impl std::io::Write, w: u32, h: u32, rgb: &[u8]) -> image::ImageResult<()> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::ImageEncoder;
+    PngEncoder::new_with_quality(f, CompressionType::Best, FilterType::Adaptive).write_image(
+        rgb,
+        w,
+        h,
+        image::ExtendedColorType::Rgb8,
+    )
 }
 
 struct Writer<'a> {
@@ -809,15 +900,13 @@ impl Writer<'_> {
         let (w, h) = (900, 700);
         let img = energy_plot(&self.samples, w, h)
             .map_err(|e| Error::io(self.out.target().join("energy.png"), e))?;
-        self.out.write_with("energy.png", |f| {
-            eyeforge_imageio::write_png_rgb8(f, w, h, &img)
-        })?;
+        self.out
+            .write_with("energy.png", |f| png_best(f, w, h, &img))?;
         let (w, h) = (900, 600);
         let img = section_plot(&sys.rest, &self.last_x, &sys.triangles, title, w, h)
             .map_err(|e| Error::io(self.out.target().join("section.png"), e))?;
-        self.out.write_with("section.png", |f| {
-            eyeforge_imageio::write_png_rgb8(f, w, h, &img)
-        })
+        self.out
+            .write_with("section.png", |f| png_best(f, w, h, &img))
     }
 }
 
@@ -885,8 +974,10 @@ pub fn simulate(
         }
     }
     let title = format!(
-        "section y = 0: undeformed and at t = {:.1} ms",
-        wr.frames.last().map_or(0.0, |f| f.0)
+        "{}: undeformed (grey) and at t = {:.1} ms (red), max displacement {:.3} mm",
+        summary.tissue.as_deref().unwrap_or("surface"),
+        wr.frames.last().map_or(0.0, |f| f.0),
+        wr.rows.last().map_or(0.0, |r| r.max_displacement_mm)
     );
     summary.stopped = stopped.as_ref().map(|e| e.to_string());
     summary.steps = sim.steps();
@@ -912,4 +1003,109 @@ pub fn simulate(
         )));
     }
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eyeforge_core::Point2;
+
+    fn sphere(r: f64) -> TriMesh {
+        let n = 24;
+        let region: Vec<Point2> = (0..=n)
+            .map(|k| {
+                let phi = std::f64::consts::PI * k as f64 / n as f64;
+                Point2::new(
+                    if k == 0 || k == n { 0.0 } else { r * phi.sin() },
+                    -r * phi.cos(),
+                )
+            })
+            .collect();
+        eyeforge_geometry::revolve_region(&region, 32).unwrap()
+    }
+
+    fn pts(m: &TriMesh) -> Vec<V3> {
+        m.vertices.iter().map(|p| p.coords).collect()
+    }
+
+    #[test]
+    fn section_of_a_sphere_is_a_closed_ring_on_it() {
+        let m = sphere(2.0);
+        let segs = section_segments(&pts(&m), &m.triangles);
+        assert!(segs.len() >= 40, "{}", segs.len());
+        for s in &segs {
+            for &(x, z) in s {
+                let r = x.hypot(z);
+                assert!((r - 2.0).abs() < 0.05, "{r}");
+            }
+        }
+        // Closed: every end point is shared by exactly two segments.
+        let key = |p: (f64, f64)| ((p.0 * 1e9).round() as i64, (p.1 * 1e9).round() as i64);
+        let mut ends: Vec<_> = segs.iter().flat_map(|s| [key(s[0]), key(s[1])]).collect();
+        ends.sort_unstable();
+        for w in ends.chunks(2) {
+            assert_eq!(w[0], w[1]);
+        }
+    }
+
+    #[test]
+    fn section_plot_draws_both_surfaces() {
+        let m = sphere(2.0);
+        let rest = pts(&m);
+        let moved: Vec<V3> = rest
+            .iter()
+            .map(|p| p * 0.7 + V3::new(0.0, 0.0, 0.3))
+            .collect();
+        let (w, h) = (600, 400);
+        let img = section_plot(&rest, &moved, &m.triangles, "t", w, h).unwrap();
+        assert_eq!(img.len(), (w * h * 3) as usize);
+        // Both panels (section on the left 2/5, wireframe on the right) show both surfaces.
+        let count = |c: [u8; 3], right: bool| {
+            img.chunks(3)
+                .enumerate()
+                .filter(|(k, p)| *p == c && ((*k as u32 % w) >= w * 2 / 5) == right)
+                .count()
+        };
+        for right in [false, true] {
+            let (red, grey) = (count([220, 30, 30], right), count([150, 150, 150], right));
+            assert!(
+                red > 300 && grey > 300,
+                "right {right}: red {red}, grey {grey}"
+            );
+        }
+        // The section's rings: the undeformed one reaches r = 2 mm, the deformed 1.4 mm.
+        let segs = section_segments(&moved, &m.triangles);
+        let rmax = segs
+            .iter()
+            .flatten()
+            .map(|&(x, z)| x.hypot(z - 0.3))
+            .fold(0.0, f64::max);
+        assert!((rmax - 1.4).abs() < 1e-9, "{rmax}");
+    }
+
+    #[test]
+    fn energy_plot_and_pvd() {
+        let rows: Vec<FrameRow> = (0..50)
+            .map(|k| {
+                let t = k as f64;
+                let ke = (t * 0.3).sin().powi(2);
+                FrameRow {
+                    frame: k,
+                    time_ms: t,
+                    kinetic_mj: ke,
+                    elastic_mj: 1.0 - ke,
+                    external_mj: 0.0,
+                    total_mj: 1.0,
+                    max_displacement_mm: 0.1 * t,
+                }
+            })
+            .collect();
+        let img = energy_plot(&rows, 500, 400).unwrap();
+        assert_eq!(img.len(), 500 * 400 * 3);
+        let kinetic = img.chunks(3).filter(|p| *p == [220, 50, 50]).count();
+        assert!(kinetic > 100, "{kinetic}");
+        let p = pvd(&[(0.0, "frames/a.vtu".into()), (1.5, "frames/b.vtu".into())]);
+        assert_eq!(p.matches("<DataSet ").count(), 2);
+        assert!(p.contains("timestep=\"1.5\"") && p.contains("file=\"frames/b.vtu\""));
+    }
 }

@@ -371,6 +371,15 @@ impl SpringSystem {
                         )));
                     }
                 }
+                // A shell may have boundary edges, but no edge shared by three or more
+                // triangles (a non-manifold edge has no well-defined bending pair or normal).
+                if let Some(((a, b), _, c)) =
+                    edges_of(&mesh.triangles).into_iter().find(|e| e.2 > 2)
+                {
+                    return Err(SimError::Mesh(format!(
+                        "non-manifold edge {a}-{b} is shared by {c} triangles (at most 2 allowed, even for an open shell)"
+                    )));
+                }
             }
             _ => {}
         }
@@ -983,6 +992,31 @@ mod tests {
         };
         let s = SpringSystem::from_surface(&open, &shell).unwrap();
         assert!(s.volume.is_none());
+        // Three triangles on one edge: refused, closed or not.
+        let fin = TriMesh {
+            vertices: [
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, -1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ]
+            .iter()
+            .map(|p| eyeforge_core::Point3::new(p[0], p[1], p[2]))
+            .collect(),
+            triangles: vec![[0, 1, 2], [0, 3, 1], [0, 1, 4]],
+        };
+        let e = SpringSystem::from_surface(&fin, &shell)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("non-manifold edge 0-1 is shared by 3 triangles"),
+            "{e}"
+        );
+        let e = SpringSystem::from_surface(&fin, &Material::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("closed manifold"), "{e}");
         let e = SpringSystem::from_parts(
             vec![V3::zeros(), V3::x()],
             vec![1.0, -1.0],

@@ -69,11 +69,15 @@ fn time_integrator(
     budget_s: f64,
     cg_tolerance: f64,
 ) -> Result<Timing> {
+    // The stability estimate with the material's damping, as `eyeforge simulate` makes it.
+    let mat = Material::default();
     let opts = SimOptions {
         integrator: integ,
         dt_ms: 1.0,
         substep: true,
         cg_tolerance,
+        damping_ratio: mat.spring_damping_ratio,
+        particle_damping_per_ms: mat.particle_damping_per_ms,
         ..SimOptions::default()
     };
     let proto = Simulator::new(sys.clone(), loads.clone(), opts.clone())?;

@@ -117,7 +117,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             );
         }
         println!(
-            "{}: {} steps, {:.3} ms simulated in {:.3} s ({:.0}x real time); max displacement {:.4} mm; {} frames written to {}",
+            "{}: {} steps, {:.3} ms simulated in {:.3} s ({:.3}x real time); max displacement {:.4} mm; {} frames written to {}",
             s.integrator,
             s.steps,
             s.simulated_ms,
