@@ -11,7 +11,7 @@
 //! | `frames/frame_NNNN.ply` | the same surfaces as binary PLY |
 //! | `energy.csv` | one row per frame: time, kinetic, elastic, external, total energy (mJ), max displacement (mm) |
 //! | `energy.png` | energies and maximum displacement over time (every step, at most 2000 samples) |
-//! | `section.png` | undeformed versus last frame's surface (Dai et al. 2010, Figure 9): the meridional section (`y = 0` plane) and both wireframes seen 60° from the axis |
+//! | `section.png` | undeformed versus last frame's surface (Dai et al. 2010, Figure 9): the meridional section (`y = 0` plane) and both wireframes seen 70° from the axis |
 //! | `surface.ply` | the simplified, undeformed surface |
 //! | `summary.json` | simplification (counts, Hausdorff distance), system, stability, run statistics |
 //!
@@ -667,10 +667,12 @@ pub fn energy_plot(samples: &[FrameRow], w: u32, h: u32) -> std::io::Result<Vec<
     Ok(buf)
 }
 
-/// The edges of a surface seen along an oblique direction: each vertex rotated by `β` about
-/// the `z` axis, then tilted by `α` about the screen's horizontal axis, and projected
+/// The visible edges of a surface seen along an oblique direction: each vertex rotated by `β`
+/// about the `z` axis, then tilted by `α` about the screen's horizontal axis, and projected
 /// orthographically to (screen x, screen y). `α = 0` looks along the `z` axis (the lens from
-/// the front), `α = 90°` from the side.
+/// the front), `α = 90°` from the side. Only the edges of triangles facing the viewer
+/// (positive projected area, for an outward-oriented surface) are kept: the hidden lines of a
+/// convex surface are removed.
 pub fn view_segments(
     x: &[V3],
     tris: &[[u32; 3]],
@@ -683,15 +685,23 @@ pub fn view_segments(
         let (px, py) = (cb * p.x - sb * p.y, sb * p.x + cb * p.y);
         (px, ca * py - sa * p.z)
     };
-    let mut edges: Vec<(u32, u32)> = tris
-        .iter()
-        .flat_map(|t| (0..3).map(move |e| (t[e].min(t[(e + 1) % 3]), t[e].max(t[(e + 1) % 3]))))
-        .collect();
+    let q: Vec<(f64, f64)> = x.iter().map(proj).collect();
+    let mut edges: Vec<(u32, u32)> = Vec::with_capacity(tris.len() * 3);
+    for t in tris {
+        let [a, b, c] = t.map(|i| q[i as usize]);
+        let area2 = (b.0 - a.0) * (c.1 - a.1) - (b.1 - a.1) * (c.0 - a.0);
+        if area2 > 0.0 {
+            for e in 0..3 {
+                let (i, j) = (t[e], t[(e + 1) % 3]);
+                edges.push((i.min(j), i.max(j)));
+            }
+        }
+    }
     edges.sort_unstable();
     edges.dedup();
     edges
         .iter()
-        .map(|&(a, b)| [proj(&x[a as usize]), proj(&x[b as usize])])
+        .map(|&(a, b)| [q[a as usize], q[b as usize]])
         .collect()
 }
 
@@ -723,7 +733,7 @@ fn seg_bounds<'a>(segs: impl Iterator<Item = &'a [(f64, f64); 2]>) -> (f64, f64,
 /// Undeformed (grey) and deformed (red) surface, after Dai et al. 2010, Figure 9, as an RGB8
 /// image of `w × h`: on the left the meridional section (`y = 0` plane) with `z` (the axis,
 /// anterior up) and `x` across, on the right the wireframe of both surfaces seen obliquely
-/// ([`view_segments`], 60° from the axis); equal scales in each panel.
+/// ([`view_segments`], 70° from the axis, hidden lines removed); equal scales in each panel.
 pub fn section_plot(
     rest: &[V3],
     deformed: &[V3],
@@ -743,8 +753,8 @@ pub fn section_plot(
         flip(section_segments(deformed, tris)),
     ];
     let view = [
-        view_segments(rest, tris, 60.0, 20.0),
-        view_segments(deformed, tris, 60.0, 20.0),
+        view_segments(rest, tris, 70.0, 20.0),
+        view_segments(deformed, tris, 70.0, 20.0),
     ];
     let grey = RGBColor(150, 150, 150);
     let red = RGBColor(220, 30, 30);
@@ -767,7 +777,7 @@ pub fn section_plot(
             (
                 right,
                 &view,
-                "surfaces, 60 deg from the axis",
+                "visible edges, seen 70 deg from the axis",
                 "",
                 "",
                 rw - rw * 2 / 5,
@@ -1045,6 +1055,45 @@ mod tests {
         ends.sort_unstable();
         for w in ends.chunks(2) {
             assert_eq!(w[0], w[1]);
+        }
+    }
+
+    #[test]
+    fn view_keeps_the_front_half_of_a_sphere() {
+        let m = sphere(2.0);
+        let x = pts(&m);
+        let all: std::collections::BTreeSet<(u32, u32)> = m
+            .triangles
+            .iter()
+            .flat_map(|t| (0..3).map(move |e| (t[e].min(t[(e + 1) % 3]), t[e].max(t[(e + 1) % 3]))))
+            .collect();
+        for (alpha, beta) in [(0.0, 0.0), (70.0, 20.0), (90.0, 45.0)] {
+            let v = view_segments(&x, &m.triangles, alpha, beta);
+            let frac = v.len() as f64 / all.len() as f64;
+            assert!((0.45..0.6).contains(&frac), "{alpha} {beta}: {frac}");
+            // Projection is orthographic and a rotation: every point stays within r = 2.
+            for s in &v {
+                for &(u, w) in s {
+                    assert!(u.hypot(w) <= 2.0 + 1e-9);
+                }
+            }
+        }
+        // α = β = 0 looks down the z axis from +z: the visible edges are those of the
+        // triangles whose outward normal has a positive z.
+        let v = view_segments(&x, &m.triangles, 0.0, 0.0);
+        let front: std::collections::BTreeSet<(u32, u32)> = m
+            .triangles
+            .iter()
+            .filter(|t| {
+                let [a, b, c] = t.map(|i| x[i as usize]);
+                (b - a).cross(&(c - a)).z > 0.0
+            })
+            .flat_map(|t| (0..3).map(move |e| (t[e].min(t[(e + 1) % 3]), t[e].max(t[(e + 1) % 3]))))
+            .collect();
+        assert_eq!(v.len(), front.len());
+        for (s, &(a, b)) in v.iter().zip(&front) {
+            assert_eq!(s[0], (x[a as usize].x, x[a as usize].y));
+            assert_eq!(s[1], (x[b as usize].x, x[b as usize].y));
         }
     }
 

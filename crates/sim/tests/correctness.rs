@@ -45,6 +45,7 @@ fn simplified_lens_hits_the_target_and_stays_closed() {
     let dv = (s.volume() - fine.volume()).abs() / fine.volume();
     assert!(dv < 0.01, "volume change {dv}");
     let h = hausdorff(&fine, &s, 0.02);
+    eprintln!("simplified lens: Hausdorff {h:.4} mm, volume change {dv:.3e}");
     assert!(h < 0.1, "Hausdorff {h} mm");
     // No flipped triangle: every outward normal points away from the lens centre direction
     // on average (positive volume already), and no triangle is degenerate.
@@ -94,14 +95,22 @@ fn verlet_conserves_energy_undamped_unloaded() {
     sim.set_state(x, v).unwrap();
     let e0 = sim.energies().total();
     assert!(e0 > 0.0);
-    let mut worst: f64 = 0.0;
+    let mut half = [0.0f64; 2];
     for k in 0..10_000 {
         sim.step().unwrap();
         if k % 10 == 0 {
-            worst = worst.max((sim.energies().total() - e0).abs() / e0);
+            let err = (sim.energies().total() - e0).abs() / e0;
+            half[k / 5000] = half[k / 5000].max(err);
         }
     }
+    let worst = half[0].max(half[1]);
+    eprintln!(
+        "verlet energy: dt = {dt:.3e} ms (0.05 x stable), 10^4 steps, worst relative error {worst:.3e} (first half {:.3e}, second half {:.3e})",
+        half[0], half[1]
+    );
     assert!(worst < 1e-3, "relative energy error {worst}");
+    // Bounded, not drifting: the second half's error is no larger than the first's (± noise).
+    assert!(half[1] < 2.0 * half[0] + 1e-12, "drift: {half:?}");
     // The elastic energy did exchange with kinetic energy (the test is not trivial).
     assert!(sim.energies().kinetic > 0.01 * e0);
 }
@@ -134,6 +143,10 @@ fn momentum_is_conserved_without_external_force() {
             sim.step().unwrap();
         }
         let p1 = sim.momentum();
+        eprintln!(
+            "{integ:?} momentum: |p1 - p0| / |p0| = {:.3e} over 2000 steps",
+            (p1 - p0).norm() / p0.norm()
+        );
         assert!(
             (p1 - p0).norm() < 1e-12 * p0.norm(),
             "{integ:?}: {p0:?} -> {p1:?}"
@@ -195,6 +208,10 @@ fn single_spring_period_and_static_elongation() {
         let x = vec![V3::zeros(), V3::new(0.0, 0.0, l0 + 0.1)];
         sim.set_state(x, vec![V3::zeros(); 2]).unwrap();
         let t = period(&mut sim, |s| s.positions()[1].z - l0, 12_000);
+        eprintln!(
+            "{integ:?} single spring period error {:.3e}",
+            (t - t_exact).abs() / t_exact
+        );
         assert!(
             (t - t_exact).abs() / t_exact < 1e-3,
             "{integ:?}: {t} vs {t_exact}"
@@ -216,6 +233,10 @@ fn single_spring_period_and_static_elongation() {
     let mut sim = Simulator::new(sys, loads, opts(IntegratorKind::Static, 1.0)).unwrap();
     sim.step().unwrap();
     let e = sim.positions()[1].z - l0;
+    eprintln!(
+        "single spring static elongation error {:.3e}",
+        (e - f / k).abs() / (f / k)
+    );
     assert!((e - f / k).abs() / (f / k) < 1e-3, "{e}");
 }
 
@@ -242,6 +263,10 @@ fn chain_period_and_static_elongation_under_gravity() {
         .collect();
     sim.set_state(x, vec![V3::zeros(); n + 1]).unwrap();
     let t = period(&mut sim, |s| s.positions()[n].z - n as f64 * l0, 20_000);
+    eprintln!(
+        "chain first-mode period error {:.3e}",
+        (t - t_exact).abs() / t_exact
+    );
     assert!((t - t_exact).abs() / t_exact < 1e-3, "{t} vs {t_exact}");
 
     // Hanging under gravity along +z: spring s (1-based from the top) carries (n − s + 1) m g,
@@ -257,6 +282,10 @@ fn chain_period_and_static_elongation_under_gravity() {
     let mut st = Simulator::new(sys.clone(), loads, opts(IntegratorKind::Static, 1.0)).unwrap();
     st.step().unwrap();
     let e = st.positions()[n].z - n as f64 * l0;
+    eprintln!(
+        "chain static elongation error {:.3e}",
+        (e - exact).abs() / exact
+    );
     assert!((e - exact).abs() / exact < 1e-3, "static {e} vs {exact}");
     for s in 1..=n {
         let dl = st.positions()[s].z - st.positions()[s - 1].z - l0;
@@ -270,6 +299,10 @@ fn chain_period_and_static_elongation_under_gravity() {
         im.step().unwrap();
     }
     let e = im.positions()[n].z - n as f64 * l0;
+    eprintln!(
+        "chain implicit-to-rest elongation error {:.3e}",
+        (e - exact).abs() / exact
+    );
     assert!((e - exact).abs() / exact < 1e-3, "implicit {e} vs {exact}");
 }
 
@@ -328,6 +361,7 @@ fn implicit_to_rest_agrees_with_static_on_a_loaded_lens() {
         .zip(st.positions())
         .map(|(a, b)| (a - b).norm())
         .fold(0.0, f64::max);
+    eprintln!("lens implicit-to-rest vs static: max difference {diff:.3e} mm of {dmax:.4} mm");
     assert!(diff < 1e-3 * dmax, "max difference {diff} mm of {dmax} mm");
 }
 
@@ -589,6 +623,12 @@ fn volume_term_resists_uniform_pressure() {
         strain.push((v0 - v1) / v0);
     }
     let k_kpa = Material::default().bulk_modulus_mpa() * 1e3;
+    eprintln!(
+        "volume strain under {p_kpa} kPa: {:.3e} with the volume term (bound p/K = {:.3e}), {:.3e} without",
+        strain[1],
+        p_kpa / k_kpa,
+        strain[0]
+    );
     assert!(
         strain[1] > 0.0 && strain[1] <= p_kpa / k_kpa,
         "with: {}",
@@ -659,6 +699,7 @@ fn youngs_modulus_rule_and_bending_springs() {
         st.max_displacement()
     };
     let (d0, d1) = (deflection(0.0), deflection(1.0));
+    eprintln!("pull deflection: {d0:.4} mm without bending springs, {d1:.4} mm with ratio 1");
     assert!(d1 < 0.9 * d0, "bending {d1} vs none {d0}");
     // Open shell: remove a cap of triangles; masses ρ A t, Σ k L² = 3 E A t.
     let mut open = lens.clone();
