@@ -912,7 +912,7 @@ impl Writer<'_> {
             .map_err(|e| Error::io(self.out.target().join("energy.png"), e))?;
         self.out
             .write_with("energy.png", |f| png_best(f, w, h, &img))?;
-        let (w, h) = (900, 600);
+        let (w, h) = (900, 520);
         let img = section_plot(&sys.rest, &self.last_x, &sys.triangles, title, w, h)
             .map_err(|e| Error::io(self.out.target().join("section.png"), e))?;
         self.out

@@ -15,7 +15,9 @@
 //!   matrix (falling back to the projected `K` when CG meets negative curvature), plus `μ M`,
 //!   `μ = 1e−9 λ_max`, so that unconstrained rigid modes do not make it singular; CG for each
 //!   Newton step, backtracking on the residual norm, converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or
-//!   springs at 1e−3 strain when unloaded). Follower pressure is not linearised. Each step solves the equilibrium for
+//!   springs at 1e−3 strain when unloaded), or at `‖r‖ ≤ 1e−6 × ‖f_ext‖` once five Newton
+//!   steps in a row have each reduced the residual by less than half (the linear rate of the
+//!   unlinearised follower pressure). Follower pressure is not linearised. Each step solves the equilibrium for
 //!   the loads at the step's end time, starting from the previous one (load continuation).
 //!
 //! Constrained vertices (fixed, dragged, or set live with [`Simulator::set_prescribed`]) move
@@ -668,12 +670,19 @@ impl Simulator {
         let mut res = self.residual(t1, &zero);
         let mut newton = 0;
         let mut cg_total = 0;
+        let mut slow = 0;
         while res > tol {
+            // A stalled iteration near equilibrium (the Picard rate of an unlinearised follower
+            // pressure, or the f32 blocks of the operator): accept at 1e-6 of the force scale.
+            if slow >= 5 && res <= 1e-6 * fscale {
+                break;
+            }
             if newton >= 100 {
                 return Err(SimError::Solver(format!(
                     "static solve: Newton did not converge in 100 iterations at t = {t1} ms (residual {res:.3e} N, tolerance {tol:.1e} N); is the body held (fix or drag a region)?"
                 )));
             }
+            let res_before = res;
             let x0 = self.x.clone();
             // Full Hessian first (quadratic convergence near a stable equilibrium); the
             // projected one when CG meets negative curvature.
@@ -760,6 +769,7 @@ impl Simulator {
                 )));
             }
             newton += 1;
+            slow = if res > 0.5 * res_before { slow + 1 } else { 0 };
         }
         self.v.iter_mut().for_each(|v| *v = V3::zeros());
         self.last = StepStats {

@@ -588,15 +588,16 @@ fn pressure_on_a_closed_surface_presses_in_with_no_net_force() {
 
 #[test]
 fn volume_term_resists_uniform_pressure() {
-    // A closed spring network held at its equator under a uniform 0.1 kPa squeeze: with the
-    // volume term (K = E / (3 (1 − 2ν)) = 3.33 kPa) the volume strain is at most p / K (the
-    // springs only add stiffness); without it, the squeeze loses far more volume.
+    // A closed spring network held at its equator under a uniform 0.1 kPa squeeze, run to rest:
+    // with the volume term (K = E / (3 (1 − 2ν)) = 3.33 kPa) the volume strain is p / K;
+    // without it, the surface caves in (a closed spring network alone does not keep volume).
     let p_kpa = 0.1;
     let fine = lens420();
     let mut strain = Vec::new();
     for bulk in [None, Some(0.0)] {
         let mat = Material {
             bulk_modulus_kpa: bulk,
+            particle_damping_per_ms: 0.05,
             ..Material::default()
         };
         let sys = SpringSystem::from_surface(&fine, &mat).unwrap();
@@ -617,29 +618,30 @@ fn volume_term_resists_uniform_pressure() {
         ];
         let loads = Loads::resolve(&specs, &sys).unwrap();
         let v0 = volume(&sys.rest, &sys.triangles);
-        let mut st = Simulator::new(sys.clone(), loads, opts(IntegratorKind::Static, 1.0)).unwrap();
-        st.step().unwrap();
-        let v1 = volume(st.positions(), &sys.triangles);
+        // Implicit Euler with particle damping, run to rest.
+        let mut im =
+            Simulator::new(sys.clone(), loads, opts(IntegratorKind::Implicit, 2.0)).unwrap();
+        for _ in 0..1000 {
+            im.step().unwrap();
+        }
+        assert!(im.energies().kinetic < 1e-6 * im.energies().elastic.max(1e-30));
+        let v1 = volume(im.positions(), &sys.triangles);
         strain.push((v0 - v1) / v0);
     }
     let k_kpa = Material::default().bulk_modulus_mpa() * 1e3;
+    let (with, without) = (strain[0], strain[1]);
     eprintln!(
-        "volume strain under {p_kpa} kPa: {:.3e} with the volume term (bound p/K = {:.3e}), {:.3e} without",
-        strain[1],
-        p_kpa / k_kpa,
-        strain[0]
+        "volume strain under {p_kpa} kPa: {with:.4e} with the volume term (p/K = {:.4e}), {without:.3e} without",
+        p_kpa / k_kpa
     );
+    // With the term: ΔV/V₀ = p/K of E_V = ½ K (V − V₀)²/V₀ (the held lens loses volume by
+    // flattening, which the edge springs hardly resist), to within 5%.
     assert!(
-        strain[1] > 0.0 && strain[1] <= p_kpa / k_kpa,
-        "with: {}",
-        strain[1]
+        (with - p_kpa / k_kpa).abs() < 0.05 * p_kpa / k_kpa,
+        "with the volume term: {with}"
     );
-    assert!(
-        strain[0] > 3.0 * strain[1],
-        "without {} vs with {}",
-        strain[0],
-        strain[1]
-    );
+    // Without it the spring network caves in.
+    assert!(without > 10.0 * with, "without {without} vs with {with}");
 }
 
 #[test]
