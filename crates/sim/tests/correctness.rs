@@ -703,9 +703,11 @@ fn youngs_modulus_rule_and_bending_springs() {
     let (d0, d1) = (deflection(0.0), deflection(1.0));
     eprintln!("pull deflection: {d0:.4} mm without bending springs, {d1:.4} mm with ratio 1");
     assert!(d1 < 0.9 * d0, "bending {d1} vs none {d0}");
-    // Open shell: remove a cap of triangles; masses ρ A t, Σ k L² = 3 E A t.
+    // Open shell: one triangle removed (a hole; every vertex keeps other triangles); masses
+    // ρ A t, Σ k L² = 3 E A t.
     let mut open = lens.clone();
-    open.triangles.truncate(open.triangles.len() - 10);
+    open.triangles.pop();
+    assert!(open.check_closed_manifold().is_err());
     let t_mm = 0.1;
     let shell = Material {
         thickness_mm: Some(t_mm),
@@ -713,16 +715,15 @@ fn youngs_modulus_rule_and_bending_springs() {
         ..Material::default()
     };
     let used: std::collections::BTreeSet<u32> = open.triangles.iter().flatten().copied().collect();
-    if used.len() == open.vertices.len() {
-        let s = SpringSystem::from_surface(&open, &shell).unwrap();
-        let area = open.area();
-        let sum: f64 = s.springs.iter().map(|s| s.k * s.rest * s.rest).sum();
-        let expect = 3.0 * e_kpa * 1e-3 * area * t_mm;
-        assert!((sum - expect).abs() < 1e-9 * expect, "{sum} vs {expect}");
-        let m = 1.1e-3 * area * t_mm;
-        assert!((s.total_mass() - m).abs() < 1e-12 * m);
-        assert!(s.volume.is_none());
-    }
+    assert_eq!(used.len(), open.vertices.len());
+    let s = SpringSystem::from_surface(&open, &shell).unwrap();
+    let area = open.area();
+    let sum: f64 = s.springs.iter().map(|s| s.k * s.rest * s.rest).sum();
+    let expect = 3.0 * e_kpa * 1e-3 * area * t_mm;
+    assert!((sum - expect).abs() < 1e-9 * expect, "{sum} vs {expect}");
+    let m = 1.1e-3 * area * t_mm;
+    assert!((s.total_mass() - m).abs() < 1e-12 * m);
+    assert!(s.volume.is_none());
 }
 
 #[test]
