@@ -620,7 +620,8 @@ pub fn energy_plot(samples: &[FrameRow], w: u32, h: u32) -> std::io::Result<Vec<
             .y_label_formatter(&|v| format!("{v:.2e}"))
             .draw()
             .map_err(plot_err)?;
-        let series: [(&str, RGBColor, fn(&FrameRow) -> f64); 4] = [
+        type Series<'a> = (&'a str, RGBColor, fn(&FrameRow) -> f64);
+        let series: [Series; 4] = [
             ("kinetic", RGBColor(220, 50, 50), |r| r.kinetic_mj),
             ("elastic", RGBColor(40, 90, 220), |r| r.elastic_mj),
             ("external", RGBColor(40, 160, 60), |r| r.external_mj),
@@ -765,7 +766,8 @@ pub fn section_plot(
         let root = root.titled(title, ("sans-serif", 18)).map_err(plot_err)?;
         let (rw, rh) = root.dim_in_pixel();
         let (left, right) = root.split_horizontally(rw * 2 / 5);
-        let panels: [(_, &[Vec<[(f64, f64); 2]>; 2], &str, &str, &str, u32); 2] = [
+        type Segs = [Vec<[(f64, f64); 2]>; 2];
+        let panels: [(_, &Segs, &str, &str, &str, u32); 2] = [
             (
                 left,
                 &sec,

@@ -230,12 +230,12 @@ fn read_stl_ascii(file: &str, bytes: &[u8]) -> Result<TriMesh, SimError> {
                 if k >= 3 {
                     return bad("more than 3 vertices in a facet (only triangles are STL)");
                 }
-                for a in 0..3 {
+                for c in corners[k].iter_mut() {
                     let v = parse_f64(file, ln, tok.next(), "coordinate")? as f32;
                     if !v.is_finite() {
                         return bad("coordinate overflows f32");
                     }
-                    corners[k][a] = v;
+                    *c = v;
                 }
                 st = St::Loop(k + 1);
             }
@@ -654,7 +654,7 @@ fn read_ply(file: &str, bytes: &[u8]) -> Result<TriMesh, SimError> {
                         for _ in 0..n {
                             let v = body.read(file, *it, name)?;
                             if take {
-                                if !(v >= 0.0 && v < nverts as f64) || !saw_vertex {
+                                if !(v >= 0.0 && v < nverts as f64 && saw_vertex) {
                                     return Err(perr(
                                         file,
                                         line,

@@ -379,9 +379,9 @@ pub fn simplify(mesh: &TriMesh, target: usize) -> Result<(TriMesh, SimplifyRepor
     // Compact.
     let mut map = vec![u32::MAX; nv];
     let mut out = TriMesh::default();
-    for i in 0..nv {
+    for (i, m) in map.iter_mut().enumerate() {
         if w.alive_v[i] {
-            map[i] = out.vertices.len() as u32;
+            *m = out.vertices.len() as u32;
             out.vertices.push(Point3::from(w.pos[i]));
         }
     }

@@ -617,9 +617,9 @@ impl Simulator {
         let mut dv = std::mem::take(&mut self.dv_prev);
         let it = self.pcg(&mut dv, self.opts.cg_tolerance)?;
         self.last.cg_iterations = it;
-        for i in 0..n {
-            self.v[i] += dv[i];
-            self.x[i] += self.v[i] * h;
+        for ((v, x), d) in self.v.iter_mut().zip(self.x.iter_mut()).zip(&dv) {
+            *v += d;
+            *x += *v * h;
         }
         for k in 0..self.constrained.len() {
             let i = self.constrained[k] as usize;

@@ -412,13 +412,13 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     PhantomParams {
         seed,
         px_per_mm,
-        style: if seed % 2 == 0 {
+        style: if seed.is_multiple_of(2) {
             Style::Histology
         } else {
             Style::Cryosection
         },
         damage: Damage {
-            wall_deformation: seed % 3 == 0,
+            wall_deformation: seed.is_multiple_of(3),
             lens_tilt: seed % 3 == 1,
             lens_cracks: seed % 5 == 2,
             retina_fold: seed % 4 == 3,
