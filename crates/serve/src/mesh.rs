@@ -148,7 +148,7 @@ pub fn run(model: Arc<Model>, spec: MeshSpec) -> ApiResult<MeshArtifacts> {
     let tmp = tempfile::tempdir()
         .map_err(|e| ApiError::internal(format!("cannot create a temporary directory: {e}")))?;
     let out = OutputDir::create(&tmp.path().join("mesh"))?;
-    let names = write_mesh_files(&out, Path::new(MODEL_NAME), &spec, &result)?;
+    let names = write_mesh_files(&out, "", &model, Path::new(MODEL_NAME), &spec, &result)?;
     let dir = out.commit()?;
     let mut files = Vec::with_capacity(names.len());
     for n in names {
