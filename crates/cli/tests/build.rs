@@ -2,29 +2,13 @@
 //! model, the Navarro eye's published dimensions, and bad build input.
 
 use std::path::Path;
-use std::process::Output;
 
 mod common;
-use common::{eyeforge, stderr};
+use common::{assert_bad_input, eyeforge, stderr};
 
 fn json(path: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(path).unwrap_or_else(|e| panic!("{path:?}: {e}")))
         .unwrap()
-}
-
-/// Asserts exit code 2, a one-line message containing every `needle`, and no output directory.
-fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line expected: {e}");
-    for n in needles {
-        assert!(e.contains(n), "{n:?} missing from: {e}");
-    }
-    assert!(!out.exists(), "partial output left at {}", out.display());
-    for entry in std::fs::read_dir(out.parent().unwrap()).unwrap() {
-        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp-"), "temporary directory left: {name}");
-    }
 }
 
 /// Writes a phantom into `dir/p` and returns its truth.

@@ -1,10 +1,9 @@
 //! End-to-end tests of the `eyeforge` binary: the reference demos, phantoms, bad input.
 
 use std::path::{Path, PathBuf};
-use std::process::Output;
 
 mod common;
-use common::{eyeforge, stderr};
+use common::{assert_bad_input, eyeforge, stderr};
 
 fn demo_image(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -14,25 +13,6 @@ fn demo_image(name: &str) -> PathBuf {
 
 fn contours(dir: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("contours.json")).unwrap()).unwrap()
-}
-
-/// Asserts exit code 2, a one-line message containing every `needle`, and no output directory.
-fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line expected: {e}");
-    for n in needles {
-        assert!(e.contains(n), "{n:?} missing from: {e}");
-    }
-    assert!(!out.exists(), "partial output left at {}", out.display());
-    let parent = out.parent().unwrap();
-    for entry in std::fs::read_dir(parent).unwrap() {
-        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(
-            !name.contains(".tmp-"),
-            "temporary directory left behind: {name}"
-        );
-    }
 }
 
 #[test]

@@ -4,23 +4,8 @@
 mod common;
 
 use std::path::Path;
-use std::process::Output;
 
-use common::{eyeforge, stderr};
-
-fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
-    let e = stderr(o);
-    assert_eq!(o.status.code(), Some(2), "stderr: {e}");
-    assert_eq!(e.trim_end().lines().count(), 1, "one line expected: {e}");
-    for n in needles {
-        assert!(e.contains(n), "{n:?} missing from: {e}");
-    }
-    assert!(!out.exists(), "partial output left at {}", out.display());
-    for entry in std::fs::read_dir(out.parent().unwrap()).unwrap() {
-        let name = entry.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.contains(".tmp-"), "temporary directory left: {name}");
-    }
-}
+use common::{assert_bad_input, eyeforge, stderr};
 
 fn model(dir: &Path) -> serde_json::Value {
     let o = eyeforge(

@@ -195,11 +195,7 @@ pub fn mesh_with_gmsh(
     dir: &Path,
     timeout: Duration,
 ) -> Result<MeshResult> {
-    if spec.dim != 3 || spec.wedges || spec.sector_deg != 360.0 {
-        return Err(Error::Usage(
-            "--mesher gmsh makes full 3D tetrahedral meshes: use it without --dim 2, --elements wedge or --sector".into(),
-        ));
-    }
+    spec.validate()?;
     let cmd = find_gmsh(spec.gmsh.as_deref())?;
     let (opt, notes) = geo_options(model, spec);
     let est = estimate_tets(model, &opt);
