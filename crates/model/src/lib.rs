@@ -75,7 +75,7 @@ pub use spec::{
 use frame::{estimate_frame, usable};
 use model::{make_tissue, measure, CONVENTION};
 use profile::{axial_profile, blob_profile, self_intersection};
-use region::{assemble, LimbusChoice, RegionOptions, Section, Target};
+use region::{finish, trace_section, LimbusChoice, RegionOptions, Section, Target, Traced};
 
 /// Contours smaller than this fraction of their structure's largest contour (by area) are
 /// ignored as segmentation specks by [`build`].
@@ -99,13 +99,61 @@ pub fn build(
     contours: &BTreeMap<String, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
 ) -> Result<Model, ModelError> {
+    build_prepared(&prepare(contours, spec)?, spec)
+}
+
+/// What [`build`] computes before it reads any feature point: the contours without specks,
+/// checked (finite, not self-intersecting, the required structures present), the frame
+/// (symmetry axis, orientation and scale, [`frame`]), the half profiles and the section
+/// painted and traced into its boundary chains ([`region`], steps 1–5).
+///
+/// That is nearly all of [`build`]'s cost (the symmetry scan and the raster). An interactive
+/// editor prepares once per segmentation and spec, then calls [`build_prepared`] after every
+/// feature-point edit; the model is the same, bit for bit, as [`build`] gives.
+#[derive(Clone, Debug)]
+pub struct Prepared {
+    /// The contours as given (to prepare again for another spec).
+    input: BTreeMap<String, Vec<Vec<Point2>>>,
+    /// Without specks.
+    kept: BTreeMap<String, Vec<Vec<Point2>>>,
+    /// The spec prepared for, without its feature points.
+    spec: ModelSpec,
+    /// Warnings so far, in the order [`build`] gives them.
+    warnings: Vec<String>,
+    est: frame::FrameEstimate,
+    /// Tissues taken from a schematic eye, and which.
+    sources: BTreeMap<&'static str, String>,
+    opt: RegionOptions,
+    traced: Traced,
+}
+
+impl Prepared {
+    /// Whether this was prepared with the same spec as `spec` but for its feature points (so
+    /// that [`build_prepared`] can reuse it).
+    pub fn matches(&self, spec: &ModelSpec) -> bool {
+        let p = &self.spec;
+        p.model == spec.model
+            && p.axis == spec.axis
+            && p.scale == spec.scale
+            && p.tissue == spec.tissue
+    }
+}
+
+/// The first half of [`build`]: everything but the feature points ([`Prepared`]).
+///
+/// # Errors
+/// As [`build`], but for the errors of the splines and tissue polygons.
+pub fn prepare(
+    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    spec: &ModelSpec,
+) -> Result<Prepared, ModelError> {
     spec.validate()?;
     let mut warnings = Vec::new();
     // Specks: contours much smaller than their structure's largest are segmentation debris
     // (never used: the model takes the largest contour, or the largest per side for the iris
     // and ciliary body); they are dropped before any check.
     let mut kept: BTreeMap<String, Vec<Vec<Point2>>> = BTreeMap::new();
-    for (name, polys) in contours {
+    for (name, polys) in input {
         let area = |p: &Vec<Point2>| {
             if p.iter().all(|q| q.x.is_finite() && q.y.is_finite()) {
                 eyeforge_core::signed_area(p).abs()
@@ -171,7 +219,7 @@ pub fn build(
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
     }
-    let est = estimate_frame(contours, spec, &mut warnings)?;
+    let est = estimate_frame(&kept, spec, &mut warnings)?;
     let frame = est.frame;
     let ppm = frame.px_per_mm;
     let half = spec.model.half;
@@ -252,6 +300,63 @@ pub fn build(
             t.placement
         ));
     }
+    let limbus = match &spec.model.limbus {
+        None => LimbusChoice::Auto,
+        Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
+        Some(LimbusSpec {
+            point_px: Some(p), ..
+        }) => LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1]))),
+        Some(_) => LimbusChoice::Auto,
+    };
+    let sec = Section {
+        outer,
+        inner,
+        lens,
+        iris,
+        ciliary,
+        limbus,
+        manual: Vec::new(),
+    };
+    let opt = RegionOptions {
+        raster_mm: spec.model.raster_mm,
+        sample_mm: spec.model.sample_mm,
+        tol_mm: spec.model.feature_tolerance_mm,
+        axis_snap_mm: spec.model.axis_snap_px / ppm,
+    };
+    let traced = trace_section(&sec, &opt, &mut warnings)?;
+    let mut prepared_for = spec.clone();
+    prepared_for.features = Features::default();
+    Ok(Prepared {
+        input: input.clone(),
+        kept,
+        spec: prepared_for,
+        warnings,
+        est,
+        sources,
+        opt,
+        traced,
+    })
+}
+
+/// The second half of [`build`]: the manual feature points, the splines through them and the
+/// tissues, on a [`Prepared`] section. When `prep` was prepared with another spec than
+/// `spec` (but for the feature points: [`Prepared::matches`]), it is prepared again, so the
+/// result is always what [`build`] gives for `spec`.
+///
+/// # Errors
+/// As [`build`].
+pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelError> {
+    if !prep.matches(spec) {
+        return build_prepared(&prepare(&prep.input, spec)?, spec);
+    }
+    spec.validate()?;
+    let contours = &prep.kept;
+    let est = &prep.est;
+    let frame = est.frame;
+    let ppm = frame.px_per_mm;
+    let half = spec.model.half;
+    let sources = &prep.sources;
+    let mut warnings = prep.warnings.clone();
     // Manual features: snap in pixels (Dai's rule), then fold into (r, z).
     let mut manual = Vec::new();
     for (name, pts) in &spec.features.0 {
@@ -283,30 +388,7 @@ pub fn build(
             }
         }
     }
-    let limbus = match &spec.model.limbus {
-        None => LimbusChoice::Auto,
-        Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
-        Some(LimbusSpec {
-            point_px: Some(p), ..
-        }) => LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1]))),
-        Some(_) => LimbusChoice::Auto,
-    };
-    let sec = Section {
-        outer,
-        inner,
-        lens,
-        iris,
-        ciliary,
-        limbus,
-        manual,
-    };
-    let opt = RegionOptions {
-        raster_mm: spec.model.raster_mm,
-        sample_mm: spec.model.sample_mm,
-        tol_mm: spec.model.feature_tolerance_mm,
-        axis_snap_mm: spec.model.axis_snap_px / ppm,
-    };
-    let (asm, limbus, zonule) = assemble(&sec, &opt, &mut warnings)?;
+    let (asm, limbus, zonule) = finish(&prep.traced, &manual, &prep.opt, &mut warnings)?;
     let tissues: Vec<Tissue> = asm
         .tissues
         .into_iter()
@@ -329,12 +411,12 @@ pub fn build(
                 point: [ax.point.x, ax.point.y],
                 direction: [ax.direction.x, ax.direction.y],
                 angle_deg: ax.angle_deg(),
-                method: est.method,
+                method: est.method.clone(),
             }),
             apex_px: Some([ax.point.x, ax.point.y]),
             posterior_pole_px: Some([est.pole_px.x, est.pole_px.y]),
             px_per_mm: Some(ppm),
-            scale: Some(est.scale),
+            scale: Some(est.scale.clone()),
             half,
         },
         tissues,

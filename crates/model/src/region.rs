@@ -180,6 +180,7 @@ pub(crate) struct Assembled {
 /// two 3-cell projections of its boundary chains together, so they cannot cross.
 const CHANNEL_HALF_WIDTH: isize = 3;
 
+#[derive(Clone, Debug)]
 struct Raster {
     nr: usize,
     nz: usize,
@@ -750,12 +751,48 @@ pub(crate) fn limbus_segment(
 /// The assembled regions, the corneoscleral segment and the aqueous/vitreous segment.
 pub(crate) type AssembledSection = (Assembled, [Point2; 2], Option<[Point2; 2]>);
 
-/// Builds the tissue regions of a section (module documentation).
+/// Builds the tissue regions of a section (module documentation): [`trace_section`], then
+/// [`finish`] with the section's manual feature points.
 pub(crate) fn assemble(
     sec: &Section,
     opt: &RegionOptions,
     warnings: &mut Vec<String>,
 ) -> Result<AssembledSection, ModelError> {
+    let traced = trace_section(sec, opt, warnings)?;
+    finish(&traced, &sec.manual, opt, warnings)
+}
+
+/// A section painted, split and traced into boundary chains with their geometry (steps 1–5
+/// of the module documentation): all that does not depend on the manual feature points, so
+/// that [`finish`] can be run again after each feature-point edit.
+#[derive(Clone, Debug)]
+pub(crate) struct Traced {
+    r: Raster,
+    raw: Vec<RawChain>,
+    /// Each chain's vertices on its source curve (step 5).
+    pts_of: Vec<Vec<Point2>>,
+    limbus: [Point2; 2],
+    divider: Option<[Point2; 2]>,
+}
+
+/// Steps 6–7 of the module documentation on a [`Traced`] section: the splines through the
+/// automatic or `manual` feature points, and the tissue polygons.
+pub(crate) fn finish(
+    t: &Traced,
+    manual: &[(Target, Point2)],
+    opt: &RegionOptions,
+    warnings: &mut Vec<String>,
+) -> Result<AssembledSection, ModelError> {
+    let asm = splines_and_regions(&t.r, &t.raw, &t.pts_of, manual, opt, warnings)?;
+    Ok((asm, t.limbus, t.divider))
+}
+
+/// Steps 1–5 of the module documentation ([`Traced`]); `sec.manual` is not used.
+pub(crate) fn trace_section(
+    sec: &Section,
+    opt: &RegionOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Traced, ModelError> {
     let h = opt.raster_mm;
     let rmax = sec.outer.iter().map(|p| p.x).fold(0.0, f64::max) + 4.0 * h;
     let zmin = sec.outer.iter().map(|p| p.y).fold(f64::INFINITY, f64::min) - 4.0 * h;
@@ -958,10 +995,17 @@ pub(crate) fn assemble(
     }
     r.clean();
     r.fix_diagonals();
-    let asm = trace_and_build(&r, sec, &limbus, divider.as_ref(), opt, warnings)?;
-    Ok((asm, limbus, divider))
+    let (raw, pts_of) = trace_chains(&r, sec, &limbus, divider.as_ref(), opt)?;
+    Ok(Traced {
+        r,
+        raw,
+        pts_of,
+        limbus,
+        divider,
+    })
 }
 
+#[derive(Clone, Debug)]
 struct RawChain {
     verts: Vec<(usize, usize)>,
     left: u8,
@@ -1073,14 +1117,15 @@ fn pair_source(l: u8, r: u8) -> Option<usize> {
     })
 }
 
-fn trace_and_build(
+/// Steps 4–5: the boundary chains of the cleaned raster and their vertices moved onto their
+/// source curves.
+fn trace_chains(
     r: &Raster,
     sec: &Section,
     limbus: &[Point2; 2],
     divider: Option<&[Point2; 2]>,
     opt: &RegionOptions,
-    warnings: &mut Vec<String>,
-) -> Result<Assembled, ModelError> {
+) -> Result<(Vec<RawChain>, Vec<Vec<Point2>>), ModelError> {
     let (nr, nz, h) = (r.nr, r.nz, r.h);
     let mut visited = vec![false; 2 * (nr + 1) * (nz + 1)];
     let mut raw: Vec<RawChain> = Vec::new();
@@ -1195,21 +1240,6 @@ fn trace_and_build(
         jpos.insert(*v, p);
     }
     // Chain geometry.
-    let tol = opt.tol_mm;
-    let mut chains: Vec<Chain> = Vec::with_capacity(raw.len());
-    let target_of = |c: &RawChain| -> Option<Target> {
-        match pair_source(c.left, c.right)? {
-            0 => Some(if c.left == OUT || c.right == OUT {
-                Target::Outer
-            } else {
-                Target::Inner
-            }),
-            1 => Some(Target::Lens),
-            2 => Some(Target::Iris),
-            3 => Some(Target::Ciliary),
-            _ => None,
-        }
-    };
     let mut pts_of: Vec<Vec<Point2>> = Vec::with_capacity(raw.len());
     for c in &raw {
         let a = jpos[&c.verts[0]];
@@ -1249,9 +1279,38 @@ fn trace_and_build(
         pts.push(b);
         pts_of.push(pts);
     }
+    Ok((raw, pts_of))
+}
+
+/// Steps 6–7: splines through the feature points of each chain (automatic, or the `manual`
+/// ones that fall on it) and the tissue polygons.
+fn splines_and_regions(
+    r: &Raster,
+    raw: &[RawChain],
+    pts_of: &[Vec<Point2>],
+    manual_points: &[(Target, Point2)],
+    opt: &RegionOptions,
+    warnings: &mut Vec<String>,
+) -> Result<Assembled, ModelError> {
+    let h = r.h;
+    let tol = opt.tol_mm;
+    let mut chains: Vec<Chain> = Vec::with_capacity(raw.len());
+    let target_of = |c: &RawChain| -> Option<Target> {
+        match pair_source(c.left, c.right)? {
+            0 => Some(if c.left == OUT || c.right == OUT {
+                Target::Outer
+            } else {
+                Target::Inner
+            }),
+            1 => Some(Target::Lens),
+            2 => Some(Target::Iris),
+            3 => Some(Target::Ciliary),
+            _ => None,
+        }
+    };
     // Manual features per chain.
     let mut manual: Vec<Vec<(f64, Point2)>> = vec![Vec::new(); raw.len()];
-    for &(t, p) in &sec.manual {
+    for &(t, p) in manual_points {
         if p.x < opt.axis_snap_mm {
             continue; // its foot on the axis is the chain's end (Dai Eq. 11–13)
         }

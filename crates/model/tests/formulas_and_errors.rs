@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_model::{
-    build, schematic, schematic_profiles, Features, HalfProfiles, ModelError, ModelSpec,
-    ScaleMethod, SchematicEye,
+    build, build_prepared, prepare, schematic, schematic_profiles, Features, HalfProfiles,
+    ModelError, ModelSpec, ScaleMethod, SchematicEye,
 };
 
 type Contours = BTreeMap<String, Vec<Vec<Point2>>>;
@@ -203,6 +203,62 @@ fn manual_features_near_the_axis_become_its_foot() {
     );
     let lt = m.measurements.lens_thickness.unwrap();
     assert!((lt - 4.0).abs() < 1e-6, "{lt}");
+}
+
+#[test]
+fn a_prepared_section_rebuilds_exactly_what_build_gives() {
+    // The workbench prepares once (frame, profiles, traced raster) and rebuilds after each
+    // feature-point edit; every rebuild must equal a fresh `build`, and a spec that differs
+    // in more than its features must not reuse the preparation.
+    let hp = navarro();
+    let ppm = 20.0;
+    let apex = Point2::new(310.0, 290.0);
+    let c = synth(&hp, 17.0, ppm, apex, 1.0);
+    let mut spec = ModelSpec::default();
+    spec.model.raster_mm = 0.02;
+    let json = |m: &eyeforge_model::Model| serde_json::to_string(m).unwrap();
+    let prep = prepare(&c, &spec).unwrap();
+    assert_eq!(
+        json(&build_prepared(&prep, &spec).unwrap()),
+        json(&build(&c, &spec).unwrap())
+    );
+    let a = 17f64.to_radians();
+    let (d, n) = (
+        Vector2::new(a.cos(), a.sin()),
+        Vector2::new(-a.sin(), a.cos()),
+    );
+    let lens = hp.lens.as_ref().unwrap();
+    for (k, r) in [1.0, 2.5, 3.5].into_iter().enumerate() {
+        let q = lens
+            .iter()
+            .min_by(|a, b| (a.x - r).abs().total_cmp(&(b.x - r).abs()))
+            .unwrap();
+        let p = apex + d * (q.y * ppm) + n * (q.x * ppm + 1.0 + k as f64);
+        let mut with = spec.clone();
+        with.features = Features(BTreeMap::from([("lens".to_string(), vec![[p.x, p.y]])]));
+        assert!(prep.matches(&with));
+        let fresh = build(&c, &with).unwrap();
+        assert_eq!(json(&build_prepared(&prep, &with).unwrap()), json(&fresh));
+        assert_ne!(
+            json(&fresh),
+            json(&build(&c, &spec).unwrap()),
+            "the point changed nothing"
+        );
+    }
+    let mut other = spec.clone();
+    other.model.raster_mm = 0.03;
+    assert!(!prep.matches(&other));
+    assert_eq!(
+        json(&build_prepared(&prep, &other).unwrap()),
+        json(&build(&c, &other).unwrap())
+    );
+    other = spec.clone();
+    other.axis.angle_deg = Some(20.0);
+    assert!(!prep.matches(&other));
+    assert_eq!(
+        json(&build_prepared(&prep, &other).unwrap()),
+        json(&build(&c, &other).unwrap())
+    );
 }
 
 #[test]

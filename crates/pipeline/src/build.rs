@@ -430,11 +430,54 @@ pub fn model_error(spec_path: &Path, e: ModelError) -> Error {
 /// Builds the model of a segmentation with `spec` ([`eyeforge_model::build`]); notes about
 /// the input (ignored holes) are prepended to the model's warnings.
 pub fn build_model(seg: &Segmentation, spec: &ModelSpec, spec_path: &Path) -> Result<Model> {
+    build_prepared_model(&prepare_model(seg, spec, spec_path)?, spec, spec_path)
+}
+
+/// A segmentation prepared for the model: contours checked, frame estimated, section traced
+/// ([`eyeforge_model::Prepared`]), with the notes about the input; see [`prepare_model`].
+#[derive(Clone, Debug)]
+pub struct PreparedModel {
+    prep: eyeforge_model::Prepared,
+    notes: Vec<String>,
+}
+
+impl PreparedModel {
+    /// Whether this was prepared with `spec`, but for its feature points.
+    pub fn matches(&self, spec: &ModelSpec) -> bool {
+        self.prep.matches(spec)
+    }
+}
+
+/// The first half of [`build_model`] ([`eyeforge_model::prepare`]): what does not depend on
+/// the feature points, so that an interactive editor computes it once per segmentation and
+/// spec.
+///
+/// # Errors
+/// As [`build_model`].
+pub fn prepare_model(
+    seg: &Segmentation,
+    spec: &ModelSpec,
+    spec_path: &Path,
+) -> Result<PreparedModel> {
     let (contours, notes) = model_input(seg);
+    let prep = eyeforge_model::prepare(&contours, spec).map_err(|e| model_error(spec_path, e))?;
+    Ok(PreparedModel { prep, notes })
+}
+
+/// The second half of [`build_model`] ([`eyeforge_model::build_prepared`]): the same model,
+/// bit for bit, as [`build_model`] gives for `spec`.
+///
+/// # Errors
+/// As [`build_model`].
+pub fn build_prepared_model(
+    prep: &PreparedModel,
+    spec: &ModelSpec,
+    spec_path: &Path,
+) -> Result<Model> {
     let mut model =
-        eyeforge_model::build(&contours, spec).map_err(|e| model_error(spec_path, e))?;
-    if !notes.is_empty() {
-        model.warnings.splice(0..0, notes);
+        eyeforge_model::build_prepared(&prep.prep, spec).map_err(|e| model_error(spec_path, e))?;
+    if !prep.notes.is_empty() {
+        model.warnings.splice(0..0, prep.notes.iter().cloned());
     }
     Ok(model)
 }

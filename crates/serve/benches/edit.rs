@@ -1,7 +1,8 @@
 //! The workbench's interactive cost: one feature-point edit = snapping + the model rebuild
 //! ([`eyeforge_pipeline::build::build_model`], the same call `eyeforge build` makes) + the
 //! overlay and measurements of the reply + the surfaces for the 3D view, on the demo
-//! phantom (seed 1, 20 px/mm). Also the model rebuild with coarser model options, to show
+//! phantom (seed 1, 20 px/mm). Also the two halves of the rebuild (the preparation the
+//! session keeps, and what an edit runs) and the rebuild with coarser model options, to show
 //! where the time goes. Prints a table of medians over several runs.
 //!
 //! `cargo bench -p eyeforge-serve --bench edit`
@@ -10,7 +11,7 @@ use std::path::Path;
 use std::sync::Arc;
 use std::time::Instant;
 
-use eyeforge_pipeline::build::build_model;
+use eyeforge_pipeline::build::{build_model, build_prepared_model, prepare_model};
 use eyeforge_serve::session::{phantom_session, Session};
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -123,6 +124,19 @@ fn main() {
         "model rebuild (build_model, as eyeforge build)",
         time(runs, || {
             build_model(&seg, &spec, Path::new("spec.toml")).unwrap()
+        }),
+    );
+    let prep = prepare_model(&seg, &spec, Path::new("spec.toml")).unwrap();
+    row(
+        "  prepare (frame, profiles, traced raster: once per segmentation and spec)",
+        time(runs, || {
+            prepare_model(&seg, &spec, Path::new("spec.toml")).unwrap()
+        }),
+    );
+    row(
+        "  rebuild from the prepared section (what an edit runs)",
+        time(runs, || {
+            build_prepared_model(&prep, &spec, Path::new("spec.toml")).unwrap()
         }),
     );
     let mut fixed = spec.clone();

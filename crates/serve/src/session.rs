@@ -20,7 +20,9 @@ use eyeforge_imageio::{Image, LoadOptions};
 use eyeforge_levelset::Control;
 use eyeforge_model::{Features, HalfChoice, Model, ModelSpec, SchematicEye, STRUCTURES};
 use eyeforge_phantom::{PhantomParams, Style};
-use eyeforge_pipeline::build::{build_model, BuildSpec, SurfaceSpec};
+use eyeforge_pipeline::build::{
+    build_prepared_model, prepare_model, BuildSpec, PreparedModel, SurfaceSpec,
+};
 use eyeforge_pipeline::segment::{self, Event, RunOptions, Segmentation};
 use eyeforge_pipeline::spec::{Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec};
 use serde::{Deserialize, Serialize};
@@ -154,6 +156,10 @@ pub struct Session {
     pub last_used: Instant,
     /// Time of the last model build, ms.
     pub last_build_ms: Option<f64>,
+    /// The segmentation prepared for the model (frame and traced section), kept so that a
+    /// feature-point edit does not repeat it: valid while the segmentation (the same `Arc`)
+    /// and the model spec but for its feature points are unchanged.
+    prepared: Option<(Arc<Segmentation>, PreparedModel)>,
     /// The last mesh of the current model (dropped when the model changes).
     pub mesh: Option<Arc<crate::mesh::MeshArtifacts>>,
     /// The live simulation, if one was started. The slot itself is shared with the session's
@@ -296,6 +302,7 @@ impl Session {
             events,
             last_used: Instant::now(),
             last_build_ms: None,
+            prepared: None,
             mesh: None,
             live: LiveSlot::default(),
         }
@@ -528,7 +535,8 @@ impl Session {
         m
     }
 
-    /// Rebuilds the model of the current segmentation ([`build_model`]), timing it.
+    /// Rebuilds the model of the current segmentation
+    /// ([`eyeforge_pipeline::build::build_model`], the frame reused), timing it.
     pub fn rebuild(&mut self) {
         let Some(seg) = self.segmentation.clone() else {
             self.model = None;
@@ -537,7 +545,7 @@ impl Session {
         };
         let t0 = Instant::now();
         self.mesh = None;
-        match build_model(&seg, &self.model_spec_with_features(), Path::new(SPEC_NAME)) {
+        match self.build_cached(&seg, &self.model_spec_with_features()) {
             Ok(m) => {
                 self.model = Some(Arc::new(m));
                 self.model_error = None;
@@ -548,6 +556,27 @@ impl Session {
             }
         }
         self.last_build_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
+    }
+
+    /// [`eyeforge_pipeline::build::build_model`] of `seg` with `spec`, reusing the prepared
+    /// section when `seg` and the spec but for its feature points are those it was prepared for
+    /// ([`build_prepared_model`] gives the same model, bit for bit).
+    fn build_cached(
+        &mut self,
+        seg: &Arc<Segmentation>,
+        spec: &ModelSpec,
+    ) -> eyeforge_pipeline::Result<Model> {
+        let path = Path::new(SPEC_NAME);
+        let fresh = match &self.prepared {
+            Some((s, p)) => !(Arc::ptr_eq(s, seg) && p.matches(spec)),
+            None => true,
+        };
+        if fresh {
+            self.prepared = None;
+            self.prepared = Some((seg.clone(), prepare_model(seg, spec, path)?));
+        }
+        let (_, prep) = self.prepared.as_ref().expect("prepared above");
+        build_prepared_model(prep, spec, path)
     }
 
     fn structure_polys(&self, structure: &str) -> Vec<Vec<Point2>> {
@@ -914,13 +943,10 @@ fn run_job(
             s.segmentation = Some(Arc::new(seg));
             s.mesh = None;
             if is_build {
-                // Same call as `eyeforge build`: build_model on the segmentation.
+                // The model `eyeforge build` makes (build_model), its frame kept for edits.
                 let t1 = Instant::now();
-                match build_model(
-                    s.segmentation.as_ref().unwrap(),
-                    &model_spec,
-                    Path::new(SPEC_NAME),
-                ) {
+                let seg = s.segmentation.clone().unwrap();
+                match s.build_cached(&seg, &model_spec) {
                     Ok(m) => {
                         s.model = Some(Arc::new(m));
                         s.model_error = None;
