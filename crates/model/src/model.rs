@@ -7,6 +7,7 @@ use eyeforge_geometry::{
     pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, CubicSpline2,
     TriMesh,
 };
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::frame::ScaleInfo;
@@ -374,8 +375,9 @@ impl Model {
             .iter()
             .map(|c| coarse_chain(c, max_edge_mm))
             .collect();
+        // One tissue per task (rayon), in the tissues' order.
         self.tissues
-            .iter()
+            .par_iter()
             .map(|t| {
                 let reg = self.coarse_region(t, &coarse);
                 let mesh = match reg.as_ref().map(|r| revolve_region(r, n)) {

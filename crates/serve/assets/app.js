@@ -190,12 +190,23 @@ function showMeasurements(m) {
   S.tissueColours = {};
   for (const [n, t] of Object.entries(m.tissues)) S.tissueColours[n] = t.colour;
 }
+// Fetches and draws the model's surfaces; returns where the time went (ms): the request until
+// its bytes are in, parsing, and the upload and draw until the GPU has finished.
 async function refreshSurfaces() {
-  if (!S.viewer) return;
-  const r = await api("GET", sp("/surfaces?format=bin&max_edge_mm=0.5"), undefined, { raw: true });
-  const list = EyeGL.parseSurfaces(await r.arrayBuffer());
+  if (!S.viewer) return null;
+  const t0 = performance.now();
+  // The hashes of the surfaces held: the server sends only the tissues that changed.
+  const have = S.viewer.meshes.map(m => m.hash).filter(Boolean).join(",");
+  const r = await api("GET", sp("/surfaces?format=bin&max_edge_mm=0.5" + (have ? "&have=" + have : "")), undefined, { raw: true });
+  const buf = await r.arrayBuffer();
+  const t1 = performance.now();
+  const list = EyeGL.parseSurfaces(buf);
+  const t2 = performance.now();
   S.viewer.setSurfaces(list, S.tissueColours);
+  S.viewer.gl.finish();
+  const t3 = performance.now();
   renderTissueToggles();
+  return { fetch_ms: t1 - t0, bytes: buf.byteLength, sent: list.filter(x => !x.same).length, parse_ms: t2 - t1, upload_draw_ms: t3 - t2 };
 }
 function renderTissueToggles() {
   const box = $("tissues"); box.innerHTML = "";
@@ -214,12 +225,14 @@ function renderTissueToggles() {
 async function applyEdit(reply, t0) {
   S.overlay = reply.overlay;
   if (S.mesh) clearMesh("the model changed: mesh it again");
+  // The surfaces request goes out first; the overlay and measurements are drawn meanwhile.
+  const surfaces = refreshSurfaces();
   if (reply.measurements) showMeasurements(reply.measurements);
   draw();
   const t1 = performance.now();
-  await refreshSurfaces();
+  const parts = await surfaces;
   const t2 = performance.now();
-  S.lastEdit = { point: reply.point, server_ms: reply.server_ms, overlay_ms: t1 - t0, total_ms: t2 - t0 };
+  S.lastEdit = { point: reply.point, server_ms: reply.server_ms, overlay_ms: t1 - t0, total_ms: t2 - t0, ...(parts || {}) };
   S.edits = (S.edits || 0) + 1;
   const p = reply.point;
   $("edit-text").textContent = (p ? `${p.structure}#${p.index}: ${p.snapped ? "snapped to the contour" : "kept as a correction point"}${p.distance_px != null ? ` (${p.distance_px.toFixed(1)} px from it)` : ""}; ` : "")

@@ -49,20 +49,25 @@ void main() {
       -(z[0] * eye[0] + z[1] * eye[1] + z[2] * eye[2]), 1]);
   }
 
-  // Parses the server's binary surface format ("EFS1", see the OpenAPI document).
+  // Parses the server's binary surface format ("EFS2", see the OpenAPI document): per tissue
+  // its name, the hash of its data, and the data, or `same: true` when the server found the
+  // hash among those the client said it holds.
   function parseSurfaces(buf) {
     const dv = new DataView(buf);
     const magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
-    if (magic !== "EFS1") throw new Error("not an EFS1 surface stream");
+    if (magic !== "EFS2") throw new Error("not an EFS2 surface stream");
     let o = 4; const n = dv.getUint32(o, true); o += 4;
     const out = [];
     for (let t = 0; t < n; t++) {
       const len = dv.getUint32(o, true); o += 4;
       const name = new TextDecoder().decode(new Uint8Array(buf, o, len)); o += len; o = (o + 3) & ~3;
+      const lo = dv.getUint32(o, true), hi = dv.getUint32(o + 4, true); o += 8;
+      const hash = hi.toString(16).padStart(8, "0") + lo.toString(16).padStart(8, "0");
       const nv = dv.getUint32(o, true); o += 4; const nt = dv.getUint32(o, true); o += 4;
+      if (nv === 0xFFFFFFFF && nt === 0xFFFFFFFF) { out.push({ name, hash, same: true }); continue; }
       const pos = new Float32Array(buf.slice(o, o + nv * 12)); o += nv * 12;
       const idx = new Uint32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
-      out.push({ name, pos, idx });
+      out.push({ name, hash, pos, idx });
     }
     return out;
   }
@@ -125,25 +130,37 @@ void main() {
         e.preventDefault(); if (this.dist) { this.dist *= Math.exp(e.deltaY * 0.001); this.draw(); }
       }, { passive: false });
     }
+    // Replaces the drawn surfaces by `list`; an entry with `same: true` keeps the held mesh
+    // with its hash (its GPU buffers too).
     setSurfaces(list, colours) {
       const gl = this.gl;
-      for (const m of this.meshes) { gl.deleteBuffer(m.vb); gl.deleteBuffer(m.nb); gl.deleteBuffer(m.ib); }
-      const old = new Map(this.meshes.map(m => [m.name, m]));
-      this.meshes = []; let lo = [1e9, 1e9, 1e9], hi = [-1e9, -1e9, -1e9];
-      if (!list.length) { this.centre = null; this.dist = null; this.draw(); return; }
+      const byName = new Map(this.meshes.map(m => [m.name, m]));
+      const byHash = new Map(this.meshes.filter(m => m.hash).map(m => [m.hash, m]));
+      const meshes = [], kept = new Set();
       for (const s of list) {
-        for (let i = 0; i < s.pos.length; i += 3) for (let k = 0; k < 3; k++) {
-          lo[k] = Math.min(lo[k], s.pos[i + k]); hi[k] = Math.max(hi[k], s.pos[i + k]);
+        if (s.same) {
+          const m = byHash.get(s.hash);
+          if (!m) throw new Error(`surface ${s.name}: the server sent no data and no copy is held`);
+          meshes.push(m); kept.add(m); continue;
         }
         const vb = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, vb); gl.bufferData(gl.ARRAY_BUFFER, s.pos, gl.STATIC_DRAW);
         const nb = gl.createBuffer(); gl.bindBuffer(gl.ARRAY_BUFFER, nb); gl.bufferData(gl.ARRAY_BUFFER, normals(s.pos, s.idx), gl.STATIC_DRAW);
         const ib = gl.createBuffer(); gl.bindBuffer(gl.ELEMENT_ARRAY_BUFFER, ib);
         const idx = this.ext32 ? s.idx : new Uint16Array(s.idx);
         gl.bufferData(gl.ELEMENT_ARRAY_BUFFER, idx, gl.STATIC_DRAW);
-        const prev = old.get(s.name);
-        this.meshes.push({ name: s.name, vb, nb, ib, count: s.idx.length, pos: s.pos, idx: s.idx,
+        const prev = byName.get(s.name);
+        meshes.push({ name: s.name, hash: s.hash, vb, nb, ib, count: s.idx.length, pos: s.pos, idx: s.idx,
           visible: prev ? prev.visible : true,
           colour: prev ? prev.colour : (colours[s.name] || [200, 200, 200]).map(v => v / 255) });
+      }
+      for (const m of this.meshes) if (!kept.has(m)) { gl.deleteBuffer(m.vb); gl.deleteBuffer(m.nb); gl.deleteBuffer(m.ib); }
+      this.meshes = meshes;
+      if (!meshes.length) { this.centre = null; this.dist = null; this.draw(); return; }
+      let lo = [1e9, 1e9, 1e9], hi = [-1e9, -1e9, -1e9];
+      for (const s of meshes) {
+        for (let i = 0; i < s.pos.length; i += 3) for (let k = 0; k < 3; k++) {
+          lo[k] = Math.min(lo[k], s.pos[i + k]); hi[k] = Math.max(hi[k], s.pos[i + k]);
+        }
       }
       this.centre = [(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2];
       this.radius = Math.max(1, Math.hypot(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]) / 2);

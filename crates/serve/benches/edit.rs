@@ -167,10 +167,13 @@ fn main() {
         time(runs, || eyeforge_serve::session::measurements_json(&m)),
     );
     row(
-        "surfaces for the 3D view (max_edge 0.5 mm) + binary",
-        time(runs, || {
-            eyeforge_serve::api::surfaces_binary(&m.surfaces(0.5).unwrap())
-        }),
+        "surfaces for the 3D view (Model::surfaces, max_edge 0.5 mm)",
+        time(runs, || m.surfaces(0.5).unwrap()),
+    );
+    let meshes = m.surfaces(0.5).unwrap();
+    row(
+        "  their binary reply (EFS2, hashed)",
+        time(runs, || eyeforge_serve::api::surfaces_binary(&meshes, &[])),
     );
     let p = [lens.x + 2.0, lens.y];
     row(

@@ -145,6 +145,17 @@ async function main() {
     await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 3 }); await page.mouse.up();
     edits.push(await waitEdit(4 + i));
   }
+  // After the incremental updates the 3D view must hold exactly the current surfaces: the
+  // hashes of a full reply (no `have`) equal those of the meshes drawn, with the same data.
+  const cmp = await page.evaluate(async () => {
+    const r = await fetch(`/api/sessions/${window.__wb.id}/surfaces?format=bin&max_edge_mm=0.5`);
+    const full = EyeGL.parseSurfaces(await r.arrayBuffer());
+    const held = window.__wb.viewer.meshes;
+    const same = full.length === held.length && full.every((f, i) => f.name === held[i].name && f.hash === held[i].hash
+      && f.pos.length === held[i].pos.length && f.pos.every((v, k) => v === held[i].pos[k]) && f.idx.length === held[i].idx.length);
+    return { same, names: full.map(f => f.name).join(", ") };
+  });
+  check(cmp.same, `3D view after the incremental edits equals a full reload of the surfaces (${cmp.names})`);
   // Axis: drag the posterior pole handle, then reset to the automatic axis.
   await page.check("input[name=tool][value=axis]");
   const ax = await page.evaluate(() => window.__wb.overlay.axis);
@@ -299,10 +310,13 @@ async function main() {
   const col = k => edits.map(x => x[k]);
   console.log("\nfeature-point edits (n = " + edits.length + "), milliseconds, median [min, max]:");
   console.log("| step | median | min | max |\n|---|---|---|---|");
-  for (const [k, label] of [["server_ms", "server: snap + model rebuild + overlay"], ["overlay_ms", "round trip until the spline overlay is drawn"], ["total_ms", "round trip until the 3D surfaces are redrawn"]]) {
+  for (const [k, label] of [["server_ms", "server: snap + model rebuild + overlay"], ["overlay_ms", "round trip until the spline overlay is drawn"], ["total_ms", "round trip until the 3D surfaces are redrawn"], ["fetch_ms", "  of which: surfaces request"], ["parse_ms", "  of which: parse"], ["upload_draw_ms", "  of which: upload, normals, draw (to gl.finish)"], ["bytes", "surfaces payload, bytes"], ["sent", "tissues sent again (of 7)"]]) {
     const xs = col(k);
-    console.log(`| ${label} | ${median(xs).toFixed(1)} | ${Math.min(...xs).toFixed(1)} | ${Math.max(...xs).toFixed(1)} |`);
+    const d = k === "bytes" || k === "sent" ? 0 : 1;
+    console.log(`| ${label} | ${median(xs).toFixed(d)} | ${Math.min(...xs).toFixed(d)} | ${Math.max(...xs).toFixed(d)} |`);
   }
+  const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart })));
+  if (res.length) console.log(`surfaces requests (n = ${res.length}): waiting for the first byte ${median(res.map(r => r.wait)).toFixed(1)} ms, download ${median(res.map(r => r.download)).toFixed(1)} ms (medians)`);
   console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
   console.log(`live drag: ${simFps.toFixed(1)} frames/s received in the browser; server ${held.last.frames_per_second.toFixed(1)} frames/s, ${held.last.real_time_factor.toFixed(2)}x real time`);
   console.log("\ne2e PASSED");

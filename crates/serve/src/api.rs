@@ -886,6 +886,8 @@ async fn measurements(State(st): St, Path(id): Path<String>) -> ApiResult<Json<V
 struct SurfaceQuery {
     format: Option<String>,
     max_edge_mm: Option<f64>,
+    /// Comma-separated hashes (16 hex digits) of surfaces the client holds (format=bin).
+    have: Option<String>,
 }
 
 async fn surfaces(
@@ -903,6 +905,22 @@ async fn surfaces(
         return Err(ApiError::bad(format!(
             "max_edge_mm {edge}: use a value in [0.05, 10] mm"
         )));
+    }
+    let mut have = Vec::new();
+    for h in q
+        .have
+        .iter()
+        .flat_map(|h| h.split(','))
+        .filter(|h| !h.is_empty())
+    {
+        match u64::from_str_radix(h, 16) {
+            Ok(v) if h.len() == 16 && have.len() < 64 => have.push(v),
+            _ => {
+                return Err(ApiError::bad(format!(
+                    "have {h:?}: give at most 64 comma-separated 16-digit hex hashes"
+                )))
+            }
+        }
     }
     let model = with(&st, &id, |s, _| need_model(s)).await?;
     blocking(move || {
@@ -922,17 +940,27 @@ async fn surfaces(
                 .collect();
             return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
         }
-        Ok(([(header::CONTENT_TYPE, "application/octet-stream")], surfaces_binary(&meshes)).into_response())
+        Ok(([(header::CONTENT_TYPE, "application/octet-stream")], surfaces_binary(&meshes, &have)).into_response())
     })
     .await
 }
 
-/// The binary surface format (little endian): `"EFS1"`, u32 tissue count; per tissue: u32
-/// name length, the name (UTF-8) padded with zeros to 4 bytes, u32 vertex count `V`, u32
-/// triangle count `T`, `3V` f32 positions (mm), `3T` u32 indices.
-pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)]) -> Vec<u8> {
-    let mut out = Vec::new();
-    out.extend_from_slice(b"EFS1");
+/// Marks a surface of [`surfaces_binary`] that the client already holds.
+pub const SAME_SURFACE: u32 = u32::MAX;
+
+/// The binary surface format (little endian): `"EFS2"`, u32 tissue count; per tissue: u32
+/// name length, the name (UTF-8) padded with zeros to 4 bytes, u64 hash of its data, u32
+/// vertex count `V`, u32 triangle count `T`, then `3V` f32 positions (mm) and `3T` u32
+/// indices; or, when the hash is one of `have` (the client holds that surface already),
+/// `V = T =` [`SAME_SURFACE`] and no data. After a feature-point edit only the tissues the edit
+/// changed are sent again.
+pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)], have: &[u64]) -> Vec<u8> {
+    let size: usize = meshes
+        .iter()
+        .map(|(n, m)| 24 + n.len() + 12 * (m.vertices.len() + m.triangles.len()))
+        .sum();
+    let mut out = Vec::with_capacity(8 + size);
+    out.extend_from_slice(b"EFS2");
     out.extend_from_slice(&(meshes.len() as u32).to_le_bytes());
     for (name, m) in meshes {
         let nb = name.as_bytes();
@@ -941,6 +969,8 @@ pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)]) -> Vec<u
         while out.len() % 4 != 0 {
             out.push(0);
         }
+        let head = out.len();
+        out.extend_from_slice(&[0; 8]);
         out.extend_from_slice(&(m.vertices.len() as u32).to_le_bytes());
         out.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
         for p in &m.vertices {
@@ -953,8 +983,32 @@ pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)]) -> Vec<u
                 out.extend_from_slice(&v.to_le_bytes());
             }
         }
+        let hash = hash_words(&out[head + 8..]);
+        out[head..head + 8].copy_from_slice(&hash.to_le_bytes());
+        if have.contains(&hash) {
+            out.truncate(head + 8);
+            out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+            out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+        }
     }
     out
+}
+
+/// A 64-bit hash of `b` (FNV-1a on 8-byte words, then a final avalanche): each step is a
+/// bijection of the state, so two inputs of the same length that differ in one word never
+/// collide; it tells a client whether the surface it holds is still current, nothing more.
+fn hash_words(b: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ b.len() as u64;
+    let mut words = b.chunks_exact(8);
+    for w in &mut words {
+        h = (h ^ u64::from_le_bytes(w.try_into().unwrap())).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    for &x in words.remainder() {
+        h = (h ^ u64::from(x)).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^ (h >> 33)
 }
 
 async fn model_json(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {

@@ -649,7 +649,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         None,
     )
     .await;
-    assert_eq!(&r.body[..4], b"EFS1");
+    assert_eq!(&r.body[..4], b"EFS2");
     let n = u32::from_le_bytes(r.body[4..8].try_into().unwrap());
     let j = call(
         &app,
@@ -676,8 +676,62 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .sum();
     assert_eq!(
         r.body.len(),
-        8 + surfaces.len() * 12 + name_bytes + 12 * vcount + 12 * tcount
+        8 + surfaces.len() * 20 + name_bytes + 12 * vcount + 12 * tcount
     );
+    // The hashes of the reply: asking again with all of them gets no data, with all but one
+    // gets that one's data only; a bad hash list is a 400.
+    let mut hashes = Vec::new();
+    let mut o = 8;
+    for s in surfaces {
+        o += 4 + s["tissue"].as_str().unwrap().len().div_ceil(4) * 4;
+        let h = u64::from_le_bytes(r.body[o..o + 8].try_into().unwrap());
+        let nv = u32::from_le_bytes(r.body[o + 8..o + 12].try_into().unwrap()) as usize;
+        let nt = u32::from_le_bytes(r.body[o + 12..o + 16].try_into().unwrap()) as usize;
+        assert_eq!(nv, s["vertices"].as_array().unwrap().len());
+        hashes.push(format!("{h:016x}"));
+        o += 16 + 12 * nv + 12 * nt;
+    }
+    let again = call(
+        &app,
+        "GET",
+        &u(&format!(
+            "/surfaces?max_edge_mm=1.0&have={}",
+            hashes.join(",")
+        )),
+        None,
+    )
+    .await;
+    assert_eq!(again.body.len(), 8 + surfaces.len() * 20 + name_bytes);
+    assert!(again.body[8..].windows(8).any(|w| w == [0xff; 8]));
+    let first = &surfaces[0];
+    let but_first = call(
+        &app,
+        "GET",
+        &u(&format!(
+            "/surfaces?max_edge_mm=1.0&have={}",
+            hashes[1..].join(",")
+        )),
+        None,
+    )
+    .await;
+    assert_eq!(
+        but_first.body.len(),
+        8 + surfaces.len() * 20
+            + name_bytes
+            + 12 * first["vertices"].as_array().unwrap().len()
+            + 12 * first["triangles"].as_array().unwrap().len()
+    );
+    for bad in [
+        "xyz",
+        "0123",
+        "0123456789abcdefg",
+        &"0123456789abcdef,".repeat(65),
+    ] {
+        assert_err(
+            &call(&app, "GET", &u(&format!("/surfaces?have={bad}")), None).await,
+            StatusCode::BAD_REQUEST,
+        );
+    }
     assert_err(
         &call(&app, "GET", &u("/surfaces?format=stl"), None).await,
         StatusCode::BAD_REQUEST,
