@@ -55,7 +55,7 @@ async function adopt(info) {
     connectWs();
   } else { S.img = null; draw(); }
   if (info.model) await refreshModel();
-  else { $("measurements").querySelector("tbody").innerHTML = ""; S.viewer && S.viewer.setSurfaces([], {}); }
+  else { $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; S.viewer && S.viewer.setSurfaces([], {}); }
 }
 function describeOrigin(o) {
   if (!o) return "";
@@ -189,6 +189,16 @@ function showMeasurements(m) {
   }
   S.tissueColours = {};
   for (const [n, t] of Object.entries(m.tissues)) S.tissueColours[n] = t.colour;
+  // Each tissue's surface as `eyeforge build` writes it into surfaces/.
+  const dl = $("dl-surfaces"); dl.textContent = "surfaces:";
+  for (const n of Object.keys(m.tissues)) {
+    const span = document.createElement("span"); span.textContent = " " + n + " ";
+    for (const e of ["stl", "obj", "ply"]) {
+      const a = document.createElement("a"); a.href = sp(`/surfaces/${n}.${e}`); a.download = `${n}.${e}`; a.textContent = e;
+      span.append(a, " ");
+    }
+    dl.appendChild(span);
+  }
 }
 // Fetches and draws the model's surfaces; returns where the time went (ms): the request until
 // its bytes are in, parsing, and the upload and draw until the GPU has finished.

@@ -221,6 +221,12 @@ async function main() {
   execFileSync(bin, ["build", path.join(work, "session/spec.toml"), "--out", path.join(work, "build"), "--quiet"], { stdio: "inherit" });
   const want = fs.readFileSync(path.join(work, "build/model.json"));
   check(Buffer.compare(fs.readFileSync(got), want) === 0, `downloaded model.json equals eyeforge build's (${want.length} bytes)`);
+  for (const f of ["lens.stl", "sclera.obj", "cornea.ply"]) {
+    const [sdl] = await Promise.all([page.waitForEvent("download"), page.click(`#dl-surfaces a[download="${f}"]`)]);
+    const sgot = path.join(work, "downloaded-" + f); await sdl.saveAs(sgot);
+    const swant = fs.readFileSync(path.join(work, "build/surfaces", f));
+    check(Buffer.compare(fs.readFileSync(sgot), swant) === 0, `downloaded ${f} equals eyeforge build's surfaces/${f} (${swant.length} bytes)`);
+  }
 
   // 7. Reopen the saved session in a second tab (a separate session).
   const page2 = await ctx.newPage();

@@ -15,6 +15,7 @@ use axum::routing::{get, post, put};
 use axum::{Json, Router};
 use eyeforge_model::{ModelSpec, SchematicEye};
 use eyeforge_phantom::{PhantomParams, Style};
+use eyeforge_pipeline::build::SurfaceFormat;
 use eyeforge_pipeline::spec::Params;
 use rand::TryRngCore;
 use serde::de::DeserializeOwned;
@@ -224,6 +225,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         )
         .route("/sessions/{id}/measurements", get(measurements))
         .route("/sessions/{id}/surfaces", get(surfaces))
+        .route("/sessions/{id}/surfaces/{file}", get(surface_file))
         .route("/sessions/{id}/model.json", get(model_json))
         .route("/sessions/{id}/report.html", get(report))
         .route("/sessions/{id}/save", post(save))
@@ -941,6 +943,79 @@ async fn surfaces(
             return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
         }
         Ok(([(header::CONTENT_TYPE, "application/octet-stream")], surfaces_binary(&meshes, &have)).into_response())
+    })
+    .await
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EdgeQuery {
+    max_edge_mm: Option<f64>,
+}
+
+/// `GET …/surfaces/{tissue}.{stl|obj|ply}`: one tissue's surface of revolution, the file
+/// `eyeforge build` writes into `surfaces/` for the saved spec (same resolution, the session's
+/// `[surfaces] max_edge_mm`, unless `?max_edge_mm=` is given; same writer).
+async fn surface_file(
+    State(st): St,
+    Path((id, file)): Path<(String, String)>,
+    q: Result<Query<EdgeQuery>, QueryRejection>,
+) -> ApiResult<Response> {
+    let Query(q) = q.map_err(|e| ApiError::bad(e.body_text()))?;
+    let (tissue, format) = match file.rsplit_once('.') {
+        Some((t, "stl")) => (t.to_string(), SurfaceFormat::Stl),
+        Some((t, "obj")) => (t.to_string(), SurfaceFormat::Obj),
+        Some((t, "ply")) => (t.to_string(), SurfaceFormat::Ply),
+        _ => {
+            return Err(ApiError::bad(format!(
+                "{file:?}: ask for TISSUE.stl, TISSUE.obj or TISSUE.ply"
+            )))
+        }
+    };
+    let (model, default_edge) = with(&st, &id, |s, _| {
+        Ok((need_model(s)?, s.surfaces.max_edge_mm))
+    })
+    .await?;
+    let edge = q.max_edge_mm.unwrap_or(default_edge);
+    if !(edge.is_finite() && (0.05..=10.0).contains(&edge)) {
+        return Err(ApiError::bad(format!(
+            "max_edge_mm {edge}: use a value in [0.05, 10] mm"
+        )));
+    }
+    if model.tissue(&tissue).is_none() {
+        let names: Vec<&str> = model.tissues.iter().map(|t| t.name.as_str()).collect();
+        return Err(ApiError::not_found(format!(
+            "no tissue {tissue:?} in the model (it has {})",
+            names.join(", ")
+        )));
+    }
+    blocking(move || {
+        let est = eyeforge_pipeline::build::estimate_triangles(&model, edge);
+        if est > 4.0e6 {
+            return Err(ApiError::bad(format!(
+                "max_edge_mm {edge} would make about {:.1} million triangles; use a larger value",
+                est / 1e6
+            )));
+        }
+        let meshes = model
+            .surfaces(edge)
+            .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        let (_, mesh) = meshes
+            .iter()
+            .find(|(n, _)| *n == tissue)
+            .ok_or_else(|| ApiError::internal(format!("no surface for {tissue}")))?;
+        let mut buf = Vec::new();
+        let written = match format {
+            SurfaceFormat::Stl => mesh.write_stl_binary(&mut buf),
+            SurfaceFormat::Obj => mesh.write_obj(&mut buf),
+            SurfaceFormat::Ply => mesh.write_ply_binary(&mut buf),
+        };
+        written.map_err(|e| ApiError::internal(e.to_string()))?;
+        let mime = match format {
+            SurfaceFormat::Obj => "text/plain; charset=utf-8",
+            _ => "application/octet-stream",
+        };
+        Ok(attachment(buf, mime, &file))
     })
     .await
 }

@@ -142,6 +142,7 @@ async fn static_assets_health_and_openapi() {
         "/api/sessions/{id}/features/{structure}/{index}",
         "/api/sessions/{id}/save",
         "/api/sessions/{id}/surfaces",
+        "/api/sessions/{id}/surfaces/{file}",
         "/api/sessions/{id}/mesh",
         "/api/sessions/{id}/mesh/{file}",
         "/api/sessions/{id}/sim",
@@ -770,6 +771,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     let spec_path = dir.path().join("saved/s1/spec.toml");
     let plan = eyeforge_pipeline::build::plan_file(&spec_path, None).unwrap();
     assert_eq!(plan.model.features.0["lens"].len(), 1);
+    let edge = plan.surfaces.max_edge_mm;
     let built = tokio::task::spawn_blocking(move || {
         eyeforge_pipeline::build::run(&plan, &Default::default(), &mut |_| {
             eyeforge_levelset::Control::Continue
@@ -783,6 +785,45 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         cli == String::from_utf8(model_json.body.clone()).unwrap(),
         "model.json differs from eyeforge build's"
     );
+    // A tissue's surface download is the file eyeforge build writes (same resolution and
+    // writer); bad file names and resolutions are refused.
+    let meshes = built.model.surfaces(edge).unwrap();
+    let (_, lens) = meshes.iter().find(|(n, _)| n == "lens").unwrap();
+    for (ext, want) in [
+        ("stl", {
+            let mut b = Vec::new();
+            lens.write_stl_binary(&mut b).unwrap();
+            b
+        }),
+        ("obj", {
+            let mut b = Vec::new();
+            lens.write_obj(&mut b).unwrap();
+            b
+        }),
+        ("ply", {
+            let mut b = Vec::new();
+            lens.write_ply_binary(&mut b).unwrap();
+            b
+        }),
+    ] {
+        let r = call(&app, "GET", &u(&format!("/surfaces/lens.{ext}")), None).await;
+        assert_eq!(r.status, StatusCode::OK, "{ext}");
+        assert!(r.body == want, "lens.{ext} differs from eyeforge build's");
+    }
+    for (bad, status) in [
+        ("/surfaces/lens.xyz", StatusCode::BAD_REQUEST),
+        ("/surfaces/lens", StatusCode::BAD_REQUEST),
+        ("/surfaces/retina.stl", StatusCode::NOT_FOUND),
+        ("/surfaces/lens.stl?max_edge_mm=0", StatusCode::BAD_REQUEST),
+        (
+            "/surfaces/lens.stl?max_edge_mm=nan",
+            StatusCode::BAD_REQUEST,
+        ),
+        ("/surfaces/lens.stl?foo=1", StatusCode::BAD_REQUEST),
+        ("/surfaces/..%2f..%2fCargo.toml", StatusCode::BAD_REQUEST),
+    ] {
+        assert_err(&call(&app, "GET", &u(bad), None).await, status);
+    }
     // Downloads of the spec and features equal the saved files.
     let t = call(&app, "GET", &u("/spec.toml"), None).await;
     assert_eq!(t.body, std::fs::read(&spec_path).unwrap());
