@@ -924,10 +924,27 @@ async fn surfaces(
             }
         }
     }
-    let model = with(&st, &id, |s, _| need_model(s)).await?;
+    // At the view's resolution: the surfaces computed since the model was built.
+    let use_view = format == "bin" && edge == crate::view::VIEW_EDGE_MM;
+    let (model, view) = with(&st, &id, move |s, _| {
+        let m = need_model(s)?;
+        Ok((m, use_view.then(|| s.view_surfaces()).flatten()))
+    })
+    .await?;
+    if let Some(cell) = view {
+        return blocking(move || {
+            let e = cell.wait().as_ref().map_err(Clone::clone)?;
+            Ok((
+                [(header::CONTENT_TYPE, "application/octet-stream")],
+                e.reply(&have),
+            )
+                .into_response())
+        })
+        .await;
+    }
     blocking(move || {
         let est = eyeforge_pipeline::build::estimate_triangles(&model, edge);
-        if est > 4.0e6 {
+        if est > crate::view::MAX_VIEW_TRIANGLES {
             return Err(ApiError::bad(format!("max_edge_mm {edge} would make about {:.1} million triangles; use a larger value", est / 1e6)));
         }
         let meshes = model.surfaces(edge).map_err(|e| ApiError::unprocessable(e.to_string()))?;
@@ -1020,71 +1037,7 @@ async fn surface_file(
     .await
 }
 
-/// Marks a surface of [`surfaces_binary`] that the client already holds.
-pub const SAME_SURFACE: u32 = u32::MAX;
-
-/// The binary surface format (little endian): `"EFS2"`, u32 tissue count; per tissue: u32
-/// name length, the name (UTF-8) padded with zeros to 4 bytes, u64 hash of its data, u32
-/// vertex count `V`, u32 triangle count `T`, then `3V` f32 positions (mm) and `3T` u32
-/// indices; or, when the hash is one of `have` (the client holds that surface already),
-/// `V = T =` [`SAME_SURFACE`] and no data. After a feature-point edit only the tissues the edit
-/// changed are sent again.
-pub fn surfaces_binary(meshes: &[(String, eyeforge_geometry::TriMesh)], have: &[u64]) -> Vec<u8> {
-    let size: usize = meshes
-        .iter()
-        .map(|(n, m)| 24 + n.len() + 12 * (m.vertices.len() + m.triangles.len()))
-        .sum();
-    let mut out = Vec::with_capacity(8 + size);
-    out.extend_from_slice(b"EFS2");
-    out.extend_from_slice(&(meshes.len() as u32).to_le_bytes());
-    for (name, m) in meshes {
-        let nb = name.as_bytes();
-        out.extend_from_slice(&(nb.len() as u32).to_le_bytes());
-        out.extend_from_slice(nb);
-        while out.len() % 4 != 0 {
-            out.push(0);
-        }
-        let head = out.len();
-        out.extend_from_slice(&[0; 8]);
-        out.extend_from_slice(&(m.vertices.len() as u32).to_le_bytes());
-        out.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
-        for p in &m.vertices {
-            for v in [p.x, p.y, p.z] {
-                out.extend_from_slice(&(v as f32).to_le_bytes());
-            }
-        }
-        for t in &m.triangles {
-            for v in t {
-                out.extend_from_slice(&v.to_le_bytes());
-            }
-        }
-        let hash = hash_words(&out[head + 8..]);
-        out[head..head + 8].copy_from_slice(&hash.to_le_bytes());
-        if have.contains(&hash) {
-            out.truncate(head + 8);
-            out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
-            out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
-        }
-    }
-    out
-}
-
-/// A 64-bit hash of `b` (FNV-1a on 8-byte words, then a final avalanche): each step is a
-/// bijection of the state, so two inputs of the same length that differ in one word never
-/// collide; it tells a client whether the surface it holds is still current, nothing more.
-fn hash_words(b: &[u8]) -> u64 {
-    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ b.len() as u64;
-    let mut words = b.chunks_exact(8);
-    for w in &mut words {
-        h = (h ^ u64::from_le_bytes(w.try_into().unwrap())).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    for &x in words.remainder() {
-        h = (h ^ u64::from(x)).wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h ^= h >> 33;
-    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    h ^ (h >> 33)
-}
+pub use crate::view::{surfaces_binary, SAME_SURFACE};
 
 async fn model_json(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
     let m = with(&st, &id, |s, _| need_model(s)).await?;

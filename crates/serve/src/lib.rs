@@ -26,6 +26,7 @@ pub mod mesh;
 pub mod paths;
 pub mod report;
 pub mod session;
+pub mod view;
 
 use std::net::{IpAddr, SocketAddr};
 use std::path::Path;

@@ -160,6 +160,8 @@ pub struct Session {
     /// feature-point edit does not repeat it: valid while the segmentation (the same `Arc`)
     /// and the model spec but for its feature points are unchanged.
     prepared: Option<(Arc<Segmentation>, PreparedModel)>,
+    /// The 3D view's surfaces of the current model, computed on a thread since it was built.
+    view: Option<crate::view::ViewSurfaces>,
     /// The last mesh of the current model (dropped when the model changes).
     pub mesh: Option<Arc<crate::mesh::MeshArtifacts>>,
     /// The live simulation, if one was started. The slot itself is shared with the session's
@@ -303,6 +305,7 @@ impl Session {
             last_used: Instant::now(),
             last_build_ms: None,
             prepared: None,
+            view: None,
             mesh: None,
             live: LiveSlot::default(),
         }
@@ -549,6 +552,7 @@ impl Session {
             Ok(m) => {
                 self.model = Some(Arc::new(m));
                 self.model_error = None;
+                self.view_surfaces();
             }
             Err(e) => {
                 self.model = None;
@@ -556,6 +560,18 @@ impl Session {
             }
         }
         self.last_build_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
+    }
+
+    /// The 3D view's surfaces of the current model ([`crate::view`]): started when the model
+    /// was built, or now.
+    pub fn view_surfaces(
+        &mut self,
+    ) -> Option<Arc<std::sync::OnceLock<ApiResult<crate::view::EncodedSurfaces>>>> {
+        let m = self.model.as_ref()?;
+        if !self.view.as_ref().is_some_and(|v| v.is_of(m)) {
+            self.view = Some(crate::view::ViewSurfaces::spawn(m.clone()));
+        }
+        self.view.as_ref().map(|v| v.handle())
     }
 
     /// [`eyeforge_pipeline::build::build_model`] of `seg` with `spec`, reusing the prepared
@@ -950,6 +966,7 @@ fn run_job(
                     Ok(m) => {
                         s.model = Some(Arc::new(m));
                         s.model_error = None;
+                        s.view_surfaces();
                     }
                     Err(e) => {
                         s.model = None;

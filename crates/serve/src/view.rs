@@ -1,0 +1,204 @@
+//! The 3D view's surfaces: the model's surfaces of revolution ([`Model::surfaces`]) encoded
+//! for the browser, per tissue with a hash, so that a reply can leave out the tissues the
+//! browser already holds.
+//!
+//! After every model build the session starts computing them on a thread
+//! ([`ViewSurfaces::spawn`]); by the time the browser has drawn the edit's overlay and asks for
+//! the surfaces they are ready, so the request's wait is only the transfer.
+
+use std::sync::{Arc, OnceLock};
+
+use eyeforge_geometry::TriMesh;
+use eyeforge_model::Model;
+
+use crate::error::ApiError;
+
+/// Longest surface edge of the 3D view, mm (what the workbench asks for).
+pub const VIEW_EDGE_MM: f64 = 0.5;
+
+/// Most triangles a surfaces request may make.
+pub const MAX_VIEW_TRIANGLES: f64 = 4.0e6;
+
+/// Marks a surface of the reply that the client already holds.
+pub const SAME_SURFACE: u32 = u32::MAX;
+
+/// Surfaces encoded per tissue: name, hash of the data, and the data (`u32 V`, `u32 T`, `3V`
+/// f32 positions, `3T` u32 indices, little endian).
+#[derive(Clone, Debug)]
+pub struct EncodedSurfaces {
+    tissues: Vec<(String, u64, Vec<u8>)>,
+}
+
+impl EncodedSurfaces {
+    /// Encodes `meshes`.
+    pub fn new(meshes: &[(String, TriMesh)]) -> Self {
+        let tissues = meshes
+            .iter()
+            .map(|(name, m)| {
+                let mut data = Vec::with_capacity(8 + 12 * (m.vertices.len() + m.triangles.len()));
+                data.extend_from_slice(&(m.vertices.len() as u32).to_le_bytes());
+                data.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
+                for p in &m.vertices {
+                    for v in [p.x, p.y, p.z] {
+                        data.extend_from_slice(&(v as f32).to_le_bytes());
+                    }
+                }
+                for t in &m.triangles {
+                    for v in t {
+                        data.extend_from_slice(&v.to_le_bytes());
+                    }
+                }
+                (name.clone(), hash_words(&data), data)
+            })
+            .collect();
+        Self { tissues }
+    }
+
+    /// The binary reply (little endian): `"EFS2"`, u32 tissue count; per tissue: u32 name
+    /// length, the name (UTF-8) padded with zeros to 4 bytes, u64 hash of its data, then the
+    /// data (u32 `V`, u32 `T`, `3V` f32 positions in mm, `3T` u32 indices); or, when the hash
+    /// is one of `have` (the client holds that surface already), `V = T =` [`SAME_SURFACE`]
+    /// and nothing more. After a feature-point edit only the tissues it changed are sent.
+    pub fn reply(&self, have: &[u64]) -> Vec<u8> {
+        let size: usize = self
+            .tissues
+            .iter()
+            .map(|(n, _, d)| 16 + n.len() + d.len())
+            .sum();
+        let mut out = Vec::with_capacity(8 + size);
+        out.extend_from_slice(b"EFS2");
+        out.extend_from_slice(&(self.tissues.len() as u32).to_le_bytes());
+        for (name, hash, data) in &self.tissues {
+            let nb = name.as_bytes();
+            out.extend_from_slice(&(nb.len() as u32).to_le_bytes());
+            out.extend_from_slice(nb);
+            while out.len() % 4 != 0 {
+                out.push(0);
+            }
+            out.extend_from_slice(&hash.to_le_bytes());
+            if have.contains(hash) {
+                out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+                out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+            } else {
+                out.extend_from_slice(data);
+            }
+        }
+        out
+    }
+}
+
+/// The reply of [`EncodedSurfaces::reply`] for `meshes`.
+pub fn surfaces_binary(meshes: &[(String, TriMesh)], have: &[u64]) -> Vec<u8> {
+    EncodedSurfaces::new(meshes).reply(have)
+}
+
+/// A 64-bit hash of `b` (FNV-1a on 8-byte words, then a final avalanche): each step is a
+/// bijection of the state, so two inputs of the same length that differ in one word never
+/// collide; it tells a client whether the surface it holds is still current, nothing more.
+fn hash_words(b: &[u8]) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64 ^ b.len() as u64;
+    let mut words = b.chunks_exact(8);
+    for w in &mut words {
+        let w: [u8; 8] = w.try_into().expect("chunks of 8");
+        h = (h ^ u64::from_le_bytes(w)).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    for &x in words.remainder() {
+        h = (h ^ u64::from(x)).wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^ (h >> 33)
+}
+
+/// The view surfaces of one model ([`VIEW_EDGE_MM`]), computed on their own thread.
+#[derive(Debug)]
+pub struct ViewSurfaces {
+    model: Arc<Model>,
+    cell: Arc<OnceLock<Result<EncodedSurfaces, ApiError>>>,
+}
+
+impl ViewSurfaces {
+    /// Starts computing the view surfaces of `model`.
+    pub fn spawn(model: Arc<Model>) -> Self {
+        let cell = Arc::new(OnceLock::new());
+        let (m, c) = (model.clone(), cell.clone());
+        let run = move || {
+            let r = std::panic::catch_unwind(|| compute(&m, VIEW_EDGE_MM)).unwrap_or_else(|_| {
+                Err(ApiError::internal(
+                    "internal error while revolving the surfaces",
+                ))
+            });
+            let _ = c.set(r);
+        };
+        if std::thread::Builder::new()
+            .name("view-surfaces".into())
+            .spawn(run)
+            .is_err()
+        {
+            let _ = cell.set(compute(&model, VIEW_EDGE_MM));
+        }
+        Self { model, cell }
+    }
+
+    /// Whether these are the surfaces of `model` (the same `Arc`).
+    pub fn is_of(&self, model: &Arc<Model>) -> bool {
+        Arc::ptr_eq(&self.model, model)
+    }
+
+    /// A handle to wait on from another thread.
+    pub fn handle(&self) -> Arc<OnceLock<Result<EncodedSurfaces, ApiError>>> {
+        self.cell.clone()
+    }
+}
+
+/// The encoded surfaces of `model` at `edge` mm, refused beyond [`MAX_VIEW_TRIANGLES`].
+///
+/// # Errors
+/// Too many triangles, or a surface the model cannot revolve (one line).
+pub fn compute(model: &Model, edge: f64) -> Result<EncodedSurfaces, ApiError> {
+    let est = eyeforge_pipeline::build::estimate_triangles(model, edge);
+    if est > MAX_VIEW_TRIANGLES {
+        return Err(ApiError::bad(format!(
+            "max_edge_mm {edge} would make about {:.1} million triangles; use a larger value",
+            est / 1e6
+        )));
+    }
+    let meshes = model
+        .surfaces(edge)
+        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+    Ok(EncodedSurfaces::new(&meshes))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hash_tells_apart_one_changed_word_and_replies_skip_held_surfaces() {
+        let a: Vec<u8> = (0..4096u32).flat_map(|v| v.to_le_bytes()).collect();
+        let mut b = a.clone();
+        b[1000] ^= 1;
+        assert_ne!(hash_words(&a), hash_words(&b));
+        assert_ne!(hash_words(&a), hash_words(&a[..4095]));
+        assert_eq!(hash_words(&a), hash_words(&a.clone()));
+        let m = eyeforge_model::schematic(eyeforge_model::SchematicEye::Navarro, None).unwrap();
+        let e = compute(&m, 1.0).unwrap();
+        let full = e.reply(&[]);
+        let hashes: Vec<u64> = e.tissues.iter().map(|t| t.1).collect();
+        let none = e.reply(&hashes);
+        let names: usize = e
+            .tissues
+            .iter()
+            .map(|t| 4 + t.0.len().div_ceil(4) * 4)
+            .sum();
+        assert_eq!(none.len(), 8 + names + 16 * e.tissues.len());
+        let data: usize = e.tissues.iter().map(|t| t.2.len()).sum();
+        assert_eq!(full.len(), 8 + names + 8 * e.tissues.len() + data);
+        let v = ViewSurfaces::spawn(Arc::new(m));
+        let got = v.handle();
+        assert_eq!(got.wait().as_ref().unwrap().reply(&[]).len(), {
+            let m = eyeforge_model::schematic(eyeforge_model::SchematicEye::Navarro, None).unwrap();
+            compute(&m, VIEW_EDGE_MM).unwrap().reply(&[]).len()
+        });
+    }
+}
