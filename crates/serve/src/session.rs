@@ -160,7 +160,7 @@ pub struct Session {
     /// feature-point edit does not repeat it: valid while the segmentation (the same `Arc`)
     /// and the model spec but for its feature points are unchanged.
     prepared: Option<(Arc<Segmentation>, PreparedModel)>,
-    /// The 3D view's surfaces of the current model, computed on a thread since it was built.
+    /// The 3D view's surfaces of the current model, computed on its first request.
     view: Option<crate::view::ViewSurfaces>,
     /// The last mesh of the current model (dropped when the model changes).
     pub mesh: Option<Arc<crate::mesh::MeshArtifacts>>,
@@ -552,7 +552,6 @@ impl Session {
             Ok(m) => {
                 self.model = Some(Arc::new(m));
                 self.model_error = None;
-                self.view_surfaces();
             }
             Err(e) => {
                 self.model = None;
@@ -562,8 +561,8 @@ impl Session {
         self.last_build_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
     }
 
-    /// The 3D view's surfaces of the current model ([`crate::view`]): started when the model
-    /// was built, or now.
+    /// The 3D view's surfaces of the current model ([`crate::view`]): those computed for it
+    /// already, or started now.
     pub fn view_surfaces(
         &mut self,
     ) -> Option<Arc<std::sync::OnceLock<ApiResult<crate::view::EncodedSurfaces>>>> {
@@ -966,7 +965,6 @@ fn run_job(
                     Ok(m) => {
                         s.model = Some(Arc::new(m));
                         s.model_error = None;
-                        s.view_surfaces();
                     }
                     Err(e) => {
                         s.model = None;

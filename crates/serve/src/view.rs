@@ -2,9 +2,11 @@
 //! for the browser, per tissue with a hash, so that a reply can leave out the tissues the
 //! browser already holds.
 //!
-//! After every model build the session starts computing them on a thread
-//! ([`ViewSurfaces::spawn`]); by the time the browser has drawn the edit's overlay and asks for
-//! the surfaces they are ready, so the request's wait is only the transfer.
+//! The session computes them once per model, on the first request ([`ViewSurfaces::spawn`]),
+//! and keeps them: every later request for that model (a reload, a second tab) is answered
+//! from the encoded tissues. (Starting them eagerly after each rebuild was measured too: in
+//! the browser test it made no difference beyond the noise, because the browser asks for the
+//! surfaces as soon as the edit's reply arrives.)
 
 use std::sync::{Arc, OnceLock};
 
