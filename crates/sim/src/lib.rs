@@ -42,6 +42,7 @@
 #![deny(missing_docs)]
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+mod amg;
 pub mod distance;
 mod error;
 pub mod io;
@@ -53,5 +54,5 @@ pub mod system;
 pub use error::SimError;
 pub use loads::{parse_inline_load, IntegratorKind, LoadSpec, Loads, Ramp, Region, Scenario};
 pub use simplify::{simplify, SimplifyReport};
-pub use simulator::{SimOptions, Simulator, StepStats};
-pub use system::{Energies, Material, Spring, SpringSystem, Stiffness, VolumeTerm};
+pub use simulator::{scale_masses_to_step, Preconditioner, SimOptions, Simulator, StepStats};
+pub use system::{Energies, MassScaling, Material, Spring, SpringSystem, Stiffness, VolumeTerm};

@@ -32,6 +32,7 @@
 
 use nalgebra::Matrix3;
 
+use crate::amg::Amg;
 use crate::loads::{IntegratorKind, Loads};
 use crate::system::{Energies, LinearSystem, SpringSystem, V3};
 use crate::SimError;
@@ -50,6 +51,8 @@ pub struct SimOptions {
     pub cg_tolerance: f64,
     /// Iteration limit of one conjugate-gradient solve.
     pub cg_max_iterations: usize,
+    /// Preconditioner of the conjugate gradients.
+    pub preconditioner: Preconditioner,
     /// Damping ratio of the dashpots (for the stability estimate; taken from the material).
     pub damping_ratio: f64,
     /// Mass-proportional particle damping, 1/ms (for the stability estimate).
@@ -64,11 +67,79 @@ impl Default for SimOptions {
             substep: false,
             cg_tolerance: 1e-4,
             cg_max_iterations: 5000,
+            preconditioner: Preconditioner::Auto,
             damping_ratio: 0.0,
             particle_damping_per_ms: 0.0,
         }
     }
 }
+
+/// Selective mass scaling ([`SpringSystem::scale_masses`]) until an explicit integrator with
+/// the damping of `opts` has a stable step of at least `target_dt_ms` (the estimate of
+/// [`Simulator::stable_dt`], by power iteration on the scaled system: the two-particle bound
+/// is tightened by `0.9 (h_stable / target)²` and the scaling redone from the original masses
+/// until the estimate passes, at most 30 times). Returns the scaled system, what was added and
+/// the stable step reached.
+///
+/// # Errors
+/// [`SimError::Invalid`] for a bad target; [`SimError::Solver`] if 30 rounds do not reach it.
+pub fn scale_masses_to_step(
+    sys: &SpringSystem,
+    opts: &SimOptions,
+    target_dt_ms: f64,
+) -> Result<(SpringSystem, crate::MassScaling, f64), SimError> {
+    if !(target_dt_ms.is_finite() && target_dt_ms > 0.0) {
+        return Err(SimError::invalid(
+            "target_dt_ms",
+            format!("{target_dt_ms} must be finite and > 0"),
+        ));
+    }
+    let probe = |s: &SpringSystem| -> Result<f64, SimError> {
+        let o = SimOptions {
+            integrator: IntegratorKind::Verlet,
+            dt_ms: target_dt_ms,
+            substep: true,
+            ..opts.clone()
+        };
+        let sim = Simulator::new(s.clone(), Loads::default(), o)?;
+        Ok(sim.stable_dt().unwrap_or(f64::INFINITY))
+    };
+    let z = opts.damping_ratio;
+    let mut w = 0.9 * 2.0 / target_dt_ms * ((1.0 + z * z).sqrt() - z);
+    let mut omega2 = w * w;
+    for _ in 0..30 {
+        let mut scaled = sys.clone();
+        let report = scaled.scale_masses(omega2)?;
+        let stable = probe(&scaled)?;
+        if stable >= target_dt_ms {
+            return Ok((scaled, report, stable));
+        }
+        w = (stable / target_dt_ms).powi(2) * 0.9;
+        omega2 *= w;
+    }
+    Err(SimError::Solver(format!(
+        "mass scaling did not reach a stable step of {target_dt_ms} ms in 30 rounds"
+    )))
+}
+
+/// Preconditioner of the conjugate gradients (implicit and static solves).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Preconditioner {
+    /// The inverted 3 × 3 diagonal blocks (Baraff & Witkin 1998 §5.3 use the diagonal).
+    BlockJacobi,
+    /// Aggregation multigrid V-cycle (see the crate's `amg` module: Vaněk, Mandel & Brezina
+    /// 1996 aggregates, unsmoothed prolongator, Galerkin coarse operators, block-Jacobi
+    /// smoothing).
+    Multigrid,
+    /// Multigrid from [`AUTO_MULTIGRID_PARTICLES`] free particles on, block Jacobi below.
+    #[default]
+    Auto,
+}
+
+/// Free particles from which [`Preconditioner::Auto`] chooses multigrid (below it the
+/// block-Jacobi iterations are few and cheap; measured with `eyeforge bench simulate`).
+pub const AUTO_MULTIGRID_PARTICLES: usize = 5000;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Constraint {
@@ -125,6 +196,7 @@ struct CgWork {
     z: Vec<V3>,
     pre: Vec<Matrix3<f64>>,
     mask: Vec<bool>,
+    amg: Amg,
 }
 
 fn dot(a: &[V3], b: &[V3]) -> f64 {
@@ -502,8 +574,14 @@ impl Simulator {
 
     /// Modified PCG (Baraff & Witkin 1998, §5.3) for `A y = b`, `y = z` on constrained
     /// vertices. `self.lin` holds `A`; `b` in `cg.b`, `z` in `cg.z`; the solution in `y`.
+    /// Preconditioned by block Jacobi or the multigrid V-cycle ([`SimOptions::preconditioner`]).
     fn pcg(&mut self, y: &mut Vec<V3>, tol: f64) -> Result<usize, SimError> {
         let n = self.sys.len();
+        let multigrid = match self.opts.preconditioner {
+            Preconditioner::BlockJacobi => false,
+            Preconditioner::Multigrid => true,
+            Preconditioner::Auto => self.free.len() >= AUTO_MULTIGRID_PARTICLES,
+        };
         let CgWork {
             r,
             c,
@@ -513,12 +591,28 @@ impl Simulator {
             z,
             pre,
             mask,
+            amg,
         } = &mut self.cg;
         r.resize(n, V3::zeros());
         c.resize(n, V3::zeros());
         q.resize(n, V3::zeros());
         s.resize(n, V3::zeros());
         self.lin.block_jacobi(&self.sys, pre);
+        if multigrid {
+            amg.setup(&self.sys, &self.lin, mask);
+        }
+        let sys = &self.sys;
+        let lin = &self.lin;
+        // s = B v (v zero on constrained vertices; s too).
+        let mut precondition = |v: &[V3], s: &mut [V3]| {
+            if multigrid {
+                amg.apply(lin, pre, v, s);
+            } else {
+                for i in 0..n {
+                    s[i] = if mask[i] { pre[i] * v[i] } else { V3::zeros() };
+                }
+            }
+        };
         // Initial guess: the caller's `y` on free vertices (warm start), `z` on constrained ones.
         if y.len() != n {
             y.clear();
@@ -536,56 +630,58 @@ impl Simulator {
                 }
             }
         };
-        // δ₀ from the filtered right-hand side.
+        // δ₀ from the filtered right-hand side, in the block-Jacobi norm whatever the
+        // preconditioner (so that a tolerance means the same accuracy with either).
         for i in 0..n {
             s[i] = if mask[i] { pre[i] * b[i] } else { V3::zeros() };
         }
         let fb: f64 = (0..n).filter(|&i| mask[i]).map(|i| b[i].dot(&s[i])).sum();
-        self.lin.apply(&self.sys, y, q);
+        lin.apply(sys, y, q);
         for i in 0..n {
             r[i] = b[i] - q[i];
         }
         filter(r);
-        for i in 0..n {
-            c[i] = pre[i] * r[i];
-        }
-        filter(c);
+        precondition(r, c);
         let mut delta = dot(r, c);
+        let jacobi_norm = |r: &[V3]| -> f64 {
+            (0..n)
+                .filter(|&i| mask[i])
+                .map(|i| r[i].dot(&(pre[i] * r[i])))
+                .sum()
+        };
         let eps2 = tol * tol;
         let stop = eps2 * fb;
+        let mut rr = if multigrid { jacobi_norm(r) } else { delta };
         let mut it = 0;
-        while delta > stop && delta > 0.0 {
+        while rr > stop && delta > 0.0 {
             if it >= self.opts.cg_max_iterations {
                 return Err(SimError::Solver(format!(
                     "conjugate gradients did not converge in {it} iterations (relative residual {:.3e}, tolerance {:.1e})",
-                    (delta / fb).sqrt(),
+                    (rr / fb).sqrt(),
                     tol
                 )));
             }
-            self.lin.apply(&self.sys, c, q);
+            lin.apply(sys, c, q);
             // `c` is zero on constrained vertices, so `c·q` needs no filtered `q`.
             let cq = dot(c, q);
             if !(cq > 0.0) {
-                if self.lin.vol_curv != 0.0 || self.lin.has_negative() {
+                if lin.vol_curv != 0.0 || lin.has_negative() {
                     return Err(SimError::Solver("negative curvature".into()));
                 }
                 break; // search direction lost positive curvature (round-off): stop here
             }
             let alpha = delta / cq;
-            // One fused pass: update y and r on free vertices, precondition, r·s.
-            let mut dnew = 0.0;
             for i in 0..n {
                 if mask[i] {
                     y[i] += c[i] * alpha;
                     r[i] -= q[i] * alpha;
-                    s[i] = pre[i] * r[i];
-                    dnew += r[i].dot(&s[i]);
-                } else {
-                    s[i] = V3::zeros();
                 }
             }
+            precondition(r, s);
+            let dnew = dot(r, s);
             let beta = dnew / delta;
             delta = dnew;
+            rr = if multigrid { jacobi_norm(r) } else { delta };
             for i in 0..n {
                 c[i] = s[i] + c[i] * beta;
             }

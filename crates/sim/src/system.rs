@@ -177,6 +177,15 @@ pub struct VolumeTerm {
     pub rest_volume: f64,
 }
 
+/// What [`SpringSystem::scale_masses`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct MassScaling {
+    /// Added mass over the original total mass.
+    pub added_mass_fraction: f64,
+    /// Particles whose mass was increased.
+    pub scaled_particles: usize,
+}
+
 /// Energies of a state, mJ.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
 pub struct Energies {
@@ -534,6 +543,59 @@ impl SpringSystem {
         self.rest.is_empty()
     }
 
+    /// **Selective mass scaling** (as in Abaqus/Explicit's "fixed mass scaling" to a target
+    /// time increment, Abaqus Analysis User's Guide §11.7.1): adds mass to the particles of the
+    /// springs whose two-particle frequency `ω_s² = k (1/m_i + 1/m_j)` exceeds `omega2_max`,
+    /// until none does, so that an explicit integrator can take a longer stable step. Each
+    /// pass multiplies both masses of every offending spring by `ω_s² / omega2_max` (the
+    /// largest factor over the springs at a particle); a few passes settle the shared particles.
+    /// The particle damping `d_i = α m_i` is scaled with the mass; spring dashpots are kept.
+    ///
+    /// This changes the physics (inertia of the scaled particles; static equilibria are
+    /// unchanged): it is opt-in, and the returned [`MassScaling`] tells how much mass was added.
+    ///
+    /// # Errors
+    /// [`SimError::Invalid`] for a non-finite or non-positive `omega2_max`.
+    pub fn scale_masses(&mut self, omega2_max: f64) -> Result<MassScaling, SimError> {
+        positive("omega2_max", omega2_max)?;
+        let before = self.total_mass();
+        let alpha: Vec<f64> = self
+            .damping
+            .iter()
+            .zip(&self.mass)
+            .map(|(d, m)| d / m)
+            .collect();
+        let mut scaled = vec![false; self.len()];
+        for _ in 0..50 {
+            let mut factor = vec![1.0f64; self.len()];
+            for s in &self.springs {
+                let (i, j) = (s.i as usize, s.j as usize);
+                let w2 = s.k * (1.0 / self.mass[i] + 1.0 / self.mass[j]);
+                if w2 > omega2_max {
+                    let f = w2 / omega2_max;
+                    factor[i] = factor[i].max(f);
+                    factor[j] = factor[j].max(f);
+                }
+            }
+            if factor.iter().all(|&f| f == 1.0) {
+                break;
+            }
+            for (i, f) in factor.iter().enumerate() {
+                if *f > 1.0 {
+                    self.mass[i] *= f;
+                    scaled[i] = true;
+                }
+            }
+        }
+        for ((d, m), a) in self.damping.iter_mut().zip(&self.mass).zip(&alpha) {
+            *d = a * m;
+        }
+        Ok(MassScaling {
+            added_mass_fraction: self.total_mass() / before - 1.0,
+            scaled_particles: scaled.iter().filter(|&&b| b).count(),
+        })
+    }
+
     /// Total mass, g.
     pub fn total_mass(&self) -> f64 {
         self.mass.iter().sum()
@@ -552,18 +614,21 @@ impl SpringSystem {
             self.spring_forces::<false>(x, v, f)
         };
         if let Some(vt) = self.volume {
-            // One pass for V and 6 ∂V/∂x, one for the forces.
+            // One pass for V and 6 ∂V/∂x, one for the forces. On a closed surface
+            // 6 ∂V/∂x_a = Σ_{t ∋ a} x_b × x_c equals Σ_{t ∋ a} n_t with the area vector
+            // n_t = (x_b − x_a) × (x_c − x_a) (the extra terms x_a × (x_b − x_c) cancel around
+            // each one-ring), and 6V = Σ_t x_a·n_t: one cross product per triangle, not three.
             grad.clear();
             grad.resize(x.len(), V3::zeros());
             let mut vol6 = 0.0;
             for t in &self.triangles {
                 let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
-                let (a, b, c) = (x[ia], x[ib], x[ic]);
-                let bc = b.cross(&c);
-                vol6 += a.dot(&bc);
-                grad[ia] += bc;
-                grad[ib] += c.cross(&a);
-                grad[ic] += a.cross(&b);
+                let a = x[ia];
+                let n = (x[ib] - a).cross(&(x[ic] - a));
+                vol6 += a.dot(&n);
+                grad[ia] += n;
+                grad[ib] += n;
+                grad[ic] += n;
             }
             let dv = vol6 / 6.0 - vt.rest_volume;
             e += 0.5 * vt.bulk_modulus * dv * dv / vt.rest_volume;
@@ -782,28 +847,53 @@ impl LinearSystem {
         for ((yi, pi), d) in y.iter_mut().zip(p).zip(&self.diag) {
             *yi = pi * *d;
         }
+        self.scatter_blocks(p, y, |b| (b.a as f64, (b.bk + b.bc) as f64));
+        self.apply_volume(sys, p, y);
+    }
+
+    /// `y += Σ_e B_e (p_i − p_j)` at `i`, `− …` at `j`, with `B_e = α I + β u uᵀ` and
+    /// `(α, β) = coef(block)`. A run of blocks with the same first end (the springs are sorted
+    /// by it) keeps that end's sum in registers (no store-to-load chain through `y[i]`; correct
+    /// in any order, fastest sorted).
+    #[inline]
+    fn scatter_blocks(&self, p: &[V3], y: &mut [V3], coef: impl Fn(&Block) -> (f64, f64)) {
+        let Some(first) = self.blk.first() else {
+            return;
+        };
+        let mut cur = first.i as usize;
+        let mut acc = V3::zeros();
+        let mut pc = p[cur];
         for b in &self.blk {
             let (i, j) = (b.i as usize, b.j as usize);
-            let dp = p[i] - p[j];
+            if i != cur {
+                y[cur] += acc;
+                acc = V3::zeros();
+                cur = i;
+                pc = p[i];
+            }
+            let dp = pc - p[j];
             let u = b.u();
-            let w = dp * b.a as f64 + u * ((b.bk + b.bc) as f64 * u.dot(&dp));
-            y[i] += w;
+            let (alpha, beta) = coef(b);
+            let w = dp * alpha + u * (beta * u.dot(&dp));
+            acc += w;
             y[j] -= w;
         }
-        self.apply_volume(sys, p, y);
+        y[cur] += acc;
+    }
+
+    /// `y = A p` without the volume term and with the negative isotropic parts of compressed
+    /// springs dropped (the positive-definite operator of the multigrid preconditioner).
+    pub fn apply_springs(&self, p: &[V3], y: &mut [V3]) {
+        for ((yi, pi), d) in y.iter_mut().zip(p).zip(&self.diag) {
+            *yi = pi * *d;
+        }
+        self.scatter_blocks(p, y, |b| (b.a.max(0.0) as f64, (b.bk + b.bc) as f64));
     }
 
     /// `y = h² K p` (the stiffness part alone).
     pub fn apply_stiffness(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
         y.iter_mut().for_each(|v| *v = V3::zeros());
-        for b in &self.blk {
-            let (i, j) = (b.i as usize, b.j as usize);
-            let dp = p[i] - p[j];
-            let u = b.u();
-            let w = dp * b.a as f64 + u * (b.bk as f64 * u.dot(&dp));
-            y[i] += w;
-            y[j] -= w;
-        }
+        self.scatter_blocks(p, y, |b| (b.a as f64, b.bk as f64));
         self.apply_volume(sys, p, y);
     }
 

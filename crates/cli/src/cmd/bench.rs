@@ -136,6 +136,13 @@ enum What {
         /// Relative CG tolerance of the implicit and static solvers.
         #[arg(long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
         cg_tolerance: f64,
+        /// CG preconditioner: auto, multigrid or block-jacobi.
+        #[arg(long, default_value = "auto")]
+        preconditioner: String,
+        /// Also time the explicit integrators of the small surface with selective mass scaling
+        /// to this stable step, ms (0: not).
+        #[arg(long, default_value_t = 0.5)]
+        mass_scale_dt: f64,
     },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.
     #[command(hide = true)]
@@ -193,8 +200,28 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             only,
             big_only,
             cg_tolerance,
+            preconditioner,
+            mass_scale_dt,
         } => {
-            super::bench_sim::bench_simulate(runs.max(1), big, &only, big_only, cg_tolerance, quiet)
+            use eyeforge_pipeline::sim::Preconditioner;
+            let pc = match preconditioner.as_str() {
+                "auto" => Preconditioner::Auto,
+                "multigrid" => Preconditioner::Multigrid,
+                "block-jacobi" => Preconditioner::BlockJacobi,
+                other => {
+                    bail!("--preconditioner {other}: expected auto, multigrid or block-jacobi")
+                }
+            };
+            super::bench_sim::bench_simulate(
+                runs.max(1),
+                big,
+                &only,
+                big_only,
+                cg_tolerance,
+                pc,
+                mass_scale_dt,
+                quiet,
+            )
         }
         What::Score { phantom, seg } => score(&phantom, &seg),
     }

@@ -12,7 +12,8 @@ use std::time::Instant;
 use anyhow::Result;
 use eyeforge_pipeline::model::{schematic, SchematicEye};
 use eyeforge_pipeline::sim::{
-    simplify, IntegratorKind, Loads, Material, SimOptions, Simulator, SpringSystem,
+    scale_masses_to_step, simplify, IntegratorKind, Loads, Material, Preconditioner, SimOptions,
+    Simulator, SpringSystem,
 };
 use eyeforge_pipeline::simulate::default_loads;
 
@@ -47,6 +48,11 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 struct Timing {
+    /// Wall and CPU time of the first step from rest of a fresh simulator (implicit: no warm
+    /// start).
+    cold_wall_s: f64,
+    cold_cpu_s: f64,
+    cold_cg: usize,
     substeps: usize,
     sub_wall_s: f64,
     step_wall_s: f64,
@@ -57,7 +63,7 @@ struct Timing {
 struct Row {
     surface: String,
     vertices: usize,
-    integrator: &'static str,
+    integrator: String,
     t: Timing,
 }
 
@@ -68,6 +74,7 @@ fn time_integrator(
     runs: usize,
     budget_s: f64,
     cg_tolerance: f64,
+    preconditioner: Preconditioner,
 ) -> Result<Timing> {
     // The stability estimate with the material's damping, as `eyeforge simulate` makes it.
     let mat = Material::default();
@@ -76,6 +83,7 @@ fn time_integrator(
         dt_ms: 1.0,
         substep: true,
         cg_tolerance,
+        preconditioner,
         damping_ratio: mat.spring_damping_ratio,
         particle_damping_per_ms: mat.particle_damping_per_ms,
         ..SimOptions::default()
@@ -104,6 +112,9 @@ fn time_integrator(
         }
         let t = median(times);
         return Ok(Timing {
+            cold_wall_s: f64::NAN,
+            cold_cpu_s: f64::NAN,
+            cold_cg: 0,
             substeps: 1,
             sub_wall_s: t,
             step_wall_s: t,
@@ -111,9 +122,14 @@ fn time_integrator(
             cg: median(cg),
         });
     }
-    // Warm up into the loaded regime (5 steps), estimate the cost of one sub-step.
+    // The first step from rest (cold: nothing to warm-start from), then warm up into the
+    // loaded regime (5 steps in all), estimate the cost of one sub-step.
     let mut sim = proto;
-    for _ in 0..5 {
+    let c = Clock::start();
+    sim.step()?;
+    let (cold_wall_s, cold_cpu_s) = c.stop();
+    let cold_cg = sim.last_stats().cg_iterations;
+    for _ in 1..5 {
         sim.step()?;
     }
     let t0 = Instant::now();
@@ -140,6 +156,9 @@ fn time_integrator(
         }
         let step = median(times);
         Ok(Timing {
+            cold_wall_s,
+            cold_cpu_s,
+            cold_cg,
             substeps,
             sub_wall_s: step / substeps as f64,
             step_wall_s: step,
@@ -177,6 +196,9 @@ fn time_integrator(
         let t = median(times);
         let k = substeps as f64;
         Ok(Timing {
+            cold_wall_s,
+            cold_cpu_s,
+            cold_cg,
             substeps,
             sub_wall_s: t,
             step_wall_s: t * k,
@@ -187,12 +209,15 @@ fn time_integrator(
 }
 
 /// Runs the benchmark and prints the table.
+#[allow(clippy::too_many_arguments)]
 pub fn bench_simulate(
     runs: usize,
     big: usize,
     only: &[String],
     big_only: bool,
     cg_tolerance: f64,
+    preconditioner: Preconditioner,
+    mass_scale_dt: f64,
     quiet: bool,
 ) -> Result<()> {
     let model = schematic(SchematicEye::Navarro, None)?;
@@ -221,28 +246,53 @@ pub fn bench_simulate(
         let (mb, _) = simplify(&m, big)?;
         surfaces.push((format!("Navarro lens (revolved at {edge:.3} mm)"), mb));
     }
-    println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; CG tolerance {cg_tolerance:e}; wall = elapsed time, cpu = this thread's CPU time (the machine is shared)");
+    println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; CG tolerance {cg_tolerance:e}, preconditioner {preconditioner:?} (auto: multigrid from {} free particles); wall = elapsed time, cpu = this thread's CPU time (the machine is shared)", eyeforge_pipeline::sim::simulator::AUTO_MULTIGRID_PARTICLES);
+    println!("implicit rows: the median over the timed batches of consecutive steps after the first 5 of one run (each CG warm-started from the previous step's velocity change); 'implicit, cold first step': the first step from rest of a fresh simulator (nothing to warm-start from; one run; cpu shown from 10 ms up, the CPU clock being too coarse below)");
     println!();
     println!("| surface | vertices | integrator | sub-steps per 1 ms | wall per sub-step (us) | wall per 1 ms step (ms) | cpu per 1 ms step (ms) | steps/s (wall) | real-time factor (wall) | real-time factor (cpu) | CG iterations per step |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    let mat = Material::default();
     for (name, mesh) in &surfaces {
-        let sys = SpringSystem::from_surface(mesh, &Material::default())?;
+        let sys = SpringSystem::from_surface(mesh, &mat)?;
         let loads = Loads::resolve(&default_loads(), &sys)?;
+        // Explicit integrators on the mass-scaled system too (small surfaces, when asked).
+        let mut variants: Vec<(String, SpringSystem, IntegratorKind)> = Vec::new();
         for integ in [
             IntegratorKind::Symplectic,
             IntegratorKind::Verlet,
             IntegratorKind::Implicit,
             IntegratorKind::Static,
         ] {
+            variants.push((integ.name().to_string(), sys.clone(), integ));
+        }
+        if mass_scale_dt > 0.0 && sys.len() <= 10_000 {
+            let opts = SimOptions {
+                damping_ratio: mat.spring_damping_ratio,
+                particle_damping_per_ms: mat.particle_damping_per_ms,
+                ..SimOptions::default()
+            };
+            let (scaled, rep, stable) = scale_masses_to_step(&sys, &opts, mass_scale_dt)?;
+            for integ in [IntegratorKind::Symplectic, IntegratorKind::Verlet] {
+                variants.push((
+                    format!(
+                        "{}, mass-scaled to a {mass_scale_dt} ms stable step (+{:.1}% mass on {} of {} particles; estimate {stable:.3} ms)",
+                        integ.name(),
+                        100.0 * rep.added_mass_fraction,
+                        rep.scaled_particles,
+                        sys.len()
+                    ),
+                    scaled.clone(),
+                    integ,
+                ));
+            }
+        }
+        for (label, sys, integ) in &variants {
+            let integ = *integ;
             if !only.is_empty() && !only.iter().any(|o| o == integ.name()) {
                 continue;
             }
             if !quiet {
-                eprintln!(
-                    "timing {} on {name} ({} vertices)...",
-                    integ.name(),
-                    sys.len()
-                );
+                eprintln!("timing {label} on {name} ({} vertices)...", sys.len());
             }
             let budget = if sys.len() > 10_000 { 3.0 } else { 1.0 };
             let r = if integ == IntegratorKind::Static && sys.len() > 10_000 {
@@ -251,24 +301,54 @@ pub fn bench_simulate(
                 runs
             };
             let c = Clock::start();
-            let t = match time_integrator(&sys, &loads, integ, r, budget, cg_tolerance) {
+            let t = match time_integrator(
+                sys,
+                &loads,
+                integ,
+                r,
+                budget,
+                cg_tolerance,
+                preconditioner,
+            ) {
                 Ok(t) => t,
                 Err(e) => {
                     let (w, u) = c.stop();
                     println!(
-                        "| {name} | {} | {} | failed after {w:.1} s wall, {u:.1} s cpu: {e} |",
+                        "| {name} | {} | {label} | failed after {w:.1} s wall, {u:.1} s cpu: {e} |",
                         sys.len(),
-                        integ.name()
                     );
                     continue;
                 }
             };
+            let cold = (t.cold_wall_s, t.cold_cpu_s, t.cold_cg);
             print_row(&Row {
                 surface: name.clone(),
                 vertices: sys.len(),
-                integrator: integ.name(),
+                integrator: label.clone(),
                 t,
             });
+            if integ == IntegratorKind::Implicit {
+                // One step: the CPU clock ticks too coarsely for a sub-millisecond one, so
+                // the cpu column is left empty below 10 ms.
+                let cpu = if cold.1 >= 0.01 {
+                    format!("{:.4}", cold.1 * 1e3)
+                } else {
+                    String::new()
+                };
+                let rtf = if cold.1 >= 0.01 {
+                    format!("{:.1}x", 1e-3 / cold.1)
+                } else {
+                    String::new()
+                };
+                println!(
+                    "| {name} | {} | implicit, cold first step | 1 | {:.2} | {:.4} | {cpu} | | {:.1}x | {rtf} | {} |",
+                    sys.len(),
+                    cold.0 * 1e6,
+                    cold.0 * 1e3,
+                    1e-3 / cold.0,
+                    cold.2
+                );
+            }
         }
     }
     Ok(())
