@@ -54,8 +54,11 @@ fn main() {
     w.sort_by(|a, b| b.0.total_cmp(&a.0));
     for &(l, k) in w.iter().take(5) {
         let s = sys.springs[k];
+        let (pi, pj) = (sys.rest[s.i as usize], sys.rest[s.j as usize]);
         println!(
-            "spring {k}: lambda2 {l:.3} (omega {:.3}) k {:.3e} rest {:.4} m_i {:.3e} m_j {:.3e}",
+            "spring {k} at (r, z) = ({:.2}, {:.2}) mm: lambda2 {l:.3} (omega {:.3}) k {:.3e} rest {:.4} m_i {:.3e} m_j {:.3e}",
+            (0.5 * (pi + pj)).xy().norm(),
+            0.5 * (pi.z + pj.z),
             l.sqrt(),
             s.k,
             s.rest,
@@ -171,8 +174,10 @@ fn main() {
         }
         let dt = (cpu_s() - t) / n as f64;
         println!(
-            "{}: {:.2} us per 1 ms step ({} substeps, {:.2} us each), max disp {:.4}",
+            "{} (default loads, stable step {:.4} ms, omega_max {:.3} rad/ms): {:.2} us per 1 ms step ({} substeps, {:.2} us each), max disp {:.4}",
             integ.name(),
+            sim.stable_dt().unwrap(),
+            sim.omega_max(),
             dt * 1e6,
             sim.substeps(),
             dt * 1e6 / sim.substeps() as f64,
@@ -221,14 +226,18 @@ fn big() {
             .unwrap()
             .1
     };
+    let nbig: usize = std::env::var("DIAG_VERTICES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(100_000);
     let mut edge = 0.15;
     let mut mesh = lens(edge);
-    while mesh.vertices.len() <= 100_000 {
+    while mesh.vertices.len() <= nbig {
         edge *= 0.8;
         mesh = lens(edge);
     }
     let t = Instant::now();
-    let (mb, _) = simplify(&mesh, 100_000).unwrap();
+    let (mb, _) = simplify(&mesh, nbig).unwrap();
     eprintln!("simplify {:.1} s", t.elapsed().as_secs_f64());
     let sys = SpringSystem::from_surface(&mb, &Material::default()).unwrap();
     let mut gaps: Vec<u32> = sys.springs.iter().map(|s| s.j - s.i).collect();
@@ -240,11 +249,36 @@ fn big() {
         gaps[gaps.len() * 9 / 10],
         gaps[gaps.len() * 99 / 100]
     );
-    if std::env::args().nth(3).is_some() {
+    let loads = Loads::resolve(&eyeforge_sim_default_loads(), &sys).unwrap();
+    if std::env::args().nth(2).as_deref() == Some("static") {
+        for pc in [eyeforge_sim::Preconditioner::Multigrid] {
+            let mut sim = Simulator::new(
+                sys.clone(),
+                loads.clone(),
+                SimOptions {
+                    integrator: IntegratorKind::Static,
+                    dt_ms: 30.0,
+                    preconditioner: pc,
+                    ..SimOptions::default()
+                },
+            )
+            .unwrap();
+            let t = cpu_s();
+            let w = Instant::now();
+            let r = sim.step();
+            println!(
+                "static {pc:?}: {:?} in {:.1} s cpu, {:.1} s wall, {:?}, max disp {:.4}",
+                r.err(),
+                cpu_s() - t,
+                w.elapsed().as_secs_f64(),
+                sim.last_stats(),
+                sim.max_displacement()
+            );
+        }
         return;
     }
-    let loads = Loads::resolve(&eyeforge_sim_default_loads(), &sys).unwrap();
     if std::env::args().nth(2).as_deref() == Some("acc") {
+        use eyeforge_sim::Preconditioner::{BlockJacobi, Multigrid};
         let steps = 20;
         let run = |tol: f64, pc: eyeforge_sim::Preconditioner| {
             let mut sim = Simulator::new(
@@ -262,36 +296,49 @@ fn big() {
             .unwrap();
             let mut cpu = Vec::new();
             let mut its = Vec::new();
+            let mut traj = Vec::new();
             for _ in 0..steps {
                 let t = cpu_s();
                 sim.step().unwrap();
                 cpu.push(cpu_s() - t);
                 its.push(sim.last_stats().cg_iterations);
+                traj.push(sim.positions().to_vec());
             }
-            (sim.positions().to_vec(), cpu, its, sim.max_displacement())
+            (traj, cpu, its, sim.max_displacement())
         };
-        let (xr, cr, ir, dref) = run(1e-7, eyeforge_sim::Preconditioner::Multigrid);
+        let (xr, cr, ir, dref) = run(1e-7, Multigrid);
         println!(
             "reference 1e-7 multigrid: max disp {dref:.5} mm, mean its {:.0}, mean cpu {:.0} ms",
             ir.iter().sum::<usize>() as f64 / steps as f64,
             cr.iter().sum::<f64>() / steps as f64 * 1e3
         );
-        for (tol, pc) in [
-            (1e-4, eyeforge_sim::Preconditioner::BlockJacobi),
-            (1e-4, eyeforge_sim::Preconditioner::Multigrid),
-            (1e-3, eyeforge_sim::Preconditioner::Multigrid),
-            (1e-2, eyeforge_sim::Preconditioner::Multigrid),
-            (1e-2, eyeforge_sim::Preconditioner::BlockJacobi),
-        ] {
+        let cases: Vec<(f64, eyeforge_sim::Preconditioner)> =
+            match std::env::args().nth(3).as_deref() {
+                Some("quick") => vec![(1e-7, BlockJacobi), (1e-4, BlockJacobi), (1e-4, Multigrid)],
+                _ => vec![
+                    (1e-7, BlockJacobi),
+                    (1e-4, BlockJacobi),
+                    (1e-4, Multigrid),
+                    (1e-3, Multigrid),
+                    (1e-2, Multigrid),
+                    (1e-2, BlockJacobi),
+                ],
+            };
+        for (tol, pc) in cases {
             let (x, mut c, i, _) = run(tol, pc);
-            let err = x
+            let err: Vec<f64> = x
                 .iter()
                 .zip(&xr)
-                .map(|(a, b)| (a - b).norm())
-                .fold(0.0, f64::max);
+                .map(|(xs, rs)| {
+                    xs.iter()
+                        .zip(rs)
+                        .map(|(a, b)| (a - b).norm())
+                        .fold(0.0, f64::max)
+                })
+                .collect();
             let first = c[0];
             c.sort_by(f64::total_cmp);
-            println!("tol {tol:e} {pc:?}: after {steps} steps max |x - x_ref| {err:.3e} mm ({:.2e} of max disp); cold first step {:.0} ms cpu ({} its), median step {:.0} ms cpu, its {:?}", err / dref, first * 1e3, i[0], c[c.len() / 2] * 1e3, i);
+            println!("tol {tol:e} {pc:?}: max |x - x_ref| after steps 1, 5, 10, 20: {:.2e} {:.2e} {:.2e} {:.2e} mm (final {:.2e} of max disp); cold first step {:.0} ms cpu ({} its), median step {:.0} ms cpu, its {:?}", err[0], err[4], err[9], err[19], err[19] / dref, first * 1e3, i[0], c[c.len() / 2] * 1e3, i);
         }
         return;
     }

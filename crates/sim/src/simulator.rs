@@ -28,7 +28,14 @@
 //! central-difference limit for a mode of frequency `ω` and damping ratio `ζ`), `ω_max² ≈ λ_max`
 //! of `M⁻¹ K` at rest by power iteration (150 iterations, M-inner product, Rayleigh
 //! quotient), `ζ = max(spring damping ratio, α / 2ω_max)`. A step beyond that is refused, or
-//! divided into `⌈dt / h_stable⌉` sub-steps when asked.
+//! divided into `⌈dt / h_stable⌉` sub-steps when asked. `K` and `M` are restricted to the
+//! particles that are free when the simulator is made (the fixed and dragged ones move
+//! kinematically and do not oscillate; with the lens equator fixed, the stiff short springs of
+//! the equator rim drop out). Holding more vertices later with [`Simulator::set_prescribed`]
+//! only shrinks the free set, and a principal submatrix has no larger largest eigenvalue
+//! (Cauchy interlacing), so the estimate stays an upper bound; releasing a vertex that was
+//! not free at construction adds it to the set and re-estimates (sub-stepping if the step is
+//! then beyond the limit).
 
 use nalgebra::Matrix3;
 
@@ -184,6 +191,8 @@ pub struct Simulator {
     cg: CgWork,
     last: StepStats,
     dv_prev: Vec<V3>,
+    /// Particles free at construction or released since: the stability estimate's set.
+    oscillating: Vec<bool>,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -255,37 +264,49 @@ impl Simulator {
             cg: CgWork::default(),
             last: StepStats::default(),
             dv_prev: Vec::new(),
+            oscillating: Vec::new(),
             sys,
             loads,
             opts,
         };
         s.refresh_sets();
-        s.lambda_max = s.power_iteration();
-        if s.opts.integrator.is_explicit() {
-            let w = s.lambda_max.sqrt();
-            let zeta = s
+        s.oscillating = s.cg.mask.clone();
+        s.update_stability(true)?;
+        Ok(s)
+    }
+
+    /// `λ_max` over the particles that may oscillate, the stable step and the sub-steps.
+    /// With `strict`, a step beyond the limit without sub-stepping is an error; otherwise (a
+    /// vertex fixed since construction released later) it is sub-stepped.
+    fn update_stability(&mut self, strict: bool) -> Result<(), SimError> {
+        self.lambda_max = self.power_iteration();
+        if self.opts.integrator.is_explicit() {
+            let w = self.lambda_max.sqrt();
+            let zeta = self
                 .opts
                 .damping_ratio
-                .max(s.opts.particle_damping_per_ms / (2.0 * w.max(f64::MIN_POSITIVE)));
+                .max(self.opts.particle_damping_per_ms / (2.0 * w.max(f64::MIN_POSITIVE)));
             let stable = if w > 0.0 {
                 0.9 * 2.0 / w * ((1.0 + zeta * zeta).sqrt() - zeta)
             } else {
                 f64::INFINITY
             };
-            s.stable = Some(stable);
-            if s.opts.dt_ms > stable {
-                if !s.opts.substep {
+            self.stable = Some(stable);
+            self.substeps = 1;
+            self.h = self.opts.dt_ms;
+            if self.opts.dt_ms > stable {
+                if strict && !self.opts.substep {
                     return Err(SimError::Unstable {
-                        integrator: s.opts.integrator.name().into(),
-                        dt_ms: s.opts.dt_ms,
+                        integrator: self.opts.integrator.name().into(),
+                        dt_ms: self.opts.dt_ms,
                         stable_ms: stable,
                     });
                 }
-                s.substeps = (s.opts.dt_ms / stable).ceil() as usize;
-                s.h = s.opts.dt_ms / s.substeps as f64;
+                self.substeps = (self.opts.dt_ms / stable).ceil() as usize;
+                self.h = self.opts.dt_ms / self.substeps as f64;
             }
         }
-        Ok(s)
+        Ok(())
     }
 
     fn refresh_sets(&mut self) {
@@ -302,7 +323,8 @@ impl Simulator {
         self.acc_valid = false;
     }
 
-    /// `λ_max` of `M⁻¹ K` at rest (power iteration in the M-inner product).
+    /// `λ_max` of `M⁻¹ K` at rest restricted to the free particles (power iteration in the
+    /// M-inner product, the constrained particles' components zeroed).
     fn power_iteration(&mut self) -> f64 {
         let n = self.sys.len();
         if n == 0 || (self.sys.springs.is_empty() && self.sys.volume.is_none()) {
@@ -326,6 +348,16 @@ impl Simulator {
                 .sum::<f64>()
                 .sqrt()
         };
+        // Constrained particles move kinematically: only the free ones oscillate.
+        let mask = self.oscillating.clone();
+        let filter = |p: &mut [V3]| {
+            for (q, &m) in p.iter_mut().zip(&mask) {
+                if !m {
+                    *q = V3::zeros();
+                }
+            }
+        };
+        filter(&mut p);
         for _ in 0..150 {
             let nm = mnorm(&p, &self.sys.mass);
             if !(nm > 0.0) {
@@ -340,6 +372,7 @@ impl Simulator {
             for ((q, yi), m) in p.iter_mut().zip(&y).zip(&self.sys.mass) {
                 *q = yi / *m;
             }
+            filter(&mut p);
         }
         lambda.max(0.0)
     }
@@ -450,6 +483,12 @@ impl Simulator {
         if matches!(self.cons.get(vertex), Some(Constraint::Live(_))) {
             self.cons[vertex] = Constraint::Free;
             self.refresh_sets();
+            if !self.oscillating[vertex] {
+                // A vertex fixed at construction joins the oscillating set: re-estimate (and
+                // sub-step if the step is now beyond the limit).
+                self.oscillating[vertex] = true;
+                let _ = self.update_stability(false);
+            }
             true
         } else {
             false
@@ -762,7 +801,15 @@ impl Simulator {
                 .fold(0.0, f64::max),
         );
         let tol = 1e-8 * fscale.max(f64::MIN_POSITIVE);
-        let mu = 1e-9 * self.lambda_max;
+        // Levenberg–Marquardt damping `μ M` (Nocedal & Wright, Numerical Optimization, 2nd
+        // ed., §10.3): at least 1e−9 λ_max (rigid modes); raised tenfold (to at least
+        // 1e−6 λ_max) after a step the line search had to shorten, lowered threefold after a
+        // full step. A membrane at rest has almost no stiffness out of its plane, so the bare
+        // Newton step from rest under a point load is huge and the line search cuts it to
+        // nothing; the damping keeps the steps in the region where the linearisation holds.
+        // It changes the path, not the equilibrium (the residual is undamped).
+        let mu_min = 1e-9 * self.lambda_max;
+        let mut mu = mu_min;
         let mut res = self.residual(t1, &zero);
         let mut newton = 0;
         let mut cg_total = 0;
@@ -827,6 +874,7 @@ impl Simulator {
             // residual norm, else the longest satisfying Armijo on the frozen-load Π.
             let conservative = self.loads.pressures.is_empty();
             let mut alpha = 1.0;
+            let mut taken = 0.0;
             let mut accepted = false;
             let mut armijo_alpha = None;
             for _ in 0..40 {
@@ -840,6 +888,7 @@ impl Simulator {
                 if r.is_finite() && ((conservative && armijo) || (!conservative && r < res)) {
                     res = r;
                     accepted = true;
+                    taken = alpha;
                     break;
                 }
                 if armijo_alpha.is_none() && armijo {
@@ -853,7 +902,13 @@ impl Simulator {
                 }
                 res = self.residual(t1, &zero);
                 accepted = true;
+                taken = a;
             }
+            mu = if taken == 1.0 {
+                (mu / 3.0).max(mu_min)
+            } else {
+                (mu * 10.0).max(1e-6 * self.lambda_max).min(self.lambda_max)
+            };
             if !accepted {
                 self.x = x0;
                 res = self.residual(t1, &zero);

@@ -786,3 +786,111 @@ fn stable_step_estimate_is_the_real_limit() {
     assert_eq!(n, (10.0 / 0.9_f64).ceil() as usize);
     assert!(a < 0.02, "{a}");
 }
+
+fn default_lens_loads() -> Vec<LoadSpec> {
+    vec![
+        LoadSpec::Fix {
+            region: Region {
+                equator_band_mm: Some(0.15),
+                ..Region::default()
+            },
+        },
+        LoadSpec::Pull {
+            region: Region {
+                anterior_cap_mm: Some(0.5),
+                ..Region::default()
+            },
+            force_n: [0.0, 0.0, -1e-4],
+            start_ms: 0.0,
+            ramp_ms: 5.0,
+        },
+        LoadSpec::Pressure {
+            region: Region {
+                posterior_cap_mm: Some(1.0),
+                ..Region::default()
+            },
+            pressure_kpa: 0.05,
+            start_ms: 0.0,
+            ramp_ms: 5.0,
+        },
+    ]
+}
+
+#[test]
+fn multigrid_and_block_jacobi_give_the_same_implicit_steps() {
+    use eyeforge_sim::Preconditioner;
+    let (mesh, _) = simplify(&navarro_lens(0.1), 6000).unwrap();
+    let sys = SpringSystem::from_surface(&mesh, &Material::default()).unwrap();
+    let loads = Loads::resolve(&default_lens_loads(), &sys).unwrap();
+    let run = |pc: Preconditioner| {
+        let o = SimOptions {
+            cg_tolerance: 1e-10,
+            cg_max_iterations: 100_000,
+            preconditioner: pc,
+            ..opts(IntegratorKind::Implicit, 1.0)
+        };
+        let mut sim = Simulator::new(sys.clone(), loads.clone(), o).unwrap();
+        let mut its = 0;
+        for _ in 0..8 {
+            sim.step().unwrap();
+            its += sim.last_stats().cg_iterations;
+        }
+        (sim.positions().to_vec(), sim.max_displacement(), its)
+    };
+    let (xj, dmax, itj) = run(Preconditioner::BlockJacobi);
+    let (xm, _, itm) = run(Preconditioner::Multigrid);
+    let diff = xj
+        .iter()
+        .zip(&xm)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "6000-vertex lens, 8 implicit steps at CG tolerance 1e-10: block Jacobi {itj} CG iterations, multigrid {itm}; max position difference {diff:.2e} mm of {dmax:.4} mm"
+    );
+    assert!(dmax > 1e-3, "the load deforms the lens: {dmax} mm");
+    assert!(diff < 1e-6 * dmax, "{diff} mm of {dmax} mm");
+    assert!(
+        itm < itj,
+        "multigrid {itm} vs block Jacobi {itj} iterations"
+    );
+}
+
+#[test]
+fn mass_scaling_reaches_its_step_and_reports_the_added_mass() {
+    let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
+    let base = SimOptions {
+        damping_ratio: Material::default().spring_damping_ratio,
+        ..SimOptions::default()
+    };
+    let (scaled, rep, stable) = eyeforge_sim::scale_masses_to_step(&sys, &base, 0.5).unwrap();
+    assert!(stable >= 0.5, "stable {stable}");
+    let frac = scaled.total_mass() / sys.total_mass() - 1.0;
+    assert!((rep.added_mass_fraction - frac).abs() < 1e-12);
+    assert!(frac > 0.0 && rep.scaled_particles > 0);
+    // No mass is removed, springs and rest state are untouched.
+    assert!(scaled.mass.iter().zip(&sys.mass).all(|(a, b)| a >= b));
+    assert_eq!(scaled.springs, sys.springs);
+    // The scaled system runs unsub-stepped at 0.5 ms and stays bounded under the loads.
+    let loads = Loads::resolve(&default_lens_loads(), &scaled).unwrap();
+    let mut sim = Simulator::new(
+        scaled,
+        loads,
+        SimOptions {
+            integrator: IntegratorKind::Verlet,
+            dt_ms: 0.5,
+            ..base
+        },
+    )
+    .unwrap();
+    assert_eq!(sim.substeps(), 1);
+    for _ in 0..400 {
+        sim.step().unwrap();
+    }
+    assert!(sim.max_displacement() < 5.0, "{}", sim.max_displacement());
+    assert!(matches!(
+        SpringSystem::from_surface(&lens420(), &Material::default())
+            .unwrap()
+            .scale_masses(-1.0),
+        Err(eyeforge_sim::SimError::Invalid { .. })
+    ));
+}
