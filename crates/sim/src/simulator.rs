@@ -801,15 +801,7 @@ impl Simulator {
                 .fold(0.0, f64::max),
         );
         let tol = 1e-8 * fscale.max(f64::MIN_POSITIVE);
-        // Levenberg–Marquardt damping `μ M` (Nocedal & Wright, Numerical Optimization, 2nd
-        // ed., §10.3): at least 1e−9 λ_max (rigid modes); raised tenfold (to at least
-        // 1e−6 λ_max) after a step the line search had to shorten, lowered threefold after a
-        // full step. A membrane at rest has almost no stiffness out of its plane, so the bare
-        // Newton step from rest under a point load is huge and the line search cuts it to
-        // nothing; the damping keeps the steps in the region where the linearisation holds.
-        // It changes the path, not the equilibrium (the residual is undamped).
-        let mu_min = 1e-9 * self.lambda_max;
-        let mut mu = mu_min;
+        let mu = 1e-9 * self.lambda_max;
         let mut res = self.residual(t1, &zero);
         let mut newton = 0;
         let mut cg_total = 0;
@@ -874,7 +866,6 @@ impl Simulator {
             // residual norm, else the longest satisfying Armijo on the frozen-load Π.
             let conservative = self.loads.pressures.is_empty();
             let mut alpha = 1.0;
-            let mut taken = 0.0;
             let mut accepted = false;
             let mut armijo_alpha = None;
             for _ in 0..40 {
@@ -888,7 +879,6 @@ impl Simulator {
                 if r.is_finite() && ((conservative && armijo) || (!conservative && r < res)) {
                     res = r;
                     accepted = true;
-                    taken = alpha;
                     break;
                 }
                 if armijo_alpha.is_none() && armijo {
@@ -902,13 +892,7 @@ impl Simulator {
                 }
                 res = self.residual(t1, &zero);
                 accepted = true;
-                taken = a;
             }
-            mu = if taken == 1.0 {
-                (mu / 3.0).max(mu_min)
-            } else {
-                (mu * 10.0).max(1e-6 * self.lambda_max).min(self.lambda_max)
-            };
             if !accepted {
                 self.x = x0;
                 res = self.residual(t1, &zero);
