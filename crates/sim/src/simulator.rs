@@ -144,8 +144,11 @@ pub enum Preconditioner {
     Auto,
 }
 
-/// Free particles from which [`Preconditioner::Auto`] chooses multigrid (below it the
-/// block-Jacobi iterations are few and cheap; measured with `eyeforge bench simulate`).
+/// Free particles from which [`Preconditioner::Auto`] chooses multigrid. The crossover was not
+/// measured: the value keeps block Jacobi on the 420-vertex lens (9 iterations a step) and
+/// multigrid on the 100 000-vertex one, where at the default tolerance 1e-4 it is about 10%
+/// cheaper (`eyeforge bench simulate --big-only --only implicit [--preconditioner block-jacobi]`;
+/// at 1e-2 block Jacobi is the cheaper one, docs/simulate.md).
 pub const AUTO_MULTIGRID_PARTICLES: usize = 5000;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
