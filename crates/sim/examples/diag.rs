@@ -8,6 +8,9 @@
 //! * `… --example diag big acc`: accuracy of the CG tolerance: 20 implicit steps at several
 //!   tolerances and both preconditioners against a 1e-7 multigrid reference (max position
 //!   difference), with the CPU time of the cold first step and the median step.
+//! * `… --example diag big static`: one static solve of the 100 000-vertex lens (multigrid).
+//!
+//! `DIAG_VERTICES=N` sets the size of the large surface (default 100 000).
 
 use std::time::Instant;
 
