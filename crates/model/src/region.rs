@@ -1401,7 +1401,7 @@ fn splines_and_regions(
         .collect();
     let mut l = 1u8;
     while l <= 7 {
-        let refs = cycle_of(&raw, l)?;
+        let refs = cycle_of(raw, l)?;
         if refs.is_empty() {
             l += 1;
             continue;

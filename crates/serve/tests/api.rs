@@ -66,10 +66,10 @@ fn assert_err(r: &Resp, status: StatusCode) -> String {
 
 /// The browser test measures the workbench's speed; it runs alone (write lock) while the other
 /// tests of this file share the machine among themselves (read locks).
-static GATE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+static GATE: tokio::sync::RwLock<()> = tokio::sync::RwLock::const_new(());
 
-fn shared() -> std::sync::RwLockReadGuard<'static, ()> {
-    GATE.read().unwrap_or_else(|e| e.into_inner())
+async fn shared() -> tokio::sync::RwLockReadGuard<'static, ()> {
+    GATE.read().await
 }
 
 fn workdir() -> tempfile::TempDir {
@@ -123,7 +123,7 @@ async fn segment_and_wait(app: &Router, id: &str) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn static_assets_health_and_openapi() {
-    let _gate = shared();
+    let _gate = shared().await;
     let dir = workdir();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
     let r = call(&app, "GET", "/", None).await;
@@ -185,7 +185,7 @@ async fn static_assets_health_and_openapi() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_requests_are_json_errors() {
-    let _gate = shared();
+    let _gate = shared().await;
     let dir = workdir();
     std::fs::write(
         dir.path().join("broken.png"),
@@ -482,7 +482,7 @@ async fn bad_requests_are_json_errors() {
 /// the CLI makes) on the saved session gives the same model.json.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn phantom_session_end_to_end_and_build_reproduces_it() {
-    let _gate = shared();
+    let _gate = shared().await;
     let dir = workdir();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
     let id = phantom(&app).await;
@@ -901,7 +901,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn schematic_session_has_a_model_and_no_image() {
-    let _gate = shared();
+    let _gate = shared().await;
     let dir = workdir();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
     let r = call(
@@ -987,7 +987,7 @@ async fn schematic_session_has_a_model_and_no_image() {
 /// The WebSocket streams frames while a segmentation runs, and stops it on request.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn websocket_streams_frames_and_stops() {
-    let _gate = shared();
+    let _gate = shared().await;
     use futures_util::{SinkExt, StreamExt};
     use tokio_tungstenite::tungstenite::Message;
     let dir = workdir();
@@ -1098,7 +1098,7 @@ async fn schematic(app: &Router) -> String {
 /// bad inputs (4xx with a one-line error, the server keeps answering).
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mesh_reports_quality_and_serves_the_files() {
-    let _gate = shared();
+    let _gate = shared().await;
     let dir = workdir();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
     let id = schematic(&app).await;
@@ -1291,7 +1291,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 /// released, the surface relaxes back toward its rest shape; bad messages are refused.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn live_simulation_drag_and_release() {
-    let _gate = shared();
+    let _gate = shared().await;
     use futures_util::{SinkExt, StreamExt};
     use tokio_tungstenite::tungstenite::Message;
     let dir = workdir();
@@ -1558,7 +1558,7 @@ async fn live_simulation_drag_and_release() {
 /// skipped with a message.
 #[test]
 fn browser_end_to_end() {
-    let _alone = GATE.write().unwrap_or_else(|e| e.into_inner());
+    let _alone = GATE.blocking_write();
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("e2e/run.sh");
     if std::env::var("EYEFORGE_REQUIRE_E2E").as_deref() != Ok("1") {
         eprintln!(
