@@ -10,7 +10,9 @@ if [ -n "${EYEFORGE_BIN:-}" ]; then
   EYEFORGE_BIN=$(realpath "$EYEFORGE_BIN"); export EYEFORGE_BIN
 else
   (cd "$root" && cargo build --release -p eyeforge)
-  export EYEFORGE_BIN="$root/target/release/eyeforge"
+  # Where cargo put it (CARGO_TARGET_DIR, relative to the workspace root, or target/).
+  EYEFORGE_BIN=$(cd "$root" && realpath "${CARGO_TARGET_DIR:-target}/release/eyeforge")
+  export EYEFORGE_BIN
 fi
 export CHROMIUM="${CHROMIUM:-/usr/bin/chromium}"
 [ -x "$CHROMIUM" ] || { echo "e2e: $CHROMIUM not found; apt-get install -y chromium" >&2; exit 1; }
