@@ -943,11 +943,7 @@ async fn surfaces(
         .await;
     }
     blocking(move || {
-        let est = eyeforge_pipeline::build::estimate_triangles(&model, edge);
-        if est > crate::view::MAX_VIEW_TRIANGLES {
-            return Err(ApiError::bad(format!("max_edge_mm {edge} would make about {:.1} million triangles; use a larger value", est / 1e6)));
-        }
-        let meshes = model.surfaces(edge).map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        let meshes = crate::view::checked_surfaces(&model, edge)?;
         if format == "json" {
             let v: Vec<Value> = meshes
                 .iter()
@@ -1007,16 +1003,7 @@ async fn surface_file(
         )));
     }
     blocking(move || {
-        let est = eyeforge_pipeline::build::estimate_triangles(&model, edge);
-        if est > 4.0e6 {
-            return Err(ApiError::bad(format!(
-                "max_edge_mm {edge} would make about {:.1} million triangles; use a larger value",
-                est / 1e6
-            )));
-        }
-        let meshes = model
-            .surfaces(edge)
-            .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        let meshes = crate::view::checked_surfaces(&model, edge)?;
         let (_, mesh) = meshes
             .iter()
             .find(|(n, _)| *n == tissue)

@@ -153,11 +153,12 @@ impl ViewSurfaces {
     }
 }
 
-/// The encoded surfaces of `model` at `edge` mm, refused beyond [`MAX_VIEW_TRIANGLES`].
+/// The surfaces of revolution of `model` at `edge` mm ([`Model::surfaces`]), refused beyond
+/// [`MAX_VIEW_TRIANGLES`].
 ///
 /// # Errors
-/// Too many triangles, or a surface the model cannot revolve (one line).
-pub fn compute(model: &Model, edge: f64) -> Result<EncodedSurfaces, ApiError> {
+/// 400 too many triangles, 422 a surface the model cannot revolve.
+pub fn checked_surfaces(model: &Model, edge: f64) -> Result<Vec<(String, TriMesh)>, ApiError> {
     let est = eyeforge_pipeline::build::estimate_triangles(model, edge);
     if est > MAX_VIEW_TRIANGLES {
         return Err(ApiError::bad(format!(
@@ -165,10 +166,17 @@ pub fn compute(model: &Model, edge: f64) -> Result<EncodedSurfaces, ApiError> {
             est / 1e6
         )));
     }
-    let meshes = model
+    model
         .surfaces(edge)
-        .map_err(|e| ApiError::unprocessable(e.to_string()))?;
-    Ok(EncodedSurfaces::new(&meshes))
+        .map_err(|e| ApiError::unprocessable(e.to_string()))
+}
+
+/// The encoded surfaces of `model` at `edge` mm ([`checked_surfaces`]).
+///
+/// # Errors
+/// As [`checked_surfaces`].
+pub fn compute(model: &Model, edge: f64) -> Result<EncodedSurfaces, ApiError> {
+    Ok(EncodedSurfaces::new(&checked_surfaces(model, edge)?))
 }
 
 #[cfg(test)]
