@@ -33,6 +33,7 @@ use std::str::FromStr;
 pub use error::ImageError;
 pub use eyeforge_core::Grid2;
 pub use load::{decode, load};
+pub use pixels::srgb_to_lab;
 pub use write::{jpeg_roundtrip_rgb8, write_jpeg_rgb8, write_png_gray8, write_png_rgb8};
 
 /// Interleaved, row-major pixel samples.
@@ -81,7 +82,7 @@ impl Default for LoadOptions {
 /// A scalar view of an image, see [`Image::channel`].
 ///
 /// Serialized (serde), parsed ([`FromStr`]) and displayed with the snake-case names
-/// `gray`, `r`, `g`, `b`, `saturation`, `background_distance`.
+/// `gray`, `r`, `g`, `b`, `saturation`, `background_distance`, `lab_l`, `lab_a`, `lab_b`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Channel {
@@ -97,17 +98,30 @@ pub enum Channel {
     Saturation,
     /// Euclidean RGB distance from [`Image::background_colour`], clamped to 0..=255.
     BackgroundDistance,
+    /// CIE 1976 lightness L* (sRGB, D65 white), scaled to 0..=255 (`255 L*/100`), as in 8-bit
+    /// Lab encodings. Perceptual, so equal steps are about equally visible in dark and light
+    /// tissue.
+    LabL,
+    /// CIE 1976 a* (green −, red/magenta +) plus 128, as in 8-bit Lab encodings. Separates
+    /// pink or brown tissue from grey and blue-grey neighbours of the same lightness.
+    LabA,
+    /// CIE 1976 b* (blue −, yellow +) plus 128. Separates purple (haematoxylin) from pink
+    /// (eosin) and from white.
+    LabB,
 }
 
 impl Channel {
     /// All channels, in declaration order.
-    pub const ALL: [Channel; 6] = [
+    pub const ALL: [Channel; 9] = [
         Channel::Gray,
         Channel::R,
         Channel::G,
         Channel::B,
         Channel::Saturation,
         Channel::BackgroundDistance,
+        Channel::LabL,
+        Channel::LabA,
+        Channel::LabB,
     ];
 
     /// The snake-case name used by serde, [`FromStr`] and [`Display`](fmt::Display).
@@ -119,6 +133,9 @@ impl Channel {
             Channel::B => "b",
             Channel::Saturation => "saturation",
             Channel::BackgroundDistance => "background_distance",
+            Channel::LabL => "lab_l",
+            Channel::LabA => "lab_a",
+            Channel::LabB => "lab_b",
         }
     }
 }
@@ -131,7 +148,7 @@ impl fmt::Display for Channel {
 
 /// The error of parsing a [`Channel`] from an unknown name.
 #[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
-#[error("unknown channel {name:?}; expected one of gray, r, g, b, saturation, background_distance")]
+#[error("unknown channel {name:?}; expected one of gray, r, g, b, saturation, background_distance, lab_l, lab_a, lab_b")]
 pub struct ParseChannelError {
     /// The name that was given.
     pub name: String,

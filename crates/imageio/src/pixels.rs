@@ -86,6 +86,27 @@ impl Image {
                     d2.sqrt().clamp(0.0, 255.0)
                 })
             }
+            Channel::LabL | Channel::LabA | Channel::LabB => {
+                let k = match ch {
+                    Channel::LabL => 0,
+                    Channel::LabA => 1,
+                    _ => 2,
+                };
+                let grey = self.is_grey();
+                Grid2::from_fn(rows, cols, |r, c| {
+                    let p = if grey {
+                        [self.grey_at(at(r, c)); 3]
+                    } else {
+                        self.rgb_at(at(r, c))
+                    };
+                    let lab = srgb_to_lab(p);
+                    if k == 0 {
+                        lab[0] * 2.55
+                    } else {
+                        lab[k] + 128.0
+                    }
+                })
+            }
         }
     }
 
@@ -176,6 +197,36 @@ mod tests {
     }
 
     #[test]
+    fn lab_of_reference_colours() {
+        // Published sRGB → CIELAB (D65) values, e.g. Bruce Lindbloom's calculator.
+        let cases: [([f32; 3], [f32; 3]); 5] = [
+            ([255.0, 255.0, 255.0], [100.0, 0.0, 0.0]),
+            ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+            ([255.0, 0.0, 0.0], [53.24, 80.09, 67.20]),
+            ([0.0, 0.0, 255.0], [32.30, 79.19, -107.86]),
+            ([128.0, 128.0, 128.0], [53.59, 0.0, 0.0]),
+        ];
+        for (rgb, want) in cases {
+            let got = srgb_to_lab(rgb);
+            for k in 0..3 {
+                assert!(
+                    (got[k] - want[k]).abs() < 0.05,
+                    "{rgb:?}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        let im = rgb(1, 1, |_, _| [255, 0, 0]);
+        assert!((im.channel(Channel::LabL)[(0, 0)] - 53.24 * 2.55).abs() < 0.2);
+        assert!((im.channel(Channel::LabA)[(0, 0)] - (80.09 + 128.0)).abs() < 0.1);
+        let grey = Image {
+            width: 1,
+            height: 1,
+            pixels: Pixels::Gray8(vec![128]),
+        };
+        assert!((grey.channel(Channel::LabB)[(0, 0)] - 128.0).abs() < 0.01);
+    }
+
+    #[test]
     fn channels_of_one_colour_pixel() {
         let im = rgb(2, 2, |_, _| [200, 100, 50]);
         assert_eq!(im.channel(Channel::R)[(1, 1)], 200.0);
@@ -263,4 +314,36 @@ mod tests {
         };
         assert_eq!(empty.background_colour(), [255.0; 3]);
     }
+}
+
+/// CIE 1976 L*a*b* of an sRGB colour given in 0..=255 units (IEC 61966-2-1 transfer curve,
+/// Rec. 709 primaries, D65 reference white X = 0.95047, Z = 1.08883; CIE 15:2004 for the
+/// f(t) of L*a*b*). Returns `[L*, a*, b*]`, L* in 0..=100.
+pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
+    let lin = rgb.map(|v| {
+        let v = f64::from(v.clamp(0.0, 255.0)) / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    });
+    let [r, g, b] = lin;
+    let x = (0.4124564 * r + 0.3575761 * g + 0.1804375 * b) / 0.95047;
+    let y = 0.2126729 * r + 0.7151522 * g + 0.0721750 * b;
+    let z = (0.0193339 * r + 0.1191920 * g + 0.9503041 * b) / 1.08883;
+    let f = |t: f64| {
+        const D: f64 = 6.0 / 29.0;
+        if t > D * D * D {
+            t.cbrt()
+        } else {
+            t / (3.0 * D * D) + 4.0 / 29.0
+        }
+    };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [
+        (116.0 * fy - 16.0) as f32,
+        (500.0 * (fx - fy)) as f32,
+        (200.0 * (fy - fz)) as f32,
+    ]
 }

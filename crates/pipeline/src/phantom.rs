@@ -86,8 +86,9 @@ fn pyramid_levels(px_per_mm: f64) -> usize {
 
 /// The segmentation spec that segments `ph` (its suggested initial regions, tuned parameters).
 pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
-    let structures = ph
-        .suggested_inits()
+    let inits = ph.suggested_inits();
+    let names: Vec<String> = inits.iter().map(|s| s.name.clone()).collect();
+    let structures = inits
         .into_iter()
         .map(|s| {
             let mut params = phantom_params(&s.name, ph.truth.params.style);
@@ -112,6 +113,17 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                 evolve: match s.evolve {
                     PEvolve::Shrink => Evolve::Shrink,
                     PEvolve::Grow => Evolve::Grow,
+                },
+                // The cavity holds the iris and the ciliary body: where the inner wall runs
+                // behind them, it is their outline.
+                contains: if s.name == "globe_inner" {
+                    ["ciliary_body", "iris"]
+                        .iter()
+                        .filter(|n| names.iter().any(|m| m == *n))
+                        .map(|n| n.to_string())
+                        .collect()
+                } else {
+                    Vec::new()
                 },
                 name: s.name,
                 params,

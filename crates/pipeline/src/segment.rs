@@ -99,6 +99,9 @@ pub struct StructurePlan {
     pub init: InitRegion,
     /// Mode and parameters, in pixels.
     pub method: Method,
+    /// Indices (in the plan) of the structures inside this one: its final region is the union
+    /// of its own and theirs (the spec's `contains`).
+    pub contains: Vec<usize>,
 }
 
 /// A spec resolved against its image.
@@ -179,6 +182,11 @@ pub fn plan(
             edge_contrast: p.edge_contrast.unwrap_or(1.0),
             init,
             method,
+            contains: s
+                .contains
+                .iter()
+                .filter_map(|c| spec.structures.iter().position(|t| &t.name == c))
+                .collect(),
         });
     }
     Ok(SegmentPlan {
@@ -468,6 +476,90 @@ pub enum Event<'a> {
     },
 }
 
+/// Plan indices in the order the structures run: spec order, except that the structures a
+/// structure contains run just before it (their level sets are needed for its union).
+fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
+    let n = structures.len();
+    let mut done = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    let contained: Vec<bool> = (0..n)
+        .map(|i| structures.iter().any(|s| s.contains.contains(&i)))
+        .collect();
+    for i in 0..n {
+        if contained[i] {
+            continue;
+        }
+        for &k in &structures[i].contains {
+            if !done[k] {
+                done[k] = true;
+                order.push(k);
+            }
+        }
+        done[i] = true;
+        order.push(i);
+    }
+    order
+}
+
+/// A level-set function cut to the bounding box of its pixels with φ < [`PhiCrop::NEAR`], plus
+/// a margin: all a union needs of a contained structure.
+struct PhiCrop {
+    r0: usize,
+    c0: usize,
+    phi: Grid2<f32>,
+}
+
+impl PhiCrop {
+    /// φ below this counts as near the region (a bit more than the zero level set's pixels).
+    const NEAR: f32 = 1.0;
+    /// Margin around the near pixels, pixels.
+    const MARGIN: usize = 2;
+
+    /// `None` when no pixel is near the region.
+    fn of(phi: &Grid2<f32>) -> Option<PhiCrop> {
+        let (rows, cols) = phi.shape();
+        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
+        for r in 0..rows {
+            for (c, &v) in phi.row(r).iter().enumerate() {
+                if v < Self::NEAR {
+                    r0 = r0.min(r);
+                    r1 = r1.max(r);
+                    c0 = c0.min(c);
+                    c1 = c1.max(c);
+                }
+            }
+        }
+        if r0 == usize::MAX {
+            return None;
+        }
+        let (r0, c0) = (
+            r0.saturating_sub(Self::MARGIN),
+            c0.saturating_sub(Self::MARGIN),
+        );
+        let (r1, c1) = (
+            (r1 + Self::MARGIN).min(rows - 1),
+            (c1 + Self::MARGIN).min(cols - 1),
+        );
+        Some(PhiCrop {
+            r0,
+            c0,
+            phi: Grid2::from_fn(r1 - r0 + 1, c1 - c0 + 1, |r, c| phi[(r0 + r, c0 + c)]),
+        })
+    }
+
+    /// φ ← min(φ, φ_crop) over the crop: the union of the two regions (φ < 0 inside), with
+    /// its zero level set still sub-pixel where either function crosses zero.
+    fn union_into(&self, phi: &mut Grid2<f32>) {
+        let (rows, cols) = self.phi.shape();
+        for r in 0..rows {
+            for c in 0..cols {
+                let v = &mut phi[(self.r0 + r, self.c0 + c)];
+                *v = v.min(self.phi[(r, c)]);
+            }
+        }
+    }
+}
+
 /// What makes two structures' edge maps identical: channel, contrast, σ, padding, levels.
 type PyramidKey = (Channel, u64, u32, u8, usize);
 
@@ -503,15 +595,23 @@ pub fn run(
     // Channels and edge maps are dropped after their last use to bound peak memory.
     let mut last_channel: HashMap<Channel, usize> = HashMap::new();
     let mut last_pyramid: HashMap<PyramidKey, usize> = HashMap::new();
-    for (i, s) in plan.structures.iter().enumerate() {
+    let order = run_order(&plan.structures);
+    for &i in &order {
+        let s = &plan.structures[i];
         last_channel.insert(s.channel, i);
         if let Some(k) = pyramid_key(s) {
             last_pyramid.insert(k, i);
         }
     }
+    let contained: Vec<bool> = (0..plan.structures.len())
+        .map(|i| plan.structures.iter().any(|s| s.contains.contains(&i)))
+        .collect();
+    // The level sets of contained structures, cropped to where they are near or inside.
+    let mut kept: HashMap<usize, PhiCrop> = HashMap::new();
     let total = plan.structures.len();
-    let mut results = Vec::with_capacity(total);
-    for (index, s) in plan.structures.iter().enumerate() {
+    let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
+    for &index in &order {
+        let s = &plan.structures[index];
         let t0 = Instant::now();
         if observer(Event::Started {
             index,
@@ -601,6 +701,17 @@ pub fn run(
                 (ev.phi, ev.iterations, ev.stop, warnings)
             }
         };
+        let mut phi = phi;
+        if contained[index] {
+            if let Some(c) = PhiCrop::of(&phi) {
+                kept.insert(index, c);
+            }
+        }
+        for k in &s.contains {
+            if let Some(c) = kept.get(k) {
+                c.union_into(&mut phi);
+            }
+        }
         let mut contours = eyeforge_contour::zero_contours(&phi);
         if let Method::Production { edge_refine_px, .. } = s.method {
             if edge_refine_px > 0.0 {
@@ -643,8 +754,9 @@ pub fn run(
             index,
             result: &result,
         });
-        results.push(result);
+        results[index] = Some(result);
     }
+    let results = results.into_iter().flatten().collect();
     Ok(Segmentation {
         image: plan.image_path.clone(),
         width: plan.image.width,
@@ -654,4 +766,78 @@ pub fn run(
             "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
         structures: results,
     })
+}
+
+#[cfg(test)]
+mod union_tests {
+    use super::*;
+
+    /// Signed distance to a circle, negative inside.
+    fn disk(rows: usize, cols: usize, cx: f64, cy: f64, r: f64) -> Grid2<f32> {
+        Grid2::from_fn(rows, cols, |y, x| {
+            (((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt() - r) as f32
+        })
+    }
+
+    #[test]
+    fn the_union_of_two_disks_has_the_area_of_the_lens_formula() {
+        let (rows, cols) = (120, 160);
+        let (r1, r2, d) = (30.0f64, 15.0f64, 35.0f64);
+        let mut a = disk(rows, cols, 60.0, 60.0, r1);
+        let b = disk(rows, cols, 60.0 + d, 60.0, r2);
+        let crop = PhiCrop::of(&b).unwrap();
+        // The crop holds the disk and its margin, not the whole grid.
+        assert!(
+            crop.phi.shape().0 < 40 && crop.phi.shape().1 < 40,
+            "{:?}",
+            crop.phi.shape()
+        );
+        crop.union_into(&mut a);
+        // Area of the union = both disks minus their lens-shaped intersection.
+        let lens = |r: f64, s: f64| r * r * ((d * d + r * r - s * s) / (2.0 * d * r)).acos();
+        let k = 0.5 * ((-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2)).sqrt();
+        let inter = lens(r1, r2) + lens(r2, r1) - k;
+        let exact = std::f64::consts::PI * (r1 * r1 + r2 * r2) - inter;
+        let contours = eyeforge_contour::zero_contours(&a);
+        assert_eq!(contours.len(), 1, "one outline, no crack");
+        let area = eyeforge_contour::enclosed_area(&contours);
+        assert!((area - exact).abs() / exact < 2e-3, "{area} vs {exact}");
+        // Far from the second disk nothing changed.
+        assert_eq!(a[(60, 10)], disk(rows, cols, 60.0, 60.0, r1)[(60, 10)]);
+        // A level set with nothing inside gives no crop.
+        assert!(PhiCrop::of(&Grid2::new(5, 5, 2.0f32)).is_none());
+    }
+
+    #[test]
+    fn contained_structures_run_just_before_their_container() {
+        let plan = |contains: Vec<Vec<usize>>| -> Vec<StructurePlan> {
+            contains
+                .into_iter()
+                .enumerate()
+                .map(|(i, c)| StructurePlan {
+                    name: format!("s{i}"),
+                    evolve: Evolve::Grow,
+                    channel: Channel::Gray,
+                    edge_contrast: 1.0,
+                    init: InitRegion {
+                        rows: 1,
+                        cols: 1,
+                        parts: Vec::new(),
+                    },
+                    method: Method::Reference {
+                        params: ls::DrlseParams::default(),
+                        inner: 1,
+                        outer: 1,
+                    },
+                    contains: c,
+                })
+                .collect()
+        };
+        assert_eq!(run_order(&plan(vec![vec![], vec![], vec![]])), [0, 1, 2]);
+        assert_eq!(
+            run_order(&plan(vec![vec![], vec![3, 4], vec![], vec![], vec![]])),
+            [0, 3, 4, 1, 2]
+        );
+        assert_eq!(run_order(&plan(vec![vec![2], vec![2], vec![]])), [2, 0, 1]);
+    }
 }

@@ -55,6 +55,13 @@ pub struct StructureSpec {
     pub init: OneOrMany<InitShape>,
     /// `shrink` (initial contour outside the object) or `grow` (inside).
     pub evolve: Evolve,
+    /// Other structures of this spec that lie inside this one (the cavity inside
+    /// `globe_inner` holds the iris and the ciliary body). The structure's final region is
+    /// the union of its own and theirs, so an outline that runs along a contained structure
+    /// (the inner wall behind the ciliary body) is that structure's outline, however weak the
+    /// edge is in this structure's channel. They are segmented before this one.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub contains: Vec<String>,
     /// Per-structure parameter overrides.
     #[serde(flatten)]
     pub params: Params,
@@ -301,6 +308,14 @@ impl SegmentSpec {
                     Evolve::Grow => "grow",
                 }
             );
+            if !st.contains.is_empty() {
+                let names: Vec<toml::Value> = st
+                    .contains
+                    .iter()
+                    .map(|n| toml::Value::String(n.clone()))
+                    .collect();
+                out += &format!("contains = {}\n", val(toml::Value::Array(names)));
+            }
             out += &params(&st.params);
             let shapes: Vec<String> = st.init.as_slice().iter().map(shape_inline).collect();
             out += &format!("init = [\n  {},\n]\n", shapes.join(",\n  "));
@@ -362,6 +377,29 @@ impl SegmentSpec {
                 check_shape(&at, shape)?;
             }
             check_params(&at, &s.params, self.px_per_mm)?;
+        }
+        for s in &self.structures {
+            let at = format!("structure {:?}.contains", s.name);
+            for (k, c) in s.contains.iter().enumerate() {
+                let Some(inner) = self.structures.iter().find(|t| &t.name == c) else {
+                    return invalid(
+                        at,
+                        format!("names {c:?}, which is not a structure of this spec"),
+                    );
+                };
+                if c == &s.name {
+                    return invalid(at, "a structure cannot contain itself".into());
+                }
+                if s.contains[..k].contains(c) {
+                    return invalid(at, format!("names {c:?} twice"));
+                }
+                if !inner.contains.is_empty() {
+                    return invalid(
+                        at,
+                        format!("{c:?} contains structures itself; only one level of containment is allowed"),
+                    );
+                }
+            }
         }
         Ok(())
     }
@@ -588,6 +626,28 @@ alpha = 2.0
                 .contains("rect")
         );
         assert!(err("image = 'a.png'").contains("structure"));
+    }
+
+    #[test]
+    fn contains_names_other_structures_of_one_level() {
+        let with = |v: &str| {
+            OK.replace(
+                "evolve = \"shrink\"",
+                &format!("evolve = \"shrink\"\ncontains = {v}"),
+            )
+        };
+        let s = SegmentSpec::from_toml_str(&with("[\"iris\"]")).unwrap();
+        assert_eq!(s.structures[0].contains, vec!["iris".to_string()]);
+        assert_eq!(SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap(), s);
+        let e = err(&with("[\"lens\"]"));
+        assert!(e.contains("contains") && e.contains("lens"), "{e}");
+        assert!(err(&with("[\"globe_outer\"]")).contains("itself"));
+        assert!(err(&with("[\"iris\", \"iris\"]")).contains("twice"));
+        let nested = with("[\"iris\"]").replace(
+            "channel = \"saturation\"",
+            "channel = \"saturation\"\ncontains = [\"globe_outer\"]",
+        );
+        assert!(err(&nested).contains("one level"), "{}", err(&nested));
     }
 
     proptest::proptest! {

@@ -424,10 +424,18 @@ impl Session {
             defaults: Params::default(),
             structures: Vec::new(),
         });
+        // An edit keeps what the structure contains (set by a loaded spec.toml).
+        let contains = spec
+            .structures
+            .iter()
+            .find(|s| s.name == name)
+            .map(|s| s.contains.clone())
+            .unwrap_or_default();
         let st = StructureSpec {
             name: name.to_string(),
             init: OneOrMany::Many(input.init),
             evolve: input.evolve,
+            contains,
             params: input.params,
         };
         match spec.structures.iter_mut().find(|s| s.name == name) {
@@ -476,6 +484,9 @@ impl Session {
             .ok_or_else(|| ApiError::not_found(format!("no structure {name:?}")))?;
         let n = spec.structures.len();
         spec.structures.retain(|s| s.name != name);
+        for s in &mut spec.structures {
+            s.contains.retain(|c| c != name);
+        }
         if spec.structures.len() == n {
             return Err(ApiError::not_found(format!(
                 "no structure {name:?} in the spec"
