@@ -51,17 +51,23 @@ fn phantom_params(name: &str, style: Style) -> Params {
     let edge_contrast = match (name, style) {
         ("globe_outer", Style::Histology) => Some(2.0),
         ("globe_outer", Style::Cryosection) => Some(1.5),
-        // The cryosection retina is a faint pale band on the grey vitreous: a stronger edge
-        // (k < 1) and balloon carry the front past noise onto its inner surface.
-        ("globe_inner", Style::Cryosection) => Some(0.3),
+        // The inner wall is found from the cavity side: a contrast scale k < 1 makes the faint
+        // retina (a pale band on the grey cryosection vitreous, a purple one on histology's
+        // white) an edge the balloon stops at, and the wider σ below keeps the vitreous noise
+        // from stopping it earlier (`bench accuracy --seeds 20`, see `sigma_mm`).
+        ("globe_inner", Style::Histology) => Some(0.5),
+        ("globe_inner", Style::Cryosection) => Some(0.15),
         _ => None,
     };
-    // The inner wall's retina is a thin pale band over the dark choroid: less smoothing keeps
-    // the two edges apart so the front can stop at the first.
-    // The thin iris and ciliary body are also found more exactly with less smoothing.
-    let sigma_mm = match name {
-        "globe_inner" => 0.015,
-        "iris" | "ciliary_body" => 0.025,
+    // The inner wall: enough smoothing that the noise of the empty cavity makes no edge, with
+    // the contrast scale above so that the retina still does. `bench accuracy --seeds 20`,
+    // globe_inner mean boundary distance max / median (px): σ = 0.015 mm with k = 1 (histology)
+    // and 0.3 (cryosection): 0.74 / 0.64 and 1.23 / 0.99; the values here: see the docs.
+    // The thin iris and ciliary body are found more exactly with less smoothing.
+    let sigma_mm = match (name, style) {
+        ("globe_inner", Style::Histology) => 0.04,
+        ("globe_inner", Style::Cryosection) => 0.08,
+        ("iris" | "ciliary_body", _) => 0.025,
         _ => 0.04,
     };
     // Sub-pixel edge localisation helps the thin, strongly bounded iris and ciliary body

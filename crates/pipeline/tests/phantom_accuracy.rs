@@ -16,11 +16,8 @@ fn check(params: PhantomParams) {
         let (dice, mean, haus) = match a.name.as_str() {
             "globe_outer" => (0.97, 0.75, 5.0),
             "lens" => (0.97, 0.75, 5.0),
-            // The target on histology. Known shortfall on cryosections, where the retina is a
-            // faint band over the dark choroid: 0.8–1.25 px (target 0.75 px); see the issue's
-            // closing note.
-            "globe_inner" if params.style == Style::Histology => (0.97, 0.75, 10.0),
-            "globe_inner" => (0.97, 1.5, 10.0),
+            // Hausdorff is not a target for the inner wall (only for globe_outer and the lens).
+            "globe_inner" => (0.97, 0.75, 10.0),
             "iris" | "ciliary_body" => (0.90, 0.85, 15.0),
             other => panic!("unexpected structure {other}"),
         };
