@@ -1,5 +1,7 @@
 //! The best-fit sphere of a surface of revolution near its apex, the one definition of the
-//! corneal and lens radii used by the model's measurements and by the phantom's truth.
+//! corneal and lens radii used by the model's measurements and by the phantom's truth; and the
+//! equator of a profile, the one definition of the equatorial radius used by the model's scale,
+//! its measurements and the phantom's truth.
 
 use crate::Point2;
 
@@ -118,9 +120,174 @@ fn sphere_fit(pts: &[Point2]) -> Option<(f64, f64)> {
     (r.is_finite() && r > 0.0 && c.is_finite()).then_some((c + zm, r))
 }
 
+/// Fraction of the largest radius that the equator fit uses on each side of it (in `z`).
+pub const EQUATOR_WINDOW: f64 = 0.2;
+
+/// The equator of a meridional profile: `(r_e, z_e)`, the largest distance from the axis of
+/// the smooth curve through the points `(r, z)` (`r ≥ 0`) near their largest `r`, robust to
+/// local bulges such as tissue stuck to the globe.
+///
+/// Beyond Dai et al. 2010, whose Eq. 15–16 take the equatorial circumference of the slice as
+/// given: a single contour point, the plain maximum of `r`, moves with every bulge of a segmented
+/// outline. Here the points with `|z − z_max| ≤` [`EQUATOR_WINDOW`] `× r_max` around the point of
+/// largest `r` are fitted by least squares with the parabola `r = a + b w + c w²` (`w = z −
+/// z_max`); points whose residual exceeds `max(3 × 1.4826 × MAD, 1e-9 r_max)` are dropped and the
+/// fit repeated (up to 3 rounds), as in [`axial_sphere_radius`]. The result is the parabola's
+/// vertex when it opens toward the axis and lies inside the window, else the fitted value at the
+/// window point of largest fitted `r`. For a circle of radius `R` the vertex is `R` to within
+/// `R (window)⁴ / 40` (the quartic term of `√(R² − z²)`; 4e-5 `R` for the default window).
+/// `None` for fewer than 5 usable points or a degenerate fit.
+pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
+    let pts: Vec<Point2> = points
+        .iter()
+        .copied()
+        .filter(|p| p.x.is_finite() && p.y.is_finite())
+        .collect();
+    let top = pts.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x))?;
+    if !(top.x > 0.0) {
+        return None;
+    }
+    let half = EQUATOR_WINDOW * top.x;
+    let mut win: Vec<Point2> = pts
+        .into_iter()
+        .filter(|p| (p.y - top.y).abs() <= half)
+        .collect();
+    let mut fit = None;
+    for _ in 0..4 {
+        if win.len() < 5 {
+            return None;
+        }
+        let c = parabola(&win, top.y)?;
+        let res: Vec<f64> = win
+            .iter()
+            .map(|p| {
+                let w = p.y - top.y;
+                p.x - (c[0] + c[1] * w + c[2] * w * w)
+            })
+            .collect();
+        fit = Some(c);
+        let mut abs: Vec<f64> = res.iter().map(|x| x.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let cut = (3.0 * 1.4826 * abs[abs.len() / 2]).max(1e-9 * top.x);
+        let kept: Vec<Point2> = win
+            .iter()
+            .zip(&res)
+            .filter(|(_, e)| e.abs() <= cut)
+            .map(|(p, _)| *p)
+            .collect();
+        if kept.len() == win.len() {
+            break;
+        }
+        win = kept;
+    }
+    let [a, b, c] = fit?;
+    let at = |w: f64| a + b * w + c * w * w;
+    let w = if c < 0.0 && (-b / (2.0 * c)).abs() <= half {
+        -b / (2.0 * c)
+    } else if at(half) >= at(-half) {
+        half
+    } else {
+        -half
+    };
+    let r = at(w);
+    (r.is_finite() && r > 0.0).then_some((r, top.y + w))
+}
+
+/// Least-squares `[a, b, c]` of `r = a + b w + c w²`, `w = z − z0`, by the normal equations
+/// (w scaled to its range for conditioning).
+fn parabola(pts: &[Point2], z0: f64) -> Option<[f64; 3]> {
+    let scale = pts
+        .iter()
+        .map(|p| (p.y - z0).abs())
+        .fold(0.0f64, f64::max)
+        .max(1e-300);
+    let mut m = [[0.0f64; 3]; 3];
+    let mut v = [0.0f64; 3];
+    for p in pts {
+        let u = (p.y - z0) / scale;
+        let basis = [1.0, u, u * u];
+        for i in 0..3 {
+            for j in 0..3 {
+                m[i][j] += basis[i] * basis[j];
+            }
+            v[i] += basis[i] * p.x;
+        }
+    }
+    let x = solve3(m, v)?;
+    Some([x[0], x[1] / scale, x[2] / (scale * scale)])
+}
+
+/// Solves a 3×3 system by Cramer's rule; `None` when it is singular.
+fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
+    let det = |a: [[f64; 3]; 3]| {
+        a[0][0] * (a[1][1] * a[2][2] - a[1][2] * a[2][1])
+            - a[0][1] * (a[1][0] * a[2][2] - a[1][2] * a[2][0])
+            + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
+    };
+    let d = det(m);
+    if !(d.abs() > 1e-12 * m[0][0].abs().max(1.0).powi(3)) {
+        return None;
+    }
+    let mut out = [0.0; 3];
+    for (k, o) in out.iter_mut().enumerate() {
+        let mut a = m;
+        for i in 0..3 {
+            a[i][k] = v[i];
+        }
+        *o = det(a) / d;
+    }
+    Some(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn circle(radius: f64, zc: f64, n: usize) -> Vec<Point2> {
+        (0..=n)
+            .map(|k| {
+                let t = std::f64::consts::PI * k as f64 / n as f64;
+                Point2::new(radius * t.sin(), zc - radius * t.cos())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn equator_of_a_circle_and_an_ellipse() {
+        for (radius, zc) in [(12.0, 12.3), (240.0, 250.0), (1.0, -3.0)] {
+            let (r, z) = equator(&circle(radius, zc, 720)).unwrap();
+            assert!((r - radius).abs() < 5e-5 * radius, "{radius}: {r}");
+            assert!((z - zc).abs() < 1e-6 * radius, "{zc}: {z}");
+        }
+        // An ellipse with semi-axes 11 (r) and 12.5 (z).
+        let e: Vec<Point2> = (0..=720)
+            .map(|k| {
+                let t = std::f64::consts::PI * k as f64 / 720.0;
+                Point2::new(11.0 * t.sin(), 5.0 - 12.5 * t.cos())
+            })
+            .collect();
+        let (r, z) = equator(&e).unwrap();
+        assert!((r - 11.0).abs() < 1e-3, "{r}");
+        assert!((z - 5.0).abs() < 1e-6, "{z}");
+    }
+
+    #[test]
+    fn a_bulge_on_the_equator_does_not_move_it() {
+        let radius = 240.0;
+        let mut pts = circle(radius, 250.0, 1440);
+        // Tissue stuck to the wall just beside the equator: 3 px outward over 12 px.
+        for p in &mut pts {
+            if (p.y - 256.0).abs() < 6.0 {
+                p.x += 3.0;
+            }
+        }
+        let plain = pts.iter().map(|p| p.x).fold(0.0, f64::max);
+        assert!(plain > radius + 2.9);
+        let (r, _) = equator(&pts).unwrap();
+        assert!((r - radius).abs() < 0.05, "{r}");
+        assert!(equator(&pts[..3]).is_none());
+        assert!(equator(&[]).is_none());
+    }
 
     fn cap(radius: f64, z0: f64, zone: f64, n: usize) -> Vec<Point2> {
         (0..=n)

@@ -278,7 +278,7 @@ pub(crate) fn estimate_frame(
     let t1 = ts.iter().copied().fold(f64::NEG_INFINITY, f64::max);
     let apex = axis.from_axial(t0, 0.0);
     let pole_px = axis.from_axial(t1, 0.0);
-    let (_, d_px) = lateral_extent(&axis, outer_main);
+    let d_px = equatorial_diameter(&axis, outer_main);
     let s = &spec.scale;
     let (measured, reference) = match s.method {
         ScaleMethod::Circumference => (Some(std::f64::consts::PI * d_px), Some(s.circumference_mm)),
@@ -395,6 +395,27 @@ fn refine_checked(
         && rot <= max_angle_deg.abs() + 1e-9
         && shift <= max_shift.abs() * (1.0 + 1e-9) + 1e-9;
     ok.then_some(refined)
+}
+
+/// The equatorial diameter of the outer globe contour, pixels: the sum of the two sides'
+/// equator radii ([`eyeforge_core::fit::equator`], robust to tissue stuck to the wall), or the
+/// plain lateral extent when a side has too few points for the fit.
+pub(crate) fn equatorial_diameter(axis: &Axis, poly: &[Point2]) -> f64 {
+    let side = |sign: f64| -> Option<f64> {
+        let half: Vec<Point2> = poly
+            .iter()
+            .map(|p| {
+                let (t, s) = axis.to_axial(*p);
+                Point2::new(sign * s, t)
+            })
+            .filter(|p| p.x > 0.0)
+            .collect();
+        eyeforge_core::fit::equator(&half).map(|e| e.0)
+    };
+    match (side(1.0), side(-1.0)) {
+        (Some(a), Some(b)) => a + b,
+        _ => lateral_extent(axis, poly).1,
+    }
 }
 
 /// `(min s, max s − min s)` of the polygon about the axis.

@@ -119,7 +119,9 @@ pub struct Measurements {
     /// Anterior corneal apex (`z = 0`) to the posterior outer scleral surface, on the axis.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub axial_length: Option<f64>,
-    /// Twice the largest distance of the outer globe surface from the axis.
+    /// Twice the equator radius of the outer globe surface: its largest distance from the
+    /// axis, taken from a parabola fitted around the largest-`r` point with outliers trimmed
+    /// ([`eyeforge_core::fit::equator`]), so tissue stuck to the wall does not count.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub equatorial_diameter: Option<f64>,
     /// `π × equatorial_diameter` (the circumference of the revolved equator; Dai et al. Eq. 15).
@@ -158,8 +160,9 @@ pub struct Measurements {
     /// Radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens_posterior_radius: Option<f64>,
-    /// Wall thickness at the equator: from the outer equator point (largest `r` of the
-    /// sclera/outside boundary) to the nearest point of the inner wall surface. The wall is
+    /// Wall thickness at the equator: from the outer equator point (the
+    /// [`eyeforge_core::fit::equator`] of the sclera/outside boundary, as for
+    /// `equatorial_diameter`) to the nearest point of the inner wall surface. The wall is
     /// `globe_outer` − `globe_inner`, so it includes the choroid/retina lining when that is not
     /// segmented separately.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -519,7 +522,7 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         .iter()
         .flat_map(|t| iface(t, "outside"))
         .collect();
-    let eq = outer_all.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x));
+    let eq = eyeforge_core::fit::equator(&outer_all).map(|(r, z)| Point2::new(r, z));
     let axial = tissues
         .iter()
         .filter_map(axis_interval)

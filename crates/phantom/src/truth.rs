@@ -59,7 +59,9 @@ pub struct Region {
 pub struct Measurements {
     /// Anterior corneal apex to the posterior outer scleral surface, along the axis.
     pub axial_length: f64,
-    /// Largest extent of the globe outer surface perpendicular to the axis.
+    /// Extent of the globe outer surface perpendicular to the axis: the sum of the two sides'
+    /// equator radii, [`eyeforge_core::fit::equator`] (the plain largest extent, unless a wall
+    /// bulge sits at the equator).
     pub equatorial_diameter: f64,
     /// Anterior to posterior corneal surface, along the axis.
     pub central_corneal_thickness: f64,
@@ -73,8 +75,8 @@ pub struct Measurements {
     pub vitreous_depth: f64,
     /// Sum of the distances from the axis of the two pupil margins (innermost iris points).
     pub pupil_diameter: f64,
-    /// Distance from the outer equator point (largest `|s|`) to the inner scleral surface,
-    /// mean of both sides.
+    /// Distance from the outer equator point ([`eyeforge_core::fit::equator`] of each side) to
+    /// the inner scleral surface, mean of both sides.
     pub sclera_thickness_equator: f64,
     /// Outer to inner scleral surface at the posterior pole, along the axis.
     pub sclera_thickness_posterior: f64,
@@ -152,14 +154,20 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
     } else {
         f64::NAN
     };
-    let smax = outer.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max);
-    let smin = outer.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
-    let eq_thick = |sign: f64, h: &crate::eye::Half| {
-        let p = outer
+    // The equator of each side, [`eyeforge_core::fit::equator`] (as the model measures it).
+    let equator = |sign: f64| -> V2 {
+        let side: Vec<eyeforge_core::Point2> = outer
             .iter()
-            .copied()
-            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))
-            .unwrap();
+            .filter(|p| sign * p.x > 0.0)
+            .map(|p| eyeforge_core::Point2::new(sign * p.x, p.y))
+            .collect();
+        let (r, z) = eyeforge_core::fit::equator(&side).unwrap_or((f64::NAN, f64::NAN));
+        v2(sign * r, z)
+    };
+    let (eq_right, eq_left) = (equator(1.0), equator(-1.0));
+    let (smax, smin) = (eq_right.x, eq_left.x);
+    let eq_thick = |sign: f64, h: &crate::eye::Half| {
+        let p = if sign > 0.0 { eq_right } else { eq_left };
         let chain: Vec<V2> = h
             .scl_in_front
             .iter()

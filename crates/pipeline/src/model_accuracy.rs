@@ -197,9 +197,13 @@ fn truth_wall(t: &Truth) -> Option<(f64, f64)> {
     };
     let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
     let side = |sign: f64| -> Option<f64> {
-        let p = *o
+        let half: Vec<Point2> = o
             .iter()
-            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))?;
+            .filter(|p| sign * p.x > 0.0)
+            .map(|p| Point2::new(sign * p.x, p.y))
+            .collect();
+        let (r, z) = eyeforge_core::fit::equator(&half)?;
+        let p = Point2::new(sign * r, z);
         Some(nearest_on_polyline(p, &i, true)?.distance)
     };
     Some((0.5 * (side(1.0)? + side(-1.0)?), post))
