@@ -180,6 +180,10 @@ pub(crate) struct Assembled {
 /// two 3-cell projections of its boundary chains together, so they cannot cross.
 const CHANNEL_HALF_WIDTH: isize = 3;
 
+/// Cells within this Chebyshev distance of the lens (or of the iris and ciliary body) count as
+/// their contact for the channel's path.
+const CONTACT_CELLS: usize = 2;
+
 #[derive(Clone, Debug)]
 struct Raster {
     nr: usize,
@@ -352,14 +356,24 @@ impl Raster {
     fn reconnect_cavity(&mut self, min_cells: usize) -> usize {
         use std::cmp::Reverse;
         use std::collections::BinaryHeap;
-        let cost = |l: u8| match l {
-            CAV => Some(0u32),
-            IRIS | CIL => Some(1),
-            LENS => Some(3),
-            _ => None,
-        };
         let mut carved = 0;
         for _ in 0..8 {
+            // A channel through the middle of the iris would cut off its pupillary end (then
+            // merged into the aqueous as a fragment, shortening the iris and widening the
+            // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
+            // the lens and lens cells next to either cost less than cells deep inside.
+            let near = self.near_labels(CONTACT_CELLS);
+            let cost = |k: usize| -> Option<u32> {
+                let (touch_lens, touch_uvea) = near[k];
+                match self.lab[k] {
+                    CAV => Some(0u32),
+                    IRIS | CIL if touch_lens => Some(1),
+                    IRIS | CIL => Some(4),
+                    LENS if touch_uvea => Some(2),
+                    LENS => Some(8),
+                    _ => None,
+                }
+            };
             let (comp, sizes) = self.components(CAV);
             let Some(main) = (0..sizes.len()).max_by_key(|&c| sizes[c]) else {
                 return carved;
@@ -405,7 +419,7 @@ impl Raster {
                     break;
                 }
                 for q in self.neighbours(k) {
-                    if let Some(c) = cost(self.lab[q]) {
+                    if let Some(c) = cost(q) {
                         let nd = d + c;
                         if nd < dist[q] {
                             dist[q] = nd;
@@ -442,6 +456,39 @@ impl Raster {
             }
         }
         carved
+    }
+
+    /// Per cell: `(a lens cell within d cells, an iris or ciliary cell within d cells)`, by a
+    /// Chebyshev-distance dilation of each set.
+    fn near_labels(&self, d: usize) -> Vec<(bool, bool)> {
+        let dilate = |is: &dyn Fn(u8) -> bool| -> Vec<bool> {
+            let (nr, nz) = (self.nr, self.nz);
+            // Separable max filter: rows, then columns.
+            let mut rows = vec![false; self.lab.len()];
+            for j in 0..nz {
+                for i in 0..nr {
+                    if is(self.lab[j * nr + i]) {
+                        for a in i.saturating_sub(d)..(i + d + 1).min(nr) {
+                            rows[j * nr + a] = true;
+                        }
+                    }
+                }
+            }
+            let mut out = vec![false; self.lab.len()];
+            for j in 0..nz {
+                for i in 0..nr {
+                    if rows[j * nr + i] {
+                        for b in j.saturating_sub(d)..(j + d + 1).min(nz) {
+                            out[b * nr + i] = true;
+                        }
+                    }
+                }
+            }
+            out
+        };
+        let lens = dilate(&|l| l == LENS);
+        let uvea = dilate(&|l| matches!(l, IRIS | CIL));
+        lens.into_iter().zip(uvea).collect()
     }
 
     /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
