@@ -325,3 +325,35 @@ fn demo_runs_on_the_embedded_default() {
         assert!(s["dice"].as_f64().unwrap() > 0.8, "{s}");
     }
 }
+
+/// `bench model` runs the whole model pipeline on phantoms and prints the tables: one
+/// seed here, whose axis and scale meet the targets (`bench model --seeds 20` for the table).
+#[test]
+fn bench_model_prints_the_accuracy_tables() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("rows.json");
+    let o = eyeforge(
+        &[
+            "bench",
+            "model",
+            "--seeds",
+            "1",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for row in [
+        "| axis angle error |",
+        "| axial_length | 1/1 |",
+        "| vitreous |",
+    ] {
+        assert!(out.contains(row), "no {row:?} in\n{out}");
+    }
+    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let m = &rows[0]["model_accuracy"];
+    assert!(m["axis_angle_error_deg"].as_f64().unwrap() <= 0.5);
+    assert!(m["px_per_mm_relative_error"].as_f64().unwrap().abs() <= 0.01);
+}

@@ -16,10 +16,18 @@
 //!    ciliary body the iris), which cuts the anterior chamber off from the rest of the cavity;
 //!    the clean step would then merge the whole chamber into the wall. While a cavity
 //!    component other than the largest has at least 0.01 mm², the cheapest path from it to
-//!    the largest one through iris or ciliary-body cells (lens cells cost three times as much;
-//!    never through the wall) is opened into the cavity, 7 cells wide (warned). Only chamber
-//!    pieces (components bordering the iris or the lens) are reconnected; a sliver between the
-//!    ciliary body and the wall is merged by the clean step instead.
+//!    the largest one is opened into the cavity, 7 cells wide (warned). The path runs through
+//!    iris, ciliary-body and lens cells, never through the wall, and is cheapest along a
+//!    contact (iris or ciliary cells within 2 cells of the lens cost 1, lens cells within 2
+//!    cells of either 2, cells deeper inside the iris or ciliary body 4 and the lens 8), so
+//!    that it separates the iris from the lens where they touch instead of cutting the iris in
+//!    two. Only chamber pieces (components bordering the iris or the lens) are reconnected; a
+//!    sliver between the ciliary body and the wall is merged by the clean step instead.
+//!    **Attach** the iris: an iris blob that touches neither the ciliary body nor the wall (its
+//!    segmented root stops short of them) would be a hole in the aqueous; the shortest path of
+//!    at most 0.5 mm through the cavity from it to the ciliary body or the wall is painted as
+//!    iris, 7 cells wide (warned). A wider gap is left, and assembly fails with a message
+//!    naming the iris.
 //! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
 //!    label they border most.
 //! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
@@ -347,10 +355,10 @@ impl Raster {
         (comp, sizes)
     }
 
-    /// Reconnects the cavity (step 1b of the module doc): while a component of `CAV` other
+    /// Reconnects the cavity (step 1 of the module doc): while a component of `CAV` other
     /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
-    /// to the largest component through iris and ciliary-body cells (cost 1 per cell) or lens
-    /// cells (cost 3), never through the wall, is carved into the cavity,
+    /// to the largest component through iris, ciliary-body and lens cells (costs in the module
+    /// doc: cheapest along their contacts), never through the wall, is carved into the cavity,
     /// `2 CHANNEL_HALF_WIDTH + 1` cells wide.
     /// Returns the number of cells carved.
     fn reconnect_cavity(&mut self, min_cells: usize) -> usize {
@@ -456,6 +464,77 @@ impl Raster {
             }
         }
         carved
+    }
+
+    /// Attaches every iris component that touches neither `CIL` nor `WALL` (step 1 of the
+    /// module doc): the shortest 4-connected path through `CAV` cells from it to a ciliary or
+    /// wall cell, at most `max_cells` long, is painted `IRIS`, `2 CHANNEL_HALF_WIDTH + 1`
+    /// cells wide (cavity cells only). Returns the number of cells painted.
+    fn attach_iris(&mut self, max_cells: usize) -> usize {
+        use std::collections::VecDeque;
+        let (comp, sizes) = self.components(IRIS);
+        let n = self.lab.len();
+        let mut painted = 0;
+        for c in 0..sizes.len() as u32 {
+            let cells: Vec<usize> = (0..n).filter(|&k| comp[k] == c).collect();
+            let anchored = cells.iter().any(|&k| {
+                self.neighbours(k)
+                    .any(|q| matches!(self.lab[q], CIL | WALL))
+            });
+            if anchored {
+                continue;
+            }
+            // Breadth-first search through the cavity from the blob's border.
+            let mut dist = vec![u32::MAX; n];
+            let mut parent = vec![usize::MAX; n];
+            let mut queue = VecDeque::new();
+            for &k in &cells {
+                dist[k] = 0;
+                queue.push_back(k);
+            }
+            let mut hit = None;
+            while let Some(k) = queue.pop_front() {
+                if dist[k] as usize > max_cells {
+                    break;
+                }
+                let next: Vec<usize> = self.neighbours(k).collect();
+                if next.iter().any(|&q| matches!(self.lab[q], CIL | WALL)) {
+                    hit = Some(k);
+                    break;
+                }
+                for q in next {
+                    if dist[q] == u32::MAX && self.lab[q] == CAV {
+                        dist[q] = dist[k] + 1;
+                        parent[q] = k;
+                        queue.push_back(q);
+                    }
+                }
+            }
+            let Some(mut k) = hit else { continue };
+            let mut path = Vec::new();
+            while parent[k] != usize::MAX {
+                path.push(k);
+                k = parent[k];
+            }
+            let (nr, nz) = (self.nr as isize, self.nz as isize);
+            for &k in &path {
+                let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
+                for dj in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
+                    for di in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
+                        let (a, b) = (i + di, j + dj);
+                        if a < 0 || b < 0 || a >= nr || b >= nz {
+                            continue;
+                        }
+                        let q = (b * nr + a) as usize;
+                        if self.lab[q] == CAV {
+                            self.lab[q] = IRIS;
+                            painted += 1;
+                        }
+                    }
+                }
+            }
+        }
+        painted
     }
 
     /// Per cell: `(a lens cell within d cells, an iris or ciliary cell within d cells)`, by a
@@ -949,6 +1028,13 @@ pub(crate) fn trace_section(
         warnings.push(format!(
             "the cavity was cut in two (iris or ciliary body touching the lens or the wall); a channel of {:.4} mm² was opened through them",
             area(carved)
+        ));
+    }
+    let attached = r.attach_iris((0.5 / h).ceil() as usize);
+    if attached > 0 {
+        warnings.push(format!(
+            "the iris touched neither the ciliary body nor the wall; a bridge of {:.4} mm² of iris joins it to the nearest of them",
+            area(attached)
         ));
     }
     let cleaned = r.clean();
@@ -1615,4 +1701,87 @@ fn polygon_of(chains: &[Chain], refs: &[ChainRef]) -> Vec<Point2> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 40 × 20 raster of cavity with the given cells relabelled.
+    fn raster(cells: &[(usize, usize, u8)]) -> Raster {
+        let (nr, nz) = (40, 20);
+        let mut r = Raster {
+            nr,
+            nz,
+            h: 0.01,
+            z0: 0.0,
+            lab: vec![CAV; nr * nz],
+        };
+        for &(i, j, l) in cells {
+            r.lab[j * nr + i] = l;
+        }
+        r
+    }
+
+    fn touches(r: &Raster, a: u8, b: u8) -> bool {
+        (0..r.lab.len()).any(|k| r.lab[k] == a && r.neighbours(k).any(|q| r.lab[q] == b))
+    }
+
+    #[test]
+    fn a_detached_iris_is_bridged_to_the_ciliary_body_across_a_short_gap_only() {
+        // Ciliary body in columns 30..40; iris blob in columns 5..20, rows 8..12: 10 cells apart.
+        let mut cells = Vec::new();
+        for j in 0..20 {
+            for i in 30..40 {
+                cells.push((i, j, CIL));
+            }
+        }
+        for j in 8..12 {
+            for i in 5..20 {
+                cells.push((i, j, IRIS));
+            }
+        }
+        let mut near = raster(&cells);
+        assert!(!touches(&near, IRIS, CIL));
+        let painted = near.attach_iris(12);
+        assert!(painted > 0);
+        assert!(touches(&near, IRIS, CIL));
+        // Only cavity cells were painted, and the iris stays one component.
+        assert!(near.lab.iter().filter(|&&l| l == CIL).count() == 200);
+        assert_eq!(near.components(IRIS).1.len(), 1);
+        // A gap longer than the limit is left alone.
+        let mut far = raster(&cells);
+        assert_eq!(far.attach_iris(5), 0);
+        assert!(!touches(&far, IRIS, CIL));
+        // An iris that already touches the wall is not changed.
+        let mut anchored = raster(&cells);
+        anchored.lab[10 * 40 + 4] = WALL;
+        assert_eq!(anchored.attach_iris(12), 0);
+    }
+
+    #[test]
+    fn the_chamber_channel_follows_the_iris_lens_contact() {
+        // Column 0 is the axis. Lens: rows 14..20, columns 0..20. Iris: rows 8..14, columns
+        // 10..40, its pupillary end resting on the lens over columns 10..20. The anterior
+        // chamber (rows 0..8) and the pupil (rows 8..14, columns 0..10) are then cut off from
+        // the posterior chamber (rows 14..20, columns 20..40). A straight cut through the iris
+        // (6 cells) would be shorter than the contact (10 cells) but would cut off its end.
+        let mut cells = Vec::new();
+        for j in 14..20 {
+            for i in 0..20 {
+                cells.push((i, j, LENS));
+            }
+        }
+        for j in 8..14 {
+            for i in 10..40 {
+                cells.push((i, j, IRIS));
+            }
+        }
+        let mut r = raster(&cells);
+        assert_eq!(r.components(CAV).1.len(), 2);
+        let carved = r.reconnect_cavity(10);
+        assert!(carved > 0);
+        assert_eq!(r.components(CAV).1.len(), 1);
+        assert_eq!(r.components(IRIS).1.len(), 1, "the channel split the iris");
+    }
 }

@@ -73,6 +73,20 @@ impl Default for DemoOptions {
     }
 }
 
+/// The demo's model of a phantom, in memory: generate, segment with the phantom's spec, build
+/// with [`phantom_model_spec`] and score against the truth (what `model_accuracy.json` holds),
+/// with the segmentation's scores. Used by `eyeforge bench model`.
+pub fn score_phantom_model(
+    params: &PhantomParams,
+) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
+    let ph = crate::phantom::generate(params)?;
+    let seg = crate::phantom::segment_generated(&ph)?;
+    let acc = accuracy(&ph, &seg);
+    let model = build_model(&seg, &phantom_model_spec(&ph.truth), Path::new("spec.toml"))?;
+    let m = model_accuracy(&ph.truth, &model);
+    Ok((acc, model, m))
+}
+
 /// The model spec of the demo for a phantom: defaults, with the circumference scale and
 /// `circumference_mm = π × truth equatorial diameter` (module documentation).
 pub fn phantom_model_spec(truth: &Truth) -> ModelSpec {

@@ -222,6 +222,14 @@ pub fn accuracy(ph: &Phantom, seg: &Segmentation) -> Vec<StructureAccuracy> {
 /// spec `eyeforge phantom` writes), and scores the result against its truth.
 pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<StructureAccuracy>)> {
     let ph = generate(params)?;
+    let seg = segment_generated(&ph)?;
+    let acc = accuracy(&ph, &seg);
+    Ok((seg, acc))
+}
+
+/// Segments a generated phantom in memory with its own spec ([`spec_for`]).
+pub fn segment_generated(ph: &Phantom) -> Result<Segmentation> {
+    let params = &ph.truth.params;
     let name = slice_file_name(params);
     let spec = spec_for(&ph, name);
     let image = eyeforge_imageio::Image {
@@ -231,9 +239,7 @@ pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<Stru
     };
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
-    let seg = crate::segment::run(&plan, &Default::default(), &mut |_| {
+    crate::segment::run(&plan, &Default::default(), &mut |_| {
         eyeforge_levelset::Control::Continue
-    })?;
-    let acc = accuracy(&ph, &seg);
-    Ok((seg, acc))
+    })
 }

@@ -56,6 +56,20 @@ enum What {
         #[arg(long)]
         json: Option<PathBuf>,
     },
+    /// Model accuracy over many phantoms (issue 3 §8): the demo's model of each phantom (its
+    /// spec, the circumference scale) against the truth: axis, scale, every measurement and
+    /// every tissue's region Dice.
+    Model {
+        /// Number of seeds (each alternates style, pose, damage, as `bench accuracy`).
+        #[arg(long, default_value_t = 20)]
+        seeds: u64,
+        /// Phantom scale, px/mm.
+        #[arg(long, default_value_t = 20.0)]
+        px_per_mm: f64,
+        /// Write the per-phantom rows (model_accuracy.json of each) as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Score a segmentation (contours.json) against the truth of the phantom it was run on.
     Score {
         /// Directory of `eyeforge phantom` (truth.json).
@@ -166,6 +180,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             px_per_mm,
             json,
         } => bench_accuracy(seeds, px_per_mm, json),
+        What::Model {
+            seeds,
+            px_per_mm,
+            json,
+        } => bench_model_accuracy(seeds, px_per_mm, json),
         What::RunSpec { spec } => run_spec(&spec),
         What::Mesh {
             sizes,
@@ -547,6 +566,126 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
         jpeg_quality: (seed % 4 == 1).then_some(85),
         ..PhantomParams::default()
     }
+}
+
+fn bench_model_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
+    use eyeforge_pipeline::model_accuracy::ModelAccuracy;
+    let mut rows: Vec<(u64, Style, f64, ModelAccuracy)> = Vec::new();
+    let mut failed = Vec::new();
+    for seed in 1..=seeds {
+        let params = accuracy_params(seed, px_per_mm);
+        let t0 = Instant::now();
+        match eyeforge_pipeline::demo::score_phantom_model(&params) {
+            Ok((_, _, m)) => rows.push((seed, params.style, t0.elapsed().as_secs_f64(), m)),
+            Err(e) => failed.push(format!("seed {seed}: {e}")),
+        }
+    }
+    if rows.is_empty() {
+        anyhow::bail!("no phantom gave a model: {}", failed.join("; "));
+    }
+    let maxabs = |f: &dyn Fn(&ModelAccuracy) -> Option<f64>| {
+        rows.iter()
+            .filter_map(|r| f(&r.3))
+            .map(f64::abs)
+            .fold(0.0, f64::max)
+    };
+    println!(
+        "{} phantoms at {px_per_mm} px/mm (seeds 1–{seeds}, styles alternating, damage and JPEG as in `bench accuracy`){}",
+        rows.len(),
+        if failed.is_empty() {
+            String::new()
+        } else {
+            format!("; no model for {}", failed.join("; "))
+        }
+    );
+    println!("\n| frame | max over phantoms | target |\n|---|---|---|");
+    println!(
+        "| axis angle error | {:.3}° | ≤ 0.5° |",
+        maxabs(&|m| m.axis_angle_error_deg)
+    );
+    println!(
+        "| axis offset (apex and pole from the model's axis) | {:.2} px | ≤ 1 px |",
+        maxabs(&|m| m.axis_offset_px)
+    );
+    println!(
+        "| px_per_mm error (circumference method) | {:.2} % | ≤ 1 % |",
+        100.0 * maxabs(&|m| m.px_per_mm_relative_error)
+    );
+    println!("\n| measurement | within tolerance | median \\|error\\| | max \\|error\\| | median \\|error\\| mm | tolerance (median) mm |\n|---|---|---|---|---|---|");
+    let names: Vec<String> = rows[0]
+        .3
+        .measurements
+        .iter()
+        .map(|m| m.name.clone())
+        .collect();
+    let (mut ok_all, mut n_all) = (0, 0);
+    for name in &names {
+        let ms: Vec<_> = rows
+            .iter()
+            .filter_map(|r| r.3.measurements.iter().find(|m| &m.name == name))
+            .collect();
+        let ok = ms.iter().filter(|m| m.within_tolerance).count();
+        let mut rel: Vec<f64> = ms
+            .iter()
+            .filter_map(|m| m.relative_error.map(|e| 100.0 * e.abs()))
+            .collect();
+        let mut mm: Vec<f64> = ms.iter().filter_map(|m| m.error_mm.map(f64::abs)).collect();
+        let mut tol: Vec<f64> = ms.iter().map(|m| m.tolerance_mm).collect();
+        ok_all += ok;
+        n_all += ms.len();
+        if rel.is_empty() {
+            println!("| {name} | 0/{} | – | – | – | – |", ms.len());
+            continue;
+        }
+        let max = rel.iter().copied().fold(0.0, f64::max);
+        println!(
+            "| {name} | {ok}/{} | {:.2} % | {max:.2} % | {:.4} | {:.4} |",
+            ms.len(),
+            median(&mut rel),
+            median(&mut mm),
+            median(&mut tol)
+        );
+    }
+    println!(
+        "\nwithin tolerance: {ok_all} of {n_all} ({:.0} %)",
+        100.0 * ok_all as f64 / n_all.max(1) as f64
+    );
+    println!("\n| tissue | region Dice min | median | required | passing |\n|---|---|---|---|---|");
+    let tissues: Vec<String> = rows[0]
+        .3
+        .region_dice
+        .iter()
+        .map(|d| d.tissue.clone())
+        .collect();
+    for t in &tissues {
+        let ds: Vec<_> = rows
+            .iter()
+            .filter_map(|r| r.3.region_dice.iter().find(|d| &d.tissue == t))
+            .collect();
+        let mut v: Vec<f64> = ds.iter().map(|d| d.dice).collect();
+        let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+        println!(
+            "| {t} | {min:.3} | {:.3} | {} | {}/{} |",
+            median(&mut v),
+            ds[0].required,
+            ds.iter().filter(|d| d.passed).count(),
+            ds.len()
+        );
+    }
+    let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
+    println!(
+        "\nmedian time per phantom (generate + segment + build): {:.2} s",
+        median(&mut secs)
+    );
+    if let Some(path) = json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|(seed, style, s, m)| serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s, "model_accuracy": m}))
+            .collect();
+        std::fs::write(&path, serde_json::to_string_pretty(&v)?)
+            .with_context(|| path.display().to_string())?;
+    }
+    Ok(())
 }
 
 fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
