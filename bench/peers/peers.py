@@ -5,7 +5,10 @@ segmented from the same initial region on the same image channel by
   * eyeforge (`eyeforge segment`, production mode, the spec's parameters),
   * SimpleITK GeodesicActiveContourLevelSetImageFilter (Caselles et al. 1997; ITK sparse field),
   * scikit-image morphological_geodesic_active_contour (Marquez-Neila et al. 2014),
-and scored by Dice against the phantom's truth. Times are the segmentation calls only
+and scored by Dice against the phantom's truth: eyeforge's output is its contours.json (the
+contours filled by the pixel-centre rule, as `eyeforge bench accuracy` scores them, so the
+sub-pixel edge refinement the spec asks for counts), the peers' their masks. Times are the
+segmentation calls only
 (eyeforge: the per-structure seconds it reports; peers: the filter call, feature image
 included), medians over the phantoms. One table is printed.
 
@@ -26,6 +29,7 @@ from pathlib import Path
 import numpy as np
 import SimpleITK as sitk
 from PIL import Image, ImageDraw
+from skimage.draw import polygon as fill_polygon
 from skimage.segmentation import inverse_gaussian_gradient, morphological_geodesic_active_contour
 
 STRUCTURE_LABELS = {
@@ -81,6 +85,21 @@ def init_mask(shape, shapes):
         elif "polygon" in s:
             draw.polygon([tuple(p) for p in s["polygon"]], fill=1)
     return np.array(img, dtype=bool)
+
+
+def contour_mask(shape, contours):
+    """Pixels whose centre (x = column, y = row) is inside the contours, even-odd over all of
+    them (holes included), as eyeforge_contour::inside_mask."""
+    m = np.zeros(shape, dtype=bool)
+    for c in contours:
+        pts = np.asarray(c["points"], dtype=float)
+        if len(pts) < 3:
+            continue
+        rr, cc = fill_polygon(pts[:, 1], pts[:, 0], shape)
+        part = np.zeros(shape, dtype=bool)
+        part[rr, cc] = True
+        m ^= part
+    return m
 
 
 def signed_distance(mask):
@@ -143,7 +162,7 @@ def main():
                 check=True,
             )
             subprocess.run(
-                [args.eyeforge, "segment", "--quiet", "--save-phi", str(pdir / "spec.toml"), "--out", str(sdir)],
+                [args.eyeforge, "segment", "--quiet", str(pdir / "spec.toml"), "--out", str(sdir)],
                 check=True,
             )
             spec = tomllib.loads((pdir / "spec.toml").read_text())
@@ -159,8 +178,8 @@ def main():
                 mask = init_mask(labels.shape, shapes)
                 sigma_px = st.get("sigma_mm", 0.04) * ppm if "sigma" not in st else st["sigma"]
                 res = next(s for s in contours["structures"] if s["name"] == name)
-                phi = np.load(sdir / "phi" / f"{name}.npy")
-                rows.append((seed, name, "eyeforge", res["seconds"], dice(phi < 0, truth)))
+                seg = contour_mask(labels.shape, res["contours"])
+                rows.append((seed, name, "eyeforge", res["seconds"], dice(seg, truth)))
                 seg, t = run_sitk(chan, mask, st["evolve"], max(sigma_px, 0.5), args.peer_iterations)
                 rows.append((seed, name, "SimpleITK GAC", t, dice(seg, truth)))
                 seg, t = run_skimage(chan, mask, st["evolve"], max(sigma_px, 0.5), args.peer_iterations)

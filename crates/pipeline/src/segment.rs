@@ -476,33 +476,27 @@ pub enum Event<'a> {
     },
 }
 
-/// Plan indices in the order the structures run: spec order, except that the structures a
-/// structure contains run just before it (their level sets are needed for its union).
+/// Plan indices in the order the structures run: first the structures that another one
+/// contains (their level sets are needed for its union), then the others, each group in spec
+/// order. Moving the contained ones to the front (rather than deferring their container) keeps
+/// the structures that share a channel or an edge map next to each other, so each is freed as
+/// early as in spec order (`bench segment`: 37.8 bytes/pixel at peak, against 41.5 when the
+/// `background_distance` channel of the globe and lens had to outlive the iris and ciliary
+/// body).
 fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
     let n = structures.len();
-    let mut done = vec![false; n];
-    let mut order = Vec::with_capacity(n);
     let contained: Vec<bool> = (0..n)
         .map(|i| structures.iter().any(|s| s.contains.contains(&i)))
         .collect();
-    for i in 0..n {
-        if contained[i] {
-            continue;
-        }
-        for &k in &structures[i].contains {
-            if !done[k] {
-                done[k] = true;
-                order.push(k);
-            }
-        }
-        done[i] = true;
-        order.push(i);
-    }
-    order
+    (0..n)
+        .filter(|&i| contained[i])
+        .chain((0..n).filter(|&i| !contained[i]))
+        .collect()
 }
 
-/// A level-set function cut to the bounding box of its pixels with φ < [`PhiCrop::NEAR`], plus
-/// a margin: all a union needs of a contained structure.
+/// A level-set function cut to the bounding box of one outer contour, plus a margin: all a
+/// union needs of a contained structure (its blobs are small, but can lie on both sides of the
+/// globe, so one box around all of them could hold most of the image).
 struct PhiCrop {
     r0: usize,
     c0: usize,
@@ -510,41 +504,39 @@ struct PhiCrop {
 }
 
 impl PhiCrop {
-    /// φ below this counts as near the region (a bit more than the zero level set's pixels).
-    const NEAR: f32 = 1.0;
-    /// Margin around the near pixels, pixels.
-    const MARGIN: usize = 2;
+    /// Margin around a contour's bounding box, pixels: more than the φ < 1 band around the zero
+    /// level set, so the union's zero crossings near the contour are those of the full φ.
+    const MARGIN: usize = 3;
 
-    /// `None` when no pixel is near the region.
-    fn of(phi: &Grid2<f32>) -> Option<PhiCrop> {
+    /// One crop per outer (non-hole) contour of `phi` (its [`eyeforge_contour::zero_contours`]).
+    fn around(phi: &Grid2<f32>, contours: &[Contour]) -> Vec<PhiCrop> {
         let (rows, cols) = phi.shape();
-        let (mut r0, mut r1, mut c0, mut c1) = (usize::MAX, 0, usize::MAX, 0);
-        for r in 0..rows {
-            for (c, &v) in phi.row(r).iter().enumerate() {
-                if v < Self::NEAR {
-                    r0 = r0.min(r);
-                    r1 = r1.max(r);
-                    c0 = c0.min(c);
-                    c1 = c1.max(c);
+        if rows == 0 || cols == 0 {
+            return Vec::new();
+        }
+        contours
+            .iter()
+            .filter(|c| !c.hole && !c.points.is_empty())
+            .map(|c| {
+                let (mut x0, mut y0, mut x1, mut y1) =
+                    (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+                for p in &c.points {
+                    x0 = x0.min(p.x);
+                    y0 = y0.min(p.y);
+                    x1 = x1.max(p.x);
+                    y1 = y1.max(p.y);
                 }
-            }
-        }
-        if r0 == usize::MAX {
-            return None;
-        }
-        let (r0, c0) = (
-            r0.saturating_sub(Self::MARGIN),
-            c0.saturating_sub(Self::MARGIN),
-        );
-        let (r1, c1) = (
-            (r1 + Self::MARGIN).min(rows - 1),
-            (c1 + Self::MARGIN).min(cols - 1),
-        );
-        Some(PhiCrop {
-            r0,
-            c0,
-            phi: Grid2::from_fn(r1 - r0 + 1, c1 - c0 + 1, |r, c| phi[(r0 + r, c0 + c)]),
-        })
+                let lo = |v: f64| (v.floor().max(0.0) as usize).saturating_sub(Self::MARGIN);
+                let hi = |v: f64, n: usize| ((v.ceil().max(0.0) as usize) + Self::MARGIN).min(n - 1);
+                let (r0, c0) = (lo(y0).min(rows - 1), lo(x0).min(cols - 1));
+                let (r1, c1) = (hi(y1, rows).max(r0), hi(x1, cols).max(c0));
+                PhiCrop {
+                    r0,
+                    c0,
+                    phi: Grid2::from_fn(r1 - r0 + 1, c1 - c0 + 1, |r, c| phi[(r0 + r, c0 + c)]),
+                }
+            })
+            .collect()
     }
 
     /// φ ← min(φ, φ_crop) over the crop: the union of the two regions (φ < 0 inside), with
@@ -607,7 +599,7 @@ pub fn run(
         .map(|i| plan.structures.iter().any(|s| s.contains.contains(&i)))
         .collect();
     // The level sets of contained structures, cropped to where they are near or inside.
-    let mut kept: HashMap<usize, PhiCrop> = HashMap::new();
+    let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
     let total = plan.structures.len();
     let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
     for &index in &order {
@@ -702,17 +694,15 @@ pub fn run(
             }
         };
         let mut phi = phi;
-        if contained[index] {
-            if let Some(c) = PhiCrop::of(&phi) {
-                kept.insert(index, c);
-            }
-        }
         for k in &s.contains {
-            if let Some(c) = kept.get(k) {
+            for c in kept.get(k).into_iter().flatten() {
                 c.union_into(&mut phi);
             }
         }
         let mut contours = eyeforge_contour::zero_contours(&phi);
+        if contained[index] {
+            kept.insert(index, PhiCrop::around(&phi, &contours));
+        }
         if let Method::Production { edge_refine_px, .. } = s.method {
             if edge_refine_px > 0.0 {
                 if let Some(chan) = channels.get(&s.channel) {
@@ -784,32 +774,36 @@ mod union_tests {
         let (rows, cols) = (120, 160);
         let (r1, r2, d) = (30.0f64, 15.0f64, 35.0f64);
         let mut a = disk(rows, cols, 60.0, 60.0, r1);
-        let b = disk(rows, cols, 60.0 + d, 60.0, r2);
-        let crop = PhiCrop::of(&b).unwrap();
-        // The crop holds the disk and its margin, not the whole grid.
-        assert!(
-            crop.phi.shape().0 < 40 && crop.phi.shape().1 < 40,
-            "{:?}",
-            crop.phi.shape()
-        );
-        crop.union_into(&mut a);
+        // Two blobs far apart (as the two ciliary bodies): one small crop each.
+        let b = Grid2::from_fn(rows, cols, |y, x| {
+            let d1 = ((x as f64 - 60.0 - d).powi(2) + (y as f64 - 60.0).powi(2)).sqrt() - r2;
+            let d2 = ((x as f64 - 10.0).powi(2) + (y as f64 - 110.0).powi(2)).sqrt() - 5.0;
+            d1.min(d2) as f32
+        });
+        let crops = PhiCrop::around(&b, &eyeforge_contour::zero_contours(&b));
+        assert_eq!(crops.len(), 2);
+        for c in &crops {
+            assert!(c.phi.shape().0 < 40 && c.phi.shape().1 < 40, "{:?}", c.phi.shape());
+            c.union_into(&mut a);
+        }
+        let small = std::f64::consts::PI * 25.0;
         // Area of the union = both disks minus their lens-shaped intersection.
         let lens = |r: f64, s: f64| r * r * ((d * d + r * r - s * s) / (2.0 * d * r)).acos();
         let k = 0.5 * ((-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2)).sqrt();
         let inter = lens(r1, r2) + lens(r2, r1) - k;
-        let exact = std::f64::consts::PI * (r1 * r1 + r2 * r2) - inter;
+        let exact = std::f64::consts::PI * (r1 * r1 + r2 * r2) - inter + small;
         let contours = eyeforge_contour::zero_contours(&a);
-        assert_eq!(contours.len(), 1, "one outline, no crack");
+        assert_eq!(contours.len(), 2, "the union and the far blob, no crack");
         let area = eyeforge_contour::enclosed_area(&contours);
         assert!((area - exact).abs() / exact < 2e-3, "{area} vs {exact}");
         // Far from the second disk nothing changed.
         assert_eq!(a[(60, 10)], disk(rows, cols, 60.0, 60.0, r1)[(60, 10)]);
         // A level set with nothing inside gives no crop.
-        assert!(PhiCrop::of(&Grid2::new(5, 5, 2.0f32)).is_none());
+        assert!(PhiCrop::around(&Grid2::new(5, 5, 2.0f32), &[]).is_empty());
     }
 
     #[test]
-    fn contained_structures_run_just_before_their_container() {
+    fn contained_structures_run_first() {
         let plan = |contains: Vec<Vec<usize>>| -> Vec<StructurePlan> {
             contains
                 .into_iter()
@@ -834,10 +828,13 @@ mod union_tests {
                 .collect()
         };
         assert_eq!(run_order(&plan(vec![vec![], vec![], vec![]])), [0, 1, 2]);
+        // The phantom spec: globe_outer, globe_inner ⊃ {iris, ciliary_body}, lens, iris,
+        // ciliary_body.
         assert_eq!(
             run_order(&plan(vec![vec![], vec![3, 4], vec![], vec![], vec![]])),
-            [0, 3, 4, 1, 2]
+            [3, 4, 0, 1, 2]
         );
         assert_eq!(run_order(&plan(vec![vec![2], vec![2], vec![]])), [2, 0, 1]);
+        assert_eq!(run_order(&plan(vec![vec![], vec![0], vec![]])), [0, 1, 2]);
     }
 }

@@ -59,7 +59,7 @@ pub struct StructureSpec {
     /// `globe_inner` holds the iris and the ciliary body). The structure's final region is
     /// the union of its own and theirs, so an outline that runs along a contained structure
     /// (the inner wall behind the ciliary body) is that structure's outline, however weak the
-    /// edge is in this structure's channel. They are segmented before this one.
+    /// edge is in this structure's channel. Contained structures are segmented first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub contains: Vec<String>,
     /// Per-structure parameter overrides.
