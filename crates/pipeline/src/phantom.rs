@@ -57,6 +57,11 @@ fn phantom_params(name: &str, style: Style) -> Params {
         // from stopping it earlier (`bench accuracy --seeds 20`, see `sigma_mm`).
         ("globe_inner", Style::Histology) => Some(0.5),
         ("globe_inner", Style::Cryosection) => Some(0.15),
+        // The ciliary body's processes and pigment make weak edges inside it; a contrast scale
+        // k > 1 carries the front over them to its outline (`bench accuracy --seeds 20`,
+        // ciliary_body Dice min / median 0.952 / 0.961 with k = 1, 0.958 / 0.967 with these).
+        ("ciliary_body", Style::Histology) => Some(1.5),
+        ("ciliary_body", Style::Cryosection) => Some(1.25),
         _ => None,
     };
     // The inner wall: enough smoothing that the noise of the empty cavity makes no edge, with
