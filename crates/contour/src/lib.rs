@@ -165,8 +165,31 @@ pub fn zero_contours(phi: &Grid2<f32>) -> Vec<Contour> {
     // the exit of exactly one of its two cells and the entry of the other).
     let mut next: HashMap<usize, (usize, Option<Point2>)> = HashMap::new();
     let mut starts: Vec<usize> = Vec::new();
+    // Signs of the real rows above and below the current cell row, for a quick skip of the
+    // cells (nearly all of them) whose four corners agree.
+    let signs = |r: usize| -> Vec<bool> { phi.row(r).iter().map(|&v| v < 0.0).collect() };
+    let mut below = signs(0);
+    let mut above: Vec<bool> = Vec::new();
     for y in 0..rows + 1 {
+        if y > 0 {
+            above = std::mem::take(&mut below);
+            if y < rows {
+                below = signs(y);
+            }
+        }
+        let (top, bot) = (
+            (y > 0).then_some(above.as_slice()),
+            (y < rows).then_some(below.as_slice()),
+        );
         for x in 0..cols + 1 {
+            // Padded corner (X, Y) is real sample (Y − 1, X − 1); the ring is outside.
+            let at = |row: Option<&[bool]>, px: usize| {
+                px >= 1 && px <= cols && row.is_some_and(|r| r[px - 1])
+            };
+            let quick = [at(top, x), at(top, x + 1), at(bot, x + 1), at(bot, x)];
+            if quick.iter().all(|&v| v == quick[0]) {
+                continue;
+            }
             // Corners counter-clockwise in (x, y): a (x, y), b (x+1, y), c (x+1, y+1), d (x, y+1).
             let s = [
                 g.inside(x, y),

@@ -10,16 +10,24 @@ use crate::params::Padding;
 pub struct EdgeMap {
     /// g = 1 / (1 + |∇(G_σ * I)|²), in (0, 1].
     pub g: Grid2<f32>,
-    /// ∂g/∂x (along columns).
-    pub vx: Grid2<f32>,
-    /// ∂g/∂y (along rows).
-    pub vy: Grid2<f32>,
+    /// An explicit `(∂g/∂x, ∂g/∂y)` (along columns, along rows), or `None` (what
+    /// [`edge_indicator`] makes): ∇g is then [`gradient`] of g, which the level-set kernel
+    /// recomputes on the fly, so only g is stored and streamed from memory.
+    pub grad: Option<(Grid2<f32>, Grid2<f32>)>,
 }
 
 impl EdgeMap {
     /// `(rows, cols)` of the maps.
     pub fn shape(&self) -> (usize, usize) {
         self.g.shape()
+    }
+
+    /// `(v_x, v_y)` = ∇g: the explicit one, or [`gradient`] of g computed now.
+    pub fn gradient(&self) -> (Grid2<f32>, Grid2<f32>) {
+        match &self.grad {
+            Some((vx, vy)) => (vx.clone(), vy.clone()),
+            None => gradient(&self.g),
+        }
     }
 }
 
@@ -188,8 +196,8 @@ fn indicator_of(f: &Grid2<f32>) -> Grid2<f32> {
     g
 }
 
-/// Production edge indicator g = 1/(1 + |∇(G_σ * I)|²), Li et al. 2010, Eq. (23), with
-/// (v_x, v_y) = ∇g.
+/// Production edge indicator g = 1/(1 + |∇(G_σ * I)|²), Li et al. 2010, Eq. (23); its
+/// gradient (v_x, v_y) = ∇g is [`gradient`] of g (`grad: None`, recomputed where needed).
 ///
 /// G_σ is a separable Gaussian of radius ⌈3σ⌉ applied with `padding` at the border; ∇ is
 /// [`gradient`] (central differences, one-sided at the border). σ ≤ 0 or non-finite means no
@@ -198,9 +206,10 @@ fn indicator_of(f: &Grid2<f32>) -> Grid2<f32> {
 /// number of threads.
 pub fn edge_indicator(image: &Grid2<f32>, sigma: f32, padding: Padding) -> EdgeMap {
     let smooth = gaussian_smooth(image, sigma, padding);
-    let g = indicator_of(&smooth);
-    let (vx, vy) = gradient(&g);
-    EdgeMap { g, vx, vy }
+    EdgeMap {
+        g: indicator_of(&smooth),
+        grad: None,
+    }
 }
 
 /// Halves each dimension (rounding up) by averaging 2×2 blocks; blocks cut by the border

@@ -324,10 +324,11 @@ fn update_rect_impl<const DW: bool>(
             output_row::<DW>(sc, r, w, g, &vx, &vy, c, &mut dst[o..o + w]);
             (sc.vx, sc.vy) = (vx, vy);
         } else {
-            let (vx, vy) = (
-                &edge.vx.as_slice()[at..at + w],
-                &edge.vy.as_slice()[at..at + w],
-            );
+            let (gx, gy) = edge
+                .grad
+                .as_ref()
+                .expect("an explicit gradient when it is not recomputed from g");
+            let (vx, vy) = (&gx.as_slice()[at..at + w], &gy.as_slice()[at..at + w]);
             output_row::<DW>(sc, r, w, g, vx, vy, c, &mut dst[o..o + w]);
         }
     }
@@ -374,10 +375,14 @@ fn grad_g_row(g: &Grid2<f32>, r: usize, c0: usize, c1: usize, vx: &mut [f32], vy
     }
 }
 
-/// Whether `edge.vx`, `edge.vy` are bit for bit [`crate::edge::gradient`] of `edge.g` (always
-/// true for maps from [`crate::edge_indicator`]); the kernel then recomputes them on the fly.
+/// Whether ∇g is [`crate::edge::gradient`] of `edge.g`: no explicit gradient (maps from
+/// [`crate::edge_indicator`]), or an explicit one equal to it bit for bit. The kernel then
+/// recomputes it on the fly.
 pub(crate) fn grad_matches(edge: &EdgeMap) -> bool {
     use rayon::prelude::*;
+    let Some((gx, gy)) = &edge.grad else {
+        return true;
+    };
     let (rows, cols) = edge.g.shape();
     if rows == 0 || cols == 0 {
         return true;
@@ -387,7 +392,7 @@ pub(crate) fn grad_matches(edge: &EdgeMap) -> bool {
         let mut vy = vec![0.0f32; cols];
         grad_g_row(&edge.g, r, 0, cols, &mut vx, &mut vy);
         let same = |a: &[f32], b: &[f32]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
-        same(&vx, edge.vx.row(r)) && same(&vy, edge.vy.row(r))
+        same(&vx, gx.row(r)) && same(&vy, gy.row(r))
     })
 }
 

@@ -37,8 +37,8 @@
 //!   div by nested central differences, 5-point Laplacian, the split
 //!   div((d_p − 1)∇φ) + Δφ for the double well), fused into one pass per iteration over row
 //!   strips in parallel (rayon), reading φ and g and writing φ once per pixel (∇g is recomputed
-//!   from g when the map's v_x, v_y are exactly [`gradient`] of g, as [`edge_indicator`]
-//!   makes them; otherwise they are read). p₂'(s) = sin(2πs)/(2π) and δ_ε are evaluated by
+//!   from g: [`edge_indicator`] stores only g; an explicit gradient that differs from
+//!   [`gradient`] of g is read instead). p₂'(s) = sin(2πs)/(2π) and δ_ε are evaluated by
 //!   range-reduced polynomials accurate to 1e-6 in `f32` (no libm calls, so the loops
 //!   vectorize).
 //! * **Narrow band** (default): the grid is cut into tiles of [`BAND_TILE_ROWS`] ×

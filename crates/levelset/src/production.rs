@@ -230,12 +230,14 @@ pub fn evolve(
 ) -> Result<Evolution, LevelSetError> {
     p.validate()?;
     let base = edges.level(0);
-    for got in [base.vx.shape(), base.vy.shape()] {
-        if got != base.shape() {
-            return Err(LevelSetError::ShapeMismatch {
-                expected: base.shape(),
-                found: got,
-            });
+    for (vx, vy) in base.grad.iter() {
+        for got in [vx.shape(), vy.shape()] {
+            if got != base.shape() {
+                return Err(LevelSetError::ShapeMismatch {
+                    expected: base.shape(),
+                    found: got,
+                });
+            }
         }
     }
     if init.shape() != base.shape() {
@@ -820,7 +822,11 @@ impl<'a> Evolver<'a> {
         narrow_band: bool,
     ) -> Result<Self, LevelSetError> {
         p.validate()?;
-        for got in [edge.vx.shape(), edge.vy.shape(), init.shape()] {
+        let grads = edge
+            .grad
+            .iter()
+            .flat_map(|(vx, vy)| [vx.shape(), vy.shape()]);
+        for got in grads.chain([init.shape()]) {
             if got != edge.shape() {
                 return Err(LevelSetError::ShapeMismatch {
                     expected: edge.shape(),
