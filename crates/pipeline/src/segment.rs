@@ -518,8 +518,12 @@ impl PhiCrop {
             .iter()
             .filter(|c| !c.hole && !c.points.is_empty())
             .map(|c| {
-                let (mut x0, mut y0, mut x1, mut y1) =
-                    (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+                let (mut x0, mut y0, mut x1, mut y1) = (
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                );
                 for p in &c.points {
                     x0 = x0.min(p.x);
                     y0 = y0.min(p.y);
@@ -527,7 +531,8 @@ impl PhiCrop {
                     y1 = y1.max(p.y);
                 }
                 let lo = |v: f64| (v.floor().max(0.0) as usize).saturating_sub(Self::MARGIN);
-                let hi = |v: f64, n: usize| ((v.ceil().max(0.0) as usize) + Self::MARGIN).min(n - 1);
+                let hi =
+                    |v: f64, n: usize| ((v.ceil().max(0.0) as usize) + Self::MARGIN).min(n - 1);
                 let (r0, c0) = (lo(y0).min(rows - 1), lo(x0).min(cols - 1));
                 let (r1, c1) = (hi(y1, rows).max(r0), hi(x1, cols).max(c0));
                 PhiCrop {
@@ -783,7 +788,11 @@ mod union_tests {
         let crops = PhiCrop::around(&b, &eyeforge_contour::zero_contours(&b));
         assert_eq!(crops.len(), 2);
         for c in &crops {
-            assert!(c.phi.shape().0 < 40 && c.phi.shape().1 < 40, "{:?}", c.phi.shape());
+            assert!(
+                c.phi.shape().0 < 40 && c.phi.shape().1 < 40,
+                "{:?}",
+                c.phi.shape()
+            );
             c.union_into(&mut a);
         }
         let small = std::f64::consts::PI * 25.0;
