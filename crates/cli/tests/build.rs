@@ -318,7 +318,11 @@ fn bad_build_input_exits_2_and_writes_nothing() {
     assert_bad_input(&o, &out, &["f.toml", "lens", "failed to segment"]);
 
     // Features for a structure the spec does not segment.
-    let text = replace_structure(&build_spec(dir, &truth, ""), "ciliary_body", None);
+    // (globe_inner's `contains` must not name it either: that is an error of its own.)
+    let text = replace_structure(&build_spec(dir, &truth, ""), "ciliary_body", None).replace(
+        r#"contains = ["ciliary_body", "iris"]"#,
+        r#"contains = ["iris"]"#,
+    );
     std::fs::write(
         dir.join("p/g.toml"),
         format!("features = \"feat.json\"\n{text}"),

@@ -134,8 +134,9 @@ pub const EQUATOR_WINDOW: f64 = 0.2;
 /// z_max`); points whose residual exceeds `max(3 × 1.4826 × MAD, 1e-9 r_max)` are dropped and the
 /// fit repeated (up to 3 rounds), as in [`axial_sphere_radius`]. The result is the parabola's
 /// vertex when it opens toward the axis and lies inside the window, else the fitted value at the
-/// window point of largest fitted `r`. For a circle of radius `R` the vertex is `R` to within
-/// `R (window)⁴ / 40` (the quartic term of `√(R² − z²)`; 4e-5 `R` for the default window).
+/// window point of largest fitted `r`; or the largest sample itself when that is not above the
+/// fitted value (a smooth profile: the vertex of a circle of radius `R` lies `R (window)⁴ / 40`
+/// too far out, the quartic term of `√(R² − z²)`, while a sample at the equator is exact).
 /// `None` for fewer than 5 usable points or a degenerate fit.
 pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
     let pts: Vec<Point2> = points
@@ -190,7 +191,16 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
         -half
     };
     let r = at(w);
-    (r.is_finite() && r > 0.0).then_some((r, top.y + w))
+    if !(r.is_finite() && r > 0.0) {
+        return None;
+    }
+    // On a smooth profile the largest sample is exact (and the vertex a little high, by the
+    // quartic term): keep the sample unless the fit finds it raised by a bulge or noise.
+    Some(if top.x <= r {
+        (top.x, top.y)
+    } else {
+        (r, top.y + w)
+    })
 }
 
 /// Least-squares `[a, b, c]` of `r = a + b w + c w²`, `w = z − z0`, by the normal equations
@@ -255,9 +265,13 @@ mod tests {
     #[test]
     fn equator_of_a_circle_and_an_ellipse() {
         for (radius, zc) in [(12.0, 12.3), (240.0, 250.0), (1.0, -3.0)] {
+            // 720 steps of a half circle: a sample lies on the equator, which is then exact.
             let (r, z) = equator(&circle(radius, zc, 720)).unwrap();
-            assert!((r - radius).abs() < 5e-5 * radius, "{radius}: {r}");
-            assert!((z - zc).abs() < 1e-6 * radius, "{zc}: {z}");
+            assert!((r - radius).abs() < 1e-12 * radius, "{radius}: {r}");
+            assert!((z - zc).abs() < 1e-9 * radius, "{zc}: {z}");
+            // 721: none does; the largest sample is 2e-6 R short, and is kept.
+            let (r, _) = equator(&circle(radius, zc, 721)).unwrap();
+            assert!((r - radius).abs() < 5e-6 * radius, "{radius}: {r}");
         }
         // An ellipse with semi-axes 11 (r) and 12.5 (z).
         let e: Vec<Point2> = (0..=720)
