@@ -273,8 +273,12 @@ pub fn evolve(
         } else {
             p.fine_iterations.clamp(1, p.max_iterations)
         };
+        // The initial region at this level (for the border-leak test); at the coarsest level
+        // it is the mask the level starts from.
         let init_k = if k == 0 {
             init.clone()
+        } else if k == top {
+            mask.clone()
         } else {
             downsample_mask(init, edges, k)
         };
@@ -309,12 +313,18 @@ pub fn evolve(
         }
     }
     let (phi, stop) = outcome.expect("level 0 is always evolved or an earlier level stops");
-    let area_px = phi.as_slice().par_iter().filter(|&&v| v < 0.0).count() as f64;
-    let frac: u64 = phi
+    // One pass for both sums (integers: independent of the thread count).
+    let (neg, frac): (u64, u64) = phi
         .as_slice()
         .par_iter()
-        .map(|&v| ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64)
-        .sum();
+        .map(|&v| {
+            (
+                u64::from(v < 0.0),
+                ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64,
+            )
+        })
+        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let area_px = neg as f64;
     let area_subpx = frac as f64 / SUBPIXEL_ONE as f64;
     Ok(Evolution {
         phi,
@@ -328,7 +338,31 @@ pub fn evolve(
 
 /// The c0-step φ of Li et al. 2010, Eq. (32): −c0 inside, +c0 outside.
 pub fn step(inside: &Grid2<bool>, c0: f32) -> Grid2<f32> {
-    inside.map(|&v| if v { -c0 } else { c0 })
+    let (rows, cols) = inside.shape();
+    let mut out = Grid2::new(rows, cols, c0);
+    // Rows in parallel: at 4096² this is 64 MB of fresh pages, written by both cores.
+    out.as_mut_slice()
+        .par_chunks_mut(cols.max(1) * 64)
+        .zip(inside.as_slice().par_chunks(cols.max(1) * 64))
+        .for_each(|(o, m)| {
+            for (o, &v) in o.iter_mut().zip(m) {
+                if v {
+                    *o = -c0;
+                }
+            }
+        });
+    out
+}
+
+/// A copy of `g` made by both cores (fresh pages are faulted in parallel).
+fn par_clone(g: &Grid2<f32>) -> Grid2<f32> {
+    let (rows, cols) = g.shape();
+    let mut out = Grid2::new(rows, cols, 0.0f32);
+    out.as_mut_slice()
+        .par_chunks_mut(cols.max(1) * 64)
+        .zip(g.as_slice().par_chunks(cols.max(1) * 64))
+        .for_each(|(o, i)| o.copy_from_slice(i));
+    out
 }
 
 /// `init` at pyramid level `k`: a coarse pixel is inside when at least half of the
@@ -535,7 +569,7 @@ impl<'a> Level<'a> {
         narrow_band: bool,
     ) -> Self {
         let cur = step(mask, c0);
-        let next = cur.clone();
+        let next = par_clone(&cur);
         let (rows, cols) = cur.shape();
         let band = narrow_band.then(|| {
             let trows = rows.div_ceil(BAND_TILE_ROWS);
