@@ -21,26 +21,43 @@ use crate::Point2;
 /// lies at larger `z` than the surface (posterior, for `z` toward the posterior pole), negative
 /// otherwise. `None` for fewer than 4 points, a degenerate fit or a non-finite result.
 pub fn axial_sphere_radius(points: &[Point2]) -> Option<f64> {
-    let mut pts: Vec<Point2> = points
+    let pts: Vec<Point2> = points
         .iter()
         .copied()
         .filter(|p| p.x.is_finite() && p.y.is_finite())
         .collect();
-    let mut fit = None;
+    let ((zc, r), used) = trimmed(
+        pts,
+        4,
+        sphere_fit,
+        |&(zc, r), p| (p.x * p.x + (p.y - zc).powi(2)).sqrt() - r,
+        |&(_, r)| 1e-9 * r,
+    )?;
+    let zm = mean_z(&used);
+    let signed = if zc > zm { r } else { -r };
+    signed.is_finite().then_some(signed)
+}
+
+/// The outlier trimming shared by the fits here: fit `pts`, drop the points whose residual
+/// exceeds `max(3 × 1.4826 × MAD, floor(fit))`, fit again, up to 3 rounds. Returns the last fit
+/// with the points it was made from; `None` when fewer than `min_points` remain or a fit fails.
+fn trimmed<F>(
+    mut pts: Vec<Point2>,
+    min_points: usize,
+    fit: impl Fn(&[Point2]) -> Option<F>,
+    residual: impl Fn(&F, &Point2) -> f64,
+    floor: impl Fn(&F) -> f64,
+) -> Option<(F, Vec<Point2>)> {
+    let mut last = None;
     for _ in 0..4 {
-        if pts.len() < 4 {
+        if pts.len() < min_points {
             return None;
         }
-        let (zc, r) = sphere_fit(&pts)?;
-        let res: Vec<f64> = pts
-            .iter()
-            .map(|p| (p.x * p.x + (p.y - zc).powi(2)).sqrt() - r)
-            .collect();
-        fit = Some((zc, r, mean_z(&pts)));
+        let f = fit(&pts)?;
+        let res: Vec<f64> = pts.iter().map(|p| residual(&f, p)).collect();
         let mut abs: Vec<f64> = res.iter().map(|x| x.abs()).collect();
         abs.sort_by(f64::total_cmp);
-        let mad = abs[abs.len() / 2];
-        let cut = (3.0 * 1.4826 * mad).max(1e-9 * r);
+        let cut = (3.0 * 1.4826 * abs[abs.len() / 2]).max(floor(&f));
         let kept: Vec<Point2> = pts
             .iter()
             .zip(&res)
@@ -48,13 +65,11 @@ pub fn axial_sphere_radius(points: &[Point2]) -> Option<f64> {
             .map(|(p, _)| *p)
             .collect();
         if kept.len() == pts.len() {
-            break;
+            return Some((f, pts));
         }
-        pts = kept;
+        last = Some((f, std::mem::replace(&mut pts, kept)));
     }
-    let (zc, r, zm) = fit?;
-    let signed = if zc > zm { r } else { -r };
-    signed.is_finite().then_some(signed)
+    last
 }
 
 fn mean_z(pts: &[Point2]) -> f64 {
@@ -149,39 +164,20 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
         return None;
     }
     let half = EQUATOR_WINDOW * top.x;
-    let mut win: Vec<Point2> = pts
+    let win: Vec<Point2> = pts
         .into_iter()
         .filter(|p| (p.y - top.y).abs() <= half)
         .collect();
-    let mut fit = None;
-    for _ in 0..4 {
-        if win.len() < 5 {
-            return None;
-        }
-        let c = parabola(&win, top.y)?;
-        let res: Vec<f64> = win
-            .iter()
-            .map(|p| {
-                let w = p.y - top.y;
-                p.x - (c[0] + c[1] * w + c[2] * w * w)
-            })
-            .collect();
-        fit = Some(c);
-        let mut abs: Vec<f64> = res.iter().map(|x| x.abs()).collect();
-        abs.sort_by(f64::total_cmp);
-        let cut = (3.0 * 1.4826 * abs[abs.len() / 2]).max(1e-9 * top.x);
-        let kept: Vec<Point2> = win
-            .iter()
-            .zip(&res)
-            .filter(|(_, e)| e.abs() <= cut)
-            .map(|(p, _)| *p)
-            .collect();
-        if kept.len() == win.len() {
-            break;
-        }
-        win = kept;
-    }
-    let [a, b, c] = fit?;
+    let ([a, b, c], _) = trimmed(
+        win,
+        5,
+        |p| parabola(p, top.y),
+        |c, p| {
+            let w = p.y - top.y;
+            p.x - (c[0] + c[1] * w + c[2] * w * w)
+        },
+        |_| 1e-9 * top.x,
+    )?;
     let at = |w: f64| a + b * w + c * w * w;
     let w = if c < 0.0 && (-b / (2.0 * c)).abs() <= half {
         -b / (2.0 * c)

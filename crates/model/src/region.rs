@@ -437,31 +437,10 @@ impl Raster {
                     }
                 }
             }
-            let Some(mut k) = hit else {
+            let Some(k) = hit else {
                 return carved;
             };
-            let mut path = Vec::new();
-            while parent[k] != usize::MAX {
-                path.push(k);
-                k = parent[k];
-            }
-            let (nr, nz) = (self.nr as isize, self.nz as isize);
-            for &k in &path {
-                let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
-                for dj in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
-                    for di in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
-                        let (a, b) = (i + di, j + dj);
-                        if a < 0 || b < 0 || a >= nr || b >= nz {
-                            continue;
-                        }
-                        let q = (b * nr + a) as usize;
-                        if matches!(self.lab[q], IRIS | CIL | LENS) {
-                            self.lab[q] = CAV;
-                            carved += 1;
-                        }
-                    }
-                }
-            }
+            carved += self.paint_path(&parent, k, |l| matches!(l, IRIS | CIL | LENS), CAV);
         }
         carved
     }
@@ -475,8 +454,13 @@ impl Raster {
         let (comp, sizes) = self.components(IRIS);
         let n = self.lab.len();
         let mut painted = 0;
-        for c in 0..sizes.len() as u32 {
-            let cells: Vec<usize> = (0..n).filter(|&k| comp[k] == c).collect();
+        let mut by_comp: Vec<Vec<usize>> = vec![Vec::new(); sizes.len()];
+        for (k, &c) in comp.iter().enumerate() {
+            if c != u32::MAX {
+                by_comp[c as usize].push(k);
+            }
+        }
+        for cells in by_comp {
             let anchored = cells.iter().any(|&k| {
                 self.neighbours(k)
                     .any(|q| matches!(self.lab[q], CIL | WALL))
@@ -510,31 +494,39 @@ impl Raster {
                     }
                 }
             }
-            let Some(mut k) = hit else { continue };
-            let mut path = Vec::new();
-            while parent[k] != usize::MAX {
-                path.push(k);
-                k = parent[k];
-            }
-            let (nr, nz) = (self.nr as isize, self.nz as isize);
-            for &k in &path {
-                let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
-                for dj in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
-                    for di in -CHANNEL_HALF_WIDTH..=CHANNEL_HALF_WIDTH {
-                        let (a, b) = (i + di, j + dj);
-                        if a < 0 || b < 0 || a >= nr || b >= nz {
-                            continue;
-                        }
-                        let q = (b * nr + a) as usize;
-                        if self.lab[q] == CAV {
-                            self.lab[q] = IRIS;
-                            painted += 1;
-                        }
+            let Some(k) = hit else { continue };
+            painted += self.paint_path(&parent, k, |l| l == CAV, IRIS);
+        }
+        painted
+    }
+
+    /// Relabels `to` the cells with a label `from` accepts within `CHANNEL_HALF_WIDTH` (a square
+    /// `2 CHANNEL_HALF_WIDTH + 1` cells wide) of the path that `parent` links back from `end`
+    /// to a cell without a parent (which is not itself on the path). Returns the cells changed.
+    fn paint_path(
+        &mut self,
+        parent: &[usize],
+        end: usize,
+        from: impl Fn(u8) -> bool,
+        to: u8,
+    ) -> usize {
+        let (nr, nz) = (self.nr as isize, self.nz as isize);
+        let mut changed = 0;
+        let mut k = end;
+        while parent[k] != usize::MAX {
+            let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
+            for b in (j - CHANNEL_HALF_WIDTH).max(0)..=(j + CHANNEL_HALF_WIDTH).min(nz - 1) {
+                for a in (i - CHANNEL_HALF_WIDTH).max(0)..=(i + CHANNEL_HALF_WIDTH).min(nr - 1) {
+                    let q = (b * nr + a) as usize;
+                    if from(self.lab[q]) {
+                        self.lab[q] = to;
+                        changed += 1;
                     }
                 }
             }
+            k = parent[k];
         }
-        painted
+        changed
     }
 
     /// Per cell: `(a lens cell within d cells, an iris or ciliary cell within d cells)`, by a

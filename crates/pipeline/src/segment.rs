@@ -485,12 +485,17 @@ pub enum Event<'a> {
 /// body).
 fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
     let n = structures.len();
-    let contained: Vec<bool> = (0..n)
-        .map(|i| structures.iter().any(|s| s.contains.contains(&i)))
-        .collect();
+    let contained = contained_flags(structures);
     (0..n)
         .filter(|&i| contained[i])
         .chain((0..n).filter(|&i| !contained[i]))
+        .collect()
+}
+
+/// Per plan index: whether another structure contains it.
+fn contained_flags(structures: &[StructurePlan]) -> Vec<bool> {
+    (0..structures.len())
+        .map(|i| structures.iter().any(|s| s.contains.contains(&i)))
         .collect()
 }
 
@@ -600,9 +605,7 @@ pub fn run(
             last_pyramid.insert(k, i);
         }
     }
-    let contained: Vec<bool> = (0..plan.structures.len())
-        .map(|i| plan.structures.iter().any(|s| s.contains.contains(&i)))
-        .collect();
+    let contained = contained_flags(&plan.structures);
     // The level sets of contained structures, cropped to where they are near or inside.
     let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
     let total = plan.structures.len();

@@ -672,20 +672,13 @@ fn bench_model_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Re
             ds.len()
         );
     }
-    let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
-    println!(
-        "\nmedian time per phantom (generate + segment + build): {:.2} s",
-        median(&mut secs)
-    );
-    if let Some(path) = json {
-        let v: Vec<_> = rows
-            .iter()
-            .map(|(seed, style, s, m)| serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s, "model_accuracy": m}))
-            .collect();
-        std::fs::write(&path, serde_json::to_string_pretty(&v)?)
-            .with_context(|| path.display().to_string())?;
-    }
-    Ok(())
+    phantom_rows_end(
+        &rows,
+        "generate + segment + build",
+        "model_accuracy",
+        |m| serde_json::json!(m),
+        json,
+    )
 }
 
 fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
@@ -724,15 +717,38 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
             median(&mut hd)
         );
     }
+    phantom_rows_end(
+        &rows,
+        "generate + segment all structures",
+        "structures",
+        |acc| serde_json::json!(acc),
+        json,
+    )
+}
+
+/// The end of a many-phantom benchmark: the median time per phantom, and the rows
+/// `(seed, style, seconds, result)` as JSON under `key` when asked.
+fn phantom_rows_end<T>(
+    rows: &[(u64, Style, f64, T)],
+    what: &str,
+    key: &str,
+    to_json: impl Fn(&T) -> serde_json::Value,
+    json: Option<PathBuf>,
+) -> Result<()> {
     let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
     println!(
-        "\nmedian time per phantom (generate + segment all structures): {:.2} s",
+        "\nmedian time per phantom ({what}): {:.2} s",
         median(&mut secs)
     );
     if let Some(path) = json {
         let v: Vec<_> = rows
             .iter()
-            .map(|(seed, style, s, acc)| serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s, "structures": acc}))
+            .map(|(seed, style, s, r)| {
+                let mut row =
+                    serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s});
+                row[key] = to_json(r);
+                row
+            })
             .collect();
         std::fs::write(&path, serde_json::to_string_pretty(&v)?)
             .with_context(|| path.display().to_string())?;
