@@ -48,6 +48,7 @@ enum Command {
 }
 
 fn main() -> ExitCode {
+    keep_freed_memory();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
         if n == 0 {
@@ -84,6 +85,28 @@ fn main() -> ExitCode {
         }
     }
 }
+
+/// Tells glibc's allocator to serve every allocation from its heap and to keep freed memory
+/// (up to 1 GiB at the top of the heap) for reuse, instead of giving each large block its own
+/// `mmap` and unmapping it on `free`.
+///
+/// A segmentation of a 4096² image allocates and frees dozens of 16–64 MiB grids; by default
+/// each is a fresh mapping whose every page faults and is zeroed by the kernel on first touch.
+/// That was a third of the CPU time of `eyeforge bench segment` (2.4 s of system time in a
+/// 5.4 s run; 0.4 s with this setting, for 3 % more peak memory).
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[allow(unsafe_code)]
+fn keep_freed_memory() {
+    // SAFETY: `mallopt` only sets allocator parameters; it is called first thing in `main`,
+    // before any other thread exists. A refused setting (return value 0) leaves the default.
+    unsafe {
+        libc::mallopt(libc::M_MMAP_MAX, 0);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, 1 << 30);
+    }
+}
+
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+fn keep_freed_memory() {}
 
 fn rayon_init(n: usize) -> Result<(), String> {
     eyeforge_pipeline::set_threads(n).map_err(|e| e.to_string())

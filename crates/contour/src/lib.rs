@@ -181,7 +181,26 @@ pub fn zero_contours(phi: &Grid2<f32>) -> Vec<Contour> {
             (y > 0).then_some(above.as_slice()),
             (y < rows).then_some(below.as_slice()),
         );
-        for x in 0..cols + 1 {
+        // A run of SKIP interior cells whose corners all agree is skipped at once.
+        const SKIP: usize = 32;
+        let uniform = |a: usize, b: usize| -> bool {
+            // Real columns a..b of the two rows all have one sign (a missing row is outside).
+            let v = top.is_some_and(|r| r[a]);
+            let one = |row: Option<&[bool]>| match row {
+                Some(r) => r[a..b].iter().all(|&u| u == v),
+                None => !v,
+            };
+            one(top) && one(bot)
+        };
+        let mut x = 0;
+        while x < cols + 1 {
+            if x >= 1 && x + SKIP <= cols && uniform(x - 1, x + SKIP) {
+                x += SKIP;
+                continue;
+            }
+            let cell = x;
+            x += 1;
+            let x = cell;
             // Padded corner (X, Y) is real sample (Y − 1, X − 1); the ring is outside.
             let at = |row: Option<&[bool]>, px: usize| {
                 px >= 1 && px <= cols && row.is_some_and(|r| r[px - 1])

@@ -52,24 +52,21 @@ impl Image {
     /// See [`Channel`] for the definition of each channel; 16-bit samples are divided by 257.
     pub fn channel(&self, ch: Channel) -> Grid2<f32> {
         let (rows, cols) = self.rows_cols();
-        let at = |r: usize, c: usize| r * cols + c;
         match ch {
-            Channel::Gray if self.is_grey() => {
-                Grid2::from_fn(rows, cols, |r, c| self.grey_at(at(r, c)))
-            }
-            Channel::Gray => Grid2::from_fn(rows, cols, |r, c| {
-                let [red, g, b] = self.rgb_at(at(r, c));
+            Channel::Gray if self.is_grey() => par_grid(rows, cols, |k| self.grey_at(k)),
+            Channel::Gray => par_grid(rows, cols, |k| {
+                let [red, g, b] = self.rgb_at(k);
                 (0.299 * red + 0.587 * g + 0.114 * b).clamp(0.0, 255.0)
             }),
             Channel::R | Channel::G | Channel::B if self.is_grey() => {
-                Grid2::from_fn(rows, cols, |r, c| self.grey_at(at(r, c)))
+                par_grid(rows, cols, |k| self.grey_at(k))
             }
-            Channel::R => Grid2::from_fn(rows, cols, |r, c| self.rgb_at(at(r, c))[0]),
-            Channel::G => Grid2::from_fn(rows, cols, |r, c| self.rgb_at(at(r, c))[1]),
-            Channel::B => Grid2::from_fn(rows, cols, |r, c| self.rgb_at(at(r, c))[2]),
+            Channel::R => par_grid(rows, cols, |k| self.rgb_at(k)[0]),
+            Channel::G => par_grid(rows, cols, |k| self.rgb_at(k)[1]),
+            Channel::B => par_grid(rows, cols, |k| self.rgb_at(k)[2]),
             Channel::Saturation if self.is_grey() => Grid2::new(rows, cols, 0.0),
-            Channel::Saturation => Grid2::from_fn(rows, cols, |r, c| {
-                let [red, g, b] = self.rgb_at(at(r, c));
+            Channel::Saturation => par_grid(rows, cols, |k| {
+                let [red, g, b] = self.rgb_at(k);
                 let max = red.max(g).max(b);
                 let min = red.min(g).min(b);
                 if max > 0.0 {
@@ -80,30 +77,30 @@ impl Image {
             }),
             Channel::BackgroundDistance => {
                 let bg = self.background_colour();
-                Grid2::from_fn(rows, cols, |r, c| {
-                    let p = self.rgb_at(at(r, c));
+                par_grid(rows, cols, |k| {
+                    let p = self.rgb_at(k);
                     let d2: f32 = (0..3).map(|i| (p[i] - bg[i]) * (p[i] - bg[i])).sum();
                     d2.sqrt().clamp(0.0, 255.0)
                 })
             }
             Channel::LabL | Channel::LabA | Channel::LabB => {
-                let k = match ch {
+                let which = match ch {
                     Channel::LabL => 0,
                     Channel::LabA => 1,
                     _ => 2,
                 };
                 let grey = self.is_grey();
-                Grid2::from_fn(rows, cols, |r, c| {
+                par_grid(rows, cols, |k| {
                     let p = if grey {
-                        [self.grey_at(at(r, c)); 3]
+                        [self.grey_at(k); 3]
                     } else {
-                        self.rgb_at(at(r, c))
+                        self.rgb_at(k)
                     };
                     let lab = srgb_to_lab(p);
-                    if k == 0 {
+                    if which == 0 {
                         lab[0] * 2.55
                     } else {
-                        lab[k] + 128.0
+                        lab[which] + 128.0
                     }
                 })
             }
@@ -176,6 +173,17 @@ fn median(v: &mut [f32]) -> f32 {
     }
     let mid = v.len() / 2;
     *v.select_nth_unstable_by(mid, f32::total_cmp).1
+}
+
+/// A `rows × cols` grid whose row-major pixel `k` is `f(k)`, computed by all cores.
+fn par_grid(rows: usize, cols: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> Grid2<f32> {
+    use rayon::prelude::*;
+    let v: Vec<f32> = (0..rows * cols)
+        .into_par_iter()
+        .with_min_len(1 << 14)
+        .map(f)
+        .collect();
+    Grid2::from_vec(rows, cols, v).expect("one value per pixel")
 }
 
 #[cfg(test)]

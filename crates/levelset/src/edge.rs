@@ -95,9 +95,13 @@ pub fn gaussian_smooth(image: &Grid2<f32>, sigma: f32, padding: Padding) -> Grid
                     let i = k as isize - r as isize;
                     *b = pad_index(i, cols, padding).map_or(0.0, |i| src[i]);
                 }
-                for (c, o) in out.iter_mut().enumerate() {
-                    let win = &buf[c..c + taps.len()];
-                    *o = win.iter().zip(&taps).map(|(a, w)| a * w).sum();
+                // Tap by tap across the row (vectorizes along the columns); each output still
+                // sums its products in tap order.
+                out.fill(0.0);
+                for (k, &w) in taps.iter().enumerate() {
+                    for (o, &b) in out.iter_mut().zip(&buf[k..k + cols]) {
+                        *o += w * b;
+                    }
                 }
             },
         );
@@ -217,17 +221,37 @@ pub fn edge_indicator(image: &Grid2<f32>, sigma: f32, padding: Padding) -> EdgeM
 pub(crate) fn box_half(image: &Grid2<f32>) -> Grid2<f32> {
     let (rows, cols) = image.shape();
     let (hr, hc) = (rows.div_ceil(2), cols.div_ceil(2));
-    Grid2::from_fn(hr, hc, |r, c| {
-        let mut sum = 0.0f32;
-        let mut n = 0.0f32;
-        for rr in 2 * r..(2 * r + 2).min(rows) {
-            for cc in 2 * c..(2 * c + 2).min(cols) {
-                sum += image[(rr, cc)];
-                n += 1.0;
+    let mut out = Grid2::new(hr, hc, 0.0f32);
+    if hr == 0 || hc == 0 {
+        return out;
+    }
+    // Output rows in parallel; each sum adds its pixels row by row, left to right.
+    out.as_mut_slice()
+        .par_chunks_mut(hc)
+        .enumerate()
+        .for_each(|(r, o)| {
+            let a = image.row(2 * r);
+            let b = (2 * r + 1 < rows).then(|| image.row(2 * r + 1));
+            for (c, o) in o.iter_mut().enumerate() {
+                let c1 = (2 * c + 1 < cols).then_some(2 * c + 1);
+                let mut sum = a[2 * c];
+                let mut n = 1.0f32;
+                if let Some(c1) = c1 {
+                    sum += a[c1];
+                    n += 1.0;
+                }
+                if let Some(b) = b {
+                    sum += b[2 * c];
+                    n += 1.0;
+                    if let Some(c1) = c1 {
+                        sum += b[c1];
+                        n += 1.0;
+                    }
+                }
+                *o = sum / n;
             }
-        }
-        sum / n
-    })
+        });
+    out
 }
 
 /// Smallest side a coarse pyramid level may have; coarser levels are not built.
@@ -249,16 +273,17 @@ impl EdgePyramid {
     /// `coarse_levels + 1`.
     pub fn new(image: &Grid2<f32>, sigma: f32, coarse_levels: usize, padding: Padding) -> Self {
         let mut levels = vec![edge_indicator(image, sigma, padding)];
-        let mut img = image.clone();
+        let mut img: Option<Grid2<f32>> = None;
         let mut s = sigma;
         for _ in 0..coarse_levels {
-            let (r, c) = img.shape();
+            let src = img.as_ref().unwrap_or(image);
+            let (r, c) = src.shape();
             if r.div_ceil(2) < MIN_LEVEL_SIDE || c.div_ceil(2) < MIN_LEVEL_SIDE {
                 break;
             }
-            img = box_half(&img);
+            let img = img.insert(box_half(src));
             s *= 0.5;
-            levels.push(edge_indicator(&img, s, padding));
+            levels.push(edge_indicator(img, s, padding));
         }
         Self { levels }
     }
@@ -325,6 +350,56 @@ mod tests {
         }
         let z = gaussian_smooth(&img, 2.0, Padding::Zero);
         assert!(z[(0, 0)] < 4.0);
+    }
+
+    /// The definitions the fast code must match bit for bit: each 2×2 block averaged in row
+    /// order; each smoothed sample summed tap by tap, horizontal pass first.
+    #[test]
+    fn box_half_and_smoothing_equal_their_definitions() {
+        for (rows, cols) in [(1, 1), (1, 6), (5, 1), (7, 9), (16, 33)] {
+            let img = Grid2::from_fn(rows, cols, |r, c| {
+                ((r * 53 + c * 29) % 23) as f32 * 3.1 - 9.0
+            });
+            let half = box_half(&img);
+            assert_eq!(half.shape(), (rows.div_ceil(2), cols.div_ceil(2)));
+            for r in 0..half.shape().0 {
+                for c in 0..half.shape().1 {
+                    let (mut sum, mut n) = (0.0f32, 0.0f32);
+                    for rr in 2 * r..(2 * r + 2).min(rows) {
+                        for cc in 2 * c..(2 * c + 2).min(cols) {
+                            sum += img[(rr, cc)];
+                            n += 1.0;
+                        }
+                    }
+                    assert_eq!(half[(r, c)].to_bits(), (sum / n).to_bits(), "{rows}×{cols}");
+                }
+            }
+            for pad in [Padding::Zero, Padding::Replicate, Padding::Reflect] {
+                let taps = gaussian_taps(1.3, rows.max(cols) + 1);
+                let rad = (taps.len() / 2) as isize;
+                let at = |r: usize, c: isize| pad_index(c, cols, pad).map_or(0.0, |c| img[(r, c)]);
+                let h = Grid2::from_fn(rows, cols, |r, c| {
+                    let mut s = 0.0f32;
+                    for (k, w) in taps.iter().enumerate() {
+                        s += w * at(r, c as isize + k as isize - rad);
+                    }
+                    s
+                });
+                let want = Grid2::from_fn(rows, cols, |r, c| {
+                    let mut s = 0.0f32;
+                    for (k, w) in taps.iter().enumerate() {
+                        if let Some(i) = pad_index(r as isize + k as isize - rad, rows, pad) {
+                            s += w * h[(i, c)];
+                        }
+                    }
+                    s
+                });
+                let got = gaussian_smooth(&img, 1.3, pad);
+                for (a, b) in got.as_slice().iter().zip(want.as_slice()) {
+                    assert_eq!(a.to_bits(), b.to_bits(), "{rows}×{cols} {pad:?}");
+                }
+            }
+        }
     }
 
     #[test]

@@ -294,13 +294,15 @@ pub fn evolve(
         let mut lv = Level::new(edge, &mask, coeffs_k, c0, p.narrow_band);
         let (stop, iters) = lv.run(k, cap, p, &init_k, &mut warnings, observer);
         total += iters;
+        // The level's area sums are current (kept per tile as the front moves).
+        let sums = lv.measure();
         let phi = lv.into_phi();
         let terminal = matches!(
             stop,
             StopReason::Cancelled | StopReason::AreaLimit | StopReason::Vanished
         );
         if k == 0 {
-            outcome = Some((phi, stop));
+            outcome = Some((phi, stop, Some(sums)));
             break;
         }
         let finer = if terminal { 0 } else { k - 1 };
@@ -308,24 +310,28 @@ pub fn evolve(
         mask = upsample_sign(&phi, shape, k - finer);
         if terminal {
             let phi = step(&mask, c0);
-            outcome = Some((phi, stop));
+            outcome = Some((phi, stop, None));
             break;
         }
     }
-    let (phi, stop) = outcome.expect("level 0 is always evolved or an earlier level stops");
-    // One pass for both sums (integers: independent of the thread count).
-    let (neg, frac): (u64, u64) = phi
-        .as_slice()
-        .par_iter()
-        .map(|&v| {
-            (
-                u64::from(v < 0.0),
-                ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64,
-            )
-        })
-        .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
-    let area_px = neg as f64;
-    let area_subpx = frac as f64 / SUBPIXEL_ONE as f64;
+    let (phi, stop, sums) = outcome.expect("level 0 is always evolved or an earlier level stops");
+    let (area_px, area_subpx) = match sums {
+        Some(m) => (m.area as f64, m.subpixel),
+        None => {
+            // One pass for both sums (integers: independent of the thread count).
+            let (neg, frac): (u64, u64) = phi
+                .as_slice()
+                .par_iter()
+                .map(|&v| {
+                    (
+                        u64::from(v < 0.0),
+                        ((0.5 - v).clamp(0.0, 1.0) * SUBPIXEL_ONE as f32) as u64,
+                    )
+                })
+                .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+            (neg as f64, frac as f64 / SUBPIXEL_ONE as f64)
+        }
+    };
     Ok(Evolution {
         phi,
         iterations: total,
@@ -339,30 +345,14 @@ pub fn evolve(
 /// The c0-step φ of Li et al. 2010, Eq. (32): −c0 inside, +c0 outside.
 pub fn step(inside: &Grid2<bool>, c0: f32) -> Grid2<f32> {
     let (rows, cols) = inside.shape();
-    let mut out = Grid2::new(rows, cols, c0);
-    // Rows in parallel: at 4096² this is 64 MB of fresh pages, written by both cores.
-    out.as_mut_slice()
-        .par_chunks_mut(cols.max(1) * 64)
-        .zip(inside.as_slice().par_chunks(cols.max(1) * 64))
-        .for_each(|(o, m)| {
-            for (o, &v) in o.iter_mut().zip(m) {
-                if v {
-                    *o = -c0;
-                }
-            }
-        });
-    out
-}
-
-/// A copy of `g` made by both cores (fresh pages are faulted in parallel).
-fn par_clone(g: &Grid2<f32>) -> Grid2<f32> {
-    let (rows, cols) = g.shape();
-    let mut out = Grid2::new(rows, cols, 0.0f32);
-    out.as_mut_slice()
-        .par_chunks_mut(cols.max(1) * 64)
-        .zip(g.as_slice().par_chunks(cols.max(1) * 64))
-        .for_each(|(o, i)| o.copy_from_slice(i));
-    out
+    // Written once, by both cores (at 4096² this is 64 MB).
+    let v: Vec<f32> = inside
+        .as_slice()
+        .par_iter()
+        .with_min_len(1 << 14)
+        .map(|&v| if v { -c0 } else { c0 })
+        .collect();
+    Grid2::from_vec(rows, cols, v).expect("one value per mask pixel")
 }
 
 /// `init` at pyramid level `k`: a coarse pixel is inside when at least half of the
@@ -378,42 +368,40 @@ fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<b
     // the remainder; counted row by row in parallel.
     let span =
         |i: usize, n: usize, cn: usize| (i * f, if i + 1 == cn { n } else { ((i + 1) * f).min(n) });
-    let sums: Vec<(Vec<u32>, Vec<u32>)> = (0..cr)
-        .into_par_iter()
-        .map(|i| {
-            let (r0, r1) = span(i, rows, cr);
-            let mut cnt = vec![0u32; cc];
-            let mut ar = vec![0u32; cc];
-            for r in r0..r1 {
-                let row = init.row(r);
-                for (j, (cn, a)) in cnt.iter_mut().zip(ar.iter_mut()).enumerate() {
-                    let (c0, c1) = span(j, cols, cc);
-                    *cn += row[c0..c1].iter().filter(|&&v| v).count() as u32;
-                    *a += (c1 - c0) as u32;
+    // Per coarse row: the inside pixels of each fine column over the rows it covers, summed
+    // over each coarse cell's columns; a cell is inside when the rule `inside(count, area)` says.
+    let classify = |inside: &(dyn Fn(u32, u32) -> bool + Sync)| {
+        let mut out = Grid2::new(cr, cc, false);
+        let any = out
+            .as_mut_slice()
+            .par_chunks_mut(cc)
+            .enumerate()
+            .map_init(Vec::new, |col: &mut Vec<u32>, (i, o)| {
+                let (r0, r1) = span(i, rows, cr);
+                col.clear();
+                col.resize(cols, 0);
+                for r in r0..r1 {
+                    for (s, &v) in col.iter_mut().zip(init.row(r)) {
+                        *s += u32::from(v);
+                    }
                 }
-            }
-            (cnt, ar)
-        })
-        .collect();
-    let count = Grid2::from_vec(
-        cr,
-        cc,
-        sums.iter().flat_map(|s| s.0.iter().copied()).collect(),
-    )
-    .expect("cr × cc counts");
-    let area = Grid2::from_vec(
-        cr,
-        cc,
-        sums.iter().flat_map(|s| s.1.iter().copied()).collect(),
-    )
-    .expect("cr × cc areas");
-    let major = Grid2::from_fn(cr, cc, |i, j| {
-        2 * count[(i, j)] >= area[(i, j)] && count[(i, j)] > 0
-    });
-    if major.as_slice().iter().any(|&v| v) {
+                let mut any = false;
+                for (j, o) in o.iter_mut().enumerate() {
+                    let (c0, c1) = span(j, cols, cc);
+                    let count: u32 = col[c0..c1].iter().sum();
+                    *o = inside(count, ((r1 - r0) * (c1 - c0)) as u32);
+                    any |= *o;
+                }
+                any
+            })
+            .reduce(|| false, |a, b| a | b);
+        (out, any)
+    };
+    let (major, any) = classify(&|count, area| 2 * count >= area && count > 0);
+    if any {
         major
     } else {
-        count.map(|&n| n > 0)
+        classify(&|count, _| count > 0).0
     }
 }
 
@@ -459,6 +447,10 @@ struct Band {
     tcols: usize,
     /// Tiles updated in the current iteration: the front tiles dilated by one tile.
     active: Vec<bool>,
+    /// The indices of the `active` tiles.
+    active_list: Vec<u32>,
+    /// The tiles active in the previous iteration.
+    prev_list: Vec<u32>,
     /// Iteration at which each tile was last active (−∞ as `i64::MIN / 2`).
     last_active: Vec<i64>,
     /// Pixels with φ < 0 per tile.
@@ -467,6 +459,32 @@ struct Band {
     boundary: Vec<u32>,
     /// Fixed-point sub-pixel area per tile.
     frac: Vec<u64>,
+}
+
+impl Band {
+    /// The new active set: the tiles of `front` dilated by one tile (3 × 3). The current active
+    /// set becomes the previous one.
+    fn set_active_around(&mut self, front: &[u32]) {
+        for &t in &self.active_list {
+            self.active[t as usize] = false;
+        }
+        let mut list = std::mem::take(&mut self.prev_list);
+        list.clear();
+        let (trows, tcols) = (self.trows, self.tcols);
+        for &t in front {
+            let (ti, tj) = (t as usize / tcols, t as usize % tcols);
+            for a in ti.saturating_sub(1)..(ti + 2).min(trows) {
+                for b in tj.saturating_sub(1)..(tj + 2).min(tcols) {
+                    let u = a * tcols + b;
+                    if !self.active[u] {
+                        self.active[u] = true;
+                        list.push(u as u32);
+                    }
+                }
+            }
+        }
+        self.prev_list = std::mem::replace(&mut self.active_list, list);
+    }
 }
 
 struct Level<'a> {
@@ -568,8 +586,9 @@ impl<'a> Level<'a> {
         c0: f32,
         narrow_band: bool,
     ) -> Self {
+        // Both buffers straight from the mask (cheaper than copying the first).
         let cur = step(mask, c0);
-        let next = par_clone(&cur);
+        let next = step(mask, c0);
         let (rows, cols) = cur.shape();
         let band = narrow_band.then(|| {
             let trows = rows.div_ceil(BAND_TILE_ROWS);
@@ -579,6 +598,8 @@ impl<'a> Level<'a> {
                 trows,
                 tcols,
                 active: vec![false; n],
+                active_list: Vec::new(),
+                prev_list: Vec::new(),
                 last_active: vec![i64::MIN / 2; n],
                 neg: vec![0; n],
                 boundary: vec![0; n],
@@ -597,47 +618,108 @@ impl<'a> Level<'a> {
             grad_from_g,
         };
         if let Some(band) = lv.band.as_mut() {
-            let all = vec![true; band.active.len()];
-            let front = Self::refresh_stats(&lv.cur, band, &all, lv.coeffs.eps, c0);
-            band.active = dilate(&front, band.trows, band.tcols);
+            let front = Self::initial_stats(mask, &lv.cur, band, lv.coeffs.eps, c0);
+            band.set_active_around(&front);
         }
         lv
     }
 
-    /// Recomputes the statistics of the tiles selected by `which`; returns the front flags
-    /// (false for tiles not recomputed: their pixels did not change, and a new sign change next
-    /// to them is seen by the recomputed neighbour).
-    fn refresh_stats(
+    /// The statistics of every tile of the step φ = ±c0 made from `mask` ([`step`]); returns
+    /// the front tiles. A tile whose mask is uniform over the tile and its one-pixel rim gets
+    /// them without reading φ (what [`tile_stats`] would find there: no boundary, no front, and
+    /// every pixel's sub-pixel share of ∓c0); the others are scanned.
+    fn initial_stats(
+        mask: &Grid2<bool>,
         phi: &Grid2<f32>,
         band: &mut Band,
-        which: &[bool],
         eps: f32,
         c0: f32,
-    ) -> Vec<bool> {
+    ) -> Vec<u32> {
         let (rows, cols) = phi.shape();
         let tcols = band.tcols;
-        let stats: Vec<Vec<Option<TileStats>>> = (0..band.trows)
+        let one = SUBPIXEL_ONE as f32;
+        let share = |v: f32| ((0.5 - v).clamp(0.0, 1.0) * one) as u32 as u64;
+        let (in_share, out_share) = (share(-c0), share(c0));
+        let stats: Vec<Vec<TileStats>> = (0..band.trows)
             .into_par_iter()
             .map(|ti| {
                 let r0 = ti * BAND_TILE_ROWS;
                 let r1 = (r0 + BAND_TILE_ROWS).min(rows);
                 (0..tcols)
                     .map(|tj| {
-                        which[ti * tcols + tj].then(|| {
-                            let c0_ = tj * BAND_TILE_COLS;
-                            tile_stats(phi, r0, r1, c0_, (c0_ + BAND_TILE_COLS).min(cols), eps, c0)
-                        })
+                        let c0_ = tj * BAND_TILE_COLS;
+                        let c1 = (c0_ + BAND_TILE_COLS).min(cols);
+                        let first = mask[(r0, c0_)];
+                        let uniform = (r0.saturating_sub(1)..(r1 + 1).min(rows)).all(|r| {
+                            mask.row(r)[c0_.saturating_sub(1)..(c1 + 1).min(cols)]
+                                .iter()
+                                .all(|&v| v == first)
+                        });
+                        if uniform {
+                            let n = ((r1 - r0) * (c1 - c0_)) as u64;
+                            TileStats {
+                                neg: if first { n as u32 } else { 0 },
+                                boundary: 0,
+                                front: false,
+                                frac: n * if first { in_share } else { out_share },
+                            }
+                        } else {
+                            tile_stats(phi, r0, r1, c0_, c1, eps, c0)
+                        }
                     })
                     .collect()
             })
             .collect();
-        let mut front = vec![false; band.active.len()];
+        let mut front = Vec::new();
         for (t, s) in stats.into_iter().flatten().enumerate() {
-            if let Some(s) = s {
-                band.neg[t] = s.neg;
-                band.boundary[t] = s.boundary;
-                band.frac[t] = s.frac;
-                front[t] = s.front;
+            band.neg[t] = s.neg;
+            band.boundary[t] = s.boundary;
+            band.frac[t] = s.frac;
+            if s.front {
+                front.push(t as u32);
+            }
+        }
+        front
+    }
+
+    /// Recomputes the statistics of the tiles listed in `which`; returns those of them that are
+    /// front tiles (a tile not recomputed did not change, and a new sign change next to it is
+    /// seen by the recomputed neighbour).
+    fn refresh_stats(
+        phi: &Grid2<f32>,
+        band: &mut Band,
+        which: &[u32],
+        eps: f32,
+        c0: f32,
+    ) -> Vec<u32> {
+        let (rows, cols) = phi.shape();
+        let tcols = band.tcols;
+        let stats: Vec<TileStats> = which
+            .par_iter()
+            .with_min_len(16)
+            .map(|&t| {
+                let (ti, tj) = (t as usize / tcols, t as usize % tcols);
+                let r0 = ti * BAND_TILE_ROWS;
+                let c0_ = tj * BAND_TILE_COLS;
+                tile_stats(
+                    phi,
+                    r0,
+                    (r0 + BAND_TILE_ROWS).min(rows),
+                    c0_,
+                    (c0_ + BAND_TILE_COLS).min(cols),
+                    eps,
+                    c0,
+                )
+            })
+            .collect();
+        let mut front = Vec::new();
+        for (&t, s) in which.iter().zip(stats) {
+            let i = t as usize;
+            band.neg[i] = s.neg;
+            band.boundary[i] = s.boundary;
+            band.frac[i] = s.frac;
+            if s.front {
+                front.push(t);
             }
         }
         front
@@ -723,19 +805,20 @@ impl<'a> Level<'a> {
                         }
                     });
                 std::mem::swap(&mut self.cur, &mut self.next);
-                let changed: Vec<bool> = band
-                    .active
-                    .iter()
-                    .zip(&band.last_active)
-                    .map(|(&a, &l)| a || it - l == 1)
-                    .collect();
-                for (l, &a) in band.last_active.iter_mut().zip(&band.active) {
-                    if a {
-                        *l = it;
-                    }
+                // Changed this iteration: the tiles updated and those clamped on leaving the
+                // band (active in the previous iteration, not now).
+                let mut changed = band.active_list.clone();
+                changed.extend(
+                    band.prev_list
+                        .iter()
+                        .copied()
+                        .filter(|&t| !band.active[t as usize]),
+                );
+                for &t in &band.active_list {
+                    band.last_active[t as usize] = it;
                 }
                 let front = Self::refresh_stats(&self.cur, band, &changed, co.eps, c0);
-                band.active = dilate(&front, band.trows, band.tcols);
+                band.set_active_around(&front);
             }
         }
         self.iter += 1;
@@ -899,24 +982,74 @@ impl<'a> Evolver<'a> {
         let (rows, cols) = self.level.cur.shape();
         match &self.level.band {
             None => rows * cols,
-            Some(b) => b.active.iter().filter(|&&a| a).count() * BAND_TILE_ROWS * BAND_TILE_COLS,
+            Some(b) => b.active_list.len() * BAND_TILE_ROWS * BAND_TILE_COLS,
         }
     }
 }
 
-/// Tiles within one tile (8-neighbourhood) of a set tile.
-fn dilate(front: &[bool], trows: usize, tcols: usize) -> Vec<bool> {
-    let mut out = vec![false; front.len()];
-    for ti in 0..trows {
-        for tj in 0..tcols {
-            if front[ti * tcols + tj] {
-                for a in ti.saturating_sub(1)..(ti + 2).min(trows) {
-                    for b in tj.saturating_sub(1)..(tj + 2).min(tcols) {
-                        out[a * tcols + b] = true;
-                    }
-                }
-            }
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shortcut for uniform tiles gives what scanning every tile of the step φ gives.
+    #[test]
+    fn initial_stats_equal_a_full_scan() {
+        for (rows, cols, c0) in [(3, 5, 2.0f32), (17, 35, 2.0), (40, 50, 0.3), (64, 33, 1.0)] {
+            let mask = Grid2::from_fn(rows, cols, |r, c| {
+                let (y, x) = (r as f64 - rows as f64 / 2.0, c as f64 - cols as f64 / 3.0);
+                x * x + 1.7 * y * y < (rows * cols) as f64 / 9.0 || (r * 7 + c * 3) % 41 == 0
+            });
+            let phi = step(&mask, c0);
+            let (trows, tcols) = (rows.div_ceil(BAND_TILE_ROWS), cols.div_ceil(BAND_TILE_COLS));
+            let n = trows * tcols;
+            let band = || Band {
+                trows,
+                tcols,
+                active: vec![false; n],
+                active_list: Vec::new(),
+                prev_list: Vec::new(),
+                last_active: vec![0; n],
+                neg: vec![7; n],
+                boundary: vec![7; n],
+                frac: vec![7; n],
+            };
+            let (mut a, mut b) = (band(), band());
+            let fa = Level::initial_stats(&mask, &phi, &mut a, 0.5, c0);
+            let all: Vec<u32> = (0..n as u32).collect();
+            let fb = Level::refresh_stats(&phi, &mut b, &all, 0.5, c0);
+            assert_eq!(fa, fb, "{rows}×{cols}");
+            assert_eq!(a.neg, b.neg);
+            assert_eq!(a.boundary, b.boundary);
+            assert_eq!(a.frac, b.frac);
+            assert!(!fa.is_empty());
         }
     }
-    out
+
+    /// The active set is the 3 × 3 dilation of the front tiles, and the previous one is kept.
+    #[test]
+    fn active_set_is_the_dilated_front() {
+        let (trows, tcols) = (5, 7);
+        let n = trows * tcols;
+        let mut b = Band {
+            trows,
+            tcols,
+            active: vec![false; n],
+            active_list: Vec::new(),
+            prev_list: Vec::new(),
+            last_active: vec![0; n],
+            neg: vec![0; n],
+            boundary: vec![0; n],
+            frac: vec![0; n],
+        };
+        b.set_active_around(&[0, 8]);
+        let mut got = b.active_list.clone();
+        got.sort_unstable();
+        assert_eq!(got, vec![0, 1, 2, 7, 8, 9, 14, 15, 16]);
+        b.set_active_around(&[34]);
+        assert_eq!(b.prev_list.len(), 9);
+        let mut got = b.active_list.clone();
+        got.sort_unstable();
+        assert_eq!(got, vec![26, 27, 33, 34]);
+        assert_eq!(b.active.iter().filter(|&&v| v).count(), 4);
+    }
 }
