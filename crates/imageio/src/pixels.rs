@@ -53,20 +53,15 @@ impl Image {
     pub fn channel(&self, ch: Channel) -> Grid2<f32> {
         let (rows, cols) = self.rows_cols();
         match ch {
-            Channel::Gray if self.is_grey() => par_grid(rows, cols, |k| self.grey_at(k)),
-            Channel::Gray => par_grid(rows, cols, |k| {
-                let [red, g, b] = self.rgb_at(k);
-                (0.299 * red + 0.587 * g + 0.114 * b).clamp(0.0, 255.0)
-            }),
-            Channel::R | Channel::G | Channel::B if self.is_grey() => {
-                par_grid(rows, cols, |k| self.grey_at(k))
-            }
-            Channel::R => par_grid(rows, cols, |k| self.rgb_at(k)[0]),
-            Channel::G => par_grid(rows, cols, |k| self.rgb_at(k)[1]),
-            Channel::B => par_grid(rows, cols, |k| self.rgb_at(k)[2]),
+            Channel::Gray if self.is_grey() => self.par_pixels(|p| p[0]),
+            Channel::Gray => self
+                .par_pixels(|[red, g, b]| (0.299 * red + 0.587 * g + 0.114 * b).clamp(0.0, 255.0)),
+            Channel::R | Channel::G | Channel::B if self.is_grey() => self.par_pixels(|p| p[0]),
+            Channel::R => self.par_pixels(|p| p[0]),
+            Channel::G => self.par_pixels(|p| p[1]),
+            Channel::B => self.par_pixels(|p| p[2]),
             Channel::Saturation if self.is_grey() => Grid2::new(rows, cols, 0.0),
-            Channel::Saturation => par_grid(rows, cols, |k| {
-                let [red, g, b] = self.rgb_at(k);
+            Channel::Saturation => self.par_pixels(|[red, g, b]| {
                 let max = red.max(g).max(b);
                 let min = red.min(g).min(b);
                 if max > 0.0 {
@@ -77,8 +72,7 @@ impl Image {
             }),
             Channel::BackgroundDistance => {
                 let bg = self.background_colour();
-                par_grid(rows, cols, |k| {
-                    let p = self.rgb_at(k);
+                self.par_pixels(|p| {
                     let d2: f32 = (0..3).map(|i| (p[i] - bg[i]) * (p[i] - bg[i])).sum();
                     d2.sqrt().clamp(0.0, 255.0)
                 })
@@ -89,13 +83,7 @@ impl Image {
                     Channel::LabA => 1,
                     _ => 2,
                 };
-                let grey = self.is_grey();
-                par_grid(rows, cols, |k| {
-                    let p = if grey {
-                        [self.grey_at(k); 3]
-                    } else {
-                        self.rgb_at(k)
-                    };
+                self.par_pixels(|p| {
                     let lab = srgb_to_lab(p);
                     if which == 0 {
                         lab[0] * 2.55
@@ -105,6 +93,53 @@ impl Image {
                 })
             }
         }
+    }
+
+    /// The grid of `f([r, g, b])` over the pixels (grey pixels as `[g, g, g]`), in 0..=255
+    /// units, computed by all cores with the sample format matched once.
+    fn par_pixels(&self, f: impl Fn([f32; 3]) -> f32 + Sync + Send) -> Grid2<f32> {
+        use rayon::prelude::*;
+        let (rows, cols) = self.rows_cols();
+        let n = rows * cols;
+        const MIN: usize = 1 << 14;
+        let v: Vec<f32> = match &self.pixels {
+            Pixels::Gray8(v) if v.len() == n => v
+                .par_iter()
+                .with_min_len(MIN)
+                .map(|&g| {
+                    let g = f32::from(g);
+                    f([g, g, g])
+                })
+                .collect(),
+            Pixels::Gray16(v) if v.len() == n => v
+                .par_iter()
+                .with_min_len(MIN)
+                .map(|&g| {
+                    let g = f32::from(g) / 257.0;
+                    f([g, g, g])
+                })
+                .collect(),
+            Pixels::Rgb8(v) if v.len() == 3 * n => v
+                .par_chunks_exact(3)
+                .with_min_len(MIN)
+                .map(|p| f([f32::from(p[0]), f32::from(p[1]), f32::from(p[2])]))
+                .collect(),
+            Pixels::Rgb16(v) if v.len() == 3 * n => v
+                .par_chunks_exact(3)
+                .with_min_len(MIN)
+                .map(|p| {
+                    f([
+                        f32::from(p[0]) / 257.0,
+                        f32::from(p[1]) / 257.0,
+                        f32::from(p[2]) / 257.0,
+                    ])
+                })
+                .collect(),
+            // A sample buffer of the wrong length (not made by the loader): pixel by pixel,
+            // missing samples reading as 0.
+            _ => (0..n).map(|k| f(self.rgb_at(k))).collect(),
+        };
+        Grid2::from_vec(rows, cols, v).expect("one value per pixel")
     }
 
     /// A robust estimate of the background (slide) colour, `[r, g, b]` in 0..=255 units.
@@ -173,17 +208,6 @@ fn median(v: &mut [f32]) -> f32 {
     }
     let mid = v.len() / 2;
     *v.select_nth_unstable_by(mid, f32::total_cmp).1
-}
-
-/// A `rows × cols` grid whose row-major pixel `k` is `f(k)`, computed by all cores.
-fn par_grid(rows: usize, cols: usize, f: impl Fn(usize) -> f32 + Sync + Send) -> Grid2<f32> {
-    use rayon::prelude::*;
-    let v: Vec<f32> = (0..rows * cols)
-        .into_par_iter()
-        .with_min_len(1 << 14)
-        .map(f)
-        .collect();
-    Grid2::from_vec(rows, cols, v).expect("one value per pixel")
 }
 
 #[cfg(test)]

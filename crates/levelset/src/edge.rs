@@ -105,21 +105,59 @@ pub fn gaussian_smooth(image: &Grid2<f32>, sigma: f32, padding: Padding) -> Grid
                 }
             },
         );
-    // Vertical pass.
+    // Vertical pass, VROWS output rows at a time: each row of `tmp` is loaded once per block
+    // (column chunk by column chunk, from L1) for all the outputs it reaches. Every output still
+    // adds its taps in order (rows of `tmp` are visited in increasing order).
+    const VROWS: usize = 4;
+    const VCOLS: usize = 512;
     let mut out = Grid2::new(rows, cols, 0.0f32);
     out.as_mut_slice()
-        .par_chunks_mut(cols)
+        .par_chunks_mut(VROWS * cols)
         .enumerate()
-        .for_each(|(row, o)| {
-            for (k, &w) in taps.iter().enumerate() {
-                let i = row as isize + k as isize - r as isize;
-                if let Some(i) = pad_index(i, rows, padding) {
-                    for (a, b) in o.iter_mut().zip(tmp.row(i)) {
-                        *a += w * b;
+        .for_each_init(
+            || vec![0.0f32; VROWS * VCOLS],
+            |acc, (blk, o)| {
+                let o0 = blk * VROWS;
+                let n = o.len() / cols;
+                if o0 < r || o0 + n + r > rows {
+                    // Near the top or bottom: taps go through the padding, row by row.
+                    for (b, o) in o.chunks_mut(cols).enumerate() {
+                        for (k, &w) in taps.iter().enumerate() {
+                            let i = (o0 + b) as isize + k as isize - r as isize;
+                            if let Some(i) = pad_index(i, rows, padding) {
+                                for (a, s) in o.iter_mut().zip(tmp.row(i)) {
+                                    *a += w * s;
+                                }
+                            }
+                        }
                     }
+                    return;
                 }
-            }
-        });
+                let mut c0 = 0;
+                while c0 < cols {
+                    let cw = VCOLS.min(cols - c0);
+                    acc.fill(0.0);
+                    for i in o0 - r..o0 + n + r {
+                        let src = &tmp.row(i)[c0..c0 + cw];
+                        for (b, a) in acc.chunks_mut(VCOLS).take(n).enumerate() {
+                            // Tap k of output row o0 + b reads row o0 + b + k − r.
+                            let Some(k) = (i + r).checked_sub(o0 + b) else {
+                                continue;
+                            };
+                            if let Some(&w) = taps.get(k) {
+                                for (a, s) in a[..cw].iter_mut().zip(src) {
+                                    *a += w * s;
+                                }
+                            }
+                        }
+                    }
+                    for (b, row) in o.chunks_mut(cols).enumerate() {
+                        row[c0..c0 + cw].copy_from_slice(&acc[b * VCOLS..b * VCOLS + cw]);
+                    }
+                    c0 += cw;
+                }
+            },
+        );
     out
 }
 
@@ -356,7 +394,7 @@ mod tests {
     /// order; each smoothed sample summed tap by tap, horizontal pass first.
     #[test]
     fn box_half_and_smoothing_equal_their_definitions() {
-        for (rows, cols) in [(1, 1), (1, 6), (5, 1), (7, 9), (16, 33)] {
+        for (rows, cols) in [(1, 1), (1, 6), (5, 1), (7, 9), (16, 33), (21, 1030)] {
             let img = Grid2::from_fn(rows, cols, |r, c| {
                 ((r * 53 + c * 29) % 23) as f32 * 3.1 - 9.0
             });

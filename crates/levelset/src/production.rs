@@ -258,7 +258,7 @@ pub fn evolve(
     let c0 = p.drlse.c0 as f32;
     let mut warnings = Vec::new();
     let mut total = 0usize;
-    let mut mask = downsample_mask(init, edges, top);
+    let (mut mask, top_major) = downsample_mask(init, edges, top);
     let mut outcome = None;
     for k in (0..=top).rev() {
         let edge = edges.level(k);
@@ -276,11 +276,16 @@ pub fn evolve(
         // The initial region at this level (for the border-leak test); at the coarsest level
         // it is the mask the level starts from.
         let init_k = if k == 0 {
-            init.clone()
+            Frame::of(init)
         } else if k == top {
-            mask.clone()
+            Frame::of(&mask)
+        } else if top_major {
+            // A majority cell at the coarsest level has a majority sub-cell at every finer
+            // level (the sub-cells partition it), so level k uses the majority rule too and
+            // only its frame cells are needed.
+            downsample_frame(init, edges, k)
         } else {
-            downsample_mask(init, edges, k)
+            Frame::of(&downsample_mask(init, edges, k).0)
         };
         let fine_coeffs;
         let coeffs_k = if k == top {
@@ -355,19 +360,25 @@ pub fn step(inside: &Grid2<bool>, c0: f32) -> Grid2<f32> {
     Grid2::from_vec(rows, cols, v).expect("one value per mask pixel")
 }
 
+/// The fine rows (or columns) `[i f, (i + 1) f)` that coarse cell `i` of `cn` covers, the last
+/// one also the remainder up to `n`.
+fn cell_span(i: usize, f: usize, n: usize, cn: usize) -> (usize, usize) {
+    (i * f, if i + 1 == cn { n } else { ((i + 1) * f).min(n) })
+}
+
 /// `init` at pyramid level `k`: a coarse pixel is inside when at least half of the
-/// full-resolution pixels it covers are; when that leaves nothing inside, when any is.
-fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<bool> {
+/// full-resolution pixels it covers are; when that leaves nothing inside, when any is. Also
+/// returns whether the majority rule was used.
+fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> (Grid2<bool>, bool) {
     if k == 0 {
-        return init.clone();
+        return (init.clone(), true);
     }
     let (rows, cols) = init.shape();
     let (cr, cc) = edges.level(k).shape();
     let f = 1usize << k;
     // Coarse cell (i, j) covers fine rows and columns [i f, (i + 1) f), the last ones also
     // the remainder; counted row by row in parallel.
-    let span =
-        |i: usize, n: usize, cn: usize| (i * f, if i + 1 == cn { n } else { ((i + 1) * f).min(n) });
+    let span = |i: usize, n: usize, cn: usize| cell_span(i, f, n, cn);
     // Per coarse row: the inside pixels of each fine column over the rows it covers, summed
     // over each coarse cell's columns; a cell is inside when the rule `inside(count, area)` says.
     let classify = |inside: &(dyn Fn(u32, u32) -> bool + Sync)| {
@@ -399,9 +410,51 @@ fn downsample_mask(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Grid2<b
     };
     let (major, any) = classify(&|count, area| 2 * count >= area && count > 0);
     if any {
-        major
+        (major, true)
     } else {
-        classify(&|count, _| count > 0).0
+        (classify(&|count, _| count > 0).0, false)
+    }
+}
+
+/// The initial region on the frame of a level: the only pixels the border-leak test reads.
+struct Frame {
+    top: Vec<bool>,
+    bottom: Vec<bool>,
+    left: Vec<bool>,
+    right: Vec<bool>,
+}
+
+impl Frame {
+    fn of(mask: &Grid2<bool>) -> Self {
+        let (rows, cols) = mask.shape();
+        Self {
+            top: mask.row(0).to_vec(),
+            bottom: mask.row(rows - 1).to_vec(),
+            left: (0..rows).map(|r| mask[(r, 0)]).collect(),
+            right: (0..rows).map(|r| mask[(r, cols - 1)]).collect(),
+        }
+    }
+}
+
+/// The frame of [`downsample_mask`]`(init, edges, k)` when it uses the majority rule, from the
+/// full-resolution pixels under the frame cells only.
+fn downsample_frame(init: &Grid2<bool>, edges: &EdgePyramid, k: usize) -> Frame {
+    let (rows, cols) = init.shape();
+    let (cr, cc) = edges.level(k).shape();
+    let f = 1usize << k;
+    let cell = |i: usize, j: usize| {
+        let (r0, r1) = cell_span(i, f, rows, cr);
+        let (c0, c1) = cell_span(j, f, cols, cc);
+        let count: usize = (r0..r1)
+            .map(|r| init.row(r)[c0..c1].iter().filter(|&&v| v).count())
+            .sum();
+        2 * count >= (r1 - r0) * (c1 - c0) && count > 0
+    };
+    Frame {
+        top: (0..cc).map(|j| cell(0, j)).collect(),
+        bottom: (0..cc).map(|j| cell(cr - 1, j)).collect(),
+        left: (0..cr).map(|i| cell(i, 0)).collect(),
+        right: (0..cr).map(|i| cell(i, cc - 1)).collect(),
     }
 }
 
@@ -852,11 +905,11 @@ impl<'a> Level<'a> {
     }
 
     /// Whether a frame pixel is inside but was outside the initial region.
-    fn touches_border(&self, init: &Grid2<bool>) -> bool {
+    fn touches_border(&self, init: &Frame) -> bool {
         let (rows, cols) = self.cur.shape();
-        let hit = |r: usize, c: usize| self.cur[(r, c)] < 0.0 && !init[(r, c)];
-        (0..cols).any(|c| hit(0, c) || hit(rows - 1, c))
-            || (0..rows).any(|r| hit(r, 0) || hit(r, cols - 1))
+        let hit = |r: usize, c: usize, was: bool| self.cur[(r, c)] < 0.0 && !was;
+        (0..cols).any(|c| hit(0, c, init.top[c]) || hit(rows - 1, c, init.bottom[c]))
+            || (0..rows).any(|r| hit(r, 0, init.left[r]) || hit(r, cols - 1, init.right[r]))
     }
 
     fn run(
@@ -864,7 +917,7 @@ impl<'a> Level<'a> {
         level: usize,
         cap: usize,
         p: &ProductionParams,
-        init: &Grid2<bool>,
+        init: &Frame,
         warnings: &mut Vec<Warning>,
         observer: &mut dyn FnMut(&Progress) -> Control,
     ) -> (StopReason, usize) {
@@ -1022,6 +1075,35 @@ mod tests {
             assert_eq!(a.boundary, b.boundary);
             assert_eq!(a.frac, b.frac);
             assert!(!fa.is_empty());
+        }
+    }
+
+    /// The frame computed alone equals the frame of the whole downsampled mask, at every level
+    /// below one that used the majority rule.
+    #[test]
+    fn downsampled_frame_equals_the_frame_of_the_downsampled_mask() {
+        for (rows, cols) in [(37, 45), (64, 64), (50, 29)] {
+            let init = Grid2::from_fn(rows, cols, |r, c| {
+                (r as f64 - 0.3 * rows as f64).abs() + (c as f64 - 0.2 * cols as f64).abs()
+                    < 0.6 * rows as f64
+            });
+            let img = Grid2::new(rows, cols, 1.0f32);
+            let pyr = EdgePyramid::new(&img, 1.0, 3, Padding::Replicate);
+            let (_, top_major) = downsample_mask(&init, &pyr, pyr.levels() - 1);
+            assert!(top_major);
+            for k in 1..pyr.levels() {
+                let (m, major) = downsample_mask(&init, &pyr, k);
+                assert!(major, "level {k}");
+                let (a, b) = (Frame::of(&m), downsample_frame(&init, &pyr, k));
+                assert_eq!(a.top, b.top, "{rows}×{cols} level {k}");
+                assert_eq!(a.bottom, b.bottom);
+                assert_eq!(a.left, b.left);
+                assert_eq!(a.right, b.right);
+                assert!(
+                    a.top.iter().chain(&a.left).any(|&v| v),
+                    "the region reaches the frame"
+                );
+            }
         }
     }
 

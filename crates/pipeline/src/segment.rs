@@ -12,6 +12,7 @@ use eyeforge_contour::Contour;
 use eyeforge_core::{Grid2, Point2};
 use eyeforge_imageio::{Channel, Image, LoadOptions};
 use eyeforge_levelset as ls;
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
@@ -652,7 +653,10 @@ pub fn run(
                     if k == 1.0 {
                         ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
                     } else {
-                        let scaled = chan.map(|&v| v / k as f32);
+                        let (rows, cols) = chan.shape();
+                        let kf = k as f32;
+                        let v = chan.as_slice().par_iter().map(|&v| v / kf).collect();
+                        let scaled = Grid2::from_vec(rows, cols, v).expect("one value per pixel");
                         ls::EdgePyramid::new(&scaled, sigma, p.coarse_to_fine, p.padding)
                     }
                 });
