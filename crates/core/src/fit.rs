@@ -38,6 +38,20 @@ pub fn axial_sphere_radius(points: &[Point2]) -> Option<f64> {
     signed.is_finite().then_some(signed)
 }
 
+/// Half-width of the central zone (`|r| ≤` this, mm) over which [`axial_sphere_radius`] fits
+/// the corneal and lens radii: the central 3 mm (`1.5`), except that the anterior lens surface
+/// is fitted only where it is clear of the iris, `min(1.5, pupil_radius − 0.25)` and at least
+/// `0.5`. Where the pupil margin rests on the lens, a segmented lens outline is pulled toward
+/// the iris over a few tenths of a millimetre around the contact; inside a 3 mm zone that
+/// bends the fitted radius by tens of percent. `pupil_radius` is `None` when there is no iris.
+/// The model's measurements and the phantom's truth both take their zone from here.
+pub fn radius_zone(lens_anterior: bool, pupil_radius: Option<f64>) -> f64 {
+    match (lens_anterior, pupil_radius) {
+        (true, Some(rp)) if rp.is_finite() => (rp - 0.25).clamp(0.5, 1.5),
+        _ => 1.5,
+    }
+}
+
 /// The outlier trimming shared by the fits here: fit `pts`, drop the points whose residual
 /// exceeds `max(3 × 1.4826 × MAD, floor(fit))`, fit again, up to 3 rounds. Returns the last fit
 /// with the points it was made from; `None` when fewer than `min_points` remain or a fit fails.
@@ -247,6 +261,15 @@ fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn radius_zone_is_the_central_3mm_clear_of_the_iris() {
+        assert_eq!(radius_zone(false, Some(1.0)), 1.5);
+        assert_eq!(radius_zone(true, None), 1.5);
+        assert_eq!(radius_zone(true, Some(2.5)), 1.5);
+        assert!((radius_zone(true, Some(1.5)) - 1.25).abs() < 1e-12);
+        assert_eq!(radius_zone(true, Some(0.6)), 0.5);
+    }
+
     use super::*;
 
     fn circle(radius: f64, zc: f64, n: usize) -> Vec<Point2> {

@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 
+use eyeforge_core::fit::radius_zone;
 use eyeforge_core::Point2;
 use eyeforge_geometry::{
     pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, CubicSpline2,
@@ -154,7 +155,9 @@ pub struct Measurements {
     /// Radius of the posterior corneal surface (cornea/aqueous boundary), same fit.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cornea_posterior_radius: Option<f64>,
-    /// Radius of the anterior lens surface (lens/aqueous boundary), same fit.
+    /// Radius of the anterior lens surface (lens/aqueous boundary), same fit over the central
+    /// zone clear of the iris, `r ≤ min(1.5, pupil radius − 0.25)`
+    /// ([`eyeforge_core::fit::radius_zone`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens_anterior_radius: Option<f64>,
     /// Radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
@@ -282,6 +285,27 @@ fn resample_equal(p: &[Point2], n: usize) -> Vec<Point2> {
     }
     out.push(p[p.len() - 1]);
     out
+}
+
+/// A chain as points at most `step` apart (mm): its spline evaluated at even parameter steps
+/// (the parameter is the chord length, so about `step` of arc) when it has one, else its
+/// samples resampled at equal arc length. Both ends exact.
+fn dense_samples(c: &Chain, step: f64) -> Vec<Point2> {
+    match &c.spline {
+        Some(sp) => {
+            let (t0, t1) = sp.t_range();
+            let n = (((t1 - t0) / step).ceil() as usize).clamp(1, 1_000_000);
+            (0..=n)
+                .map(|k| sp.eval(t0 + (t1 - t0) * k as f64 / n as f64))
+                .collect()
+        }
+        None if c.samples.len() >= 2 => {
+            let len: f64 = c.samples.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
+            let n = ((len / step).ceil() as usize).clamp(1, 1_000_000);
+            resample_equal(&c.samples, n)
+        }
+        None => c.samples.clone(),
+    }
 }
 
 /// Indices of the Ramer–Douglas–Peucker simplification of the open polyline `p` under `tol`
@@ -509,8 +533,21 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
             .flat_map(|c| c.samples.iter().copied())
             .collect()
     };
-    let radius = |pts: Vec<Point2>| -> Option<f64> {
-        let central: Vec<Point2> = pts.into_iter().filter(|p| p.x <= 1.5).collect();
+    // The radius fits see each boundary at an even 0.01 mm spacing: the spline itself where
+    // the chain has one (its samples are sparse on smooth arcs, a handful inside a small
+    // zone), else the samples resampled. Even spacing also weights the fit by arc length.
+    let iface_dense = |a: &str, b: &str| -> Vec<Point2> {
+        chains
+            .iter()
+            .filter(|c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
+            .flat_map(|c| dense_samples(c, 0.01))
+            .collect()
+    };
+    let pupil_radius = by
+        .get("iris")
+        .map(|t| t.region.iter().map(|p| p.x).fold(f64::INFINITY, f64::min));
+    let radius = |pts: Vec<Point2>, zone: f64| -> Option<f64> {
+        let central: Vec<Point2> = pts.into_iter().filter(|p| p.x <= zone).collect();
         if central.iter().all(|p| p.x > 0.0) {
             return None; // the surface must reach the axis
         }
@@ -564,13 +601,14 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
             (Some(_), Some(v)) => Some(v.1 - v.0),
             _ => None,
         },
-        pupil_diameter: by
-            .get("iris")
-            .map(|t| 2.0 * t.region.iter().map(|p| p.x).fold(f64::INFINITY, f64::min)),
-        cornea_anterior_radius: radius(iface("cornea", "outside")),
-        cornea_posterior_radius: radius(iface("cornea", "aqueous")),
-        lens_anterior_radius: radius(iface("lens", "aqueous")),
-        lens_posterior_radius: radius(iface("lens", "vitreous")),
+        pupil_diameter: pupil_radius.map(|r| 2.0 * r),
+        cornea_anterior_radius: radius(iface_dense("cornea", "outside"), radius_zone(false, None)),
+        cornea_posterior_radius: radius(iface_dense("cornea", "aqueous"), radius_zone(false, None)),
+        lens_anterior_radius: radius(
+            iface_dense("lens", "aqueous"),
+            radius_zone(true, pupil_radius),
+        ),
+        lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: iv("sclera").map(|s| s.1 - s.0),
     }

@@ -86,7 +86,9 @@ pub struct Measurements {
     pub cornea_anterior_radius: f64,
     /// Best-fit sphere radius of the posterior corneal surface (same fit).
     pub cornea_posterior_radius: f64,
-    /// Best-fit sphere radius of the lens anterior surface (same fit; positive = centre posterior).
+    /// Best-fit sphere radius of the lens anterior surface (same fit, over the zone clear of the
+    /// iris of [`eyeforge_core::fit::radius_zone`], with half of `pupil_diameter` as the pupil
+    /// radius; positive = centre posterior).
     pub lens_anterior_radius: f64,
     /// Best-fit sphere radius of the lens posterior surface (same fit; negative = centre anterior).
     pub lens_posterior_radius: f64,
@@ -185,10 +187,10 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
     let both = |a: &[V2], b: &[V2]| -> Vec<V2> { a.iter().chain(b).copied().collect() };
     let shift =
         |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
-    let radius = |pts: Vec<V2>| {
+    let radius = |pts: Vec<V2>, zone: f64| {
         let central: Vec<eyeforge_core::Point2> = pts
             .iter()
-            .filter(|p| p.x.abs() <= 1.5)
+            .filter(|p| p.x.abs() <= zone)
             .map(|p| eyeforge_core::Point2::new(p.x, p.y))
             .collect();
         eyeforge_core::fit::axial_sphere_radius(&central).unwrap_or(f64::NAN)
@@ -204,9 +206,15 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
         pupil_diameter: pupil,
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
-        cornea_anterior_radius: radius(both(&sec.right.cor_ant, &sec.left.cor_ant)),
-        cornea_posterior_radius: radius(shift(both(&sec.right.cor_post, &sec.left.cor_post), cct)),
-        lens_anterior_radius: radius(both(&sec.right.lens_ant, &sec.left.lens_ant)),
-        lens_posterior_radius: radius(both(&sec.right.lens_post, &sec.left.lens_post)),
+        cornea_anterior_radius: radius(both(&sec.right.cor_ant, &sec.left.cor_ant), 1.5),
+        cornea_posterior_radius: radius(
+            shift(both(&sec.right.cor_post, &sec.left.cor_post), cct),
+            1.5,
+        ),
+        lens_anterior_radius: radius(
+            both(&sec.right.lens_ant, &sec.left.lens_ant),
+            eyeforge_core::fit::radius_zone(true, Some(0.5 * pupil)),
+        ),
+        lens_posterior_radius: radius(both(&sec.right.lens_post, &sec.left.lens_post), 1.5),
     }
 }

@@ -498,9 +498,11 @@ pub fn measurement_definition(q: &str) -> &'static str {
         "lens_diameter" => "twice the largest distance of the lens from the axis",
         "vitreous_depth" => "posterior lens surface to the inner wall surface, on the axis",
         "pupil_diameter" => "twice the smallest distance of the iris from the axis",
-        "cornea_anterior_radius" => "apex radius, fit z = c₀ + c₂r² + c₄r⁴ over r ≤ 1.5 mm",
-        "cornea_posterior_radius" => "apex radius of the cornea/aqueous boundary, same fit",
-        "lens_anterior_radius" => "apex radius of the lens/aqueous boundary, same fit",
+        "cornea_anterior_radius" => "best-fit sphere (centre on the axis) over r ≤ 1.5 mm",
+        "cornea_posterior_radius" => "the same fit on the cornea/aqueous boundary",
+        "lens_anterior_radius" => {
+            "the same fit on the lens/aqueous boundary, over r ≤ min(1.5, pupil radius − 0.25) mm"
+        }
         "lens_posterior_radius" => "apex radius of the lens/vitreous boundary, same fit (negative)",
         "sclera_thickness_equator" => {
             "wall (sclera + lining) from the outer equator point to the nearest inner wall point"

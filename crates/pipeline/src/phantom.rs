@@ -183,6 +183,13 @@ pub struct StructureAccuracy {
     pub mean_boundary_px: f64,
     /// Symmetric Hausdorff distance, pixels.
     pub hausdorff_px: f64,
+    /// Mean signed offset of the segmented boundary from the truth, pixels: the enclosed area
+    /// of the segmentation minus the truth's, over the truth's perimeter (positive: the
+    /// segmentation is too large, its boundary lies outside the truth on average). A bias
+    /// the unsigned distances do not show; it is what a thickness between two structures
+    /// inherits.
+    #[serde(default)]
+    pub mean_offset_px: f64,
     /// Iterations run.
     pub iterations: usize,
     /// Warnings raised while segmenting.
@@ -211,16 +218,36 @@ pub fn accuracy(ph: &Phantom, seg: &Segmentation) -> Vec<StructureAccuracy> {
             let seg_mask = eyeforge_contour::inside_mask(rows, cols, &s.contours);
             let seg_polys: Vec<Vec<Point2>> = s.contours.iter().map(|c| c.points.clone()).collect();
             let d = metrics::boundary_distance(&seg_polys, &truth_polys);
+            // The truth's area is its pixel count (an unbiased estimate of its polygons' area
+            // whatever their orientation and nesting).
+            let truth_area = truth_mask.as_slice().iter().filter(|&&b| b).count() as f64;
+            let perimeter: f64 = truth_polys.iter().map(|p| closed_length(p)).sum();
+            let seg_area = eyeforge_contour::enclosed_area(&s.contours);
             Some(StructureAccuracy {
                 name: s.name.clone(),
                 dice: metrics::dice(&seg_mask, &truth_mask),
                 mean_boundary_px: d.mean,
                 hausdorff_px: d.hausdorff,
+                mean_offset_px: if perimeter > 0.0 {
+                    (seg_area - truth_area) / perimeter
+                } else {
+                    0.0
+                },
                 iterations: s.iterations,
                 warnings: s.warnings.clone(),
             })
         })
         .collect()
+}
+
+/// Length of a closed polyline (the closing edge included).
+fn closed_length(p: &[Point2]) -> f64 {
+    if p.len() < 2 {
+        return 0.0;
+    }
+    (0..p.len())
+        .map(|i| (p[(i + 1) % p.len()] - p[i]).norm())
+        .sum()
 }
 
 /// Generates the phantom of `params`, segments it with its own spec (in memory, the same

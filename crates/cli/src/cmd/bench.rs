@@ -690,17 +690,19 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
         rows.push((seed, params.style, t0.elapsed().as_secs_f64(), acc));
     }
     let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
-    println!("| structure | phantoms | Dice min | Dice median | mean boundary max (px) | mean boundary median (px) | Hausdorff max (px) | Hausdorff median (px) |");
-    println!("|---|---|---|---|---|---|---|---|");
+    println!("| structure | phantoms | Dice min | Dice median | mean boundary max (px) | mean boundary median (px) | Hausdorff max (px) | Hausdorff median (px) | signed offset min / median / max (px) |");
+    println!("|---|---|---|---|---|---|---|---|---|");
     for name in names {
         let mut dice = Vec::new();
         let mut mbd = Vec::new();
         let mut hd = Vec::new();
+        let mut off = Vec::new();
         for (_, _, _, acc) in &rows {
             if let Some(a) = acc.iter().find(|a| a.name == name) {
                 dice.push(a.dice);
                 mbd.push(a.mean_boundary_px);
                 hd.push(a.hausdorff_px);
+                off.push(a.mean_offset_px);
             }
         }
         if dice.is_empty() {
@@ -709,12 +711,15 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
         let min = dice.iter().copied().fold(f64::INFINITY, f64::min);
         let mmax = mbd.iter().copied().fold(0.0, f64::max);
         let hmax = hd.iter().copied().fold(0.0, f64::max);
+        let omin = off.iter().copied().fold(f64::INFINITY, f64::min);
+        let omax = off.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         println!(
-            "| {name} | {} | {min:.4} | {:.4} | {mmax:.3} | {:.3} | {hmax:.2} | {:.2} |",
+            "| {name} | {} | {min:.4} | {:.4} | {mmax:.3} | {:.3} | {hmax:.2} | {:.2} | {omin:+.2} / {:+.2} / {omax:+.2} |",
             dice.len(),
             median(&mut dice),
             median(&mut mbd),
-            median(&mut hd)
+            median(&mut hd),
+            median(&mut off)
         );
     }
     phantom_rows_end(
