@@ -150,22 +150,25 @@ fn sphere_fit(pts: &[Point2]) -> Option<(f64, f64)> {
 }
 
 /// Fraction of the largest radius that the equator fit uses on each side of it (in `z`).
-pub const EQUATOR_WINDOW: f64 = 0.2;
+pub const EQUATOR_WINDOW: f64 = 0.5;
 
 /// The equator of a meridional profile: `(r_e, z_e)`, the largest distance from the axis of
 /// the smooth curve through the points `(r, z)` (`r ≥ 0`) near their largest `r`, robust to
-/// local bulges such as tissue stuck to the globe.
+/// tissue stuck to the globe.
 ///
 /// Beyond Dai et al. 2010, whose Eq. 15–16 take the equatorial circumference of the slice as
 /// given: a single contour point, the plain maximum of `r`, moves with every bulge of a segmented
 /// outline. Here the points with `|z − z_max| ≤` [`EQUATOR_WINDOW`] `× r_max` around the point of
-/// largest `r` are fitted by least squares with the parabola `r = a + b w + c w²` (`w = z −
-/// z_max`); points whose residual exceeds `max(3 × 1.4826 × MAD, 1e-9 r_max)` are dropped and the
-/// fit repeated (up to 3 rounds), as in [`axial_sphere_radius`]. The result is the parabola's
-/// vertex when it opens toward the axis and lies inside the window, else the fitted value at the
-/// window point of largest fitted `r`; or the largest sample itself when that is not above the
-/// fitted value (a smooth profile: the vertex of a circle of radius `R` lies `R (window)⁴ / 40`
-/// too far out, the quartic term of `√(R² − z²)`, while a sample at the equator is exact).
+/// largest `r` (half the globe's length for a round globe) are fitted by least squares with the
+/// conic of revolution `r² = a + b w + c w²` (`w = z − z_max`: an ellipse with its axes along
+/// and across the axis, exact for an ellipsoidal globe) by least trimmed squares
+/// ([`lts_conic`]). The window is wide and the fit trims 40 % of the points so that a fragment
+/// of muscle or fat held against the wall over a few millimetres, along which the segmented
+/// outline runs a pixel or two outside the sclera, is a minority the fit ignores.
+/// The result is the conic's vertex `(√(a − b²/4c), −b/2c)` when it is an ellipse (`c < 0`)
+/// whose vertex lies inside the window, else the fitted value at the window end of largest
+/// fitted `r`; or the largest sample itself when that is not above the fitted value (on a
+/// smooth profile the widest sample is exact).
 /// `None` for fewer than 5 usable points or a degenerate fit.
 pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
     let pts: Vec<Point2> = points
@@ -182,30 +185,22 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
         .into_iter()
         .filter(|p| (p.y - top.y).abs() <= half)
         .collect();
-    let ([a, b, c], _) = trimmed(
-        win,
-        5,
-        |p| parabola(p, top.y),
-        |c, p| {
-            let w = p.y - top.y;
-            p.x - (c[0] + c[1] * w + c[2] * w * w)
-        },
-        |_| 1e-9 * top.x,
-    )?;
-    let at = |w: f64| a + b * w + c * w * w;
+    let sq = |c: &[f64; 3], w: f64| (c[0] + c[1] * w + c[2] * w * w).max(0.0).sqrt();
+    let coef = lts_conic(&win, top.y, 1e-9 * top.x)?;
+    let [_, b, c] = coef;
     let w = if c < 0.0 && (-b / (2.0 * c)).abs() <= half {
         -b / (2.0 * c)
-    } else if at(half) >= at(-half) {
+    } else if sq(&coef, half) >= sq(&coef, -half) {
         half
     } else {
         -half
     };
-    let r = at(w);
+    let r = sq(&coef, w);
     if !(r.is_finite() && r > 0.0) {
         return None;
     }
-    // On a smooth profile the largest sample is exact (and the vertex a little high, by the
-    // quartic term): keep the sample unless the fit finds it raised by a bulge or noise.
+    // On a smooth profile the largest sample is exact: keep it unless the fit finds it raised
+    // by a bulge or noise.
     Some(if top.x <= r {
         (top.x, top.y)
     } else {
@@ -213,9 +208,63 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
     })
 }
 
-/// Least-squares `[a, b, c]` of `r = a + b w + c w²`, `w = z − z0`, by the normal equations
-/// (w scaled to its range for conditioning).
-fn parabola(pts: &[Point2], z0: f64) -> Option<[f64; 3]> {
+/// Fraction of the points the equator's least-trimmed-squares fit keeps ([`lts_conic`]).
+const LTS_KEEP: f64 = 0.6;
+
+/// `[a, b, c]` of the conic `r² = a + b w + c w²` (`w = z − z0`) fitted to `pts` by least
+/// trimmed squares (Rousseeuw 1984), with the concentration steps of FAST-LTS (Rousseeuw & Van
+/// Driessen 2006): starting from the least-squares fit, refit to the [`LTS_KEEP`] fraction of
+/// the points with the smallest residuals `|r − √(a + b w + c w²)|` until that set no longer
+/// changes (at most 50 steps); then one reweighting step keeps every point within 3 σ̂ (σ̂ from
+/// the kept residuals, with the normal consistency factor 2.16 of a 60 % trim, and at least
+/// `floor`) and refits. A contiguous run of outliers on one side, up to about a quarter of the
+/// points, no longer bends the fit, which a trim by the MAD of the least-squares residuals
+/// cannot promise: those residuals are offset by the very bias the outliers cause.
+/// `None` for fewer than 5 points or a singular fit.
+fn lts_conic(pts: &[Point2], z0: f64, floor: f64) -> Option<[f64; 3]> {
+    let n = pts.len();
+    if n < 5 {
+        return None;
+    }
+    let fit = |sel: &[usize]| {
+        let sub: Vec<Point2> = sel.iter().map(|&i| pts[i]).collect();
+        quadratic_fit(&sub, z0, |q| q.x * q.x)
+    };
+    let res = |c: &[f64; 3], p: &Point2| {
+        let w = p.y - z0;
+        p.x - (c[0] + c[1] * w + c[2] * w * w).max(0.0).sqrt()
+    };
+    let h = ((LTS_KEEP * n as f64).ceil() as usize).clamp(5, n);
+    let all: Vec<usize> = (0..n).collect();
+    let mut c = fit(&all)?;
+    let mut sel: Vec<usize> = Vec::new();
+    for _ in 0..50 {
+        let mut order: Vec<(f64, usize)> = pts
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (res(&c, p).abs(), i))
+            .collect();
+        order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut next: Vec<usize> = order[..h].iter().map(|x| x.1).collect();
+        next.sort_unstable();
+        if next == sel {
+            break;
+        }
+        c = fit(&next)?;
+        sel = next;
+    }
+    let ss: f64 = sel.iter().map(|&i| res(&c, &pts[i]).powi(2)).sum::<f64>() / h as f64;
+    let cut = (3.0 * 2.16 * ss.sqrt()).max(floor);
+    let kept: Vec<usize> = (0..n).filter(|&i| res(&c, &pts[i]).abs() <= cut).collect();
+    if kept.len() >= 5 {
+        c = fit(&kept)?;
+    }
+    c.iter().all(|v| v.is_finite()).then_some(c)
+}
+
+/// Least-squares `[a, b, c]` of `value(p) = a + b w + c w²`, `w = z − z0`, by the normal
+/// equations (w scaled to its range for conditioning).
+fn quadratic_fit(pts: &[Point2], z0: f64, value: impl Fn(&Point2) -> f64) -> Option<[f64; 3]> {
     let scale = pts
         .iter()
         .map(|p| (p.y - z0).abs())
@@ -226,11 +275,12 @@ fn parabola(pts: &[Point2], z0: f64) -> Option<[f64; 3]> {
     for p in pts {
         let u = (p.y - z0) / scale;
         let basis = [1.0, u, u * u];
+        let f = value(p);
         for i in 0..3 {
             for j in 0..3 {
                 m[i][j] += basis[i] * basis[j];
             }
-            v[i] += basis[i] * p.x;
+            v[i] += basis[i] * f;
         }
     }
     let x = solve3(m, v)?;
@@ -320,6 +370,24 @@ mod tests {
         assert!((r - radius).abs() < 0.05, "{r}");
         assert!(equator(&pts[..3]).is_none());
         assert!(equator(&[]).is_none());
+    }
+
+    #[test]
+    fn a_long_stretch_of_muscle_beside_the_equator_does_not_move_it() {
+        // A globe of 12 mm at 20 px/mm with a muscle held against it: the outline runs 1.5 px
+        // outside the wall over 55 px (2.75 mm) from just anterior of the equator backwards.
+        // That is more than half of a ±0.2 R window (the parabola fit used before), and a
+        // minority of the ±0.5 R window of the ellipse fit.
+        let radius = 240.0;
+        let mut pts = circle(radius, 250.0, 2880);
+        for p in &mut pts {
+            if (240.0..295.0).contains(&p.y) {
+                p.x += 1.5;
+            }
+        }
+        let (r, z) = equator(&pts).unwrap();
+        assert!((r - radius).abs() < 0.1, "{r}");
+        assert!((z - 250.0).abs() < 5.0, "{z}");
     }
 
     fn cap(radius: f64, z0: f64, zone: f64, n: usize) -> Vec<Point2> {
