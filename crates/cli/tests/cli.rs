@@ -356,4 +356,29 @@ fn bench_model_prints_the_accuracy_tables() {
     let m = &rows[0]["model_accuracy"];
     assert!(m["axis_angle_error_deg"].as_f64().unwrap() <= 0.5);
     assert!(m["px_per_mm_relative_error"].as_f64().unwrap().abs() <= 0.01);
+    // With the true scale given, the scale error is zero and the table says so.
+    let o = eyeforge(
+        &[
+            "bench",
+            "model",
+            "--seeds",
+            "1",
+            "--scale",
+            "px-per-mm",
+            "--json",
+            json.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("| px_per_mm error (given px_per_mm) | 0.00 % |"),
+        "{out}"
+    );
+    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+    let e = rows[0]["model_accuracy"]["px_per_mm_relative_error"]
+        .as_f64()
+        .unwrap();
+    assert!(e.abs() < 1e-12, "{e}");
 }

@@ -79,10 +79,33 @@ impl Default for DemoOptions {
 pub fn score_phantom_model(
     params: &PhantomParams,
 ) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
+    score_phantom_model_scaled(params, ScaleMethod::Circumference)
+}
+
+/// [`score_phantom_model`] with the scale taken by `method`: `Circumference` as the demo
+/// ([`phantom_model_spec`]), `PxPerMm` the phantom's true scale given (as from a ruler in the
+/// photograph), which leaves the tissue shapes alone to be scored; other methods use the
+/// truth's axial length or equatorial diameter as the known length.
+pub fn score_phantom_model_scaled(
+    params: &PhantomParams,
+    method: ScaleMethod,
+) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
     let ph = crate::phantom::generate(params)?;
     let seg = crate::phantom::segment_generated(&ph)?;
     let acc = accuracy(&ph, &seg);
-    let model = build_model(&seg, &phantom_model_spec(&ph.truth), Path::new("spec.toml"))?;
+    let mut spec = phantom_model_spec(&ph.truth);
+    spec.scale.method = method;
+    match method {
+        ScaleMethod::Circumference => {}
+        ScaleMethod::PxPerMm => spec.scale.px_per_mm = Some(ph.truth.px_per_mm),
+        ScaleMethod::AxialLength => {
+            spec.scale.axial_length_mm = Some(ph.truth.measurements.axial_length)
+        }
+        ScaleMethod::VerticalDiameter => {
+            spec.scale.diameter_mm = Some(ph.truth.measurements.equatorial_diameter)
+        }
+    }
+    let model = build_model(&seg, &spec, Path::new("spec.toml"))?;
     let m = model_accuracy(&ph.truth, &model);
     Ok((acc, model, m))
 }

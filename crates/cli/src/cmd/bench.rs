@@ -69,6 +69,12 @@ enum What {
         /// Write the per-phantom rows (model_accuracy.json of each) as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// How the model takes its scale: `circumference` (the demo's, from the truth's
+        /// equatorial circumference), or `px-per-mm` (the phantom's true scale given, so that
+        /// the region Dice and the measurements score the shapes without the scale's error),
+        /// `axial-length` or `vertical-diameter` (the truth's value as the known length).
+        #[arg(long, value_enum, default_value_t = ScaleArg::Circumference)]
+        scale: ScaleArg,
     },
     /// Score a segmentation (contours.json) against the truth of the phantom it was run on.
     Score {
@@ -184,7 +190,8 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             seeds,
             px_per_mm,
             json,
-        } => bench_model_accuracy(seeds, px_per_mm, json),
+            scale,
+        } => bench_model_accuracy(seeds, px_per_mm, json, scale),
         What::RunSpec { spec } => run_spec(&spec),
         What::Mesh {
             sizes,
@@ -568,14 +575,53 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     }
 }
 
-fn bench_model_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
+/// The scale method of `bench model`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum ScaleArg {
+    /// The equatorial circumference (Dai et al. Eq. 15–16), the demo's method.
+    Circumference,
+    /// The phantom's true px/mm, given.
+    PxPerMm,
+    /// The truth's axial length as the known length.
+    AxialLength,
+    /// The truth's equatorial diameter as the known length.
+    VerticalDiameter,
+}
+
+impl ScaleArg {
+    fn method(self) -> eyeforge_pipeline::model::ScaleMethod {
+        use eyeforge_pipeline::model::ScaleMethod as M;
+        match self {
+            ScaleArg::Circumference => M::Circumference,
+            ScaleArg::PxPerMm => M::PxPerMm,
+            ScaleArg::AxialLength => M::AxialLength,
+            ScaleArg::VerticalDiameter => M::VerticalDiameter,
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            ScaleArg::Circumference => "circumference method",
+            ScaleArg::PxPerMm => "given px_per_mm",
+            ScaleArg::AxialLength => "axial-length method",
+            ScaleArg::VerticalDiameter => "vertical-diameter method",
+        }
+    }
+}
+
+fn bench_model_accuracy(
+    seeds: u64,
+    px_per_mm: f64,
+    json: Option<PathBuf>,
+    scale: ScaleArg,
+) -> Result<()> {
     use eyeforge_pipeline::model_accuracy::ModelAccuracy;
     let mut rows: Vec<(u64, Style, f64, ModelAccuracy)> = Vec::new();
     let mut failed = Vec::new();
     for seed in 1..=seeds {
         let params = accuracy_params(seed, px_per_mm);
         let t0 = Instant::now();
-        match eyeforge_pipeline::demo::score_phantom_model(&params) {
+        match eyeforge_pipeline::demo::score_phantom_model_scaled(&params, scale.method()) {
             Ok((_, _, m)) => rows.push((seed, params.style, t0.elapsed().as_secs_f64(), m)),
             Err(e) => failed.push(format!("seed {seed}: {e}")),
         }
@@ -608,7 +654,8 @@ fn bench_model_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Re
         maxabs(&|m| m.axis_offset_px)
     );
     println!(
-        "| px_per_mm error (circumference method) | {:.2} % | ≤ 1 % |",
+        "| px_per_mm error ({}) | {:.2} % | ≤ 1 % |",
+        scale.label(),
         100.0 * maxabs(&|m| m.px_per_mm_relative_error)
     );
     println!("\n| measurement | within tolerance | median \\|error\\| | max \\|error\\| | median \\|error\\| mm | tolerance (median) mm |\n|---|---|---|---|---|---|");
