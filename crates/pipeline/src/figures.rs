@@ -487,7 +487,7 @@ pub fn measurement_definition(q: &str) -> &'static str {
             "anterior corneal apex to the posterior outer scleral surface, on the axis"
         }
         "equatorial_diameter" => {
-            "twice the largest distance of the outer globe surface from the axis"
+            "twice the largest distance of the outer globe surface from the axis (robust ellipse fit)"
         }
         "equatorial_circumference" => "π × equatorial diameter (Dai et al. Eq. 15)",
         "central_corneal_thickness" => "anterior to posterior corneal surface, on the axis",
