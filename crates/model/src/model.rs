@@ -121,8 +121,9 @@ pub struct Measurements {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub axial_length: Option<f64>,
     /// Twice the equator radius of the outer globe surface: its largest distance from the
-    /// axis, taken from an axis-aligned ellipse fitted around the largest-`r` point with outliers trimmed
-    /// ([`eyeforge_core::fit::equator`]), so tissue stuck to the wall does not count.
+    /// axis, taken from an axis-aligned ellipse fitted by least trimmed squares around the
+    /// largest-`r` point ([`eyeforge_core::fit::equator`]), so tissue stuck to the wall does
+    /// not count.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub equatorial_diameter: Option<f64>,
     /// `π × equatorial_diameter` (the circumference of the revolved equator; Dai et al. Eq. 15).
