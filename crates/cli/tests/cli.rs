@@ -332,19 +332,24 @@ fn demo_runs_on_the_embedded_default() {
 fn bench_model_prints_the_accuracy_tables() {
     let dir = tempfile::tempdir().unwrap();
     let json = dir.path().join("rows.json");
-    let o = eyeforge(
-        &[
+    // One seed of `bench model` with `extra` arguments: its stdout and its JSON rows.
+    let run = |extra: &[&str]| {
+        let mut args = vec![
             "bench",
             "model",
             "--seeds",
             "1",
             "--json",
             json.to_str().unwrap(),
-        ],
-        dir.path(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let out = String::from_utf8_lossy(&o.stdout);
+        ];
+        args.extend_from_slice(extra);
+        let o = eyeforge(&args, dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        let rows: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
+        (String::from_utf8_lossy(&o.stdout).into_owned(), rows)
+    };
+    let (out, rows) = run(&[]);
     for row in [
         "| axis angle error |",
         "| axial_length | 1/1 |",
@@ -352,31 +357,15 @@ fn bench_model_prints_the_accuracy_tables() {
     ] {
         assert!(out.contains(row), "no {row:?} in\n{out}");
     }
-    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let m = &rows[0]["model_accuracy"];
     assert!(m["axis_angle_error_deg"].as_f64().unwrap() <= 0.5);
     assert!(m["px_per_mm_relative_error"].as_f64().unwrap().abs() <= 0.01);
     // With the true scale given, the scale error is zero and the table says so.
-    let o = eyeforge(
-        &[
-            "bench",
-            "model",
-            "--seeds",
-            "1",
-            "--scale",
-            "px-per-mm",
-            "--json",
-            json.to_str().unwrap(),
-        ],
-        dir.path(),
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let out = String::from_utf8_lossy(&o.stdout);
+    let (out, rows) = run(&["--scale", "px-per-mm"]);
     assert!(
         out.contains("| px_per_mm error (given px_per_mm) | 0.00 % |"),
         "{out}"
     );
-    let rows: serde_json::Value = serde_json::from_slice(&std::fs::read(&json).unwrap()).unwrap();
     let e = rows[0]["model_accuracy"]["px_per_mm_relative_error"]
         .as_f64()
         .unwrap();

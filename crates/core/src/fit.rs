@@ -185,7 +185,7 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
         .into_iter()
         .filter(|p| (p.y - top.y).abs() <= half)
         .collect();
-    let sq = |c: &[f64; 3], w: f64| (c[0] + c[1] * w + c[2] * w * w).max(0.0).sqrt();
+    let sq = conic_r;
     let coef = lts_conic(&win, top.y, 1e-9 * top.x)?;
     let [_, b, c] = coef;
     let w = if c < 0.0 && (-b / (2.0 * c)).abs() <= half {
@@ -206,6 +206,11 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
     } else {
         (r, top.y + w)
     })
+}
+
+/// `r = √(a + b w + c w²)` of the conic `[a, b, c]` (0 where the square is negative).
+fn conic_r(c: &[f64; 3], w: f64) -> f64 {
+    (c[0] + c[1] * w + c[2] * w * w).max(0.0).sqrt()
 }
 
 /// Fraction of the points the equator's least-trimmed-squares fit keeps ([`lts_conic`]).
@@ -230,10 +235,7 @@ fn lts_conic(pts: &[Point2], z0: f64, floor: f64) -> Option<[f64; 3]> {
         let sub: Vec<Point2> = sel.iter().map(|&i| pts[i]).collect();
         quadratic_fit(&sub, z0, |q| q.x * q.x)
     };
-    let res = |c: &[f64; 3], p: &Point2| {
-        let w = p.y - z0;
-        p.x - (c[0] + c[1] * w + c[2] * w * w).max(0.0).sqrt()
-    };
+    let res = |c: &[f64; 3], p: &Point2| p.x - conic_r(c, p.y - z0);
     let h = ((LTS_KEEP * n as f64).ceil() as usize).clamp(5, n);
     let all: Vec<usize> = (0..n).collect();
     let mut c = fit(&all)?;
@@ -311,6 +313,8 @@ fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn radius_zone_is_the_central_3mm_clear_of_the_iris() {
         assert_eq!(radius_zone(false, Some(1.0)), 1.5);
@@ -319,8 +323,6 @@ mod tests {
         assert!((radius_zone(true, Some(1.5)) - 1.25).abs() < 1e-12);
         assert_eq!(radius_zone(true, Some(0.6)), 0.5);
     }
-
-    use super::*;
 
     fn circle(radius: f64, zc: f64, n: usize) -> Vec<Point2> {
         (0..=n)

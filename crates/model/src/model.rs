@@ -527,22 +527,21 @@ fn axis_interval(t: &Tissue) -> Option<(f64, f64)> {
 pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
     let by: BTreeMap<&str, &Tissue> = tissues.iter().map(|t| (t.name.as_str(), t)).collect();
     let iv = |n: &str| by.get(n).and_then(|t| axis_interval(t));
-    let iface = |a: &str, b: &str| -> Vec<Point2> {
+    let between = |a: &'static str, b: &'static str| {
         chains
             .iter()
-            .filter(|c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
+            .filter(move |c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
+    };
+    let iface = |a: &'static str, b: &'static str| -> Vec<Point2> {
+        between(a, b)
             .flat_map(|c| c.samples.iter().copied())
             .collect()
     };
     // The radius fits see each boundary at an even 0.01 mm spacing: the spline itself where
     // the chain has one (its samples are sparse on smooth arcs, a handful inside a small
     // zone), else the samples resampled. Even spacing also weights the fit by arc length.
-    let iface_dense = |a: &str, b: &str| -> Vec<Point2> {
-        chains
-            .iter()
-            .filter(|c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
-            .flat_map(|c| dense_samples(c, 0.01))
-            .collect()
+    let iface_dense = |a: &'static str, b: &'static str| -> Vec<Point2> {
+        between(a, b).flat_map(|c| dense_samples(c, 0.01)).collect()
     };
     let pupil_radius = by
         .get("iris")

@@ -187,6 +187,8 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
     let both = |a: &[V2], b: &[V2]| -> Vec<V2> { a.iter().chain(b).copied().collect() };
     let shift =
         |v: Vec<V2>, z0: f64| -> Vec<V2> { v.into_iter().map(|p| v2(p.x, p.y - z0)).collect() };
+    let zone =
+        |lens_anterior: bool| eyeforge_core::fit::radius_zone(lens_anterior, Some(0.5 * pupil));
     let radius = |pts: Vec<V2>, zone: f64| {
         let central: Vec<eyeforge_core::Point2> = pts
             .iter()
@@ -206,15 +208,12 @@ pub(crate) fn measure(sec: &Section) -> Measurements {
         pupil_diameter: pupil,
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
-        cornea_anterior_radius: radius(both(&sec.right.cor_ant, &sec.left.cor_ant), 1.5),
+        cornea_anterior_radius: radius(both(&sec.right.cor_ant, &sec.left.cor_ant), zone(false)),
         cornea_posterior_radius: radius(
             shift(both(&sec.right.cor_post, &sec.left.cor_post), cct),
-            1.5,
+            zone(false),
         ),
-        lens_anterior_radius: radius(
-            both(&sec.right.lens_ant, &sec.left.lens_ant),
-            eyeforge_core::fit::radius_zone(true, Some(0.5 * pupil)),
-        ),
-        lens_posterior_radius: radius(both(&sec.right.lens_post, &sec.left.lens_post), 1.5),
+        lens_anterior_radius: radius(both(&sec.right.lens_ant, &sec.left.lens_ant), zone(true)),
+        lens_posterior_radius: radius(both(&sec.right.lens_post, &sec.left.lens_post), zone(false)),
     }
 }
