@@ -1,7 +1,8 @@
 //! The best-fit sphere of a surface of revolution near its apex, the one definition of the
-//! corneal and lens radii used by the model's measurements and by the phantom's truth; and the
+//! corneal and lens radii used by the model's measurements and by the phantom's truth; the
 //! equator of a profile, the one definition of the equatorial radius used by the model's scale,
-//! its measurements and the phantom's truth.
+//! its measurements and the phantom's truth; and the wall thicknesses at the equator and at the
+//! posterior pole, also shared by the model and the truth.
 
 use crate::Point2;
 
@@ -217,28 +218,42 @@ fn conic_r(c: &[f64; 3], w: f64) -> f64 {
 const LTS_KEEP: f64 = 0.6;
 
 /// `[a, b, c]` of the conic `r² = a + b w + c w²` (`w = z − z0`) fitted to `pts` by least
-/// trimmed squares (Rousseeuw 1984), with the concentration steps of FAST-LTS (Rousseeuw & Van
-/// Driessen 2006): starting from the least-squares fit, refit to the [`LTS_KEEP`] fraction of
-/// the points with the smallest residuals `|r − √(a + b w + c w²)|` until that set no longer
-/// changes (at most 50 steps); then one reweighting step keeps every point within 3 σ̂ (σ̂ from
-/// the kept residuals, with the normal consistency factor 2.16 of a 60 % trim, and at least
-/// `floor`) and refits. A contiguous run of outliers on one side, up to about a quarter of the
-/// points, no longer bends the fit, which a trim by the MAD of the least-squares residuals
-/// cannot promise: those residuals are offset by the very bias the outliers cause.
+/// trimmed squares ([`lts`]) with the residuals `|r − √(a + b w + c w²)|`.
 /// `None` for fewer than 5 points or a singular fit.
 fn lts_conic(pts: &[Point2], z0: f64, floor: f64) -> Option<[f64; 3]> {
+    lts(
+        pts,
+        |sub| quadratic_fit(sub, z0, |q| q.x * q.x),
+        |c, p| p.x - conic_r(c, p.y - z0),
+        floor,
+    )
+}
+
+/// Least trimmed squares (Rousseeuw 1984) of a three-parameter model, with the concentration
+/// steps of FAST-LTS (Rousseeuw & Van Driessen 2006): starting from the least-squares `fit` of
+/// all points, refit to the [`LTS_KEEP`] fraction of the points with the smallest `|residual|`
+/// until that set no longer changes (at most 50 steps); then one reweighting step keeps every
+/// point within 3 σ̂ (σ̂ from the kept residuals, with the normal consistency factor 2.16 of a
+/// 60 % trim, and at least `floor`) and refits. A contiguous run of outliers on one side, up to
+/// about a quarter of the points, no longer bends the fit, which a trim by the MAD of the
+/// least-squares residuals cannot promise: those residuals are offset by the very bias the
+/// outliers cause. `None` for fewer than 5 points or a failed fit.
+fn lts(
+    pts: &[Point2],
+    fit: impl Fn(&[Point2]) -> Option<[f64; 3]>,
+    res: impl Fn(&[f64; 3], &Point2) -> f64,
+    floor: f64,
+) -> Option<[f64; 3]> {
     let n = pts.len();
     if n < 5 {
         return None;
     }
-    let fit = |sel: &[usize]| {
+    let fit_sel = |sel: &[usize]| {
         let sub: Vec<Point2> = sel.iter().map(|&i| pts[i]).collect();
-        quadratic_fit(&sub, z0, |q| q.x * q.x)
+        fit(&sub)
     };
-    let res = |c: &[f64; 3], p: &Point2| p.x - conic_r(c, p.y - z0);
     let h = ((LTS_KEEP * n as f64).ceil() as usize).clamp(5, n);
-    let all: Vec<usize> = (0..n).collect();
-    let mut c = fit(&all)?;
+    let mut c = fit(pts)?;
     let mut sel: Vec<usize> = Vec::new();
     for _ in 0..50 {
         let mut order: Vec<(f64, usize)> = pts
@@ -252,16 +267,77 @@ fn lts_conic(pts: &[Point2], z0: f64, floor: f64) -> Option<[f64; 3]> {
         if next == sel {
             break;
         }
-        c = fit(&next)?;
+        c = fit_sel(&next)?;
         sel = next;
     }
     let ss: f64 = sel.iter().map(|&i| res(&c, &pts[i]).powi(2)).sum::<f64>() / h as f64;
     let cut = (3.0 * 2.16 * ss.sqrt()).max(floor);
     let kept: Vec<usize> = (0..n).filter(|&i| res(&c, &pts[i]).abs() <= cut).collect();
     if kept.len() >= 5 {
-        c = fit(&kept)?;
+        c = fit_sel(&kept)?;
     }
     c.iter().all(|v| v.is_finite()).then_some(c)
+}
+
+/// Wall thickness at the equator of a globe profile: `r_e − r_i(z_e)`, where `(r_e, z_e)` is
+/// the [`equator`] of the outer profile and `r_i(z_e)` the inner profile's radius at the same
+/// `z`, from the axis-aligned ellipse `r² = a + b w + c w²` fitted to the inner points within
+/// the same window (`|z − z_e| ≤` [`EQUATOR_WINDOW`] `× r_e`) by least trimmed squares.
+///
+/// Beyond Dai et al. 2010, who do not measure the wall. At the equator both surfaces run
+/// parallel to the axis, so the radial gap is the wall's normal thickness there. Both surfaces
+/// come from robust fits, so the thickness follows the wall, not a local dent or bulge of it, a
+/// fragment of muscle held against it, or a pocket of a segmented inner outline; the outer
+/// point alone, taken against the nearest point of the raw inner outline, is not on the
+/// surface where the wall bulges. `None` when either fit fails or the inner radius is not
+/// inside the outer one.
+pub fn equator_thickness(outer: &[Point2], inner: &[Point2]) -> Option<f64> {
+    let (re, ze) = equator(outer)?;
+    let half = EQUATOR_WINDOW * re;
+    let win: Vec<Point2> = inner
+        .iter()
+        .copied()
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.x > 0.0 && (p.y - ze).abs() <= half)
+        .collect();
+    let ri = conic_r(&lts_conic(&win, ze, 1e-9 * re)?, 0.0);
+    (ri > 0.0 && ri < re).then_some(re - ri)
+}
+
+/// Half-width of the zone about the axis (`|r| ≤` this, mm) over which [`pole`] fits a
+/// profile where it crosses the axis.
+pub const POLE_ZONE_MM: f64 = 3.0;
+
+/// Where a meridional profile crosses the axis: `a` of the even polynomial
+/// `z = a + b r² + c r⁴` fitted by least squares to the points with `|r| ≤ zone`, with outliers
+/// trimmed as in [`axial_sphere_radius`] (residuals in `z` beyond `3 × 1.4826 × MAD`, up to 3
+/// rounds). A sphere of radius `R` has `z = z_p ∓ r²/2R ∓ r⁴/8R³ ∓ r⁶/16R⁵ …`; over a 3 mm
+/// zone the fitted crossing is within 2·10⁻⁵ mm of the pole for `R ≥ 10 mm`. The caller passes
+/// the part of a profile near one crossing (the posterior pole).
+///
+/// Beyond Dai et al. 2010. The posterior wall thickness is the difference of the outer and
+/// inner profiles' crossings: a single point on the axis would take any pocket or bump of a
+/// segmented outline that happens to sit there, while the fit sets it aside and averages a slow
+/// wave of the outline over the zone. (The residuals are in `z` because the profile crosses the
+/// axis at right angles; in the equator's conic `r² = f(z)` a pocket on the axis has a leverage
+/// that no trimming of its least-squares residuals undoes.) `r` may be signed (only `r²`
+/// enters), so both halves of a section can be fitted together. `None` for fewer than 5 points
+/// in the zone or a singular fit.
+pub fn pole(points: &[Point2], zone: f64) -> Option<f64> {
+    // (r, z) -> (z, r²): the quadratic fit's abscissa is the point's y.
+    let q: Vec<Point2> = points
+        .iter()
+        .filter(|p| p.x.is_finite() && p.y.is_finite() && p.x.abs() <= zone)
+        .map(|p| Point2::new(p.y, p.x * p.x))
+        .collect();
+    let scale = q.iter().map(|p| p.x.abs()).fold(0.0, f64::max).max(1.0);
+    let (c, _) = trimmed(
+        q,
+        5,
+        |sub| quadratic_fit(sub, 0.0, |p| p.x),
+        |c: &[f64; 3], p| p.x - (c[0] + c[1] * p.y + c[2] * p.y * p.y),
+        |_| 1e-12 * scale,
+    )?;
+    c[0].is_finite().then_some(c[0])
 }
 
 /// Least-squares `[a, b, c]` of `value(p) = a + b w + c w²`, `w = z − z0`, by the normal
@@ -390,6 +466,100 @@ mod tests {
         let (r, z) = equator(&pts).unwrap();
         assert!((r - radius).abs() < 0.1, "{r}");
         assert!((z - 250.0).abs() < 5.0, "{z}");
+    }
+
+    /// The `r ≥ 0` half of an axis-aligned ellipse with semi-axes `a` (across) and `b` (along
+    /// the axis) centred at `(0, zc)`, in `n` steps.
+    fn half_ellipse(a: f64, b: f64, zc: f64, n: usize) -> Vec<Point2> {
+        (0..=n)
+            .map(|k| {
+                let t = std::f64::consts::PI * k as f64 / n as f64;
+                Point2::new(a * t.sin(), zc - b * t.cos())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn equator_thickness_of_two_concentric_ellipses() {
+        for (a, b, t) in [(12.0, 12.5, 0.7), (11.5, 11.5, 0.55), (240.0, 250.0, 14.0)] {
+            let outer = half_ellipse(a, b, 12.0, 1440);
+            let inner = half_ellipse(a - t, b - t, 12.0, 1441);
+            let got = equator_thickness(&outer, &inner).unwrap();
+            assert!((got - t).abs() < 1e-6 * a, "{a} {b} {t}: {got}");
+        }
+        // No inner points in the window, or an inner wall outside the outer: None.
+        let outer = half_ellipse(12.0, 12.5, 12.0, 720);
+        assert!(equator_thickness(&outer, &[]).is_none());
+        assert!(equator_thickness(&outer, &half_ellipse(12.5, 13.0, 12.0, 720)).is_none());
+    }
+
+    #[test]
+    fn equator_thickness_ignores_a_bulge_of_the_wall_and_a_pocket_of_its_inner_outline() {
+        // The phantom's wall deformation moves both surfaces together: 0.4 mm outward over
+        // 2 mm of the equator. The outer fit trims the bulge, so its point is 0.4 mm inside the
+        // bulged surface; the nearest point of the bulged inner outline is then 0.3 mm away,
+        // not 0.7. The inner fit trims the bulge too, and the thickness is the wall's.
+        let (a, b, t) = (12.0, 12.5, 0.7);
+        let bulge = |mut pts: Vec<Point2>| {
+            for p in &mut pts {
+                if (p.y - 12.0).abs() < 1.0 {
+                    p.x += 0.4;
+                }
+            }
+            pts
+        };
+        let outer = bulge(half_ellipse(a, b, 12.0, 2880));
+        let inner = bulge(half_ellipse(a - t, b - t, 12.0, 2880));
+        let (re, _) = equator(&outer).unwrap();
+        assert!((re - a).abs() < 0.01, "{re}");
+        let got = equator_thickness(&outer, &inner).unwrap();
+        assert!((got - t).abs() < 0.01, "{got}");
+        // A pocket: the inner outline 0.25 mm short of the wall over 1 mm at the equator.
+        let mut inner = half_ellipse(a - t, b - t, 12.0, 2880);
+        for p in &mut inner {
+            if (p.y - 12.3).abs() < 0.5 {
+                p.x -= 0.25;
+            }
+        }
+        let got = equator_thickness(&half_ellipse(a, b, 12.0, 2880), &inner).unwrap();
+        assert!((got - t).abs() < 0.01, "{got}");
+    }
+
+    #[test]
+    fn pole_of_a_sphere_and_of_an_outline_with_a_pocket_on_the_axis() {
+        // The posterior half of spheres centred at z = 12, both halves of the section (signed r).
+        let back = |radius: f64, n: usize| -> Vec<Point2> {
+            (0..=n)
+                .map(|k| {
+                    let t =
+                        -0.5 * std::f64::consts::PI + std::f64::consts::PI * k as f64 / n as f64;
+                    Point2::new(radius * t.sin(), 12.0 + radius * t.cos())
+                })
+                .collect()
+        };
+        for radius in [12.0, 11.3, 10.0] {
+            let got = pole(&back(radius, 2000), POLE_ZONE_MM).unwrap();
+            assert!((got - (12.0 + radius)).abs() < 2e-5, "{radius}: {got}");
+        }
+        // An ellipsoid (11 across, 12.5 along the axis).
+        let e: Vec<Point2> = half_ellipse(11.0, 12.5, 12.0, 2000)
+            .into_iter()
+            .filter(|p| p.y > 12.0)
+            .collect();
+        let got = pole(&e, POLE_ZONE_MM).unwrap();
+        assert!((got - 24.5).abs() < 1e-5, "{got}");
+        // Wall thickness 1.2 mm at the pole; a 0.25 mm pocket of the inner outline, 0.6 mm
+        // wide, right on the axis, which a reading on the axis would take whole.
+        let outer = back(12.0, 2000);
+        let mut inner = back(10.8, 2000);
+        for p in &mut inner {
+            if p.x.abs() < 0.3 {
+                p.y -= 0.25;
+            }
+        }
+        let t = pole(&outer, POLE_ZONE_MM).unwrap() - pole(&inner, POLE_ZONE_MM).unwrap();
+        assert!((t - 1.2).abs() < 0.005, "{t}");
+        assert!(pole(&outer[..3], POLE_ZONE_MM).is_none());
     }
 
     fn cap(radius: f64, z0: f64, zone: f64, n: usize) -> Vec<Point2> {

@@ -164,15 +164,17 @@ pub struct Measurements {
     /// Radius of the posterior lens surface (lens/vitreous boundary), same fit; negative.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub lens_posterior_radius: Option<f64>,
-    /// Wall thickness at the equator: from the outer equator point (the
-    /// [`eyeforge_core::fit::equator`] of the sclera/outside boundary, as for
-    /// `equatorial_diameter`) to the nearest point of the inner wall surface. The wall is
-    /// `globe_outer` − `globe_inner`, so it includes the choroid/retina lining when that is not
-    /// segmented separately.
+    /// Wall thickness at the equator: the radial gap between the outer wall surface at its
+    /// equator (the [`eyeforge_core::fit::equator`] of the outer boundary, as for
+    /// `equatorial_diameter`) and the inner wall surface at the same `z`, both from robust
+    /// ellipse fits ([`eyeforge_core::fit::equator_thickness`]). The wall is `globe_outer` −
+    /// `globe_inner`, so it includes the choroid/retina lining when that is not segmented
+    /// separately.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sclera_thickness_equator: Option<f64>,
-    /// Wall thickness at the posterior pole: outer to inner wall surface on the axis (sclera
-    /// plus lining, as above).
+    /// Wall thickness at the posterior pole (sclera plus lining, as above): the difference of
+    /// the outer and inner wall surfaces' crossings of the axis, each from a robust fit over
+    /// `r ≤` [`eyeforge_core::fit::POLE_ZONE_MM`] ([`eyeforge_core::fit::pole`]).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sclera_thickness_posterior: Option<f64>,
 }
@@ -565,23 +567,17 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         .filter_map(axis_interval)
         .map(|x| x.1)
         .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |v| v.max(z))));
-    let inner_wall: Vec<Vec<Point2>> = ["aqueous", "vitreous", "ciliary_body", "iris", "lens"]
+    // The inner wall surface: the sclera against everything inside the globe.
+    let inner_wall: Vec<Point2> = ["aqueous", "vitreous", "ciliary_body", "iris", "lens"]
         .iter()
-        .flat_map(|t| {
-            chains
-                .iter()
-                .filter(move |c| {
-                    (c.left == "sclera" && c.right == *t) || (c.right == "sclera" && c.left == *t)
-                })
-                .map(|c| c.samples.clone())
-        })
+        .flat_map(|t| iface_dense("sclera", t))
         .collect();
-    let ste = eq.and_then(|p| {
-        inner_wall
-            .iter()
-            .filter_map(|c| eyeforge_geometry::nearest_on_polyline(p, c, false))
-            .map(|n| n.distance)
-            .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |v| v.min(d))))
+    let ste = eyeforge_core::fit::equator_thickness(&outer_all, &inner_wall);
+    let stp = iv("sclera").and_then(|_| {
+        let zone = eyeforge_core::fit::POLE_ZONE_MM;
+        let outer = eyeforge_core::fit::pole(&iface_dense("sclera", "outside"), zone)?;
+        let inner = eyeforge_core::fit::pole(&inner_wall, zone)?;
+        (outer > inner).then_some(outer - inner)
     });
     let d = eq.map(|p| 2.0 * p.x);
     Measurements {
@@ -610,6 +606,6 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         ),
         lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
         sclera_thickness_equator: ste,
-        sclera_thickness_posterior: iv("sclera").map(|s| s.1 - s.0),
+        sclera_thickness_posterior: stp,
     }
 }

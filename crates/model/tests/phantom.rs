@@ -81,13 +81,10 @@ struct Outcome {
     secs: f64,
 }
 
+/// The true wall thicknesses by the model's own definitions (`fit::equator_thickness` on each
+/// half, mean of both; the difference of the surfaces' `fit::pole`), on the truth polygons.
 fn truth_wall(t: &Truth) -> (f64, f64) {
-    let m = &t.measurements;
-    let post = m.axial_length
-        - (m.central_corneal_thickness
-            + m.anterior_chamber_depth
-            + m.lens_thickness
-            + m.vitreous_depth);
+    use eyeforge_core::fit;
     let tf = TruthFrame::new(t);
     let poly = |name: &str| -> Vec<Point2> {
         t.structures
@@ -100,15 +97,18 @@ fn truth_wall(t: &Truth) -> (f64, f64) {
             .collect()
     };
     let (o, i) = (poly("globe_outer"), poly("globe_inner"));
-    let side = |sign: f64| {
-        let p = *o
-            .iter()
-            .max_by(|a, b| (sign * a.x).total_cmp(&(sign * b.x)))
-            .unwrap();
-        eyeforge_geometry::nearest_on_polyline(p, &i, true)
-            .unwrap()
-            .distance
+    let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
+        pts.iter()
+            .filter(|p| sign * p.x > 0.0)
+            .map(|p| Point2::new(sign * p.x, p.y))
+            .collect()
     };
+    let side = |sign: f64| fit::equator_thickness(&half(&o, sign), &half(&i, sign)).unwrap();
+    let zmid = 0.5 * t.measurements.axial_length;
+    let back =
+        |pts: &[Point2]| -> Vec<Point2> { pts.iter().copied().filter(|p| p.y > zmid).collect() };
+    let post = fit::pole(&back(&o), fit::POLE_ZONE_MM).unwrap()
+        - fit::pole(&back(&i), fit::POLE_ZONE_MM).unwrap();
     (0.5 * (side(1.0) + side(-1.0)), post)
 }
 

@@ -43,8 +43,15 @@ fn schematic_eyes_reproduce_published_dimensions() {
         ];
         for (v, want, what) in exact {
             let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
+            // The posterior wall thickness is a fit over 3 mm about the pole
+            // (`fit::pole`), within 10⁻⁵ mm of the pole on a smooth profile.
+            let tol = if what == "axial length to retina" {
+                1e-5
+            } else {
+                1e-9
+            };
             assert!(
-                (v - want).abs() < 1e-9,
+                (v - want).abs() < tol,
                 "{}: {what} {v} vs {want}",
                 eye.name()
             );

@@ -505,9 +505,11 @@ pub fn measurement_definition(q: &str) -> &'static str {
         }
         "lens_posterior_radius" => "apex radius of the lens/vitreous boundary, same fit (negative)",
         "sclera_thickness_equator" => {
-            "wall (sclera + lining) from the outer equator point to the nearest inner wall point"
+            "wall (sclera + lining) at the equator: radial gap between robust ellipse fits of both surfaces"
         }
-        "sclera_thickness_posterior" => "wall (sclera + lining) at the posterior pole, on the axis",
+        "sclera_thickness_posterior" => {
+            "wall (sclera + lining) at the posterior pole: both surfaces' axis crossings, robust fits over r ≤ 3 mm"
+        }
         _ => "",
     }
 }

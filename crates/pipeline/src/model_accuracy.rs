@@ -4,9 +4,10 @@
 //! [`eyeforge_model::Measurements`], with one adjustment: the model's wall is `globe_outer` −
 //! `globe_inner`, i.e. sclera plus the choroid/retina lining, so its
 //! `sclera_thickness_equator` and `sclera_thickness_posterior` are compared with the true
-//! *wall* thickness computed from the truth polygons the same way (outer equator point to the
-//! nearest point of the inner wall, mean of both sides; and axial length minus
-//! CCT + ACD + LT + VD at the pole); truth.json's sclera-only values are given in the note.
+//! *wall* thickness computed from the truth polygons with the same functions
+//! ([`eyeforge_core::fit::equator_thickness`] on each half, the mean of both sides; and the
+//! difference of the two surfaces' [`eyeforge_core::fit::pole`] at the posterior pole, both
+//! halves together); truth.json's sclera-only values are given in the note.
 //! Tolerances are those of issue 3 §8: 2 % or half a pixel, whichever is larger (1 % for the
 //! axial length, the equatorial diameter and circumference).
 //!
@@ -19,7 +20,7 @@
 
 use eyeforge_core::raster::fill_polygons;
 use eyeforge_core::{Point2, Vector2};
-use eyeforge_geometry::{nearest_on_polyline, Axis, ModelFrame};
+use eyeforge_geometry::{Axis, ModelFrame};
 use eyeforge_model::Model;
 use eyeforge_phantom::Truth;
 use serde::{Deserialize, Serialize};
@@ -174,12 +175,7 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
 
 /// True wall thickness at the equator and at the posterior pole (module documentation), mm.
 fn truth_wall(t: &Truth) -> Option<(f64, f64)> {
-    let m = &t.measurements;
-    let post = m.axial_length
-        - (m.central_corneal_thickness
-            + m.anterior_chamber_depth
-            + m.lens_thickness
-            + m.vitreous_depth);
+    use eyeforge_core::fit;
     let apex = Point2::new(t.axis.point[0], t.axis.point[1]);
     let axis = Axis::new(apex, Vector2::new(t.axis.direction[0], t.axis.direction[1])).ok()?;
     let frame = ModelFrame::new(&axis, apex, t.px_per_mm).ok()?;
@@ -196,16 +192,19 @@ fn truth_wall(t: &Truth) -> Option<(f64, f64)> {
         )
     };
     let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
-    let side = |sign: f64| -> Option<f64> {
-        let half: Vec<Point2> = o
-            .iter()
+    let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
+        pts.iter()
             .filter(|p| sign * p.x > 0.0)
             .map(|p| Point2::new(sign * p.x, p.y))
-            .collect();
-        let (r, z) = eyeforge_core::fit::equator(&half)?;
-        let p = Point2::new(sign * r, z);
-        Some(nearest_on_polyline(p, &i, true)?.distance)
+            .collect()
     };
+    let side = |sign: f64| fit::equator_thickness(&half(&o, sign), &half(&i, sign));
+    // Only the posterior crossings: the outer outline also crosses the axis at the apex.
+    let back = |pts: &[Point2]| -> Vec<Point2> {
+        let zmid = 0.5 * t.measurements.axial_length;
+        pts.iter().copied().filter(|p| p.y > zmid).collect()
+    };
+    let post = fit::pole(&back(&o), fit::POLE_ZONE_MM)? - fit::pole(&back(&i), fit::POLE_ZONE_MM)?;
     Some((0.5 * (side(1.0)? + side(-1.0)?), post))
 }
 
@@ -250,7 +249,7 @@ fn truth_values(t: &Truth) -> Vec<(&'static str, f64, Option<String>)> {
             "sclera_thickness_posterior",
             post,
             Some(format!(
-                "true wall (sclera + lining) thickness: axial length − (CCT + ACD + LT + VD); truth.json's sclera-only value is {:.4}",
+                "true wall (sclera + lining) thickness from the truth polygons; truth.json's sclera-only value is {:.4}",
                 m.sclera_thickness_posterior
             )),
         ));
