@@ -207,9 +207,10 @@ fn schematic_navarro_reproduces_its_published_dimensions() {
     // Navarro 1985 / Escudero-Sanz 1999 (unaccommodated): thicknesses exact; the radii are the
     // best-fit spheres over the central 3 mm of its conic surfaces (apex radii 7.72, 6.50, 10.2,
     // -6.0 with Q = -0.26, 0, -3.1316, -1), computed independently with scipy's least_squares
-    // on 301 samples of each exact conic.
+    // on 301 samples of each exact conic. The corneal thickness is the difference of two fitted
+    // axis crossings (`fit::pole`), within a few 1e-6 mm of the surfaces' own.
     for (q, v, tol) in [
-        ("central_corneal_thickness", 0.55, 1e-6),
+        ("central_corneal_thickness", 0.55, 1e-5),
         ("anterior_chamber_depth", 3.05, 1e-6),
         ("lens_thickness", 4.0, 1e-6),
         ("vitreous_depth", 16.3203, 1e-6),

@@ -307,15 +307,17 @@ pub fn equator_thickness(outer: &[Point2], inner: &[Point2]) -> Option<f64> {
 /// profile where it crosses the axis.
 pub const POLE_ZONE_MM: f64 = 3.0;
 
-/// Where a meridional profile crosses the axis: `a` of the even polynomial
-/// `z = a + b r² + c r⁴` fitted by least squares to the points with `|r| ≤ zone`, with outliers
-/// trimmed as in [`axial_sphere_radius`] (residuals in `z` beyond `3 × 1.4826 × MAD`, up to 3
-/// rounds). A sphere of radius `R` has `z = z_p ∓ r²/2R ∓ r⁴/8R³ ∓ r⁶/16R⁵ …`; over a 3 mm
-/// zone the fitted crossing is within 2·10⁻⁵ mm of the pole for `R ≥ 10 mm`. The caller passes
-/// the part of a profile near one crossing (the posterior pole).
+/// Where a meridional profile crosses the axis (the corneal apex, the posterior pole): `a` of
+/// the even polynomial `z = a + b r² + c r⁴` fitted by least squares to the points with
+/// `|r| ≤ zone`, with outliers trimmed as in [`axial_sphere_radius`] (residuals in `z` beyond
+/// `3 × 1.4826 × MAD`, up to 3 rounds). A sphere of radius `R` has
+/// `z = z_p ∓ r²/2R ∓ r⁴/8R³ ∓ r⁶/16R⁵ …`: the fitted crossing is within 2·10⁻⁵ mm of the
+/// sphere's for `zone = 3 mm` and `R ≥ 10 mm` (the globe), and within 5·10⁻⁶ mm for
+/// `zone = 1.5 mm` and `R ≥ 6 mm` (the cornea). The caller passes the part of a profile near one
+/// crossing.
 ///
-/// Beyond Dai et al. 2010. The posterior wall thickness is the difference of the outer and
-/// inner profiles' crossings: a single point on the axis would take any pocket or bump of a
+/// Beyond Dai et al. 2010. The corneal and posterior wall thicknesses are differences of two
+/// surfaces' crossings: a single point on the axis would take any pocket or bump of a
 /// segmented outline that happens to sit there, while the fit sets it aside and averages a slow
 /// wave of the outline over the zone. (The residuals are in `z` because the profile crosses the
 /// axis at right angles; in the equator's conic `r² = f(z)` a pocket on the axis has a leverage
@@ -556,6 +558,11 @@ mod tests {
             if p.x.abs() < 0.3 {
                 p.y -= 0.25;
             }
+        }
+        // Corneal surfaces over the central 3 mm.
+        for radius in [7.8, 6.5, 6.0] {
+            let got = pole(&cap(radius, 0.3, 1.5, 300), 1.5).unwrap();
+            assert!((got - 0.3).abs() < 5e-6, "{radius}: {got}");
         }
         let t = pole(&outer, POLE_ZONE_MM).unwrap() - pole(&inner, POLE_ZONE_MM).unwrap();
         assert!((t - 1.2).abs() < 0.005, "{t}");

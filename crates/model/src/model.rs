@@ -129,7 +129,10 @@ pub struct Measurements {
     /// `π × equatorial_diameter` (the circumference of the revolved equator; Dai et al. Eq. 15).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub equatorial_circumference: Option<f64>,
-    /// Anterior to posterior corneal surface, on the axis.
+    /// Anterior to posterior corneal surface, on the axis: the difference of the two surfaces'
+    /// axis crossings, each from a robust fit over the central 3 mm
+    /// ([`eyeforge_core::fit::pole`], the zone of [`eyeforge_core::fit::radius_zone`]), so a
+    /// pocket or bump of an outline at the apex does not count.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub central_corneal_thickness: Option<f64>,
     /// Posterior corneal surface to the anterior lens surface, on the axis.
@@ -584,7 +587,12 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         axial_length: axial,
         equatorial_diameter: d,
         equatorial_circumference: d.map(|d| std::f64::consts::PI * d),
-        central_corneal_thickness: cornea.map(|c| c.1 - c.0),
+        central_corneal_thickness: cornea.and_then(|_| {
+            let zone = radius_zone(false, None);
+            let a = eyeforge_core::fit::pole(&iface_dense("cornea", "outside"), zone)?;
+            let p = eyeforge_core::fit::pole(&iface_dense("cornea", "aqueous"), zone)?;
+            (p > a).then_some(p - a)
+        }),
         anterior_chamber_depth: match (cornea, lens, by.contains_key("aqueous")) {
             (Some(c), Some(l), true) => Some(l.0 - c.1),
             _ => None,

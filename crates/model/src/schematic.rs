@@ -515,7 +515,7 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
 /// use eyeforge_model::{schematic, SchematicEye};
 /// let m = schematic(SchematicEye::Navarro, None).unwrap();
 /// let cct = m.measurements.central_corneal_thickness.unwrap();
-/// assert!((cct - 0.55).abs() < 1e-9);
+/// assert!((cct - 0.55).abs() < 1e-5);
 /// ```
 pub fn schematic(eye: SchematicEye, axial_length: Option<f64>) -> Result<Model, ModelError> {
     let sec = section(eye, axial_length)?;

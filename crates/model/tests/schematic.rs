@@ -43,9 +43,9 @@ fn schematic_eyes_reproduce_published_dimensions() {
         ];
         for (v, want, what) in exact {
             let v = v.unwrap_or_else(|| panic!("{}: {what} missing", eye.name()));
-            // The posterior wall thickness is a fit over 3 mm about the pole
-            // (`fit::pole`), within 10⁻⁵ mm of the pole on a smooth profile.
-            let tol = if what == "axial length to retina" {
+            // The corneal and posterior wall thicknesses come from fits about the axis
+            // (`fit::pole`), within 2·10⁻⁵ mm of the crossing on a smooth profile.
+            let tol = if matches!(what, "axial length to retina" | "cct") {
                 1e-5
             } else {
                 1e-9

@@ -490,7 +490,9 @@ pub fn measurement_definition(q: &str) -> &'static str {
             "twice the largest distance of the outer globe surface from the axis (robust ellipse fit)"
         }
         "equatorial_circumference" => "π × equatorial diameter (Dai et al. Eq. 15)",
-        "central_corneal_thickness" => "anterior to posterior corneal surface, on the axis",
+        "central_corneal_thickness" => {
+            "anterior to posterior corneal surface on the axis (robust fits over r ≤ 1.5 mm)"
+        }
         "anterior_chamber_depth" => {
             "posterior corneal surface to the anterior lens surface, on the axis"
         }
