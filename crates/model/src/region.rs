@@ -1407,6 +1407,55 @@ fn trace_chains(
     Ok((raw, pts_of))
 }
 
+/// Feature points of a chain (indices into its points `pts`, mm) whose interpolating spline
+/// (Dai et al. 2010, Eq. 14, with the chain's end conditions) stays within `tol` of every point
+/// of `pts`. [`feature_points`] only bounds the *polyline* through the features; a cubic
+/// spline through sparse features on a noisy profile bows between them, by several times
+/// `tol` where short and long knot intervals alternate. So the spline is checked: in every knot
+/// interval whose points are farther than `tol` from it, the farthest point becomes a feature,
+/// and the spline is made again, until none is (at most 12 rounds).
+fn spline_features(pts: &[Point2], tol: f64, start: EndCondition, end: EndCondition) -> Vec<usize> {
+    let mut idx = feature_points(pts, false, tol);
+    if !(tol > 0.0) {
+        return idx;
+    }
+    for _ in 0..12 {
+        let knots: Vec<Point2> = idx.iter().map(|&i| pts[i]).collect();
+        let Ok(s) = CubicSpline2::interpolate(&knots, start, end) else {
+            break;
+        };
+        let t = s.knots();
+        let mut add = Vec::new();
+        for (m, w) in idx.windows(2).enumerate() {
+            let (i0, i1) = (w[0], w[1]);
+            if i1 <= i0 + 1 {
+                continue;
+            }
+            // Pieces of at most 5 tol: their chords are within tol/100 of the spline wherever
+            // its radius of curvature exceeds 0.3 mm.
+            let n = ((t[m + 1] - t[m]) / (5.0 * tol)).ceil().clamp(8.0, 4096.0) as usize;
+            let dense: Vec<Point2> = (0..=n)
+                .map(|q| s.eval(t[m] + (t[m + 1] - t[m]) * q as f64 / n as f64))
+                .collect();
+            let far = (i0 + 1..i1)
+                .filter_map(|i| nearest_on_polyline(pts[i], &dense, false).map(|d| (d.distance, i)))
+                .max_by(|x, y| x.0.total_cmp(&y.0));
+            if let Some((d, i)) = far {
+                if d > tol {
+                    add.push(i);
+                }
+            }
+        }
+        if add.is_empty() {
+            break;
+        }
+        idx.extend(add);
+        idx.sort_unstable();
+        idx.dedup();
+    }
+    idx
+}
+
 /// Steps 6–7: splines through the feature points of each chain (automatic, or the `manual`
 /// ones that fall on it) and the tissue polygons.
 fn splines_and_regions(
@@ -1462,8 +1511,18 @@ fn splines_and_regions(
         let (kind, features, spline, samples) = if on_axis || pts.len() < 2 {
             (ChainKind::Axis, vec![a, b], None, vec![a, b])
         } else {
+            let start = if a.x == 0.0 {
+                EndCondition::unit_tangent(Vector2::new(1.0, 0.0))
+            } else {
+                EndCondition::Natural
+            };
+            let end = if b.x == 0.0 {
+                EndCondition::unit_tangent(Vector2::new(-1.0, 0.0))
+            } else {
+                EndCondition::Natural
+            };
             let mut knots: Vec<Point2> = if manual[k].is_empty() {
-                feature_points(pts, false, tol)
+                spline_features(pts, tol, start, end)
                     .into_iter()
                     .map(|i| pts[i])
                     .collect()
@@ -1480,16 +1539,6 @@ fn splines_and_regions(
                 v
             };
             knots.dedup();
-            let start = if a.x == 0.0 {
-                EndCondition::unit_tangent(Vector2::new(1.0, 0.0))
-            } else {
-                EndCondition::Natural
-            };
-            let end = if b.x == 0.0 {
-                EndCondition::unit_tangent(Vector2::new(-1.0, 0.0))
-            } else {
-                EndCondition::Natural
-            };
             match CubicSpline2::interpolate(&knots, start, end) {
                 Ok(s) => {
                     let mut smp = s.sample(opt.sample_mm);
@@ -1698,6 +1747,38 @@ fn polygon_of(chains: &[Chain], refs: &[ChainRef]) -> Vec<Point2> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A corneal profile from the axis (7.8 mm radius, 0.01 mm steps) with a segmentation's
+    /// ripple of ±0.006 mm: the spline through the plain feature points bows away from the
+    /// points; through [`spline_features`] it stays within the tolerance of every one.
+    #[test]
+    fn the_spline_through_the_features_stays_within_the_tolerance() {
+        let tol = 0.004;
+        let pts: Vec<Point2> = (0..=300)
+            .map(|k| {
+                let r = 0.01 * k as f64;
+                let ripple = 0.006 * (r * 9.0).sin() * (r * 2.3).cos();
+                Point2::new(r, 7.8 - (7.8f64 * 7.8 - r * r).sqrt() + ripple)
+            })
+            .collect();
+        let start = EndCondition::unit_tangent(Vector2::new(1.0, 0.0));
+        let worst = |idx: &[usize]| -> f64 {
+            let knots: Vec<Point2> = idx.iter().map(|&i| pts[i]).collect();
+            let s = CubicSpline2::interpolate(&knots, start, EndCondition::Natural).unwrap();
+            let dense = s.sample(0.001);
+            pts.iter()
+                .map(|p| nearest_on_polyline(*p, &dense, false).unwrap().distance)
+                .fold(0.0, f64::max)
+        };
+        let plain = feature_points(&pts, false, tol);
+        let refined = spline_features(&pts, tol, start, EndCondition::Natural);
+        assert!(worst(&plain) > 1.5 * tol, "{}", worst(&plain));
+        assert!(worst(&refined) <= 1.01 * tol, "{}", worst(&refined));
+        assert!(refined.len() < pts.len() / 4, "{} features", refined.len());
+        // Every plain feature is kept, in order.
+        assert!(plain.iter().all(|i| refined.contains(i)));
+        assert!(refined.windows(2).all(|w| w[0] < w[1]));
+    }
 
     /// A 40 × 20 raster of cavity with the given cells relabelled.
     fn raster(cells: &[(usize, usize, u8)]) -> Raster {

@@ -113,8 +113,8 @@ pub struct LimbusSpec {
 pub struct ModelOptions {
     /// Which half of the section the profiles come from (default `mean`).
     pub half: HalfChoice,
-    /// Tolerance of the automatic feature points: the polyline through them stays within this
-    /// distance of the boundary (mm, default 0.004).
+    /// Tolerance of the automatic feature points: the spline through them stays within this
+    /// distance of every point of the boundary (mm, default 0.004).
     pub feature_tolerance_mm: f64,
     /// A manual feature within this distance of its contour snaps onto it (px, default 5).
     pub snap_radius_px: f64,
