@@ -359,6 +359,23 @@ fn bench_model_prints_the_accuracy_tables() {
     }
     let m = &rows[0]["model_accuracy"];
     assert!(m["axis_angle_error_deg"].as_f64().unwrap() <= 0.5);
+    // Seed 1 has a tilted lens: its truth halves disagree, the cornea's do not.
+    let halves = |t: &str| {
+        m["region_dice"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|d| d["tissue"] == t)
+            .unwrap()["truth_halves_dice"]
+            .as_f64()
+            .unwrap()
+    };
+    assert!(halves("lens") < 0.99, "{}", halves("lens"));
+    assert!(halves("cornea") > 0.999, "{}", halves("cornea"));
+    assert!(
+        out.contains("passing where the truth halves agree"),
+        "{out}"
+    );
     assert!(m["px_per_mm_relative_error"].as_f64().unwrap().abs() <= 0.01);
     // With the true scale given, the scale error is zero and the table says so.
     let (out, rows) = run(&["--scale", "px-per-mm"]);

@@ -15,6 +15,8 @@
 //! (true axis, true apex, true scale) and split into its two halves, each folded onto
 //! `r ≥ 0`; the model's region (its own frame) and each true half are rasterized on a common
 //! 0.01 mm grid of the half-plane, and the tissue's Dice is the mean over the two halves. The
+//! Dice of the two truth halves against each other is reported beside it: where the phantom
+//! is not a solid of revolution (a tilted lens), no model of revolution can match both halves. The
 //! model's wall lining is part of its sclera, so the truth's `choroid_retina` counts as sclera.
 //! Required (issue 3 §8): 0.95, or 0.85 for the cornea, iris and ciliary body.
 
@@ -82,6 +84,10 @@ pub struct RegionDice {
     pub dice_half_b: f64,
     /// Mean of the two.
     pub dice: f64,
+    /// Dice of the two truth halves against each other: how far the specimen itself is from
+    /// a solid of revolution (a tilted lens, a dented wall). A model of revolution matching
+    /// one half exactly scores `(1 + this) / 2`.
+    pub truth_halves_dice: f64,
     /// The required value.
     pub required: f64,
     /// `dice ≥ required`.
@@ -158,14 +164,19 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
         // Model regions are in the model's own (r, z) frame, which is the true frame up to the
         // model's axis and scale errors: that is what the Dice measures.
         let b = raster(std::slice::from_ref(&m.region));
-        let da = dice(&raster(&truth_half(names, 1.0)), &b);
-        let db = dice(&raster(&truth_half(names, -1.0)), &b);
+        let (ta, tb) = (
+            raster(&truth_half(names, 1.0)),
+            raster(&truth_half(names, -1.0)),
+        );
+        let da = dice(&ta, &b);
+        let db = dice(&tb, &b);
         let dm = 0.5 * (da + db);
         out.push(RegionDice {
             tissue: tissue.into(),
             dice_half_a: da,
             dice_half_b: db,
             dice: dm,
+            truth_halves_dice: dice(&ta, &tb),
             required,
             passed: dm >= required,
         });

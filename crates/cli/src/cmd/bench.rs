@@ -554,6 +554,10 @@ fn bench_segment(
     Ok(())
 }
 
+/// Truth halves whose Dice against each other reaches this are counted as a solid of
+/// revolution in `bench model`'s region table.
+const SYMMETRIC: f64 = 0.99;
+
 /// The phantom of accuracy-benchmark row `seed`: styles alternate, every third has damage.
 pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     PhantomParams {
@@ -697,7 +701,7 @@ fn bench_model_accuracy(
         "\nwithin tolerance: {ok_all} of {n_all} ({:.0} %)",
         100.0 * ok_all as f64 / n_all.max(1) as f64
     );
-    println!("\n| tissue | region Dice min | median | required | passing |\n|---|---|---|---|---|");
+    println!("\n| tissue | region Dice min | median | required | passing | passing where the truth halves agree (their Dice ≥ {SYMMETRIC}) | truth halves Dice min |\n|---|---|---|---|---|---|---|");
     let tissues: Vec<String> = rows[0]
         .3
         .region_dice
@@ -711,12 +715,22 @@ fn bench_model_accuracy(
             .collect();
         let mut v: Vec<f64> = ds.iter().map(|d| d.dice).collect();
         let min = v.iter().copied().fold(f64::INFINITY, f64::min);
+        let sym: Vec<_> = ds
+            .iter()
+            .filter(|d| d.truth_halves_dice >= SYMMETRIC)
+            .collect();
+        let halves = ds
+            .iter()
+            .map(|d| d.truth_halves_dice)
+            .fold(f64::INFINITY, f64::min);
         println!(
-            "| {t} | {min:.3} | {:.3} | {} | {}/{} |",
+            "| {t} | {min:.3} | {:.3} | {} | {}/{} | {}/{} | {halves:.3} |",
             median(&mut v),
             ds[0].required,
             ds.iter().filter(|d| d.passed).count(),
-            ds.len()
+            ds.len(),
+            sym.iter().filter(|d| d.passed).count(),
+            sym.len()
         );
     }
     phantom_rows_end(
