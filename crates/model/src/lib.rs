@@ -321,6 +321,7 @@ pub fn prepare(
         raster_mm: spec.model.raster_mm,
         sample_mm: spec.model.sample_mm,
         tol_mm: spec.model.feature_tolerance_mm,
+        refine_splines: true,
         axis_snap_mm: spec.model.axis_snap_px / ppm,
     };
     let traced = trace_section(&sec, &opt, &mut warnings)?;

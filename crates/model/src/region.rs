@@ -173,6 +173,9 @@ pub(crate) struct RegionOptions {
     pub raster_mm: f64,
     pub sample_mm: f64,
     pub tol_mm: f64,
+    /// Whether the automatic features are refined until the spline itself is within `tol_mm`
+    /// ([`spline_features`]); else the polyline through them is.
+    pub refine_splines: bool,
     pub axis_snap_mm: f64,
 }
 
@@ -1407,17 +1410,30 @@ fn trace_chains(
     Ok((raw, pts_of))
 }
 
+/// Smallest arc between a feature that [`spline_features`] adds and its neighbours, mm.
+const MIN_KNOT_GAP_MM: f64 = 0.1;
+
 /// Feature points of a chain (indices into its points `pts`, mm) whose interpolating spline
 /// (Dai et al. 2010, Eq. 14, with the chain's end conditions) stays within `tol` of every point
 /// of `pts`. [`feature_points`] only bounds the *polyline* through the features; a cubic
 /// spline through sparse features on a noisy profile bows between them, by several times
 /// `tol` where short and long knot intervals alternate. So the spline is checked: in every knot
-/// interval whose points are farther than `tol` from it, the farthest point becomes a feature,
-/// and the spline is made again, until none is (at most 12 rounds).
+/// interval whose points are farther than `tol` from it, the farthest point at least
+/// [`MIN_KNOT_GAP_MM`] of arc from both knots becomes a feature, and the spline is made again,
+/// until none is (at most 12 rounds). Near a sharp turn the tolerance may then stay exceeded
+/// within that gap.
 fn spline_features(pts: &[Point2], tol: f64, start: EndCondition, end: EndCondition) -> Vec<usize> {
     let mut idx = feature_points(pts, false, tol);
     if !(tol > 0.0) {
         return idx;
+    }
+    let mut arc = Vec::with_capacity(pts.len());
+    let mut acc = 0.0;
+    for (i, p) in pts.iter().enumerate() {
+        if i > 0 {
+            acc += (p - pts[i - 1]).norm();
+        }
+        arc.push(acc);
     }
     for _ in 0..12 {
         let knots: Vec<Point2> = idx.iter().map(|&i| pts[i]).collect();
@@ -1437,7 +1453,12 @@ fn spline_features(pts: &[Point2], tol: f64, start: EndCondition, end: EndCondit
             let dense: Vec<Point2> = (0..=n)
                 .map(|q| s.eval(t[m] + (t[m + 1] - t[m]) * q as f64 / n as f64))
                 .collect();
+            // A new feature leaves at least MIN_KNOT_GAP_MM of arc to either knot: knots
+            // crowding where a profile turns sharply make surfaces of revolution that Gmsh's
+            // surface meshers do not finish.
+            let (a0, a1) = (arc[i0], arc[i1]);
             let far = (i0 + 1..i1)
+                .filter(|&i| arc[i] - a0 >= MIN_KNOT_GAP_MM && a1 - arc[i] >= MIN_KNOT_GAP_MM)
                 .filter_map(|i| nearest_on_polyline(pts[i], &dense, false).map(|d| (d.distance, i)))
                 .max_by(|x, y| x.0.total_cmp(&y.0));
             if let Some((d, i)) = far {
@@ -1522,10 +1543,14 @@ fn splines_and_regions(
                 EndCondition::Natural
             };
             let mut knots: Vec<Point2> = if manual[k].is_empty() {
-                spline_features(pts, tol, start, end)
-                    .into_iter()
-                    .map(|i| pts[i])
-                    .collect()
+                if opt.refine_splines {
+                    spline_features(pts, tol, start, end)
+                } else {
+                    feature_points(pts, false, tol)
+                }
+                .into_iter()
+                .map(|i| pts[i])
+                .collect()
             } else {
                 let mut m = manual[k].clone();
                 m.sort_by(|x, y| x.0.total_cmp(&y.0));
@@ -1775,9 +1800,17 @@ mod tests {
         assert!(worst(&plain) > 1.5 * tol, "{}", worst(&plain));
         assert!(worst(&refined) <= 1.01 * tol, "{}", worst(&refined));
         assert!(refined.len() < pts.len() / 4, "{} features", refined.len());
-        // Every plain feature is kept, in order.
+        // Every plain feature is kept, in order, and an added one keeps its distance.
         assert!(plain.iter().all(|i| refined.contains(i)));
         assert!(refined.windows(2).all(|w| w[0] < w[1]));
+        for w in refined.windows(2) {
+            if !(plain.contains(&w[0]) && plain.contains(&w[1])) {
+                assert!(
+                    (pts[w[1]].x - pts[w[0]].x) >= MIN_KNOT_GAP_MM - 1e-9,
+                    "{w:?}"
+                );
+            }
+        }
     }
 
     /// A 40 × 20 raster of cavity with the given cells relabelled.

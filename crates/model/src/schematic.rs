@@ -524,6 +524,11 @@ pub fn schematic(eye: SchematicEye, axial_length: Option<f64>) -> Result<Model, 
         raster_mm: 0.01,
         sample_mm: 0.05,
         tol_mm: 0.002,
+        // The profiles are smooth analytic curves sampled finely; refining the splines would
+        // only crowd features at the sharp corners of the schematic iris and ciliary body
+        // (Navarro's: 39 -> 47 and 29 -> 33 on two chains), where quadratic elements of
+        // 1.5 mm then inverted (Gmsh's Jacobian check in the pipeline's mesh_interop test).
+        refine_splines: false,
         axis_snap_mm: 0.005,
     };
     let (asm, limbus, zonule) = assemble(&sec, &opt, &mut warnings)?;
