@@ -403,12 +403,7 @@ mod tests {
     }
 
     fn circle(radius: f64, zc: f64, n: usize) -> Vec<Point2> {
-        (0..=n)
-            .map(|k| {
-                let t = std::f64::consts::PI * k as f64 / n as f64;
-                Point2::new(radius * t.sin(), zc - radius * t.cos())
-            })
-            .collect()
+        half_ellipse(radius, radius, zc, n)
     }
 
     #[test]

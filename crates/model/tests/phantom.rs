@@ -81,37 +81,6 @@ struct Outcome {
     secs: f64,
 }
 
-/// The true wall thicknesses by the model's own definitions (`fit::equator_thickness` on each
-/// half, mean of both; the difference of the surfaces' `fit::pole`), on the truth polygons.
-fn truth_wall(t: &Truth) -> (f64, f64) {
-    use eyeforge_core::fit;
-    let tf = TruthFrame::new(t);
-    let poly = |name: &str| -> Vec<Point2> {
-        t.structures
-            .iter()
-            .find(|r| r.name == name)
-            .unwrap()
-            .polygons[0]
-            .iter()
-            .map(|q| tf.sz(*q))
-            .collect()
-    };
-    let (o, i) = (poly("globe_outer"), poly("globe_inner"));
-    let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
-        pts.iter()
-            .filter(|p| sign * p.x > 0.0)
-            .map(|p| Point2::new(sign * p.x, p.y))
-            .collect()
-    };
-    let side = |sign: f64| fit::equator_thickness(&half(&o, sign), &half(&i, sign)).unwrap();
-    let zmid = 0.5 * t.measurements.axial_length;
-    let back =
-        |pts: &[Point2]| -> Vec<Point2> { pts.iter().copied().filter(|p| p.y > zmid).collect() };
-    let post = fit::pole(&back(&o), fit::POLE_ZONE_MM).unwrap()
-        - fit::pole(&back(&i), fit::POLE_ZONE_MM).unwrap();
-    (0.5 * (side(1.0) + side(-1.0)), post)
-}
-
 fn check(seed: u64, style: Style, angle: f64, jitter_px: f64, damage: bool) -> Outcome {
     let params = PhantomParams {
         seed,
@@ -161,7 +130,7 @@ fn check(seed: u64, style: Style, angle: f64, jitter_px: f64, damage: bool) -> O
     let ppm = model.frame.px_per_mm.unwrap();
     let ppm_err = (ppm - t.px_per_mm).abs() / t.px_per_mm;
     let tm = &t.measurements;
-    let (wall_eq, wall_post) = truth_wall(t);
+    let (wall_eq, wall_post) = t.wall_thickness().unwrap();
     let half_px = 0.5 / t.px_per_mm;
     let tol = |v: f64, rel: f64| (rel * v.abs()).max(half_px);
     let ms = &model.measurements;

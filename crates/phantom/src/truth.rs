@@ -122,6 +122,54 @@ pub struct Truth {
     pub params: PhantomParams,
 }
 
+impl Truth {
+    /// The wall (sclera + lining, `globe_outer` − `globe_inner`) thickness at the equator and at
+    /// the posterior pole, mm, by the model's definitions on the truth polygons:
+    /// [`eyeforge_core::fit::equator_thickness`] on each half of the section (the mean of both),
+    /// and the difference of the two surfaces' [`eyeforge_core::fit::pole`] behind the middle
+    /// of the axial length (both halves together). `None` when a structure is missing or a fit
+    /// fails.
+    pub fn wall_thickness(&self) -> Option<(f64, f64)> {
+        use eyeforge_core::{fit, Point2};
+        let [ax, ay] = self.anterior_apex_px;
+        let [dx, dy] = self.axis.direction;
+        let ppm = self.px_per_mm;
+        // (signed distance from the axis, distance along it from the apex), mm.
+        let poly = |name: &str| -> Option<Vec<Point2>> {
+            let p = self
+                .structures
+                .iter()
+                .find(|r| r.name == name)?
+                .polygons
+                .first()?;
+            Some(
+                p.iter()
+                    .map(|q| {
+                        let (vx, vy) = (q[0] - ax, q[1] - ay);
+                        Point2::new((vy * dx - vx * dy) / ppm, (vx * dx + vy * dy) / ppm)
+                    })
+                    .collect(),
+            )
+        };
+        let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
+        let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
+            pts.iter()
+                .filter(|p| sign * p.x > 0.0)
+                .map(|p| Point2::new(sign * p.x, p.y))
+                .collect()
+        };
+        let side = |sign: f64| fit::equator_thickness(&half(&o, sign), &half(&i, sign));
+        // Only the posterior crossings: the outer outline also crosses the axis at the apex.
+        let zmid = 0.5 * self.measurements.axial_length;
+        let back = |pts: &[Point2]| -> Vec<Point2> {
+            pts.iter().copied().filter(|p| p.y > zmid).collect()
+        };
+        let post =
+            fit::pole(&back(&o), fit::POLE_ZONE_MM)? - fit::pole(&back(&i), fit::POLE_ZONE_MM)?;
+        Some((0.5 * (side(1.0)? + side(-1.0)?), post))
+    }
+}
+
 fn pair_gap(zs: &[f64], i: usize, j: usize) -> f64 {
     match (zs.get(i), zs.get(j)) {
         (Some(a), Some(b)) => b - a,

@@ -5,9 +5,8 @@
 //! `globe_inner`, i.e. sclera plus the choroid/retina lining, so its
 //! `sclera_thickness_equator` and `sclera_thickness_posterior` are compared with the true
 //! *wall* thickness computed from the truth polygons with the same functions
-//! ([`eyeforge_core::fit::equator_thickness`] on each half, the mean of both sides; and the
-//! difference of the two surfaces' [`eyeforge_core::fit::pole`] at the posterior pole, both
-//! halves together); truth.json's sclera-only values are given in the note.
+//! ([`eyeforge_phantom::Truth::wall_thickness`]); truth.json's sclera-only values are given in
+//! the note.
 //! Tolerances are those of issue 3 §8: 2 % or half a pixel, whichever is larger (1 % for the
 //! axial length, the equatorial diameter and circumference).
 //!
@@ -22,7 +21,6 @@
 
 use eyeforge_core::raster::fill_polygons;
 use eyeforge_core::{Point2, Vector2};
-use eyeforge_geometry::{Axis, ModelFrame};
 use eyeforge_model::Model;
 use eyeforge_phantom::Truth;
 use serde::{Deserialize, Serialize};
@@ -184,46 +182,11 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
     out
 }
 
-/// True wall thickness at the equator and at the posterior pole (module documentation), mm.
-fn truth_wall(t: &Truth) -> Option<(f64, f64)> {
-    use eyeforge_core::fit;
-    let apex = Point2::new(t.axis.point[0], t.axis.point[1]);
-    let axis = Axis::new(apex, Vector2::new(t.axis.direction[0], t.axis.direction[1])).ok()?;
-    let frame = ModelFrame::new(&axis, apex, t.px_per_mm).ok()?;
-    let poly = |name: &str| -> Option<Vec<Point2>> {
-        let r = t.structures.iter().find(|r| r.name == name)?;
-        let p = r.polygons.first()?;
-        Some(
-            p.iter()
-                .map(|q| {
-                    let (s, z) = frame.to_model_signed(Point2::new(q[0], q[1]));
-                    Point2::new(s, z)
-                })
-                .collect(),
-        )
-    };
-    let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
-    let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
-        pts.iter()
-            .filter(|p| sign * p.x > 0.0)
-            .map(|p| Point2::new(sign * p.x, p.y))
-            .collect()
-    };
-    let side = |sign: f64| fit::equator_thickness(&half(&o, sign), &half(&i, sign));
-    // Only the posterior crossings: the outer outline also crosses the axis at the apex.
-    let back = |pts: &[Point2]| -> Vec<Point2> {
-        let zmid = 0.5 * t.measurements.axial_length;
-        pts.iter().copied().filter(|p| p.y > zmid).collect()
-    };
-    let post = fit::pole(&back(&o), fit::POLE_ZONE_MM)? - fit::pole(&back(&i), fit::POLE_ZONE_MM)?;
-    Some((0.5 * (side(1.0)? + side(-1.0)?), post))
-}
-
 /// The true values of the model's measurements (wall thicknesses as in the module
 /// documentation), with notes where they are not truth.json's values.
 fn truth_values(t: &Truth) -> Vec<(&'static str, f64, Option<String>)> {
     let m = &t.measurements;
-    let wall = truth_wall(t);
+    let wall = t.wall_thickness();
     let mut v = vec![
         ("axial_length", m.axial_length, None),
         ("equatorial_diameter", m.equatorial_diameter, None),
