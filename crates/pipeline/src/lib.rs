@@ -34,6 +34,7 @@ pub mod simulate;
 pub mod spec;
 
 pub use error::{Error, Result};
+pub use eyeforge_geometry as geometry;
 pub use eyeforge_imageio as imageio;
 pub use eyeforge_levelset as levelset;
 pub use eyeforge_model as model;

@@ -10,7 +10,10 @@
 //!   difference), with the CPU time of the cold first step and the median step.
 //! * `… --example diag big static`: one static solve of the 100 000-vertex lens (multigrid).
 //!
-//! `DIAG_VERTICES=N` sets the size of the large surface (default 100 000).
+//! `DIAG_VERTICES=N` sets the size of the large surface (default 100 000), `DIAG_OVERSAMPLE=F`
+//! how many times more vertices the revolution it is simplified from has (default 4, as
+//! `eyeforge bench simulate --big-oversample`; 1 gives the sliver-laden surface of earlier
+//! sessions).
 
 use std::time::Instant;
 
@@ -235,7 +238,11 @@ fn big() {
         .unwrap_or(100_000);
     let mut edge = 0.15;
     let mut mesh = lens(edge);
-    while mesh.vertices.len() <= nbig {
+    let over: f64 = std::env::var("DIAG_OVERSAMPLE")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(4.0);
+    while (mesh.vertices.len() as f64) <= nbig as f64 * over {
         edge *= 0.8;
         mesh = lens(edge);
     }

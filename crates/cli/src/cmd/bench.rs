@@ -153,6 +153,11 @@ enum What {
         /// Skip the 420-vertex lens.
         #[arg(long)]
         big_only: bool,
+        /// Simplify the large surface from a revolution with more than this many times its
+        /// vertices (1: from the first revolution finer than it, whose 792 angular segments,
+        /// those of the whole eye, leave thin slivers near the axis).
+        #[arg(long, default_value_t = 4.0)]
+        big_oversample: f64,
         /// Relative CG tolerance of the implicit and static solvers.
         #[arg(long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
         cg_tolerance: f64,
@@ -225,6 +230,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             big,
             only,
             big_only,
+            big_oversample,
             cg_tolerance,
             preconditioner,
             mass_scale_dt,
@@ -243,6 +249,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                 big,
                 &only,
                 big_only,
+                big_oversample,
                 cg_tolerance,
                 pc,
                 mass_scale_dt,

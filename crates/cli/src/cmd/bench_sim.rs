@@ -215,6 +215,7 @@ pub fn bench_simulate(
     big: usize,
     only: &[String],
     big_only: bool,
+    big_oversample: f64,
     cg_tolerance: f64,
     preconditioner: Preconditioner,
     mass_scale_dt: f64,
@@ -236,15 +237,26 @@ pub fn bench_simulate(
         surfaces.push(("Navarro lens".to_string(), l420));
     }
     if big > 0 {
-        // Finer revolution until it has more than `big` vertices, then simplify to exactly `big`.
+        // Finer revolutions until one has more than `big_oversample × big` vertices, then
+        // simplify to exactly `big`. The revolution keeps the eye's angular segments at every
+        // radius, so its triangles near the axis are slivers; simplifying from a few times the
+        // target leaves the quadric simplification room to make them well shaped.
+        let need = (big as f64 * big_oversample.max(1.0)).round() as usize;
         let mut edge = 0.15;
         let mut m = fine.clone();
-        while m.vertices.len() <= big {
+        while m.vertices.len() <= need {
             edge *= 0.8;
             m = lens(edge)?;
         }
         let (mb, _) = simplify(&m, big)?;
-        surfaces.push((format!("Navarro lens (revolved at {edge:.3} mm)"), mb));
+        let (worst, median) = smallest_angles(&mb);
+        surfaces.push((
+            format!(
+                "Navarro lens (revolved at {edge:.4} mm: {} vertices, simplified; smallest angle {worst:.1}°, median smallest angle {median:.1}°)",
+                m.vertices.len()
+            ),
+            mb,
+        ));
     }
     println!("median of {runs} runs (1 run for the static solve of surfaces over 10 000 vertices); dt = 1 ms; default loads and lens material of `eyeforge simulate`; CG tolerance {cg_tolerance:e}, preconditioner {preconditioner:?} (auto: multigrid from {} free particles); wall = elapsed time, cpu = this thread's CPU time (the machine is shared)", eyeforge_pipeline::sim::simulator::AUTO_MULTIGRID_PARTICLES);
     println!("implicit rows: the median over the timed batches of consecutive steps after the first 5 of one run (each CG warm-started from the previous step's velocity change); 'implicit, cold first step': the first step from rest of a fresh simulator (nothing to warm-start from; one run; cpu shown from 10 ms up, the CPU clock being too coarse below)");
@@ -352,6 +364,29 @@ pub fn bench_simulate(
         }
     }
     Ok(())
+}
+
+/// The smallest interior angle of the worst triangle and the median over the triangles of each
+/// triangle's smallest angle, degrees (60° for equilateral triangles).
+fn smallest_angles(m: &eyeforge_pipeline::geometry::TriMesh) -> (f64, f64) {
+    let mut a: Vec<f64> = m
+        .triangles
+        .iter()
+        .map(|t| {
+            let p = t.map(|i| m.vertices[i as usize]);
+            (0..3)
+                .map(|k| {
+                    let (u, v) = (p[(k + 1) % 3] - p[k], p[(k + 2) % 3] - p[k]);
+                    u.angle(&v).to_degrees()
+                })
+                .fold(f64::MAX, f64::min)
+        })
+        .collect();
+    a.sort_by(f64::total_cmp);
+    (
+        a.first().copied().unwrap_or(f64::NAN),
+        a.get(a.len() / 2).copied().unwrap_or(f64::NAN),
+    )
 }
 
 fn print_row(r: &Row) {
