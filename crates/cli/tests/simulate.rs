@@ -129,6 +129,52 @@ fn simulate_a_model_lens_and_a_surface_file() {
 }
 
 #[test]
+fn a_large_target_revolves_the_model_finer() {
+    // 20 000 vertices from a model.json without --max-edge-mm: the lens is revolved finer than
+    // the default 0.15 mm (50 702 vertices) until it has more than 4 × 20 000, then simplified
+    // to exactly the target; with --max-edge-mm the revolution is the one asked for.
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    schematic(d);
+    let run = |extra: &[&str], out: &str| -> serde_json::Value {
+        let mut args = vec![
+            "simulate",
+            "nav/model.json",
+            "--target-vertices",
+            "20000",
+            "--integrator",
+            "implicit",
+            "--dt",
+            "1",
+            "--duration",
+            "1",
+            "--frames",
+            "1",
+            "--out",
+            out,
+        ];
+        args.extend_from_slice(extra);
+        let o = eyeforge(&args, d);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&std::fs::read(d.join(out).join("summary.json")).unwrap()).unwrap()
+    };
+    let s = run(&[], "auto");
+    assert_eq!(s["vertices"], 20000);
+    let edge = s["revolved_max_edge_mm"].as_f64().unwrap();
+    assert!(edge < 0.15 * 0.8 + 1e-12, "{edge}");
+    let before = s["input_vertices"].as_u64().unwrap();
+    assert!(before > 80_000, "{before}");
+    assert_eq!(s["simplification"]["vertices_before"], before);
+    assert!(s["simplification"]["hausdorff_mm"].as_f64().unwrap() < 0.05);
+    let s = run(&["--max-edge-mm", "0.15"], "fixed");
+    assert_eq!(s["revolved_max_edge_mm"].as_f64(), Some(0.15));
+    let before = s["input_vertices"].as_u64().unwrap();
+    assert!((20_001..80_000).contains(&before), "{before}");
+    assert_eq!(s["simplification"]["vertices_before"], before);
+    assert_eq!(s["vertices"], 20000);
+}
+
+#[test]
 fn bad_input_exits_2_without_output() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -391,6 +391,49 @@ impl Model {
     /// # Errors
     /// A non-positive `max_edge_mm`, or a region [`revolve_region`] rejects.
     pub fn surfaces(&self, max_edge_mm: f64) -> Result<Vec<(String, TriMesh)>, ModelError> {
+        let n = self.surface_segments(max_edge_mm)?;
+        let coarse: Vec<Vec<Point2>> = self
+            .chains
+            .iter()
+            .map(|c| coarse_chain(c, max_edge_mm))
+            .collect();
+        // One tissue per task (rayon), in the tissues' order.
+        self.tissues
+            .par_iter()
+            .map(|t| self.tissue_surface(t, n, &coarse))
+            .collect()
+    }
+
+    /// The surface of the one tissue `name`, exactly as [`Model::surfaces`] makes it (the same
+    /// angular segments and chain samples, so the same vertices), without revolving the others;
+    /// `None` when the model has no such tissue.
+    ///
+    /// # Errors
+    /// As [`Model::surfaces`].
+    pub fn surface(&self, name: &str, max_edge_mm: f64) -> Result<Option<TriMesh>, ModelError> {
+        let n = self.surface_segments(max_edge_mm)?;
+        let Some(t) = self.tissue(name) else {
+            return Ok(None);
+        };
+        // Only the chains this tissue uses are sampled.
+        let coarse: Vec<Vec<Point2>> = self
+            .chains
+            .iter()
+            .enumerate()
+            .map(|(k, c)| {
+                if t.chains.iter().any(|r| r.chain == k) {
+                    coarse_chain(c, max_edge_mm)
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+        self.tissue_surface(t, n, &coarse).map(|(_, m)| Some(m))
+    }
+
+    /// The angular segments of every surface at `max_edge_mm` (the arc edge at the largest
+    /// radius of any tissue at most `max_edge_mm`).
+    fn surface_segments(&self, max_edge_mm: f64) -> Result<usize, ModelError> {
         if !(max_edge_mm.is_finite() && max_edge_mm > 0.0) {
             return Err(ModelError::BadSpec {
                 field: "max_edge_mm".into(),
@@ -402,25 +445,23 @@ impl Model {
             .iter()
             .flat_map(|t| t.region.iter().map(|p| p.x))
             .fold(0.0, f64::max);
-        let n = segments_for(max_edge_mm, rmax);
-        let coarse: Vec<Vec<Point2>> = self
-            .chains
-            .iter()
-            .map(|c| coarse_chain(c, max_edge_mm))
-            .collect();
-        // One tissue per task (rayon), in the tissues' order.
-        self.tissues
-            .par_iter()
-            .map(|t| {
-                let reg = self.coarse_region(t, &coarse);
-                let mesh = match reg.as_ref().map(|r| revolve_region(r, n)) {
-                    Some(Ok(m)) => Ok(m),
-                    _ => revolve_region(&t.region, n),
-                };
-                mesh.map(|m| (t.name.clone(), m))
-                    .map_err(|e| ModelError::geometry(format!("surface of {}", t.name), e))
-            })
-            .collect()
+        Ok(segments_for(max_edge_mm, rmax))
+    }
+
+    /// The surface of `t` with `n` segments from the chain samples `coarse`.
+    fn tissue_surface(
+        &self,
+        t: &Tissue,
+        n: usize,
+        coarse: &[Vec<Point2>],
+    ) -> Result<(String, TriMesh), ModelError> {
+        let reg = self.coarse_region(t, coarse);
+        let mesh = match reg.as_ref().map(|r| revolve_region(r, n)) {
+            Some(Ok(m)) => Ok(m),
+            _ => revolve_region(&t.region, n),
+        };
+        mesh.map(|m| (t.name.clone(), m))
+            .map_err(|e| ModelError::geometry(format!("surface of {}", t.name), e))
     }
 
     /// The region of `t` from its chains' coarse samples (each chain's last point dropped), or

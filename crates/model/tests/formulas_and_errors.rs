@@ -311,6 +311,19 @@ fn surfaces_share_interface_vertices() {
 }
 
 #[test]
+fn one_tissue_surface_is_the_one_of_all_surfaces() {
+    // `Model::surface` revolves one tissue only, with the segments and chain samples of
+    // `Model::surfaces`: the same mesh, vertex for vertex.
+    let m = schematic(SchematicEye::Navarro, None).unwrap();
+    let all = m.surfaces(0.4).unwrap();
+    for (name, mesh) in &all {
+        assert_eq!(m.surface(name, 0.4).unwrap().as_ref(), Some(mesh), "{name}");
+    }
+    assert_eq!(m.surface("no_such_tissue", 0.4).unwrap(), None);
+    assert!(m.surface("lens", 0.0).is_err());
+}
+
+#[test]
 fn surface_resolution_is_set_in_millimetres() {
     // Halving the edge length at least doubles the triangles (the angular step follows
     // max_edge_mm; the profile step too, except where the 0.002 mm chord tolerance already

@@ -43,6 +43,14 @@ type V3 = Vector3<f64>;
 pub const DEFAULT_TARGET_VERTICES: usize = 420;
 /// Default longest edge when revolving a model's surfaces before simplification, mm.
 pub const DEFAULT_MAX_EDGE_MM: f64 = 0.15;
+/// Without an explicit `max_edge_mm`, a model's tissue is revolved finer (0.8 × the edge at a
+/// time) until its surface has more than this many times the target vertices, so that the
+/// simplification reaches the target and has room to shape its triangles: the revolution keeps
+/// the eye's angular segments at every radius, so near the axis its triangles are slivers.
+/// `eyeforge bench simulate` on the 100 000-vertex lens: simplified from 4 × the vertices, a
+/// median smallest angle of 42.6° and 32 CG iterations per implicit step; from 1.2 ×, 23.0° and
+/// 79 (docs/simulate.md).
+pub const REVOLVE_OVERSAMPLE: f64 = 4.0;
 /// Most frames one run may write.
 pub const MAX_FRAMES: usize = 10_000;
 /// Most steps one run may take.
@@ -57,7 +65,8 @@ pub struct SimulateRequest {
     pub tissue: Option<String>,
     /// Target vertex count (default 420; 0: no simplification).
     pub target_vertices: Option<usize>,
-    /// Longest edge when revolving a model's surfaces, mm (default 0.15).
+    /// Longest edge when revolving a model's surfaces, mm (default 0.15, or finer until the
+    /// surface has more than [`REVOLVE_OVERSAMPLE`] × the target vertices).
     pub max_edge_mm: Option<f64>,
     /// Integrator (default `verlet`).
     pub integrator: Option<IntegratorKind>,
@@ -133,6 +142,10 @@ pub struct SimulateSummary {
     pub input: String,
     /// The tissue (model.json input).
     pub tissue: Option<String>,
+    /// Longest edge the tissue was revolved at, mm (model.json input).
+    pub revolved_max_edge_mm: Option<f64>,
+    /// Vertices of the revolved (model.json) or read surface, before simplification.
+    pub input_vertices: usize,
     /// Simplification, when done.
     pub simplification: Option<SimplifySummary>,
     /// Simulated vertices.
@@ -239,13 +252,9 @@ pub fn load_surface(
             est / 1e6
         )));
     }
-    let surfaces = model
-        .surfaces(max_edge_mm)
-        .map_err(|e| Error::Usage(format!("{label}: surfaces: {e}")))?;
-    let mesh = surfaces
-        .into_iter()
-        .find(|(n, _)| n == name)
-        .map(|(_, m)| m)
+    let mesh = model
+        .surface(name, max_edge_mm)
+        .map_err(|e| Error::Usage(format!("{label}: surfaces: {e}")))?
         .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))?;
     Ok((mesh, Some(name.to_string())))
 }
@@ -274,10 +283,8 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
         .map(|p| p.display().to_string())
         .unwrap_or_else(|| "--load".into());
     let tissue = req.tissue.clone().or(scenario.surface.tissue.clone());
-    let max_edge = req
-        .max_edge_mm
-        .or(scenario.surface.max_edge_mm)
-        .unwrap_or(DEFAULT_MAX_EDGE_MM);
+    let explicit_edge = req.max_edge_mm.or(scenario.surface.max_edge_mm);
+    let max_edge = explicit_edge.unwrap_or(DEFAULT_MAX_EDGE_MM);
     let target = req
         .target_vertices
         .or(scenario.surface.target_vertices)
@@ -333,7 +340,25 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     }
 
     let input_label = req.input.display().to_string();
-    let (fine, tissue) = load_surface(&req.input, tissue.as_deref(), max_edge)?;
+    let (mut fine, tissue) = load_surface(&req.input, tissue.as_deref(), max_edge)?;
+    let mut revolved_at = tissue.as_ref().map(|_| max_edge);
+    if let (None, Some(name), true) = (explicit_edge, &tissue, target > 0) {
+        // Finer until the surface has more than REVOLVE_OVERSAMPLE × target vertices, or
+        // until the next revolution would be too fine for the model (then the last one).
+        let need = target as f64 * REVOLVE_OVERSAMPLE;
+        let mut edge = max_edge;
+        while (fine.vertices.len() as f64) <= need {
+            edge *= 0.8;
+            match load_surface(&req.input, Some(name), edge) {
+                Ok((m, _)) => {
+                    fine = m;
+                    revolved_at = Some(edge);
+                }
+                Err(_) => break,
+            }
+        }
+    }
+    let input_vertices = fine.vertices.len();
     let (mesh, simplification) = if target > 0 && fine.vertices.len() > target {
         let (m, report) = simplify(&fine, target).map_err(|e| sim_err(&input_label, e))?;
         let (lo, hi) = bbox(&fine);
@@ -371,6 +396,8 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     let summary_base = SimulateSummary {
         input: input_label.clone(),
         tissue,
+        revolved_max_edge_mm: revolved_at,
+        input_vertices,
         simplification,
         vertices: sys.len(),
         triangles: sys.triangles.len(),

@@ -224,10 +224,7 @@ pub fn bench_simulate(
     let model = schematic(SchematicEye::Navarro, None)?;
     let lens = |edge: f64| -> Result<_> {
         Ok(model
-            .surfaces(edge)?
-            .into_iter()
-            .find(|(n, _)| n == "lens")
-            .map(|(_, m)| m)
+            .surface("lens", edge)?
             .expect("the Navarro eye has a lens"))
     };
     let fine = lens(0.15)?;

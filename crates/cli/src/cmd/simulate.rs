@@ -20,7 +20,8 @@ pub struct Args {
     /// Simplify to exactly this many vertices (0: keep the surface) [default: 420].
     #[arg(long, value_name = "N")]
     target_vertices: Option<usize>,
-    /// Longest edge when revolving the model's surface before simplification, mm [default: 0.15].
+    /// Longest edge when revolving the model's surface before simplification, mm [default: 0.15,
+    /// or finer (0.8× at a time) until the surface has more than 4× the target vertices].
     #[arg(long, value_name = "MM")]
     max_edge_mm: Option<f64>,
     /// Integrator [default: verlet].
