@@ -210,6 +210,26 @@ pub fn load_surface(
     max_edge_mm: f64,
 ) -> Result<(TriMesh, Option<String>)> {
     let label = input.display().to_string();
+    match load_input(input, tissue)? {
+        Input::Surface(m) => Ok((m, None)),
+        Input::Model(model) => {
+            let name = tissue.unwrap_or("lens");
+            let mesh = model_surface(&model, &label, name, max_edge_mm)?;
+            Ok((mesh, Some(name.to_string())))
+        }
+    }
+}
+
+/// A simulation input: a surface, or a model to revolve a tissue of.
+enum Input {
+    Surface(TriMesh),
+    Model(Box<Model>),
+}
+
+/// Reads `input` (a surface file by its extension, or a model.json); `tissue` is only for a
+/// model.
+fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
+    let label = input.display().to_string();
     let bytes = std::fs::read(input).map_err(|e| Error::read(input, e))?;
     if let Some(f) = SurfaceFormat::from_path(input) {
         if tissue.is_some() {
@@ -218,7 +238,7 @@ pub fn load_surface(
             )));
         }
         let m = read_surface(&label, &bytes, f).map_err(|e| sim_err(&label, e))?;
-        return Ok((m, None));
+        return Ok(Input::Surface(m));
     }
     let is_json = input
         .extension()
@@ -231,12 +251,19 @@ pub fn load_surface(
     }
     let model: Model = serde_json::from_slice(&bytes)
         .map_err(|e| Error::Usage(format!("{label}: line {}: not a model.json: {e}", e.line())))?;
+    Ok(Input::Model(Box::new(model)))
+}
+
+/// The surface of tissue `name` of `model` (read from `label`) revolved at `max_edge_mm`.
+///
+/// # Errors
+/// A bad edge, an edge far too fine for the model, a missing tissue.
+pub fn model_surface(model: &Model, label: &str, name: &str, max_edge_mm: f64) -> Result<TriMesh> {
     if !(max_edge_mm.is_finite() && max_edge_mm > 0.0) {
         return Err(Error::Usage(format!(
             "--max-edge-mm {max_edge_mm}: must be a positive number of millimetres"
         )));
     }
-    let name = tissue.unwrap_or("lens");
     let t = model.tissue(name).ok_or_else(|| {
         let names: Vec<&str> = model.tissues.iter().map(|t| t.name.as_str()).collect();
         Error::Usage(format!(
@@ -245,18 +272,48 @@ pub fn load_surface(
         ))
     })?;
     let rmax = t.region.iter().map(|p| p.x).fold(0.0, f64::max);
-    let est = crate::build::estimate_triangles(&model, max_edge_mm);
+    let est = crate::build::estimate_triangles(model, max_edge_mm);
     if est > 2e7 || rmax / max_edge_mm > 1e5 {
         return Err(Error::Usage(format!(
             "--max-edge-mm {max_edge_mm}: far too fine for this model (about {:.0} million triangles)",
             est / 1e6
         )));
     }
-    let mesh = model
+    model
         .surface(name, max_edge_mm)
         .map_err(|e| Error::Usage(format!("{label}: surfaces: {e}")))?
-        .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))?;
-    Ok((mesh, Some(name.to_string())))
+        .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))
+}
+
+/// The surface to simulate of tissue `name` of `model`: revolved at `max_edge_mm` when given,
+/// else at [`DEFAULT_MAX_EDGE_MM`] or finer (0.8 × at a time) until it has more than
+/// [`REVOLVE_OVERSAMPLE`] × `target` vertices (or the next revolution would be too fine for
+/// the model). Returns the surface and the edge it was revolved at.
+///
+/// # Errors
+/// As [`model_surface`] for the first revolution.
+pub fn surface_for_target(
+    model: &Model,
+    label: &str,
+    name: &str,
+    max_edge_mm: Option<f64>,
+    target: usize,
+) -> Result<(TriMesh, f64)> {
+    let mut edge = max_edge_mm.unwrap_or(DEFAULT_MAX_EDGE_MM);
+    let mut mesh = model_surface(model, label, name, edge)?;
+    if max_edge_mm.is_none() && target > 0 {
+        let need = target as f64 * REVOLVE_OVERSAMPLE;
+        while (mesh.vertices.len() as f64) <= need {
+            match model_surface(model, label, name, edge * 0.8) {
+                Ok(m) => {
+                    mesh = m;
+                    edge *= 0.8;
+                }
+                Err(_) => break,
+            }
+        }
+    }
+    Ok((mesh, edge))
 }
 
 /// Everything resolved and validated, before any output.
@@ -284,7 +341,6 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
         .unwrap_or_else(|| "--load".into());
     let tissue = req.tissue.clone().or(scenario.surface.tissue.clone());
     let explicit_edge = req.max_edge_mm.or(scenario.surface.max_edge_mm);
-    let max_edge = explicit_edge.unwrap_or(DEFAULT_MAX_EDGE_MM);
     let target = req
         .target_vertices
         .or(scenario.surface.target_vertices)
@@ -340,24 +396,14 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     }
 
     let input_label = req.input.display().to_string();
-    let (mut fine, tissue) = load_surface(&req.input, tissue.as_deref(), max_edge)?;
-    let mut revolved_at = tissue.as_ref().map(|_| max_edge);
-    if let (None, Some(name), true) = (explicit_edge, &tissue, target > 0) {
-        // Finer until the surface has more than REVOLVE_OVERSAMPLE × target vertices, or
-        // until the next revolution would be too fine for the model (then the last one).
-        let need = target as f64 * REVOLVE_OVERSAMPLE;
-        let mut edge = max_edge;
-        while (fine.vertices.len() as f64) <= need {
-            edge *= 0.8;
-            match load_surface(&req.input, Some(name), edge) {
-                Ok((m, _)) => {
-                    fine = m;
-                    revolved_at = Some(edge);
-                }
-                Err(_) => break,
-            }
+    let (fine, tissue, revolved_at) = match load_input(&req.input, tissue.as_deref())? {
+        Input::Surface(m) => (m, None, None),
+        Input::Model(model) => {
+            let name = tissue.as_deref().unwrap_or("lens");
+            let (m, edge) = surface_for_target(&model, &input_label, name, explicit_edge, target)?;
+            (m, Some(name.to_string()), Some(edge))
         }
-    }
+    };
     let input_vertices = fine.vertices.len();
     let (mesh, simplification) = if target > 0 && fine.vertices.len() > target {
         let (m, report) = simplify(&fine, target).map_err(|e| sim_err(&input_label, e))?;

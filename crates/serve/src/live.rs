@@ -143,11 +143,8 @@ impl LiveSim {
         }
         let t0 = Instant::now();
         let fine = model
-            .surfaces(DEFAULT_MAX_EDGE_MM)
+            .surface(&tissue, DEFAULT_MAX_EDGE_MM)
             .map_err(|e| ApiError::unprocessable(format!("surfaces: {e}")))?
-            .into_iter()
-            .find(|(n, _)| *n == tissue)
-            .map(|(_, m)| m)
             .ok_or_else(|| ApiError::unprocessable(format!("no surface for tissue {tissue:?}")))?;
         let sim_err = |e: eyeforge_sim::SimError| ApiError::unprocessable(format!("{tissue}: {e}"));
         let (mesh, report) = if fine.vertices.len() > target {
