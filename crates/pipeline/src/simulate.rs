@@ -199,27 +199,6 @@ fn sim_err(label: &str, e: SimError) -> Error {
     }
 }
 
-/// Reads the surface of `input`: a model.json's `tissue` revolved at `max_edge_mm`, or a
-/// surface file by its extension. Returns the surface and the tissue name (model input).
-///
-/// # Errors
-/// Unreadable files, unknown extensions, malformed content, a missing tissue.
-pub fn load_surface(
-    input: &Path,
-    tissue: Option<&str>,
-    max_edge_mm: f64,
-) -> Result<(TriMesh, Option<String>)> {
-    let label = input.display().to_string();
-    match load_input(input, tissue)? {
-        Input::Surface(m) => Ok((m, None)),
-        Input::Model(model) => {
-            let name = tissue.unwrap_or("lens");
-            let mesh = model_surface(&model, &label, name, max_edge_mm)?;
-            Ok((mesh, Some(name.to_string())))
-        }
-    }
-}
-
 /// A simulation input: a surface, or a model to revolve a tissue of.
 enum Input {
     Surface(TriMesh),
@@ -258,7 +237,7 @@ fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
 ///
 /// # Errors
 /// A bad edge, an edge far too fine for the model, a missing tissue.
-pub fn model_surface(model: &Model, label: &str, name: &str, max_edge_mm: f64) -> Result<TriMesh> {
+fn model_surface(model: &Model, label: &str, name: &str, max_edge_mm: f64) -> Result<TriMesh> {
     if !(max_edge_mm.is_finite() && max_edge_mm > 0.0) {
         return Err(Error::Usage(format!(
             "--max-edge-mm {max_edge_mm}: must be a positive number of millimetres"
@@ -285,24 +264,27 @@ pub fn model_surface(model: &Model, label: &str, name: &str, max_edge_mm: f64) -
         .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))
 }
 
-/// The surface to simulate of tissue `name` of `model`: revolved at `max_edge_mm` when given,
-/// else at [`DEFAULT_MAX_EDGE_MM`] or finer (0.8 × at a time) until it has more than
-/// [`REVOLVE_OVERSAMPLE`] × `target` vertices (or the next revolution would be too fine for
-/// the model). Returns the surface and the edge it was revolved at.
+/// The surface to simulate of tissue `name` of `model` (read from `label`): revolved at
+/// `max_edge_mm` when given, else at [`DEFAULT_MAX_EDGE_MM`] or finer (0.8 × at a time) until
+/// it has more than `oversample` × `target` vertices (or the next revolution would be too fine
+/// for the model). `eyeforge simulate` uses [`REVOLVE_OVERSAMPLE`]. Returns the surface and the
+/// edge it was revolved at.
 ///
 /// # Errors
-/// As [`model_surface`] for the first revolution.
+/// A bad edge, an edge far too fine for the model or a missing tissue, for the first
+/// revolution.
 pub fn surface_for_target(
     model: &Model,
     label: &str,
     name: &str,
     max_edge_mm: Option<f64>,
     target: usize,
+    oversample: f64,
 ) -> Result<(TriMesh, f64)> {
     let mut edge = max_edge_mm.unwrap_or(DEFAULT_MAX_EDGE_MM);
     let mut mesh = model_surface(model, label, name, edge)?;
     if max_edge_mm.is_none() && target > 0 {
-        let need = target as f64 * REVOLVE_OVERSAMPLE;
+        let need = target as f64 * oversample;
         while (mesh.vertices.len() as f64) <= need {
             match model_surface(model, label, name, edge * 0.8) {
                 Ok(m) => {
@@ -400,7 +382,14 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
         Input::Surface(m) => (m, None, None),
         Input::Model(model) => {
             let name = tissue.as_deref().unwrap_or("lens");
-            let (m, edge) = surface_for_target(&model, &input_label, name, explicit_edge, target)?;
+            let (m, edge) = surface_for_target(
+                &model,
+                &input_label,
+                name,
+                explicit_edge,
+                target,
+                REVOLVE_OVERSAMPLE,
+            )?;
             (m, Some(name.to_string()), Some(edge))
         }
     };

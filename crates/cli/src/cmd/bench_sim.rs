@@ -222,29 +222,26 @@ pub fn bench_simulate(
     quiet: bool,
 ) -> Result<()> {
     let model = schematic(SchematicEye::Navarro, None)?;
-    let lens = |edge: f64| -> Result<_> {
-        Ok(model
-            .surface("lens", edge)?
-            .expect("the Navarro eye has a lens"))
-    };
-    let fine = lens(0.15)?;
+    let fine = model
+        .surface("lens", eyeforge_pipeline::simulate::DEFAULT_MAX_EDGE_MM)?
+        .expect("the Navarro eye has a lens");
     let (l420, _) = simplify(&fine, 420)?;
     let mut surfaces = Vec::new();
     if !big_only {
         surfaces.push(("Navarro lens".to_string(), l420));
     }
     if big > 0 {
-        // Finer revolutions until one has more than `big_oversample × big` vertices, then
-        // simplify to exactly `big`. The revolution keeps the eye's angular segments at every
-        // radius, so its triangles near the axis are slivers; simplifying from a few times the
-        // target leaves the quadric simplification room to make them well shaped.
-        let need = (big as f64 * big_oversample.max(1.0)).round() as usize;
-        let mut edge = 0.15;
-        let mut m = fine.clone();
-        while m.vertices.len() <= need {
-            edge *= 0.8;
-            m = lens(edge)?;
-        }
+        // The surface `eyeforge simulate --target-vertices big` makes, with the oversampling
+        // asked for: finer revolutions until one has more than `big_oversample × big` vertices,
+        // then simplified to exactly `big`.
+        let (m, edge) = eyeforge_pipeline::simulate::surface_for_target(
+            &model,
+            "Navarro",
+            "lens",
+            None,
+            big,
+            big_oversample.max(1.0),
+        )?;
         let (mb, _) = simplify(&m, big)?;
         let (worst, median) = smallest_angles(&mb);
         surfaces.push((
