@@ -385,8 +385,9 @@ pub fn arc_length_weights_open(poly: &[Point2]) -> Vec<f64> {
     w
 }
 
-/// Precomputed data for repeated symmetry residuals of the same curves.
-struct MirrorProblem {
+/// Precomputed data for repeated symmetry residuals of the same curves ([`mirror_residual`]
+/// for many axes: the segment grid is built once).
+pub struct MirrorProblem {
     grid: SegmentGrid,
     samples: Vec<Point2>,
     weights: Vec<f64>,
@@ -394,7 +395,8 @@ struct MirrorProblem {
 }
 
 impl MirrorProblem {
-    fn new(curves: &[Vec<Point2>]) -> Option<Self> {
+    /// The problem of `curves` (closed polylines); `None` when they contain no finite segment.
+    pub fn new(curves: &[Vec<Point2>]) -> Option<Self> {
         let grid = SegmentGrid::new(curves, true)?;
         let mut samples = Vec::new();
         let mut weights = Vec::new();
@@ -421,12 +423,27 @@ impl MirrorProblem {
         })
     }
 
-    fn residual(&self, axis: &Axis) -> f64 {
+    /// [`mirror_residual`] of the curves about `axis`.
+    pub fn residual(&self, axis: &Axis) -> f64 {
+        self.residual_below(axis, f64::INFINITY)
+            .unwrap_or(f64::INFINITY)
+    }
+
+    /// The residual about `axis` when it is at most `bound`, else `None`: the weighted sum of
+    /// distances only grows, so the sum stops as soon as it passes `bound` (a search for the
+    /// smallest residual skips most of the work on lines far from the best). The value, when
+    /// returned, is the same bit for bit as [`MirrorProblem::residual`]'s.
+    pub fn residual_below(&self, axis: &Axis, bound: f64) -> Option<f64> {
+        let limit = bound * self.total;
         let mut acc = 0.0;
         for (p, w) in self.samples.iter().zip(&self.weights) {
             acc += w * self.grid.distance(axis.mirror(*p));
+            if acc > limit {
+                return None;
+            }
         }
-        acc / self.total
+        let r = acc / self.total;
+        (r <= bound || r.is_nan()).then_some(r)
     }
 }
 
@@ -766,6 +783,29 @@ mod tests {
             })
             .collect();
         vec![outer, lens]
+    }
+
+    #[test]
+    fn a_bounded_residual_is_the_residual_or_none() {
+        let truth = Axis::new(Point2::new(300.0, 250.0), Vector2::new(0.9, 0.3)).unwrap();
+        let curves = symmetric_scene(&truth);
+        let problem = MirrorProblem::new(&curves).unwrap();
+        for deg in [0.0, 0.5, 2.0, 10.0, 45.0] {
+            let a = truth.rotated_about(truth.point, f64::to_radians(deg));
+            let r = mirror_residual(&a, &curves);
+            assert_eq!(problem.residual(&a).to_bits(), r.to_bits(), "{deg}°");
+            assert_eq!(problem.residual_below(&a, f64::INFINITY), Some(r));
+            assert_eq!(
+                problem.residual_below(&a, r),
+                Some(r),
+                "{deg}°: at the bound"
+            );
+            assert_eq!(problem.residual_below(&a, 2.0 * r + 1e-9), Some(r));
+            if r > 0.0 {
+                assert_eq!(problem.residual_below(&a, 0.5 * r), None, "{deg}°");
+            }
+        }
+        assert!(MirrorProblem::new(&[vec![]]).is_none());
     }
 
     #[test]

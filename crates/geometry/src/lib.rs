@@ -78,7 +78,7 @@ pub mod spline;
 
 pub use axis::{
     arc_length_weights, arc_length_weights_open, mirror_residual, pca_axis,
-    refine_axis_by_symmetry, Axis, ModelFrame, PcaAxis,
+    refine_axis_by_symmetry, Axis, MirrorProblem, ModelFrame, PcaAxis,
 };
 pub use error::GeometryError;
 pub use features::{

@@ -55,7 +55,7 @@ use std::collections::BTreeMap;
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{
     arc_length_weights, mirror_residual, pca_axis, refine_axis_by_symmetry, Axis, GeometryError,
-    ModelFrame,
+    MirrorProblem, ModelFrame,
 };
 use serde::{Deserialize, Serialize};
 
@@ -361,12 +361,20 @@ fn symmetry_scan(starts: &[Axis], pivot: Point2, curves: &[Vec<Point2>], diam: f
             });
         }
     }
-    let best = cands
-        .iter()
-        .map(|c| (*c, mirror_residual(c, &coarse)))
-        .filter(|x| x.1.is_finite())
-        .min_by(|x, y| x.1.total_cmp(&y.1))
-        .map_or(starts[0], |x| x.0);
+    // The first of the smallest finite residuals; a candidate whose partial sum already
+    // exceeds the best so far is dropped early (the same choice as evaluating every one).
+    let mut best: Option<(Axis, f64)> = None;
+    if let Some(problem) = MirrorProblem::new(&coarse) {
+        for c in &cands {
+            let bound = best.map_or(f64::INFINITY, |b| b.1);
+            if let Some(r) = problem.residual_below(c, bound) {
+                if r.is_finite() && best.is_none_or(|b| r < b.1) {
+                    best = Some((*c, r));
+                }
+            }
+        }
+    }
+    let best = best.map_or(starts[0], |b| b.0);
     (best, mirror_residual(&best, curves))
 }
 

@@ -292,10 +292,11 @@ impl Raster {
                 sizes.push(size);
                 comp_label.push(l);
             }
-            let mut largest: HashMap<u8, u32> = HashMap::new();
+            // The largest component of each label (the first of equal size).
+            let mut largest = [u32::MAX; 256];
             for (c, (&s, &l)) in sizes.iter().zip(&comp_label).enumerate() {
-                let e = largest.entry(l).or_insert(c as u32);
-                if sizes[*e as usize] < s {
+                let e = &mut largest[l as usize];
+                if *e == u32::MAX || sizes[*e as usize] < s {
                     *e = c as u32;
                 }
             }
@@ -303,7 +304,7 @@ impl Raster {
             let mut votes: HashMap<u32, HashMap<u8, usize>> = HashMap::new();
             for k in 0..n {
                 let c = comp[k];
-                if largest[&self.lab[k]] == c {
+                if largest[self.lab[k] as usize] == c {
                     continue;
                 }
                 for q in self.neighbours(k) {
