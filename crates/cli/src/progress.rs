@@ -57,6 +57,7 @@ impl SegmentProgress {
                     ));
                 }
             }
+            Event::Refined { .. } => {}
         }
         Control::Continue
     }

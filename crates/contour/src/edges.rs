@@ -84,6 +84,20 @@ pub fn refine_to_edges(
     image: &Grid2<f32>,
     p: &EdgeRefine,
 ) -> EdgeRefineStats {
+    refine_to_edges_weighted(contours, image, p, &|_| 1.0)
+}
+
+/// [`refine_to_edges`] with each vertex's shift scaled by `weight(vertex)`, clamped to
+/// `[0, 1]`: a weight that ramps from 0 to 1 refines one stretch of a contour and leaves the
+/// rest where it is, with no step between them. The polarity is still taken from the whole
+/// contour, and the median filter runs before the weighting, so a vertex's shift does not
+/// depend on where the ramp lies.
+pub fn refine_to_edges_weighted(
+    contours: &mut [Contour],
+    image: &Grid2<f32>,
+    p: &EdgeRefine,
+    weight: &dyn Fn(Point2) -> f64,
+) -> EdgeRefineStats {
     let mut stats = EdgeRefineStats::default();
     if !(p.max_shift_px > 0.0 && p.sigma_px > 0.0) || image.rows() < 2 || image.cols() < 2 {
         return stats;
@@ -169,7 +183,12 @@ pub fn refine_to_edges(
                 continue; // most of the neighbourhood has no edge: leave the vertex
             }
             win.sort_by(f64::total_cmp);
-            let s = win[win.len() / 2].clamp(-p.max_shift_px, p.max_shift_px);
+            let wt = weight(c.points[i]);
+            let wt = if wt.is_nan() { 0.0 } else { wt.clamp(0.0, 1.0) };
+            let s = wt * win[win.len() / 2].clamp(-p.max_shift_px, p.max_shift_px);
+            if wt == 0.0 {
+                continue;
+            }
             if let Some(nv) = normal(&c.points, i) {
                 shifted[i] = c.points[i] + nv * s;
                 all_shifts.push(s);
@@ -391,5 +410,44 @@ mod tests {
         let st = refine_to_edges(&mut cs, &flat, &EdgeRefine::default());
         assert_eq!(cs[0], before);
         assert_eq!(st.located, 0);
+    }
+    #[test]
+    fn a_weight_refines_one_half_and_ramps_between() {
+        // A circle 0.6 px inside the disk's edge; weight 1 right of x = 45, 0 left of x = 35,
+        // linear between: each vertex moves by its weight times its full shift, so the right
+        // half lands on the edge, the left half stays and the ramp moves part way.
+        let centre = Point2::new(40.0, 40.0);
+        let img = disk(80, centre, 25.0, 200.0, 20.0);
+        let before = vec![circle(centre, 24.4, 400)];
+        let mut full = before.clone();
+        refine_to_edges(&mut full, &img, &EdgeRefine::default());
+        let mut cs = before.clone();
+        let wt = |p: Point2| (p.x - 35.0) / 10.0;
+        refine_to_edges_weighted(&mut cs, &img, &EdgeRefine::default(), &wt);
+        let (mut right, mut n) = (0.0, 0);
+        for ((p, q), f) in cs[0]
+            .points
+            .iter()
+            .zip(&before[0].points)
+            .zip(&full[0].points)
+        {
+            let w = wt(*q).clamp(0.0, 1.0);
+            let expect = q + (f - q) * w;
+            assert!(
+                (p - expect).norm() < 1e-12,
+                "at x = {:.1}: {p} against {expect}",
+                q.x
+            );
+            if w == 1.0 {
+                right += (p - centre).norm();
+                n += 1;
+            }
+        }
+        let right = right / n as f64;
+        assert!((right - 25.0).abs() < 0.05, "right half radius {right}");
+        // A weight of 1 everywhere is refine_to_edges itself.
+        let mut b = before.clone();
+        refine_to_edges_weighted(&mut b, &img, &EdgeRefine::default(), &|_| 1.0);
+        assert_eq!(full, b);
     }
 }

@@ -139,16 +139,22 @@ impl Prepared {
     }
 }
 
-/// The first half of [`build`]: everything but the feature points ([`Prepared`]).
-///
-/// # Errors
-/// As [`build`], but for the errors of the splines and tissue polygons.
-pub fn prepare(
+/// The checked contours without specks, the frame estimate and the half profiles of
+/// `globe_outer` and `globe_inner`: the start of [`prepare`], shared with
+/// [`frame_and_limbus`].
+type Walls = (
+    BTreeMap<String, Vec<Vec<Point2>>>,
+    frame::FrameEstimate,
+    Vec<Point2>,
+    Vec<Point2>,
+);
+
+fn checked_walls(
     input: &BTreeMap<String, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
-) -> Result<Prepared, ModelError> {
+    warnings: &mut Vec<String>,
+) -> Result<Walls, ModelError> {
     spec.validate()?;
-    let mut warnings = Vec::new();
     // Specks: contours much smaller than their structure's largest are segmentation debris
     // (never used: the model takes the largest contour, or the largest per side for the iris
     // and ciliary body); they are dropped before any check.
@@ -219,9 +225,8 @@ pub fn prepare(
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
     }
-    let est = estimate_frame(&kept, spec, &mut warnings)?;
+    let est = estimate_frame(&kept, spec, warnings)?;
     let frame = est.frame;
-    let ppm = frame.px_per_mm;
     let half = spec.model.half;
     let largest = |name: &str| {
         usable(contours, name).into_iter().max_by(|a, b| {
@@ -235,15 +240,72 @@ pub fn prepare(
         largest("globe_outer").unwrap(),
         &frame,
         half,
-        &mut warnings,
+        warnings,
     )?;
     let inner = axial_profile(
         "globe_inner",
         largest("globe_inner").unwrap(),
         &frame,
         half,
-        &mut warnings,
+        warnings,
     )?;
+    Ok((kept, est, outer, inner))
+}
+
+/// The limbus choice of `spec` in the frame `frame`.
+fn limbus_choice(spec: &ModelSpec, frame: &eyeforge_geometry::ModelFrame) -> LimbusChoice {
+    match &spec.model.limbus {
+        None => LimbusChoice::Auto,
+        Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
+        Some(LimbusSpec {
+            point_px: Some(p), ..
+        }) => LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1]))),
+        Some(_) => LimbusChoice::Auto,
+    }
+}
+
+/// The frame (symmetry axis, orientation, scale) and the corneoscleral segment
+/// `[outer limbus, inner limbus]` (`(r, z)` mm) that [`build`] would find for `input` and
+/// `spec`, without building any tissue: the checks, the frame and the two wall profiles of
+/// [`prepare`] and the limbus of [`region`], step 3, on them, so the values are the model's
+/// own. About a fifth of [`build`]'s cost; for a guide that needs to know where the cornea
+/// ends before the model can be built (the segmentation's edge refinement behind the
+/// limbus).
+///
+/// # Errors
+/// As [`prepare`] up to its frame and wall profiles.
+pub fn frame_and_limbus(
+    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    spec: &ModelSpec,
+) -> Result<(eyeforge_geometry::ModelFrame, [Point2; 2]), ModelError> {
+    let mut warnings = Vec::new();
+    let (_, est, outer, inner) = checked_walls(input, spec, &mut warnings)?;
+    let choice = limbus_choice(spec, &est.frame);
+    let limbus = region::limbus_segment(&outer, &inner, &choice, &mut warnings);
+    Ok((est.frame, limbus))
+}
+
+/// The first half of [`build`]: everything but the feature points ([`Prepared`]).
+///
+/// # Errors
+/// As [`build`], but for the errors of the splines and tissue polygons.
+pub fn prepare(
+    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    spec: &ModelSpec,
+) -> Result<Prepared, ModelError> {
+    let mut warnings = Vec::new();
+    let (kept, est, outer, inner) = checked_walls(input, spec, &mut warnings)?;
+    let contours = &kept;
+    let frame = est.frame;
+    let ppm = frame.px_per_mm;
+    let half = spec.model.half;
+    let largest = |name: &str| {
+        usable(contours, name).into_iter().max_by(|a, b| {
+            eyeforge_core::signed_area(a)
+                .abs()
+                .total_cmp(&eyeforge_core::signed_area(b).abs())
+        })
+    };
     let mut lens = match largest("lens") {
         Some(p) => Some(axial_profile("lens", p, &frame, half, &mut warnings)?),
         None => None,
@@ -300,14 +362,7 @@ pub fn prepare(
             t.placement
         ));
     }
-    let limbus = match &spec.model.limbus {
-        None => LimbusChoice::Auto,
-        Some(LimbusSpec { r_mm: Some(r), .. }) => LimbusChoice::Radius(*r),
-        Some(LimbusSpec {
-            point_px: Some(p), ..
-        }) => LimbusChoice::Near(frame.to_model(Point2::new(p[0], p[1]))),
-        Some(_) => LimbusChoice::Auto,
-    };
+    let limbus = limbus_choice(spec, &frame);
     let sec = Section {
         outer,
         inner,

@@ -97,6 +97,19 @@ fn check(name: &str) {
     for t in &m.tissues {
         assert!(t.volume_mm3 > 0.0, "{name}: {} has a volume", t.name);
     }
+    // Without building the tissues, the same frame and limbus as the model's.
+    let (frame, limbus) = eyeforge_model::frame_and_limbus(&c.contours, &spec).unwrap();
+    assert_eq!(Some(frame.px_per_mm), m.frame.px_per_mm, "{name}: scale");
+    assert_eq!(limbus, m.limbus, "{name}: limbus");
+    let apex = m.frame.apex_px.unwrap();
+    let at_apex = frame.to_model(Point2::new(apex[0], apex[1]));
+    assert!(at_apex.coords.norm() < 1e-9, "{name}: apex at {at_apex}");
+    let dir = frame.axis.direction;
+    assert!(
+        (dir.x - ax.direction[0]).abs() < 1e-12 && (dir.y - ax.direction[1]).abs() < 1e-12,
+        "{name}: axis direction {dir} against {:?}",
+        ax.direction
+    );
 }
 
 #[test]

@@ -488,7 +488,12 @@ pub fn run(
     opts: &RunOptions,
     observer: &mut dyn FnMut(Event<'_>) -> Control,
 ) -> Result<BuildOutput> {
-    let segmentation = segment::run(&plan.segment, opts, observer)?;
+    // The model spec whose frame and limbus place `edge_refine_zone = "sclera"` is this build's.
+    let opts = RunOptions {
+        model: opts.model.clone().or_else(|| Some(plan.model.clone())),
+        ..opts.clone()
+    };
+    let segmentation = segment::run(&plan.segment, &opts, observer)?;
     let model = build_model(&segmentation, &plan.model, &plan.segment.spec_path)?;
     Ok(BuildOutput {
         segmentation,

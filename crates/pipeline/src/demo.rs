@@ -159,7 +159,11 @@ pub fn run_demo_with(
         image_path,
         image,
     )?;
-    let mut seg = run(&plan, &RunOptions::default(), observer)?;
+    let run_opts = RunOptions {
+        model: Some(phantom_model_spec(&ph.truth)),
+        ..RunOptions::default()
+    };
+    let mut seg = run(&plan, &run_opts, observer)?;
     seg.image = Path::new("../phantom").join(slice_file_name(params));
     write_segmentation(&dir, "segmentation/", &ph.rgb, &seg)?;
     let acc = accuracy(&ph, &seg);

@@ -10,7 +10,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::Result;
 use crate::output::OutputDir;
 use crate::segment::Segmentation;
-use crate::spec::{Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec};
+use crate::spec::{
+    EdgeRefineZone, Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec,
+};
 
 /// Generates a phantom; errors name the parameter out of range.
 pub fn generate(p: &PhantomParams) -> Result<Phantom> {
@@ -78,13 +80,21 @@ fn phantom_params(name: &str, style: Style) -> Params {
     // Sub-pixel edge localisation helps the thin, strongly bounded iris and ciliary body
     // (`bench accuracy --seeds 20`: ciliary Dice min 0.936 -> 0.952, mean boundary max
     // 0.66 -> 0.51 px) but not the walls, whose texture skews the edge profile.
-    let edge_refine_px = matches!(name, "iris" | "ciliary_body").then_some(1.0);
+    //
+    // The outer wall is refined too, but only behind the limbus (`edge_refine_zone =
+    // "sclera"`): there it moves the sclera's outline onto the image edge (sclera region Dice
+    // passing 15 -> 17 of 20, wall thickness at the equator 12 -> 14 and at the posterior pole
+    // 11 -> 15 within tolerance; `bench model --seeds 20`), while refining the cornea's as well
+    // costs more than it gains (central corneal thickness 16 -> 13, anterior radius 14 -> 10).
+    let edge_refine_px = matches!(name, "iris" | "ciliary_body" | "globe_outer").then_some(1.0);
+    let edge_refine_zone = (name == "globe_outer").then_some(EdgeRefineZone::Sclera);
     Params {
         sigma_mm: Some(sigma_mm),
         alpha: Some(alpha),
         channel,
         edge_contrast,
         edge_refine_px,
+        edge_refine_zone,
         ..Params::default()
     }
 }
@@ -271,7 +281,9 @@ pub fn segment_generated(ph: &Phantom) -> Result<Segmentation> {
     };
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
-    crate::segment::run(&plan, &Default::default(), &mut |_| {
-        eyeforge_levelset::Control::Continue
-    })
+    let opts = crate::segment::RunOptions {
+        model: Some(crate::demo::phantom_model_spec(&ph.truth)),
+        ..Default::default()
+    };
+    crate::segment::run(&plan, &opts, &mut |_| eyeforge_levelset::Control::Continue)
 }

@@ -16,7 +16,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::spec::{Evolve, InitShape, Mode, Params, SegmentSpec};
+use crate::spec::{
+    EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec, SCLERA_ZONE_MARGIN_MM,
+    SCLERA_ZONE_RAMP_MM,
+};
+use eyeforge_model::ModelSpec;
 
 /// Default parameters of production mode, in pixels, before a spec overrides them.
 ///
@@ -55,6 +59,8 @@ pub enum Method {
         /// Largest sub-pixel edge-localisation shift of the final contour, pixels (0 = off;
         /// [`eyeforge_contour::refine_to_edges`]).
         edge_refine_px: f64,
+        /// Which stretch of the contour the edge localisation moves.
+        edge_refine_zone: EdgeRefineZone,
     },
     /// Reference mode: `outer` calls of `inner` iterations, then `inner` more with α = 0.
     Reference {
@@ -374,9 +380,16 @@ fn resolve_method(
                     "edge_refine_px = {edge_refine_px}: must be between 0 and 5 pixels"
                 ));
             }
+            let edge_refine_zone = p.edge_refine_zone.unwrap_or_default();
+            if edge_refine_zone != EdgeRefineZone::All && edge_refine_px == 0.0 {
+                return Err(
+                    "edge_refine_zone is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
+                );
+            }
             Ok(Method::Production {
                 refine,
                 edge_refine_px,
+                edge_refine_zone,
                 params: ls::ProductionParams {
                     drlse,
                     max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
@@ -470,6 +483,14 @@ pub enum Event<'a> {
     },
     /// A structure is done.
     Finished {
+        /// Index of the structure.
+        index: usize,
+        /// Its result.
+        result: &'a StructureResult,
+    },
+    /// A structure's contours were refined after every structure had run
+    /// ([`EdgeRefineZone::Sclera`]); this result replaces the one of its `Finished`.
+    Refined {
         /// Index of the structure.
         index: usize,
         /// Its result.
@@ -584,6 +605,10 @@ fn pyramid_key(s: &StructurePlan) -> Option<PyramidKey> {
 pub struct RunOptions {
     /// Keep the final φ of every structure in the result.
     pub keep_phi: bool,
+    /// The model spec whose frame and limbus ([`eyeforge_model::frame_and_limbus`]) place the
+    /// stretch that `edge_refine_zone = "sclera"` refines; `None`: [`ModelSpec::default`], scaled by the
+    /// segmentation's `px_per_mm` when it gives one.
+    pub model: Option<ModelSpec>,
 }
 
 /// Runs every structure of `plan` in order; channels and edge maps are computed once per
@@ -611,6 +636,8 @@ pub fn run(
     let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
     let total = plan.structures.len();
     let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
+    // Structures whose edge refinement waits for the model's frame and limbus (zone `sclera`).
+    let mut deferred = Vec::new();
     for &index in &order {
         let s = &plan.structures[index];
         let t0 = Instant::now();
@@ -715,8 +742,15 @@ pub fn run(
         if contained[index] {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
-        if let Method::Production { edge_refine_px, .. } = s.method {
-            if edge_refine_px > 0.0 {
+        if let Method::Production {
+            edge_refine_px,
+            edge_refine_zone,
+            ..
+        } = s.method
+        {
+            if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::Sclera {
+                deferred.push(index);
+            } else if edge_refine_px > 0.0 {
                 if let Some(chan) = channels.get(&s.channel) {
                     let er = eyeforge_contour::EdgeRefine {
                         max_shift_px: edge_refine_px,
@@ -758,7 +792,16 @@ pub fn run(
         });
         results[index] = Some(result);
     }
-    let results = results.into_iter().flatten().collect();
+    let mut results: Vec<StructureResult> = results.into_iter().flatten().collect();
+    if !deferred.is_empty() {
+        refine_behind_limbus(&mut results, plan, &deferred, opts.model.as_ref());
+        for &index in &deferred {
+            observer(Event::Refined {
+                index,
+                result: &results[index],
+            });
+        }
+    }
     Ok(Segmentation {
         image: plan.image_path.clone(),
         width: plan.image.width,
@@ -768,6 +811,71 @@ pub fn run(
             "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
         structures: results,
     })
+}
+
+/// The edge refinement of the structures `deferred` (plan indices, which are also indices
+/// of `results`) whose zone is [`EdgeRefineZone::Sclera`]: the model's frame and limbus for
+/// this segmentation ([`eyeforge_model::frame_and_limbus`] with `spec`, see
+/// [`RunOptions::model`]) place the zone; a vertex's shift is scaled by
+/// `clamp((z − z_limbus − SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM, 0, 1)`, with `z` its
+/// distance behind the apex along the axis ([`eyeforge_contour::refine_to_edges_weighted`]).
+/// So the sclera's outline is moved onto the image edge while the cornea's, where the level
+/// set front lies closer to the truth than the texture-skewed edge profile, stays as it is.
+/// When the frame cannot be found, the contours stay as they are and each structure gets a
+/// warning saying why (the model stage will report the same error).
+fn refine_behind_limbus(
+    results: &mut [StructureResult],
+    plan: &SegmentPlan,
+    deferred: &[usize],
+    spec: Option<&ModelSpec>,
+) {
+    let spec = spec.cloned().unwrap_or_else(|| {
+        let mut spec = ModelSpec::default();
+        if let Some(ppm) = plan.px_per_mm {
+            spec.scale.method = eyeforge_model::ScaleMethod::PxPerMm;
+            spec.scale.px_per_mm = Some(ppm);
+        }
+        spec
+    });
+    let input: std::collections::BTreeMap<String, Vec<Vec<Point2>>> = results
+        .iter()
+        .map(|r| {
+            let outer = r.contours.iter().filter(|c| !c.hole);
+            (r.name.clone(), outer.map(|c| c.points.clone()).collect())
+        })
+        .collect();
+    let (frame, z_limbus) = match eyeforge_model::frame_and_limbus(&input, &spec) {
+        Ok((frame, limbus)) => (frame, limbus[0].y),
+        Err(e) => {
+            for &i in deferred {
+                let r = &mut results[i];
+                r.warnings.push(format!(
+                    "{}: edge refinement behind the limbus skipped: the model's frame cannot be found: {e}",
+                    r.name
+                ));
+            }
+            return;
+        }
+    };
+    let weight =
+        |p: Point2| (frame.to_model(p).y - z_limbus - SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM;
+    let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
+    for &i in deferred {
+        let s = &plan.structures[i];
+        let Method::Production { edge_refine_px, .. } = s.method else {
+            continue;
+        };
+        let chan = channels
+            .entry(s.channel)
+            .or_insert_with(|| plan.image.channel(s.channel));
+        let er = eyeforge_contour::EdgeRefine {
+            max_shift_px: edge_refine_px,
+            ..eyeforge_contour::EdgeRefine::default()
+        };
+        let r = &mut results[i];
+        eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &er, &weight);
+        r.enclosed_area_px = eyeforge_contour::enclosed_area(&r.contours);
+    }
 }
 
 #[cfg(test)]

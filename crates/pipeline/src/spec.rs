@@ -212,6 +212,11 @@ pub struct Params {
     /// pixels; 0 (the default) turns it off.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_px: Option<f64>,
+    /// Production mode: which stretch of the contour `edge_refine_px` refines: `all` (the
+    /// default) or `sclera`, the part posterior to the limbus that the model finds for the
+    /// segmentation (the cornea's outline is left as the level set found it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_refine_zone: Option<EdgeRefineZone>,
     /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inner_iterations: Option<usize>,
@@ -219,6 +224,26 @@ pub struct Params {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outer_iterations: Option<usize>,
 }
+
+/// Which stretch of a contour the sub-pixel edge refinement moves ([`Params::edge_refine_zone`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeRefineZone {
+    /// The whole contour.
+    #[default]
+    All,
+    /// Only where the contour lies posterior to the limbus: more than
+    /// [`SCLERA_ZONE_MARGIN_MM`] behind it along the axis, with the shift ramping up over
+    /// the next [`SCLERA_ZONE_RAMP_MM`]. The limbus and the axis are the model's for the
+    /// segmentation ([`eyeforge_model::frame_and_limbus`]), so this stretch is refined after
+    /// every structure has run.
+    Sclera,
+}
+
+/// [`EdgeRefineZone::Sclera`]: distance behind the limbus where the refinement starts, mm.
+pub const SCLERA_ZONE_MARGIN_MM: f64 = 0.5;
+/// [`EdgeRefineZone::Sclera`]: length over which the shift ramps from 0 to its full value, mm.
+pub const SCLERA_ZONE_RAMP_MM: f64 = 0.5;
 
 impl Params {
     /// `self` with every unset field taken from `base`.
@@ -252,6 +277,7 @@ impl Params {
             padding,
             refine_iterations,
             edge_refine_px,
+            edge_refine_zone,
             inner_iterations,
             outer_iterations
         )
@@ -626,6 +652,25 @@ alpha = 2.0
                 .contains("rect")
         );
         assert!(err("image = 'a.png'").contains("structure"));
+    }
+
+    #[test]
+    fn the_edge_refinement_zone_parses_and_bad_zones_are_named() {
+        let text = OK.replace(
+            "evolve = \"shrink\"",
+            "evolve = \"shrink\"\nedge_refine_px = 1.0\nedge_refine_zone = \"sclera\"",
+        );
+        let s = SegmentSpec::from_toml_str(&text).unwrap();
+        assert_eq!(
+            s.structures[0].params.edge_refine_zone,
+            Some(EdgeRefineZone::Sclera)
+        );
+        assert_eq!(s.structures[1].params.edge_refine_zone, None);
+        let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(again, s);
+        let e = err(&text.replace("\"sclera\"", "\"cornea\""));
+        assert!(e.contains("cornea") && e.contains("sclera"), "{e}");
+        assert!(!e.contains('\n'));
     }
 
     #[test]

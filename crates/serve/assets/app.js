@@ -144,6 +144,9 @@ function onEvent(e) {
     progress((e.index + 1) / (S.total || 1), `${e.structure}: ${e.iterations} iterations, ${e.stopped_by}`);
     for (const w of e.warnings || []) msg(w, "warn");
     draw();
+  } else if (e.type === "refined") {
+    S.contours[e.structure] = e.contours;
+    draw();
   } else if (e.type === "done") {
     S.lastDone = e; setRunning(false);
     progress(1, `done in ${e.seconds.toFixed(2)} s, ${e.frames} frames (${e.frames_per_second.toFixed(1)}/s)`);

@@ -901,7 +901,11 @@ fn run_job(
     let mut frames = 0usize;
     let mut current = String::new();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        segment::run(&plan, &RunOptions::default(), &mut |ev| {
+        let opts = RunOptions {
+            model: Some(model_spec.clone()),
+            ..RunOptions::default()
+        };
+        segment::run(&plan, &opts, &mut |ev| {
             if cancel.load(Ordering::Relaxed) {
                 return Control::Stop;
             }
@@ -948,6 +952,16 @@ fn run_job(
                             "type": "finished", "index": index, "structure": result.name,
                             "iterations": result.iterations, "stopped_by": result.stopped_by,
                             "seconds": result.seconds, "warnings": result.warnings,
+                            "contours": contour_arrays(&result.contours, 1.0),
+                        }),
+                    );
+                }
+                Event::Refined { index, result } => {
+                    send(
+                        &tx,
+                        serde_json::json!({
+                            "type": "refined", "index": index, "structure": result.name,
+                            "warnings": result.warnings,
                             "contours": contour_arrays(&result.contours, 1.0),
                         }),
                     );

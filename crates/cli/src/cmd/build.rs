@@ -65,6 +65,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         &plan,
         &RunOptions {
             keep_phi: a.save_phi,
+            ..RunOptions::default()
         },
         &mut |ev| progress.on_event(ev),
     )?;
