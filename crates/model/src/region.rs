@@ -1019,18 +1019,23 @@ pub(crate) fn trace_section(
             warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
         }
     }
-    let carved = r.reconnect_cavity(((0.01 / (h * h)).ceil() as usize).max(20));
-    if carved > 0 {
-        warnings.push(format!(
-            "the cavity was cut in two (iris or ciliary body touching the lens or the wall); a channel of {:.4} mm² was opened through them",
-            area(carved)
-        ));
-    }
+    let min_fragment = ((0.01 / (h * h)).ceil() as usize).max(20);
+    let mut carved = r.reconnect_cavity(min_fragment);
     let attached = r.attach_iris((0.5 / h).ceil() as usize);
     if attached > 0 {
         warnings.push(format!(
             "the iris touched neither the ciliary body nor the wall; a bridge of {:.4} mm² of iris joins it to the nearest of them",
             area(attached)
+        ));
+        // A bridge across the chamber angle cuts the anterior chamber off when the pupil
+        // margin rests on the lens: reconnect again, or the chamber would be merged into the
+        // wall as a detached fragment.
+        carved += r.reconnect_cavity(min_fragment);
+    }
+    if carved > 0 {
+        warnings.push(format!(
+            "the cavity was cut in two (iris or ciliary body touching the lens or the wall); a channel of {:.4} mm² was opened through them",
+            area(carved)
         ));
     }
     let cleaned = r.clean();
@@ -1122,8 +1127,16 @@ pub(crate) fn trace_section(
             divider = Some([t, e]);
         }
     }
+    // Removing a diagonal-only contact relabels a cell, which can cut a cell of another label
+    // off as an island (a closed boundary the tracer rejects): clean again until no fragment
+    // is left, and end on cells without diagonal-only contacts.
     r.clean();
-    r.fix_diagonals();
+    for _ in 0..8 {
+        r.fix_diagonals();
+        if r.clean() == 0 {
+            break;
+        }
+    }
     let (raw, pts_of) = trace_chains(&r, sec, &limbus, divider.as_ref(), opt)?;
     Ok(Traced {
         r,

@@ -15,6 +15,12 @@
 //!   raster-boundary fallback); this rounded golden does not reproduce that fold.
 //! - `segmented_histology_4`: the `mean` half profile of `globe_inner` folded into a small
 //!   loop ("half profile intersects itself"); the PCA axis was 1.2° off.
+//! - `segmented_histology_18` (simplified to 0.02 px and rounded to 0.01 px only, coarser does
+//!   not reproduce it; wall damage, the pupil margin refined on grey): the iris's root does not
+//!   reach the wall and its tip rests on the lens; the bridge that attaches the iris closed the
+//!   chamber angle, so the anterior chamber was cut off, merged into the wall as an 11 mm²
+//!   "detached fragment", and the limbus could not split the wall ("sclera lies entirely
+//!   inside it (a hole)"). The cavity is now reconnected after the bridge.
 
 use std::collections::BTreeMap;
 
@@ -125,6 +131,11 @@ fn segmented_histology_4_assembles_with_the_right_axis() {
 #[test]
 fn segmented_cryosection_2_assembles_with_the_right_axis() {
     check("segmented_cryosection_2");
+}
+
+#[test]
+fn segmented_histology_18_assembles_with_the_right_axis() {
+    check("segmented_histology_18");
 }
 
 #[test]

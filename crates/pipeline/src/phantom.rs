@@ -83,11 +83,20 @@ fn phantom_params(name: &str, style: Style) -> Params {
     //
     // The outer wall is refined too, but only behind the limbus (`edge_refine_zone =
     // "sclera"`): there it moves the sclera's outline onto the image edge (sclera region Dice
-    // passing 15 -> 17 of 20, wall thickness at the equator 12 -> 14 and at the posterior pole
-    // 11 -> 15 within tolerance; `bench model --seeds 20`), while refining the cornea's as well
+    // passing 15 -> 18 of 20, wall thickness at the equator 12 -> 15 and at the posterior pole
+    // 11 -> 13 within tolerance; `bench model --seeds 20`), while refining the cornea's as well
     // costs more than it gains (central corneal thickness 16 -> 13, anterior radius 14 -> 10).
+    // Refining the inner wall too, in either zone, lowers the total (251 -> 243 behind the
+    // limbus, 248 in front, 240 everywhere).
     let edge_refine_px = matches!(name, "iris" | "ciliary_body" | "globe_outer").then_some(1.0);
     let edge_refine_zone = (name == "globe_outer").then_some(EdgeRefineZone::Sclera);
+    // On the saturation (histology) and green (cryosection) channels the iris's dark pigment
+    // rim puts the edge at its pupillary tip 0.5-1 px inside the true margin, so every pupil
+    // came out too large (seed 14: 0.7 px on each side); the grey level's edge lies on it.
+    // The tip alone is refined again on grey: refining the whole iris there costs iris Dice
+    // (median 0.949 -> 0.923). `bench model --seeds 20`: pupil diameter within tolerance
+    // 18 -> 20 of 20, median error 1.13 -> 0.45 %, iris Dice unchanged.
+    let pupil_margin_channel = (name == "iris").then_some(Channel::Gray);
     Params {
         sigma_mm: Some(sigma_mm),
         alpha: Some(alpha),
@@ -95,6 +104,7 @@ fn phantom_params(name: &str, style: Style) -> Params {
         edge_contrast,
         edge_refine_px,
         edge_refine_zone,
+        pupil_margin_channel,
         ..Params::default()
     }
 }

@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::spec::{
-    EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec, SCLERA_ZONE_MARGIN_MM,
-    SCLERA_ZONE_RAMP_MM,
+    EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec, PUPIL_MARGIN_MM,
+    PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM, SCLERA_ZONE_RAMP_MM,
 };
 use eyeforge_model::ModelSpec;
 
@@ -61,6 +61,8 @@ pub enum Method {
         edge_refine_px: f64,
         /// Which stretch of the contour the edge localisation moves.
         edge_refine_zone: EdgeRefineZone,
+        /// The channel of a second refinement of the stretch nearest the axis.
+        pupil_margin_channel: Option<Channel>,
     },
     /// Reference mode: `outer` calls of `inner` iterations, then `inner` more with α = 0.
     Reference {
@@ -386,10 +388,16 @@ fn resolve_method(
                     "edge_refine_zone is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
                 );
             }
+            if p.pupil_margin_channel.is_some() && edge_refine_px == 0.0 {
+                return Err(
+                    "pupil_margin_channel is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
+                );
+            }
             Ok(Method::Production {
                 refine,
                 edge_refine_px,
                 edge_refine_zone,
+                pupil_margin_channel: p.pupil_margin_channel,
                 params: ls::ProductionParams {
                     drlse,
                     max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
@@ -488,8 +496,9 @@ pub enum Event<'a> {
         /// Its result.
         result: &'a StructureResult,
     },
-    /// A structure's contours were refined after every structure had run
-    /// ([`EdgeRefineZone::Sclera`]); this result replaces the one of its `Finished`.
+    /// A structure's contours were refined after every structure had run, in the model's frame
+    /// ([`EdgeRefineZone::Sclera`], `pupil_margin_channel`); this result replaces the one of
+    /// its `Finished`.
     Refined {
         /// Index of the structure.
         index: usize,
@@ -745,12 +754,16 @@ pub fn run(
         if let Method::Production {
             edge_refine_px,
             edge_refine_zone,
+            pupil_margin_channel,
             ..
         } = s.method
         {
-            if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::Sclera {
+            if edge_refine_px > 0.0
+                && (edge_refine_zone == EdgeRefineZone::Sclera || pupil_margin_channel.is_some())
+            {
                 deferred.push(index);
-            } else if edge_refine_px > 0.0 {
+            }
+            if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::All {
                 if let Some(chan) = channels.get(&s.channel) {
                     let er = eyeforge_contour::EdgeRefine {
                         max_shift_px: edge_refine_px,
@@ -794,7 +807,7 @@ pub fn run(
     }
     let mut results: Vec<StructureResult> = results.into_iter().flatten().collect();
     if !deferred.is_empty() {
-        refine_behind_limbus(&mut results, plan, &deferred, opts.model.as_ref());
+        refine_in_frame(&mut results, plan, &deferred, opts.model.as_ref());
         for &index in &deferred {
             observer(Event::Refined {
                 index,
@@ -813,17 +826,23 @@ pub fn run(
     })
 }
 
-/// The edge refinement of the structures `deferred` (plan indices, which are also indices
-/// of `results`) whose zone is [`EdgeRefineZone::Sclera`]: the model's frame and limbus for
-/// this segmentation ([`eyeforge_model::frame_and_limbus`] with `spec`, see
-/// [`RunOptions::model`]) place the zone; a vertex's shift is scaled by
-/// `clamp((z − z_limbus − SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM, 0, 1)`, with `z` its
-/// distance behind the apex along the axis ([`eyeforge_contour::refine_to_edges_weighted`]).
-/// So the sclera's outline is moved onto the image edge while the cornea's, where the level
-/// set front lies closer to the truth than the texture-skewed edge profile, stays as it is.
+/// The edge refinements that need the model's frame and limbus for this segmentation
+/// ([`eyeforge_model::frame_and_limbus`] with `spec`, see [`RunOptions::model`]), of the
+/// structures `deferred` (plan indices, which are also indices of `results`); each is
+/// [`eyeforge_contour::refine_to_edges_weighted`] with a weight of the vertex's `r` (distance
+/// from the axis) or `z` (distance behind the apex along it), mm:
+/// - [`EdgeRefineZone::Sclera`]: on the structure's channel, each shift scaled by
+///   `clamp((z − z_limbus − SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM, 0, 1)`. So the
+///   sclera's outline is moved onto the image edge while the cornea's, where the level set
+///   front lies closer to the truth than the texture-skewed edge profile, stays as it is.
+/// - [`Params::pupil_margin_channel`](crate::spec::Params::pupil_margin_channel): then on that
+///   channel, each contour's shifts scaled by
+///   `clamp((r_min + PUPIL_MARGIN_MM − r) / PUPIL_MARGIN_RAMP_MM, 0, 1)`, `r_min` the
+///   contour's smallest `r`.
+///
 /// When the frame cannot be found, the contours stay as they are and each structure gets a
 /// warning saying why (the model stage will report the same error).
-fn refine_behind_limbus(
+fn refine_in_frame(
     results: &mut [StructureResult],
     plan: &SegmentPlan,
     deferred: &[usize],
@@ -850,7 +869,7 @@ fn refine_behind_limbus(
             for &i in deferred {
                 let r = &mut results[i];
                 r.warnings.push(format!(
-                    "{}: edge refinement behind the limbus skipped: the model's frame cannot be found: {e}",
+                    "{}: edge refinement in the model's frame (edge_refine_zone, pupil_margin_channel) skipped: the frame cannot be found: {e}",
                     r.name
                 ));
             }
@@ -862,18 +881,45 @@ fn refine_behind_limbus(
     let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
     for &i in deferred {
         let s = &plan.structures[i];
-        let Method::Production { edge_refine_px, .. } = s.method else {
+        let Method::Production {
+            edge_refine_px,
+            edge_refine_zone,
+            pupil_margin_channel,
+            ..
+        } = s.method
+        else {
             continue;
         };
-        let chan = channels
-            .entry(s.channel)
-            .or_insert_with(|| plan.image.channel(s.channel));
         let er = eyeforge_contour::EdgeRefine {
             max_shift_px: edge_refine_px,
             ..eyeforge_contour::EdgeRefine::default()
         };
         let r = &mut results[i];
-        eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &er, &weight);
+        if edge_refine_zone == EdgeRefineZone::Sclera {
+            let chan = channels
+                .entry(s.channel)
+                .or_insert_with(|| plan.image.channel(s.channel));
+            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &er, &weight);
+        }
+        if let Some(ch) = pupil_margin_channel {
+            let chan = channels.entry(ch).or_insert_with(|| plan.image.channel(ch));
+            for c in r.contours.iter_mut() {
+                let r_min = c
+                    .points
+                    .iter()
+                    .map(|p| frame.to_model(*p).x)
+                    .fold(f64::INFINITY, f64::min);
+                let near = |p: Point2| {
+                    (r_min + PUPIL_MARGIN_MM - frame.to_model(p).x) / PUPIL_MARGIN_RAMP_MM
+                };
+                eyeforge_contour::refine_to_edges_weighted(
+                    std::slice::from_mut(c),
+                    chan,
+                    &er,
+                    &near,
+                );
+            }
+        }
         r.enclosed_area_px = eyeforge_contour::enclosed_area(&r.contours);
     }
 }

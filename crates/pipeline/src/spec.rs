@@ -217,6 +217,13 @@ pub struct Params {
     /// segmentation (the cornea's outline is left as the level set found it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_zone: Option<EdgeRefineZone>,
+    /// Production mode, with `edge_refine_px`: after every structure has run, the stretch of
+    /// each contour within [`PUPIL_MARGIN_MM`] of its point nearest the axis (for the iris,
+    /// the pupil margin) is refined once more on this channel, the shift ramping to 0 over
+    /// the next [`PUPIL_MARGIN_RAMP_MM`]. For a tissue whose dark pigment rim makes the
+    /// segmentation channel's edge lie inside the true margin.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pupil_margin_channel: Option<eyeforge_imageio::Channel>,
     /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub inner_iterations: Option<usize>,
@@ -244,6 +251,11 @@ pub enum EdgeRefineZone {
 pub const SCLERA_ZONE_MARGIN_MM: f64 = 0.5;
 /// [`EdgeRefineZone::Sclera`]: length over which the shift ramps from 0 to its full value, mm.
 pub const SCLERA_ZONE_RAMP_MM: f64 = 0.5;
+/// [`Params::pupil_margin_channel`]: extent of the stretch refined at full shift, mm from the
+/// contour's point nearest the axis.
+pub const PUPIL_MARGIN_MM: f64 = 0.3;
+/// [`Params::pupil_margin_channel`]: length over which the shift ramps down to 0 beyond it, mm.
+pub const PUPIL_MARGIN_RAMP_MM: f64 = 0.15;
 
 impl Params {
     /// `self` with every unset field taken from `base`.
@@ -278,6 +290,7 @@ impl Params {
             refine_iterations,
             edge_refine_px,
             edge_refine_zone,
+            pupil_margin_channel,
             inner_iterations,
             outer_iterations
         )

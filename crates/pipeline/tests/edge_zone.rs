@@ -1,35 +1,52 @@
-//! `edge_refine_zone = "sclera"`: the outer wall's sub-pixel edge refinement moves only the
-//! stretch behind the limbus, after every structure has run, and says so with a `Refined`
-//! event; the cornea's outline is the level set's, bit for bit.
+//! The edge refinements placed by the model's frame, after every structure has run, each
+//! announced by a `Refined` event: `edge_refine_zone = "sclera"` moves only the outer wall's
+//! stretch behind the limbus (the cornea's outline is the level set's, bit for bit), and
+//! `pupil_margin_channel` only the iris's tip.
 
 use std::collections::BTreeMap;
 use std::path::Path;
 
 use eyeforge_core::Point2;
+use eyeforge_pipeline::imageio::{Channel, Image, Pixels};
 use eyeforge_pipeline::phantom::{generate, slice_file_name, spec_for};
-use eyeforge_pipeline::phantom_gen::PhantomParams;
+use eyeforge_pipeline::phantom_gen::{Phantom, PhantomParams};
 use eyeforge_pipeline::segment::{self, Event, RunOptions, Segmentation};
-use eyeforge_pipeline::spec::{EdgeRefineZone, SegmentSpec, SCLERA_ZONE_MARGIN_MM};
+use eyeforge_pipeline::spec::{
+    EdgeRefineZone, SegmentSpec, PUPIL_MARGIN_MM, PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM,
+};
 
-fn run(
-    spec: &SegmentSpec,
-    ph: &eyeforge_pipeline::phantom_gen::Phantom,
-) -> (Segmentation, Vec<String>) {
-    let image = eyeforge_imageio::Image {
+fn image(ph: &Phantom) -> Image {
+    Image {
         width: ph.width,
         height: ph.height,
-        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-    };
+        pixels: Pixels::Rgb8(ph.rgb.clone()),
+    }
+}
+
+fn plan(spec: &SegmentSpec, ph: &Phantom) -> eyeforge_pipeline::Result<segment::SegmentPlan> {
     let here = Path::new(".");
     let name = slice_file_name(&ph.truth.params);
-    let plan = segment::plan(spec, &here.join("spec.toml"), here, here.join(name), image).unwrap();
+    segment::plan(
+        spec,
+        &here.join("spec.toml"),
+        here,
+        here.join(name),
+        image(ph),
+    )
+}
+
+fn run(spec: &SegmentSpec, ph: &Phantom) -> (Segmentation, Vec<String>) {
     let mut refined = Vec::new();
-    let seg = segment::run(&plan, &RunOptions::default(), &mut |ev| {
-        if let Event::Refined { result, .. } = ev {
-            refined.push(result.name.clone());
-        }
-        eyeforge_levelset::Control::Continue
-    })
+    let seg = segment::run(
+        &plan(spec, ph).unwrap(),
+        &RunOptions::default(),
+        &mut |ev| {
+            if let Event::Refined { result, .. } = ev {
+                refined.push(result.name.clone());
+            }
+            eyeforge_levelset::Control::Continue
+        },
+    )
     .unwrap();
     (seg, refined)
 }
@@ -40,47 +57,53 @@ fn outer(seg: &Segmentation) -> Vec<Point2> {
     c.max_by_key(|c| c.points.len()).unwrap().points.clone()
 }
 
+fn index(spec: &SegmentSpec, name: &str) -> usize {
+    spec.structures.iter().position(|s| s.name == name).unwrap()
+}
+
 #[test]
-fn the_sclera_zone_refines_behind_the_limbus_only() {
+fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
     let ph = generate(&PhantomParams {
         seed: 3,
         ..PhantomParams::default()
     })
     .unwrap();
     let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
-    let g = spec
-        .structures
-        .iter()
-        .position(|s| s.name == "globe_outer")
-        .unwrap();
+    let (g, iris) = (index(&spec, "globe_outer"), index(&spec, "iris"));
     assert_eq!(
         spec.structures[g].params.edge_refine_zone,
         Some(EdgeRefineZone::Sclera)
     );
+    assert_eq!(
+        spec.structures[iris].params.pupil_margin_channel,
+        Some(Channel::Gray)
+    );
+    // a: no wall refinement; b: the phantom spec; c: neither the wall's nor the pupil's.
     let mut plain = spec.clone();
     plain.structures[g].params.edge_refine_px = Some(0.0);
     plain.structures[g].params.edge_refine_zone = None;
+    let mut none = plain.clone();
+    none.structures[iris].params.pupil_margin_channel = None;
     let (a, ev_a) = run(&plain, &ph);
-    let (b, ev_b) = run(&spec, &ph);
-    assert!(ev_a.is_empty());
-    assert_eq!(ev_b, vec!["globe_outer".to_string()]);
-    // The other structures are untouched.
+    let (b, mut ev_b) = run(&spec, &ph);
+    let (c, ev_c) = run(&none, &ph);
+    assert_eq!(ev_a, ["iris"]);
+    ev_b.sort(); // in the order the structures ran
+    assert_eq!(ev_b, ["globe_outer", "iris"]);
+    assert!(ev_c.is_empty(), "{ev_c:?}");
+    // Everything else is untouched; the frame is that of the outlines before these
+    // refinements, so the iris's is the same with and without the wall's.
     for s in &a.structures {
-        if s.name != "globe_outer" {
-            assert_eq!(
-                s.contours,
-                b.structure(&s.name).unwrap().contours,
-                "{}",
-                s.name
-            );
-        }
+        let same = |o: &Segmentation| o.structure(&s.name).unwrap().contours == s.contours;
+        assert_eq!(same(&b), s.name != "globe_outer", "{} in b", s.name);
+        assert_eq!(same(&c), s.name != "iris", "{} in c", s.name);
     }
-    // Where the zone lies: the model's frame and limbus of the unrefined segmentation, with
+    // Where the zones lie: the model's frame and limbus of the unrefined segmentation, with
     // the default model spec at the spec's px_per_mm (RunOptions::model is None).
     let mut model_spec = eyeforge_model::ModelSpec::default();
     model_spec.scale.method = eyeforge_model::ScaleMethod::PxPerMm;
     model_spec.scale.px_per_mm = Some(a.px_per_mm.expect("the phantom spec gives px_per_mm"));
-    let input: BTreeMap<String, Vec<Vec<Point2>>> = a
+    let input: BTreeMap<String, Vec<Vec<Point2>>> = c
         .structures
         .iter()
         .map(|s| {
@@ -112,41 +135,59 @@ fn the_sclera_zone_refines_behind_the_limbus_only() {
         moved * 2 > back,
         "only {moved} of {back} vertices well behind the limbus moved"
     );
+    // The iris: each contour moves only within PUPIL_MARGIN_MM + PUPIL_MARGIN_RAMP_MM of its
+    // point nearest the axis, and the tips do move.
+    let (ia, ic) = (
+        &a.structure("iris").unwrap().contours,
+        &c.structure("iris").unwrap().contours,
+    );
+    assert_eq!(ia.len(), ic.len());
+    let reach = PUPIL_MARGIN_MM + PUPIL_MARGIN_RAMP_MM;
+    let mut tips_moved = 0;
+    for (ca, cc) in ia.iter().zip(ic) {
+        let r_min = cc
+            .points
+            .iter()
+            .map(|p| frame.to_model(*p).x)
+            .fold(f64::INFINITY, f64::min);
+        let mut tip = 0.0f64;
+        for (p, q) in cc.points.iter().zip(&ca.points) {
+            let r = frame.to_model(*p).x;
+            let d = (q - p).norm();
+            assert!(d <= 1.0 + 1e-9, "iris vertex moved {d} px");
+            if r >= r_min + reach {
+                assert_eq!(p, q, "iris vertex at r = {r:.3} mm, r_min {r_min:.3}");
+            } else if r < r_min + PUPIL_MARGIN_MM {
+                tip = tip.max(d);
+            }
+        }
+        tips_moved += usize::from(tip > 0.1);
+    }
+    assert!(
+        tips_moved >= 2,
+        "{tips_moved} iris tips moved by more than 0.1 px"
+    );
 }
 
 #[test]
-fn a_zone_without_a_shift_is_an_error_naming_both() {
+fn a_zone_or_margin_channel_without_a_shift_is_an_error_naming_both() {
     let ph = generate(&PhantomParams {
         seed: 3,
         px_per_mm: 8.0,
         ..PhantomParams::default()
     })
     .unwrap();
-    let mut spec = spec_for(&ph, slice_file_name(&ph.truth.params));
-    let g = spec
-        .structures
-        .iter()
-        .position(|s| s.name == "globe_outer")
-        .unwrap();
-    spec.structures[g].params.edge_refine_px = None;
-    let image = eyeforge_imageio::Image {
-        width: ph.width,
-        height: ph.height,
-        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-    };
-    let here = Path::new(".");
-    let e = segment::plan(
-        &spec,
-        &here.join("spec.toml"),
-        here,
-        here.join("s.png"),
-        image,
-    )
-    .unwrap_err()
-    .to_string();
-    assert!(
-        e.contains("spec.toml") && e.contains("globe_outer") && e.contains("edge_refine_zone"),
-        "{e}"
-    );
-    assert!(!e.contains('\n'), "{e}");
+    let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
+    let (g, iris) = (index(&spec, "globe_outer"), index(&spec, "iris"));
+    for (k, key) in [(g, "edge_refine_zone"), (iris, "pupil_margin_channel")] {
+        let mut bad = spec.clone();
+        bad.structures[k].params.edge_refine_px = None;
+        let e = plan(&bad, &ph).err().expect("an error").to_string();
+        let name = &spec.structures[k].name;
+        assert!(
+            e.contains("spec.toml") && e.contains(name.as_str()) && e.contains(key),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+    }
 }
