@@ -385,6 +385,9 @@ pub fn arc_length_weights_open(poly: &[Point2]) -> Vec<f64> {
     w
 }
 
+/// Vertices per chunk of the parallel mirror residual ([`MirrorProblem::residual`]).
+pub const MIRROR_CHUNK: usize = 1024;
+
 /// Precomputed data for repeated symmetry residuals of the same curves ([`mirror_residual`]
 /// for many axes: the segment grid is built once).
 pub struct MirrorProblem {
@@ -423,10 +426,30 @@ impl MirrorProblem {
         })
     }
 
-    /// [`mirror_residual`] of the curves about `axis`.
+    /// [`mirror_residual`] of the curves about `axis`. The sum runs over fixed chunks of
+    /// [`MIRROR_CHUNK`] vertices in parallel, the chunk sums added in order, so the value is the
+    /// same on any number of threads.
     pub fn residual(&self, axis: &Axis) -> f64 {
-        self.residual_below(axis, f64::INFINITY)
-            .unwrap_or(f64::INFINITY)
+        use rayon::prelude::*;
+        let chunks: Vec<f64> = self
+            .samples
+            .par_chunks(MIRROR_CHUNK)
+            .zip(self.weights.par_chunks(MIRROR_CHUNK))
+            .map(|(s, w)| self.chunk_sum(axis, s, w))
+            .collect();
+        let mut acc = 0.0;
+        for c in chunks {
+            acc += c;
+        }
+        acc / self.total
+    }
+
+    fn chunk_sum(&self, axis: &Axis, samples: &[Point2], weights: &[f64]) -> f64 {
+        let mut acc = 0.0;
+        for (p, w) in samples.iter().zip(weights) {
+            acc += w * self.grid.distance(axis.mirror(*p));
+        }
+        acc
     }
 
     /// The residual about `axis` when it is at most `bound`, else `None`: the weighted sum of
@@ -436,11 +459,20 @@ impl MirrorProblem {
     pub fn residual_below(&self, axis: &Axis, bound: f64) -> Option<f64> {
         let limit = bound * self.total;
         let mut acc = 0.0;
-        for (p, w) in self.samples.iter().zip(&self.weights) {
-            acc += w * self.grid.distance(axis.mirror(*p));
-            if acc > limit {
-                return None;
+        for (s, w) in self
+            .samples
+            .chunks(MIRROR_CHUNK)
+            .zip(self.weights.chunks(MIRROR_CHUNK))
+        {
+            // The chunk's sum as `residual` forms it, checked as it grows.
+            let mut c = 0.0;
+            for (p, w) in s.iter().zip(w) {
+                c += w * self.grid.distance(axis.mirror(*p));
+                if acc + c > limit {
+                    return None;
+                }
             }
+            acc += c;
         }
         let r = acc / self.total;
         (r <= bound || r.is_nan()).then_some(r)
@@ -788,7 +820,16 @@ mod tests {
     #[test]
     fn a_bounded_residual_is_the_residual_or_none() {
         let truth = Axis::new(Point2::new(300.0, 250.0), Vector2::new(0.9, 0.3)).unwrap();
-        let curves = symmetric_scene(&truth);
+        let mut curves = symmetric_scene(&truth);
+        // More vertices than one chunk, so that the parallel sum has several.
+        curves.push(
+            (0..3 * MIRROR_CHUNK)
+                .map(|k| {
+                    let u = TAU * k as f64 / (3 * MIRROR_CHUNK) as f64;
+                    truth.from_axial(10.0 + 30.0 * u.cos(), 70.0 * u.sin())
+                })
+                .collect(),
+        );
         let problem = MirrorProblem::new(&curves).unwrap();
         for deg in [0.0, 0.5, 2.0, 10.0, 45.0] {
             let a = truth.rotated_about(truth.point, f64::to_radians(deg));

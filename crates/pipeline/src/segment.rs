@@ -826,8 +826,33 @@ pub fn run(
     })
 }
 
+/// Largest vertex count of a contour in [`guide_input`].
+pub const GUIDE_MAX_VERTICES: usize = 600;
+
+/// The model input from which the refinements in the model's frame place their zones: each
+/// structure's outer contours, every `⌈n / GUIDE_MAX_VERTICES⌉`-th vertex kept, so that the
+/// frame's symmetry search costs a fraction of the model's own (about 2.5 px between kept
+/// vertices of a 20 px/mm globe; the axis it gives agrees with the model's to a few
+/// thousandths of a degree, far inside the zones' 0.5 mm ramps).
+pub fn guide_input(
+    results: &[StructureResult],
+) -> std::collections::BTreeMap<String, Vec<Vec<Point2>>> {
+    results
+        .iter()
+        .map(|r| {
+            let outer = r.contours.iter().filter(|c| !c.hole);
+            let thin = |p: &Vec<Point2>| {
+                let k = p.len().div_ceil(GUIDE_MAX_VERTICES).max(1);
+                p.iter().step_by(k).copied().collect::<Vec<_>>()
+            };
+            (r.name.clone(), outer.map(|c| thin(&c.points)).collect())
+        })
+        .collect()
+}
+
 /// The edge refinements that need the model's frame and limbus for this segmentation
-/// ([`eyeforge_model::frame_and_limbus`] with `spec`, see [`RunOptions::model`]), of the
+/// ([`eyeforge_model::frame_and_limbus`] of [`guide_input`] with `spec`, see
+/// [`RunOptions::model`]), of the
 /// structures `deferred` (plan indices, which are also indices of `results`); each is
 /// [`eyeforge_contour::refine_to_edges_weighted`] with a weight of the vertex's `r` (distance
 /// from the axis) or `z` (distance behind the apex along it), mm:
@@ -856,13 +881,7 @@ fn refine_in_frame(
         }
         spec
     });
-    let input: std::collections::BTreeMap<String, Vec<Vec<Point2>>> = results
-        .iter()
-        .map(|r| {
-            let outer = r.contours.iter().filter(|c| !c.hole);
-            (r.name.clone(), outer.map(|c| c.points.clone()).collect())
-        })
-        .collect();
+    let input = guide_input(results);
     let (frame, z_limbus) = match eyeforge_model::frame_and_limbus(&input, &spec) {
         Ok((frame, limbus)) => (frame, limbus[0].y),
         Err(e) => {

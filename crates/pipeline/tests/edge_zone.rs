@@ -3,7 +3,6 @@
 //! stretch behind the limbus (the cornea's outline is the level set's, bit for bit), and
 //! `pupil_margin_channel` only the iris's tip.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use eyeforge_core::Point2;
@@ -103,7 +102,14 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
     let mut model_spec = eyeforge_model::ModelSpec::default();
     model_spec.scale.method = eyeforge_model::ScaleMethod::PxPerMm;
     model_spec.scale.px_per_mm = Some(a.px_per_mm.expect("the phantom spec gives px_per_mm"));
-    let input: BTreeMap<String, Vec<Vec<Point2>>> = c
+    let input = segment::guide_input(&c.structures);
+    assert!(input
+        .values()
+        .flatten()
+        .all(|p| p.len() <= segment::GUIDE_MAX_VERTICES));
+    let (frame, limbus) = eyeforge_model::frame_and_limbus(&input, &model_spec).unwrap();
+    // The thinned guide input places the frame as the full contours do.
+    let full: std::collections::BTreeMap<String, Vec<Vec<Point2>>> = c
         .structures
         .iter()
         .map(|s| {
@@ -111,7 +117,16 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
             (s.name.clone(), outer.map(|c| c.points.clone()).collect())
         })
         .collect();
-    let (frame, limbus) = eyeforge_model::frame_and_limbus(&input, &model_spec).unwrap();
+    let (ff, fl) = eyeforge_model::frame_and_limbus(&full, &model_spec).unwrap();
+    let (d0, d1) = (frame.axis.direction, ff.axis.direction);
+    let deg = d0.perp(&d1).atan2(d0.dot(&d1)).abs().to_degrees();
+    let dz = (limbus[0].y - fl[0].y).abs();
+    let apex = ff.to_model(frame.axis.point);
+    eprintln!("guide against full contours: axis {deg:.5}°, apex {apex}, limbus z {dz:.5} mm");
+    assert!(
+        deg < 0.02 && apex.coords.norm() < 0.01 && dz < 0.02,
+        "{deg}° {apex} {dz} mm"
+    );
     let (pa, pb) = (outer(&a), outer(&b));
     assert_eq!(pa.len(), pb.len());
     let (mut front, mut back, mut moved) = (0, 0, 0);
