@@ -228,13 +228,7 @@ fn checked_walls(
     let est = estimate_frame(&kept, spec, warnings)?;
     let frame = est.frame;
     let half = spec.model.half;
-    let largest = |name: &str| {
-        usable(contours, name).into_iter().max_by(|a, b| {
-            eyeforge_core::signed_area(a)
-                .abs()
-                .total_cmp(&eyeforge_core::signed_area(b).abs())
-        })
-    };
+    let largest = |name: &str| largest_contour(contours, name);
     let outer = axial_profile(
         "globe_outer",
         largest("globe_outer").unwrap(),
@@ -250,6 +244,18 @@ fn checked_walls(
         warnings,
     )?;
     Ok((kept, est, outer, inner))
+}
+
+/// The usable contour of `name` that encloses the largest area.
+fn largest_contour<'a>(
+    contours: &'a BTreeMap<String, Vec<Vec<Point2>>>,
+    name: &str,
+) -> Option<&'a Vec<Point2>> {
+    usable(contours, name).into_iter().max_by(|a, b| {
+        eyeforge_core::signed_area(a)
+            .abs()
+            .total_cmp(&eyeforge_core::signed_area(b).abs())
+    })
 }
 
 /// The limbus choice of `spec` in the frame `frame`.
@@ -299,13 +305,7 @@ pub fn prepare(
     let frame = est.frame;
     let ppm = frame.px_per_mm;
     let half = spec.model.half;
-    let largest = |name: &str| {
-        usable(contours, name).into_iter().max_by(|a, b| {
-            eyeforge_core::signed_area(a)
-                .abs()
-                .total_cmp(&eyeforge_core::signed_area(b).abs())
-        })
-    };
+    let largest = |name: &str| largest_contour(contours, name);
     let mut lens = match largest("lens") {
         Some(p) => Some(axial_profile("lens", p, &frame, half, &mut warnings)?),
         None => None,

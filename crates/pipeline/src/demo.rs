@@ -13,7 +13,6 @@
 
 use std::path::Path;
 
-use eyeforge_imageio::{Image, Pixels};
 use eyeforge_levelset::Control;
 use eyeforge_model::{Model, ModelSpec, ScaleMethod};
 use eyeforge_phantom::{PhantomParams, Truth};
@@ -145,11 +144,7 @@ pub fn run_demo_with(
     let dir = OutputDir::create(out)?;
     let ph = crate::phantom::generate(params)?;
     let spec = write_phantom(&dir, "phantom/", &ph)?;
-    let image = Image {
-        width: ph.width,
-        height: ph.height,
-        pixels: Pixels::Rgb8(ph.rgb.clone()),
-    };
+    let image = crate::phantom::image_of(&ph);
     let spec_path = out.join("phantom/spec.toml");
     let image_path = out.join("phantom").join(slice_file_name(params));
     let plan = plan(

@@ -279,16 +279,21 @@ pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<Stru
     Ok((seg, acc))
 }
 
+/// The phantom's slice as an in-memory image (what loading its written PNG gives).
+pub fn image_of(ph: &Phantom) -> eyeforge_imageio::Image {
+    eyeforge_imageio::Image {
+        width: ph.width,
+        height: ph.height,
+        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+    }
+}
+
 /// Segments a generated phantom in memory with its own spec ([`spec_for`]).
 pub fn segment_generated(ph: &Phantom) -> Result<Segmentation> {
     let params = &ph.truth.params;
     let name = slice_file_name(params);
     let spec = spec_for(&ph, name);
-    let image = eyeforge_imageio::Image {
-        width: ph.width,
-        height: ph.height,
-        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-    };
+    let image = image_of(ph);
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
     let opts = crate::segment::RunOptions {

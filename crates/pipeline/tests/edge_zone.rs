@@ -6,21 +6,13 @@
 use std::path::Path;
 
 use eyeforge_core::Point2;
-use eyeforge_pipeline::imageio::{Channel, Image, Pixels};
-use eyeforge_pipeline::phantom::{generate, slice_file_name, spec_for};
+use eyeforge_pipeline::imageio::Channel;
+use eyeforge_pipeline::phantom::{generate, image_of, slice_file_name, spec_for};
 use eyeforge_pipeline::phantom_gen::{Phantom, PhantomParams};
 use eyeforge_pipeline::segment::{self, Event, RunOptions, Segmentation};
 use eyeforge_pipeline::spec::{
     EdgeRefineZone, SegmentSpec, PUPIL_MARGIN_MM, PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM,
 };
-
-fn image(ph: &Phantom) -> Image {
-    Image {
-        width: ph.width,
-        height: ph.height,
-        pixels: Pixels::Rgb8(ph.rgb.clone()),
-    }
-}
 
 fn plan(spec: &SegmentSpec, ph: &Phantom) -> eyeforge_pipeline::Result<segment::SegmentPlan> {
     let here = Path::new(".");
@@ -30,7 +22,7 @@ fn plan(spec: &SegmentSpec, ph: &Phantom) -> eyeforge_pipeline::Result<segment::
         &here.join("spec.toml"),
         here,
         here.join(name),
-        image(ph),
+        image_of(ph),
     )
 }
 
@@ -109,14 +101,7 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
         .all(|p| p.len() <= segment::GUIDE_MAX_VERTICES));
     let (frame, limbus) = eyeforge_model::frame_and_limbus(&input, &model_spec).unwrap();
     // The thinned guide input places the frame as the full contours do.
-    let full: std::collections::BTreeMap<String, Vec<Vec<Point2>>> = c
-        .structures
-        .iter()
-        .map(|s| {
-            let outer = s.contours.iter().filter(|c| !c.hole);
-            (s.name.clone(), outer.map(|c| c.points.clone()).collect())
-        })
-        .collect();
+    let (full, _) = eyeforge_pipeline::build::model_input(&c);
     let (ff, fl) = eyeforge_model::frame_and_limbus(&full, &model_spec).unwrap();
     let (d0, d1) = (frame.axis.direction, ff.axis.direction);
     let deg = d0.perp(&d1).atan2(d0.dot(&d1)).abs().to_degrees();
