@@ -12,13 +12,24 @@
 //!   preconditioner; `K` and `C` as assembled by the crate's linear system (positive definite).
 //!   Unconditionally stable, numerically damped.
 //! * **Static**: Newton's method on `f_int(x) + f_ext(x, t) = 0` with the full stiffness
-//!   matrix (falling back to the projected `K` when CG meets negative curvature), plus `μ M`,
-//!   `μ = 1e−9 λ_max`, so that unconstrained rigid modes do not make it singular; CG for each
-//!   Newton step, backtracking on the residual norm, converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or
-//!   springs at 1e−3 strain when unloaded), or at `‖r‖ ≤ 1e−6 × ‖f_ext‖` once five Newton
-//!   steps in a row have each reduced the residual by less than half (the linear rate of the
-//!   unlinearised follower pressure). Follower pressure is not linearised. Each step solves the equilibrium for
-//!   the loads at the step's end time, starting from the previous one (load continuation).
+//!   matrix and the symmetric linearisation of follower pressure (the loaded triangles' cone
+//!   volumes, `p ∂²V`; falling back to the projected `K` alone when CG meets negative
+//!   curvature), shifted by a Levenberg–Marquardt term `μ M` (Levenberg 1944, Marquardt 1963;
+//!   Nocedal & Wright, *Numerical Optimization*, §10.3): the full step is tried first and
+//!   taken if it passes the acceptance test of the line search below at step length 1; if it
+//!   does not, `μ` is raised (to at least `1e−6 λ_max`, else ×10) and the step solved again; each
+//!   accepted step lowers it (÷3) back toward `1e−9 λ_max`, which only keeps unconstrained rigid
+//!   modes from making the system singular. From rest, a membrane has almost no stiffness
+//!   across its surface, so plain Newton steps are orders of magnitude too long; the shift turns
+//!   them toward `M⁻¹ f` and shortens them until the surface has taken up the load. Only once
+//!   `μ` passes `100 λ_max` does a backtracking line search on the step take over (Armijo on the
+//!   elastic energy with the loads frozen; for follower pressure any decrease of the residual
+//!   norm). CG for each Newton step; converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or springs at 1e−3
+//!   strain when unloaded), or at `‖r‖ ≤ 1e−6 × ‖f_ext‖` once five Newton steps in a row have
+//!   each reduced the residual by less than half (the rate left by the open patch's boundary
+//!   term, which the linearisation leaves out). At most 200 accepted and 100 rejected steps.
+//!   Each step solves the equilibrium for the loads at the step's end time, starting from the
+//!   previous one (load continuation).
 //!
 //! Constrained vertices (fixed, dragged, or set live with [`Simulator::set_prescribed`]) move
 //! kinematically: at the end of each step they are at their target and their velocity is the
@@ -150,6 +161,25 @@ pub enum Preconditioner {
 /// cheaper (`eyeforge bench simulate --big-only --only implicit [--preconditioner block-jacobi]`;
 /// at 1e-2 block Jacobi is the cheaper one, docs/simulate.md).
 pub const AUTO_MULTIGRID_PARTICLES: usize = 5000;
+
+/// Smallest Levenberg–Marquardt shift of the static solve, `μ / λ_max` (it only keeps
+/// unconstrained rigid modes from making the system singular).
+const STATIC_MU_MIN: f64 = 1e-9;
+/// The shift after the first rejected full step, `μ / λ_max`, if larger than `STATIC_MU_UP μ`.
+const STATIC_MU_FIRST: f64 = 1e-6;
+/// Factor on μ after a rejected full step.
+const STATIC_MU_UP: f64 = 10.0;
+/// Factor on μ after an accepted full step.
+const STATIC_MU_DOWN: f64 = 1.0 / 3.0;
+/// Largest shift, `μ / λ_max`: from there on a rejected step goes to the line search.
+const STATIC_MU_MAX: f64 = 1e2;
+/// Whether the static solve's exact Newton system carries the follower pressure's symmetric
+/// linearisation ([`crate::system`]'s `LinearSystem::add_pressure`).
+const STATIC_LINEARISE_PRESSURE: bool = true;
+/// Newton iterations (accepted steps) of one static step before it gives up.
+const STATIC_MAX_NEWTON: usize = 200;
+/// Rejected full steps of one static step before it gives up.
+const STATIC_MAX_REJECTED: usize = 100;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Constraint {
@@ -707,7 +737,7 @@ impl Simulator {
             // `c` is zero on constrained vertices, so `c·q` needs no filtered `q`.
             let cq = dot(c, q);
             if !(cq > 0.0) {
-                if lin.vol_curv != 0.0 || lin.has_negative() {
+                if lin.may_be_indefinite() {
                     return Err(SimError::Solver("negative curvature".into()));
                 }
                 break; // search direction lost positive curvature (round-off): stop here
@@ -804,7 +834,14 @@ impl Simulator {
                 .fold(0.0, f64::max),
         );
         let tol = 1e-8 * fscale.max(f64::MIN_POSITIVE);
-        let mu = 1e-9 * self.lambda_max;
+        // Levenberg–Marquardt regularisation `μ M` (see the module documentation): the
+        // smallest μ keeps unconstrained rigid modes from making the system singular; a
+        // rejected full step raises μ (a shorter step, turned toward M⁻¹ f), an accepted
+        // one lowers it back toward Newton's.
+        let mu_min = STATIC_MU_MIN * self.lambda_max;
+        let mu_max = STATIC_MU_MAX * self.lambda_max;
+        let mut mu = mu_min;
+        let mut rejected = 0;
         let mut res = self.residual(t1, &zero);
         let mut newton = 0;
         let mut cg_total = 0;
@@ -815,9 +852,9 @@ impl Simulator {
             if slow >= 5 && res <= 1e-6 * fscale {
                 break;
             }
-            if newton >= 100 {
+            if newton >= STATIC_MAX_NEWTON || rejected >= STATIC_MAX_REJECTED {
                 return Err(SimError::Solver(format!(
-                    "static solve: Newton did not converge in 100 iterations at t = {t1} ms (residual {res:.3e} N, tolerance {tol:.1e} N); is the body held (fix or drag a region)?"
+                    "static solve: Newton did not converge in {newton} iterations ({rejected} rejected steps) at t = {t1} ms (residual {res:.3e} N, tolerance {tol:.1e} N); is the body held (fix or drag a region)?"
                 )));
             }
             let res_before = res;
@@ -828,6 +865,15 @@ impl Simulator {
             let mut solved = false;
             for exact in [true, false] {
                 self.lin.assemble_with(&self.sys, &x0, mu, 0.0, 1.0, exact);
+                if exact && STATIC_LINEARISE_PRESSURE {
+                    let pressures: Vec<(Vec<[u32; 3]>, f64)> = self
+                        .loads
+                        .pressures
+                        .iter()
+                        .map(|p| (p.triangles.clone(), p.pressure * p.ramp.at(t1)))
+                        .collect();
+                    self.lin.add_pressure(&pressures, &x0);
+                }
                 self.cg.b.clear();
                 self.cg.b.extend_from_slice(&self.f);
                 self.cg.z.clear();
@@ -868,6 +914,31 @@ impl Simulator {
             // satisfies Armijo on Π. With follower pressure: the longest that lowers the
             // residual norm, else the longest satisfying Armijo on the frozen-load Π.
             let conservative = self.loads.pressures.is_empty();
+            // The full step first: taken if it passes the test below at α = 1; if not, μ is
+            // raised and the step solved again, until μ reaches its bound and the line search
+            // below takes over.
+            if mu < mu_max {
+                let f0 = self.f.clone();
+                for i in 0..n {
+                    self.x[i] = x0[i] + dx[i];
+                }
+                let r = self.residual(t1, &zero);
+                let armijo = r.is_finite()
+                    && slope > 0.0
+                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * slope;
+                if r.is_finite() && (armijo || (!conservative && r < res)) {
+                    res = r;
+                    newton += 1;
+                    slow = if res > 0.5 * res_before { slow + 1 } else { 0 };
+                    mu = (mu * STATIC_MU_DOWN).max(mu_min);
+                    continue;
+                }
+                self.x.copy_from_slice(&x0);
+                self.f = f0;
+                mu = (mu * STATIC_MU_UP).max(STATIC_MU_FIRST * self.lambda_max);
+                rejected += 1;
+                continue;
+            }
             let mut alpha = 1.0;
             let mut accepted = false;
             let mut armijo_alpha = None;

@@ -738,8 +738,8 @@ impl SpringSystem {
 /// `K_e = k [u uᵀ + max(0, 1 − L₀/L)(I − u uᵀ)]` is the spring's stiffness matrix with the
 /// negative transverse part of a compressed spring dropped (so `A` stays positive definite,
 /// Baraff & Witkin 1998 §5 / Choi & Ko 2002), and the volume term keeps only its Gauss–Newton
-/// part (the `(V − V₀) ∂²V` curvature term is dropped). Follower (pressure) loads are not
-/// linearised.
+/// part (the `(V − V₀) ∂²V` curvature term is dropped). Follower (pressure) loads are
+/// linearised only for the static solve ([`LinearSystem::add_pressure`]).
 #[derive(Clone, Debug, Default)]
 pub(crate) struct LinearSystem {
     pub diag: Vec<f64>,
@@ -750,6 +750,9 @@ pub(crate) struct LinearSystem {
     /// `h² K (V − V₀)/V₀ / 6` for the curvature part of the volume term (exact Hessians only).
     pub vol_curv: f64,
     pub vol_x: Vec<V3>,
+    /// Pressure triangles with `p / 6` each, for the symmetric linearisation of follower
+    /// pressure (static solve, exact Hessians only; positions in `vol_x`).
+    pub pres: Vec<([u32; 3], f64)>,
 }
 
 /// A spring's block `B = a I + (bk + bc) u uᵀ` (stiffness part `a I + bk u uᵀ`), stored in
@@ -775,6 +778,30 @@ impl LinearSystem {
     /// Whether some spring block has a negative isotropic part (exact Hessian, compressed).
     pub fn has_negative(&self) -> bool {
         self.blk.iter().any(|b| b.a < 0.0)
+    }
+
+    /// Whether the operator may be indefinite (exact Hessians: compressed springs, the volume
+    /// term's curvature, the pressure linearisation).
+    pub fn may_be_indefinite(&self) -> bool {
+        self.vol_curv != 0.0 || !self.pres.is_empty() || self.has_negative()
+    }
+
+    /// Adds the linearisation of follower pressure at `x` to the operator (after
+    /// [`LinearSystem::assemble_with`], exact Hessians, `h² = 1`): the loaded triangles'
+    /// forces `−p ∂V_t/∂x` with `V_t = a·(b×c)/6` the cone volume of triangle `t` from the
+    /// origin (on a closed loaded surface the same sum as the area-vector forces of
+    /// `Loads::add_forces`; on an open patch it differs by a boundary term), whose Jacobian
+    /// `−p ∂²V_t` is symmetric, so `p ∂²V_t` joins the stiffness.
+    pub fn add_pressure(&mut self, pressures: &[(Vec<[u32; 3]>, f64)], x: &[V3]) {
+        self.pres.clear();
+        for (tris, p) in pressures {
+            if *p != 0.0 {
+                self.pres.extend(tris.iter().map(|t| (*t, p / 6.0)));
+            }
+        }
+        if !self.pres.is_empty() && self.vol_x.is_empty() {
+            self.vol_x.extend_from_slice(x);
+        }
     }
 
     /// Assembles `mass_coef·M + h (D + C) + h2·K` at positions `x` (the projected,
@@ -824,6 +851,7 @@ impl LinearSystem {
         }
         self.vol_curv = 0.0;
         self.vol_x.clear();
+        self.pres.clear();
         match sys.volume {
             Some(vt) => {
                 let vol = sys.volume_gradient(x, &mut self.vol_grad);
@@ -898,6 +926,15 @@ impl LinearSystem {
     }
 
     fn apply_volume(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
+        let x = &self.vol_x;
+        for &(t, s) in &self.pres {
+            let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
+            let (a, b, c) = (x[ia], x[ib], x[ic]);
+            let (da, db, dc) = (p[ia], p[ib], p[ic]);
+            y[ia] += (db.cross(&c) + b.cross(&dc)) * s;
+            y[ib] += (dc.cross(&a) + c.cross(&da)) * s;
+            y[ic] += (da.cross(&b) + a.cross(&db)) * s;
+        }
         if self.vol_curv != 0.0 {
             let s = self.vol_curv;
             let x = &self.vol_x;

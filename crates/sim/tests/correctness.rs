@@ -894,3 +894,79 @@ fn mass_scaling_reaches_its_step_and_reports_the_added_mass() {
         Err(eyeforge_sim::SimError::Invalid { .. })
     ));
 }
+
+/// The static solve from rest of a finer lens (2000 vertices) under the default loads of
+/// `eyeforge simulate` at full load. A membrane at rest has almost no stiffness across its
+/// surface, so plain Newton steps from rest are orders of magnitude too long and a line search
+/// on them stalls (the 20 000- and 100 000-vertex lenses did); the Levenberg–Marquardt shift
+/// makes it converge. The result is an equilibrium: implicit Euler started there at rest stays
+/// there. (It need not be the shape that implicit Euler reaches from rest: this load has
+/// several equilibria, bulging the posterior surface on different sides.)
+#[test]
+fn static_solve_from_rest_converges_on_a_finer_lens() {
+    let mesh = simplify(&navarro_lens(0.1), 2000).unwrap().0;
+    let mat = Material {
+        particle_damping_per_ms: 0.05,
+        ..Material::default()
+    };
+    let sys = SpringSystem::from_surface(&mesh, &mat).unwrap();
+    let specs = vec![
+        LoadSpec::Fix {
+            region: Region {
+                equator_band_mm: Some(0.15),
+                ..Region::default()
+            },
+        },
+        LoadSpec::Pressure {
+            region: Region {
+                anterior_cap_mm: Some(1.0),
+                ..Region::default()
+            },
+            pressure_kpa: 0.01,
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+        LoadSpec::Pull {
+            region: Region {
+                posterior_pole: Some(true),
+                ..Region::default()
+            },
+            force_n: [0.0, 0.0, 1e-5],
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+    ];
+    let loads = Loads::resolve(&specs, &sys).unwrap();
+    let mut st = Simulator::new(
+        sys.clone(),
+        loads.clone(),
+        opts(IntegratorKind::Static, 30.0),
+    )
+    .unwrap();
+    if let Err(e) = st.step() {
+        panic!("{e}")
+    }
+    let dmax = st.max_displacement();
+    assert!(dmax > 0.05, "the load deforms the lens: {dmax} mm");
+    let mut im = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 2.0)).unwrap();
+    for _ in 0..15 {
+        im.step().unwrap(); // past the ramp, so the loads are the static solve's
+    }
+    let x = st.positions().to_vec();
+    let n = x.len();
+    im.set_state(x.clone(), vec![V3::zeros(); n]).unwrap();
+    for _ in 0..100 {
+        im.step().unwrap();
+    }
+    let drift = im
+        .positions()
+        .iter()
+        .zip(&x)
+        .map(|(a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "static from rest, 2000 vertices: {:?}, max displacement {dmax:.4} mm; implicit Euler from there drifts {drift:.3e} mm in 200 ms",
+        st.last_stats()
+    );
+    assert!(drift < 1e-3 * dmax, "drift {drift} mm of {dmax} mm");
+}
