@@ -4,12 +4,5 @@
 # Makes its own venv from PyPI on first use. Usage: bench/peers/run.sh [--seeds N] [--px-per-mm S]
 set -euo pipefail
 here="$(cd "$(dirname "$0")" && pwd)"
-root="$(cd "$here/../.." && pwd)"
-venv="$here/.venv"
-if [ ! -x "$venv/bin/python" ]; then
-  python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --upgrade pip
-  "$venv/bin/pip" install --quiet -r "$here/requirements.txt"
-fi
-cargo build --release --quiet --manifest-path "$root/Cargo.toml" -p eyeforge
+. "$here/../pyenv.sh"
 exec "$venv/bin/python" "$here/peers.py" --eyeforge "$root/target/release/eyeforge" "$@"
