@@ -89,7 +89,22 @@ fn phantom_params(name: &str, style: Style) -> Params {
     // Refining the inner wall too, in either zone, lowers the total (251 -> 243 behind the
     // limbus, 248 in front, 240 everywhere).
     let edge_refine_px = matches!(name, "iris" | "ciliary_body" | "globe_outer").then_some(1.0);
-    let edge_refine_zone = (name == "globe_outer").then_some(EdgeRefineZone::Sclera);
+    //
+    // On histology the level set leaves the cornea's outline 0.0-0.6 px outside the true
+    // surface (seeds 2-20, even, of `bench model`), so the whole outer wall is refined there, with the
+    // shifts smoothed by a median over 61 vertices (about 3 mm): that moves the outline by its
+    // offset without following each vertex's noisy edge, which bends the corneal radius
+    // (`bench model --seeds 20`, default median of 9 vertices: central corneal thickness
+    // 16 -> 18 of 20 but anterior radius 15 -> 13; with 61: 19 and 15, sclera region Dice
+    // passing 18 -> 20, 253 -> 256 of 300). On cryosection the refined edge lies 0.8 px inside
+    // the true surface (seeds 1, 3, 5; the level set's 0.4-0.6 px), so its cornea is left as
+    // the level set found it.
+    let edge_refine_zone = match (name, style) {
+        ("globe_outer", Style::Histology) => Some(EdgeRefineZone::All),
+        ("globe_outer", Style::Cryosection) => Some(EdgeRefineZone::Sclera),
+        _ => None,
+    };
+    let edge_refine_median = (name == "globe_outer" && style == Style::Histology).then_some(30);
     // On the saturation (histology) and green (cryosection) channels the iris's dark pigment
     // rim puts the edge at its pupillary tip 0.5-1 px inside the true margin, so every pupil
     // came out too large (seed 14: 0.7 px on each side); the grey level's edge lies on it.
@@ -104,6 +119,7 @@ fn phantom_params(name: &str, style: Style) -> Params {
         edge_contrast,
         edge_refine_px,
         edge_refine_zone,
+        edge_refine_median,
         pupil_margin_channel,
         ..Params::default()
     }

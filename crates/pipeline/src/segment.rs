@@ -47,6 +47,9 @@ pub fn default_params() -> Params {
     }
 }
 
+/// Largest `edge_refine_median`, vertices.
+pub const MAX_EDGE_REFINE_MEDIAN: usize = 200;
+
 /// How one structure will be evolved.
 #[derive(Clone, Debug)]
 pub enum Method {
@@ -61,6 +64,8 @@ pub enum Method {
         edge_refine_px: f64,
         /// Which stretch of the contour the edge localisation moves.
         edge_refine_zone: EdgeRefineZone,
+        /// Half-width of the median filter of its shifts, vertices.
+        edge_refine_median: usize,
         /// The channel of a second refinement of the stretch nearest the axis.
         pupil_margin_channel: Option<Channel>,
     },
@@ -388,6 +393,19 @@ fn resolve_method(
                     "edge_refine_zone is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
                 );
             }
+            let edge_refine_median = p
+                .edge_refine_median
+                .unwrap_or(eyeforge_contour::EdgeRefine::default().median_half_window);
+            if !(1..=MAX_EDGE_REFINE_MEDIAN).contains(&edge_refine_median) {
+                return Err(format!(
+                    "edge_refine_median = {edge_refine_median}: must be between 1 and {MAX_EDGE_REFINE_MEDIAN} vertices"
+                ));
+            }
+            if p.edge_refine_median.is_some() && edge_refine_px == 0.0 {
+                return Err(
+                    "edge_refine_median is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
+                );
+            }
             if p.pupil_margin_channel.is_some() && edge_refine_px == 0.0 {
                 return Err(
                     "pupil_margin_channel is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
@@ -397,6 +415,7 @@ fn resolve_method(
                 refine,
                 edge_refine_px,
                 edge_refine_zone,
+                edge_refine_median,
                 pupil_margin_channel: p.pupil_margin_channel,
                 params: ls::ProductionParams {
                     drlse,
@@ -754,6 +773,7 @@ pub fn run(
         if let Method::Production {
             edge_refine_px,
             edge_refine_zone,
+            edge_refine_median,
             pupil_margin_channel,
             ..
         } = s.method
@@ -767,6 +787,7 @@ pub fn run(
                 if let Some(chan) = channels.get(&s.channel) {
                     let er = eyeforge_contour::EdgeRefine {
                         max_shift_px: edge_refine_px,
+                        median_half_window: edge_refine_median,
                         ..eyeforge_contour::EdgeRefine::default()
                     };
                     eyeforge_contour::refine_to_edges(&mut contours, chan, &er);
@@ -903,12 +924,14 @@ fn refine_in_frame(
         let Method::Production {
             edge_refine_px,
             edge_refine_zone,
+            edge_refine_median,
             pupil_margin_channel,
             ..
         } = s.method
         else {
             continue;
         };
+        // The pupil margin's own refinement keeps the default median (its stretch is short).
         let er = eyeforge_contour::EdgeRefine {
             max_shift_px: edge_refine_px,
             ..eyeforge_contour::EdgeRefine::default()
@@ -918,7 +941,11 @@ fn refine_in_frame(
             let chan = channels
                 .entry(s.channel)
                 .or_insert_with(|| plan.image.channel(s.channel));
-            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &er, &weight);
+            let zone = eyeforge_contour::EdgeRefine {
+                median_half_window: edge_refine_median,
+                ..er
+            };
+            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &zone, &weight);
         }
         if let Some(ch) = pupil_margin_channel {
             let chan = channels.entry(ch).or_insert_with(|| plan.image.channel(ch));

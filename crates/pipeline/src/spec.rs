@@ -217,6 +217,12 @@ pub struct Params {
     /// segmentation (the cornea's outline is left as the level set found it).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_zone: Option<EdgeRefineZone>,
+    /// Production mode, with `edge_refine_px`: half-width, in contour vertices (about a pixel
+    /// apart), of the median filter that smooths the shifts along the contour (default 4). A
+    /// wide filter corrects an outline's offset from its edge without following the noise of
+    /// each vertex's own edge.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_refine_median: Option<usize>,
     /// Production mode, with `edge_refine_px`: after every structure has run, the stretch of
     /// each contour within [`PUPIL_MARGIN_MM`] of its point nearest the axis (for the iris,
     /// the pupil margin) is refined once more on this channel, the shift ramping to 0 over
@@ -290,6 +296,7 @@ impl Params {
             refine_iterations,
             edge_refine_px,
             edge_refine_zone,
+            edge_refine_median,
             pupil_margin_channel,
             inner_iterations,
             outer_iterations
@@ -683,6 +690,21 @@ alpha = 2.0
         assert_eq!(again, s);
         let e = err(&text.replace("\"sclera\"", "\"cornea\""));
         assert!(e.contains("cornea") && e.contains("sclera"), "{e}");
+        assert!(!e.contains('\n'));
+    }
+
+    #[test]
+    fn the_edge_refinement_median_parses_and_bad_widths_are_named() {
+        let text = OK.replace(
+            "evolve = \"shrink\"",
+            "evolve = \"shrink\"\nedge_refine_px = 1.0\nedge_refine_median = 30",
+        );
+        let s = SegmentSpec::from_toml_str(&text).unwrap();
+        assert_eq!(s.structures[0].params.edge_refine_median, Some(30));
+        let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
+        assert_eq!(again, s);
+        let e = err(&text.replace("edge_refine_median = 30", "edge_refine_median = -1"));
+        assert!(e.contains("line 7") && e.contains("-1"), "{e}");
         assert!(!e.contains('\n'));
     }
 

@@ -59,12 +59,16 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
         ..PhantomParams::default()
     })
     .unwrap();
-    let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
+    let mut spec = spec_for(&ph, slice_file_name(&ph.truth.params));
     let (g, iris) = (index(&spec, "globe_outer"), index(&spec, "iris"));
+    // Phantom specs refine the whole outer wall of a histology slice (this one) and only its
+    // sclera on a cryosection; the sclera zone is what is tested here.
     assert_eq!(
         spec.structures[g].params.edge_refine_zone,
-        Some(EdgeRefineZone::Sclera)
+        Some(EdgeRefineZone::All)
     );
+    spec.structures[g].params.edge_refine_zone = Some(EdgeRefineZone::Sclera);
+    spec.structures[g].params.edge_refine_median = None;
     assert_eq!(
         spec.structures[iris].params.pupil_margin_channel,
         Some(Channel::Gray)
@@ -177,8 +181,10 @@ fn a_zone_or_margin_channel_without_a_shift_is_an_error_naming_both() {
         ..PhantomParams::default()
     })
     .unwrap();
-    let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
+    let mut spec = spec_for(&ph, slice_file_name(&ph.truth.params));
     let (g, iris) = (index(&spec, "globe_outer"), index(&spec, "iris"));
+    spec.structures[g].params.edge_refine_zone = Some(EdgeRefineZone::Sclera);
+    spec.structures[g].params.edge_refine_median = None;
     for (k, key) in [(g, "edge_refine_zone"), (iris, "pupil_margin_channel")] {
         let mut bad = spec.clone();
         bad.structures[k].params.edge_refine_px = None;
@@ -190,4 +196,37 @@ fn a_zone_or_margin_channel_without_a_shift_is_an_error_naming_both() {
         );
         assert!(!e.contains('\n'), "{e}");
     }
+}
+
+#[test]
+fn a_median_out_of_range_or_without_a_shift_is_an_error_naming_it() {
+    let ph = generate(&PhantomParams {
+        seed: 3,
+        px_per_mm: 8.0,
+        ..PhantomParams::default()
+    })
+    .unwrap();
+    let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
+    let g = index(&spec, "globe_outer");
+    assert_eq!(spec.structures[g].params.edge_refine_median, Some(30));
+    for (median, shift, want) in [
+        (0, Some(1.0), "between 1 and"),
+        (1000, Some(1.0), "between 1 and"),
+        (30, None, "edge_refine_px"),
+    ] {
+        let mut bad = spec.clone();
+        bad.structures[g].params.edge_refine_median = Some(median);
+        bad.structures[g].params.edge_refine_px = shift;
+        bad.structures[g].params.edge_refine_zone = None;
+        let e = plan(&bad, &ph).err().expect("an error").to_string();
+        assert!(
+            e.contains("spec.toml")
+                && e.contains("globe_outer")
+                && e.contains("edge_refine_median")
+                && e.contains(want),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "{e}");
+    }
+    assert!(plan(&spec, &ph).is_ok());
 }
