@@ -565,6 +565,34 @@ fn bench_segment(
 /// revolution in `bench model`'s region table.
 const SYMMETRIC: f64 = 0.99;
 
+/// The tissues whose shape a model measurement reads (its definitions: docs/spec.md).
+fn measurement_tissues(name: &str) -> &'static [&'static str] {
+    match name {
+        "axial_length" | "equatorial_diameter" | "equatorial_circumference" => {
+            &["cornea", "sclera"]
+        }
+        "central_corneal_thickness" | "cornea_anterior_radius" | "cornea_posterior_radius" => {
+            &["cornea"]
+        }
+        "anterior_chamber_depth" => &["cornea", "lens"],
+        "lens_thickness" | "lens_diameter" | "lens_anterior_radius" | "lens_posterior_radius" => {
+            &["lens"]
+        }
+        "vitreous_depth" => &["lens", "sclera"],
+        "pupil_diameter" => &["iris"],
+        "sclera_thickness_equator" | "sclera_thickness_posterior" => &["sclera"],
+        _ => &[
+            "cornea",
+            "sclera",
+            "iris",
+            "ciliary_body",
+            "lens",
+            "aqueous",
+            "vitreous",
+        ],
+    }
+}
+
 /// The phantom of accuracy-benchmark row `seed`: styles alternate, every third has damage.
 pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     PhantomParams {
@@ -669,7 +697,7 @@ fn bench_model_accuracy(
         scale.label(),
         100.0 * maxabs(&|m| m.px_per_mm_relative_error)
     );
-    println!("\n| measurement | within tolerance | median \\|error\\| | max \\|error\\| | median \\|error\\| mm | tolerance (median) mm |\n|---|---|---|---|---|---|");
+    println!("\n| measurement | within tolerance | within tolerance where the truth halves of its tissues agree (Dice ≥ {SYMMETRIC}) | median \\|error\\| | max \\|error\\| | median \\|error\\| mm | tolerance (median) mm |\n|---|---|---|---|---|---|---|");
     let names: Vec<String> = rows[0]
         .3
         .measurements
@@ -683,6 +711,21 @@ fn bench_model_accuracy(
             .filter_map(|r| r.3.measurements.iter().find(|m| &m.name == name))
             .collect();
         let ok = ms.iter().filter(|m| m.within_tolerance).count();
+        // The phantoms whose truth is a solid of revolution for the tissues this measurement
+        // reads (no tilted lens, no dented wall there).
+        let tissues = measurement_tissues(name);
+        let sym: Vec<bool> = rows
+            .iter()
+            .filter_map(|r| {
+                let m = r.3.measurements.iter().find(|m| &m.name == name)?;
+                r.3.region_dice
+                    .iter()
+                    .filter(|d| tissues.contains(&d.tissue.as_str()))
+                    .all(|d| d.truth_halves_dice >= SYMMETRIC)
+                    .then_some(m.within_tolerance)
+            })
+            .collect();
+        let sym_cell = format!("{}/{}", sym.iter().filter(|&&b| b).count(), sym.len());
         let mut rel: Vec<f64> = ms
             .iter()
             .filter_map(|m| m.relative_error.map(|e| 100.0 * e.abs()))
@@ -692,12 +735,12 @@ fn bench_model_accuracy(
         ok_all += ok;
         n_all += ms.len();
         if rel.is_empty() {
-            println!("| {name} | 0/{} | – | – | – | – |", ms.len());
+            println!("| {name} | 0/{} | {sym_cell} | – | – | – | – |", ms.len());
             continue;
         }
         let max = rel.iter().copied().fold(0.0, f64::max);
         println!(
-            "| {name} | {ok}/{} | {:.2} % | {max:.2} % | {:.4} | {:.4} |",
+            "| {name} | {ok}/{} | {sym_cell} | {:.2} % | {max:.2} % | {:.4} | {:.4} |",
             ms.len(),
             median(&mut rel),
             median(&mut mm),
