@@ -24,7 +24,7 @@
 //!   them toward `M⁻¹ f` and shortens them until the surface has taken up the load. Only once
 //!   `μ` passes `100 λ_max` does a backtracking line search on the step take over (Armijo on the
 //!   elastic energy with the loads frozen; for follower pressure any decrease of the residual
-//!   norm). CG for each Newton step; converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or springs at 1e−3
+//!   norm); a step it accepts lowers `μ` as well. CG for each Newton step; converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or springs at 1e−3
 //!   strain when unloaded), or at `‖r‖ ≤ 1e−6 × ‖f_ext‖` once five Newton steps in a row have
 //!   each reduced the residual by less than half (the rate left by the open patch's boundary
 //!   term, which the linearisation leaves out). At most 200 accepted and 100 rejected steps.
@@ -979,6 +979,9 @@ impl Simulator {
             }
             newton += 1;
             slow = if res > 0.5 * res_before { slow + 1 } else { 0 };
+            // A step the line search accepted lowers the shift too, so that full steps are
+            // tried again once the system allows them.
+            mu = (mu * STATIC_MU_DOWN).max(mu_min);
         }
         self.v.iter_mut().for_each(|v| *v = V3::zeros());
         self.last = StepStats {
