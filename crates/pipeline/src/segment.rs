@@ -388,11 +388,6 @@ fn resolve_method(
                 ));
             }
             let edge_refine_zone = p.edge_refine_zone.unwrap_or_default();
-            if edge_refine_zone != EdgeRefineZone::All && edge_refine_px == 0.0 {
-                return Err(
-                    "edge_refine_zone is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
-                );
-            }
             let edge_refine_median = p
                 .edge_refine_median
                 .unwrap_or(eyeforge_contour::EdgeRefine::default().median_half_window);
@@ -401,15 +396,17 @@ fn resolve_method(
                     "edge_refine_median = {edge_refine_median}: must be between 1 and {MAX_EDGE_REFINE_MEDIAN} vertices"
                 ));
             }
-            if p.edge_refine_median.is_some() && edge_refine_px == 0.0 {
-                return Err(
-                    "edge_refine_median is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
-                );
-            }
-            if p.pupil_margin_channel.is_some() && edge_refine_px == 0.0 {
-                return Err(
-                    "pupil_margin_channel is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)".into(),
-                );
+            // The keys that only shape the edge refinement need it on.
+            for (set, key) in [
+                (edge_refine_zone != EdgeRefineZone::All, "edge_refine_zone"),
+                (p.edge_refine_median.is_some(), "edge_refine_median"),
+                (p.pupil_margin_channel.is_some(), "pupil_margin_channel"),
+            ] {
+                if set && edge_refine_px == 0.0 {
+                    return Err(format!(
+                        "{key} is set but edge_refine_px is 0: give the largest shift (for example edge_refine_px = 1)"
+                    ));
+                }
             }
             Ok(Method::Production {
                 refine,

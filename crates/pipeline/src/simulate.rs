@@ -28,8 +28,8 @@ use eyeforge_geometry::TriMesh;
 use eyeforge_model::Model;
 use eyeforge_sim::io::{read_surface, SurfaceFormat};
 use eyeforge_sim::{
-    distance::hausdorff, parse_inline_load, simplify, IntegratorKind, LoadSpec, Loads, Material,
-    Region, Scenario, SimError, SimOptions, SimplifyReport, Simulator, SpringSystem,
+    distance::hausdorff, parse_inline_load, simplify, IntegratorKind, Loads, Material, Scenario,
+    SimError, SimOptions, SimplifyReport, Simulator, SpringSystem,
 };
 use nalgebra::Vector3;
 use serde::Serialize;
@@ -86,38 +86,8 @@ pub struct SimulateRequest {
     pub out: PathBuf,
 }
 
-/// The default loads when neither a scenario nor `--load` gives any: the lens equator held
-/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.01 kPa on the
-/// 1 mm anterior cap) and the posterior pole pulled back (10 µN along +z), both ramped over
-/// 20 ms: the paper's press and pull.
-pub fn default_loads() -> Vec<LoadSpec> {
-    vec![
-        LoadSpec::Fix {
-            region: Region {
-                equator_band_mm: Some(0.15),
-                ..Region::default()
-            },
-        },
-        LoadSpec::Pressure {
-            region: Region {
-                anterior_cap_mm: Some(1.0),
-                ..Region::default()
-            },
-            pressure_kpa: 0.01,
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-        LoadSpec::Pull {
-            region: Region {
-                posterior_pole: Some(true),
-                ..Region::default()
-            },
-            force_n: [0.0, 0.0, 1e-5],
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-    ]
-}
+/// The default loads of `eyeforge simulate` (see [`eyeforge_sim::loads::default_loads`]).
+pub use eyeforge_sim::loads::default_loads;
 
 /// The simplification part of the summary.
 #[derive(Clone, Debug, Serialize)]

@@ -156,7 +156,7 @@ fn main() {
             return;
         }
     }
-    let loads = Loads::resolve(&eyeforge_sim_default_loads(), &sys).unwrap();
+    let loads = Loads::resolve(&eyeforge_sim::loads::default_loads(), &sys).unwrap();
     for integ in [IntegratorKind::Symplectic, IntegratorKind::Verlet] {
         let mut sim = Simulator::new(
             sys.clone(),
@@ -190,36 +190,6 @@ fn main() {
             sim.max_displacement()
         );
     }
-}
-
-fn eyeforge_sim_default_loads() -> Vec<eyeforge_sim::LoadSpec> {
-    use eyeforge_sim::{LoadSpec, Region};
-    vec![
-        LoadSpec::Fix {
-            region: Region {
-                equator_band_mm: Some(0.15),
-                ..Region::default()
-            },
-        },
-        LoadSpec::Pressure {
-            region: Region {
-                anterior_cap_mm: Some(1.0),
-                ..Region::default()
-            },
-            pressure_kpa: 0.01,
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-        LoadSpec::Pull {
-            region: Region {
-                posterior_pole: Some(true),
-                ..Region::default()
-            },
-            force_n: [0.0, 0.0, 1e-5],
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-    ]
 }
 
 fn big() {
@@ -259,7 +229,7 @@ fn big() {
         gaps[gaps.len() * 9 / 10],
         gaps[gaps.len() * 99 / 100]
     );
-    let loads = Loads::resolve(&eyeforge_sim_default_loads(), &sys).unwrap();
+    let loads = Loads::resolve(&eyeforge_sim::loads::default_loads(), &sys).unwrap();
     if std::env::args().nth(2).as_deref() == Some("static") {
         for pc in [eyeforge_sim::Preconditioner::Multigrid] {
             let mut sim = Simulator::new(

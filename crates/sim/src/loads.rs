@@ -327,6 +327,39 @@ pub struct Pull {
     pub ramp: Ramp,
 }
 
+/// The default loads of `eyeforge simulate` when neither a scenario nor `--load` gives any: the lens equator held
+/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.01 kPa on the
+/// 1 mm anterior cap) and the posterior pole pulled back (10 µN along +z), both ramped over
+/// 20 ms: the paper's press and pull.
+pub fn default_loads() -> Vec<LoadSpec> {
+    vec![
+        LoadSpec::Fix {
+            region: Region {
+                equator_band_mm: Some(0.15),
+                ..Region::default()
+            },
+        },
+        LoadSpec::Pressure {
+            region: Region {
+                anterior_cap_mm: Some(1.0),
+                ..Region::default()
+            },
+            pressure_kpa: 0.01,
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+        LoadSpec::Pull {
+            region: Region {
+                posterior_pole: Some(true),
+                ..Region::default()
+            },
+            force_n: [0.0, 0.0, 1e-5],
+            start_ms: 0.0,
+            ramp_ms: 20.0,
+        },
+    ]
+}
+
 /// A pressure load, resolved.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Pressure {

@@ -866,13 +866,7 @@ impl Simulator {
             for exact in [true, false] {
                 self.lin.assemble_with(&self.sys, &x0, mu, 0.0, 1.0, exact);
                 if exact && STATIC_LINEARISE_PRESSURE {
-                    let pressures: Vec<(Vec<[u32; 3]>, f64)> = self
-                        .loads
-                        .pressures
-                        .iter()
-                        .map(|p| (p.triangles.clone(), p.pressure * p.ramp.at(t1)))
-                        .collect();
-                    self.lin.add_pressure(&pressures, &x0);
+                    self.lin.add_pressure(&self.loads.pressures, t1, &x0);
                 }
                 self.cg.b.clear();
                 self.cg.b.extend_from_slice(&self.f);

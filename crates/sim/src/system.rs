@@ -39,6 +39,7 @@ use eyeforge_geometry::TriMesh;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use crate::loads::Pressure;
 use crate::SimError;
 
 pub(crate) type V3 = Vector3<f64>;
@@ -792,11 +793,13 @@ impl LinearSystem {
     /// origin (on a closed loaded surface the same sum as the area-vector forces of
     /// `Loads::add_forces`; on an open patch it differs by a boundary term), whose Jacobian
     /// `−p ∂²V_t` is symmetric, so `p ∂²V_t` joins the stiffness.
-    pub fn add_pressure(&mut self, pressures: &[(Vec<[u32; 3]>, f64)], x: &[V3]) {
+    pub fn add_pressure(&mut self, pressures: &[Pressure], t: f64, x: &[V3]) {
         self.pres.clear();
-        for (tris, p) in pressures {
-            if *p != 0.0 {
-                self.pres.extend(tris.iter().map(|t| (*t, p / 6.0)));
+        for pr in pressures {
+            let p = pr.pressure * pr.ramp.at(t);
+            if p != 0.0 {
+                self.pres
+                    .extend(pr.triangles.iter().map(|tri| (*tri, p / 6.0)));
             }
         }
         if !self.pres.is_empty() && self.vol_x.is_empty() {
@@ -928,23 +931,11 @@ impl LinearSystem {
     fn apply_volume(&self, sys: &SpringSystem, p: &[V3], y: &mut [V3]) {
         let x = &self.vol_x;
         for &(t, s) in &self.pres {
-            let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
-            let (a, b, c) = (x[ia], x[ib], x[ic]);
-            let (da, db, dc) = (p[ia], p[ib], p[ic]);
-            y[ia] += (db.cross(&c) + b.cross(&dc)) * s;
-            y[ib] += (dc.cross(&a) + c.cross(&da)) * s;
-            y[ic] += (da.cross(&b) + a.cross(&db)) * s;
+            cone_hessian_product(t, s, x, p, y);
         }
         if self.vol_curv != 0.0 {
-            let s = self.vol_curv;
-            let x = &self.vol_x;
-            for t in &sys.triangles {
-                let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
-                let (a, b, c) = (x[ia], x[ib], x[ic]);
-                let (da, db, dc) = (p[ia], p[ib], p[ic]);
-                y[ia] += (db.cross(&c) + b.cross(&dc)) * s;
-                y[ib] += (dc.cross(&a) + c.cross(&da)) * s;
-                y[ic] += (da.cross(&b) + a.cross(&db)) * s;
+            for &t in &sys.triangles {
+                cone_hessian_product(t, self.vol_curv, x, p, y);
             }
         }
         if self.vol_coef > 0.0 {
@@ -979,6 +970,18 @@ impl LinearSystem {
             });
         }
     }
+}
+
+/// `y += 6 s ∂²V_t · p` for the cone volume `V_t = a·(b×c)/6` of triangle `t` at positions
+/// `x` (the Hessian of a triple product: `∂(b×c)/∂b · db = db×c`, and so on).
+#[inline]
+fn cone_hessian_product(t: [u32; 3], s: f64, x: &[V3], p: &[V3], y: &mut [V3]) {
+    let (ia, ib, ic) = (t[0] as usize, t[1] as usize, t[2] as usize);
+    let (a, b, c) = (x[ia], x[ib], x[ic]);
+    let (da, db, dc) = (p[ia], p[ib], p[ic]);
+    y[ia] += (db.cross(&c) + b.cross(&dc)) * s;
+    y[ib] += (dc.cross(&a) + c.cross(&da)) * s;
+    y[ic] += (da.cross(&b) + a.cross(&db)) * s;
 }
 
 #[cfg(test)]

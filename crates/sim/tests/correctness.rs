@@ -306,6 +306,23 @@ fn chain_period_and_static_elongation_under_gravity() {
     assert!((e - exact).abs() / exact < 1e-3, "implicit {e} vs {exact}");
 }
 
+/// One static solve of `dt_ms` from rest, which must succeed and move the lens by more than
+/// 0.05 mm; the simulator and its largest displacement.
+fn static_solve(sys: &SpringSystem, loads: &Loads, dt_ms: f64) -> (Simulator, f64) {
+    let mut st = Simulator::new(
+        sys.clone(),
+        loads.clone(),
+        opts(IntegratorKind::Static, dt_ms),
+    )
+    .unwrap();
+    if let Err(e) = st.step() {
+        panic!("{e}")
+    }
+    let dmax = st.max_displacement();
+    assert!(dmax > 0.05, "the load deforms the lens: {dmax} mm");
+    (st, dmax)
+}
+
 #[test]
 fn implicit_to_rest_agrees_with_static_on_a_loaded_lens() {
     let mat = Material {
@@ -340,17 +357,7 @@ fn implicit_to_rest_agrees_with_static_on_a_loaded_lens() {
         },
     ];
     let loads = Loads::resolve(&specs, &sys).unwrap();
-    let mut st = Simulator::new(
-        sys.clone(),
-        loads.clone(),
-        opts(IntegratorKind::Static, 100.0),
-    )
-    .unwrap();
-    if let Err(e) = st.step() {
-        panic!("{e}")
-    }
-    let dmax = st.max_displacement();
-    assert!(dmax > 0.05, "the load deforms the lens: {dmax} mm");
+    let (st, dmax) = static_solve(&sys, &loads, 100.0);
     let mut im = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 1.0)).unwrap();
     for _ in 0..2000 {
         im.step().unwrap();
@@ -910,44 +917,8 @@ fn static_solve_from_rest_converges_on_a_finer_lens() {
         ..Material::default()
     };
     let sys = SpringSystem::from_surface(&mesh, &mat).unwrap();
-    let specs = vec![
-        LoadSpec::Fix {
-            region: Region {
-                equator_band_mm: Some(0.15),
-                ..Region::default()
-            },
-        },
-        LoadSpec::Pressure {
-            region: Region {
-                anterior_cap_mm: Some(1.0),
-                ..Region::default()
-            },
-            pressure_kpa: 0.01,
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-        LoadSpec::Pull {
-            region: Region {
-                posterior_pole: Some(true),
-                ..Region::default()
-            },
-            force_n: [0.0, 0.0, 1e-5],
-            start_ms: 0.0,
-            ramp_ms: 20.0,
-        },
-    ];
-    let loads = Loads::resolve(&specs, &sys).unwrap();
-    let mut st = Simulator::new(
-        sys.clone(),
-        loads.clone(),
-        opts(IntegratorKind::Static, 30.0),
-    )
-    .unwrap();
-    if let Err(e) = st.step() {
-        panic!("{e}")
-    }
-    let dmax = st.max_displacement();
-    assert!(dmax > 0.05, "the load deforms the lens: {dmax} mm");
+    let loads = Loads::resolve(&eyeforge_sim::loads::default_loads(), &sys).unwrap();
+    let (st, dmax) = static_solve(&sys, &loads, 30.0);
     let mut im = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 2.0)).unwrap();
     for _ in 0..15 {
         im.step().unwrap(); // past the ramp, so the loads are the static solve's

@@ -581,15 +581,7 @@ fn measurement_tissues(name: &str) -> &'static [&'static str] {
         "vitreous_depth" => &["lens", "sclera"],
         "pupil_diameter" => &["iris"],
         "sclera_thickness_equator" | "sclera_thickness_posterior" => &["sclera"],
-        _ => &[
-            "cornea",
-            "sclera",
-            "iris",
-            "ciliary_body",
-            "lens",
-            "aqueous",
-            "vitreous",
-        ],
+        _ => &eyeforge_pipeline::model::TISSUES,
     }
 }
 
