@@ -32,10 +32,24 @@ pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
 /// otherwise, and a balloon weight |α| per structure and style — strong enough to
 /// carry the front across texture and pigment layers inside a tissue, weak enough not to leak
 /// through its outer edge.
+///
+/// The cryosection outer wall's α is lower than histology's: where an extraocular muscle
+/// lies on the sclera, it is farther from the background colour than the sclera is, and with
+/// α = 3 the front bulged 1–2 px into it (seeds 11 and 13 of `bench model`: the wall 1.3 px
+/// too thick on that side at the equator). With α = 1.5 (`bench accuracy --seeds 20`,
+/// globe_outer, α = 3 → 1.5): mean boundary distance max / median 0.543 / 0.372 →
+/// 0.409 / 0.283 px, Hausdorff max / median 4.62 / 2.62 → 3.16 / 1.70 px, signed offset median
+/// −0.10 → −0.15 px; `bench model --seeds 20`: 258 → 260 of 300, sclera thickness at the
+/// equator within tolerance on cryosection 6 → 10 of 10, but central corneal thickness 9 → 6
+/// of 10 (the corneal front stops farther inside the pale epithelium). That front is the
+/// model's origin, so every cryosection tissue moves with it: region Dice min of the iris
+/// 0.905 → 0.890, of the ciliary body 0.928 → 0.919, and seed 3's sclera 0.954 → 0.9498, just
+/// under its 0.95. α = 2 and 2.5 gave 258 and 259 of 300 (central corneal thickness 8 of 10
+/// on cryosection with either), α = 1 260 with a Hausdorff max of 4.89 px.
 fn phantom_params(name: &str, style: Style) -> Params {
     let alpha = match (name, style) {
         ("globe_outer", Style::Histology) => 4.0,
-        ("globe_outer", Style::Cryosection) => 3.0,
+        ("globe_outer", Style::Cryosection) => 1.5,
         ("globe_inner", Style::Histology) => 3.0,
         ("globe_inner", Style::Cryosection) => 5.0,
         ("ciliary_body", Style::Cryosection) => 3.0,
@@ -86,25 +100,38 @@ fn phantom_params(name: &str, style: Style) -> Params {
     // passing 15 -> 18 of 20, wall thickness at the equator 12 -> 15 and at the posterior pole
     // 11 -> 13 within tolerance; `bench model --seeds 20`), while refining the cornea's as well
     // costs more than it gains (central corneal thickness 16 -> 13, anterior radius 14 -> 10).
-    // Refining the inner wall too, in either zone, lowers the total (251 -> 243 behind the
-    // limbus, 248 in front, 240 everywhere).
-    let edge_refine_px = matches!(name, "iris" | "ciliary_body" | "globe_outer").then_some(1.0);
+    // Refining the inner wall too with the default median, in either zone, lowered the total
+    // (251 -> 243 behind the limbus, 248 in front, 240 everywhere).
+    //
+    // On histology the inner wall's corneal stretch, the posterior corneal surface, is refined
+    // as well (`edge_refine_zone = "cornea"`, with the median over 61 vertices of the outer
+    // wall below): posterior corneal radius within tolerance on histology 7 -> 9 of 10,
+    // nothing else changes (`bench model --seeds 20`, 256 -> 258 of 300). On cryosection it
+    // would move that surface 0.3-0.5 px forward, onto the image edge, while the anterior
+    // surface's level set stays 0.3 px inside the true one (its epithelium, paler than the
+    // stroma, is under a pixel thick and skews the edge profile): central corneal thickness
+    // 9 -> 4 of 10.
+    let edge_refine_px = (matches!(name, "iris" | "ciliary_body" | "globe_outer")
+        || (name == "globe_inner" && style == Style::Histology))
+        .then_some(1.0);
     //
     // On histology the level set leaves the cornea's outline 0.0-0.6 px outside the true
-    // surface (seeds 2-20, even, of `bench model`), so the whole outer wall is refined there, with the
-    // shifts smoothed by a median over 61 vertices (about 3 mm): that moves the outline by its
-    // offset without following each vertex's noisy edge, which bends the corneal radius
-    // (`bench model --seeds 20`, default median of 9 vertices: central corneal thickness
-    // 16 -> 18 of 20 but anterior radius 15 -> 13; with 61: 19 and 15, sclera region Dice
-    // passing 18 -> 20, 253 -> 256 of 300). On cryosection the refined edge lies 0.8 px inside
-    // the true surface (seeds 1, 3, 5; the level set's 0.4-0.6 px), so its cornea is left as
-    // the level set found it.
+    // surface (seeds 2-20, even, of `bench model`), so the whole outer wall is refined there,
+    // with the shifts smoothed by a median over 61 vertices (about 3 mm): that moves the
+    // outline by its offset without following each vertex's noisy edge, which bends the
+    // corneal radius (`bench model --seeds 20`, default median of 9 vertices: central corneal
+    // thickness 16 -> 18 of 20 but anterior radius 15 -> 13; with 61: 19 and 15, sclera region
+    // Dice passing 18 -> 20, 253 -> 256 of 300). On cryosection the refined edge lies 0.8 px
+    // inside the true surface (seeds 1, 3, 5; the level set's 0.4-0.6 px), so its cornea is
+    // left as the level set found it.
     let edge_refine_zone = match (name, style) {
         ("globe_outer", Style::Histology) => Some(EdgeRefineZone::All),
         ("globe_outer", Style::Cryosection) => Some(EdgeRefineZone::Sclera),
+        ("globe_inner", Style::Histology) => Some(EdgeRefineZone::Cornea),
         _ => None,
     };
-    let edge_refine_median = (name == "globe_outer" && style == Style::Histology).then_some(30);
+    let edge_refine_median =
+        (matches!(name, "globe_outer" | "globe_inner") && style == Style::Histology).then_some(30);
     // On the saturation (histology) and green (cryosection) channels the iris's dark pigment
     // rim puts the edge at its pupillary tip 0.5-1 px inside the true margin, so every pupil
     // came out too large (seed 14: 0.7 px on each side); the grey level's edge lies on it.

@@ -776,7 +776,7 @@ pub fn run(
         } = s.method
         {
             if edge_refine_px > 0.0
-                && (edge_refine_zone == EdgeRefineZone::Sclera || pupil_margin_channel.is_some())
+                && (edge_refine_zone != EdgeRefineZone::All || pupil_margin_channel.is_some())
             {
                 deferred.push(index);
             }
@@ -878,6 +878,8 @@ pub fn guide_input(
 ///   `clamp((z − z_limbus − SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM, 0, 1)`. So the
 ///   sclera's outline is moved onto the image edge while the cornea's, where the level set
 ///   front lies closer to the truth than the texture-skewed edge profile, stays as it is.
+/// - [`EdgeRefineZone::Cornea`]: the same, each shift scaled by 1 minus that weight: the
+///   inner wall's corneal stretch without the lining behind the limbus.
 /// - [`Params::pupil_margin_channel`](crate::spec::Params::pupil_margin_channel): then on that
 ///   channel, each contour's shifts scaled by
 ///   `clamp((r_min + PUPIL_MARGIN_MM − r) / PUPIL_MARGIN_RAMP_MM, 0, 1)`, `r_min` the
@@ -934,7 +936,7 @@ fn refine_in_frame(
             ..eyeforge_contour::EdgeRefine::default()
         };
         let r = &mut results[i];
-        if edge_refine_zone == EdgeRefineZone::Sclera {
+        if edge_refine_zone != EdgeRefineZone::All {
             let chan = channels
                 .entry(s.channel)
                 .or_insert_with(|| plan.image.channel(s.channel));
@@ -942,7 +944,16 @@ fn refine_in_frame(
                 median_half_window: edge_refine_median,
                 ..er
             };
-            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &zone, &weight);
+            let cornea = edge_refine_zone == EdgeRefineZone::Cornea;
+            let w = |p: Point2| {
+                let sclera = weight(p).clamp(0.0, 1.0);
+                if cornea {
+                    1.0 - sclera
+                } else {
+                    sclera
+                }
+            };
+            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &zone, &w);
         }
         if let Some(ch) = pupil_margin_channel {
             let chan = channels.entry(ch).or_insert_with(|| plan.image.channel(ch));

@@ -213,8 +213,9 @@ pub struct Params {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_px: Option<f64>,
     /// Production mode: which stretch of the contour `edge_refine_px` refines: `all` (the
-    /// default) or `sclera`, the part posterior to the limbus that the model finds for the
-    /// segmentation (the cornea's outline is left as the level set found it).
+    /// default), `sclera`, the part posterior to the limbus that the model finds for the
+    /// segmentation (the cornea's outline is left as the level set found it), or `cornea`,
+    /// the part in front of it ([`EdgeRefineZone`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_zone: Option<EdgeRefineZone>,
     /// Production mode, with `edge_refine_px`: half-width, in contour vertices (about a pixel
@@ -251,6 +252,11 @@ pub enum EdgeRefineZone {
     /// segmentation ([`eyeforge_model::frame_and_limbus`]), so this stretch is refined after
     /// every structure has run.
     Sclera,
+    /// The complement of [`EdgeRefineZone::Sclera`]: the contour in front of the limbus at
+    /// full shift, ramping down to 0 over the same stretch behind it where the sclera zone
+    /// ramps up (each vertex's weight is 1 minus its sclera-zone weight). For the inner wall's
+    /// corneal stretch, the posterior corneal surface, without the lining of the sclera.
+    Cornea,
 }
 
 /// [`EdgeRefineZone::Sclera`]: distance behind the limbus where the refinement starts, mm.
@@ -688,8 +694,16 @@ alpha = 2.0
         assert_eq!(s.structures[1].params.edge_refine_zone, None);
         let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);
-        let e = err(&text.replace("\"sclera\"", "\"cornea\""));
-        assert!(e.contains("cornea") && e.contains("sclera"), "{e}");
+        let cornea = SegmentSpec::from_toml_str(&text.replace("\"sclera\"", "\"cornea\"")).unwrap();
+        assert_eq!(
+            cornea.structures[0].params.edge_refine_zone,
+            Some(EdgeRefineZone::Cornea)
+        );
+        let e = err(&text.replace("\"sclera\"", "\"lens\""));
+        assert!(
+            e.contains("lens") && e.contains("sclera") && e.contains("cornea"),
+            "{e}"
+        );
         assert!(!e.contains('\n'));
     }
 

@@ -1,6 +1,7 @@
 //! The edge refinements placed by the model's frame, after every structure has run, each
 //! announced by a `Refined` event: `edge_refine_zone = "sclera"` moves only the outer wall's
-//! stretch behind the limbus (the cornea's outline is the level set's, bit for bit), and
+//! stretch behind the limbus (the cornea's outline is the level set's, bit for bit),
+//! `edge_refine_zone = "cornea"` only the inner wall's stretch in front of it, and
 //! `pupil_margin_channel` only the iris's tip.
 
 use std::path::Path;
@@ -12,6 +13,7 @@ use eyeforge_pipeline::phantom_gen::{Phantom, PhantomParams};
 use eyeforge_pipeline::segment::{self, Event, RunOptions, Segmentation};
 use eyeforge_pipeline::spec::{
     EdgeRefineZone, SegmentSpec, PUPIL_MARGIN_MM, PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM,
+    SCLERA_ZONE_RAMP_MM,
 };
 
 fn plan(spec: &SegmentSpec, ph: &Phantom) -> eyeforge_pipeline::Result<segment::SegmentPlan> {
@@ -43,9 +45,44 @@ fn run(spec: &SegmentSpec, ph: &Phantom) -> (Segmentation, Vec<String>) {
 }
 
 fn outer(seg: &Segmentation) -> Vec<Point2> {
-    let s = seg.structure("globe_outer").unwrap();
+    largest(seg, "globe_outer")
+}
+
+fn largest(seg: &Segmentation, name: &str) -> Vec<Point2> {
+    let s = seg.structure(name).unwrap();
     let c = s.contours.iter().filter(|c| !c.hole);
     c.max_by_key(|c| c.points.len()).unwrap().points.clone()
+}
+
+/// One contour before and after a zone's refinement (same vertices): every vertex moved at
+/// most `edge_refine_px` = 1 px, those whose model `z` is `fixed` not at all. Returns how many
+/// are fixed, how many are `moving` and how many of those moved.
+fn zone_counts(
+    before: &[Point2],
+    after: &[Point2],
+    z_of: &dyn Fn(Point2) -> f64,
+    fixed: impl Fn(f64) -> bool,
+    moving: impl Fn(f64) -> bool,
+    what: &str,
+) -> (usize, usize, usize) {
+    assert_eq!(before.len(), after.len(), "{what}");
+    let (mut still, mut zone, mut moved) = (0, 0, 0);
+    for (p, q) in before.iter().zip(after) {
+        let z = z_of(*p);
+        let d = (q - p).norm();
+        assert!(
+            d <= 1.0 + 1e-9,
+            "{what} moved {d} px, more than edge_refine_px"
+        );
+        if fixed(z) {
+            assert_eq!(p, q, "{what} at z = {z:.3} mm, outside the zone");
+            still += 1;
+        } else if moving(z) {
+            zone += 1;
+            moved += usize::from(d > 0.0);
+        }
+    }
+    (still, zone, moved)
 }
 
 fn index(spec: &SegmentSpec, name: &str) -> usize {
@@ -53,7 +90,7 @@ fn index(spec: &SegmentSpec, name: &str) -> usize {
 }
 
 #[test]
-fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
+fn the_sclera_and_cornea_zones_and_the_pupil_margin_move_only_their_stretch() {
     let ph = generate(&PhantomParams {
         seed: 3,
         ..PhantomParams::default()
@@ -73,10 +110,19 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
         spec.structures[iris].params.pupil_margin_channel,
         Some(Channel::Gray)
     );
-    // a: no wall refinement; b: the phantom spec; c: neither the wall's nor the pupil's.
+    // The inner wall of a histology slice: its corneal stretch only.
+    let gi = index(&spec, "globe_inner");
+    assert_eq!(
+        spec.structures[gi].params.edge_refine_zone,
+        Some(EdgeRefineZone::Cornea)
+    );
+    // a: no wall refinement; b: the phantom spec; c: neither the walls' nor the pupil's.
     let mut plain = spec.clone();
-    plain.structures[g].params.edge_refine_px = Some(0.0);
-    plain.structures[g].params.edge_refine_zone = None;
+    for k in [g, gi] {
+        plain.structures[k].params.edge_refine_px = Some(0.0);
+        plain.structures[k].params.edge_refine_zone = None;
+        plain.structures[k].params.edge_refine_median = None;
+    }
     let mut none = plain.clone();
     none.structures[iris].params.pupil_margin_channel = None;
     let (a, ev_a) = run(&plain, &ph);
@@ -84,13 +130,14 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
     let (c, ev_c) = run(&none, &ph);
     assert_eq!(ev_a, ["iris"]);
     ev_b.sort(); // in the order the structures ran
-    assert_eq!(ev_b, ["globe_outer", "iris"]);
+    assert_eq!(ev_b, ["globe_inner", "globe_outer", "iris"]);
     assert!(ev_c.is_empty(), "{ev_c:?}");
     // Everything else is untouched; the frame is that of the outlines before these
     // refinements, so the iris's is the same with and without the wall's.
     for s in &a.structures {
         let same = |o: &Segmentation| o.structure(&s.name).unwrap().contours == s.contours;
-        assert_eq!(same(&b), s.name != "globe_outer", "{} in b", s.name);
+        let walls = s.name == "globe_outer" || s.name == "globe_inner";
+        assert_eq!(same(&b), !walls, "{} in b", s.name);
         assert_eq!(same(&c), s.name != "iris", "{} in c", s.name);
     }
     // Where the zones lie: the model's frame and limbus of the unrefined segmentation, with
@@ -116,21 +163,16 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
         deg < 0.02 && apex.coords.norm() < 0.01 && dz < 0.02,
         "{deg}° {apex} {dz} mm"
     );
+    let z_of = |p: Point2| frame.to_model(p).y;
     let (pa, pb) = (outer(&a), outer(&b));
-    assert_eq!(pa.len(), pb.len());
-    let (mut front, mut back, mut moved) = (0, 0, 0);
-    for (p, q) in pa.iter().zip(&pb) {
-        let z = frame.to_model(*p).y;
-        let d = (q - p).norm();
-        assert!(d <= 1.0 + 1e-9, "moved {d} px, more than edge_refine_px");
-        if z < limbus[0].y + SCLERA_ZONE_MARGIN_MM {
-            assert_eq!(p, q, "at z = {z:.3} mm, in front of the zone");
-            front += 1;
-        } else if z > limbus[0].y + 2.0 {
-            back += 1;
-            moved += usize::from(d > 0.0);
-        }
-    }
+    let (front, back, moved) = zone_counts(
+        &pa,
+        &pb,
+        &z_of,
+        |z| z < limbus[0].y + SCLERA_ZONE_MARGIN_MM,
+        |z| z > limbus[0].y + 2.0,
+        "outer wall",
+    );
     assert!(
         front > 100 && back > 1000,
         "{front} in front, {back} behind"
@@ -138,6 +180,25 @@ fn the_sclera_zone_and_the_pupil_margin_move_only_their_stretch() {
     assert!(
         moved * 2 > back,
         "only {moved} of {back} vertices well behind the limbus moved"
+    );
+    // The inner wall: moved in front of the limbus (the posterior corneal surface), not
+    // behind the sclera zone's ramp.
+    let (ia, ib) = (largest(&a, "globe_inner"), largest(&b, "globe_inner"));
+    let (back, front, moved) = zone_counts(
+        &ia,
+        &ib,
+        &z_of,
+        |z| z > limbus[0].y + SCLERA_ZONE_MARGIN_MM + SCLERA_ZONE_RAMP_MM,
+        |z| z < limbus[0].y,
+        "inner wall",
+    );
+    assert!(
+        front > 100 && back > 1000,
+        "inner wall: {front} in front, {back} behind"
+    );
+    assert!(
+        moved * 2 > front,
+        "only {moved} of the inner wall's {front} vertices in front of the limbus moved"
     );
     // The iris: each contour moves only within PUPIL_MARGIN_MM + PUPIL_MARGIN_RAMP_MM of its
     // point nearest the axis, and the tips do move.
@@ -188,7 +249,7 @@ fn a_zone_or_margin_channel_without_a_shift_is_an_error_naming_both() {
     for (k, key) in [(g, "edge_refine_zone"), (iris, "pupil_margin_channel")] {
         let mut bad = spec.clone();
         bad.structures[k].params.edge_refine_px = None;
-        let e = plan(&bad, &ph).err().expect("an error").to_string();
+        let e = plan(&bad, &ph).expect_err("an error").to_string();
         let name = &spec.structures[k].name;
         assert!(
             e.contains("spec.toml") && e.contains(name.as_str()) && e.contains(key),
@@ -218,7 +279,7 @@ fn a_median_out_of_range_or_without_a_shift_is_an_error_naming_it() {
         bad.structures[g].params.edge_refine_median = Some(median);
         bad.structures[g].params.edge_refine_px = shift;
         bad.structures[g].params.edge_refine_zone = None;
-        let e = plan(&bad, &ph).err().expect("an error").to_string();
+        let e = plan(&bad, &ph).expect_err("an error").to_string();
         assert!(
             e.contains("spec.toml")
                 && e.contains("globe_outer")
