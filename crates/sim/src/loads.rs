@@ -327,10 +327,10 @@ pub struct Pull {
     pub ramp: Ramp,
 }
 
-/// The default loads of `eyeforge simulate` when neither a scenario nor `--load` gives any: the lens equator held
-/// (where the zonules attach, a 0.15 mm band), the anterior surface pressed (0.01 kPa on the
-/// 1 mm anterior cap) and the posterior pole pulled back (10 µN along +z), both ramped over
-/// 20 ms: the paper's press and pull.
+/// The default loads of `eyeforge simulate` when neither a scenario nor `--load` gives any:
+/// the lens equator held (where the zonules attach, a 0.15 mm band), the anterior surface
+/// pressed (0.01 kPa on the 1 mm anterior cap) and the posterior pole pulled back (10 µN along
+/// +z), both ramped over 20 ms: the paper's press and pull.
 pub fn default_loads() -> Vec<LoadSpec> {
     vec![
         LoadSpec::Fix {

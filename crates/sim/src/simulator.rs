@@ -27,7 +27,7 @@
 //!   norm); a step it accepts lowers `μ` as well. CG for each Newton step; converged at `‖r‖ ≤ 1e−8 × ‖f_ext‖` (or springs at 1e−3
 //!   strain when unloaded), or at `‖r‖ ≤ 1e−6 × ‖f_ext‖` once five Newton steps in a row have
 //!   each reduced the residual by less than half (the rate left by the open patch's boundary
-//!   term, which the linearisation leaves out). At most 200 accepted and 100 rejected steps.
+//!   term, which the linearisation leaves out). At most 500 accepted and 100 rejected steps.
 //!   Each step solves the equilibrium for the loads at the step's end time, starting from the
 //!   previous one (load continuation).
 //!
@@ -176,8 +176,11 @@ const STATIC_MU_MAX: f64 = 1e2;
 /// Whether the static solve's exact Newton system carries the follower pressure's symmetric
 /// linearisation ([`crate::system`]'s `LinearSystem::add_pressure`).
 const STATIC_LINEARISE_PRESSURE: bool = true;
-/// Newton iterations (accepted steps) of one static step before it gives up.
-const STATIC_MAX_NEWTON: usize = 200;
+/// Newton iterations (accepted steps) of one static step before it gives up. The
+/// 100 000-vertex surface of `eyeforge bench simulate` under the default loads needs 229 (its
+/// residual falls by about 2 % per iteration from the 120th to the 224th, then quadratically);
+/// the 20 000-vertex lens 116, the 2000-vertex one of the tests 38.
+const STATIC_MAX_NEWTON: usize = 500;
 /// Rejected full steps of one static step before it gives up.
 const STATIC_MAX_REJECTED: usize = 100;
 
@@ -908,18 +911,24 @@ impl Simulator {
             // satisfies Armijo on Π. With follower pressure: the longest that lowers the
             // residual norm, else the longest satisfying Armijo on the frozen-load Π.
             let conservative = self.loads.pressures.is_empty();
+            // The step of length α: positions x₀ + α dx, the residual there (in `self.f`) and
+            // whether it satisfies Armijo on Π.
+            let trial = |sim: &mut Self, alpha: f64| {
+                for i in 0..n {
+                    sim.x[i] = x0[i] + dx[i] * alpha;
+                }
+                let r = sim.residual(t1, &zero);
+                let armijo = r.is_finite()
+                    && slope > 0.0
+                    && frozen(&sim.x, &sim.sys) <= pi0 - 1e-4 * alpha * slope;
+                (r, armijo)
+            };
             // The full step first: taken if it passes the test below at α = 1; if not, μ is
             // raised and the step solved again, until μ reaches its bound and the line search
             // below takes over.
             if mu < mu_max {
                 let f0 = self.f.clone();
-                for i in 0..n {
-                    self.x[i] = x0[i] + dx[i];
-                }
-                let r = self.residual(t1, &zero);
-                let armijo = r.is_finite()
-                    && slope > 0.0
-                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * slope;
+                let (r, armijo) = trial(self, 1.0);
                 if r.is_finite() && (armijo || (!conservative && r < res)) {
                     res = r;
                     newton += 1;
@@ -937,13 +946,7 @@ impl Simulator {
             let mut accepted = false;
             let mut armijo_alpha = None;
             for _ in 0..40 {
-                for i in 0..n {
-                    self.x[i] = x0[i] + dx[i] * alpha;
-                }
-                let r = self.residual(t1, &zero);
-                let armijo = r.is_finite()
-                    && slope > 0.0
-                    && frozen(&self.x, &self.sys) <= pi0 - 1e-4 * alpha * slope;
+                let (r, armijo) = trial(self, alpha);
                 if r.is_finite() && ((conservative && armijo) || (!conservative && r < res)) {
                     res = r;
                     accepted = true;
@@ -955,10 +958,7 @@ impl Simulator {
                 alpha *= 0.5;
             }
             if let (false, Some(a)) = (accepted, armijo_alpha) {
-                for i in 0..n {
-                    self.x[i] = x0[i] + dx[i] * a;
-                }
-                res = self.residual(t1, &zero);
+                res = trial(self, a).0;
                 accepted = true;
             }
             if !accepted {
