@@ -63,6 +63,16 @@ pub enum MeshError {
         /// The limit.
         limit: u64,
     },
+    /// Even the fewest elements a mesh at the asked sizes could have (from the tissue areas,
+    /// [`mesh2::min_triangles`]) exceed the element limit: the size is far below the model's
+    /// scale.
+    #[error("the mesh would have at least {at_least:.3e} elements, more than the limit {limit}; use a larger --size (or --tissue-size) or raise --max-elements")]
+    TooFine {
+        /// The lower bound on the elements.
+        at_least: f64,
+        /// The limit.
+        limit: u64,
+    },
     /// A bug: an invariant of the mesher failed.
     #[error("internal meshing error: {0}")]
     Internal(String),

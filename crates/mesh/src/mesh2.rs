@@ -354,6 +354,66 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
     Discretisation { chains }
 }
 
+/// A lower bound on the triangles of any 2D mesh of `domain` under `opt`, from the areas
+/// alone (no discretisation): per tissue, its area over that of an equilateral triangle of
+/// 1.5 × its size (no triangle whose edges are all at most that long is larger). For the
+/// element limit before [`discretise`], whose boundary samples a size far below the model's
+/// scale would not fit in memory.
+pub fn min_triangles(domain: &Domain, opt: &Mesh2Options) -> f64 {
+    domain
+        .tissues
+        .iter()
+        .map(|t| {
+            let h = 1.5 * opt.tissue_h(&t.name);
+            t.area_mm2 / (0.25 * 3f64.sqrt() * h * h)
+        })
+        .sum()
+}
+
+/// Boundary samples (a lower bound) beyond which [`discretise`] is not attempted.
+const MAX_BOUNDARY_SAMPLES: f64 = 5e7;
+
+/// [`MeshError::TooFine`] when the asked sizes are far below the model's scale, checked
+/// before [`discretise`] (whose boundary samples might not fit in memory): when even
+/// [`min_triangles`] × `per_triangle` (the elements each triangle becomes: 1 in 2D,
+/// segments × elements per prism in 3D) exceeds 100 × `limit`, or the chains' length over the
+/// smallest size exceeds 5 × 10⁷ samples. Closer to the limit, the estimate after the
+/// discretisation decides ([`MeshError::TooLarge`]).
+///
+/// # Errors
+/// As above.
+pub fn check_min_elements(
+    domain: &Domain,
+    opt: &Mesh2Options,
+    per_triangle: f64,
+    limit: usize,
+) -> Result<(), MeshError> {
+    let est = min_triangles(domain, opt) * per_triangle;
+    let h_min = domain
+        .tissues
+        .iter()
+        .map(|t| opt.tissue_h(&t.name))
+        .fold(opt.size, f64::min);
+    let length: f64 = domain
+        .chains
+        .iter()
+        .map(|c| {
+            c.curve
+                .points()
+                .windows(2)
+                .map(|w| (w[1] - w[0]).norm())
+                .sum::<f64>()
+        })
+        .sum();
+    if est > 100.0 * limit as f64 || length / h_min > MAX_BOUNDARY_SAMPLES {
+        return Err(MeshError::TooFine {
+            at_least: est,
+            limit: limit as u64,
+        });
+    }
+    Ok(())
+}
+
 /// Estimated number of triangles of the 2D mesh (before triangulating): per tissue, its
 /// area over that of the equilateral triangle of its size, plus two per boundary node (the
 /// finer layer along boundaries discretised below the size).
@@ -501,6 +561,7 @@ pub struct Mesh2 {
 /// triangulated.
 pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
     opt.validate(Some(domain))?;
+    check_min_elements(domain, opt, 1.0, opt.max_elements)?;
     let disc = discretise(domain, opt);
     let est = estimate_triangles(domain, &disc, opt);
     if est > opt.max_elements as f64 {

@@ -449,6 +449,24 @@ fn bad_domains_are_rejected_with_the_reason() {
     .unwrap_err();
     assert!(matches!(e, MeshError::TooLarge { .. }), "{e}");
     assert!(t.elapsed().as_secs_f64() < 5.0);
+    // Far below the model's scale the boundary samples alone would not fit in memory: refused
+    // from the tissue areas before any discretisation, with a lower bound in the message.
+    let e = mesh2(
+        &d,
+        &Mesh2Options {
+            size: 1e-7,
+            ..Default::default()
+        },
+    )
+    .unwrap_err();
+    assert!(
+        matches!(e, MeshError::TooFine { at_least, .. } if at_least > 1e16),
+        "{e}"
+    );
+    assert!(
+        e.to_string().contains("at least") && e.is_bad_input(),
+        "{e}"
+    );
     let e = mesh2(
         &d,
         &Mesh2Options {

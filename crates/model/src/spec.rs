@@ -118,6 +118,11 @@ pub struct ModelOptions {
     pub feature_tolerance_mm: f64,
     /// A manual feature within this distance of its contour snaps onto it (px, default 5).
     pub snap_radius_px: f64,
+    /// A manual feature farther than this from every contour of its structure is refused
+    /// (mm, default 2): beyond the snap radius a point corrects a locally deformed stretch of
+    /// the contour (Dai et al.'s rule), and one far off it is a misplaced pick, whose spline
+    /// would cut across the other tissues.
+    pub max_correction_mm: f64,
     /// A feature point within this distance of the axis is replaced by its perpendicular foot
     /// (Dai et al. 2010, Eq. 11–13) (px, default 1).
     pub axis_snap_px: f64,
@@ -135,6 +140,7 @@ impl Default for ModelOptions {
             half: HalfChoice::Mean,
             feature_tolerance_mm: 0.004,
             snap_radius_px: 5.0,
+            max_correction_mm: 2.0,
             axis_snap_px: 1.0,
             raster_mm: 0.01,
             sample_mm: 0.05,
@@ -323,6 +329,7 @@ impl ModelSpec {
         let m = &self.model;
         positive("[model] feature_tolerance_mm", m.feature_tolerance_mm)?;
         positive("[model] snap_radius_px", m.snap_radius_px)?;
+        positive("[model] max_correction_mm", m.max_correction_mm)?;
         positive("[model] axis_snap_px", m.axis_snap_px)?;
         positive("[model] raster_mm", m.raster_mm)?;
         positive("[model] sample_mm", m.sample_mm)?;

@@ -391,6 +391,37 @@ fn bad_inputs_give_named_errors() {
         Features::from_json("{\"lens\": [1, 2]}"),
         Err(ModelError::FeaturesParse(_))
     ));
+    // A pick far off its structure's contour (here 5 mm behind the globe) is refused, not
+    // splined across the section; within max_correction_mm it is a correction point.
+    let pole = good["globe_outer"][0]
+        .iter()
+        .copied()
+        .max_by(|a, b| a.x.total_cmp(&b.x))
+        .unwrap();
+    for (offset_mm, refused) in [(5.0, true), (1.0, false)] {
+        let mut s = spec.clone();
+        s.features = Features(BTreeMap::from([(
+            "globe_outer".to_string(),
+            vec![[pole.x + offset_mm * 20.0, pole.y]],
+        )]));
+        let r = build(&good, &s);
+        if refused {
+            let e = r.unwrap_err().to_string();
+            assert!(
+                e.contains("features.json globe_outer[0]")
+                    && e.contains("max_correction_mm")
+                    && e.contains("100.0 px")
+                    && !e.contains('\n'),
+                "{e}"
+            );
+        } else {
+            let m = r.unwrap();
+            assert!(
+                m.measurements.axial_length.unwrap() > 24.0,
+                "the correction is used"
+            );
+        }
+    }
 
     let mut c = good.clone();
     let bow = vec![
@@ -455,4 +486,105 @@ fn bad_inputs_give_named_errors() {
         },
     );
     assert!(matches!(s.validate(), Err(ModelError::BadSpec { .. })));
+}
+
+// The features.json parser and the model build from arbitrary picks (the workbench sends every
+// dragged point to `build_prepared`): never a panic, only a one-line error or a valid model.
+proptest::proptest! {
+    #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn features_json_never_panics_on_mutated_text(
+        pos in 0usize..60,
+        byte in proptest::prelude::any::<u8>(),
+        cut in 0usize..61,
+    ) {
+        const OK: &str = r#"{"lens": [[360.5, 310.0], [372, 330]], "iris": [[1e3, -2]]}"#;
+        let mut bytes = OK.as_bytes().to_vec();
+        bytes[pos.min(OK.len() - 1)] = byte;
+        bytes.truncate(cut.max(1).min(bytes.len()));
+        let text = String::from_utf8_lossy(&bytes);
+        match Features::from_json(&text) {
+            Ok(f) => {
+                if let Err(e) = f.validate() {
+                    proptest::prop_assert!(!e.to_string().contains('\n'), "{e}");
+                }
+            }
+            Err(e) => {
+                proptest::prop_assert!(matches!(e, ModelError::FeaturesParse(_)));
+                proptest::prop_assert!(!e.to_string().contains('\n'), "{e}");
+            }
+        }
+    }
+
+    #[test]
+    fn arbitrary_picks_build_a_valid_model_or_a_one_line_error(
+        picks in proptest::collection::vec(
+            (0usize..5, -60.0f64..60.0, -60.0f64..60.0, 0u8..4),
+            1..12,
+        ),
+    ) {
+        let prep = prepared();
+        // Each pick: a structure, and a point near its contour (a random vertex moved by up to
+        // 60 px), on the axis, or far off the image.
+        let names = eyeforge_model::STRUCTURES;
+        let contours = &prep.1;
+        let mut f: BTreeMap<String, Vec<[f64; 2]>> = BTreeMap::new();
+        for (k, (s, dx, dy, how)) in picks.into_iter().enumerate() {
+            let name = names[s];
+            let c = &contours[name][0];
+            let v = c[(k * 37 + s * 11) % c.len()];
+            let p = match how {
+                0 | 1 => [v.x + dx, v.y + dy],
+                2 => [300.0 + dx * 10.0, 300.0 + dy * 0.01],
+                _ => [dx * 1e6, dy * 1e6],
+            };
+            f.entry(name.to_string()).or_default().push(p);
+        }
+        let mut spec = prep.2.clone();
+        spec.features = Features(f);
+        let far = spec.features.0.iter().any(|(name, pts)| {
+            pts.iter().any(|p| {
+                let p = Point2::new(p[0], p[1]);
+                let d = contours[name.as_str()]
+                    .iter()
+                    .filter_map(|c| eyeforge_geometry::nearest_on_polyline(p, c, true))
+                    .map(|n| n.distance)
+                    .fold(f64::INFINITY, f64::min);
+                d > spec.model.max_correction_mm * 20.0
+            })
+        });
+        match build_prepared(&prep.0, &spec) {
+            Ok(m) => {
+                proptest::prop_assert!(!far, "a pick beyond max_correction_mm was accepted");
+                for t in &m.tissues {
+                    proptest::prop_assert!(t.region.len() >= 3, "{}: {} points", t.name, t.region.len());
+                    proptest::prop_assert!(
+                        t.volume_mm3.is_finite() && t.volume_mm3 > 0.0 && t.area_mm2 > 0.0,
+                        "{}: volume {} area {}", t.name, t.volume_mm3, t.area_mm2
+                    );
+                    proptest::prop_assert!(t.region.iter().all(|p| p.x >= -1e-9 && p.y.is_finite()));
+                }
+            }
+            Err(e) => {
+                let e = e.to_string();
+                proptest::prop_assert!(!e.contains('\n'), "{e}");
+                proptest::prop_assert_eq!(far, e.contains("max_correction_mm"), "{}", e);
+            }
+        }
+    }
+}
+
+/// The Navarro eye's synthetic section (axis along +x, apex at (300, 300), 20 px/mm),
+/// prepared once for the property test.
+fn prepared() -> &'static (eyeforge_model::Prepared, Contours, ModelSpec) {
+    static P: std::sync::OnceLock<(eyeforge_model::Prepared, Contours, ModelSpec)> =
+        std::sync::OnceLock::new();
+    P.get_or_init(|| {
+        let c = synth(&navarro(), 0.0, 20.0, Point2::new(300.0, 300.0), 1.0);
+        let mut spec = ModelSpec::default();
+        spec.scale.method = ScaleMethod::PxPerMm;
+        spec.scale.px_per_mm = Some(20.0);
+        (prepare(&c, &spec).unwrap(), c, spec)
+    })
 }

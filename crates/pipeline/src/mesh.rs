@@ -316,6 +316,7 @@ pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshRes
         let n = o3.segments_for(domain.max_radius()) as f64;
         let per = o3.per_segment()[0] as f64;
         o2.max_elements = ((spec.max_elements as f64) / (n * per)).floor().max(1.0) as usize;
+        mesh2::check_min_elements(&domain, &o2, n * per, spec.max_elements)?;
         let disc = mesh2::discretise(&domain, &o2);
         let est = mesh2::estimate_triangles(&domain, &disc, &o2) * n * per;
         if est > spec.max_elements as f64 {

@@ -133,6 +133,9 @@ fn mesh_error(e: MeshError) -> ApiError {
         MeshError::TooLarge { estimate, limit } => ApiError::bad(format!(
             "the mesh would have about {estimate} elements, more than the limit of {limit}; use a larger size (the workbench meshes at most {MAX_ELEMENTS} elements)"
         )),
+        MeshError::TooFine { at_least, limit } => ApiError::bad(format!(
+            "the mesh would have at least {at_least:.3e} elements, more than the limit of {limit}; use a larger size (the workbench meshes at most {MAX_ELEMENTS} elements)"
+        )),
         MeshError::Internal(m) => ApiError::internal(format!("internal meshing error: {m}")),
         other => ApiError::unprocessable(format!("mesh: {}", field_message(&other.to_string()))),
     }
