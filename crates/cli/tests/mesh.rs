@@ -178,6 +178,25 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
         &out,
         &["limit 1000"],
     );
+    // Far below the model's scale: refused before the boundary is sampled (it ran out of
+    // memory), in 2D and 3D.
+    for dim in ["2", "3"] {
+        assert_bad_input(
+            &run(&[
+                "nav/model.json",
+                "--out",
+                "out",
+                "--dim",
+                dim,
+                "--formats",
+                "msh",
+                "--size",
+                "1e-7",
+            ]),
+            &out,
+            &["nav/model.json", "at least", "--size"],
+        );
+    }
     assert_bad_input(
         &run(&[
             "nav/model.json",
