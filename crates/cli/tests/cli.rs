@@ -318,6 +318,29 @@ fn demo_runs_on_the_embedded_default() {
     }
     // Either the model was built or the demo says why not.
     assert!(d.join("model.json").is_file() || d.join("model_error.txt").is_file());
+    // A mesh size far too fine for the element limit is a bad option, not a demo without a
+    // mesh: exit 2, one line naming the option, nothing written.
+    let o = eyeforge(
+        &[
+            "demo",
+            "--out",
+            "e",
+            "--px-per-mm",
+            "12",
+            "--no-surfaces",
+            "--mesh-size",
+            "1e-7",
+            "--quiet",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--mesh-size") && e.contains("at least") && e.trim().lines().count() == 1,
+        "{e}"
+    );
+    assert!(!dir.path().join("e").exists());
     let acc: serde_json::Value =
         serde_json::from_slice(&std::fs::read(d.join("accuracy.json")).unwrap()).unwrap();
     assert_eq!(acc.as_array().unwrap().len(), 5);

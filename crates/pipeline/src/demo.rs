@@ -18,9 +18,9 @@ use eyeforge_model::{Model, ModelSpec, ScaleMethod};
 use eyeforge_phantom::{PhantomParams, Truth};
 
 use crate::build::{build_model, write_model_outputs, ReportContext, SurfaceFile, SurfaceSpec};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::figures::ImageView;
-use crate::mesh::{mesh_model, write_mesh_files, MeshResult, MeshSpec};
+use crate::mesh::{mesh_model, mesh_size_message, write_mesh_files, MeshResult, MeshSpec};
 use crate::model_accuracy::{model_accuracy, truth_rows, ModelAccuracy};
 use crate::output::{write_segmentation, OutputDir};
 use crate::phantom::{accuracy, slice_file_name, write_phantom, StructureAccuracy};
@@ -193,10 +193,15 @@ pub fn run_demo_with(
             let macc = model_accuracy(&ph.truth, &model);
             dir.write_json("model_accuracy.json", &macc)?;
             // Like the model, a mesh that cannot be made leaves the rest of the demo standing
-            // and says why in `mesh/mesh_error.txt`.
+            // and says why in `mesh/mesh_error.txt`; but a size that gives more elements than
+            // the limit is the caller's option, refused like any bad option (nothing written).
             let mesh = match &opts.mesh {
                 None => None,
                 Some(spec) => Some(match mesh_model(&model, spec) {
+                    Err(e) if mesh_size_message(spec.size, &e).is_some() => {
+                        let msg = mesh_size_message(spec.size, &e).unwrap_or_default();
+                        return Err(Error::Usage(msg));
+                    }
                     Ok(r) => {
                         write_mesh_files(
                             &dir,

@@ -361,6 +361,24 @@ pub fn parse_model(text: &str) -> std::result::Result<Model, String> {
     serde_json::from_str::<Model>(text).map_err(|e| format!("not a valid model.json: {e}"))
 }
 
+/// For `eyeforge build` and `demo`, whose element size is `--mesh-size`: the message of a mesh
+/// over the element limit ([`MeshError::TooLarge`], [`MeshError::TooFine`]), which is the
+/// option's fault; `None` for any other error.
+pub fn mesh_size_message(size: f64, e: &MeshError) -> Option<String> {
+    let would = match e {
+        MeshError::TooLarge { estimate, limit } => {
+            format!("about {estimate} elements, more than the limit {limit}")
+        }
+        MeshError::TooFine { at_least, limit } => {
+            format!("at least {at_least:.3e} elements, more than the limit {limit}")
+        }
+        _ => return None,
+    };
+    Some(format!(
+        "--mesh-size {size}: the mesh would have {would}; use a larger --mesh-size"
+    ))
+}
+
 fn mesh_error(path: &Path, e: MeshError) -> Error {
     if e.is_bad_input() {
         Error::Usage(format!("{}: {e}", path.display()))

@@ -75,7 +75,9 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let mesh = match &mesh_spec {
         Some(spec) => {
             let r = mesh_model(&built.model, spec).map_err(|e| {
-                if e.is_bad_input() {
+                if let Some(m) = eyeforge_pipeline::mesh::mesh_size_message(spec.size, &e) {
+                    eyeforge_pipeline::Error::Usage(format!("{}: {m}", a.spec.display()))
+                } else if e.is_bad_input() {
                     eyeforge_pipeline::Error::Usage(format!(
                         "{}: the model cannot be meshed: {e}",
                         a.spec.display()
