@@ -51,11 +51,14 @@ fn main() -> ExitCode {
     keep_freed_memory();
     let cli = Cli::parse();
     if let Some(n) = cli.threads {
-        if n == 0 {
-            eprintln!("eyeforge: --threads must be at least 1");
+        if !(1..=MAX_THREADS).contains(&n) {
+            eprintln!("eyeforge: --threads {n}: must be between 1 and {MAX_THREADS}");
             return ExitCode::from(2);
         }
-        let _ = rayon_init(n);
+        if let Err(e) = rayon_init(n) {
+            eprintln!("eyeforge: --threads {n}: could not start the worker threads ({e})");
+            return ExitCode::from(2);
+        }
     }
     let result = match cli.command {
         Command::Phantom(a) => cmd::phantom::execute(a, cli.quiet),
@@ -107,6 +110,9 @@ fn keep_freed_memory() {
 
 #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
 fn keep_freed_memory() {}
+
+/// Upper bound of `--threads` (each worker is an OS thread with its own stack).
+const MAX_THREADS: usize = 1024;
 
 fn rayon_init(n: usize) -> Result<(), String> {
     eyeforge_pipeline::set_threads(n).map_err(|e| e.to_string())

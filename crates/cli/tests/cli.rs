@@ -295,6 +295,9 @@ fn bad_inputs_exit_2_with_one_line_and_no_output() {
     // Phantom parameters out of range.
     let o = eyeforge(&["phantom", "--px-per-mm", "500", "--out", "out"], d);
     assert_bad_input(&o, &out, &["px_per_mm"]);
+    // More worker threads than the OS will start (this panicked inside rayon).
+    let o = eyeforge(&["--threads", "100000", "phantom", "--out", "out"], d);
+    assert_bad_input(&o, &out, &["--threads"]);
 }
 
 /// The README's main command works with no input and writes the segmentation results.

@@ -140,6 +140,11 @@ fn local_radius(poly: &[Point2], at: Point2, radius: f64) -> f64 {
 }
 
 /// Estimates the axis, apex and scale (module documentation).
+/// Smallest axial length a scale may give, mm (a mouse eye is about 3 mm).
+const MIN_AXIAL_MM: f64 = 0.5;
+/// Largest axial length a scale may give, mm (a whale's eye is about 150 mm).
+const MAX_AXIAL_MM: f64 = 500.0;
+
 pub(crate) fn estimate_frame(
     contours: &BTreeMap<String, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
@@ -295,6 +300,19 @@ pub(crate) fn estimate_frame(
             field: "[scale]".into(),
             message: format!(
                 "method \"{}\" gave no valid scale ({px_per_mm}); check the reference length",
+                method_name(s.method)
+            ),
+        });
+    }
+    // A scale that makes the globe far larger or smaller than any eye is a wrong reference
+    // length (every later stage samples the profiles in millimetres, so a globe a kilometre
+    // across would not fit in memory).
+    let axial_mm = (t1 - t0) / px_per_mm;
+    if !(MIN_AXIAL_MM..=MAX_AXIAL_MM).contains(&axial_mm) {
+        return Err(ModelError::BadSpec {
+            field: "[scale]".into(),
+            message: format!(
+                "method \"{}\" gives {px_per_mm:.4e} px/mm, an axial length of {axial_mm:.4e} mm, outside [{MIN_AXIAL_MM}, {MAX_AXIAL_MM}] mm; check the reference length",
                 method_name(s.method)
             ),
         });

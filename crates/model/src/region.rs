@@ -854,12 +854,19 @@ pub(crate) fn limbus_segment(
         LimbusChoice::Segment(s) => return *s,
         LimbusChoice::Auto => auto_limbus(outer, warnings),
         LimbusChoice::Radius(r) => limbus_at_radius(outer, *r),
-        LimbusChoice::Near(p) => {
-            let np = nearest_on_polyline(*p, outer, false).expect("non-empty profile");
-            let k = np.segment;
-            let t = (outer[k + 1] - outer[k]).normalize();
-            (np.point, Vector2::new(-t.y, t.x))
-        }
+        LimbusChoice::Near(p) => match nearest_on_polyline(*p, outer, false) {
+            Some(np) if np.segment + 1 < outer.len() => {
+                let k = np.segment;
+                let t = (outer[k + 1] - outer[k]).normalize();
+                (np.point, Vector2::new(-t.y, t.x))
+            }
+            _ => {
+                warnings.push(
+                    "limbus: no point of globe_outer is nearest to the given limbus point; the automatic limbus is used".into(),
+                );
+                auto_limbus(outer, warnings)
+            }
+        },
     };
     let pci = ray_hit(lo, n, inner, 3.0).unwrap_or_else(|| {
         warnings.push(

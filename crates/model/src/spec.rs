@@ -333,6 +333,12 @@ impl ModelSpec {
         positive("[model] axis_snap_px", m.axis_snap_px)?;
         positive("[model] raster_mm", m.raster_mm)?;
         positive("[model] sample_mm", m.sample_mm)?;
+        if !(0.001..=1.0).contains(&m.sample_mm) {
+            return Err(ModelError::BadSpec {
+                field: "[model] sample_mm".into(),
+                message: format!("{} is outside [0.001, 1] mm", m.sample_mm),
+            });
+        }
         if m.raster_mm > 0.1 || m.raster_mm < 0.001 {
             return Err(ModelError::BadSpec {
                 field: "[model] raster_mm".into(),
@@ -341,12 +347,12 @@ impl ModelSpec {
         }
         if let Some(l) = &m.limbus {
             match (l.r_mm, l.point_px) {
-                (Some(r), None) => positive("[model] limbus.r_mm", r)?,
-                (None, Some(p)) if p[0].is_finite() && p[1].is_finite() => {}
+                (Some(r), None) if r <= 100.0 => positive("[model] limbus.r_mm", r)?,
+                (None, Some(p)) if p.iter().all(|v| v.is_finite() && v.abs() <= 1e6) => {}
                 _ => {
                     return Err(ModelError::BadSpec {
                         field: "[model] limbus".into(),
-                        message: "give exactly one of r_mm or point_px (finite)".into(),
+                        message: "give exactly one of r_mm (at most 100 mm) or point_px (finite pixels, at most 1e6 in size)".into(),
                     })
                 }
             }

@@ -391,6 +391,23 @@ fn bad_inputs_give_named_errors() {
         Features::from_json("{\"lens\": [1, 2]}"),
         Err(ModelError::FeaturesParse(_))
     ));
+    // Values that would make the model far too large to sample: refused by name.
+    let mut s = spec.clone();
+    s.model.sample_mm = 1e-6;
+    assert!(build(&good, &s)
+        .unwrap_err()
+        .to_string()
+        .contains("sample_mm"));
+    let mut s = spec.clone();
+    s.model.limbus = Some(eyeforge_model::LimbusSpec {
+        r_mm: None,
+        point_px: Some([1e300, 1e300]),
+    });
+    assert!(build(&good, &s).unwrap_err().to_string().contains("limbus"));
+    let mut s = spec.clone();
+    s.scale.circumference_mm = 1e9;
+    let e = build(&good, &s).unwrap_err().to_string();
+    assert!(e.contains("[scale]") && e.contains("axial length"), "{e}");
     // A pick far off its structure's contour (here 5 mm behind the globe) is refused, not
     // splined across the section; within max_correction_mm it is a correction point.
     let pole = good["globe_outer"][0]

@@ -430,6 +430,13 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
         SimError::Unstable { .. } => Error::Usage(e.to_string()),
         e => sim_err(&input_label, e),
     })?;
+    let substeps = steps as f64 * sim.substeps() as f64;
+    if substeps > MAX_STEPS as f64 {
+        return Err(Error::Usage(format!(
+            "duration {duration} ms at dt {dt} ms is {steps} steps of {} sub-steps each ({substeps:.3e} in all, limit {MAX_STEPS}): use a smaller --dt or the implicit integrator",
+            sim.substeps()
+        )));
+    }
     let summary = SimulateSummary {
         substeps: sim.substeps(),
         omega_max_per_ms: sim.omega_max(),

@@ -550,6 +550,26 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
             });
         }
     }
+    // An evolution of more than MAX_ITERATIONS steps (days in reference mode) is a typo.
+    let total = p
+        .outer_iterations
+        .map(|o| o.saturating_mul(p.inner_iterations.unwrap_or(5)));
+    for (key, v) in [
+        ("max_iterations", p.max_iterations),
+        ("check_every", p.check_every),
+        ("inner_iterations", p.inner_iterations),
+        ("outer_iterations", p.outer_iterations),
+        ("fine_iterations", p.fine_iterations),
+        ("refine_iterations", p.refine_iterations),
+        ("outer_iterations × inner_iterations", total),
+    ] {
+        if let Some(n) = v.filter(|&n| n > MAX_ITERATIONS) {
+            return Err(SpecError::Invalid {
+                key: format!("{at}.{key}"),
+                why: format!("{n} is more than {MAX_ITERATIONS} iterations"),
+            });
+        }
+    }
     if let (Some(t), Some(m)) = (p.timestep, p.mu) {
         if t * m >= 0.25 {
             return Err(SpecError::Invalid {
@@ -563,6 +583,10 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
     }
     Ok(())
 }
+
+/// Largest iteration count of any evolution parameter (and of `outer_iterations ×
+/// inner_iterations`).
+pub const MAX_ITERATIONS: usize = 1_000_000;
 
 fn check_shape(at: &str, shape: &InitShape) -> Result<(), SpecError> {
     let bad = |why: String| {
@@ -678,6 +702,19 @@ alpha = 2.0
                 .contains("rect")
         );
         assert!(err("image = 'a.png'").contains("structure"));
+        // Iteration counts that would run for days are typos.
+        for (key, v) in [
+            ("max_iterations", "4294967297"),
+            ("refine_iterations", "1000001"),
+            ("outer_iterations", "300000"), // × the default 5 inner iterations
+        ] {
+            let e = err(&OK.replace("alpha = 2.0", &format!("alpha = 2.0\n{key} = {v}")));
+            assert!(e.contains(key) && e.contains("1000000"), "{e}");
+        }
+        SegmentSpec::from_toml_str(
+            &OK.replace("alpha = 2.0", "alpha = 2.0\nmax_iterations = 1000000"),
+        )
+        .unwrap();
     }
 
     #[test]

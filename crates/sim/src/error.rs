@@ -41,7 +41,7 @@ pub enum SimError {
         stable_ms: f64,
     },
     /// Positions became non-finite.
-    #[error("simulation diverged at step {step} (t = {time_ms} ms): vertex {vertex} has a non-finite position or velocity; reduce the time step or stiffness")]
+    #[error("simulation diverged at step {step} (t = {time_ms} ms): vertex {vertex} has a non-finite (or overflowing) position or velocity; reduce the time step, stiffness or loads")]
     Diverged {
         /// The step (1-based) whose result was non-finite.
         step: u64,

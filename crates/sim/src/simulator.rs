@@ -560,17 +560,19 @@ impl Simulator {
         }
     }
 
+    /// [`SimError::Diverged`] when a position or velocity is non-finite, or so large that
+    /// its square (and so the energies) overflows.
     fn check_finite(&self) -> Result<(), SimError> {
         let s: f64 = self
             .x
             .iter()
             .zip(&self.v)
-            .map(|(p, v)| p.x + p.y + p.z + v.x + v.y + v.z)
+            .map(|(p, v)| p.norm_squared() + v.norm_squared())
             .sum();
         if s.is_finite() {
             return Ok(());
         }
-        let bad = |p: &V3| !p.iter().all(|c| c.is_finite());
+        let bad = |p: &V3| !p.norm_squared().is_finite();
         let vertex = (0..self.x.len())
             .find(|&i| bad(&self.x[i]) || bad(&self.v[i]))
             .unwrap_or(0);
@@ -711,6 +713,11 @@ impl Simulator {
             s[i] = if mask[i] { pre[i] * b[i] } else { V3::zeros() };
         }
         let fb: f64 = (0..n).filter(|&i| mask[i]).map(|i| b[i].dot(&s[i])).sum();
+        if !fb.is_finite() {
+            return Err(SimError::Solver(
+                "the linear system's right-hand side is not finite (loads, displacements or velocities too large)".into(),
+            ));
+        }
         lin.apply(sys, y, q);
         for i in 0..n {
             r[i] = b[i] - q[i];
@@ -836,6 +843,11 @@ impl Simulator {
                 .map(|s| s.k * s.rest)
                 .fold(0.0, f64::max),
         );
+        if !fscale.is_finite() {
+            return Err(SimError::Solver(format!(
+                "static solve: the loads at t = {t1} ms are not finite in size (too large)"
+            )));
+        }
         let tol = 1e-8 * fscale.max(f64::MIN_POSITIVE);
         // Levenberg–Marquardt regularisation `μ M` (see the module documentation): the
         // smallest μ keeps unconstrained rigid modes from making the system singular; a

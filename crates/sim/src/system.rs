@@ -132,29 +132,70 @@ fn positive(key: &str, v: f64) -> Result<(), SimError> {
     }
 }
 
+/// `v` at most `max` (after the sign checks above): beyond it no material is meant, and the
+/// stable-step estimate and energies overflow.
+fn at_most(key: &str, v: f64, max: f64) -> Result<(), SimError> {
+    if v <= max {
+        Ok(())
+    } else {
+        Err(SimError::invalid(
+            key,
+            format!("{v:e} is more than {max:e}"),
+        ))
+    }
+}
+
 impl Material {
-    /// Checks every constant (finite, positive where needed).
+    /// Checks every constant (finite, positive where needed, and within the bounds of any
+    /// material: density in [1e-3, 1e3] g/cm³, Young's modulus at most 1e10 kPa (diamond:
+    /// about 1.2e9), …).
     ///
     /// # Errors
     /// [`SimError::Invalid`] naming the field.
     pub fn validate(&self) -> Result<(), SimError> {
         positive("material.density_g_cm3", self.density_g_cm3)?;
+        at_most("material.density_g_cm3", self.density_g_cm3, 1e3)?;
+        if self.density_g_cm3 < 1e-3 {
+            return Err(SimError::invalid(
+                "material.density_g_cm3",
+                format!("{:e} is less than 1e-3", self.density_g_cm3),
+            ));
+        }
         match self.stiffness {
-            Stiffness::YoungsModulusKpa(e) => positive("material.stiffness.youngs_modulus_kpa", e)?,
-            Stiffness::SpringNPerMm(k) => positive("material.stiffness.spring_n_per_mm", k)?,
+            Stiffness::YoungsModulusKpa(e) => {
+                positive("material.stiffness.youngs_modulus_kpa", e)?;
+                at_most("material.stiffness.youngs_modulus_kpa", e, 1e10)?;
+            }
+            Stiffness::SpringNPerMm(k) => {
+                positive("material.stiffness.spring_n_per_mm", k)?;
+                at_most("material.stiffness.spring_n_per_mm", k, 1e9)?;
+            }
         }
         nonneg("material.bending_ratio", self.bending_ratio)?;
+        at_most("material.bending_ratio", self.bending_ratio, 1e3)?;
         if let Some(k) = self.bulk_modulus_kpa {
             nonneg("material.bulk_modulus_kpa", k)?;
+            at_most("material.bulk_modulus_kpa", k, 1e11)?;
         }
         if let Some(t) = self.thickness_mm {
             positive("material.thickness_mm", t)?;
+            at_most("material.thickness_mm", t, 1e3)?;
         }
         nonneg(
             "material.particle_damping_per_ms",
             self.particle_damping_per_ms,
         )?;
+        at_most(
+            "material.particle_damping_per_ms",
+            self.particle_damping_per_ms,
+            1e6,
+        )?;
         nonneg("material.spring_damping_ratio", self.spring_damping_ratio)?;
+        at_most(
+            "material.spring_damping_ratio",
+            self.spring_damping_ratio,
+            1e3,
+        )?;
         Ok(())
     }
 
@@ -1110,6 +1151,20 @@ mod tests {
             ..Material::default()
         };
         assert!(SpringSystem::from_surface(&m, &bad).is_err());
+        // Beyond any material: the stable step and energies would overflow.
+        for bad in [
+            Material {
+                stiffness: Stiffness::YoungsModulusKpa(1e300),
+                ..Material::default()
+            },
+            Material {
+                density_g_cm3: 1e-300,
+                ..Material::default()
+            },
+        ] {
+            let e = bad.validate().unwrap_err().to_string();
+            assert!(e.contains("material.") && e.contains("1e"), "{e}");
+        }
         let mut open = m.clone();
         open.triangles.pop();
         assert!(matches!(

@@ -426,6 +426,31 @@ fn divergence_names_the_step() {
 }
 
 #[test]
+fn overflowing_states_are_errors_not_silent_results() {
+    // A velocity whose square overflows (the energies would be inf): the explicit step
+    // reports divergence at once, the implicit one a non-finite right-hand side (its CG
+    // stopped at once before and returned a zero velocity change, exit 0).
+    for (kind, what) in [
+        (IntegratorKind::Symplectic, "simulation diverged at step 1"),
+        (IntegratorKind::Implicit, "right-hand side is not finite"),
+    ] {
+        let (m, k): (f64, f64) = (1e-3, 1.0);
+        let sys = chain(1, m, k, 1.0);
+        let loads = fixed_top(&sys, vec![]);
+        let mut o = opts(kind, 0.01);
+        o.substep = true;
+        let mut sim = Simulator::new(sys, loads, o).unwrap();
+        sim.set_state(
+            vec![V3::zeros(), V3::new(0.0, 0.0, 1.0)],
+            vec![V3::zeros(), V3::new(0.0, 0.0, 1e200)],
+        )
+        .unwrap();
+        let e = sim.step().unwrap_err().to_string();
+        assert!(e.contains(what), "{kind:?}: {e}");
+    }
+}
+
+#[test]
 fn live_prescribed_vertex_drags_the_surface() {
     let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
     let specs = vec![LoadSpec::Fix {
