@@ -266,17 +266,27 @@ pub(crate) fn section(eye: SchematicEye, al: Option<f64>) -> Result<Section, Mod
         None => p.axial_length_to_retina(),
     };
     let anterior = p.cct + p.acd + p.lt;
-    if !(inner_pole - anterior >= 8.0 && inner_pole.is_finite() && inner_pole < 40.0) {
+    if !(inner_pole - anterior >= 8.0 && inner_pole.is_finite() && inner_pole <= 40.0) {
+        let (lo, hi) = (
+            anterior + 8.0 + SCHEMATIC_POSTERIOR_WALL,
+            40.0 + SCHEMATIC_POSTERIOR_WALL,
+        );
+        let given = al.unwrap_or(inner_pole);
+        let why = if inner_pole - anterior < 8.0 {
+            format!(
+                "leaves a vitreous depth of {:.2} mm for {}, under the 8 mm the model needs behind the lens",
+                inner_pole - anterior,
+                eye.name()
+            )
+        } else {
+            format!(
+                "is longer than any eye the {} model is scaled to",
+                eye.name()
+            )
+        };
         return Err(ModelError::BadSpec {
             field: "axial_length".into(),
-            message: format!(
-                "{} mm leaves a vitreous depth of {:.2} mm for {}; give 8 mm or more behind the lens ({:.2}–{:.2} mm)",
-                al.unwrap_or(inner_pole),
-                inner_pole - anterior,
-                eye.name(),
-                anterior + 8.0 + SCHEMATIC_POSTERIOR_WALL,
-                40.0 + SCHEMATIC_POSTERIOR_WALL
-            ),
+            message: format!("{given} mm {why}; give {lo:.2}–{hi:.2} mm"),
         });
     }
     let al = inner_pole + SCHEMATIC_POSTERIOR_WALL;

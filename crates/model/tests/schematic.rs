@@ -102,3 +102,24 @@ fn schematic_eyes_reproduce_published_dimensions() {
         assert_eq!(m.tissues.len(), 7, "{}", eye.name());
     }
 }
+
+#[test]
+fn axial_lengths_outside_the_model_range_say_which_end() {
+    // Too short: no room for the vitreous; too long: beyond the range the message gives;
+    // its upper end itself is accepted.
+    let short = schematic(SchematicEye::Navarro, Some(10.0))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        short.contains("vitreous depth") && short.contains("16.84–41.24"),
+        "{short}"
+    );
+    let long = schematic(SchematicEye::Navarro, Some(41.3))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        long.contains("longer") && !long.contains("vitreous depth"),
+        "{long}"
+    );
+    assert!(schematic(SchematicEye::Navarro, Some(41.24)).is_ok());
+}
