@@ -455,11 +455,17 @@ fn run_spec(spec: &std::path::Path) -> Result<()> {
 }
 
 fn score(phantom: &std::path::Path, seg: &std::path::Path) -> Result<()> {
-    let read = |p: PathBuf| std::fs::read(&p).with_context(|| p.display().to_string());
+    // A missing or malformed input is bad input (exit 2), named with what it should be.
+    let read = |p: &PathBuf| std::fs::read(p).map_err(|e| eyeforge_pipeline::Error::read(p, e));
+    let bad = |p: &PathBuf, what: &str, e: serde_json::Error| {
+        eyeforge_pipeline::Error::Usage(format!("{}: not {what}: {e}", p.display()))
+    };
+    let tp = phantom.join("truth.json");
     let truth: eyeforge_pipeline::phantom_gen::Truth =
-        serde_json::from_slice(&read(phantom.join("truth.json"))?)?;
-    let seg: eyeforge_pipeline::segment::Segmentation =
-        serde_json::from_slice(&read(seg.join("contours.json"))?)?;
+        serde_json::from_slice(&read(&tp)?).map_err(|e| bad(&tp, "a phantom's truth.json", e))?;
+    let sp = seg.join("contours.json");
+    let seg: eyeforge_pipeline::segment::Segmentation = serde_json::from_slice(&read(&sp)?)
+        .map_err(|e| bad(&sp, "a segmentation's contours.json", e))?;
     let ph = eyeforge_pipeline::phantom::generate(&truth.params)?;
     println!("| structure | Dice | mean boundary (px) | Hausdorff (px) | iterations |");
     println!("|---|---|---|---|---|");
