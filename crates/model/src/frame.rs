@@ -139,12 +139,12 @@ fn local_radius(poly: &[Point2], at: Point2, radius: f64) -> f64 {
     fit_circle(&near).map_or(f64::INFINITY, |(_, r)| r)
 }
 
-/// Estimates the axis, apex and scale (module documentation).
 /// Smallest axial length a scale may give, mm (a mouse eye is about 3 mm).
 const MIN_AXIAL_MM: f64 = 0.5;
 /// Largest axial length a scale may give, mm (a whale's eye is about 150 mm).
 const MAX_AXIAL_MM: f64 = 500.0;
 
+/// Estimates the axis, apex and scale (module documentation).
 pub(crate) fn estimate_frame(
     contours: &BTreeMap<String, Vec<Vec<Point2>>>,
     spec: &ModelSpec,

@@ -56,7 +56,7 @@ mod spec;
 use std::collections::BTreeMap;
 
 use eyeforge_core::Point2;
-use eyeforge_geometry::{nearest_on_polyline, snap_to_polyline};
+use eyeforge_geometry::nearest_on_polyline;
 
 pub use error::ModelError;
 pub use frame::ScaleInfo;
@@ -419,33 +419,31 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
         let polys = usable(contours, name);
         for (i, p) in pts.iter().enumerate() {
             let p = Point2::new(p[0], p[1]);
-            let mut best = (p, f64::INFINITY);
-            let mut nearest = f64::INFINITY;
-            for poly in &polys {
-                if let Some(n) = nearest_on_polyline(p, poly, true) {
-                    nearest = nearest.min(n.distance);
-                }
-                let (q, snapped) = snap_to_polyline(p, poly, true, spec.model.snap_radius_px);
-                let d = (q - p).norm();
-                if snapped && d < best.1 {
-                    best = (q, d);
-                }
-            }
+            // The nearest contour point over the structure's contours: the pick snaps onto it
+            // within snap_radius_px (snap_to_polyline's rule) and is refused beyond the limit.
+            let nearest = polys
+                .iter()
+                .filter_map(|poly| nearest_on_polyline(p, poly, true))
+                .min_by(|a, b| a.distance.total_cmp(&b.distance));
+            let nearest_d = nearest.map_or(f64::INFINITY, |n| n.distance);
             let limit = spec.model.max_correction_mm * ppm;
-            if !polys.is_empty() && !(nearest <= limit) {
+            if !polys.is_empty() && !(nearest_d <= limit) {
                 return Err(ModelError::BadSpec {
                     field: format!("features.json {name}[{i}]"),
                     message: format!(
                         "point ({:.1}, {:.1}) is {:.1} px ({:.2} mm) from the {name} contour, farther than [model] max_correction_mm = {} mm; pick it on or near the outline (within snap_radius_px it snaps onto it; farther, it corrects a locally deformed stretch)",
                         p.x,
                         p.y,
-                        nearest,
-                        nearest / ppm,
+                        nearest_d,
+                        nearest_d / ppm,
                         spec.model.max_correction_mm
                     ),
                 });
             }
-            let q = best.0;
+            let q = match nearest {
+                Some(n) if n.distance <= spec.model.snap_radius_px => n.point,
+                _ => p,
+            };
             let (s, z) = frame.to_model_signed(q);
             let r = if s.abs() * ppm <= spec.model.axis_snap_px {
                 0.0

@@ -198,10 +198,6 @@ pub fn run_demo_with(
             let mesh = match &opts.mesh {
                 None => None,
                 Some(spec) => Some(match mesh_model(&model, spec) {
-                    Err(e) if mesh_size_message(spec.size, &e).is_some() => {
-                        let msg = mesh_size_message(spec.size, &e).unwrap_or_default();
-                        return Err(Error::Usage(msg));
-                    }
                     Ok(r) => {
                         write_mesh_files(
                             &dir,
@@ -214,6 +210,9 @@ pub fn run_demo_with(
                         Ok(r)
                     }
                     Err(e) => {
+                        if let Some(m) = mesh_size_message(spec.size, &e) {
+                            return Err(Error::Usage(m));
+                        }
                         let msg = e.to_string();
                         dir.write("mesh/mesh_error.txt", format!("{msg}\n").as_bytes())?;
                         Err(msg)
