@@ -15,7 +15,7 @@ use std::path::Path;
 
 use eyeforge_levelset::Control;
 use eyeforge_model::{Model, ModelSpec, ScaleMethod};
-use eyeforge_phantom::{PhantomParams, Truth};
+use eyeforge_phantom::{Phantom, PhantomParams, Truth};
 
 use crate::build::{build_model, write_model_outputs, ReportContext, SurfaceFile, SurfaceSpec};
 use crate::error::{Error, Result};
@@ -90,8 +90,17 @@ pub fn score_phantom_model_scaled(
     method: ScaleMethod,
 ) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
     let ph = crate::phantom::generate(params)?;
-    let seg = crate::phantom::segment_generated(&ph)?;
-    let acc = accuracy(&ph, &seg);
+    score_generated_model(&ph, method)
+}
+
+/// [`score_phantom_model_scaled`] of a phantom already generated (`eyeforge bench model` also
+/// reads its image, [`crate::edge_fit`]).
+pub fn score_generated_model(
+    ph: &Phantom,
+    method: ScaleMethod,
+) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
+    let seg = crate::phantom::segment_generated(ph)?;
+    let acc = accuracy(ph, &seg);
     let mut spec = phantom_model_spec(&ph.truth);
     spec.scale.method = method;
     match method {

@@ -22,6 +22,7 @@
 
 pub mod build;
 pub mod demo;
+pub mod edge_fit;
 pub mod error;
 pub mod figures;
 pub mod gmsh;

@@ -184,7 +184,7 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
 
 /// The true values of the model's measurements (wall thicknesses as in the module
 /// documentation), with notes where they are not truth.json's values.
-fn truth_values(t: &Truth) -> Vec<(&'static str, f64, Option<String>)> {
+pub(crate) fn truth_values(t: &Truth) -> Vec<(&'static str, f64, Option<String>)> {
     let m = &t.measurements;
     let wall = t.wall_thickness();
     let mut v = vec![
@@ -243,24 +243,30 @@ pub fn truth_rows(t: &Truth) -> Vec<TruthRow> {
         .collect()
 }
 
+/// The allowed |error| of measurement `name` with true value `truth` at `px_per_mm` (issue 3
+/// §8): 2 % or half a pixel, whichever is larger; 1 % for the axial length and the equatorial
+/// diameter and circumference.
+pub(crate) fn tolerance_mm(name: &str, truth: f64, px_per_mm: f64) -> f64 {
+    let rel = if matches!(
+        name,
+        "axial_length" | "equatorial_diameter" | "equatorial_circumference"
+    ) {
+        0.01
+    } else {
+        0.02
+    };
+    (rel * truth.abs()).max(0.5 / px_per_mm)
+}
+
 /// Compares `model` with the truth of the phantom it was built from.
 pub fn model_accuracy(t: &Truth, model: &Model) -> ModelAccuracy {
-    let half_px = 0.5 / t.px_per_mm;
     let entries = model.measurements.entries();
     let measurements: Vec<MeasurementAccuracy> = truth_values(t)
         .into_iter()
         .filter(|x| x.1.is_finite())
         .map(|(name, truth, note)| {
             let value = entries.iter().find(|e| e.0 == name).and_then(|e| e.1);
-            let rel = if matches!(
-                name,
-                "axial_length" | "equatorial_diameter" | "equatorial_circumference"
-            ) {
-                0.01
-            } else {
-                0.02
-            };
-            let tol = (rel * truth.abs()).max(half_px);
+            let tol = tolerance_mm(name, truth, t.px_per_mm);
             let err = value.map(|v| v - truth);
             MeasurementAccuracy {
                 name: name.into(),

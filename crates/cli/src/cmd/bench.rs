@@ -652,14 +652,24 @@ fn bench_model_accuracy(
     json: Option<PathBuf>,
     scale: ScaleArg,
 ) -> Result<()> {
+    use eyeforge_pipeline::edge_fit::{edge_fit_measurements, EdgeFitMeasurement};
     use eyeforge_pipeline::model_accuracy::ModelAccuracy;
     let mut rows: Vec<(u64, Style, f64, ModelAccuracy)> = Vec::new();
+    // The step fit at the true boundary of each phantom in `rows` (crate::edge_fit).
+    let mut edges: Vec<Vec<EdgeFitMeasurement>> = Vec::new();
     let mut failed = Vec::new();
     for seed in 1..=seeds {
         let params = accuracy_params(seed, px_per_mm);
         let t0 = Instant::now();
-        match eyeforge_pipeline::demo::score_phantom_model_scaled(&params, scale.method()) {
-            Ok((_, _, m)) => rows.push((seed, params.style, t0.elapsed().as_secs_f64(), m)),
+        let scored = eyeforge_pipeline::phantom::generate(&params).and_then(|ph| {
+            let (_, _, m) = eyeforge_pipeline::demo::score_generated_model(&ph, scale.method())?;
+            Ok((ph, m))
+        });
+        match scored {
+            Ok((ph, m)) => {
+                rows.push((seed, params.style, t0.elapsed().as_secs_f64(), m));
+                edges.push(edge_fit_measurements(&ph));
+            }
             Err(e) => failed.push(format!("seed {seed}: {e}")),
         }
     }
@@ -749,6 +759,7 @@ fn bench_model_accuracy(
         "\nwithin tolerance: {ok_all} of {n_all} ({:.0} %)",
         100.0 * ok_all as f64 / n_all.max(1) as f64
     );
+    print_edge_fit_table(&rows, &edges);
     println!("\n| tissue | region Dice min | median | required | passing | passing where the truth halves agree (their Dice ≥ {SYMMETRIC}) | truth halves Dice min |\n|---|---|---|---|---|---|---|");
     let tissues: Vec<String> = rows[0]
         .3
@@ -785,9 +796,69 @@ fn bench_model_accuracy(
         &rows,
         "generate + segment + build",
         "model_accuracy",
-        |m| serde_json::json!(m),
+        |i, m| {
+            let mut v = serde_json::json!(m);
+            v["edge_fit"] = serde_json::json!(edges[i]);
+            v
+        },
         json,
     )
+}
+
+/// The second table of `bench model`: the model's within-tolerance counts beside those of a
+/// step-edge fit started at the true boundary on the same images
+/// ([`eyeforge_pipeline::edge_fit`]), for the measurements that read curvature or a thin wall.
+fn print_edge_fit_table(
+    rows: &[(
+        u64,
+        Style,
+        f64,
+        eyeforge_pipeline::model_accuracy::ModelAccuracy,
+    )],
+    edges: &[Vec<eyeforge_pipeline::edge_fit::EdgeFitMeasurement>],
+) {
+    println!("\nWhat the image allows: a step-edge fit started at the true boundary on the same images (the truth polygon's normals, ±3 px; docs/spec.md, \"Measurements\").\n");
+    println!("| measurement | model within tolerance | step fit within tolerance | both, where the truth halves agree | step fit median \\|error\\| | step fit max \\|error\\| | edge scatter sd (median) px |\n|---|---|---|---|---|---|---|");
+    let Some(first) = edges.first() else {
+        return;
+    };
+    for name in first.iter().map(|e| e.name) {
+        let (mut model_ok, mut fit_ok, mut n) = (0, 0, 0);
+        let (mut sym_model, mut sym_fit, mut n_sym) = (0, 0, 0);
+        let (mut err, mut scatter) = (Vec::new(), Vec::new());
+        for (r, e) in rows.iter().zip(edges) {
+            let (Some(m), Some(f)) = (
+                r.3.measurements.iter().find(|m| m.name == name),
+                e.iter().find(|f| f.name == name),
+            ) else {
+                continue;
+            };
+            n += 1;
+            model_ok += usize::from(m.within_tolerance);
+            fit_ok += usize::from(f.within_tolerance());
+            let tissues = measurement_tissues(name);
+            let sym =
+                r.3.region_dice
+                    .iter()
+                    .filter(|d| tissues.contains(&d.tissue.as_str()))
+                    .all(|d| d.truth_halves_dice >= SYMMETRIC);
+            if sym {
+                n_sym += 1;
+                sym_model += usize::from(m.within_tolerance);
+                sym_fit += usize::from(f.within_tolerance());
+            }
+            if let Some(v) = f.value {
+                err.push(100.0 * (v - f.truth).abs() / f.truth.abs());
+            }
+            scatter.push(f.scatter_px);
+        }
+        let max = err.iter().copied().fold(0.0, f64::max);
+        println!(
+            "| {name} | {model_ok}/{n} | {fit_ok}/{n} | model {sym_model}/{n_sym}, step fit {sym_fit}/{n_sym} | {:.2} % | {max:.2} % | {:.2} |",
+            if err.is_empty() { f64::NAN } else { median(&mut err) },
+            median(&mut scatter)
+        );
+    }
 }
 
 fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
@@ -835,7 +906,7 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
         &rows,
         "generate + segment all structures",
         "structures",
-        |acc| serde_json::json!(acc),
+        |_, acc| serde_json::json!(acc),
         json,
     )
 }
@@ -846,7 +917,7 @@ fn phantom_rows_end<T>(
     rows: &[(u64, Style, f64, T)],
     what: &str,
     key: &str,
-    to_json: impl Fn(&T) -> serde_json::Value,
+    to_json: impl Fn(usize, &T) -> serde_json::Value,
     json: Option<PathBuf>,
 ) -> Result<()> {
     let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
@@ -857,10 +928,11 @@ fn phantom_rows_end<T>(
     if let Some(path) = json {
         let v: Vec<_> = rows
             .iter()
-            .map(|(seed, style, s, r)| {
+            .enumerate()
+            .map(|(i, (seed, style, s, r))| {
                 let mut row =
                     serde_json::json!({"seed": seed, "style": format!("{style:?}"), "seconds": s});
-                row[key] = to_json(r);
+                row[key] = to_json(i, r);
                 row
             })
             .collect();
