@@ -244,7 +244,7 @@ pub fn run_gmsh(
     };
     let status = status.map_err(|s| fail(s, &log))?;
     if !status.success() {
-        return Err(fail(format!("exit status {status}"), &log));
+        return Err(fail(status.to_string(), &log));
     }
     if log.lines().any(|l| l.starts_with("Error")) {
         return Err(fail("errors in its log".into(), &log));

@@ -282,6 +282,39 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
         &out,
         &["--gmsh-timeout"],
     );
+    // A gmsh that runs but fails: exit 2, naming the model and the program (not the staging
+    // directory, which is gone).
+    #[cfg(unix)]
+    {
+        let o = run(&[
+            "nav/model.json",
+            "--out",
+            "out",
+            "--size",
+            "1",
+            "--mesher",
+            "gmsh",
+            "--gmsh",
+            "/bin/false",
+        ]);
+        assert_bad_input(
+            &o,
+            &out,
+            &["nav/model.json", "gmsh /bin/false failed", "exit status: 1"],
+        );
+        assert!(!stderr(&o).contains(".tmp-"), "{}", stderr(&o));
+    }
+    // An output directory under a regular file.
+    std::fs::write(d.join("afile"), "x").unwrap();
+    let o = run(&["nav/model.json", "--out", "afile/sub", "--size", "1"]);
+    let e = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert_eq!(e.trim_end().lines().count(), 1, "{e}");
+    assert!(
+        e.contains("afile/sub: afile is a file, not a directory"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read(d.join("afile")).unwrap(), b"x");
 }
 
 /// The STEP export of the mesh command: one solid per tissue, named, exact B-spline

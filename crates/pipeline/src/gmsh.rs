@@ -211,6 +211,27 @@ pub fn mesh_with_gmsh(
     }
     let geo = dir.join("mesh.geo");
     let cad = |e: eyeforge_cad::CadError| {
+        // Gmsh missing, failing or out of time: the user fixes it (another gmsh, a coarser
+        // size, a longer --gmsh-timeout), so exit 2. The .geo named in the error is in the
+        // staging directory, which is removed: name the model instead.
+        if let eyeforge_cad::CadError::GmshFailed {
+            exe,
+            status,
+            last_lines,
+            ..
+        } = &e
+        {
+            return Error::Usage(format!(
+                "{}: gmsh {} failed ({status}) on the model's .geo{}",
+                model_path.display(),
+                exe.display(),
+                if last_lines.is_empty() {
+                    String::new()
+                } else {
+                    format!(": {last_lines}")
+                }
+            ));
+        }
         if e.is_bad_input() {
             Error::Usage(format!("{}: {e}", model_path.display()))
         } else {

@@ -39,6 +39,18 @@ impl OutputDir {
             Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
             _ => PathBuf::from("."),
         };
+        // A directory cannot be made under a regular file: say which one (the system's error,
+        // "File exists", names neither).
+        if let Some(file) = parent
+            .ancestors()
+            .find(|a| !a.as_os_str().is_empty() && a.exists() && !a.is_dir())
+        {
+            return Err(Error::Usage(format!(
+                "{}: {} is a file, not a directory",
+                target.display(),
+                file.display()
+            )));
+        }
         if !parent.is_dir() {
             std::fs::create_dir_all(&parent).map_err(|e| Error::io(&parent, e))?;
         }
