@@ -106,6 +106,17 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
     );
     std::fs::write(d.join("other.json"), "{\"a\": 1}").unwrap();
     assert_bad_input(&run(&["other.json", "--out", "out"]), &out, &["other.json"]);
+    // A model in other units.
+    let mut x = m.clone();
+    x["units"] = serde_json::json!("inch");
+    std::fs::write(d.join("inch.json"), serde_json::to_vec(&x).unwrap()).unwrap();
+    assert_bad_input(
+        &run(&["inch.json", "--out", "out"]),
+        &out,
+        &["inch.json", "units = \"inch\"", "millimetres"],
+    );
+    let o = eyeforge(&["simulate", "inch.json", "--out", "out"], d);
+    assert_bad_input(&o, &out, &["inch.json", "units = \"inch\""]);
     // Missing file.
     assert_bad_input(
         &run(&["missing.json", "--out", "out"]),

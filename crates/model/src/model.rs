@@ -366,6 +366,20 @@ fn coarse_chain(c: &Chain, max_edge: f64) -> Vec<Point2> {
 }
 
 impl Model {
+    /// `Err` with a one-line message when `units` is not `mm`: every length of a model is in
+    /// millimetres, and a model.json that says otherwise was not written by eyeforge (or was
+    /// edited), so its numbers cannot be trusted to mean what the meshes and simulations take.
+    pub fn check_units(&self) -> Result<(), String> {
+        if self.units == "mm" {
+            Ok(())
+        } else {
+            Err(format!(
+                "units = {:?}: eyeforge models are in millimetres; give \"mm\" (and the lengths in mm)",
+                self.units
+            ))
+        }
+    }
+
     /// The tissue called `name`.
     pub fn tissue(&self, name: &str) -> Option<&Tissue> {
         self.tissues.iter().find(|t| t.name == name)

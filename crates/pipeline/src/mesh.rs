@@ -358,7 +358,10 @@ pub fn read_model(path: &Path) -> Result<Model> {
 
 /// Parses the text of a `model.json` (a one-line message on failure).
 pub fn parse_model(text: &str) -> std::result::Result<Model, String> {
-    serde_json::from_str::<Model>(text).map_err(|e| format!("not a valid model.json: {e}"))
+    let model =
+        serde_json::from_str::<Model>(text).map_err(|e| format!("not a valid model.json: {e}"))?;
+    model.check_units()?;
+    Ok(model)
 }
 
 /// For `eyeforge build` and `demo`, whose element size is `--mesh-size`: the message of a mesh

@@ -200,6 +200,9 @@ fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
     }
     let model: Model = serde_json::from_slice(&bytes)
         .map_err(|e| Error::Usage(format!("{label}: line {}: not a model.json: {e}", e.line())))?;
+    model
+        .check_units()
+        .map_err(|e| Error::Usage(format!("{label}: {e}")))?;
     Ok(Input::Model(Box::new(model)))
 }
 

@@ -200,7 +200,8 @@ pub struct Params {
     /// Coarse-to-fine: balloon weight at the finer levels as a fraction of α (production).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub fine_alpha: Option<f64>,
-    /// Image padding for the Gaussian and gradients: `replicate` or `reflect` (production).
+    /// Image padding for the Gaussian and gradients: `replicate`, `reflect` or `zero`
+    /// (production; `zero` only to compare with the reference code).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub padding: Option<eyeforge_levelset::Padding>,
     /// Production mode: iterations with α = 0 after the balloon phase, which let the edge term
