@@ -11,6 +11,12 @@
 //! maximum for sub-sample precision. The shifts are then median-filtered along the contour so
 //! one noisy profile cannot make a spike, and bounded by `max_shift_px`: the level set decides
 //! *which* edge, this step only *where exactly*.
+//!
+//! [`EdgeLocator::Step`] locates each edge instead by a least-squares fit of a blurred step to
+//! the whole profile ([`fit_step`]). The derivative peak reads three samples around one
+//! maximum of a profile smoothed over half a pixel, so texture and noise next to the edge move
+//! it; the step fit weighs all the samples of the ±3 px profile (and a layer's skewed edge
+//! moves it less), at about ten times the cost.
 
 use eyeforge_core::{Grid2, Point2, Vector2};
 
@@ -25,6 +31,19 @@ pub struct EdgeRefine {
     pub sigma_px: f64,
     /// Half-width, in vertices, of the median filter of the shifts along the contour.
     pub median_half_window: usize,
+    /// How each vertex's edge is located along its normal.
+    pub locator: EdgeLocator,
+}
+
+/// How [`refine_to_edges`] locates the edge across a vertex.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum EdgeLocator {
+    /// The maximum of the profile's smoothed derivative, with a parabolic sub-sample fit
+    /// (Canny 1986).
+    #[default]
+    Peak,
+    /// The centre of a blurred step fitted to the whole profile ([`fit_step`]).
+    Step,
 }
 
 impl Default for EdgeRefine {
@@ -33,6 +52,7 @@ impl Default for EdgeRefine {
             max_shift_px: 1.0,
             sigma_px: 0.5,
             median_half_window: 4,
+            locator: EdgeLocator::Peak,
         }
     }
 }
@@ -113,6 +133,8 @@ pub fn refine_to_edges_weighted(
         .collect();
     let ksum: f64 = kernel.iter().sum();
     let lim = (p.max_shift_px / h).floor() as isize;
+    // The sample positions along the normal, px (for the step fit).
+    let offsets: Vec<f64> = (0..len).map(|k| (k as isize - m) as f64 * h).collect();
     let mut all_shifts = Vec::new();
     for c in contours.iter_mut() {
         let n = c.points.len();
@@ -150,6 +172,33 @@ pub fn refine_to_edges_weighted(
                 let (a, b) = ((m + k - 1) as usize, (m + k + 1) as usize);
                 (smooth[b] - smooth[a]) / (2.0 * h)
             };
+            if p.locator == EdgeLocator::Step {
+                // Fit, then fit again on the profile sampled about the first estimate, so that
+                // the window is centred on the edge (see `fit_step`).
+                let Some((t1, _)) = fit_step(&offsets, &prof) else {
+                    continue;
+                };
+                if t1.abs() > p.max_shift_px + 0.5 {
+                    continue;
+                }
+                let again: Vec<f64> = offsets
+                    .iter()
+                    .map(|&t| {
+                        let q = p0 + nv * (t1 + t);
+                        (bilinear(image, q.x - tv.x, q.y - tv.y)
+                            + bilinear(image, q.x, q.y)
+                            + bilinear(image, q.x + tv.x, q.y + tv.y))
+                            / 3.0
+                    })
+                    .collect();
+                if let Some((t2, contrast)) = fit_step(&offsets, &again) {
+                    let t = t1 + t2;
+                    if t.abs() <= p.max_shift_px {
+                        found[i] = Some((t, contrast));
+                    }
+                }
+                continue;
+            }
             // Strongest derivative peak within the shift bound.
             let mut best: Option<(isize, f64)> = None;
             for k in -lim..=lim {
@@ -217,6 +266,95 @@ pub fn refine_to_edges_weighted(
         stats.median_shift_px = all_shifts[all_shifts.len() / 2];
     }
     stats
+}
+
+/// Levenberg–Marquardt fit of the Gaussian-blurred step `a + b Φ((s − s₀)/w)` (Φ the standard
+/// normal distribution function) to the profile `(s, x)`, starting from `s₀ = 0`, `w = 0.7` px
+/// and the mean levels of the profile's outer quarters. Locating an edge by fitting an edge
+/// model goes back to Hueckel (1971). For a straight edge under a Gaussian blur the model is
+/// exact, so the fitted centre is unbiased wherever the window lies; under another symmetric
+/// blur it is unbiased when the window is centred on the edge, which is why
+/// [`refine_to_edges`] fits twice, the second time on the profile sampled about the first
+/// estimate. Returns `(s₀, b)`, the edge position and its signed contrast, when the fit
+/// converged with a blur width `w` in (0.05, 3) px.
+pub fn fit_step(s: &[f64], x: &[f64]) -> Option<(f64, f64)> {
+    use nalgebra::{Matrix4, Vector4};
+    let n = s.len().min(x.len());
+    if n < 5 {
+        return None;
+    }
+    let (s, x) = (&s[..n], &x[..n]);
+    let k = (n / 4).max(1);
+    let lo = x[..k].iter().sum::<f64>() / k as f64;
+    let hi = x[n - k..].iter().sum::<f64>() / k as f64;
+    if hi == lo {
+        return None;
+    }
+    let model = |p: &Vector4<f64>, si: f64| {
+        let u = (si - p[2]) / p[3];
+        let cdf = 0.5 * (1.0 + erf(u / std::f64::consts::SQRT_2));
+        let pdf = (-0.5 * u * u).exp() / (2.0 * std::f64::consts::PI).sqrt();
+        (
+            p[0] + p[1] * cdf,
+            Vector4::new(1.0, cdf, -p[1] * pdf / p[3], -p[1] * pdf * u / p[3]),
+        )
+    };
+    let cost = |p: &Vector4<f64>| -> f64 {
+        s.iter()
+            .zip(x)
+            .map(|(&si, &xi)| (model(p, si).0 - xi).powi(2))
+            .sum()
+    };
+    let mut p = Vector4::new(lo, hi - lo, 0.0, 0.7);
+    let mut c = cost(&p);
+    let mut lambda = 1e-3;
+    for _ in 0..100 {
+        let (mut jtj, mut jtr) = (Matrix4::<f64>::zeros(), Vector4::<f64>::zeros());
+        for (&si, &xi) in s.iter().zip(x) {
+            let (f, g) = model(&p, si);
+            jtj += g * g.transpose();
+            jtr += g * (f - xi);
+        }
+        let mut a = jtj;
+        for d in 0..4 {
+            a[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
+        }
+        let Some(step) = a.lu().solve(&(-jtr)) else {
+            break;
+        };
+        let q = p + step;
+        let cq = if q[3] > 0.0 { cost(&q) } else { f64::INFINITY };
+        if cq < c {
+            let done = step.norm() < 1e-7 * (1.0 + p.norm());
+            p = q;
+            c = cq;
+            lambda = (lambda * 0.3).max(1e-9);
+            if done {
+                break;
+            }
+        } else {
+            lambda *= 10.0;
+            if lambda > 1e8 {
+                break;
+            }
+        }
+    }
+    (p.iter().all(|v| v.is_finite()) && p[3] > 0.05 && p[3] < 3.0).then_some((p[2], p[1]))
+}
+
+/// The error function, by Abramowitz & Stegun 7.1.26 (absolute error below 1.5 · 10⁻⁷).
+fn erf(x: f64) -> f64 {
+    let t = 1.0 / (1.0 + 0.327_591_1 * x.abs());
+    let poly = t
+        * (0.254_829_592
+            + t * (-0.284_496_736
+                + t * (1.421_413_741 + t * (-1.453_152_027 + t * 1.061_405_429))));
+    let y = 1.0 - poly * (-x * x).exp();
+    if x < 0.0 {
+        -y
+    } else {
+        y
+    }
 }
 
 /// Whether segments `ab` and `cd` intersect (touching counts).
@@ -449,5 +587,82 @@ mod tests {
         let mut b = before.clone();
         refine_to_edges_weighted(&mut b, &img, &EdgeRefine::default(), &|_| 1.0);
         assert_eq!(full, b);
+    }
+
+    /// The step fit finds a known sub-pixel edge of an ideal blurred step exactly, and one
+    /// under a ripple to within it.
+    #[test]
+    fn the_step_fit_finds_a_blurred_edge() {
+        let s: Vec<f64> = (0..=24).map(|k| -3.0 + 0.25 * k as f64).collect();
+        for &e in &[-0.8, -0.3, 0.0, 0.37, 1.1] {
+            for &(lo, hi) in &[(0.1, 0.9), (200.0, 20.0)] {
+                let x: Vec<f64> = s
+                    .iter()
+                    .map(|&si| {
+                        lo + (hi - lo)
+                            * 0.5
+                            * (1.0 + erf((si - e) / (0.6 * std::f64::consts::SQRT_2)))
+                    })
+                    .collect();
+                let (s0, b) = fit_step(&s, &x).unwrap();
+                assert!((s0 - e).abs() < 1e-5, "edge {e}: fitted {s0}");
+                assert!(
+                    (b - (hi - lo)).abs() < 1e-4 * (hi - lo).abs(),
+                    "contrast {b}"
+                );
+            }
+        }
+        let x: Vec<f64> = s
+            .iter()
+            .enumerate()
+            .map(|(k, &si)| {
+                let ripple = if k % 2 == 0 { 0.02 } else { -0.02 };
+                0.5 * (1.0 + erf((si - 0.4) / (0.8 * std::f64::consts::SQRT_2))) + ripple
+            })
+            .collect();
+        let (s0, _) = fit_step(&s, &x).unwrap();
+        assert!((s0 - 0.4).abs() < 0.1, "{s0}");
+        assert!(
+            fit_step(&s, &vec![5.0; s.len()]).is_none(),
+            "a flat profile has no edge"
+        );
+    }
+
+    /// The step locator puts an offset circle on a blurred disk's edge, in both polarities.
+    #[test]
+    fn the_step_locator_moves_an_offset_circle_onto_the_disk_edge() {
+        let centre = Point2::new(40.3, 39.6);
+        let sharp = disk(80, centre, 25.0, 200.0, 20.0);
+        // A 3-tap binomial blur, rows then columns: a symmetric blur of about 0.7 px.
+        let mut img = sharp.clone();
+        for _ in 0..2 {
+            let prev = img.clone();
+            for r in 1..79 {
+                for c in 1..79 {
+                    img[(r, c)] =
+                        0.25 * prev[(r - 1, c)] + 0.5 * prev[(r, c)] + 0.25 * prev[(r + 1, c)];
+                }
+            }
+            let prev = img.clone();
+            for r in 1..79 {
+                for c in 1..79 {
+                    img[(r, c)] =
+                        0.25 * prev[(r, c - 1)] + 0.5 * prev[(r, c)] + 0.25 * prev[(r, c + 1)];
+                }
+            }
+        }
+        let p = EdgeRefine {
+            locator: EdgeLocator::Step,
+            ..EdgeRefine::default()
+        };
+        for start in [24.3, 25.7] {
+            for image in [img.clone(), img.map(|&v| 220.0 - v)] {
+                let mut cs = vec![circle(centre, start, 200)];
+                let st = refine_to_edges(&mut cs, &image, &p);
+                let r = mean_radius(&cs[0], centre);
+                assert!((r - 25.0).abs() < 0.05, "start {start}: radius {r}");
+                assert_eq!(st.located, 200);
+            }
+        }
     }
 }

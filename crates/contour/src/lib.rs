@@ -37,7 +37,9 @@ mod polyline;
 
 use std::collections::HashMap;
 
-pub use edges::{refine_to_edges, refine_to_edges_weighted, EdgeRefine, EdgeRefineStats};
+pub use edges::{
+    fit_step, refine_to_edges, refine_to_edges_weighted, EdgeLocator, EdgeRefine, EdgeRefineStats,
+};
 pub use eyeforge_core::{signed_area, Grid2, Point2};
 pub use polyline::{resample_closed, simplify, MAX_RESAMPLE_POINTS};
 

@@ -114,7 +114,7 @@ pub struct ModelOptions {
     /// Which half of the section the profiles come from (default `mean`).
     pub half: HalfChoice,
     /// Tolerance of the automatic feature points: the spline through them stays within this
-    /// distance of every point of the boundary (mm, default 0.004).
+    /// distance of every point of the boundary (mm, default 0.002).
     pub feature_tolerance_mm: f64,
     /// A manual feature within this distance of its contour snaps onto it (px, default 5).
     pub snap_radius_px: f64,
@@ -138,7 +138,7 @@ impl Default for ModelOptions {
     fn default() -> Self {
         Self {
             half: HalfChoice::Mean,
-            feature_tolerance_mm: 0.004,
+            feature_tolerance_mm: 0.002,
             snap_radius_px: 5.0,
             max_correction_mm: 2.0,
             axis_snap_px: 1.0,

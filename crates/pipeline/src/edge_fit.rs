@@ -12,7 +12,7 @@
 //!    `s ∈ [−3, 3]` px in 0.25 px steps, and each colour is projected onto the difference of
 //!    the mean colours beyond ±1.5 px (the linear discriminant of the two sides).
 //! 2. The step `a + b / (1 + exp(−(s − s₀)/w))` is fitted by Levenberg–Marquardt to the
-//!    projected profile, starting from `s₀ = 0`: the fit is *told* where the edge is, to
+//!    projected profile ([`eyeforge_contour::fit_step`]), starting from `s₀ = 0`: the fit is *told* where the edge is, to
 //!    within the blur. Vertices whose fit does not converge, or whose `s₀` leaves ±2 px, are
 //!    dropped.
 //! 3. The edge points `vertex + s₀ n`, in the true frame (true apex, axis and scale), give the
@@ -30,7 +30,6 @@
 use eyeforge_core::fit::{axial_sphere_radius, radius_zone};
 use eyeforge_core::Point2;
 use eyeforge_phantom::Phantom;
-use nalgebra::{Matrix4, Vector4};
 
 use crate::model_accuracy::{tolerance_mm, truth_values};
 
@@ -231,77 +230,8 @@ fn step_offset(ph: &Phantom, p: [f64; 2], normal: [f64; 2]) -> Option<f64> {
         .iter()
         .map(|v| ((v[0] - lo[0]) * d[0] + (v[1] - lo[1]) * d[1] + (v[2] - lo[2]) * d[2]) / dd)
         .collect();
-    let (s0, _) = fit_step(&s, &x)?;
+    let (s0, _) = eyeforge_contour::fit_step(&s, &x)?;
     (s0.abs() <= 2.0).then_some(s0)
-}
-
-/// Levenberg–Marquardt fit of the blurred step `a + b σ((s − s₀)/w)` (σ the logistic
-/// function, a stand-in for the error function of a Gaussian blur with the same half-level
-/// point) to the profile `(s, x)`, from `s₀ = 0`, `w = 0.7` px and the profile's own end levels.
-/// Returns `(s₀, b)`, the edge position and its signed contrast, when the fit converged with a
-/// blur width `w` in (0.05, 3) px.
-fn fit_step(s: &[f64], x: &[f64]) -> Option<(f64, f64)> {
-    let n = s.len().min(x.len());
-    if n < 5 {
-        return None;
-    }
-    let (s, x) = (&s[..n], &x[..n]);
-    let k = (n / 4).max(1);
-    let lo = x[..k].iter().sum::<f64>() / k as f64;
-    let hi = x[n - k..].iter().sum::<f64>() / k as f64;
-    if hi == lo {
-        return None;
-    }
-    let model = |p: &Vector4<f64>, si: f64| {
-        let u = (si - p[2]) / p[3];
-        let sg = 1.0 / (1.0 + (-u).exp());
-        let ds = sg * (1.0 - sg);
-        (
-            p[0] + p[1] * sg,
-            Vector4::new(1.0, sg, -p[1] * ds / p[3], -p[1] * ds * u / p[3]),
-        )
-    };
-    let cost = |p: &Vector4<f64>| -> f64 {
-        s.iter()
-            .zip(x)
-            .map(|(&si, &xi)| (model(p, si).0 - xi).powi(2))
-            .sum()
-    };
-    let mut p = Vector4::new(lo, hi - lo, 0.0, 0.7);
-    let mut c = cost(&p);
-    let mut lambda = 1e-3;
-    for _ in 0..100 {
-        let (mut jtj, mut jtr) = (Matrix4::<f64>::zeros(), Vector4::<f64>::zeros());
-        for (&si, &xi) in s.iter().zip(x) {
-            let (f, g) = model(&p, si);
-            jtj += g * g.transpose();
-            jtr += g * (f - xi);
-        }
-        let mut a = jtj;
-        for d in 0..4 {
-            a[(d, d)] += lambda * jtj[(d, d)].max(1e-12);
-        }
-        let Some(step) = a.lu().solve(&(-jtr)) else {
-            break;
-        };
-        let q = p + step;
-        let cq = if q[3] > 0.0 { cost(&q) } else { f64::INFINITY };
-        if cq < c {
-            let done = step.norm() < 1e-7 * (1.0 + p.norm());
-            p = q;
-            c = cq;
-            lambda = (lambda * 0.3).max(1e-9);
-            if done {
-                break;
-            }
-        } else {
-            lambda *= 10.0;
-            if lambda > 1e8 {
-                break;
-            }
-        }
-    }
-    (p.iter().all(|v| v.is_finite()) && p[3] > 0.05 && p[3] < 3.0).then_some((p[2], p[1]))
 }
 
 /// Bilinear RGB of the phantom image at pixel coordinates `(x, y)` (pixel centres at
@@ -326,31 +256,6 @@ fn bilinear(ph: &Phantom, x: f64, y: f64) -> Option<[f64; 3]> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The step fit finds a known sub-pixel edge of an ideal blurred step exactly, and a noisy
-    /// one to within its noise.
-    #[test]
-    fn the_step_fit_finds_a_blurred_edge() {
-        let s: Vec<f64> = (0..=24).map(|k| -3.0 + 0.25 * k as f64).collect();
-        for &e in &[-0.8, -0.3, 0.0, 0.37, 1.1] {
-            let x: Vec<f64> = s
-                .iter()
-                .map(|&si| 0.1 + 0.8 / (1.0 + (-(si - e) / 0.6f64).exp()))
-                .collect();
-            let s0 = fit_step(&s, &x).unwrap().0;
-            assert!((s0 - e).abs() < 1e-6, "edge {e}: fitted {s0}");
-        }
-        // A deterministic ±0.02 ripple moves the edge by well under 0.1 px.
-        let x: Vec<f64> = s
-            .iter()
-            .enumerate()
-            .map(|(k, &si)| {
-                1.0 / (1.0 + (-(si - 0.4) / 0.8f64).exp()) + if k % 2 == 0 { 0.02 } else { -0.02 }
-            })
-            .collect();
-        let s0 = fit_step(&s, &x).unwrap().0;
-        assert!((s0 - 0.4).abs() < 0.1, "{s0}");
-    }
 
     /// On a histology phantom (the clean style), every radius comes out within 5 % of the
     /// truth and the edge scatter under 0.2 px: the fit does find the image's edges, at the true

@@ -11,7 +11,8 @@ use crate::error::Result;
 use crate::output::OutputDir;
 use crate::segment::Segmentation;
 use crate::spec::{
-    EdgeRefineZone, Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec,
+    EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, OneOrMany, Params, SegmentSpec,
+    StructureSpec,
 };
 
 /// Generates a phantom; errors name the parameter out of range.
@@ -111,7 +112,7 @@ fn phantom_params(name: &str, style: Style) -> Params {
     // surface's level set stays 0.3 px inside the true one (its epithelium, paler than the
     // stroma, is under a pixel thick and skews the edge profile): central corneal thickness
     // 9 -> 4 of 10.
-    let edge_refine_px = (matches!(name, "iris" | "ciliary_body" | "globe_outer")
+    let edge_refine_px = (matches!(name, "iris" | "ciliary_body" | "globe_outer" | "lens")
         || (name == "globe_inner" && style == Style::Histology))
         .then_some(1.0);
     //
@@ -130,8 +131,22 @@ fn phantom_params(name: &str, style: Style) -> Params {
         ("globe_inner", Style::Histology) => Some(EdgeRefineZone::Cornea),
         _ => None,
     };
-    let edge_refine_median =
-        (matches!(name, "globe_outer" | "globe_inner") && style == Style::Histology).then_some(30);
+    let edge_refine_median = if name == "lens" {
+        Some(15)
+    } else {
+        (matches!(name, "globe_outer" | "globe_inner") && style == Style::Histology).then_some(30)
+    };
+    // The lens outline is refined too, by the step fit over its ±3 px profiles and a median
+    // over 31 vertices (`edge_refine_method = "step"`): the level set's lens outline waves by
+    // about 0.1 px about the image edge over a 3 mm zone, 2-3 % of a radius fitted there,
+    // while a step fitted across the true outline finds the edge to 0.08 px (the second table
+    // of `bench model`). With `feature_tolerance_mm` 0.004 -> 0.002 (the model's spline follows
+    // the refined outline more closely), `bench model --seeds 60`: anterior lens radius within
+    // tolerance 24 -> 31 of 60, posterior 42 -> 46, all 766 -> 775 of 900; lens thickness median
+    // error 0.39 -> 0.75 % (still 60 of 60: on `background_distance` the fitted step sits
+    // 0.1-0.3 px inside the true outline). The derivative-peak refinement (medians of 4-30
+    // vertices) gave no gain on the lens: 250-260 of 300 against 260 on 20 phantoms.
+    let edge_refine_method = (name == "lens").then_some(EdgeRefineMethod::Step);
     // On the saturation (histology) and green (cryosection) channels the iris's dark pigment
     // rim puts the edge at its pupillary tip 0.5-1 px inside the true margin, so every pupil
     // came out too large (seed 14: 0.7 px on each side); the grey level's edge lies on it.
@@ -147,6 +162,7 @@ fn phantom_params(name: &str, style: Style) -> Params {
         edge_refine_px,
         edge_refine_zone,
         edge_refine_median,
+        edge_refine_method,
         pupil_margin_channel,
         ..Params::default()
     }

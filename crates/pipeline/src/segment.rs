@@ -17,8 +17,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::spec::{
-    EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec, PUPIL_MARGIN_MM,
-    PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM, SCLERA_ZONE_RAMP_MM,
+    EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec,
+    PUPIL_MARGIN_MM, PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM, SCLERA_ZONE_RAMP_MM,
 };
 use eyeforge_model::ModelSpec;
 
@@ -66,6 +66,8 @@ pub enum Method {
         edge_refine_zone: EdgeRefineZone,
         /// Half-width of the median filter of its shifts, vertices.
         edge_refine_median: usize,
+        /// How it locates each edge.
+        edge_refine_method: EdgeRefineMethod,
         /// The channel of a second refinement of the stretch nearest the axis.
         pupil_margin_channel: Option<Channel>,
     },
@@ -400,6 +402,7 @@ fn resolve_method(
             for (set, key) in [
                 (edge_refine_zone != EdgeRefineZone::All, "edge_refine_zone"),
                 (p.edge_refine_median.is_some(), "edge_refine_median"),
+                (p.edge_refine_method.is_some(), "edge_refine_method"),
                 (p.pupil_margin_channel.is_some(), "pupil_margin_channel"),
             ] {
                 if set && edge_refine_px == 0.0 {
@@ -413,6 +416,7 @@ fn resolve_method(
                 edge_refine_px,
                 edge_refine_zone,
                 edge_refine_median,
+                edge_refine_method: p.edge_refine_method.unwrap_or_default(),
                 pupil_margin_channel: p.pupil_margin_channel,
                 params: ls::ProductionParams {
                     drlse,
@@ -771,6 +775,7 @@ pub fn run(
             edge_refine_px,
             edge_refine_zone,
             edge_refine_median,
+            edge_refine_method,
             pupil_margin_channel,
             ..
         } = s.method
@@ -785,6 +790,7 @@ pub fn run(
                     let er = eyeforge_contour::EdgeRefine {
                         max_shift_px: edge_refine_px,
                         median_half_window: edge_refine_median,
+                        locator: edge_refine_method.locator(),
                         ..eyeforge_contour::EdgeRefine::default()
                     };
                     eyeforge_contour::refine_to_edges(&mut contours, chan, &er);
@@ -924,6 +930,7 @@ fn refine_in_frame(
             edge_refine_px,
             edge_refine_zone,
             edge_refine_median,
+            edge_refine_method,
             pupil_margin_channel,
             ..
         } = s.method
@@ -942,6 +949,7 @@ fn refine_in_frame(
                 .or_insert_with(|| plan.image.channel(s.channel));
             let zone = eyeforge_contour::EdgeRefine {
                 median_half_window: edge_refine_median,
+                locator: edge_refine_method.locator(),
                 ..er
             };
             let cornea = edge_refine_zone == EdgeRefineZone::Cornea;

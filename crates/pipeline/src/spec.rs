@@ -225,6 +225,11 @@ pub struct Params {
     /// each vertex's own edge.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub edge_refine_median: Option<usize>,
+    /// Production mode, with `edge_refine_px`: how each vertex's edge is located along its
+    /// normal: `peak` (the default), the maximum of the smoothed derivative, or `step`, the
+    /// centre of a blurred step fitted to the whole ±3 px profile ([`EdgeRefineMethod`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub edge_refine_method: Option<EdgeRefineMethod>,
     /// Production mode, with `edge_refine_px`: after every structure has run, the stretch of
     /// each contour within [`PUPIL_MARGIN_MM`] of its point nearest the axis (for the iris,
     /// the pupil margin) is refined once more on this channel, the shift ramping to 0 over
@@ -258,6 +263,29 @@ pub enum EdgeRefineZone {
     /// ramps up (each vertex's weight is 1 minus its sclera-zone weight). For the inner wall's
     /// corneal stretch, the posterior corneal surface, without the lining of the sclera.
     Cornea,
+}
+
+/// How the sub-pixel edge refinement locates an edge ([`Params::edge_refine_method`];
+/// [`eyeforge_contour::EdgeLocator`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EdgeRefineMethod {
+    /// The maximum of the profile's derivative smoothed with σ = 0.5 px.
+    #[default]
+    Peak,
+    /// A Gaussian-blurred step fitted to the whole profile by least squares
+    /// ([`eyeforge_contour::fit_step`]).
+    Step,
+}
+
+impl EdgeRefineMethod {
+    /// The contour crate's locator.
+    pub fn locator(self) -> eyeforge_contour::EdgeLocator {
+        match self {
+            EdgeRefineMethod::Peak => eyeforge_contour::EdgeLocator::Peak,
+            EdgeRefineMethod::Step => eyeforge_contour::EdgeLocator::Step,
+        }
+    }
 }
 
 /// [`EdgeRefineZone::Sclera`]: distance behind the limbus where the refinement starts, mm.
@@ -304,6 +332,7 @@ impl Params {
             edge_refine_px,
             edge_refine_zone,
             edge_refine_median,
+            edge_refine_method,
             pupil_margin_channel,
             inner_iterations,
             outer_iterations
