@@ -49,7 +49,10 @@ enum Command {
 
 fn main() -> ExitCode {
     keep_freed_memory();
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_error(&e),
+    };
     if let Some(n) = cli.threads {
         if !(1..=MAX_THREADS).contains(&n) {
             eprintln!("eyeforge: --threads {n}: must be between 1 and {MAX_THREADS}");
@@ -87,6 +90,39 @@ fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// A command line clap could not parse: `--help` and `--version` print as clap prints them;
+/// every other error is one line (`eyeforge: MESSAGE (see --help)`, clap's message with its
+/// usage block dropped and its detail lines joined), exit code 2, like every other bad input.
+fn clap_error(e: &clap::Error) -> ExitCode {
+    use clap::error::ErrorKind;
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        let _ = e.print();
+        return ExitCode::from(if e.use_stderr() { 2 } else { 0 });
+    }
+    eprintln!(
+        "eyeforge: {} (see --help)",
+        one_line(&e.render().to_string())
+    );
+    ExitCode::from(2)
+}
+
+/// Clap's rendered error as one line: the lines before its `Usage:` block, trimmed and joined,
+/// without the leading `error: `.
+fn one_line(rendered: &str) -> String {
+    let body: Vec<&str> = rendered
+        .lines()
+        .take_while(|l| !l.starts_with("Usage:") && !l.starts_with("For more information"))
+        .map(str::trim)
+        .filter(|l| !l.is_empty())
+        .collect();
+    body.join(" ").trim_start_matches("error: ").to_string()
 }
 
 /// Tells glibc's allocator to serve every allocation from its heap and to keep freed memory

@@ -30,8 +30,37 @@ fn every_subcommand_has_help() {
         assert!(o.status.success(), "{sub:?}");
         assert!(String::from_utf8_lossy(&o.stdout).contains("Usage"));
     }
-    let o = eyeforge(&["frobnicate"], dir.path());
-    assert_eq!(o.status.code(), Some(2));
+    // A command line clap cannot parse: exit 2 and one line, like every other bad input.
+    for (args, needle) in [
+        (&["frobnicate"][..], "unrecognized subcommand 'frobnicate'"),
+        (
+            &["phantom"],
+            "required arguments were not provided: --out <OUT>",
+        ),
+        (
+            &["phantom", "--bogus", "--out", "x"],
+            "unexpected argument '--bogus'",
+        ),
+        (
+            &["phantom", "--style", "foo", "--out", "x"],
+            "invalid value 'foo' for '--style",
+        ),
+    ] {
+        let o = eyeforge(args, dir.path());
+        let e = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {e}");
+        assert_eq!(e.trim_end().lines().count(), 1, "{args:?}: {e}");
+        assert!(
+            e.starts_with("eyeforge: ") && e.contains(needle),
+            "{args:?}: {e}"
+        );
+    }
+    // A negative number is a value, so its own check speaks.
+    let o = eyeforge(&["phantom", "--noise", "-1", "--out", "x"], dir.path());
+    let e = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert_eq!(o.status.code(), Some(2), "{e}");
+    assert!(e.contains("noise = -1 is outside"), "{e}");
+    assert!(!dir.path().join("x").exists());
 }
 
 /// The reference demos of Li's DRLSE code (shared/reference/drlse.md) reproduce the published

@@ -35,7 +35,7 @@ enum What {
         #[arg(long, default_value_t = 4096)]
         size: u32,
         /// Phantom scale, px/mm.
-        #[arg(long, default_value_t = 60.0)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = 60.0)]
         px_per_mm: f64,
         /// Timed runs (the median is reported).
         #[arg(long, default_value_t = 3)]
@@ -50,7 +50,7 @@ enum What {
         #[arg(long, default_value_t = 20)]
         seeds: u64,
         /// Phantom scale, px/mm.
-        #[arg(long, default_value_t = 20.0)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = 20.0)]
         px_per_mm: f64,
         /// Write the per-phantom rows as JSON here.
         #[arg(long)]
@@ -64,7 +64,7 @@ enum What {
         #[arg(long, default_value_t = 20)]
         seeds: u64,
         /// Phantom scale, px/mm.
-        #[arg(long, default_value_t = 20.0)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = 20.0)]
         px_per_mm: f64,
         /// Write the per-phantom rows (model_accuracy.json of each) as JSON here.
         #[arg(long)]
@@ -126,7 +126,7 @@ enum What {
         #[arg(long)]
         model: String,
         /// Global size, mm.
-        #[arg(long)]
+        #[arg(allow_negative_numbers = true, long)]
         size: f64,
         /// Wedges instead of tetrahedra.
         #[arg(long)]
@@ -156,17 +156,17 @@ enum What {
         /// Simplify the large surface from a revolution with more than this many times its
         /// vertices (1: from the first revolution finer than it, whose 792 angular segments,
         /// those of the whole eye, leave thin slivers near the axis).
-        #[arg(long, default_value_t = 4.0)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = 4.0)]
         big_oversample: f64,
         /// Relative CG tolerance of the implicit and static solvers.
-        #[arg(long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = eyeforge_pipeline::sim::SimOptions::default().cg_tolerance)]
         cg_tolerance: f64,
         /// CG preconditioner: auto, multigrid or block-jacobi.
         #[arg(long, default_value = "auto")]
         preconditioner: String,
         /// Also time the explicit integrators of the small surface with selective mass scaling
         /// to this stable step, ms (0: not).
-        #[arg(long, default_value_t = 0.5)]
+        #[arg(allow_negative_numbers = true, long, default_value_t = 0.5)]
         mass_scale_dt: f64,
     },
     /// (internal) Time one segmentation of SPEC in this process and print a JSON line.

@@ -21,7 +21,7 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Longest surface triangle edge in mm (default: the spec's [surfaces] max_edge_mm, 0.2).
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     max_edge_mm: Option<f64>,
     /// Also write the final level-set function of every structure as segmentation/phi/NAME.npy.
     #[arg(long)]
@@ -32,7 +32,7 @@ pub struct Args {
     /// Also mesh the model for finite-element analysis at this global element size (mm):
     /// mesh/ gets mesh.msh, .vtu, .inp, .feb, model.step and quality.json (the options of
     /// `eyeforge mesh` at their defaults; use `eyeforge mesh model.json` for the others).
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     mesh_size: Option<f64>,
 }
 

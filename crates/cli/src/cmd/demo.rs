@@ -17,7 +17,12 @@ pub struct Args {
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
     /// Longest surface triangle edge of the model's surfaces, mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "MM",
+        default_value_t = 0.5
+    )]
     max_edge_mm: f64,
     /// Leave out the model's surfaces (STL, OBJ, PLY per tissue under surfaces/).
     #[arg(long)]
@@ -25,7 +30,12 @@ pub struct Args {
     /// Global element size of the model's finite-element mesh (under mesh/), mm (thin layers
     /// get 3 elements through their thickness whatever the size: about 0.6 M tetrahedra and
     /// 140 MB of mesh files at 1 mm).
-    #[arg(long, value_name = "MM", default_value_t = 1.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "MM",
+        default_value_t = 1.0
+    )]
     mesh_size: f64,
     /// Leave out the finite-element mesh (mesh/: msh, vtu, inp, feb, STEP, quality.json).
     #[arg(long)]

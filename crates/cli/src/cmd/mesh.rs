@@ -18,13 +18,23 @@ pub struct Args {
     #[arg(long)]
     out: PathBuf,
     /// Global element size, mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.5)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "MM",
+        default_value_t = 0.5
+    )]
     size: f64,
     /// Element size of one tissue, mm (repeatable), e.g. `--tissue-size lens=0.2`.
     #[arg(long, value_name = "NAME=MM")]
     tissue_size: Vec<String>,
     /// Minimum triangle angle of the 2D refinement, degrees.
-    #[arg(long, value_name = "DEG", default_value_t = 25.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "DEG",
+        default_value_t = 25.0
+    )]
     min_angle: f64,
     /// Elements through the thickness of thin layers (cornea, sclera, iris).
     #[arg(long, value_name = "N", default_value_t = 3)]
@@ -42,7 +52,12 @@ pub struct Args {
     #[arg(long, value_name = "N")]
     segments: Option<usize>,
     /// Revolved angle, degrees (360: full eye; less: a sector for cyclic symmetry).
-    #[arg(long, value_name = "DEG", default_value_t = 360.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "DEG",
+        default_value_t = 360.0
+    )]
     sector: f64,
     /// Formats, comma separated: msh, vtu, inp, feb, step (the model's B-rep solids), geo (the
     /// Gmsh script). Default: msh,vtu,inp,feb,step; without feb in 2D.
@@ -60,7 +75,12 @@ pub struct Args {
     #[arg(long, default_value = "eyeforge", value_parser = clap::builder::PossibleValuesParser::new(["eyeforge", "gmsh"]))]
     mesher: String,
     /// Stop Gmsh after this many seconds.
-    #[arg(long, value_name = "S", default_value_t = 600.0)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "S",
+        default_value_t = 600.0
+    )]
     gmsh_timeout: f64,
     /// The gmsh executable or pip `gmsh` script (default: EYEFORGE_GMSH, else PATH).
     #[arg(long, value_name = "PATH")]

@@ -31,7 +31,7 @@ pub struct PhantomOpts {
     #[arg(long, default_value = "histology", value_parser = parse_style)]
     pub style: Style,
     /// Scale, pixels per millimetre (8 to 60).
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(allow_negative_numbers = true, long, default_value_t = 20.0)]
     pub px_per_mm: f64,
     /// Image size WIDTHxHEIGHT (default: fits the globe).
     #[arg(long, value_parser = parse_size)]
@@ -55,10 +55,10 @@ pub struct PhantomOpts {
     #[arg(long, value_parser = clap::value_parser!(u8).range(1..=100))]
     pub jpeg: Option<u8>,
     /// Gaussian blur σ in pixels (default from the seed).
-    #[arg(long)]
+    #[arg(allow_negative_numbers = true, long)]
     pub blur: Option<f64>,
     /// Sensor noise σ in 8-bit units (default from the seed).
-    #[arg(long)]
+    #[arg(allow_negative_numbers = true, long)]
     pub noise: Option<f64>,
 }
 

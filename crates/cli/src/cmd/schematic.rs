@@ -16,10 +16,15 @@ pub struct Args {
     model: String,
     /// Outer axial length (corneal apex to the outer posterior sclera), mm; the vitreous
     /// chamber is lengthened or shortened to reach it.
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     axial_length: Option<f64>,
     /// Longest surface triangle edge, mm.
-    #[arg(long, value_name = "MM", default_value_t = 0.2)]
+    #[arg(
+        allow_negative_numbers = true,
+        long,
+        value_name = "MM",
+        default_value_t = 0.2
+    )]
     max_edge_mm: f64,
     /// Output directory (model.json, surfaces/, section.png, report.html).
     #[arg(long)]

@@ -22,7 +22,7 @@ pub struct Args {
     target_vertices: Option<usize>,
     /// Longest edge when revolving the model's surface before simplification, mm [default: 0.15,
     /// or finer (0.8× at a time) until the surface has more than 4× the target vertices].
-    #[arg(long, value_name = "MM")]
+    #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     max_edge_mm: Option<f64>,
     /// Integrator [default: verlet].
     #[arg(long, value_parser = clap::builder::PossibleValuesParser::new(
