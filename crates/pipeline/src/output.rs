@@ -2,7 +2,8 @@
 //!
 //! Every command writes into a hidden sibling directory (`.DIR.tmp-PID-N`) and renames it onto
 //! `DIR` only when everything succeeded, so a failed run leaves no partial output behind. An
-//! existing `DIR` is replaced only at that final step.
+//! existing `DIR` is replaced only at that final step. A run that is killed (or aborts) leaves
+//! its hidden directory; the next run into `DIR` removes it ([`remove_stale_staging`]).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -22,6 +23,33 @@ pub struct OutputDir {
 }
 
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
+
+/// Removes the staging directories (`.NAME.tmp-PID-N`, and their `.old` twins) that runs into
+/// `parent/NAME` left behind when they were killed or aborted: those whose process no longer
+/// exists. Only where that can be told (Linux's `/proc`); elsewhere they stay. Failures are
+/// ignored: a leftover directory is untidy, not wrong.
+fn remove_stale_staging(parent: &Path, name: &str) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let prefix = format!(".{name}.tmp-");
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(rest) = file_name.to_str().and_then(|f| f.strip_prefix(&prefix)) else {
+            continue;
+        };
+        let Some(pid) = rest.split('-').next().and_then(|p| p.parse::<u32>().ok()) else {
+            continue;
+        };
+        let alive = pid == std::process::id() || Path::new(&format!("/proc/{pid}")).exists();
+        if !alive && entry.file_type().is_ok_and(|t| t.is_dir()) {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
+    }
+}
 
 impl OutputDir {
     /// Starts building the directory `target` (created or replaced on [`OutputDir::commit`]).
@@ -58,6 +86,7 @@ impl OutputDir {
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_else(|| "out".into());
+        remove_stale_staging(&parent, &name);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
         let tmp = parent.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
         std::fs::create_dir(&tmp).map_err(|e| Error::io(&tmp, e))?;
@@ -294,5 +323,28 @@ mod tests {
         assert_eq!((10 + hlen) % 64, 0);
         assert_eq!(v.len(), 10 + hlen + 15 * 4);
         assert_eq!(&v[10 + hlen + 4..10 + hlen + 8], &1.0f32.to_le_bytes());
+    }
+
+    /// A staging directory left by a run that died (a pid that no longer exists) is removed by
+    /// the next run into the same directory; one of a live process, or of another name, stays.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn stale_staging_directories_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        // A pid above the kernel's pid_max (4 194 304 at most) belongs to no process.
+        let dead = dir.path().join(".out.tmp-4999999-0");
+        let live = dir
+            .path()
+            .join(format!(".out.tmp-{}-99", std::process::id()));
+        let other = dir.path().join(".other.tmp-4999999-0");
+        for d in [&dead, &live, &other] {
+            std::fs::create_dir(d).unwrap();
+            std::fs::write(d.join("f"), "x").unwrap();
+        }
+        let out = OutputDir::create(&dir.path().join("out")).unwrap();
+        out.commit().unwrap();
+        assert!(!dead.exists());
+        assert!(live.exists());
+        assert!(other.exists());
     }
 }
