@@ -3,7 +3,7 @@
 //! Every command writes into a hidden sibling directory (`.DIR.tmp-PID-N`) and renames it onto
 //! `DIR` only when everything succeeded, so a failed run leaves no partial output behind. An
 //! existing `DIR` is replaced only at that final step. A run that is killed (or aborts) leaves
-//! its hidden directory; the next run into `DIR` removes it ([`remove_stale_staging`]).
+//! its hidden directory; the next run into `DIR` removes it.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
