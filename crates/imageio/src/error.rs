@@ -71,6 +71,26 @@ pub enum ImageError {
         limit: u64,
     },
 
+    /// The image would need more memory than the process has ([`crate::LoadOptions::memory`]).
+    #[error(
+        "{}image is {width}×{height}: working on it needs about {} of memory, more than the {} this process can still allocate (downscale the image, or free memory)",
+        Prefix(path),
+        Bytes(*need_bytes),
+        Bytes(*available_bytes)
+    )]
+    OutOfMemory {
+        /// The file, when loading from a path.
+        path: Option<PathBuf>,
+        /// Width in pixels.
+        width: u32,
+        /// Height in pixels.
+        height: u32,
+        /// Estimated need, bytes.
+        need_bytes: u64,
+        /// What the process can still allocate, bytes.
+        available_bytes: u64,
+    },
+
     /// A writer was given a pixel buffer whose length does not match its dimensions.
     #[error(
         "pixel buffer has {actual} values but {width}×{height}×{channels} = {} are needed",
@@ -102,12 +122,27 @@ impl ImageError {
             ImageError::UnsupportedFormat { path, .. }
             | ImageError::Decode { path, .. }
             | ImageError::TooSmall { path, .. }
-            | ImageError::TooLarge { path, .. } => *path = Some(p.to_path_buf()),
+            | ImageError::TooLarge { path, .. }
+            | ImageError::OutOfMemory { path, .. } => *path = Some(p.to_path_buf()),
             ImageError::Io { .. }
             | ImageError::DimensionMismatch { .. }
             | ImageError::Encode { .. } => {}
         }
         self
+    }
+}
+
+/// Displays a byte count in MB or GB (decimal), e.g. `3.2 GB`.
+struct Bytes(u64);
+
+impl std::fmt::Display for Bytes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let b = self.0 as f64;
+        if b >= 1e9 {
+            write!(f, "{:.1} GB", b / 1e9)
+        } else {
+            write!(f, "{:.0} MB", b / 1e6)
+        }
     }
 }
 

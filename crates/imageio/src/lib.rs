@@ -69,12 +69,27 @@ pub struct LoadOptions {
     /// Largest accepted `width × height`; larger images fail with [`ImageError::TooLarge`]
     /// before their pixels are decoded. Default: 200 000 000.
     pub max_pixels: u64,
+    /// The memory the caller can still spend on this image, and how much it spends per pixel:
+    /// an image whose `width × height × bytes_per_pixel` exceeds `available_bytes` fails with
+    /// [`ImageError::OutOfMemory`] before its pixels are decoded (instead of the allocation
+    /// aborting the process later). `None` (the default): no check.
+    pub memory: Option<MemoryBudget>,
+}
+
+/// See [`LoadOptions::memory`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MemoryBudget {
+    /// Bytes the process can still allocate.
+    pub available_bytes: u64,
+    /// Bytes the caller needs per pixel of the image (decoding and all that follows).
+    pub bytes_per_pixel: u64,
 }
 
 impl Default for LoadOptions {
     fn default() -> Self {
         Self {
             max_pixels: 200_000_000,
+            memory: None,
         }
     }
 }

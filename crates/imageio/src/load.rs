@@ -86,6 +86,20 @@ fn decode_with<R: BufRead + Seek>(
         });
     }
 
+    if let Some(m) = opts.memory {
+        let need = u64::from(width)
+            .saturating_mul(u64::from(height))
+            .saturating_mul(m.bytes_per_pixel);
+        if need > m.available_bytes {
+            return Err(ImageError::OutOfMemory {
+                path: None,
+                width,
+                height,
+                need_bytes: need,
+                available_bytes: m.available_bytes,
+            });
+        }
+    }
     // Both sides are at least 2, so neither can exceed max_pixels / 2.
     let max_side = u32::try_from(max_pixels / 2).unwrap_or(u32::MAX);
     let mut limits = Limits::default();

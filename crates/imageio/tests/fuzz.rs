@@ -7,6 +7,7 @@ use proptest::prelude::*;
 fn opts() -> LoadOptions {
     LoadOptions {
         max_pixels: 1 << 16,
+        ..LoadOptions::default()
     }
 }
 

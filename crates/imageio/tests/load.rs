@@ -502,7 +502,10 @@ fn above_max_pixels() {
     let d = tmp();
     let p = d.path().join("scan.png");
     std::fs::write(&p, big_png()).unwrap();
-    let small = LoadOptions { max_pixels: 1000 };
+    let small = LoadOptions {
+        max_pixels: 1000,
+        ..LoadOptions::default()
+    };
     let e = load(&p, &small).unwrap_err();
     assert!(
         matches!(
@@ -527,10 +530,51 @@ fn above_max_pixels() {
     assert!(load(
         &p,
         &LoadOptions {
-            max_pixels: 64 * 48
+            max_pixels: 64 * 48,
+            ..LoadOptions::default()
         }
     )
     .is_ok());
+}
+
+#[test]
+fn above_the_memory_budget() {
+    let d = tmp();
+    let p = d.path().join("scan.png");
+    std::fs::write(&p, big_png()).unwrap();
+    // 64 × 48 px at 32 bytes each is 98 304 bytes.
+    let budget = |available_bytes| LoadOptions {
+        memory: Some(eyeforge_imageio::MemoryBudget {
+            available_bytes,
+            bytes_per_pixel: 32,
+        }),
+        ..LoadOptions::default()
+    };
+    let e = load(&p, &budget(50_000)).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            ImageError::OutOfMemory {
+                width: 64,
+                height: 48,
+                need_bytes: 98_304,
+                available_bytes: 50_000,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with(&format!("{}: image is 64×48", p.display())),
+        "{msg}"
+    );
+    assert!(msg.contains("downscale"), "{msg}");
+    assert!(load(&p, &budget(98_304)).is_ok());
+    // A forged header asking for 10000×10000 (3.2 GB at 32 bytes a pixel) is refused by the
+    // budget before any decoding.
+    let e = decode(&forged_png_header(10000, 10000), &budget(1 << 30)).unwrap_err();
+    assert!(matches!(e, ImageError::OutOfMemory { .. }), "{e:?}");
 }
 
 #[test]

@@ -98,8 +98,14 @@ impl ImageData {
     /// # Errors
     /// The bytes do not decode, or the image has more than `max_pixels` pixels.
     pub fn decode(name: &str, bytes: Vec<u8>, max_pixels: u64) -> ApiResult<Self> {
-        let image = eyeforge_imageio::decode(&bytes, &LoadOptions { max_pixels })
-            .map_err(|e| ApiError::from(e).prefixed(name))?;
+        let image = eyeforge_imageio::decode(
+            &bytes,
+            &LoadOptions {
+                max_pixels,
+                ..LoadOptions::default()
+            },
+        )
+        .map_err(|e| ApiError::from(e).prefixed(name))?;
         let png = if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
             Arc::new(bytes.clone())
         } else {
