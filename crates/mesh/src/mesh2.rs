@@ -165,7 +165,17 @@ pub struct Discretisation {
     pub chains: Vec<Vec<(f64, Point2)>>,
 }
 
+/// Largest loop whose thickness [`loop_thickness`] computes vertex by vertex (all pairs); a
+/// longer loop is resampled to this many points first.
+const MAX_THICKNESS_POINTS: usize = 4096;
+
 /// Local thickness at every vertex of a closed loop (module documentation, step 1).
+///
+/// The search is over all pairs of vertices, so a loop of more than [`MAX_THICKNESS_POINTS`]
+/// (a model.json with a chain sampled far more densely than the mesh needs) is resampled to
+/// that many points evenly in arc length, and each vertex takes the thickness of the resampled
+/// point nearest it in arc length: quadratic time in a bounded count instead of the vertex
+/// count (a 40 000-sample chain took 2.4 s, and the time grew fourfold with each doubling).
 fn loop_thickness(pts: &[Point2]) -> Vec<f64> {
     let n = pts.len();
     let mut cum = vec![0.0; n + 1];
@@ -173,6 +183,25 @@ fn loop_thickness(pts: &[Point2]) -> Vec<f64> {
         cum[i + 1] = cum[i] + (pts[(i + 1) % n] - pts[i]).norm();
     }
     let total = cum[n];
+    if n > MAX_THICKNESS_POINTS && total > 0.0 {
+        let m = MAX_THICKNESS_POINTS;
+        let mut coarse = Vec::with_capacity(m);
+        let mut seg = 0;
+        for k in 0..m {
+            let s = total * k as f64 / m as f64;
+            while seg + 1 < n && cum[seg + 1] < s {
+                seg += 1;
+            }
+            let len = cum[seg + 1] - cum[seg];
+            let t = if len > 0.0 { (s - cum[seg]) / len } else { 0.0 };
+            let (a, b) = (pts[seg], pts[(seg + 1) % n]);
+            coarse.push(a + (b - a) * t);
+        }
+        let th = loop_thickness(&coarse);
+        return (0..n)
+            .map(|i| th[((cum[i] / total * m as f64).round() as usize) % m])
+            .collect();
+    }
     (0..n)
         .into_par_iter()
         .map(|i| {
@@ -809,4 +838,53 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
         edge_nodes,
         boundary_edges,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A 10 × 0.5 rectangle's outline, `n` vertices evenly along it.
+    fn strip(n: usize) -> Vec<Point2> {
+        let corners = [
+            Point2::new(0.0, 0.0),
+            Point2::new(10.0, 0.0),
+            Point2::new(10.0, 0.5),
+            Point2::new(0.0, 0.5),
+        ];
+        let per = 21.0 / n as f64;
+        let mut out = Vec::with_capacity(n);
+        for k in 0..n {
+            let mut s = k as f64 * per;
+            let mut e = 0;
+            loop {
+                let (a, b) = (corners[e], corners[(e + 1) % 4]);
+                let len = (b - a).norm();
+                if s <= len || e == 3 {
+                    out.push(a + (b - a) * (s / len).min(1.0));
+                    break;
+                }
+                s -= len;
+                e += 1;
+            }
+        }
+        out
+    }
+
+    /// The thickness of a thin strip is its width along its long sides, whether the loop is
+    /// searched pair by pair (2 000 vertices) or resampled first (20 000, above
+    /// MAX_THICKNESS_POINTS).
+    #[test]
+    fn a_strip_is_as_thick_as_it_is_wide_at_any_sampling() {
+        for n in [2_000, 20_000] {
+            let pts = strip(n);
+            let th = loop_thickness(&pts);
+            assert_eq!(th.len(), n);
+            for (p, t) in pts.iter().zip(&th) {
+                if p.x > 1.0 && p.x < 9.0 {
+                    assert!((t - 0.5).abs() < 0.02, "n {n}: thickness {t} at {p:?}");
+                }
+            }
+        }
+    }
 }
