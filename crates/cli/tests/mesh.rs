@@ -106,6 +106,26 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
     );
     std::fs::write(d.join("other.json"), "{\"a\": 1}").unwrap();
     assert_bad_input(&run(&["other.json", "--out", "out"]), &out, &["other.json"]);
+    // A region that is not the one its chains bound (edited by hand): the mesh would ignore it.
+    let mut x = m.clone();
+    for t in x["tissues"].as_array_mut().unwrap() {
+        if t["name"] == "lens" {
+            for p in t["region"].as_array_mut().unwrap() {
+                let r = p[0].as_f64().unwrap();
+                p[0] = serde_json::json!(r * 1.1);
+            }
+        }
+    }
+    std::fs::write(d.join("region.json"), serde_json::to_vec(&x).unwrap()).unwrap();
+    assert_bad_input(
+        &run(&["region.json", "--out", "out"]),
+        &out,
+        &[
+            "region.json",
+            "tissue `lens`",
+            "not the region its chains bound",
+        ],
+    );
     // A model in other units.
     let mut x = m.clone();
     x["units"] = serde_json::json!("inch");

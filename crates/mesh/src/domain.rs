@@ -206,6 +206,11 @@ pub struct Domain {
     pub chains: Vec<DomainChain>,
 }
 
+/// Largest relative difference between a tissue's `region` area and the area its chains bound
+/// that [`Domain::from_model`] accepts: the two are the same polygon in a model eyeforge wrote,
+/// up to the rounding of its JSON numbers.
+pub const REGION_AREA_TOLERANCE: f64 = 1e-3;
+
 /// Tissues a model must have for the named boundaries of an eye mesh.
 pub const REQUIRED_TISSUES: [&str; 2] = ["cornea", "sclera"];
 
@@ -243,7 +248,34 @@ impl Domain {
                 )
             })
             .collect();
-        Self::new(tissues, chains)
+        let domain = Self::new(tissues, chains)?;
+        // The mesh is made from the chains; a region that says otherwise (edited by hand, or
+        // from another model) would be silently ignored.
+        for (t, dt) in model.tissues.iter().zip(&domain.tissues) {
+            let from_chains = eyeforge_core::signed_area(&domain.loop_polygon(dt));
+            let region = eyeforge_core::signed_area(&t.region).abs();
+            if (region - from_chains).abs() > REGION_AREA_TOLERANCE * from_chains + 1e-6 {
+                return Err(bad(format!(
+                    "tissue `{}`: its region ({region:.4} mm²) is not the region its chains bound ({from_chains:.4} mm²); the mesh is made from the chains, so both must describe the same region (write the model again with `eyeforge build`, or edit both)",
+                    t.name
+                )));
+            }
+        }
+        Ok(domain)
+    }
+
+    /// The closed polygon of tissue `t`: its chains' samples in loop order, each junction once.
+    pub fn loop_polygon(&self, t: &DomainTissue) -> Vec<Point2> {
+        let mut poly = Vec::new();
+        for &(c, rev) in &t.chains {
+            let mut seq: Vec<Point2> = self.chains[c].curve.points().to_vec();
+            if rev {
+                seq.reverse();
+            }
+            seq.pop();
+            poly.extend(seq);
+        }
+        poly
     }
 
     /// A domain from raw parts: tissues `(name, loop of (chain, reversed), reference
