@@ -80,11 +80,11 @@ fn main() -> ExitCode {
             // Pipeline errors already name the file and the cause on one line.
             match e.downcast_ref::<eyeforge_pipeline::Error>() {
                 Some(pe) => {
-                    eprintln!("eyeforge: {pe}");
+                    eprintln!("eyeforge: {}", compact_numbers(&pe.to_string()));
                     ExitCode::from(if pe.is_bad_input() { 2 } else { 1 })
                 }
                 None => {
-                    eprintln!("eyeforge: {e:#}");
+                    eprintln!("eyeforge: {}", compact_numbers(&format!("{e:#}")));
                     ExitCode::from(1)
                 }
             }
@@ -125,6 +125,49 @@ fn one_line(rendered: &str) -> String {
     body.join(" ").trim_start_matches("error: ").to_string()
 }
 
+/// `msg` with every decimal number of more than 15 integer digits, or with more than 9 zeros
+/// after its point before the first other digit, written in scientific notation: Rust prints an
+/// `f64` such as 1e300 in full, so a message quoting an absurd input would carry 300 digits.
+fn compact_numbers(msg: &str) -> String {
+    let b = msg.as_bytes();
+    let mut out = String::with_capacity(msg.len());
+    let mut i = 0;
+    while i < b.len() {
+        let starts = b[i].is_ascii_digit() && (i == 0 || !b[i - 1].is_ascii_alphanumeric());
+        if !starts {
+            let ch = msg[i..].chars().next().unwrap_or(' ');
+            out.push(ch);
+            i += ch.len_utf8();
+            continue;
+        }
+        let mut j = i;
+        while j < b.len() && b[j].is_ascii_digit() {
+            j += 1;
+        }
+        let int_digits = j - i;
+        let mut end = j;
+        let mut lead_zeros = 0;
+        if j + 1 < b.len() && b[j] == b'.' && b[j + 1].is_ascii_digit() {
+            end = j + 1;
+            while end < b.len() && b[end] == b'0' {
+                end += 1;
+                lead_zeros += 1;
+            }
+            while end < b.len() && b[end].is_ascii_digit() {
+                end += 1;
+            }
+        }
+        let text = &msg[i..end];
+        let long = int_digits > 15 || (int_digits == 1 && b[i] == b'0' && lead_zeros > 9);
+        match text.parse::<f64>() {
+            Ok(v) if long && v != 0.0 => out.push_str(&format!("{v:e}")),
+            _ => out.push_str(text),
+        }
+        i = end;
+    }
+    out
+}
+
 /// Tells glibc's allocator to serve every allocation from its heap and to keep freed memory
 /// (up to 1 GiB at the top of the heap) for reuse, instead of giving each large block its own
 /// `mmap` and unmapping it on `free`.
@@ -152,4 +195,27 @@ const MAX_THREADS: usize = 1024;
 
 fn rayon_init(n: usize) -> Result<(), String> {
     eyeforge_pipeline::set_threads(n).map_err(|e| e.to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn long_numbers_are_written_in_scientific_notation() {
+        let big = format!("noise = {} is outside [0, 50]", 1e300);
+        assert_eq!(compact_numbers(&big), "noise = 1e300 is outside [0, 50]");
+        let small = format!("dt {} ms", 1e-15);
+        assert_eq!(compact_numbers(&small), "dt 1e-15 ms");
+        let neg = format!("--axial-length {}: too long", -2.5e40);
+        assert_eq!(compact_numbers(&neg), "--axial-length -2.5e40: too long");
+        // Ordinary numbers, names with digits, paths and sizes are left alone.
+        for s in [
+            "image is 8000×8000: 2.0 GB, seed 12345678, 0.000123 mm",
+            "structure globe_outer2: 123456789012345 px",
+            "a/b/slice12.png: line 3",
+        ] {
+            assert_eq!(compact_numbers(s), s);
+        }
+    }
 }
