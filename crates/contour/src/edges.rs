@@ -133,7 +133,7 @@ pub fn refine_to_edges_weighted(
         .collect();
     let ksum: f64 = kernel.iter().sum();
     let lim = (p.max_shift_px / h).floor() as isize;
-    // The sample positions along the normal, px (for the step fit).
+    // The sample positions along the normal, px.
     let offsets: Vec<f64> = (0..len).map(|k| (k as isize - m) as f64 * h).collect();
     let mut all_shifts = Vec::new();
     for c in contours.iter_mut() {
@@ -152,13 +152,34 @@ pub fn refine_to_edges_weighted(
             };
             let tv = Vector2::new(-nv.y, nv.x);
             let p0 = c.points[i];
-            for (k, v) in prof.iter_mut().enumerate() {
-                let t = (k as isize - m) as f64 * h;
+            // The image at offset `t` along the normal, averaged over three parallel profiles.
+            let across = |t: f64| {
                 let q = p0 + nv * t;
-                *v = (bilinear(image, q.x - tv.x, q.y - tv.y)
+                (bilinear(image, q.x - tv.x, q.y - tv.y)
                     + bilinear(image, q.x, q.y)
                     + bilinear(image, q.x + tv.x, q.y + tv.y))
-                    / 3.0;
+                    / 3.0
+            };
+            for (v, &t) in prof.iter_mut().zip(&offsets) {
+                *v = across(t);
+            }
+            if p.locator == EdgeLocator::Step {
+                // Fit, then fit again on the profile sampled about the first estimate, so that
+                // the window is centred on the edge (see `fit_step`).
+                let Some((t1, _)) = fit_step(&offsets, &prof) else {
+                    continue;
+                };
+                if t1.abs() > p.max_shift_px + 0.5 {
+                    continue;
+                }
+                let again: Vec<f64> = offsets.iter().map(|&t| across(t1 + t)).collect();
+                if let Some((t2, contrast)) = fit_step(&offsets, &again) {
+                    let t = t1 + t2;
+                    if t.abs() <= p.max_shift_px {
+                        found[i] = Some((t, contrast));
+                    }
+                }
+                continue;
             }
             for (k, s) in smooth.iter_mut().enumerate() {
                 let mut acc = 0.0;
@@ -172,33 +193,6 @@ pub fn refine_to_edges_weighted(
                 let (a, b) = ((m + k - 1) as usize, (m + k + 1) as usize);
                 (smooth[b] - smooth[a]) / (2.0 * h)
             };
-            if p.locator == EdgeLocator::Step {
-                // Fit, then fit again on the profile sampled about the first estimate, so that
-                // the window is centred on the edge (see `fit_step`).
-                let Some((t1, _)) = fit_step(&offsets, &prof) else {
-                    continue;
-                };
-                if t1.abs() > p.max_shift_px + 0.5 {
-                    continue;
-                }
-                let again: Vec<f64> = offsets
-                    .iter()
-                    .map(|&t| {
-                        let q = p0 + nv * (t1 + t);
-                        (bilinear(image, q.x - tv.x, q.y - tv.y)
-                            + bilinear(image, q.x, q.y)
-                            + bilinear(image, q.x + tv.x, q.y + tv.y))
-                            / 3.0
-                    })
-                    .collect();
-                if let Some((t2, contrast)) = fit_step(&offsets, &again) {
-                    let t = t1 + t2;
-                    if t.abs() <= p.max_shift_px {
-                        found[i] = Some((t, contrast));
-                    }
-                }
-                continue;
-            }
             // Strongest derivative peak within the shift bound.
             let mut best: Option<(isize, f64)> = None;
             for k in -lim..=lim {

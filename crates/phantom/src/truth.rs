@@ -123,6 +123,18 @@ pub struct Truth {
 }
 
 impl Truth {
+    /// The meridional coordinates `(r, z)`, mm, of image point `q` (px) in the true frame: `r`
+    /// the signed distance from the axis, `z` the distance along it from the anterior apex.
+    pub fn meridional_mm(&self, q: [f64; 2]) -> eyeforge_core::Point2 {
+        let [ax, ay] = self.anterior_apex_px;
+        let [dx, dy] = self.axis.direction;
+        let (vx, vy) = (q[0] - ax, q[1] - ay);
+        eyeforge_core::Point2::new(
+            (vy * dx - vx * dy) / self.px_per_mm,
+            (vx * dx + vy * dy) / self.px_per_mm,
+        )
+    }
+
     /// The wall (sclera + lining, `globe_outer` − `globe_inner`) thickness at the equator and at
     /// the posterior pole, mm, by the model's definitions on the truth polygons:
     /// [`eyeforge_core::fit::equator_thickness`] on each half of the section (the mean of both),
@@ -131,10 +143,6 @@ impl Truth {
     /// fails.
     pub fn wall_thickness(&self) -> Option<(f64, f64)> {
         use eyeforge_core::{fit, Point2};
-        let [ax, ay] = self.anterior_apex_px;
-        let [dx, dy] = self.axis.direction;
-        let ppm = self.px_per_mm;
-        // (signed distance from the axis, distance along it from the apex), mm.
         let poly = |name: &str| -> Option<Vec<Point2>> {
             let p = self
                 .structures
@@ -142,14 +150,7 @@ impl Truth {
                 .find(|r| r.name == name)?
                 .polygons
                 .first()?;
-            Some(
-                p.iter()
-                    .map(|q| {
-                        let (vx, vy) = (q[0] - ax, q[1] - ay);
-                        Point2::new((vy * dx - vx * dy) / ppm, (vx * dx + vy * dy) / ppm)
-                    })
-                    .collect(),
-            )
+            Some(p.iter().map(|&q| self.meridional_mm(q)).collect())
         };
         let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
         let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {

@@ -315,7 +315,7 @@ pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<BuildPlan>
         max_pixels: max_pixels
             .or(spec.segment.max_pixels)
             .unwrap_or(LoadOptions::default().max_pixels),
-        memory: crate::output::memory_budget(),
+        memory: crate::memory::memory_budget(),
     };
     let image = eyeforge_imageio::load(&image_path, &opts)?;
     plan(spec, features, spec_path, base, image_path, image)

@@ -11,10 +11,10 @@
 //! 1. At each truth vertex, the image (RGB, bilinear) is sampled along the polygon normal,
 //!    `s ∈ [−3, 3]` px in 0.25 px steps, and each colour is projected onto the difference of
 //!    the mean colours beyond ±1.5 px (the linear discriminant of the two sides).
-//! 2. The step `a + b / (1 + exp(−(s − s₀)/w))` is fitted by Levenberg–Marquardt to the
-//!    projected profile ([`eyeforge_contour::fit_step`]), starting from `s₀ = 0`: the fit is *told* where the edge is, to
-//!    within the blur. Vertices whose fit does not converge, or whose `s₀` leaves ±2 px, are
-//!    dropped.
+//! 2. The Gaussian-blurred step `a + b Φ((s − s₀)/w)` is fitted by Levenberg–Marquardt to
+//!    the projected profile ([`eyeforge_contour::fit_step`]), starting from `s₀ = 0`: the fit
+//!    is *told* where the edge is, to within the blur. Vertices whose fit does not converge,
+//!    or whose `s₀` leaves ±2 px, are dropped.
 //! 3. The edge points `vertex + s₀ n`, in the true frame (true apex, axis and scale), give the
 //!    radius by [`eyeforge_core::fit::axial_sphere_radius`] over the model's zones
 //!    ([`eyeforge_core::fit::radius_zone`]), both halves together.
@@ -86,42 +86,26 @@ pub fn edge_fit_measurements(ph: &Phantom) -> Vec<EdgeFitMeasurement> {
     let inner_front = surf("globe_inner", End::Front, zone);
     let lens_front = surf("lens", End::Front, lens_zone);
     let lens_back = surf("lens", End::Back, zone);
-    let radius = |s: &Option<Surface>| s.as_ref().and_then(|s| axial_sphere_radius(&s.points));
-    let scatter = |s: &Option<Surface>| s.as_ref().map_or(f64::NAN, |s| s.scatter_px);
-    let rows: Vec<(&'static str, Option<f64>, f64)> = vec![
-        (
-            "cornea_anterior_radius",
-            radius(&outer_front),
-            scatter(&outer_front),
-        ),
-        (
-            "cornea_posterior_radius",
-            radius(&inner_front),
-            scatter(&inner_front),
-        ),
-        (
-            "lens_anterior_radius",
-            radius(&lens_front),
-            scatter(&lens_front),
-        ),
-        (
-            "lens_posterior_radius",
-            radius(&lens_back),
-            scatter(&lens_back),
-        ),
-    ];
-    rows.into_iter()
-        .filter_map(|(name, value, scatter_px)| {
-            let tv = truth.iter().find(|x| x.0 == name)?.1;
-            tv.is_finite().then(|| EdgeFitMeasurement {
-                name,
-                value,
-                truth: tv,
-                tolerance_mm: tolerance_mm(name, tv, t.px_per_mm),
-                scatter_px,
-            })
+    [
+        ("cornea_anterior_radius", outer_front),
+        ("cornea_posterior_radius", inner_front),
+        ("lens_anterior_radius", lens_front),
+        ("lens_posterior_radius", lens_back),
+    ]
+    .into_iter()
+    .filter_map(|(name, surface)| {
+        let tv = truth.iter().find(|x| x.0 == name)?.1;
+        tv.is_finite().then(|| EdgeFitMeasurement {
+            name,
+            value: surface
+                .as_ref()
+                .and_then(|s| axial_sphere_radius(&s.points)),
+            truth: tv,
+            tolerance_mm: tolerance_mm(name, tv, t.px_per_mm),
+            scatter_px: surface.as_ref().map_or(f64::NAN, |s| s.scatter_px),
         })
-        .collect()
+    })
+    .collect()
 }
 
 /// The edge points of the part `end` of structure `name`'s outline within `|r| ≤ zone` mm.
@@ -138,14 +122,7 @@ fn surface(ph: &Phantom, name: &str, end: End, zone: f64) -> Option<Surface> {
     if n < 8 {
         return None;
     }
-    let [ax, ay] = t.anterior_apex_px;
-    let [dx, dy] = t.axis.direction;
-    let ppm = t.px_per_mm;
-    let frame = |x: f64, y: f64| {
-        let (vx, vy) = (x - ax, y - ay);
-        Point2::new((vy * dx - vx * dy) / ppm, (vx * dx + vy * dy) / ppm)
-    };
-    let rz: Vec<Point2> = poly.iter().map(|q| frame(q[0], q[1])).collect();
+    let rz: Vec<Point2> = poly.iter().map(|&q| t.meridional_mm(q)).collect();
     let central = |p: &Point2| p.x.abs() <= zone;
     // The crossing: the extreme z among the central vertices; the surface is the central
     // vertices within 1.5 mm of it (the deepest sag read here, the globe's over 3 mm, is 0.4 mm).
@@ -173,10 +150,8 @@ fn surface(ph: &Phantom, name: &str, end: End, zone: f64) -> Option<Surface> {
         let normal = [-ty / len, tx / len];
         if let Some(s0) = step_offset(ph, poly[i], normal) {
             offsets.push(s0);
-            points.push(frame(
-                poly[i][0] + s0 * normal[0],
-                poly[i][1] + s0 * normal[1],
-            ));
+            points
+                .push(t.meridional_mm([poly[i][0] + s0 * normal[0], poly[i][1] + s0 * normal[1]]));
         }
     }
     if offsets.len() < 8 {
@@ -257,17 +232,22 @@ fn bilinear(ph: &Phantom, x: f64, y: f64) -> Option<[f64; 3]> {
 mod tests {
     use super::*;
 
+    /// Seed 4 of the histology style, without damage.
+    fn histology_phantom() -> Phantom {
+        eyeforge_phantom::generate(&eyeforge_phantom::PhantomParams {
+            seed: 4,
+            style: eyeforge_phantom::Style::Histology,
+            ..Default::default()
+        })
+        .unwrap()
+    }
+
     /// On a histology phantom (the clean style), every radius comes out within 5 % of the
     /// truth and the edge scatter under 0.2 px: the fit does find the image's edges, at the true
     /// boundary. (Within the 2 % tolerance it is not always: the point of the table.)
     #[test]
     fn edge_fit_on_a_histology_phantom() {
-        let params = eyeforge_phantom::PhantomParams {
-            seed: 4,
-            style: eyeforge_phantom::Style::Histology,
-            ..Default::default()
-        };
-        let ph = eyeforge_phantom::generate(&params).unwrap();
+        let ph = histology_phantom();
         let rows = edge_fit_measurements(&ph);
         assert_eq!(rows.len(), 4);
         for r in &rows {
@@ -294,12 +274,7 @@ mod tests {
     /// surface.)
     #[test]
     fn the_step_fit_undoes_a_displaced_start() {
-        let params = eyeforge_phantom::PhantomParams {
-            seed: 4,
-            style: eyeforge_phantom::Style::Histology,
-            ..Default::default()
-        };
-        let mut ph = eyeforge_phantom::generate(&params).unwrap();
+        let mut ph = histology_phantom();
         for r in ph.truth.structures.iter_mut() {
             if !matches!(r.name.as_str(), "globe_outer" | "globe_inner") {
                 continue;

@@ -97,14 +97,7 @@ const DICE_STEP_MM: f64 = 0.01;
 
 /// Region Dice of every tissue of `model` against the truth tissues of `t`.
 pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
-    let apex = Point2::new(t.anterior_apex_px[0], t.anterior_apex_px[1]);
-    let d = Vector2::new(t.axis.direction[0], t.axis.direction[1]);
-    let n = Vector2::new(-d.y, d.x);
-    let ppm = t.px_per_mm;
-    let sz = |q: &[f64; 2]| {
-        let v = Point2::new(q[0], q[1]) - apex;
-        Point2::new(v.dot(&n) / ppm, v.dot(&d) / ppm)
-    };
+    let sz = |q: &[f64; 2]| t.meridional_mm(*q);
     let tm = &t.measurements;
     let h = DICE_STEP_MM;
     let rmax = 0.5 * tm.equatorial_diameter + 1.0;

@@ -591,6 +591,17 @@ fn measurement_tissues(name: &str) -> &'static [&'static str] {
     }
 }
 
+/// Whether the phantom scored in `m` is a solid of revolution for the tissues that measurement
+/// `name` reads: the two truth halves of each agree (Dice ≥ [`SYMMETRIC`]; no tilted lens, no
+/// dented wall there).
+fn truth_symmetric_for(m: &eyeforge_pipeline::model_accuracy::ModelAccuracy, name: &str) -> bool {
+    let tissues = measurement_tissues(name);
+    m.region_dice
+        .iter()
+        .filter(|d| tissues.contains(&d.tissue.as_str()))
+        .all(|d| d.truth_halves_dice >= SYMMETRIC)
+}
+
 /// The phantom of accuracy-benchmark row `seed`: styles alternate, every third has damage.
 pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
     PhantomParams {
@@ -721,16 +732,11 @@ fn bench_model_accuracy(
         let ok = ms.iter().filter(|m| m.within_tolerance).count();
         // The phantoms whose truth is a solid of revolution for the tissues this measurement
         // reads (no tilted lens, no dented wall there).
-        let tissues = measurement_tissues(name);
         let sym: Vec<bool> = rows
             .iter()
             .filter_map(|r| {
                 let m = r.3.measurements.iter().find(|m| &m.name == name)?;
-                r.3.region_dice
-                    .iter()
-                    .filter(|d| tissues.contains(&d.tissue.as_str()))
-                    .all(|d| d.truth_halves_dice >= SYMMETRIC)
-                    .then_some(m.within_tolerance)
+                truth_symmetric_for(&r.3, name).then_some(m.within_tolerance)
             })
             .collect();
         let sym_cell = format!("{}/{}", sym.iter().filter(|&&b| b).count(), sym.len());
@@ -836,13 +842,7 @@ fn print_edge_fit_table(
             n += 1;
             model_ok += usize::from(m.within_tolerance);
             fit_ok += usize::from(f.within_tolerance());
-            let tissues = measurement_tissues(name);
-            let sym =
-                r.3.region_dice
-                    .iter()
-                    .filter(|d| tissues.contains(&d.tissue.as_str()))
-                    .all(|d| d.truth_halves_dice >= SYMMETRIC);
-            if sym {
+            if truth_symmetric_for(&r.3, name) {
                 n_sym += 1;
                 sym_model += usize::from(m.within_tolerance);
                 sym_fit += usize::from(f.within_tolerance());
