@@ -63,6 +63,9 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     }
+    if !matches!(cli.command, Command::Serve(_)) {
+        remove_partial_output_on_signal();
+    }
     let result = match cli.command {
         Command::Phantom(a) => cmd::phantom::execute(a, cli.quiet),
         Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
@@ -89,6 +92,26 @@ fn main() -> ExitCode {
                 }
             }
         }
+    }
+}
+
+/// On SIGINT, SIGTERM or SIGHUP, removes the run's unfinished output (its staging directories)
+/// and exits with 128 + the signal's number, as a shell reports a process the signal ended.
+/// The workbench keeps its own Ctrl-C handling (a graceful shutdown).
+fn remove_partial_output_on_signal() {
+    #[cfg(unix)]
+    {
+        use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+        let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
+            return;
+        };
+        std::thread::spawn(move || {
+            if let Some(sig) = signals.forever().next() {
+                eyeforge_pipeline::output::abandon_all();
+                eprintln!("eyeforge: interrupted; the unfinished output was removed");
+                std::process::exit(128 + sig);
+            }
+        });
     }
 }
 

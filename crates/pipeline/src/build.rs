@@ -27,7 +27,7 @@ use toml::de::DeTable;
 
 use crate::error::{Error, Result, SpecError};
 use crate::figures::{self, ImageView, TruthRow};
-use crate::output::{write_segmentation, OutputDir};
+use crate::output::{write_segmentation, OutputDir, OutputRules};
 use crate::segment::{self, Event, RunOptions, SegmentPlan, Segmentation};
 use crate::spec::SegmentSpec;
 
@@ -722,12 +722,13 @@ pub fn write_schematic(
     axial_length: Option<f64>,
     surfaces: &SurfaceSpec,
     out: &Path,
+    rules: &OutputRules,
 ) -> Result<(Model, Vec<SurfaceFile>)> {
     surfaces
         .validate()
         .map_err(|e| Error::Usage(e.to_string()))?;
     let model = schematic_model(eye, axial_length)?;
-    let dir = OutputDir::create(out)?;
+    let dir = OutputDir::create(out, rules)?;
     let title = match axial_length {
         Some(a) => format!("{} schematic eye, axial length {a} mm", eye.name()),
         None => format!("{} schematic eye", eye.name()),
@@ -841,7 +842,14 @@ evolve = "grow"
             max_edge_mm: 1.0,
             formats: vec![SurfaceFormat::Stl, SurfaceFormat::Stl],
         };
-        let (model, files) = write_schematic(SchematicEye::Gullstrand, None, &spec, &out).unwrap();
+        let (model, files) = write_schematic(
+            SchematicEye::Gullstrand,
+            None,
+            &spec,
+            &out,
+            &OutputRules::new("schematic"),
+        )
+        .unwrap();
         assert_eq!(files.len(), model.tissues.len());
         for f in &files {
             assert!(f.closed_manifold, "{}", f.tissue);
@@ -854,14 +862,27 @@ evolve = "grow"
         for f in ["model.json", "section.png", "report.html"] {
             assert!(out.join(f).is_file(), "{f}");
         }
-        let e = write_schematic(SchematicEye::Navarro, Some(5.0), &spec, &out).unwrap_err();
+        let e = write_schematic(
+            SchematicEye::Navarro,
+            Some(5.0),
+            &spec,
+            &out,
+            &OutputRules::new("schematic"),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("--axial-length"), "{e}");
         let tiny = SurfaceSpec {
             max_edge_mm: 0.001,
             ..SurfaceSpec::default()
         };
-        let e =
-            write_schematic(SchematicEye::Navarro, None, &tiny, &dir.path().join("x")).unwrap_err();
+        let e = write_schematic(
+            SchematicEye::Navarro,
+            None,
+            &tiny,
+            &dir.path().join("x"),
+            &OutputRules::new("schematic"),
+        )
+        .unwrap_err();
         assert!(e.to_string().contains("million triangles"), "{e}");
         assert!(!dir.path().join("x").exists());
     }

@@ -22,7 +22,7 @@ use crate::error::{Error, Result};
 use crate::figures::ImageView;
 use crate::mesh::{mesh_model, mesh_size_message, write_mesh_files, MeshResult, MeshSpec};
 use crate::model_accuracy::{model_accuracy, truth_rows, ModelAccuracy};
-use crate::output::{write_segmentation, OutputDir};
+use crate::output::{write_segmentation, OutputDir, OutputRules};
 use crate::phantom::{accuracy, slice_file_name, write_phantom, StructureAccuracy};
 use crate::segment::{plan, run, Event, RunOptions, Segmentation};
 
@@ -58,6 +58,8 @@ pub struct DemoOptions {
     pub surfaces: SurfaceSpec,
     /// The finite-element mesh of the model written under `mesh/` (`None`: no mesh).
     pub mesh: Option<MeshSpec>,
+    /// Replace whatever the output directory holds ([`OutputRules::force`]).
+    pub force: bool,
 }
 
 impl Default for DemoOptions {
@@ -68,6 +70,7 @@ impl Default for DemoOptions {
                 ..SurfaceSpec::default()
             },
             mesh: None,
+            force: false,
         }
     }
 }
@@ -150,7 +153,7 @@ pub fn run_demo_with(
     opts.surfaces
         .validate()
         .map_err(|e| crate::Error::Usage(e.to_string()))?;
-    let dir = OutputDir::create(out)?;
+    let dir = OutputDir::create(out, &OutputRules::new("demo").force(opts.force))?;
     let ph = crate::phantom::generate(params)?;
     let spec = write_phantom(&dir, "phantom/", &ph)?;
     let image = crate::phantom::image_of(&ph);

@@ -19,7 +19,7 @@ use eyeforge_model::Model;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::output::OutputDir;
+use crate::output::{OutputDir, OutputRules};
 
 /// A mesh file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Serialize, Deserialize)]
@@ -498,12 +498,18 @@ pub fn write_mesh_files(
 }
 
 /// `eyeforge mesh MODEL --out DIR`: reads the model, meshes it, writes everything into `DIR`
-/// (whole or not at all).
+/// (whole or not at all; what `DIR` may replace is `rules`', and never the model file).
 ///
 /// # Errors
 /// Bad options or model ([`Error::Usage`], naming the file), unreadable file, I/O.
-pub fn run_file(model_path: &Path, out_dir: &Path, spec: &MeshSpec) -> Result<MeshOutput> {
+pub fn run_file(
+    model_path: &Path,
+    out_dir: &Path,
+    spec: &MeshSpec,
+    rules: &OutputRules,
+) -> Result<MeshOutput> {
     spec.validate()?;
+    let rules = rules.clone().input(model_path);
     let model = read_model(model_path)?;
     // Check that the model can be exported before meshing (the STEP and .geo need exact
     // profiles), so a bad model fails fast and says so.
@@ -514,10 +520,10 @@ pub fn run_file(model_path: &Path, out_dir: &Path, spec: &MeshSpec) -> Result<Me
     let (out, result) = match spec.mesher {
         Mesher::Eyeforge => {
             let result = mesh_model(&model, spec).map_err(|e| mesh_error(model_path, e))?;
-            (OutputDir::create(out_dir)?, result)
+            (OutputDir::create(out_dir, &rules)?, result)
         }
         Mesher::Gmsh => {
-            let out = OutputDir::create(out_dir)?;
+            let out = OutputDir::create(out_dir, &rules)?;
             let result = crate::gmsh::mesh_with_gmsh(
                 &model,
                 model_path,

@@ -35,7 +35,7 @@ use nalgebra::Vector3;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
-use crate::output::OutputDir;
+use crate::output::{OutputDir, OutputRules};
 
 type V3 = Vector3<f64>;
 
@@ -84,6 +84,8 @@ pub struct SimulateRequest {
     pub substep: bool,
     /// Output directory.
     pub out: PathBuf,
+    /// Replace whatever the output directory holds ([`OutputRules::force`]).
+    pub force: bool,
 }
 
 /// The default loads of `eyeforge simulate` (see [`eyeforge_sim::loads::default_loads`]).
@@ -981,7 +983,13 @@ pub fn simulate(
         frames,
         mesh,
     } = prepare(req)?;
-    let out = OutputDir::create(&req.out)?;
+    let mut rules = OutputRules::new("simulate")
+        .force(req.force)
+        .input(&req.input);
+    if let Some(s) = &req.scenario {
+        rules.add_input(s);
+    }
+    let out = OutputDir::create(&req.out, &rules)?;
     out.write_with("surface.ply", |w| mesh.write_ply_binary(w))?;
     let n = sim.system().len();
     let mut constrained = vec![false; n];

@@ -12,6 +12,7 @@ use eyeforge_pipeline::demo::{run_demo_with, DemoOptions};
 use eyeforge_pipeline::levelset::Control;
 use eyeforge_pipeline::mesh::{mesh_model, run_file, MeshFormat, MeshSpec};
 use eyeforge_pipeline::model::Model;
+use eyeforge_pipeline::output::OutputRules;
 use eyeforge_pipeline::phantom_gen::PhantomParams;
 
 fn demo_model() -> &'static Model {
@@ -57,7 +58,13 @@ fn demo_model_step_volumes_in_opencascade() {
         size: 2.0,
         ..Default::default()
     };
-    let out = run_file(&model_path, &tmp.path().join("m"), &spec).unwrap();
+    let out = run_file(
+        &model_path,
+        &tmp.path().join("m"),
+        &spec,
+        &OutputRules::new("mesh"),
+    )
+    .unwrap();
     assert!(out.files.contains(&"model.step".to_string()));
     let o = Command::new(&py)
         .arg(ws.join("interop/step_volumes.py"))

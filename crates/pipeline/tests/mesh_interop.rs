@@ -8,6 +8,7 @@ use std::process::Command;
 
 use eyeforge_pipeline::mesh::{run_file, MeshSpec, Mesher};
 use eyeforge_pipeline::model::{schematic, SchematicEye};
+use eyeforge_pipeline::output::OutputRules;
 use serde_json::Value;
 
 fn python() -> Option<PathBuf> {
@@ -126,7 +127,7 @@ fn meshio_and_gmsh_read_every_export() {
     }
     for (name, spec) in cases {
         let dir = tmp.path().join(name);
-        let out = run_file(&model_path, &dir, &spec).unwrap();
+        let out = run_file(&model_path, &dir, &spec, &OutputRules::new("mesh")).unwrap();
         let mesh = &out.result.mesh;
         let report = &out.result.report;
         let v = check(&py, &dir);

@@ -27,7 +27,7 @@ async function api(method, path, body, opts = {}) {
   if (!r.ok) {
     let m = r.status + " " + r.statusText;
     try { m = (await r.json()).error || m; } catch (_) { }
-    msg(m, "err"); throw new Error(m);
+    msg(m, "err"); const err = new Error(m); err.status = r.status; throw err;
   }
   if (opts.raw) return r;
   const t = r.headers.get("content-type") || "";
@@ -53,7 +53,7 @@ async function adopt(info) {
     await im.decode();
     S.img = im; fit();
     connectWs();
-  } else { S.img = null; draw(); }
+  } else { S.img = null; draw(); connectWs(); }
   if (info.model) await refreshModel();
   else { $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; S.viewer && S.viewer.setSurfaces([], {}); }
 }
@@ -518,8 +518,18 @@ $("btn-segment").onclick = segment;
 $("btn-stop").onclick = () => { if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify({ type: "stop" })); else api("POST", sp("/segment/stop")); };
 $("btn-reset-axis").onclick = async () => { const t0 = performance.now(); await applyEdit(await api("DELETE", sp("/axis")), t0); };
 $("btn-save").onclick = async () => {
-  const r = await api("POST", sp("/save"), { dir: $("save-dir").value });
-  $("save-text").textContent = `saved ${r.files.join(", ")} in ${r.dir}/; reproduce: ${r.reproduce}`;
+  const dir = $("save-dir").value;
+  let r;
+  try {
+    r = await api("POST", sp("/save"), { dir });
+  } catch (e) {
+    // An existing directory is replaced only when the user says so, after seeing what it holds.
+    if (e.status !== 409 || !e.message.includes("overwrite")) throw e;
+    if (!confirm(`${e.message}\n\nReplace ${dir}/ and everything in it?`)) return;
+    r = await api("POST", sp("/save"), { dir, overwrite: true });
+  }
+  const gone = r.replaced.length ? `; replaced ${r.replaced.join(", ")}` : "";
+  $("save-text").textContent = `saved ${r.files.join(", ")} in ${r.dir}/${gone}; reproduce: ${r.reproduce}`;
   loadFiles();
 };
 $("btn-fit").onclick = fit;

@@ -71,13 +71,14 @@ impl AppState {
         let id: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
         let mut map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
         while map.len() >= self.opts.max_sessions.max(1) {
-            // Evict the least recently used idle session.
+            // Evict the least recently used idle session; never one that a page holds open
+            // (its WebSocket is connected) or that is segmenting.
             let victim = map
                 .iter()
                 .filter_map(|(k, v)| {
                     v.try_lock()
                         .ok()
-                        .map(|s| (k.clone(), s.last_used, s.running()))
+                        .map(|s| (k.clone(), s.last_used, s.running() || s.attached()))
                 })
                 .filter(|x| !x.2)
                 .min_by_key(|x| x.1)
@@ -91,7 +92,11 @@ impl AppState {
                 None => {
                     return Err(ApiError::new(
                         StatusCode::SERVICE_UNAVAILABLE,
-                        "too many sessions are busy; try again later",
+                        format!(
+                            "all {} sessions are open in a page or busy; close a workbench tab \
+                             and try again",
+                            self.opts.max_sessions.max(1)
+                        ),
                     ))
                 }
             }
@@ -1046,8 +1051,15 @@ async fn report(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
 #[serde(deny_unknown_fields)]
 struct SaveInput {
     dir: String,
+    /// Replace an existing directory (the UI asks first); never one holding the session's
+    /// own image or spec.
+    #[serde(default)]
+    overwrite: bool,
 }
 
+/// Saves the session's spec, features and image into a directory of the working directory:
+/// a new one, or, with `overwrite`, an existing one (409 naming what it holds otherwise).
+/// The files are written into a staging directory and renamed into place.
 async fn save(
     State(st): St,
     Path(id): Path<String>,
@@ -1057,21 +1069,30 @@ async fn save(
     with(&st, &id, move |s, _| {
         let files = session::saved_files(s)?;
         let target = st2.root.dir_for_write(&inp.dir)?;
-        if target.exists() {
-            if !target.is_dir() {
-                return Err(ApiError::conflict(format!(
-                    "{}: exists and is not a directory",
-                    inp.dir
-                )));
-            }
-            if !target.join(session::SPEC_NAME).is_file() {
-                return Err(ApiError::conflict(format!(
-                    "{}: exists and is not a saved session (no spec.toml); choose another name",
-                    inp.dir
-                )));
-            }
+        if target.exists() && !target.is_dir() {
+            return Err(ApiError::conflict(format!(
+                "{}: exists and is not a directory; choose another name",
+                inp.dir
+            )));
         }
-        let out = eyeforge_pipeline::output::OutputDir::create(&target)?;
+        let existing = existing_entries(&target);
+        if !existing.is_empty() && !inp.overwrite {
+            let shown: Vec<&str> = existing.iter().take(5).map(String::as_str).collect();
+            let more = existing.len().saturating_sub(shown.len());
+            return Err(ApiError::conflict(format!(
+                "{}: exists and holds {}{}; save again with overwrite to replace it, or choose another name",
+                inp.dir,
+                shown.join(", "),
+                if more > 0 { format!(" and {more} more") } else { String::new() }
+            )));
+        }
+        let mut rules = eyeforge_pipeline::output::OutputRules::new("serve save")
+            .never_replace()
+            .force(inp.overwrite);
+        if let session::Origin::File { path } | session::Origin::Spec { path } = &s.origin {
+            rules.add_input(st2.root.dir().join(path));
+        }
+        let out = eyeforge_pipeline::output::OutputDir::create(&target, &rules)?;
         for (name, bytes) in &files {
             out.write(name, bytes)?;
         }
@@ -1081,10 +1102,25 @@ async fn save(
             "dir": inp.dir,
             "spec": spec,
             "files": files.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
+            "replaced": existing,
             "reproduce": format!("eyeforge build {spec} --out build"),
         })))
     })
     .await
+}
+
+/// The names in `dir` (none when it does not exist), sorted, eyeforge's manifest left out.
+fn existing_entries(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map(|rd| {
+            rd.flatten()
+                .map(|e| e.file_name().to_string_lossy().into_owned())
+                .filter(|n| n != eyeforge_pipeline::output::MANIFEST)
+                .collect()
+        })
+        .unwrap_or_default();
+    names.sort();
+    names
 }
 
 /// A JSON body that may be left empty (then `T::default()`).

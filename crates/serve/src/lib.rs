@@ -42,7 +42,8 @@ pub struct ServeOptions {
     pub max_upload_bytes: usize,
     /// Largest image, pixels (width × height).
     pub max_pixels: u64,
-    /// Sessions kept at once (the least recently used idle one is dropped beyond this).
+    /// Sessions kept at once: beyond this the least recently used one that no page holds open
+    /// (no WebSocket connected) and that is not segmenting is dropped.
     pub max_sessions: usize,
     /// Accept requests whose `Host` or `Origin` is not a loopback name (`--allow-remote`).
     /// Off by default, which stops DNS-rebinding and cross-site pages (including WebSocket

@@ -12,7 +12,7 @@ use eyeforge_mesh::quality::QualityReport;
 use eyeforge_mesh::MeshError;
 use eyeforge_model::Model;
 use eyeforge_pipeline::mesh::{mesh_model, write_mesh_files, MeshFormat, MeshSpec};
-use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use serde::Deserialize;
 use serde_json::{json, Value};
 
@@ -150,7 +150,7 @@ pub fn run(model: Arc<Model>, spec: MeshSpec) -> ApiResult<MeshArtifacts> {
     let result = mesh_model(&model, &spec).map_err(mesh_error)?;
     let tmp = tempfile::tempdir()
         .map_err(|e| ApiError::internal(format!("cannot create a temporary directory: {e}")))?;
-    let out = OutputDir::create(&tmp.path().join("mesh"))?;
+    let out = OutputDir::create(&tmp.path().join("mesh"), &OutputRules::new("mesh"))?;
     let names = write_mesh_files(&out, "", &model, Path::new(MODEL_NAME), &spec, &result)?;
     let dir = out.commit()?;
     let mut files = Vec::with_capacity(names.len());

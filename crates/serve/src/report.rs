@@ -2,7 +2,7 @@
 
 use eyeforge_pipeline::build::{write_model_outputs, ReportContext, SurfaceSpec};
 use eyeforge_pipeline::figures::ImageView;
-use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::output::{OutputDir, OutputRules};
 
 use crate::error::{ApiError, ApiResult};
 use crate::session::Session;
@@ -20,7 +20,7 @@ pub fn report_html(s: &Session) -> ApiResult<String> {
         .ok_or_else(|| ApiError::conflict("no model yet: segment the image first"))?;
     let tmp =
         tempfile::tempdir().map_err(|e| ApiError::internal(format!("temporary directory: {e}")))?;
-    let out = OutputDir::create(&tmp.path().join("report"))?;
+    let out = OutputDir::create(&tmp.path().join("report"), &OutputRules::new("report"))?;
     let surfaces = SurfaceSpec {
         formats: Vec::new(),
         ..s.surfaces.clone()

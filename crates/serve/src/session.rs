@@ -317,6 +317,12 @@ impl Session {
         }
     }
 
+    /// Whether a page holds the session open: a WebSocket of it is connected (each holds a
+    /// receiver of the session's events for as long as it is open).
+    pub fn attached(&self) -> bool {
+        self.events.receiver_count() > 0
+    }
+
     /// Whether a segmentation is running.
     pub fn running(&self) -> bool {
         self.cancel.is_some()

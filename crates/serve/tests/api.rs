@@ -869,9 +869,42 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     )
     .await;
     assert_eq!(f2.body, f.body);
-    // Saving again over a saved session replaces it; the files list shows both.
+    // Saving again over a saved session is refused, naming what it holds, and the user's file
+    // in it is kept; with overwrite it is replaced.
+    std::fs::write(dir.path().join("saved/s1/NOTES.txt"), b"mine").unwrap();
     let r = call(&app, "POST", &u("/save"), Some(json!({"dir": "saved/s1"}))).await;
+    assert_eq!(r.status, StatusCode::CONFLICT);
+    let m = r.json()["error"].as_str().unwrap().to_string();
+    assert!(m.contains("NOTES.txt") && m.contains("overwrite"), "{m}");
+    assert_eq!(
+        std::fs::read(dir.path().join("saved/s1/NOTES.txt")).unwrap(),
+        b"mine"
+    );
+    // The reopened session's own spec is never replaced, not even with overwrite.
+    let r = call(
+        &app,
+        "POST",
+        &format!("/api/sessions/{id2}/save"),
+        Some(json!({"dir": "saved/s1", "overwrite": true})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(String::from_utf8_lossy(&r.body).contains("an input"));
+    assert!(dir.path().join("saved/s1/NOTES.txt").is_file());
+    let r = call(
+        &app,
+        "POST",
+        &u("/save"),
+        Some(json!({"dir": "saved/s1", "overwrite": true})),
+    )
+    .await;
     assert_eq!(r.status, StatusCode::OK);
+    assert!(r.json()["replaced"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|f| f == "NOTES.txt"));
+    assert!(!dir.path().join("saved/s1/NOTES.txt").exists());
     let files = call(&app, "GET", "/api/files", None).await.json();
     assert!(files["files"]
         .as_array()
@@ -982,6 +1015,71 @@ async fn schematic_session_has_a_model_and_no_image() {
     )
     .await;
     assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+}
+
+/// A session whose page is open (its WebSocket connected) is never evicted, however many
+/// sessions are created after it; once its page is closed, it may be.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_session_with_an_open_page_is_never_evicted() {
+    let _gate = shared().await;
+    use futures_util::StreamExt;
+    let dir = workdir();
+    let opts = ServeOptions {
+        max_sessions: 3,
+        ..ServeOptions::default()
+    };
+    let app = app(dir.path(), opts).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(eyeforge_serve::serve(listener, app.clone()));
+    let schematic = || async {
+        let r = call(
+            &app,
+            "POST",
+            "/api/sessions",
+            Some(json!({"source": "schematic", "eye": "navarro"})),
+        )
+        .await;
+        (r.status, r.json()["id"].as_str().unwrap_or("").to_string())
+    };
+    let (_, kept) = schematic().await;
+    let (mut ws, _) =
+        tokio_tungstenite::connect_async(format!("ws://{addr}/api/sessions/{kept}/ws"))
+            .await
+            .unwrap();
+    assert!(ws.next().await.unwrap().unwrap().is_text());
+    for _ in 0..10 {
+        assert_eq!(schematic().await.0, StatusCode::CREATED);
+    }
+    let path = format!("/api/sessions/{kept}");
+    assert_eq!(call(&app, "GET", &path, None).await.status, StatusCode::OK);
+    // Every session held open: a new one is refused (503), none is dropped.
+    let mut held = vec![ws];
+    for _ in 0..2 {
+        let (_, id) = schematic().await;
+        let (mut w, _) =
+            tokio_tungstenite::connect_async(format!("ws://{addr}/api/sessions/{id}/ws"))
+                .await
+                .unwrap();
+        assert!(w.next().await.unwrap().unwrap().is_text());
+        held.push(w);
+    }
+    let (status, _) = schematic().await;
+    assert_eq!(status, StatusCode::SERVICE_UNAVAILABLE);
+    assert_eq!(call(&app, "GET", &path, None).await.status, StatusCode::OK);
+    // Closed, it becomes evictable like any other.
+    for mut w in held {
+        w.close(None).await.unwrap();
+        while w.next().await.is_some() {}
+    }
+    tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+    for _ in 0..3 {
+        assert_eq!(schematic().await.0, StatusCode::CREATED);
+    }
+    assert_eq!(
+        call(&app, "GET", &path, None).await.status,
+        StatusCode::NOT_FOUND
+    );
 }
 
 /// The WebSocket streams frames while a segmentation runs, and stops it on request.

@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use eyeforge_pipeline::levelset::Control;
-use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use eyeforge_pipeline::phantom_gen::{Damage, PhantomParams, Style};
 use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
 
@@ -501,7 +501,7 @@ fn bench_segment(
     let t0 = Instant::now();
     let ph = eyeforge_pipeline::phantom::generate(&params)?;
     let t_gen = t0.elapsed().as_secs_f64();
-    let dir = OutputDir::create(&dir_path)?;
+    let dir = OutputDir::create(&dir_path, &OutputRules::new("phantom"))?;
     eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
     let dir_path = dir.commit()?;
     drop(ph);

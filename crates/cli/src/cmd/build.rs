@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use eyeforge_pipeline::build::{plan_file, run, write_build};
 use eyeforge_pipeline::mesh::{mesh_model, write_mesh_files, MeshSpec};
-use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use eyeforge_pipeline::segment::RunOptions;
 
 use crate::progress::SegmentProgress;
@@ -20,6 +20,10 @@ pub struct Args {
     /// Output directory (segmentation/, model.json, surfaces/, figures, report.html).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
     /// Longest surface triangle edge in mm (default: the spec's [surfaces] max_edge_mm, 0.2).
     #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     max_edge_mm: Option<f64>,
@@ -59,7 +63,14 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     if let Some(e) = a.max_edge_mm {
         plan.surfaces.max_edge_mm = e;
     }
-    let dir = OutputDir::create(&a.out)?;
+    let mut rules = OutputRules::new("build")
+        .force(a.force)
+        .input(&a.spec)
+        .input(&plan.segment.image_path);
+    if let Some(f) = &plan.features_path {
+        rules.add_input(f);
+    }
+    let dir = OutputDir::create(&a.out, &rules)?;
     let mut progress = SegmentProgress::new(quiet);
     let built = run(
         &plan,

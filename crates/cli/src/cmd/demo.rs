@@ -16,6 +16,10 @@ pub struct Args {
     /// Output directory.
     #[arg(long, default_value = "demo-out")]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
     /// Longest surface triangle edge of the model's surfaces, mm.
     #[arg(
         allow_negative_numbers = true,
@@ -60,6 +64,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             size: a.mesh_size,
             ..MeshSpec::default()
         }),
+        force: a.force,
     };
     if let Some(m) = &opts.mesh {
         m.validate().map_err(|e| {

@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use eyeforge_pipeline::mesh::{run_file, MeshFormat, MeshSpec};
+use eyeforge_pipeline::output::OutputRules;
 use eyeforge_pipeline::Error;
 
 /// `eyeforge mesh` arguments.
@@ -17,6 +18,10 @@ pub struct Args {
     /// Output directory (mesh.msh, mesh.vtu, mesh.inp, mesh.feb, model.step, quality.json).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
     /// Global element size, mm.
     #[arg(
         allow_negative_numbers = true,
@@ -128,7 +133,12 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         gmsh_timeout_s: a.gmsh_timeout,
         gmsh: a.gmsh.clone(),
     };
-    let out = run_file(&a.model, &a.out, &spec)?;
+    let out = run_file(
+        &a.model,
+        &a.out,
+        &spec,
+        &OutputRules::new("mesh").force(a.force),
+    )?;
     if !quiet {
         print!("{}", out.result.report.table());
         for w in &out.result.mesh.warnings {

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use eyeforge_pipeline::output::OutputDir;
+use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use eyeforge_pipeline::phantom_gen::{Damage, PhantomParams, Style};
 
 /// Slicing damage to simulate.
@@ -118,13 +118,17 @@ pub struct Args {
     /// Output directory (slice image, labels.png, truth.json, spec.toml).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `eyeforge phantom`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let params = a.phantom.params();
     let ph = eyeforge_pipeline::phantom::generate(&params)?;
-    let dir = OutputDir::create(&a.out)?;
+    let dir = OutputDir::create(&a.out, &OutputRules::new("phantom").force(a.force))?;
     eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
     let out = dir.commit()?;
     if !quiet {

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use eyeforge_pipeline::build::{write_schematic, SurfaceSpec};
 use eyeforge_pipeline::model::SchematicEye;
+use eyeforge_pipeline::output::OutputRules;
 
 /// `eyeforge schematic` arguments.
 #[derive(clap::Args, Debug)]
@@ -29,6 +30,10 @@ pub struct Args {
     /// Output directory (model.json, surfaces/, section.png, report.html).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `eyeforge schematic`.
@@ -48,7 +53,13 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         ))
         .into());
     }
-    let (model, files) = write_schematic(eye, a.axial_length, &spec, &a.out)?;
+    let (model, files) = write_schematic(
+        eye,
+        a.axial_length,
+        &spec,
+        &a.out,
+        &OutputRules::new("schematic").force(a.force),
+    )?;
     if !quiet {
         for (name, v) in model.measurements.entries() {
             if let Some(v) = v {

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
-use eyeforge_pipeline::output::{write_segmentation, OutputDir};
+use eyeforge_pipeline::output::{write_segmentation, OutputDir, OutputRules};
 use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
 
 use crate::progress::SegmentProgress;
@@ -16,6 +16,10 @@ pub struct Args {
     /// Output directory (contours.json, overlay.png, phi/ with --save-phi).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
     /// Also write the final level-set function of every structure as phi/NAME.npy.
     #[arg(long)]
     save_phi: bool,
@@ -27,7 +31,11 @@ pub struct Args {
 /// Runs `eyeforge segment`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let plan = plan_file(&a.spec, a.max_pixels)?;
-    let dir = OutputDir::create(&a.out)?;
+    let rules = OutputRules::new("segment")
+        .force(a.force)
+        .input(&a.spec)
+        .input(&plan.image_path);
+    let dir = OutputDir::create(&a.out, &rules)?;
     let mut progress = SegmentProgress::new(quiet);
     let seg = run(
         &plan,

@@ -52,6 +52,10 @@ pub struct Args {
     /// Output directory (simulation.pvd, frames/, energy.csv, energy.png, section.png, summary.json).
     #[arg(long)]
     out: PathBuf,
+    /// Replace the output directory even when eyeforge did not write it (never one that holds
+    /// an input of the run, nor the current directory).
+    #[arg(long)]
+    force: bool,
 }
 
 /// Runs `eyeforge simulate`.
@@ -76,6 +80,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         loads: a.loads,
         substep: a.substep,
         out: a.out.clone(),
+        force: a.force,
     };
     let bar = if !quiet && std::io::stderr().is_terminal() {
         indicatif::ProgressBar::new(0)
