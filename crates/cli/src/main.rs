@@ -28,6 +28,9 @@ struct Cli {
 enum Command {
     /// Generate a realistic synthetic slice photograph with exact ground truth.
     Phantom(cmd::phantom::Args),
+    /// Propose a build spec from a slice image alone: initial regions, channels, a first
+    /// axis and the scale (spec.toml and init.png).
+    Init(cmd::init::Args),
     /// Segment the structures of a slice image as a spec.toml describes (DRLSE level sets).
     Segment(cmd::segment::Args),
     /// Segment a slice and build its 3D eye model: model.json, surfaces, figures, report.
@@ -68,6 +71,7 @@ fn main() -> ExitCode {
     }
     let result = match cli.command {
         Command::Phantom(a) => cmd::phantom::execute(a, cli.quiet),
+        Command::Init(a) => cmd::init::execute(a, cli.quiet),
         Command::Segment(a) => cmd::segment::execute(a, cli.quiet),
         Command::Build(a) => cmd::build::execute(a, cli.quiet),
         Command::Schematic(a) => cmd::schematic::execute(a, cli.quiet),

@@ -21,6 +21,7 @@ fn every_subcommand_has_help() {
     for sub in [
         &["--help"][..],
         &["phantom", "--help"],
+        &["init", "--help"],
         &["segment", "--help"],
         &["demo", "--help"],
         &["bench", "--help"],

@@ -26,6 +26,7 @@ pub mod edge_fit;
 pub mod error;
 pub mod figures;
 pub mod gmsh;
+pub mod init;
 pub mod memory;
 pub mod mesh;
 pub mod model_accuracy;

@@ -332,8 +332,16 @@ fn closed_length(p: &[Point2]) -> f64 {
 /// Generates the phantom of `params`, segments it with its own spec (in memory, the same
 /// spec `eyeforge phantom` writes), and scores the result against its truth.
 pub fn segment_phantom(params: &PhantomParams) -> Result<(Segmentation, Vec<StructureAccuracy>)> {
+    segment_phantom_with(params, InitMode::Oracle)
+}
+
+/// [`segment_phantom`] with the initial regions of `mode`.
+pub fn segment_phantom_with(
+    params: &PhantomParams,
+    mode: InitMode,
+) -> Result<(Segmentation, Vec<StructureAccuracy>)> {
     let ph = generate(params)?;
-    let seg = segment_generated(&ph)?;
+    let seg = segment_generated_with(&ph, mode)?;
     let acc = accuracy(&ph, &seg);
     Ok((seg, acc))
 }
@@ -347,11 +355,67 @@ pub fn image_of(ph: &Phantom) -> eyeforge_imageio::Image {
     }
 }
 
+/// Where the initial regions of a phantom's segmentation come from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum InitMode {
+    /// From the image alone ([`crate::init::auto_init`], scale estimated), with the channels
+    /// it chooses and the library's parameters otherwise: what a user with no drawing gets.
+    #[default]
+    Auto,
+    /// The automatic regions, with the parameters tuned per phantom style: separates the
+    /// regions' effect from the parameters'. An oracle for the parameters.
+    AutoTuned,
+    /// The phantom's own spec ([`spec_for`]): the true outlines inset by a fraction of a
+    /// millimetre and the tuned parameters. An oracle, kept as an upper reference.
+    Oracle,
+}
+
+impl InitMode {
+    /// The name used on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            InitMode::Auto => "auto",
+            InitMode::AutoTuned => "auto-tuned",
+            InitMode::Oracle => "oracle",
+        }
+    }
+}
+
+/// The segmentation spec of `ph` under `mode`.
+///
+/// # Errors
+/// The automatic initialisation found no eye ([`crate::init::InitError`], as
+/// [`crate::Error::Usage`]).
+pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
+    let name = slice_file_name(&ph.truth.params);
+    if mode == InitMode::Oracle {
+        return Ok(spec_for(ph, name));
+    }
+    let auto = crate::init::auto_init(&image_of(ph), None)
+        .map_err(|e| crate::Error::Usage(format!("automatic initialisation: {e}")))?;
+    let mut spec = auto.spec(name);
+    if mode == InitMode::AutoTuned {
+        let tuned = spec_for(ph, name);
+        spec.px_per_mm = tuned.px_per_mm;
+        for s in &mut spec.structures {
+            if let Some(t) = tuned.structures.iter().find(|t| t.name == s.name) {
+                s.params = t.params.clone();
+            }
+        }
+    }
+    Ok(spec)
+}
+
 /// Segments a generated phantom in memory with its own spec ([`spec_for`]).
 pub fn segment_generated(ph: &Phantom) -> Result<Segmentation> {
+    segment_generated_with(ph, InitMode::Oracle)
+}
+
+/// Segments a generated phantom in memory with the spec of `mode` ([`spec_with`]).
+pub fn segment_generated_with(ph: &Phantom, mode: InitMode) -> Result<Segmentation> {
     let params = &ph.truth.params;
     let name = slice_file_name(params);
-    let spec = spec_for(&ph, name);
+    let spec = spec_with(ph, mode)?;
     let image = image_of(ph);
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
@@ -360,4 +424,39 @@ pub fn segment_generated(ph: &Phantom) -> Result<Segmentation> {
         ..Default::default()
     };
     crate::segment::run(&plan, &opts, &mut |_| eyeforge_levelset::Control::Continue)
+}
+
+#[cfg(test)]
+mod init_tests {
+    use super::*;
+
+    /// From the image alone (no truth, no drawing, the scale estimated), the automatic
+    /// initialisation gives the globe's outer surface and the lens within the targets of the
+    /// any-slice issue on a histology and a cryosection phantom (attached tissue and dust
+    /// included), and a scale within 5 % of the truth.
+    #[test]
+    fn automatic_initialisation_segments_the_globe_and_the_lens() {
+        for (seed, style) in [(5, Style::Histology), (8, Style::Cryosection)] {
+            let ph = generate(&PhantomParams {
+                seed,
+                style,
+                ..PhantomParams::default()
+            })
+            .unwrap();
+            let auto = crate::init::auto_init(&image_of(&ph), None).unwrap();
+            assert!(
+                (auto.px_per_mm / ph.truth.px_per_mm - 1.0).abs() < 0.05,
+                "seed {seed}: {} px/mm",
+                auto.px_per_mm
+            );
+            let seg = segment_generated_with(&ph, InitMode::Auto).unwrap();
+            let acc = accuracy(&ph, &seg);
+            for name in ["globe_outer", "lens"] {
+                let a = acc.iter().find(|a| a.name == name).unwrap();
+                assert!(a.dice >= 0.97, "seed {seed} {name}: Dice {}", a.dice);
+            }
+            let lens = acc.iter().find(|a| a.name == "lens").unwrap();
+            assert!(lens.mean_boundary_px <= 1.0, "seed {seed}: {lens:?}");
+        }
+    }
 }

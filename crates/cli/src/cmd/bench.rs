@@ -55,6 +55,12 @@ enum What {
         /// Write the per-phantom rows as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Where the initial regions come from: `auto` (the image alone), `auto-tuned` (the
+        /// automatic regions with the per-style tuned parameters) or `oracle` (the phantom's
+        /// inset true outlines and tuned parameters, an upper reference). Repeat or
+        /// comma-separate for a table per mode.
+        #[arg(long, value_delimiter = ',', default_value = "auto")]
+        init: Vec<InitArg>,
     },
     /// Model accuracy over many phantoms (issue 3 §8): the demo's model of each phantom (its
     /// spec, the circumference scale) against the truth: axis, scale, every measurement and
@@ -187,10 +193,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             keep,
         } => bench_segment(size, px_per_mm, runs.max(1), keep, quiet),
         What::Accuracy {
+            init,
             seeds,
             px_per_mm,
             json,
-        } => bench_accuracy(seeds, px_per_mm, json),
+        } => bench_accuracy(seeds, px_per_mm, json, &init),
         What::Model {
             seeds,
             px_per_mm,
@@ -478,7 +485,11 @@ fn score(phantom: &std::path::Path, seg: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
+/// The median of `v` (NaN when empty).
 fn median(v: &mut [f64]) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
 }
@@ -620,6 +631,28 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
         },
         jpeg_quality: (seed % 4 == 1).then_some(85),
         ..PhantomParams::default()
+    }
+}
+
+/// `--init` of `bench accuracy`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum InitArg {
+    /// From the image alone.
+    Auto,
+    /// The automatic regions with the tuned parameters.
+    AutoTuned,
+    /// The phantom's inset true outlines (an oracle).
+    Oracle,
+}
+
+impl InitArg {
+    fn mode(self) -> eyeforge_pipeline::phantom::InitMode {
+        use eyeforge_pipeline::phantom::InitMode as M;
+        match self {
+            InitArg::Auto => M::Auto,
+            InitArg::AutoTuned => M::AutoTuned,
+            InitArg::Oracle => M::Oracle,
+        }
     }
 }
 
@@ -861,14 +894,67 @@ fn print_edge_fit_table(
     }
 }
 
-fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<()> {
-    let mut rows = Vec::new();
-    for seed in 1..=seeds {
-        let params = accuracy_params(seed, px_per_mm);
-        let t0 = Instant::now();
-        let (_, acc) = eyeforge_pipeline::phantom::segment_phantom(&params)?;
-        rows.push((seed, params.style, t0.elapsed().as_secs_f64(), acc));
+fn bench_accuracy(
+    seeds: u64,
+    px_per_mm: f64,
+    json: Option<PathBuf>,
+    init: &[InitArg],
+) -> Result<()> {
+    let mut all = Vec::new();
+    for (k, mode) in init.iter().map(|m| m.mode()).enumerate() {
+        let mut rows = Vec::new();
+        let mut failed = Vec::new();
+        for seed in 1..=seeds {
+            let params = accuracy_params(seed, px_per_mm);
+            let t0 = Instant::now();
+            match eyeforge_pipeline::phantom::segment_phantom_with(&params, mode) {
+                Ok((_, acc)) => rows.push((seed, params.style, t0.elapsed().as_secs_f64(), acc)),
+                Err(e) => failed.push(format!("seed {seed}: {e}")),
+            }
+        }
+        if k > 0 {
+            println!();
+        }
+        println!(
+            "--init {}: {} of {seeds} phantoms segmented{}",
+            mode.name(),
+            rows.len(),
+            if failed.is_empty() {
+                String::new()
+            } else {
+                format!(" (failed: {})", failed.join("; "))
+            }
+        );
+        println!();
+        accuracy_table(&rows);
+        let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
+        println!(
+            "\nmedian time per phantom (generate + initialise + segment all structures): {:.2} s",
+            median(&mut secs)
+        );
+        for (seed, style, s, acc) in rows {
+            all.push(serde_json::json!({
+                "init": mode.name(), "seed": seed, "style": format!("{style:?}"),
+                "seconds": s, "structures": acc,
+            }));
+        }
     }
+    if let Some(path) = json {
+        std::fs::write(&path, serde_json::to_string_pretty(&all)?)
+            .with_context(|| path.display().to_string())?;
+    }
+    Ok(())
+}
+
+/// The per-structure table of `bench accuracy` over `rows`.
+fn accuracy_table(
+    rows: &[(
+        u64,
+        Style,
+        f64,
+        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
+    )],
+) {
     let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
     println!("| structure | phantoms | Dice min | Dice median | mean boundary max (px) | mean boundary median (px) | Hausdorff max (px) | Hausdorff median (px) | signed offset min / median / max (px) |");
     println!("|---|---|---|---|---|---|---|---|---|");
@@ -877,7 +963,7 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
         let mut mbd = Vec::new();
         let mut hd = Vec::new();
         let mut off = Vec::new();
-        for (_, _, _, acc) in &rows {
+        for (_, _, _, acc) in rows {
             if let Some(a) = acc.iter().find(|a| a.name == name) {
                 dice.push(a.dice);
                 mbd.push(a.mean_boundary_px);
@@ -902,13 +988,6 @@ fn bench_accuracy(seeds: u64, px_per_mm: f64, json: Option<PathBuf>) -> Result<(
             median(&mut off)
         );
     }
-    phantom_rows_end(
-        &rows,
-        "generate + segment all structures",
-        "structures",
-        |_, acc| serde_json::json!(acc),
-        json,
-    )
 }
 
 /// The end of a many-phantom benchmark: the median time per phantom, and the rows

@@ -4,6 +4,7 @@ pub mod bench;
 pub mod bench_sim;
 pub mod build;
 pub mod demo;
+pub mod init;
 pub mod mesh;
 pub mod phantom;
 pub mod schematic;

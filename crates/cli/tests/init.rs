@@ -1,0 +1,70 @@
+//! `eyeforge init`: a build spec proposed from the image alone.
+
+mod common;
+
+use common::{eyeforge, stderr};
+
+/// On a phantom's image: the spec and init.png are written, the spec segments, an existing
+/// spec is not replaced without --force, and a blank image is refused with one line and
+/// nothing written.
+#[test]
+fn init_proposes_a_spec_that_segments() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let o = eyeforge(&["phantom", "--seed", "5", "--out", "ph", "-q"], p);
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::create_dir(p.join("mine")).unwrap();
+    std::fs::copy(p.join("ph/slice.png"), p.join("mine/slice.png")).unwrap();
+    let o = eyeforge(&["init", "mine/slice.png", "--out", "mine/spec.toml"], p);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("scale estimated from the globe's size"),
+        "{out}"
+    );
+    let spec = std::fs::read_to_string(p.join("mine/spec.toml")).unwrap();
+    assert!(spec.contains("image = \"slice.png\""), "{spec}");
+    for name in ["globe_outer", "globe_inner", "lens"] {
+        assert!(
+            spec.contains(&format!("name = \"{name}\"")),
+            "{name}: {spec}"
+        );
+    }
+    let fig = image::open(p.join("mine/init.png")).unwrap();
+    assert_eq!((fig.width(), fig.height()), (649, 751));
+    // Not replaced without --force; the image never.
+    let o = eyeforge(&["init", "mine/slice.png", "--out", "mine/spec.toml"], p);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("exists; use --force"), "{}", stderr(&o));
+    let o = eyeforge(
+        &[
+            "init",
+            "mine/slice.png",
+            "--out",
+            "mine/slice.png",
+            "--force",
+        ],
+        p,
+    );
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("never replaced"), "{}", stderr(&o));
+    assert!(image::open(p.join("mine/slice.png")).is_ok());
+    // The proposed spec segments.
+    let o = eyeforge(&["segment", "mine/spec.toml", "--out", "seg", "-q"], p);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(p.join("seg/contours.json").is_file());
+    // A blank image: one line, exit 2, nothing written.
+    image::RgbImage::from_pixel(300, 300, image::Rgb([230, 230, 230]))
+        .save(p.join("blank.png"))
+        .unwrap();
+    std::fs::create_dir(p.join("b")).unwrap();
+    let o = eyeforge(&["init", "blank.png", "--out", "b/spec.toml"], p);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1);
+    assert!(
+        stderr(&o).contains("blank.png: no tissue found"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_dir(p.join("b")).unwrap().count(), 0);
+}

@@ -1,0 +1,1129 @@
+//! Automatic initialisation: the initial regions of the five structures and a first axis,
+//! from the slice image alone (no truth, no drawing), so that a photograph nobody has
+//! outlined can be segmented.
+//!
+//! The steps, on a working copy of the image reduced so that the globe is about
+//! [`WORK_GLOBE_PX`] pixels across:
+//! 1. *tissue*: the Euclidean RGB distance from the slide's background colour
+//!    ([`Channel::BackgroundDistance`]) above a threshold set from the background's own noise
+//!    (the median absolute deviation of a border band) and Otsu's split of the whole image;
+//! 2. *globe*: the largest tissue component whose holes hold a cavity; the cavity is its
+//!    largest hole (the vitreous and the chambers, which show the slide through them); the
+//!    wall is sealed by closings of growing radius when it has a gap;
+//! 3. *lens*: the largest tissue component lying inside the cavity;
+//! 4. *axis*: through the lens's centroid along its minor principal axis (the lens is
+//!    thinner along the optical axis than across it), pointing away from the lens toward the
+//!    cavity's centroid (posterior);
+//! 5. *wall thickness*: the median, over the outer boundary of the globe component, of the
+//!    distance to the cavity (attached muscle, fat and nerve cover a minority of it);
+//! 6. *iris and ciliary body*: the tissue of the globe component deeper than 1.1 wall
+//!    thicknesses from the outside, in front of the lens's equator: in front of the lens's
+//!    anterior quarter it is iris, behind it ciliary body;
+//! 7. *initial regions*: globe_outer shrinks from 2 px outside the globe (tissue farther than
+//!    two wall thicknesses from the cavity cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
+//!    and the ciliary body); the lens grows from its component eroded by a pixel; the iris
+//!    and ciliary body grow from their deep parts.
+//!
+//! The scale, when not given, is estimated from the globe's size: an outer diameter of
+//! [`DEFAULT_GLOBE_DIAMETER_MM`], and the result says so.
+
+use eyeforge_contour::{simplify, zero_contours};
+use eyeforge_core::{Grid2, Point2};
+use eyeforge_imageio::{Channel, Image};
+use serde::Serialize;
+
+use crate::spec::{Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec};
+
+/// Globe size the working copy is reduced to, pixels across: fine enough that a 0.4 mm wall
+/// is 6 px there, coarse enough that a 4096² slice is initialised in well under a second.
+pub const WORK_GLOBE_PX: f64 = 360.0;
+
+/// Outer diameter of the globe assumed when the scale is not given (adult human eye).
+pub const DEFAULT_GLOBE_DIAMETER_MM: f64 = 24.0;
+
+/// Why no initialisation could be proposed.
+#[derive(Debug, thiserror::Error)]
+pub enum InitError {
+    /// The image has too few pixels to hold an eye.
+    #[error("the image is {0}×{1} px, too small to hold a slice of an eye")]
+    TooSmall(u32, u32),
+    /// Nothing differs from the background.
+    #[error("no tissue found: the image is blank or uniform (nothing differs from its background colour)")]
+    Blank,
+    /// Tissue, but no closed wall around a cavity.
+    #[error("no globe found: no tissue encloses a cavity (not a meridional section of a whole eye, or its wall is broken)")]
+    NoGlobe,
+    /// A globe, but no lens inside it.
+    #[error("no lens found inside the globe's cavity (it may touch the iris or be missing)")]
+    NoLens,
+}
+
+/// One structure's proposal.
+#[derive(Clone, Debug, Serialize)]
+pub struct ProposedStructure {
+    /// The structure's name.
+    pub name: String,
+    /// Its initial region: polygons in image pixels.
+    pub polygons: Vec<Vec<[f64; 2]>>,
+    /// `grow` or `shrink`.
+    pub evolve: Evolve,
+    /// The channel chosen for it.
+    pub channel: Channel,
+    /// Contrast of the structure's region against its surroundings in that channel, in units
+    /// of the background's noise.
+    pub contrast: f64,
+}
+
+/// What the automatic initialisation found.
+#[derive(Clone, Debug, Serialize)]
+pub struct AutoInit {
+    /// Image size, pixels.
+    pub width: u32,
+    /// Image size, pixels.
+    pub height: u32,
+    /// A point of the first axis (the lens's centroid), pixels `(x, y)`.
+    pub axis_point: [f64; 2],
+    /// Unit direction of the first axis, pointing posterior.
+    pub axis_direction: [f64; 2],
+    /// Pixels per millimetre: given, or estimated from the globe's size.
+    pub px_per_mm: f64,
+    /// Whether `px_per_mm` was estimated.
+    pub scale_estimated: bool,
+    /// Outer diameter of the globe across the axis, pixels.
+    pub globe_diameter_px: f64,
+    /// Median wall thickness, pixels.
+    pub wall_thickness_px: f64,
+    /// The threshold on the background distance that separated tissue from slide.
+    pub tissue_threshold: f64,
+    /// The structures, in segmentation order.
+    pub structures: Vec<ProposedStructure>,
+    /// One line per finding, for the log.
+    pub notes: Vec<String>,
+}
+
+/// A reduced, cropped copy of a full-resolution grid: work pixel `(r, c)` averages the
+/// `f × f` block whose corner is `(r0 + r f, c0 + c f)`.
+#[derive(Clone, Copy, Debug)]
+struct Frame {
+    r0: usize,
+    c0: usize,
+    f: usize,
+    rows: usize,
+    cols: usize,
+}
+
+impl Frame {
+    fn reduce(&self, g: &Grid2<f32>) -> Grid2<f32> {
+        let (f, gr, gc) = (self.f, g.rows(), g.cols());
+        Grid2::from_fn(self.rows, self.cols, |r, c| {
+            let (mut s, mut n) = (0.0f32, 0u32);
+            for rr in (self.r0 + r * f)..(self.r0 + (r + 1) * f).min(gr) {
+                let row = g.row(rr);
+                for v in &row[(self.c0 + c * f).min(gc)..(self.c0 + (c + 1) * f).min(gc)] {
+                    s += *v;
+                    n += 1;
+                }
+            }
+            if n == 0 {
+                0.0
+            } else {
+                s / n as f32
+            }
+        })
+    }
+
+    /// Full-resolution `(x, y)` of the work point `(x, y)` (pixel centres at integers).
+    fn to_full(self, x: f64, y: f64) -> [f64; 2] {
+        let h = (self.f as f64 - 1.0) / 2.0;
+        [
+            self.c0 as f64 + x * self.f as f64 + h,
+            self.r0 as f64 + y * self.f as f64 + h,
+        ]
+    }
+}
+
+/// Connected components of `mask` (8-connected when `eight`), as labels `1..=n` (0 outside)
+/// and their sizes (index 0 unused).
+fn label(mask: &Grid2<bool>, eight: bool) -> (Grid2<u32>, Vec<usize>) {
+    let (rows, cols) = mask.shape();
+    let mut lab = Grid2::new(rows, cols, 0u32);
+    let mut sizes = vec![0usize];
+    let mut stack = Vec::new();
+    for r0 in 0..rows {
+        for c0 in 0..cols {
+            if !mask[(r0, c0)] || lab[(r0, c0)] != 0 {
+                continue;
+            }
+            let id = sizes.len() as u32;
+            let mut n = 0usize;
+            lab[(r0, c0)] = id;
+            stack.push((r0, c0));
+            while let Some((r, c)) = stack.pop() {
+                n += 1;
+                for dr in -1i64..=1 {
+                    for dc in -1i64..=1 {
+                        if (dr == 0 && dc == 0) || (!eight && dr != 0 && dc != 0) {
+                            continue;
+                        }
+                        let (rr, cc) = (r as i64 + dr, c as i64 + dc);
+                        if rr < 0 || cc < 0 || rr >= rows as i64 || cc >= cols as i64 {
+                            continue;
+                        }
+                        let (rr, cc) = (rr as usize, cc as usize);
+                        if mask[(rr, cc)] && lab[(rr, cc)] == 0 {
+                            lab[(rr, cc)] = id;
+                            stack.push((rr, cc));
+                        }
+                    }
+                }
+            }
+            sizes.push(n);
+        }
+    }
+    (lab, sizes)
+}
+
+/// Exact Euclidean distance from every pixel to the nearest `true` pixel of `src` (Felzenszwalb
+/// and Huttenlocher, "Distance transforms of sampled functions", Theory of Computing 2012,
+/// the 1D lower-envelope pass along rows, then columns). No `true` pixel: all infinite.
+pub(crate) fn distance_to(src: &Grid2<bool>) -> Grid2<f32> {
+    let (rows, cols) = src.shape();
+    let big = 1e20f64;
+    let mut d = Grid2::from_fn(rows, cols, |r, c| if src[(r, c)] { 0.0f64 } else { big });
+    let pass = |f: &[f64], out: &mut [f64]| {
+        let n = f.len();
+        let mut v = vec![0usize; n];
+        let mut z = vec![0f64; n + 1];
+        let mut k = 0usize;
+        z[0] = f64::NEG_INFINITY;
+        z[1] = f64::INFINITY;
+        for q in 1..n {
+            loop {
+                let p = v[k];
+                let s =
+                    ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q - p) as f64);
+                if s <= z[k] && k > 0 {
+                    k -= 1;
+                    continue;
+                }
+                if s <= z[k] {
+                    // k == 0: q replaces the first parabola.
+                    v[0] = q;
+                    z[1] = f64::INFINITY;
+                    break;
+                }
+                k += 1;
+                v[k] = q;
+                z[k] = s;
+                z[k + 1] = f64::INFINITY;
+                break;
+            }
+        }
+        let mut k = 0usize;
+        for (q, o) in out.iter_mut().enumerate() {
+            while z[k + 1] < q as f64 {
+                k += 1;
+            }
+            let p = v[k];
+            *o = (q as f64 - p as f64).powi(2) + f[p];
+        }
+    };
+    let mut buf = vec![0f64; rows.max(cols)];
+    for r in 0..rows {
+        let row: Vec<f64> = d.row(r).to_vec();
+        pass(&row, &mut buf[..cols]);
+        d.row_mut(r).copy_from_slice(&buf[..cols]);
+    }
+    let mut col = vec![0f64; rows];
+    for c in 0..cols {
+        for r in 0..rows {
+            col[r] = d[(r, c)];
+        }
+        pass(&col, &mut buf[..rows]);
+        for r in 0..rows {
+            d[(r, c)] = buf[r];
+        }
+    }
+    d.map(|&v| {
+        if v >= big * 0.5 {
+            f32::INFINITY
+        } else {
+            v.sqrt() as f32
+        }
+    })
+}
+
+/// Otsu's threshold of `values` over 256 bins of `[lo, hi]`.
+fn otsu(values: &[f32], lo: f32, hi: f32) -> f32 {
+    let bins = 256usize;
+    let w = ((hi - lo) / bins as f32).max(1e-6);
+    let mut h = vec![0f64; bins];
+    for &v in values {
+        let b = (((v - lo) / w) as isize).clamp(0, bins as isize - 1) as usize;
+        h[b] += 1.0;
+    }
+    let total: f64 = h.iter().sum();
+    let sum: f64 = h.iter().enumerate().map(|(i, n)| i as f64 * n).sum();
+    let (mut wb, mut sb, mut best, mut at) = (0.0, 0.0, -1.0, 0usize);
+    for (i, n) in h.iter().enumerate() {
+        wb += n;
+        sb += i as f64 * n;
+        let wf = total - wb;
+        if wb == 0.0 || wf == 0.0 {
+            continue;
+        }
+        let (mb, mf) = (sb / wb, (sum - sb) / wf);
+        let between = wb * wf * (mb - mf).powi(2);
+        if between > best {
+            best = between;
+            at = i;
+        }
+    }
+    lo + (at as f32 + 1.0) * w
+}
+
+fn median(v: &mut [f32]) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    let m = v.len() / 2;
+    v.select_nth_unstable_by(m, f32::total_cmp);
+    v[m]
+}
+
+/// The values of a border band of `g` (`t` pixels wide).
+fn border_values(g: &Grid2<f32>, t: usize) -> Vec<f32> {
+    let (rows, cols) = g.shape();
+    let mut out = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            if r < t || c < t || r + t >= rows || c + t >= cols {
+                out.push(g[(r, c)]);
+            }
+        }
+    }
+    out
+}
+
+/// Median and robust standard deviation (1.4826 × MAD) of `v`.
+fn robust_stats(mut v: Vec<f32>) -> (f32, f32) {
+    let m = median(&mut v);
+    let mut dev: Vec<f32> = v.iter().map(|x| (x - m).abs()).collect();
+    (m, 1.4826 * median(&mut dev))
+}
+
+/// `mask` with every `false` region that does not touch the grid's border set `true`.
+fn fill_holes(mask: &Grid2<bool>) -> Grid2<bool> {
+    let (lab, _) = label(&mask.map(|m| !m), false);
+    let (rows, cols) = mask.shape();
+    let mut outside = std::collections::HashSet::new();
+    for r in 0..rows {
+        for c in [0, cols - 1] {
+            outside.insert(lab[(r, c)]);
+        }
+    }
+    for c in 0..cols {
+        for r in [0, rows - 1] {
+            outside.insert(lab[(r, c)]);
+        }
+    }
+    Grid2::from_fn(rows, cols, |r, c| {
+        mask[(r, c)] || !outside.contains(&lab[(r, c)])
+    })
+}
+
+/// Morphological closing of `mask` by a disc of `radius` pixels (exact, by distances).
+fn close(mask: &Grid2<bool>, radius: f32) -> Grid2<bool> {
+    if radius <= 0.0 {
+        return mask.clone();
+    }
+    let dil = distance_to(mask).map(|&d| d <= radius);
+    distance_to(&dil.map(|m| !m)).map(|&d| d > radius)
+}
+
+/// Polygons (full-resolution pixels) of the `true` region of `mask`, holes left out,
+/// simplified to `tolerance` work pixels, components below `min_area` work pixels dropped.
+fn polygons(mask: &Grid2<bool>, frame: &Frame, min_area: f64) -> Vec<Vec<[f64; 2]>> {
+    let phi = mask.map(|&m| if m { -1.0f32 } else { 1.0 });
+    zero_contours(&phi)
+        .into_iter()
+        .filter(|c| !c.hole && c.signed_area().abs() >= min_area)
+        .map(|c| {
+            simplify(&c.points, 0.4)
+                .iter()
+                .map(|p| frame.to_full(p.x, p.y))
+                .collect()
+        })
+        .collect()
+}
+
+/// The largest component of `mask` (8-connected), as a mask, with its size.
+fn largest(mask: &Grid2<bool>) -> (Grid2<bool>, usize) {
+    let (lab, sizes) = label(mask, true);
+    let best = (1..sizes.len()).max_by_key(|&i| sizes[i]).unwrap_or(0);
+    let n = sizes.get(best).copied().unwrap_or(0);
+    (lab.map(|&l| best != 0 && l as usize == best), n)
+}
+
+fn centroid(mask: &Grid2<bool>) -> Option<(f64, f64)> {
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for r in 0..mask.rows() {
+        for c in 0..mask.cols() {
+            if mask[(r, c)] {
+                sx += c as f64;
+                sy += r as f64;
+                n += 1.0;
+            }
+        }
+    }
+    (n > 0.0).then(|| (sx / n, sy / n))
+}
+
+/// Principal axes of `mask`'s pixels: (major, minor) unit vectors `(x, y)`.
+fn principal_axes(mask: &Grid2<bool>, (cx, cy): (f64, f64)) -> ([f64; 2], [f64; 2]) {
+    let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+    for r in 0..mask.rows() {
+        for c in 0..mask.cols() {
+            if mask[(r, c)] {
+                let (dx, dy) = (c as f64 - cx, r as f64 - cy);
+                sxx += dx * dx;
+                sxy += dx * dy;
+                syy += dy * dy;
+            }
+        }
+    }
+    let th = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+    ([th.cos(), th.sin()], [-th.sin(), th.cos()])
+}
+
+/// Mean and standard deviation of `g` over `mask`.
+fn mean_sd(g: &Grid2<f32>, mask: &Grid2<bool>) -> (f64, f64, usize) {
+    let (mut s, mut s2, mut n) = (0.0f64, 0.0f64, 0usize);
+    for (v, m) in g.as_slice().iter().zip(mask.as_slice()) {
+        if *m {
+            s += *v as f64;
+            s2 += (*v as f64).powi(2);
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return (0.0, 0.0, 0);
+    }
+    let m = s / n as f64;
+    (m, (s2 / n as f64 - m * m).max(0.0).sqrt(), n)
+}
+
+/// Proposes initial regions for the five structures of `image` and a first axis.
+///
+/// `px_per_mm`: the scale when known; otherwise it is estimated from the globe's size.
+///
+/// # Errors
+/// [`InitError`] when the image is not a meridional section that can be read: blank, no
+/// globe, no lens.
+pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, InitError> {
+    let (w, h) = (image.width as usize, image.height as usize);
+    if w < 32 || h < 32 {
+        return Err(InitError::TooSmall(image.width, image.height));
+    }
+    let bgd = image.channel(Channel::BackgroundDistance);
+    let mut notes = Vec::new();
+
+    // Pass 1, coarse: where the tissue is.
+    let f1 = (w.max(h) / 512).max(1);
+    let fr1 = Frame {
+        r0: 0,
+        c0: 0,
+        f: f1,
+        rows: h / f1,
+        cols: w / f1,
+    };
+    let g1 = fr1.reduce(&bgd);
+    let t = (g1.rows().min(g1.cols()) / 40).max(1);
+    let (bg_med, bg_sd) = robust_stats(border_values(&g1, t));
+    let hi = g1.as_slice().iter().copied().fold(0.0f32, f32::max);
+    if hi - bg_med < 8.0 * bg_sd.max(0.5) {
+        return Err(InitError::Blank);
+    }
+    let thr1 = otsu(g1.as_slice(), 0.0, hi).max(bg_med + 5.0 * bg_sd.max(0.5));
+    let (tissue1, n1) = largest(&g1.map(|&v| v > thr1));
+    if n1 < 64 {
+        return Err(InitError::Blank);
+    }
+    let (mut rmin, mut rmax, mut cmin, mut cmax) = (usize::MAX, 0, usize::MAX, 0);
+    for r in 0..tissue1.rows() {
+        for c in 0..tissue1.cols() {
+            if tissue1[(r, c)] {
+                rmin = rmin.min(r);
+                rmax = rmax.max(r);
+                cmin = cmin.min(c);
+                cmax = cmax.max(c);
+            }
+        }
+    }
+    // Pass 2: the globe's box with a margin, reduced to about WORK_GLOBE_PX across.
+    let side = ((rmax - rmin).max(cmax - cmin) + 1) * f1;
+    let f = ((side as f64 / WORK_GLOBE_PX).round() as usize).max(1);
+    let margin = side / 10 + 4 * f;
+    let r0 = (rmin * f1).saturating_sub(margin);
+    let c0 = (cmin * f1).saturating_sub(margin);
+    let r1 = ((rmax + 1) * f1 + margin).min(h);
+    let c1 = ((cmax + 1) * f1 + margin).min(w);
+    let frame = Frame {
+        r0,
+        c0,
+        f,
+        rows: (r1 - r0) / f,
+        cols: (c1 - c0) / f,
+    };
+    let g = frame.reduce(&bgd);
+    // The background's noise shrinks with the averaging: scale the pass-1 estimate.
+    let sd = bg_sd.max(0.5) * (f1 as f32 / f as f32);
+    let hi = g.as_slice().iter().copied().fold(0.0f32, f32::max);
+    // Pale tissue (a lens, a cornea) lies far below Otsu's split between the slide and the
+    // stained wall: the threshold is set by the background's noise, Otsu only caps it.
+    let threshold = (bg_med + (6.0 * sd).max(12.0)).min(otsu(g.as_slice(), 0.0, hi));
+    let raw = g.map(|&v| v > threshold);
+
+    // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
+    let mut found = None;
+    for radius in [0.0f32, 1.5, 3.0, 5.0] {
+        let sealed = close(&raw, radius);
+        let (lab, sizes) = label(&sealed, true);
+        let filled_all = fill_holes(&sealed);
+        let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
+            filled_all[(r, c)] && !sealed[(r, c)]
+        });
+        let (cavity, ncav) = largest(&holes);
+        if ncav < sealed.len() / 50 {
+            continue;
+        }
+        // The wall is the component that touches the cavity most.
+        let mut touch = vec![0usize; sizes.len()];
+        for r in 1..sealed.rows() - 1 {
+            for c in 1..sealed.cols() - 1 {
+                if cavity[(r, c)] {
+                    for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
+                        let l = lab[((r as i64 + dr) as usize, (c as i64 + dc) as usize)];
+                        touch[l as usize] += 1;
+                    }
+                }
+            }
+        }
+        touch[0] = 0;
+        let wall_id = (1..touch.len()).max_by_key(|&i| touch[i]).unwrap_or(0);
+        if wall_id == 0 {
+            continue;
+        }
+        if radius > 0.0 {
+            notes.push(format!(
+                "the globe wall has gaps, sealed by a closing of {:.1} px",
+                radius * f as f32
+            ));
+        }
+        found = Some((sealed, lab, wall_id as u32, cavity));
+        break;
+    }
+    let Some((sealed, lab, wall_id, cavity)) = found else {
+        return Err(InitError::NoGlobe);
+    };
+    let wall_all = lab.map(|&l| l == wall_id);
+    let wall_filled = fill_holes(&wall_all);
+    let outside = wall_filled.map(|m| !m);
+    let d_out = distance_to(&outside);
+    // The wall's thickness: over its outer rim, the distance to the cavity.
+    let d_cav0 = distance_to(&cavity);
+    let rim_thickness = |wall: &Grid2<bool>, d: &Grid2<f32>| {
+        let mut rim = Vec::new();
+        for r in 1..wall.rows() - 1 {
+            for c in 1..wall.cols() - 1 {
+                if wall[(r, c)]
+                    && (outside[(r - 1, c)]
+                        || outside[(r + 1, c)]
+                        || outside[(r, c - 1)]
+                        || outside[(r, c + 1)])
+                {
+                    rim.push(d[(r, c)]);
+                }
+            }
+        }
+        median(&mut rim).max(1.0)
+    };
+    let thick0 = rim_thickness(&wall_all, &d_cav0);
+    // The lens: the thickest tissue inside the wall. An opening by a disc wider than the wall
+    // removes the wall, the iris and any thin bridge from the lens to them (a lens that
+    // touches the iris is one component with the wall).
+    let tissue_in = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+        sealed[(r, c)] && wall_filled[(r, c)]
+    });
+    let ro = (1.2 * thick0).max(2.0);
+    let eroded = distance_to(&tissue_in.map(|m| !m)).map(|&d| d > ro);
+    let opened = distance_to(&eroded).map(|&d| d <= ro);
+    let (olab, osizes) = label(
+        &Grid2::from_fn(opened.rows(), opened.cols(), |r, c| {
+            opened[(r, c)] && tissue_in[(r, c)]
+        }),
+        true,
+    );
+    let mut best = (0usize, 0usize);
+    for id in 1..osizes.len() {
+        let m = olab.map(|&l| l as usize == id);
+        if let Some((x, y)) = centroid(&m) {
+            let (r, c) = (y.round() as usize, x.round() as usize);
+            if d_out[(r, c)] > 2.5 * thick0 && osizes[id] > best.1 {
+                best = (id, osizes[id]);
+            }
+        }
+    }
+    let n_inside = wall_filled.as_slice().iter().filter(|&&b| b).count();
+    if best.0 == 0 || best.1 < n_inside / 400 {
+        return Err(InitError::NoLens);
+    }
+    let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
+    let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+        wall_all[(r, c)] && !lens[(r, c)]
+    });
+    let inside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+        wall_filled[(r, c)] && !wall[(r, c)]
+    });
+    let lc = centroid(&lens).ok_or(InitError::NoLens)?;
+    let gc = centroid(&inside).ok_or(InitError::NoGlobe)?;
+    let (_, minor) = principal_axes(&lens, lc);
+    let mut dir = minor;
+    if dir[0] * (gc.0 - lc.0) + dir[1] * (gc.1 - lc.1) < 0.0 {
+        dir = [-dir[0], -dir[1]];
+    }
+    // Distances from the cavity with the lens in it.
+    let d_cav = distance_to(&inside);
+    let thick = rim_thickness(&wall, &d_cav);
+    // The globe's outer diameter across the axis: the inside's extent plus two walls.
+    let (mut vmin, mut vmax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for r in 0..inside.rows() {
+        for c in 0..inside.cols() {
+            if inside[(r, c)] {
+                let v = -(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0];
+                vmin = vmin.min(v);
+                vmax = vmax.max(v);
+            }
+        }
+    }
+    let diameter_work = (vmax - vmin) + 2.0 * thick as f64;
+    let globe_diameter_px = diameter_work * f as f64;
+    let (ppm, estimated) = match px_per_mm {
+        Some(s) => (s, false),
+        None => {
+            let s = globe_diameter_px / DEFAULT_GLOBE_DIAMETER_MM;
+            notes.push(format!(
+                "scale estimated from the globe's size: {:.0} px across = {DEFAULT_GLOBE_DIAMETER_MM} mm, {s:.2} px/mm (give px_per_mm for a measured scale)",
+                globe_diameter_px
+            ));
+            (s, true)
+        }
+    };
+    // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
+    // the lens's equator.
+    let deep_limit = 1.1 * thick;
+    // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea.
+    let d_lens_out = distance_to(&lens);
+    let near_lens = d_lens_out.map(|&d| d <= ro + 1.0);
+    let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for r in 0..lens.rows() {
+        for c in 0..lens.cols() {
+            if lens[(r, c)] {
+                let u = (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+                umin = umin.min(u);
+                umax = umax.max(u);
+            }
+        }
+    }
+    let iris_back = umin + 0.25 * (umax - umin);
+    let lens_equator = 0.5 * (umin + umax);
+    let along = |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+    let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+        wall[(r, c)]
+            && !near_lens[(r, c)]
+            && d_out[(r, c)] > deep_limit
+            && along(r, c) < lens_equator
+    });
+    let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+        deep[(r, c)] && along(r, c) < iris_back
+    });
+    let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+        deep[(r, c)] && along(r, c) >= iris_back
+    });
+    // Initial regions.
+    // The outer wall shrinks onto its outer surface from just outside it (growing from inside
+    // the wall stops at the first layer boundary, the choroid's); tissue farther than two
+    // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
+    let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+        wall_filled[(r, c)] && d_cav[(r, c)] <= 2.0 * thick
+    });
+    let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
+    let d_in = distance_to(&inside.map(|m| !m));
+    let inner = d_in.map(|&d| d > 1.5);
+    let d_lens = distance_to(&lens.map(|m| !m));
+    let lens_init = d_lens.map(|&d| d > 1.5);
+    let min_area = 4.0;
+    let mut structures = Vec::new();
+    let image_channels = ChannelStats::new(image, &frame, bg_med, sd);
+    let mut push = |name: &str, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
+        let polygons = polygons(mask, &frame, min_area);
+        if polygons.is_empty() {
+            return false;
+        }
+        let (channel, contrast) = match fixed {
+            Some(ch) => (ch, image_channels.contrast(ch, region)),
+            None => image_channels.best(region),
+        };
+        structures.push(ProposedStructure {
+            name: name.into(),
+            polygons,
+            evolve,
+            channel,
+            contrast,
+        });
+        true
+    };
+    push(
+        "globe_outer",
+        &outer,
+        &globe_only,
+        Evolve::Shrink,
+        Some(Channel::BackgroundDistance),
+    );
+    push(
+        "globe_inner",
+        &inner,
+        &inside,
+        Evolve::Grow,
+        Some(Channel::BackgroundDistance),
+    );
+    push("lens", &lens_init, &lens, Evolve::Grow, None);
+    if !push("iris", &iris, &iris, Evolve::Grow, None) {
+        notes.push("no iris found in front of the lens".into());
+    }
+    if !push("ciliary_body", &ciliary, &ciliary, Evolve::Grow, None) {
+        notes.push("no ciliary body found beside the lens".into());
+    }
+    let axis_point = frame.to_full(lc.0, lc.1);
+    notes.insert(
+        0,
+        format!(
+            "globe {:.0} px across, wall {:.1} px thick, lens centre ({:.0}, {:.0}), axis {:.1}° (posterior)",
+            globe_diameter_px,
+            thick as f64 * f as f64,
+            axis_point[0],
+            axis_point[1],
+            dir[1].atan2(dir[0]).to_degrees()
+        ),
+    );
+    Ok(AutoInit {
+        width: image.width,
+        height: image.height,
+        axis_point,
+        axis_direction: dir,
+        px_per_mm: ppm,
+        scale_estimated: estimated,
+        globe_diameter_px,
+        wall_thickness_px: thick as f64 * f as f64,
+        tissue_threshold: threshold as f64,
+        structures,
+        notes,
+    })
+}
+
+/// Candidate channels, reduced to the working frame, with their background noise.
+struct ChannelStats {
+    grids: Vec<(Channel, Grid2<f32>, f64)>,
+}
+
+impl ChannelStats {
+    /// The channels a structure's edge is looked for in.
+    const CANDIDATES: [Channel; 6] = [
+        Channel::BackgroundDistance,
+        Channel::Gray,
+        Channel::Saturation,
+        Channel::R,
+        Channel::G,
+        Channel::LabB,
+    ];
+
+    fn new(image: &Image, frame: &Frame, _bg_med: f32, _sd: f32) -> Self {
+        let grids = Self::CANDIDATES
+            .iter()
+            .map(|&ch| {
+                let g = frame.reduce(&image.channel(ch));
+                let t = (g.rows().min(g.cols()) / 40).max(1);
+                let (_, s) = robust_stats(border_values(&g, t));
+                (ch, g, f64::from(s.max(0.5)))
+            })
+            .collect();
+        Self { grids }
+    }
+
+    /// Contrast of `region` against the ring just outside it in channel `ch`: the difference
+    /// of the means over the noise of the background and the spread inside the region.
+    fn contrast(&self, ch: Channel, region: &Grid2<bool>) -> f64 {
+        let Some((_, g, noise)) = self.grids.iter().find(|x| x.0 == ch) else {
+            return 0.0;
+        };
+        let d = distance_to(region);
+        let ring = d.map(|&v| v > 0.0 && v <= 3.0);
+        let (mi, si, ni) = mean_sd(g, region);
+        let (mo, so, no) = mean_sd(g, &ring);
+        if ni == 0 || no == 0 {
+            return 0.0;
+        }
+        (mi - mo).abs() / (noise + 0.5 * (si + so))
+    }
+
+    fn best(&self, region: &Grid2<bool>) -> (Channel, f64) {
+        self.grids
+            .iter()
+            .map(|(ch, _, _)| (*ch, self.contrast(*ch, region)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .unwrap_or((Channel::Gray, 0.0))
+    }
+}
+
+impl AutoInit {
+    /// A segmentation spec of `image_name` with these initial regions and channels, and the
+    /// library's parameters otherwise (scaled by the scale found).
+    pub fn spec(&self, image_name: &str) -> SegmentSpec {
+        let names: Vec<&str> = self.structures.iter().map(|s| s.name.as_str()).collect();
+        let structures = self
+            .structures
+            .iter()
+            .map(|s| StructureSpec {
+                name: s.name.clone(),
+                init: OneOrMany::Many(
+                    s.polygons
+                        .iter()
+                        .map(|p| InitShape::Polygon(p.clone()))
+                        .collect(),
+                ),
+                evolve: s.evolve,
+                contains: if s.name == "globe_inner" {
+                    ["ciliary_body", "iris"]
+                        .iter()
+                        .filter(|n| names.contains(n))
+                        .map(|n| n.to_string())
+                        .collect()
+                } else {
+                    Vec::new()
+                },
+                params: Params {
+                    channel: Some(s.channel),
+                    ..Params::default()
+                },
+            })
+            .collect();
+        SegmentSpec {
+            image: image_name.into(),
+            px_per_mm: Some(self.px_per_mm),
+            max_pixels: None,
+            defaults: Params::default(),
+            structures,
+        }
+    }
+
+    /// The polygons of `name` as points.
+    pub fn points(&self, name: &str) -> Vec<Vec<Point2>> {
+        self.structures
+            .iter()
+            .filter(|s| s.name == name)
+            .flat_map(|s| {
+                s.polygons
+                    .iter()
+                    .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())
+            })
+            .collect()
+    }
+}
+
+/// `eyeforge init IMAGE --out SPEC`: proposes the initial regions of `image_path`, writes the
+/// build spec `spec_out` (commented, with what was found) and `init.png` beside it. Neither
+/// file is replaced unless `force`, and the image never is; both appear whole or not at all.
+///
+/// # Errors
+/// [`crate::Error::Usage`] naming the image when it cannot be read as an eye section, or
+/// naming an output that exists; I/O errors naming the output.
+pub fn write_init(
+    image_path: &std::path::Path,
+    spec_out: &std::path::Path,
+    px_per_mm: Option<f64>,
+    force: bool,
+) -> crate::Result<AutoInit> {
+    use crate::Error;
+    if let Some(s) = px_per_mm {
+        if !(s.is_finite() && (0.5..=2000.0).contains(&s)) {
+            return Err(Error::Usage(format!(
+                "--px-per-mm {s}: must be between 0.5 and 2000"
+            )));
+        }
+    }
+    let image = eyeforge_imageio::load(image_path, &eyeforge_imageio::LoadOptions::default())?;
+    let dir = match spec_out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => std::path::PathBuf::from("."),
+    };
+    let fig_out = dir.join("init.png");
+    let same = |a: &std::path::Path, b: &std::path::Path| matches!((a.canonicalize(), b.canonicalize()), (Ok(x), Ok(y)) if x == y);
+    for out in [spec_out, fig_out.as_path()] {
+        if same(out, image_path) {
+            return Err(Error::Usage(format!(
+                "{}: is the input image, which is never replaced",
+                out.display()
+            )));
+        }
+        if out.exists() && !force {
+            return Err(Error::Usage(format!(
+                "{}: exists; use --force to replace it",
+                out.display()
+            )));
+        }
+        if out.is_dir() {
+            return Err(Error::Usage(format!("{}: is a directory", out.display())));
+        }
+    }
+    let auto = auto_init(&image, px_per_mm)
+        .map_err(|e| Error::Usage(format!("{}: {e}", image_path.display())))?;
+    let image_ref = match (dir.canonicalize(), image_path.canonicalize()) {
+        (Ok(d), Ok(i)) if i.parent() == Some(d.as_path()) => {
+            std::path::PathBuf::from(i.file_name().unwrap_or_default())
+        }
+        (_, Ok(i)) => i,
+        _ => image_path.to_path_buf(),
+    };
+    let spec = auto.spec(&image_ref.to_string_lossy());
+    let mut text = format!(
+        "# Build spec proposed by `eyeforge init` from {} alone.\n\
+         # Check init.png: each structure's initial region (filled) and the first axis (dashed).\n\
+         # Run: eyeforge build {} --out build\n",
+        image_path.display(),
+        spec_out.display()
+    );
+    for n in &auto.notes {
+        text += &format!("# {n}\n");
+    }
+    for s in &auto.structures {
+        text += &format!(
+            "# {}: channel {} (contrast {:.1} × the background noise)\n",
+            s.name, s.channel, s.contrast
+        );
+    }
+    text += &spec.to_toml_string();
+    let fig = init_figure(&image.to_rgb8(), image.width, image.height, &auto);
+    if !dir.is_dir() {
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(spec_out, e))?;
+    }
+    let stage = |final_path: &std::path::Path| {
+        let mut name = final_path.file_name().unwrap_or_default().to_os_string();
+        name.push(format!(".tmp-{}", std::process::id()));
+        final_path.with_file_name(name)
+    };
+    let (spec_tmp, fig_tmp) = (stage(spec_out), stage(&fig_out));
+    let written = (|| -> crate::Result<()> {
+        std::fs::write(&spec_tmp, text.as_bytes()).map_err(|e| Error::io(spec_out, e))?;
+        let f = std::fs::File::create(&fig_tmp).map_err(|e| Error::io(&fig_out, e))?;
+        eyeforge_imageio::write_png_rgb8(
+            std::io::BufWriter::new(f),
+            image.width,
+            image.height,
+            &fig,
+        )
+        .map_err(|e| Error::io(&fig_out, std::io::Error::other(e.to_string())))?;
+        std::fs::rename(&fig_tmp, &fig_out).map_err(|e| Error::io(&fig_out, e))?;
+        std::fs::rename(&spec_tmp, spec_out).map_err(|e| Error::io(spec_out, e))
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&spec_tmp);
+        let _ = std::fs::remove_file(&fig_tmp);
+    }
+    written.map(|()| auto)
+}
+
+/// `init.png`: the proposed regions (each structure's colour, as in the overlays) and the
+/// first axis (white, the lens's centre marked) over the image. RGB8.
+pub fn init_figure(rgb: &[u8], width: u32, height: u32, init: &AutoInit) -> Vec<u8> {
+    let Some(mut pm) = tiny_skia::Pixmap::new(width, height) else {
+        return rgb.to_vec();
+    };
+    for (px, src) in pm.data_mut().chunks_exact_mut(4).zip(rgb.chunks_exact(3)) {
+        px.copy_from_slice(&[src[0], src[1], src[2], 255]);
+    }
+    let stroke = tiny_skia::Stroke {
+        width: (width.max(height) as f32 / 400.0).clamp(1.0, 10.0),
+        ..Default::default()
+    };
+    let id = tiny_skia::Transform::identity();
+    for (i, s) in init.structures.iter().enumerate() {
+        let [r, g, b] = crate::output::structure_colour(&s.name, i);
+        let mut paint = tiny_skia::Paint {
+            anti_alias: true,
+            ..Default::default()
+        };
+        for poly in &s.polygons {
+            let mut pb = tiny_skia::PathBuilder::new();
+            for (k, p) in poly.iter().enumerate() {
+                let (x, y) = (p[0] as f32 + 0.5, p[1] as f32 + 0.5);
+                if k == 0 {
+                    pb.move_to(x, y);
+                } else {
+                    pb.line_to(x, y);
+                }
+            }
+            pb.close();
+            if let Some(path) = pb.finish() {
+                paint.set_color_rgba8(r, g, b, 70);
+                pm.fill_path(&path, &paint, tiny_skia::FillRule::EvenOdd, id, None);
+                paint.set_color_rgba8(r, g, b, 255);
+                pm.stroke_path(&path, &paint, &stroke, id, None);
+            }
+        }
+    }
+    let [px, py] = init.axis_point;
+    let [dx, dy] = init.axis_direction;
+    let half = init.globe_diameter_px * 0.6;
+    let mut pb = tiny_skia::PathBuilder::new();
+    pb.move_to((px - dx * half * 0.5) as f32, (py - dy * half * 0.5) as f32);
+    pb.line_to((px + dx * half * 1.5) as f32, (py + dy * half * 1.5) as f32);
+    let mut paint = tiny_skia::Paint {
+        anti_alias: true,
+        ..Default::default()
+    };
+    paint.set_color_rgba8(255, 255, 255, 255);
+    if let Some(path) = pb.finish() {
+        let dash = tiny_skia::Stroke {
+            dash: tiny_skia::StrokeDash::new(vec![12.0, 8.0], 0.0),
+            ..stroke.clone()
+        };
+        pm.stroke_path(&path, &paint, &dash, id, None);
+    }
+    if let Some(c) = tiny_skia::PathBuilder::from_circle(px as f32, py as f32, stroke.width * 3.0) {
+        pm.fill_path(&c, &paint, tiny_skia::FillRule::Winding, id, None);
+    }
+    pm.data()
+        .chunks_exact(4)
+        .flat_map(|p| [p[0], p[1], p[2]])
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_transform_is_exact_on_a_point_and_a_line() {
+        let mut src = Grid2::new(7, 9, false);
+        src[(3, 4)] = true;
+        let d = distance_to(&src);
+        assert_eq!(d[(3, 4)], 0.0);
+        assert!((d[(0, 0)] - (9.0f32 + 16.0).sqrt()).abs() < 1e-6);
+        assert!((d[(6, 8)] - (9.0f32 + 16.0).sqrt()).abs() < 1e-6);
+        let line = Grid2::from_fn(5, 5, |_, c| c == 0);
+        let d = distance_to(&line);
+        for r in 0..5 {
+            for c in 0..5 {
+                assert_eq!(d[(r, c)], c as f32);
+            }
+        }
+        assert!(distance_to(&Grid2::new(3, 3, false))[(1, 1)].is_infinite());
+    }
+
+    #[test]
+    fn holes_are_filled_and_components_counted() {
+        // A ring with a hole, and a separate dot.
+        let ring = Grid2::from_fn(20, 20, |r, c| {
+            let d = ((r as f64 - 8.0).powi(2) + (c as f64 - 8.0).powi(2)).sqrt();
+            (4.0..6.0).contains(&d) || (r == 17 && c == 17)
+        });
+        let (_, sizes) = label(&ring, true);
+        assert_eq!(sizes.len(), 3);
+        let filled = fill_holes(&ring);
+        assert!(filled[(8, 8)] && !ring[(8, 8)]);
+        assert!(!filled[(0, 0)]);
+    }
+
+    /// A drawn eye: a pink ring on a grey slide around a pale cavity, a pink lens island at its
+    /// top: the globe, the lens, the axis (vertical, posterior down) and the wall thickness
+    /// are found, and the scale is estimated from the size.
+    #[test]
+    fn a_drawn_eye_is_found() {
+        let (w, h) = (300usize, 320usize);
+        let (cx, cy, ro, ri) = (150.0, 170.0, 120.0, 110.0);
+        let mut rgb = vec![0u8; w * h * 3];
+        for y in 0..h {
+            for x in 0..w {
+                let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                let lens =
+                    ((x as f64 - cx) / 40.0).powi(2) + ((y as f64 - 85.0) / 16.0).powi(2) <= 1.0;
+                let px = if (ri..=ro).contains(&d) || lens {
+                    [220, 120, 170]
+                } else {
+                    [235, 235, 235]
+                };
+                rgb[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&px);
+            }
+        }
+        let img = Image {
+            width: w as u32,
+            height: h as u32,
+            pixels: eyeforge_imageio::Pixels::Rgb8(rgb),
+        };
+        let a = auto_init(&img, None).unwrap();
+        assert!((a.axis_point[0] - 150.0).abs() < 2.0, "{:?}", a.axis_point);
+        assert!((a.axis_point[1] - 85.0).abs() < 2.0, "{:?}", a.axis_point);
+        assert!(a.axis_direction[1] > 0.99, "{:?}", a.axis_direction);
+        assert!(
+            (a.globe_diameter_px - 240.0).abs() < 8.0,
+            "{}",
+            a.globe_diameter_px
+        );
+        assert!(
+            (a.wall_thickness_px - 10.0).abs() < 2.0,
+            "{}",
+            a.wall_thickness_px
+        );
+        assert!(a.scale_estimated);
+        assert!((a.px_per_mm - 10.0).abs() < 0.4);
+        let names: Vec<&str> = a.structures.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(&names[..3], &["globe_outer", "globe_inner", "lens"]);
+        // The lens's initial region lies inside the lens.
+        for p in &a.points("lens")[0] {
+            let e = ((p.x - cx) / 40.0).powi(2) + ((p.y - 85.0) / 16.0).powi(2);
+            assert!(e < 1.0, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn blank_and_ring_without_lens_are_refused() {
+        let img = |f: &dyn Fn(usize, usize) -> u8| Image {
+            width: 200,
+            height: 200,
+            pixels: eyeforge_imageio::Pixels::Gray8(
+                (0..200 * 200).map(|i| f(i % 200, i / 200)).collect(),
+            ),
+        };
+        assert!(matches!(
+            auto_init(&img(&|_, _| 200), None),
+            Err(InitError::Blank)
+        ));
+        let ring = |x: usize, y: usize| {
+            let d = ((x as f64 - 100.0).powi(2) + (y as f64 - 100.0).powi(2)).sqrt();
+            if (60.0..70.0).contains(&d) {
+                40
+            } else {
+                200
+            }
+        };
+        assert!(matches!(
+            auto_init(&img(&ring), None),
+            Err(InitError::NoLens)
+        ));
+        let bar = |x: usize, _y: usize| if (80..120).contains(&x) { 40 } else { 200 };
+        assert!(matches!(
+            auto_init(&img(&bar), None),
+            Err(InitError::NoGlobe)
+        ));
+    }
+}
