@@ -259,7 +259,7 @@ pub struct BuildPlan {
 /// The file cannot be read, does not parse, names an unknown structure or has a non-finite
 /// point: a one-line error that names the file.
 pub fn load_features(path: &Path) -> Result<Features> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+    let text = crate::input::read_text(path)?;
     let f = Features::from_json(&text).map_err(|e| features_error(path, e))?;
     f.validate().map_err(|e| features_error(path, e))?;
     Ok(f)
@@ -296,7 +296,7 @@ fn features_error(path: &Path, e: ModelError) -> Error {
 /// Reads, validates and resolves the build spec at `spec_path`: the features file it names,
 /// the image, and the segmentation plan. `max_pixels` overrides the spec's image limit.
 pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<BuildPlan> {
-    let text = std::fs::read_to_string(spec_path).map_err(|e| Error::read(spec_path, e))?;
+    let text = crate::input::read_text(spec_path)?;
     let spec = BuildSpec::from_toml_str(&text).map_err(|source| Error::Spec {
         path: spec_path.to_path_buf(),
         source,

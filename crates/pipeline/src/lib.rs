@@ -27,6 +27,7 @@ pub mod error;
 pub mod figures;
 pub mod gmsh;
 pub mod init;
+pub mod input;
 pub mod memory;
 pub mod mesh;
 pub mod model_accuracy;

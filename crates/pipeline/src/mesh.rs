@@ -352,7 +352,7 @@ pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshRes
 /// [`Error::Read`] when the file cannot be read, [`Error::Usage`] naming the file when it is
 /// not a model.
 pub fn read_model(path: &Path) -> Result<Model> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::read(path, e))?;
+    let text = crate::input::read_text(path)?;
     parse_model(&text).map_err(|e| Error::Usage(format!("{}: {e}", path.display())))
 }
 

@@ -137,7 +137,7 @@ pub struct SegmentPlan {
 
 /// Reads, validates and resolves the spec file at `spec_path`.
 pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<SegmentPlan> {
-    let text = std::fs::read_to_string(spec_path).map_err(|e| Error::read(spec_path, e))?;
+    let text = crate::input::read_text(spec_path)?;
     let spec = SegmentSpec::from_toml_str(&text).map_err(|source| Error::Spec {
         path: spec_path.to_path_buf(),
         source,

@@ -181,7 +181,7 @@ enum Input {
 /// model.
 fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
     let label = input.display().to_string();
-    let bytes = std::fs::read(input).map_err(|e| Error::read(input, e))?;
+    let bytes = crate::input::read_bytes(input)?;
     if let Some(f) = SurfaceFormat::from_path(input) {
         if tissue.is_some() {
             return Err(Error::Usage(format!(
@@ -200,7 +200,7 @@ fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
             "{label}: unknown input type (expected a model .json or a .stl, .obj or .ply surface)"
         )));
     }
-    let model: Model = serde_json::from_slice(&bytes)
+    let model: Model = serde_json::from_slice(crate::input::strip_bom(&bytes))
         .map_err(|e| Error::Usage(format!("{label}: line {}: not a model.json: {e}", e.line())))?;
     model
         .check_units()
@@ -285,7 +285,7 @@ struct Prepared {
 fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     let scenario = match &req.scenario {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| Error::read(p, e))?;
+            let text = crate::input::read_text(p)?;
             Scenario::from_toml(&p.display().to_string(), &text)
                 .map_err(|e| Error::Usage(e.to_string()))?
         }
