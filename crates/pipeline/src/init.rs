@@ -20,7 +20,7 @@
 //!    thicknesses from the outside, in front of the lens's equator: in front of the lens's
 //!    anterior quarter it is iris, behind it ciliary body;
 //! 7. *initial regions*: globe_outer shrinks from 2 px outside the globe (tissue farther than
-//!    two wall thicknesses from the cavity cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
+//!    1.5 wall thicknesses from the cavity cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
 //!    and the ciliary body); the lens grows from its component eroded by a pixel; the iris
 //!    and ciliary body grow from their deep parts.
 //!
@@ -305,6 +305,71 @@ fn border_values(g: &Grid2<f32>, t: usize) -> Vec<f32> {
     out
 }
 
+/// The least-squares plane `a + b x + c y` through the border band of `g` (`t` pixels wide),
+/// refitted once without the values more than three robust deviations above the first fit
+/// (dust, attached tissue at the edge). A plane, not a higher order: it is extrapolated from
+/// the border to the whole slide, where a quadratic's curvature runs away.
+fn background_surface(g: &Grid2<f32>, t: usize) -> Grid2<f32> {
+    let (rows, cols) = g.shape();
+    let (sx, sy) = (cols.max(2) as f64 - 1.0, rows.max(2) as f64 - 1.0);
+    let basis = |r: usize, c: usize| {
+        let (x, y) = (2.0 * c as f64 / sx - 1.0, 2.0 * r as f64 / sy - 1.0);
+        [1.0, x, y]
+    };
+    let mut pts = Vec::new();
+    for r in 0..rows {
+        for c in 0..cols {
+            if r < t || c < t || r + t >= rows || c + t >= cols {
+                pts.push((r, c, f64::from(g[(r, c)])));
+            }
+        }
+    }
+    let fit = |pts: &[(usize, usize, f64)]| -> Option<[f64; 3]> {
+        let mut a = nalgebra::Matrix3::<f64>::zeros();
+        let mut b = nalgebra::Vector3::<f64>::zeros();
+        for &(r, c, v) in pts {
+            let p = nalgebra::Vector3::from(basis(r, c));
+            a += p * p.transpose();
+            b += p * v;
+        }
+        a.cholesky().map(|ch| {
+            let x = ch.solve(&b);
+            [x[0], x[1], x[2]]
+        })
+    };
+    let eval = |k: &[f64; 3], r: usize, c: usize| {
+        basis(r, c).iter().zip(k).map(|(p, q)| p * q).sum::<f64>()
+    };
+    let Some(k1) = fit(&pts) else {
+        return Grid2::new(rows, cols, 0.0);
+    };
+    let mut res: Vec<f32> = pts
+        .iter()
+        .map(|&(r, c, v)| (v - eval(&k1, r, c)).abs() as f32)
+        .collect();
+    let cut = 3.0 * 1.4826 * f64::from(median(&mut res)) + 1e-6;
+    let kept: Vec<_> = pts
+        .iter()
+        .copied()
+        .filter(|&(r, c, v)| v - eval(&k1, r, c) <= cut)
+        .collect();
+    let k = fit(&kept).unwrap_or(k1);
+    Grid2::from_fn(rows, cols, |r, c| eval(&k, r, c) as f32)
+}
+
+/// The pixels of `g` above `low` that are connected (8-neighbours) to a pixel above `high`.
+fn hysteresis(g: &Grid2<f32>, low: f32, high: f32) -> Grid2<bool> {
+    let (lab, sizes) = label(&g.map(|&v| v > low), true);
+    let mut strong = vec![false; sizes.len()];
+    for (l, v) in lab.as_slice().iter().zip(g.as_slice()) {
+        if *v > high {
+            strong[*l as usize] = true;
+        }
+    }
+    strong[0] = false;
+    lab.map(|&l| strong[l as usize])
+}
+
 /// Median and robust standard deviation (1.4826 × MAD) of `v`.
 fn robust_stats(mut v: Vec<f32>) -> (f32, f32) {
     let m = median(&mut v);
@@ -426,7 +491,7 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         return Err(InitError::TooSmall(image.width, image.height));
     }
     let bgd = image.channel(Channel::BackgroundDistance);
-    let mut notes = Vec::new();
+    let notes: Vec<String> = Vec::new();
 
     // Pass 1, coarse: where the tissue is.
     let f1 = (w.max(h) / 512).max(1);
@@ -475,260 +540,335 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         rows: (r1 - r0) / f,
         cols: (c1 - c0) / f,
     };
-    let g = frame.reduce(&bgd);
-    // The background's noise shrinks with the averaging: scale the pass-1 estimate.
-    let sd = bg_sd.max(0.5) * (f1 as f32 / f as f32);
+    let g0 = frame.reduce(&bgd);
+    // Uneven light and vignetting: the slide's level is a quadratic surface fitted to the
+    // crop's border band; tissue is what rises above it.
+    let tb = (g0.rows().min(g0.cols()) / 25).max(2);
+    let surface = background_surface(&g0, tb);
+    let g = Grid2::from_fn(g0.rows(), g0.cols(), |r, c| {
+        (g0[(r, c)] - surface[(r, c)]).max(0.0)
+    });
+    let (_, sd) = robust_stats(
+        border_values(&g0, tb)
+            .into_iter()
+            .zip(border_values(&surface, tb))
+            .map(|(v, b)| v - b)
+            .collect(),
+    );
+    let sd = sd.max(0.5);
     let hi = g.as_slice().iter().copied().fold(0.0f32, f32::max);
     // Pale tissue (a lens, a cornea) lies far below Otsu's split between the slide and the
     // stained wall: the threshold is set by the background's noise, Otsu only caps it.
-    let threshold = (bg_med + (6.0 * sd).max(12.0)).min(otsu(g.as_slice(), 0.0, hi));
+    let threshold = (6.0 * sd).max(12.0).min(otsu(g.as_slice(), 0.0, hi));
     let raw = g.map(|&v| v > threshold);
-
-    // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
-    let mut found = None;
-    for radius in [0.0f32, 1.5, 3.0, 5.0] {
-        let sealed = close(&raw, radius);
-        let (lab, sizes) = label(&sealed, true);
-        let filled_all = fill_holes(&sealed);
-        let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
-            filled_all[(r, c)] && !sealed[(r, c)]
-        });
-        let (cavity, ncav) = largest(&holes);
-        if ncav < sealed.len() / 50 {
-            continue;
-        }
-        // The wall is the component that touches the cavity most.
-        let mut touch = vec![0usize; sizes.len()];
-        for r in 1..sealed.rows() - 1 {
-            for c in 1..sealed.cols() - 1 {
-                if cavity[(r, c)] {
-                    for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
-                        let l = lab[((r as i64 + dr) as usize, (c as i64 + dc) as usize)];
-                        touch[l as usize] += 1;
+    // Pale tissue (a cryosection's cornea) can lie under the threshold while the stained wall
+    // around it is far above: hysteresis keeps the faint pixels connected to strong ones.
+    // The most inclusive mask is tried first; one whose cavity fills is given up for the next.
+    let mut attempts = vec![
+        (
+            hysteresis(&g, (3.0 * sd).max(8.0), threshold),
+            (3.0 * sd).max(8.0),
+        ),
+        (
+            hysteresis(&g, (4.5 * sd).max(10.0), threshold),
+            (4.5 * sd).max(10.0),
+        ),
+    ];
+    attempts.push((raw, threshold));
+    let mut last = InitError::NoGlobe;
+    for (raw, threshold) in attempts {
+        let mut notes = notes.clone();
+        let attempt = (|| -> Result<AutoInit, InitError> {
+            // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
+            let mut found = None;
+            for radius in [0.0f32, 1.5, 3.0, 5.0] {
+                let sealed = close(&raw, radius);
+                let (lab, sizes) = label(&sealed, true);
+                let filled_all = fill_holes(&sealed);
+                let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
+                    filled_all[(r, c)] && !sealed[(r, c)]
+                });
+                let (cavity, ncav) = largest(&holes);
+                if ncav < sealed.len() / 50 {
+                    continue;
+                }
+                // The wall is the component that touches the cavity most.
+                let mut touch = vec![0usize; sizes.len()];
+                for r in 1..sealed.rows() - 1 {
+                    for c in 1..sealed.cols() - 1 {
+                        if cavity[(r, c)] {
+                            for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
+                                let l = lab[((r as i64 + dr) as usize, (c as i64 + dc) as usize)];
+                                touch[l as usize] += 1;
+                            }
+                        }
+                    }
+                }
+                touch[0] = 0;
+                let wall_id = (1..touch.len()).max_by_key(|&i| touch[i]).unwrap_or(0);
+                if wall_id == 0 {
+                    continue;
+                }
+                if radius > 0.0 {
+                    notes.push(format!(
+                        "the globe wall has gaps, sealed by a closing of {:.1} px",
+                        radius * f as f32
+                    ));
+                }
+                found = Some((sealed, lab, wall_id as u32, cavity));
+                break;
+            }
+            let Some((sealed, lab, wall_id, cavity)) = found else {
+                return Err(InitError::NoGlobe);
+            };
+            let wall_all = lab.map(|&l| l == wall_id);
+            let wall_filled = fill_holes(&wall_all);
+            let outside = wall_filled.map(|m| !m);
+            let d_out = distance_to(&outside);
+            // The wall's thickness: over its outer rim, the distance to the cavity.
+            let d_cav0 = distance_to(&cavity);
+            let rim_thickness = |wall: &Grid2<bool>, d: &Grid2<f32>| {
+                let mut rim = Vec::new();
+                for r in 1..wall.rows() - 1 {
+                    for c in 1..wall.cols() - 1 {
+                        if wall[(r, c)]
+                            && (outside[(r - 1, c)]
+                                || outside[(r + 1, c)]
+                                || outside[(r, c - 1)]
+                                || outside[(r, c + 1)])
+                        {
+                            rim.push(d[(r, c)]);
+                        }
+                    }
+                }
+                median(&mut rim).max(1.0)
+            };
+            let thick0 = rim_thickness(&wall_all, &d_cav0);
+            // The lens: the thickest tissue inside the wall. An opening by a disc wider than the wall
+            // removes the wall, the iris and any thin bridge from the lens to them (a lens that
+            // touches the iris is one component with the wall).
+            let tissue_in = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+                sealed[(r, c)] && wall_filled[(r, c)]
+            });
+            let ro = (1.2 * thick0).max(2.0);
+            let eroded = distance_to(&tissue_in.map(|m| !m)).map(|&d| d > ro);
+            let opened = distance_to(&eroded).map(|&d| d <= ro);
+            let (olab, osizes) = label(
+                &Grid2::from_fn(opened.rows(), opened.cols(), |r, c| {
+                    opened[(r, c)] && tissue_in[(r, c)]
+                }),
+                true,
+            );
+            // The lens keeps clear of the outside: a blob with more than a tenth of its pixels
+            // within a wall's thickness of it is wall, nerve or muscle.
+            let mut near = vec![0usize; osizes.len()];
+            for (l, d) in olab.as_slice().iter().zip(d_out.as_slice()) {
+                if *l != 0 && *d <= thick0 {
+                    near[*l as usize] += 1;
+                }
+            }
+            let best = (1..osizes.len())
+                .filter(|&id| near[id] * 10 < osizes[id])
+                .map(|id| (id, osizes[id]))
+                .max_by_key(|x| x.1)
+                .unwrap_or((0, 0));
+            let n_inside = wall_filled.as_slice().iter().filter(|&&b| b).count();
+            if best.0 == 0 || best.1 < n_inside / 400 {
+                return Err(InitError::NoLens);
+            }
+            let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
+            let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+                wall_all[(r, c)] && !lens[(r, c)]
+            });
+            let inside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                wall_filled[(r, c)] && !wall[(r, c)]
+            });
+            let lc = centroid(&lens).ok_or(InitError::NoLens)?;
+            let gc = centroid(&inside).ok_or(InitError::NoGlobe)?;
+            let (_, minor) = principal_axes(&lens, lc);
+            let mut dir = minor;
+            if dir[0] * (gc.0 - lc.0) + dir[1] * (gc.1 - lc.1) < 0.0 {
+                dir = [-dir[0], -dir[1]];
+            }
+            // Distances from the cavity with the lens in it.
+            let d_cav = distance_to(&inside);
+            let thick = rim_thickness(&wall, &d_cav);
+            // The globe's outer diameter across the axis: the inside's extent plus the wall on
+            // each side, measured along that line (the thinner of the two, since a muscle or
+            // fat attached on one side would add to it).
+            let (mut vmin, mut vmax) =
+                ((f64::INFINITY, (0.0, 0.0)), (f64::NEG_INFINITY, (0.0, 0.0)));
+            for r in 0..inside.rows() {
+                for c in 0..inside.cols() {
+                    if inside[(r, c)] {
+                        let v = -(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0];
+                        if v < vmin.0 {
+                            vmin = (v, (c as f64, r as f64));
+                        }
+                        if v > vmax.0 {
+                            vmax = (v, (c as f64, r as f64));
+                        }
                     }
                 }
             }
-        }
-        touch[0] = 0;
-        let wall_id = (1..touch.len()).max_by_key(|&i| touch[i]).unwrap_or(0);
-        if wall_id == 0 {
-            continue;
-        }
-        if radius > 0.0 {
-            notes.push(format!(
-                "the globe wall has gaps, sealed by a closing of {:.1} px",
-                radius * f as f32
-            ));
-        }
-        found = Some((sealed, lab, wall_id as u32, cavity));
-        break;
-    }
-    let Some((sealed, lab, wall_id, cavity)) = found else {
-        return Err(InitError::NoGlobe);
-    };
-    let wall_all = lab.map(|&l| l == wall_id);
-    let wall_filled = fill_holes(&wall_all);
-    let outside = wall_filled.map(|m| !m);
-    let d_out = distance_to(&outside);
-    // The wall's thickness: over its outer rim, the distance to the cavity.
-    let d_cav0 = distance_to(&cavity);
-    let rim_thickness = |wall: &Grid2<bool>, d: &Grid2<f32>| {
-        let mut rim = Vec::new();
-        for r in 1..wall.rows() - 1 {
-            for c in 1..wall.cols() - 1 {
-                if wall[(r, c)]
-                    && (outside[(r - 1, c)]
-                        || outside[(r + 1, c)]
-                        || outside[(r, c - 1)]
-                        || outside[(r, c + 1)])
-                {
-                    rim.push(d[(r, c)]);
+            let perp = [-dir[1], dir[0]];
+            let wall_along = |(x, y): (f64, f64), sign: f64| {
+                let mut n = 0.0;
+                let mut entered = false;
+                for k in 1..(4.0 * thick) as usize + 8 {
+                    let (px, py) = (x + sign * perp[0] * k as f64, y + sign * perp[1] * k as f64);
+                    let (r, c) = (py.round(), px.round());
+                    if r < 0.0 || c < 0.0 || r >= wall.rows() as f64 || c >= wall.cols() as f64 {
+                        break;
+                    }
+                    let w = wall[(r as usize, c as usize)];
+                    if w {
+                        entered = true;
+                        n = k as f64;
+                    } else if entered {
+                        break;
+                    }
+                }
+                n
+            };
+            let t_side = wall_along(vmin.1, -1.0).min(wall_along(vmax.1, 1.0));
+            let t_side = if t_side > 0.0 { t_side } else { thick as f64 };
+            let diameter_work = (vmax.0 - vmin.0) + 2.0 * t_side;
+            let globe_diameter_px = diameter_work * f as f64;
+            let (ppm, estimated) = match px_per_mm {
+                Some(s) => (s, false),
+                None => {
+                    let s = globe_diameter_px / DEFAULT_GLOBE_DIAMETER_MM;
+                    notes.push(format!(
+                    "scale estimated from the globe's size: {:.0} px across = {DEFAULT_GLOBE_DIAMETER_MM} mm, {s:.2} px/mm (give px_per_mm for a measured scale)",
+                    globe_diameter_px
+                ));
+                    (s, true)
+                }
+            };
+            // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
+            // the lens's equator.
+            let deep_limit = 1.1 * thick;
+            // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea.
+            let d_lens_out = distance_to(&lens);
+            let near_lens = d_lens_out.map(|&d| d <= ro + 1.0);
+            let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
+            for r in 0..lens.rows() {
+                for c in 0..lens.cols() {
+                    if lens[(r, c)] {
+                        let u = (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+                        umin = umin.min(u);
+                        umax = umax.max(u);
+                    }
+                }
+            }
+            let iris_back = umin + 0.25 * (umax - umin);
+            let lens_equator = 0.5 * (umin + umax);
+            let along =
+                |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+            let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                wall[(r, c)]
+                    && !near_lens[(r, c)]
+                    && d_out[(r, c)] > deep_limit
+                    && along(r, c) < lens_equator
+            });
+            let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                deep[(r, c)] && along(r, c) < iris_back
+            });
+            let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                deep[(r, c)] && along(r, c) >= iris_back
+            });
+            // Initial regions.
+            // The outer wall shrinks onto its outer surface from just outside it (growing from inside
+            // the wall stops at the first layer boundary, the choroid's); tissue farther than 1.5
+            // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
+            let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                wall_filled[(r, c)] && d_cav[(r, c)] <= 1.5 * thick
+            });
+            let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
+            let d_in = distance_to(&inside.map(|m| !m));
+            // Noise specks in the cavity would be holes of its eroded region: fill them.
+            let inner = fill_holes(&largest(&d_in.map(|&d| d > 1.5)).0);
+            let d_lens = distance_to(&lens.map(|m| !m));
+            let lens_init = fill_holes(&largest(&d_lens.map(|&d| d > 1.5)).0);
+            let min_area = 4.0;
+            let mut structures = Vec::new();
+            let image_channels = ChannelStats::new(image, &frame, bg_med, sd);
+            let mut push = |name: &str, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
+                let polygons = polygons(mask, &frame, min_area);
+                if polygons.is_empty() {
+                    return false;
+                }
+                let (channel, contrast) = match fixed {
+                    Some(ch) => (ch, image_channels.contrast(ch, region)),
+                    None => image_channels.best(region),
+                };
+                structures.push(ProposedStructure {
+                    name: name.into(),
+                    polygons,
+                    evolve,
+                    channel,
+                    contrast,
+                });
+                true
+            };
+            push(
+                "globe_outer",
+                &outer,
+                &globe_only,
+                Evolve::Shrink,
+                Some(Channel::BackgroundDistance),
+            );
+            push(
+                "globe_inner",
+                &inner,
+                &inside,
+                Evolve::Grow,
+                Some(Channel::BackgroundDistance),
+            );
+            push("lens", &lens_init, &lens, Evolve::Grow, None);
+            if !push("iris", &iris, &iris, Evolve::Grow, None) {
+                notes.push("no iris found in front of the lens".into());
+            }
+            if !push("ciliary_body", &ciliary, &ciliary, Evolve::Grow, None) {
+                notes.push("no ciliary body found beside the lens".into());
+            }
+            let axis_point = frame.to_full(lc.0, lc.1);
+            notes.insert(
+            0,
+            format!(
+                "globe {:.0} px across, wall {:.1} px thick, lens centre ({:.0}, {:.0}), axis {:.1}° (posterior)",
+                globe_diameter_px,
+                thick as f64 * f as f64,
+                axis_point[0],
+                axis_point[1],
+                dir[1].atan2(dir[0]).to_degrees()
+            ),
+        );
+            Ok(AutoInit {
+                width: image.width,
+                height: image.height,
+                axis_point,
+                axis_direction: dir,
+                px_per_mm: ppm,
+                scale_estimated: estimated,
+                globe_diameter_px,
+                wall_thickness_px: thick as f64 * f as f64,
+                tissue_threshold: threshold as f64,
+                structures,
+                notes,
+            })
+        })();
+        match attempt {
+            Ok(a) => return Ok(a),
+            Err(e) => {
+                if !matches!(last, InitError::NoLens) {
+                    last = e;
                 }
             }
         }
-        median(&mut rim).max(1.0)
-    };
-    let thick0 = rim_thickness(&wall_all, &d_cav0);
-    // The lens: the thickest tissue inside the wall. An opening by a disc wider than the wall
-    // removes the wall, the iris and any thin bridge from the lens to them (a lens that
-    // touches the iris is one component with the wall).
-    let tissue_in = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
-        sealed[(r, c)] && wall_filled[(r, c)]
-    });
-    let ro = (1.2 * thick0).max(2.0);
-    let eroded = distance_to(&tissue_in.map(|m| !m)).map(|&d| d > ro);
-    let opened = distance_to(&eroded).map(|&d| d <= ro);
-    let (olab, osizes) = label(
-        &Grid2::from_fn(opened.rows(), opened.cols(), |r, c| {
-            opened[(r, c)] && tissue_in[(r, c)]
-        }),
-        true,
-    );
-    let mut best = (0usize, 0usize);
-    for id in 1..osizes.len() {
-        let m = olab.map(|&l| l as usize == id);
-        if let Some((x, y)) = centroid(&m) {
-            let (r, c) = (y.round() as usize, x.round() as usize);
-            if d_out[(r, c)] > 2.5 * thick0 && osizes[id] > best.1 {
-                best = (id, osizes[id]);
-            }
-        }
     }
-    let n_inside = wall_filled.as_slice().iter().filter(|&&b| b).count();
-    if best.0 == 0 || best.1 < n_inside / 400 {
-        return Err(InitError::NoLens);
-    }
-    let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
-    let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
-        wall_all[(r, c)] && !lens[(r, c)]
-    });
-    let inside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-        wall_filled[(r, c)] && !wall[(r, c)]
-    });
-    let lc = centroid(&lens).ok_or(InitError::NoLens)?;
-    let gc = centroid(&inside).ok_or(InitError::NoGlobe)?;
-    let (_, minor) = principal_axes(&lens, lc);
-    let mut dir = minor;
-    if dir[0] * (gc.0 - lc.0) + dir[1] * (gc.1 - lc.1) < 0.0 {
-        dir = [-dir[0], -dir[1]];
-    }
-    // Distances from the cavity with the lens in it.
-    let d_cav = distance_to(&inside);
-    let thick = rim_thickness(&wall, &d_cav);
-    // The globe's outer diameter across the axis: the inside's extent plus two walls.
-    let (mut vmin, mut vmax) = (f64::INFINITY, f64::NEG_INFINITY);
-    for r in 0..inside.rows() {
-        for c in 0..inside.cols() {
-            if inside[(r, c)] {
-                let v = -(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0];
-                vmin = vmin.min(v);
-                vmax = vmax.max(v);
-            }
-        }
-    }
-    let diameter_work = (vmax - vmin) + 2.0 * thick as f64;
-    let globe_diameter_px = diameter_work * f as f64;
-    let (ppm, estimated) = match px_per_mm {
-        Some(s) => (s, false),
-        None => {
-            let s = globe_diameter_px / DEFAULT_GLOBE_DIAMETER_MM;
-            notes.push(format!(
-                "scale estimated from the globe's size: {:.0} px across = {DEFAULT_GLOBE_DIAMETER_MM} mm, {s:.2} px/mm (give px_per_mm for a measured scale)",
-                globe_diameter_px
-            ));
-            (s, true)
-        }
-    };
-    // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
-    // the lens's equator.
-    let deep_limit = 1.1 * thick;
-    // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea.
-    let d_lens_out = distance_to(&lens);
-    let near_lens = d_lens_out.map(|&d| d <= ro + 1.0);
-    let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
-    for r in 0..lens.rows() {
-        for c in 0..lens.cols() {
-            if lens[(r, c)] {
-                let u = (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
-                umin = umin.min(u);
-                umax = umax.max(u);
-            }
-        }
-    }
-    let iris_back = umin + 0.25 * (umax - umin);
-    let lens_equator = 0.5 * (umin + umax);
-    let along = |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
-    let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-        wall[(r, c)]
-            && !near_lens[(r, c)]
-            && d_out[(r, c)] > deep_limit
-            && along(r, c) < lens_equator
-    });
-    let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-        deep[(r, c)] && along(r, c) < iris_back
-    });
-    let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-        deep[(r, c)] && along(r, c) >= iris_back
-    });
-    // Initial regions.
-    // The outer wall shrinks onto its outer surface from just outside it (growing from inside
-    // the wall stops at the first layer boundary, the choroid's); tissue farther than two
-    // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
-    let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-        wall_filled[(r, c)] && d_cav[(r, c)] <= 2.0 * thick
-    });
-    let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
-    let d_in = distance_to(&inside.map(|m| !m));
-    let inner = d_in.map(|&d| d > 1.5);
-    let d_lens = distance_to(&lens.map(|m| !m));
-    let lens_init = d_lens.map(|&d| d > 1.5);
-    let min_area = 4.0;
-    let mut structures = Vec::new();
-    let image_channels = ChannelStats::new(image, &frame, bg_med, sd);
-    let mut push = |name: &str, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
-        let polygons = polygons(mask, &frame, min_area);
-        if polygons.is_empty() {
-            return false;
-        }
-        let (channel, contrast) = match fixed {
-            Some(ch) => (ch, image_channels.contrast(ch, region)),
-            None => image_channels.best(region),
-        };
-        structures.push(ProposedStructure {
-            name: name.into(),
-            polygons,
-            evolve,
-            channel,
-            contrast,
-        });
-        true
-    };
-    push(
-        "globe_outer",
-        &outer,
-        &globe_only,
-        Evolve::Shrink,
-        Some(Channel::BackgroundDistance),
-    );
-    push(
-        "globe_inner",
-        &inner,
-        &inside,
-        Evolve::Grow,
-        Some(Channel::BackgroundDistance),
-    );
-    push("lens", &lens_init, &lens, Evolve::Grow, None);
-    if !push("iris", &iris, &iris, Evolve::Grow, None) {
-        notes.push("no iris found in front of the lens".into());
-    }
-    if !push("ciliary_body", &ciliary, &ciliary, Evolve::Grow, None) {
-        notes.push("no ciliary body found beside the lens".into());
-    }
-    let axis_point = frame.to_full(lc.0, lc.1);
-    notes.insert(
-        0,
-        format!(
-            "globe {:.0} px across, wall {:.1} px thick, lens centre ({:.0}, {:.0}), axis {:.1}° (posterior)",
-            globe_diameter_px,
-            thick as f64 * f as f64,
-            axis_point[0],
-            axis_point[1],
-            dir[1].atan2(dir[0]).to_degrees()
-        ),
-    );
-    Ok(AutoInit {
-        width: image.width,
-        height: image.height,
-        axis_point,
-        axis_direction: dir,
-        px_per_mm: ppm,
-        scale_estimated: estimated,
-        globe_diameter_px,
-        wall_thickness_px: thick as f64 * f as f64,
-        tissue_threshold: threshold as f64,
-        structures,
-        notes,
-    })
+    Err(last)
 }
 
 /// Candidate channels, reduced to the working frame, with their background noise.

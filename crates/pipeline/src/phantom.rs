@@ -433,7 +433,7 @@ mod init_tests {
     /// From the image alone (no truth, no drawing, the scale estimated), the automatic
     /// initialisation gives the globe's outer surface and the lens within the targets of the
     /// any-slice issue on a histology and a cryosection phantom (attached tissue and dust
-    /// included), and a scale within 5 % of the truth.
+    /// included), and the globe's diameter within 4 % of the truth's.
     #[test]
     fn automatic_initialisation_segments_the_globe_and_the_lens() {
         for (seed, style) in [(5, Style::Histology), (8, Style::Cryosection)] {
@@ -444,10 +444,12 @@ mod init_tests {
             })
             .unwrap();
             let auto = crate::init::auto_init(&image_of(&ph), None).unwrap();
+            // The globe's size in pixels (the scale's estimate assumes 24 mm for it).
+            let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
             assert!(
-                (auto.px_per_mm / ph.truth.px_per_mm - 1.0).abs() < 0.05,
-                "seed {seed}: {} px/mm",
-                auto.px_per_mm
+                (auto.globe_diameter_px / truth_px - 1.0).abs() < 0.04,
+                "seed {seed}: {} px across, truth {truth_px}",
+                auto.globe_diameter_px
             );
             let seg = segment_generated_with(&ph, InitMode::Auto).unwrap();
             let acc = accuracy(&ph, &seg);
