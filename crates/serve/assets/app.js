@@ -22,7 +22,9 @@ function msg(text, cls) {
 
 async function api(method, path, body, opts = {}) {
   const init = { method, headers: {} };
-  if (body !== undefined) { init.headers["content-type"] = "application/json"; init.body = JSON.stringify(body); }
+  // The server takes state changes only as JSON (a cross-site form cannot send that type).
+  if (body !== undefined || method === "POST" || method === "PUT") init.headers["content-type"] = "application/json";
+  if (body !== undefined) init.body = JSON.stringify(body);
   const r = await fetch(path, init);
   if (!r.ok) {
     let m = r.status + " " + r.statusText;
@@ -505,7 +507,7 @@ $("btn-open").onclick = () => {
 $("upload").onchange = async () => {
   const f = $("upload").files[0]; if (!f) return;
   const name = f.name.replace(/[^A-Za-z0-9._-]/g, "_");
-  const r = await fetch(`/api/sessions/upload?name=${encodeURIComponent(name)}`, { method: "POST", body: f });
+  const r = await fetch(`/api/sessions/upload?name=${encodeURIComponent(name)}`, { method: "POST", body: f, headers: { "content-type": "application/octet-stream" } });
   const j = await r.json(); if (!r.ok) { msg(j.error, "err"); return; }
   await adopt(j);
 };

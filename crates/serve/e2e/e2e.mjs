@@ -53,15 +53,15 @@ async function startServer() {
     const t = setTimeout(() => reject(new Error("server did not start: " + err)), 30000);
     server.stderr.on("data", d => {
       err += d;
-      const m = /listening on (http:\/\/[0-9.:]+)\//.exec(err);
-      if (m) { clearTimeout(t); resolve(m[1]); }
+      const m = /listening on (http:\/\/[0-9.:]+)\/\?token=([0-9a-f]+)/.exec(err);
+      if (m) { clearTimeout(t); resolve({ base: m[1], token: m[2] }); }
     });
     server.on("exit", c => reject(new Error(`server exited ${c}: ${err}`)));
   });
 }
 
 async function main() {
-  const base = await startServer();
+  const { base, token } = await startServer();
   console.log(`server ${base}, working directory ${work}`);
   // A fresh profile directory (the --user-data-dir of the launch).
   const ctx = await chromium.launchPersistentContext(profile, {
@@ -75,7 +75,7 @@ async function main() {
   const page = ctx.pages()[0] || await ctx.newPage();
   page.on("pageerror", e => errors.push(String(e)));
   page.on("console", m => { if (m.type() === "error") errors.push(m.text()); });
-  await page.goto(base + "/");
+  await page.goto(`${base}/?token=${token}`);
   await page.waitForSelector("body[data-ready='1']", { timeout: 20000 });
 
   // 1. A phantom session.
@@ -230,7 +230,7 @@ async function main() {
 
   // 7. Reopen the saved session in a second tab (a separate session).
   const page2 = await ctx.newPage();
-  await page2.goto(base + "/");
+  await page2.goto(`${base}/?token=${token}`);
   await page2.waitForSelector("body[data-ready='1']");
   await page2.selectOption("#file-list", "session/spec.toml");
   await page2.click("#btn-open");
@@ -249,7 +249,7 @@ async function main() {
   // vertex with the mouse, release. (The phantom's segmented lens is deformed the same way,
   // but its simplified surface has a wide held equator and does not settle as cleanly.)
   const page = await ctx.newPage();
-  await page.goto(base + "/");
+  await page.goto(`${base}/?token=${token}`);
   await page.waitForSelector("body[data-ready='1']");
   await page.selectOption("#schematic-eye", "navarro");
   await page.click("#btn-schematic");

@@ -249,14 +249,15 @@ pub fn router(state: Arc<AppState>) -> Router {
         .fallback(get(static_asset))
         .layer(axum::middleware::from_fn(
             move |req: Request, next: axum::middleware::Next| {
-                let allow = guard_state.opts.allow_any_host;
+                let opts = guard_state.opts.clone();
                 async move {
-                    if !allow {
-                        if let Err(e) = loopback_only(&req) {
-                            return e.into_response();
-                        }
-                    }
-                    next.run(req).await
+                    let mut resp = match guard(&req, &opts) {
+                        Err(e) => e.into_response(),
+                        Ok(Some(redirect)) => redirect,
+                        Ok(None) => next.run(req).await,
+                    };
+                    security_headers(resp.headers_mut());
+                    resp
                 }
             },
         ))
@@ -290,6 +291,154 @@ pub fn is_loopback_host(host: &str) -> bool {
             .is_ok_and(|ip| ip.is_loopback())
 }
 
+/// The name of the cookie that carries the per-run token.
+pub const TOKEN_COOKIE: &str = "eyeforge_token";
+
+/// The header an API client may send the per-run token in instead of the cookie.
+pub const TOKEN_HEADER: &str = "x-eyeforge-token";
+
+/// Headers on every response: no framing by any page (clickjacking), scripts, styles and
+/// connections from the workbench's own origin only, no MIME sniffing, no referrer.
+fn security_headers(h: &mut axum::http::HeaderMap) {
+    h.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(
+            "default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; \
+             img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; \
+             base-uri 'none'; form-action 'self'; frame-ancestors 'none'",
+        ),
+    );
+    h.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    h.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    h.insert(
+        header::REFERRER_POLICY,
+        HeaderValue::from_static("no-referrer"),
+    );
+}
+
+/// `value`'s parameter `name` in a query string or a `Cookie` header (`;`- or `&`-separated).
+fn param<'a>(value: &'a str, name: &str, sep: char) -> Option<&'a str> {
+    value
+        .split(sep)
+        .filter_map(|kv| kv.trim().split_once('='))
+        .find(|(k, _)| *k == name)
+        .map(|(_, v)| v)
+}
+
+/// Equal strings, in time independent of where they differ.
+fn same_secret(a: &str, b: &str) -> bool {
+    a.len() == b.len()
+        && a.bytes()
+            .zip(b.bytes())
+            .fold(0u8, |acc, (x, y)| acc | (x ^ y))
+            == 0
+}
+
+/// Who may talk to the workbench. Every request: a loopback `Host` (unless `--allow-remote`),
+/// and an `Origin`, when the browser sends one, that is exactly this server's
+/// (`http://` + its `Host`): a page of another site or of another port on localhost is refused.
+/// With a per-run token, every API call and WebSocket carries it (cookie, header or `token`
+/// query parameter); the front end's URL `/?token=T` sets the cookie and redirects to `/`.
+/// A state-changing API request has a JSON body (`Content-Type: application/json`), or an
+/// image one for the upload: the types a cross-site form or a no-cors request cannot send.
+///
+/// `Ok(Some(response))` answers the request at once (the redirect).
+fn guard(req: &Request, opts: &crate::ServeOptions) -> ApiResult<Option<Response>> {
+    let host = req
+        .headers()
+        .get(header::HOST)
+        .and_then(|h| h.to_str().ok())
+        .unwrap_or("");
+    if !opts.allow_any_host {
+        loopback_only(req)?;
+    }
+    if let Some(o) = req.headers().get(header::ORIGIN) {
+        let o = o.to_str().unwrap_or("");
+        if !o.eq_ignore_ascii_case(&format!("http://{host}")) {
+            return Err(ApiError::forbidden(format!(
+                "requests from origin {o:?} are refused: only the workbench's own page (http://{host}) may call it"
+            )));
+        }
+    }
+    let path = req.uri().path();
+    let query = req.uri().query().unwrap_or("");
+    if let Some(token) = &opts.token {
+        let cookie = req
+            .headers()
+            .get_all(header::COOKIE)
+            .iter()
+            .filter_map(|v| v.to_str().ok())
+            .find_map(|v| param(v, TOKEN_COOKIE, ';'));
+        let given = req
+            .headers()
+            .get(TOKEN_HEADER)
+            .and_then(|v| v.to_str().ok())
+            .or_else(|| param(query, "token", '&'));
+        if path == "/" || path == "/index.html" {
+            if let Some(t) = given {
+                if !same_secret(t, token) {
+                    return Err(ApiError::forbidden(
+                        "wrong token: open the URL that `eyeforge serve` printed",
+                    ));
+                }
+                let mut r = StatusCode::SEE_OTHER.into_response();
+                let h = r.headers_mut();
+                h.insert(header::LOCATION, HeaderValue::from_static("/"));
+                if let Ok(v) = HeaderValue::from_str(&format!(
+                    "{TOKEN_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict"
+                )) {
+                    h.insert(header::SET_COOKIE, v);
+                }
+                return Ok(Some(r));
+            }
+        }
+        if path.starts_with("/api") && path != "/api/health" {
+            let ok = given.or(cookie).is_some_and(|t| same_secret(t, token));
+            if !ok {
+                return Err(ApiError::new(
+                    StatusCode::UNAUTHORIZED,
+                    "no valid token: open the URL that `eyeforge serve` printed (it carries ?token=...)",
+                ));
+            }
+        }
+    }
+    let changes = matches!(
+        *req.method(),
+        axum::http::Method::POST | axum::http::Method::PUT | axum::http::Method::PATCH
+    );
+    if changes && path.starts_with("/api") {
+        let ctype = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .unwrap_or("")
+            .split(';')
+            .next()
+            .unwrap_or("")
+            .trim()
+            .to_ascii_lowercase();
+        let ok = if path == "/api/sessions/upload" {
+            ctype.starts_with("image/") || ctype == "application/octet-stream"
+        } else {
+            ctype == "application/json"
+        };
+        if !ok {
+            return Err(ApiError::new(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                if path == "/api/sessions/upload" {
+                    "an upload needs Content-Type image/* or application/octet-stream"
+                } else {
+                    "a request that changes state needs Content-Type: application/json (an empty body is allowed)"
+                },
+            ));
+        }
+    }
+    Ok(None)
+}
+
 fn loopback_only(req: &Request) -> ApiResult<()> {
     if let Some(h) = req.headers().get(header::HOST) {
         let h = h.to_str().unwrap_or("");
@@ -307,7 +456,7 @@ fn loopback_only(req: &Request) -> ApiResult<()> {
             .split('/')
             .next()
             .unwrap_or("");
-        if o == "null" || !is_loopback_host(host) {
+        if !is_loopback_host(host) {
             return Err(ApiError::forbidden(format!(
                 "requests from origin {o:?} are refused"
             )));

@@ -49,6 +49,23 @@ pub struct ServeOptions {
     /// Off by default, which stops DNS-rebinding and cross-site pages (including WebSocket
     /// connections, which browsers do not guard with CORS) from reaching the API.
     pub allow_any_host: bool,
+    /// The per-run token every API call and WebSocket must carry (`None`: none needed, for
+    /// embedding the router in tests). `eyeforge serve` makes one ([`new_token`]) and prints
+    /// it in its URL.
+    pub token: Option<String>,
+}
+
+/// A fresh random per-run token (128 bits, hex).
+///
+/// # Errors
+/// The system has no randomness to give.
+pub fn new_token() -> Result<String, String> {
+    use rand::TryRngCore;
+    let mut bytes = [0u8; 16];
+    rand::rngs::OsRng
+        .try_fill_bytes(&mut bytes)
+        .map_err(|e| format!("no randomness for the token: {e}"))?;
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
 }
 
 impl Default for ServeOptions {
@@ -58,6 +75,7 @@ impl Default for ServeOptions {
             max_pixels: 100_000_000,
             max_sessions: 32,
             allow_any_host: false,
+            token: None,
         }
     }
 }

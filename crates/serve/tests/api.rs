@@ -48,6 +48,11 @@ async fn call(app: &Router, method: &str, uri: &str, body: Option<Value>) -> Res
             .header("content-type", "application/json")
             .body(Body::from(v.to_string()))
             .unwrap(),
+        // State changes are JSON even when the body is empty (as the front end sends them).
+        None if method == "POST" || method == "PUT" => b
+            .header("content-type", "application/json")
+            .body(Body::empty())
+            .unwrap(),
         None => b.body(Body::empty()).unwrap(),
     };
     send(app, req).await
@@ -202,6 +207,7 @@ async fn bad_requests_are_json_errors() {
         max_pixels: 200 * 200,
         max_sessions: 4,
         allow_any_host: false,
+        token: None,
     };
     let app = app(dir.path(), opts).unwrap();
     // Malformed JSON, wrong type, unknown field, no content type.
@@ -307,6 +313,7 @@ async fn bad_requests_are_json_errors() {
     let r = send(
         &app,
         Request::post("/api/sessions/upload?name=x.png")
+            .header("content-type", "image/png")
             .body(Body::from("GIF89a-garbage"))
             .unwrap(),
     )
@@ -324,6 +331,7 @@ async fn bad_requests_are_json_errors() {
     let r = send(
         &app,
         Request::post("/api/sessions/upload?name=big.png")
+            .header("content-type", "image/png")
             .body(Body::from(vec![0u8; 100 * 1024]))
             .unwrap(),
     )
@@ -335,6 +343,7 @@ async fn bad_requests_are_json_errors() {
         let r = send(
             &app,
             Request::post(format!("/api/sessions/upload?name={n}"))
+                .header("content-type", "image/png")
                 .body(Body::from(png(8, 8)))
                 .unwrap(),
         )
@@ -345,6 +354,7 @@ async fn bad_requests_are_json_errors() {
     let r = send(
         &app,
         Request::post("/api/sessions/upload?name=ok.png")
+            .header("content-type", "image/png")
             .body(Body::from(png(40, 30)))
             .unwrap(),
     )
@@ -466,6 +476,7 @@ async fn bad_requests_are_json_errors() {
         let r = send(
             &app,
             Request::post("/api/sessions/upload?name=ok.png")
+                .header("content-type", "image/png")
                 .body(Body::from(png(40, 30)))
                 .unwrap(),
         )

@@ -45,22 +45,24 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             Error::Usage("--max-upload-mib and --max-pixels must be at least 1".into()).into(),
         );
     }
+    let token = eyeforge_serve::new_token().map_err(|e| anyhow::anyhow!(e))?;
     let opts = ServeOptions {
         max_upload_bytes: a.max_upload_mib.saturating_mul(1024 * 1024),
         max_pixels: a.max_pixels,
         allow_any_host: a.allow_remote,
+        token: Some(token.clone()),
         ..ServeOptions::default()
     };
     let dir = a.dir.clone();
     eyeforge_serve::run(&a.dir, SocketAddr::new(a.bind, a.port), opts, |addr| {
         if !quiet {
             println!(
-                "eyeforge workbench on http://{addr}/ (working directory {}); Ctrl-C stops",
+                "eyeforge workbench on http://{addr}/?token={token} (working directory {}); Ctrl-C stops",
                 dir.display()
             );
         }
         // The e2e runner waits for this line (also printed with --quiet).
-        eprintln!("listening on http://{addr}/");
+        eprintln!("listening on http://{addr}/?token={token}");
     })
     .map_err(|e| anyhow::anyhow!(e))
 }
