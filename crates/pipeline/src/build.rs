@@ -221,8 +221,10 @@ impl BuildSpec {
                 });
             }
         }
+        // No [[structure]] at all: the automatic initialisation proposes all five.
         for name in REQUIRED_STRUCTURES {
-            if !segment.structures.iter().any(|s| s.name == name) {
+            if !segment.structures.is_empty() && !segment.structures.iter().any(|s| s.name == name)
+            {
                 return Err(SpecError::Invalid {
                     key: "structure".into(),
                     why: format!(

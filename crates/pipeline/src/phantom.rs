@@ -462,3 +462,55 @@ mod init_tests {
         }
     }
 }
+
+#[cfg(test)]
+mod auto_spec_tests {
+    use super::*;
+
+    fn plan_of(ph: &Phantom, toml: &str) -> Result<crate::segment::SegmentPlan> {
+        let spec = SegmentSpec::from_toml_str(toml).unwrap();
+        let here = std::path::Path::new(".");
+        crate::segment::plan(
+            &spec,
+            &here.join("spec.toml"),
+            here,
+            here.join("slice.png"),
+            image_of(ph),
+        )
+    }
+
+    /// A spec that names only the image segments all five structures from automatic regions;
+    /// `init = "auto"` fills one structure's region and direction and keeps the spec's own
+    /// parameters; a structure the initialisation cannot propose is an error naming it.
+    #[test]
+    fn init_auto_and_a_spec_without_structures() {
+        let ph = generate(&PhantomParams {
+            seed: 5,
+            ..PhantomParams::default()
+        })
+        .unwrap();
+        let plan = plan_of(&ph, "image = \"slice.png\"\n").unwrap();
+        let names: Vec<&str> = plan.structures.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"]
+        );
+        let toml = "image = \"slice.png\"\n[[structure]]\nname = \"globe_outer\"\nevolve = \"grow\"\nchannel = \"gray\"\ninit = \"auto\"\n";
+        let plan = plan_of(&ph, toml).unwrap();
+        assert_eq!(plan.structures.len(), 1);
+        let s = &plan.structures[0];
+        assert_eq!(s.evolve, Evolve::Shrink);
+        assert_eq!(s.channel, Channel::Gray);
+        let truth = ph
+            .labels
+            .as_slice()
+            .iter()
+            .filter(|&&l| l != 0 && l != 9)
+            .count() as f64;
+        let init = s.init.mask().as_slice().iter().filter(|&&b| b).count() as f64;
+        assert!(init > truth && init < 1.2 * truth, "{init} vs {truth}");
+        let toml = "image = \"slice.png\"\n[[structure]]\nname = \"retina\"\nevolve = \"grow\"\ninit = \"auto\"\n";
+        let e = plan_of(&ph, toml).unwrap_err().to_string();
+        assert!(e.contains("retina") && e.contains("found no retina"), "{e}");
+    }
+}

@@ -167,6 +167,13 @@ pub fn plan(
         path: spec_path.to_path_buf(),
         source,
     })?;
+    let resolved;
+    let spec = if needs_auto(spec) {
+        resolved = resolve_auto(spec, spec_path, &image)?;
+        &resolved
+    } else {
+        spec
+    };
     let (w, h) = (image.width as usize, image.height as usize);
     let defaults = spec.defaults.or(&default_params());
     let mut structures = Vec::with_capacity(spec.structures.len());
@@ -213,6 +220,68 @@ pub fn plan(
         px_per_mm: spec.px_per_mm,
         structures,
     })
+}
+
+/// Whether `spec` leaves any initial region to the automatic initialisation: no structure at
+/// all, or one with `init = "auto"`.
+fn needs_auto(spec: &SegmentSpec) -> bool {
+    spec.structures.is_empty()
+        || spec
+            .structures
+            .iter()
+            .any(|s| s.init.as_slice().contains(&InitShape::Auto))
+}
+
+/// `spec` with its automatic initial regions filled in from `image` ([`crate::init`]): all five
+/// structures when it names none, else each `init = "auto"` replaced by the proposed region of
+/// that structure (its direction of evolution, and its channel unless the spec sets one).
+///
+/// # Errors
+/// The image is not an eye section the initialisation can read, or it found no region for a
+/// structure that asks for one: a spec error naming the structure.
+fn resolve_auto(spec: &SegmentSpec, spec_path: &Path, image: &Image) -> Result<SegmentSpec> {
+    let auto = crate::init::auto_init(image, spec.px_per_mm).map_err(|e| Error::Spec {
+        path: spec_path.to_path_buf(),
+        source: crate::error::SpecError::Invalid {
+            key: "init".into(),
+            why: format!("automatic initialisation: {e}"),
+        },
+    })?;
+    let proposed = auto.spec(&spec.image.to_string_lossy());
+    let mut out = spec.clone();
+    if out.structures.is_empty() {
+        out.structures = proposed.structures;
+        return Ok(out);
+    }
+    for s in &mut out.structures {
+        if !s.init.as_slice().contains(&InitShape::Auto) {
+            continue;
+        }
+        let Some(p) = proposed.structures.iter().find(|p| p.name == s.name) else {
+            return Err(Error::Structure {
+                path: spec_path.to_path_buf(),
+                structure: s.name.clone(),
+                why: format!(
+                    "init = \"auto\": the automatic initialisation found no {} in the image; draw its initial region",
+                    s.name
+                ),
+            });
+        };
+        let mut shapes: Vec<InitShape> = s
+            .init
+            .as_slice()
+            .iter()
+            .filter(|sh| **sh != InitShape::Auto)
+            .cloned()
+            .collect();
+        shapes.extend(p.init.as_slice().iter().cloned());
+        s.init = crate::spec::OneOrMany::Many(shapes);
+        s.evolve = p.evolve;
+        if s.params.channel.is_none() {
+            s.params.channel = p.params.channel;
+        }
+    }
+    Ok(out)
 }
 
 /// One resolved initial shape, pixels.
@@ -320,6 +389,8 @@ fn resolve_shape(
             }
             InitPart::Mask(img.channel(Channel::Gray).map(|&v| v > 0.0))
         }
+        // `plan` replaces it by the automatic region first.
+        InitShape::Auto => return Err(fail("init = \"auto\" was not resolved".into())),
     };
     let mut m = Grid2::new(h, w, false);
     part.fill_into(&mut m);
@@ -338,6 +409,7 @@ fn describe(shape: &InitShape) -> String {
         InitShape::Circle(c) => format!("circle {c:?}"),
         InitShape::Polygon(p) => format!("polygon of {} vertices", p.len()),
         InitShape::Mask(m) => format!("mask {}", m.display()),
+        InitShape::Auto => "auto".into(),
     }
 }
 

@@ -105,6 +105,10 @@ pub enum InitShape {
     Polygon(Vec<[f64; 2]>),
     /// A mask image (relative to the spec): non-zero pixels are inside.
     Mask(PathBuf),
+    /// `init = "auto"`: the region that the automatic initialisation ([`crate::init`], what
+    /// `eyeforge init` writes) proposes for this structure, with its direction of evolution
+    /// and, unless the spec sets one, its channel.
+    Auto,
 }
 
 /// Direction of the balloon force.
@@ -408,12 +412,6 @@ impl SegmentSpec {
     /// Checks everything that can be checked without the image.
     pub fn validate(&self) -> Result<(), SpecError> {
         let invalid = |key: String, why: String| Err(SpecError::Invalid { key, why });
-        if self.structures.is_empty() {
-            return invalid(
-                "structure".into(),
-                "the spec names no [[structure]] to segment".into(),
-            );
-        }
         if let Some(s) = self.px_per_mm {
             if !(s.is_finite() && s > 0.0) {
                 return invalid(
@@ -503,6 +501,7 @@ fn shape_inline(shape: &InitShape) -> String {
             "{{ mask = {} }}",
             toml::Value::String(m.to_string_lossy().into_owned())
         ),
+        InitShape::Auto => "\"auto\"".into(),
     }
 }
 
@@ -659,6 +658,7 @@ fn check_shape(at: &str, shape: &InitShape) -> Result<(), SpecError> {
                 return bad("mask path is empty".into());
             }
         }
+        InitShape::Auto => {}
     }
     Ok(())
 }
