@@ -17,8 +17,9 @@
 //! 5. *wall thickness*: the median, over the outer boundary of the globe component, of the
 //!    distance to the cavity (attached muscle, fat and nerve cover a minority of it);
 //! 6. *iris and ciliary body*: the tissue of the globe component deeper than 1.1 wall
-//!    thicknesses from the outside, in front of the lens's equator: in front of the lens's
-//!    anterior quarter it is iris, behind it ciliary body;
+//!    thicknesses from the outside, in front of the lens's posterior quarter: in front of the
+//!    lens and within its semi-diameter of the axis it is iris, beyond the lens's rim
+//!    ciliary body;
 //! 7. *initial regions*: globe_outer shrinks from 2 px outside the globe (tissue farther than
 //!    1.5 wall thicknesses from the cavity cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
 //!    and the ciliary body); the lens grows from its component eroded by a pixel; the iris
@@ -762,21 +763,36 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                     }
                 }
             }
-            let iris_back = umin + 0.25 * (umax - umin);
+            let lens_depth = umax - umin;
             let lens_equator = 0.5 * (umin + umax);
             let along =
                 |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+            let across = |r: usize, c: usize| {
+                (-(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0]).abs()
+            };
+            // The lens's semi-diameter: the iris lies in front of the lens and inside it
+            // radially (the pupil to the lens's rim), the ciliary body beyond its rim.
+            let mut lens_radius = 0.0f64;
+            for r in 0..lens.rows() {
+                for c in 0..lens.cols() {
+                    if lens[(r, c)] {
+                        lens_radius = lens_radius.max(across(r, c));
+                    }
+                }
+            }
             let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
                 wall[(r, c)]
-                    && !near_lens[(r, c)]
+                    && !(near_lens[(r, c)] && across(r, c) > 0.8 * lens_radius)
                     && d_out[(r, c)] > deep_limit
-                    && along(r, c) < lens_equator
+                    && along(r, c) < lens_equator + 0.25 * lens_depth
             });
             let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)] && along(r, c) < iris_back
+                deep[(r, c)]
+                    && along(r, c) < umin + 0.35 * lens_depth
+                    && across(r, c) < 0.95 * lens_radius
             });
             let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)] && along(r, c) >= iris_back
+                deep[(r, c)] && across(r, c) > 1.05 * lens_radius
             });
             // Initial regions.
             // The outer wall shrinks onto its outer surface from just outside it (growing from inside
