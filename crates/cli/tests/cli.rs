@@ -273,9 +273,14 @@ fn bad_inputs_exit_2_with_one_line_and_no_output() {
             vec!["spec.toml", "line 1"],
         ),
         (
-            "no structures",
+            // Without structures the automatic initialisation runs, and says why it cannot.
+            "no structures, no eye in the image",
             "image = \"ok.png\"\n".to_string(),
-            vec!["spec.toml", "structure"],
+            vec![
+                "spec.toml",
+                "automatic initialisation",
+                "too small to hold a slice",
+            ],
         ),
     ];
     for (what, text, needles) in cases {

@@ -731,7 +731,9 @@ alpha = 2.0
             err(&OK.replace("[1.0, 2.0, 300.0, 400.0]", "[10.0, 2.0, 3.0, 400.0]"))
                 .contains("rect")
         );
-        assert!(err("image = 'a.png'").contains("structure"));
+        // A spec that names only its image is valid: its structures come from the automatic
+        // initialisation (crate::init).
+        assert!(SegmentSpec::from_toml_str("image = 'a.png'").is_ok());
         // Iteration counts that would run for days are typos.
         for (key, v) in [
             ("max_iterations", "4294967297"),
