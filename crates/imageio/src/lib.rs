@@ -32,7 +32,7 @@ use std::str::FromStr;
 
 pub use error::ImageError;
 pub use eyeforge_core::Grid2;
-pub use load::{decode, load};
+pub use load::{decode, decode_noted, load, load_noted};
 pub use pixels::srgb_to_lab;
 pub use write::{jpeg_roundtrip_rgb8, write_jpeg_rgb8, write_png_gray8, write_png_rgb8};
 
@@ -74,6 +74,9 @@ pub struct LoadOptions {
     /// [`ImageError::OutOfMemory`] before its pixels are decoded (instead of the allocation
     /// aborting the process later). `None` (the default): no check.
     pub memory: Option<MemoryBudget>,
+    /// Leave the pixels as stored, ignoring the EXIF orientation (JPEG, PNG eXIf, TIFF,
+    /// WebP) that every image viewer applies. Default: `false`, the orientation is applied.
+    pub ignore_orientation: bool,
 }
 
 /// See [`LoadOptions::memory`].
@@ -90,6 +93,7 @@ impl Default for LoadOptions {
         Self {
             max_pixels: 200_000_000,
             memory: None,
+            ignore_orientation: false,
         }
     }
 }

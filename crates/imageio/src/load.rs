@@ -4,7 +4,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Cursor, Seek};
 use std::path::Path;
 
-use image::{DynamicImage, ImageReader, Limits};
+use image::{DynamicImage, ImageDecoder, ImageReader, Limits};
 
 use crate::error::{one_line, ImageError};
 use crate::{Image, LoadOptions, Pixels};
@@ -18,6 +18,15 @@ const ALLOC_SLACK: u64 = 64 << 20;
 /// Errors carry the path; see [`ImageError`]. Nothing is decoded before the header's
 /// dimensions have passed the [`LoadOptions::max_pixels`] check.
 pub fn load(path: &Path, opts: &LoadOptions) -> Result<Image, ImageError> {
+    load_noted(path, opts).map(|(img, _)| img)
+}
+
+/// [`load`], and what was done to the stored pixels that a user should be told of, one line
+/// each: the EXIF orientation applied, an alpha channel composited onto white.
+///
+/// # Errors
+/// As [`load`].
+pub fn load_noted(path: &Path, opts: &LoadOptions) -> Result<(Image, Vec<String>), ImageError> {
     let open = || -> Result<BufReader<File>, ImageError> {
         File::open(path)
             .map(BufReader::new)
@@ -43,6 +52,14 @@ pub fn load(path: &Path, opts: &LoadOptions) -> Result<Image, ImageError> {
 
 /// Decodes an image held in memory (an upload, a fuzzing input); same rules as [`load`].
 pub fn decode(bytes: &[u8], opts: &LoadOptions) -> Result<Image, ImageError> {
+    decode_noted(bytes, opts).map(|(img, _)| img)
+}
+
+/// [`decode`] with the notes of [`load_noted`].
+///
+/// # Errors
+/// As [`decode`].
+pub fn decode_noted(bytes: &[u8], opts: &LoadOptions) -> Result<(Image, Vec<String>), ImageError> {
     if bytes.is_empty() {
         return Err(empty());
     }
@@ -60,7 +77,7 @@ fn empty() -> ImageError {
 fn decode_with<R: BufRead + Seek>(
     open: impl Fn() -> Result<R, ImageError>,
     opts: &LoadOptions,
-) -> Result<Image, ImageError> {
+) -> Result<(Image, Vec<String>), ImageError> {
     let max_pixels = opts.max_pixels;
     // RGBA16 is the widest intermediate: 8 bytes per pixel.
     let alloc = max_pixels.saturating_mul(8).saturating_add(ALLOC_SLACK);
@@ -108,7 +125,12 @@ fn decode_with<R: BufRead + Seek>(
     limits.max_alloc = Some(alloc);
     let mut full = reader(open()?)?;
     full.limits(limits);
-    let img = full.decode().map_err(from_image)?;
+    let mut decoder = full.into_decoder().map_err(from_image)?;
+    // A file whose orientation tag cannot be read is shown as stored.
+    let orientation = decoder
+        .orientation()
+        .unwrap_or(image::metadata::Orientation::NoTransforms);
+    let mut img = DynamicImage::from_decoder(decoder).map_err(from_image)?;
     if (img.width(), img.height()) != (width, height) {
         return Err(ImageError::Decode {
             path: None,
@@ -119,7 +141,41 @@ fn decode_with<R: BufRead + Seek>(
             ),
         });
     }
-    Ok(convert(img))
+    let mut notes = Vec::new();
+    if orientation != image::metadata::Orientation::NoTransforms {
+        if opts.ignore_orientation {
+            notes.push(format!(
+                "its EXIF orientation ({}) was ignored, as asked: the pixels are used as stored",
+                orientation_name(orientation)
+            ));
+        } else {
+            img.apply_orientation(orientation);
+            notes.push(format!(
+                "its EXIF orientation was applied ({}), as an image viewer shows it: {}×{} px",
+                orientation_name(orientation),
+                img.width(),
+                img.height()
+            ));
+        }
+    }
+    if img.color().has_alpha() {
+        notes.push("its alpha channel was composited onto white".into());
+    }
+    Ok((convert(img), notes))
+}
+
+fn orientation_name(o: image::metadata::Orientation) -> &'static str {
+    use image::metadata::Orientation as O;
+    match o {
+        O::NoTransforms => "none",
+        O::Rotate90 => "rotated 90° clockwise",
+        O::Rotate180 => "rotated 180°",
+        O::Rotate270 => "rotated 90° counter-clockwise",
+        O::FlipHorizontal => "mirrored left to right",
+        O::FlipVertical => "mirrored top to bottom",
+        O::Rotate90FlipH => "rotated 90° clockwise and mirrored",
+        O::Rotate270FlipH => "rotated 90° counter-clockwise and mirrored",
+    }
 }
 
 fn reader<R: BufRead + Seek>(r: R) -> Result<ImageReader<R>, ImageError> {
@@ -257,5 +313,51 @@ mod tests {
             grey_if_neutral8(vec![5, 5, 5, 9, 9, 8]),
             Pixels::Rgb8(vec![5, 5, 5, 9, 9, 8])
         );
+    }
+
+    /// A JPEG whose EXIF says "rotate 90° clockwise to display" (orientation 6), as a phone
+    /// writes a portrait photo: loaded as displayed, with a note; as stored when asked.
+    #[test]
+    fn exif_orientation_is_applied_unless_ignored() {
+        // 40 × 20, dark on the left half, light on the right.
+        let rgb: Vec<u8> = (0..20 * 40)
+            .flat_map(|i| {
+                if i % 40 < 20 {
+                    [20u8, 40, 60]
+                } else {
+                    [230, 220, 200]
+                }
+            })
+            .collect();
+        let mut jpeg = Vec::new();
+        crate::write_jpeg_rgb8(&mut jpeg, 40, 20, &rgb, 95).unwrap();
+        // APP1: "Exif\0\0", a little-endian TIFF header, one IFD entry: Orientation = 6.
+        let mut exif = b"Exif\0\0II*\0".to_vec();
+        exif.extend(8u32.to_le_bytes());
+        exif.extend(1u16.to_le_bytes());
+        exif.extend([0x12, 0x01, 3, 0, 1, 0, 0, 0, 6, 0, 0, 0]);
+        exif.extend(0u32.to_le_bytes());
+        let mut app1 = vec![0xFF, 0xE1];
+        app1.extend(((exif.len() + 2) as u16).to_be_bytes());
+        app1.extend(exif);
+        let mut file = jpeg[..2].to_vec();
+        file.extend(app1);
+        file.extend(&jpeg[2..]);
+        let (img, notes) = decode_noted(&file, &LoadOptions::default()).unwrap();
+        assert_eq!((img.width, img.height), (20, 40));
+        assert!(
+            notes.iter().any(|n| n.contains("rotated 90° clockwise")),
+            "{notes:?}"
+        );
+        // Rotated clockwise, the stored left (dark) half is now the top.
+        let g = img.channel(crate::Channel::Gray);
+        assert!(g[(2, 10)] < 100.0 && g[(37, 10)] > 150.0);
+        let opts = LoadOptions {
+            ignore_orientation: true,
+            ..LoadOptions::default()
+        };
+        let (img, notes) = decode_noted(&file, &opts).unwrap();
+        assert_eq!((img.width, img.height), (40, 20));
+        assert!(notes.iter().any(|n| n.contains("ignored")), "{notes:?}");
     }
 }

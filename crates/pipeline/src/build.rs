@@ -318,9 +318,12 @@ pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<BuildPlan>
             .or(spec.segment.max_pixels)
             .unwrap_or(LoadOptions::default().max_pixels),
         memory: crate::memory::memory_budget(),
+        ignore_orientation: spec.segment.ignore_orientation,
     };
-    let image = eyeforge_imageio::load(&image_path, &opts)?;
-    plan(spec, features, spec_path, base, image_path, image)
+    let (image, notes) = eyeforge_imageio::load_noted(&image_path, &opts)?;
+    let mut p = plan(spec, features, spec_path, base, image_path, image)?;
+    p.segment.notes = notes;
+    Ok(p)
 }
 
 /// Resolves a parsed build spec against a loaded image and features file. `base` is where

@@ -977,6 +977,7 @@ impl AutoInit {
             image: image_name.into(),
             px_per_mm: Some(self.px_per_mm),
             max_pixels: None,
+            ignore_orientation: false,
             defaults: Params::default(),
             structures,
         }
@@ -1017,7 +1018,8 @@ pub fn write_init(
             )));
         }
     }
-    let image = eyeforge_imageio::load(image_path, &eyeforge_imageio::LoadOptions::default())?;
+    let (image, load_notes) =
+        eyeforge_imageio::load_noted(image_path, &eyeforge_imageio::LoadOptions::default())?;
     let dir = match spec_out.parent() {
         Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
         _ => std::path::PathBuf::from("."),
@@ -1041,8 +1043,10 @@ pub fn write_init(
             return Err(Error::Usage(format!("{}: is a directory", out.display())));
         }
     }
-    let auto = auto_init(&image, px_per_mm)
+    let mut auto = auto_init(&image, px_per_mm)
         .map_err(|e| Error::Usage(format!("{}: {e}", image_path.display())))?;
+    auto.notes
+        .extend(load_notes.into_iter().map(|n| format!("the image: {n}")));
     let image_ref = match (dir.canonicalize(), image_path.canonicalize()) {
         (Ok(d), Ok(i)) if i.parent() == Some(d.as_path()) => {
             std::path::PathBuf::from(i.file_name().unwrap_or_default())

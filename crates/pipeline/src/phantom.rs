@@ -224,6 +224,7 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
         image: image.into(),
         px_per_mm: Some(ph.truth.px_per_mm),
         max_pixels: None,
+        ignore_orientation: false,
         defaults: Params::default(),
         structures,
     }

@@ -133,6 +133,9 @@ pub struct SegmentPlan {
     pub px_per_mm: Option<f64>,
     /// The structures, in spec order.
     pub structures: Vec<StructurePlan>,
+    /// What was done to the image's stored pixels on loading, for the log (the EXIF
+    /// orientation applied, alpha composited).
+    pub notes: Vec<String>,
 }
 
 /// Reads, validates and resolves the spec file at `spec_path`.
@@ -149,9 +152,12 @@ pub fn plan_file(spec_path: &Path, max_pixels: Option<u64>) -> Result<SegmentPla
             .or(spec.max_pixels)
             .unwrap_or(LoadOptions::default().max_pixels),
         memory: crate::memory::memory_budget(),
+        ignore_orientation: spec.ignore_orientation,
     };
-    let image = eyeforge_imageio::load(&image_path, &opts)?;
-    plan(&spec, spec_path, base, image_path, image)
+    let (image, notes) = eyeforge_imageio::load_noted(&image_path, &opts)?;
+    let mut p = plan(&spec, spec_path, base, image_path, image)?;
+    p.notes = notes;
+    Ok(p)
 }
 
 /// Resolves a validated spec against an already loaded image. `base` is where relative
@@ -219,6 +225,7 @@ pub fn plan(
         image,
         px_per_mm: spec.px_per_mm,
         structures,
+        notes: Vec::new(),
     })
 }
 

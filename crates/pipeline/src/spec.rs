@@ -37,6 +37,10 @@ pub struct SegmentSpec {
     /// Refuse images with more pixels than this (default 200 million).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub max_pixels: Option<u64>,
+    /// Use the image's pixels as stored, ignoring its EXIF orientation (which is applied by
+    /// default, as image viewers do).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub ignore_orientation: bool,
     /// Parameters shared by every structure; each structure may override them.
     #[serde(default)]
     pub defaults: Params,
@@ -379,6 +383,9 @@ impl SegmentSpec {
         }
         if let Some(m) = self.max_pixels {
             out += &format!("max_pixels = {m}\n");
+        }
+        if self.ignore_orientation {
+            out += "ignore_orientation = true\n";
         }
         let params = |p: &Params| toml::to_string(p).unwrap_or_default();
         if self.defaults != Params::default() {

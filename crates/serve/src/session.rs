@@ -433,6 +433,7 @@ impl Session {
             image: img.name.clone().into(),
             px_per_mm: None,
             max_pixels: None,
+            ignore_orientation: false,
             defaults: Params::default(),
             structures: Vec::new(),
         });

@@ -71,6 +71,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         rules.add_input(f);
     }
     let dir = OutputDir::create(&a.out, &rules)?;
+    if !quiet {
+        for n in &plan.segment.notes {
+            eprintln!("note: {}: {n}", plan.segment.image_path.display());
+        }
+    }
     let mut progress = SegmentProgress::new(quiet);
     let built = run(
         &plan,

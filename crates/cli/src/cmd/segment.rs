@@ -36,6 +36,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         .input(&a.spec)
         .input(&plan.image_path);
     let dir = OutputDir::create(&a.out, &rules)?;
+    if !quiet {
+        for n in &plan.notes {
+            eprintln!("note: {}: {n}", plan.image_path.display());
+        }
+    }
     let mut progress = SegmentProgress::new(quiet);
     let seg = run(
         &plan,
