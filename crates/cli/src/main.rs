@@ -87,11 +87,17 @@ fn main() -> ExitCode {
             // Pipeline errors already name the file and the cause on one line.
             match e.downcast_ref::<eyeforge_pipeline::Error>() {
                 Some(pe) => {
-                    eprintln!("eyeforge: {}", compact_numbers(&pe.to_string()));
+                    eprintln!(
+                        "eyeforge: {}",
+                        escape_controls(&compact_numbers(&pe.to_string()))
+                    );
                     ExitCode::from(if pe.is_bad_input() { 2 } else { 1 })
                 }
                 None => {
-                    eprintln!("eyeforge: {}", compact_numbers(&format!("{e:#}")));
+                    eprintln!(
+                        "eyeforge: {}",
+                        escape_controls(&compact_numbers(&format!("{e:#}")))
+                    );
                     ExitCode::from(1)
                 }
             }
@@ -117,6 +123,23 @@ fn remove_partial_output_on_signal() {
             }
         });
     }
+}
+
+/// `msg` with every control character written as an escape (`\n`, `\u{1b}`): names read
+/// from a user's files (a tissue in model.json) reach the message, and a newline would break
+/// its one line, an ESC or OSC sequence rewrite the user's terminal.
+fn escape_controls(msg: &str) -> String {
+    let mut out = String::with_capacity(msg.len());
+    for c in msg.chars() {
+        match c {
+            '\n' => out.push_str("\\n"),
+            '\r' => out.push_str("\\r"),
+            '\t' => out.push_str("\\t"),
+            c if c.is_control() => out.push_str(&format!("\\u{{{:x}}}", c as u32)),
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// A command line clap could not parse: `--help` and `--version` print as clap prints them;
@@ -227,6 +250,18 @@ fn rayon_init(n: usize) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn control_characters_are_escaped() {
+        let name = "cornea\n\u{1b}]0;pwned\u{7}\r";
+        let m = escape_controls(&format!("tissue `{name}` appears twice"));
+        assert_eq!(
+            m,
+            "tissue `cornea\\n\\u{1b}]0;pwned\\u{7}\\r` appears twice"
+        );
+        assert!(!m.chars().any(char::is_control));
+        assert_eq!(escape_controls("µm ±1 °"), "µm ±1 °");
+    }
 
     #[test]
     fn long_numbers_are_written_in_scientific_notation() {

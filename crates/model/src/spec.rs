@@ -248,13 +248,51 @@ impl Default for TissueSpec {
 #[serde(transparent)]
 pub struct Features(pub BTreeMap<String, Vec<[f64; 2]>>);
 
+/// The entries of a features.json object in file order, repeats kept (a map would keep the
+/// last of them silently).
+struct Entries(Vec<(String, Vec<[f64; 2]>)>);
+
+impl<'de> Deserialize<'de> for Entries {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> serde::de::Visitor<'de> for V {
+            type Value = Entries;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("an object of structure names to lists of [x, y] points")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(
+                self,
+                mut m: A,
+            ) -> Result<Entries, A::Error> {
+                let mut v = Vec::new();
+                while let Some(e) = m.next_entry()? {
+                    v.push(e);
+                }
+                Ok(Entries(v))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
 impl Features {
     /// Parses features.json.
     ///
     /// # Errors
     /// [`ModelError::FeaturesParse`] when the text is not such an object.
     pub fn from_json(text: &str) -> Result<Self, ModelError> {
-        serde_json::from_str(text).map_err(|e| ModelError::FeaturesParse(e.to_string()))
+        let entries: Entries =
+            serde_json::from_str(text).map_err(|e| ModelError::FeaturesParse(e.to_string()))?;
+        let mut map = BTreeMap::new();
+        for (name, pts) in entries.0 {
+            // A repeated key silently replaced the first list ("iris": [] dropped the points).
+            if map.insert(name.clone(), pts).is_some() {
+                return Err(ModelError::FeaturesParse(format!(
+                    "structure {name:?} appears twice; give each structure's points once"
+                )));
+            }
+        }
+        Ok(Self(map))
     }
 
     /// Checks that every name is a known structure and every point finite.

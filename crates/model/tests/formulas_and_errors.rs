@@ -391,6 +391,13 @@ fn bad_inputs_give_named_errors() {
         Features::from_json("{\"lens\": [1, 2]}"),
         Err(ModelError::FeaturesParse(_))
     ));
+    // A repeated structure is refused (the last list silently replaced the first).
+    let e = Features::from_json("{\"iris\": [[1, 2]], \"lens\": [], \"iris\": []}")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("\"iris\" appears twice"), "{e}");
+    let f = Features::from_json("{\"iris\": [[1, 2]], \"lens\": []}").unwrap();
+    assert_eq!(f.0["iris"], vec![[1.0, 2.0]]);
     // Values that would make the model far too large to sample: refused by name.
     let mut s = spec.clone();
     s.model.sample_mm = 1e-6;
