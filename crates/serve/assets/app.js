@@ -46,6 +46,8 @@ async function adopt(info) {
   if (S.ws) { S.ws.close(); S.ws = null; }
   Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null });
   clearMesh(""); stopSimView();
+  // The session's own address: a reload (or a bookmark while the server runs) reopens it.
+  history.replaceState(null, "", `#/session/${info.id}`);
   $("session-label").textContent = `session ${info.id.slice(0, 8)}… ${describeOrigin(info.origin)}`;
   for (const [a, f] of [["dl-model", "model.json"], ["dl-report", "report.html"], ["dl-spec", "spec.toml"], ["dl-features", "features.json"]]) $(a).href = sp("/" + f);
   refreshStructures();
@@ -56,6 +58,11 @@ async function adopt(info) {
     S.img = im; fit();
     connectWs();
   } else { S.img = null; draw(); connectWs(); }
+  if (!info.model && info.segmented) {
+    const seg = await api("GET", sp("/segmentation"));
+    for (const st of seg.structures) S.contours[st.name] = st.contours;
+    draw();
+  }
   if (info.model) await refreshModel();
   else { $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; S.viewer && S.viewer.setSurfaces([], {}); }
 }
@@ -555,5 +562,17 @@ async function loadFiles() {
   for (const e of await api("GET", "/api/schematic-eyes")) { const o = document.createElement("option"); o.value = o.textContent = e; $("schematic-eye").appendChild(o); }
   await loadFiles();
   renderParams({});
+  // Reopen the session named in the address (a reload keeps its segmentation and model).
+  const m = /^#\/session\/([0-9a-f]{32})$/.exec(location.hash);
+  if (m) {
+    try {
+      const info = await api("GET", `/api/sessions/${m[1]}`);
+      info.id = m[1];
+      await adopt(info);
+    } catch (e) {
+      history.replaceState(null, "", "#");
+      msg("the session of this address is no longer on the server (it was restarted or closed the session); open the image or the saved session again", "err");
+    }
+  }
   document.body.dataset.ready = "1";
 })();

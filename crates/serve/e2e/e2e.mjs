@@ -243,6 +243,15 @@ async function main() {
   await page2.waitForFunction(() => window.__wb.info && window.__wb.info.origin.kind === "upload" && window.__wb.img, null, { timeout: 30000 });
   check((await page2.evaluate(() => window.__wb.info.structures.length)) === 0, "uploaded image opened as a new session");
 
+  // 8b. A reload keeps the session: its address names it, and its segmentation comes back
+  // without segmenting again.
+  const before = await page.evaluate(() => ({ id: window.__wb.id, n: Object.keys(window.__wb.contours).length }));
+  await page.reload();
+  await page.waitForSelector("body[data-ready='1']");
+  const after = await page.evaluate(() => ({ id: window.__wb.id, n: Object.keys(window.__wb.contours).length, running: !!window.__wb.running, url: location.hash }));
+  check(after.id === before.id && after.n === before.n && after.n > 0 && !after.running,
+    `a reload reopened session ${String(after.id).slice(0, 8)} (${after.url}) with its ${after.n} segmented structures, without segmenting again`);
+
   let simFps = NaN, held = null;
   {
   // 9. The live lens, in a third tab on the Navarro schematic eye: start the simulation, drag a
