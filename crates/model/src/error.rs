@@ -93,6 +93,17 @@ pub enum ModelError {
     /// An unknown schematic-eye name.
     #[error("unknown schematic eye `{0}`; use one of gullstrand, navarro, liou-brennan, atchison, arizona")]
     UnknownSchematic(String),
+    /// The model's anatomy is impossible for any eye (a lens filling the globe, no anterior
+    /// chamber in front of an iris): the segmentation behind it went wrong.
+    #[error("the model is impossible: {measurement} {why}; {cause}")]
+    Implausible {
+        /// The measurement.
+        measurement: String,
+        /// Its value and what it contradicts.
+        why: String,
+        /// The likely cause and what to do.
+        cause: String,
+    },
     /// features.json does not parse.
     #[error(
         "features.json does not parse: {0}; expected {{\"structure\": [[x, y], …], …}} in pixels"

@@ -473,6 +473,8 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
         })
         .collect();
     let measurements = measure(&tissues, &asm.chains);
+    let has_iris = tissues.iter().any(|t| t.name == "iris");
+    warnings.extend(model::check_anatomy(&measurements, has_iris)?);
     let ax = frame.axis;
     Ok(Model {
         units: "mm".into(),

@@ -499,71 +499,127 @@ impl Model {
     /// The measurements next to the schematic-eye values and anatomical norms of
     /// shared/reference/eye-anatomy.md.
     pub fn norms_comparison(&self) -> Vec<NormRow> {
-        let eyes = SchematicEye::ALL;
-        let published = |q: &str| -> Vec<(String, f64)> {
-            eyes.iter()
-                .filter_map(|e| {
-                    let p = e.params();
-                    let v = match q {
-                        "central_corneal_thickness" => Some(p.cct),
-                        "anterior_chamber_depth" => Some(p.acd),
-                        "lens_thickness" => Some(p.lt),
-                        "vitreous_depth" => Some(p.vd),
-                        "cornea_anterior_radius" => Some(p.cornea_ant.0),
-                        "cornea_posterior_radius" => Some(p.cornea_post.0),
-                        "lens_anterior_radius" => Some(p.lens_ant.0),
-                        "lens_posterior_radius" => Some(p.lens_post.0),
-                        _ => None,
-                    };
-                    v.map(|v| (e.name().to_string(), v))
-                })
-                .collect()
-        };
-        let anat = |q: &str| -> (Vec<(String, f64)>, Option<[f64; 2]>) {
-            match q {
-                "axial_length" => (
-                    vec![("Bekerman 2014 (CT)".into(), 23.4)],
-                    Some([22.0, 24.8]),
-                ),
-                "equatorial_diameter" => (
-                    vec![("Bekerman 2014 transverse".into(), 24.2)],
-                    Some([23.0, 25.5]),
-                ),
-                "equatorial_circumference" => (vec![("Dai et al. 2010".into(), 74.5)], None),
-                "central_corneal_thickness" => (vec![], Some([0.52, 0.54])),
-                "pupil_diameter" => (vec![], Some([3.0, 4.7])),
-                "lens_diameter" => (vec![("Rosen 2006".into(), 9.5)], Some([9.0, 10.0])),
-                "sclera_thickness_equator" => (
-                    vec![("Vurgese 2012 sclera".into(), 0.42)],
-                    Some([0.27, 0.57]),
-                ),
-                "sclera_thickness_posterior" => (
-                    vec![("Vurgese 2012 sclera".into(), 0.94)],
-                    Some([0.76, 1.12]),
-                ),
-                _ => (vec![], None),
-            }
-        };
-        self.measurements
-            .entries()
-            .into_iter()
-            .map(|(q, v)| {
-                let mut norms = published(q);
-                let (extra, range) = anat(q);
-                norms.extend(extra);
-                NormRow {
-                    quantity: q.into(),
-                    value: v,
-                    norms,
-                    range,
-                    within_range: match (v, range) {
-                        (Some(x), Some([lo, hi])) => Some(x >= lo && x <= hi),
-                        _ => None,
-                    },
-                }
+        norm_rows(&self.measurements)
+    }
+}
+
+/// The rows of [`Model::norms_comparison`] for measurements `m`.
+fn norm_rows(m: &Measurements) -> Vec<NormRow> {
+    let eyes = SchematicEye::ALL;
+    let published = |q: &str| -> Vec<(String, f64)> {
+        eyes.iter()
+            .filter_map(|e| {
+                let p = e.params();
+                let v = match q {
+                    "central_corneal_thickness" => Some(p.cct),
+                    "anterior_chamber_depth" => Some(p.acd),
+                    "lens_thickness" => Some(p.lt),
+                    "vitreous_depth" => Some(p.vd),
+                    "cornea_anterior_radius" => Some(p.cornea_ant.0),
+                    "cornea_posterior_radius" => Some(p.cornea_post.0),
+                    "lens_anterior_radius" => Some(p.lens_ant.0),
+                    "lens_posterior_radius" => Some(p.lens_post.0),
+                    _ => None,
+                };
+                v.map(|v| (e.name().to_string(), v))
             })
             .collect()
+    };
+    let anat = |q: &str| -> (Vec<(String, f64)>, Option<[f64; 2]>) {
+        match q {
+            "axial_length" => (
+                vec![("Bekerman 2014 (CT)".into(), 23.4)],
+                Some([22.0, 24.8]),
+            ),
+            "equatorial_diameter" => (
+                vec![("Bekerman 2014 transverse".into(), 24.2)],
+                Some([23.0, 25.5]),
+            ),
+            "equatorial_circumference" => (vec![("Dai et al. 2010".into(), 74.5)], None),
+            "central_corneal_thickness" => (vec![], Some([0.52, 0.54])),
+            "pupil_diameter" => (vec![], Some([3.0, 4.7])),
+            "lens_diameter" => (vec![("Rosen 2006".into(), 9.5)], Some([9.0, 10.0])),
+            "sclera_thickness_equator" => (
+                vec![("Vurgese 2012 sclera".into(), 0.42)],
+                Some([0.27, 0.57]),
+            ),
+            "sclera_thickness_posterior" => (
+                vec![("Vurgese 2012 sclera".into(), 0.94)],
+                Some([0.76, 1.12]),
+            ),
+            _ => (vec![], None),
+        }
+    };
+    m.entries()
+        .into_iter()
+        .map(|(q, v)| {
+            let mut norms = published(q);
+            let (extra, range) = anat(q);
+            norms.extend(extra);
+            NormRow {
+                quantity: q.into(),
+                value: v,
+                norms,
+                range,
+                within_range: match (v, range) {
+                    (Some(x), Some([lo, hi])) => Some(x >= lo && x <= hi),
+                    _ => None,
+                },
+            }
+        })
+        .collect()
+}
+
+/// Checks the anatomy of an image's model (issue 20 §3): `Err` for what no eye can have, of any
+/// species (a lens thicker than half the globe's axial length, no anterior chamber in front of
+/// an iris), with its likely cause; warnings for a measurement far outside the human norms, the
+/// range of shared/reference/eye-anatomy.md ([`Model::norms_comparison`]) or of the published
+/// schematic eyes, widened on each side by half the range's centre. So widened, the ranges hold
+/// real adult specimens and the eyes of other large mammals; a value outside says "look at the
+/// segmentation", not "wrong".
+///
+/// # Errors
+/// [`ModelError::Implausible`] naming the measurement.
+pub(crate) fn check_anatomy(m: &Measurements, has_iris: bool) -> Result<Vec<String>, ModelError> {
+    if let (Some(lt), Some(al)) = (m.lens_thickness, m.axial_length) {
+        if lt > 0.5 * al {
+            return Err(ModelError::Implausible {
+                measurement: "lens_thickness".into(),
+                why: format!("{lt:.2} mm is more than half the axial length ({al:.2} mm)"),
+                cause: "the lens's level set probably ran out of the lens into the cavity (a background or a cavity of the lens's colour); look at segmentation/overlay.png and start the lens inside it, on a channel where its edge shows".into(),
+            });
+        }
     }
+    if let Some(acd) = m.anterior_chamber_depth {
+        if has_iris && acd <= 0.05 {
+            return Err(ModelError::Implausible {
+                measurement: "anterior_chamber_depth".into(),
+                why: format!("{acd:.3} mm with an iris in front of the lens"),
+                cause: "the lens or the inner wall probably reaches the cornea; look at segmentation/overlay.png (the lens's outline, and globe_inner's in front of the iris)".into(),
+            });
+        }
+    }
+    let mut warnings = Vec::new();
+    for row in norm_rows(m) {
+        let Some(v) = row.value else { continue };
+        let [lo, hi] = match row.range {
+            Some(r) => r,
+            None if !row.norms.is_empty() => {
+                let vals = row.norms.iter().map(|n| n.1.abs());
+                let lo = vals.clone().fold(f64::INFINITY, f64::min);
+                [lo, vals.fold(f64::NEG_INFINITY, f64::max)]
+            }
+            None => continue,
+        };
+        let margin = 0.25 * (lo + hi);
+        if v.abs() < lo - margin || v.abs() > hi + margin {
+            warnings.push(format!(
+                "{}: {:.3} mm is far outside the usual {lo:.2}-{hi:.2} mm of an adult human eye; check the segmentation there",
+                row.quantity, v
+            ));
+        }
+    }
+    Ok(warnings)
 }
 
 /// Axis interval `(z_min, z_max)` of a region (its vertices with `r == 0`).
@@ -670,5 +726,47 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
+    }
+}
+
+#[cfg(test)]
+mod anatomy_tests {
+    use super::*;
+    use crate::schematic::{schematic, SchematicEye};
+
+    /// Every published schematic eye passes the check without a warning; the probe's lens that
+    /// filled the cavity (19.72 mm in a 24 mm globe) and a zero chamber depth in front of an
+    /// iris are errors naming the measurement; a cornea 3 mm thick is a warning.
+    #[test]
+    fn impossible_anatomy_is_an_error_and_far_values_are_warnings() {
+        for eye in SchematicEye::ALL {
+            let m = schematic(eye, None).unwrap().measurements;
+            assert_eq!(
+                check_anatomy(&m, true).unwrap(),
+                Vec::<String>::new(),
+                "{eye:?}"
+            );
+        }
+        let normal = schematic(SchematicEye::Navarro, None).unwrap().measurements;
+        let mut m = normal.clone();
+        m.lens_thickness = Some(19.72);
+        let e = check_anatomy(&m, true).unwrap_err().to_string();
+        assert!(
+            e.contains("lens_thickness 19.72 mm is more than half"),
+            "{e}"
+        );
+        let mut m = normal.clone();
+        m.anterior_chamber_depth = Some(0.0);
+        let e = check_anatomy(&m, true).unwrap_err().to_string();
+        assert!(e.contains("anterior_chamber_depth"), "{e}");
+        assert!(check_anatomy(&m, false).is_ok());
+        let mut m = normal;
+        m.central_corneal_thickness = Some(3.0);
+        let w = check_anatomy(&m, true).unwrap();
+        assert_eq!(w.len(), 1, "{w:?}");
+        assert!(
+            w[0].starts_with("central_corneal_thickness: 3.000 mm is far outside"),
+            "{w:?}"
+        );
     }
 }
