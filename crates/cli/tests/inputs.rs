@@ -34,20 +34,7 @@ fn fifos_and_devices_are_refused_at_once() {
 fn a_model_with_a_byte_order_mark_is_read() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path();
-    let o = eyeforge(
-        &[
-            "schematic",
-            "--model",
-            "navarro",
-            "--max-edge-mm",
-            "1",
-            "--out",
-            "nav",
-            "-q",
-        ],
-        p,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::navarro(p, "nav");
     let mut bytes = b"\xEF\xBB\xBF".to_vec();
     bytes.extend(std::fs::read(p.join("nav/model.json")).unwrap());
     std::fs::write(p.join("bom.json"), bytes).unwrap();

@@ -107,20 +107,7 @@ fn only_the_same_commands_output_is_replaced_without_force() {
 fn mesh_into_its_models_directory_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     let p = dir.path();
-    let o = eyeforge(
-        &[
-            "schematic",
-            "--model",
-            "navarro",
-            "--max-edge-mm",
-            "1",
-            "--out",
-            "nav",
-            "-q",
-        ],
-        p,
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
+    common::navarro(p, "nav");
     let o = eyeforge(
         &["mesh", "nav/model.json", "--out", "nav", "--force", "-q"],
         p,

@@ -1123,17 +1123,7 @@ pub fn init_figure(rgb: &[u8], width: u32, height: u32, init: &AutoInit) -> Vec<
             ..Default::default()
         };
         for poly in &s.polygons {
-            let mut pb = tiny_skia::PathBuilder::new();
-            for (k, p) in poly.iter().enumerate() {
-                let (x, y) = (p[0] as f32 + 0.5, p[1] as f32 + 0.5);
-                if k == 0 {
-                    pb.move_to(x, y);
-                } else {
-                    pb.line_to(x, y);
-                }
-            }
-            pb.close();
-            if let Some(path) = pb.finish() {
+            if let Some(path) = crate::output::closed_path(poly.iter().map(|p| (p[0], p[1]))) {
                 paint.set_color_rgba8(r, g, b, 70);
                 pm.fill_path(&path, &paint, tiny_skia::FillRule::EvenOdd, id, None);
                 paint.set_color_rgba8(r, g, b, 255);

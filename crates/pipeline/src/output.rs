@@ -499,6 +499,22 @@ pub fn structure_colour(name: &str, index: usize) -> [u8; 3] {
     }
 }
 
+/// The closed polygon through `points` (image pixels) as a tiny-skia path: pixel centre
+/// `(i, j)` is at `(i + 0.5, j + 0.5)` in tiny-skia's continuous frame.
+pub(crate) fn closed_path(points: impl Iterator<Item = (f64, f64)>) -> Option<tiny_skia::Path> {
+    let mut pb = tiny_skia::PathBuilder::new();
+    for (k, (x, y)) in points.enumerate() {
+        let (x, y) = (x as f32 + 0.5, y as f32 + 0.5);
+        if k == 0 {
+            pb.move_to(x, y);
+        } else {
+            pb.line_to(x, y);
+        }
+    }
+    pb.close();
+    pb.finish()
+}
+
 /// Draws every structure's contours over the image (Figure 5 of Dai et al. 2010), returns RGB8.
 pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u8> {
     let Some(mut pm) = tiny_skia::Pixmap::new(width, height) else {
@@ -518,18 +534,7 @@ pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u
             ..Default::default()
         };
         for c in &s.contours {
-            let mut pb = tiny_skia::PathBuilder::new();
-            for (k, p) in c.points.iter().enumerate() {
-                // Pixel centre (i, j) is at (i + 0.5, j + 0.5) in tiny-skia's continuous frame.
-                let (x, y) = (p.x as f32 + 0.5, p.y as f32 + 0.5);
-                if k == 0 {
-                    pb.move_to(x, y);
-                } else {
-                    pb.line_to(x, y);
-                }
-            }
-            pb.close();
-            if let Some(path) = pb.finish() {
+            if let Some(path) = closed_path(c.points.iter().map(|p| (p.x, p.y))) {
                 pm.stroke_path(
                     &path,
                     &paint,

@@ -34,3 +34,21 @@ pub fn assert_bad_input(o: &Output, out: &Path, needles: &[&str]) {
         assert!(!name.contains(".tmp-"), "temporary directory left: {name}");
     }
 }
+
+/// Writes the Navarro schematic eye (1 mm surface edges) into `cwd/out`; panics on failure.
+pub fn navarro(cwd: &Path, out: &str) {
+    let o = eyeforge(
+        &[
+            "schematic",
+            "--model",
+            "navarro",
+            "--max-edge-mm",
+            "1",
+            "--out",
+            out,
+            "-q",
+        ],
+        cwd,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}
