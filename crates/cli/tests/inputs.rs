@@ -47,3 +47,40 @@ fn a_model_with_a_byte_order_mark_is_read() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(p.join("m/mesh.msh").is_file());
 }
+
+/// All-white, all-black and flat grey images segmented with exit 0 (every structure "reached
+/// the image border") and failed later in build with an unrelated message: now one line saying
+/// the image is blank. A grey image asked to segment on saturation says that channel is empty.
+#[test]
+fn blank_images_and_empty_channels_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path();
+    let spec = |img: &str, channel: &str| {
+        format!(
+            "image = \"{img}\"\n[[structure]]\nname = \"globe_outer\"\nevolve = \"shrink\"\nchannel = \"{channel}\"\ninit = {{ rect = [5.0, 5.0, 190.0, 190.0] }}\n"
+        )
+    };
+    for (name, v) in [("white", 255u8), ("black", 0), ("grey", 128)] {
+        image::RgbImage::from_pixel(200, 200, image::Rgb([v, v, v]))
+            .save(p.join(format!("{name}.png")))
+            .unwrap();
+        std::fs::write(p.join("spec.toml"), spec(&format!("{name}.png"), "gray")).unwrap();
+        let o = eyeforge(&["segment", "spec.toml", "--out", "o"], p);
+        assert_bad_input(&o, &p.join("o"), &[&format!("{name}.png: no tissue found")]);
+        // An image-only build spec: the automatic initialisation says the same.
+        std::fs::write(p.join("b.toml"), format!("image = \"{name}.png\"\n")).unwrap();
+        let o = eyeforge(&["build", "b.toml", "--out", "o"], p);
+        assert_bad_input(&o, &p.join("o"), &["no tissue found"]);
+    }
+    let disc = image::GrayImage::from_fn(200, 200, |x, y| {
+        let d = ((x as f32 - 100.0).powi(2) + (y as f32 - 100.0).powi(2)).sqrt();
+        image::Luma([if d < 60.0 { 40 } else { 220 }])
+    });
+    disc.save(p.join("disc.png")).unwrap();
+    std::fs::write(p.join("spec.toml"), spec("disc.png", "saturation")).unwrap();
+    let o = eyeforge(&["segment", "spec.toml", "--out", "o"], p);
+    assert_bad_input(&o, &p.join("o"), &["channel saturation is empty on a grey"]);
+    std::fs::write(p.join("spec.toml"), spec("disc.png", "gray")).unwrap();
+    let o = eyeforge(&["segment", "spec.toml", "--out", "o", "-q"], p);
+    assert!(o.status.success(), "{}", stderr(&o));
+}

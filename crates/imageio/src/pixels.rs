@@ -8,7 +8,8 @@ impl Image {
         u64::from(self.width) * u64::from(self.height)
     }
 
-    fn is_grey(&self) -> bool {
+    /// Whether the image has one channel (grey), so that colour channels carry nothing.
+    pub fn is_grey(&self) -> bool {
         matches!(self.pixels, Pixels::Gray8(_) | Pixels::Gray16(_))
     }
 

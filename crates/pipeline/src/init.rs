@@ -479,6 +479,39 @@ fn mean_sd(g: &Grid2<f32>, mask: &Grid2<bool>) -> (f64, f64, usize) {
     (m, (s2 / n as f64 - m * m).max(0.0).sqrt(), n)
 }
 
+/// Whether `image` is uniform: all white, all black, one flat grey (its grey level and its
+/// distance from the background colour vary by less than [`BLANK_RANGE`] over the image,
+/// averaged in blocks so that single-pixel noise does not count): no tissue to segment.
+pub fn is_blank(image: &Image) -> bool {
+    let (w, h) = (image.width as usize, image.height as usize);
+    if w < 2 || h < 2 {
+        return true;
+    }
+    let f = (w.max(h) / 256).max(1);
+    let fr = Frame {
+        r0: 0,
+        c0: 0,
+        f,
+        rows: (h / f).max(1),
+        cols: (w / f).max(1),
+    };
+    [Channel::Gray, Channel::BackgroundDistance]
+        .iter()
+        .all(|&ch| {
+            let g = fr.reduce(&image.channel(ch));
+            let (lo, hi) = g
+                .as_slice()
+                .iter()
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            hi - lo < BLANK_RANGE
+        })
+}
+
+/// Grey levels (of 255) an image must vary by to hold anything: less is a blank slide.
+pub const BLANK_RANGE: f32 = 4.0;
+
 /// Proposes initial regions for the five structures of `image` and a first axis.
 ///
 /// `px_per_mm`: the scale when known; otherwise it is estimated from the globe's size.

@@ -180,6 +180,18 @@ pub fn plan(
     } else {
         spec
     };
+    if crate::init::is_blank(&image) {
+        return Err(Error::Spec {
+            path: spec_path.to_path_buf(),
+            source: crate::error::SpecError::Invalid {
+                key: "image".into(),
+                why: format!(
+                    "{}: no tissue found: the image is blank or uniform (nothing differs from its background colour)",
+                    image_path.display()
+                ),
+            },
+        });
+    }
     let (w, h) = (image.width as usize, image.height as usize);
     let defaults = spec.defaults.or(&default_params());
     let mut structures = Vec::with_capacity(spec.structures.len());
@@ -205,6 +217,14 @@ pub fn plan(
             return Err(fail("the initial region covers the whole image, so there is no contour to shrink; draw it inside the frame".into()));
         }
         let method = resolve_method(&p, s.evolve, spec.px_per_mm).map_err(fail)?;
+        let channel = p.channel.unwrap_or(Channel::Gray);
+        // Saturation and the Lab colour axes are zero on a grey image: no edge to find.
+        if image.is_grey() && matches!(channel, Channel::Saturation | Channel::LabA | Channel::LabB)
+        {
+            return Err(fail(format!(
+                "channel {channel} is empty on a grey (single-channel) image; use gray, lab_l or background_distance"
+            )));
+        }
         structures.push(StructurePlan {
             name: s.name.clone(),
             evolve: s.evolve,
