@@ -524,7 +524,15 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
     if w < 32 || h < 32 {
         return Err(InitError::TooSmall(image.width, image.height));
     }
-    let bgd = image.channel(Channel::BackgroundDistance);
+    // Everything after this works on reduced copies: the full-resolution image is read once,
+    // as its three colour planes (the channels of a 4096² slice, six of them at full size,
+    // took most of the time).
+    let planes = [Channel::R, Channel::G, Channel::B].map(|ch| image.channel(ch));
+    let bg = image.background_colour();
+    let bgd = Grid2::from_fn(h, w, |r, c| {
+        let d: f32 = (0..3).map(|k| (planes[k][(r, c)] - bg[k]).powi(2)).sum();
+        d.sqrt().min(255.0)
+    });
     let notes: Vec<String> = Vec::new();
 
     // Pass 1, coarse: where the tissue is.
@@ -842,7 +850,7 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             let lens_init = fill_holes(&largest(&d_lens.map(|&d| d > 1.5)).0);
             let min_area = 4.0;
             let mut structures = Vec::new();
-            let image_channels = ChannelStats::new(image, &frame, bg_med, sd);
+            let image_channels = ChannelStats::new(&planes, &g0, &frame);
             let mut push = |name: &str, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
                 let polygons = polygons(mask, &frame, min_area);
                 if polygons.is_empty() {
@@ -936,11 +944,34 @@ impl ChannelStats {
         Channel::LabB,
     ];
 
-    fn new(image: &Image, frame: &Frame, _bg_med: f32, _sd: f32) -> Self {
+    /// The candidates on the working frame: the colour planes reduced, as a small image whose
+    /// channels are computed there (a channel of block-averaged colour, close to the block
+    /// average of the channel where the colour varies little within a block).
+    fn new(planes: &[Grid2<f32>; 3], bgd: &Grid2<f32>, frame: &Frame) -> Self {
+        let small = planes.each_ref().map(|p| frame.reduce(p));
+        let (rows, cols) = small[0].shape();
+        let rgb: Vec<u8> = (0..rows * cols)
+            .flat_map(|i| {
+                let (r, c) = (i / cols, i % cols);
+                small
+                    .each_ref()
+                    .map(|g| g[(r, c)].round().clamp(0.0, 255.0) as u8)
+            })
+            .collect();
+        let reduced = Image {
+            width: cols as u32,
+            height: rows as u32,
+            pixels: eyeforge_imageio::Pixels::Rgb8(rgb),
+        };
         let grids = Self::CANDIDATES
             .iter()
             .map(|&ch| {
-                let g = frame.reduce(&image.channel(ch));
+                // The distance from the whole slide's background, not the crop's.
+                let g = if ch == Channel::BackgroundDistance {
+                    bgd.clone()
+                } else {
+                    reduced.channel(ch)
+                };
                 let t = (g.rows().min(g.cols()) / 40).max(1);
                 let (_, s) = robust_stats(border_values(&g, t));
                 (ch, g, f64::from(s.max(0.5)))
