@@ -85,6 +85,13 @@ fn decode_with<R: BufRead + Seek>(
     let mut header_limits = Limits::default();
     header_limits.max_alloc = Some(alloc);
     let mut probe = reader(open()?)?;
+    if probe.format() == Some(image::ImageFormat::Jpeg) && !jpeg_complete(open()?) {
+        // The decoder fills the missing rows with grey and reports nothing.
+        return Err(ImageError::Decode {
+            path: None,
+            detail: "the JPEG is truncated (it ends before its end-of-image marker): the file was cut short, copy it again".into(),
+        });
+    }
     probe.limits(header_limits);
     let (width, height) = probe.into_dimensions().map_err(from_image)?;
     if width < 2 || height < 2 {
@@ -175,6 +182,63 @@ fn orientation_name(o: image::metadata::Orientation) -> &'static str {
         O::FlipVertical => "mirrored top to bottom",
         O::Rotate90FlipH => "rotated 90° clockwise and mirrored",
         O::Rotate270FlipH => "rotated 90° counter-clockwise and mirrored",
+    }
+}
+
+/// Whether a JPEG stream reaches its end-of-image marker: the segments are walked by their
+/// lengths from the start of image, and the entropy-coded data after each start of scan up to
+/// its next marker (`FF` followed by neither `00` nor a restart marker), so that an `FF D9`
+/// inside a segment (an EXIF thumbnail's) does not count. What follows the end of image (a
+/// phone's appended video) is not looked at. A stream it cannot walk counts as complete: the
+/// decoder judges it then.
+fn jpeg_complete<R: BufRead + Seek>(mut r: R) -> bool {
+    use std::io::Read;
+    let mut b = Vec::new();
+    if r.read_to_end(&mut b).is_err() || b.len() < 4 || b[0..2] != [0xFF, 0xD8] {
+        return true;
+    }
+    let mut i = 2usize;
+    loop {
+        // Fill bytes (FF FF ...) may precede a marker.
+        while i < b.len() && b[i] == 0xFF && i + 1 < b.len() && b[i + 1] == 0xFF {
+            i += 1;
+        }
+        if i + 1 >= b.len() {
+            return false;
+        }
+        if b[i] != 0xFF {
+            return true;
+        }
+        let m = b[i + 1];
+        i += 2;
+        match m {
+            0xD9 => return true,
+            0x01 | 0xD0..=0xD7 => continue,
+            _ => {}
+        }
+        if i + 1 >= b.len() {
+            return false;
+        }
+        let len = usize::from(u16::from_be_bytes([b[i], b[i + 1]]));
+        if len < 2 {
+            return true;
+        }
+        i += len;
+        if i > b.len() {
+            return false;
+        }
+        if m == 0xDA {
+            // Entropy-coded data up to the next real marker.
+            loop {
+                if i + 1 >= b.len() {
+                    return false;
+                }
+                if b[i] == 0xFF && b[i + 1] != 0x00 && !(0xD0..=0xD7).contains(&b[i + 1]) {
+                    break;
+                }
+                i += 1;
+            }
+        }
     }
 }
 
@@ -359,5 +423,20 @@ mod tests {
         let (img, notes) = decode_noted(&file, &opts).unwrap();
         assert_eq!((img.width, img.height), (40, 20));
         assert!(notes.iter().any(|n| n.contains("ignored")), "{notes:?}");
+    }
+
+    /// A JPEG cut short (a copy interrupted) was decoded with its missing rows grey and no
+    /// word: now refused, naming the cause; the whole file still loads.
+    #[test]
+    fn a_truncated_jpeg_is_refused() {
+        let rgb: Vec<u8> = (0..64 * 64 * 3).map(|i| (i * 7 % 251) as u8).collect();
+        let mut jpeg = Vec::new();
+        crate::write_jpeg_rgb8(&mut jpeg, 64, 64, &rgb, 90).unwrap();
+        assert!(decode(&jpeg, &LoadOptions::default()).is_ok());
+        let cut = &jpeg[..jpeg.len() * 2 / 3];
+        let e = decode(cut, &LoadOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("truncated"), "{e}");
     }
 }
