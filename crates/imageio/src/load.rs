@@ -252,7 +252,7 @@ fn reader<R: BufRead + Seek>(r: R) -> Result<ImageReader<R>, ImageError> {
     if reader.format().is_none() {
         return Err(ImageError::UnsupportedFormat {
             path: None,
-            detail: "not a png, jpeg, tiff or bmp image".into(),
+            detail: "not a png, jpeg, tiff, bmp or webp image".into(),
         });
     }
     Ok(reader)
@@ -438,5 +438,20 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("truncated"), "{e}");
+    }
+
+    /// WebP, common for slides published on the web, loads (lossless here, so exactly).
+    #[test]
+    fn webp_loads() {
+        let img = image::RgbImage::from_fn(12, 9, |x, y| {
+            image::Rgb([(x * 20) as u8, (y * 25) as u8, 77])
+        });
+        let mut buf = Vec::new();
+        image::codecs::webp::WebPEncoder::new_lossless(&mut buf)
+            .encode(img.as_raw(), 12, 9, image::ExtendedColorType::Rgb8)
+            .unwrap();
+        let got = decode(&buf, &LoadOptions::default()).unwrap();
+        assert_eq!((got.width, got.height), (12, 9));
+        assert_eq!(got.pixels, Pixels::Rgb8(img.into_raw()));
     }
 }

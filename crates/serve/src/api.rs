@@ -656,9 +656,9 @@ fn sanitize_name(name: &str) -> ApiResult<String> {
             .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
         && !name.starts_with('.');
     let ext = name.rsplit('.').next().unwrap_or("").to_ascii_lowercase();
-    if !ok || !["png", "jpg", "jpeg", "tif", "tiff", "bmp"].contains(&ext.as_str()) {
+    if !ok || !["png", "jpg", "jpeg", "tif", "tiff", "bmp", "webp"].contains(&ext.as_str()) {
         return Err(ApiError::bad(format!(
-            "upload name {name:?}: use a plain file name (letters, digits, '.', '_', '-') ending in .png, .jpg, .tif or .bmp"
+            "upload name {name:?}: use a plain file name (letters, digits, '.', '_', '-') ending in .png, .jpg, .tif, .bmp or .webp"
         )));
     }
     Ok(name.to_string())

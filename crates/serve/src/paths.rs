@@ -214,7 +214,7 @@ impl Root {
                     .map(|x| x.to_string_lossy().to_ascii_lowercase())
                     .unwrap_or_default();
                 let kind = match ext.as_str() {
-                    "png" | "jpg" | "jpeg" | "tif" | "tiff" | "bmp" => "image",
+                    "png" | "jpg" | "jpeg" | "tif" | "tiff" | "bmp" | "webp" => "image",
                     "toml" => "spec",
                     _ => continue,
                 };

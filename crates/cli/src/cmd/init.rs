@@ -7,7 +7,7 @@ use anyhow::Result;
 /// `eyeforge init` arguments.
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// The slice image (PNG, JPEG, TIFF, BMP).
+    /// The slice image (PNG, JPEG, TIFF, BMP, WebP).
     image: PathBuf,
     /// The spec to write; `init.png` (the proposed regions and axis) is written beside it.
     #[arg(long, default_value = "spec.toml")]
