@@ -192,7 +192,6 @@ fn orientation_name(o: image::metadata::Orientation) -> &'static str {
 /// phone's appended video) is not looked at. A stream it cannot walk counts as complete: the
 /// decoder judges it then.
 fn jpeg_complete<R: BufRead + Seek>(mut r: R) -> bool {
-    use std::io::Read;
     let mut b = Vec::new();
     if r.read_to_end(&mut b).is_err() || b.len() < 4 || b[0..2] != [0xFF, 0xD8] {
         return true;

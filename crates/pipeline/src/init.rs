@@ -114,6 +114,17 @@ struct Frame {
 }
 
 impl Frame {
+    /// The whole `w × h` grid reduced by `f`.
+    fn whole(w: usize, h: usize, f: usize) -> Self {
+        Self {
+            r0: 0,
+            c0: 0,
+            f,
+            rows: (h / f).max(1),
+            cols: (w / f).max(1),
+        }
+    }
+
     fn reduce(&self, g: &Grid2<f32>) -> Grid2<f32> {
         let (f, gr, gc) = (self.f, g.rows(), g.cols());
         Grid2::from_fn(self.rows, self.cols, |r, c| {
@@ -487,14 +498,7 @@ pub fn is_blank(image: &Image) -> bool {
     if w < 2 || h < 2 {
         return true;
     }
-    let f = (w.max(h) / 256).max(1);
-    let fr = Frame {
-        r0: 0,
-        c0: 0,
-        f,
-        rows: (h / f).max(1),
-        cols: (w / f).max(1),
-    };
+    let fr = Frame::whole(w, h, (w.max(h) / 256).max(1));
     [Channel::Gray, Channel::BackgroundDistance]
         .iter()
         .all(|&ch| {
@@ -533,17 +537,10 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         let d: f32 = (0..3).map(|k| (planes[k][(r, c)] - bg[k]).powi(2)).sum();
         d.sqrt().min(255.0)
     });
-    let notes: Vec<String> = Vec::new();
 
     // Pass 1, coarse: where the tissue is.
     let f1 = (w.max(h) / 512).max(1);
-    let fr1 = Frame {
-        r0: 0,
-        c0: 0,
-        f: f1,
-        rows: h / f1,
-        cols: w / f1,
-    };
+    let fr1 = Frame::whole(w, h, f1);
     let g1 = fr1.reduce(&bgd);
     let t = (g1.rows().min(g1.cols()) / 40).max(1);
     let (bg_med, bg_sd) = robust_stats(border_values(&g1, t));
@@ -583,8 +580,8 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         cols: (c1 - c0) / f,
     };
     let g0 = frame.reduce(&bgd);
-    // Uneven light and vignetting: the slide's level is a quadratic surface fitted to the
-    // crop's border band; tissue is what rises above it.
+    // Uneven light and vignetting: the slide's level is a plane fitted to the crop's border
+    // band; tissue is what rises above it.
     let tb = (g0.rows().min(g0.cols()) / 25).max(2);
     let surface = background_surface(&g0, tb);
     let g = Grid2::from_fn(g0.rows(), g0.cols(), |r, c| {
@@ -606,20 +603,14 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
     // Pale tissue (a cryosection's cornea) can lie under the threshold while the stained wall
     // around it is far above: hysteresis keeps the faint pixels connected to strong ones.
     // The most inclusive mask is tried first; one whose cavity fills is given up for the next.
-    let mut attempts = vec![
-        (
-            hysteresis(&g, (3.0 * sd).max(8.0), threshold),
-            (3.0 * sd).max(8.0),
-        ),
-        (
-            hysteresis(&g, (4.5 * sd).max(10.0), threshold),
-            (4.5 * sd).max(10.0),
-        ),
-    ];
+    let mut attempts: Vec<(Grid2<bool>, f32)> = [(3.0 * sd).max(8.0), (4.5 * sd).max(10.0)]
+        .into_iter()
+        .map(|low| (hysteresis(&g, low, threshold), low))
+        .collect();
     attempts.push((raw, threshold));
     let mut last = InitError::NoGlobe;
     for (raw, threshold) in attempts {
-        let mut notes = notes.clone();
+        let mut notes = Vec::new();
         let attempt = (|| -> Result<AutoInit, InitError> {
             // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
             let mut found = None;
