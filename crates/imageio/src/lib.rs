@@ -25,6 +25,7 @@
 mod error;
 mod load;
 mod pixels;
+mod tiff_grey;
 mod write;
 
 use std::fmt;

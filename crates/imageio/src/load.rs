@@ -85,6 +85,11 @@ fn decode_with<R: BufRead + Seek>(
     let mut header_limits = Limits::default();
     header_limits.max_alloc = Some(alloc);
     let mut probe = reader(open()?)?;
+    if probe.format() == Some(image::ImageFormat::Tiff) {
+        if let Some(done) = crate::tiff_grey::decode(open()?, alloc, opts)? {
+            return Ok(done);
+        }
+    }
     if probe.format() == Some(image::ImageFormat::Jpeg) && !jpeg_complete(open()?) {
         // The decoder fills the missing rows with grey and reports nothing.
         return Err(ImageError::Decode {
@@ -94,36 +99,7 @@ fn decode_with<R: BufRead + Seek>(
     }
     probe.limits(header_limits);
     let (width, height) = probe.into_dimensions().map_err(from_image)?;
-    if width < 2 || height < 2 {
-        return Err(ImageError::TooSmall {
-            path: None,
-            width,
-            height,
-        });
-    }
-    if u64::from(width) * u64::from(height) > max_pixels {
-        return Err(ImageError::TooLarge {
-            path: None,
-            width,
-            height,
-            limit: max_pixels,
-        });
-    }
-
-    if let Some(m) = opts.memory {
-        let need = u64::from(width)
-            .saturating_mul(u64::from(height))
-            .saturating_mul(m.bytes_per_pixel);
-        if need > m.available_bytes {
-            return Err(ImageError::OutOfMemory {
-                path: None,
-                width,
-                height,
-                need_bytes: need,
-                available_bytes: m.available_bytes,
-            });
-        }
-    }
+    check_size(width, height, opts)?;
     // Both sides are at least 2, so neither can exceed max_pixels / 2.
     let max_side = u32::try_from(max_pixels / 2).unwrap_or(u32::MAX);
     let mut limits = Limits::default();
@@ -169,6 +145,43 @@ fn decode_with<R: BufRead + Seek>(
         notes.push("its alpha channel was composited onto white".into());
     }
     Ok((convert(img), notes))
+}
+
+/// The size rules every decoder path applies before decoding: at least 2×2, at most
+/// [`LoadOptions::max_pixels`], and within the memory budget when one is set.
+pub(crate) fn check_size(width: u32, height: u32, opts: &LoadOptions) -> Result<(), ImageError> {
+    let max_pixels = opts.max_pixels;
+    if width < 2 || height < 2 {
+        return Err(ImageError::TooSmall {
+            path: None,
+            width,
+            height,
+        });
+    }
+    if u64::from(width) * u64::from(height) > max_pixels {
+        return Err(ImageError::TooLarge {
+            path: None,
+            width,
+            height,
+            limit: max_pixels,
+        });
+    }
+
+    if let Some(m) = opts.memory {
+        let need = u64::from(width)
+            .saturating_mul(u64::from(height))
+            .saturating_mul(m.bytes_per_pixel);
+        if need > m.available_bytes {
+            return Err(ImageError::OutOfMemory {
+                path: None,
+                width,
+                height,
+                need_bytes: need,
+                available_bytes: m.available_bytes,
+            });
+        }
+    }
+    Ok(())
 }
 
 fn orientation_name(o: image::metadata::Orientation) -> &'static str {
