@@ -329,6 +329,35 @@ fn bad_input_exits_2_without_output() {
 }
 
 #[test]
+fn simulate_and_mesh_refuse_the_same_broken_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    schematic(d);
+    let text = std::fs::read_to_string(d.join("nav/model.json")).unwrap();
+    let model: serde_json::Value = serde_json::from_str(&text).unwrap();
+    // A tissue repeated, and a region inflated away from the chains that bound it.
+    let mut twice = model.clone();
+    let first = twice["tissues"][0].clone();
+    twice["tissues"].as_array_mut().unwrap().push(first);
+    let mut inflated = model.clone();
+    for p in inflated["tissues"][0]["region"].as_array_mut().unwrap() {
+        p[0] = serde_json::json!(p[0].as_f64().unwrap() * 1.5);
+        p[1] = serde_json::json!(p[1].as_f64().unwrap() * 1.5);
+    }
+    let name = model["tissues"][0]["name"].as_str().unwrap().to_string();
+    for (file, m, needle) in [
+        ("twice.json", &twice, format!("tissue `{name}` appears twice")),
+        ("inflated.json", &inflated, format!("tissue `{name}`: its region")),
+    ] {
+        std::fs::write(d.join(file), serde_json::to_string(m).unwrap()).unwrap();
+        let o = eyeforge(&["mesh", file, "--out", "o"], d);
+        assert_bad_input(&o, &d.join("o"), &[file, needle.as_str()]);
+        let o = eyeforge(&["simulate", file, "--out", "o"], d);
+        assert_bad_input(&o, &d.join("o"), &[file, needle.as_str()]);
+    }
+}
+
+#[test]
 fn divergence_names_the_step_and_keeps_the_frames() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

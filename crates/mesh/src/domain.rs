@@ -230,6 +230,16 @@ impl Domain {
                 return Err(bad(format!("the model has no `{name}` tissue")));
             }
         }
+        Self::of_model(model)
+    }
+
+    /// The domain of a model with any set of tissues: the validation every command that reads
+    /// a model.json shares (names unique and not reserved, chains bordering tissues that
+    /// exist, samples finite at r ≥ 0, each region the one its chains bound).
+    ///
+    /// # Errors
+    /// [`MeshError::BadDomain`] naming the tissue or chain and what is wrong.
+    pub fn of_model(model: &Model) -> Result<Self, MeshError> {
         let mut chains = Vec::with_capacity(model.chains.len());
         for (i, c) in model.chains.iter().enumerate() {
             if c.id != i {

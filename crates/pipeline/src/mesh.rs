@@ -361,6 +361,8 @@ pub fn parse_model(text: &str) -> std::result::Result<Model, String> {
     let model =
         serde_json::from_str::<Model>(text).map_err(|e| format!("not a valid model.json: {e}"))?;
     model.check_units()?;
+    // One validation for every command that reads a model (mesh, simulate, the workbench).
+    eyeforge_mesh::domain::Domain::of_model(&model).map_err(|e| e.to_string())?;
     Ok(model)
 }
 

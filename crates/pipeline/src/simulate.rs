@@ -200,11 +200,14 @@ fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
             "{label}: unknown input type (expected a model .json or a .stl, .obj or .ply surface)"
         )));
     }
-    let model: Model = serde_json::from_slice(crate::input::strip_bom(&bytes))
-        .map_err(|e| Error::Usage(format!("{label}: line {}: not a model.json: {e}", e.line())))?;
-    model
-        .check_units()
-        .map_err(|e| Error::Usage(format!("{label}: {e}")))?;
+    let text = std::str::from_utf8(crate::input::strip_bom(&bytes)).map_err(|e| {
+        Error::Usage(format!(
+            "{label}: is not UTF-8 text (invalid byte at offset {})",
+            e.valid_up_to()
+        ))
+    })?;
+    // The same validation as `eyeforge mesh`: a model one command refuses, none accepts.
+    let model = crate::mesh::parse_model(text).map_err(|e| Error::Usage(format!("{label}: {e}")))?;
     Ok(Input::Model(Box::new(model)))
 }
 
