@@ -346,8 +346,16 @@ fn simulate_and_mesh_refuse_the_same_broken_models() {
     }
     let name = model["tissues"][0]["name"].as_str().unwrap().to_string();
     for (file, m, needle) in [
-        ("twice.json", &twice, format!("tissue `{name}` appears twice")),
-        ("inflated.json", &inflated, format!("tissue `{name}`: its region")),
+        (
+            "twice.json",
+            &twice,
+            format!("tissue `{name}` appears twice"),
+        ),
+        (
+            "inflated.json",
+            &inflated,
+            format!("tissue `{name}`: its region"),
+        ),
     ] {
         std::fs::write(d.join(file), serde_json::to_string(m).unwrap()).unwrap();
         let o = eyeforge(&["mesh", file, "--out", "o"], d);

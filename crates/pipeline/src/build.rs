@@ -547,6 +547,24 @@ pub fn estimate_triangles(model: &Model, max_edge_mm: f64) -> f64 {
     2.0 * n * vertices
 }
 
+/// Whether `spec`'s resolution stays within [`MAX_TRIANGLES`] for `model`; the message
+/// (without a prefix, so that a caller can name the spec or the flag it came from).
+///
+/// # Errors
+/// `max_edge_mm = …: would make about … million triangles …`.
+pub fn check_surfaces(model: &Model, spec: &SurfaceSpec) -> std::result::Result<(), String> {
+    let est = estimate_triangles(model, spec.max_edge_mm);
+    if est > MAX_TRIANGLES {
+        return Err(format!(
+            "max_edge_mm = {} would make about {:.1} million triangles (limit {:.0} million); use a larger max_edge_mm",
+            spec.max_edge_mm,
+            est / 1e6,
+            MAX_TRIANGLES / 1e6
+        ));
+    }
+    Ok(())
+}
+
 /// Writes the surfaces of revolution of every tissue into `surfaces/` under `prefix`, in the
 /// formats of `spec`.
 ///
@@ -565,15 +583,7 @@ pub fn write_surfaces(
     if formats.is_empty() {
         return Ok(Vec::new());
     }
-    let est = estimate_triangles(model, spec.max_edge_mm);
-    if est > MAX_TRIANGLES {
-        return Err(Error::Usage(format!(
-            "surfaces: max_edge_mm = {} would make about {:.1} million triangles (limit {:.0} million); use a larger max_edge_mm",
-            spec.max_edge_mm,
-            est / 1e6,
-            MAX_TRIANGLES / 1e6
-        )));
-    }
+    check_surfaces(model, spec).map_err(|m| Error::Usage(format!("surfaces: {m}")))?;
     let meshes = model
         .surfaces(spec.max_edge_mm)
         .map_err(|e| Error::Usage(format!("surfaces: {e}")))?;

@@ -207,7 +207,8 @@ fn load_input(input: &Path, tissue: Option<&str>) -> Result<Input> {
         ))
     })?;
     // The same validation as `eyeforge mesh`: a model one command refuses, none accepts.
-    let model = crate::mesh::parse_model(text).map_err(|e| Error::Usage(format!("{label}: {e}")))?;
+    let model =
+        crate::mesh::parse_model(text).map_err(|e| Error::Usage(format!("{label}: {e}")))?;
     Ok(Input::Model(Box::new(model)))
 }
 

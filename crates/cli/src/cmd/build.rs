@@ -87,7 +87,24 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     )?;
     let rgb = plan.segment.image.to_rgb8();
     let title = format!("eyeforge build of {}", a.spec.display());
-    let files = write_build(&dir, "", &rgb, &built, &plan.surfaces, &title)?;
+    // Name where a bad surface resolution came from: the flag, or the spec's [surfaces].
+    let spec_label = a.spec.display().to_string();
+    eyeforge_pipeline::build::check_surfaces(&built.model, &plan.surfaces).map_err(|m| {
+        eyeforge_pipeline::Error::Usage(match a.max_edge_mm {
+            Some(e) => format!(
+                "--max-edge-mm {e}: would {}",
+                m.split_once(" would ").map_or(m.as_str(), |(_, r)| r)
+            ),
+            None => format!("{spec_label}: [surfaces] {m}"),
+        })
+    })?;
+    let files =
+        write_build(&dir, "", &rgb, &built, &plan.surfaces, &title).map_err(|e| match e {
+            eyeforge_pipeline::Error::Usage(m) => {
+                eyeforge_pipeline::Error::Usage(format!("{spec_label}: {m}"))
+            }
+            other => other,
+        })?;
     let mesh = match &mesh_spec {
         Some(spec) => {
             let r = mesh_model(&built.model, spec).map_err(|e| {
