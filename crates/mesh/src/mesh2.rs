@@ -443,10 +443,24 @@ pub fn check_min_elements(
     Ok(())
 }
 
-/// Estimated number of triangles of the 2D mesh (before triangulating): per tissue, its
-/// area over that of the equilateral triangle of its size, plus two per boundary node (the
-/// finer layer along boundaries discretised below the size).
+/// Growth of the refined triangles' size per unit distance from a boundary (Ruppert's
+/// refinement under the minimum angle grades from the boundary spacing to the tissue size),
+/// fitted with [`ESTIMATE_AREA_FACTOR`] and [`ESTIMATE_PER_BOUNDARY_NODE`] on the five
+/// schematic eyes at 0.2–2 mm (docs/meshing.md: within 3 % there and on the demo model).
+const ESTIMATE_GRADING: f64 = 1.45;
+/// Triangles per equilateral-triangle area (refined triangles are smaller than the bound).
+const ESTIMATE_AREA_FACTOR: f64 = 1.5;
+/// Triangles per boundary node beyond the area's count.
+const ESTIMATE_PER_BOUNDARY_NODE: f64 = 0.2;
+
+/// Estimated number of triangles of the 2D mesh (before triangulating), per tissue: its
+/// boundary's `nb` nodes of mean spacing `s` (perimeter `P = nb·s`), the size growing as
+/// `s + g·d` with the distance `d` from the boundary up to the tissue size `h`, over a band
+/// no deeper than half the tissue's mean thickness `2A/P`. The band holds
+/// `P/(0.433 g)·(1/s − 1/(s + g·D))` equilateral triangles of the local size, the rest of
+/// the area `A − P·D` those of size `h`.
 pub fn estimate_triangles(domain: &Domain, disc: &Discretisation, opt: &Mesh2Options) -> f64 {
+    const EQUILATERAL: f64 = 0.433; // area of the equilateral triangle of side 1
     domain
         .tissues
         .iter()
@@ -457,14 +471,19 @@ pub fn estimate_triangles(domain: &Domain, disc: &Discretisation, opt: &Mesh2Opt
                 .iter()
                 .map(|(c, _)| disc.chains[*c].len() - 1)
                 .sum();
-            let spacing = t
+            let nb = nb.max(3) as f64;
+            let perimeter: f64 = t
                 .chains
                 .iter()
                 .map(|(c, _)| domain.chains[*c].curve.length())
-                .sum::<f64>()
-                / nb.max(1) as f64;
-            let hh = h.min(spacing.max(h * 0.2));
-            t.area_mm2 / (0.433 * hh * hh) * 1.3 + 2.0 * nb as f64
+                .sum();
+            let s = (perimeter / nb).clamp(h * 1e-3, h);
+            let area = t.area_mm2.max(0.0);
+            let g = ESTIMATE_GRADING;
+            let depth = (area / perimeter.max(f64::MIN_POSITIVE)).min((h - s) / g);
+            let band = perimeter / (EQUILATERAL * g) * (1.0 / s - 1.0 / (s + g * depth));
+            let rest = (area - perimeter * depth).max(0.0) / (EQUILATERAL * h * h);
+            ESTIMATE_AREA_FACTOR * (band + rest) + ESTIMATE_PER_BOUNDARY_NODE * nb
         })
         .sum()
 }

@@ -302,6 +302,13 @@ pub fn reference_volumes(model: &Model, spec: &MeshSpec) -> BTreeMap<String, f64
         .collect()
 }
 
+/// Estimated 3D elements: the 2D estimate ([`mesh2::estimate_triangles`]) times the
+/// elements each triangle revolves into.
+fn estimate_elements_3d(domain: &Domain, o2: &mesh2::Mesh2Options, per_triangle: f64) -> f64 {
+    let disc = mesh2::discretise(domain, o2);
+    mesh2::estimate_triangles(domain, &disc, o2) * per_triangle
+}
+
 /// Meshes `model` as `spec` says; the element limit is checked on an estimate before the
 /// triangulation and exactly before the revolution.
 ///
@@ -317,8 +324,7 @@ pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshRes
         let per = o3.per_segment()[0] as f64;
         o2.max_elements = ((spec.max_elements as f64) / (n * per)).floor().max(1.0) as usize;
         mesh2::check_min_elements(&domain, &o2, n * per, spec.max_elements)?;
-        let disc = mesh2::discretise(&domain, &o2);
-        let est = mesh2::estimate_triangles(&domain, &disc, &o2) * n * per;
+        let est = estimate_elements_3d(&domain, &o2, n * per);
         if est > spec.max_elements as f64 {
             return Err(MeshError::TooLarge {
                 estimate: est as u64,
@@ -695,6 +701,37 @@ mod tests {
                 ..Default::default()
             };
             let _ = mesh_model(&model, &spec);
+        }
+    }
+
+    #[test]
+    fn the_element_estimate_is_within_30_percent() {
+        for eye in [
+            SchematicEye::Navarro,
+            SchematicEye::Gullstrand,
+            SchematicEye::Arizona,
+        ] {
+            let model = schematic(eye, None).unwrap();
+            let domain = Domain::from_model(&model).unwrap();
+            for (size, dim) in [(2.0, 3), (1.0, 3), (0.5, 3), (0.3, 2), (0.2, 2)] {
+                let spec = MeshSpec {
+                    size,
+                    dim,
+                    ..Default::default()
+                };
+                let o3 = spec.opt3();
+                let per = if dim == 3 {
+                    (o3.segments_for(domain.max_radius()) * o3.per_segment()[0]) as f64
+                } else {
+                    1.0
+                };
+                let est = estimate_elements_3d(&domain, &spec.opt2(), per);
+                let got = mesh_model(&model, &spec).unwrap().mesh.blocks[0].len() as f64;
+                assert!(
+                    (est / got - 1.0).abs() < 0.3,
+                    "{eye:?} at {size} mm, {dim}D: estimated {est:.0}, meshed {got}"
+                );
+            }
         }
     }
 
