@@ -54,11 +54,18 @@ impl MshMesh {
     }
 }
 
+/// Longest message kept: a quoted line of a damaged file can be megabytes long.
+const MAX_MESSAGE_CHARS: usize = 200;
+
+/// An error at `line`; the file's text it quotes is shortened and its control characters
+/// (a lone carriage return, escapes) shown escaped, so that the message stays one line.
 fn err(line: usize, message: impl Into<String>) -> CadError {
-    CadError::Msh {
-        line,
-        message: message.into(),
-    }
+    let one = eyeforge_core::text::one_line(&message.into());
+    let message = match one.char_indices().nth(MAX_MESSAGE_CHARS) {
+        Some((cut, _)) => format!("{}…", &one[..cut]),
+        None => one,
+    };
+    CadError::Msh { line, message }
 }
 
 struct Lines<'a> {
@@ -500,6 +507,19 @@ $EndElements
         assert_eq!(m.tet_volume, vec![Some(0), Some(0)]);
         assert_eq!(m.surfaces["lens_outside"], vec![[1, 2, 3]]);
         assert_eq!(m.tets_per_volume(), vec![2]);
+    }
+
+    #[test]
+    fn a_quoted_line_stays_one_short_line() {
+        let text = format!(
+            "$MeshFormat\n4.1 0 8\n$EndMeshFormat\n$Nodes\n1 1 1 1\n2 1 0 1\nx\ry{}\n",
+            "z".repeat(5000)
+        );
+        let e = read_msh41(&text).unwrap_err().to_string();
+        assert!(
+            !e.contains('\r') && !e.contains('\n') && e.len() < 400,
+            "{e}"
+        );
     }
 
     #[test]

@@ -128,7 +128,7 @@ fn toml_error(text: &str, e: &toml::de::Error) -> SpecError {
         .map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
     SpecError::Syntax {
         line,
-        message: e.message().trim().replace('\n', " "),
+        message: eyeforge_core::text::one_line(e.message()),
     }
 }
 
@@ -273,7 +273,7 @@ fn features_error(path: &Path, e: ModelError) -> Error {
             line: None,
             message: format!(
                 "does not parse as feature points ({}); expected {{\"structure\": [[x, y], …], …}} in pixels",
-                m.trim().replace('\n', " ")
+                eyeforge_core::text::one_line(&m)
             ),
         },
         ModelError::UnknownName { name, known, .. } => SpecError::Syntax {

@@ -1012,7 +1012,7 @@ impl AutoInit {
                         .map(|p| InitShape::Polygon(p.clone()))
                         .collect(),
                 ),
-                evolve: s.evolve,
+                evolve: Some(s.evolve),
                 contains: if s.name == "globe_inner" {
                     ["ciliary_body", "iris"]
                         .iter()

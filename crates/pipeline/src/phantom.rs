@@ -200,10 +200,10 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                         })
                         .collect(),
                 ),
-                evolve: match s.evolve {
+                evolve: Some(match s.evolve {
                     PEvolve::Shrink => Evolve::Shrink,
                     PEvolve::Grow => Evolve::Grow,
-                },
+                }),
                 // The cavity holds the iris and the ciliary body: where the inner wall runs
                 // behind them, it is their outline.
                 contains: if s.name == "globe_inner" {

@@ -213,10 +213,10 @@ pub fn plan(
             cols: w,
             parts,
         };
-        if s.evolve == Evolve::Shrink && init.mask().as_slice().iter().all(|&v| v) {
+        if s.evolve() == Evolve::Shrink && init.mask().as_slice().iter().all(|&v| v) {
             return Err(fail("the initial region covers the whole image, so there is no contour to shrink; draw it inside the frame".into()));
         }
-        let method = resolve_method(&p, s.evolve, spec.px_per_mm).map_err(fail)?;
+        let method = resolve_method(&p, s.evolve(), spec.px_per_mm).map_err(fail)?;
         let channel = p.channel.unwrap_or(Channel::Gray);
         // Saturation and the Lab colour axes are zero on a grey image: no edge to find.
         if image.is_grey() && matches!(channel, Channel::Saturation | Channel::LabA | Channel::LabB)
@@ -227,7 +227,7 @@ pub fn plan(
         }
         structures.push(StructurePlan {
             name: s.name.clone(),
-            evolve: s.evolve,
+            evolve: s.evolve(),
             channel: p.channel.unwrap_or(Channel::Gray),
             edge_contrast: p.edge_contrast.unwrap_or(1.0),
             init,

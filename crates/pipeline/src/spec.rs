@@ -57,8 +57,10 @@ pub struct StructureSpec {
     pub name: String,
     /// The initial region: one shape or a list of shapes (their union).
     pub init: OneOrMany<InitShape>,
-    /// `shrink` (initial contour outside the object) or `grow` (inside).
-    pub evolve: Evolve,
+    /// `shrink` (initial contour outside the object) or `grow` (inside); may be left out
+    /// when `init` is `"auto"`, which chooses it (see [`StructureSpec::evolve`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub evolve: Option<Evolve>,
     /// Other structures of this spec that lie inside this one (the cavity inside
     /// `globe_inner` holds the iris and the ciliary body). The structure's final region is
     /// the union of its own and theirs, so an outline that runs along a contained structure
@@ -69,6 +71,15 @@ pub struct StructureSpec {
     /// Per-structure parameter overrides.
     #[serde(flatten)]
     pub params: Params,
+}
+
+impl StructureSpec {
+    /// The balloon's direction. A validated spec gives it for every structure that is not
+    /// initialised automatically, and the automatic initialisation sets it
+    /// ([`crate::segment::plan`]), so the default `shrink` is never what runs.
+    pub fn evolve(&self) -> Evolve {
+        self.evolve.unwrap_or(Evolve::Shrink)
+    }
 }
 
 /// One value or a list of values (equal when their lists are equal).
@@ -359,7 +370,7 @@ impl SegmentSpec {
                 .map(|s| 1 + text[..s.start.min(text.len())].matches('\n').count());
             SpecError::Syntax {
                 line,
-                message: e.message().trim().replace('\n', " "),
+                message: eyeforge_core::text::one_line(e.message()),
             }
         })?;
         spec.validate()?;
@@ -394,13 +405,15 @@ impl SegmentSpec {
         for st in &self.structures {
             out += "\n[[structure]]\n";
             out += &format!("name = {}\n", val(toml::Value::String(st.name.clone())));
-            out += &format!(
-                "evolve = \"{}\"\n",
-                match st.evolve {
-                    Evolve::Shrink => "shrink",
-                    Evolve::Grow => "grow",
-                }
-            );
+            if let Some(e) = st.evolve {
+                out += &format!(
+                    "evolve = \"{}\"\n",
+                    match e {
+                        Evolve::Shrink => "shrink",
+                        Evolve::Grow => "grow",
+                    }
+                );
+            }
             if !st.contains.is_empty() {
                 let names: Vec<toml::Value> = st
                     .contains
@@ -462,6 +475,12 @@ impl SegmentSpec {
             }
             for shape in s.init.as_slice() {
                 check_shape(&at, shape)?;
+            }
+            if s.evolve.is_none() && !s.init.as_slice().contains(&InitShape::Auto) {
+                return invalid(
+                    format!("{at}.evolve"),
+                    "is missing: give \"shrink\" (the initial region lies outside the structure) or \"grow\" (inside), or init = \"auto\"".into(),
+                );
             }
             check_params(&at, &s.params, self.px_per_mm)?;
         }
@@ -672,6 +691,19 @@ fn check_shape(at: &str, shape: &InitShape) -> Result<(), SpecError> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn evolve_may_be_left_out_only_with_auto() {
+        let auto = "image = \"s.png\"\n[[structure]]\nname = \"lens\"\ninit = \"auto\"\n";
+        assert_eq!(
+            SegmentSpec::from_toml_str(auto).unwrap().structures[0].evolve,
+            None
+        );
+        let drawn =
+            "image = \"s.png\"\n[[structure]]\nname = \"lens\"\ninit = { circle = [10, 10, 5] }\n";
+        let e = SegmentSpec::from_toml_str(drawn).unwrap_err().to_string();
+        assert!(e.contains("evolve") && e.contains("is missing"), "{e}");
+    }
+
     use super::*;
 
     const OK: &str = r#"

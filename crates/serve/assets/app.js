@@ -86,7 +86,7 @@ function refreshStructures() {
 function currentStructure() { return (S.info.structures || []).find(s => s.name === $("structure").value); }
 function syncStructureForm() {
   const st = currentStructure();
-  if (st) document.querySelector(`input[name=evolve][value=${st.evolve}]`).checked = true;
+  if (st && st.evolve) document.querySelector(`input[name=evolve][value=${st.evolve}]`).checked = true;
   renderParams(st ? st.params : {});
 }
 

@@ -447,7 +447,7 @@ impl Session {
         let st = StructureSpec {
             name: name.to_string(),
             init: OneOrMany::Many(input.init),
-            evolve: input.evolve,
+            evolve: Some(input.evolve),
             contains,
             params: input.params,
         };

@@ -280,7 +280,7 @@ fn toml_err(file: &str, text: &str, e: &toml::de::Error) -> SimError {
     SimError::Parse {
         file: file.into(),
         line,
-        message: e.message().trim().replace('\n', " "),
+        message: eyeforge_core::text::one_line(e.message()),
     }
 }
 
@@ -312,7 +312,7 @@ pub fn parse_inline_load(text: &str) -> Result<LoadSpec, SimError> {
         .map_err(|e| SimError::Parse {
             file: format!("--load {text:?}"),
             line: None,
-            message: e.message().trim().replace('\n', " "),
+            message: eyeforge_core::text::one_line(e.message()),
         })
 }
 
