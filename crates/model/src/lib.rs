@@ -68,8 +68,8 @@ pub use schematic::{
     conic_sag, schematic, schematic_profiles, HalfProfiles, SchematicEye, SchematicParams,
 };
 pub use spec::{
-    AnteriorHint, AxisSpec, Features, HalfChoice, LimbusSpec, ModelOptions, ModelSpec, Placement,
-    ScaleMethod, ScaleSpec, TissueSpec, Weighting, STRUCTURES,
+    Anatomy, AnteriorHint, AxisSpec, Features, HalfChoice, LimbusSpec, ModelOptions, ModelSpec,
+    Placement, ScaleMethod, ScaleSpec, TissueSpec, Weighting, STRUCTURES,
 };
 
 use frame::{estimate_frame, usable};
@@ -474,7 +474,11 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
         .collect();
     let measurements = measure(&tissues, &asm.chains);
     let has_iris = tissues.iter().any(|t| t.name == "iris");
-    warnings.extend(model::check_anatomy(&measurements, has_iris)?);
+    warnings.extend(model::check_anatomy(
+        &measurements,
+        has_iris,
+        spec.model.anatomy,
+    )?);
     let ax = frame.axis;
     Ok(Model {
         units: "mm".into(),

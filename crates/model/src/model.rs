@@ -580,7 +580,11 @@ fn norm_rows(m: &Measurements) -> Vec<NormRow> {
 ///
 /// # Errors
 /// [`ModelError::Implausible`] naming the measurement.
-pub(crate) fn check_anatomy(m: &Measurements, has_iris: bool) -> Result<Vec<String>, ModelError> {
+pub(crate) fn check_anatomy(
+    m: &Measurements,
+    has_iris: bool,
+    anatomy: crate::spec::Anatomy,
+) -> Result<Vec<String>, ModelError> {
     if let (Some(lt), Some(al)) = (m.lens_thickness, m.axial_length) {
         if lt > 0.5 * al {
             return Err(ModelError::Implausible {
@@ -600,6 +604,9 @@ pub(crate) fn check_anatomy(m: &Measurements, has_iris: bool) -> Result<Vec<Stri
         }
     }
     let mut warnings = Vec::new();
+    if anatomy == crate::spec::Anatomy::Any {
+        return Ok(warnings);
+    }
     for row in norm_rows(m) {
         let Some(v) = row.value else { continue };
         let [lo, hi] = match row.range {
@@ -733,6 +740,7 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
 mod anatomy_tests {
     use super::*;
     use crate::schematic::{schematic, SchematicEye};
+    use crate::spec::Anatomy;
 
     /// Every published schematic eye passes the check without a warning; the probe's lens that
     /// filled the cavity (19.72 mm in a 24 mm globe) and a zero chamber depth in front of an
@@ -742,7 +750,7 @@ mod anatomy_tests {
         for eye in SchematicEye::ALL {
             let m = schematic(eye, None).unwrap().measurements;
             assert_eq!(
-                check_anatomy(&m, true).unwrap(),
+                check_anatomy(&m, true, Anatomy::Human).unwrap(),
                 Vec::<String>::new(),
                 "{eye:?}"
             );
@@ -750,23 +758,31 @@ mod anatomy_tests {
         let normal = schematic(SchematicEye::Navarro, None).unwrap().measurements;
         let mut m = normal.clone();
         m.lens_thickness = Some(19.72);
-        let e = check_anatomy(&m, true).unwrap_err().to_string();
+        let e = check_anatomy(&m, true, Anatomy::Human)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("lens_thickness 19.72 mm is more than half"),
             "{e}"
         );
         let mut m = normal.clone();
         m.anterior_chamber_depth = Some(0.0);
-        let e = check_anatomy(&m, true).unwrap_err().to_string();
+        let e = check_anatomy(&m, true, Anatomy::Human)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("anterior_chamber_depth"), "{e}");
-        assert!(check_anatomy(&m, false).is_ok());
+        assert!(check_anatomy(&m, false, Anatomy::Human).is_ok());
         let mut m = normal;
         m.central_corneal_thickness = Some(3.0);
-        let w = check_anatomy(&m, true).unwrap();
+        let w = check_anatomy(&m, true, Anatomy::Human).unwrap();
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(
             w[0].starts_with("central_corneal_thickness: 3.000 mm is far outside"),
             "{w:?}"
         );
+        // Another species' eye: no range warnings, the impossible still refused.
+        assert!(check_anatomy(&m, true, Anatomy::Any).unwrap().is_empty());
+        m.lens_thickness = Some(19.72);
+        assert!(check_anatomy(&m, true, Anatomy::Any).is_err());
     }
 }

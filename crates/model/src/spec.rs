@@ -39,6 +39,19 @@ pub enum HalfChoice {
     Mean,
 }
 
+/// Which eyes the model's measurements are compared with (`[model] anatomy`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Anatomy {
+    /// An adult human eye: a measurement far outside its range (shared/reference's norms,
+    /// with a margin of half the range's centre) is a warning.
+    #[default]
+    Human,
+    /// Any eye (another species, an infant's, a pathological specimen): no range warnings;
+    /// the checks of impossible anatomy stay.
+    Any,
+}
+
 /// How contour points are weighted in the PCA of the axis (Dai et al. 2010, Eq. 10).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -132,6 +145,8 @@ pub struct ModelOptions {
     pub sample_mm: f64,
     /// Manual limbus instead of the automatic one.
     pub limbus: Option<LimbusSpec>,
+    /// The eyes the measurements are checked against (default `human`).
+    pub anatomy: Anatomy,
 }
 
 impl Default for ModelOptions {
@@ -145,6 +160,7 @@ impl Default for ModelOptions {
             raster_mm: 0.01,
             sample_mm: 0.05,
             limbus: None,
+            anatomy: Anatomy::Human,
         }
     }
 }

@@ -38,6 +38,11 @@ pub struct Args {
     /// `eyeforge mesh` at their defaults; use `eyeforge mesh model.json` for the others).
     #[arg(allow_negative_numbers = true, long, value_name = "MM")]
     mesh_size: Option<f64>,
+    /// Not an adult human eye (another species, an infant's, a pathological specimen): no
+    /// warnings for measurements outside the human range; impossible anatomy is still an
+    /// error. Same as `[model] anatomy = "any"` in the spec.
+    #[arg(long)]
+    any_species: bool,
 }
 
 /// Runs `eyeforge build`.
@@ -62,6 +67,9 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let mut plan = plan_file(&a.spec, a.max_pixels)?;
     if let Some(e) = a.max_edge_mm {
         plan.surfaces.max_edge_mm = e;
+    }
+    if a.any_species {
+        plan.model.model.anatomy = eyeforge_pipeline::model::Anatomy::Any;
     }
     let mut rules = OutputRules::new("build")
         .force(a.force)
