@@ -19,6 +19,10 @@ pub mod text;
 
 pub use grid::Grid2;
 
+/// Image scales a slice photograph can have, px/mm: from a whole eye a dozen pixels wide to a
+/// slide scanned at 0.2 µm per pixel. Outside it a scale is a typo or a unit mistake.
+pub const PX_PER_MM_RANGE: (f64, f64) = (0.5, 5000.0);
+
 /// Scalar used for geometry (points, polylines, measurements).
 pub type Real = f64;
 /// A point in the plane: in image space `(x, y)` pixels, in the model frame `(r, z)` mm.

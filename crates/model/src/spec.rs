@@ -477,6 +477,23 @@ impl ModelSpec {
             ScaleMethod::VerticalDiameter => need("diameter_mm", s.diameter_mm)?,
             ScaleMethod::PxPerMm => need("px_per_mm", s.px_per_mm)?,
         }
+        // Every length of a real eye (a mouse's to a whale's) and every slide's scale.
+        let (lo, hi) = eyeforge_core::PX_PER_MM_RANGE;
+        for (field, v, lo, hi) in [
+            ("circumference_mm", Some(s.circumference_mm), 1.0, 1000.0),
+            ("axial_length_mm", s.axial_length_mm, 0.5, 300.0),
+            ("diameter_mm", s.diameter_mm, 0.5, 300.0),
+            ("px_per_mm", s.px_per_mm, lo, hi),
+        ] {
+            if let Some(v) = v {
+                if !(lo..=hi).contains(&v) {
+                    return Err(ModelError::BadSpec {
+                        field: format!("[scale] {field}"),
+                        message: format!("{v} is outside {lo}-{hi}"),
+                    });
+                }
+            }
+        }
         for (name, t) in &self.tissue {
             let known = crate::region::TISSUES;
             if !known.contains(&name.as_str()) {

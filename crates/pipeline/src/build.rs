@@ -261,8 +261,17 @@ pub struct BuildPlan {
 /// The file cannot be read, does not parse, names an unknown structure or has a non-finite
 /// point: a one-line error that names the file.
 pub fn load_features(path: &Path) -> Result<Features> {
-    let text = crate::input::read_text(path)?;
-    let f = Features::from_json(&text).map_err(|e| features_error(path, e))?;
+    parse_features(path, &crate::input::read_text(path)?)
+}
+
+/// [`load_features`] on text already read from `path` (which names it in errors).
+///
+/// # Errors
+/// As [`load_features`], but for reading.
+pub fn parse_features(path: &Path, text: &str) -> Result<Features> {
+    let text = crate::input::strip_bom(text.as_bytes());
+    let text = std::str::from_utf8(text).unwrap_or_default();
+    let f = Features::from_json(text).map_err(|e| features_error(path, e))?;
     f.validate().map_err(|e| features_error(path, e))?;
     Ok(f)
 }

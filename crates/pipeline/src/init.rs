@@ -1067,9 +1067,10 @@ pub fn write_init(
 ) -> crate::Result<AutoInit> {
     use crate::Error;
     if let Some(s) = px_per_mm {
-        if !(s.is_finite() && (0.5..=2000.0).contains(&s)) {
+        let (lo, hi) = eyeforge_core::PX_PER_MM_RANGE;
+        if !(s.is_finite() && (lo..=hi).contains(&s)) {
             return Err(Error::Usage(format!(
-                "--px-per-mm {s}: must be between 0.5 and 2000"
+                "--px-per-mm {s}: must be between {lo} and {hi}"
             )));
         }
     }

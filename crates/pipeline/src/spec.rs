@@ -433,10 +433,11 @@ impl SegmentSpec {
     pub fn validate(&self) -> Result<(), SpecError> {
         let invalid = |key: String, why: String| Err(SpecError::Invalid { key, why });
         if let Some(s) = self.px_per_mm {
-            if !(s.is_finite() && s > 0.0) {
+            let (lo, hi) = eyeforge_core::PX_PER_MM_RANGE;
+            if !(s.is_finite() && (lo..=hi).contains(&s)) {
                 return invalid(
                     "px_per_mm".into(),
-                    format!("must be a positive number, got {s}"),
+                    format!("must be between {lo} and {hi} px/mm, got {s}"),
                 );
             }
         }

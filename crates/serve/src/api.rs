@@ -242,7 +242,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         )
         .route("/sessions/{id}/sim/command", post(sim_command))
         .fallback(|| async { ApiError::not_found("no such API endpoint; see /api/openapi.json") })
-        .layer(DefaultBodyLimit::max(2 * 1024 * 1024));
+        .layer(DefaultBodyLimit::max(2 * 1024 * 1024))
+        .layer(axum::middleware::from_fn(json_errors));
     let guard_state = state.clone();
     Router::new()
         .nest("/api", api)
@@ -270,6 +271,39 @@ pub fn router(state: Arc<AppState>) -> Router {
             },
         ))
         .with_state(state)
+}
+
+/// Every `/api` error reply is the documented JSON `{"error", "status"}`, also those that
+/// axum and its extractors write themselves (an empty 405, a plain-text 400, 413 or 415).
+async fn json_errors(req: Request, next: axum::middleware::Next) -> Response {
+    let (method, path) = (req.method().clone(), req.uri().path().to_string());
+    let resp = next.run(req).await;
+    let status = resp.status();
+    let is_json = resp
+        .headers()
+        .get(axum::http::header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"));
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return resp;
+    }
+    let allow = resp.headers().get(axum::http::header::ALLOW).cloned();
+    let text = axum::body::to_bytes(resp.into_body(), 64 * 1024)
+        .await
+        .map(|b| String::from_utf8_lossy(&b).trim().to_string())
+        .unwrap_or_default();
+    let message = if status == StatusCode::METHOD_NOT_ALLOWED {
+        format!("{method} is not a method of /api{path}; see /api/openapi.json for its methods")
+    } else if !text.is_empty() {
+        eyeforge_core::text::one_line(&text)
+    } else {
+        status.canonical_reason().unwrap_or("error").to_lowercase()
+    };
+    let mut out = ApiError::new(status, message).into_response();
+    if let Some(a) = allow {
+        out.headers_mut().insert(axum::http::header::ALLOW, a);
+    }
+    out
 }
 
 /// Whether `host` (a `Host` header value or the host of an `Origin`) names this machine:
@@ -542,20 +576,7 @@ async fn create_session(State(st): St, ApiJson(req): ApiJson<NewSession>) -> Api
         let maxp = st2.opts.max_pixels;
         match req {
             NewSession::File { path } => {
-                let p = st2.root.existing_file(&path)?;
-                let meta =
-                    std::fs::metadata(&p).map_err(|e| ApiError::bad(format!("{path}: {e}")))?;
-                if meta.len() > st2.opts.max_upload_bytes as u64 {
-                    return Err(ApiError::new(
-                        StatusCode::PAYLOAD_TOO_LARGE,
-                        format!(
-                            "{path}: {} bytes is above the limit of {} bytes",
-                            meta.len(),
-                            st2.opts.max_upload_bytes
-                        ),
-                    ));
-                }
-                let bytes = std::fs::read(&p).map_err(|e| ApiError::bad(format!("{path}: {e}")))?;
+                let (p, bytes) = st2.root.read(&path, st2.opts.max_upload_bytes as u64)?;
                 let name = p
                     .file_name()
                     .map(|n| n.to_string_lossy().into_owned())
@@ -1241,11 +1262,17 @@ async fn save(
         if let session::Origin::File { path } | session::Origin::Spec { path } = &s.origin {
             rules.add_input(st2.root.dir().join(path));
         }
-        let out = eyeforge_pipeline::output::OutputDir::create(&target, &rules)?;
+        // The working directory's own path stays out of replies (it says nothing to the page).
+        let rel = |e: eyeforge_pipeline::Error| {
+            let mut a = ApiError::from(e);
+            a.message = session::root_relative(&st2.root, &a.message);
+            a
+        };
+        let out = eyeforge_pipeline::output::OutputDir::create(&target, &rules).map_err(rel)?;
         for (name, bytes) in &files {
-            out.write(name, bytes)?;
+            out.write(name, bytes).map_err(rel)?;
         }
-        out.commit()?;
+        out.commit().map_err(rel)?;
         let spec = format!("{}/{}", inp.dir.trim_end_matches('/'), session::SPEC_NAME);
         Ok(Json(json!({
             "dir": inp.dir,

@@ -108,16 +108,86 @@ pub fn check_bind(addr: IpAddr, allow_remote: bool) -> Result<Option<String>, St
     )))
 }
 
-/// Serves `app` on `listener` until Ctrl-C.
+/// What one client may hold of the server: a connection that sends nothing useful is closed,
+/// so that a page (or any local process) cannot exhaust it with idle or trickling sockets.
+#[derive(Clone, Copy, Debug)]
+pub struct ConnectionLimits {
+    /// A request's headers must arrive within this; it is also the idle timeout of a kept-alive
+    /// connection (hyper starts it whenever it waits for the next request's head).
+    pub header_timeout: std::time::Duration,
+    /// Longest wait for the next piece of a request body.
+    pub body_timeout: std::time::Duration,
+    /// Connections open at once; beyond it new ones are closed at once (a WebSocket counts
+    /// while it is open).
+    pub max_connections: usize,
+}
+
+impl Default for ConnectionLimits {
+    fn default() -> Self {
+        Self {
+            header_timeout: std::time::Duration::from_secs(10),
+            body_timeout: std::time::Duration::from_secs(30),
+            max_connections: 128,
+        }
+    }
+}
+
+/// Serves `app` on `listener` until Ctrl-C, with the default [`ConnectionLimits`].
 ///
 /// # Errors
 /// The server fails.
 pub async fn serve(listener: tokio::net::TcpListener, app: axum::Router) -> std::io::Result<()> {
-    axum::serve(listener, app)
-        .with_graceful_shutdown(async {
-            let _ = tokio::signal::ctrl_c().await;
-        })
-        .await
+    serve_with(listener, app, ConnectionLimits::default()).await
+}
+
+/// Serves `app` on `listener` until Ctrl-C: HTTP/1.1 with upgrades (the session WebSockets),
+/// within `limits`.
+///
+/// # Errors
+/// Accepting a connection fails for a reason other than running out of file descriptors.
+pub async fn serve_with(
+    listener: tokio::net::TcpListener,
+    app: axum::Router,
+    limits: ConnectionLimits,
+) -> std::io::Result<()> {
+    use hyper_util::rt::{TokioIo, TokioTimer};
+    let slots = std::sync::Arc::new(tokio::sync::Semaphore::new(limits.max_connections.max(1)));
+    let service = tower::ServiceBuilder::new()
+        .layer(tower_http::timeout::RequestBodyTimeoutLayer::new(
+            limits.body_timeout,
+        ))
+        .service(app);
+    let shutdown = tokio::signal::ctrl_c();
+    tokio::pin!(shutdown);
+    loop {
+        let (stream, _) = tokio::select! {
+            _ = &mut shutdown => return Ok(()),
+            accepted = listener.accept() => match accepted {
+                Ok(a) => a,
+                // Out of descriptors or a connection reset before it was accepted: go on.
+                Err(e) if matches!(e.raw_os_error(), Some(23 | 24)) || e.kind() == std::io::ErrorKind::ConnectionAborted => {
+                    tokio::time::sleep(std::time::Duration::from_millis(50)).await;
+                    continue;
+                }
+                Err(e) => return Err(e),
+            },
+        };
+        let Ok(slot) = slots.clone().try_acquire_owned() else {
+            drop(stream); // over the cap: closed before anything is read
+            continue;
+        };
+        let svc = hyper_util::service::TowerToHyperService::new(service.clone());
+        let header_timeout = limits.header_timeout;
+        tokio::spawn(async move {
+            let conn = hyper::server::conn::http1::Builder::new()
+                .timer(TokioTimer::new())
+                .header_read_timeout(header_timeout)
+                .serve_connection(TokioIo::new(stream), svc)
+                .with_upgrades();
+            let _ = conn.await;
+            drop(slot);
+        });
+    }
 }
 
 /// Binds `addr` and serves the working directory `dir` until Ctrl-C (what `eyeforge serve`

@@ -2,9 +2,10 @@
 //!
 //! Every path a client sends is relative to the working directory `DIR` and is checked
 //! twice: lexically ([`check_relative`]: no absolute paths, no `..`, no `%`-encoded or
-//! backslash variants, no control characters) and after resolution (the canonical path,
-//! symlinks followed, must lie inside the canonical `DIR`), so that neither `../x`,
-//! `%2e%2e%2fx` nor a symlink pointing out of `DIR` reaches a file outside it.
+//! backslash variants, no control characters) and after resolution (for a read, the real path
+//! of the file as opened, read back from its descriptor; for a write, the canonical parent),
+//! so that neither `../x`, `%2e%2e%2fx` nor a symlink pointing out of `DIR` reaches a file
+//! outside it.
 
 use std::path::{Component, Path, PathBuf};
 
@@ -15,6 +16,23 @@ use crate::error::{ApiError, ApiResult};
 pub struct Root {
     dir: PathBuf,
 }
+
+/// Where the open file `f` really is: on Linux read from the descriptor itself
+/// (`/proc/self/fd`), so that it names what was opened; elsewhere the canonical `path`.
+fn opened_path(f: &std::fs::File, path: &Path) -> std::io::Result<PathBuf> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        if let Ok(p) = std::fs::read_link(format!("/proc/self/fd/{}", f.as_raw_fd())) {
+            return Ok(p);
+        }
+    }
+    let _ = f;
+    path.canonicalize()
+}
+
+/// Longest file or directory name, bytes (the limit of Linux and macOS file systems).
+pub const MAX_NAME_LEN: usize = 255;
 
 /// Longest accepted relative path, bytes.
 pub const MAX_PATH_LEN: usize = 1024;
@@ -56,6 +74,12 @@ pub fn check_relative(rel: &str) -> ApiResult<PathBuf> {
     let p = PathBuf::from(rel);
     for c in p.components() {
         match c {
+            Component::Normal(n) if n.len() > MAX_NAME_LEN => {
+                return Err(ApiError::bad(format!(
+                    "a name in the path is {} bytes long; at most {MAX_NAME_LEN} are allowed",
+                    n.len()
+                )))
+            }
             Component::Normal(_) | Component::CurDir => {}
             Component::ParentDir => return refuse("contains '..'"),
             Component::RootDir | Component::Prefix(_) => return refuse("is absolute"),
@@ -95,36 +119,72 @@ impl Root {
         }
     }
 
-    /// An existing file inside the directory, canonical (symlinks resolved and checked).
+    /// Opens and reads the file `rel` (at most `max_bytes`), checking where it lies on the
+    /// opened file itself, not on its path beforehand: a symlink swapped in between a check
+    /// and the open cannot lead outside the directory. Returns its real path and its bytes.
     ///
     /// # Errors
-    /// 403 outside the directory, 404 missing.
-    pub fn existing_file(&self, rel: &str) -> ApiResult<PathBuf> {
+    /// 403 outside the directory, 404 missing, 400 not a regular file, 413 too large.
+    pub fn read(&self, rel: &str, max_bytes: u64) -> ApiResult<(PathBuf, Vec<u8>)> {
         let p = check_relative(rel)?;
-        let full = self.dir.join(p);
-        let canon = full.canonicalize().map_err(|_| {
-            ApiError::not_found(format!("{rel}: no such file in the working directory"))
-        })?;
-        self.inside(&canon, rel)?;
-        if !canon.is_file() {
-            return Err(ApiError::bad(format!("{rel}: not a file")));
-        }
-        Ok(canon)
+        self.read_at(&self.dir.join(p), rel, max_bytes)
     }
 
-    /// A file `name` inside `base` (an already resolved path inside the directory), as a
-    /// spec names its image: relative, lexically checked, canonical and inside the directory.
+    /// [`Root::read`] of `name` relative to `base` (a directory inside the working directory,
+    /// such as a spec's).
     ///
     /// # Errors
-    /// As [`Root::existing_file`].
-    pub fn existing_file_from(&self, base: &Path, name: &str) -> ApiResult<PathBuf> {
+    /// As [`Root::read`].
+    pub fn read_from(
+        &self,
+        base: &Path,
+        name: &str,
+        max_bytes: u64,
+    ) -> ApiResult<(PathBuf, Vec<u8>)> {
         let p = check_relative(name)?;
-        let canon = base
-            .join(p)
-            .canonicalize()
-            .map_err(|_| ApiError::not_found(format!("{name}: no such file next to the spec")))?;
-        self.inside(&canon, name)?;
-        Ok(canon)
+        self.read_at(&base.join(p), name, max_bytes)
+    }
+
+    fn read_at(&self, full: &Path, rel: &str, max_bytes: u64) -> ApiResult<(PathBuf, Vec<u8>)> {
+        use std::io::Read;
+        let mut open = std::fs::OpenOptions::new();
+        open.read(true);
+        // A FIFO without a writer would block the open; regular files ignore the flag.
+        #[cfg(unix)]
+        std::os::unix::fs::OpenOptionsExt::custom_flags(&mut open, libc::O_NONBLOCK);
+        let mut f = open.open(full).map_err(|_| {
+            ApiError::not_found(format!("{rel}: no such file in the working directory"))
+        })?;
+        let real = opened_path(&f, full)
+            .map_err(|e| ApiError::internal(format!("{rel}: cannot tell where it lies: {e}")))?;
+        self.inside(&real, rel)?;
+        let md = f
+            .metadata()
+            .map_err(|e| ApiError::bad(format!("{rel}: {e}")))?;
+        if !md.is_file() {
+            return Err(ApiError::bad(format!("{rel}: not a regular file")));
+        }
+        if md.len() > max_bytes {
+            return Err(ApiError::new(
+                axum::http::StatusCode::PAYLOAD_TOO_LARGE,
+                format!(
+                    "{rel}: {} bytes is above the limit of {max_bytes} bytes",
+                    md.len()
+                ),
+            ));
+        }
+        let mut bytes = Vec::with_capacity(md.len() as usize);
+        (&mut f)
+            .take(max_bytes + 1)
+            .read_to_end(&mut bytes)
+            .map_err(|e| ApiError::bad(format!("{rel}: {e}")))?;
+        if bytes.len() as u64 > max_bytes {
+            return Err(ApiError::new(
+                axum::http::StatusCode::PAYLOAD_TOO_LARGE,
+                format!("{rel}: above the limit of {max_bytes} bytes"),
+            ));
+        }
+        Ok((real, bytes))
     }
 
     /// A directory to be (re)written: relative, lexically checked; its parent is created
@@ -252,6 +312,19 @@ mod tests {
     }
 
     #[test]
+    fn a_fifo_is_refused_without_blocking() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("pipe.png");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            return; // no mkfifo on this system
+        }
+        let r = Root::new(dir.path()).unwrap();
+        let e = r.read("pipe.png", 1 << 20).unwrap_err();
+        assert!(e.message.contains("not a regular file"), "{}", e.message);
+    }
+
+    #[test]
     fn symlink_escape_is_refused() {
         let outside = tempfile::tempdir().unwrap();
         std::fs::write(outside.path().join("secret.png"), b"x").unwrap();
@@ -259,8 +332,8 @@ mod tests {
         std::os::unix::fs::symlink(outside.path(), root.path().join("link")).unwrap();
         std::fs::write(root.path().join("ok.png"), b"x").unwrap();
         let r = Root::new(root.path()).unwrap();
-        assert!(r.existing_file("ok.png").is_ok());
-        let e = r.existing_file("link/secret.png").unwrap_err();
+        assert!(r.read("ok.png", 1 << 20).is_ok());
+        let e = r.read("link/secret.png", 1 << 20).unwrap_err();
         assert_eq!(e.status, axum::http::StatusCode::FORBIDDEN);
         let e = r.dir_for_write("link/session").unwrap_err();
         assert_eq!(e.status, axum::http::StatusCode::FORBIDDEN);

@@ -1108,23 +1108,28 @@ pub fn phantom_session(params: &PhantomParams, max_pixels: u64) -> ApiResult<Ses
 
 /// A session reopened from a saved build spec (`spec.toml` + `features.json` + image).
 pub fn spec_session(root: &crate::paths::Root, rel: &str, max_pixels: u64) -> ApiResult<Session> {
-    let path = root.existing_file(rel)?;
-    let text = std::fs::read_to_string(&path).map_err(|e| ApiError::bad(format!("{rel}: {e}")))?;
+    // Text inputs are small; an image may be as large as an upload.
+    const MAX_TEXT: u64 = 16 << 20;
+    const MAX_IMAGE: u64 = 1 << 30;
+    let (path, bytes) = root.read(rel, MAX_TEXT)?;
+    let text =
+        String::from_utf8(bytes).map_err(|_| ApiError::bad(format!("{rel}: is not UTF-8 text")))?;
     let spec = BuildSpec::from_toml_str(&text)
         .map_err(|e| ApiError::unprocessable(format!("{rel}: {e}")))?;
     let base = path.parent().unwrap_or(root.dir()).to_path_buf();
     let features = match &spec.features {
         Some(f) => {
-            let fp = root.existing_file_from(&base, &f.to_string_lossy())?;
-            let feats = eyeforge_pipeline::build::load_features(&fp)
+            let name = f.to_string_lossy();
+            let (fp, bytes) = root.read_from(&base, &name, MAX_TEXT)?;
+            let text = String::from_utf8_lossy(&bytes);
+            let feats = eyeforge_pipeline::build::parse_features(&fp, &text)
                 .map_err(|e| ApiError::unprocessable(root_relative(root, &e.to_string())))?;
             canonical_features(&feats)?
         }
         None => Features::default(),
     };
     let image_name = spec.segment.image.to_string_lossy().into_owned();
-    let ip = root.existing_file_from(&base, &image_name)?;
-    let bytes = std::fs::read(&ip).map_err(|e| ApiError::bad(format!("{image_name}: {e}")))?;
+    let (ip, bytes) = root.read_from(&base, &image_name, MAX_IMAGE)?;
     let file_name = ip
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -1163,7 +1168,7 @@ pub fn spec_session(root: &crate::paths::Root, rel: &str, max_pixels: u64) -> Ap
     Ok(s)
 }
 
-fn root_relative(root: &crate::paths::Root, msg: &str) -> String {
+pub(crate) fn root_relative(root: &crate::paths::Root, msg: &str) -> String {
     let d = format!("{}/", root.dir().display());
     msg.replace(&d, "")
 }

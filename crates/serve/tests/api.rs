@@ -1682,3 +1682,62 @@ fn browser_end_to_end() {
         .unwrap();
     assert!(st.success(), "{} failed", script.display());
 }
+
+/// Issue 21 §2's minor probes: every error is the documented JSON, a name too long for the
+/// file system is a 400 that does not show where the working directory lies, and scales
+/// outside what a slide can have are refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn errors_are_json_and_out_of_range_inputs_are_refused() {
+    let _gate = shared().await;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let r = call(&app, "DELETE", "/api/files", None).await;
+    assert_eq!(r.status, StatusCode::METHOD_NOT_ALLOWED);
+    assert!(
+        r.json()["error"]
+            .as_str()
+            .unwrap()
+            .contains("DELETE is not a method of /api/files"),
+        "{:?}",
+        r.json()
+    );
+    let req = Request::builder()
+        .method("POST")
+        .uri("/api/sessions")
+        .header("content-type", "application/json")
+        .body(Body::from("{\"source\": "))
+        .unwrap();
+    let r = send(&app, req).await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST);
+    assert!(r.ctype.starts_with("application/json"), "{}", r.ctype);
+    assert!(r.json()["error"].is_string());
+
+    let id = phantom(&app).await;
+    let long = "n".repeat(300);
+    let r = call(
+        &app,
+        "POST",
+        &format!("/api/sessions/{id}/save"),
+        Some(json!({"dir": long})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::BAD_REQUEST, "{:?}", r.json());
+    let msg = r.json()["error"].as_str().unwrap().to_string();
+    let root = dir.path().canonicalize().unwrap();
+    assert!(!msg.contains(&*root.to_string_lossy()), "{msg}");
+    for ppm in [1e-300, 1e300, 0.0] {
+        let r = call(
+            &app,
+            "PUT",
+            &format!("/api/sessions/{id}/defaults"),
+            Some(json!({"params": {}, "px_per_mm": ppm})),
+        )
+        .await;
+        assert!(r.status.is_client_error(), "px_per_mm {ppm}: {}", r.status);
+        assert!(
+            r.json()["error"].as_str().unwrap().contains("px_per_mm"),
+            "{:?}",
+            r.json()
+        );
+    }
+}
