@@ -233,6 +233,19 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
 /// Writes `slice.png`, `labels.png`, `truth.json` and `spec.toml` into `out`
 /// under `prefix` (`""` or `"phantom/"`). Returns the spec written.
 pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<SegmentSpec> {
+    write_phantom_with(out, prefix, ph, InitMode::Oracle)
+}
+
+/// [`write_phantom`] with the spec of `mode` ([`spec_with`]).
+///
+/// # Errors
+/// As [`spec_with`], or a write failure.
+pub fn write_phantom_with(
+    out: &OutputDir,
+    prefix: &str,
+    ph: &Phantom,
+    mode: InitMode,
+) -> Result<SegmentSpec> {
     let name = slice_file_name(&ph.truth.params);
     let (w, h) = (ph.width, ph.height);
     out.write_with(&format!("{prefix}{name}"), |f| {
@@ -242,10 +255,11 @@ pub fn write_phantom(out: &OutputDir, prefix: &str, ph: &Phantom) -> Result<Segm
         eyeforge_imageio::write_png_gray8(f, w, h, ph.labels.as_slice())
     })?;
     out.write_json(&format!("{prefix}truth.json"), &ph.truth)?;
-    let spec = spec_for(ph, name);
+    let spec = spec_with(ph, mode)?;
     let text = format!(
-        "# Segmentation spec for this phantom (eyeforge phantom, seed {}). Run: eyeforge segment spec.toml --out seg\n{}",
+        "# Segmentation spec for this phantom (eyeforge phantom, seed {}, init {}). Run: eyeforge segment spec.toml --out seg\n{}",
         ph.truth.params.seed,
+        mode.name(),
         spec.to_toml_string()
     );
     out.write(&format!("{prefix}spec.toml"), text.as_bytes())?;
@@ -366,6 +380,10 @@ pub enum InitMode {
     /// The automatic regions, with the parameters tuned per phantom style: separates the
     /// regions' effect from the parameters'. An oracle for the parameters.
     AutoTuned,
+    /// What a person draws in a minute ([`rough_shapes`]): a box around the globe, a small
+    /// off-centre circle in the vitreous and in the lens, a short stroke along each iris and
+    /// ciliary body; the parameters and channels chosen from the image as in `Auto`.
+    Rough,
     /// The phantom's own spec ([`spec_for`]): the true outlines inset by a fraction of a
     /// millimetre and the tuned parameters. An oracle, kept as an upper reference.
     Oracle,
@@ -377,6 +395,7 @@ impl InitMode {
         match self {
             InitMode::Auto => "auto",
             InitMode::AutoTuned => "auto-tuned",
+            InitMode::Rough => "rough",
             InitMode::Oracle => "oracle",
         }
     }
@@ -395,6 +414,17 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
     let auto = crate::init::auto_init(&image_of(ph), None)
         .map_err(|e| crate::Error::Usage(format!("automatic initialisation: {e}")))?;
     let mut spec = auto.spec(name);
+    if mode == InitMode::Rough {
+        let shapes = rough_shapes(ph);
+        spec.structures
+            .retain(|s| shapes.iter().any(|(n, _, _)| *n == s.name));
+        for (n, init, evolve) in shapes {
+            if let Some(s) = spec.structures.iter_mut().find(|s| s.name == n) {
+                s.init = OneOrMany::Many(init);
+                s.evolve = Some(evolve);
+            }
+        }
+    }
     if mode == InitMode::AutoTuned {
         let tuned = spec_for(ph, name);
         spec.px_per_mm = tuned.px_per_mm;
@@ -405,6 +435,216 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
         }
     }
     Ok(spec)
+}
+
+/// A small seeded generator for the rough shapes (splitmix64): each seed its own hand.
+struct Hand(u64);
+
+impl Hand {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    fn between(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.next()
+    }
+}
+
+fn to_points(poly: &[[f64; 2]]) -> Vec<Point2> {
+    poly.iter().map(|p| Point2::new(p[0], p[1])).collect()
+}
+
+/// Distance from `p` to the closed polygon's boundary.
+fn boundary_distance(p: Point2, poly: &[Point2]) -> f64 {
+    let n = poly.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            let ab = b - a;
+            let t = ((p - a).dot(&ab) / ab.norm_squared().max(1e-12)).clamp(0.0, 1.0);
+            (a + ab * t - p).norm()
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// The point of `inside` farthest from its boundary and from every polygon of `avoid`, and
+/// that distance (a grid search at 1/40 of the polygon's size, then a finer one around it).
+fn deepest(inside: &[Point2], avoid: &[Vec<Point2>]) -> (Point2, f64) {
+    let depth = |p: Point2| {
+        if !eyeforge_core::point_in_polygon(p, inside)
+            || avoid.iter().any(|a| eyeforge_core::point_in_polygon(p, a))
+        {
+            return -1.0;
+        }
+        avoid
+            .iter()
+            .map(|a| boundary_distance(p, a))
+            .fold(boundary_distance(p, inside), f64::min)
+    };
+    let (mut lo, mut hi) = (inside[0], inside[0]);
+    for p in inside {
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    }
+    let mut best = ((lo + hi.coords) * 0.5, -1.0);
+    let mut step = (hi - lo).max() / 40.0;
+    let mut centre = best.0;
+    let mut half = (hi - lo).max() / 2.0;
+    for _ in 0..3 {
+        let k = (half / step).ceil() as i64;
+        for i in -k..=k {
+            for j in -k..=k {
+                let p = centre + eyeforge_core::Vector2::new(i as f64 * step, j as f64 * step);
+                let d = depth(p);
+                if d > best.1 {
+                    best = (p, d);
+                }
+            }
+        }
+        centre = best.0;
+        half = 2.0 * step;
+        step /= 8.0;
+    }
+    best
+}
+
+/// The shapes a person draws on `ph` in a minute, from its truth but only coarsely (the
+/// any-slice issue's `rough` start), varied per seed: a box 5–20 % larger than the globe, off
+/// centre; a circle of 20–40 % of the largest inscribed radius in the vitreous (and one in the
+/// anterior chamber, which the lens and iris close off) and in the lens, placed off-centre; a stroke 2–6 px wide along the middle 40–70 % of each iris and
+/// ciliary body blob, through its deepest point along its longest direction.
+pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
+    let mut hand = Hand(ph.truth.params.seed ^ 0x5EED_0FAB_0A0D);
+    let polys = |name: &str| -> Vec<Vec<Point2>> {
+        ph.truth
+            .structures
+            .iter()
+            .filter(|r| r.name == name)
+            .flat_map(|r| r.polygons.iter().map(|p| to_points(p)))
+            .filter(|p| p.len() >= 3)
+            .collect()
+    };
+    let (w, h) = (f64::from(ph.width), f64::from(ph.height));
+    let mut out = Vec::new();
+    let globe = polys("globe_outer");
+    if let Some(g) = globe.iter().max_by(|a, b| {
+        eyeforge_core::signed_area(a)
+            .abs()
+            .total_cmp(&eyeforge_core::signed_area(b).abs())
+    }) {
+        let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+        for p in g {
+            (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
+        }
+        let grow = hand.between(0.05, 0.20);
+        let (gw, gh) = ((x1 - x0) * grow, (y1 - y0) * grow);
+        let (sx, sy) = (hand.next(), hand.next());
+        let rect = [
+            (x0 - gw * sx).max(0.0),
+            (y0 - gh * sy).max(0.0),
+            (x1 + gw * (1.0 - sx)).min(w - 1.0),
+            (y1 + gh * (1.0 - sy)).min(h - 1.0),
+        ];
+        out.push((
+            "globe_outer".to_string(),
+            vec![InitShape::Rect(rect)],
+            Evolve::Shrink,
+        ));
+    }
+    let lens = polys("lens");
+    let circle_in = |inside: &[Vec<Point2>], avoid: &[Vec<Point2>], hand: &mut Hand| {
+        let poly = inside.iter().max_by(|a, b| {
+            eyeforge_core::signed_area(a)
+                .abs()
+                .total_cmp(&eyeforge_core::signed_area(b).abs())
+        })?;
+        let (c, depth) = deepest(poly, avoid);
+        if depth <= 2.0 {
+            return None;
+        }
+        let r = (hand.between(0.2, 0.4) * depth).max(1.5);
+        let off = hand.next() * 0.5 * (depth - r);
+        let a = hand.between(0.0, std::f64::consts::TAU);
+        Some(InitShape::Circle([
+            c.x + off * a.cos(),
+            c.y + off * a.sin(),
+            r,
+        ]))
+    };
+    // The cavity holds the anterior chamber too, which the lens and the iris close off from
+    // the vitreous: a second click there, as the workbench's rule for globe_inner asks.
+    let aqueous: Vec<Vec<Point2>> = ph
+        .truth
+        .tissues
+        .iter()
+        .filter(|r| r.name == "aqueous")
+        .flat_map(|r| r.polygons.iter().map(|p| to_points(p)))
+        .collect();
+    let inner: Vec<InitShape> = [
+        circle_in(&polys("globe_inner"), &lens, &mut hand),
+        circle_in(&aqueous, &[], &mut hand),
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
+    if !inner.is_empty() {
+        out.push(("globe_inner".to_string(), inner, Evolve::Grow));
+    }
+    if let Some(c) = circle_in(&lens, &[], &mut hand) {
+        out.push(("lens".to_string(), vec![c], Evolve::Grow));
+    }
+    for name in ["iris", "ciliary_body"] {
+        let mut strokes = Vec::new();
+        for blob in polys(name) {
+            let (c, depth) = deepest(&blob, &[]);
+            if depth <= 0.5 {
+                continue;
+            }
+            // The blob's longest direction: the principal axis of its outline.
+            let n = blob.len() as f64;
+            let m = blob.iter().fold(Point2::origin(), |a, p| a + p.coords / n);
+            let (mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0);
+            for p in &blob {
+                let d = p - m;
+                (sxx, sxy, syy) = (sxx + d.x * d.x, sxy + d.x * d.y, syy + d.y * d.y);
+            }
+            let theta = 0.5 * (2.0 * sxy).atan2(sxx - syy);
+            let dir = eyeforge_core::Vector2::new(theta.cos(), theta.sin());
+            // How far the line through the deepest point stays inside, each way.
+            let reach = |sign: f64| {
+                let mut t = 0.0;
+                while eyeforge_core::point_in_polygon(c + dir * (sign * (t + 0.5)), &blob) {
+                    t += 0.5;
+                }
+                t
+            };
+            let (back, fwd) = (reach(-1.0), reach(1.0));
+            let frac = hand.between(0.4, 0.7);
+            let centre = hand.between(-0.15, 0.15) * (back + fwd);
+            let mid = (fwd - back) / 2.0 + centre;
+            let half = frac * (back + fwd) / 2.0;
+            let (a, b) = (
+                c + dir * (mid - half).max(-back),
+                c + dir * (mid + half).min(fwd),
+            );
+            let nrm = eyeforge_core::Vector2::new(-dir.y, dir.x);
+            // A brush a few pixels wide, as a drawing tool makes, within the blob.
+            let wdt = (0.4 * depth).clamp(1.0, 3.0);
+            strokes.push(InitShape::Polygon(
+                [a + nrm * wdt, b + nrm * wdt, b - nrm * wdt, a - nrm * wdt]
+                    .iter()
+                    .map(|p| [p.x, p.y])
+                    .collect(),
+            ));
+        }
+        if !strokes.is_empty() {
+            out.push((name.to_string(), strokes, Evolve::Grow));
+        }
+    }
+    out
 }
 
 /// Segments a generated phantom in memory with its own spec ([`spec_for`]).

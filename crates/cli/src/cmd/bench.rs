@@ -641,16 +641,21 @@ pub enum InitArg {
     Auto,
     /// The automatic regions with the tuned parameters.
     AutoTuned,
+    /// What a person draws in a minute (a box, two small circles, strokes), with the
+    /// parameters chosen from the image.
+    Rough,
     /// The phantom's inset true outlines (an oracle).
     Oracle,
 }
 
 impl InitArg {
-    fn mode(self) -> eyeforge_pipeline::phantom::InitMode {
+    /// The pipeline's mode.
+    pub fn mode(self) -> eyeforge_pipeline::phantom::InitMode {
         use eyeforge_pipeline::phantom::InitMode as M;
         match self {
             InitArg::Auto => M::Auto,
             InitArg::AutoTuned => M::AutoTuned,
+            InitArg::Rough => M::Rough,
             InitArg::Oracle => M::Oracle,
         }
     }

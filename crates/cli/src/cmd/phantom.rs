@@ -122,6 +122,11 @@ pub struct Args {
     /// an input of the run, nor the current directory).
     #[arg(long)]
     force: bool,
+    /// What spec.toml starts from: `oracle` (the true outlines inset by a fraction of a
+    /// millimetre, with parameters tuned per style), `rough` (what a person draws in a minute,
+    /// with the parameters chosen from the image) or `auto` (the automatic initialisation).
+    #[arg(long, value_enum, default_value_t = crate::cmd::bench::InitArg::Oracle)]
+    init: crate::cmd::bench::InitArg,
 }
 
 /// Runs `eyeforge phantom`.
@@ -129,7 +134,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let params = a.phantom.params();
     let ph = eyeforge_pipeline::phantom::generate(&params)?;
     let dir = OutputDir::create(&a.out, &OutputRules::new("phantom").force(a.force))?;
-    eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
+    eyeforge_pipeline::phantom::write_phantom_with(&dir, "", &ph, a.init.mode())?;
     let out = dir.commit()?;
     if !quiet {
         println!(
