@@ -412,19 +412,46 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
         return Ok(spec_for(ph, name));
     }
     let auto = crate::init::auto_init(&image_of(ph), None)
-        .map_err(|e| crate::Error::Usage(format!("automatic initialisation: {e}")))?;
-    let mut spec = auto.spec(name);
+        .map_err(|e| crate::Error::Usage(format!("automatic initialisation: {e}")));
     if mode == InitMode::Rough {
+        // The shapes drawn; each structure's channel and parameters from the automatic
+        // initialisation where it found the structure, else the library's defaults.
+        let auto_spec = auto.ok().map(|a| a.spec(name));
         let shapes = rough_shapes(ph);
-        spec.structures
-            .retain(|s| shapes.iter().any(|(n, _, _)| *n == s.name));
-        for (n, init, evolve) in shapes {
-            if let Some(s) = spec.structures.iter_mut().find(|s| s.name == n) {
-                s.init = OneOrMany::Many(init);
-                s.evolve = Some(evolve);
-            }
-        }
+        let names: Vec<String> = shapes.iter().map(|s| s.0.clone()).collect();
+        let structures = shapes
+            .into_iter()
+            .map(|(n, init, evolve)| {
+                let found = auto_spec
+                    .as_ref()
+                    .and_then(|sp| sp.structures.iter().find(|s| s.name == n));
+                StructureSpec {
+                    contains: if n == "globe_inner" {
+                        ["ciliary_body", "iris"]
+                            .iter()
+                            .filter(|c| names.iter().any(|m| m == *c))
+                            .map(|c| c.to_string())
+                            .collect()
+                    } else {
+                        Vec::new()
+                    },
+                    params: found.map(|s| s.params.clone()).unwrap_or_default(),
+                    name: n,
+                    init: OneOrMany::Many(init),
+                    evolve: Some(evolve),
+                }
+            })
+            .collect();
+        return Ok(SegmentSpec {
+            image: name.into(),
+            px_per_mm: auto_spec.and_then(|s| s.px_per_mm),
+            max_pixels: None,
+            ignore_orientation: false,
+            defaults: Params::default(),
+            structures,
+        });
     }
+    let mut spec = auto?.spec(name);
     if mode == InitMode::AutoTuned {
         let tuned = spec_for(ph, name);
         spec.px_per_mm = tuned.px_per_mm;
@@ -626,18 +653,32 @@ pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
             let centre = hand.between(-0.15, 0.15) * (back + fwd);
             let mid = (fwd - back) / 2.0 + centre;
             let half = frac * (back + fwd) / 2.0;
-            let (a, b) = (
+            let (mut a, mut b) = (
                 c + dir * (mid - half).max(-back),
                 c + dir * (mid + half).min(fwd),
             );
             let nrm = eyeforge_core::Vector2::new(-dir.y, dir.x);
-            // A brush a few pixels wide, as a drawing tool makes, within the blob.
-            let wdt = (0.4 * depth).clamp(1.0, 3.0);
-            strokes.push(InitShape::Polygon(
-                [a + nrm * wdt, b + nrm * wdt, b - nrm * wdt, a - nrm * wdt]
+            // A brush a few pixels wide, as a drawing tool makes, kept inside the blob: where
+            // a corner sticks out (the blob narrows), the stroke is shortened, then thinned.
+            let mut wdt = (0.4 * depth).clamp(1.0, 3.0);
+            let corners =
+                |a: Point2, b: Point2, w: f64| [a + nrm * w, b + nrm * w, b - nrm * w, a - nrm * w];
+            for _ in 0..40 {
+                if corners(a, b, wdt)
                     .iter()
-                    .map(|p| [p.x, p.y])
-                    .collect(),
+                    .all(|q| eyeforge_core::point_in_polygon(*q, &blob))
+                {
+                    break;
+                }
+                if (b - a).norm() > 4.0 {
+                    let m = Point2::from((a.coords + b.coords) * 0.5);
+                    (a, b) = (a + (m - a) * 0.1, b + (m - b) * 0.1);
+                } else {
+                    wdt *= 0.8;
+                }
+            }
+            strokes.push(InitShape::Polygon(
+                corners(a, b, wdt).iter().map(|p| [p.x, p.y]).collect(),
             ));
         }
         if !strokes.is_empty() {
@@ -701,6 +742,77 @@ mod init_tests {
             let lens = acc.iter().find(|a| a.name == "lens").unwrap();
             assert!(lens.mean_boundary_px <= 1.0, "seed {seed}: {lens:?}");
         }
+    }
+}
+
+#[cfg(test)]
+mod rough_tests {
+    use super::*;
+
+    /// The rough shapes lie where a person puts them: the box around the whole globe, the
+    /// circles inside the vitreous, the anterior chamber and the lens, each stroke inside its
+    /// blob; and two seeds draw differently.
+    #[test]
+    fn rough_shapes_are_coarse_but_in_place() {
+        let mut boxes = Vec::new();
+        for seed in [1, 2, 3] {
+            let ph = generate(&PhantomParams {
+                seed,
+                ..PhantomParams::default()
+            })
+            .unwrap();
+            let truth = |name: &str| -> Vec<Vec<Point2>> {
+                ph.truth
+                    .structures
+                    .iter()
+                    .filter(|r| r.name == name)
+                    .flat_map(|r| r.polygons.iter().map(|p| to_points(p)))
+                    .collect()
+            };
+            let inside = |p: Point2, name: &str| {
+                truth(name)
+                    .iter()
+                    .any(|poly| eyeforge_core::point_in_polygon(p, poly))
+            };
+            let shapes = rough_shapes(&ph);
+            let names: Vec<&str> = shapes.iter().map(|s| s.0.as_str()).collect();
+            assert_eq!(
+                names,
+                ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"],
+                "seed {seed}"
+            );
+            for (name, init, _) in &shapes {
+                for sh in init {
+                    match sh {
+                        InitShape::Rect(r) => {
+                            for p in truth("globe_outer").iter().flatten() {
+                                assert!(
+                                    p.x >= r[0] && p.x <= r[2] && p.y >= r[1] && p.y <= r[3],
+                                    "seed {seed}: the box misses the globe at {p:?}"
+                                );
+                            }
+                            boxes.push(*r);
+                        }
+                        InitShape::Circle([x, y, rad]) => {
+                            let c = Point2::new(*x, *y);
+                            assert!(inside(c, name) && *rad >= 1.5, "seed {seed} {name}");
+                        }
+                        InitShape::Polygon(p) => {
+                            for q in p {
+                                assert!(
+                                    inside(Point2::new(q[0], q[1]), name),
+                                    "seed {seed} {name}"
+                                );
+                            }
+                        }
+                        other => panic!("seed {seed} {name}: {other:?}"),
+                    }
+                }
+            }
+            let inner = &shapes[1].1;
+            assert_eq!(inner.len(), 2, "vitreous and anterior chamber");
+        }
+        assert!(boxes[0] != boxes[1], "every seed its own hand");
     }
 }
 
