@@ -426,8 +426,9 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                     .as_ref()
                     .and_then(|sp| sp.structures.iter().find(|s| s.name == n));
                 StructureSpec {
+                    // Grown from the vitreous, the cavity stops at the lens: it holds it too.
                     contains: if n == "globe_inner" {
-                        ["ciliary_body", "iris"]
+                        ["ciliary_body", "iris", "lens"]
                             .iter()
                             .filter(|c| names.iter().any(|m| m == *c))
                             .map(|c| c.to_string())
