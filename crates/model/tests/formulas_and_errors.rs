@@ -414,7 +414,11 @@ fn bad_inputs_give_named_errors() {
     let mut s = spec.clone();
     s.scale.circumference_mm = 1e9;
     let e = build(&good, &s).unwrap_err().to_string();
-    assert!(e.contains("[scale]") && e.contains("axial length"), "{e}");
+    // Beyond any eye's size, the spec itself is refused, naming the key and the range.
+    assert!(
+        e.contains("[scale] circumference_mm") && e.contains("outside 1-1000"),
+        "{e}"
+    );
     // A pick far off its structure's contour (here 5 mm behind the globe) is refused, not
     // splined across the section; within max_correction_mm it is a correction point.
     let pole = good["globe_outer"][0]
