@@ -1741,3 +1741,44 @@ async fn errors_are_json_and_out_of_range_inputs_are_refused() {
         );
     }
 }
+
+/// The page's default mesh settings (read from index.html, so that the two cannot drift
+/// apart) mesh the Navarro eye within the workbench's element limit: issue 21 §4 found
+/// 0.5 mm / 24 segments refused on an estimate 6-8 times too high.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_pages_default_mesh_settings_mesh() {
+    let _gate = shared().await;
+    let page = include_str!("../assets/index.html");
+    let value_of = |id: &str| -> f64 {
+        let at = page.find(&format!("id=\"{id}\"")).expect(id);
+        let rest = &page[at..];
+        let v = rest.find("value=\"").expect("value") + 7;
+        rest[v..rest[v..].find('"').unwrap() + v].parse().unwrap()
+    };
+    let (size, segments) = (value_of("mesh-size"), value_of("mesh-segments"));
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let id = schematic(&app).await;
+    for size in [size, 1.0] {
+        let r = call(
+            &app,
+            "POST",
+            &format!("/api/sessions/{id}/mesh"),
+            Some(json!({"size": size, "segments": segments as u64, "dim": 3})),
+        )
+        .await;
+        assert_eq!(
+            r.status,
+            StatusCode::OK,
+            "{size} mm / {segments}: {}",
+            String::from_utf8_lossy(&r.body)
+        );
+        let total: u64 = r.json()["report"]["tissues"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t["elements"].as_u64().unwrap())
+            .sum();
+        assert!(total > 10_000, "{size} mm: {total} elements");
+    }
+}
