@@ -102,7 +102,20 @@ pub fn score_generated_model(
     ph: &Phantom,
     method: ScaleMethod,
 ) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
-    let seg = crate::phantom::segment_generated(ph)?;
+    score_generated_model_with(ph, method, crate::phantom::InitMode::Oracle)
+}
+
+/// [`score_generated_model`] from the initial regions of `mode`
+/// ([`crate::phantom::spec_with`]).
+///
+/// # Errors
+/// As [`score_generated_model`], or no automatic initialisation.
+pub fn score_generated_model_with(
+    ph: &Phantom,
+    method: ScaleMethod,
+    mode: crate::phantom::InitMode,
+) -> Result<(Vec<StructureAccuracy>, Model, ModelAccuracy)> {
+    let seg = crate::phantom::segment_generated_with(ph, mode)?;
     let acc = accuracy(ph, &seg);
     let mut spec = phantom_model_spec(&ph.truth);
     spec.scale.method = method;

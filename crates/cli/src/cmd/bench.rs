@@ -81,6 +81,10 @@ enum What {
         /// `axial-length` or `vertical-diameter` (the truth's value as the known length).
         #[arg(long, value_enum, default_value_t = ScaleArg::Circumference)]
         scale: ScaleArg,
+        /// Where the segmentation's initial regions come from, as in `bench accuracy`: `auto`,
+        /// `rough`, `auto-tuned` or `oracle` (the default, which the documented tables use).
+        #[arg(long, value_enum, default_value_t = InitArg::Oracle)]
+        init: InitArg,
     },
     /// Score a segmentation (contours.json) against the truth of the phantom it was run on.
     Score {
@@ -203,7 +207,8 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             px_per_mm,
             json,
             scale,
-        } => bench_model_accuracy(seeds, px_per_mm, json, scale),
+            init,
+        } => bench_model_accuracy(seeds, px_per_mm, json, scale, init),
         What::RunSpec { spec } => run_spec(&spec),
         What::Mesh {
             sizes,
@@ -700,6 +705,7 @@ fn bench_model_accuracy(
     px_per_mm: f64,
     json: Option<PathBuf>,
     scale: ScaleArg,
+    init: InitArg,
 ) -> Result<()> {
     use eyeforge_pipeline::edge_fit::{edge_fit_measurements, EdgeFitMeasurement};
     use eyeforge_pipeline::model_accuracy::ModelAccuracy;
@@ -711,7 +717,11 @@ fn bench_model_accuracy(
         let params = accuracy_params(seed, px_per_mm);
         let t0 = Instant::now();
         let scored = eyeforge_pipeline::phantom::generate(&params).and_then(|ph| {
-            let (_, _, m) = eyeforge_pipeline::demo::score_generated_model(&ph, scale.method())?;
+            let (_, _, m) = eyeforge_pipeline::demo::score_generated_model_with(
+                &ph,
+                scale.method(),
+                init.mode(),
+            )?;
             Ok((ph, m))
         });
         match scored {
@@ -732,8 +742,9 @@ fn bench_model_accuracy(
             .fold(0.0, f64::max)
     };
     println!(
-        "{} phantoms at {px_per_mm} px/mm (seeds 1–{seeds}, styles alternating, damage and JPEG as in `bench accuracy`){}",
+        "{} phantoms at {px_per_mm} px/mm (seeds 1–{seeds}, styles alternating, damage and JPEG as in `bench accuracy`; init {}){}",
         rows.len(),
+        init.mode().name(),
         if failed.is_empty() {
             String::new()
         } else {
