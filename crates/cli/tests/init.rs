@@ -68,3 +68,26 @@ fn init_proposes_a_spec_that_segments() {
     );
     assert_eq!(std::fs::read_dir(p.join("b")).unwrap().count(), 0);
 }
+
+/// `eyeforge phantom --init rough` writes what a person draws (a box, circles, strokes) with
+/// no parameter tuned per style, and that spec segments every structure.
+#[test]
+fn a_rough_phantom_spec_segments() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let o = eyeforge(
+        &["phantom", "--seed", "3", "--init", "rough", "--out", "r"],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let spec = std::fs::read_to_string(d.join("r/spec.toml")).unwrap();
+    assert!(spec.contains("init rough"), "{spec}");
+    assert!(spec.contains("rect = ") && spec.contains("circle = ") && spec.contains("polygon = "));
+    assert!(!spec.contains("edge_refine"), "no tuned parameters: {spec}");
+    let o = eyeforge(&["segment", "r/spec.toml", "--out", "s"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let contours = std::fs::read_to_string(d.join("s/contours.json")).unwrap();
+    for name in ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"] {
+        assert!(contours.contains(&format!("\"{name}\"")), "{name}");
+    }
+}
