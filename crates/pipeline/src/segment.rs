@@ -1180,8 +1180,8 @@ mod union_tests {
     #[test]
     fn attached_tissue_is_cut_to_the_wall_band() {
         let (n, c) = (220usize, 100.0f32);
-        let ring = |x: f32, y: f32| ((x - c).hypot(y - c) - 60.0);
-        let blob = |x: f32, y: f32| ((x - 175.0).hypot(y - c) - 22.0);
+        let ring = |x: f32, y: f32| (x - c).hypot(y - c) - 60.0;
+        let blob = |x: f32, y: f32| (x - 175.0).hypot(y - c) - 22.0;
         let cavity = Grid2::from_fn(n, n, |r, k| (k as f32 - c).hypot(r as f32 - c) - 50.0);
         let inner = eyeforge_contour::zero_contours(&cavity);
         let mut plain = Grid2::from_fn(n, n, |r, k| ring(k as f32, r as f32));
