@@ -709,9 +709,25 @@ impl Session {
         let list = f.0.entry(structure.to_string()).or_default();
         list.push(p);
         let index = list.len() - 1;
-        self.features = canonical_features(&f)?;
-        self.rebuild();
+        self.apply_features(canonical_features(&f)?, "added")?;
         Ok(index)
+    }
+
+    /// Takes `features` and rebuilds; when that breaks a model that was being built (a point
+    /// far off its contour), the edit is undone and refused at once, instead of every later
+    /// model request answering 409 until the point is deleted.
+    fn apply_features(&mut self, features: Features, what: &str) -> ApiResult<()> {
+        let had_model = self.model.is_some();
+        let before = std::mem::replace(&mut self.features, features);
+        self.rebuild();
+        if let (true, Some(e)) = (had_model, self.model_error.clone()) {
+            self.features = before;
+            self.rebuild();
+            return Err(ApiError::unprocessable(format!(
+                "the point was not {what}: {e}"
+            )));
+        }
+        Ok(())
     }
 
     /// Moves a manual feature point and rebuilds the model.
@@ -728,9 +744,7 @@ impl Session {
             .and_then(|v| v.get_mut(index))
             .ok_or_else(|| ApiError::not_found(format!("no feature point {structure}/{index}")))?;
         *slot = p;
-        self.features = canonical_features(&f)?;
-        self.rebuild();
-        Ok(())
+        self.apply_features(canonical_features(&f)?, "moved")
     }
 
     /// Deletes a manual feature point and rebuilds the model.

@@ -613,6 +613,25 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .await,
         StatusCode::BAD_REQUEST,
     );
+    // A lens point far from the lens (the image's corner) is refused at the click, and the
+    // model stays: before, it was kept and every model request answered 409 until deleted.
+    let m = assert_err(
+        &call(
+            &app,
+            "POST",
+            &u("/features"),
+            Some(json!({"structure": "lens", "x": 3, "y": 3})),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("not added") && m.contains("lens"), "{m}");
+    let ov = call(&app, "GET", &u("/overlay"), None).await.json();
+    assert_eq!(ov["overlay"]["manual"].as_array().unwrap().len(), 1);
+    assert_eq!(
+        call(&app, "GET", &u("/model.json"), None).await.status,
+        StatusCode::OK
+    );
     // Axis: the automatic one, a manual one, reset.
     let ov = call(&app, "GET", &u("/overlay"), None).await.json()["overlay"].clone();
     let ax = ov["axis"].clone();
