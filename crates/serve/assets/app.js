@@ -521,7 +521,8 @@ $("upload").onchange = async () => {
 $("btn-schematic").onclick = () => openSession({ source: "schematic", eye: $("schematic-eye").value });
 $("structure").onchange = syncStructureForm;
 $("btn-delete-structure").onclick = async () => { const st = currentStructure(); if (st) { await api("DELETE", sp(`/structures/${st.name}`)); await refreshInfo(); } };
-for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
+// With a new name typed, grow/shrink is that new structure's choice, not an edit of the selected one.
+for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
 $("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
 $("btn-segment").onclick = segment;
 $("btn-stop").onclick = () => { if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify({ type: "stop" })); else api("POST", sp("/segment/stop")); };
@@ -552,9 +553,12 @@ window.addEventListener("mouseup", simUp);
 
 async function loadFiles() {
   const { files } = await api("GET", "/api/files");
-  const sel = $("file-list"); sel.length = 1;
+  const sel = $("file-list"); const cur = sel.value; sel.length = 1;
   for (const f of files) { const o = document.createElement("option"); o.value = f.path; o.dataset.kind = f.kind; o.textContent = `${f.path}${f.kind === "spec" ? " (session)" : ""}`; sel.appendChild(o); }
+  if ([...sel.options].some(o => o.value === cur)) sel.value = cur;
 }
+// Files added to the working directory since the page loaded show when the list is opened.
+$("file-list").onfocus = () => loadFiles().catch(() => {});
 (async function init() {
   try { S.viewer = new EyeGL.Viewer($("gl-canvas")); } catch (e) { msg("3D view: " + e.message, "err"); }
   try { S.simViewer = new EyeGL.Viewer($("sim-canvas"), { cutaway: false, onDown: simDown }); } catch (e) { msg("simulation view: " + e.message, "err"); }

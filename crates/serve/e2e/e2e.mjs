@@ -83,6 +83,15 @@ async function main() {
   await page.waitForFunction(() => window.__wb.img && document.querySelectorAll("#structure option").length === 5, null, { timeout: 60000 });
   check(true, "phantom session opened with its 5 structures");
 
+  // A name typed for a new structure: grow/shrink is its choice; the selected lens stays.
+  await page.selectOption("#structure", "lens");
+  await page.fill("#new-structure", "extra");
+  await page.check("input[name=evolve][value=shrink]");
+  await page.waitForTimeout(300);
+  const lensEvolve = await page.evaluate(() => window.__wb.info.structures.find(s => s.name === "lens").evolve);
+  check(lensEvolve === "grow", `grow/shrink with a new name typed leaves the selected structure alone (lens: ${lensEvolve})`);
+  await page.fill("#new-structure", "");
+
   // 2. Place a region: the lens init replaced by a circle drawn with the mouse.
   const lensInit = await page.evaluate(() => {
     const st = window.__wb.info.structures.find(s => s.name === "lens");
