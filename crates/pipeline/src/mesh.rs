@@ -704,6 +704,33 @@ mod tests {
         }
     }
 
+    /// Prints the estimate over the meshed count of the 2D mesh for every schematic eye at
+    /// 0.2–2 mm (`cargo test --release -p eyeforge-pipeline --lib estimate_table -- --nocapture`),
+    /// and holds each within 30 %.
+    #[test]
+    fn estimate_table_of_the_schematic_eyes() {
+        let sizes = [2.0, 1.0, 0.7, 0.5, 0.3, 0.2];
+        println!("| eye | {} |", sizes.map(|s| format!("{s} mm")).join(" | "));
+        println!("|---|{}", "---|".repeat(sizes.len()));
+        for eye in SchematicEye::ALL {
+            let model = schematic(eye, None).unwrap();
+            let domain = Domain::from_model(&model).unwrap();
+            let mut row = Vec::new();
+            for size in sizes {
+                let spec = MeshSpec {
+                    size,
+                    dim: 2,
+                    ..Default::default()
+                };
+                let est = estimate_elements_3d(&domain, &spec.opt2(), 1.0);
+                let got = mesh_model(&model, &spec).unwrap().mesh.blocks[0].len() as f64;
+                assert!((est / got - 1.0).abs() < 0.3, "{eye:?} at {size} mm");
+                row.push(format!("{:.2}", est / got));
+            }
+            println!("| {eye:?} | {} |", row.join(" | "));
+        }
+    }
+
     #[test]
     fn the_element_estimate_is_within_30_percent() {
         for eye in [
