@@ -34,6 +34,8 @@ use crate::error::{ApiError, ApiResult};
 pub const SPEC_NAME: &str = "spec.toml";
 /// Name of the saved feature points.
 pub const FEATURES_NAME: &str = "features.json";
+/// The segmentation a saved session keeps, so that reopening it does not segment again.
+pub const CONTOURS_NAME: &str = "contours.json";
 
 /// Least time between two streamed frames of a running segmentation (25 frames/s at most).
 pub const FRAME_INTERVAL: std::time::Duration = std::time::Duration::from_millis(40);
@@ -1179,7 +1181,39 @@ pub fn spec_session(root: &crate::paths::Root, rel: &str, max_pixels: u64) -> Ap
     s.surfaces = spec.surfaces;
     s.features = features;
     s.canonicalize()?;
+    if let Some(seg) = saved_segmentation(root, &base, &path, &s) {
+        s.segmentation = Some(Arc::new(seg));
+        s.rebuild();
+    }
     Ok(s)
+}
+
+/// The segmentation saved beside a session's spec, when it is that spec's: written with it or
+/// after it (a spec edited since was not segmented), of the same image size and structures.
+fn saved_segmentation(
+    root: &crate::paths::Root,
+    base: &std::path::Path,
+    spec_path: &std::path::Path,
+    s: &Session,
+) -> Option<Segmentation> {
+    let (path, bytes) = root.read_from(base, CONTOURS_NAME, 256 << 20).ok()?;
+    let modified = |p: &std::path::Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
+    if modified(&path)? < modified(spec_path)? {
+        return None;
+    }
+    let seg: Segmentation = serde_json::from_slice(&bytes).ok()?;
+    let img = s.image().ok()?;
+    let spec_names: std::collections::BTreeSet<&str> = s
+        .segment
+        .as_ref()?
+        .structures
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
+    let seg_names: std::collections::BTreeSet<&str> =
+        seg.structures.iter().map(|t| t.name.as_str()).collect();
+    ((seg.width, seg.height) == (img.image.width, img.image.height) && spec_names == seg_names)
+        .then_some(seg)
 }
 
 pub(crate) fn root_relative(root: &crate::paths::Root, msg: &str) -> String {
@@ -1201,7 +1235,13 @@ pub fn saved_files(s: &Session) -> ApiResult<Vec<(String, Arc<Vec<u8>>)>> {
             Arc::new(s.features_json().into_bytes()),
         ),
         (img.name.clone(), img.bytes.clone()),
-    ])
+    ]
+    .into_iter()
+    .chain(s.segmentation.as_ref().map(|seg| {
+        let json = serde_json::to_vec_pretty(seg.as_ref()).unwrap_or_default();
+        (CONTOURS_NAME.to_string(), Arc::new(json))
+    }))
+    .collect())
 }
 
 /// Measurement rows for the table: value, norms, range and definition.

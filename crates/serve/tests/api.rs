@@ -899,6 +899,51 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     )
     .await;
     assert_eq!(f2.body, f.body);
+    // It kept its segmentation (contours.json): the model is there without segmenting again.
+    assert!(dir.path().join("saved/s1/contours.json").is_file());
+    assert_eq!(
+        call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{id2}/segmentation"),
+            None
+        )
+        .await
+        .status,
+        StatusCode::OK
+    );
+    assert_eq!(
+        call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{id2}/model.json"),
+            None
+        )
+        .await
+        .status,
+        StatusCode::OK
+    );
+    // A spec edited after the save was not segmented: its saved contours are not reused.
+    std::thread::sleep(Duration::from_millis(20));
+    std::fs::write(&spec_path, std::fs::read(&spec_path).unwrap()).unwrap();
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "spec", "path": "saved/s1/spec.toml"})),
+    )
+    .await;
+    let id3 = r.json()["id"].as_str().unwrap().to_string();
+    assert_err(
+        &call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{id3}/segmentation"),
+            None,
+        )
+        .await,
+        StatusCode::CONFLICT,
+    );
     // Saving again over a saved session is refused, naming what it holds, and the user's file
     // in it is kept; with overwrite it is replaced.
     std::fs::write(dir.path().join("saved/s1/NOTES.txt"), b"mine").unwrap();
@@ -941,17 +986,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .unwrap()
         .iter()
         .any(|f| f["path"] == "saved/s1/spec.toml" && f["kind"] == "spec"));
-    // Sessions are separate: the reopened one has no model until it is segmented.
-    assert_err(
-        &call(
-            &app,
-            "GET",
-            &format!("/api/sessions/{id2}/model.json"),
-            None,
-        )
-        .await,
-        StatusCode::CONFLICT,
-    );
+    // Sessions are separate: deleting the first leaves the reopened one and its model.
     assert_eq!(
         call(&app, "DELETE", &u(""), None).await.status,
         StatusCode::NO_CONTENT
@@ -959,6 +994,17 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     assert_err(
         &call(&app, "GET", &u(""), None).await,
         StatusCode::NOT_FOUND,
+    );
+    assert_eq!(
+        call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{id2}/model.json"),
+            None
+        )
+        .await
+        .status,
+        StatusCode::OK
     );
 }
 
