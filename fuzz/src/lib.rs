@@ -39,6 +39,11 @@ impl Target {
     }
 }
 
+/// What a user sees of a parse: nothing when accepted, the message when refused.
+fn outcome<T, E: std::fmt::Display>(r: Result<T, E>) -> Result<(), String> {
+    r.map(drop).map_err(|e| e.to_string())
+}
+
 fn text(b: &[u8]) -> String {
     // The CLI refuses non-UTF-8 text before parsing; lossy keeps the mutations useful here.
     String::from_utf8_lossy(b).into_owned()
@@ -138,19 +143,15 @@ pub fn targets() -> Vec<Target> {
             name: "segment spec (spec.toml)",
             seeds: vec![spec.clone().into_bytes(), AUTO_SPEC.as_bytes().to_vec()],
             run: |b| {
-                eyeforge_pipeline::spec::SegmentSpec::from_toml_str(&text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
+                outcome(eyeforge_pipeline::spec::SegmentSpec::from_toml_str(&text(
+                    b,
+                )))
             },
         },
         Target {
             name: "build spec (spec.toml with the model's tables)",
             seeds: vec![format!("{spec}{BUILD_TABLES}").into_bytes()],
-            run: |b| {
-                eyeforge_pipeline::build::BuildSpec::from_toml_str(&text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
-            },
+            run: |b| outcome(eyeforge_pipeline::build::BuildSpec::from_toml_str(&text(b))),
         },
         Target {
             name: "model.json (parse, validate, mesh 2D)",
@@ -163,37 +164,23 @@ pub fn targets() -> Vec<Target> {
                     max_elements: 200_000,
                     ..MeshSpec::default()
                 };
-                mesh_model(&model, &spec)
-                    .map(drop)
-                    .map_err(|e| e.to_string())
+                outcome(mesh_model(&model, &spec))
             },
         },
         Target {
             name: "features.json",
             seeds: vec![FEATURES.as_bytes().to_vec()],
-            run: |b| {
-                Features::from_json(&text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
-            },
+            run: |b| outcome(Features::from_json(&text(b))),
         },
         Target {
             name: "simulation scenario (TOML)",
             seeds: vec![include_bytes!("../../docs/examples/lens-press-pull.toml").to_vec()],
-            run: |b| {
-                eyeforge_sim::Scenario::from_toml("scenario.toml", &text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
-            },
+            run: |b| outcome(eyeforge_sim::Scenario::from_toml("scenario.toml", &text(b))),
         },
         Target {
             name: "simulate --load (inline TOML)",
             seeds: LOADS.iter().map(|s| s.as_bytes().to_vec()).collect(),
-            run: |b| {
-                eyeforge_sim::parse_inline_load(&text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
-            },
+            run: |b| outcome(eyeforge_sim::parse_inline_load(&text(b))),
         },
         Target {
             name: "surface .obj",
@@ -213,11 +200,7 @@ pub fn targets() -> Vec<Target> {
         Target {
             name: "Gmsh .msh 4.1",
             seeds: vec![msh],
-            run: |b| {
-                eyeforge_cad::read_msh41(&text(b))
-                    .map(drop)
-                    .map_err(|e| e.to_string())
-            },
+            run: |b| outcome(eyeforge_cad::read_msh41(&text(b))),
         },
         Target {
             name: "image (PNG, JPEG, TIFF, BMP; 8/16-bit, float, alpha)",
@@ -241,9 +224,7 @@ pub fn targets() -> Vec<Target> {
 }
 
 fn surface(b: &[u8], f: SurfaceFormat) -> Result<(), String> {
-    read_surface("surface", b, f)
-        .map(drop)
-        .map_err(|e| e.to_string())
+    outcome(read_surface("surface", b, f))
 }
 
 /// A small seeded generator (xorshift64*): the same seed gives the same cases.

@@ -1,5 +1,7 @@
 //! Loading every supported layout, and every kind of bad input.
 
+mod common;
+use common::crc32;
 use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
@@ -403,21 +405,6 @@ fn forged_png_header(width: u32, height: u32) -> Vec<u8> {
     );
     chunk(&mut b, b"IEND", &[]);
     b
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &x in data {
-        c ^= u32::from(x);
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
 }
 
 #[test]

@@ -3,6 +3,8 @@
 //! CMYK; TIFF compressions. Each loads the way an image viewer shows it (with a note when the
 //! stored pixels were changed), or is refused with one line naming the cause.
 
+mod common;
+use common::crc32;
 use std::io::Cursor;
 
 use eyeforge_imageio::{decode, decode_noted, Channel, Image, LoadOptions};
@@ -68,21 +70,6 @@ fn jpeg_with_orientation(o: u16) -> Vec<u8> {
     file.extend(app1);
     file.extend(&j[2..]);
     file
-}
-
-fn crc32(data: &[u8]) -> u32 {
-    let mut c = 0xFFFF_FFFFu32;
-    for &b in data {
-        c ^= u32::from(b);
-        for _ in 0..8 {
-            c = if c & 1 != 0 {
-                0xEDB8_8320 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-        }
-    }
-    !c
 }
 
 fn png_rgb(rgb: &[u8]) -> Vec<u8> {

@@ -269,8 +269,7 @@ pub fn load_features(path: &Path) -> Result<Features> {
 /// # Errors
 /// As [`load_features`], but for reading.
 pub fn parse_features(path: &Path, text: &str) -> Result<Features> {
-    let text = crate::input::strip_bom(text.as_bytes());
-    let text = std::str::from_utf8(text).unwrap_or_default();
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     let f = Features::from_json(text).map_err(|e| features_error(path, e))?;
     f.validate().map_err(|e| features_error(path, e))?;
     Ok(f)
@@ -557,16 +556,15 @@ pub fn estimate_triangles(model: &Model, max_edge_mm: f64) -> f64 {
 }
 
 /// Whether `spec`'s resolution stays within [`MAX_TRIANGLES`] for `model`; the message
-/// (without a prefix, so that a caller can name the spec or the flag it came from).
+/// says what the edge would do, for the caller to name the spec or the flag it came from.
 ///
 /// # Errors
-/// `max_edge_mm = …: would make about … million triangles …`.
+/// `would make about … million triangles …`.
 pub fn check_surfaces(model: &Model, spec: &SurfaceSpec) -> std::result::Result<(), String> {
     let est = estimate_triangles(model, spec.max_edge_mm);
     if est > MAX_TRIANGLES {
         return Err(format!(
-            "max_edge_mm = {} would make about {:.1} million triangles (limit {:.0} million); use a larger max_edge_mm",
-            spec.max_edge_mm,
+            "would make about {:.1} million triangles (limit {:.0} million); use a larger max_edge_mm",
             est / 1e6,
             MAX_TRIANGLES / 1e6
         ));
@@ -592,7 +590,8 @@ pub fn write_surfaces(
     if formats.is_empty() {
         return Ok(Vec::new());
     }
-    check_surfaces(model, spec).map_err(|m| Error::Usage(format!("surfaces: {m}")))?;
+    check_surfaces(model, spec)
+        .map_err(|m| Error::Usage(format!("surfaces: max_edge_mm = {} {m}", spec.max_edge_mm)))?;
     let meshes = model
         .surfaces(spec.max_edge_mm)
         .map_err(|e| Error::Usage(format!("surfaces: {e}")))?;

@@ -1013,15 +1013,7 @@ impl AutoInit {
                         .collect(),
                 ),
                 evolve: Some(s.evolve),
-                contains: if s.name == "globe_inner" {
-                    ["ciliary_body", "iris"]
-                        .iter()
-                        .filter(|n| names.contains(n))
-                        .map(|n| n.to_string())
-                        .collect()
-                } else {
-                    Vec::new()
-                },
+                contains: crate::spec::cavity_contains(&s.name, &["ciliary_body", "iris"], &names),
                 params: Params {
                     channel: Some(s.channel),
                     ..Params::default()

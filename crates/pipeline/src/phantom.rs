@@ -206,15 +206,11 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                 }),
                 // The cavity holds the iris and the ciliary body: where the inner wall runs
                 // behind them, it is their outline.
-                contains: if s.name == "globe_inner" {
-                    ["ciliary_body", "iris"]
-                        .iter()
-                        .filter(|n| names.iter().any(|m| m == *n))
-                        .map(|n| n.to_string())
-                        .collect()
-                } else {
-                    Vec::new()
-                },
+                contains: crate::spec::cavity_contains(
+                    &s.name,
+                    &["ciliary_body", "iris"],
+                    &names.iter().map(String::as_str).collect::<Vec<_>>(),
+                ),
                 name: s.name,
                 params,
             }
@@ -427,15 +423,11 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                     .and_then(|sp| sp.structures.iter().find(|s| s.name == n));
                 StructureSpec {
                     // Grown from the vitreous, the cavity stops at the lens: it holds it too.
-                    contains: if n == "globe_inner" {
-                        ["ciliary_body", "iris", "lens"]
-                            .iter()
-                            .filter(|c| names.iter().any(|m| m == *c))
-                            .map(|c| c.to_string())
-                            .collect()
-                    } else {
-                        Vec::new()
-                    },
+                    contains: crate::spec::cavity_contains(
+                        &n,
+                        &["ciliary_body", "iris", "lens"],
+                        &names.iter().map(String::as_str).collect::<Vec<_>>(),
+                    ),
                     params: found.map(|s| s.params.clone()).unwrap_or_default(),
                     name: n,
                     init: OneOrMany::Many(init),

@@ -665,15 +665,19 @@ const WALL_CUT_SLACK_PX: f64 = 2.0;
 /// outline does not follow tissue attached to the globe. `φ ← max(φ, d − cut)` with `d` the
 /// distance from the cavity: the zero set is the outline where it lies within the band and
 /// the band's edge where it ran beyond. Returns the warning naming what was cut (area, where),
-/// or `None` when nothing reached beyond.
-fn cut_to_wall(phi: &mut Grid2<f32>, inner: &[Contour], px_per_mm: Option<f64>) -> Option<String> {
+/// or `None` when nothing reached beyond. `outline` is the zero set of `phi` as it was.
+fn cut_to_wall(
+    phi: &mut Grid2<f32>,
+    outline: &[Contour],
+    inner: &[Contour],
+    px_per_mm: Option<f64>,
+) -> Option<String> {
     let (rows, cols) = phi.shape();
     let cavity = eyeforge_contour::inside_mask(rows, cols, inner);
     if !cavity.as_slice().iter().any(|&v| v) {
         return None;
     }
     let d = crate::init::distance_to(&cavity);
-    let outline = eyeforge_contour::zero_contours(phi);
     let mut t: Vec<f64> = outline
         .iter()
         .flat_map(|c| c.points.iter())
@@ -942,6 +946,7 @@ pub fn run(
                 c.union_into(&mut phi);
             }
         }
+        let mut contours = eyeforge_contour::zero_contours(&phi);
         if s.name == "globe_outer" {
             let inner = plan
                 .structures
@@ -949,10 +954,12 @@ pub fn run(
                 .position(|t| t.name == "globe_inner")
                 .and_then(|i| results[i].as_ref());
             if let Some(inner) = inner {
-                warnings.extend(cut_to_wall(&mut phi, &inner.contours, plan.px_per_mm));
+                if let Some(w) = cut_to_wall(&mut phi, &contours, &inner.contours, plan.px_per_mm) {
+                    warnings.push(w);
+                    contours = eyeforge_contour::zero_contours(&phi);
+                }
             }
         }
-        let mut contours = eyeforge_contour::zero_contours(&phi);
         if contained[index] {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
@@ -1186,12 +1193,14 @@ mod union_tests {
         let inner = eyeforge_contour::zero_contours(&cavity);
         let mut plain = Grid2::from_fn(n, n, |r, k| ring(k as f32, r as f32));
         let before = plain.clone();
-        assert!(cut_to_wall(&mut plain, &inner, Some(20.0)).is_none());
+        let outline = eyeforge_contour::zero_contours(&plain);
+        assert!(cut_to_wall(&mut plain, &outline, &inner, Some(20.0)).is_none());
         assert_eq!(plain, before);
         let mut phi = Grid2::from_fn(n, n, |r, k| {
             ring(k as f32, r as f32).min(blob(k as f32, r as f32))
         });
-        let note = cut_to_wall(&mut phi, &inner, Some(20.0)).expect("the blob is cut");
+        let outline = eyeforge_contour::zero_contours(&phi);
+        let note = cut_to_wall(&mut phi, &outline, &inner, Some(20.0)).expect("the blob is cut");
         assert!(note.contains("cut off") && note.contains("mm²"), "{note}");
         let far = eyeforge_contour::zero_contours(&phi)
             .iter()

@@ -82,6 +82,18 @@ impl StructureSpec {
     }
 }
 
+/// The `contains` of structure `name` in a spec that segments `present`: the cavity
+/// (`globe_inner`) holds those of `held` that the spec has; every other structure nothing.
+pub(crate) fn cavity_contains(name: &str, held: &[&str], present: &[&str]) -> Vec<String> {
+    if name != "globe_inner" {
+        return Vec::new();
+    }
+    held.iter()
+        .filter(|h| present.contains(h))
+        .map(|h| h.to_string())
+        .collect()
+}
+
 /// One value or a list of values (equal when their lists are equal).
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(untagged)]

@@ -99,11 +99,11 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     let spec_label = a.spec.display().to_string();
     eyeforge_pipeline::build::check_surfaces(&built.model, &plan.surfaces).map_err(|m| {
         eyeforge_pipeline::Error::Usage(match a.max_edge_mm {
-            Some(e) => format!(
-                "--max-edge-mm {e}: would {}",
-                m.split_once(" would ").map_or(m.as_str(), |(_, r)| r)
+            Some(e) => format!("--max-edge-mm {e}: {m}"),
+            None => format!(
+                "{spec_label}: [surfaces] max_edge_mm = {} {m}",
+                plan.surfaces.max_edge_mm
             ),
-            None => format!("{spec_label}: [surfaces] {m}"),
         })
     })?;
     let files =
