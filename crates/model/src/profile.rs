@@ -16,8 +16,9 @@
 //! With `half = "mean"` both halves are averaged: axial halves are resampled at the same
 //! arc-length fractions (they share their end points, so the mean does too); blobs are resampled
 //! at equal arc length and paired with the cyclic shift that minimises the summed squared
-//! distance, then averaged point by point. When one side is missing the other is used and a
-//! warning is recorded.
+//! distance, then averaged point by point; when that mean intersects itself (the halves too
+//! different to average), the larger simple half is used, warned. When one side is missing the
+//! other is used and a warning is recorded.
 //!
 //! An axial half profile that folds into small loops (noisy contours, or the mean of two
 //! slightly different halves near a thin feature) has each loop shorter than 1 mm cut off at
@@ -348,7 +349,26 @@ pub(crate) fn blob_profile_sz(
         HalfChoice::Upper => pick(u, l, "upper", warnings),
         HalfChoice::Lower => pick(l, u, "lower", warnings),
         HalfChoice::Mean => match (u, l) {
-            (Some(a), Some(b)) => Some(mean_blob(&a, &b)),
+            (Some(a), Some(b)) => {
+                let m = mean_blob(&a, &b);
+                if self_intersection(&m).is_none() {
+                    Some(m)
+                } else {
+                    // Halves too different to average (one side segmented only in part):
+                    // the larger simple half carries more of the structure.
+                    let mut sides = [a, b];
+                    sides.sort_by(|x, y| signed_area(y).total_cmp(&signed_area(x)));
+                    match sides.into_iter().find(|x| self_intersection(x).is_none()) {
+                        Some(x) => {
+                            warnings.push(format!(
+                                "{name}: the two halves differ too much to average (their mean intersects itself); the larger half is used"
+                            ));
+                            Some(x)
+                        }
+                        None => Some(m),
+                    }
+                }
+            }
             (a, b) => pick(a, b, "other", warnings),
         },
     };
@@ -388,4 +408,67 @@ fn mean_blob(a: &[Point2], b: &[Point2]) -> Vec<Point2> {
         .map(|i| Point2::from((ra[i].coords + rb[(i + k) % n].coords) * 0.5))
         .collect();
     dedupe(v, true)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(s0: f64, s1: f64, z0: f64, z1: f64) -> Vec<(f64, f64)> {
+        vec![(s0, z0), (s1, z0), (s1, z1), (s0, z1)]
+    }
+
+    #[test]
+    fn halves_too_different_to_average_give_the_larger_half() {
+        // Upper half: a U opening away from the front (area 8 mm²); lower half: a U opening
+        // toward it (area 6 mm²). Their point-by-point mean folds over itself.
+        let upper = vec![
+            (1.0, 0.0),
+            (5.0, 0.0),
+            (5.0, 3.0),
+            (4.0, 3.0),
+            (4.0, 1.0),
+            (2.0, 1.0),
+            (2.0, 3.0),
+            (1.0, 3.0),
+        ];
+        let lower = vec![
+            (-1.0, 3.0),
+            (-5.0, 3.0),
+            (-5.0, 0.0),
+            (-4.5, 0.0),
+            (-4.5, 2.0),
+            (-1.5, 2.0),
+            (-1.5, 0.0),
+            (-1.0, 0.0),
+        ];
+        let ccw = |p: &[(f64, f64)]| {
+            let mut v: Vec<Point2> = p.iter().map(|q| Point2::new(q.0.abs(), q.1)).collect();
+            if signed_area(&v) < 0.0 {
+                v.reverse();
+            }
+            v
+        };
+        let mean = mean_blob(&ccw(&upper), &ccw(&lower));
+        assert!(self_intersection(&mean).is_some(), "the test needs a folded mean");
+        let mut warnings = Vec::new();
+        let p = blob_profile_sz("iris", &[upper, lower], HalfChoice::Mean, &mut warnings)
+            .unwrap()
+            .unwrap();
+        assert!(self_intersection(&p).is_none());
+        assert!((signed_area(&p) - 8.0).abs() < 1e-9, "{}", signed_area(&p));
+        assert!(warnings.iter().any(|w| w.contains("larger half")), "{warnings:?}");
+        // Halves that agree are averaged, without the warning.
+        let mut warnings = Vec::new();
+        let p = blob_profile_sz(
+            "iris",
+            &[rect(1.0, 5.0, 3.0, 3.3), rect(-5.0, -1.0, 3.1, 3.4)],
+            HalfChoice::Mean,
+            &mut warnings,
+        )
+        .unwrap()
+        .unwrap();
+        assert!((signed_area(&p) - 1.2).abs() < 1e-4, "{}", signed_area(&p));
+        assert!(warnings.is_empty(), "{warnings:?}");
+    }
 }

@@ -23,11 +23,22 @@
 //!    that it separates the iris from the lens where they touch instead of cutting the iris in
 //!    two. Only chamber pieces (components bordering the iris or the lens) are reconnected; a
 //!    sliver between the ciliary body and the wall is merged by the clean step instead.
+//!    **Reclaim** what the inner contour went round: the wall is a band of slowly varying
+//!    thickness, so wall cells deeper (from the outside) than 1.6 times its median thickness
+//!    plus 2 cells are a strip that `globe_inner` excluded instead of covering (an iris strip
+//!    the iris contour missed, a retina fold). Each such protrusion becomes iris if it
+//!    touches the iris or lies in front of the lens's equator, ciliary body if it touches
+//!    only that, and cavity otherwise (warned, with its area).
+//!    **Close** the ciliary body's gaps: it lies on the sclera and faces the cavity, so cavity
+//!    cells within 0.4 mm (summed distances) of both it and the wall become ciliary body, and
+//!    so do wall cells within 0.4 mm of both the cavity and a ciliary component that touches
+//!    no cavity (warned).
 //!    **Attach** the iris: an iris blob that touches neither the ciliary body nor the wall (its
-//!    segmented root stops short of them) would be a hole in the aqueous; the shortest path of
-//!    at most 0.5 mm through the cavity from it to the ciliary body or the wall is painted as
-//!    iris, 7 cells wide (warned). A wider gap is left, and assembly fails with a message
-//!    naming the iris.
+//!    segmented root stops short of them) would be a hole in the aqueous; the shortest path
+//!    through the cavity from it to the ciliary body, at most 2.5 mm (the root's place), else
+//!    to the ciliary body or the wall, at most 0.5 mm, is painted as iris, as thick as the
+//!    blob and at least 7 cells (warned). A wider gap is left, and assembly fails with a
+//!    message naming the iris.
 //! 2. **Clean**: every label keeps its largest 4-connected component; smaller ones join the
 //!    label they border most.
 //! 3. **Split** the wall into cornea and sclera at the limbus, and the cavity into aqueous and
@@ -190,6 +201,22 @@ pub(crate) struct Assembled {
 /// Half the width of a channel opened by [`Raster::reconnect_cavity`], cells: wider than the
 /// two 3-cell projections of its boundary chains together, so they cannot cross.
 const CHANNEL_HALF_WIDTH: isize = 3;
+
+/// How far a detached iris is bridged to the ciliary body, mm: the iris is 3.5–4 mm from
+/// pupil to root, and a segmentation that finds only its pupillary part leaves up to half.
+const IRIS_ROOT_REACH_MM: f64 = 2.5;
+
+/// The widest gap on either face of the ciliary body that is closed, mm: it lies on the
+/// sclera and faces the cavity, and a gap this thin is a contour stopping short of it.
+const CILIARY_GAP_MM: f64 = 0.4;
+
+/// Wall deeper than this many times its median thickness is not wall but a strip that the
+/// inner contour went round ([`Raster::reclaim_protrusions`]): the band's thickness varies
+/// by less than a half around the globe (sclera 0.4–1.0 mm, with the choroid and retina).
+const PROTRUSION_DEPTH: f32 = 1.6;
+
+/// Cells added to that depth, so that a raster's staircase never counts as a protrusion.
+const PROTRUSION_MARGIN_CELLS: f32 = 2.0;
 
 /// Cells within this Chebyshev distance of the lens (or of the iris and ciliary body) count as
 /// their contact for the channel's path.
@@ -359,6 +386,161 @@ impl Raster {
         (comp, sizes)
     }
 
+    /// Chamfer (3-4) distance, in cells, of every cell from the nearest cell whose label
+    /// `src` accepts (Borgefors 1986; within 8 % of the Euclidean distance).
+    fn chamfer(&self, src: impl Fn(u8) -> bool) -> Vec<f32> {
+        self.chamfer_where(|k| src(self.lab[k]))
+    }
+
+    /// [`Raster::chamfer`] from the cells `src` accepts, by index.
+    fn chamfer_where(&self, src: impl Fn(usize) -> bool) -> Vec<f32> {
+        let (nr, nz) = (self.nr, self.nz);
+        let mut d: Vec<f32> = (0..self.lab.len())
+            .map(|k| if src(k) { 0.0 } else { f32::INFINITY })
+            .collect();
+        let (a, b) = (1.0f32, 4.0f32 / 3.0);
+        for j in 0..nz {
+            for i in 0..nr {
+                let k = j * nr + i;
+                let mut v = d[k];
+                if i > 0 {
+                    v = v.min(d[k - 1] + a);
+                }
+                if j > 0 {
+                    v = v.min(d[k - nr] + a);
+                    if i > 0 {
+                        v = v.min(d[k - nr - 1] + b);
+                    }
+                    if i + 1 < nr {
+                        v = v.min(d[k - nr + 1] + b);
+                    }
+                }
+                d[k] = v;
+            }
+        }
+        for j in (0..nz).rev() {
+            for i in (0..nr).rev() {
+                let k = j * nr + i;
+                let mut v = d[k];
+                if i + 1 < nr {
+                    v = v.min(d[k + 1] + a);
+                }
+                if j + 1 < nz {
+                    v = v.min(d[k + nr] + a);
+                    if i + 1 < nr {
+                        v = v.min(d[k + nr + 1] + b);
+                    }
+                    if i > 0 {
+                        v = v.min(d[k + nr - 1] + b);
+                    }
+                }
+                d[k] = v;
+            }
+        }
+        d
+    }
+
+    /// Closes the gaps on either face of the ciliary body (step 1 of the module doc): it
+    /// lies on the sclera and faces the cavity. Cavity cells whose distances to the ciliary
+    /// body and the wall add up to at most `max_cells` become ciliary body (its contour
+    /// stopped short of the wall); so do wall cells between the cavity and a ciliary
+    /// component that touches no cavity (the inner contour went round it, not along it).
+    /// Returns the cells changed.
+    fn close_ciliary_gaps(&mut self, max_cells: f32) -> usize {
+        if !self.lab.contains(&CIL) {
+            return 0;
+        }
+        let mut changed = 0;
+        let (comp, sizes) = self.components(CIL);
+        let mut faces_cavity = vec![false; sizes.len()];
+        for (k, &c) in comp.iter().enumerate() {
+            if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == CAV) {
+                faces_cavity[c as usize] = true;
+            }
+        }
+        if !faces_cavity.iter().all(|&f| f) {
+            let d_buried =
+                self.chamfer_where(|k| comp[k] != u32::MAX && !faces_cavity[comp[k] as usize]);
+            let d_cav = self.chamfer(|l| l == CAV);
+            for k in 0..self.lab.len() {
+                if self.lab[k] == WALL && d_buried[k] + d_cav[k] <= max_cells {
+                    self.lab[k] = CIL;
+                    changed += 1;
+                }
+            }
+        }
+        let d_cil = self.chamfer(|l| l == CIL);
+        let d_wall = self.chamfer(|l| l == WALL);
+        for k in 0..self.lab.len() {
+            if self.lab[k] == CAV && d_cil[k] + d_wall[k] <= max_cells {
+                self.lab[k] = CIL;
+                changed += 1;
+            }
+        }
+        changed
+    }
+
+    /// Gives back to the uvea or the cavity the wall that lies deeper than the wall band
+    /// (step 1 of the module doc): where `globe_inner` went round a strip of iris or a fold
+    /// instead of over it, that strip is wall in the paint, as far from the outside as no wall
+    /// is. Wall cells deeper than `PROTRUSION_DEPTH` × the wall's median thickness (the depth
+    /// of its cells on the cavity) plus `PROTRUSION_MARGIN_CELLS` form protrusions; each
+    /// becomes iris if it touches the iris, or lies in front of `lens_equator_z` (anterior),
+    /// ciliary body if it touches only that, else cavity (a retina fold or debris in the
+    /// vitreous). Returns the cells given to `(IRIS, CIL, CAV)`.
+    fn reclaim_protrusions(&mut self, lens_equator_z: Option<f64>) -> [usize; 3] {
+        let d_out = self.chamfer(|l| l == OUT);
+        let mut depth: Vec<f32> = (0..self.lab.len())
+            .filter(|&k| self.lab[k] == WALL && self.neighbours(k).any(|q| self.lab[q] == CAV))
+            .map(|k| d_out[k])
+            .collect();
+        if depth.is_empty() {
+            return [0; 3];
+        }
+        let mid = depth.len() / 2;
+        let t = *depth.select_nth_unstable_by(mid, f32::total_cmp).1;
+        let limit = PROTRUSION_DEPTH * t + PROTRUSION_MARGIN_CELLS;
+        let deep: Vec<bool> = (0..self.lab.len())
+            .map(|k| self.lab[k] == WALL && d_out[k] > limit)
+            .collect();
+        let mut seen = vec![false; deep.len()];
+        let mut given = [0usize; 3];
+        for s in 0..deep.len() {
+            if !deep[s] || seen[s] {
+                continue;
+            }
+            seen[s] = true;
+            let mut stack = vec![s];
+            let mut cells = Vec::new();
+            let (mut iris, mut cil) = (false, false);
+            while let Some(k) = stack.pop() {
+                cells.push(k);
+                for q in self.neighbours(k) {
+                    iris |= self.lab[q] == IRIS;
+                    cil |= self.lab[q] == CIL;
+                    if deep[q] && !seen[q] {
+                        seen[q] = true;
+                        stack.push(q);
+                    }
+                }
+            }
+            let z = cells.iter().map(|&k| self.centre(k).y).sum::<f64>() / cells.len() as f64;
+            let anterior = lens_equator_z.is_some_and(|e| z < e);
+            let (to, slot) = if iris || (anterior && !cil) || (anterior && cil) {
+                (IRIS, 0)
+            } else if cil {
+                (CIL, 1)
+            } else {
+                (CAV, 2)
+            };
+            for &k in &cells {
+                self.lab[k] = to;
+            }
+            given[slot] += cells.len();
+        }
+        given
+    }
+
     /// Reconnects the cavity (step 1 of the module doc): while a component of `CAV` other
     /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
     /// to the largest component through iris, ciliary-body and lens cells (costs in the module
@@ -444,16 +626,24 @@ impl Raster {
             let Some(k) = hit else {
                 return carved;
             };
-            carved += self.paint_path(&parent, k, |l| matches!(l, IRIS | CIL | LENS), CAV);
+            carved += self.paint_path(
+                &parent,
+                k,
+                CHANNEL_HALF_WIDTH,
+                |l| matches!(l, IRIS | CIL | LENS),
+                CAV,
+            );
         }
         carved
     }
 
     /// Attaches every iris component that touches neither `CIL` nor `WALL` (step 1 of the
-    /// module doc): the shortest 4-connected path through `CAV` cells from it to a ciliary or
-    /// wall cell, at most `max_cells` long, is painted `IRIS`, `2 CHANNEL_HALF_WIDTH + 1`
-    /// cells wide (cavity cells only). Returns the number of cells painted.
-    fn attach_iris(&mut self, max_cells: usize) -> usize {
+    /// module doc): the shortest 4-connected path through `CAV` cells from it to a ciliary
+    /// cell, at most `to_ciliary` long (the iris's root is on the ciliary body), else to a
+    /// ciliary or wall cell, at most `to_wall` long, is painted `IRIS` (cavity cells only),
+    /// as thick as the blob itself and at least `2 CHANNEL_HALF_WIDTH + 1` cells. Returns the
+    /// number of cells painted.
+    fn attach_iris(&mut self, to_ciliary: usize, to_wall: usize) -> usize {
         use std::collections::VecDeque;
         let (comp, sizes) = self.components(IRIS);
         let n = self.lab.len();
@@ -464,6 +654,7 @@ impl Raster {
                 by_comp[c as usize].push(k);
             }
         }
+        let inscribed = self.chamfer(|l| l != IRIS);
         for cells in by_comp {
             let anchored = cells.iter().any(|&k| {
                 self.neighbours(k)
@@ -472,34 +663,42 @@ impl Raster {
             if anchored {
                 continue;
             }
-            // Breadth-first search through the cavity from the blob's border.
-            let mut dist = vec![u32::MAX; n];
-            let mut parent = vec![usize::MAX; n];
-            let mut queue = VecDeque::new();
-            for &k in &cells {
-                dist[k] = 0;
-                queue.push_back(k);
-            }
-            let mut hit = None;
-            while let Some(k) = queue.pop_front() {
-                if dist[k] as usize > max_cells {
-                    break;
+            let half = cells
+                .iter()
+                .map(|&k| inscribed[k])
+                .fold(0.0f32, f32::max)
+                .round() as isize;
+            let half = half.max(CHANNEL_HALF_WIDTH);
+            let search = |target: &dyn Fn(u8) -> bool, max_cells: usize| {
+                // Breadth-first search through the cavity from the blob's border.
+                let mut dist = vec![u32::MAX; n];
+                let mut parent = vec![usize::MAX; n];
+                let mut queue = VecDeque::new();
+                for &k in &cells {
+                    dist[k] = 0;
+                    queue.push_back(k);
                 }
-                let next: Vec<usize> = self.neighbours(k).collect();
-                if next.iter().any(|&q| matches!(self.lab[q], CIL | WALL)) {
-                    hit = Some(k);
-                    break;
-                }
-                for q in next {
-                    if dist[q] == u32::MAX && self.lab[q] == CAV {
-                        dist[q] = dist[k] + 1;
-                        parent[q] = k;
-                        queue.push_back(q);
+                while let Some(k) = queue.pop_front() {
+                    if dist[k] as usize > max_cells {
+                        break;
+                    }
+                    if self.neighbours(k).any(|q| target(self.lab[q])) {
+                        return Some((k, parent));
+                    }
+                    for q in self.neighbours(k) {
+                        if dist[q] == u32::MAX && self.lab[q] == CAV {
+                            dist[q] = dist[k] + 1;
+                            parent[q] = k;
+                            queue.push_back(q);
+                        }
                     }
                 }
-            }
-            let Some(k) = hit else { continue };
-            painted += self.paint_path(&parent, k, |l| l == CAV, IRIS);
+                None
+            };
+            let hit = search(&|l| l == CIL, to_ciliary)
+                .or_else(|| search(&|l| matches!(l, CIL | WALL), to_wall));
+            let Some((k, parent)) = hit else { continue };
+            painted += self.paint_path(&parent, k, half, |l| l == CAV, IRIS);
         }
         painted
     }
@@ -511,6 +710,7 @@ impl Raster {
         &mut self,
         parent: &[usize],
         end: usize,
+        half: isize,
         from: impl Fn(u8) -> bool,
         to: u8,
     ) -> usize {
@@ -519,8 +719,8 @@ impl Raster {
         let mut k = end;
         while parent[k] != usize::MAX {
             let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
-            for b in (j - CHANNEL_HALF_WIDTH).max(0)..=(j + CHANNEL_HALF_WIDTH).min(nz - 1) {
-                for a in (i - CHANNEL_HALF_WIDTH).max(0)..=(i + CHANNEL_HALF_WIDTH).min(nr - 1) {
+            for b in (j - half).max(0)..=(j + half).min(nz - 1) {
+                for a in (i - half).max(0)..=(i + half).min(nr - 1) {
                     let q = (b * nr + a) as usize;
                     if from(self.lab[q]) {
                         self.lab[q] = to;
@@ -1026,9 +1226,37 @@ pub(crate) fn trace_section(
             warnings.push(format!("overlap resolved ({what}): {:.4} mm²", area(n)));
         }
     }
+    let lens_equator_z = sec
+        .lens
+        .as_ref()
+        .and_then(|l| l.iter().max_by(|a, b| a.x.total_cmp(&b.x)))
+        .map(|e| e.y);
+    let [to_iris, to_cil, to_cav] = r.reclaim_protrusions(lens_equator_z);
+    for (n, what) in [
+        (to_iris, "iris"),
+        (to_cil, "ciliary_body"),
+        (to_cav, "the cavity (a fold or debris)"),
+    ] {
+        if n > 0 {
+            warnings.push(format!(
+                "{:.4} mm² of wall deeper than the wall band (globe_inner went round a strip instead of over it) given to {what}",
+                area(n)
+            ));
+        }
+    }
+    let closed = r.close_ciliary_gaps((CILIARY_GAP_MM / h) as f32);
+    if closed > 0 {
+        warnings.push(format!(
+            "the ciliary body stood off the wall or the cavity; {:.4} mm² of the gap was given to it",
+            area(closed)
+        ));
+    }
     let min_fragment = ((0.01 / (h * h)).ceil() as usize).max(20);
     let mut carved = r.reconnect_cavity(min_fragment);
-    let attached = r.attach_iris((0.5 / h).ceil() as usize);
+    let attached = r.attach_iris(
+        (IRIS_ROOT_REACH_MM / h).ceil() as usize,
+        (0.5 / h).ceil() as usize,
+    );
     if attached > 0 {
         warnings.push(format!(
             "the iris touched neither the ciliary body nor the wall; a bridge of {:.4} mm² of iris joins it to the nearest of them",
@@ -1870,7 +2098,7 @@ mod tests {
         }
         let mut near = raster(&cells);
         assert!(!touches(&near, IRIS, CIL));
-        let painted = near.attach_iris(12);
+        let painted = near.attach_iris(12, 0);
         assert!(painted > 0);
         assert!(touches(&near, IRIS, CIL));
         // Only cavity cells were painted, and the iris stays one component.
@@ -1878,12 +2106,119 @@ mod tests {
         assert_eq!(near.components(IRIS).1.len(), 1);
         // A gap longer than the limit is left alone.
         let mut far = raster(&cells);
-        assert_eq!(far.attach_iris(5), 0);
+        assert_eq!(far.attach_iris(5, 5), 0);
         assert!(!touches(&far, IRIS, CIL));
         // An iris that already touches the wall is not changed.
         let mut anchored = raster(&cells);
         anchored.lab[10 * 40 + 4] = WALL;
-        assert_eq!(anchored.attach_iris(12), 0);
+        assert_eq!(anchored.attach_iris(12, 12), 0);
+    }
+
+    #[test]
+    fn a_detached_iris_reaches_for_the_ciliary_body_before_the_wall() {
+        // Wall along rows 0..2; ciliary body in columns 34..40, rows 10..20; the iris blob in
+        // columns 5..15, rows 5..8: 3 cells from the wall, 19 from the ciliary body.
+        let mut cells = Vec::new();
+        for i in 0..40 {
+            for j in 0..2 {
+                cells.push((i, j, WALL));
+            }
+        }
+        for j in 10..20 {
+            for i in 34..40 {
+                cells.push((i, j, CIL));
+            }
+        }
+        for j in 5..8 {
+            for i in 5..15 {
+                cells.push((i, j, IRIS));
+            }
+        }
+        let mut r = raster(&cells);
+        assert!(r.attach_iris(30, 5) > 0);
+        assert!(touches(&r, IRIS, CIL));
+        assert_eq!(r.components(IRIS).1.len(), 1);
+        // Without the reach to the ciliary body, the short bridge to the wall.
+        let mut r = raster(&cells);
+        assert!(r.attach_iris(0, 5) > 0);
+        assert!(touches(&r, IRIS, WALL) && !touches(&r, IRIS, CIL));
+    }
+
+    #[test]
+    fn thin_gaps_on_either_face_of_the_ciliary_body_are_closed() {
+        // Wall in rows 0..3, the ciliary body in rows 5..9: two cavity rows between them.
+        let mut cells = Vec::new();
+        for i in 0..40 {
+            for j in 0..3 {
+                cells.push((i, j, WALL));
+            }
+        }
+        for j in 5..9 {
+            for i in 10..30 {
+                cells.push((i, j, CIL));
+            }
+        }
+        let mut r = raster(&cells);
+        assert!(!touches(&r, CIL, WALL));
+        assert_eq!(r.close_ciliary_gaps(1.5), 0, "a gap wider than the limit stays");
+        assert!(r.close_ciliary_gaps(4.0) > 0);
+        assert!(touches(&r, CIL, WALL) && touches(&r, CIL, CAV));
+        // Buried in the wall (rows 0..12), four wall rows from the cavity.
+        let mut cells = Vec::new();
+        for i in 0..40 {
+            for j in 0..12 {
+                cells.push((i, j, if (3..8).contains(&j) && (10..30).contains(&i) { CIL } else { WALL }));
+            }
+        }
+        let mut r = raster(&cells);
+        assert!(!touches(&r, CIL, CAV));
+        assert_eq!(r.close_ciliary_gaps(3.0), 0);
+        assert!(r.close_ciliary_gaps(6.0) > 0);
+        assert!(touches(&r, CIL, CAV));
+        assert!((0..40).all(|i| r.lab[i] == WALL), "the outer wall is kept");
+    }
+
+    #[test]
+    fn wall_deeper_than_the_band_goes_back_to_the_iris_or_the_cavity() {
+        // Outside above row 3, a wall 5 cells thick (rows 3..8), cavity below; a strip of wall
+        // 5 cells wide hangs 30 cells into the cavity from it (columns 100..105).
+        let (nr, nz) = (200, 60);
+        let mut lab = vec![CAV; nr * nz];
+        for j in 0..nz {
+            for i in 0..nr {
+                let k = j * nr + i;
+                if j < 3 {
+                    lab[k] = OUT;
+                } else if j < 8 || ((100..105).contains(&i) && j < 38) {
+                    lab[k] = WALL;
+                }
+            }
+        }
+        let fresh = || Raster {
+            nr,
+            nz,
+            h: 0.01,
+            z0: 0.0,
+            lab: lab.clone(),
+        };
+        // In front of the lens's equator: iris; the stub within the band stays wall.
+        let mut r = fresh();
+        let [to_iris, to_cil, to_cav] = r.reclaim_protrusions(Some(10.0));
+        assert!(to_iris > 80 && to_cil == 0 && to_cav == 0, "{to_iris} {to_cil} {to_cav}");
+        assert!(touches(&r, IRIS, WALL));
+        assert!((0..nr).all(|i| r.lab[5 * nr + i] == WALL), "the band is kept");
+        // Behind it, touching nothing: a fold, given to the cavity.
+        let mut r = fresh();
+        let [to_iris, _, to_cav] = r.reclaim_protrusions(Some(-1.0));
+        assert!(to_iris == 0 && to_cav > 80);
+        // A wall without protrusions is left alone.
+        let mut flat = fresh();
+        for j in 8..38 {
+            for i in 100..105 {
+                flat.lab[j * nr + i] = CAV;
+            }
+        }
+        assert_eq!(flat.reclaim_protrusions(Some(10.0)), [0, 0, 0]);
     }
 
     #[test]
