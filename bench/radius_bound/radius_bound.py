@@ -138,7 +138,7 @@ def main():
             rows[seed] = (style, bound(clean, noise))
         res = tmp / "bench.json"
         subprocess.run(
-            [ef, "-q", "bench", "model", "--seeds", str(args.seeds), "--json", str(res)],
+            [ef, "-q", "bench", "model", "--init", "oracle", "--seeds", str(args.seeds), "--json", str(res)],
             check=True,
             stdout=subprocess.DEVNULL,
         )

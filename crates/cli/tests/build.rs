@@ -11,11 +11,15 @@ fn json(path: &Path) -> serde_json::Value {
         .unwrap()
 }
 
-/// Writes a phantom into `dir/p` and returns its truth.
+/// Writes a phantom into `dir/p` and returns its truth. Its spec starts from the inset true
+/// outlines (`--init oracle`), so that these tests check the build's plumbing and measurements
+/// on a segmentation known to be right; `init.rs` builds from the rough and automatic starts.
 fn phantom(dir: &Path, seed: &str, px_per_mm: &str) -> serde_json::Value {
     let o = eyeforge(
         &[
             "phantom",
+            "--init",
+            "oracle",
             "--seed",
             seed,
             "--px-per-mm",

@@ -388,7 +388,8 @@ fn demo_runs_on_the_embedded_default() {
 }
 
 /// `bench model` runs the whole model pipeline on phantoms and prints the tables: one
-/// seed here, whose axis and scale meet the targets (`bench model --seeds 20` for the table).
+/// seed here from the oracle starts, whose axis and scale meet the targets (`bench model
+/// --seeds 40 --init auto|rough|oracle` for the tables).
 #[test]
 fn bench_model_prints_the_accuracy_tables() {
     let dir = tempfile::tempdir().unwrap();
@@ -398,6 +399,8 @@ fn bench_model_prints_the_accuracy_tables() {
         let mut args = vec![
             "bench",
             "model",
+            "--init",
+            "oracle",
             "--seeds",
             "1",
             "--json",

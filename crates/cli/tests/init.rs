@@ -69,16 +69,13 @@ fn init_proposes_a_spec_that_segments() {
     assert_eq!(std::fs::read_dir(p.join("b")).unwrap().count(), 0);
 }
 
-/// `eyeforge phantom --init rough` writes what a person draws (a box, circles, strokes) with
-/// no parameter tuned per style, and that spec segments every structure.
+/// `eyeforge phantom` writes by default what a person draws (a box, circles, strokes) with no
+/// parameter tuned per style; that spec segments every structure and builds a model.
 #[test]
-fn a_rough_phantom_spec_segments() {
+fn a_rough_phantom_spec_segments_and_builds() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let o = eyeforge(
-        &["phantom", "--seed", "3", "--init", "rough", "--out", "r"],
-        d,
-    );
+    let o = eyeforge(&["phantom", "--seed", "3", "--out", "r"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let spec = std::fs::read_to_string(d.join("r/spec.toml")).unwrap();
     assert!(spec.contains("init rough"), "{spec}");
@@ -89,5 +86,11 @@ fn a_rough_phantom_spec_segments() {
     let contours = std::fs::read_to_string(d.join("s/contours.json")).unwrap();
     for name in ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"] {
         assert!(contours.contains(&format!("\"{name}\"")), "{name}");
+    }
+    let o = eyeforge(&["build", "r/spec.toml", "--out", "b", "-q"], d);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let model = std::fs::read_to_string(d.join("b/model.json")).unwrap();
+    for t in ["cornea", "sclera", "iris", "ciliary_body", "lens", "aqueous", "vitreous"] {
+        assert!(model.contains(&format!("\"{t}\"")), "{t} missing from the model");
     }
 }

@@ -29,10 +29,10 @@
 //!    the iris contour missed, a retina fold). Each such protrusion becomes iris if it
 //!    touches the iris or lies in front of the lens's equator, ciliary body if it touches
 //!    only that, and cavity otherwise (warned, with its area).
-//!    **Close** the ciliary body's gaps: it lies on the sclera and faces the cavity, so cavity
-//!    cells within 0.4 mm (summed distances) of both it and the wall become ciliary body, and
-//!    so do wall cells within 0.4 mm of both the cavity and a ciliary component that touches
-//!    no cavity (warned).
+//!    **Close** the ciliary body's gaps: it lies on the sclera and faces the cavity, so wall
+//!    cells within 0.4 mm (summed distances) of both the cavity and a ciliary component that
+//!    touches no cavity become ciliary body, and so do cavity cells within 0.4 mm of both the
+//!    wall and a ciliary component that touches no wall (warned).
 //!    **Attach** the iris: an iris blob that touches neither the ciliary body nor the wall (its
 //!    segmented root stops short of them) would be a hole in the aqueous; the shortest path
 //!    through the cavity from it to the ciliary body, at most 2.5 mm (the root's place), else
@@ -441,10 +441,11 @@ impl Raster {
     }
 
     /// Closes the gaps on either face of the ciliary body (step 1 of the module doc): it
-    /// lies on the sclera and faces the cavity. Cavity cells whose distances to the ciliary
-    /// body and the wall add up to at most `max_cells` become ciliary body (its contour
-    /// stopped short of the wall); so do wall cells between the cavity and a ciliary
-    /// component that touches no cavity (the inner contour went round it, not along it).
+    /// lies on the sclera and faces the cavity. Wall cells whose distances to the cavity and
+    /// to a ciliary component that touches no cavity add up to at most `max_cells` become
+    /// ciliary body (the inner contour went round it, not along it); so do cavity cells
+    /// between the wall and a ciliary component that touches no wall (its contour stopped
+    /// short of the sclera).
     /// Returns the cells changed.
     fn close_ciliary_gaps(&mut self, max_cells: f32) -> usize {
         if !self.lab.contains(&CIL) {
@@ -469,10 +470,22 @@ impl Raster {
                 }
             }
         }
-        let d_cil = self.chamfer(|l| l == CIL);
+        // Only a ciliary body that stands off the wall everywhere: the corner where an attached
+        // one meets the wall is its shape, not a gap.
+        let (comp, sizes) = self.components(CIL);
+        let mut on_wall = vec![false; sizes.len()];
+        for (k, &c) in comp.iter().enumerate() {
+            if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == WALL) {
+                on_wall[c as usize] = true;
+            }
+        }
+        if on_wall.iter().all(|&w| w) {
+            return changed;
+        }
+        let d_off = self.chamfer_where(|k| comp[k] != u32::MAX && !on_wall[comp[k] as usize]);
         let d_wall = self.chamfer(|l| l == WALL);
         for k in 0..self.lab.len() {
-            if self.lab[k] == CAV && d_cil[k] + d_wall[k] <= max_cells {
+            if self.lab[k] == CAV && d_off[k] + d_wall[k] <= max_cells {
                 self.lab[k] = CIL;
                 changed += 1;
             }

@@ -81,9 +81,10 @@ enum What {
         /// `axial-length` or `vertical-diameter` (the truth's value as the known length).
         #[arg(long, value_enum, default_value_t = ScaleArg::Circumference)]
         scale: ScaleArg,
-        /// Where the segmentation's initial regions come from, as in `bench accuracy`: `auto`,
-        /// `rough`, `auto-tuned` or `oracle` (the default, which the documented tables use).
-        #[arg(long, value_enum, default_value_t = InitArg::Oracle)]
+        /// Where the segmentation's initial regions come from, as in `bench accuracy`: `auto`
+        /// (the default: the image alone), `rough`, `auto-tuned` or `oracle` (the inset true
+        /// outlines, an upper reference).
+        #[arg(long, value_enum, default_value_t = InitArg::Auto)]
         init: InitArg,
     },
     /// Score a segmentation (contours.json) against the truth of the phantom it was run on.

@@ -122,10 +122,11 @@ pub struct Args {
     /// an input of the run, nor the current directory).
     #[arg(long)]
     force: bool,
-    /// What spec.toml starts from: `oracle` (the true outlines inset by a fraction of a
-    /// millimetre, with parameters tuned per style), `rough` (what a person draws in a minute,
-    /// with the parameters chosen from the image) or `auto` (the automatic initialisation).
-    #[arg(long, value_enum, default_value_t = crate::cmd::bench::InitArg::Oracle)]
+    /// What spec.toml starts from: `rough` (what a person draws in a minute, with the
+    /// parameters chosen from the image), `auto` (the automatic initialisation) or `oracle`
+    /// (the true outlines inset by a fraction of a millimetre, with parameters tuned per style:
+    /// an upper reference no user has).
+    #[arg(long, value_enum, default_value_t = crate::cmd::bench::InitArg::Rough)]
     init: crate::cmd::bench::InitArg,
 }
 
