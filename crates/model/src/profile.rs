@@ -22,7 +22,8 @@
 //!
 //! An axial half profile that folds into small loops (noisy contours, or the mean of two
 //! slightly different halves near a thin feature) has each loop shorter than 1 mm cut off at
-//! its crossing (warned); a larger self-intersection is an error.
+//! its crossing (warned); a mean that still intersects itself is replaced by the larger simple
+//! half (warned); a larger self-intersection is an error.
 
 use eyeforge_core::{signed_area, Point2};
 use eyeforge_geometry::{revolve_region, GeometryError, ModelFrame};
@@ -181,6 +182,7 @@ pub(crate) fn axial_profile_sz(
         dedupe(out, false)
     };
     let (u, l) = (fold(&up, 1.0), fold(&lo, -1.0));
+    let halves = [u.clone(), l.clone()];
     let prof = match half {
         HalfChoice::Upper => u,
         HalfChoice::Lower => l,
@@ -212,11 +214,21 @@ pub(crate) fn axial_profile_sz(
                 .into(),
         });
     }
-    let (prof, removed) = remove_small_loops(prof, LOOP_MAX_MM);
+    let (mut prof, removed) = remove_small_loops(prof, LOOP_MAX_MM);
     if removed > 0 {
         warnings.push(format!(
             "{name}: {removed} small self-intersection loop(s) of its half profile cut off (each shorter than {LOOP_MAX_MM} mm)"
         ));
+    }
+    if half == HalfChoice::Mean && self_intersection(&prof).is_some() {
+        // Halves too different to pair by arc length (one went round a strip the other
+        // crossed): the larger simple half, which covers what the other missed.
+        if let Some(h) = larger_simple_half(halves.map(|h| remove_small_loops(h, LOOP_MAX_MM).0)) {
+            warnings.push(format!(
+                "{name}: the two halves differ too much to average (their mean intersects itself); the larger half is used"
+            ));
+            prof = h;
+        }
     }
     if let Some((i, j)) = self_intersection(&prof) {
         return Err(ModelError::BadProfile {
@@ -227,6 +239,15 @@ pub(crate) fn axial_profile_sz(
         });
     }
     Ok(prof)
+}
+
+/// Of two half profiles (closed along the axis), the one of larger area among those that do
+/// not intersect themselves; `None` when neither is simple.
+fn larger_simple_half(halves: [Vec<Point2>; 2]) -> Option<Vec<Point2>> {
+    halves
+        .into_iter()
+        .filter(|h| h.len() >= 3 && self_intersection(h).is_none())
+        .max_by(|x, y| signed_area(x).abs().total_cmp(&signed_area(y).abs()))
 }
 
 /// Longest loop of a half profile that [`remove_small_loops`] cuts off, mm.
@@ -300,15 +321,26 @@ pub(crate) fn blob_profile_sz(
     for p in polys {
         let ms = p.iter().map(|q| q.0).sum::<f64>() / p.len().max(1) as f64;
         let side = usize::from(ms < 0.0);
-        if p.iter().any(|q| (q.0 < 0.0) != (ms < 0.0) && q.0 != 0.0) {
-            warnings.push(format!(
-                "{name}: a contour crosses the axis; its points are folded onto r = |s|"
-            ));
-        }
+        let crosses = p.iter().any(|q| (q.0 < 0.0) != (ms < 0.0) && q.0 != 0.0);
         let mut v: Vec<Point2> = p.iter().map(|q| Point2::new(q.0.abs(), q.1)).collect();
         v = dedupe(v, true);
         if v.len() < 3 {
             continue;
+        }
+        if crosses {
+            // Folding a contour that crosses the axis overlaps it with its own mirror image:
+            // the union of the two sides, traced on a fine raster, is the region.
+            match fold_by_raster(p, FOLD_RASTER_MM) {
+                Some(clean) => {
+                    warnings.push(format!(
+                        "{name}: a contour crosses the axis; the union of its two sides, folded onto r = |s|, was traced on a {FOLD_RASTER_MM} mm raster"
+                    ));
+                    v = clean;
+                }
+                None => warnings.push(format!(
+                    "{name}: a contour crosses the axis; its points are folded onto r = |s|"
+                )),
+            }
         }
         if signed_area(&v) < 0.0 {
             v.reverse();
@@ -356,9 +388,7 @@ pub(crate) fn blob_profile_sz(
                 } else {
                     // Halves too different to average (one side segmented only in part):
                     // the larger simple half carries more of the structure.
-                    let mut sides = [a, b];
-                    sides.sort_by(|x, y| signed_area(y).total_cmp(&signed_area(x)));
-                    match sides.into_iter().find(|x| self_intersection(x).is_none()) {
+                    match larger_simple_half([a, b]) {
                         Some(x) => {
                             warnings.push(format!(
                                 "{name}: the two halves differ too much to average (their mean intersects itself); the larger half is used"
@@ -383,6 +413,53 @@ pub(crate) fn blob_profile_sz(
         }
     }
     Ok(prof)
+}
+
+/// Cell size of [`fold_by_raster`], mm: a tenth of the thinnest iris.
+const FOLD_RASTER_MM: f64 = 0.01;
+
+/// The closed polygon `p` in signed `(s, z)` folded onto `r = |s|` as a region: the cells of a
+/// raster of `h` mm inside `p` at `s = r` or at `s = −r`, traced back into a simple
+/// counter-clockwise polygon (the largest one when the union has several parts); `None` when
+/// nothing is inside.
+fn fold_by_raster(p: &[(f64, f64)], h: f64) -> Option<Vec<Point2>> {
+    let rmax = p.iter().map(|q| q.0.abs()).fold(0.0, f64::max);
+    let zmin = p.iter().map(|q| q.1).fold(f64::INFINITY, f64::min);
+    let zmax = p.iter().map(|q| q.1).fold(f64::NEG_INFINITY, f64::max);
+    let nr = (rmax / h).ceil() as usize + 2;
+    let nz = ((zmax - zmin) / h).ceil() as usize + 4;
+    let z0 = zmin - 2.0 * h;
+    if nr * nz > 50_000_000 {
+        return None; // a blob of this size is not a blob; the caller reports the crossing
+    }
+    // Signed columns: column c holds s = (c − nr + 0.5) h, so c < nr is s < 0.
+    let cells: Vec<Point2> = p
+        .iter()
+        .map(|q| Point2::new(q.0 / h + nr as f64 - 0.5, (q.1 - z0) / h - 0.5))
+        .collect();
+    let full = eyeforge_core::raster::fill_polygons(nz, 2 * nr, &[cells]);
+    let phi = eyeforge_core::Grid2::from_fn(nz, nr, |j, i| {
+        if full[(j, nr + i)] || full[(j, nr - 1 - i)] {
+            -1.0f32
+        } else {
+            1.0
+        }
+    });
+    let best = eyeforge_contour::zero_contours(&phi)
+        .into_iter()
+        .filter(|c| !c.hole)
+        .max_by(|a, b| a.signed_area().total_cmp(&b.signed_area()))?;
+    let mut v: Vec<Point2> = best
+        .points
+        .iter()
+        .map(|q| Point2::new(((q.x + 0.5) * h).max(0.0), z0 + (q.y + 0.5) * h))
+        .collect();
+    v = eyeforge_contour::simplify(&v, 0.1 * h);
+    v = dedupe(v, true);
+    if signed_area(&v) < 0.0 {
+        v.reverse();
+    }
+    (v.len() >= 3 && self_intersection(&v).is_none()).then_some(v)
 }
 
 /// Average of two closed counter-clockwise polygons (module doc).
@@ -416,6 +493,57 @@ mod tests {
 
     fn rect(s0: f64, s1: f64, z0: f64, z1: f64) -> Vec<(f64, f64)> {
         vec![(s0, z0), (s1, z0), (s1, z1), (s0, z1)]
+    }
+
+    #[test]
+    fn a_blob_across_the_axis_folds_into_the_union_of_its_sides() {
+        // s from −1 to 3 mm, z from 0 to 1 mm, 0.05 mm apart: folded, the region r ∈ [0, 3].
+        let mut p = Vec::new();
+        let n = 80;
+        for k in 0..n {
+            p.push((-1.0 + 4.0 * k as f64 / n as f64, 0.0));
+        }
+        for k in 0..20 {
+            p.push((3.0, k as f64 / 20.0));
+        }
+        for k in 0..n {
+            p.push((3.0 - 4.0 * k as f64 / n as f64, 1.0));
+        }
+        for k in 0..20 {
+            p.push((-1.0, 1.0 - k as f64 / 20.0));
+        }
+        let mut warnings = Vec::new();
+        let v = blob_profile_sz("iris", &[p], HalfChoice::Upper, &mut warnings)
+            .unwrap()
+            .unwrap();
+        assert!(self_intersection(&v).is_none());
+        assert!((signed_area(&v) - 3.0).abs() < 0.03, "{}", signed_area(&v));
+        assert!(v.iter().all(|q| q.x >= 0.0 && q.x <= 3.0 + 0.011));
+        assert!(warnings.iter().any(|w| w.contains("crosses the axis")), "{warnings:?}");
+    }
+
+    #[test]
+    fn the_larger_simple_half_is_chosen() {
+        // Closed along the axis: a half disc of radius 2 and one of radius 3, and a bow tie.
+        let disc = |r: f64| -> Vec<Point2> {
+            (0..=90)
+                .map(|k| {
+                    let t = (2.0 * k as f64).to_radians();
+                    Point2::new(r * t.sin(), r - r * t.cos())
+                })
+                .collect()
+        };
+        let bow = vec![
+            Point2::new(0.0, 0.0),
+            Point2::new(4.0, 4.0),
+            Point2::new(4.0, 0.0),
+            Point2::new(0.0, 4.0),
+        ];
+        let pick = larger_simple_half([disc(2.0), disc(3.0)]).unwrap();
+        assert!((signed_area(&pick).abs() - 4.5 * std::f64::consts::PI).abs() < 0.01);
+        let pick = larger_simple_half([bow.clone(), disc(2.0)]).unwrap();
+        assert!((signed_area(&pick).abs() - 2.0 * std::f64::consts::PI).abs() < 0.01);
+        assert!(larger_simple_half([bow.clone(), bow]).is_none());
     }
 
     #[test]

@@ -882,7 +882,7 @@ impl Raster {
             .find(|k| self.lab[*k] == l && !barrier.contains(k))
     }
 
-    /// Cells along `a → b` (sampled every h/4).
+    /// Cells along `a → b` (sampled every h/4), 4-connected.
     fn segment_cells(&self, a: Point2, b: Point2) -> Vec<usize> {
         let len = (b - a).norm();
         let m = ((len / (0.25 * self.h)).ceil() as usize).max(1);
@@ -890,7 +890,18 @@ impl Raster {
             .filter_map(|k| self.cell(a + (b - a) * (k as f64 / m as f64)))
             .collect();
         v.dedup();
-        v
+        // A diagonal step would let a 4-connected flood fill through: close it.
+        let mut out = Vec::with_capacity(v.len() * 2);
+        for w in v.windows(2) {
+            out.push(w[0]);
+            let (i0, j0) = (w[0] % self.nr, w[0] / self.nr);
+            let (i1, j1) = (w[1] % self.nr, w[1] / self.nr);
+            if i0 != i1 && j0 != j1 {
+                out.push(j0 * self.nr + i1);
+            }
+        }
+        out.extend(v.last());
+        out
     }
 }
 
