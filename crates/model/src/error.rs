@@ -1,5 +1,6 @@
 //! The error type of [`build`](crate::build), [`schematic`](crate::schematic) and the spec checks.
 
+use eyeforge_core::Point2;
 use eyeforge_geometry::GeometryError;
 
 /// Why a model could not be built. Every variant names the structure, tissue or spec field
@@ -74,12 +75,16 @@ pub enum ModelError {
     #[error("impossible configuration: {0}")]
     Impossible(String),
     /// The tissue regions could not be assembled into simple polygons.
-    #[error("tissue `{tissue}` could not be assembled: {message}")]
+    #[error("tissue `{tissue}` could not be assembled: {message}{}", place(.at, .at_px))]
     Assembly {
         /// Tissue name.
         tissue: String,
         /// What went wrong and what to fix.
         message: String,
+        /// Where, `(r, z)` mm in the model's half-plane, when one place is to blame.
+        at: Option<Point2>,
+        /// The same place in the image, pixels: on each side of the axis.
+        at_px: Vec<Point2>,
     },
     /// A geometric primitive refused its input.
     #[error("{context}: {source}")]
@@ -116,6 +121,43 @@ impl ModelError {
         ModelError::Geometry {
             context: context.into(),
             source,
+        }
+    }
+}
+
+/// The place of an [`ModelError::Assembly`] error, as the end of its message.
+fn place(at: &Option<Point2>, at_px: &[Point2]) -> String {
+    let Some(p) = at else {
+        return String::new();
+    };
+    let mut s = format!(" (at r = {:.2} mm, z = {:.2} mm", p.x, p.y);
+    if !at_px.is_empty() {
+        let px: Vec<String> = at_px
+            .iter()
+            .map(|q| format!("({:.0}, {:.0})", q.x, q.y))
+            .collect();
+        s += &format!("; image pixels {}", px.join(" and "));
+    }
+    s + ")"
+}
+
+impl ModelError {
+    /// This error with the image pixels of its place filled in from `frame` (both sides of
+    /// the axis), when it has a place.
+    pub(crate) fn placed(self, frame: &eyeforge_geometry::ModelFrame) -> Self {
+        match self {
+            ModelError::Assembly {
+                tissue,
+                message,
+                at: Some(p),
+                ..
+            } => ModelError::Assembly {
+                tissue,
+                message,
+                at: Some(p),
+                at_px: vec![frame.to_image(p.x, p.y), frame.to_image(-p.x, p.y)],
+            },
+            e => e,
         }
     }
 }

@@ -379,7 +379,7 @@ pub fn prepare(
         refine_splines: true,
         axis_snap_mm: spec.model.axis_snap_px / ppm,
     };
-    let traced = trace_section(&sec, &opt, &mut warnings)?;
+    let traced = trace_section(&sec, &opt, &mut warnings).map_err(|e| e.placed(&frame))?;
     let mut prepared_for = spec.clone();
     prepared_for.features = Features::default();
     Ok(Prepared {

@@ -519,7 +519,10 @@ mod tests {
         assert!(self_intersection(&v).is_none());
         assert!((signed_area(&v) - 3.0).abs() < 0.03, "{}", signed_area(&v));
         assert!(v.iter().all(|q| q.x >= 0.0 && q.x <= 3.0 + 0.011));
-        assert!(warnings.iter().any(|w| w.contains("crosses the axis")), "{warnings:?}");
+        assert!(
+            warnings.iter().any(|w| w.contains("crosses the axis")),
+            "{warnings:?}"
+        );
     }
 
     #[test]
@@ -578,14 +581,20 @@ mod tests {
             v
         };
         let mean = mean_blob(&ccw(&upper), &ccw(&lower));
-        assert!(self_intersection(&mean).is_some(), "the test needs a folded mean");
+        assert!(
+            self_intersection(&mean).is_some(),
+            "the test needs a folded mean"
+        );
         let mut warnings = Vec::new();
         let p = blob_profile_sz("iris", &[upper, lower], HalfChoice::Mean, &mut warnings)
             .unwrap()
             .unwrap();
         assert!(self_intersection(&p).is_none());
         assert!((signed_area(&p) - 8.0).abs() < 1e-9, "{}", signed_area(&p));
-        assert!(warnings.iter().any(|w| w.contains("larger half")), "{warnings:?}");
+        assert!(
+            warnings.iter().any(|w| w.contains("larger half")),
+            "{warnings:?}"
+        );
         // Halves that agree are averaged, without the warning.
         let mut warnings = Vec::new();
         let p = blob_profile_sz(

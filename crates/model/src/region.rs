@@ -1324,6 +1324,8 @@ pub(crate) fn trace_section(
             message:
                 "the limbus does not divide the wall into cornea and sclera; give [model] limbus"
                     .into(),
+            at: Some(Point2::from((limbus[0].coords + limbus[1].coords) * 0.5)),
+            at_px: Vec::new(),
         });
     }
     // --- aqueous / vitreous -----------------------------------------------------------------
@@ -1381,6 +1383,8 @@ pub(crate) fn trace_section(
                 return Err(ModelError::Assembly {
                     tissue: if na == 0 { "aqueous" } else { "vitreous" }.into(),
                     message: "the line from the lens equator to the ciliary body does not divide the cavity; check that the ciliary body touches globe_inner and the lens lies behind the iris".into(),
+                    at: Some(Point2::from((t.coords + e.coords) * 0.5)),
+                    at_px: Vec::new(),
                 });
             }
             divider = Some([t, e]);
@@ -1551,15 +1555,25 @@ fn trace_chains(
             for dir in 0..2 {
                 if is_edge(edge_labels(r, i, j, dir)) && !visited[edge_id(nr, i, j, dir)] {
                     let c = trace(r, &mut visited, (i, j), dir, true);
-                    loops.push((c.left, c.right));
+                    let n = c.verts.len().max(1) as f64;
+                    let (si, sj) = c.verts.iter().fold((0.0, 0.0), |acc, v| {
+                        (acc.0 + v.0 as f64, acc.1 + v.1 as f64)
+                    });
+                    loops.push((
+                        c.left,
+                        c.right,
+                        r.vertex(0, 0) + Vector2::new(si / n * r.h, sj / n * r.h),
+                    ));
                     raw.push(c);
                 }
             }
         }
     }
-    if let Some(&(a, b)) = loops.first() {
+    if let Some(&(a, b, at)) = loops.first() {
         let (inside, around) = if rank(a) < rank(b) { (a, b) } else { (b, a) };
         return Err(ModelError::Assembly {
+            at: Some(at),
+            at_px: Vec::new(),
             tissue: label_name(around).into(),
             message: format!(
                 "{} lies entirely inside it (a hole); the {} contour must touch its neighbours (wall, ciliary body or axis)",
@@ -1952,6 +1966,8 @@ fn splines_and_regions(
                     message: format!(
                         "its boundary is not a simple polygon ({e}); check the contours near it"
                     ),
+                    at: None,
+                    at_px: Vec::new(),
                 })
             }
         }
@@ -2011,6 +2027,8 @@ fn cycle_of(raw: &[RawChain], l: u8) -> Result<Vec<ChainRef>, ModelError> {
                     return Err(ModelError::Assembly {
                         tissue: label_name(l).into(),
                         message: "its boundary does not close".into(),
+                        at: None,
+                        at_px: Vec::new(),
                     })
                 }
             }
@@ -2024,7 +2042,9 @@ fn cycle_of(raw: &[RawChain], l: u8) -> Result<Vec<ChainRef>, ModelError> {
                 "it has {} separate boundaries (split into pieces or with a hole); check the contours around it",
                 cycles.len()
             ),
-        });
+                    at: None,
+            at_px: Vec::new(),
+});
     }
     Ok(cycles.pop().unwrap_or_default())
 }
@@ -2184,14 +2204,26 @@ mod tests {
         }
         let mut r = raster(&cells);
         assert!(!touches(&r, CIL, WALL));
-        assert_eq!(r.close_ciliary_gaps(1.5), 0, "a gap wider than the limit stays");
+        assert_eq!(
+            r.close_ciliary_gaps(1.5),
+            0,
+            "a gap wider than the limit stays"
+        );
         assert!(r.close_ciliary_gaps(4.0) > 0);
         assert!(touches(&r, CIL, WALL) && touches(&r, CIL, CAV));
         // Buried in the wall (rows 0..12), four wall rows from the cavity.
         let mut cells = Vec::new();
         for i in 0..40 {
             for j in 0..12 {
-                cells.push((i, j, if (3..8).contains(&j) && (10..30).contains(&i) { CIL } else { WALL }));
+                cells.push((
+                    i,
+                    j,
+                    if (3..8).contains(&j) && (10..30).contains(&i) {
+                        CIL
+                    } else {
+                        WALL
+                    },
+                ));
             }
         }
         let mut r = raster(&cells);
@@ -2228,9 +2260,15 @@ mod tests {
         // In front of the lens's equator: iris; the stub within the band stays wall.
         let mut r = fresh();
         let [to_iris, to_cil, to_cav] = r.reclaim_protrusions(Some(10.0));
-        assert!(to_iris > 80 && to_cil == 0 && to_cav == 0, "{to_iris} {to_cil} {to_cav}");
+        assert!(
+            to_iris > 80 && to_cil == 0 && to_cav == 0,
+            "{to_iris} {to_cil} {to_cav}"
+        );
         assert!(touches(&r, IRIS, WALL));
-        assert!((0..nr).all(|i| r.lab[5 * nr + i] == WALL), "the band is kept");
+        assert!(
+            (0..nr).all(|i| r.lab[5 * nr + i] == WALL),
+            "the band is kept"
+        );
         // Behind it, touching nothing: a fold, given to the cavity.
         let mut r = fresh();
         let [to_iris, _, to_cav] = r.reclaim_protrusions(Some(-1.0));

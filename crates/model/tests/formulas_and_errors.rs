@@ -616,3 +616,40 @@ fn prepared() -> &'static (eyeforge_model::Prepared, Contours, ModelSpec) {
         (prepare(&c, &spec).unwrap(), c, spec)
     })
 }
+
+/// An iris that touches nothing (here a small blob in the middle of the vitreous, farther from
+/// the ciliary body and the wall than the repairs reach) is an assembly error that names its
+/// place in millimetres and in the image's pixels, on both sides of the axis.
+#[test]
+fn an_assembly_error_names_its_place() {
+    let hp = navarro();
+    let mut c = synth(&hp, 0.0, 20.0, Point2::new(300.0, 300.0), 1.0);
+    let square = |s: f64| -> Vec<Point2> {
+        [(3.0, 15.0), (3.3, 15.0), (3.3, 15.3), (3.0, 15.3)]
+            .iter()
+            .map(|&(r, z)| Point2::new(300.0 + 20.0 * z, 300.0 + 20.0 * s * r))
+            .collect()
+    };
+    c.insert("iris".into(), vec![square(1.0), square(-1.0)]);
+    let e = build(&c, &ModelSpec::default()).unwrap_err();
+    let ModelError::Assembly { at, at_px, .. } = &e else {
+        panic!("{e}");
+    };
+    let at = at.expect("a place");
+    // Millimetres at the model's scale (the default circumference, not the 20 px/mm drawn).
+    assert!(
+        (at.x - 3.15).abs() < 0.5 && (at.y - 15.15).abs() < 0.5,
+        "{at:?}"
+    );
+    assert_eq!(at_px.len(), 2);
+    let want = [Point2::new(603.0, 363.0), Point2::new(603.0, 237.0)];
+    for w in want {
+        assert!(
+            at_px.iter().any(|p| (p - w).norm() < 5.0),
+            "{w:?} not in {at_px:?}"
+        );
+    }
+    let text = e.to_string();
+    assert!(text.contains("iris lies entirely inside it"), "{text}");
+    assert!(text.contains("image pixels ("), "{text}");
+}

@@ -437,6 +437,11 @@ pub fn model_error(spec_path: &Path, e: ModelError) -> Error {
             path: spec_path.to_path_buf(),
             source: model_spec_error(e),
         },
+        ModelError::Assembly { ref at_px, .. } if !at_px.is_empty() => Error::ModelAt {
+            at_px: at_px.clone(),
+            message: format!("{}: model: {e}", spec_path.display()),
+            segmentation: None,
+        },
         other => Error::Usage(format!("{}: model: {other}", spec_path.display())),
     }
 }
@@ -508,7 +513,17 @@ pub fn run(
         ..opts.clone()
     };
     let segmentation = segment::run(&plan.segment, &opts, observer)?;
-    let model = build_model(&segmentation, &plan.model, &plan.segment.spec_path)?;
+    let model = match build_model(&segmentation, &plan.model, &plan.segment.spec_path) {
+        Ok(m) => m,
+        Err(Error::ModelAt { message, at_px, .. }) => {
+            return Err(Error::ModelAt {
+                message,
+                at_px,
+                segmentation: Some(Box::new(segmentation)),
+            })
+        }
+        Err(e) => return Err(e),
+    };
     Ok(BuildOutput {
         segmentation,
         model,

@@ -74,6 +74,17 @@ pub enum Error {
         /// The system's error.
         source: std::io::Error,
     },
+    /// The model could not be assembled, at a place of the image (issue 19 §5): the message
+    /// names it in millimetres and pixels, and `at_px` holds it on each side of the axis.
+    #[error("{message}")]
+    ModelAt {
+        /// The whole message, as [`Error::Usage`]'s.
+        message: String,
+        /// The place, image pixels.
+        at_px: Vec<eyeforge_core::Point2>,
+        /// The segmentation whose model failed, for the figure of the place.
+        segmentation: Option<Box<crate::segment::Segmentation>>,
+    },
     /// The run was cancelled by the caller.
     #[error("cancelled")]
     Cancelled,

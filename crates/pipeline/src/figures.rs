@@ -262,6 +262,41 @@ pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Op
     Some(Figure::from_pixmap(&pm))
 }
 
+/// Where the model could not be assembled (`model_error.png`, issue 19 §5): the segmented
+/// contours on the image and a red ring around each place of the error (`at_px`, both sides
+/// of the axis). None for an image that cannot be drawn on.
+pub fn model_error_figure(
+    img: &ImageView<'_>,
+    seg: &Segmentation,
+    at_px: &[Point2],
+) -> Option<Figure> {
+    let (mut pm, k) = background(img)?;
+    let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
+    let lw = (pm.width().max(pm.height()) as f32 / 600.0).clamp(1.0, 4.0);
+    for (i, s) in seg.structures.iter().enumerate() {
+        let c = structure_colour(&s.name, i);
+        for ct in &s.contours {
+            let pts: Vec<_> = ct.points.iter().map(|&p| to(p)).collect();
+            stroke(&mut pm, &pts, true, c, lw);
+        }
+    }
+    let radius = 0.04 * pm.width().max(pm.height()) as f32;
+    for &p in at_px {
+        let (x, y) = to(p);
+        if let Some(circle) = PathBuilder::from_circle(x, y, radius) {
+            let mut paint = Paint::default();
+            paint.set_color_rgba8(230, 0, 0, 255);
+            paint.anti_alias = true;
+            let ring = Stroke {
+                width: 2.0 * lw,
+                ..Default::default()
+            };
+            pm.stroke_path(&circle, &paint, &ring, Transform::identity(), None);
+        }
+    }
+    Some(Figure::from_pixmap(&pm))
+}
+
 /// Feature points and spline profiles on the image (Dai et al. 2010, Fig. 7): every boundary
 /// chain's samples mapped back through the model frame, on the half the profiles come from
 /// (both halves for `mean`), its feature points as red dots. None for models without an
@@ -719,6 +754,42 @@ th{background:#f2f2f2}td.l,th.l{text-align:left}figure{margin:1.5em 0}img{max-wi
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_model_error_figure_rings_the_place() {
+        let (w, h) = (200u32, 150u32);
+        let rgb = vec![128u8; (3 * w * h) as usize];
+        let img = ImageView {
+            rgb: &rgb,
+            width: w,
+            height: h,
+        };
+        let seg = Segmentation {
+            image: "slice.png".into(),
+            width: w,
+            height: h,
+            px_per_mm: None,
+            coordinates: String::new(),
+            structures: Vec::new(),
+        };
+        let at = Point2::new(60.0, 70.0);
+        let fig = model_error_figure(&img, &seg, &[at]).unwrap();
+        let k = fig.width as f64 / w as f64;
+        assert!(fig.width >= MIN_FIGURE_SIDE, "{}", fig.width);
+        let px = |x: f64, y: f64| {
+            let i = 3 * (y as usize * fig.width as usize + x as usize);
+            [fig.rgb[i], fig.rgb[i + 1], fig.rgb[i + 2]]
+        };
+        let (cx, cy) = ((at.x + 0.5) * k, (at.y + 0.5) * k);
+        let radius = 0.04 * fig.width.max(fig.height) as f64;
+        let ring = px(cx + radius, cy);
+        assert!(ring[0] > 200 && ring[1] < 80, "{ring:?}");
+        assert_eq!(
+            px(cx, cy),
+            [128, 128, 128],
+            "the place itself is left visible"
+        );
+    }
 
     #[test]
     fn base64_matches_rfc4648() {

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use eyeforge_pipeline::build::{plan_file, run, write_build};
+use eyeforge_pipeline::figures::ImageView;
 use eyeforge_pipeline::mesh::{mesh_model, write_mesh_files, MeshSpec};
 use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use eyeforge_pipeline::segment::RunOptions;
@@ -85,14 +86,41 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         }
     }
     let mut progress = SegmentProgress::new(quiet);
-    let built = run(
+    let built = match run(
         &plan,
         &RunOptions {
             keep_phi: a.save_phi,
             ..RunOptions::default()
         },
         &mut |ev| progress.on_event(ev),
-    )?;
+    ) {
+        Ok(b) => b,
+        Err(eyeforge_pipeline::Error::ModelAt {
+            message,
+            at_px,
+            segmentation: Some(seg),
+        }) => {
+            // The one output of a model that failed at a place: the figure of that place.
+            let rgb = plan.segment.image.to_rgb8();
+            let view = ImageView {
+                rgb: &rgb,
+                width: plan.segment.image.width,
+                height: plan.segment.image.height,
+            };
+            if let Some(fig) = eyeforge_pipeline::figures::model_error_figure(&view, &seg, &at_px) {
+                let png = fig.png()?;
+                dir.write("model_error.png", &png)?;
+                dir.commit()?;
+                return Err(eyeforge_pipeline::Error::Usage(format!(
+                    "{message}; {} shows where",
+                    a.out.join("model_error.png").display()
+                ))
+                .into());
+            }
+            return Err(eyeforge_pipeline::Error::Usage(message).into());
+        }
+        Err(e) => return Err(e.into()),
+    };
     let rgb = plan.segment.image.to_rgb8();
     let title = format!("eyeforge build of {}", a.spec.display());
     // Name where a bad surface resolution came from: the flag, or the spec's [surfaces].
