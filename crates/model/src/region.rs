@@ -539,7 +539,7 @@ impl Raster {
             }
             let z = cells.iter().map(|&k| self.centre(k).y).sum::<f64>() / cells.len() as f64;
             let anterior = lens_equator_z.is_some_and(|e| z < e);
-            let (to, slot) = if iris || (anterior && !cil) || (anterior && cil) {
+            let (to, slot) = if iris || anterior {
                 (IRIS, 0)
             } else if cil {
                 (CIL, 1)

@@ -160,6 +160,7 @@ function onEvent(e) {
     S.lastDone = e; setRunning(false);
     progress(1, `done in ${e.seconds.toFixed(2)} s, ${e.frames} frames (${e.frames_per_second.toFixed(1)}/s)`);
     if (e.model_error) msg(e.model_error, "err");
+    S.errorAt = e.model_error_at || []; draw();
     refreshInfo().then(() => e.model && refreshModel());
   } else if (e.type === "stopped") {
     setRunning(false); progress(0, "stopped"); S.live = null; draw();
@@ -179,7 +180,7 @@ async function segment() {
 // ---------- model ----------
 async function refreshModel() {
   const [ov, meas] = await Promise.all([api("GET", sp("/overlay")), api("GET", sp("/measurements"))]);
-  S.overlay = ov.overlay;
+  S.overlay = ov.overlay; S.errorAt = (ov.overlay && ov.overlay.model_error_at) || [];
   if (S.info.segmented && !Object.keys(S.contours).length) {
     const seg = await api("GET", sp("/segmentation"));
     for (const st of seg.structures) S.contours[st.name] = st.contours;
@@ -245,7 +246,7 @@ function renderTissueToggles() {
 
 // An edit's reply carries the new overlay and measurements; then the 3D surfaces follow.
 async function applyEdit(reply, t0) {
-  S.overlay = reply.overlay;
+  S.overlay = reply.overlay; S.errorAt = (reply.overlay && reply.overlay.model_error_at) || [];
   if (S.mesh) clearMesh("the model changed: mesh it again");
   // The surfaces request goes out first; the overlay and measurements are drawn meanwhile.
   const surfaces = refreshSurfaces();
@@ -438,6 +439,8 @@ function draw() {
       else { cx.strokeStyle = "#ff9100"; cx.lineWidth = 2.5; cx.beginPath(); cx.moveTo(q[0], q[1] - 7); cx.lineTo(q[0] + 7, q[1]); cx.lineTo(q[0], q[1] + 7); cx.lineTo(q[0] - 7, q[1]); cx.closePath(); cx.stroke(); }
     }
   }
+  // Where the model could not be assembled: the place the error names, ringed.
+  for (const p of S.errorAt || []) { const q = toScr(p); cx.strokeStyle = "#ff1744"; cx.lineWidth = 3; cx.beginPath(); cx.arc(q[0], q[1], 28, 0, 7); cx.stroke(); }
   if (S.preview) { cx.strokeStyle = "#fff"; cx.setLineDash([3, 3]); path(shapeOutline(S.preview), true); cx.stroke(); cx.setLineDash([]); }
   if (S.poly.length) { cx.strokeStyle = "#fff"; path(S.poly, false); cx.stroke(); }
 }

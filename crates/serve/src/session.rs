@@ -156,6 +156,8 @@ pub struct Session {
     pub model: Option<Arc<Model>>,
     /// Why the model could not be built, when it could not.
     pub model_error: Option<String>,
+    /// Where, image pixels, when one place is to blame (both sides of the axis).
+    pub model_error_at: Vec<[f64; 2]>,
     /// Set while a segmentation runs; storing `true` stops it.
     pub cancel: Option<Arc<AtomicBool>>,
     /// Streamed events (JSON text) for the session's WebSockets.
@@ -274,6 +276,8 @@ pub struct Overlay {
     pub snap_radius_px: f64,
     /// Why there is no model, when there is none.
     pub model_error: Option<String>,
+    /// Where, image pixels, when one place is to blame (the page rings it).
+    pub model_error_at: Vec<[f64; 2]>,
     /// The model's warnings.
     pub warnings: Vec<String>,
     /// Time of the last model build, ms.
@@ -308,6 +312,7 @@ impl Session {
             segmentation: None,
             model: None,
             model_error: None,
+            model_error_at: Vec::new(),
             cancel: None,
             events,
             last_used: Instant::now(),
@@ -564,6 +569,24 @@ impl Session {
         m
     }
 
+    /// Keeps a build's model, or its error and the place it names.
+    fn take_model(&mut self, built: eyeforge_pipeline::Result<Model>) {
+        self.model_error_at.clear();
+        match built {
+            Ok(m) => {
+                self.model = Some(Arc::new(m));
+                self.model_error = None;
+            }
+            Err(e) => {
+                if let eyeforge_pipeline::Error::ModelAt { at_px, .. } = &e {
+                    self.model_error_at = at_px.iter().map(|p| [p.x, p.y]).collect();
+                }
+                self.model = None;
+                self.model_error = Some(e.to_string());
+            }
+        }
+    }
+
     /// Rebuilds the model of the current segmentation
     /// ([`eyeforge_pipeline::build::build_model`], the frame reused), timing it.
     pub fn rebuild(&mut self) {
@@ -574,16 +597,8 @@ impl Session {
         };
         let t0 = Instant::now();
         self.mesh = None;
-        match self.build_cached(&seg, &self.model_spec_with_features()) {
-            Ok(m) => {
-                self.model = Some(Arc::new(m));
-                self.model_error = None;
-            }
-            Err(e) => {
-                self.model = None;
-                self.model_error = Some(e.to_string());
-            }
-        }
+        let built = self.build_cached(&seg, &self.model_spec_with_features());
+        self.take_model(built);
         self.last_build_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
     }
 
@@ -792,6 +807,7 @@ impl Session {
             manual: self.manual_points(),
             snap_radius_px: self.model_spec.model.snap_radius_px,
             model_error: self.model_error.clone(),
+            model_error_at: self.model_error_at.clone(),
             warnings: Vec::new(),
             build_ms: self.last_build_ms,
         };
@@ -1015,16 +1031,8 @@ fn run_job(
                 // The model `eyeforge build` makes (build_model), its frame kept for edits.
                 let t1 = Instant::now();
                 let seg = s.segmentation.clone().unwrap();
-                match s.build_cached(&seg, &model_spec) {
-                    Ok(m) => {
-                        s.model = Some(Arc::new(m));
-                        s.model_error = None;
-                    }
-                    Err(e) => {
-                        s.model = None;
-                        s.model_error = Some(e.to_string());
-                    }
-                }
+                let built = s.build_cached(&seg, &model_spec);
+                s.take_model(built);
                 s.last_build_ms = Some(t1.elapsed().as_secs_f64() * 1e3);
             } else {
                 s.model = None;
@@ -1037,6 +1045,7 @@ fn run_job(
                     "type": "done", "seconds": seconds, "frames": frames,
                     "frames_per_second": fps, "model": s.model.is_some(),
                     "model_error": s.model_error,
+                    "model_error_at": s.model_error_at,
                 }),
             );
         }

@@ -1847,3 +1847,102 @@ async fn the_pages_default_mesh_settings_mesh() {
         assert!(total > 10_000, "{size} mm: {total} elements");
     }
 }
+
+/// A model that fails at one place names it: after the segmentation, the overlay carries the
+/// place in image pixels (both sides of the axis), which the page rings. Here an iris floats in
+/// the vitreous, 3 mm from the wall, with no ciliary body to join.
+#[tokio::test]
+async fn a_model_error_carries_its_place() {
+    let _g = shared().await;
+    let dir = workdir();
+    let img = image::GrayImage::from_fn(400, 400, |x, y| {
+        let (x, y) = (x as f64, y as f64);
+        let r = ((x - 200.0).powi(2) + (y - 200.0).powi(2)).sqrt();
+        let lens = ((x - 200.0) / 45.0).powi(2) + ((y - 95.0) / 18.0).powi(2) < 1.0;
+        let iris = (x - 260.0).abs() < 6.0 && (y - 290.0).abs() < 6.0
+            || (x - 140.0).abs() < 6.0 && (y - 290.0).abs() < 6.0;
+        image::Luma([if r > 150.0 {
+            250
+        } else if r > 135.0 {
+            90
+        } else if lens || iris {
+            40
+        } else {
+            200
+        }])
+    });
+    img.save(dir.path().join("eye.png")).unwrap();
+    let spec = r#"image = "eye.png"
+px_per_mm = 10.0
+[[structure]]
+name = "globe_outer"
+evolve = "shrink"
+channel = "gray"
+init = { circle = [200.0, 200.0, 156.0] }
+[[structure]]
+name = "globe_inner"
+evolve = "grow"
+channel = "gray"
+contains = ["lens", "iris"]
+init = { circle = [200.0, 200.0, 128.0] }
+[[structure]]
+name = "lens"
+evolve = "grow"
+channel = "gray"
+init = { circle = [200.0, 95.0, 10.0] }
+[[structure]]
+name = "iris"
+evolve = "grow"
+channel = "gray"
+init = [{ circle = [260.0, 290.0, 3.0] }, { circle = [140.0, 290.0, 3.0] }]
+"#;
+    std::fs::write(dir.path().join("spec.toml"), spec).unwrap();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "spec", "path": "spec.toml"})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let id = r.json()["id"].as_str().unwrap().to_string();
+    let r = call(&app, "POST", &format!("/api/sessions/{id}/segment"), None).await;
+    assert_eq!(r.status, StatusCode::ACCEPTED);
+    let mut done = false;
+    for _ in 0..600 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let s = call(&app, "GET", &format!("/api/sessions/{id}"), None)
+            .await
+            .json();
+        if s["running"] == false {
+            assert_eq!(s["model"], false, "{s}");
+            done = true;
+            break;
+        }
+    }
+    assert!(done, "segmentation did not finish");
+    let ov = call(&app, "GET", &format!("/api/sessions/{id}/overlay"), None)
+        .await
+        .json();
+    let e = ov["overlay"]["model_error"].as_str().unwrap();
+    assert!(e.contains("iris lies entirely inside it"), "{e}");
+    let at = ov["overlay"]["model_error_at"].as_array().unwrap();
+    assert_eq!(at.len(), 2, "{ov}");
+    let mut xs: Vec<f64> = at.iter().map(|p| p[0].as_f64().unwrap()).collect();
+    xs.sort_by(f64::total_cmp);
+    assert!(
+        (xs[0] - 140.0).abs() < 5.0 && (xs[1] - 260.0).abs() < 5.0,
+        "{at:?}"
+    );
+    assert!(
+        at.iter()
+            .all(|p| (p[1].as_f64().unwrap() - 290.0).abs() < 5.0),
+        "{at:?}"
+    );
+}
