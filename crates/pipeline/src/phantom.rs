@@ -860,3 +860,58 @@ mod auto_spec_tests {
         assert!(e.contains("retina") && e.contains("found no retina"), "{e}");
     }
 }
+
+/// The spec of [`detached_iris_slice`]; its image is `eye.png`.
+pub const DETACHED_IRIS_SPEC: &str = r#"image = "eye.png"
+px_per_mm = 10.0
+[[structure]]
+name = "globe_outer"
+evolve = "shrink"
+channel = "gray"
+init = { circle = [200.0, 200.0, 156.0] }
+[[structure]]
+name = "globe_inner"
+evolve = "grow"
+channel = "gray"
+contains = ["lens", "iris"]
+init = { circle = [200.0, 200.0, 128.0] }
+[[structure]]
+name = "lens"
+evolve = "grow"
+channel = "gray"
+init = { circle = [200.0, 95.0, 10.0] }
+[[structure]]
+name = "iris"
+evolve = "grow"
+channel = "gray"
+init = [{ circle = [260.0, 290.0, 3.0] }, { circle = [140.0, 290.0, 3.0] }]
+"#;
+
+/// A drawn eye that segments as drawn but whose model cannot be assembled, for the tests of
+/// model errors: a 400 × 400 grey slice (the wall 135–150 px from the centre, a lens, and an
+/// iris of two squares floating in the vitreous 3 mm from the wall, with no ciliary body to
+/// join), row-major, one byte per pixel. With [`DETACHED_IRIS_SPEC`] the model fails with the
+/// iris a hole in the vitreous, at pixels (140, 290) and (260, 290).
+pub fn detached_iris_slice() -> (u32, u32, Vec<u8>) {
+    let (w, h) = (400u32, 400u32);
+    let mut grey = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            let (x, y) = (x as f64, y as f64);
+            let r = ((x - 200.0).powi(2) + (y - 200.0).powi(2)).sqrt();
+            let lens = ((x - 200.0) / 45.0).powi(2) + ((y - 95.0) / 18.0).powi(2) < 1.0;
+            let iris = (x - 260.0).abs() < 6.0 && (y - 290.0).abs() < 6.0
+                || (x - 140.0).abs() < 6.0 && (y - 290.0).abs() < 6.0;
+            grey.push(if r > 150.0 {
+                250
+            } else if r > 135.0 {
+                90
+            } else if lens || iris {
+                40
+            } else {
+                200
+            });
+        }
+    }
+    (w, h, grey)
+}

@@ -1855,48 +1855,16 @@ async fn the_pages_default_mesh_settings_mesh() {
 async fn a_model_error_carries_its_place() {
     let _g = shared().await;
     let dir = workdir();
-    let img = image::GrayImage::from_fn(400, 400, |x, y| {
-        let (x, y) = (x as f64, y as f64);
-        let r = ((x - 200.0).powi(2) + (y - 200.0).powi(2)).sqrt();
-        let lens = ((x - 200.0) / 45.0).powi(2) + ((y - 95.0) / 18.0).powi(2) < 1.0;
-        let iris = (x - 260.0).abs() < 6.0 && (y - 290.0).abs() < 6.0
-            || (x - 140.0).abs() < 6.0 && (y - 290.0).abs() < 6.0;
-        image::Luma([if r > 150.0 {
-            250
-        } else if r > 135.0 {
-            90
-        } else if lens || iris {
-            40
-        } else {
-            200
-        }])
-    });
-    img.save(dir.path().join("eye.png")).unwrap();
-    let spec = r#"image = "eye.png"
-px_per_mm = 10.0
-[[structure]]
-name = "globe_outer"
-evolve = "shrink"
-channel = "gray"
-init = { circle = [200.0, 200.0, 156.0] }
-[[structure]]
-name = "globe_inner"
-evolve = "grow"
-channel = "gray"
-contains = ["lens", "iris"]
-init = { circle = [200.0, 200.0, 128.0] }
-[[structure]]
-name = "lens"
-evolve = "grow"
-channel = "gray"
-init = { circle = [200.0, 95.0, 10.0] }
-[[structure]]
-name = "iris"
-evolve = "grow"
-channel = "gray"
-init = [{ circle = [260.0, 290.0, 3.0] }, { circle = [140.0, 290.0, 3.0] }]
-"#;
-    std::fs::write(dir.path().join("spec.toml"), spec).unwrap();
+    let (w, h, grey) = eyeforge_pipeline::phantom::detached_iris_slice();
+    image::GrayImage::from_raw(w, h, grey)
+        .unwrap()
+        .save(dir.path().join("eye.png"))
+        .unwrap();
+    std::fs::write(
+        dir.path().join("spec.toml"),
+        eyeforge_pipeline::phantom::DETACHED_IRIS_SPEC,
+    )
+    .unwrap();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
     let r = call(
         &app,
