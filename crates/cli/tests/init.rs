@@ -90,15 +90,7 @@ fn a_rough_phantom_spec_segments_and_builds() {
     let o = eyeforge(&["build", "r/spec.toml", "--out", "b", "-q"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let model = std::fs::read_to_string(d.join("b/model.json")).unwrap();
-    for t in [
-        "cornea",
-        "sclera",
-        "iris",
-        "ciliary_body",
-        "lens",
-        "aqueous",
-        "vitreous",
-    ] {
+    for t in eyeforge_pipeline::model::TISSUES {
         assert!(
             model.contains(&format!("\"{t}\"")),
             "{t} missing from the model"

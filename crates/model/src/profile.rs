@@ -182,10 +182,10 @@ pub(crate) fn axial_profile_sz(
         dedupe(out, false)
     };
     let (u, l) = (fold(&up, 1.0), fold(&lo, -1.0));
-    let halves = [u.clone(), l.clone()];
-    let prof = match half {
-        HalfChoice::Upper => u,
-        HalfChoice::Lower => l,
+    // The mean keeps its two halves, to fall back on when it folds.
+    let (prof, halves) = match half {
+        HalfChoice::Upper => (u, None),
+        HalfChoice::Lower => (l, None),
         HalfChoice::Mean => {
             let len = polyline_length(&u, false).max(polyline_length(&l, false));
             let m = ((len / MEAN_STEP_MM).ceil() as usize + 1).clamp(64, 40000);
@@ -204,7 +204,7 @@ pub(crate) fn axial_profile_sz(
                 .filter(|(k, p)| *k == 0 || *k == last || p.x > 0.0)
                 .map(|(_, p)| p)
                 .collect();
-            dedupe(v, false)
+            (dedupe(v, false), Some([u, l]))
         }
     };
     if prof.len() < 3 {
@@ -220,7 +220,7 @@ pub(crate) fn axial_profile_sz(
             "{name}: {removed} small self-intersection loop(s) of its half profile cut off (each shorter than {LOOP_MAX_MM} mm)"
         ));
     }
-    if half == HalfChoice::Mean && self_intersection(&prof).is_some() {
+    if let Some(halves) = halves.filter(|_| self_intersection(&prof).is_some()) {
         // Halves too different to pair by arc length (one went round a strip the other
         // crossed): the larger simple half, which covers what the other missed.
         if let Some(h) = larger_simple_half(halves.map(|h| remove_small_loops(h, LOOP_MAX_MM).0)) {

@@ -451,42 +451,33 @@ impl Raster {
         if !self.lab.contains(&CIL) {
             return 0;
         }
-        let mut changed = 0;
-        let (comp, sizes) = self.components(CIL);
-        let mut faces_cavity = vec![false; sizes.len()];
-        for (k, &c) in comp.iter().enumerate() {
-            if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == CAV) {
-                faces_cavity[c as usize] = true;
-            }
-        }
-        if !faces_cavity.iter().all(|&f| f) {
-            let d_buried =
-                self.chamfer_where(|k| comp[k] != u32::MAX && !faces_cavity[comp[k] as usize]);
-            let d_cav = self.chamfer(|l| l == CAV);
-            for k in 0..self.lab.len() {
-                if self.lab[k] == WALL && d_buried[k] + d_cav[k] <= max_cells {
-                    self.lab[k] = CIL;
-                    changed += 1;
-                }
-            }
-        }
+        // Buried first: once it faces the cavity, the gap on its wall side is measured right.
+        let buried = self.close_ciliary_gap(CAV, WALL, max_cells);
         // Only a ciliary body that stands off the wall everywhere: the corner where an attached
         // one meets the wall is its shape, not a gap.
+        buried + self.close_ciliary_gap(WALL, CAV, max_cells)
+    }
+
+    /// One face of [`Raster::close_ciliary_gaps`]: for the ciliary components that touch no
+    /// `toward` cell, the `across` cells whose distances to them and to `toward` add up to at
+    /// most `max_cells` become ciliary body. Returns the cells changed.
+    fn close_ciliary_gap(&mut self, toward: u8, across: u8, max_cells: f32) -> usize {
         let (comp, sizes) = self.components(CIL);
-        let mut on_wall = vec![false; sizes.len()];
+        let mut touching = vec![false; sizes.len()];
         for (k, &c) in comp.iter().enumerate() {
-            if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == WALL) {
-                on_wall[c as usize] = true;
+            if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == toward) {
+                touching[c as usize] = true;
             }
         }
-        if on_wall.iter().all(|&w| w) {
-            return changed;
+        if touching.iter().all(|&t| t) {
+            return 0;
         }
-        let d_off = self.chamfer_where(|k| comp[k] != u32::MAX && !on_wall[comp[k] as usize]);
-        let d_wall = self.chamfer(|l| l == WALL);
-        for k in 0..self.lab.len() {
-            if self.lab[k] == CAV && d_off[k] + d_wall[k] <= max_cells {
-                self.lab[k] = CIL;
+        let d_apart = self.chamfer_where(|k| comp[k] != u32::MAX && !touching[comp[k] as usize]);
+        let d_toward = self.chamfer(|l| l == toward);
+        let mut changed = 0;
+        for (k, l) in self.lab.iter_mut().enumerate() {
+            if *l == across && d_apart[k] + d_toward[k] <= max_cells {
+                *l = CIL;
                 changed += 1;
             }
         }
@@ -667,7 +658,7 @@ impl Raster {
                 by_comp[c as usize].push(k);
             }
         }
-        let inscribed = self.chamfer(|l| l != IRIS);
+        let mut inscribed: Option<Vec<f32>> = None;
         for cells in by_comp {
             let anchored = cells.iter().any(|&k| {
                 self.neighbours(k)
@@ -676,6 +667,7 @@ impl Raster {
             if anchored {
                 continue;
             }
+            let inscribed = inscribed.get_or_insert_with(|| self.chamfer(|l| l != IRIS));
             let half = cells
                 .iter()
                 .map(|&k| inscribed[k])
@@ -2122,6 +2114,16 @@ mod tests {
         r
     }
 
+    /// The cells of columns `is` × rows `js`, labelled `l`.
+    fn block(
+        is: std::ops::Range<usize>,
+        js: std::ops::Range<usize>,
+        l: u8,
+    ) -> Vec<(usize, usize, u8)> {
+        js.flat_map(|j| is.clone().map(move |i| (i, j, l)))
+            .collect()
+    }
+
     fn touches(r: &Raster, a: u8, b: u8) -> bool {
         (0..r.lab.len()).any(|k| r.lab[k] == a && r.neighbours(k).any(|q| r.lab[q] == b))
     }
@@ -2129,17 +2131,7 @@ mod tests {
     #[test]
     fn a_detached_iris_is_bridged_to_the_ciliary_body_across_a_short_gap_only() {
         // Ciliary body in columns 30..40; iris blob in columns 5..20, rows 8..12: 10 cells apart.
-        let mut cells = Vec::new();
-        for j in 0..20 {
-            for i in 30..40 {
-                cells.push((i, j, CIL));
-            }
-        }
-        for j in 8..12 {
-            for i in 5..20 {
-                cells.push((i, j, IRIS));
-            }
-        }
+        let cells = [block(30..40, 0..20, CIL), block(5..20, 8..12, IRIS)].concat();
         let mut near = raster(&cells);
         assert!(!touches(&near, IRIS, CIL));
         let painted = near.attach_iris(12, 0);
@@ -2162,22 +2154,12 @@ mod tests {
     fn a_detached_iris_reaches_for_the_ciliary_body_before_the_wall() {
         // Wall along rows 0..2; ciliary body in columns 34..40, rows 10..20; the iris blob in
         // columns 5..15, rows 5..8: 3 cells from the wall, 19 from the ciliary body.
-        let mut cells = Vec::new();
-        for i in 0..40 {
-            for j in 0..2 {
-                cells.push((i, j, WALL));
-            }
-        }
-        for j in 10..20 {
-            for i in 34..40 {
-                cells.push((i, j, CIL));
-            }
-        }
-        for j in 5..8 {
-            for i in 5..15 {
-                cells.push((i, j, IRIS));
-            }
-        }
+        let cells = [
+            block(0..40, 0..2, WALL),
+            block(34..40, 10..20, CIL),
+            block(5..15, 5..8, IRIS),
+        ]
+        .concat();
         let mut r = raster(&cells);
         assert!(r.attach_iris(30, 5) > 0);
         assert!(touches(&r, IRIS, CIL));
@@ -2191,17 +2173,7 @@ mod tests {
     #[test]
     fn thin_gaps_on_either_face_of_the_ciliary_body_are_closed() {
         // Wall in rows 0..3, the ciliary body in rows 5..9: two cavity rows between them.
-        let mut cells = Vec::new();
-        for i in 0..40 {
-            for j in 0..3 {
-                cells.push((i, j, WALL));
-            }
-        }
-        for j in 5..9 {
-            for i in 10..30 {
-                cells.push((i, j, CIL));
-            }
-        }
+        let cells = [block(0..40, 0..3, WALL), block(10..30, 5..9, CIL)].concat();
         let mut r = raster(&cells);
         assert!(!touches(&r, CIL, WALL));
         assert_eq!(
@@ -2212,20 +2184,8 @@ mod tests {
         assert!(r.close_ciliary_gaps(4.0) > 0);
         assert!(touches(&r, CIL, WALL) && touches(&r, CIL, CAV));
         // Buried in the wall (rows 0..12), four wall rows from the cavity.
-        let mut cells = Vec::new();
-        for i in 0..40 {
-            for j in 0..12 {
-                cells.push((
-                    i,
-                    j,
-                    if (3..8).contains(&j) && (10..30).contains(&i) {
-                        CIL
-                    } else {
-                        WALL
-                    },
-                ));
-            }
-        }
+        // Later cells win in `raster`: the ciliary block over the wall's.
+        let cells = [block(0..40, 0..12, WALL), block(10..30, 3..8, CIL)].concat();
         let mut r = raster(&cells);
         assert!(!touches(&r, CIL, CAV));
         assert_eq!(r.close_ciliary_gaps(3.0), 0);

@@ -207,12 +207,9 @@ fn image_frame(model: &Model) -> Option<ModelFrame> {
     ModelFrame::new(&axis, p, ppm).ok()
 }
 
-/// The symmetry axis on the image (Dai et al. 2010, Fig. 6): the segmented contours, the
-/// axis across the image (dashed white), the anterior corneal apex (green), the posterior
-/// pole (red) and the equatorial diameter of the outer surface (orange). None for models
-/// without an image axis or an image that does not match its size.
-pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Option<Figure> {
-    let frame = image_frame(model)?;
+/// The image as a figure's background with every structure's contours drawn on it: the
+/// pixmap, its scale from image pixels and the line width.
+fn contours_on(img: &ImageView<'_>, seg: &Segmentation) -> Option<(Pixmap, f32, f32)> {
     let (mut pm, k) = background(img)?;
     let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
     let lw = (pm.width().max(pm.height()) as f32 / 600.0).clamp(1.0, 4.0);
@@ -223,6 +220,17 @@ pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Op
             stroke(&mut pm, &pts, true, c, lw);
         }
     }
+    Some((pm, k, lw))
+}
+
+/// The symmetry axis on the image (Dai et al. 2010, Fig. 6): the segmented contours, the
+/// axis across the image (dashed white), the anterior corneal apex (green), the posterior
+/// pole (red) and the equatorial diameter of the outer surface (orange). None for models
+/// without an image axis or an image that does not match its size.
+pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Option<Figure> {
+    let frame = image_frame(model)?;
+    let (mut pm, k, lw) = contours_on(img, seg)?;
+    let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
     // The axis across the whole image.
     let a = frame.axis;
     let (w, h) = (img.width as f64, img.height as f64);
@@ -270,16 +278,8 @@ pub fn model_error_figure(
     seg: &Segmentation,
     at_px: &[Point2],
 ) -> Option<Figure> {
-    let (mut pm, k) = background(img)?;
+    let (mut pm, k, lw) = contours_on(img, seg)?;
     let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
-    let lw = (pm.width().max(pm.height()) as f32 / 600.0).clamp(1.0, 4.0);
-    for (i, s) in seg.structures.iter().enumerate() {
-        let c = structure_colour(&s.name, i);
-        for ct in &s.contours {
-            let pts: Vec<_> = ct.points.iter().map(|&p| to(p)).collect();
-            stroke(&mut pm, &pts, true, c, lw);
-        }
-    }
     let radius = 0.04 * pm.width().max(pm.height()) as f32;
     for &p in at_px {
         let (x, y) = to(p);

@@ -90,26 +90,32 @@ fn png(w: u32, h: u32) -> Vec<u8> {
     out.into_inner()
 }
 
-async fn phantom(app: &Router) -> String {
-    let r = call(
-        app,
-        "POST",
-        "/api/sessions",
-        Some(json!({"source": "phantom", "seed": 1})),
-    )
-    .await;
+/// A new session from `source` (the body of `POST /api/sessions`); the reply.
+async fn create(app: &Router, source: Value) -> Value {
+    let r = call(app, "POST", "/api/sessions", Some(source)).await;
     assert_eq!(
         r.status,
         StatusCode::CREATED,
         "{}",
         String::from_utf8_lossy(&r.body)
     );
-    let v = r.json();
+    r.json()
+}
+
+async fn phantom(app: &Router) -> String {
+    let v = create(app, json!({"source": "phantom", "seed": 1})).await;
     assert_eq!(v["structures"].as_array().unwrap().len(), 5);
     v["id"].as_str().unwrap().to_string()
 }
 
-async fn segment_and_wait(app: &Router, id: &str) {
+/// A session opened from the spec at `path` of the working directory; its id.
+async fn open_spec(app: &Router, path: &str) -> String {
+    let v = create(app, json!({"source": "spec", "path": path})).await;
+    v["id"].as_str().unwrap().to_string()
+}
+
+/// Segments session `id` and waits until it is segmented; the session's state then.
+async fn segment_until_done(app: &Router, id: &str) -> Value {
     let r = call(app, "POST", &format!("/api/sessions/{id}/segment"), None).await;
     assert_eq!(r.status, StatusCode::ACCEPTED);
     for _ in 0..600 {
@@ -119,11 +125,15 @@ async fn segment_and_wait(app: &Router, id: &str) {
             .json();
         if s["running"] == false {
             assert_eq!(s["segmented"], true, "{s}");
-            assert_eq!(s["model"], true, "{s}");
-            return;
+            return s;
         }
     }
     panic!("segmentation did not finish");
+}
+
+async fn segment_and_wait(app: &Router, id: &str) {
+    let s = segment_until_done(app, id).await;
+    assert_eq!(s["model"], true, "{s}");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -874,20 +884,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         std::fs::read(dir.path().join("saved/s1/features.json")).unwrap()
     );
     // Reopen it: same spec and features.
-    let r = call(
-        &app,
-        "POST",
-        "/api/sessions",
-        Some(json!({"source": "spec", "path": "saved/s1/spec.toml"})),
-    )
-    .await;
-    assert_eq!(
-        r.status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
-    let id2 = r.json()["id"].as_str().unwrap().to_string();
+    let id2 = open_spec(&app, "saved/s1/spec.toml").await;
     assert_ne!(id2, id);
     let t2 = call(&app, "GET", &format!("/api/sessions/{id2}/spec.toml"), None).await;
     assert_eq!(t2.body, t.body);
@@ -1866,35 +1863,9 @@ async fn a_model_error_carries_its_place() {
     )
     .unwrap();
     let app = app(dir.path(), ServeOptions::default()).unwrap();
-    let r = call(
-        &app,
-        "POST",
-        "/api/sessions",
-        Some(json!({"source": "spec", "path": "spec.toml"})),
-    )
-    .await;
-    assert_eq!(
-        r.status,
-        StatusCode::CREATED,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
-    let id = r.json()["id"].as_str().unwrap().to_string();
-    let r = call(&app, "POST", &format!("/api/sessions/{id}/segment"), None).await;
-    assert_eq!(r.status, StatusCode::ACCEPTED);
-    let mut done = false;
-    for _ in 0..600 {
-        tokio::time::sleep(Duration::from_millis(100)).await;
-        let s = call(&app, "GET", &format!("/api/sessions/{id}"), None)
-            .await
-            .json();
-        if s["running"] == false {
-            assert_eq!(s["model"], false, "{s}");
-            done = true;
-            break;
-        }
-    }
-    assert!(done, "segmentation did not finish");
+    let id = open_spec(&app, "spec.toml").await;
+    let s = segment_until_done(&app, &id).await;
+    assert_eq!(s["model"], false, "{s}");
     let ov = call(&app, "GET", &format!("/api/sessions/{id}/overlay"), None)
         .await
         .json();
