@@ -63,7 +63,11 @@
 //!    that boundary (the higher-priority tissue's half profile, the limbus or the
 //!    aqueous/vitreous segment) when within 3 cells and still in a cell of one of the chain's
 //!    two labels (where source curves overlap, the nearest curve point can lie in a third
-//!    tissue; the raster vertex is kept then); junctions go to the intersection of their
+//!    tissue; the raster vertex is kept then), decided by the majority of the vertex and its
+//!    two neighbours on either side, so that a raster edge about 3 cells from its curve does
+//!    not zigzag between the two (a vertex that cannot snap inside a snapped run is left out);
+//!    runs that stay on the raster (no curve defines them: repaired cells) are smoothed, so
+//!    that their staircase does not become spline knots; junctions go to the intersection of their
 //!    curves (alternating projections), and points on the axis to the profile's exact axis
 //!    crossing, with `r = 0` exactly. Vertices within `axis_snap` of the axis are replaced by
 //!    the chain's end on the axis (their perpendicular foot, Dai et al. 2010, Eq. 11–13).
@@ -114,6 +118,41 @@ const VIT: u8 = 7;
 const WALL: u8 = 8;
 const CAV: u8 = 9;
 const AXIS: u8 = 255;
+
+/// Vertices on either side whose snapping decides a chain vertex's (step 5).
+const SNAP_RUN: usize = 2;
+/// Passes of the `[1/4, 1/2, 1/4]` filter over a chain's raster runs (σ = 2 vertices): a
+/// staircase of cell corners would otherwise be kept corner by corner as spline knots.
+const RASTER_SMOOTHING_PASSES: usize = 8;
+
+/// Smooths every run of raster vertices (`raster[i]`) of a chain, its neighbours held (step 5).
+fn smooth_raster_runs(pts: &mut [Point2], raster: &[bool]) {
+    let n = pts.len();
+    let mut i = 0;
+    while i < n {
+        if !raster[i] {
+            i += 1;
+            continue;
+        }
+        let start = i;
+        while i < n && raster[i] {
+            i += 1;
+        }
+        // Run start..i, held by start − 1 and i (never raster: the chain's ends are not).
+        if start == 0 || i >= n {
+            continue;
+        }
+        for _ in 0..RASTER_SMOOTHING_PASSES {
+            let prev: Vec<Point2> = pts[start - 1..=i].to_vec();
+            for k in start..i {
+                let j = k - start + 1;
+                pts[k] = Point2::from(
+                    0.25 * prev[j - 1].coords + 0.5 * prev[j].coords + 0.25 * prev[j + 1].coords,
+                );
+            }
+        }
+    }
+}
 
 fn label_name(l: u8) -> &'static str {
     match l {
@@ -1652,18 +1691,39 @@ fn trace_chains(
         let a = jpos[&c.verts[0]];
         let b = jpos[c.verts.last().unwrap()];
         let mut pts = vec![a];
+        let mut raster = vec![false];
         if let Some(s) = pair_source(c.left, c.right) {
             let axis_end = a.x == 0.0 || b.x == 0.0;
             let nv = c.verts.len();
+            // The projection must stay in a cell of one of the chain's two labels: where
+            // two source curves overlap (segmentation overlaps, carved channels), the
+            // nearest curve point can lie inside a third tissue.
+            let snapped: Vec<Option<Point2>> = c
+                .verts
+                .iter()
+                .map(|v| {
+                    let p0 = r.vertex(v.0, v.1);
+                    match proj[s].nearest(p0) {
+                        Some((q, d)) if d <= 3.0 * h && r.label_at(q, (c.left, c.right)) => {
+                            Some(q)
+                        }
+                        _ => None,
+                    }
+                })
+                .collect();
             for k in 1..nv - 1 {
                 let v = c.verts[k];
                 let p0 = r.vertex(v.0, v.1);
-                // The projection must stay in a cell of one of the chain's two labels: where
-                // two source curves overlap (segmentation overlaps, carved channels), the
-                // nearest curve point can lie inside a third tissue.
-                let q = match proj[s].nearest(p0) {
-                    Some((q, d)) if d <= 3.0 * h && r.label_at(q, (c.left, c.right)) => q,
-                    _ => p0,
+                // Snap or keep by the majority of the vertex and its neighbours: a raster
+                // edge that runs about 3 cells from its curve would otherwise alternate
+                // between the two and zigzag (a sliver of cells per step in the mesh).
+                let (lo, hi) = (k.saturating_sub(SNAP_RUN), (k + SNAP_RUN).min(nv - 1));
+                let votes = (lo..=hi).filter(|&i| snapped[i].is_some()).count();
+                let (q, kept) = match (2 * votes > hi - lo + 1, snapped[k]) {
+                    (true, Some(q)) => (q, false),
+                    // Within a snapped run, a vertex that cannot snap is left out.
+                    (true, None) => continue,
+                    (false, _) => (p0, true),
                 };
                 let last = *pts.last().unwrap();
                 let keep_r = if axis_end {
@@ -1680,10 +1740,13 @@ fn trace_chains(
                     && ((q - b).norm() > 3.0 * h || (b - q).dot(&dir) > 0.0);
                 if keep_r && ahead && (q - last).norm() > 0.25 * h && (q - b).norm() > 0.25 * h {
                     pts.push(q);
+                    raster.push(kept);
                 }
             }
         }
         pts.push(b);
+        raster.push(false);
+        smooth_raster_runs(&mut pts, &raster);
         pts_of.push(pts);
     }
     Ok((raw, pts_of))
