@@ -2,7 +2,7 @@
 //! mesher is reported the same way).
 //!
 //! Measures (on the corner nodes; quadratic elements also get the sign of their Jacobian at
-//! the corners and the centroid):
+//! the corners, the centroid and the integration points):
 //!
 //! * **angles** — triangles: interior angles; tetrahedra and wedges: dihedral angles between
 //!   faces (planar face normals; a wedge's quadrilateral face uses the normal of its
@@ -15,6 +15,9 @@
 //!   `1/√2`, triangle and right equilateral wedge `sin 60°`) and capped at 1; negative means
 //!   inverted (Knupp, "Achieving finite element mesh quality via optimization of the Jacobian
 //!   matrix norm and associated quantities", IJNME 48, 2000);
+//! * **distribution** — the elements below 5°, 10° and 15° and below a scaled Jacobian of 0.1
+//!   and 0.2, for all of them and for those within 1 mm of the axis (where a revolved mesh's
+//!   worst elements gather), since the single worst element says little about a mesh;
 //! * **volume** — 3D: the sum of element volumes; 2D: area and the Pappus volume
 //!   `2π Σ A r̄` of the triangles, each compared with the reference when given.
 
@@ -43,6 +46,18 @@ pub struct TissueQuality {
     pub worst_scaled_jacobian: f64,
     /// Elements whose Jacobian is not positive somewhere it was checked.
     pub inverted: usize,
+    /// Elements whose smallest angle is below 5°, 10° and 15°.
+    #[serde(default)]
+    pub below_deg: [usize; 3],
+    /// Elements whose scaled Jacobian is below 0.1 and 0.2.
+    #[serde(default)]
+    pub scaled_jacobian_below: [usize; 2],
+    /// Elements whose centroid lies within 1 mm of the axis ([`NEAR_AXIS_MM`]).
+    #[serde(default)]
+    pub near_axis: usize,
+    /// Of those, below 5°, 10° and 15°.
+    #[serde(default)]
+    pub near_axis_below_deg: [usize; 3],
     /// 2D: area, mm².
     #[serde(skip_serializing_if = "Option::is_none")]
     pub area_mm2: Option<f64>,
@@ -54,6 +69,26 @@ pub struct TissueQuality {
     /// `(volume − reference) / reference`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub volume_error: Option<f64>,
+}
+
+/// The angle thresholds of [`TissueQuality::below_deg`], degrees.
+pub const ANGLE_THRESHOLDS_DEG: [f64; 3] = [5.0, 10.0, 15.0];
+/// The scaled-Jacobian thresholds of [`TissueQuality::scaled_jacobian_below`].
+pub const JACOBIAN_THRESHOLDS: [f64; 2] = [0.1, 0.2];
+/// Elements this close to the axis (centroid radius, mm) are counted apart, since a
+/// revolved mesh's worst elements gather there.
+pub const NEAR_AXIS_MM: f64 = 1.0;
+
+impl TissueQuality {
+    /// Share of the elements below each of [`ANGLE_THRESHOLDS_DEG`].
+    pub fn share_below_deg(&self) -> [f64; 3] {
+        self.below_deg.map(|n| n as f64 / self.elements.max(1) as f64)
+    }
+    /// Share of the elements near the axis below each of [`ANGLE_THRESHOLDS_DEG`].
+    pub fn near_axis_share_below_deg(&self) -> [f64; 3] {
+        self.near_axis_below_deg
+            .map(|n| n as f64 / self.near_axis.max(1) as f64)
+    }
 }
 
 /// The report: one row per tissue and a total.
@@ -75,6 +110,8 @@ pub struct QualityReport {
 
 #[derive(Clone, Copy)]
 struct ElemQ {
+    /// Distance of the centroid from the axis.
+    axis_r: f64,
     min_angle: f64,
     max_angle: f64,
     aspect: f64,
@@ -125,6 +162,7 @@ fn tri_quality(p: [P; 3]) -> ElemQ {
     let inr = area.abs() / s;
     let circ = l[0] * l[1] * l[2] / (4.0 * area.abs());
     ElemQ {
+        axis_r: 0.0,
         min_angle: angles.iter().copied().fold(f64::INFINITY, f64::min),
         max_angle: angles.iter().copied().fold(0.0, f64::max),
         aspect: circ / (2.0 * inr),
@@ -192,6 +230,7 @@ fn tet_quality(p: [P; 4]) -> ElemQ {
         sj = sj.min(s * std::f64::consts::SQRT_2);
     }
     ElemQ {
+        axis_r: 0.0,
         min_angle: min_a,
         max_angle: max_a,
         aspect: circ / (3.0 * inr),
@@ -272,6 +311,7 @@ fn wedge_quality(p: [P; 6]) -> ElemQ {
         sj = sj.min(s / 60f64.to_radians().sin());
     }
     ElemQ {
+        axis_r: 0.0,
         min_angle: min_a,
         max_angle: max_a,
         aspect,
@@ -341,6 +381,7 @@ fn pyramid_quality(p: [P; 5]) -> ElemQ {
         sj = sj.min(s * std::f64::consts::SQRT_2);
     }
     ElemQ {
+        axis_r: 0.0,
         min_angle: min_a,
         max_angle: max_a,
         aspect,
@@ -351,7 +392,12 @@ fn pyramid_quality(p: [P; 5]) -> ElemQ {
     }
 }
 
-/// Whether the quadratic element's Jacobian is positive at its corners and centroid.
+/// The 4-point tetrahedron rule's barycentric coordinates `(5 ± 3√5) / 20`.
+const GA: f64 = 0.585_410_196_624_968_5;
+const GB: f64 = 0.138_196_601_125_010_5;
+
+/// Whether the quadratic element's Jacobian is positive at its corners, centroid and
+/// integration points.
 fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
     match kind {
         CellKind::Tri6 => {
@@ -383,8 +429,17 @@ fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
                 }
                 a * d - b * c
             };
-            [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0 / 3.0, 1.0 / 3.0)]
-                .iter()
+            // Corners, centroid and the 3-point rule's integration points.
+            [
+                (0.0, 0.0),
+                (1.0, 0.0),
+                (0.0, 1.0),
+                (1.0 / 3.0, 1.0 / 3.0),
+                (1.0 / 6.0, 1.0 / 6.0),
+                (2.0 / 3.0, 1.0 / 6.0),
+                (1.0 / 6.0, 2.0 / 3.0),
+            ]
+            .iter()
                 .all(|&(x, y)| jac(x, y) > 0.0)
         }
         CellKind::Tet10 => {
@@ -429,6 +484,11 @@ fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
                 (0.0, 1.0, 0.0),
                 (0.0, 0.0, 1.0),
                 (0.25, 0.25, 0.25),
+                // The 4-point rule's integration points.
+                (GB, GB, GB),
+                (GA, GB, GB),
+                (GB, GA, GB),
+                (GB, GB, GA),
             ]
             .iter()
             .all(|&(x, y, z)| jac(x, y, z) > 0.0)
@@ -447,12 +507,24 @@ fn element_quality(kind: CellKind, p: &[P]) -> ElemQ {
     if kind.quadratic() && !quadratic_positive(kind, p) {
         q.inverted = true;
     }
+    let nc = kind.corners();
+    let (mut x, mut y) = (0.0, 0.0);
+    for c in &p[..nc] {
+        x += c[0];
+        y += c[1];
+    }
+    let (x, y) = (x / nc as f64, y / nc as f64);
+    q.axis_r = if kind.dim() == 2 { x.abs() } else { x.hypot(y) };
     q
 }
 
 #[derive(Clone, Copy)]
 struct Acc {
     n: usize,
+    below: [usize; 3],
+    sj_below: [usize; 2],
+    near: usize,
+    near_below: [usize; 3],
     min_a: f64,
     max_a: f64,
     aspect: f64,
@@ -466,6 +538,10 @@ impl Default for Acc {
     fn default() -> Self {
         Self {
             n: 0,
+            below: [0; 3],
+            sj_below: [0; 2],
+            near: 0,
+            near_below: [0; 3],
             min_a: f64::INFINITY,
             max_a: 0.0,
             aspect: 0.0,
@@ -480,6 +556,18 @@ impl Default for Acc {
 impl Acc {
     fn add(&mut self, q: ElemQ) {
         self.n += 1;
+        let near = q.axis_r < NEAR_AXIS_MM;
+        self.near += usize::from(near);
+        for (k, &t) in ANGLE_THRESHOLDS_DEG.iter().enumerate() {
+            let b = usize::from(q.min_angle < t);
+            self.below[k] += b;
+            if near {
+                self.near_below[k] += b;
+            }
+        }
+        for (k, &t) in JACOBIAN_THRESHOLDS.iter().enumerate() {
+            self.sj_below[k] += usize::from(q.sj < t);
+        }
         self.min_a = self.min_a.min(q.min_angle);
         self.max_a = self.max_a.max(q.max_angle);
         self.aspect = self.aspect.max(q.aspect);
@@ -490,6 +578,14 @@ impl Acc {
     }
     fn merge(mut self, o: Acc) -> Acc {
         self.n += o.n;
+        self.near += o.near;
+        for k in 0..3 {
+            self.below[k] += o.below[k];
+            self.near_below[k] += o.near_below[k];
+        }
+        for k in 0..2 {
+            self.sj_below[k] += o.sj_below[k];
+        }
         self.min_a = self.min_a.min(o.min_a);
         self.max_a = self.max_a.max(o.max_a);
         self.aspect = self.aspect.max(o.aspect);
@@ -553,6 +649,10 @@ pub fn quality(mesh: &Mesh, reference: Option<&BTreeMap<String, f64>>) -> Qualit
         worst_aspect_ratio: a.aspect,
         worst_scaled_jacobian: if a.n > 0 { a.sj } else { 0.0 },
         inverted: a.inverted,
+        below_deg: a.below,
+        scaled_jacobian_below: a.sj_below,
+        near_axis: a.near,
+        near_axis_below_deg: a.near_below,
         area_mm2: (mesh.dim == 2).then_some(a.area),
         volume_mm3: a.volume,
         reference_volume_mm3: refv,

@@ -68,6 +68,8 @@ fn total_volume(m: &Mesh) -> f64 {
     quality(m, None).total.volume_mm3
 }
 
+/// With the same segments everywhere (`graded: false`), the revolution of a rectangle is
+/// the inscribed prism of the cylinder, exactly.
 #[test]
 fn rectangle_revolves_to_the_inscribed_prism_of_a_cylinder() {
     let (r, h) = (2.0, 3.0);
@@ -94,6 +96,7 @@ fn rectangle_revolves_to_the_inscribed_prism_of_a_cylinder() {
                 &Mesh3Options {
                     segments: Some(n),
                     elements,
+                    graded: false,
                     ..Default::default()
                 },
             )
@@ -114,6 +117,7 @@ fn rectangle_revolves_to_the_inscribed_prism_of_a_cylinder() {
                 &mesh,
                 &Mesh3Options {
                     segments: Some(n),
+                    graded: false,
                     ..Default::default()
                 },
             )
@@ -476,4 +480,73 @@ fn bad_domains_are_rejected_with_the_reason() {
     )
     .unwrap_err();
     assert!(e.to_string().contains("--size"), "{e}");
+}
+
+/// The graded revolution (the default) of the five schematic eyes: no element below 5°
+/// dihedral, none inverted, no clustering of poor elements at the axis, and outside the thin
+/// walls at most 1 % below 10°, at 1 mm with the automatic segments and the workbench's 16
+/// and 24, and at 0.5 mm. Scaled Jacobians below 0.1 are allowed only in 0.1 % of the
+/// elements: where two boundaries of the model meet at about 11° (Gullstrand's lens and
+/// iris), the 2D triangle itself is that thin.
+#[test]
+fn graded_revolution_is_good_everywhere_and_at_the_axis() {
+    use eyeforge_mesh::quality::TissueQuality;
+    let eyes = [
+        SchematicEye::Gullstrand,
+        SchematicEye::Navarro,
+        SchematicEye::LiouBrennan,
+        SchematicEye::Atchison,
+        SchematicEye::Arizona,
+    ];
+    let mut cases: Vec<(SchematicEye, f64, Option<usize>)> = Vec::new();
+    for eye in eyes {
+        for seg in [None, Some(16), Some(24)] {
+            cases.push((eye, 1.0, seg));
+        }
+    }
+    cases.push((SchematicEye::Navarro, 0.5, None));
+    cases.push((SchematicEye::Gullstrand, 0.5, Some(16)));
+    for (eye, size, segments) in cases {
+        let model = schematic(eye, None).unwrap();
+        let d = Domain::from_model(&model).unwrap();
+        let m = revolve(
+            &m2(&d, size, 1),
+            &Mesh3Options {
+                size,
+                segments,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let q = quality(&m, None);
+        let case = format!("{eye:?} at {size} mm, segments {segments:?}");
+        let t = &q.total;
+        assert_eq!(t.below_deg[0], 0, "{case}: {} below 5 deg", t.below_deg[0]);
+        assert!(t.min_angle_deg >= 5.0, "{case}: {}", t.min_angle_deg);
+        assert_eq!(t.inverted, 0, "{case}");
+        assert!(
+            t.scaled_jacobian_below[0] as f64 <= 1e-3 * t.elements as f64,
+            "{case}: {} of {} below a scaled Jacobian of 0.1",
+            t.scaled_jacobian_below[0],
+            t.elements
+        );
+        // No clustering at the axis: its share below 10 deg is no worse than the mesh's.
+        assert!(t.near_axis > 0, "{case}");
+        let (axis, all) = (t.near_axis_share_below_deg()[1], t.share_below_deg()[1]);
+        assert!(axis <= all + 1e-4, "{case}: {axis} near the axis vs {all}");
+        let bulk: Vec<&TissueQuality> = q
+            .tissues
+            .iter()
+            .filter(|t| ["lens", "aqueous", "vitreous", "ciliary_body"].contains(&t.name.as_str()))
+            .collect();
+        assert_eq!(bulk.len(), 4, "{case}");
+        for b in bulk {
+            assert!(
+                b.share_below_deg()[1] <= 0.01,
+                "{case}: {} has {:.3} % below 10 deg",
+                b.name,
+                100.0 * b.share_below_deg()[1]
+            );
+        }
+    }
 }

@@ -216,6 +216,7 @@ impl MeshSpec {
             },
             order: self.order,
             max_elements: self.max_elements,
+            graded: true,
         }
     }
 
@@ -309,6 +310,12 @@ fn estimate_elements_3d(domain: &Domain, o2: &mesh2::Mesh2Options, per_triangle:
     mesh2::estimate_triangles(domain, &disc, o2) * per_triangle
 }
 
+/// The graded revolution ([`mesh3`]) gives 0.72 to 4.3 times the elements of a uniform one
+/// (the five schematic eyes and the demo at 0.5, 1 and 2 mm; fewer at the axis, more around
+/// small and thin 2D elements): the estimate before the 2D mesh refuses only what even half
+/// the uniform count would exceed.
+const GRADED_AT_LEAST: f64 = 0.5;
+
 /// Meshes `model` as `spec` says; the element limit is checked on an estimate before the
 /// triangulation and exactly before the revolution.
 ///
@@ -319,9 +326,10 @@ pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshRes
     let mut o2 = spec.opt2();
     let o3 = spec.opt3();
     if spec.dim == 3 {
-        // Estimate before meshing: 2D triangles × segments × elements per prism.
+        // Estimate before meshing: 2D triangles × segments × elements per prism, times the
+        // least the graded rings give of that; the exact count before the revolution decides.
         let n = o3.segments_for(domain.max_radius()) as f64;
-        let per = o3.per_segment()[0] as f64;
+        let per = o3.per_segment()[0] as f64 * GRADED_AT_LEAST;
         o2.max_elements = ((spec.max_elements as f64) / (n * per)).floor().max(1.0) as usize;
         mesh2::check_min_elements(&domain, &o2, n * per, spec.max_elements)?;
         let est = estimate_elements_3d(&domain, &o2, n * per);
@@ -731,6 +739,8 @@ mod tests {
         }
     }
 
+    /// The 2D estimate is within 30 % of the triangles meshed, and the 3D count before the
+    /// revolution is exact.
     #[test]
     fn the_element_estimate_is_within_30_percent() {
         for eye in [
@@ -746,18 +756,18 @@ mod tests {
                     dim,
                     ..Default::default()
                 };
-                let o3 = spec.opt3();
-                let per = if dim == 3 {
-                    (o3.segments_for(domain.max_radius()) * o3.per_segment()[0]) as f64
-                } else {
-                    1.0
-                };
-                let est = estimate_elements_3d(&domain, &spec.opt2(), per);
-                let got = mesh_model(&model, &spec).unwrap().mesh.blocks[0].len() as f64;
+                let est = estimate_elements_3d(&domain, &spec.opt2(), 1.0);
+                let m2 = mesh2::mesh2(&domain, &spec.opt2()).unwrap();
+                let got = m2.mesh.blocks[0].len() as f64;
                 assert!(
                     (est / got - 1.0).abs() < 0.3,
-                    "{eye:?} at {size} mm, {dim}D: estimated {est:.0}, meshed {got}"
+                    "{eye:?} at {size} mm: estimated {est:.0} triangles, meshed {got}"
                 );
+                if dim == 3 {
+                    let counted = mesh3::count_elements(&m2, &spec.opt3());
+                    let made = mesh_model(&model, &spec).unwrap().mesh.num_elements() as u64;
+                    assert_eq!(counted, made, "{eye:?} at {size} mm");
+                }
             }
         }
     }
