@@ -19,11 +19,13 @@
 //! 4. `Physical Volume("<tissue>")` per tissue, and `Physical Surface`s computed in the script
 //!    from the volumes' boundaries: `<a>_<b>` for the faces shared by tissues `a` and `b`
 //!    (named in the model's tissue order, e.g. `cornea_aqueous`, `lens_aqueous`,
-//!    `lens_vitreous`), and `<a>_outside` for the faces of `a` on no other tissue
-//!    (`cornea_outside` — the anterior corneal surface — and `sclera_outside` — the outer
-//!    scleral surface). [`boundary_name`] gives the same names;
+//!    `lens_vitreous`), and for the faces of `a` on no other tissue the name every export
+//!    uses ([`eyeforge_model::outer_surface_name`]: `anterior_cornea`, `outer_sclera`).
+//!    [`boundary_name`] gives the same names;
 //! 5. mesh options: `Mesh.MeshSizeMax` (global size), a `Constant` field per tissue with its own
-//!    size combined by a `Min` field as the background field, `Mesh.ElementOrder` 1 or 2,
+//!    size combined by a `Min` field as the background field, the Delaunay surface algorithm
+//!    (`Mesh.Algorithm = 5`: the default Frontal-Delaunay hung on a ciliary-body surface),
+//!    `Mesh.MeshSizeFactor` when asked, `Mesh.ElementOrder` 1 or 2,
 //!    `Mesh.MshFileVersion = 4.1`.
 
 use std::collections::BTreeMap;
@@ -51,6 +53,10 @@ pub struct GeoOptions {
     pub algorithm_3d: Option<u8>,
     /// `Mesh.OptimizeNetgen` after the default optimisation.
     pub optimize_netgen: bool,
+    /// `Mesh.Algorithm` (surfaces: 5 Delaunay, 6 Frontal-Delaunay); `None` = gmsh's default.
+    pub algorithm_2d: Option<u8>,
+    /// `Mesh.MeshSizeFactor`: every size times this (1 = as given).
+    pub size_factor: f64,
 }
 
 impl Default for GeoOptions {
@@ -62,6 +68,8 @@ impl Default for GeoOptions {
             curvature_elements: 0,
             algorithm_3d: None,
             optimize_netgen: false,
+            algorithm_2d: Some(5),
+            size_factor: 1.0,
         }
     }
 }
@@ -99,14 +107,23 @@ impl GeoOptions {
         if !(self.order == 1 || self.order == 2) {
             return Err(bad("order", format!("{} must be 1 or 2", self.order)));
         }
+        if !(self.size_factor.is_finite() && self.size_factor > 0.0) {
+            return Err(bad(
+                "size_factor",
+                format!("{} must be finite and > 0", self.size_factor),
+            ));
+        }
         Ok(())
     }
 }
 
-/// Name of the boundary between tissue `a` and `b` (or `outside`): the two names joined by
-/// `_`, in the order of `model.tissues` (`outside` last), e.g. `cornea_aqueous`,
-/// `lens_vitreous`, `sclera_outside`.
+/// Name of the boundary between tissue `a` and `b`: the two names joined by `_`, in the order
+/// of `model.tissues`, e.g. `cornea_aqueous`, `lens_vitreous`; with `b = "outside"` the
+/// outer surface's name ([`eyeforge_model::outer_surface_name`]: `outer_sclera`).
 pub fn boundary_name(model: &Model, a: &str, b: &str) -> String {
+    if b == "outside" {
+        return eyeforge_model::outer_surface_name(a);
+    }
     let rank = |n: &str| {
         model
             .tissues
@@ -370,6 +387,12 @@ pub fn write_geo(model: &Model, opt: &GeoOptions, out: &mut impl Write) -> Resul
     if opt.optimize_netgen {
         let _ = writeln!(s, "Mesh.OptimizeNetgen = 1;");
     }
+    if let Some(a) = opt.algorithm_2d {
+        let _ = writeln!(s, "Mesh.Algorithm = {a};");
+    }
+    if opt.size_factor != 1.0 {
+        let _ = writeln!(s, "Mesh.MeshSizeFactor = {};", num(opt.size_factor));
+    }
     let _ = writeln!(s, "Mesh.ElementOrder = {};", opt.order);
     let _ = writeln!(s, "Mesh.MshFileVersion = 4.1;");
     let _ = writeln!(s, "Mesh.Binary = 0;");
@@ -434,8 +457,8 @@ mod tests {
             );
         }
         for name in [
-            "cornea_outside",
-            "sclera_outside",
+            "anterior_cornea",
+            "outer_sclera",
             "cornea_aqueous",
             "lens_aqueous",
             "lens_vitreous",

@@ -13,10 +13,10 @@
 //! ([`profile`]); every export starts from those, so the STEP solids, the .geo script and the
 //! exact volumes ([`profile::TissueProfile::volume_mm3`]) describe the same geometry.
 //!
-//! Boundary names (the .geo's physical surfaces, [`boundary_name`]): `<a>_<b>` in the model's
-//! tissue order, `<a>_outside` for outer surfaces: `cornea_outside` is the anterior corneal
-//! surface, `sclera_outside` the outer scleral surface, `cornea_aqueous`, `lens_aqueous`,
-//! `lens_vitreous`, … the interfaces.
+//! Boundary names (the .geo's physical surfaces, [`boundary_name`]): those of every export,
+//! `anterior_cornea` and `outer_sclera` for the outer surfaces
+//! ([`eyeforge_model::outer_surface_name`]), `<a>_<b>` in the model's tissue order for the
+//! interfaces (`cornea_aqueous`, `lens_aqueous`, `lens_vitreous`, …).
 //!
 //! Everything here is pure except [`gmsh`] (and [`mod@bench`]), which run the external `gmsh`
 //! program; gmsh is never linked.

@@ -87,8 +87,8 @@ fn navarro_geo_meshes_with_one_volume_per_tissue() {
     println!("  quality: {q:?}");
     assert!(q.min_volume > 0.0, "inverted tetrahedron: {q:?}");
     for s in [
-        "cornea_outside",
-        "sclera_outside",
+        "anterior_cornea",
+        "outer_sclera",
         "cornea_aqueous",
         "lens_aqueous",
         "lens_vitreous",

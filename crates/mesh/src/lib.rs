@@ -11,6 +11,8 @@
 //!   splitting, linear or quadratic tetrahedra, 360° or a sector);
 //! * [`adjacency`] — named boundary sets of any mesh (e.g. Gmsh's) from element adjacency;
 //! * [`quality`] — per-tissue quality and volume report of any [`Mesh`];
+//! * [`sets`] — the node and face sets an analysis needs (apex, pole, equator, optic nerve
+//!   head, the inner wall of the corneo-scleral shell);
 //! * [`write`] — Gmsh MSH 4.1/2.2, VTK `.vtu`, Abaqus `.inp`, FEBio `.feb` 4.0.
 //!
 //! The crate is pure: values in, values out (writers take any [`std::io::Write`]).
@@ -35,6 +37,7 @@ pub mod materials;
 pub mod mesh2;
 pub mod mesh3;
 pub mod quality;
+pub mod sets;
 pub mod types;
 pub mod write;
 

@@ -283,8 +283,7 @@ pub fn boundary_name(a: &str, b: &str) -> (String, String, String) {
     };
     let (first, second) = if rank(a) <= rank(b) { (a, b) } else { (b, a) };
     let name = match (first, second) {
-        ("cornea", "outside") => "anterior_cornea".to_string(),
-        ("sclera", "outside") => "outer_sclera".to_string(),
+        (t, "outside") => eyeforge_model::outer_surface_name(t),
         (_, "axis") => "axis".to_string(),
         _ => format!("{first}_{second}"),
     };

@@ -29,6 +29,10 @@ fn gmsh_type(kind: CellKind) -> u32 {
     }
 }
 
+/// The unit system of every file written: lengths mm, forces N, stresses MPa, densities
+/// tonne/mm³, times s (consistent: N = tonne·mm/s²).
+pub const UNITS: &str = "mm, N, MPa, tonne/mm3, s";
+
 /// Gmsh type of a face with `n` nodes in a mesh of dimension `dim`.
 fn gmsh_face_type(dim: usize, n: usize) -> u32 {
     match (dim, n) {
@@ -239,6 +243,7 @@ fn vtk_type(kind: CellKind) -> u8 {
 pub fn write_vtu(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     let ne = mesh.num_elements();
     writeln!(w, "<?xml version=\"1.0\"?>")?;
+    writeln!(w, "<!-- eyeforge mesh: units {UNITS} -->")?;
     writeln!(
         w,
         "<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">"
@@ -406,7 +411,7 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "*HEADING")?;
     writeln!(
         w,
-        "eyeforge mesh: {} nodes, {} elements; units mm, N, MPa, tonne/mm3, s",
+        "eyeforge mesh: {} nodes, {} elements; units {UNITS}",
         mesh.nodes.len(),
         mesh.num_elements()
     )?;
@@ -518,6 +523,7 @@ pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         ));
     }
     writeln!(w, "<?xml version=\"1.0\" encoding=\"ISO-8859-1\"?>")?;
+    writeln!(w, "<!-- eyeforge mesh: units {UNITS} -->")?;
     writeln!(w, "<febio_spec version=\"4.0\">")?;
     writeln!(w, "\t<Module type=\"solid\"/>")?;
     writeln!(w, "\t<Material>")?;

@@ -63,7 +63,7 @@ pub use frame::ScaleInfo;
 pub use model::{
     Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, Tissue,
 };
-pub use region::TISSUES;
+pub use region::{outer_surface_name, TISSUES};
 pub use schematic::{
     conic_sag, schematic, schematic_profiles, HalfProfiles, SchematicEye, SchematicParams,
 };

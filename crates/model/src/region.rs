@@ -107,6 +107,16 @@ pub const TISSUES: [&str; 7] = [
     "vitreous",
 ];
 
+/// The name of a tissue's surface on no other tissue, the same in every export: the
+/// anterior corneal surface and the outer scleral surface (`<tissue>_outside` otherwise).
+pub fn outer_surface_name(tissue: &str) -> String {
+    match tissue {
+        "cornea" => "anterior_cornea".into(),
+        "sclera" => "outer_sclera".into(),
+        t => format!("{t}_outside"),
+    }
+}
+
 const OUT: u8 = 0;
 const CORNEA: u8 = 1;
 const SCLERA: u8 = 2;

@@ -38,13 +38,18 @@ const THIN: [&str; 3] = ["cornea", "sclera", "iris"];
 /// Global size divisors of the curved tissues for Gmsh (see [`geo_options`]).
 const CURVED: [(&str, f64); 3] = [("lens", 2.5), ("ciliary_body", 4.0), ("iris", 4.0)];
 
-/// Elements per 2π radius of curvature asked of Gmsh (`Mesh.MeshSizeFromCurvature`).
-pub const CURVATURE_ELEMENTS: u32 = 20;
+/// Elements per 2π radius of curvature asked of Gmsh (`Mesh.MeshSizeFromCurvature`): off.
+/// At 20, Gmsh's curvature of the surfaces of revolution put 2.8 million triangles on the
+/// demo model at 1 mm (226 000 without) and took 3 minutes for the surfaces alone; the
+/// curved tissues get their own sizes instead ([`geo_options`]).
+pub const CURVATURE_ELEMENTS: u32 = 0;
 
 /// The .geo options for `spec`: its global and per-tissue sizes, and for the thin tissues
 /// (cornea, sclera, iris) at most their mean thickness `2A/P` (area over half the perimeter
 /// of the meridional region) divided by `spec.layers`, so Gmsh also puts about `layers`
-/// elements through them; sizes from curvature ([`CURVATURE_ELEMENTS`]). Returns the options and a note per size the thin-layer rule set.
+/// elements through them; the lens, ciliary body and iris finer for their curved outlines;
+/// every size times `spec.gmsh_size_factor` (`Mesh.MeshSizeFactor`, for equal element counts
+/// in the benchmark). Returns the options and a note per size the thin-layer rule set.
 pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) {
     let mut sizes: BTreeMap<String, f64> = spec.tissue_size.iter().cloned().collect();
     let mut notes = Vec::new();
@@ -90,9 +95,8 @@ pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) 
         size_mm: spec.size,
         tissue_size_mm: sizes,
         order: spec.order as u8,
-        // 20 elements per 2π radius of curvature (a chord sagitta of about 4 % of the element
-        // size): the rounded lens equator, the iris and ciliary tips.
         curvature_elements: CURVATURE_ELEMENTS,
+        size_factor: spec.gmsh_size_factor,
         ..Default::default()
     };
     (opt, notes)
@@ -110,7 +114,8 @@ pub fn estimate_tets(model: &Model, opt: &GeoOptions) -> f64 {
                 .tissue_size_mm
                 .get(&t.name)
                 .copied()
-                .unwrap_or(opt.size_mm);
+                .unwrap_or(opt.size_mm)
+                * opt.size_factor;
             1.5 * t.volume_mm3 / (h.powi(3) / (6.0 * 2f64.sqrt()))
         })
         .sum()
@@ -179,6 +184,8 @@ pub fn mesh_from_msh(model: &Model, m: &MshMesh) -> std::result::Result<Mesh, Me
         warnings: Vec::new(),
     };
     mesh.boundaries = boundaries_from_adjacency(&mesh)?;
+    let sets = eyeforge_mesh::sets::analysis_sets(&mesh);
+    mesh.boundaries.extend(sets);
     Ok(mesh)
 }
 

@@ -36,6 +36,7 @@ pub mod phantom;
 pub mod segment;
 pub mod simulate;
 pub mod spec;
+pub mod tetgen;
 
 pub use error::{Error, Result};
 pub use eyeforge_geometry as geometry;

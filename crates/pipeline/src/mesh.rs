@@ -163,6 +163,9 @@ pub struct MeshSpec {
     /// The gmsh executable or pip script (default: `EYEFORGE_GMSH`, else `gmsh` on `PATH`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gmsh: Option<PathBuf>,
+    /// `--mesher gmsh`: every Gmsh size times this (the benchmark's equal element counts).
+    #[serde(default = "one")]
+    pub gmsh_size_factor: f64,
 }
 
 fn default_gmsh_timeout() -> f64 {
@@ -187,8 +190,13 @@ impl Default for MeshSpec {
             mesher: Mesher::Eyeforge,
             gmsh_timeout_s: default_gmsh_timeout(),
             gmsh: None,
+            gmsh_size_factor: 1.0,
         }
     }
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 impl MeshSpec {
@@ -344,13 +352,15 @@ pub fn mesh_model(model: &Model, spec: &MeshSpec) -> std::result::Result<MeshRes
     let t0 = Instant::now();
     let m2 = mesh2::mesh2(&domain, &o2)?;
     let seconds_2d = t0.elapsed().as_secs_f64();
-    let (mesh, seconds_3d) = if spec.dim == 3 {
+    let (mut mesh, seconds_3d) = if spec.dim == 3 {
         let t1 = Instant::now();
         let m3 = mesh3::revolve(&m2, &o3)?;
         (m3, t1.elapsed().as_secs_f64())
     } else {
         (m2.mesh, 0.0)
     };
+    let sets = eyeforge_mesh::sets::analysis_sets(&mesh);
+    mesh.boundaries.extend(sets);
     let report = quality(&mesh, Some(&reference_volumes(model, spec)));
     Ok(MeshResult {
         mesh,
@@ -421,6 +431,7 @@ pub struct MeshOutput {
 #[derive(Serialize)]
 struct QualityFile<'a> {
     model: String,
+    units: &'static str,
     spec: &'a MeshSpec,
     report: &'a QualityReport,
     boundaries: Vec<BoundaryRow>,
@@ -490,6 +501,7 @@ pub fn write_mesh_files(
     }
     let q = QualityFile {
         model: model_path.display().to_string(),
+        units: eyeforge_mesh::write::UNITS,
         spec,
         report: &result.report,
         boundaries: mesh
@@ -587,6 +599,22 @@ pub struct BenchRow {
     /// Peak resident memory of the process that meshed, bytes (filled by the caller that
     /// runs the case in a child process; 0 when unknown).
     pub peak_rss_bytes: u64,
+    /// Shares of the elements below 5°, 10° and 15° dihedral.
+    #[serde(default)]
+    pub share_below_deg: [f64; 3],
+    /// Shares below a scaled Jacobian of 0.1 and 0.2.
+    #[serde(default)]
+    pub share_scaled_jacobian_below: [f64; 2],
+    /// Worst scaled Jacobian.
+    #[serde(default)]
+    pub worst_scaled_jacobian: f64,
+    /// Within 1 mm of the axis: the elements' shares below 5°, 10° and 15°.
+    #[serde(default)]
+    pub near_axis_share_below_deg: [f64; 3],
+    /// The size factor Gmsh was given, or TetGen's volume bound (mm³), to reach the element
+    /// count of eyeforge's row; 0 for eyeforge.
+    #[serde(default)]
+    pub matched_by: f64,
 }
 
 /// Meshes `model` at `spec` once and returns its timing row (the hook for a side-by-side
@@ -627,15 +655,32 @@ pub fn bench_row(case: &str, mesher: &str, spec: &MeshSpec, r: &MeshResult) -> B
             .filter_map(|t| t.volume_error)
             .fold(0.0, |a: f64, b| a.max(b.abs())),
         peak_rss_bytes: 0,
+        share_below_deg: r.report.total.share_below_deg(),
+        share_scaled_jacobian_below: r
+            .report
+            .total
+            .scaled_jacobian_below
+            .map(|n| n as f64 / r.report.total.elements.max(1) as f64),
+        worst_scaled_jacobian: r.report.total.worst_scaled_jacobian,
+        near_axis_share_below_deg: r.report.total.near_axis_share_below_deg(),
+        matched_by: 0.0,
     }
 }
 
-/// Formats bench rows as a Markdown table (one row per mesher and size; `total s` is 2D + 3D
-/// for eyeforge and the wall time of the Gmsh process for Gmsh), followed by the ratio of
-/// Gmsh's time to eyeforge's at each size where both ran.
+/// Formats bench rows as Markdown tables: time and size, then the quality distribution (one
+/// row per mesher and size; `total s` is 2D + 3D for eyeforge and the wall time of the
+/// external program for Gmsh and TetGen), followed by each peer's time over eyeforge's at
+/// each size where both ran.
 pub fn bench_table(rows: &[BenchRow]) -> String {
+    let name = |r: &BenchRow| -> String {
+        if r.mesher.is_empty() {
+            "eyeforge".into()
+        } else {
+            r.mesher.clone()
+        }
+    };
     let mut s = String::from(
-        "| case | mesher | size mm | 2D s | 3D s | total s | elements | nodes | Mel/s 3D | min dihedral ° | worst aspect | max vol. err % | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "| case | mesher | size mm | 2D s | 3D s | total s | elements | nodes | Mel/s 3D | max vol. err % | peak MB |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
     for r in rows {
         let mb = if r.peak_rss_bytes > 0 {
@@ -644,9 +689,9 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
             "n/a".into()
         };
         s.push_str(&format!(
-            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {} | {} | {:.2} | {:.2} | {:.2} | {:.3} | {} |\n",
+            "| {} | {} | {} | {:.3} | {:.3} | {:.3} | {} | {} | {:.2} | {:.3} | {} |\n",
             r.case,
-            if r.mesher.is_empty() { "eyeforge" } else { &r.mesher },
+            name(r),
             r.size,
             r.seconds_2d,
             r.seconds_3d,
@@ -654,26 +699,49 @@ pub fn bench_table(rows: &[BenchRow]) -> String {
             r.elements,
             r.nodes,
             r.elements_per_second_3d / 1e6,
-            r.min_dihedral_deg,
-            r.worst_aspect_ratio,
             100.0 * r.worst_volume_error,
             mb
         ));
     }
+    s.push_str(
+        "\n| case | mesher | size mm | elements | min dihedral ° | < 5° % | < 10° % | < 15° % | worst s.jac | s.jac < 0.1 % | s.jac < 0.2 % | within 1 mm of the axis: < 5° % | < 10° % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+    );
+    let pct = |x: f64| format!("{:.3}", 100.0 * x);
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {} | {} | {} | {:.2} | {} | {} | {} | {:.3} | {} | {} | {} | {} |\n",
+            r.case,
+            name(r),
+            r.size,
+            r.elements,
+            r.min_dihedral_deg,
+            pct(r.share_below_deg[0]),
+            pct(r.share_below_deg[1]),
+            pct(r.share_below_deg[2]),
+            r.worst_scaled_jacobian,
+            pct(r.share_scaled_jacobian_below[0]),
+            pct(r.share_scaled_jacobian_below[1]),
+            pct(r.near_axis_share_below_deg[0]),
+            pct(r.near_axis_share_below_deg[1]),
+        ));
+    }
     let mut ratios = Vec::new();
-    for e in rows.iter().filter(|r| r.mesher != "gmsh") {
-        if let Some(g) = rows
-            .iter()
-            .find(|g| g.mesher == "gmsh" && g.size == e.size && g.case == e.case)
-        {
-            let te = e.seconds_2d + e.seconds_3d;
-            let tg = g.seconds_2d + g.seconds_3d;
-            ratios.push(format!(
-                "size {} mm: gmsh / eyeforge time {:.1}x, elements per second {:.1}x",
-                e.size,
-                tg / te.max(1e-12),
-                (e.elements as f64 / te.max(1e-12)) / (g.elements as f64 / tg.max(1e-12))
-            ));
+    for e in rows.iter().filter(|r| name(r) == "eyeforge") {
+        for peer in ["gmsh", "tetgen"] {
+            if let Some(g) = rows
+                .iter()
+                .find(|g| g.mesher == peer && g.size == e.size && g.case == e.case)
+            {
+                let te = e.seconds_2d + e.seconds_3d;
+                let tg = g.seconds_2d + g.seconds_3d;
+                ratios.push(format!(
+                    "size {} mm: {peer} / eyeforge time {:.1}x at {:.2}x the elements; elements per second {:.1}x",
+                    e.size,
+                    tg / te.max(1e-12),
+                    g.elements as f64 / e.elements.max(1) as f64,
+                    (e.elements as f64 / te.max(1e-12)) / (g.elements as f64 / tg.max(1e-12))
+                ));
+            }
         }
     }
     if !ratios.is_empty() {

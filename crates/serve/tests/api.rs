@@ -1806,7 +1806,8 @@ async fn errors_are_json_and_out_of_range_inputs_are_refused() {
 
 /// The page's default mesh settings (read from index.html, so that the two cannot drift
 /// apart) mesh the Navarro eye within the workbench's element limit: issue 21 §4 found
-/// 0.5 mm / 24 segments refused on an estimate 6-8 times too high.
+/// 0.5 mm / 24 segments refused on an estimate 6-8 times too high. (Since the rings are
+/// graded, 0.5 mm gives 1.25 million elements, so the page's default is 1 mm.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_pages_default_mesh_settings_mesh() {
     let _gate = shared().await;

@@ -132,6 +132,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         mesher: a.mesher.parse().map_err(Error::Usage)?,
         gmsh_timeout_s: a.gmsh_timeout,
         gmsh: a.gmsh.clone(),
+        ..Default::default()
     };
     let out = run_file(
         &a.model,
