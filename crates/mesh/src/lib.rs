@@ -33,7 +33,6 @@
 
 pub mod adjacency;
 pub mod domain;
-pub mod materials;
 pub mod mesh2;
 pub mod mesh3;
 pub mod quality;

@@ -15,7 +15,7 @@
 
 use std::io::{self, Write};
 
-use crate::materials::material;
+use eyeforge_model::materials::{material, ogden_shear_modulus};
 use crate::types::{CellKind, Mesh};
 
 fn gmsh_type(kind: CellKind) -> u32 {
@@ -406,7 +406,7 @@ fn write_id_lines(w: &mut impl Write, ids: impl Iterator<Item = usize>) -> io::R
 /// Writes an Abaqus input file (also read by CalculiX and ANSYS): nodes, elements per tissue
 /// (C3D4/C3D10/C3D6, or CAX3/CAX6 for the axisymmetric mesh with `(r, z)` coordinates), an
 /// ELSET per tissue, an NSET and an element-based SURFACE per boundary, and a *MATERIAL with
-/// a *SOLID SECTION per tissue ([`crate::materials`]). Units mm, MPa, tonne/mm³.
+/// a *SOLID SECTION per tissue ([`eyeforge_model::materials`]). Units mm, MPa, tonne/mm³.
 pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "*HEADING")?;
     writeln!(
@@ -492,7 +492,7 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         match m.ogden {
             Some([m1, a1, m2, a2]) => {
                 // Nearly incompressible: D = 2 / K with K = 1000 μ₀.
-                let mu0 = (m1 * a1 + m2 * a2) / 2.0;
+                let mu0 = ogden_shear_modulus([m1, a1, m2, a2]);
                 let d = 2.0 / (1000.0 * mu0);
                 writeln!(w, "*HYPERELASTIC, OGDEN, N=2")?;
                 writeln!(w, "{m1}, {a1}, {m2}, {a2}, {d:e}, 0.")?;
@@ -502,7 +502,7 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
                 writeln!(w, "{}, {}", m.e_mpa, m.nu)?;
             }
         }
-        writeln!(w, "*DENSITY\n{:e}", m.density)?;
+        writeln!(w, "*DENSITY\n{:e}", m.density_tonne_mm3())?;
         writeln!(w, "*CONDUCTIVITY\n{}", m.conductivity)?;
         writeln!(w, "*SOLID SECTION, ELSET={t}, MATERIAL={t}")?;
     }
@@ -533,13 +533,13 @@ pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
         match m.ogden {
             Some([m1, a1, m2, a2]) => {
                 // FEBio's uncoupled Ogden W = Σ cᵢ/mᵢ² (λ̃^mᵢ … − 3): cᵢ = 2 μᵢ.
-                let mu0 = (m1 * a1 + m2 * a2) / 2.0;
+                let mu0 = ogden_shear_modulus([m1, a1, m2, a2]);
                 writeln!(
                     w,
                     "\t\t<material id=\"{}\" name=\"{t}\" type=\"Ogden\">",
                     i + 1
                 )?;
-                writeln!(w, "\t\t\t<density>{:e}</density>", m.density)?;
+                writeln!(w, "\t\t\t<density>{:e}</density>", m.density_tonne_mm3())?;
                 writeln!(w, "\t\t\t<k>{}</k>", 1000.0 * mu0)?;
                 writeln!(w, "\t\t\t<c1>{}</c1>\n\t\t\t<m1>{a1}</m1>", 2.0 * m1)?;
                 writeln!(w, "\t\t\t<c2>{}</c2>\n\t\t\t<m2>{a2}</m2>", 2.0 * m2)?;
@@ -550,7 +550,7 @@ pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
                     "\t\t<material id=\"{}\" name=\"{t}\" type=\"neo-Hookean\">",
                     i + 1
                 )?;
-                writeln!(w, "\t\t\t<density>{:e}</density>", m.density)?;
+                writeln!(w, "\t\t\t<density>{:e}</density>", m.density_tonne_mm3())?;
                 writeln!(w, "\t\t\t<E>{}</E>\n\t\t\t<v>{}</v>", m.e_mpa, m.nu)?;
             }
         }

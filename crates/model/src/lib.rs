@@ -47,6 +47,7 @@
 mod error;
 mod fit;
 pub mod frame;
+pub mod materials;
 mod model;
 pub mod profile;
 pub mod region;

@@ -44,8 +44,15 @@ use crate::SimError;
 
 pub(crate) type V3 = Vector3<f64>;
 
-/// Density of the lens, g/cm³ (shared/reference/eye-anatomy.md).
-pub const LENS_DENSITY_G_CM3: f64 = 1.1;
+/// Density of the lens, g/cm³ (the tissue table, [`eyeforge_model::materials`]).
+pub fn lens_density_g_cm3() -> f64 {
+    eyeforge_model::materials::material("lens").density_g_cm3()
+}
+
+/// Young's modulus of the lens, kPa (the tissue table).
+pub fn lens_youngs_modulus_kpa() -> f64 {
+    eyeforge_model::materials::material("lens").e_mpa * 1e3
+}
 
 /// A linear viscous spring.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -94,13 +101,14 @@ pub struct Material {
 }
 
 impl Default for Material {
-    /// The lens: 1.1 g/cm³, `E = 1 kPa` (young lens substance, 0.5–3 kPa in
-    /// eye-anatomy.md), volume term with `ν = 0.45`, no bending springs, spring damping ratio
+    /// The lens of the tissue table ([`eyeforge_model::materials`], which the FE decks use
+    /// too): 1.1 g/cm³, `E = 1 kPa` (young lens substance, 0.5–3 kPa in eye-anatomy.md),
+    /// volume term with `ν = 0.45`, no bending springs, spring damping ratio
     /// 0.05, particle damping 0.
     fn default() -> Self {
         Self {
-            density_g_cm3: LENS_DENSITY_G_CM3,
-            stiffness: Stiffness::YoungsModulusKpa(1.0),
+            density_g_cm3: lens_density_g_cm3(),
+            stiffness: Stiffness::YoungsModulusKpa(lens_youngs_modulus_kpa()),
             bending_ratio: 0.0,
             bulk_modulus_kpa: None,
             thickness_mm: None,
@@ -1224,5 +1232,16 @@ mod tests {
         )
         .unwrap_err();
         assert!(e.to_string().contains("spring 0"), "{e}");
+    }
+}
+
+#[cfg(test)]
+mod table_tests {
+    /// The simulator's lens is the FE decks' lens: 1.1 g/cm³ and 1 kPa.
+    #[test]
+    fn the_default_lens_comes_from_the_tissue_table() {
+        let m = super::Material::default();
+        assert!((m.density_g_cm3 - 1.1).abs() < 1e-12);
+        assert_eq!(m.stiffness, super::Stiffness::YoungsModulusKpa(1.0));
     }
 }
