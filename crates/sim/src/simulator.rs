@@ -732,14 +732,18 @@ impl Simulator {
                 .sum()
         };
         let eps2 = tol * tol;
-        let stop = eps2 * fb;
         let mut rr = if multigrid { jacobi_norm(r) } else { delta };
+        // Relative to the right-hand side; when that is exactly zero (at rest, nothing held
+        // moving) but the warm start is not, relative to the first residual, or the test
+        // would ask for an exact zero and report a relative residual of infinity.
+        let reference = if fb > 0.0 { fb } else { rr };
+        let stop = eps2 * reference;
         let mut it = 0;
         while rr > stop && delta > 0.0 {
             if it >= self.opts.cg_max_iterations {
                 return Err(SimError::Solver(format!(
                     "conjugate gradients did not converge in {it} iterations (relative residual {:.3e}, tolerance {:.1e})",
-                    (rr / fb).sqrt(),
+                    (rr / reference).sqrt(),
                     tol
                 )));
             }
