@@ -67,6 +67,31 @@ fn init_proposes_a_spec_that_segments() {
         stderr(&o)
     );
     assert_eq!(std::fs::read_dir(p.join("b")).unwrap().count(), 0);
+    // Tissue but no globe (a solid disc, no cavity): one line naming the figure, exit 2,
+    // init.png showing the tissue found, and no spec.
+    let disc = image::RgbImage::from_fn(300, 300, |x, y| {
+        let (dx, dy) = (x as f64 - 150.0, y as f64 - 150.0);
+        if dx.hypot(dy) < 90.0 {
+            image::Rgb([180, 60, 120])
+        } else {
+            image::Rgb([230, 230, 230])
+        }
+    });
+    disc.save(p.join("disc.png")).unwrap();
+    let o = eyeforge(&["init", "disc.png", "--out", "d/spec.toml"], p);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("no globe found") && stderr(&o).contains("init.png shows the tissue found"),
+        "{}",
+        stderr(&o)
+    );
+    let fig = image::open(p.join("d/init.png")).unwrap().to_rgb8();
+    // The disc is tinted (magenta), the background dimmed.
+    let (centre, corner) = (fig.get_pixel(150, 150), fig.get_pixel(5, 5));
+    assert!(centre[0] > 200 && centre[1] < 60, "{centre:?}");
+    assert!(corner[0] < 100, "{corner:?}");
+    assert!(!p.join("d/spec.toml").exists());
 }
 
 /// `eyeforge phantom` writes by default what a person draws (a box, circles, strokes) with no

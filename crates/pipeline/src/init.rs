@@ -1091,8 +1091,25 @@ pub fn write_init(
             return Err(Error::Usage(format!("{}: is a directory", out.display())));
         }
     }
-    let mut auto = auto_init(&image, px_per_mm)
-        .map_err(|e| Error::Usage(format!("{}: {e}", image_path.display())))?;
+    let mut auto = match auto_init(&image, px_per_mm) {
+        Ok(a) => a,
+        Err(e) => {
+            // Tissue was found but not read as an eye section: init.png shows what was found
+            // (the spec is not written). Nothing is shown of a blank or tiny image.
+            let shown = matches!(e, InitError::NoGlobe | InitError::NoLens)
+                && write_figure_atomically(&dir, &fig_out, &image, &failure_figure(&image))
+                    .is_ok();
+            return Err(Error::Usage(format!(
+                "{}: {e}{}",
+                image_path.display(),
+                if shown {
+                    format!("; {} shows the tissue found", fig_out.display())
+                } else {
+                    String::new()
+                }
+            )));
+        }
+    };
     auto.notes
         .extend(load_notes.into_iter().map(|n| format!("the image: {n}")));
     let image_ref = match (dir.canonicalize(), image_path.canonicalize()) {
@@ -1148,6 +1165,66 @@ pub fn write_init(
         let _ = std::fs::remove_file(&fig_tmp);
     }
     written.map(|()| auto)
+}
+
+/// Writes `fig` (RGB8 of `image`'s size) to `fig_out` through a temporary file in `dir`.
+fn write_figure_atomically(
+    dir: &std::path::Path,
+    fig_out: &std::path::Path,
+    image: &Image,
+    fig: &[u8],
+) -> crate::Result<()> {
+    use crate::Error;
+    if !dir.is_dir() {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(fig_out, e))?;
+    }
+    let mut name = fig_out.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".tmp-{}", std::process::id()));
+    let tmp = fig_out.with_file_name(name);
+    let written = (|| -> crate::Result<()> {
+        let f = std::fs::File::create(&tmp).map_err(|e| Error::io(fig_out, e))?;
+        eyeforge_imageio::write_png_rgb8(std::io::BufWriter::new(f), image.width, image.height, fig)
+            .map_err(|e| Error::io(fig_out, std::io::Error::other(e.to_string())))?;
+        std::fs::rename(&tmp, fig_out).map_err(|e| Error::io(fig_out, e))
+    })();
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
+/// `init.png` when the image cannot be read as an eye section: what differs from the
+/// background colour (by more than Otsu's split of that difference, as the first pass of
+/// [`auto_init`] finds tissue) tinted magenta, the rest dimmed, so that a user sees whether
+/// the wall is broken, the globe cut, or the lens missing. RGB8.
+pub fn failure_figure(image: &Image) -> Vec<u8> {
+    let rgb = image.to_rgb8();
+    let bg = image.background_colour();
+    let d: Vec<f32> = rgb
+        .chunks_exact(3)
+        .map(|p| {
+            (0..3)
+                .map(|k| (f32::from(p[k]) - bg[k]).powi(2))
+                .sum::<f32>()
+                .sqrt()
+                .min(255.0)
+        })
+        .collect();
+    let hi = d.iter().copied().fold(0.0f32, f32::max);
+    let t = otsu(&d, 0.0, hi);
+    let mut out = Vec::with_capacity(rgb.len());
+    for (p, &v) in rgb.chunks_exact(3).zip(&d) {
+        if v > t {
+            out.extend_from_slice(&[
+                ((u16::from(p[0]) + 255) / 2) as u8,
+                (u16::from(p[1]) / 2) as u8,
+                ((u16::from(p[2]) + 255) / 2) as u8,
+            ]);
+        } else {
+            out.extend(p.iter().map(|&c| c / 3));
+        }
+    }
+    out
 }
 
 /// `init.png`: the proposed regions (each structure's colour, as in the overlays) and the
