@@ -82,7 +82,8 @@ fn init_proposes_a_spec_that_segments() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert_eq!(stderr(&o).trim_end().lines().count(), 1, "{}", stderr(&o));
     assert!(
-        stderr(&o).contains("no globe found") && stderr(&o).contains("init.png shows the tissue found"),
+        stderr(&o).contains("no globe found")
+            && stderr(&o).contains("init.png shows the tissue found"),
         "{}",
         stderr(&o)
     );

@@ -188,18 +188,16 @@ impl Mesh3Options {
         }
     }
 
-    /// The ring levels, coarsest first: `N/2^k` while even and at least 4 segments for a full
-    /// revolution (at most 90° a segment for a sector), `N`, and `N·2^k` up to
+    /// The ring levels, coarsest first: `N/2^k` while even and at least [`Self::coarsest`]
+    /// segments, `N`, and `N·2^k` up to
     /// [`FINER_LEVELS`] (rings of small 2D elements).
     fn levels(&self, nmax: usize) -> (Vec<usize>, usize) {
         let min = self.coarsest();
         let mut v = vec![nmax];
-        while self.graded {
-            let last = v[v.len() - 1];
-            if last % 2 != 0 || last / 2 < min {
-                break;
-            }
-            v.push(last / 2);
+        let mut last = nmax;
+        while self.graded && last % 2 == 0 && last / 2 >= min {
+            last /= 2;
+            v.push(last);
         }
         v.reverse();
         let at = v.len() - 1;
@@ -370,7 +368,10 @@ fn classify(tri: [u32; 3], count: &[u32]) -> Result<Sweep, String> {
             let m = tri.iter().map(|&v| n(v)).min().unwrap_or(0);
             let fine: Vec<usize> = (0..3).filter(|&k| n(tri[k]) != m).collect();
             if tri.iter().any(|&v| n(v) != m && n(v) != 2 * m) {
-                return Err(format!("rings {:?} differ by more than one level", tri.map(n)));
+                return Err(format!(
+                    "rings {:?} differ by more than one level",
+                    tri.map(n)
+                ));
             }
             let (case, v) = match fine.len() {
                 0 => (Case::Prism, tri),
@@ -396,7 +397,10 @@ fn classify(tri: [u32; 3], count: &[u32]) -> Result<Sweep, String> {
             }
             let m = n(b);
             if n(c) != m && n(c) != 2 * m {
-                return Err(format!("rings {:?} differ by more than one level", tri.map(n)));
+                return Err(format!(
+                    "rings {:?} differ by more than one level",
+                    tri.map(n)
+                ));
             }
             Ok(Sweep {
                 case: if n(c) == m {
@@ -601,7 +605,15 @@ impl Out {
     }
 
     /// The elements of coarse segment `j` of sweep `s`.
-    fn segment(&mut self, nodes: &[[f64; 3]], rings: &Rings, s: &Sweep, j: usize, wedge: bool, tissue: u16) {
+    fn segment(
+        &mut self,
+        nodes: &[[f64; 3]],
+        rings: &Rings,
+        s: &Sweep,
+        j: usize,
+        wedge: bool,
+        tissue: u16,
+    ) {
         let [a, b, c] = s.v;
         let node = |v: u32, i: usize| rings.node(v, i);
         match s.case {
@@ -639,10 +651,19 @@ impl Out {
                 let apex = node(a, 0);
                 let (b0, b1) = (node(b, j), node(b, j + 1));
                 let (c0, cm, c2) = (node(c, 2 * j), node(c, 2 * j + 1), node(c, 2 * j + 2));
-                self.cone(nodes, apex, &[[cm, c0, b0], [cm, b0, b1], [cm, b1, c2]], tissue);
+                self.cone(
+                    nodes,
+                    apex,
+                    &[[cm, c0, b0], [cm, b0, b1], [cm, b1, c2]],
+                    tissue,
+                );
             }
             Case::AxisEdge => {
-                self.tet(nodes, [node(a, 0), node(b, 0), node(c, j), node(c, j + 1)], tissue);
+                self.tet(
+                    nodes,
+                    [node(a, 0), node(b, 0), node(c, j), node(c, j + 1)],
+                    tissue,
+                );
             }
         }
     }
@@ -686,8 +707,7 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     };
     let sweeps: Vec<Sweep> = (0..ntri)
         .map(|t| {
-            classify(tri(t), &count)
-                .map_err(|e| MeshError::Internal(format!("triangle {t}: {e}")))
+            classify(tri(t), &count).map_err(|e| MeshError::Internal(format!("triangle {t}: {e}")))
         })
         .collect::<Result<_, _>>()?;
     // Elements per kind before each triangle.
@@ -850,7 +870,9 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     };
     let mid_of = |p: u32, q: u32| -> Option<u32> {
         let key = (u64::from(p.min(q)) << 32) | u64::from(p.max(q));
-        mids.binary_search(&key).ok().map(|i| (corner_nodes + i) as u32)
+        mids.binary_search(&key)
+            .ok()
+            .map(|i| (corner_nodes + i) as u32)
     };
     let mut boundaries = Vec::new();
     for (bi, b2) in mesh2.boundaries.iter().enumerate() {
@@ -896,18 +918,17 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
             for t in 0..ntri {
                 let s = &sweeps[t];
                 let j = if end { s.segments - 1 } else { 0 };
-                let w: Vec<u32> = s
-                    .v
-                    .iter()
-                    .map(|&v| {
-                        let sp = rings.span(v, j, s.segments);
-                        if end {
-                            sp.last()
-                        } else {
-                            sp.first()
-                        }
-                    })
-                    .collect();
+                let w: Vec<u32> =
+                    s.v.iter()
+                        .map(|&v| {
+                            let sp = rings.span(v, j, s.segments);
+                            if end {
+                                sp.last()
+                            } else {
+                                sp.first()
+                            }
+                        })
+                        .collect();
                 match find_face(&mesh, t, j, &w) {
                     Some(f) => faces.push(f),
                     None => {

@@ -82,7 +82,8 @@ pub const NEAR_AXIS_MM: f64 = 1.0;
 impl TissueQuality {
     /// Share of the elements below each of [`ANGLE_THRESHOLDS_DEG`].
     pub fn share_below_deg(&self) -> [f64; 3] {
-        self.below_deg.map(|n| n as f64 / self.elements.max(1) as f64)
+        self.below_deg
+            .map(|n| n as f64 / self.elements.max(1) as f64)
     }
     /// Share of the elements near the axis below each of [`ANGLE_THRESHOLDS_DEG`].
     pub fn near_axis_share_below_deg(&self) -> [f64; 3] {
@@ -440,7 +441,7 @@ fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
                 (1.0 / 6.0, 2.0 / 3.0),
             ]
             .iter()
-                .all(|&(x, y)| jac(x, y) > 0.0)
+            .all(|&(x, y)| jac(x, y) > 0.0)
         }
         CellKind::Tet10 => {
             let jac = |x: f64, y: f64, z: f64| {

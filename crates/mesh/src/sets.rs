@@ -153,7 +153,10 @@ mod tests {
         assert_eq!((pole[0], pole[1]), (0.0, 0.0));
         // The globe's two ends: every node lies between them along the axis.
         let (lo, hi) = (apex[2].min(pole[2]), apex[2].max(pole[2]));
-        assert!(m.nodes.iter().all(|p| p[2] >= lo - 1e-9 && p[2] <= hi + 1e-9));
+        assert!(m
+            .nodes
+            .iter()
+            .all(|p| p[2] >= lo - 1e-9 && p[2] <= hi + 1e-9));
         let eq = get("equator");
         assert!(eq.nodes.len() >= 16, "{}", eq.nodes.len());
         let z0 = m.nodes[eq.nodes[0] as usize][2];
@@ -162,11 +165,16 @@ mod tests {
         assert!(!onh.faces.is_empty());
         assert!(onh.nodes.iter().all(|&n| radius(&m, n) <= ONH_RADIUS_MM));
         let inner = get("inner_shell");
-        let want: usize = ["cornea_aqueous", "sclera_aqueous", "sclera_vitreous", "sclera_ciliary_body"]
-            .iter()
-            .filter_map(|n| m.boundary(n))
-            .map(|b| b.faces.len())
-            .sum();
+        let want: usize = [
+            "cornea_aqueous",
+            "sclera_aqueous",
+            "sclera_vitreous",
+            "sclera_ciliary_body",
+        ]
+        .iter()
+        .filter_map(|n| m.boundary(n))
+        .map(|b| b.faces.len())
+        .sum();
         assert!(m.boundary("cornea_aqueous").is_some() && m.boundary("sclera_vitreous").is_some());
         let shell_faces: usize = m
             .boundaries

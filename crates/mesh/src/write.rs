@@ -15,8 +15,8 @@
 
 use std::io::{self, Write};
 
-use eyeforge_model::materials::{material, ogden_shear_modulus};
 use crate::types::{CellKind, Mesh};
+use eyeforge_model::materials::{material, ogden_shear_modulus};
 
 fn gmsh_type(kind: CellKind) -> u32 {
     match kind {

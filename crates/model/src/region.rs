@@ -1714,9 +1714,7 @@ fn trace_chains(
                 .map(|v| {
                     let p0 = r.vertex(v.0, v.1);
                     match proj[s].nearest(p0) {
-                        Some((q, d)) if d <= 3.0 * h && r.label_at(q, (c.left, c.right)) => {
-                            Some(q)
-                        }
+                        Some((q, d)) if d <= 3.0 * h && r.label_at(q, (c.left, c.right)) => Some(q),
                         _ => None,
                     }
                 })

@@ -1097,8 +1097,7 @@ pub fn write_init(
             // Tissue was found but not read as an eye section: init.png shows what was found
             // (the spec is not written). Nothing is shown of a blank or tiny image.
             let shown = matches!(e, InitError::NoGlobe | InitError::NoLens)
-                && write_figure_atomically(&dir, &fig_out, &image, &failure_figure(&image))
-                    .is_ok();
+                && write_figure_atomically(&dir, &fig_out, &image, &failure_figure(&image)).is_ok();
             return Err(Error::Usage(format!(
                 "{}: {e}{}",
                 image_path.display(),
@@ -1183,8 +1182,13 @@ fn write_figure_atomically(
     let tmp = fig_out.with_file_name(name);
     let written = (|| -> crate::Result<()> {
         let f = std::fs::File::create(&tmp).map_err(|e| Error::io(fig_out, e))?;
-        eyeforge_imageio::write_png_rgb8(std::io::BufWriter::new(f), image.width, image.height, fig)
-            .map_err(|e| Error::io(fig_out, std::io::Error::other(e.to_string())))?;
+        eyeforge_imageio::write_png_rgb8(
+            std::io::BufWriter::new(f),
+            image.width,
+            image.height,
+            fig,
+        )
+        .map_err(|e| Error::io(fig_out, std::io::Error::other(e.to_string())))?;
         std::fs::rename(&tmp, fig_out).map_err(|e| Error::io(fig_out, e))
     })();
     if written.is_err() {

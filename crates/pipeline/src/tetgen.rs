@@ -127,7 +127,10 @@ pub fn boundary_surface(mesh: &Mesh) -> Surface {
 /// tissue index + 1, volume bound `max_volume`).
 pub fn smesh(surface: &Surface, max_volume: f64) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# eyeforge boundary surface: nodes, facets, holes, regions");
+    let _ = writeln!(
+        s,
+        "# eyeforge boundary surface: nodes, facets, holes, regions"
+    );
     let _ = writeln!(s, "{} 3 0 0", surface.nodes.len());
     for (i, p) in surface.nodes.iter().enumerate() {
         let _ = writeln!(s, "{i} {:.17e} {:.17e} {:.17e}", p[0], p[1], p[2]);
@@ -197,14 +200,20 @@ pub fn read_tetgen(stem: &Path, tissues: &[String]) -> Result<Mesh> {
     };
     for r in &nodes[1..] {
         if r.len() < 4 {
-            return Err(bad(&node_path, "a node has fewer than 3 coordinates".into()));
+            return Err(bad(
+                &node_path,
+                "a node has fewer than 3 coordinates".into(),
+            ));
         }
         mesh.nodes.push([r[1], r[2], r[3]]);
     }
     let mut blk = CellBlock::new(CellKind::Tet4);
     for r in &ele[1..] {
         if r.len() < 6 {
-            return Err(bad(&ele_path, "a tetrahedron has no region attribute (-A)".into()));
+            return Err(bad(
+                &ele_path,
+                "a tetrahedron has no region attribute (-A)".into(),
+            ));
         }
         let mut t = [0u32; 4];
         for k in 0..4 {

@@ -991,10 +991,14 @@ fn a_hard_fast_drag_from_rest_converges() {
         for k in 0..20 {
             // 1.5 mm jumps, alternating, every step: far faster than the surface can follow.
             let d = if k % 2 == 0 { 1.5 } else { -1.5 };
-            sim.set_prescribed(pole, start + V3::new(0.3 * d, 0.0, d)).unwrap();
+            sim.set_prescribed(pole, start + V3::new(0.3 * d, 0.0, d))
+                .unwrap();
             sim.step()
                 .unwrap_or_else(|e| panic!("{kind:?}, step {k}: {e}"));
-            assert!(sim.positions().iter().all(|p| p.iter().all(|c| c.is_finite())));
+            assert!(sim
+                .positions()
+                .iter()
+                .all(|p| p.iter().all(|c| c.is_finite())));
         }
         // Released, it comes back to rest without a failing solve.
         assert!(sim.release(pole));
@@ -1025,12 +1029,13 @@ fn a_reset_after_a_drag_solves_from_a_zero_right_hand_side() {
             .min_by(|&a, &b| sys.rest[a].z.total_cmp(&sys.rest[b].z))
             .unwrap();
         let mut sim = Simulator::new(sys, loads, opts(kind, 1.0)).unwrap();
-        sim.set_prescribed(pole, rest[pole] + V3::new(0.0, 0.0, -0.5)).unwrap();
+        sim.set_prescribed(pole, rest[pole] + V3::new(0.0, 0.0, -0.5))
+            .unwrap();
         sim.step().unwrap();
-        sim.set_state(rest.clone(), vec![V3::zeros(); rest.len()]).unwrap();
+        sim.set_state(rest.clone(), vec![V3::zeros(); rest.len()])
+            .unwrap();
         sim.set_prescribed(pole, rest[pole]).unwrap();
-        sim.step()
-            .unwrap_or_else(|e| panic!("{kind:?}: {e}"));
+        sim.step().unwrap_or_else(|e| panic!("{kind:?}: {e}"));
         let moved = sim
             .positions()
             .iter()

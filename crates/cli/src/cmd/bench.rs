@@ -461,12 +461,16 @@ fn bench_mesh(
     let (_, parsed) = bench_model(&model_arg)?;
     let with_gmsh = peer_wanted(
         gmsh,
-        eyeforge_pipeline::gmsh::find_gmsh(None).map(|_| ()).map_err(Into::into),
+        eyeforge_pipeline::gmsh::find_gmsh(None)
+            .map(|_| ())
+            .map_err(Into::into),
         "Gmsh",
     )? && !wedges;
     let with_tetgen = peer_wanted(
         tetgen,
-        eyeforge_pipeline::tetgen::find_tetgen().map(|_| ()).map_err(Into::into),
+        eyeforge_pipeline::tetgen::find_tetgen()
+            .map(|_| ())
+            .map_err(Into::into),
         "TetGen",
     )? && !wedges;
     let total_volume: f64 = parsed.tissues.iter().map(|t| t.volume_mm3).sum();
@@ -476,7 +480,15 @@ fn bench_mesh(
         // eyeforge: the median of `runs`.
         let mut got: Vec<BenchRow> = Vec::new();
         for _ in 0..runs {
-            got.push(child_row(&exe, &model_arg, size, order, wedges, "eyeforge", (1.0, 1.0))?);
+            got.push(child_row(
+                &exe,
+                &model_arg,
+                size,
+                order,
+                wedges,
+                "eyeforge",
+                (1.0, 1.0),
+            )?);
         }
         let med = |got: &[BenchRow], f: &dyn Fn(&BenchRow) -> f64| {
             let mut v: Vec<f64> = got.iter().map(f).collect();
@@ -521,7 +533,11 @@ fn bench_mesh(
         for (peer, mut knob) in peers {
             let mut best: Option<BenchRow> = None;
             for _ in 0..MATCH_TRIES {
-                let args = if peer == "gmsh" { (knob, 1.0) } else { (1.0, knob) };
+                let args = if peer == "gmsh" {
+                    (knob, 1.0)
+                } else {
+                    (1.0, knob)
+                };
                 let r = child_row(&exe, &model_arg, size, order, false, peer, args)?;
                 let ratio = r.elements as f64 / target;
                 eprintln!(
@@ -546,14 +562,21 @@ fn bench_mesh(
             if peer == "gmsh" && gmsh_runs > 1 {
                 let mut more = vec![r.clone()];
                 for _ in 1..gmsh_runs {
-                    more.push(child_row(&exe, &model_arg, size, order, false, peer, (r.matched_by, 1.0))?);
+                    more.push(child_row(
+                        &exe,
+                        &model_arg,
+                        size,
+                        order,
+                        false,
+                        peer,
+                        (r.matched_by, 1.0),
+                    )?);
                 }
                 r.seconds_2d = med(&more, &|x| x.seconds_2d);
                 r.seconds_3d = med(&more, &|x| x.seconds_3d);
             }
             r.case = case.clone();
-            r.elements_per_second_3d =
-                r.elements as f64 / (r.seconds_2d + r.seconds_3d).max(1e-12);
+            r.elements_per_second_3d = r.elements as f64 / (r.seconds_2d + r.seconds_3d).max(1e-12);
             rows.push(r);
         }
     }
