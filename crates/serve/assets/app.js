@@ -309,7 +309,13 @@ function showMesh(r, ms) {
     const tr = document.createElement("tr");
     if (t === q.total) tr.className = "total";
     const ve = t.volume_error == null ? "—" : (100 * t.volume_error).toFixed(2) + " %";
-    tr.innerHTML = `<td class="l">${t.name}</td><td>${t.elements}</td><td>${fmt(t.min_angle_deg, 1)}</td><td>${fmt(t.max_angle_deg, 1)}</td><td>${fmt(t.worst_aspect_ratio, 2)}</td><td>${fmt(t.worst_scaled_jacobian, 3)}</td><td class="${t.inverted ? "out" : ""}">${t.inverted}</td><td>${ve}</td>`;
+    // The bounds an FE analyst checks (docs/meshing.md): none below 5° or a scaled Jacobian
+    // of 0.1 (red), and at most 1 % below 10° (amber). 2D angles are triangle angles.
+    const below10 = t.below_deg ? t.below_deg[1] / Math.max(t.elements, 1) : null;
+    const angCls = t.min_angle_deg < 5 ? "out" : t.min_angle_deg < 10 ? "warn" : "";
+    const sjCls = t.worst_scaled_jacobian < 0.1 ? "out" : "";
+    const b10Cls = below10 != null && below10 > 0.01 ? "warn" : "";
+    tr.innerHTML = `<td class="l">${t.name}</td><td>${t.elements}</td><td class="${angCls}">${fmt(t.min_angle_deg, 1)}</td><td>${fmt(t.max_angle_deg, 1)}</td><td class="${b10Cls}">${below10 == null ? "—" : (100 * below10).toFixed(2) + " %"}</td><td>${fmt(t.worst_aspect_ratio, 2)}</td><td class="${sjCls}">${fmt(t.worst_scaled_jacobian, 3)}</td><td class="${t.inverted ? "out" : ""}">${t.inverted}</td><td>${ve}</td>`;
     tb.appendChild(tr);
   }
   const box = $("mesh-files");

@@ -209,8 +209,14 @@ async function main() {
   await page.waitForFunction(() => window.__wb.mesh, null, { timeout: 120000 });
   const meshInfo = await page.evaluate(() => ({ n: window.__wb.mesh.report.tissues.length, elements: window.__wb.mesh.report.elements,
     rows: [...document.querySelectorAll("#mesh-quality tbody tr")].map(tr => tr.cells[0].textContent),
+    below10: [...document.querySelectorAll("#mesh-quality tbody tr")].map(tr => tr.cells[4].textContent),
+    red: [...document.querySelectorAll("#mesh-quality tbody td.out")].length,
+    redWanted: window.__wb.mesh.report.tissues.concat([window.__wb.mesh.report.total])
+      .map(t => (t.min_angle_deg < 5) + (t.worst_scaled_jacobian < 0.1) + (t.inverted > 0)).reduce((a, b) => a + b, 0),
     links: [...document.querySelectorAll("#mesh-files a")].map(a => a.download) }));
   check(meshInfo.n === 7 && meshInfo.rows.length === 8 && meshInfo.rows[7] === "all", `meshed: ${meshInfo.elements} elements, quality table shows ${meshInfo.n} tissues and the total`);
+  check(meshInfo.below10.every(c => c.endsWith(" %")), `quality table shows the share below 10°: ${meshInfo.below10.join(", ")}`);
+  check(meshInfo.red === meshInfo.redWanted, `red cells (${meshInfo.red}) exactly where a bound is broken (below 5°, scaled Jacobian below 0.1, inverted: ${meshInfo.redWanted})`);
   check(["mesh.msh", "mesh.vtu", "mesh.inp", "mesh.feb", "quality.json"].every(f => meshInfo.links.includes(f)), "download links for mesh.msh, .vtu, .inp, .feb and quality.json");
   const [qdl] = await Promise.all([page.waitForEvent("download"), page.click("#mesh-files a[download='quality.json']")]);
   const qpath = path.join(work, "quality.json"); await qdl.saveAs(qpath);
