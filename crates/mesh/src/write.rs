@@ -403,6 +403,22 @@ fn write_id_lines(w: &mut impl Write, ids: impl Iterator<Item = usize>) -> io::R
     Ok(())
 }
 
+/// `x` in at most 20 characters, the field width CalculiX reads (a 21-character
+/// `1.2383900928792572e-2` made it refuse the iris's `*HYPERELASTIC` card): the shortest
+/// round-trip form when it fits, else 12 significant digits in exponent form.
+fn inp_num(x: f64) -> String {
+    let s = format!("{x}");
+    if s.len() <= 20 {
+        return s;
+    }
+    let e = format!("{x:.12e}");
+    if e.len() <= 20 {
+        e
+    } else {
+        format!("{x:.8e}")
+    }
+}
+
 /// Writes an Abaqus input file (also read by CalculiX and ANSYS): nodes, elements per tissue
 /// (C3D4/C3D10/C3D6, or CAX3/CAX6 for the axisymmetric mesh with `(r, z)` coordinates), an
 /// ELSET per tissue, an NSET and an element-based SURFACE per boundary, and a *MATERIAL with
@@ -418,9 +434,16 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "*NODE")?;
     for (i, p) in mesh.nodes.iter().enumerate() {
         if mesh.dim == 2 {
-            writeln!(w, "{}, {}, {}", i + 1, p[0], p[1])?;
+            writeln!(w, "{}, {}, {}", i + 1, inp_num(p[0]), inp_num(p[1]))?;
         } else {
-            writeln!(w, "{}, {}, {}, {}", i + 1, p[0], p[1], p[2])?;
+            writeln!(
+                w,
+                "{}, {}, {}, {}",
+                i + 1,
+                inp_num(p[0]),
+                inp_num(p[1]),
+                inp_num(p[2])
+            )?;
         }
     }
     let offsets = mesh.block_offsets();
@@ -495,15 +518,16 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
                 let mu0 = ogden_shear_modulus([m1, a1, m2, a2]);
                 let d = 2.0 / (1000.0 * mu0);
                 writeln!(w, "*HYPERELASTIC, OGDEN, N=2")?;
-                writeln!(w, "{m1}, {a1}, {m2}, {a2}, {d:e}, 0.")?;
+                let v = [m1, a1, m2, a2, d].map(inp_num);
+                writeln!(w, "{}, 0.", v.join(", "))?;
             }
             None => {
                 writeln!(w, "*ELASTIC")?;
-                writeln!(w, "{}, {}", m.e_mpa, m.nu)?;
+                writeln!(w, "{}, {}", inp_num(m.e_mpa), inp_num(m.nu))?;
             }
         }
-        writeln!(w, "*DENSITY\n{:e}", m.density_tonne_mm3())?;
-        writeln!(w, "*CONDUCTIVITY\n{}", m.conductivity)?;
+        writeln!(w, "*DENSITY\n{}", inp_num(m.density_tonne_mm3()))?;
+        writeln!(w, "*CONDUCTIVITY\n{}", inp_num(m.conductivity))?;
         writeln!(w, "*SOLID SECTION, ELSET={t}, MATERIAL={t}")?;
     }
     Ok(())
@@ -633,4 +657,54 @@ pub fn write_feb(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     }
     writeln!(w, "\t</MeshDomains>")?;
     writeln!(w, "</febio_spec>")
+}
+
+#[cfg(test)]
+mod inp_tests {
+    use super::*;
+
+    /// Every number of the .inp fits CalculiX's 20-character fields, and reads back to within
+    /// 12 significant digits.
+    #[test]
+    fn inp_numbers_fit_twenty_characters() {
+        for x in [
+            0.0,
+            -0.0,
+            1.0,
+            -12.345678901234567,
+            1.2383900928792572e-2,
+            1.2345678901234567e-5,
+            -9.876543210987654e-300,
+            1.1e-9,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+        ] {
+            let s = inp_num(x);
+            assert!(s.len() <= 20, "{x}: {s}");
+            let back: f64 = s.parse().unwrap();
+            assert!((back - x).abs() <= 1e-11 * x.abs(), "{x}: {s}");
+        }
+        let model = eyeforge_model::schematic(eyeforge_model::SchematicEye::Navarro, None).unwrap();
+        let d = crate::domain::Domain::from_model(&model).unwrap();
+        let m = crate::mesh2::mesh2(
+            &d,
+            &crate::mesh2::Mesh2Options {
+                size: 2.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let mut out = Vec::new();
+        write_inp(&m.mesh, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        for line in text.lines().filter(|l| !l.starts_with('*')) {
+            for field in line.split(',') {
+                let f = field.trim();
+                if f.parse::<f64>().is_ok() {
+                    assert!(f.len() <= 20, "{line}");
+                }
+            }
+        }
+        assert!(text.contains("*HYPERELASTIC, OGDEN, N=2"));
+    }
 }
