@@ -102,10 +102,7 @@ pub fn boundaries_from_adjacency(mesh: &Mesh) -> Result<Vec<Boundary>, MeshError
     let mut out: Vec<Boundary> = sets.into_values().collect();
     for b in &mut out {
         b.faces.sort_unstable();
-        let mut nodes: Vec<u32> = b.faces.iter().flat_map(|&f| mesh.face_nodes(f)).collect();
-        nodes.sort_unstable();
-        nodes.dedup();
-        b.nodes = nodes;
+        b.nodes = mesh.nodes_of_faces(&b.faces);
     }
     Ok(out)
 }

@@ -837,9 +837,7 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
                 side: k,
             })
             .collect();
-        let mut bn: Vec<u32> = faces.iter().flat_map(|f| mesh.face_nodes(*f)).collect();
-        bn.sort_unstable();
-        bn.dedup();
+        let bn = mesh.nodes_of_faces(&faces);
         mesh.boundaries.push(Boundary {
             name,
             owner,

@@ -195,7 +195,7 @@ impl Mesh3Options {
         let min = self.coarsest();
         let mut v = vec![nmax];
         let mut last = nmax;
-        while self.graded && last % 2 == 0 && last / 2 >= min {
+        while self.graded && last.is_multiple_of(2) && last / 2 >= min {
             last /= 2;
             v.push(last);
         }
@@ -433,6 +433,15 @@ struct Rings {
 }
 
 impl Rings {
+    /// Nodes of the ring of 2D node `v`: one on the axis, `n` closed, `n + 1` over a sector.
+    fn len(&self, v: usize) -> usize {
+        match self.count[v] as usize {
+            0 => 1,
+            n if self.full => n,
+            n => n + 1,
+        }
+    }
+
     /// Node `i` of the ring of 2D node `v` (the axis node itself for a node on the axis).
     fn node(&self, v: u32, i: usize) -> u32 {
         let v = v as usize;
@@ -726,15 +735,15 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
         });
     }
     // Node layout: the rings, one after the other.
-    let mut base = Vec::with_capacity(nc);
+    let mut rings = Rings {
+        full,
+        count,
+        base: Vec::with_capacity(nc),
+    };
     let mut next: u64 = 0;
-    for &n in &count {
-        base.push(next as u32);
-        next += match n {
-            0 => 1,
-            n if full => u64::from(n),
-            n => u64::from(n) + 1,
-        };
+    for v in 0..nc {
+        rings.base.push(next as u32);
+        next += rings.len(v) as u64;
     }
     if next > u64::from(u32::MAX) {
         return Err(MeshError::TooLarge {
@@ -742,7 +751,6 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
             limit: opt.max_elements as u64,
         });
     }
-    let rings = Rings { full, count, base };
     let sector = opt.sector_deg.to_radians();
     let angle = |v: usize, i: usize| sector * i as f64 / f64::from(rings.count[v]);
     let mut nodes = vec![[0.0; 3]; next as usize];
@@ -750,12 +758,7 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
         let mut rest: &mut [[f64; 3]] = &mut nodes;
         let mut jobs = Vec::with_capacity(nc);
         for v in 0..nc {
-            let len = match rings.count[v] {
-                0 => 1,
-                n if full => n as usize,
-                n => n as usize + 1,
-            };
-            let (mine, tail) = rest.split_at_mut(len);
+            let (mine, tail) = rest.split_at_mut(rings.len(v));
             jobs.push((v, mine));
             rest = tail;
         }
@@ -943,10 +946,12 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     }
     for (name, owner, other, mut faces, extra) in boundaries {
         faces.sort_unstable();
-        let mut nodes: Vec<u32> = faces.iter().flat_map(|f| mesh.face_nodes(*f)).collect();
-        nodes.extend(extra);
-        nodes.sort_unstable();
-        nodes.dedup();
+        let mut nodes = mesh.nodes_of_faces(&faces);
+        if !extra.is_empty() {
+            nodes.extend(extra);
+            nodes.sort_unstable();
+            nodes.dedup();
+        }
         mesh.boundaries.push(Boundary {
             name,
             owner,
@@ -989,13 +994,8 @@ fn quadratic(
     let nc = rz.len();
     let mut owner = vec![0u32; corner];
     for v in 0..nc {
-        let n = match rings.count[v] {
-            0 => 1,
-            n if rings.full => n as usize,
-            n => n as usize + 1,
-        };
         let b = rings.base[v] as usize;
-        owner[b..b + n].fill(v as u32);
+        owner[b..b + rings.len(v)].fill(v as u32);
     }
     let theta = |id: u32| -> Option<f64> {
         let v = owner[id as usize] as usize;

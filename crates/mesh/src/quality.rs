@@ -85,6 +85,11 @@ impl TissueQuality {
         self.below_deg
             .map(|n| n as f64 / self.elements.max(1) as f64)
     }
+    /// Share of the elements below each of [`JACOBIAN_THRESHOLDS`].
+    pub fn share_scaled_jacobian_below(&self) -> [f64; 2] {
+        self.scaled_jacobian_below
+            .map(|n| n as f64 / self.elements.max(1) as f64)
+    }
     /// Share of the elements near the axis below each of [`ANGLE_THRESHOLDS_DEG`].
     pub fn near_axis_share_below_deg(&self) -> [f64; 3] {
         self.near_axis_below_deg

@@ -103,9 +103,7 @@ pub fn analysis_sets(mesh: &Mesh) -> Vec<Boundary> {
 }
 
 fn with_nodes(mesh: &Mesh, name: &str, owner: &str, faces: Vec<Face>) -> Boundary {
-    let mut nodes: Vec<u32> = faces.iter().flat_map(|&f| mesh.face_nodes(f)).collect();
-    nodes.sort_unstable();
-    nodes.dedup();
+    let nodes = mesh.nodes_of_faces(&faces);
     Boundary {
         name: name.into(),
         owner: owner.into(),

@@ -257,6 +257,14 @@ impl Mesh {
             .collect()
     }
 
+    /// The nodes of `faces`, sorted, each once.
+    pub fn nodes_of_faces(&self, faces: &[Face]) -> Vec<u32> {
+        let mut nodes: Vec<u32> = faces.iter().flat_map(|&f| self.face_nodes(f)).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        nodes
+    }
+
     /// The boundary called `name`.
     pub fn boundary(&self, name: &str) -> Option<&Boundary> {
         self.boundaries.iter().find(|b| b.name == name)

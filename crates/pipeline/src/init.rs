@@ -1097,7 +1097,7 @@ pub fn write_init(
             // Tissue was found but not read as an eye section: init.png shows what was found
             // (the spec is not written). Nothing is shown of a blank or tiny image.
             let shown = matches!(e, InitError::NoGlobe | InitError::NoLens)
-                && write_figure_atomically(&dir, &fig_out, &image, &failure_figure(&image)).is_ok();
+                && write_figure_atomically(&fig_out, &image, &failure_figure(&image)).is_ok();
             return Err(Error::Usage(format!(
                 "{}: {e}{}",
                 image_path.display(),
@@ -1140,46 +1140,42 @@ pub fn write_init(
     if !dir.is_dir() {
         std::fs::create_dir_all(&dir).map_err(|e| Error::io(spec_out, e))?;
     }
-    let stage = |final_path: &std::path::Path| {
-        let mut name = final_path.file_name().unwrap_or_default().to_os_string();
-        name.push(format!(".tmp-{}", std::process::id()));
-        final_path.with_file_name(name)
-    };
-    let (spec_tmp, fig_tmp) = (stage(spec_out), stage(&fig_out));
+    // The spec is staged first and renamed last, so that it never stands without its figure.
+    let spec_tmp = staging_path(spec_out);
     let written = (|| -> crate::Result<()> {
         std::fs::write(&spec_tmp, text.as_bytes()).map_err(|e| Error::io(spec_out, e))?;
-        let f = std::fs::File::create(&fig_tmp).map_err(|e| Error::io(&fig_out, e))?;
-        eyeforge_imageio::write_png_rgb8(
-            std::io::BufWriter::new(f),
-            image.width,
-            image.height,
-            &fig,
-        )
-        .map_err(|e| Error::io(&fig_out, std::io::Error::other(e.to_string())))?;
-        std::fs::rename(&fig_tmp, &fig_out).map_err(|e| Error::io(&fig_out, e))?;
+        write_figure_atomically(&fig_out, &image, &fig)?;
         std::fs::rename(&spec_tmp, spec_out).map_err(|e| Error::io(spec_out, e))
     })();
     if written.is_err() {
         let _ = std::fs::remove_file(&spec_tmp);
-        let _ = std::fs::remove_file(&fig_tmp);
     }
     written.map(|()| auto)
 }
 
-/// Writes `fig` (RGB8 of `image`'s size) to `fig_out` through a temporary file in `dir`.
+/// `final_path` with `.tmp-<pid>` appended: where it is written before the rename.
+fn staging_path(final_path: &std::path::Path) -> std::path::PathBuf {
+    let mut name = final_path.file_name().unwrap_or_default().to_os_string();
+    name.push(format!(".tmp-{}", std::process::id()));
+    final_path.with_file_name(name)
+}
+
+/// Writes `fig` (RGB8 of `image`'s size) to `fig_out` through a temporary file beside it,
+/// creating its directory.
 fn write_figure_atomically(
-    dir: &std::path::Path,
     fig_out: &std::path::Path,
     image: &Image,
     fig: &[u8],
 ) -> crate::Result<()> {
     use crate::Error;
+    let dir = match fig_out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => std::path::Path::new("."),
+    };
     if !dir.is_dir() {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(fig_out, e))?;
     }
-    let mut name = fig_out.file_name().unwrap_or_default().to_os_string();
-    name.push(format!(".tmp-{}", std::process::id()));
-    let tmp = fig_out.with_file_name(name);
+    let tmp = staging_path(fig_out);
     let written = (|| -> crate::Result<()> {
         let f = std::fs::File::create(&tmp).map_err(|e| Error::io(fig_out, e))?;
         eyeforge_imageio::write_png_rgb8(

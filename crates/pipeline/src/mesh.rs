@@ -656,11 +656,7 @@ pub fn bench_row(case: &str, mesher: &str, spec: &MeshSpec, r: &MeshResult) -> B
             .fold(0.0, |a: f64, b| a.max(b.abs())),
         peak_rss_bytes: 0,
         share_below_deg: r.report.total.share_below_deg(),
-        share_scaled_jacobian_below: r
-            .report
-            .total
-            .scaled_jacobian_below
-            .map(|n| n as f64 / r.report.total.elements.max(1) as f64),
+        share_scaled_jacobian_below: r.report.total.share_scaled_jacobian_below(),
         worst_scaled_jacobian: r.report.total.worst_scaled_jacobian,
         near_axis_share_below_deg: r.report.total.near_axis_share_below_deg(),
         matched_by: 0.0,

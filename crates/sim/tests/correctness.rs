@@ -450,8 +450,9 @@ fn overflowing_states_are_errors_not_silent_results() {
     }
 }
 
-#[test]
-fn live_prescribed_vertex_drags_the_surface() {
+/// The 420-vertex lens held at its equator (a 0.2 mm band), with `kind` at 1 ms steps, and the
+/// id of its pole (the vertex of least z).
+fn held_lens(kind: IntegratorKind) -> (Simulator, usize) {
     let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
     let specs = vec![LoadSpec::Fix {
         region: Region {
@@ -463,7 +464,12 @@ fn live_prescribed_vertex_drags_the_surface() {
     let pole = (0..sys.len())
         .min_by(|&a, &b| sys.rest[a].z.total_cmp(&sys.rest[b].z))
         .unwrap();
-    let mut sim = Simulator::new(sys, loads, opts(IntegratorKind::Implicit, 1.0)).unwrap();
+    (Simulator::new(sys, loads, opts(kind, 1.0)).unwrap(), pole)
+}
+
+#[test]
+fn live_prescribed_vertex_drags_the_surface() {
+    let (mut sim, pole) = held_lens(IntegratorKind::Implicit);
     let target = sim.positions()[pole] + V3::new(0.0, 0.0, -0.3);
     sim.set_prescribed(pole, target).unwrap();
     for _ in 0..50 {
@@ -975,18 +981,7 @@ fn static_solve_from_rest_converges_on_a_finer_lens() {
 #[test]
 fn a_hard_fast_drag_from_rest_converges() {
     for kind in [IntegratorKind::Implicit, IntegratorKind::Static] {
-        let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
-        let specs = vec![LoadSpec::Fix {
-            region: Region {
-                equator_band_mm: Some(0.2),
-                ..Region::default()
-            },
-        }];
-        let loads = Loads::resolve(&specs, &sys).unwrap();
-        let pole = (0..sys.len())
-            .min_by(|&a, &b| sys.rest[a].z.total_cmp(&sys.rest[b].z))
-            .unwrap();
-        let mut sim = Simulator::new(sys, loads, opts(kind, 1.0)).unwrap();
+        let (mut sim, pole) = held_lens(kind);
         let start = sim.positions()[pole];
         for k in 0..20 {
             // 1.5 mm jumps, alternating, every step: far faster than the surface can follow.
@@ -1016,19 +1011,8 @@ fn a_hard_fast_drag_from_rest_converges() {
 #[test]
 fn a_reset_after_a_drag_solves_from_a_zero_right_hand_side() {
     for kind in [IntegratorKind::Implicit, IntegratorKind::Static] {
-        let sys = SpringSystem::from_surface(&lens420(), &Material::default()).unwrap();
-        let rest = sys.rest.clone();
-        let specs = vec![LoadSpec::Fix {
-            region: Region {
-                equator_band_mm: Some(0.2),
-                ..Region::default()
-            },
-        }];
-        let loads = Loads::resolve(&specs, &sys).unwrap();
-        let pole = (0..sys.len())
-            .min_by(|&a, &b| sys.rest[a].z.total_cmp(&sys.rest[b].z))
-            .unwrap();
-        let mut sim = Simulator::new(sys, loads, opts(kind, 1.0)).unwrap();
+        let (mut sim, pole) = held_lens(kind);
+        let rest = sim.system().rest.clone();
         sim.set_prescribed(pole, rest[pole] + V3::new(0.0, 0.0, -0.5))
             .unwrap();
         sim.step().unwrap();
