@@ -42,7 +42,7 @@ fn navarro_geo_meshes_with_one_volume_per_tissue() {
     let size: f64 = std::env::var("EYEFORGE_GMSH_TEST_SIZE")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(0.8);
+        .unwrap_or(1.0);
     let mut opt = GeoOptions {
         size_mm: size,
         // 20 elements per 2π radius of curvature: the rounded lens equator and the iris tips.
@@ -121,7 +121,7 @@ fn quadratic_gmsh_mesh_reads_back() {
     let Some(cmd) = gmsh() else { return };
     let m = schematic(SchematicEye::Gullstrand, None).unwrap();
     let opt = GeoOptions {
-        size_mm: 1.0,
+        size_mm: 1.5,
         order: 2,
         ..Default::default()
     };

@@ -58,22 +58,24 @@ fn meshio_and_gmsh_read_every_export() {
         (
             "tet1",
             MeshSpec {
-                size: 1.0,
+                size: 1.5,
+                sector_deg: 90.0,
                 ..Default::default()
             },
         ),
         (
             "tet2",
             MeshSpec {
-                size: 1.5,
+                size: 2.0,
                 order: 2,
+                sector_deg: 60.0,
                 ..Default::default()
             },
         ),
         (
             "wedge",
             MeshSpec {
-                size: 1.0,
+                size: 1.5,
                 wedges: true,
                 sector_deg: 90.0,
                 ..Default::default()
@@ -82,7 +84,7 @@ fn meshio_and_gmsh_read_every_export() {
         (
             "tet_sector",
             MeshSpec {
-                size: 1.0,
+                size: 1.5,
                 sector_deg: 30.0,
                 msh_version: "2.2".into(),
                 ..Default::default()
