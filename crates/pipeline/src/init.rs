@@ -782,9 +782,16 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
             // the lens's equator.
             let deep_limit = 1.1 * thick;
-            // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea.
+            // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea,
+            // but only where the lens is one component with the wall: a lens clear of the iris
+            // keeps its rim in its own component.
+            let lens_joins_wall = lens
+                .as_slice()
+                .iter()
+                .zip(lab.as_slice())
+                .any(|(&l, &id)| l && id == wall_id);
             let d_lens_out = distance_to(&lens);
-            let near_lens = d_lens_out.map(|&d| d <= ro + 1.0);
+            let near_lens = d_lens_out.map(|&d| lens_joins_wall && d <= ro + 1.0);
             let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
             for r in 0..lens.rows() {
                 for c in 0..lens.cols() {
@@ -814,17 +821,63 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             }
             let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
                 wall[(r, c)]
-                    && !(near_lens[(r, c)] && across(r, c) > 0.8 * lens_radius)
+                    && !(near_lens[(r, c)]
+                        && across(r, c) > 0.8 * lens_radius
+                        && along(r, c) > umin + 0.3 * lens_depth)
                     && d_out[(r, c)] > deep_limit
                     && along(r, c) < lens_equator + 0.25 * lens_depth
             });
+            // Uvea hangs from the wall: specks of the vitreous, or bits of the lens's rim, that
+            // touch no pixel of the wall's band are neither iris nor ciliary body.
+            let deep = {
+                let (dl, dsizes) = label(&deep, true);
+                let mut attached = vec![false; dsizes.len()];
+                for r in 1..deep.rows() - 1 {
+                    for c in 1..deep.cols() - 1 {
+                        let l = dl[(r, c)] as usize;
+                        if l == 0 || attached[l] {
+                            continue;
+                        }
+                        attached[l] = [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
+                            .iter()
+                            .any(|&q| wall[q] && d_out[q] <= deep_limit);
+                    }
+                }
+                dl.map(|&l| l != 0 && attached[l as usize])
+            };
+            // The iris is the thin part of that tissue in front of the lens, the ciliary body the
+            // thick part and what lies beside the lens. The iris's half-thickness is read where
+            // only iris can be (in front of the lens, well inside its rim); an opening of the
+            // wall's tissue a little wider removes the iris and keeps the sclera with the ciliary
+            // body on it, whose root the iris joins.
+            let in_front = |r: usize, c: usize| along(r, c) < umin + 0.35 * lens_depth;
+            let inscribed = distance_to(&wall.map(|m| !m));
+            let mut half: Vec<f32> = (0..deep.rows())
+                .flat_map(|r| (0..deep.cols()).map(move |c| (r, c)))
+                .filter(|&(r, c)| {
+                    deep[(r, c)] && in_front(r, c) && across(r, c) < 0.8 * lens_radius
+                })
+                .map(|(r, c)| inscribed[(r, c)])
+                .collect();
+            let thin = if half.len() >= 8 {
+                half.sort_by(f32::total_cmp);
+                let h = half[half.len() * 9 / 10];
+                let ro_uvea = 1.4 * h + 0.5;
+                let core = inscribed.map(|&d| d > ro_uvea);
+                let thick_part = distance_to(&core).map(|&d| d <= ro_uvea + 1.0);
+                Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
+                    deep[(r, c)] && !thick_part[(r, c)]
+                })
+            } else {
+                Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
+                    deep[(r, c)] && across(r, c) < 0.95 * lens_radius
+                })
+            };
             let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)]
-                    && along(r, c) < umin + 0.35 * lens_depth
-                    && across(r, c) < 0.95 * lens_radius
+                thin[(r, c)] && in_front(r, c)
             });
             let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)] && across(r, c) > 1.05 * lens_radius
+                deep[(r, c)] && !iris[(r, c)] && across(r, c) > 0.8 * lens_radius
             });
             // Initial regions.
             // The outer wall shrinks onto its outer surface from just outside it (growing from inside

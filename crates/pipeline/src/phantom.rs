@@ -734,6 +734,13 @@ mod init_tests {
             }
             let lens = acc.iter().find(|a| a.name == "lens").unwrap();
             assert!(lens.mean_boundary_px <= 1.0, "seed {seed}: {lens:?}");
+            // The iris is the thin tissue in front of the lens, the whole strip from the pupil
+            // to its root, and the ciliary body gives it up where it grew along it.
+            for (name, least) in [("iris", 0.85), ("ciliary_body", 0.7)] {
+                let a = acc.iter().find(|a| a.name == name).unwrap();
+                eprintln!("seed {seed} {name}: Dice {:.3}", a.dice);
+                assert!(a.dice >= least, "seed {seed} {name}: {a:?}");
+            }
         }
     }
 }

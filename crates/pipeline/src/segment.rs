@@ -643,6 +643,13 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
         .collect();
     // The outer wall is cut to a band around the cavity (`cut_to_wall`): the cavity first.
     let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
+    // The ciliary body gives up the iris (see `run`): the iris first.
+    if let (Some(c), Some(i)) = (at("ciliary_body", &order), at("iris", &order)) {
+        if c < i {
+            let iris = order.remove(i);
+            order.insert(c, iris);
+        }
+    }
     if let (Some(o), Some(i)) = (at("globe_outer", &order), at("globe_inner", &order)) {
         if o < i {
             let inner = order.remove(i);
@@ -776,6 +783,18 @@ impl PhiCrop {
                 }
             })
             .collect()
+    }
+
+    /// φ ← max(φ, −φ_crop) over the crop: the region less the crop's (φ < 0 inside), the
+    /// zero level set still sub-pixel.
+    fn subtract_from(&self, phi: &mut Grid2<f32>) {
+        let (rows, cols) = self.phi.shape();
+        for r in 0..rows {
+            for c in 0..cols {
+                let v = &mut phi[(self.r0 + r, self.c0 + c)];
+                *v = v.max(-self.phi[(r, c)]);
+            }
+        }
     }
 
     /// φ ← min(φ, φ_crop) over the crop: the union of the two regions (φ < 0 inside), with
@@ -946,6 +965,15 @@ pub fn run(
                 c.union_into(&mut phi);
             }
         }
+        // Fronts do not overlap: the ciliary body, grown along the iris it joins, gives up the
+        // iris (φ ← max(φ, −φ_iris)).
+        if s.name == "ciliary_body" {
+            if let Some(i) = plan.structures.iter().position(|t| t.name == "iris") {
+                for c in kept.get(&i).into_iter().flatten() {
+                    c.subtract_from(&mut phi);
+                }
+            }
+        }
         let mut contours = eyeforge_contour::zero_contours(&phi);
         if s.name == "globe_outer" {
             let inner = plan
@@ -960,7 +988,7 @@ pub fn run(
                 }
             }
         }
-        if contained[index] {
+        if contained[index] || s.name == "iris" {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
         if let Method::Production {
