@@ -710,6 +710,32 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                 return Err(InitError::NoLens);
             }
             let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
+            // What the opening shaved off the lens, and the pieces a crack cut from it: tissue
+            // that touches the lens but not the wall's band (as the iris and ciliary body do).
+            let lens = {
+                let rest = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    tissue_in[(r, c)] && !lens[(r, c)]
+                });
+                let (rl, rsizes) = label(&rest, false);
+                let (mut at_lens, mut at_band) =
+                    (vec![false; rsizes.len()], vec![false; rsizes.len()]);
+                for r in 1..rest.rows() - 1 {
+                    for c in 1..rest.cols() - 1 {
+                        let l = rl[(r, c)] as usize;
+                        if l == 0 {
+                            continue;
+                        }
+                        at_band[l] |= d_out[(r, c)] <= thick0;
+                        at_lens[l] |= [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
+                            .iter()
+                            .any(|&q| lens[q]);
+                    }
+                }
+                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    let l = rl[(r, c)] as usize;
+                    lens[(r, c)] || (l != 0 && at_lens[l] && !at_band[l])
+                })
+            };
             let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
                 wall_all[(r, c)] && !lens[(r, c)]
             });
@@ -877,7 +903,10 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                 thin[(r, c)] && in_front(r, c)
             });
             let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)] && !iris[(r, c)] && across(r, c) > 0.8 * lens_radius
+                deep[(r, c)]
+                    && !iris[(r, c)]
+                    && !near_lens[(r, c)]
+                    && across(r, c) > 0.8 * lens_radius
             });
             // Initial regions.
             // The outer wall shrinks onto its outer surface from just outside it (growing from inside
@@ -1067,10 +1096,7 @@ impl AutoInit {
                 ),
                 evolve: Some(s.evolve),
                 contains: crate::spec::cavity_contains(&s.name, &["ciliary_body", "iris"], &names),
-                params: Params {
-                    channel: Some(s.channel),
-                    ..Params::default()
-                },
+                params: structure_params(&s.name, s.channel),
             })
             .collect();
         SegmentSpec {
@@ -1096,6 +1122,41 @@ impl AutoInit {
             .collect()
     }
 }
+
+/// The parameters of one proposed structure: its channel, and for the thin iris and ciliary
+/// body what their shape asks for whatever the image looks like (less smoothing, a contrast
+/// scale that carries the ciliary front over the weak edges of its processes and pigment,
+/// sub-pixel refinement onto the edge). Chosen on `bench accuracy --init auto` seeds 1–20,
+/// reported on 21–40 (docs/spec.md).
+fn structure_params(name: &str, channel: Channel) -> Params {
+    let mut p = Params {
+        channel: Some(channel),
+        ..Params::default()
+    };
+    match name {
+        "ciliary_body" => {
+            p.sigma_mm = Some(CILIARY_SIGMA_MM);
+            p.alpha = Some(CILIARY_ALPHA);
+            p.edge_contrast = Some(CILIARY_EDGE_CONTRAST);
+            p.edge_refine_px = Some(1.0);
+        }
+        "lens" => {
+            p.edge_refine_px = Some(1.0);
+            p.edge_refine_median = Some(15);
+            p.edge_refine_method = Some(crate::spec::EdgeRefineMethod::Step);
+        }
+        "iris" => {
+            p.sigma_mm = Some(CILIARY_SIGMA_MM);
+            p.edge_refine_px = Some(1.0);
+        }
+        _ => {}
+    }
+    p
+}
+
+const CILIARY_SIGMA_MM: f64 = 0.025;
+const CILIARY_ALPHA: f64 = 3.5;
+const CILIARY_EDGE_CONTRAST: f64 = 1.4;
 
 /// `eyeforge init IMAGE --out SPEC`: proposes the initial regions of `image_path`, writes the
 /// build spec `spec_out` (commented, with what was found) and `init.png` beside it. Neither

@@ -643,11 +643,18 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
         .collect();
     // The outer wall is cut to a band around the cavity (`cut_to_wall`): the cavity first.
     let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
-    // The ciliary body gives up the iris (see `run`): the iris first.
-    if let (Some(c), Some(i)) = (at("ciliary_body", &order), at("iris", &order)) {
-        if c < i {
-            let iris = order.remove(i);
-            order.insert(c, iris);
+    // The ciliary body gives up the iris, both give up the lens (see `run`): the lens first,
+    // then the iris, unless a structure the lens lies in has to come first.
+    for (later, first) in [
+        ("ciliary_body", "iris"),
+        ("iris", "lens"),
+        ("ciliary_body", "lens"),
+    ] {
+        if let (Some(l), Some(f)) = (at(later, &order), at(first, &order)) {
+            if l < f && contained[order[l]] == contained[order[f]] {
+                let x = order.remove(f);
+                order.insert(l, x);
+            }
         }
     }
     if let (Some(o), Some(i)) = (at("globe_outer", &order), at("globe_inner", &order)) {
@@ -965,10 +972,16 @@ pub fn run(
                 c.union_into(&mut phi);
             }
         }
-        // Fronts do not overlap: the ciliary body, grown along the iris it joins, gives up the
-        // iris (φ ← max(φ, −φ_iris)).
-        if s.name == "ciliary_body" {
-            if let Some(i) = plan.structures.iter().position(|t| t.name == "iris") {
+        // Fronts do not overlap: the iris and the ciliary body give up the lens (a crack can
+        // leave a piece of it beside them), and the ciliary body, grown along the iris it
+        // joins, the iris (φ ← max(φ, −φ_other)).
+        let gives_up: &[&str] = match s.name.as_str() {
+            "iris" => &["lens"],
+            "ciliary_body" => &["lens", "iris"],
+            _ => &[],
+        };
+        for other in gives_up {
+            if let Some(i) = plan.structures.iter().position(|t| t.name == *other) {
                 for c in kept.get(&i).into_iter().flatten() {
                     c.subtract_from(&mut phi);
                 }
@@ -988,7 +1001,7 @@ pub fn run(
                 }
             }
         }
-        if contained[index] || s.name == "iris" {
+        if contained[index] || matches!(s.name.as_str(), "iris" | "lens") {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
         if let Method::Production {
