@@ -731,9 +731,50 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                             .any(|&q| lens[q]);
                     }
                 }
-                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                // Smaller than the lens: the cavity's faint texture can be one large component.
+                let lens_area = lens.as_slice().iter().filter(|&&b| b).count();
+                let lens = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
                     let l = rl[(r, c)] as usize;
-                    lens[(r, c)] || (l != 0 && at_lens[l] && !at_band[l])
+                    lens[(r, c)]
+                        || (l != 0 && at_lens[l] && !at_band[l] && 2 * rsizes[l] <= lens_area)
+                });
+                // A piece that the iris touches is cut from it by an opening thinner than the
+                // wall (the iris is thinner still, the piece as thick as the lens).
+                let rp = (LENS_PIECE_OPENING * thick0).max(1.5);
+                let rest = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    tissue_in[(r, c)] && !lens[(r, c)]
+                });
+                let depth = distance_to(&rest.map(|m| !m));
+                let core = depth.map(|&d| d > rp);
+                let opened = distance_to(&core).map(|&d| d <= rp);
+                let pieces = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    rest[(r, c)] && opened[(r, c)]
+                });
+                let (pl, psizes) = label(&pieces, false);
+                let d_lens = distance_to(&lens);
+                let (mut at_lens, mut at_band, mut deepest) = (
+                    vec![false; psizes.len()],
+                    vec![false; psizes.len()],
+                    vec![0.0f32; psizes.len()],
+                );
+                for (i, &l) in pl.as_slice().iter().enumerate() {
+                    let l = l as usize;
+                    if l != 0 {
+                        at_band[l] |= d_out.as_slice()[i] <= thick0;
+                        at_lens[l] |= d_lens.as_slice()[i] <= rp + 1.5;
+                        deepest[l] = deepest[l].max(depth.as_slice()[i]);
+                    }
+                }
+                // As thick as a piece of lens, more than an iris can be.
+                let thick_piece = |l: usize| deepest[l] >= LENS_PIECE_DEPTH * rp;
+                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    let l = pl[(r, c)] as usize;
+                    lens[(r, c)]
+                        || (l != 0
+                            && at_lens[l]
+                            && !at_band[l]
+                            && thick_piece(l)
+                            && 2 * psizes[l] <= lens_area)
                 })
             };
             let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
@@ -1155,6 +1196,11 @@ fn structure_params(name: &str, channel: Channel) -> Params {
 }
 
 const CILIARY_SIGMA_MM: f64 = 0.025;
+/// The opening that cuts a piece of a cracked lens from the iris touching it, in wall
+/// thicknesses: wider than the iris's half-thickness, narrower than the piece's.
+const LENS_PIECE_OPENING: f32 = 0.35;
+/// The least depth of such a piece, in those openings (1.6 × 0.35 walls: about 1.2 mm thick).
+const LENS_PIECE_DEPTH: f32 = 1.6;
 const CILIARY_ALPHA: f64 = 3.5;
 const CILIARY_EDGE_CONTRAST: f64 = 1.4;
 

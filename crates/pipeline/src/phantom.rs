@@ -711,10 +711,22 @@ mod init_tests {
     /// included), and the globe's diameter within 4 % of the truth's.
     #[test]
     fn automatic_initialisation_segments_the_globe_and_the_lens() {
-        for (seed, style) in [(5, Style::Histology), (8, Style::Cryosection)] {
+        // Seed 12 with a dented wall and a cracked lens: a piece of the lens that the iris
+        // touches must not be proposed as ciliary body.
+        let cracked = eyeforge_phantom::Damage {
+            wall_deformation: true,
+            lens_cracks: true,
+            ..Default::default()
+        };
+        for (seed, style, damage) in [
+            (5, Style::Histology, Default::default()),
+            (8, Style::Cryosection, Default::default()),
+            (12, Style::Histology, cracked),
+        ] {
             let ph = generate(&PhantomParams {
                 seed,
                 style,
+                damage,
                 ..PhantomParams::default()
             })
             .unwrap();
@@ -736,7 +748,7 @@ mod init_tests {
             assert!(lens.mean_boundary_px <= 1.0, "seed {seed}: {lens:?}");
             // The iris is the thin tissue in front of the lens, the whole strip from the pupil
             // to its root, and the ciliary body gives it up where it grew along it.
-            for (name, least) in [("iris", 0.85), ("ciliary_body", 0.7)] {
+            for (name, least) in [("iris", 0.9), ("ciliary_body", 0.75)] {
                 let a = acc.iter().find(|a| a.name == name).unwrap();
                 eprintln!("seed {seed} {name}: Dice {:.3}", a.dice);
                 assert!(a.dice >= least, "seed {seed} {name}: {a:?}");
