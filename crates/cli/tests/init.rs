@@ -106,7 +106,51 @@ fn a_rough_phantom_spec_segments_and_builds() {
     let spec = std::fs::read_to_string(d.join("r/spec.toml")).unwrap();
     assert!(spec.contains("init rough"), "{spec}");
     assert!(spec.contains("rect = ") && spec.contains("circle = ") && spec.contains("polygon = "));
-    assert!(!spec.contains("edge_refine"), "no tuned parameters: {spec}");
+    // No parameter is keyed by style: a cryosection of the same seed gets the same ones (only
+    // the channels, chosen from the image, may differ).
+    let o = eyeforge(
+        &[
+            "phantom",
+            "--seed",
+            "3",
+            "--style",
+            "cryosection",
+            "--out",
+            "c",
+        ],
+        d,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let other = std::fs::read_to_string(d.join("c/spec.toml")).unwrap();
+    let params = |s: &str| -> Vec<String> {
+        s.lines()
+            .filter(|l| {
+                let k = l.split('=').next().unwrap_or("").trim();
+                [
+                    "alpha",
+                    "sigma_mm",
+                    "sigma",
+                    "edge_contrast",
+                    "lambda",
+                    "timestep",
+                ]
+                .contains(&k)
+                    || k.starts_with("edge_refine")
+            })
+            .map(str::to_owned)
+            .collect()
+    };
+    assert!(
+        params(&spec)
+            .iter()
+            .any(|l| l.starts_with("edge_refine_px")),
+        "{spec}"
+    );
+    assert_eq!(params(&spec), params(&other), "{spec}\n{other}");
+    assert!(
+        !spec.contains("edge_contrast = 2"),
+        "a style's tuning: {spec}"
+    );
     let o = eyeforge(&["segment", "r/spec.toml", "--out", "s"], d);
     assert!(o.status.success(), "{}", stderr(&o));
     let contours = std::fs::read_to_string(d.join("s/contours.json")).unwrap();
