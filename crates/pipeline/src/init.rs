@@ -1195,14 +1195,20 @@ fn structure_params(name: &str, channel: Channel) -> Params {
     p
 }
 
+/// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges
+/// (`bench accuracy --init auto`, seeds 1–20: iris Dice median 0.921 → 0.963 with it).
 const CILIARY_SIGMA_MM: f64 = 0.025;
+/// The ciliary body's balloon: the default 5 ran into the cavity past weak processes, 4 gave
+/// a better Dice but two fewer models (`bench model --seeds 40`), 3.5 both.
+const CILIARY_ALPHA: f64 = 3.5;
+/// Contrast scale k > 1 carries the ciliary front over the weak edges inside it (processes,
+/// pigment): ciliary Dice median 0.806 → 0.881 on seeds 1–20 with the two values above.
+const CILIARY_EDGE_CONTRAST: f64 = 1.4;
 /// The opening that cuts a piece of a cracked lens from the iris touching it, in wall
 /// thicknesses: wider than the iris's half-thickness, narrower than the piece's.
 const LENS_PIECE_OPENING: f32 = 0.35;
 /// The least depth of such a piece, in those openings (1.6 × 0.35 walls: about 1.2 mm thick).
 const LENS_PIECE_DEPTH: f32 = 1.6;
-const CILIARY_ALPHA: f64 = 3.5;
-const CILIARY_EDGE_CONTRAST: f64 = 1.4;
 
 /// `eyeforge init IMAGE --out SPEC`: proposes the initial regions of `image_path`, writes the
 /// build spec `spec_out` (commented, with what was found) and `init.png` beside it. Neither
