@@ -1198,7 +1198,7 @@ fn structure_params(name: &str, channel: Channel) -> Params {
 /// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges
 /// (`bench accuracy --init auto`, seeds 1–20: iris Dice median 0.921 → 0.963 with it).
 const CILIARY_SIGMA_MM: f64 = 0.025;
-/// The ciliary body's balloon: the default 5 stopped at weak inner edges (Dice 0.75), 4 gave
+/// The ciliary body's balloon weight: the default 5 gave a Dice median of 0.75, 4 gave
 /// a better Dice but one model fewer than 3.5 (`bench model --seeds 40`).
 const CILIARY_ALPHA: f64 = 3.5;
 /// Contrast scale k > 1 carries the ciliary front over the weak edges inside it (processes,
