@@ -452,3 +452,27 @@ fn bench_model_prints_the_accuracy_tables() {
         .unwrap();
     assert!(e.abs() < 1e-12, "{e}");
 }
+
+/// `bench accuracy` scores the seeds the parameters were tuned on apart from the held-out
+/// ones, and each look apart (the any-slice issue §6).
+#[test]
+fn bench_accuracy_scores_tuning_and_held_out_seeds_apart() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = eyeforge(
+        &["bench", "accuracy", "--init", "oracle", "--seeds", "2"],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for row in [
+        "| seeds 1–20 (tuned on) | 2 |",
+        "| histology look | 1 |",
+        "| cryosection look | 1 |",
+    ] {
+        assert!(out.contains(row), "no {row:?} in\n{out}");
+    }
+    assert!(
+        !out.contains("held out"),
+        "no held-out seed among two:\n{out}"
+    );
+}

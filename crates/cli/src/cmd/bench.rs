@@ -1096,6 +1096,8 @@ fn bench_accuracy(
         );
         println!();
         accuracy_table(&rows);
+        println!();
+        subset_table(&rows);
         let mut secs: Vec<f64> = rows.iter().map(|r| r.2).collect();
         println!(
             "\nmedian time per phantom (generate + initialise + segment all structures): {:.2} s",
@@ -1113,6 +1115,80 @@ fn bench_accuracy(
             .with_context(|| path.display().to_string())?;
     }
     Ok(())
+}
+
+/// Seeds up to this one are those the segmentation's parameters were chosen on; later seeds
+/// are held out, and `bench accuracy` scores them apart (the any-slice issue §6).
+pub const TUNING_SEEDS: u64 = 20;
+
+/// The medians of `bench accuracy` per subset of `rows`: the tuning seeds, the held-out
+/// seeds, and each look. Cells: Dice median / mean boundary distance median (px).
+fn subset_table(
+    rows: &[(
+        u64,
+        Style,
+        f64,
+        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
+    )],
+) {
+    let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+    println!(
+        "| subset | phantoms | {} |",
+        names
+            .map(|n| format!("{n} Dice / mean boundary px"))
+            .join(" | ")
+    );
+    println!("|---|---|{}", "---|".repeat(names.len()));
+    type Row<'a> = &'a (
+        u64,
+        Style,
+        f64,
+        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
+    );
+    let subsets: [(String, Box<dyn Fn(Row<'_>) -> bool>); 4] = [
+        (
+            format!("seeds 1–{TUNING_SEEDS} (tuned on)"),
+            Box::new(|r: Row<'_>| r.0 <= TUNING_SEEDS),
+        ),
+        (
+            format!("seeds {}+ (held out)", TUNING_SEEDS + 1),
+            Box::new(|r: Row<'_>| r.0 > TUNING_SEEDS),
+        ),
+        (
+            "histology look".into(),
+            Box::new(|r: Row<'_>| r.1 == Style::Histology),
+        ),
+        (
+            "cryosection look".into(),
+            Box::new(|r: Row<'_>| r.1 == Style::Cryosection),
+        ),
+    ];
+    for (label, keep) in subsets {
+        let sub: Vec<_> = rows.iter().filter(|r| keep(r)).collect();
+        if sub.is_empty() {
+            continue;
+        }
+        let cells: Vec<String> = names
+            .iter()
+            .map(|name| {
+                let (mut dice, mut mbd) = (Vec::new(), Vec::new());
+                for a in sub
+                    .iter()
+                    .flat_map(|r| r.3.iter())
+                    .filter(|a| a.name == *name)
+                {
+                    dice.push(a.dice);
+                    mbd.push(a.mean_boundary_px);
+                }
+                if dice.is_empty() {
+                    "–".into()
+                } else {
+                    format!("{:.3} / {:.2}", median(&mut dice), median(&mut mbd))
+                }
+            })
+            .collect();
+        println!("| {label} | {} | {} |", sub.len(), cells.join(" | "));
+    }
 }
 
 /// The per-structure table of `bench accuracy` over `rows`.
