@@ -711,71 +711,61 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             }
             let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
             // What the opening shaved off the lens, and the pieces a crack cut from it: tissue
-            // that touches the lens but not the wall's band (as the iris and ciliary body do).
-            let lens = {
-                let rest = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    tissue_in[(r, c)] && !lens[(r, c)]
-                });
-                let (rl, rsizes) = label(&rest, false);
-                let (mut at_lens, mut at_band) =
-                    (vec![false; rsizes.len()], vec![false; rsizes.len()]);
-                for r in 1..rest.rows() - 1 {
-                    for c in 1..rest.cols() - 1 {
-                        let l = rl[(r, c)] as usize;
-                        if l == 0 {
-                            continue;
-                        }
-                        at_band[l] |= d_out[(r, c)] <= thick0;
-                        at_lens[l] |= [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
-                            .iter()
-                            .any(|&q| lens[q]);
-                    }
-                }
-                // Smaller than the lens: the cavity's faint texture can be one large component.
-                let lens_area = lens.as_slice().iter().filter(|&&b| b).count();
-                let lens = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    let l = rl[(r, c)] as usize;
-                    lens[(r, c)]
-                        || (l != 0 && at_lens[l] && !at_band[l] && 2 * rsizes[l] <= lens_area)
-                });
-                // A piece that the iris touches is cut from it by an opening thinner than the
-                // wall (the iris is thinner still, the piece as thick as the lens).
-                let rp = (LENS_PIECE_OPENING * thick0).max(1.5);
-                let rest = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    tissue_in[(r, c)] && !lens[(r, c)]
-                });
-                let depth = distance_to(&rest.map(|m| !m));
-                let core = depth.map(|&d| d > rp);
-                let opened = distance_to(&core).map(|&d| d <= rp);
-                let pieces = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    rest[(r, c)] && opened[(r, c)]
-                });
-                let (pl, psizes) = label(&pieces, false);
-                let d_lens = distance_to(&lens);
-                let (mut at_lens, mut at_band, mut deepest) = (
-                    vec![false; psizes.len()],
-                    vec![false; psizes.len()],
-                    vec![0.0f32; psizes.len()],
-                );
+            // that touches the lens but not the wall's band (as the iris and ciliary body do),
+            // smaller than the lens (the cavity's faint texture can be one large component).
+            let lens_area = lens.as_slice().iter().filter(|&&b| b).count();
+            let join = |lens: &Grid2<bool>,
+                        pieces: &Grid2<bool>,
+                        reach: f32,
+                        depth: Option<(&Grid2<f32>, f32)>| {
+                let (pl, psizes) = label(pieces, false);
+                let d_lens = distance_to(lens);
+                let n = psizes.len();
+                let (mut at_lens, mut at_band, mut deepest) =
+                    (vec![false; n], vec![false; n], vec![0.0f32; n]);
                 for (i, &l) in pl.as_slice().iter().enumerate() {
                     let l = l as usize;
                     if l != 0 {
                         at_band[l] |= d_out.as_slice()[i] <= thick0;
-                        at_lens[l] |= d_lens.as_slice()[i] <= rp + 1.5;
-                        deepest[l] = deepest[l].max(depth.as_slice()[i]);
+                        at_lens[l] |= d_lens.as_slice()[i] <= reach;
+                        if let Some((d, _)) = depth {
+                            deepest[l] = deepest[l].max(d.as_slice()[i]);
+                        }
                     }
                 }
-                // As thick as a piece of lens, more than an iris can be.
-                let thick_piece = |l: usize| deepest[l] >= LENS_PIECE_DEPTH * rp;
+                let deep_enough = |l: usize| depth.is_none_or(|(_, least)| deepest[l] >= least);
                 Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
                     let l = pl[(r, c)] as usize;
                     lens[(r, c)]
                         || (l != 0
                             && at_lens[l]
                             && !at_band[l]
-                            && thick_piece(l)
+                            && deep_enough(l)
                             && 2 * psizes[l] <= lens_area)
                 })
+            };
+            let outside_lens = |lens: &Grid2<bool>| {
+                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    tissue_in[(r, c)] && !lens[(r, c)]
+                })
+            };
+            let lens = join(&lens, &outside_lens(&lens), 1.0, None);
+            // A piece that the iris touches is cut from it by an opening thinner than the wall
+            // (the iris is thinner still, the piece as thick as the lens).
+            let lens = {
+                let rp = (LENS_PIECE_OPENING * thick0).max(1.5);
+                let rest = outside_lens(&lens);
+                let depth = distance_to(&rest.map(|m| !m));
+                let opened = distance_to(&depth.map(|&d| d > rp)).map(|&d| d <= rp);
+                let pieces = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                    rest[(r, c)] && opened[(r, c)]
+                });
+                join(
+                    &lens,
+                    &pieces,
+                    rp + 1.5,
+                    Some((&depth, LENS_PIECE_DEPTH * rp)),
+                )
             };
             let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
                 wall_all[(r, c)] && !lens[(r, c)]

@@ -643,13 +643,12 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
         .collect();
     // The outer wall is cut to a band around the cavity (`cut_to_wall`): the cavity first.
     let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
-    // The ciliary body gives up the iris, both give up the lens (see `run`): the lens first,
-    // then the iris, unless a structure the lens lies in has to come first.
-    for (later, first) in [
-        ("ciliary_body", "iris"),
-        ("iris", "lens"),
-        ("ciliary_body", "lens"),
-    ] {
+    // A structure runs after those it gives up (`GIVES_UP`), unless a structure one of them
+    // lies in has to come first.
+    let pairs = GIVES_UP
+        .iter()
+        .flat_map(|(later, firsts)| firsts.iter().map(move |first| (*later, *first)));
+    for (later, first) in pairs {
         if let (Some(l), Some(f)) = (at(later, &order), at(first, &order)) {
             if l < f && contained[order[l]] == contained[order[f]] {
                 let x = order.remove(f);
@@ -665,6 +664,11 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
     }
     order
 }
+
+/// Fronts do not overlap: each structure here gives up the regions of those it names
+/// (φ ← max(φ, −φ_other)). The iris and the ciliary body give up the lens (a crack can leave a
+/// piece of it beside them), and the ciliary body, grown along the iris it joins, the iris.
+const GIVES_UP: [(&str, &[&str]); 2] = [("iris", &["lens"]), ("ciliary_body", &["lens", "iris"])];
 
 /// How far beyond the wall's median thickness the outer wall may reach from the cavity: the
 /// sclera at the posterior pole (about 1 mm) is 1.5–1.7 × the wall's median (the cornea and
@@ -972,15 +976,8 @@ pub fn run(
                 c.union_into(&mut phi);
             }
         }
-        // Fronts do not overlap: the iris and the ciliary body give up the lens (a crack can
-        // leave a piece of it beside them), and the ciliary body, grown along the iris it
-        // joins, the iris (φ ← max(φ, −φ_other)).
-        let gives_up: &[&str] = match s.name.as_str() {
-            "iris" => &["lens"],
-            "ciliary_body" => &["lens", "iris"],
-            _ => &[],
-        };
-        for other in gives_up {
+        let gives_up = GIVES_UP.iter().filter(|(n, _)| *n == s.name);
+        for other in gives_up.flat_map(|(_, others)| others.iter()) {
             if let Some(i) = plan.structures.iter().position(|t| t.name == *other) {
                 for c in kept.get(&i).into_iter().flatten() {
                     c.subtract_from(&mut phi);
@@ -1001,7 +998,10 @@ pub fn run(
                 }
             }
         }
-        if contained[index] || matches!(s.name.as_str(), "iris" | "lens") {
+        let given_up = GIVES_UP
+            .iter()
+            .any(|(_, others)| others.contains(&s.name.as_str()));
+        if contained[index] || given_up {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
         if let Method::Production {

@@ -1117,21 +1117,25 @@ fn bench_accuracy(
     Ok(())
 }
 
+/// One phantom of `bench accuracy`: seed, style, seconds, and each structure's accuracy.
+type AccuracyRow = (
+    u64,
+    Style,
+    f64,
+    Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
+);
+
+/// The structures `bench accuracy` scores, in its tables' order.
+const SCORED: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+
 /// Seeds up to this one are those the segmentation's parameters were chosen on; later seeds
 /// are held out, and `bench accuracy` scores them apart (the any-slice issue §6).
 pub const TUNING_SEEDS: u64 = 20;
 
 /// The medians of `bench accuracy` per subset of `rows`: the tuning seeds, the held-out
 /// seeds, and each look. Cells: Dice median / mean boundary distance median (px).
-fn subset_table(
-    rows: &[(
-        u64,
-        Style,
-        f64,
-        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
-    )],
-) {
-    let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+fn subset_table(rows: &[AccuracyRow]) {
+    let names = SCORED;
     println!(
         "| subset | phantoms | {} |",
         names
@@ -1139,29 +1143,16 @@ fn subset_table(
             .join(" | ")
     );
     println!("|---|---|{}", "---|".repeat(names.len()));
-    type Row<'a> = &'a (
-        u64,
-        Style,
-        f64,
-        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
-    );
-    let subsets: [(String, Box<dyn Fn(Row<'_>) -> bool>); 4] = [
-        (
-            format!("seeds 1–{TUNING_SEEDS} (tuned on)"),
-            Box::new(|r: Row<'_>| r.0 <= TUNING_SEEDS),
-        ),
-        (
-            format!("seeds {}+ (held out)", TUNING_SEEDS + 1),
-            Box::new(|r: Row<'_>| r.0 > TUNING_SEEDS),
-        ),
-        (
-            "histology look".into(),
-            Box::new(|r: Row<'_>| r.1 == Style::Histology),
-        ),
-        (
-            "cryosection look".into(),
-            Box::new(|r: Row<'_>| r.1 == Style::Cryosection),
-        ),
+    type Keep = fn(&AccuracyRow) -> bool;
+    let subsets: [(String, Keep); 4] = [
+        (format!("seeds 1–{TUNING_SEEDS} (tuned on)"), |r| {
+            r.0 <= TUNING_SEEDS
+        }),
+        (format!("seeds {}+ (held out)", TUNING_SEEDS + 1), |r| {
+            r.0 > TUNING_SEEDS
+        }),
+        ("histology look".into(), |r| r.1 == Style::Histology),
+        ("cryosection look".into(), |r| r.1 == Style::Cryosection),
     ];
     for (label, keep) in subsets {
         let sub: Vec<_> = rows.iter().filter(|r| keep(r)).collect();
@@ -1192,15 +1183,8 @@ fn subset_table(
 }
 
 /// The per-structure table of `bench accuracy` over `rows`.
-fn accuracy_table(
-    rows: &[(
-        u64,
-        Style,
-        f64,
-        Vec<eyeforge_pipeline::phantom::StructureAccuracy>,
-    )],
-) {
-    let names = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+fn accuracy_table(rows: &[AccuracyRow]) {
+    let names = SCORED;
     println!("| structure | phantoms | Dice min | Dice median | mean boundary max (px) | mean boundary median (px) | Hausdorff max (px) | Hausdorff median (px) | signed offset min / median / max (px) |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for name in names {
