@@ -568,6 +568,29 @@ async function loadFiles() {
 }
 // Files added to the working directory since the page loaded show when the list is opened.
 $("file-list").onfocus = () => loadFiles().catch(() => {});
+// Autosaved sessions (newest first); choosing one reopens it with its segmentation.
+async function loadSessions() {
+  const { sessions } = await api("GET", "/api/sessions");
+  const sel = $("session-list"); sel.length = 1;
+  for (const r of sessions) {
+    const o = document.createElement("option"); o.value = r.id;
+    const when = new Date(r.updated * 1000).toLocaleString();
+    o.textContent = `${r.id.slice(0, 8)}… ${describeOrigin(r.origin)} · ${when}${r.segmented ? " · segmented" : ""}${r.id === S.id ? " (this tab)" : ""}`;
+    sel.appendChild(o);
+  }
+}
+$("session-list").onfocus = () => loadSessions().catch(() => {});
+$("session-list").onchange = async () => {
+  const id = $("session-list").value; if (!id) return;
+  $("session-list").value = "";
+  if (id !== S.id) await reopenSession(id);
+};
+// A session in memory is answered as it is; one evicted or of an earlier server run is read
+// back from its autosave under the same id.
+async function reopenSession(id) {
+  const info = await api("POST", "/api/sessions", { source: "autosave", id });
+  await adopt(info);
+}
 (async function init() {
   try { S.viewer = new EyeGL.Viewer($("gl-canvas")); } catch (e) { msg("3D view: " + e.message, "err"); }
   try { S.simViewer = new EyeGL.Viewer($("sim-canvas"), { cutaway: false, onDown: simDown }); } catch (e) { msg("simulation view: " + e.message, "err"); }
@@ -579,12 +602,10 @@ $("file-list").onfocus = () => loadFiles().catch(() => {});
   const m = /^#\/session\/([0-9a-f]{32})$/.exec(location.hash);
   if (m) {
     try {
-      const info = await api("GET", `/api/sessions/${m[1]}`);
-      info.id = m[1];
-      await adopt(info);
+      await reopenSession(m[1]);
     } catch (e) {
       history.replaceState(null, "", "#");
-      msg("the session of this address is no longer on the server (it was restarted or closed the session); open the image or the saved session again", "err");
+      msg("the session of this address is neither on the server nor autosaved; open the image or the saved session again", "err");
     }
   }
   document.body.dataset.ready = "1";

@@ -267,6 +267,13 @@ async function main() {
   check(after.id === before.id && after.n === before.n && after.n > 0 && !after.running,
     `a reload reopened session ${String(after.id).slice(0, 8)} (${after.url}) with its ${after.n} segmented structures, without segmenting again`);
 
+  // 8c. The session list (autosaves) reopens the first tab's session in the second tab.
+  await page2.focus("#session-list");
+  await page2.waitForFunction(id => [...document.querySelectorAll("#session-list option")].some(o => o.value === id), before.id, { timeout: 10000 });
+  await page2.selectOption("#session-list", before.id);
+  await page2.waitForFunction(id => window.__wb.id === id && Object.keys(window.__wb.contours).length > 0 && window.__wb.img, before.id, { timeout: 30000 });
+  check(true, `the session list reopened session ${before.id.slice(0, 8)} in the second tab with its segmentation`);
+
   let simFps = NaN, held = null;
   {
   // 9. The live lens, in a third tab on the Navarro schematic eye: start the simulation, drag a

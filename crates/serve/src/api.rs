@@ -23,6 +23,7 @@ use serde::Deserialize;
 use serde_json::{json, Value};
 
 use crate::assets::Assets;
+use crate::autosave::Autosaves;
 use crate::error::{ApiError, ApiResult};
 use crate::paths::Root;
 use crate::session::{self, ImageData, LiveSlot, Origin, Session, StructureInput};
@@ -38,6 +39,8 @@ pub struct AppState {
     /// Limits.
     pub opts: ServeOptions,
     sessions: Mutex<HashMap<String, SessionRef>>,
+    /// Where sessions are autosaved (`None` when they are not).
+    autosaves: Option<Arc<Autosaves>>,
     /// One mesh at a time (meshing is the heaviest request; others wait their turn).
     mesh_permit: tokio::sync::Semaphore,
 }
@@ -45,9 +48,13 @@ pub struct AppState {
 impl AppState {
     /// State over `root` with `opts`.
     pub fn new(root: Root, opts: ServeOptions) -> Self {
+        let autosaves = opts
+            .autosave
+            .then(|| Arc::new(Autosaves::new(root.clone())));
         Self {
             root,
             opts,
+            autosaves,
             sessions: Mutex::new(HashMap::new()),
             mesh_permit: tokio::sync::Semaphore::new(1),
         }
@@ -69,6 +76,21 @@ impl AppState {
             .try_fill_bytes(&mut bytes)
             .map_err(|e| ApiError::internal(format!("no randomness for a session id: {e}")))?;
         let id: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        self.insert_as(id, s)
+    }
+
+    /// Whether session `id` is in memory.
+    fn live(&self, id: &str) -> bool {
+        let map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
+        map.contains_key(id)
+    }
+
+    /// Keeps `s` as session `id`, autosaved from now on.
+    fn insert_as(&self, id: String, mut s: Session) -> ApiResult<String> {
+        if let Some(store) = &self.autosaves {
+            s.autosave = Some(store.mark(&id));
+            crate::autosave::autosave(&mut s);
+        }
         let mut map = self.sessions.lock().unwrap_or_else(|e| e.into_inner());
         while map.len() >= self.opts.max_sessions.max(1) {
             // Evict the least recently used idle session; never one that a page holds open
@@ -102,6 +124,9 @@ impl AppState {
             }
         }
         map.insert(id.clone(), Arc::new(Mutex::new(s)));
+        if let Some(store) = &self.autosaves {
+            store.prune(&|k| map.contains_key(k));
+        }
         Ok(id)
     }
 
@@ -160,7 +185,9 @@ async fn with<T: Send + 'static>(
     tokio::task::spawn_blocking(move || {
         let mut g = sref.lock().unwrap_or_else(|e| e.into_inner());
         g.last_used = Instant::now();
-        f(&mut g, &sref)
+        let out = f(&mut g, &sref);
+        crate::autosave::autosave(&mut g);
+        out
     })
     .await
     .map_err(|_| {
@@ -201,7 +228,7 @@ pub fn router(state: Arc<AppState>) -> Router {
                 )
             }),
         )
-        .route("/sessions", post(create_session))
+        .route("/sessions", post(create_session).get(list_sessions))
         .route(
             "/sessions/upload",
             post(upload).layer(DefaultBodyLimit::max(upload_limit)),
@@ -561,6 +588,10 @@ enum NewSession {
         #[serde(default)]
         axial_length: Option<f64>,
     },
+    /// An autosaved session, reopened under its own id (its address stays valid).
+    Autosave {
+        id: String,
+    },
 }
 
 fn one() -> u64 {
@@ -571,18 +602,15 @@ fn twenty() -> f64 {
 }
 
 async fn create_session(State(st): St, ApiJson(req): ApiJson<NewSession>) -> ApiResult<Response> {
+    if let NewSession::Autosave { id } = req {
+        return reopen_autosave(st, id).await;
+    }
     let st2 = st.clone();
     let s = blocking(move || {
         let maxp = st2.opts.max_pixels;
         match req {
             NewSession::File { path } => {
-                let (p, bytes) = st2.root.read(&path, st2.opts.max_upload_bytes as u64)?;
-                let name = p
-                    .file_name()
-                    .map(|n| n.to_string_lossy().into_owned())
-                    .unwrap_or_else(|| "slice.png".into());
-                let img = ImageData::decode(&name, bytes, maxp).map_err(|e| e.prefixed(&path))?;
-                Ok(Session::new(Origin::File { path }, Some(img)))
+                session::image_session(&st2.root, &path, st2.opts.max_upload_bytes as u64, maxp)
             }
             NewSession::Spec { path } => session::spec_session(&st2.root, &path, maxp),
             NewSession::Phantom {
@@ -604,21 +632,51 @@ async fn create_session(State(st): St, ApiJson(req): ApiJson<NewSession>) -> Api
                         .map_err(|e: eyeforge_pipeline::model::ModelError| {
                             ApiError::bad(e.to_string())
                         })?;
-                let m = eyeforge_pipeline::build::schematic_model(e, axial_length)?;
-                let mut s = Session::new(
-                    Origin::Schematic {
-                        eye: e,
-                        axial_length,
-                    },
-                    None,
-                );
-                s.model = Some(Arc::new(m));
-                Ok(s)
+                session::schematic_session(e, axial_length)
             }
+            NewSession::Autosave { .. } => unreachable!("handled above"),
         }
     })
     .await?;
     created(&st, s)
+}
+
+/// Reopens the autosave `id` under its own id; a session still in memory is answered as it is.
+async fn reopen_autosave(st: Arc<AppState>, id: String) -> ApiResult<Response> {
+    if st.live(&id) {
+        let mut body = with(&st, &id, |s, _| Ok(summary(s))).await?;
+        body["id"] = json!(id);
+        return Ok((StatusCode::OK, Json(body)).into_response());
+    }
+    let store = st.autosaves.clone().ok_or_else(|| {
+        ApiError::not_found("this server does not autosave sessions (started with --no-autosave)")
+    })?;
+    let maxp = st.opts.max_pixels;
+    let id2 = id.clone();
+    let s = blocking(move || store.reopen(&id2, maxp)).await?;
+    let mut body = summary(&s);
+    let id = st.insert_as(id, s)?;
+    body["id"] = json!(id);
+    Ok((StatusCode::CREATED, Json(body)).into_response())
+}
+
+/// `GET /api/sessions`: the autosaved sessions, newest first, and whether each is in memory.
+async fn list_sessions(State(st): St) -> ApiResult<Json<Value>> {
+    let st2 = st.clone();
+    let list =
+        blocking(move || Ok(st2.autosaves.as_ref().map(|a| a.list()).unwrap_or_default())).await?;
+    let rows: Vec<Value> = list
+        .into_iter()
+        .map(|m| {
+            json!({
+                "id": m.id, "origin": m.origin, "image": m.image, "updated": m.updated,
+                "segmented": m.segmented, "model": m.model, "live": st.live(&m.id),
+            })
+        })
+        .collect();
+    Ok(Json(
+        json!({ "autosave": crate::autosave::DIR, "sessions": rows }),
+    ))
 }
 
 fn created(st: &AppState, s: Session) -> ApiResult<Response> {

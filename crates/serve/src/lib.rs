@@ -20,6 +20,7 @@
 
 pub mod api;
 pub mod assets;
+pub mod autosave;
 pub mod error;
 pub mod live;
 pub mod mesh;
@@ -53,6 +54,9 @@ pub struct ServeOptions {
     /// embedding the router in tests). `eyeforge serve` makes one ([`new_token`]) and prints
     /// it in its URL.
     pub token: Option<String>,
+    /// Autosave every session under `.eyeforge/sessions/` of the working directory
+    /// ([`autosave`]), so that it can be reopened after a reload, an eviction or a restart.
+    pub autosave: bool,
 }
 
 /// A fresh random per-run token (128 bits, hex).
@@ -76,6 +80,7 @@ impl Default for ServeOptions {
             max_sessions: 32,
             allow_any_host: false,
             token: None,
+            autosave: true,
         }
     }
 }

@@ -44,7 +44,7 @@ pub const FRAME_INTERVAL: std::time::Duration = std::time::Duration::from_millis
 pub const MAX_FRAME_POINTS: usize = 1500;
 
 /// Where the session started from.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]
 pub enum Origin {
     /// An image file of the working directory.
@@ -182,6 +182,8 @@ pub struct Session {
     /// The live simulation, if one was started. The slot itself is shared with the session's
     /// WebSockets, which send it drag commands without waiting for the session's lock.
     pub live: LiveSlot,
+    /// What the session last autosaved (`None`: not autosaved).
+    pub autosave: Option<crate::autosave::Mark>,
 }
 
 /// Where a session keeps its live simulation.
@@ -326,6 +328,7 @@ impl Session {
             view: None,
             mesh: None,
             live: LiveSlot::default(),
+            autosave: None,
         }
     }
 
@@ -1044,6 +1047,8 @@ fn run_job(
                 s.model_error =
                     Some("the model needs structures named globe_outer and globe_inner".into());
             }
+            // Saved before "done" goes out, so that a reload right after finds it.
+            crate::autosave::autosave(&mut s);
             send(
                 &tx,
                 serde_json::json!({
@@ -1136,8 +1141,58 @@ pub fn phantom_session(params: &PhantomParams, max_pixels: u64) -> ApiResult<Ses
     Ok(s)
 }
 
+/// A session of an image file of the working directory (`rel`), of at most `max_bytes`.
+pub fn image_session(
+    root: &crate::paths::Root,
+    rel: &str,
+    max_bytes: u64,
+    max_pixels: u64,
+) -> ApiResult<Session> {
+    let (p, bytes) = root.read(rel, max_bytes)?;
+    let name = p
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "slice.png".into());
+    let img = ImageData::decode(&name, bytes, max_pixels).map_err(|e| e.prefixed(rel))?;
+    Ok(Session::new(
+        Origin::File {
+            path: rel.to_string(),
+        },
+        Some(img),
+    ))
+}
+
+/// A session of a schematic eye: a model and no image.
+pub fn schematic_session(eye: SchematicEye, axial_length: Option<f64>) -> ApiResult<Session> {
+    let m = eyeforge_pipeline::build::schematic_model(eye, axial_length)?;
+    let mut s = Session::new(Origin::Schematic { eye, axial_length }, None);
+    s.model = Some(Arc::new(m));
+    Ok(s)
+}
+
+/// Which `contours.json` beside a spec a reopened session takes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Contours {
+    /// Only one at least as new as the spec (a spec edited since was not segmented): a
+    /// session saved by the user, whose spec may have been edited by hand.
+    IfNewer,
+    /// The one there (matching the image and the structures): an autosave, which the server
+    /// alone writes, the segmentation as the session had it.
+    Always,
+}
+
 /// A session reopened from a saved build spec (`spec.toml` + `features.json` + image).
 pub fn spec_session(root: &crate::paths::Root, rel: &str, max_pixels: u64) -> ApiResult<Session> {
+    spec_session_with(root, rel, max_pixels, Contours::IfNewer)
+}
+
+/// [`spec_session`], taking the saved segmentation as `contours` says.
+pub fn spec_session_with(
+    root: &crate::paths::Root,
+    rel: &str,
+    max_pixels: u64,
+    contours: Contours,
+) -> ApiResult<Session> {
     // Text inputs are small; an image may be as large as an upload.
     const MAX_TEXT: u64 = 16 << 20;
     const MAX_IMAGE: u64 = 1 << 30;
@@ -1195,7 +1250,7 @@ pub fn spec_session(root: &crate::paths::Root, rel: &str, max_pixels: u64) -> Ap
     s.surfaces = spec.surfaces;
     s.features = features;
     s.canonicalize()?;
-    if let Some(seg) = saved_segmentation(root, &base, &path, &s) {
+    if let Some(seg) = saved_segmentation(root, &base, &path, &s, contours) {
         s.segmentation = Some(Arc::new(seg));
         s.rebuild();
     }
@@ -1209,10 +1264,11 @@ fn saved_segmentation(
     base: &std::path::Path,
     spec_path: &std::path::Path,
     s: &Session,
+    contours: Contours,
 ) -> Option<Segmentation> {
     let (path, bytes) = root.read_from(base, CONTOURS_NAME, 256 << 20).ok()?;
     let modified = |p: &std::path::Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
-    if modified(&path)? < modified(spec_path)? {
+    if contours == Contours::IfNewer && modified(&path)? < modified(spec_path)? {
         return None;
     }
     let seg: Segmentation = serde_json::from_slice(&bytes).ok()?;

@@ -218,6 +218,7 @@ async fn bad_requests_are_json_errors() {
         max_sessions: 4,
         allow_any_host: false,
         token: None,
+        autosave: true,
     };
     let app = app(dir.path(), opts).unwrap();
     // Malformed JSON, wrong type, unknown field, no content type.
@@ -1891,4 +1892,156 @@ async fn a_model_error_carries_its_place() {
             .all(|p| (p[1].as_f64().unwrap() - 290.0).abs() < 5.0),
         "{at:?}"
     );
+}
+
+/// Sessions are autosaved: after a restart of the server (a new app on the same directory) or
+/// an eviction, a session is listed and reopened under its id with its segmentation, feature
+/// points and model, without segmenting again; nothing outside `.eyeforge/sessions/` is written.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn sessions_are_autosaved_and_reopen_after_a_restart_or_an_eviction() {
+    let _gate = shared().await;
+    let dir = workdir();
+    std::fs::write(dir.path().join("NOTES.txt"), "mine").unwrap();
+    let opts = ServeOptions {
+        max_sessions: 2,
+        ..ServeOptions::default()
+    };
+    let first = app(dir.path(), opts.clone()).unwrap();
+    let id = phantom(&first).await;
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    segment_and_wait(&first, &id).await;
+    let seg = call(&first, "GET", &u("/segmentation"), None).await.json();
+    let lens = seg["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "lens")
+        .unwrap();
+    let pts = lens["contours"][0]["points"].as_array().unwrap();
+    let on = &pts[pts.len() / 3];
+    let r = call(
+        &first,
+        "POST",
+        &u("/features"),
+        Some(json!({"structure": "lens", "x": on[0], "y": on[1]})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let model = call(&first, "GET", &u("/model.json"), None).await.body;
+    let features = call(&first, "GET", &u("/features.json"), None).await.body;
+
+    // A restarted server lists it, not live, and reopens it as it was.
+    let second = app(dir.path(), opts.clone()).unwrap();
+    let list = call(&second, "GET", "/api/sessions", None).await.json();
+    let row = list["sessions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["id"] == id.as_str())
+        .unwrap_or_else(|| panic!("{list}"))
+        .clone();
+    assert_eq!(row["live"], false, "{row}");
+    assert_eq!(row["segmented"], true, "{row}");
+    assert_eq!(row["origin"]["kind"], "phantom", "{row}");
+    let r = call(
+        &second,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "autosave", "id": id})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    assert_eq!(v["id"], id.as_str());
+    assert_eq!(v["segmented"], true, "{v}");
+    assert_eq!(v["model"], true, "{v}");
+    assert_eq!(v["origin"]["kind"], "phantom", "{v}");
+    assert_eq!(
+        call(&second, "GET", &u("/features.json"), None).await.body,
+        features
+    );
+    // Bit for bit: the contours' JSON round trip is exact (serde_json's float_roundtrip).
+    let again = call(&second, "GET", &u("/model.json"), None).await.body;
+    assert!(again == model, "model.json differs after reopening");
+    // Asked again while it is in memory, it is answered as it is (200, same id).
+    let r = call(
+        &second,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "autosave", "id": id})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::OK);
+
+    // Evicted by two newer sessions (the cap is 2), it comes back from its autosave.
+    for _ in 0..2 {
+        create(&second, json!({"source": "schematic", "eye": "navarro"})).await;
+    }
+    assert_eq!(
+        call(&second, "GET", &u(""), None).await.status,
+        StatusCode::NOT_FOUND
+    );
+    let r = call(
+        &second,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "autosave", "id": id})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    assert!(call(&second, "GET", &u("/model.json"), None).await.body == model);
+
+    // Bad and unknown ids.
+    for (bad, status) in [
+        ("../../etc", StatusCode::BAD_REQUEST),
+        ("0123456789abcdef0123456789abcdef", StatusCode::NOT_FOUND),
+    ] {
+        let r = call(
+            &second,
+            "POST",
+            "/api/sessions",
+            Some(json!({"source": "autosave", "id": bad})),
+        )
+        .await;
+        assert_err(&r, status);
+    }
+    // The user's own file is untouched and the server wrote only its hidden folder.
+    assert_eq!(
+        std::fs::read_to_string(dir.path().join("NOTES.txt")).unwrap(),
+        "mine"
+    );
+    let mut top: Vec<String> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    top.sort();
+    assert_eq!(top, [".eyeforge", "NOTES.txt"]);
+
+    // Without autosave nothing is written.
+    let bare = workdir();
+    let off = app(
+        bare.path(),
+        ServeOptions {
+            autosave: false,
+            ..ServeOptions::default()
+        },
+    )
+    .unwrap();
+    create(&off, json!({"source": "schematic", "eye": "navarro"})).await;
+    assert_eq!(std::fs::read_dir(bare.path()).unwrap().count(), 0);
 }

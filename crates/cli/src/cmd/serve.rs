@@ -1,4 +1,5 @@
-//! `eyeforge serve [--port P] [--bind ADDR [--allow-remote]] [DIR]`: the workbench.
+//! `eyeforge serve [--port P] [--bind ADDR [--allow-remote]] [--no-autosave] [DIR]`: the
+//! workbench.
 
 use std::net::{IpAddr, Ipv4Addr, SocketAddr};
 use std::path::PathBuf;
@@ -29,6 +30,10 @@ pub struct Args {
     /// Largest image, pixels.
     #[arg(long, default_value_t = 100_000_000)]
     max_pixels: u64,
+    /// Do not autosave sessions in DIR/.eyeforge/sessions/ (a reload or a restart then loses
+    /// a session that was not saved).
+    #[arg(long)]
+    no_autosave: bool,
 }
 
 /// Runs `eyeforge serve`.
@@ -51,6 +56,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         max_pixels: a.max_pixels,
         allow_any_host: a.allow_remote,
         token: Some(token.clone()),
+        autosave: !a.no_autosave,
         ..ServeOptions::default()
     };
     let dir = a.dir.clone();
