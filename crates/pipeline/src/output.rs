@@ -38,6 +38,7 @@ pub struct OutputRules {
     force: bool,
     replace_own: bool,
     inputs: Vec<PathBuf>,
+    confine: Option<PathBuf>,
 }
 
 impl OutputRules {
@@ -49,6 +50,7 @@ impl OutputRules {
             force: false,
             replace_own: true,
             inputs: Vec::new(),
+            confine: None,
         }
     }
 
@@ -72,6 +74,18 @@ impl OutputRules {
     #[must_use]
     pub fn input(mut self, path: impl Into<PathBuf>) -> Self {
         self.inputs.push(path.into());
+        self
+    }
+
+    /// Every write stays inside the canonical directory `root`, checked where it is made, not
+    /// before: the parent directory is opened (a symbolic link as its last name refused) and
+    /// the path it really has, read back from the open descriptor, must lie in `root`; the
+    /// staging directory is made and then written through its own descriptor, so a directory
+    /// swapped for a link after the check cannot lead the files out (Linux; elsewhere the
+    /// check is made on the resolved path). For a server that writes where a client says.
+    #[must_use]
+    pub fn confine_to(mut self, root: impl Into<PathBuf>) -> Self {
+        self.confine = Some(root.into());
         self
     }
 
@@ -101,9 +115,44 @@ pub struct OutputDir {
     target: PathBuf,
     /// Where it is renamed to: `target`, or what `target` links to when it is a symbolic link.
     real: PathBuf,
+    /// Where the files are written.
     tmp: PathBuf,
+    /// The staging directory's own entry, which is renamed or removed (`tmp` but under
+    /// [`OutputRules::confine_to`], where `tmp` names its descriptor).
+    staged: PathBuf,
     rules: OutputRules,
     committed: bool,
+    /// Under [`OutputRules::confine_to`]: the open parent and staging directories, through
+    /// whose descriptors (`/proc/self/fd/N`) `real` and `tmp` are named.
+    _held: Option<(std::fs::File, std::fs::File)>,
+}
+
+/// Opens the directory `p`, refusing a symbolic link as its last name.
+fn open_dir(p: &Path) -> std::io::Result<std::fs::File> {
+    let mut o = std::fs::OpenOptions::new();
+    o.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        o.custom_flags(libc::O_DIRECTORY | libc::O_NOFOLLOW);
+    }
+    o.open(p)
+}
+
+/// The open directory `f` (opened as `p`): where it really is, and a path that names it
+/// whatever is renamed or linked later (Linux's `/proc/self/fd/N`; elsewhere `p` resolved).
+fn held_dir(f: &std::fs::File, p: &Path) -> std::io::Result<(PathBuf, PathBuf)> {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::fd::AsRawFd;
+        let at = PathBuf::from(format!("/proc/self/fd/{}", f.as_raw_fd()));
+        if let Ok(real) = std::fs::read_link(&at) {
+            return Ok((real, at));
+        }
+    }
+    let _ = f;
+    let real = p.canonicalize()?;
+    Ok((real.clone(), real))
 }
 
 static COUNTER: AtomicUsize = AtomicUsize::new(0);
@@ -363,15 +412,51 @@ impl OutputDir {
             .unwrap_or_else(|| "out".into());
         remove_stale_staging(&parent, &name);
         let n = COUNTER.fetch_add(1, Ordering::Relaxed);
-        let tmp = parent.join(format!(".{name}.tmp-{}-{n}", std::process::id()));
-        std::fs::create_dir(&tmp).map_err(|e| Error::io(target, e))?;
-        active().push(tmp.clone());
+        let tmp_name = format!(".{name}.tmp-{}-{n}", std::process::id());
+        let (real, tmp, staged, held) = match &rules.confine {
+            None => {
+                let tmp = parent.join(&tmp_name);
+                std::fs::create_dir(&tmp).map_err(|e| Error::io(target, e))?;
+                (real, tmp.clone(), tmp, None)
+            }
+            Some(root) => {
+                // The root is not named: a server's client need not learn where it lies.
+                let outside = || {
+                    Error::Usage(format!(
+                        "{d}: lies outside the directory outputs are confined to; name a \
+                         directory inside it"
+                    ))
+                };
+                let pf = open_dir(&parent).map_err(|_| outside())?;
+                let (parent_real, parent_at) = held_dir(&pf, &parent).map_err(|_| outside())?;
+                if !parent_real.starts_with(root) {
+                    return Err(outside());
+                }
+                let tmp = parent_at.join(&tmp_name);
+                std::fs::create_dir(&tmp).map_err(|e| Error::io(target, e))?;
+                let tf = open_dir(&tmp).map_err(|e| Error::io(target, e))?;
+                let (_, tmp_at) = held_dir(&tf, &tmp).map_err(|e| Error::io(target, e))?;
+                let real_name = real
+                    .file_name()
+                    .map(|n| n.to_os_string())
+                    .unwrap_or_default();
+                (
+                    parent_at.join(real_name),
+                    tmp_at,
+                    parent_at.join(&tmp_name),
+                    Some((pf, tf)),
+                )
+            }
+        };
+        active().push(staged.clone());
         let out = Self {
             target: target.to_path_buf(),
             real,
             tmp,
+            staged,
             rules: rules.clone(),
             committed: false,
+            _held: held,
         };
         std::fs::write(out.tmp.join(STAGING_MARK), b"").map_err(|e| Error::io(target, e))?;
         Ok(out)
@@ -402,7 +487,19 @@ impl OutputDir {
     /// Writes `bytes` to `name`.
     pub fn write(&self, name: &str, bytes: &[u8]) -> Result<()> {
         let p = self.file(name)?;
-        std::fs::write(&p, bytes).map_err(|e| Error::io(self.target.join(name), e))
+        let io = |e| Error::io(self.target.join(name), e);
+        if self.rules.confine.is_none() {
+            return std::fs::write(&p, bytes).map_err(io);
+        }
+        // A name made in the staging directory by someone else (a link) is not written through.
+        let mut o = std::fs::OpenOptions::new();
+        o.write(true).create_new(true);
+        #[cfg(unix)]
+        {
+            use std::os::unix::fs::OpenOptionsExt;
+            o.custom_flags(libc::O_NOFOLLOW);
+        }
+        o.open(&p).and_then(|mut f| f.write_all(bytes)).map_err(io)
     }
 
     /// Writes `name` through a buffered writer given to `f`.
@@ -448,13 +545,13 @@ impl OutputDir {
         if had_old {
             check_replace(&self.target, &self.real, &self.rules)?;
         }
-        let mut old = self.tmp.clone().into_os_string();
+        let mut old = self.staged.clone().into_os_string();
         old.push(".old");
         let old = PathBuf::from(old);
         if had_old {
             std::fs::rename(&self.real, &old).map_err(|e| Error::io(&self.target, e))?;
         }
-        if let Err(e) = std::fs::rename(&self.tmp, &self.real) {
+        if let Err(e) = std::fs::rename(&self.staged, &self.real) {
             if had_old {
                 let _ = std::fs::rename(&old, &self.real);
             }
@@ -470,14 +567,14 @@ impl OutputDir {
 
     /// Takes the staging directory off the list [`abandon_all`] removes.
     fn forget(&self) {
-        active().retain(|p| p != &self.tmp);
+        active().retain(|p| p != &self.staged);
     }
 }
 
 impl Drop for OutputDir {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_dir_all(&self.tmp);
+            let _ = std::fs::remove_dir_all(&self.staged);
             self.forget();
         }
     }
@@ -739,6 +836,39 @@ mod tests {
 
     /// A symbolic link given as the output is written through: the link stays a link.
     #[cfg(unix)]
+    /// Under `confine_to`, a target whose parent leads out of the root is refused, and one
+    /// whose parent is swapped for a link out of the root after the output was started is
+    /// still written where it was started (Linux: through the held descriptors).
+    #[test]
+    #[cfg(target_os = "linux")]
+    fn confined_writes_stay_where_they_were_checked() {
+        let root = tempfile::tempdir().unwrap();
+        let outside = tempfile::tempdir().unwrap();
+        let root_dir = root.path().canonicalize().unwrap();
+        std::os::unix::fs::symlink(outside.path(), root.path().join("link")).unwrap();
+        let rules = || rules().confine_to(&root_dir);
+        let e = OutputDir::create(&root.path().join("link/out"), &rules()).unwrap_err();
+        assert!(e.to_string().contains("lies outside"), "{e}");
+        assert_eq!(std::fs::read_dir(outside.path()).unwrap().count(), 0);
+
+        std::fs::create_dir(root.path().join("a")).unwrap();
+        let out = OutputDir::create(&root.path().join("a/out"), &rules()).unwrap();
+        std::fs::rename(root.path().join("a"), root.path().join("b")).unwrap();
+        std::os::unix::fs::symlink(outside.path(), root.path().join("a")).unwrap();
+        out.write("spec.toml", b"x").unwrap();
+        out.commit().unwrap();
+        assert_eq!(
+            std::fs::read(root.path().join("b/out/spec.toml")).unwrap(),
+            b"x"
+        );
+        assert_eq!(std::fs::read_dir(outside.path()).unwrap().count(), 0);
+        assert!(!root.path().join("b").read_dir().unwrap().any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .contains(".tmp-")));
+    }
+
     #[test]
     fn a_symbolic_link_is_written_through() {
         let dir = tempfile::tempdir().unwrap();

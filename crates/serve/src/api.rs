@@ -1318,7 +1318,8 @@ async fn save(
         }
         let mut rules = eyeforge_pipeline::output::OutputRules::new("serve save")
             .never_replace()
-            .force(inp.overwrite);
+            .force(inp.overwrite)
+            .confine_to(st2.root.dir());
         if let session::Origin::File { path } | session::Origin::Spec { path } = &s.origin {
             rules.add_input(st2.root.dir().join(path));
         }
