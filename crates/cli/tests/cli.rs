@@ -466,13 +466,13 @@ fn bench_accuracy_scores_tuning_and_held_out_seeds_apart() {
     let out = String::from_utf8_lossy(&o.stdout);
     for row in [
         "| seeds 1–20 (tuned on) | 2 |",
-        "| histology look | 1 |",
-        "| cryosection look | 1 |",
+        "| histology look, scanner | 1 |",
+        "| cryosection look, scanner | 1 |",
     ] {
         assert!(out.contains(row), "no {row:?} in\n{out}");
     }
     assert!(
-        !out.contains("held out"),
-        "no held-out seed among two:\n{out}"
+        !out.contains("held out") && !out.contains("never tuned on") && !out.contains("gross"),
+        "no held-out seed or unseen look among two:\n{out}"
     );
 }

@@ -3,9 +3,10 @@
 //! [`generate`] builds the central (meridional) section of a human eyeball from [`Anatomy`]
 //! (a schematic adult eye by default, or an individual drawn from the seed), optionally
 //! damages it as sectioning does ([`Damage`]), adds extraocular tissue, places it at any
-//! scale, angle and position in the image, and renders it as a photograph in one of two
-//! [`Style`]s, with anti-aliased edges, blur, sensor noise, optional JPEG artefacts, uneven
-//! lighting and dust. It returns the RGB image, a label image and the [`Truth`]: every
+//! scale, angle and position in the image, and renders it as a photograph in one of three
+//! [`Style`]s (a stained section, a fresh frozen one, a gross photograph of a bisected eye) as
+//! taken by one of two [`Camera`]s (a scanner, a phone), with anti-aliased edges, blur, sensor
+//! noise, optional JPEG artefacts, uneven lighting and dust. It returns the RGB image, a label image and the [`Truth`]: every
 //! tissue's boundary polygons in pixels (filling them at pixel centres gives exactly the label
 //! image), the segmentation target structures, the axis, and measurements of the generated
 //! geometry.
@@ -61,7 +62,7 @@ use rand_chacha::ChaCha8Rng;
 
 pub use anatomy::Anatomy;
 pub use inits::{Evolve, InitShape, StructureInit};
-pub use params::{Damage, PhantomParams, Style};
+pub use params::{Camera, Damage, PhantomParams, Style};
 pub use truth::{AxisTruth, LegendEntry, Measurements, Region, Truth, LEGEND};
 
 use eye::join;
@@ -468,13 +469,37 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     let (drawn_blur, drawn_noise) = (rng.random_range(0.6..1.0), rng.random_range(2.5..3.5));
     let blur = p.blur_px.unwrap_or(drawn_blur);
     let noise_sigma = p.noise.unwrap_or(drawn_noise);
-    let illum = [
+    let mut illum = [
         rng.random_range(-0.05..0.05),
         rng.random_range(-0.05..0.05),
         rng.random_range(0.06..0.14),
         rng.random_range(0.01..0.03),
     ];
     let tex_seed = rng.random::<u32>();
+    // The phone's draws come from their own stream, so a scanner phantom of a seed is the
+    // same image it always was.
+    let mut tone = None;
+    let mut jpeg_quality = p.jpeg_quality;
+    let mut noise_sigma = noise_sigma;
+    if p.camera == Camera::Phone {
+        let mut rng = sub_rng(p.seed, 9);
+        let fall = rng.random_range(0.0..std::f64::consts::TAU);
+        illum = [
+            0.15 * fall.cos(),
+            0.15 * fall.sin(),
+            rng.random_range(0.25..0.45),
+            rng.random_range(0.02..0.05),
+        ];
+        let gains = [(); 3].map(|_| rng.random_range(0.85f32..1.15));
+        tone = Some(render::Tone {
+            gains,
+            gamma: rng.random_range(0.8..1.25),
+            saturation: rng.random_range(0.8..1.3),
+        });
+        let (q, n) = (rng.random_range(60u8..=85), rng.random_range(4.0..7.0));
+        jpeg_quality = jpeg_quality.or(Some(q));
+        noise_sigma = p.noise.unwrap_or(n);
+    }
     let nerve = extra
         .iter()
         .find(|e| e.kind == extra::ExtraKind::Nerve)
@@ -500,11 +525,12 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         illum,
         blur,
         noise: noise_sigma,
+        tone,
         pal: render::palette(p.style),
     };
     let img = scene.render();
     let mut rgb = scene.finish(img);
-    if let Some(q) = p.jpeg_quality {
+    if let Some(q) = jpeg_quality {
         rgb = jpeg_round_trip(&rgb, width, height, q)?;
     }
 
@@ -557,6 +583,7 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     params.anatomy = Some(anat.clone());
     params.blur_px = Some(blur);
     params.noise = Some(noise_sigma);
+    params.jpeg_quality = jpeg_quality;
     let truth = Truth {
         px_per_mm: ppm,
         axis: AxisTruth {

@@ -26,6 +26,17 @@ pub enum Style {
     /// black pigment layer, amber lens with a darker nucleus, pale pink-grey retina, clear
     /// vitreous; yellow fat, dark red muscle, cream nerve.
     Cryosection,
+    /// A gross photograph of a bisected fresh eye on a dark drape, no stain: white sclera
+    /// bright against the dark background (the other looks have the wall darker than theirs),
+    /// a translucent grey cornea, black-brown choroid, ciliary body and iris, a translucent pale
+    /// yellow lens, the clear vitreous and aqueous showing the drape with a faint gel sheen;
+    /// yellow fat, dark red muscle, ivory nerve, pale lint.
+    Gross,
+}
+
+impl Style {
+    /// Every style, in the order the benchmarks cycle through them.
+    pub const ALL: [Style; 3] = [Style::Histology, Style::Cryosection, Style::Gross];
 }
 
 impl fmt::Display for Style {
@@ -33,7 +44,45 @@ impl fmt::Display for Style {
         f.write_str(match self {
             Style::Histology => "histology",
             Style::Cryosection => "cryosection",
+            Style::Gross => "gross",
         })
+    }
+}
+
+/// The camera that took the photograph.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Camera {
+    /// A slide scanner or a microscope camera: even light (a gradient of at most ±5 % and a
+    /// vignette of 6–14 %), neutral colour, no compression unless `jpeg_quality` is given.
+    #[default]
+    Scanner,
+    /// A phone held over the slide: light falling off by 15 % across the image and a vignette
+    /// of 25–45 %, a white balance off by up to ±15 % per channel, a tone curve (γ 0.8–1.25)
+    /// and saturation 0.8–1.3, stronger noise, and JPEG at quality 60–85 (unless
+    /// `noise` / `jpeg_quality` are given).
+    Phone,
+}
+
+impl fmt::Display for Camera {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Camera::Scanner => "scanner",
+            Camera::Phone => "phone",
+        })
+    }
+}
+
+impl FromStr for Camera {
+    type Err = PhantomError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "scanner" => Ok(Camera::Scanner),
+            "phone" => Ok(Camera::Phone),
+            other => Err(PhantomError::Param(format!(
+                "camera \"{other}\" is not one of scanner, phone"
+            ))),
+        }
     }
 }
 
@@ -43,8 +92,9 @@ impl FromStr for Style {
         match s.trim().to_ascii_lowercase().as_str() {
             "histology" => Ok(Style::Histology),
             "cryosection" => Ok(Style::Cryosection),
+            "gross" => Ok(Style::Gross),
             other => Err(PhantomError::Param(format!(
-                "style \"{other}\" is not one of histology, cryosection"
+                "style \"{other}\" is not one of histology, cryosection, gross"
             ))),
         }
     }
@@ -75,6 +125,8 @@ pub struct PhantomParams {
     pub seed: u64,
     /// Photographic style.
     pub style: Style,
+    /// The camera.
+    pub camera: Camera,
     /// Scale, pixels per millimetre, in `[8, 60]`.
     pub px_per_mm: f64,
     /// Image size `(width, height)` in `[32, 8192]`; `None`: fits the globe, the extraocular
@@ -109,6 +161,7 @@ impl Default for PhantomParams {
         Self {
             seed: 1,
             style: Style::Histology,
+            camera: Camera::Scanner,
             px_per_mm: 20.0,
             size: None,
             axis_angle_deg: None,

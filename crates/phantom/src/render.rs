@@ -65,6 +65,28 @@ impl Cls {
 
 type Rgb = [f32; 3];
 
+/// A camera's colour rendering: white balance, saturation about the luma, then a tone curve.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Tone {
+    /// Per-channel gains (white balance).
+    pub gains: [f32; 3],
+    /// `v ↦ 255 (v / 255)^γ`.
+    pub gamma: f32,
+    /// Chroma scale about the Rec. 601 luma.
+    pub saturation: f32,
+}
+
+impl Tone {
+    fn apply(&self, px: &mut [f32]) {
+        let c = [0, 1, 2].map(|k| (px[k] * self.gains[k]).clamp(0.0, 255.0));
+        let luma = 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2];
+        for k in 0..3 {
+            let v = (luma + self.saturation * (c[k] - luma)).clamp(0.0, 255.0) / 255.0;
+            px[k] = 255.0 * v.powf(self.gamma);
+        }
+    }
+}
+
 pub(crate) struct Palette {
     bg: Rgb,
     cornea: Rgb,
@@ -136,6 +158,29 @@ pub(crate) fn palette(style: Style) -> Palette {
             nerve: [222.0, 204.0, 158.0],
             sheath: [236.0, 226.0, 200.0],
             dust: [58.0, 56.0, 60.0],
+        },
+        Style::Gross => Palette {
+            bg: [28.0, 32.0, 40.0],
+            cornea: [168.0, 172.0, 176.0],
+            epi: [190.0, 190.0, 192.0],
+            sclera: [236.0, 232.0, 222.0],
+            choroid: [40.0, 26.0, 22.0],
+            retina: [196.0, 168.0, 150.0],
+            retina_nuc: [186.0, 156.0, 140.0],
+            iris: [84.0, 54.0, 36.0],
+            iris_dark: [60.0, 38.0, 26.0],
+            pig: [22.0, 16.0, 14.0],
+            cb: [52.0, 34.0, 26.0],
+            lens: [176.0, 160.0, 104.0],
+            lens_nuc: [196.0, 170.0, 90.0],
+            aqueous: [40.0, 44.0, 52.0],
+            haze: [70.0, 74.0, 82.0],
+            fat: [236.0, 206.0, 120.0],
+            septa: [220.0, 186.0, 110.0],
+            muscle: [120.0, 34.0, 38.0],
+            nerve: [226.0, 214.0, 180.0],
+            sheath: [238.0, 232.0, 214.0],
+            dust: [150.0, 150.0, 152.0],
         },
     }
 }
@@ -230,6 +275,8 @@ pub(crate) struct Scene {
     pub nerve: Option<(V2, V2)>,
     pub retina_t: f64,
     pub illum: [f64; 4],
+    /// The camera's colour rendering, applied after the blur (`None`: neutral).
+    pub tone: Option<Tone>,
     pub blur: f64,
     pub noise: f64,
     pub pal: Palette,
@@ -566,6 +613,9 @@ impl Scene {
         let (w, h) = (self.width, self.height);
         if self.blur > 0.05 {
             img = blur(&img, w, h, self.blur);
+        }
+        if let Some(t) = &self.tone {
+            img.par_chunks_mut(3).for_each(|px| t.apply(px));
         }
         let sigma = self.noise as f32;
         let seed = self.seed ^ 0x00be_ef11;

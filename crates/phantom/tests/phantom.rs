@@ -276,7 +276,7 @@ fn damage_and_styles_at_all_scales() {
         retina_fold: true,
     };
     for ppm in [8.0, 20.0, 60.0] {
-        for style in [Style::Histology, Style::Cryosection] {
+        for style in Style::ALL {
             let p = PhantomParams {
                 seed: ppm as u64,
                 style,
@@ -431,6 +431,87 @@ fn out_of_range_parameters_are_errors() {
     }
     assert!("histology".parse::<Style>().is_ok() && "nope".parse::<Style>().is_err());
     assert_eq!(Style::Cryosection.to_string(), "cryosection");
+    assert_eq!("gross".parse::<Style>().unwrap(), Style::Gross);
+    assert_eq!("phone".parse::<Camera>().unwrap(), Camera::Phone);
+    assert!("polaroid".parse::<Camera>().is_err());
+}
+
+/// Mean 8-bit luma of the pixels labelled `label` (0 is the background).
+fn mean_luma(ph: &Phantom, keep: impl Fn(usize, usize) -> bool, label: u8) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for j in 0..ph.height as usize {
+        for i in 0..ph.width as usize {
+            if ph.labels[(j, i)] == label && keep(i, j) {
+                let k = 3 * (j * ph.width as usize + i);
+                let c = &ph.rgb[k..k + 3];
+                sum += 0.299 * c[0] as f64 + 0.587 * c[1] as f64 + 0.114 * c[2] as f64;
+                n += 1;
+            }
+        }
+    }
+    assert!(n > 0, "no pixel of label {label}");
+    sum / n as f64
+}
+
+/// The looks the segmentation was not tuned on: the gross photograph has the sclera brighter
+/// than its background (the stained and frozen sections darker), and the phone changes the
+/// pixels, darkening the corners, but not the truth.
+#[test]
+fn gross_look_and_phone_camera() {
+    let any = |_: usize, _: usize| true;
+    for (style, brighter) in [
+        (Style::Histology, false),
+        (Style::Cryosection, false),
+        (Style::Gross, true),
+    ] {
+        let ph = generate(&PhantomParams {
+            seed: 4,
+            style,
+            px_per_mm: 10.0,
+            ..Default::default()
+        })
+        .unwrap();
+        let (sclera, bg) = (mean_luma(&ph, any, 2), mean_luma(&ph, any, 0));
+        assert_eq!(
+            sclera > bg + 40.0,
+            brighter,
+            "{style}: sclera {sclera:.0}, background {bg:.0}"
+        );
+    }
+    let params = PhantomParams {
+        seed: 6,
+        px_per_mm: 10.0,
+        ..Default::default()
+    };
+    let scanner = generate(&params).unwrap();
+    let phone = generate(&PhantomParams {
+        camera: Camera::Phone,
+        ..params.clone()
+    })
+    .unwrap();
+    assert_eq!(scanner.labels, phone.labels);
+    assert_eq!(scanner.truth.structures, phone.truth.structures);
+    assert_ne!(scanner.rgb, phone.rgb);
+    assert!(phone.truth.params.jpeg_quality.is_some());
+    // Background luma in the corners over that at the middle of the edges: the phone's
+    // vignette is deeper.
+    let (w, h) = (scanner.width as usize, scanner.height as usize);
+    let rim = |i: usize, n: usize| i < n / 8 || i > 7 * n / 8;
+    let mid = |i: usize, n: usize| i > 3 * n / 8 && i < 5 * n / 8;
+    let falloff = |ph: &Phantom| {
+        let corner = mean_luma(ph, |i, j| rim(i, w) && rim(j, h), 0);
+        let edge = mean_luma(
+            ph,
+            |i, j| (rim(i, w) && mid(j, h)) || (mid(i, w) && rim(j, h)),
+            0,
+        );
+        corner / edge
+    };
+    let (fs, fp) = (falloff(&scanner), falloff(&phone));
+    assert!(
+        fp < fs - 0.05,
+        "corner/centre background: scanner {fs:.3}, phone {fp:.3}"
+    );
 }
 
 #[test]

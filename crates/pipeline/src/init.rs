@@ -317,56 +317,88 @@ fn border_values(g: &Grid2<f32>, t: usize) -> Vec<f32> {
     out
 }
 
-/// The least-squares plane `a + b x + c y` through the border band of `g` (`t` pixels wide),
-/// refitted once without the values more than three robust deviations above the first fit
-/// (dust, attached tissue at the edge). A plane, not a higher order: it is extrapolated from
-/// the border to the whole slide, where a quadratic's curvature runs away.
-fn background_surface(g: &Grid2<f32>, t: usize) -> Grid2<f32> {
-    let (rows, cols) = g.shape();
+/// A smooth level over a grid: `a + b x + c y + d (x² + y²)`, with `x`, `y` running over
+/// `[-1, 1]` across it, so that a fit on a reduced copy holds for the full image.
+#[derive(Clone, Copy, Debug)]
+struct Level([f64; 4]);
+
+impl Level {
+    fn at(&self, x: f64, y: f64) -> f64 {
+        let k = &self.0;
+        k[0] + k[1] * x + k[2] * y + k[3] * (x * x + y * y)
+    }
+}
+
+/// `(x, y)` of pixel `(r, c)` of a `rows × cols` grid, each over `[-1, 1]`.
+fn unit_xy(r: usize, c: usize, rows: usize, cols: usize) -> (f64, f64) {
     let (sx, sy) = (cols.max(2) as f64 - 1.0, rows.max(2) as f64 - 1.0);
-    let basis = |r: usize, c: usize| {
-        let (x, y) = (2.0 * c as f64 / sx - 1.0, 2.0 * r as f64 / sy - 1.0);
-        [1.0, x, y]
-    };
+    (2.0 * c as f64 / sx - 1.0, 2.0 * r as f64 / sy - 1.0)
+}
+
+/// The least-squares [`Level`] through the border band of `g` (`t` pixels wide): a plane, or
+/// with `radial` a plane and a radial term, refitted once without the values more than three
+/// robust deviations from the first fit (dust, attached tissue at the edge, darker or lighter
+/// than the slide).
+///
+/// The radial term is a lens's vignette (light falling off as the squared distance from the
+/// centre, the leading term of the cos⁴ law); it is fitted over the whole photograph, where
+/// the border band surrounds the slide. Over a crop of it the level is a plane: a plane, not a
+/// general quadratic, which extrapolated from the border to the slide runs away.
+fn fit_level(g: &Grid2<f32>, t: usize, radial: bool) -> Level {
+    let (rows, cols) = g.shape();
+    let n = if radial { 4 } else { 3 };
     let mut pts = Vec::new();
     for r in 0..rows {
         for c in 0..cols {
             if r < t || c < t || r + t >= rows || c + t >= cols {
-                pts.push((r, c, f64::from(g[(r, c)])));
+                let (x, y) = unit_xy(r, c, rows, cols);
+                pts.push(([1.0, x, y, x * x + y * y], f64::from(g[(r, c)])));
             }
         }
     }
-    let fit = |pts: &[(usize, usize, f64)]| -> Option<[f64; 3]> {
-        let mut a = nalgebra::Matrix3::<f64>::zeros();
-        let mut b = nalgebra::Vector3::<f64>::zeros();
-        for &(r, c, v) in pts {
-            let p = nalgebra::Vector3::from(basis(r, c));
-            a += p * p.transpose();
-            b += p * v;
+    let fit = |pts: &[([f64; 4], f64)]| -> Option<Level> {
+        let mut a = nalgebra::DMatrix::<f64>::zeros(n, n);
+        let mut b = nalgebra::DVector::<f64>::zeros(n);
+        for (p, v) in pts {
+            for i in 0..n {
+                b[i] += p[i] * v;
+                for j in 0..n {
+                    a[(i, j)] += p[i] * p[j];
+                }
+            }
         }
         a.cholesky().map(|ch| {
             let x = ch.solve(&b);
-            [x[0], x[1], x[2]]
+            let mut k = [0.0; 4];
+            k[..n].copy_from_slice(x.as_slice());
+            Level(k)
         })
     };
-    let eval = |k: &[f64; 3], r: usize, c: usize| {
-        basis(r, c).iter().zip(k).map(|(p, q)| p * q).sum::<f64>()
-    };
+    let eval = |k: &Level, p: &[f64; 4]| k.at(p[1], p[2]);
     let Some(k1) = fit(&pts) else {
-        return Grid2::new(rows, cols, 0.0);
+        return Level([0.0; 4]);
     };
     let mut res: Vec<f32> = pts
         .iter()
-        .map(|&(r, c, v)| (v - eval(&k1, r, c)).abs() as f32)
+        .map(|(p, v)| (v - eval(&k1, p)).abs() as f32)
         .collect();
     let cut = 3.0 * 1.4826 * f64::from(median(&mut res)) + 1e-6;
     let kept: Vec<_> = pts
         .iter()
         .copied()
-        .filter(|&(r, c, v)| v - eval(&k1, r, c) <= cut)
+        .filter(|(p, v)| (v - eval(&k1, p)).abs() <= cut)
         .collect();
-    let k = fit(&kept).unwrap_or(k1);
-    Grid2::from_fn(rows, cols, |r, c| eval(&k, r, c) as f32)
+    fit(&kept).unwrap_or(k1)
+}
+
+/// The background level of `g` over it, a plane fitted to its border band ([`fit_level`]).
+fn background_surface(g: &Grid2<f32>, t: usize) -> Grid2<f32> {
+    let (rows, cols) = g.shape();
+    let k = fit_level(g, t, false);
+    Grid2::from_fn(rows, cols, |r, c| {
+        let (x, y) = unit_xy(r, c, rows, cols);
+        k.at(x, y) as f32
+    })
 }
 
 /// The pixels of `g` above `low` that are connected (8-neighbours) to a pixel above `high`.
@@ -538,21 +570,44 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         d.sqrt().min(255.0)
     });
 
-    // Pass 1, coarse: where the tissue is.
+    // Pass 1, coarse: where the tissue is. First as the distance from the slide's single
+    // colour; where that finds nothing (a phone's light falls off by a third toward the
+    // corners, more than the tissue's contrast with one slide colour), as the distance from
+    // the slide's colour at each pixel: per channel, a plane and a vignette fitted to the
+    // photograph's border. Pass 2 works in a crop around the globe, where a plane suffices.
     let f1 = (w.max(h) / 512).max(1);
     let fr1 = Frame::whole(w, h, f1);
-    let g1 = fr1.reduce(&bgd);
-    let t = (g1.rows().min(g1.cols()) / 40).max(1);
-    let (bg_med, bg_sd) = robust_stats(border_values(&g1, t));
-    let hi = g1.as_slice().iter().copied().fold(0.0f32, f32::max);
-    if hi - bg_med < 8.0 * bg_sd.max(0.5) {
-        return Err(InitError::Blank);
-    }
-    let thr1 = otsu(g1.as_slice(), 0.0, hi).max(bg_med + 5.0 * bg_sd.max(0.5));
-    let (tissue1, n1) = largest(&g1.map(|&v| v > thr1));
-    if n1 < 64 {
-        return Err(InitError::Blank);
-    }
+    let locate = |g1: &Grid2<f32>| -> Result<Grid2<bool>, InitError> {
+        let t = (g1.rows().min(g1.cols()) / 40).max(1);
+        let (bg_med, bg_sd) = robust_stats(border_values(g1, t));
+        let hi = g1.as_slice().iter().copied().fold(0.0f32, f32::max);
+        if hi - bg_med < 8.0 * bg_sd.max(0.5) {
+            return Err(InitError::Blank);
+        }
+        let thr1 = otsu(g1.as_slice(), 0.0, hi).max(bg_med + 5.0 * bg_sd.max(0.5));
+        let (tissue1, n1) = largest(&g1.map(|&v| v > thr1));
+        if n1 < 64 {
+            return Err(InitError::Blank);
+        }
+        Ok(tissue1)
+    };
+    let tissue1 = match locate(&fr1.reduce(&bgd)) {
+        Ok(t) => t,
+        Err(InitError::Blank) => {
+            let small = planes.each_ref().map(|p| fr1.reduce(p));
+            let (rows, cols) = small[0].shape();
+            let t = (rows.min(cols) / 50).max(1);
+            let levels = small.each_ref().map(|g| fit_level(g, t, true));
+            locate(&Grid2::from_fn(rows, cols, |r, c| {
+                let (x, y) = unit_xy(r, c, rows, cols);
+                let d: f32 = (0..3)
+                    .map(|k| (small[k][(r, c)] - levels[k].at(x, y) as f32).powi(2))
+                    .sum();
+                d.sqrt().min(255.0)
+            }))?
+        }
+        Err(e) => return Err(e),
+    };
     let (mut rmin, mut rmax, mut cmin, mut cmax) = (usize::MAX, 0, usize::MAX, 0);
     for r in 0..tissue1.rows() {
         for c in 0..tissue1.cols() {
@@ -1556,5 +1611,36 @@ mod tests {
             auto_init(&img(&bar), None),
             Err(InitError::NoGlobe)
         ));
+    }
+
+    /// A phone's photograph (corners a third darker, a colour cast, JPEG) of a stained and of
+    /// a frozen section: the globe is found (before the vignette was modelled, both were
+    /// "blank"), its size within 20 % of the truth's (pass 2 still takes the slide as one
+    /// colour and a plane within the globe's box, and finds a stained globe too small).
+    #[test]
+    fn a_phone_photograph_is_read() {
+        use eyeforge_phantom::{Camera, PhantomParams, Style};
+        for (seed, style) in [(42, Style::Histology), (47, Style::Cryosection)] {
+            let ph = eyeforge_phantom::generate(&PhantomParams {
+                seed,
+                style,
+                camera: Camera::Phone,
+                ..PhantomParams::default()
+            })
+            .unwrap();
+            let img = Image {
+                width: ph.width,
+                height: ph.height,
+                pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+            };
+            let a = auto_init(&img, None).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+            let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
+            let rel = a.globe_diameter_px / truth_px - 1.0;
+            assert!(
+                rel.abs() < 0.2,
+                "seed {seed}: {:.0} px, truth {truth_px:.0} px",
+                a.globe_diameter_px
+            );
+        }
     }
 }

@@ -17,7 +17,7 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use eyeforge_pipeline::levelset::Control;
 use eyeforge_pipeline::output::{OutputDir, OutputRules};
-use eyeforge_pipeline::phantom_gen::{Damage, PhantomParams, Style};
+use eyeforge_pipeline::phantom_gen::{Camera, Damage, PhantomParams, Style};
 use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
 
 /// `eyeforge bench` arguments.
@@ -771,16 +771,31 @@ fn truth_symmetric_for(m: &eyeforge_pipeline::model_accuracy::ModelAccuracy, nam
         .all(|d| d.truth_halves_dice >= SYMMETRIC)
 }
 
-/// The phantom of accuracy-benchmark row `seed`: styles alternate, every third has damage.
+/// The phantom of accuracy-benchmark row `seed`. Up to [`TUNED_LOOK_SEEDS`] the two looks the
+/// parameters were chosen on alternate (histology on even seeds, cryosection on odd, both from
+/// a scanner); later seeds cycle through looks never tuned on: a gross photograph, then
+/// histology, cryosection and gross from a phone. Damage follows the seed in every look.
 pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
-    PhantomParams {
-        seed,
-        px_per_mm,
-        style: if seed.is_multiple_of(2) {
+    let (style, camera) = if seed <= TUNED_LOOK_SEEDS {
+        let style = if seed.is_multiple_of(2) {
             Style::Histology
         } else {
             Style::Cryosection
-        },
+        };
+        (style, Camera::Scanner)
+    } else {
+        match (seed - TUNED_LOOK_SEEDS - 1) % 4 {
+            0 => (Style::Gross, Camera::Scanner),
+            1 => (Style::Histology, Camera::Phone),
+            2 => (Style::Cryosection, Camera::Phone),
+            _ => (Style::Gross, Camera::Phone),
+        }
+    };
+    PhantomParams {
+        seed,
+        px_per_mm,
+        style,
+        camera,
         damage: Damage {
             wall_deformation: seed.is_multiple_of(3),
             lens_tilt: seed % 3 == 1,
@@ -1132,6 +1147,10 @@ const SCORED: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliar
 /// are held out, and `bench accuracy` scores them apart (the any-slice issue §6).
 pub const TUNING_SEEDS: u64 = 20;
 
+/// Seeds up to this one have the looks the parameters were chosen on; later ones have looks
+/// never tuned on ([`accuracy_params`]).
+pub const TUNED_LOOK_SEEDS: u64 = 40;
+
 /// The medians of `bench accuracy` per subset of `rows`: the tuning seeds, the held-out
 /// seeds, and each look. Cells: Dice median / mean boundary distance median (px).
 fn subset_table(rows: &[AccuracyRow]) {
@@ -1144,15 +1163,31 @@ fn subset_table(rows: &[AccuracyRow]) {
     );
     println!("|---|---|{}", "---|".repeat(names.len()));
     type Keep = fn(&AccuracyRow) -> bool;
-    let subsets: [(String, Keep); 4] = [
+    let subsets: [(String, Keep); 7] = [
         (format!("seeds 1–{TUNING_SEEDS} (tuned on)"), |r| {
             r.0 <= TUNING_SEEDS
         }),
-        (format!("seeds {}+ (held out)", TUNING_SEEDS + 1), |r| {
-            r.0 > TUNING_SEEDS
+        (
+            format!(
+                "seeds {}–{TUNED_LOOK_SEEDS} (held out, looks tuned on)",
+                TUNING_SEEDS + 1
+            ),
+            |r| r.0 > TUNING_SEEDS && r.0 <= TUNED_LOOK_SEEDS,
+        ),
+        (
+            format!("seeds {}+ (looks never tuned on)", TUNED_LOOK_SEEDS + 1),
+            |r| r.0 > TUNED_LOOK_SEEDS,
+        ),
+        ("histology look, scanner".into(), |r| {
+            r.1 == Style::Histology && accuracy_params(r.0, 20.0).camera == Camera::Scanner
         }),
-        ("histology look".into(), |r| r.1 == Style::Histology),
-        ("cryosection look".into(), |r| r.1 == Style::Cryosection),
+        ("cryosection look, scanner".into(), |r| {
+            r.1 == Style::Cryosection && accuracy_params(r.0, 20.0).camera == Camera::Scanner
+        }),
+        ("gross look (any camera)".into(), |r| r.1 == Style::Gross),
+        ("phone camera (any look)".into(), |r| {
+            accuracy_params(r.0, 20.0).camera == Camera::Phone
+        }),
     ];
     for (label, keep) in subsets {
         let sub: Vec<_> = rows.iter().filter(|r| keep(r)).collect();

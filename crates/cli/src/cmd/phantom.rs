@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use eyeforge_pipeline::output::{OutputDir, OutputRules};
-use eyeforge_pipeline::phantom_gen::{Damage, PhantomParams, Style};
+use eyeforge_pipeline::phantom_gen::{Camera, Damage, PhantomParams, Style};
 
 /// Slicing damage to simulate.
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -27,9 +27,13 @@ pub struct PhantomOpts {
     /// Seed of the individual anatomy, pose, texture and noise.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Rendering style.
+    /// Rendering style: histology, cryosection or gross (a photograph of a bisected fresh eye).
     #[arg(long, default_value = "histology", value_parser = parse_style)]
     pub style: Style,
+    /// The camera: scanner (even light, neutral colour) or phone (vignette, colour cast, tone
+    /// curve, stronger noise, JPEG).
+    #[arg(long, default_value = "scanner", value_parser = parse_camera)]
+    pub camera: Camera,
     /// Scale, pixels per millimetre (8 to 60).
     #[arg(allow_negative_numbers = true, long, default_value_t = 20.0)]
     pub px_per_mm: f64,
@@ -64,7 +68,12 @@ pub struct PhantomOpts {
 
 fn parse_style(s: &str) -> std::result::Result<Style, String> {
     s.parse::<Style>()
-        .map_err(|_| format!("unknown style {s:?}; use histology or cryosection"))
+        .map_err(|_| format!("unknown style {s:?}; use histology, cryosection or gross"))
+}
+
+fn parse_camera(s: &str) -> std::result::Result<Camera, String> {
+    s.parse::<Camera>()
+        .map_err(|_| format!("unknown camera {s:?}; use scanner or phone"))
 }
 
 fn parse_size(s: &str) -> std::result::Result<(u32, u32), String> {
@@ -90,6 +99,7 @@ impl PhantomOpts {
         PhantomParams {
             seed: self.seed,
             style: self.style,
+            camera: self.camera,
             px_per_mm: self.px_per_mm,
             size: self.size,
             axis_angle_deg: self.angle,
