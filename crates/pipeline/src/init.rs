@@ -574,7 +574,7 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
     // colour; where that finds nothing (a phone's light falls off by a third toward the
     // corners, more than the tissue's contrast with one slide colour), as the distance from
     // the slide's colour at each pixel: per channel, a plane and a vignette fitted to the
-    // photograph's border. Pass 2 works in a crop around the globe, where a plane suffices.
+    // photograph's border; pass 2 then measures from those levels too.
     let f1 = (w.max(h) / 512).max(1);
     let fr1 = Frame::whole(w, h, f1);
     let locate = |g1: &Grid2<f32>| -> Result<Grid2<bool>, InitError> {
@@ -591,20 +591,26 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         }
         Ok(tissue1)
     };
-    let tissue1 = match locate(&fr1.reduce(&bgd)) {
-        Ok(t) => t,
+    // The distance of each pixel of `planes` (a `rows × cols` grid) from the slide's level.
+    let from_levels = |planes: &[Grid2<f32>; 3], levels: &[Level; 3]| {
+        let (rows, cols) = planes[0].shape();
+        Grid2::from_fn(rows, cols, |r, c| {
+            let (x, y) = unit_xy(r, c, rows, cols);
+            let d: f32 = (0..3)
+                .map(|k| (planes[k][(r, c)] - levels[k].at(x, y) as f32).powi(2))
+                .sum();
+            d.sqrt().min(255.0)
+        })
+    };
+    let (tissue1, bgd) = match locate(&fr1.reduce(&bgd)) {
+        Ok(t) => (t, bgd),
         Err(InitError::Blank) => {
             let small = planes.each_ref().map(|p| fr1.reduce(p));
-            let (rows, cols) = small[0].shape();
-            let t = (rows.min(cols) / 50).max(1);
+            let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
             let levels = small.each_ref().map(|g| fit_level(g, t, true));
-            locate(&Grid2::from_fn(rows, cols, |r, c| {
-                let (x, y) = unit_xy(r, c, rows, cols);
-                let d: f32 = (0..3)
-                    .map(|k| (small[k][(r, c)] - levels[k].at(x, y) as f32).powi(2))
-                    .sum();
-                d.sqrt().min(255.0)
-            }))?
+            let tissue1 = locate(&from_levels(&small, &levels))?;
+            // The vignette spans the globe's box too: pass 2 measures from the same levels.
+            (tissue1, from_levels(&planes, &levels))
         }
         Err(e) => return Err(e),
     };
@@ -1614,9 +1620,9 @@ mod tests {
     }
 
     /// A phone's photograph (corners a third darker, a colour cast, JPEG) of a stained and of
-    /// a frozen section: the globe is found (before the vignette was modelled, both were
-    /// "blank"), its size within 20 % of the truth's (pass 2 still takes the slide as one
-    /// colour and a plane within the globe's box, and finds a stained globe too small).
+    /// a frozen section: the globe is found, its size within 5 % of the truth's (before the
+    /// vignette was modelled both were "blank"; modelled in pass 1 only, seed 42's globe came
+    /// out 15 % too small).
     #[test]
     fn a_phone_photograph_is_read() {
         use eyeforge_phantom::{Camera, PhantomParams, Style};
@@ -1637,7 +1643,7 @@ mod tests {
             let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
             let rel = a.globe_diameter_px / truth_px - 1.0;
             assert!(
-                rel.abs() < 0.2,
+                rel.abs() < 0.05,
                 "seed {seed}: {:.0} px, truth {truth_px:.0} px",
                 a.globe_diameter_px
             );
