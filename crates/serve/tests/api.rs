@@ -2045,3 +2045,122 @@ async fn sessions_are_autosaved_and_reopen_after_a_restart_or_an_eviction() {
     create(&off, json!({"source": "schematic", "eye": "navarro"})).await;
     assert_eq!(std::fs::read_dir(bare.path()).unwrap().count(), 0);
 }
+
+/// The live lens of a segmented phantom (not a schematic eye), dragged hard and fast: forty
+/// drags of changing vertices, each to a target up to 2.9 mm from rest, every 15 ms, then a
+/// release. Every frame is solved (no conjugate-gradient failure, no reset
+/// to rest) and the positions stay finite and near the lens.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_segmented_lens_survives_a_hard_fast_drag() {
+    let _gate = shared().await;
+    use futures_util::{SinkExt, StreamExt};
+    use tokio_tungstenite::tungstenite::Message;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let listener = tokio::net::TcpListener::bind("127.0.0.1:0").await.unwrap();
+    let addr = listener.local_addr().unwrap();
+    tokio::spawn(eyeforge_serve::serve(listener, app.clone()));
+    let id = phantom(&app).await;
+    let u = |p: &str| format!("/api/sessions/{id}{p}");
+    segment_and_wait(&app, &id).await;
+    let r = call(&app, "POST", &u("/sim"), None).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let s = r.json();
+    let rest: Vec<f64> = s["rest"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let nv = rest.len() / 3;
+    let fixed: std::collections::BTreeSet<u64> = s["fixed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    let free: Vec<usize> = (0..nv).filter(|i| !fixed.contains(&(*i as u64))).collect();
+    assert!(free.len() > 20, "{} free vertices", free.len());
+    let restp = |i: usize| [rest[3 * i], rest[3 * i + 1], rest[3 * i + 2]];
+    let span = (0..3)
+        .map(|k| {
+            let v = (0..nv).map(|i| rest[3 * i + k]);
+            v.clone().fold(f64::MIN, f64::max) - v.fold(f64::MAX, f64::min)
+        })
+        .fold(0.0, f64::max);
+
+    let (mut ws, _) = tokio_tungstenite::connect_async(format!("ws://{addr}/api/sessions/{id}/ws"))
+        .await
+        .unwrap();
+    let say = |v: Value| Message::Text(v.to_string().into());
+    // Deterministic "random" vertices and directions.
+    let mut state = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for _ in 0..40 {
+        let v = free[(next() * free.len() as f64) as usize % free.len()];
+        let p = restp(v);
+        let dir = [next() - 0.5, next() - 0.5, next() - 0.5];
+        let n = dir.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-9);
+        let reach = 2.9 * next();
+        let target = [0, 1, 2].map(|k| p[k] + reach * dir[k] / n);
+        ws.send(say(json!({"type": "drag", "vertex": v, "target": target})))
+            .await
+            .unwrap();
+        // Faster than the frames (40 ms): several drags land within one frame.
+        tokio::time::sleep(Duration::from_millis(15)).await;
+    }
+    ws.send(say(json!({"type": "release"}))).await.unwrap();
+    // Frames until 300 ms of simulated time after the release, or rest.
+    let t0 = std::time::Instant::now();
+    let (mut frames, mut released_at) = (0usize, None::<f64>);
+    loop {
+        assert!(
+            t0.elapsed() < Duration::from_secs(120),
+            "{frames} frames in 120 s"
+        );
+        let m = tokio::time::timeout(Duration::from_secs(20), ws.next())
+            .await
+            .expect("a frame within 20 s")
+            .unwrap()
+            .unwrap();
+        let Ok(text) = m.to_text() else { continue };
+        let v: Value = serde_json::from_str(text).unwrap();
+        match v["type"].as_str() {
+            Some("sim_frame") => {}
+            Some("sim_error") => panic!("{v}"),
+            _ => continue,
+        }
+        assert!(v["error"].is_null(), "frame {frames}: {v}");
+        frames += 1;
+        if let Some(pos) = v["positions"].as_array() {
+            for (i, x) in pos.iter().enumerate() {
+                let x = x.as_f64().unwrap();
+                assert!(x.is_finite(), "frame {frames}: position {i} is {x}");
+                assert!(
+                    (x - rest[i]).abs() < 3.0 + span,
+                    "frame {frames}: coordinate {i} at {x}, rest {}",
+                    rest[i]
+                );
+            }
+        }
+        let t = v["t_ms"].as_f64().unwrap_or(0.0);
+        if v["held"].is_null() && released_at.is_none() {
+            released_at = Some(t);
+        }
+        // Released, it relaxes until 300 ms later or until it rests (then no more frames).
+        if released_at.is_some_and(|t1| t >= t1 + 300.0 || v["resting"] == true) {
+            break;
+        }
+    }
+    eprintln!("segmented lens, hard fast drag: {frames} frames, all solved");
+}
