@@ -534,6 +534,12 @@ $("btn-delete-structure").onclick = async () => { const st = currentStructure();
 for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
 $("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
 $("btn-segment").onclick = segment;
+// The automatic initialisation's proposals replace the structures (one click, then Segment).
+$("btn-auto").onclick = async () => {
+  const r = await api("POST", sp("/auto-init"));
+  $("progress-text").textContent = r.notes.join("; ");
+  await refreshInfo(); draw();
+};
 $("btn-stop").onclick = () => { if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify({ type: "stop" })); else api("POST", sp("/segment/stop")); };
 $("btn-reset-axis").onclick = async () => { const t0 = performance.now(); await applyEdit(await api("DELETE", sp("/axis")), t0); };
 $("btn-save").onclick = async () => {

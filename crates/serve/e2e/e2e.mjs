@@ -257,6 +257,10 @@ async function main() {
   await page2.setInputFiles("#upload", path.join(work, "session/slice.png"));
   await page2.waitForFunction(() => window.__wb.info && window.__wb.info.origin.kind === "upload" && window.__wb.img, null, { timeout: 30000 });
   check((await page2.evaluate(() => window.__wb.info.structures.length)) === 0, "uploaded image opened as a new session");
+  // 8a. One click proposes every structure from the image alone.
+  await page2.click("#btn-auto");
+  await page2.waitForFunction(() => window.__wb.info.structures.length === 5, null, { timeout: 30000 });
+  check(true, `"Find structures" proposed ${await page2.evaluate(() => window.__wb.info.structures.map(s => s.name).join(", "))}`);
 
   // 8b. A reload keeps the session: its address names it, and its segmentation comes back
   // without segmenting again.

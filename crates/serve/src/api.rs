@@ -244,6 +244,7 @@ pub fn router(state: Arc<AppState>) -> Router {
         )
         .route("/sessions/{id}/defaults", put(put_defaults))
         .route("/sessions/{id}/model-spec", put(put_model_spec))
+        .route("/sessions/{id}/auto-init", post(auto_init))
         .route("/sessions/{id}/segment", post(start_segment))
         .route("/sessions/{id}/segment/stop", post(stop_segment))
         .route("/sessions/{id}/segmentation", get(segmentation))
@@ -891,6 +892,18 @@ async fn put_model_spec(
     with(&st, &id, move |s, _| {
         s.set_model_spec(m)?;
         Ok(Json(json!({"overlay": s.overlay()})))
+    })
+    .await
+}
+
+/// `POST …/auto-init`: the structures proposed from the image alone (the session's summary and
+/// what was found).
+async fn auto_init(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+    with(&st, &id, |s, _| {
+        let notes = s.auto_structures()?;
+        let mut body = summary(s);
+        body["notes"] = json!(notes);
+        Ok(Json(body))
     })
     .await
 }

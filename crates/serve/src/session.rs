@@ -391,6 +391,39 @@ impl Session {
         Ok(text)
     }
 
+    /// Replaces the structures by the automatic initialisation's proposals from the image
+    /// alone ([`eyeforge_pipeline::init::auto_init`], what `eyeforge init` writes): the
+    /// globe's two walls, the lens, the iris and the ciliary body, with their channels and
+    /// parameters. A scale already set is kept; otherwise the one estimated from the globe's
+    /// size is taken. Returns what the initialisation found, a line each.
+    ///
+    /// # Errors
+    /// 409 while segmenting or without an image; 422 when the image is not a section it can
+    /// read (no tissue, no closed globe, no lens), the session unchanged.
+    pub fn auto_structures(&mut self) -> ApiResult<Vec<String>> {
+        self.not_running()?;
+        let img = self.image()?.clone();
+        let given = self.segment.as_ref().and_then(|s| s.px_per_mm);
+        let auto = eyeforge_pipeline::init::auto_init(&img.image, given)
+            .map_err(|e| ApiError::unprocessable(format!("{}: {e}", img.name)))?;
+        let before = self.segment.clone();
+        let mut spec = auto.spec(&img.name);
+        if let Some(old) = &before {
+            spec.defaults = old.defaults.clone();
+            spec.max_pixels = old.max_pixels;
+            spec.ignore_orientation = old.ignore_orientation;
+        }
+        self.segment = Some(spec);
+        if let Err(e) = self
+            .validate_against_image()
+            .and_then(|()| self.canonicalize())
+        {
+            self.segment = before;
+            return Err(e);
+        }
+        Ok(auto.notes)
+    }
+
     /// The features.json text.
     pub fn features_json(&self) -> String {
         serde_json::to_string_pretty(&self.features).unwrap_or_else(|_| "{}".into())

@@ -2164,3 +2164,59 @@ async fn a_segmented_lens_survives_a_hard_fast_drag() {
     }
     eprintln!("segmented lens, hard fast drag: {frames} frames, all solved");
 }
+
+/// "Find structures": an image opened from the directory gets every structure from the image
+/// alone in one request, and segments into a model; an image that is no eye section is a 422
+/// naming it, and the session keeps what it had.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn find_structures_from_the_image_alone_then_segment() {
+    let _gate = shared().await;
+    let dir = workdir();
+    let ph = eyeforge_pipeline::phantom::generate(&eyeforge_pipeline::phantom_gen::PhantomParams {
+        seed: 2,
+        ..Default::default()
+    })
+    .unwrap();
+    let mut png_bytes = Vec::new();
+    eyeforge_pipeline::imageio::write_png_rgb8(&mut png_bytes, ph.width, ph.height, &ph.rgb)
+        .unwrap();
+    std::fs::write(dir.path().join("slice.png"), png_bytes).unwrap();
+    std::fs::write(dir.path().join("gradient.png"), png(120, 120)).unwrap();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let v = create(&app, json!({"source": "file", "path": "slice.png"})).await;
+    let id = v["id"].as_str().unwrap().to_string();
+    assert_eq!(v["structures"].as_array().unwrap().len(), 0);
+    let r = call(&app, "POST", &format!("/api/sessions/{id}/auto-init"), None).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    let names: Vec<&str> = v["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["name"].as_str().unwrap())
+        .collect();
+    for want in ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"] {
+        assert!(names.contains(&want), "{want} not in {names:?}");
+    }
+    assert!(!v["notes"].as_array().unwrap().is_empty(), "{v}");
+    let ppm = v["px_per_mm"].as_f64().unwrap();
+    assert!((ppm / ph.truth.px_per_mm - 1.0).abs() < 0.1, "{ppm} px/mm");
+    segment_and_wait(&app, &id).await;
+
+    let v = create(&app, json!({"source": "file", "path": "gradient.png"})).await;
+    let id = v["id"].as_str().unwrap().to_string();
+    let m = assert_err(
+        &call(&app, "POST", &format!("/api/sessions/{id}/auto-init"), None).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("gradient.png"), "{m}");
+    let s = call(&app, "GET", &format!("/api/sessions/{id}"), None)
+        .await
+        .json();
+    assert_eq!(s["structures"].as_array().unwrap().len(), 0);
+}
