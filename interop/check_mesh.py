@@ -36,14 +36,19 @@ def tri_area(p, c):
     return 0.5 * ((b[:, 0] - a[:, 0]) * (cc[:, 1] - a[:, 1]) - (cc[:, 0] - a[:, 0]) * (b[:, 1] - a[:, 1]))
 
 
-def volumes(p, ctype, c):
+def volumes(p, ctype, c, fmt):
+    if ctype == "wedge15" and fmt == "vtu":
+        # meshio reorders VTK's linear wedge to Gmsh's orientation but keeps VTK's quadratic
+        # wedge as VTK defines it, (0,1,2) normal away from (3,4,5).
+        c = c[:, [0, 2, 1, 3, 5, 4]]
     if ctype.startswith("tetra"):
         return tet_volumes(p, c)
-    if ctype == "wedge":
+    # Quadratic kinds: the volume of the corners' linear element.
+    if ctype in ("wedge", "wedge15"):
         return wedge_volumes(p, c)
-    if ctype == "pyramid":
+    if ctype in ("pyramid", "pyramid13"):
         return tet_volumes(p, c[:, [0, 1, 2, 4]]) + tet_volumes(p, c[:, [0, 2, 3, 4]])
-    if ctype == "hexahedron":  # Abaqus collapsed C3D8 pyramids (top face on the apex)
+    if ctype in ("hexahedron", "hexahedron20"):  # Abaqus collapsed C3D8/C3D20 pyramids
         return tet_volumes(p, c[:, [0, 1, 2, 4]]) + tet_volumes(p, c[:, [0, 2, 3, 4]])
     if ctype.startswith("triangle"):
         return tri_area(p, c)
@@ -51,14 +56,21 @@ def volumes(p, ctype, c):
 
 
 import meshio
+import meshio._mesh as _mesh
 import meshio.abaqus._abaqus as _abq
+
+# meshio 5.3 knows the 15-node wedge and 13-node pyramid in every reader but leaves them out of
+# its table of cell dimensions, so that building their cell blocks fails with KeyError.
+_mesh.topological_dimension.setdefault("wedge15", 3)
+_mesh.topological_dimension.setdefault("pyramid13", 3)
 
 # meshio 5.3 has no axisymmetric Abaqus elements; CAX3/CAX6 share the node order of its
 # "triangle"/"triangle6" (corners counter-clockwise in (r, z), then mid-sides 12, 23, 31).
 _abq.abaqus_to_meshio_type.setdefault("CAX3", "triangle")
 _abq.abaqus_to_meshio_type.setdefault("CAX6", "triangle6")
 
-cell_dim = {"triangle": 2, "triangle6": 2, "tetra": 3, "tetra10": 3, "wedge": 3, "pyramid": 3, "hexahedron": 3}
+cell_dim = {"triangle": 2, "triangle6": 2, "tetra": 3, "tetra10": 3, "wedge": 3, "pyramid": 3, "hexahedron": 3,
+            "wedge15": 3, "pyramid13": 3, "hexahedron20": 3}
 for fmt in ["msh", "vtu", "inp"]:
     path = os.path.join(d, "mesh." + fmt)
     if not os.path.exists(path):
@@ -80,7 +92,7 @@ for fmt in ["msh", "vtu", "inp"]:
             continue
         n = len(blk.data)
         r["elements"] += n
-        v = volumes(p, blk.type, np.asarray(blk.data))
+        v = volumes(p, blk.type, np.asarray(blk.data), fmt)
         if v is not None:
             mn = float(v.min())
             r["min_measure"] = mn if r["min_measure"] is None else min(mn, r["min_measure"])

@@ -9,24 +9,13 @@
 
 use std::io::{self, Write};
 
-use eyeforge_mesh::write::{inp_num, UNITS};
+use eyeforge_mesh::write::{abaqus_side, abaqus_type, inp_num, write_inp_element, UNITS};
 
-use eyeforge_mesh::CellKind;
-
-use crate::iop::{Wall, MMHG_MPA};
+use crate::iop::{Law, Wall, MMHG_MPA};
+use crate::neo_hookean::neo_hookean_constants;
 
 /// Node set names the deck defines.
 pub const ALL: &str = "NWALL";
-
-/// The Abaqus element name of the wall's kind.
-fn element_type(kind: CellKind) -> &'static str {
-    match kind {
-        CellKind::Tri3 => "CAX3",
-        CellKind::Tri6 => "CAX6",
-        CellKind::Tet4 => "C3D4",
-        _ => "C3D10",
-    }
-}
 
 /// Node set printed to the `.dat` file: every wall node in 2D; in 3D the read-out nodes
 /// (apex, pole, equator ring), so that the file stays small.
@@ -41,11 +30,33 @@ pub fn write_inflation_deck(
     pressures_mmhg: &[f64],
     w: &mut impl Write,
 ) -> io::Result<()> {
-    let et = element_type(wall.kind);
+    write_inflation_deck_with(wall, pressures_mmhg, Law::Linear, w)
+}
+
+/// [`write_inflation_deck`] with the wall's law: linear `*ELASTIC` and `NLGEOM=NO`, or
+/// `*HYPERELASTIC, NEO HOOKE` (`C10`, `D1` of [`neo_hookean_constants`]) and `NLGEOM`, the
+/// steps one loading path.
+///
+/// # Errors
+/// I/O errors of `w`.
+pub fn write_inflation_deck_with(
+    wall: &Wall,
+    pressures_mmhg: &[f64],
+    law: Law,
+    w: &mut impl Write,
+) -> io::Result<()> {
+    let law_name = match law {
+        Law::Linear => "linear elastic",
+        Law::NeoHookean => "neo-Hookean (finite strain)",
+    };
+    let mut types: Vec<&str> = wall.elements.iter().map(|e| abaqus_type(e.kind)).collect();
+    types.sort_unstable();
+    types.dedup();
+    let et = types.join(", ");
     writeln!(w, "*HEADING")?;
     writeln!(
         w,
-        "eyeforge analyze iop: intraocular-pressure inflation, linear elastic, {et}; units {UNITS}"
+        "eyeforge analyze iop: intraocular-pressure inflation, {law_name}, {et}; units {UNITS}"
     )?;
     writeln!(
         w,
@@ -83,6 +94,7 @@ pub fn write_inflation_deck(
             )?;
         }
     }
+    // Elements by tissue, then kind: an ELSET collects every *ELEMENT block that names it.
     let mut by_tissue: Vec<(usize, Vec<usize>)> = Vec::new();
     for (k, el) in wall.elements.iter().enumerate() {
         match by_tissue.iter_mut().find(|(t, _)| *t == el.tissue) {
@@ -91,14 +103,20 @@ pub fn write_inflation_deck(
         }
     }
     for (t, els) in &by_tissue {
-        writeln!(w, "*ELEMENT, TYPE={et}, ELSET={}", wall.tissues[*t])?;
-        for &k in els {
-            let ids: Vec<String> = wall.elements[k]
-                .nodes
-                .iter()
-                .map(|n| (n + 1).to_string())
-                .collect();
-            writeln!(w, "{}, {}", k + 1, ids.join(", "))?;
+        let mut kinds: Vec<_> = els.iter().map(|&k| wall.elements[k].kind).collect();
+        kinds.dedup();
+        kinds.sort_by_key(|k| abaqus_type(*k));
+        kinds.dedup();
+        for kind in kinds {
+            writeln!(
+                w,
+                "*ELEMENT, TYPE={}, ELSET={}",
+                abaqus_type(kind),
+                wall.tissues[*t]
+            )?;
+            for &k in els.iter().filter(|&&k| wall.elements[k].kind == kind) {
+                write_inp_element(w, k + 1, kind, &wall.elements[k].nodes)?;
+            }
         }
     }
     let nset = |w: &mut dyn Write, name: &str, nodes: &[u32]| -> io::Result<()> {
@@ -128,13 +146,29 @@ pub fn write_inflation_deck(
         let name = &wall.tissues[*t];
         let m = wall.elements[els[0]].material;
         writeln!(w, "*MATERIAL, NAME=M_{name}")?;
-        writeln!(w, "*ELASTIC")?;
-        writeln!(w, "{}, {}", inp_num(m.e_mpa), inp_num(m.nu))?;
+        match law {
+            Law::Linear => {
+                writeln!(w, "*ELASTIC")?;
+                writeln!(w, "{}, {}", inp_num(m.e_mpa), inp_num(m.nu))?;
+            }
+            Law::NeoHookean => {
+                let (c10, d1) = neo_hookean_constants(m);
+                writeln!(
+                    w,
+                    "** C10 = mu/2, D1 = 2/K of E = {} MPa, nu = {}",
+                    inp_num(m.e_mpa),
+                    inp_num(m.nu)
+                )?;
+                writeln!(w, "*HYPERELASTIC, NEO HOOKE")?;
+                writeln!(w, "{}, {}", inp_num(c10), inp_num(d1))?;
+            }
+        }
         writeln!(w, "*SOLID SECTION, ELSET={name}, MATERIAL=M_{name}")?;
     }
     writeln!(w, "*SURFACE, NAME=WETTED, TYPE=ELEMENT")?;
     for f in &wall.loaded {
-        writeln!(w, "{}, S{}", f.element + 1, f.side + 1)?;
+        let side = abaqus_side(wall.elements[f.element].kind, f.side);
+        writeln!(w, "{}, S{side}", f.element + 1)?;
     }
     writeln!(w, "*BOUNDARY")?;
     for s in &supports {
@@ -143,15 +177,30 @@ pub fn write_inflation_deck(
     let print = if wall.dim == 2 { ALL } else { READOUT };
     for &p in pressures_mmhg {
         writeln!(w, "** IOP {p} mmHg")?;
-        writeln!(w, "*STEP, NLGEOM=NO")?;
-        writeln!(w, "*STATIC")?;
+        match law {
+            Law::Linear => {
+                writeln!(w, "*STEP, NLGEOM=NO")?;
+                writeln!(w, "*STATIC")?;
+            }
+            Law::NeoHookean => {
+                writeln!(w, "*STEP, NLGEOM, INC=1000")?;
+                writeln!(w, "*STATIC")?;
+                writeln!(w, "0.25, 1.0, 1e-05, 1.0")?;
+            }
+        }
         writeln!(w, "*DSLOAD, OP=NEW")?;
         writeln!(w, "WETTED, P, {}", inp_num(p * MMHG_MPA))?;
-        writeln!(w, "*NODE PRINT, NSET={print}")?;
+        // Under NLGEOM only each step's final increment (CalculiX always stores the last),
+        // so that the .dat holds one block per pressure either way.
+        let freq = match law {
+            Law::Linear => String::new(),
+            Law::NeoHookean => ", FREQUENCY=10000".into(),
+        };
+        writeln!(w, "*NODE PRINT, NSET={print}{freq}")?;
         writeln!(w, "U")?;
-        writeln!(w, "*NODE FILE")?;
+        writeln!(w, "*NODE FILE{freq}")?;
         writeln!(w, "U")?;
-        writeln!(w, "*EL FILE")?;
+        writeln!(w, "*EL FILE{freq}")?;
         writeln!(w, "S")?;
         writeln!(w, "*END STEP")?;
     }

@@ -56,6 +56,18 @@ impl Elastic {
     }
 }
 
+/// The wall's constitutive law.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Law {
+    /// Linear elasticity at small strain ([`Inflation::solve`]).
+    #[default]
+    Linear,
+    /// The compressible neo-Hookean solid at finite strain, with the same small-strain `E`
+    /// and `ν` ([`crate::neo_hookean`], [`Inflation::solve_neo_hookean`]).
+    NeoHookean,
+}
+
 /// Tissues that fill the cavity rather than bound it: the pressure acts on their faces.
 pub const CONTENTS: [&str; 3] = ["aqueous", "vitreous", "lens"];
 
@@ -77,6 +89,8 @@ pub fn wall_material(tissue: &str) -> Option<Elastic> {
 pub struct WallElement {
     /// Global element index in the mesh.
     pub element: usize,
+    /// Its kind.
+    pub kind: CellKind,
     /// Its nodes (the mesh's order).
     pub nodes: Vec<u32>,
     /// Tissue index into the mesh's tissues.
@@ -115,8 +129,6 @@ pub struct Support {
 pub struct Wall {
     /// 2 or 3.
     pub dim: usize,
-    /// Element kind (one for the whole wall).
-    pub kind: CellKind,
     /// Node coordinates of the whole mesh, mm.
     pub x: Vec<[f64; 3]>,
     /// Wall elements.
@@ -135,22 +147,30 @@ pub struct Wall {
     pub warnings: Vec<String>,
 }
 
-fn face_key(corners: &[u32]) -> [u32; 3] {
-    let mut k = [u32::MAX; 3];
-    k[..corners.len()].copy_from_slice(corners);
+/// A face's corner nodes, sorted (padded with `u32::MAX`): the same key from every element
+/// that has the face. `nodes` is the face's node list (corners first): 2D edges have 2
+/// corners, 3D faces 3 or 4 (6 and 8 nodes when quadratic).
+fn face_key(dim: usize, nodes: &[u32]) -> [u32; 4] {
+    let n = match (dim, nodes.len()) {
+        (2, _) => 2,
+        (_, 4 | 8) => 4,
+        (_, n) => n.min(3),
+    };
+    let mut k = [u32::MAX; 4];
+    k[..n].copy_from_slice(&nodes[..n]);
     k.sort_unstable();
     k
 }
 
 impl Wall {
-    /// The wall of `mesh` (one element kind of `kinds`) with its analysis sets
+    /// The wall of `mesh` (elements of the kinds `kinds`) with its analysis sets
     /// ([`eyeforge_mesh::sets::analysis_sets`]), materials from `material` (`None`: the
     /// contents): the elements connected to the posterior pole, and their boundary faces that
     /// are neither the outer surface, the axis nor a sector cut.
     ///
     /// # Errors
-    /// [`AnalysisError::BadMesh`] for another element kind, no posterior pole, no wall, or
-    /// nothing to load.
+    /// [`AnalysisError::BadMesh`] for an element kind not in `kinds`, no posterior pole, no
+    /// wall, or nothing to load.
     pub fn select(
         mesh: &Mesh,
         kinds: &[CellKind],
@@ -159,15 +179,13 @@ impl Wall {
         let bad = |m: String| Err(AnalysisError::BadMesh(m));
         let mut elements = Vec::new();
         let offsets = mesh.block_offsets();
-        let mut kind = None;
         for (b, blk) in mesh.blocks.iter().enumerate() {
-            if !kinds.contains(&blk.kind()) || kind.is_some_and(|k| k != blk.kind()) {
+            if !kinds.contains(&blk.kind()) {
                 return bad(format!(
-                    "the inflation analysis needs one element kind of {kinds:?}, the mesh has {:?}",
+                    "the inflation analysis takes elements of the kinds {kinds:?}, the mesh has {:?}",
                     blk.kind()
                 ));
             }
-            kind = Some(blk.kind());
             for e in 0..blk.len() {
                 let t = blk.tissue[e] as usize;
                 let Some(m) = material(&mesh.tissues[t]) else {
@@ -175,22 +193,22 @@ impl Wall {
                 };
                 elements.push(WallElement {
                     element: offsets[b] + e,
+                    kind: blk.kind(),
                     nodes: blk.element(e).to_vec(),
                     tissue: t,
                     material: m,
                 });
             }
         }
-        let Some(kind) = kind.filter(|_| !elements.is_empty()) else {
+        if elements.is_empty() {
             return bad("the mesh has no wall tissue (cornea, sclera, …) to load".into());
-        };
+        }
         let set_nodes = |name: &str| mesh.boundary(name).map(|b| b.nodes.clone());
         let Some(pole) = set_nodes("posterior_pole").and_then(|n| n.first().copied()) else {
             return bad("the mesh has no posterior_pole set (no outer_sclera surface)".into());
         };
         let apex = set_nodes("corneal_apex").and_then(|n| n.first().copied());
         let equator = set_nodes("equator").unwrap_or_default();
-        let corners = kind.corners();
 
         // Keep the wall's parts that are connected (through shared nodes) to the pole.
         let mut parent: Vec<usize> = (0..elements.len()).collect();
@@ -209,7 +227,7 @@ impl Wall {
         }
         let mut first_at: HashMap<u32, usize> = HashMap::new();
         for (k, el) in elements.iter().enumerate() {
-            for &n in &el.nodes[..corners] {
+            for &n in &el.nodes[..el.kind.corners()] {
                 if let Some(&j) = first_at.get(&n) {
                     let (a, b) = (find(&mut parent, k), find(&mut parent, j));
                     parent[a] = b;
@@ -240,36 +258,37 @@ impl Wall {
         let elements = kept;
 
         // Faces: wall boundary faces that are neither the outer surface, the axis nor a cut.
-        let face_corners = if mesh.dim == 2 { 2 } else { 3 };
-        let mut exposed: HashMap<[u32; 3], ()> = HashMap::new();
+        let dim = mesh.dim;
+        let mut exposed: HashMap<[u32; 4], ()> = HashMap::new();
         for b in &mesh.boundaries {
             if matches!(b.other.as_str(), "outside" | "axis" | "cut") || b.name == "axis" {
                 for &f in &b.faces {
-                    let n = mesh.face_nodes(f);
-                    exposed.insert(face_key(&n[..face_corners]), ());
+                    exposed.insert(face_key(dim, &mesh.face_nodes(f)), ());
                 }
             }
         }
-        let mut count: HashMap<[u32; 3], usize> = HashMap::new();
+        let mut count: HashMap<[u32; 4], usize> = HashMap::new();
         let faces_of = |el: &WallElement, s: usize| -> Vec<u32> {
-            kind.face_outward(s).iter().map(|&i| el.nodes[i]).collect()
+            el.kind
+                .face_outward(s)
+                .iter()
+                .map(|&i| el.nodes[i])
+                .collect()
         };
         for el in &elements {
-            for s in 0..kind.sides() {
-                *count
-                    .entry(face_key(&faces_of(el, s)[..face_corners]))
-                    .or_default() += 1;
+            for s in 0..el.kind.sides() {
+                *count.entry(face_key(dim, &faces_of(el, s))).or_default() += 1;
             }
         }
         let on_axis = |n: u32| mesh.dim == 2 && mesh.nodes[n as usize][0].abs() <= 1e-12;
         let mut loaded = Vec::new();
         for (k, el) in elements.iter().enumerate() {
-            for s in 0..kind.sides() {
+            for s in 0..el.kind.sides() {
                 let f = faces_of(el, s);
-                let key = face_key(&f[..face_corners]);
+                let key = face_key(dim, &f);
                 if count[&key] == 1
                     && !exposed.contains_key(&key)
-                    && !f[..face_corners].iter().all(|&n| on_axis(n))
+                    && !key.iter().filter(|&&n| n != u32::MAX).all(|&n| on_axis(n))
                 {
                     loaded.push(LoadedFace {
                         element: k,
@@ -284,7 +303,6 @@ impl Wall {
         }
         Ok(Self {
             dim: mesh.dim,
-            kind,
             x: mesh.nodes.clone(),
             elements,
             loaded,
@@ -323,19 +341,40 @@ impl Wall {
             out.dedup();
             out
         };
-        let mut blk = eyeforge_mesh::CellBlock::new(self.kind);
-        for e in &self.elements {
+        // One block per kind, in the order of first appearance; the faces' element indices
+        // follow the blocks.
+        let mut blocks: Vec<eyeforge_mesh::CellBlock> = Vec::new();
+        let mut index = vec![(0usize, 0usize); self.elements.len()];
+        for (k, e) in self.elements.iter().enumerate() {
+            let b = match blocks.iter().position(|b| b.kind() == e.kind) {
+                Some(b) => b,
+                None => {
+                    blocks.push(eyeforge_mesh::CellBlock::new(e.kind));
+                    blocks.len() - 1
+                }
+            };
+            let blk = &mut blocks[b];
+            index[k] = (b, blk.len());
             blk.conn.extend(e.nodes.iter().map(|&n| new[n as usize]));
             blk.tissue.push(e.tissue as u16);
+        }
+        let mut offsets = vec![0usize; blocks.len()];
+        for b in 1..blocks.len() {
+            offsets[b] = offsets[b - 1] + blocks[b - 1].len();
         }
         let faces: Vec<eyeforge_mesh::Face> = self
             .loaded
             .iter()
-            .map(|f| eyeforge_mesh::Face {
-                element: f.element as u32,
-                side: f.side as u8,
+            .map(|f| {
+                let (b, e) = index[f.element];
+                eyeforge_mesh::Face {
+                    element: (offsets[b] + e) as u32,
+                    side: f.side as u8,
+                }
             })
             .collect();
+        let mut faces = faces;
+        faces.sort_unstable();
         let node_set = |name: &str, nodes: Vec<u32>| eyeforge_mesh::Boundary {
             name: name.into(),
             owner: "*".into(),
@@ -372,7 +411,7 @@ impl Wall {
         let mesh = Mesh {
             dim: self.dim,
             nodes: used.iter().map(|&n| self.x[n as usize]).collect(),
-            blocks: vec![blk],
+            blocks,
             tissues: self.tissues.clone(),
             boundaries,
             warnings: Vec::new(),
@@ -439,7 +478,7 @@ pub struct Inflation {
     /// Node coordinates `(r, z)` of the whole mesh.
     pub x: Vec<[f64; 2]>,
     /// Wall elements' nodes.
-    cells: Vec<[u32; 6]>,
+    pub(crate) cells: Vec<[u32; 6]>,
     /// Loaded edges `(a, b, mid)`.
     edges: Vec<[u32; 3]>,
     /// Nodes on the axis (`u_r = 0`).
@@ -505,9 +544,19 @@ impl Inflation {
     /// Consistent nodal forces of pressure `p` (MPa) per node, N: `−p ∫ N n 2π r ds` over the
     /// loaded faces (`n` the wall's outward normal).
     pub fn pressure_forces(&self, p: f64) -> BTreeMap<u32, [f64; 2]> {
+        self.pressure_forces_at(p, None)
+    }
+
+    /// [`Self::pressure_forces`] on the wall displaced by `u` (the follower load of a finite
+    /// deformation: the pressure on the deformed faces).
+    pub fn pressure_forces_on(&self, p: f64, u: &[[f64; 2]]) -> BTreeMap<u32, [f64; 2]> {
+        self.pressure_forces_at(p, Some(u))
+    }
+
+    fn pressure_forces_at(&self, p: f64, u: Option<&[[f64; 2]]>) -> BTreeMap<u32, [f64; 2]> {
         // Ordered by node, so that sums over it (the resultant) are the same every run.
         let mut f: BTreeMap<u32, [f64; 2]> = BTreeMap::new();
-        self.edge_quadrature(|lf, n, w, [r, tr, tz]| {
+        self.edge_quadrature_on(u, |lf, n, w, [r, tr, tz]| {
             // Walking a→b with the wall on the left, the outward normal × ds is (tz, −tr).
             let c = -p * w * std::f64::consts::TAU * r;
             for k in 0..3 {
@@ -521,9 +570,21 @@ impl Inflation {
 
     /// Calls `f(nodes, N, weight, [r, dr/ds, dz/ds])` at each [`EDGE_RULE`] point of each
     /// loaded edge.
-    fn edge_quadrature(&self, mut f: impl FnMut(&[u32; 3], [f64; 3], f64, [f64; 3])) {
+    fn edge_quadrature(&self, f: impl FnMut(&[u32; 3], [f64; 3], f64, [f64; 3])) {
+        self.edge_quadrature_on(None, f);
+    }
+
+    /// [`Self::edge_quadrature`] on the edges displaced by `u`.
+    fn edge_quadrature_on(
+        &self,
+        u: Option<&[[f64; 2]]>,
+        mut f: impl FnMut(&[u32; 3], [f64; 3], f64, [f64; 3]),
+    ) {
         for lf in &self.edges {
-            let xs = lf.map(|n| self.x[n as usize]);
+            let xs = lf.map(|n| {
+                let x = self.x[n as usize];
+                u.map_or(x, |u| [x[0] + u[n as usize][0], x[1] + u[n as usize][1]])
+            });
             for (s, w) in EDGE_RULE {
                 let (n, dn) = edge3_shape(s);
                 let (mut r, mut tr, mut tz) = (0.0, 0.0, 0.0);
@@ -558,7 +619,7 @@ impl Inflation {
     }
 
     /// Number of unknowns after the supports.
-    fn dofs(&self) -> (Vec<usize>, usize) {
+    pub(crate) fn dofs(&self) -> (Vec<usize>, usize) {
         const FIXED: usize = usize::MAX;
         let mut map = vec![FIXED; 2 * self.x.len()];
         let mut used = vec![false; self.x.len()];

@@ -9,6 +9,7 @@ pub mod calculix;
 pub mod fem;
 pub mod heat;
 pub mod iop;
+pub mod neo_hookean;
 
 /// What can go wrong in an analysis.
 #[derive(Debug, thiserror::Error)]

@@ -216,6 +216,51 @@ fn calculix_solves_the_same_deck() {
         "3D equator differs by {:.2} %",
         100.0 * equator
     );
+    // The same in quadratic wedges (C3D15, collapsed-C3D20 pyramids and C3D10 at the axis).
+    let o = eyeforge(
+        &[
+            "analyze",
+            "iop",
+            "nav/model.json",
+            "--out",
+            "w",
+            "--solver",
+            "calculix",
+            "--ccx",
+            &ccx,
+            "--pressure",
+            "15",
+            "--deck-3d",
+            "--elements-3d",
+            "wedge",
+            "--size-3d",
+            "3",
+            "--layers-3d",
+            "1",
+            "--segments-3d",
+            "12",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let deck = std::fs::read_to_string(dir.path().join("w/analysis3d.inp")).unwrap();
+    assert!(deck.contains("TYPE=C3D15") && deck.contains("TYPE=C3D20"));
+    let feb = std::fs::read_to_string(dir.path().join("w/analysis.feb")).unwrap();
+    assert!(feb.contains("type=\"penta15\"") && feb.contains("<quad8"));
+    let c3 = &results(&dir.path().join("w"))["calculix_3d"];
+    let apex = c3["apex_relative_difference"].as_f64().unwrap();
+    let equator = c3["equator_relative_difference"].as_f64().unwrap();
+    eprintln!(
+        "C3D15 deck against the axisymmetric solution: apex {:.3} %, equator {:.3} %",
+        100.0 * apex,
+        100.0 * equator
+    );
+    assert!(apex < 0.03, "wedge apex differs by {:.2} %", 100.0 * apex);
+    assert!(
+        equator < 0.03,
+        "wedge equator differs by {:.2} %",
+        100.0 * equator
+    );
 }
 
 #[test]

@@ -31,6 +31,7 @@ pub fn boundaries_from_adjacency(mesh: &Mesh) -> Result<Vec<Boundary>, MeshError
                 let n = match (kind.dim(), f.len()) {
                     (2, _) => 2,
                     (_, 6) => 3,
+                    (_, 8) => 4,
                     (_, n) => n,
                 };
                 f[..n].to_vec()

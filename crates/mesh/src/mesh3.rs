@@ -43,8 +43,9 @@
 //! and a fine ring fanned from the fine ring's middle node. No element has zero volume and no
 //! axis node is duplicated.
 //!
-//! Quadratic tetrahedra (C3D10) take their mid-edge nodes on the true geometry, by a rule of
-//! the edge alone: an edge between two nodes of one ring at the mid angle on the circle
+//! Quadratic elements (C3D10 tetrahedra, C3D15 wedges, 13-node pyramids) take their mid-edge
+//! nodes on the true geometry, by a rule of the edge alone, so that elements of different
+//! kinds sharing an edge share its mid node: an edge between two nodes of one ring at the mid angle on the circle
 //! `r = const`; an edge between the rings of two 2D nodes at the 2D mid-side node (on the
 //! boundary curve for chain edges) revolved to the mid angle of its ends.
 
@@ -78,7 +79,7 @@ pub struct Mesh3Options {
     pub sector_deg: f64,
     /// Tetrahedra or wedges.
     pub elements: Elements,
-    /// 1 or 2 (quadratic tetrahedra only).
+    /// 1 or 2 (quadratic tetrahedra, wedges and pyramids).
     pub order: usize,
     /// Element limit.
     pub max_elements: usize,
@@ -139,12 +140,6 @@ impl Mesh3Options {
         }
         if self.order != 1 && self.order != 2 {
             return Err(opt("order", format!("{} must be 1 or 2", self.order)));
-        }
-        if self.order == 2 && self.elements == Elements::Wedge {
-            return Err(opt(
-                "order",
-                "quadratic elements are tetrahedra only (use --elements tet)".into(),
-            ));
         }
         Ok(())
     }
@@ -815,8 +810,8 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     let mut mids: Vec<u64> = Vec::new();
     let corner_nodes = nodes.len();
     if opt.order == 2 {
-        let (tet10, extra) = quadratic(&bl[2], &mut nodes, m2, &rings, sector, &rz)?;
-        bl[2] = tet10;
+        let (quad, extra) = quadratic(&bl, &mut nodes, m2, &rings, sector, &rz)?;
+        bl = quad;
         mids = extra;
     }
     // Drop empty blocks, remembering where the others went.
@@ -963,30 +958,35 @@ pub fn revolve(m2: &Mesh2, opt: &Mesh3Options) -> Result<Mesh, MeshError> {
     Ok(mesh)
 }
 
-/// Tet10 from the linear tetrahedra: one mid-edge node per distinct edge, placed by the rule
-/// of the module documentation; returns the block and the sorted edge keys (`min << 32 | max`),
-/// whose index `i` is node `corner nodes + i`.
+/// Quadratic blocks (Wedge15, Pyr13, Tet10) from the linear ones: one mid-edge node per
+/// distinct edge of any element, placed by the rule of the module documentation, so that
+/// elements of every kind that share an edge share its mid node; returns the blocks and the
+/// sorted edge keys (`min << 32 | max`), whose index `i` is node `corner nodes + i`.
 fn quadratic(
-    tets: &CellBlock,
+    linear: &[CellBlock],
     nodes: &mut Vec<[f64; 3]>,
     m2: &Mesh2,
     rings: &Rings,
     sector: f64,
     rz: &[[f64; 2]],
-) -> Result<(CellBlock, Vec<u64>), MeshError> {
-    const PAIRS: [(usize, usize); 6] = [(0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)];
+) -> Result<(Vec<CellBlock>, Vec<u64>), MeshError> {
     let key = |p: u32, q: u32| (u64::from(p.min(q)) << 32) | u64::from(p.max(q));
-    let mut keys: Vec<u64> = tets
-        .conn
-        .par_chunks(4)
-        .flat_map_iter(|t| PAIRS.iter().map(move |&(a, b)| key(t[a], t[b])))
+    let mut keys: Vec<u64> = linear
+        .iter()
+        .flat_map(|blk| {
+            let (nn, pairs) = (blk.kind().nodes(), blk.kind().edges());
+            blk.conn
+                .par_chunks(nn)
+                .flat_map_iter(move |t| pairs.iter().map(move |&(a, b)| key(t[a], t[b])))
+                .collect::<Vec<u64>>()
+        })
         .collect();
     keys.par_sort_unstable();
     keys.dedup();
     let corner = nodes.len();
     if (corner + keys.len()) as u64 > u64::from(u32::MAX) {
         return Err(MeshError::TooLarge {
-            estimate: tets.len() as u64,
+            estimate: linear.iter().map(|b| b.len() as u64).sum(),
             limit: u32::MAX as u64,
         });
     }
@@ -1039,20 +1039,25 @@ fn quadratic(
     for p in placed {
         nodes.push(p.map_err(MeshError::Internal)?);
     }
-    let mut out = CellBlock::new(CellKind::Tet10);
-    out.conn = tets
-        .conn
-        .par_chunks(4)
-        .flat_map_iter(|t| {
-            let mut e = [0u32; 10];
-            e[..4].copy_from_slice(t);
-            for (j, &(a, b)) in PAIRS.iter().enumerate() {
-                let i = keys.binary_search(&key(t[a], t[b])).unwrap_or(0);
-                e[4 + j] = (corner + i) as u32;
-            }
-            e
+    let blocks = linear
+        .iter()
+        .map(|blk| {
+            let kind = blk.kind();
+            let (nc, pairs) = (kind.nodes(), kind.edges());
+            let mut out = CellBlock::new(kind.quadratic_of());
+            out.conn = blk
+                .conn
+                .par_chunks(nc)
+                .flat_map_iter(|t| {
+                    t.iter().copied().chain(pairs.iter().map(|&(a, b)| {
+                        let i = keys.binary_search(&key(t[a], t[b])).unwrap_or(0);
+                        (corner + i) as u32
+                    }))
+                })
+                .collect();
+            out.tissue = blk.tissue.clone();
+            out
         })
         .collect();
-    out.tissue = tets.tissue.clone();
-    Ok((out, keys))
+    Ok((blocks, keys))
 }

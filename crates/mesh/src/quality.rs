@@ -499,16 +499,129 @@ fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
             .iter()
             .all(|&(x, y, z)| jac(x, y, z) > 0.0)
         }
+        CellKind::Wedge15 => {
+            let g = 0.6f64.sqrt();
+            let mut at: Vec<P> = vec![
+                [0.0, 0.0, -1.0],
+                [1.0, 0.0, -1.0],
+                [0.0, 1.0, -1.0],
+                [0.0, 0.0, 1.0],
+                [1.0, 0.0, 1.0],
+                [0.0, 1.0, 1.0],
+                [1.0 / 3.0, 1.0 / 3.0, 0.0],
+            ];
+            // The 3-point triangle rule times Gauss' 3 points (CalculiX's and FEBio's rules).
+            for (r, s) in [
+                (1.0 / 6.0, 1.0 / 6.0),
+                (2.0 / 3.0, 1.0 / 6.0),
+                (1.0 / 6.0, 2.0 / 3.0),
+            ] {
+                for t in [-g, 0.0, g] {
+                    at.push([r, s, t]);
+                }
+            }
+            at.iter()
+                .all(|&x| mapped_jacobian(wedge15_shape, p, x) > 0.0)
+        }
+        CellKind::Pyr13 => {
+            let (g2, g3) = (1.0 / 3f64.sqrt(), 0.6f64.sqrt());
+            let mut at: Vec<P> = vec![
+                [-1.0, -1.0, -1.0],
+                [1.0, -1.0, -1.0],
+                [1.0, 1.0, -1.0],
+                [-1.0, 1.0, -1.0],
+                [0.0, 0.0, -0.5],
+            ];
+            // 2×2×2 and 3×3×3 Gauss points of the collapsed brick (FEBio's pyra13 rule,
+            // CalculiX's C3D20R and C3D20); the apex itself has a zero Jacobian by construction.
+            for g in [[-g2, g2].as_slice(), [-g3, 0.0, g3].as_slice()] {
+                for &r in g {
+                    for &s in g {
+                        for &t in g {
+                            at.push([r, s, t]);
+                        }
+                    }
+                }
+            }
+            at.iter().all(|&x| mapped_jacobian(pyr13_shape, p, x) > 0.0)
+        }
         _ => true,
     }
+}
+
+/// Shape functions of the 15-node wedge at `(r, s, t)`, `r, s` the triangle's coordinates and
+/// `t ∈ [−1, 1]` from the bottom to the top triangle (Zienkiewicz & Taylor, "The Finite
+/// Element Method", vol. 1, 6th ed., §8.9; FEBio's penta15).
+fn wedge15_shape(x: P, n: &mut [f64]) {
+    let [r, s, t] = x;
+    let u = 1.0 - r - s;
+    let (lo, hi, mid) = (1.0 - t, 1.0 + t, 1.0 - t * t);
+    for (k, l) in [u, r, s].into_iter().enumerate() {
+        n[k] = 0.5 * l * (2.0 * l - 1.0) * lo - 0.5 * l * mid;
+        n[k + 3] = 0.5 * l * (2.0 * l - 1.0) * hi - 0.5 * l * mid;
+        n[k + 12] = l * mid;
+    }
+    for (k, (a, b)) in [(u, r), (r, s), (s, u)].into_iter().enumerate() {
+        n[6 + k] = 2.0 * a * b * lo;
+        n[9 + k] = 2.0 * a * b * hi;
+    }
+}
+
+/// Shape functions of the 13-node pyramid at `(r, s, t) ∈ [−1, 1]³`, the 20-node serendipity
+/// brick with its top face collapsed onto the apex at `t = 1` (FEBio's pyra13; what
+/// CalculiX's collapsed C3D20 interpolates).
+fn pyr13_shape(x: P, n: &mut [f64]) {
+    let [r, s, t] = x;
+    let q = |a: f64, b: f64| 0.25 * a * b;
+    n[5] = q((1.0 - r * r) * (1.0 - s), 1.0 - t);
+    n[6] = q((1.0 - s * s) * (1.0 + r), 1.0 - t);
+    n[7] = q((1.0 - r * r) * (1.0 + s), 1.0 - t);
+    n[8] = q((1.0 - s * s) * (1.0 - r), 1.0 - t);
+    n[9] = q((1.0 - t * t) * (1.0 - r), 1.0 - s);
+    n[10] = q((1.0 - t * t) * (1.0 + r), 1.0 - s);
+    n[11] = q((1.0 - t * t) * (1.0 + r), 1.0 + s);
+    n[12] = q((1.0 - t * t) * (1.0 - r), 1.0 + s);
+    let c = |a: f64, b: f64| 0.125 * a * b * (1.0 - t);
+    n[0] = c(1.0 - r, 1.0 - s) - 0.5 * (n[5] + n[8] + n[9]);
+    n[1] = c(1.0 + r, 1.0 - s) - 0.5 * (n[5] + n[6] + n[10]);
+    n[2] = c(1.0 + r, 1.0 + s) - 0.5 * (n[6] + n[7] + n[11]);
+    n[3] = c(1.0 - r, 1.0 + s) - 0.5 * (n[7] + n[8] + n[12]);
+    n[4] = 0.5 * t * (1.0 + t);
+}
+
+/// `det(∂x/∂ξ)` of the map `ξ ↦ Σ N_k(ξ) p_k` at `xi`, by central differences (the shape
+/// functions are polynomials of degree ≤ 3, so a step of 1e-5 leaves an error near 1e-10 of
+/// the element's size cubed).
+fn mapped_jacobian(shape: fn(P, &mut [f64]), p: &[P], xi: P) -> f64 {
+    let h = 1e-5;
+    let mut n = [0.0; 20];
+    let mut at = |x: P| -> P {
+        shape(x, &mut n[..p.len()]);
+        let mut y = [0.0; 3];
+        for (k, pk) in p.iter().enumerate() {
+            for d in 0..3 {
+                y[d] += n[k] * pk[d];
+            }
+        }
+        y
+    };
+    let mut col = [[0.0; 3]; 3];
+    for (d, c) in col.iter_mut().enumerate() {
+        let (mut a, mut b) = (xi, xi);
+        a[d] += h;
+        b[d] -= h;
+        let (ya, yb) = (at(a), at(b));
+        *c = [0, 1, 2].map(|i| (ya[i] - yb[i]) / (2.0 * h));
+    }
+    det3(col[0], col[1], col[2])
 }
 
 fn element_quality(kind: CellKind, p: &[P]) -> ElemQ {
     let mut q = match kind {
         CellKind::Tri3 | CellKind::Tri6 => tri_quality([p[0], p[1], p[2]]),
         CellKind::Tet4 | CellKind::Tet10 => tet_quality([p[0], p[1], p[2], p[3]]),
-        CellKind::Wedge6 => wedge_quality([p[0], p[1], p[2], p[3], p[4], p[5]]),
-        CellKind::Pyr5 => pyramid_quality([p[0], p[1], p[2], p[3], p[4]]),
+        CellKind::Wedge6 | CellKind::Wedge15 => wedge_quality([p[0], p[1], p[2], p[3], p[4], p[5]]),
+        CellKind::Pyr5 | CellKind::Pyr13 => pyramid_quality([p[0], p[1], p[2], p[3], p[4]]),
     };
     if kind.quadratic() && !quadratic_positive(kind, p) {
         q.inverted = true;
@@ -623,7 +736,7 @@ pub fn quality(mesh: &Mesh, reference: Option<&BTreeMap<String, f64>>) -> Qualit
             .zip(blk.tissue.par_chunks(4096))
             .map(|(conn, tis)| {
                 let mut a = vec![Acc::default(); nt];
-                let mut p = [[0.0; 3]; 10];
+                let mut p = [[0.0; 3]; 15];
                 for (e, &t) in tis.iter().enumerate() {
                     let el = &conn[e * nn..(e + 1) * nn];
                     for (k, &i) in el.iter().enumerate() {
@@ -827,5 +940,91 @@ mod tests {
         assert_eq!(one(CellKind::Tri6, t6.clone()).inverted, 0);
         t6[3] = [0.5, 0.9, 0.0];
         assert_eq!(one(CellKind::Tri6, t6).inverted, 1);
+    }
+
+    /// Reference positions of the quadratic wedge's and pyramid's nodes, in their orders.
+    fn reference(kind: CellKind) -> Vec<P> {
+        let corners: Vec<P> = match kind {
+            CellKind::Wedge15 => vec![
+                [0.0, 0.0, -1.0],
+                [1.0, 0.0, -1.0],
+                [0.0, 1.0, -1.0],
+                [0.0, 0.0, 1.0],
+                [1.0, 0.0, 1.0],
+                [0.0, 1.0, 1.0],
+            ],
+            _ => vec![
+                [-1.0, -1.0, -1.0],
+                [1.0, -1.0, -1.0],
+                [1.0, 1.0, -1.0],
+                [-1.0, 1.0, -1.0],
+                [0.0, 0.0, 1.0],
+            ],
+        };
+        let mut v = corners.clone();
+        for &(a, b) in kind.edges() {
+            let (pa, pb) = (corners[a], corners[b]);
+            v.push([0, 1, 2].map(|i| 0.5 * (pa[i] + pb[i])));
+        }
+        v
+    }
+
+    #[test]
+    fn quadratic_wedge_and_pyramid_interpolate_their_nodes() {
+        for (kind, shape) in [
+            (CellKind::Wedge15, wedge15_shape as fn(P, &mut [f64])),
+            (CellKind::Pyr13, pyr13_shape),
+        ] {
+            let at = reference(kind);
+            assert_eq!(at.len(), kind.nodes());
+            for (j, &x) in at.iter().enumerate() {
+                // The collapsed brick's mid nodes of the vertical edges sit at t = 0.
+                let mut x = x;
+                if kind == CellKind::Pyr13 && j >= 9 {
+                    x = [at[j - 9][0], at[j - 9][1], 0.0];
+                }
+                let mut n = vec![0.0; kind.nodes()];
+                shape(x, &mut n);
+                for (k, &v) in n.iter().enumerate() {
+                    let want = if k == j { 1.0 } else { 0.0 };
+                    assert!((v - want).abs() < 1e-12, "{kind:?} N{k} at node {j}: {v}");
+                }
+            }
+            // A straight-sided element is valid; a mid node pushed through it is not.
+            let mut p = if kind == CellKind::Wedge15 {
+                let b: Vec<P> = vec![
+                    [0.0, 0.0, 0.0],
+                    [1.0, 0.0, 0.0],
+                    [0.0, 1.0, 0.0],
+                    [0.0, 0.0, 1.0],
+                    [1.0, 0.0, 1.0],
+                    [0.0, 1.0, 1.0],
+                ];
+                b
+            } else {
+                vec![
+                    [0.0, 0.0, 0.0],
+                    [1.0, 0.0, 0.0],
+                    [1.0, 1.0, 0.0],
+                    [0.0, 1.0, 0.0],
+                    [0.5, 0.5, 0.7],
+                ]
+            };
+            let nc = p.len();
+            for &(a, b) in kind.edges() {
+                let (pa, pb) = (p[a], p[b]);
+                p.push([0, 1, 2].map(|i| 0.5 * (pa[i] + pb[i])));
+            }
+            assert_eq!(one(kind, p.clone()).inverted, 0, "{kind:?}");
+            let q = one(kind, p.clone());
+            assert!(q.volume_mm3 > 0.0);
+            // The first mid node (edge 0–1) pushed past the far side of the element.
+            p[nc] = if kind == CellKind::Wedge15 {
+                [0.5, 1.6, 0.0]
+            } else {
+                [0.5, 1.8, 0.0]
+            };
+            assert_eq!(one(kind, p).inverted, 1, "{kind:?}");
+        }
     }
 }

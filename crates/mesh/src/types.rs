@@ -8,7 +8,11 @@ use serde::{Deserialize, Serialize};
 /// mid-side nodes of edges (0,1), (1,2), (2,0); `Tet4` with `det(p1−p0, p2−p0, p3−p0) > 0`;
 /// `Tet10` corners then mid-edge nodes of (0,1), (1,2), (0,2), (0,3), (1,3), (2,3) (the
 /// Abaqus/VTK order; writers permute for Gmsh); `Wedge6` bottom triangle (0,1,2) whose
-/// right-hand normal points toward the top triangle (3,4,5), node `i + 3` above node `i`.
+/// right-hand normal points toward the top triangle (3,4,5), node `i + 3` above node `i`;
+/// `Wedge15` its corners then mid-edge nodes of (0,1), (1,2), (2,0), (3,4), (4,5), (5,3),
+/// (0,3), (1,4), (2,5) (Abaqus C3D15, FEBio penta15); `Pyr13` the pyramid's corners then
+/// mid-edge nodes of (0,1), (1,2), (2,3), (3,0), (0,4), (1,4), (2,4), (3,4) (VTK, FEBio
+/// pyra13).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum CellKind {
@@ -25,6 +29,10 @@ pub enum CellKind {
     /// 5-node pyramid: base quadrilateral (0,1,2,3) whose right-hand normal points toward the
     /// apex 4 (the wedge mode's elements at the axis).
     Pyr5,
+    /// 15-node wedge.
+    Wedge15,
+    /// 13-node pyramid.
+    Pyr13,
 }
 
 impl CellKind {
@@ -37,6 +45,8 @@ impl CellKind {
             CellKind::Tet10 => 10,
             CellKind::Wedge6 => 6,
             CellKind::Pyr5 => 5,
+            CellKind::Wedge15 => 15,
+            CellKind::Pyr13 => 13,
         }
     }
 
@@ -45,8 +55,60 @@ impl CellKind {
         match self {
             CellKind::Tri3 | CellKind::Tri6 => 3,
             CellKind::Tet4 | CellKind::Tet10 => 4,
-            CellKind::Wedge6 => 6,
-            CellKind::Pyr5 => 5,
+            CellKind::Wedge6 | CellKind::Wedge15 => 6,
+            CellKind::Pyr5 | CellKind::Pyr13 => 5,
+        }
+    }
+
+    /// The linear kind with the same corners.
+    pub fn linear(self) -> CellKind {
+        match self {
+            CellKind::Tri6 => CellKind::Tri3,
+            CellKind::Tet10 => CellKind::Tet4,
+            CellKind::Wedge15 => CellKind::Wedge6,
+            CellKind::Pyr13 => CellKind::Pyr5,
+            k => k,
+        }
+    }
+
+    /// The quadratic kind with the same corners.
+    pub fn quadratic_of(self) -> CellKind {
+        match self {
+            CellKind::Tri3 => CellKind::Tri6,
+            CellKind::Tet4 => CellKind::Tet10,
+            CellKind::Wedge6 => CellKind::Wedge15,
+            CellKind::Pyr5 => CellKind::Pyr13,
+            k => k,
+        }
+    }
+
+    /// The element's edges as pairs of local corner nodes, in the order of its mid-edge
+    /// nodes (quadratic kinds: edge `i` has mid node `corners() + i`).
+    pub fn edges(self) -> &'static [(usize, usize)] {
+        match self.linear() {
+            CellKind::Tri3 => &[(0, 1), (1, 2), (2, 0)],
+            CellKind::Tet4 => &[(0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)],
+            CellKind::Wedge6 => &[
+                (0, 1),
+                (1, 2),
+                (2, 0),
+                (3, 4),
+                (4, 5),
+                (5, 3),
+                (0, 3),
+                (1, 4),
+                (2, 5),
+            ],
+            _ => &[
+                (0, 1),
+                (1, 2),
+                (2, 3),
+                (3, 0),
+                (0, 4),
+                (1, 4),
+                (2, 4),
+                (3, 4),
+            ],
         }
     }
 
@@ -60,7 +122,10 @@ impl CellKind {
 
     /// Whether the element is quadratic.
     pub fn quadratic(self) -> bool {
-        matches!(self, CellKind::Tri6 | CellKind::Tet10)
+        matches!(
+            self,
+            CellKind::Tri6 | CellKind::Tet10 | CellKind::Wedge15 | CellKind::Pyr13
+        )
     }
 
     /// Local nodes of face (3D) or edge (2D) `side`, in the Abaqus side numbering (`S1` = 0)
@@ -70,7 +135,8 @@ impl CellKind {
     ///
     /// Tri: S1 (0,1), S2 (1,2), S3 (2,0). Tet: S1 (0,1,2), S2 (0,3,1), S3 (1,3,2),
     /// S4 (2,3,0). Wedge: S1 (0,1,2), S2 (3,5,4), S3 (0,3,4,1), S4 (1,4,5,2), S5 (2,5,3,0).
-    /// Pyramid: S1 (0,1,2,3), S2 (0,4,1), S3 (1,4,2), S4 (2,4,3), S5 (3,4,0).
+    /// Pyramid: S1 (0,1,2,3), S2 (0,4,1), S3 (1,4,2), S4 (2,4,3), S5 (3,4,0). Quadratic
+    /// faces list the mid-edge nodes of their edges in the same cyclic order.
     pub fn face(self, side: usize) -> Vec<usize> {
         match self {
             CellKind::Tri3 => [[0, 1], [1, 2], [2, 0]][side].to_vec(),
@@ -97,6 +163,20 @@ impl CellKind {
                 3 => vec![1, 4, 5, 2],
                 _ => vec![2, 5, 3, 0],
             },
+            CellKind::Wedge15 => match side {
+                0 => vec![0, 1, 2, 6, 7, 8],
+                1 => vec![3, 5, 4, 11, 10, 9],
+                2 => vec![0, 3, 4, 1, 12, 9, 13, 6],
+                3 => vec![1, 4, 5, 2, 13, 10, 14, 7],
+                _ => vec![2, 5, 3, 0, 14, 11, 12, 8],
+            },
+            CellKind::Pyr13 => match side {
+                0 => vec![0, 1, 2, 3, 5, 6, 7, 8],
+                1 => vec![0, 4, 1, 9, 10, 5],
+                2 => vec![1, 4, 2, 10, 11, 6],
+                3 => vec![2, 4, 3, 11, 12, 7],
+                _ => vec![3, 4, 0, 12, 9, 8],
+            },
         }
     }
 
@@ -105,7 +185,7 @@ impl CellKind {
         match self {
             CellKind::Tri3 | CellKind::Tri6 => 3,
             CellKind::Tet4 | CellKind::Tet10 => 4,
-            CellKind::Wedge6 | CellKind::Pyr5 => 5,
+            CellKind::Wedge6 | CellKind::Pyr5 | CellKind::Wedge15 | CellKind::Pyr13 => 5,
         }
     }
 
@@ -121,6 +201,8 @@ impl CellKind {
             (_, 4) => vec![f[0], f[3], f[2], f[1]],
             // Quadratic triangle face (a, b, c, ab, bc, ca) reversed: (a, c, b, ca, bc, ab).
             (_, 6) => vec![f[0], f[2], f[1], f[5], f[4], f[3]],
+            // Quadratic quadrilateral (a, b, c, d, ab, bc, cd, da): (a, d, c, b, da, cd, bc, ab).
+            (_, 8) => vec![f[0], f[3], f[2], f[1], f[7], f[6], f[5], f[4]],
             _ => f,
         }
     }

@@ -9,6 +9,8 @@
 //! | 10-node tet | mids (01)(12)(02)(03)(13)(23) | mids 8, 9 swapped (11) | same (24) | C3D10 same | tet10 same |
 //! | wedge | (012) normal toward (345) | same (6) | (0,2,1,3,5,4) (13) | C3D6 same | penta6 same |
 //! | pyramid | base (0123) normal toward apex 4 | same (7) | same (14) | C3D8 (0,1,2,3,4,4,4,4) | pyra5 same |
+//! | 15-node wedge | mids (01)(12)(20)(34)(45)(53)(03)(14)(25) | [`GMSH_WEDGE15`] (18) | [`VTK_WEDGE15`] (26) | C3D15 same | penta15 same |
+//! | 13-node pyramid | mids (01)(12)(23)(30)(04)(14)(24)(34) | [`GMSH_PYR13`] (19) | same (27) | C3D20 [`ABAQUS_PYR13`] | pyra13 same |
 //!
 //! Boundary faces are written with outward normals from the owning tissue
 //! ([`CellKind::face_outward`]); Abaqus surfaces by element side (`S1`…).
@@ -26,7 +28,29 @@ fn gmsh_type(kind: CellKind) -> u32 {
         CellKind::Tet10 => 11,
         CellKind::Wedge6 => 6,
         CellKind::Pyr5 => 7,
+        CellKind::Wedge15 => 18,
+        CellKind::Pyr13 => 19,
     }
+}
+
+/// Gmsh's 15-node prism (type 18) in eyeforge's local numbering: corners, then the mid nodes
+/// of (0,1), (0,2), (0,3), (1,2), (1,4), (2,5), (3,4), (3,5), (4,5).
+pub const GMSH_WEDGE15: [usize; 15] = [0, 1, 2, 3, 4, 5, 6, 8, 12, 7, 13, 14, 9, 11, 10];
+/// Gmsh's 13-node pyramid (type 19): corners, then the mid nodes of (0,1), (0,3), (0,4),
+/// (1,2), (1,4), (2,3), (2,4), (3,4).
+pub const GMSH_PYR13: [usize; 13] = [0, 1, 2, 3, 4, 5, 8, 9, 6, 10, 7, 11, 12];
+/// VTK's quadratic wedge (26): the linear wedge's corners reversed (0,2,1,3,5,4), their mid
+/// nodes following.
+pub const VTK_WEDGE15: [usize; 15] = [0, 2, 1, 3, 5, 4, 8, 7, 6, 11, 10, 9, 12, 14, 13];
+/// The 13-node pyramid as Abaqus's C3D20 with its top face collapsed onto the apex (Abaqus
+/// has no pyramid): bottom corners, four times the apex, the base's mid nodes, four times the
+/// apex (the top face's mid nodes), the mid nodes of the edges to the apex.
+pub const ABAQUS_PYR13: [usize; 20] = [
+    0, 1, 2, 3, 4, 4, 4, 4, 5, 6, 7, 8, 4, 4, 4, 4, 9, 10, 11, 12,
+];
+
+fn reorder(el: &[u32], order: &[usize]) -> Vec<u32> {
+    order.iter().map(|&i| el[i]).collect()
 }
 
 /// The unit system of every file written: lengths mm, forces N, stresses MPa, densities
@@ -41,6 +65,7 @@ fn gmsh_face_type(dim: usize, n: usize) -> u32 {
         (3, 3) => 2,
         (3, 4) => 3,
         (3, 6) => 9,
+        (3, 8) => 16,
         _ => 0,
     }
 }
@@ -53,6 +78,8 @@ fn gmsh_nodes(kind: CellKind, el: &[u32]) -> Vec<u32> {
             v.swap(8, 9);
             v
         }
+        CellKind::Wedge15 => reorder(el, &GMSH_WEDGE15),
+        CellKind::Pyr13 => reorder(el, &GMSH_PYR13),
         _ => el.to_vec(),
     }
 }
@@ -234,6 +261,8 @@ fn vtk_type(kind: CellKind) -> u8 {
         CellKind::Tet10 => 24,
         CellKind::Wedge6 => 13,
         CellKind::Pyr5 => 14,
+        CellKind::Wedge15 => 26,
+        CellKind::Pyr13 => 27,
     }
 }
 
@@ -319,10 +348,10 @@ pub fn write_vtu_with(
         let kind = blk.kind();
         for e in 0..blk.len() {
             let el = blk.element(e);
-            let el: Vec<u32> = if kind == CellKind::Wedge6 {
-                vec![el[0], el[2], el[1], el[3], el[5], el[4]]
-            } else {
-                el.to_vec()
+            let el: Vec<u32> = match kind {
+                CellKind::Wedge6 => reorder(el, &VTK_WEDGE15[..6]),
+                CellKind::Wedge15 => reorder(el, &VTK_WEDGE15),
+                _ => el.to_vec(),
             };
             let s: Vec<String> = el.iter().map(|n| n.to_string()).collect();
             writeln!(w, "{}", s.join(" "))?;
@@ -397,7 +426,8 @@ pub fn write_vtu_with(
     writeln!(w, "</Piece>\n</UnstructuredGrid>\n</VTKFile>")
 }
 
-fn abaqus_type(kind: CellKind) -> &'static str {
+/// The Abaqus element name of `kind` (pyramids: the collapsed brick).
+pub fn abaqus_type(kind: CellKind) -> &'static str {
     match kind {
         CellKind::Tri3 => "CAX3",
         CellKind::Tri6 => "CAX6",
@@ -406,6 +436,46 @@ fn abaqus_type(kind: CellKind) -> &'static str {
         CellKind::Wedge6 => "C3D6",
         // Abaqus/Standard has no pyramid: a C3D8 with the top face collapsed onto the apex.
         CellKind::Pyr5 => "C3D8",
+        CellKind::Wedge15 => "C3D15",
+        CellKind::Pyr13 => "C3D20",
+    }
+}
+
+/// Writes one `*ELEMENT` data line of element `id` (1-based): its nodes in Abaqus order
+/// (pyramids as collapsed bricks), after 15 nodes continued on a second line as Abaqus and
+/// CalculiX read elements of more than 15 nodes.
+///
+/// # Errors
+/// I/O errors of `w`.
+pub fn write_inp_element(
+    w: &mut (impl Write + ?Sized),
+    id: usize,
+    kind: CellKind,
+    el: &[u32],
+) -> io::Result<()> {
+    let nodes: Vec<u32> = match kind {
+        CellKind::Pyr5 => reorder(el, &ABAQUS_PYR13[..8]),
+        CellKind::Pyr13 => reorder(el, &ABAQUS_PYR13),
+        _ => el.to_vec(),
+    };
+    write!(w, "{id}")?;
+    for (k, n) in nodes.iter().enumerate() {
+        if k == 15 {
+            write!(w, ",\n{}", n + 1)?;
+        } else {
+            write!(w, ", {}", n + 1)?;
+        }
+    }
+    writeln!(w)
+}
+
+/// The Abaqus side (1-based `S` number) of side `side` (0-based, [`CellKind::face`]) of a
+/// `kind` element as [`write_inp_element`] writes it: the collapsed pyramids' triangles are
+/// S3–S6 (S2 is the apex).
+pub fn abaqus_side(kind: CellKind, side: usize) -> usize {
+    match (kind, side) {
+        (CellKind::Pyr5 | CellKind::Pyr13, s) if s > 0 => s + 2,
+        (_, s) => s + 1,
     }
 }
 
@@ -417,6 +487,8 @@ fn feb_type(kind: CellKind) -> &'static str {
         CellKind::Tet10 => "tet10",
         CellKind::Wedge6 => "penta6",
         CellKind::Pyr5 => "pyra5",
+        CellKind::Wedge15 => "penta15",
+        CellKind::Pyr13 => "pyra13",
     }
 }
 
@@ -522,17 +594,7 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
             if blk.tissue[e] as usize != *t {
                 continue;
             }
-            write!(w, "{}", offsets[*b] + e + 1)?;
-            let el = blk.element(e);
-            let nodes: Vec<u32> = if blk.kind() == CellKind::Pyr5 {
-                vec![el[0], el[1], el[2], el[3], el[4], el[4], el[4], el[4]]
-            } else {
-                el.to_vec()
-            };
-            for n in nodes {
-                write!(w, ", {}", n + 1)?;
-            }
-            writeln!(w)?;
+            write_inp_element(w, offsets[*b] + e + 1, blk.kind(), blk.element(e))?;
         }
     }
     for t in 0..mesh.tissues.len() {
@@ -563,10 +625,7 @@ pub fn write_inp(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
             for f in &b.faces {
                 // Collapsed C3D8 pyramids: base S1, triangles S3..S6 (S2 is the apex).
                 let (blk, _) = mesh.locate(f.element as usize);
-                let side = match (mesh.blocks[blk].kind(), f.side) {
-                    (CellKind::Pyr5, s) if s > 0 => s + 2,
-                    (_, s) => s + 1,
-                };
+                let side = abaqus_side(mesh.blocks[blk].kind(), f.side as usize);
                 writeln!(w, "{}, S{side}", f.element + 1)?;
             }
         }
@@ -729,8 +788,8 @@ fn feb_mesh_sections(mesh: &Mesh, w: &mut impl Write) -> io::Result<()> {
     writeln!(w, "\t</MeshDomains>")
 }
 
-/// A runnable FEBio analysis of a 3D mesh: linear-elastic ("isotropic elastic") materials per
-/// tissue, zero displacements on node sets, a pressure on one surface ramped over one step,
+/// A runnable FEBio analysis of a 3D mesh: "isotropic elastic" (or "neo-Hookean") materials
+/// per tissue, zero displacements on node sets, a pressure on one surface ramped over one step,
 /// and a plot file with displacement and stress.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FebAnalysis {
@@ -738,6 +797,8 @@ pub struct FebAnalysis {
     pub title: String,
     /// `(E MPa, ν)` per tissue of the mesh.
     pub materials: Vec<(f64, f64)>,
+    /// FEBio's compressible "neo-Hookean" with these `E`, `ν` instead of "isotropic elastic".
+    pub neo_hookean: bool,
     /// Node sets held at zero and which of x, y, z.
     pub fixed: Vec<(String, [bool; 3])>,
     /// The surface the pressure acts on.
@@ -805,8 +866,13 @@ pub fn write_feb_analysis(mesh: &Mesh, a: &FebAnalysis, w: &mut impl Write) -> i
         let (e, nu) = a.materials[i];
         writeln!(
             w,
-            "\t\t<material id=\"{}\" name=\"{t}\" type=\"isotropic elastic\">",
-            i + 1
+            "\t\t<material id=\"{}\" name=\"{t}\" type=\"{}\">",
+            i + 1,
+            if a.neo_hookean {
+                "neo-Hookean"
+            } else {
+                "isotropic elastic"
+            }
         )?;
         writeln!(
             w,

@@ -170,36 +170,52 @@ fn quadratic_mid_nodes_lie_on_the_sphere_and_on_the_circles() {
         assert!(e < 1e-6, "node {n} off the circle by {e}");
     }
     // Straight midpoints would be off by about r (1 - cos(h / 2r)) ~ 0.025 mm: the mid-nodes
-    // are really curved.
-    let m3d = m3(&m, 1.0, 2, Elements::Tet, 360.0);
-    let b3 = m3d.boundary("t_outside").unwrap();
-    let mut worst: f64 = 0.0;
-    for &n in &b3.nodes {
-        let p = m3d.nodes[n as usize];
-        worst = worst.max(((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - r).abs());
-    }
-    assert!(worst < 1e-6, "3D boundary node off the sphere by {worst}");
-    // Ring edges: the mid-node of an edge between two nodes of equal (r, z) lies on their
-    // circle.
-    let blk = &m3d.blocks[0];
-    assert_eq!(blk.kind(), CellKind::Tet10);
-    let pairs = [(0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3)];
-    let rad = |p: [f64; 3]| (p[0] * p[0] + p[1] * p[1]).sqrt();
-    let mut ring_edges = 0;
-    for e in 0..blk.len() {
-        let el = blk.element(e);
-        for (j, &(a, b)) in pairs.iter().enumerate() {
-            let (pa, pb) = (m3d.nodes[el[a] as usize], m3d.nodes[el[b] as usize]);
-            if pa[2] == pb[2] && (rad(pa) - rad(pb)).abs() < 1e-12 && rad(pa) > 0.0 {
-                let pm = m3d.nodes[el[4 + j] as usize];
-                assert!((rad(pm) - rad(pa)).abs() < 1e-9 && pm[2] == pa[2]);
-                ring_edges += 1;
+    // are really curved. Tetrahedra, and wedges with pyramids at the axis.
+    for elements in [Elements::Tet, Elements::Wedge] {
+        let m3d = m3(&m, 1.0, 2, elements, 360.0);
+        let b3 = m3d.boundary("t_outside").unwrap();
+        let mut worst: f64 = 0.0;
+        for &n in &b3.nodes {
+            let p = m3d.nodes[n as usize];
+            worst = worst.max(((p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt() - r).abs());
+        }
+        assert!(worst < 1e-6, "3D boundary node off the sphere by {worst}");
+        // Ring edges: the mid-node of an edge between two nodes of equal (r, z) lies on their
+        // circle.
+        let kinds: Vec<CellKind> = m3d.blocks.iter().map(|b| b.kind()).collect();
+        let want: &[CellKind] = if elements == Elements::Tet {
+            &[CellKind::Tet10]
+        } else {
+            &[CellKind::Wedge15, CellKind::Pyr13, CellKind::Tet10]
+        };
+        assert_eq!(kinds, want);
+        let rad = |p: [f64; 3]| (p[0] * p[0] + p[1] * p[1]).sqrt();
+        let mut ring_edges = 0;
+        for blk in &m3d.blocks {
+            let kind = blk.kind();
+            for e in 0..blk.len() {
+                let el = blk.element(e);
+                for (j, &(a, b)) in kind.edges().iter().enumerate() {
+                    let (pa, pb) = (m3d.nodes[el[a] as usize], m3d.nodes[el[b] as usize]);
+                    let pm = m3d.nodes[el[kind.corners() + j] as usize];
+                    if pa[2] == pb[2] && (rad(pa) - rad(pb)).abs() < 1e-12 && rad(pa) > 0.0 {
+                        assert!((rad(pm) - rad(pa)).abs() < 1e-9 && pm[2] == pa[2]);
+                        ring_edges += 1;
+                    }
+                    // Every mid node lies between its edge's ends.
+                    let d = |p: [f64; 3], q: [f64; 3]| {
+                        ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2))
+                            .sqrt()
+                    };
+                    let l = d(pa, pb);
+                    assert!(d(pm, pa) < l && d(pm, pb) < l, "{kind:?} edge {j}");
+                }
             }
         }
+        assert!(ring_edges > 1000);
+        let q = quality(&m3d, None);
+        assert_eq!(q.total.inverted, 0, "{elements:?}");
     }
-    assert!(ring_edges > 1000);
-    let q = quality(&m3d, None);
-    assert_eq!(q.total.inverted, 0);
 }
 
 /// Faces of 3D elements keyed by sorted corner nodes: (count, tissues).
@@ -212,7 +228,10 @@ fn face_map(m: &Mesh) -> HashMap<Vec<u32>, Vec<(u16, u32, u8)>> {
             let el = blk.element(e);
             for s in 0..kind.sides() {
                 let f = kind.face(s);
-                let nc = if f.len() == 4 { 4 } else { f.len().min(3) };
+                let nc = match f.len() {
+                    4 | 8 => 4,
+                    n => n.min(3),
+                };
                 let nc = if m.dim == 2 { 2 } else { nc };
                 let mut k: Vec<u32> = f[..nc].iter().map(|&i| el[i]).collect();
                 k.sort_unstable();
@@ -227,7 +246,34 @@ fn face_map(m: &Mesh) -> HashMap<Vec<u32>, Vec<(u16, u32, u8)>> {
     faces
 }
 
+/// Elements sharing a face (by its corners) share all of its nodes, mid nodes included.
+fn check_shared_face_nodes(m: &Mesh) {
+    let mut all: HashMap<Vec<u32>, Vec<u32>> = HashMap::new();
+    for blk in &m.blocks {
+        let kind = blk.kind();
+        for e in 0..blk.len() {
+            let el = blk.element(e);
+            for s in 0..kind.sides() {
+                let f = kind.face(s);
+                let nc = match (m.dim, f.len()) {
+                    (2, _) => 2,
+                    (_, 4 | 8) => 4,
+                    (_, n) => n.min(3),
+                };
+                let mut k: Vec<u32> = f[..nc].iter().map(|&i| el[i]).collect();
+                k.sort_unstable();
+                let mut full: Vec<u32> = f.iter().map(|&i| el[i]).collect();
+                full.sort_unstable();
+                if let Some(prev) = all.insert(k.clone(), full.clone()) {
+                    assert_eq!(prev, full, "face {k:?}: its elements disagree on its nodes");
+                }
+            }
+        }
+    }
+}
+
 fn check_conformity(m: &Mesh, outer: &[&str]) {
+    check_shared_face_nodes(m);
     let faces = face_map(m);
     let named: HashMap<(u32, u8), &str> = m
         .boundaries
@@ -361,6 +407,8 @@ fn navarro_3d_conforms_with_positive_elements_in_every_variant() {
         (1, Elements::Wedge, 360.0),
         (1, Elements::Tet, 60.0),
         (1, Elements::Wedge, 45.0),
+        (2, Elements::Wedge, 360.0),
+        (2, Elements::Wedge, 45.0),
     ] {
         let m = m2(&d, 1.5, order);
         let m = m3(&m, 1.5, order, elements, sector);

@@ -82,6 +82,16 @@ fn meshio_and_gmsh_read_every_export() {
             },
         ),
         (
+            "wedge2",
+            MeshSpec {
+                size: 2.0,
+                order: 2,
+                wedges: true,
+                sector_deg: 60.0,
+                ..Default::default()
+            },
+        ),
+        (
             "tet_sector",
             MeshSpec {
                 size: 1.5,

@@ -18,6 +18,14 @@ fn arc(rad: f64, n: usize) -> Vec<Point2> {
 
 /// A spherical shell (`sclera`, radii a and b) around a `vitreous` ball, meshed with Tri6.
 pub fn shell(a: f64, b: f64, size: f64) -> eyeforge_mesh::Mesh {
+    let mut m = shell2(a, b, size).mesh;
+    let sets = eyeforge_mesh::sets::analysis_sets(&m);
+    m.boundaries.extend(sets);
+    m
+}
+
+/// The same shell as a [`eyeforge_mesh::mesh2::Mesh2`], to revolve.
+pub fn shell2(a: f64, b: f64, size: f64) -> eyeforge_mesh::mesh2::Mesh2 {
     let p = |x: f64, y: f64| Point2::new(x, y);
     let chains = vec![
         ("sclera".to_string(), "outside".to_string(), arc(b, 360)),
@@ -53,8 +61,5 @@ pub fn shell(a: f64, b: f64, size: f64) -> eyeforge_mesh::Mesh {
         thin_tissues: Vec::new(),
         ..Default::default()
     };
-    let mut m = mesh2(&domain, &opt).unwrap().mesh;
-    let sets = eyeforge_mesh::sets::analysis_sets(&m);
-    m.boundaries.extend(sets);
-    m
+    mesh2(&domain, &opt).unwrap()
 }

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use eyeforge_pipeline::analyze::heat::{run_heat_file, HeatSpec};
-use eyeforge_pipeline::analyze::iop::Deck3d;
+use eyeforge_pipeline::analyze::iop::{Deck3d, Law};
 use eyeforge_pipeline::analyze::{run_iop_file, IopSpec, Solver};
 use eyeforge_pipeline::output::OutputRules;
 use eyeforge_pipeline::Error;
@@ -142,7 +142,12 @@ struct IopArgs {
         default_value = "15,30"
     )]
     pressure: Vec<f64>,
-    /// Also write the problem on the revolved quadratic mesh: analysis3d.inp (C3D10) and
+    /// The wall's law: `linear` elastic, or `neo-hookean` at finite strain (CalculiX's NEO
+    /// HOOKE with the same small-strain E and nu; the pressures one loading path).
+    #[arg(long, default_value = "linear", value_parser = clap::builder::PossibleValuesParser::new(["linear", "neo-hookean"]))]
+    material: String,
+    /// Also write the problem on the revolved quadratic mesh: analysis3d.inp (C3D10, or with
+    /// --elements-3d wedge C3D15 wedges and collapsed-C3D20 pyramids at the axis) and
     /// analysis.feb (FEBio 4.0); with --solver calculix, CalculiX solves the 3D deck too.
     #[arg(long)]
     deck_3d: bool,
@@ -161,6 +166,10 @@ struct IopArgs {
     /// rings, good elements everywhere).
     #[arg(long, value_name = "N")]
     segments_3d: Option<usize>,
+    /// Elements of the 3D decks: quadratic tetrahedra, or quadratic wedges through the
+    /// layered walls (what an analyst picks for thin shells).
+    #[arg(long, default_value = "tet", value_parser = clap::builder::PossibleValuesParser::new(["tet", "wedge"]))]
+    elements_3d: String,
 }
 
 /// Runs `eyeforge analyze`.
@@ -181,12 +190,18 @@ fn iop(a: IopArgs, quiet: bool) -> Result<()> {
         size: c.size,
         pressures_mmhg: a.pressure.clone(),
         solver: c.solver()?,
+        law: if a.material == "neo-hookean" {
+            Law::NeoHookean
+        } else {
+            Law::Linear
+        },
         ccx: c.ccx.clone(),
         ccx_timeout_s: c.ccx_timeout,
         deck_3d: a.deck_3d.then(|| Deck3d {
             size: a.size_3d,
             layers: a.layers_3d,
             segments: a.segments_3d,
+            wedges: a.elements_3d == "wedge",
         }),
     };
     let out = run_iop_file(&c.model, &c.out, &spec, &c.rules("analyze iop"))?;

@@ -44,8 +44,10 @@ pub struct Args {
     /// Elements through the thickness of thin layers (cornea, sclera, iris).
     #[arg(long, value_name = "N", default_value_t = 3)]
     layers: usize,
-    /// Polynomial order (1 linear, 2 quadratic).
-    #[arg(long, default_value_t = 1)]
+    /// Polynomial order: 2 quadratic (the default: the mesh is for an analysis, and linear
+    /// tetrahedra give the wrong corneal shape under load, not only a stiffer one), 1 linear
+    /// (a quarter of the nodes, for looking at or remeshing).
+    #[arg(long, default_value_t = 2)]
     order: usize,
     /// 2: axisymmetric half-section (CAX elements); 3: revolved volume mesh.
     #[arg(long, default_value_t = 3)]

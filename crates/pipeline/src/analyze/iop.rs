@@ -7,7 +7,8 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use eyeforge_analysis::calculix::{read_dat_displacements, write_inflation_deck};
+use eyeforge_analysis::calculix::{read_dat_displacements, write_inflation_deck_with};
+pub use eyeforge_analysis::iop::Law;
 use eyeforge_analysis::iop::{wall_material, Field, Inflation, Wall, CONTENTS, MMHG_MPA};
 use eyeforge_mesh::write::{write_feb_analysis, write_vtu_with, FebAnalysis, VtuField, UNITS};
 use eyeforge_mesh::{CellKind, Mesh};
@@ -29,6 +30,10 @@ pub struct IopSpec {
     pub pressures_mmhg: Vec<f64>,
     /// Who solves.
     pub solver: Solver,
+    /// The wall's law: linear elastic, or neo-Hookean at finite strain (the pressures then
+    /// one loading path, in the order given).
+    #[serde(default)]
+    pub law: Law,
     /// The ccx executable (default: `EYEFORGE_CCX`, else `ccx` on `PATH`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ccx: Option<PathBuf>,
@@ -39,7 +44,7 @@ pub struct IopSpec {
     pub deck_3d: Option<Deck3d>,
 }
 
-/// The 3D decks' mesh: the model revolved, quadratic tetrahedra.
+/// The 3D decks' mesh: the model revolved, quadratic tetrahedra or wedges.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Deck3d {
     /// Element size, mm.
@@ -49,6 +54,10 @@ pub struct Deck3d {
     /// A uniform revolution of this many segments (a coarse check) instead of graded rings.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub segments: Option<usize>,
+    /// Quadratic wedges (C3D15) through the layered walls, 13-node pyramids (collapsed C3D20)
+    /// and tetrahedra where the rings change or meet the axis; false: quadratic tetrahedra.
+    #[serde(default)]
+    pub wedges: bool,
 }
 
 impl Default for Deck3d {
@@ -57,6 +66,7 @@ impl Default for Deck3d {
             size: 1.0,
             layers: 2,
             segments: None,
+            wedges: false,
         }
     }
 }
@@ -67,6 +77,7 @@ impl Default for IopSpec {
             size: 0.5,
             pressures_mmhg: vec![15.0, 30.0],
             solver: Solver::Eyeforge,
+            law: Law::Linear,
             ccx: None,
             ccx_timeout_s: 600.0,
             deck_3d: None,
@@ -307,8 +318,17 @@ fn friedenwald(rows: &[PressureRow]) -> Option<f64> {
     (dv.abs() > 0.0).then(|| (b.pressure_mmhg / a.pressure_mmhg).log10() / dv)
 }
 
-/// The problem's statement in results.json.
-pub const PROBLEM: &str = "linear elastic inflation of the eye wall (every tissue but the contents), axisymmetric, quadratic triangles; the intraocular pressure on every face of the wall the contents wet (a constant-pressure fluid cavity); u_r = 0 on the axis, u_z = 0 at the posterior pole";
+/// The problem's statement in results.json (after the law's name).
+pub const PROBLEM: &str = "inflation of the eye wall (every tissue but the contents), axisymmetric, quadratic triangles; the intraocular pressure on every face of the wall the contents wet (a constant-pressure fluid cavity); u_r = 0 on the axis, u_z = 0 at the posterior pole";
+
+fn problem_statement(law: Law) -> String {
+    match law {
+        Law::Linear => format!("linear elastic {PROBLEM}"),
+        Law::NeoHookean => format!(
+            "finite-strain compressible neo-Hookean (C10 = mu/2, D1 = 2/K of each tissue's E and nu; the pressure follows the deformed wall; the pressures one loading path in the order given) {PROBLEM}"
+        ),
+    }
+}
 
 /// Meshes `model` (quadratic, 2D, `spec.size`) and solves the inflation at every pressure.
 ///
@@ -331,7 +351,11 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
     let t1 = Instant::now();
     let problem = Inflation::new(&mesh, wall_material).map_err(|e| bad(e.to_string()))?;
     let pressures: Vec<f64> = spec.pressures_mmhg.iter().map(|p| p * MMHG_MPA).collect();
-    let fields = problem.solve(&pressures).map_err(|e| bad(e.to_string()))?;
+    let fields = match spec.law {
+        Law::Linear => problem.solve(&pressures),
+        Law::NeoHookean => problem.solve_neo_hookean(&pressures),
+    }
+    .map_err(|e| bad(e.to_string()))?;
     let seconds_solve = t1.elapsed().as_secs_f64();
     let rows: Vec<PressureRow> = spec
         .pressures_mmhg
@@ -380,7 +404,7 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
         model: model_path.display().to_string(),
         units: UNITS.into(),
         spec: spec.clone(),
-        problem: PROBLEM.into(),
+        problem: problem_statement(spec.law),
         materials,
         contents,
         elements: mesh.num_elements(),
@@ -407,7 +431,7 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
     })
 }
 
-/// The wall of `model` revolved for the 3D decks (quadratic tetrahedra).
+/// The wall of `model` revolved for the 3D decks (quadratic tetrahedra, or wedges).
 fn wall_3d(model: &Model, model_path: &Path, d3: &Deck3d) -> Result<Wall> {
     let ms = MeshSpec {
         size: d3.size,
@@ -416,12 +440,18 @@ fn wall_3d(model: &Model, model_path: &Path, d3: &Deck3d) -> Result<Wall> {
         layers: d3.layers,
         segments: d3.segments,
         graded: d3.segments.is_none(),
+        wedges: d3.wedges,
         ..Default::default()
     };
     let bad = |m: String| Error::Usage(format!("{}: {m}", model_path.display()));
     ms.validate()?;
     let mesh = mesh_model(model, &ms).map_err(|e| bad(e.to_string()))?.mesh;
-    Wall::select(&mesh, &[CellKind::Tet10], wall_material).map_err(|e| bad(e.to_string()))
+    Wall::select(
+        &mesh,
+        &[CellKind::Tet10, CellKind::Wedge15, CellKind::Pyr13],
+        wall_material,
+    )
+    .map_err(|e| bad(e.to_string()))
 }
 
 /// A finished `eyeforge analyze iop`.
@@ -456,7 +486,7 @@ pub fn run_iop_file(
     let out = OutputDir::create(out_dir, &rules)?;
     let mut files = Vec::new();
     let mut deck = Vec::new();
-    write_inflation_deck(&run.problem.wall, &spec.pressures_mmhg, &mut deck)
+    write_inflation_deck_with(&run.problem.wall, &spec.pressures_mmhg, spec.law, &mut deck)
         .map_err(|e| Error::io(out.target().join("analysis.inp"), e))?;
     out.write("analysis.inp", &deck)?;
     files.push("analysis.inp".to_string());
@@ -505,7 +535,7 @@ pub fn run_iop_file(
         let wall3 = wall_3d(&model, model_path, d3)?;
         run.results.wall_elements_3d = Some(wall3.elements.len());
         let mut deck = Vec::new();
-        write_inflation_deck(&wall3, &spec.pressures_mmhg, &mut deck)
+        write_inflation_deck_with(&wall3, &spec.pressures_mmhg, spec.law, &mut deck)
             .map_err(|e| Error::io(out.target().join("analysis3d.inp"), e))?;
         out.write("analysis3d.inp", &deck)?;
         files.push("analysis3d.inp".to_string());
@@ -520,6 +550,7 @@ pub fn run_iop_file(
                 .iter()
                 .map(|t| wall_material(t).map_or((1.0, 0.3), |m| (m.e_mpa, m.nu)))
                 .collect(),
+            neo_hookean: spec.law == Law::NeoHookean,
             fixed: wall3
                 .supports()
                 .iter()
