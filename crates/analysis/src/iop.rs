@@ -568,6 +568,44 @@ impl Inflation {
         f
     }
 
+    /// The derivative of [`Self::pressure_forces_on`] with respect to the nodal positions:
+    /// `(node i, component a, node j, component b, ∂f_ia/∂x_jb)`. A follower pressure's
+    /// load stiffness (Bonet & Wood 2008, §8.4.1, in the axisymmetric form): without it,
+    /// Newton's method converges only linearly, and not at all on a soft flap.
+    pub(crate) fn pressure_tangent_on(
+        &self,
+        p: f64,
+        u: &[[f64; 2]],
+    ) -> Vec<(u32, usize, u32, usize, f64)> {
+        let mut out = Vec::with_capacity(self.edges.len() * EDGE_RULE.len() * 27);
+        for lf in &self.edges {
+            let xs = lf.map(|n| {
+                let x = self.x[n as usize];
+                [x[0] + u[n as usize][0], x[1] + u[n as usize][1]]
+            });
+            for (s, w) in EDGE_RULE {
+                let (n, dn) = edge3_shape(s);
+                let (mut r, mut tr, mut tz) = (0.0, 0.0, 0.0);
+                for k in 0..3 {
+                    r += n[k] * xs[k][0];
+                    tr += dn[k] * xs[k][0];
+                    tz += dn[k] * xs[k][1];
+                }
+                // f_k = −p w 2π N_k r (t_z, −t_r), differentiated through r, t_r and t_z.
+                let c = p * w * std::f64::consts::TAU;
+                for k in 0..3 {
+                    for j in 0..3 {
+                        let (i, jn) = (lf[k], lf[j]);
+                        out.push((i, 0, jn, 0, -c * n[k] * n[j] * tz));
+                        out.push((i, 0, jn, 1, -c * n[k] * r * dn[j]));
+                        out.push((i, 1, jn, 0, c * n[k] * (n[j] * tr + r * dn[j])));
+                    }
+                }
+            }
+        }
+        out
+    }
+
     /// Calls `f(nodes, N, weight, [r, dr/ds, dz/ds])` at each [`EDGE_RULE`] point of each
     /// loaded edge.
     fn edge_quadrature(&self, f: impl FnMut(&[u32; 3], [f64; 3], f64, [f64; 3])) {

@@ -17,7 +17,7 @@ pub enum AnalysisError {
     /// The mesh cannot carry the analysis (wrong kind, no wall, no support, inverted element).
     #[error("{0}")]
     BadMesh(String),
-    /// The linear solve failed.
-    #[error("the linear solve failed: {0}")]
+    /// The solve failed: a factorisation, or Newton's method that did not converge.
+    #[error("the solve failed: {0}")]
     Solve(String),
 }

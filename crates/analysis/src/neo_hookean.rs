@@ -13,13 +13,13 @@
 //!   §9.4). The internal force is `∫ Gᵀ P dV₀` with `P = ∂W/∂F` (first Piola–Kirchhoff),
 //!   the tangent `∫ Gᵀ (∂P/∂F) G dV₀` (`G` maps the element's displacements to `F`).
 //! * **Load**: the pressure follows the wall (it acts on the deformed faces, as CalculiX's
-//!   `*DSLOAD` under `NLGEOM`). Its load stiffness is left out of the tangent, which keeps it
-//!   symmetric for the Cholesky factorisation; it is of order `p r / (E t)` (about 1 % of the
-//!   wall's at 30 mmHg), so each Newton step still gains about two digits.
+//!   `*DSLOAD` under `NLGEOM`), and its load stiffness is in the tangent
+//!   ([`Inflation::pressure_tangent_on`]), which makes it unsymmetric: an LU factorisation.
+//!   Without it Newton's method converges only linearly, at a rate of order `p r / (E t)`,
+//!   and on a soft thin cornea (Navarro's at 15 mmHg) not at all.
 
 use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
-use faer::Side;
 
 use crate::fem::{integrate, map};
 use crate::iop::{Elastic, Field, Inflation};
@@ -163,7 +163,7 @@ impl Inflation {
     ) -> Result<Option<Vec<[f64; 2]>>, AnalysisError> {
         let mut u = u0.to_vec();
         for _ in 0..MAX_ITER {
-            let (trip, mut rhs) = self.assemble(dof, n, &u)?;
+            let (mut trip, mut rhs) = self.assemble(dof, n, &u)?;
             for (node, f) in self.pressure_forces_on(p, &u) {
                 for k in 0..2 {
                     let d = dof[2 * node as usize + k];
@@ -172,9 +172,24 @@ impl Inflation {
                     }
                 }
             }
+            // The material tangent is symmetric (its lower triangle is assembled); the load
+            // stiffness of the follower pressure is not, so the whole matrix goes to LU.
+            let lower = trip.len();
+            for k in 0..lower {
+                let t = trip[k];
+                if t.row != t.col {
+                    trip.push(Triplet::new(t.col, t.row, t.val));
+                }
+            }
+            for (i, a, j, b, v) in self.pressure_tangent_on(p, &u) {
+                let (gi, gj) = (dof[2 * i as usize + a], dof[2 * j as usize + b]);
+                if gi != usize::MAX && gj != usize::MAX {
+                    trip.push(Triplet::new(gi, gj, -v));
+                }
+            }
             let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &trip)
                 .map_err(|e| AnalysisError::Solve(format!("{e:?}")))?;
-            let Ok(llt) = a.sp_cholesky(Side::Lower) else {
+            let Ok(llt) = a.sp_lu() else {
                 return Ok(None);
             };
             let mut b = Mat::<f64>::zeros(n, 1);

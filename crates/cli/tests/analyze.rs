@@ -263,6 +263,91 @@ fn calculix_solves_the_same_deck() {
     );
 }
 
+/// `--material neo-hookean`: the eye's wall at finite strain. Navarro's soft, thin cornea
+/// stretches by several percent at 15–30 mmHg, so the neo-Hookean wall gives way more than the
+/// linear one and more than in proportion to the pressure (a neo-Hookean membrane softens
+/// before its limit point). Its decks are hyperelastic with NLGEOM, and CalculiX solves the
+/// same 2D deck to within 0.1 % at 1.5 and 3 mmHg (when installed). Above about 4 mmHg on this
+/// eye CalculiX's increments stop converging ("too many cutbacks"), while eyeforge's Newton
+/// iteration with the follower pressure's load stiffness converges at 15 and 30 mmHg.
+#[test]
+fn neo_hookean_inflation_of_a_schematic_eye() {
+    let dir = tempfile::tempdir().unwrap();
+    navarro(dir.path(), "nav");
+    let ccx = std::env::var("EYEFORGE_CCX").unwrap_or_else(|_| "ccx".into());
+    let have = std::process::Command::new(&ccx).arg("-v").output().is_ok();
+    if !have {
+        assert!(
+            std::env::var("EYEFORGE_REQUIRE_CCX").is_err(),
+            "EYEFORGE_REQUIRE_CCX is set but `{ccx}` does not run"
+        );
+    }
+    let run = |out: &str, extra: &[&str]| {
+        let mut args = vec![
+            "analyze",
+            "iop",
+            "nav/model.json",
+            "--out",
+            out,
+            "--size",
+            "1",
+            "-q",
+        ];
+        args.extend_from_slice(extra);
+        let o = eyeforge(&args, dir.path());
+        assert!(o.status.success(), "{}", stderr(&o));
+        results(&dir.path().join(out))
+    };
+    let lin = run("lin", &[]);
+    let mut extra = vec!["--material", "neo-hookean", "--deck-3d", "--size-3d", "3"];
+    extra.extend(["--layers-3d", "1", "--segments-3d", "12"]);
+    let nh = run("nh", &extra);
+    assert!(nh["problem"].as_str().unwrap().contains("neo-Hookean"));
+    let apex = |r: &serde_json::Value, i: usize| r["pressures"][i]["apex_uz_mm"].as_f64().unwrap();
+    let softer = apex(&nh, 0) / apex(&lin, 0);
+    eprintln!(
+        "Navarro at 15 mmHg: neo-Hookean apex {:.4} mm, linear {:.4} mm ({:+.1} %); 30/15 mmHg ratio {:.3}",
+        apex(&nh, 0),
+        apex(&lin, 0),
+        100.0 * (softer - 1.0),
+        apex(&nh, 1) / apex(&nh, 0)
+    );
+    assert!(
+        softer > 1.01 && softer < 1.5,
+        "neo-Hookean/linear apex {softer}"
+    );
+    assert!(apex(&nh, 1) / apex(&nh, 0) > 2.01);
+    let deck = std::fs::read_to_string(dir.path().join("nh/analysis.inp")).unwrap();
+    assert!(deck.contains("*HYPERELASTIC, NEO HOOKE") && deck.contains("*STEP, NLGEOM,"));
+    assert!(!deck.contains("*ELASTIC\n"));
+    let feb = std::fs::read_to_string(dir.path().join("nh/analysis.feb")).unwrap();
+    assert!(feb.contains("type=\"neo-Hookean\""));
+    if have {
+        let low = run(
+            "low",
+            &[
+                "--material",
+                "neo-hookean",
+                "--pressure",
+                "1.5,3",
+                "--solver",
+                "calculix",
+                "--ccx",
+                &ccx,
+            ],
+        );
+        let c = &low["calculix"];
+        for k in ["apex_relative_difference", "equator_relative_difference"] {
+            let v = c[k].as_f64().unwrap();
+            eprintln!(
+                "neo-Hookean at 1.5 and 3 mmHg, CalculiX against eyeforge: {k} {:.4} %",
+                100.0 * v
+            );
+            assert!(v < 0.001, "{k} {:.3} %", 100.0 * v);
+        }
+    }
+}
+
 #[test]
 fn bad_analysis_input_is_refused() {
     let dir = tempfile::tempdir().unwrap();
