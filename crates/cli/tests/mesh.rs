@@ -268,12 +268,12 @@ fn bad_mesh_inputs_exit_2_with_one_line_and_no_output() {
             "--out",
             "out",
             "--order",
-            "2",
+            "3",
             "--elements",
             "wedge",
         ]),
         &out,
-        &["--order"],
+        &["--order", "1 or 2"],
     );
     assert_bad_input(
         &run(&["nav/model.json", "--out", "out", "--min-angle", "40"]),

@@ -11,6 +11,10 @@ const S = {
   contours: {}, live: null, overlay: null, drag: null, poly: [], preview: null,
   frames: 0, firstFrameAt: null, lastDone: null, viewer: null, tissueColours: {},
   lastEdit: null, ws: null, running: false, mesh: null, sim: null, simViewer: null, simDrag: null,
+  // Undo and redo: the editable spec (structures, model spec, feature points) as JSON text,
+  // before each edit; `spec` is the current one, `specSync` its pending refresh.
+  undo: [], redo: [], spec: null, specSync: null,
+  channelImg: null, scaleBar: null, hover: null,
 };
 window.__wb = S; // for the end-to-end test
 
@@ -44,7 +48,9 @@ async function openSession(body) {
 }
 async function adopt(info) {
   if (S.ws) { S.ws.close(); S.ws = null; }
-  Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null });
+  Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null,
+    undo: [], redo: [], spec: null, specSync: null, channelImg: null, scaleBar: null, hover: null });
+  $("view-channel").value = ""; updateUndo();
   clearMesh(""); stopSimView();
   // The session's own address: a reload (or a bookmark while the server runs) reopens it.
   history.replaceState(null, "", `#/session/${info.id}`);
@@ -63,8 +69,85 @@ async function adopt(info) {
     for (const st of seg.structures) S.contours[st.name] = st.contours;
     draw();
   }
+  S.specSync = syncSpec();
+  await S.specSync;
   if (info.model) await refreshModel();
-  else { $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; S.viewer && S.viewer.setSurfaces([], {}); }
+  else clearModelView();
+}
+function clearModelView() {
+  $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; $("measurements-scale").textContent = "";
+  S.viewer && S.viewer.setSurfaces([], {});
+}
+
+// ---------- undo and redo (the whole editable spec, restored by PUT …/spec) ----------
+async function syncSpec() {
+  try {
+    const s = await api("GET", sp("/spec"));
+    S.spec = { segment: s.segment, model_spec: s.model_spec, features: s.features };
+  } catch (_) { S.spec = null; }
+  showScaleForm(); syncStructureForm();
+}
+function updateUndo() { $("btn-undo").disabled = !S.undo.length; $("btn-redo").disabled = !S.redo.length; }
+// Runs one edit; when it succeeds, the state before it can be restored by Undo.
+async function edit(fn) {
+  await S.specSync;
+  const before = S.spec ? JSON.stringify(S.spec) : null;
+  const r = await fn();
+  if (before) { S.undo.push(before); if (S.undo.length > 200) S.undo.shift(); S.redo = []; }
+  S.specSync = syncSpec(); updateUndo();
+  return r;
+}
+// An answer of PUT …/spec: the structures, then the model as after any edit.
+async function applySpecReply(r, t0) {
+  S.info = Object.assign(r.summary, { id: S.id }); refreshStructures();
+  if (r.measurements) await applyEdit(r, t0);
+  else { S.overlay = r.overlay; S.errorAt = []; clearModelView(); draw(); }
+}
+async function putSpec(spec) {
+  const t0 = performance.now();
+  const r = await edit(() => api("PUT", sp("/spec"), spec));
+  await applySpecReply(r, t0);
+}
+async function undoRedo(from, to) {
+  await S.specSync;
+  if (!from.length || !S.spec || S.running) return;
+  const target = from.pop(), current = JSON.stringify(S.spec), t0 = performance.now();
+  let r;
+  try { r = await api("PUT", sp("/spec"), JSON.parse(target)); } catch (_) { from.push(target); updateUndo(); return; }
+  to.push(current); updateUndo();
+  S.specSync = syncSpec();
+  await applySpecReply(r, t0);
+  await S.specSync;
+}
+const undo = () => undoRedo(S.undo, S.redo), redo = () => undoRedo(S.redo, S.undo);
+
+// ---------- scale ([scale] of the model spec) ----------
+const SCALE_FIELD = { circumference: "circumference_mm", axial_length: "axial_length_mm", vertical_diameter: "diameter_mm", px_per_mm: "px_per_mm" };
+function showScaleForm() {
+  const sc = S.spec && S.spec.model_spec.scale; if (!sc) return;
+  $("scale-method").value = sc.method;
+  $("scale-value").value = sc[SCALE_FIELD[sc.method]] ?? "";
+  $("scale-unit").textContent = sc.method === "px_per_mm" ? "px/mm" : "mm";
+}
+async function setScale(method, value) {
+  if (!S.spec) return;
+  if (!(value > 0) || !Number.isFinite(value)) { msg("the scale needs a positive number", "err"); return; }
+  const spec = JSON.parse(JSON.stringify(S.spec));
+  spec.model_spec.scale.method = method;
+  spec.model_spec.scale[SCALE_FIELD[method]] = value;
+  // The slide's own scale is also the segmentation's (the parameters given in mm).
+  if (method === "px_per_mm" && spec.segment) spec.segment.px_per_mm = value;
+  await putSpec(spec);
+}
+// Which scale the model's millimetres come from, and whether the slide's own disagrees.
+function describeScale(sc) {
+  if (!sc) return "";
+  const f = `${sc.px_per_mm.toFixed(3)} px/mm`;
+  const what = { circumference: "the equatorial circumference", axial_length: "the axial length", vertical_diameter: "the equatorial diameter" }[sc.method];
+  let t = what ? `scale ${f}, from ${what} taken as ${Number(sc.reference_mm.toFixed(3))} mm (${sc.measured_px.toFixed(1)} px on the slide)` : `scale ${f}, as given`;
+  const own = S.spec && S.spec.segment && S.spec.segment.px_per_mm;
+  if (own && Math.abs(own / sc.px_per_mm - 1) > 0.01) t += `; the slide's own scale is ${own} px/mm: choose "pixels per mm" to use it`;
+  return t;
 }
 function describeOrigin(o) {
   if (!o) return "";
@@ -84,10 +167,13 @@ function refreshStructures() {
   syncStructureForm(); draw();
 }
 function currentStructure() { return (S.info.structures || []).find(s => s.name === $("structure").value); }
+function specStructure(name) { return S.spec && S.spec.segment && S.spec.segment.structure.find(s => s.name === name); }
 function syncStructureForm() {
   const st = currentStructure();
   if (st && st.evolve) document.querySelector(`input[name=evolve][value=${st.evolve}]`).checked = true;
   renderParams(st ? st.params : {});
+  const full = st && specStructure(st.name);
+  $("contains").value = full && full.contains ? full.contains.join(", ") : "";
 }
 
 let PARAMS = [];
@@ -111,7 +197,7 @@ function readParams() {
 }
 
 async function putStructure(name, init, evolve, params) {
-  S.info = Object.assign(await api("PUT", sp(`/structures/${encodeURIComponent(name)}`), { init, evolve, params }), { id: S.id });
+  S.info = Object.assign(await edit(() => api("PUT", sp(`/structures/${encodeURIComponent(name)}`), { init, evolve, params })), { id: S.id });
   refreshStructures(); $("structure").value = name; syncStructureForm(); draw();
 }
 async function addShape(shape) {
@@ -191,6 +277,8 @@ async function refreshModel() {
   draw();
 }
 function showMeasurements(m) {
+  S.scaleInfo = m.scale;
+  $("measurements-scale").textContent = describeScale(m.scale); $("scale-text").textContent = describeScale(m.scale);
   const tb = $("measurements").querySelector("tbody"); tb.innerHTML = "";
   for (const r of m.measurements) {
     const tr = document.createElement("tr");
@@ -263,22 +351,22 @@ async function applyEdit(reply, t0) {
 }
 async function addPoint(x, y) {
   const t0 = performance.now();
-  const r = await api("POST", sp("/features"), { structure: $("feature-structure").value, x, y });
+  const r = await edit(() => api("POST", sp("/features"), { structure: $("feature-structure").value, x, y }));
   await applyEdit(r, t0);
 }
 async function movePoint(p, x, y) {
   const t0 = performance.now();
-  const r = await api("PUT", sp(`/features/${p.structure}/${p.index}`), { x, y });
+  const r = await edit(() => api("PUT", sp(`/features/${p.structure}/${p.index}`), { x, y }));
   await applyEdit(r, t0);
 }
 async function deletePoint(p) {
   const t0 = performance.now();
-  const r = await api("DELETE", sp(`/features/${p.structure}/${p.index}`));
+  const r = await edit(() => api("DELETE", sp(`/features/${p.structure}/${p.index}`)));
   await applyEdit(r, t0);
 }
 async function setAxis(apex, pole) {
   const t0 = performance.now();
-  await applyEdit(await api("PUT", sp("/axis"), { apex, pole }), t0);
+  await applyEdit(await edit(() => api("PUT", sp("/axis"), { apex, pole })), t0);
 }
 
 // ---------- mesh (eyeforge mesh on the server) ----------
@@ -414,7 +502,11 @@ function draw() {
   if (!S.img) return;
   const v = S.view;
   cx.imageSmoothingEnabled = v.s < 4;
-  cx.drawImage(S.img, v.x, v.y, S.img.width * v.s, S.img.height * v.s);
+  const b = Number($("view-brightness").value), c = Number($("view-contrast").value);
+  if (b || c) cx.filter = `brightness(${1 + b / 100}) contrast(${1 + c / 100})`;
+  cx.drawImage(S.channelImg || S.img, v.x, v.y, S.img.width * v.s, S.img.height * v.s);
+  cx.filter = "none";
+  cx.globalAlpha = Number($("view-opacity").value) / 100;
   // init regions
   cx.setLineDash([6, 4]); cx.lineWidth = 1.5;
   for (const st of (S.info.structures || [])) {
@@ -446,7 +538,14 @@ function draw() {
     }
   }
   // Where the model could not be assembled: the place the error names, ringed.
+  cx.globalAlpha = 1;
   for (const p of S.errorAt || []) { const q = toScr(p); cx.strokeStyle = "#ff1744"; cx.lineWidth = 3; cx.beginPath(); cx.arc(q[0], q[1], 28, 0, 7); cx.stroke(); }
+  if (S.scaleBar) {
+    const { a, b } = S.scaleBar, qa = toScr(a), qb = toScr(b);
+    cx.strokeStyle = "#00e5ff"; cx.lineWidth = 2; cx.beginPath(); cx.moveTo(qa[0], qa[1]); cx.lineTo(qb[0], qb[1]); cx.stroke();
+    for (const q of [qa, qb]) { cx.beginPath(); cx.arc(q[0], q[1], 4, 0, 7); cx.stroke(); }
+    cx.fillStyle = "#00e5ff"; cx.font = "12px sans-serif"; cx.fillText(`${Math.hypot(b[0] - a[0], b[1] - a[1]).toFixed(1)} px`, qb[0] + 8, qb[1] - 8);
+  }
   if (S.preview) { cx.strokeStyle = "#fff"; cx.setLineDash([3, 3]); path(shapeOutline(S.preview), true); cx.stroke(); cx.setLineDash([]); }
   if (S.poly.length) { cx.strokeStyle = "#fff"; path(S.poly, false); cx.stroke(); }
 }
@@ -488,9 +587,21 @@ cv.addEventListener("mousedown", e => {
     addPoint(p[0], p[1]); return;
   }
   if (t === "axis") { const h = nearAxisHandle(p); if (h) S.drag = { kind: "axis", h, p }; }
+  if (t === "scalebar" && e.button === 0) {
+    if (!S.scaleBar) { S.scaleBar = { a: p, b: p }; draw(); return; }
+    const bar = { a: S.scaleBar.a, b: p }; S.scaleBar = null; draw();
+    const len = Math.hypot(bar.b[0] - bar.a[0], bar.b[1] - bar.a[1]);
+    if (len < 2) return;
+    const mm = Number(prompt(`The bar is ${len.toFixed(1)} px long. Its length in mm:`, "1"));
+    if (mm > 0) setScale("px_per_mm", Math.round(len / mm * 1e4) / 1e4);
+  }
 });
 window.addEventListener("mousemove", e => {
-  if (S.img && e.target === cv) { const p = toImg(e); $("cursor").textContent = `x ${p[0].toFixed(1)}, y ${p[1].toFixed(1)} px; zoom ${S.view.s.toFixed(2)}×`; }
+  if (S.img && e.target === cv) {
+    const p = toImg(e); $("cursor").textContent = `x ${p[0].toFixed(1)}, y ${p[1].toFixed(1)} px; zoom ${S.view.s.toFixed(2)}×`;
+    S.hover = tool() === "point" ? nearestManual(p) : null;
+    if (S.scaleBar) { S.scaleBar.b = p; draw(); }
+  }
   const d = S.drag; if (!d) return;
   if (d.kind === "pan") { S.view = { ...d.v, x: d.v.x + e.clientX - d.sx, y: d.v.y + e.clientY - d.sy }; draw(); return; }
   const p = toImg(e);
@@ -529,19 +640,56 @@ $("upload").onchange = async () => {
 };
 $("btn-schematic").onclick = () => openSession({ source: "schematic", eye: $("schematic-eye").value });
 $("structure").onchange = syncStructureForm;
-$("btn-delete-structure").onclick = async () => { const st = currentStructure(); if (st) { await api("DELETE", sp(`/structures/${st.name}`)); await refreshInfo(); } };
+$("btn-delete-structure").onclick = async () => { const st = currentStructure(); if (st) { await edit(() => api("DELETE", sp(`/structures/${st.name}`))); await refreshInfo(); } };
+$("contains").onchange = async () => {
+  const st = currentStructure(); if (!st || !specStructure(st.name)) return;
+  const spec = JSON.parse(JSON.stringify(S.spec));
+  spec.segment.structure.find(s => s.name === st.name).contains = $("contains").value.split(/[\s,]+/).filter(Boolean);
+  try { await putSpec(spec); } catch (_) { syncStructureForm(); }
+};
+$("btn-undo").onclick = undo;
+$("btn-redo").onclick = redo;
+$("scale-method").onchange = () => {
+  const m = $("scale-method").value, sc = S.spec && S.spec.model_spec.scale;
+  const own = S.spec && S.spec.segment && S.spec.segment.px_per_mm;
+  $("scale-value").value = sc && sc[SCALE_FIELD[m]] != null ? sc[SCALE_FIELD[m]] : m === "circumference" ? 74.5 : m === "px_per_mm" && own ? own : "";
+  $("scale-unit").textContent = m === "px_per_mm" ? "px/mm" : "mm";
+};
+$("btn-scale").onclick = () => setScale($("scale-method").value, Number($("scale-value").value));
+$("view-channel").onchange = async () => {
+  const ch = $("view-channel").value;
+  if (!ch || !S.img) { S.channelImg = null; draw(); return; }
+  const im = new Image(); im.src = sp(`/channel/${ch}`);
+  try { await im.decode(); S.channelImg = im; } catch (_) { msg(`the ${ch} channel could not be shown`, "err"); }
+  draw();
+};
+for (const id of ["view-brightness", "view-contrast", "view-opacity"]) $(id).oninput = () => draw();
+// Keyboard: Esc cancels, Delete removes, Ctrl+Z / Ctrl+Shift+Z (Ctrl+Y) undo and redo.
+window.addEventListener("keydown", e => {
+  if (e.target.closest && e.target.closest("input, select, textarea")) return;
+  const k = e.key.toLowerCase(), mod = e.ctrlKey || e.metaKey;
+  if (k === "escape") { S.poly = []; S.preview = null; S.scaleBar = null; if (S.drag && S.drag.kind !== "pan") S.drag = null; draw(); }
+  else if (mod && k === "z") { e.preventDefault(); (e.shiftKey ? redo : undo)(); }
+  else if (mod && k === "y") { e.preventDefault(); redo(); }
+  else if (k === "delete" || k === "backspace") {
+    e.preventDefault();
+    if (S.poly.length) { S.poly.pop(); draw(); }
+    else if (S.hover) { const m = S.hover; S.hover = null; deletePoint(m); }
+    else if (currentStructure()) $("btn-delete-structure").click();
+  }
+});
 // With a new name typed, grow/shrink is that new structure's choice, not an edit of the selected one.
 for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
 $("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
 $("btn-segment").onclick = segment;
 // The automatic initialisation's proposals replace the structures (one click, then Segment).
 $("btn-auto").onclick = async () => {
-  const r = await api("POST", sp("/auto-init"));
+  const r = await edit(() => api("POST", sp("/auto-init")));
   $("progress-text").textContent = r.notes.join("; ");
   await refreshInfo(); draw();
 };
 $("btn-stop").onclick = () => { if (S.ws && S.ws.readyState === 1) S.ws.send(JSON.stringify({ type: "stop" })); else api("POST", sp("/segment/stop")); };
-$("btn-reset-axis").onclick = async () => { const t0 = performance.now(); await applyEdit(await api("DELETE", sp("/axis")), t0); };
+$("btn-reset-axis").onclick = async () => { const t0 = performance.now(); await applyEdit(await edit(() => api("DELETE", sp("/axis"))), t0); };
 $("btn-save").onclick = async () => {
   const dir = $("save-dir").value;
   let r;

@@ -178,6 +178,53 @@ async function main() {
   await waitEdit(nEdits + 2);
   const ax3 = await page.evaluate(() => window.__wb.overlay.axis);
   check(ax3.manual === false && Math.abs(ax3.angle_deg - ax.angle_deg) < 1e-9, "axis reset to the automatic one");
+  // 4b. The scale: the table says which one it uses; a two-click scale bar sets the slide's
+  // own; undo and redo (keyboard) bring each back; Esc cancels a polygon; channel preview.
+  const caption = () => page.evaluate(() => document.getElementById("measurements-scale").textContent);
+  const firstValue = () => page.evaluate(() => document.querySelector("#measurements tbody tr td:nth-child(2)").textContent);
+  const cap0 = await caption(), val0 = await firstValue();
+  check(/^scale [0-9.]+ px\/mm, from the equatorial circumference taken as [0-9.]+ mm \([0-9.]+ px on the slide\)$/.test(cap0),
+    `measurements name their scale: "${cap0}"`);
+  await page.check("input[name=tool][value=scalebar]");
+  const bar0 = await scr([100, 100]), bar1 = await scr([300, 100]);
+  await page.mouse.click(bar0[0], bar0[1]);
+  page.once("dialog", d => d.accept("10"));
+  await page.mouse.click(bar1[0], bar1[1]);
+  try {
+    await page.waitForFunction(() => document.getElementById("measurements-scale").textContent.includes("px/mm, as given"), null, { timeout: 20000 });
+  } catch (e) {
+    fail("the scale bar did not set the scale: " + JSON.stringify(await page.evaluate(() => ({ caption: document.getElementById("measurements-scale").textContent, messages: document.getElementById("messages").textContent, bar: window.__wb.scaleBar, undo: window.__wb.undo.length }))));
+  }
+  const val1 = await firstValue();
+  const given = Number(/scale ([0-9.]+) px\/mm, as given/.exec(await caption())[1]);
+  check(Math.abs(given / 20 - 1) < 0.01, `a 200 px scale bar (clicked to the screen pixel) of 10 mm set ${given} px/mm`);
+  check(val1 !== val0, `the measurements follow it: ${await page.evaluate(() => document.querySelector("#measurements tbody tr td").textContent)} ${val0} -> ${val1} mm`);
+  await page.evaluate(() => document.activeElement && document.activeElement.blur());
+  await page.keyboard.press("Control+z");
+  await page.waitForFunction(c => document.getElementById("measurements-scale").textContent === c, cap0, { timeout: 20000 });
+  check((await firstValue()) === val0, "Ctrl+Z undid the scale: the measurements are back");
+  await page.keyboard.press("Control+Shift+z");
+  await page.waitForFunction(() => document.getElementById("measurements-scale").textContent.includes("as given"), null, { timeout: 20000 });
+  check((await firstValue()) === val1, "Ctrl+Shift+Z redid it");
+  await page.click("#btn-undo");
+  await page.waitForFunction(c => document.getElementById("measurements-scale").textContent === c, cap0, { timeout: 20000 });
+  await page.check("input[name=tool][value=polygon]");
+  for (const q of [[120, 120], [180, 130]]) { const t = await scr(q); await page.mouse.click(t[0], t[1]); }
+  const drawing = await page.evaluate(() => window.__wb.poly.length);
+  await page.keyboard.press("Escape");
+  check(drawing === 2 && (await page.evaluate(() => window.__wb.poly.length)) === 0, "Esc cancelled a polygon being drawn");
+  await page.selectOption("#view-channel", "lab_b");
+  await page.waitForFunction(() => window.__wb.channelImg && window.__wb.channelImg.naturalWidth === window.__wb.img.width, null, { timeout: 20000 });
+  await page.fill("#view-opacity", "30");
+  await page.dispatchEvent("#view-opacity", "input");
+  const px = await page.evaluate(() => {
+    const c = document.getElementById("image-canvas"), v = window.__wb.view;
+    const d = c.getContext("2d").getImageData(Math.round(6.5 * v.s + v.x), Math.round(6.5 * v.s + v.y), 1, 1).data; return [d[0], d[1], d[2]];
+  });
+  check(px[0] === px[1] && px[1] === px[2], `the lab_b channel is shown in grey (pixel ${px.join(",")} near the image's corner)`);
+  await page.selectOption("#view-channel", "");
+  await page.fill("#view-opacity", "100");
+  await page.dispatchEvent("#view-opacity", "input");
   await page.check("input[name=tool][value=point]");
   if (shots) {
     // Zoom on the lens with the points.

@@ -14,9 +14,10 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put};
 use axum::{Json, Router};
 use eyeforge_pipeline::build::SurfaceFormat;
-use eyeforge_pipeline::model::{ModelSpec, SchematicEye};
+use eyeforge_pipeline::imageio::{Channel, ParseChannelError};
+use eyeforge_pipeline::model::{Features, ModelSpec, SchematicEye};
 use eyeforge_pipeline::phantom_gen::{PhantomParams, Style};
-use eyeforge_pipeline::spec::Params;
+use eyeforge_pipeline::spec::{Params, SegmentSpec};
 use rand::TryRngCore;
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
@@ -235,7 +236,8 @@ pub fn router(state: Arc<AppState>) -> Router {
         )
         .route("/sessions/{id}", get(session_state).delete(delete_session))
         .route("/sessions/{id}/image", get(image))
-        .route("/sessions/{id}/spec", get(spec))
+        .route("/sessions/{id}/channel/{name}", get(channel_image))
+        .route("/sessions/{id}/spec", get(spec).put(put_spec))
         .route("/sessions/{id}/spec.toml", get(spec_toml))
         .route("/sessions/{id}/features.json", get(features_json))
         .route(
@@ -785,6 +787,39 @@ async fn image(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
     Ok(([(header::CONTENT_TYPE, "image/png")], png.to_vec()).into_response())
 }
 
+/// `GET …/channel/NAME`: the image as the segmentation sees it in one channel (`gray`, `r`,
+/// `lab_b` …), a grey PNG of the same size, for the page's channel preview.
+async fn channel_image(
+    State(st): St,
+    Path((id, name)): Path<(String, String)>,
+) -> ApiResult<Response> {
+    let ch: Channel = name
+        .parse()
+        .map_err(|e: ParseChannelError| ApiError::not_found(e.to_string()))?;
+    let image = with(&st, &id, |s, _| {
+        s.image
+            .as_ref()
+            .map(|i| i.image.clone())
+            .ok_or_else(|| ApiError::conflict("this session has no image"))
+    })
+    .await?;
+    let png = tokio::task::spawn_blocking(move || {
+        let g = image.channel(ch);
+        let v: Vec<u8> = g
+            .as_slice()
+            .iter()
+            .map(|&x| x.clamp(0.0, 255.0).round() as u8)
+            .collect();
+        let mut out = Vec::new();
+        eyeforge_pipeline::imageio::write_png_gray8(&mut out, image.width, image.height, &v)
+            .map(|()| out)
+            .map_err(|e| ApiError::internal(e.to_string()))
+    })
+    .await
+    .map_err(|e| ApiError::internal(e.to_string()))??;
+    Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
+}
+
 async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
     with(&st, &id, |s, _| {
         Ok(Json(json!({
@@ -794,6 +829,40 @@ async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
             "surfaces": s.surfaces,
             "features": s.features,
         })))
+    })
+    .await
+}
+
+/// The body of `PUT …/spec`: the editable parts of what `GET …/spec` answers.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SpecInput {
+    segment: Option<SegmentSpec>,
+    model_spec: ModelSpec,
+    #[serde(default)]
+    features: Features,
+}
+
+/// `PUT …/spec`: replaces structures, defaults, model spec and feature points at once (the
+/// workbench's undo and redo) and answers as an edit does, with the session's summary.
+async fn put_spec(
+    State(st): St,
+    Path(id): Path<String>,
+    ApiJson(i): ApiJson<SpecInput>,
+) -> ApiResult<Json<Value>> {
+    for name in i
+        .segment
+        .iter()
+        .flat_map(|s| s.structures.iter().map(|x| &x.name))
+    {
+        check_structure_name(name)?;
+    }
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.set_spec(i.segment, i.model_spec, i.features)?;
+        let mut body = edit_reply(s, None, t0);
+        body["summary"] = summary(s);
+        Ok(Json(body))
     })
     .await
 }

@@ -560,6 +560,67 @@ impl Session {
         self.canonicalize().map(|_| ())
     }
 
+    /// Replaces the whole editable spec at once: the structures with `[defaults]` and
+    /// `px_per_mm`, the model part (`[model]`, `[axis]`, `[scale]`, `[tissue.X]`) and the
+    /// feature points, then rebuilds the model. The workbench's undo and redo restore a
+    /// state with it. The image stays the session's own, whatever `segment.image` says.
+    ///
+    /// # Errors
+    /// 409 while running, or structures for a session without an image; 422 for invalid
+    /// shapes, parameters, model spec or points (and nothing changes).
+    pub fn set_spec(
+        &mut self,
+        segment: Option<SegmentSpec>,
+        model: ModelSpec,
+        features: Features,
+    ) -> ApiResult<()> {
+        self.not_running()?;
+        let segment = match segment.filter(|s| !s.structures.is_empty()) {
+            Some(mut seg) => {
+                let img = self.image()?;
+                if seg.structures.iter().any(|st| {
+                    st.init
+                        .as_slice()
+                        .iter()
+                        .any(|s| matches!(s, InitShape::Mask(_)))
+                }) {
+                    return Err(ApiError::bad(
+                        "mask shapes are not supported by the workbench; use rect, circle or polygon",
+                    ));
+                }
+                seg.image = img.name.clone().into();
+                let cur = self.segment.as_ref();
+                seg.max_pixels = cur.and_then(|c| c.max_pixels);
+                seg.ignore_orientation = cur.is_some_and(|c| c.ignore_orientation);
+                Some(seg)
+            }
+            None => None,
+        };
+        model
+            .validate()
+            .map_err(|e| ApiError::unprocessable(e.to_string()))?;
+        let features = canonical_features(&features)?;
+        let before = (
+            self.segment.clone(),
+            self.model_spec.clone(),
+            self.features.clone(),
+        );
+        self.segment = segment;
+        self.model_spec = model;
+        self.features = features;
+        if self.segment.is_some() {
+            let r = self
+                .validate_against_image()
+                .and_then(|_| self.canonicalize());
+            if let Err(e) = r {
+                (self.segment, self.model_spec, self.features) = before;
+                return Err(e);
+            }
+        }
+        self.rebuild();
+        Ok(())
+    }
+
     /// Sets `[defaults]` and `px_per_mm`.
     ///
     /// # Errors

@@ -2220,3 +2220,176 @@ async fn find_structures_from_the_image_alone_then_segment() {
         .json();
     assert_eq!(s["structures"].as_array().unwrap().len(), 0);
 }
+
+/// `PUT …/spec` restores the whole editable state at once (the page's undo and redo): a scale
+/// set, a structure redrawn and a feature point added all come back to what `GET …/spec`
+/// answered before them, and the measurements with them. The image stays the session's own;
+/// an invalid state is refused and changes nothing. `GET …/channel/NAME` shows the image in
+/// the channel the segmentation sees.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
+    let _gate = shared().await;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let id = phantom(&app).await;
+    segment_and_wait(&app, &id).await;
+    let url = |p: &str| format!("/api/sessions/{id}{p}");
+    let editable = |v: &Value| json!({"segment": v["segment"], "model_spec": v["model_spec"], "features": v["features"]});
+    let before = editable(&call(&app, "GET", &url("/spec"), None).await.json());
+    let m0 = call(&app, "GET", &url("/measurements"), None).await.json();
+    assert_eq!(m0["scale"]["method"], "circumference", "{}", m0["scale"]);
+    let ppm0 = m0["scale"]["px_per_mm"].as_f64().unwrap();
+    let first = |m: &Value| {
+        m["measurements"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find_map(|r| r["value_mm"].as_f64())
+            .unwrap()
+    };
+
+    // The slide's own scale: every length scales by the ratio of the two.
+    let mut scaled = before.clone();
+    scaled["model_spec"]["scale"]["method"] = json!("px_per_mm");
+    scaled["model_spec"]["scale"]["px_per_mm"] = json!(20.0);
+    scaled["segment"]["px_per_mm"] = json!(20.0);
+    let r = call(&app, "PUT", &url("/spec"), Some(scaled)).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let v = r.json();
+    let sc = &v["measurements"]["scale"];
+    assert_eq!(sc["method"], "px_per_mm");
+    assert_eq!(sc["px_per_mm"], 20.0);
+    let ratio = first(&v["measurements"]) / first(&m0);
+    assert!(
+        (ratio - ppm0 / 20.0).abs() < 1e-9,
+        "{ratio} against {}",
+        ppm0 / 20.0
+    );
+    assert_eq!(v["summary"]["px_per_mm"], 20.0);
+
+    // More edits: a redrawn lens and a feature point.
+    let r = call(
+        &app,
+        "PUT",
+        &url("/structures/lens"),
+        Some(json!({"init": [{"circle": [300.0, 300.0, 20.0]}], "evolve": "grow", "params": {}})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let ov = call(&app, "GET", &url("/overlay"), None).await.json();
+    let knot = ov["overlay"]["chains"][0]["knots"][0][0].clone();
+    let r = call(
+        &app,
+        "POST",
+        &url("/features"),
+        Some(json!({"structure": "globe_outer", "x": knot[0], "y": knot[1]})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+
+    // Undo all of it at once.
+    let r = call(&app, "PUT", &url("/spec"), Some(before.clone())).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let now = editable(&call(&app, "GET", &url("/spec"), None).await.json());
+    assert_eq!(now, before);
+    let m1 = call(&app, "GET", &url("/measurements"), None).await.json();
+    assert_eq!(m1, m0);
+
+    // The image is the session's own whatever the body names; bad states change nothing.
+    let mut other = before.clone();
+    other["segment"]["image"] = json!("../../elsewhere.png");
+    let r = call(&app, "PUT", &url("/spec"), Some(other)).await;
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    let now = call(&app, "GET", &url("/spec"), None).await.json();
+    assert_eq!(now["segment"]["image"], before["segment"]["image"]);
+    let mut bad = before.clone();
+    bad["model_spec"]["scale"] = json!({"method": "px_per_mm", "px_per_mm": 1e-300});
+    let m = assert_err(
+        &call(&app, "PUT", &url("/spec"), Some(bad)).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("px_per_mm"), "{m}");
+    let mut bad = before.clone();
+    bad["segment"]["structure"][0]["evolve"] = json!("sideways");
+    assert_err(
+        &call(&app, "PUT", &url("/spec"), Some(bad)).await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    let mut bad = before.clone();
+    bad["segment"]["structure"][0]["name"] = json!("../x");
+    assert_err(
+        &call(&app, "PUT", &url("/spec"), Some(bad)).await,
+        StatusCode::BAD_REQUEST,
+    );
+    assert_eq!(
+        editable(&call(&app, "GET", &url("/spec"), None).await.json()),
+        before
+    );
+    let m = assert_err(
+        &call(
+            &app,
+            "PUT",
+            &url("/spec"),
+            Some(json!({"model_spec": before["model_spec"], "toml": ""})),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("toml"), "{m}");
+
+    // Channels: a grey PNG of the slide's size; an unknown name lists the known ones.
+    let info = call(&app, "GET", &url(""), None).await.json();
+    let (w, h) = (
+        info["image"]["width"].as_u64().unwrap(),
+        info["image"]["height"].as_u64().unwrap(),
+    );
+    for ch in ["gray", "lab_b", "background_distance"] {
+        let r = call(&app, "GET", &url(&format!("/channel/{ch}")), None).await;
+        assert_eq!(r.status, StatusCode::OK);
+        assert_eq!(r.ctype, "image/png");
+        let img = image::load_from_memory(&r.body).unwrap();
+        assert_eq!((u64::from(img.width()), u64::from(img.height())), (w, h));
+        assert_eq!(img.color(), image::ColorType::L8);
+    }
+    let m = assert_err(
+        &call(&app, "GET", &url("/channel/purple"), None).await,
+        StatusCode::NOT_FOUND,
+    );
+    assert!(m.contains("lab_b"), "{m}");
+    let sid = schematic(&app).await;
+    assert_err(
+        &call(
+            &app,
+            "GET",
+            &format!("/api/sessions/{sid}/channel/gray"),
+            None,
+        )
+        .await,
+        StatusCode::CONFLICT,
+    );
+}
