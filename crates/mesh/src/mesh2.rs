@@ -739,15 +739,19 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
         }
         tri_edges.push(te);
     }
-    let edge_mid: Vec<[f64; 2]> = edge_nodes
+    let straight: Vec<[f64; 2]> = edge_nodes
         .iter()
         .map(|&[a, b]| {
-            let q = chain_mid.get(&(a, b)).copied().unwrap_or_else(|| {
-                nodes[a as usize] + (nodes[b as usize] - nodes[a as usize]) * 0.5
-            });
+            let q = nodes[a as usize] + (nodes[b as usize] - nodes[a as usize]) * 0.5;
             [q.x, q.y]
         })
         .collect();
+    let mut edge_mid: Vec<[f64; 2]> = edge_nodes
+        .iter()
+        .zip(&straight)
+        .map(|(&[a, b], m)| chain_mid.get(&(a, b)).map_or(*m, |q| [q.x, q.y]))
+        .collect();
+    untangle_curved_edges(&tris, &tri_edges, &nodes, &straight, &mut edge_mid);
     // Boundaries: one per side pair, faces from the first-named side.
     let mut edge_owner: HashMap<(u32, u32), (u32, u8)> = HashMap::with_capacity(tris.len() * 3);
     for (i, t) in tris.iter().enumerate() {
@@ -855,6 +859,58 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
         edge_nodes,
         boundary_edges,
     })
+}
+
+/// Pulls the curved mid-side nodes of every 6-node triangle whose Jacobian is not positive
+/// (at its corners, centroid and integration points: [`crate::quality`]'s test) back toward
+/// the straight midpoints, by halving their offset up to 8 times and then straight. A small
+/// triangle on a strongly curved boundary (an indent of the sclera) is inverted by the true
+/// curve's midpoint; a straight-sided triangle of positive area never is.
+fn untangle_curved_edges(
+    tris: &[[u32; 3]],
+    tri_edges: &[[u32; 3]],
+    nodes: &[Point2],
+    straight: &[[f64; 2]],
+    mid: &mut [[f64; 2]],
+) {
+    let positive = |t: usize, mid: &[[f64; 2]]| {
+        let c = tris[t].map(|i| [nodes[i as usize].x, nodes[i as usize].y, 0.0]);
+        let m = tri_edges[t].map(|e| [mid[e as usize][0], mid[e as usize][1], 0.0]);
+        crate::quality::quadratic_positive(CellKind::Tri6, &[c[0], c[1], c[2], m[0], m[1], m[2]])
+    };
+    // A neighbour across a pulled edge is checked again (a second pass has never been needed).
+    for _pass in 0..4 {
+        let bad: Vec<usize> = (0..tris.len()).filter(|&t| !positive(t, mid)).collect();
+        if bad.is_empty() {
+            return;
+        }
+        for t in bad {
+            let curved: Vec<usize> = tri_edges[t]
+                .iter()
+                .map(|&e| e as usize)
+                .filter(|&e| mid[e] != straight[e])
+                .collect();
+            let full: Vec<[f64; 2]> = curved.iter().map(|&e| mid[e]).collect();
+            let mut f = 1.0;
+            for _ in 0..=8 {
+                if positive(t, mid) {
+                    break;
+                }
+                f *= 0.5;
+                for (&e, q) in curved.iter().zip(&full) {
+                    mid[e] = [
+                        straight[e][0] + f * (q[0] - straight[e][0]),
+                        straight[e][1] + f * (q[1] - straight[e][1]),
+                    ];
+                }
+            }
+            if !positive(t, mid) {
+                for &e in &curved {
+                    mid[e] = straight[e];
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -404,7 +404,7 @@ const GB: f64 = 0.138_196_601_125_010_5;
 
 /// Whether the quadratic element's Jacobian is positive at its corners, centroid and
 /// integration points.
-fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
+pub(crate) fn quadratic_positive(kind: CellKind, p: &[P]) -> bool {
     match kind {
         CellKind::Tri6 => {
             // dN/dξ, dN/dη of the 6-node triangle at (ξ, η).

@@ -153,3 +153,37 @@ fn demo_model_mesh_volumes_converge_to_pappus() {
         );
     }
 }
+
+/// The demo model's quadratic meshes have no inverted element, in 2D and in 3D tetrahedra and
+/// wedges: at the sclera's indent (1 mm) and in the vitreous (0.5 mm) the true curve's
+/// midpoint turned one small triangle inside out, and its mid-side nodes are pulled back
+/// toward the chord until its Jacobian is positive.
+#[test]
+fn demo_model_quadratic_meshes_have_no_inverted_element() {
+    let model = demo_model();
+    for (dim, size, wedges) in [
+        (2, 1.0, false),
+        (2, 0.5, false),
+        (3, 1.0, false),
+        (3, 1.0, true),
+    ] {
+        let spec = MeshSpec {
+            size,
+            dim,
+            order: 2,
+            wedges,
+            segments: Some(16),
+            ..Default::default()
+        };
+        let r = mesh_model(model, &spec).unwrap();
+        let t = &r.report.total;
+        println!(
+            "{dim}D {size} mm wedges {wedges}: {} elements, {} inverted, volume error {:.2e}",
+            t.elements,
+            t.inverted,
+            t.volume_error.unwrap()
+        );
+        assert_eq!(t.inverted, 0, "{dim}D {size} mm wedges {wedges}");
+        assert!(t.volume_error.unwrap().abs() < 2e-3);
+    }
+}
