@@ -348,6 +348,87 @@ fn neo_hookean_inflation_of_a_schematic_eye() {
     }
 }
 
+/// The last step of an FEBio log file's node data (`id ux uy uz` per line).
+fn febio_last_step(text: &str) -> Vec<[f64; 3]> {
+    let block = text.rsplit("*Data").next().unwrap_or("");
+    block
+        .lines()
+        .skip(1)
+        .filter_map(|l| {
+            let v: Vec<f64> = l
+                .split_whitespace()
+                .filter_map(|x| x.parse().ok())
+                .collect();
+            (v.len() == 4).then(|| [v[1], v[2], v[3]])
+        })
+        .collect()
+}
+
+/// FEBio solves the `.feb` as written, and its corneal apex and equator agree with
+/// eyeforge's axisymmetric neo-Hookean solution at 15 mmHg. FEBio is not a Debian package,
+/// so this runs only where `EYEFORGE_FEBIO` names its `febio4` (CI does not build it).
+#[test]
+fn febio_solves_the_written_analysis() {
+    let Ok(febio) = std::env::var("EYEFORGE_FEBIO") else {
+        eprintln!("skipped: set EYEFORGE_FEBIO to FEBio's febio4 to run the .feb");
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    navarro(dir.path(), "nav");
+    let o = eyeforge(
+        &[
+            "analyze",
+            "iop",
+            "nav/model.json",
+            "--out",
+            "nh",
+            "--size",
+            "1",
+            "--material",
+            "neo-hookean",
+            "--deck-3d",
+            "--size-3d",
+            "3",
+            "--layers-3d",
+            "1",
+            "--segments-3d",
+            "12",
+            "-q",
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("nh");
+    let run = std::process::Command::new(&febio)
+        .args(["-i", "analysis.feb", "-silent"])
+        .current_dir(&out)
+        .output()
+        .unwrap_or_else(|e| panic!("{febio}: {e}"));
+    let log = std::fs::read_to_string(out.join("analysis.log")).unwrap_or_default();
+    assert!(
+        log.contains("N O R M A L   T E R M I N A T I O N"),
+        "FEBio did not finish ({}): {}",
+        run.status,
+        &log[log.len().saturating_sub(2000)..]
+    );
+    let r = results(&out);
+    let apex_ax = r["pressures"][0]["apex_uz_mm"].as_f64().unwrap();
+    let eq_ax = r["pressures"][0]["equator_ur_mm"].as_f64().unwrap();
+    let apex = febio_last_step(&std::fs::read_to_string(out.join("corneal_apex.txt")).unwrap());
+    let eq = febio_last_step(&std::fs::read_to_string(out.join("equator.txt")).unwrap());
+    assert!(!apex.is_empty() && !eq.is_empty());
+    let mut radial: Vec<f64> = eq.iter().map(|u| u[0].hypot(u[1])).collect();
+    radial.sort_by(f64::total_cmp);
+    let (a, e) = (apex[0][2], radial[radial.len() / 2]);
+    let (da, de) = ((a / apex_ax - 1.0).abs(), (e / eq_ax - 1.0).abs());
+    eprintln!(
+        "FEBio neo-Hookean at 15 mmHg: apex u_z {a:.5} mm (eyeforge axisymmetric {apex_ax:.5}, {:.2} %), equator u_r {e:.5} mm ({eq_ax:.5}, {:.2} %)",
+        100.0 * da,
+        100.0 * de
+    );
+    assert!(da < 0.03 && de < 0.03, "apex {da}, equator {de}");
+}
+
 #[test]
 fn bad_analysis_input_is_refused() {
     let dir = tempfile::tempdir().unwrap();
