@@ -578,31 +578,18 @@ impl Inflation {
         u: &[[f64; 2]],
     ) -> Vec<(u32, usize, u32, usize, f64)> {
         let mut out = Vec::with_capacity(self.edges.len() * EDGE_RULE.len() * 27);
-        for lf in &self.edges {
-            let xs = lf.map(|n| {
-                let x = self.x[n as usize];
-                [x[0] + u[n as usize][0], x[1] + u[n as usize][1]]
-            });
-            for (s, w) in EDGE_RULE {
-                let (n, dn) = edge3_shape(s);
-                let (mut r, mut tr, mut tz) = (0.0, 0.0, 0.0);
-                for k in 0..3 {
-                    r += n[k] * xs[k][0];
-                    tr += dn[k] * xs[k][0];
-                    tz += dn[k] * xs[k][1];
-                }
-                // f_k = −p w 2π N_k r (t_z, −t_r), differentiated through r, t_r and t_z.
-                let c = p * w * std::f64::consts::TAU;
-                for k in 0..3 {
-                    for j in 0..3 {
-                        let (i, jn) = (lf[k], lf[j]);
-                        out.push((i, 0, jn, 0, -c * n[k] * n[j] * tz));
-                        out.push((i, 0, jn, 1, -c * n[k] * r * dn[j]));
-                        out.push((i, 1, jn, 0, c * n[k] * (n[j] * tr + r * dn[j])));
-                    }
+        self.edge_quadrature_with(Some(u), |lf, n, dn, w, [r, tr, tz]| {
+            // f_k = −p w 2π N_k r (t_z, −t_r), differentiated through r, t_r and t_z.
+            let c = p * w * std::f64::consts::TAU;
+            for k in 0..3 {
+                for j in 0..3 {
+                    let (i, jn) = (lf[k], lf[j]);
+                    out.push((i, 0, jn, 0, -c * n[k] * n[j] * tz));
+                    out.push((i, 0, jn, 1, -c * n[k] * r * dn[j]));
+                    out.push((i, 1, jn, 0, c * n[k] * (n[j] * tr + r * dn[j])));
                 }
             }
-        }
+        });
         out
     }
 
@@ -618,6 +605,15 @@ impl Inflation {
         u: Option<&[[f64; 2]]>,
         mut f: impl FnMut(&[u32; 3], [f64; 3], f64, [f64; 3]),
     ) {
+        self.edge_quadrature_with(u, |lf, n, _, w, geo| f(lf, n, w, geo));
+    }
+
+    /// [`Self::edge_quadrature_on`] with the shape functions' derivatives `dN/ds` as well.
+    fn edge_quadrature_with(
+        &self,
+        u: Option<&[[f64; 2]]>,
+        mut f: impl FnMut(&[u32; 3], [f64; 3], [f64; 3], f64, [f64; 3]),
+    ) {
         for lf in &self.edges {
             let xs = lf.map(|n| {
                 let x = self.x[n as usize];
@@ -631,7 +627,7 @@ impl Inflation {
                     tr += dn[k] * xs[k][0];
                     tz += dn[k] * xs[k][1];
                 }
-                f(lf, n, w, [r, tr, tz]);
+                f(lf, n, dn, w, [r, tr, tz]);
             }
         }
     }

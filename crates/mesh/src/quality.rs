@@ -288,18 +288,11 @@ fn wedge_quality(p: [P; 6]) -> ElemQ {
         min_a = min_a.min(d);
         max_a = max_a.max(d);
     }
-    let edges = [
-        (0, 1),
-        (1, 2),
-        (2, 0),
-        (3, 4),
-        (4, 5),
-        (5, 3),
-        (0, 3),
-        (1, 4),
-        (2, 5),
-    ];
-    let lens: Vec<f64> = edges.iter().map(|&(i, j)| norm(sub(p[i], p[j]))).collect();
+    let lens: Vec<f64> = CellKind::Wedge6
+        .edges()
+        .iter()
+        .map(|&(i, j)| norm(sub(p[i], p[j])))
+        .collect();
     let aspect = lens.iter().copied().fold(0.0, f64::max)
         / lens.iter().copied().fold(f64::INFINITY, f64::min);
     let corners = [

@@ -18,6 +18,8 @@ const S = {
 };
 window.__wb = S; // for the end-to-end test
 
+// Errors stay until the next edit or segmentation succeeds: then they are out of date.
+function clearErrors() { for (const d of [...$("messages").querySelectorAll(".err")]) d.remove(); }
 function msg(text, cls) {
   const d = document.createElement("div"); d.textContent = text; if (cls) d.className = cls;
   $("messages").prepend(d);
@@ -93,6 +95,7 @@ async function edit(fn) {
   await S.specSync;
   const before = S.spec ? JSON.stringify(S.spec) : null;
   const r = await fn();
+  clearErrors();
   if (before) { S.undo.push(before); if (S.undo.length > 200) S.undo.shift(); S.redo = []; }
   S.specSync = syncSpec(); updateUndo();
   return r;
@@ -245,7 +248,7 @@ function onEvent(e) {
   } else if (e.type === "done") {
     S.lastDone = e; setRunning(false);
     progress(1, `done in ${e.seconds.toFixed(2)} s, ${e.frames} frames (${e.frames_per_second.toFixed(1)}/s)`);
-    if (e.model_error) msg(e.model_error, "err");
+    if (!e.model_error) clearErrors(); else msg(e.model_error, "err");
     S.errorAt = e.model_error_at || []; draw();
     refreshInfo().then(() => e.model && refreshModel());
   } else if (e.type === "stopped") {

@@ -49,13 +49,14 @@ void main() {
       -(z[0] * eye[0] + z[1] * eye[1] + z[2] * eye[2]), 1]);
   }
 
-  // Parses the server's binary surface format ("EFS2", see the OpenAPI document): per tissue
-  // its name, the hash of its data, and the data, or `same: true` when the server found the
-  // hash among those the client said it holds.
+  // Parses the server's binary surface format ("EFS3", see the OpenAPI document): per tissue
+  // its name, the hash of its data, and the data (u16 positions on the tissue's box, index
+  // differences), or `same: true` when the server found the hash among those the client said
+  // it holds.
   function parseSurfaces(buf) {
     const dv = new DataView(buf);
     const magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
-    if (magic !== "EFS2") throw new Error("not an EFS2 surface stream");
+    if (magic !== "EFS3") throw new Error("not an EFS3 surface stream");
     let o = 4; const n = dv.getUint32(o, true); o += 4;
     const out = [];
     for (let t = 0; t < n; t++) {
@@ -65,8 +66,13 @@ void main() {
       const hash = hi.toString(16).padStart(8, "0") + lo.toString(16).padStart(8, "0");
       const nv = dv.getUint32(o, true); o += 4; const nt = dv.getUint32(o, true); o += 4;
       if (nv === 0xFFFFFFFF && nt === 0xFFFFFFFF) { out.push({ name, hash, same: true }); continue; }
-      const pos = new Float32Array(buf.slice(o, o + nv * 12)); o += nv * 12;
-      const idx = new Uint32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
+      const box = new Float32Array(buf.slice(o, o + 24)); o += 24;
+      const q = new Uint16Array(buf.slice(o, o + nv * 6)); o += nv * 6; o = (o + 3) & ~3;
+      const d = new Int32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
+      const pos = new Float32Array(3 * nv);
+      for (let i = 0; i < 3 * nv; i++) { const k = i % 3; pos[i] = box[k] + q[i] * box[3 + k]; }
+      const idx = new Uint32Array(3 * nt);
+      for (let i = 0, acc = 0; i < 3 * nt; i++) { acc += d[i]; idx[i] = acc; }
       out.push({ name, hash, pos, idx });
     }
     return out;

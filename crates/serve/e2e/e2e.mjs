@@ -208,6 +208,18 @@ async function main() {
   check((await firstValue()) === val1, "Ctrl+Shift+Z redid it");
   await page.click("#btn-undo");
   await page.waitForFunction(c => document.getElementById("measurements-scale").textContent === c, cap0, { timeout: 20000 });
+  // An error stays until the next edit succeeds.
+  await page.fill("#scale-value", "0");
+  await page.click("#btn-scale");
+  const errs = await page.evaluate(() => document.querySelectorAll("#messages .err").length);
+  await page.selectOption("#scale-method", "circumference");
+  await page.fill("#scale-value", "74.5");
+  await page.click("#btn-scale");
+  await page.waitForFunction(() => document.getElementById("measurements-scale").textContent.includes("taken as 74.5 mm"), null, { timeout: 20000 });
+  check(errs >= 1 && (await page.evaluate(() => document.querySelectorAll("#messages .err").length)) === 0,
+    `an error (${errs}) is shown until the next edit succeeds, then cleared`);
+  await page.click("#btn-undo");
+  await page.waitForFunction(c => document.getElementById("measurements-scale").textContent === c, cap0, { timeout: 20000 });
   await page.check("input[name=tool][value=polygon]");
   for (const q of [[120, 120], [180, 130]]) { const t = await scr(q); await page.mouse.click(t[0], t[1]); }
   const drawing = await page.evaluate(() => window.__wb.poly.length);
@@ -403,8 +415,8 @@ async function main() {
     const d = k === "bytes" || k === "sent" ? 0 : 1;
     console.log(`| ${label} | ${median(xs).toFixed(d)} | ${Math.min(...xs).toFixed(d)} | ${Math.max(...xs).toFixed(d)} |`);
   }
-  const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart })));
-  if (res.length) console.log(`surfaces requests (n = ${res.length}): waiting for the first byte ${median(res.map(r => r.wait)).toFixed(1)} ms, download ${median(res.map(r => r.download)).toFixed(1)} ms (medians)`);
+  const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart, sent: e.encodedBodySize, decoded: e.decodedBodySize })));
+  if (res.length) console.log(`surfaces requests (n = ${res.length}): waiting for the first byte ${median(res.map(r => r.wait)).toFixed(1)} ms, download ${median(res.map(r => r.download)).toFixed(1)} ms, sent ${median(res.map(r => r.sent)).toFixed(0)} bytes gzip-compressed for ${median(res.map(r => r.decoded)).toFixed(0)} (medians)`);
   console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
   console.log(`live drag: ${simFps.toFixed(1)} frames/s received in the browser; server ${held.last.frames_per_second.toFixed(1)} frames/s, ${held.last.real_time_factor.toFixed(2)}x real time`);
   console.log("\ne2e PASSED");

@@ -1209,11 +1209,43 @@ struct SurfaceQuery {
     have: Option<String>,
 }
 
+/// Whether the request's `Accept-Encoding` takes gzip.
+fn takes_gzip(headers: &axum::http::HeaderMap) -> bool {
+    headers
+        .get_all(header::ACCEPT_ENCODING)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(','))
+        .any(|e| e.split(';').next().is_some_and(|n| n.trim() == "gzip"))
+}
+
+/// A binary surfaces reply, gzip-compressed when the client takes it (every browser does).
+fn binary_reply(body: Vec<u8>, gzip: bool) -> ApiResult<Response> {
+    let mut r = if gzip {
+        let z = crate::view::gzip(&body).map_err(|e| ApiError::internal(e.to_string()))?;
+        (
+            [
+                (header::CONTENT_TYPE, "application/octet-stream"),
+                (header::CONTENT_ENCODING, "gzip"),
+            ],
+            z,
+        )
+            .into_response()
+    } else {
+        ([(header::CONTENT_TYPE, "application/octet-stream")], body).into_response()
+    };
+    r.headers_mut()
+        .insert(header::VARY, HeaderValue::from_static("accept-encoding"));
+    Ok(r)
+}
+
 async fn surfaces(
     State(st): St,
     Path(id): Path<String>,
+    headers: axum::http::HeaderMap,
     q: Result<Query<SurfaceQuery>, QueryRejection>,
 ) -> ApiResult<Response> {
+    let gzip = takes_gzip(&headers);
     let Query(q) = q.map_err(|e| ApiError::bad(e.body_text()))?;
     let edge = q.max_edge_mm.unwrap_or(0.5);
     let format = q.format.unwrap_or_else(|| "bin".into());
@@ -1251,11 +1283,7 @@ async fn surfaces(
     if let Some(cell) = view {
         return blocking(move || {
             let e = cell.wait().as_ref().map_err(Clone::clone)?;
-            Ok((
-                [(header::CONTENT_TYPE, "application/octet-stream")],
-                e.reply(&have),
-            )
-                .into_response())
+            binary_reply(e.reply(&have), gzip)
         })
         .await;
     }
@@ -1272,7 +1300,7 @@ async fn surfaces(
                 .collect();
             return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
         }
-        Ok(([(header::CONTENT_TYPE, "application/octet-stream")], surfaces_binary(&meshes, &have)).into_response())
+        binary_reply(surfaces_binary(&meshes, &have), gzip)
     })
     .await
 }

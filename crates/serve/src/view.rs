@@ -24,12 +24,20 @@ pub const MAX_VIEW_TRIANGLES: f64 = 4.0e6;
 /// Marks a surface of the reply that the client already holds.
 pub const SAME_SURFACE: u32 = u32::MAX;
 
-/// Surfaces encoded per tissue: name, hash of the data, and the data (`u32 V`, `u32 T`, `3V`
-/// f32 positions, `3T` u32 indices, little endian).
+/// Surfaces encoded per tissue: name, hash of the data, and the data: `u32 V`, `u32 T`, the
+/// positions' box (`f32` minimum x, y, z and step x, y, z), `3V` u16 positions on it
+/// (`min + q · step`, x y z per vertex, about 0.4 µm on an eye), zeros to 4 bytes, then `3T`
+/// i32 differences of the triangle indices (each index minus the one before; the first from
+/// 0), little endian. Quantised and differenced, the surfaces of revolution compress about
+/// ninefold instead of threefold (measured on Navarro's eye: 3.98 MB of f32 and u32, 1.20 MB
+/// deflated, 0.46 MB in this form deflated).
 #[derive(Clone, Debug)]
 pub struct EncodedSurfaces {
     tissues: Vec<(String, u64, Vec<u8>)>,
 }
+
+/// The steps of a u16 position grid.
+const GRID: f64 = 65535.0;
 
 impl EncodedSurfaces {
     /// Encodes `meshes`.
@@ -37,17 +45,45 @@ impl EncodedSurfaces {
         let tissues = meshes
             .iter()
             .map(|(name, m)| {
-                let mut data = Vec::with_capacity(8 + 12 * (m.vertices.len() + m.triangles.len()));
-                data.extend_from_slice(&(m.vertices.len() as u32).to_le_bytes());
-                data.extend_from_slice(&(m.triangles.len() as u32).to_le_bytes());
+                let (v, t) = (m.vertices.len(), m.triangles.len());
+                let mut data = Vec::with_capacity(32 + 6 * v + 4 + 12 * t);
+                data.extend_from_slice(&(v as u32).to_le_bytes());
+                data.extend_from_slice(&(t as u32).to_le_bytes());
+                let mut lo = [f64::INFINITY; 3];
+                let mut hi = [f64::NEG_INFINITY; 3];
                 for p in &m.vertices {
-                    for v in [p.x, p.y, p.z] {
-                        data.extend_from_slice(&(v as f32).to_le_bytes());
+                    for (k, x) in [p.x, p.y, p.z].into_iter().enumerate() {
+                        lo[k] = lo[k].min(x);
+                        hi[k] = hi[k].max(x);
                     }
                 }
-                for t in &m.triangles {
-                    for v in t {
-                        data.extend_from_slice(&v.to_le_bytes());
+                let lo = lo.map(|x| if x.is_finite() { x as f32 } else { 0.0 });
+                let step: [f32; 3] = std::array::from_fn(|k| {
+                    let d = (hi[k] - f64::from(lo[k])) / GRID;
+                    if d.is_finite() && d > 0.0 {
+                        d as f32
+                    } else {
+                        1.0
+                    }
+                });
+                for x in lo.iter().chain(&step) {
+                    data.extend_from_slice(&x.to_le_bytes());
+                }
+                for p in &m.vertices {
+                    for (k, x) in [p.x, p.y, p.z].into_iter().enumerate() {
+                        let q = ((x - f64::from(lo[k])) / f64::from(step[k])).round();
+                        data.extend_from_slice(&(q.clamp(0.0, GRID) as u16).to_le_bytes());
+                    }
+                }
+                while data.len() % 4 != 0 {
+                    data.push(0);
+                }
+                let mut prev = 0i64;
+                for tri in &m.triangles {
+                    for &i in tri {
+                        let d = i64::from(i) - prev;
+                        data.extend_from_slice(&(d as i32).to_le_bytes());
+                        prev = i64::from(i);
                     }
                 }
                 (name.clone(), hash_words(&data), data)
@@ -56,11 +92,11 @@ impl EncodedSurfaces {
         Self { tissues }
     }
 
-    /// The binary reply (little endian): `"EFS2"`, u32 tissue count; per tissue: u32 name
+    /// The binary reply (little endian): `"EFS3"`, u32 tissue count; per tissue: u32 name
     /// length, the name (UTF-8) padded with zeros to 4 bytes, u64 hash of its data, then the
-    /// data (u32 `V`, u32 `T`, `3V` f32 positions in mm, `3T` u32 indices); or, when the hash
-    /// is one of `have` (the client holds that surface already), `V = T =` [`SAME_SURFACE`]
-    /// and nothing more. After a feature-point edit only the tissues it changed are sent.
+    /// data ([`EncodedSurfaces`]); or, when the hash is one of `have` (the client holds that
+    /// surface already), `V = T =` [`SAME_SURFACE`] and nothing more. After a feature-point
+    /// edit only the tissues it changed are sent.
     pub fn reply(&self, have: &[u64]) -> Vec<u8> {
         let size: usize = self
             .tissues
@@ -68,7 +104,7 @@ impl EncodedSurfaces {
             .map(|(n, _, d)| 16 + n.len() + d.len())
             .sum();
         let mut out = Vec::with_capacity(8 + size);
-        out.extend_from_slice(b"EFS2");
+        out.extend_from_slice(b"EFS3");
         out.extend_from_slice(&(self.tissues.len() as u32).to_le_bytes());
         for (name, hash, data) in &self.tissues {
             let nb = name.as_bytes();
@@ -87,6 +123,18 @@ impl EncodedSurfaces {
         }
         out
     }
+}
+
+/// `body` gzip-compressed (fastest level: the reply is on loopback, and its time is what the
+/// edit waits for).
+pub fn gzip(body: &[u8]) -> std::io::Result<Vec<u8>> {
+    use std::io::Write;
+    let mut z = flate2::write::GzEncoder::new(
+        Vec::with_capacity(body.len() / 4),
+        flate2::Compression::fast(),
+    );
+    z.write_all(body)?;
+    z.finish()
 }
 
 /// The reply of [`EncodedSurfaces::reply`] for `meshes`.

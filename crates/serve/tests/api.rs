@@ -58,6 +58,16 @@ async fn call(app: &Router, method: &str, uri: &str, body: Option<Value>) -> Res
     send(app, req).await
 }
 
+/// A 200 reply, or the body that says why not.
+fn assert_ok(r: &Resp) {
+    assert_eq!(
+        r.status,
+        StatusCode::OK,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+}
+
 /// Every error is JSON with the status in it.
 fn assert_err(r: &Resp, status: StatusCode) -> String {
     assert_eq!(r.status, status, "{}", String::from_utf8_lossy(&r.body));
@@ -433,12 +443,7 @@ async fn bad_requests_are_json_errors() {
         Some(json!({"init": [{"circle": [20, 15, 5]}], "evolve": "grow"})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     assert_err(
         &call(&app, "DELETE", &u("/structures/iris"), None).await,
         StatusCode::NOT_FOUND,
@@ -536,12 +541,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         Some(json!({"size": 1.0, "dim": 2})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     assert_eq!(r.json()["report"]["tissues"].as_array().unwrap().len(), 7);
     // A point 2 px off the lens contour snaps; the lens centre (far from it) does not.
     let r = call(
@@ -551,12 +551,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         Some(json!({"structure": "lens", "x": x + 2.0, "y": y})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let v = r.json();
     assert_eq!(v["point"]["snapped"], true, "{}", v["point"]);
     let d = v["point"]["distance_px"].as_f64().unwrap();
@@ -662,12 +657,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         Some(json!({"apex": apex, "pole": pole})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let v = r.json();
     assert_eq!(v["overlay"]["axis"]["manual"], true);
     assert_ne!(v["overlay"]["axis"]["angle_deg"], ax["angle_deg"]);
@@ -702,7 +692,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         None,
     )
     .await;
-    assert_eq!(&r.body[..4], b"EFS2");
+    assert_eq!(&r.body[..4], b"EFS3");
     let n = u32::from_le_bytes(r.body[4..8].try_into().unwrap());
     let j = call(
         &app,
@@ -727,9 +717,74 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .iter()
         .map(|s| s["tissue"].as_str().unwrap().len().div_ceil(4) * 4)
         .sum();
+    // Per tissue 24 bytes of box, 6 per vertex (u16 x, y, z) padded to 4, 12 per triangle.
+    let data = |s: &Value| {
+        let (nv, nt) = (
+            s["vertices"].as_array().unwrap().len(),
+            s["triangles"].as_array().unwrap().len(),
+        );
+        24 + (6 * nv).div_ceil(4) * 4 + 12 * nt
+    };
+    assert!(vcount > 0 && tcount > 0);
     assert_eq!(
         r.body.len(),
-        8 + surfaces.len() * 20 + name_bytes + 12 * vcount + 12 * tcount
+        8 + surfaces.len() * 20 + name_bytes + surfaces.iter().map(data).sum::<usize>()
+    );
+    // Positions within half a grid step of the JSON's, and the same triangles.
+    {
+        let s0 = &surfaces[0];
+        let o = 8 + 4 + s0["tissue"].as_str().unwrap().len().div_ceil(4) * 4 + 16;
+        let f = |k: usize| f32::from_le_bytes(r.body[o + 4 * k..o + 4 * k + 4].try_into().unwrap());
+        let (lo, step) = ([f(0), f(1), f(2)], [f(3), f(4), f(5)]);
+        let vs = s0["vertices"].as_array().unwrap();
+        let q0 = o + 24;
+        for (i, v) in vs.iter().enumerate().step_by(97) {
+            for k in 0..3 {
+                let at = q0 + 2 * (3 * i + k);
+                let q = u16::from_le_bytes(r.body[at..at + 2].try_into().unwrap());
+                let x = lo[k] + f32::from(q) * step[k];
+                assert!((x - v[k].as_f64().unwrap() as f32).abs() <= 0.51 * step[k] + 1e-6);
+            }
+        }
+        let d0 = q0 + (6 * vs.len()).div_ceil(4) * 4;
+        let mut acc = 0i64;
+        for (j, t) in s0["triangles"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .enumerate()
+            .take(50)
+        {
+            for k in 0..3 {
+                let at = d0 + 4 * (3 * j + k);
+                acc += i64::from(i32::from_le_bytes(r.body[at..at + 4].try_into().unwrap()));
+                assert_eq!(acc, t[k].as_i64().unwrap());
+            }
+        }
+    }
+    // A client that takes gzip gets the same bytes compressed.
+    let zr = send(
+        &app,
+        Request::builder()
+            .uri(u("/surfaces?format=bin&max_edge_mm=1.0"))
+            .header("accept-encoding", "gzip, deflate, br")
+            .body(Body::empty())
+            .unwrap(),
+    )
+    .await;
+    assert_eq!(zr.status, StatusCode::OK);
+    let mut unzipped = Vec::new();
+    std::io::Read::read_to_end(
+        &mut flate2::read::GzDecoder::new(&zr.body[..]),
+        &mut unzipped,
+    )
+    .unwrap();
+    assert_eq!(unzipped, r.body);
+    assert!(
+        zr.body.len() * 3 < r.body.len(),
+        "{} of {}",
+        zr.body.len(),
+        r.body.len()
     );
     // The hashes of the reply: asking again with all of them gets no data, with all but one
     // gets that one's data only; a bad hash list is a 400.
@@ -742,7 +797,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         let nt = u32::from_le_bytes(r.body[o + 12..o + 16].try_into().unwrap()) as usize;
         assert_eq!(nv, s["vertices"].as_array().unwrap().len());
         hashes.push(format!("{h:016x}"));
-        o += 16 + 12 * nv + 12 * nt;
+        o += 16 + 24 + (6 * nv).div_ceil(4) * 4 + 12 * nt;
     }
     let again = call(
         &app,
@@ -769,10 +824,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     .await;
     assert_eq!(
         but_first.body.len(),
-        8 + surfaces.len() * 20
-            + name_bytes
-            + 12 * first["vertices"].as_array().unwrap().len()
-            + 12 * first["triangles"].as_array().unwrap().len()
+        8 + surfaces.len() * 20 + name_bytes + data(first)
     );
     for bad in [
         "xyz",
@@ -811,12 +863,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     );
     assert!(dir.path().join("mine/keep.txt").is_file());
     let r = call(&app, "POST", &u("/save"), Some(json!({"dir": "saved/s1"}))).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let model_json = call(&app, "GET", &u("/model.json"), None).await;
     assert_eq!(model_json.status, StatusCode::OK);
     // The CLI's path: plan_file + run + the model.json writer.
@@ -1336,12 +1383,7 @@ async fn mesh_reports_quality_and_serves_the_files() {
         Some(json!({"size": 1.0, "segments": 16})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let m = r.json();
     let model = call(&app, "GET", &u("/model.json"), None).await.json();
     let tissues = m["report"]["tissues"].as_array().unwrap();
@@ -1405,12 +1447,7 @@ async fn mesh_reports_quality_and_serves_the_files() {
         Some(json!({"size": 1.0, "dim": 2, "order": 2})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let m2 = r.json();
     assert_eq!(m2["report"]["kinds"], json!(["tri6"]));
     assert!(!m2["files"]
@@ -1504,12 +1541,7 @@ async fn live_simulation_drag_and_release() {
     );
     assert!(m.contains("lens"), "{m}");
     let r = call(&app, "POST", &u("/sim"), None).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let s = r.json();
     assert_eq!(s["info"]["vertices"], 420);
     assert_eq!(s["info"]["triangles"], 836);
@@ -1926,12 +1958,7 @@ async fn sessions_are_autosaved_and_reopen_after_a_restart_or_an_eviction() {
         Some(json!({"structure": "lens", "x": on[0], "y": on[1]})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let model = call(&first, "GET", &u("/model.json"), None).await.body;
     let features = call(&first, "GET", &u("/features.json"), None).await.body;
 
@@ -2064,12 +2091,7 @@ async fn a_segmented_lens_survives_a_hard_fast_drag() {
     let u = |p: &str| format!("/api/sessions/{id}{p}");
     segment_and_wait(&app, &id).await;
     let r = call(&app, "POST", &u("/sim"), None).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let s = r.json();
     let rest: Vec<f64> = s["rest"]
         .as_array()
@@ -2187,12 +2209,7 @@ async fn find_structures_from_the_image_alone_then_segment() {
     let id = v["id"].as_str().unwrap().to_string();
     assert_eq!(v["structures"].as_array().unwrap().len(), 0);
     let r = call(&app, "POST", &format!("/api/sessions/{id}/auto-init"), None).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let v = r.json();
     let names: Vec<&str> = v["structures"]
         .as_array()
@@ -2254,12 +2271,7 @@ async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
     scaled["model_spec"]["scale"]["px_per_mm"] = json!(20.0);
     scaled["segment"]["px_per_mm"] = json!(20.0);
     let r = call(&app, "PUT", &url("/spec"), Some(scaled)).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let v = r.json();
     let sc = &v["measurements"]["scale"];
     assert_eq!(sc["method"], "px_per_mm");
@@ -2280,12 +2292,7 @@ async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
         Some(json!({"init": [{"circle": [300.0, 300.0, 20.0]}], "evolve": "grow", "params": {}})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let ov = call(&app, "GET", &url("/overlay"), None).await.json();
     let knot = ov["overlay"]["chains"][0]["knots"][0][0].clone();
     let r = call(
@@ -2295,21 +2302,11 @@ async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
         Some(json!({"structure": "globe_outer", "x": knot[0], "y": knot[1]})),
     )
     .await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
 
     // Undo all of it at once.
     let r = call(&app, "PUT", &url("/spec"), Some(before.clone())).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let now = editable(&call(&app, "GET", &url("/spec"), None).await.json());
     assert_eq!(now, before);
     let m1 = call(&app, "GET", &url("/measurements"), None).await.json();
@@ -2319,12 +2316,7 @@ async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
     let mut other = before.clone();
     other["segment"]["image"] = json!("../../elsewhere.png");
     let r = call(&app, "PUT", &url("/spec"), Some(other)).await;
-    assert_eq!(
-        r.status,
-        StatusCode::OK,
-        "{}",
-        String::from_utf8_lossy(&r.body)
-    );
+    assert_ok(&r);
     let now = call(&app, "GET", &url("/spec"), None).await.json();
     assert_eq!(now["segment"]["image"], before["segment"]["image"]);
     let mut bad = before.clone();
