@@ -320,7 +320,9 @@ async function refreshSurfaces() {
   S.viewer.gl.finish();
   const t3 = performance.now();
   renderTissueToggles();
-  return { fetch_ms: t1 - t0, bytes: buf.byteLength, sent: list.filter(x => !x.same).length, parse_ms: t2 - t1, upload_draw_ms: t3 - t2 };
+  // What came over the wire (the gzip-compressed length) and what it inflated to.
+  const wire = Number(r.headers.get("content-length")) || buf.byteLength;
+  return { fetch_ms: t1 - t0, bytes: buf.byteLength, wire_bytes: wire, sent: list.filter(x => !x.same).length, parse_ms: t2 - t1, upload_draw_ms: t3 - t2 };
 }
 function renderTissueToggles() {
   const box = $("tissues"); box.innerHTML = "";

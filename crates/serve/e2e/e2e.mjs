@@ -410,9 +410,9 @@ async function main() {
   const col = k => edits.map(x => x[k]);
   console.log("\nfeature-point edits (n = " + edits.length + "), milliseconds, median [min, max]:");
   console.log("| step | median | min | max |\n|---|---|---|---|");
-  for (const [k, label] of [["server_ms", "server: snap + model rebuild + overlay"], ["overlay_ms", "round trip until the spline overlay is drawn"], ["total_ms", "round trip until the 3D surfaces are redrawn"], ["fetch_ms", "  of which: surfaces request"], ["parse_ms", "  of which: parse"], ["upload_draw_ms", "  of which: upload, normals, draw (to gl.finish)"], ["bytes", "surfaces payload, bytes"], ["sent", "tissues sent again (of 7)"]]) {
+  for (const [k, label] of [["server_ms", "server: snap + model rebuild + overlay"], ["overlay_ms", "round trip until the spline overlay is drawn"], ["total_ms", "round trip until the 3D surfaces are redrawn"], ["fetch_ms", "  of which: surfaces request"], ["parse_ms", "  of which: parse"], ["upload_draw_ms", "  of which: upload, normals, draw (to gl.finish)"], ["bytes", "surfaces payload, bytes"], ["wire_bytes", "  sent over the wire (gzip), bytes"], ["sent", "tissues sent again (of 7)"]]) {
     const xs = col(k);
-    const d = k === "bytes" || k === "sent" ? 0 : 1;
+    const d = k.endsWith("bytes") || k === "sent" ? 0 : 1;
     console.log(`| ${label} | ${median(xs).toFixed(d)} | ${Math.min(...xs).toFixed(d)} | ${Math.max(...xs).toFixed(d)} |`);
   }
   const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart, sent: e.encodedBodySize, decoded: e.decodedBodySize })));
