@@ -7,6 +7,18 @@ mod common;
 
 use common::{assert_bad_input, eyeforge, navarro, stderr};
 
+/// CalculiX's `ccx` (`EYEFORGE_CCX`, else on the path) when it runs; `None` otherwise, which
+/// fails the test when `EYEFORGE_REQUIRE_CCX` is set.
+fn ccx() -> Option<String> {
+    let ccx = std::env::var("EYEFORGE_CCX").unwrap_or_else(|_| "ccx".into());
+    let have = std::process::Command::new(&ccx).arg("-v").output().is_ok();
+    assert!(
+        have || std::env::var("EYEFORGE_REQUIRE_CCX").is_err(),
+        "EYEFORGE_REQUIRE_CCX is set but `{ccx}` does not run"
+    );
+    have.then_some(ccx)
+}
+
 fn results(dir: &std::path::Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(dir.join("results.json")).unwrap()).unwrap()
 }
@@ -155,15 +167,10 @@ fn iop_inflation_of_a_schematic_eye() {
 
 #[test]
 fn calculix_solves_the_same_deck() {
-    let ccx = std::env::var("EYEFORGE_CCX").unwrap_or_else(|_| "ccx".into());
-    if std::process::Command::new(&ccx).arg("-v").output().is_err() {
-        assert!(
-            std::env::var("EYEFORGE_REQUIRE_CCX").is_err(),
-            "EYEFORGE_REQUIRE_CCX is set but `{ccx}` does not run"
-        );
+    let Some(ccx) = ccx() else {
         eprintln!("skipped: no ccx");
         return;
-    }
+    };
     let dir = tempfile::tempdir().unwrap();
     navarro(dir.path(), "nav");
     // A coarse 2D case (1 mm quadratic triangles), and the 3D deck on a coarse uniform
@@ -274,14 +281,7 @@ fn calculix_solves_the_same_deck() {
 fn neo_hookean_inflation_of_a_schematic_eye() {
     let dir = tempfile::tempdir().unwrap();
     navarro(dir.path(), "nav");
-    let ccx = std::env::var("EYEFORGE_CCX").unwrap_or_else(|_| "ccx".into());
-    let have = std::process::Command::new(&ccx).arg("-v").output().is_ok();
-    if !have {
-        assert!(
-            std::env::var("EYEFORGE_REQUIRE_CCX").is_err(),
-            "EYEFORGE_REQUIRE_CCX is set but `{ccx}` does not run"
-        );
-    }
+    let ccx = ccx();
     let run = |out: &str, extra: &[&str]| {
         let mut args = vec![
             "analyze",
@@ -322,7 +322,7 @@ fn neo_hookean_inflation_of_a_schematic_eye() {
     assert!(!deck.contains("*ELASTIC\n"));
     let feb = std::fs::read_to_string(dir.path().join("nh/analysis.feb")).unwrap();
     assert!(feb.contains("type=\"neo-Hookean\""));
-    if have {
+    if let Some(ccx) = &ccx {
         let low = run(
             "low",
             &[
@@ -333,7 +333,7 @@ fn neo_hookean_inflation_of_a_schematic_eye() {
                 "--solver",
                 "calculix",
                 "--ccx",
-                &ccx,
+                ccx,
             ],
         );
         let c = &low["calculix"];
@@ -504,12 +504,9 @@ fn bad_analysis_input_is_refused() {
 fn bioheat_of_a_schematic_eye() {
     let dir = tempfile::tempdir().unwrap();
     navarro(dir.path(), "nav");
-    let ccx = std::env::var("EYEFORGE_CCX").unwrap_or_else(|_| "ccx".into());
-    let have_ccx = std::process::Command::new(&ccx).arg("-v").output().is_ok();
-    assert!(
-        have_ccx || std::env::var("EYEFORGE_REQUIRE_CCX").is_err(),
-        "EYEFORGE_REQUIRE_CCX is set but `{ccx}` does not run"
-    );
+    let ccx = ccx();
+    let have_ccx = ccx.is_some();
+    let ccx = ccx.unwrap_or_else(|| "ccx".into());
     let solver = if have_ccx { "calculix" } else { "eyeforge" };
     let o = eyeforge(
         &[
