@@ -50,8 +50,8 @@ void main() {
   }
 
   // Parses the server's binary surface format ("EFS3", see the OpenAPI document): per tissue
-  // its name, the hash of its data, and the data (u16 positions on the tissue's box, index
-  // differences), or `same: true` when the server found the hash among those the client said
+  // its name, the hash of its data, and the data (u16 positions on the tissue's box and the
+  // triangle indices, both as differences), or `same: true` when the server found the hash among those the client said
   // it holds.
   function parseSurfaces(buf) {
     const dv = new DataView(buf);
@@ -70,7 +70,8 @@ void main() {
       const q = new Uint16Array(buf.slice(o, o + nv * 6)); o += nv * 6; o = (o + 3) & ~3;
       const d = new Int32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
       const pos = new Float32Array(3 * nv);
-      for (let i = 0; i < 3 * nv; i++) { const k = i % 3; pos[i] = box[k] + q[i] * box[3 + k]; }
+      const acc = [0, 0, 0];
+      for (let i = 0; i < 3 * nv; i++) { const k = i % 3; acc[k] = (acc[k] + q[i]) & 0xFFFF; pos[i] = box[k] + acc[k] * box[3 + k]; }
       const idx = new Uint32Array(3 * nt);
       for (let i = 0, acc = 0; i < 3 * nt; i++) { acc += d[i]; idx[i] = acc; }
       out.push({ name, hash, pos, idx });

@@ -26,11 +26,11 @@ pub const SAME_SURFACE: u32 = u32::MAX;
 
 /// Surfaces encoded per tissue: name, hash of the data, and the data: `u32 V`, `u32 T`, the
 /// positions' box (`f32` minimum x, y, z and step x, y, z), `3V` u16 positions on it
-/// (`min + q · step`, x y z per vertex, about 0.4 µm on an eye), zeros to 4 bytes, then `3T`
-/// i32 differences of the triangle indices (each index minus the one before; the first from
-/// 0), little endian. Quantised and differenced, the surfaces of revolution compress about
-/// ninefold instead of threefold (measured on Navarro's eye: 3.98 MB of f32 and u32, 1.20 MB
-/// deflated, 0.46 MB in this form deflated).
+/// (`min + q · step`, about 0.4 µm on an eye), each coordinate as its difference from the
+/// previous vertex's (mod 2¹⁶; the first from 0), zeros to 4 bytes, then `3T` i32
+/// differences of the triangle indices (each index minus the one before; the first from 0),
+/// little endian. Neighbouring vertices of a surface of revolution are close, so the
+/// differences are small and compress well.
 #[derive(Clone, Debug)]
 pub struct EncodedSurfaces {
     tissues: Vec<(String, u64, Vec<u8>)>,
@@ -69,10 +69,13 @@ impl EncodedSurfaces {
                 for x in lo.iter().chain(&step) {
                     data.extend_from_slice(&x.to_le_bytes());
                 }
+                let mut last = [0u16; 3];
                 for p in &m.vertices {
                     for (k, x) in [p.x, p.y, p.z].into_iter().enumerate() {
                         let q = ((x - f64::from(lo[k])) / f64::from(step[k])).round();
-                        data.extend_from_slice(&(q.clamp(0.0, GRID) as u16).to_le_bytes());
+                        let q = q.clamp(0.0, GRID) as u16;
+                        data.extend_from_slice(&q.wrapping_sub(last[k]).to_le_bytes());
+                        last[k] = q;
                     }
                 }
                 while data.len() % 4 != 0 {

@@ -738,11 +738,13 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         let (lo, step) = ([f(0), f(1), f(2)], [f(3), f(4), f(5)]);
         let vs = s0["vertices"].as_array().unwrap();
         let q0 = o + 24;
-        for (i, v) in vs.iter().enumerate().step_by(97) {
+        let mut q = [0u16; 3];
+        for (i, v) in vs.iter().enumerate() {
             for k in 0..3 {
                 let at = q0 + 2 * (3 * i + k);
-                let q = u16::from_le_bytes(r.body[at..at + 2].try_into().unwrap());
-                let x = lo[k] + f32::from(q) * step[k];
+                let d = u16::from_le_bytes(r.body[at..at + 2].try_into().unwrap());
+                q[k] = q[k].wrapping_add(d);
+                let x = lo[k] + f32::from(q[k]) * step[k];
                 assert!((x - v[k].as_f64().unwrap() as f32).abs() <= 0.51 * step[k] + 1e-6);
             }
         }
