@@ -810,9 +810,7 @@ impl Inflation {
                 let eps: [f64; 4] = std::array::from_fn(|i| (0..12).map(|j| b[i][j] * ue[j]).sum());
                 let d = el.material.d();
                 let s: [f64; 4] = std::array::from_fn(|i| (0..4).map(|j| d[i][j] * eps[j]).sum());
-                (0.5 * ((s[0] - s[1]).powi(2) + (s[1] - s[2]).powi(2) + (s[2] - s[0]).powi(2))
-                    + 3.0 * s[3] * s[3])
-                    .sqrt()
+                von_mises_axisymmetric(s)
             })
             .collect()
     }
@@ -842,4 +840,11 @@ pub struct Field {
     pub von_mises: Vec<f64>,
     /// Unknowns solved for.
     pub unknowns: usize,
+}
+
+/// The von Mises stress of an axisymmetric stress `[σ_rr, σ_zz, σ_θθ, σ_rz]`.
+pub(crate) fn von_mises_axisymmetric(s: [f64; 4]) -> f64 {
+    (0.5 * ((s[0] - s[1]).powi(2) + (s[1] - s[2]).powi(2) + (s[2] - s[0]).powi(2))
+        + 3.0 * s[3] * s[3])
+        .sqrt()
 }

@@ -83,6 +83,15 @@ fn tangent(c10: f64, d1: f64, f: &Def) -> Option<[[f64; 5]; 5]> {
     Some(a)
 }
 
+/// `F = I + G u` of an element's displacements `ue`.
+fn deformation(g: &[[f64; 12]; 5], ue: &[f64]) -> Def {
+    let mut f: Def = [1.0, 0.0, 0.0, 1.0, 1.0];
+    for (i, fi) in f.iter_mut().enumerate() {
+        *fi += (0..12).map(|j| g[i][j] * ue[j]).sum::<f64>();
+    }
+    f
+}
+
 /// `G` (5 × 12): `∂F/∂u_e` at a point with shape functions `n`, reference gradients `g` and
 /// radius `r`.
 fn g_matrix(n: [f64; 6], g: [[f64; 2]; 6], r: f64) -> [[f64; 12]; 5] {
@@ -237,10 +246,7 @@ impl Inflation {
             let mut bad = false;
             integrate(&x, |pt, w| {
                 let g = g_matrix(pt.n, pt.grad, pt.x[0]);
-                let mut f: Def = [1.0, 0.0, 0.0, 1.0, 1.0];
-                for (i, fi) in f.iter_mut().enumerate() {
-                    *fi += (0..12).map(|j| g[i][j] * ue[j]).sum::<f64>();
-                }
+                let f = deformation(&g, &ue);
                 let (Some(pk), Some(a)) = (piola(c10, d1, &f), tangent(c10, d1, &f)) else {
                     bad = true;
                     return;
@@ -308,10 +314,7 @@ impl Inflation {
                 };
                 let g = g_matrix(pt.n, pt.grad, pt.x[0]);
                 let ue: Vec<f64> = cell.iter().flat_map(|&k| u[k as usize]).collect();
-                let mut f: Def = [1.0, 0.0, 0.0, 1.0, 1.0];
-                for (i, fi) in f.iter_mut().enumerate() {
-                    *fi += (0..12).map(|j| g[i][j] * ue[j]).sum::<f64>();
-                }
+                let f = deformation(&g, &ue);
                 let (c10, d1) = neo_hookean_constants(el.material);
                 let Some(pk) = piola(c10, d1, &f) else {
                     return f64::NAN;
@@ -322,9 +325,7 @@ impl Inflation {
                 let s_rz = (pk[0] * f[2] + pk[1] * f[3]) / j;
                 let s_zz = (pk[2] * f[2] + pk[3] * f[3]) / j;
                 let s_tt = pk[4] * f[4] / j;
-                (0.5 * ((s_rr - s_zz).powi(2) + (s_zz - s_tt).powi(2) + (s_tt - s_rr).powi(2))
-                    + 3.0 * s_rz * s_rz)
-                    .sqrt()
+                crate::iop::von_mises_axisymmetric([s_rr, s_zz, s_tt, s_rz])
             })
             .collect()
     }

@@ -359,17 +359,11 @@ fn pyramid_quality(p: [P; 5]) -> ElemQ {
         min_a = min_a.min(d);
         max_a = max_a.max(d);
     }
-    let edges = [
-        (0, 1),
-        (1, 2),
-        (2, 3),
-        (3, 0),
-        (0, 4),
-        (1, 4),
-        (2, 4),
-        (3, 4),
-    ];
-    let lens: Vec<f64> = edges.iter().map(|&(i, j)| norm(sub(p[i], p[j]))).collect();
+    let lens: Vec<f64> = CellKind::Pyr5
+        .edges()
+        .iter()
+        .map(|&(i, j)| norm(sub(p[i], p[j])))
+        .collect();
     let aspect = lens.iter().copied().fold(0.0, f64::max)
         / lens.iter().copied().fold(f64::INFINITY, f64::min);
     let mut sj = f64::INFINITY;

@@ -140,6 +140,16 @@ impl ApiError {
     }
 }
 
+/// Refuses mask shapes: the page draws and shows rectangles, circles and polygons only.
+fn refuse_masks(shapes: &[InitShape]) -> ApiResult<()> {
+    if shapes.iter().any(|s| matches!(s, InitShape::Mask(_))) {
+        return Err(ApiError::bad(
+            "mask shapes are not supported by the workbench; use rect, circle or polygon",
+        ));
+    }
+    Ok(())
+}
+
 /// One workbench session.
 #[derive(Debug)]
 pub struct Session {
@@ -471,11 +481,7 @@ impl Session {
     pub fn set_structure(&mut self, name: &str, input: StructureInput) -> ApiResult<()> {
         self.not_running()?;
         let img = self.image()?.clone();
-        if input.init.iter().any(|s| matches!(s, InitShape::Mask(_))) {
-            return Err(ApiError::bad(
-                "mask shapes are not supported by the workbench; use rect, circle or polygon",
-            ));
-        }
+        refuse_masks(&input.init)?;
         let before = self.segment.clone();
         let spec = self.segment.get_or_insert_with(|| SegmentSpec {
             image: img.name.clone().into(),
@@ -578,15 +584,8 @@ impl Session {
         let segment = match segment.filter(|s| !s.structures.is_empty()) {
             Some(mut seg) => {
                 let img = self.image()?;
-                if seg.structures.iter().any(|st| {
-                    st.init
-                        .as_slice()
-                        .iter()
-                        .any(|s| matches!(s, InitShape::Mask(_)))
-                }) {
-                    return Err(ApiError::bad(
-                        "mask shapes are not supported by the workbench; use rect, circle or polygon",
-                    ));
+                for st in &seg.structures {
+                    refuse_masks(st.init.as_slice())?;
                 }
                 seg.image = img.name.clone().into();
                 let cur = self.segment.as_ref();
