@@ -32,6 +32,7 @@
 #![deny(missing_docs)]
 
 pub mod edges;
+pub mod edit;
 pub mod metrics;
 mod polyline;
 

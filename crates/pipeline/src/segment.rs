@@ -563,6 +563,69 @@ pub struct StructureResult {
     /// The final level-set function (kept only when asked).
     #[serde(skip)]
     pub phi: Option<Grid2<f32>>,
+    /// Hand corrections made to the contours since the level set ran ([`StructureResult::edited`]).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub hand_edits: u32,
+}
+
+fn is_zero(v: &u32) -> bool {
+    *v == 0
+}
+
+/// A hand correction of one structure's contours ([`eyeforge_contour::edit`]).
+#[derive(Clone, Debug, PartialEq)]
+pub enum ContourEdit {
+    /// A brush (or eraser) stroke: a disc swept along the stroke added to (cut from) the region.
+    Brush {
+        /// Paint or erase.
+        mode: eyeforge_contour::edit::BrushMode,
+        /// The stroke, image pixels.
+        stroke: eyeforge_contour::edit::Stroke,
+    },
+    /// The stretch of boundary within `radius_px` of `from` dragged to `to`.
+    Drag {
+        /// The pressed point, image pixels.
+        from: Point2,
+        /// Where it was released.
+        to: Point2,
+        /// The fall-off radius, pixels.
+        radius_px: f64,
+    },
+}
+
+impl StructureResult {
+    /// This structure with `edit` applied to its contours on a `width × height` image: the
+    /// contours, areas and the count of hand edits change, the rest is kept.
+    ///
+    /// # Errors
+    /// What [`eyeforge_contour::edit::brush`] or [`eyeforge_contour::edit::drag`] refuse.
+    pub fn edited(
+        &self,
+        width: u32,
+        height: u32,
+        edit: &ContourEdit,
+    ) -> std::result::Result<StructureResult, eyeforge_contour::edit::EditError> {
+        let (rows, cols) = (height as usize, width as usize);
+        let contours = match edit {
+            ContourEdit::Brush { mode, stroke } => {
+                eyeforge_contour::edit::brush(&self.contours, rows, cols, stroke, *mode)?
+            }
+            ContourEdit::Drag {
+                from,
+                to,
+                radius_px,
+            } => eyeforge_contour::edit::drag(&self.contours, rows, cols, *from, *to, *radius_px)?,
+        };
+        let inside = eyeforge_contour::inside_mask(rows, cols, &contours);
+        Ok(StructureResult {
+            enclosed_area_px: eyeforge_contour::enclosed_area(&contours),
+            area_px: inside.as_slice().iter().filter(|&&v| v).count() as f64,
+            contours,
+            phi: None,
+            hand_edits: self.hand_edits + 1,
+            ..self.clone()
+        })
+    }
 }
 
 /// The result of a whole segmentation run (`contours.json`).
@@ -586,6 +649,28 @@ impl Segmentation {
     /// The structure named `name`.
     pub fn structure(&self, name: &str) -> Option<&StructureResult> {
         self.structures.iter().find(|s| s.name == name)
+    }
+
+    /// This segmentation with the structure named `name` corrected by hand
+    /// ([`StructureResult::edited`]); `None` when it has no such structure.
+    ///
+    /// # Errors
+    /// What the edit refuses.
+    pub fn edited(
+        &self,
+        name: &str,
+        edit: &ContourEdit,
+    ) -> Option<std::result::Result<Segmentation, eyeforge_contour::edit::EditError>> {
+        let i = self.structures.iter().position(|s| s.name == name)?;
+        Some(
+            self.structures[i]
+                .edited(self.width, self.height, edit)
+                .map(|r| {
+                    let mut out = self.clone();
+                    out.structures[i] = r;
+                    out
+                }),
+        )
     }
 }
 
@@ -846,6 +931,21 @@ pub struct RunOptions {
     /// stretch that `edge_refine_zone = "sclera"` refines; `None`: [`ModelSpec::default`], scaled by the
     /// segmentation's `px_per_mm` when it gives one.
     pub model: Option<ModelSpec>,
+    /// Re-run only some structures and keep the others' results from an earlier run.
+    pub rerun: Option<Rerun>,
+}
+
+/// Which structures a run segments again, and the earlier segmentation it keeps the others
+/// from. The rules between structures use the kept contours where the re-run structure needs
+/// them: what it `contains` is joined to it, what it gives up is cut from it, and the outer
+/// wall is cut to the band around the kept cavity. A kept structure is not changed, even
+/// one that contains the re-run structure.
+#[derive(Clone, Debug)]
+pub struct Rerun {
+    /// The structures to segment again.
+    pub structures: Vec<String>,
+    /// The earlier segmentation of the same image.
+    pub previous: std::sync::Arc<Segmentation>,
 }
 
 /// Runs every structure of `plan` in order; channels and edge maps are computed once per
@@ -861,8 +961,12 @@ pub fn run(
     let mut last_channel: HashMap<Channel, usize> = HashMap::new();
     let mut last_pyramid: HashMap<PyramidKey, usize> = HashMap::new();
     let order = run_order(&plan.structures);
+    let mut reuse = kept_results(plan, opts.rerun.as_ref())?;
     for &i in &order {
         let s = &plan.structures[i];
+        if reuse[i].is_some() {
+            continue;
+        }
         last_channel.insert(s.channel, i);
         if let Some(k) = pyramid_key(s) {
             last_pyramid.insert(k, i);
@@ -877,6 +981,18 @@ pub fn run(
     let mut deferred = Vec::new();
     for &index in &order {
         let s = &plan.structures[index];
+        let given_up = GIVES_UP
+            .iter()
+            .any(|(_, others)| others.contains(&s.name.as_str()));
+        if let Some(r) = reuse[index].take() {
+            if contained[index] || given_up {
+                let (rows, cols) = (plan.image.height as usize, plan.image.width as usize);
+                let phi = eyeforge_contour::edit::signed_distance(rows, cols, &r.contours);
+                kept.insert(index, PhiCrop::around(&phi, &r.contours));
+            }
+            results[index] = Some(r);
+            continue;
+        }
         let t0 = Instant::now();
         if observer(Event::Started {
             index,
@@ -998,9 +1114,6 @@ pub fn run(
                 }
             }
         }
-        let given_up = GIVES_UP
-            .iter()
-            .any(|(_, others)| others.contains(&s.name.as_str()));
         if contained[index] || given_up {
             kept.insert(index, PhiCrop::around(&phi, &contours));
         }
@@ -1055,6 +1168,7 @@ pub fn run(
             warnings,
             seconds: t0.elapsed().as_secs_f64(),
             phi: opts.keep_phi.then_some(phi),
+            hand_edits: 0,
         };
         observer(Event::Finished {
             index,
@@ -1081,6 +1195,50 @@ pub fn run(
             "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
         structures: results,
     })
+}
+
+/// Per structure of `plan`, its result kept from `rerun`'s earlier segmentation (`None`: it
+/// is segmented); all `None` without a re-run.
+fn kept_results(plan: &SegmentPlan, rerun: Option<&Rerun>) -> Result<Vec<Option<StructureResult>>> {
+    let n = plan.structures.len();
+    let Some(r) = rerun else {
+        return Ok(vec![None; n]);
+    };
+    let fail = |structure: &str, why: String| Error::Structure {
+        path: plan.spec_path.clone(),
+        structure: structure.to_string(),
+        why,
+    };
+    for name in &r.structures {
+        if !plan.structures.iter().any(|s| &s.name == name) {
+            return Err(fail(
+                name,
+                "is not in the spec, so it cannot be segmented again".into(),
+            ));
+        }
+    }
+    let (w, h) = (plan.image.width, plan.image.height);
+    if (r.previous.width, r.previous.height) != (w, h) {
+        return Err(Error::Usage(format!(
+            "the earlier segmentation is of a {}×{} image, this one is {w}×{h}: segment all structures",
+            r.previous.width, r.previous.height
+        )));
+    }
+    plan.structures
+        .iter()
+        .map(|s| {
+            if r.structures.contains(&s.name) {
+                return Ok(None);
+            }
+            match r.previous.structure(&s.name) {
+                Some(k) => Ok(Some(k.clone())),
+                None => Err(fail(
+                    &s.name,
+                    "was not segmented before, so it cannot be kept: segment it too".into(),
+                )),
+            }
+        })
+        .collect()
 }
 
 /// Largest vertex count of a contour in [`guide_input`].

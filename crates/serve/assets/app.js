@@ -85,7 +85,7 @@ function clearModelView() {
 async function syncSpec() {
   try {
     const s = await api("GET", sp("/spec"));
-    S.spec = { segment: s.segment, model_spec: s.model_spec, features: s.features };
+    S.spec = { segment: s.segment, model_spec: s.model_spec, features: s.features, segmentation_revision: s.segmentation_revision };
   } catch (_) { S.spec = null; }
   showScaleForm(); syncStructureForm();
 }
@@ -103,6 +103,8 @@ async function edit(fn) {
 // An answer of PUT …/spec: the structures, then the model as after any edit.
 async function applySpecReply(r, t0) {
   S.info = Object.assign(r.summary, { id: S.id }); refreshStructures();
+  // An undone or redone hand edit (or segmentation) brings its contours back.
+  if (r.segmentation) { S.contours = {}; for (const st of r.segmentation.structures) S.contours[st.name] = st.contours; }
   if (r.measurements) await applyEdit(r, t0);
   else { S.overlay = r.overlay; S.errorAt = []; clearModelView(); draw(); }
 }
@@ -250,6 +252,7 @@ function onEvent(e) {
     progress(1, `done in ${e.seconds.toFixed(2)} s, ${e.frames} frames (${e.frames_per_second.toFixed(1)}/s)`);
     if (!e.model_error) clearErrors(); else msg(e.model_error, "err");
     S.errorAt = e.model_error_at || []; draw();
+    S.specSync = syncSpec();
     refreshInfo().then(() => e.model && refreshModel());
   } else if (e.type === "stopped") {
     setRunning(false); progress(0, "stopped"); S.live = null; draw();
@@ -259,11 +262,29 @@ function onEvent(e) {
 }
 function progress(f, text) { $("progress").style.width = (100 * f).toFixed(1) + "%"; $("progress-text").textContent = text; }
 
-async function segment() {
-  S.frames = 0; S.firstFrameAt = null; S.lastDone = null; S.contours = {};
+// All structures, or (`only`) one again with the others' contours kept.
+async function segment(only) {
+  S.frames = 0; S.firstFrameAt = null; S.lastDone = null;
+  if (only) delete S.contours[only]; else S.contours = {};
   await connectWs();
   setRunning(true);
-  try { await api("POST", sp("/segment")); } catch (_) { setRunning(false); }
+  try { await api("POST", sp("/segment"), only ? { structures: [only] } : undefined); } catch (_) { setRunning(false); }
+}
+
+// ---------- hand corrections of a segmented structure (brush, eraser, contour drag) ----------
+const brushRadius = () => Math.max(0.5, Number($("brush-radius").value) || 8);
+async function contourEdit(name, body) {
+  const t0 = performance.now();
+  let r;
+  try { r = await edit(() => api("POST", sp(`/structures/${name}/contour`), body)); } catch (_) { draw(); return; }
+  S.contours[name] = r.structure.contours;
+  await applyEdit(r, t0);
+}
+// The structure the brush edits: the one selected, when it has been segmented.
+function editableStructure() {
+  const st = currentStructure();
+  if (!st || !S.contours[st.name]) { msg("select a segmented structure to correct (Segment first)", "err"); return null; }
+  return st.name;
 }
 
 // ---------- model ----------
@@ -551,6 +572,17 @@ function draw() {
     for (const q of [qa, qb]) { cx.beginPath(); cx.arc(q[0], q[1], 4, 0, 7); cx.stroke(); }
     cx.fillStyle = "#00e5ff"; cx.font = "12px sans-serif"; cx.fillText(`${Math.hypot(b[0] - a[0], b[1] - a[1]).toFixed(1)} px`, qb[0] + 8, qb[1] - 8);
   }
+  if (S.stroke) {
+    const st = S.stroke; cx.globalAlpha = 0.45; cx.strokeStyle = st.mode === "add" ? colourOf(st.name) : "#000";
+    cx.lineCap = "round"; cx.lineJoin = "round"; cx.lineWidth = 2 * st.radius * v.s;
+    path(st.points.length > 1 ? st.points : [st.points[0], st.points[0]], false); cx.stroke();
+    cx.globalAlpha = 1; cx.lineCap = "butt"; cx.lineJoin = "miter";
+  }
+  if (S.cdrag) {
+    const a = toScr(S.cdrag.from), b = toScr(S.cdrag.to);
+    cx.strokeStyle = "#fff"; cx.lineWidth = 1.5; cx.beginPath(); cx.arc(a[0], a[1], S.cdrag.radius * v.s, 0, 7); cx.stroke();
+    cx.beginPath(); cx.moveTo(a[0], a[1]); cx.lineTo(b[0], b[1]); cx.stroke();
+  }
   if (S.preview) { cx.strokeStyle = "#fff"; cx.setLineDash([3, 3]); path(shapeOutline(S.preview), true); cx.stroke(); cx.setLineDash([]); }
   if (S.poly.length) { cx.strokeStyle = "#fff"; path(S.poly, false); cx.stroke(); }
 }
@@ -592,6 +624,16 @@ cv.addEventListener("mousedown", e => {
     addPoint(p[0], p[1]); return;
   }
   if (t === "axis") { const h = nearAxisHandle(p); if (h) S.drag = { kind: "axis", h, p }; }
+  if ((t === "brush" || t === "eraser") && e.button === 0) {
+    const name = editableStructure(); if (!name) return;
+    S.stroke = { name, mode: t === "brush" ? "add" : "erase", radius: brushRadius(), points: [p] };
+    S.drag = { kind: "stroke" }; draw(); return;
+  }
+  if (t === "contour" && e.button === 0) {
+    const name = editableStructure(); if (!name) return;
+    S.cdrag = { name, from: p, to: p, radius: brushRadius() };
+    S.drag = { kind: "cdrag" }; draw(); return;
+  }
   if (t === "scalebar" && e.button === 0) {
     if (!S.scaleBar) { S.scaleBar = { a: p, b: p }; draw(); return; }
     const bar = { a: S.scaleBar.a, b: p }; S.scaleBar = null; draw();
@@ -614,6 +656,12 @@ window.addEventListener("mousemove", e => {
   if (d.kind === "circle") S.preview = { circle: [d.p0[0], d.p0[1], Math.hypot(p[0] - d.p0[0], p[1] - d.p0[1])] };
   if (d.kind === "point") { d.p = p; d.m.position = p; d.m.snapped = false; }
   if (d.kind === "axis") { d.p = p; S.overlay.axis[d.h] = p; }
+  if (d.kind === "stroke") {
+    const q = S.stroke.points[S.stroke.points.length - 1];
+    // A point every quarter radius is enough for a swept disc.
+    if (Math.hypot(p[0] - q[0], p[1] - q[1]) >= 0.25 * S.stroke.radius) S.stroke.points.push(p);
+  }
+  if (d.kind === "cdrag") S.cdrag.to = p;
   draw();
 });
 window.addEventListener("mouseup", () => {
@@ -624,6 +672,15 @@ window.addEventListener("mouseup", () => {
   }
   if (d.kind === "point") movePoint(d.m, d.p[0], d.p[1]);
   if (d.kind === "axis") { const a = S.overlay.axis; setAxis(a.apex, a.pole); }
+  if (d.kind === "stroke") {
+    const st = S.stroke;
+    contourEdit(st.name, { brush: { mode: st.mode, radius_px: st.radius, stroke: st.points } }).then(() => { S.stroke = null; draw(); });
+  }
+  if (d.kind === "cdrag") {
+    const c = S.cdrag; S.cdrag = null;
+    if (Math.hypot(c.to[0] - c.from[0], c.to[1] - c.from[1]) > 0.2) contourEdit(c.name, { drag: { from: c.from, to: c.to, radius_px: c.radius } });
+    else draw();
+  }
 });
 window.addEventListener("resize", () => { draw(); S.viewer && S.viewer.draw(); S.simViewer && S.simViewer.draw(); });
 
@@ -673,7 +730,7 @@ for (const id of ["view-brightness", "view-contrast", "view-opacity"]) $(id).oni
 window.addEventListener("keydown", e => {
   if (e.target.closest && e.target.closest("input, select, textarea")) return;
   const k = e.key.toLowerCase(), mod = e.ctrlKey || e.metaKey;
-  if (k === "escape") { S.poly = []; S.preview = null; S.scaleBar = null; if (S.drag && S.drag.kind !== "pan") S.drag = null; draw(); }
+  if (k === "escape") { S.poly = []; S.preview = null; S.scaleBar = null; S.stroke = null; S.cdrag = null; if (S.drag && S.drag.kind !== "pan") S.drag = null; draw(); }
   else if (mod && k === "z") { e.preventDefault(); (e.shiftKey ? redo : undo)(); }
   else if (mod && k === "y") { e.preventDefault(); redo(); }
   else if (k === "delete" || k === "backspace") {
@@ -686,7 +743,8 @@ window.addEventListener("keydown", e => {
 // With a new name typed, grow/shrink is that new structure's choice, not an edit of the selected one.
 for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
 $("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
-$("btn-segment").onclick = segment;
+$("btn-segment").onclick = () => segment();
+$("btn-segment-one").onclick = () => { const st = currentStructure(); if (st) segment(st.name); else msg("select the structure to segment again", "err"); };
 // The automatic initialisation's proposals replace the structures (one click, then Segment).
 $("btn-auto").onclick = async () => {
   const r = await edit(() => api("POST", sp("/auto-init")));

@@ -47,7 +47,10 @@ fn stream_rate(px_per_mm: f64) -> (usize, f64, f64) {
     let s = phantom_session(&params, 100_000_000).expect("phantom");
     let me = Arc::new(std::sync::Mutex::new(s));
     let mut rx = me.lock().unwrap().events.subscribe();
-    me.lock().unwrap().start_segmentation(me.clone()).unwrap();
+    me.lock()
+        .unwrap()
+        .start_segmentation(me.clone(), None)
+        .unwrap();
     let mut frames = 0;
     loop {
         let t = rx.blocking_recv().expect("event stream");

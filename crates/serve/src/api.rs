@@ -244,6 +244,10 @@ pub fn router(state: Arc<AppState>) -> Router {
             "/sessions/{id}/structures/{name}",
             put(put_structure).delete(delete_structure),
         )
+        .route(
+            "/sessions/{id}/structures/{name}/contour",
+            post(edit_contour),
+        )
         .route("/sessions/{id}/defaults", put(put_defaults))
         .route("/sessions/{id}/model-spec", put(put_model_spec))
         .route("/sessions/{id}/auto-init", post(auto_init))
@@ -828,6 +832,7 @@ async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
             "model_spec": s.model_spec,
             "surfaces": s.surfaces,
             "features": s.features,
+            "segmentation_revision": s.revision(),
         })))
     })
     .await
@@ -841,6 +846,10 @@ struct SpecInput {
     model_spec: ModelSpec,
     #[serde(default)]
     features: Features,
+    /// The segmentation to make current again (a revision `GET …/spec` named); absent or
+    /// null: the current one stays.
+    #[serde(default)]
+    segmentation_revision: Option<u64>,
 }
 
 /// `PUT …/spec`: replaces structures, defaults, model spec and feature points at once (the
@@ -859,9 +868,15 @@ async fn put_spec(
     }
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
-        s.set_spec(i.segment, i.model_spec, i.features)?;
+        let before = s.revision();
+        s.set_spec(i.segment, i.model_spec, i.features, i.segmentation_revision)?;
         let mut body = edit_reply(s, None, t0);
         body["summary"] = summary(s);
+        if s.revision() != before {
+            if let Some(seg) = &s.segmentation {
+                body["segmentation"] = session::segmentation_json(seg);
+            }
+        }
         Ok(Json(body))
     })
     .await
@@ -977,10 +992,115 @@ async fn auto_init(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Valu
     .await
 }
 
-async fn start_segment(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
-    with(&st, &id, |s, me| {
-        s.start_segmentation(me.clone())?;
+/// The optional body of `POST …/segment`.
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct SegmentInput {
+    /// Segment only these structures again, keeping the others' contours.
+    #[serde(default)]
+    structures: Option<Vec<String>>,
+}
+
+async fn start_segment(
+    State(st): St,
+    Path(id): Path<String>,
+    body: axum::body::Bytes,
+) -> ApiResult<Response> {
+    // No body (or an empty one) segments every structure.
+    let input: SegmentInput = if body.iter().all(u8::is_ascii_whitespace) {
+        SegmentInput::default()
+    } else {
+        serde_json::from_slice(&body)
+            .map_err(|e| ApiError::unprocessable(format!("request body: {e}")))?
+    };
+    if let Some(names) = &input.structures {
+        if names.is_empty() {
+            return Err(ApiError::unprocessable(
+                "request body: \"structures\" names none; leave it out to segment all",
+            ));
+        }
+        for n in names {
+            check_structure_name(n)?;
+        }
+    }
+    with(&st, &id, move |s, me| {
+        s.start_segmentation(me.clone(), input.structures)?;
         Ok((StatusCode::ACCEPTED, Json(json!({"started": true}))).into_response())
+    })
+    .await
+}
+
+/// The body of `POST …/structures/NAME/contour`: one hand correction.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "snake_case")]
+enum ContourEditInput {
+    /// A brush or eraser stroke.
+    Brush {
+        mode: eyeforge_pipeline::contour::edit::BrushMode,
+        radius_px: f64,
+        stroke: Vec<[f64; 2]>,
+    },
+    /// A dragged stretch.
+    Drag {
+        from: [f64; 2],
+        to: [f64; 2],
+        radius_px: f64,
+    },
+}
+
+/// Longest stroke taken, points (a minute of dragging at 60 events per second).
+const MAX_STROKE_POINTS: usize = 4000;
+
+async fn edit_contour(
+    State(st): St,
+    Path((id, name)): Path<(String, String)>,
+    ApiJson(input): ApiJson<ContourEditInput>,
+) -> ApiResult<Json<Value>> {
+    use eyeforge_pipeline::segment::ContourEdit;
+    check_structure_name(&name)?;
+    let p = |v: [f64; 2]| eyeforge_pipeline::core::Point2::new(v[0], v[1]);
+    let edit = match input {
+        ContourEditInput::Brush {
+            mode,
+            radius_px,
+            stroke,
+        } => {
+            if stroke.len() > MAX_STROKE_POINTS {
+                return Err(ApiError::unprocessable(format!(
+                    "stroke: {} points, at most {MAX_STROKE_POINTS}; paint it in shorter strokes",
+                    stroke.len()
+                )));
+            }
+            ContourEdit::Brush {
+                mode,
+                stroke: eyeforge_pipeline::contour::edit::Stroke {
+                    points: stroke.into_iter().map(p).collect(),
+                    radius: radius_px,
+                },
+            }
+        }
+        ContourEditInput::Drag {
+            from,
+            to,
+            radius_px,
+        } => ContourEdit::Drag {
+            from: p(from),
+            to: p(to),
+            radius_px,
+        },
+    };
+    with(&st, &id, move |s, _| {
+        let t0 = Instant::now();
+        s.edit_contour(&name, &edit)?;
+        let mut body = edit_reply(s, None, t0);
+        let seg = s.segmentation.clone().expect("edited above");
+        let st = seg.structure(&name).expect("edited above");
+        body["structure"] = json!({
+            "name": name, "contours": session::contour_arrays(&st.contours, 1.0),
+            "enclosed_area_px": st.enclosed_area_px, "hand_edits": st.hand_edits,
+        });
+        body["segmentation_revision"] = json!(s.revision());
+        Ok(Json(body))
     })
     .await
 }

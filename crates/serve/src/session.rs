@@ -194,7 +194,16 @@ pub struct Session {
     pub live: LiveSlot,
     /// What the session last autosaved (`None`: not autosaved).
     pub autosave: Option<crate::autosave::Mark>,
+    /// The latest segmentations (runs and hand edits) by revision number, oldest first, for
+    /// undo and redo through `PUT …/spec`; at most [`KEPT_REVISIONS`].
+    revisions: std::collections::VecDeque<(u64, Arc<Segmentation>)>,
+    /// The number the next revision gets.
+    next_revision: u64,
 }
+
+/// How many segmentations a session keeps for undo (a phantom's five contours take tens of
+/// kilobytes; a 4096² slide's a few megabytes).
+pub const KEPT_REVISIONS: usize = 24;
 
 /// Where a session keeps its live simulation.
 pub type LiveSlot = Arc<std::sync::Mutex<Option<Arc<crate::live::LiveSim>>>>;
@@ -339,7 +348,85 @@ impl Session {
             mesh: None,
             live: LiveSlot::default(),
             autosave: None,
+            revisions: std::collections::VecDeque::new(),
+            next_revision: 1,
         }
+    }
+
+    /// The revision number of the current segmentation (registered on first ask), `None`
+    /// before any.
+    pub fn revision(&mut self) -> Option<u64> {
+        let seg = self.segmentation.clone()?;
+        if let Some((r, _)) = self.revisions.iter().find(|(_, s)| Arc::ptr_eq(s, &seg)) {
+            return Some(*r);
+        }
+        let r = self.next_revision;
+        self.next_revision += 1;
+        self.revisions.push_back((r, seg));
+        while self.revisions.len() > KEPT_REVISIONS {
+            self.revisions.pop_front();
+        }
+        Some(r)
+    }
+
+    /// Makes `seg` the current segmentation (a new revision); the mesh is dropped.
+    pub fn set_segmentation(&mut self, seg: Segmentation) {
+        self.segmentation = Some(Arc::new(seg));
+        self.mesh = None;
+        self.revision();
+    }
+
+    /// Makes the kept revision `rev` current again (undo and redo); returns whether it changed.
+    ///
+    /// # Errors
+    /// 409 when that revision is no longer kept.
+    pub fn restore_revision(&mut self, rev: u64) -> ApiResult<bool> {
+        if self.revision() == Some(rev) {
+            return Ok(false);
+        }
+        let seg = self
+            .revisions
+            .iter()
+            .find(|(r, _)| *r == rev)
+            .map(|(_, s)| s.clone())
+            .ok_or_else(|| {
+                ApiError::conflict(format!(
+                    "segmentation revision {rev} is no longer kept (the last {KEPT_REVISIONS} are); \
+                     segment again"
+                ))
+            })?;
+        self.segmentation = Some(seg);
+        self.mesh = None;
+        Ok(true)
+    }
+
+    /// Corrects one structure's contours by hand (a brush or eraser stroke, or a dragged
+    /// stretch: [`Segmentation::edited`]) and rebuilds the model.
+    ///
+    /// # Errors
+    /// 409 while running or before segmentation; 404 unknown structure; 422 an edit the
+    /// library refuses (its message says what to do instead).
+    pub fn edit_contour(
+        &mut self,
+        structure: &str,
+        edit: &eyeforge_pipeline::segment::ContourEdit,
+    ) -> ApiResult<()> {
+        self.not_running()?;
+        let seg = self
+            .segmentation
+            .clone()
+            .ok_or_else(|| ApiError::conflict("not segmented yet: segment the image first"))?;
+        let edited = seg
+            .edited(structure, edit)
+            .ok_or_else(|| {
+                ApiError::not_found(format!(
+                    "the segmentation has no structure {structure:?}; segment it first"
+                ))
+            })?
+            .map_err(|e| ApiError::unprocessable(format!("{structure}: {e}")))?;
+        self.set_segmentation(edited);
+        self.rebuild();
+        Ok(())
     }
 
     /// Whether a page holds the session open: a WebSocket of it is connected (each holds a
@@ -579,8 +666,17 @@ impl Session {
         segment: Option<SegmentSpec>,
         model: ModelSpec,
         features: Features,
+        revision: Option<u64>,
     ) -> ApiResult<()> {
         self.not_running()?;
+        if let Some(r) = revision {
+            if self.revision() != Some(r) && !self.revisions.iter().any(|(k, _)| *k == r) {
+                return Err(ApiError::conflict(format!(
+                    "segmentation revision {r} is no longer kept (the last {KEPT_REVISIONS} are); \
+                     segment again"
+                )));
+            }
+        }
         let segment = match segment.filter(|s| !s.structures.is_empty()) {
             Some(mut seg) => {
                 let img = self.image()?;
@@ -615,6 +711,9 @@ impl Session {
                 (self.segment, self.model_spec, self.features) = before;
                 return Err(e);
             }
+        }
+        if let Some(r) = revision {
+            self.restore_revision(r)?;
         }
         self.rebuild();
         Ok(())
@@ -969,7 +1068,11 @@ impl Session {
     ///
     /// # Errors
     /// 409 already running / no structures; 422 invalid spec.
-    pub fn start_segmentation(&mut self, me: Arc<std::sync::Mutex<Session>>) -> ApiResult<()> {
+    pub fn start_segmentation(
+        &mut self,
+        me: Arc<std::sync::Mutex<Session>>,
+        only: Option<Vec<String>>,
+    ) -> ApiResult<()> {
         self.not_running()?;
         let img = self.image()?.clone();
         let is_build = self.canonicalize()?;
@@ -977,6 +1080,34 @@ impl Session {
             .segment
             .clone()
             .ok_or_else(|| ApiError::conflict("no structures"))?;
+        let rerun = match only {
+            None => None,
+            Some(names) => {
+                let previous = self.segmentation.clone().ok_or_else(|| {
+                    ApiError::conflict("nothing to keep: segment all structures first")
+                })?;
+                for n in &names {
+                    if !spec.structures.iter().any(|s| &s.name == n) {
+                        return Err(ApiError::not_found(format!(
+                            "no structure {n:?} in the spec"
+                        )));
+                    }
+                }
+                for st in &spec.structures {
+                    if !names.contains(&st.name) && previous.structure(&st.name).is_none() {
+                        return Err(ApiError::conflict(format!(
+                            "{} was not segmented before, so it cannot be kept: segment it too, \
+                             or segment all structures",
+                            st.name
+                        )));
+                    }
+                }
+                Some(segment::Rerun {
+                    structures: names,
+                    previous,
+                })
+            }
+        };
         let plan = segment::plan(
             &spec,
             Path::new(SPEC_NAME),
@@ -990,7 +1121,7 @@ impl Session {
         let model_spec = self.model_spec_with_features();
         std::thread::Builder::new()
             .name("eyeforge-segment".into())
-            .spawn(move || run_job(plan, model_spec, is_build, cancel, tx, me))
+            .spawn(move || run_job(plan, model_spec, rerun, is_build, cancel, tx, me))
             .map_err(|e| {
                 ApiError::internal(format!("cannot start the segmentation thread: {e}"))
             })?;
@@ -1037,6 +1168,7 @@ pub fn contour_arrays(
 fn run_job(
     plan: segment::SegmentPlan,
     model_spec: ModelSpec,
+    rerun: Option<segment::Rerun>,
     is_build: bool,
     cancel: Arc<AtomicBool>,
     tx: broadcast::Sender<Arc<str>>,
@@ -1049,6 +1181,7 @@ fn run_job(
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let opts = RunOptions {
             model: Some(model_spec.clone()),
+            rerun,
             ..RunOptions::default()
         };
         segment::run(&plan, &opts, &mut |ev| {
@@ -1126,8 +1259,7 @@ fn run_job(
     s.cancel = None;
     match result {
         Ok(Ok(seg)) => {
-            s.segmentation = Some(Arc::new(seg));
-            s.mesh = None;
+            s.set_segmentation(seg);
             if is_build {
                 // The model `eyeforge build` makes (build_model), its frame kept for edits.
                 let t1 = Instant::now();
@@ -1344,7 +1476,7 @@ pub fn spec_session_with(
     s.features = features;
     s.canonicalize()?;
     if let Some(seg) = saved_segmentation(root, &base, &path, &s, contours) {
-        s.segmentation = Some(Arc::new(seg));
+        s.set_segmentation(seg);
         s.rebuild();
     }
     Ok(s)

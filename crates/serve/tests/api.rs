@@ -2387,3 +2387,226 @@ async fn the_whole_spec_is_restored_at_once_and_channels_are_shown() {
         StatusCode::CONFLICT,
     );
 }
+
+/// The lens's contours of a `GET …/segmentation` reply.
+fn lens_of(seg: &Value) -> Value {
+    seg["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "lens")
+        .unwrap()
+        .clone()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn hand_corrections_undo_and_one_structure_segmented_again() {
+    let _gate = shared().await;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let id = phantom(&app).await;
+    segment_and_wait(&app, &id).await;
+    let url = |p: &str| format!("/api/sessions/{id}{p}");
+    let seg0 = call(&app, "GET", &url("/segmentation"), None).await.json();
+    let lens0 = lens_of(&seg0);
+    let spec0 = call(&app, "GET", &url("/spec"), None).await.json();
+    let rev0 = spec0["segmentation_revision"].as_u64().unwrap();
+    let m0 = call(&app, "GET", &url("/measurements"), None).await.json();
+
+    // A brush stroke across the lens's rim, outward: the lens grows, the model follows.
+    let pts = lens0["contours"][0]["points"].as_array().unwrap();
+    let (cx, cy) = pts.iter().fold((0.0, 0.0), |(x, y), p| {
+        (x + p[0].as_f64().unwrap(), y + p[1].as_f64().unwrap())
+    });
+    let (cx, cy) = (cx / pts.len() as f64, cy / pts.len() as f64);
+    let rim = &pts[pts.len() / 3];
+    let (rx, ry) = (rim[0].as_f64().unwrap(), rim[1].as_f64().unwrap());
+    let out = |t: f64| json!([rx + t * (rx - cx) / 10.0, ry + t * (ry - cy) / 10.0]);
+    let r = call(
+        &app,
+        "POST",
+        &url("/structures/lens/contour"),
+        Some(json!({"brush": {"mode": "add", "radius_px": 6.0, "stroke": [out(0.0), out(0.5), out(1.0)]}})),
+    )
+    .await;
+    assert_ok(&r);
+    let v = r.json();
+    let a0 = lens0["enclosed_area_px"].as_f64().unwrap();
+    let a1 = v["structure"]["enclosed_area_px"].as_f64().unwrap();
+    assert!(a1 > a0 + 30.0, "painted {a0} -> {a1}");
+    assert_eq!(v["structure"]["hand_edits"], 1);
+    assert!(
+        v["measurements"].is_object(),
+        "{}",
+        v["overlay"]["model_error"]
+    );
+    let rev1 = v["segmentation_revision"].as_u64().unwrap();
+    assert_ne!(rev1, rev0);
+    let spec1 = call(&app, "GET", &url("/spec"), None).await.json();
+    assert_eq!(spec1["segmentation_revision"], rev1);
+
+    // A dragged stretch of it, then refusals that say what to do.
+    let r = call(
+        &app,
+        "POST",
+        &url("/structures/lens/contour"),
+        Some(json!({"drag": {"from": [rx, ry], "to": [rx - 2.0, ry], "radius_px": 10.0}})),
+    )
+    .await;
+    assert_ok(&r);
+    let m = assert_err(
+        &call(
+            &app,
+            "POST",
+            &url("/structures/lens/contour"),
+            Some(json!({"drag": {"from": [cx, cy], "to": [cx + 3.0, cy], "radius_px": 5.0}})),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("press within"), "{m}");
+    let m = assert_err(
+        &call(
+            &app,
+            "POST",
+            &url("/structures/lens/contour"),
+            Some(json!({"brush": {"mode": "erase", "radius_px": 5000.0, "stroke": [[cx, cy]]}})),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("nothing of the structure"), "{m}");
+    assert_err(
+        &call(
+            &app,
+            "POST",
+            &url("/structures/nothing/contour"),
+            Some(json!({"brush": {"mode": "add", "radius_px": 5.0, "stroke": [[cx, cy]]}})),
+        )
+        .await,
+        StatusCode::NOT_FOUND,
+    );
+    assert_err(
+        &call(
+            &app,
+            "POST",
+            &url("/structures/lens/contour"),
+            Some(json!({"brush": {"mode": "smudge", "radius_px": 5.0, "stroke": [[cx, cy]]}})),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+
+    // Undo (the spec of before the edits, with its revision): the contours and the model
+    // come back exactly.
+    let editable = |v: &Value| {
+        json!({"segment": v["segment"], "model_spec": v["model_spec"], "features": v["features"],
+               "segmentation_revision": v["segmentation_revision"]})
+    };
+    let r = call(&app, "PUT", &url("/spec"), Some(editable(&spec0))).await;
+    assert_ok(&r);
+    assert_eq!(lens_of(&r.json()["segmentation"]), lens0);
+    let m1 = call(&app, "GET", &url("/measurements"), None).await.json();
+    assert_eq!(m1, m0);
+    // Redo.
+    let r = call(&app, "PUT", &url("/spec"), Some(editable(&spec1))).await;
+    assert_ok(&r);
+    let l1 = lens_of(&r.json()["segmentation"]);
+    assert_eq!(l1["enclosed_area_px"].as_f64().unwrap(), a1);
+    let m = assert_err(
+        &call(
+            &app,
+            "PUT",
+            &url("/spec"),
+            Some(
+                json!({"segment": spec0["segment"], "model_spec": spec0["model_spec"],
+                        "features": spec0["features"], "segmentation_revision": 999_999}),
+            ),
+        )
+        .await,
+        StatusCode::CONFLICT,
+    );
+    assert!(m.contains("no longer kept"), "{m}");
+
+    // The lens segmented again alone: the hand edit is gone, the lens is what the first run
+    // gave (the same spec), and the other structures keep their contours.
+    let r = call(
+        &app,
+        "POST",
+        &url("/segment"),
+        Some(json!({"structures": ["lens"]})),
+    )
+    .await;
+    assert_eq!(
+        r.status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&r.body)
+    );
+    for _ in 0..600 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let s = call(&app, "GET", &url(""), None).await.json();
+        if s["running"] == false {
+            break;
+        }
+    }
+    let seg2 = call(&app, "GET", &url("/segmentation"), None).await.json();
+    let strip = |s: &Value| {
+        let mut s = s.clone();
+        s["seconds"] = json!(0);
+        s
+    };
+    assert_eq!(strip(&lens_of(&seg2)), strip(&lens0));
+    for (a, b) in seg0["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(seg2["structures"].as_array().unwrap())
+    {
+        assert_eq!(strip(a), strip(b), "{}", a["name"]);
+    }
+    assert_eq!(
+        call(&app, "GET", &url("/measurements"), None).await.json(),
+        m0
+    );
+    // The cavity and the iris again: what they cover (the lens) and give up (the lens) come
+    // from the kept contours, as close to the first run's as the traced distance allows.
+    let r = call(
+        &app,
+        "POST",
+        &url("/segment"),
+        Some(json!({"structures": ["globe_inner", "iris"]})),
+    )
+    .await;
+    assert_eq!(r.status, StatusCode::ACCEPTED);
+    for _ in 0..600 {
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        if call(&app, "GET", &url(""), None).await.json()["running"] == false {
+            break;
+        }
+    }
+    let seg3 = call(&app, "GET", &url("/segmentation"), None).await.json();
+    for (a, b) in seg0["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(seg3["structures"].as_array().unwrap())
+    {
+        let (x, y) = (
+            a["enclosed_area_px"].as_f64().unwrap(),
+            b["enclosed_area_px"].as_f64().unwrap(),
+        );
+        assert!((x - y).abs() <= 1e-3 * x, "{}: {x} then {y}", a["name"]);
+    }
+    // Bad re-runs.
+    for (body, status) in [
+        (json!({"structures": []}), StatusCode::UNPROCESSABLE_ENTITY),
+        (json!({"structures": ["nothing"]}), StatusCode::NOT_FOUND),
+        (json!({"only": ["lens"]}), StatusCode::UNPROCESSABLE_ENTITY),
+    ] {
+        assert_err(
+            &call(&app, "POST", &url("/segment"), Some(body)).await,
+            status,
+        );
+    }
+}
