@@ -74,6 +74,83 @@ const LOADS: [&str; 4] = [
     "{kind = \"gravity\", acceleration_m_s2 = [0, 0, -9.81]}",
 ];
 
+/// The five structures of a small image's spec, for the segmentation target.
+const STRUCTURES: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+
+/// A segmentation plan of a 120 × 100 image with the five structures (only their names and
+/// the image's size matter to `parse_segmentation`).
+fn small_plan() -> &'static eyeforge_pipeline::segment::SegmentPlan {
+    static PLAN: std::sync::OnceLock<eyeforge_pipeline::segment::SegmentPlan> =
+        std::sync::OnceLock::new();
+    PLAN.get_or_init(|| {
+        let image = eyeforge_imageio::Image {
+            width: 120,
+            height: 100,
+            // A dark disc on a light ground: an image with something in it.
+            pixels: eyeforge_imageio::Pixels::Gray8(
+                (0..120 * 100)
+                    .map(|i| {
+                        let (x, y) = ((i % 120) as f64 - 60.0, (i / 120) as f64 - 50.0);
+                        if x.hypot(y) < 42.0 { 60 } else { 220 }
+                    })
+                    .collect(),
+            ),
+        };
+        let mut spec = String::from("image = \"s.png\"\n");
+        for n in STRUCTURES {
+            spec.push_str(&format!(
+                "\n[[structure]]\nname = \"{n}\"\nevolve = \"grow\"\ninit = {{ rect = [10, 10, 100, 80] }}\n"
+            ));
+        }
+        let spec =
+            eyeforge_pipeline::spec::SegmentSpec::from_toml_str(&spec).expect("a valid spec");
+        eyeforge_pipeline::segment::plan(
+            &spec,
+            std::path::Path::new("spec.toml"),
+            std::path::Path::new("."),
+            "s.png".into(),
+            image,
+        )
+        .expect("a valid plan")
+    })
+}
+
+/// A segmentation of [`small_plan`]'s image: nested rings, a lens and two blobs per side.
+fn segmentation_seed() -> Vec<u8> {
+    let ring = |cx: f64, cy: f64, rx: f64, ry: f64| -> Vec<[f64; 2]> {
+        (0..48)
+            .map(|k| {
+                let t = std::f64::consts::TAU * k as f64 / 48.0;
+                [cx + rx * t.cos(), cy + ry * t.sin()]
+            })
+            .collect()
+    };
+    let shapes = [
+        vec![ring(60.0, 50.0, 45.0, 40.0)],
+        vec![ring(60.0, 50.0, 41.0, 36.0)],
+        vec![ring(30.0, 50.0, 5.0, 10.0)],
+        vec![ring(27.0, 35.0, 2.0, 6.0), ring(27.0, 65.0, 2.0, 6.0)],
+        vec![ring(32.0, 22.0, 3.0, 3.0), ring(32.0, 78.0, 3.0, 3.0)],
+    ];
+    let structures: Vec<serde_json::Value> = STRUCTURES
+        .iter()
+        .zip(shapes)
+        .map(|(n, cs)| {
+            serde_json::json!({
+                "name": n, "evolve": "grow", "mode": "production", "channel": "gray",
+                "contours": cs.into_iter().map(|p| serde_json::json!({"points": p, "hole": false})).collect::<Vec<_>>(),
+                "area_px": 100.0, "enclosed_area_px": 100.0, "iterations": 10,
+                "stopped_by": "converged", "warnings": [], "seconds": 0.1,
+            })
+        })
+        .collect();
+    serde_json::to_vec_pretty(&serde_json::json!({
+        "image": "s.png", "width": 120, "height": 100, "px_per_mm": null,
+        "coordinates": "pixels", "structures": structures,
+    }))
+    .expect("json")
+}
+
 fn navarro() -> eyeforge_model::Model {
     schematic(SchematicEye::Navarro, None).expect("the Navarro eye builds")
 }
@@ -165,6 +242,22 @@ pub fn targets() -> Vec<Target> {
                     ..MeshSpec::default()
                 };
                 outcome(mesh_model(&model, &spec))
+            },
+        },
+        Target {
+            name: "segmentation (contours.json of build --contours; then the model)",
+            seeds: vec![segmentation_seed()],
+            run: |b| {
+                let plan = small_plan();
+                let path = std::path::Path::new("contours.json");
+                let seg = eyeforge_pipeline::build::parse_segmentation(path, &text(b), plan)
+                    .map_err(|e| e.to_string())?;
+                // The model of hand-made rings may well fail; it must fail on one line, not panic.
+                let spec = eyeforge_model::ModelSpec::default();
+                match eyeforge_pipeline::build::build_model(&seg, &spec, path) {
+                    Err(e) if e.to_string().contains('\n') => Err(e.to_string()),
+                    _ => Ok(()),
+                }
             },
         },
         Target {

@@ -384,3 +384,87 @@ fn a_model_error_at_a_place_writes_only_its_figure() {
     let fig = image::open(dir.join("b/model_error.png")).unwrap();
     assert!(fig.width() >= 1000);
 }
+
+#[test]
+fn build_from_saved_contours_gives_the_same_model_and_refuses_bad_ones() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let truth = phantom(dir, "2", "14");
+    std::fs::write(dir.join("p/build.toml"), build_spec(dir, &truth, "")).unwrap();
+    let o = eyeforge(&["build", "p/build.toml", "--out", "b", "--quiet"], dir);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = eyeforge(
+        &[
+            "build",
+            "p/build.toml",
+            "--contours",
+            "b/segmentation/contours.json",
+            "--out",
+            "c",
+            "--quiet",
+        ],
+        dir,
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |p: &str| std::fs::read(dir.join(p)).unwrap();
+    assert!(read("b/model.json") == read("c/model.json"));
+
+    let seg: serde_json::Value =
+        serde_json::from_slice(&read("b/segmentation/contours.json")).unwrap();
+    let out = dir.join("out");
+    let bad = |name: &str, v: &serde_json::Value| {
+        std::fs::write(dir.join(name), serde_json::to_vec(v).unwrap()).unwrap();
+        eyeforge(
+            &["build", "p/build.toml", "--contours", name, "--out", "out"],
+            dir,
+        )
+    };
+    let mut wide = seg.clone();
+    wide["width"] = serde_json::json!(seg["width"].as_u64().unwrap() + 1);
+    assert_bad_input(&bad("wide.json", &wide), &out, &["wide.json", "image"]);
+    let mut fewer = seg.clone();
+    fewer["structures"].as_array_mut().unwrap().pop();
+    assert_bad_input(
+        &bad("fewer.json", &fewer),
+        &out,
+        &["fewer.json", "structures"],
+    );
+    std::fs::write(dir.join("junk.json"), "{\"width\": 3,").unwrap();
+    let o = eyeforge(
+        &[
+            "build",
+            "p/build.toml",
+            "--contours",
+            "junk.json",
+            "--out",
+            "out",
+        ],
+        dir,
+    );
+    assert_bad_input(&o, &out, &["junk.json", "not a segmentation"]);
+    let o = eyeforge(
+        &[
+            "build",
+            "p/build.toml",
+            "--contours",
+            "none.json",
+            "--out",
+            "out",
+        ],
+        dir,
+    );
+    assert_bad_input(&o, &out, &["none.json"]);
+    let o = eyeforge(
+        &[
+            "build",
+            "p/build.toml",
+            "--contours",
+            "b/segmentation/contours.json",
+            "--save-phi",
+            "--out",
+            "out",
+        ],
+        dir,
+    );
+    assert_bad_input(&o, &out, &["--save-phi", "--contours"]);
+}

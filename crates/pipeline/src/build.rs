@@ -501,6 +501,61 @@ pub fn build_prepared_model(
     Ok(model)
 }
 
+/// Parses a segmentation (`contours.json`, as `eyeforge segment`, `eyeforge build` and the
+/// workbench write it) read from `path`, checked against the plan: an image of the same size
+/// and the spec's structures, each with finite points.
+///
+/// # Errors
+/// [`Error::Usage`] naming `path` and what is wrong.
+pub fn parse_segmentation(
+    path: &Path,
+    text: &str,
+    plan: &segment::SegmentPlan,
+) -> Result<Segmentation> {
+    let bad = |why: String| Error::Usage(format!("{}: {why}", path.display()));
+    let seg: Segmentation = serde_json::from_str(text)
+        .map_err(|e| bad(format!("not a segmentation (contours.json): {e}")))?;
+    let (w, h) = (plan.image.width, plan.image.height);
+    if (seg.width, seg.height) != (w, h) {
+        return Err(bad(format!(
+            "a segmentation of a {}×{} image, but {} is {w}×{h}",
+            seg.width,
+            seg.height,
+            plan.image_path.display()
+        )));
+    }
+    let mut have: Vec<&str> = seg.structures.iter().map(|s| s.name.as_str()).collect();
+    let mut want: Vec<&str> = plan.structures.iter().map(|s| s.name.as_str()).collect();
+    have.sort_unstable();
+    want.sort_unstable();
+    if have != want {
+        return Err(bad(format!(
+            "has the structures {have:?}, but {} segments {want:?}",
+            plan.spec_path.display()
+        )));
+    }
+    for st in &seg.structures {
+        let finite = st
+            .contours
+            .iter()
+            .flat_map(|c| &c.points)
+            .all(|p| p.x.is_finite() && p.y.is_finite());
+        if !finite {
+            return Err(bad(format!("{}: a contour point is not finite", st.name)));
+        }
+    }
+    Ok(seg)
+}
+
+/// Builds the model of `plan` from a segmentation made before (the workbench's
+/// `contours.json`, hand corrections included) instead of segmenting.
+///
+/// # Errors
+/// As [`build_model`].
+pub fn run_from(plan: &BuildPlan, segmentation: Segmentation) -> Result<BuildOutput> {
+    model_of(plan, segmentation)
+}
+
 /// Segments and builds the model of `plan`.
 pub fn run(
     plan: &BuildPlan,
@@ -513,6 +568,10 @@ pub fn run(
         ..opts.clone()
     };
     let segmentation = segment::run(&plan.segment, &opts, observer)?;
+    model_of(plan, segmentation)
+}
+
+fn model_of(plan: &BuildPlan, segmentation: Segmentation) -> Result<BuildOutput> {
     let model = match build_model(&segmentation, &plan.model, &plan.segment.spec_path) {
         Ok(m) => m,
         Err(Error::ModelAt { message, at_px, .. }) => {

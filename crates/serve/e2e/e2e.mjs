@@ -171,11 +171,11 @@ async function main() {
   let s0 = await scr(ax.pole), s1 = await scr([ax.pole[0] + 12, ax.pole[1] + 12]);
   const nEdits = await page.evaluate(() => window.__wb.edits);
   await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 4 }); await page.mouse.up();
-  await waitEdit(nEdits + 1);
+  const axisEdit = await waitEdit(nEdits + 1);
   const ax2 = await page.evaluate(() => window.__wb.overlay.axis);
   check(ax2.manual === true && Math.abs(ax2.angle_deg - ax.angle_deg) > 0.1, `axis dragged: ${ax.angle_deg.toFixed(2)}° -> ${ax2.angle_deg.toFixed(2)}° (set by the user)`);
   await page.click("#btn-reset-axis");
-  await waitEdit(nEdits + 2);
+  const resetEdit = await waitEdit(nEdits + 2);
   const ax3 = await page.evaluate(() => window.__wb.overlay.axis);
   check(ax3.manual === false && Math.abs(ax3.angle_deg - ax.angle_deg) < 1e-9, "axis reset to the automatic one");
   // 4b. The scale: the table says which one it uses; a two-click scale bar sets the slide's
@@ -237,6 +237,43 @@ async function main() {
   await page.selectOption("#view-channel", "");
   await page.fill("#view-opacity", "100");
   await page.dispatchEvent("#view-opacity", "input");
+  // 4c. Hand corrections of the lens: a brush stroke outward across its rim grows it, Ctrl+Z
+  // takes it back; a dragged stretch of contour, Undo; then the lens segmented again alone.
+  await page.selectOption("#structure", "lens");
+  const lensNow = () => page.evaluate(() => JSON.stringify(window.__wb.contours.lens));
+  const lensArea = () => page.evaluate(() => window.__wb.contours.lens.reduce((a, c) => {
+    let s = 0; const p = c.points; for (let i = 0; i < p.length; i++) { const q = p[(i + 1) % p.length]; s += p[i][0] * q[1] - q[0] * p[i][1]; } return a + s / 2; }, 0));
+  const lens0 = await lensNow(), area0 = await lensArea();
+  const rim = contour[Math.floor(contour.length / 3)];
+  const rl = Math.hypot(rim[0] - lensInit.cx, rim[1] - lensInit.cy), dir = [(rim[0] - lensInit.cx) / rl, (rim[1] - lensInit.cy) / rl];
+  await page.check("input[name=tool][value=brush]");
+  await page.fill("#brush-radius", "5");
+  let k0 = await page.evaluate(() => window.__wb.edits);
+  s0 = await scr(rim); s1 = await scr([rim[0] + 8 * dir[0], rim[1] + 8 * dir[1]]);
+  await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 6 }); await page.mouse.up();
+  const brushEdit = await waitEdit(k0 + 1);
+  const area1 = await lensArea();
+  check(area1 > area0 + 30, `a brush stroke across the lens's rim painted it: ${area0.toFixed(0)} -> ${area1.toFixed(0)} px² (${brushEdit.total_ms.toFixed(0)} ms to the redrawn 3D)`);
+  await page.evaluate(() => document.activeElement && document.activeElement.blur());
+  await page.keyboard.press("Control+z");
+  await page.waitForFunction(l => JSON.stringify(window.__wb.contours.lens) === l, lens0, { timeout: 20000 });
+  check(true, "Ctrl+Z took the stroke back: the lens contour is the segmented one again");
+  await page.check("input[name=tool][value=contour]");
+  await page.fill("#brush-radius", "12");
+  k0 = await page.evaluate(() => window.__wb.edits);
+  s0 = await scr(rim); s1 = await scr([rim[0] - 3 * dir[0], rim[1] - 3 * dir[1]]);
+  await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 4 }); await page.mouse.up();
+  await waitEdit(k0 + 1);
+  const area2 = await lensArea();
+  check(area2 < area0 - 5, `a stretch of the lens's contour dragged inward: ${area0.toFixed(0)} -> ${area2.toFixed(0)} px²`);
+  await page.click("#btn-undo");
+  await page.waitForFunction(l => JSON.stringify(window.__wb.contours.lens) === l, lens0, { timeout: 20000 });
+  await page.evaluate(() => { window.__wb.lastDone = null; });
+  await page.click("#btn-segment-one");
+  await page.waitForFunction(() => window.__wb.lastDone, null, { timeout: 120000 });
+  const again = await page.evaluate(() => window.__wb.lastDone);
+  check(again.model === true && (await lensNow()) === lens0 && (await page.evaluate(() => Object.keys(window.__wb.contours).length)) === 5,
+    `"Segment selected" segmented the lens again alone (${again.seconds.toFixed(2)} s), the other four kept`);
   await page.check("input[name=tool][value=point]");
   if (shots) {
     // Zoom on the lens with the points.
@@ -320,6 +357,10 @@ async function main() {
   await page2.click("#btn-auto");
   await page2.waitForFunction(() => window.__wb.info.structures.length === 5, null, { timeout: 30000 });
   check(true, `"Find structures" proposed ${await page2.evaluate(() => window.__wb.info.structures.map(s => s.name).join(", "))}`);
+  await page2.click("#btn-segment");
+  await page2.waitForFunction(() => window.__wb.lastDone, null, { timeout: 180000 });
+  const auto = await page2.evaluate(() => window.__wb.lastDone);
+  check(auto.model === true, `segmented from the one click (${auto.seconds.toFixed(2)} s) and the model built` + (auto.model_error ? ": " + auto.model_error : ""));
 
   // 8b. A reload keeps the session: its address names it, and its segmentation comes back
   // without segmenting again.
@@ -337,7 +378,7 @@ async function main() {
   await page2.waitForFunction(id => window.__wb.id === id && Object.keys(window.__wb.contours).length > 0 && window.__wb.img, before.id, { timeout: 30000 });
   check(true, `the session list reopened session ${before.id.slice(0, 8)} in the second tab with its segmentation`);
 
-  let simFps = NaN, held = null;
+  let simFps = NaN, held = null, simSetupMs = NaN;
   {
   // 9. The live lens, in a third tab on the Navarro schematic eye: start the simulation, drag a
   // vertex with the mouse, release. (The phantom's segmented lens is deformed the same way,
@@ -349,8 +390,10 @@ async function main() {
   await page.click("#btn-schematic");
   await page.waitForFunction(() => window.__wb.info && window.__wb.info.model && window.__wb.viewer.meshes.length >= 6, null, { timeout: 30000 });
   await page.locator("#sim-canvas").scrollIntoViewIfNeeded();
+  const tSim = Date.now();
   await page.click("#btn-sim");
   await page.waitForFunction(() => window.__wb.sim && window.__wb.simViewer.meshes.length === 1, null, { timeout: 60000 });
+  simSetupMs = Date.now() - tSim;
   const simPixels = () => page.evaluate(() => {
     const v = window.__wb.simViewer; v.draw();
     const gl = v.gl, w = gl.drawingBufferWidth, h = gl.drawingBufferHeight;
@@ -417,6 +460,8 @@ async function main() {
   }
   const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart, sent: e.encodedBodySize, decoded: e.decodedBodySize })));
   if (res.length) console.log(`surfaces requests (n = ${res.length}): waiting for the first byte ${median(res.map(r => r.wait)).toFixed(1)} ms, download ${median(res.map(r => r.download)).toFixed(1)} ms, sent ${median(res.map(r => r.sent)).toFixed(0)} bytes gzip-compressed for ${median(res.map(r => r.decoded)).toFixed(0)} (medians)`);
+  console.log(`axis drag to the redrawn 3D: ${axisEdit.total_ms.toFixed(0)} ms (server ${axisEdit.server_ms.toFixed(0)} ms); Reset axis ${resetEdit.total_ms.toFixed(0)} ms (server ${resetEdit.server_ms.toFixed(0)} ms)`);
+  console.log(`live-lens setup (Start simulation to the lens drawn): ${simSetupMs} ms`);
   console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
   console.log(`live drag: ${simFps.toFixed(1)} frames/s received in the browser; server ${held.last.frames_per_second.toFixed(1)} frames/s, ${held.last.real_time_factor.toFixed(2)}x real time`);
   console.log("\ne2e PASSED");

@@ -1564,13 +1564,24 @@ async fn save(
             out.write(name, bytes).map_err(rel)?;
         }
         out.commit().map_err(rel)?;
-        let spec = format!("{}/{}", inp.dir.trim_end_matches('/'), session::SPEC_NAME);
+        let base = inp.dir.trim_end_matches('/');
+        let spec = format!("{base}/{}", session::SPEC_NAME);
+        // With the saved contours, `eyeforge build` gives this session's model, hand
+        // corrections and structures segmented again alone included; without, it segments anew.
+        let reproduce = if files.iter().any(|f| f.0 == session::CONTOURS_NAME) {
+            format!(
+                "eyeforge build {spec} --contours {base}/{} --out build",
+                session::CONTOURS_NAME
+            )
+        } else {
+            format!("eyeforge build {spec} --out build")
+        };
         Ok(Json(json!({
             "dir": inp.dir,
             "spec": spec,
             "files": files.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
             "replaced": existing,
-            "reproduce": format!("eyeforge build {spec} --out build"),
+            "reproduce": reproduce,
         })))
     })
     .await

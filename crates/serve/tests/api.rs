@@ -2598,6 +2598,42 @@ async fn hand_corrections_undo_and_one_structure_segmented_again() {
         );
         assert!((x - y).abs() <= 1e-3 * x, "{}: {x} then {y}", a["name"]);
     }
+    // A hand-corrected session saved: `eyeforge build --contours` (the reply's reproduce
+    // command) gives its model.
+    let r = call(
+        &app,
+        "POST",
+        &url("/structures/lens/contour"),
+        Some(json!({"brush": {"mode": "add", "radius_px": 6.0, "stroke": [out(0.0), out(1.0)]}})),
+    )
+    .await;
+    assert_ok(&r);
+    let r = call(&app, "POST", &url("/save"), Some(json!({"dir": "fixed"}))).await;
+    assert_ok(&r);
+    let reproduce = r.json()["reproduce"].as_str().unwrap().to_string();
+    assert!(
+        reproduce.contains("--contours fixed/contours.json"),
+        "{reproduce}"
+    );
+    let want = call(&app, "GET", &url("/model.json"), None).await.body;
+    let root = dir.path().to_path_buf();
+    let built = tokio::task::spawn_blocking(move || {
+        let plan =
+            eyeforge_pipeline::build::plan_file(&root.join("fixed/spec.toml"), None).unwrap();
+        let path = root.join("fixed/contours.json");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let seg =
+            eyeforge_pipeline::build::parse_segmentation(&path, &text, &plan.segment).unwrap();
+        eyeforge_pipeline::build::run_from(&plan, seg).unwrap()
+    })
+    .await
+    .unwrap();
+    assert!(
+        serde_json::to_string_pretty(&built.model)
+            .unwrap()
+            .into_bytes()
+            == want
+    );
     // Bad re-runs.
     for (body, status) in [
         (json!({"structures": []}), StatusCode::UNPROCESSABLE_ENTITY),

@@ -44,6 +44,11 @@ pub struct Args {
     /// error. Same as `[model] anatomy = "any"` in the spec.
     #[arg(long)]
     any_species: bool,
+    /// Take the contours from this segmentation (contours.json of `eyeforge segment`, of an
+    /// earlier build's segmentation/, or of a workbench session with its hand corrections)
+    /// instead of segmenting: it must be of the spec's image and structures.
+    #[arg(long, value_name = "FILE")]
+    contours: Option<PathBuf>,
 }
 
 /// Runs `eyeforge build`.
@@ -55,6 +60,13 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             ))
             .into());
         }
+    }
+    if a.save_phi && a.contours.is_some() {
+        return Err(eyeforge_pipeline::Error::Usage(
+            "--save-phi needs a segmentation run, and --contours skips it: use one of the two"
+                .into(),
+        )
+        .into());
     }
     let mesh_spec = a.mesh_size.map(|size| MeshSpec {
         size,
@@ -79,6 +91,20 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
     if let Some(f) = &plan.features_path {
         rules.add_input(f);
     }
+    // Read and checked before the output directory exists: a bad file leaves nothing behind.
+    let given = match &a.contours {
+        Some(p) => {
+            rules.add_input(p);
+            let text =
+                std::fs::read_to_string(p).map_err(|e| eyeforge_pipeline::Error::read(p, e))?;
+            Some(eyeforge_pipeline::build::parse_segmentation(
+                p,
+                &text,
+                &plan.segment,
+            )?)
+        }
+        None => None,
+    };
     let dir = OutputDir::create(&a.out, &rules)?;
     if !quiet {
         for n in &plan.segment.notes {
@@ -86,14 +112,18 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         }
     }
     let mut progress = SegmentProgress::new(quiet);
-    let built = match run(
-        &plan,
-        &RunOptions {
-            keep_phi: a.save_phi,
-            ..RunOptions::default()
-        },
-        &mut |ev| progress.on_event(ev),
-    ) {
+    let result = match given {
+        Some(seg) => eyeforge_pipeline::build::run_from(&plan, seg),
+        None => run(
+            &plan,
+            &RunOptions {
+                keep_phi: a.save_phi,
+                ..RunOptions::default()
+            },
+            &mut |ev| progress.on_event(ev),
+        ),
+    };
+    let built = match result {
         Ok(b) => b,
         Err(eyeforge_pipeline::Error::ModelAt {
             message,
