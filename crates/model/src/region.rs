@@ -343,31 +343,7 @@ impl Raster {
         let mut total = 0;
         for _ in 0..6 {
             let n = self.lab.len();
-            let mut comp = vec![u32::MAX; n];
-            let mut sizes: Vec<usize> = Vec::new();
-            let mut comp_label: Vec<u8> = Vec::new();
-            let mut stack = Vec::new();
-            for s in 0..n {
-                if comp[s] != u32::MAX {
-                    continue;
-                }
-                let c = sizes.len() as u32;
-                let l = self.lab[s];
-                comp[s] = c;
-                stack.push(s);
-                let mut size = 0;
-                while let Some(k) = stack.pop() {
-                    size += 1;
-                    for q in self.neighbours(k) {
-                        if comp[q] == u32::MAX && self.lab[q] == l {
-                            comp[q] = c;
-                            stack.push(q);
-                        }
-                    }
-                }
-                sizes.push(size);
-                comp_label.push(l);
-            }
+            let (comp, sizes, comp_label) = self.all_components();
             // The largest component of each label (the first of equal size).
             let mut largest = [u32::MAX; 256];
             for (c, (&s, &l)) in sizes.iter().zip(&comp_label).enumerate() {
@@ -389,13 +365,19 @@ impl Raster {
                     }
                 }
             }
+            // The winning label of each outvoted component, looked up per cell by index.
+            let mut winner: Vec<Option<u8>> = vec![None; sizes.len()];
+            for (&c, v) in &votes {
+                winner[c as usize] = v
+                    .iter()
+                    .max_by_key(|(l, n)| (**n, 255 - rank(**l)))
+                    .map(|(&l, _)| l);
+            }
             let mut changed = 0;
-            for (k, c) in comp.iter().enumerate() {
-                if let Some(v) = votes.get(c) {
-                    if let Some((&l, _)) = v.iter().max_by_key(|(l, n)| (**n, 255 - rank(**l))) {
-                        self.lab[k] = l;
-                        changed += 1;
-                    }
+            for (k, &c) in comp.iter().enumerate() {
+                if let Some(l) = winner[c as usize] {
+                    self.lab[k] = l;
+                    changed += 1;
                 }
             }
             total += changed;
@@ -404,6 +386,77 @@ impl Raster {
             }
         }
         total
+    }
+
+    /// 4-connected components of equal labels over the whole raster: `(component id per cell,
+    /// sizes, label per component)`, the ids in the order of each component's first cell
+    /// (row-major), as a flood fill from every unlabelled cell in turn numbers them. Runs of
+    /// equal labels along each row are joined to the overlapping runs of the row before by
+    /// union-find, so the cost is that of the runs, not of a flood through every cell.
+    fn all_components(&self) -> (Vec<u32>, Vec<usize>, Vec<u8>) {
+        let (nr, nz) = (self.nr, self.nz);
+        // (first index, one past the last, label) of each run, row by row.
+        let mut runs: Vec<(usize, usize, u8)> = Vec::new();
+        let mut row_start = Vec::with_capacity(nz + 1);
+        for j in 0..nz {
+            row_start.push(runs.len());
+            let row = &self.lab[j * nr..(j + 1) * nr];
+            let mut i = 0;
+            while i < nr {
+                let (l, s) = (row[i], i);
+                while i < nr && row[i] == l {
+                    i += 1;
+                }
+                runs.push((j * nr + s, j * nr + i, l));
+            }
+        }
+        row_start.push(runs.len());
+        let mut parent: Vec<u32> = (0..runs.len() as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                let p = parent[x as usize];
+                parent[x as usize] = parent[p as usize];
+                x = p;
+            }
+            x
+        }
+        for j in 1..nz {
+            let (a0, a1, b1) = (row_start[j - 1], row_start[j], row_start[j + 1]);
+            let col = |k: usize, row: usize| k - row * nr;
+            let mut p = a0;
+            for q in a1..b1 {
+                let (q0, q1) = (col(runs[q].0, j), col(runs[q].1, j));
+                while p < a1 && col(runs[p].1, j - 1) <= q0 {
+                    p += 1;
+                }
+                let mut t = p;
+                while t < a1 && col(runs[t].0, j - 1) < q1 {
+                    if runs[t].2 == runs[q].2 {
+                        let (x, y) = (find(&mut parent, t as u32), find(&mut parent, q as u32));
+                        if x != y {
+                            parent[x.max(y) as usize] = x.min(y);
+                        }
+                    }
+                    t += 1;
+                }
+            }
+        }
+        let mut id_of_root = vec![u32::MAX; runs.len()];
+        let mut comp = vec![u32::MAX; self.lab.len()];
+        let mut sizes = Vec::new();
+        let mut comp_label = Vec::new();
+        for (r, &(k0, k1, l)) in runs.iter().enumerate() {
+            let root = find(&mut parent, r as u32) as usize;
+            if id_of_root[root] == u32::MAX {
+                id_of_root[root] = sizes.len() as u32;
+                sizes.push(0);
+                comp_label.push(l);
+            }
+            let c = id_of_root[root];
+            sizes[c as usize] += k1 - k0;
+            comp[k0..k1].fill(c);
+        }
+        (comp, sizes, comp_label)
     }
 
     /// 4-connected components of the cells labelled `l`: `(component id per cell or
@@ -2128,6 +2181,61 @@ fn polygon_of(chains: &[Chain], refs: &[ChainRef]) -> Vec<Point2> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The flood fill that `Raster::all_components` replaces: components numbered by their
+    /// first cell.
+    fn flooded(r: &Raster) -> (Vec<u32>, Vec<usize>, Vec<u8>) {
+        let n = r.lab.len();
+        let mut comp = vec![u32::MAX; n];
+        let (mut sizes, mut labels, mut stack) = (Vec::new(), Vec::new(), Vec::new());
+        for s in 0..n {
+            if comp[s] != u32::MAX {
+                continue;
+            }
+            let c = sizes.len() as u32;
+            let l = r.lab[s];
+            comp[s] = c;
+            stack.push(s);
+            let mut size = 0;
+            while let Some(k) = stack.pop() {
+                size += 1;
+                for q in r.neighbours(k) {
+                    if comp[q] == u32::MAX && r.lab[q] == l {
+                        comp[q] = c;
+                        stack.push(q);
+                    }
+                }
+            }
+            sizes.push(size);
+            labels.push(l);
+        }
+        (comp, sizes, labels)
+    }
+
+    #[test]
+    fn run_components_equal_a_flood_fill() {
+        // Random rasters of few labels (many small components, U shapes that join late).
+        let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
+        for case in 0..40 {
+            let (nr, nz) = (3 + case % 17, 2 + (case * 7) % 23);
+            let lab: Vec<u8> = (0..nr * nz)
+                .map(|_| {
+                    x ^= x << 13;
+                    x ^= x >> 7;
+                    x ^= x << 17;
+                    (x % (2 + case as u64 % 3)) as u8
+                })
+                .collect();
+            let r = Raster {
+                nr,
+                nz,
+                h: 1.0,
+                z0: 0.0,
+                lab,
+            };
+            assert_eq!(r.all_components(), flooded(&r), "case {case}: {nr} × {nz}");
+        }
+    }
 
     /// A corneal profile from the axis (7.8 mm radius, 0.01 mm steps) with a segmentation's
     /// ripple of ±0.006 mm: the spline through the plain feature points bows away from the

@@ -174,6 +174,7 @@ async fn static_assets_health_and_openapi() {
         "/api/sessions/upload",
         "/api/sessions/{id}/ws",
         "/api/sessions/{id}/features/{structure}/{index}",
+        "/api/sessions/{id}/structures/{name}/contour",
         "/api/sessions/{id}/save",
         "/api/sessions/{id}/surfaces",
         "/api/sessions/{id}/surfaces/{file}",
