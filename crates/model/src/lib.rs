@@ -62,7 +62,8 @@ use eyeforge_geometry::nearest_on_polyline;
 pub use error::ModelError;
 pub use frame::ScaleInfo;
 pub use model::{
-    Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, Tissue,
+    Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, SurfaceInput,
+    Tissue,
 };
 pub use region::{outer_surface_name, TISSUES};
 pub use schematic::{

@@ -365,6 +365,37 @@ fn coarse_chain(c: &Chain, max_edge: f64) -> Vec<Point2> {
     out
 }
 
+/// The profile one tissue's surface of revolution is made from ([`Model::surface_inputs`]):
+/// its coarse region polygon from the resampled chains (when usable), its full region polygon
+/// (the fallback), and the angular segments.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceInput {
+    /// The tissue's name.
+    pub name: String,
+    segments: usize,
+    coarse: Option<Vec<Point2>>,
+    region: Vec<Point2>,
+}
+
+impl SurfaceInput {
+    /// The surface ([`revolve_region`]) of the coarse polygon, or of the full region polygon
+    /// when the coarse one is not simple (a feature thinner than the edge length).
+    ///
+    /// # Errors
+    /// A region [`revolve_region`] rejects.
+    pub fn revolve(&self) -> Result<TriMesh, ModelError> {
+        let mesh = match self
+            .coarse
+            .as_ref()
+            .map(|r| revolve_region(r, self.segments))
+        {
+            Some(Ok(m)) => Ok(m),
+            _ => revolve_region(&self.region, self.segments),
+        };
+        mesh.map_err(|e| ModelError::geometry(format!("surface of {}", self.name), e))
+    }
+}
+
 impl Model {
     /// `Err` with a one-line message when `units` is not `mm`: every length of a model is in
     /// millimetres, and a model.json that says otherwise was not written by eyeforge (or was
@@ -405,17 +436,36 @@ impl Model {
     /// # Errors
     /// A non-positive `max_edge_mm`, or a region [`revolve_region`] rejects.
     pub fn surfaces(&self, max_edge_mm: f64) -> Result<Vec<(String, TriMesh)>, ModelError> {
+        // One tissue per task (rayon), in the tissues' order.
+        self.surface_inputs(max_edge_mm)?
+            .par_iter()
+            .map(|s| s.revolve().map(|m| (s.name.clone(), m)))
+            .collect()
+    }
+
+    /// What each tissue's surface in [`Model::surfaces`] is made from, in the tissues' order:
+    /// two equal [`SurfaceInput`]s revolve to the same surface, so a viewer that kept the
+    /// surfaces of an earlier model revolves again only the tissues whose input changed.
+    ///
+    /// # Errors
+    /// A non-positive `max_edge_mm`.
+    pub fn surface_inputs(&self, max_edge_mm: f64) -> Result<Vec<SurfaceInput>, ModelError> {
         let n = self.surface_segments(max_edge_mm)?;
         let coarse: Vec<Vec<Point2>> = self
             .chains
             .iter()
             .map(|c| coarse_chain(c, max_edge_mm))
             .collect();
-        // One tissue per task (rayon), in the tissues' order.
-        self.tissues
-            .par_iter()
-            .map(|t| self.tissue_surface(t, n, &coarse))
-            .collect()
+        Ok(self
+            .tissues
+            .iter()
+            .map(|t| SurfaceInput {
+                name: t.name.clone(),
+                segments: n,
+                coarse: self.coarse_region(t, &coarse),
+                region: t.region.clone(),
+            })
+            .collect())
     }
 
     /// The surface of the one tissue `name`, exactly as [`Model::surfaces`] makes it (the same
@@ -469,13 +519,13 @@ impl Model {
         n: usize,
         coarse: &[Vec<Point2>],
     ) -> Result<(String, TriMesh), ModelError> {
-        let reg = self.coarse_region(t, coarse);
-        let mesh = match reg.as_ref().map(|r| revolve_region(r, n)) {
-            Some(Ok(m)) => Ok(m),
-            _ => revolve_region(&t.region, n),
+        let input = SurfaceInput {
+            name: t.name.clone(),
+            segments: n,
+            coarse: self.coarse_region(t, coarse),
+            region: t.region.clone(),
         };
-        mesh.map(|m| (t.name.clone(), m))
-            .map_err(|e| ModelError::geometry(format!("surface of {}", t.name), e))
+        input.revolve().map(|m| (input.name, m))
     }
 
     /// The region of `t` from its chains' coarse samples (each chain's last point dropped), or

@@ -390,12 +390,26 @@ impl Raster {
 
     /// 4-connected components of equal labels over the whole raster: `(component id per cell,
     /// sizes, label per component)`, the ids in the order of each component's first cell
-    /// (row-major), as a flood fill from every unlabelled cell in turn numbers them. Runs of
-    /// equal labels along each row are joined to the overlapping runs of the row before by
-    /// union-find, so the cost is that of the runs, not of a flood through every cell.
+    /// (row-major), as a flood fill from every unlabelled cell in turn numbers them.
     fn all_components(&self) -> (Vec<u32>, Vec<usize>, Vec<u8>) {
+        self.components_where(|_| true)
+    }
+
+    /// 4-connected components of the cells labelled `l`: `(component id per cell or
+    /// u32::MAX, sizes)`, numbered as [`Raster::all_components`] numbers them.
+    fn components(&self, l: u8) -> (Vec<u32>, Vec<usize>) {
+        let (comp, sizes, _) = self.components_where(|x| x == l);
+        (comp, sizes)
+    }
+
+    /// 4-connected components of equal labels among the cells whose label `keep` accepts
+    /// (the others get `u32::MAX`), numbered as [`Raster::all_components`] numbers them.
+    /// Runs of equal labels along each row are joined to the overlapping runs of the row
+    /// before by union-find, so the cost is that of the runs, not of a flood through every
+    /// cell.
+    fn components_where(&self, keep: impl Fn(u8) -> bool) -> (Vec<u32>, Vec<usize>, Vec<u8>) {
         let (nr, nz) = (self.nr, self.nz);
-        // (first index, one past the last, label) of each run, row by row.
+        // (first index, one past the last, label) of each kept run, row by row.
         let mut runs: Vec<(usize, usize, u8)> = Vec::new();
         let mut row_start = Vec::with_capacity(nz + 1);
         for j in 0..nz {
@@ -407,7 +421,9 @@ impl Raster {
                 while i < nr && row[i] == l {
                     i += 1;
                 }
-                runs.push((j * nr + s, j * nr + i, l));
+                if keep(l) {
+                    runs.push((j * nr + s, j * nr + i, l));
+                }
             }
         }
         row_start.push(runs.len());
@@ -459,84 +475,55 @@ impl Raster {
         (comp, sizes, comp_label)
     }
 
-    /// 4-connected components of the cells labelled `l`: `(component id per cell or
-    /// u32::MAX, sizes)`.
-    fn components(&self, l: u8) -> (Vec<u32>, Vec<usize>) {
-        let n = self.lab.len();
-        let mut comp = vec![u32::MAX; n];
-        let mut sizes = Vec::new();
-        let mut stack = Vec::new();
-        for s in 0..n {
-            if self.lab[s] != l || comp[s] != u32::MAX {
-                continue;
-            }
-            let c = sizes.len() as u32;
-            comp[s] = c;
-            stack.push(s);
-            let mut size = 0;
-            while let Some(k) = stack.pop() {
-                size += 1;
-                for q in self.neighbours(k) {
-                    if comp[q] == u32::MAX && self.lab[q] == l {
-                        comp[q] = c;
-                        stack.push(q);
-                    }
-                }
-            }
-            sizes.push(size);
-        }
-        (comp, sizes)
-    }
-
     /// Chamfer (3-4) distance, in cells, of every cell from the nearest cell whose label
     /// `src` accepts (Borgefors 1986; within 8 % of the Euclidean distance).
     fn chamfer(&self, src: impl Fn(u8) -> bool) -> Vec<f32> {
         self.chamfer_where(|k| src(self.lab[k]))
     }
 
-    /// [`Raster::chamfer`] from the cells `src` accepts, by index.
+    /// [`Raster::chamfer`] from the cells `src` accepts, by index. Each pass takes a row's
+    /// steps from the row before first (independent per cell, so they vectorise), then its
+    /// steps along the row; the minimum over the same candidates is the two-pass chamfer's.
     fn chamfer_where(&self, src: impl Fn(usize) -> bool) -> Vec<f32> {
         let (nr, nz) = (self.nr, self.nz);
         let mut d: Vec<f32> = (0..self.lab.len())
             .map(|k| if src(k) { 0.0 } else { f32::INFINITY })
             .collect();
+        if nr == 0 {
+            return d;
+        }
         let (a, b) = (1.0f32, 4.0f32 / 3.0);
+        // One row's steps from the neighbouring row `near` (straight `a`, diagonal `b`).
+        let from_row = |row: &mut [f32], near: &[f32]| {
+            row[0] = row[0].min(near[0] + a);
+            if nr > 1 {
+                row[0] = row[0].min(near[1] + b);
+                row[nr - 1] = row[nr - 1].min(near[nr - 1] + a).min(near[nr - 2] + b);
+            }
+            for i in 1..nr.saturating_sub(1) {
+                row[i] = row[i]
+                    .min(near[i] + a)
+                    .min(near[i - 1] + b)
+                    .min(near[i + 1] + b);
+            }
+        };
         for j in 0..nz {
-            for i in 0..nr {
-                let k = j * nr + i;
-                let mut v = d[k];
-                if i > 0 {
-                    v = v.min(d[k - 1] + a);
-                }
-                if j > 0 {
-                    v = v.min(d[k - nr] + a);
-                    if i > 0 {
-                        v = v.min(d[k - nr - 1] + b);
-                    }
-                    if i + 1 < nr {
-                        v = v.min(d[k - nr + 1] + b);
-                    }
-                }
-                d[k] = v;
+            let (done, rest) = d.split_at_mut(j * nr);
+            let row = &mut rest[..nr];
+            if j > 0 {
+                from_row(row, &done[(j - 1) * nr..]);
+            }
+            for i in 1..nr {
+                row[i] = row[i].min(row[i - 1] + a);
             }
         }
         for j in (0..nz).rev() {
-            for i in (0..nr).rev() {
-                let k = j * nr + i;
-                let mut v = d[k];
-                if i + 1 < nr {
-                    v = v.min(d[k + 1] + a);
-                }
-                if j + 1 < nz {
-                    v = v.min(d[k + nr] + a);
-                    if i + 1 < nr {
-                        v = v.min(d[k + nr + 1] + b);
-                    }
-                    if i > 0 {
-                        v = v.min(d[k + nr - 1] + b);
-                    }
-                }
-                d[k] = v;
+            let (row, done) = d[j * nr..].split_at_mut(nr);
+            if j + 1 < nz {
+                from_row(row, &done[..nr]);
+            }
+            for i in (0..nr - 1).rev() {
+                row[i] = row[i].min(row[i + 1] + a);
             }
         }
         d
@@ -658,22 +645,6 @@ impl Raster {
         use std::collections::BinaryHeap;
         let mut carved = 0;
         for _ in 0..8 {
-            // A channel through the middle of the iris would cut off its pupillary end (then
-            // merged into the aqueous as a fragment, shortening the iris and widening the
-            // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
-            // the lens and lens cells next to either cost less than cells deep inside.
-            let near = self.near_labels(CONTACT_CELLS);
-            let cost = |k: usize| -> Option<u32> {
-                let (touch_lens, touch_uvea) = near[k];
-                match self.lab[k] {
-                    CAV => Some(0u32),
-                    IRIS | CIL if touch_lens => Some(1),
-                    IRIS | CIL => Some(4),
-                    LENS if touch_uvea => Some(2),
-                    LENS => Some(8),
-                    _ => None,
-                }
-            };
             let (comp, sizes) = self.components(CAV);
             let Some(main) = (0..sizes.len()).max_by_key(|&c| sizes[c]) else {
                 return carved;
@@ -699,14 +670,34 @@ impl Raster {
             else {
                 return carved;
             };
+            // A channel through the middle of the iris would cut off its pupillary end (then
+            // merged into the aqueous as a fragment, shortening the iris and widening the
+            // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
+            // the lens and lens cells next to either cost less than cells deep inside.
+            let near = self.near_labels(CONTACT_CELLS);
+            let cost = |k: usize| -> Option<u32> {
+                let (touch_lens, touch_uvea) = near[k];
+                match self.lab[k] {
+                    CAV => Some(0u32),
+                    IRIS | CIL if touch_lens => Some(1),
+                    IRIS | CIL => Some(4),
+                    LENS if touch_uvea => Some(2),
+                    LENS => Some(8),
+                    _ => None,
+                }
+            };
             let n = self.lab.len();
             let mut dist = vec![u32::MAX; n];
             let mut parent = vec![usize::MAX; n];
             let mut heap = BinaryHeap::new();
+            // Cells inside `other` relax nothing (their neighbours are all at 0): seed only its
+            // border, which leaves the search as it was.
             for k in 0..n {
                 if comp[k] == other as u32 {
                     dist[k] = 0;
-                    heap.push(Reverse((0u32, k)));
+                    if self.neighbours(k).any(|q| comp[q] != other as u32) {
+                        heap.push(Reverse((0u32, k)));
+                    }
                 }
             }
             let mut hit = None;
@@ -841,36 +832,35 @@ impl Raster {
     }
 
     /// Per cell: `(a lens cell within d cells, an iris or ciliary cell within d cells)`, by a
-    /// Chebyshev-distance dilation of each set.
+    /// Chebyshev-distance dilation of each set (separable: along rows, then columns).
     fn near_labels(&self, d: usize) -> Vec<(bool, bool)> {
-        let dilate = |is: &dyn Fn(u8) -> bool| -> Vec<bool> {
-            let (nr, nz) = (self.nr, self.nz);
-            // Separable max filter: rows, then columns.
-            let mut rows = vec![false; self.lab.len()];
-            for j in 0..nz {
-                for i in 0..nr {
-                    if is(self.lab[j * nr + i]) {
-                        for a in i.saturating_sub(d)..(i + d + 1).min(nr) {
-                            rows[j * nr + a] = true;
-                        }
-                    }
+        let (nr, nz) = (self.nr, self.nz);
+        // Bit 0: lens; bit 1: iris or ciliary body.
+        let bits: Vec<u8> = self
+            .lab
+            .iter()
+            .map(|&l| u8::from(l == LENS) | (u8::from(matches!(l, IRIS | CIL)) << 1))
+            .collect();
+        let mut rows = vec![0u8; bits.len()];
+        for (src, dst) in bits.chunks_exact(nr).zip(rows.chunks_exact_mut(nr)) {
+            for (i, v) in dst.iter_mut().enumerate() {
+                *v = src[i.saturating_sub(d)..(i + d + 1).min(nr)]
+                    .iter()
+                    .fold(0, |a, &b| a | b);
+            }
+        }
+        let mut out = Vec::with_capacity(bits.len());
+        let mut acc = vec![0u8; nr];
+        for j in 0..nz {
+            acc.fill(0);
+            for b in j.saturating_sub(d)..(j + d + 1).min(nz) {
+                for (a, &r) in acc.iter_mut().zip(&rows[b * nr..(b + 1) * nr]) {
+                    *a |= r;
                 }
             }
-            let mut out = vec![false; self.lab.len()];
-            for j in 0..nz {
-                for i in 0..nr {
-                    if rows[j * nr + i] {
-                        for b in j.saturating_sub(d)..(j + d + 1).min(nz) {
-                            out[b * nr + i] = true;
-                        }
-                    }
-                }
-            }
-            out
-        };
-        let lens = dilate(&|l| l == LENS);
-        let uvea = dilate(&|l| matches!(l, IRIS | CIL));
-        lens.into_iter().zip(uvea).collect()
+            out.extend(acc.iter().map(|&v| (v & 1 != 0, v & 2 != 0)));
+        }
+        out
     }
 
     /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
@@ -1546,10 +1536,14 @@ fn is_junction(r: &Raster, i: usize, j: usize) -> bool {
         r.get(i - 1, j),
         r.get(i, j),
     ];
-    let mut d: Vec<u8> = c.to_vec();
-    d.sort_unstable();
-    d.dedup();
-    d.len() >= 3
+    // Three or more distinct labels among the four: at most one pair of them is equal.
+    let equal_pairs = usize::from(c[0] == c[1])
+        + usize::from(c[0] == c[2])
+        + usize::from(c[0] == c[3])
+        + usize::from(c[1] == c[2])
+        + usize::from(c[1] == c[3])
+        + usize::from(c[2] == c[3]);
+    equal_pairs <= 1
 }
 
 fn trace(
@@ -1628,9 +1622,18 @@ fn trace_chains(
     let (nr, nz, h) = (r.nr, r.nz, r.h);
     let mut visited = vec![false; 2 * (nr + 1) * (nz + 1)];
     let mut raw: Vec<RawChain> = Vec::new();
+    // A vertex inside the raster whose four cells agree is no junction and starts no edge
+    // (its edges in directions 0 and 1 lie between those cells): most vertices.
+    let uniform = |i: usize, j: usize| {
+        i > 0 && j > 0 && i < nr && j < nz && {
+            let (up, dn) = ((j - 1) * nr + i, j * nr + i);
+            let l = r.lab[dn];
+            r.lab[dn - 1] == l && r.lab[up] == l && r.lab[up - 1] == l
+        }
+    };
     for j in 0..=nz {
         for i in 0..=nr {
-            if !is_junction(r, i, j) {
+            if uniform(i, j) || !is_junction(r, i, j) {
                 continue;
             }
             for dir in 0..4 {
@@ -1646,6 +1649,9 @@ fn trace_chains(
     let mut loops = Vec::new();
     for j in 0..=nz {
         for i in 0..=nr {
+            if uniform(i, j) {
+                continue;
+            }
             for dir in 0..2 {
                 if is_edge(edge_labels(r, i, j, dir)) && !visited[edge_id(nr, i, j, dir)] {
                     let c = trace(r, &mut visited, (i, j), dir, true);
@@ -2212,8 +2218,58 @@ mod tests {
         (comp, sizes, labels)
     }
 
+    /// The two-pass 3-4 chamfer as Borgefors writes it, cell by cell.
+    fn chamfer_cell_by_cell(r: &Raster, src: impl Fn(u8) -> bool) -> Vec<f32> {
+        let (nr, nz) = (r.nr, r.nz);
+        let mut d: Vec<f32> = r
+            .lab
+            .iter()
+            .map(|&l| if src(l) { 0.0 } else { f32::INFINITY })
+            .collect();
+        let (a, b) = (1.0f32, 4.0f32 / 3.0);
+        for j in 0..nz {
+            for i in 0..nr {
+                let k = j * nr + i;
+                let mut v = d[k];
+                if i > 0 {
+                    v = v.min(d[k - 1] + a);
+                }
+                if j > 0 {
+                    v = v.min(d[k - nr] + a);
+                    if i > 0 {
+                        v = v.min(d[k - nr - 1] + b);
+                    }
+                    if i + 1 < nr {
+                        v = v.min(d[k - nr + 1] + b);
+                    }
+                }
+                d[k] = v;
+            }
+        }
+        for j in (0..nz).rev() {
+            for i in (0..nr).rev() {
+                let k = j * nr + i;
+                let mut v = d[k];
+                if i + 1 < nr {
+                    v = v.min(d[k + 1] + a);
+                }
+                if j + 1 < nz {
+                    v = v.min(d[k + nr] + a);
+                    if i + 1 < nr {
+                        v = v.min(d[k + nr + 1] + b);
+                    }
+                    if i > 0 {
+                        v = v.min(d[k + nr - 1] + b);
+                    }
+                }
+                d[k] = v;
+            }
+        }
+        d
+    }
+
     #[test]
-    fn run_components_equal_a_flood_fill() {
+    fn run_components_and_row_chamfer_equal_the_cell_by_cell_forms() {
         // Random rasters of few labels (many small components, U shapes that join late).
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
         for case in 0..40 {
@@ -2233,7 +2289,56 @@ mod tests {
                 z0: 0.0,
                 lab,
             };
-            assert_eq!(r.all_components(), flooded(&r), "case {case}: {nr} × {nz}");
+            let bits = |d: Vec<f32>| d.into_iter().map(f32::to_bits).collect::<Vec<_>>();
+            assert_eq!(
+                bits(r.chamfer(|l| l == 1)),
+                bits(chamfer_cell_by_cell(&r, |l| l == 1)),
+                "chamfer, case {case}"
+            );
+            // Contacts: the dilation by runs equals marking every cell's window.
+            let u = Raster {
+                lab: r
+                    .lab
+                    .iter()
+                    .map(|&v| [WALL, IRIS, LENS, CIL][v as usize])
+                    .collect(),
+                ..r
+            };
+            for d in 0..4usize {
+                let mut want = vec![(false, false); u.lab.len()];
+                for k in 0..u.lab.len() {
+                    let (i, j) = ((k % nr) as isize, (k / nr) as isize);
+                    let (lens, uvea) = (u.lab[k] == LENS, matches!(u.lab[k], IRIS | CIL));
+                    for b in (j - d as isize).max(0)..=(j + d as isize).min(nz as isize - 1) {
+                        for a in (i - d as isize).max(0)..=(i + d as isize).min(nr as isize - 1) {
+                            let w = &mut want[b as usize * nr + a as usize];
+                            w.0 |= lens;
+                            w.1 |= uvea;
+                        }
+                    }
+                }
+                assert_eq!(u.near_labels(d), want, "contacts, case {case}, d = {d}");
+            }
+            let all = flooded(&r);
+            assert_eq!(r.all_components(), all, "case {case}: {nr} × {nz}");
+            // One label's components: the flood's of that label, renumbered in order.
+            for l in 0..3u8 {
+                let mut renum = HashMap::new();
+                let mut sizes = Vec::new();
+                let comp: Vec<u32> = (0..r.lab.len())
+                    .map(|k| {
+                        if r.lab[k] != l {
+                            return u32::MAX;
+                        }
+                        let c = all.0[k];
+                        *renum.entry(c).or_insert_with(|| {
+                            sizes.push(all.1[c as usize]);
+                            sizes.len() as u32 - 1
+                        })
+                    })
+                    .collect();
+                assert_eq!(r.components(l), (comp, sizes), "case {case}, label {l}");
+            }
         }
     }
 

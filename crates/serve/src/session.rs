@@ -809,7 +809,10 @@ impl Session {
     ) -> Option<Arc<std::sync::OnceLock<ApiResult<crate::view::EncodedSurfaces>>>> {
         let m = self.model.as_ref()?;
         if !self.view.as_ref().is_some_and(|v| v.is_of(m)) {
-            self.view = Some(crate::view::ViewSurfaces::spawn(m.clone()));
+            self.view = Some(crate::view::ViewSurfaces::spawn(
+                m.clone(),
+                self.view.as_ref(),
+            ));
         }
         self.view.as_ref().map(|v| v.handle())
     }
