@@ -674,35 +674,39 @@ impl Raster {
             // merged into the aqueous as a fragment, shortening the iris and widening the
             // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
             // the lens and lens cells next to either cost less than cells deep inside.
-            let near = self.near_labels(CONTACT_CELLS);
             let cost = |k: usize| -> Option<u32> {
-                let (touch_lens, touch_uvea) = near[k];
+                let near = || self.near_labels_at(k, CONTACT_CELLS);
                 match self.lab[k] {
                     CAV => Some(0u32),
-                    IRIS | CIL if touch_lens => Some(1),
+                    IRIS | CIL if near().0 => Some(1),
                     IRIS | CIL => Some(4),
-                    LENS if touch_uvea => Some(2),
+                    LENS if near().1 => Some(2),
                     LENS => Some(8),
                     _ => None,
                 }
             };
-            let n = self.lab.len();
-            let mut dist = vec![u32::MAX; n];
-            let mut parent = vec![usize::MAX; n];
+            // The search reaches few cells: their distances and parents in maps; the cells of
+            // `other` are at 0. Cells inside `other` relax nothing (their neighbours are all at
+            // 0): only its border is seeded, which leaves the search as it was.
+            let oth = other as u32;
+            let mut dist: HashMap<usize, u32> = HashMap::new();
+            let mut parent: HashMap<usize, usize> = HashMap::new();
+            let dist_of = |dist: &HashMap<usize, u32>, k: usize| {
+                if comp[k] == oth {
+                    0
+                } else {
+                    dist.get(&k).copied().unwrap_or(u32::MAX)
+                }
+            };
             let mut heap = BinaryHeap::new();
-            // Cells inside `other` relax nothing (their neighbours are all at 0): seed only its
-            // border, which leaves the search as it was.
-            for k in 0..n {
-                if comp[k] == other as u32 {
-                    dist[k] = 0;
-                    if self.neighbours(k).any(|q| comp[q] != other as u32) {
-                        heap.push(Reverse((0u32, k)));
-                    }
+            for k in 0..self.lab.len() {
+                if comp[k] == oth && self.neighbours(k).any(|q| comp[q] != oth) {
+                    heap.push(Reverse((0u32, k)));
                 }
             }
             let mut hit = None;
             while let Some(Reverse((d, k))) = heap.pop() {
-                if d > dist[k] {
+                if d > dist_of(&dist, k) {
                     continue;
                 }
                 if comp[k] == main as u32 {
@@ -712,9 +716,9 @@ impl Raster {
                 for q in self.neighbours(k) {
                     if let Some(c) = cost(q) {
                         let nd = d + c;
-                        if nd < dist[q] {
-                            dist[q] = nd;
-                            parent[q] = k;
+                        if nd < dist_of(&dist, q) {
+                            dist.insert(q, nd);
+                            parent.insert(q, k);
                             heap.push(Reverse((nd, q)));
                         }
                     }
@@ -724,7 +728,7 @@ impl Raster {
                 return carved;
             };
             carved += self.paint_path(
-                &parent,
+                |k| parent.get(&k).copied().unwrap_or(usize::MAX),
                 k,
                 CHANNEL_HALF_WIDTH,
                 |l| matches!(l, IRIS | CIL | LENS),
@@ -796,7 +800,7 @@ impl Raster {
             let hit = search(&|l| l == CIL, to_ciliary)
                 .or_else(|| search(&|l| matches!(l, CIL | WALL), to_wall));
             let Some((k, parent)) = hit else { continue };
-            painted += self.paint_path(&parent, k, half, |l| l == CAV, IRIS);
+            painted += self.paint_path(|k| parent[k], k, half, |l| l == CAV, IRIS);
         }
         painted
     }
@@ -806,7 +810,7 @@ impl Raster {
     /// to a cell without a parent (which is not itself on the path). Returns the cells changed.
     fn paint_path(
         &mut self,
-        parent: &[usize],
+        parent: impl Fn(usize) -> usize,
         end: usize,
         half: isize,
         from: impl Fn(u8) -> bool,
@@ -815,7 +819,7 @@ impl Raster {
         let (nr, nz) = (self.nr as isize, self.nz as isize);
         let mut changed = 0;
         let mut k = end;
-        while parent[k] != usize::MAX {
+        while parent(k) != usize::MAX {
             let (i, j) = ((k % self.nr) as isize, (k / self.nr) as isize);
             for b in (j - half).max(0)..=(j + half).min(nz - 1) {
                 for a in (i - half).max(0)..=(i + half).min(nr - 1) {
@@ -826,41 +830,25 @@ impl Raster {
                     }
                 }
             }
-            k = parent[k];
+            k = parent(k);
         }
         changed
     }
 
-    /// Per cell: `(a lens cell within d cells, an iris or ciliary cell within d cells)`, by a
-    /// Chebyshev-distance dilation of each set (separable: along rows, then columns).
-    fn near_labels(&self, d: usize) -> Vec<(bool, bool)> {
-        let (nr, nz) = (self.nr, self.nz);
-        // Bit 0: lens; bit 1: iris or ciliary body.
-        let bits: Vec<u8> = self
-            .lab
-            .iter()
-            .map(|&l| u8::from(l == LENS) | (u8::from(matches!(l, IRIS | CIL)) << 1))
-            .collect();
-        let mut rows = vec![0u8; bits.len()];
-        for (src, dst) in bits.chunks_exact(nr).zip(rows.chunks_exact_mut(nr)) {
-            for (i, v) in dst.iter_mut().enumerate() {
-                *v = src[i.saturating_sub(d)..(i + d + 1).min(nr)]
-                    .iter()
-                    .fold(0, |a, &b| a | b);
+    /// `(a lens cell within d cells of cell k, an iris or ciliary cell within d cells)`
+    /// (Chebyshev distance).
+    fn near_labels_at(&self, k: usize, d: usize) -> (bool, bool) {
+        let (i, j) = (k % self.nr, k / self.nr);
+        let (mut lens, mut uvea) = (false, false);
+        for b in j.saturating_sub(d)..(j + d + 1).min(self.nz) {
+            for &l in
+                &self.lab[b * self.nr + i.saturating_sub(d)..b * self.nr + (i + d + 1).min(self.nr)]
+            {
+                lens |= l == LENS;
+                uvea |= matches!(l, IRIS | CIL);
             }
         }
-        let mut out = Vec::with_capacity(bits.len());
-        let mut acc = vec![0u8; nr];
-        for j in 0..nz {
-            acc.fill(0);
-            for b in j.saturating_sub(d)..(j + d + 1).min(nz) {
-                for (a, &r) in acc.iter_mut().zip(&rows[b * nr..(b + 1) * nr]) {
-                    *a |= r;
-                }
-            }
-            out.extend(acc.iter().map(|&v| (v & 1 != 0, v & 2 != 0)));
-        }
-        out
+        (lens, uvea)
     }
 
     /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
@@ -2295,7 +2283,7 @@ mod tests {
                 bits(chamfer_cell_by_cell(&r, |l| l == 1)),
                 "chamfer, case {case}"
             );
-            // Contacts: the dilation by runs equals marking every cell's window.
+            // Contacts: a cell's window equals marking every cell's window around it.
             let u = Raster {
                 lab: r
                     .lab
@@ -2317,7 +2305,9 @@ mod tests {
                         }
                     }
                 }
-                assert_eq!(u.near_labels(d), want, "contacts, case {case}, d = {d}");
+                let got: Vec<(bool, bool)> =
+                    (0..u.lab.len()).map(|k| u.near_labels_at(k, d)).collect();
+                assert_eq!(got, want, "contacts, case {case}, d = {d}");
             }
             let all = flooded(&r);
             assert_eq!(r.all_components(), all, "case {case}: {nr} × {nz}");

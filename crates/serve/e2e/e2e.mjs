@@ -168,14 +168,21 @@ async function main() {
   // Axis: drag the posterior pole handle, then reset to the automatic axis.
   await page.check("input[name=tool][value=axis]");
   const ax = await page.evaluate(() => window.__wb.overlay.axis);
-  let s0 = await scr(ax.pole), s1 = await scr([ax.pole[0] + 12, ax.pole[1] + 12]);
-  const nEdits = await page.evaluate(() => window.__wb.edits);
-  await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 4 }); await page.mouse.up();
-  const axisEdit = await waitEdit(nEdits + 1);
-  const ax2 = await page.evaluate(() => window.__wb.overlay.axis);
+  // Five drags of the pole handle, to and fro, for the timing (one sample is all noise).
+  const axisEdits = [];
+  let nEdits = await page.evaluate(() => window.__wb.edits);
+  let ax2 = null;
+  for (let i = 0; i < 5; i++) {
+    const from = (await page.evaluate(() => window.__wb.overlay.axis)).pole;
+    const d = i % 2 ? -8 : 12;
+    const s0 = await scr(from), s1 = await scr([from[0] + d, from[1] + d]);
+    await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 4 }); await page.mouse.up();
+    axisEdits.push(await waitEdit(++nEdits));
+    if (i === 0) ax2 = await page.evaluate(() => window.__wb.overlay.axis);
+  }
   check(ax2.manual === true && Math.abs(ax2.angle_deg - ax.angle_deg) > 0.1, `axis dragged: ${ax.angle_deg.toFixed(2)}° -> ${ax2.angle_deg.toFixed(2)}° (set by the user)`);
   await page.click("#btn-reset-axis");
-  const resetEdit = await waitEdit(nEdits + 2);
+  const resetEdit = await waitEdit(++nEdits);
   const ax3 = await page.evaluate(() => window.__wb.overlay.axis);
   check(ax3.manual === false && Math.abs(ax3.angle_deg - ax.angle_deg) < 1e-9, "axis reset to the automatic one");
   // 4b. The scale: the table says which one it uses; a two-click scale bar sets the slide's
@@ -249,7 +256,7 @@ async function main() {
   await page.check("input[name=tool][value=brush]");
   await page.fill("#brush-radius", "5");
   let k0 = await page.evaluate(() => window.__wb.edits);
-  s0 = await scr(rim); s1 = await scr([rim[0] + 8 * dir[0], rim[1] + 8 * dir[1]]);
+  let s0 = await scr(rim), s1 = await scr([rim[0] + 8 * dir[0], rim[1] + 8 * dir[1]]);
   await page.mouse.move(s0[0], s0[1]); await page.mouse.down(); await page.mouse.move(s1[0], s1[1], { steps: 6 }); await page.mouse.up();
   const brushEdit = await waitEdit(k0 + 1);
   const area1 = await lensArea();
@@ -460,7 +467,8 @@ async function main() {
   }
   const res = await page.evaluate(() => performance.getEntriesByType("resource").filter(e => e.name.includes("/surfaces")).map(e => ({ wait: e.responseStart - e.requestStart, download: e.responseEnd - e.responseStart, sent: e.encodedBodySize, decoded: e.decodedBodySize })));
   if (res.length) console.log(`surfaces requests (n = ${res.length}): waiting for the first byte ${median(res.map(r => r.wait)).toFixed(1)} ms, download ${median(res.map(r => r.download)).toFixed(1)} ms, sent ${median(res.map(r => r.sent)).toFixed(0)} bytes gzip-compressed for ${median(res.map(r => r.decoded)).toFixed(0)} (medians)`);
-  console.log(`axis drag to the redrawn 3D: ${axisEdit.total_ms.toFixed(0)} ms (server ${axisEdit.server_ms.toFixed(0)} ms); Reset axis ${resetEdit.total_ms.toFixed(0)} ms (server ${resetEdit.server_ms.toFixed(0)} ms)`);
+  const axisTotal = axisEdits.map(e => e.total_ms), axisServer = axisEdits.map(e => e.server_ms);
+  console.log(`axis drag to the redrawn 3D (n = ${axisEdits.length}): median ${median(axisTotal).toFixed(0)} ms [${Math.min(...axisTotal).toFixed(0)}, ${Math.max(...axisTotal).toFixed(0)}] (server median ${median(axisServer).toFixed(0)} ms; overlay drawn ${median(axisEdits.map(e => e.overlay_ms)).toFixed(0)} ms, surfaces request ${median(axisEdits.map(e => e.fetch_ms)).toFixed(0)} ms, parse ${median(axisEdits.map(e => e.parse_ms)).toFixed(0)} ms, upload and draw ${median(axisEdits.map(e => e.upload_draw_ms)).toFixed(0)} ms); Reset axis ${resetEdit.total_ms.toFixed(0)} ms (server ${resetEdit.server_ms.toFixed(0)} ms)`);
   console.log(`live-lens setup (Start simulation to the lens drawn): ${simSetupMs} ms`);
   console.log(`segmentation: ${done.frames} frames in ${done.seconds.toFixed(2)} s = ${done.frames_per_second.toFixed(1)} frames/s`);
   console.log(`live drag: ${simFps.toFixed(1)} frames/s received in the browser; server ${held.last.frames_per_second.toFixed(1)} frames/s, ${held.last.real_time_factor.toFixed(2)}x real time`);

@@ -1339,16 +1339,15 @@ fn takes_gzip(headers: &axum::http::HeaderMap) -> bool {
         .any(|e| e.split(';').next().is_some_and(|n| n.trim() == "gzip"))
 }
 
-/// A binary surfaces reply, gzip-compressed when the client takes it (every browser does).
-fn binary_reply(body: Vec<u8>, gzip: bool) -> ApiResult<Response> {
+/// A binary surfaces reply of `body`, which is gzip-compressed when `gzip`.
+fn surfaces_response(body: Vec<u8>, gzip: bool) -> Response {
     let mut r = if gzip {
-        let z = crate::view::gzip(&body).map_err(|e| ApiError::internal(e.to_string()))?;
         (
             [
                 (header::CONTENT_TYPE, "application/octet-stream"),
                 (header::CONTENT_ENCODING, "gzip"),
             ],
-            z,
+            body,
         )
             .into_response()
     } else {
@@ -1356,7 +1355,7 @@ fn binary_reply(body: Vec<u8>, gzip: bool) -> ApiResult<Response> {
     };
     r.headers_mut()
         .insert(header::VARY, HeaderValue::from_static("accept-encoding"));
-    Ok(r)
+    r
 }
 
 async fn surfaces(
@@ -1403,7 +1402,11 @@ async fn surfaces(
     if let Some(cell) = view {
         return blocking(move || {
             let e = cell.wait().as_ref().map_err(Clone::clone)?;
-            binary_reply(e.reply(&have), gzip)
+            Ok(if gzip {
+                surfaces_response(e.reply_gzip(&have), true)
+            } else {
+                surfaces_response(e.reply(&have), false)
+            })
         })
         .await;
     }
@@ -1420,7 +1423,12 @@ async fn surfaces(
                 .collect();
             return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
         }
-        binary_reply(surfaces_binary(&meshes, &have), gzip)
+        let e = crate::view::EncodedSurfaces::new(&meshes);
+        Ok(if gzip {
+            surfaces_response(e.reply_gzip(&have), true)
+        } else {
+            surfaces_response(e.reply(&have), false)
+        })
     })
     .await
 }

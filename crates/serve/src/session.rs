@@ -800,6 +800,8 @@ impl Session {
         let built = self.build_cached(&seg, &self.model_spec_with_features());
         self.take_model(built);
         self.last_build_ms = Some(t0.elapsed().as_secs_f64() * 1e3);
+        // The 3D view asks for them as soon as the edit's reply is in: start them now.
+        let _ = self.view_surfaces();
     }
 
     /// The 3D view's surfaces of the current model ([`crate::view`]): those computed for it

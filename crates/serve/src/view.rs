@@ -36,16 +36,27 @@ pub const SAME_SURFACE: u32 = u32::MAX;
 /// differences are small and compress well.
 #[derive(Clone, Debug)]
 pub struct EncodedSurfaces {
-    tissues: Vec<(String, u64, Vec<u8>)>,
+    tissues: Vec<Encoded>,
     /// What each tissue was revolved from, when known ([`compute`]).
     inputs: Vec<Option<SurfaceInput>>,
+}
+
+/// One tissue of [`EncodedSurfaces`]: name, hash of the data, the data, and the data
+/// compressed once as a [`deflate_piece`] with its CRC-32, for gzip replies.
+#[derive(Clone, Debug)]
+struct Encoded {
+    name: String,
+    hash: u64,
+    data: Vec<u8>,
+    deflated: Vec<u8>,
+    crc: crc32fast::Hasher,
 }
 
 /// The steps of a u16 position grid.
 const GRID: f64 = 65535.0;
 
-/// One tissue's encoded surface ([`EncodedSurfaces`]): its data and their hash.
-fn encode(name: &str, m: &TriMesh) -> (String, u64, Vec<u8>) {
+/// One tissue's encoded surface ([`EncodedSurfaces`]).
+fn encode(name: &str, m: &TriMesh) -> Encoded {
     let (v, t) = (m.vertices.len(), m.triangles.len());
     let mut data = Vec::with_capacity(32 + 6 * v + 4 + 12 * t);
     data.extend_from_slice(&(v as u32).to_le_bytes());
@@ -90,7 +101,55 @@ fn encode(name: &str, m: &TriMesh) -> (String, u64, Vec<u8>) {
             prev = i64::from(i);
         }
     }
-    (name.to_string(), hash_words(&data), data)
+    let mut crc = crc32fast::Hasher::new();
+    crc.update(&data);
+    Encoded {
+        name: name.to_string(),
+        hash: hash_words(&data),
+        deflated: deflate_piece(&data),
+        data,
+        crc,
+    }
+}
+
+/// `data` as raw deflate blocks that end in a full flush: byte-aligned, not final, and
+/// referring to nothing before them, so that such pieces, one after another and closed by a
+/// final empty block, are one deflate stream (RFC 1951; the way pigz compresses in
+/// parallel). Fastest level: the reply is on loopback.
+fn deflate_piece(data: &[u8]) -> Vec<u8> {
+    use flate2::{Compress, Compression, FlushCompress};
+    let mut c = Compress::new(Compression::fast(), false);
+    let mut out = Vec::with_capacity(data.len() / 4 + 64);
+    loop {
+        let done = c.total_in() as usize;
+        // Errors only on a misused stream; the input is plain bytes.
+        if c.compress_vec(&data[done..], &mut out, FlushCompress::Full)
+            .is_err()
+        {
+            unreachable!("deflate of plain bytes");
+        }
+        // The flush is complete when all input is in and the output did not fill up.
+        if c.total_in() as usize == data.len() && out.len() < out.capacity() {
+            return out;
+        }
+        out.reserve(out.capacity().max(64));
+    }
+}
+
+/// A gzip member (RFC 1952) of the deflate `pieces` ([`deflate_piece`]) whose uncompressed
+/// bytes have the CRC-32 `crc` and are `len` long.
+fn gzip_of_pieces<'a>(pieces: impl Iterator<Item = &'a [u8]>, crc: u32, len: usize) -> Vec<u8> {
+    // ID1 ID2, deflate, no flags, no time, no extra flags, OS unknown.
+    let mut out = vec![0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 255];
+    for p in pieces {
+        out.extend_from_slice(p);
+    }
+    // The final block: fixed Huffman codes, only the end-of-block code.
+    out.extend_from_slice(&[0x03, 0x00]);
+    out.extend_from_slice(&crc.to_le_bytes());
+    // ISIZE: the length modulo 2³².
+    out.extend_from_slice(&((len as u64 & 0xffff_ffff) as u32).to_le_bytes());
+    out
 }
 
 impl EncodedSurfaces {
@@ -103,7 +162,7 @@ impl EncodedSurfaces {
     }
 
     /// The encoded surface of the tissue revolved from `input`, when it is one of these.
-    fn of_input(&self, input: &SurfaceInput) -> Option<&(String, u64, Vec<u8>)> {
+    fn of_input(&self, input: &SurfaceInput) -> Option<&Encoded> {
         self.inputs
             .iter()
             .position(|i| i.as_ref() == Some(input))
@@ -116,43 +175,80 @@ impl EncodedSurfaces {
     /// surface already), `V = T =` [`SAME_SURFACE`] and nothing more. After a feature-point
     /// edit only the tissues it changed are sent.
     pub fn reply(&self, have: &[u64]) -> Vec<u8> {
-        let size: usize = self
-            .tissues
-            .iter()
-            .map(|(n, _, d)| 16 + n.len() + d.len())
-            .sum();
-        let mut out = Vec::with_capacity(8 + size);
-        out.extend_from_slice(b"EFS3");
-        out.extend_from_slice(&(self.tissues.len() as u32).to_le_bytes());
-        for (name, hash, data) in &self.tissues {
-            let nb = name.as_bytes();
-            out.extend_from_slice(&(nb.len() as u32).to_le_bytes());
-            out.extend_from_slice(nb);
-            while out.len() % 4 != 0 {
-                out.push(0);
-            }
-            out.extend_from_slice(&hash.to_le_bytes());
-            if have.contains(hash) {
-                out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
-                out.extend_from_slice(&SAME_SURFACE.to_le_bytes());
-            } else {
-                out.extend_from_slice(data);
-            }
+        let mut out = Vec::new();
+        for part in self.reply_parts(have) {
+            out.extend_from_slice(match &part {
+                Part::Plain(b) => b,
+                Part::Data(t) => &t.data,
+            });
         }
         out
     }
+
+    /// [`EncodedSurfaces::reply`] gzip-compressed: the tissues' data were compressed when they
+    /// were encoded, so only the few bytes around them are compressed here.
+    pub fn reply_gzip(&self, have: &[u64]) -> Vec<u8> {
+        let parts = self.reply_parts(have);
+        let mut crc = crc32fast::Hasher::new();
+        let mut len = 0;
+        let plain: Vec<Option<Vec<u8>>> = parts
+            .iter()
+            .map(|p| match p {
+                Part::Plain(b) => {
+                    let mut c = crc32fast::Hasher::new();
+                    c.update(b);
+                    crc.combine(&c);
+                    len += b.len();
+                    Some(deflate_piece(b))
+                }
+                Part::Data(t) => {
+                    crc.combine(&t.crc);
+                    len += t.data.len();
+                    None
+                }
+            })
+            .collect();
+        let pieces = parts.iter().zip(&plain).map(|(p, z)| match (p, z) {
+            (_, Some(z)) => z.as_slice(),
+            (Part::Data(t), None) => t.deflated.as_slice(),
+            (Part::Plain(_), None) => &[][..],
+        });
+        gzip_of_pieces(pieces, crc.finalize(), len)
+    }
+
+    /// The reply as its bytes around the tissues' data and the data themselves.
+    fn reply_parts(&self, have: &[u64]) -> Vec<Part<'_>> {
+        let mut parts = Vec::new();
+        let mut head = Vec::new();
+        head.extend_from_slice(b"EFS3");
+        head.extend_from_slice(&(self.tissues.len() as u32).to_le_bytes());
+        for t in &self.tissues {
+            let nb = t.name.as_bytes();
+            head.extend_from_slice(&(nb.len() as u32).to_le_bytes());
+            head.extend_from_slice(nb);
+            while head.len() % 4 != 0 {
+                head.push(0);
+            }
+            head.extend_from_slice(&t.hash.to_le_bytes());
+            if have.contains(&t.hash) {
+                head.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+                head.extend_from_slice(&SAME_SURFACE.to_le_bytes());
+            } else {
+                parts.push(Part::Plain(std::mem::take(&mut head)));
+                parts.push(Part::Data(t));
+            }
+        }
+        if !head.is_empty() {
+            parts.push(Part::Plain(head));
+        }
+        parts
+    }
 }
 
-/// `body` gzip-compressed (fastest level: the reply is on loopback, and its time is what the
-/// edit waits for).
-pub fn gzip(body: &[u8]) -> std::io::Result<Vec<u8>> {
-    use std::io::Write;
-    let mut z = flate2::write::GzEncoder::new(
-        Vec::with_capacity(body.len() / 4),
-        flate2::Compression::fast(),
-    );
-    z.write_all(body)?;
-    z.finish()
+/// A piece of a surfaces reply ([`EncodedSurfaces::reply_parts`]).
+enum Part<'a> {
+    Plain(Vec<u8>),
+    Data(&'a Encoded),
 }
 
 /// The reply of [`EncodedSurfaces::reply`] for `meshes`.
@@ -301,15 +397,15 @@ mod tests {
         .unwrap();
         let e = compute(&m, 1.0, None).unwrap();
         let full = e.reply(&[]);
-        let hashes: Vec<u64> = e.tissues.iter().map(|t| t.1).collect();
+        let hashes: Vec<u64> = e.tissues.iter().map(|t| t.hash).collect();
         let none = e.reply(&hashes);
         let names: usize = e
             .tissues
             .iter()
-            .map(|t| 4 + t.0.len().div_ceil(4) * 4)
+            .map(|t| 4 + t.name.len().div_ceil(4) * 4)
             .sum();
         assert_eq!(none.len(), 8 + names + 16 * e.tissues.len());
-        let data: usize = e.tissues.iter().map(|t| t.2.len()).sum();
+        let data: usize = e.tissues.iter().map(|t| t.data.len()).sum();
         assert_eq!(full.len(), 8 + names + 8 * e.tissues.len() + data);
         let v = ViewSurfaces::spawn(Arc::new(m), None);
         let got = v.handle();
@@ -355,13 +451,63 @@ mod tests {
             .tissues
             .iter()
             .zip(&first.tissues)
-            .filter(|(a, b)| a.1 != b.1)
-            .map(|(a, _)| a.0.as_str())
+            .filter(|(a, b)| a.hash != b.hash)
+            .map(|(a, _)| a.name.as_str())
             .collect();
         assert!(
             changed.contains(&"lens") && changed.contains(&"aqueous"),
             "{changed:?}"
         );
         assert!(changed.len() < fresh.tissues.len(), "{changed:?}");
+    }
+
+    #[test]
+    fn gzip_replies_from_pieces_inflate_to_the_plain_replies() {
+        use std::io::Read;
+        let m = eyeforge_pipeline::model::schematic(
+            eyeforge_pipeline::model::SchematicEye::Navarro,
+            None,
+        )
+        .unwrap();
+        let e = compute(&m, 1.0, None).unwrap();
+        let hashes: Vec<u64> = e.tissues.iter().map(|t| t.hash).collect();
+        // None held, some held (one at the start, one at the end), all held.
+        for have in [
+            vec![],
+            vec![hashes[0], hashes[hashes.len() - 1]],
+            hashes.clone(),
+        ] {
+            let z = e.reply_gzip(&have);
+            let mut out = Vec::new();
+            flate2::read::GzDecoder::new(&z[..])
+                .read_to_end(&mut out)
+                .expect("a valid gzip member");
+            assert_eq!(out, e.reply(&have), "have {have:?}");
+            // One member, nothing after it.
+            let mut d = flate2::bufread::GzDecoder::new(&z[..]);
+            std::io::copy(&mut d, &mut std::io::sink()).unwrap();
+            assert!(d.into_inner().is_empty());
+        }
+        // Empty and incompressible pieces close properly too.
+        for data in [
+            vec![],
+            (0..100_000u32)
+                .map(|k| (k.wrapping_mul(2_654_435_761) >> 13) as u8)
+                .collect::<Vec<u8>>(),
+        ] {
+            let twice = [data.clone(), data.clone()].concat();
+            let z = gzip_of_pieces(
+                [deflate_piece(&data), deflate_piece(&data)]
+                    .iter()
+                    .map(|p| p.as_slice()),
+                crc32fast::hash(&twice),
+                twice.len(),
+            );
+            let mut out = Vec::new();
+            flate2::read::GzDecoder::new(&z[..])
+                .read_to_end(&mut out)
+                .unwrap();
+            assert_eq!(out, [data.clone(), data].concat());
+        }
     }
 }
