@@ -12,6 +12,22 @@ use crate::{Grid2, Point2};
 /// Fills `polys` (closed, any orientation, even-odd rule) on a `rows × cols` grid of pixel centres.
 pub fn fill_polygons(rows: usize, cols: usize, polys: &[Vec<Point2>]) -> Grid2<bool> {
     let mut out = Grid2::new(rows, cols, false);
+    fill_spans(rows, cols, polys, |r, c0, c1| {
+        for v in &mut out.row_mut(r)[c0..=c1] {
+            *v = true;
+        }
+    });
+    out
+}
+
+/// The spans [`fill_polygons`] fills, as `span(row, first column, last column)`, row by row
+/// from the top, each row's spans from the left.
+pub fn fill_spans(
+    rows: usize,
+    cols: usize,
+    polys: &[Vec<Point2>],
+    mut span: impl FnMut(usize, usize, usize),
+) {
     let (ymin, ymax) = polys
         .iter()
         .flatten()
@@ -19,12 +35,12 @@ pub fn fill_polygons(rows: usize, cols: usize, polys: &[Vec<Point2>]) -> Grid2<b
             (lo.min(p.y), hi.max(p.y))
         });
     if !ymin.is_finite() || rows == 0 || cols == 0 {
-        return out;
+        return;
     }
     let r0 = ymin.ceil().max(0.0) as usize;
     let r1 = (ymax.floor().min(rows as f64 - 1.0)).max(-1.0);
     if r1 < 0.0 {
-        return out;
+        return;
     }
     let r1 = r1 as usize;
     // Edge table: each edge with the rows `[first, end)` whose line `y = row` it crosses
@@ -69,18 +85,14 @@ pub fn fill_polygons(rows: usize, cols: usize, polys: &[Vec<Point2>]) -> Grid2<b
             }
         }
         xs.sort_by(|a, b| a.total_cmp(b));
-        let row = out.row_mut(r);
         for pair in xs.chunks_exact(2) {
             let c0 = pair[0].ceil().max(0.0);
             let c1 = pair[1].floor().min(cols as f64 - 1.0);
             if c1 >= c0 {
-                for v in &mut row[c0 as usize..=c1 as usize] {
-                    *v = true;
-                }
+                span(r, c0 as usize, c1 as usize);
             }
         }
     }
-    out
 }
 
 #[cfg(test)]

@@ -85,7 +85,7 @@
 
 use std::collections::HashMap;
 
-use eyeforge_core::raster::fill_polygons;
+use eyeforge_core::raster::fill_spans;
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{
     feature_points, nearest_on_polyline, revolve_region, CubicSpline2, EndCondition,
@@ -290,12 +290,17 @@ impl Raster {
             self.lab[j as usize * self.nr + i as usize]
         }
     }
-    fn fill(&self, poly: &[Point2]) -> Vec<bool> {
+    /// Sets `bit` in `mask` on the cells whose centres `poly` covers ([`fill_spans`]).
+    fn fill(&self, poly: &[Point2], bit: u8, mask: &mut [u8]) {
         let p: Vec<Point2> = poly
             .iter()
             .map(|q| Point2::new(q.x / self.h - 0.5, (q.y - self.z0) / self.h - 0.5))
             .collect();
-        fill_polygons(self.nz, self.nr, &[p]).into_vec()
+        fill_spans(self.nz, self.nr, &[p], |j, i0, i1| {
+            for m in &mut mask[j * self.nr + i0..=j * self.nr + i1] {
+                *m |= bit;
+            }
+        });
     }
     fn cell(&self, p: Point2) -> Option<usize> {
         let i = (p.x / self.h).floor();
@@ -1243,50 +1248,61 @@ pub(crate) fn trace_section(
         lab: vec![OUT; nr * nz],
     };
     let area = |c: usize| c as f64 * h * h;
-    let mo = r.fill(&sec.outer);
-    let mi = r.fill(&sec.inner);
-    let ml = sec.lens.as_ref().map(|p| r.fill(p));
-    let mir = sec.iris.as_ref().map(|p| r.fill(p));
-    let mc = sec.ciliary.as_ref().map(|p| r.fill(p));
+    // Which contours cover each cell, one bit each.
+    const MO: u8 = 1;
+    const MI: u8 = 2;
+    const ML: u8 = 4;
+    const MIR: u8 = 8;
+    const MC: u8 = 16;
+    let mut mask = vec![0u8; nr * nz];
+    r.fill(&sec.outer, MO, &mut mask);
+    r.fill(&sec.inner, MI, &mut mask);
+    for (poly, bit) in [(&sec.lens, ML), (&sec.iris, MIR), (&sec.ciliary, MC)] {
+        if let Some(p) = poly {
+            r.fill(p, bit, &mut mask);
+        }
+    }
     let (mut lens_out, mut lens_n, mut over_li, mut over_lc, mut over_ic, mut inner_out) =
         (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
     let mut inner_n = 0usize;
     let mut uvea_out = 0usize;
     let mut cil_in_wall = 0usize;
-    for k in 0..nr * nz {
+    for (k, &m) in mask.iter().enumerate() {
+        let (mo, mi) = (m & MO != 0, m & MI != 0);
+        let (ml, mir, mc) = (m & ML != 0, m & MIR != 0, m & MC != 0);
         let mut l = OUT;
-        if mi[k] {
+        if mi {
             l = CAV;
             inner_n += 1;
         }
-        if mc.as_ref().is_some_and(|m| m[k]) {
+        if mc {
             l = CIL;
         }
-        if mir.as_ref().is_some_and(|m| m[k]) {
+        if mir {
             over_ic += usize::from(l == CIL);
-            uvea_out += usize::from(!mi[k]);
+            uvea_out += usize::from(!mi);
             l = IRIS;
         }
-        if ml.as_ref().is_some_and(|m| m[k]) {
+        if ml {
             lens_n += 1;
             over_li += usize::from(l == IRIS);
             over_lc += usize::from(l == CIL);
-            lens_out += usize::from(!mi[k]);
+            lens_out += usize::from(!mi);
             l = LENS;
         }
-        if mo[k] && !mi[k] {
+        if mo && !mi {
             // The ciliary body lies on the inner face of the sclera (it continues the choroid
             // forward of the ora serrata), so a cavity contour that stops at its surface puts
             // it inside the wall: there the ciliary body wins over the wall.
-            if mc.as_ref().is_some_and(|m| m[k]) {
+            if mc {
                 cil_in_wall += 1;
                 l = CIL;
             } else {
                 l = WALL;
             }
         }
-        if !mo[k] {
-            inner_out += usize::from(mi[k]);
+        if !mo {
+            inner_out += usize::from(mi);
             l = OUT;
         }
         r.lab[k] = l;

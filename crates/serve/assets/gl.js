@@ -49,14 +49,14 @@ void main() {
       -(z[0] * eye[0] + z[1] * eye[1] + z[2] * eye[2]), 1]);
   }
 
-  // Parses the server's binary surface format ("EFS3", see the OpenAPI document): per tissue
+  // Parses the server's binary surface format ("EFS4", see the OpenAPI document): per tissue
   // its name, the hash of its data, and the data (u16 positions on the tissue's box and the
   // triangle indices, both as differences), or `same: true` when the server found the hash among those the client said
   // it holds.
   function parseSurfaces(buf) {
     const dv = new DataView(buf);
     const magic = String.fromCharCode(dv.getUint8(0), dv.getUint8(1), dv.getUint8(2), dv.getUint8(3));
-    if (magic !== "EFS3") throw new Error("not an EFS3 surface stream");
+    if (magic !== "EFS4") throw new Error("not an EFS4 surface stream");
     let o = 4; const n = dv.getUint32(o, true); o += 4;
     const out = [];
     for (let t = 0; t < n; t++) {
@@ -66,9 +66,11 @@ void main() {
       const hash = hi.toString(16).padStart(8, "0") + lo.toString(16).padStart(8, "0");
       const nv = dv.getUint32(o, true); o += 4; const nt = dv.getUint32(o, true); o += 4;
       if (nv === 0xFFFFFFFF && nt === 0xFFFFFFFF) { out.push({ name, hash, same: true }); continue; }
+      const w = dv.getUint32(o, true); o += 4;
       const box = new Float32Array(buf.slice(o, o + 24)); o += 24;
       const q = new Uint16Array(buf.slice(o, o + nv * 6)); o += nv * 6; o = (o + 3) & ~3;
-      const d = new Int32Array(buf.slice(o, o + nt * 12)); o += nt * 12;
+      const d = w === 2 ? new Int16Array(buf.slice(o, o + nt * 6)) : new Int32Array(buf.slice(o, o + nt * 12));
+      o += nt * 3 * w; o = (o + 3) & ~3;
       const pos = new Float32Array(3 * nv);
       const acc = [0, 0, 0];
       for (let i = 0; i < 3 * nv; i++) { const k = i % 3; acc[k] = (acc[k] + q[i]) & 0xFFFF; pos[i] = box[k] + acc[k] * box[3 + k]; }

@@ -175,7 +175,7 @@ fn main() {
     );
     let meshes = m.surfaces(0.5).unwrap();
     row(
-        "  their binary reply (EFS3, hashed)",
+        "  their binary reply (EFS4, hashed)",
         time(runs, || eyeforge_serve::view::surfaces_binary(&meshes, &[])),
     );
     let p = [lens.x + 2.0, lens.y];

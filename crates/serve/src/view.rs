@@ -27,13 +27,14 @@ pub const MAX_VIEW_TRIANGLES: f64 = 4.0e6;
 /// Marks a surface of the reply that the client already holds.
 pub const SAME_SURFACE: u32 = u32::MAX;
 
-/// Surfaces encoded per tissue: name, hash of the data, and the data: `u32 V`, `u32 T`, the
-/// positions' box (`f32` minimum x, y, z and step x, y, z), `3V` u16 positions on it
-/// (`min + q · step`, about 0.4 µm on an eye), each coordinate as its difference from the
-/// previous vertex's (mod 2¹⁶; the first from 0), zeros to 4 bytes, then `3T` i32
-/// differences of the triangle indices (each index minus the one before; the first from 0),
-/// little endian. Neighbouring vertices of a surface of revolution are close, so the
-/// differences are small and compress well.
+/// Surfaces encoded per tissue: name, hash of the data, and the data: `u32 V`, `u32 T`,
+/// `u32 W` (2 or 4), the positions' box (`f32` minimum x, y, z and step x, y, z), `3V` u16
+/// positions on it (`min + q · step`, about 0.4 µm on an eye), each coordinate as its
+/// difference from the previous vertex's (mod 2¹⁶; the first from 0), zeros to 4 bytes, then
+/// `3T` differences of the triangle indices (each index minus the one before; the first from
+/// 0) as `W`-byte signed integers (`i16` when all fit, else `i32`), zeros to 4 bytes, little
+/// endian. Neighbouring vertices of a surface of revolution are close, so the differences are
+/// small and compress well.
 #[derive(Clone, Debug)]
 pub struct EncodedSurfaces {
     tissues: Vec<Encoded>,
@@ -58,9 +59,22 @@ const GRID: f64 = 65535.0;
 /// One tissue's encoded surface ([`EncodedSurfaces`]).
 fn encode(name: &str, m: &TriMesh) -> Encoded {
     let (v, t) = (m.vertices.len(), m.triangles.len());
-    let mut data = Vec::with_capacity(32 + 6 * v + 4 + 12 * t);
+    // The triangle indices as differences from the one before; two bytes each when they fit
+    // (on a surface of revolution they are about a ring of vertices apart).
+    let mut deltas = Vec::with_capacity(3 * t);
+    let mut prev = 0i64;
+    for tri in &m.triangles {
+        for &i in tri {
+            deltas.push(i64::from(i) - prev);
+            prev = i64::from(i);
+        }
+    }
+    let narrow = deltas.iter().all(|d| i16::try_from(*d).is_ok());
+    let width: u32 = if narrow { 2 } else { 4 };
+    let mut data = Vec::with_capacity(40 + 6 * v + 4 + width as usize * 3 * t + 4);
     data.extend_from_slice(&(v as u32).to_le_bytes());
     data.extend_from_slice(&(t as u32).to_le_bytes());
+    data.extend_from_slice(&width.to_le_bytes());
     let mut lo = [f64::INFINITY; 3];
     let mut hi = [f64::NEG_INFINITY; 3];
     for p in &m.vertices {
@@ -93,13 +107,15 @@ fn encode(name: &str, m: &TriMesh) -> Encoded {
     while data.len() % 4 != 0 {
         data.push(0);
     }
-    let mut prev = 0i64;
-    for tri in &m.triangles {
-        for &i in tri {
-            let d = i64::from(i) - prev;
+    for d in deltas {
+        if narrow {
+            data.extend_from_slice(&(d as i16).to_le_bytes());
+        } else {
             data.extend_from_slice(&(d as i32).to_le_bytes());
-            prev = i64::from(i);
         }
+    }
+    while data.len() % 4 != 0 {
+        data.push(0);
     }
     let mut crc = crc32fast::Hasher::new();
     crc.update(&data);
@@ -169,7 +185,7 @@ impl EncodedSurfaces {
             .map(|k| &self.tissues[k])
     }
 
-    /// The binary reply (little endian): `"EFS3"`, u32 tissue count; per tissue: u32 name
+    /// The binary reply (little endian): `"EFS4"`, u32 tissue count; per tissue: u32 name
     /// length, the name (UTF-8) padded with zeros to 4 bytes, u64 hash of its data, then the
     /// data ([`EncodedSurfaces`]); or, when the hash is one of `have` (the client holds that
     /// surface already), `V = T =` [`SAME_SURFACE`] and nothing more. After a feature-point
@@ -220,7 +236,7 @@ impl EncodedSurfaces {
     fn reply_parts(&self, have: &[u64]) -> Vec<Part<'_>> {
         let mut parts = Vec::new();
         let mut head = Vec::new();
-        head.extend_from_slice(b"EFS3");
+        head.extend_from_slice(b"EFS4");
         head.extend_from_slice(&(self.tissues.len() as u32).to_le_bytes());
         for t in &self.tissues {
             let nb = t.name.as_bytes();
@@ -405,6 +421,11 @@ mod tests {
             .map(|t| 4 + t.name.len().div_ceil(4) * 4)
             .sum();
         assert_eq!(none.len(), 8 + names + 16 * e.tissues.len());
+        // Indices of a surface of revolution are close: every tissue's fit in two bytes.
+        assert!(e
+            .tissues
+            .iter()
+            .all(|t| t.data[8..12] == 2u32.to_le_bytes()));
         let data: usize = e.tissues.iter().map(|t| t.data.len()).sum();
         assert_eq!(full.len(), 8 + names + 8 * e.tissues.len() + data);
         let v = ViewSurfaces::spawn(Arc::new(m), None);

@@ -693,7 +693,7 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         None,
     )
     .await;
-    assert_eq!(&r.body[..4], b"EFS3");
+    assert_eq!(&r.body[..4], b"EFS4");
     let n = u32::from_le_bytes(r.body[4..8].try_into().unwrap());
     let j = call(
         &app,
@@ -718,13 +718,14 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .iter()
         .map(|s| s["tissue"].as_str().unwrap().len().div_ceil(4) * 4)
         .sum();
-    // Per tissue 24 bytes of box, 6 per vertex (u16 x, y, z) padded to 4, 12 per triangle.
+    // Per tissue the index width, 24 bytes of box, 6 per vertex (u16 x, y, z) padded to 4, and
+    // 6 per triangle (i16 differences, which fit on these surfaces) padded to 4.
     let data = |s: &Value| {
         let (nv, nt) = (
             s["vertices"].as_array().unwrap().len(),
             s["triangles"].as_array().unwrap().len(),
         );
-        24 + (6 * nv).div_ceil(4) * 4 + 12 * nt
+        4 + 24 + (6 * nv).div_ceil(4) * 4 + (6 * nt).div_ceil(4) * 4
     };
     assert!(vcount > 0 && tcount > 0);
     assert_eq!(
@@ -735,6 +736,12 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     {
         let s0 = &surfaces[0];
         let o = 8 + 4 + s0["tissue"].as_str().unwrap().len().div_ceil(4) * 4 + 16;
+        assert_eq!(
+            r.body[o..o + 4],
+            2u32.to_le_bytes(),
+            "two-byte index differences"
+        );
+        let o = o + 4;
         let f = |k: usize| f32::from_le_bytes(r.body[o + 4 * k..o + 4 * k + 4].try_into().unwrap());
         let (lo, step) = ([f(0), f(1), f(2)], [f(3), f(4), f(5)]);
         let vs = s0["vertices"].as_array().unwrap();
@@ -759,8 +766,8 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
             .take(50)
         {
             for k in 0..3 {
-                let at = d0 + 4 * (3 * j + k);
-                acc += i64::from(i32::from_le_bytes(r.body[at..at + 4].try_into().unwrap()));
+                let at = d0 + 2 * (3 * j + k);
+                acc += i64::from(i16::from_le_bytes(r.body[at..at + 2].try_into().unwrap()));
                 assert_eq!(acc, t[k].as_i64().unwrap());
             }
         }
