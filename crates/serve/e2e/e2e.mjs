@@ -82,6 +82,15 @@ async function main() {
   await page.click("#btn-phantom");
   await page.waitForFunction(() => window.__wb.img && document.querySelectorAll("#structure option").length === 5, null, { timeout: 60000 });
   check(true, "phantom session opened with its 5 structures");
+  // Start simulation before there is a model: it says why, and the button stays usable (it
+  // once stayed disabled until a reload).
+  const nErrors = errors.length;
+  await page.click("#btn-sim");
+  await page.waitForFunction(() => document.getElementById("sim-text").textContent.startsWith("no simulation"), null, { timeout: 30000 });
+  // The browser logs the refusal (409) it was sent as a console error: that one is expected.
+  errors.splice(nErrors, errors.length - nErrors, ...errors.slice(nErrors).filter(e => !/status of 409/.test(e)));
+  const simEnabled = await page.evaluate(() => !document.getElementById("btn-sim").disabled);
+  check(simEnabled, `Start simulation before a model: "${await page.evaluate(() => document.getElementById("sim-text").textContent)}", and the button is enabled again`);
 
   // A name typed for a new structure: grow/shrink is its choice; the selected lens stays.
   await page.selectOption("#structure", "lens");

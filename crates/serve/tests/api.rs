@@ -807,7 +807,9 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         let nt = u32::from_le_bytes(r.body[o + 12..o + 16].try_into().unwrap()) as usize;
         assert_eq!(nv, s["vertices"].as_array().unwrap().len());
         hashes.push(format!("{h:016x}"));
-        o += 16 + 24 + (6 * nv).div_ceil(4) * 4 + 12 * nt;
+        let w = u32::from_le_bytes(r.body[o + 16..o + 20].try_into().unwrap()) as usize;
+        assert!(w == 2 || w == 4, "index width {w}");
+        o += 20 + 24 + (6 * nv).div_ceil(4) * 4 + (w * 3 * nt).div_ceil(4) * 4;
     }
     let again = call(
         &app,
