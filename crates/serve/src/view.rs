@@ -398,6 +398,12 @@ pub fn compute(
 mod tests {
     use super::*;
 
+    /// The Navarro schematic eye's model.
+    fn navarro() -> Model {
+        eyeforge_pipeline::model::schematic(eyeforge_pipeline::model::SchematicEye::Navarro, None)
+            .unwrap()
+    }
+
     #[test]
     fn hash_tells_apart_one_changed_word_and_replies_skip_held_surfaces() {
         let a: Vec<u8> = (0..4096u32).flat_map(|v| v.to_le_bytes()).collect();
@@ -406,11 +412,7 @@ mod tests {
         assert_ne!(hash_words(&a), hash_words(&b));
         assert_ne!(hash_words(&a), hash_words(&a[..4095]));
         assert_eq!(hash_words(&a), hash_words(&a.clone()));
-        let m = eyeforge_pipeline::model::schematic(
-            eyeforge_pipeline::model::SchematicEye::Navarro,
-            None,
-        )
-        .unwrap();
+        let m = navarro();
         let e = compute(&m, 1.0, None).unwrap();
         let full = e.reply(&[]);
         let hashes: Vec<u64> = e.tissues.iter().map(|t| t.hash).collect();
@@ -431,22 +433,14 @@ mod tests {
         let v = ViewSurfaces::spawn(Arc::new(m), None);
         let got = v.handle();
         assert_eq!(got.wait().as_ref().unwrap().reply(&[]).len(), {
-            let m = eyeforge_pipeline::model::schematic(
-                eyeforge_pipeline::model::SchematicEye::Navarro,
-                None,
-            )
-            .unwrap();
+            let m = navarro();
             compute(&m, VIEW_EDGE_MM, None).unwrap().reply(&[]).len()
         });
     }
 
     #[test]
     fn surfaces_taken_from_an_earlier_model_are_those_revolved_again() {
-        let m = eyeforge_pipeline::model::schematic(
-            eyeforge_pipeline::model::SchematicEye::Navarro,
-            None,
-        )
-        .unwrap();
+        let m = navarro();
         let first = compute(&m, 0.5, None).unwrap();
         assert_eq!(
             compute(&m, 0.5, Some(&first)).unwrap().reply(&[]),
@@ -485,11 +479,7 @@ mod tests {
     #[test]
     fn gzip_replies_from_pieces_inflate_to_the_plain_replies() {
         use std::io::Read;
-        let m = eyeforge_pipeline::model::schematic(
-            eyeforge_pipeline::model::SchematicEye::Navarro,
-            None,
-        )
-        .unwrap();
+        let m = navarro();
         let e = compute(&m, 1.0, None).unwrap();
         let hashes: Vec<u64> = e.tissues.iter().map(|t| t.hash).collect();
         // None held, some held (one at the start, one at the end), all held.
