@@ -32,22 +32,10 @@ pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
 /// (0.015 mm for the inner wall, 0.025 mm for the iris and the ciliary body), the defaults
 /// otherwise, and a balloon weight |α| per structure and style — strong enough to
 /// carry the front across texture and pigment layers inside a tissue, weak enough not to leak
-/// through its outer edge.
-///
-/// The cryosection outer wall's α is lower than histology's: where an extraocular muscle
-/// lies on the sclera, it is farther from the background colour than the sclera is, and with
-/// α = 3 the front bulged 1–2 px into it (seeds 11 and 13 of `bench model`: the wall 1.3 px
-/// too thick on that side at the equator). With α = 1.5 (`bench accuracy --seeds 20`,
-/// globe_outer, α = 3 → 1.5): mean boundary distance max / median 0.543 / 0.372 →
-/// 0.409 / 0.283 px, Hausdorff max / median 4.62 / 2.62 → 3.16 / 1.70 px, signed offset median
-/// −0.10 → −0.15 px; `bench model --seeds 20`: 258 → 260 of 300, sclera thickness at the
-/// equator within tolerance on cryosection 6 → 10 of 10, but central corneal thickness 9 → 6
-/// of 10 (the corneal front stops farther inside the pale epithelium). That front is the
-/// model's origin, so every cryosection tissue moves with it: region Dice min of the iris
-/// 0.905 → 0.890, of the ciliary body 0.928 → 0.919, and seed 3's sclera 0.954 → 0.9498, just
-/// under its 0.95. α = 2 and 2.5 gave 258 and 259 of 300 (central corneal thickness 8 of 10
-/// on cryosection with either), α = 1 260 with a Hausdorff max of 4.89 px.
+/// through its outer edge. The measurements behind each value are in docs/phantom-tuning.md.
 fn phantom_params(name: &str, style: Style) -> Params {
+    // Cryosection's outer wall is weaker: an extraocular muscle on the sclera is farther from
+    // the background colour than the sclera is, and a stronger balloon bulges into it.
     let alpha = match (name, style) {
         ("globe_outer", Style::Histology) => 4.0,
         ("globe_outer", Style::Cryosection) => 1.5,
@@ -68,91 +56,44 @@ fn phantom_params(name: &str, style: Style) -> Params {
     let edge_contrast = match (name, style) {
         ("globe_outer", Style::Histology) => Some(2.0),
         ("globe_outer", Style::Cryosection) => Some(1.5),
-        // The inner wall is found from the cavity side: a contrast scale k < 1 makes the faint
-        // retina (a pale band on the grey cryosection vitreous, a purple one on histology's
-        // white) an edge the balloon stops at, and the wider σ below keeps the vitreous noise
-        // from stopping it earlier (`bench accuracy --seeds 20`, see `sigma_mm`).
+        // From the cavity side, k < 1 makes the faint retina an edge the balloon stops at.
         ("globe_inner", Style::Histology) => Some(0.5),
         ("globe_inner", Style::Cryosection) => Some(0.15),
-        // The ciliary body's processes and pigment make weak edges inside it; a contrast scale
-        // k > 1 carries the front over them to its outline (`bench accuracy --seeds 20`,
-        // ciliary_body Dice min / median 0.952 / 0.961 with k = 1, 0.958 / 0.967 with these).
+        // k > 1 carries the front over the weak edges of the processes and pigment.
         ("ciliary_body", Style::Histology) => Some(1.5),
         ("ciliary_body", Style::Cryosection) => Some(1.25),
         _ => None,
     };
-    // The inner wall: enough smoothing that the noise of the empty cavity makes no edge, with
-    // the contrast scale above so that the retina still does. `bench accuracy --seeds 20`,
-    // globe_inner mean boundary distance max / median (px): σ = 0.015 mm with k = 1 (histology)
-    // and 0.3 (cryosection): 0.74 / 0.64 and 1.23 / 0.99; the values here: see the docs.
-    // The thin iris and ciliary body are found more exactly with less smoothing.
+    // Enough smoothing that the empty cavity's noise makes no edge; less for the thin uvea.
     let sigma_mm = match (name, style) {
         ("globe_inner", Style::Histology) => 0.04,
         ("globe_inner", Style::Cryosection) => 0.08,
         ("iris" | "ciliary_body", _) => 0.025,
         _ => 0.04,
     };
-    // Sub-pixel edge localisation helps the thin, strongly bounded iris and ciliary body
-    // (`bench accuracy --seeds 20`: ciliary Dice min 0.936 -> 0.952, mean boundary max
-    // 0.66 -> 0.51 px) but not the walls, whose texture skews the edge profile.
-    //
-    // The outer wall is refined too, but only behind the limbus (`edge_refine_zone =
-    // "sclera"`): there it moves the sclera's outline onto the image edge (sclera region Dice
-    // passing 15 -> 18 of 20, wall thickness at the equator 12 -> 15 and at the posterior pole
-    // 11 -> 13 within tolerance; `bench model --seeds 20`), while refining the cornea's as well
-    // costs more than it gains (central corneal thickness 16 -> 13, anterior radius 14 -> 10).
-    // Refining the inner wall too with the default median, in either zone, lowered the total
-    // (251 -> 243 behind the limbus, 248 in front, 240 everywhere).
-    //
-    // On histology the inner wall's corneal stretch, the posterior corneal surface, is refined
-    // as well (`edge_refine_zone = "cornea"`, with the median over 61 vertices of the outer
-    // wall below): posterior corneal radius within tolerance on histology 7 -> 9 of 10,
-    // nothing else changes (`bench model --seeds 20`, 256 -> 258 of 300). On cryosection it
-    // would move that surface 0.3-0.5 px forward, onto the image edge, while the anterior
-    // surface's level set stays 0.3 px inside the true one (its epithelium, paler than the
-    // stroma, is under a pixel thick and skews the edge profile): central corneal thickness
-    // 9 -> 4 of 10.
+    // Sub-pixel edges help the thin, strongly bounded structures; the walls' texture skews
+    // the edge profile, so of the inner wall only histology's posterior cornea is refined.
     let edge_refine_px = (matches!(name, "iris" | "ciliary_body" | "globe_outer" | "lens")
         || (name == "globe_inner" && style == Style::Histology))
         .then_some(1.0);
-    //
-    // On histology the level set leaves the cornea's outline 0.0-0.6 px outside the true
-    // surface (seeds 2-20, even, of `bench model`), so the whole outer wall is refined there,
-    // with the shifts smoothed by a median over 61 vertices (about 3 mm): that moves the
-    // outline by its offset without following each vertex's noisy edge, which bends the
-    // corneal radius (`bench model --seeds 20`, default median of 9 vertices: central corneal
-    // thickness 16 -> 18 of 20 but anterior radius 15 -> 13; with 61: 19 and 15, sclera region
-    // Dice passing 18 -> 20, 253 -> 256 of 300). On cryosection the refined edge lies 0.8 px
-    // inside the true surface (seeds 1, 3, 5; the level set's 0.4-0.6 px), so its cornea is
-    // left as the level set found it.
+    // Where the refined edge lies nearer the truth than the level set: all of histology's
+    // outer wall, cryosection's behind the limbus only, histology's posterior cornea.
     let edge_refine_zone = match (name, style) {
         ("globe_outer", Style::Histology) => Some(EdgeRefineZone::All),
         ("globe_outer", Style::Cryosection) => Some(EdgeRefineZone::Sclera),
         ("globe_inner", Style::Histology) => Some(EdgeRefineZone::Cornea),
         _ => None,
     };
+    // A wide median moves the outline by its offset without following each vertex's noise.
     let edge_refine_median = if name == "lens" {
         Some(15)
     } else {
         (matches!(name, "globe_outer" | "globe_inner") && style == Style::Histology).then_some(30)
     };
-    // The lens outline is refined too, by the step fit over its ±3 px profiles and a median
-    // over 31 vertices (`edge_refine_method = "step"`): the level set's lens outline waves by
-    // about 0.1 px about the image edge over a 3 mm zone, 2-3 % of a radius fitted there,
-    // while a step fitted across the true outline finds the edge to 0.08 px (the second table
-    // of `bench model`). With `feature_tolerance_mm` 0.004 -> 0.002 (the model's spline follows
-    // the refined outline more closely), `bench model --seeds 60`: anterior lens radius within
-    // tolerance 24 -> 31 of 60, posterior 42 -> 46, all 766 -> 775 of 900; lens thickness median
-    // error 0.39 -> 0.75 % (still 60 of 60: on `background_distance` the fitted step sits
-    // 0.1-0.3 px inside the true outline). The derivative-peak refinement (medians of 4-30
-    // vertices) gave no gain on the lens: 250-260 of 300 against 260 on 20 phantoms.
+    // A step fitted across the lens outline finds its edge closer than the level set does.
     let edge_refine_method = (name == "lens").then_some(EdgeRefineMethod::Step);
-    // On the saturation (histology) and green (cryosection) channels the iris's dark pigment
-    // rim puts the edge at its pupillary tip 0.5-1 px inside the true margin, so every pupil
-    // came out too large (seed 14: 0.7 px on each side); the grey level's edge lies on it.
-    // The tip alone is refined again on grey: refining the whole iris there costs iris Dice
-    // (median 0.949 -> 0.923). `bench model --seeds 20`: pupil diameter within tolerance
-    // 18 -> 20 of 20, median error 1.13 -> 0.45 %, iris Dice unchanged.
+    // The iris's dark pigment rim pulls the colour channels' edge inside the pupil margin;
+    // the grey level's edge lies on it.
     let pupil_margin_channel = (name == "iris").then_some(Channel::Gray);
     Params {
         sigma_mm: Some(sigma_mm),

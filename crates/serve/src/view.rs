@@ -2,13 +2,12 @@
 //! for the browser, per tissue with a hash, so that a reply can leave out the tissues the
 //! browser already holds.
 //!
-//! The session computes them once per model, on the first request ([`ViewSurfaces::spawn`]),
-//! and keeps them: every later request for that model (a reload, a second tab) is answered
-//! from the encoded tissues. A new model's view takes from the view before it the tissues whose
-//! profiles did not change ([`SurfaceInput`]), so a feature-point edit revolves only the
-//! tissues it moved. (Starting them eagerly after each rebuild was measured too: in
-//! the browser test it made no difference beyond the noise, because the browser asks for the
-//! surfaces as soon as the edit's reply arrives.)
+//! The session starts them on their own thread as soon as a model is built
+//! ([`ViewSurfaces::spawn`]; the browser asks for them when the edit's reply arrives) and keeps
+//! them: every request for that model (a reload, a second tab) is answered from the encoded
+//! tissues. A new model's view takes from the view before it the tissues whose profiles did
+//! not change ([`SurfaceInput`]), so a feature-point edit revolves and compresses only the
+//! tissues it moved.
 
 use std::sync::{Arc, OnceLock};
 
