@@ -101,3 +101,8 @@ mod tests {
         assert!(!point_in_polygon(Point2::new(1.5, 0.5), &sq));
     }
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -91,3 +91,8 @@ pub use revolve::{
     ring_vertex, segments_for, ProfileRing, MAX_COORDINATE, MAX_REVOLVE_VERTICES,
 };
 pub use spline::{CubicSpline1, CubicSpline2, EndCondition};
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -86,3 +86,8 @@ impl MeshError {
         !matches!(self, MeshError::Internal(_))
     }
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

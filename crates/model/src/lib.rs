@@ -508,3 +508,8 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
         warnings,
     })
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -699,3 +699,8 @@ fn jpeg_round_trip(rgb: &[u8], w: u32, h: u32, q: u8) -> Result<Vec<u8>, Phantom
         .map_err(|e| PhantomError::Jpeg(e.to_string()))?;
     Ok(img.to_rgb8().into_raw())
 }
+
+/// The examples of the crate's README.md, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;
