@@ -137,11 +137,11 @@ fn deflate_piece(data: &[u8]) -> Vec<u8> {
     let mut out = Vec::with_capacity(data.len() / 4 + 64);
     loop {
         let done = c.total_in() as usize;
-        // Errors only on a misused stream; the input is plain bytes.
+        // Errors only on a misused stream; should one ever come, the bytes go uncompressed.
         if c.compress_vec(&data[done..], &mut out, FlushCompress::Full)
             .is_err()
         {
-            unreachable!("deflate of plain bytes");
+            return stored_piece(data);
         }
         // The flush is complete when all input is in and the output did not fill up.
         if c.total_in() as usize == data.len() && out.len() < out.capacity() {
@@ -149,6 +149,21 @@ fn deflate_piece(data: &[u8]) -> Vec<u8> {
         }
         out.reserve(out.capacity().max(64));
     }
+}
+
+/// `data` as stored (uncompressed) deflate blocks, not final: a [`deflate_piece`] that any
+/// compressor state can follow (RFC 1951 §3.2.4).
+fn stored_piece(data: &[u8]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(data.len() + 5 * (data.len() / 65535 + 1));
+    for chunk in data.chunks(65535) {
+        // BFINAL 0, BTYPE 00, then LEN and its one's complement.
+        out.push(0);
+        let n = chunk.len() as u16;
+        out.extend_from_slice(&n.to_le_bytes());
+        out.extend_from_slice(&(!n).to_le_bytes());
+        out.extend_from_slice(chunk);
+    }
+    out
 }
 
 /// A gzip member (RFC 1952) of the deflate `pieces` ([`deflate_piece`]) whose uncompressed
@@ -506,8 +521,9 @@ mod tests {
                 .collect::<Vec<u8>>(),
         ] {
             let twice = [data.clone(), data.clone()].concat();
+            // A stored piece (the fallback; 100 000 bytes make two blocks), then a compressed one.
             let z = gzip_of_pieces(
-                [deflate_piece(&data), deflate_piece(&data)]
+                [stored_piece(&data), deflate_piece(&data)]
                     .iter()
                     .map(|p| p.as_slice()),
                 crc32fast::hash(&twice),
