@@ -14,7 +14,7 @@
 //!   the tangent `∫ Gᵀ (∂P/∂F) G dV₀` (`G` maps the element's displacements to `F`).
 //! * **Load**: the pressure follows the wall (it acts on the deformed faces, as CalculiX's
 //!   `*DSLOAD` under `NLGEOM`), and its load stiffness is in the tangent
-//!   ([`Inflation::pressure_tangent_on`]), which makes it unsymmetric: an LU factorisation.
+//!   (`Inflation::pressure_tangent_on`), which makes it unsymmetric: an LU factorisation.
 //!   Without it Newton's method converges only linearly, at a rate of order `p r / (E t)`,
 //!   and on a soft thin cornea (Navarro's at 15 mmHg) not at all.
 

@@ -3,6 +3,10 @@
 //! This binary is glue: it parses flags, drives progress bars, and maps errors to exit codes
 //! (0 success, 1 failure, 2 bad input or usage). All work happens in the library.
 
+// The commands' doc comments are clap's help text, where `[surfaces]` names a spec table,
+// not an item to link.
+#![allow(rustdoc::broken_intra_doc_links)]
+
 mod cmd;
 mod progress;
 

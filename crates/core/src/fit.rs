@@ -163,7 +163,7 @@ pub const EQUATOR_WINDOW: f64 = 0.5;
 /// largest `r` (half the globe's length for a round globe) are fitted by least squares with the
 /// conic of revolution `r² = a + b w + c w²` (`w = z − z_max`: an ellipse with its axes along
 /// and across the axis, exact for an ellipsoidal globe) by least trimmed squares
-/// ([`lts_conic`]). The window is wide and the fit trims 40 % of the points so that a fragment
+/// (`lts_conic`). The window is wide and the fit trims 40 % of the points so that a fragment
 /// of muscle or fat held against the wall over a few millimetres, along which the segmented
 /// outline runs a pixel or two outside the sclera, is a minority the fit ignores.
 /// The result is the conic's vertex `(√(a − b²/4c), −b/2c)` when it is an ellipse (`c < 0`)

@@ -24,7 +24,7 @@
 //! the number of pixels with φ < 0.
 //!
 //! # Reference and production modes
-//! [`reference`] reproduces Chunming Li's MATLAB `DRLSE_v0` operation by operation in `f64`,
+//! [`mod@reference`] reproduces Chunming Li's MATLAB `DRLSE_v0` operation by operation in `f64`,
 //! including its zero-padded smoothing, its `NeumannBoundCond` and `del2` border rules: with the
 //! demos' parameters the final regions hold exactly 1153 (gourd) and 1067 (twocells) pixels, as
 //! published. It is dense, single-threaded and slow; it serves validation.

@@ -13,7 +13,7 @@
 //! * [`quality`] — per-tissue quality and volume report of any [`Mesh`];
 //! * [`sets`] — the node and face sets an analysis needs (apex, pole, equator, optic nerve
 //!   head, the inner wall of the corneo-scleral shell);
-//! * [`write`] — Gmsh MSH 4.1/2.2, VTK `.vtu`, Abaqus `.inp`, FEBio `.feb` 4.0.
+//! * [`mod@write`] — Gmsh MSH 4.1/2.2, VTK `.vtu`, Abaqus `.inp`, FEBio `.feb` 4.0.
 //!
 //! The crate is pure: values in, values out (writers take any [`std::io::Write`]).
 //!

@@ -9,7 +9,7 @@
 //! | feature points, foot on the axis | interactive, Eq. 11–13 | automatic ([`eyeforge_geometry::feature_points`]) or manual ([`Features`]) |
 //! | splines | Eq. 14 | one spline per shared boundary chain ([`region`]) |
 //! | tissues | cornea, sclera, iris, ciliary body, lens, vitreous | plus aqueous; regions share boundaries exactly ([`region`]) |
-//! | missing tissues | solid modelling | [`schematic`] eyes and `[tissue.X] source = "navarro"` |
+//! | missing tissues | solid modelling | [`mod@schematic`] eyes and `[tissue.X] source = "navarro"` |
 //!
 //! [`build`] is the entry point for image models, [`schematic()`] for schematic eyes; both
 //! return a [`Model`] (serialized: `model.json`), from which [`Model::surfaces`] revolves

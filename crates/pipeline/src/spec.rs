@@ -2,7 +2,7 @@
 //!
 //! A spec names the image and the structures to segment. Every key is documented in
 //! `docs/spec.md`; unknown keys are an error. Parsing gives a [`SegmentSpec`]; resolving it
-//! against the loaded image (paths, pixel units, masks) happens in [`crate::plan`].
+//! against the loaded image (paths, pixel units, masks) happens in [`crate::segment::SegmentPlan`].
 //!
 //! ```
 //! let spec = eyeforge_pipeline::spec::SegmentSpec::from_toml_str(r#"

@@ -4,7 +4,7 @@
 //! | step | module | main items |
 //! | --- | --- | --- |
 //! | read a surface (STL, OBJ, PLY) | [`io`] | [`io::read_surface`] |
-//! | simplify to a vertex count (Garland & Heckbert 1997) | [`simplify`] | [`simplify()`], [`distance::hausdorff`] |
+//! | simplify to a vertex count (Garland & Heckbert 1997) | [`mod@simplify`] | [`simplify()`], [`distance::hausdorff`] |
 //! | particles, springs, volume term from material constants | [`system`] | [`SpringSystem`], [`Material`] |
 //! | loads, constraints, scenario files | [`loads`] | [`LoadSpec`], [`Loads`], [`Scenario`] |
 //! | integrate (symplectic Euler, Verlet, implicit Euler, static) | [`simulator`] | [`Simulator`] |
