@@ -412,12 +412,15 @@ fn build_from_saved_contours_gives_the_same_model_and_refuses_bad_ones() {
     let seg: serde_json::Value =
         serde_json::from_slice(&read("b/segmentation/contours.json")).unwrap();
     let out = dir.join("out");
-    let bad = |name: &str, v: &serde_json::Value| {
-        std::fs::write(dir.join(name), serde_json::to_vec(v).unwrap()).unwrap();
+    let from = |name: &str| {
         eyeforge(
             &["build", "p/build.toml", "--contours", name, "--out", "out"],
             dir,
         )
+    };
+    let bad = |name: &str, v: &serde_json::Value| {
+        std::fs::write(dir.join(name), serde_json::to_vec(v).unwrap()).unwrap();
+        from(name)
     };
     let mut wide = seg.clone();
     wide["width"] = serde_json::json!(seg["width"].as_u64().unwrap() + 1);
@@ -430,30 +433,12 @@ fn build_from_saved_contours_gives_the_same_model_and_refuses_bad_ones() {
         &["fewer.json", "structures"],
     );
     std::fs::write(dir.join("junk.json"), "{\"width\": 3,").unwrap();
-    let o = eyeforge(
-        &[
-            "build",
-            "p/build.toml",
-            "--contours",
-            "junk.json",
-            "--out",
-            "out",
-        ],
-        dir,
+    assert_bad_input(
+        &from("junk.json"),
+        &out,
+        &["junk.json", "not a segmentation"],
     );
-    assert_bad_input(&o, &out, &["junk.json", "not a segmentation"]);
-    let o = eyeforge(
-        &[
-            "build",
-            "p/build.toml",
-            "--contours",
-            "none.json",
-            "--out",
-            "out",
-        ],
-        dir,
-    );
-    assert_bad_input(&o, &out, &["none.json"]);
+    assert_bad_input(&from("none.json"), &out, &["none.json"]);
     let o = eyeforge(
         &[
             "build",

@@ -352,7 +352,7 @@ fn erf(x: f64) -> f64 {
 }
 
 /// Whether segments `ab` and `cd` intersect (touching counts).
-fn segments_cross(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
+pub(crate) fn segments_cross(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
     let orient = |p: Point2, q: Point2, r: Point2| (q - p).perp(&(r - p));
     let (d1, d2) = (orient(c, d, a), orient(c, d, b));
     let (d3, d4) = (orient(a, b, c), orient(a, b, d));

@@ -16,6 +16,7 @@
 //! proportional edit), refuses a stretch that would cross a boundary, and traces the result
 //! the same way so that the vertices keep the grid's spacing.
 
+use crate::edges::segments_cross;
 use crate::{inside_mask, zero_contours, Contour, Grid2, Point2};
 use eyeforge_core::nearest::segment_distance;
 
@@ -297,26 +298,6 @@ pub fn drag(
         return Err(EditError::Empty);
     }
     Ok(traced)
-}
-
-/// Whether the segments `a`–`b` and `c`–`d` properly cross or touch.
-fn segments_cross(a: Point2, b: Point2, c: Point2, d: Point2) -> bool {
-    let orient = |p: Point2, q: Point2, r: Point2| (q - p).perp(&(r - p));
-    let (d1, d2) = (orient(c, d, a), orient(c, d, b));
-    let (d3, d4) = (orient(a, b, c), orient(a, b, d));
-    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
-        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
-    {
-        return true;
-    }
-    let on = |p: Point2, q: Point2, r: Point2, o: f64| {
-        o == 0.0
-            && r.x >= p.x.min(q.x)
-            && r.x <= p.x.max(q.x)
-            && r.y >= p.y.min(q.y)
-            && r.y <= p.y.max(q.y)
-    };
-    on(c, d, a, d1) || on(c, d, b, d2) || on(a, b, c, d3) || on(a, b, d, d4)
 }
 
 #[cfg(test)]

@@ -88,7 +88,7 @@ async function main() {
   await page.click("#btn-sim");
   await page.waitForFunction(() => document.getElementById("sim-text").textContent.startsWith("no simulation"), null, { timeout: 30000 });
   // The browser logs the refusal (409) it was sent as a console error: that one is expected.
-  errors.splice(nErrors, errors.length - nErrors, ...errors.slice(nErrors).filter(e => !/status of 409/.test(e)));
+  errors.push(...errors.splice(nErrors).filter(e => !/status of 409/.test(e)));
   const simEnabled = await page.evaluate(() => !document.getElementById("btn-sim").disabled);
   check(simEnabled, `Start simulation before a model: "${await page.evaluate(() => document.getElementById("sim-text").textContent)}", and the button is enabled again`);
 
