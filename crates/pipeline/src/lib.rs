@@ -39,6 +39,7 @@ pub mod segment;
 pub mod simulate;
 pub mod spec;
 pub mod tetgen;
+pub mod wall;
 
 // The stages below, re-exported: the CLI and the workbench depend on this crate alone.
 pub use error::{Error, Result};

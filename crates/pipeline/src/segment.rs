@@ -726,7 +726,7 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
         .filter(|&i| contained[i])
         .chain((0..n).filter(|&i| !contained[i]))
         .collect();
-    // The outer wall is cut to a band around the cavity (`cut_to_wall`): the cavity first.
+    // The outer wall is cut to a band around the cavity (`wall::cut_to_wall`): the cavity first.
     let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
     // A structure runs after those it gives up (`GIVES_UP`), unless a structure one of them
     // lies in has to come first.
@@ -754,75 +754,6 @@ fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
 /// (φ ← max(φ, −φ_other)). The iris and the ciliary body give up the lens (a crack can leave a
 /// piece of it beside them), and the ciliary body, grown along the iris it joins, the iris.
 const GIVES_UP: [(&str, &[&str]); 2] = [("iris", &["lens"]), ("ciliary_body", &["lens", "iris"])];
-
-/// How far beyond the wall's median thickness the outer wall may reach from the cavity: the
-/// sclera at the posterior pole (about 1 mm) is 1.5–1.7 × the wall's median (the cornea and
-/// the equatorial sclera, 0.5–0.65 mm); muscle, fat and the optic nerve reach several times
-/// it. Chosen on `bench accuracy` seeds 1–20 (1.7 against 2.2), reported on 21–40.
-const WALL_CUT_FACTOR: f64 = 1.7;
-/// Pixels added to the cut distance (the outlines' own pixel error).
-const WALL_CUT_SLACK_PX: f64 = 2.0;
-
-/// The any-slice issue §4: cuts the outer wall's level set `phi` to the band within
-/// `WALL_CUT_FACTOR` × its median thickness (+ slack) of the cavity `inner`, so that the
-/// outline does not follow tissue attached to the globe. `φ ← max(φ, d − cut)` with `d` the
-/// distance from the cavity: the zero set is the outline where it lies within the band and
-/// the band's edge where it ran beyond. Returns the warning naming what was cut (area, where),
-/// or `None` when nothing reached beyond. `outline` is the zero set of `phi` as it was.
-fn cut_to_wall(
-    phi: &mut Grid2<f32>,
-    outline: &[Contour],
-    inner: &[Contour],
-    px_per_mm: Option<f64>,
-) -> Option<String> {
-    let (rows, cols) = phi.shape();
-    let cavity = eyeforge_contour::inside_mask(rows, cols, inner);
-    if !cavity.as_slice().iter().any(|&v| v) {
-        return None;
-    }
-    let d = crate::init::distance_to(&cavity);
-    let mut t: Vec<f64> = outline
-        .iter()
-        .flat_map(|c| c.points.iter())
-        .filter_map(|p| {
-            let (r, c) = (p.y.round(), p.x.round());
-            (r >= 0.0 && c >= 0.0 && (r as usize) < rows && (c as usize) < cols)
-                .then(|| f64::from(d[(r as usize, c as usize)]))
-        })
-        .collect();
-    if t.len() < 16 {
-        return None;
-    }
-    t.sort_by(f64::total_cmp);
-    let median = t[t.len() / 2];
-    let cut = WALL_CUT_FACTOR * median + WALL_CUT_SLACK_PX;
-    if t[t.len() - 1] <= cut {
-        return None;
-    }
-    let (mut area, mut sx, mut sy) = (0usize, 0.0, 0.0);
-    for r in 0..rows {
-        for c in 0..cols {
-            let beyond = f64::from(d[(r, c)]) - cut;
-            if beyond > 0.0 && phi[(r, c)] < 0.0 {
-                area += 1;
-                (sx, sy) = (sx + c as f64, sy + r as f64);
-            }
-            let v = phi[(r, c)].max(beyond as f32);
-            phi[(r, c)] = v;
-        }
-    }
-    if area == 0 {
-        return None;
-    }
-    let (cx, cy) = (sx / area as f64, sy / area as f64);
-    let size = match px_per_mm {
-        Some(s) => format!("{area} px² ({:.2} mm²)", area as f64 / (s * s)),
-        None => format!("{area} px²"),
-    };
-    Some(format!(
-        "globe_outer: {size} of tissue more than {cut:.1} px from the cavity ({WALL_CUT_FACTOR} × the wall's median thickness of {median:.1} px) was cut off, centred at ({cx:.0}, {cy:.0}): tissue attached to the globe (muscle, fat, the optic nerve) or debris"
-    ))
-}
 
 /// Per plan index: whether another structure contains it.
 fn contained_flags(structures: &[StructurePlan]) -> Vec<bool> {
@@ -1108,8 +1039,10 @@ pub fn run(
                 .position(|t| t.name == "globe_inner")
                 .and_then(|i| results[i].as_ref());
             if let Some(inner) = inner {
-                if let Some(w) = cut_to_wall(&mut phi, &contours, &inner.contours, plan.px_per_mm) {
-                    warnings.push(w);
+                let cuts =
+                    crate::wall::cut_to_wall(&mut phi, &contours, &inner.contours, plan.px_per_mm);
+                if !cuts.is_empty() {
+                    warnings.extend(cuts);
                     contours = eyeforge_contour::zero_contours(&phi);
                 }
             }
@@ -1380,36 +1313,6 @@ fn refine_in_frame(
 #[cfg(test)]
 mod union_tests {
 
-    /// A ring wall (cavity radius 50 px, wall 10 px) with a round blob of tissue attached
-    /// outside: the cut removes the blob down to the band around the cavity and says so; the
-    /// plain ring is left exactly as it was.
-    #[test]
-    fn attached_tissue_is_cut_to_the_wall_band() {
-        let (n, c) = (220usize, 100.0f32);
-        let ring = |x: f32, y: f32| (x - c).hypot(y - c) - 60.0;
-        let blob = |x: f32, y: f32| (x - 175.0).hypot(y - c) - 22.0;
-        let cavity = Grid2::from_fn(n, n, |r, k| (k as f32 - c).hypot(r as f32 - c) - 50.0);
-        let inner = eyeforge_contour::zero_contours(&cavity);
-        let mut plain = Grid2::from_fn(n, n, |r, k| ring(k as f32, r as f32));
-        let before = plain.clone();
-        let outline = eyeforge_contour::zero_contours(&plain);
-        assert!(cut_to_wall(&mut plain, &outline, &inner, Some(20.0)).is_none());
-        assert_eq!(plain, before);
-        let mut phi = Grid2::from_fn(n, n, |r, k| {
-            ring(k as f32, r as f32).min(blob(k as f32, r as f32))
-        });
-        let outline = eyeforge_contour::zero_contours(&phi);
-        let note = cut_to_wall(&mut phi, &outline, &inner, Some(20.0)).expect("the blob is cut");
-        assert!(note.contains("cut off") && note.contains("mm²"), "{note}");
-        let far = eyeforge_contour::zero_contours(&phi)
-            .iter()
-            .flat_map(|k| k.points.iter())
-            .map(|p| (p.x - 100.0).hypot(p.y - 100.0))
-            .fold(0.0, f64::max);
-        // The band: 1.7 × the 10 px wall + 2 px from the cavity; the blob reached 197 - 100.
-        assert!(far <= 50.0 + 1.7 * 10.5 + 2.5, "outline reaches {far} px");
-        assert!(far >= 60.0, "the ring itself stays: {far}");
-    }
     use super::*;
 
     /// Signed distance to a circle, negative inside.
