@@ -1226,6 +1226,8 @@ fn structure_params(name: &str, channel: Channel) -> Params {
         ..Params::default()
     };
     match name {
+        // The balloon leaves the inner wall's front just past its edge; refinement brings it back.
+        "globe_inner" => p.edge_refine_px = Some(1.0),
         "ciliary_body" => {
             p.sigma_mm = Some(CILIARY_SIGMA_MM);
             p.alpha = Some(CILIARY_ALPHA);
