@@ -339,12 +339,15 @@ pub fn write_heat_deck(
     Ok(())
 }
 
+/// One block of a CalculiX `.dat` file: its `(node id, values)` rows in the file's order.
+pub type DatBlock<V> = Vec<(u32, V)>;
+
 /// Displacement blocks of a CalculiX `.dat` file, in order: per block the `(node id, u)`
 /// rows of `displacements (vx,vy,vz) for set …`.
 ///
 /// # Errors
 /// A message naming the line when a row of a displacement block is not `id ux uy uz`.
-pub fn read_dat_displacements(text: &str) -> Result<Vec<Vec<(u32, [f64; 3])>>, String> {
+pub fn read_dat_displacements(text: &str) -> Result<Vec<DatBlock<[f64; 3]>>, String> {
     let blocks = read_dat_blocks(text, "displacements (vx,vy,vz)", 3)?;
     Ok(blocks
         .into_iter()
@@ -360,7 +363,7 @@ pub fn read_dat_displacements(text: &str) -> Result<Vec<Vec<(u32, [f64; 3])>>, S
 ///
 /// # Errors
 /// As [`read_dat_displacements`].
-pub fn read_dat_temperatures(text: &str) -> Result<Vec<Vec<(u32, f64)>>, String> {
+pub fn read_dat_temperatures(text: &str) -> Result<Vec<DatBlock<f64>>, String> {
     let blocks = read_dat_blocks(text, "temperatures for set", 1)?;
     Ok(blocks
         .into_iter()
@@ -374,9 +377,9 @@ fn read_dat_blocks(
     text: &str,
     heading: &str,
     columns: usize,
-) -> Result<Vec<Vec<(u32, Vec<f64>)>>, String> {
+) -> Result<Vec<DatBlock<Vec<f64>>>, String> {
     let mut blocks = Vec::new();
-    let mut current: Option<Vec<(u32, Vec<f64>)>> = None;
+    let mut current: Option<DatBlock<Vec<f64>>> = None;
     for (i, line) in text.lines().enumerate() {
         let t = line.trim();
         if t.starts_with(heading) {

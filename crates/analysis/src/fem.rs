@@ -94,7 +94,8 @@ pub fn map(x: &[[f64; 2]; 6], l: [f64; 3]) -> Option<Point> {
         }
     }
     let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-    if !(det > 0.0) {
+    // Inverted, degenerate or NaN (non-finite coordinates).
+    if det.is_nan() || det <= 0.0 {
         return None;
     }
     let mut grad = [[0.0; 2]; 6];

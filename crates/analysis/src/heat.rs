@@ -218,9 +218,8 @@ impl Conduction {
                 let w = self.volume_weight(w, p.x[0]);
                 for i in 0..6 {
                     fe[i] += w * q * p.n[i];
-                    for j in 0..=i {
-                        ke[i][j] +=
-                            w * k * (p.grad[i][0] * p.grad[j][0] + p.grad[i][1] * p.grad[j][1]);
+                    for (j, kij) in ke[i][..=i].iter_mut().enumerate() {
+                        *kij += w * k * (p.grad[i][0] * p.grad[j][0] + p.grad[i][1] * p.grad[j][1]);
                     }
                 }
             })

@@ -712,12 +712,10 @@ impl Inflation {
                 }
             }
         })?;
-        for i in 0..12 {
-            for j in (i + 1)..12 {
-                k[i][j] = k[j][i];
-            }
-        }
-        Some(k)
+        // The upper triangle from the lower one.
+        Some(std::array::from_fn(|i| {
+            std::array::from_fn(|j| k[i.max(j)][i.min(j)])
+        }))
     }
 
     /// Solves for each pressure (MPa) with one factorisation.

@@ -50,7 +50,7 @@ fn jacobian(f: &Def) -> (f64, Def) {
 /// `None` where `J ≤ 0`.
 fn piola(c10: f64, d1: f64, f: &Def) -> Option<Def> {
     let (j, dj) = jacobian(f);
-    if !(j > 0.0) {
+    if j.is_nan() || j <= 0.0 {
         return None;
     }
     let i1: f64 = f.iter().map(|x| x * x).sum();
@@ -73,14 +73,16 @@ fn tangent(c10: f64, d1: f64, f: &Def) -> Option<[[f64; 5]; 5]> {
             a[i][j] = (pp[i] - pm[i]) / (2.0 * h);
         }
     }
-    for i in 0..5 {
-        for j in 0..i {
-            let s = 0.5 * (a[i][j] + a[j][i]);
-            a[i][j] = s;
-            a[j][i] = s;
-        }
-    }
-    Some(a)
+    // Its symmetric part (the diagonal as it is).
+    Some(std::array::from_fn(|i| {
+        std::array::from_fn(|j| {
+            if i == j {
+                a[i][i]
+            } else {
+                0.5 * (a[i][j] + a[j][i])
+            }
+        })
+    }))
 }
 
 /// `F = I + G u` of an element's displacements `ue`.

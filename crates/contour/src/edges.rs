@@ -146,7 +146,7 @@ pub fn refine_to_edges_weighted(
         let mut found: Vec<Option<(f64, f64)>> = vec![None; n];
         let mut prof = vec![0.0; len];
         let mut smooth = vec![0.0; len];
-        for i in 0..n {
+        for (i, slot) in found.iter_mut().enumerate() {
             let Some(nv) = normal(&c.points, i) else {
                 continue;
             };
@@ -176,7 +176,7 @@ pub fn refine_to_edges_weighted(
                 if let Some((t2, contrast)) = fit_step(&offsets, &again) {
                     let t = t1 + t2;
                     if t.abs() <= p.max_shift_px {
-                        found[i] = Some((t, contrast));
+                        *slot = Some((t, contrast));
                     }
                 }
                 continue;
@@ -205,7 +205,7 @@ pub fn refine_to_edges_weighted(
                 let (a, b, cc) = (d(k - 1).abs(), d(k).abs(), d(k + 1).abs());
                 let den = a - 2.0 * b + cc;
                 let off = if den < 0.0 { 0.5 * (a - cc) / den } else { 0.0 };
-                found[i] = Some(((k as f64 + off.clamp(-0.5, 0.5)) * h, d(k)));
+                *slot = Some(((k as f64 + off.clamp(-0.5, 0.5)) * h, d(k)));
             }
         }
         let pos = found.iter().flatten().filter(|f| f.1 > 0.0).count();

@@ -107,13 +107,14 @@ fn sphere_fit(pts: &[Point2]) -> Option<(f64, f64)> {
     }
     // [2 sww, sw; 2 sw, n] [a; K] = [sqw; sq]
     let det = 2.0 * sww * n - 2.0 * sw * sw;
-    if !(det.abs() > 1e-300) {
+    // A NaN determinant is as degenerate as a zero one.
+    if det.is_nan() || det.abs() <= 1e-300 {
         return None;
     }
     let a = (sqw * n - sw * sq) / det;
     let k = (2.0 * sww * sq - 2.0 * sw * sqw) / det;
     let r2 = k + a * a;
-    if !(r2 > 0.0) {
+    if r2.is_nan() || r2 <= 0.0 {
         return None;
     }
     let (mut c, mut r) = (a, r2.sqrt());
@@ -136,7 +137,7 @@ fn sphere_fit(pts: &[Point2]) -> Option<(f64, f64)> {
             }
         }
         let det = jtj[0][0] * jtj[1][1] - jtj[0][1] * jtj[1][0];
-        if !(det.abs() > 1e-300) {
+        if det.is_nan() || det.abs() <= 1e-300 {
             break;
         }
         let dc = -(jtj[1][1] * jte[0] - jtj[0][1] * jte[1]) / det;
@@ -178,7 +179,7 @@ pub fn equator(points: &[Point2]) -> Option<(f64, f64)> {
         .filter(|p| p.x.is_finite() && p.y.is_finite())
         .collect();
     let top = pts.iter().copied().max_by(|a, b| a.x.total_cmp(&b.x))?;
-    if !(top.x > 0.0) {
+    if top.x <= 0.0 {
         return None;
     }
     let half = EQUATOR_WINDOW * top.x;
@@ -375,7 +376,8 @@ fn solve3(m: [[f64; 3]; 3], v: [f64; 3]) -> Option<[f64; 3]> {
             + a[0][2] * (a[1][0] * a[2][1] - a[1][1] * a[2][0])
     };
     let d = det(m);
-    if !(d.abs() > 1e-12 * m[0][0].abs().max(1.0).powi(3)) {
+    // The bound is never NaN (`max` drops a NaN operand); a NaN determinant is singular.
+    if d.is_nan() || d.abs() <= 1e-12 * m[0][0].abs().max(1.0).powi(3) {
         return None;
     }
     let mut out = [0.0; 3];
@@ -616,6 +618,6 @@ mod tests {
         assert!(axial_sphere_radius(&[]).is_none());
         assert!(axial_sphere_radius(&cap(7.8, 0.0, 1.5, 2)).is_none());
         let flat: Vec<Point2> = (0..10).map(|k| Point2::new(k as f64, 1.0)).collect();
-        assert!(axial_sphere_radius(&flat).map_or(true, |r| r.abs() > 1e6));
+        assert!(axial_sphere_radius(&flat).is_none_or(|r| r.abs() > 1e6));
     }
 }

@@ -211,6 +211,38 @@ fn median(v: &mut [f32]) -> f32 {
     *v.select_nth_unstable_by(mid, f32::total_cmp).1
 }
 
+/// CIE 1976 L*a*b* of an sRGB colour given in 0..=255 units (IEC 61966-2-1 transfer curve,
+/// Rec. 709 primaries, D65 reference white X = 0.95047, Z = 1.08883; CIE 15:2004 for the
+/// f(t) of L*a*b*). Returns `[L*, a*, b*]`, L* in 0..=100.
+pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
+    let lin = rgb.map(|v| {
+        let v = f64::from(v.clamp(0.0, 255.0)) / 255.0;
+        if v <= 0.04045 {
+            v / 12.92
+        } else {
+            ((v + 0.055) / 1.055).powf(2.4)
+        }
+    });
+    let [r, g, b] = lin;
+    let x = (0.4124564 * r + 0.3575761 * g + 0.1804375 * b) / 0.95047;
+    let y = 0.2126729 * r + 0.7151522 * g + 0.0721750 * b;
+    let z = (0.0193339 * r + 0.1191920 * g + 0.9503041 * b) / 1.08883;
+    let f = |t: f64| {
+        const D: f64 = 6.0 / 29.0;
+        if t > D * D * D {
+            t.cbrt()
+        } else {
+            t / (3.0 * D * D) + 4.0 / 29.0
+        }
+    };
+    let (fx, fy, fz) = (f(x), f(y), f(z));
+    [
+        (116.0 * fy - 16.0) as f32,
+        (500.0 * (fx - fy)) as f32,
+        (200.0 * (fy - fz)) as f32,
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -347,36 +379,4 @@ mod tests {
         };
         assert_eq!(empty.background_colour(), [255.0; 3]);
     }
-}
-
-/// CIE 1976 L*a*b* of an sRGB colour given in 0..=255 units (IEC 61966-2-1 transfer curve,
-/// Rec. 709 primaries, D65 reference white X = 0.95047, Z = 1.08883; CIE 15:2004 for the
-/// f(t) of L*a*b*). Returns `[L*, a*, b*]`, L* in 0..=100.
-pub fn srgb_to_lab(rgb: [f32; 3]) -> [f32; 3] {
-    let lin = rgb.map(|v| {
-        let v = f64::from(v.clamp(0.0, 255.0)) / 255.0;
-        if v <= 0.04045 {
-            v / 12.92
-        } else {
-            ((v + 0.055) / 1.055).powf(2.4)
-        }
-    });
-    let [r, g, b] = lin;
-    let x = (0.4124564 * r + 0.3575761 * g + 0.1804375 * b) / 0.95047;
-    let y = 0.2126729 * r + 0.7151522 * g + 0.0721750 * b;
-    let z = (0.0193339 * r + 0.1191920 * g + 0.9503041 * b) / 1.08883;
-    let f = |t: f64| {
-        const D: f64 = 6.0 / 29.0;
-        if t > D * D * D {
-            t.cbrt()
-        } else {
-            t / (3.0 * D * D) + 4.0 / 29.0
-        }
-    };
-    let (fx, fy, fz) = (f(x), f(y), f(z));
-    [
-        (116.0 * fy - 16.0) as f32,
-        (500.0 * (fx - fy)) as f32,
-        (200.0 * (fy - fz)) as f32,
-    ]
 }

@@ -154,11 +154,8 @@ fn smooth_raster_runs(pts: &mut [Point2], raster: &[bool]) {
         }
         for _ in 0..RASTER_SMOOTHING_PASSES {
             let prev: Vec<Point2> = pts[start - 1..=i].to_vec();
-            for k in start..i {
-                let j = k - start + 1;
-                pts[k] = Point2::from(
-                    0.25 * prev[j - 1].coords + 0.5 * prev[j].coords + 0.25 * prev[j + 1].coords,
-                );
+            for (q, w) in pts[start..i].iter_mut().zip(prev.windows(3)) {
+                *q = Point2::from(0.25 * w[0].coords + 0.5 * w[1].coords + 0.25 * w[2].coords);
             }
         }
     }
@@ -658,8 +655,7 @@ impl Raster {
             // sliver between the ciliary body and the wall is left to the clean step, which
             // merges it into its neighbours instead of carving through the ciliary body.
             let mut chamber = vec![false; sizes.len()];
-            for k in 0..self.lab.len() {
-                let c = comp[k];
+            for (k, &c) in comp.iter().enumerate() {
                 if c != u32::MAX
                     && !chamber[c as usize]
                     && self

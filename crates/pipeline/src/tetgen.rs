@@ -79,8 +79,8 @@ pub fn boundary_surface(mesh: &Mesh) -> Surface {
             if seeds[t as usize].is_none() {
                 let mut c = [0.0; 3];
                 for &v in el {
-                    for k in 0..3 {
-                        c[k] += 0.25 * mesh.nodes[v as usize][k];
+                    for (ck, &x) in c.iter_mut().zip(&mesh.nodes[v as usize]) {
+                        *ck += 0.25 * x;
                     }
                 }
                 seeds[t as usize] = Some(c);

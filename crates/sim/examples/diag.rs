@@ -231,30 +231,29 @@ fn big() {
     );
     let loads = Loads::resolve(&eyeforge_sim::loads::default_loads(), &sys).unwrap();
     if std::env::args().nth(2).as_deref() == Some("static") {
-        for pc in [eyeforge_sim::Preconditioner::Multigrid] {
-            let mut sim = Simulator::new(
-                sys.clone(),
-                loads.clone(),
-                SimOptions {
-                    integrator: IntegratorKind::Static,
-                    dt_ms: 30.0,
-                    preconditioner: pc,
-                    ..SimOptions::default()
-                },
-            )
-            .unwrap();
-            let t = cpu_s();
-            let w = Instant::now();
-            let r = sim.step();
-            println!(
-                "static {pc:?}: {:?} in {:.1} s cpu, {:.1} s wall, {:?}, max disp {:.4}",
-                r.err(),
-                cpu_s() - t,
-                w.elapsed().as_secs_f64(),
-                sim.last_stats(),
-                sim.max_displacement()
-            );
-        }
+        let pc = eyeforge_sim::Preconditioner::Multigrid;
+        let mut sim = Simulator::new(
+            sys.clone(),
+            loads.clone(),
+            SimOptions {
+                integrator: IntegratorKind::Static,
+                dt_ms: 30.0,
+                preconditioner: pc,
+                ..SimOptions::default()
+            },
+        )
+        .unwrap();
+        let t = cpu_s();
+        let w = Instant::now();
+        let r = sim.step();
+        println!(
+            "static {pc:?}: {:?} in {:.1} s cpu, {:.1} s wall, {:?}, max disp {:.4}",
+            r.err(),
+            cpu_s() - t,
+            w.elapsed().as_secs_f64(),
+            sim.last_stats(),
+            sim.max_displacement()
+        );
         return;
     }
     if std::env::args().nth(2).as_deref() == Some("acc") {

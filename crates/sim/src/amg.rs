@@ -142,10 +142,10 @@ fn aggregate(
     }
     // Pass 2: join a neighbouring aggregate of pass 1.
     let first = agg.clone();
-    for i in 0..n {
-        if keep(i) && agg[i] == NONE {
+    for (i, a) in agg.iter_mut().enumerate() {
+        if keep(i) && *a == NONE {
             if let Some(&j) = nb(i).iter().find(|&&j| first[j as usize] != NONE) {
-                agg[i] = first[j as usize];
+                *a = first[j as usize];
             }
         }
     }
@@ -339,18 +339,18 @@ impl Amg {
         {
             let b = &mut self.work[0][0];
             b.iter_mut().for_each(|v| *v = V3::zeros());
-            for i in 0..n {
+            for (i, &ri) in r.iter().enumerate() {
                 let a = self.agg0[i];
                 if a != u32::MAX {
-                    b[a as usize] += r[i] - self.fine_t[i];
+                    b[a as usize] += ri - self.fine_t[i];
                 }
             }
         }
         self.vcycle(0);
-        for i in 0..n {
+        for (i, zi) in z[..n].iter_mut().enumerate() {
             let a = self.agg0[i];
             if a != u32::MAX {
-                z[i] += self.work[0][1][a as usize];
+                *zi += self.work[0][1][a as usize];
             }
         }
         // Post-smoothing (one sweep: measured on the 100 000-vertex lens, three sweeps cut
