@@ -1,7 +1,12 @@
 //! The one table of tissue properties, from shared/reference/eye-anatomy.md (elastic and
-//! thermal tables), used by every FE writer (eyeforge-mesh) and by the simulator's default
-//! lens (eyeforge-sim), in the consistent unit system mm, N, MPa, tonne/mm³, s (so
-//! conductivity W/(m·K) = mW/(mm·K) keeps its number).
+//! thermal tables), used by every FE writer (eyeforge-mesh), the analyses (eyeforge-analysis)
+//! and the simulator's default lens (eyeforge-sim), in the consistent unit system mm, N, MPa,
+//! tonne/mm³, s (so conductivity W/(m·K) = mW/(mm·K) keeps its number).
+//!
+//! The lens is the young lens substance at the soft end of the reference's 0.5–3 kPa
+//! (Schachar 2025; Wang & Pierscionek 2017): 1 kPa for the FE decks and the simulator alike.
+//! The one constant of the simulator that is not the FE lens's is named here,
+//! [`MASS_SPRING_VOLUME_NU`].
 
 /// Properties written for one tissue.
 #[derive(Clone, Debug, PartialEq)]
@@ -41,6 +46,13 @@ impl Material {
 pub fn ogden_shear_modulus(o: [f64; 4]) -> f64 {
     o[0] + o[2]
 }
+
+/// Poisson's ratio behind the mass-spring simulator's default volume term (eyeforge-sim's
+/// `Material::bulk_modulus_mpa`: `K = E / (3 (1 − 2ν))` = 3.33 E). The simulator's own
+/// choice, kept so that its results stay as they are; it is not the FE lens's ν = 0.49 of
+/// [`material`] (eye-anatomy.md: ≈ 0.49), with which `K` would be 16.7 E, five times as stiff
+/// a volume term.
+pub const MASS_SPRING_VOLUME_NU: f64 = 0.45;
 
 /// The material of `tissue` (unknown tissues get the aqueous values).
 pub fn material(tissue: &str) -> Material {

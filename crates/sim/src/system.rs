@@ -36,6 +36,7 @@
 //! with the reduced mass `m_ij = m_i m_j / (m_i + m_j)` and a damping ratio `ζ`.
 
 use eyeforge_geometry::TriMesh;
+use eyeforge_model::materials::MASS_SPRING_VOLUME_NU;
 use serde::{Deserialize, Serialize};
 
 use crate::loads::Pressure;
@@ -89,7 +90,8 @@ pub struct Material {
     /// Bending springs across every edge with `bending_ratio × k_edge` (0: none).
     pub bending_ratio: f64,
     /// Bulk modulus of the volume term, kPa (0: no volume term). Default: `E / (3 (1 − 2ν))`
-    /// with `ν = 0.45` for a Young's modulus, i.e. 3.33 E.
+    /// with `ν = 0.45` for a Young's modulus, i.e. 3.33 E
+    /// ([`eyeforge_model::materials::MASS_SPRING_VOLUME_NU`]).
     pub bulk_modulus_kpa: Option<f64>,
     /// Shell thickness, mm, for an open surface (masses `ρ A t`, prisms in the stiffness rule).
     pub thickness_mm: Option<f64>,
@@ -102,7 +104,8 @@ pub struct Material {
 impl Default for Material {
     /// The lens of the tissue table ([`eyeforge_model::materials`], which the FE decks use
     /// too): 1.1 g/cm³, `E = 1 kPa` (young lens substance, 0.5–3 kPa in eye-anatomy.md),
-    /// volume term with `ν = 0.45`, no bending springs, spring damping ratio
+    /// volume term with `ν = 0.45` (the table's [`MASS_SPRING_VOLUME_NU`], not the FE lens's
+    /// 0.49), no bending springs, spring damping ratio
     /// 0.05, particle damping 0.
     fn default() -> Self {
         Self {
@@ -211,7 +214,9 @@ impl Material {
     pub fn bulk_modulus_mpa(&self) -> f64 {
         match (self.bulk_modulus_kpa, self.stiffness) {
             (Some(k), _) => k * 1e-3,
-            (None, Stiffness::YoungsModulusKpa(e)) => e * 1e-3 / (3.0 * (1.0 - 2.0 * 0.45)),
+            (None, Stiffness::YoungsModulusKpa(e)) => {
+                e * 1e-3 / (3.0 * (1.0 - 2.0 * MASS_SPRING_VOLUME_NU))
+            }
             (None, Stiffness::SpringNPerMm(_)) => 0.0,
         }
     }
@@ -1242,5 +1247,22 @@ mod table_tests {
         let m = super::Material::default();
         assert!((m.density_g_cm3 - 1.1).abs() < 1e-12);
         assert_eq!(m.stiffness, super::Stiffness::YoungsModulusKpa(1.0));
+        let fe = eyeforge_model::materials::material("lens");
+        assert_eq!(m.density_g_cm3, fe.density_g_cm3());
+        assert_eq!(
+            m.stiffness,
+            super::Stiffness::YoungsModulusKpa(fe.e_mpa * 1e3)
+        );
+    }
+
+    /// The volume term's bulk modulus is 3.33 E, from the table's named mass-spring ν (0.45),
+    /// not the FE lens's 0.49.
+    #[test]
+    fn the_volume_term_uses_the_named_mass_spring_poisson_ratio() {
+        use eyeforge_model::materials::{material, MASS_SPRING_VOLUME_NU};
+        assert_eq!(MASS_SPRING_VOLUME_NU, 0.45);
+        assert_ne!(MASS_SPRING_VOLUME_NU, material("lens").nu);
+        let k = super::Material::default().bulk_modulus_mpa();
+        assert!((k / 1e-3 - 1.0 / 0.3).abs() < 1e-12, "{k}");
     }
 }
