@@ -193,10 +193,7 @@ fn cut_attached(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Ve
     let mut mark = attached.clone();
     let step =
         |j: usize, dir: isize, k: isize| (j as isize + dir * k).rem_euclid(n as isize) as usize;
-    for i in 0..n {
-        if !attached[i] {
-            continue;
-        }
+    for i in (0..n).filter(|&i| attached[i]) {
         for dir in [1isize, -1] {
             let mut j = i;
             loop {
