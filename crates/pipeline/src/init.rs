@@ -1188,7 +1188,13 @@ impl AutoInit {
                 ),
                 evolve: Some(s.evolve),
                 contains: crate::spec::cavity_contains(&s.name, &["ciliary_body", "iris"], &names),
-                params: structure_params(&s.name, s.channel),
+                params: {
+                    let mut p = structure_params(&s.name, s.channel);
+                    if s.name == "globe_outer" {
+                        p.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
+                    }
+                    p
+                },
             })
             .collect();
         SegmentSpec {
@@ -1248,6 +1254,11 @@ fn structure_params(name: &str, channel: Channel) -> Params {
     p
 }
 
+/// The outer wall's balloon weight from its proposal, which lies on the tissue's outline: the
+/// front only crosses the proposal's margin, and the library's 1.5 carries it through a faint
+/// outer edge (a pale cornea on a pale slide) to the aqueous behind. A start drawn far from the
+/// outline needs the library's weight ([`crate::phantom::InitMode::Rough`] keeps it).
+pub const PROPOSED_OUTER_WALL_ALPHA: f64 = 0.75;
 /// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges
 /// (`bench accuracy --init auto`, seeds 1–20: iris Dice median 0.921 → 0.963 with it).
 const CILIARY_SIGMA_MM: f64 = 0.025;

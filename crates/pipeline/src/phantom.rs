@@ -369,7 +369,14 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                         &["ciliary_body", "iris", "lens"],
                         &names.iter().map(String::as_str).collect::<Vec<_>>(),
                     ),
-                    params: found.map(|s| s.params.clone()).unwrap_or_default(),
+                    params: found
+                        .map(|s| Params {
+                            // The proposal's balloon weight is for a start on the outline; a
+                            // drawn box lies far outside it.
+                            alpha: s.params.alpha.filter(|_| s.name != "globe_outer"),
+                            ..s.params.clone()
+                        })
+                        .unwrap_or_default(),
                     name: n,
                     init: OneOrMany::Many(init),
                     evolve: Some(evolve),
