@@ -7,7 +7,7 @@ use common::{assert_bad_input, eyeforge, stderr};
 
 fn demo_image(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/drlse-demo")
+        .join("../levelset/tests/data/drlse-demo")
         .join(name)
 }
 

@@ -229,7 +229,7 @@ fn paletted_bmp_by_hand() {
 fn real_paletted_bmp_gourd() {
     let p = Path::new(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/drlse-demo/gourd.bmp"
+        "/../levelset/tests/data/drlse-demo/gourd.bmp"
     ));
     let im = load(p, &opts()).unwrap();
     assert_eq!((im.width, im.height), (77, 59));

@@ -6,10 +6,7 @@ use eyeforge_levelset::{DrlseParams, Potential};
 
 fn load(name: &str) -> Grid2<f64> {
     let path = format!(
-        concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/data/drlse-demo/{}"
-        ),
+        concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/drlse-demo/{}"),
         name
     );
     let img = image::open(&path)
