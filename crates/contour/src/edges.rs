@@ -69,7 +69,7 @@ pub struct EdgeRefineStats {
 }
 
 /// Bilinear sample of `img` at `(x, y)` (pixel centres at integers), clamped to the border.
-fn bilinear(img: &Grid2<f32>, x: f64, y: f64) -> f64 {
+pub fn bilinear(img: &Grid2<f32>, x: f64, y: f64) -> f64 {
     let (rows, cols) = (img.rows(), img.cols());
     if rows == 0 || cols == 0 {
         return 0.0;

@@ -1226,7 +1226,7 @@ impl AutoInit {
 /// scale that carries the ciliary front over the weak edges of its processes and pigment,
 /// sub-pixel refinement onto the edge). Chosen on `bench accuracy --init auto` seeds 1–20,
 /// reported on 21–40 (docs/spec.md).
-fn structure_params(name: &str, channel: Channel) -> Params {
+pub(crate) fn structure_params(name: &str, channel: Channel) -> Params {
     let mut p = Params {
         channel: Some(channel),
         ..Params::default()
@@ -1258,7 +1258,7 @@ fn structure_params(name: &str, channel: Channel) -> Params {
 /// front only crosses the proposal's margin, and the library's 1.5 carries it through a faint
 /// outer edge (a pale cornea on a pale slide) to the aqueous behind. A start drawn far from the
 /// outline needs the library's weight ([`crate::phantom::InitMode::Rough`] keeps it).
-pub const PROPOSED_OUTER_WALL_ALPHA: f64 = 0.75;
+const PROPOSED_OUTER_WALL_ALPHA: f64 = 0.75;
 /// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges
 /// (`bench accuracy --init auto`, seeds 1–20: iris Dice median 0.921 → 0.963 with it).
 const CILIARY_SIGMA_MM: f64 = 0.025;

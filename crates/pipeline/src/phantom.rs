@@ -369,13 +369,11 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                         &["ciliary_body", "iris", "lens"],
                         &names.iter().map(String::as_str).collect::<Vec<_>>(),
                     ),
+                    // The image's parameters for the channel found, without the proposal's
+                    // own (its start lies on the outline; a drawn box far outside it).
                     params: found
-                        .map(|s| Params {
-                            // The proposal's balloon weight is for a start on the outline; a
-                            // drawn box lies far outside it.
-                            alpha: s.params.alpha.filter(|_| s.name != "globe_outer"),
-                            ..s.params.clone()
-                        })
+                        .and_then(|s| s.params.channel)
+                        .map(|ch| crate::init::structure_params(&n, ch))
                         .unwrap_or_default(),
                     name: n,
                     init: OneOrMany::Many(init),

@@ -52,20 +52,20 @@ const MAX_ATTACHED_FRACTION: f64 = 0.4;
 /// Pixels of slack kept beyond the interpolated thickness (the outline's own pixel error).
 const LOCAL_CUT_SLACK_PX: f64 = 0.5;
 
-/// What one cut removed from the outer wall, for the warning and the figures.
+/// What one cut removed from the outer wall, for its warning.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Cut {
+struct Cut {
     /// Pixels that left the region.
-    pub area_px: usize,
+    area_px: usize,
     /// Their centroid `(x, y)`, image pixels.
-    pub centre: Point2,
+    centre: Point2,
     /// The length of outline that was cut (pixels); 0 for the global band.
-    pub length_px: f64,
+    length_px: f64,
     /// The greatest thickness above the wall's found there (pixels).
-    pub excess_px: f64,
+    excess_px: f64,
     /// Where the outline leaves the wall and where it returns (image pixels): the paper's
     /// correction points, placed automatically. Empty for the global band.
-    pub ends: Vec<Point2>,
+    ends: Vec<Point2>,
 }
 
 /// Cuts the outer wall's `phi` (outline `outline`, its zero set) to the band around the cavity
@@ -124,19 +124,6 @@ fn describe_local(c: &Cut, px_per_mm: Option<f64>) -> String {
     )
 }
 
-/// Bilinear sample of `g` at `p` (clamped to the grid).
-fn sample(g: &Grid2<f32>, p: Point2) -> f64 {
-    let (rows, cols) = g.shape();
-    let x = p.x.clamp(0.0, (cols - 1) as f64);
-    let y = p.y.clamp(0.0, (rows - 1) as f64);
-    let (c0, r0) = (x.floor() as usize, y.floor() as usize);
-    let (c1, r1) = ((c0 + 1).min(cols - 1), (r0 + 1).min(rows - 1));
-    let (fx, fy) = (x - c0 as f64, y - r0 as f64);
-    let v = |r: usize, c: usize| f64::from(g[(r, c)]);
-    (1.0 - fy) * ((1.0 - fx) * v(r0, c0) + fx * v(r0, c1))
-        + fy * ((1.0 - fx) * v(r1, c0) + fx * v(r1, c1))
-}
-
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     v[v.len() / 2]
@@ -157,7 +144,10 @@ fn cut_attached(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Ve
     if n < 64 {
         return Vec::new();
     }
-    let t: Vec<f64> = v.iter().map(|&p| sample(d, p)).collect();
+    let t: Vec<f64> = v
+        .iter()
+        .map(|p| eyeforge_contour::edges::bilinear(d, p.x, p.y))
+        .collect();
     if t.iter().any(|x| !x.is_finite()) {
         return Vec::new();
     }
@@ -294,11 +284,13 @@ fn cut_near(
     let clampr = |y: f64| (y.max(0.0) as usize).min(rows - 1);
     let (c0, c1) = (clampc(x0 - reach), clampc(x1 + reach));
     let (r0, r1) = (clampr(y0 - reach), clampr(y1 + reach));
+    // Pixels within the thinnest thickness of the run stay, whichever vertex is nearest.
+    let keep = tau.iter().copied().fold(f64::INFINITY, f64::min) + LOCAL_CUT_SLACK_PX;
     let (mut area, mut sx, mut sy) = (0usize, 0.0, 0.0);
     for r in r0..=r1 {
         for c in c0..=c1 {
             let dist = f64::from(d[(r, c)]);
-            if dist <= 0.0 {
+            if dist <= keep.max(0.0) {
                 continue;
             }
             let q = Point2::new(c as f64, r as f64);
