@@ -32,9 +32,8 @@
 //!    only when its residual is smaller and its rotation and shift lie within the bounds, so
 //!    the refinement never worsens the residual. The final residual is `asymmetry_mm`. The
 //!    residual is an arc-length-weighted mean over all curves of the `[axis] structures`, so
-//!    the long, well-segmented globe contours dominate it. On the 20 segmented phantoms of
-//!    seeds 1–10 × both styles this gives ≤ 0.03° and ≤ 0.2 px. With `refine_symmetry = false`
-//!    the axis is the paper's PCA alone (steps 1–3).
+//!    the long, well-segmented globe contours dominate it. With `refine_symmetry = false` the
+//!    axis is the paper's PCA alone (steps 1–3).
 //!
 //! Overrides: `points` fixes the line and its orientation; `angle_deg` fixes the posterior
 //! direction (the line passes through the centroid; no scan, the refinement only shifts it);

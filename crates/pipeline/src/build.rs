@@ -442,7 +442,7 @@ pub fn model_error(spec_path: &Path, e: ModelError) -> Error {
             message: format!("{}: model: {e}", spec_path.display()),
             segmentation: None,
         },
-        other => Error::Usage(format!("{}: model: {other}", spec_path.display())),
+        other => Error::model(format_args!("{}: model", spec_path.display()), other),
     }
 }
 
@@ -668,7 +668,7 @@ pub fn write_surfaces(
         .map_err(|m| Error::Usage(format!("surfaces: max_edge_mm = {} {m}", spec.max_edge_mm)))?;
     let meshes = model
         .surfaces(spec.max_edge_mm)
-        .map_err(|e| Error::Usage(format!("surfaces: {e}")))?;
+        .map_err(|e| Error::model("surfaces", e))?;
     let mut files = Vec::with_capacity(meshes.len());
     for (name, mesh) in &meshes {
         let mut written = Vec::new();
@@ -794,7 +794,8 @@ pub fn write_build(
 /// changed to `axial_length` mm.
 ///
 /// # Errors
-/// [`Error::Usage`] naming `--axial-length` when it leaves too little vitreous.
+/// [`Error::Usage`] naming `--axial-length` when it leaves too little vitreous; [`Error::Model`]
+/// when the schematic eye cannot be built.
 pub fn schematic_model(eye: SchematicEye, axial_length: Option<f64>) -> Result<Model> {
     if let Some(a) = axial_length {
         if !(a.is_finite() && a > 0.0) {
@@ -808,7 +809,7 @@ pub fn schematic_model(eye: SchematicEye, axial_length: Option<f64>) -> Result<M
             "--axial-length {}: {message}",
             axial_length.unwrap_or(f64::NAN)
         )),
-        other => Error::Usage(format!("schematic eye {}: {other}", eye.name())),
+        other => Error::model(format_args!("schematic eye {}", eye.name()), other),
     })
 }
 

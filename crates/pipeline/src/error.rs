@@ -58,6 +58,56 @@ pub enum Error {
     /// A bad argument or option value not tied to a file.
     #[error("{0}")]
     Usage(String),
+    /// The model stage refused its input; `at` names the file or option it came from.
+    #[error("{}{source}", prefix(at))]
+    Model {
+        /// Where: a file, an option or a step (`surfaces`).
+        at: Option<String>,
+        /// The model's error.
+        source: eyeforge_model::ModelError,
+    },
+    /// The mesher refused its input, or failed ([`eyeforge_mesh::MeshError::Internal`]).
+    #[error("{}{source}", prefix(at))]
+    Mesh {
+        /// Where: the model file or the option.
+        at: Option<String>,
+        /// The mesher's error.
+        source: eyeforge_mesh::MeshError,
+    },
+    /// The simulator refused a surface, a scenario or a step, or the simulation diverged.
+    #[error("{}{source}", prefix(at))]
+    Sim {
+        /// Where: the input file or the option.
+        at: Option<String>,
+        /// The simulator's error.
+        source: eyeforge_sim::SimError,
+    },
+    /// The CAD export or the gmsh backend failed.
+    #[error("{}{source}", prefix(at))]
+    Cad {
+        /// Where: the model file or the option.
+        at: Option<String>,
+        /// The CAD crate's error.
+        source: eyeforge_cad::CadError,
+    },
+    /// A finite-element analysis could not be set up or solved.
+    #[error("{}{source}", prefix(at))]
+    Analysis {
+        /// Where: the model file.
+        at: Option<String>,
+        /// The analysis' error.
+        source: eyeforge_analysis::AnalysisError,
+    },
+    /// No initialisation could be proposed from the image.
+    #[error("{at}: {source}{hint}")]
+    Init {
+        /// The image, or the step that read it.
+        at: String,
+        /// Why.
+        source: crate::init::InitError,
+        /// What was written to help (the figure of the failure), or empty.
+        hint: String,
+    },
     /// An input file could not be read (missing, unreadable).
     #[error("{}: {source}", path.display())]
     Read {
@@ -90,10 +140,81 @@ pub enum Error {
     Cancelled,
 }
 
+/// `"at: "`, or nothing without a place.
+fn prefix(at: &Option<String>) -> String {
+    at.as_ref().map(|a| format!("{a}: ")).unwrap_or_default()
+}
+
 impl Error {
-    /// Whether the user can fix this by changing their input (exit code 2), rather than a run failure (1).
+    /// Whether the user can fix this by changing their input (exit code 2), rather than a run
+    /// failure (1): a write that failed, a cancelled run, a bug of the mesher.
     pub fn is_bad_input(&self) -> bool {
-        !matches!(self, Error::Io { .. } | Error::Cancelled)
+        match self {
+            Error::Io { .. } | Error::Cancelled => false,
+            Error::Mesh { source, .. } => source.is_bad_input(),
+            // gmsh missing or failing is the user's to fix (another gmsh, a coarser size).
+            Error::Cad { source, .. } => !matches!(source, eyeforge_cad::CadError::Io(_)),
+            _ => true,
+        }
+    }
+
+    /// The error with `label` (the spec a command read, say) in front of its place.
+    pub fn within(self, label: &str) -> Self {
+        let at = |at: Option<String>| {
+            Some(match at {
+                Some(a) => format!("{label}: {a}"),
+                None => label.to_string(),
+            })
+        };
+        match self {
+            Error::Usage(m) => Error::Usage(format!("{label}: {m}")),
+            Error::Model { at: a, source } => Error::Model { at: at(a), source },
+            Error::Mesh { at: a, source } => Error::Mesh { at: at(a), source },
+            Error::Sim { at: a, source } => Error::Sim { at: at(a), source },
+            Error::Cad { at: a, source } => Error::Cad { at: at(a), source },
+            Error::Analysis { at: a, source } => Error::Analysis { at: at(a), source },
+            other => other,
+        }
+    }
+
+    /// A model error at `at` (a file, an option or a step).
+    pub fn model(at: impl std::fmt::Display, source: eyeforge_model::ModelError) -> Self {
+        Error::Model {
+            at: Some(at.to_string()),
+            source,
+        }
+    }
+
+    /// A mesher error at `at`.
+    pub fn mesh(at: impl std::fmt::Display, source: eyeforge_mesh::MeshError) -> Self {
+        Error::Mesh {
+            at: Some(at.to_string()),
+            source,
+        }
+    }
+
+    /// A simulator error at `at`.
+    pub fn sim(at: impl std::fmt::Display, source: eyeforge_sim::SimError) -> Self {
+        Error::Sim {
+            at: Some(at.to_string()),
+            source,
+        }
+    }
+
+    /// A CAD error at `at`.
+    pub fn cad(at: impl std::fmt::Display, source: eyeforge_cad::CadError) -> Self {
+        Error::Cad {
+            at: Some(at.to_string()),
+            source,
+        }
+    }
+
+    /// An analysis error at `at`.
+    pub fn analysis(at: impl std::fmt::Display, source: eyeforge_analysis::AnalysisError) -> Self {
+        Error::Analysis {
+            at: Some(at.to_string()),
+            source,
+        }
     }
 
     /// An error reading the input `path`.
@@ -113,5 +234,66 @@ impl Error {
     }
 }
 
+macro_rules! from_stage {
+    ($($variant:ident($ty:ty)),*) => {$(
+        impl From<$ty> for Error {
+            fn from(source: $ty) -> Self {
+                Error::$variant { at: None, source }
+            }
+        }
+    )*};
+}
+from_stage!(
+    Model(eyeforge_model::ModelError),
+    Mesh(eyeforge_mesh::MeshError),
+    Sim(eyeforge_sim::SimError),
+    Cad(eyeforge_cad::CadError),
+    Analysis(eyeforge_analysis::AnalysisError)
+);
+
 /// Result with the pipeline's [`Error`].
 pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use eyeforge_mesh::MeshError;
+
+    #[test]
+    fn stage_errors_keep_their_type_and_choose_the_exit_code() {
+        let bug = Error::mesh("m.json", MeshError::Internal("a lost node".into()));
+        assert!(!bug.is_bad_input(), "a mesher bug is a run failure");
+        assert_eq!(
+            bug.to_string(),
+            "m.json: internal meshing error: a lost node"
+        );
+        let bad = Error::from(MeshError::BadDomain("no lens".into()));
+        assert!(bad.is_bad_input());
+        assert_eq!(bad.to_string(), "no lens");
+        assert!(matches!(
+            bad,
+            Error::Mesh {
+                source: MeshError::BadDomain(_),
+                ..
+            }
+        ));
+        let io = Error::cad(
+            "m.json",
+            eyeforge_cad::CadError::Io(std::io::Error::other("full")),
+        );
+        assert!(
+            !io.is_bad_input(),
+            "a failed write is the run's, not the input's"
+        );
+    }
+
+    #[test]
+    fn within_puts_the_label_in_front_of_the_place() {
+        let e = Error::from(MeshError::BadDomain("no lens".into())).within("spec.toml");
+        assert_eq!(e.to_string(), "spec.toml: no lens");
+        let e = Error::mesh("surfaces", MeshError::BadDomain("open".into())).within("spec.toml");
+        assert_eq!(e.to_string(), "spec.toml: surfaces: open");
+        assert_eq!(Error::Usage("bad".into()).within("a").to_string(), "a: bad");
+        assert!(matches!(Error::Cancelled.within("a"), Error::Cancelled));
+    }
+}

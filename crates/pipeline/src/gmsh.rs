@@ -23,13 +23,13 @@ use crate::mesh::{reference_volumes, MeshResult, MeshSpec};
 /// The Gmsh to run: `path` when given, else `EYEFORGE_GMSH`, else `gmsh` on `PATH`.
 ///
 /// # Errors
-/// [`Error::Usage`] saying how to install it.
+/// [`Error::Cad`] saying how to install it.
 pub fn find_gmsh(path: Option<&Path>) -> Result<GmshCommand> {
     match path {
         Some(p) => GmshCommand::at(p),
         None => GmshCommand::find(),
     }
-    .map_err(|e| Error::Usage(format!("--mesher gmsh: {e}")))
+    .map_err(|e| Error::cad("--mesher gmsh", e))
 }
 
 /// Tissues given `layers` elements through their thickness, as in the 2D mesher.
@@ -194,7 +194,7 @@ pub fn mesh_from_msh(model: &Model, m: &MshMesh) -> std::result::Result<Mesh, Me
 ///
 /// # Errors
 /// Gmsh missing (the message says how to install it), failing or timing out; a mesh over the
-/// limit ([`Error::Usage`]); a bad model.
+/// limit ([`Error::Mesh`]); a bad model.
 pub fn mesh_with_gmsh(
     model: &Model,
     model_path: &Path,
@@ -207,14 +207,13 @@ pub fn mesh_with_gmsh(
     let (opt, notes) = geo_options(model, spec);
     let est = estimate_tets(model, &opt);
     if est > spec.max_elements as f64 {
-        return Err(Error::Usage(format!(
-            "{}: {}",
+        return Err(Error::mesh(
             model_path.display(),
             MeshError::TooLarge {
                 estimate: est as u64,
-                limit: spec.max_elements as u64
-            }
-        )));
+                limit: spec.max_elements as u64,
+            },
+        ));
     }
     let geo = dir.join("mesh.geo");
     let cad = |e: eyeforge_cad::CadError| {
@@ -240,9 +239,9 @@ pub fn mesh_with_gmsh(
             ));
         }
         if e.is_bad_input() {
-            Error::Usage(format!("{}: {e}", model_path.display()))
+            Error::cad(model_path.display(), e)
         } else {
-            Error::io(&geo, std::io::Error::other(e.to_string()))
+            Error::cad(geo.display(), e)
         }
     };
     let mut buf = Vec::new();
@@ -265,14 +264,13 @@ pub fn mesh_with_gmsh(
         .map_err(|e| Error::io(&geo, std::io::Error::other(e.to_string())))?;
     mesh.warnings = notes;
     if mesh.num_elements() > spec.max_elements {
-        return Err(Error::Usage(format!(
-            "{}: {}",
+        return Err(Error::mesh(
             model_path.display(),
             MeshError::TooLarge {
                 estimate: mesh.num_elements() as u64,
-                limit: spec.max_elements as u64
-            }
-        )));
+                limit: spec.max_elements as u64,
+            },
+        ));
     }
     let report = quality(&mesh, Some(&reference_volumes(model, spec)));
     Ok(MeshResult {

@@ -1191,7 +1191,7 @@ impl AutoInit {
                 params: {
                     let mut p = structure_params(&s.name, s.channel);
                     if s.name == "globe_outer" {
-                        p.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
+                        p.drlse.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
                     }
                     p
                 },
@@ -1224,8 +1224,7 @@ impl AutoInit {
 /// The parameters of one proposed structure: its channel, and for the thin iris and ciliary
 /// body what their shape asks for whatever the image looks like (less smoothing, a contrast
 /// scale that carries the ciliary front over the weak edges of its processes and pigment,
-/// sub-pixel refinement onto the edge). Chosen on `bench accuracy --init auto` seeds 1–20,
-/// reported on 21–40 (docs/spec.md).
+/// sub-pixel refinement onto the edge). How they were chosen, and on which seeds: docs/spec.md.
 pub(crate) fn structure_params(name: &str, channel: Channel) -> Params {
     let mut p = Params {
         channel: Some(channel),
@@ -1233,21 +1232,21 @@ pub(crate) fn structure_params(name: &str, channel: Channel) -> Params {
     };
     match name {
         // The balloon leaves the inner wall's front just past its edge; refinement brings it back.
-        "globe_inner" => p.edge_refine_px = Some(1.0),
+        "globe_inner" => p.edge.edge_refine_px = Some(1.0),
         "ciliary_body" => {
-            p.sigma_mm = Some(CILIARY_SIGMA_MM);
-            p.alpha = Some(CILIARY_ALPHA);
-            p.edge_contrast = Some(CILIARY_EDGE_CONTRAST);
-            p.edge_refine_px = Some(1.0);
+            p.drlse.sigma_mm = Some(CILIARY_SIGMA_MM);
+            p.drlse.alpha = Some(CILIARY_ALPHA);
+            p.drlse.edge_contrast = Some(CILIARY_EDGE_CONTRAST);
+            p.edge.edge_refine_px = Some(1.0);
         }
         "lens" => {
-            p.edge_refine_px = Some(1.0);
-            p.edge_refine_median = Some(15);
-            p.edge_refine_method = Some(crate::spec::EdgeRefineMethod::Step);
+            p.edge.edge_refine_px = Some(1.0);
+            p.edge.edge_refine_median = Some(15);
+            p.edge.edge_refine_method = Some(crate::spec::EdgeRefineMethod::Step);
         }
         "iris" => {
-            p.sigma_mm = Some(CILIARY_SIGMA_MM);
-            p.edge_refine_px = Some(1.0);
+            p.drlse.sigma_mm = Some(CILIARY_SIGMA_MM);
+            p.edge.edge_refine_px = Some(1.0);
         }
         _ => {}
     }
@@ -1259,14 +1258,13 @@ pub(crate) fn structure_params(name: &str, channel: Channel) -> Params {
 /// outer edge (a pale cornea on a pale slide) to the aqueous behind. A start drawn far from the
 /// outline needs the library's weight ([`crate::phantom::InitMode::Rough`] keeps it).
 const PROPOSED_OUTER_WALL_ALPHA: f64 = 0.75;
-/// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges
-/// (`bench accuracy --init auto`, seeds 1–20: iris Dice median 0.921 → 0.963 with it).
+/// Smoothing of the iris's and ciliary body's edge maps: a 0.5 mm iris keeps its edges.
 const CILIARY_SIGMA_MM: f64 = 0.025;
-/// The ciliary body's balloon weight: the default 5 gave a Dice median of 0.75, 4 gave
-/// a better Dice but one model fewer than 3.5 (`bench model --seeds 40`).
+/// The ciliary body's balloon weight: lighter than the library's, so that its front stops at
+/// the processes' weak edges instead of running into the vitreous.
 const CILIARY_ALPHA: f64 = 3.5;
 /// Contrast scale k > 1 carries the ciliary front over the weak edges inside it (processes,
-/// pigment): ciliary Dice median 0.806 → 0.881 on seeds 1–20 with the two values above.
+/// pigment).
 const CILIARY_EDGE_CONTRAST: f64 = 1.4;
 /// The opening that cuts a piece of a cracked lens from the iris touching it, in wall
 /// thicknesses: wider than the iris's half-thickness, narrower than the piece's.
@@ -1279,8 +1277,8 @@ const LENS_PIECE_DEPTH: f32 = 1.6;
 /// file is replaced unless `force`, and the image never is; both appear whole or not at all.
 ///
 /// # Errors
-/// [`crate::Error::Usage`] naming the image when it cannot be read as an eye section, or
-/// naming an output that exists; I/O errors naming the output.
+/// [`crate::Error::Init`] naming the image when it cannot be read as an eye section;
+/// [`crate::Error::Usage`] naming an output that exists; I/O errors naming the output.
 pub fn write_init(
     image_path: &std::path::Path,
     spec_out: &std::path::Path,
@@ -1328,15 +1326,15 @@ pub fn write_init(
             // (the spec is not written). Nothing is shown of a blank or tiny image.
             let shown = matches!(e, InitError::NoGlobe | InitError::NoLens)
                 && write_figure_atomically(&fig_out, &image, &failure_figure(&image)).is_ok();
-            return Err(Error::Usage(format!(
-                "{}: {e}{}",
-                image_path.display(),
-                if shown {
+            return Err(Error::Init {
+                at: image_path.display().to_string(),
+                source: e,
+                hint: if shown {
                     format!("; {} shows the tissue found", fig_out.display())
                 } else {
                     String::new()
-                }
-            )));
+                },
+            });
         }
     };
     auto.notes

@@ -250,7 +250,7 @@ impl MeshSpec {
     /// Checks the options (no I/O).
     ///
     /// # Errors
-    /// [`Error::Usage`] naming the option.
+    /// [`Error::Usage`] or [`Error::Mesh`] naming the option.
     pub fn validate(&self) -> Result<()> {
         let usage = |m: String| Err(Error::Usage(m));
         if self.dim != 2 && self.dim != 3 {
@@ -283,13 +283,9 @@ impl MeshSpec {
                 self.gmsh_timeout_s
             ));
         }
-        self.opt2()
-            .validate(None)
-            .map_err(|e| Error::Usage(e.to_string()))?;
+        self.opt2().validate(None)?;
         if self.dim == 3 {
-            self.opt3()
-                .validate()
-                .map_err(|e| Error::Usage(e.to_string()))?;
+            self.opt3().validate()?;
         }
         Ok(())
     }
@@ -426,14 +422,6 @@ pub fn mesh_size_message(size: f64, e: &MeshError) -> Option<String> {
     ))
 }
 
-fn mesh_error(path: &Path, e: MeshError) -> Error {
-    if e.is_bad_input() {
-        Error::Usage(format!("{}: {e}", path.display()))
-    } else {
-        Error::io(path, std::io::Error::other(e.to_string()))
-    }
-}
-
 /// What `eyeforge mesh` wrote.
 #[derive(Clone, Debug)]
 pub struct MeshOutput {
@@ -547,7 +535,8 @@ pub fn write_mesh_files(
 /// (whole or not at all; what `DIR` may replace is `rules`', and never the model file).
 ///
 /// # Errors
-/// Bad options or model ([`Error::Usage`], naming the file), unreadable file, I/O.
+/// Bad options ([`Error::Usage`]), a bad model ([`Error::Mesh`], [`Error::Cad`], naming the
+/// file), an unreadable file, I/O.
 pub fn run_file(
     model_path: &Path,
     out_dir: &Path,
@@ -561,11 +550,12 @@ pub fn run_file(
     // profiles), so a bad model fails fast and says so.
     if spec.formats().contains(&MeshFormat::Step) || spec.mesher == Mesher::Gmsh {
         eyeforge_cad::profile::tissue_profiles(&model)
-            .map_err(|e| Error::Usage(format!("{}: {e}", model_path.display())))?;
+            .map_err(|e| Error::cad(model_path.display(), e))?;
     }
     let (out, result) = match spec.mesher {
         Mesher::Eyeforge => {
-            let result = mesh_model(&model, spec).map_err(|e| mesh_error(model_path, e))?;
+            let result =
+                mesh_model(&model, spec).map_err(|e| Error::mesh(model_path.display(), e))?;
             (OutputDir::create(out_dir, &rules)?, result)
         }
         Mesher::Gmsh => {

@@ -11,8 +11,8 @@ use crate::error::Result;
 use crate::output::OutputDir;
 use crate::segment::Segmentation;
 use crate::spec::{
-    EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, OneOrMany, Params, SegmentSpec,
-    StructureSpec,
+    DrlseKeys, EdgeRefineKeys, EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, OneOrMany,
+    Params, SegmentSpec, StructureSpec,
 };
 
 /// Generates a phantom; errors name the parameter out of range.
@@ -96,15 +96,20 @@ fn phantom_params(name: &str, style: Style) -> Params {
     // the grey level's edge lies on it.
     let pupil_margin_channel = (name == "iris").then_some(Channel::Gray);
     Params {
-        sigma_mm: Some(sigma_mm),
-        alpha: Some(alpha),
         channel,
-        edge_contrast,
-        edge_refine_px,
-        edge_refine_zone,
-        edge_refine_median,
-        edge_refine_method,
-        pupil_margin_channel,
+        drlse: DrlseKeys {
+            sigma_mm: Some(sigma_mm),
+            alpha: Some(alpha),
+            edge_contrast,
+            ..DrlseKeys::default()
+        },
+        edge: EdgeRefineKeys {
+            edge_refine_px,
+            edge_refine_zone,
+            edge_refine_median,
+            edge_refine_method,
+            pupil_margin_channel,
+        },
         ..Params::default()
     }
 }
@@ -125,7 +130,7 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
             let mut params = phantom_params(&s.name, ph.truth.params.style);
             let levels = pyramid_levels(ph.truth.px_per_mm);
             if levels > 0 {
-                params.coarse_to_fine = Some(levels);
+                params.engine.coarse_to_fine = Some(levels);
             }
             if params.channel.is_none() {
                 params.channel = s.channel.parse::<Channel>().ok();
@@ -341,15 +346,17 @@ impl InitMode {
 /// The segmentation spec of `ph` under `mode`.
 ///
 /// # Errors
-/// The automatic initialisation found no eye ([`crate::init::InitError`], as
-/// [`crate::Error::Usage`]).
+/// The automatic initialisation found no eye ([`crate::Error::Init`]).
 pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
     let name = slice_file_name(&ph.truth.params);
     if mode == InitMode::Oracle {
         return Ok(spec_for(ph, name));
     }
-    let auto = crate::init::auto_init(&image_of(ph), None)
-        .map_err(|e| crate::Error::Usage(format!("automatic initialisation: {e}")));
+    let auto = crate::init::auto_init(&image_of(ph), None).map_err(|e| crate::Error::Init {
+        at: "automatic initialisation".into(),
+        source: e,
+        hint: String::new(),
+    });
     if mode == InitMode::Rough {
         // The shapes drawn; each structure's channel and parameters from the automatic
         // initialisation where it found the structure, else the library's defaults.

@@ -27,22 +27,32 @@ use eyeforge_model::ModelSpec;
 /// τ = 5, μ = 0.2/τ (the reference demos' rule), λ = 5, |α| = 1.5, ε = 1.5, c0 = 2, σ = 1.5,
 /// double-well potential, as in the reference twocells demo.
 pub fn default_params() -> Params {
+    use crate::spec::{DrlseKeys, EngineKeys, ReferenceKeys};
     Params {
         mode: Some(Mode::Production),
         channel: Some(Channel::Gray),
-        timestep: Some(5.0),
-        lambda: Some(5.0),
-        alpha: Some(1.5),
-        epsilon: Some(1.5),
-        sigma: Some(1.5),
-        c0: Some(2.0),
-        potential: Some(ls::Potential::DoubleWell),
-        max_iterations: Some(3000),
-        check_every: Some(10),
-        narrow_band: Some(true),
-        coarse_to_fine: Some(0),
-        padding: Some(ls::Padding::Replicate),
-        inner_iterations: Some(5),
+        drlse: DrlseKeys {
+            timestep: Some(5.0),
+            lambda: Some(5.0),
+            alpha: Some(1.5),
+            epsilon: Some(1.5),
+            sigma: Some(1.5),
+            c0: Some(2.0),
+            potential: Some(ls::Potential::DoubleWell),
+            ..DrlseKeys::default()
+        },
+        engine: EngineKeys {
+            max_iterations: Some(3000),
+            check_every: Some(10),
+            narrow_band: Some(true),
+            coarse_to_fine: Some(0),
+            padding: Some(ls::Padding::Replicate),
+            ..EngineKeys::default()
+        },
+        reference: ReferenceKeys {
+            inner_iterations: Some(5),
+            ..ReferenceKeys::default()
+        },
         ..Params::default()
     }
 }
@@ -229,7 +239,7 @@ pub fn plan(
             name: s.name.clone(),
             evolve: s.evolve(),
             channel: p.channel.unwrap_or(Channel::Gray),
-            edge_contrast: p.edge_contrast.unwrap_or(1.0),
+            edge_contrast: p.drlse.edge_contrast.unwrap_or(1.0),
             init,
             method,
             contains: s
@@ -447,28 +457,29 @@ fn resolve_method(
     px_per_mm: Option<f64>,
 ) -> std::result::Result<Method, String> {
     let mm = |v: Option<f64>| v.zip(px_per_mm).map(|(v, s)| v * s);
-    let timestep = p.timestep.unwrap_or(5.0);
-    let alpha = p.alpha.unwrap_or(1.5).abs();
+    let timestep = p.drlse.timestep.unwrap_or(5.0);
+    let alpha = p.drlse.alpha.unwrap_or(1.5).abs();
     let drlse = ls::DrlseParams {
         timestep,
-        mu: p.mu.unwrap_or(0.2 / timestep),
-        lambda: p.lambda.unwrap_or(5.0),
+        mu: p.drlse.mu.unwrap_or(0.2 / timestep),
+        lambda: p.drlse.lambda.unwrap_or(5.0),
         alpha: match evolve {
             Evolve::Shrink => alpha,
             Evolve::Grow => -alpha,
         },
-        epsilon: mm(p.epsilon_mm).or(p.epsilon).unwrap_or(1.5),
-        sigma: mm(p.sigma_mm).or(p.sigma).unwrap_or(1.5),
-        c0: p.c0.unwrap_or(2.0),
-        potential: p.potential.unwrap_or(ls::Potential::DoubleWell),
+        epsilon: mm(p.drlse.epsilon_mm).or(p.drlse.epsilon).unwrap_or(1.5),
+        sigma: mm(p.drlse.sigma_mm).or(p.drlse.sigma).unwrap_or(1.5),
+        c0: p.drlse.c0.unwrap_or(2.0),
+        potential: p.drlse.potential.unwrap_or(ls::Potential::DoubleWell),
     };
     drlse.validate().map_err(|e| e.to_string())?;
     match p.mode.unwrap_or_default() {
         Mode::Reference => {
-            let inner = p.inner_iterations.unwrap_or(5);
+            let inner = p.reference.inner_iterations.unwrap_or(5);
             let outer = p
+                .reference
                 .outer_iterations
-                .unwrap_or_else(|| p.max_iterations.unwrap_or(200) / inner);
+                .unwrap_or_else(|| p.engine.max_iterations.unwrap_or(200) / inner);
             Ok(Method::Reference {
                 params: drlse,
                 inner,
@@ -478,19 +489,21 @@ fn resolve_method(
         Mode::Production => {
             let base = ls::ProductionParams::default();
             let max_area_px = p
+                .engine
                 .max_area_mm2
                 .zip(px_per_mm)
                 .map(|(a, s)| a * s * s)
-                .or(p.max_area_px);
-            let refine = p.refine_iterations.unwrap_or(0);
-            let edge_refine_px = p.edge_refine_px.unwrap_or(0.0);
+                .or(p.engine.max_area_px);
+            let refine = p.engine.refine_iterations.unwrap_or(0);
+            let edge_refine_px = p.edge.edge_refine_px.unwrap_or(0.0);
             if !(edge_refine_px.is_finite() && (0.0..=5.0).contains(&edge_refine_px)) {
                 return Err(format!(
                     "edge_refine_px = {edge_refine_px}: must be between 0 and 5 pixels"
                 ));
             }
-            let edge_refine_zone = p.edge_refine_zone.unwrap_or_default();
+            let edge_refine_zone = p.edge.edge_refine_zone.unwrap_or_default();
             let edge_refine_median = p
+                .edge
                 .edge_refine_median
                 .unwrap_or(eyeforge_contour::EdgeRefine::default().median_half_window);
             if !(1..=MAX_EDGE_REFINE_MEDIAN).contains(&edge_refine_median) {
@@ -501,9 +514,12 @@ fn resolve_method(
             // The keys that only shape the edge refinement need it on.
             for (set, key) in [
                 (edge_refine_zone != EdgeRefineZone::All, "edge_refine_zone"),
-                (p.edge_refine_median.is_some(), "edge_refine_median"),
-                (p.edge_refine_method.is_some(), "edge_refine_method"),
-                (p.pupil_margin_channel.is_some(), "pupil_margin_channel"),
+                (p.edge.edge_refine_median.is_some(), "edge_refine_median"),
+                (p.edge.edge_refine_method.is_some(), "edge_refine_method"),
+                (
+                    p.edge.pupil_margin_channel.is_some(),
+                    "pupil_margin_channel",
+                ),
             ] {
                 if set && edge_refine_px == 0.0 {
                     return Err(format!(
@@ -516,19 +532,19 @@ fn resolve_method(
                 edge_refine_px,
                 edge_refine_zone,
                 edge_refine_median,
-                edge_refine_method: p.edge_refine_method.unwrap_or_default(),
-                pupil_margin_channel: p.pupil_margin_channel,
+                edge_refine_method: p.edge.edge_refine_method.unwrap_or_default(),
+                pupil_margin_channel: p.edge.pupil_margin_channel,
                 params: ls::ProductionParams {
                     drlse,
-                    max_iterations: p.max_iterations.unwrap_or(base.max_iterations),
-                    check_every: p.check_every.unwrap_or(base.check_every),
-                    area_tolerance: p.area_tolerance.unwrap_or(base.area_tolerance),
-                    narrow_band: p.narrow_band.unwrap_or(base.narrow_band),
-                    coarse_to_fine: p.coarse_to_fine.unwrap_or(base.coarse_to_fine),
+                    max_iterations: p.engine.max_iterations.unwrap_or(base.max_iterations),
+                    check_every: p.engine.check_every.unwrap_or(base.check_every),
+                    area_tolerance: p.engine.area_tolerance.unwrap_or(base.area_tolerance),
+                    narrow_band: p.engine.narrow_band.unwrap_or(base.narrow_band),
+                    coarse_to_fine: p.engine.coarse_to_fine.unwrap_or(base.coarse_to_fine),
                     max_area_px,
-                    padding: p.padding.unwrap_or(base.padding),
-                    fine_iterations: p.fine_iterations.unwrap_or(base.fine_iterations),
-                    fine_alpha: p.fine_alpha.unwrap_or(base.fine_alpha),
+                    padding: p.engine.padding.unwrap_or(base.padding),
+                    fine_iterations: p.engine.fine_iterations.unwrap_or(base.fine_iterations),
+                    fine_alpha: p.engine.fine_alpha.unwrap_or(base.fine_alpha),
                 },
             })
         }
@@ -1210,7 +1226,7 @@ pub fn guide_input(
 ///   front lies closer to the truth than the texture-skewed edge profile, stays as it is.
 /// - [`EdgeRefineZone::Cornea`]: the same, each shift scaled by 1 minus that weight: the
 ///   inner wall's corneal stretch without the lining behind the limbus.
-/// - [`Params::pupil_margin_channel`](crate::spec::Params::pupil_margin_channel): then on that
+/// - [`EdgeRefineKeys::pupil_margin_channel`](crate::spec::EdgeRefineKeys::pupil_margin_channel): then on that
 ///   channel, each contour's shifts scaled by
 ///   `clamp((r_min + PUPIL_MARGIN_MM − r) / PUPIL_MARGIN_RAMP_MM, 0, 1)`, `r_min` the
 ///   contour's smallest `r`.

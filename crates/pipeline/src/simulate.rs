@@ -162,10 +162,11 @@ pub struct SimulateSummary {
     pub stopped: Option<String>,
 }
 
+/// A simulator error, at `label` unless it names its file itself.
 fn sim_err(label: &str, e: SimError) -> Error {
     match e {
-        SimError::Parse { .. } => Error::Usage(e.to_string()),
-        other => Error::Usage(format!("{label}: {other}")),
+        SimError::Parse { .. } => Error::from(e),
+        other => Error::sim(label, other),
     }
 }
 
@@ -237,7 +238,7 @@ fn model_surface(model: &Model, label: &str, name: &str, max_edge_mm: f64) -> Re
     }
     model
         .surface(name, max_edge_mm)
-        .map_err(|e| Error::Usage(format!("{label}: surfaces: {e}")))?
+        .map_err(|e| Error::model(format_args!("{label}: surfaces"), e))?
         .ok_or_else(|| Error::Usage(format!("{label}: no surface for tissue {name:?}")))
 }
 
@@ -288,8 +289,7 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     let scenario = match &req.scenario {
         Some(p) => {
             let text = crate::input::read_text(p)?;
-            Scenario::from_toml(&p.display().to_string(), &text)
-                .map_err(|e| Error::Usage(e.to_string()))?
+            Scenario::from_toml(&p.display().to_string(), &text)?
         }
         None => Scenario::default(),
     };
@@ -348,7 +348,7 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     material.validate().map_err(|e| sim_err(&scen_label, e))?;
     let mut specs = scenario.loads.clone();
     for l in &req.loads {
-        specs.push(parse_inline_load(l).map_err(|e| Error::Usage(e.to_string()))?);
+        specs.push(parse_inline_load(l)?);
     }
     if specs.is_empty() {
         specs = default_loads();
@@ -434,7 +434,7 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
         stopped: None,
     };
     let sim = Simulator::new(sys, loads, opts).map_err(|e| match e {
-        SimError::Unstable { .. } => Error::Usage(e.to_string()),
+        SimError::Unstable { .. } => Error::from(e),
         e => sim_err(&input_label, e),
     })?;
     let substeps = steps as f64 * sim.substeps() as f64;

@@ -159,124 +159,177 @@ pub enum Mode {
     Reference,
 }
 
-/// DRLSE and run parameters; every field optional so that structures override defaults.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
-#[serde(deny_unknown_fields)]
-pub struct Params {
-    /// `production` or `reference`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mode: Option<Mode>,
-    /// Image channel to segment on.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub channel: Option<eyeforge_imageio::Channel>,
-    /// Gaussian pre-smoothing σ in pixels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sigma: Option<f64>,
-    /// Gaussian pre-smoothing σ in millimetres (needs `px_per_mm`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub sigma_mm: Option<f64>,
-    /// Edge contrast k: g = 1/(1 + |∇(G_σ ∗ I)|²/k²), i.e. the channel divided by k before the
-    /// edge indicator. 1 gives the paper's g; larger values let the front pass edges weaker
-    /// than about k intensity units per pixel.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_contrast: Option<f64>,
-    /// Time step τ.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub timestep: Option<f64>,
-    /// Distance-regularization weight μ (default 0.2/τ).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub mu: Option<f64>,
-    /// Weighted-length weight λ.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub lambda: Option<f64>,
-    /// Magnitude of the balloon weight α; its sign comes from `evolve`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub alpha: Option<f64>,
-    /// Width ε of the smoothed Dirac function, pixels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub epsilon: Option<f64>,
-    /// Width ε of the smoothed Dirac function in millimetres (needs `px_per_mm`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub epsilon_mm: Option<f64>,
-    /// Height of the initial binary step.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub c0: Option<f64>,
-    /// `single-well` or `double-well`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub potential: Option<eyeforge_levelset::Potential>,
-    /// Iteration cap (production mode).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_iterations: Option<usize>,
-    /// Convergence check period in iterations (production mode).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub check_every: Option<usize>,
-    /// Convergence tolerance (production mode; see the level-set crate for the rule).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub area_tolerance: Option<f64>,
-    /// Update only a narrow band around the front (production mode).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub narrow_band: Option<bool>,
-    /// Extra coarse pyramid levels to evolve on first (production mode, 0 = off).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub coarse_to_fine: Option<usize>,
-    /// Leak limit: stop and warn when the region exceeds this many pixels.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_area_px: Option<f64>,
-    /// Leak limit in mm² (needs `px_per_mm`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub max_area_mm2: Option<f64>,
-    /// Coarse-to-fine: iteration cap of the finer levels (production).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fine_iterations: Option<usize>,
-    /// Coarse-to-fine: balloon weight at the finer levels as a fraction of α (production).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub fine_alpha: Option<f64>,
-    /// Image padding for the Gaussian and gradients: `replicate`, `reflect` or `zero`
-    /// (production; `zero` only to compare with the reference code).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub padding: Option<eyeforge_levelset::Padding>,
-    /// Production mode: iterations with α = 0 after the balloon phase, which let the edge term
-    /// settle the front on the edge (the reference demos' final refinement call).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub refine_iterations: Option<usize>,
-    /// Production mode: after convergence each contour vertex moves along its normal onto the
-    /// nearest image edge (maximum of the smoothed directional derivative) by at most this many
-    /// pixels; 0 (the default) turns it off.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_refine_px: Option<f64>,
-    /// Production mode: which stretch of the contour `edge_refine_px` refines: `all` (the
-    /// default), `sclera`, the part posterior to the limbus that the model finds for the
-    /// segmentation (the cornea's outline is left as the level set found it), or `cornea`,
-    /// the part in front of it ([`EdgeRefineZone`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_refine_zone: Option<EdgeRefineZone>,
-    /// Production mode, with `edge_refine_px`: half-width, in contour vertices (about a pixel
-    /// apart), of the median filter that smooths the shifts along the contour (default 4). A
-    /// wide filter corrects an outline's offset from its edge without following the noise of
-    /// each vertex's own edge.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_refine_median: Option<usize>,
-    /// Production mode, with `edge_refine_px`: how each vertex's edge is located along its
-    /// normal: `peak` (the default), the maximum of the smoothed derivative, or `step`, the
-    /// centre of a blurred step fitted to the whole ±3 px profile ([`EdgeRefineMethod`]).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub edge_refine_method: Option<EdgeRefineMethod>,
-    /// Production mode, with `edge_refine_px`: after every structure has run, the stretch of
-    /// each contour within [`PUPIL_MARGIN_MM`] of its point nearest the axis (for the iris,
-    /// the pupil margin) is refined once more on this channel, the shift ramping to 0 over
-    /// the next [`PUPIL_MARGIN_RAMP_MM`]. For a tissue whose dark pigment rim makes the
-    /// segmentation channel's edge lie inside the true margin.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub pupil_margin_channel: Option<eyeforge_imageio::Channel>,
-    /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub inner_iterations: Option<usize>,
-    /// Reference mode: number of outer calls (the demos' `iter_outer`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub outer_iterations: Option<usize>,
+/// Declares [`Params`], its groups and the flat shape of its keys in the spec from one list,
+/// so that the keys, their order in a written spec and the grouping cannot disagree.
+macro_rules! grouped_params {
+    (
+        top { $( $(#[$tm:meta])* $top:ident : $tty:ty, )* }
+        $( $(#[$gm:meta])* $group:ident : $gty:ident { $( $(#[$fm:meta])* $field:ident : $fty:ty, )* } )*
+    ) => {
+        /// DRLSE and run parameters; every field optional so that structures override
+        /// defaults. In the spec (TOML) and in the workbench's JSON the keys are flat
+        /// (`alpha`, `max_iterations`, `edge_refine_px`…); here they are grouped by what they
+        /// tune.
+        #[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Default)]
+        #[serde(from = "FlatParams", into = "FlatParams")]
+        pub struct Params {
+            $( $(#[$tm])* pub $top: Option<$tty>, )*
+            $( $(#[$gm])* pub $group: $gty, )*
+        }
+
+        $(
+            $(#[$gm])*
+            #[derive(Clone, Debug, PartialEq, Default)]
+            pub struct $gty {
+                $( $(#[$fm])* pub $field: Option<$fty>, )*
+            }
+
+            impl $gty {
+                /// `self` with every unset key taken from `base`.
+                pub fn or(&self, base: &Self) -> Self {
+                    Self { $( $field: self.$field.clone().or_else(|| base.$field.clone()), )* }
+                }
+            }
+        )*
+
+        /// The keys as the spec writes them: flat, in this order.
+        #[derive(Clone, Debug, Default, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct FlatParams {
+            $( #[serde(default, skip_serializing_if = "Option::is_none")] $top: Option<$tty>, )*
+            $( $( #[serde(default, skip_serializing_if = "Option::is_none")] $field: Option<$fty>, )* )*
+        }
+
+        impl From<FlatParams> for Params {
+            fn from(f: FlatParams) -> Self {
+                Params {
+                    $( $top: f.$top, )*
+                    $( $group: $gty { $( $field: f.$field, )* }, )*
+                }
+            }
+        }
+
+        impl From<Params> for FlatParams {
+            fn from(p: Params) -> Self {
+                FlatParams {
+                    $( $top: p.$top, )*
+                    $( $( $field: p.$group.$field, )* )*
+                }
+            }
+        }
+
+        impl Params {
+            /// `self` with every unset key taken from `base`.
+            pub fn or(&self, base: &Params) -> Params {
+                Params {
+                    $( $top: self.$top.clone().or_else(|| base.$top.clone()), )*
+                    $( $group: self.$group.or(&base.$group), )*
+                }
+            }
+        }
+    };
 }
 
-/// Which stretch of a contour the sub-pixel edge refinement moves ([`Params::edge_refine_zone`]).
+grouped_params! {
+    top {
+        /// `production` or `reference`.
+        mode: Mode,
+        /// Image channel to segment on.
+        channel: eyeforge_imageio::Channel,
+    }
+    /// The terms of the DRLSE energy (Li et al. 2010) and of the image it is computed on:
+    /// smoothing, edge indicator, weights, Dirac width, the initial step, the potential.
+    drlse: DrlseKeys {
+        /// Gaussian pre-smoothing σ in pixels.
+        sigma: f64,
+        /// Gaussian pre-smoothing σ in millimetres (needs `px_per_mm`).
+        sigma_mm: f64,
+        /// Edge contrast k: g = 1/(1 + |∇(G_σ ∗ I)|²/k²), i.e. the channel divided by k before the
+        /// edge indicator. 1 gives the paper's g; larger values let the front pass edges weaker
+        /// than about k intensity units per pixel.
+        edge_contrast: f64,
+        /// Time step τ.
+        timestep: f64,
+        /// Distance-regularization weight μ (default 0.2/τ).
+        mu: f64,
+        /// Weighted-length weight λ.
+        lambda: f64,
+        /// Magnitude of the balloon weight α; its sign comes from `evolve`.
+        alpha: f64,
+        /// Width ε of the smoothed Dirac function, pixels.
+        epsilon: f64,
+        /// Width ε of the smoothed Dirac function in millimetres (needs `px_per_mm`).
+        epsilon_mm: f64,
+        /// Height of the initial binary step.
+        c0: f64,
+        /// `single-well` or `double-well`.
+        potential: eyeforge_levelset::Potential,
+    }
+    /// How the production engine runs the evolution: iterations, convergence, narrow band,
+    /// coarse-to-fine, the leak limit, padding, the final α = 0 iterations.
+    engine: EngineKeys {
+        /// Iteration cap (production mode).
+        max_iterations: usize,
+        /// Convergence check period in iterations (production mode).
+        check_every: usize,
+        /// Convergence tolerance (production mode; see the level-set crate for the rule).
+        area_tolerance: f64,
+        /// Update only a narrow band around the front (production mode).
+        narrow_band: bool,
+        /// Extra coarse pyramid levels to evolve on first (production mode, 0 = off).
+        coarse_to_fine: usize,
+        /// Leak limit: stop and warn when the region exceeds this many pixels.
+        max_area_px: f64,
+        /// Leak limit in mm² (needs `px_per_mm`).
+        max_area_mm2: f64,
+        /// Coarse-to-fine: iteration cap of the finer levels (production).
+        fine_iterations: usize,
+        /// Coarse-to-fine: balloon weight at the finer levels as a fraction of α (production).
+        fine_alpha: f64,
+        /// Image padding for the Gaussian and gradients: `replicate`, `reflect` or `zero`
+        /// (production; `zero` only to compare with the reference code).
+        padding: eyeforge_levelset::Padding,
+        /// Production mode: iterations with α = 0 after the balloon phase, which let the edge term
+        /// settle the front on the edge (the reference demos' final refinement call).
+        refine_iterations: usize,
+    }
+    /// The sub-pixel edge refinement after convergence (production mode).
+    edge: EdgeRefineKeys {
+        /// Production mode: after convergence each contour vertex moves along its normal onto the
+        /// nearest image edge (maximum of the smoothed directional derivative) by at most this many
+        /// pixels; 0 (the default) turns it off.
+        edge_refine_px: f64,
+        /// Production mode: which stretch of the contour `edge_refine_px` refines: `all` (the
+        /// default), `sclera`, the part posterior to the limbus that the model finds for the
+        /// segmentation (the cornea's outline is left as the level set found it), or `cornea`,
+        /// the part in front of it ([`EdgeRefineZone`]).
+        edge_refine_zone: EdgeRefineZone,
+        /// Production mode, with `edge_refine_px`: half-width, in contour vertices (about a pixel
+        /// apart), of the median filter that smooths the shifts along the contour (default 4). A
+        /// wide filter corrects an outline's offset from its edge without following the noise of
+        /// each vertex's own edge.
+        edge_refine_median: usize,
+        /// Production mode, with `edge_refine_px`: how each vertex's edge is located along its
+        /// normal: `peak` (the default), the maximum of the smoothed derivative, or `step`, the
+        /// centre of a blurred step fitted to the whole ±3 px profile ([`EdgeRefineMethod`]).
+        edge_refine_method: EdgeRefineMethod,
+        /// Production mode, with `edge_refine_px`: after every structure has run, the stretch of
+        /// each contour within [`PUPIL_MARGIN_MM`] of its point nearest the axis (for the iris,
+        /// the pupil margin) is refined once more on this channel, the shift ramping to 0 over
+        /// the next [`PUPIL_MARGIN_RAMP_MM`]. For a tissue whose dark pigment rim makes the
+        /// segmentation channel's edge lie inside the true margin.
+        pupil_margin_channel: eyeforge_imageio::Channel,
+    }
+    /// The reference implementation's loop counts (the demos' `iter_inner`, `iter_outer`).
+    reference: ReferenceKeys {
+        /// Reference mode: iterations per call of the inner loop (the demos' `iter_inner`).
+        inner_iterations: usize,
+        /// Reference mode: number of outer calls (the demos' `iter_outer`).
+        outer_iterations: usize,
+    }
+}
+
+/// Which stretch of a contour the sub-pixel edge refinement moves ([`EdgeRefineKeys::edge_refine_zone`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum EdgeRefineZone {
@@ -296,7 +349,7 @@ pub enum EdgeRefineZone {
     Cornea,
 }
 
-/// How the sub-pixel edge refinement locates an edge ([`Params::edge_refine_method`];
+/// How the sub-pixel edge refinement locates an edge ([`EdgeRefineKeys::edge_refine_method`];
 /// [`eyeforge_contour::EdgeLocator`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -323,53 +376,11 @@ impl EdgeRefineMethod {
 pub const SCLERA_ZONE_MARGIN_MM: f64 = 0.5;
 /// [`EdgeRefineZone::Sclera`]: length over which the shift ramps from 0 to its full value, mm.
 pub const SCLERA_ZONE_RAMP_MM: f64 = 0.5;
-/// [`Params::pupil_margin_channel`]: extent of the stretch refined at full shift, mm from the
+/// [`EdgeRefineKeys::pupil_margin_channel`]: extent of the stretch refined at full shift, mm from the
 /// contour's point nearest the axis.
 pub const PUPIL_MARGIN_MM: f64 = 0.3;
-/// [`Params::pupil_margin_channel`]: length over which the shift ramps down to 0 beyond it, mm.
+/// [`EdgeRefineKeys::pupil_margin_channel`]: length over which the shift ramps down to 0 beyond it, mm.
 pub const PUPIL_MARGIN_RAMP_MM: f64 = 0.15;
-
-impl Params {
-    /// `self` with every unset field taken from `base`.
-    pub fn or(&self, base: &Params) -> Params {
-        macro_rules! pick {
-            ($($f:ident),*) => { Params { $($f: self.$f.clone().or_else(|| base.$f.clone()),)* } };
-        }
-        pick!(
-            mode,
-            channel,
-            sigma,
-            sigma_mm,
-            edge_contrast,
-            timestep,
-            mu,
-            lambda,
-            alpha,
-            epsilon,
-            epsilon_mm,
-            c0,
-            potential,
-            max_iterations,
-            check_every,
-            area_tolerance,
-            narrow_band,
-            coarse_to_fine,
-            fine_iterations,
-            fine_alpha,
-            max_area_px,
-            max_area_mm2,
-            padding,
-            refine_iterations,
-            edge_refine_px,
-            edge_refine_zone,
-            edge_refine_median,
-            edge_refine_method,
-            pupil_margin_channel,
-            inner_iterations,
-            outer_iterations
-        )
-    }
-}
 
 impl SegmentSpec {
     /// Parses and validates a spec from TOML text.
@@ -563,40 +574,40 @@ fn finite_pos(at: &str, key: &str, v: Option<f64>, allow_zero: bool) -> Result<(
 }
 
 fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), SpecError> {
-    finite_pos(at, "sigma", p.sigma, true)?;
-    finite_pos(at, "sigma_mm", p.sigma_mm, true)?;
-    finite_pos(at, "timestep", p.timestep, false)?;
-    finite_pos(at, "edge_contrast", p.edge_contrast, false)?;
-    finite_pos(at, "mu", p.mu, true)?;
-    finite_pos(at, "lambda", p.lambda, true)?;
-    finite_pos(at, "alpha", p.alpha, true)?;
-    finite_pos(at, "epsilon", p.epsilon, false)?;
-    finite_pos(at, "epsilon_mm", p.epsilon_mm, false)?;
-    finite_pos(at, "c0", p.c0, false)?;
-    finite_pos(at, "area_tolerance", p.area_tolerance, true)?;
-    finite_pos(at, "fine_alpha", p.fine_alpha, true)?;
-    finite_pos(at, "max_area_px", p.max_area_px, false)?;
-    finite_pos(at, "max_area_mm2", p.max_area_mm2, false)?;
+    finite_pos(at, "sigma", p.drlse.sigma, true)?;
+    finite_pos(at, "sigma_mm", p.drlse.sigma_mm, true)?;
+    finite_pos(at, "timestep", p.drlse.timestep, false)?;
+    finite_pos(at, "edge_contrast", p.drlse.edge_contrast, false)?;
+    finite_pos(at, "mu", p.drlse.mu, true)?;
+    finite_pos(at, "lambda", p.drlse.lambda, true)?;
+    finite_pos(at, "alpha", p.drlse.alpha, true)?;
+    finite_pos(at, "epsilon", p.drlse.epsilon, false)?;
+    finite_pos(at, "epsilon_mm", p.drlse.epsilon_mm, false)?;
+    finite_pos(at, "c0", p.drlse.c0, false)?;
+    finite_pos(at, "area_tolerance", p.engine.area_tolerance, true)?;
+    finite_pos(at, "fine_alpha", p.engine.fine_alpha, true)?;
+    finite_pos(at, "max_area_px", p.engine.max_area_px, false)?;
+    finite_pos(at, "max_area_mm2", p.engine.max_area_mm2, false)?;
     let both = |a: &str, b: &str| {
         Err(SpecError::Invalid {
             key: format!("{at}.{a}"),
             why: format!("give either {a} or {b}, not both"),
         })
     };
-    if p.sigma.is_some() && p.sigma_mm.is_some() {
+    if p.drlse.sigma.is_some() && p.drlse.sigma_mm.is_some() {
         return both("sigma", "sigma_mm");
     }
-    if p.epsilon.is_some() && p.epsilon_mm.is_some() {
+    if p.drlse.epsilon.is_some() && p.drlse.epsilon_mm.is_some() {
         return both("epsilon", "epsilon_mm");
     }
-    if p.max_area_px.is_some() && p.max_area_mm2.is_some() {
+    if p.engine.max_area_px.is_some() && p.engine.max_area_mm2.is_some() {
         return both("max_area_px", "max_area_mm2");
     }
     if px_per_mm.is_none() {
         for (key, set) in [
-            ("sigma_mm", p.sigma_mm.is_some()),
-            ("epsilon_mm", p.epsilon_mm.is_some()),
-            ("max_area_mm2", p.max_area_mm2.is_some()),
+            ("sigma_mm", p.drlse.sigma_mm.is_some()),
+            ("epsilon_mm", p.drlse.epsilon_mm.is_some()),
+            ("max_area_mm2", p.engine.max_area_mm2.is_some()),
         ] {
             if set {
                 return Err(SpecError::Invalid {
@@ -607,9 +618,9 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
         }
     }
     for (key, v) in [
-        ("max_iterations", p.max_iterations),
-        ("check_every", p.check_every),
-        ("inner_iterations", p.inner_iterations),
+        ("max_iterations", p.engine.max_iterations),
+        ("check_every", p.engine.check_every),
+        ("inner_iterations", p.reference.inner_iterations),
     ] {
         if v == Some(0) {
             return Err(SpecError::Invalid {
@@ -620,15 +631,16 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
     }
     // An evolution of more than MAX_ITERATIONS steps (days in reference mode) is a typo.
     let total = p
+        .reference
         .outer_iterations
-        .map(|o| o.saturating_mul(p.inner_iterations.unwrap_or(5)));
+        .map(|o| o.saturating_mul(p.reference.inner_iterations.unwrap_or(5)));
     for (key, v) in [
-        ("max_iterations", p.max_iterations),
-        ("check_every", p.check_every),
-        ("inner_iterations", p.inner_iterations),
-        ("outer_iterations", p.outer_iterations),
-        ("fine_iterations", p.fine_iterations),
-        ("refine_iterations", p.refine_iterations),
+        ("max_iterations", p.engine.max_iterations),
+        ("check_every", p.engine.check_every),
+        ("inner_iterations", p.reference.inner_iterations),
+        ("outer_iterations", p.reference.outer_iterations),
+        ("fine_iterations", p.engine.fine_iterations),
+        ("refine_iterations", p.engine.refine_iterations),
         ("outer_iterations × inner_iterations", total),
     ] {
         if let Some(n) = v.filter(|&n| n > MAX_ITERATIONS) {
@@ -638,7 +650,7 @@ fn check_params(at: &str, p: &Params, px_per_mm: Option<f64>) -> Result<(), Spec
             });
         }
     }
-    if let (Some(t), Some(m)) = (p.timestep, p.mu) {
+    if let (Some(t), Some(m)) = (p.drlse.timestep, p.drlse.mu) {
         if t * m >= 0.25 {
             return Err(SpecError::Invalid {
                 key: format!("{at}.timestep"),
@@ -747,8 +759,8 @@ alpha = 2.0
             Some(eyeforge_imageio::Channel::Saturation)
         );
         let merged = s.structures[1].params.or(&s.defaults);
-        assert_eq!(merged.sigma_mm, Some(0.05));
-        assert_eq!(merged.alpha, Some(2.0));
+        assert_eq!(merged.drlse.sigma_mm, Some(0.05));
+        assert_eq!(merged.drlse.alpha, Some(2.0));
         let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);
     }
@@ -809,15 +821,15 @@ alpha = 2.0
         );
         let s = SegmentSpec::from_toml_str(&text).unwrap();
         assert_eq!(
-            s.structures[0].params.edge_refine_zone,
+            s.structures[0].params.edge.edge_refine_zone,
             Some(EdgeRefineZone::Sclera)
         );
-        assert_eq!(s.structures[1].params.edge_refine_zone, None);
+        assert_eq!(s.structures[1].params.edge.edge_refine_zone, None);
         let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);
         let cornea = SegmentSpec::from_toml_str(&text.replace("\"sclera\"", "\"cornea\"")).unwrap();
         assert_eq!(
-            cornea.structures[0].params.edge_refine_zone,
+            cornea.structures[0].params.edge.edge_refine_zone,
             Some(EdgeRefineZone::Cornea)
         );
         let e = err(&text.replace("\"sclera\"", "\"lens\""));
@@ -835,7 +847,7 @@ alpha = 2.0
             "evolve = \"shrink\"\nedge_refine_px = 1.0\nedge_refine_median = 30",
         );
         let s = SegmentSpec::from_toml_str(&text).unwrap();
-        assert_eq!(s.structures[0].params.edge_refine_median, Some(30));
+        assert_eq!(s.structures[0].params.edge.edge_refine_median, Some(30));
         let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);
         let e = err(&text.replace("edge_refine_median = 30", "edge_refine_median = -1"));

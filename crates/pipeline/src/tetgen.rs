@@ -300,7 +300,7 @@ pub fn mesh_model_with_tetgen(
     own_spec.order = 1;
     own_spec.wedges = false;
     own_spec.dim = 3;
-    let own = mesh_model(model, &own_spec).map_err(|e| Error::Usage(e.to_string()))?;
+    let own = mesh_model(model, &own_spec)?;
     let surface = boundary_surface(&own.mesh);
     let (mesh, seconds) = mesh_with_tetgen(&surface, &own.mesh.tissues, max_volume, dir, timeout)?;
     let report = quality(&mesh, Some(&reference_volumes(model, &own_spec)));

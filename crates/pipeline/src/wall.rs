@@ -21,7 +21,7 @@ use eyeforge_core::{Grid2, Point2};
 /// How far beyond the wall's median thickness the outer wall may reach from the cavity: the
 /// sclera at the posterior pole (about 1 mm) is 1.5–1.7 × the wall's median (the cornea and
 /// the equatorial sclera, 0.5–0.65 mm); muscle, fat and the optic nerve reach several times
-/// it. Chosen on `bench accuracy` seeds 1–20 (1.7 against 2.2), reported on 21–40.
+/// it. How it was chosen: docs/spec.md ("Tissue on the wall").
 pub const WALL_CUT_FACTOR: f64 = 1.7;
 /// Pixels added to the cut distance (the outlines' own pixel error).
 const WALL_CUT_SLACK_PX: f64 = 2.0;

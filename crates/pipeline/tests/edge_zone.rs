@@ -101,30 +101,30 @@ fn the_sclera_and_cornea_zones_and_the_pupil_margin_move_only_their_stretch() {
     // Phantom specs refine the whole outer wall of a histology slice (this one) and only its
     // sclera on a cryosection; the sclera zone is what is tested here.
     assert_eq!(
-        spec.structures[g].params.edge_refine_zone,
+        spec.structures[g].params.edge.edge_refine_zone,
         Some(EdgeRefineZone::All)
     );
-    spec.structures[g].params.edge_refine_zone = Some(EdgeRefineZone::Sclera);
-    spec.structures[g].params.edge_refine_median = None;
+    spec.structures[g].params.edge.edge_refine_zone = Some(EdgeRefineZone::Sclera);
+    spec.structures[g].params.edge.edge_refine_median = None;
     assert_eq!(
-        spec.structures[iris].params.pupil_margin_channel,
+        spec.structures[iris].params.edge.pupil_margin_channel,
         Some(Channel::Gray)
     );
     // The inner wall of a histology slice: its corneal stretch only.
     let gi = index(&spec, "globe_inner");
     assert_eq!(
-        spec.structures[gi].params.edge_refine_zone,
+        spec.structures[gi].params.edge.edge_refine_zone,
         Some(EdgeRefineZone::Cornea)
     );
     // a: no wall refinement; b: the phantom spec; c: neither the walls' nor the pupil's.
     let mut plain = spec.clone();
     for k in [g, gi] {
-        plain.structures[k].params.edge_refine_px = Some(0.0);
-        plain.structures[k].params.edge_refine_zone = None;
-        plain.structures[k].params.edge_refine_median = None;
+        plain.structures[k].params.edge.edge_refine_px = Some(0.0);
+        plain.structures[k].params.edge.edge_refine_zone = None;
+        plain.structures[k].params.edge.edge_refine_median = None;
     }
     let mut none = plain.clone();
-    none.structures[iris].params.pupil_margin_channel = None;
+    none.structures[iris].params.edge.pupil_margin_channel = None;
     let (a, ev_a) = run(&plain, &ph);
     let (b, mut ev_b) = run(&spec, &ph);
     let (c, ev_c) = run(&none, &ph);
@@ -244,11 +244,11 @@ fn a_zone_or_margin_channel_without_a_shift_is_an_error_naming_both() {
     .unwrap();
     let mut spec = spec_for(&ph, slice_file_name(&ph.truth.params));
     let (g, iris) = (index(&spec, "globe_outer"), index(&spec, "iris"));
-    spec.structures[g].params.edge_refine_zone = Some(EdgeRefineZone::Sclera);
-    spec.structures[g].params.edge_refine_median = None;
+    spec.structures[g].params.edge.edge_refine_zone = Some(EdgeRefineZone::Sclera);
+    spec.structures[g].params.edge.edge_refine_median = None;
     for (k, key) in [(g, "edge_refine_zone"), (iris, "pupil_margin_channel")] {
         let mut bad = spec.clone();
-        bad.structures[k].params.edge_refine_px = None;
+        bad.structures[k].params.edge.edge_refine_px = None;
         let e = plan(&bad, &ph).expect_err("an error").to_string();
         let name = &spec.structures[k].name;
         assert!(
@@ -269,16 +269,16 @@ fn a_median_out_of_range_or_without_a_shift_is_an_error_naming_it() {
     .unwrap();
     let spec = spec_for(&ph, slice_file_name(&ph.truth.params));
     let g = index(&spec, "globe_outer");
-    assert_eq!(spec.structures[g].params.edge_refine_median, Some(30));
+    assert_eq!(spec.structures[g].params.edge.edge_refine_median, Some(30));
     for (median, shift, want) in [
         (0, Some(1.0), "between 1 and"),
         (1000, Some(1.0), "between 1 and"),
         (30, None, "edge_refine_px"),
     ] {
         let mut bad = spec.clone();
-        bad.structures[g].params.edge_refine_median = Some(median);
-        bad.structures[g].params.edge_refine_px = shift;
-        bad.structures[g].params.edge_refine_zone = None;
+        bad.structures[g].params.edge.edge_refine_median = Some(median);
+        bad.structures[g].params.edge.edge_refine_px = shift;
+        bad.structures[g].params.edge.edge_refine_zone = None;
         let e = plan(&bad, &ph).expect_err("an error").to_string();
         assert!(
             e.contains("spec.toml")

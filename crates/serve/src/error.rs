@@ -62,8 +62,9 @@ impl From<eyeforge_pipeline::Error> for ApiError {
             E::Image(eyeforge_pipeline::imageio::ImageError::TooLarge { .. }) => {
                 Self::new(StatusCode::PAYLOAD_TOO_LARGE, e.to_string())
             }
-            E::Io { .. } => Self::internal(e.to_string()),
             E::Cancelled => Self::conflict("cancelled"),
+            // The pipeline's own split: a failed write or a mesher bug is the server's.
+            _ if !e.is_bad_input() => Self::internal(e.to_string()),
             _ => Self::unprocessable(e.to_string()),
         }
     }

@@ -1332,18 +1332,18 @@ pub fn parameter_docs() -> serde_json::Value {
     let d = segment::default_params();
     let v = |x: Option<f64>| serde_json::json!(x);
     serde_json::json!([
-        { "key": "sigma", "unit": "px", "default": v(d.sigma), "doc": "Gaussian pre-smoothing σ of the edge map" },
+        { "key": "sigma", "unit": "px", "default": v(d.drlse.sigma), "doc": "Gaussian pre-smoothing σ of the edge map" },
         { "key": "sigma_mm", "unit": "mm", "default": null, "doc": "σ in millimetres (needs px_per_mm); overrides sigma" },
-        { "key": "alpha", "unit": "1", "default": v(d.alpha), "doc": "balloon weight |α|; its sign comes from grow/shrink" },
-        { "key": "lambda", "unit": "1", "default": v(d.lambda), "doc": "weighted-length weight λ" },
-        { "key": "timestep", "unit": "1", "default": v(d.timestep), "doc": "time step τ" },
+        { "key": "alpha", "unit": "1", "default": v(d.drlse.alpha), "doc": "balloon weight |α|; its sign comes from grow/shrink" },
+        { "key": "lambda", "unit": "1", "default": v(d.drlse.lambda), "doc": "weighted-length weight λ" },
+        { "key": "timestep", "unit": "1", "default": v(d.drlse.timestep), "doc": "time step τ" },
         { "key": "mu", "unit": "1", "default": null, "doc": "distance-regularization weight μ (default 0.2/τ)" },
-        { "key": "epsilon", "unit": "px", "default": v(d.epsilon), "doc": "width ε of the smoothed Dirac function" },
-        { "key": "c0", "unit": "1", "default": v(d.c0), "doc": "height of the initial binary step" },
+        { "key": "epsilon", "unit": "px", "default": v(d.drlse.epsilon), "doc": "width ε of the smoothed Dirac function" },
+        { "key": "c0", "unit": "1", "default": v(d.drlse.c0), "doc": "height of the initial binary step" },
         { "key": "edge_contrast", "unit": "intensity", "default": 1.0, "doc": "edge contrast k (the channel is divided by k)" },
-        { "key": "max_iterations", "unit": "iterations", "default": d.max_iterations, "doc": "iteration cap" },
-        { "key": "check_every", "unit": "iterations", "default": d.check_every, "doc": "convergence check period" },
-        { "key": "coarse_to_fine", "unit": "levels", "default": d.coarse_to_fine, "doc": "coarse pyramid levels evolved first" },
+        { "key": "max_iterations", "unit": "iterations", "default": d.engine.max_iterations, "doc": "iteration cap" },
+        { "key": "check_every", "unit": "iterations", "default": d.engine.check_every, "doc": "convergence check period" },
+        { "key": "coarse_to_fine", "unit": "levels", "default": d.engine.coarse_to_fine, "doc": "coarse pyramid levels evolved first" },
         { "key": "max_area_mm2", "unit": "mm²", "default": null, "doc": "leak limit (needs px_per_mm)" },
         { "key": "channel", "unit": "", "default": "gray", "doc": "image channel: gray, r, g, b, saturation, background_distance …" },
     ])

@@ -357,7 +357,7 @@ fn run_mesh(
     let mut row = match mesher {
         eyeforge_pipeline::mesh::Mesher::Eyeforge => {
             let mut r = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
-                .map_err(|e| eyeforge_pipeline::Error::Usage(format!("{model}: {e}")))?;
+                .map_err(|e| eyeforge_pipeline::Error::mesh(&model, e))?;
             r.peak_rss_bytes = peak_rss_bytes().unwrap_or(0);
             r
         }

@@ -164,28 +164,20 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             ),
         })
     })?;
-    let files =
-        write_build(&dir, "", &rgb, &built, &plan.surfaces, &title).map_err(|e| match e {
-            eyeforge_pipeline::Error::Usage(m) => {
-                eyeforge_pipeline::Error::Usage(format!("{spec_label}: {m}"))
-            }
-            other => other,
-        })?;
+    let files = write_build(&dir, "", &rgb, &built, &plan.surfaces, &title)
+        .map_err(|e| e.within(&spec_label))?;
     let mesh = match &mesh_spec {
         Some(spec) => {
             let r = mesh_model(&built.model, spec).map_err(|e| {
                 if let Some(m) = eyeforge_pipeline::mesh::mesh_size_message(spec.size, &e) {
                     eyeforge_pipeline::Error::Usage(format!("{}: {m}", a.spec.display()))
                 } else if e.is_bad_input() {
-                    eyeforge_pipeline::Error::Usage(format!(
-                        "{}: the model cannot be meshed: {e}",
-                        a.spec.display()
-                    ))
+                    eyeforge_pipeline::Error::mesh(
+                        format_args!("{}: the model cannot be meshed", a.spec.display()),
+                        e,
+                    )
                 } else {
-                    eyeforge_pipeline::Error::Io {
-                        path: a.out.join("mesh"),
-                        source: std::io::Error::other(e.to_string()),
-                    }
+                    eyeforge_pipeline::Error::mesh(a.out.join("mesh").display(), e)
                 }
             })?;
             write_mesh_files(

@@ -273,12 +273,11 @@ pub struct HeatRun {
 
 fn solve_with(mesh: &Mesh, spec: &HeatSpec, planar: bool) -> Result<(Conduction, Vec<f64>, usize)> {
     let conditions = spec.conditions();
-    let mut p = Conduction::new(mesh, tissue_conductivity, |_| 0.0, &conditions)
-        .map_err(|e| Error::Usage(e.to_string()))?;
+    let mut p = Conduction::new(mesh, tissue_conductivity, |_| 0.0, &conditions)?;
     if planar {
         p = p.planar();
     }
-    let t = p.solve().map_err(|e| Error::Usage(e.to_string()))?;
+    let t = p.solve()?;
     Ok((p, t.t_c, t.iterations))
 }
 
@@ -291,10 +290,12 @@ fn node_of(mesh: &Mesh, set: &str) -> Option<usize> {
 /// Meshes `model` and solves, with the trends.
 ///
 /// # Errors
-/// [`Error::Usage`] naming `model_path` for a model that cannot be meshed or analysed.
+/// [`Error::Mesh`] or [`Error::Analysis`] naming `model_path` for a model that cannot be meshed
+/// or analysed.
 pub fn heat_model(model: &Model, model_path: &Path, spec: &HeatSpec) -> Result<HeatRun> {
     spec.validate()?;
-    let named = |e: Error| Error::Usage(format!("{}: {e}", model_path.display()));
+    let at = model_path.display().to_string();
+    let named = |e: Error| e.within(&at);
     let ms = MeshSpec {
         size: spec.size,
         order: 2,
@@ -303,7 +304,7 @@ pub fn heat_model(model: &Model, model_path: &Path, spec: &HeatSpec) -> Result<H
     };
     let t0 = Instant::now();
     let mesh = mesh_model(model, &ms)
-        .map_err(|e| Error::Usage(format!("{}: {e}", model_path.display())))?
+        .map_err(|e| Error::mesh(&at, e))?
         .mesh;
     let seconds_mesh = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();

@@ -333,11 +333,11 @@ fn problem_statement(law: Law) -> String {
 /// Meshes `model` (quadratic, 2D, `spec.size`) and solves the inflation at every pressure.
 ///
 /// # Errors
-/// [`Error::Usage`] for bad options, a model that cannot be meshed or analysed (naming
-/// `model_path`).
+/// [`Error::Usage`] for bad options, [`Error::Mesh`] or [`Error::Analysis`] for a model that
+/// cannot be meshed or analysed (naming `model_path`).
 pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<IopRun> {
     spec.validate()?;
-    let bad = |m: String| Error::Usage(format!("{}: {m}", model_path.display()));
+    let at = model_path.display();
     let ms = MeshSpec {
         size: spec.size,
         order: 2,
@@ -345,17 +345,17 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
         ..Default::default()
     };
     let t0 = Instant::now();
-    let meshed = mesh_model(model, &ms).map_err(|e| bad(e.to_string()))?;
+    let meshed = mesh_model(model, &ms).map_err(|e| Error::mesh(&at, e))?;
     let seconds_mesh = t0.elapsed().as_secs_f64();
     let mesh = meshed.mesh;
     let t1 = Instant::now();
-    let problem = Inflation::new(&mesh, wall_material).map_err(|e| bad(e.to_string()))?;
+    let problem = Inflation::new(&mesh, wall_material).map_err(|e| Error::analysis(&at, e))?;
     let pressures: Vec<f64> = spec.pressures_mmhg.iter().map(|p| p * MMHG_MPA).collect();
     let fields = match spec.law {
         Law::Linear => problem.solve(&pressures),
         Law::NeoHookean => problem.solve_neo_hookean(&pressures),
     }
-    .map_err(|e| bad(e.to_string()))?;
+    .map_err(|e| Error::analysis(&at, e))?;
     let seconds_solve = t1.elapsed().as_secs_f64();
     let rows: Vec<PressureRow> = spec
         .pressures_mmhg
@@ -443,15 +443,17 @@ fn wall_3d(model: &Model, model_path: &Path, d3: &Deck3d) -> Result<Wall> {
         wedges: d3.wedges,
         ..Default::default()
     };
-    let bad = |m: String| Error::Usage(format!("{}: {m}", model_path.display()));
+    let at = model_path.display();
     ms.validate()?;
-    let mesh = mesh_model(model, &ms).map_err(|e| bad(e.to_string()))?.mesh;
+    let mesh = mesh_model(model, &ms)
+        .map_err(|e| Error::mesh(&at, e))?
+        .mesh;
     Wall::select(
         &mesh,
         &[CellKind::Tet10, CellKind::Wedge15, CellKind::Pyr13],
         wall_material,
     )
-    .map_err(|e| bad(e.to_string()))
+    .map_err(|e| Error::analysis(&at, e))
 }
 
 /// A finished `eyeforge analyze iop`.
