@@ -1,7 +1,7 @@
 //! The measures of one element from its corner nodes: angles, aspect ratio, scaled Jacobian
 //! (Knupp, IJNME 48, 2000), area or volume, and the distance from the axis, as listed in the
 //! parent module's docs; quadratic elements also get the sign check of
-//! [`quadratic_positive`](super::quadratic::quadratic_positive).
+//! [`quadratic_positive`].
 
 use super::quadratic::quadratic_positive;
 use crate::types::CellKind;

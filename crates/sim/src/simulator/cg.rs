@@ -30,7 +30,8 @@ pub(super) fn dot(a: &[V3], b: &[V3]) -> f64 {
 impl Simulator {
     /// Modified PCG (Baraff & Witkin 1998, §5.3) for `A y = b`, `y = z` on constrained
     /// vertices. `self.lin` holds `A`; `b` in `cg.b`, `z` in `cg.z`; the solution in `y`.
-    /// Preconditioned by block Jacobi or the multigrid V-cycle ([`SimOptions::preconditioner`]).
+    /// Preconditioned by block Jacobi or the multigrid V-cycle
+    /// ([`SimOptions::preconditioner`](super::SimOptions::preconditioner)).
     pub(super) fn pcg(&mut self, y: &mut Vec<V3>, tol: f64) -> Result<usize, SimError> {
         let n = self.sys.len();
         let multigrid = match self.opts.preconditioner {
