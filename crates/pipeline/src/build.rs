@@ -562,12 +562,15 @@ pub fn run(
     opts: &RunOptions,
     observer: &mut dyn FnMut(Event<'_>) -> Control,
 ) -> Result<BuildOutput> {
-    // The model spec whose frame and limbus place `edge_refine_zone = "sclera"` is this build's.
-    let opts = RunOptions {
-        model: opts.model.clone().or_else(|| Some(plan.model.clone())),
-        ..opts.clone()
-    };
-    let segmentation = segment::run(&plan.segment, &opts, observer)?;
+    let mut segmentation = segment::run(&plan.segment, opts, observer)?;
+    // The zones of the refinement in the model's frame are placed by this build's model spec.
+    crate::refine::run(
+        &mut segmentation,
+        &plan.segment,
+        opts.rerun.as_ref(),
+        Some(&plan.model),
+        observer,
+    );
     model_of(plan, segmentation)
 }
 

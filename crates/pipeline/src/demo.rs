@@ -179,11 +179,9 @@ pub fn run_demo_with(
         image_path,
         image,
     )?;
-    let run_opts = RunOptions {
-        model: Some(phantom_model_spec(&ph.truth)),
-        ..RunOptions::default()
-    };
-    let mut seg = run(&plan, &run_opts, observer)?;
+    let mut seg = run(&plan, &RunOptions::default(), observer)?;
+    let model_spec = phantom_model_spec(&ph.truth);
+    crate::refine::run(&mut seg, &plan, None, Some(&model_spec), observer);
     seg.image = Path::new("../phantom").join(slice_file_name(params));
     write_segmentation(&dir, "segmentation/", &ph.rgb, &seg)?;
     let acc = accuracy(&ph, &seg);

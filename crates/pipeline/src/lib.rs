@@ -5,7 +5,9 @@
 //! workbench and the end-to-end tests share, so the three cannot disagree:
 //!
 //! * [`spec`] — the segmentation spec as typed (`spec.toml`), validated without I/O;
-//! * [`segment`] — the spec resolved against its image ([`segment::SegmentPlan`]) and run;
+//! * [`segment`] — the spec resolved against its image ([`segment::SegmentPlan`]) and run:
+//!   image → contours;
+//! * [`refine`] — the edge refinements placed in the model's frame, after segmentation;
 //! * [`phantom`] — synthetic slices with exact truth, their spec, and accuracy scoring;
 //! * [`output`] — output directories that appear whole or not at all, overlays, φ dumps;
 //! * [`build`] — a build spec (segmentation spec plus model tables) → segmentation → model
@@ -35,6 +37,7 @@ pub mod model_accuracy;
 pub mod output;
 pub mod phantom;
 mod process;
+pub mod refine;
 pub mod segment;
 pub mod simulate;
 pub mod spec;

@@ -647,11 +647,11 @@ pub fn segment_generated_with(ph: &Phantom, mode: InitMode) -> Result<Segmentati
     let image = image_of(ph);
     let here = std::path::Path::new(".");
     let plan = crate::segment::plan(&spec, &here.join("spec.toml"), here, here.join(name), image)?;
-    let opts = crate::segment::RunOptions {
-        model: Some(crate::demo::phantom_model_spec(&ph.truth)),
-        ..Default::default()
-    };
-    crate::segment::run(&plan, &opts, &mut |_| eyeforge_levelset::Control::Continue)
+    let go = &mut |_: crate::segment::Event<'_>| eyeforge_levelset::Control::Continue;
+    let mut seg = crate::segment::run(&plan, &Default::default(), go)?;
+    let model_spec = crate::demo::phantom_model_spec(&ph.truth);
+    crate::refine::run(&mut seg, &plan, None, Some(&model_spec), go);
+    Ok(seg)
 }
 
 #[cfg(test)]

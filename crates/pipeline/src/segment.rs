@@ -16,11 +16,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::spec::{
-    EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec,
-    PUPIL_MARGIN_MM, PUPIL_MARGIN_RAMP_MM, SCLERA_ZONE_MARGIN_MM, SCLERA_ZONE_RAMP_MM,
-};
-use eyeforge_model::ModelSpec;
+use crate::spec::{EdgeRefineMethod, EdgeRefineZone, Evolve, InitShape, Mode, Params, SegmentSpec};
 
 /// Default parameters of production mode, in pixels, before a spec overrides them.
 ///
@@ -718,8 +714,8 @@ pub enum Event<'a> {
         result: &'a StructureResult,
     },
     /// A structure's contours were refined after every structure had run, in the model's frame
-    /// ([`EdgeRefineZone::Sclera`], `pupil_margin_channel`); this result replaces the one of
-    /// its `Finished`.
+    /// ([`crate::refine::run`]: [`EdgeRefineZone::Sclera`], `pupil_margin_channel`); this
+    /// result replaces the one of its `Finished`.
     Refined {
         /// Index of the structure.
         index: usize,
@@ -735,7 +731,7 @@ pub enum Event<'a> {
 /// early as in spec order (`bench segment`: 37.8 bytes/pixel at peak, against 41.5 when the
 /// `background_distance` channel of the globe and lens had to outlive the iris and ciliary
 /// body).
-fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
+pub(crate) fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
     let n = structures.len();
     let contained = contained_flags(structures);
     let mut order: Vec<usize> = (0..n)
@@ -874,10 +870,6 @@ fn pyramid_key(s: &StructurePlan) -> Option<PyramidKey> {
 pub struct RunOptions {
     /// Keep the final φ of every structure in the result.
     pub keep_phi: bool,
-    /// The model spec whose frame and limbus ([`eyeforge_model::frame_and_limbus`]) place the
-    /// stretch that `edge_refine_zone = "sclera"` refines; `None`: [`ModelSpec::default`], scaled by the
-    /// segmentation's `px_per_mm` when it gives one.
-    pub model: Option<ModelSpec>,
     /// Re-run only some structures and keep the others' results from an earlier run.
     pub rerun: Option<Rerun>,
 }
@@ -924,8 +916,6 @@ pub fn run(
     let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
     let total = plan.structures.len();
     let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
-    // Structures whose edge refinement waits for the model's frame and limbus (zone `sclera`).
-    let mut deferred = Vec::new();
     for &index in &order {
         let s = &plan.structures[index];
         let given_up = GIVES_UP
@@ -1071,15 +1061,9 @@ pub fn run(
             edge_refine_zone,
             edge_refine_median,
             edge_refine_method,
-            pupil_margin_channel,
             ..
         } = s.method
         {
-            if edge_refine_px > 0.0
-                && (edge_refine_zone != EdgeRefineZone::All || pupil_margin_channel.is_some())
-            {
-                deferred.push(index);
-            }
             if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::All {
                 if let Some(chan) = channels.get(&s.channel) {
                     let er = eyeforge_contour::EdgeRefine {
@@ -1125,16 +1109,7 @@ pub fn run(
         });
         results[index] = Some(result);
     }
-    let mut results: Vec<StructureResult> = results.into_iter().flatten().collect();
-    if !deferred.is_empty() {
-        refine_in_frame(&mut results, plan, &deferred, opts.model.as_ref());
-        for &index in &deferred {
-            observer(Event::Refined {
-                index,
-                result: &results[index],
-            });
-        }
-    }
+    let results: Vec<StructureResult> = results.into_iter().flatten().collect();
     Ok(Segmentation {
         image: plan.image_path.clone(),
         width: plan.image.width,
@@ -1188,142 +1163,6 @@ fn kept_results(plan: &SegmentPlan, rerun: Option<&Rerun>) -> Result<Vec<Option<
             }
         })
         .collect()
-}
-
-/// Largest vertex count of a contour in [`guide_input`].
-pub const GUIDE_MAX_VERTICES: usize = 600;
-
-/// The model input from which the refinements in the model's frame place their zones: each
-/// structure's outer contours, every `⌈n / GUIDE_MAX_VERTICES⌉`-th vertex kept, so that the
-/// frame's symmetry search costs a fraction of the model's own (about 2.5 px between kept
-/// vertices of a 20 px/mm globe; the axis it gives agrees with the model's to a few
-/// thousandths of a degree, far inside the zones' 0.5 mm ramps).
-pub fn guide_input(
-    results: &[StructureResult],
-) -> std::collections::BTreeMap<String, Vec<Vec<Point2>>> {
-    results
-        .iter()
-        .map(|r| {
-            let outer = r.contours.iter().filter(|c| !c.hole);
-            let thin = |p: &Vec<Point2>| {
-                let k = p.len().div_ceil(GUIDE_MAX_VERTICES).max(1);
-                p.iter().step_by(k).copied().collect::<Vec<_>>()
-            };
-            (r.name.clone(), outer.map(|c| thin(&c.points)).collect())
-        })
-        .collect()
-}
-
-/// The edge refinements that need the model's frame and limbus for this segmentation
-/// ([`eyeforge_model::frame_and_limbus`] of [`guide_input`] with `spec`, see
-/// [`RunOptions::model`]), of the
-/// structures `deferred` (plan indices, which are also indices of `results`); each is
-/// [`eyeforge_contour::refine_to_edges_weighted`] with a weight of the vertex's `r` (distance
-/// from the axis) or `z` (distance behind the apex along it), mm:
-/// - [`EdgeRefineZone::Sclera`]: on the structure's channel, each shift scaled by
-///   `clamp((z − z_limbus − SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM, 0, 1)`. So the
-///   sclera's outline is moved onto the image edge while the cornea's, where the level set
-///   front lies closer to the truth than the texture-skewed edge profile, stays as it is.
-/// - [`EdgeRefineZone::Cornea`]: the same, each shift scaled by 1 minus that weight: the
-///   inner wall's corneal stretch without the lining behind the limbus.
-/// - [`EdgeRefineKeys::pupil_margin_channel`](crate::spec::EdgeRefineKeys::pupil_margin_channel): then on that
-///   channel, each contour's shifts scaled by
-///   `clamp((r_min + PUPIL_MARGIN_MM − r) / PUPIL_MARGIN_RAMP_MM, 0, 1)`, `r_min` the
-///   contour's smallest `r`.
-///
-/// When the frame cannot be found, the contours stay as they are and each structure gets a
-/// warning saying why (the model stage will report the same error).
-fn refine_in_frame(
-    results: &mut [StructureResult],
-    plan: &SegmentPlan,
-    deferred: &[usize],
-    spec: Option<&ModelSpec>,
-) {
-    let spec = spec.cloned().unwrap_or_else(|| {
-        let mut spec = ModelSpec::default();
-        if let Some(ppm) = plan.px_per_mm {
-            spec.scale.method = eyeforge_model::ScaleMethod::PxPerMm;
-            spec.scale.px_per_mm = Some(ppm);
-        }
-        spec
-    });
-    let input = guide_input(results);
-    let (frame, z_limbus) = match eyeforge_model::frame_and_limbus(&input, &spec) {
-        Ok((frame, limbus)) => (frame, limbus[0].y),
-        Err(e) => {
-            for &i in deferred {
-                let r = &mut results[i];
-                r.warnings.push(format!(
-                    "{}: edge refinement in the model's frame (edge_refine_zone, pupil_margin_channel) skipped: the frame cannot be found: {e}",
-                    r.name
-                ));
-            }
-            return;
-        }
-    };
-    let weight =
-        |p: Point2| (frame.to_model(p).y - z_limbus - SCLERA_ZONE_MARGIN_MM) / SCLERA_ZONE_RAMP_MM;
-    let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
-    for &i in deferred {
-        let s = &plan.structures[i];
-        let Method::Production {
-            edge_refine_px,
-            edge_refine_zone,
-            edge_refine_median,
-            edge_refine_method,
-            pupil_margin_channel,
-            ..
-        } = s.method
-        else {
-            continue;
-        };
-        // The pupil margin's own refinement keeps the default median (its stretch is short).
-        let er = eyeforge_contour::EdgeRefine {
-            max_shift_px: edge_refine_px,
-            ..eyeforge_contour::EdgeRefine::default()
-        };
-        let r = &mut results[i];
-        if edge_refine_zone != EdgeRefineZone::All {
-            let chan = channels
-                .entry(s.channel)
-                .or_insert_with(|| plan.image.channel(s.channel));
-            let zone = eyeforge_contour::EdgeRefine {
-                median_half_window: edge_refine_median,
-                locator: edge_refine_method.locator(),
-                ..er
-            };
-            let cornea = edge_refine_zone == EdgeRefineZone::Cornea;
-            let w = |p: Point2| {
-                let sclera = weight(p).clamp(0.0, 1.0);
-                if cornea {
-                    1.0 - sclera
-                } else {
-                    sclera
-                }
-            };
-            eyeforge_contour::refine_to_edges_weighted(&mut r.contours, chan, &zone, &w);
-        }
-        if let Some(ch) = pupil_margin_channel {
-            let chan = channels.entry(ch).or_insert_with(|| plan.image.channel(ch));
-            for c in r.contours.iter_mut() {
-                let r_min = c
-                    .points
-                    .iter()
-                    .map(|p| frame.to_model(*p).x)
-                    .fold(f64::INFINITY, f64::min);
-                let near = |p: Point2| {
-                    (r_min + PUPIL_MARGIN_MM - frame.to_model(p).x) / PUPIL_MARGIN_RAMP_MM
-                };
-                eyeforge_contour::refine_to_edges_weighted(
-                    std::slice::from_mut(c),
-                    chan,
-                    &er,
-                    &near,
-                );
-            }
-        }
-        r.enclosed_area_px = eyeforge_contour::enclosed_area(&r.contours);
-    }
 }
 
 #[cfg(test)]

@@ -28,19 +28,27 @@ fn plan(spec: &SegmentSpec, ph: &Phantom) -> eyeforge_pipeline::Result<segment::
     )
 }
 
+/// An observer that keeps the names of the structures refined in the model's frame.
+fn refined_into(
+    names: &mut Vec<String>,
+) -> impl FnMut(Event<'_>) -> eyeforge_levelset::Control + '_ {
+    move |ev| {
+        if let Event::Refined { result, .. } = ev {
+            names.push(result.name.clone());
+        }
+        eyeforge_levelset::Control::Continue
+    }
+}
+
 fn run(spec: &SegmentSpec, ph: &Phantom) -> (Segmentation, Vec<String>) {
     let mut refined = Vec::new();
-    let seg = segment::run(
-        &plan(spec, ph).unwrap(),
-        &RunOptions::default(),
-        &mut |ev| {
-            if let Event::Refined { result, .. } = ev {
-                refined.push(result.name.clone());
-            }
-            eyeforge_levelset::Control::Continue
-        },
-    )
-    .unwrap();
+    let plan = plan(spec, ph).unwrap();
+    let opts = RunOptions::default();
+    let mut seg = segment::run(&plan, &opts, &mut refined_into(&mut refined)).unwrap();
+    // Segmentation goes from the image to contours; the refinement in the model's frame is
+    // the next step's.
+    assert!(refined.is_empty(), "segment::run refined {refined:?}");
+    eyeforge_pipeline::refine::run(&mut seg, &plan, None, None, &mut refined_into(&mut refined));
     (seg, refined)
 }
 
@@ -141,15 +149,15 @@ fn the_sclera_and_cornea_zones_and_the_pupil_margin_move_only_their_stretch() {
         assert_eq!(same(&c), s.name != "iris", "{} in c", s.name);
     }
     // Where the zones lie: the model's frame and limbus of the unrefined segmentation, with
-    // the default model spec at the spec's px_per_mm (RunOptions::model is None).
+    // the default model spec at the spec's px_per_mm (refine::run's model is None).
     let mut model_spec = eyeforge_model::ModelSpec::default();
     model_spec.scale.method = eyeforge_model::ScaleMethod::PxPerMm;
     model_spec.scale.px_per_mm = Some(a.px_per_mm.expect("the phantom spec gives px_per_mm"));
-    let input = segment::guide_input(&c.structures);
+    let input = eyeforge_pipeline::refine::guide_input(&c.structures);
     assert!(input
         .values()
         .flatten()
-        .all(|p| p.len() <= segment::GUIDE_MAX_VERTICES));
+        .all(|p| p.len() <= eyeforge_pipeline::refine::GUIDE_MAX_VERTICES));
     let (frame, limbus) = eyeforge_model::frame_and_limbus(&input, &model_spec).unwrap();
     // The thinned guide input places the frame as the full contours do.
     let (full, _) = eyeforge_pipeline::build::model_input(&c);

@@ -93,10 +93,11 @@ fn main() {
     )
     .unwrap();
     let t0 = Instant::now();
-    let seg = eyeforge_pipeline::segment::run(&plan, &Default::default(), &mut |_| {
+    let go = &mut |_: eyeforge_pipeline::segment::Event<'_>| {
         eyeforge_pipeline::levelset::Control::Continue
-    })
-    .unwrap();
+    };
+    let mut seg = eyeforge_pipeline::segment::run(&plan, &Default::default(), go).unwrap();
+    eyeforge_pipeline::refine::run(&mut seg, &plan, None, None, go);
     println!(
         "segmentation of the demo phantom: {:.0} ms",
         t0.elapsed().as_secs_f64() * 1e3

@@ -1185,11 +1185,10 @@ fn run_job(
     let mut current = String::new();
     let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         let opts = RunOptions {
-            model: Some(model_spec.clone()),
             rerun,
             ..RunOptions::default()
         };
-        segment::run(&plan, &opts, &mut |ev| {
+        let mut observer = |ev: Event<'_>| {
             if cancel.load(Ordering::Relaxed) {
                 return Control::Stop;
             }
@@ -1252,7 +1251,17 @@ fn run_job(
                 }
             }
             Control::Continue
-        })
+        };
+        let mut seg = segment::run(&plan, &opts, &mut observer)?;
+        // The refinements placed in the model's frame, by this session's model spec.
+        eyeforge_pipeline::refine::run(
+            &mut seg,
+            &plan,
+            opts.rerun.as_ref(),
+            Some(&model_spec),
+            &mut observer,
+        );
+        Ok::<_, eyeforge_pipeline::Error>(seg)
     }));
     let seconds = t0.elapsed().as_secs_f64();
     let fps = if seconds > 0.0 {

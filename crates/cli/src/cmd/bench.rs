@@ -598,7 +598,9 @@ fn run_spec(spec: &std::path::Path) -> Result<()> {
     let t0 = Instant::now();
     let plan = plan_file(spec, None)?;
     let t_load = t0.elapsed().as_secs_f64();
-    let seg = run(&plan, &RunOptions::default(), &mut |_| Control::Continue)?;
+    let go = &mut |_: eyeforge_pipeline::segment::Event<'_>| Control::Continue;
+    let mut seg = run(&plan, &RunOptions::default(), go)?;
+    eyeforge_pipeline::refine::run(&mut seg, &plan, None, None, go);
     let total = t0.elapsed().as_secs_f64();
     let per: Vec<String> = seg
         .structures

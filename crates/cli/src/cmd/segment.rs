@@ -3,8 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Result;
+use eyeforge_pipeline::levelset::Control;
 use eyeforge_pipeline::output::{write_segmentation, OutputDir, OutputRules};
-use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
+use eyeforge_pipeline::segment::{plan_file, run, Event, RunOptions};
 
 use crate::progress::SegmentProgress;
 
@@ -42,14 +43,14 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         }
     }
     let mut progress = SegmentProgress::new(quiet);
-    let seg = run(
-        &plan,
-        &RunOptions {
-            keep_phi: a.save_phi,
-            ..RunOptions::default()
-        },
-        &mut |ev| progress.on_event(ev),
-    )?;
+    let observer: &mut dyn FnMut(Event<'_>) -> Control = &mut |ev| progress.on_event(ev);
+    let opts = RunOptions {
+        keep_phi: a.save_phi,
+        ..RunOptions::default()
+    };
+    let mut seg = run(&plan, &opts, observer)?;
+    // The zones placed in the model's frame, by the default model spec at the spec's scale.
+    eyeforge_pipeline::refine::run(&mut seg, &plan, None, None, observer);
     let rgb = plan.image.to_rgb8();
     write_segmentation(&dir, "", &rgb, &seg)?;
     let out = dir.commit()?;
