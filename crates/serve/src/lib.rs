@@ -22,6 +22,7 @@ pub mod api;
 pub mod assets;
 pub mod autosave;
 pub mod error;
+pub mod events;
 pub mod live;
 pub mod mesh;
 pub mod paths;
