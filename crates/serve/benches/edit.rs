@@ -46,7 +46,7 @@ fn stream_rate(px_per_mm: f64) -> (usize, f64, f64) {
     };
     let s = phantom_session(&params, 100_000_000).expect("phantom");
     let me = Arc::new(std::sync::Mutex::new(s));
-    let mut rx = me.lock().unwrap().events.subscribe();
+    let mut rx = me.lock().unwrap().events().subscribe();
     me.lock()
         .unwrap()
         .start_segmentation(me.clone(), None)
@@ -82,8 +82,8 @@ fn main() {
     let runs = 7;
     let params = eyeforge_pipeline::phantom_gen::PhantomParams::default();
     let mut s: Session = phantom_session(&params, 100_000_000).expect("phantom");
-    let spec = s.segment.clone().unwrap();
-    let img = s.image.clone().unwrap();
+    let spec = s.inputs().segment.clone().unwrap();
+    let img = s.inputs().image.clone().unwrap();
     let plan = eyeforge_pipeline::segment::plan(
         &spec,
         Path::new("spec.toml"),
@@ -101,11 +101,9 @@ fn main() {
         "segmentation of the demo phantom: {:.0} ms",
         t0.elapsed().as_secs_f64() * 1e3
     );
-    s.segmentation = Some(Arc::new(seg));
-    s.rebuild();
+    s.set_segmentation(seg);
     let lens = s
-        .segmentation
-        .as_ref()
+        .segmentation()
         .unwrap()
         .structure("lens")
         .unwrap()
@@ -121,7 +119,7 @@ fn main() {
         "snap one point (Session::snap)",
         time(runs, || s.snap("lens", [lens.x + 2.0, lens.y])),
     );
-    let seg = s.segmentation.clone().unwrap();
+    let seg = s.segmentation().cloned().unwrap();
     let spec = s.model_spec_with_features();
     row(
         "model rebuild (build_model, as eyeforge build)",
@@ -143,7 +141,7 @@ fn main() {
         }),
     );
     let mut fixed = spec.clone();
-    let m = s.model.clone().unwrap();
+    let m = s.model().cloned().unwrap();
     fixed.axis.points = Some([m.frame.apex_px.unwrap(), m.frame.posterior_pole_px.unwrap()]);
     row(
         "  same with the axis fixed ([axis] points)",
@@ -182,7 +180,7 @@ fn main() {
     row(
         "whole edit (Session::move_feature: rebuild included)",
         time(runs, || {
-            if s.features.0.is_empty() {
+            if s.inputs().features.0.is_empty() {
                 s.add_feature("lens", p).unwrap();
             }
             s.move_feature("lens", 0, p).unwrap();

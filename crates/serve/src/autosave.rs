@@ -222,7 +222,7 @@ impl Autosaves {
             })?;
             session::image_session(&self.root, &format!("{rel}/{name}"), 1 << 30, max_pixels)?
         };
-        s.origin = meta.origin;
+        s.set_origin(meta.origin);
         Ok(s)
     }
 }
@@ -248,12 +248,12 @@ pub fn autosave(s: &mut Session) {
 fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     let spec = s.spec_toml().ok();
     let features = spec.as_ref().map(|_| s.features_json());
-    let seg_same = match (&mark.seg, &s.segmentation) {
+    let seg_same = match (&mark.seg, &s.segmentation()) {
         (Some(a), Some(b)) => Arc::ptr_eq(a, b),
         (None, None) => true,
         _ => false,
     };
-    let model = s.model.is_some();
+    let model = s.model().is_some();
     let changed = !mark.image
         || spec != mark.spec
         || features != mark.features
@@ -263,7 +263,7 @@ fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
         return Ok(());
     }
     let dir = mark.store.make_folder(&mark.id)?;
-    let image = s.image.as_ref();
+    let image = s.inputs().image.as_ref();
     if !mark.image {
         if let Some(img) = image {
             write_atomic(&dir, &img.name, &img.bytes)?;
@@ -271,7 +271,7 @@ fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     }
     // The segmentation first: a spec is never newer on disk than the contours it goes with.
     if !seg_same {
-        match &s.segmentation {
+        match &s.segmentation() {
             Some(seg) => {
                 let json = serde_json::to_vec(seg.as_ref()).map_err(std::io::Error::other)?;
                 write_atomic(&dir, CONTOURS_NAME, &json)?;
@@ -294,10 +294,10 @@ fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     }
     let meta = Meta {
         id: mark.id.clone(),
-        origin: s.origin.clone(),
+        origin: s.origin().clone(),
         image: image.map(|i| i.name.clone()),
         updated: now(),
-        segmented: s.segmentation.is_some(),
+        segmented: s.segmentation().is_some(),
         model,
     };
     let text = serde_json::to_vec_pretty(&meta).map_err(std::io::Error::other)?;
@@ -305,7 +305,7 @@ fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     mark.image = true;
     mark.spec = spec;
     mark.features = features;
-    mark.seg = s.segmentation.clone();
+    mark.seg = s.segmentation().cloned();
     mark.model = model;
     Ok(())
 }

@@ -25,6 +25,7 @@ pub mod error;
 pub mod events;
 pub mod live;
 pub mod mesh;
+pub mod params;
 pub mod paths;
 pub mod report;
 pub mod session;

@@ -26,6 +26,7 @@ use serde_json::{json, Value};
 use tokio::sync::broadcast;
 
 use crate::error::{ApiError, ApiResult};
+use crate::events::{Event, SimFrame};
 
 use eyeforge_pipeline::core::Vector3 as V3;
 
@@ -72,21 +73,6 @@ pub enum Command {
     Reset,
 }
 
-/// What the thread last published.
-#[derive(Clone, Debug, Default)]
-struct Published {
-    positions: Vec<[f32; 3]>,
-    held: Option<usize>,
-    t_ms: f64,
-    steps: u64,
-    frames: u64,
-    max_displacement_mm: f64,
-    resting: bool,
-    real_time_factor: f64,
-    frames_per_second: f64,
-    error: Option<String>,
-}
-
 /// A running live simulation of one session. Dropping it ends its thread.
 #[derive(Debug)]
 pub struct LiveSim {
@@ -101,15 +87,11 @@ pub struct LiveSim {
     pub fixed: Vec<u32>,
     /// Static facts of the set-up, for the API.
     pub info: Value,
-    state: Arc<Mutex<Published>>,
+    state: Arc<Mutex<SimFrame>>,
 }
 
 fn round4(v: f64) -> f64 {
     (v * 1e4).round() / 1e4
-}
-
-fn flat(p: &[[f32; 3]]) -> Vec<f32> {
-    p.iter().flatten().copied().collect()
 }
 
 impl LiveSim {
@@ -193,10 +175,10 @@ impl LiveSim {
             "material": material,
             "setup_seconds": t0.elapsed().as_secs_f64(),
         });
-        let state = Arc::new(Mutex::new(Published {
-            positions: rest.iter().map(|p| p.map(|c| c as f32)).collect(),
+        let state = Arc::new(Mutex::new(SimFrame {
+            positions: rest.iter().flatten().map(|&c| c as f32).collect(),
             resting: true,
-            ..Published::default()
+            ..SimFrame::default()
         }));
         let (tx, rx) = mpsc::channel();
         let st = state.clone();
@@ -288,31 +270,16 @@ impl LiveSim {
             "rest": self.rest.iter().flatten().map(|&c| round4(c)).collect::<Vec<_>>(),
             "triangles": self.triangles,
             "fixed": self.fixed,
-            "state": frame_json(&p),
+            "state": Event::SimFrame(p),
         })
     }
 }
 
-fn frame_json(p: &Published) -> Value {
-    json!({
-        "type": "sim_frame",
-        "t_ms": p.t_ms,
-        "steps": p.steps,
-        "frame": p.frames,
-        "held": p.held,
-        "resting": p.resting,
-        "max_displacement_mm": p.max_displacement_mm,
-        "real_time_factor": p.real_time_factor,
-        "frames_per_second": p.frames_per_second,
-        "error": p.error,
-        "positions": flat(&p.positions),
-    })
-}
-
-fn positions(sim: &Simulator) -> Vec<[f32; 3]> {
+/// The positions as streamed: flat, rounded to 0.1 µm.
+fn positions(sim: &Simulator) -> Vec<f32> {
     sim.positions()
         .iter()
-        .map(|p| [round4(p.x) as f32, round4(p.y) as f32, round4(p.z) as f32])
+        .flat_map(|p| [round4(p.x) as f32, round4(p.y) as f32, round4(p.z) as f32])
         .collect()
 }
 
@@ -322,7 +289,7 @@ fn run(
     initial: Simulator,
     rx: mpsc::Receiver<Command>,
     events: broadcast::Sender<Arc<str>>,
-    state: Arc<Mutex<Published>>,
+    state: Arc<Mutex<SimFrame>>,
 ) {
     let mut sim = initial.clone();
     let mut held: Option<usize> = None;
@@ -419,12 +386,12 @@ fn run(
             .map_or(0.0, |w| (now - w.0).as_secs_f64())
             .max(FRAME_INTERVAL.as_secs_f64());
         let simulated: f64 = window.iter().map(|w| w.1).sum();
-        let p = Published {
+        let p = SimFrame {
             positions: positions(&sim),
             held,
             t_ms: sim.time(),
             steps: sim.steps(),
-            frames,
+            frame: frames,
             max_displacement_mm: sim.max_displacement(),
             resting,
             real_time_factor: simulated * 1e-3 / span,
@@ -432,7 +399,7 @@ fn run(
             error: error.clone(),
         };
         // The state first: a client that got the frame and asks GET …/sim sees it.
-        let text: Arc<str> = Arc::from(frame_json(&p).to_string());
+        let text = Event::SimFrame(p.clone()).text();
         *state.lock().unwrap_or_else(|e| e.into_inner()) = p;
         let _ = events.send(text);
         if resting {

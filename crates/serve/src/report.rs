@@ -15,7 +15,7 @@ use crate::session::Session;
 /// 409 without a model; 500 when the temporary files cannot be written.
 pub fn report_html(s: &Session) -> ApiResult<String> {
     let model = s
-        .model
+        .model()
         .clone()
         .ok_or_else(|| ApiError::conflict("no model yet: segment the image first"))?;
     let tmp =
@@ -23,10 +23,10 @@ pub fn report_html(s: &Session) -> ApiResult<String> {
     let out = OutputDir::create(&tmp.path().join("report"), &OutputRules::new("report"))?;
     let surfaces = SurfaceSpec {
         formats: Vec::new(),
-        ..s.surfaces.clone()
+        ..s.inputs().surfaces.clone()
     };
-    let rgb = s.image.as_ref().map(|i| i.image.to_rgb8());
-    let image = match (&s.image, &rgb, &s.segmentation) {
+    let rgb = s.inputs().image.as_ref().map(|i| i.image.to_rgb8());
+    let image = match (&s.inputs().image, &rgb, s.segmentation()) {
         (Some(i), Some(rgb), Some(seg)) => Some((
             ImageView {
                 rgb,
@@ -37,7 +37,7 @@ pub fn report_html(s: &Session) -> ApiResult<String> {
         )),
         _ => None,
     };
-    let title = match &s.image {
+    let title = match &s.inputs().image {
         Some(i) => format!("eyeforge workbench: {}", i.name),
         None => format!("eyeforge workbench: {}", model.source),
     };

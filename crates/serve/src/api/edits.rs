@@ -187,7 +187,7 @@ pub(super) async fn edit_contour(
         let t0 = Instant::now();
         s.edit_contour(&name, &edit)?;
         let mut body = edit_reply(s, None, t0);
-        let seg = s.segmentation.clone().expect("edited above");
+        let seg = s.segmentation().cloned().expect("edited above");
         let st = seg.structure(&name).expect("edited above");
         body["structure"] = json!({
             "name": name, "contours": session::contour_arrays(&st.contours, 1.0),
@@ -209,8 +209,7 @@ pub(super) async fn stop_segment(State(st): St, Path(id): Path<String>) -> ApiRe
 pub(super) async fn segmentation(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
     with(&st, &id, |s, _| {
         let seg = s
-            .segmentation
-            .as_ref()
+            .segmentation()
             .ok_or_else(|| ApiError::conflict("not segmented yet; POST …/segment"))?;
         Ok(Json(session::segmentation_json(seg)))
     })
@@ -261,7 +260,7 @@ pub(super) fn edit_reply(s: &Session, point: Option<(String, usize)>, t0: Instan
     json!({
         "point": point,
         "overlay": ov,
-        "measurements": s.model.as_ref().map(|m| session::measurements_json(m)),
+        "measurements": s.model().map(|m| session::measurements_json(m)),
         "server_ms": t0.elapsed().as_secs_f64() * 1e3,
     })
 }
@@ -296,7 +295,7 @@ pub(super) async fn add_feature(
 }
 
 pub(super) fn need_segmentation(s: &Session) -> ApiResult<()> {
-    if s.segmentation.is_none() {
+    if s.segmentation().is_none() {
         return Err(ApiError::conflict(
             "segment first: feature points snap to the contours",
         ));

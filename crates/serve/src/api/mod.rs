@@ -161,12 +161,9 @@ impl AppState {
     }
 }
 
-/// Stops what a dropped session runs: its segmentation and its live simulation (whose slot
-/// a connected WebSocket may still hold).
+/// Stops what a dropped session runs.
 fn end_session(s: &SessionRef) {
-    let g = s.lock().unwrap_or_else(|e| e.into_inner());
-    g.stop();
-    *g.live.lock().unwrap_or_else(|e| e.into_inner()) = None;
+    s.lock().unwrap_or_else(|e| e.into_inner()).end();
 }
 
 pub(super) type St = State<Arc<AppState>>;
@@ -234,7 +231,7 @@ pub(crate) fn api_routes(upload_limit: usize) -> Vec<(&'static str, MethodRouter
         ("/files", get(files)),
         (
             "/parameters",
-            get(|| async { Json(session::parameter_docs()) }),
+            get(|| async { Json(crate::params::parameter_docs()) }),
         ),
         (
             "/schematic-eyes",
@@ -360,7 +357,7 @@ pub(super) fn attachment(bytes: Vec<u8>, mime: &'static str, name: &str) -> Resp
 }
 
 pub(super) fn need_model(s: &Session) -> ApiResult<Arc<eyeforge_pipeline::model::Model>> {
-    s.model.clone().ok_or_else(|| match &s.model_error {
+    s.model().cloned().ok_or_else(|| match s.model_error() {
         Some(e) => ApiError::conflict(format!("no model: {e}")),
         None => ApiError::conflict("no model yet: segment the image first"),
     })

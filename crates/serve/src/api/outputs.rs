@@ -148,7 +148,7 @@ pub(super) async fn surface_file(
         }
     };
     let (model, default_edge) = with(&st, &id, |s, _| {
-        Ok((need_model(s)?, s.surfaces.max_edge_mm))
+        Ok((need_model(s)?, s.inputs().surfaces.max_edge_mm))
     })
     .await?;
     let edge = q.max_edge_mm.unwrap_or(default_edge);
@@ -219,12 +219,7 @@ pub(super) async fn post_mesh(
     let art = Arc::new(blocking(move || crate::mesh::run(m, spec)).await?);
     let id2 = id.clone();
     with(&st, &id, move |s, _| {
-        if !s.model.as_ref().is_some_and(|cur| Arc::ptr_eq(cur, &model)) {
-            return Err(ApiError::conflict(
-                "the model changed while it was being meshed; mesh it again",
-            ));
-        }
-        s.mesh = Some(art.clone());
+        s.set_mesh(&model, art.clone())?;
         Ok(Json(art.json(&id2)))
     })
     .await
@@ -233,7 +228,7 @@ pub(super) async fn post_mesh(
 pub(super) async fn get_mesh(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
     let id2 = id.clone();
     with(&st, &id, move |s, _| {
-        let m = s.mesh.as_ref().ok_or_else(|| {
+        let m = s.mesh().ok_or_else(|| {
             ApiError::conflict("no mesh of the current model yet; POST …/mesh first")
         })?;
         Ok(Json(m.json(&id2)))
@@ -246,8 +241,7 @@ pub(super) async fn mesh_file(
     Path((id, file)): Path<(String, String)>,
 ) -> ApiResult<Response> {
     let (name, bytes) = with(&st, &id, move |s, _| {
-        s.mesh
-            .as_ref()
+        s.mesh()
             .ok_or_else(|| {
                 ApiError::conflict("no mesh of the current model yet; POST …/mesh first")
             })?

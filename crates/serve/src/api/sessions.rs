@@ -199,20 +199,21 @@ pub(super) fn sanitize_name(name: &str) -> ApiResult<String> {
 
 pub(super) fn summary(s: &Session) -> Value {
     let structures: Vec<Value> = s
+        .inputs()
         .segment
         .as_ref()
         .map(|sp| sp.structures.iter().map(|st| json!({"name": st.name, "evolve": st.evolve, "init": st.init.as_slice(), "params": st.params})).collect())
         .unwrap_or_default();
     json!({
-        "origin": s.origin,
-        "image": s.image.as_ref().map(|i| json!({"name": i.name, "width": i.image.width, "height": i.image.height})),
-        "px_per_mm": s.segment.as_ref().and_then(|x| x.px_per_mm),
+        "origin": s.origin(),
+        "image": s.inputs().image.as_ref().map(|i| json!({"name": i.name, "width": i.image.width, "height": i.image.height})),
+        "px_per_mm": s.inputs().segment.as_ref().and_then(|x| x.px_per_mm),
         "structures": structures,
         "running": s.running(),
-        "segmented": s.segmentation.is_some(),
-        "model": s.model.is_some(),
-        "model_error": s.model_error,
-        "features": s.features.0.values().map(Vec::len).sum::<usize>(),
+        "segmented": s.segmentation().is_some(),
+        "model": s.model().is_some(),
+        "model_error": s.model_error(),
+        "features": s.inputs().features.0.values().map(Vec::len).sum::<usize>(),
     })
 }
 
@@ -227,7 +228,8 @@ pub(super) async fn delete_session(State(st): St, Path(id): Path<String>) -> Api
 
 pub(super) async fn image(State(st): St, Path(id): Path<String>) -> ApiResult<Response> {
     let png = with(&st, &id, |s, _| {
-        s.image
+        s.inputs()
+            .image
             .as_ref()
             .map(|i| i.png.clone())
             .ok_or_else(|| ApiError::conflict("this session has no image"))
@@ -246,7 +248,8 @@ pub(super) async fn channel_image(
         .parse()
         .map_err(|e: ParseChannelError| ApiError::not_found(e.to_string()))?;
     let image = with(&st, &id, |s, _| {
-        s.image
+        s.inputs()
+            .image
             .as_ref()
             .map(|i| i.image.clone())
             .ok_or_else(|| ApiError::conflict("this session has no image"))
@@ -273,10 +276,10 @@ pub(super) async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Jso
     with(&st, &id, |s, _| {
         Ok(Json(json!({
             "toml": s.spec_toml().ok(),
-            "segment": s.segment,
-            "model_spec": s.model_spec,
-            "surfaces": s.surfaces,
-            "features": s.features,
+            "segment": s.inputs().segment,
+            "model_spec": s.inputs().model_spec,
+            "surfaces": s.inputs().surfaces,
+            "features": s.inputs().features,
             "segmentation_revision": s.revision(),
         })))
     })
@@ -318,7 +321,7 @@ pub(super) async fn put_spec(
         let mut body = edit_reply(s, None, t0);
         body["summary"] = summary(s);
         if s.revision() != before {
-            if let Some(seg) = &s.segmentation {
+            if let Some(seg) = &s.segmentation() {
                 body["segmentation"] = session::segmentation_json(seg);
             }
         }
@@ -388,7 +391,7 @@ pub(super) async fn save(
             .never_replace()
             .force(inp.overwrite)
             .confine_to(st2.root.dir());
-        if let session::Origin::File { path } | session::Origin::Spec { path } = &s.origin {
+        if let session::Origin::File { path } | session::Origin::Spec { path } = &s.origin() {
             rules.add_input(st2.root.dir().join(path));
         }
         // The working directory's own path stays out of replies (it says nothing to the page).

@@ -10,7 +10,7 @@ pub(super) async fn post_sim(
 ) -> ApiResult<Json<Value>> {
     let input: crate::live::LiveInput = optional_json(req).await?;
     let (model, events, slot) = with(&st, &id, |s, _| {
-        Ok((need_model(s)?, s.events.clone(), s.live.clone()))
+        Ok((need_model(s)?, s.events().clone(), s.live().clone()))
     })
     .await?;
     let sim = blocking(move || crate::live::LiveSim::start(&model, &input, events)).await?;
@@ -22,7 +22,7 @@ pub(super) async fn post_sim(
 }
 
 pub(super) fn live_sim(s: &Session) -> ApiResult<Arc<crate::live::LiveSim>> {
-    s.live
+    s.live()
         .lock()
         .unwrap_or_else(|e| e.into_inner())
         .clone()
@@ -37,7 +37,7 @@ pub(super) async fn get_sim(State(st): St, Path(id): Path<String>) -> ApiResult<
 pub(super) async fn delete_sim(State(st): St, Path(id): Path<String>) -> ApiResult<StatusCode> {
     with(&st, &id, |s, _| {
         live_sim(s)?;
-        *s.live.lock().unwrap_or_else(|e| e.into_inner()) = None;
+        *s.live().lock().unwrap_or_else(|e| e.into_inner()) = None;
         Ok(StatusCode::NO_CONTENT)
     })
     .await
@@ -48,7 +48,7 @@ pub(super) async fn sim_command(
     Path(id): Path<String>,
     ApiJson(v): ApiJson<Value>,
 ) -> ApiResult<Json<Value>> {
-    let slot = with(&st, &id, |s, _| Ok(s.live.clone())).await?;
+    let slot = with(&st, &id, |s, _| Ok(s.live().clone())).await?;
     sim_message(&slot, &v)?;
     Ok(Json(json!({"accepted": true})))
 }

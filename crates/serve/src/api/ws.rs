@@ -2,6 +2,7 @@
 //! messages (stop, live-simulation commands).
 
 use super::*;
+use crate::events::{Event, CLIENT_MESSAGES};
 
 pub(super) async fn ws(
     State(st): St,
@@ -11,9 +12,35 @@ pub(super) async fn ws(
     let sref = st.get(&id)?;
     let (rx, running, live) = {
         let s = sref.lock().unwrap_or_else(|e| e.into_inner());
-        (s.events.subscribe(), s.running(), s.live.clone())
+        (s.events().subscribe(), s.running(), s.live().clone())
     };
     Ok(up.on_upgrade(move |socket| ws_loop(socket, rx, sref, live, running)))
+}
+
+/// What the server answers a client's message (`None`: nothing; a simulation command is
+/// answered by the frames it moves).
+fn reply(text: &str, sref: &SessionRef, live: &LiveSlot) -> Option<Event> {
+    let v: Value = serde_json::from_str(text).unwrap_or(Value::Null);
+    let [stop, drag, release, reset] = CLIENT_MESSAGES;
+    match v["type"].as_str() {
+        Some(t) if t == stop => {
+            let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
+            Some(Event::Stopping { stopping: was })
+        }
+        Some(t) if t == drag || t == release || t == reset => {
+            sim_message(live, &v).err().map(|e| Event::SimError {
+                error: e.message,
+                status: e.status.as_u16(),
+            })
+        }
+        _ => Some(Event::Error {
+            error: "unknown message; send {\"type\": \"stop\"} or a simulation message (drag, release, reset)".into(),
+        }),
+    }
+}
+
+async fn send(socket: &mut WebSocket, text: String) -> Result<(), axum::Error> {
+    socket.send(Message::Text(text.into())).await
 }
 
 pub(super) async fn ws_loop(
@@ -23,40 +50,33 @@ pub(super) async fn ws_loop(
     live: LiveSlot,
     running: bool,
 ) {
-    let hello = json!({"type": "hello", "running": running}).to_string();
-    if socket.send(Message::Text(hello.into())).await.is_err() {
+    if send(&mut socket, Event::Hello { running }.to_json())
+        .await
+        .is_err()
+    {
         return;
     }
     loop {
         tokio::select! {
             ev = rx.recv() => match ev {
                 Ok(text) => {
-                    if socket.send(Message::Text(text.to_string().into())).await.is_err() {
+                    if send(&mut socket, text.to_string()).await.is_err() {
                         return;
                     }
                 }
                 Err(tokio::sync::broadcast::error::RecvError::Lagged(n)) => {
-                    let t = json!({"type": "lagged", "skipped": n}).to_string();
-                    if socket.send(Message::Text(t.into())).await.is_err() { return; }
+                    if send(&mut socket, Event::Lagged { skipped: n }.to_json()).await.is_err() {
+                        return;
+                    }
                 }
                 Err(_) => return,
             },
             msg = socket.recv() => match msg {
                 Some(Ok(Message::Text(t))) => {
-                    let v: Value = serde_json::from_str(t.as_str()).unwrap_or(Value::Null);
-                    let reply = match v["type"].as_str() {
-                        Some("stop") => {
-                            let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
-                            Some(json!({"type": "stopping", "stopping": was}))
+                    if let Some(r) = reply(t.as_str(), &sref, &live) {
+                        if send(&mut socket, r.to_json()).await.is_err() {
+                            return;
                         }
-                        // Simulation commands are answered by the frames; only errors reply.
-                        Some("drag" | "release" | "reset") => sim_message(&live, &v)
-                            .err()
-                            .map(|e| json!({"type": "sim_error", "error": e.message, "status": e.status.as_u16()})),
-                        _ => Some(json!({"type": "error", "error": "unknown message; send {\"type\": \"stop\"} or a simulation message (drag, release, reset)"})),
-                    };
-                    if let Some(reply) = reply {
-                        if socket.send(Message::Text(reply.to_string().into())).await.is_err() { return; }
                     }
                 }
                 Some(Ok(Message::Close(_))) | None | Some(Err(_)) => return,
