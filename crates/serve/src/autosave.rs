@@ -248,7 +248,7 @@ pub fn autosave(s: &mut Session) {
 fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     let spec = s.spec_toml().ok();
     let features = spec.as_ref().map(|_| s.features_json());
-    let seg_same = match (&mark.seg, &s.segmentation()) {
+    let seg_same = match (&mark.seg, s.segmentation()) {
         (Some(a), Some(b)) => Arc::ptr_eq(a, b),
         (None, None) => true,
         _ => false,
@@ -271,7 +271,7 @@ fn write_changes(mark: &mut Mark, s: &Session) -> std::io::Result<()> {
     }
     // The segmentation first: a spec is never newer on disk than the contours it goes with.
     if !seg_same {
-        match &s.segmentation() {
+        match s.segmentation() {
             Some(seg) => {
                 let json = serde_json::to_vec(seg.as_ref()).map_err(std::io::Error::other)?;
                 write_atomic(&dir, CONTOURS_NAME, &json)?;

@@ -225,11 +225,23 @@ mod tests {
     /// The defaults the library does not list are those the segmentation resolves.
     #[test]
     fn resolved_defaults_are_the_segmentations() {
+        // A dark square on a light ground: an image with something to segment.
+        let rgb: Vec<u8> = (0..32 * 32)
+            .flat_map(|i| {
+                let (x, y) = (i % 32, i / 32);
+                let v = if (8..24).contains(&x) && (8..24).contains(&y) {
+                    40
+                } else {
+                    220
+                };
+                [v, v, v]
+            })
+            .collect();
         let mut png = Vec::new();
-        eyeforge_pipeline::imageio::write_png_rgb8(&mut png, 8, 8, &[200; 8 * 8 * 3]).unwrap();
+        eyeforge_pipeline::imageio::write_png_rgb8(&mut png, 32, 32, &rgb).unwrap();
         let image = eyeforge_pipeline::imageio::decode(&png, &Default::default()).unwrap();
         let spec = eyeforge_pipeline::spec::SegmentSpec::from_toml_str(
-            "image = \"x.png\"\n[[structure]]\nname = \"a\"\ninit = { rect = [2, 2, 5, 5] }\nevolve = \"grow\"\n",
+            "image = \"x.png\"\n[[structure]]\nname = \"a\"\ninit = { rect = [12, 12, 20, 20] }\nevolve = \"grow\"\n",
         )
         .unwrap();
         let plan = segment::plan(

@@ -2,6 +2,8 @@
 //! `/api/openapi.json`): the shared state and the router here, the handlers by resource in
 //! the submodules, the WebSocket's messages in [`crate::events`].
 
+#[cfg(test)]
+mod doc_check;
 mod edits;
 mod guard;
 mod outputs;

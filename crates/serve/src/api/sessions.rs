@@ -321,7 +321,7 @@ pub(super) async fn put_spec(
         let mut body = edit_reply(s, None, t0);
         body["summary"] = summary(s);
         if s.revision() != before {
-            if let Some(seg) = &s.segmentation() {
+            if let Some(seg) = s.segmentation() {
                 body["segmentation"] = session::segmentation_json(seg);
             }
         }

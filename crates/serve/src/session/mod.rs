@@ -7,6 +7,10 @@
 //! [`BuildSpec::from_toml_str`], and the feature points go through the same JSON round trip
 //! as `features.json` (rounded to 0.001 px), so the model the workbench shows is bit for bit
 //! the model `eyeforge build` writes for the saved session.
+//!
+//! The session's inputs and history are here; the spec's edits in `spec`, the model and what
+//! is made from it in `derived`, feature points and the overlay in `overlay`, a segmentation
+//! run in `job`, sessions opened from files and saved as files in `open`.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -165,8 +169,8 @@ fn refuse_masks(shapes: &[InitShape]) -> ApiResult<()> {
 }
 
 /// One workbench session: what the user gave ([`Inputs`]), the segmentations, what is
-/// derived from both (the model and what is made from it, [`derived`]) and the plumbing of a
-/// run (its stop flag, the event stream, the live simulation).
+/// derived from both (the model and what is made from it, rebuilt by [`Session::rebuild`])
+/// and the plumbing of a run (its stop flag, the event stream, the live simulation).
 #[derive(Debug)]
 pub struct Session {
     /// Where it started.
@@ -297,7 +301,7 @@ impl Session {
     }
 
     /// Says where it started (an autosave reopened keeps its first origin).
-    pub fn set_origin(&mut self, origin: Origin) {
+    pub(crate) fn set_origin(&mut self, origin: Origin) {
         self.origin = origin;
     }
 
