@@ -16,7 +16,6 @@ use crate::session::Session;
 pub fn report_html(s: &Session) -> ApiResult<String> {
     let model = s
         .model()
-        .clone()
         .ok_or_else(|| ApiError::conflict("no model yet: segment the image first"))?;
     let tmp =
         tempfile::tempdir().map_err(|e| ApiError::internal(format!("temporary directory: {e}")))?;
@@ -44,7 +43,7 @@ pub fn report_html(s: &Session) -> ApiResult<String> {
     write_model_outputs(
         &out,
         "",
-        &model,
+        model,
         &surfaces,
         &ReportContext {
             title,
