@@ -164,3 +164,33 @@ impl Session {
         build_prepared_model(prep, spec, path)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A mesh belongs to the model it was made of: any new model (or none) drops it, and a
+    /// mesh of a model that is no longer current is refused.
+    #[test]
+    fn a_mesh_lives_as_long_as_its_model() {
+        let mut s = schematic_session(SchematicEye::ALL[0], None).unwrap();
+        let model = s.model().cloned().expect("a schematic eye has a model");
+        let input = crate::mesh::MeshInput {
+            size: Some(1.0),
+            dim: Some(2),
+            ..Default::default()
+        };
+        let mesh = Arc::new(crate::mesh::run(model.clone(), input.spec().unwrap()).unwrap());
+        s.set_mesh(&model, mesh.clone()).unwrap();
+        assert!(s.mesh().is_some_and(|m| Arc::ptr_eq(m, &mesh)));
+        s.set_model((*model).clone());
+        assert!(s.mesh().is_none(), "a new model drops the old one's mesh");
+        assert!(s.set_mesh(&model, mesh.clone()).is_err());
+        let current = s.model().cloned().unwrap();
+        s.set_mesh(&current, mesh).unwrap();
+        // No segmentation to rebuild from: no model, and no mesh.
+        s.rebuild();
+        assert!(s.model().is_none() && s.mesh().is_none());
+        assert_eq!(s.model_error(), None);
+    }
+}
