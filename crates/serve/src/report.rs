@@ -15,18 +15,17 @@ use crate::session::Session;
 /// 409 without a model; 500 when the temporary files cannot be written.
 pub fn report_html(s: &Session) -> ApiResult<String> {
     let model = s
-        .model
-        .clone()
+        .model()
         .ok_or_else(|| ApiError::conflict("no model yet: segment the image first"))?;
     let tmp =
         tempfile::tempdir().map_err(|e| ApiError::internal(format!("temporary directory: {e}")))?;
     let out = OutputDir::create(&tmp.path().join("report"), &OutputRules::new("report"))?;
     let surfaces = SurfaceSpec {
         formats: Vec::new(),
-        ..s.surfaces.clone()
+        ..s.inputs().surfaces.clone()
     };
-    let rgb = s.image.as_ref().map(|i| i.image.to_rgb8());
-    let image = match (&s.image, &rgb, &s.segmentation) {
+    let rgb = s.inputs().image.as_ref().map(|i| i.image.to_rgb8());
+    let image = match (&s.inputs().image, &rgb, s.segmentation()) {
         (Some(i), Some(rgb), Some(seg)) => Some((
             ImageView {
                 rgb,
@@ -37,14 +36,14 @@ pub fn report_html(s: &Session) -> ApiResult<String> {
         )),
         _ => None,
     };
-    let title = match &s.image {
+    let title = match &s.inputs().image {
         Some(i) => format!("eyeforge workbench: {}", i.name),
         None => format!("eyeforge workbench: {}", model.source),
     };
     write_model_outputs(
         &out,
         "",
-        &model,
+        model,
         &surfaces,
         &ReportContext {
             title,
