@@ -10,5 +10,5 @@ if [ -z "${EYEFORGE_GMSH:-}" ] && ! command -v gmsh >/dev/null; then
   "$root/interop/setup.sh" >/dev/null
   export EYEFORGE_GMSH="$root/interop/.venv/bin/gmsh"
 fi
-cargo build --release --quiet --manifest-path "$root/Cargo.toml" -p eyeforge-cad --example gmsh_bench
-exec "$root/target/release/examples/gmsh_bench" "$@"
+cargo build --release --quiet --manifest-path "$root/Cargo.toml" -p eyeforge-bench --example gmsh
+exec "$root/target/release/examples/gmsh" "$@"

@@ -7,7 +7,6 @@
 //! | [`GmshCommand::find`], [`run_gmsh`], [`mesh_with_gmsh`] | find and run the external gmsh (timeout, log, no partial output) | [`gmsh`] |
 //! | [`read_msh41`] | MSH 4.1 ASCII → [`MshMesh`] (nodes, 4/10-node tets with their tissue, boundary triangles by name) | [`msh`] |
 //! | [`quality::tet_quality`], [`quality::volumes_by_group`] | dihedral angles, aspect ratio, volumes | [`quality`] |
-//! | [`bench::bench_gmsh`] | gmsh timing and quality at several sizes (`bench/gmsh/run.sh`) | [`mod@bench`] |
 //!
 //! The profiles of every tissue are first converted exactly into B-spline curves
 //! ([`profile`]); every export starts from those, so the STEP solids, the .geo script and the
@@ -18,12 +17,12 @@
 //! ([`eyeforge_model::outer_surface_name`]), `<a>_<b>` in the model's tissue order for the
 //! interfaces (`cornea_aqueous`, `lens_aqueous`, `lens_vitreous`, …).
 //!
-//! Everything here is pure except [`gmsh`] (and [`mod@bench`]), which run the external `gmsh`
-//! program; gmsh is never linked.
+//! Everything here is pure except [`gmsh`], which runs the external `gmsh` program; gmsh is
+//! never linked. Its benchmark (gmsh's time and quality beside eyeforge's mesher) is in the
+//! workspace's `bench/` (`eyeforge_bench::gmsh`).
 
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod bench;
 mod error;
 pub mod geo;
 pub mod gmsh;

@@ -54,7 +54,7 @@ enum Command {
     /// The workbench: a local web application for building a model from a slice, end to end.
     Serve(cmd::serve::Args),
     /// Benchmarks: level-set throughput and a full large-image segmentation.
-    Bench(cmd::bench::Args),
+    Bench(eyeforge_bench::command::Args),
 }
 
 fn main() -> ExitCode {
@@ -86,7 +86,7 @@ fn main() -> ExitCode {
         Command::Demo(a) => cmd::demo::execute(a, cli.quiet),
         Command::Mesh(a) => cmd::mesh::execute(a, cli.quiet),
         Command::Analyze(a) => cmd::analyze::execute(a, cli.quiet),
-        Command::Bench(a) => cmd::bench::execute(a, cli.quiet),
+        Command::Bench(a) => eyeforge_bench::command::execute(a, cli.quiet),
         Command::Serve(a) => cmd::serve::execute(a, cli.quiet),
     };
     match result {

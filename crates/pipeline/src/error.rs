@@ -64,7 +64,7 @@ pub enum Error {
         /// Where: a file, an option or a step (`surfaces`).
         at: Option<String>,
         /// The model's error.
-        source: eyeforge_model::ModelError,
+        source: Box<eyeforge_model::ModelError>,
     },
     /// The mesher refused its input, or failed ([`eyeforge_mesh::MeshError::Internal`]).
     #[error("{}{source}", prefix(at))]
@@ -72,7 +72,7 @@ pub enum Error {
         /// Where: the model file or the option.
         at: Option<String>,
         /// The mesher's error.
-        source: eyeforge_mesh::MeshError,
+        source: Box<eyeforge_mesh::MeshError>,
     },
     /// The simulator refused a surface, a scenario or a step, or the simulation diverged.
     #[error("{}{source}", prefix(at))]
@@ -80,7 +80,7 @@ pub enum Error {
         /// Where: the input file or the option.
         at: Option<String>,
         /// The simulator's error.
-        source: eyeforge_sim::SimError,
+        source: Box<eyeforge_sim::SimError>,
     },
     /// The CAD export or the gmsh backend failed.
     #[error("{}{source}", prefix(at))]
@@ -88,7 +88,7 @@ pub enum Error {
         /// Where: the model file or the option.
         at: Option<String>,
         /// The CAD crate's error.
-        source: eyeforge_cad::CadError,
+        source: Box<eyeforge_cad::CadError>,
     },
     /// A finite-element analysis could not be set up or solved.
     #[error("{}{source}", prefix(at))]
@@ -96,7 +96,7 @@ pub enum Error {
         /// Where: the model file.
         at: Option<String>,
         /// The analysis' error.
-        source: eyeforge_analysis::AnalysisError,
+        source: Box<eyeforge_analysis::AnalysisError>,
     },
     /// No initialisation could be proposed from the image.
     #[error("{at}: {source}{hint}")]
@@ -153,7 +153,7 @@ impl Error {
             Error::Io { .. } | Error::Cancelled => false,
             Error::Mesh { source, .. } => source.is_bad_input(),
             // gmsh missing or failing is the user's to fix (another gmsh, a coarser size).
-            Error::Cad { source, .. } => !matches!(source, eyeforge_cad::CadError::Io(_)),
+            Error::Cad { source, .. } => !matches!(**source, eyeforge_cad::CadError::Io(_)),
             _ => true,
         }
     }
@@ -181,7 +181,7 @@ impl Error {
     pub fn model(at: impl std::fmt::Display, source: eyeforge_model::ModelError) -> Self {
         Error::Model {
             at: Some(at.to_string()),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -189,7 +189,7 @@ impl Error {
     pub fn mesh(at: impl std::fmt::Display, source: eyeforge_mesh::MeshError) -> Self {
         Error::Mesh {
             at: Some(at.to_string()),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -197,7 +197,7 @@ impl Error {
     pub fn sim(at: impl std::fmt::Display, source: eyeforge_sim::SimError) -> Self {
         Error::Sim {
             at: Some(at.to_string()),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -205,7 +205,7 @@ impl Error {
     pub fn cad(at: impl std::fmt::Display, source: eyeforge_cad::CadError) -> Self {
         Error::Cad {
             at: Some(at.to_string()),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -213,7 +213,7 @@ impl Error {
     pub fn analysis(at: impl std::fmt::Display, source: eyeforge_analysis::AnalysisError) -> Self {
         Error::Analysis {
             at: Some(at.to_string()),
-            source,
+            source: Box::new(source),
         }
     }
 
@@ -238,7 +238,10 @@ macro_rules! from_stage {
     ($($variant:ident($ty:ty)),*) => {$(
         impl From<$ty> for Error {
             fn from(source: $ty) -> Self {
-                Error::$variant { at: None, source }
+                Error::$variant {
+                    at: None,
+                    source: Box::new(source),
+                }
             }
         }
     )*};
@@ -270,13 +273,9 @@ mod tests {
         let bad = Error::from(MeshError::BadDomain("no lens".into()));
         assert!(bad.is_bad_input());
         assert_eq!(bad.to_string(), "no lens");
-        assert!(matches!(
-            bad,
-            Error::Mesh {
-                source: MeshError::BadDomain(_),
-                ..
-            }
-        ));
+        assert!(
+            matches!(&bad, Error::Mesh { source, .. } if matches!(**source, MeshError::BadDomain(_)))
+        );
         let io = Error::cad(
             "m.json",
             eyeforge_cad::CadError::Io(std::io::Error::other("full")),

@@ -1,8 +1,6 @@
 //! One module per subcommand: `Args` (clap) and `execute`.
 
 pub mod analyze;
-pub mod bench;
-pub mod bench_sim;
 pub mod build;
 pub mod demo;
 pub mod init;

@@ -136,8 +136,8 @@ pub struct Args {
     /// parameters chosen from the image), `auto` (the automatic initialisation) or `oracle`
     /// (the true outlines inset by a fraction of a millimetre, with parameters tuned per style:
     /// an upper reference no user has).
-    #[arg(long, value_enum, default_value_t = crate::cmd::bench::InitArg::Rough)]
-    init: crate::cmd::bench::InitArg,
+    #[arg(long, value_enum, default_value_t = eyeforge_bench::command::InitArg::Rough)]
+    init: eyeforge_bench::command::InitArg,
 }
 
 /// Runs `eyeforge phantom`.

@@ -278,7 +278,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
                     bail!("--preconditioner {other}: expected auto, multigrid or block-jacobi")
                 }
             };
-            super::bench_sim::bench_simulate(
+            crate::simulate::bench_simulate(
                 runs.max(1),
                 big,
                 &only,
@@ -357,7 +357,7 @@ fn run_mesh(
     let mut row = match mesher {
         eyeforge_pipeline::mesh::Mesher::Eyeforge => {
             let mut r = eyeforge_pipeline::mesh::bench_case(&case, &m, &spec)
-                .map_err(|e| eyeforge_pipeline::Error::mesh(&model, e))?;
+                .map_err(|e| eyeforge_pipeline::Error::mesh(model, e))?;
             r.peak_rss_bytes = peak_rss_bytes().unwrap_or(0);
             r
         }
@@ -880,7 +880,7 @@ fn bench_model_accuracy(
     use eyeforge_pipeline::edge_fit::{edge_fit_measurements, EdgeFitMeasurement};
     use eyeforge_pipeline::model_accuracy::ModelAccuracy;
     let mut rows: Vec<(u64, Style, f64, ModelAccuracy)> = Vec::new();
-    // The step fit at the true boundary of each phantom in `rows` (crate::edge_fit).
+    // The step fit at the true boundary of each phantom in `rows` (eyeforge_pipeline::edge_fit).
     let mut edges: Vec<Vec<EdgeFitMeasurement>> = Vec::new();
     let mut failed = Vec::new();
     for seed in 1..=seeds {

@@ -1,7 +1,7 @@
 //! Throughput of one DRLSE iteration: reference (f64, dense), production dense and production
 //! narrow band, at 1 and 4 Mpx. Prints a markdown table.
 //!
-//! `cargo bench -p eyeforge-levelset --bench throughput`
+//! `cargo bench -p eyeforge-bench --bench throughput`
 
 use std::time::Instant;
 

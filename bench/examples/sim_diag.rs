@@ -1,14 +1,14 @@
 //! Speed diagnostics of the simulator (not a test; numbers vary with the machine's load).
 //!
-//! * `cargo run --release -p eyeforge-sim --example diag`: the 420-vertex lens: which springs
+//! * `cargo run --release -p eyeforge-bench --example sim_diag`: the 420-vertex lens: which springs
 //!   set `ω_max`, the volume term's share, the CPU time of one force evaluation and of a 1 ms
 //!   explicit step (`micro`: the force evaluation alone, for callgrind).
-//! * `… --example diag big [TOL]`: 12 implicit steps of the 100 000-vertex lens (time, CG
+//! * `… --example sim_diag big [TOL]`: 12 implicit steps of the 100 000-vertex lens (time, CG
 //!   iterations).
-//! * `… --example diag big acc`: accuracy of the CG tolerance: 20 implicit steps at several
+//! * `… --example sim_diag big acc`: accuracy of the CG tolerance: 20 implicit steps at several
 //!   tolerances and both preconditioners against a 1e-7 multigrid reference (max position
 //!   difference), with the CPU time of the cold first step and the median step.
-//! * `… --example diag big static`: one static solve of the 100 000-vertex lens (multigrid).
+//! * `… --example sim_diag big static`: one static solve of the 100 000-vertex lens (multigrid).
 //!
 //! `DIAG_VERTICES=N` sets the size of the large surface (default 100 000), `DIAG_OVERSAMPLE=F`
 //! how many times more vertices the revolution it is simplified from has (default 4, as

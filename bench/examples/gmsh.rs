@@ -1,5 +1,5 @@
 //! Times gmsh meshing the .geo of a schematic eye at several global sizes and prints a table:
-//! `cargo run --release -p eyeforge-cad --example gmsh_bench -- [--eye navarro] [--order 1]
+//! `cargo run --release -p eyeforge-bench --example gmsh -- [--eye navarro] [--order 1]
 //! [--repeats 3] [--sizes 1.0,0.5,0.25]`. gmsh from EYEFORGE_GMSH or PATH.
 use std::str::FromStr;
 
@@ -36,7 +36,7 @@ fn main() {
         cmd.gmsh.display(),
         eye.name()
     );
-    let rows = eyeforge_cad::bench::bench_gmsh(
+    let rows = eyeforge_bench::gmsh::bench_gmsh(
         &model,
         &sizes,
         order,
@@ -48,9 +48,9 @@ fn main() {
     let _ = std::fs::remove_dir_all(&dir);
     match rows {
         Ok(rows) => {
-            print!("{}", eyeforge_cad::bench::bench_table(&rows));
+            print!("{}", eyeforge_bench::gmsh::bench_table(&rows));
             println!();
-            print!("{}", eyeforge_cad::bench::bench_tissue_table(&rows));
+            print!("{}", eyeforge_bench::gmsh::bench_tissue_table(&rows));
             for r in &rows {
                 println!("size {}: wall times {:?} s", r.size_mm, r.wall_all_s);
             }

@@ -3,12 +3,11 @@
 
 use std::path::Path;
 
-use eyeforge_model::Model;
-
-use crate::geo::GeoOptions;
-use crate::gmsh::{mesh_with_gmsh, GmshCommand, RunOptions};
-use crate::quality::{tet_quality, volumes_by_group};
-use crate::CadError;
+use eyeforge_cad::geo::GeoOptions;
+use eyeforge_cad::gmsh::{mesh_with_gmsh, GmshCommand, RunOptions};
+use eyeforge_cad::quality::{tet_quality, volumes_by_group};
+use eyeforge_cad::CadError;
+use eyeforge_pipeline::model::Model;
 
 /// One row of [`bench_gmsh`].
 #[derive(Clone, Debug, PartialEq)]
@@ -34,7 +33,7 @@ pub struct GmshBenchRow {
     pub min_dihedral_deg: f64,
     /// Largest dihedral angle, degrees.
     pub max_dihedral_deg: f64,
-    /// Worst aspect ratio ([`crate::quality::tet_aspect_ratio`]).
+    /// Worst aspect ratio ([`eyeforge_cad::quality::tet_aspect_ratio`]).
     pub worst_aspect: f64,
     /// Smallest tetrahedron volume, mm³.
     pub min_tet_volume: f64,

@@ -1,4 +1,5 @@
-//! Times phantom generation at 1024² and 4096² (development aid).
+//! Times phantom generation at 1024² and 4096² (development aid):
+//! `cargo run --release -p eyeforge-bench --example phantom_timing`.
 use eyeforge_phantom::{generate, Damage, PhantomParams};
 
 fn main() {
