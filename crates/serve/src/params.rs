@@ -265,7 +265,7 @@ mod tests {
         );
     }
 
-    /// docs/spec.md gives the same defaults; it does not yet document `edge_contrast`.
+    /// docs/spec.md documents every key with the same default.
     #[test]
     fn spec_md_agrees() {
         let rows = spec_md_rows();
@@ -308,7 +308,7 @@ mod tests {
                 _ => {}
             }
         }
-        assert_eq!(undocumented, ["edge_contrast"]);
+        assert!(undocumented.is_empty(), "not in docs/spec.md: {undocumented:?}");
     }
 
     /// The reply is what the form reads: a row per parameter with its four fields.
