@@ -1,0 +1,149 @@
+//! Tests of the automatic initialisation: the raster steps on analytic masks, the proposal on
+//! phantoms.
+
+use super::*;
+
+#[test]
+fn distance_transform_is_exact_on_a_point_and_a_line() {
+    let mut src = Grid2::new(7, 9, false);
+    src[(3, 4)] = true;
+    let d = distance_to(&src);
+    assert_eq!(d[(3, 4)], 0.0);
+    assert!((d[(0, 0)] - (9.0f32 + 16.0).sqrt()).abs() < 1e-6);
+    assert!((d[(6, 8)] - (9.0f32 + 16.0).sqrt()).abs() < 1e-6);
+    let line = Grid2::from_fn(5, 5, |_, c| c == 0);
+    let d = distance_to(&line);
+    for r in 0..5 {
+        for c in 0..5 {
+            assert_eq!(d[(r, c)], c as f32);
+        }
+    }
+    assert!(distance_to(&Grid2::new(3, 3, false))[(1, 1)].is_infinite());
+}
+
+#[test]
+fn holes_are_filled_and_components_counted() {
+    // A ring with a hole, and a separate dot.
+    let ring = Grid2::from_fn(20, 20, |r, c| {
+        let d = ((r as f64 - 8.0).powi(2) + (c as f64 - 8.0).powi(2)).sqrt();
+        (4.0..6.0).contains(&d) || (r == 17 && c == 17)
+    });
+    let (_, sizes) = label(&ring, true);
+    assert_eq!(sizes.len(), 3);
+    let filled = fill_holes(&ring);
+    assert!(filled[(8, 8)] && !ring[(8, 8)]);
+    assert!(!filled[(0, 0)]);
+}
+
+/// A drawn eye: a pink ring on a grey slide around a pale cavity, a pink lens island at its
+/// top: the globe, the lens, the axis (vertical, posterior down) and the wall thickness
+/// are found, and the scale is estimated from the size.
+#[test]
+fn a_drawn_eye_is_found() {
+    let (w, h) = (300usize, 320usize);
+    let (cx, cy, ro, ri) = (150.0, 170.0, 120.0, 110.0);
+    let mut rgb = vec![0u8; w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+            let lens = ((x as f64 - cx) / 40.0).powi(2) + ((y as f64 - 85.0) / 16.0).powi(2) <= 1.0;
+            let px = if (ri..=ro).contains(&d) || lens {
+                [220, 120, 170]
+            } else {
+                [235, 235, 235]
+            };
+            rgb[(y * w + x) * 3..(y * w + x) * 3 + 3].copy_from_slice(&px);
+        }
+    }
+    let img = Image {
+        width: w as u32,
+        height: h as u32,
+        pixels: eyeforge_imageio::Pixels::Rgb8(rgb),
+    };
+    let a = auto_init(&img, None).unwrap();
+    assert!((a.axis_point[0] - 150.0).abs() < 2.0, "{:?}", a.axis_point);
+    assert!((a.axis_point[1] - 85.0).abs() < 2.0, "{:?}", a.axis_point);
+    assert!(a.axis_direction[1] > 0.99, "{:?}", a.axis_direction);
+    assert!(
+        (a.globe_diameter_px - 240.0).abs() < 8.0,
+        "{}",
+        a.globe_diameter_px
+    );
+    assert!(
+        (a.wall_thickness_px - 10.0).abs() < 2.0,
+        "{}",
+        a.wall_thickness_px
+    );
+    assert!(a.scale_estimated);
+    assert!((a.px_per_mm - 10.0).abs() < 0.4);
+    let names: Vec<&str> = a.structures.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(&names[..3], &["globe_outer", "globe_inner", "lens"]);
+    // The lens's initial region lies inside the lens.
+    for p in &a.points("lens")[0] {
+        let e = ((p.x - cx) / 40.0).powi(2) + ((p.y - 85.0) / 16.0).powi(2);
+        assert!(e < 1.0, "{p:?}");
+    }
+}
+
+#[test]
+fn blank_and_ring_without_lens_are_refused() {
+    let img = |f: &dyn Fn(usize, usize) -> u8| Image {
+        width: 200,
+        height: 200,
+        pixels: eyeforge_imageio::Pixels::Gray8(
+            (0..200 * 200).map(|i| f(i % 200, i / 200)).collect(),
+        ),
+    };
+    assert!(matches!(
+        auto_init(&img(&|_, _| 200), None),
+        Err(InitError::Blank)
+    ));
+    let ring = |x: usize, y: usize| {
+        let d = ((x as f64 - 100.0).powi(2) + (y as f64 - 100.0).powi(2)).sqrt();
+        if (60.0..70.0).contains(&d) {
+            40
+        } else {
+            200
+        }
+    };
+    assert!(matches!(
+        auto_init(&img(&ring), None),
+        Err(InitError::NoLens)
+    ));
+    let bar = |x: usize, _y: usize| if (80..120).contains(&x) { 40 } else { 200 };
+    assert!(matches!(
+        auto_init(&img(&bar), None),
+        Err(InitError::NoGlobe)
+    ));
+}
+
+/// A phone's photograph (corners a third darker, a colour cast, JPEG) of a stained and of
+/// a frozen section: the globe is found, its size within 5 % of the truth's (before the
+/// vignette was modelled both were "blank"; modelled in pass 1 only, seed 42's globe came
+/// out 15 % too small).
+#[test]
+fn a_phone_photograph_is_read() {
+    use eyeforge_phantom::{Camera, PhantomParams, Style};
+    for (seed, style) in [(42, Style::Histology), (47, Style::Cryosection)] {
+        let ph = eyeforge_phantom::generate(&PhantomParams {
+            seed,
+            style,
+            camera: Camera::Phone,
+            ..PhantomParams::default()
+        })
+        .unwrap();
+        let img = Image {
+            width: ph.width,
+            height: ph.height,
+            pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+        };
+        let a = auto_init(&img, None).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
+        let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
+        let rel = a.globe_diameter_px / truth_px - 1.0;
+        assert!(
+            rel.abs() < 0.05,
+            "seed {seed}: {:.0} px, truth {truth_px:.0} px",
+            a.globe_diameter_px
+        );
+    }
+}

@@ -1,0 +1,489 @@
+//! The run: every structure of a plan evolved in order (DRLSE, Li et al. 2010), the edge maps
+//! shared between structures, the rules between them (containment, what a structure gives up,
+//! the outer wall cut to the wall), the edge refinement along the whole contour, and the
+//! re-run of some structures with the others kept.
+
+use super::*;
+
+/// What a run reports while it works.
+pub enum Event<'a> {
+    /// A structure starts.
+    Started {
+        /// Its index in the plan.
+        index: usize,
+        /// Number of structures.
+        total: usize,
+        /// Its name.
+        name: &'a str,
+        /// Iteration budget.
+        max_iterations: usize,
+    },
+    /// Periodic progress of the current structure (the level set's convergence checks).
+    Progress {
+        /// Index of the structure.
+        index: usize,
+        /// The level set's progress record (iteration, area, φ).
+        progress: &'a ls::Progress<'a>,
+    },
+    /// A structure is done.
+    Finished {
+        /// Index of the structure.
+        index: usize,
+        /// Its result.
+        result: &'a StructureResult,
+    },
+    /// A structure's contours were refined after every structure had run, in the model's frame
+    /// ([`crate::refine::run`]: [`EdgeRefineZone::Sclera`], `pupil_margin_channel`); this
+    /// result replaces the one of its `Finished`.
+    Refined {
+        /// Index of the structure.
+        index: usize,
+        /// Its result.
+        result: &'a StructureResult,
+    },
+}
+
+/// Plan indices in the order the structures run: first the structures that another one
+/// contains (their level sets are needed for its union), then the others, each group in spec
+/// order. Moving the contained ones to the front (rather than deferring their container) keeps
+/// the structures that share a channel or an edge map next to each other, so each is freed as
+/// early as in spec order (`bench segment`: 37.8 bytes/pixel at peak, against 41.5 when the
+/// `background_distance` channel of the globe and lens had to outlive the iris and ciliary
+/// body).
+pub(crate) fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
+    let n = structures.len();
+    let contained = contained_flags(structures);
+    let mut order: Vec<usize> = (0..n)
+        .filter(|&i| contained[i])
+        .chain((0..n).filter(|&i| !contained[i]))
+        .collect();
+    // The outer wall is cut to a band around the cavity (`wall::cut_to_wall`): the cavity first.
+    let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
+    // A structure runs after those it gives up (`GIVES_UP`), unless a structure one of them
+    // lies in has to come first.
+    let pairs = GIVES_UP
+        .iter()
+        .flat_map(|(later, firsts)| firsts.iter().map(move |first| (*later, *first)));
+    for (later, first) in pairs {
+        if let (Some(l), Some(f)) = (at(later, &order), at(first, &order)) {
+            if l < f && contained[order[l]] == contained[order[f]] {
+                let x = order.remove(f);
+                order.insert(l, x);
+            }
+        }
+    }
+    if let (Some(o), Some(i)) = (at("globe_outer", &order), at("globe_inner", &order)) {
+        if o < i {
+            let inner = order.remove(i);
+            order.insert(o, inner);
+        }
+    }
+    order
+}
+
+/// Fronts do not overlap: each structure here gives up the regions of those it names
+/// (φ ← max(φ, −φ_other)). The iris and the ciliary body give up the lens (a crack can leave a
+/// piece of it beside them), and the ciliary body, grown along the iris it joins, the iris.
+pub(super) const GIVES_UP: [(&str, &[&str]); 2] =
+    [("iris", &["lens"]), ("ciliary_body", &["lens", "iris"])];
+
+/// Per plan index: whether another structure contains it.
+pub(super) fn contained_flags(structures: &[StructurePlan]) -> Vec<bool> {
+    (0..structures.len())
+        .map(|i| structures.iter().any(|s| s.contains.contains(&i)))
+        .collect()
+}
+
+/// A level-set function cut to the bounding box of one outer contour, plus a margin: all a
+/// union needs of a contained structure (its blobs are small, but can lie on both sides of the
+/// globe, so one box around all of them could hold most of the image).
+pub(super) struct PhiCrop {
+    pub(super) r0: usize,
+    pub(super) c0: usize,
+    pub(super) phi: Grid2<f32>,
+}
+
+impl PhiCrop {
+    /// Margin around a contour's bounding box, pixels: more than the φ < 1 band around the zero
+    /// level set, so the union's zero crossings near the contour are those of the full φ.
+    const MARGIN: usize = 3;
+
+    /// One crop per outer (non-hole) contour of `phi` (its [`eyeforge_contour::zero_contours`]).
+    pub(super) fn around(phi: &Grid2<f32>, contours: &[Contour]) -> Vec<PhiCrop> {
+        let (rows, cols) = phi.shape();
+        if rows == 0 || cols == 0 {
+            return Vec::new();
+        }
+        contours
+            .iter()
+            .filter(|c| !c.hole && !c.points.is_empty())
+            .map(|c| {
+                let (mut x0, mut y0, mut x1, mut y1) = (
+                    f64::INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::NEG_INFINITY,
+                );
+                for p in &c.points {
+                    x0 = x0.min(p.x);
+                    y0 = y0.min(p.y);
+                    x1 = x1.max(p.x);
+                    y1 = y1.max(p.y);
+                }
+                let lo = |v: f64| (v.floor().max(0.0) as usize).saturating_sub(Self::MARGIN);
+                let hi =
+                    |v: f64, n: usize| ((v.ceil().max(0.0) as usize) + Self::MARGIN).min(n - 1);
+                let (r0, c0) = (lo(y0).min(rows - 1), lo(x0).min(cols - 1));
+                let (r1, c1) = (hi(y1, rows).max(r0), hi(x1, cols).max(c0));
+                PhiCrop {
+                    r0,
+                    c0,
+                    phi: Grid2::from_fn(r1 - r0 + 1, c1 - c0 + 1, |r, c| phi[(r0 + r, c0 + c)]),
+                }
+            })
+            .collect()
+    }
+
+    /// φ ← max(φ, −φ_crop) over the crop: the region less the crop's (φ < 0 inside), the
+    /// zero level set still sub-pixel.
+    pub(super) fn subtract_from(&self, phi: &mut Grid2<f32>) {
+        let (rows, cols) = self.phi.shape();
+        for r in 0..rows {
+            for c in 0..cols {
+                let v = &mut phi[(self.r0 + r, self.c0 + c)];
+                *v = v.max(-self.phi[(r, c)]);
+            }
+        }
+    }
+
+    /// φ ← min(φ, φ_crop) over the crop: the union of the two regions (φ < 0 inside), with
+    /// its zero level set still sub-pixel where either function crosses zero.
+    pub(super) fn union_into(&self, phi: &mut Grid2<f32>) {
+        let (rows, cols) = self.phi.shape();
+        for r in 0..rows {
+            for c in 0..cols {
+                let v = &mut phi[(self.r0 + r, self.c0 + c)];
+                *v = v.min(self.phi[(r, c)]);
+            }
+        }
+    }
+}
+
+/// What makes two structures' edge maps identical: channel, contrast, σ, padding, levels.
+pub(super) type PyramidKey = (Channel, u64, u32, u8, usize);
+
+pub(super) fn pyramid_key(s: &StructurePlan) -> Option<PyramidKey> {
+    match &s.method {
+        Method::Production { params: p, .. } => Some((
+            s.channel,
+            s.edge_contrast.to_bits(),
+            (p.drlse.sigma as f32).to_bits(),
+            p.padding as u8,
+            p.coarse_to_fine,
+        )),
+        Method::Reference { .. } => None,
+    }
+}
+
+/// Options of a run.
+#[derive(Clone, Debug, Default)]
+pub struct RunOptions {
+    /// Keep the final φ of every structure in the result.
+    pub keep_phi: bool,
+    /// Re-run only some structures and keep the others' results from an earlier run.
+    pub rerun: Option<Rerun>,
+}
+
+/// Which structures a run segments again, and the earlier segmentation it keeps the others
+/// from. The rules between structures use the kept contours where the re-run structure needs
+/// them: what it `contains` is joined to it, what it gives up is cut from it, and the outer
+/// wall is cut to the band around the kept cavity. A kept structure is not changed, even
+/// one that contains the re-run structure.
+#[derive(Clone, Debug)]
+pub struct Rerun {
+    /// The structures to segment again.
+    pub structures: Vec<String>,
+    /// The earlier segmentation of the same image.
+    pub previous: std::sync::Arc<Segmentation>,
+}
+
+/// Runs every structure of `plan` in order; channels and edge maps are computed once per
+/// (channel, σ, padding, levels) and shared between structures.
+pub fn run(
+    plan: &SegmentPlan,
+    opts: &RunOptions,
+    observer: &mut dyn FnMut(Event<'_>) -> ls::Control,
+) -> Result<Segmentation> {
+    let mut channels: HashMap<Channel, Grid2<f32>> = HashMap::new();
+    let mut pyramids: HashMap<PyramidKey, ls::EdgePyramid> = HashMap::new();
+    // Channels and edge maps are dropped after their last use to bound peak memory.
+    let mut last_channel: HashMap<Channel, usize> = HashMap::new();
+    let mut last_pyramid: HashMap<PyramidKey, usize> = HashMap::new();
+    let order = run_order(&plan.structures);
+    let mut reuse = kept_results(plan, opts.rerun.as_ref())?;
+    for &i in &order {
+        let s = &plan.structures[i];
+        if reuse[i].is_some() {
+            continue;
+        }
+        last_channel.insert(s.channel, i);
+        if let Some(k) = pyramid_key(s) {
+            last_pyramid.insert(k, i);
+        }
+    }
+    let contained = contained_flags(&plan.structures);
+    // The level sets of contained structures, cropped to where they are near or inside.
+    let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
+    let total = plan.structures.len();
+    let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
+    for &index in &order {
+        let s = &plan.structures[index];
+        let given_up = GIVES_UP
+            .iter()
+            .any(|(_, others)| others.contains(&s.name.as_str()));
+        if let Some(r) = reuse[index].take() {
+            if contained[index] || given_up {
+                let (rows, cols) = (plan.image.height as usize, plan.image.width as usize);
+                let phi = eyeforge_contour::edit::signed_distance(rows, cols, &r.contours);
+                kept.insert(index, PhiCrop::around(&phi, &r.contours));
+            }
+            results[index] = Some(r);
+            continue;
+        }
+        let t0 = Instant::now();
+        if observer(Event::Started {
+            index,
+            total,
+            name: &s.name,
+            max_iterations: s.method.max_iterations(),
+        }) == ls::Control::Stop
+        {
+            return Err(Error::Cancelled);
+        }
+        let chan = channels
+            .entry(s.channel)
+            .or_insert_with(|| plan.image.channel(s.channel));
+        let (phi, iterations, stop, warnings) = match &s.method {
+            Method::Reference {
+                params,
+                inner,
+                outer,
+            } => {
+                let k = s.edge_contrast;
+                let img = chan.map(|&v| v as f64 / k);
+                let phi = ls::reference::run_demo(&img, &s.init.mask(), params, *inner, *outer);
+                let phi = phi.map(|&v| v as f32);
+                (
+                    phi,
+                    inner * (outer + 1),
+                    ls::StopReason::MaxIterations,
+                    Vec::new(),
+                )
+            }
+            Method::Production {
+                params: p, refine, ..
+            } => {
+                let k = s.edge_contrast;
+                let sigma = p.drlse.sigma as f32;
+                let key = pyramid_key(s).expect("production structures have a pyramid");
+                let pyr = pyramids.entry(key).or_insert_with(|| {
+                    if k == 1.0 {
+                        ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
+                    } else {
+                        let (rows, cols) = chan.shape();
+                        let kf = k as f32;
+                        let v = chan.as_slice().par_iter().map(|&v| v / kf).collect();
+                        let scaled = Grid2::from_vec(rows, cols, v).expect("one value per pixel");
+                        ls::EdgePyramid::new(&scaled, sigma, p.coarse_to_fine, p.padding)
+                    }
+                });
+                let mut cb = |pr: &ls::Progress<'_>| {
+                    observer(Event::Progress {
+                        index,
+                        progress: pr,
+                    })
+                };
+                let fail = |e: ls::LevelSetError| Error::Structure {
+                    path: plan.spec_path.clone(),
+                    structure: s.name.clone(),
+                    why: e.to_string(),
+                };
+                let mut ev = ls::evolve(pyr, &s.init.mask(), p, &mut cb).map_err(fail)?;
+                if ev.stop == ls::StopReason::Cancelled {
+                    return Err(Error::Cancelled);
+                }
+                let settled = matches!(
+                    ev.stop,
+                    ls::StopReason::Converged | ls::StopReason::MaxIterations
+                );
+                if *refine > 0 && settled {
+                    // Li et al. 2010's demos end with α = 0: the edge term alone moves the front
+                    // onto the minimum of g, i.e. the middle of the blurred edge.
+                    let inside = ev.phi.map(|&v| v < 0.0);
+                    let mut q = p.clone();
+                    q.drlse.alpha = 0.0;
+                    q.max_iterations = *refine;
+                    q.check_every = *refine;
+                    q.coarse_to_fine = 0;
+                    q.max_area_px = None;
+                    if inside.as_slice().iter().any(|&v| v) {
+                        ev.phi = Grid2::new(0, 0, 0.0); // free it before the new buffers exist
+                        let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue)
+                            .map_err(fail)?;
+                        ev.phi = r.phi;
+                        ev.iterations += r.iterations;
+                    }
+                }
+                let warnings = ev
+                    .warnings
+                    .iter()
+                    .map(|w| format!("{}: {w}", s.name))
+                    .collect();
+                (ev.phi, ev.iterations, ev.stop, warnings)
+            }
+        };
+        let mut phi = phi;
+        let mut warnings = warnings;
+        for k in &s.contains {
+            for c in kept.get(k).into_iter().flatten() {
+                c.union_into(&mut phi);
+            }
+        }
+        let gives_up = GIVES_UP.iter().filter(|(n, _)| *n == s.name);
+        for other in gives_up.flat_map(|(_, others)| others.iter()) {
+            if let Some(i) = plan.structures.iter().position(|t| t.name == *other) {
+                for c in kept.get(&i).into_iter().flatten() {
+                    c.subtract_from(&mut phi);
+                }
+            }
+        }
+        let mut contours = eyeforge_contour::zero_contours(&phi);
+        if s.name == "globe_outer" {
+            let inner = plan
+                .structures
+                .iter()
+                .position(|t| t.name == "globe_inner")
+                .and_then(|i| results[i].as_ref());
+            if let Some(inner) = inner {
+                let cuts =
+                    crate::wall::cut_to_wall(&mut phi, &contours, &inner.contours, plan.px_per_mm);
+                if !cuts.is_empty() {
+                    warnings.extend(cuts);
+                    contours = eyeforge_contour::zero_contours(&phi);
+                }
+            }
+        }
+        if contained[index] || given_up {
+            kept.insert(index, PhiCrop::around(&phi, &contours));
+        }
+        if let Method::Production {
+            edge_refine_px,
+            edge_refine_zone,
+            edge_refine_median,
+            edge_refine_method,
+            ..
+        } = s.method
+        {
+            if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::All {
+                if let Some(chan) = channels.get(&s.channel) {
+                    let er = eyeforge_contour::EdgeRefine {
+                        max_shift_px: edge_refine_px,
+                        median_half_window: edge_refine_median,
+                        locator: edge_refine_method.locator(),
+                        ..eyeforge_contour::EdgeRefine::default()
+                    };
+                    eyeforge_contour::refine_to_edges(&mut contours, chan, &er);
+                }
+            }
+        }
+        if last_channel.get(&s.channel) == Some(&index) {
+            channels.remove(&s.channel);
+        }
+        if let Some(k) = pyramid_key(s) {
+            if last_pyramid.get(&k) == Some(&index) {
+                pyramids.remove(&k);
+            }
+        }
+        let area_px = phi.as_slice().iter().filter(|&&v| v < 0.0).count() as f64;
+        let result = StructureResult {
+            name: s.name.clone(),
+            evolve: s.evolve,
+            mode: match s.method {
+                Method::Production { .. } => Mode::Production,
+                Method::Reference { .. } => Mode::Reference,
+            },
+            channel: s.channel,
+            enclosed_area_px: eyeforge_contour::enclosed_area(&contours),
+            contours,
+            area_px,
+            iterations,
+            stopped_by: stop,
+            warnings,
+            seconds: t0.elapsed().as_secs_f64(),
+            phi: opts.keep_phi.then_some(phi),
+            hand_edits: 0,
+        };
+        observer(Event::Finished {
+            index,
+            result: &result,
+        });
+        results[index] = Some(result);
+    }
+    let results: Vec<StructureResult> = results.into_iter().flatten().collect();
+    Ok(Segmentation {
+        image: plan.image_path.clone(),
+        width: plan.image.width,
+        height: plan.image.height,
+        px_per_mm: plan.px_per_mm,
+        coordinates:
+            "pixels; x right, y down; the centre of the pixel in column i, row j is (i, j)".into(),
+        structures: results,
+    })
+}
+
+/// Per structure of `plan`, its result kept from `rerun`'s earlier segmentation (`None`: it
+/// is segmented); all `None` without a re-run.
+pub(super) fn kept_results(
+    plan: &SegmentPlan,
+    rerun: Option<&Rerun>,
+) -> Result<Vec<Option<StructureResult>>> {
+    let n = plan.structures.len();
+    let Some(r) = rerun else {
+        return Ok(vec![None; n]);
+    };
+    let fail = |structure: &str, why: String| Error::Structure {
+        path: plan.spec_path.clone(),
+        structure: structure.to_string(),
+        why,
+    };
+    for name in &r.structures {
+        if !plan.structures.iter().any(|s| &s.name == name) {
+            return Err(fail(
+                name,
+                "is not in the spec, so it cannot be segmented again".into(),
+            ));
+        }
+    }
+    let (w, h) = (plan.image.width, plan.image.height);
+    if (r.previous.width, r.previous.height) != (w, h) {
+        return Err(Error::Usage(format!(
+            "the earlier segmentation is of a {}×{} image, this one is {w}×{h}: segment all structures",
+            r.previous.width, r.previous.height
+        )));
+    }
+    plan.structures
+        .iter()
+        .map(|s| {
+            if r.structures.contains(&s.name) {
+                return Ok(None);
+            }
+            match r.previous.structure(&s.name) {
+                Some(k) => Ok(Some(k.clone())),
+                None => Err(fail(
+                    &s.name,
+                    "was not segmented before, so it cannot be kept: segment it too".into(),
+                )),
+            }
+        })
+        .collect()
+}

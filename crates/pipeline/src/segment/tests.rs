@@ -1,0 +1,84 @@
+//! Tests of the rules between structures: what a structure contains is joined to it, what it
+//! gives up is cut from it.
+
+use super::*;
+
+/// Signed distance to a circle, negative inside.
+fn disk(rows: usize, cols: usize, cx: f64, cy: f64, r: f64) -> Grid2<f32> {
+    Grid2::from_fn(rows, cols, |y, x| {
+        (((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt() - r) as f32
+    })
+}
+
+#[test]
+fn the_union_of_two_disks_has_the_area_of_the_lens_formula() {
+    let (rows, cols) = (120, 160);
+    let (r1, r2, d) = (30.0f64, 15.0f64, 35.0f64);
+    let mut a = disk(rows, cols, 60.0, 60.0, r1);
+    // Two blobs far apart (as the two ciliary bodies): one small crop each.
+    let b = Grid2::from_fn(rows, cols, |y, x| {
+        let d1 = ((x as f64 - 60.0 - d).powi(2) + (y as f64 - 60.0).powi(2)).sqrt() - r2;
+        let d2 = ((x as f64 - 10.0).powi(2) + (y as f64 - 110.0).powi(2)).sqrt() - 5.0;
+        d1.min(d2) as f32
+    });
+    let crops = PhiCrop::around(&b, &eyeforge_contour::zero_contours(&b));
+    assert_eq!(crops.len(), 2);
+    for c in &crops {
+        assert!(
+            c.phi.shape().0 < 40 && c.phi.shape().1 < 40,
+            "{:?}",
+            c.phi.shape()
+        );
+        c.union_into(&mut a);
+    }
+    let small = std::f64::consts::PI * 25.0;
+    // Area of the union = both disks minus their lens-shaped intersection.
+    let lens = |r: f64, s: f64| r * r * ((d * d + r * r - s * s) / (2.0 * d * r)).acos();
+    let k = 0.5 * ((-d + r1 + r2) * (d + r1 - r2) * (d - r1 + r2) * (d + r1 + r2)).sqrt();
+    let inter = lens(r1, r2) + lens(r2, r1) - k;
+    let exact = std::f64::consts::PI * (r1 * r1 + r2 * r2) - inter + small;
+    let contours = eyeforge_contour::zero_contours(&a);
+    assert_eq!(contours.len(), 2, "the union and the far blob, no crack");
+    let area = eyeforge_contour::enclosed_area(&contours);
+    assert!((area - exact).abs() / exact < 2e-3, "{area} vs {exact}");
+    // Far from the second disk nothing changed.
+    assert_eq!(a[(60, 10)], disk(rows, cols, 60.0, 60.0, r1)[(60, 10)]);
+    // A level set with nothing inside gives no crop.
+    assert!(PhiCrop::around(&Grid2::new(5, 5, 2.0f32), &[]).is_empty());
+}
+
+#[test]
+fn contained_structures_run_first() {
+    let plan = |contains: Vec<Vec<usize>>| -> Vec<StructurePlan> {
+        contains
+            .into_iter()
+            .enumerate()
+            .map(|(i, c)| StructurePlan {
+                name: format!("s{i}"),
+                evolve: Evolve::Grow,
+                channel: Channel::Gray,
+                edge_contrast: 1.0,
+                init: InitRegion {
+                    rows: 1,
+                    cols: 1,
+                    parts: Vec::new(),
+                },
+                method: Method::Reference {
+                    params: ls::DrlseParams::default(),
+                    inner: 1,
+                    outer: 1,
+                },
+                contains: c,
+            })
+            .collect()
+    };
+    assert_eq!(run_order(&plan(vec![vec![], vec![], vec![]])), [0, 1, 2]);
+    // The phantom spec: globe_outer, globe_inner ⊃ {iris, ciliary_body}, lens, iris,
+    // ciliary_body.
+    assert_eq!(
+        run_order(&plan(vec![vec![], vec![3, 4], vec![], vec![], vec![]])),
+        [3, 4, 0, 1, 2]
+    );
+    assert_eq!(run_order(&plan(vec![vec![2], vec![2], vec![]])), [2, 0, 1]);
+    assert_eq!(run_order(&plan(vec![vec![], vec![0], vec![]])), [0, 1, 2]);
+}
