@@ -61,11 +61,8 @@ use eyeforge_geometry::nearest_on_polyline;
 
 pub use error::ModelError;
 pub use frame::ScaleInfo;
-pub use model::{
-    Chain, ChainKind, ChainRef, Frame, ImageAxis, Measurements, Model, NormRow, SurfaceInput,
-    Tissue,
-};
-pub use region::{outer_surface_name, TISSUES};
+pub use model::{Frame, ImageAxis, Measurements, Model, NormRow, SurfaceInput, Tissue};
+pub use region::{outer_surface_name, Chain, ChainKind, ChainRef, TISSUES};
 pub use schematic::{
     conic_sag, schematic, schematic_profiles, HalfProfiles, SchematicEye, SchematicParams,
 };
@@ -77,7 +74,9 @@ pub use spec::{
 use frame::{estimate_frame, usable};
 use model::{make_tissue, measure, CONVENTION};
 use profile::{axial_profile, blob_profile, self_intersection};
-use region::{finish, trace_section, LimbusChoice, RegionOptions, Section, Target, Traced};
+use region::{
+    finish, trace_section, AssembledSection, LimbusChoice, RegionOptions, Section, Target, Traced,
+};
 
 /// Contours smaller than this fraction of their structure's largest contour (by area) are
 /// ignored as segmentation specks by [`build`].
@@ -462,16 +461,20 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
             }
         }
     }
-    let (asm, limbus, zonule) = finish(&prep.traced, &manual, &prep.opt, &mut warnings)?;
+    let AssembledSection {
+        assembled: asm,
+        limbus,
+        divider: zonule,
+    } = finish(&prep.traced, &manual, &prep.opt, &mut warnings)?;
     let tissues: Vec<Tissue> = asm
         .tissues
         .into_iter()
-        .map(|(n, poly, refs)| {
+        .map(|t| {
             let src = sources
-                .get(n.as_str())
+                .get(t.name.as_str())
                 .cloned()
                 .unwrap_or_else(|| "image".into());
-            make_tissue(&n, &src, poly, refs)
+            make_tissue(&t.name, &src, t.polygon, t.chains)
         })
         .collect();
     let measurements = measure(&tissues, &asm.chains);

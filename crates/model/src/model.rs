@@ -5,59 +5,16 @@ use std::collections::BTreeMap;
 use eyeforge_core::fit::radius_zone;
 use eyeforge_core::Point2;
 use eyeforge_geometry::{
-    pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, CubicSpline2,
-    TriMesh,
+    pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, TriMesh,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::frame::ScaleInfo;
+use crate::region::{Chain, ChainKind, ChainRef};
 use crate::schematic::SchematicEye;
 use crate::spec::HalfChoice;
 use crate::ModelError;
-
-/// How a chain's geometry is represented.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ChainKind {
-    /// A parametric cubic spline through the feature points (Dai et al. 2010, Eq. 14).
-    Spline,
-    /// A straight segment on the axis (`r = 0`).
-    Axis,
-    /// The straight polyline through the feature points (fallback when the spline boundary of
-    /// a tissue was not simple).
-    Polyline,
-}
-
-/// A boundary between two tissues (or a tissue and the outside or the axis), shared by both.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Chain {
-    /// Index in [`Model::chains`].
-    pub id: usize,
-    /// Tissue on the left walking from the first to the last sample (`outside`, `axis` or a
-    /// tissue name). Left in `(r, z)` with `r` to the right and `z` up.
-    pub left: String,
-    /// Tissue on the right.
-    pub right: String,
-    /// Representation.
-    pub kind: ChainKind,
-    /// Feature points (the spline's knots), `(r, z)` mm; the first and last are the chain's
-    /// junctions.
-    pub features: Vec<Point2>,
-    /// The spline (knots, per-segment coefficients), for `kind = spline`.
-    pub spline: Option<CubicSpline2>,
-    /// The sampled boundary, `(r, z)` mm, first and last point the junctions.
-    pub samples: Vec<Point2>,
-}
-
-/// A chain used by a tissue's region, in the direction that leaves the tissue on the left.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ChainRef {
-    /// Index in [`Model::chains`].
-    pub chain: usize,
-    /// Whether the chain's samples are walked backwards.
-    pub reversed: bool,
-}
 
 /// One tissue: a closed region of the meridional half-plane.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -46,7 +46,7 @@ use eyeforge_core::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::model::{make_tissue, measure, Frame, Model, CONVENTION};
-use crate::region::{assemble, LimbusChoice, RegionOptions, Section};
+use crate::region::{assemble, AssembledSection, LimbusChoice, RegionOptions, Section};
 use crate::spec::HalfChoice;
 use crate::ModelError;
 
@@ -535,11 +535,15 @@ pub fn schematic(eye: SchematicEye, axial_length: Option<f64>) -> Result<Model, 
         refine_splines: false,
         axis_snap_mm: 0.005,
     };
-    let (asm, limbus, zonule) = assemble(&sec, &opt, &mut warnings)?;
+    let AssembledSection {
+        assembled: asm,
+        limbus,
+        divider: zonule,
+    } = assemble(&sec, &opt, &mut warnings)?;
     let tissues: Vec<_> = asm
         .tissues
         .into_iter()
-        .map(|(n, poly, refs)| make_tissue(&n, eye.name(), poly, refs))
+        .map(|t| make_tissue(&t.name, eye.name(), t.polygon, t.chains))
         .collect();
     let measurements = measure(&tissues, &asm.chains);
     Ok(Model {

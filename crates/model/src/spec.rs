@@ -21,6 +21,17 @@ use serde::{Deserialize, Serialize};
 use crate::schematic::SchematicEye;
 use crate::ModelError;
 
+/// Tissue names, in the order of the [`crate::region`] labels (label = index + 1).
+pub const TISSUES: [&str; 7] = [
+    "cornea",
+    "sclera",
+    "iris",
+    "ciliary_body",
+    "lens",
+    "aqueous",
+    "vitreous",
+];
+
 /// Structures the model stage understands (segmentation targets).
 pub const STRUCTURES: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
 
@@ -495,7 +506,7 @@ impl ModelSpec {
             }
         }
         for (name, t) in &self.tissue {
-            let known = crate::region::TISSUES;
+            let known = TISSUES;
             if !known.contains(&name.as_str()) {
                 return Err(unknown("[tissue]", "tissue", name, &known));
             }
