@@ -45,6 +45,7 @@
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod error;
+mod eyes;
 mod fit;
 pub mod frame;
 pub mod materials;

@@ -10,9 +10,9 @@ use eyeforge_geometry::{
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::eyes::SchematicEye;
 use crate::frame::ScaleInfo;
 use crate::region::{Chain, ChainKind, ChainRef};
-use crate::schematic::SchematicEye;
 use crate::spec::HalfChoice;
 use crate::ModelError;
 
@@ -740,56 +740,5 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
-    }
-}
-
-#[cfg(test)]
-mod anatomy_tests {
-    use super::*;
-    use crate::schematic::{schematic, SchematicEye};
-    use crate::spec::Anatomy;
-
-    /// Every published schematic eye passes the check without a warning; the probe's lens that
-    /// filled the cavity (19.72 mm in a 24 mm globe) and a zero chamber depth in front of an
-    /// iris are errors naming the measurement; a cornea 3 mm thick is a warning.
-    #[test]
-    fn impossible_anatomy_is_an_error_and_far_values_are_warnings() {
-        for eye in SchematicEye::ALL {
-            let m = schematic(eye, None).unwrap().measurements;
-            assert_eq!(
-                check_anatomy(&m, true, Anatomy::Human).unwrap(),
-                Vec::<String>::new(),
-                "{eye:?}"
-            );
-        }
-        let normal = schematic(SchematicEye::Navarro, None).unwrap().measurements;
-        let mut m = normal.clone();
-        m.lens_thickness = Some(19.72);
-        let e = check_anatomy(&m, true, Anatomy::Human)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("lens_thickness 19.72 mm is more than half"),
-            "{e}"
-        );
-        let mut m = normal.clone();
-        m.anterior_chamber_depth = Some(0.0);
-        let e = check_anatomy(&m, true, Anatomy::Human)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("anterior_chamber_depth"), "{e}");
-        assert!(check_anatomy(&m, false, Anatomy::Human).is_ok());
-        let mut m = normal;
-        m.central_corneal_thickness = Some(3.0);
-        let w = check_anatomy(&m, true, Anatomy::Human).unwrap();
-        assert_eq!(w.len(), 1, "{w:?}");
-        assert!(
-            w[0].starts_with("central_corneal_thickness: 3.000 mm is far outside"),
-            "{w:?}"
-        );
-        // Another species' eye: no range warnings, the impossible still refused.
-        assert!(check_anatomy(&m, true, Anatomy::Any).unwrap().is_empty());
-        m.lens_thickness = Some(19.72);
-        assert!(check_anatomy(&m, true, Anatomy::Any).is_err());
     }
 }

@@ -18,7 +18,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::schematic::SchematicEye;
+use crate::eyes::SchematicEye;
 use crate::ModelError;
 
 /// Tissue names, in the order of the [`crate::region`] labels (label = index + 1).
