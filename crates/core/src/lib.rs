@@ -15,6 +15,7 @@ pub mod fit;
 mod grid;
 pub mod nearest;
 pub mod optics;
+pub mod polyline;
 pub mod raster;
 pub mod text;
 

@@ -3,6 +3,7 @@
 use std::collections::BTreeMap;
 
 use eyeforge_core::fit::radius_zone;
+use eyeforge_core::polyline::resample_open;
 use eyeforge_core::Point2;
 use eyeforge_geometry::{
     pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, TriMesh,
@@ -226,30 +227,6 @@ pub(crate) fn make_tissue(
     }
 }
 
-/// `n + 1` points at equal arc length along the open polyline `p`, both ends exact.
-fn resample_equal(p: &[Point2], n: usize) -> Vec<Point2> {
-    let mut cum = Vec::with_capacity(p.len());
-    cum.push(0.0);
-    for w in p.windows(2) {
-        cum.push(cum.last().copied().unwrap_or(0.0) + (w[1] - w[0]).norm());
-    }
-    let total = cum.last().copied().unwrap_or(0.0);
-    let mut out = Vec::with_capacity(n + 1);
-    out.push(p[0]);
-    let mut j = 0;
-    for k in 1..n {
-        let s = total * k as f64 / n as f64;
-        while j + 2 < cum.len() && cum[j + 1] < s {
-            j += 1;
-        }
-        let seg = (cum[j + 1] - cum[j]).max(1e-300);
-        let f = ((s - cum[j]) / seg).clamp(0.0, 1.0);
-        out.push(p[j] + (p[j + 1] - p[j]) * f);
-    }
-    out.push(p[p.len() - 1]);
-    out
-}
-
 /// A chain as points at most `step` apart (mm): its spline evaluated at even parameter steps
 /// (the parameter is the chord length, so about `step` of arc) when it has one, else its
 /// samples resampled at equal arc length. Both ends exact.
@@ -265,7 +242,7 @@ fn dense_samples(c: &Chain, step: f64) -> Vec<Point2> {
         None if c.samples.len() >= 2 => {
             let len: f64 = c.samples.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
             let n = ((len / step).ceil() as usize).clamp(1, 1_000_000);
-            resample_equal(&c.samples, n)
+            resample_open(&c.samples, n + 1)
         }
         None => c.samples.clone(),
     }
@@ -315,7 +292,7 @@ fn coarse_chain(c: &Chain, max_edge: f64) -> Vec<Point2> {
         let piece = &p[w[0]..=w[1]];
         let len: f64 = piece.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
         let n = ((len / max_edge).ceil() as usize).max(1);
-        let pts = resample_equal(piece, n);
+        let pts = resample_open(piece, n + 1);
         out.extend(pts.iter().take(n));
     }
     out.push(p[p.len() - 1]);

@@ -25,6 +25,7 @@
 //! its crossing (warned); a mean that still intersects itself is replaced by the larger simple
 //! half (warned); a larger self-intersection is an error.
 
+use eyeforge_core::polyline::{resample_closed, resample_open};
 use eyeforge_core::{signed_area, Point2};
 use eyeforge_geometry::{revolve_region, GeometryError, ModelFrame};
 
@@ -67,39 +68,6 @@ fn polyline_length(p: &[Point2], closed: bool) -> f64 {
         l += (p[0] - p[p.len() - 1]).norm();
     }
     l
-}
-
-/// `n` points at equal arc length along the open polyline, both ends included.
-pub(crate) fn resample_open(p: &[Point2], n: usize) -> Vec<Point2> {
-    let n = n.max(2);
-    let mut cum = vec![0.0];
-    for w in p.windows(2) {
-        cum.push(cum.last().unwrap() + (w[1] - w[0]).norm());
-    }
-    let total = *cum.last().unwrap();
-    let mut out = Vec::with_capacity(n);
-    let mut j = 0;
-    for k in 0..n {
-        let s = total * k as f64 / (n - 1) as f64;
-        while j + 2 < cum.len() && cum[j + 1] < s {
-            j += 1;
-        }
-        let seg = (cum[j + 1] - cum[j]).max(1e-300);
-        let f = ((s - cum[j]) / seg).clamp(0.0, 1.0);
-        out.push(p[j] + (p[j + 1] - p[j]) * f);
-    }
-    out[0] = p[0];
-    out[n - 1] = p[p.len() - 1];
-    out
-}
-
-/// `n` points at equal arc length around the closed polygon, starting at vertex 0.
-fn resample_closed(p: &[Point2], n: usize) -> Vec<Point2> {
-    let mut q = p.to_vec();
-    q.push(p[0]);
-    let mut r = resample_open(&q, n + 1);
-    r.pop();
-    r
 }
 
 /// Folds the axial structure `poly` (pixels) onto the half-plane; see the module doc.

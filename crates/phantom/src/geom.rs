@@ -140,34 +140,6 @@ pub(crate) fn segment(a: V2, b: V2, h: f64) -> Vec<V2> {
     v
 }
 
-#[allow(dead_code)]
-/// Resamples an open polyline by arc length with spacing at most `h` (keeps both ends).
-pub(crate) fn resample(poly: &[V2], h: f64) -> Vec<V2> {
-    if poly.len() < 2 {
-        return poly.to_vec();
-    }
-    let mut cum = vec![0.0];
-    for w in poly.windows(2) {
-        let l = *cum.last().unwrap() + w[0].dist(w[1]);
-        cum.push(l);
-    }
-    let total = *cum.last().unwrap();
-    let n = ((total / h).ceil() as usize).max(1);
-    let mut out = Vec::with_capacity(n + 1);
-    out.push(poly[0]);
-    let mut j = 0;
-    for k in 1..n {
-        let t = total * k as f64 / n as f64;
-        while j + 2 < cum.len() && cum[j + 1] < t {
-            j += 1;
-        }
-        let seg = (cum[j + 1] - cum[j]).max(1e-300);
-        out.push(poly[j].lerp(poly[j + 1], ((t - cum[j]) / seg).clamp(0.0, 1.0)));
-    }
-    out.push(*poly.last().unwrap());
-    out
-}
-
 /// Unit normals (`perp` of the local tangent) at the vertices of a polyline.
 pub(crate) fn normals(poly: &[V2], closed: bool) -> Vec<V2> {
     let n = poly.len();

@@ -13,6 +13,7 @@
 //! through the pupil); the rest of the cavity is vitreous. Without a lens the whole cavity is
 //! vitreous (warned).
 
+use eyeforge_core::polyline::resample_open;
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::nearest_on_polyline;
 
@@ -20,7 +21,6 @@ use super::paint::r_max;
 use super::raster::{Raster, AQ, CAV, CORNEA, OUT, SCLERA, VIT, WALL};
 use super::{LimbusChoice, Section};
 use crate::fit::{circle_sse, fit_circle};
-use crate::profile::resample_open;
 use crate::ModelError;
 
 /// A barrier reaches this many cells past the ends of its segment, so that it cuts into the
