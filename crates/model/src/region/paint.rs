@@ -107,6 +107,17 @@ const PROTRUSION_MARGIN_CELLS: f32 = 2.0;
 /// their contact for the channel's path.
 const CONTACT_CELLS: usize = 2;
 
+/// The mask bit of a cell inside `globe_outer`.
+const MO: u8 = 1;
+/// The mask bit of a cell inside `globe_inner`.
+const MI: u8 = 2;
+/// The mask bit of a cell inside the lens.
+const ML: u8 = 4;
+/// The mask bit of a cell inside the iris.
+const MIR: u8 = 8;
+/// The mask bit of a cell inside the ciliary body.
+const MC: u8 = 16;
+
 /// The largest `r` that the raster covers, mm: the outer profile's, plus the margin.
 pub(super) fn r_max(outer: &[Point2], h: f64) -> f64 {
     outer.iter().map(|p| p.x).fold(0.0, f64::max) + MARGIN_CELLS * h
@@ -144,12 +155,6 @@ pub(super) fn paint(
         lab: vec![OUT; nr * nz],
     };
     let area = |c: usize| c as f64 * h * h;
-    // Which contours cover each cell, one bit each.
-    const MO: u8 = 1;
-    const MI: u8 = 2;
-    const ML: u8 = 4;
-    const MIR: u8 = 8;
-    const MC: u8 = 16;
     let mut mask = vec![0u8; nr * nz];
     r.fill(&sec.outer, MO, &mut mask);
     r.fill(&sec.inner, MI, &mut mask);
@@ -158,51 +163,17 @@ pub(super) fn paint(
             r.fill(p, bit, &mut mask);
         }
     }
-    let (mut lens_out, mut lens_n, mut over_li, mut over_lc, mut over_ic, mut inner_out) =
-        (0usize, 0usize, 0usize, 0usize, 0usize, 0usize);
-    let mut inner_n = 0usize;
-    let mut uvea_out = 0usize;
-    let mut cil_in_wall = 0usize;
-    for (k, &m) in mask.iter().enumerate() {
-        let (mo, mi) = (m & MO != 0, m & MI != 0);
-        let (ml, mir, mc) = (m & ML != 0, m & MIR != 0, m & MC != 0);
-        let mut l = OUT;
-        if mi {
-            l = CAV;
-            inner_n += 1;
-        }
-        if mc {
-            l = CIL;
-        }
-        if mir {
-            over_ic += usize::from(l == CIL);
-            uvea_out += usize::from(!mi);
-            l = IRIS;
-        }
-        if ml {
-            lens_n += 1;
-            over_li += usize::from(l == IRIS);
-            over_lc += usize::from(l == CIL);
-            lens_out += usize::from(!mi);
-            l = LENS;
-        }
-        if mo && !mi {
-            // The ciliary body lies on the inner face of the sclera (it continues the choroid
-            // forward of the ora serrata), so a cavity contour that stops at its surface puts
-            // it inside the wall: there the ciliary body wins over the wall.
-            if mc {
-                cil_in_wall += 1;
-                l = CIL;
-            } else {
-                l = WALL;
-            }
-        }
-        if !mo {
-            inner_out += usize::from(mi);
-            l = OUT;
-        }
-        r.lab[k] = l;
-    }
+    let Counts {
+        lens_n,
+        lens_out,
+        over_li,
+        over_lc,
+        over_ic,
+        inner_n,
+        inner_out,
+        uvea_out,
+        cil_in_wall,
+    } = label_cells(&mut r, &mask);
     if let Some(lp) = &sec.lens {
         let lens_area = eyeforge_core::signed_area(lp).abs();
         let inside = area(lens_n - lens_out);
@@ -235,6 +206,75 @@ pub(super) fn paint(
         }
     }
     Ok(r)
+}
+
+/// Cell counts of the paint, for its checks and warnings.
+#[derive(Default)]
+struct Counts {
+    /// Cells inside the lens.
+    lens_n: usize,
+    /// Of those, outside `globe_inner`.
+    lens_out: usize,
+    /// Lens cells over iris.
+    over_li: usize,
+    /// Lens cells over ciliary body.
+    over_lc: usize,
+    /// Iris cells over ciliary body.
+    over_ic: usize,
+    /// Cells inside `globe_inner`.
+    inner_n: usize,
+    /// Of those, outside `globe_outer`.
+    inner_out: usize,
+    /// Iris cells outside `globe_inner`.
+    uvea_out: usize,
+    /// Ciliary cells in the wall.
+    cil_in_wall: usize,
+}
+
+/// Labels every cell of `r` from its contour bits in `mask`, by priority (see the module doc).
+fn label_cells(r: &mut Raster, mask: &[u8]) -> Counts {
+    let mut n = Counts::default();
+    for (k, &m) in mask.iter().enumerate() {
+        let (mo, mi) = (m & MO != 0, m & MI != 0);
+        let (ml, mir, mc) = (m & ML != 0, m & MIR != 0, m & MC != 0);
+        let mut l = OUT;
+        if mi {
+            l = CAV;
+            n.inner_n += 1;
+        }
+        if mc {
+            l = CIL;
+        }
+        if mir {
+            n.over_ic += usize::from(l == CIL);
+            n.uvea_out += usize::from(!mi);
+            l = IRIS;
+        }
+        if ml {
+            n.lens_n += 1;
+            n.over_li += usize::from(l == IRIS);
+            n.over_lc += usize::from(l == CIL);
+            n.lens_out += usize::from(!mi);
+            l = LENS;
+        }
+        if mo && !mi {
+            // The ciliary body lies on the inner face of the sclera (it continues the choroid
+            // forward of the ora serrata), so a cavity contour that stops at its surface puts
+            // it inside the wall: there the ciliary body wins over the wall.
+            if mc {
+                n.cil_in_wall += 1;
+                l = CIL;
+            } else {
+                l = WALL;
+            }
+        }
+        if !mo {
+            n.inner_out += usize::from(mi);
+            l = OUT;
+        }
+        r.lab[k] = l;
+    }
+    n
 }
 
 /// Repairs the painted raster (see the module doc): reclaims the wall's protrusions, closes

@@ -32,11 +32,6 @@ pub(super) fn polygons(
     let mut tissues = Vec::new();
     let mut linear_tried = [false; TISSUES.len() + 1];
     let mut raster_tried = [false; TISSUES.len() + 1];
-    // Last resort per tissue: the raster boundary itself (simple by construction).
-    let raster_pts: Vec<Vec<Point2>> = raw
-        .iter()
-        .map(|c| c.verts.iter().map(|&(i, j)| r.vertex(i, j)).collect())
-        .collect();
     let mut l = 1u8;
     while usize::from(l) <= TISSUES.len() {
         let refs = cycle_of(raw, l)?;
@@ -60,13 +55,7 @@ pub(super) fn polygons(
                     "{}: spline boundary not simple ({e}); straight feature polylines used for its chains",
                     label_name(l)
                 ));
-                for cr in &refs {
-                    let c = &mut chains[cr.chain];
-                    if c.kind == ChainKind::Spline {
-                        c.kind = ChainKind::Polyline;
-                        c.samples = c.features.clone();
-                    }
-                }
+                to_feature_polylines(chains, &refs);
                 // Restart: earlier tissues may share the changed chains.
                 tissues.clear();
                 l = 1;
@@ -77,42 +66,7 @@ pub(super) fn polygons(
                     "{}: feature polyline boundary not simple ({e}); the raster boundary is used for its chains",
                     label_name(l)
                 ));
-                // Its junctions go back to their raster vertices, in every chain that ends
-                // there (a chain of another tissue keeps its sampled shape as a polyline).
-                let mut ends: HashMap<(usize, usize), Point2> = HashMap::new();
-                for cr in &refs {
-                    let v = &raw[cr.chain].verts;
-                    for e in [v[0], *v.last().unwrap()] {
-                        ends.insert(e, r.vertex(e.0, e.1));
-                    }
-                }
-                for (k, c) in chains.iter_mut().enumerate() {
-                    if refs.iter().any(|cr| cr.chain == k) {
-                        if c.kind != ChainKind::Axis {
-                            c.kind = ChainKind::Polyline;
-                            c.spline = None;
-                            c.samples = raster_pts[k].clone();
-                        }
-                    } else if c.kind == ChainKind::Spline {
-                        let v = &raw[k].verts;
-                        if !(ends.contains_key(&v[0]) || ends.contains_key(v.last().unwrap())) {
-                            continue;
-                        }
-                        c.kind = ChainKind::Polyline;
-                        c.spline = None;
-                    }
-                    let v = &raw[k].verts;
-                    let n = c.samples.len();
-                    if let Some(p) = ends.get(&v[0]) {
-                        c.samples[0] = *p;
-                    }
-                    if let Some(p) = ends.get(v.last().unwrap()) {
-                        c.samples[n - 1] = *p;
-                    }
-                    if c.kind == ChainKind::Polyline {
-                        c.features = c.samples.clone();
-                    }
-                }
+                to_raster_boundary(r, raw, chains, &refs);
                 tissues.clear();
                 l = 1;
             }
@@ -129,6 +83,59 @@ pub(super) fn polygons(
         }
     }
     Ok(tissues)
+}
+
+/// The first fallback: the spline chains of a tissue (`refs`) become the straight polylines
+/// through their feature points.
+fn to_feature_polylines(chains: &mut [Chain], refs: &[ChainRef]) {
+    for cr in refs {
+        let c = &mut chains[cr.chain];
+        if c.kind == ChainKind::Spline {
+            c.kind = ChainKind::Polyline;
+            c.samples = c.features.clone();
+        }
+    }
+}
+
+/// The last fallback: the chains of a tissue (`refs`) become its raster boundary (simple by
+/// construction).
+fn to_raster_boundary(r: &Raster, raw: &[RawChain], chains: &mut [Chain], refs: &[ChainRef]) {
+    // Its junctions go back to their raster vertices, in every chain that ends there (a chain
+    // of another tissue keeps its sampled shape as a polyline).
+    let mut ends: HashMap<(usize, usize), Point2> = HashMap::new();
+    for cr in refs {
+        let v = &raw[cr.chain].verts;
+        for e in [v[0], *v.last().unwrap()] {
+            ends.insert(e, r.vertex(e.0, e.1));
+        }
+    }
+    for (k, c) in chains.iter_mut().enumerate() {
+        if refs.iter().any(|cr| cr.chain == k) {
+            if c.kind != ChainKind::Axis {
+                c.kind = ChainKind::Polyline;
+                c.spline = None;
+                c.samples = raw[k].verts.iter().map(|&(i, j)| r.vertex(i, j)).collect();
+            }
+        } else if c.kind == ChainKind::Spline {
+            let v = &raw[k].verts;
+            if !(ends.contains_key(&v[0]) || ends.contains_key(v.last().unwrap())) {
+                continue;
+            }
+            c.kind = ChainKind::Polyline;
+            c.spline = None;
+        }
+        let v = &raw[k].verts;
+        let n = c.samples.len();
+        if let Some(p) = ends.get(&v[0]) {
+            c.samples[0] = *p;
+        }
+        if let Some(p) = ends.get(v.last().unwrap()) {
+            c.samples[n - 1] = *p;
+        }
+        if c.kind == ChainKind::Polyline {
+            c.features = c.samples.clone();
+        }
+    }
 }
 
 /// The chains around label `l`, in order, each in the direction that leaves `l` on its left.

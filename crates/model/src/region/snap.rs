@@ -133,7 +133,18 @@ pub(super) fn snap_chains(
     divider: Option<&[Point2; 2]>,
     opt: &RegionOptions,
 ) -> Vec<Vec<Point2>> {
-    let h = r.h;
+    let proj = projectors(sec, limbus, divider, r.h);
+    let jpos = junction_positions(r, raw, &proj);
+    chain_points(r, raw, &proj, &jpos, opt)
+}
+
+/// The [`Projector`] of each [`Curve`], in its order, for cells of `h` mm.
+fn projectors(
+    sec: &Section,
+    limbus: &[Point2; 2],
+    divider: Option<&[Point2; 2]>,
+    h: f64,
+) -> [Projector; 6] {
     // In the order of `Curve`.
     let rad = PROJECTOR_RADIUS_CELLS * h;
     let empty: Vec<Point2> = Vec::new();
@@ -141,14 +152,24 @@ pub(super) fn snap_chains(
     let iris = sec.iris.as_ref().unwrap_or(&empty);
     let cil = sec.ciliary.as_ref().unwrap_or(&empty);
     let div: Vec<Point2> = divider.map(|d| d.to_vec()).unwrap_or_default();
-    let proj = [
+    [
         Projector::new(&[(&sec.outer, false), (&sec.inner, false)], rad),
         Projector::new(&[(lens, false)], rad),
         Projector::new(&[(iris, true)], rad),
         Projector::new(&[(cil, true)], rad),
         Projector::new(&[(&limbus[..], false)], rad),
         Projector::new(&[(&div, false)], rad),
-    ];
+    ]
+}
+
+/// Where each chain end goes (see the module doc): to its curves' intersection, on the axis
+/// to a profile's axis crossing, else it stays on its grid vertex.
+fn junction_positions(
+    r: &Raster,
+    raw: &[RawChain],
+    proj: &[Projector; 6],
+) -> HashMap<(usize, usize), Point2> {
+    let h = r.h;
     let mut jpos: HashMap<(usize, usize), Point2> = HashMap::new();
     let mut incident: HashMap<(usize, usize), Vec<Curve>> = HashMap::new();
     for c in raw {
@@ -205,7 +226,19 @@ pub(super) fn snap_chains(
         };
         jpos.insert(*v, p);
     }
-    // The chains' points.
+    jpos
+}
+
+/// The points of each chain of `raw`: its ends at `jpos`, its vertices snapped onto its curve
+/// by majority or kept on the raster and smoothed (see the module doc).
+fn chain_points(
+    r: &Raster,
+    raw: &[RawChain],
+    proj: &[Projector; 6],
+    jpos: &HashMap<(usize, usize), Point2>,
+    opt: &RegionOptions,
+) -> Vec<Vec<Point2>> {
+    let h = r.h;
     let mut pts_of: Vec<Vec<Point2>> = Vec::with_capacity(raw.len());
     for c in raw {
         let a = jpos[&c.verts[0]];
