@@ -118,6 +118,17 @@ const MIR: u8 = 8;
 /// The mask bit of a cell inside the ciliary body.
 const MC: u8 = 16;
 
+/// The cells of wall that [`Raster::reclaim_protrusions`] gave to each label.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) struct Reclaimed {
+    /// Given to the iris.
+    pub iris: usize,
+    /// Given to the ciliary body.
+    pub ciliary: usize,
+    /// Given to the cavity.
+    pub cavity: usize,
+}
+
 /// The largest `r` that the raster covers, mm: the outer profile's, plus the margin.
 pub(super) fn r_max(outer: &[Point2], h: f64) -> f64 {
     outer.iter().map(|p| p.x).fold(0.0, f64::max) + MARGIN_CELLS * h
@@ -287,7 +298,11 @@ pub(super) fn repair(r: &mut Raster, sec: &Section, warnings: &mut Vec<String>) 
         .as_ref()
         .and_then(|l| l.iter().max_by(|a, b| a.x.total_cmp(&b.x)))
         .map(|e| e.y);
-    let [to_iris, to_cil, to_cav] = r.reclaim_protrusions(lens_equator_z);
+    let Reclaimed {
+        iris: to_iris,
+        ciliary: to_cil,
+        cavity: to_cav,
+    } = r.reclaim_protrusions(lens_equator_z);
     for (n, what) in [
         (to_iris, "iris"),
         (to_cil, "ciliary_body"),
@@ -345,7 +360,7 @@ impl Raster {
         });
     }
 
-    /// Closes the gaps on either face of the ciliary body (step 1 of the module doc): it
+    /// Closes the gaps on either face of the ciliary body (see the module doc): it
     /// lies on the sclera and faces the cavity. Wall cells whose distances to the cavity and
     /// to a ciliary component that touches no cavity add up to at most `max_cells` become
     /// ciliary body (the inner contour went round it, not along it); so do cavity cells
@@ -392,21 +407,21 @@ impl Raster {
     }
 
     /// Gives back to the uvea or the cavity the wall that lies deeper than the wall band
-    /// (step 1 of the module doc): where `globe_inner` went round a strip of iris or a fold
+    /// (see the module doc): where `globe_inner` went round a strip of iris or a fold
     /// instead of over it, that strip is wall in the paint, as far from the outside as no wall
     /// is. Wall cells deeper than `PROTRUSION_DEPTH` × the wall's median thickness (the depth
     /// of its cells on the cavity) plus `PROTRUSION_MARGIN_CELLS` form protrusions; each
     /// becomes iris if it touches the iris, or lies in front of `lens_equator_z` (anterior),
     /// ciliary body if it touches only that, else cavity (a retina fold or debris in the
-    /// vitreous). Returns the cells given to `(IRIS, CIL, CAV)`.
-    pub(super) fn reclaim_protrusions(&mut self, lens_equator_z: Option<f64>) -> [usize; 3] {
+    /// vitreous). Returns the cells given to each.
+    pub(super) fn reclaim_protrusions(&mut self, lens_equator_z: Option<f64>) -> Reclaimed {
         let d_out = self.chamfer(|l| l == OUT);
         let mut depth: Vec<f32> = (0..self.lab.len())
             .filter(|&k| self.lab[k] == WALL && self.neighbours(k).any(|q| self.lab[q] == CAV))
             .map(|k| d_out[k])
             .collect();
         if depth.is_empty() {
-            return [0; 3];
+            return Reclaimed::default();
         }
         let mid = depth.len() / 2;
         let t = *depth.select_nth_unstable_by(mid, f32::total_cmp).1;
@@ -415,7 +430,7 @@ impl Raster {
             .map(|k| self.lab[k] == WALL && d_out[k] > limit)
             .collect();
         let mut seen = vec![false; deep.len()];
-        let mut given = [0usize; 3];
+        let mut given = Reclaimed::default();
         for s in 0..deep.len() {
             if !deep[s] || seen[s] {
                 continue;
@@ -437,30 +452,28 @@ impl Raster {
             }
             let z = cells.iter().map(|&k| self.centre(k).y).sum::<f64>() / cells.len() as f64;
             let anterior = lens_equator_z.is_some_and(|e| z < e);
-            let (to, slot) = if iris || anterior {
-                (IRIS, 0)
+            let (to, count) = if iris || anterior {
+                (IRIS, &mut given.iris)
             } else if cil {
-                (CIL, 1)
+                (CIL, &mut given.ciliary)
             } else {
-                (CAV, 2)
+                (CAV, &mut given.cavity)
             };
             for &k in &cells {
                 self.lab[k] = to;
             }
-            given[slot] += cells.len();
+            *count += cells.len();
         }
         given
     }
 
-    /// Reconnects the cavity (step 1 of the module doc): while a component of `CAV` other
+    /// Reconnects the cavity (see the module doc): while a component of `CAV` other
     /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
     /// to the largest component through iris, ciliary-body and lens cells (costs in the module
     /// doc: cheapest along their contacts), never through the wall, is carved into the cavity,
     /// `2 CHANNEL_HALF_WIDTH + 1` cells wide.
     /// Returns the number of cells carved.
     pub(super) fn reconnect_cavity(&mut self, min_cells: usize) -> usize {
-        use std::cmp::Reverse;
-        use std::collections::BinaryHeap;
         let mut carved = 0;
         for _ in 0..MAX_CHANNELS {
             let Components {
@@ -489,61 +502,7 @@ impl Raster {
             else {
                 return carved;
             };
-            // A channel through the middle of the iris would cut off its pupillary end (then
-            // merged into the aqueous as a fragment, shortening the iris and widening the
-            // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
-            // the lens and lens cells next to either cost less than cells deep inside.
-            let cost = |k: usize| -> Option<u32> {
-                let near = || self.near_labels_at(k, CONTACT_CELLS);
-                match self.lab[k] {
-                    CAV => Some(0u32),
-                    IRIS | CIL if near().0 => Some(1),
-                    IRIS | CIL => Some(4),
-                    LENS if near().1 => Some(2),
-                    LENS => Some(8),
-                    _ => None,
-                }
-            };
-            // The search reaches few cells: their distances and parents in maps; the cells of
-            // `other` are at 0. Cells inside `other` relax nothing (their neighbours are all at
-            // 0): only its border is seeded, which leaves the search as it was.
-            let oth = other as u32;
-            let mut dist: HashMap<usize, u32> = HashMap::new();
-            let mut parent: HashMap<usize, usize> = HashMap::new();
-            let dist_of = |dist: &HashMap<usize, u32>, k: usize| {
-                if comp[k] == oth {
-                    0
-                } else {
-                    dist.get(&k).copied().unwrap_or(u32::MAX)
-                }
-            };
-            let mut heap = BinaryHeap::new();
-            for k in 0..self.lab.len() {
-                if comp[k] == oth && self.neighbours(k).any(|q| comp[q] != oth) {
-                    heap.push(Reverse((0u32, k)));
-                }
-            }
-            let mut hit = None;
-            while let Some(Reverse((d, k))) = heap.pop() {
-                if d > dist_of(&dist, k) {
-                    continue;
-                }
-                if comp[k] == main as u32 {
-                    hit = Some(k);
-                    break;
-                }
-                for q in self.neighbours(k) {
-                    if let Some(c) = cost(q) {
-                        let nd = d + c;
-                        if nd < dist_of(&dist, q) {
-                            dist.insert(q, nd);
-                            parent.insert(q, k);
-                            heap.push(Reverse((nd, q)));
-                        }
-                    }
-                }
-            }
-            let Some(k) = hit else {
+            let Some((k, parent)) = self.channel_path(&comp, other as u32, main as u32) else {
                 return carved;
             };
             carved += self.paint_path(
@@ -555,6 +514,73 @@ impl Raster {
             );
         }
         carved
+    }
+
+    /// The cheapest 4-connected path of [`Raster::reconnect_cavity`] from the cavity component
+    /// `oth` to `main` (ids in `comp`): the cell of `main` it reaches and the parent of each
+    /// cell on the way.
+    fn channel_path(
+        &self,
+        comp: &[u32],
+        oth: u32,
+        main: u32,
+    ) -> Option<(usize, HashMap<usize, usize>)> {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        // A channel through the middle of the iris would cut off its pupillary end (then
+        // merged into the aqueous as a fragment, shortening the iris and widening the
+        // pupil), so the path is cheapest along a contact: iris or ciliary cells next to
+        // the lens and lens cells next to either cost less than cells deep inside.
+        let cost = |k: usize| -> Option<u32> {
+            let near = || self.near_labels_at(k, CONTACT_CELLS);
+            match self.lab[k] {
+                CAV => Some(0u32),
+                IRIS | CIL if near().0 => Some(1),
+                IRIS | CIL => Some(4),
+                LENS if near().1 => Some(2),
+                LENS => Some(8),
+                _ => None,
+            }
+        };
+        // The search reaches few cells: their distances and parents in maps; the cells of
+        // `other` are at 0. Cells inside `other` relax nothing (their neighbours are all at
+        // 0): only its border is seeded, which leaves the search as it was.
+        let mut dist: HashMap<usize, u32> = HashMap::new();
+        let mut parent: HashMap<usize, usize> = HashMap::new();
+        let dist_of = |dist: &HashMap<usize, u32>, k: usize| {
+            if comp[k] == oth {
+                0
+            } else {
+                dist.get(&k).copied().unwrap_or(u32::MAX)
+            }
+        };
+        let mut heap = BinaryHeap::new();
+        for k in 0..self.lab.len() {
+            if comp[k] == oth && self.neighbours(k).any(|q| comp[q] != oth) {
+                heap.push(Reverse((0u32, k)));
+            }
+        }
+        let mut hit = None;
+        while let Some(Reverse((d, k))) = heap.pop() {
+            if d > dist_of(&dist, k) {
+                continue;
+            }
+            if comp[k] == main {
+                hit = Some(k);
+                break;
+            }
+            for q in self.neighbours(k) {
+                if let Some(c) = cost(q) {
+                    let nd = d + c;
+                    if nd < dist_of(&dist, q) {
+                        dist.insert(q, nd);
+                        parent.insert(q, k);
+                        heap.push(Reverse((nd, q)));
+                    }
+                }
+            }
+        }
+        hit.map(|k| (k, parent))
     }
 
     /// Attaches every iris component that touches neither `CIL` nor `WALL` (step 1 of the
@@ -798,7 +824,11 @@ mod tests {
         };
         // In front of the lens's equator: iris; the stub within the band stays wall.
         let mut r = fresh();
-        let [to_iris, to_cil, to_cav] = r.reclaim_protrusions(Some(10.0));
+        let Reclaimed {
+            iris: to_iris,
+            ciliary: to_cil,
+            cavity: to_cav,
+        } = r.reclaim_protrusions(Some(10.0));
         assert!(
             to_iris > 80 && to_cil == 0 && to_cav == 0,
             "{to_iris} {to_cil} {to_cav}"
@@ -810,7 +840,11 @@ mod tests {
         );
         // Behind it, touching nothing: a fold, given to the cavity.
         let mut r = fresh();
-        let [to_iris, _, to_cav] = r.reclaim_protrusions(Some(-1.0));
+        let Reclaimed {
+            iris: to_iris,
+            cavity: to_cav,
+            ..
+        } = r.reclaim_protrusions(Some(-1.0));
         assert!(to_iris == 0 && to_cav > 80);
         // A wall without protrusions is left alone.
         let mut flat = fresh();
@@ -819,7 +853,7 @@ mod tests {
                 flat.lab[j * nr + i] = CAV;
             }
         }
-        assert_eq!(flat.reclaim_protrusions(Some(10.0)), [0, 0, 0]);
+        assert_eq!(flat.reclaim_protrusions(Some(10.0)), Reclaimed::default());
     }
 
     #[test]

@@ -202,7 +202,7 @@ pub(super) fn trace_chains(r: &Raster) -> Result<Vec<RawChain>, ModelError> {
 }
 
 impl Raster {
-    /// Removes diagonal-only contacts of a label at a grid vertex (step 4 of the module doc).
+    /// Removes diagonal-only contacts of a label at a grid vertex (see the module doc).
     fn fix_diagonals(&mut self) {
         let nr = self.nr;
         for _ in 0..DIAGONAL_PASSES {
