@@ -57,6 +57,10 @@ const JUNCTION_ROUNDS: usize = 60;
 /// A junction's projections have converged when a round moves it less than this, mm.
 const JUNCTION_TOL_MM: f64 = 1e-13;
 
+/// A [`Projector`] bucket is this many query radii wide: a segment enters few buckets, and a
+/// query's bucket lists few segments beyond its radius.
+const BUCKET_RADII: f64 = 4.0;
+
 /// Vertices on either side of a chain vertex whose raster edge gives the chain's local
 /// direction (the snapped points must progress along it).
 const DIRECTION_SPAN: usize = 4;
@@ -324,7 +328,7 @@ impl Projector {
     /// The index of the segments of `curves` (each closed or not) for queries within
     /// `radius`.
     fn new(curves: &[(&[Point2], bool)], radius: f64) -> Self {
-        let cs = (4.0 * radius).max(1e-6);
+        let cs = (BUCKET_RADII * radius).max(1e-6);
         let mut segs = Vec::new();
         let mut axis_points = Vec::new();
         for (c, closed) in curves {

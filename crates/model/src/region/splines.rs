@@ -16,6 +16,16 @@ use super::{Chain, ChainKind, RegionOptions, Target};
 /// tolerance, and a few leave none on the profiles met.
 const FEATURE_ROUNDS: usize = 12;
 
+/// The spline between two features is checked on chords of at most this many `tol`: they
+/// are within `tol / 100` of the spline wherever its radius of curvature exceeds 0.3 mm.
+const PIECE_TOLS: f64 = 5.0;
+
+/// The fewest chords per knot interval, so that a short interval is still checked inside.
+const MIN_PIECES: f64 = 8.0;
+
+/// The most chords per knot interval, which bounds the cost on a long one.
+const MAX_PIECES: f64 = 4096.0;
+
 /// Smallest arc between a feature that [`spline_features`] adds and its neighbours, mm.
 const MIN_KNOT_GAP_MM: f64 = 0.1;
 
@@ -53,9 +63,9 @@ fn spline_features(pts: &[Point2], tol: f64, start: EndCondition, end: EndCondit
             if i1 <= i0 + 1 {
                 continue;
             }
-            // Pieces of at most 5 tol: their chords are within tol/100 of the spline wherever
-            // its radius of curvature exceeds 0.3 mm.
-            let n = ((t[m + 1] - t[m]) / (5.0 * tol)).ceil().clamp(8.0, 4096.0) as usize;
+            let n = ((t[m + 1] - t[m]) / (PIECE_TOLS * tol))
+                .ceil()
+                .clamp(MIN_PIECES, MAX_PIECES) as usize;
             let dense: Vec<Point2> = (0..=n)
                 .map(|q| s.eval(t[m] + (t[m + 1] - t[m]) * q as f64 / n as f64))
                 .collect();
