@@ -203,7 +203,7 @@ fn junction_positions(
                 None => srcs
                     .iter()
                     .find_map(|&s| proj[s as usize].nearest(raster))
-                    .map_or(raster, |(q, _)| Point2::new(0.0, q.y)),
+                    .map_or(raster, |q| Point2::new(0.0, q.point.y)),
             }
         } else if srcs.is_empty() {
             raster
@@ -214,7 +214,7 @@ fn junction_positions(
                 let before = p;
                 for &s in srcs {
                     match proj[s as usize].nearest(p) {
-                        Some((q, _)) => p = q,
+                        Some(q) => p = q.point,
                         None => ok = false,
                     }
                 }
@@ -261,8 +261,11 @@ fn chain_points(
                 .map(|v| {
                     let p0 = r.vertex(v.0, v.1);
                     match proj[s as usize].nearest(p0) {
-                        Some((q, d)) if d <= SNAP_CELLS * h && r.label_at(q, (c.left, c.right)) => {
-                            Some(q)
+                        Some(q)
+                            if q.distance <= SNAP_CELLS * h
+                                && r.label_at(q.point, (c.left, c.right)) =>
+                        {
+                            Some(q.point)
                         }
                         _ => None,
                     }
@@ -311,6 +314,13 @@ fn chain_points(
         pts_of.push(pts);
     }
     pts_of
+}
+
+/// A [`Projector`]'s answer: the nearest curve point and its distance, mm.
+#[derive(Clone, Copy)]
+struct Nearest {
+    point: Point2,
+    distance: f64,
 }
 
 /// Uniform-bucket index of the segments of a few polylines, for nearest-point queries within
@@ -367,12 +377,12 @@ impl Projector {
     }
 
     /// Nearest point within the radius.
-    fn nearest(&self, p: Point2) -> Option<(Point2, f64)> {
+    fn nearest(&self, p: Point2) -> Option<Nearest> {
         let key = (
             (p.x / self.cs).floor() as i64,
             (p.y / self.cs).floor() as i64,
         );
-        let mut best: Option<(Point2, f64)> = None;
+        let mut best: Option<Nearest> = None;
         for &id in self.buckets.get(&key)? {
             let (a, b) = self.segs[id as usize];
             let ab = b - a;
@@ -384,8 +394,11 @@ impl Projector {
             };
             let q = a + ab * t;
             let d = (p - q).norm();
-            if d <= self.radius && best.is_none_or(|x| d < x.1) {
-                best = Some((q, d));
+            if d <= self.radius && best.is_none_or(|x| d < x.distance) {
+                best = Some(Nearest {
+                    point: q,
+                    distance: d,
+                });
             }
         }
         best

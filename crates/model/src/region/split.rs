@@ -213,8 +213,15 @@ pub(super) fn split_cavity(
     Ok(divider)
 }
 
+/// The outer limbus and the inward normal of the outer profile there.
+#[derive(Clone, Copy)]
+struct OuterLimbus {
+    point: Point2,
+    inward: Vector2,
+}
+
 /// Outer limbus point and the inward normal there; see the [module doc](self).
-fn auto_limbus(outer: &[Point2], warnings: &mut Vec<String>) -> (Point2, Vector2) {
+fn auto_limbus(outer: &[Point2], warnings: &mut Vec<String>) -> OuterLimbus {
     let step = LIMBUS_STEP_MM;
     let len: f64 = outer.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let m = ((len / step).ceil() as usize).max(3);
@@ -252,7 +259,10 @@ fn auto_limbus(outer: &[Point2], warnings: &mut Vec<String>) -> (Point2, Vector2
             return limbus_at_radius(outer, DEFAULT_LIMBUS_R_MM);
         }
     };
-    (q[k], inward_normal(&q, k, step))
+    OuterLimbus {
+        point: q[k],
+        inward: inward_normal(&q, k, step),
+    }
 }
 
 /// The inward normal of the profile `q` (arc step `step`) at its vertex `k`.
@@ -270,18 +280,24 @@ fn inward_normal(q: &[Point2], k: usize, step: f64) -> Vector2 {
 }
 
 /// The outer limbus at distance `r` from the axis and the inward normal there.
-fn limbus_at_radius(outer: &[Point2], r: f64) -> (Point2, Vector2) {
+fn limbus_at_radius(outer: &[Point2], r: f64) -> OuterLimbus {
     for k in 0..outer.len() - 1 {
         let (a, b) = (outer[k], outer[k + 1]);
         if a.x <= r && b.x > r {
             let f = (r - a.x) / (b.x - a.x);
             let p = a + (b - a) * f;
             let t = (b - a).normalize();
-            return (p, Vector2::new(-t.y, t.x));
+            return OuterLimbus {
+                point: p,
+                inward: Vector2::new(-t.y, t.x),
+            };
         }
     }
     let k = outer.len() / 4;
-    (outer[k], inward_normal(outer, k, LIMBUS_STEP_MM))
+    OuterLimbus {
+        point: outer[k],
+        inward: inward_normal(outer, k, LIMBUS_STEP_MM),
+    }
 }
 
 /// The first intersection of the ray `p + u d`, `0 < u ≤ umax`, with the polyline.
@@ -310,7 +326,10 @@ pub(crate) fn limbus_segment(
     choice: &LimbusChoice,
     warnings: &mut Vec<String>,
 ) -> [Point2; 2] {
-    let (lo, n) = match choice {
+    let OuterLimbus {
+        point: lo,
+        inward: n,
+    } = match choice {
         LimbusChoice::Segment(s) => return *s,
         LimbusChoice::Auto => auto_limbus(outer, warnings),
         LimbusChoice::Radius(r) => limbus_at_radius(outer, *r),
@@ -318,7 +337,10 @@ pub(crate) fn limbus_segment(
             Some(np) if np.segment + 1 < outer.len() => {
                 let k = np.segment;
                 let t = (outer[k + 1] - outer[k]).normalize();
-                (np.point, Vector2::new(-t.y, t.x))
+                OuterLimbus {
+                    point: np.point,
+                    inward: Vector2::new(-t.y, t.x),
+                }
             }
             _ => {
                 warnings.push(
