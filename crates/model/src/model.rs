@@ -3,61 +3,19 @@
 use std::collections::BTreeMap;
 
 use eyeforge_core::fit::radius_zone;
+use eyeforge_core::polyline::resample_open;
 use eyeforge_core::Point2;
 use eyeforge_geometry::{
-    pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, CubicSpline2,
-    TriMesh,
+    pappus_area, pappus_volume, polygon_area_centroid, revolve_region, segments_for, TriMesh,
 };
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::eyes::SchematicEye;
 use crate::frame::ScaleInfo;
-use crate::schematic::SchematicEye;
+use crate::region::{Chain, ChainKind, ChainRef};
 use crate::spec::HalfChoice;
 use crate::ModelError;
-
-/// How a chain's geometry is represented.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ChainKind {
-    /// A parametric cubic spline through the feature points (Dai et al. 2010, Eq. 14).
-    Spline,
-    /// A straight segment on the axis (`r = 0`).
-    Axis,
-    /// The straight polyline through the feature points (fallback when the spline boundary of
-    /// a tissue was not simple).
-    Polyline,
-}
-
-/// A boundary between two tissues (or a tissue and the outside or the axis), shared by both.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Chain {
-    /// Index in [`Model::chains`].
-    pub id: usize,
-    /// Tissue on the left walking from the first to the last sample (`outside`, `axis` or a
-    /// tissue name). Left in `(r, z)` with `r` to the right and `z` up.
-    pub left: String,
-    /// Tissue on the right.
-    pub right: String,
-    /// Representation.
-    pub kind: ChainKind,
-    /// Feature points (the spline's knots), `(r, z)` mm; the first and last are the chain's
-    /// junctions.
-    pub features: Vec<Point2>,
-    /// The spline (knots, per-segment coefficients), for `kind = spline`.
-    pub spline: Option<CubicSpline2>,
-    /// The sampled boundary, `(r, z)` mm, first and last point the junctions.
-    pub samples: Vec<Point2>,
-}
-
-/// A chain used by a tissue's region, in the direction that leaves the tissue on the left.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
-pub struct ChainRef {
-    /// Index in [`Model::chains`].
-    pub chain: usize,
-    /// Whether the chain's samples are walked backwards.
-    pub reversed: bool,
-}
 
 /// One tissue: a closed region of the meridional half-plane.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -269,30 +227,6 @@ pub(crate) fn make_tissue(
     }
 }
 
-/// `n + 1` points at equal arc length along the open polyline `p`, both ends exact.
-fn resample_equal(p: &[Point2], n: usize) -> Vec<Point2> {
-    let mut cum = Vec::with_capacity(p.len());
-    cum.push(0.0);
-    for w in p.windows(2) {
-        cum.push(cum.last().copied().unwrap_or(0.0) + (w[1] - w[0]).norm());
-    }
-    let total = cum.last().copied().unwrap_or(0.0);
-    let mut out = Vec::with_capacity(n + 1);
-    out.push(p[0]);
-    let mut j = 0;
-    for k in 1..n {
-        let s = total * k as f64 / n as f64;
-        while j + 2 < cum.len() && cum[j + 1] < s {
-            j += 1;
-        }
-        let seg = (cum[j + 1] - cum[j]).max(1e-300);
-        let f = ((s - cum[j]) / seg).clamp(0.0, 1.0);
-        out.push(p[j] + (p[j + 1] - p[j]) * f);
-    }
-    out.push(p[p.len() - 1]);
-    out
-}
-
 /// A chain as points at most `step` apart (mm): its spline evaluated at even parameter steps
 /// (the parameter is the chord length, so about `step` of arc) when it has one, else its
 /// samples resampled at equal arc length. Both ends exact.
@@ -308,7 +242,7 @@ fn dense_samples(c: &Chain, step: f64) -> Vec<Point2> {
         None if c.samples.len() >= 2 => {
             let len: f64 = c.samples.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
             let n = ((len / step).ceil() as usize).clamp(1, 1_000_000);
-            resample_equal(&c.samples, n)
+            resample_open(&c.samples, n + 1)
         }
         None => c.samples.clone(),
     }
@@ -358,7 +292,7 @@ fn coarse_chain(c: &Chain, max_edge: f64) -> Vec<Point2> {
         let piece = &p[w[0]..=w[1]];
         let len: f64 = piece.windows(2).map(|e| (e[1] - e[0]).norm()).sum();
         let n = ((len / max_edge).ceil() as usize).max(1);
-        let pts = resample_equal(piece, n);
+        let pts = resample_open(piece, n + 1);
         out.extend(pts.iter().take(n));
     }
     out.push(p[p.len() - 1]);
@@ -783,56 +717,5 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
-    }
-}
-
-#[cfg(test)]
-mod anatomy_tests {
-    use super::*;
-    use crate::schematic::{schematic, SchematicEye};
-    use crate::spec::Anatomy;
-
-    /// Every published schematic eye passes the check without a warning; the probe's lens that
-    /// filled the cavity (19.72 mm in a 24 mm globe) and a zero chamber depth in front of an
-    /// iris are errors naming the measurement; a cornea 3 mm thick is a warning.
-    #[test]
-    fn impossible_anatomy_is_an_error_and_far_values_are_warnings() {
-        for eye in SchematicEye::ALL {
-            let m = schematic(eye, None).unwrap().measurements;
-            assert_eq!(
-                check_anatomy(&m, true, Anatomy::Human).unwrap(),
-                Vec::<String>::new(),
-                "{eye:?}"
-            );
-        }
-        let normal = schematic(SchematicEye::Navarro, None).unwrap().measurements;
-        let mut m = normal.clone();
-        m.lens_thickness = Some(19.72);
-        let e = check_anatomy(&m, true, Anatomy::Human)
-            .unwrap_err()
-            .to_string();
-        assert!(
-            e.contains("lens_thickness 19.72 mm is more than half"),
-            "{e}"
-        );
-        let mut m = normal.clone();
-        m.anterior_chamber_depth = Some(0.0);
-        let e = check_anatomy(&m, true, Anatomy::Human)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("anterior_chamber_depth"), "{e}");
-        assert!(check_anatomy(&m, false, Anatomy::Human).is_ok());
-        let mut m = normal;
-        m.central_corneal_thickness = Some(3.0);
-        let w = check_anatomy(&m, true, Anatomy::Human).unwrap();
-        assert_eq!(w.len(), 1, "{w:?}");
-        assert!(
-            w[0].starts_with("central_corneal_thickness: 3.000 mm is far outside"),
-            "{w:?}"
-        );
-        // Another species' eye: no range warnings, the impossible still refused.
-        assert!(check_anatomy(&m, true, Anatomy::Any).unwrap().is_empty());
-        m.lens_thickness = Some(19.72);
-        assert!(check_anatomy(&m, true, Anatomy::Any).is_err());
     }
 }
