@@ -21,9 +21,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SpecError;
 
-/// Names of the structures that the model stage understands; others are carried through.
-pub const KNOWN_STRUCTURES: [&str; 5] =
-    ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+/// Names of the structures that the model stage understands ([`eyeforge_model::STRUCTURES`]);
+/// others are carried through.
+pub const KNOWN_STRUCTURES: [&str; 5] = eyeforge_model::STRUCTURES;
 
 /// A whole segmentation spec (`spec.toml`).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
