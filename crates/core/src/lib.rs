@@ -11,6 +11,7 @@
 
 #![deny(missing_docs)]
 
+pub mod anatomy;
 pub mod fit;
 mod grid;
 pub mod nearest;
@@ -19,6 +20,7 @@ pub mod polyline;
 pub mod raster;
 pub mod text;
 
+pub use anatomy::{Structure, Tissue};
 pub use grid::Grid2;
 
 /// Image scales a slice photograph can have, px/mm: from a whole eye a dozen pixels wide to a

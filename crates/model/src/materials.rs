@@ -8,6 +8,8 @@
 //! The one constant of the simulator that is not the FE lens's is named here,
 //! [`MASS_SPRING_VOLUME_NU`].
 
+use eyeforge_core::Tissue;
+
 /// Properties written for one tissue.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Material {
@@ -76,8 +78,8 @@ pub fn material(tissue: &str) -> Material {
         ogden: Some(iris_ogden),
         source: "Ogden N=2 (PMC4047431), k sclera/iris 1.0042 W/mK",
     };
-    match tissue {
-        "cornea" => Material {
+    match Tissue::from_name(tissue) {
+        Some(Tissue::Cornea) => Material {
             e_mpa: 0.35,
             nu: 0.45,
             density_kg_m3: 1050.0,
@@ -85,7 +87,7 @@ pub fn material(tissue: &str) -> Material {
             ogden: None,
             source: "E 0.3-0.4 MPa, nu 0.42-0.49 (Srodka 2011; PMC4133267), k 0.58 W/mK",
         },
-        "sclera" => Material {
+        Some(Tissue::Sclera) => Material {
             e_mpa: 3.0,
             nu: 0.47,
             density_kg_m3: 1050.0,
@@ -93,12 +95,12 @@ pub fn material(tissue: &str) -> Material {
             ogden: None,
             source: "E ~3 MPa, nu 0.45-0.49 (Sigal et al. IOVS 2004), k 1.0042 W/mK",
         },
-        "iris" => iris,
-        "ciliary_body" => Material {
+        Some(Tissue::Iris) => iris,
+        Some(Tissue::CiliaryBody) => Material {
             source: "no value in the reference table: the iris's (uveal tissue) assumed",
             ..iris
         },
-        "lens" => Material {
+        Some(Tissue::Lens) => Material {
             // The young lens, at the soft end of the range (the simulator's lens too).
             e_mpa: 1.0e-3,
             nu: 0.49,
@@ -107,8 +109,8 @@ pub fn material(tissue: &str) -> Material {
             ogden: None,
             source: "lens substance 0.5-3 kPa (young: 1 kPa), nu 0.49 (Schachar 2025; Wang & Pierscionek 2017), 1.1 g/cm3, k 0.40 W/mK",
         },
-        "vitreous" => fluid(0.603, "nearly incompressible, tiny shear (E 10 Pa assumed), k 0.603 W/mK"),
-        _ => fluid(0.58, "nearly incompressible, tiny shear (E 10 Pa assumed), k 0.58 W/mK"),
+        Some(Tissue::Vitreous) => fluid(0.603, "nearly incompressible, tiny shear (E 10 Pa assumed), k 0.603 W/mK"),
+        Some(Tissue::Aqueous) | None => fluid(0.58, "nearly incompressible, tiny shear (E 10 Pa assumed), k 0.58 W/mK"),
     }
 }
 

@@ -22,18 +22,10 @@ use crate::eyes::SchematicEye;
 use crate::ModelError;
 
 /// Tissue names, in the order of the [`crate::region`] labels (label = index + 1).
-pub const TISSUES: [&str; 7] = [
-    "cornea",
-    "sclera",
-    "iris",
-    "ciliary_body",
-    "lens",
-    "aqueous",
-    "vitreous",
-];
+pub const TISSUES: [&str; 7] = eyeforge_core::Tissue::NAMES;
 
 /// Structures the model stage understands (segmentation targets).
-pub const STRUCTURES: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+pub const STRUCTURES: [&str; 5] = eyeforge_core::Structure::NAMES;
 
 /// Which half of the section the profiles come from. The half with `s > 0` is the side of the
 /// axis normal `n = (−d_y, d_x)` (`d` the posterior axis direction in image pixels,

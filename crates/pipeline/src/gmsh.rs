@@ -7,6 +7,7 @@
 //! Gmsh is GPL and is only ever run as a separate program ([`eyeforge_cad::GmshCommand`]:
 //! `EYEFORGE_GMSH`, else `gmsh` on `PATH`).
 
+use eyeforge_core::Tissue;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
@@ -33,10 +34,14 @@ pub fn find_gmsh(path: Option<&Path>) -> Result<GmshCommand> {
 }
 
 /// Tissues given `layers` elements through their thickness, as in the 2D mesher.
-const THIN: [&str; 3] = ["cornea", "sclera", "iris"];
+const THIN: [Tissue; 3] = [Tissue::Cornea, Tissue::Sclera, Tissue::Iris];
 
 /// Global size divisors of the curved tissues for Gmsh (see [`geo_options`]).
-const CURVED: [(&str, f64); 3] = [("lens", 2.5), ("ciliary_body", 4.0), ("iris", 4.0)];
+const CURVED: [(Tissue, f64); 3] = [
+    (Tissue::Lens, 2.5),
+    (Tissue::CiliaryBody, 4.0),
+    (Tissue::Iris, 4.0),
+];
 
 /// Elements per 2π radius of curvature asked of Gmsh (`Mesh.MeshSizeFromCurvature`): off.
 /// At 20, Gmsh's curvature of the surfaces of revolution put 2.8 million triangles on the
@@ -54,7 +59,7 @@ pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) 
     let mut sizes: BTreeMap<String, f64> = spec.tissue_size.iter().cloned().collect();
     let mut notes = Vec::new();
     for t in &model.tissues {
-        if !THIN.contains(&t.name.as_str()) {
+        if !Tissue::from_name(&t.name).is_some_and(|n| THIN.contains(&n)) {
             continue;
         }
         let n = t.region.len();
@@ -79,7 +84,8 @@ pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) 
     // global size: the lens's rounded equator and the tapering ciliary body and iris tips
     // (factors from the gmsh interop test of the .geo, crates/cad/tests/interop_gmsh.rs,
     // which brings every tissue within 0.31 % of its Pappus volume).
-    for (name, f) in CURVED {
+    for (tissue, f) in CURVED {
+        let name = tissue.name();
         if model.tissue(name).is_none() || spec.tissue_size.iter().any(|(t, _)| t == name) {
             continue;
         }

@@ -582,13 +582,14 @@ impl Drop for OutputDir {
 
 /// Colour of the `index`-th structure in overlays; the model's known structures keep fixed colours.
 pub fn structure_colour(name: &str, index: usize) -> [u8; 3] {
-    match name {
-        "globe_outer" => [255, 140, 0],
-        "globe_inner" => [0, 200, 255],
-        "lens" => [50, 230, 50],
-        "iris" => [255, 0, 200],
-        "ciliary_body" => [255, 235, 0],
-        _ => {
+    use eyeforge_core::Structure;
+    match Structure::from_name(name) {
+        Some(Structure::GlobeOuter) => [255, 140, 0],
+        Some(Structure::GlobeInner) => [0, 200, 255],
+        Some(Structure::Lens) => [50, 230, 50],
+        Some(Structure::Iris) => [255, 0, 200],
+        Some(Structure::CiliaryBody) => [255, 235, 0],
+        None => {
             const PALETTE: [[u8; 3]; 6] = [
                 [230, 25, 75],
                 [60, 180, 75],

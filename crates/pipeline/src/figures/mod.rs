@@ -79,15 +79,16 @@ impl Figure {
 
 /// Fill colour of a tissue in [`section_figure`] and the report.
 pub fn tissue_colour(name: &str) -> [u8; 3] {
-    match name {
-        "cornea" => [110, 170, 225],
-        "sclera" => [225, 215, 190],
-        "iris" => [135, 80, 40],
-        "ciliary_body" => [200, 85, 70],
-        "lens" => [240, 200, 60],
-        "aqueous" => [185, 235, 245],
-        "vitreous" => [210, 225, 250],
-        _ => [160, 160, 160],
+    use eyeforge_core::Tissue;
+    match Tissue::from_name(name) {
+        Some(Tissue::Cornea) => [110, 170, 225],
+        Some(Tissue::Sclera) => [225, 215, 190],
+        Some(Tissue::Iris) => [135, 80, 40],
+        Some(Tissue::CiliaryBody) => [200, 85, 70],
+        Some(Tissue::Lens) => [240, 200, 60],
+        Some(Tissue::Aqueous) => [185, 235, 245],
+        Some(Tissue::Vitreous) => [210, 225, 250],
+        None => [160, 160, 160],
     }
 }
 
