@@ -308,7 +308,10 @@ mod tests {
                 _ => {}
             }
         }
-        assert!(undocumented.is_empty(), "not in docs/spec.md: {undocumented:?}");
+        assert!(
+            undocumented.is_empty(),
+            "not in docs/spec.md: {undocumented:?}"
+        );
     }
 
     /// The reply is what the form reads: a row per parameter with its four fields.
