@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use super::raster::{rank, Components, Raster, CAV};
+use super::raster::{rank, Components, Label, Raster};
 use crate::ModelError;
 
 /// Rounds of merging: a fragment merged into a label that itself loses can leave another
@@ -25,7 +25,7 @@ pub(super) fn clean_fragments(
             area(cleaned)
         ));
     }
-    if !r.lab.contains(&CAV) {
+    if !r.lab.contains(&Label::Cavity) {
         return Err(ModelError::Impossible(
             "no cavity: nothing of globe_inner is left inside the wall; check globe_inner".into(),
         ));
@@ -53,7 +53,7 @@ impl Raster {
                 }
             }
             // Neighbour-label votes of the small components.
-            let mut votes: HashMap<u32, HashMap<u8, usize>> = HashMap::new();
+            let mut votes: HashMap<u32, HashMap<Label, usize>> = HashMap::new();
             for k in 0..n {
                 let c = comp[k];
                 if largest[self.lab[k] as usize] == c {
@@ -66,7 +66,7 @@ impl Raster {
                 }
             }
             // The winning label of each outvoted component, looked up per cell by index.
-            let mut winner: Vec<Option<u8>> = vec![None; sizes.len()];
+            let mut winner: Vec<Option<Label>> = vec![None; sizes.len()];
             for (&c, v) in &votes {
                 winner[c as usize] = v
                     .iter()

@@ -48,7 +48,7 @@ use std::collections::HashMap;
 use eyeforge_core::raster::fill_spans;
 use eyeforge_core::Point2;
 
-use super::raster::{Components, Raster, CAV, CIL, IRIS, LENS, OUT, WALL};
+use super::raster::{Components, Label, Raster};
 use super::Section;
 use crate::ModelError;
 
@@ -163,7 +163,7 @@ pub(super) fn paint(
         nz,
         h,
         z0: zmin,
-        lab: vec![OUT; nr * nz],
+        lab: vec![Label::Out; nr * nz],
     };
     let area = |c: usize| c as f64 * h * h;
     let mut mask = vec![0u8; nr * nz];
@@ -248,25 +248,25 @@ fn label_cells(r: &mut Raster, mask: &[u8]) -> Counts {
     for (k, &m) in mask.iter().enumerate() {
         let (mo, mi) = (m & MO != 0, m & MI != 0);
         let (ml, mir, mc) = (m & ML != 0, m & MIR != 0, m & MC != 0);
-        let mut l = OUT;
+        let mut l = Label::Out;
         if mi {
-            l = CAV;
+            l = Label::Cavity;
             n.inner_n += 1;
         }
         if mc {
-            l = CIL;
+            l = Label::Ciliary;
         }
         if mir {
-            n.over_ic += usize::from(l == CIL);
+            n.over_ic += usize::from(l == Label::Ciliary);
             n.uvea_out += usize::from(!mi);
-            l = IRIS;
+            l = Label::Iris;
         }
         if ml {
             n.lens_n += 1;
-            n.over_li += usize::from(l == IRIS);
-            n.over_lc += usize::from(l == CIL);
+            n.over_li += usize::from(l == Label::Iris);
+            n.over_lc += usize::from(l == Label::Ciliary);
             n.lens_out += usize::from(!mi);
-            l = LENS;
+            l = Label::Lens;
         }
         if mo && !mi {
             // The ciliary body lies on the inner face of the sclera (it continues the choroid
@@ -274,14 +274,14 @@ fn label_cells(r: &mut Raster, mask: &[u8]) -> Counts {
             // it inside the wall: there the ciliary body wins over the wall.
             if mc {
                 n.cil_in_wall += 1;
-                l = CIL;
+                l = Label::Ciliary;
             } else {
-                l = WALL;
+                l = Label::Wall;
             }
         }
         if !mo {
             n.inner_out += usize::from(mi);
-            l = OUT;
+            l = Label::Out;
         }
         r.lab[k] = l;
     }
@@ -368,23 +368,23 @@ impl Raster {
     /// short of the sclera).
     /// Returns the cells changed.
     pub(super) fn close_ciliary_gaps(&mut self, max_cells: f32) -> usize {
-        if !self.lab.contains(&CIL) {
+        if !self.lab.contains(&Label::Ciliary) {
             return 0;
         }
         // Buried first: once it faces the cavity, the gap on its wall side is measured right.
-        let buried = self.close_ciliary_gap(CAV, WALL, max_cells);
+        let buried = self.close_ciliary_gap(Label::Cavity, Label::Wall, max_cells);
         // Only a ciliary body that stands off the wall everywhere: the corner where an attached
         // one meets the wall is its shape, not a gap.
-        buried + self.close_ciliary_gap(WALL, CAV, max_cells)
+        buried + self.close_ciliary_gap(Label::Wall, Label::Cavity, max_cells)
     }
 
     /// One face of [`Raster::close_ciliary_gaps`]: for the ciliary components that touch no
     /// `toward` cell, the `across` cells whose distances to them and to `toward` add up to at
     /// most `max_cells` become ciliary body. Returns the cells changed.
-    fn close_ciliary_gap(&mut self, toward: u8, across: u8, max_cells: f32) -> usize {
+    fn close_ciliary_gap(&mut self, toward: Label, across: Label, max_cells: f32) -> usize {
         let Components {
             id: comp, sizes, ..
-        } = self.components(CIL);
+        } = self.components(Label::Ciliary);
         let mut touching = vec![false; sizes.len()];
         for (k, &c) in comp.iter().enumerate() {
             if c != u32::MAX && self.neighbours(k).any(|q| self.lab[q] == toward) {
@@ -399,7 +399,7 @@ impl Raster {
         let mut changed = 0;
         for (k, l) in self.lab.iter_mut().enumerate() {
             if *l == across && d_apart[k] + d_toward[k] <= max_cells {
-                *l = CIL;
+                *l = Label::Ciliary;
                 changed += 1;
             }
         }
@@ -415,9 +415,12 @@ impl Raster {
     /// ciliary body if it touches only that, else cavity (a retina fold or debris in the
     /// vitreous). Returns the cells given to each.
     pub(super) fn reclaim_protrusions(&mut self, lens_equator_z: Option<f64>) -> Reclaimed {
-        let d_out = self.chamfer(|l| l == OUT);
+        let d_out = self.chamfer(|l| l == Label::Out);
         let mut depth: Vec<f32> = (0..self.lab.len())
-            .filter(|&k| self.lab[k] == WALL && self.neighbours(k).any(|q| self.lab[q] == CAV))
+            .filter(|&k| {
+                self.lab[k] == Label::Wall
+                    && self.neighbours(k).any(|q| self.lab[q] == Label::Cavity)
+            })
             .map(|k| d_out[k])
             .collect();
         if depth.is_empty() {
@@ -427,7 +430,7 @@ impl Raster {
         let t = *depth.select_nth_unstable_by(mid, f32::total_cmp).1;
         let limit = PROTRUSION_DEPTH * t + PROTRUSION_MARGIN_CELLS;
         let deep: Vec<bool> = (0..self.lab.len())
-            .map(|k| self.lab[k] == WALL && d_out[k] > limit)
+            .map(|k| self.lab[k] == Label::Wall && d_out[k] > limit)
             .collect();
         let mut seen = vec![false; deep.len()];
         let mut given = Reclaimed::default();
@@ -442,8 +445,8 @@ impl Raster {
             while let Some(k) = stack.pop() {
                 cells.push(k);
                 for q in self.neighbours(k) {
-                    iris |= self.lab[q] == IRIS;
-                    cil |= self.lab[q] == CIL;
+                    iris |= self.lab[q] == Label::Iris;
+                    cil |= self.lab[q] == Label::Ciliary;
                     if deep[q] && !seen[q] {
                         seen[q] = true;
                         stack.push(q);
@@ -453,11 +456,11 @@ impl Raster {
             let z = cells.iter().map(|&k| self.centre(k).y).sum::<f64>() / cells.len() as f64;
             let anterior = lens_equator_z.is_some_and(|e| z < e);
             let (to, count) = if iris || anterior {
-                (IRIS, &mut given.iris)
+                (Label::Iris, &mut given.iris)
             } else if cil {
-                (CIL, &mut given.ciliary)
+                (Label::Ciliary, &mut given.ciliary)
             } else {
-                (CAV, &mut given.cavity)
+                (Label::Cavity, &mut given.cavity)
             };
             for &k in &cells {
                 self.lab[k] = to;
@@ -467,7 +470,7 @@ impl Raster {
         given
     }
 
-    /// Reconnects the cavity (see the module doc): while a component of `CAV` other
+    /// Reconnects the cavity (see the module doc): while a component of `Label::Cavity` other
     /// than the largest has at least `min_cells` cells, the cheapest 4-connected path from it
     /// to the largest component through iris, ciliary-body and lens cells (costs in the module
     /// doc: cheapest along their contacts), never through the wall, is carved into the cavity,
@@ -478,7 +481,7 @@ impl Raster {
         for _ in 0..MAX_CHANNELS {
             let Components {
                 id: comp, sizes, ..
-            } = self.components(CAV);
+            } = self.components(Label::Cavity);
             let Some(main) = (0..sizes.len()).max_by_key(|&c| sizes[c]) else {
                 return carved;
             };
@@ -491,7 +494,7 @@ impl Raster {
                     && !chamber[c as usize]
                     && self
                         .neighbours(k)
-                        .any(|q| matches!(self.lab[q], IRIS | LENS))
+                        .any(|q| matches!(self.lab[q], Label::Iris | Label::Lens))
                 {
                     chamber[c as usize] = true;
                 }
@@ -509,8 +512,8 @@ impl Raster {
                 |k| parent.get(&k).copied().unwrap_or(usize::MAX),
                 k,
                 CHANNEL_HALF_WIDTH,
-                |l| matches!(l, IRIS | CIL | LENS),
-                CAV,
+                |l| matches!(l, Label::Iris | Label::Ciliary | Label::Lens),
+                Label::Cavity,
             );
         }
         carved
@@ -534,11 +537,11 @@ impl Raster {
         let cost = |k: usize| -> Option<u32> {
             let near = || self.near_labels_at(k, CONTACT_CELLS);
             match self.lab[k] {
-                CAV => Some(0u32),
-                IRIS | CIL if near().0 => Some(1),
-                IRIS | CIL => Some(4),
-                LENS if near().1 => Some(2),
-                LENS => Some(8),
+                Label::Cavity => Some(0u32),
+                Label::Iris | Label::Ciliary if near().0 => Some(1),
+                Label::Iris | Label::Ciliary => Some(4),
+                Label::Lens if near().1 => Some(2),
+                Label::Lens => Some(8),
                 _ => None,
             }
         };
@@ -583,17 +586,17 @@ impl Raster {
         hit.map(|k| (k, parent))
     }
 
-    /// Attaches every iris component that touches neither `CIL` nor `WALL` (step 1 of the
-    /// module doc): the shortest 4-connected path through `CAV` cells from it to a ciliary
+    /// Attaches every iris component that touches neither `Label::Ciliary` nor `Label::Wall` (step 1 of the
+    /// module doc): the shortest 4-connected path through `Label::Cavity` cells from it to a ciliary
     /// cell, at most `to_ciliary` long (the iris's root is on the ciliary body), else to a
-    /// ciliary or wall cell, at most `to_wall` long, is painted `IRIS` (cavity cells only),
+    /// ciliary or wall cell, at most `to_wall` long, is painted `Label::Iris` (cavity cells only),
     /// as thick as the blob itself and at least `2 CHANNEL_HALF_WIDTH + 1` cells. Returns the
     /// number of cells painted.
     pub(super) fn attach_iris(&mut self, to_ciliary: usize, to_wall: usize) -> usize {
         use std::collections::VecDeque;
         let Components {
             id: comp, sizes, ..
-        } = self.components(IRIS);
+        } = self.components(Label::Iris);
         let n = self.lab.len();
         let mut painted = 0;
         let mut by_comp: Vec<Vec<usize>> = vec![Vec::new(); sizes.len()];
@@ -606,19 +609,19 @@ impl Raster {
         for cells in by_comp {
             let anchored = cells.iter().any(|&k| {
                 self.neighbours(k)
-                    .any(|q| matches!(self.lab[q], CIL | WALL))
+                    .any(|q| matches!(self.lab[q], Label::Ciliary | Label::Wall))
             });
             if anchored {
                 continue;
             }
-            let inscribed = inscribed.get_or_insert_with(|| self.chamfer(|l| l != IRIS));
+            let inscribed = inscribed.get_or_insert_with(|| self.chamfer(|l| l != Label::Iris));
             let half = cells
                 .iter()
                 .map(|&k| inscribed[k])
                 .fold(0.0f32, f32::max)
                 .round() as isize;
             let half = half.max(CHANNEL_HALF_WIDTH);
-            let search = |target: &dyn Fn(u8) -> bool, max_cells: usize| {
+            let search = |target: &dyn Fn(Label) -> bool, max_cells: usize| {
                 // Breadth-first search through the cavity from the blob's border.
                 let mut dist = vec![u32::MAX; n];
                 let mut parent = vec![usize::MAX; n];
@@ -635,7 +638,7 @@ impl Raster {
                         return Some((k, parent));
                     }
                     for q in self.neighbours(k) {
-                        if dist[q] == u32::MAX && self.lab[q] == CAV {
+                        if dist[q] == u32::MAX && self.lab[q] == Label::Cavity {
                             dist[q] = dist[k] + 1;
                             parent[q] = k;
                             queue.push_back(q);
@@ -644,10 +647,10 @@ impl Raster {
                 }
                 None
             };
-            let hit = search(&|l| l == CIL, to_ciliary)
-                .or_else(|| search(&|l| matches!(l, CIL | WALL), to_wall));
+            let hit = search(&|l| l == Label::Ciliary, to_ciliary)
+                .or_else(|| search(&|l| matches!(l, Label::Ciliary | Label::Wall), to_wall));
             let Some((k, parent)) = hit else { continue };
-            painted += self.paint_path(|k| parent[k], k, half, |l| l == CAV, IRIS);
+            painted += self.paint_path(|k| parent[k], k, half, |l| l == Label::Cavity, Label::Iris);
         }
         painted
     }
@@ -660,8 +663,8 @@ impl Raster {
         parent: impl Fn(usize) -> usize,
         end: usize,
         half: isize,
-        from: impl Fn(u8) -> bool,
-        to: u8,
+        from: impl Fn(Label) -> bool,
+        to: Label,
     ) -> usize {
         let (nr, nz) = (self.nr as isize, self.nz as isize);
         let mut changed = 0;
@@ -691,8 +694,8 @@ impl Raster {
             for &l in
                 &self.lab[b * self.nr + i.saturating_sub(d)..b * self.nr + (i + d + 1).min(self.nr)]
             {
-                lens |= l == LENS;
-                uvea |= matches!(l, IRIS | CIL);
+                lens |= l == Label::Lens;
+                uvea |= matches!(l, Label::Iris | Label::Ciliary);
             }
         }
         (lens, uvea)
@@ -704,14 +707,14 @@ mod tests {
     use super::*;
 
     /// A 40 × 20 raster of cavity with the given cells relabelled.
-    fn raster(cells: &[(usize, usize, u8)]) -> Raster {
+    fn raster(cells: &[(usize, usize, Label)]) -> Raster {
         let (nr, nz) = (40, 20);
         let mut r = Raster {
             nr,
             nz,
             h: 0.01,
             z0: 0.0,
-            lab: vec![CAV; nr * nz],
+            lab: vec![Label::Cavity; nr * nz],
         };
         for &(i, j, l) in cells {
             r.lab[j * nr + i] = l;
@@ -723,35 +726,39 @@ mod tests {
     fn block(
         is: std::ops::Range<usize>,
         js: std::ops::Range<usize>,
-        l: u8,
-    ) -> Vec<(usize, usize, u8)> {
+        l: Label,
+    ) -> Vec<(usize, usize, Label)> {
         js.flat_map(|j| is.clone().map(move |i| (i, j, l)))
             .collect()
     }
 
-    fn touches(r: &Raster, a: u8, b: u8) -> bool {
+    fn touches(r: &Raster, a: Label, b: Label) -> bool {
         (0..r.lab.len()).any(|k| r.lab[k] == a && r.neighbours(k).any(|q| r.lab[q] == b))
     }
 
     #[test]
     fn a_detached_iris_is_bridged_to_the_ciliary_body_across_a_short_gap_only() {
         // Ciliary body in columns 30..40; iris blob in columns 5..20, rows 8..12: 10 cells apart.
-        let cells = [block(30..40, 0..20, CIL), block(5..20, 8..12, IRIS)].concat();
+        let cells = [
+            block(30..40, 0..20, Label::Ciliary),
+            block(5..20, 8..12, Label::Iris),
+        ]
+        .concat();
         let mut near = raster(&cells);
-        assert!(!touches(&near, IRIS, CIL));
+        assert!(!touches(&near, Label::Iris, Label::Ciliary));
         let painted = near.attach_iris(12, 0);
         assert!(painted > 0);
-        assert!(touches(&near, IRIS, CIL));
+        assert!(touches(&near, Label::Iris, Label::Ciliary));
         // Only cavity cells were painted, and the iris stays one component.
-        assert!(near.lab.iter().filter(|&&l| l == CIL).count() == 200);
-        assert_eq!(near.components(IRIS).sizes.len(), 1);
+        assert!(near.lab.iter().filter(|&&l| l == Label::Ciliary).count() == 200);
+        assert_eq!(near.components(Label::Iris).sizes.len(), 1);
         // A gap longer than the limit is left alone.
         let mut far = raster(&cells);
         assert_eq!(far.attach_iris(5, 5), 0);
-        assert!(!touches(&far, IRIS, CIL));
+        assert!(!touches(&far, Label::Iris, Label::Ciliary));
         // An iris that already touches the wall is not changed.
         let mut anchored = raster(&cells);
-        anchored.lab[10 * 40 + 4] = WALL;
+        anchored.lab[10 * 40 + 4] = Label::Wall;
         assert_eq!(anchored.attach_iris(12, 12), 0);
     }
 
@@ -760,43 +767,56 @@ mod tests {
         // Wall along rows 0..2; ciliary body in columns 34..40, rows 10..20; the iris blob in
         // columns 5..15, rows 5..8: 3 cells from the wall, 19 from the ciliary body.
         let cells = [
-            block(0..40, 0..2, WALL),
-            block(34..40, 10..20, CIL),
-            block(5..15, 5..8, IRIS),
+            block(0..40, 0..2, Label::Wall),
+            block(34..40, 10..20, Label::Ciliary),
+            block(5..15, 5..8, Label::Iris),
         ]
         .concat();
         let mut r = raster(&cells);
         assert!(r.attach_iris(30, 5) > 0);
-        assert!(touches(&r, IRIS, CIL));
-        assert_eq!(r.components(IRIS).sizes.len(), 1);
+        assert!(touches(&r, Label::Iris, Label::Ciliary));
+        assert_eq!(r.components(Label::Iris).sizes.len(), 1);
         // Without the reach to the ciliary body, the short bridge to the wall.
         let mut r = raster(&cells);
         assert!(r.attach_iris(0, 5) > 0);
-        assert!(touches(&r, IRIS, WALL) && !touches(&r, IRIS, CIL));
+        assert!(touches(&r, Label::Iris, Label::Wall) && !touches(&r, Label::Iris, Label::Ciliary));
     }
 
     #[test]
     fn thin_gaps_on_either_face_of_the_ciliary_body_are_closed() {
         // Wall in rows 0..3, the ciliary body in rows 5..9: two cavity rows between them.
-        let cells = [block(0..40, 0..3, WALL), block(10..30, 5..9, CIL)].concat();
+        let cells = [
+            block(0..40, 0..3, Label::Wall),
+            block(10..30, 5..9, Label::Ciliary),
+        ]
+        .concat();
         let mut r = raster(&cells);
-        assert!(!touches(&r, CIL, WALL));
+        assert!(!touches(&r, Label::Ciliary, Label::Wall));
         assert_eq!(
             r.close_ciliary_gaps(1.5),
             0,
             "a gap wider than the limit stays"
         );
         assert!(r.close_ciliary_gaps(4.0) > 0);
-        assert!(touches(&r, CIL, WALL) && touches(&r, CIL, CAV));
+        assert!(
+            touches(&r, Label::Ciliary, Label::Wall) && touches(&r, Label::Ciliary, Label::Cavity)
+        );
         // Buried in the wall (rows 0..12), four wall rows from the cavity.
         // Later cells win in `raster`: the ciliary block over the wall's.
-        let cells = [block(0..40, 0..12, WALL), block(10..30, 3..8, CIL)].concat();
+        let cells = [
+            block(0..40, 0..12, Label::Wall),
+            block(10..30, 3..8, Label::Ciliary),
+        ]
+        .concat();
         let mut r = raster(&cells);
-        assert!(!touches(&r, CIL, CAV));
+        assert!(!touches(&r, Label::Ciliary, Label::Cavity));
         assert_eq!(r.close_ciliary_gaps(3.0), 0);
         assert!(r.close_ciliary_gaps(6.0) > 0);
-        assert!(touches(&r, CIL, CAV));
-        assert!((0..40).all(|i| r.lab[i] == WALL), "the outer wall is kept");
+        assert!(touches(&r, Label::Ciliary, Label::Cavity));
+        assert!(
+            (0..40).all(|i| r.lab[i] == Label::Wall),
+            "the outer wall is kept"
+        );
     }
 
     #[test]
@@ -804,14 +824,14 @@ mod tests {
         // Outside above row 3, a wall 5 cells thick (rows 3..8), cavity below; a strip of wall
         // 5 cells wide hangs 30 cells into the cavity from it (columns 100..105).
         let (nr, nz) = (200, 60);
-        let mut lab = vec![CAV; nr * nz];
+        let mut lab = vec![Label::Cavity; nr * nz];
         for j in 0..nz {
             for i in 0..nr {
                 let k = j * nr + i;
                 if j < 3 {
-                    lab[k] = OUT;
+                    lab[k] = Label::Out;
                 } else if j < 8 || ((100..105).contains(&i) && j < 38) {
-                    lab[k] = WALL;
+                    lab[k] = Label::Wall;
                 }
             }
         }
@@ -833,9 +853,9 @@ mod tests {
             to_iris > 80 && to_cil == 0 && to_cav == 0,
             "{to_iris} {to_cil} {to_cav}"
         );
-        assert!(touches(&r, IRIS, WALL));
+        assert!(touches(&r, Label::Iris, Label::Wall));
         assert!(
-            (0..nr).all(|i| r.lab[5 * nr + i] == WALL),
+            (0..nr).all(|i| r.lab[5 * nr + i] == Label::Wall),
             "the band is kept"
         );
         // Behind it, touching nothing: a fold, given to the cavity.
@@ -850,7 +870,7 @@ mod tests {
         let mut flat = fresh();
         for j in 8..38 {
             for i in 100..105 {
-                flat.lab[j * nr + i] = CAV;
+                flat.lab[j * nr + i] = Label::Cavity;
             }
         }
         assert_eq!(flat.reclaim_protrusions(Some(10.0)), Reclaimed::default());
@@ -866,21 +886,21 @@ mod tests {
         let mut cells = Vec::new();
         for j in 14..20 {
             for i in 0..20 {
-                cells.push((i, j, LENS));
+                cells.push((i, j, Label::Lens));
             }
         }
         for j in 8..14 {
             for i in 10..40 {
-                cells.push((i, j, IRIS));
+                cells.push((i, j, Label::Iris));
             }
         }
         let mut r = raster(&cells);
-        assert_eq!(r.components(CAV).sizes.len(), 2);
+        assert_eq!(r.components(Label::Cavity).sizes.len(), 2);
         let carved = r.reconnect_cavity(10);
         assert!(carved > 0);
-        assert_eq!(r.components(CAV).sizes.len(), 1);
+        assert_eq!(r.components(Label::Cavity).sizes.len(), 1);
         assert_eq!(
-            r.components(IRIS).sizes.len(),
+            r.components(Label::Iris).sizes.len(),
             1,
             "the channel split the iris"
         );

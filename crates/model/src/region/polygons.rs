@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use eyeforge_core::Point2;
 use eyeforge_geometry::revolve_region;
 
-use super::raster::{label_name, Raster};
+use super::raster::{label_name, Label, Raster};
 use super::trace::RawChain;
 use super::{Chain, ChainKind, ChainRef, TissueRegion};
 use crate::spec::TISSUES;
@@ -30,13 +30,15 @@ pub(super) fn polygons(
     warnings: &mut Vec<String>,
 ) -> Result<Vec<TissueRegion>, ModelError> {
     let mut tissues = Vec::new();
-    let mut linear_tried = [false; TISSUES.len() + 1];
-    let mut raster_tried = [false; TISSUES.len() + 1];
-    let mut l = 1u8;
-    while usize::from(l) <= TISSUES.len() {
+    let mut linear_tried = [false; TISSUES.len()];
+    let mut raster_tried = [false; TISSUES.len()];
+    // The tissue tried next, as an index of Label::TISSUES: a fallback restarts from the first.
+    let mut k = 0;
+    while k < TISSUES.len() {
+        let l = Label::TISSUES[k];
         let refs = cycle_of(raw, l)?;
         if refs.is_empty() {
-            l += 1;
+            k += 1;
             continue;
         }
         let poly = polygon_of(chains, &refs);
@@ -47,10 +49,10 @@ pub(super) fn polygons(
                     polygon: poly,
                     chains: refs,
                 });
-                l += 1;
+                k += 1;
             }
-            Err(e) if !linear_tried[l as usize] => {
-                linear_tried[l as usize] = true;
+            Err(e) if !linear_tried[k] => {
+                linear_tried[k] = true;
                 warnings.push(format!(
                     "{}: spline boundary not simple ({e}); straight feature polylines used for its chains",
                     label_name(l)
@@ -58,17 +60,17 @@ pub(super) fn polygons(
                 to_feature_polylines(chains, &refs);
                 // Restart: earlier tissues may share the changed chains.
                 tissues.clear();
-                l = 1;
+                k = 0;
             }
-            Err(e) if !raster_tried[l as usize] => {
-                raster_tried[l as usize] = true;
+            Err(e) if !raster_tried[k] => {
+                raster_tried[k] = true;
                 warnings.push(format!(
                     "{}: feature polyline boundary not simple ({e}); the raster boundary is used for its chains",
                     label_name(l)
                 ));
                 to_raster_boundary(r, raw, chains, &refs);
                 tissues.clear();
-                l = 1;
+                k = 0;
             }
             Err(e) => {
                 return Err(ModelError::Assembly {
@@ -139,7 +141,7 @@ fn to_raster_boundary(r: &Raster, raw: &[RawChain], chains: &mut [Chain], refs: 
 }
 
 /// The chains around label `l`, in order, each in the direction that leaves `l` on its left.
-fn cycle_of(raw: &[RawChain], l: u8) -> Result<Vec<ChainRef>, ModelError> {
+fn cycle_of(raw: &[RawChain], l: Label) -> Result<Vec<ChainRef>, ModelError> {
     let mut cand: Vec<(usize, bool)> = Vec::new();
     for (k, c) in raw.iter().enumerate() {
         if c.left == l {

@@ -6,56 +6,76 @@ use eyeforge_core::Point2;
 
 use crate::spec::TISSUES;
 
-/// Outside the outer profile (and beyond the raster).
-pub(super) const OUT: u8 = 0;
-/// Cornea (label = its index in [`TISSUES`] + 1, as every tissue).
-pub(super) const CORNEA: u8 = 1;
-/// Sclera.
-pub(super) const SCLERA: u8 = 2;
-/// Iris.
-pub(super) const IRIS: u8 = 3;
-/// Ciliary body.
-pub(super) const CIL: u8 = 4;
-/// Lens.
-pub(super) const LENS: u8 = 5;
-/// Aqueous.
-pub(super) const AQ: u8 = 6;
-/// Vitreous.
-pub(super) const VIT: u8 = 7;
-/// Cornea or sclera before the limbus splits them (step 3).
-pub(super) const WALL: u8 = 8;
-/// Aqueous or vitreous before the divider splits them (step 3).
-pub(super) const CAV: u8 = 9;
-/// Left of the axis (`r < 0`), never stored in a cell.
-pub(super) const AXIS: u8 = 255;
+/// A cell's label: a tissue, or a stage before the splits, or no tissue. The discriminants
+/// order the labels as the priority rules and the chain sides compare them (a tissue is its
+/// index in [`TISSUES`] + 1).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub(super) enum Label {
+    /// Outside the outer profile (and beyond the raster).
+    Out = 0,
+    /// Cornea.
+    Cornea = 1,
+    /// Sclera.
+    Sclera = 2,
+    /// Iris.
+    Iris = 3,
+    /// Ciliary body.
+    Ciliary = 4,
+    /// Lens.
+    Lens = 5,
+    /// Aqueous.
+    Aqueous = 6,
+    /// Vitreous.
+    Vitreous = 7,
+    /// Cornea or sclera before the limbus splits them (step 3).
+    Wall = 8,
+    /// Aqueous or vitreous before the divider splits them (step 3).
+    Cavity = 9,
+    /// Left of the axis (`r < 0`), never stored in a cell.
+    Axis = 255,
+}
+
+impl Label {
+    /// The tissues' labels, in the order of [`TISSUES`].
+    pub(super) const TISSUES: [Label; 7] = [
+        Label::Cornea,
+        Label::Sclera,
+        Label::Iris,
+        Label::Ciliary,
+        Label::Lens,
+        Label::Aqueous,
+        Label::Vitreous,
+    ];
+}
 
 /// The name of a label in warnings, errors and chains.
-pub(super) fn label_name(l: u8) -> &'static str {
+pub(super) fn label_name(l: Label) -> &'static str {
     match l {
-        OUT => "outside",
-        AXIS => "axis",
-        WALL => "wall",
-        CAV => "cavity",
-        l => TISSUES[(l - 1) as usize],
+        Label::Out => "outside",
+        Label::Axis => "axis",
+        Label::Wall => "wall",
+        Label::Cavity => "cavity",
+        l => TISSUES[(l as usize) - 1],
     }
 }
 
 /// Priority rank (smaller wins).
-pub(super) fn rank(l: u8) -> u8 {
+pub(super) fn rank(l: Label) -> u8 {
     match l {
-        CORNEA | SCLERA | WALL => 0,
-        LENS => 1,
-        IRIS => 2,
-        CIL => 3,
-        AQ | VIT | CAV => 4,
-        OUT => 5,
+        Label::Cornea | Label::Sclera | Label::Wall => 0,
+        Label::Lens => 1,
+        Label::Iris => 2,
+        Label::Ciliary => 3,
+        Label::Aqueous | Label::Vitreous | Label::Cavity => 4,
+        Label::Out => 5,
         _ => 6,
     }
 }
 
 /// Whether a label is no tissue (outside or the axis).
-pub(super) fn is_void(l: u8) -> bool {
-    l == OUT || l == AXIS
+pub(super) fn is_void(l: Label) -> bool {
+    l == Label::Out || l == Label::Axis
 }
 
 /// A label raster of the `(r, z)` half-plane: cell `(i, j)` spans `[i h, (i + 1) h] × [z0 + j h,
@@ -71,7 +91,7 @@ pub(super) struct Raster {
     /// `z` of the raster's lower edge, mm (its left edge is the axis).
     pub z0: f64,
     /// Label per cell, row-major.
-    pub lab: Vec<u8>,
+    pub lab: Vec<Label>,
 }
 
 /// The 4-connected components of (some) labels of a [`Raster`].
@@ -82,15 +102,15 @@ pub(super) struct Components {
     /// Cells per component.
     pub sizes: Vec<usize>,
     /// Label per component.
-    pub labels: Vec<u8>,
+    pub labels: Vec<Label>,
 }
 
 impl Raster {
-    pub(super) fn get(&self, i: isize, j: isize) -> u8 {
+    pub(super) fn get(&self, i: isize, j: isize) -> Label {
         if i < 0 {
-            AXIS
+            Label::Axis
         } else if i as usize >= self.nr || j < 0 || j as usize >= self.nz {
-            OUT
+            Label::Out
         } else {
             self.lab[j as usize * self.nr + i as usize]
         }
@@ -102,12 +122,12 @@ impl Raster {
             .then(|| j as usize * self.nr + i as usize)
     }
     /// Whether the cell containing `p` has label `ls.0` or `ls.1` (outside the raster counts
-    /// as `OUT`, left of the axis as `AXIS`).
-    pub(super) fn label_at(&self, p: Point2, ls: (u8, u8)) -> bool {
+    /// as `Label::Out`, left of the axis as `Label::Axis`).
+    pub(super) fn label_at(&self, p: Point2, ls: (Label, Label)) -> bool {
         let i = (p.x / self.h).floor();
         let j = ((p.y - self.z0) / self.h).floor();
         let l = if i < 0.0 {
-            AXIS
+            Label::Axis
         } else {
             self.get(i as isize, j as isize)
         };
@@ -145,7 +165,7 @@ impl Raster {
 
     /// 4-connected components of the cells labelled `l` (the others have id `u32::MAX`),
     /// numbered as [`Raster::all_components`] numbers them.
-    pub(super) fn components(&self, l: u8) -> Components {
+    pub(super) fn components(&self, l: Label) -> Components {
         self.components_where(|x| x == l)
     }
 
@@ -154,10 +174,10 @@ impl Raster {
     /// Runs of equal labels along each row are joined to the overlapping runs of the row
     /// before by union-find, so the cost is that of the runs, not of a flood through every
     /// cell.
-    pub(super) fn components_where(&self, keep: impl Fn(u8) -> bool) -> Components {
+    pub(super) fn components_where(&self, keep: impl Fn(Label) -> bool) -> Components {
         let (nr, nz) = (self.nr, self.nz);
         // (first index, one past the last, label) of each kept run, row by row.
-        let mut runs: Vec<(usize, usize, u8)> = Vec::new();
+        let mut runs: Vec<(usize, usize, Label)> = Vec::new();
         let mut row_start = Vec::with_capacity(nz + 1);
         for j in 0..nz {
             row_start.push(runs.len());
@@ -228,7 +248,7 @@ impl Raster {
 
     /// Chamfer (3-4) distance, in cells, of every cell from the nearest cell whose label
     /// `src` accepts (Borgefors 1986; within 8 % of the Euclidean distance).
-    pub(super) fn chamfer(&self, src: impl Fn(u8) -> bool) -> Vec<f32> {
+    pub(super) fn chamfer(&self, src: impl Fn(Label) -> bool) -> Vec<f32> {
         self.chamfer_where(|k| src(self.lab[k]))
     }
 
@@ -287,6 +307,9 @@ mod tests {
 
     use super::*;
 
+    /// The labels of the random rasters (up to four of them); the first three are checked.
+    const FEW: [Label; 4] = [Label::Out, Label::Cornea, Label::Sclera, Label::Iris];
+
     /// The flood fill that `Raster::all_components` replaces: components numbered by their
     /// first cell.
     fn flooded(r: &Raster) -> Components {
@@ -322,7 +345,7 @@ mod tests {
     }
 
     /// The two-pass 3-4 chamfer as Borgefors writes it, cell by cell.
-    fn chamfer_cell_by_cell(r: &Raster, src: impl Fn(u8) -> bool) -> Vec<f32> {
+    fn chamfer_cell_by_cell(r: &Raster, src: impl Fn(Label) -> bool) -> Vec<f32> {
         let (nr, nz) = (r.nr, r.nz);
         let mut d: Vec<f32> = r
             .lab
@@ -377,12 +400,12 @@ mod tests {
         let mut x: u64 = 0x9e37_79b9_7f4a_7c15;
         for case in 0..40 {
             let (nr, nz) = (3 + case % 17, 2 + (case * 7) % 23);
-            let lab: Vec<u8> = (0..nr * nz)
+            let lab: Vec<Label> = (0..nr * nz)
                 .map(|_| {
                     x ^= x << 13;
                     x ^= x >> 7;
                     x ^= x << 17;
-                    (x % (2 + case as u64 % 3)) as u8
+                    FEW[(x % (2 + case as u64 % 3)) as usize]
                 })
                 .collect();
             let r = Raster {
@@ -394,8 +417,8 @@ mod tests {
             };
             let bits = |d: Vec<f32>| d.into_iter().map(f32::to_bits).collect::<Vec<_>>();
             assert_eq!(
-                bits(r.chamfer(|l| l == 1)),
-                bits(chamfer_cell_by_cell(&r, |l| l == 1)),
+                bits(r.chamfer(|l| l == Label::Cornea)),
+                bits(chamfer_cell_by_cell(&r, |l| l == Label::Cornea)),
                 "chamfer, case {case}"
             );
             // Contacts: a cell's window equals marking every cell's window around it.
@@ -403,7 +426,7 @@ mod tests {
                 lab: r
                     .lab
                     .iter()
-                    .map(|&v| [WALL, IRIS, LENS, CIL][v as usize])
+                    .map(|&v| [Label::Wall, Label::Iris, Label::Lens, Label::Ciliary][v as usize])
                     .collect(),
                 ..r
             };
@@ -411,7 +434,10 @@ mod tests {
                 let mut want = vec![(false, false); u.lab.len()];
                 for k in 0..u.lab.len() {
                     let (i, j) = ((k % nr) as isize, (k / nr) as isize);
-                    let (lens, uvea) = (u.lab[k] == LENS, matches!(u.lab[k], IRIS | CIL));
+                    let (lens, uvea) = (
+                        u.lab[k] == Label::Lens,
+                        matches!(u.lab[k], Label::Iris | Label::Ciliary),
+                    );
                     for b in (j - d as isize).max(0)..=(j + d as isize).min(nz as isize - 1) {
                         for a in (i - d as isize).max(0)..=(i + d as isize).min(nr as isize - 1) {
                             let w = &mut want[b as usize * nr + a as usize];
@@ -427,7 +453,7 @@ mod tests {
             let all = flooded(&r);
             assert_eq!(r.all_components(), all, "case {case}: {nr} × {nz}");
             // One label's components: the flood's of that label, renumbered in order.
-            for l in 0..3u8 {
+            for &l in &FEW[..3] {
                 let mut renum = HashMap::new();
                 let mut sizes = Vec::new();
                 let comp: Vec<u32> = (0..r.lab.len())
@@ -443,7 +469,11 @@ mod tests {
                     })
                     .collect();
                 let got = r.components(l);
-                assert_eq!((got.id, got.sizes), (comp, sizes), "case {case}, label {l}");
+                assert_eq!(
+                    (got.id, got.sizes),
+                    (comp, sizes),
+                    "case {case}, label {l:?}"
+                );
             }
         }
     }

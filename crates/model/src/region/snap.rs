@@ -15,7 +15,7 @@ use std::collections::HashMap;
 
 use eyeforge_core::Point2;
 
-use super::raster::{rank, Raster, AQ, AXIS, CIL, CORNEA, IRIS, LENS, SCLERA, VIT};
+use super::raster::{rank, Label, Raster};
 use super::trace::RawChain;
 use super::{RegionOptions, Section};
 
@@ -102,27 +102,27 @@ fn smooth_raster_runs(pts: &mut [Point2], raster: &[bool]) {
 }
 
 /// The curve that defines the boundary between labels `l` and `r`; none on the axis.
-pub(super) fn pair_source(l: u8, r: u8) -> Option<Curve> {
-    if l == AXIS || r == AXIS {
+pub(super) fn pair_source(l: Label, r: Label) -> Option<Curve> {
+    if l == Label::Axis || r == Label::Axis {
         return None;
     }
     let (a, b) = (l.min(r), l.max(r));
-    if (a, b) == (CORNEA, SCLERA) {
+    if (a, b) == (Label::Cornea, Label::Sclera) {
         return Some(Curve::Limbus);
     }
-    if (a, b) == (AQ, VIT) {
+    if (a, b) == (Label::Aqueous, Label::Vitreous) {
         return Some(Curve::Divider);
     }
     // The ciliary body wins over the wall where they overlap, so their common boundary is the
     // ciliary body's profile.
-    if (l == CIL && rank(r) == 0) || (r == CIL && rank(l) == 0) {
+    if (l == Label::Ciliary && rank(r) == 0) || (r == Label::Ciliary && rank(l) == 0) {
         return Some(Curve::Ciliary);
     }
     let hi = if rank(l) <= rank(r) { l } else { r };
     Some(match hi {
-        LENS => Curve::Lens,
-        IRIS => Curve::Iris,
-        CIL => Curve::Ciliary,
+        Label::Lens => Curve::Lens,
+        Label::Iris => Curve::Iris,
+        Label::Ciliary => Curve::Ciliary,
         _ => Curve::Wall,
     })
 }

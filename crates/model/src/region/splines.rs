@@ -7,7 +7,7 @@
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{feature_points, nearest_on_polyline, CubicSpline2, EndCondition};
 
-use super::raster::{label_name, AXIS, OUT};
+use super::raster::{label_name, Label};
 use super::snap::{pair_source, Curve};
 use super::trace::RawChain;
 use super::{Chain, ChainKind, RegionOptions, Target};
@@ -97,7 +97,7 @@ fn spline_features(pts: &[Point2], tol: f64, start: EndCondition, end: EndCondit
 /// the divider and the axis.
 fn target_of(c: &RawChain) -> Option<Target> {
     match pair_source(c.left, c.right)? {
-        Curve::Wall => Some(if c.left == OUT || c.right == OUT {
+        Curve::Wall => Some(if c.left == Label::Out || c.right == Label::Out {
             Target::Outer
         } else {
             Target::Inner
@@ -157,7 +157,7 @@ pub(super) fn splines(
     for (k, c) in raw.iter().enumerate() {
         let pts = &pts_of[k];
         let (a, b) = (pts[0], *pts.last().unwrap());
-        let on_axis = c.left == AXIS || c.right == AXIS;
+        let on_axis = c.left == Label::Axis || c.right == Label::Axis;
         let (kind, features, spline, samples) = if on_axis || pts.len() < 2 {
             (ChainKind::Axis, vec![a, b], None, vec![a, b])
         } else {

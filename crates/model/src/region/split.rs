@@ -18,7 +18,7 @@ use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::nearest_on_polyline;
 
 use super::paint::r_max;
-use super::raster::{Raster, AQ, CAV, CORNEA, OUT, SCLERA, VIT, WALL};
+use super::raster::{Label, Raster};
 use super::{LimbusChoice, Section};
 use crate::fit::{circle_sse, fit_circle};
 use crate::ModelError;
@@ -67,7 +67,7 @@ const LIMBUS_DEPTH_MM: f64 = 3.0;
 /// A division of the cells of one label in two ([`Raster::split`]).
 pub(super) struct Split<'a> {
     /// The label divided.
-    pub from: u8,
+    pub from: Label,
     /// The cells that the flood fill does not cross.
     pub barrier: &'a [usize],
     /// Where the flood fill of `first` starts; none: only barrier cells become `first`.
@@ -78,9 +78,9 @@ pub(super) struct Split<'a> {
     /// A point on the `first` side of `line`.
     pub side_ref: Point2,
     /// The label of the cells reached from `seed`.
-    pub first: u8,
+    pub first: Label,
     /// The label of the rest.
-    pub second: u8,
+    pub second: Label,
 }
 
 /// The cells that a [`Split`] gave to each of its labels.
@@ -103,19 +103,19 @@ pub(super) fn split_wall(
     let d = (limbus[1] - limbus[0]).normalize();
     let reach = BARRIER_OVERHANG_CELLS * h;
     let cells = r.segment_cells(limbus[0] - d * reach, limbus[1] + d * reach);
-    let seed = r.axis_seed(WALL, &cells);
+    let seed = r.axis_seed(Label::Wall, &cells);
     let apex = sec.outer[0];
     let Halves {
         first: nc,
         second: ns,
     } = r.split(Split {
-        from: WALL,
+        from: Label::Wall,
         barrier: &cells,
         seed,
         line: limbus,
         side_ref: apex,
-        first: CORNEA,
-        second: SCLERA,
+        first: Label::Cornea,
+        second: Label::Sclera,
     });
     if nc == 0 || ns == 0 {
         return Err(ModelError::Assembly {
@@ -143,8 +143,8 @@ pub(super) fn split_cavity(
         None => {
             warnings.push("no lens: the whole cavity is vitreous".into());
             for l in r.lab.iter_mut() {
-                if *l == CAV {
-                    *l = VIT;
+                if *l == Label::Cavity {
+                    *l = Label::Vitreous;
                 }
             }
         }
@@ -174,7 +174,7 @@ pub(super) fn split_cavity(
                 match r.cell(p) {
                     Some(k) => {
                         let l = r.lab[k];
-                        if u > tlen && matches!(l, CORNEA | SCLERA | OUT) {
+                        if u > tlen && matches!(l, Label::Cornea | Label::Sclera | Label::Out) {
                             break;
                         }
                         if cells.last() != Some(&k) {
@@ -185,19 +185,19 @@ pub(super) fn split_cavity(
                 }
                 u += BARRIER_STEP_CELLS * h;
             }
-            let seed = r.axis_seed(CAV, &cells);
+            let seed = r.axis_seed(Label::Cavity, &cells);
             let aq_ref = sec.inner[0];
             let Halves {
                 first: na,
                 second: nv,
             } = r.split(Split {
-                from: CAV,
+                from: Label::Cavity,
                 barrier: &cells,
                 seed,
                 line: [e, t],
                 side_ref: aq_ref,
-                first: AQ,
-                second: VIT,
+                first: Label::Aqueous,
+                second: Label::Vitreous,
             });
             if na == 0 || nv == 0 {
                 return Err(ModelError::Assembly {
@@ -419,7 +419,7 @@ impl Raster {
     }
 
     /// The cell of label `l` in column 0 with the smallest `z` that is not blocked.
-    pub(super) fn axis_seed(&self, l: u8, barrier: &[usize]) -> Option<usize> {
+    pub(super) fn axis_seed(&self, l: Label, barrier: &[usize]) -> Option<usize> {
         (0..self.nz)
             .map(|j| j * self.nr)
             .find(|k| self.lab[*k] == l && !barrier.contains(k))

@@ -6,7 +6,7 @@
 
 use eyeforge_core::Vector2;
 
-use super::raster::{is_void, label_name, rank, Raster};
+use super::raster::{is_void, label_name, rank, Label, Raster};
 use crate::ModelError;
 
 /// Passes of [`Raster::fix_diagonals`]: a relabelled cell can make a diagonal contact next to
@@ -36,9 +36,9 @@ pub(super) struct RawChain {
     /// Grid vertices `(i, j)` from one junction to the other (or round a loop).
     pub verts: Vec<(usize, usize)>,
     /// The label on the left, walking from the first vertex to the last.
-    pub left: u8,
+    pub left: Label,
     /// The label on the right.
-    pub right: u8,
+    pub right: Label,
 }
 
 /// Steps in `i` and `j` of the four directions (0 up, 1 right, 2 down, 3 left).
@@ -46,7 +46,7 @@ const DI: [isize; 4] = [0, 1, 0, -1];
 const DJ: [isize; 4] = [1, 0, -1, 0];
 
 /// The labels `(left, right)` of the edge from vertex `(i, j)` in direction `dir`.
-fn edge_labels(r: &Raster, i: usize, j: usize, dir: usize) -> (u8, u8) {
+fn edge_labels(r: &Raster, i: usize, j: usize, dir: usize) -> (Label, Label) {
     let (i, j) = (i as isize, j as isize);
     match dir {
         0 => (r.get(i - 1, j), r.get(i, j)),
@@ -57,7 +57,7 @@ fn edge_labels(r: &Raster, i: usize, j: usize, dir: usize) -> (u8, u8) {
 }
 
 /// Whether two labels make a boundary (two voids do not).
-fn is_edge(l: (u8, u8)) -> bool {
+fn is_edge(l: (Label, Label)) -> bool {
     l.0 != l.1 && !(is_void(l.0) && is_void(l.1))
 }
 
