@@ -85,6 +85,120 @@ names! {
     }
 }
 
+/// The name of a segmented structure: one of the five the model understands, or a name the
+/// user gave an extra structure (carried through segmentation, not used by the model). It is
+/// written as its text, so a spec, `contours.json` and the API keep their spelling.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum StructureName {
+    /// One of [`Structure::ALL`].
+    Known(Structure),
+    /// Any other name.
+    Other(String),
+}
+
+impl StructureName {
+    /// The name as written.
+    pub fn as_str(&self) -> &str {
+        match self {
+            StructureName::Known(s) => s.name(),
+            StructureName::Other(n) => n,
+        }
+    }
+
+    /// The structure, when the name is one of the five.
+    pub fn known(&self) -> Option<Structure> {
+        match self {
+            StructureName::Known(s) => Some(*s),
+            StructureName::Other(_) => None,
+        }
+    }
+}
+
+impl From<&str> for StructureName {
+    fn from(name: &str) -> Self {
+        match Structure::from_name(name) {
+            Some(s) => StructureName::Known(s),
+            None => StructureName::Other(name.to_string()),
+        }
+    }
+}
+
+impl From<String> for StructureName {
+    fn from(name: String) -> Self {
+        match Structure::from_name(&name) {
+            Some(s) => StructureName::Known(s),
+            None => StructureName::Other(name),
+        }
+    }
+}
+
+impl From<Structure> for StructureName {
+    fn from(s: Structure) -> Self {
+        StructureName::Known(s)
+    }
+}
+
+impl std::fmt::Display for StructureName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<Structure> for StructureName {
+    fn eq(&self, other: &Structure) -> bool {
+        self.known() == Some(*other)
+    }
+}
+
+impl PartialEq<str> for StructureName {
+    fn eq(&self, other: &str) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<&str> for StructureName {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<String> for StructureName {
+    fn eq(&self, other: &String) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<StructureName> for String {
+    fn eq(&self, other: &StructureName) -> bool {
+        self == other.as_str()
+    }
+}
+
+impl PartialEq<StructureName> for &str {
+    fn eq(&self, other: &StructureName) -> bool {
+        *self == other.as_str()
+    }
+}
+
+impl std::ops::Deref for StructureName {
+    type Target = str;
+    fn deref(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl Serialize for StructureName {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for StructureName {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d).map(StructureName::from)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,6 +216,14 @@ mod tests {
         }
         assert_eq!(Tissue::CiliaryBody.name(), "ciliary_body");
         assert_eq!(Structure::from_name("retina"), None);
+        let lens = StructureName::from("lens");
+        assert_eq!(lens, Structure::Lens);
+        assert_eq!(lens, "lens");
+        let extra = StructureName::from("retina".to_string());
+        assert_eq!(extra, StructureName::Other("retina".into()));
+        assert_eq!(serde_json::to_string(&extra).unwrap(), "\"retina\"");
+        let back: StructureName = serde_json::from_str("\"ciliary_body\"").unwrap();
+        assert_eq!(back.known(), Some(Structure::CiliaryBody));
         let e = "retina".parse::<Structure>().unwrap_err();
         assert!(
             e.contains("unknown structure \"retina\"") && e.contains("globe_outer"),

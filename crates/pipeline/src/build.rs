@@ -403,7 +403,7 @@ pub fn model_input(seg: &Segmentation) -> (BTreeMap<String, Vec<Vec<Point2>>>, V
                 .filter(|c| !c.hole)
                 .map(|c| c.points.clone())
                 .collect();
-            (s.name.clone(), polys)
+            (s.name.to_string(), polys)
         })
         .collect();
     (map, notes)

@@ -157,7 +157,7 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                     &["ciliary_body", "iris"],
                     &names.iter().map(String::as_str).collect::<Vec<_>>(),
                 ),
-                name: s.name,
+                name: s.name.into(),
                 params,
             }
         })
@@ -260,7 +260,7 @@ pub fn accuracy(ph: &Phantom, seg: &Segmentation) -> Vec<StructureAccuracy> {
             let perimeter: f64 = truth_polys.iter().map(|p| closed_length(p)).sum();
             let seg_area = eyeforge_contour::enclosed_area(&s.contours);
             Some(StructureAccuracy {
-                name: s.name.clone(),
+                name: s.name.to_string(),
                 dice: metrics::dice(&seg_mask, &truth_mask),
                 mean_boundary_px: d.mean,
                 hausdorff_px: d.hausdorff,
@@ -382,7 +382,7 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                         .and_then(|s| s.params.channel)
                         .map(|ch| crate::init::structure_params(&n, ch))
                         .unwrap_or_default(),
-                    name: n,
+                    name: n.into(),
                     init: OneOrMany::Many(init),
                     evolve: Some(evolve),
                 }

@@ -27,7 +27,7 @@ pub fn pending(plan: &SegmentPlan, rerun: Option<&Rerun>) -> Vec<usize> {
         .into_iter()
         .filter(|&i| {
             let s = &plan.structures[i];
-            let segmented = rerun.is_none_or(|r| r.structures.contains(&s.name));
+            let segmented = rerun.is_none_or(|r| r.structures.iter().any(|n| *n == s.name));
             let waits = match s.method {
                 Method::Production {
                     edge_refine_px,
@@ -89,7 +89,7 @@ pub fn guide_input(
                 let k = p.len().div_ceil(GUIDE_MAX_VERTICES).max(1);
                 p.iter().step_by(k).copied().collect::<Vec<_>>()
             };
-            (r.name.clone(), outer.map(|c| thin(&c.points)).collect())
+            (r.name.to_string(), outer.map(|c| thin(&c.points)).collect())
         })
         .collect()
 }

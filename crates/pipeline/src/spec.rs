@@ -54,7 +54,7 @@ pub struct SegmentSpec {
 #[serde(deny_unknown_fields)]
 pub struct StructureSpec {
     /// Structure name (see [`KNOWN_STRUCTURES`]).
-    pub name: String,
+    pub name: eyeforge_core::StructureName,
     /// The initial region: one shape or a list of shapes (their union).
     pub init: OneOrMany<InitShape>,
     /// `shrink` (initial contour outside the object) or `grow` (inside); may be left out
@@ -85,7 +85,7 @@ impl StructureSpec {
 /// The `contains` of structure `name` in a spec that segments `present`: the cavity
 /// (`globe_inner`) holds those of `held` that the spec has; every other structure nothing.
 pub(crate) fn cavity_contains(name: &str, held: &[&str], present: &[&str]) -> Vec<String> {
-    if name != "globe_inner" {
+    if name != eyeforge_core::Structure::GlobeInner.name() {
         return Vec::new();
     }
     held.iter()
@@ -427,7 +427,7 @@ impl SegmentSpec {
         }
         for st in &self.structures {
             out += "\n[[structure]]\n";
-            out += &format!("name = {}\n", val(toml::Value::String(st.name.clone())));
+            out += &format!("name = {}\n", val(toml::Value::String(st.name.to_string())));
             if let Some(e) = st.evolve {
                 out += &format!(
                     "evolve = \"{}\"\n",

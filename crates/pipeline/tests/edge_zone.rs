@@ -34,7 +34,7 @@ fn refined_into(
 ) -> impl FnMut(Event<'_>) -> eyeforge_levelset::Control + '_ {
     move |ev| {
         if let Event::Refined { result, .. } = ev {
-            names.push(result.name.clone());
+            names.push(result.name.to_string());
         }
         eyeforge_levelset::Control::Continue
     }

@@ -29,7 +29,7 @@
 //! [`DEFAULT_GLOBE_DIAMETER_MM`], and the result says so.
 
 use eyeforge_contour::{simplify, zero_contours};
-use eyeforge_core::{Grid2, Point2};
+use eyeforge_core::{Grid2, Point2, Structure};
 use eyeforge_imageio::{Channel, Image};
 use serde::Serialize;
 
@@ -63,7 +63,7 @@ pub enum InitError {
 #[derive(Clone, Debug, Serialize)]
 pub struct ProposedStructure {
     /// The structure's name.
-    pub name: String,
+    pub name: eyeforge_core::StructureName,
     /// Its initial region: polygons in image pixels.
     pub polygons: Vec<Vec<[f64; 2]>>,
     /// `grow` or `shrink`.
@@ -779,7 +779,7 @@ impl AutoInit {
                 contains: crate::spec::cavity_contains(&s.name, &["ciliary_body", "iris"], &names),
                 params: {
                     let mut p = structure_params(&s.name, s.channel);
-                    if s.name == "globe_outer" {
+                    if s.name == Structure::GlobeOuter {
                         p.drlse.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
                     }
                     p
@@ -819,25 +819,25 @@ pub(crate) fn structure_params(name: &str, channel: Channel) -> Params {
         channel: Some(channel),
         ..Params::default()
     };
-    match name {
+    match Structure::from_name(name) {
         // The balloon leaves the inner wall's front just past its edge; refinement brings it back.
-        "globe_inner" => p.edge.edge_refine_px = Some(1.0),
-        "ciliary_body" => {
+        Some(Structure::GlobeInner) => p.edge.edge_refine_px = Some(1.0),
+        Some(Structure::CiliaryBody) => {
             p.drlse.sigma_mm = Some(CILIARY_SIGMA_MM);
             p.drlse.alpha = Some(CILIARY_ALPHA);
             p.drlse.edge_contrast = Some(CILIARY_EDGE_CONTRAST);
             p.edge.edge_refine_px = Some(1.0);
         }
-        "lens" => {
+        Some(Structure::Lens) => {
             p.edge.edge_refine_px = Some(1.0);
             p.edge.edge_refine_median = Some(15);
             p.edge.edge_refine_method = Some(crate::spec::EdgeRefineMethod::Step);
         }
-        "iris" => {
+        Some(Structure::Iris) => {
             p.drlse.sigma_mm = Some(CILIARY_SIGMA_MM);
             p.edge.edge_refine_px = Some(1.0);
         }
-        _ => {}
+        Some(Structure::GlobeOuter) | None => {}
     }
     p
 }

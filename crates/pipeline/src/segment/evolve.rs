@@ -3,6 +3,8 @@
 //! the outer wall cut to the wall), the edge refinement along the whole contour, and the
 //! re-run of some structures with the others kept.
 
+use eyeforge_core::Structure;
+
 use super::*;
 
 /// What a run reports while it works.
@@ -58,7 +60,8 @@ pub(crate) fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
         .chain((0..n).filter(|&i| !contained[i]))
         .collect();
     // The outer wall is cut to a band around the cavity (`wall::cut_to_wall`): the cavity first.
-    let at = |name: &str, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
+    let at =
+        |name: Structure, order: &[usize]| order.iter().position(|&i| structures[i].name == name);
     // A structure runs after those it gives up (`GIVES_UP`), unless a structure one of them
     // lies in has to come first.
     let pairs = GIVES_UP
@@ -72,7 +75,10 @@ pub(crate) fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
             }
         }
     }
-    if let (Some(o), Some(i)) = (at("globe_outer", &order), at("globe_inner", &order)) {
+    if let (Some(o), Some(i)) = (
+        at(Structure::GlobeOuter, &order),
+        at(Structure::GlobeInner, &order),
+    ) {
         if o < i {
             let inner = order.remove(i);
             order.insert(o, inner);
@@ -84,8 +90,10 @@ pub(crate) fn run_order(structures: &[StructurePlan]) -> Vec<usize> {
 /// Fronts do not overlap: each structure here gives up the regions of those it names
 /// (φ ← max(φ, −φ_other)). The iris and the ciliary body give up the lens (a crack can leave a
 /// piece of it beside them), and the ciliary body, grown along the iris it joins, the iris.
-pub(super) const GIVES_UP: [(&str, &[&str]); 2] =
-    [("iris", &["lens"]), ("ciliary_body", &["lens", "iris"])];
+pub(super) const GIVES_UP: [(Structure, &[Structure]); 2] = [
+    (Structure::Iris, &[Structure::Lens]),
+    (Structure::CiliaryBody, &[Structure::Lens, Structure::Iris]),
+];
 
 /// Per plan index: whether another structure contains it.
 pub(super) fn contained_flags(structures: &[StructurePlan]) -> Vec<bool> {
@@ -240,7 +248,7 @@ pub fn run(
         let s = &plan.structures[index];
         let given_up = GIVES_UP
             .iter()
-            .any(|(_, others)| others.contains(&s.name.as_str()));
+            .any(|(_, others)| s.name.known().is_some_and(|n| others.contains(&n)));
         if let Some(r) = reuse[index].take() {
             if contained[index] || given_up {
                 let (rows, cols) = (plan.image.height as usize, plan.image.width as usize);
@@ -305,7 +313,7 @@ pub fn run(
                 };
                 let fail = |e: ls::LevelSetError| Error::Structure {
                     path: plan.spec_path.clone(),
-                    structure: s.name.clone(),
+                    structure: s.name.to_string(),
                     why: e.to_string(),
                 };
                 let mut ev = ls::evolve(pyr, &s.init.mask(), p, &mut cb).map_err(fail)?;
@@ -349,7 +357,7 @@ pub fn run(
                 c.union_into(&mut phi);
             }
         }
-        let gives_up = GIVES_UP.iter().filter(|(n, _)| *n == s.name);
+        let gives_up = GIVES_UP.iter().filter(|(n, _)| s.name == *n);
         for other in gives_up.flat_map(|(_, others)| others.iter()) {
             if let Some(i) = plan.structures.iter().position(|t| t.name == *other) {
                 for c in kept.get(&i).into_iter().flatten() {
@@ -358,11 +366,11 @@ pub fn run(
             }
         }
         let mut contours = eyeforge_contour::zero_contours(&phi);
-        if s.name == "globe_outer" {
+        if s.name == Structure::GlobeOuter {
             let inner = plan
                 .structures
                 .iter()
-                .position(|t| t.name == "globe_inner")
+                .position(|t| t.name == Structure::GlobeInner)
                 .and_then(|i| results[i].as_ref());
             if let Some(inner) = inner {
                 let cuts =
@@ -474,7 +482,7 @@ pub(super) fn kept_results(
     plan.structures
         .iter()
         .map(|s| {
-            if r.structures.contains(&s.name) {
+            if r.structures.iter().any(|n| *n == s.name) {
                 return Ok(None);
             }
             match r.previous.structure(&s.name) {

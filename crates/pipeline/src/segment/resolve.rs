@@ -96,7 +96,7 @@ impl Method {
 #[derive(Clone, Debug)]
 pub struct StructurePlan {
     /// Its name.
-    pub name: String,
+    pub name: eyeforge_core::StructureName,
     /// Shrink or grow.
     pub evolve: Evolve,
     /// Image channel.
@@ -190,7 +190,7 @@ pub fn plan(
     for s in &spec.structures {
         let fail = |why: String| Error::Structure {
             path: spec_path.to_path_buf(),
-            structure: s.name.clone(),
+            structure: s.name.to_string(),
             why,
         };
         let p = s.params.or(&defaults);
@@ -283,7 +283,7 @@ pub(super) fn resolve_auto(
         let Some(p) = proposed.structures.iter().find(|p| p.name == s.name) else {
             return Err(Error::Structure {
                 path: spec_path.to_path_buf(),
-                structure: s.name.clone(),
+                structure: s.name.to_string(),
                 why: format!(
                     "init = \"auto\": the automatic initialisation found no {} in the image; draw its initial region",
                     s.name

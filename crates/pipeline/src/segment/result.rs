@@ -7,7 +7,7 @@ use super::*;
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StructureResult {
     /// The structure's name.
-    pub name: String,
+    pub name: eyeforge_core::StructureName,
     /// Shrink or grow.
     pub evolve: Evolve,
     /// `production` or `reference`.

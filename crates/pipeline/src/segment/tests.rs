@@ -54,7 +54,7 @@ fn contained_structures_run_first() {
             .into_iter()
             .enumerate()
             .map(|(i, c)| StructurePlan {
-                name: format!("s{i}"),
+                name: format!("s{i}").into(),
                 evolve: Evolve::Grow,
                 channel: Channel::Gray,
                 edge_contrast: 1.0,

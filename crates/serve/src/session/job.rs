@@ -36,7 +36,9 @@ impl Session {
                     }
                 }
                 for st in &spec.structures {
-                    if !names.contains(&st.name) && previous.structure(&st.name).is_none() {
+                    if !names.iter().any(|n| *n == st.name)
+                        && previous.structure(&st.name).is_none()
+                    {
                         return Err(ApiError::conflict(format!(
                             "{} was not segmented before, so it cannot be kept: segment it too, \
                              or segment all structures",
@@ -167,7 +169,7 @@ fn run_job(
                         &tx,
                         Event::Finished {
                             index,
-                            structure: result.name.clone(),
+                            structure: result.name.to_string(),
                             iterations: result.iterations,
                             stopped_by: result.stopped_by,
                             seconds: result.seconds,
@@ -181,7 +183,7 @@ fn run_job(
                         &tx,
                         Event::Refined {
                             index,
-                            structure: result.name.clone(),
+                            structure: result.name.to_string(),
                             warnings: result.warnings.clone(),
                             contours: contour_arrays(&result.contours, 1.0),
                         },

@@ -135,7 +135,7 @@ impl Session {
             .map(|s| s.contains.clone())
             .unwrap_or_default();
         let st = StructureSpec {
-            name: name.to_string(),
+            name: name.into(),
             init: OneOrMany::Many(input.init),
             evolve: Some(input.evolve),
             contains,
