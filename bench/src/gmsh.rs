@@ -113,10 +113,10 @@ pub fn bench_gmsh(
                 })?;
             let rel = (vols[g] - t.volume_mm3) / t.volume_mm3;
             max_err = max_err.max(rel.abs());
-            tets_per_tissue.push((t.name.clone(), per[g]));
+            tets_per_tissue.push((t.name.to_string(), per[g]));
             let tq = tet_quality(&mesh, |i| mesh.tet_volume[i] == Some(g));
             per_tissue.push(TissueRow {
-                name: t.name.clone(),
+                name: t.name.to_string(),
                 tets: per[g],
                 volume_error: rel,
                 min_dihedral_deg: tq.min_dihedral_deg,

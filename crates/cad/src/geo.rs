@@ -360,7 +360,7 @@ pub fn write_geo(model: &Model, opt: &GeoOptions, out: &mut impl Write) -> Resul
         for (i, t) in model.tissues.iter().enumerate() {
             let h = opt
                 .tissue_size_mm
-                .get(&t.name)
+                .get(t.name.as_str())
                 .copied()
                 .unwrap_or(opt.size_mm);
             let f = i + 1;

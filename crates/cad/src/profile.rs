@@ -444,7 +444,7 @@ pub fn tissue_profile(model: &Model, tissue: &Tissue) -> Result<TissueProfile, C
         }
     }
     let prof = TissueProfile {
-        name: name.clone(),
+        name: name.to_string(),
         edges,
     };
     if !(prof.volume_mm3() > 0.0) {

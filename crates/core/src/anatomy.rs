@@ -85,118 +85,134 @@ names! {
     }
 }
 
-/// The name of a segmented structure: one of the five the model understands, or a name the
-/// user gave an extra structure (carried through segmentation, not used by the model). It is
-/// written as its text, so a spec, `contours.json` and the API keep their spelling.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum StructureName {
-    /// One of [`Structure::ALL`].
-    Known(Structure),
-    /// Any other name.
-    Other(String),
-}
-
-impl StructureName {
-    /// The name as written.
-    pub fn as_str(&self) -> &str {
-        match self {
-            StructureName::Known(s) => s.name(),
-            StructureName::Other(n) => n,
+/// A name that is one of a known set or free text, written as its text.
+macro_rules! open_name {
+    ($(#[$m:meta])* $name:ident of $known:ident) => {
+        $(#[$m])*
+        #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        pub enum $name {
+            /// One of the known names.
+            Known($known),
+            /// Any other name.
+            Other(String),
         }
-    }
 
-    /// The structure, when the name is one of the five.
-    pub fn known(&self) -> Option<Structure> {
-        match self {
-            StructureName::Known(s) => Some(*s),
-            StructureName::Other(_) => None,
+        impl $name {
+            /// The name as written.
+            pub fn as_str(&self) -> &str {
+                match self {
+                    $name::Known(s) => s.name(),
+                    $name::Other(n) => n,
+                }
+            }
+
+            /// The known one, when the name is one of them.
+            pub fn known(&self) -> Option<$known> {
+                match self {
+                    $name::Known(s) => Some(*s),
+                    $name::Other(_) => None,
+                }
+            }
         }
-    }
-}
 
-impl From<&str> for StructureName {
-    fn from(name: &str) -> Self {
-        match Structure::from_name(name) {
-            Some(s) => StructureName::Known(s),
-            None => StructureName::Other(name.to_string()),
+        impl From<&str> for $name {
+            fn from(name: &str) -> Self {
+                match $known::from_name(name) {
+                    Some(s) => $name::Known(s),
+                    None => $name::Other(name.to_string()),
+                }
+            }
         }
-    }
-}
 
-impl From<String> for StructureName {
-    fn from(name: String) -> Self {
-        match Structure::from_name(&name) {
-            Some(s) => StructureName::Known(s),
-            None => StructureName::Other(name),
+        impl From<String> for $name {
+            fn from(name: String) -> Self {
+                match $known::from_name(&name) {
+                    Some(s) => $name::Known(s),
+                    None => $name::Other(name),
+                }
+            }
         }
-    }
+
+        impl From<$known> for $name {
+            fn from(s: $known) -> Self {
+                $name::Known(s)
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.as_str())
+            }
+        }
+
+        impl PartialEq<$known> for $name {
+            fn eq(&self, other: &$known) -> bool {
+                self.known() == Some(*other)
+            }
+        }
+
+        impl PartialEq<str> for $name {
+            fn eq(&self, other: &str) -> bool {
+                self.as_str() == other
+            }
+        }
+
+        impl PartialEq<&str> for $name {
+            fn eq(&self, other: &&str) -> bool {
+                self.as_str() == *other
+            }
+        }
+
+        impl PartialEq<String> for $name {
+            fn eq(&self, other: &String) -> bool {
+                self.as_str() == other
+            }
+        }
+
+        impl PartialEq<$name> for String {
+            fn eq(&self, other: &$name) -> bool {
+                self == other.as_str()
+            }
+        }
+
+        impl PartialEq<$name> for &str {
+            fn eq(&self, other: &$name) -> bool {
+                *self == other.as_str()
+            }
+        }
+
+        impl std::ops::Deref for $name {
+            type Target = str;
+            fn deref(&self) -> &str {
+                self.as_str()
+            }
+        }
+
+        impl Serialize for $name {
+            fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+                s.serialize_str(self.as_str())
+            }
+        }
+
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                String::deserialize(d).map($name::from)
+            }
+        }
+    };
 }
 
-impl From<Structure> for StructureName {
-    fn from(s: Structure) -> Self {
-        StructureName::Known(s)
-    }
+open_name! {
+    /// The name of a segmented structure: one of the five the model understands, or a name
+    /// the user gave an extra structure (carried through segmentation, not used by the model).
+    /// It is written as its text, so a spec, `contours.json` and the API keep their spelling.
+    StructureName of Structure
 }
 
-impl std::fmt::Display for StructureName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-impl PartialEq<Structure> for StructureName {
-    fn eq(&self, other: &Structure) -> bool {
-        self.known() == Some(*other)
-    }
-}
-
-impl PartialEq<str> for StructureName {
-    fn eq(&self, other: &str) -> bool {
-        self.as_str() == other
-    }
-}
-
-impl PartialEq<&str> for StructureName {
-    fn eq(&self, other: &&str) -> bool {
-        self.as_str() == *other
-    }
-}
-
-impl PartialEq<String> for StructureName {
-    fn eq(&self, other: &String) -> bool {
-        self.as_str() == other
-    }
-}
-
-impl PartialEq<StructureName> for String {
-    fn eq(&self, other: &StructureName) -> bool {
-        self == other.as_str()
-    }
-}
-
-impl PartialEq<StructureName> for &str {
-    fn eq(&self, other: &StructureName) -> bool {
-        *self == other.as_str()
-    }
-}
-
-impl std::ops::Deref for StructureName {
-    type Target = str;
-    fn deref(&self) -> &str {
-        self.as_str()
-    }
-}
-
-impl Serialize for StructureName {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_str(self.as_str())
-    }
-}
-
-impl<'de> Deserialize<'de> for StructureName {
-    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        String::deserialize(d).map(StructureName::from)
-    }
+open_name! {
+    /// The name of a model tissue: one of the seven, or another name a model.json carries
+    /// (kept, as the mesher keeps it). Written as its text, so model.json keeps its spelling.
+    TissueName of Tissue
 }
 
 #[cfg(test)]
@@ -223,6 +239,9 @@ mod tests {
         assert_eq!(extra, StructureName::Other("retina".into()));
         assert_eq!(serde_json::to_string(&extra).unwrap(), "\"retina\"");
         let back: StructureName = serde_json::from_str("\"ciliary_body\"").unwrap();
+        let t: TissueName = serde_json::from_str("\"vitreous\"").unwrap();
+        assert_eq!(t, Tissue::Vitreous);
+        assert_eq!(TissueName::from("gel").known(), None);
         assert_eq!(back.known(), Some(Structure::CiliaryBody));
         let e = "retina".parse::<Structure>().unwrap_err();
         assert!(

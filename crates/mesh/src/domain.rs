@@ -252,7 +252,7 @@ impl Domain {
             .iter()
             .map(|t| {
                 (
-                    t.name.clone(),
+                    t.name.to_string(),
                     t.chains.iter().map(|r| (r.chain, r.reversed)).collect(),
                     Some((t.volume_mm3, t.area_mm2)),
                 )

@@ -399,7 +399,7 @@ fn navarro_3d_conforms_with_positive_elements_in_every_variant() {
     let refs: BTreeMap<String, f64> = model
         .tissues
         .iter()
-        .map(|t| (t.name.clone(), t.volume_mm3))
+        .map(|t| (t.name.to_string(), t.volume_mm3))
         .collect();
     for (order, elements, sector) in [
         (1, Elements::Tet, 360.0),

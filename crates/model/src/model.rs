@@ -21,7 +21,7 @@ use crate::ModelError;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Tissue {
     /// Tissue name (`cornea`, `sclera`, `iris`, `ciliary_body`, `lens`, `aqueous`, `vitreous`).
-    pub name: String,
+    pub name: eyeforge_core::TissueName,
     /// `image`, or the schematic eye it was taken from.
     pub source: String,
     /// The closed region boundary, `(r, z)` mm, counter-clockwise, `r ≥ 0`; the closing edge is
@@ -394,7 +394,7 @@ impl Model {
             .tissues
             .iter()
             .map(|t| SurfaceInput {
-                name: t.name.clone(),
+                name: t.name.to_string(),
                 segments: n,
                 coarse: self.coarse_region(t, &coarse),
                 region: t.region.clone(),
@@ -454,7 +454,7 @@ impl Model {
         coarse: &[Vec<Point2>],
     ) -> Result<(String, TriMesh), ModelError> {
         let input = SurfaceInput {
-            name: t.name.clone(),
+            name: t.name.to_string(),
             segments: n,
             coarse: self.coarse_region(t, coarse),
             region: t.region.clone(),

@@ -59,7 +59,7 @@ pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) 
     let mut sizes: BTreeMap<String, f64> = spec.tissue_size.iter().cloned().collect();
     let mut notes = Vec::new();
     for t in &model.tissues {
-        if !Tissue::from_name(&t.name).is_some_and(|n| THIN.contains(&n)) {
+        if !t.name.known().is_some_and(|n| THIN.contains(&n)) {
             continue;
         }
         let n = t.region.len();
@@ -71,9 +71,9 @@ pub fn geo_options(model: &Model, spec: &MeshSpec) -> (GeoOptions, Vec<String>) 
         }
         let thickness = 2.0 * t.area_mm2 / perimeter;
         let h = thickness / spec.layers.max(1) as f64;
-        let current = sizes.get(&t.name).copied().unwrap_or(spec.size);
+        let current = sizes.get(t.name.as_str()).copied().unwrap_or(spec.size);
         if h < current {
-            sizes.insert(t.name.clone(), h);
+            sizes.insert(t.name.to_string(), h);
             notes.push(format!(
                 "gmsh: {} meshed at {h:.3} mm ({} layers through its mean thickness {thickness:.3} mm)",
                 t.name, spec.layers
@@ -118,7 +118,7 @@ pub fn estimate_tets(model: &Model, opt: &GeoOptions) -> f64 {
         .map(|t| {
             let h = opt
                 .tissue_size_mm
-                .get(&t.name)
+                .get(t.name.as_str())
                 .copied()
                 .unwrap_or(opt.size_mm)
                 * opt.size_factor;
@@ -136,7 +136,7 @@ pub fn estimate_tets(model: &Model, opt: &GeoOptions) -> f64 {
 /// [`MeshError::Internal`] when a tetrahedron has no physical volume or one that is not a
 /// tissue of the model, or the mesh has no tetrahedra.
 pub fn mesh_from_msh(model: &Model, m: &MshMesh) -> std::result::Result<Mesh, MeshError> {
-    let tissues: Vec<String> = model.tissues.iter().map(|t| t.name.clone()).collect();
+    let tissues: Vec<String> = model.tissues.iter().map(|t| t.name.to_string()).collect();
     let map: Vec<Option<u16>> = m
         .volume_names
         .iter()

@@ -314,7 +314,7 @@ pub fn reference_volumes(model: &Model, spec: &MeshSpec) -> BTreeMap<String, f64
     model
         .tissues
         .iter()
-        .map(|t| (t.name.clone(), t.volume_mm3 * f))
+        .map(|t| (t.name.to_string(), t.volume_mm3 * f))
         .collect()
 }
 

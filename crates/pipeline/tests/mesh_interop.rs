@@ -240,7 +240,7 @@ fn meshio_and_gmsh_read_every_export() {
             // Volumes as the readers compute them, against the model's Pappus volumes.
             for r in ["meshio_msh", "meshio_vtu"] {
                 for t in &model.tissues {
-                    let got = v[r]["tissue_measure"][&t.name].as_f64().unwrap();
+                    let got = v[r]["tissue_measure"][t.name.as_str()].as_f64().unwrap();
                     if spec.mesher == Mesher::Gmsh {
                         // Gmsh's own sizing decides how close it gets to the Pappus volume
                         // (the bench reports it); here the readers must see the volumes
