@@ -159,62 +159,22 @@ impl Error {
     }
 
     /// The error with `label` (the spec a command read, say) in front of its place.
-    pub fn within(self, label: &str) -> Self {
-        let at = |at: Option<String>| {
-            Some(match at {
-                Some(a) => format!("{label}: {a}"),
-                None => label.to_string(),
-            })
-        };
-        match self {
-            Error::Usage(m) => Error::Usage(format!("{label}: {m}")),
-            Error::Model { at: a, source } => Error::Model { at: at(a), source },
-            Error::Mesh { at: a, source } => Error::Mesh { at: at(a), source },
-            Error::Sim { at: a, source } => Error::Sim { at: at(a), source },
-            Error::Cad { at: a, source } => Error::Cad { at: at(a), source },
-            Error::Analysis { at: a, source } => Error::Analysis { at: at(a), source },
-            other => other,
+    pub fn within(mut self, label: &str) -> Self {
+        match &mut self {
+            Error::Usage(m) => *m = format!("{label}: {m}"),
+            Error::Model { at, .. }
+            | Error::Mesh { at, .. }
+            | Error::Sim { at, .. }
+            | Error::Cad { at, .. }
+            | Error::Analysis { at, .. } => {
+                *at = Some(match at.take() {
+                    Some(a) => format!("{label}: {a}"),
+                    None => label.to_string(),
+                });
+            }
+            _ => {}
         }
-    }
-
-    /// A model error at `at` (a file, an option or a step).
-    pub fn model(at: impl std::fmt::Display, source: eyeforge_model::ModelError) -> Self {
-        Error::Model {
-            at: Some(at.to_string()),
-            source: Box::new(source),
-        }
-    }
-
-    /// A mesher error at `at`.
-    pub fn mesh(at: impl std::fmt::Display, source: eyeforge_mesh::MeshError) -> Self {
-        Error::Mesh {
-            at: Some(at.to_string()),
-            source: Box::new(source),
-        }
-    }
-
-    /// A simulator error at `at`.
-    pub fn sim(at: impl std::fmt::Display, source: eyeforge_sim::SimError) -> Self {
-        Error::Sim {
-            at: Some(at.to_string()),
-            source: Box::new(source),
-        }
-    }
-
-    /// A CAD error at `at`.
-    pub fn cad(at: impl std::fmt::Display, source: eyeforge_cad::CadError) -> Self {
-        Error::Cad {
-            at: Some(at.to_string()),
-            source: Box::new(source),
-        }
-    }
-
-    /// An analysis error at `at`.
-    pub fn analysis(at: impl std::fmt::Display, source: eyeforge_analysis::AnalysisError) -> Self {
-        Error::Analysis {
-            at: Some(at.to_string()),
-            source: Box::new(source),
-        }
+        self
     }
 
     /// An error reading the input `path`.
@@ -234,24 +194,38 @@ impl Error {
     }
 }
 
+/// For each stage error: `From` (no place) and the constructor that names its place.
 macro_rules! from_stage {
-    ($($variant:ident($ty:ty)),*) => {$(
-        impl From<$ty> for Error {
-            fn from(source: $ty) -> Self {
-                Error::$variant {
-                    at: None,
-                    source: Box::new(source),
+    ($($variant:ident($ty:ty), $ctor:ident, $doc:literal;)*) => {
+        $(
+            impl From<$ty> for Error {
+                fn from(source: $ty) -> Self {
+                    Error::$variant {
+                        at: None,
+                        source: Box::new(source),
+                    }
                 }
             }
+        )*
+        impl Error {
+            $(
+                #[doc = $doc]
+                pub fn $ctor(at: impl std::fmt::Display, source: $ty) -> Self {
+                    Error::$variant {
+                        at: Some(at.to_string()),
+                        source: Box::new(source),
+                    }
+                }
+            )*
         }
-    )*};
+    };
 }
 from_stage!(
-    Model(eyeforge_model::ModelError),
-    Mesh(eyeforge_mesh::MeshError),
-    Sim(eyeforge_sim::SimError),
-    Cad(eyeforge_cad::CadError),
-    Analysis(eyeforge_analysis::AnalysisError)
+    Model(eyeforge_model::ModelError), model, "A model error at `at` (a file, an option or a step).";
+    Mesh(eyeforge_mesh::MeshError), mesh, "A mesher error at `at`.";
+    Sim(eyeforge_sim::SimError), sim, "A simulator error at `at`.";
+    Cad(eyeforge_cad::CadError), cad, "A CAD error at `at`.";
+    Analysis(eyeforge_analysis::AnalysisError), analysis, "An analysis error at `at`.";
 );
 
 /// Result with the pipeline's [`Error`].
