@@ -261,7 +261,7 @@ impl Wall {
         let dim = mesh.dim;
         let mut exposed: HashMap<[u32; 4], ()> = HashMap::new();
         for b in &mesh.boundaries {
-            if matches!(b.other.as_str(), "outside" | "axis" | "cut") || b.name == "axis" {
+            if b.other.tissue().is_none() || b.name == "axis" {
                 for &f in &b.faces {
                     exposed.insert(face_key(dim, &mesh.face_nodes(f)), ());
                 }

@@ -32,7 +32,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write;
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use eyeforge_model::Model;
 
 use crate::profile::{chain_curves, tissue_profiles, BSpline2, JUNCTION_TOL_MM};
@@ -303,7 +303,8 @@ pub fn write_geo(model: &Model, opt: &GeoOptions, out: &mut impl Write) -> Resul
                 }
             }
             (Some(a), None) | (None, Some(a))
-                if (c.left == "outside" || c.right == "outside") && !outside.contains(&a) =>
+                if (c.left == Side::Outside || c.right == Side::Outside)
+                    && !outside.contains(&a) =>
             {
                 outside.push(a);
             }

@@ -21,7 +21,7 @@
 //! left (counter-clockwise), as the model's [`eyeforge_model::ChainRef`]s say, with the
 //! junctions shared bit for bit between consecutive curves.
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use eyeforge_geometry::CubicSpline2;
 use eyeforge_model::{Chain, ChainKind, Model, Tissue};
 
@@ -285,8 +285,8 @@ pub struct ProfileEdge {
     pub piece: usize,
     /// Whether it lies on the axis (`r = 0`): it bounds the profile but revolves to nothing.
     pub on_axis: bool,
-    /// The tissue on the other side (`outside`, or a tissue name); `axis` for axis edges.
-    pub other: String,
+    /// What is on the other side; [`Side::Axis`] for axis edges.
+    pub other: Side,
 }
 
 /// A tissue's closed profile: its curves counter-clockwise in `(r, z)`.
@@ -355,9 +355,9 @@ pub fn chain_curves(chain: &Chain) -> Result<Vec<BSpline2>, CadError> {
     Ok(curves)
 }
 
-fn other_side(chain: &Chain, tissue: &str) -> String {
+fn other_side(chain: &Chain, tissue: &str) -> Side {
     if chain.kind == ChainKind::Axis {
-        "axis".into()
+        Side::Axis
     } else if chain.left == tissue {
         chain.right.clone()
     } else {
@@ -533,7 +533,7 @@ mod tests {
             chain: 0,
             piece: 0,
             on_axis: false,
-            other: "outside".into(),
+            other: Side::Outside,
         };
         let cyl = TissueProfile {
             name: "c".into(),

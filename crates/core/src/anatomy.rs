@@ -85,11 +85,13 @@ names! {
     }
 }
 
-/// A name that is one of a known set or free text, written as its text.
+/// A name that is one of a known set or free text, written as its text. Equality, order and
+/// hash go by the text, so maps keyed by it keep the order they had when keyed by strings,
+/// and `map.get("lens")` works (`Borrow<str>`).
 macro_rules! open_name {
     ($(#[$m:meta])* $name:ident of $known:ident) => {
         $(#[$m])*
-        #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[derive(Clone, Debug)]
         pub enum $name {
             /// One of the known names.
             Known($known),
@@ -142,6 +144,38 @@ macro_rules! open_name {
         impl std::fmt::Display for $name {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
                 f.write_str(self.as_str())
+            }
+        }
+
+        impl PartialEq for $name {
+            fn eq(&self, other: &Self) -> bool {
+                self.as_str() == other.as_str()
+            }
+        }
+
+        impl Eq for $name {}
+
+        impl PartialOrd for $name {
+            fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(other))
+            }
+        }
+
+        impl Ord for $name {
+            fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+                self.as_str().cmp(other.as_str())
+            }
+        }
+
+        impl std::hash::Hash for $name {
+            fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+                self.as_str().hash(h)
+            }
+        }
+
+        impl std::borrow::Borrow<str> for $name {
+            fn borrow(&self) -> &str {
+                self.as_str()
             }
         }
 
@@ -215,6 +249,114 @@ open_name! {
     TissueName of Tissue
 }
 
+/// What lies on one side of a boundary of the model's meridional section or of a mesh: a
+/// tissue, the outside of the eye, the symmetry axis (`r = 0`), or (for a 3D sector mesh's
+/// boundaries only) the sector's cut planes. Written as its text: a tissue's name,
+/// `outside`, `axis` or `cut`, as model.json and the meshes' set names have it.
+#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum Side {
+    /// A tissue.
+    Tissue(TissueName),
+    /// Outside the eye.
+    Outside,
+    /// The symmetry axis.
+    Axis,
+    /// The cut planes of a sector mesh.
+    Cut,
+}
+
+impl Side {
+    /// The side as written.
+    pub fn as_str(&self) -> &str {
+        match self {
+            Side::Tissue(t) => t.as_str(),
+            Side::Outside => "outside",
+            Side::Axis => "axis",
+            Side::Cut => "cut",
+        }
+    }
+
+    /// The tissue on this side, if it is one.
+    pub fn tissue(&self) -> Option<&TissueName> {
+        match self {
+            Side::Tissue(t) => Some(t),
+            _ => None,
+        }
+    }
+}
+
+impl From<&str> for Side {
+    fn from(s: &str) -> Self {
+        match s {
+            "outside" => Side::Outside,
+            "axis" => Side::Axis,
+            "cut" => Side::Cut,
+            t => Side::Tissue(TissueName::from(t)),
+        }
+    }
+}
+
+impl From<TissueName> for Side {
+    fn from(t: TissueName) -> Self {
+        Side::Tissue(t)
+    }
+}
+
+impl From<Tissue> for Side {
+    fn from(t: Tissue) -> Self {
+        Side::Tissue(t.into())
+    }
+}
+
+impl std::fmt::Display for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl PartialEq<str> for Side {
+    fn eq(&self, other: &str) -> bool {
+        self.as_str() == other
+    }
+}
+
+impl PartialEq<&str> for Side {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
+impl PartialEq<Tissue> for Side {
+    fn eq(&self, other: &Tissue) -> bool {
+        self.tissue().is_some_and(|t| t == other)
+    }
+}
+
+impl PartialEq<TissueName> for Side {
+    fn eq(&self, other: &TissueName) -> bool {
+        self.tissue() == Some(other)
+    }
+}
+
+impl std::ops::Deref for Side {
+    type Target = str;
+    fn deref(&self) -> &str {
+        self.as_str()
+    }
+}
+
+impl Serialize for Side {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+impl<'de> Deserialize<'de> for Side {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        String::deserialize(d).map(|s| Side::from(s.as_str()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,6 +385,24 @@ mod tests {
         assert_eq!(t, Tissue::Vitreous);
         assert_eq!(TissueName::from("gel").known(), None);
         assert_eq!(back.known(), Some(Structure::CiliaryBody));
+        // Ordered by text, as string keys were: "ciliary_body" < "cornea" < "gel" < "lens".
+        let mut names: Vec<TissueName> = ["lens", "gel", "cornea", "ciliary_body"]
+            .map(TissueName::from)
+            .to_vec();
+        names.sort();
+        let sorted: Vec<&str> = names.iter().map(|n| n.as_str()).collect();
+        assert_eq!(sorted, ["ciliary_body", "cornea", "gel", "lens"]);
+        assert_eq!(TissueName::Other("lens".into()), TissueName::from("lens"));
+        let map: std::collections::BTreeMap<TissueName, u8> =
+            [(TissueName::from("iris"), 1)].into();
+        assert_eq!(map.get("iris"), Some(&1));
+        for text in ["outside", "axis", "cut", "lens", "gel"] {
+            let side = Side::from(text);
+            assert_eq!(side, text);
+            assert_eq!(serde_json::to_string(&side).unwrap(), format!("\"{text}\""));
+        }
+        assert_eq!(Side::from("lens"), Tissue::Lens);
+        assert_eq!(Side::from("outside").tissue(), None);
         let e = "retina".parse::<Structure>().unwrap_err();
         assert!(
             e.contains("unknown structure \"retina\"") && e.contains("globe_outer"),

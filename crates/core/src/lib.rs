@@ -20,7 +20,7 @@ pub mod polyline;
 pub mod raster;
 pub mod text;
 
-pub use anatomy::{Structure, StructureName, Tissue, TissueName};
+pub use anatomy::{Side, Structure, StructureName, Tissue, TissueName};
 pub use grid::Grid2;
 
 /// Image scales a slice photograph can have, px/mm: from a whole eye a dozen pixels wide to a

@@ -10,6 +10,8 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+use eyeforge_core::Side;
+
 use crate::types::{boundary_name, Boundary, Face, Mesh};
 use crate::MeshError;
 
@@ -49,14 +51,14 @@ pub fn boundaries_from_adjacency(mesh: &Mesh) -> Result<Vec<Boundary>, MeshError
             element += 1;
         }
     }
-    let tissue = |t: u16| mesh.tissues[t as usize].as_str();
+    let tissue = |t: u16| Side::from(mesh.tissues[t as usize].as_str());
     let mut sets: BTreeMap<String, Boundary> = BTreeMap::new();
-    let mut add = |a: &str, b: &str, face: Face| {
-        let (name, owner, other) = boundary_name(a, b);
+    let mut add = |a: Side, b: Side, face: Face| {
+        let (name, owner, other) = boundary_name(&a, &b);
         sets.entry(name.clone())
             .or_insert_with(|| Boundary {
                 name,
-                owner,
+                owner: owner.to_string(),
                 other,
                 faces: Vec::new(),
                 nodes: Vec::new(),
@@ -68,7 +70,7 @@ pub fn boundaries_from_adjacency(mesh: &Mesh) -> Result<Vec<Boundary>, MeshError
         match users.as_slice() {
             [(e, s, t)] => add(
                 tissue(*t),
-                "outside",
+                Side::Outside,
                 Face {
                     element: *e,
                     side: *s,
@@ -76,7 +78,7 @@ pub fn boundaries_from_adjacency(mesh: &Mesh) -> Result<Vec<Boundary>, MeshError
             ),
             [(e0, s0, t0), (e1, s1, t1)] if t0 != t1 => {
                 // Faces from the side of the tissue that owns the boundary.
-                let (_, owner, _) = boundary_name(tissue(*t0), tissue(*t1));
+                let (_, owner, _) = boundary_name(&tissue(*t0), &tissue(*t1));
                 let (e, s) = if tissue(*t0) == owner {
                     (*e0, *s0)
                 } else {
@@ -141,7 +143,7 @@ mod tests {
         let own: Vec<&Boundary> = m3
             .boundaries
             .iter()
-            .filter(|b| b.other != "axis" && b.other != "cut")
+            .filter(|b| !matches!(b.other, Side::Axis | Side::Cut))
             .collect();
         assert!(own.len() >= 5, "{}", own.len());
         assert_eq!(found.len(), own.len());

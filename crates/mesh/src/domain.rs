@@ -13,7 +13,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use eyeforge_model::Model;
 
 use crate::MeshError;
@@ -170,9 +170,9 @@ impl Curve {
 #[derive(Clone, Debug, PartialEq)]
 pub struct DomainChain {
     /// Side on the left walking from the first to the last sample.
-    pub left: String,
+    pub left: Side,
     /// Side on the right.
-    pub right: String,
+    pub right: Side,
     /// The geometry.
     pub curve: Curve,
 }
@@ -180,7 +180,7 @@ pub struct DomainChain {
 impl DomainChain {
     /// Whether the chain lies on the axis (`r = 0`).
     pub fn on_axis(&self) -> bool {
-        self.left == "axis" || self.right == "axis"
+        self.left == Side::Axis || self.right == Side::Axis
     }
 }
 
@@ -296,7 +296,7 @@ impl Domain {
     #[allow(clippy::type_complexity)]
     pub fn new(
         tissues: Vec<(String, Vec<(usize, bool)>, Option<(f64, f64)>)>,
-        chains: Vec<(String, String, Vec<Point2>)>,
+        chains: Vec<(Side, Side, Vec<Point2>)>,
     ) -> Result<Self, MeshError> {
         if tissues.is_empty() {
             return Err(bad("the model has no tissues"));
@@ -313,7 +313,8 @@ impl Domain {
         let mut out_chains = Vec::with_capacity(chains.len());
         for (i, (l, r, s)) in chains.iter().enumerate() {
             for side in [l, r] {
-                if side != "outside" && side != "axis" && !names.contains_key(side.as_str()) {
+                let known = side.tissue().is_none_or(|t| names.contains_key(t.as_str()));
+                if side == &Side::Cut || !known {
                     return Err(bad(format!(
                         "chain {i} borders tissue `{side}`, which is missing from the tissues"
                     )));
@@ -342,7 +343,7 @@ impl Domain {
                     )));
                 }
             }
-            let axis = l == "axis" || r == "axis";
+            let axis = *l == Side::Axis || *r == Side::Axis;
             if axis && s.iter().any(|p| p.x != 0.0) {
                 return Err(bad(format!("chain {i} borders the axis but leaves r = 0")));
             }
@@ -367,7 +368,7 @@ impl Domain {
                     )));
                 };
                 let side = if rev { &ch.right } else { &ch.left };
-                if side != name {
+                if side.as_str() != name {
                     return Err(bad(format!(
                         "tissue `{name}`: chain {c} has `{side}` on the tissue's side"
                     )));
@@ -423,7 +424,7 @@ impl Domain {
         for (i, ch) in out_chains.iter().enumerate() {
             for (rev, side) in [(false, &ch.left), (true, &ch.right)] {
                 let n = uses.get(&(i, rev)).copied().unwrap_or(0);
-                let expected = usize::from(side != "outside" && side != "axis");
+                let expected = usize::from(side.tissue().is_some());
                 if n != expected {
                     return Err(bad(format!(
                         "chain {i} is used {n} time(s) by tissue `{side}`, expected {expected}"
@@ -467,8 +468,8 @@ impl Domain {
             }
             refs.push((chains.len(), false));
             chains.push((
-                name.to_string(),
-                if kind { "axis" } else { "outside" }.to_string(),
+                Side::from(name),
+                if kind { Side::Axis } else { Side::Outside },
                 pts,
             ));
             i = j;

@@ -33,7 +33,7 @@
 
 use std::collections::HashMap;
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use rayon::prelude::*;
 use spade::{
     AngleLimit, ConstrainedDelaunayTriangulation, HasPosition, RefinementParameters, Triangulation,
@@ -235,8 +235,8 @@ pub fn discretise(domain: &Domain, opt: &Mesh2Options) -> Discretisation {
         .map(|c| {
             let mut h = opt.size;
             for side in [&c.left, &c.right] {
-                if side != "outside" && side != "axis" {
-                    h = h.min(opt.tissue_h(side));
+                if let Some(t) = side.tissue() {
+                    h = h.min(opt.tissue_h(t));
                 }
             }
             // Chord error: h ≤ √(8 ε / κ) with κ the turning angle over the mean adjacent
@@ -760,21 +760,21 @@ pub fn mesh2(domain: &Domain, opt: &Mesh2Options) -> Result<Mesh2, MeshError> {
             edge_owner.insert((t[k], t[(k + 1) % 3]), (i as u32, k as u8));
         }
     }
-    let mut bnames: Vec<(String, String, String)> = Vec::new();
+    let mut bnames: Vec<(String, String, Side)> = Vec::new();
     let mut bedges: Vec<Vec<(u32, u8)>> = Vec::new();
     for (c, ch) in domain.chains.iter().enumerate() {
         let (name, first, second) = boundary_name(&ch.left, &ch.right);
-        if first == "outside" || first == "axis" {
+        if first.tissue().is_none() {
             continue;
         }
         let bi = match bnames.iter().position(|b| b.0 == name) {
             Some(i) => i,
             None => {
                 // The axis set gathers the axis edges of every tissue that touches it.
-                let owner = if second == "axis" {
+                let owner = if second == Side::Axis {
                     "*".to_string()
                 } else {
-                    first.clone()
+                    first.to_string()
                 };
                 bnames.push((name, owner, second));
                 bedges.push(Vec::new());

@@ -89,8 +89,9 @@ pub fn analysis_sets(mesh: &Mesh) -> Vec<Boundary> {
         .iter()
         .filter(|b| {
             shell.contains(&b.owner.as_str())
-                && !shell.contains(&b.other.as_str())
-                && !["outside", "axis", "cut", SET].contains(&b.other.as_str())
+                && b.other
+                    .tissue()
+                    .is_some_and(|t| !shell.contains(&t.as_str()) && t != SET)
         })
         .flat_map(|b| b.faces.iter().copied())
         .collect();
@@ -178,7 +179,11 @@ mod tests {
             .boundaries
             .iter()
             .filter(|b| ["cornea", "sclera"].contains(&b.owner.as_str()))
-            .filter(|b| !["outside", "axis", "cut", "cornea", "sclera"].contains(&b.other.as_str()))
+            .filter(|b| {
+                b.other
+                    .tissue()
+                    .is_some_and(|t| !["cornea", "sclera"].contains(&t.as_str()))
+            })
             .map(|b| b.faces.len())
             .sum();
         assert!(inner.faces.len() >= want && inner.faces.len() == shell_faces);

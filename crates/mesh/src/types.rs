@@ -1,5 +1,6 @@
 //! The mesh value: nodes, element blocks with a tissue per element, named boundary sets.
 
+use eyeforge_core::Side;
 use serde::{Deserialize, Serialize};
 
 /// Element kinds, with eyeforge's (= Gmsh's) corner ordering and positive orientation.
@@ -269,8 +270,8 @@ pub struct Boundary {
     /// The tissue whose elements own the faces (`*` for the axis and sector cuts, whose faces
     /// belong to every tissue there).
     pub owner: String,
-    /// What is on the other side (a tissue, `outside`, `axis`, `cut`).
-    pub other: String,
+    /// What is on the other side.
+    pub other: Side,
     /// Faces (2D: edges), sorted.
     pub faces: Vec<Face>,
     /// Every node on those faces (corners and mid-side nodes), sorted, unique.
@@ -353,29 +354,29 @@ impl Mesh {
     }
 }
 
-/// Name of the boundary between sides `a` and `b` (tissue names, `outside`, `axis`), and which
-/// side owns its faces: `anterior_cornea` (cornea/outside), `outer_sclera` (sclera/outside),
-/// `<t>_outside`, `axis`, else `<a>_<b>` with `a` the earlier tissue in
-/// [`eyeforge_model::TISSUES`] order (then by name).
-pub fn boundary_name(a: &str, b: &str) -> (String, String, String) {
-    let rank = |t: &str| -> (usize, String) {
-        match t {
-            "outside" => (100, String::new()),
-            "axis" => (101, String::new()),
-            _ => (
-                eyeforge_model::TISSUES
-                    .iter()
-                    .position(|x| *x == t)
+/// Name of the boundary between sides `a` and `b`, and which side owns its faces:
+/// `anterior_cornea` (cornea/outside), `outer_sclera` (sclera/outside), `<t>_outside`, `axis`,
+/// else `<a>_<b>` with `a` the earlier tissue in [`eyeforge_model::TISSUES`] order (then by
+/// name). Returns `(name, first, second)`, the first side the faces' owner.
+pub fn boundary_name(a: &Side, b: &Side) -> (String, Side, Side) {
+    let rank = |s: &Side| -> (usize, String) {
+        match s {
+            Side::Tissue(t) => (
+                t.known()
+                    .and_then(|k| eyeforge_core::Tissue::ALL.iter().position(|x| *x == k))
                     .unwrap_or(50),
                 t.to_string(),
             ),
+            Side::Outside => (100, String::new()),
+            Side::Axis => (101, String::new()),
+            Side::Cut => (102, String::new()),
         }
     };
     let (first, second) = if rank(a) <= rank(b) { (a, b) } else { (b, a) };
     let name = match (first, second) {
-        (t, "outside") => eyeforge_model::outer_surface_name(t),
-        (_, "axis") => "axis".to_string(),
+        (t, Side::Outside) => eyeforge_model::outer_surface_name(t),
+        (_, Side::Axis) => "axis".to_string(),
         _ => format!("{first}_{second}"),
     };
-    (name, first.to_string(), second.to_string())
+    (name, first.clone(), second.clone())
 }

@@ -51,7 +51,7 @@
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, StructureName, Vector2};
 use eyeforge_geometry::{
     arc_length_weights, mirror_residual, pca_axis, refine_axis_by_symmetry, Axis, GeometryError,
     MirrorProblem, ModelFrame,
@@ -88,7 +88,7 @@ pub(crate) struct FrameEstimate {
 
 /// The polygons of a structure with at least 3 points.
 pub(crate) fn usable<'a>(
-    contours: &'a BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
     name: &str,
 ) -> Vec<&'a Vec<Point2>> {
     contours
@@ -145,7 +145,7 @@ const MAX_AXIAL_MM: f64 = 500.0;
 
 /// Estimates the axis, apex and scale (module documentation).
 pub(crate) fn estimate_frame(
-    contours: &BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
     warnings: &mut Vec<String>,
 ) -> Result<FrameEstimate, ModelError> {
@@ -457,7 +457,7 @@ pub(crate) fn lateral_extent(axis: &Axis, poly: &[Point2]) -> (f64, f64) {
 /// Orients `axis` posterior (module documentation, step 3).
 fn orient_posterior(
     axis: &Axis,
-    contours: &BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     outer: &[Point2],
     warnings: &mut Vec<String>,
 ) -> Axis {

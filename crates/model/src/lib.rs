@@ -57,7 +57,7 @@ mod spec;
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Structure, StructureName};
 use eyeforge_geometry::nearest_on_polyline;
 
 pub use error::ModelError;
@@ -98,7 +98,7 @@ const SPECK_FRACTION: f64 = 0.01;
 /// the globe, no cavity); tissues that cannot be assembled. Each error names the structure or
 /// tissue and what to fix.
 pub fn build(
-    contours: &BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
 ) -> Result<Model, ModelError> {
     build_prepared(&prepare(contours, spec)?, spec)
@@ -115,9 +115,9 @@ pub fn build(
 #[derive(Clone, Debug)]
 pub struct Prepared {
     /// The contours as given (to prepare again for another spec).
-    input: BTreeMap<String, Vec<Vec<Point2>>>,
+    input: BTreeMap<StructureName, Vec<Vec<Point2>>>,
     /// Without specks.
-    kept: BTreeMap<String, Vec<Vec<Point2>>>,
+    kept: BTreeMap<StructureName, Vec<Vec<Point2>>>,
     /// The spec prepared for, without its feature points.
     spec: ModelSpec,
     /// Warnings so far, in the order [`build`] gives them.
@@ -145,14 +145,14 @@ impl Prepared {
 /// `globe_outer` and `globe_inner`: the start of [`prepare`], shared with
 /// [`frame_and_limbus`].
 type Walls = (
-    BTreeMap<String, Vec<Vec<Point2>>>,
+    BTreeMap<StructureName, Vec<Vec<Point2>>>,
     frame::FrameEstimate,
     Vec<Point2>,
     Vec<Point2>,
 );
 
 fn checked_walls(
-    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    input: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
     warnings: &mut Vec<String>,
 ) -> Result<Walls, ModelError> {
@@ -160,7 +160,7 @@ fn checked_walls(
     // Specks: contours much smaller than their structure's largest are segmentation debris
     // (never used: the model takes the largest contour, or the largest per side for the iris
     // and ciliary body); they are dropped before any check.
-    let mut kept: BTreeMap<String, Vec<Vec<Point2>>> = BTreeMap::new();
+    let mut kept: BTreeMap<StructureName, Vec<Vec<Point2>>> = BTreeMap::new();
     for (name, polys) in input {
         let area = |p: &Vec<Point2>| {
             if p.iter().all(|q| q.x.is_finite() && q.y.is_finite()) {
@@ -174,7 +174,7 @@ fn checked_walls(
             .iter()
             .cloned()
             .partition(|p| !(area(p) < SPECK_FRACTION * largest));
-        if !small.is_empty() && STRUCTURES.contains(&name.as_str()) {
+        if !small.is_empty() && name.known().is_some() {
             warnings.push(format!(
                 "{name}: {} speck contour(s) smaller than {} % of its largest ignored",
                 small.len(),
@@ -185,7 +185,7 @@ fn checked_walls(
     }
     let contours = &kept;
     for (name, polys) in contours {
-        if !STRUCTURES.contains(&name.as_str()) {
+        if name.known().is_none() {
             warnings.push(format!(
                 "structure `{name}` is not used by the model and was ignored"
             ));
@@ -194,7 +194,7 @@ fn checked_walls(
         for (c, p) in polys.iter().enumerate() {
             if let Some(index) = p.iter().position(|q| !(q.x.is_finite() && q.y.is_finite())) {
                 return Err(ModelError::NonFinite {
-                    name: name.clone(),
+                    name: name.to_string(),
                     contour: c,
                     index,
                 });
@@ -202,7 +202,7 @@ fn checked_walls(
             if p.len() >= 4 {
                 if let Some((i, j)) = self_intersection(p) {
                     return Err(ModelError::BadProfile {
-                        name: name.clone(),
+                        name: name.to_string(),
                         message: format!(
                             "contour {c} intersects itself (edges {i} and {j}); clean or re-segment it"
                         ),
@@ -211,7 +211,7 @@ fn checked_walls(
             }
         }
     }
-    for name in ["globe_outer", "globe_inner"] {
+    for name in [Structure::GlobeOuter.name(), Structure::GlobeInner.name()] {
         if !contours.contains_key(name) {
             return Err(ModelError::MissingStructure {
                 name: name.into(),
@@ -222,7 +222,8 @@ fn checked_walls(
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
     }
-    for name in ["lens", "iris", "ciliary_body"] {
+    let inside = [Structure::Lens, Structure::Iris, Structure::CiliaryBody].map(Structure::name);
+    for name in inside {
         if contours.contains_key(name) && usable(contours, name).is_empty() {
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
@@ -250,7 +251,7 @@ fn checked_walls(
 
 /// The usable contour of `name` that encloses the largest area.
 fn largest_contour<'a>(
-    contours: &'a BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
     name: &str,
 ) -> Option<&'a Vec<Point2>> {
     usable(contours, name).into_iter().max_by(|a, b| {
@@ -283,7 +284,7 @@ fn limbus_choice(spec: &ModelSpec, frame: &eyeforge_geometry::ModelFrame) -> Lim
 /// # Errors
 /// As [`prepare`] up to its frame and wall profiles.
 pub fn frame_and_limbus(
-    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    input: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
 ) -> Result<(eyeforge_geometry::ModelFrame, [Point2; 2]), ModelError> {
     let mut warnings = Vec::new();
@@ -298,7 +299,7 @@ pub fn frame_and_limbus(
 /// # Errors
 /// As [`build`], but for the errors of the splines and tissue polygons.
 pub fn prepare(
-    input: &BTreeMap<String, Vec<Vec<Point2>>>,
+    input: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     spec: &ModelSpec,
 ) -> Result<Prepared, ModelError> {
     let mut warnings = Vec::new();

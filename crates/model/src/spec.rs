@@ -16,6 +16,7 @@
 
 use std::collections::BTreeMap;
 
+use eyeforge_core::{Structure, StructureName, TissueName};
 use serde::{Deserialize, Serialize};
 
 use crate::eyes::SchematicEye;
@@ -174,7 +175,7 @@ impl Default for ModelOptions {
 pub struct AxisSpec {
     /// Structures whose contour points enter the PCA and the mirror residual (default all
     /// five).
-    pub structures: Vec<String>,
+    pub structures: Vec<StructureName>,
     /// Point weighting of the PCA (default `equal_structures`). The mirror residual of the
     /// symmetry search always weights by arc length.
     pub weighting: Weighting,
@@ -200,7 +201,7 @@ pub struct AxisSpec {
 impl Default for AxisSpec {
     fn default() -> Self {
         Self {
-            structures: STRUCTURES.iter().map(|s| s.to_string()).collect(),
+            structures: Structure::ALL.map(StructureName::from).to_vec(),
             weighting: Weighting::EqualStructures,
             angle_deg: None,
             anterior: None,
@@ -265,7 +266,7 @@ impl Default for TissueSpec {
 /// `{"lens": [[x, y], …], …}`), as picked in the paper's interactive tool.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(transparent)]
-pub struct Features(pub BTreeMap<String, Vec<[f64; 2]>>);
+pub struct Features(pub BTreeMap<StructureName, Vec<[f64; 2]>>);
 
 /// The entries of a features.json object in file order, repeats kept (a map would keep the
 /// last of them silently).
@@ -305,7 +306,10 @@ impl Features {
         let mut map = BTreeMap::new();
         for (name, pts) in entries.0 {
             // A repeated key silently replaced the first list ("iris": [] dropped the points).
-            if map.insert(name.clone(), pts).is_some() {
+            if map
+                .insert(StructureName::from(name.as_str()), pts)
+                .is_some()
+            {
                 return Err(ModelError::FeaturesParse(format!(
                     "structure {name:?} appears twice; give each structure's points once"
                 )));
@@ -320,7 +324,7 @@ impl Features {
     /// [`ModelError::UnknownName`] or [`ModelError::BadSpec`].
     pub fn validate(&self) -> Result<(), ModelError> {
         for (name, pts) in &self.0 {
-            if !STRUCTURES.contains(&name.as_str()) {
+            if name.known().is_none() {
                 return Err(unknown("features.json", "structure", name, &STRUCTURES));
             }
             if let Some(i) = pts
@@ -348,7 +352,7 @@ pub struct ModelSpec {
     /// `[scale]`.
     pub scale: ScaleSpec,
     /// `[tissue.X]`, by tissue name.
-    pub tissue: BTreeMap<String, TissueSpec>,
+    pub tissue: BTreeMap<TissueName, TissueSpec>,
     /// Manual feature points (loaded by the pipeline from the file the spec names).
     #[serde(skip)]
     pub features: Features,
@@ -422,7 +426,7 @@ impl ModelSpec {
             });
         }
         for s in &a.structures {
-            if !STRUCTURES.contains(&s.as_str()) {
+            if s.known().is_none() {
                 return Err(unknown("[axis] structures", "structure", s, &STRUCTURES));
             }
         }
@@ -498,9 +502,8 @@ impl ModelSpec {
             }
         }
         for (name, t) in &self.tissue {
-            let known = TISSUES;
-            if !known.contains(&name.as_str()) {
-                return Err(unknown("[tissue]", "tissue", name, &known));
+            if name.known().is_none() {
+                return Err(unknown("[tissue]", "tissue", name, &TISSUES));
             }
             if t.source != "image" {
                 if !REPLACEABLE.contains(&name.as_str()) {

@@ -2,13 +2,13 @@
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, StructureName, Vector2};
 use eyeforge_model::{
     build, build_prepared, prepare, schematic, schematic_profiles, Features, HalfProfiles,
     ModelError, ModelSpec, ScaleMethod, SchematicEye,
 };
 
-type Contours = BTreeMap<String, Vec<Vec<Point2>>>;
+type Contours = BTreeMap<StructureName, Vec<Vec<Point2>>>;
 
 /// Image contours of half profiles (mm), with the posterior axis at `angle_deg`, `ppm` px/mm,
 /// apex at `apex`; `scale` multiplies the mm geometry first.
@@ -174,7 +174,7 @@ fn manual_features_near_the_axis_become_its_foot() {
     };
     let mut f = BTreeMap::new();
     f.insert(
-        "lens".to_string(),
+        "lens".into(),
         vec![
             [apex.x + za * ppm, apex.y + 0.4],
             on(1.0),
@@ -235,7 +235,7 @@ fn a_prepared_section_rebuilds_exactly_what_build_gives() {
             .unwrap();
         let p = apex + d * (q.y * ppm) + n * (q.x * ppm + 1.0 + k as f64);
         let mut with = spec.clone();
-        with.features = Features(BTreeMap::from([("lens".to_string(), vec![[p.x, p.y]])]));
+        with.features = Features(BTreeMap::from([("lens".into(), vec![[p.x, p.y]])]));
         assert!(prep.matches(&with));
         let fresh = build(&c, &with).unwrap();
         assert_eq!(json(&build_prepared(&prep, &with).unwrap()), json(&fresh));
@@ -381,7 +381,7 @@ fn bad_inputs_give_named_errors() {
     ));
 
     let mut s = spec.clone();
-    s.features = Features(BTreeMap::from([("retina".to_string(), vec![[1.0, 2.0]])]));
+    s.features = Features(BTreeMap::from([("retina".into(), vec![[1.0, 2.0]])]));
     let e = build(&good, &s).unwrap_err();
     assert!(
         matches!(&e, ModelError::UnknownName { name, .. } if name == "retina"),
@@ -429,7 +429,7 @@ fn bad_inputs_give_named_errors() {
     for (offset_mm, refused) in [(5.0, true), (1.0, false)] {
         let mut s = spec.clone();
         s.features = Features(BTreeMap::from([(
-            "globe_outer".to_string(),
+            "globe_outer".into(),
             vec![[pole.x + offset_mm * 20.0, pole.y]],
         )]));
         let r = build(&good, &s);
@@ -557,7 +557,7 @@ proptest::proptest! {
         // 60 px), on the axis, or far off the image.
         let names = eyeforge_model::STRUCTURES;
         let contours = &prep.1;
-        let mut f: BTreeMap<String, Vec<[f64; 2]>> = BTreeMap::new();
+        let mut f: BTreeMap<StructureName, Vec<[f64; 2]>> = BTreeMap::new();
         for (k, (s, dx, dy, how)) in picks.into_iter().enumerate() {
             let name = names[s];
             let c = &contours[name][0];
@@ -567,7 +567,7 @@ proptest::proptest! {
                 2 => [300.0 + dx * 10.0, 300.0 + dy * 0.01],
                 _ => [dx * 1e6, dy * 1e6],
             };
-            f.entry(name.to_string()).or_default().push(p);
+            f.entry(StructureName::from(name)).or_default().push(p);
         }
         let mut spec = prep.2.clone();
         spec.features = Features(f);

@@ -4,17 +4,17 @@
 use std::collections::BTreeMap;
 
 use eyeforge_core::raster::fill_polygons;
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, StructureName, Vector2};
 use eyeforge_model::{build, Model, ModelSpec, ScaleMethod};
 use eyeforge_phantom::{generate, PhantomParams, Style, Truth};
 
-fn contours(truth: &Truth) -> BTreeMap<String, Vec<Vec<Point2>>> {
+fn contours(truth: &Truth) -> BTreeMap<StructureName, Vec<Vec<Point2>>> {
     truth
         .structures
         .iter()
         .map(|r| {
             (
-                r.name.clone(),
+                StructureName::from(&*r.name),
                 r.polygons
                     .iter()
                     .map(|p| p.iter().map(|q| Point2::new(q[0], q[1])).collect())

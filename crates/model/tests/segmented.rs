@@ -24,13 +24,13 @@
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, StructureName, Vector2};
 use eyeforge_model::{build, ModelSpec};
 use serde_json::Value;
 
 struct Case {
     circumference_mm: Option<f64>,
-    contours: BTreeMap<String, Vec<Vec<Point2>>>,
+    contours: BTreeMap<StructureName, Vec<Vec<Point2>>>,
     axis_point: Point2,
     axis_dir: Vector2,
     apex: Point2,
@@ -52,7 +52,7 @@ fn load(name: &str) -> Case {
                 .iter()
                 .map(|p| p.as_array().unwrap().iter().map(pt).collect())
                 .collect();
-            (k.clone(), polys)
+            (StructureName::from(k.as_str()), polys)
         })
         .collect();
     let ax = &v["truth_axis"];

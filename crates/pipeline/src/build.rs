@@ -17,7 +17,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, StructureName};
 use eyeforge_imageio::{Image, LoadOptions};
 use eyeforge_levelset::Control;
 use eyeforge_model::{Features, Model, ModelError, ModelSpec, SchematicEye};
@@ -384,7 +384,7 @@ pub struct BuildOutput {
 /// The model stage's input: per structure, the outer boundaries of its contours (pixels,
 /// closed, the closing edge implied). Holes are left out — the model takes the region a
 /// structure's outer boundary encloses — and reported in the returned notes.
-pub fn model_input(seg: &Segmentation) -> (BTreeMap<String, Vec<Vec<Point2>>>, Vec<String>) {
+pub fn model_input(seg: &Segmentation) -> (BTreeMap<StructureName, Vec<Vec<Point2>>>, Vec<String>) {
     let mut notes = Vec::new();
     let map = seg
         .structures
@@ -403,7 +403,7 @@ pub fn model_input(seg: &Segmentation) -> (BTreeMap<String, Vec<Vec<Point2>>>, V
                 .filter(|c| !c.hole)
                 .map(|c| c.points.clone())
                 .collect();
-            (s.name.to_string(), polys)
+            (s.name.clone(), polys)
         })
         .collect();
     (map, notes)

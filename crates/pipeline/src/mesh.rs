@@ -450,7 +450,7 @@ struct QualityFile<'a> {
 struct BoundaryRow {
     name: String,
     owner: String,
-    other: String,
+    other: eyeforge_core::Side,
     faces: usize,
     nodes: usize,
 }

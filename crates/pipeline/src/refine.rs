@@ -9,7 +9,7 @@
 
 use std::collections::HashMap;
 
-use eyeforge_core::{Grid2, Point2};
+use eyeforge_core::{Grid2, Point2, StructureName};
 use eyeforge_imageio::Channel;
 use eyeforge_levelset as ls;
 use eyeforge_model::ModelSpec;
@@ -80,7 +80,7 @@ pub const GUIDE_MAX_VERTICES: usize = 600;
 /// thousandths of a degree, far inside the zones' 0.5 mm ramps).
 pub fn guide_input(
     results: &[StructureResult],
-) -> std::collections::BTreeMap<String, Vec<Vec<Point2>>> {
+) -> std::collections::BTreeMap<StructureName, Vec<Vec<Point2>>> {
     results
         .iter()
         .map(|r| {
@@ -89,7 +89,7 @@ pub fn guide_input(
                 let k = p.len().div_ceil(GUIDE_MAX_VERTICES).max(1);
                 p.iter().step_by(k).copied().collect::<Vec<_>>()
             };
-            (r.name.to_string(), outer.map(|c| thin(&c.points)).collect())
+            (r.name.clone(), outer.map(|c| thin(&c.points)).collect())
         })
         .collect()
 }

@@ -2,7 +2,7 @@
 
 #![allow(dead_code)]
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use eyeforge_mesh::domain::Domain;
 use eyeforge_mesh::mesh2::{mesh2, Mesh2Options};
 
@@ -28,21 +28,17 @@ pub fn shell(a: f64, b: f64, size: f64) -> eyeforge_mesh::Mesh {
 pub fn shell2(a: f64, b: f64, size: f64) -> eyeforge_mesh::mesh2::Mesh2 {
     let p = |x: f64, y: f64| Point2::new(x, y);
     let chains = vec![
-        ("sclera".to_string(), "outside".to_string(), arc(b, 360)),
-        ("vitreous".to_string(), "sclera".to_string(), arc(a, 360)),
+        (Side::from("sclera"), Side::Outside, arc(b, 360)),
+        (Side::from("vitreous"), Side::from("sclera"), arc(a, 360)),
+        (Side::from("sclera"), Side::Axis, vec![p(0.0, b), p(0.0, a)]),
         (
-            "sclera".to_string(),
-            "axis".to_string(),
-            vec![p(0.0, b), p(0.0, a)],
-        ),
-        (
-            "sclera".to_string(),
-            "axis".to_string(),
+            Side::from("sclera"),
+            Side::Axis,
             vec![p(0.0, -a), p(0.0, -b)],
         ),
         (
-            "vitreous".to_string(),
-            "axis".to_string(),
+            Side::from("vitreous"),
+            Side::Axis,
             vec![p(0.0, a), p(0.0, -a)],
         ),
     ];

@@ -45,7 +45,7 @@ pub mod splines;
 pub mod split;
 pub mod trace;
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side};
 use eyeforge_geometry::CubicSpline2;
 use serde::{Deserialize, Serialize};
 
@@ -86,9 +86,9 @@ pub struct Chain {
     pub id: usize,
     /// Tissue on the left walking from the first to the last sample (`outside`, `axis` or a
     /// tissue name). Left in `(r, z)` with `r` to the right and `z` up.
-    pub left: String,
+    pub left: Side,
     /// Tissue on the right.
-    pub right: String,
+    pub right: Side,
     /// Representation.
     pub kind: ChainKind,
     /// Feature points (the spline's knots), `(r, z)` mm; the first and last are the chain's

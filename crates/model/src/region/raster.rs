@@ -2,7 +2,7 @@
 //! doc](super) work: its labels and their priority, cell geometry, 4-connected components and
 //! chamfer distances.
 
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Side, Tissue};
 
 use crate::spec::TISSUES;
 
@@ -47,6 +47,27 @@ impl Label {
         Label::Aqueous,
         Label::Vitreous,
     ];
+}
+
+impl Label {
+    /// The tissue a label is, if it is one.
+    pub(super) fn tissue(self) -> Option<Tissue> {
+        match self as usize {
+            i @ 1..=7 => Some(Tissue::ALL[i - 1]),
+            _ => None,
+        }
+    }
+
+    /// The label as a chain's side. Only tissues, the outside and the axis bound the final
+    /// regions; the stages before the splits keep their names as text.
+    pub(super) fn side(self) -> Side {
+        match (self, self.tissue()) {
+            (_, Some(t)) => Side::from(t),
+            (Label::Out, _) => Side::Outside,
+            (Label::Axis, _) => Side::Axis,
+            (l, None) => Side::from(label_name(l)),
+        }
+    }
 }
 
 /// The name of a label in warnings, errors and chains.

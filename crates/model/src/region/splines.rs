@@ -7,7 +7,7 @@
 use eyeforge_core::{Point2, Vector2};
 use eyeforge_geometry::{feature_points, nearest_on_polyline, CubicSpline2, EndCondition};
 
-use super::raster::{label_name, Label};
+use super::raster::Label;
 use super::snap::{pair_source, Curve};
 use super::trace::RawChain;
 use super::{Chain, ChainKind, RegionOptions, Target};
@@ -210,8 +210,8 @@ pub(super) fn splines(
         };
         chains.push(Chain {
             id: k,
-            left: label_name(c.left).into(),
-            right: label_name(c.right).into(),
+            left: c.left.side(),
+            right: c.right.side(),
             kind,
             features,
             spline,

@@ -12,6 +12,7 @@ use eyeforge_analysis::fem::integrate;
 use eyeforge_analysis::heat::{
     tissue_conductivity, Conduction, SurfaceCondition, CORNEA_TO_AIR, SCLERA_TO_BLOOD,
 };
+use eyeforge_core::Side;
 use eyeforge_mesh::write::{write_vtu_with, VtuField};
 use eyeforge_mesh::Mesh;
 use eyeforge_model::Model;
@@ -320,7 +321,7 @@ pub fn heat_model(model: &Model, model_path: &Path, spec: &HeatSpec) -> Result<H
     let pole = node_of(&mesh, "posterior_pole").map_or(f64::NAN, |n| t_c[n]);
     let mut warnings = Vec::new();
     for b in &mesh.boundaries {
-        if b.other == "outside" && b.name != "anterior_cornea" && b.name != "outer_sclera" {
+        if b.other == Side::Outside && b.name != "anterior_cornea" && b.name != "outer_sclera" {
             warnings.push(format!(
                 "`{}` touches the outside and is insulated (only the cornea and the sclera exchange heat)",
                 b.owner

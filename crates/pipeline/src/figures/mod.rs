@@ -338,11 +338,7 @@ pub fn features_figure(img: &ImageView<'_>, model: &Model) -> Option<Figure> {
         if c.kind == ChainKind::Axis {
             continue;
         }
-        let tissue = if c.left == "outside" || c.left == "axis" {
-            &c.right
-        } else {
-            &c.left
-        };
+        let tissue = c.left.tissue().map_or(&c.right, |_| &c.left);
         let col = tissue_colour(tissue);
         let bright = [
             col[0].saturating_add(20),

@@ -1,12 +1,13 @@
 //! The manual feature points (picked, snapped, edited) and what is drawn over the image.
 
 use super::*;
+use eyeforge_pipeline::core::{Side, StructureName};
 
 /// A feature point as the API shows it.
 #[derive(Clone, Debug, Serialize)]
 pub struct ManualPoint {
     /// Structure whose contour it belongs to.
-    pub structure: String,
+    pub structure: StructureName,
     /// Index among that structure's manual points.
     pub index: usize,
     /// The point as picked, px.
@@ -42,10 +43,10 @@ pub struct AxisView {
 pub struct ChainView {
     /// Index in the model's chains.
     pub id: usize,
-    /// Tissue on one side.
-    pub left: String,
+    /// What is on one side (a tissue, `outside` or `axis`).
+    pub left: Side,
     /// Tissue on the other side.
-    pub right: String,
+    pub right: Side,
     /// `spline`, `axis` or `polyline`.
     pub kind: eyeforge_pipeline::model::ChainKind,
     /// Sampled spline, px, on each drawn side of the axis.
@@ -169,7 +170,7 @@ impl Session {
         self.not_running()?;
         self.check_point(structure, p)?;
         let mut f = self.inputs.features.clone();
-        let list = f.0.entry(structure.to_string()).or_default();
+        let list = f.0.entry(StructureName::from(structure)).or_default();
         list.push(p);
         let index = list.len() - 1;
         self.apply_features(canonical_features(&f)?, "added")?;
