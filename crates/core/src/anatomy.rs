@@ -87,11 +87,12 @@ names! {
 
 /// A name that is one of a known set or free text, written as its text. Equality, order and
 /// hash go by the text, so maps keyed by it keep the order they had when keyed by strings,
-/// and `map.get("lens")` works (`Borrow<str>`).
+/// and `map.get("lens")` works (`Borrow<str>`); `{:?}` shows the quoted text, as a string's
+/// would, so messages read `structure "lens"`.
 macro_rules! open_name {
     ($(#[$m:meta])* $name:ident of $known:ident) => {
         $(#[$m])*
-        #[derive(Clone, Debug)]
+        #[derive(Clone)]
         pub enum $name {
             /// One of the known names.
             Known($known),
@@ -144,6 +145,12 @@ macro_rules! open_name {
         impl std::fmt::Display for $name {
             fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
                 f.write_str(self.as_str())
+            }
+        }
+
+        impl std::fmt::Debug for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                write!(f, "{:?}", self.as_str())
             }
         }
 
@@ -253,7 +260,7 @@ open_name! {
 /// tissue, the outside of the eye, the symmetry axis (`r = 0`), or (for a 3D sector mesh's
 /// boundaries only) the sector's cut planes. Written as its text: a tissue's name,
 /// `outside`, `axis` or `cut`, as model.json and the meshes' set names have it.
-#[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(Clone, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum Side {
     /// A tissue.
     Tissue(TissueName),
@@ -305,6 +312,12 @@ impl From<TissueName> for Side {
 impl From<Tissue> for Side {
     fn from(t: Tissue) -> Self {
         Side::Tissue(t.into())
+    }
+}
+
+impl std::fmt::Debug for Side {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:?}", self.as_str())
     }
 }
 
@@ -402,6 +415,7 @@ mod tests {
             assert_eq!(serde_json::to_string(&side).unwrap(), format!("\"{text}\""));
         }
         assert_eq!(Side::from("lens"), Tissue::Lens);
+        assert_eq!(format!("{:?} {:?}", lens, Side::Axis), "\"lens\" \"axis\"");
         assert_eq!(Side::from("outside").tissue(), None);
         let e = "retina".parse::<Structure>().unwrap_err();
         assert!(

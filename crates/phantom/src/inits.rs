@@ -27,6 +27,7 @@
 //! 206, ciliary ≈ 150, pigment ≈ 44); in cryosections both are brown on ivory sclera and
 //! `gray` separates the light-brown iris from the dark ciliary body and the white sclera.
 
+use eyeforge_core::Structure;
 use serde::{Deserialize, Serialize};
 
 use crate::geom::*;
@@ -38,7 +39,7 @@ use crate::render::Polar;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct StructureInit {
     /// Structure name (as in `Truth::structures`).
-    pub name: String,
+    pub name: Structure,
     /// Initial shapes, px (their union is the initial region).
     pub shapes: Vec<InitShape>,
     /// Whether the front starts outside (shrink) or inside (grow) the object.
@@ -77,9 +78,9 @@ pub const INNER_INSET_MM: f64 = 0.25;
 /// The truth polygons of structure `name` moved inward by `d` px along their vertex normals
 /// and simplified (Douglas–Peucker, tolerance 0.3 `d`), as a user would click a polygon just
 /// inside an outline (typically 40–70 vertices).
-pub(crate) fn inset_px(truth: &crate::Truth, name: &str, d: f64) -> Vec<Vec<[f64; 2]>> {
+pub(crate) fn inset_px(truth: &crate::Truth, s: Structure, d: f64) -> Vec<Vec<[f64; 2]>> {
     use eyeforge_core::{Point2, Vector2};
-    let Some(r) = truth.structures.iter().find(|r| r.name == name) else {
+    let Some(r) = truth.structures.iter().find(|r| r.name == s.name()) else {
         return Vec::new();
     };
     r.polygons
@@ -128,10 +129,10 @@ pub(crate) fn star(c: V2, table: &Polar, n: usize, d: f64, outward: bool) -> Vec
 }
 
 /// Channel used for each structure and style (see the module docs).
-pub(crate) fn channel(name: &str, style: Style) -> &'static str {
-    match (name, style) {
-        ("iris" | "ciliary_body", Style::Histology) => "r",
-        ("iris" | "ciliary_body", Style::Cryosection) => "gray",
+pub(crate) fn channel(s: Structure, style: Style) -> &'static str {
+    match (s, style) {
+        (Structure::Iris | Structure::CiliaryBody, Style::Histology) => "r",
+        (Structure::Iris | Structure::CiliaryBody, Style::Cryosection) => "gray",
         _ => "background_distance",
     }
 }

@@ -56,7 +56,7 @@ mod render;
 mod scan;
 mod truth;
 
-use eyeforge_core::Grid2;
+use eyeforge_core::{Grid2, Structure};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -626,37 +626,37 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         |v: &[V2]| -> Vec<[f64; 2]> { v.iter().map(|q| clamp(apex + to_px0(*q))).collect() };
     let lens_mm = sec.lens();
     let lens_tab = Polar::new(sec.lens_centre, &lens_mm);
-    let mk = |name: &str, shapes: Vec<Vec<V2>>, evolve: Evolve| StructureInit {
-        name: name.into(),
+    let mk = |s: Structure, shapes: Vec<Vec<V2>>, evolve: Evolve| StructureInit {
+        name: s,
         shapes: shapes
             .iter()
             .map(|s| InitShape::Polygon(poly_px(s)))
             .collect(),
         evolve,
-        channel: inits::channel(name, p.style).into(),
+        channel: inits::channel(s, p.style).into(),
     };
-    let mk_px = |name: &str, shapes: Vec<Vec<[f64; 2]>>, evolve: Evolve| StructureInit {
-        name: name.into(),
+    let mk_px = |s: Structure, shapes: Vec<Vec<[f64; 2]>>, evolve: Evolve| StructureInit {
+        name: s,
         shapes: shapes
             .into_iter()
             .map(|s| InitShape::Polygon(s.into_iter().map(|q| clamp(v2(q[0], q[1]))).collect()))
             .collect(),
         evolve,
-        channel: inits::channel(name, p.style).into(),
+        channel: inits::channel(s, p.style).into(),
     };
     let inits = vec![
         mk_px(
-            "globe_outer",
-            inits::inset_px(&truth, "globe_outer", inits::OUTER_INSET_MM * ppm),
+            Structure::GlobeOuter,
+            inits::inset_px(&truth, Structure::GlobeOuter, inits::OUTER_INSET_MM * ppm),
             Evolve::Grow,
         ),
         mk_px(
-            "globe_inner",
-            inits::inset_px(&truth, "globe_inner", inits::INNER_INSET_MM * ppm),
+            Structure::GlobeInner,
+            inits::inset_px(&truth, Structure::GlobeInner, inits::INNER_INSET_MM * ppm),
             Evolve::Grow,
         ),
         mk(
-            "lens",
+            Structure::Lens,
             vec![inits::star(
                 sec.lens_centre,
                 &lens_tab,
@@ -667,12 +667,12 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
             Evolve::Grow,
         ),
         mk(
-            "iris",
+            Structure::Iris,
             vec![r.iris_init.clone(), l.iris_init.clone()],
             Evolve::Grow,
         ),
         mk(
-            "ciliary_body",
+            Structure::CiliaryBody,
             vec![r.cb_init.clone(), l.cb_init.clone()],
             Evolve::Grow,
         ),

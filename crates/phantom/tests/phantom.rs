@@ -545,7 +545,7 @@ fn suggested_inits_lie_where_they_should() {
         })
         .unwrap();
         let inits = ph.suggested_inits();
-        let names: Vec<&str> = inits.iter().map(|s| s.name.as_str()).collect();
+        let names: Vec<&str> = inits.iter().map(|s| s.name.name()).collect();
         assert_eq!(
             names,
             ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"]
@@ -573,7 +573,7 @@ fn suggested_inits_lie_where_they_should() {
                 shapes.push(p.clone());
             }
             let init = fill(&ph, &shapes);
-            let truth = ph.structure_mask(&s.name).unwrap();
+            let truth = ph.structure_mask(s.name.name()).unwrap();
             let n_init = init.as_slice().iter().filter(|v| **v).count();
             assert!(n_init > 0, "{} init empty", s.name);
             match s.evolve {

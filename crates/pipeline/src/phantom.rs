@@ -2,7 +2,7 @@
 //! and the accuracy of a segmentation against the phantom's truth.
 
 use eyeforge_contour::metrics;
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Structure, StructureName, Tissue};
 use eyeforge_imageio::Channel;
 use eyeforge_phantom::{Evolve as PEvolve, InitShape as PShape, Phantom, PhantomParams, Style};
 use serde::{Deserialize, Serialize};
@@ -33,68 +33,71 @@ pub fn slice_file_name(_p: &PhantomParams) -> &'static str {
 /// otherwise, and a balloon weight |α| per structure and style — strong enough to
 /// carry the front across texture and pigment layers inside a tissue, weak enough not to leak
 /// through its outer edge. The measurements behind each value are in docs/phantom-tuning.md.
-fn phantom_params(name: &str, style: Style) -> Params {
+fn phantom_params(name: Structure, style: Style) -> Params {
     // Cryosection's outer wall is weaker: an extraocular muscle on the sclera is farther from
     // the background colour than the sclera is, and a stronger balloon bulges into it.
     let alpha = match (name, style) {
-        ("globe_outer", Style::Histology) => 4.0,
-        ("globe_outer", Style::Cryosection) => 1.5,
-        ("globe_inner", Style::Histology) => 3.0,
-        ("globe_inner", Style::Cryosection) => 5.0,
-        ("ciliary_body", Style::Cryosection) => 3.0,
-        ("ciliary_body", Style::Histology) => 4.0,
+        (Structure::GlobeOuter, Style::Histology) => 4.0,
+        (Structure::GlobeOuter, Style::Cryosection) => 1.5,
+        (Structure::GlobeInner, Style::Histology) => 3.0,
+        (Structure::GlobeInner, Style::Cryosection) => 5.0,
+        (Structure::CiliaryBody, Style::Cryosection) => 3.0,
+        (Structure::CiliaryBody, Style::Histology) => 4.0,
         _ => 5.0,
     };
     let channel = match (name, style) {
-        ("iris", Style::Histology) => Some(Channel::Saturation),
-        ("iris", Style::Cryosection) => Some(Channel::G),
+        (Structure::Iris, Style::Histology) => Some(Channel::Saturation),
+        (Structure::Iris, Style::Cryosection) => Some(Channel::G),
         _ => None,
     };
     // The outer wall is found from inside the sclera, whose fibre clefts make weak edges
     // parallel to the front: a contrast scale lets the front cross them (the paler
     // cryosection sclera has a weaker outer edge, so less there).
     let edge_contrast = match (name, style) {
-        ("globe_outer", Style::Histology) => Some(2.0),
-        ("globe_outer", Style::Cryosection) => Some(1.5),
+        (Structure::GlobeOuter, Style::Histology) => Some(2.0),
+        (Structure::GlobeOuter, Style::Cryosection) => Some(1.5),
         // From the cavity side, k < 1 makes the faint retina an edge the balloon stops at.
-        ("globe_inner", Style::Histology) => Some(0.5),
-        ("globe_inner", Style::Cryosection) => Some(0.15),
+        (Structure::GlobeInner, Style::Histology) => Some(0.5),
+        (Structure::GlobeInner, Style::Cryosection) => Some(0.15),
         // k > 1 carries the front over the weak edges of the processes and pigment.
-        ("ciliary_body", Style::Histology) => Some(1.5),
-        ("ciliary_body", Style::Cryosection) => Some(1.25),
+        (Structure::CiliaryBody, Style::Histology) => Some(1.5),
+        (Structure::CiliaryBody, Style::Cryosection) => Some(1.25),
         _ => None,
     };
     // Enough smoothing that the empty cavity's noise makes no edge; less for the thin uvea.
     let sigma_mm = match (name, style) {
-        ("globe_inner", Style::Histology) => 0.04,
-        ("globe_inner", Style::Cryosection) => 0.08,
-        ("iris" | "ciliary_body", _) => 0.025,
+        (Structure::GlobeInner, Style::Histology) => 0.04,
+        (Structure::GlobeInner, Style::Cryosection) => 0.08,
+        (Structure::Iris | Structure::CiliaryBody, _) => 0.025,
         _ => 0.04,
     };
     // Sub-pixel edges help the thin, strongly bounded structures; the walls' texture skews
     // the edge profile, so of the inner wall only histology's posterior cornea is refined.
-    let edge_refine_px = (matches!(name, "iris" | "ciliary_body" | "globe_outer" | "lens")
-        || (name == "globe_inner" && style == Style::Histology))
+    let edge_refine_px = (matches!(
+        name,
+        Structure::Iris | Structure::CiliaryBody | Structure::GlobeOuter | Structure::Lens
+    ) || (name == Structure::GlobeInner && style == Style::Histology))
         .then_some(1.0);
     // Where the refined edge lies nearer the truth than the level set: all of histology's
     // outer wall, cryosection's behind the limbus only, histology's posterior cornea.
     let edge_refine_zone = match (name, style) {
-        ("globe_outer", Style::Histology) => Some(EdgeRefineZone::All),
-        ("globe_outer", Style::Cryosection) => Some(EdgeRefineZone::Sclera),
-        ("globe_inner", Style::Histology) => Some(EdgeRefineZone::Cornea),
+        (Structure::GlobeOuter, Style::Histology) => Some(EdgeRefineZone::All),
+        (Structure::GlobeOuter, Style::Cryosection) => Some(EdgeRefineZone::Sclera),
+        (Structure::GlobeInner, Style::Histology) => Some(EdgeRefineZone::Cornea),
         _ => None,
     };
     // A wide median moves the outline by its offset without following each vertex's noise.
-    let edge_refine_median = if name == "lens" {
+    let edge_refine_median = if name == Structure::Lens {
         Some(15)
     } else {
-        (matches!(name, "globe_outer" | "globe_inner") && style == Style::Histology).then_some(30)
+        (matches!(name, Structure::GlobeOuter | Structure::GlobeInner) && style == Style::Histology)
+            .then_some(30)
     };
     // A step fitted across the lens outline finds its edge closer than the level set does.
-    let edge_refine_method = (name == "lens").then_some(EdgeRefineMethod::Step);
+    let edge_refine_method = (name == Structure::Lens).then_some(EdgeRefineMethod::Step);
     // The iris's dark pigment rim pulls the colour channels' edge inside the pupil margin;
     // the grey level's edge lies on it.
-    let pupil_margin_channel = (name == "iris").then_some(Channel::Gray);
+    let pupil_margin_channel = (name == Structure::Iris).then_some(Channel::Gray);
     Params {
         channel,
         drlse: DrlseKeys {
@@ -123,11 +126,11 @@ fn pyramid_levels(px_per_mm: f64) -> usize {
 /// The segmentation spec that segments `ph` (its suggested initial regions, tuned parameters).
 pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
     let inits = ph.suggested_inits();
-    let names: Vec<String> = inits.iter().map(|s| s.name.clone()).collect();
+    let names: Vec<Structure> = inits.iter().map(|s| s.name).collect();
     let structures = inits
         .into_iter()
         .map(|s| {
-            let mut params = phantom_params(&s.name, ph.truth.params.style);
+            let mut params = phantom_params(s.name, ph.truth.params.style);
             let levels = pyramid_levels(ph.truth.px_per_mm);
             if levels > 0 {
                 params.engine.coarse_to_fine = Some(levels);
@@ -153,9 +156,9 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                 // The cavity holds the iris and the ciliary body: where the inner wall runs
                 // behind them, it is their outline.
                 contains: crate::spec::cavity_contains(
-                    &s.name,
-                    &["ciliary_body", "iris"],
-                    &names.iter().map(String::as_str).collect::<Vec<_>>(),
+                    s.name,
+                    &[Structure::CiliaryBody, Structure::Iris],
+                    &names,
                 ),
                 name: s.name.into(),
                 params,
@@ -212,7 +215,7 @@ pub fn write_phantom_with(
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct StructureAccuracy {
     /// Structure name.
-    pub name: String,
+    pub name: StructureName,
     /// Dice coefficient of the φ < 0 pixels against the truth mask.
     pub dice: f64,
     /// Symmetric mean boundary distance, pixels.
@@ -260,7 +263,7 @@ pub fn accuracy(ph: &Phantom, seg: &Segmentation) -> Vec<StructureAccuracy> {
             let perimeter: f64 = truth_polys.iter().map(|p| closed_length(p)).sum();
             let seg_area = eyeforge_contour::enclosed_area(&s.contours);
             Some(StructureAccuracy {
-                name: s.name.to_string(),
+                name: s.name.clone(),
                 dice: metrics::dice(&seg_mask, &truth_mask),
                 mean_boundary_px: d.mean,
                 hausdorff_px: d.hausdorff,
@@ -362,7 +365,7 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
         // initialisation where it found the structure, else the library's defaults.
         let auto_spec = auto.ok().map(|a| a.spec(name));
         let shapes = rough_shapes(ph);
-        let names: Vec<String> = shapes.iter().map(|s| s.0.clone()).collect();
+        let names: Vec<Structure> = shapes.iter().map(|s| s.0).collect();
         let structures = shapes
             .into_iter()
             .map(|(n, init, evolve)| {
@@ -372,15 +375,15 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                 StructureSpec {
                     // Grown from the vitreous, the cavity stops at the lens: it holds it too.
                     contains: crate::spec::cavity_contains(
-                        &n,
-                        &["ciliary_body", "iris", "lens"],
-                        &names.iter().map(String::as_str).collect::<Vec<_>>(),
+                        n,
+                        &[Structure::CiliaryBody, Structure::Iris, Structure::Lens],
+                        &names,
                     ),
                     // The image's parameters for the channel found, without the proposal's
                     // own (its start lies on the outline; a drawn box far outside it).
                     params: found
                         .and_then(|s| s.params.channel)
-                        .map(|ch| crate::init::structure_params(&n, ch))
+                        .map(|ch| crate::init::structure_params(n.name(), ch))
                         .unwrap_or_default(),
                     name: n.into(),
                     init: OneOrMany::Many(init),
@@ -489,20 +492,20 @@ fn deepest(inside: &[Point2], avoid: &[Vec<Point2>]) -> (Point2, f64) {
 /// centre; a circle of 20–40 % of the largest inscribed radius in the vitreous (and one in the
 /// anterior chamber, which the lens and iris close off) and in the lens, placed off-centre; a stroke 2–6 px wide along the middle 40–70 % of each iris and
 /// ciliary body blob, through its deepest point along its longest direction.
-pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
+pub fn rough_shapes(ph: &Phantom) -> Vec<(Structure, Vec<InitShape>, Evolve)> {
     let mut hand = Hand(ph.truth.params.seed ^ 0x5EED_0FAB_0A0D);
-    let polys = |name: &str| -> Vec<Vec<Point2>> {
+    let polys = |s: Structure| -> Vec<Vec<Point2>> {
         ph.truth
             .structures
             .iter()
-            .filter(|r| r.name == name)
+            .filter(|r| r.name == s.name())
             .flat_map(|r| r.polygons.iter().map(|p| to_points(p)))
             .filter(|p| p.len() >= 3)
             .collect()
     };
     let (w, h) = (f64::from(ph.width), f64::from(ph.height));
     let mut out = Vec::new();
-    let globe = polys("globe_outer");
+    let globe = polys(Structure::GlobeOuter);
     if let Some(g) = globe.iter().max_by(|a, b| {
         eyeforge_core::signed_area(a)
             .abs()
@@ -522,12 +525,12 @@ pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
             (y1 + gh * (1.0 - sy)).min(h - 1.0),
         ];
         out.push((
-            "globe_outer".to_string(),
+            Structure::GlobeOuter,
             vec![InitShape::Rect(rect)],
             Evolve::Shrink,
         ));
     }
-    let lens = polys("lens");
+    let lens = polys(Structure::Lens);
     let circle_in = |inside: &[Vec<Point2>], avoid: &[Vec<Point2>], hand: &mut Hand| {
         let poly = inside.iter().max_by(|a, b| {
             eyeforge_core::signed_area(a)
@@ -553,23 +556,23 @@ pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
         .truth
         .tissues
         .iter()
-        .filter(|r| r.name == "aqueous")
+        .filter(|r| r.name == Tissue::Aqueous.name())
         .flat_map(|r| r.polygons.iter().map(|p| to_points(p)))
         .collect();
     let inner: Vec<InitShape> = [
-        circle_in(&polys("globe_inner"), &lens, &mut hand),
+        circle_in(&polys(Structure::GlobeInner), &lens, &mut hand),
         circle_in(&aqueous, &[], &mut hand),
     ]
     .into_iter()
     .flatten()
     .collect();
     if !inner.is_empty() {
-        out.push(("globe_inner".to_string(), inner, Evolve::Grow));
+        out.push((Structure::GlobeInner, inner, Evolve::Grow));
     }
     if let Some(c) = circle_in(&lens, &[], &mut hand) {
-        out.push(("lens".to_string(), vec![c], Evolve::Grow));
+        out.push((Structure::Lens, vec![c], Evolve::Grow));
     }
-    for name in ["iris", "ciliary_body"] {
+    for name in [Structure::Iris, Structure::CiliaryBody] {
         let mut strokes = Vec::new();
         for blob in polys(name) {
             let (c, depth) = deepest(&blob, &[]);
@@ -628,7 +631,7 @@ pub fn rough_shapes(ph: &Phantom) -> Vec<(String, Vec<InitShape>, Evolve)> {
             ));
         }
         if !strokes.is_empty() {
-            out.push((name.to_string(), strokes, Evolve::Grow));
+            out.push((name, strokes, Evolve::Grow));
         }
     }
     out
@@ -740,7 +743,7 @@ mod rough_tests {
                     .any(|poly| eyeforge_core::point_in_polygon(p, poly))
             };
             let shapes = rough_shapes(&ph);
-            let names: Vec<&str> = shapes.iter().map(|s| s.0.as_str()).collect();
+            let names: Vec<&str> = shapes.iter().map(|s| s.0.name()).collect();
             assert_eq!(
                 names,
                 ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"],
@@ -760,12 +763,12 @@ mod rough_tests {
                         }
                         InitShape::Circle([x, y, rad]) => {
                             let c = Point2::new(*x, *y);
-                            assert!(inside(c, name) && *rad >= 1.5, "seed {seed} {name}");
+                            assert!(inside(c, name.name()) && *rad >= 1.5, "seed {seed} {name}");
                         }
                         InitShape::Polygon(p) => {
                             for q in p {
                                 assert!(
-                                    inside(Point2::new(q[0], q[1]), name),
+                                    inside(Point2::new(q[0], q[1]), name.name()),
                                     "seed {seed} {name}"
                                 );
                             }

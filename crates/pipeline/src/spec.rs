@@ -17,6 +17,7 @@
 
 use std::path::PathBuf;
 
+use eyeforge_core::{Structure, StructureName};
 use serde::{Deserialize, Serialize};
 
 use crate::error::SpecError;
@@ -67,7 +68,7 @@ pub struct StructureSpec {
     /// (the inner wall behind the ciliary body) is that structure's outline, however weak the
     /// edge is in this structure's channel. Contained structures are segmented first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub contains: Vec<String>,
+    pub contains: Vec<StructureName>,
     /// Per-structure parameter overrides.
     #[serde(flatten)]
     pub params: Params,
@@ -84,13 +85,17 @@ impl StructureSpec {
 
 /// The `contains` of structure `name` in a spec that segments `present`: the cavity
 /// (`globe_inner`) holds those of `held` that the spec has; every other structure nothing.
-pub(crate) fn cavity_contains(name: &str, held: &[&str], present: &[&str]) -> Vec<String> {
-    if name != eyeforge_core::Structure::GlobeInner.name() {
+pub(crate) fn cavity_contains(
+    name: Structure,
+    held: &[Structure],
+    present: &[Structure],
+) -> Vec<StructureName> {
+    if name != Structure::GlobeInner {
         return Vec::new();
     }
     held.iter()
         .filter(|h| present.contains(h))
-        .map(|h| h.to_string())
+        .map(|&h| h.into())
         .collect()
 }
 
@@ -441,7 +446,7 @@ impl SegmentSpec {
                 let names: Vec<toml::Value> = st
                     .contains
                     .iter()
-                    .map(|n| toml::Value::String(n.clone()))
+                    .map(|n| toml::Value::String(n.to_string()))
                     .collect();
                 out += &format!("contains = {}\n", val(toml::Value::Array(names)));
             }
@@ -784,7 +789,9 @@ alpha = 2.0
             err("[[structure]]\nname='a'\ninit={circle=[1.0,1.0,1.0]}\nevolve='grow'")
                 .contains("image")
         );
-        assert!(err(&OK.replace("evolve = \"grow\"", "")).contains("evolve"));
+        // The structure is named as the spec spells it, quoted.
+        let e = err(&OK.replace("evolve = \"grow\"", ""));
+        assert!(e.contains("structure \"iris\".evolve: is missing"), "{e}");
         assert!(
             err(&OK.replace("evolve = \"grow\"", "evolve = \"sideways\"")).contains("sideways")
         );

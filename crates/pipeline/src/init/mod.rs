@@ -763,7 +763,11 @@ impl AutoInit {
     /// A segmentation spec of `image_name` with these initial regions and channels, and the
     /// library's parameters otherwise (scaled by the scale found).
     pub fn spec(&self, image_name: &str) -> SegmentSpec {
-        let names: Vec<&str> = self.structures.iter().map(|s| s.name.as_str()).collect();
+        let names: Vec<Structure> = self
+            .structures
+            .iter()
+            .filter_map(|s| s.name.known())
+            .collect();
         let structures = self
             .structures
             .iter()
@@ -776,7 +780,13 @@ impl AutoInit {
                         .collect(),
                 ),
                 evolve: Some(s.evolve),
-                contains: crate::spec::cavity_contains(&s.name, &["ciliary_body", "iris"], &names),
+                contains: s.name.known().map_or_else(Vec::new, |n| {
+                    crate::spec::cavity_contains(
+                        n,
+                        &[Structure::CiliaryBody, Structure::Iris],
+                        &names,
+                    )
+                }),
                 params: {
                     let mut p = structure_params(&s.name, s.channel);
                     if s.name == Structure::GlobeOuter {
