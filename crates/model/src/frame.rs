@@ -51,7 +51,7 @@
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::{Point2, StructureName, Vector2};
+use eyeforge_core::{Point2, Structure, StructureName, Vector2};
 use eyeforge_geometry::{
     arc_length_weights, mirror_residual, pca_axis, refine_axis_by_symmetry, Axis, GeometryError,
     MirrorProblem, ModelFrame,
@@ -89,10 +89,10 @@ pub(crate) struct FrameEstimate {
 /// The polygons of a structure with at least 3 points.
 pub(crate) fn usable<'a>(
     contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
-    name: &str,
+    s: Structure,
 ) -> Vec<&'a Vec<Point2>> {
     contours
-        .get(name)
+        .get(s.name())
         .map(|v| v.iter().filter(|p| p.len() >= 3).collect())
         .unwrap_or_default()
 }
@@ -150,7 +150,7 @@ pub(crate) fn estimate_frame(
     warnings: &mut Vec<String>,
 ) -> Result<FrameEstimate, ModelError> {
     let a = &spec.axis;
-    let outer = usable(contours, "globe_outer");
+    let outer = usable(contours, Structure::GlobeOuter);
     let outer_main = outer
         .iter()
         .max_by(|p, q| {
@@ -167,7 +167,8 @@ pub(crate) fn estimate_frame(
     let mut pts = Vec::new();
     let mut wts = Vec::new();
     for s in &a.structures {
-        let polys = usable(contours, s);
+        // validate() admitted only known structures.
+        let polys = s.known().map(|s| usable(contours, s)).unwrap_or_default();
         let mut w_s: Vec<f64> = Vec::new();
         let start = pts.len();
         for p in &polys {
@@ -463,7 +464,7 @@ fn orient_posterior(
 ) -> Axis {
     let (_, d) = lateral_extent(axis, outer);
     let globe = centroid_of(&[&outer.to_vec()]);
-    let lens = centroid_of(&usable(contours, "lens"));
+    let lens = centroid_of(&usable(contours, Structure::Lens));
     if let (Some(g), Some(l)) = (globe, lens) {
         let proj = (l - g).dot(&axis.direction);
         if proj.abs() > 0.01 * d {

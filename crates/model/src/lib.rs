@@ -211,37 +211,38 @@ fn checked_walls(
             }
         }
     }
-    for name in [Structure::GlobeOuter.name(), Structure::GlobeInner.name()] {
+    for s in [Structure::GlobeOuter, Structure::GlobeInner] {
+        let name = s.name();
         if !contours.contains_key(name) {
             return Err(ModelError::MissingStructure {
                 name: name.into(),
                 hint: "the model needs the outer and inner wall surfaces; segment it".into(),
             });
         }
-        if usable(contours, name).is_empty() {
+        if usable(contours, s).is_empty() {
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
     }
-    let inside = [Structure::Lens, Structure::Iris, Structure::CiliaryBody].map(Structure::name);
-    for name in inside {
-        if contours.contains_key(name) && usable(contours, name).is_empty() {
+    for s in [Structure::Lens, Structure::Iris, Structure::CiliaryBody] {
+        let name = s.name();
+        if contours.contains_key(name) && usable(contours, s).is_empty() {
             return Err(ModelError::EmptyStructure { name: name.into() });
         }
     }
     let est = estimate_frame(&kept, spec, warnings)?;
     let frame = est.frame;
     let half = spec.model.half;
-    let largest = |name: &str| largest_contour(contours, name);
+    let largest = |s: Structure| largest_contour(contours, s);
     let outer = axial_profile(
-        "globe_outer",
-        largest("globe_outer").unwrap(),
+        Structure::GlobeOuter,
+        largest(Structure::GlobeOuter).unwrap(),
         &frame,
         half,
         warnings,
     )?;
     let inner = axial_profile(
-        "globe_inner",
-        largest("globe_inner").unwrap(),
+        Structure::GlobeInner,
+        largest(Structure::GlobeInner).unwrap(),
         &frame,
         half,
         warnings,
@@ -252,9 +253,9 @@ fn checked_walls(
 /// The usable contour of `name` that encloses the largest area.
 fn largest_contour<'a>(
     contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
-    name: &str,
+    s: Structure,
 ) -> Option<&'a Vec<Point2>> {
-    usable(contours, name).into_iter().max_by(|a, b| {
+    usable(contours, s).into_iter().max_by(|a, b| {
         eyeforge_core::signed_area(a)
             .abs()
             .total_cmp(&eyeforge_core::signed_area(b).abs())
@@ -308,21 +309,27 @@ pub fn prepare(
     let frame = est.frame;
     let ppm = frame.px_per_mm;
     let half = spec.model.half;
-    let largest = |name: &str| largest_contour(contours, name);
-    let mut lens = match largest("lens") {
-        Some(p) => Some(axial_profile("lens", p, &frame, half, &mut warnings)?),
+    let largest = |s: Structure| largest_contour(contours, s);
+    let mut lens = match largest(Structure::Lens) {
+        Some(p) => Some(axial_profile(
+            Structure::Lens,
+            p,
+            &frame,
+            half,
+            &mut warnings,
+        )?),
         None => None,
     };
     let mut iris = blob_profile(
-        "iris",
-        &usable(contours, "iris"),
+        Structure::Iris,
+        &usable(contours, Structure::Iris),
         &frame,
         half,
         &mut warnings,
     )?;
     let mut ciliary = blob_profile(
-        "ciliary_body",
-        &usable(contours, "ciliary_body"),
+        Structure::CiliaryBody,
+        &usable(contours, Structure::CiliaryBody),
         &frame,
         half,
         &mut warnings,
@@ -346,19 +353,22 @@ pub fn prepare(
                     .collect::<Vec<_>>()
             })
         };
-        match name.as_str() {
-            "lens" => lens = scale(&sec.lens),
-            "iris" => iris = scale(&sec.iris),
-            _ => ciliary = scale(&sec.ciliary),
-        }
-        sources.insert(
-            match name.as_str() {
-                "lens" => "lens",
-                "iris" => "iris",
-                _ => "ciliary_body",
-            },
-            eye.name().to_string(),
-        );
+        // validate() let only the lens, the iris and the ciliary body be replaced.
+        let replaced = match name.known() {
+            Some(eyeforge_core::Tissue::Lens) => {
+                lens = scale(&sec.lens);
+                eyeforge_core::Tissue::Lens
+            }
+            Some(eyeforge_core::Tissue::Iris) => {
+                iris = scale(&sec.iris);
+                eyeforge_core::Tissue::Iris
+            }
+            _ => {
+                ciliary = scale(&sec.ciliary);
+                eyeforge_core::Tissue::CiliaryBody
+            }
+        };
+        sources.insert(replaced.name(), eye.name().to_string());
         warnings.push(format!(
             "{name}: taken from the {} schematic eye (placement {:?}, scale {k:.4})",
             eye.name(),
@@ -419,7 +429,11 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
     // Manual features: snap in pixels (Dai's rule), then fold into (r, z).
     let mut manual = Vec::new();
     for (name, pts) in &spec.features.0 {
-        let polys = usable(contours, name);
+        // validate() admitted only known structures.
+        let Some(structure) = name.known() else {
+            continue;
+        };
+        let polys = usable(contours, structure);
         for (i, p) in pts.iter().enumerate() {
             let p = Point2::new(p[0], p[1]);
             // The nearest contour point over the structure's contours: the pick snaps onto it
@@ -454,13 +468,14 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
                 s.abs()
             };
             let rz = Point2::new(r, z);
-            match name.as_str() {
-                "globe_outer" => manual.push((Target::Outer, rz)),
-                "globe_inner" => manual.push((Target::Inner, rz)),
-                "lens" => manual.push((Target::Lens, rz)),
-                "iris" => manual.push((Target::Iris, rz)),
-                _ => manual.push((Target::Ciliary, rz)),
-            }
+            let target = match structure {
+                Structure::GlobeOuter => Target::Outer,
+                Structure::GlobeInner => Target::Inner,
+                Structure::Lens => Target::Lens,
+                Structure::Iris => Target::Iris,
+                Structure::CiliaryBody => Target::Ciliary,
+            };
+            manual.push((target, rz));
         }
     }
     let AssembledSection {
@@ -480,7 +495,9 @@ pub fn build_prepared(prep: &Prepared, spec: &ModelSpec) -> Result<Model, ModelE
         })
         .collect();
     let measurements = measure(&tissues, &asm.chains);
-    let has_iris = tissues.iter().any(|t| t.name == "iris");
+    let has_iris = tissues
+        .iter()
+        .any(|t| t.name == eyeforge_core::Tissue::Iris);
     warnings.extend(model::check_anatomy(
         &measurements,
         has_iris,

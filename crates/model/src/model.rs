@@ -632,14 +632,17 @@ fn axis_interval(t: &Tissue) -> Option<(f64, f64)> {
 
 /// Computes the measurements of the tissues (definitions on [`Measurements`]).
 pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
+    use eyeforge_core::{Side, Tissue as T};
     let by: BTreeMap<&str, &Tissue> = tissues.iter().map(|t| (t.name.as_str(), t)).collect();
-    let iv = |n: &str| by.get(n).and_then(|t| axis_interval(t));
-    let between = |a: &'static str, b: &'static str| {
+    let tissue = |t: T| by.get(t.name()).copied();
+    let iv = |t: T| tissue(t).and_then(axis_interval);
+    let between = |a: T, b: Side| {
+        let a = Side::from(a);
         chains
             .iter()
             .filter(move |c| (c.left == a && c.right == b) || (c.left == b && c.right == a))
     };
-    let iface = |a: &'static str, b: &'static str| -> Vec<Point2> {
+    let iface = |a: T, b: Side| -> Vec<Point2> {
         between(a, b)
             .flat_map(|c| c.samples.iter().copied())
             .collect()
@@ -647,12 +650,11 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
     // The radius fits see each boundary at an even 0.01 mm spacing: the spline itself where
     // the chain has one (its samples are sparse on smooth arcs, a handful inside a small
     // zone), else the samples resampled. Even spacing also weights the fit by arc length.
-    let iface_dense = |a: &'static str, b: &'static str| -> Vec<Point2> {
+    let iface_dense = |a: T, b: Side| -> Vec<Point2> {
         between(a, b).flat_map(|c| dense_samples(c, 0.01)).collect()
     };
-    let pupil_radius = by
-        .get("iris")
-        .map(|t| t.region.iter().map(|p| p.x).fold(f64::INFINITY, f64::min));
+    let pupil_radius =
+        tissue(T::Iris).map(|t| t.region.iter().map(|p| p.x).fold(f64::INFINITY, f64::min));
     let radius = |pts: Vec<Point2>, zone: f64| -> Option<f64> {
         let central: Vec<Point2> = pts.into_iter().filter(|p| p.x <= zone).collect();
         if central.iter().all(|p| p.x > 0.0) {
@@ -660,11 +662,11 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         }
         eyeforge_core::fit::axial_sphere_radius(&central)
     };
-    let cornea = iv("cornea");
-    let lens = iv("lens");
-    let outer_all: Vec<Point2> = ["cornea", "sclera"]
-        .iter()
-        .flat_map(|t| iface(t, "outside"))
+    let cornea = iv(T::Cornea);
+    let lens = iv(T::Lens);
+    let outer_all: Vec<Point2> = [T::Cornea, T::Sclera]
+        .into_iter()
+        .flat_map(|t| iface(t, Side::Outside))
         .collect();
     let eq = eyeforge_core::fit::equator(&outer_all).map(|(r, z)| Point2::new(r, z));
     let axial = tissues
@@ -673,14 +675,14 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         .map(|x| x.1)
         .fold(None, |m: Option<f64>, z| Some(m.map_or(z, |v| v.max(z))));
     // The inner wall surface: the sclera against everything inside the globe.
-    let inner_wall: Vec<Point2> = ["aqueous", "vitreous", "ciliary_body", "iris", "lens"]
-        .iter()
-        .flat_map(|t| iface_dense("sclera", t))
+    let inner_wall: Vec<Point2> = [T::Aqueous, T::Vitreous, T::CiliaryBody, T::Iris, T::Lens]
+        .into_iter()
+        .flat_map(|t| iface_dense(T::Sclera, t.into()))
         .collect();
     let ste = eyeforge_core::fit::equator_thickness(&outer_all, &inner_wall);
-    let stp = iv("sclera").and_then(|_| {
+    let stp = iv(T::Sclera).and_then(|_| {
         let zone = eyeforge_core::fit::POLE_ZONE_MM;
-        let outer = eyeforge_core::fit::pole(&iface_dense("sclera", "outside"), zone)?;
+        let outer = eyeforge_core::fit::pole(&iface_dense(T::Sclera, Side::Outside), zone)?;
         let inner = eyeforge_core::fit::pole(&inner_wall, zone)?;
         (outer > inner).then_some(outer - inner)
     });
@@ -691,30 +693,38 @@ pub(crate) fn measure(tissues: &[Tissue], chains: &[Chain]) -> Measurements {
         equatorial_circumference: d.map(|d| std::f64::consts::PI * d),
         central_corneal_thickness: cornea.and_then(|_| {
             let zone = radius_zone(false, None);
-            let a = eyeforge_core::fit::pole(&iface_dense("cornea", "outside"), zone)?;
-            let p = eyeforge_core::fit::pole(&iface_dense("cornea", "aqueous"), zone)?;
+            let a = eyeforge_core::fit::pole(&iface_dense(T::Cornea, Side::Outside), zone)?;
+            let p = eyeforge_core::fit::pole(&iface_dense(T::Cornea, T::Aqueous.into()), zone)?;
             (p > a).then_some(p - a)
         }),
-        anterior_chamber_depth: match (cornea, lens, by.contains_key("aqueous")) {
+        anterior_chamber_depth: match (cornea, lens, tissue(T::Aqueous).is_some()) {
             (Some(c), Some(l), true) => Some(l.0 - c.1),
             _ => None,
         },
         lens_thickness: lens.map(|l| l.1 - l.0),
-        lens_diameter: by
-            .get("lens")
+        lens_diameter: tissue(T::Lens)
             .map(|t| 2.0 * t.region.iter().map(|p| p.x).fold(0.0, f64::max)),
-        vitreous_depth: match (lens, iv("vitreous")) {
+        vitreous_depth: match (lens, iv(T::Vitreous)) {
             (Some(_), Some(v)) => Some(v.1 - v.0),
             _ => None,
         },
         pupil_diameter: pupil_radius.map(|r| 2.0 * r),
-        cornea_anterior_radius: radius(iface_dense("cornea", "outside"), radius_zone(false, None)),
-        cornea_posterior_radius: radius(iface_dense("cornea", "aqueous"), radius_zone(false, None)),
+        cornea_anterior_radius: radius(
+            iface_dense(T::Cornea, Side::Outside),
+            radius_zone(false, None),
+        ),
+        cornea_posterior_radius: radius(
+            iface_dense(T::Cornea, T::Aqueous.into()),
+            radius_zone(false, None),
+        ),
         lens_anterior_radius: radius(
-            iface_dense("lens", "aqueous"),
+            iface_dense(T::Lens, T::Aqueous.into()),
             radius_zone(true, pupil_radius),
         ),
-        lens_posterior_radius: radius(iface_dense("lens", "vitreous"), radius_zone(false, None)),
+        lens_posterior_radius: radius(
+            iface_dense(T::Lens, T::Vitreous.into()),
+            radius_zone(false, None),
+        ),
         sclera_thickness_equator: ste,
         sclera_thickness_posterior: stp,
     }

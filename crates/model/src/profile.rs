@@ -26,7 +26,7 @@
 //! half (warned); a larger self-intersection is an error.
 
 use eyeforge_core::polyline::{resample_closed, resample_open};
-use eyeforge_core::{signed_area, Point2};
+use eyeforge_core::{signed_area, Point2, Structure};
 use eyeforge_geometry::{revolve_region, GeometryError, ModelFrame};
 
 use crate::spec::HalfChoice;
@@ -72,7 +72,7 @@ fn polyline_length(p: &[Point2], closed: bool) -> f64 {
 
 /// Folds the axial structure `poly` (pixels) onto the half-plane; see the module doc.
 pub(crate) fn axial_profile(
-    name: &str,
+    name: Structure,
     poly: &[Point2],
     frame: &ModelFrame,
     half: HalfChoice,
@@ -84,7 +84,7 @@ pub(crate) fn axial_profile(
 
 /// [`axial_profile`] on signed model coordinates `(s, z)`.
 pub(crate) fn axial_profile_sz(
-    name: &str,
+    name: Structure,
     sz: &[(f64, f64)],
     half: HalfChoice,
     warnings: &mut Vec<String>,
@@ -101,7 +101,7 @@ pub(crate) fn axial_profile_sz(
     }
     if cross.len() < 2 {
         return Err(ModelError::BadProfile {
-            name: name.into(),
+            name: name.to_string(),
             message: "does not cross the symmetry axis; check the contour and the axis".into(),
         });
     }
@@ -177,7 +177,7 @@ pub(crate) fn axial_profile_sz(
     };
     if prof.len() < 3 {
         return Err(ModelError::BadProfile {
-            name: name.into(),
+            name: name.to_string(),
             message: "its half profile has fewer than 3 points off the axis; segment it again"
                 .into(),
         });
@@ -200,7 +200,7 @@ pub(crate) fn axial_profile_sz(
     }
     if let Some((i, j)) = self_intersection(&prof) {
         return Err(ModelError::BadProfile {
-            name: name.into(),
+            name: name.to_string(),
             message: format!(
                 "its half profile intersects itself (edges {i} and {j}); clean the contour"
             ),
@@ -264,7 +264,7 @@ pub(crate) fn remove_small_loops(mut p: Vec<Point2>, max_len: f64) -> (Vec<Point
 /// Folds a two-sided structure (one polygon per side, pixels) onto the half-plane; `None`
 /// when it has no polygon.
 pub(crate) fn blob_profile(
-    name: &str,
+    name: Structure,
     polys: &[&Vec<Point2>],
     frame: &ModelFrame,
     half: HalfChoice,
@@ -279,7 +279,7 @@ pub(crate) fn blob_profile(
 
 /// [`blob_profile`] on signed model coordinates.
 pub(crate) fn blob_profile_sz(
-    name: &str,
+    name: Structure,
     polys: &[Vec<(f64, f64)>],
     half: HalfChoice,
     warnings: &mut Vec<String>,
@@ -373,7 +373,7 @@ pub(crate) fn blob_profile_sz(
     if let Some(p) = &prof {
         if let Some((i, j)) = self_intersection(p) {
             return Err(ModelError::BadProfile {
-                name: name.into(),
+                name: name.to_string(),
                 message: format!(
                     "its half profile intersects itself (edges {i} and {j}); clean the contour"
                 ),
@@ -481,7 +481,7 @@ mod tests {
             p.push((-1.0, 1.0 - k as f64 / 20.0));
         }
         let mut warnings = Vec::new();
-        let v = blob_profile_sz("iris", &[p], HalfChoice::Upper, &mut warnings)
+        let v = blob_profile_sz(Structure::Iris, &[p], HalfChoice::Upper, &mut warnings)
             .unwrap()
             .unwrap();
         assert!(self_intersection(&v).is_none());
@@ -554,9 +554,14 @@ mod tests {
             "the test needs a folded mean"
         );
         let mut warnings = Vec::new();
-        let p = blob_profile_sz("iris", &[upper, lower], HalfChoice::Mean, &mut warnings)
-            .unwrap()
-            .unwrap();
+        let p = blob_profile_sz(
+            Structure::Iris,
+            &[upper, lower],
+            HalfChoice::Mean,
+            &mut warnings,
+        )
+        .unwrap()
+        .unwrap();
         assert!(self_intersection(&p).is_none());
         assert!((signed_area(&p) - 8.0).abs() < 1e-9, "{}", signed_area(&p));
         assert!(
@@ -566,7 +571,7 @@ mod tests {
         // Halves that agree are averaged, without the warning.
         let mut warnings = Vec::new();
         let p = blob_profile_sz(
-            "iris",
+            Structure::Iris,
             &[rect(1.0, 5.0, 3.0, 3.3), rect(-5.0, -1.0, 3.1, 3.4)],
             HalfChoice::Mean,
             &mut warnings,
