@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
+use eyeforge_pipeline::core::Tissue;
 use eyeforge_pipeline::phantom_gen::Style;
 
 use super::{accuracy_params, median, phantom_rows_end, InitArg};
@@ -16,22 +17,21 @@ use super::{accuracy_params, median, phantom_rows_end, InitArg};
 const SYMMETRIC: f64 = 0.99;
 
 /// The tissues whose shape a model measurement reads (its definitions: docs/spec.md).
-fn measurement_tissues(name: &str) -> &'static [&'static str] {
+fn measurement_tissues(name: &str) -> &'static [Tissue] {
+    use Tissue::*;
     match name {
-        "axial_length" | "equatorial_diameter" | "equatorial_circumference" => {
-            &["cornea", "sclera"]
-        }
+        "axial_length" | "equatorial_diameter" | "equatorial_circumference" => &[Cornea, Sclera],
         "central_corneal_thickness" | "cornea_anterior_radius" | "cornea_posterior_radius" => {
-            &["cornea"]
+            &[Cornea]
         }
-        "anterior_chamber_depth" => &["cornea", "lens"],
+        "anterior_chamber_depth" => &[Cornea, Lens],
         "lens_thickness" | "lens_diameter" | "lens_anterior_radius" | "lens_posterior_radius" => {
-            &["lens"]
+            &[Lens]
         }
-        "vitreous_depth" => &["lens", "sclera"],
-        "pupil_diameter" => &["iris"],
-        "sclera_thickness_equator" | "sclera_thickness_posterior" => &["sclera"],
-        _ => &eyeforge_pipeline::model::TISSUES,
+        "vitreous_depth" => &[Lens, Sclera],
+        "pupil_diameter" => &[Iris],
+        "sclera_thickness_equator" | "sclera_thickness_posterior" => &[Sclera],
+        _ => &Tissue::ALL,
     }
 }
 
@@ -42,7 +42,7 @@ fn truth_symmetric_for(m: &eyeforge_pipeline::model_accuracy::ModelAccuracy, nam
     let tissues = measurement_tissues(name);
     m.region_dice
         .iter()
-        .filter(|d| tissues.contains(&d.tissue.as_str()))
+        .filter(|d| tissues.contains(&d.tissue))
         .all(|d| d.truth_halves_dice >= SYMMETRIC)
 }
 
@@ -196,12 +196,7 @@ pub(super) fn bench_model_accuracy(
     );
     print_edge_fit_table(&rows, &edges);
     println!("\n| tissue | region Dice min | median | required | passing | passing where the truth halves agree (their Dice ≥ {SYMMETRIC}) | truth halves Dice min |\n|---|---|---|---|---|---|---|");
-    let tissues: Vec<String> = rows[0]
-        .3
-        .region_dice
-        .iter()
-        .map(|d| d.tissue.clone())
-        .collect();
+    let tissues: Vec<Tissue> = rows[0].3.region_dice.iter().map(|d| d.tissue).collect();
     for t in &tissues {
         let ds: Vec<_> = rows
             .iter()

@@ -21,6 +21,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
+use eyeforge_core::{Tissue, TissueName};
 use eyeforge_mesh::{CellKind, Mesh};
 use faer::prelude::*;
 use faer::sparse::{SparseColMat, Triplet};
@@ -69,12 +70,17 @@ pub enum Law {
 }
 
 /// Tissues that fill the cavity rather than bound it: the pressure acts on their faces.
-pub const CONTENTS: [&str; 3] = ["aqueous", "vitreous", "lens"];
+pub const CONTENTS: [Tissue; 3] = [Tissue::Aqueous, Tissue::Vitreous, Tissue::Lens];
+
+/// Whether the tissue called `name` is one of the [`CONTENTS`].
+pub fn is_content(name: &str) -> bool {
+    Tissue::from_name(name).is_some_and(|t| CONTENTS.contains(&t))
+}
 
 /// The wall material of `tissue` from the one table ([`eyeforge_model::materials`]; the
 /// Ogden iris and ciliary body by their small-strain modulus), `None` for the contents.
 pub fn wall_material(tissue: &str) -> Option<Elastic> {
-    if CONTENTS.contains(&tissue) {
+    if is_content(tissue) {
         return None;
     }
     let m = eyeforge_model::materials::material(tissue);
@@ -142,7 +148,7 @@ pub struct Wall {
     /// The equator's node(s) on the outer surface.
     pub equator: Vec<u32>,
     /// Tissue names of the mesh.
-    pub tissues: Vec<String>,
+    pub tissues: Vec<TissueName>,
     /// What was left out and why.
     pub warnings: Vec<String>,
 }
@@ -247,7 +253,9 @@ impl Wall {
             if find(&mut parent, k) == root {
                 kept.push(el.clone());
             } else {
-                *dropped.entry(mesh.tissues[el.tissue].clone()).or_default() += 1;
+                *dropped
+                    .entry(mesh.tissues[el.tissue].to_string())
+                    .or_default() += 1;
             }
         }
         for (t, n) in dropped {
@@ -490,7 +498,7 @@ pub struct Inflation {
     /// The equator's node(s) on the outer surface.
     pub equator: Vec<u32>,
     /// Tissue names of the mesh.
-    pub tissues: Vec<String>,
+    pub tissues: Vec<TissueName>,
     /// What was left out and why.
     pub warnings: Vec<String>,
 }

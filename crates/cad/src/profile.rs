@@ -21,7 +21,7 @@
 //! left (counter-clockwise), as the model's [`eyeforge_model::ChainRef`]s say, with the
 //! junctions shared bit for bit between consecutive curves.
 
-use eyeforge_core::{Point2, Side};
+use eyeforge_core::{Point2, Side, TissueName};
 use eyeforge_geometry::CubicSpline2;
 use eyeforge_model::{Chain, ChainKind, Model, Tissue};
 
@@ -293,7 +293,7 @@ pub struct ProfileEdge {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TissueProfile {
     /// Tissue name.
-    pub name: String,
+    pub name: TissueName,
     /// The curves, in order; each ends where the next starts (bit for bit).
     pub edges: Vec<ProfileEdge>,
 }
@@ -444,7 +444,7 @@ pub fn tissue_profile(model: &Model, tissue: &Tissue) -> Result<TissueProfile, C
         }
     }
     let prof = TissueProfile {
-        name: name.to_string(),
+        name: name.clone(),
         edges,
     };
     if !(prof.volume_mm3() > 0.0) {

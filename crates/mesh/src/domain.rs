@@ -13,7 +13,7 @@
 
 use std::collections::{BTreeMap, HashMap};
 
-use eyeforge_core::{Point2, Side};
+use eyeforge_core::{Point2, Side, Tissue, TissueName};
 use eyeforge_model::Model;
 
 use crate::MeshError;
@@ -188,7 +188,7 @@ impl DomainChain {
 #[derive(Clone, Debug, PartialEq)]
 pub struct DomainTissue {
     /// Name.
-    pub name: String,
+    pub name: TissueName,
     /// The loop, `(chain index, reversed)`.
     pub chains: Vec<(usize, bool)>,
     /// Reference volume of the solid of revolution (Pappus), mm³.
@@ -212,7 +212,7 @@ pub struct Domain {
 pub const REGION_AREA_TOLERANCE: f64 = 1e-3;
 
 /// Tissues a model must have for the named boundaries of an eye mesh.
-pub const REQUIRED_TISSUES: [&str; 2] = ["cornea", "sclera"];
+pub const REQUIRED_TISSUES: [Tissue; 2] = [Tissue::Cornea, Tissue::Sclera];
 
 fn bad(msg: impl Into<String>) -> MeshError {
     MeshError::BadDomain(msg.into())
@@ -226,7 +226,7 @@ impl Domain {
     /// [`MeshError::BadDomain`] naming the tissue or chain and what is wrong.
     pub fn from_model(model: &Model) -> Result<Self, MeshError> {
         for name in REQUIRED_TISSUES {
-            if model.tissue(name).is_none() {
+            if model.tissue(name.name()).is_none() {
                 return Err(bad(format!("the model has no `{name}` tissue")));
             }
         }
@@ -252,7 +252,7 @@ impl Domain {
             .iter()
             .map(|t| {
                 (
-                    t.name.to_string(),
+                    t.name.clone(),
                     t.chains.iter().map(|r| (r.chain, r.reversed)).collect(),
                     Some((t.volume_mm3, t.area_mm2)),
                 )
@@ -295,7 +295,7 @@ impl Domain {
     /// [`MeshError::BadDomain`] as [`Domain::from_model`] (without the required tissues).
     #[allow(clippy::type_complexity)]
     pub fn new(
-        tissues: Vec<(String, Vec<(usize, bool)>, Option<(f64, f64)>)>,
+        tissues: Vec<(TissueName, Vec<(usize, bool)>, Option<(f64, f64)>)>,
         chains: Vec<(Side, Side, Vec<Point2>)>,
     ) -> Result<Self, MeshError> {
         if tissues.is_empty() {
@@ -368,7 +368,7 @@ impl Domain {
                     )));
                 };
                 let side = if rev { &ch.right } else { &ch.left };
-                if side.as_str() != name {
+                if side != name {
                     return Err(bad(format!(
                         "tissue `{name}`: chain {c} has `{side}` on the tissue's side"
                     )));
@@ -474,7 +474,7 @@ impl Domain {
             ));
             i = j;
         }
-        Self::new(vec![(name.to_string(), refs, None)], chains)
+        Self::new(vec![(name.into(), refs, None)], chains)
     }
 
     /// The index of tissue `name`.

@@ -33,7 +33,7 @@
 
 use std::collections::HashMap;
 
-use eyeforge_core::{Point2, Side};
+use eyeforge_core::{Point2, Side, Tissue, TissueName};
 use rayon::prelude::*;
 use spade::{
     AngleLimit, ConstrainedDelaunayTriangulation, HasPosition, RefinementParameters, Triangulation,
@@ -55,7 +55,7 @@ pub struct Mesh2Options {
     /// Elements through the thickness of thin tissues.
     pub layers: usize,
     /// Tissues the thickness rule applies to.
-    pub thin_tissues: Vec<String>,
+    pub thin_tissues: Vec<TissueName>,
     /// Largest growth of the spacing per unit length along a chain.
     pub grading: f64,
     /// Largest chord error (sagitta) of a boundary edge, as a fraction of `size`: the spacing
@@ -74,7 +74,9 @@ impl Default for Mesh2Options {
             tissue_size: Vec::new(),
             min_angle_deg: 25.0,
             layers: 3,
-            thin_tissues: vec!["cornea".into(), "sclera".into(), "iris".into()],
+            thin_tissues: [Tissue::Cornea, Tissue::Sclera, Tissue::Iris]
+                .map(TissueName::from)
+                .to_vec(),
             grading: 0.3,
             chord_tolerance: 0.01,
             order: 1,

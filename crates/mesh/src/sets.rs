@@ -13,6 +13,8 @@
 //!
 //! Node-only sets have no faces; the writers give them an NSET / NodeSet only.
 
+use eyeforge_core::Tissue;
+
 use crate::types::{Boundary, Face, Mesh};
 
 /// Radius of the optic nerve head, mm: a disc area of 2.7 mm² (Jonas et al., "Morphometry of
@@ -49,11 +51,11 @@ pub fn analysis_sets(mesh: &Mesh) -> Vec<Boundary> {
             .min_by(|&x, &y| radius(mesh, x).total_cmp(&radius(mesh, y)))
     };
     if let Some(n) = mesh.boundary("anterior_cornea").and_then(nearest_axis) {
-        out.push(node_set("corneal_apex", "cornea", vec![n]));
+        out.push(node_set("corneal_apex", Tissue::Cornea.name(), vec![n]));
     }
     if let Some(outer) = mesh.boundary("outer_sclera") {
         if let Some(n) = nearest_axis(outer) {
-            out.push(node_set("posterior_pole", "sclera", vec![n]));
+            out.push(node_set("posterior_pole", Tissue::Sclera.name(), vec![n]));
         }
         let r_max = outer
             .nodes
@@ -67,7 +69,7 @@ pub fn analysis_sets(mesh: &Mesh) -> Vec<Boundary> {
             .filter(|&n| radius(mesh, n) >= r_max * (1.0 - 1e-9))
             .collect();
         if !ring.is_empty() {
-            out.push(node_set("equator", "sclera", ring));
+            out.push(node_set("equator", Tissue::Sclera.name(), ring));
         }
         let disc: Vec<Face> = outer
             .faces
@@ -80,10 +82,15 @@ pub fn analysis_sets(mesh: &Mesh) -> Vec<Boundary> {
             })
             .collect();
         if !disc.is_empty() {
-            out.push(with_nodes(mesh, "optic_nerve_head", "sclera", disc));
+            out.push(with_nodes(
+                mesh,
+                "optic_nerve_head",
+                Tissue::Sclera.name(),
+                disc,
+            ));
         }
     }
-    let shell = ["cornea", "sclera"];
+    let shell = [Tissue::Cornea, Tissue::Sclera].map(Tissue::name);
     let mut inner: Vec<Face> = mesh
         .boundaries
         .iter()

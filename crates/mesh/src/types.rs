@@ -1,6 +1,6 @@
 //! The mesh value: nodes, element blocks with a tissue per element, named boundary sets.
 
-use eyeforge_core::Side;
+use eyeforge_core::{Side, TissueName};
 use serde::{Deserialize, Serialize};
 
 /// Element kinds, with eyeforge's (= Gmsh's) corner ordering and positive orientation.
@@ -292,7 +292,7 @@ pub struct Mesh {
     /// Element blocks; the global element index runs through the blocks in order.
     pub blocks: Vec<CellBlock>,
     /// Tissue names, indexed by [`CellBlock::tissue`].
-    pub tissues: Vec<String>,
+    pub tissues: Vec<TissueName>,
     /// Named boundaries.
     pub boundaries: Vec<Boundary>,
     /// Notes from meshing (refinement limits hit, …).

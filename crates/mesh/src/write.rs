@@ -505,7 +505,7 @@ fn element_sets(
             .collect();
         for &b in &present {
             let name = if present.len() == 1 {
-                mesh.tissues[t].clone()
+                mesh.tissues[t].to_string()
             } else {
                 format!(
                     "{}_{}",

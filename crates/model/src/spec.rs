@@ -16,7 +16,7 @@
 
 use std::collections::BTreeMap;
 
-use eyeforge_core::{Structure, StructureName, TissueName};
+use eyeforge_core::{Structure, StructureName, Tissue, TissueName};
 use serde::{Deserialize, Serialize};
 
 use crate::eyes::SchematicEye;
@@ -379,7 +379,7 @@ fn positive(field: &str, v: f64) -> Result<(), ModelError> {
 }
 
 /// Tissues that can be replaced by a schematic one.
-pub const REPLACEABLE: [&str; 3] = ["lens", "iris", "ciliary_body"];
+pub const REPLACEABLE: [Tissue; 3] = [Tissue::Lens, Tissue::Iris, Tissue::CiliaryBody];
 
 impl ModelSpec {
     /// Checks every value and cross-field rule (no contours needed).
@@ -506,12 +506,12 @@ impl ModelSpec {
                 return Err(unknown("[tissue]", "tissue", name, &TISSUES));
             }
             if t.source != "image" {
-                if !REPLACEABLE.contains(&name.as_str()) {
+                if !name.known().is_some_and(|t| REPLACEABLE.contains(&t)) {
                     return Err(ModelError::BadSpec {
                         field: format!("[tissue.{name}] source"),
                         message: format!(
                             "only {} can come from a schematic eye; use source = \"image\"",
-                            REPLACEABLE.join(", ")
+                            REPLACEABLE.map(Tissue::name).join(", ")
                         ),
                     });
                 }

@@ -549,27 +549,27 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         .collect();
     let structures = vec![
         Region {
-            name: "globe_outer".into(),
+            name: Structure::GlobeOuter.name().into(),
             label: 0,
             polygons: outer_px,
         },
         Region {
-            name: "globe_inner".into(),
+            name: Structure::GlobeInner.name().into(),
             label: 0,
             polygons: inner_px,
         },
         Region {
-            name: "lens".into(),
+            name: Structure::Lens.name().into(),
             label: 6,
             polygons: tissues_px[5].clone(),
         },
         Region {
-            name: "iris".into(),
+            name: Structure::Iris.name().into(),
             label: 4,
             polygons: tissues_px[3].clone(),
         },
         Region {
-            name: "ciliary_body".into(),
+            name: Structure::CiliaryBody.name().into(),
             label: 5,
             polygons: tissues_px[4].clone(),
         },

@@ -17,7 +17,7 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use eyeforge_core::{Point2, StructureName};
+use eyeforge_core::{Point2, Structure, StructureName};
 use eyeforge_imageio::{Image, LoadOptions};
 use eyeforge_levelset::Control;
 use eyeforge_model::{Features, Model, ModelError, ModelSpec, SchematicEye};
@@ -35,7 +35,7 @@ use crate::spec::SegmentSpec;
 pub const MODEL_TABLES: [&str; 4] = ["model", "axis", "scale", "tissue"];
 
 /// Structures a build spec must segment (the model needs both wall surfaces).
-pub const REQUIRED_STRUCTURES: [&str; 2] = ["globe_outer", "globe_inner"];
+pub const REQUIRED_STRUCTURES: [Structure; 2] = [Structure::GlobeOuter, Structure::GlobeInner];
 
 /// Refuse surface resolutions that would produce more triangles than this over all tissues.
 pub const MAX_TRIANGLES: f64 = 2.0e7;
@@ -228,7 +228,7 @@ impl BuildSpec {
                 return Err(SpecError::Invalid {
                     key: "structure".into(),
                     why: format!(
-                        "a build needs a [[structure]] named {name:?} (the model is built from both wall surfaces, globe_outer and globe_inner)"
+                        "a build needs a [[structure]] named \"{name}\" (the model is built from both wall surfaces, globe_outer and globe_inner)"
                     ),
                 });
             }

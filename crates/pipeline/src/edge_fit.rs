@@ -28,7 +28,7 @@
 //! cryosection cornea's pale epithelium, the lining at the posterior pole).
 
 use eyeforge_core::fit::{axial_sphere_radius, radius_zone};
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Structure};
 use eyeforge_phantom::Phantom;
 
 use crate::model_accuracy::{tolerance_mm, truth_values};
@@ -81,11 +81,11 @@ pub fn edge_fit_measurements(ph: &Phantom) -> Vec<EdgeFitMeasurement> {
     let pupil = t.measurements.pupil_diameter;
     let zone = radius_zone(false, None);
     let lens_zone = radius_zone(true, Some(0.5 * pupil));
-    let surf = |name: &str, end: End, zone: f64| surface(ph, name, end, zone);
-    let outer_front = surf("globe_outer", End::Front, zone);
-    let inner_front = surf("globe_inner", End::Front, zone);
-    let lens_front = surf("lens", End::Front, lens_zone);
-    let lens_back = surf("lens", End::Back, zone);
+    let surf = |s: Structure, end: End, zone: f64| surface(ph, s, end, zone);
+    let outer_front = surf(Structure::GlobeOuter, End::Front, zone);
+    let inner_front = surf(Structure::GlobeInner, End::Front, zone);
+    let lens_front = surf(Structure::Lens, End::Front, lens_zone);
+    let lens_back = surf(Structure::Lens, End::Back, zone);
     [
         ("cornea_anterior_radius", outer_front),
         ("cornea_posterior_radius", inner_front),
@@ -109,12 +109,12 @@ pub fn edge_fit_measurements(ph: &Phantom) -> Vec<EdgeFitMeasurement> {
 }
 
 /// The edge points of the part `end` of structure `name`'s outline within `|r| ≤ zone` mm.
-fn surface(ph: &Phantom, name: &str, end: End, zone: f64) -> Option<Surface> {
+fn surface(ph: &Phantom, s: Structure, end: End, zone: f64) -> Option<Surface> {
     let t = &ph.truth;
     let poly = t
         .structures
         .iter()
-        .find(|r| r.name == name)?
+        .find(|r| r.name == s.name())?
         .polygons
         .iter()
         .max_by_key(|p| p.len())?;

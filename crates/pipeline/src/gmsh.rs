@@ -136,7 +136,8 @@ pub fn estimate_tets(model: &Model, opt: &GeoOptions) -> f64 {
 /// [`MeshError::Internal`] when a tetrahedron has no physical volume or one that is not a
 /// tissue of the model, or the mesh has no tetrahedra.
 pub fn mesh_from_msh(model: &Model, m: &MshMesh) -> std::result::Result<Mesh, MeshError> {
-    let tissues: Vec<String> = model.tissues.iter().map(|t| t.name.to_string()).collect();
+    let tissues: Vec<eyeforge_core::TissueName> =
+        model.tissues.iter().map(|t| t.name.clone()).collect();
     let map: Vec<Option<u16>> = m
         .volume_names
         .iter()

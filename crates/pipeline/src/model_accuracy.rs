@@ -20,7 +20,7 @@
 //! Required (issue 3 §8): 0.95, or 0.85 for the cornea, iris and ciliary body.
 
 use eyeforge_core::raster::fill_polygons;
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, Tissue, Vector2};
 use eyeforge_model::Model;
 use eyeforge_phantom::Truth;
 use serde::{Deserialize, Serialize};
@@ -73,8 +73,8 @@ pub struct ModelAccuracy {
 /// Dice of one tissue's model region against the truth (see the module documentation).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RegionDice {
-    /// Tissue name.
-    pub tissue: String,
+    /// The tissue.
+    pub tissue: Tissue,
     /// Dice against the truth half with `s > 0` (left of the posterior-pointing axis in the
     /// image, `y` down) folded onto `r ≥ 0`.
     pub dice_half_a: f64,
@@ -140,16 +140,17 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
             .collect()
     };
     let mut out = Vec::new();
+    // The phantom's choroid and retina are part of the model's sclera (the wall).
     for (tissue, names, required) in [
-        ("cornea", &["cornea"][..], 0.85),
-        ("sclera", &["sclera", "choroid_retina"][..], 0.95),
-        ("iris", &["iris"][..], 0.85),
-        ("ciliary_body", &["ciliary_body"][..], 0.85),
-        ("lens", &["lens"][..], 0.95),
-        ("aqueous", &["aqueous"][..], 0.95),
-        ("vitreous", &["vitreous"][..], 0.95),
+        (Tissue::Cornea, &["cornea"][..], 0.85),
+        (Tissue::Sclera, &["sclera", "choroid_retina"][..], 0.95),
+        (Tissue::Iris, &["iris"][..], 0.85),
+        (Tissue::CiliaryBody, &["ciliary_body"][..], 0.85),
+        (Tissue::Lens, &["lens"][..], 0.95),
+        (Tissue::Aqueous, &["aqueous"][..], 0.95),
+        (Tissue::Vitreous, &["vitreous"][..], 0.95),
     ] {
-        let Some(m) = model.tissue(tissue) else {
+        let Some(m) = model.tissue(tissue.name()) else {
             continue;
         };
         // Model regions are in the model's own (r, z) frame, which is the true frame up to the
@@ -163,7 +164,7 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
         let db = dice(&tb, &b);
         let dm = 0.5 * (da + db);
         out.push(RegionDice {
-            tissue: tissue.into(),
+            tissue,
             dice_half_a: da,
             dice_half_b: db,
             dice: dm,

@@ -178,7 +178,7 @@ fn records(path: &Path) -> Result<Vec<Vec<f64>>> {
 ///
 /// # Errors
 /// A file that is missing or not TetGen's format.
-pub fn read_tetgen(stem: &Path, tissues: &[String]) -> Result<Mesh> {
+pub fn read_tetgen(stem: &Path, tissues: &[eyeforge_core::TissueName]) -> Result<Mesh> {
     let bad = |p: &Path, why: String| Error::io(p, std::io::Error::other(why));
     let node_path = stem.with_extension("1.node");
     let ele_path = stem.with_extension("1.ele");
@@ -249,7 +249,7 @@ pub fn read_tetgen(stem: &Path, tissues: &[String]) -> Result<Mesh> {
 /// TetGen missing, failing or out of time, or unreadable output.
 pub fn mesh_with_tetgen(
     surface: &Surface,
-    tissues: &[String],
+    tissues: &[eyeforge_core::TissueName],
     max_volume: f64,
     dir: &Path,
     timeout: Duration,

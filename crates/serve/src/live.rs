@@ -105,7 +105,10 @@ impl LiveSim {
         input: &LiveInput,
         events: broadcast::Sender<Arc<str>>,
     ) -> ApiResult<Self> {
-        let tissue = input.tissue.clone().unwrap_or_else(|| "lens".into());
+        let tissue = input
+            .tissue
+            .clone()
+            .unwrap_or_else(|| eyeforge_pipeline::core::Tissue::Lens.name().into());
         let target = input.vertices.unwrap_or(DEFAULT_TARGET_VERTICES);
         if !VERTICES.contains(&target) {
             return Err(ApiError::bad(format!(

@@ -44,11 +44,11 @@ pub fn shell2(a: f64, b: f64, size: f64) -> eyeforge_mesh::mesh2::Mesh2 {
     ];
     let tissues = vec![
         (
-            "sclera".to_string(),
+            "sclera".into(),
             vec![(0, false), (2, false), (1, true), (3, false)],
             None,
         ),
-        ("vitreous".to_string(), vec![(1, false), (4, false)], None),
+        ("vitreous".into(), vec![(1, false), (4, false)], None),
     ];
     let domain = Domain::new(tissues, chains).unwrap();
     let opt = Mesh2Options {

@@ -266,7 +266,7 @@ pub fn quality(mesh: &Mesh, reference: Option<&BTreeMap<String, f64>>) -> Qualit
     let mut ref_total = Some(0.0);
     for (t, a) in accs.iter().enumerate() {
         let name = &mesh.tissues[t];
-        let refv = reference.and_then(|r| r.get(name).copied());
+        let refv = reference.and_then(|r| r.get(name.as_str()).copied());
         ref_total = match (ref_total, refv) {
             (Some(s), Some(v)) => Some(s + v),
             _ => None,

@@ -45,7 +45,7 @@ pub mod splines;
 pub mod split;
 pub mod trace;
 
-use eyeforge_core::{Point2, Side};
+use eyeforge_core::{Point2, Side, Tissue};
 use eyeforge_geometry::CubicSpline2;
 use serde::{Deserialize, Serialize};
 
@@ -59,10 +59,10 @@ pub(crate) use split::limbus_segment;
 /// The name of a tissue's surface on no other tissue, the same in every export: the
 /// anterior corneal surface and the outer scleral surface (`<tissue>_outside` otherwise).
 pub fn outer_surface_name(tissue: &str) -> String {
-    match tissue {
-        "cornea" => "anterior_cornea".into(),
-        "sclera" => "outer_sclera".into(),
-        t => format!("{t}_outside"),
+    match Tissue::from_name(tissue) {
+        Some(Tissue::Cornea) => "anterior_cornea".into(),
+        Some(Tissue::Sclera) => "outer_sclera".into(),
+        _ => format!("{tissue}_outside"),
     }
 }
 

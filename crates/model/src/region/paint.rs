@@ -46,7 +46,7 @@
 use std::collections::HashMap;
 
 use eyeforge_core::raster::fill_spans;
-use eyeforge_core::Point2;
+use eyeforge_core::{Point2, Tissue};
 
 use super::raster::{Components, Label, Raster};
 use super::Section;
@@ -304,8 +304,8 @@ pub(super) fn repair(r: &mut Raster, sec: &Section, warnings: &mut Vec<String>) 
         cavity: to_cav,
     } = r.reclaim_protrusions(lens_equator_z);
     for (n, what) in [
-        (to_iris, "iris"),
-        (to_cil, "ciliary_body"),
+        (to_iris, Tissue::Iris.name()),
+        (to_cil, Tissue::CiliaryBody.name()),
         (to_cav, "the cavity (a fold or debris)"),
     ] {
         if n > 0 {

@@ -14,7 +14,7 @@
 //! vitreous (warned).
 
 use eyeforge_core::polyline::resample_open;
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, Tissue, Vector2};
 use eyeforge_geometry::nearest_on_polyline;
 
 use super::paint::r_max;
@@ -119,7 +119,13 @@ pub(super) fn split_wall(
     });
     if nc == 0 || ns == 0 {
         return Err(ModelError::Assembly {
-            tissue: if nc == 0 { "cornea" } else { "sclera" }.into(),
+            tissue: if nc == 0 {
+                Tissue::Cornea
+            } else {
+                Tissue::Sclera
+            }
+            .name()
+            .into(),
             message:
                 "the limbus does not divide the wall into cornea and sclera; give [model] limbus"
                     .into(),
@@ -201,7 +207,9 @@ pub(super) fn split_cavity(
             });
             if na == 0 || nv == 0 {
                 return Err(ModelError::Assembly {
-                    tissue: if na == 0 { "aqueous" } else { "vitreous" }.into(),
+                    tissue: if na == 0 { Tissue::Aqueous } else { Tissue::Vitreous }
+                        .name()
+                        .into(),
                     message: "the line from the lens equator to the ciliary body does not divide the cavity; check that the ciliary body touches globe_inner and the lens lies behind the iris".into(),
                     at: Some(Point2::from((t.coords + e.coords) * 0.5)),
                     at_px: Vec::new(),

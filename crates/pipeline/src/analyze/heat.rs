@@ -337,7 +337,7 @@ pub fn heat_model(model: &Model, model_path: &Path, spec: &HeatSpec) -> Result<H
                 [p[0], p[1]]
             });
             let s = sums
-                .entry(mesh.tissues[blk.tissue[e] as usize].clone())
+                .entry(mesh.tissues[blk.tissue[e] as usize].to_string())
                 .or_default();
             let _ = integrate(&x, |p, w| {
                 s.0 += w;
@@ -365,7 +365,7 @@ pub fn heat_model(model: &Model, model_path: &Path, spec: &HeatSpec) -> Result<H
     let conductivity = mesh
         .tissues
         .iter()
-        .map(|t| (t.clone(), tissue_conductivity(t)))
+        .map(|t| (t.to_string(), tissue_conductivity(t)))
         .collect();
     let results = HeatResults {
         analysis: "heat".into(),

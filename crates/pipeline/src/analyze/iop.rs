@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use eyeforge_analysis::calculix::{read_dat_displacements, write_inflation_deck_with};
 pub use eyeforge_analysis::iop::Law;
-use eyeforge_analysis::iop::{wall_material, Field, Inflation, Wall, CONTENTS, MMHG_MPA};
+use eyeforge_analysis::iop::{is_content, wall_material, Field, Inflation, Wall, MMHG_MPA};
 use eyeforge_mesh::write::{write_feb_analysis, write_vtu_with, FebAnalysis, VtuField, UNITS};
 use eyeforge_mesh::{CellKind, Mesh};
 use eyeforge_model::Model;
@@ -230,7 +230,7 @@ pub struct IopResults {
     /// Wall materials.
     pub materials: Vec<MaterialRow>,
     /// Tissues treated as the pressurised contents.
-    pub contents: Vec<String>,
+    pub contents: Vec<eyeforge_core::TissueName>,
     /// Mesh elements (all tissues), wall elements, nodes, unknowns, loaded faces.
     pub elements: usize,
     /// Elements of the wall.
@@ -287,7 +287,7 @@ fn row(problem: &Inflation, pressure_mmhg: f64, u: &[[f64; 2]], vm: Option<&[f64
     if let Some(vm) = vm {
         for (el, s) in problem.elements().iter().zip(vm) {
             let e = max_vm
-                .entry(problem.tissues[el.tissue].clone())
+                .entry(problem.tissues[el.tissue].to_string())
                 .or_insert(0.0);
             *e = e.max(s * 1e3);
         }
@@ -386,7 +386,7 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
             let m = eyeforge_model::materials::material(name);
             let e = problem.elements().iter().find(|e| e.tissue == t).unwrap();
             MaterialRow {
-                tissue: name.clone(),
+                tissue: name.to_string(),
                 e_mpa: e.material.e_mpa,
                 nu: e.material.nu,
                 source: m.source.to_string(),
@@ -396,7 +396,7 @@ pub fn iop_model(model: &Model, model_path: &Path, spec: &IopSpec) -> Result<Iop
     let contents = mesh
         .tissues
         .iter()
-        .filter(|t| CONTENTS.contains(&t.as_str()))
+        .filter(|t| is_content(t))
         .cloned()
         .collect();
     let results = IopResults {

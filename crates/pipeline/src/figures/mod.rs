@@ -10,7 +10,7 @@
 //! Figures on the image are scaled by an integer factor so that their longer side lies
 //! between [`MIN_FIGURE_SIDE`] and [`MAX_FIGURE_SIDE`] pixels where possible.
 
-use eyeforge_core::{Point2, Vector2};
+use eyeforge_core::{Point2, Tissue, Vector2};
 use eyeforge_geometry::{Axis, ModelFrame};
 use eyeforge_model::{ChainKind, HalfChoice, Model, SchematicEye};
 use serde::{Deserialize, Serialize};
@@ -257,9 +257,9 @@ pub fn axis_figure(img: &ImageView<'_>, seg: &Segmentation, model: &Model) -> Op
         lw * 1.5,
     );
     // The equatorial diameter (largest r of the outer surface).
-    let eq = ["cornea", "sclera"]
+    let eq = [Tissue::Cornea, Tissue::Sclera]
         .iter()
-        .flat_map(|t| model.interface(t, "outside"))
+        .flat_map(|t| model.interface(t.name(), "outside"))
         .max_by(|p, q| p.x.total_cmp(&q.x));
     if let Some(e) = eq {
         let pts = [to(frame.to_image(-e.x, e.y)), to(frame.to_image(e.x, e.y))];

@@ -605,43 +605,50 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             let min_area = 4.0;
             let mut structures = Vec::new();
             let image_channels = ChannelStats::new(&planes, &g0, &frame);
-            let mut push = |name: &str, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
-                let polygons = polygons(mask, &frame, min_area);
-                if polygons.is_empty() {
-                    return false;
-                }
-                let (channel, contrast) = match fixed {
-                    Some(ch) => (ch, image_channels.contrast(ch, region)),
-                    None => image_channels.best(region),
+            let mut push =
+                |name: Structure, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
+                    let polygons = polygons(mask, &frame, min_area);
+                    if polygons.is_empty() {
+                        return false;
+                    }
+                    let (channel, contrast) = match fixed {
+                        Some(ch) => (ch, image_channels.contrast(ch, region)),
+                        None => image_channels.best(region),
+                    };
+                    structures.push(ProposedStructure {
+                        name: name.into(),
+                        polygons,
+                        evolve,
+                        channel,
+                        contrast,
+                    });
+                    true
                 };
-                structures.push(ProposedStructure {
-                    name: name.into(),
-                    polygons,
-                    evolve,
-                    channel,
-                    contrast,
-                });
-                true
-            };
             push(
-                "globe_outer",
+                Structure::GlobeOuter,
                 &outer,
                 &globe_only,
                 Evolve::Shrink,
                 Some(Channel::BackgroundDistance),
             );
             push(
-                "globe_inner",
+                Structure::GlobeInner,
                 &inner,
                 &inside,
                 Evolve::Grow,
                 Some(Channel::BackgroundDistance),
             );
-            push("lens", &lens_init, &lens, Evolve::Grow, None);
-            if !push("iris", &iris, &iris, Evolve::Grow, None) {
+            push(Structure::Lens, &lens_init, &lens, Evolve::Grow, None);
+            if !push(Structure::Iris, &iris, &iris, Evolve::Grow, None) {
                 notes.push("no iris found in front of the lens".into());
             }
-            if !push("ciliary_body", &ciliary, &ciliary, Evolve::Grow, None) {
+            if !push(
+                Structure::CiliaryBody,
+                &ciliary,
+                &ciliary,
+                Evolve::Grow,
+                None,
+            ) {
                 notes.push("no ciliary body found beside the lens".into());
             }
             let axis_point = frame.to_full(lc.0, lc.1);

@@ -364,7 +364,9 @@ fn prepare(req: &SimulateRequest) -> Result<Prepared> {
     let (fine, tissue, revolved_at) = match load_input(&req.input, tissue.as_deref())? {
         Input::Surface(m) => (m, None, None),
         Input::Model(model) => {
-            let name = tissue.as_deref().unwrap_or("lens");
+            let name = tissue
+                .as_deref()
+                .unwrap_or(eyeforge_core::Tissue::Lens.name());
             let (m, edge) = surface_for_target(
                 &model,
                 &input_label,

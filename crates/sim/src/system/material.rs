@@ -6,17 +6,19 @@
 use eyeforge_model::materials::MASS_SPRING_VOLUME_NU;
 use serde::{Deserialize, Serialize};
 
+use eyeforge_core::Tissue;
+
 use super::{at_most, nonneg, positive};
 use crate::SimError;
 
 /// Density of the lens, g/cm³ (the tissue table, [`eyeforge_model::materials`]).
 pub fn lens_density_g_cm3() -> f64 {
-    eyeforge_model::materials::material("lens").density_g_cm3()
+    eyeforge_model::materials::material(Tissue::Lens.name()).density_g_cm3()
 }
 
 /// Young's modulus of the lens, kPa (the tissue table).
 pub fn lens_youngs_modulus_kpa() -> f64 {
-    eyeforge_model::materials::material("lens").e_mpa * 1e3
+    eyeforge_model::materials::material(Tissue::Lens.name()).e_mpa * 1e3
 }
 
 /// How spring stiffness is chosen.
