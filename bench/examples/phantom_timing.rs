@@ -8,6 +8,7 @@ fn main() {
         lens_tilt: true,
         lens_cracks: true,
         retina_fold: true,
+        wall_tear: true,
     };
     for (size, ppm) in [(1024u32, 30.0), (4096, 60.0)] {
         for jpeg in [None, Some(90)] {

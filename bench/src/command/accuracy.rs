@@ -65,6 +65,7 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
             lens_tilt: seed % 3 == 1,
             lens_cracks: seed % 5 == 2,
             retina_fold: seed % 4 == 3,
+            wall_tear: false,
         },
         jpeg_quality: (seed % 4 == 1).then_some(85),
         ..PhantomParams::default()

@@ -11,18 +11,22 @@ fn main() {
         lens_tilt: true,
         lens_cracks: true,
         retina_fold: true,
+        wall_tear: true,
     };
     let cases = [
-        ("histo", Style::Histology, Damage::default(), 1u64),
-        ("cryo", Style::Cryosection, Damage::default(), 2),
-        ("histo_damage", Style::Histology, all, 3),
-        ("cryo_damage", Style::Cryosection, all, 4),
+        ("histo", Style::Histology, Damage::default(), 1u64, None),
+        ("cryo", Style::Cryosection, Damage::default(), 2, None),
+        ("histo_damage", Style::Histology, all, 3, None),
+        ("cryo_damage", Style::Cryosection, all, 4, None),
+        ("histo_thick", Style::Histology, all, 5, Some(2.2)),
+        ("cryo_thin", Style::Cryosection, all, 6, Some(0.45)),
     ];
-    for (name, style, damage, seed) in cases {
+    for (name, style, damage, seed, thickness) in cases {
         let p = PhantomParams {
             seed,
             style,
             damage,
+            section_thickness: thickness,
             px_per_mm: ppm,
             ..Default::default()
         };

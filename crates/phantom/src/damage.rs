@@ -1,4 +1,5 @@
-//! Sectioning damage: wall dent/bulge, lens tilt, lens cracks, detached retina fold.
+//! Sectioning damage: wall dent/bulge, lens tilt, lens cracks, detached retina fold, tears
+//! into the wall.
 //!
 //! Wall deformation is a smooth displacement field applied to every vertex of the section, so
 //! shared boundaries stay shared; the other kinds edit only the chains they concern.
@@ -203,6 +204,90 @@ pub(crate) fn lens_cracks<R: Rng + ?Sized>(
         let mut rib: Vec<V2> = (0..m).map(|i| pts[i] + nr[i] * wid(i)).collect();
         rib.extend((0..m).rev().map(|i| pts[i] - nr[i] * wid(i)));
         out.push((rib, rng.random::<f64>() < 0.5));
+    }
+    out
+}
+
+/// 1–2 tears into the sclera from its outer surface, as a microtome or a dissection tears a
+/// fixed wall: each a narrow jagged wedge, its mouth 0.15–0.4 mm wide (at least `min_mouth`
+/// mm) on the outer surface between the equator and the pole, reaching 40–85 % of the way
+/// through the wall, tilted up to ±25° from the globe's radius. Returns the wedges, each a
+/// closed polygon inside the sclera whose mouth lies on its outer surface. The labels keep
+/// the intact wall: a tear is an artefact that the model should bridge, as the paper's
+/// correction points do.
+pub(crate) fn wall_tears<R: Rng + ?Sized>(
+    sec: &Section,
+    rng: &mut R,
+    min_mouth: f64,
+) -> Vec<Vec<V2>> {
+    let outer = sec.globe_outer();
+    let inner = sec.sclera_inner();
+    let in_wall = |q: V2| inside(q, &outer) && !inside(q, &inner);
+    let n = rng.random_range(1..=2);
+    let mut out = Vec::new();
+    let mut tries = 0;
+    while out.len() < n && tries < 100 {
+        tries += 1;
+        let half = if rng.random::<bool>() {
+            &sec.right
+        } else {
+            &sec.left
+        };
+        let surf = &half.scl_out;
+        let m = surf.len();
+        if m < 8 {
+            break;
+        }
+        let i = ((uni(rng, 0.35, 0.9) * (m - 1) as f64) as usize).clamp(1, m - 2);
+        let p0 = surf[i];
+        let thick = poly_dist(p0, &inner, true);
+        let depth = uni(rng, 0.4, 0.85) * thick;
+        let mouth = uni(rng, 0.15, 0.4).max(min_mouth);
+        // The mouth's two ends: half its width along the surface either way.
+        let walk = |step: isize| {
+            let (mut k, mut len) = (i as isize, 0.0);
+            while len < 0.5 * mouth && k + step >= 0 && ((k + step) as usize) < m {
+                len += surf[k as usize].dist(surf[(k + step) as usize]);
+                k += step;
+            }
+            k as usize
+        };
+        let (ia, ib) = (walk(-1), walk(1));
+        if ia == ib {
+            continue;
+        }
+        let dir = (sec.centre - p0)
+            .unit()
+            .rotate(uni(rng, -25.0, 25.0).to_radians());
+        let steps = 12;
+        let spine: Vec<V2> = (0..=steps)
+            .map(|k| {
+                let t = k as f64 / steps as f64;
+                let wobble = if k == 0 || k == steps {
+                    0.0
+                } else {
+                    0.15 * mouth * (rng.random::<f64>() - 0.5)
+                };
+                p0 + dir * (depth * t) + dir.perp() * wobble
+            })
+            .collect();
+        let (a, b) = (surf[ia], surf[ib]);
+        let mut side = |end: V2, k: usize| {
+            let t = k as f64 / steps as f64;
+            // The wedge narrows from the mouth to its tip; jagged edges about the spine.
+            let from = end + (spine[steps] - end) * t;
+            let jag = 1.0 + 0.4 * (rng.random::<f64>() - 0.5);
+            spine[k] + (from - spine[k]) * jag
+        };
+        let mut poly: Vec<V2> = surf[ia..=ib].to_vec();
+        poly.extend((1..steps).map(|k| side(b, k)));
+        poly.push(spine[steps]);
+        poly.extend((1..steps).rev().map(|k| side(a, k)));
+        // Inside the wall apart from the mouth on the surface.
+        let interior = poly[ib - ia + 1..].iter().all(|&q| in_wall(q));
+        if interior && area(&poly).abs() > 0.0 {
+            out.push(poly);
+        }
     }
     out
 }

@@ -208,6 +208,12 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     } else {
         Vec::new()
     };
+    // Tears draw from their own stream, so the other damage of a seed stays as it was.
+    let tears = if p.damage.wall_tear {
+        damage::wall_tears(&sec, &mut sub_rng(p.seed, 10), 4.0 / ppm)
+    } else {
+        Vec::new()
+    };
 
     // --- extraocular ------------------------------------------------------------------------
     let extra = if p.extraocular {
@@ -451,6 +457,9 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     if !bgc.is_empty() {
         layers.push((Cls::CrackBg, mp(&bgc)));
     }
+    if !tears.is_empty() {
+        layers.push((Cls::Tear, mp(&tears)));
+    }
     let cores: Vec<Vec<V2>> = extra.iter().filter_map(|e| e.core.clone()).collect();
     if !cores.is_empty() {
         layers.push((Cls::NerveCore, mp(&cores)));
@@ -467,7 +476,15 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
     let mut rng = sub_rng(p.seed, 6);
     // Always draw, so that giving a value does not shift the later draws.
     let (drawn_blur, drawn_noise) = (rng.random_range(0.6..1.0), rng.random_range(2.5..3.5));
+    let thickness = p.section_thickness.unwrap_or(1.0);
+    let transmitted = p.style != Style::Gross;
     let blur = p.blur_px.unwrap_or(drawn_blur);
+    // A thick section's depth shows each edge over a band (given blur_px is taken as is).
+    let blur = if transmitted && thickness > 1.0 && p.blur_px.is_none() {
+        blur.hypot(0.5 * (thickness - 1.0))
+    } else {
+        blur
+    };
     let noise_sigma = p.noise.unwrap_or(drawn_noise);
     let mut illum = [
         rng.random_range(-0.05..0.05),
@@ -527,6 +544,7 @@ pub fn generate(p: &PhantomParams) -> Result<Phantom, PhantomError> {
         noise: noise_sigma,
         tone,
         pal: render::palette(p.style),
+        thickness: if transmitted { thickness as f32 } else { 1.0 },
     };
     let img = scene.render();
     let mut rgb = scene.finish(img);

@@ -115,6 +115,11 @@ pub struct Damage {
     /// is background-coloured but counts as wall (label choroid_retina); `globe_inner`
     /// follows the retina's inner surface.
     pub retina_fold: bool,
+    /// 1–2 narrow tears into the sclera from its outer surface between the equator and the
+    /// pole, through 40–85 % of the wall, background-coloured. The labels keep the intact
+    /// wall (label sclera): the model should bridge a tear.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub wall_tear: bool,
 }
 
 /// Everything that defines a phantom. `None` fields are drawn from the seed.
@@ -154,6 +159,14 @@ pub struct PhantomParams {
     pub jpeg_quality: Option<u8>,
     /// Dust specks and fibres on the background (never touching the tissue).
     pub dust: bool,
+    /// Section thickness relative to the look's usual one, `[0.3, 3]`; `None`: 1. In the
+    /// transmitted-light looks (histology, cryosection) each channel's transmittance relative
+    /// to the background is raised to this power (Beer–Lambert: a thicker section is darker
+    /// and more saturated, a thinner one paler, its faint tissue fainter), and the tissue
+    /// seen through a thicker section's depth blurs its edges (σ² grows by ((t − 1)/2)² px²
+    /// for t > 1). The gross photograph (a reflected view) is unchanged.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub section_thickness: Option<f64>,
 }
 
 impl Default for PhantomParams {
@@ -174,6 +187,7 @@ impl Default for PhantomParams {
             noise: None,
             jpeg_quality: None,
             dust: true,
+            section_thickness: None,
         }
     }
 }
@@ -217,6 +231,11 @@ impl PhantomParams {
         if let Some(q) = self.jpeg_quality {
             if !(10..=100).contains(&q) {
                 return err(format!("jpeg_quality = {q} is outside [10, 100]"));
+            }
+        }
+        if let Some(t) = self.section_thickness {
+            if !(t.is_finite() && (0.3..=3.0).contains(&t)) {
+                return err(format!("section_thickness = {t} is outside [0.3, 3]"));
             }
         }
         if let Some(a) = &self.anatomy {

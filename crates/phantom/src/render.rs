@@ -40,6 +40,7 @@ pub(crate) enum Cls {
     CbPig,
     CrackDark,
     CrackBg,
+    Tear,
     NerveCore,
     Dust,
 }
@@ -54,6 +55,7 @@ impl Cls {
             IrisPig => Some(Iris),
             CbPig => Some(Ciliary),
             CrackDark | CrackBg => Some(Lens),
+            Tear => Some(Sclera),
             NerveCore => Some(Nerve),
             _ => None,
         }
@@ -280,6 +282,8 @@ pub(crate) struct Scene {
     pub blur: f64,
     pub noise: f64,
     pub pal: Palette,
+    /// The Beer–Lambert exponent of the section's thickness (1: the look's usual section).
+    pub thickness: f32,
 }
 
 struct Px {
@@ -407,7 +411,7 @@ impl Scene {
                     mix(c, [110.0, 40.0, 30.0], 0.5 * lumen)
                 }
             }
-            Cls::Gap | Cls::CrackBg => p.bg,
+            Cls::Gap | Cls::CrackBg | Cls::Tear => p.bg,
             Cls::Iris => {
                 let fib = aa(22.0)
                     * fbm(
@@ -591,6 +595,12 @@ impl Scene {
                         let c = self.background(&px);
                         for ch in 0..3 {
                             col[ch] += bg * c[ch];
+                        }
+                    }
+                    if self.thickness != 1.0 {
+                        let bg = self.pal.bg;
+                        for ch in 0..3 {
+                            col[ch] = bg[ch] * (col[ch].max(0.0) / bg[ch]).powf(self.thickness);
                         }
                     }
                     let il = self.illumination(i as f64, j as f64);

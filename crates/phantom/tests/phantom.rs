@@ -93,6 +93,7 @@ fn truth_polygons_rasterize_to_labels() {
             lens_tilt: true,
             lens_cracks: true,
             retina_fold: true,
+            wall_tear: true,
         },
         ..Default::default()
     };
@@ -274,6 +275,7 @@ fn damage_and_styles_at_all_scales() {
         lens_tilt: true,
         lens_cracks: true,
         retina_fold: true,
+        wall_tear: true,
     };
     for ppm in [8.0, 20.0, 60.0] {
         for style in Style::ALL {
@@ -526,6 +528,7 @@ fn suggested_inits_lie_where_they_should() {
                 lens_cracks: true,
                 retina_fold: true,
                 wall_deformation: true,
+                wall_tear: false,
             },
         ),
         (
@@ -628,4 +631,88 @@ fn truth_round_trips_through_json() {
     assert_eq!(t, ph.truth);
     assert_eq!(t.legend.len(), 10);
     assert!(s.contains("\"style\":\"histology\""));
+}
+
+/// Mean colour distance from the background colour over the pixels labelled `label`.
+fn mean_contrast(ph: &eyeforge_phantom::Phantom, label: u8, bg: [f64; 3]) -> f64 {
+    let mut sum = 0.0;
+    let mut n = 0usize;
+    for (i, &l) in ph.labels.as_slice().iter().enumerate() {
+        if l == label {
+            let px = &ph.rgb[3 * i..3 * i + 3];
+            sum += (0..3)
+                .map(|k| (f64::from(px[k]) - bg[k]).powi(2))
+                .sum::<f64>()
+                .sqrt();
+            n += 1;
+        }
+    }
+    sum / n as f64
+}
+
+#[test]
+fn tears_open_the_wall_in_the_image_but_not_in_the_truth() {
+    let base = PhantomParams {
+        seed: 7,
+        extraocular: false,
+        dust: false,
+        ..Default::default()
+    };
+    let torn = PhantomParams {
+        damage: Damage {
+            wall_tear: true,
+            ..Default::default()
+        },
+        ..base.clone()
+    };
+    let (a, b) = (generate(&base).unwrap(), generate(&torn).unwrap());
+    // The truth keeps the intact wall: the model should bridge a tear.
+    assert_eq!(a.labels.as_slice(), b.labels.as_slice());
+    assert_eq!(a.truth.structures, b.truth.structures);
+    // Sclera pixels (label 2) nearer the background's green (240) than the sclera's (96):
+    // many more with the tears.
+    let pale = |ph: &eyeforge_phantom::Phantom| {
+        ph.labels
+            .as_slice()
+            .iter()
+            .enumerate()
+            .filter(|&(i, &l)| l == 2 && ph.rgb[3 * i + 1] > 168)
+            .count()
+    };
+    assert!(pale(&b) > pale(&a) + 20, "{} vs {}", pale(&b), pale(&a));
+    // A tear's draws have their own stream: without tears the image is what it was.
+    let again = generate(&base).unwrap();
+    assert_eq!(a.rgb, again.rgb);
+}
+
+#[test]
+fn thicker_sections_stain_darker_and_gross_photos_do_not_change() {
+    let at = |style, t: Option<f64>| {
+        generate(&PhantomParams {
+            seed: 3,
+            style,
+            section_thickness: t,
+            ..Default::default()
+        })
+        .unwrap()
+    };
+    for (style, bg) in [
+        (Style::Histology, [243.0, 240.0, 244.0]),
+        (Style::Cryosection, [200.0, 211.0, 223.0]),
+    ] {
+        let c: Vec<f64> = [Some(0.5), None, Some(2.0)]
+            .map(|t| mean_contrast(&at(style, t), 2, bg))
+            .to_vec();
+        assert!(c[0] < c[1] && c[1] < c[2], "{style}: sclera contrast {c:?}");
+    }
+    assert_eq!(at(Style::Gross, Some(2.0)).rgb, at(Style::Gross, None).rgb);
+    let bad = PhantomParams {
+        section_thickness: Some(5.0),
+        ..Default::default()
+    };
+    let e = generate(&bad).unwrap_err().to_string();
+    assert!(
+        e.contains("section_thickness") && e.contains("[0.3, 3]"),
+        "{e}"
+    );
 }

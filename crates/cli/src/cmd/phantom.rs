@@ -17,6 +17,8 @@ pub enum DamageKind {
     Cracks,
     /// A detached retina fold.
     Fold,
+    /// Tears into the sclera from its outer surface.
+    Tear,
     /// All of the above.
     All,
 }
@@ -64,6 +66,10 @@ pub struct PhantomOpts {
     /// Sensor noise σ in 8-bit units (default from the seed).
     #[arg(allow_negative_numbers = true, long)]
     pub noise: Option<f64>,
+    /// Section thickness relative to the style's usual one (0.3 to 3): thicker sections are
+    /// darker, more saturated and softer-edged, thinner ones paler (histology, cryosection).
+    #[arg(allow_negative_numbers = true, long)]
+    pub thickness: Option<f64>,
 }
 
 fn parse_style(s: &str) -> std::result::Result<Style, String> {
@@ -114,7 +120,9 @@ impl PhantomOpts {
                 lens_tilt: has(DamageKind::Tilt),
                 lens_cracks: has(DamageKind::Cracks),
                 retina_fold: has(DamageKind::Fold),
+                wall_tear: has(DamageKind::Tear),
             },
+            section_thickness: self.thickness,
             ..PhantomParams::default()
         }
     }
