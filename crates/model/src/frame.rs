@@ -87,10 +87,10 @@ pub(crate) struct FrameEstimate {
 }
 
 /// The polygons of a structure with at least 3 points.
-pub(crate) fn usable<'a>(
-    contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
+pub(crate) fn usable(
+    contours: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     s: Structure,
-) -> Vec<&'a Vec<Point2>> {
+) -> Vec<&Vec<Point2>> {
     contours
         .get(s.name())
         .map(|v| v.iter().filter(|p| p.len() >= 3).collect())

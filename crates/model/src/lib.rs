@@ -250,11 +250,11 @@ fn checked_walls(
     Ok((kept, est, outer, inner))
 }
 
-/// The usable contour of `name` that encloses the largest area.
-fn largest_contour<'a>(
-    contours: &'a BTreeMap<StructureName, Vec<Vec<Point2>>>,
+/// The usable contour of `s` that encloses the largest area.
+fn largest_contour(
+    contours: &BTreeMap<StructureName, Vec<Vec<Point2>>>,
     s: Structure,
-) -> Option<&'a Vec<Point2>> {
+) -> Option<&Vec<Point2>> {
     usable(contours, s).into_iter().max_by(|a, b| {
         eyeforge_core::signed_area(a)
             .abs()
