@@ -37,9 +37,12 @@ pub(super) fn score(phantom: &std::path::Path, seg: &std::path::Path) -> Result<
 
 /// The phantom of accuracy-benchmark row `seed`. Up to [`TUNED_LOOK_SEEDS`] the two looks the
 /// parameters were chosen on alternate (histology on even seeds, cryosection on odd, both from
-/// a scanner); later seeds cycle through looks never tuned on: a gross photograph, then
-/// histology, cryosection and gross from a phone. Damage follows the seed in every look.
+/// a scanner); later seeds cycle through six looks never tuned on: a gross photograph;
+/// histology, cryosection and gross from a phone; a thick histology section (2×) and a thin
+/// cryosection (0.5×), both torn. Damage follows the seed in every look.
 pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
+    let mut thickness = None;
+    let mut torn = false;
     let (style, camera) = if seed <= TUNED_LOOK_SEEDS {
         let style = if seed.is_multiple_of(2) {
             Style::Histology
@@ -48,11 +51,19 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
         };
         (style, Camera::Scanner)
     } else {
-        match (seed - TUNED_LOOK_SEEDS - 1) % 4 {
+        match (seed - TUNED_LOOK_SEEDS - 1) % 6 {
             0 => (Style::Gross, Camera::Scanner),
             1 => (Style::Histology, Camera::Phone),
             2 => (Style::Cryosection, Camera::Phone),
-            _ => (Style::Gross, Camera::Phone),
+            3 => (Style::Gross, Camera::Phone),
+            4 => {
+                (thickness, torn) = (Some(2.0), true);
+                (Style::Histology, Camera::Scanner)
+            }
+            _ => {
+                (thickness, torn) = (Some(0.5), true);
+                (Style::Cryosection, Camera::Scanner)
+            }
         }
     };
     PhantomParams {
@@ -65,9 +76,10 @@ pub fn accuracy_params(seed: u64, px_per_mm: f64) -> PhantomParams {
             lens_tilt: seed % 3 == 1,
             lens_cracks: seed % 5 == 2,
             retina_fold: seed % 4 == 3,
-            wall_tear: false,
+            wall_tear: torn,
         },
         jpeg_quality: (seed % 4 == 1).then_some(85),
+        section_thickness: thickness,
         ..PhantomParams::default()
     }
 }
@@ -162,7 +174,7 @@ type AccuracyRow = (
 );
 
 /// The structures `bench accuracy` scores, in its tables' order.
-const SCORED: [&str; 5] = ["globe_outer", "globe_inner", "lens", "iris", "ciliary_body"];
+const SCORED: [&str; 5] = eyeforge_pipeline::core::Structure::NAMES;
 
 /// Seeds up to this one are those the segmentation's parameters were chosen on; later seeds
 /// are held out, and `bench accuracy` scores them apart (the any-slice issue §6).
@@ -171,6 +183,12 @@ pub const TUNING_SEEDS: u64 = 20;
 /// Seeds up to this one have the looks the parameters were chosen on; later ones have looks
 /// never tuned on ([`accuracy_params`]).
 pub const TUNED_LOOK_SEEDS: u64 = 40;
+
+/// Whether row `r`'s phantom is from `camera` with the usual section thickness.
+fn usual(r: &AccuracyRow, camera: Camera) -> bool {
+    let p = accuracy_params(r.0, 20.0);
+    p.camera == camera && p.section_thickness.is_none()
+}
 
 /// The medians of `bench accuracy` per subset of `rows`: the tuning seeds, the held-out
 /// seeds, and each look. Cells: Dice median / mean boundary distance median (px).
@@ -184,7 +202,7 @@ fn subset_table(rows: &[AccuracyRow]) {
     );
     println!("|---|---|{}", "---|".repeat(names.len()));
     type Keep = fn(&AccuracyRow) -> bool;
-    let subsets: [(String, Keep); 7] = [
+    let subsets: [(String, Keep); 8] = [
         (format!("seeds 1–{TUNING_SEEDS} (tuned on)"), |r| {
             r.0 <= TUNING_SEEDS
         }),
@@ -200,14 +218,17 @@ fn subset_table(rows: &[AccuracyRow]) {
             |r| r.0 > TUNED_LOOK_SEEDS,
         ),
         ("histology look, scanner".into(), |r| {
-            r.1 == Style::Histology && accuracy_params(r.0, 20.0).camera == Camera::Scanner
+            r.1 == Style::Histology && usual(r, Camera::Scanner)
         }),
         ("cryosection look, scanner".into(), |r| {
-            r.1 == Style::Cryosection && accuracy_params(r.0, 20.0).camera == Camera::Scanner
+            r.1 == Style::Cryosection && usual(r, Camera::Scanner)
         }),
         ("gross look (any camera)".into(), |r| r.1 == Style::Gross),
         ("phone camera (any look)".into(), |r| {
             accuracy_params(r.0, 20.0).camera == Camera::Phone
+        }),
+        ("thick or thin section, torn wall".into(), |r| {
+            accuracy_params(r.0, 20.0).section_thickness.is_some()
         }),
     ];
     for (label, keep) in subsets {
