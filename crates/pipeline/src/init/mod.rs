@@ -191,502 +191,524 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             d.sqrt().min(255.0)
         })
     };
-    let (tissue1, bgd) = match locate(&fr1.reduce(&bgd)) {
-        Ok(t) => (t, bgd),
+    let (tissue1, bgd, levelled) = match locate(&fr1.reduce(&bgd)) {
+        Ok(t) => (t, bgd, false),
         Err(InitError::Blank) => {
             let small = planes.each_ref().map(|p| fr1.reduce(p));
             let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
             let levels = small.each_ref().map(|g| fit_level(g, t, true));
             let tissue1 = locate(&from_levels(&small, &levels))?;
             // The vignette spans the globe's box too: pass 2 measures from the same levels.
-            (tissue1, from_levels(&planes, &levels))
+            (tissue1, from_levels(&planes, &levels), true)
         }
         Err(e) => return Err(e),
     };
-    let (mut rmin, mut rmax, mut cmin, mut cmax) = (usize::MAX, 0, usize::MAX, 0);
-    for r in 0..tissue1.rows() {
-        for c in 0..tissue1.cols() {
-            if tissue1[(r, c)] {
-                rmin = rmin.min(r);
-                rmax = rmax.max(r);
-                cmin = cmin.min(c);
-                cmax = cmax.max(c);
+    // Pass 2 from the tissue of pass 1 and the distances `bgd` from the slide.
+    let globe = |tissue1: &Grid2<bool>, bgd: &Grid2<f32>| -> Result<AutoInit, InitError> {
+        let (mut rmin, mut rmax, mut cmin, mut cmax) = (usize::MAX, 0, usize::MAX, 0);
+        for r in 0..tissue1.rows() {
+            for c in 0..tissue1.cols() {
+                if tissue1[(r, c)] {
+                    rmin = rmin.min(r);
+                    rmax = rmax.max(r);
+                    cmin = cmin.min(c);
+                    cmax = cmax.max(c);
+                }
             }
         }
-    }
-    // Pass 2: the globe's box with a margin, reduced to about WORK_GLOBE_PX across.
-    let side = ((rmax - rmin).max(cmax - cmin) + 1) * f1;
-    let f = ((side as f64 / WORK_GLOBE_PX).round() as usize).max(1);
-    let margin = side / 10 + 4 * f;
-    let r0 = (rmin * f1).saturating_sub(margin);
-    let c0 = (cmin * f1).saturating_sub(margin);
-    let r1 = ((rmax + 1) * f1 + margin).min(h);
-    let c1 = ((cmax + 1) * f1 + margin).min(w);
-    let frame = Frame {
-        r0,
-        c0,
-        f,
-        rows: (r1 - r0) / f,
-        cols: (c1 - c0) / f,
-    };
-    let g0 = frame.reduce(&bgd);
-    // Uneven light and vignetting: the slide's level is a plane fitted to the crop's border
-    // band; tissue is what rises above it.
-    let tb = (g0.rows().min(g0.cols()) / 25).max(2);
-    let surface = background_surface(&g0, tb);
-    let g = Grid2::from_fn(g0.rows(), g0.cols(), |r, c| {
-        (g0[(r, c)] - surface[(r, c)]).max(0.0)
-    });
-    let (_, sd) = robust_stats(
-        border_values(&g0, tb)
+        // Pass 2: the globe's box with a margin, reduced to about WORK_GLOBE_PX across.
+        let side = ((rmax - rmin).max(cmax - cmin) + 1) * f1;
+        let f = ((side as f64 / WORK_GLOBE_PX).round() as usize).max(1);
+        let margin = side / 10 + 4 * f;
+        let r0 = (rmin * f1).saturating_sub(margin);
+        let c0 = (cmin * f1).saturating_sub(margin);
+        let r1 = ((rmax + 1) * f1 + margin).min(h);
+        let c1 = ((cmax + 1) * f1 + margin).min(w);
+        let frame = Frame {
+            r0,
+            c0,
+            f,
+            rows: (r1 - r0) / f,
+            cols: (c1 - c0) / f,
+        };
+        let g0 = frame.reduce(&bgd);
+        // Uneven light and vignetting: the slide's level is a plane fitted to the crop's border
+        // band; tissue is what rises above it.
+        let tb = (g0.rows().min(g0.cols()) / 25).max(2);
+        let surface = background_surface(&g0, tb);
+        let g = Grid2::from_fn(g0.rows(), g0.cols(), |r, c| {
+            (g0[(r, c)] - surface[(r, c)]).max(0.0)
+        });
+        let (_, sd) = robust_stats(
+            border_values(&g0, tb)
+                .into_iter()
+                .zip(border_values(&surface, tb))
+                .map(|(v, b)| v - b)
+                .collect(),
+        );
+        let sd = sd.max(0.5);
+        let hi = g.as_slice().iter().copied().fold(0.0f32, f32::max);
+        // Pale tissue (a lens, a cornea) lies far below Otsu's split between the slide and the
+        // stained wall: the threshold is set by the background's noise, Otsu only caps it.
+        let threshold = (6.0 * sd).max(12.0).min(otsu(g.as_slice(), 0.0, hi));
+        let raw = g.map(|&v| v > threshold);
+        // Pale tissue (a cryosection's cornea) can lie under the threshold while the stained wall
+        // around it is far above: hysteresis keeps the faint pixels connected to strong ones.
+        // The most inclusive mask is tried first; one whose cavity fills is given up for the next.
+        let mut attempts: Vec<(Grid2<bool>, f32)> = [(3.0 * sd).max(8.0), (4.5 * sd).max(10.0)]
             .into_iter()
-            .zip(border_values(&surface, tb))
-            .map(|(v, b)| v - b)
-            .collect(),
-    );
-    let sd = sd.max(0.5);
-    let hi = g.as_slice().iter().copied().fold(0.0f32, f32::max);
-    // Pale tissue (a lens, a cornea) lies far below Otsu's split between the slide and the
-    // stained wall: the threshold is set by the background's noise, Otsu only caps it.
-    let threshold = (6.0 * sd).max(12.0).min(otsu(g.as_slice(), 0.0, hi));
-    let raw = g.map(|&v| v > threshold);
-    // Pale tissue (a cryosection's cornea) can lie under the threshold while the stained wall
-    // around it is far above: hysteresis keeps the faint pixels connected to strong ones.
-    // The most inclusive mask is tried first; one whose cavity fills is given up for the next.
-    let mut attempts: Vec<(Grid2<bool>, f32)> = [(3.0 * sd).max(8.0), (4.5 * sd).max(10.0)]
-        .into_iter()
-        .map(|low| (hysteresis(&g, low, threshold), low))
-        .collect();
-    attempts.push((raw, threshold));
-    let mut last = InitError::NoGlobe;
-    for (raw, threshold) in attempts {
-        let mut notes = Vec::new();
-        let attempt = (|| -> Result<AutoInit, InitError> {
-            // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
-            let mut found = None;
-            for radius in [0.0f32, 1.5, 3.0, 5.0] {
-                let sealed = close(&raw, radius);
-                let (lab, sizes) = label(&sealed, true);
-                let filled_all = fill_holes(&sealed);
-                let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
-                    filled_all[(r, c)] && !sealed[(r, c)]
-                });
-                let (cavity, ncav) = largest(&holes);
-                if ncav < sealed.len() / 50 {
-                    continue;
+            .map(|low| (hysteresis(&g, low, threshold), low))
+            .collect();
+        attempts.push((raw, threshold));
+        let mut last = InitError::NoGlobe;
+        for (raw, threshold) in attempts {
+            let mut notes = Vec::new();
+            let attempt = (|| -> Result<AutoInit, InitError> {
+                // The globe: the tissue component with the largest enclosed cavity, sealing gaps.
+                let mut found = None;
+                for radius in [0.0f32, 1.5, 3.0, 5.0] {
+                    let sealed = close(&raw, radius);
+                    let (lab, sizes) = label(&sealed, true);
+                    let filled_all = fill_holes(&sealed);
+                    let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
+                        filled_all[(r, c)] && !sealed[(r, c)]
+                    });
+                    let (cavity, ncav) = largest(&holes);
+                    if ncav < sealed.len() / 50 {
+                        continue;
+                    }
+                    // The wall is the component that touches the cavity most.
+                    let mut touch = vec![0usize; sizes.len()];
+                    for r in 1..sealed.rows() - 1 {
+                        for c in 1..sealed.cols() - 1 {
+                            if cavity[(r, c)] {
+                                for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
+                                    let l =
+                                        lab[((r as i64 + dr) as usize, (c as i64 + dc) as usize)];
+                                    touch[l as usize] += 1;
+                                }
+                            }
+                        }
+                    }
+                    touch[0] = 0;
+                    let wall_id = (1..touch.len()).max_by_key(|&i| touch[i]).unwrap_or(0);
+                    if wall_id == 0 {
+                        continue;
+                    }
+                    if radius > 0.0 {
+                        notes.push(format!(
+                            "the globe wall has gaps, sealed by a closing of {:.1} px",
+                            radius * f as f32
+                        ));
+                    }
+                    found = Some((sealed, lab, wall_id as u32, cavity));
+                    break;
                 }
-                // The wall is the component that touches the cavity most.
-                let mut touch = vec![0usize; sizes.len()];
-                for r in 1..sealed.rows() - 1 {
-                    for c in 1..sealed.cols() - 1 {
-                        if cavity[(r, c)] {
-                            for (dr, dc) in [(0i64, 1i64), (0, -1), (1, 0), (-1, 0)] {
-                                let l = lab[((r as i64 + dr) as usize, (c as i64 + dc) as usize)];
-                                touch[l as usize] += 1;
+                let Some((sealed, lab, wall_id, cavity)) = found else {
+                    return Err(InitError::NoGlobe);
+                };
+                let wall_all = lab.map(|&l| l == wall_id);
+                let wall_filled = fill_holes(&wall_all);
+                let outside = wall_filled.map(|m| !m);
+                let d_out = distance_to(&outside);
+                // The wall's thickness: over its outer rim, the distance to the cavity.
+                let d_cav0 = distance_to(&cavity);
+                let rim_thickness = |wall: &Grid2<bool>, d: &Grid2<f32>| {
+                    let mut rim = Vec::new();
+                    for r in 1..wall.rows() - 1 {
+                        for c in 1..wall.cols() - 1 {
+                            if wall[(r, c)]
+                                && (outside[(r - 1, c)]
+                                    || outside[(r + 1, c)]
+                                    || outside[(r, c - 1)]
+                                    || outside[(r, c + 1)])
+                            {
+                                rim.push(d[(r, c)]);
+                            }
+                        }
+                    }
+                    median(&mut rim).max(1.0)
+                };
+                let thick0 = rim_thickness(&wall_all, &d_cav0);
+                // The lens: the thickest tissue inside the wall. An opening by a disc wider than the wall
+                // removes the wall, the iris and any thin bridge from the lens to them (a lens that
+                // touches the iris is one component with the wall).
+                let tissue_in = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+                    sealed[(r, c)] && wall_filled[(r, c)]
+                });
+                let ro = (1.2 * thick0).max(2.0);
+                let eroded = distance_to(&tissue_in.map(|m| !m)).map(|&d| d > ro);
+                let opened = distance_to(&eroded).map(|&d| d <= ro);
+                let (olab, osizes) = label(
+                    &Grid2::from_fn(opened.rows(), opened.cols(), |r, c| {
+                        opened[(r, c)] && tissue_in[(r, c)]
+                    }),
+                    true,
+                );
+                // The lens keeps clear of the outside: a blob with more than a tenth of its pixels
+                // within a wall's thickness of it is wall, nerve or muscle.
+                let mut near = vec![0usize; osizes.len()];
+                for (l, d) in olab.as_slice().iter().zip(d_out.as_slice()) {
+                    if *l != 0 && *d <= thick0 {
+                        near[*l as usize] += 1;
+                    }
+                }
+                let best = (1..osizes.len())
+                    .filter(|&id| near[id] * 10 < osizes[id])
+                    .map(|id| (id, osizes[id]))
+                    .max_by_key(|x| x.1)
+                    .unwrap_or((0, 0));
+                let n_inside = wall_filled.as_slice().iter().filter(|&&b| b).count();
+                if best.0 == 0 || best.1 < n_inside / 400 {
+                    return Err(InitError::NoLens);
+                }
+                let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
+                // What the opening shaved off the lens, and the pieces a crack cut from it: tissue
+                // that touches the lens but not the wall's band (as the iris and ciliary body do),
+                // smaller than the lens (the cavity's faint texture can be one large component).
+                let lens_area = lens.as_slice().iter().filter(|&&b| b).count();
+                let join = |lens: &Grid2<bool>,
+                            pieces: &Grid2<bool>,
+                            reach: f32,
+                            depth: Option<(&Grid2<f32>, f32)>| {
+                    let (pl, psizes) = label(pieces, false);
+                    let d_lens = distance_to(lens);
+                    let n = psizes.len();
+                    let (mut at_lens, mut at_band, mut deepest) =
+                        (vec![false; n], vec![false; n], vec![0.0f32; n]);
+                    for (i, &l) in pl.as_slice().iter().enumerate() {
+                        let l = l as usize;
+                        if l != 0 {
+                            at_band[l] |= d_out.as_slice()[i] <= thick0;
+                            at_lens[l] |= d_lens.as_slice()[i] <= reach;
+                            if let Some((d, _)) = depth {
+                                deepest[l] = deepest[l].max(d.as_slice()[i]);
+                            }
+                        }
+                    }
+                    let deep_enough = |l: usize| depth.is_none_or(|(_, least)| deepest[l] >= least);
+                    Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                        let l = pl[(r, c)] as usize;
+                        lens[(r, c)]
+                            || (l != 0
+                                && at_lens[l]
+                                && !at_band[l]
+                                && deep_enough(l)
+                                && 2 * psizes[l] <= lens_area)
+                    })
+                };
+                let outside_lens = |lens: &Grid2<bool>| {
+                    Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                        tissue_in[(r, c)] && !lens[(r, c)]
+                    })
+                };
+                let lens = join(&lens, &outside_lens(&lens), 1.0, None);
+                // A piece that the iris touches is cut from it by an opening thinner than the wall
+                // (the iris is thinner still, the piece as thick as the lens).
+                let lens = {
+                    let rp = (LENS_PIECE_OPENING * thick0).max(1.5);
+                    let rest = outside_lens(&lens);
+                    let depth = distance_to(&rest.map(|m| !m));
+                    let opened = distance_to(&depth.map(|&d| d > rp)).map(|&d| d <= rp);
+                    let pieces = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
+                        rest[(r, c)] && opened[(r, c)]
+                    });
+                    join(
+                        &lens,
+                        &pieces,
+                        rp + 1.5,
+                        Some((&depth, LENS_PIECE_DEPTH * rp)),
+                    )
+                };
+                let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
+                    wall_all[(r, c)] && !lens[(r, c)]
+                });
+                let inside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    wall_filled[(r, c)] && !wall[(r, c)]
+                });
+                let lc = centroid(&lens).ok_or(InitError::NoLens)?;
+                let gc = centroid(&inside).ok_or(InitError::NoGlobe)?;
+                let (_, minor) = principal_axes(&lens, lc);
+                let mut dir = minor;
+                if dir[0] * (gc.0 - lc.0) + dir[1] * (gc.1 - lc.1) < 0.0 {
+                    dir = [-dir[0], -dir[1]];
+                }
+                // Distances from the cavity with the lens in it.
+                let d_cav = distance_to(&inside);
+                let thick = rim_thickness(&wall, &d_cav);
+                // The globe's outer diameter across the axis: the inside's extent plus the wall on
+                // each side, measured along that line (the thinner of the two, since a muscle or
+                // fat attached on one side would add to it).
+                let (mut vmin, mut vmax) =
+                    ((f64::INFINITY, (0.0, 0.0)), (f64::NEG_INFINITY, (0.0, 0.0)));
+                for r in 0..inside.rows() {
+                    for c in 0..inside.cols() {
+                        if inside[(r, c)] {
+                            let v = -(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0];
+                            if v < vmin.0 {
+                                vmin = (v, (c as f64, r as f64));
+                            }
+                            if v > vmax.0 {
+                                vmax = (v, (c as f64, r as f64));
                             }
                         }
                     }
                 }
-                touch[0] = 0;
-                let wall_id = (1..touch.len()).max_by_key(|&i| touch[i]).unwrap_or(0);
-                if wall_id == 0 {
-                    continue;
-                }
-                if radius > 0.0 {
-                    notes.push(format!(
-                        "the globe wall has gaps, sealed by a closing of {:.1} px",
-                        radius * f as f32
-                    ));
-                }
-                found = Some((sealed, lab, wall_id as u32, cavity));
-                break;
-            }
-            let Some((sealed, lab, wall_id, cavity)) = found else {
-                return Err(InitError::NoGlobe);
-            };
-            let wall_all = lab.map(|&l| l == wall_id);
-            let wall_filled = fill_holes(&wall_all);
-            let outside = wall_filled.map(|m| !m);
-            let d_out = distance_to(&outside);
-            // The wall's thickness: over its outer rim, the distance to the cavity.
-            let d_cav0 = distance_to(&cavity);
-            let rim_thickness = |wall: &Grid2<bool>, d: &Grid2<f32>| {
-                let mut rim = Vec::new();
-                for r in 1..wall.rows() - 1 {
-                    for c in 1..wall.cols() - 1 {
-                        if wall[(r, c)]
-                            && (outside[(r - 1, c)]
-                                || outside[(r + 1, c)]
-                                || outside[(r, c - 1)]
-                                || outside[(r, c + 1)])
+                let perp = [-dir[1], dir[0]];
+                let wall_along = |(x, y): (f64, f64), sign: f64| {
+                    let mut n = 0.0;
+                    let mut entered = false;
+                    for k in 1..(4.0 * thick) as usize + 8 {
+                        let (px, py) =
+                            (x + sign * perp[0] * k as f64, y + sign * perp[1] * k as f64);
+                        let (r, c) = (py.round(), px.round());
+                        if r < 0.0 || c < 0.0 || r >= wall.rows() as f64 || c >= wall.cols() as f64
                         {
-                            rim.push(d[(r, c)]);
+                            break;
+                        }
+                        let w = wall[(r as usize, c as usize)];
+                        if w {
+                            entered = true;
+                            n = k as f64;
+                        } else if entered {
+                            break;
                         }
                     }
-                }
-                median(&mut rim).max(1.0)
-            };
-            let thick0 = rim_thickness(&wall_all, &d_cav0);
-            // The lens: the thickest tissue inside the wall. An opening by a disc wider than the wall
-            // removes the wall, the iris and any thin bridge from the lens to them (a lens that
-            // touches the iris is one component with the wall).
-            let tissue_in = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
-                sealed[(r, c)] && wall_filled[(r, c)]
-            });
-            let ro = (1.2 * thick0).max(2.0);
-            let eroded = distance_to(&tissue_in.map(|m| !m)).map(|&d| d > ro);
-            let opened = distance_to(&eroded).map(|&d| d <= ro);
-            let (olab, osizes) = label(
-                &Grid2::from_fn(opened.rows(), opened.cols(), |r, c| {
-                    opened[(r, c)] && tissue_in[(r, c)]
-                }),
-                true,
-            );
-            // The lens keeps clear of the outside: a blob with more than a tenth of its pixels
-            // within a wall's thickness of it is wall, nerve or muscle.
-            let mut near = vec![0usize; osizes.len()];
-            for (l, d) in olab.as_slice().iter().zip(d_out.as_slice()) {
-                if *l != 0 && *d <= thick0 {
-                    near[*l as usize] += 1;
-                }
-            }
-            let best = (1..osizes.len())
-                .filter(|&id| near[id] * 10 < osizes[id])
-                .map(|id| (id, osizes[id]))
-                .max_by_key(|x| x.1)
-                .unwrap_or((0, 0));
-            let n_inside = wall_filled.as_slice().iter().filter(|&&b| b).count();
-            if best.0 == 0 || best.1 < n_inside / 400 {
-                return Err(InitError::NoLens);
-            }
-            let lens = fill_holes(&olab.map(|&l| l as usize == best.0));
-            // What the opening shaved off the lens, and the pieces a crack cut from it: tissue
-            // that touches the lens but not the wall's band (as the iris and ciliary body do),
-            // smaller than the lens (the cavity's faint texture can be one large component).
-            let lens_area = lens.as_slice().iter().filter(|&&b| b).count();
-            let join = |lens: &Grid2<bool>,
-                        pieces: &Grid2<bool>,
-                        reach: f32,
-                        depth: Option<(&Grid2<f32>, f32)>| {
-                let (pl, psizes) = label(pieces, false);
-                let d_lens = distance_to(lens);
-                let n = psizes.len();
-                let (mut at_lens, mut at_band, mut deepest) =
-                    (vec![false; n], vec![false; n], vec![0.0f32; n]);
-                for (i, &l) in pl.as_slice().iter().enumerate() {
-                    let l = l as usize;
-                    if l != 0 {
-                        at_band[l] |= d_out.as_slice()[i] <= thick0;
-                        at_lens[l] |= d_lens.as_slice()[i] <= reach;
-                        if let Some((d, _)) = depth {
-                            deepest[l] = deepest[l].max(d.as_slice()[i]);
-                        }
-                    }
-                }
-                let deep_enough = |l: usize| depth.is_none_or(|(_, least)| deepest[l] >= least);
-                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    let l = pl[(r, c)] as usize;
-                    lens[(r, c)]
-                        || (l != 0
-                            && at_lens[l]
-                            && !at_band[l]
-                            && deep_enough(l)
-                            && 2 * psizes[l] <= lens_area)
-                })
-            };
-            let outside_lens = |lens: &Grid2<bool>| {
-                Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    tissue_in[(r, c)] && !lens[(r, c)]
-                })
-            };
-            let lens = join(&lens, &outside_lens(&lens), 1.0, None);
-            // A piece that the iris touches is cut from it by an opening thinner than the wall
-            // (the iris is thinner still, the piece as thick as the lens).
-            let lens = {
-                let rp = (LENS_PIECE_OPENING * thick0).max(1.5);
-                let rest = outside_lens(&lens);
-                let depth = distance_to(&rest.map(|m| !m));
-                let opened = distance_to(&depth.map(|&d| d > rp)).map(|&d| d <= rp);
-                let pieces = Grid2::from_fn(lens.rows(), lens.cols(), |r, c| {
-                    rest[(r, c)] && opened[(r, c)]
-                });
-                join(
-                    &lens,
-                    &pieces,
-                    rp + 1.5,
-                    Some((&depth, LENS_PIECE_DEPTH * rp)),
-                )
-            };
-            let wall = Grid2::from_fn(wall_all.rows(), wall_all.cols(), |r, c| {
-                wall_all[(r, c)] && !lens[(r, c)]
-            });
-            let inside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                wall_filled[(r, c)] && !wall[(r, c)]
-            });
-            let lc = centroid(&lens).ok_or(InitError::NoLens)?;
-            let gc = centroid(&inside).ok_or(InitError::NoGlobe)?;
-            let (_, minor) = principal_axes(&lens, lc);
-            let mut dir = minor;
-            if dir[0] * (gc.0 - lc.0) + dir[1] * (gc.1 - lc.1) < 0.0 {
-                dir = [-dir[0], -dir[1]];
-            }
-            // Distances from the cavity with the lens in it.
-            let d_cav = distance_to(&inside);
-            let thick = rim_thickness(&wall, &d_cav);
-            // The globe's outer diameter across the axis: the inside's extent plus the wall on
-            // each side, measured along that line (the thinner of the two, since a muscle or
-            // fat attached on one side would add to it).
-            let (mut vmin, mut vmax) =
-                ((f64::INFINITY, (0.0, 0.0)), (f64::NEG_INFINITY, (0.0, 0.0)));
-            for r in 0..inside.rows() {
-                for c in 0..inside.cols() {
-                    if inside[(r, c)] {
-                        let v = -(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0];
-                        if v < vmin.0 {
-                            vmin = (v, (c as f64, r as f64));
-                        }
-                        if v > vmax.0 {
-                            vmax = (v, (c as f64, r as f64));
-                        }
-                    }
-                }
-            }
-            let perp = [-dir[1], dir[0]];
-            let wall_along = |(x, y): (f64, f64), sign: f64| {
-                let mut n = 0.0;
-                let mut entered = false;
-                for k in 1..(4.0 * thick) as usize + 8 {
-                    let (px, py) = (x + sign * perp[0] * k as f64, y + sign * perp[1] * k as f64);
-                    let (r, c) = (py.round(), px.round());
-                    if r < 0.0 || c < 0.0 || r >= wall.rows() as f64 || c >= wall.cols() as f64 {
-                        break;
-                    }
-                    let w = wall[(r as usize, c as usize)];
-                    if w {
-                        entered = true;
-                        n = k as f64;
-                    } else if entered {
-                        break;
-                    }
-                }
-                n
-            };
-            let t_side = wall_along(vmin.1, -1.0).min(wall_along(vmax.1, 1.0));
-            let t_side = if t_side > 0.0 { t_side } else { thick as f64 };
-            let diameter_work = (vmax.0 - vmin.0) + 2.0 * t_side;
-            let globe_diameter_px = diameter_work * f as f64;
-            let (ppm, estimated) = match px_per_mm {
-                Some(s) => (s, false),
-                None => {
-                    let s = globe_diameter_px / DEFAULT_GLOBE_DIAMETER_MM;
-                    notes.push(format!(
-                    "scale estimated from the globe's size: {:.0} px across = {DEFAULT_GLOBE_DIAMETER_MM} mm, {s:.2} px/mm (give px_per_mm for a measured scale)",
-                    globe_diameter_px
-                ));
-                    (s, true)
-                }
-            };
-            // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
-            // the lens's equator.
-            let deep_limit = 1.1 * thick;
-            // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea,
-            // but only where the lens is one component with the wall: a lens clear of the iris
-            // keeps its rim in its own component.
-            let lens_joins_wall = lens
-                .as_slice()
-                .iter()
-                .zip(lab.as_slice())
-                .any(|(&l, &id)| l && id == wall_id);
-            let d_lens_out = distance_to(&lens);
-            let near_lens = d_lens_out.map(|&d| lens_joins_wall && d <= ro + 1.0);
-            let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
-            for r in 0..lens.rows() {
-                for c in 0..lens.cols() {
-                    if lens[(r, c)] {
-                        let u = (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
-                        umin = umin.min(u);
-                        umax = umax.max(u);
-                    }
-                }
-            }
-            let lens_depth = umax - umin;
-            let lens_equator = 0.5 * (umin + umax);
-            let along =
-                |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
-            let across = |r: usize, c: usize| {
-                (-(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0]).abs()
-            };
-            // The lens's semi-diameter: the iris lies in front of the lens and inside it
-            // radially (the pupil to the lens's rim), the ciliary body beyond its rim.
-            let mut lens_radius = 0.0f64;
-            for r in 0..lens.rows() {
-                for c in 0..lens.cols() {
-                    if lens[(r, c)] {
-                        lens_radius = lens_radius.max(across(r, c));
-                    }
-                }
-            }
-            let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                wall[(r, c)]
-                    && !(near_lens[(r, c)]
-                        && across(r, c) > 0.8 * lens_radius
-                        && along(r, c) > umin + 0.3 * lens_depth)
-                    && d_out[(r, c)] > deep_limit
-                    && along(r, c) < lens_equator + 0.25 * lens_depth
-            });
-            // Uvea hangs from the wall: specks of the vitreous, or bits of the lens's rim, that
-            // touch no pixel of the wall's band are neither iris nor ciliary body.
-            let deep = {
-                let (dl, dsizes) = label(&deep, true);
-                let mut attached = vec![false; dsizes.len()];
-                for r in 1..deep.rows() - 1 {
-                    for c in 1..deep.cols() - 1 {
-                        let l = dl[(r, c)] as usize;
-                        if l == 0 || attached[l] {
-                            continue;
-                        }
-                        attached[l] = [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
-                            .iter()
-                            .any(|&q| wall[q] && d_out[q] <= deep_limit);
-                    }
-                }
-                dl.map(|&l| l != 0 && attached[l as usize])
-            };
-            // The iris is the thin part of that tissue in front of the lens, the ciliary body the
-            // thick part and what lies beside the lens. The iris's half-thickness is read where
-            // only iris can be (in front of the lens, well inside its rim); an opening of the
-            // wall's tissue a little wider removes the iris and keeps the sclera with the ciliary
-            // body on it, whose root the iris joins.
-            let in_front = |r: usize, c: usize| along(r, c) < umin + 0.35 * lens_depth;
-            let inscribed = distance_to(&wall.map(|m| !m));
-            let mut half: Vec<f32> = (0..deep.rows())
-                .flat_map(|r| (0..deep.cols()).map(move |c| (r, c)))
-                .filter(|&(r, c)| {
-                    deep[(r, c)] && in_front(r, c) && across(r, c) < 0.8 * lens_radius
-                })
-                .map(|(r, c)| inscribed[(r, c)])
-                .collect();
-            let thin = if half.len() >= 8 {
-                half.sort_by(f32::total_cmp);
-                let h = half[half.len() * 9 / 10];
-                let ro_uvea = 1.4 * h + 0.5;
-                let core = inscribed.map(|&d| d > ro_uvea);
-                let thick_part = distance_to(&core).map(|&d| d <= ro_uvea + 1.0);
-                Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
-                    deep[(r, c)] && !thick_part[(r, c)]
-                })
-            } else {
-                Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
-                    deep[(r, c)] && across(r, c) < 0.95 * lens_radius
-                })
-            };
-            let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                thin[(r, c)] && in_front(r, c)
-            });
-            let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                deep[(r, c)]
-                    && !iris[(r, c)]
-                    && !near_lens[(r, c)]
-                    && across(r, c) > 0.8 * lens_radius
-            });
-            // Initial regions.
-            // The outer wall shrinks onto its outer surface from just outside it (growing from inside
-            // the wall stops at the first layer boundary, the choroid's); tissue farther than 1.5
-            // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
-            let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                wall_filled[(r, c)] && d_cav[(r, c)] <= 1.5 * thick
-            });
-            let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
-            let d_in = distance_to(&inside.map(|m| !m));
-            // Noise specks in the cavity would be holes of its eroded region: fill them.
-            let inner = fill_holes(&largest(&d_in.map(|&d| d > 1.5)).0);
-            let d_lens = distance_to(&lens.map(|m| !m));
-            let lens_init = fill_holes(&largest(&d_lens.map(|&d| d > 1.5)).0);
-            let min_area = 4.0;
-            let mut structures = Vec::new();
-            let image_channels = ChannelStats::new(&planes, &g0, &frame);
-            let mut push =
-                |name: Structure, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
-                    let polygons = polygons(mask, &frame, min_area);
-                    if polygons.is_empty() {
-                        return false;
-                    }
-                    let (channel, contrast) = match fixed {
-                        Some(ch) => (ch, image_channels.contrast(ch, region)),
-                        None => image_channels.best(region),
-                    };
-                    structures.push(ProposedStructure {
-                        name: name.into(),
-                        polygons,
-                        evolve,
-                        channel,
-                        contrast,
-                    });
-                    true
+                    n
                 };
-            push(
-                Structure::GlobeOuter,
-                &outer,
-                &globe_only,
-                Evolve::Shrink,
-                Some(Channel::BackgroundDistance),
+                let t_side = wall_along(vmin.1, -1.0).min(wall_along(vmax.1, 1.0));
+                let t_side = if t_side > 0.0 { t_side } else { thick as f64 };
+                let diameter_work = (vmax.0 - vmin.0) + 2.0 * t_side;
+                let globe_diameter_px = diameter_work * f as f64;
+                let (ppm, estimated) = match px_per_mm {
+                    Some(s) => (s, false),
+                    None => {
+                        let s = globe_diameter_px / DEFAULT_GLOBE_DIAMETER_MM;
+                        notes.push(format!(
+                        "scale estimated from the globe's size: {:.0} px across = {DEFAULT_GLOBE_DIAMETER_MM} mm, {s:.2} px/mm (give px_per_mm for a measured scale)",
+                        globe_diameter_px
+                    ));
+                        (s, true)
+                    }
+                };
+                // Iris and ciliary body: wall tissue deeper than 1.1 walls from the outside, in front of
+                // the lens's equator.
+                let deep_limit = 1.1 * thick;
+                // Tissue next to the lens is the lens's rim (the opening shaved its equator), not uvea,
+                // but only where the lens is one component with the wall: a lens clear of the iris
+                // keeps its rim in its own component.
+                let lens_joins_wall = lens
+                    .as_slice()
+                    .iter()
+                    .zip(lab.as_slice())
+                    .any(|(&l, &id)| l && id == wall_id);
+                let d_lens_out = distance_to(&lens);
+                let near_lens = d_lens_out.map(|&d| lens_joins_wall && d <= ro + 1.0);
+                let (mut umin, mut umax) = (f64::INFINITY, f64::NEG_INFINITY);
+                for r in 0..lens.rows() {
+                    for c in 0..lens.cols() {
+                        if lens[(r, c)] {
+                            let u = (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+                            umin = umin.min(u);
+                            umax = umax.max(u);
+                        }
+                    }
+                }
+                let lens_depth = umax - umin;
+                let lens_equator = 0.5 * (umin + umax);
+                let along =
+                    |r: usize, c: usize| (c as f64 - lc.0) * dir[0] + (r as f64 - lc.1) * dir[1];
+                let across = |r: usize, c: usize| {
+                    (-(c as f64 - lc.0) * dir[1] + (r as f64 - lc.1) * dir[0]).abs()
+                };
+                // The lens's semi-diameter: the iris lies in front of the lens and inside it
+                // radially (the pupil to the lens's rim), the ciliary body beyond its rim.
+                let mut lens_radius = 0.0f64;
+                for r in 0..lens.rows() {
+                    for c in 0..lens.cols() {
+                        if lens[(r, c)] {
+                            lens_radius = lens_radius.max(across(r, c));
+                        }
+                    }
+                }
+                let deep = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    wall[(r, c)]
+                        && !(near_lens[(r, c)]
+                            && across(r, c) > 0.8 * lens_radius
+                            && along(r, c) > umin + 0.3 * lens_depth)
+                        && d_out[(r, c)] > deep_limit
+                        && along(r, c) < lens_equator + 0.25 * lens_depth
+                });
+                // Uvea hangs from the wall: specks of the vitreous, or bits of the lens's rim, that
+                // touch no pixel of the wall's band are neither iris nor ciliary body.
+                let deep = {
+                    let (dl, dsizes) = label(&deep, true);
+                    let mut attached = vec![false; dsizes.len()];
+                    for r in 1..deep.rows() - 1 {
+                        for c in 1..deep.cols() - 1 {
+                            let l = dl[(r, c)] as usize;
+                            if l == 0 || attached[l] {
+                                continue;
+                            }
+                            attached[l] = [(r - 1, c), (r + 1, c), (r, c - 1), (r, c + 1)]
+                                .iter()
+                                .any(|&q| wall[q] && d_out[q] <= deep_limit);
+                        }
+                    }
+                    dl.map(|&l| l != 0 && attached[l as usize])
+                };
+                // The iris is the thin part of that tissue in front of the lens, the ciliary body the
+                // thick part and what lies beside the lens. The iris's half-thickness is read where
+                // only iris can be (in front of the lens, well inside its rim); an opening of the
+                // wall's tissue a little wider removes the iris and keeps the sclera with the ciliary
+                // body on it, whose root the iris joins.
+                let in_front = |r: usize, c: usize| along(r, c) < umin + 0.35 * lens_depth;
+                let inscribed = distance_to(&wall.map(|m| !m));
+                let mut half: Vec<f32> = (0..deep.rows())
+                    .flat_map(|r| (0..deep.cols()).map(move |c| (r, c)))
+                    .filter(|&(r, c)| {
+                        deep[(r, c)] && in_front(r, c) && across(r, c) < 0.8 * lens_radius
+                    })
+                    .map(|(r, c)| inscribed[(r, c)])
+                    .collect();
+                let thin = if half.len() >= 8 {
+                    half.sort_by(f32::total_cmp);
+                    let h = half[half.len() * 9 / 10];
+                    let ro_uvea = 1.4 * h + 0.5;
+                    let core = inscribed.map(|&d| d > ro_uvea);
+                    let thick_part = distance_to(&core).map(|&d| d <= ro_uvea + 1.0);
+                    Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
+                        deep[(r, c)] && !thick_part[(r, c)]
+                    })
+                } else {
+                    Grid2::from_fn(deep.rows(), deep.cols(), |r, c| {
+                        deep[(r, c)] && across(r, c) < 0.95 * lens_radius
+                    })
+                };
+                let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    thin[(r, c)] && in_front(r, c)
+                });
+                let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    deep[(r, c)]
+                        && !iris[(r, c)]
+                        && !near_lens[(r, c)]
+                        && across(r, c) > 0.8 * lens_radius
+                });
+                // Initial regions.
+                // The outer wall shrinks onto its outer surface from just outside it (growing from inside
+                // the wall stops at the first layer boundary, the choroid's); tissue farther than 1.5
+                // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
+                let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    wall_filled[(r, c)] && d_cav[(r, c)] <= 1.5 * thick
+                });
+                let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
+                let d_in = distance_to(&inside.map(|m| !m));
+                // Noise specks in the cavity would be holes of its eroded region: fill them.
+                let inner = fill_holes(&largest(&d_in.map(|&d| d > 1.5)).0);
+                let d_lens = distance_to(&lens.map(|m| !m));
+                let lens_init = fill_holes(&largest(&d_lens.map(|&d| d > 1.5)).0);
+                let min_area = 4.0;
+                let mut structures = Vec::new();
+                let image_channels = ChannelStats::new(&planes, &g0, &frame);
+                let mut push =
+                    |name: Structure, mask: &Grid2<bool>, region: &Grid2<bool>, evolve, fixed| {
+                        let polygons = polygons(mask, &frame, min_area);
+                        if polygons.is_empty() {
+                            return false;
+                        }
+                        let (channel, contrast) = match fixed {
+                            Some(ch) => (ch, image_channels.contrast(ch, region)),
+                            None => image_channels.best(region),
+                        };
+                        structures.push(ProposedStructure {
+                            name: name.into(),
+                            polygons,
+                            evolve,
+                            channel,
+                            contrast,
+                        });
+                        true
+                    };
+                push(
+                    Structure::GlobeOuter,
+                    &outer,
+                    &globe_only,
+                    Evolve::Shrink,
+                    Some(Channel::BackgroundDistance),
+                );
+                push(
+                    Structure::GlobeInner,
+                    &inner,
+                    &inside,
+                    Evolve::Grow,
+                    Some(Channel::BackgroundDistance),
+                );
+                push(Structure::Lens, &lens_init, &lens, Evolve::Grow, None);
+                if !push(Structure::Iris, &iris, &iris, Evolve::Grow, None) {
+                    notes.push("no iris found in front of the lens".into());
+                }
+                if !push(
+                    Structure::CiliaryBody,
+                    &ciliary,
+                    &ciliary,
+                    Evolve::Grow,
+                    None,
+                ) {
+                    notes.push("no ciliary body found beside the lens".into());
+                }
+                let axis_point = frame.to_full(lc.0, lc.1);
+                notes.insert(
+                0,
+                format!(
+                    "globe {:.0} px across, wall {:.1} px thick, lens centre ({:.0}, {:.0}), axis {:.1}° (posterior)",
+                    globe_diameter_px,
+                    thick as f64 * f as f64,
+                    axis_point[0],
+                    axis_point[1],
+                    dir[1].atan2(dir[0]).to_degrees()
+                ),
             );
-            push(
-                Structure::GlobeInner,
-                &inner,
-                &inside,
-                Evolve::Grow,
-                Some(Channel::BackgroundDistance),
-            );
-            push(Structure::Lens, &lens_init, &lens, Evolve::Grow, None);
-            if !push(Structure::Iris, &iris, &iris, Evolve::Grow, None) {
-                notes.push("no iris found in front of the lens".into());
-            }
-            if !push(
-                Structure::CiliaryBody,
-                &ciliary,
-                &ciliary,
-                Evolve::Grow,
-                None,
-            ) {
-                notes.push("no ciliary body found beside the lens".into());
-            }
-            let axis_point = frame.to_full(lc.0, lc.1);
-            notes.insert(
-            0,
-            format!(
-                "globe {:.0} px across, wall {:.1} px thick, lens centre ({:.0}, {:.0}), axis {:.1}° (posterior)",
-                globe_diameter_px,
-                thick as f64 * f as f64,
-                axis_point[0],
-                axis_point[1],
-                dir[1].atan2(dir[0]).to_degrees()
-            ),
-        );
-            Ok(AutoInit {
-                width: image.width,
-                height: image.height,
-                axis_point,
-                axis_direction: dir,
-                px_per_mm: ppm,
-                scale_estimated: estimated,
-                globe_diameter_px,
-                wall_thickness_px: thick as f64 * f as f64,
-                tissue_threshold: threshold as f64,
-                structures,
-                notes,
-            })
-        })();
-        match attempt {
-            Ok(a) => return Ok(a),
-            Err(e) => {
-                if !matches!(last, InitError::NoLens) {
-                    last = e;
+                Ok(AutoInit {
+                    width: image.width,
+                    height: image.height,
+                    axis_point,
+                    axis_direction: dir,
+                    px_per_mm: ppm,
+                    scale_estimated: estimated,
+                    globe_diameter_px,
+                    wall_thickness_px: thick as f64 * f as f64,
+                    tissue_threshold: threshold as f64,
+                    structures,
+                    notes,
+                })
+            })();
+            match attempt {
+                Ok(a) => return Ok(a),
+                Err(e) => {
+                    if !matches!(last, InitError::NoLens) {
+                        last = e;
+                    }
                 }
             }
         }
+        Err(last)
+    };
+    match globe(&tissue1, &bgd) {
+        // A pale wall (a thin section of ivory sclera on a blue-grey slide) differs from the
+        // slide in hue, where uneven light hides it from the distance to one slide colour:
+        // measured from the slide's own level per channel (plane and vignette), it stands out.
+        Err(InitError::NoGlobe) if !levelled => {
+            let small = planes.each_ref().map(|p| fr1.reduce(p));
+            let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
+            let levels = small.each_ref().map(|g| fit_level(g, t, true));
+            let tissue1 = locate(&from_levels(&small, &levels))?;
+            globe(&tissue1, &from_levels(&planes, &levels)).map(|mut a| {
+                a.notes.push("the tissue was told from the slide by its colour against the slide's level per channel".into());
+                a
+            })
+        }
+        r => r,
     }
-    Err(last)
 }
 
 /// Candidate channels, reduced to the working frame, with their background noise.
