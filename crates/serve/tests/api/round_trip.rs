@@ -224,33 +224,40 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .map(|s| s["tissue"].as_str().unwrap().len().div_ceil(4) * 4)
         .sum();
     // Per tissue the index width, 24 bytes of box, 6 per vertex (u16 x, y, z) padded to 4, and
-    // 6 per triangle (i16 differences, which fit on these surfaces) padded to 4.
+    // per triangle 3 index differences of the width the surface's own triangles need: i16
+    // when every difference fits, else i32 (how close consecutive indices are depends on the
+    // contours the surfaces were revolved from).
     let data = |s: &Value| {
         let (nv, nt) = (
             s["vertices"].as_array().unwrap().len(),
             s["triangles"].as_array().unwrap().len(),
         );
-        4 + 24 + (6 * nv).div_ceil(4) * 4 + (6 * nt).div_ceil(4) * 4
+        4 + 24 + (6 * nv).div_ceil(4) * 4 + (index_width(s) * 3 * nt).div_ceil(4) * 4
     };
     assert!(vcount > 0 && tcount > 0);
     assert_eq!(
         r.body.len(),
         8 + surfaces.len() * 20 + name_bytes + surfaces.iter().map(data).sum::<usize>()
     );
-    // Positions within half a grid step of the JSON's, and the same triangles.
-    {
-        let s0 = &surfaces[0];
-        let o = 8 + 4 + s0["tissue"].as_str().unwrap().len().div_ceil(4) * 4 + 16;
-        assert_eq!(
-            r.body[o..o + 4],
-            2u32.to_le_bytes(),
-            "two-byte index differences"
-        );
-        let o = o + 4;
-        let f = |k: usize| f32::from_le_bytes(r.body[o + 4 * k..o + 4 * k + 4].try_into().unwrap());
+    // Every tissue read back from the bytes: its width the one its triangles need, positions
+    // within half a grid step of the JSON's, and the same triangles. The hashes are kept for
+    // the requests below.
+    let mut hashes = Vec::new();
+    let mut o = 8;
+    for s in surfaces {
+        o += 4 + s["tissue"].as_str().unwrap().len().div_ceil(4) * 4;
+        let word = |at: usize| u32::from_le_bytes(r.body[at..at + 4].try_into().unwrap()) as usize;
+        let h = u64::from_le_bytes(r.body[o..o + 8].try_into().unwrap());
+        hashes.push(format!("{h:016x}"));
+        let (nv, nt, w) = (word(o + 8), word(o + 12), word(o + 16));
+        let vs = s["vertices"].as_array().unwrap();
+        let ts = s["triangles"].as_array().unwrap();
+        assert_eq!((nv, nt), (vs.len(), ts.len()), "{}", s["tissue"]);
+        assert_eq!(w, index_width(s), "index width of {}", s["tissue"]);
+        let b = o + 20;
+        let f = |k: usize| f32::from_le_bytes(r.body[b + 4 * k..b + 4 * k + 4].try_into().unwrap());
         let (lo, step) = ([f(0), f(1), f(2)], [f(3), f(4), f(5)]);
-        let vs = s0["vertices"].as_array().unwrap();
-        let q0 = o + 24;
+        let q0 = b + 24;
         let mut q = [0u16; 3];
         for (i, v) in vs.iter().enumerate() {
             for k in 0..3 {
@@ -261,22 +268,21 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
                 assert!((x - v[k].as_f64().unwrap() as f32).abs() <= 0.51 * step[k] + 1e-6);
             }
         }
-        let d0 = q0 + (6 * vs.len()).div_ceil(4) * 4;
+        let d0 = q0 + (6 * nv).div_ceil(4) * 4;
         let mut acc = 0i64;
-        for (j, t) in s0["triangles"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .enumerate()
-            .take(50)
-        {
+        for (j, t) in ts.iter().enumerate().take(50) {
             for k in 0..3 {
-                let at = d0 + 2 * (3 * j + k);
-                acc += i64::from(i16::from_le_bytes(r.body[at..at + 2].try_into().unwrap()));
-                assert_eq!(acc, t[k].as_i64().unwrap());
+                let at = d0 + w * (3 * j + k);
+                acc += match w {
+                    2 => i64::from(i16::from_le_bytes(r.body[at..at + 2].try_into().unwrap())),
+                    _ => i64::from(i32::from_le_bytes(r.body[at..at + 4].try_into().unwrap())),
+                };
+                assert_eq!(acc, t[k].as_i64().unwrap(), "{} triangle {j}", s["tissue"]);
             }
         }
+        o = d0 + (w * 3 * nt).div_ceil(4) * 4;
     }
+    assert_eq!(o, r.body.len(), "the tissues fill the reply");
     // A client that takes gzip gets the same bytes compressed.
     let zr = send(
         &app,
@@ -303,19 +309,6 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
     );
     // The hashes of the reply: asking again with all of them gets no data, with all but one
     // gets that one's data only; a bad hash list is a 400.
-    let mut hashes = Vec::new();
-    let mut o = 8;
-    for s in surfaces {
-        o += 4 + s["tissue"].as_str().unwrap().len().div_ceil(4) * 4;
-        let h = u64::from_le_bytes(r.body[o..o + 8].try_into().unwrap());
-        let nv = u32::from_le_bytes(r.body[o + 8..o + 12].try_into().unwrap()) as usize;
-        let nt = u32::from_le_bytes(r.body[o + 12..o + 16].try_into().unwrap()) as usize;
-        assert_eq!(nv, s["vertices"].as_array().unwrap().len());
-        hashes.push(format!("{h:016x}"));
-        let w = u32::from_le_bytes(r.body[o + 16..o + 20].try_into().unwrap()) as usize;
-        assert!(w == 2 || w == 4, "index width {w}");
-        o += 20 + 24 + (6 * nv).div_ceil(4) * 4 + (w * 3 * nt).div_ceil(4) * 4;
-    }
     let again = call(
         &app,
         "GET",
@@ -568,4 +561,25 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .status,
         StatusCode::OK
     );
+}
+
+/// The width in bytes of a surface's index differences in the binary reply: 2 when every
+/// difference of its JSON triangles' indices fits an `i16`, else 4 (what the encoder must pick).
+fn index_width(s: &Value) -> usize {
+    let mut prev = 0i64;
+    let narrow = s["triangles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|t| t.as_array().unwrap().iter().map(|i| i.as_i64().unwrap()))
+        .all(|i| {
+            let d = i - prev;
+            prev = i;
+            i16::try_from(d).is_ok()
+        });
+    if narrow {
+        2
+    } else {
+        4
+    }
 }
