@@ -156,7 +156,7 @@ function describeScale(sc) {
 }
 function describeOrigin(o) {
   if (!o) return "";
-  if (o.kind === "phantom") return `phantom seed ${o.seed} (${o.style}, ${o.px_per_mm} px/mm)`;
+  if (o.kind === "phantom") return `phantom seed ${o.seed} (${o.style}, ${o.px_per_mm} px/mm${o.init === "oracle" ? ", oracle spec: inset true outlines" : ""})`;
   if (o.kind === "schematic") return `${o.eye} schematic eye`;
   return o.path || o.name || o.kind;
 }

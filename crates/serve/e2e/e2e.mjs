@@ -101,14 +101,21 @@ async function main() {
   check(lensEvolve === "grow", `grow/shrink with a new name typed leaves the selected structure alone (lens: ${lensEvolve})`);
   await page.fill("#new-structure", "");
 
-  // 2. Place a region: the lens init replaced by a circle drawn with the mouse.
+  // 2. Place a region: the lens init replaced by a circle drawn with the mouse, inside the
+  // lens's own first shape, whatever the phantom's spec starts from (a circle in the rough
+  // spec, an inset outline in the oracle's).
   const lensInit = await page.evaluate(() => {
     const st = window.__wb.info.structures.find(s => s.name === "lens");
-    const pts = st.init.flatMap(sh => sh.polygon || []);
+    const sh = st.init[0] || {};
+    if (sh.circle) { const [cx, cy, r] = sh.circle; return { kind: "circle", cx, cy, r: 0.7 * r }; }
+    if (sh.rect) { const [x0, y0, x1, y1] = sh.rect; return { kind: "rect", cx: (x0 + x1) / 2, cy: (y0 + y1) / 2, r: 0.35 * Math.min(x1 - x0, y1 - y0) }; }
+    const pts = sh.polygon || [];
     const cx = pts.reduce((a, p) => a + p[0], 0) / pts.length, cy = pts.reduce((a, p) => a + p[1], 0) / pts.length;
-    const r = Math.min(...pts.map(p => Math.hypot(p[0] - cx, p[1] - cy))) * 0.7;
-    return { cx, cy, r };
+    return { kind: "polygon", cx, cy, r: Math.min(...pts.map(p => Math.hypot(p[0] - cx, p[1] - cy))) * 0.7 };
   });
+  const origin = await page.evaluate(() => window.__wb.info.origin);
+  check(origin.init === "rough" && lensInit.kind === "circle", `the phantom session starts from the rough spec (init ${origin.init}; the lens from a ${lensInit.kind})`);
+  check([lensInit.cx, lensInit.cy, lensInit.r].every(Number.isFinite) && lensInit.r >= 1, `a circle inside the lens's initial region: (${lensInit.cx.toFixed(1)}, ${lensInit.cy.toFixed(1)}), radius ${lensInit.r.toFixed(1)} px`);
   await page.selectOption("#structure", "lens");
   await page.check("input[name=evolve][value=grow]");
   await page.check("input[name=tool][value=circle]");
@@ -135,6 +142,18 @@ async function main() {
   await page.selectOption("#feature-structure", "lens");
   await page.check("input[name=tool][value=point]");
   const contour = await page.evaluate(() => window.__wb.contours.lens[0].points);
+  // The segmented lens's middle (its contour's centroid), far from the contour: where the
+  // correction point goes and what the brush strokes point away from.
+  const lensMid = (() => {
+    let a = 0, x = 0, y = 0;
+    for (let i = 0; i < contour.length; i++) {
+      const p = contour[i], q = contour[(i + 1) % contour.length], c = p[0] * q[1] - q[0] * p[1];
+      a += c; x += (p[0] + q[0]) * c; y += (p[1] + q[1]) * c;
+    }
+    return { cx: x / (3 * a), cy: y / (3 * a) };
+  })();
+  const nearest = Math.min(...contour.map(p => Math.hypot(p[0] - lensMid.cx, p[1] - lensMid.cy)));
+  check(nearest > 20, `the segmented lens's middle (${lensMid.cx.toFixed(1)}, ${lensMid.cy.toFixed(1)}) lies ${nearest.toFixed(1)} px inside its contour`);
   const edits = [];
   const waitEdit = async n => { await page.waitForFunction(k => window.__wb.edits >= k, n, { timeout: 20000 }); return page.evaluate(() => window.__wb.lastEdit); };
   await page.evaluate(() => { window.__wb.edits = 0; });
@@ -143,7 +162,7 @@ async function main() {
   await page.mouse.click(a[0], a[1]);
   let e = await waitEdit(1); edits.push(e);
   check(e.point && e.point.snapped === true && e.point.index === 0, `point 2 px from the contour snapped (moved ${e.point.distance_px.toFixed(2)} px onto it)`);
-  a = await scr([lensInit.cx, lensInit.cy]);
+  a = await scr([lensMid.cx, lensMid.cy]);
   await page.mouse.click(a[0], a[1]);
   e = await waitEdit(2); edits.push(e);
   check(e.point && e.point.snapped === false, "point at the lens centre kept as a correction point");
@@ -261,7 +280,7 @@ async function main() {
     let s = 0; const p = c.points; for (let i = 0; i < p.length; i++) { const q = p[(i + 1) % p.length]; s += p[i][0] * q[1] - q[0] * p[i][1]; } return a + s / 2; }, 0));
   const lens0 = await lensNow(), area0 = await lensArea();
   const rim = contour[Math.floor(contour.length / 3)];
-  const rl = Math.hypot(rim[0] - lensInit.cx, rim[1] - lensInit.cy), dir = [(rim[0] - lensInit.cx) / rl, (rim[1] - lensInit.cy) / rl];
+  const rl = Math.hypot(rim[0] - lensMid.cx, rim[1] - lensMid.cy), dir = [(rim[0] - lensMid.cx) / rl, (rim[1] - lensMid.cy) / rl];
   await page.check("input[name=tool][value=brush]");
   await page.fill("#brush-radius", "5");
   let k0 = await page.evaluate(() => window.__wb.edits);
@@ -313,12 +332,19 @@ async function main() {
   if (shots) await shot(page, page.locator("#right"), "workbench-3d.png", 0.8);
   check((await page.locator("#measurements tbody tr").count()) >= 10, "measurements table filled");
 
-  // 5b. Mesh the model (coarse), see the per-tissue quality table, download files.
+  // 5b. Mesh the model (coarse), see the per-tissue quality table, download files. The
+  // axisymmetric section: the rough start's iris on this phantom has a boundary the splines
+  // cannot follow (its raster outline is used), and revolved at 1 mm that is about 3 million
+  // elements, beyond the workbench's limit; 3D meshing is tested on the schematic eye
+  // (tests/api/mesh.rs).
   await page.fill("#mesh-size", "1.0");
-  await page.fill("#mesh-segments", "16");
-  await page.selectOption("#mesh-dim", "3");
+  await page.selectOption("#mesh-dim", "2");
   await page.click("#btn-mesh");
-  await page.waitForFunction(() => window.__wb.mesh, null, { timeout: 120000 });
+  try {
+    await page.waitForFunction(() => window.__wb.mesh, null, { timeout: 120000 });
+  } catch (e) {
+    fail("the model was not meshed: " + await page.evaluate(() => document.getElementById("mesh-text").textContent));
+  }
   const meshInfo = await page.evaluate(() => ({ n: window.__wb.mesh.report.tissues.length, elements: window.__wb.mesh.report.elements,
     rows: [...document.querySelectorAll("#mesh-quality tbody tr")].map(tr => tr.cells[0].textContent),
     below10: [...document.querySelectorAll("#mesh-quality tbody tr")].map(tr => tr.cells[4].textContent),
@@ -329,7 +355,8 @@ async function main() {
   check(meshInfo.n === 7 && meshInfo.rows.length === 8 && meshInfo.rows[7] === "all", `meshed: ${meshInfo.elements} elements, quality table shows ${meshInfo.n} tissues and the total`);
   check(meshInfo.below10.every(c => c.endsWith(" %")), `quality table shows the share below 10°: ${meshInfo.below10.join(", ")}`);
   check(meshInfo.red === meshInfo.redWanted, `red cells (${meshInfo.red}) exactly where a bound is broken (below 5°, scaled Jacobian below 0.1, inverted: ${meshInfo.redWanted})`);
-  check(["mesh.msh", "mesh.vtu", "mesh.inp", "mesh.feb", "quality.json"].every(f => meshInfo.links.includes(f)), "download links for mesh.msh, .vtu, .inp, .feb and quality.json");
+  check(["mesh.msh", "mesh.vtu", "mesh.inp", "quality.json"].every(f => meshInfo.links.includes(f)) && !meshInfo.links.includes("mesh.feb"),
+    `download links for mesh.msh, .vtu, .inp and quality.json, and no FEBio file in 2D (${meshInfo.links.join(", ")})`);
   const [qdl] = await Promise.all([page.waitForEvent("download"), page.click("#mesh-files a[download='quality.json']")]);
   const qpath = path.join(work, "quality.json"); await qdl.saveAs(qpath);
   const qual = JSON.parse(fs.readFileSync(qpath, "utf8"));

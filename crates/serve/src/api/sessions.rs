@@ -31,6 +31,9 @@ pub(super) enum NewSession {
         style: Style,
         #[serde(default = "twenty")]
         px_per_mm: f64,
+        /// `rough` (the default) or, asked for by name, `oracle`.
+        #[serde(default)]
+        init: session::PhantomInit,
     },
     Schematic {
         eye: String,
@@ -69,6 +72,7 @@ pub(super) async fn create_session(
                 seed,
                 style,
                 px_per_mm,
+                init,
             } => {
                 let params = PhantomParams {
                     seed,
@@ -76,7 +80,7 @@ pub(super) async fn create_session(
                     px_per_mm,
                     ..PhantomParams::default()
                 };
-                session::phantom_session(&params, maxp)
+                session::phantom_session_with(&params, init, maxp)
             }
             NewSession::Schematic { eye, axial_length } => {
                 let e: SchematicEye =

@@ -26,6 +26,7 @@ use eyeforge_pipeline::geometry::{snap_to_polyline, Axis, ModelFrame};
 use eyeforge_pipeline::imageio::{Image, LoadOptions};
 use eyeforge_pipeline::levelset::Control;
 use eyeforge_pipeline::model::{Features, HalfChoice, Model, ModelSpec, SchematicEye, STRUCTURES};
+use eyeforge_pipeline::phantom::InitMode;
 use eyeforge_pipeline::phantom_gen::{PhantomParams, Style};
 use eyeforge_pipeline::segment::{self, RunOptions, Segmentation};
 use eyeforge_pipeline::spec::{Evolve, InitShape, OneOrMany, Params, SegmentSpec, StructureSpec};
@@ -43,8 +44,8 @@ mod spec;
 pub use job::{contour_arrays, segmentation_json};
 pub(crate) use open::root_relative;
 pub use open::{
-    image_session, phantom_session, saved_files, schematic_session, spec_session,
-    spec_session_with, Contours,
+    image_session, phantom_session, phantom_session_with, saved_files, schematic_session,
+    spec_session, spec_session_with, Contours,
 };
 pub use overlay::{measurements_json, AxisView, ChainView, ManualPoint, Overlay};
 
@@ -83,6 +84,10 @@ pub enum Origin {
         style: Style,
         /// Scale, px/mm.
         px_per_mm: f64,
+        /// What its spec started from. Absent in autosaves from before the workbench's
+        /// phantoms started from the rough spec: those started from the oracle.
+        #[serde(default = "PhantomInit::oracle")]
+        init: PhantomInit,
     },
     /// A saved session (a build spec) of the working directory.
     Spec {
@@ -96,6 +101,34 @@ pub enum Origin {
         /// Outer axial length, mm, when changed.
         axial_length: Option<f64>,
     },
+}
+
+/// What a phantom session's spec starts from (`init` of `POST /api/sessions`).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PhantomInit {
+    /// What a person draws in a minute, with the parameters chosen from the image: the spec
+    /// `eyeforge phantom` writes ([`InitMode::Rough`]), so a phantom behaves like a user's slide.
+    #[default]
+    Rough,
+    /// The true outlines inset, with parameters tuned per phantom style ([`InitMode::Oracle`]):
+    /// an upper reference no user has, only when asked for by name.
+    Oracle,
+}
+
+impl PhantomInit {
+    /// The library's mode of the same name.
+    pub fn mode(self) -> InitMode {
+        match self {
+            PhantomInit::Rough => InitMode::Rough,
+            PhantomInit::Oracle => InitMode::Oracle,
+        }
+    }
+
+    /// [`PhantomInit::Oracle`], what phantom origins saved without `init` started from.
+    fn oracle() -> Self {
+        PhantomInit::Oracle
+    }
 }
 
 /// The session's slice image.

@@ -3,8 +3,18 @@
 
 use super::*;
 
-/// The phantom's build spec parts: its segmentation spec and the demo's model spec.
+/// A phantom's session from the rough spec `eyeforge phantom` writes ([`phantom_session_with`]).
 pub fn phantom_session(params: &PhantomParams, max_pixels: u64) -> ApiResult<Session> {
+    phantom_session_with(params, PhantomInit::Rough, max_pixels)
+}
+
+/// The phantom's build spec parts: its segmentation spec as `init` says (the rough shapes, or
+/// the oracle only when asked) and the demo's model spec.
+pub fn phantom_session_with(
+    params: &PhantomParams,
+    init: PhantomInit,
+    max_pixels: u64,
+) -> ApiResult<Session> {
     let ph = eyeforge_pipeline::phantom::generate(params)?;
     let name = eyeforge_pipeline::phantom::slice_file_name(params);
     let mut png = Vec::new();
@@ -16,10 +26,11 @@ pub fn phantom_session(params: &PhantomParams, max_pixels: u64) -> ApiResult<Ses
             seed: params.seed,
             style: params.style,
             px_per_mm: params.px_per_mm,
+            init,
         },
         Some(img),
     );
-    s.inputs.segment = Some(eyeforge_pipeline::phantom::spec_for(&ph, name));
+    s.inputs.segment = Some(eyeforge_pipeline::phantom::spec_with(&ph, init.mode())?);
     s.inputs.model_spec = eyeforge_pipeline::demo::phantom_model_spec(&ph.truth);
     s.canonicalize()?;
     Ok(s)

@@ -97,6 +97,106 @@ async fn schematic_session_has_a_model_and_no_image() {
     assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
 }
 
+/// A phantom session starts from the spec `eyeforge phantom` writes by default (the rough
+/// shapes a person draws: a box around the globe, small circles, strokes), not the oracle;
+/// the oracle (the inset true outlines) only when `init` names it, and its origin says so.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_phantom_session_starts_from_the_rough_spec_and_the_oracle_only_by_name() {
+    use eyeforge_pipeline::phantom::{generate, spec_with, InitMode};
+    let _gate = shared().await;
+    let dir = workdir();
+    let app = app(dir.path(), ServeOptions::default()).unwrap();
+    let params = eyeforge_pipeline::phantom_gen::PhantomParams {
+        seed: 3,
+        ..Default::default()
+    };
+    let ph = generate(&params).unwrap();
+    for (body, mode, name) in [
+        (
+            json!({"source": "phantom", "seed": 3}),
+            InitMode::Rough,
+            "rough",
+        ),
+        (
+            json!({"source": "phantom", "seed": 3, "init": "rough"}),
+            InitMode::Rough,
+            "rough",
+        ),
+        (
+            json!({"source": "phantom", "seed": 3, "init": "oracle"}),
+            InitMode::Oracle,
+            "oracle",
+        ),
+    ] {
+        let v = create(&app, body).await;
+        assert_eq!(v["origin"]["init"], name, "{}", v["origin"]);
+        let id = v["id"].as_str().unwrap();
+        let spec = call(&app, "GET", &format!("/api/sessions/{id}/spec"), None)
+            .await
+            .json();
+        // The spec as `eyeforge phantom --init <mode>` writes it into spec.toml.
+        let written = spec_with(&ph, mode).unwrap().to_toml_string();
+        let want = serde_json::to_value(
+            eyeforge_pipeline::spec::SegmentSpec::from_toml_str(&written).unwrap(),
+        )
+        .unwrap();
+        let got = &spec["segment"]["structure"];
+        assert_eq!(
+            got.as_array().unwrap().len(),
+            want["structure"].as_array().unwrap().len()
+        );
+        for (g, w) in got
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(want["structure"].as_array().unwrap())
+        {
+            assert_eq!(g["name"], w["name"]);
+            for key in ["init", "evolve", "params", "contains"] {
+                assert_eq!(g[key], w[key], "{name}: {} {key}", g["name"]);
+            }
+        }
+        let globe = got
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|s| s["name"] == "globe_outer")
+            .unwrap();
+        let first = globe["init"].as_array().map_or(&globe["init"], |a| &a[0]);
+        // The rough start is a drawn box; the oracle's, the true outline inset (a polygon).
+        let key = if mode == InitMode::Rough {
+            "rect"
+        } else {
+            "polygon"
+        };
+        assert!(
+            first.get(key).is_some(),
+            "{name}: globe_outer starts from {first}"
+        );
+    }
+    let r = call(
+        &app,
+        "POST",
+        "/api/sessions",
+        Some(json!({"source": "phantom", "init": "truth"})),
+    )
+    .await;
+    let m = assert_err(&r, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(m.contains("`rough` or `oracle`"), "{m}");
+    // An autosave from before `init` existed started from the oracle, and reopens saying so.
+    let old: eyeforge_serve::session::Origin = serde_json::from_value(
+        json!({"kind": "phantom", "seed": 1, "style": "histology", "px_per_mm": 20.0}),
+    )
+    .unwrap();
+    assert!(matches!(
+        old,
+        eyeforge_serve::session::Origin::Phantom {
+            init: eyeforge_serve::session::PhantomInit::Oracle,
+            ..
+        }
+    ));
+}
+
 /// A session whose page is open (its WebSocket connected) is never evicted, however many
 /// sessions are created after it; once its page is closed, it may be.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
