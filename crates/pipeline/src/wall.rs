@@ -17,6 +17,7 @@
 
 use eyeforge_contour::Contour;
 use eyeforge_core::{Grid2, Point2};
+use serde::{Deserialize, Serialize};
 
 /// How far beyond the wall's median thickness the outer wall may reach from the cavity: the
 /// sclera at the posterior pole (about 1 mm) is 1.5–1.7 × the wall's median (the cornea and
@@ -52,49 +53,73 @@ const MAX_ATTACHED_FRACTION: f64 = 0.4;
 /// Pixels of slack kept beyond the interpolated thickness (the outline's own pixel error).
 const LOCAL_CUT_SLACK_PX: f64 = 0.5;
 
-/// What one cut removed from the outer wall, for its warning.
-#[derive(Clone, Debug, PartialEq)]
-struct Cut {
-    /// Pixels that left the region.
-    area_px: usize,
-    /// Their centroid `(x, y)`, image pixels.
-    centre: Point2,
-    /// The length of outline that was cut (pixels); 0 for the global band.
-    length_px: f64,
-    /// The greatest thickness above the wall's found there (pixels).
-    excess_px: f64,
+/// Which of the module doc's two steps made a [`WallCut`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WallCutKind {
+    /// Step 1: a stretch of outline cut back to the wall's thickness either side of it.
+    Local,
+    /// Step 2: whatever reached beyond the band around the cavity.
+    Band,
+}
+
+/// What one cut removed from the outer wall (contours.json's `wall_cuts`): kept as data, not
+/// only as its warning, so that the figures and the workbench can draw where it was.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct WallCut {
+    /// Which step cut it.
+    pub kind: WallCutKind,
     /// Where the outline leaves the wall and where it returns (image pixels): the paper's
-    /// correction points, placed automatically. Empty for the global band.
-    ends: Vec<Point2>,
+    /// correction points, placed automatically. Empty for the band, which has no two ends.
+    pub ends: Vec<Point2>,
+    /// The centroid `(x, y)` of the pixels that left the region, image pixels.
+    pub centre: Point2,
+    /// Pixels that left the region.
+    pub area_px: usize,
+    /// Their area in mm², when the scale is known.
+    pub area_mm2: Option<f64>,
+    /// The length of outline that was cut (pixels); 0 for the band.
+    pub length_px: f64,
+    /// The greatest thickness above the wall's found there (pixels).
+    pub excess_px: f64,
 }
 
 /// Cuts the outer wall's `phi` (outline `outline`, its zero set) to the band around the cavity
-/// `inner` (see the module doc). Returns one warning per cut, naming where and how much.
+/// `inner` (see the module doc). Returns each cut with its warning, which names where and how
+/// much.
 pub fn cut_to_wall(
     phi: &mut Grid2<f32>,
     outline: &[Contour],
     inner: &[Contour],
     px_per_mm: Option<f64>,
-) -> Vec<String> {
+) -> Vec<(WallCut, String)> {
     let (rows, cols) = phi.shape();
     let cavity = eyeforge_contour::inside_mask(rows, cols, inner);
     if !cavity.as_slice().iter().any(|&v| v) {
         return Vec::new();
     }
     let d = crate::init::distance_to(&cavity);
-    let mut notes: Vec<String> = cut_attached(phi, outline, &d)
-        .iter()
-        .map(|c| describe_local(c, px_per_mm))
+    let mm2 = |c: WallCut| WallCut {
+        area_mm2: px_per_mm.map(|s| c.area_px as f64 / (s * s)),
+        ..c
+    };
+    let mut cuts: Vec<(WallCut, String)> = cut_attached(phi, outline, &d)
+        .into_iter()
+        .map(|c| {
+            let note = describe_local(&c, px_per_mm);
+            (mm2(c), note)
+        })
         .collect();
     if let Some((cut, median, c)) = cut_band(phi, outline, &d) {
-        notes.push(format!(
+        let note = format!(
             "globe_outer: {} of tissue more than {cut:.1} px from the cavity ({WALL_CUT_FACTOR} × the wall's median thickness of {median:.1} px) was cut off, centred at ({:.0}, {:.0}): tissue attached to the globe (muscle, fat, the optic nerve) or debris",
             area(c.area_px, px_per_mm),
             c.centre.x,
             c.centre.y
-        ));
+        );
+        cuts.push((mm2(c), note));
     }
-    notes
+    cuts
 }
 
 fn area(px: usize, px_per_mm: Option<f64>) -> String {
@@ -104,7 +129,7 @@ fn area(px: usize, px_per_mm: Option<f64>) -> String {
     }
 }
 
-fn describe_local(c: &Cut, px_per_mm: Option<f64>) -> String {
+fn describe_local(c: &WallCut, px_per_mm: Option<f64>) -> String {
     let len = match px_per_mm {
         Some(s) => format!("{:.0} px ({:.1} mm)", c.length_px, c.length_px / s),
         None => format!("{:.0} px", c.length_px),
@@ -131,7 +156,7 @@ fn median(v: &mut [f64]) -> f64 {
 
 /// Step 1 of the module doc: the attached stretches of the longest outline, each cut to the
 /// thickness interpolated between its ends.
-fn cut_attached(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Vec<Cut> {
+fn cut_attached(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Vec<WallCut> {
     let Some(main) = outline
         .iter()
         .filter(|c| !c.hole)
@@ -228,8 +253,10 @@ fn cut_attached(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Ve
         let reach = peak + 2.0;
         let (area_px, centre) = cut_near(phi, d, &pts, &tau, reach);
         if area_px > 0 {
-            cuts.push(Cut {
+            cuts.push(WallCut {
+                kind: WallCutKind::Local,
                 area_px,
+                area_mm2: None,
                 centre,
                 length_px: len as f64,
                 excess_px: excess,
@@ -326,7 +353,11 @@ fn cut_near(
 /// Step 2 of the module doc: `φ ← max(φ, d − cut)` with `cut` = [`WALL_CUT_FACTOR`] × the
 /// outline's median distance from the cavity, plus slack. Returns the cut distance, the median
 /// and what was cut, or `None` when nothing reached beyond.
-fn cut_band(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Option<(f64, f64, Cut)> {
+fn cut_band(
+    phi: &mut Grid2<f32>,
+    outline: &[Contour],
+    d: &Grid2<f32>,
+) -> Option<(f64, f64, WallCut)> {
     let (rows, cols) = phi.shape();
     let mut t: Vec<f64> = outline
         .iter()
@@ -360,8 +391,10 @@ fn cut_band(phi: &mut Grid2<f32>, outline: &[Contour], d: &Grid2<f32>) -> Option
     }
     (area > 0).then(|| {
         let centre = Point2::new(sx / area as f64, sy / area as f64);
-        let c = Cut {
+        let c = WallCut {
+            kind: WallCutKind::Band,
             area_px: area,
+            area_mm2: None,
             centre,
             length_px: 0.0,
             excess_px: t[t.len() - 1] - cut,
@@ -430,7 +463,40 @@ mod tests {
         let (mut phi, outline) = contours(|x, y| ring(x, y).min(muscle(x, y)));
         let notes = cut_to_wall(&mut phi, &outline, &inner, Some(20.0));
         assert_eq!(notes.len(), 1, "{notes:?}");
-        assert!(notes[0].contains("leaves the wall at"), "{}", notes[0]);
+        let (cut, note) = &notes[0];
+        assert!(note.contains("leaves the wall at"), "{note}");
+        // The cut as data: its two ends on the wall where the muscle joins it (0° and 50°),
+        // its centre out on the muscle half-way, its area in mm² at 20 px/mm.
+        assert_eq!(cut.kind, WallCutKind::Local);
+        assert_eq!(cut.ends.len(), 2, "{cut:?}");
+        let polar = |p: Point2| {
+            let (x, y) = (p.x - f64::from(C), p.y - f64::from(C));
+            (y.atan2(x).to_degrees(), x.hypot(y))
+        };
+        let mut angles = Vec::new();
+        for &e in &cut.ends {
+            let (a, r) = polar(e);
+            assert!(
+                (91.0..=96.0).contains(&r),
+                "end {e:?} at {r:.1} px, not on the wall"
+            );
+            angles.push(a);
+        }
+        angles.sort_by(f64::total_cmp);
+        assert!((-6.0..=4.0).contains(&angles[0]), "ends at {angles:?}°");
+        assert!((46.0..=56.0).contains(&angles[1]), "ends at {angles:?}°");
+        let (a, r) = polar(cut.centre);
+        assert!(
+            (15.0..=35.0).contains(&a) && r > 93.0,
+            "centre {a:.0}°, {r:.1} px"
+        );
+        assert_eq!(cut.area_mm2, Some(cut.area_px as f64 / 400.0));
+        assert!(cut.area_px > 300 && cut.length_px > 60.0, "{cut:?}");
+        // The same cut without a scale has no area in mm².
+        let (mut phi2, outline2) = contours(|x, y| ring(x, y).min(muscle(x, y)));
+        let plain = cut_to_wall(&mut phi2, &outline2, &inner, None);
+        assert_eq!(plain[0].0.area_mm2, None);
+        assert_eq!(plain[0].0.ends, cut.ends);
         // Within 2 px everywhere (the 2.5 px bridges at the ends are tissue too), and within
         // half a pixel on average where the muscle lay.
         let r = radii(&phi);
@@ -480,7 +546,13 @@ mod tests {
         assert!(!notes.is_empty(), "the blob is cut");
         assert!(notes
             .iter()
-            .all(|n| n.contains("cut off") && n.contains("mm²")));
+            .all(|(_, n)| n.contains("cut off") && n.contains("mm²")));
+        // Whatever cut it, what was cut lies out on the blob (centred at x = 205), beyond
+        // the ring.
+        for (c, _) in &notes {
+            assert!(c.centre.x > 190.0, "{c:?}");
+            assert!(c.area_mm2.is_some_and(|a| a > 0.0), "{c:?}");
+        }
         let far = radii(&phi).iter().map(|x| x.1).fold(0.0, f64::max);
         // At most the band: 1.7 × the 10 px wall + 2 px from the cavity; the blob reached 97.
         assert!(far <= 50.0 + 1.7 * 10.5 + 2.5, "outline reaches {far} px");

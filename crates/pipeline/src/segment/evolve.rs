@@ -366,6 +366,7 @@ pub fn run(
             }
         }
         let mut contours = eyeforge_contour::zero_contours(&phi);
+        let mut wall_cuts = Vec::new();
         if s.name == Structure::GlobeOuter {
             let inner = plan
                 .structures
@@ -376,7 +377,10 @@ pub fn run(
                 let cuts =
                     crate::wall::cut_to_wall(&mut phi, &contours, &inner.contours, plan.px_per_mm);
                 if !cuts.is_empty() {
-                    warnings.extend(cuts);
+                    for (cut, note) in cuts {
+                        wall_cuts.push(cut);
+                        warnings.push(note);
+                    }
                     contours = eyeforge_contour::zero_contours(&phi);
                 }
             }
@@ -427,6 +431,7 @@ pub fn run(
             iterations,
             stopped_by: stop,
             warnings,
+            wall_cuts,
             seconds: t0.elapsed().as_secs_f64(),
             phi: opts.keep_phi.then_some(phi),
             hand_edits: 0,

@@ -26,6 +26,10 @@ pub struct StructureResult {
     pub stopped_by: ls::StopReason,
     /// Leak and other warnings, as sentences naming the structure.
     pub warnings: Vec<String>,
+    /// Tissue cut off the outer wall (`globe_outer` only, [`crate::wall`]), each also one of
+    /// the warnings: the figures and the workbench draw where the outline leaves the wall.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub wall_cuts: Vec<crate::wall::WallCut>,
     /// Wall time of this structure, seconds.
     pub seconds: f64,
     /// The final level-set function (kept only when asked).
