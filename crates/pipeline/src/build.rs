@@ -733,7 +733,7 @@ pub fn write_model_outputs(
         if let Some(f) = figures::axis_figure(view, seg, model) {
             figs.push(figures::Embedded {
                 file: "axis.png".into(),
-                caption: "The symmetry axis on the image (cf. Dai et al. 2010, Fig. 6): the segmented contours, the axis (dashed, white), the anterior corneal apex (green), the posterior pole (red) and the equatorial diameter that sets the circumference scale (orange).".into(),
+                caption: "The symmetry axis on the image (cf. Dai et al. 2010, Fig. 6): the segmented contours, the axis (dashed, white), the anterior corneal apex (green), the posterior pole (red) and the equatorial diameter that sets the circumference scale (orange); where tissue attached to the globe was cut off the outer wall, white dots where the outline leaves and rejoins the wall and a red × at the centre of what was cut.".into(),
                 png: png("axis.png", &f)?,
             });
         }

@@ -619,7 +619,9 @@ pub(crate) fn closed_path(points: impl Iterator<Item = (f64, f64)>) -> Option<ti
     pb.finish()
 }
 
-/// Draws every structure's contours over the image (Figure 5 of Dai et al. 2010), returns RGB8.
+/// Draws every structure's contours over the image (Figure 5 of Dai et al. 2010), and where
+/// tissue was cut off the outer wall with a legend (the segmentation's `wall_cuts`), returns
+/// RGB8.
 pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u8> {
     let Some(mut pm) = tiny_skia::Pixmap::new(width, height) else {
         return rgb.to_vec();
@@ -649,6 +651,7 @@ pub fn overlay(rgb: &[u8], width: u32, height: u32, seg: &Segmentation) -> Vec<u
             }
         }
     }
+    crate::figures::draw_wall_cuts(&mut pm, seg, 1.0, stroke_w);
     pm.data()
         .chunks_exact(4)
         .flat_map(|p| [p[0], p[1], p[2]])

@@ -21,11 +21,14 @@ use crate::output::structure_colour;
 use crate::segment::Segmentation;
 
 mod analysis;
+mod cuts;
 mod report;
 #[cfg(test)]
 mod tests;
 
 pub use analysis::*;
+pub(crate) use cuts::draw_wall_cuts;
+pub use cuts::{CUT_CENTRE_COLOUR, CUT_END_FILL};
 pub use report::*;
 
 /// Longest side of a figure drawn on the image, pixels (larger images are shrunk).
@@ -216,8 +219,9 @@ fn image_frame(model: &Model) -> Option<ModelFrame> {
     ModelFrame::new(&axis, p, ppm).ok()
 }
 
-/// The image as a figure's background with every structure's contours drawn on it: the
-/// pixmap, its scale from image pixels and the line width.
+/// The image as a figure's background with every structure's contours drawn on it, and where
+/// tissue was cut off the outer wall ([`draw_wall_cuts`]): the pixmap, its scale from image
+/// pixels and the line width.
 fn contours_on(img: &ImageView<'_>, seg: &Segmentation) -> Option<(Pixmap, f32, f32)> {
     let (mut pm, k) = background(img)?;
     let to = |p: Point2| ((p.x as f32 + 0.5) * k, (p.y as f32 + 0.5) * k);
@@ -229,6 +233,7 @@ fn contours_on(img: &ImageView<'_>, seg: &Segmentation) -> Option<(Pixmap, f32, 
             stroke(&mut pm, &pts, true, c, lw);
         }
     }
+    draw_wall_cuts(&mut pm, seg, k, lw);
     Some((pm, k, lw))
 }
 
