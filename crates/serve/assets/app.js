@@ -8,7 +8,7 @@ const colourOf = name => COLOURS[name] || "#e0e0e0";
 
 const S = {
   id: null, info: null, img: null, view: { s: 1, x: 0, y: 0 },
-  contours: {}, live: null, overlay: null, drag: null, poly: [], preview: null,
+  contours: {}, cuts: {}, live: null, overlay: null, drag: null, poly: [], preview: null,
   frames: 0, firstFrameAt: null, lastDone: null, viewer: null, tissueColours: {},
   lastEdit: null, ws: null, running: false, mesh: null, sim: null, simViewer: null, simDrag: null,
   // Undo and redo: the editable spec (structures, model spec, feature points) as JSON text,
@@ -50,7 +50,7 @@ async function openSession(body) {
 }
 async function adopt(info) {
   if (S.ws) { S.ws.close(); S.ws = null; }
-  Object.assign(S, { id: info.id, info, contours: {}, live: null, overlay: null, poly: [], img: null,
+  Object.assign(S, { id: info.id, info, contours: {}, cuts: {}, live: null, overlay: null, poly: [], img: null,
     undo: [], redo: [], spec: null, specSync: null, channelImg: null, scaleBar: null, hover: null });
   $("view-channel").value = ""; updateUndo();
   clearMesh(""); stopSimView();
@@ -67,14 +67,17 @@ async function adopt(info) {
     connectWs();
   } else { S.img = null; draw(); connectWs(); }
   if (!info.model && info.segmented) {
-    const seg = await api("GET", sp("/segmentation"));
-    for (const st of seg.structures) S.contours[st.name] = st.contours;
+    takeSegmentation(await api("GET", sp("/segmentation")));
     draw();
   }
   S.specSync = syncSpec();
   await S.specSync;
   if (info.model) await refreshModel();
   else clearModelView();
+}
+// A segmentation's contours and wall cuts (GET …/segmentation, or a spec reply's).
+function takeSegmentation(seg) {
+  for (const st of seg.structures) { S.contours[st.name] = st.contours; S.cuts[st.name] = st.wall_cuts || []; }
 }
 function clearModelView() {
   $("measurements").querySelector("tbody").innerHTML = ""; $("dl-surfaces").textContent = ""; $("measurements-scale").textContent = "";
@@ -104,7 +107,7 @@ async function edit(fn) {
 async function applySpecReply(r, t0) {
   S.info = Object.assign(r.summary, { id: S.id }); refreshStructures();
   // An undone or redone hand edit (or segmentation) brings its contours back.
-  if (r.segmentation) { S.contours = {}; for (const st of r.segmentation.structures) S.contours[st.name] = st.contours; }
+  if (r.segmentation) { S.contours = {}; S.cuts = {}; takeSegmentation(r.segmentation); }
   if (r.measurements) await applyEdit(r, t0);
   else { S.overlay = r.overlay; S.errorAt = []; clearModelView(); draw(); }
 }
@@ -240,7 +243,7 @@ function onEvent(e) {
     progress(f, `${e.structure}: level ${e.level}, iteration ${e.iteration}/${e.max_iterations}`);
     draw();
   } else if (e.type === "finished") {
-    S.contours[e.structure] = e.contours; S.live = null;
+    S.contours[e.structure] = e.contours; S.cuts[e.structure] = e.wall_cuts || []; S.live = null;
     progress((e.index + 1) / (S.total || 1), `${e.structure}: ${e.iterations} iterations, ${e.stopped_by}`);
     for (const w of e.warnings || []) msg(w, "warn");
     draw();
@@ -265,7 +268,7 @@ function progress(f, text) { $("progress").style.width = (100 * f).toFixed(1) + 
 // All structures, or (`only`) one again with the others' contours kept.
 async function segment(only) {
   S.frames = 0; S.firstFrameAt = null; S.lastDone = null;
-  if (only) delete S.contours[only]; else S.contours = {};
+  if (only) { delete S.contours[only]; delete S.cuts[only]; } else { S.contours = {}; S.cuts = {}; }
   await connectWs();
   setRunning(true);
   try { await api("POST", sp("/segment"), only ? { structures: [only] } : undefined); } catch (_) { setRunning(false); }
@@ -292,8 +295,7 @@ async function refreshModel() {
   const [ov, meas] = await Promise.all([api("GET", sp("/overlay")), api("GET", sp("/measurements"))]);
   S.overlay = ov.overlay; S.errorAt = (ov.overlay && ov.overlay.model_error_at) || [];
   if (S.info.segmented && !Object.keys(S.contours).length) {
-    const seg = await api("GET", sp("/segmentation"));
-    for (const st of seg.structures) S.contours[st.name] = st.contours;
+    takeSegmentation(await api("GET", sp("/segmentation")));
   }
   showMeasurements(meas);
   clearMesh(S.mesh ? "the model changed: mesh it again" : "");
@@ -525,7 +527,7 @@ function draw() {
   const w = cv.clientWidth, h = cv.clientHeight;
   if (cv.width !== w || cv.height !== h) { cv.width = w; cv.height = h; }
   cx.setTransform(1, 0, 0, 1, 0, 0); cx.fillStyle = "#333"; cx.fillRect(0, 0, w, h);
-  if (!S.img) return;
+  if (!S.img) { $("cut-legend").hidden = true; return; }
   const v = S.view;
   cx.imageSmoothingEnabled = v.s < 4;
   const b = Number($("view-brightness").value), c = Number($("view-contrast").value);
@@ -563,8 +565,21 @@ function draw() {
       else { cx.strokeStyle = "#ff9100"; cx.lineWidth = 2.5; cx.beginPath(); cx.moveTo(q[0], q[1] - 7); cx.lineTo(q[0] + 7, q[1]); cx.lineTo(q[0], q[1] + 7); cx.lineTo(q[0] - 7, q[1]); cx.closePath(); cx.stroke(); }
     }
   }
-  // Where the model could not be assembled: the place the error names, ringed.
+  // Where tissue was cut off the outer wall: each cut's two ends (white, where the outline
+  // leaves and rejoins the wall) and its centre (red ×), as in the CLI's overlay.png.
   cx.globalAlpha = 1;
+  const cuts = Object.values(S.cuts).flat();
+  for (const c of cuts) {
+    const q = toScr(c.centre);
+    for (const [w, col] of [[5, "#000"], [2.5, "#e60000"]]) {
+      cx.strokeStyle = col; cx.lineWidth = w; cx.beginPath();
+      cx.moveTo(q[0] - 6, q[1] - 6); cx.lineTo(q[0] + 6, q[1] + 6); cx.moveTo(q[0] - 6, q[1] + 6); cx.lineTo(q[0] + 6, q[1] - 6); cx.stroke();
+    }
+    for (const e of c.ends) { const p = toScr(e); cx.fillStyle = "#fff"; cx.strokeStyle = "#000"; cx.lineWidth = 2; cx.beginPath(); cx.arc(p[0], p[1], 5, 0, 7); cx.fill(); cx.stroke(); }
+  }
+  $("cut-legend").hidden = !cuts.length;
+  $("cut-count").textContent = cuts.length ? `(${cuts.length} cut${cuts.length === 1 ? "" : "s"}: ${cuts.map(c => c.area_mm2 == null ? `${c.area_px} px²` : `${c.area_mm2.toFixed(2)} mm²`).join(", ")})` : "";
+  // Where the model could not be assembled: the place the error names, ringed.
   for (const p of S.errorAt || []) { const q = toScr(p); cx.strokeStyle = "#ff1744"; cx.lineWidth = 3; cx.beginPath(); cx.arc(q[0], q[1], 28, 0, 7); cx.stroke(); }
   if (S.scaleBar) {
     const { a, b } = S.scaleBar, qa = toScr(a), qb = toScr(b);

@@ -136,6 +136,20 @@ async function main() {
   check(done.model === true, `segmented and model built (${done.seconds.toFixed(2)} s)`);
   check(framesSeen >= 1 && framesSeen === done.frames, `frames streamed: ${framesSeen} received, ${done.frames_per_second.toFixed(1)} frames/s on the server`);
   await page.waitForFunction(() => window.__wb.overlay && window.__wb.viewer && window.__wb.viewer.meshes.length >= 6, null, { timeout: 30000 });
+  // The tissue cut off the outer wall came with the segmentation and is drawn: each end's
+  // marker is white on the canvas, and not once the cuts are taken away; the legend shows.
+  const cutsSeen = await page.evaluate(() => {
+    const S = window.__wb, g = document.getElementById("image-canvas").getContext("2d");
+    const cuts = S.cuts.globe_outer || [], ends = cuts.flatMap(c => c.ends);
+    const at = () => ends.map(p => { const q = toScr(p), d = g.getImageData(Math.round(q[0]), Math.round(q[1]), 1, 1).data; return [d[0], d[1], d[2]].join(","); });
+    S.draw(); const withCuts = at(), legend = !document.getElementById("cut-legend").hidden, text = document.getElementById("cut-legend").textContent.replace(/\s+/g, " ").trim();
+    const kept = S.cuts; S.cuts = {}; S.draw(); const without = at(); S.cuts = kept; S.draw();
+    return { n: cuts.length, local: cuts.filter(c => c.kind === "local" && c.ends.length === 2).length, withCuts, without, legend, text };
+  });
+  check(cutsSeen.n >= 1 && cutsSeen.local >= 1, `the outer wall's cuts came with the segmentation: ${cutsSeen.n}, ${cutsSeen.local} with two ends on the wall`);
+  check(cutsSeen.withCuts.every(c => c === "255,255,255") && cutsSeen.without.every(c => c !== "255,255,255"),
+    `each cut's ends drawn on the image (${cutsSeen.withCuts.length} markers; without the cuts the pixels are ${cutsSeen.without.slice(0, 3).join(" ")} …)`);
+  check(cutsSeen.legend && /leaves and rejoins the wall/.test(cutsSeen.text), `the cut legend shows: "${cutsSeen.text}"`);
   if (shots) await shot(page, page, "workbench-segmented.png", 0.42);
 
   // 4. Feature points: one near the lens contour (snaps), one far (correction), drag.

@@ -6,6 +6,7 @@
 use std::sync::Arc;
 
 use eyeforge_pipeline::levelset::StopReason;
+use eyeforge_pipeline::wall::WallCut;
 use serde::{Deserialize, Serialize};
 
 /// A contour as streamed: its points, px, thinned for display ([`crate::session::contour_arrays`]).
@@ -97,6 +98,9 @@ pub enum Event {
         warnings: Vec<String>,
         /// Its contours.
         contours: Vec<ContourView>,
+        /// Where tissue was cut off the outer wall (`globe_outer` only), for the page to draw
+        /// the two ends and the centre of each cut.
+        wall_cuts: Vec<WallCut>,
     },
     /// A structure's contours were refined after every structure had run; they replace those
     /// of its `finished`.

@@ -119,6 +119,69 @@ async fn documented_methods_are_the_routed_ones() {
     }
 }
 
+/// A wall cut as the library reports it ([`eyeforge_pipeline::wall::WallCut`]).
+fn sample_cut() -> eyeforge_pipeline::wall::WallCut {
+    use eyeforge_pipeline::core::Point2;
+    eyeforge_pipeline::wall::WallCut {
+        kind: eyeforge_pipeline::wall::WallCutKind::Local,
+        ends: vec![Point2::new(1.0, 2.0), Point2::new(3.0, 4.0)],
+        centre: Point2::new(2.0, 5.0),
+        area_px: 12,
+        area_mm2: Some(0.03),
+        length_px: 6.0,
+        excess_px: 2.5,
+    }
+}
+
+/// `components.schemas.WallCut` names every field of a wall cut, each required, and the two
+/// kinds; the segmentation's structures carry them as documented.
+#[test]
+fn wall_cuts_are_the_documented_ones() {
+    let doc = doc();
+    let schema = &doc["components"]["schemas"]["WallCut"];
+    let documented: BTreeSet<String> = schema["properties"]
+        .as_object()
+        .expect("WallCut properties")
+        .keys()
+        .cloned()
+        .collect();
+    let required: BTreeSet<String> = schema["required"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(documented, required);
+    let v = serde_json::to_value(sample_cut()).unwrap();
+    let keys: BTreeSet<String> = v.as_object().unwrap().keys().cloned().collect();
+    assert_eq!(
+        keys, documented,
+        "WallCut: the code's (left) against openapi.json's"
+    );
+    let kinds: BTreeSet<String> = schema["properties"]["kind"]["enum"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|k| k.as_str().unwrap().to_string())
+        .collect();
+    let band = eyeforge_pipeline::wall::WallCut {
+        kind: eyeforge_pipeline::wall::WallCutKind::Band,
+        ..sample_cut()
+    };
+    let made: BTreeSet<String> = [v, serde_json::to_value(band).unwrap()]
+        .iter()
+        .map(|c| c["kind"].as_str().unwrap().to_string())
+        .collect();
+    assert_eq!(kinds, made);
+    // The segmentation's structures list it, by reference to the schema.
+    let seg = &doc["paths"]["/api/sessions/{id}/segmentation"]["get"]["responses"]["200"]
+        ["content"]["application/json"]["schema"];
+    assert_eq!(
+        seg["properties"]["structures"]["items"]["properties"]["wall_cuts"]["items"]["$ref"],
+        "#/components/schemas/WallCut"
+    );
+}
+
 /// One message of each kind.
 fn every_event() -> Vec<Event> {
     let contours = vec![ContourView {
@@ -159,6 +222,7 @@ fn every_event() -> Vec<Event> {
             seconds: 1.0,
             warnings: vec!["w".into()],
             contours: contours.clone(),
+            wall_cuts: vec![sample_cut()],
         },
         Event::Refined {
             index: 0,

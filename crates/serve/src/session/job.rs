@@ -175,6 +175,7 @@ fn run_job(
                             seconds: result.seconds,
                             warnings: result.warnings.clone(),
                             contours: contour_arrays(&result.contours, 1.0),
+                            wall_cuts: result.wall_cuts.clone(),
                         },
                     );
                 }
@@ -266,7 +267,7 @@ pub fn segmentation_json(seg: &Segmentation) -> serde_json::Value {
                 "name": s.name, "iterations": s.iterations, "stopped_by": s.stopped_by,
                 "area_px": s.area_px, "enclosed_area_px": s.enclosed_area_px,
                 "seconds": s.seconds, "warnings": s.warnings,
-                "contours": contour_arrays(&s.contours, 1.0),
+                "contours": contour_arrays(&s.contours, 1.0), "wall_cuts": s.wall_cuts,
             })
         })
         .collect();

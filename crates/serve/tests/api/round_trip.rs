@@ -38,6 +38,51 @@ async fn phantom_session_end_to_end_and_build_reproduces_it() {
         .unwrap();
     let pts = lens["contours"][0]["points"].as_array().unwrap();
     let on = &pts[pts.len() / 3];
+    // The rough start's outer wall ran over tissue attached to the globe, which was cut: each
+    // cut comes as data with the segmentation (and as one of its warnings), its two ends on
+    // the outer wall's contour, its area in mm² at the segmentation's scale.
+    let outer = seg["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "globe_outer")
+        .unwrap();
+    let cuts = outer["wall_cuts"].as_array().unwrap();
+    assert!(!cuts.is_empty(), "{}", outer["warnings"]);
+    let noted = outer["warnings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|w| w.as_str().unwrap().contains("cut off"))
+        .count();
+    assert_eq!(noted, cuts.len());
+    let wall: Vec<[f64; 2]> = outer["contours"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|c| c["points"].as_array().unwrap())
+        .map(|p| [p[0].as_f64().unwrap(), p[1].as_f64().unwrap()])
+        .collect();
+    let ppm = seg["px_per_mm"].as_f64().unwrap();
+    let mut ends = 0;
+    for c in cuts {
+        let mm2 = c["area_mm2"].as_f64().unwrap();
+        let px = c["area_px"].as_f64().unwrap();
+        assert!((mm2 - px / (ppm * ppm)).abs() < 1e-9, "{c}");
+        for e in c["ends"].as_array().unwrap() {
+            let (x, y) = (e[0].as_f64().unwrap(), e[1].as_f64().unwrap());
+            let d = wall
+                .iter()
+                .map(|p| (p[0] - x).hypot(p[1] - y))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                d < 3.0,
+                "cut end ({x}, {y}) is {d:.1} px from the outer wall"
+            );
+            ends += 1;
+        }
+    }
+    assert!(ends >= 2, "{cuts:?}");
     let (x, y) = (on[0].as_f64().unwrap(), on[1].as_f64().unwrap());
     // The segmented model meshes; the mesh belongs to that model and goes when it changes.
     let r = call(
