@@ -1,5 +1,6 @@
 //! Ground truth of a phantom (`truth.json`) and the measurements taken from its geometry.
 
+use eyeforge_core::{Structure, Tissue};
 use serde::{Deserialize, Serialize};
 
 use crate::anatomy::Anatomy;
@@ -8,16 +9,18 @@ use crate::geom::*;
 use crate::params::PhantomParams;
 
 /// Labels of the `labels` image, with their names.
+/// Labels 1–8 are the model's tissues but for 3, the choroid and retina (part of the model's
+/// sclera, the wall); 0 and 9 are what lies outside the globe.
 pub const LEGEND: [(u8, &str); 10] = [
     (0, "background"),
-    (1, "cornea"),
-    (2, "sclera"),
+    (1, Tissue::Cornea.name()),
+    (2, Tissue::Sclera.name()),
     (3, "choroid_retina"),
-    (4, "iris"),
-    (5, "ciliary_body"),
-    (6, "lens"),
-    (7, "aqueous"),
-    (8, "vitreous"),
+    (4, Tissue::Iris.name()),
+    (5, Tissue::CiliaryBody.name()),
+    (6, Tissue::Lens.name()),
+    (7, Tissue::Aqueous.name()),
+    (8, Tissue::Vitreous.name()),
     (9, "extraocular"),
 ];
 
@@ -152,7 +155,10 @@ impl Truth {
                 .first()?;
             Some(p.iter().map(|&q| self.meridional_mm(q)).collect())
         };
-        let (o, i) = (poly("globe_outer")?, poly("globe_inner")?);
+        let (o, i) = (
+            poly(Structure::GlobeOuter.name())?,
+            poly(Structure::GlobeInner.name())?,
+        );
         let half = |pts: &[Point2], sign: f64| -> Vec<Point2> {
             pts.iter()
                 .filter(|p| sign * p.x > 0.0)

@@ -140,16 +140,19 @@ pub fn region_dice(t: &Truth, model: &Model) -> Vec<RegionDice> {
             .collect()
     };
     let mut out = Vec::new();
-    // The phantom's choroid and retina are part of the model's sclera (the wall).
-    for (tissue, names, required) in [
-        (Tissue::Cornea, &["cornea"][..], 0.85),
-        (Tissue::Sclera, &["sclera", "choroid_retina"][..], 0.95),
-        (Tissue::Iris, &["iris"][..], 0.85),
-        (Tissue::CiliaryBody, &["ciliary_body"][..], 0.85),
-        (Tissue::Lens, &["lens"][..], 0.95),
-        (Tissue::Aqueous, &["aqueous"][..], 0.95),
-        (Tissue::Vitreous, &["vitreous"][..], 0.95),
+    // Each tissue is its own phantom label; the phantom's choroid and retina are also part of
+    // the model's sclera (the wall).
+    for (tissue, extra, required) in [
+        (Tissue::Cornea, None, 0.85),
+        (Tissue::Sclera, Some("choroid_retina"), 0.95),
+        (Tissue::Iris, None, 0.85),
+        (Tissue::CiliaryBody, None, 0.85),
+        (Tissue::Lens, None, 0.95),
+        (Tissue::Aqueous, None, 0.95),
+        (Tissue::Vitreous, None, 0.95),
     ] {
+        let names: Vec<&str> = std::iter::once(tissue.name()).chain(extra).collect();
+        let names = names.as_slice();
         let Some(m) = model.tissue(tissue.name()) else {
             continue;
         };
