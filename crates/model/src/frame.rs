@@ -160,7 +160,7 @@ pub(crate) fn estimate_frame(
         })
         .copied()
         .ok_or_else(|| ModelError::EmptyStructure {
-            name: "globe_outer".into(),
+            name: Structure::GlobeOuter.name().into(),
         })?;
     // Curves used for the mirror residual and the refinement.
     let mut curves: Vec<Vec<Point2>> = Vec::new();
@@ -273,7 +273,7 @@ pub(crate) fn estimate_frame(
     let ts = axis_crossings(&axis, outer_main);
     if ts.len() < 2 {
         return Err(ModelError::BadProfile {
-            name: "globe_outer".into(),
+            name: Structure::GlobeOuter.name().into(),
             message:
                 "does not cross the symmetry axis twice; check the contour or give [axis] points"
                     .into(),
