@@ -697,15 +697,20 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         // A pale wall (a thin section of ivory sclera on a blue-grey slide) differs from the
         // slide in hue, where uneven light hides it from the distance to one slide colour:
         // measured from the slide's own level per channel (plane and vignette), it stands out.
-        Err(InitError::NoGlobe) if !levelled => {
+        Err(e @ (InitError::NoGlobe | InitError::NoLens)) if !levelled => {
             let small = planes.each_ref().map(|p| fr1.reduce(p));
             let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
             let levels = small.each_ref().map(|g| fit_level(g, t, true));
-            let tissue1 = locate(&from_levels(&small, &levels))?;
-            globe(&tissue1, &from_levels(&planes, &levels)).map(|mut a| {
-                a.notes.push("the tissue was told from the slide by its colour against the slide's level per channel".into());
-                a
-            })
+            let again = locate(&from_levels(&small, &levels))
+                .and_then(|tissue1| globe(&tissue1, &from_levels(&planes, &levels)));
+            match again {
+                Ok(mut a) => {
+                    a.notes.push("the tissue was told from the slide by its colour against the slide's level per channel".into());
+                    Ok(a)
+                }
+                // What the usual measure found is the better explanation of a failure.
+                Err(_) => Err(e),
+            }
         }
         r => r,
     }
