@@ -231,7 +231,7 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             rows: (r1 - r0) / f,
             cols: (c1 - c0) / f,
         };
-        let g0 = frame.reduce(&bgd);
+        let g0 = frame.reduce(bgd);
         // Uneven light and vignetting: the slide's level is a plane fitted to the crop's border
         // band; tissue is what rises above it.
         let tb = (g0.rows().min(g0.cols()) / 25).max(2);
