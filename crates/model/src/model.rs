@@ -250,7 +250,7 @@ fn dense_samples(c: &Chain, step: f64) -> Vec<Point2> {
 
 /// Indices of the Ramer–Douglas–Peucker simplification of the open polyline `p` under `tol`
 /// (Douglas & Peucker 1973), iterative, ends always kept.
-fn rdp(p: &[Point2], tol: f64) -> Vec<usize> {
+pub(crate) fn rdp(p: &[Point2], tol: f64) -> Vec<usize> {
     let mut keep = vec![false; p.len()];
     keep[0] = true;
     keep[p.len() - 1] = true;

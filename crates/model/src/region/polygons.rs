@@ -31,7 +31,8 @@ pub(super) fn polygons(
 ) -> Result<Vec<TissueRegion>, ModelError> {
     let mut tissues = Vec::new();
     let mut linear_tried = [false; TISSUES.len()];
-    let mut raster_tried = [false; TISSUES.len()];
+    // 0: not tried; 1: the simplified raster boundary tried; 2: the exact one too.
+    let mut raster_tried = [0u8; TISSUES.len()];
     // The tissue tried next, as an index of Label::TISSUES: a fallback restarts from the first.
     let mut k = 0;
     while k < TISSUES.len() {
@@ -62,13 +63,23 @@ pub(super) fn polygons(
                 tissues.clear();
                 k = 0;
             }
-            Err(e) if !raster_tried[k] => {
-                raster_tried[k] = true;
+            Err(e) if raster_tried[k] == 0 => {
+                raster_tried[k] = 1;
                 warnings.push(format!(
-                    "{}: feature polyline boundary not simple ({e}); the raster boundary is used for its chains",
+                    "{}: feature polyline boundary not simple ({e}); the raster boundary, simplified within {RASTER_SIMPLIFY_CELLS} cells, is used for its chains",
                     label_name(l)
                 ));
-                to_raster_boundary(r, raw, chains, &refs);
+                to_raster_boundary(r, raw, chains, &refs, Some(RASTER_SIMPLIFY_CELLS * r.h));
+                tissues.clear();
+                k = 0;
+            }
+            Err(e) if raster_tried[k] == 1 => {
+                raster_tried[k] = 2;
+                warnings.push(format!(
+                    "{}: simplified raster boundary not simple ({e}); the exact raster boundary is used for its chains",
+                    label_name(l)
+                ));
+                to_raster_boundary(r, raw, chains, &refs, None);
                 tissues.clear();
                 k = 0;
             }
@@ -99,9 +110,20 @@ fn to_feature_polylines(chains: &mut [Chain], refs: &[ChainRef]) {
     }
 }
 
-/// The last fallback: the chains of a tissue (`refs`) become its raster boundary (simple by
-/// construction).
-fn to_raster_boundary(r: &Raster, raw: &[RawChain], chains: &mut [Chain], refs: &[ChainRef]) {
+/// The raster fallback's simplification tolerance, in raster cells: the staircase of cell edges
+/// becomes straight runs within the raster's own error, so that the surfaces and meshes of the
+/// tissue are not made of cell-sized edges (its exact staircase is the last resort).
+const RASTER_SIMPLIFY_CELLS: f64 = 0.75;
+
+/// The last fallbacks: the chains of a tissue (`refs`) become its raster boundary, simplified
+/// (Douglas–Peucker) within `tolerance` mm when given, else exact (simple by construction).
+fn to_raster_boundary(
+    r: &Raster,
+    raw: &[RawChain],
+    chains: &mut [Chain],
+    refs: &[ChainRef],
+    tolerance: Option<f64>,
+) {
     // Its junctions go back to their raster vertices, in every chain that ends there (a chain
     // of another tissue keeps its sampled shape as a polyline).
     let mut ends: HashMap<(usize, usize), Point2> = HashMap::new();
@@ -116,7 +138,15 @@ fn to_raster_boundary(r: &Raster, raw: &[RawChain], chains: &mut [Chain], refs: 
             if c.kind != ChainKind::Axis {
                 c.kind = ChainKind::Polyline;
                 c.spline = None;
-                c.samples = raw[k].verts.iter().map(|&(i, j)| r.vertex(i, j)).collect();
+                let exact: Vec<Point2> =
+                    raw[k].verts.iter().map(|&(i, j)| r.vertex(i, j)).collect();
+                c.samples = match tolerance {
+                    Some(tol) => crate::model::rdp(&exact, tol)
+                        .into_iter()
+                        .map(|i| exact[i])
+                        .collect(),
+                    None => exact,
+                };
             }
         } else if c.kind == ChainKind::Spline {
             let v = &raw[k].verts;
