@@ -166,20 +166,28 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
     // photograph's border; pass 2 then measures from those levels too.
     let f1 = (w.max(h) / 512).max(1);
     let fr1 = Frame::whole(w, h, f1);
-    let locate = |g1: &Grid2<f32>| -> Result<Grid2<bool>, InitError> {
+    // `faint`: the threshold is set by the slide's noise alone, not by Otsu's split, which lies
+    // above a pale wall when the lens or the uvea is far darker than it.
+    let locate_with = |g1: &Grid2<f32>, faint: bool| -> Result<Grid2<bool>, InitError> {
         let t = (g1.rows().min(g1.cols()) / 40).max(1);
         let (bg_med, bg_sd) = robust_stats(border_values(g1, t));
         let hi = g1.as_slice().iter().copied().fold(0.0f32, f32::max);
         if hi - bg_med < 8.0 * bg_sd.max(0.5) {
             return Err(InitError::Blank);
         }
-        let thr1 = otsu(g1.as_slice(), 0.0, hi).max(bg_med + 5.0 * bg_sd.max(0.5));
+        let noise = bg_med + 5.0 * bg_sd.max(0.5);
+        let thr1 = if faint {
+            noise.max(bg_med + 12.0)
+        } else {
+            otsu(g1.as_slice(), 0.0, hi).max(noise)
+        };
         let (tissue1, n1) = largest(&g1.map(|&v| v > thr1));
         if n1 < 64 {
             return Err(InitError::Blank);
         }
         Ok(tissue1)
     };
+    let locate = |g1: &Grid2<f32>| locate_with(g1, false);
     // The distance of each pixel of `planes` (a `rows × cols` grid) from the slide's level.
     let from_levels = |planes: &[Grid2<f32>; 3], levels: &[Level; 3]| {
         let (rows, cols) = planes[0].shape();
@@ -697,20 +705,37 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         // A pale wall (a thin section of ivory sclera on a blue-grey slide) differs from the
         // slide in hue, where uneven light hides it from the distance to one slide colour:
         // measured from the slide's own level per channel (plane and vignette), it stands out.
-        Err(e @ (InitError::NoGlobe | InitError::NoLens)) if !levelled => {
+        Err(e @ (InitError::NoGlobe | InitError::NoLens)) => {
             let small = planes.each_ref().map(|p| fr1.reduce(p));
             let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
             let levels = small.each_ref().map(|g| fit_level(g, t, true));
-            let again = locate(&from_levels(&small, &levels))
-                .and_then(|tissue1| globe(&tissue1, &from_levels(&planes, &levels)));
-            match again {
-                Ok(mut a) => {
-                    a.notes.push("the tissue was told from the slide by its colour against the slide's level per channel".into());
-                    Ok(a)
+            let levelled_small = from_levels(&small, &levels);
+            // Retries, each noted when it succeeds: the globe's box from the faint tissue too
+            // (the lens alone outweighed a pale wall), then the per-channel levels.
+            let retries: [(bool, bool, &str); 3] = [
+                (false, true, "the globe was located at the slide's noise level (its wall is pale)"),
+                (true, false, "the tissue was told from the slide by its colour against the slide's level per channel"),
+                (true, true, "the tissue was told from the slide by its colour against the slide's level per channel, and the globe located at the slide's noise level"),
+            ];
+            for (by_levels, faint, note) in retries {
+                // With `levelled`, pass 1 found nothing by the one slide colour, and the first
+                // try already measured from the levels.
+                if levelled && !(by_levels && faint) {
+                    continue;
                 }
-                // What the usual measure found is the better explanation of a failure.
-                Err(_) => Err(e),
+                let again = if by_levels {
+                    locate_with(&levelled_small, faint)
+                        .and_then(|t1| globe(&t1, &from_levels(&planes, &levels)))
+                } else {
+                    locate_with(&fr1.reduce(&bgd), faint).and_then(|t1| globe(&t1, &bgd))
+                };
+                if let Ok(mut a) = again {
+                    a.notes.push(note.into());
+                    return Ok(a);
+                }
             }
+            // What the usual measure found is the better explanation of a failure.
+            Err(e)
         }
         r => r,
     }

@@ -147,3 +147,63 @@ fn a_phone_photograph_is_read() {
         );
     }
 }
+
+/// Pale walls: a frozen section's ivory sclera on its blue-grey slide, whose lens and uvea are
+/// far darker (Otsu's split then lies above the wall, and pass 1 boxed the lens alone), and a
+/// thin torn one, whose wall differs from the slide mainly in hue. Each was "no globe found"
+/// before the retries; now the globe is found, its size within 10 % of the truth's (seed 37's
+/// outline takes in the muscle on its wall: 513 px against 478), and the notes say how.
+#[test]
+fn a_pale_wall_is_found_by_the_retries() {
+    use eyeforge_phantom::{Damage, PhantomParams, Style};
+    let cases = [
+        PhantomParams {
+            seed: 37,
+            style: Style::Cryosection,
+            jpeg_quality: Some(85),
+            damage: Damage {
+                lens_tilt: true,
+                lens_cracks: true,
+                ..Damage::default()
+            },
+            ..PhantomParams::default()
+        },
+        PhantomParams {
+            seed: 46,
+            style: Style::Cryosection,
+            section_thickness: Some(0.5),
+            damage: Damage {
+                lens_tilt: true,
+                wall_tear: true,
+                ..Damage::default()
+            },
+            ..PhantomParams::default()
+        },
+    ];
+    for p in cases {
+        let ph = eyeforge_phantom::generate(&p).unwrap();
+        let img = Image {
+            width: ph.width,
+            height: ph.height,
+            pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+        };
+        let a = auto_init(&img, None).unwrap_or_else(|e| panic!("seed {}: {e}", p.seed));
+        let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
+        let rel = a.globe_diameter_px / truth_px - 1.0;
+        assert!(
+            rel.abs() < 0.10,
+            "seed {}: {:.0} px, truth {truth_px:.0} px",
+            p.seed,
+            a.globe_diameter_px
+        );
+        assert!(
+            a.notes
+                .iter()
+                .any(|n| n.contains("noise level") || n.contains("per channel")),
+            "seed {}: {:?}",
+            p.seed,
+            a.notes
+        );
+        assert_eq!(a.structures.len(), 5, "seed {}", p.seed);
+    }
+}
