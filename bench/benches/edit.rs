@@ -166,7 +166,7 @@ fn main() {
     );
     row(
         "measurements of the reply",
-        time(runs, || eyeforge_serve::session::measurements_json(&m)),
+        time(runs, || eyeforge_serve::replies::MeasurementTable::of(&m)),
     );
     row(
         "surfaces for the 3D view (Model::surfaces, max_edge 0.5 mm)",

@@ -2,6 +2,7 @@
 
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
+use serde::Serialize;
 
 /// An error answered to a client: a status code and a one-line message.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -76,9 +77,21 @@ impl From<eyeforge_pipeline::imageio::ImageError> for ApiError {
     }
 }
 
+/// The JSON body of every error reply (`components/schemas/Error` of `assets/openapi.json`).
+#[derive(Clone, Debug, Serialize)]
+pub struct ErrorBody {
+    /// What is wrong, one line.
+    pub error: String,
+    /// The HTTP status again, for clients that see only the body.
+    pub status: u16,
+}
+
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
-        let body = serde_json::json!({ "error": self.message, "status": self.status.as_u16() });
+        let body = ErrorBody {
+            error: self.message,
+            status: self.status.as_u16(),
+        };
         (self.status, axum::Json(body)).into_response()
     }
 }

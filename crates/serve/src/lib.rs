@@ -27,6 +27,7 @@ pub mod live;
 pub mod mesh;
 pub mod params;
 pub mod paths;
+pub mod replies;
 pub mod report;
 pub mod session;
 pub mod view;

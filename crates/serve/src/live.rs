@@ -22,11 +22,12 @@ use eyeforge_pipeline::sim::{
 };
 use eyeforge_pipeline::simulate::{DEFAULT_MAX_EDGE_MM, DEFAULT_TARGET_VERTICES};
 use serde::Deserialize;
-use serde_json::{json, Value};
+use serde_json::Value;
 use tokio::sync::broadcast;
 
 use crate::error::{ApiError, ApiResult};
 use crate::events::{Event, SimFrame};
+use crate::replies::{SimInfo, SimReply};
 
 use eyeforge_pipeline::core::Vector3 as V3;
 
@@ -86,7 +87,7 @@ pub struct LiveSim {
     /// Vertices held fixed (the equator band).
     pub fixed: Vec<u32>,
     /// Static facts of the set-up, for the API.
-    pub info: Value,
+    pub info: SimInfo,
     state: Arc<Mutex<SimFrame>>,
 }
 
@@ -164,20 +165,20 @@ impl LiveSim {
         let sim = Simulator::new(sys, loads, opts).map_err(sim_err)?;
         let rest: Vec<[f64; 3]> = sim.system().rest.iter().map(|p| [p.x, p.y, p.z]).collect();
         let triangles = sim.system().triangles.clone();
-        let info = json!({
-            "tissue": tissue,
-            "vertices": rest.len(),
-            "triangles": triangles.len(),
-            "simplified_from": report.as_ref().map(|r| r.vertices_before),
-            "fixed": fixed.len(),
-            "integrator": "implicit",
-            "dt_ms": DT_MS,
-            "frame_interval_ms": FRAME_INTERVAL.as_secs_f64() * 1e3,
-            "max_drag_mm": MAX_DRAG_MM,
-            "mass_g": sim.system().total_mass(),
-            "material": material,
-            "setup_seconds": t0.elapsed().as_secs_f64(),
-        });
+        let info = SimInfo {
+            tissue: tissue.as_str().into(),
+            vertices: rest.len(),
+            triangles: triangles.len(),
+            simplified_from: report.as_ref().map(|r| r.vertices_before),
+            fixed: fixed.len(),
+            integrator: "implicit",
+            dt_ms: DT_MS,
+            frame_interval_ms: FRAME_INTERVAL.as_secs_f64() * 1e3,
+            max_drag_mm: MAX_DRAG_MM,
+            mass_g: sim.system().total_mass(),
+            material,
+            setup_seconds: t0.elapsed().as_secs_f64(),
+        };
         let state = Arc::new(Mutex::new(SimFrame {
             positions: rest.iter().flatten().map(|&c| c as f32).collect(),
             resting: true,
@@ -266,15 +267,15 @@ impl LiveSim {
     }
 
     /// The set-up and current state (rest shape, triangles, positions), for the API.
-    pub fn json(&self) -> Value {
+    pub fn reply(&self) -> SimReply {
         let p = self.state.lock().unwrap_or_else(|e| e.into_inner()).clone();
-        json!({
-            "info": self.info,
-            "rest": self.rest.iter().flatten().map(|&c| round4(c)).collect::<Vec<_>>(),
-            "triangles": self.triangles,
-            "fixed": self.fixed,
-            "state": Event::SimFrame(p),
-        })
+        SimReply {
+            info: self.info.clone(),
+            rest: self.rest.iter().flatten().map(|&c| round4(c)).collect(),
+            triangles: self.triangles.clone(),
+            fixed: self.fixed.clone(),
+            state: Event::SimFrame(p),
+        }
     }
 }
 

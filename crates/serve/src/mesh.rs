@@ -14,9 +14,9 @@ use eyeforge_pipeline::mesh::{mesh_model, write_mesh_files, MeshFormat, MeshSpec
 use eyeforge_pipeline::model::Model;
 use eyeforge_pipeline::output::{OutputDir, OutputRules};
 use serde::Deserialize;
-use serde_json::{json, Value};
 
 use crate::error::{ApiError, ApiResult};
+use crate::replies::{MeshFile, MeshReply};
 
 /// Most elements of a workbench mesh (the default limit and the largest one a request may ask).
 pub const MAX_ELEMENTS: usize = 1_000_000;
@@ -172,26 +172,25 @@ pub fn run(model: Arc<Model>, spec: MeshSpec) -> ApiResult<MeshArtifacts> {
 
 impl MeshArtifacts {
     /// The API's view: options, report (and its text table), files with their download URLs.
-    pub fn json(&self, session_id: &str) -> Value {
-        let files: Vec<Value> = self
+    pub fn reply(&self, session_id: &str) -> MeshReply {
+        let files = self
             .files
             .iter()
-            .map(|(n, b)| {
-                json!({
-                    "name": n, "bytes": b.len(),
-                    "url": format!("/api/sessions/{session_id}/mesh/{n}"),
-                })
+            .map(|(n, b)| MeshFile {
+                name: n.clone(),
+                bytes: b.len(),
+                url: format!("/api/sessions/{session_id}/mesh/{n}"),
             })
             .collect();
-        json!({
-            "spec": self.spec,
-            "report": self.report,
-            "table": self.report.table(),
-            "seconds_2d": self.seconds_2d,
-            "seconds_3d": self.seconds_3d,
-            "warnings": self.warnings,
-            "files": files,
-        })
+        MeshReply {
+            spec: self.spec.clone(),
+            report: self.report.clone(),
+            table: self.report.table(),
+            seconds_2d: self.seconds_2d,
+            seconds_3d: self.seconds_3d,
+            warnings: self.warnings.clone(),
+            files,
+        }
     }
 
     /// One file by name.

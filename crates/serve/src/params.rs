@@ -6,6 +6,8 @@ use eyeforge_pipeline::segment;
 use eyeforge_pipeline::spec::Params;
 use serde_json::{json, Value};
 
+use crate::replies::ParameterRow;
+
 /// Where a parameter's default comes from.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DefaultFrom {
@@ -136,7 +138,7 @@ impl ParamDoc {
                 .get(self.key)
                 .cloned()
                 .unwrap_or(Value::Null),
-            DefaultFrom::Resolved(v) => json!(v),
+            DefaultFrom::Resolved(v) => Value::from(v),
             DefaultFrom::Derived => Value::Null,
         }
     }
@@ -151,18 +153,22 @@ fn library_defaults() -> serde_json::Map<String, Value> {
 }
 
 /// The form's parameters with their defaults and units: `[{key, unit, default, doc}, …]`.
-pub fn parameter_docs() -> Value {
-    Value::Array(
-        PARAMETERS
-            .iter()
-            .map(|p| json!({"key": p.key, "unit": p.unit, "default": p.default_value(), "doc": p.doc}))
-            .collect(),
-    )
+pub fn parameter_docs() -> Vec<ParameterRow> {
+    PARAMETERS
+        .iter()
+        .map(|p| ParameterRow {
+            key: p.key,
+            unit: p.unit,
+            default: p.default_value(),
+            doc: p.doc,
+        })
+        .collect()
 }
 
 /// Whether `key` names a field of [`Params`] (which refuses unknown keys), given a value of
 /// its type.
 pub fn is_params_key(key: &str, sample: &Value) -> bool {
+    // A one-key object whose key is only known at run time: json! builds it directly.
     serde_json::from_value::<Params>(json!({ key: sample })).is_ok()
 }
 
@@ -195,6 +201,7 @@ mod tests {
     #[test]
     fn every_key_is_a_params_field() {
         for p in PARAMETERS {
+            // json! here and below: literal JSON values to probe and compare with.
             let sample = match p.default_value() {
                 Value::Null => json!(1.0),
                 v => v,
@@ -317,7 +324,7 @@ mod tests {
     /// The reply is what the form reads: a row per parameter with its four fields.
     #[test]
     fn reply_rows() {
-        let v = parameter_docs();
+        let v = serde_json::to_value(parameter_docs()).unwrap();
         let rows = v.as_array().unwrap();
         assert_eq!(rows.len(), PARAMETERS.len());
         let sigma = rows.iter().find(|r| r["key"] == "sigma").unwrap();

@@ -296,7 +296,8 @@ fn parameter_rows_are_the_documented_ones() {
         .map(|v| v.as_str().unwrap().to_string())
         .collect();
     assert_eq!(documented, required);
-    for row in crate::params::parameter_docs().as_array().unwrap() {
+    let rows = serde_json::to_value(crate::params::parameter_docs()).unwrap();
+    for row in rows.as_array().unwrap() {
         let keys: BTreeSet<String> = row.as_object().unwrap().keys().cloned().collect();
         assert_eq!(keys, documented, "{row}");
     }

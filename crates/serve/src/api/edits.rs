@@ -21,11 +21,11 @@ pub(super) async fn put_structure(
     State(st): St,
     Path((id, name)): Path<(String, String)>,
     ApiJson(input): ApiJson<StructureInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<SessionSummary>> {
     check_structure_name(&name)?;
     with(&st, &id, move |s, _| {
         s.set_structure(&name, input)?;
-        Ok(Json(summary(s)))
+        Ok(Json(SessionSummary::of(s)))
     })
     .await
 }
@@ -33,10 +33,10 @@ pub(super) async fn put_structure(
 pub(super) async fn delete_structure(
     State(st): St,
     Path((id, name)): Path<(String, String)>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<SessionSummary>> {
     with(&st, &id, move |s, _| {
         s.remove_structure(&name)?;
-        Ok(Json(summary(s)))
+        Ok(Json(SessionSummary::of(s)))
     })
     .await
 }
@@ -54,10 +54,10 @@ pub(super) async fn put_defaults(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(d): ApiJson<DefaultsInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<SessionSummary>> {
     with(&st, &id, move |s, _| {
         s.set_defaults(d.params, d.px_per_mm)?;
-        Ok(Json(summary(s)))
+        Ok(Json(SessionSummary::of(s)))
     })
     .await
 }
@@ -66,22 +66,25 @@ pub(super) async fn put_model_spec(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(m): ApiJson<ModelSpec>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<OverlayReply>> {
     with(&st, &id, move |s, _| {
         s.set_model_spec(m)?;
-        Ok(Json(json!({"overlay": s.overlay()})))
+        Ok(Json(OverlayReply {
+            overlay: s.overlay(),
+        }))
     })
     .await
 }
 
 /// `POST …/auto-init`: the structures proposed from the image alone (the session's summary and
 /// what was found).
-pub(super) async fn auto_init(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn auto_init(State(st): St, Path(id): Path<String>) -> ApiResult<Json<AutoInit>> {
     with(&st, &id, |s, _| {
         let notes = s.auto_structures()?;
-        let mut body = summary(s);
-        body["notes"] = json!(notes);
-        Ok(Json(body))
+        Ok(Json(AutoInit {
+            summary: SessionSummary::of(s),
+            notes,
+        }))
     })
     .await
 }
@@ -119,7 +122,7 @@ pub(super) async fn start_segment(
     }
     with(&st, &id, move |s, me| {
         s.start_segmentation(me.clone(), input.structures)?;
-        Ok((StatusCode::ACCEPTED, Json(json!({"started": true}))).into_response())
+        Ok((StatusCode::ACCEPTED, Json(Started { started: true })).into_response())
     })
     .await
 }
@@ -149,7 +152,7 @@ pub(super) async fn edit_contour(
     State(st): St,
     Path((id, name)): Path<(String, String)>,
     ApiJson(input): ApiJson<ContourEditInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<ContourEditReply>> {
     use eyeforge_pipeline::segment::ContourEdit;
     check_structure_name(&name)?;
     let p = |v: [f64; 2]| eyeforge_pipeline::core::Point2::new(v[0], v[1]);
@@ -186,38 +189,57 @@ pub(super) async fn edit_contour(
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         s.edit_contour(&name, &edit)?;
-        let mut body = edit_reply(s, None, t0);
+        let edit = EditReply::of(s, None, t0);
         let seg = s.segmentation().cloned().expect("edited above");
         let st = seg.structure(&name).expect("edited above");
-        body["structure"] = json!({
-            "name": name, "contours": session::contour_arrays(&st.contours, 1.0),
-            "enclosed_area_px": st.enclosed_area_px, "hand_edits": st.hand_edits,
-        });
-        body["segmentation_revision"] = json!(s.revision());
-        Ok(Json(body))
+        let structure = EditedStructure {
+            name: st.name.clone(),
+            contours: session::contour_arrays(&st.contours, 1.0),
+            enclosed_area_px: st.enclosed_area_px,
+            hand_edits: st.hand_edits,
+        };
+        Ok(Json(ContourEditReply {
+            edit,
+            structure,
+            segmentation_revision: s.revision(),
+        }))
     })
     .await
 }
 
-pub(super) async fn stop_segment(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn stop_segment(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<Stopping>> {
     // Not through `with`: the lock is held only briefly by the running job.
     let sref = st.get(&id)?;
     let was = sref.lock().unwrap_or_else(|e| e.into_inner()).stop();
-    Ok(Json(json!({"stopping": was})))
+    Ok(Json(Stopping { stopping: was }))
 }
 
-pub(super) async fn segmentation(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn segmentation(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<SegmentationReply>> {
     with(&st, &id, |s, _| {
         let seg = s
             .segmentation()
             .ok_or_else(|| ApiError::conflict("not segmented yet; POST …/segment"))?;
-        Ok(Json(session::segmentation_json(seg)))
+        Ok(Json(SegmentationReply::of(seg)))
     })
     .await
 }
 
-pub(super) async fn overlay(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
-    with(&st, &id, |s, _| Ok(Json(json!({"overlay": s.overlay()})))).await
+pub(super) async fn overlay(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<OverlayReply>> {
+    with(&st, &id, |s, _| {
+        Ok(Json(OverlayReply {
+            overlay: s.overlay(),
+        }))
+    })
+    .await
 }
 
 #[derive(Deserialize)]
@@ -231,38 +253,25 @@ pub(super) async fn put_axis(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(a): ApiJson<AxisInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<EditReply>> {
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         s.set_axis(Some([a.apex, a.pole]))?;
-        Ok(Json(edit_reply(s, None, t0)))
+        Ok(Json(EditReply::of(s, None, t0)))
     })
     .await
 }
 
-pub(super) async fn delete_axis(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn delete_axis(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<EditReply>> {
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         s.set_axis(None)?;
-        Ok(Json(edit_reply(s, None, t0)))
+        Ok(Json(EditReply::of(s, None, t0)))
     })
     .await
-}
-
-pub(super) fn edit_reply(s: &Session, point: Option<(String, usize)>, t0: Instant) -> Value {
-    let ov = s.overlay();
-    let point = point.and_then(|(n, i)| {
-        ov.manual
-            .iter()
-            .find(|p| p.structure == n && p.index == i)
-            .cloned()
-    });
-    json!({
-        "point": point,
-        "overlay": ov,
-        "measurements": s.model().map(|m| session::measurements_json(m)),
-        "server_ms": t0.elapsed().as_secs_f64() * 1e3,
-    })
 }
 
 #[derive(Deserialize)]
@@ -284,12 +293,12 @@ pub(super) async fn add_feature(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(p): ApiJson<PointInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<EditReply>> {
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         need_segmentation(s)?;
         let i = s.add_feature(&p.structure, [p.x, p.y])?;
-        Ok(Json(edit_reply(s, Some((p.structure, i)), t0)))
+        Ok(Json(EditReply::of(s, Some((p.structure, i)), t0)))
     })
     .await
 }
@@ -307,11 +316,11 @@ pub(super) async fn move_feature(
     State(st): St,
     Path((id, structure, index)): Path<(String, String, usize)>,
     ApiJson(p): ApiJson<MoveInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<EditReply>> {
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         s.move_feature(&structure, index, [p.x, p.y])?;
-        Ok(Json(edit_reply(s, Some((structure, index)), t0)))
+        Ok(Json(EditReply::of(s, Some((structure, index)), t0)))
     })
     .await
 }
@@ -319,11 +328,11 @@ pub(super) async fn move_feature(
 pub(super) async fn delete_feature(
     State(st): St,
     Path((id, structure, index)): Path<(String, String, usize)>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<EditReply>> {
     with(&st, &id, move |s, _| {
         let t0 = Instant::now();
         s.delete_feature(&structure, index)?;
-        Ok(Json(edit_reply(s, None, t0)))
+        Ok(Json(EditReply::of(s, None, t0)))
     })
     .await
 }

@@ -24,6 +24,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post, put, MethodRouter};
 use axum::{Json, Router};
 use eyeforge_pipeline::build::SurfaceFormat;
+use eyeforge_pipeline::core::TissueName;
 use eyeforge_pipeline::imageio::{Channel, ParseChannelError};
 use eyeforge_pipeline::model::{Features, ModelSpec, SchematicEye};
 use eyeforge_pipeline::phantom_gen::{PhantomParams, Style};
@@ -31,12 +32,13 @@ use eyeforge_pipeline::spec::{Params, SegmentSpec};
 use rand::TryRngCore;
 use serde::de::DeserializeOwned;
 use serde::Deserialize;
-use serde_json::{json, Value};
+use serde_json::Value;
 
 use crate::assets::Assets;
 use crate::autosave::Autosaves;
 use crate::error::{ApiError, ApiResult};
 use crate::paths::Root;
+use crate::replies::*;
 use crate::session::{self, ImageData, LiveSlot, Origin, Session, StructureInput};
 use crate::ServeOptions;
 
@@ -227,7 +229,12 @@ pub(crate) fn api_routes(upload_limit: usize) -> Vec<(&'static str, MethodRouter
     vec![
         (
             "/health",
-            get(|| async { Json(json!({"ok": true, "version": env!("CARGO_PKG_VERSION")})) }),
+            get(|| async {
+                Json(Health {
+                    ok: true,
+                    version: env!("CARGO_PKG_VERSION"),
+                })
+            }),
         ),
         ("/openapi.json", get(openapi)),
         ("/files", get(files)),

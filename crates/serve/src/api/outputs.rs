@@ -3,9 +3,12 @@
 
 use super::*;
 
-pub(super) async fn measurements(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn measurements(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<MeasurementTable>> {
     with(&st, &id, |s, _| {
-        Ok(Json(session::measurements_json(&*need_model(s)?)))
+        Ok(Json(MeasurementTable::of(&*need_model(s)?)))
     })
     .await
 }
@@ -102,15 +105,23 @@ pub(super) async fn surfaces(
     blocking(move || {
         let meshes = crate::view::checked_surfaces(&model, edge)?;
         if format == "json" {
-            let v: Vec<Value> = meshes
-                .iter()
-                .map(|(n, m)| json!({
-                    "tissue": n,
-                    "vertices": m.vertices.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect::<Vec<_>>(),
-                    "triangles": m.triangles,
-                }))
+            let surfaces = meshes
+                .into_iter()
+                .map(|(n, m)| SurfaceJson {
+                    tissue: TissueName::from(n),
+                    vertices: m
+                        .vertices
+                        .iter()
+                        .map(|p| [p.x, p.y, p.z].map(|c| f64::from(c as f32)))
+                        .collect(),
+                    triangles: m.triangles,
+                })
                 .collect();
-            return Ok(Json(json!({"units": "mm", "surfaces": v})).into_response());
+            return Ok(Json(SurfacesJson {
+                units: "mm",
+                surfaces,
+            })
+            .into_response());
         }
         let e = crate::view::EncodedSurfaces::new(&meshes);
         Ok(if gzip {
@@ -206,7 +217,7 @@ pub(super) async fn post_mesh(
     State(st): St,
     Path(id): Path<String>,
     req: Request,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<MeshReply>> {
     let input: crate::mesh::MeshInput = optional_json(req).await?;
     let spec = input.spec()?;
     let model = with(&st, &id, |s, _| need_model(s)).await?;
@@ -220,18 +231,18 @@ pub(super) async fn post_mesh(
     let id2 = id.clone();
     with(&st, &id, move |s, _| {
         s.set_mesh(&model, art.clone())?;
-        Ok(Json(art.json(&id2)))
+        Ok(Json(art.reply(&id2)))
     })
     .await
 }
 
-pub(super) async fn get_mesh(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn get_mesh(State(st): St, Path(id): Path<String>) -> ApiResult<Json<MeshReply>> {
     let id2 = id.clone();
     with(&st, &id, move |s, _| {
         let m = s.mesh().ok_or_else(|| {
             ApiError::conflict("no mesh of the current model yet; POST …/mesh first")
         })?;
-        Ok(Json(m.json(&id2)))
+        Ok(Json(m.reply(&id2)))
     })
     .await
 }

@@ -4,14 +4,14 @@
 
 use super::*;
 
-pub(super) async fn files(State(st): St) -> ApiResult<Json<Value>> {
+pub(super) async fn files(State(st): St) -> ApiResult<Json<FileList>> {
     let st2 = st.clone();
     let list = blocking(move || Ok(st2.root.list(4, 500))).await?;
-    let items: Vec<Value> = list
+    let files = list
         .into_iter()
-        .map(|(p, k)| json!({"path": p, "kind": k}))
+        .map(|(path, kind)| FileEntry { path, kind })
         .collect();
-    Ok(Json(json!({ "files": items })))
+    Ok(Json(FileList { files }))
 }
 
 /// Body of `POST /api/sessions`.
@@ -96,9 +96,8 @@ pub(super) async fn create_session(
 /// Reopens the autosave `id` under its own id; a session still in memory is answered as it is.
 pub(super) async fn reopen_autosave(st: Arc<AppState>, id: String) -> ApiResult<Response> {
     if st.live(&id) {
-        let mut body = with(&st, &id, |s, _| Ok(summary(s))).await?;
-        body["id"] = json!(id);
-        return Ok((StatusCode::OK, Json(body)).into_response());
+        let summary = with(&st, &id, |s, _| Ok(SessionSummary::of(s))).await?;
+        return Ok((StatusCode::OK, Json(Created { id, summary })).into_response());
     }
     let store = st.autosaves.clone().ok_or_else(|| {
         ApiError::not_found("this server does not autosave sessions (started with --no-autosave)")
@@ -106,37 +105,33 @@ pub(super) async fn reopen_autosave(st: Arc<AppState>, id: String) -> ApiResult<
     let maxp = st.opts.max_pixels;
     let id2 = id.clone();
     let s = blocking(move || store.reopen(&id2, maxp)).await?;
-    let mut body = summary(&s);
+    let summary = SessionSummary::of(&s);
     let id = st.insert_as(id, s)?;
-    body["id"] = json!(id);
-    Ok((StatusCode::CREATED, Json(body)).into_response())
+    Ok((StatusCode::CREATED, Json(Created { id, summary })).into_response())
 }
 
 /// `GET /api/sessions`: the autosaved sessions, newest first, and whether each is in memory.
-pub(super) async fn list_sessions(State(st): St) -> ApiResult<Json<Value>> {
+pub(super) async fn list_sessions(State(st): St) -> ApiResult<Json<SessionList>> {
     let st2 = st.clone();
     let list =
         blocking(move || Ok(st2.autosaves.as_ref().map(|a| a.list()).unwrap_or_default())).await?;
-    let rows: Vec<Value> = list
+    let sessions = list
         .into_iter()
-        .map(|m| {
-            json!({
-                "id": m.id, "origin": m.origin, "image": m.image, "updated": m.updated,
-                "segmented": m.segmented, "model": m.model, "live": st.live(&m.id),
-            })
+        .map(|meta| SessionRow {
+            live: st.live(&meta.id),
+            meta,
         })
         .collect();
-    Ok(Json(
-        json!({ "autosave": crate::autosave::DIR, "sessions": rows }),
-    ))
+    Ok(Json(SessionList {
+        autosave: crate::autosave::DIR,
+        sessions,
+    }))
 }
 
 pub(super) fn created(st: &AppState, s: Session) -> ApiResult<Response> {
-    let summary = summary(&s);
+    let summary = SessionSummary::of(&s);
     let id = st.insert(s)?;
-    let mut body = summary;
-    body["id"] = json!(id);
-    Ok((StatusCode::CREATED, Json(body)).into_response())
+    Ok((StatusCode::CREATED, Json(Created { id, summary })).into_response())
 }
 
 #[derive(Deserialize)]
@@ -197,28 +192,11 @@ pub(super) fn sanitize_name(name: &str) -> ApiResult<String> {
     Ok(name.to_string())
 }
 
-pub(super) fn summary(s: &Session) -> Value {
-    let structures: Vec<Value> = s
-        .inputs()
-        .segment
-        .as_ref()
-        .map(|sp| sp.structures.iter().map(|st| json!({"name": st.name, "evolve": st.evolve, "init": st.init.as_slice(), "params": st.params})).collect())
-        .unwrap_or_default();
-    json!({
-        "origin": s.origin(),
-        "image": s.inputs().image.as_ref().map(|i| json!({"name": i.name, "width": i.image.width, "height": i.image.height})),
-        "px_per_mm": s.inputs().segment.as_ref().and_then(|x| x.px_per_mm),
-        "structures": structures,
-        "running": s.running(),
-        "segmented": s.segmentation().is_some(),
-        "model": s.model().is_some(),
-        "model_error": s.model_error(),
-        "features": s.inputs().features.0.values().map(Vec::len).sum::<usize>(),
-    })
-}
-
-pub(super) async fn session_state(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
-    with(&st, &id, |s, _| Ok(Json(summary(s)))).await
+pub(super) async fn session_state(
+    State(st): St,
+    Path(id): Path<String>,
+) -> ApiResult<Json<SessionSummary>> {
+    with(&st, &id, |s, _| Ok(Json(SessionSummary::of(s)))).await
 }
 
 pub(super) async fn delete_session(State(st): St, Path(id): Path<String>) -> ApiResult<StatusCode> {
@@ -272,16 +250,19 @@ pub(super) async fn channel_image(
     Ok(([(header::CONTENT_TYPE, "image/png")], png).into_response())
 }
 
-pub(super) async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn spec(State(st): St, Path(id): Path<String>) -> ApiResult<Json<SpecReply>> {
     with(&st, &id, |s, _| {
-        Ok(Json(json!({
-            "toml": s.spec_toml().ok(),
-            "segment": s.inputs().segment,
-            "model_spec": s.inputs().model_spec,
-            "surfaces": s.inputs().surfaces,
-            "features": s.inputs().features,
-            "segmentation_revision": s.revision(),
-        })))
+        let inputs = s.inputs();
+        let (segment, model_spec) = (inputs.segment.clone(), inputs.model_spec.clone());
+        let (surfaces, features) = (inputs.surfaces.clone(), inputs.features.clone());
+        Ok(Json(SpecReply {
+            toml: s.spec_toml().ok(),
+            segment,
+            model_spec,
+            surfaces,
+            features,
+            segmentation_revision: s.revision(),
+        }))
     })
     .await
 }
@@ -306,7 +287,7 @@ pub(super) async fn put_spec(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(i): ApiJson<SpecInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<SpecEdit>> {
     for name in i
         .segment
         .iter()
@@ -318,14 +299,17 @@ pub(super) async fn put_spec(
         let t0 = Instant::now();
         let before = s.revision();
         s.set_spec(i.segment, i.model_spec, i.features, i.segmentation_revision)?;
-        let mut body = edit_reply(s, None, t0);
-        body["summary"] = summary(s);
-        if s.revision() != before {
-            if let Some(seg) = s.segmentation() {
-                body["segmentation"] = session::segmentation_json(seg);
-            }
-        }
-        Ok(Json(body))
+        let edit = EditReply::of(s, None, t0);
+        let segmentation = if s.revision() != before {
+            s.segmentation().map(|seg| SegmentationReply::of(seg))
+        } else {
+            None
+        };
+        Ok(Json(SpecEdit {
+            edit,
+            summary: SessionSummary::of(s),
+            segmentation,
+        }))
     })
     .await
 }
@@ -365,7 +349,7 @@ pub(super) async fn save(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(inp): ApiJson<SaveInput>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<Saved>> {
     let st2 = st.clone();
     with(&st, &id, move |s, _| {
         let files = session::saved_files(s)?;
@@ -417,13 +401,13 @@ pub(super) async fn save(
         } else {
             format!("eyeforge build {spec} --out build")
         };
-        Ok(Json(json!({
-            "dir": inp.dir,
-            "spec": spec,
-            "files": files.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
-            "replaced": existing,
-            "reproduce": reproduce,
-        })))
+        Ok(Json(Saved {
+            dir: inp.dir,
+            spec,
+            files: files.into_iter().map(|f| f.0).collect(),
+            replaced: existing,
+            reproduce,
+        }))
     })
     .await
 }

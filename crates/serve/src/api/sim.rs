@@ -7,7 +7,7 @@ pub(super) async fn post_sim(
     State(st): St,
     Path(id): Path<String>,
     req: Request,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<SimReply>> {
     let input: crate::live::LiveInput = optional_json(req).await?;
     let (model, events, slot) = with(&st, &id, |s, _| {
         Ok((need_model(s)?, s.events().clone(), s.live().clone()))
@@ -15,7 +15,7 @@ pub(super) async fn post_sim(
     .await?;
     let sim = blocking(move || crate::live::LiveSim::start(&model, &input, events)).await?;
     let sim = Arc::new(sim);
-    let body = sim.json();
+    let body = sim.reply();
     // Replacing the old simulation drops it, which ends its thread.
     *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(sim);
     Ok(Json(body))
@@ -29,9 +29,9 @@ pub(super) fn live_sim(s: &Session) -> ApiResult<Arc<crate::live::LiveSim>> {
         .ok_or_else(|| ApiError::conflict("no live simulation; start one with POST …/sim"))
 }
 
-pub(super) async fn get_sim(State(st): St, Path(id): Path<String>) -> ApiResult<Json<Value>> {
+pub(super) async fn get_sim(State(st): St, Path(id): Path<String>) -> ApiResult<Json<SimReply>> {
     let sim = with(&st, &id, |s, _| live_sim(s)).await?;
-    Ok(Json(sim.json()))
+    Ok(Json(sim.reply()))
 }
 
 pub(super) async fn delete_sim(State(st): St, Path(id): Path<String>) -> ApiResult<StatusCode> {
@@ -47,10 +47,10 @@ pub(super) async fn sim_command(
     State(st): St,
     Path(id): Path<String>,
     ApiJson(v): ApiJson<Value>,
-) -> ApiResult<Json<Value>> {
+) -> ApiResult<Json<Accepted>> {
     let slot = with(&st, &id, |s, _| Ok(s.live().clone())).await?;
     sim_message(&slot, &v)?;
-    Ok(Json(json!({"accepted": true})))
+    Ok(Json(Accepted { accepted: true }))
 }
 
 /// Applies a live-simulation message (`drag`, `release`, `reset`) to the session's simulation.

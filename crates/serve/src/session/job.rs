@@ -255,20 +255,3 @@ fn run_job(
         }
     }
 }
-
-/// Per-structure summary of a segmentation, for the API.
-pub fn segmentation_json(seg: &Segmentation) -> serde_json::Value {
-    let structures: Vec<serde_json::Value> = seg
-        .structures
-        .iter()
-        .map(|s| {
-            serde_json::json!({
-                "name": s.name, "iterations": s.iterations, "stopped_by": s.stopped_by,
-                "area_px": s.area_px, "enclosed_area_px": s.enclosed_area_px,
-                "seconds": s.seconds, "warnings": s.warnings,
-                "contours": contour_arrays(&s.contours, 1.0),
-            })
-        })
-        .collect();
-    serde_json::json!({ "width": seg.width, "height": seg.height, "px_per_mm": seg.px_per_mm, "structures": structures })
-}

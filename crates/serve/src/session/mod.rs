@@ -12,7 +12,6 @@
 //! is made from it in `derived`, feature points and the overlay in `overlay`, a segmentation
 //! run in `job`, sessions opened from files and saved as files in `open`.
 
-use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -40,13 +39,13 @@ mod open;
 mod overlay;
 mod spec;
 
-pub use job::{contour_arrays, segmentation_json};
+pub use job::contour_arrays;
 pub(crate) use open::root_relative;
 pub use open::{
     image_session, phantom_session, saved_files, schematic_session, spec_session,
     spec_session_with, Contours,
 };
-pub use overlay::{measurements_json, AxisView, ChainView, ManualPoint, Overlay};
+pub use overlay::{AxisView, ChainView, ManualPoint, Overlay};
 
 /// Name under which the spec is saved and which errors mention.
 pub const SPEC_NAME: &str = "spec.toml";

@@ -310,33 +310,3 @@ impl Session {
         ov
     }
 }
-
-/// Measurement rows for the table: value, norms, range and definition.
-pub fn measurements_json(m: &Model) -> serde_json::Value {
-    let rows: Vec<serde_json::Value> = m
-        .norms_comparison()
-        .into_iter()
-        .map(|r| {
-            let def = eyeforge_pipeline::figures::measurement_definition(&r.quantity);
-            serde_json::json!({
-                "quantity": r.quantity, "value_mm": r.value, "norms": r.norms,
-                "range_mm": r.range, "within_range": r.within_range, "definition": def,
-            })
-        })
-        .collect();
-    let tissues: BTreeMap<&str, serde_json::Value> = m
-        .tissues
-        .iter()
-        .map(|t| {
-            (
-                t.name.as_str(),
-                serde_json::json!({
-                    "source": t.source, "colour": eyeforge_pipeline::figures::tissue_colour(&t.name),
-                "area_mm2": t.area_mm2, "volume_mm3": t.volume_mm3,
-                    "surface_area_mm2": t.surface_area_mm2,
-                }),
-            )
-        })
-        .collect();
-    serde_json::json!({ "measurements": rows, "tissues": tissues, "scale": m.frame.scale, "asymmetry_mm": m.asymmetry_mm })
-}
