@@ -199,13 +199,20 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             d.sqrt().min(255.0)
         })
     };
+    // The slide's level per channel, fitted to the border of pass 1's reduced planes, and
+    // the distances from it at that reduction.
+    let slide_levels = || {
+        let small = planes.each_ref().map(|p| fr1.reduce(p));
+        let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
+        let levels = small.each_ref().map(|g| fit_level(g, t, true));
+        let reduced = from_levels(&small, &levels);
+        (levels, reduced)
+    };
     let (tissue1, bgd, levelled) = match locate(&fr1.reduce(&bgd)) {
         Ok(t) => (t, bgd, false),
         Err(InitError::Blank) => {
-            let small = planes.each_ref().map(|p| fr1.reduce(p));
-            let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
-            let levels = small.each_ref().map(|g| fit_level(g, t, true));
-            let tissue1 = locate(&from_levels(&small, &levels))?;
+            let (levels, reduced) = slide_levels();
+            let tissue1 = locate(&reduced)?;
             // The vignette spans the globe's box too: pass 2 measures from the same levels.
             (tissue1, from_levels(&planes, &levels), true)
         }
@@ -706,10 +713,7 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
         // slide in hue, where uneven light hides it from the distance to one slide colour:
         // measured from the slide's own level per channel (plane and vignette), it stands out.
         Err(e @ (InitError::NoGlobe | InitError::NoLens)) => {
-            let small = planes.each_ref().map(|p| fr1.reduce(p));
-            let t = (small[0].rows().min(small[0].cols()) / 50).max(1);
-            let levels = small.each_ref().map(|g| fit_level(g, t, true));
-            let levelled_small = from_levels(&small, &levels);
+            let (levels, levelled_small) = slide_levels();
             // Retries, each noted when it succeeds: the globe's box from the faint tissue too
             // (the lens alone outweighed a pale wall), then the per-channel levels.
             let retries: [(bool, bool, &str); 3] = [
@@ -717,6 +721,8 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                 (true, false, "the tissue was told from the slide by its colour against the slide's level per channel"),
                 (true, true, "the tissue was told from the slide by its colour against the slide's level per channel, and the globe located at the slide's noise level"),
             ];
+            // The full-resolution distances from the levels, computed once if a retry needs them.
+            let mut levelled_full: Option<Grid2<f32>> = None;
             for (by_levels, faint, note) in retries {
                 // With `levelled`, pass 1 found nothing by the one slide colour, and the first
                 // try already measured from the levels.
@@ -724,8 +730,11 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                     continue;
                 }
                 let again = if by_levels {
-                    locate_with(&levelled_small, faint)
-                        .and_then(|t1| globe(&t1, &from_levels(&planes, &levels)))
+                    locate_with(&levelled_small, faint).and_then(|t1| {
+                        let full =
+                            levelled_full.get_or_insert_with(|| from_levels(&planes, &levels));
+                        globe(&t1, full)
+                    })
                 } else {
                     locate_with(&fr1.reduce(&bgd), faint).and_then(|t1| globe(&t1, &bgd))
                 };
