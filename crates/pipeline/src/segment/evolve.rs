@@ -95,6 +95,90 @@ pub(super) const GIVES_UP: [(Structure, &[Structure]); 2] = [
     (Structure::CiliaryBody, &[Structure::Lens, Structure::Iris]),
 ];
 
+/// The edge maps of `chan` for `p` (σ, padding, levels), the channel divided by the contrast
+/// scale `k` first (Li et al. 2010's g = 1/(1 + |∇G_σ ∗ I/k|²)).
+fn edge_pyramid(chan: &Grid2<f32>, k: f64, p: &ls::ProductionParams) -> ls::EdgePyramid {
+    let sigma = p.drlse.sigma as f32;
+    if k == 1.0 {
+        ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
+    } else {
+        let (rows, cols) = chan.shape();
+        let kf = k as f32;
+        let v = chan.as_slice().par_iter().map(|&v| v / kf).collect();
+        let scaled = Grid2::from_vec(rows, cols, v).expect("one value per pixel");
+        ls::EdgePyramid::new(&scaled, sigma, p.coarse_to_fine, p.padding)
+    }
+}
+
+/// One evolution from `init` (Li et al. 2010, Eq. 30), then, when it settled and `refine` > 0,
+/// `refine` iterations with α = 0, as the reference demos end: the edge term alone moves the
+/// front onto the minimum of g, the middle of the blurred edge.
+fn evolve_on(
+    pyr: &ls::EdgePyramid,
+    init: &Grid2<bool>,
+    p: &ls::ProductionParams,
+    refine: usize,
+    cb: &mut dyn FnMut(&ls::Progress<'_>) -> ls::Control,
+) -> std::result::Result<ls::Evolution, ls::LevelSetError> {
+    let mut ev = ls::evolve(pyr, init, p, cb)?;
+    let settled = matches!(
+        ev.stop,
+        ls::StopReason::Converged | ls::StopReason::MaxIterations
+    );
+    if refine > 0 && settled {
+        let inside = ev.phi.map(|&v| v < 0.0);
+        let mut q = p.clone();
+        q.drlse.alpha = 0.0;
+        q.max_iterations = refine;
+        q.check_every = refine;
+        q.coarse_to_fine = 0;
+        q.max_area_px = None;
+        if inside.as_slice().iter().any(|&v| v) {
+            ev.phi = Grid2::new(0, 0, 0.0); // free it before the new buffers exist
+            let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue)?;
+            ev.phi = r.phi;
+            ev.iterations += r.iterations;
+        }
+    }
+    Ok(ev)
+}
+
+/// The channels a content that ran out is segmented on again, in the order of how generally
+/// they tell tissue from the fluids and the slide: the distance from the slide's colour first.
+const LEAK_RETRY_CHANNELS: [Channel; 7] = [
+    Channel::BackgroundDistance,
+    Channel::Saturation,
+    Channel::R,
+    Channel::Gray,
+    Channel::G,
+    Channel::LabB,
+    Channel::LabA,
+];
+
+/// The largest plausible region of a structure inside the globe, pixels: none is near the
+/// area of a whole adult meridional section's lens region, 150 mm² for the lens (a 10 × 5 mm
+/// lens is 39 mm²) and 60 mm² for the iris or the ciliary body (both sides together about
+/// 4–10 mm², shared/reference/eye-anatomy.md). Without a scale only the image frame bounds
+/// them (`f64::INFINITY`); `None` for the walls, which are not checked.
+fn content_area_bound(s: &StructurePlan, px_per_mm: Option<f64>) -> Option<f64> {
+    let mm2 = match s.name.known()? {
+        Structure::Lens => 150.0,
+        Structure::Iris | Structure::CiliaryBody => 60.0,
+        Structure::GlobeOuter | Structure::GlobeInner => return None,
+    };
+    Some(px_per_mm.map_or(f64::INFINITY, |k| mm2 * k * k))
+}
+
+/// Whether an evolution of a content ran out of it: to the image frame, or past its bound.
+fn leaked(ev: &ls::Evolution) -> bool {
+    ev.warnings.iter().any(|w| {
+        matches!(
+            w,
+            ls::Warning::ReachedBorder | ls::Warning::AreaLimit { .. }
+        )
+    })
+}
+
 /// Per plan index: whether another structure contains it.
 pub(super) fn contained_flags(structures: &[StructurePlan]) -> Vec<bool> {
     (0..structures.len())
@@ -244,6 +328,8 @@ pub fn run(
     let mut kept: HashMap<usize, Vec<PhiCrop>> = HashMap::new();
     let total = plan.structures.len();
     let mut results: Vec<Option<StructureResult>> = (0..total).map(|_| None).collect();
+    // Contents whose region ran out of the globe on every channel tried.
+    let mut ran_out: std::collections::HashSet<usize> = std::collections::HashSet::new();
     for &index in &order {
         let s = &plan.structures[index];
         let given_up = GIVES_UP
@@ -271,6 +357,7 @@ pub fn run(
         let chan = channels
             .entry(s.channel)
             .or_insert_with(|| plan.image.channel(s.channel));
+        let mut used_channel = s.channel;
         let (phi, iterations, stop, warnings) = match &s.method {
             Method::Reference {
                 params,
@@ -291,20 +378,10 @@ pub fn run(
             Method::Production {
                 params: p, refine, ..
             } => {
-                let k = s.edge_contrast;
-                let sigma = p.drlse.sigma as f32;
                 let key = pyramid_key(s).expect("production structures have a pyramid");
-                let pyr = pyramids.entry(key).or_insert_with(|| {
-                    if k == 1.0 {
-                        ls::EdgePyramid::new(chan, sigma, p.coarse_to_fine, p.padding)
-                    } else {
-                        let (rows, cols) = chan.shape();
-                        let kf = k as f32;
-                        let v = chan.as_slice().par_iter().map(|&v| v / kf).collect();
-                        let scaled = Grid2::from_vec(rows, cols, v).expect("one value per pixel");
-                        ls::EdgePyramid::new(&scaled, sigma, p.coarse_to_fine, p.padding)
-                    }
-                });
+                let pyr = pyramids
+                    .entry(key)
+                    .or_insert_with(|| edge_pyramid(chan, s.edge_contrast, p));
                 let mut cb = |pr: &ls::Progress<'_>| {
                     observer(Event::Progress {
                         index,
@@ -316,36 +393,85 @@ pub fn run(
                     structure: s.name.to_string(),
                     why: e.to_string(),
                 };
-                let mut ev = ls::evolve(pyr, &s.init.mask(), p, &mut cb).map_err(fail)?;
+                let init = s.init.mask();
+                let bound = content_area_bound(s, plan.px_per_mm);
+                let mut q = p.clone();
+                if let Some(b) = bound.filter(|b| b.is_finite()) {
+                    // A leak need not run on to the frame before it is retried.
+                    q.max_area_px = Some(q.max_area_px.map_or(b, |m| m.min(b)));
+                }
+                let mut ev = evolve_on(pyr, &init, &q, *refine, &mut cb).map_err(fail)?;
+                let mut notes = Vec::new();
+                if bound.is_some() && (leaked(&ev) || ev.stop == ls::StopReason::Vanished) {
+                    // A structure inside the globe that reaches the frame, or outgrows any eye's,
+                    // ran out through an edge this channel does not show; one that vanished had
+                    // no edge to hold it. The others are tried, in
+                    // the order of how generally they tell tissue from the fluids, at the same
+                    // balloon weight and then at half of it.
+                    let mut found = None;
+                    'retry: for scale in [1.0, 0.5] {
+                        for ch in LEAK_RETRY_CHANNELS {
+                            if scale == 1.0 && ch == s.channel {
+                                continue;
+                            }
+                            let alt = plan.image.channel(ch);
+                            let pyr = edge_pyramid(&alt, s.edge_contrast, &q);
+                            let mut r = q.clone();
+                            r.drlse.alpha *= scale;
+                            let e = evolve_on(&pyr, &init, &r, *refine, &mut cb).map_err(fail)?;
+                            if e.stop == ls::StopReason::Cancelled {
+                                return Err(Error::Cancelled);
+                            }
+                            if !leaked(&e) && e.stop != ls::StopReason::Vanished {
+                                found = Some((ch, scale, e));
+                                break 'retry;
+                            }
+                        }
+                    }
+                    let limit = match bound {
+                        Some(b) if b.is_finite() => format!(" or past {b:.0} px"),
+                        _ => String::new(),
+                    };
+                    let what = if ev.stop == ls::StopReason::Vanished {
+                        "the region vanished".to_string()
+                    } else {
+                        format!("the region ran out of the structure (to the image border{limit})")
+                    };
+                    let first = s.channel.name();
+                    match found {
+                        Some((ch, scale, e)) => {
+                            notes.push(format!(
+                                "{}: on {first} {what}; segmented on {}{} instead",
+                                s.name,
+                                ch.name(),
+                                if scale < 1.0 {
+                                    " with half the balloon weight"
+                                } else {
+                                    ""
+                                }
+                            ));
+                            used_channel = ch;
+                            ev = e;
+                        }
+                        None => {
+                            notes.push(format!(
+                                "{}: on {first} {what}, and on every other channel it vanished or ran out of the structure (to the image border{limit}); give it a start inside it, or its channel",
+                                s.name
+                            ));
+                            if leaked(&ev) {
+                                ran_out.insert(index);
+                            }
+                        }
+                    }
+                }
                 if ev.stop == ls::StopReason::Cancelled {
                     return Err(Error::Cancelled);
-                }
-                let settled = matches!(
-                    ev.stop,
-                    ls::StopReason::Converged | ls::StopReason::MaxIterations
-                );
-                if *refine > 0 && settled {
-                    // Li et al. 2010's demos end with α = 0: the edge term alone moves the front
-                    // onto the minimum of g, i.e. the middle of the blurred edge.
-                    let inside = ev.phi.map(|&v| v < 0.0);
-                    let mut q = p.clone();
-                    q.drlse.alpha = 0.0;
-                    q.max_iterations = *refine;
-                    q.check_every = *refine;
-                    q.coarse_to_fine = 0;
-                    q.max_area_px = None;
-                    if inside.as_slice().iter().any(|&v| v) {
-                        ev.phi = Grid2::new(0, 0, 0.0); // free it before the new buffers exist
-                        let r = ls::evolve(pyr, &inside, &q, &mut |_| ls::Control::Continue)
-                            .map_err(fail)?;
-                        ev.phi = r.phi;
-                        ev.iterations += r.iterations;
-                    }
                 }
                 let warnings = ev
                     .warnings
                     .iter()
                     .map(|w| format!("{}: {w}", s.name))
+                    .chain(notes)
                     .collect();
                 (ev.phi, ev.iterations, ev.stop, warnings)
             }
@@ -353,6 +479,14 @@ pub fn run(
         let mut phi = phi;
         let mut warnings = warnings;
         for k in &s.contains {
+            if ran_out.contains(k) {
+                // Joined, a region that ran out of the globe would make the cavity the frame.
+                warnings.push(format!(
+                    "{}: {} ran out of the globe, so it is not part of this region",
+                    s.name, plan.structures[*k].name
+                ));
+                continue;
+            }
             for c in kept.get(k).into_iter().flatten() {
                 c.union_into(&mut phi);
             }
@@ -397,7 +531,14 @@ pub fn run(
         } = s.method
         {
             if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::All {
-                if let Some(chan) = channels.get(&s.channel) {
+                let other;
+                let chan = if used_channel == s.channel {
+                    channels.get(&s.channel)
+                } else {
+                    other = plan.image.channel(used_channel);
+                    Some(&other)
+                };
+                if let Some(chan) = chan {
                     let er = eyeforge_contour::EdgeRefine {
                         max_shift_px: edge_refine_px,
                         median_half_window: edge_refine_median,
@@ -424,7 +565,7 @@ pub fn run(
                 Method::Production { .. } => Mode::Production,
                 Method::Reference { .. } => Mode::Reference,
             },
-            channel: s.channel,
+            channel: used_channel,
             enclosed_area_px: eyeforge_contour::enclosed_area(&contours),
             contours,
             area_px,

@@ -82,3 +82,93 @@ fn contained_structures_run_first() {
     assert_eq!(run_order(&plan(vec![vec![2], vec![2], vec![]])), [2, 0, 1]);
     assert_eq!(run_order(&plan(vec![vec![], vec![0], vec![]])), [0, 1, 2]);
 }
+
+/// A 200 × 200 slide of `bg` with `fg` inside the disk of radius `r` about the centre, and the
+/// plan of `spec` (TOML) on it.
+fn slide_plan(bg: [u8; 3], fg: [u8; 3], r: f64, spec: &str) -> SegmentPlan {
+    let n = 200usize;
+    let rgb = (0..n * n)
+        .flat_map(|i| {
+            let (y, x) = ((i / n) as f64 - 100.0, (i % n) as f64 - 100.0);
+            if x.hypot(y) <= r {
+                fg
+            } else {
+                bg
+            }
+        })
+        .collect();
+    let image = Image {
+        width: n as u32,
+        height: n as u32,
+        pixels: eyeforge_imageio::Pixels::Rgb8(rgb),
+    };
+    let spec = SegmentSpec::from_toml_str(spec).expect("a valid spec");
+    let here = Path::new(".");
+    plan(
+        &spec,
+        &here.join("spec.toml"),
+        here,
+        here.join("slice.png"),
+        image,
+    )
+    .expect("a plan")
+}
+
+fn run_all(plan: &SegmentPlan) -> Segmentation {
+    run(plan, &RunOptions::default(), &mut |_| ls::Control::Continue).expect("a segmentation")
+}
+
+#[test]
+fn a_lens_that_runs_out_on_its_channel_is_segmented_on_another() {
+    // The same grey level as the slide (Rec. 601: 0.299·160 + 0.587·70 + 0.114·118 ≈ 102),
+    // far from it in colour: on `gray` the lens has no edge and its front runs to the frame.
+    let plan = slide_plan(
+        [100, 100, 100],
+        [160, 70, 118],
+        40.0,
+        "image = \"slice.png\"\npx_per_mm = 20\n[[structure]]\nname = \"lens\"\nevolve = \"grow\"\nchannel = \"gray\"\ninit = { circle = [100, 100, 10] }\n",
+    );
+    let seg = run_all(&plan);
+    let lens = seg.structure("lens").expect("the lens");
+    assert_eq!(lens.channel, Channel::BackgroundDistance);
+    let exact = std::f64::consts::PI * 40.0 * 40.0;
+    let area = eyeforge_contour::enclosed_area(&lens.contours);
+    assert!((area - exact).abs() / exact < 0.05, "{area} vs {exact}");
+    assert!(
+        lens.warnings
+            .iter()
+            .any(|w| w.contains("on gray the region ran out") && w.contains("background_distance")),
+        "{:?}",
+        lens.warnings
+    );
+}
+
+#[test]
+fn a_content_that_runs_out_everywhere_is_not_joined_to_the_cavity() {
+    // An iris started outside the disk (the cavity) has no edge to stop at on any channel.
+    let spec = "image = \"slice.png\"\npx_per_mm = 20\n\
+        [[structure]]\nname = \"globe_inner\"\nevolve = \"grow\"\nchannel = \"background_distance\"\ncontains = [\"iris\"]\ninit = { circle = [100, 100, 10] }\n\
+        [[structure]]\nname = \"iris\"\nevolve = \"grow\"\nchannel = \"gray\"\ninit = { circle = [20, 20, 6] }\n";
+    let plan = slide_plan([100, 100, 100], [40, 40, 40], 50.0, spec);
+    let seg = run_all(&plan);
+    let iris = seg.structure("iris").expect("the iris");
+    assert!(
+        iris.warnings
+            .iter()
+            .any(|w| w.contains("on every other channel")),
+        "{:?}",
+        iris.warnings
+    );
+    let inner = seg.structure("globe_inner").expect("the cavity");
+    let exact = std::f64::consts::PI * 50.0 * 50.0;
+    let area = eyeforge_contour::enclosed_area(&inner.contours);
+    assert!((area - exact).abs() / exact < 0.05, "{area} vs {exact}");
+    assert!(
+        inner
+            .warnings
+            .iter()
+            .any(|w| w.contains("iris ran out of the globe")),
+        "{:?}",
+        inner.warnings
+    );
+}
