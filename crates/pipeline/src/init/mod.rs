@@ -19,9 +19,13 @@
 //! 6. *iris and ciliary body*: the tissue of the globe component deeper than 1.1 wall
 //!    thicknesses from the outside, in front of the lens's posterior quarter: in front of the
 //!    lens and within its semi-diameter of the axis it is iris, beyond the lens's rim
-//!    ciliary body;
+//!    ciliary body. The iris must hang free in the aqueous (its way out of the globe crosses
+//!    the cavity), the ciliary body must be darker than the wall over it (the uvea is
+//!    pigmented): the back of a cornea thicker than the sclera lies as deep and is neither.
+//!    Either test is dropped when it would leave almost nothing (a cornea too pale to be
+//!    tissue, a section without pigment);
 //! 7. *initial regions*: globe_outer shrinks from 2 px outside the globe (tissue farther than
-//!    1.5 wall thicknesses from the cavity cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
+//!    1.5 wall thicknesses from the cavity and the uvea in it cut off); globe_inner grows from the cavity eroded by a pixel (it contains the iris
 //!    and the ciliary body); the lens grows from its component eroded by a pixel; the iris
 //!    and ciliary body grow from their deep parts.
 //!
@@ -600,26 +604,59 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                         deep[(r, c)] && across(r, c) < 0.95 * lens_radius
                     })
                 };
-                let iris = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                    thin[(r, c)] && in_front(r, c)
-                });
-                let ciliary = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                // The iris hangs free in the aqueous: from any of its pixels the way out of the
+                // globe crosses the anterior chamber. Tissue with none between it and the outside
+                // is the wall, a cornea thicker than the sclera whose back lies deeper than
+                // `deep_limit`.
+                let d_in = distance_to(&inside.map(|m| !m));
+                // The cavity without the specks of a pale wall's noise.
+                let core = largest(&d_in.map(|&d| d > 1.5)).0;
+                let iris = unless_empty(
+                    Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                        thin[(r, c)] && in_front(r, c) && behind_a_gap(&core, &d_out, r, c)
+                    }),
+                    Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                        thin[(r, c)] && in_front(r, c)
+                    }),
+                );
+                // The ciliary body is pigmented: the back of a cornea thicker than the sclera lies
+                // as deep, as far from the axis, but is as pale as the cornea's front.
+                let gray = {
+                    let [r, g, b] = planes.each_ref().map(|p| frame.reduce(p));
+                    Grid2::from_fn(r.rows(), r.cols(), |y, x| {
+                        0.299 * r[(y, x)] + 0.587 * g[(y, x)] + 0.114 * b[(y, x)]
+                    })
+                };
+                let gray_noise = {
+                    let t = (gray.rows().min(gray.cols()) / 40).max(1);
+                    robust_stats(border_values(&gray, t)).1.max(0.5)
+                };
+                let beside = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
                     deep[(r, c)]
                         && !iris[(r, c)]
                         && !near_lens[(r, c)]
                         && across(r, c) > 0.8 * lens_radius
                 });
+                let ciliary = unless_empty(
+                    Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                        beside[(r, c)] && pigmented(&gray, &d_out, r, c, 0.5 * thick, gray_noise)
+                    }),
+                    beside.clone(),
+                );
                 // Initial regions.
                 // The outer wall shrinks onto its outer surface from just outside it (growing from inside
                 // the wall stops at the first layer boundary, the choroid's); tissue farther than 1.5
-                // wall thicknesses from the cavity (muscle, fat, the nerve) is cut off.
+                // wall thicknesses from the cavity and the uvea in it (muscle, fat, the nerve) is cut
+                // off. From the cavity alone, the sclera over a thick ciliary body would be too.
+                let d_uvea = distance_to(&Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
+                    inside[(r, c)] || iris[(r, c)] || ciliary[(r, c)]
+                }));
                 let globe_only = Grid2::from_fn(wall.rows(), wall.cols(), |r, c| {
-                    wall_filled[(r, c)] && d_cav[(r, c)] <= 1.5 * thick
+                    wall_filled[(r, c)] && d_uvea[(r, c)] <= 1.5 * thick
                 });
                 let outer = distance_to(&globe_only).map(|&d| d <= 2.0);
-                let d_in = distance_to(&inside.map(|m| !m));
                 // Noise specks in the cavity would be holes of its eroded region: fill them.
-                let inner = fill_holes(&largest(&d_in.map(|&d| d > 1.5)).0);
+                let inner = fill_holes(&core);
                 let d_lens = distance_to(&lens.map(|m| !m));
                 let lens_init = fill_holes(&largest(&d_lens.map(|&d| d > 1.5)).0);
                 let min_area = 4.0;
@@ -665,7 +702,9 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
                 if !push(
                     Structure::CiliaryBody,
                     &ciliary,
-                    &ciliary,
+                    // Its channel from all the tissue beside the lens: the pigmented part alone
+                    // can favour a channel on which the rest of the body has no edge.
+                    &beside,
                     Evolve::Grow,
                     None,
                 ) {
@@ -747,6 +786,95 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             Err(e)
         }
         r => r,
+    }
+}
+
+/// `strict`, unless it keeps almost nothing of `loose` (under a tenth, or 8 pixels): then
+/// `loose`. A test that needs the wall in front (a cornea too pale to be tissue leaves the
+/// iris in front of the slide) or a pigment the section lacks gives up rather than losing
+/// the structure.
+fn unless_empty(strict: Grid2<bool>, loose: Grid2<bool>) -> Grid2<bool> {
+    let count = |m: &Grid2<bool>| m.as_slice().iter().filter(|&&v| v).count();
+    let (n, all) = (count(&strict), count(&loose));
+    if n >= 8 && 10 * n >= all {
+        strict
+    } else {
+        loose
+    }
+}
+
+/// The way from `(r, c)` out of the globe: down the distance `d_out` to the outside
+/// (steepest descent, a pixel a step), the pixels passed until `stop` holds for one (returned)
+/// or the outside is reached (`None`).
+fn way_out(
+    d_out: &Grid2<f32>,
+    r: usize,
+    c: usize,
+    mut stop: impl FnMut(usize, usize) -> bool,
+) -> Option<(usize, usize)> {
+    let (rows, cols) = d_out.shape();
+    let (mut y, mut x) = (r as f64, c as f64);
+    for _ in 0..d_out[(r, c)] as usize * 2 + 4 {
+        let (ry, cx) = (y.round(), x.round());
+        if ry < 0.0 || cx < 0.0 || ry as usize >= rows || cx as usize >= cols {
+            return None;
+        }
+        let (r, c) = (ry as usize, cx as usize);
+        if d_out[(r, c)] <= 0.0 {
+            return None;
+        }
+        if stop(r, c) {
+            return Some((r, c));
+        }
+        let v = |r: usize, c: usize| f64::from(d_out[(r.min(rows - 1), c.min(cols - 1))]);
+        let gx = v(r, c + 1) - v(r, c.saturating_sub(1));
+        let gy = v(r + 1, c) - v(r.saturating_sub(1), c);
+        let n = gx.hypot(gy);
+        if n < 1e-9 {
+            return None;
+        }
+        x -= gx / n;
+        y -= gy / n;
+    }
+    None
+}
+
+/// Whether the way out of the globe from `(r, c)` ([`way_out`]) crosses the `cavity`: true for
+/// tissue that fluid separates from the wall.
+fn behind_a_gap(cavity: &Grid2<bool>, d_out: &Grid2<f32>, r: usize, c: usize) -> bool {
+    way_out(d_out, r, c, |r, c| cavity[(r, c)]).is_some()
+}
+
+/// Whether `(r, c)` is clearly darker in `gray` than the wall's outer layer where its way out
+/// ([`way_out`]) crosses depth `depth`: the uvea is pigmented, the wall over it (the sclera)
+/// and a thick cornea's back are not. Means over 3 × 3 pixels; clearly: by 8 % and by
+/// `noise` three times over.
+fn pigmented(
+    gray: &Grid2<f32>,
+    d_out: &Grid2<f32>,
+    r: usize,
+    c: usize,
+    depth: f32,
+    noise: f32,
+) -> bool {
+    let mean3 = |r: usize, c: usize| {
+        let (rows, cols) = gray.shape();
+        let mut s = 0.0;
+        let mut n = 0.0;
+        for y in r.saturating_sub(1)..(r + 2).min(rows) {
+            for x in c.saturating_sub(1)..(c + 2).min(cols) {
+                s += gray[(y, x)];
+                n += 1.0;
+            }
+        }
+        s / n
+    };
+    match way_out(d_out, r, c, |y, x| d_out[(y, x)] <= depth) {
+        Some((y, x)) => {
+            let wall = mean3(y, x);
+            mean3(r, c) < wall - (0.08 * wall).max(3.0 * noise)
+        }
+        None => false,
     }
 }
 

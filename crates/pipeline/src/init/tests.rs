@@ -207,3 +207,85 @@ fn a_pale_wall_is_found_by_the_retries() {
         assert_eq!(a.structures.len(), 5, "seed {}", p.seed);
     }
 }
+
+/// Share of the pixels inside `polygons` (even-odd) whose truth label is one of `labels`.
+fn share_in(polygons: &[Vec<Point2>], ph: &eyeforge_phantom::Phantom, labels: &[u8]) -> f64 {
+    let inside = |x: f64, y: f64, poly: &[Point2]| {
+        let mut odd = false;
+        for (i, a) in poly.iter().enumerate() {
+            let b = poly[(i + 1) % poly.len()];
+            if (a.y > y) != (b.y > y) && x < a.x + (y - a.y) * (b.x - a.x) / (b.y - a.y) {
+                odd = !odd;
+            }
+        }
+        odd
+    };
+    let (mut hit, mut all) = (0usize, 0usize);
+    for poly in polygons {
+        let x0 = poly
+            .iter()
+            .map(|p| p.x)
+            .fold(f64::INFINITY, f64::min)
+            .floor() as usize;
+        let x1 = poly.iter().map(|p| p.x).fold(0.0, f64::max).ceil() as usize;
+        let y0 = poly
+            .iter()
+            .map(|p| p.y)
+            .fold(f64::INFINITY, f64::min)
+            .floor() as usize;
+        let y1 = poly.iter().map(|p| p.y).fold(0.0, f64::max).ceil() as usize;
+        for y in y0..=y1.min(ph.height as usize - 1) {
+            for x in x0..=x1.min(ph.width as usize - 1) {
+                if inside(x as f64, y as f64, poly) {
+                    all += 1;
+                    if labels.contains(&ph.labels[(y, x)]) {
+                        hit += 1;
+                    }
+                }
+            }
+        }
+    }
+    hit as f64 / all.max(1) as f64
+}
+
+/// A frozen section whose cornea is thicker than its sclera (seed 7 of the benches): the back
+/// of the cornea lies as deep as the uvea. Before the iris had to hang free in the aqueous and
+/// the ciliary body to be darker than the wall over it, both proposals lay on the cornea
+/// (their level sets then took the whole cornea, and the model had none).
+#[test]
+fn the_back_of_a_thick_cornea_is_neither_iris_nor_ciliary_body() {
+    use eyeforge_phantom::{Damage, PhantomParams, Style};
+    let ph = eyeforge_phantom::generate(&PhantomParams {
+        seed: 7,
+        style: Style::Cryosection,
+        damage: Damage {
+            lens_tilt: true,
+            lens_cracks: true,
+            retina_fold: true,
+            ..Damage::default()
+        },
+        ..PhantomParams::default()
+    })
+    .unwrap();
+    let img = Image {
+        width: ph.width,
+        height: ph.height,
+        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
+    };
+    let a = auto_init(&img, None).unwrap();
+    let label = |name: &str| {
+        ph.truth
+            .legend
+            .iter()
+            .find(|l| l.name.as_str() == name)
+            .map(|l| l.label)
+            .unwrap()
+    };
+    let (cornea, iris, ciliary) = (label("cornea"), label("iris"), label("ciliary_body"));
+    let in_iris = share_in(&a.points("iris"), &ph, &[iris]);
+    assert!(in_iris > 0.8, "{in_iris}");
+    let on_cornea = share_in(&a.points("ciliary_body"), &ph, &[cornea]);
+    assert!(on_cornea < 0.05, "{on_cornea}");
+    let in_ciliary = share_in(&a.points("ciliary_body"), &ph, &[ciliary]);
+    assert!(in_ciliary > 0.5, "{in_ciliary}");
+}
