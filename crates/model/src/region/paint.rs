@@ -24,6 +24,11 @@
 //! bordering the iris or the lens) are reconnected; a sliver between the ciliary body and the
 //! wall is merged by the clean step instead.
 //!
+//! **Keep the shell**: the uvea lies under the sclera, so iris or ciliary-body cells within
+//! 0.3 mm of the outside (the sclera is 0.4–1.0 mm thick) are a contour that grew into the
+//! wall; they become wall again (warned), or the wall would be cut in two and the limbus
+//! divide nothing.
+//!
 //! **Reclaim** what the inner contour went round: the wall is a band of slowly varying
 //! thickness, so wall cells deeper (from the outside) than 1.6 times its median thickness plus
 //! 2 cells are a strip that `globe_inner` excluded instead of covering (an iris strip the iris
@@ -94,6 +99,11 @@ const IRIS_ROOT_REACH_MM: f64 = 2.5;
 /// The widest gap on either face of the ciliary body that is closed, mm: it lies on the
 /// sclera and faces the cavity, and a gap this thin is a contour stopping short of it.
 const CILIARY_GAP_MM: f64 = 0.4;
+
+/// The thinnest wall kept over the uvea, mm ([`Raster::keep_the_shell`]): the sclera is
+/// 0.4–1.0 mm thick (shared/reference/eye-anatomy.md), the ciliary body and the iris root lie
+/// under it.
+const SHELL_MM: f64 = 0.3;
 
 /// Wall deeper than this many times its median thickness is not wall but a strip that the
 /// inner contour went round ([`Raster::reclaim_protrusions`]): the band's thickness varies
@@ -298,6 +308,13 @@ pub(super) fn repair(r: &mut Raster, sec: &Section, warnings: &mut Vec<String>) 
         .as_ref()
         .and_then(|l| l.iter().max_by(|a, b| a.x.total_cmp(&b.x)))
         .map(|e| e.y);
+    let shell = r.keep_the_shell((SHELL_MM / h) as f32);
+    if shell > 0 {
+        warnings.push(format!(
+            "{:.4} mm² of iris or ciliary body lay within {SHELL_MM} mm of the outer surface (its contour grew into the sclera) and was given back to the wall",
+            area(shell)
+        ));
+    }
     let Reclaimed {
         iris: to_iris,
         ciliary: to_cil,
@@ -358,6 +375,29 @@ impl Raster {
                 *m |= bit;
             }
         });
+    }
+
+    /// Gives the wall back what an iris or ciliary contour took of it (see the module doc):
+    /// their cells closer than `min_cells` to the outside become wall. Returns the cells
+    /// changed.
+    pub(super) fn keep_the_shell(&mut self, min_cells: f32) -> usize {
+        if !self
+            .lab
+            .iter()
+            .any(|&l| matches!(l, Label::Ciliary | Label::Iris))
+        {
+            return 0;
+        }
+        let d_out = self.chamfer(|l| l == Label::Out);
+        let mut changed = 0;
+        for (l, &d) in self.lab.iter_mut().zip(&d_out) {
+            // From the outer surface, half a cell before the outside cell's centre.
+            if matches!(*l, Label::Ciliary | Label::Iris) && d - 0.5 < min_cells {
+                *l = Label::Wall;
+                changed += 1;
+            }
+        }
+        changed
     }
 
     /// Closes the gaps on either face of the ciliary body (see the module doc): it
@@ -780,6 +820,28 @@ mod tests {
         let mut r = raster(&cells);
         assert!(r.attach_iris(0, 5) > 0);
         assert!(touches(&r, Label::Iris, Label::Wall) && !touches(&r, Label::Iris, Label::Ciliary));
+    }
+
+    #[test]
+    fn uvea_that_reaches_the_outside_gives_the_wall_its_shell_back() {
+        // Outside in rows 0..2, wall rows 2..8, cavity below; a ciliary body in columns 10..20
+        // that its contour carried through the wall to the outside (rows 2..12).
+        let cells = [
+            block(0..40, 0..2, Label::Out),
+            block(0..40, 2..8, Label::Wall),
+            block(10..20, 2..12, Label::Ciliary),
+        ]
+        .concat();
+        let mut r = raster(&cells);
+        assert!(touches(&r, Label::Ciliary, Label::Out));
+        // 3 cells: rows 2..5 under the ciliary body become wall again.
+        assert_eq!(r.keep_the_shell(3.0), 30);
+        assert!(!touches(&r, Label::Ciliary, Label::Out));
+        assert!((10..20)
+            .all(|i| r.lab[4 * 40 + i] == Label::Wall && r.lab[5 * 40 + i] == Label::Ciliary));
+        // The wall is one band again, and a ciliary body under it is left alone.
+        assert_eq!(r.components(Label::Wall).sizes.len(), 1);
+        assert_eq!(r.keep_the_shell(3.0), 0);
     }
 
     #[test]
