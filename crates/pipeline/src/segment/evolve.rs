@@ -155,11 +155,12 @@ const LEAK_RETRY_CHANNELS: [Channel; 7] = [
     Channel::LabA,
 ];
 
-/// The largest plausible region of a structure inside the globe, pixels: none is near the
-/// area of a whole adult meridional section's lens region, 150 mm² for the lens (a 10 × 5 mm
-/// lens is 39 mm²) and 60 mm² for the iris or the ciliary body (both sides together about
-/// 4–10 mm², shared/reference/eye-anatomy.md). Without a scale only the image frame bounds
-/// them (`f64::INFINITY`); `None` for the walls, which are not checked.
+/// The largest plausible region of a structure inside the globe, pixels: 150 mm² for the lens
+/// (a 10 × 5 mm lens is 39 mm²) and 60 mm² for the iris or the ciliary body (both sides of a
+/// meridional section together about 4–7 mm²: an iris 0.5 mm thick and 3.5–3.8 mm long, a
+/// triangular ciliary body 4.6–6.3 mm long and up to 1 mm thick;
+/// shared/reference/eye-anatomy.md). Without a scale only the image frame bounds them
+/// (`f64::INFINITY`); `None` for the walls, which are not checked.
 fn content_area_bound(s: &StructurePlan, px_per_mm: Option<f64>) -> Option<f64> {
     let mm2 = match s.name.known()? {
         Structure::Lens => 150.0,
@@ -405,9 +406,8 @@ pub fn run(
                 if bound.is_some() && (leaked(&ev) || ev.stop == ls::StopReason::Vanished) {
                     // A structure inside the globe that reaches the frame, or outgrows any eye's,
                     // ran out through an edge this channel does not show; one that vanished had
-                    // no edge to hold it. The others are tried, in
-                    // the order of how generally they tell tissue from the fluids, at the same
-                    // balloon weight and then at half of it.
+                    // no edge to hold it. The other channels are tried at the same balloon
+                    // weight, then all of them at half of it.
                     let mut found = None;
                     'retry: for scale in [1.0, 0.5] {
                         for ch in LEAK_RETRY_CHANNELS {
