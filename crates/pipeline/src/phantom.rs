@@ -383,7 +383,7 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                     // own (its start lies on the outline; a drawn box far outside it).
                     params: found
                         .and_then(|s| s.params.channel)
-                        .map(|ch| crate::init::structure_params(n.name(), ch))
+                        .map(|ch| crate::init::drawn_start_params(n.name(), ch))
                         .unwrap_or_default(),
                     name: n.into(),
                     init: OneOrMany::Many(init),

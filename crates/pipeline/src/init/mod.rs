@@ -1058,6 +1058,24 @@ const CILIARY_SIGMA_MM: f64 = 0.025;
 /// The ciliary body's balloon weight: lighter than the library's, so that its front stops at
 /// the processes' weak edges instead of running into the vitreous.
 const CILIARY_ALPHA: f64 = 3.5;
+/// The parameters of a structure started from a shape a person drew (a box, a circle, a
+/// stroke) rather than from the proposal, which already covers most of it:
+/// [`structure_params`], and for the iris a balloon strong enough that a front started on a
+/// short stroke runs the iris's length past the edges of its pigment layers.
+pub(crate) fn drawn_start_params(name: &str, channel: Channel) -> Params {
+    let mut p = structure_params(name, channel);
+    if Structure::from_name(name) == Some(Structure::Iris) {
+        p.drlse.alpha = Some(DRAWN_IRIS_ALPHA);
+    }
+    p
+}
+
+/// The iris's balloon weight from a drawn stroke ([`drawn_start_params`]), between the
+/// library's 1.5, which stops a stroke's front short of the iris's ends, and the phantom
+/// specs' 5, which carries it into the wall at the limbus on phone photographs (docs/spec.md).
+/// From the proposal, which lies along the whole iris, the library's weight keeps the front
+/// out of the chambers beside it.
+const DRAWN_IRIS_ALPHA: f64 = 3.5;
 /// Contrast scale k > 1 carries the ciliary front over the weak edges inside it (processes,
 /// pigment).
 const CILIARY_EDGE_CONTRAST: f64 = 1.4;
