@@ -132,11 +132,7 @@ fn a_phone_photograph_is_read() {
             ..PhantomParams::default()
         })
         .unwrap();
-        let img = Image {
-            width: ph.width,
-            height: ph.height,
-            pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-        };
+        let img = crate::phantom::image_of(&ph);
         let a = auto_init(&img, None).unwrap_or_else(|e| panic!("seed {seed}: {e}"));
         let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
         let rel = a.globe_diameter_px / truth_px - 1.0;
@@ -182,11 +178,7 @@ fn a_pale_wall_is_found_by_the_retries() {
     ];
     for p in cases {
         let ph = eyeforge_phantom::generate(&p).unwrap();
-        let img = Image {
-            width: ph.width,
-            height: ph.height,
-            pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-        };
+        let img = crate::phantom::image_of(&ph);
         let a = auto_init(&img, None).unwrap_or_else(|e| panic!("seed {}: {e}", p.seed));
         let truth_px = ph.truth.measurements.equatorial_diameter * ph.truth.px_per_mm;
         let rel = a.globe_diameter_px / truth_px - 1.0;
@@ -267,11 +259,7 @@ fn the_back_of_a_thick_cornea_is_neither_iris_nor_ciliary_body() {
         ..PhantomParams::default()
     })
     .unwrap();
-    let img = Image {
-        width: ph.width,
-        height: ph.height,
-        pixels: eyeforge_imageio::Pixels::Rgb8(ph.rgb.clone()),
-    };
+    let img = crate::phantom::image_of(&ph);
     let a = auto_init(&img, None).unwrap();
     let label = |name: &str| {
         ph.truth

@@ -358,7 +358,8 @@ pub fn run(
         let chan = channels
             .entry(s.channel)
             .or_insert_with(|| plan.image.channel(s.channel));
-        let mut used_channel = s.channel;
+        // The channel a content was segmented on again, and its grid, kept for the edge refinement.
+        let mut retried: Option<(Channel, Grid2<f32>)> = None;
         let (phi, iterations, stop, warnings) = match &s.method {
             Method::Reference {
                 params,
@@ -423,7 +424,7 @@ pub fn run(
                                 return Err(Error::Cancelled);
                             }
                             if !leaked(&e) && e.stop != ls::StopReason::Vanished {
-                                found = Some((ch, scale, e));
+                                found = Some((ch, scale, e, alt));
                                 break 'retry;
                             }
                         }
@@ -439,7 +440,7 @@ pub fn run(
                     };
                     let first = s.channel.name();
                     match found {
-                        Some((ch, scale, e)) => {
+                        Some((ch, scale, e, alt)) => {
                             notes.push(format!(
                                 "{}: on {first} {what}; segmented on {}{} instead",
                                 s.name,
@@ -450,7 +451,7 @@ pub fn run(
                                     ""
                                 }
                             ));
-                            used_channel = ch;
+                            retried = Some((ch, alt));
                             ev = e;
                         }
                         None => {
@@ -531,12 +532,9 @@ pub fn run(
         } = s.method
         {
             if edge_refine_px > 0.0 && edge_refine_zone == EdgeRefineZone::All {
-                let other;
-                let chan = if used_channel == s.channel {
-                    channels.get(&s.channel)
-                } else {
-                    other = plan.image.channel(used_channel);
-                    Some(&other)
+                let chan = match &retried {
+                    Some((_, grid)) => Some(grid),
+                    None => channels.get(&s.channel),
                 };
                 if let Some(chan) = chan {
                     let er = eyeforge_contour::EdgeRefine {
@@ -565,7 +563,7 @@ pub fn run(
                 Method::Production { .. } => Mode::Production,
                 Method::Reference { .. } => Mode::Reference,
             },
-            channel: used_channel,
+            channel: retried.as_ref().map_or(s.channel, |r| r.0),
             enclosed_area_px: eyeforge_contour::enclosed_area(&contours),
             contours,
             area_px,
