@@ -4,6 +4,8 @@
 //!   4096×4096) with all structures: median wall time over runs and peak memory. The phantom is
 //!   generated first; each timed run happens in a fresh child process so that its peak
 //!   resident memory (VmHWM) counts the segmentation alone.
+//! * `bench init` — the automatic initialisation and `eyeforge init` and `eyeforge build` from
+//!   `init = "auto"` on the same phantom: median times against issue 19's targets.
 //! * `bench mesh` — the 2D mesh and 3D revolution of the Navarro schematic eye (or any
 //!   model.json) at several sizes: median times, elements, minimum dihedral angle, worst
 //!   aspect ratio, volume error and peak memory (VmHWM of a fresh child per run).
@@ -16,6 +18,7 @@
 //! (and `bench score`), `model.rs` the model's accuracy with its step-edge fit table.
 
 mod accuracy;
+mod init;
 mod mesh;
 mod model;
 mod segment;
@@ -29,6 +32,7 @@ pub use accuracy::{accuracy_params, InitArg, TUNED_LOOK_SEEDS, TUNING_SEEDS};
 pub use model::ScaleArg;
 
 use accuracy::{bench_accuracy, score};
+use init::{bench_init, run_init};
 use mesh::{bench_mesh, run_mesh};
 use model::bench_model_accuracy;
 use segment::{bench_segment, run_spec};
@@ -44,6 +48,22 @@ pub struct Args {
 enum What {
     /// Full segmentation of a large phantom: wall time and peak memory.
     Segment {
+        /// Image side in pixels.
+        #[arg(long, default_value_t = 4096)]
+        size: u32,
+        /// Phantom scale, px/mm.
+        #[arg(allow_negative_numbers = true, long, default_value_t = 60.0)]
+        px_per_mm: f64,
+        /// Timed runs (the median is reported).
+        #[arg(long, default_value_t = 3)]
+        runs: usize,
+        /// Where to keep the phantom (default: a temporary directory).
+        #[arg(long)]
+        keep: Option<PathBuf>,
+    },
+    /// The automatic initialisation and the whole build from it on a large phantom: median
+    /// times against the targets (init ≤ 1 s, build from `init = "auto"` ≤ 5 s on 4096²).
+    Init {
         /// Image side in pixels.
         #[arg(long, default_value_t = 4096)]
         size: u32,
@@ -210,6 +230,13 @@ enum What {
         /// The spec.
         spec: PathBuf,
     },
+    /// (internal) Time the automatic initialisation of IMAGE in this process and print a JSON
+    /// line.
+    #[command(hide = true)]
+    RunInit {
+        /// The image.
+        image: PathBuf,
+    },
 }
 
 /// Runs `eyeforge bench`.
@@ -235,6 +262,13 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
             init,
         } => bench_model_accuracy(seeds, px_per_mm, json, scale, init),
         What::RunSpec { spec } => run_spec(&spec),
+        What::RunInit { image } => run_init(&image),
+        What::Init {
+            size,
+            px_per_mm,
+            runs,
+            keep,
+        } => bench_init(size, px_per_mm, runs.max(1), keep, quiet),
         What::Mesh {
             sizes,
             model,

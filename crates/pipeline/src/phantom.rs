@@ -162,6 +162,7 @@ pub fn spec_for(ph: &Phantom, image: &str) -> SegmentSpec {
                 ),
                 name: s.name.into(),
                 params,
+                snap: false,
             }
         })
         .collect();
@@ -372,6 +373,31 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                 let found = auto_spec
                     .as_ref()
                     .and_then(|sp| sp.structures.iter().find(|s| s.name == n));
+                // A click in the vitreous and a stroke along the iris or the ciliary body
+                // snap to the proposal they touch, at segmentation (the lens grows from its
+                // click alone: snapped, its mean boundary distance on seeds 41–80 went from
+                // 0.15 to 0.22 px); the channel is the one found.
+                let snap = found.is_some()
+                    && matches!(
+                        n,
+                        Structure::Iris | Structure::CiliaryBody | Structure::GlobeInner
+                    );
+                let mut params = match found.and_then(|s| s.params.channel) {
+                    Some(ch) if snap => Params {
+                        channel: Some(ch),
+                        ..Params::default()
+                    },
+                    Some(ch) => crate::init::drawn_start_params(n.name(), ch),
+                    None => Params::default(),
+                };
+                if let Some(levels) = auto_spec
+                    .as_ref()
+                    .and_then(|sp| sp.px_per_mm)
+                    .map(crate::init::pyramid_levels)
+                    .filter(|&l| l > 0)
+                {
+                    params.engine.coarse_to_fine = Some(levels);
+                }
                 StructureSpec {
                     // Grown from the vitreous, the cavity stops at the lens: it holds it too.
                     contains: crate::spec::cavity_contains(
@@ -380,14 +406,13 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                         &names,
                     ),
                     // The image's parameters for the channel found, without the proposal's
-                    // own (its start lies on the outline; a drawn box far outside it).
-                    params: found
-                        .and_then(|s| s.params.channel)
-                        .map(|ch| crate::init::drawn_start_params(n.name(), ch))
-                        .unwrap_or_default(),
+                    // own (its start lies on the outline; a drawn box far outside it), unless
+                    // the drawing snaps to the proposal.
+                    params,
                     name: n.into(),
                     init: OneOrMany::Many(init),
                     evolve: Some(evolve),
+                    snap,
                 }
             })
             .collect();

@@ -69,6 +69,14 @@ pub struct StructureSpec {
     /// edge is in this structure's channel. Contained structures are segmented first.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub contains: Vec<StructureName>,
+    /// `snap = true`: the drawn shapes (a stroke along the iris, a click in the lens) say
+    /// which tissue, and the automatic initialisation's proposal says how far it reaches: the
+    /// proposed regions of this structure that the shapes touch are added to them, and the
+    /// proposal's parameters fill the keys this structure leaves unset
+    /// ([`crate::init::AutoInit::snap`]). When no proposal touches them the shapes alone are
+    /// the start, with the parameters of a drawn start, and the log says so.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub snap: bool,
     /// Per-structure parameter overrides.
     #[serde(flatten)]
     pub params: Params,
@@ -450,6 +458,9 @@ impl SegmentSpec {
                     .collect();
                 out += &format!("contains = {}\n", val(toml::Value::Array(names)));
             }
+            if st.snap {
+                out += "snap = true\n";
+            }
             out += &params(&st.params);
             let shapes: Vec<String> = st.init.as_slice().iter().map(shape_inline).collect();
             out += &format!("init = [\n  {},\n]\n", shapes.join(",\n  "));
@@ -509,6 +520,24 @@ impl SegmentSpec {
                 return invalid(
                     format!("{at}.evolve"),
                     "is missing: give \"shrink\" (the initial region lies outside the structure) or \"grow\" (inside), or init = \"auto\"".into(),
+                );
+            }
+            if s.snap && s.name.known().is_none() {
+                return invalid(
+                    format!("{at}.snap"),
+                    format!("the automatic initialisation proposes only {}; {:?} cannot snap to a proposal", KNOWN_STRUCTURES.join(", "), s.name),
+                );
+            }
+            if s.snap && s.evolve == Some(Evolve::Shrink) {
+                return invalid(
+                    format!("{at}.snap"),
+                    "snaps a start drawn inside the tissue (a stroke, a click) to the proposal it touches; it needs evolve = \"grow\"".into(),
+                );
+            }
+            if s.snap && s.init.as_slice().contains(&InitShape::Auto) {
+                return invalid(
+                    format!("{at}.snap"),
+                    "snaps drawn shapes to the proposal; with init = \"auto\" the proposal is the start already".into(),
                 );
             }
             check_params(&at, &s.params, self.px_per_mm)?;
@@ -768,6 +797,35 @@ alpha = 2.0
         assert_eq!(merged.drlse.alpha, Some(2.0));
         let again = SegmentSpec::from_toml_str(&s.to_toml_string()).unwrap();
         assert_eq!(again, s);
+        let snapping =
+            SegmentSpec::from_toml_str(&OK.replace("alpha = 2.0", "snap = true")).unwrap();
+        assert!(snapping.structures[1].snap && !snapping.structures[0].snap);
+        assert!(snapping.to_toml_string().contains("snap = true"));
+        let again = SegmentSpec::from_toml_str(&snapping.to_toml_string()).unwrap();
+        assert_eq!(again, snapping);
+    }
+
+    #[test]
+    fn snap_needs_a_proposed_structure_and_drawn_shapes() {
+        let e = err(&OK
+            .replace("name = \"iris\"", "name = \"pupil\"")
+            .replace("alpha = 2.0", "snap = true"));
+        assert!(
+            e.contains("structure \"pupil\".snap") && e.contains("iris"),
+            "{e}"
+        );
+        let e = err(&OK
+            .replace("evolve = \"grow\"", "evolve = \"shrink\"")
+            .replace("alpha = 2.0", "snap = true"));
+        assert!(
+            e.contains("structure \"iris\".snap") && e.contains("grow"),
+            "{e}"
+        );
+        let e = err(&OK.replace(
+            "alpha = 2.0",
+            "snap = true\ninit = \"auto\"",
+        ).replace("init = [{ circle = [10.0, 10.0, 5.0] }, { polygon = [[0.0, 0.0], [5.0, 0.0], [5.0, 5.0]] }]\n", ""));
+        assert!(e.contains("structure \"iris\".snap"), "{e}");
     }
 
     fn err(text: &str) -> String {

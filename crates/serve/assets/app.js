@@ -185,6 +185,10 @@ function syncStructureForm() {
 }
 
 let PARAMS = [];
+// The structures whose drawn start snaps to the proposal it touches (a click in the vitreous,
+// a stroke along the iris or the ciliary body), as the rough bench starts do; a lens grows
+// from a click to its edge alone.
+const SNAPPING = ["globe_inner", "iris", "ciliary_body"];
 function renderParams(values) {
   const box = $("params"); box.innerHTML = "";
   for (const p of PARAMS) {
@@ -204,8 +208,8 @@ function readParams() {
   return out;
 }
 
-async function putStructure(name, init, evolve, params) {
-  S.info = Object.assign(await edit(() => api("PUT", sp(`/structures/${encodeURIComponent(name)}`), { init, evolve, params })), { id: S.id });
+async function putStructure(name, init, evolve, params, snap) {
+  S.info = Object.assign(await edit(() => api("PUT", sp(`/structures/${encodeURIComponent(name)}`), { init, evolve, params, snap: !!snap })), { id: S.id });
   refreshStructures(); $("structure").value = name; syncStructureForm(); draw();
 }
 async function addShape(shape) {
@@ -214,7 +218,8 @@ async function addShape(shape) {
   const evolve = document.querySelector("input[name=evolve]:checked").value;
   const st = (S.info.structures || []).find(s => s.name === name);
   const init = ($("union").checked && st) ? st.init.concat([shape]) : [shape];
-  await putStructure(name, init, evolve, st ? st.params : {});
+  const snap = $("snap").checked && evolve === "grow" && SNAPPING.includes(name) && !init.includes("auto");
+  await putStructure(name, init, evolve, st ? st.params : {}, snap);
   $("new-structure").value = "";
 }
 
@@ -756,8 +761,8 @@ window.addEventListener("keydown", e => {
   }
 });
 // With a new name typed, grow/shrink is that new structure's choice, not an edit of the selected one.
-for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params); };
-$("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams()); };
+for (const r of document.querySelectorAll("input[name=evolve]")) r.onchange = async () => { if ($("new-structure").value.trim()) return; const st = currentStructure(); if (st) await putStructure(st.name, st.init, r.value, st.params, st.snap && r.value === "grow"); };
+$("btn-apply-params").onclick = async () => { const st = currentStructure(); if (st) await putStructure(st.name, st.init, st.evolve, readParams(), st.snap); };
 $("btn-segment").onclick = () => segment();
 $("btn-segment-one").onclick = () => { const st = currentStructure(); if (st) segment(st.name); else msg("select the structure to segment again", "err"); };
 // The automatic initialisation's proposals replace the structures (one click, then Segment).

@@ -83,6 +83,7 @@ impl SessionSummary {
                         evolve: st.evolve,
                         init: st.init.as_slice().to_vec(),
                         params: st.params.clone(),
+                        snap: st.snap,
                     })
                     .collect()
             })
@@ -127,6 +128,8 @@ pub struct StructureSummary {
     pub init: Vec<InitShape>,
     /// Its parameter overrides.
     pub params: Params,
+    /// Whether its drawn shapes snap to the automatic initialisation's proposal.
+    pub snap: bool,
 }
 
 /// `POST /api/sessions` and `POST /api/sessions/upload`: the new (or reopened) session.

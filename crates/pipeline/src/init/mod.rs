@@ -278,6 +278,12 @@ pub fn auto_init(image: &Image, px_per_mm: Option<f64>) -> Result<AutoInit, Init
             .into_iter()
             .map(|low| (hysteresis(&g, low, threshold), low))
             .collect();
+        // A mask more inclusive than the threshold's may take a faintly stained vitreous for
+        // tissue, which a slide of less noise (a finer scan, reduced more) lets through: one
+        // whose cavity lost more than CAVITY_KEPT of the threshold mask's is given up.
+        let strict = cavity_area(&raw);
+        attempts
+            .retain(|(m, _)| strict == 0 || cavity_area(m) as f64 >= CAVITY_KEPT * strict as f64);
         attempts.push((raw, threshold));
         let mut last = InitError::NoGlobe;
         for (raw, threshold) in attempts {
@@ -988,8 +994,13 @@ impl AutoInit {
                     if s.name == Structure::GlobeOuter {
                         p.drlse.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
                     }
+                    let levels = pyramid_levels(self.px_per_mm);
+                    if levels > 0 {
+                        p.engine.coarse_to_fine = Some(levels);
+                    }
                     p
                 },
+                snap: false,
             })
             .collect();
         SegmentSpec {
@@ -1000,6 +1011,65 @@ impl AutoInit {
             defaults: Params::default(),
             structures,
         }
+    }
+
+    /// A start a person drew for `name` (a stroke, a circle, a box, in an image of `rows` ×
+    /// `cols`), snapped to the proposal: the drawn shapes and every proposed polygon of `name`
+    /// that they touch. `None` when no proposal touches them (the proposal lies elsewhere: on
+    /// the cornea, in the vitreous), so the drawing alone is the start. The way ITK-SNAP's
+    /// bubbles pick the thresholded region they sit in: the stroke says which tissue, the
+    /// proposal how far it reaches, to the iris's pigmented tip that a front started on a
+    /// stroke in its stroma stops short of.
+    pub fn snap(
+        &self,
+        name: Structure,
+        drawn: &[InitShape],
+        rows: usize,
+        cols: usize,
+    ) -> Option<Vec<InitShape>> {
+        let mut mask = Grid2::new(rows, cols, false);
+        for sh in drawn {
+            let poly: Vec<Point2> = match sh {
+                InitShape::Rect([x0, y0, x1, y1]) => [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
+                    .iter()
+                    .map(|(x, y)| Point2::new(**x, **y))
+                    .collect(),
+                InitShape::Circle([cx, cy, r]) => (0..64)
+                    .map(|k| {
+                        let t = std::f64::consts::TAU * k as f64 / 64.0;
+                        Point2::new(cx + r * t.cos(), cy + r * t.sin())
+                    })
+                    .collect(),
+                InitShape::Polygon(p) => p.iter().map(|q| Point2::new(q[0], q[1])).collect(),
+                InitShape::Mask(_) | InitShape::Auto => continue,
+            };
+            let fill = eyeforge_core::raster::fill_polygons(rows, cols, &[poly]);
+            for (m, f) in mask.as_mut_slice().iter_mut().zip(fill.as_slice()) {
+                *m |= *f;
+            }
+        }
+        // One pixel of slack: a stroke drawn along an edge touches the tissue it follows.
+        let mask = Grid2::from_fn(rows, cols, |r, c| {
+            (r.saturating_sub(1)..(r + 2).min(rows))
+                .any(|rr| (c.saturating_sub(1)..(c + 2).min(cols)).any(|cc| mask[(rr, cc)]))
+        });
+        let touched: Vec<InitShape> = self
+            .points(name.name())
+            .into_iter()
+            .filter(|p| {
+                let fill =
+                    eyeforge_core::raster::fill_polygons(rows, cols, std::slice::from_ref(p));
+                fill.as_slice()
+                    .iter()
+                    .zip(mask.as_slice())
+                    .any(|(a, b)| *a && *b)
+            })
+            .map(|p| InitShape::Polygon(p.iter().map(|q| [q.x, q.y]).collect()))
+            .collect();
+        if touched.is_empty() {
+            return None;
+        }
+        Some(drawn.iter().cloned().chain(touched).collect())
     }
 
     /// The polygons of `name` as points.
@@ -1014,6 +1084,36 @@ impl AutoInit {
             })
             .collect()
     }
+}
+
+/// The share of the threshold mask's cavity that a more inclusive tissue mask must keep.
+const CAVITY_KEPT: f64 = 0.85;
+
+/// The area of the cavity that the globe search finds in tissue mask `mask`: the largest hole,
+/// sealed by the first closing (of the same radii) that makes one of at least a fiftieth of the
+/// frame; 0 when none does.
+fn cavity_area(mask: &Grid2<bool>) -> usize {
+    for radius in [0.0f32, 1.5, 3.0, 5.0] {
+        let sealed = close(mask, radius);
+        let filled = fill_holes(&sealed);
+        let holes = Grid2::from_fn(sealed.rows(), sealed.cols(), |r, c| {
+            filled[(r, c)] && !sealed[(r, c)]
+        });
+        let (_, n) = largest(&holes);
+        if n >= sealed.len() / 50 {
+            return n;
+        }
+    }
+    0
+}
+
+/// Coarse-to-fine levels for a slice at `px_per_mm`: the halvings that bring the coarsest level
+/// nearest 20 px/mm (within 14–28 px/mm), the scale the parameters were chosen at. Finer, a
+/// pixel is a fraction of the distance, and a front that converges at 20 px/mm in a few
+/// hundred iterations creeps along the choroid's dark lining to the iteration cap (the ciliary
+/// body at 60 px/mm: 3000 iterations, along the whole wall).
+pub(crate) fn pyramid_levels(px_per_mm: f64) -> usize {
+    (px_per_mm / 20.0).log2().round().max(0.0) as usize
 }
 
 /// The parameters of one proposed structure: its channel, and for the thin iris and ciliary

@@ -277,3 +277,50 @@ fn the_back_of_a_thick_cornea_is_neither_iris_nor_ciliary_body() {
     let in_ciliary = share_in(&a.points("ciliary_body"), &ph, &[ciliary]);
     assert!(in_ciliary > 0.5, "{in_ciliary}");
 }
+
+/// A stroke a person draws along the middle of the iris (the rough bench's) takes the
+/// proposal it lies on, which runs the iris's length; a circle in the vitreous takes none.
+#[test]
+fn a_stroke_on_the_iris_takes_the_proposal_it_lies_on() {
+    let ph = eyeforge_phantom::generate(&eyeforge_phantom::PhantomParams {
+        seed: 4,
+        ..eyeforge_phantom::PhantomParams::default()
+    })
+    .unwrap();
+    let a = auto_init(&crate::phantom::image_of(&ph), None).unwrap();
+    let (rows, cols) = (ph.height as usize, ph.width as usize);
+    let shapes = crate::phantom::rough_shapes(&ph);
+    let shape = |s: Structure| shapes.iter().find(|x| x.0 == s).unwrap().1.clone();
+    let stroke = shape(Structure::Iris);
+    let snapped = a.snap(Structure::Iris, &stroke, rows, cols).unwrap();
+    assert_eq!(snapped[..stroke.len()], stroke[..]);
+    let polys = |v: &[InitShape]| -> Vec<Vec<Point2>> {
+        v.iter()
+            .filter_map(|s| match s {
+                InitShape::Polygon(p) => Some(p.iter().map(|q| Point2::new(q[0], q[1])).collect()),
+                _ => None,
+            })
+            .collect()
+    };
+    let area =
+        |p: &[Vec<Point2>]| -> f64 { p.iter().map(|p| eyeforge_core::signed_area(p).abs()).sum() };
+    let added = polys(&snapped[stroke.len()..]);
+    assert!(!added.is_empty());
+    let iris = ph
+        .truth
+        .legend
+        .iter()
+        .find(|l| l.name.as_str() == "iris")
+        .unwrap()
+        .label;
+    let in_iris = share_in(&added, &ph, &[iris]);
+    assert!(in_iris > 0.8, "{in_iris}");
+    let (a_added, a_stroke) = (area(&added), area(&polys(&stroke)));
+    assert!(a_added > 1.5 * a_stroke, "{a_added} vs {a_stroke}");
+    let vitreous = shape(Structure::GlobeInner);
+    let Some(InitShape::Circle([cx, cy, _])) = vitreous.first() else {
+        panic!("the rough cavity start is a circle: {vitreous:?}")
+    };
+    let click = [InitShape::Circle([*cx, *cy, 10.0])];
+    assert!(a.snap(Structure::Iris, &click, rows, cols).is_none());
+}

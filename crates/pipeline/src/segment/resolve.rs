@@ -166,8 +166,9 @@ pub fn plan(
         source,
     })?;
     let resolved;
+    let mut notes = Vec::new();
     let spec = if needs_auto(spec) {
-        resolved = resolve_auto(spec, spec_path, &image)?;
+        (resolved, notes) = resolve_auto(spec, spec_path, &image)?;
         &resolved
     } else {
         spec
@@ -237,23 +238,25 @@ pub fn plan(
         image,
         px_per_mm: spec.px_per_mm,
         structures,
-        notes: Vec::new(),
+        notes,
     })
 }
 
 /// Whether `spec` leaves any initial region to the automatic initialisation: no structure at
-/// all, or one with `init = "auto"`.
+/// all, one with `init = "auto"`, or one that snaps to its proposal.
 pub(super) fn needs_auto(spec: &SegmentSpec) -> bool {
     spec.structures.is_empty()
         || spec
             .structures
             .iter()
-            .any(|s| s.init.as_slice().contains(&InitShape::Auto))
+            .any(|s| s.snap || s.init.as_slice().contains(&InitShape::Auto))
 }
 
 /// `spec` with its automatic initial regions filled in from `image` ([`crate::init`]): all five
 /// structures when it names none, else each `init = "auto"` replaced by the proposed region of
-/// that structure (its direction of evolution, and its channel unless the spec sets one).
+/// that structure (its direction of evolution, and its channel unless the spec sets one), and
+/// each `snap = true` structure's drawn shapes joined by the proposals they touch
+/// ([`crate::init::AutoInit::snap`]). Also returns the log's lines about the snaps.
 ///
 /// # Errors
 /// The image is not an eye section the initialisation can read, or it found no region for a
@@ -262,21 +265,88 @@ pub(super) fn resolve_auto(
     spec: &SegmentSpec,
     spec_path: &Path,
     image: &Image,
-) -> Result<SegmentSpec> {
-    let auto = crate::init::auto_init(image, spec.px_per_mm).map_err(|e| Error::Spec {
-        path: spec_path.to_path_buf(),
-        source: crate::error::SpecError::Invalid {
-            key: "init".into(),
-            why: format!("automatic initialisation: {e}"),
-        },
-    })?;
-    let proposed = auto.spec(&spec.image.to_string_lossy());
+) -> Result<(SegmentSpec, Vec<String>)> {
+    let mut notes = Vec::new();
+    // Snapping is a help: without an eye to propose from, the drawings stand alone.
+    let only_snaps = !spec.structures.is_empty()
+        && !spec
+            .structures
+            .iter()
+            .any(|s| s.init.as_slice().contains(&InitShape::Auto));
+    let auto = match crate::init::auto_init(image, spec.px_per_mm) {
+        Ok(a) => Some(a),
+        Err(e) if only_snaps => {
+            notes.push(format!(
+                "snap: the automatic initialisation found nothing to snap to ({e}); the drawn starts are segmented alone"
+            ));
+            None
+        }
+        Err(e) => {
+            return Err(Error::Spec {
+                path: spec_path.to_path_buf(),
+                source: crate::error::SpecError::Invalid {
+                    key: "init".into(),
+                    why: format!("automatic initialisation: {e}"),
+                },
+            })
+        }
+    };
+    let proposed = auto
+        .as_ref()
+        .map(|a| a.spec(&spec.image.to_string_lossy()))
+        .unwrap_or_else(|| SegmentSpec {
+            structures: Vec::new(),
+            ..spec.clone()
+        });
     let mut out = spec.clone();
     if out.structures.is_empty() {
         out.structures = proposed.structures;
-        return Ok(out);
+        return Ok((out, notes));
     }
+    let (rows, cols) = (image.height as usize, image.width as usize);
     for s in &mut out.structures {
+        if let (true, Some(name)) = (s.snap, s.name.known()) {
+            let found = proposed.structures.iter().find(|p| p.name == s.name);
+            let snapped = auto
+                .as_ref()
+                .and_then(|a| a.snap(name, s.init.as_slice(), rows, cols));
+            match (snapped, found) {
+                (Some(shapes), Some(p)) => {
+                    notes.push(format!(
+                        "{}: the drawn start snapped to {} proposed region(s) it touches",
+                        s.name,
+                        shapes.len() - s.init.as_slice().len()
+                    ));
+                    s.init = crate::spec::OneOrMany::Many(shapes);
+                    s.params = s.params.or(&p.params);
+                }
+                _ => {
+                    if auto.is_some() {
+                        notes.push(format!(
+                            "{}: snap: the drawn start touches no proposed region; it is segmented from the drawing alone",
+                            s.name
+                        ));
+                    }
+                    let channel = s
+                        .params
+                        .channel
+                        .or(found.and_then(|p| p.params.channel))
+                        .or(spec.defaults.channel)
+                        .unwrap_or(Channel::Gray);
+                    let mut drawn = crate::init::drawn_start_params(s.name.as_str(), channel);
+                    if let Some(levels) = spec
+                        .px_per_mm
+                        .or(auto.as_ref().map(|a| a.px_per_mm))
+                        .map(crate::init::pyramid_levels)
+                        .filter(|&l| l > 0)
+                    {
+                        drawn.engine.coarse_to_fine = Some(levels);
+                    }
+                    s.params = s.params.or(&drawn);
+                }
+            }
+            continue;
+        }
         if !s.init.as_slice().contains(&InitShape::Auto) {
             continue;
         }
@@ -304,7 +374,7 @@ pub(super) fn resolve_auto(
             s.params.channel = p.params.channel;
         }
     }
-    Ok(out)
+    Ok((out, notes))
 }
 
 /// One resolved initial shape, pixels.

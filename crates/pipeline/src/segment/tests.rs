@@ -172,3 +172,91 @@ fn a_content_that_runs_out_everywhere_is_not_joined_to_the_cavity() {
         inner.warnings
     );
 }
+
+/// `snap = true`: a stroke along the iris is joined by the proposal it lies on, whose
+/// parameters fill the keys the spec leaves unset; the same stroke without `snap` stays a
+/// stroke. On a slide with no eye the stroke stands alone, and the log says so.
+#[test]
+fn a_snapping_stroke_takes_the_proposal_it_lies_on() {
+    let ph = eyeforge_phantom::generate(&eyeforge_phantom::PhantomParams {
+        seed: 4,
+        ..eyeforge_phantom::PhantomParams::default()
+    })
+    .unwrap();
+    let shapes = crate::phantom::rough_shapes(&ph);
+    let (_, stroke, _) = shapes
+        .iter()
+        .find(|s| s.0 == eyeforge_core::Structure::Iris)
+        .unwrap();
+    let spec_of = |snap: bool| SegmentSpec {
+        image: "slice.png".into(),
+        px_per_mm: None,
+        max_pixels: None,
+        ignore_orientation: false,
+        defaults: Params::default(),
+        structures: vec![crate::spec::StructureSpec {
+            name: "iris".into(),
+            init: crate::spec::OneOrMany::Many(stroke.clone()),
+            evolve: Some(crate::spec::Evolve::Grow),
+            contains: Vec::new(),
+            params: Params::default(),
+            snap,
+        }],
+    };
+    let here = Path::new(".");
+    let plan_of = |spec: &SegmentSpec, image: Image| {
+        plan(
+            spec,
+            &here.join("spec.toml"),
+            here,
+            here.join("slice.png"),
+            image,
+        )
+        .unwrap()
+    };
+    let image = crate::phantom::image_of(&ph);
+    let count = |p: &SegmentPlan| {
+        p.structures[0]
+            .init
+            .mask()
+            .as_slice()
+            .iter()
+            .filter(|v| **v)
+            .count()
+    };
+    let drawn = plan_of(&spec_of(false), image.clone());
+    let snapped = plan_of(&spec_of(true), image);
+    assert!(
+        count(&snapped) > 2 * count(&drawn),
+        "{} vs {}",
+        count(&snapped),
+        count(&drawn)
+    );
+    assert!(
+        snapped.notes.iter().any(|n| n.contains("snapped")),
+        "{:?}",
+        snapped.notes
+    );
+    // The proposal's channel and smoothing, where the drawn start has the library's.
+    assert_ne!(snapped.structures[0].channel, drawn.structures[0].channel);
+    let blank = Image {
+        width: 200,
+        height: 200,
+        pixels: eyeforge_imageio::Pixels::Rgb8(
+            (0..200 * 200 * 3)
+                .map(|i| if (i / 3) % 200 < 100 { 200 } else { 90 })
+                .collect(),
+        ),
+    };
+    let mut spec = spec_of(true);
+    spec.structures[0].init =
+        crate::spec::OneOrMany::Many(vec![crate::spec::InitShape::Circle([50.0, 50.0, 10.0])]);
+    let alone = plan_of(&spec, blank.clone());
+    assert!(
+        alone.notes.iter().any(|n| n.contains("segmented alone")),
+        "{:?}",
+        alone.notes
+    );
+    spec.structures[0].snap = false;
+    assert_eq!(count(&alone), count(&plan_of(&spec, blank)));
+}

@@ -298,6 +298,10 @@ pub struct StructureInput {
     /// Parameter overrides (keys of docs/spec.md).
     #[serde(default)]
     pub params: Params,
+    /// Snap the drawn shapes to the automatic initialisation's proposal they touch (the
+    /// spec's `snap`).
+    #[serde(default)]
+    pub snap: bool,
 }
 
 impl Session {

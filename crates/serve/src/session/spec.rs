@@ -140,6 +140,7 @@ impl Session {
             evolve: Some(input.evolve),
             contains,
             params: input.params,
+            snap: input.snap,
         };
         match spec.structures.iter_mut().find(|s| s.name == name) {
             Some(s) => *s = st,

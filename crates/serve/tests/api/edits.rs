@@ -89,6 +89,46 @@ async fn find_structures_from_the_image_alone_then_segment() {
     assert!(!v["notes"].as_array().unwrap().is_empty(), "{v}");
     let ppm = v["px_per_mm"].as_f64().unwrap();
     assert!((ppm / ph.truth.px_per_mm - 1.0).abs() < 0.1, "{ppm} px/mm");
+    // The iris redrawn as a stroke along it, snapping to the proposal it lies on: kept in the
+    // spec (the stroke and `snap`), refused for a shrinking start.
+    let (_, stroke, _) = eyeforge_pipeline::phantom::rough_shapes(&ph)
+        .into_iter()
+        .find(|s| s.0 == eyeforge_pipeline::core::Structure::Iris)
+        .unwrap();
+    let iris = |evolve: &str| json!({"init": stroke, "evolve": evolve, "params": {}, "snap": true});
+    let r = call(
+        &app,
+        "PUT",
+        &format!("/api/sessions/{id}/structures/iris"),
+        Some(iris("grow")),
+    )
+    .await;
+    assert_ok(&r);
+    let s = call(&app, "GET", &format!("/api/sessions/{id}"), None)
+        .await
+        .json();
+    let st = s["structures"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["name"] == "iris")
+        .unwrap()
+        .clone();
+    assert_eq!(st["snap"], true, "{st}");
+    assert_eq!(st["init"].as_array().unwrap().len(), stroke.len(), "{st}");
+    let t = call(&app, "GET", &format!("/api/sessions/{id}/spec.toml"), None).await;
+    assert!(String::from_utf8_lossy(&t.body).contains("snap = true"));
+    let m = assert_err(
+        &call(
+            &app,
+            "PUT",
+            &format!("/api/sessions/{id}/structures/iris"),
+            Some(iris("shrink")),
+        )
+        .await,
+        StatusCode::UNPROCESSABLE_ENTITY,
+    );
+    assert!(m.contains("snap"), "{m}");
     segment_and_wait(&app, &id).await;
 
     let v = create(&app, json!({"source": "file", "path": "gradient.png"})).await;

@@ -154,6 +154,7 @@ fn sample_summary() -> SessionSummary {
             evolve: Some(Evolve::Grow),
             init: vec![InitShape::Circle([300.0, 250.0, 40.0])],
             params: Params::default(),
+            snap: false,
         }],
         running: false,
         segmented: true,
