@@ -476,3 +476,50 @@ fn bench_accuracy_scores_tuning_and_held_out_seeds_apart() {
         "no held-out seed or unseen look among two:\n{out}"
     );
 }
+
+/// `bench init` times the automatic initialisation, `eyeforge init` and `eyeforge build` from
+/// `init = "auto"` on a phantom, and prints each median beside its target (here a small one:
+/// `bench init` alone is the 4096² slice of the targets).
+#[test]
+fn bench_init_prints_the_speed_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let keep = dir.path().join("ph");
+    let o = eyeforge(
+        &[
+            "bench",
+            "init",
+            "--size",
+            "1024",
+            "--px-per-mm",
+            "30",
+            "--runs",
+            "1",
+            "--keep",
+            keep.to_str().unwrap(),
+        ],
+        dir.path(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for row in [
+        "| automatic initialisation (`auto_init`, the image decoded) |",
+        "| `eyeforge init` (decode, initialisation, spec and init.png written) |",
+        "| `eyeforge build` from `init = \"auto\"` (decode to the model and its outputs) |",
+    ] {
+        let line = out
+            .lines()
+            .find(|l| l.starts_with(row))
+            .unwrap_or_else(|| panic!("{row} in {out}"));
+        let secs: f64 = line[row.len()..]
+            .trim()
+            .split(' ')
+            .next()
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(secs > 0.0 && secs.is_finite(), "{line}");
+    }
+    // The build it timed is the model of the phantom, from the image alone.
+    assert!(keep.join("build/model.json").is_file());
+    assert!(keep.join("init.png").is_file());
+}
