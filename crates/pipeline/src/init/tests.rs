@@ -21,6 +21,30 @@ fn distance_transform_is_exact_on_a_point_and_a_line() {
     assert!(distance_to(&Grid2::new(3, 3, false))[(1, 1)].is_infinite());
 }
 
+/// Against brute force on a scattered mask whose sides are no multiple of the column block.
+#[test]
+fn distance_transform_matches_brute_force() {
+    let (rows, cols) = (23usize, 37usize);
+    let src = Grid2::from_fn(rows, cols, |r, c| (r * 7 + c * 13) % 29 == 0);
+    let d = distance_to(&src);
+    for r in 0..rows {
+        for c in 0..cols {
+            let want = (0..rows)
+                .flat_map(|i| (0..cols).map(move |j| (i, j)))
+                .filter(|&(i, j)| src[(i, j)])
+                .map(|(i, j)| {
+                    ((i as f64 - r as f64).powi(2) + (j as f64 - c as f64).powi(2)).sqrt()
+                })
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (f64::from(d[(r, c)]) - want).abs() < 1e-5,
+                "({r}, {c}): {} vs {want}",
+                d[(r, c)]
+            );
+        }
+    }
+}
+
 #[test]
 fn holes_are_filled_and_components_counted() {
     // A ring with a hole, and a separate dot.

@@ -102,13 +102,16 @@ pub(super) fn label(mask: &Grid2<bool>, eight: bool) -> (Grid2<u32>, Vec<usize>)
 /// and Huttenlocher, "Distance transforms of sampled functions", Theory of Computing 2012,
 /// the 1D lower-envelope pass along rows, then columns). No `true` pixel: all infinite.
 pub(crate) fn distance_to(src: &Grid2<bool>) -> Grid2<f32> {
+    use rayon::prelude::*;
     let (rows, cols) = src.shape();
     let big = 1e20f64;
-    let mut d = Grid2::from_fn(rows, cols, |r, c| if src[(r, c)] { 0.0f64 } else { big });
-    let pass = |f: &[f64], out: &mut [f64]| {
+    // The 1D pass over `f` into `out`, with its scratch (v: parabola sites, z: boundaries).
+    fn pass(f: &[f64], out: &mut [f64], v: &mut Vec<usize>, z: &mut Vec<f64>) {
         let n = f.len();
-        let mut v = vec![0usize; n];
-        let mut z = vec![0f64; n + 1];
+        v.clear();
+        v.resize(n, 0);
+        z.clear();
+        z.resize(n + 1, 0.0);
         let mut k = 0usize;
         z[0] = f64::NEG_INFINITY;
         z[1] = f64::INFINITY;
@@ -142,30 +145,58 @@ pub(crate) fn distance_to(src: &Grid2<bool>) -> Grid2<f32> {
             let p = v[k];
             *o = (q as f64 - p as f64).powi(2) + f[p];
         }
-    };
-    let mut buf = vec![0f64; rows.max(cols)];
-    for r in 0..rows {
-        let row: Vec<f64> = d.row(r).to_vec();
-        pass(&row, &mut buf[..cols]);
-        d.row_mut(r).copy_from_slice(&buf[..cols]);
     }
-    let mut col = vec![0f64; rows];
-    for c in 0..cols {
-        for r in 0..rows {
-            col[r] = d[(r, c)];
-        }
-        pass(&col, &mut buf[..rows]);
-        for r in 0..rows {
-            d[(r, c)] = buf[r];
-        }
-    }
-    d.map(|&v| {
+    // Rows of `src`, then the columns as rows of the transpose: each pass reads and writes
+    // contiguous memory, a row per task.
+    let mut d = vec![0f64; rows * cols];
+    d.par_chunks_mut(cols.max(1)).enumerate().for_each_init(
+        || (Vec::new(), Vec::new(), Vec::new()),
+        |(f, v, z), (r, out)| {
+            f.clear();
+            f.extend(src.row(r).iter().map(|&b| if b { 0.0 } else { big }));
+            pass(f, out, v, z);
+        },
+    );
+    // Columns eight at a time (a cache line of the row pass's output per row read).
+    const BLOCK: usize = 8;
+    let mut t = vec![0f64; rows * cols];
+    t.par_chunks_mut((rows * BLOCK).max(1))
+        .enumerate()
+        .for_each_init(
+            || (vec![Vec::new(); BLOCK], Vec::new(), Vec::new()),
+            |(fs, v, z), (b, out)| {
+                let c0 = b * BLOCK;
+                let n = out.len() / rows.max(1);
+                for f in fs.iter_mut().take(n) {
+                    f.clear();
+                }
+                for r in 0..rows {
+                    for (k, f) in fs.iter_mut().take(n).enumerate() {
+                        f.push(d[r * cols + c0 + k]);
+                    }
+                }
+                for (k, col) in out.chunks_mut(rows.max(1)).enumerate() {
+                    pass(&fs[k], col, v, z);
+                }
+            },
+        );
+    let root = |v: f64| {
         if v >= big * 0.5 {
             f32::INFINITY
         } else {
             v.sqrt() as f32
         }
-    })
+    };
+    let mut out = Grid2::new(rows, cols, 0f32);
+    out.as_mut_slice()
+        .par_chunks_mut(cols.max(1))
+        .enumerate()
+        .for_each(|(r, row)| {
+            for (c, o) in row.iter_mut().enumerate() {
+                *o = root(t[c * rows + r]);
+            }
+        });
+    out
 }
 
 /// Otsu's threshold of `values` over 256 bins of `[lo, hi]`.
