@@ -672,10 +672,25 @@ pub fn write_surfaces(
     let meshes = model
         .surfaces(spec.max_edge_mm)
         .map_err(|e| Error::model("surfaces", e))?;
-    let mut files = Vec::with_capacity(meshes.len());
-    for (name, mesh) in &meshes {
-        let mut written = Vec::new();
-        for f in &formats {
+    use rayon::prelude::*;
+    // A tissue's volume and manifold check, or one file written.
+    enum Done {
+        Checks(f64, bool),
+        File(String),
+    }
+    // Every file, and every tissue's checks, on its own task: the sclera's OBJ alone is tens
+    // of megabytes of formatted text at 60 px/mm.
+    let jobs: Vec<(usize, Option<SurfaceFormat>)> = (0..meshes.len())
+        .flat_map(|i| std::iter::once((i, None)).chain(formats.iter().map(move |f| (i, Some(*f)))))
+        .collect();
+    let done: Vec<(usize, Done)> = jobs
+        .into_par_iter()
+        .map(|(i, f)| -> Result<_> {
+            let (name, mesh) = &meshes[i];
+            let Some(f) = f else {
+                let ok = mesh.check_closed_manifold().is_ok();
+                return Ok((i, Done::Checks(mesh.volume(), ok)));
+            };
             let rel = format!("surfaces/{name}.{}", f.extension());
             let file = format!("{prefix}{rel}");
             match f {
@@ -683,17 +698,36 @@ pub fn write_surfaces(
                 SurfaceFormat::Obj => out.write_with(&file, |w| mesh.write_obj(w))?,
                 SurfaceFormat::Ply => out.write_with(&file, |w| mesh.write_ply_binary(w))?,
             }
-            written.push(rel);
-        }
-        files.push(SurfaceFile {
-            tissue: name.clone(),
-            triangles: mesh.triangles.len(),
-            vertices: mesh.vertices.len(),
-            mesh_volume_mm3: mesh.volume(),
-            closed_manifold: mesh.check_closed_manifold().is_ok(),
-            files: written,
-        });
-    }
+            Ok((i, Done::File(rel)))
+        })
+        .collect::<Result<_>>()?;
+    let files = meshes
+        .iter()
+        .enumerate()
+        .map(|(i, (name, mesh))| {
+            let mine = || done.iter().filter(move |d| d.0 == i).map(|d| &d.1);
+            let (mesh_volume_mm3, closed_manifold) = mine()
+                .find_map(|d| match d {
+                    Done::Checks(v, ok) => Some((*v, *ok)),
+                    Done::File(_) => None,
+                })
+                .unwrap_or((f64::NAN, false));
+            SurfaceFile {
+                tissue: name.clone(),
+                triangles: mesh.triangles.len(),
+                vertices: mesh.vertices.len(),
+                mesh_volume_mm3,
+                closed_manifold,
+                // In the formats' order, as before.
+                files: mine()
+                    .filter_map(|d| match d {
+                        Done::File(f) => Some(f.clone()),
+                        Done::Checks(..) => None,
+                    })
+                    .collect(),
+            }
+        })
+        .collect();
     Ok(files)
 }
 
