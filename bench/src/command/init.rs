@@ -4,15 +4,13 @@
 //! initialisation alone (the image decoded first, outside the timing), `eyeforge init` and
 //! `eyeforge build` as a user runs them, timed from outside.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use eyeforge_pipeline::output::{OutputDir, OutputRules};
-use eyeforge_pipeline::phantom_gen::PhantomParams;
 
-use super::median;
+use super::{median, LargePhantom};
 
 /// The child of `bench init`: decodes `image`, then times [`eyeforge_pipeline::init::auto_init`]
 /// alone, and prints both times as a JSON line.
@@ -52,27 +50,11 @@ fn timed(exe: &Path, dir: &Path, args: &[&str]) -> Result<(f64, Vec<u8>)> {
     Ok((secs, out.stdout))
 }
 
-pub(super) fn bench_init(
-    size: u32,
-    px_per_mm: f64,
-    runs: usize,
-    keep: Option<PathBuf>,
-    quiet: bool,
-) -> Result<()> {
+pub(super) fn bench_init(on: &LargePhantom, quiet: bool) -> Result<()> {
     let tmp = tempfile::tempdir()?;
-    let dir_path = keep.unwrap_or_else(|| tmp.path().join("phantom"));
     // The phantom of `bench segment`.
-    let params = PhantomParams {
-        seed: 7,
-        size: Some((size, size)),
-        px_per_mm,
-        ..PhantomParams::default()
-    };
-    let ph = eyeforge_pipeline::phantom::generate(&params)?;
-    let dir = OutputDir::create(&dir_path, &OutputRules::new("phantom"))?;
-    eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
-    let dir_path = dir.commit()?;
-    drop(ph);
+    let (dir_path, _) = on.write(tmp.path())?;
+    let (size, px_per_mm, runs) = (on.size, on.px_per_mm, on.runs());
     // A spec a user writes who draws nothing: the image, the scale left to the initialisation.
     std::fs::write(dir_path.join("auto.toml"), "image = \"slice.png\"\n")?;
     if !quiet {

@@ -47,36 +47,10 @@ pub struct Args {
 #[derive(clap::Subcommand, Debug)]
 enum What {
     /// Full segmentation of a large phantom: wall time and peak memory.
-    Segment {
-        /// Image side in pixels.
-        #[arg(long, default_value_t = 4096)]
-        size: u32,
-        /// Phantom scale, px/mm.
-        #[arg(allow_negative_numbers = true, long, default_value_t = 60.0)]
-        px_per_mm: f64,
-        /// Timed runs (the median is reported).
-        #[arg(long, default_value_t = 3)]
-        runs: usize,
-        /// Where to keep the phantom (default: a temporary directory).
-        #[arg(long)]
-        keep: Option<PathBuf>,
-    },
+    Segment(LargePhantom),
     /// The automatic initialisation and the whole build from it on a large phantom: median
     /// times against the targets (init ≤ 1 s, build from `init = "auto"` ≤ 5 s on 4096²).
-    Init {
-        /// Image side in pixels.
-        #[arg(long, default_value_t = 4096)]
-        size: u32,
-        /// Phantom scale, px/mm.
-        #[arg(allow_negative_numbers = true, long, default_value_t = 60.0)]
-        px_per_mm: f64,
-        /// Timed runs (the median is reported).
-        #[arg(long, default_value_t = 3)]
-        runs: usize,
-        /// Where to keep the phantom (default: a temporary directory).
-        #[arg(long)]
-        keep: Option<PathBuf>,
-    },
+    Init(LargePhantom),
     /// Segmentation accuracy over many phantoms.
     Accuracy {
         /// Number of seeds (each alternates style, pose, damage).
@@ -239,15 +213,53 @@ enum What {
     },
 }
 
+/// The large phantom that `bench segment` and `bench init` time their runs on, and how many.
+#[derive(clap::Args, Debug)]
+struct LargePhantom {
+    /// Image side in pixels.
+    #[arg(long, default_value_t = 4096)]
+    size: u32,
+    /// Phantom scale, px/mm.
+    #[arg(allow_negative_numbers = true, long, default_value_t = 60.0)]
+    px_per_mm: f64,
+    /// Timed runs (the median is reported).
+    #[arg(long, default_value_t = 3)]
+    runs: usize,
+    /// Where to keep the phantom (default: a temporary directory).
+    #[arg(long)]
+    keep: Option<PathBuf>,
+}
+
+impl LargePhantom {
+    /// At least one run.
+    fn runs(&self) -> usize {
+        self.runs.max(1)
+    }
+
+    /// Generates the phantom (seed 7, the default look) and writes it as `eyeforge phantom`
+    /// does, into `keep` or under `tmp`; returns its directory and the generation time, s.
+    fn write(&self, tmp: &std::path::Path) -> Result<(PathBuf, f64)> {
+        use eyeforge_pipeline::output::{OutputDir, OutputRules};
+        let dir_path = self.keep.clone().unwrap_or_else(|| tmp.join("phantom"));
+        let params = eyeforge_pipeline::phantom_gen::PhantomParams {
+            seed: 7,
+            size: Some((self.size, self.size)),
+            px_per_mm: self.px_per_mm,
+            ..Default::default()
+        };
+        let t0 = std::time::Instant::now();
+        let ph = eyeforge_pipeline::phantom::generate(&params)?;
+        let t_gen = t0.elapsed().as_secs_f64();
+        let dir = OutputDir::create(&dir_path, &OutputRules::new("phantom"))?;
+        eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
+        Ok((dir.commit()?, t_gen))
+    }
+}
+
 /// Runs `eyeforge bench`.
 pub fn execute(a: Args, quiet: bool) -> Result<()> {
     match a.what {
-        What::Segment {
-            size,
-            px_per_mm,
-            runs,
-            keep,
-        } => bench_segment(size, px_per_mm, runs.max(1), keep, quiet),
+        What::Segment(on) => bench_segment(&on, quiet),
         What::Accuracy {
             init,
             seeds,
@@ -263,12 +275,7 @@ pub fn execute(a: Args, quiet: bool) -> Result<()> {
         } => bench_model_accuracy(seeds, px_per_mm, json, scale, init),
         What::RunSpec { spec } => run_spec(&spec),
         What::RunInit { image } => run_init(&image),
-        What::Init {
-            size,
-            px_per_mm,
-            runs,
-            keep,
-        } => bench_init(size, px_per_mm, runs.max(1), keep, quiet),
+        What::Init(on) => bench_init(&on, quiet),
         What::Mesh {
             sizes,
             model,

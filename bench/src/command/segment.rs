@@ -2,17 +2,14 @@
 //! processes (`bench run-spec`) so that each one's peak resident memory (VmHWM) is the
 //! segmentation's alone; the median wall time, the load time and the peak memory per pixel.
 
-use std::path::PathBuf;
 use std::process::Command;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use eyeforge_pipeline::levelset::Control;
-use eyeforge_pipeline::output::{OutputDir, OutputRules};
-use eyeforge_pipeline::phantom_gen::PhantomParams;
 use eyeforge_pipeline::segment::{plan_file, run, RunOptions};
 
-use super::{median, peak_rss_bytes};
+use super::{median, peak_rss_bytes, LargePhantom};
 
 pub(super) fn run_spec(spec: &std::path::Path) -> Result<()> {
     let t0 = Instant::now();
@@ -41,28 +38,10 @@ pub(super) fn run_spec(spec: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-pub(super) fn bench_segment(
-    size: u32,
-    px_per_mm: f64,
-    runs: usize,
-    keep: Option<PathBuf>,
-    quiet: bool,
-) -> Result<()> {
+pub(super) fn bench_segment(on: &LargePhantom, quiet: bool) -> Result<()> {
     let tmp = tempfile::tempdir()?;
-    let dir_path = keep.unwrap_or_else(|| tmp.path().join("phantom"));
-    let params = PhantomParams {
-        seed: 7,
-        size: Some((size, size)),
-        px_per_mm,
-        ..PhantomParams::default()
-    };
-    let t0 = Instant::now();
-    let ph = eyeforge_pipeline::phantom::generate(&params)?;
-    let t_gen = t0.elapsed().as_secs_f64();
-    let dir = OutputDir::create(&dir_path, &OutputRules::new("phantom"))?;
-    eyeforge_pipeline::phantom::write_phantom(&dir, "", &ph)?;
-    let dir_path = dir.commit()?;
-    drop(ph);
+    let (dir_path, t_gen) = on.write(tmp.path())?;
+    let (size, px_per_mm, runs) = (on.size, on.px_per_mm, on.runs());
     if !quiet {
         eprintln!("phantom {size}×{size} at {px_per_mm} px/mm generated in {t_gen:.2} s; timing {runs} run(s)…");
     }

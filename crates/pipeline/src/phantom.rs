@@ -390,14 +390,10 @@ pub fn spec_with(ph: &Phantom, mode: InitMode) -> Result<SegmentSpec> {
                     Some(ch) => crate::init::drawn_start_params(n.name(), ch),
                     None => Params::default(),
                 };
-                if let Some(levels) = auto_spec
-                    .as_ref()
-                    .and_then(|sp| sp.px_per_mm)
-                    .map(crate::init::pyramid_levels)
-                    .filter(|&l| l > 0)
-                {
-                    params.engine.coarse_to_fine = Some(levels);
-                }
+                crate::init::scale_levels(
+                    &mut params,
+                    auto_spec.as_ref().and_then(|sp| sp.px_per_mm),
+                );
                 StructureSpec {
                     // Grown from the vitreous, the cavity stops at the lens: it holds it too.
                     contains: crate::spec::cavity_contains(

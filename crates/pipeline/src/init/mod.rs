@@ -994,10 +994,7 @@ impl AutoInit {
                     if s.name == Structure::GlobeOuter {
                         p.drlse.alpha = Some(PROPOSED_OUTER_WALL_ALPHA);
                     }
-                    let levels = pyramid_levels(self.px_per_mm);
-                    if levels > 0 {
-                        p.engine.coarse_to_fine = Some(levels);
-                    }
+                    scale_levels(&mut p, Some(self.px_per_mm));
                     p
                 },
                 snap: false,
@@ -1027,44 +1024,23 @@ impl AutoInit {
         rows: usize,
         cols: usize,
     ) -> Option<Vec<InitShape>> {
-        let mut mask = Grid2::new(rows, cols, false);
-        for sh in drawn {
-            let poly: Vec<Point2> = match sh {
-                InitShape::Rect([x0, y0, x1, y1]) => [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]
-                    .iter()
-                    .map(|(x, y)| Point2::new(**x, **y))
-                    .collect(),
-                InitShape::Circle([cx, cy, r]) => (0..64)
-                    .map(|k| {
-                        let t = std::f64::consts::TAU * k as f64 / 64.0;
-                        Point2::new(cx + r * t.cos(), cy + r * t.sin())
-                    })
-                    .collect(),
-                InitShape::Polygon(p) => p.iter().map(|q| Point2::new(q[0], q[1])).collect(),
-                InitShape::Mask(_) | InitShape::Auto => continue,
-            };
-            let fill = eyeforge_core::raster::fill_polygons(rows, cols, &[poly]);
-            for (m, f) in mask.as_mut_slice().iter_mut().zip(fill.as_slice()) {
-                *m |= *f;
-            }
-        }
-        // One pixel of slack: a stroke drawn along an edge touches the tissue it follows.
-        let mask = Grid2::from_fn(rows, cols, |r, c| {
-            (r.saturating_sub(1)..(r + 2).min(rows))
-                .any(|rr| (c.saturating_sub(1)..(c + 2).min(cols)).any(|cc| mask[(rr, cc)]))
-        });
+        // One pixel of slack (the eight neighbours): a stroke drawn along an edge touches the
+        // tissue it follows.
+        let near = distance_to(&crate::segment::drawn_mask(drawn, rows, cols)).map(|&d| d <= 1.5);
         let touched: Vec<InitShape> = self
-            .points(name.name())
-            .into_iter()
+            .structures
+            .iter()
+            .filter(|s| s.name == name)
+            .flat_map(|s| &s.polygons)
             .filter(|p| {
-                let fill =
-                    eyeforge_core::raster::fill_polygons(rows, cols, std::slice::from_ref(p));
+                let poly: Vec<Point2> = p.iter().map(|q| Point2::new(q[0], q[1])).collect();
+                let fill = eyeforge_core::raster::fill_polygons(rows, cols, &[poly]);
                 fill.as_slice()
                     .iter()
-                    .zip(mask.as_slice())
+                    .zip(near.as_slice())
                     .any(|(a, b)| *a && *b)
             })
-            .map(|p| InitShape::Polygon(p.iter().map(|q| [q.x, q.y]).collect()))
+            .map(|p| InitShape::Polygon(p.clone()))
             .collect();
         if touched.is_empty() {
             return None;
@@ -1114,6 +1090,14 @@ fn cavity_area(mask: &Grid2<bool>) -> usize {
 /// body at 60 px/mm: 3000 iterations, along the whole wall).
 pub(crate) fn pyramid_levels(px_per_mm: f64) -> usize {
     (px_per_mm / 20.0).log2().round().max(0.0) as usize
+}
+
+/// Sets `p`'s coarse-to-fine levels for a slice at `px_per_mm` ([`pyramid_levels`]) when it
+/// asks for any; an unknown scale leaves `p` as it is.
+pub(crate) fn scale_levels(p: &mut Params, px_per_mm: Option<f64>) {
+    if let Some(levels) = px_per_mm.map(pyramid_levels).filter(|&l| l > 0) {
+        p.engine.coarse_to_fine = Some(levels);
+    }
 }
 
 /// The parameters of one proposed structure: its channel, and for the thin iris and ciliary

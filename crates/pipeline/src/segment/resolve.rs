@@ -293,20 +293,17 @@ pub(super) fn resolve_auto(
     };
     let proposed = auto
         .as_ref()
-        .map(|a| a.spec(&spec.image.to_string_lossy()))
-        .unwrap_or_else(|| SegmentSpec {
-            structures: Vec::new(),
-            ..spec.clone()
-        });
+        .map(|a| a.spec(&spec.image.to_string_lossy()).structures)
+        .unwrap_or_default();
     let mut out = spec.clone();
     if out.structures.is_empty() {
-        out.structures = proposed.structures;
+        out.structures = proposed;
         return Ok((out, notes));
     }
     let (rows, cols) = (image.height as usize, image.width as usize);
     for s in &mut out.structures {
         if let (true, Some(name)) = (s.snap, s.name.known()) {
-            let found = proposed.structures.iter().find(|p| p.name == s.name);
+            let found = proposed.iter().find(|p| p.name == s.name);
             let snapped = auto
                 .as_ref()
                 .and_then(|a| a.snap(name, s.init.as_slice(), rows, cols));
@@ -334,14 +331,10 @@ pub(super) fn resolve_auto(
                         .or(spec.defaults.channel)
                         .unwrap_or(Channel::Gray);
                     let mut drawn = crate::init::drawn_start_params(s.name.as_str(), channel);
-                    if let Some(levels) = spec
-                        .px_per_mm
-                        .or(auto.as_ref().map(|a| a.px_per_mm))
-                        .map(crate::init::pyramid_levels)
-                        .filter(|&l| l > 0)
-                    {
-                        drawn.engine.coarse_to_fine = Some(levels);
-                    }
+                    crate::init::scale_levels(
+                        &mut drawn,
+                        spec.px_per_mm.or(auto.as_ref().map(|a| a.px_per_mm)),
+                    );
                     s.params = s.params.or(&drawn);
                 }
             }
@@ -350,7 +343,7 @@ pub(super) fn resolve_auto(
         if !s.init.as_slice().contains(&InitShape::Auto) {
             continue;
         }
-        let Some(p) = proposed.structures.iter().find(|p| p.name == s.name) else {
+        let Some(p) = proposed.iter().find(|p| p.name == s.name) else {
             return Err(Error::Structure {
                 path: spec_path.to_path_buf(),
                 structure: s.name.to_string(),
@@ -444,6 +437,23 @@ impl InitRegion {
     pub fn parts(&self) -> &[InitPart] {
         &self.parts
     }
+}
+
+/// The pixels of the drawn `shapes` (rectangles, circles, polygons, as a plan rasterises them)
+/// in a `rows × cols` image; mask files and `"auto"` are left out, as are shapes with no pixel
+/// inside.
+pub(crate) fn drawn_mask(shapes: &[InitShape], rows: usize, cols: usize) -> Grid2<bool> {
+    let mut m = Grid2::new(rows, cols, false);
+    let fail = |why: String| Error::Usage(why);
+    for sh in shapes {
+        if matches!(sh, InitShape::Mask(_) | InitShape::Auto) {
+            continue;
+        }
+        if let Ok(part) = resolve_shape(sh, Path::new("."), cols, rows, &fail) {
+            part.fill_into(&mut m);
+        }
+    }
+    m
 }
 
 pub(super) fn resolve_shape(
